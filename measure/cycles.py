@@ -1,0 +1,98 @@
+"""Cycles renders of a catalog scene, run in a subprocess of the venv's python.
+
+Parent side: `render(...)` starts `python -m measure.cycles ...` and reads the
+EXR back. Child side (`main`): builds the bpy scene from the SceneSpec
+(measure.blender_scene), sets Cycles to a box pixel filter of width 1 px, no
+denoising, no adaptive sampling, no clamping and 64 bounces of every kind (so
+that truncation, about 0.73^64 of the light, is negligible), renders, writes a
+float EXR (row 0 = top) and prints the render seconds as JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+BOUNCES = 64
+
+
+def render(scene_name: str, width: int, height: int, samples: int, seed: int, out: Path,
+           threads: int = 1) -> tuple[np.ndarray, float]:
+    """Renders in a fresh process; returns (RGBA float32 (h, w, 4) row 0 = top, render seconds)."""
+    from .imageio import read_exr
+
+    root = Path(__file__).resolve().parent.parent
+    cmd = [sys.executable, "-m", "measure.cycles", "--scene", scene_name, "--width", str(width),
+           "--height", str(height), "--samples", str(samples), "--seed", str(seed),
+           "--threads", str(threads), "--out", str(out)]
+    done = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+    if done.returncode != 0 or not Path(out).exists():
+        raise RuntimeError(f"Cycles render failed ({' '.join(cmd)}):\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    return read_exr(out), float(result["seconds"])
+
+
+def _configure(scene, width: int, height: int, samples: int, seed: int, threads: int, out: str) -> None:
+    r = scene.render
+    r.engine = "CYCLES"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.threads_mode = "FIXED"
+    r.threads = threads
+    r.film_transparent = False
+    r.filepath = out
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    r.image_settings.color_mode = "RGBA"
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = samples
+    c.use_adaptive_sampling = False
+    c.use_denoising = False
+    c.seed = seed
+    c.pixel_filter_type = "BOX"
+    c.filter_width = 1.0
+    c.film_exposure = 1.0
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = 0.0
+    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = BOUNCES
+    c.transparent_max_bounces = BOUNCES
+    c.caustics_reflective = c.caustics_refractive = True
+    c.blur_glossy = 0.0
+    for obj in scene.objects:  # lights are measured through what they light, not seen directly
+        if obj.type == "LIGHT":
+            obj.visible_camera = False
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--scene", required=True)
+    p.add_argument("--width", type=int, default=128)
+    p.add_argument("--height", type=int, default=128)
+    p.add_argument("--samples", type=int, default=256)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    import bpy  # noqa: F401  (first, before anything that loads native libraries)
+
+    from . import blender_scene, catalog
+
+    scene = blender_scene.build(catalog.scene(a.scene))
+    out = os.path.abspath(a.out)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    _configure(scene, a.width, a.height, a.samples, a.seed, a.threads, out)
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - start
+    print(json.dumps({"seconds": seconds, "out": out}))
+
+
+if __name__ == "__main__":
+    main()
