@@ -1,0 +1,111 @@
+"""Runs our engine on a catalog scene with snapshots at pass counts and at wall-time budgets.
+
+One run goes to its largest checkpoint; the image (and the alpha and radius
+maps) are copied at every pass-count checkpoint and at the first pass whose
+cumulative run_pass() time reaches each time budget. Only run_pass() is
+timed: copying images out is excluded.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Optional
+
+import numpy as np
+
+import adaptive_ppm_native as native
+
+
+@dataclass(frozen=True)
+class Config:
+    """What a run is: alpha rule and budget knobs (the settings the sweep varies)."""
+
+    label: str
+    alpha_mode: str  # 'ADAPTIVE' or 'FIXED'
+    beta: float = 0.7
+    alpha: float = 2.0 / 3.0
+    gradient_scale: str = "PAPER"
+
+    def settings(self, photons_per_pass: int, seed: int, threads: int, **extra) -> "native.Settings":
+        return native.Settings(
+            alpha_mode=self.alpha_mode, beta=float(self.beta), alpha=float(self.alpha),
+            gradient_scale=self.gradient_scale, photons_per_pass=int(photons_per_pass),
+            seed=int(seed), threads=int(threads), **extra,
+        )
+
+
+@dataclass
+class Snapshot:
+    passes: int
+    seconds: float  # cumulative run_pass() time
+    photons_emitted: int
+    image: np.ndarray  # (h, w, 3) float32
+    alpha: np.ndarray  # (h, w) float32
+    radius: np.ndarray  # (h, w) float32
+    budget: str  # 'passes' or 'time'
+    budget_value: float  # the pass count or the seconds asked for
+
+
+@dataclass
+class RunResult:
+    config: Config
+    seed: int
+    snapshots: list[Snapshot] = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+    seconds_per_stage: dict = field(default_factory=dict)
+
+
+class Prepared:
+    """A catalog scene converted once (Scene, Camera) for many runs."""
+
+    def __init__(self, spec, width: int, height: int):
+        self.spec = spec
+        self.width, self.height = width, height
+        self.scene = spec.native_scene()
+        self.camera = spec.native_camera(width, height)
+
+
+def _copy(renderer, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rgba = np.empty((height, width, 4), dtype=np.float32)
+    renderer.image(rgba)
+    a = np.empty((height, width), dtype=np.float32)
+    r = np.empty((height, width), dtype=np.float32)
+    renderer.alpha(a)
+    renderer.radius(r)
+    return rgba[..., :3].copy(), a, r
+
+
+def run(prepared: Prepared, config: Config, seed: int, photons_per_pass: int,
+        pass_checkpoints=(), time_budgets=(), threads: int = 1, max_passes: Optional[int] = None,
+        **extra_settings) -> RunResult:
+    """Renders until the last pass checkpoint and the last time budget are both reached
+    (or max_passes); returns the snapshots in the order taken."""
+    settings = config.settings(photons_per_pass, seed, threads, **extra_settings)
+    renderer = native.Renderer(prepared.scene, prepared.camera, settings)
+    passes_left = sorted(set(int(p) for p in pass_checkpoints))
+    times_left = sorted(float(t) for t in time_budgets)
+    result = RunResult(config, seed)
+    elapsed, n = 0.0, 0
+    while passes_left or times_left:
+        if max_passes is not None and n >= max_passes:
+            break
+        start = time.perf_counter()
+        renderer.run_pass()
+        elapsed += time.perf_counter() - start
+        n += 1
+        take = []
+        while passes_left and n >= passes_left[0]:
+            take.append(("passes", float(passes_left.pop(0))))
+        while times_left and elapsed >= times_left[0]:
+            take.append(("time", times_left.pop(0)))
+        if take:
+            image, alpha, radius = _copy(renderer, prepared.width, prepared.height)
+            emitted = int(renderer.stats()["photons_emitted"])
+            for budget, value in take:
+                result.snapshots.append(Snapshot(n, elapsed, emitted, image, alpha, radius, budget, value))
+    result.stats = renderer.stats()
+    return result
+
+
+def config_dict(config: Config) -> dict:
+    return asdict(config)

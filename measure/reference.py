@@ -1,0 +1,183 @@
+"""Reference images with provenance: `python -m measure.reference [--quick]`.
+
+For each measured scene S (cornell_box with its glass sphere, occluded_plane)
+and its diffuse variant D (glass made Lambertian; occluded_plane is already
+diffuse):
+1. Cycles renders D: two seeds of SAMPLES/2 each (box filter 1 px, no
+   denoising, see measure.cycles); image = their mean, variance of the mean per
+   pixel = ((a - b) / 2)^2.
+2. Our engine renders D and S with a long fixed-alpha 2/3 run, two seeds each
+   (same estimator of its noise).
+3. Agreement on D, per region: ratio = mean (engine - cycles)^2 /
+   mean (var_engine + var_cycles). Both unbiased and independent: ratio ~ 1;
+   bias of the long run shows as ratio > 1. The long run of S is trusted when
+   the ratio over the flat and all regions of D is below AGREEMENT_LIMIT.
+The reference of S is Cycles when S has no glass (independent), else the long
+engine run. Files: measure/references/<name>.<source>.exr (RGB), .var.exr (the
+variance of the mean) and .json (what produced it, how long, its noise).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import catalog, cycles, imageio, masks as masks_mod, metrics
+
+REFERENCE_DIR = Path(__file__).resolve().parent / "references"
+SIZE = 128
+CYCLES_SAMPLES = 4096
+ENGINE_PHOTONS = 200_000
+ENGINE_PASSES = 1000
+AGREEMENT_LIMIT = 2.0  # ratio of squared difference to summed noise variance, stated in the module doc
+SCENES = ("cornell_box", "occluded_plane")
+
+
+def paths(name: str, source: str, directory: Path = REFERENCE_DIR) -> tuple[Path, Path]:
+    base = directory / f"{name}.{source}"
+    return Path(str(base) + ".exr"), Path(str(base) + ".var.exr")
+
+
+def load(name: str, source: str, directory: Path = REFERENCE_DIR) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(image (h,w,3), variance of the mean (h,w,3), provenance dict)."""
+    image_path, var_path = paths(name, source, directory)
+    return (imageio.read_exr(image_path)[..., :3], imageio.read_exr(var_path)[..., :3],
+            imageio.read_provenance(image_path))
+
+
+def best(name: str, directory: Path = REFERENCE_DIR) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The reference the measurements use for `name` (see module doc)."""
+    if catalog.diffuse_name(name) == name and paths(name, "cycles", directory)[0].exists():
+        return load(name, "cycles", directory)
+    return load(name, "engine", directory)
+
+
+def _store(name, source, image, variance, info, directory, region_masks):
+    image_path, var_path = paths(name, source, directory)
+    imageio.write_exr(image_path, image.astype(np.float32))
+    imageio.write_exr(var_path, variance.astype(np.float32))
+    info["noise_rms_per_region"] = {
+        r: float(np.sqrt(np.mean(variance[region_masks.region(r)]))) if region_masks.region(r).any() else None
+        for r in masks_mod.REGIONS
+    }
+    info["mean_per_region"] = {
+        r: float(np.mean(image[region_masks.region(r)])) if region_masks.region(r).any() else None
+        for r in masks_mod.REGIONS
+    }
+    imageio.write_provenance(image_path, info)
+    print(f"reference: wrote {image_path.name} ({info['seconds']:.1f} s, noise rms all "
+          f"{info['noise_rms_per_region']['all']:.4g})", flush=True)
+
+
+def _command() -> str:
+    return " ".join([Path(sys.executable).name, "-m", "measure.reference"] + sys.argv[1:])
+
+
+def render_cycles(name: str, size: int, samples: int, directory: Path, region_masks) -> None:
+    half = max(samples // 2, 1)
+    images, seconds = [], 0.0
+    tmp = directory / "tmp"
+    for seed in (1, 2):
+        image, s = cycles.render(name, size, size, half, seed, tmp / f"{name}.cycles.{seed}.exr", threads=1)
+        images.append(image[..., :3])
+        seconds += s
+    import subprocess
+    version = subprocess.run([sys.executable, "-c", "import bpy; print(bpy.app.version_string)"],
+                             capture_output=True, text=True).stdout.strip()
+    info = {
+        "scene": name, "source": "cycles", "blender": version, "resolution": [size, size],
+        "samples_total": 2 * half, "seeds": [1, 2], "samples_per_seed": half,
+        "settings": {"pixel_filter": "BOX", "filter_width": 1.0, "denoising": False, "adaptive_sampling": False,
+                     "clamp": 0, "bounces": cycles.BOUNCES, "threads": 1, "light_visible_camera": False},
+        "seconds": seconds, "command": _command(),
+        "noise_estimate": "variance of the mean per pixel = ((seed1 - seed2) / 2)^2",
+    }
+    _store(name, "cycles", (images[0] + images[1]) / 2, metrics.pair_noise_variance(*images), info, directory,
+           region_masks)
+
+
+def render_engine(name: str, size: int, photons: int, passes: int, directory: Path, region_masks,
+                  threads: int) -> None:
+    from . import engine
+    import adaptive_ppm_native as native
+
+    prepared = engine.Prepared(catalog.scene(name), size, size)
+    config = engine.Config("reference", "FIXED", alpha=2.0 / 3.0)
+    images, seconds, stats = [], 0.0, {}
+    for seed in (101, 102):
+        start = time.perf_counter()
+        result = engine.run(prepared, config, seed, photons, pass_checkpoints=[passes], threads=threads,
+                            max_bounces=64)
+        seconds += time.perf_counter() - start
+        images.append(result.snapshots[-1].image)
+        stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, str))}
+    info = {
+        "scene": name, "source": "engine", "resolution": [size, size], "alpha_mode": "FIXED", "alpha": 2.0 / 3.0,
+        "photons_per_pass": photons, "passes_per_seed": passes, "seeds": [101, 102], "max_bounces": 64,
+        "threads": threads, "seconds": seconds, "command": _command(), "engine_stats_last_seed": stats,
+        "engine_module": getattr(native, "__file__", "?"), "host": platform.node(),
+        "noise_estimate": "variance of the mean per pixel = ((seed101 - seed102) / 2)^2; bias not included",
+    }
+    _store(name, "engine", (images[0] + images[1]) / 2, metrics.pair_noise_variance(*images), info, directory,
+           region_masks)
+
+
+def agreement(name: str, directory: Path, region_masks) -> dict:
+    """Per-region ratio of the squared engine-Cycles difference to their summed noise variance."""
+    a, va, _ = load(name, "engine", directory)
+    b, vb, _ = load(name, "cycles", directory)
+    out = {}
+    for r in masks_mod.REGIONS:
+        m = region_masks.region(r)
+        if not m.any():
+            continue
+        d2 = float(np.mean((a[m] - b[m]) ** 2))
+        v = float(np.mean(va[m] + vb[m]))
+        out[r] = {"ratio": d2 / v, "rms_difference": d2 ** 0.5, "rms_noise": v ** 0.5,
+                  "mean_engine": float(a[m].mean()), "mean_cycles": float(b[m].mean()), "pixels": int(m.sum())}
+    out["trusted"] = all(out[r]["ratio"] < AGREEMENT_LIMIT for r in ("all", "flat") if r in out)
+    out["limit"] = AGREEMENT_LIMIT
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--size", type=int, default=SIZE)
+    p.add_argument("--cycles-samples", type=int, default=CYCLES_SAMPLES)
+    p.add_argument("--photons", type=int, default=ENGINE_PHOTONS)
+    p.add_argument("--passes", type=int, default=ENGINE_PASSES)
+    p.add_argument("--threads", type=int, default=0, help="engine threads (0 = all)")
+    p.add_argument("--scenes", nargs="*", default=list(SCENES))
+    p.add_argument("--dir", type=Path, default=REFERENCE_DIR)
+    p.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke test")
+    p.add_argument("--skip-existing", action="store_true")
+    a = p.parse_args(argv)
+    if a.quick:
+        a.size, a.cycles_samples, a.photons, a.passes = 48, 64, 20_000, 20
+    a.dir.mkdir(parents=True, exist_ok=True)
+    report = {}
+    for name in a.scenes:
+        diffuse = catalog.diffuse_name(name)
+        todo = [(diffuse, "cycles"), (diffuse, "engine")] + ([(name, "engine")] if diffuse != name else [])
+        for scene_name, source in todo:
+            if a.skip_existing and paths(scene_name, source, a.dir)[0].exists():
+                continue
+            spec = catalog.scene(scene_name)
+            region_masks = masks_mod.compute(spec, a.size, a.size)
+            if source == "cycles":
+                render_cycles(scene_name, a.size, a.cycles_samples, a.dir, region_masks)
+            else:
+                render_engine(scene_name, a.size, a.photons, a.passes, a.dir, region_masks, a.threads)
+        region_masks = masks_mod.compute(catalog.scene(diffuse), a.size, a.size)
+        report[diffuse] = agreement(diffuse, a.dir, region_masks)
+        print(json.dumps({diffuse: report[diffuse]}, indent=1), flush=True)
+    (a.dir / "agreement.json").write_text(json.dumps(report, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
