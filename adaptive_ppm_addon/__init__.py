@@ -1,0 +1,30 @@
+"""Adaptive PPM: progressive photon mapping with per-pixel adaptive alpha (Fu and Jensen)
+as a Blender render engine."""
+
+bl_info = {  # classic add-on installs (Blender 3.4+); extensions read blender_manifest.toml
+    "name": "Adaptive PPM",
+    "author": "Adaptive PPM developers",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "Properties > Render > Render Engine > Adaptive PPM",
+    "description": "Progressive photon mapping with per-pixel adaptive alpha (Fu and Jensen)",
+    "category": "Render",
+}
+
+import bpy  # noqa: E402
+
+from . import engine, properties, ui  # noqa: E402
+
+_classes = properties.classes + engine.classes + ui.classes
+
+
+def register():
+    for cls in _classes:
+        bpy.utils.register_class(cls)
+    ui.add_builtin_panels()
+
+
+def unregister():
+    ui.remove_builtin_panels()
+    for cls in reversed(_classes):
+        bpy.utils.unregister_class(cls)

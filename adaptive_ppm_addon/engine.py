@@ -1,0 +1,259 @@
+"""The Adaptive PPM RenderEngine: export, then progressive passes streamed into the render result.
+
+Render loop (one call of render() per view layer and frame):
+  export the evaluated scene -> native Scene, Camera, Renderer
+  repeat: run one pass in a worker thread (it releases the GIL) while this
+          thread polls test_break(); stream the image when the refresh
+          budget allows; update progress and stats
+  until the pass count or time limit is reached or the user pressed Esc;
+  then write the image and the per-pixel map passes and end the result.
+"""
+import threading
+import time
+
+import bpy
+import numpy as np
+
+from .export import ExportError, export_scene
+from .native_module import import_native
+
+ENGINE_ID = 'ADAPTIVE_PPM'
+
+# Per-pixel maps of the engine offered as render passes:
+# (view_layer.adaptive_ppm property, pass name, Renderer method).
+MAP_PASSES = (
+    ("use_pass_alpha", "Adaptive Alpha", "alpha"),
+    ("use_pass_radius", "Radius", "radius"),
+    ("use_pass_gradient", "Relative Gradient", "s"),
+    ("use_pass_photon_count", "Photon Count", "photon_count"),
+)
+
+# Streaming may take at most this fraction of the render time: with very short
+# passes the image is refreshed every k passes instead of after each.
+STREAMING_BUDGET = 0.05
+# test_break() is polled this often while a pass runs (Esc must stop within 1 s).
+CANCEL_POLL_SECONDS = 0.05
+# In background mode a progress line is printed at most this often.
+PRINT_INTERVAL_SECONDS = 1.0
+
+# stats() of the last finished render plus timings of this loop (render_seconds,
+# streaming_seconds, cancelled, export_seconds), for scripts and tests: the
+# engine instance itself is freed when the render ends.
+last_render_stats = {}
+
+
+def native_settings(native, settings, transparent):
+    """native.Settings from scene.adaptive_ppm (the names match one to one)."""
+    return native.Settings(
+        photons_per_pass=settings.photons_per_pass,
+        alpha_mode=settings.alpha_mode,
+        beta=settings.beta,
+        alpha=settings.alpha,
+        alpha_min=min(settings.alpha_min, settings.alpha_max),
+        alpha_max=max(settings.alpha_min, settings.alpha_max),
+        gradient_scale=settings.gradient_scale,
+        kernel=settings.kernel,
+        initial_radius=settings.initial_radius if settings.initial_radius_mode == 'WORLD' else 0.0,
+        initial_radius_pixels=settings.initial_radius_pixels,
+        max_bounces=settings.max_bounces,
+        seed=settings.seed,
+        threads=settings.threads,
+        transparent_background=bool(transparent),
+    )
+
+
+def enabled_map_passes(view_layer):
+    layer_settings = getattr(view_layer, "adaptive_ppm", None)
+    if layer_settings is None:
+        return []
+    return [(name, method) for prop, name, method in MAP_PASSES if getattr(layer_settings, prop)]
+
+
+def _format_seconds(seconds):
+    minutes, seconds = divmod(max(seconds, 0.0), 60.0)
+    return f"{int(minutes):02d}:{seconds:05.2f}"
+
+
+class _PassRunner:
+    """Runs Renderer.run_pass() in a worker thread so the caller can poll for Esc."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+
+    def run(self, should_stop):
+        """One pass; True if it completed, False if should_stop() cancelled it."""
+        outcome = {}
+
+        def work():
+            try:
+                outcome["completed"] = self.renderer.run_pass()
+            except BaseException as error:  # re-raised in the render thread
+                outcome["error"] = error
+
+        worker = threading.Thread(target=work, name="adaptive-ppm-pass", daemon=True)
+        worker.start()
+        cancelled = False
+        while worker.is_alive():
+            worker.join(CANCEL_POLL_SECONDS)
+            if not cancelled and worker.is_alive() and should_stop():
+                self.renderer.cancel()
+                cancelled = True
+        if "error" in outcome:
+            raise outcome["error"]
+        return bool(outcome.get("completed")) and not cancelled
+
+
+class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
+    bl_idname = ENGINE_ID
+    bl_label = "Adaptive PPM"
+    bl_use_preview = False
+    bl_use_shading_nodes_custom = False  # the standard shader nodes (Principled, Diffuse, Glass, ...)
+    bl_use_postprocess = True
+
+    # Since Blender 4.4 an engine whose __init__ takes no arguments silently renders nothing.
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
+        for name, _ in enabled_map_passes(renderlayer):
+            self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
+
+    def _fail(self, message):
+        """Report a render that cannot happen: Blender shows it; scripts find it in last_render_stats."""
+        self.report({'ERROR'}, message)
+        last_render_stats["error"] = message
+
+    def render(self, depsgraph):
+        last_render_stats.clear()
+        try:
+            native = import_native()
+            exported = export_scene(depsgraph, native)
+        except ExportError as error:
+            self._fail(str(error))
+            return
+        for message in exported.report.messages():
+            self.report({'WARNING'}, message)
+
+        scene = depsgraph.scene
+        settings = scene.adaptive_ppm
+        if settings.passes == 0 and settings.time_limit <= 0.0:
+            self._fail("Adaptive PPM: set Passes or a Time Limit (both are 0)")
+            return
+        try:
+            renderer = native.Renderer(
+                native.Scene(**exported.scene_arrays),
+                native.Camera(**exported.camera_arrays),
+                native_settings(native, settings, scene.render.film_transparent))
+        except ValueError as error:
+            self._fail(f"Adaptive PPM cannot render this scene: {error}")
+            return
+        self._render_passes(renderer, depsgraph.view_layer, settings, exported)
+
+    # -- the progressive loop ---------------------------------------------------
+    def _render_passes(self, renderer, view_layer, settings, exported):
+        width, height = renderer.width, renderer.height
+        map_passes = enabled_map_passes(view_layer)
+        for name, _ in map_passes:
+            self.add_pass(name, 1, "X", layer=view_layer.name)
+        result = self.begin_result(0, 0, width, height, layer=view_layer.name)
+        if (result.resolution_x, result.resolution_y) != (width, height):
+            self._fail(f"Adaptive PPM: render result is {result.resolution_x}x"
+                       f"{result.resolution_y} but the camera region is {width}x{height}")
+            self.end_result(result, cancel=True)
+            return
+        layer = result.layers[0]
+        combined_pixels = np.zeros((height, width, 4), dtype=np.float32)
+
+        def stream():
+            renderer.image(combined_pixels, bottom_up=True)
+            layer.passes["Combined"].rect.foreach_set(combined_pixels.ravel())
+            self.update_result(result)
+
+        target_passes, time_limit = settings.passes, settings.time_limit
+        runner = _PassRunner(renderer)
+        start = time.perf_counter()
+        stream_seconds = 0.0          # total time spent streaming
+        stream_cost = 0.0             # cost of the last stream
+        last_stream = start
+        last_print = -float("inf")
+        self.update_stats("", "Adaptive PPM: exported %d objects, %d triangles in %.2f s"
+                          % (exported.object_count, exported.triangle_count, exported.seconds))
+
+        def time_is_up():
+            return time_limit > 0.0 and time.perf_counter() - start >= time_limit
+
+        def should_stop():
+            # A pass still running past the time limit is dropped only if an image exists already.
+            return self.test_break() or (renderer.passes > 0 and time_is_up())
+
+        cancelled = False
+        while True:
+            if self.test_break():
+                cancelled = True
+                break
+            if not runner.run(should_stop):
+                cancelled = self.test_break()
+                break
+            now = time.perf_counter()
+            done = (target_passes > 0 and renderer.passes >= target_passes) or time_is_up()
+            if done:
+                break
+            interval = max(settings.refresh_interval, stream_cost / STREAMING_BUDGET)
+            if renderer.passes == 1 or now - last_stream >= interval:
+                stream()
+                last_stream = time.perf_counter()
+                stream_cost = last_stream - now
+                stream_seconds += stream_cost
+            last_print = self._report_progress(renderer, target_passes, time_limit, start, last_print)
+
+        # Final image and maps: also after Esc, the image of the passes done so far.
+        stream_start = time.perf_counter()
+        for name, method in map_passes:
+            values = np.zeros((height, width), dtype=np.float32)
+            getattr(renderer, method)(values, bottom_up=True)
+            layer.passes[name].rect.foreach_set(values.ravel())
+        stream()
+        stream_seconds += time.perf_counter() - stream_start
+        self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
+        self.end_result(result)
+
+        stats = dict(renderer.stats())
+        stats.update(render_seconds=time.perf_counter() - start, streaming_seconds=stream_seconds,
+                     cancelled=cancelled, export_seconds=exported.seconds)
+        last_render_stats.clear()
+        last_render_stats.update(stats)
+        for warning in stats.get("warnings", []):
+            self.report({'WARNING'}, f"Adaptive PPM: {warning}")
+
+    def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):
+        elapsed = time.perf_counter() - start
+        passes = renderer.passes
+        fractions = []
+        remaining = []
+        if target_passes > 0:
+            fractions.append(passes / target_passes)
+            if passes:
+                remaining.append(elapsed / passes * (target_passes - passes))
+        if time_limit > 0.0:
+            fractions.append(elapsed / time_limit)
+            remaining.append(time_limit - elapsed)
+        fraction = min(max(fractions), 1.0) if fractions else 0.0
+        self.update_progress(1.0 if final else fraction)
+
+        stats = renderer.stats()
+        of_total = f"/{target_passes}" if target_passes > 0 else ""
+        info = (f"Pass {passes}{of_total} | Photons {stats.get('photons_emitted', 0):,} | "
+                f"Elapsed {_format_seconds(elapsed)} | "
+                f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'} | "
+                f"Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}")
+        memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
+        self.update_stats(memory, info)
+        now = time.perf_counter()
+        if bpy.app.background and (final or now - last_print >= PRINT_INTERVAL_SECONDS):
+            print(f"Adaptive PPM | {info}", flush=True)
+            return now
+        return last_print
+
+
+classes = (AdaptivePPMRenderEngine,)

@@ -1,0 +1,80 @@
+"""Colour helpers of the exporter: blackbody colour, luminance, image averages."""
+import numpy as np
+
+# Rec.709 / sRGB primaries, linear: luminance weights and the XYZ -> RGB matrix.
+LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722])
+_XYZ_TO_REC709 = np.array([
+    [3.2404542, -1.5371385, -0.4985314],
+    [-0.9692660, 1.8760108, 0.0415560],
+    [0.0556434, -0.2040259, 1.0572252],
+])
+
+
+def luminance(rgb):
+    return float(np.dot(LUMINANCE_WEIGHTS, np.asarray(rgb, dtype=np.float64)[:3]))
+
+
+def _piecewise_gaussian(wavelength, mean, sigma_below, sigma_above):
+    sigma = np.where(wavelength < mean, sigma_below, sigma_above)
+    return np.exp(-0.5 * ((wavelength - mean) / sigma) ** 2)
+
+
+def _cie_1931(wavelength):
+    """CIE 1931 2-degree colour matching functions, the multi-lobe Gaussian fit of
+    Wyman, Sloan and Shirley (JCGT 2013); within about 1% of the tables."""
+    g = _piecewise_gaussian
+    x = (1.056 * g(wavelength, 599.8, 37.9, 31.0) + 0.362 * g(wavelength, 442.0, 16.0, 26.7)
+         - 0.065 * g(wavelength, 501.1, 20.4, 26.2))
+    y = 0.821 * g(wavelength, 568.8, 46.9, 40.5) + 0.286 * g(wavelength, 530.9, 16.3, 31.1)
+    z = 1.217 * g(wavelength, 437.0, 11.8, 36.0) + 0.681 * g(wavelength, 459.0, 26.0, 13.8)
+    return x, y, z
+
+
+_WAVELENGTHS_NM = np.arange(360.0, 831.0, 1.0)
+_CMF = _cie_1931(_WAVELENGTHS_NM)
+
+
+def blackbody_color(temperature_kelvin):
+    """Linear Rec.709 colour of a black body, scaled to luminance 1 (as Blender's
+    Blackbody node and light temperature are).
+
+    Approximation: Planck's law integrated against the fitted CIE 1931 curves,
+    converted to Rec.709 and negative channels clipped to 0 (Blender clips
+    too, below about 1900 K blue is 0). Agrees with Blender's
+    `Light.temperature_color` within a few percent
+    from 1500 K to 12000 K (tests/blender/test_export_values.py checks it).
+    """
+    # Blender clamps the temperature to the range of its own table.
+    t = min(max(float(temperature_kelvin), 800.0), 12000.0)
+    wavelength_m = _WAVELENGTHS_NM * 1e-9
+    # Planck: spectral radiance up to a constant factor; the constant cancels in the normalisation.
+    with np.errstate(over='ignore'):
+        spectrum = 1.0 / (wavelength_m ** 5 * np.expm1(1.4387769e-2 / (wavelength_m * t)))
+    xyz = np.array([np.sum(spectrum * curve) for curve in _CMF])
+    rgb = np.maximum(_XYZ_TO_REC709 @ xyz, 0.0)
+    return rgb / max(luminance(rgb), 1e-30)
+
+
+def image_average(image, latitude_weighted=False):
+    """Mean linear RGB of an image datablock, or None if it has no pixels.
+
+    latitude_weighted: the image is an equirectangular environment, so rows are
+    weighted by the solid angle they cover (cos of latitude).
+    """
+    if image is None:
+        return None
+    width, height = image.size[:2]
+    channels = image.channels
+    if width == 0 or height == 0 or channels < 3:
+        return None
+    pixels = np.empty(width * height * channels, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(height, width, channels)[:, :, :3].astype(np.float64)
+    if not image.is_float and image.colorspace_settings.name.lower().startswith("srgb"):
+        # Byte images hold display-encoded values; average in linear light.
+        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    if latitude_weighted:
+        latitude = (np.arange(height) + 0.5) / height * np.pi - np.pi / 2
+        weights = np.cos(latitude)[:, None, None]
+        return (rgb * weights).sum(axis=(0, 1)) / (weights.sum() * width)
+    return rgb.mean(axis=(0, 1))

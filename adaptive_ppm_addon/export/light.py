@@ -1,0 +1,87 @@
+"""Lights: Blender light fields, read as they are; the engine applies the conventions.
+
+strength = color * energy * 2^exposure (times the temperature colour when
+use_temperature), the rest (normalize, radius, spot cone, area shape and size)
+goes through unchanged with the instance's world matrix.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .color import blackbody_color
+
+LIGHT_KINDS = ('POINT', 'SPOT', 'AREA', 'SUN')
+AREA_SHAPES = ('SQUARE', 'RECTANGLE', 'DISK', 'ELLIPSE')
+
+
+@dataclass
+class EngineLight:
+    name: str
+    kind: str             # 'POINT' | 'SPOT' | 'AREA' | 'SUN'
+    matrix: np.ndarray    # (4, 4) float32 world matrix, light faces local -Z
+    strength: np.ndarray  # (3,) W (W/m^2 for a sun)
+    normalize: bool
+    radius: float
+    spot_size: float
+    spot_blend: float
+    area_shape: str
+    area_size: tuple      # (size, size_y), local units
+
+
+def temperature_color(light):
+    """The light's blackbody colour (1, 1, 1 when use_temperature is off or absent)."""
+    if not getattr(light, "use_temperature", False):
+        return np.ones(3)
+    exact = getattr(light, "temperature_color", None)  # Blender's own value where it exists
+    if exact is not None:
+        return np.array(exact[:3], dtype=np.float64)
+    return blackbody_color(light.temperature)
+
+
+def light_strength(light):
+    color = np.array(light.color[:3], dtype=np.float64) * temperature_color(light)
+    return color * light.energy * 2.0 ** getattr(light, "exposure", 0.0)
+
+
+def export_light(light, matrix_world, report):
+    """EngineLight for a light datablock placed at matrix_world, or None if it emits nothing."""
+    if light.type not in LIGHT_KINDS:
+        report.approximate('Light', light.name, f"unsupported type {light.type} skipped")
+        return None
+    strength = light_strength(light)
+    if not np.isfinite(strength).all() or (strength < 0).any():
+        report.warn(f"Light '{light.name}' has an invalid strength {tuple(strength)}; skipped")
+        return None
+    if light.type == 'SUN' and getattr(light, "angle", 0.0) > 0.05:
+        report.approximate('Light', light.name, "sun angle ignored (hard shadows)")
+    if light.type == 'AREA' and getattr(light, "spread", np.pi) < np.pi - 1e-6:
+        report.approximate('Light', light.name, "area spread ignored")
+    return EngineLight(
+        name=light.name,
+        kind=light.type,
+        matrix=np.array(matrix_world, dtype=np.float32),
+        strength=strength.astype(np.float32),
+        normalize=bool(getattr(light, "normalize", True)),
+        radius=float(getattr(light, "shadow_soft_size", 0.0)) if light.type in ('POINT', 'SPOT') else 0.0,
+        spot_size=float(getattr(light, "spot_size", 0.0)),
+        spot_blend=float(getattr(light, "spot_blend", 0.0)),
+        area_shape=getattr(light, "shape", 'SQUARE'),
+        area_size=(float(getattr(light, "size", 0.0)), float(getattr(light, "size_y", 0.0))),
+    )
+
+
+def light_arrays(lights, native):
+    """Keyword arrays of native.Scene for a list of EngineLight ({} when there are none)."""
+    if not lights:
+        return {}
+    return dict(
+        light_kind=np.array([getattr(native, l.kind) for l in lights], dtype=np.int32),
+        light_matrix=np.stack([l.matrix for l in lights]).astype(np.float32),
+        light_strength=np.stack([l.strength for l in lights]).astype(np.float32),
+        light_normalize=np.array([l.normalize for l in lights], dtype=np.bool_),
+        light_radius=np.array([l.radius for l in lights], dtype=np.float32),
+        light_spot_size=np.array([l.spot_size for l in lights], dtype=np.float32),
+        light_spot_blend=np.array([l.spot_blend for l in lights], dtype=np.float32),
+        light_area_shape=np.array([getattr(native, l.area_shape) for l in lights], dtype=np.int32),
+        light_area_size=np.array([l.area_size for l in lights], dtype=np.float32),
+    )

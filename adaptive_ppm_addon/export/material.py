@@ -1,0 +1,212 @@
+"""Materials: a Blender material (its Cycles surface node tree) to one engine material.
+
+The engine has exactly three BSDFs (Lambert diffuse, ideal mirror, smooth
+glass) plus two-sided emission on top. Supported exactly (see
+BLENDER-CONVENTIONS): Diffuse BSDF, Principled BSDF, Glass BSDF, Glossy BSDF at
+roughness 0, Emission, and Add Shader of a BSDF with Emission. Anything else
+becomes the nearest of the three, noted in the ExportReport so the user gets
+one summary warning naming the material and what was approximated.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .color import blackbody_color, image_average
+from .nodes import find_input, linked_node, output_node
+
+DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
+
+
+@dataclass
+class EngineMaterial:
+    kind: str = 'DIFFUSE'                     # 'DIFFUSE' | 'MIRROR' | 'GLASS'
+    color: tuple = DEFAULT_GREY               # albedo or tint, linear RGB
+    ior: float = 1.45
+    emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
+    notes: list = field(default_factory=list)  # what was approximated
+
+
+class _MaterialReader:
+    """Walks one material's surface tree, collecting approximation notes."""
+
+    def __init__(self, material):
+        self.material = material
+        self.notes = []
+
+    def note(self, text):
+        if text not in self.notes:
+            self.notes.append(text)
+
+    # -- socket values --------------------------------------------------------
+    def color(self, node, *names, default=(0.8, 0.8, 0.8)):
+        socket = find_input(node, *names)
+        if socket is None:
+            return tuple(default)
+        source = linked_node(socket)
+        if source is None:
+            return tuple(socket.default_value)[:3]
+        source_node, _ = source
+        if source_node.type == 'BLACKBODY':
+            temperature = find_input(source_node, "Temperature")
+            if temperature is not None and not temperature.is_linked:
+                return tuple(blackbody_color(temperature.default_value))
+        if source_node.type == 'RGB':
+            return tuple(source_node.outputs[0].default_value)[:3]
+        if source_node.type == 'TEX_IMAGE':
+            average = image_average(source_node.image)
+            if average is not None:
+                self.note(f"image texture on {socket.name} replaced by its average colour")
+                return tuple(float(c) for c in average)
+        self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value")
+        return tuple(socket.default_value)[:3]
+
+    def value(self, node, *names, default=0.0):
+        socket = find_input(node, *names)
+        if socket is None:
+            return default
+        source = linked_node(socket)
+        if source is not None:
+            source_node, _ = source
+            if source_node.type == 'VALUE':
+                return float(source_node.outputs[0].default_value)
+            self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value")
+        return float(socket.default_value)
+
+    # -- shaders --------------------------------------------------------------
+    def shader(self, socket):
+        """EngineMaterial for the shader plugged into a socket."""
+        source = linked_node(socket)
+        if source is None:
+            # An output with nothing plugged in renders black in Cycles.
+            return EngineMaterial(color=(0.0, 0.0, 0.0))
+        node, _ = source
+        handler = getattr(self, "_" + node.type.lower(), None)
+        if handler is None:
+            return self._unsupported(node)
+        return handler(node)
+
+    def _bsdf_diffuse(self, node):
+        if self.value(node, "Roughness") > 0.0:
+            self.note("Diffuse roughness (Oren-Nayar) rendered as Lambert")
+        return EngineMaterial('DIFFUSE', self.color(node, "Color"))
+
+    def _bsdf_glossy(self, node):
+        roughness = self.value(node, "Roughness")
+        color = self.color(node, "Color")
+        if roughness == 0.0:
+            return EngineMaterial('MIRROR', color)
+        if roughness < 0.5:
+            self.note(f"rough Glossy (roughness {roughness:.2f}) rendered as a mirror")
+            return EngineMaterial('MIRROR', color)
+        self.note(f"rough Glossy (roughness {roughness:.2f}) rendered as diffuse")
+        return EngineMaterial('DIFFUSE', color)
+
+    _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
+
+    def _bsdf_glass(self, node):
+        if self.value(node, "Roughness") > 0.0:
+            self.note("rough glass rendered as smooth glass")
+        return EngineMaterial('GLASS', self.color(node, "Color", default=(1, 1, 1)),
+                              ior=self.value(node, "IOR", default=1.45))
+
+    def _bsdf_refraction(self, node):
+        self.note("Refraction BSDF rendered as glass with Fresnel reflection")
+        return self._bsdf_glass(node)
+
+    def _bsdf_transparent(self, node):
+        self.note("Transparent BSDF rendered as glass of IOR 1")
+        return EngineMaterial('GLASS', self.color(node, "Color", default=(1, 1, 1)), ior=1.0)
+
+    def _emission(self, node):
+        color = np.array(self.color(node, "Color", default=(1, 1, 1)))
+        strength = self.value(node, "Strength", default=1.0)
+        return EngineMaterial('DIFFUSE', (0.0, 0.0, 0.0), emission=tuple(color * strength))
+
+    def _bsdf_principled(self, node):
+        base = self.color(node, "Base Color")
+        metallic = self.value(node, "Metallic")
+        roughness = self.value(node, "Roughness", default=0.5)
+        transmission = self.value(node, "Transmission Weight", "Transmission")
+        ior = self.value(node, "IOR", default=1.45)
+        # 'Specular IOR Level' (4.0+) and 'Specular' (before) both default to 0.5 and
+        # mean "no specular layer" at 0.
+        specular = self.value(node, "Specular IOR Level", "Specular", default=0.5)
+        emission_color = np.array(self.color(node, "Emission Color", "Emission", default=(0, 0, 0)))
+        emission = tuple(emission_color * self.value(node, "Emission Strength", default=1.0))
+
+        for label, names in (("coat", ("Coat Weight", "Clearcoat")),
+                             ("sheen", ("Sheen Weight", "Sheen")),
+                             ("subsurface", ("Subsurface Weight", "Subsurface"))):
+            if self.value(node, *names) > 0.0:
+                self.note(f"Principled {label} ignored")
+
+        if transmission >= 0.5 and metallic < 0.5:
+            if transmission < 1.0:
+                self.note(f"Principled transmission {transmission:.2f} rendered as full glass")
+            if roughness > 0.0:
+                self.note("rough Principled transmission rendered as smooth glass")
+            return EngineMaterial('GLASS', base, ior=ior, emission=emission)
+        if metallic >= 0.5:
+            if metallic < 1.0:
+                self.note(f"Principled metallic {metallic:.2f} rendered as a mirror")
+            if roughness > 0.0:
+                self.note(f"Principled metallic roughness {roughness:.2f} rendered as a mirror")
+            return EngineMaterial('MIRROR', base, emission=emission)
+        if metallic > 0.0:
+            self.note(f"Principled metallic {metallic:.2f} rendered as diffuse")
+        if transmission > 0.0:
+            self.note(f"Principled transmission {transmission:.2f} rendered as diffuse")
+        if specular > 0.0:
+            self.note("Principled specular layer ignored (set Specular IOR Level 0 for exact Lambert)")
+        return EngineMaterial('DIFFUSE', base, emission=emission)
+
+    def _add_shader(self, node):
+        first, second = (self.shader(node.inputs[i]) for i in (0, 1))
+        # BSDF + Emission is exact: emission lies on top of the BSDF.
+        bsdfs = [m for m in (first, second) if any(m.color)]
+        if len(bsdfs) > 1:
+            self.note("Add Shader of two BSDFs: kept the first")
+        chosen = bsdfs[0] if bsdfs else first
+        emission = tuple(np.add(first.emission, second.emission))
+        return EngineMaterial(chosen.kind, chosen.color, chosen.ior, emission)
+
+    def _mix_shader(self, node):
+        factor = self.value(node, "Fac", default=0.5)
+        first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
+        if factor <= 0.0:
+            return first
+        if factor >= 1.0:
+            return second
+        self.note(f"Mix Shader (factor {factor:.2f}) rendered as its larger part")
+        chosen = first if factor < 0.5 else second
+        # Emission mixes linearly, so that part stays exact.
+        emission = tuple((1 - factor) * np.array(first.emission) + factor * np.array(second.emission))
+        return EngineMaterial(chosen.kind, chosen.color, chosen.ior, emission)
+
+    def _unsupported(self, node):
+        color_socket = find_input(node, "Color", "Base Color")
+        color = self.color(node, "Color", "Base Color") if color_socket is not None else DEFAULT_GREY
+        self.note(f"{node.bl_label} rendered as diffuse")
+        return EngineMaterial('DIFFUSE', color)
+
+
+def export_material(material):
+    """EngineMaterial for a Blender material (None: an empty slot, default grey)."""
+    if material is None:
+        return EngineMaterial()
+    reader = _MaterialReader(material)
+    tree = material.node_tree if getattr(material, "use_nodes", True) else None
+    output = output_node(tree, 'OUTPUT_MATERIAL')
+    if output is None:
+        # No node tree (classic materials, Blender < 5): Cycles uses the viewport colour.
+        result = EngineMaterial('DIFFUSE', tuple(material.diffuse_color)[:3])
+    else:
+        result = reader.shader(find_input(output, "Surface"))
+        for socket_name, what in (("Volume", "volume"), ("Displacement", "displacement")):
+            socket = find_input(output, socket_name)
+            if socket is not None and socket.is_linked:
+                reader.note(f"{what} ignored")
+    result.color = tuple(float(np.clip(c, 0.0, 1.0)) for c in result.color)
+    result.emission = tuple(float(max(c, 0.0)) for c in result.emission)
+    result.notes = reader.notes
+    return result

@@ -1,0 +1,174 @@
+"""The evaluated scene (a render depsgraph) to the keyword arrays of native.Scene and native.Camera.
+
+Walks `depsgraph.object_instances` once: objects, collection instances,
+geometry-nodes and particle instances each with their own world matrix;
+geometry shared by instances is read once. Fatal problems raise ExportError,
+everything else is collected in the ExportReport.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import border_crop, export_camera, render_size
+from .light import export_light, light_arrays
+from .material import export_material
+from .mesh import MESH_LIKE_TYPES, is_degenerate_matrix, read_mesh, transform_to_world
+from .report import ExportError, ExportReport
+from .world import export_world
+
+
+@dataclass
+class ExportedScene:
+    scene_arrays: dict              # keywords of native.Scene
+    camera_arrays: dict             # keywords of native.Camera
+    report: ExportReport
+    object_count: int = 0           # mesh instances placed
+    triangle_count: int = 0
+    light_count: int = 0            # light objects (emissive meshes and world not counted)
+    has_emission: bool = False      # emissive materials or a non-black world
+    seconds: float = 0.0
+    material_names: list = field(default_factory=list)
+
+
+class _MaterialTable:
+    """Engine materials in order of first use; one entry per Blender material."""
+
+    def __init__(self, report):
+        self.report = report
+        self.index_of = {}
+        self.entries = []
+        self.names = []
+
+    def index(self, material):
+        key = None if material is None else material.original.name_full
+        if key not in self.index_of:
+            entry = export_material(material)
+            for note in entry.notes:
+                self.report.approximate('Material', key, note)
+            self.index_of[key] = len(self.entries)
+            self.entries.append(entry)
+            self.names.append(key or "(no material)")
+        return self.index_of[key]
+
+    def arrays(self, native):
+        if not self.entries:
+            self.index(None)
+        return dict(
+            material_kind=np.array([getattr(native, m.kind) for m in self.entries], dtype=np.int32),
+            material_color=np.array([m.color for m in self.entries], dtype=np.float32),
+            material_ior=np.array([m.ior for m in self.entries], dtype=np.float32),
+            material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
+        )
+
+
+def _geometry_key(obj):
+    """Instances of the same evaluated geometry share this key (their data is the same block)."""
+    data = obj.data
+    return data.as_pointer() if data is not None else obj.original.as_pointer()
+
+
+def _read_object_mesh(obj):
+    mesh = obj.to_mesh()
+    try:
+        return read_mesh(mesh) if mesh is not None else None
+    finally:
+        obj.to_mesh_clear()
+
+
+def _flat_corner_normals(positions, triangles):
+    """(m, 3, 3) geometric normals of flat triangles, repeated at the three corners."""
+    corners = positions[triangles]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), np.float32(1e-30))
+    return np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
+
+
+def export_scene(depsgraph, native):
+    """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module."""
+    start = time.perf_counter()
+    scene = depsgraph.scene
+    report = ExportReport()
+    materials = _MaterialTable(report)
+    geometry_cache = {}
+    parts = []            # (world positions, object-local triangle indices, triangle material, world normals)
+    lights = []
+    object_count = 0
+
+    for instance in depsgraph.object_instances:
+        obj = instance.object
+        if not instance.show_self:
+            continue
+        if obj.type == 'LIGHT':
+            if obj.data.type != 'POINT' and is_degenerate_matrix(instance.matrix_world):
+                report.warn(f"Light '{obj.name}' has a zero scale; skipped")
+                continue
+            light = export_light(obj.data, instance.matrix_world, report)
+            if light is not None:
+                lights.append(light)
+            continue
+        if obj.type not in MESH_LIKE_TYPES:
+            continue
+        matrix = np.array(instance.matrix_world, dtype=np.float64)
+        if is_degenerate_matrix(matrix):
+            report.warn(f"Object '{obj.name}' has a zero scale; skipped")
+            continue
+        key = _geometry_key(obj)
+        if key not in geometry_cache:
+            arrays = _read_object_mesh(obj)
+            geometry_cache[key] = arrays
+            if arrays is not None and arrays.non_finite_vertices:
+                report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
+                            "NaN or infinite coordinates; their faces were left out")
+        arrays = geometry_cache[key]
+        if arrays is None or len(arrays.triangles) == 0:
+            continue
+        slots = [slot.material for slot in obj.material_slots] or [None]
+        slot_to_material = np.array([materials.index(m) for m in slots], dtype=np.uint32)
+        triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
+        positions, normals = transform_to_world(arrays, matrix)
+        parts.append((positions, arrays.triangles, triangle_material, normals))
+        object_count += 1
+
+    camera_object = scene.camera
+    if camera_object is not None:
+        camera_object = camera_object.evaluated_get(depsgraph)
+    width, height = render_size(scene.render)
+    camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
+
+    if not parts:
+        raise ExportError("Nothing to render: the view layer has no visible mesh, curve, surface, "
+                          "metaball or text object")
+
+    vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
+    scene_arrays = dict(
+        positions=np.concatenate([p[0] for p in parts]),
+        triangles=np.concatenate([p[1] + offset for p, offset in zip(parts, vertex_offsets)]),
+        triangle_material=np.concatenate([p[2] for p in parts]),
+    )
+    if any(p[3] is not None for p in parts):
+        # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
+        scene_arrays["corner_normals"] = np.concatenate([
+            normals if normals is not None else _flat_corner_normals(positions, triangles)
+            for positions, triangles, _, normals in parts])
+    scene_arrays.update(materials.arrays(native))
+    scene_arrays.update(light_arrays(lights, native))
+    world_color = export_world(scene.world, report)
+    scene_arrays["world_color"] = world_color
+
+    emissive_material = (scene_arrays["material_emission"] > 0).any(axis=1)
+    has_emission = bool(emissive_material[scene_arrays["triangle_material"]].any() or (world_color > 0).any())
+    if not lights and not has_emission:
+        report.warn("The scene has no light (no lights, emissive materials or world): the image will be black")
+
+    return ExportedScene(
+        scene_arrays=scene_arrays,
+        camera_arrays=camera_arrays,
+        report=report,
+        object_count=object_count,
+        triangle_count=len(scene_arrays["triangles"]),
+        light_count=len(lights),
+        has_emission=has_emission,
+        seconds=time.perf_counter() - start,
+        material_names=list(materials.names),
+    )

@@ -1,0 +1,52 @@
+"""Finding the native engine (adaptive_ppm_native) from inside Blender.
+
+Installed as an extension, its wheel is on sys.path already. A classic add-on
+run from a source checkout (`blender -b -P adaptive_ppm_addon/headless.py`)
+may sit in a Blender whose Python lacks it and numpy: then the checkout's
+virtual environment is appended to sys.path (appended, so Blender's own
+packages keep precedence), or the folder named by ADAPTIVE_PPM_SITE_PACKAGES.
+"""
+import os
+import sys
+from pathlib import Path
+
+from .export.report import ExportError
+
+
+def _candidate_site_packages():
+    configured = os.environ.get("ADAPTIVE_PPM_SITE_PACKAGES")
+    if configured:
+        yield Path(configured)
+    checkout = Path(__file__).resolve().parent.parent
+    version = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    yield checkout / ".venv" / "lib" / version / "site-packages"
+
+
+def add_fallback_paths():
+    """Append site-packages folders that provide the engine (only when it is not importable)."""
+    try:
+        import adaptive_ppm_native  # noqa: F401
+        return
+    except ImportError:
+        pass
+    for folder in _candidate_site_packages():
+        if (folder / "adaptive_ppm_native").is_dir() and str(folder) not in sys.path:
+            sys.path.append(str(folder))
+
+
+def import_native():
+    """The adaptive_ppm_native module, or ExportError telling the user how to install it."""
+    try:
+        import adaptive_ppm_native
+        return adaptive_ppm_native
+    except ImportError:
+        pass
+    add_fallback_paths()
+    try:
+        import adaptive_ppm_native
+        return adaptive_ppm_native
+    except ImportError as error:
+        raise ExportError(
+            "The Adaptive PPM native engine (adaptive_ppm_native) is not available in this Blender's "
+            f"Python {sys.version_info.major}.{sys.version_info.minor}: install the extension zip, or set "
+            f"ADAPTIVE_PPM_SITE_PACKAGES to a site-packages folder that has it ({error})") from error

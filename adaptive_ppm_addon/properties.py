@@ -1,0 +1,169 @@
+"""Settings of the Adaptive PPM engine: `scene.adaptive_ppm` and `view_layer.adaptive_ppm`.
+
+`scene.adaptive_ppm` is the scripting API (like `scene.cycles`): the names
+below stay stable. Each tooltip says what the setting trades.
+"""
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
+
+
+class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
+    # -- Sampling -------------------------------------------------------------
+    beta: FloatProperty(
+        name="Beta",
+        description=(
+            "Strength of the per-pixel adaptive alpha. Larger: smoother flat regions, with "
+            "sharp detail kept only where light changes fast (shadow edges, caustics). "
+            "0 = standard progressive photon mapping with alpha 0.5"
+        ),
+        default=0.7, min=0.0, soft_max=10.0, precision=3,
+    )
+    alpha_mode: EnumProperty(
+        name="Alpha",
+        description="How each pixel's radius shrinks from pass to pass",
+        items=(
+            ('ADAPTIVE', "Adaptive", "Per-pixel alpha from the relative radiance gradient and Beta "
+             "(Fu and Jensen)"),
+            ('FIXED', "Fixed", "One alpha for every pixel (standard progressive photon mapping)"),
+        ),
+        default='ADAPTIVE',
+    )
+    alpha: FloatProperty(
+        name="Alpha",
+        description=(
+            "Fraction of new photons kept per pass. Near 1: radius shrinks slowly (smooth, "
+            "biased longer); near 0: shrinks fast (sharp, noisy). 2/3 minimises the error "
+            "asymptotically"
+        ),
+        default=2.0 / 3.0, min=0.01, max=0.99, precision=3,
+    )
+    alpha_min: FloatProperty(
+        name="Alpha Min",
+        description="Lower clamp of the adaptive alpha: lower lets detail pixels sharpen faster, "
+                    "but their noise falls more slowly",
+        default=0.05, min=0.001, max=0.999, precision=3,
+    )
+    alpha_max: FloatProperty(
+        name="Alpha Max",
+        description="Upper clamp of the adaptive alpha: higher keeps flat regions smoother, "
+                    "but their bias falls more slowly",
+        default=0.95, min=0.001, max=0.999, precision=3,
+    )
+    photons_per_pass: IntProperty(
+        name="Photons per Pass",
+        description="Photons emitted in each pass. More: fewer, longer passes and less noise per pass; "
+                    "fewer: the image refreshes more often",
+        default=100000, min=1, soft_max=10000000,
+    )
+    passes: IntProperty(
+        name="Passes",
+        description="Number of passes to render (0 = until the time limit)",
+        default=64, min=0, soft_max=100000,
+    )
+    time_limit: FloatProperty(
+        name="Time Limit",
+        description="Stop after this many seconds (0 = no limit). With Passes also set, "
+                    "whichever comes first stops the render",
+        default=0.0, min=0.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
+    )
+    # -- Radius ---------------------------------------------------------------
+    initial_radius_mode: EnumProperty(
+        name="Initial Radius",
+        items=(
+            ('AUTO', "Automatic", "From each pixel's footprint at its first visible point"),
+            ('WORLD', "World", "One radius in scene units for every pixel"),
+        ),
+        default='AUTO',
+    )
+    initial_radius: FloatProperty(
+        name="Radius",
+        description="Initial gather radius in scene units. Larger: smoother early passes and more bias; "
+                    "smaller: noisy early passes",
+        default=0.05, min=1e-9, soft_max=10.0, subtype='DISTANCE', unit='LENGTH', precision=4,
+    )
+    initial_radius_pixels: FloatProperty(
+        name="Footprint",
+        description="Automatic initial radius as a multiple of the pixel footprint. Larger: smoother "
+                    "early passes and more bias",
+        default=2.0, min=0.01, soft_max=50.0,
+    )
+    # -- Advanced -------------------------------------------------------------
+    max_bounces: IntProperty(
+        name="Max Bounces",
+        description="Depth limit of camera paths (mirror, glass) and photon paths. More: correct deep "
+                    "caustics and inter-reflection at more cost per pass",
+        default=8, min=1, max=1024,
+    )
+    kernel: EnumProperty(
+        name="Kernel",
+        description="Density estimation kernel",
+        items=(
+            ('EPANECHNIKOV', "Epanechnikov", "Lowest variance of the radiance for a given radius"),
+            ('BIWEIGHT', "Biweight", "Smoother falloff; a less noisy gradient, slightly more noise"),
+        ),
+        default='EPANECHNIKOV',
+    )
+    gradient_scale: EnumProperty(
+        name="Gradient",
+        description="Which relative gradient drives the adaptive alpha",
+        items=(
+            ('PAPER', "Paper", "s = |grad L| / L (1/length): Beta depends on the scene's scale"),
+            ('DIMENSIONLESS', "Dimensionless", "s times the pixel's radius: Beta means the same "
+             "in a scene modelled in millimetres or kilometres"),
+        ),
+        default='PAPER',
+    )
+    seed: IntProperty(
+        name="Seed",
+        description="Seed of the photon and camera sequences; the same seed gives the same image "
+                    "for any number of threads",
+        default=0, min=0,
+    )
+    threads: IntProperty(
+        name="Threads",
+        description="Render threads (0 = all cores)",
+        default=0, min=0, max=1024,
+    )
+    refresh_interval: FloatProperty(
+        name="Refresh Interval",
+        description=(
+            "Least time between image updates while rendering. 0 = after every pass, as long as "
+            "updating stays under 5% of render time (very short passes are then grouped)"
+        ),
+        default=0.0, min=0.0, soft_max=60.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
+    )
+
+    @classmethod
+    def register(cls):
+        bpy.types.Scene.adaptive_ppm = PointerProperty(
+            name="Adaptive PPM Settings", description="Adaptive PPM render settings", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Scene.adaptive_ppm
+
+
+class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
+    """Which per-pixel maps of the engine become render passes."""
+    use_pass_alpha: BoolProperty(
+        name="Adaptive Alpha", default=False,
+        description="The last alpha of each pixel (how fast its radius shrinks)")
+    use_pass_radius: BoolProperty(
+        name="Radius", default=False, description="Each pixel's current gather radius, scene units")
+    use_pass_gradient: BoolProperty(
+        name="Relative Gradient", default=False,
+        description="The relative radiance gradient s that drives the adaptive alpha")
+    use_pass_photon_count: BoolProperty(
+        name="Photon Count", default=False, description="Each pixel's accumulated photon count N")
+
+    @classmethod
+    def register(cls):
+        bpy.types.ViewLayer.adaptive_ppm = PointerProperty(
+            name="Adaptive PPM Passes", description="Adaptive PPM render passes", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.ViewLayer.adaptive_ppm
+
+
+classes = (AdaptivePPMSceneSettings, AdaptivePPMViewLayerSettings)

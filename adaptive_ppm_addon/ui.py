@@ -1,0 +1,201 @@
+"""Panels of the Adaptive PPM engine, laid out like Cycles' (sampling first, advanced collapsed),
+and the built-in panels that stay visible for it."""
+import bpy
+
+from .engine import ENGINE_ID
+
+
+class _EnginePanel:
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    COMPAT_ENGINES = {ENGINE_ID}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+
+class RENDER_PT_adaptive_ppm_sampling(_EnginePanel, bpy.types.Panel):
+    bl_label = "Sampling"
+    bl_context = "render"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.adaptive_ppm
+
+        layout.prop(settings, "alpha_mode", expand=True)
+        column = layout.column()
+        if settings.alpha_mode == 'ADAPTIVE':
+            column.scale_y = 1.2  # beta is the setting of this engine: make it prominent
+            column.prop(settings, "beta")
+        else:
+            column.prop(settings, "alpha")
+
+        column = layout.column(align=True)
+        column.prop(settings, "passes")
+        column.prop(settings, "time_limit")
+        layout.prop(settings, "photons_per_pass")
+
+
+class RENDER_PT_adaptive_ppm_radius(_EnginePanel, bpy.types.Panel):
+    bl_label = "Initial Radius"
+    bl_context = "render"
+    bl_parent_id = "RENDER_PT_adaptive_ppm_sampling"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.adaptive_ppm
+        layout.prop(settings, "initial_radius_mode", text="Mode")
+        if settings.initial_radius_mode == 'WORLD':
+            layout.prop(settings, "initial_radius")
+        else:
+            layout.prop(settings, "initial_radius_pixels")
+
+
+class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
+    bl_label = "Advanced"
+    bl_context = "render"
+    bl_parent_id = "RENDER_PT_adaptive_ppm_sampling"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.adaptive_ppm
+
+        column = layout.column(align=True)
+        column.active = settings.alpha_mode == 'ADAPTIVE'
+        column.prop(settings, "alpha_min", text="Alpha Min")
+        column.prop(settings, "alpha_max", text="Max")
+        column = layout.column()
+        column.active = settings.alpha_mode == 'ADAPTIVE'
+        column.prop(settings, "gradient_scale")
+        layout.prop(settings, "kernel")
+        layout.prop(settings, "max_bounces")
+        layout.prop(settings, "seed")
+        layout.prop(settings, "threads")
+        layout.prop(settings, "refresh_interval")
+
+
+class RENDER_PT_adaptive_ppm_film(_EnginePanel, bpy.types.Panel):
+    bl_label = "Film"
+    bl_context = "render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(context.scene.render, "film_transparent", text="Transparent")
+
+
+class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
+    bl_label = "Adaptive PPM Passes"
+    bl_context = "view_layer"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layer_settings = context.view_layer.adaptive_ppm
+        column = layout.column(heading="Include", align=True)
+        for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):
+            column.prop(layer_settings, prop)
+
+
+class DATA_PT_adaptive_ppm_light(_EnginePanel, bpy.types.Panel):
+    bl_label = "Light"
+    bl_context = "data"
+
+    @classmethod
+    def poll(cls, context):
+        return context.light is not None and super().poll(context)
+
+    def draw(self, context):
+        layout = self.layout
+        light = context.light
+        layout.row().prop(light, "type", expand=True)
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+
+        column = layout.column()
+        if hasattr(light, "use_temperature"):  # Blender 4.5+
+            row = column.row(align=True, heading="Temperature")
+            row.prop(light, "use_temperature", text="")
+            sub = row.row()
+            sub.active = light.use_temperature
+            sub.prop(light, "temperature", text="")
+        column.prop(light, "color")
+        column.prop(light, "energy")
+        for optional in ("exposure", "normalize"):  # Blender 4.0+
+            if hasattr(light, optional):
+                column.prop(light, optional)
+
+        column = layout.column()
+        if light.type in {'POINT', 'SPOT'}:
+            column.prop(light, "shadow_soft_size", text="Radius")
+        elif light.type == 'AREA':
+            column.prop(light, "shape")
+            sub = column.column(align=True)
+            if light.shape in {'SQUARE', 'DISK'}:
+                sub.prop(light, "size")
+            else:
+                sub.prop(light, "size", text="Size X")
+                sub.prop(light, "size_y", text="Y")
+
+
+classes = (
+    RENDER_PT_adaptive_ppm_sampling,
+    RENDER_PT_adaptive_ppm_radius,
+    RENDER_PT_adaptive_ppm_advanced,
+    RENDER_PT_adaptive_ppm_film,
+    VIEWLAYER_PT_adaptive_ppm_passes,
+    DATA_PT_adaptive_ppm_light,
+)
+
+# Built-in panels shown for this engine besides the engine-agnostic ones (those that list
+# 'BLENDER_RENDER'): the node-tree surface panels of materials and the world.
+_EXTRA_BUILTIN_PANELS = (
+    "EEVEE_MATERIAL_PT_context_material",
+    "EEVEE_MATERIAL_PT_surface",
+    "EEVEE_WORLD_PT_surface",
+    "DATA_PT_camera_dof",
+    "DATA_PT_camera_dof_aperture",
+)
+# Engine-agnostic panels replaced by ours, and kinds that need features this engine lacks
+# (preview renders, Freestyle lines, grease pencil, legacy textures).
+_REPLACED_PANELS = {"DATA_PT_light"}
+_UNSUPPORTED_PANEL_WORDS = ("_PT_preview", "freestyle", "gpencil", "grease_pencil", "TEXTURE_PT_")
+
+_panels_added_to = []
+
+
+def _builtin_panels():
+    for panel in bpy.types.Panel.__subclasses__():
+        engines = getattr(panel, "COMPAT_ENGINES", None)
+        name = panel.__name__
+        if not isinstance(engines, set) or name in _REPLACED_PANELS:
+            continue
+        if any(word in name for word in _UNSUPPORTED_PANEL_WORDS):
+            continue
+        if 'BLENDER_RENDER' in engines or name in _EXTRA_BUILTIN_PANELS:
+            yield panel
+
+
+def add_builtin_panels():
+    """Add the engine to the built-in panels' COMPAT_ENGINES (format, output, frame range,
+    colour management, camera and depth of field, light, world, material, ...)."""
+    for panel in _builtin_panels():
+        if ENGINE_ID not in panel.COMPAT_ENGINES:
+            panel.COMPAT_ENGINES.add(ENGINE_ID)
+            _panels_added_to.append(panel)
+
+
+def remove_builtin_panels():
+    while _panels_added_to:
+        _panels_added_to.pop().COMPAT_ENGINES.discard(ENGINE_ID)
