@@ -164,40 +164,40 @@ class SceneSpec:
 
     def native_scene_arrays(self) -> dict[str, np.ndarray]:
         """Keyword arrays of adaptive_ppm_native.Scene."""
-        from . import _core
+        import adaptive_ppm_native as native
 
         arrays = self.mesh_arrays()
         m = self.materials
-        arrays["material_kind"] = np.array([getattr(_core, x.kind) for x in m], dtype=np.int32)
+        arrays["material_kind"] = np.array([getattr(native, x.kind) for x in m], dtype=np.int32)
         arrays["material_color"] = np.array([x.color for x in m], dtype=np.float32).reshape(-1, 3)
         arrays["material_ior"] = np.array([x.ior for x in m], dtype=np.float32)
         arrays["material_emission"] = np.array([x.emission for x in m], dtype=np.float32).reshape(-1, 3)
         if self.lights:
             lights = self.lights
-            arrays["light_kind"] = np.array([getattr(_core, x.kind) for x in lights], dtype=np.int32)
+            arrays["light_kind"] = np.array([getattr(native, x.kind) for x in lights], dtype=np.int32)
             arrays["light_matrix"] = np.array([x.matrix for x in lights], dtype=np.float32)
             arrays["light_strength"] = np.array([x.strength for x in lights], dtype=np.float32)
             arrays["light_normalize"] = np.array([x.normalize for x in lights], dtype=np.bool_)
             arrays["light_radius"] = np.array([x.radius for x in lights], dtype=np.float32)
             arrays["light_spot_size"] = np.array([x.spot_size for x in lights], dtype=np.float32)
             arrays["light_spot_blend"] = np.array([x.spot_blend for x in lights], dtype=np.float32)
-            arrays["light_area_shape"] = np.array([getattr(_core, x.shape) for x in lights], dtype=np.int32)
+            arrays["light_area_shape"] = np.array([getattr(native, x.shape) for x in lights], dtype=np.int32)
             arrays["light_area_size"] = np.array([x.area_size for x in lights], dtype=np.float32)
         arrays["world_color"] = np.asarray(self.world_color, dtype=np.float32)
         return arrays
 
     def native_scene(self):
         """The engine's validated scene (adaptive_ppm_native.Scene)."""
-        from . import _core
+        import adaptive_ppm_native as native
 
-        return _core.Scene(**self.native_scene_arrays())
+        return native.Scene(**self.native_scene_arrays())
 
     def native_camera(self, width: int, height: int, crop: Optional[tuple[int, int, int, int]] = None):
         """The engine's camera at width x height pixels; crop = (x_min, y_min, x_max, y_max), row 0 = top."""
-        from . import _core
+        import adaptive_ppm_native as native
 
         c = self.camera
-        return _core.Camera(
+        return native.Camera(
             matrix_world=np.asarray(c.matrix_world, dtype=np.float32),
             resolution=(int(width), int(height)),
             lens=float(c.lens),
