@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.18)
+project(adaptive_ppm_native LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+find_package(embree 3.13 REQUIRED)
+find_package(TBB REQUIRED)
+
+# ADAPTIVE_PPM_SANITIZE=ON: AddressSanitizer + UndefinedBehaviorSanitizer build
+# (see the README for running the test suite under it).
+option(ADAPTIVE_PPM_SANITIZE "Build with ASan and UBSan" OFF)
+
+nanobind_add_module(_core NB_STATIC
+  src/bindings.cpp
+  src/camera.cpp
+  src/camera_pass.cpp
+  src/embree_scene.cpp
+  src/lights.cpp
+  src/photon_map.cpp
+  src/photon_pass.cpp
+  src/progressive_statistics.cpp
+  src/renderer.cpp
+  src/scene.cpp
+  src/settings.cpp)
+target_compile_options(_core PRIVATE -Wall -Wextra)
+target_link_libraries(_core PRIVATE embree TBB::tbb)
+if(ADAPTIVE_PPM_SANITIZE)
+  target_compile_options(_core PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(_core PRIVATE -fsanitize=address,undefined)
+endif()
+
+install(TARGETS _core LIBRARY DESTINATION adaptive_ppm_native)

@@ -1,0 +1,154 @@
+"""Type stubs of the native engine (adaptive_ppm_native._core).
+
+All arrays are numpy arrays; shapes are given in the docstrings. Light, camera
+and material parameters are in Blender's terms (see shared BLENDER-CONVENTIONS):
+the engine applies the conventions, so an exporter only reads fields.
+"""
+from typing import Optional
+import numpy as np
+from numpy.typing import NDArray
+
+# Material kinds (material_kind values).
+DIFFUSE: int  # Lambert, f = color / pi
+MIRROR: int   # ideal mirror tinted by color
+GLASS: int    # smooth dielectric with Fresnel, tinted by color, index material_ior
+
+# Light kinds (light_kind values).
+POINT: int
+SPOT: int
+AREA: int
+SUN: int
+
+# Area light shapes (light_area_shape values).
+SQUARE: int
+RECTANGLE: int
+DISK: int
+ELLIPSE: int
+
+class Scene:
+    """A validated scene with its Embree acceleration structure.
+
+    Raises ValueError naming the array and the first bad index for NaN or
+    infinite values, indices out of range, negative or NaN light strength,
+    wrong shapes. Zero-area triangles are dropped and counted.
+    """
+    def __init__(
+        self,
+        *,
+        positions: NDArray[np.float32],          # (n, 3) world space
+        triangles: NDArray[np.uint32],           # (m, 3) vertex indices
+        triangle_material: NDArray[np.uint32],   # (m,) index into the material arrays
+        corner_normals: Optional[NDArray[np.float32]] = None,  # (m, 3, 3) shading normals per corner
+        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS
+        material_color: NDArray[np.float32],     # (k, 3) albedo (diffuse) or tint (mirror, glass)
+        material_ior: Optional[NDArray[np.float32]] = None,       # (k,) default 1.45
+        material_emission: Optional[NDArray[np.float32]] = None,  # (k, 3) radiance, two-sided, added on top
+        light_kind: Optional[NDArray[np.int32]] = None,           # (l,) POINT / SPOT / AREA / SUN
+        light_matrix: Optional[NDArray[np.float32]] = None,       # (l, 4, 4) world matrix; lights face local -Z
+        light_strength: Optional[NDArray[np.float32]] = None,     # (l, 3) color * energy * 2^exposure (W; W/m^2 for sun)
+        light_normalize: Optional[NDArray[np.bool_]] = None,      # (l,) Blender's light.normalize, default True
+        light_radius: Optional[NDArray[np.float32]] = None,       # (l,) point/spot sphere radius (0 = point)
+        light_spot_size: Optional[NDArray[np.float32]] = None,    # (l,) full cone angle, radians
+        light_spot_blend: Optional[NDArray[np.float32]] = None,   # (l,) 0..1
+        light_area_shape: Optional[NDArray[np.int32]] = None,     # (l,) SQUARE / RECTANGLE / DISK / ELLIPSE
+        light_area_size: Optional[NDArray[np.float32]] = None,    # (l, 2) size, size_y (local units; matrix scale applies)
+        world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
+    ) -> None: ...
+    @property
+    def triangle_count(self) -> int: ...
+    @property
+    def dropped_triangles(self) -> int: ...  # zero-area triangles removed
+    @property
+    def light_count(self) -> int: ...        # lights + emissive triangles + world (if non-black)
+    @property
+    def total_power(self) -> float: ...      # luminance of all emitted power, W
+    def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+        """Closest hits of rays (n,3),(n,3): distances (inf for a miss) and original triangle indices (-1)."""
+    def sample_photons(self, count: int, seed: int = 0) -> dict[str, NDArray]:
+        """Emits `count` photons as the photon pass does: 'origin' (n,3), 'direction' (n,3),
+        'power' (n,3) (power of one photon, W, before division by the number emitted),
+        'source' (n,) index of the emitter (lights first in input order, then emissive triangles, then world)."""
+
+class Camera:
+    def __init__(
+        self,
+        *,
+        matrix_world: NDArray[np.float32],   # (4, 4) camera looks along local -Z, up is local +Y
+        resolution: tuple[int, int],         # (width, height) in pixels, after resolution percentage
+        projection: str = "PERSPECTIVE",     # or "ORTHOGRAPHIC"
+        lens: float = 50.0,                  # focal length, mm
+        sensor_width: float = 36.0,          # mm
+        sensor_height: float = 24.0,         # mm
+        sensor_fit: str = "AUTO",            # "AUTO", "HORIZONTAL", "VERTICAL"
+        ortho_scale: float = 6.0,            # extent of the fitted dimension, world units
+        shift_x: float = 0.0,                # fractions of the fitted dimension
+        shift_y: float = 0.0,
+        clip_start: float = 0.1,             # planar depth
+        clip_end: float = 1000.0,
+        pixel_aspect: tuple[float, float] = (1.0, 1.0),
+        crop: Optional[tuple[int, int, int, int]] = None,  # (x_min, y_min, x_max, y_max) pixels, row 0 = top, max exclusive
+        aperture_radius: float = 0.0,        # thin-lens depth of field when > 0, world units
+        focus_distance: float = 10.0,        # world units along the view axis
+    ) -> None: ...
+    @property
+    def width(self) -> int: ...   # of the rendered region (crop)
+    @property
+    def height(self) -> int: ...
+    def generate_rays(self, u: NDArray[np.float32], v: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Ray origins and unit directions for film positions u, v in pixels of the full frame (row 0 = top), pinhole centre of lens."""
+
+class Settings:
+    """Render settings; construct with keywords, e.g. Settings(beta=0.7, photons_per_pass=100000)."""
+    def __init__(self, **kwargs) -> None: ...
+    photons_per_pass: int        # 100000
+    alpha_mode: str              # "ADAPTIVE" (per-pixel alpha from beta) or "FIXED" (alpha)
+    beta: float                  # 0.7; 0 = standard PPM with alpha 0.5
+    alpha: float                 # 0.6666667, used when alpha_mode == "FIXED"
+    alpha_min: float             # 0.05, clamp of the adaptive alpha
+    alpha_max: float             # 0.95
+    gradient_scale: str          # "PAPER" (s = |grad L| / L) or "DIMENSIONLESS" (s * R)
+    kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
+    initial_radius: float        # 0 = automatic from the pixel footprint; > 0 world units
+    initial_radius_pixels: float # 2.0, footprint multiple for the automatic radius
+    max_bounces: int             # 8, camera path (mirror/glass) and photon path depth
+    seed: int                    # 0
+    threads: int                 # 0 = all cores
+    transparent_background: bool # False; True: background alpha 0 (film_transparent)
+
+class Renderer:
+    """Progressive photon mapping with per-pixel statistics (SPPM)."""
+    def __init__(self, scene: Scene, camera: Camera, settings: Settings) -> None: ...
+    def run_pass(self) -> bool:
+        """One camera pass + photon pass + statistics update. Releases the GIL.
+        Returns False if cancel() stopped it (the pass is then discarded)."""
+    def cancel(self) -> None:
+        """Thread-safe: makes a running run_pass() return early."""
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def passes(self) -> int: ...
+    def image(self, out: NDArray[np.float32], bottom_up: bool = False) -> None:
+        """RGBA (height, width, 4) float32, premultiplied, scene-linear; row 0 = top unless bottom_up."""
+    def alpha(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) last alpha per pixel
+    def radius(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...        # (h, w) current radius
+    def s(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...             # (h, w) relative gradient (as used for alpha)
+    def photon_count(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) accumulated N
+    def stats(self) -> dict:
+        """passes, photons_emitted, mu, mean_alpha, seconds per stage ('camera', 'photons', 'grid', 'gather',
+        'update'), photon_segments, state_bytes, state_bytes_per_pixel, has_light, warnings (list of str)."""
+
+def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
+                      kernel: str = "EPANECHNIKOV") -> tuple[float, NDArray[np.float64]]:
+    """The engine's kernel estimator on a synthetic photon set: offsets (n,2) photon minus point in the
+    tangent plane, weights (n,). Returns (density, gradient (2,)) = (sum w K, sum w grad K)."""
+
+def sample_cosine_hemisphere(count: int, seed: int = 0) -> NDArray[np.float64]:
+    """Directions (n,3) about +Z as the diffuse BSDF samples them."""
+
+def sample_glass(cos_theta: float, ior: float, count: int, seed: int = 0) -> NDArray[np.bool_]:
+    """For an incoming direction at cos_theta (>0: from outside), True where the glass sampler chose reflection."""
+
+def fresnel_dielectric(cos_theta: float, ior: float) -> float:
+    """Unpolarized Fresnel reflectance."""

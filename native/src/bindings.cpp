@@ -1,0 +1,423 @@
+// Python bindings (nanobind): adaptive_ppm_native._core. Shapes and dtypes are
+// normalised by the Python package (__init__.py) before they reach here; the
+// checks below guard the C++ side against a direct caller.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "bsdf.h"
+#include "camera.h"
+#include "kernels.h"
+#include "photon_pass.h"
+#include "renderer.h"
+#include "scene.h"
+#include "settings.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace appm;
+
+namespace {
+
+template <typename T>
+using Array = nb::ndarray<const T, nb::c_contig, nb::device::cpu>;
+template <typename T>
+using OutArray = nb::ndarray<T, nb::c_contig, nb::device::cpu>;
+
+// Checks rows x width of an array and returns its rows.
+template <typename T>
+size_t rows_of(const char* name, const Array<T>& a, std::initializer_list<size_t> trailing) {
+    if (a.ndim() != 1 + trailing.size())
+        throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(1 + trailing.size()) +
+                                    " dimensions, got " + std::to_string(a.ndim()));
+    size_t axis = 1;
+    for (size_t t : trailing) {
+        if (a.shape(axis) != t)
+            throw std::invalid_argument(std::string(name) + ": axis " + std::to_string(axis) + " must have size " +
+                                        std::to_string(t) + ", got " + std::to_string(a.shape(axis)));
+        ++axis;
+    }
+    return a.shape(0);
+}
+
+template <typename T>
+void require_rows(const char* name, const Array<T>& a, size_t rows, std::initializer_list<size_t> trailing) {
+    size_t got = rows_of(name, a, trailing);
+    if (got != rows)
+        throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(rows) + " rows, got " +
+                                    std::to_string(got));
+}
+
+template <typename T>
+nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& values, std::initializer_list<size_t> shape) {
+    auto* heap = new std::vector<T>(std::move(values));
+    nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+    return nb::ndarray<nb::numpy, T>(heap->data(), shape.size(), shape.begin(), owner);
+}
+
+void require_output(const char* what, const OutArray<float>& out, size_t height, size_t width, size_t channels) {
+    bool ok = channels == 0 ? (out.ndim() == 2 && out.shape(0) == height && out.shape(1) == width)
+                            : (out.ndim() == 3 && out.shape(0) == height && out.shape(1) == width &&
+                               out.shape(2) == channels);
+    if (!ok)
+        throw std::invalid_argument(std::string(what) + ": out must be a C-contiguous float32 array of shape (" +
+                                    std::to_string(height) + ", " + std::to_string(width) +
+                                    (channels ? ", " + std::to_string(channels) : std::string()) + ")");
+}
+
+KernelKind parse_kernel(const std::string& name) {
+    if (name == "EPANECHNIKOV") return KernelKind::Epanechnikov;
+    if (name == "BIWEIGHT") return KernelKind::Biweight;
+    throw std::invalid_argument("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + name + "'");
+}
+
+nb::dict stage_dict(const StageTimes& t) {
+    nb::dict d;
+    d["camera"] = t.camera;
+    d["photons"] = t.photons;
+    d["grid"] = t.grid;
+    d["gather"] = t.gather;
+    d["update"] = t.update;
+    d["total"] = t.total();
+    return d;
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+    m.doc() = "Adaptive progressive photon mapping on Embree (native engine).";
+    m.attr("DIFFUSE") = static_cast<int>(MaterialKind::Diffuse);
+    m.attr("MIRROR") = static_cast<int>(MaterialKind::Mirror);
+    m.attr("GLASS") = static_cast<int>(MaterialKind::Glass);
+    m.attr("POINT") = static_cast<int>(LightKind::Point);
+    m.attr("SPOT") = static_cast<int>(LightKind::Spot);
+    m.attr("AREA") = static_cast<int>(LightKind::Area);
+    m.attr("SUN") = static_cast<int>(LightKind::Sun);
+    m.attr("SQUARE") = static_cast<int>(AreaShape::Square);
+    m.attr("RECTANGLE") = static_cast<int>(AreaShape::Rectangle);
+    m.attr("DISK") = static_cast<int>(AreaShape::Disk);
+    m.attr("ELLIPSE") = static_cast<int>(AreaShape::Ellipse);
+
+    nb::class_<Scene>(m, "Scene")
+        .def(
+            "__init__",
+            [](Scene* self, Array<float> positions, Array<uint32_t> triangles, Array<uint32_t> triangle_material,
+               std::optional<Array<float>> corner_normals, Array<int32_t> material_kind, Array<float> material_color,
+               Array<float> material_ior, Array<float> material_emission, Array<int32_t> light_kind,
+               Array<float> light_matrix, Array<float> light_strength, Array<bool> light_normalize,
+               Array<float> light_radius, Array<float> light_spot_size, Array<float> light_spot_blend,
+               Array<int32_t> light_area_shape, Array<float> light_area_size, Array<float> world_color) {
+                SceneInput in;
+                in.vertex_count = rows_of("positions", positions, {3});
+                in.positions = positions.data();
+                in.triangle_count = rows_of("triangles", triangles, {3});
+                in.triangles = triangles.data();
+                require_rows("triangle_material", triangle_material, in.triangle_count, {});
+                in.triangle_material = triangle_material.data();
+                if (corner_normals) {
+                    require_rows("corner_normals", *corner_normals, in.triangle_count, {3, 3});
+                    in.corner_normals = corner_normals->data();
+                }
+                in.material_count = rows_of("material_kind", material_kind, {});
+                in.material_kind = material_kind.data();
+                require_rows("material_color", material_color, in.material_count, {3});
+                in.material_color = material_color.data();
+                require_rows("material_ior", material_ior, in.material_count, {});
+                in.material_ior = material_ior.data();
+                require_rows("material_emission", material_emission, in.material_count, {3});
+                in.material_emission = material_emission.data();
+                in.light_count = rows_of("light_kind", light_kind, {});
+                in.light_kind = light_kind.data();
+                require_rows("light_matrix", light_matrix, in.light_count, {4, 4});
+                in.light_matrix = light_matrix.data();
+                require_rows("light_strength", light_strength, in.light_count, {3});
+                in.light_strength = light_strength.data();
+                require_rows("light_normalize", light_normalize, in.light_count, {});
+                in.light_normalize = light_normalize.data();
+                require_rows("light_radius", light_radius, in.light_count, {});
+                in.light_radius = light_radius.data();
+                require_rows("light_spot_size", light_spot_size, in.light_count, {});
+                in.light_spot_size = light_spot_size.data();
+                require_rows("light_spot_blend", light_spot_blend, in.light_count, {});
+                in.light_spot_blend = light_spot_blend.data();
+                require_rows("light_area_shape", light_area_shape, in.light_count, {});
+                in.light_area_shape = light_area_shape.data();
+                require_rows("light_area_size", light_area_size, in.light_count, {2});
+                in.light_area_size = light_area_size.data();
+                if (world_color.ndim() != 1 || world_color.shape(0) != 3)
+                    throw std::invalid_argument("world_color: expected shape (3,)");
+                for (int k = 0; k < 3; ++k) in.world_color[k] = world_color.data()[k];
+                nb::gil_scoped_release release;
+                new (self) Scene(in);
+            },
+            nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
+            "material_kind"_a, "material_color"_a, "material_ior"_a, "material_emission"_a, "light_kind"_a,
+            "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_spot_size"_a,
+            "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "world_color"_a)
+        .def_prop_ro("triangle_count", &Scene::triangle_count)
+        .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
+        .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
+        .def_prop_ro("has_light", &Scene::has_light)
+        .def_prop_ro("total_power", [](const Scene& s) { return s.emitter_distribution().total_luminance(); })
+        .def(
+            "intersect",
+            [](const Scene& s, Array<float> origins, Array<float> directions) {
+                size_t n = rows_of("origins", origins, {3});
+                require_rows("directions", directions, n, {3});
+                std::vector<float> distances(n);
+                std::vector<int64_t> triangles(n);
+                {
+                    nb::gil_scoped_release release;
+                    for (size_t i = 0; i < n; ++i) {
+                        const float* o = origins.data() + 3 * i;
+                        const float* d = directions.data() + 3 * i;
+                        RayHit hit = s.intersect({o[0], o[1], o[2]}, {d[0], d[1], d[2]}, INFINITY);
+                        distances[i] = hit.distance;
+                        triangles[i] = hit.hit() ? static_cast<int64_t>(s.original_triangle(hit.triangle)) : -1;
+                    }
+                }
+                return nb::make_tuple(to_numpy(std::move(distances), {n}), to_numpy(std::move(triangles), {n}));
+            },
+            "origins"_a, "directions"_a)
+        .def(
+            "sample_photons",
+            [](const Scene& s, uint64_t count, uint64_t seed) {
+                std::vector<float> origin(3 * count), direction(3 * count), power(3 * count);
+                std::vector<int64_t> source(count, -1);
+                const uint64_t stream_seed = mix64(seed * 2);
+                for (uint64_t i = 0; i < count; ++i) {
+                    SampleStream samples(stream_seed, i);
+                    EmittedPhoton p;
+                    uint32_t src = 0;
+                    if (!emit_scene_photon(s, samples, p, src)) break;
+                    for (int k = 0; k < 3; ++k) {
+                        origin[3 * i + k] = p.origin[k];
+                        direction[3 * i + k] = p.direction[k];
+                        power[3 * i + k] = p.power[k];
+                    }
+                    source[i] = src;
+                }
+                nb::dict d;
+                d["origin"] = to_numpy(std::move(origin), {count, 3});
+                d["direction"] = to_numpy(std::move(direction), {count, 3});
+                d["power"] = to_numpy(std::move(power), {count, 3});
+                d["source"] = to_numpy(std::move(source), {count});
+                return d;
+            },
+            "count"_a, "seed"_a = 0);
+
+    nb::class_<Camera>(m, "Camera")
+        .def(
+            "__init__",
+            [](Camera* self, Array<float> matrix_world, std::tuple<int, int> resolution, const std::string& projection,
+               float lens, float sensor_width, float sensor_height, const std::string& sensor_fit, float ortho_scale,
+               float shift_x, float shift_y, float clip_start, float clip_end, std::tuple<float, float> pixel_aspect,
+               std::optional<std::tuple<int, int, int, int>> crop, float aperture_radius, float focus_distance) {
+                CameraInput in;
+                if (matrix_world.ndim() != 2 || matrix_world.shape(0) != 4 || matrix_world.shape(1) != 4)
+                    throw std::invalid_argument("camera matrix_world: expected shape (4, 4)");
+                std::copy(matrix_world.data(), matrix_world.data() + 16, in.matrix_world);
+                in.width = std::get<0>(resolution);
+                in.height = std::get<1>(resolution);
+                if (projection != "PERSPECTIVE" && projection != "ORTHOGRAPHIC")
+                    throw std::invalid_argument("camera projection: expected PERSPECTIVE or ORTHOGRAPHIC, got " +
+                                                projection);
+                in.orthographic = projection == "ORTHOGRAPHIC";
+                in.lens = lens;
+                in.sensor_width = sensor_width;
+                in.sensor_height = sensor_height;
+                in.sensor_fit = sensor_fit;
+                in.ortho_scale = ortho_scale;
+                in.shift_x = shift_x;
+                in.shift_y = shift_y;
+                in.clip_start = clip_start;
+                in.clip_end = clip_end;
+                in.pixel_aspect_x = std::get<0>(pixel_aspect);
+                in.pixel_aspect_y = std::get<1>(pixel_aspect);
+                if (crop) std::tie(in.crop_x_min, in.crop_y_min, in.crop_x_max, in.crop_y_max) = *crop;
+                in.aperture_radius = aperture_radius;
+                in.focus_distance = focus_distance;
+                new (self) Camera(in);
+            },
+            nb::kw_only(), "matrix_world"_a, "resolution"_a, "projection"_a = "PERSPECTIVE", "lens"_a = 50.0f,
+            "sensor_width"_a = 36.0f, "sensor_height"_a = 24.0f, "sensor_fit"_a = "AUTO", "ortho_scale"_a = 6.0f,
+            "shift_x"_a = 0.0f, "shift_y"_a = 0.0f, "clip_start"_a = 0.1f, "clip_end"_a = 1000.0f,
+            "pixel_aspect"_a = std::make_tuple(1.0f, 1.0f), "crop"_a = nb::none(), "aperture_radius"_a = 0.0f,
+            "focus_distance"_a = 10.0f)
+        .def_prop_ro("width", &Camera::width)
+        .def_prop_ro("height", &Camera::height)
+        .def(
+            "generate_rays",
+            [](const Camera& c, Array<float> u, Array<float> v) {
+                size_t n = rows_of("u", u, {});
+                require_rows("v", v, n, {});
+                std::vector<float> origins(3 * n), directions(3 * n);
+                for (size_t i = 0; i < n; ++i) {
+                    CameraRay r = c.generate_ray(u.data()[i], v.data()[i], {0.5f, 0.5f});
+                    for (int k = 0; k < 3; ++k) {
+                        origins[3 * i + k] = r.origin[k];
+                        directions[3 * i + k] = r.direction[k];
+                    }
+                }
+                return nb::make_tuple(to_numpy(std::move(origins), {n, 3}), to_numpy(std::move(directions), {n, 3}));
+            },
+            "u"_a, "v"_a);
+
+    nb::class_<Settings>(m, "Settings")
+        .def(
+            "__init__",
+            [](nb::handle self_handle, nb::kwargs kwargs) {
+                Settings* self = nb::inst_ptr<Settings>(self_handle);
+                new (self) Settings();
+                nb::inst_mark_ready(self_handle);
+                for (auto [key, value] : kwargs) {
+                    if (!nb::hasattr(self_handle, key))
+                        throw nb::attribute_error(("Settings has no setting '" + nb::cast<std::string>(key) + "'").c_str());
+                    nb::setattr(self_handle, key, value);
+                }
+            })
+        .def_rw("photons_per_pass", &Settings::photons_per_pass)
+        .def_rw("alpha_mode", &Settings::alpha_mode)
+        .def_rw("beta", &Settings::beta)
+        .def_rw("alpha", &Settings::alpha)
+        .def_rw("alpha_min", &Settings::alpha_min)
+        .def_rw("alpha_max", &Settings::alpha_max)
+        .def_rw("gradient_scale", &Settings::gradient_scale)
+        .def_rw("kernel", &Settings::kernel)
+        .def_rw("initial_radius", &Settings::initial_radius)
+        .def_rw("initial_radius_pixels", &Settings::initial_radius_pixels)
+        .def_rw("max_bounces", &Settings::max_bounces)
+        .def_rw("seed", &Settings::seed)
+        .def_rw("threads", &Settings::threads)
+        .def_rw("transparent_background", &Settings::transparent_background)
+        .def("validate", &Settings::validate)
+        .def("__repr__", [](const Settings& s) {
+            return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
+                   s.alpha_mode + "', beta=" + std::to_string(s.beta) + ", alpha=" + std::to_string(s.alpha) +
+                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "')";
+        });
+
+    nb::class_<Renderer>(m, "Renderer")
+        .def(nb::init<const Scene&, const Camera&, const Settings&>(), "scene"_a, "camera"_a, "settings"_a,
+             nb::keep_alive<1, 2>())
+        .def("run_pass", &Renderer::run_pass, nb::call_guard<nb::gil_scoped_release>())
+        .def("cancel", &Renderer::cancel)
+        .def("resume", &Renderer::resume)
+        .def_prop_ro("width", &Renderer::width)
+        .def_prop_ro("height", &Renderer::height)
+        .def_prop_ro("passes", &Renderer::passes)
+        .def(
+            "image",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("image", out, r.height(), r.width(), 4);
+                r.write_image(out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def(
+            "alpha",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("alpha", out, r.height(), r.width(), 0);
+                r.write_map(PixelMap::Alpha, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def(
+            "radius",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("radius", out, r.height(), r.width(), 0);
+                r.write_map(PixelMap::Radius, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def(
+            "s",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("s", out, r.height(), r.width(), 0);
+                r.write_map(PixelMap::RelativeGradient, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def(
+            "photon_count",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("photon_count", out, r.height(), r.width(), 0);
+                r.write_map(PixelMap::PhotonCount, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def("stats", [](const Renderer& r) {
+            RenderStats s = r.stats();
+            nb::dict d;
+            d["passes"] = s.passes;
+            d["photons_per_pass"] = r.settings().photons_per_pass;
+            d["photons_emitted"] = s.photons_emitted;
+            d["mu"] = s.mu;
+            d["mean_alpha"] = s.mean_alpha;
+            d["pixels_updated"] = s.pixels_updated;
+            d["camera_rays"] = s.camera_rays;
+            d["photon_segments"] = s.photon_segments;
+            d["photons_deposited"] = s.photons_deposited;
+            d["seconds"] = stage_dict(s.seconds);
+            d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
+            d["state_bytes"] = s.state_bytes;
+            size_t pixels = static_cast<size_t>(r.width()) * r.height();
+            d["state_bytes_per_pixel"] =
+                (pixels ? (sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather)) : 0);
+            d["has_light"] = s.has_light;
+            d["warnings"] = r.warnings();
+            return d;
+        });
+
+    m.def(
+        "estimate_gradient",
+        [](nb::ndarray<const double, nb::c_contig, nb::device::cpu> offsets,
+           nb::ndarray<const double, nb::c_contig, nb::device::cpu> weights, double radius, const std::string& kernel) {
+            if (offsets.ndim() != 2 || offsets.shape(1) != 2) throw std::invalid_argument("offsets: expected shape (n, 2)");
+            size_t n = offsets.shape(0);
+            if (weights.ndim() != 1 || weights.shape(0) != n) throw std::invalid_argument("weights: expected shape (n,)");
+            if (!(radius > 0)) throw std::invalid_argument("radius must be positive");
+            KernelKind kind = parse_kernel(kernel);
+            double density = 0, gx = 0, gy = 0, r2 = radius * radius;
+            for (size_t i = 0; i < n; ++i) {
+                double dx = offsets.data()[2 * i], dy = offsets.data()[2 * i + 1];
+                KernelWeight k = evaluate_kernel(kind, dx * dx + dy * dy, r2);
+                density += weights.data()[i] * k.value;
+                gx += weights.data()[i] * k.gradient_factor * dx;
+                gy += weights.data()[i] * k.gradient_factor * dy;
+            }
+            return nb::make_tuple(density, to_numpy(std::vector<double>{gx, gy}, {2}));
+        },
+        "offsets"_a, "weights"_a, "radius"_a, "kernel"_a = "EPANECHNIKOV");
+
+    m.def(
+        "sample_cosine_hemisphere",
+        [](uint64_t count, uint64_t seed) {
+            std::vector<double> out(3 * count);
+            for (uint64_t i = 0; i < count; ++i) {
+                SampleStream samples(seed, i);
+                Vec3 d = sample_cosine_hemisphere(samples.next2());
+                out[3 * i] = d.x, out[3 * i + 1] = d.y, out[3 * i + 2] = d.z;
+            }
+            return to_numpy(std::move(out), {count, 3});
+        },
+        "count"_a, "seed"_a = 0);
+
+    m.def(
+        "sample_glass",
+        [](float cos_theta, float ior, uint64_t count, uint64_t seed) {
+            if (!(ior > 0)) throw std::invalid_argument("ior must be positive");
+            float sin_theta = std::sqrt(std::max(0.0f, 1.0f - cos_theta * cos_theta));
+            Vec3 incoming{sin_theta, 0.0f, -cos_theta};  // travelling towards the surface (normal +Z) from outside if cos > 0
+            std::vector<uint8_t> reflected(count);
+            for (uint64_t i = 0; i < count; ++i) {
+                SampleStream samples(seed, i);
+                reflected[i] = sample_glass(incoming, {0, 0, 1}, ior, samples.next1()).reflected ? 1 : 0;
+            }
+            return to_numpy(std::move(reflected), {count});
+        },
+        "cos_theta"_a, "ior"_a, "count"_a, "seed"_a = 0);
+
+    m.def("fresnel_dielectric", &fresnel_dielectric, "cos_theta"_a, "ior"_a);
+}

@@ -1,0 +1,61 @@
+// Blender's camera model: perspective or orthographic, sensor fit, shift,
+// pixel aspect, planar clipping, optional thin-lens depth of field, and a crop
+// window (border render). Film coordinates are pixels of the full frame with
+// row 0 at the top.
+#pragma once
+#include <string>
+
+#include "sampler.h"
+#include "vec3.h"
+
+namespace appm {
+
+struct CameraInput {
+    float matrix_world[16] = {};  // row-major
+    int width = 0, height = 0;
+    bool orthographic = false;
+    float lens = 50, sensor_width = 36, sensor_height = 24;
+    std::string sensor_fit = "AUTO";
+    float ortho_scale = 6;
+    float shift_x = 0, shift_y = 0;
+    float clip_start = 0.1f, clip_end = 1000;
+    float pixel_aspect_x = 1, pixel_aspect_y = 1;
+    int crop_x_min = 0, crop_y_min = 0, crop_x_max = -1, crop_y_max = -1;  // max exclusive; -1 = full
+    float aperture_radius = 0, focus_distance = 10;
+};
+
+struct CameraRay {
+    Vec3 origin, direction;  // direction is unit length
+    float t_near, t_far;     // clip planes converted to distances along this ray
+};
+
+class Camera {
+public:
+    explicit Camera(const CameraInput& input);  // throws std::invalid_argument
+
+    // A ray through film position (x, y) in pixels; `lens` is used for depth of field.
+    CameraRay generate_ray(float x, float y, Sample2 lens) const;
+
+    // Approximate width of one pixel on a surface at distance t along a ray.
+    float pixel_footprint(float t) const { return orthographic_ ? pixel_spacing_ : pixel_spacing_ * t; }
+
+    int full_width() const { return width_; }
+    int full_height() const { return height_; }
+    int crop_x() const { return crop_x_min_; }
+    int crop_y() const { return crop_y_min_; }
+    int width() const { return crop_width_; }
+    int height() const { return crop_height_; }
+
+private:
+    Vec3 right_, up_, back_, position_;  // orthonormal camera frame; looks along -back
+    bool orthographic_;
+    int width_, height_;
+    int crop_x_min_, crop_y_min_, crop_width_, crop_height_;
+    float half_width_, half_height_;  // image plane half extents (at unit depth, or world units if ortho)
+    float offset_x_, offset_y_;       // shift
+    float clip_start_, clip_end_;
+    float aperture_radius_, focus_distance_;
+    float pixel_spacing_;
+};
+
+}  // namespace appm

@@ -1,0 +1,76 @@
+#include "camera_pass.h"
+
+#include <cmath>
+
+namespace appm {
+
+void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatistics>& pixels,
+                       std::vector<VisiblePoint>& points, int row_begin, int row_end, uint64_t& rays) {
+    const Scene& scene = in.scene;
+    const int width = in.camera.width();
+    const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
+    const bool transparent = in.settings.transparent_background;
+    for (int row = row_begin; row < row_end; ++row) {
+        for (int column = 0; column < width; ++column) {
+            const size_t index = static_cast<size_t>(row) * width + column;
+            VisiblePoint vp;
+            int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
+            // One sequence per pixel, indexed by pass: the jitter is stratified over passes.
+            SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
+                                 in.pass_index);
+            Sample2 jitter = samples.next2();
+            Sample2 lens = samples.next2();
+            CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
+            Vec3 origin = ray.origin, direction = ray.direction;
+            float t_near = ray.t_near, t_far = ray.t_far;
+            Vec3 throughput{1, 1, 1};
+            float path_length = 0;
+            for (int bounce = 0; bounce <= in.settings.max_bounces; ++bounce) {
+                RayHit hit = scene.intersect(origin + direction * t_near, direction, t_far - t_near);
+                ++rays;
+                if (!hit.hit()) {
+                    // The world is seen directly unless the film is transparent.
+                    if (!(transparent && bounce == 0)) vp.emission += throughput * scene.world_radiance();
+                    break;
+                }
+                if (bounce == 0) vp.covered = true;
+                path_length += t_near + hit.distance;
+                SurfacePoint sp = scene.surface_point(hit, direction);
+                const Material& m = *sp.material;
+                if (m.emits()) vp.emission += throughput * m.emission;
+                float offset = scene.ray_offset(sp.position);
+                if (m.kind == MaterialKind::Diffuse) {
+                    if (m.has_diffuse_base()) {
+                        vp.valid = true;
+                        vp.position = sp.position;
+                        vp.normal = sp.facing_normal;
+                        vp.weight = throughput * m.color * (1.0f / kPi);
+                        double r = in.settings.initial_radius > 0
+                                       ? in.settings.initial_radius
+                                       : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
+                        const double current = pixels[index].radius2;
+                        vp.radius2 = current > 0 ? current : r * r;
+                    }
+                    break;
+                }
+                if (m.kind == MaterialKind::Mirror) {
+                    direction = reflect(direction, sp.shading_normal);
+                    if (dot(direction, sp.facing_normal) <= 0) break;  // shading normal sent it below the surface
+                    origin = sp.position + sp.facing_normal * offset;
+                    throughput *= m.color;
+                } else {  // glass
+                    GlassSample g = sample_glass(direction, sp.geometric_normal, m.ior, samples.next1());
+                    direction = g.direction;
+                    origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
+                    // Radiance is compressed by eta^2 entering a denser medium.
+                    throughput *= m.color * (1.0f / (g.eta_ratio * g.eta_ratio));
+                }
+                t_near = 0;
+                t_far = INFINITY;
+            }
+            points[index] = vp;
+        }
+    }
+}
+
+}  // namespace appm

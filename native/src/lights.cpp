@@ -1,0 +1,223 @@
+#include "lights.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "bsdf.h"
+
+namespace appm {
+
+namespace {
+
+Vec3 matrix_column(const float* m, int column) { return {m[column], m[4 + column], m[8 + column]}; }
+
+float smoothstep01(float x) {
+    x = std::clamp(x, 0.0f, 1.0f);
+    return x * x * (3.0f - 2.0f * x);
+}
+
+// Integral of the spot mask over the sphere of directions, by the midpoint
+// rule in cos(theta): the mask depends on theta only.
+double spot_solid_angle(float cos_half_angle, float blend) {
+    const int steps = 4096;
+    double total = 0, width = (1.0 - cos_half_angle) / steps;
+    for (int i = 0; i < steps; ++i) {
+        float c = static_cast<float>(cos_half_angle + (i + 0.5) * width);
+        total += spot_mask(c, cos_half_angle, blend) * width;
+    }
+    return 2.0 * kPiD * total;
+}
+
+// A point uniformly on a disk of radius r perpendicular to unit vector axis.
+Vec3 disk_point(Vec3 center, Vec3 axis, float r, Sample2 s) {
+    Frame frame(axis);
+    float x, y;
+    sample_unit_disk(s, x, y);
+    return center + frame.t * (x * r) + frame.b * (y * r);
+}
+
+}  // namespace
+
+float spot_mask(float cos_theta, float cos_half_angle, float blend) {
+    if (cos_theta <= cos_half_angle) return 0.0f;
+    if (blend <= 0) return 1.0f;
+    return smoothstep01((cos_theta - cos_half_angle) / ((1.0f - cos_half_angle) * blend));
+}
+
+Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
+    Emitter e{};
+    e.position = matrix_column(light.matrix, 3);
+    Vec3 local_x = matrix_column(light.matrix, 0);
+    Vec3 local_y = matrix_column(light.matrix, 1);
+    Vec3 local_z = matrix_column(light.matrix, 2);
+    e.axis_z = normalize(-local_z);  // lights face local -Z
+    Frame frame(e.axis_z);
+    e.axis_x = frame.t;
+    e.axis_y = frame.b;
+    Vec3 p = light.strength;
+    switch (light.kind) {
+        case LightKind::Point:
+        case LightKind::Spot: {
+            // Intensity P / (4 pi) W/sr (P / pi without normalize).
+            e.intensity = light.normalize ? p / (4.0f * kPi) : p / kPi;
+            if (light.kind == LightKind::Spot) {
+                e.kind = Emitter::Kind::Spot;
+                e.cos_half_angle = std::cos(0.5f * light.spot_size);
+                e.spot_blend = light.spot_blend;
+                e.power = e.intensity * static_cast<float>(spot_solid_angle(e.cos_half_angle, e.spot_blend));
+            } else if (light.radius > 0) {
+                // A sphere of radiance I / (pi r^2): the same total power as the point.
+                e.kind = Emitter::Kind::Sphere;
+                e.radius = light.radius;
+                e.radiance = e.intensity / (kPi * light.radius * light.radius);
+                e.power = e.intensity * (4.0f * kPi);
+            } else {
+                e.kind = Emitter::Kind::Point;
+                e.power = e.intensity * (4.0f * kPi);
+            }
+            break;
+        }
+        case LightKind::Area: {
+            bool ellipse = light.area_shape == AreaShape::Disk || light.area_shape == AreaShape::Ellipse;
+            bool square = light.area_shape == AreaShape::Square || light.area_shape == AreaShape::Disk;
+            float sx = light.area_size_x, sy = square ? light.area_size_x : light.area_size_y;
+            // World-space half extents: the matrix scale is part of the size.
+            e.axis_x = local_x * (0.5f * sx);
+            e.axis_y = local_y * (0.5f * sy);
+            float parallelogram = 4.0f * length(cross(e.axis_x, e.axis_y));
+            e.area = ellipse ? parallelogram * (kPi / 4.0f) : parallelogram;
+            e.kind = ellipse ? Emitter::Kind::AreaEllipse : Emitter::Kind::AreaRectangle;
+            // One-sided radiance P / (pi A) (P / pi without normalize).
+            e.radiance = light.normalize ? (e.area > 0 ? p / (kPi * e.area) : Vec3{}) : p / kPi;
+            e.power = e.radiance * (kPi * e.area);
+            break;
+        }
+        case LightKind::Sun: {
+            // Parallel light over a disk that covers the scene's bounding sphere.
+            e.kind = Emitter::Kind::Sun;
+            e.irradiance = p;
+            e.radius = bounds.radius;
+            e.position = bounds.center;
+            e.power = p * (kPi * bounds.radius * bounds.radius);
+            break;
+        }
+    }
+    return e;
+}
+
+Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance) {
+    Emitter e{};
+    e.kind = Emitter::Kind::Triangle;
+    e.vertices[0] = a;
+    e.vertices[1] = b;
+    e.vertices[2] = c;
+    Vec3 n = cross(b - a, c - a);
+    e.area = 0.5f * length(n);
+    e.axis_z = normalize(n);
+    e.radiance = radiance;
+    e.power = radiance * (2.0f * kPi * e.area);  // both sides
+    return e;
+}
+
+Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds) {
+    Emitter e{};
+    e.kind = Emitter::Kind::World;
+    e.radiance = radiance;
+    e.position = bounds.center;
+    e.radius = bounds.radius;
+    // Flux through the bounding sphere from a constant environment:
+    // L * (4 pi directions) * (pi R^2 cross-section).
+    e.power = radiance * (4.0f * kPi * kPi * bounds.radius * bounds.radius);
+    return e;
+}
+
+EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
+    Sample2 s_position = samples.next2();
+    Sample2 s_direction = samples.next2();
+    EmittedPhoton photon;
+    switch (e.kind) {
+        case Emitter::Kind::Point:
+            photon.origin = e.position;
+            photon.direction = sample_uniform_sphere(s_direction);
+            photon.power = e.power;
+            break;
+        case Emitter::Kind::Sphere: {
+            Vec3 normal = sample_uniform_sphere(s_position);
+            photon.origin = e.position + normal * e.radius;
+            photon.direction = Frame(normal).to_world(sample_cosine_hemisphere(s_direction));
+            photon.power = e.power;
+            break;
+        }
+        case Emitter::Kind::Spot: {
+            // Uniform in the cone, weighted by the mask.
+            float cos_theta = 1.0f - s_direction.u * (1.0f - e.cos_half_angle);
+            float sin_theta = std::sqrt(std::max(0.0f, 1.0f - cos_theta * cos_theta));
+            float phi = 2.0f * kPi * s_direction.v;
+            Vec3 local{sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta};
+            photon.origin = e.position;
+            photon.direction = Frame(e.axis_z).to_world(local);
+            float cone = 2.0f * kPi * (1.0f - e.cos_half_angle);
+            photon.power = e.intensity * (spot_mask(cos_theta, e.cos_half_angle, e.spot_blend) * cone);
+            break;
+        }
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse: {
+            float x, y;
+            if (e.kind == Emitter::Kind::AreaEllipse) {
+                sample_unit_disk(s_position, x, y);
+            } else {
+                x = 2.0f * s_position.u - 1.0f;
+                y = 2.0f * s_position.v - 1.0f;
+            }
+            photon.origin = e.position + e.axis_x * x + e.axis_y * y;
+            photon.direction = Frame(e.axis_z).to_world(sample_cosine_hemisphere(s_direction));
+            photon.power = e.power;
+            break;
+        }
+        case Emitter::Kind::Sun:
+            photon.direction = e.axis_z;
+            photon.origin = disk_point(e.position - e.axis_z * (1.01f * e.radius), e.axis_z, e.radius, s_position);
+            photon.power = e.power;
+            break;
+        case Emitter::Kind::Triangle: {
+            // Uniform on the triangle (square-root warp), either side with
+            // probability 1/2, cosine-weighted about that side's normal.
+            float su = std::sqrt(s_position.u);
+            photon.origin = e.vertices[0] * (1.0f - su) + e.vertices[1] * (su * (1.0f - s_position.v)) +
+                            e.vertices[2] * (su * s_position.v);
+            Vec3 normal = samples.next1() < 0.5f ? e.axis_z : -e.axis_z;
+            photon.direction = Frame(normal).to_world(sample_cosine_hemisphere(s_direction));
+            photon.power = e.power;
+            break;
+        }
+        case Emitter::Kind::World: {
+            Vec3 toward_world = sample_uniform_sphere(s_direction);
+            photon.direction = -toward_world;
+            photon.origin = disk_point(e.position + toward_world * (1.01f * e.radius), toward_world, e.radius,
+                                       s_position);
+            photon.power = e.power;
+            break;
+        }
+    }
+    return photon;
+}
+
+EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {
+    cumulative_.reserve(emitters.size());
+    for (const Emitter& e : emitters) {
+        total_ += std::max(0.0f, luminance(e.power));
+        cumulative_.push_back(total_);
+    }
+}
+
+uint32_t EmitterDistribution::sample(float u, float& probability) const {
+    double target = u * total_;
+    auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), target);
+    size_t i = std::min<size_t>(it - cumulative_.begin(), cumulative_.size() - 1);
+    // Skip emitters of zero power that share the cumulative value.
+    double previous = i == 0 ? 0.0 : cumulative_[i - 1];
+    probability = static_cast<float>((cumulative_[i] - previous) / total_);
+    return static_cast<uint32_t>(i);
+}
+
+}  // namespace appm

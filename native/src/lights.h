@@ -1,0 +1,81 @@
+// Light sources in Blender's terms, converted by the conventions of
+// shared/BLENDER-CONVENTIONS.md into what photons need: total power and an
+// emission sampler. Emissive triangles and the world background are emitters
+// too, so that photons leave every source in proportion to its power.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "sampler.h"
+#include "vec3.h"
+
+namespace appm {
+
+enum class LightKind : int { Point = 0, Spot = 1, Area = 2, Sun = 3 };
+enum class AreaShape : int { Square = 0, Rectangle = 1, Disk = 2, Ellipse = 3 };
+
+// One Blender light, as given.
+struct LightInput {
+    LightKind kind = LightKind::Point;
+    float matrix[16] = {};  // row-major world matrix
+    Vec3 strength;          // color * energy * 2^exposure: W, or W/m^2 for a sun
+    bool normalize = true;
+    float radius = 0;
+    float spot_size = 0;   // full cone angle, radians
+    float spot_blend = 0;
+    AreaShape area_shape = AreaShape::Square;
+    float area_size_x = 1, area_size_y = 1;
+};
+
+// A photon leaving an emitter: where, which way, and its power as if it were
+// the only photon emitted (the renderer divides by the number emitted).
+struct EmittedPhoton {
+    Vec3 origin, direction, power;
+};
+
+struct SceneBounds {
+    Vec3 center;
+    float radius = 1;  // of a sphere holding every triangle
+};
+
+// An emitter in world terms, ready to sample.
+struct Emitter {
+    enum class Kind { Point, Sphere, Spot, AreaRectangle, AreaEllipse, Sun, Triangle, World } kind;
+    Vec3 position;
+    Vec3 axis_x, axis_y;  // area half extents; spot frame
+    Vec3 axis_z;          // emitting direction (area, spot, sun travel direction)
+    Vec3 radiance;        // sphere, area, triangle, world
+    Vec3 intensity;       // point and spot, W/sr
+    Vec3 irradiance;      // sun, W/m^2
+    float radius = 0;     // sphere; disk of sun and world photons
+    float cos_half_angle = -1, spot_blend = 0;
+    float area = 0;
+    Vec3 vertices[3];     // triangle
+    Vec3 power;           // total emitted power, W
+};
+
+// Spot mask: smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) * blend)).
+float spot_mask(float cos_theta, float cos_half_angle, float blend);
+
+Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds);
+Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
+Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
+
+// Samples position and direction; uses two 2D samples from the stream.
+EmittedPhoton emit_photon(const Emitter& emitter, SampleStream& samples);
+
+// Chooses emitters in proportion to the luminance of their power.
+class EmitterDistribution {
+public:
+    explicit EmitterDistribution(const std::vector<Emitter>& emitters);
+    bool empty() const { return total_ <= 0; }
+    // Index of the chosen emitter and the probability of that choice.
+    uint32_t sample(float u, float& probability) const;
+    double total_luminance() const { return total_; }
+
+private:
+    std::vector<double> cumulative_;
+    double total_ = 0;
+};
+
+}  // namespace appm

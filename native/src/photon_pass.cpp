@@ -1,0 +1,67 @@
+#include "photon_pass.h"
+
+#include <algorithm>
+
+#include "bsdf.h"
+
+namespace appm {
+
+bool emit_scene_photon(const Scene& scene, SampleStream& samples, EmittedPhoton& photon, uint32_t& source) {
+    const EmitterDistribution& distribution = scene.emitter_distribution();
+    if (distribution.empty()) return false;
+    float choice_probability;
+    source = distribution.sample(samples.next1(), choice_probability);
+    photon = emit_photon(scene.emitters()[source], samples);
+    photon.power = photon.power / choice_probability;
+    return true;
+}
+
+bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first, uint64_t count,
+                   std::vector<Photon>& out, PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
+    if (!scene.has_light()) return true;
+    const uint64_t stream_seed = mix64(settings.seed * 2);
+    for (uint64_t i = first; i < first + count; ++i) {
+        if ((i & 255) == 0 && cancel.load(std::memory_order_relaxed)) return false;
+        SampleStream samples(stream_seed, i);
+        EmittedPhoton emitted;
+        uint32_t source;
+        emit_scene_photon(scene, samples, emitted, source);
+        Vec3 power = emitted.power;
+        if (is_black(power)) continue;
+        Vec3 origin = emitted.origin, direction = emitted.direction;
+        for (int bounce = 0; bounce <= settings.max_bounces; ++bounce) {
+            RayHit hit = scene.intersect(origin, direction, INFINITY);
+            ++counters.segments;
+            if (!hit.hit()) break;
+            SurfacePoint sp = scene.surface_point(hit, direction);
+            const Material& m = *sp.material;
+            float offset = scene.ray_offset(sp.position);
+            if (m.kind == MaterialKind::Diffuse) {
+                if (!m.has_diffuse_base()) break;  // a pure emitter absorbs
+                out.push_back({sp.position, sp.facing_normal, power});
+                // Russian roulette on the albedo keeps the photon power steady.
+                float survive = std::min(1.0f, max_component(m.color));
+                if (samples.next1() >= survive) break;
+                power *= m.color * (1.0f / survive);
+                direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
+                if (dot(direction, sp.facing_normal) <= 0) break;
+                origin = sp.position + sp.facing_normal * offset;
+            } else if (m.kind == MaterialKind::Mirror) {
+                direction = reflect(direction, sp.shading_normal);
+                if (dot(direction, sp.facing_normal) <= 0) break;
+                origin = sp.position + sp.facing_normal * offset;
+                power *= m.color;
+            } else {
+                // Photons carry flux: no eta^2 factor through glass.
+                GlassSample g = sample_glass(direction, sp.geometric_normal, m.ior, samples.next1());
+                direction = g.direction;
+                origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
+                power *= m.color;
+            }
+            if (is_black(power)) break;
+        }
+    }
+    return true;
+}
+
+}  // namespace appm

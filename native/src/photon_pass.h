@@ -1,0 +1,28 @@
+// Step 3 of a pass: photons from the emitters, traced with Russian roulette,
+// deposited at every diffuse hit (direct light comes from photons too).
+#pragma once
+#include <atomic>
+#include <cstdint>
+#include <vector>
+
+#include "photon_map.h"
+#include "scene.h"
+#include "settings.h"
+
+namespace appm {
+
+struct PhotonTraceCounters {
+    uint64_t segments = 0;  // rays traced
+};
+
+// Emits one photon from an emitter chosen in proportion to power; its power
+// includes 1 / (choice probability). Returns false when the scene has no light.
+bool emit_scene_photon(const Scene& scene, SampleStream& samples, EmittedPhoton& photon, uint32_t& source);
+
+// Traces photons with global indices [first, first + count) and appends their
+// deposits to `out` in emission order. Stops early (returning false) when
+// `cancel` is set.
+bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first, uint64_t count,
+                   std::vector<Photon>& out, PhotonTraceCounters& counters, const std::atomic<bool>& cancel);
+
+}  // namespace appm

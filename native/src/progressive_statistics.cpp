@@ -1,0 +1,88 @@
+#include "progressive_statistics.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace appm {
+
+double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max) {
+    // beta = 0 is standard PPM: exactly 1/2, whatever s (even where s - mu is huge).
+    double z = beta == 0.0 ? 0.0 : beta * (s - mu);
+    double alpha;
+    if (z >= 0) {
+        double e = std::exp(-z);  // in (0, 1]: no overflow
+        alpha = e / (1.0 + e);
+    } else {
+        alpha = 1.0 / (1.0 + std::exp(z));
+    }
+    return std::clamp(alpha, alpha_min, alpha_max);
+}
+
+double percentile(std::vector<double>& values, double q) {
+    if (values.empty()) return 0.0;
+    size_t rank = static_cast<size_t>(std::ceil(q * values.size()));
+    size_t index = rank == 0 ? 0 : std::min(rank - 1, values.size() - 1);
+    std::nth_element(values.begin(), values.begin() + index, values.end());
+    return values[index];
+}
+
+double relative_gradient(const PixelStatistics& p, bool dimensionless) {
+    double flux_luminance = 0.2126 * p.flux[0] + 0.7152 * p.flux[1] + 0.0722 * p.flux[2];
+    if (!(flux_luminance > 0)) return -1.0;
+    double g = std::sqrt(p.gradient[0] * p.gradient[0] + p.gradient[1] * p.gradient[1] +
+                         p.gradient[2] * p.gradient[2]);
+    double s = g / flux_luminance;  // N_emitted cancels
+    return dimensionless ? s * std::sqrt(p.radius2) : s;
+}
+
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
+                                const std::vector<PassGather>& gathers, const AlphaRule& rule) {
+    const size_t n = pixels.size();
+    // 1. Accumulate this pass (at this pass's radius).
+    for (size_t i = 0; i < n; ++i) {
+        PixelStatistics& p = pixels[i];
+        const VisiblePoint& vp = points[i];
+        p.emission[0] += vp.emission.x;
+        p.emission[1] += vp.emission.y;
+        p.emission[2] += vp.emission.z;
+        if (vp.covered) ++p.covered_passes;
+        if (!vp.valid) continue;
+        if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
+        const PassGather& g = gathers[i];
+        p.flux[0] += vp.weight.x * g.flux[0];
+        p.flux[1] += vp.weight.y * g.flux[1];
+        p.flux[2] += vp.weight.z * g.flux[2];
+        for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
+    }
+    // 2. mu over every pixel that has photon energy (reported in fixed mode too).
+    UpdateSummary summary;
+    std::vector<double> s_values;
+    s_values.reserve(n);
+    for (size_t i = 0; i < n; ++i) {
+        double s = relative_gradient(pixels[i], rule.dimensionless);
+        pixels[i].s = static_cast<float>(std::max(s, 0.0));
+        if (s >= 0) s_values.push_back(s);
+    }
+    summary.mu = percentile(s_values, 0.9);
+    // 3. Shrink the radius of every pixel that received photons.
+    double alpha_sum = 0;
+    for (size_t i = 0; i < n; ++i) {
+        PixelStatistics& p = pixels[i];
+        const uint32_t m = points[i].valid ? gathers[i].photons : 0;
+        if (m == 0) continue;
+        double s = relative_gradient(p, rule.dimensionless);
+        if (s < 0) continue;
+        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s, summary.mu, rule.alpha_min, rule.alpha_max)
+                                     : rule.fixed_alpha;
+        double grown = p.photon_count + alpha * m;
+        p.radius2 *= grown / (p.photon_count + m);
+        p.photon_count = grown;
+        p.alpha = static_cast<float>(alpha);
+        alpha_sum += alpha;
+        ++summary.updated_pixels;
+    }
+    summary.mean_alpha = summary.updated_pixels ? alpha_sum / summary.updated_pixels : 0.0;
+    return summary;
+}
+
+}  // namespace appm

@@ -1,0 +1,74 @@
+// Per-pixel progressive statistics (SPPM) and the adaptive alpha of Fu and
+// Jensen: alpha = 1 / (1 + exp(beta (s - mu))), s = |grad L| / L,
+// mu = 90th percentile of s over the pixels that have photons.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "vec3.h"
+
+namespace appm {
+
+// What a pixel keeps across passes. Double precision: after thousands of
+// passes the radius is tiny and the sums are large.
+struct PixelStatistics {
+    double radius2 = 0;           // R^2; 0 until the pixel's first visible point
+    double photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
+    double flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
+    double gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
+    double emission[3] = {0, 0, 0};  // emission seen along the camera paths, summed over passes
+    float alpha = 0;              // the alpha of the last update (for the alpha map)
+    float s = 0;                  // the relative gradient of the last update (for the s map)
+    uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
+};
+
+// This pass's camera path end: the first diffuse point, if any.
+struct VisiblePoint {
+    Vec3 position;
+    Vec3 normal;          // facing the camera path
+    Vec3 weight;          // path throughput times the Lambert BSDF, colour / pi
+    Vec3 emission;        // emission picked up along the path in this pass
+    double radius2 = 0;   // gather radius of this pass, squared
+    bool valid = false;   // a diffuse point was found
+    bool covered = false; // the camera ray hit geometry
+};
+
+// This pass's photons gathered at a visible point.
+struct PassGather {
+    double flux[3] = {0, 0, 0};      // sum w_p K(d_p) without the visible point weight
+    double gradient[3] = {0, 0, 0};  // sum lum(w_p) grad K(d_p), weight included
+    uint32_t photons = 0;            // M
+};
+
+struct AlphaRule {
+    bool adaptive = true;
+    double beta = 0.7;
+    double fixed_alpha = 2.0 / 3.0;
+    double alpha_min = 0.05, alpha_max = 0.95;
+    bool dimensionless = false;  // use s * R instead of s
+};
+
+// 1 / (1 + exp(z)) without overflow for any z, then clamped.
+double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max);
+
+// The q-quantile (nearest rank) of values; reorders them. Empty: 0.
+double percentile(std::vector<double>& values, double q);
+
+struct UpdateSummary {
+    double mu = 0;
+    double mean_alpha = 0;  // over the pixels updated this pass
+    uint32_t updated_pixels = 0;
+};
+
+// Adds the pass to the statistics and shrinks the radii:
+//   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M).
+// Pixels with no photons this pass, or no photon energy ever (S_L = 0), keep
+// their radius and count and are left out of the percentile.
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
+                                const std::vector<PassGather>& gathers, const AlphaRule& rule);
+
+// The relative gradient s of a pixel (scaled by R when dimensionless), or -1
+// where it is undefined (no photon energy yet).
+double relative_gradient(const PixelStatistics& p, bool dimensionless);
+
+}  // namespace appm

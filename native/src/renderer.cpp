@@ -1,0 +1,229 @@
+#include "renderer.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "camera_pass.h"
+#include "photon_pass.h"
+
+namespace appm {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Photons are traced in fixed chunks (deterministic order whatever the thread
+// count) and gathered in batches (bounded memory for any photons_per_pass).
+constexpr uint64_t kPhotonChunk = 2048;
+constexpr uint64_t kPhotonBatch = 1u << 18;
+
+// Photons count at a visible point only from its side and from a surface
+// facing the same way (about 45 degrees): light from behind a thin wall or
+// from the other wall of a corner must not shrink the radius.
+constexpr float kNormalAgreement = 0.7f;
+
+}  // namespace
+
+Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& settings)
+    : scene_(scene), camera_(camera), settings_(settings) {
+    settings_.validate();
+    kernel_ = settings_.kernel == "BIWEIGHT" ? KernelKind::Biweight : KernelKind::Epanechnikov;
+    alpha_rule_.adaptive = settings_.alpha_mode == "ADAPTIVE";
+    alpha_rule_.beta = settings_.beta;
+    alpha_rule_.fixed_alpha = settings_.alpha;
+    alpha_rule_.alpha_min = settings_.alpha_min;
+    alpha_rule_.alpha_max = settings_.alpha_max;
+    alpha_rule_.dimensionless = settings_.gradient_scale == "DIMENSIONLESS";
+    arena_ = settings_.threads > 0 ? std::make_unique<tbb::task_arena>(settings_.threads)
+                                   : std::make_unique<tbb::task_arena>();
+    const size_t pixel_count = static_cast<size_t>(width()) * height();
+    pixels_.resize(pixel_count);
+    points_.resize(pixel_count);
+    gathers_.resize(pixel_count);
+    stats_.has_light = scene_.has_light();
+}
+
+Renderer::~Renderer() = default;
+
+bool Renderer::run_pass() {
+    if (cancelled_.load()) return false;
+    StageTimes times;
+    bool completed = true;
+    arena_->execute([&] {
+        // 1. Camera pass: this pass's visible points.
+        auto start = Clock::now();
+        std::atomic<uint64_t> camera_rays{0};
+        CameraPassInput input{scene_, camera_, settings_, stats_.passes};
+        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
+            uint64_t rays = 0;
+            trace_camera_rows(input, pixels_, points_, rows.begin(), rows.end(), rays);
+            camera_rays += rays;
+        });
+        stats_.camera_rays += camera_rays;
+        times.camera = seconds_since(start);
+        if (cancelled_.load()) {
+            completed = false;
+            return;
+        }
+        // 2-4. Photons, grid and gather, batch by batch.
+        std::fill(gathers_.begin(), gathers_.end(), PassGather{});
+        completed = trace_photon_batches(times);
+        if (!completed) return;
+        // 5. Statistics and radii.
+        start = Clock::now();
+        UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
+        stats_.mu = summary.mu;
+        stats_.mean_alpha = summary.mean_alpha;
+        stats_.pixels_updated = summary.updated_pixels;
+        stats_.passes += 1;
+        stats_.photons_emitted += static_cast<uint64_t>(settings_.photons_per_pass);
+        times.update = seconds_since(start);
+    });
+    if (!completed) return false;
+    stats_.seconds += times;
+    stats_.last_pass_seconds = times;
+    return true;
+}
+
+bool Renderer::trace_photon_batches(StageTimes& times) {
+    // Grid cells about the typical gather diameter, but at least 1/16 of the
+    // largest radius so that no query visits more than 33^3 cells.
+    std::vector<double> radii;
+    radii.reserve(points_.size());
+    double largest = 0;
+    for (const VisiblePoint& vp : points_)
+        if (vp.valid) {
+            radii.push_back(vp.radius2);
+            largest = std::max(largest, vp.radius2);
+        }
+    if (radii.empty() || !scene_.has_light()) return !cancelled_.load();
+    double median_radius = std::sqrt(percentile(radii, 0.5));
+    float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
+
+    const uint64_t photons_per_pass = static_cast<uint64_t>(settings_.photons_per_pass);
+    const uint64_t pass_first = stats_.passes * photons_per_pass;
+    stats_.photons_deposited = 0;
+    for (uint64_t batch_first = 0; batch_first < photons_per_pass; batch_first += kPhotonBatch) {
+        const uint64_t batch_count = std::min(kPhotonBatch, photons_per_pass - batch_first);
+        const size_t chunks = static_cast<size_t>((batch_count + kPhotonChunk - 1) / kPhotonChunk);
+        if (chunk_photons_.size() < chunks) chunk_photons_.resize(chunks);
+        auto start = Clock::now();
+        std::atomic<uint64_t> segments{0};
+        std::atomic<bool> stopped{false};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t c = r.begin(); c != r.end(); ++c) {
+                std::vector<Photon>& out = chunk_photons_[c];
+                out.clear();
+                uint64_t first = pass_first + batch_first + c * kPhotonChunk;
+                uint64_t count = std::min<uint64_t>(kPhotonChunk, batch_count - c * kPhotonChunk);
+                PhotonTraceCounters counters;
+                if (!trace_photons(scene_, settings_, first, count, out, counters, cancelled_)) stopped = true;
+                segments += counters.segments;
+            }
+        });
+        stats_.photon_segments += segments;
+        if (stopped.load() || cancelled_.load()) return false;
+        batch_photons_.clear();
+        for (size_t c = 0; c < chunks; ++c)
+            batch_photons_.insert(batch_photons_.end(), chunk_photons_[c].begin(), chunk_photons_[c].end());
+        stats_.photons_deposited += batch_photons_.size();
+        times.photons += seconds_since(start);
+
+        start = Clock::now();
+        grid_.build(batch_photons_, cell_size);
+        times.grid += seconds_since(start);
+
+        // Gather: every pixel sums its photons in grid order, independently.
+        start = Clock::now();
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const VisiblePoint& vp = points_[i];
+                if (!vp.valid) continue;
+                PassGather& g = gathers_[i];
+                const double radius2 = vp.radius2;
+                grid_.for_each_candidate(vp.position, static_cast<float>(std::sqrt(radius2)), [&](const Photon& ph) {
+                    Vec3 d = ph.position - vp.position;
+                    double distance2 = dot(d, d);
+                    if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
+                    KernelWeight k = evaluate_kernel(kernel_, distance2, radius2);
+                    g.flux[0] += ph.power.x * k.value;
+                    g.flux[1] += ph.power.y * k.value;
+                    g.flux[2] += ph.power.z * k.value;
+                    Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
+                    double w = luminance(vp.weight * ph.power) * k.gradient_factor;
+                    g.gradient[0] += w * tangent.x;
+                    g.gradient[1] += w * tangent.y;
+                    g.gradient[2] += w * tangent.z;
+                    ++g.photons;
+                });
+            }
+        });
+        times.gather += seconds_since(start);
+        if (cancelled_.load()) return false;
+    }
+    return true;
+}
+
+RenderStats Renderer::stats() const {
+    RenderStats s = stats_;
+    size_t chunk_bytes = 0;
+    for (const auto& c : chunk_photons_) chunk_bytes += c.capacity() * sizeof(Photon);
+    s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + points_.capacity() * sizeof(VisiblePoint) +
+                    gathers_.capacity() * sizeof(PassGather) + chunk_bytes +
+                    batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes();
+    return s;
+}
+
+std::vector<std::string> Renderer::warnings() const {
+    std::vector<std::string> w;
+    if (!scene_.has_light()) w.push_back("the scene has no light: it renders black except for what emits");
+    if (scene_.dropped_triangles() > 0)
+        w.push_back(std::to_string(scene_.dropped_triangles()) + " zero-area triangles were dropped");
+    if (scene_.triangle_count() == 0) w.push_back("the scene has no triangles");
+    return w;
+}
+
+void Renderer::write_image(float* out, bool bottom_up) const {
+    const double passes = static_cast<double>(stats_.passes);
+    const double emitted = static_cast<double>(stats_.photons_emitted);
+    const size_t w = static_cast<size_t>(width());
+    for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
+        float* line = out + output_row(row, bottom_up) * w * 4;
+        for (size_t x = 0; x < w; ++x) {
+            const PixelStatistics& p = pixels_[row * w + x];
+            for (int k = 0; k < 3; ++k) {
+                // L = S_L / N_emitted + emission averaged over passes.
+                double value = (emitted > 0 ? p.flux[k] / emitted : 0.0) + (passes > 0 ? p.emission[k] / passes : 0.0);
+                line[4 * x + k] = static_cast<float>(value);
+            }
+            double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
+            line[4 * x + 3] = settings_.transparent_background ? static_cast<float>(coverage) : (passes > 0 ? 1.0f : 0.0f);
+        }
+    }
+}
+
+void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
+    const size_t w = static_cast<size_t>(width());
+    for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
+        float* line = out + output_row(row, bottom_up) * w;
+        for (size_t x = 0; x < w; ++x) {
+            const PixelStatistics& p = pixels_[row * w + x];
+            switch (map) {
+                case PixelMap::Alpha: line[x] = p.alpha; break;
+                case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;
+                case PixelMap::RelativeGradient: line[x] = p.s; break;
+                case PixelMap::PhotonCount: line[x] = static_cast<float>(p.photon_count); break;
+            }
+        }
+    }
+}
+
+}  // namespace appm

@@ -1,0 +1,92 @@
+// The render loop of stochastic progressive photon mapping, one pass at a time:
+// camera pass, photon pass in batches (hash grid + gather), statistics update.
+#pragma once
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <tbb/task_arena.h>
+
+#include "camera.h"
+#include "kernels.h"
+#include "photon_map.h"
+#include "progressive_statistics.h"
+#include "scene.h"
+#include "settings.h"
+
+
+namespace appm {
+
+// Seconds spent in each stage of a pass.
+struct StageTimes {
+    double camera = 0, photons = 0, grid = 0, gather = 0, update = 0;
+    double total() const { return camera + photons + grid + gather + update; }
+    StageTimes& operator+=(const StageTimes& o) {
+        camera += o.camera, photons += o.photons, grid += o.grid, gather += o.gather, update += o.update;
+        return *this;
+    }
+};
+
+struct RenderStats {
+    uint64_t passes = 0;
+    uint64_t photons_emitted = 0;
+    double mu = 0, mean_alpha = 0;
+    uint32_t pixels_updated = 0;  // in the last pass
+    uint64_t camera_rays = 0, photon_segments = 0, photons_deposited = 0;
+    StageTimes seconds, last_pass_seconds;
+    size_t state_bytes = 0;
+    bool has_light = false;
+};
+
+enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount };
+
+class Renderer {
+public:
+    // Keeps a reference to `scene`: it must outlive the renderer.
+    Renderer(const Scene& scene, const Camera& camera, const Settings& settings);
+    ~Renderer();
+
+    // Runs one pass; false if cancel() stopped it (the pass is then discarded).
+    bool run_pass();
+    // Thread-safe and sticky: the running pass and every later one stop at
+    // once, until resume().
+    void cancel() { cancelled_.store(true); }
+    void resume() { cancelled_.store(false); }
+
+    int width() const { return camera_.width(); }
+    int height() const { return camera_.height(); }
+    uint64_t passes() const { return stats_.passes; }
+    const Settings& settings() const { return settings_; }
+    RenderStats stats() const;
+    std::vector<std::string> warnings() const;
+
+    // RGBA (height, width, 4), premultiplied, scene-linear; row 0 at the top
+    // unless bottom_up.
+    void write_image(float* out, bool bottom_up) const;
+    void write_map(PixelMap map, float* out, bool bottom_up) const;
+
+private:
+    bool trace_photon_batches(StageTimes& times);
+    size_t output_row(size_t row, bool bottom_up) const {
+        return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
+    }
+
+    const Scene& scene_;
+    Camera camera_;
+    Settings settings_;
+    KernelKind kernel_;
+    AlphaRule alpha_rule_;
+    std::unique_ptr<tbb::task_arena> arena_;
+    std::atomic<bool> cancelled_{false};
+
+    std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
+    std::vector<VisiblePoint> points_;      // this pass
+    std::vector<PassGather> gathers_;       // this pass
+    std::vector<std::vector<Photon>> chunk_photons_;  // per photon chunk, reused every pass
+    std::vector<Photon> batch_photons_;
+    PhotonGrid grid_;
+    RenderStats stats_;
+};
+
+}  // namespace appm

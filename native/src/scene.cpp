@@ -1,0 +1,191 @@
+#include "scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace appm {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& message) { throw std::invalid_argument(message); }
+
+// Every value of a (rows, width) float array must be finite.
+void require_finite(const char* name, const float* data, size_t rows, size_t width) {
+    if (!data) return;
+    for (size_t i = 0; i < rows * width; ++i)
+        if (!std::isfinite(data[i]))
+            fail(std::string(name) + ": value at index " + std::to_string(i / width) + " is not finite (" +
+                 std::to_string(data[i]) + ")");
+}
+
+void require_non_negative(const char* name, const float* data, size_t rows, size_t width) {
+    for (size_t i = 0; i < rows * width; ++i)
+        if (data[i] < 0)
+            fail(std::string(name) + ": value at index " + std::to_string(i / width) + " is negative (" +
+                 std::to_string(data[i]) + ")");
+}
+
+void require_index_below(const char* name, const uint32_t* data, size_t rows, size_t width, size_t limit,
+                         const char* what) {
+    for (size_t i = 0; i < rows * width; ++i)
+        if (data[i] >= limit)
+            fail(std::string(name) + ": index " + std::to_string(i / width) + " refers to " + what + " " +
+                 std::to_string(data[i]) + ", but there are only " + std::to_string(limit));
+}
+
+template <typename T>
+void require_in_range(const char* name, const T* data, size_t rows, int lowest, int highest) {
+    for (size_t i = 0; i < rows; ++i)
+        if (static_cast<int>(data[i]) < lowest || static_cast<int>(data[i]) > highest)
+            fail(std::string(name) + ": value at index " + std::to_string(i) + " is " +
+                 std::to_string(static_cast<int>(data[i])) + ", expected " + std::to_string(lowest) + " to " +
+                 std::to_string(highest));
+}
+
+Vec3 row3(const float* data, size_t row) { return {data[3 * row], data[3 * row + 1], data[3 * row + 2]}; }
+
+void validate(const SceneInput& in) {
+    require_finite("positions", in.positions, in.vertex_count, 3);
+    require_index_below("triangles", in.triangles, in.triangle_count, 3, in.vertex_count, "vertex");
+    require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
+                        "material");
+    require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
+    require_in_range("material_kind", in.material_kind, in.material_count, 0, 2);
+    require_finite("material_color", in.material_color, in.material_count, 3);
+    require_non_negative("material_color", in.material_color, in.material_count, 3);
+    require_finite("material_ior", in.material_ior, in.material_count, 1);
+    for (size_t i = 0; i < in.material_count; ++i)
+        if (!(in.material_ior[i] > 0))
+            fail("material_ior: value at index " + std::to_string(i) + " must be positive");
+    require_finite("material_emission", in.material_emission, in.material_count, 3);
+    require_non_negative("material_emission", in.material_emission, in.material_count, 3);
+    require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
+    require_finite("light_matrix", in.light_matrix, in.light_count, 16);
+    require_finite("light_strength", in.light_strength, in.light_count, 3);
+    require_non_negative("light_strength", in.light_strength, in.light_count, 3);
+    require_finite("light_radius", in.light_radius, in.light_count, 1);
+    require_non_negative("light_radius", in.light_radius, in.light_count, 1);
+    require_finite("light_spot_size", in.light_spot_size, in.light_count, 1);
+    require_non_negative("light_spot_size", in.light_spot_size, in.light_count, 1);
+    require_finite("light_spot_blend", in.light_spot_blend, in.light_count, 1);
+    require_non_negative("light_spot_blend", in.light_spot_blend, in.light_count, 1);
+    require_in_range("light_area_shape", in.light_area_shape, in.light_count, 0, 3);
+    require_finite("light_area_size", in.light_area_size, in.light_count, 2);
+    require_non_negative("light_area_size", in.light_area_size, in.light_count, 2);
+    require_finite("world_color", in.world_color, 1, 3);
+    require_non_negative("world_color", in.world_color, 1, 3);
+}
+
+}  // namespace
+
+Scene::Scene(const SceneInput& in) {
+    validate(in);
+
+    positions_.resize(in.vertex_count);
+    for (size_t i = 0; i < in.vertex_count; ++i) positions_[i] = row3(in.positions, i);
+
+    materials_.resize(in.material_count);
+    for (size_t i = 0; i < in.material_count; ++i) {
+        Material& m = materials_[i];
+        m.kind = static_cast<MaterialKind>(in.material_kind[i]);
+        m.color = row3(in.material_color, i);
+        m.ior = in.material_ior[i];
+        m.emission = row3(in.material_emission, i);
+    }
+
+    // Keep triangles with a non-zero area; their normals follow the winding.
+    Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};
+    for (size_t t = 0; t < in.triangle_count; ++t) {
+        std::array<uint32_t, 3> v{in.triangles[3 * t], in.triangles[3 * t + 1], in.triangles[3 * t + 2]};
+        Vec3 a = positions_[v[0]], b = positions_[v[1]], c = positions_[v[2]];
+        Vec3 n = cross(b - a, c - a);
+        float doubled_area = length(n);
+        if (!(doubled_area > 0) || !std::isfinite(doubled_area)) {
+            ++dropped_;
+            continue;
+        }
+        triangles_.push_back(v);
+        original_index_.push_back(static_cast<uint32_t>(t));
+        triangle_material_.push_back(in.triangle_material[t]);
+        geometric_normals_.push_back(n / doubled_area);
+        if (in.corner_normals) {
+            std::array<Vec3, 3> corners;
+            for (int k = 0; k < 3; ++k) {
+                Vec3 cn = normalize(row3(in.corner_normals, 3 * t + k));
+                corners[k] = length(cn) > 0 ? cn : n / doubled_area;
+            }
+            corner_normals_.push_back(corners);
+        }
+        for (Vec3 p : {a, b, c}) {
+            lower = {std::min(lower.x, p.x), std::min(lower.y, p.y), std::min(lower.z, p.z)};
+            upper = {std::max(upper.x, p.x), std::max(upper.y, p.y), std::max(upper.z, p.z)};
+        }
+    }
+
+    if (!triangles_.empty()) {
+        bounds_.center = (lower + upper) * 0.5f;
+        bounds_.radius = std::max(0.5f * length(upper - lower), 1e-30f);
+        offset_floor_ = 1e-3f * bounds_.radius;
+    } else {
+        bounds_.center = {0, 0, 0};
+        bounds_.radius = 1.0f;
+    }
+    // Lights outside the geometry still need the bounds to cover them for suns
+    // and the world: their photons only matter where they hit geometry, so the
+    // geometry bounds are the right disk.
+
+    for (size_t i = 0; i < in.light_count; ++i) {
+        LightInput light;
+        light.kind = static_cast<LightKind>(in.light_kind[i]);
+        std::copy(in.light_matrix + 16 * i, in.light_matrix + 16 * (i + 1), light.matrix);
+        light.strength = row3(in.light_strength, i);
+        light.normalize = in.light_normalize[i];
+        light.radius = in.light_radius[i];
+        light.spot_size = in.light_spot_size[i];
+        light.spot_blend = in.light_spot_blend[i];
+        light.area_shape = static_cast<AreaShape>(in.light_area_shape[i]);
+        light.area_size_x = in.light_area_size[2 * i];
+        light.area_size_y = in.light_area_size[2 * i + 1];
+        emitters_.push_back(make_light_emitter(light, bounds_));
+    }
+    for (size_t t = 0; t < triangles_.size(); ++t) {
+        const Material& m = materials_[triangle_material_[t]];
+        if (m.emits())
+            emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
+                                                      positions_[triangles_[t][2]], m.emission));
+    }
+    world_radiance_ = {in.world_color[0], in.world_color[1], in.world_color[2]};
+    if (!is_black(world_radiance_) && !triangles_.empty())
+        emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
+    distribution_ = std::make_unique<EmitterDistribution>(emitters_);
+
+    std::vector<uint32_t> flat;
+    flat.reserve(triangles_.size() * 3);
+    for (const auto& tri : triangles_) flat.insert(flat.end(), tri.begin(), tri.end());
+    embree_ = std::make_unique<EmbreeScene>(&positions_[0].x, positions_.size(), flat.data(), triangles_.size());
+}
+
+SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
+    const auto& tri = triangles_[hit.triangle];
+    float w = 1.0f - hit.u - hit.v;
+    SurfacePoint sp;
+    // Interpolating the vertices is more precise than origin + t * direction.
+    sp.position = positions_[tri[0]] * w + positions_[tri[1]] * hit.u + positions_[tri[2]] * hit.v;
+    Vec3 ng = geometric_normals_[hit.triangle];
+    sp.geometric_normal = ng;
+    sp.facing_normal = dot(ng, direction) < 0 ? ng : -ng;
+    if (!corner_normals_.empty()) {
+        const auto& cn = corner_normals_[hit.triangle];
+        Vec3 ns = normalize(cn[0] * w + cn[1] * hit.u + cn[2] * hit.v);
+        sp.shading_normal = dot(ns, sp.facing_normal) < 0 ? -ns : ns;
+    } else {
+        sp.shading_normal = sp.facing_normal;
+    }
+    sp.material = &materials_[triangle_material_[hit.triangle]];
+    sp.triangle = hit.triangle;
+    return sp;
+}
+
+}  // namespace appm

@@ -1,0 +1,94 @@
+// A validated scene: triangles with materials, emitters, the world, and the
+// Embree structure over the triangles. Built once, read by every pass.
+#pragma once
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "bsdf.h"
+#include "embree_scene.h"
+#include "lights.h"
+#include "vec3.h"
+
+namespace appm {
+
+// The caller's arrays, borrowed for the duration of the Scene constructor.
+struct SceneInput {
+    const float* positions = nullptr;  // (vertex_count, 3)
+    size_t vertex_count = 0;
+    const uint32_t* triangles = nullptr;  // (triangle_count, 3)
+    const uint32_t* triangle_material = nullptr;  // (triangle_count,)
+    size_t triangle_count = 0;
+    const float* corner_normals = nullptr;  // (triangle_count, 3, 3) or null
+    const int32_t* material_kind = nullptr;  // (material_count,)
+    const float* material_color = nullptr;   // (material_count, 3)
+    const float* material_ior = nullptr;     // (material_count,)
+    const float* material_emission = nullptr;  // (material_count, 3)
+    size_t material_count = 0;
+    const int32_t* light_kind = nullptr;  // (light_count,) and the rest likewise
+    const float* light_matrix = nullptr;  // (light_count, 4, 4)
+    const float* light_strength = nullptr;  // (light_count, 3)
+    const bool* light_normalize = nullptr;
+    const float* light_radius = nullptr;
+    const float* light_spot_size = nullptr;
+    const float* light_spot_blend = nullptr;
+    const int32_t* light_area_shape = nullptr;
+    const float* light_area_size = nullptr;  // (light_count, 2)
+    size_t light_count = 0;
+    float world_color[3] = {0, 0, 0};
+};
+
+// Where a ray met a surface, with both normals facing the side it came from.
+struct SurfacePoint {
+    Vec3 position;
+    Vec3 geometric_normal;  // unit, by the winding: outside of a closed glass mesh
+    Vec3 facing_normal;   // geometric normal, on the arriving side
+    Vec3 shading_normal;  // interpolated normal, on the same side
+    const Material* material;
+    uint32_t triangle;
+};
+
+class Scene {
+public:
+    // Throws std::invalid_argument (ValueError in Python) naming the array and
+    // the first bad index. Zero-area triangles are dropped and counted.
+    explicit Scene(const SceneInput& input);
+
+    RayHit intersect(Vec3 origin, Vec3 direction, float t_far) const {
+        return embree_->intersect(origin, direction, 0.0f, t_far);
+    }
+    SurfacePoint surface_point(const RayHit& hit, Vec3 direction) const;
+
+    // Offset that moves a ray origin off its surface without skipping thin
+    // geometry: relative to the magnitude of the coordinates (float spacing).
+    float ray_offset(Vec3 p) const { return 1e-5f * std::max(max_abs_component(p), offset_floor_); }
+
+    const std::vector<Emitter>& emitters() const { return emitters_; }
+    const EmitterDistribution& emitter_distribution() const { return *distribution_; }
+    Vec3 world_radiance() const { return world_radiance_; }
+    const SceneBounds& bounds() const { return bounds_; }
+    size_t triangle_count() const { return triangles_.size(); }
+    size_t dropped_triangles() const { return dropped_; }
+    uint32_t original_triangle(uint32_t kept) const { return original_index_[kept]; }
+    bool has_light() const { return !distribution_->empty(); }
+
+private:
+    std::vector<Vec3> positions_;
+    std::vector<std::array<uint32_t, 3>> triangles_;  // kept (non-degenerate) triangles
+    std::vector<uint32_t> original_index_;             // kept -> input triangle index
+    std::vector<uint32_t> triangle_material_;
+    std::vector<Vec3> geometric_normals_;              // unit, per kept triangle
+    std::vector<std::array<Vec3, 3>> corner_normals_;  // per kept triangle, or empty
+    std::vector<Material> materials_;
+    std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
+    std::unique_ptr<EmitterDistribution> distribution_;
+    Vec3 world_radiance_;
+    SceneBounds bounds_;
+    float offset_floor_ = 1.0f;
+    size_t dropped_ = 0;
+    std::unique_ptr<EmbreeScene> embree_;
+};
+
+}  // namespace appm

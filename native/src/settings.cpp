@@ -1,0 +1,34 @@
+#include "settings.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace appm {
+
+namespace {
+[[noreturn]] void fail(const std::string& message) { throw std::invalid_argument("settings: " + message); }
+bool strictly_inside_unit(double v) { return v > 0 && v < 1; }
+}  // namespace
+
+void Settings::validate() const {
+    if (photons_per_pass < 1) fail("photons_per_pass must be at least 1, got " + std::to_string(photons_per_pass));
+    if (alpha_mode != "ADAPTIVE" && alpha_mode != "FIXED")
+        fail("alpha_mode must be 'ADAPTIVE' or 'FIXED', got '" + alpha_mode + "'");
+    if (!std::isfinite(beta) || beta < 0) fail("beta must be finite and >= 0, got " + std::to_string(beta));
+    if (!strictly_inside_unit(alpha)) fail("alpha must be inside (0, 1), got " + std::to_string(alpha));
+    if (!strictly_inside_unit(alpha_min) || !strictly_inside_unit(alpha_max) || alpha_min > alpha_max)
+        fail("alpha_min and alpha_max must satisfy 0 < alpha_min <= alpha_max < 1, got " +
+             std::to_string(alpha_min) + " and " + std::to_string(alpha_max));
+    if (gradient_scale != "PAPER" && gradient_scale != "DIMENSIONLESS")
+        fail("gradient_scale must be 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
+    if (kernel != "EPANECHNIKOV" && kernel != "BIWEIGHT")
+        fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
+    if (!std::isfinite(initial_radius) || initial_radius < 0)
+        fail("initial_radius must be finite and >= 0 (0 = automatic), got " + std::to_string(initial_radius));
+    if (!std::isfinite(initial_radius_pixels) || initial_radius_pixels <= 0)
+        fail("initial_radius_pixels must be positive, got " + std::to_string(initial_radius_pixels));
+    if (max_bounces < 0 || max_bounces > 1024) fail("max_bounces must be 0 to 1024, got " + std::to_string(max_bounces));
+    if (threads < 0) fail("threads must be >= 0 (0 = all cores), got " + std::to_string(threads));
+}
+
+}  // namespace appm

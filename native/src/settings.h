@@ -1,0 +1,28 @@
+// Render settings, as the Python API and the Blender panel name them.
+#pragma once
+#include <cstdint>
+#include <string>
+
+namespace appm {
+
+struct Settings {
+    int64_t photons_per_pass = 100000;
+    std::string alpha_mode = "ADAPTIVE";  // "ADAPTIVE": per-pixel alpha from beta; "FIXED": alpha
+    double beta = 0.7;                    // 0 = standard PPM with alpha 0.5
+    double alpha = 2.0 / 3.0;             // FIXED mode (2/3 minimises the asymptotic MSE)
+    double alpha_min = 0.05;              // adaptive alpha clamp, strictly inside (0, 1)
+    double alpha_max = 0.95;
+    std::string gradient_scale = "PAPER";  // "PAPER": s = |grad L| / L; "DIMENSIONLESS": s * R
+    std::string kernel = "EPANECHNIKOV";   // or "BIWEIGHT"
+    double initial_radius = 0;             // 0 = from the pixel footprint; > 0 world units
+    double initial_radius_pixels = 2.0;    // footprint multiple for the automatic radius
+    int max_bounces = 12;                  // camera (mirror, glass) and photon path depth
+    uint64_t seed = 0;
+    int threads = 0;  // 0 = all cores
+    bool transparent_background = false;  // film_transparent: background alpha 0
+
+    // Throws std::invalid_argument naming the first bad setting.
+    void validate() const;
+};
+
+}  // namespace appm
