@@ -92,7 +92,7 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         name="Max Bounces",
         description="Depth limit of camera paths (mirror, glass) and photon paths. More: correct deep "
                     "caustics and inter-reflection at more cost per pass",
-        default=8, min=1, max=1024,
+        default=12, min=1, max=1024,
     )
     kernel: EnumProperty(
         name="Kernel",
