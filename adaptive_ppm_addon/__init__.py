@@ -13,6 +13,12 @@ bl_info = {  # classic add-on installs (Blender 3.4+); extensions read blender_m
 
 import bpy  # noqa: E402
 
+from . import native_module  # noqa: E402
+
+# Run from a source checkout in a Blender without numpy or the engine (Debian's 3.4):
+# make the checkout's virtual environment importable before anything needs numpy.
+native_module.add_fallback_paths()
+
 from . import engine, properties, ui  # noqa: E402
 
 _classes = properties.classes + engine.classes + ui.classes

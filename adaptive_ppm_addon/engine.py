@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from .export import ExportError, export_scene
-from .native_module import import_native
+from .native_module import NativeModuleMissing, import_native
 
 ENGINE_ID = 'ADAPTIVE_PPM'
 
@@ -33,7 +33,8 @@ MAP_PASSES = (
 STREAMING_BUDGET = 0.05
 # test_break() is polled this often while a pass runs (Esc must stop within 1 s).
 CANCEL_POLL_SECONDS = 0.05
-# In background mode a progress line is printed at most this often.
+# With the bpy module (background, no binary) nothing shows update_stats, so a
+# progress line is printed at most this often; Blender's binary prints its own.
 PRINT_INTERVAL_SECONDS = 1.0
 
 # stats() of the last finished render plus timings of this loop (render_seconds,
@@ -67,6 +68,20 @@ def enabled_map_passes(view_layer):
     if layer_settings is None:
         return []
     return [(name, method) for prop, name, method in MAP_PASSES if getattr(layer_settings, prop)]
+
+
+def write_pass(render_pass, pixels):
+    """Copy a float32 image (rows bottom-up) into a render pass.
+
+    Blender 4.x/5.x expose `rect` flat, where foreach_set takes about 5 ms at
+    1080p; Blender 3.x exposes it as (pixels, channels) and needs assignment.
+    """
+    rect = render_pass.rect
+    flat = pixels.reshape(-1)
+    if len(rect) == flat.size:
+        rect.foreach_set(flat)
+    else:
+        render_pass.rect = pixels.reshape(len(rect), -1)
 
 
 def _format_seconds(seconds):
@@ -129,7 +144,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         try:
             native = import_native()
             exported = export_scene(depsgraph, native)
-        except ExportError as error:
+        except (ExportError, NativeModuleMissing) as error:
             self._fail(str(error))
             return
         for message in exported.report.messages():
@@ -167,7 +182,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
 
         def stream():
             renderer.image(combined_pixels, bottom_up=True)
-            layer.passes["Combined"].rect.foreach_set(combined_pixels.ravel())
+            write_pass(layer.passes["Combined"], combined_pixels)
             self.update_result(result)
 
         target_passes, time_limit = settings.passes, settings.time_limit
@@ -212,7 +227,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         for name, method in map_passes:
             values = np.zeros((height, width), dtype=np.float32)
             getattr(renderer, method)(values, bottom_up=True)
-            layer.passes[name].rect.foreach_set(values.ravel())
+            write_pass(layer.passes[name], values)
         stream()
         stream_seconds += time.perf_counter() - stream_start
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
@@ -250,7 +265,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
         self.update_stats(memory, info)
         now = time.perf_counter()
-        if bpy.app.background and (final or now - last_print >= PRINT_INTERVAL_SECONDS):
+        if bpy.app.background and not bpy.app.binary_path and (final or now - last_print >= PRINT_INTERVAL_SECONDS):
             print(f"Adaptive PPM | {info}", flush=True)
             return now
         return last_print

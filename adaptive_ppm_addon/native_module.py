@@ -10,7 +10,10 @@ import os
 import sys
 from pathlib import Path
 
-from .export.report import ExportError
+
+
+class NativeModuleMissing(Exception):
+    """adaptive_ppm_native cannot be imported; the message says how to install it."""
 
 
 def _candidate_site_packages():
@@ -23,7 +26,8 @@ def _candidate_site_packages():
 
 
 def add_fallback_paths():
-    """Append site-packages folders that provide the engine (only when it is not importable)."""
+    """Append site-packages folders that provide the engine (only when it is not importable).
+    Imports only the standard library, so it can run before numpy is importable."""
     try:
         import adaptive_ppm_native  # noqa: F401
         return
@@ -35,7 +39,7 @@ def add_fallback_paths():
 
 
 def import_native():
-    """The adaptive_ppm_native module, or ExportError telling the user how to install it."""
+    """The adaptive_ppm_native module, or NativeModuleMissing telling the user how to install it."""
     try:
         import adaptive_ppm_native
         return adaptive_ppm_native
@@ -46,7 +50,7 @@ def import_native():
         import adaptive_ppm_native
         return adaptive_ppm_native
     except ImportError as error:
-        raise ExportError(
+        raise NativeModuleMissing(
             "The Adaptive PPM native engine (adaptive_ppm_native) is not available in this Blender's "
             f"Python {sys.version_info.major}.{sys.version_info.minor}: install the extension zip, or set "
             f"ADAPTIVE_PPM_SITE_PACKAGES to a site-packages folder that has it ({error})") from error
