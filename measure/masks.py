@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 LIGHT_GRID = 8
-CREASE_PIXELS = 3.0
+CREASE_PIXELS = 2.0
 CREASE_PROBES = 64
 EDGE_DILATE = 1
 CAUSTIC_FRACTION = 0.5
@@ -167,7 +167,7 @@ def _refract(d, n, eta):
     return out
 
 
-def _caustic_irradiance(spec, points, normals) -> np.ndarray:
+def _caustic_irradiance(spec, points, normals, footprint) -> np.ndarray:
     """Irradiance at `points` from light refracted twice through each glass sphere (per unit
     light radiance-weighted power), and the unoccluded direct irradiance, both in the same units.
     Returns the ratio caustic / direct (0 where there is no glass)."""
@@ -224,12 +224,12 @@ def _caustic_irradiance(spec, points, normals) -> np.ndarray:
             ok = np.all(np.isfinite(d), axis=1)
             exit_, d, flux = exit_[ok], d[ok], flux[ok]
             # Splat on the tangent planes of the query points: bin by nearest query point along d.
-            caustic += _splat(exit_, d, flux, points, normals)
+            caustic += _splat(exit_, d, flux, points, normals, footprint)
     ratio = np.where(direct > 0, caustic / np.maximum(direct, 1e-30), 0.0)
     return ratio
 
 
-def _splat(origins, dirs, flux, points, normals) -> np.ndarray:
+def _splat(origins, dirs, flux, points, normals, footprint) -> np.ndarray:
     """Irradiance at each query point from photon rays (no occlusion test: the caller's points are
     the visible floor points): photons landing on each point's plane within a disc of radius h."""
     out = np.zeros(len(points))
@@ -248,11 +248,8 @@ def _splat(origins, dirs, flux, points, normals) -> np.ndarray:
         land = origins[good] + t[good, None] * dirs[good]
         w = flux[good]
         q = points[sel]
-        # Kernel radius: twice the median spacing of the query points on that plane.
-        if len(q) < 2:
-            continue
-        spacing = float(np.sqrt(np.ptp(q[:, 0]) * np.ptp(q[:, 1] if abs(n[2]) > 0.5 else q[:, 2]) / len(q))) or 1e-3
-        h = 2.0 * max(spacing, 1e-6)
+        # Cells of two pixel footprints (median over the plane's points).
+        h = 2.0 * float(np.median(footprint[sel]))
         # Histogram the landing points on a grid of cell h and read it at the query points.
         t1, t2 = _frame(n[None, :])
         u_l, v_l = land @ t1[0], land @ t2[0]
@@ -297,11 +294,11 @@ def compute(spec, width: int, height: int, native_scene=None) -> Masks:
     # Pixel footprint at the visible point: distance x angle subtended by one pixel.
     d_right = np.asarray(camera.generate_rays(u[idx] + 1.0, v[idx])[1], np.float64)
     pixel_angle = np.arccos(np.clip(np.sum(_unit(d_right) * dirs[idx], axis=1), -1, 1))
-    footprint = t[idx] * pixel_angle / np.maximum(np.abs(np.sum(normals * dirs[idx], axis=1)), 0.2)
+    footprint = t[idx] * pixel_angle  # across the view ray: the crease band is CREASE_PIXELS wide on screen
 
     vis = _shadow_visibility(native_scene, points, normals, spec)
     crease = _crease(native_scene, points, normals, footprint)
-    ratio = _caustic_irradiance(spec, points, normals)
+    ratio = _caustic_irradiance(spec, points, normals, footprint)
 
     def image(values, fill):
         out = np.full(width * height, fill, dtype=np.asarray(values).dtype)

@@ -30,10 +30,11 @@ import numpy as np
 from . import catalog, cycles, imageio, masks as masks_mod, metrics
 
 REFERENCE_DIR = Path(__file__).resolve().parent / "references"
-SIZE = 128
-CYCLES_SAMPLES = 4096
-ENGINE_PHOTONS = 200_000
-ENGINE_PASSES = 1000
+SIZE = 64
+CYCLES_SAMPLES = 8192  # per pixel of the supersampled render, both seeds together
+CYCLES_SUPERSAMPLE = 2
+ENGINE_PHOTONS = 100_000
+ENGINE_PASSES = 400
 AGREEMENT_LIMIT = 2.0  # ratio of squared difference to summed noise variance, stated in the module doc
 SCENES = ("cornell_box", "occluded_plane")
 
@@ -61,6 +62,11 @@ def _store(name, source, image, variance, info, directory, region_masks):
     image_path, var_path = paths(name, source, directory)
     imageio.write_exr(image_path, image.astype(np.float32))
     imageio.write_exr(var_path, variance.astype(np.float32))
+    info["noise_rms_all_pixels"] = float(np.sqrt(np.mean(variance)))
+    if region_masks is None:  # per-region figures are added by the agreement step
+        imageio.write_provenance(image_path, info)
+        print(f"reference: wrote {image_path.name} ({info['seconds']:.1f} s)", flush=True)
+        return
     info["noise_rms_per_region"] = {
         r: float(np.sqrt(np.mean(variance[region_masks.region(r)]))) if region_masks.region(r).any() else None
         for r in masks_mod.REGIONS
@@ -78,19 +84,34 @@ def _command() -> str:
     return " ".join([Path(sys.executable).name, "-m", "measure.reference"] + sys.argv[1:])
 
 
-def render_cycles(name: str, size: int, samples: int, directory: Path, region_masks) -> None:
+def downsample(image: np.ndarray, factor: int) -> np.ndarray:
+    """Mean of factor x factor pixel blocks: a 1 px box filter at the coarse size, exactly."""
+    h, w = image.shape[0] // factor, image.shape[1] // factor
+    return image[: h * factor, : w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
+
+
+def render_cycles(name: str, size: int, samples: int, directory: Path, region_masks, supersample: int = 1) -> None:
+    """Two seeds of samples/2 at size*supersample, box-downsampled to size. A render already in
+    directory/tmp with the same name, size, samples and seed is reused (its seconds are kept)."""
     half = max(samples // 2, 1)
     images, seconds = [], 0.0
     tmp = directory / "tmp"
+    full = size * supersample
     for seed in (1, 2):
-        image, s = cycles.render(name, size, size, half, seed, tmp / f"{name}.cycles.{seed}.exr", threads=1)
-        images.append(image[..., :3])
+        out = tmp / f"{name}.cycles.{full}px.{half}spp.{seed}.exr"
+        if out.exists() and imageio.sidecar(out).exists():
+            image, s = imageio.read_exr(out), imageio.read_provenance(out)["seconds"]
+        else:
+            image, s = cycles.render(name, full, full, half, seed, out, threads=1)
+            imageio.write_provenance(out, {"seconds": s})
+        images.append(downsample(image[..., :3], supersample))
         seconds += s
     import subprocess
     version = subprocess.run([sys.executable, "-c", "import bpy; print(bpy.app.version_string)"],
                              capture_output=True, text=True).stdout.strip()
     info = {
         "scene": name, "source": "cycles", "blender": version, "resolution": [size, size],
+        "rendered_at": [full, full], "downsampled": f"{supersample}x{supersample} box mean",
         "samples_total": 2 * half, "seeds": [1, 2], "samples_per_seed": half,
         "settings": {"pixel_filter": "BOX", "filter_width": 1.0, "denoising": False, "adaptive_sampling": False,
                      "clamp": 0, "bounces": cycles.BOUNCES, "threads": 1, "light_visible_camera": False},
@@ -149,6 +170,7 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--size", type=int, default=SIZE)
     p.add_argument("--cycles-samples", type=int, default=CYCLES_SAMPLES)
+    p.add_argument("--cycles-supersample", type=int, default=CYCLES_SUPERSAMPLE)
     p.add_argument("--photons", type=int, default=ENGINE_PHOTONS)
     p.add_argument("--passes", type=int, default=ENGINE_PASSES)
     p.add_argument("--threads", type=int, default=0, help="engine threads (0 = all)")
@@ -156,9 +178,10 @@ def main(argv=None) -> None:
     p.add_argument("--dir", type=Path, default=REFERENCE_DIR)
     p.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke test")
     p.add_argument("--skip-existing", action="store_true")
+    p.add_argument("--cycles-only", action="store_true", help="only the Cycles renders (no engine needed)")
     a = p.parse_args(argv)
     if a.quick:
-        a.size, a.cycles_samples, a.photons, a.passes = 48, 64, 20_000, 20
+        a.size, a.cycles_samples, a.photons, a.passes, a.cycles_supersample = 32, 64, 20_000, 20, 1
     a.dir.mkdir(parents=True, exist_ok=True)
     report = {}
     for name in a.scenes:
@@ -167,12 +190,16 @@ def main(argv=None) -> None:
         for scene_name, source in todo:
             if a.skip_existing and paths(scene_name, source, a.dir)[0].exists():
                 continue
+            if a.cycles_only and source != "cycles":
+                continue
             spec = catalog.scene(scene_name)
-            region_masks = masks_mod.compute(spec, a.size, a.size)
+            region_masks = None if a.cycles_only else masks_mod.compute(spec, a.size, a.size)
             if source == "cycles":
-                render_cycles(scene_name, a.size, a.cycles_samples, a.dir, region_masks)
+                render_cycles(scene_name, a.size, a.cycles_samples, a.dir, region_masks, a.cycles_supersample)
             else:
                 render_engine(scene_name, a.size, a.photons, a.passes, a.dir, region_masks, a.threads)
+        if a.cycles_only:
+            continue
         region_masks = masks_mod.compute(catalog.scene(diffuse), a.size, a.size)
         report[diffuse] = agreement(diffuse, a.dir, region_masks)
         print(json.dumps({diffuse: report[diffuse]}, indent=1), flush=True)
