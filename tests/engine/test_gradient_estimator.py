@@ -87,13 +87,18 @@ def test_linear_density(kernel, R):
     assert abs(s - s_true) <= tol, f"s = {s * R:.4f} / R, expected {s_true * R:.4f} / R +- {tol * R:.3g} / R"
 
 
-def test_estimator_inputs_validated():
-    # Mismatched lengths, a non-positive radius, NaN offsets or an unknown kernel are ValueErrors.
+BAD_ESTIMATOR_INPUTS = {
+    "mismatched lengths": (np.zeros((3, 2)), np.ones(2), 1.0, "EPANECHNIKOV"),
+    "zero radius": (np.zeros((3, 2)), np.ones(3), 0.0, "EPANECHNIKOV"),
+    "NaN offset": (np.array([[0.1, np.nan]]), np.ones(1), 1.0, "EPANECHNIKOV"),
+    "infinite weight": (np.array([[0.1, 0.2]]), np.array([np.inf]), 1.0, "EPANECHNIKOV"),
+    "unknown kernel": (np.zeros((3, 2)), np.ones(3), 1.0, "BOX"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ESTIMATOR_INPUTS))
+def test_estimator_inputs_validated(case):
+    # Like every entry point, the estimator rejects bad input with a ValueError instead of returning NaN.
+    offsets, weights, R, kernel = BAD_ESTIMATOR_INPUTS[case]
     with pytest.raises(ValueError):
-        ppm.estimate_gradient(np.zeros((3, 2)), np.ones(2), 1.0)
-    with pytest.raises(ValueError):
-        ppm.estimate_gradient(np.zeros((3, 2)), np.ones(3), 0.0)
-    with pytest.raises(ValueError):
-        ppm.estimate_gradient(np.array([[0.1, np.nan]]), np.ones(1), 1.0)
-    with pytest.raises(ValueError):
-        ppm.estimate_gradient(np.zeros((3, 2)), np.ones(3), 1.0, kernel="BOX")
+        ppm.estimate_gradient(offsets, weights, R, kernel=kernel)

@@ -61,10 +61,10 @@ def brute_force(positions, triangles, origins, directions, eps=1e-6):
             q = np.cross(tv, e1[None])
             w = np.sum(d * q, -1) * inv
             t = np.sum(e2[None] * q, -1) * inv
-        margin = np.minimum(np.minimum(u, w), 1 - u - w)
-        ok = valid[None] & np.isfinite(t) & (t > 1e-7)
-        hit = ok & (margin >= 0)
-        near_edge = ok & (np.abs(margin) < eps)
+            margin = np.minimum(np.minimum(u, w), 1 - u - w)
+            ok = valid[None] & np.isfinite(t) & (t > 1e-7)
+            hit = ok & (margin >= 0)
+            near_edge = ok & (np.abs(margin) < eps)
         th = np.where(hit, t, np.inf)
         best = np.argmin(th, 1)
         tb = th[np.arange(len(th)), best]
@@ -72,7 +72,7 @@ def brute_force(positions, triangles, origins, directions, eps=1e-6):
         I[s:s + 128] = np.where(np.isfinite(tb), best, -1)
         second = np.sort(th, 1)[:, 1] if th.shape[1] > 1 else np.full(len(th), np.inf)
         amb[s:s + 128] = (np.any(near_edge & (t <= tb[:, None] * (1 + 1e-5) + 1e-6), 1)
-                          | (second <= tb * (1 + 1e-5) + 1e-6))
+                          | (np.isfinite(tb) & (second <= tb * (1 + 1e-5) + 1e-6)))
     return T, I, amb
 
 
