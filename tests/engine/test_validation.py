@@ -1,0 +1,199 @@
+"""If these fail, a bad input crashes, renders garbage, or raises an error that does not say which array and element is wrong."""
+import math
+import re
+
+import numpy as np
+import pytest
+
+from ppm_testlib import SceneBuilder, camera, centered_quad, frame_looking, ppm, translation
+
+
+def valid_arrays():
+    """A valid scene: 8 quads (32 vertices, 16 triangles), 3 materials, 3 lights and a world."""
+    b = SceneBuilder()
+    m0 = b.material("DIFFUSE", color=(0.7, 0.7, 0.7))
+    m1 = b.material("MIRROR", color=(0.9, 0.9, 0.9))
+    m2 = b.material("GLASS", color=(1, 1, 1), ior=1.5, emission=(0.0, 0.0, 0.0))
+    for i in range(5):
+        b.mesh(*centered_quad((i * 2.5, 0, 0), (1, 0, 0), (0, 1, 0)), [m0, m1, m2, m0, m0][i])
+    for i in range(3):
+        b.mesh(*centered_quad((i * 2.5, 3, 1), (1, 0, 0), (0, 0, 1)), m0)
+    b.light("AREA", frame_looking((0, 0, 3), (0, 0, -1)), 100.0, area_shape="RECTANGLE", area_size=(1, 0.5))
+    b.light("POINT", translation((1, 1, 2)), 50.0)
+    b.light("SPOT", frame_looking((2, 0, 3), (0, 0, -1)), 80.0, spot_size=math.radians(40), spot_blend=0.2)
+    b.world = (0.1, 0.1, 0.1)
+    a = b.arrays()
+    m = len(a["triangles"])
+    a["corner_normals"] = np.tile(np.array([0, 0, 1], np.float32), (m, 3, 1))
+    return a
+
+
+def test_valid_scene_builds():
+    a = valid_arrays()
+    assert len(a["positions"]) == 32 and len(a["triangles"]) == 16
+    s = ppm.Scene(**a)
+    assert s.triangle_count == 16 and s.dropped_triangles == 0
+    assert s.light_count == 4  # three lights and the world
+
+
+def set_item(name, index, value):
+    def mutate(a):
+        arr = a[name].copy()
+        arr[index] = value
+        a[name] = arr
+    return mutate
+
+
+def replace(name, value):
+    def mutate(a):
+        a[name] = value(a[name]) if callable(value) else value
+    return mutate
+
+
+def both(*fns):
+    def mutate(a):
+        for f in fns:
+            f(a)
+    return mutate
+
+
+# case id: (mutation, array name the message must contain, first bad index the message must contain)
+NAN, INF = float("nan"), float("inf")
+SCENE_CASES = {
+    "positions NaN": (both(set_item("positions", (13, 1), NAN), set_item("positions", (17, 0), NAN)), "positions", 13),
+    "positions inf": (set_item("positions", (6, 2), INF), "positions", 6),
+    "positions -inf": (set_item("positions", (29, 0), -INF), "positions", 29),
+    "triangle index out of range": (both(set_item("triangles", (11, 2), 32), set_item("triangles", (14, 0), 99)),
+                                    "triangles", 11),
+    "triangle_material out of range": (set_item("triangle_material", 9, 3), "triangle_material", 9),
+    "corner_normals NaN": (set_item("corner_normals", (7, 1, 2), NAN), "corner_normals", 7),
+    "material_color NaN": (set_item("material_color", (1, 0), NAN), "material_color", 1),
+    "material_emission inf": (set_item("material_emission", (2, 1), INF), "material_emission", 2),
+    "material_ior NaN": (set_item("material_ior", 1, NAN), "material_ior", 1),
+    "material_kind unknown": (set_item("material_kind", 2, 99), "material_kind", 2),
+    "light_strength negative": (set_item("light_strength", (1, 2), -5.0), "light_strength", 1),
+    "light_strength NaN": (set_item("light_strength", (2, 0), NAN), "light_strength", 2),
+    "light_matrix NaN": (set_item("light_matrix", (1, 0, 3), NAN), "light_matrix", 1),
+    "light_kind unknown": (set_item("light_kind", 2, 42), "light_kind", 2),
+    "light_spot_size NaN": (set_item("light_spot_size", 2, NAN), "light_spot_size", 2),
+    "light_spot_blend inf": (set_item("light_spot_blend", 2, INF), "light_spot_blend", 2),
+    "light_area_size inf": (set_item("light_area_size", (0, 1), INF), "light_area_size", 0),
+    "light_radius negative": (set_item("light_radius", 1, -0.5), "light_radius", 1),
+    "light_area_shape unknown": (set_item("light_area_shape", 0, 17), "light_area_shape", 0),
+    "world_color NaN": (set_item("world_color", 1, NAN), "world_color", 1),
+    "world_color negative": (set_item("world_color", 2, -1.0), "world_color", 2),
+}
+
+SHAPE_CASES = {
+    "positions (n, 2)": (replace("positions", lambda x: x[:, :2].copy()), "positions"),
+    "triangles (m, 4)": (replace("triangles", lambda x: np.c_[x, x[:, :1]]), "triangles"),
+    "triangle_material too short": (replace("triangle_material", lambda x: x[:-1].copy()), "triangle_material"),
+    "material_color (k, 4)": (replace("material_color", lambda x: np.c_[x, x[:, :1]]), "material_color"),
+    "material_ior too long": (replace("material_ior", lambda x: np.r_[x, x[:1]]), "material_ior"),
+    "corner_normals (m, 3)": (replace("corner_normals", lambda x: x[:, 0].copy()), "corner_normals"),
+    "light_matrix (l, 3, 4)": (replace("light_matrix", lambda x: x[:, :3].copy()), "light_matrix"),
+    "light_strength too short": (replace("light_strength", lambda x: x[:2].copy()), "light_strength"),
+    "world_color (4,)": (replace("world_color", np.zeros(4, np.float32)), "world_color"),
+}
+
+
+def message_names(err, name, index=None):
+    msg = str(err.value)
+    assert name in msg, f"message {msg!r} does not name {name}"
+    if index is not None:
+        assert re.search(rf"(?<![\d.]){index}(?![\d.])", msg), f"message {msg!r} does not name index {index}"
+
+
+@pytest.mark.parametrize("case", list(SCENE_CASES))
+def test_bad_scene_value(case):
+    # Each bad value is a ValueError naming the array and the first bad element (the later bad one,
+    # where there are two, must not be the one reported first).
+    mutate, name, index = SCENE_CASES[case]
+    a = valid_arrays()
+    mutate(a)
+    with pytest.raises(ValueError) as err:
+        ppm.Scene(**a)
+    message_names(err, name, index)
+
+
+@pytest.mark.parametrize("case", list(SHAPE_CASES))
+def test_bad_scene_shape(case):
+    mutate, name = SHAPE_CASES[case]
+    a = valid_arrays()
+    mutate(a)
+    with pytest.raises(ValueError) as err:
+        ppm.Scene(**a)
+    message_names(err, name)
+
+
+def test_zero_area_triangles_are_not_fatal():
+    a = valid_arrays()
+    a["triangles"] = a["triangles"].copy()
+    a["triangles"][3] = [5, 5, 6]
+    s = ppm.Scene(**a)
+    assert s.dropped_triangles == 1 and s.triangle_count == 15
+
+
+CAM = frame_looking((0, 0, 5), (0, 0, -1))
+CAMERA_CASES = {
+    "zero width": (dict(resolution=(0, 16)), "resolution"),
+    "zero height": (dict(resolution=(16, 0)), "resolution"),
+    "matrix NaN": (dict(matrix=np.where(np.eye(4) == 1, np.nan, CAM)), "matrix_world"),
+    "lens zero": (dict(lens=0.0), "lens"),
+    "sensor negative": (dict(sensor_width=-36.0), "sensor_width"),
+    "projection unknown": (dict(projection="FISHEYE"), "projection"),
+    "sensor_fit unknown": (dict(sensor_fit="DIAGONAL"), "sensor_fit"),
+    "clip planes reversed": (dict(clip_start=10.0, clip_end=1.0), "clip"),
+    "crop empty": (dict(crop=(8, 8, 8, 12)), "crop"),
+    "crop outside": (dict(crop=(0, 0, 17, 16)), "crop"),
+    "pixel aspect zero": (dict(pixel_aspect=(0.0, 1.0)), "pixel_aspect"),
+    "aperture NaN": (dict(aperture_radius=float("nan")), "aperture_radius"),
+}
+
+
+@pytest.mark.parametrize("case", list(CAMERA_CASES))
+def test_bad_camera(case):
+    kw, name = CAMERA_CASES[case]
+    kw = dict(kw)
+    matrix = kw.pop("matrix", CAM)
+    res = kw.pop("resolution", (16, 16))
+    with pytest.raises(ValueError) as err:
+        camera(matrix, res, **kw)
+    message_names(err, name)
+
+
+SETTINGS_CASES = {  # keywords, names of which the message must contain one
+    "alpha_mode unknown": (dict(alpha_mode="SOMETIMES"), ("alpha_mode",)),
+    "kernel unknown": (dict(kernel="BOX"), ("kernel",)),
+    "gradient_scale unknown": (dict(gradient_scale="FURLONGS"), ("gradient_scale",)),
+    "alpha_min zero": (dict(alpha_min=0.0), ("alpha_min",)),
+    "alpha_max one": (dict(alpha_max=1.0), ("alpha_max",)),
+    "alpha_min above alpha_max": (dict(alpha_min=0.8, alpha_max=0.2), ("alpha_min", "alpha_max")),
+    "fixed alpha zero": (dict(alpha_mode="FIXED", alpha=0.0), ("alpha",)),
+    "fixed alpha one": (dict(alpha_mode="FIXED", alpha=1.0), ("alpha",)),
+    "beta NaN": (dict(beta=float("nan")), ("beta",)),
+    "photons_per_pass zero": (dict(photons_per_pass=0), ("photons_per_pass",)),
+    "initial_radius negative": (dict(initial_radius=-1.0), ("initial_radius",)),
+    "initial_radius NaN": (dict(initial_radius=float("nan")), ("initial_radius",)),
+    "initial_radius_pixels zero": (dict(initial_radius_pixels=0.0), ("initial_radius_pixels",)),
+    "max_bounces negative": (dict(max_bounces=-1), ("max_bounces",)),
+    "threads negative": (dict(threads=-2), ("threads",)),
+}
+
+
+@pytest.mark.parametrize("case", list(SETTINGS_CASES))
+def test_bad_settings(case):
+    # A bad setting is a ValueError naming it, raised when the settings are made or at the latest when
+    # the renderer is made: never a render that starts.
+    kw, names = SETTINGS_CASES[case]
+    scene = ppm.Scene(**valid_arrays())
+    cam = camera(CAM, (8, 8))
+    with pytest.raises(ValueError) as err:
+        ppm.Renderer(scene, cam, ppm.Settings(**kw))
+    assert any(n in str(err.value) for n in names), f"message {str(err.value)!r} names none of {names}"
+
+
+def test_unknown_setting_is_rejected():
+    # A misspelt keyword must not be silently ignored.
+    with pytest.raises((TypeError, ValueError, AttributeError)):
+        ppm.Settings(photons_per_passs=1000)
