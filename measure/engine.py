@@ -43,7 +43,7 @@ class Snapshot:
     alpha: np.ndarray  # (h, w) float32
     radius: np.ndarray  # (h, w) float32
     budget: str  # 'passes' or 'time'
-    budget_value: float  # the pass count or the seconds asked for
+    budget_value: float  # the pass count; for 'time', the name of the time budget (see run)
 
 
 @dataclass
@@ -79,11 +79,12 @@ def run(prepared: Prepared, config: Config, seed: int, photons_per_pass: int,
         pass_checkpoints=(), time_budgets=(), threads: int = 1, max_passes: Optional[int] = None,
         **extra_settings) -> RunResult:
     """Renders until the last pass checkpoint and the last time budget are both reached
-    (or max_passes); returns the snapshots in the order taken."""
+    (or max_passes); returns the snapshots in the order taken. time_budgets are (name, seconds)
+    pairs; a 'time' snapshot's budget_value is the name."""
     settings = config.settings(photons_per_pass, seed, threads, **extra_settings)
     renderer = native.Renderer(prepared.scene, prepared.camera, settings)
     passes_left = sorted(set(int(p) for p in pass_checkpoints))
-    times_left = sorted(float(t) for t in time_budgets)
+    times_left = sorted(((float(t), float(name)) for name, t in time_budgets))
     result = RunResult(config, seed)
     elapsed, n = 0.0, 0
     while passes_left or times_left:
@@ -96,8 +97,8 @@ def run(prepared: Prepared, config: Config, seed: int, photons_per_pass: int,
         take = []
         while passes_left and n >= passes_left[0]:
             take.append(("passes", float(passes_left.pop(0))))
-        while times_left and elapsed >= times_left[0]:
-            take.append(("time", times_left.pop(0)))
+        while times_left and elapsed >= times_left[0][0]:
+            take.append(("time", times_left.pop(0)[1]))
         if take:
             image, alpha, radius = _copy(renderer, prepared.width, prepared.height)
             emitted = int(renderer.stats()["photons_emitted"])

@@ -34,7 +34,7 @@ SIZE = 64
 CYCLES_SAMPLES = 8192  # per pixel of the supersampled render, both seeds together
 CYCLES_SUPERSAMPLE = 2
 ENGINE_PHOTONS = 100_000
-ENGINE_PASSES = 400
+ENGINE_PASSES = 200
 AGREEMENT_LIMIT = 2.0  # ratio of squared difference to summed noise variance, stated in the module doc
 SCENES = ("cornell_box", "occluded_plane")
 
@@ -179,6 +179,7 @@ def main(argv=None) -> None:
     p.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke test")
     p.add_argument("--skip-existing", action="store_true")
     p.add_argument("--cycles-only", action="store_true", help="only the Cycles renders (no engine needed)")
+    p.add_argument("--engine-only", action="store_true", help="only the engine's long runs")
     a = p.parse_args(argv)
     if a.quick:
         a.size, a.cycles_samples, a.photons, a.passes, a.cycles_supersample = 32, 64, 20_000, 20, 1
@@ -190,7 +191,7 @@ def main(argv=None) -> None:
         for scene_name, source in todo:
             if a.skip_existing and paths(scene_name, source, a.dir)[0].exists():
                 continue
-            if a.cycles_only and source != "cycles":
+            if (a.cycles_only and source != "cycles") or (a.engine_only and source == "cycles"):
                 continue
             spec = catalog.scene(scene_name)
             region_masks = None if a.cycles_only else masks_mod.compute(spec, a.size, a.size)
@@ -198,7 +199,7 @@ def main(argv=None) -> None:
                 render_cycles(scene_name, a.size, a.cycles_samples, a.dir, region_masks, a.cycles_supersample)
             else:
                 render_engine(scene_name, a.size, a.photons, a.passes, a.dir, region_masks, a.threads)
-        if a.cycles_only:
+        if a.cycles_only or not paths(diffuse, "cycles", a.dir)[0].exists():
             continue
         region_masks = masks_mod.compute(catalog.scene(diffuse), a.size, a.size)
         report[diffuse] = agreement(diffuse, a.dir, region_masks)

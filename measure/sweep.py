@@ -5,7 +5,8 @@ Configurations: fixed alpha in {0.5, 2/3, 0.9} (standard PPM) and adaptive
 beta in {0, 0.35, 0.7, 1.4, 2.8} with gradient_scale PAPER and DIMENSIONLESS
 (beta 0 is the same rule in both scales, so it is run once). Each run takes
 snapshots at PASSES and at the wall times that the fixed alpha 2/3 run of the
-same seed needed for those pass counts (equal-time budgets). Runs use one
+same seed needed for those pass counts (equal-time budget "P" = the baseline's
+time for P passes, seed by seed). Runs use one
 thread each; `jobs` runs go in parallel processes.
 """
 from __future__ import annotations
@@ -120,10 +121,11 @@ def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, pass
         base_results = list(mapper(_run_job, base_jobs))
         budgets = {}
         for result in base_results:
-            budgets[result.seed] = tuple(s.seconds for s in result.snapshots if s.budget == "passes")
+            # Time budget "P": the seconds the baseline of this seed needed for P passes.
+            budgets[result.seed] = tuple((s.budget_value, s.seconds) for s in result.snapshots)
             for s in list(result.snapshots):  # the baseline's equal-time snapshots are its pass snapshots
                 result.snapshots.append(engine.Snapshot(s.passes, s.seconds, s.photons_emitted, s.image, s.alpha,
-                                                        s.radius, "time", s.seconds))
+                                                        s.radius, "time", s.budget_value))
             collect(result)
         other_jobs = [Job(scene, size, photons, c, s, tuple(passes), budgets[s]) for c in others for s in seeds]
         for result in mapper(_run_job, other_jobs):
