@@ -17,8 +17,8 @@ def _matrix(array):
 def _node_material(spec):
     """A Blender material whose surface is exactly the spec's engine material."""
     material = bpy.data.materials.new(spec.name)
-    if hasattr(material, "use_nodes") and not material.use_nodes:
-        material.use_nodes = True  # always on from Blender 5.0
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True  # always on (and deprecated) from Blender 5.0
     tree = material.node_tree
     tree.nodes.clear()
     output = tree.nodes.new('ShaderNodeOutputMaterial')
@@ -113,7 +113,7 @@ def build_scene(spec, scene=None):
     scene.camera = _camera_object(spec.camera, collection)
 
     world = bpy.data.worlds.new(spec.name + "_world")
-    if hasattr(world, "use_nodes") and not world.use_nodes:
+    if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
     background = next(n for n in world.node_tree.nodes if n.type == 'BACKGROUND')
     background.inputs["Color"].default_value = tuple(spec.world_color) + (1.0,)

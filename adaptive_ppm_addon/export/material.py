@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .color import blackbody_color, image_average
-from .nodes import find_input, linked_node, output_node
+from .nodes import find_input, linked_node, output_node, uses_nodes
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
 
@@ -195,7 +195,7 @@ def export_material(material):
     if material is None:
         return EngineMaterial()
     reader = _MaterialReader(material)
-    tree = material.node_tree if getattr(material, "use_nodes", True) else None
+    tree = material.node_tree if uses_nodes(material) else None
     output = output_node(tree, 'OUTPUT_MATERIAL')
     if output is None:
         # No node tree (classic materials, Blender < 5): Cycles uses the viewport colour.

@@ -4,6 +4,15 @@ Socket names changed over versions (Principled 'Specular' became
 'Specular IOR Level', 'Transmission' became 'Transmission Weight', 'Emission'
 became 'Emission Color'): callers give every known name.
 """
+import bpy
+
+
+def uses_nodes(datablock):
+    """Whether a material or world renders from its node tree (always, from Blender 5.0,
+    where reading use_nodes is deprecated)."""
+    if bpy.app.version >= (5, 0, 0):
+        return datablock.node_tree is not None
+    return bool(datablock.use_nodes)
 
 
 def find_input(node, *names):

@@ -6,14 +6,14 @@ weighted by solid angle), noted for the summary warning.
 import numpy as np
 
 from .color import image_average
-from .nodes import find_input, linked_node, output_node
+from .nodes import find_input, linked_node, output_node, uses_nodes
 
 
 def export_world(world, report):
     """(3,) float32 background radiance; black without a world, as in Cycles."""
     if world is None:
         return np.zeros(3, dtype=np.float32)
-    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    tree = world.node_tree if uses_nodes(world) else None
     output = output_node(tree, 'OUTPUT_WORLD')
     if output is None:
         return np.array(world.color[:3], dtype=np.float32)

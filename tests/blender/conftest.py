@@ -1,0 +1,102 @@
+"""Shared set-up of the add-on tests: the real bpy 5.0 module, the real native engine,
+the add-on registered once from this checkout, and EXR reading with OpenImageIO."""
+import sys
+from pathlib import Path
+
+import bpy  # first: before anything that loads native libraries
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import adaptive_ppm_addon  # noqa: E402
+from adaptive_ppm_addon import builtin_scene, engine  # noqa: E402
+from adaptive_ppm_native import scenes  # noqa: E402
+
+ENGINE_ID = engine.ENGINE_ID
+
+
+def engine_registered():
+    return bool(getattr(engine.AdaptivePPMRenderEngine, "is_registered", False))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def registered_addon():
+    if not engine_registered():
+        adaptive_ppm_addon.register()
+    yield adaptive_ppm_addon
+    if engine_registered():
+        adaptive_ppm_addon.unregister()
+
+
+@pytest.fixture
+def empty_file():
+    """An empty Blender file (one empty scene), the add-on still registered."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not engine_registered():
+        adaptive_ppm_addon.register()
+    return bpy.context.scene
+
+
+def build(spec, width, height, **settings):
+    """The SceneSpec as the current bpy scene, set to render with Adaptive PPM."""
+    scene = builtin_scene.build_scene(spec, bpy.context.scene)
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    for name, value in settings.items():
+        setattr(scene.adaptive_ppm, name, value)
+    return scene
+
+
+def set_exr_output(scene, path, multilayer=False):
+    image_settings = scene.render.image_settings
+    image_settings.media_type = 'MULTI_LAYER_IMAGE' if multilayer else 'IMAGE'
+    image_settings.file_format = 'OPEN_EXR_MULTILAYER' if multilayer else 'OPEN_EXR'
+    image_settings.color_depth = '32'
+    scene.render.filepath = str(path)
+    scene.render.use_file_extension = False
+
+
+def render_exr(scene, path, multilayer=False):
+    """Render the current frame through bpy.ops.render.render(write_still=True); returns the EXR parts."""
+    path = Path(path)
+    if path.exists():
+        path.unlink()
+    set_exr_output(scene, path, multilayer)
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    assert path.exists(), f"no image written to {path} (last render: {dict(engine.last_render_stats)})"
+    return read_exr(path)
+
+
+def read_exr(path):
+    """{part name: {channel name: (height, width) float32}} of every part of an EXR file
+    (Blender 5 writes multilayer EXR as one part per pass)."""
+    image = oiio.ImageInput.open(str(path))
+    assert image is not None, oiio.geterror()
+    parts = {}
+    try:
+        index = 0
+        while image.seek_subimage(index, 0):
+            spec = image.spec()
+            pixels = image.read_image(0, spec.nchannels, oiio.FLOAT).reshape(spec.height, spec.width, spec.nchannels)
+            name = spec.get_string_attribute("name") or f"part{index}"
+            parts[name] = {channel: pixels[:, :, c].copy() for c, channel in enumerate(spec.channelnames)}
+            index += 1
+    finally:
+        image.close()
+    return parts
+
+
+def rgba(parts):
+    """(height, width, 4) RGBA of the combined image of a single-layer EXR."""
+    (channels,) = parts.values()
+    return np.stack([channels[c] for c in "RGBA"], axis=-1)
+
+
+def patch(image, center_xy, half, rows_from_top=True):
+    """Pixels of a square patch (2 half + 1 wide) around (x, y) in an image whose row 0 is the top."""
+    x, y = center_xy
+    return image[y - half:y + half + 1, x - half:x + half + 1]

@@ -1,0 +1,144 @@
+"""If this fails, the exporter or the engine reads a Blender scene differently from Cycles
+(a wrong light, camera or material convention): the same scene gives different wall brightness."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
+from conftest import build, render_exr, rgba, scenes
+
+# Noise model of the comparison, per patch and colour channel:
+#  Cycles (box filter 1 px, no denoising, no clamping): pixels are independent,
+#    so the standard error of a patch mean is the pixel spread / sqrt(pixels),
+#    the spread taken about a plane fitted to the patch so that the true
+#    gradient across it does not count as noise.
+#  Adaptive PPM: neighbouring pixels share photons, so the pixel spread says
+#    little; instead SEEDS independent renders are made and the relative variance
+#    of their patch means is pooled over all patches and channels
+#    (SEEDS - 1 degrees of freedom each) for a stable estimate.
+# The mean over seeds must agree with Cycles within Z standard errors of the
+# difference. With about 15 comparisons per test, Z = 4.5 gives a false alarm
+# rate below 1e-4 per test run, while a convention error (a factor pi, 2, 4, a
+# missing cosine, the 16% of an ignored specular layer) is many errors away.
+SEEDS = 4
+Z = 4.5
+BOUNCES = 32  # deep enough in both renderers that truncation is far below the noise
+
+
+def _cycles(scene, samples):
+    scene.render.engine = 'CYCLES'
+    cycles = scene.cycles
+    cycles.device = 'CPU'
+    cycles.samples = samples
+    cycles.use_adaptive_sampling = False
+    cycles.use_denoising = False
+    cycles.pixel_filter_type = 'BOX'
+    scene.render.filter_size = 1.0
+    cycles.sample_clamp_direct = 0.0
+    cycles.sample_clamp_indirect = 0.0
+    cycles.max_bounces = cycles.diffuse_bounces = BOUNCES
+    cycles.glossy_bounces = cycles.transmission_bounces = BOUNCES
+    cycles.seed = 1
+
+
+def _standard_error_of_mean(pixels, half):
+    """Standard error (3,) of the mean of independent pixels (n, 3) of a square patch,
+    from their residuals about a fitted plane a + b x + c y."""
+    offsets = np.arange(-half, half + 1)
+    y, x = np.meshgrid(offsets, offsets, indexing="ij")
+    design = np.stack([np.ones(x.size), x.ravel(), y.ravel()], axis=1)
+    _, residual_sum, _, _ = np.linalg.lstsq(design, pixels, rcond=None)
+    degrees_of_freedom = len(pixels) - design.shape[1]
+    residual_sum = residual_sum if residual_sum.size else np.zeros(3)
+    return np.sqrt(residual_sum / degrees_of_freedom / len(pixels))
+
+
+def _patch_pixels(scene, image, world_point, half):
+    """Pixels (n, 3) of the square patch around the image of a world point."""
+    u, v, depth = world_to_camera_view(scene, scene.camera, Vector(world_point))
+    assert depth > 0 and 0 < u < 1 and 0 < v < 1, f"{world_point} is not in view"
+    height, width = image.shape[:2]
+    x, y = int(u * width), int((1.0 - v) * height)  # EXR row 0 is the top
+    return image[y - half:y + half + 1, x - half:x + half + 1, :3].reshape(-1, 3)
+
+
+def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_path):
+    """Render the scene with Cycles and with SEEDS seeds of Adaptive PPM; assert every patch agrees."""
+    scene.adaptive_ppm.max_bounces = BOUNCES
+    for name, value in ppm_settings.items():
+        setattr(scene.adaptive_ppm, name, value)
+    ppm_means = []
+    for seed in range(SEEDS):
+        scene.adaptive_ppm.seed = seed
+        image = rgba(render_exr(scene, tmp_path / f"ppm_{seed}.exr"))
+        ppm_means.append([_patch_pixels(scene, image, p, half).mean(axis=0) for p in patches.values()])
+    ppm_means = np.array(ppm_means)  # (seeds, patches, 3)
+
+    engine = scene.render.engine
+    _cycles(scene, cycles_samples)
+    try:
+        image = rgba(render_exr(scene, tmp_path / "cycles.exr"))
+    finally:
+        scene.render.engine = engine
+    cycles_pixels = [_patch_pixels(scene, image, p, half) for p in patches.values()]
+    cycles_mean = np.array([p.mean(axis=0) for p in cycles_pixels])
+    cycles_error = np.array([_standard_error_of_mean(p.astype(np.float64), half) for p in cycles_pixels])
+
+    ppm_mean = ppm_means.mean(axis=0)
+    lit = ppm_mean > 1e-3 * ppm_mean.max()  # channels with signal (e.g. not green on a red wall)
+    relative_variance = (ppm_means.var(axis=0, ddof=1) / np.maximum(ppm_mean, 1e-30) ** 2)[lit].mean()
+    ppm_error = ppm_mean * math.sqrt(relative_variance / SEEDS)
+    tolerance = Z * np.hypot(cycles_error, ppm_error)
+
+    lines = [f"{name:>12}: cycles {c.round(4)} ppm {m.round(4)} tolerance {t.round(4)}"
+             for name, c, m, t in zip(patches, cycles_mean, ppm_mean, tolerance)]
+    report = "\n".join(lines)
+    print(report)
+    assert np.all(np.isfinite(ppm_means)) and np.all(ppm_means >= 0), report
+    assert np.all(np.abs(ppm_mean - cycles_mean) <= tolerance), "patch means disagree:\n" + report
+    # The test must be able to fail: its tolerance has to be well below the signal.
+    assert np.all(tolerance[lit] < 0.1 * ppm_mean[lit]), "noise too large to test anything:\n" + report
+    return report
+
+
+def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path):
+    spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
+    scene = build(spec, 64, 64)
+    # Points in the middle of each wall, away from edges, the block and the light.
+    patches = {
+        "back wall": (0.0, 1.0, 1.35),
+        "left wall": (-1.0, -0.2, 1.3),
+        "right wall": (1.0, -0.2, 1.3),
+        "floor": (-0.35, -0.45, 0.0),
+        "ceiling": (0.55, -0.3, 2.0),
+    }
+    compare_with_cycles(scene, patches, half=3, cycles_samples=512,
+                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0), tmp_path=tmp_path)
+
+
+LIGHT_VARIANTS = {
+    "point": ("POINT", {}),
+    "point exposure, no normalize": ("POINT", {"exposure": 1.0, "normalize": False}),
+    "point temperature": ("POINT", {"use_temperature": True, "temperature": 3500.0}),
+    "spot": ("SPOT", {}),
+    "area square": ("AREA", {}),
+    "area ellipse": ("AREA", {"shape": 'ELLIPSE', "size": 0.6, "size_y": 0.3}),
+    "area no normalize": ("AREA", {"normalize": False}),
+    "sun": ("SUN", {}),
+}
+
+
+@pytest.mark.parametrize("variant", list(LIGHT_VARIANTS))
+def test_each_light_type_agrees_with_cycles(empty_file, tmp_path, variant):
+    kind, fields = LIGHT_VARIANTS[variant]
+    spec = scenes.lit_plane(kind, energy=3.0 if kind == 'SUN' else 20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    light = bpy.data.lights[0]
+    for name, value in fields.items():
+        setattr(light, name, value)
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.33, 0.25, 0.0), "corner": (-0.42, -0.42, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256,
+                        ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0), tmp_path=tmp_path)
