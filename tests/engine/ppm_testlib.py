@@ -300,12 +300,14 @@ def integrated_correlation(residuals, mask, max_lag):
     return max(1.0, total)
 
 
-def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global=4.5, what=""):
+def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global=4.5, what="", per_pixel=True):
     """Compares renders of several seeds (S, H, W, C) with a reference band [ref_lo, ref_hi] (the
     exact value, widened by the known kernel bias) on the pixels in mask.
 
     Noise: per-pixel variance across the S seeds, averaged over a 5x5 neighbourhood inside mask
-    (about 25*(S-1) degrees of freedom), so sigma of the seed mean is sqrt(var/S).
+    (about 25*(S-1) degrees of freedom), so sigma of the seed mean is sqrt(var/S). This assumes
+    neighbouring pixels have similar noise, true for a fixed alpha; the adaptive alpha makes single
+    pixels far noisier than their neighbours, so for it use per_pixel=False (global test only).
     Per pixel: the seed mean lies within k_pixel sigma of the band (Bonferroni over a few thousand
     values keeps a false alarm below 1e-4 at 5.5 sigma).
     Globally: the mean over mask lies within k_global sigma_global of the band's mean, where
@@ -317,7 +319,7 @@ def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global
     sigma = np.sqrt(var_local / S)
     lo = ref_lo - k_pixel * sigma
     hi = ref_hi + k_pixel * sigma
-    bad = mask[..., None] & ((mean < lo) | (mean > hi))
+    bad = mask[..., None] & ((mean < lo) | (mean > hi)) & per_pixel
     detail = ""
     if bad.any():
         idx = np.argwhere(bad)[:5]

@@ -1,0 +1,220 @@
+"""If these fail, direct light from a point, spot, sun or area light lands on a diffuse plane with the wrong irradiance."""
+import math
+
+import numpy as np
+import pytest
+
+from ppm_testlib import (SceneBuilder, camera, centered_quad, check_against_reference, frame_looking,
+                         normalize, ppm, render_seeds, translation)
+
+RES = 32
+VIEW = 3.0          # orthographic view of [-1.5, 1.5]^2 of a 6 x 6 plane: every pixel is >= 1.5 from an edge
+R0 = 0.1            # initial radius, world units (about one pixel, 0.094)
+ALBEDO = np.array([0.8, 0.5, 0.2])
+SEEDS = (1, 2, 3, 4)
+PASSES = 32
+PHOTONS = 40000
+# The physics is tested with standard PPM at a fixed alpha, whose per-pixel noise is homogeneous (see
+# check_against_reference); the adaptive alpha is tested globally in test_adaptive_default_settings.
+FIXED = dict(alpha_mode="FIXED", alpha=2 / 3)
+
+
+def plane_scene():
+    b = SceneBuilder()
+    m = b.material("DIFFUSE", color=ALBEDO)
+    b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), m)
+    return b
+
+
+def view_camera():
+    return camera(frame_looking((0, 0, 5), (0, 0, -1)), (RES, RES), projection="ORTHOGRAPHIC", ortho_scale=VIEW)
+
+
+def film_points(sub):
+    """Plane points (H, W, sub*sub, 3) of a sub x sub grid inside each pixel of our own orthographic model:
+    local x = world x, local y = world y, row 0 at +y."""
+    off = (np.arange(sub) + 0.5) / sub
+    j = (np.arange(RES)[:, None] + off[None]).reshape(-1)
+    x = -VIEW / 2 + j * VIEW / RES
+    y = VIEW / 2 - j * VIEW / RES
+    X = np.broadcast_to(x.reshape(RES, sub)[None, :, None, :], (RES, RES, sub, sub))
+    Y = np.broadcast_to(y.reshape(RES, sub)[:, None, :, None], (RES, RES, sub, sub))
+    return np.stack([X, Y, np.zeros_like(X)], -1).reshape(RES, RES, sub * sub, 3)
+
+
+def kernel_nodes(n_r=6, n_phi=12):
+    """Quadrature of the Epanechnikov kernel on the unit disk: offsets (k, 2) and weights (k,), sum 1."""
+    xg, wg = np.polynomial.legendre.leggauss(n_r)
+    r = (xg + 1) / 2
+    wr = wg / 2 * (2 / math.pi) * (1 - r ** 2) * r
+    phi = np.arange(n_phi) * 2 * math.pi / n_phi
+    off = np.stack([np.outer(r, np.cos(phi)), np.outer(r, np.sin(phi))], -1).reshape(-1, 2)
+    w = np.repeat(wr, n_phi) * (2 * math.pi / n_phi)
+    return off, w / w.sum()
+
+
+def reference_band(irradiance, sub=4, nodes=(6, 12)):
+    """Exact radiance rho/pi * E averaged over each pixel (box filter), and the band of what a kernel
+    estimate at any radius in [0, R0] can give: min/max over R in {0, R0/2, R0} of the pixel-averaged
+    kernel-smoothed radiance (for fields this smooth the smoothed value moves monotonically with R)."""
+    pts = film_points(sub)
+    off, w = kernel_nodes(*nodes)
+    vals = [irradiance(pts).mean(-1)]
+    for R in (R0 / 2, R0):
+        p = pts[..., None, :] + R * np.concatenate([off, np.zeros((len(off), 1))], 1)
+        e = np.zeros(pts.shape[:3])
+        for i in range(RES):  # row by row to bound memory
+            e[i] = irradiance(p[i]) @ w
+        vals.append(e.mean(-1))
+    vals = np.array(vals)
+    lo = vals.min(0)[..., None] * ALBEDO / math.pi
+    hi = vals.max(0)[..., None] * ALBEDO / math.pi
+    exact = vals[0][..., None] * ALBEDO / math.pi
+    return exact, lo, hi
+
+
+def polygon_irradiance(vertices, radiance, normal=(0, 0, 1)):
+    """Irradiance at points from a Lambertian polygon of uniform radiance entirely in front of them
+    (Lambert's contour formula: E = L/2 * sum_i angle_i * (n . unit(r_i x r_i+1)))."""
+    V = np.asarray(vertices, np.float64)
+    n = np.asarray(normal, np.float64)
+
+    def E(p):
+        r = normalize(V - p[..., None, :])
+        r1 = np.roll(r, -1, axis=-2)
+        cr = np.cross(r, r1)
+        ang = np.arccos(np.clip(np.sum(r * r1, -1), -1, 1))
+        g = cr / np.maximum(np.linalg.norm(cr, axis=-1, keepdims=True), 1e-300)
+        return np.abs(radiance / 2 * np.sum(ang * (g @ n), -1))
+    return E
+
+
+def smoothstep(x):
+    x = np.clip(x, 0, 1)
+    return x * x * (3 - 2 * x)
+
+
+def run_and_check(builder, irradiance, what, sub=4, nodes=(6, 12), settings=FIXED, per_pixel=True):
+    # Tolerances (see check_against_reference): per pixel 5.5 sigma of the mean of 4 seeds, sigma from
+    # the seeds' spread; plus the kernel-bias band computed from the exact field. Globally 4.5 sigma.
+    scene = builder.build()
+    imgs, r = render_seeds(scene, view_camera(), PASSES, SEEDS, photons_per_pass=PHOTONS,
+                           initial_radius=R0, threads=0, **settings)
+    exact, lo, hi = reference_band(irradiance, sub, nodes)
+    mask = np.ones((RES, RES), bool)
+    check_against_reference(imgs, lo, hi, mask, what=what, per_pixel=per_pixel)
+    return imgs, exact
+
+
+def point_light_case():
+    b = plane_scene()
+    pos = np.array([0.4, -0.3, 1.2])
+    P = 50.0
+    b.light("POINT", translation(pos), P)
+
+    def E(p):
+        v = pos - p
+        d = np.linalg.norm(v, axis=-1)
+        return P / (4 * math.pi) * v[..., 2] / d ** 3
+    return b, E
+
+
+def test_point_light():
+    # E = I cos / d^2 with I = P / (4 pi): at height h, E = P h / (4 pi d^3).
+    run_and_check(*point_light_case(), "point light")
+
+
+def test_adaptive_default_settings():
+    # The same point light with the default adaptive alpha: the image mean stays on the analytic value
+    # (global test; the kernel-bias band still bounds the bias since every radius stays <= R0).
+    run_and_check(*point_light_case(), "point light, adaptive alpha", settings={}, per_pixel=False)
+
+
+def test_spot_light():
+    # The point-light irradiance times smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) blend)),
+    # t the angle from the spot's axis (local -Z, here tilted 11 degrees): the rim falls inside the view.
+    b = plane_scene()
+    pos = np.array([0.0, 0.0, 2.0])
+    axis = normalize([0.0, 0.2, -1.0])
+    P, size, blend = 100.0, math.radians(70), 0.4
+    b.light("SPOT", frame_looking(pos, axis), P, spot_size=size, spot_blend=blend)
+    ch = math.cos(size / 2)
+
+    def E(p):
+        v = pos - p
+        d = np.linalg.norm(v, axis=-1)
+        cos_t = -(v @ axis) / d
+        return P / (4 * math.pi) * v[..., 2] / d ** 3 * smoothstep((cos_t - ch) / ((1 - ch) * blend))
+    imgs, exact = run_and_check(b, E, "spot light")
+    dark = exact[..., 1] == 0
+    assert dark.sum() > 20, "the view should include a region outside the cone"
+
+
+def test_sun_light():
+    # E = S cos(theta) everywhere, theta between the plane normal and the direction towards the sun.
+    b = plane_scene()
+    d = normalize([0.3, -0.2, -1.0])
+    S = 3.0
+    b.light("SUN", frame_looking((0, 0, 10), d), S)
+    run_and_check(b, lambda p: np.full(p.shape[:-1], S * -d[2]), "sun")
+
+
+AREA_CASES = {
+    # id: (shape, size, world matrix); all outside the orthographic view column, facing the plane
+    "square": ("SQUARE", (1.0, 1.0), frame_looking((2.2, 0.3, 1.0), (0, 0, -1))),
+    "rectangle tilted and scaled": ("RECTANGLE", (1.0, 0.5),
+                                    frame_looking((2.4, -0.4, 1.1), (-0.5, 0.0, -0.866), scale=(1.5, 1.0, 1.0))),
+    "disk": ("DISK", (1.2, 1.2), frame_looking((-2.3, -0.5, 0.9), (0.3, 0.2, -1.0))),
+}
+
+
+@pytest.mark.parametrize("case", list(AREA_CASES))
+def test_area_light(case):
+    # One-sided radiance L = P / (pi A), A the world area (matrix scale included), towards local -Z;
+    # irradiance from Lambert's polygon formula (disk: a 64-gon of the same area; its irradiance differs by < 1e-4, far below the noise).
+    shape, size, m = AREA_CASES[case]
+    b = plane_scene()
+    P = 200.0
+    b.light("AREA", m, P, area_shape=shape, area_size=size)
+    sx, sy = np.linalg.norm(m[:3, 0]), np.linalg.norm(m[:3, 1])
+    if shape in ("SQUARE", "RECTANGLE"):
+        a, c = (size[0], size[0]) if shape == "SQUARE" else size
+        local = np.array([[-a / 2, -c / 2], [a / 2, -c / 2], [a / 2, c / 2], [-a / 2, c / 2]])
+        area = a * c * sx * sy
+        sub, nodes = 4, (6, 12)
+    else:
+        k = 64
+        t = np.arange(k) * 2 * math.pi / k
+        grow = math.sqrt((2 * math.pi / k) / math.sin(2 * math.pi / k))  # the 64-gon gets the disk's area
+        local = np.c_[size[0] / 2 * np.cos(t), size[1] / 2 * np.sin(t)] * grow
+        area = math.pi / 4 * size[0] * size[1] * sx * sy
+        sub, nodes = 2, (4, 8)
+    verts = (m @ np.c_[local, np.zeros(len(local)), np.ones(len(local))].T).T[:, :3]
+    assert verts[:, 2].min() > 0.3, "the light must stay above the plane"
+    run_and_check(b, polygon_irradiance(verts, P / (math.pi * area)), f"area light {case}", sub, nodes)
+
+
+def test_area_light_faces_away():
+    # An area light facing up (local -Z = world +Z) sends nothing to a plane below it: exactly black.
+    b = plane_scene()
+    b.light("AREA", frame_looking((0, 0, 1), (0, 0, 1)), 200.0)
+    scene = b.build()
+    imgs, _ = render_seeds(scene, view_camera(), 4, (0,), photons_per_pass=20000, initial_radius=R0)
+    assert np.all(imgs == 0), f"max {imgs.max()}"
+
+
+def test_reference_formulas_self_check():
+    # Our own references: Lambert's formula for a disk on its axis (E = L pi rho^2 / (h^2 + rho^2))
+    # and for a square against brute-force quadrature of L cos cos' / d^2 (2000^2 points).
+    k = 2048
+    t = np.arange(k) * 2 * math.pi / k
+    disk = np.c_[0.5 * np.cos(t), 0.5 * np.sin(t), np.ones(k)]
+    e = polygon_irradiance(disk, 1.0)(np.zeros((1, 3)))[0]
+    assert e == pytest.approx(math.pi * 0.25 / 1.25, rel=1e-5)
+    sq = np.array([[0.5, 0, 1], [1.5, 0, 1], [1.5, 1, 1], [0.5, 1, 1]])
+    e = polygon_irradiance(sq, 1.0)(np.zeros((1, 3)))[0]
+    g = (np.arange(2000) + 0.5) / 2000
+    X, Y = np.meshgrid(0.5 + g, g)
+    d2 = X ** 2 + Y ** 2 + 1
+    brute = np.sum(1.0 / d2 ** 2) / 2000 ** 2
+    assert e == pytest.approx(brute, rel=1e-5)
