@@ -81,7 +81,8 @@ def read_exr(path):
         index = 0
         while image.seek_subimage(index, 0):
             spec = image.spec()
-            pixels = image.read_image(0, spec.nchannels, oiio.FLOAT).reshape(spec.height, spec.width, spec.nchannels)
+            pixels = image.read_image(index, 0, 0, spec.nchannels, oiio.FLOAT)
+            pixels = pixels.reshape(spec.height, spec.width, spec.nchannels)
             name = spec.get_string_attribute("name") or f"part{index}"
             parts[name] = {channel: pixels[:, :, c].copy() for c, channel in enumerate(spec.channelnames)}
             index += 1
@@ -96,7 +97,17 @@ def rgba(parts):
     return np.stack([channels[c] for c in "RGBA"], axis=-1)
 
 
-def patch(image, center_xy, half, rows_from_top=True):
-    """Pixels of a square patch (2 half + 1 wide) around (x, y) in an image whose row 0 is the top."""
-    x, y = center_xy
-    return image[y - half:y + half + 1, x - half:x + half + 1]
+def image_xy(scene, world_point, image):
+    """(column, row) of a world point in a rendered image (row 0 = top, as in EXR)."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+    u, v, depth = world_to_camera_view(scene, scene.camera, Vector(world_point))
+    assert depth > 0 and 0 < u < 1 and 0 < v < 1, f"{world_point} is not in view"
+    height, width = image.shape[:2]
+    return int(u * width), int((1.0 - v) * height)
+
+
+def patch(scene, image, world_point, half):
+    """Pixels (n, channels) of the square patch (2 half + 1 wide) around the image of a world point."""
+    x, y = image_xy(scene, world_point, image)
+    return image[y - half:y + half + 1, x - half:x + half + 1].reshape((2 * half + 1) ** 2, -1)

@@ -5,10 +5,8 @@ import math
 import bpy
 import numpy as np
 import pytest
-from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Vector
 
-from conftest import build, render_exr, rgba, scenes
+from conftest import build, patch, render_exr, rgba, scenes
 
 # Noise model of the comparison, per patch and colour channel:
 #  Cycles (box filter 1 px, no denoising, no clamping): pixels are independent,
@@ -57,12 +55,7 @@ def _standard_error_of_mean(pixels, half):
 
 
 def _patch_pixels(scene, image, world_point, half):
-    """Pixels (n, 3) of the square patch around the image of a world point."""
-    u, v, depth = world_to_camera_view(scene, scene.camera, Vector(world_point))
-    assert depth > 0 and 0 < u < 1 and 0 < v < 1, f"{world_point} is not in view"
-    height, width = image.shape[:2]
-    x, y = int(u * width), int((1.0 - v) * height)  # EXR row 0 is the top
-    return image[y - half:y + half + 1, x - half:x + half + 1, :3].reshape(-1, 3)
+    return patch(scene, image, world_point, half)[:, :3]
 
 
 def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_path):
