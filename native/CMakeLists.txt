@@ -19,7 +19,9 @@ find_package(TBB REQUIRED)
 # (see the README for running the test suite under it).
 option(ADAPTIVE_PPM_SANITIZE "Build with ASan and UBSan" OFF)
 
-nanobind_add_module(_core NB_STATIC
+# NOMINSIZE: nanobind would otherwise compile with -Os, which leaves the vector
+# maths out of line and costs the photon loop about half its speed.
+nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/bindings.cpp
   src/camera.cpp
   src/camera_pass.cpp

@@ -37,9 +37,11 @@ void PhotonGrid::build(const std::vector<Photon>& photons, float cell_size) {
     bucket_mask_ = buckets - 1;
     bucket_start_.assign(buckets + 1, 0);
 
+    std::vector<CellKey> cell(photons.size());
     std::vector<uint32_t> bucket(photons.size());
     for (size_t i = 0; i < photons.size(); ++i) {
-        bucket[i] = bucket_of(cell_of(photons[i].position));
+        cell[i] = cell_of(photons[i].position);
+        bucket[i] = bucket_of(cell[i]);
         ++bucket_start_[bucket[i] + 1];
     }
     for (uint32_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
@@ -49,7 +51,7 @@ void PhotonGrid::build(const std::vector<Photon>& photons, float cell_size) {
     for (size_t i = 0; i < photons.size(); ++i) {  // stable: emission order within a bucket
         uint32_t slot = cursor[bucket[i]]++;
         photons_[slot] = photons[i];
-        cells_[slot] = cell_of(photons[i].position);
+        cells_[slot] = cell[i];
     }
 }
 

@@ -1,0 +1,128 @@
+"""Benchmark of the native engine: `python -m adaptive_ppm_native.bench`.
+
+On the built-in Cornell box with a glass sphere (512x512, 100,000 photons per
+pass by default) it prints, all measured in this one run (the machines are
+shared and noisy, so only ratios within a run are comparable):
+raw Embree incoherent ray rate on the scene against the photon pass's ray
+segment rate, photons per second, seconds per stage of a pass, 1 thread
+against all threads, adaptive against fixed alpha at equal photons, bytes of
+state per pixel, and peak memory after many passes against after 10.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+
+import numpy as np
+
+import adaptive_ppm_native as native
+from adaptive_ppm_native import scenes
+
+
+def random_rays(scene_spec: scenes.SceneSpec, count: int, rng: np.random.Generator):
+    """Incoherent rays: origins uniform in the scene's bounding box, directions uniform on the sphere."""
+    positions = scene_spec.mesh_arrays()["positions"]
+    lower, upper = positions.min(axis=0), positions.max(axis=0)
+    origins = rng.uniform(lower, upper, size=(count, 3)).astype(np.float32)
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return origins, directions.astype(np.float32)
+
+
+def embree_ray_rate(scene, origins, directions) -> float:
+    """Rays per second of Scene.intersect (one thread, closest hit), best of 3."""
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        scene.intersect(origins, directions)
+        best = min(best, time.perf_counter() - start)
+    return len(origins) / best
+
+
+def timed_passes(scene, camera, passes: int, **settings) -> native.Renderer:
+    renderer = native.Renderer(scene, camera, native.Settings(**settings))
+    for _ in range(passes):
+        renderer.run_pass()
+    return renderer
+
+
+def peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def current_rss_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--resolution", type=int, default=512, help="square image size (512)")
+    parser.add_argument("--photons", type=int, default=100_000, help="photons per pass (100000)")
+    parser.add_argument("--passes", type=int, default=5, help="passes per timed configuration (5)")
+    parser.add_argument("--memory-passes", type=int, default=1000,
+                        help="passes of the memory check (1000; at 1/4 resolution and 1/10 photons)")
+    parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.resolution, args.photons, args.passes, args.memory_passes = 128, 20_000, 2, 50
+
+    spec = scenes.cornell_box(glass_sphere=True, block=True)
+    scene = spec.native_scene()
+    camera = spec.native_camera(args.resolution, args.resolution)
+    cores = os.cpu_count() or 1
+    print(f"Cornell box with glass sphere: {scene.triangle_count} triangles, {args.resolution}x{args.resolution}, "
+          f"{args.photons} photons per pass, {cores} cores")
+
+    # Ray rates, one thread both: the photon pass against raw Embree.
+    origins, directions = random_rays(spec, 1_000_000 if not args.quick else 200_000, np.random.default_rng(1))
+    raw_rate = embree_ray_rate(scene, origins, directions)
+    one = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, threads=1)
+    s1 = one.stats()
+    segment_rate = s1["photon_segments"] / s1["seconds"]["photons"]
+    print(f"raw Embree incoherent rays (1 thread):    {raw_rate / 1e6:8.2f} Mrays/s")
+    print(f"photon pass ray segments (1 thread):      {segment_rate / 1e6:8.2f} Msegments/s"
+          f"   ratio {segment_rate / raw_rate:.2f} (target >= 0.5)")
+    print(f"photons per second (1 thread):            {s1['photons_emitted'] / s1['seconds']['photons'] / 1e6:8.2f} M"
+          f"   ({s1['photon_segments'] / s1['photons_emitted']:.2f} segments per photon)")
+
+    every = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, threads=0)
+    sa = every.stats()
+    per_pass_1 = s1["seconds"]["total"] / s1["passes"]
+    per_pass_all = sa["seconds"]["total"] / sa["passes"]
+    print(f"seconds per pass, {cores} threads:              {per_pass_all:8.3f}   by stage: " +
+          ", ".join(f"{k} {v / sa['passes']:.3f}" for k, v in sa["seconds"].items() if k != "total"))
+    print(f"photons per second ({cores} threads):           "
+          f"{sa['photons_emitted'] / sa['seconds']['photons'] / 1e6:8.2f} M")
+    print(f"1 thread / {cores} threads, time per pass:       {per_pass_1 / per_pass_all:8.2f}x (target >= 1.7 on 2 cores)")
+
+    # Adaptive against fixed alpha, interleaved so that load changes hit both.
+    adaptive_time = fixed_time = 0.0
+    for _ in range(2):
+        fixed = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, alpha_mode="FIXED", alpha=2 / 3)
+        fixed_time += fixed.stats()["seconds"]["total"]
+        adaptive = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, alpha_mode="ADAPTIVE", beta=0.7)
+        adaptive_time += adaptive.stats()["seconds"]["total"]
+    print(f"adaptive / fixed alpha, time per pass:    {adaptive_time / fixed_time:8.2f}   (paper ~1.3; target <= 1.15)")
+    print(f"state per pixel:                          {sa['state_bytes_per_pixel']:8d} bytes"
+          f"   (all state {sa['state_bytes'] / 2**20:.1f} MiB incl. photon buffers)")
+
+    # Memory over many passes: no growth after the first few.
+    small = args.resolution // 4
+    renderer = native.Renderer(scene, spec.native_camera(small, small),
+                               native.Settings(photons_per_pass=max(args.photons // 10, 1)))
+    for _ in range(10):
+        renderer.run_pass()
+    after_10 = (peak_rss_mib(), current_rss_mib(), renderer.stats()["state_bytes"])
+    for _ in range(args.memory_passes - 10):
+        renderer.run_pass()
+    after_n = (peak_rss_mib(), current_rss_mib(), renderer.stats()["state_bytes"])
+    print(f"memory, {small}x{small}, {max(args.photons // 10, 1)} photons per pass: after 10 passes peak RSS "
+          f"{after_10[0]:.1f} MiB, RSS {after_10[1]:.1f} MiB, state {after_10[2]} B; after {args.memory_passes} "
+          f"passes peak RSS {after_n[0]:.1f} MiB, RSS {after_n[1]:.1f} MiB, state {after_n[2]} B")
+
+
+if __name__ == "__main__":
+    main()
