@@ -41,6 +41,10 @@ PRINT_INTERVAL_SECONDS = 1.0
 # streaming_seconds, cancelled, export_seconds), for scripts and tests: the
 # engine instance itself is freed when the render ends.
 last_render_stats = {}
+# Set True (scripts, tests) to keep the ExportedScene of the last render in
+# last_export; off by default, as it holds the scene's arrays in memory.
+keep_last_export = False
+last_export = None
 
 
 def native_settings(native, settings, transparent):
@@ -140,13 +144,18 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         last_render_stats["error"] = message
 
     def render(self, depsgraph):
+        global last_export
         last_render_stats.clear()
+        last_export = None
         try:
             native = import_native()
             exported = export_scene(depsgraph, native)
         except (ExportError, NativeModuleMissing) as error:
             self._fail(str(error))
             return
+        if keep_last_export:
+            last_export = exported
+        last_render_stats["export_warnings"] = exported.report.messages()
         for message in exported.report.messages():
             self.report({'WARNING'}, message)
 
@@ -233,12 +242,16 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
         self.end_result(result)
 
-        stats = dict(renderer.stats())
+        stats = dict(last_render_stats)
+        stats.update(renderer.stats())
         stats.update(render_seconds=time.perf_counter() - start, streaming_seconds=stream_seconds,
                      cancelled=cancelled, export_seconds=exported.seconds)
         last_render_stats.clear()
         last_render_stats.update(stats)
+        exporter_warned_no_light = not exported.light_count and not exported.has_emission
         for warning in stats.get("warnings", []):
+            if exporter_warned_no_light and "no light" in warning:
+                continue  # said already, before rendering
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
 
     def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):

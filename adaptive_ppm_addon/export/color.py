@@ -41,8 +41,8 @@ def blackbody_color(temperature_kelvin):
     Approximation: Planck's law integrated against the fitted CIE 1931 curves,
     converted to Rec.709 and negative channels clipped to 0 (Blender clips
     too, below about 1900 K blue is 0). Agrees with Blender's
-    `Light.temperature_color` within a few percent
-    from 1500 K to 12000 K (tests/blender/test_export_values.py checks it).
+    `Light.temperature_color` within 3% per channel from 2000 K to 12000 K
+    and 6% at 1500 K (tests/blender/test_export_scene.py checks it).
     """
     # Blender clamps the temperature to the range of its own table.
     t = min(max(float(temperature_kelvin), 800.0), 12000.0)

@@ -9,9 +9,6 @@ from typing import Optional
 
 import numpy as np
 
-# Object types that become a mesh in the render (curves, surfaces, metaballs, text included).
-MESH_LIKE_TYPES = {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT', 'CURVES_LEGACY'}
-
 
 @dataclass
 class MeshArrays:

@@ -13,7 +13,7 @@ import numpy as np
 from .camera import border_crop, export_camera, render_size
 from .light import export_light, light_arrays
 from .material import export_material
-from .mesh import MESH_LIKE_TYPES, is_degenerate_matrix, read_mesh, transform_to_world
+from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
 from .report import ExportError, ExportReport
 from .world import export_world
 
@@ -107,7 +107,9 @@ def export_scene(depsgraph, native):
             if light is not None:
                 lights.append(light)
             continue
-        if obj.type not in MESH_LIKE_TYPES:
+        if obj.type != 'MESH':
+            # Curves, surfaces, metaballs and text are listed twice: as themselves and, with
+            # their evaluated geometry, as a MESH instance (Blender 3.0+); that one is exported.
             continue
         matrix = np.array(instance.matrix_world, dtype=np.float64)
         if is_degenerate_matrix(matrix):
