@@ -16,7 +16,8 @@ class MeshArrays:
     positions: np.ndarray                   # (n, 3) float32
     triangles: np.ndarray                   # (m, 3) uint32 vertex indices
     slot_index: np.ndarray                  # (m,) int32 material slot per triangle
-    corner_normals: Optional[np.ndarray]    # (m, 3, 3) float32, None when all faces are flat
+    normals: Optional[np.ndarray]           # (k, 3) float32 shading normals, None when all faces are flat
+    normal_index: Optional[np.ndarray]      # (m, 3) index into normals of each triangle corner
     non_finite_vertices: int = 0            # vertices with NaN/inf coordinates (their triangles dropped)
 
 
@@ -62,36 +63,43 @@ def read_mesh(mesh):
         slot_index = np.empty(triangle_count, dtype=np.int32)
         mesh.loop_triangles.foreach_get("material_index", slot_index)
 
-    corner_normals = _read_corner_normals(mesh, corner_loops)
+    normals, normal_index = _read_normals(mesh, triangles, corner_loops.reshape(-1, 3))
 
     bad = ~np.isfinite(positions).all(axis=1)
     non_finite = int(bad.sum())
     if non_finite:
         keep = ~bad[triangles].any(axis=1)
         triangles, slot_index = triangles[keep], slot_index[keep]
-        if corner_normals is not None:
-            corner_normals = corner_normals[keep]
+        if normal_index is not None:
+            normal_index = normal_index[keep]
         positions = np.where(bad[:, None], np.float32(0.0), positions)
-    return MeshArrays(positions, triangles, slot_index, corner_normals, non_finite)
+    return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite)
 
 
-def _read_corner_normals(mesh, corner_loops):
-    """Per-corner shading normals, or None when every face is flat (the engine then
-    uses geometric normals, exactly what flat shading means)."""
+def _read_normals(mesh, triangles, corner_loops):
+    """(normals, index of each triangle corner into them), or (None, None) when every face
+    is flat: the engine then uses geometric normals, exactly what flat shading means.
+    Smooth meshes without sharp edges or custom normals have one normal per vertex
+    (Blender 4.1+ says so by normals_domain), which is 6x less to read and transform."""
     if hasattr(mesh, "normals_domain"):  # Blender 4.1+
-        if mesh.normals_domain == 'FACE':
-            return None
+        domain = mesh.normals_domain
+        if domain == 'FACE':
+            return None, None
+        if domain == 'POINT':
+            normals = np.empty(len(mesh.vertex_normals) * 3, dtype=np.float32)
+            mesh.vertex_normals.foreach_get("vector", normals)
+            return normals.reshape(-1, 3), triangles
         normals = np.empty(len(mesh.corner_normals) * 3, dtype=np.float32)
         mesh.corner_normals.foreach_get("vector", normals)
-    else:
-        smooth = np.empty(len(mesh.polygons), dtype=bool)
-        mesh.polygons.foreach_get("use_smooth", smooth)
-        if not smooth.any():
-            return None
-        mesh.calc_normals_split()
-        normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
-        mesh.loops.foreach_get("normal", normals)
-    return normals.reshape(-1, 3)[corner_loops].reshape(-1, 3, 3)
+        return normals.reshape(-1, 3), corner_loops
+    smooth = np.empty(len(mesh.polygons), dtype=bool)
+    mesh.polygons.foreach_get("use_smooth", smooth)
+    if not smooth.any():
+        return None, None
+    mesh.calc_normals_split()
+    normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+    mesh.loops.foreach_get("normal", normals)
+    return normals.reshape(-1, 3), corner_loops
 
 
 def transform_to_world(arrays, matrix_world):
@@ -99,14 +107,18 @@ def transform_to_world(arrays, matrix_world):
     matrix = np.array(matrix_world, dtype=np.float64)
     linear, translation = matrix[:3, :3], matrix[:3, 3]
     positions = (arrays.positions @ linear.T.astype(np.float32)) + translation.astype(np.float32)
-    normals = None
-    if arrays.corner_normals is not None:
-        # Normals transform by the inverse transpose; renormalised by the engine's use.
-        normal_matrix = np.linalg.inv(linear).T.astype(np.float32)
-        normals = arrays.corner_normals @ normal_matrix.T
-        length = np.linalg.norm(normals, axis=2, keepdims=True)
-        normals /= np.maximum(length, np.float32(1e-30))
-    return positions.astype(np.float32, copy=False), normals
+    corner_normals = None
+    if arrays.normals is not None:
+        # Normals transform by the inverse transpose of the linear part.
+        normal_matrix = np.linalg.inv(linear).T
+        gram = normal_matrix @ normal_matrix.T
+        normals = arrays.normals @ normal_matrix.T.astype(np.float32)
+        if np.allclose(gram, gram[0, 0] * np.eye(3), rtol=1e-6, atol=0.0):
+            normals /= np.float32(np.sqrt(gram[0, 0]))  # rotation and uniform scale: lengths stay equal
+        else:
+            normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), np.float32(1e-30))
+        corner_normals = normals[arrays.normal_index]
+    return positions.astype(np.float32, copy=False), corner_normals
 
 
 def is_degenerate_matrix(matrix_world):
