@@ -1,5 +1,8 @@
 #include "photon_map.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -39,11 +42,13 @@ void PhotonGrid::build(const std::vector<Photon>& photons, float cell_size) {
 
     std::vector<CellKey> cell(photons.size());
     std::vector<uint32_t> bucket(photons.size());
-    for (size_t i = 0; i < photons.size(); ++i) {
-        cell[i] = cell_of(photons[i].position);
-        bucket[i] = bucket_of(cell[i]);
-        ++bucket_start_[bucket[i] + 1];
-    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, photons.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            cell[i] = cell_of(photons[i].position);
+            bucket[i] = bucket_of(cell[i]);
+        }
+    });
+    for (size_t i = 0; i < photons.size(); ++i) ++bucket_start_[bucket[i] + 1];
     for (uint32_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
     std::vector<uint32_t> cursor(bucket_start_.begin(), bucket_start_.end() - 1);
     photons_.resize(photons.size());

@@ -1,5 +1,8 @@
 #include "progressive_statistics.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -35,52 +38,68 @@ double relative_gradient(const PixelStatistics& p, bool dimensionless) {
     return dimensionless ? s * std::sqrt(p.radius2) : s;
 }
 
+namespace {
+// Runs body(i) for every pixel, in parallel: each pixel's update is
+// independent, so the result does not depend on the partition.
+template <typename Body>
+void for_each_pixel(size_t n, Body&& body) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) body(i);
+    });
+}
+}  // namespace
+
 UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
                                 const std::vector<PassGather>& gathers, const AlphaRule& rule) {
     const size_t n = pixels.size();
-    // 1. Accumulate this pass (at this pass's radius).
-    for (size_t i = 0; i < n; ++i) {
+    // 1. Accumulate this pass (at this pass's radius), and find s.
+    std::vector<double> s_of(n);
+    for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
         const VisiblePoint& vp = points[i];
         p.emission[0] += vp.emission.x;
         p.emission[1] += vp.emission.y;
         p.emission[2] += vp.emission.z;
         if (vp.covered) ++p.covered_passes;
-        if (!vp.valid) continue;
-        if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
-        const PassGather& g = gathers[i];
-        p.flux[0] += vp.weight.x * g.flux[0];
-        p.flux[1] += vp.weight.y * g.flux[1];
-        p.flux[2] += vp.weight.z * g.flux[2];
-        for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
-    }
+        if (vp.valid) {
+            if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
+            const PassGather& g = gathers[i];
+            p.flux[0] += vp.weight.x * g.flux[0];
+            p.flux[1] += vp.weight.y * g.flux[1];
+            p.flux[2] += vp.weight.z * g.flux[2];
+            for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
+        }
+        s_of[i] = relative_gradient(p, rule.dimensionless);
+        p.s = static_cast<float>(std::max(s_of[i], 0.0));
+    });
     // 2. mu over every pixel that has photon energy (reported in fixed mode too).
     UpdateSummary summary;
     std::vector<double> s_values;
     s_values.reserve(n);
-    for (size_t i = 0; i < n; ++i) {
-        double s = relative_gradient(pixels[i], rule.dimensionless);
-        pixels[i].s = static_cast<float>(std::max(s, 0.0));
-        if (s >= 0) s_values.push_back(s);
-    }
+    for (size_t i = 0; i < n; ++i)
+        if (s_of[i] >= 0) s_values.push_back(s_of[i]);
     summary.mu = percentile(s_values, 0.9);
-    // 3. Shrink the radius of every pixel that received photons.
-    double alpha_sum = 0;
-    for (size_t i = 0; i < n; ++i) {
+    // 3. Shrink the radius of every pixel that received photons (alpha 0 marks
+    // the pixels left alone, for the summary below).
+    std::vector<double> alpha_of(n, 0.0);
+    for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
         const uint32_t m = points[i].valid ? gathers[i].photons : 0;
-        if (m == 0) continue;
-        double s = relative_gradient(p, rule.dimensionless);
-        if (s < 0) continue;
-        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s, summary.mu, rule.alpha_min, rule.alpha_max)
+        if (m == 0 || s_of[i] < 0) return;
+        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s_of[i], summary.mu, rule.alpha_min, rule.alpha_max)
                                      : rule.fixed_alpha;
         double grown = p.photon_count + alpha * m;
         p.radius2 *= grown / (p.photon_count + m);
         p.photon_count = grown;
         p.alpha = static_cast<float>(alpha);
-        alpha_sum += alpha;
-        ++summary.updated_pixels;
-    }
+        alpha_of[i] = alpha;
+    });
+    double alpha_sum = 0;  // in pixel order: the same for any thread count
+    for (size_t i = 0; i < n; ++i)
+        if (alpha_of[i] > 0) {
+            alpha_sum += alpha_of[i];
+            ++summary.updated_pixels;
+        }
     summary.mean_alpha = summary.updated_pixels ? alpha_sum / summary.updated_pixels : 0.0;
     return summary;
 }

@@ -59,7 +59,9 @@ class Scene:
     @property
     def dropped_triangles(self) -> int: ...  # zero-area triangles removed
     @property
-    def light_count(self) -> int: ...        # lights + emissive triangles + world (if non-black)
+    def light_count(self) -> int: ...        # emitters: lights + emissive triangles + world (if non-black)
+    @property
+    def has_light(self) -> bool: ...         # some emitter has power
     @property
     def total_power(self) -> float: ...      # luminance of all emitted power, W
     def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
@@ -98,8 +100,10 @@ class Camera:
         """Ray origins and unit directions for film positions u, v in pixels of the full frame (row 0 = top), pinhole centre of lens."""
 
 class Settings:
-    """Render settings; construct with keywords, e.g. Settings(beta=0.7, photons_per_pass=100000)."""
+    """Render settings; construct with keywords, e.g. Settings(beta=0.7, photons_per_pass=100000).
+    An unknown keyword raises AttributeError; bad values raise ValueError when a Renderer is made."""
     def __init__(self, **kwargs) -> None: ...
+    def validate(self) -> None: ...
     photons_per_pass: int        # 100000
     alpha_mode: str              # "ADAPTIVE" (per-pixel alpha from beta) or "FIXED" (alpha)
     beta: float                  # 0.7; 0 = standard PPM with alpha 0.5
@@ -110,7 +114,7 @@ class Settings:
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
     initial_radius: float        # 0 = automatic from the pixel footprint; > 0 world units
     initial_radius_pixels: float # 2.0, footprint multiple for the automatic radius
-    max_bounces: int             # 8, camera path (mirror/glass) and photon path depth
+    max_bounces: int             # 12, camera path (mirror/glass) and photon path depth
     seed: int                    # 0
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
@@ -122,7 +126,10 @@ class Renderer:
         """One camera pass + photon pass + statistics update. Releases the GIL.
         Returns False if cancel() stopped it (the pass is then discarded)."""
     def cancel(self) -> None:
-        """Thread-safe: makes a running run_pass() return early."""
+        """Thread-safe and sticky: a running run_pass() returns False at once, and so does every later
+        one until resume()."""
+    def resume(self) -> None:
+        """Undoes cancel()."""
     @property
     def width(self) -> int: ...
     @property
@@ -136,8 +143,10 @@ class Renderer:
     def s(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...             # (h, w) relative gradient (as used for alpha)
     def photon_count(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) accumulated N
     def stats(self) -> dict:
-        """passes, photons_emitted, mu, mean_alpha, seconds per stage ('camera', 'photons', 'grid', 'gather',
-        'update'), photon_segments, state_bytes, state_bytes_per_pixel, has_light, warnings (list of str)."""
+        """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
+        camera_rays, photon_segments, photons_deposited (last pass), seconds and last_pass_seconds (dicts:
+        'camera', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
+        has_light, warnings (list of str)."""
 
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
                       kernel: str = "EPANECHNIKOV") -> tuple[float, NDArray[np.float64]]:
