@@ -1,0 +1,139 @@
+"""If these fail, light is created or lost somewhere: a normalisation error in emission, BSDFs, photon power or the density estimate."""
+import math
+
+import numpy as np
+import pytest
+
+from ppm_testlib import (SceneBuilder, box_inward, camera, check_against_reference, frame_looking, normalize,
+                         pinhole_directions, render_seeds, uv_sphere)
+
+RHO = np.array([0.3, 0.5, 0.7])     # wall albedo per channel (catches channel mix-ups)
+LE = np.array([1.0, 1.0, 1.0])      # wall emission, radiance, two-sided
+L_EXPECTED = LE / (1 - RHO)         # L = Le + rho L everywhere inside a closed box
+RES = 32
+SEEDS = (1, 2, 3, 4)
+PASSES = 32
+PHOTONS = 40000
+BOUNCES = 64                         # rho^64 < 1e-9: truncation of the Neumann series is negligible
+FIXED = dict(alpha_mode="FIXED", alpha=2 / 3)
+SPHERE_C, SPHERE_R = np.array([0.0, 0.0, -0.1]), 0.3
+CAM_SPHERE = frame_looking((0, 0, 0.9), (0, 0, -1))
+
+
+def furnace(inner=None):
+    b = SceneBuilder()
+    wall = b.material("DIFFUSE", color=RHO, emission=LE)
+    b.meshes(box_inward((-1, -1, -1), (1, 1, 1)), wall)
+    if inner is not None:
+        kind, ior = inner
+        m = b.material(kind, color=(1.0, 1.0, 1.0), ior=ior)
+        b.mesh(*uv_sphere(SPHERE_C, SPHERE_R, 192, 96), m)
+    return b.build()
+
+
+def test_furnace_box():
+    # Camera inside looking at the back wall: every pixel sees it >= 0.46 from an edge, so the kernel
+    # (automatic radius, about 0.07) never reaches a corner; no kernel bias in a uniform field.
+    # Tolerances: check_against_reference (5.5 sigma per pixel, 4.5 sigma globally, sigma from 4 seeds).
+    scene = furnace()
+    cam = camera(frame_looking((0, 0, 0.5), (0, 0, -1)), (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
+                           threads=0, **FIXED)
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what="furnace")
+
+
+def test_furnace_box_adaptive_alpha():
+    # Same with the default adaptive alpha: the mean must stay Le / (1 - rho) (global test only).
+    scene = furnace()
+    cam = camera(frame_looking((0, 0, 0.5), (0, 0, -1)), (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES, threads=0)
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what="furnace adaptive", per_pixel=False)
+
+
+# ---------------------------------------------------------------- which pixels see walls far from edges
+
+def sphere_hit(o, d, inside):
+    oc = o - SPHERE_C
+    b = oc @ d
+    c = oc @ oc - SPHERE_R ** 2
+    disc = b * b - c
+    if disc < 0:
+        return math.inf
+    s = math.sqrt(disc)
+    t = -b + s if inside else -b - s
+    return t if t > 1e-9 else math.inf
+
+
+def box_exit(o, d):
+    with np.errstate(divide="ignore"):
+        t = np.where(d > 0, (1 - o) / d, np.where(d < 0, (-1 - o) / d, np.inf))
+    return float(t.min())
+
+
+def edge_distance(p):
+    """Distance of a wall point to the nearest edge of the box [-1, 1]^3."""
+    a = int(np.argmax(np.abs(p)))
+    return float(min(1 - abs(p[k]) for k in range(3) if k != a))
+
+
+def endpoints(o, d, kind, ior, weight=1.0, inside=False, depth=0):
+    """Wall points (with weights) reached by a camera ray through the ideal sphere (mirror or glass)."""
+    if weight < 1e-4 or depth > 16:
+        return []
+    ts, tb = sphere_hit(o, d, inside), box_exit(o, d)
+    if tb <= ts:
+        return [(o + tb * d, weight)]
+    p = o + ts * d
+    n = (p - SPHERE_C) / SPHERE_R
+    refl = d - 2 * (d @ n) * n
+    if kind == "MIRROR":
+        return endpoints(p, refl, kind, ior, weight, inside, depth + 1)
+    cos_i = -(d @ n) if not inside else d @ n
+    eta = 1 / ior if not inside else ior
+    nn = n if not inside else -n
+    sin2_t = eta ** 2 * (1 - cos_i ** 2)
+    if sin2_t >= 1:
+        return endpoints(p, refl, kind, ior, weight, inside, depth + 1)
+    cos_t = math.sqrt(1 - sin2_t)
+    n1, n2 = (1, ior) if not inside else (ior, 1)
+    rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t)
+    rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t)
+    F = 0.5 * (rs * rs + rp * rp)
+    refr = eta * d + (eta * cos_i - cos_t) * nn
+    return (endpoints(p, refl, kind, ior, weight * F, inside, depth + 1)
+            + endpoints(p, normalize(refr), kind, ior, weight * (1 - F), not inside, depth + 1))
+
+
+def far_from_edges(kind, ior, margin):
+    """Pixels where, for each of 3x3 sub-pixel camera rays, at most 0.5% of the path weight ends on walls
+    closer than margin to an edge (so that edge bias, at most halving those, moves the pixel < 0.25%);
+    our own pinhole model and an ideal sphere (the 192 x 96 facets move endpoints by < 0.07)."""
+    dirs = pinhole_directions((RES, RES), CAM_SPHERE, sub=3)
+    o = CAM_SPHERE[:3, 3]
+    mask = np.zeros((RES, RES), bool)
+    for i in range(RES):
+        for j in range(RES):
+            mask[i, j] = all(sum(w for p, w in endpoints(o, d, kind, ior) if edge_distance(p) < margin) <= 0.005
+                             for d in dirs[i, j])
+    return mask
+
+
+@pytest.mark.parametrize("kind,ior", [("MIRROR", 1.0), ("GLASS", 1.5)])
+def test_furnace_with_lossless_sphere(kind, ior):
+    # A white mirror or clear glass sphere loses nothing, so the field stays Le / (1 - rho) everywhere,
+    # on the sphere too. Fixed initial radius 0.04; pixels whose paths end >= 0.2 from an edge (>= 2R0
+    # plus the facet error) see no kernel bias. Tolerances as in test_furnace_box.
+    scene = furnace((kind, ior))
+    cam = camera(CAM_SPHERE, (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
+                           initial_radius=0.04, threads=0, **FIXED)
+    mask = far_from_edges(kind, ior, 0.2)
+    centre_dirs = pinhole_directions((RES, RES), CAM_SPHERE, sub=1)[:, :, 0]
+    on_sphere = np.array([[math.isfinite(sphere_hit(CAM_SPHERE[:3, 3], centre_dirs[i, j], False))
+                           for j in range(RES)] for i in range(RES)])
+    assert (mask & on_sphere).sum() >= 40, f"only {(mask & on_sphere).sum()} usable pixels on the sphere"
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, mask, what=f"furnace with {kind.lower()} sphere")
+    check_against_reference(imgs, ref, ref, mask & on_sphere, what=f"{kind.lower()} sphere pixels")
