@@ -29,8 +29,12 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
         Vec3 power = emitted.power;
         if (is_black(power)) continue;
         Vec3 origin = emitted.origin, direction = emitted.direction;
+        // Emissive triangles emit from their own surface (and lights may sit on
+        // geometry): skip the self-hit at the emission point.
+        float t_near = scene.ray_offset(origin);
         for (int bounce = 0; bounce <= settings.max_bounces; ++bounce) {
-            RayHit hit = scene.intersect(origin, direction, INFINITY);
+            RayHit hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
+            t_near = 0;
             ++counters.segments;
             if (!hit.hit()) break;
             SurfacePoint sp = scene.surface_point(hit, direction);
