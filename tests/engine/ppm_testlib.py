@@ -236,7 +236,7 @@ def read_map(r, name):
 
 
 def assert_valid_render(r, img=None):
-    """No NaN, no infinity, no negative value in the image or any per-pixel map; radii > 0."""
+    """No NaN, no infinity, no negative value in the image or any per-pixel map; radii > 0 where photons are."""
     img = read_image(r) if img is None else img
     assert np.all(np.isfinite(img)), f"non-finite pixels at {np.argwhere(~np.isfinite(img))[:5].tolist()}"
     assert np.all(img >= 0), f"negative pixels at {np.argwhere(img < 0)[:5].tolist()}"
@@ -244,7 +244,9 @@ def assert_valid_render(r, img=None):
         m = read_map(r, name)
         assert np.all(np.isfinite(m)), f"{name}: non-finite at {np.argwhere(~np.isfinite(m))[:5].tolist()}"
         assert np.all(m >= 0), f"{name}: negative at {np.argwhere(m < 0)[:5].tolist()}"
-    assert np.all(read_map(r, "radius") > 0), "a radius reached 0"
+    # pixels that never saw a surface have no radius (0); every pixel that has photons keeps R > 0
+    has = read_map(r, "photon_count") > 0
+    assert np.all(read_map(r, "radius")[has] > 0), "a radius reached 0"
     a = read_map(r, "alpha")
     assert np.all(a <= 1), "alpha above 1"
 

@@ -99,17 +99,18 @@ def test_ten_thousand_passes():
 @pytest.mark.parametrize("k", [1e-8, 1e8])
 def test_light_power_scales_the_image(k):
     # Same seed: the photon paths do not depend on power and s = |grad L|/L is scale-free, so every
-    # radius is the same and image(k P) = k image(P) up to float rounding (1e-5 relative: float32
-    # output is 6e-8, accumulated sums in double).
+    # radius is the same and image(k P) = k image(P) up to float rounding. Float32 photon powers round
+    # differently (6e-8) after scaling, moving s by ~1e-7 relative and alpha by beta * s * 1e-7 < 1e-5
+    # (s < 100 here): allow 1e-4 relative. A fixed-point accumulator losing bits would be far off.
     cam = persp_camera()
     base, r1 = run(lit_plane().build(), cam, 10, photons_per_pass=5000)
     scene_k = lit_plane(k).build()
     scaled, rk = run(scene_k, cam, 10, photons_per_pass=5000)
     assert_valid_render(rk, scaled)
     assert scene_k.total_power == pytest.approx(k * lit_plane().build().total_power, rel=1e-5)
-    np.testing.assert_allclose(scaled[..., :3] / k, base[..., :3], rtol=1e-5, atol=1e-30)
+    np.testing.assert_allclose(scaled[..., :3] / k, base[..., :3], rtol=1e-4, atol=1e-30)
     np.testing.assert_array_equal(scaled[..., 3], base[..., 3])
-    np.testing.assert_allclose(read_map(rk, "radius"), read_map(r1, "radius"), rtol=1e-6)
+    np.testing.assert_allclose(read_map(rk, "radius"), read_map(r1, "radius"), rtol=1e-4)
 
 
 def emissive_room():
