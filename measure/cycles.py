@@ -1,8 +1,9 @@
 """Cycles renders of a catalog scene, run in a subprocess of the venv's python.
 
 Parent side: `render(...)` starts `python -m measure.cycles ...` and reads the
-EXR back. Child side (`main`): builds the bpy scene from the SceneSpec
-(measure.blender_scene), sets Cycles to a box pixel filter of width 1 px, no
+EXR back. Child side (`main`): builds the bpy scene from the SceneSpec with the
+add-on's builder (adaptive_ppm_addon.builtin_scene, the same scene the add-on
+offers as its default), switches the render engine to Cycles and sets it to a box pixel filter of width 1 px, no
 denoising, no adaptive sampling, no clamping and 64 bounces of every kind (so
 that truncation, about 0.73^64 of the light, is negligible), renders, writes a
 float EXR (row 0 = top) and prints the render seconds as JSON.
@@ -80,11 +81,16 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
-    import bpy  # noqa: F401  (first, before anything that loads native libraries)
+    import bpy  # first, before anything that loads native libraries
 
-    from . import blender_scene, catalog
+    import adaptive_ppm_addon
+    from adaptive_ppm_addon import builtin_scene
 
-    scene = blender_scene.build(catalog.scene(a.scene))
+    from . import catalog
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    adaptive_ppm_addon.register()  # build_scene selects our engine, which must then exist
+    scene = builtin_scene.build_scene(catalog.scene(a.scene), bpy.context.scene)
     out = os.path.abspath(a.out)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     _configure(scene, a.width, a.height, a.samples, a.seed, a.threads, out)

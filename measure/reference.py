@@ -31,7 +31,7 @@ from . import catalog, cycles, imageio, masks as masks_mod, metrics
 
 REFERENCE_DIR = Path(__file__).resolve().parent / "references"
 SIZE = 64
-CYCLES_SAMPLES = 8192  # per pixel of the supersampled render, both seeds together
+CYCLES_SAMPLES = 4096  # per pixel of the supersampled render, both seeds together
 CYCLES_SUPERSAMPLE = 2
 ENGINE_PHOTONS = 100_000
 ENGINE_PASSES = 200
