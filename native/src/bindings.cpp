@@ -377,7 +377,13 @@ NB_MODULE(_core, m) {
             if (offsets.ndim() != 2 || offsets.shape(1) != 2) throw std::invalid_argument("offsets: expected shape (n, 2)");
             size_t n = offsets.shape(0);
             if (weights.ndim() != 1 || weights.shape(0) != n) throw std::invalid_argument("weights: expected shape (n,)");
-            if (!(radius > 0)) throw std::invalid_argument("radius must be positive");
+            if (!(radius > 0) || !std::isfinite(radius)) throw std::invalid_argument("radius must be positive and finite");
+            for (size_t i = 0; i < 2 * n; ++i)
+                if (!std::isfinite(offsets.data()[i]))
+                    throw std::invalid_argument("offsets: value at index " + std::to_string(i / 2) + " is not finite");
+            for (size_t i = 0; i < n; ++i)
+                if (!std::isfinite(weights.data()[i]))
+                    throw std::invalid_argument("weights: value at index " + std::to_string(i) + " is not finite");
             KernelKind kind = parse_kernel(kernel);
             double density = 0, gx = 0, gy = 0, r2 = radius * radius;
             for (size_t i = 0; i < n; ++i) {

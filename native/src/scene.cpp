@@ -74,8 +74,8 @@ void validate(const SceneInput& in) {
     require_in_range("light_area_shape", in.light_area_shape, in.light_count, 0, 3);
     require_finite("light_area_size", in.light_area_size, in.light_count, 2);
     require_non_negative("light_area_size", in.light_area_size, in.light_count, 2);
-    require_finite("world_color", in.world_color, 1, 3);
-    require_non_negative("world_color", in.world_color, 1, 3);
+    require_finite("world_color", in.world_color, 3, 1);  // a single colour: name the channel
+    require_non_negative("world_color", in.world_color, 3, 1);
 }
 
 }  // namespace
