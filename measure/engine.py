@@ -16,6 +16,9 @@ import numpy as np
 import adaptive_ppm_native as native
 
 
+MAX_BOUNCES = 64  # every run and reference: truncation (about 0.73^64 of the light) is negligible
+
+
 @dataclass(frozen=True)
 class Config:
     """What a run is: alpha rule and budget knobs (the settings the sweep varies)."""
@@ -27,6 +30,7 @@ class Config:
     gradient_scale: str = "PAPER"
 
     def settings(self, photons_per_pass: int, seed: int, threads: int, **extra) -> "native.Settings":
+        extra.setdefault("max_bounces", MAX_BOUNCES)
         return native.Settings(
             alpha_mode=self.alpha_mode, beta=float(self.beta), alpha=float(self.alpha),
             gradient_scale=self.gradient_scale, photons_per_pass=int(photons_per_pass),

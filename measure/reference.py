@@ -132,14 +132,13 @@ def render_engine(name: str, size: int, photons: int, passes: int, directory: Pa
     images, seconds, stats = [], 0.0, {}
     for seed in (101, 102):
         start = time.perf_counter()
-        result = engine.run(prepared, config, seed, photons, pass_checkpoints=[passes], threads=threads,
-                            max_bounces=64)
+        result = engine.run(prepared, config, seed, photons, pass_checkpoints=[passes], threads=threads)
         seconds += time.perf_counter() - start
         images.append(result.snapshots[-1].image)
         stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, str))}
     info = {
         "scene": name, "source": "engine", "resolution": [size, size], "alpha_mode": "FIXED", "alpha": 2.0 / 3.0,
-        "photons_per_pass": photons, "passes_per_seed": passes, "seeds": [101, 102], "max_bounces": 64,
+        "photons_per_pass": photons, "passes_per_seed": passes, "seeds": [101, 102], "max_bounces": engine.MAX_BOUNCES,
         "threads": threads, "seconds": seconds, "command": _command(), "engine_stats_last_seed": stats,
         "engine_module": getattr(native, "__file__", "?"), "host": platform.node(),
         "noise_estimate": "variance of the mean per pixel = ((seed101 - seed102) / 2)^2; bias not included",
