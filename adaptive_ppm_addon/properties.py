@@ -41,7 +41,7 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         name="Alpha Min",
         description="Lower clamp of the adaptive alpha: lower lets detail pixels sharpen faster, "
                     "but their noise falls more slowly",
-        default=0.05, min=0.001, max=0.999, precision=3,
+        default=0.4, min=0.001, max=0.999, precision=3,
     )
     alpha_max: FloatProperty(
         name="Alpha Max",

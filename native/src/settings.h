@@ -10,8 +10,13 @@ struct Settings {
     std::string alpha_mode = "ADAPTIVE";  // "ADAPTIVE": per-pixel alpha from beta; "FIXED": alpha
     double beta = 0.7;                    // 0 = standard PPM with alpha 0.5
     double alpha = 2.0 / 3.0;             // FIXED mode (2/3 minimises the asymptotic MSE)
-    double alpha_min = 0.05;              // adaptive alpha clamp, strictly inside (0, 1)
+    double alpha_min = 0.4;               // adaptive alpha clamp, strictly inside (0, 1): see below
     double alpha_max = 0.95;
+    // Why 0.4: on the Cornell box (128^2, 25k photons, 40 passes, beta 0.7) an
+    // alpha_min of 0.05 let 2.3% of the pixels' radii collapse into dark
+    // speckles (their noisy s stays above mu, so they shrink every pass);
+    // 0.4 leaves 0.02% with the same flat-region noise
+    // (python -m adaptive_ppm_native.bench --clamps).
     std::string gradient_scale = "PAPER";  // "PAPER": s = |grad L| / L; "DIMENSIONLESS": s * R
     std::string kernel = "EPANECHNIKOV";   // or "BIWEIGHT"
     double initial_radius = 0;             // 0 = from the pixel footprint; > 0 world units

@@ -108,7 +108,7 @@ class Settings:
     alpha_mode: str              # "ADAPTIVE" (per-pixel alpha from beta) or "FIXED" (alpha)
     beta: float                  # 0.7; 0 = standard PPM with alpha 0.5
     alpha: float                 # 0.6666667, used when alpha_mode == "FIXED"
-    alpha_min: float             # 0.05, clamp of the adaptive alpha
+    alpha_min: float             # 0.4, clamp of the adaptive alpha
     alpha_max: float             # 0.95
     gradient_scale: str          # "PAPER" (s = |grad L| / L) or "DIMENSIONLESS" (s * R)
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"

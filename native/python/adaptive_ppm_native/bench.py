@@ -57,6 +57,30 @@ def current_rss_mib() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
+def clamp_study(spec: scenes.SceneSpec) -> None:
+    """Speckles against the adaptive alpha clamp (the defaults' reason): pixels
+    whose radius collapsed, dark outliers against their 3x3 median, and the
+    relative noise of a flat back-wall patch, at 128x128, 25k photons, 40 passes."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    width = 128
+    scene, camera = spec.native_scene(), spec.native_camera(width, width)
+    for alpha_min, alpha_max in ((0.05, 0.95), (0.2, 0.95), (0.3, 0.95), (0.4, 0.95)):
+        renderer = timed_passes(scene, camera, 40, photons_per_pass=25_000, beta=0.7, alpha_min=alpha_min,
+                                alpha_max=alpha_max)
+        radius = np.zeros((width, width), np.float32)
+        image = np.zeros((width, width, 4), np.float32)
+        renderer.radius(radius)
+        renderer.image(image)
+        lit = radius[radius > 0]
+        luminance = image[..., :3].mean(axis=-1)
+        neighbourhood = sliding_window_view(np.pad(luminance, 1, mode="edge"), (3, 3)).reshape(width, width, 9)
+        speckles = luminance < 0.3 * np.median(neighbourhood, axis=-1)
+        patch = image[40:60, 55:75, 1]
+        print(f"alpha in [{alpha_min}, {alpha_max}]: radius < 0.2 median {100 * (lit < 0.2 * np.median(lit)).mean():5.2f}%"
+              f"  dark speckles {100 * speckles.mean():5.2f}%  back-wall relative std {patch.std() / patch.mean():.3f}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--resolution", type=int, default=512, help="square image size (512)")
@@ -65,7 +89,11 @@ def main(argv=None) -> None:
     parser.add_argument("--memory-passes", type=int, default=1000,
                         help="passes of the memory check (1000; at 1/4 resolution and 1/10 photons)")
     parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
+    parser.add_argument("--clamps", action="store_true", help="only the alpha clamp study (speckles)")
     args = parser.parse_args(argv)
+    if args.clamps:
+        clamp_study(scenes.cornell_box(glass_sphere=True, block=True))
+        return
     if args.quick:
         args.resolution, args.photons, args.passes, args.memory_passes = 128, 20_000, 2, 50
 
