@@ -132,6 +132,12 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
     # Since Blender 4.4 an engine whose __init__ takes no arguments silently renders nothing.
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self.renderer = None  # the native Renderer while render() runs
+
+    def is_cancelled(self):
+        """Whether the user pressed Esc: the one place the render loop asks Blender.
+        (A Python subclass cannot override test_break itself: RNA functions come first.)"""
+        return self.test_break()
 
     def update_render_passes(self, scene=None, renderlayer=None):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
@@ -176,6 +182,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
 
     # -- the progressive loop ---------------------------------------------------
     def _render_passes(self, renderer, view_layer, settings, exported):
+        self.renderer = renderer
         width, height = renderer.width, renderer.height
         map_passes = enabled_map_passes(view_layer)
         for name, _ in map_passes:
@@ -209,15 +216,15 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
 
         def should_stop():
             # A pass still running past the time limit is dropped only if an image exists already.
-            return self.test_break() or (renderer.passes > 0 and time_is_up())
+            return self.is_cancelled() or (renderer.passes > 0 and time_is_up())
 
         cancelled = False
         while True:
-            if self.test_break():
+            if self.is_cancelled():
                 cancelled = True
                 break
             if not runner.run(should_stop):
-                cancelled = self.test_break()
+                cancelled = self.is_cancelled()
                 break
             now = time.perf_counter()
             done = (target_passes > 0 and renderer.passes >= target_passes) or time_is_up()
@@ -241,6 +248,7 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
         stream_seconds += time.perf_counter() - stream_start
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
         self.end_result(result)
+        self.renderer = None
 
         stats = dict(last_render_stats)
         stats.update(renderer.stats())

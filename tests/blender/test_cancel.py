@@ -11,44 +11,42 @@ from conftest import build, render_exr, rgba, scenes
 
 
 class EscAfterFirstImage(engine.AdaptivePPMRenderEngine):
-    """The real engine, with test_break() answering as Blender does once the user pressed
-    Esc: `esc_delay` seconds after the first image was streamed (or after the render
-    started, when esc_before_first_image)."""
+    """The real engine, told that the user pressed Esc `esc_delay` seconds after the first
+    pass finished (or after the render started, when esc_before_first_image), through
+    is_cancelled(), the engine's only question to Blender's test_break()."""
     bl_idname = 'ADAPTIVE_PPM_ESC_TEST'
     bl_label = "Adaptive PPM (Esc test)"
     esc_delay = 0.3
     esc_before_first_image = False
-    started = first_image = esc_pressed = None
+    started = first_pass = esc_pressed = None
 
     def render(self, depsgraph):
         EscAfterFirstImage.started = time.perf_counter()
         super().render(depsgraph)
 
-    def update_result(self, result):
-        super().update_result(result)
-        if EscAfterFirstImage.first_image is None:
-            EscAfterFirstImage.first_image = time.perf_counter()
-
-    def test_break(self):
-        reference = self.started if self.esc_before_first_image else self.first_image
-        if reference is None or time.perf_counter() - reference < self.esc_delay:
+    def is_cancelled(self):
+        now = time.perf_counter()
+        if EscAfterFirstImage.first_pass is None and self.renderer is not None and self.renderer.passes >= 1:
+            EscAfterFirstImage.first_pass = now
+        reference = self.started if self.esc_before_first_image else self.first_pass
+        if reference is None or now - reference < self.esc_delay:
             return False
         if EscAfterFirstImage.esc_pressed is None:
-            EscAfterFirstImage.esc_pressed = time.perf_counter()
+            EscAfterFirstImage.esc_pressed = now
         return True
 
 
 @pytest.fixture
 def esc_engine():
     bpy.utils.register_class(EscAfterFirstImage)
-    EscAfterFirstImage.started = EscAfterFirstImage.first_image = EscAfterFirstImage.esc_pressed = None
+    EscAfterFirstImage.started = EscAfterFirstImage.first_pass = EscAfterFirstImage.esc_pressed = None
     yield EscAfterFirstImage
     bpy.utils.unregister_class(EscAfterFirstImage)
 
 
 def _long_pass_scene():
-    # About 2-3 s per pass on the 2-core test machine: Esc lands in the middle of pass 2.
-    scene = build(scenes.cornell_box(), 32, 32, passes=50, photons_per_pass=1_000_000, threads=0)
+    # About 3 s per pass on the 2-core test machine: Esc lands early in pass 2.
+    scene = build(scenes.cornell_box(), 32, 32, passes=5, photons_per_pass=1_000_000, threads=0)
     scene.render.engine = EscAfterFirstImage.bl_idname
     return scene
 
