@@ -25,7 +25,8 @@ ENGINE_ID = 'ADAPTIVE_PPM'
 
 def add_render_options(parser):
     """The options, named like scene.adaptive_ppm settings."""
-    parser.add_argument("-o", "--output", required=True, help="output file (.exr, .png, ...)")
+    parser.add_argument("-o", "--output", required=True, type=_output_path,
+                        help="output file: " + ", ".join(OUTPUT_FORMATS))
     parser.add_argument("--beta", type=float, help="adaptive alpha strength (0 = standard PPM)")
     parser.add_argument("--alpha", type=float, help="fixed alpha for every pixel (alpha mode FIXED)")
     parser.add_argument("--passes", type=int, help="number of passes (0 = until the time limit)")
@@ -40,6 +41,17 @@ def add_render_options(parser):
                              "an EXR output becomes multilayer")
     parser.add_argument("--no-png", action="store_true", help="do not write the PNG beside an EXR")
     return parser
+
+
+# Output file extensions and their Blender file formats.
+OUTPUT_FORMATS = {".exr": 'OPEN_EXR', ".png": 'PNG', ".tif": 'TIFF', ".tiff": 'TIFF', ".jpg": 'JPEG', ".jpeg": 'JPEG'}
+
+
+def _output_path(text):
+    if Path(text).suffix.lower() not in OUTPUT_FORMATS:
+        raise argparse.ArgumentTypeError(
+            f"unsupported output extension {Path(text).suffix!r} (use {', '.join(OUTPUT_FORMATS)})")
+    return text
 
 
 def _resolution(text):
@@ -123,14 +135,8 @@ def _set_output_format(scene, path, multilayer):
             settings.file_format = 'OPEN_EXR'
         settings.color_depth = '32'
         settings.exr_codec = 'ZIP'
-    elif suffix == ".png":
-        settings.file_format = 'PNG'
-    elif suffix in (".tif", ".tiff"):
-        settings.file_format = 'TIFF'
-    elif suffix in (".jpg", ".jpeg"):
-        settings.file_format = 'JPEG'
     else:
-        raise ValueError(f"unsupported output extension {suffix!r} (use .exr, .png, .tif or .jpg)")
+        settings.file_format = OUTPUT_FORMATS[suffix]
 
 
 def _save_display_png(scene, png_path):
