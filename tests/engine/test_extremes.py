@@ -32,7 +32,8 @@ def plane_scene():
 @pytest.mark.parametrize("beta", [1e-9, 1e9])
 def test_beta_extremes(plane_scene, beta):
     # beta 1e-9: beta (s - mu) is at most 1e-9 * 1e4 here, so alpha = 1/2 within 1e-4.
-    # beta 1e9: the sigmoid is a step: alpha_min above mu (about the top 10 % of s), alpha_max below.
+    # beta 1e9: the sigmoid is a step: the default alpha_min above mu (about the top 10 % of s),
+    # alpha_max below (1/2 only where s == mu exactly).
     img, r = run(plane_scene, persp_camera(), 20, photons_per_pass=5000, beta=beta)
     assert_valid_render(r, img)
     a = read_map(r, "alpha")[read_map(r, "photon_count") > 0]
@@ -40,8 +41,9 @@ def test_beta_extremes(plane_scene, beta):
     if beta < 1:
         assert np.all(np.abs(a - 0.5) < 1e-4), f"alpha in [{a.min()}, {a.max()}]"
     else:
-        at_min = np.isclose(a, 0.05, atol=1e-6)
-        at_max = np.isclose(a, 0.95, atol=1e-6)
+        defaults = ppm.Settings()
+        at_min = np.isclose(a, defaults.alpha_min, atol=1e-6)
+        at_max = np.isclose(a, defaults.alpha_max, atol=1e-6)
         assert np.all(at_min | at_max | np.isclose(a, 0.5, atol=1e-6))
         assert 0.03 < at_min.mean() < 0.2, f"{at_min.mean():.3f} of the pixels at alpha_min"
 
