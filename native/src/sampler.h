@@ -9,8 +9,7 @@
 namespace appm {
 
 inline uint32_t reverse_bits(uint32_t x) {
-    x = (x << 16) | (x >> 16);
-    x = ((x & 0x00ff00ffu) << 8) | ((x & 0xff00ff00u) >> 8);
+    x = __builtin_bswap32(x);
     x = ((x & 0x0f0f0f0fu) << 4) | ((x & 0xf0f0f0f0u) >> 4);
     x = ((x & 0x33333333u) << 2) | ((x & 0xccccccccu) >> 2);
     x = ((x & 0x55555555u) << 1) | ((x & 0xaaaaaaaau) >> 1);
@@ -25,25 +24,33 @@ inline uint64_t mix64(uint64_t z) {
     return z ^ (z >> 31);
 }
 
-// Nested uniform scramble of the bits of x (Laine-Karras style hash on the
-// reversed bits: each bit is flipped by a function of the higher bits only).
-inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
-    x = reverse_bits(x);
+// Nested uniform scramble on bit-reversed values (Laine-Karras style hash:
+// each bit is flipped by a function of the bits below it, which are the
+// higher bits of the unreversed value).
+inline uint32_t laine_karras_permutation(uint32_t x, uint32_t seed) {
     x += seed;
     x ^= x * 0x6c50b47cu;
     x ^= x * 0xb82f1e52u;
     x ^= x * 0xc7afe638u;
     x ^= x * 0x8d22f6e6u;
-    return reverse_bits(x);
+    return x;
+}
+
+// Nested uniform (Owen) scramble of the bits of x.
+inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
+    return reverse_bits(laine_karras_permutation(reverse_bits(x), seed));
 }
 
 // First two Sobol dimensions: van der Corput, and the Pascal-matrix dimension.
 inline uint32_t sobol_dimension0(uint32_t i) { return reverse_bits(i); }
 // The second dimension multiplies the index bits by the Pascal matrix mod 2.
 // Generator columns v_0 = 2^31, v_{j+1} = v_j ^ (v_j >> 1); applied a byte at
-// a time through tables, since shuffled indices use all 32 bits.
+// a time through tables, since shuffled indices use all 32 bits. The tables
+// also hold the bit-reversed columns (the product is linear, so reversing the
+// columns reverses the result), which the scrambler consumes directly.
 struct SobolDimension1Tables {
     uint32_t byte_table[4][256];
+    uint32_t reversed_byte_table[4][256];
     SobolDimension1Tables() {
         uint32_t column[32];
         column[0] = 1u << 31;
@@ -54,13 +61,17 @@ struct SobolDimension1Tables {
                 for (int k = 0; k < 8; ++k)
                     if (x & (1u << k)) r ^= column[8 * b + k];
                 byte_table[b][x] = r;
+                reversed_byte_table[b][x] = reverse_bits(r);
             }
     }
+    static const SobolDimension1Tables& get() {
+        static const SobolDimension1Tables tables;
+        return tables;
+    }
 };
-inline uint32_t sobol_dimension1(uint32_t i) {
-    static const SobolDimension1Tables tables;
-    return tables.byte_table[0][i & 0xff] ^ tables.byte_table[1][(i >> 8) & 0xff] ^
-           tables.byte_table[2][(i >> 16) & 0xff] ^ tables.byte_table[3][i >> 24];
+inline uint32_t sobol_dimension1(uint32_t i, bool reversed = false) {
+    const auto& t = reversed ? SobolDimension1Tables::get().reversed_byte_table : SobolDimension1Tables::get().byte_table;
+    return t[0][i & 0xff] ^ t[1][(i >> 8) & 0xff] ^ t[2][(i >> 16) & 0xff] ^ t[3][i >> 24];
 }
 
 inline float to_unit_float(uint32_t x) {
@@ -81,14 +92,19 @@ class SampleStream {
 public:
     SampleStream(uint64_t seed, uint64_t index)
         : seed_(mix64(seed ^ mix64(index >> 32))),
-          index_(static_cast<uint32_t>(index)),
+          reversed_index_(reverse_bits(static_cast<uint32_t>(index))),
           hashed_(mix64(seed_ ^ (0xbf58476d1ce4e5b9ull * index))) {}
 
     Sample2 next2() {
         uint64_t h = mix64(seed_ + 0x632be59bd9b4e019ull * (++dimension_pair_));
-        uint32_t shuffled = owen_scramble(index_, static_cast<uint32_t>(h));
-        uint32_t a = owen_scramble(sobol_dimension0(shuffled), static_cast<uint32_t>(h >> 32));
-        uint32_t b = owen_scramble(sobol_dimension1(shuffled), static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32));
+        // Owen-scrambled index (a shuffle per dimension pair), then each
+        // coordinate Owen-scrambled, with the bit reversals folded together:
+        // owen(x, s) = reverse(LK(reverse(x), s)) and Sobol dimension 0 is reverse(i).
+        uint32_t shuffled_reversed = laine_karras_permutation(reversed_index_, static_cast<uint32_t>(h));
+        uint32_t shuffled = reverse_bits(shuffled_reversed);
+        uint32_t a = reverse_bits(laine_karras_permutation(shuffled, static_cast<uint32_t>(h >> 32)));
+        uint32_t b = reverse_bits(laine_karras_permutation(sobol_dimension1(shuffled, /*reversed=*/true),
+                                                           static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
         return {to_unit_float(a), to_unit_float(b)};
     }
     float next1() {
@@ -98,7 +114,7 @@ public:
 
 private:
     uint64_t seed_;
-    uint32_t index_;
+    uint32_t reversed_index_;
     uint64_t hashed_;  // state of the hashed stream
     uint32_t dimension_pair_ = 0;
 };
