@@ -6,6 +6,7 @@ may sit in a Blender whose Python lacks it and numpy: then the checkout's
 virtual environment is appended to sys.path (appended, so Blender's own
 packages keep precedence), or the folder named by ADAPTIVE_PPM_SITE_PACKAGES.
 """
+import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -28,11 +29,9 @@ def _candidate_site_packages():
 def add_fallback_paths():
     """Append site-packages folders that provide the engine (only when it is not importable).
     Imports only the standard library, so it can run before numpy is importable."""
-    try:
-        import adaptive_ppm_native  # noqa: F401
+    # find_spec looks the packages up without importing them (registering stays fast).
+    if importlib.util.find_spec("adaptive_ppm_native") and importlib.util.find_spec("numpy"):
         return
-    except ImportError:
-        pass
     for folder in _candidate_site_packages():
         if (folder / "adaptive_ppm_native").is_dir() and str(folder) not in sys.path:
             sys.path.append(str(folder))
