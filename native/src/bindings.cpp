@@ -303,7 +303,8 @@ NB_MODULE(_core, m) {
                    ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "')";
         });
 
-    nb::class_<Renderer>(m, "Renderer")
+    nb::class_<Renderer> renderer(m, "Renderer");
+    renderer
         .def(nb::init<const Scene&, const Camera&, const Settings&>(), "scene"_a, "camera"_a, "settings"_a,
              nb::keep_alive<1, 2>())
         .def("run_pass", &Renderer::run_pass, nb::call_guard<nb::gil_scoped_release>())
@@ -317,34 +318,6 @@ NB_MODULE(_core, m) {
             [](const Renderer& r, OutArray<float> out, bool bottom_up) {
                 require_output("image", out, r.height(), r.width(), 4);
                 r.write_image(out.data(), bottom_up);
-            },
-            "out"_a, "bottom_up"_a = false)
-        .def(
-            "alpha",
-            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
-                require_output("alpha", out, r.height(), r.width(), 0);
-                r.write_map(PixelMap::Alpha, out.data(), bottom_up);
-            },
-            "out"_a, "bottom_up"_a = false)
-        .def(
-            "radius",
-            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
-                require_output("radius", out, r.height(), r.width(), 0);
-                r.write_map(PixelMap::Radius, out.data(), bottom_up);
-            },
-            "out"_a, "bottom_up"_a = false)
-        .def(
-            "s",
-            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
-                require_output("s", out, r.height(), r.width(), 0);
-                r.write_map(PixelMap::RelativeGradient, out.data(), bottom_up);
-            },
-            "out"_a, "bottom_up"_a = false)
-        .def(
-            "photon_count",
-            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
-                require_output("photon_count", out, r.height(), r.width(), 0);
-                r.write_map(PixelMap::PhotonCount, out.data(), bottom_up);
             },
             "out"_a, "bottom_up"_a = false)
         .def("stats", [](const Renderer& r) {
@@ -369,6 +342,21 @@ NB_MODULE(_core, m) {
             d["warnings"] = r.warnings();
             return d;
         });
+
+    // The per-pixel maps, (height, width) float32 each.
+    const std::pair<const char*, PixelMap> maps[] = {{"alpha", PixelMap::Alpha},
+                                                      {"radius", PixelMap::Radius},
+                                                      {"s", PixelMap::RelativeGradient},
+                                                      {"photon_count", PixelMap::PhotonCount}};
+    for (const auto& [name, map] : maps) {
+        renderer.def(
+            name,
+            [name = name, map = map](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output(name, out, r.height(), r.width(), 0);
+                r.write_map(map, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false);
+    }
 
     m.def(
         "estimate_gradient",
