@@ -122,12 +122,10 @@ class _PassRunner:
         return bool(outcome.get("completed")) and not cancelled
 
 
-class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
-    bl_idname = ENGINE_ID
-    bl_label = "Adaptive PPM"
-    bl_use_preview = False
-    bl_use_shading_nodes_custom = False  # the standard shader nodes (Principled, Diffuse, Glass, ...)
-    bl_use_postprocess = True
+class RenderLoop:
+    """What the engine does, apart from its registration: mixed into a RenderEngine.
+    (Blender cannot register a subclass of a registered RenderEngine class; a variant
+    of the engine, e.g. in a test, mixes this into its own RenderEngine instead.)"""
 
     # Since Blender 4.4 an engine whose __init__ takes no arguments silently renders nothing.
     def __init__(self, *args, **kwargs):
@@ -290,6 +288,14 @@ class AdaptivePPMRenderEngine(bpy.types.RenderEngine):
             print(f"Adaptive PPM | {info}", flush=True)
             return now
         return last_print
+
+
+class AdaptivePPMRenderEngine(RenderLoop, bpy.types.RenderEngine):
+    bl_idname = ENGINE_ID
+    bl_label = "Adaptive PPM"
+    bl_use_preview = False
+    bl_use_shading_nodes_custom = False  # the standard shader nodes (Principled, Diffuse, Glass, ...)
+    bl_use_postprocess = True
 
 
 classes = (AdaptivePPMRenderEngine,)

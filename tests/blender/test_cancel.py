@@ -10,12 +10,13 @@ from adaptive_ppm_addon import engine
 from conftest import build, render_exr, rgba, scenes
 
 
-class EscAfterFirstImage(engine.AdaptivePPMRenderEngine):
-    """The real engine, told that the user pressed Esc `esc_delay` seconds after the first
+class EscAfterFirstImage(engine.RenderLoop, bpy.types.RenderEngine):
+    """The real engine (its render loop, registered under another id), told that the user pressed Esc `esc_delay` seconds after the first
     pass finished (or after the render started, when esc_before_first_image), through
     is_cancelled(), the engine's only question to Blender's test_break()."""
     bl_idname = 'ADAPTIVE_PPM_ESC_TEST'
     bl_label = "Adaptive PPM (Esc test)"
+    bl_use_shading_nodes_custom = False
     esc_delay = 0.3
     esc_before_first_image = False
     started = first_pass = esc_pressed = None

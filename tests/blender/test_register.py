@@ -1,16 +1,15 @@
 """If this fails, the add-on cannot be enabled, disabled and enabled again in one Blender
 session (leaked classes, properties or panel registrations), or its settings API changed."""
 import bpy
+import pytest
 
 import adaptive_ppm_addon
 from conftest import ENGINE_ID, engine_registered
 
-SETTINGS_DEFAULTS = {
-    "beta": 0.7, "alpha_mode": 'ADAPTIVE', "alpha": 2.0 / 3.0, "alpha_min": 0.05, "alpha_max": 0.95,
-    "photons_per_pass": 100000, "passes": 64, "time_limit": 0.0, "initial_radius_mode": 'AUTO',
-    "max_bounces": 12, "kernel": 'EPANECHNIKOV', "gradient_scale": 'PAPER', "seed": 0, "threads": 0,
-    "refresh_interval": 0.0,
-}
+# Settings the engine has too must default to the engine's own defaults; the rest are the add-on's.
+SHARED_WITH_ENGINE = ("beta", "alpha_mode", "alpha", "alpha_min", "alpha_max", "photons_per_pass", "max_bounces",
+                      "kernel", "gradient_scale", "seed", "threads", "initial_radius_pixels")
+ADDON_DEFAULTS = {"passes": 64, "time_limit": 0.0, "initial_radius_mode": 'AUTO', "refresh_interval": 0.0}
 BUILTIN_PANELS = ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_frame_range", "RENDER_PT_color_management",
                   "DATA_PT_lens", "DATA_PT_camera_dof", "DATA_PT_context_light", "WORLD_PT_context_world",
                   "EEVEE_WORLD_PT_surface", "EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface")
@@ -46,10 +45,14 @@ def test_register_and_unregister_twice(empty_file):
 
 
 def test_settings_api_and_defaults(empty_file):
+    import adaptive_ppm_native
+    engine_defaults = adaptive_ppm_native.Settings()
     settings = empty_file.adaptive_ppm
-    for name, default in SETTINGS_DEFAULTS.items():
+    expected = dict(ADDON_DEFAULTS, **{name: getattr(engine_defaults, name) for name in SHARED_WITH_ENGINE})
+    assert expected["beta"] == pytest.approx(0.7), "the paper's beta is the default"
+    for name, default in expected.items():
         value = getattr(settings, name)
-        assert (abs(value - default) < 1e-6) if isinstance(default, float) else value == default, name
+        assert value == (pytest.approx(default, rel=1e-6) if isinstance(default, float) else default), name
     layer = empty_file.view_layers[0].adaptive_ppm
     assert not any((layer.use_pass_alpha, layer.use_pass_radius, layer.use_pass_gradient, layer.use_pass_photon_count))
     beta = settings.bl_rna.properties["beta"].description
