@@ -27,10 +27,12 @@ _classes = properties.classes + engine.classes + ui.classes
 def register():
     for cls in _classes:
         bpy.utils.register_class(cls)
+    properties.add_pointers()
     ui.add_builtin_panels()
 
 
 def unregister():
     ui.remove_builtin_panels()
+    properties.remove_pointers()
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

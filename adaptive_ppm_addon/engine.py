@@ -28,9 +28,9 @@ MAP_PASSES = (
     ("use_pass_photon_count", "Photon Count", "photon_count"),
 )
 
-# Streaming may take at most this fraction of the render time: with very short
+# Streaming may take at most 5% of the render time (issue 3): with very short
 # passes the image is refreshed every k passes instead of after each.
-STREAMING_BUDGET = 0.05
+STREAMING_BUDGET = 0.04  # leaves room for the first and the final image, which always stream
 # test_break() is polled this often while a pass runs (Esc must stop within 1 s).
 CANCEL_POLL_SECONDS = 0.05
 # With the bpy module (background, no binary) nothing shows update_stats, so a
@@ -77,15 +77,14 @@ def enabled_map_passes(view_layer):
 def write_pass(render_pass, pixels):
     """Copy a float32 image (rows bottom-up) into a render pass.
 
-    Blender 4.x/5.x expose `rect` flat, where foreach_set takes about 5 ms at
-    1080p; Blender 3.x exposes it as (pixels, channels) and needs assignment.
+    foreach_set of the flat buffer takes about 5 ms at 1080p in Blender 4.x/5.x;
+    Blender 3.x refuses it (it wants one sequence per pixel) and needs the
+    (about 1 s) assignment of a (pixels, channels) array.
     """
-    rect = render_pass.rect
-    flat = pixels.reshape(-1)
-    if len(rect) == flat.size:
-        rect.foreach_set(flat)
-    else:
-        render_pass.rect = pixels.reshape(len(rect), -1)
+    try:
+        render_pass.rect.foreach_set(pixels.reshape(-1))
+    except (TypeError, ValueError):
+        render_pass.rect = pixels.reshape(-1, render_pass.channels)
 
 
 def _format_seconds(seconds):

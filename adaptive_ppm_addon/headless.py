@@ -14,6 +14,7 @@ Only the standard library is imported at the top: run as a script by Blender,
 this file first puts the checkout on sys.path, then imports the add-on.
 """
 import argparse
+import atexit
 import importlib
 import os
 import sys
@@ -93,7 +94,10 @@ def ensure_addon_enabled():
     checkout = str(Path(__file__).resolve().parent.parent)
     if checkout not in sys.path:
         sys.path.insert(0, checkout)
-    importlib.import_module(ADDON_PACKAGE).register()
+    package = importlib.import_module(ADDON_PACKAGE)
+    package.register()
+    # The bpy 4.2 module crashes at exit while Python classes (panels, engines) are registered.
+    atexit.register(package.unregister)
 
 
 def apply_options(scene, args):

@@ -133,15 +133,6 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         default=0.0, min=0.0, soft_max=60.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
     )
 
-    @classmethod
-    def register(cls):
-        bpy.types.Scene.adaptive_ppm = PointerProperty(
-            name="Adaptive PPM Settings", description="Adaptive PPM render settings", type=cls)
-
-    @classmethod
-    def unregister(cls):
-        del bpy.types.Scene.adaptive_ppm
-
 
 class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
     """Which per-pixel maps of the engine become render passes."""
@@ -156,14 +147,19 @@ class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
     use_pass_photon_count: BoolProperty(
         name="Photon Count", default=False, description="Each pixel's accumulated photon count N")
 
-    @classmethod
-    def register(cls):
-        bpy.types.ViewLayer.adaptive_ppm = PointerProperty(
-            name="Adaptive PPM Passes", description="Adaptive PPM render passes", type=cls)
-
-    @classmethod
-    def unregister(cls):
-        del bpy.types.ViewLayer.adaptive_ppm
-
 
 classes = (AdaptivePPMSceneSettings, AdaptivePPMViewLayerSettings)
+
+
+# The pointers are added after the classes are registered, not from a register()
+# classmethod of the class: bpy 4.2 crashes at exit after the latter.
+def add_pointers():
+    bpy.types.Scene.adaptive_ppm = PointerProperty(
+        name="Adaptive PPM Settings", description="Adaptive PPM render settings", type=AdaptivePPMSceneSettings)
+    bpy.types.ViewLayer.adaptive_ppm = PointerProperty(
+        name="Adaptive PPM Passes", description="Adaptive PPM render passes", type=AdaptivePPMViewLayerSettings)
+
+
+def remove_pointers():
+    del bpy.types.Scene.adaptive_ppm
+    del bpy.types.ViewLayer.adaptive_ppm

@@ -3,6 +3,8 @@ write: wrong size, missing passes or view layers, transparency, border or frame 
 import bpy
 import numpy as np
 
+from adaptive_ppm_addon import engine
+
 from conftest import build, image_xy, patch, read_exr, render_exr, rgba, scenes, set_exr_output
 
 FAST = dict(passes=3, photons_per_pass=20000, threads=0)
@@ -120,3 +122,15 @@ def test_animation_renders_each_frame_with_a_fresh_export(empty_file, tmp_path):
     scene.frame_set(1)
     was_there = [patch(scene, frame, scenes.CORNELL_BLOCK_CENTER, 1) for frame in frames]
     assert np.abs(was_there[0] - was_there[1]).mean() > 0.05
+
+
+def test_streaming_stays_under_five_percent_at_1080p(empty_file, tmp_path):
+    # Short passes (10,000 photons) at 1920 x 1080: the image refresh (about 50 ms) must be
+    # grouped over passes so that it takes under 5% of the render, first and final image included.
+    scene = build(scenes.cornell_box(), 1920, 1080, passes=8, photons_per_pass=10000, threads=0)
+    image = rgba(render_exr(scene, tmp_path / "hd.exr"))
+    stats = engine.last_render_stats
+    assert image.shape == (1080, 1920, 4) and stats["passes"] == 8
+    share = stats["streaming_seconds"] / stats["render_seconds"]
+    print(f"1080p: streaming {stats['streaming_seconds']:.3f} s of {stats['render_seconds']:.2f} s = {share:.1%}")
+    assert share < 0.05
