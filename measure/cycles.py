@@ -33,10 +33,13 @@ def render(scene_name: str, width: int, height: int, samples: int, seed: int, ou
            "--height", str(height), "--samples", str(samples), "--seed", str(seed),
            "--threads", str(threads), "--out", str(out)]
     done = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
-    if done.returncode != 0 or not Path(out).exists():
-        raise RuntimeError(f"Cycles render failed ({' '.join(cmd)}):\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}")
-    result = json.loads(done.stdout.strip().splitlines()[-1])
-    return read_exr(out), float(result["seconds"])
+    last = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+    if not Path(out).exists() or not last.startswith("{"):
+        raise RuntimeError(f"Cycles render failed (exit {done.returncode}, {' '.join(cmd)}):\n"
+                           f"{done.stdout[-2000:]}\n{done.stderr[-4000:]}")
+    if done.returncode != 0:  # the image was written and reported: only the exit went wrong
+        print(f"cycles: render saved but the process exited with {done.returncode}", file=sys.stderr)
+    return read_exr(out), float(json.loads(last)["seconds"])
 
 
 def _configure(scene, width: int, height: int, samples: int, seed: int, threads: int, out: str) -> None:

@@ -81,7 +81,14 @@ def _store(name, source, image, variance, info, directory, region_masks):
 
 
 def _command() -> str:
-    return " ".join([Path(sys.executable).name, "-m", "measure.reference"] + sys.argv[1:])
+    return " ".join([".venv/bin/python", "-m", "measure.reference"] + sys.argv[1:])
+
+
+def _git_commit() -> str:
+    import subprocess
+    done = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                          text=True)
+    return done.stdout.strip() or "unknown"
 
 
 def downsample(image: np.ndarray, factor: int) -> np.ndarray:
@@ -115,7 +122,8 @@ def render_cycles(name: str, size: int, samples: int, directory: Path, region_ma
         "samples_total": 2 * half, "seeds": [1, 2], "samples_per_seed": half,
         "settings": {"pixel_filter": "BOX", "filter_width": 1.0, "denoising": False, "adaptive_sampling": False,
                      "clamp": 0, "bounces": cycles.BOUNCES, "threads": 1, "light_visible_camera": False},
-        "seconds": seconds, "command": _command(),
+        "seconds": seconds, "command": _command(), "git_commit": _git_commit(),
+        "builder": "adaptive_ppm_addon.builtin_scene.build_scene",
         "noise_estimate": "variance of the mean per pixel = ((seed1 - seed2) / 2)^2",
     }
     _store(name, "cycles", (images[0] + images[1]) / 2, metrics.pair_noise_variance(*images), info, directory,
@@ -139,7 +147,8 @@ def render_engine(name: str, size: int, photons: int, passes: int, directory: Pa
     info = {
         "scene": name, "source": "engine", "resolution": [size, size], "alpha_mode": "FIXED", "alpha": 2.0 / 3.0,
         "photons_per_pass": photons, "passes_per_seed": passes, "seeds": [101, 102], "max_bounces": engine.MAX_BOUNCES,
-        "threads": threads, "seconds": seconds, "command": _command(), "engine_stats_last_seed": stats,
+        "threads": threads, "seconds": seconds, "command": _command(), "git_commit": _git_commit(),
+        "engine_stats_last_seed": stats,
         "engine_module": getattr(native, "__file__", "?"), "host": platform.node(),
         "noise_estimate": "variance of the mean per pixel = ((seed101 - seed102) / 2)^2; bias not included",
     }

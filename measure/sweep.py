@@ -12,8 +12,10 @@ thread each; `jobs` runs go in parallel processes.
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 import os
+import pickle
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,9 +63,29 @@ def _prepared(scene: str, size: int) -> engine.Prepared:
     return _PREPARED[key]
 
 
-def _run_job(job: Job) -> engine.RunResult:
-    return engine.run(_prepared(job.scene, job.size), job.config, job.seed, job.photons,
-                      pass_checkpoints=job.passes, time_budgets=job.time_budgets, threads=1)
+def _cache_path(job: Job, cache_dir: Path) -> Path:
+    """One file per run, named by everything that defines it (a killed sweep resumes from these)."""
+    key = repr((job.scene, job.size, job.photons, job.config, job.seed, job.passes,
+                tuple((v, round(t, 6)) for v, t in job.time_budgets), engine.MAX_BOUNCES))
+    digest = hashlib.sha1(key.encode()).hexdigest()[:16]
+    return cache_dir / f"{job.scene}-{job.config.label.replace(' ', '_')}-seed{job.seed}-{digest}.pkl"
+
+
+def _run_job(args: tuple) -> engine.RunResult:
+    job, cache_dir = args
+    path = _cache_path(job, cache_dir) if cache_dir is not None else None
+    if path is not None and path.exists():
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    result = engine.run(_prepared(job.scene, job.size), job.config, job.seed, job.photons,
+                        pass_checkpoints=job.passes, time_budgets=job.time_budgets, threads=1)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as f:
+            pickle.dump(result, f)
+        os.replace(tmp, path)
+    return result
 
 
 def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region_masks) -> dict:
@@ -91,9 +113,11 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
 
 
 def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, passes=PASSES, jobs: int = 1,
-              keep_images=lambda result, snap: True, progress=print):
+              keep_images=lambda result, snap: True, progress=print, cache_dir=None):
     """Runs every configuration and seed on one scene. Returns (rows, results) where results are the
-    RunResults whose snapshot images keep_images(result, snap) asked to keep (others dropped)."""
+    RunResults whose snapshot images keep_images(result, snap) asked to keep (others dropped).
+    With cache_dir, finished runs are stored there and reused (a rerun after a kill resumes; a cached
+    run keeps the times it was measured with)."""
     from . import reference
 
     ref, ref_var, _ = reference.best(scene, ref_dir)
@@ -118,7 +142,7 @@ def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, pass
     try:
         mapper = pool.map if pool else map
         base_jobs = [Job(scene, size, photons, baseline, s, tuple(passes), ()) for s in seeds]
-        base_results = list(mapper(_run_job, base_jobs))
+        base_results = list(mapper(_run_job, [(j, cache_dir) for j in base_jobs]))
         budgets = {}
         for result in base_results:
             # Time budget "P": the seconds the baseline of this seed needed for P passes.
@@ -128,7 +152,7 @@ def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, pass
                                                         s.radius, "time", s.budget_value))
             collect(result)
         other_jobs = [Job(scene, size, photons, c, s, tuple(passes), budgets[s]) for c in others for s in seeds]
-        for result in mapper(_run_job, other_jobs):
+        for result in mapper(_run_job, [(j, cache_dir) for j in other_jobs]):
             collect(result)
     finally:
         if pool:

@@ -4,7 +4,8 @@ Needs the references in measure/references (make them with
 `python -m measure.reference`); --quick makes tiny ones of its own. Writes to
 --out (default out/trade): runs.csv (every run and snapshot), summary.csv (per
 configuration and budget: mean time, RMSE and relMSE per region, bias and
-noise from the seeds), overhead.json, headline.md (the README table) and the
+noise from the seeds), overhead.json, headline.md, cache/ (one file per finished run, reused
+by a rerun with the same settings, so a killed sweep resumes) (the README table) and the
 PNG figures: error_vs_time_<scene>.png, bias_vs_noise_<scene>.png,
 crops_<scene>.png, alpha_<scene>.png, masks_<scene>.png.
 """
@@ -37,6 +38,7 @@ def _args(argv):
     p.add_argument("--ref-dir", type=Path, default=reference.REFERENCE_DIR)
     p.add_argument("--out", type=Path, default=Path("out/trade"))
     p.add_argument("--overhead-passes", type=int, default=20)
+    p.add_argument("--no-cache", action="store_true", help="rerun every run (default: reuse out/cache)")
     a = p.parse_args(argv)
     a.configs = sweep.configurations()
     if a.quick:
@@ -92,7 +94,8 @@ def main(argv=None) -> None:
         print(f"trade: {scene} at {a.size}x{a.size}, {a.photons} photons/pass, {len(a.configs)} configs x "
               f"{len(seeds)} seeds, passes {a.passes}", flush=True)
         rows, kept, region_masks, (ref, ref_var) = sweep.run_scene(
-            scene, a.size, a.photons, seeds, a.configs, a.ref_dir, passes=a.passes, jobs=a.jobs)
+            scene, a.size, a.photons, seeds, a.configs, a.ref_dir, passes=a.passes, jobs=a.jobs,
+            cache_dir=None if a.no_cache else a.out / "cache")
         all_rows += rows
         images = {}
         for result in kept:
