@@ -10,8 +10,10 @@ diffuse):
    (same estimator of its noise).
 3. Agreement on D, per region: ratio = mean (engine - cycles)^2 /
    mean (var_engine + var_cycles). Both unbiased and independent: ratio ~ 1;
-   bias of the long run shows as ratio > 1. The long run of S is trusted when
-   the ratio over the flat and all regions of D is below AGREEMENT_LIMIT.
+   bias of the long run shows as ratio > 1. The long run of S is trusted in
+   the regions where the ratio on D is below AGREEMENT_LIMIT (measured: flat
+   and indirect agree; at edges the long run keeps a kernel bias, so edge
+   errors are also measured on D against Cycles).
 The reference of S is Cycles when S has no glass (independent), else the long
 engine run. Files: measure/references/<name>.<source>.exr (RGB), .var.exr (the
 variance of the mean) and .json (what produced it, how long, its noise).
@@ -169,7 +171,7 @@ def agreement(name: str, directory: Path, region_masks) -> dict:
         v = float(np.mean(va[m] + vb[m]))
         out[r] = {"ratio": d2 / v, "rms_difference": d2 ** 0.5, "rms_noise": v ** 0.5,
                   "mean_engine": float(a[m].mean()), "mean_cycles": float(b[m].mean()), "pixels": int(m.sum())}
-    out["trusted"] = all(out[r]["ratio"] < AGREEMENT_LIMIT for r in ("all", "flat") if r in out)
+    out["trusted_regions"] = [r for r in masks_mod.REGIONS if r in out and out[r]["ratio"] < AGREEMENT_LIMIT]
     out["limit"] = AGREEMENT_LIMIT
     return out
 

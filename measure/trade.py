@@ -34,7 +34,7 @@ def _args(argv):
     p.add_argument("--seeds", type=int, default=4)
     p.add_argument("--passes", type=int, nargs="*", default=list(sweep.PASSES))
     p.add_argument("--jobs", type=int, default=sweep.default_jobs(), help="parallel runs (1 thread each)")
-    p.add_argument("--scenes", nargs="*", default=list(reference.SCENES))
+    p.add_argument("--scenes", nargs="*", default=["cornell_box", "cornell_box_diffuse", "occluded_plane"])
     p.add_argument("--ref-dir", type=Path, default=reference.REFERENCE_DIR)
     p.add_argument("--out", type=Path, default=Path("out/trade"))
     p.add_argument("--overhead-passes", type=int, default=20)
