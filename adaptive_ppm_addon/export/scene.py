@@ -18,6 +18,10 @@ from .report import ExportError, ExportReport
 from .world import export_world
 
 
+# Object types with geometry this engine does not render (they get a warning).
+NOT_RENDERED_TYPES = {'CURVES': "hair curves", 'POINTCLOUD': "point cloud", 'VOLUME': "volume"}
+
+
 @dataclass
 class ExportedScene:
     scene_arrays: dict              # keywords of native.Scene
@@ -106,6 +110,9 @@ def export_scene(depsgraph, native):
             light = export_light(obj.data, instance.matrix_world, report)
             if light is not None:
                 lights.append(light)
+            continue
+        if obj.type in NOT_RENDERED_TYPES:
+            report.approximate('Object', obj.name, f"{NOT_RENDERED_TYPES[obj.type]} not rendered")
             continue
         if obj.type != 'MESH':
             # Curves, surfaces, metaballs and text are listed twice: as themselves and, with

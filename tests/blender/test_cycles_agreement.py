@@ -100,6 +100,14 @@ def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_
 def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path):
     spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
     scene = build(spec, 64, 64)
+    # The red wall as a Principled BSDF with Specular IOR Level 0: exactly Lambert in Cycles too.
+    red = bpy.data.materials["red"]
+    tree = red.node_tree
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    principled.inputs["Base Color"].default_value = tuple(spec.materials[spec.material_index("red")].color) + (1.0,)
+    principled.inputs["Specular IOR Level"].default_value = 0.0
+    principled.inputs["Roughness"].default_value = 1.0
+    tree.links.new(principled.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
     # Points in the middle of each wall, away from edges, the block and the light.
     patches = {
         "back wall": (0.0, 1.0, 1.35),
@@ -133,5 +141,25 @@ def test_each_light_type_agrees_with_cycles(empty_file, tmp_path, variant):
     for name, value in fields.items():
         setattr(light, name, value)
     patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.33, 0.25, 0.0), "corner": (-0.42, -0.42, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256,
+                        ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0), tmp_path=tmp_path)
+
+
+CAMERA_VARIANTS = {
+    "orthographic": {"type": 'ORTHO', "ortho_scale": 1.2},
+    "shifted": {"shift_x": 0.08, "shift_y": -0.05},
+    "vertical fit, wide image": {"sensor_fit": 'VERTICAL', "sensor_height": 30.0},
+}
+
+
+@pytest.mark.parametrize("variant", list(CAMERA_VARIANTS))
+def test_camera_projections_agree_with_cycles(empty_file, tmp_path, variant):
+    # Under a point light the plane's radiance changes across the view, so a patch placed
+    # with Blender's own projection only agrees if both renderers project the same way.
+    scene = build(scenes.lit_plane('POINT', energy=20.0, albedo=0.8), 40, 32)
+    camera = scene.camera.data
+    for name, value in CAMERA_VARIANTS[variant].items():
+        setattr(camera, name, value)
+    patches = {"centre": (0.0, 0.0, 0.0), "right": (0.3, 0.1, 0.0), "lower left": (-0.25, -0.2, 0.0)}
     compare_with_cycles(scene, patches, half=2, cycles_samples=256,
                         ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0), tmp_path=tmp_path)
