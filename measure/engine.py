@@ -3,7 +3,11 @@
 One run goes to its largest checkpoint; the image (and the alpha and radius
 maps) are copied at every pass-count checkpoint and at the first pass whose
 cumulative run_pass() time reaches each time budget. Only run_pass() is
-timed: copying images out is excluded.
+timed: copying images out is excluded. The budget clock is the process CPU
+time (time.process_time): with one engine thread on an idle machine it equals
+the wall time, and on this shared 2-core machine it does not grow with other
+people's load (identical runs measured 2.6 to 4.2 s of wall time). Wall time
+is recorded beside it.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ import adaptive_ppm_native as native
 
 
 MAX_BOUNCES = 64  # every run and reference: truncation (about 0.73^64 of the light) is negligible
+CLOCK = "process_time"  # the budget clock (see the module doc)
 
 
 @dataclass(frozen=True)
@@ -41,7 +46,8 @@ class Config:
 @dataclass
 class Snapshot:
     passes: int
-    seconds: float  # cumulative run_pass() time
+    seconds: float  # cumulative run_pass() CPU time of this process
+    wall_seconds: float  # cumulative run_pass() wall time
     photons_emitted: int
     image: np.ndarray  # (h, w, 3) float32
     alpha: np.ndarray  # (h, w) float32
@@ -90,13 +96,14 @@ def run(prepared: Prepared, config: Config, seed: int, photons_per_pass: int,
     passes_left = sorted(set(int(p) for p in pass_checkpoints))
     times_left = sorted(((float(t), float(name)) for name, t in time_budgets))
     result = RunResult(config, seed)
-    elapsed, n = 0.0, 0
+    elapsed, wall, n = 0.0, 0.0, 0
     while passes_left or times_left:
         if max_passes is not None and n >= max_passes:
             break
-        start = time.perf_counter()
+        start, start_wall = time.process_time(), time.perf_counter()
         renderer.run_pass()
-        elapsed += time.perf_counter() - start
+        elapsed += time.process_time() - start
+        wall += time.perf_counter() - start_wall
         n += 1
         take = []
         while passes_left and n >= passes_left[0]:
@@ -107,7 +114,7 @@ def run(prepared: Prepared, config: Config, seed: int, photons_per_pass: int,
             image, alpha, radius = _copy(renderer, prepared.width, prepared.height)
             emitted = int(renderer.stats()["photons_emitted"])
             for budget, value in take:
-                result.snapshots.append(Snapshot(n, elapsed, emitted, image, alpha, radius, budget, value))
+                result.snapshots.append(Snapshot(n, elapsed, wall, emitted, image, alpha, radius, budget, value))
     result.stats = renderer.stats()
     return result
 

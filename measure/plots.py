@@ -53,7 +53,7 @@ def error_vs_time(summary: list[dict], scene: str, regions, out: Path) -> None:
                     label="slope -1/3 (theory)")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("render time, s (1 thread)")
+        ax.set_xlabel("render time, CPU s (1 thread)")
         ax.set_ylabel(f"RMSE, {region}")
         ax.set_title(f"{scene}: {region}")
         ax.grid(True, which="both", alpha=0.3)

@@ -66,7 +66,7 @@ def _prepared(scene: str, size: int) -> engine.Prepared:
 def _cache_path(job: Job, cache_dir: Path) -> Path:
     """One file per run, named by everything that defines it (a killed sweep resumes from these)."""
     key = repr((job.scene, job.size, job.photons, job.config, job.seed, job.passes,
-                tuple((v, round(t, 6)) for v, t in job.time_budgets), engine.MAX_BOUNCES))
+                tuple((v, round(t, 6)) for v, t in job.time_budgets), engine.MAX_BOUNCES, engine.CLOCK))
     digest = hashlib.sha1(key.encode()).hexdigest()[:16]
     return cache_dir / f"{job.scene}-{job.config.label.replace(' ', '_')}-seed{job.seed}-{digest}.pkl"
 
@@ -97,7 +97,7 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
         "scene": scene, "config": c.label, "alpha_mode": c.alpha_mode, "beta": c.beta,
         "alpha": c.alpha if c.alpha_mode == "FIXED" else "", "gradient_scale": c.gradient_scale if c.alpha_mode == "ADAPTIVE" else "",
         "seed": result.seed, "budget": snap.budget, "budget_value": snap.budget_value, "passes": snap.passes,
-        "photons_emitted": snap.photons_emitted, "seconds": snap.seconds,
+        "photons_emitted": snap.photons_emitted, "seconds": snap.seconds, "wall_seconds": snap.wall_seconds,
         "mean_alpha": float(alpha.mean()) if alpha.size else math.nan,
         "min_alpha": float(alpha.min()) if alpha.size else math.nan,
         "max_alpha": float(alpha.max()) if alpha.size else math.nan,
@@ -148,8 +148,8 @@ def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, pass
             # Time budget "P": the seconds the baseline of this seed needed for P passes.
             budgets[result.seed] = tuple((s.budget_value, s.seconds) for s in result.snapshots)
             for s in list(result.snapshots):  # the baseline's equal-time snapshots are its pass snapshots
-                result.snapshots.append(engine.Snapshot(s.passes, s.seconds, s.photons_emitted, s.image, s.alpha,
-                                                        s.radius, "time", s.budget_value))
+                result.snapshots.append(engine.Snapshot(s.passes, s.seconds, s.wall_seconds, s.photons_emitted,
+                                                        s.image, s.alpha, s.radius, "time", s.budget_value))
             collect(result)
         other_jobs = [Job(scene, size, photons, c, s, tuple(passes), budgets[s]) for c in others for s in seeds]
         for result in mapper(_run_job, [(j, cache_dir) for j in other_jobs]):
@@ -173,6 +173,7 @@ def aggregate(rows: list[dict], refs_and_masks: dict, kept_images: dict) -> list
                "passes": float(np.mean([m["passes"] for m in members])),
                "photons_emitted": float(np.mean([m["photons_emitted"] for m in members])),
                "seconds": float(np.mean([m["seconds"] for m in members])),
+               "wall_seconds": float(np.mean([m["wall_seconds"] for m in members])),
                "mean_alpha": float(np.mean([m["mean_alpha"] for m in members]))}
         ref, ref_var, region_masks = refs_and_masks[scene]
         images = kept_images.get(key, [])

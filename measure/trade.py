@@ -71,7 +71,7 @@ def headline_table(summary: list[dict], scene: str, budget: str, value: float, r
     rows = [r for r in summary if r["scene"] == scene and r["budget"] == budget and r["budget_value"] == value]
     order = {c: i for i, c in enumerate(HEADLINE_CONFIGS)}
     rows.sort(key=lambda r: (order.get(r["config"], 99), r["config"]))
-    head = ["configuration", "passes", "time s", "mean alpha"] + [f"RMSE {r}" for r in regions] + \
+    head = ["configuration", "passes", "CPU s", "mean alpha"] + [f"RMSE {r}" for r in regions] + \
         [f"bias/noise {r}" for r in regions if r != "all"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -148,12 +148,12 @@ def main(argv=None) -> None:
         md += [f"### {scene}: equal wall time (that of {sweep.BASELINE} at {int(mid)} passes, seed by seed)", "",
                headline_table(summary, scene, "time", mid, regions), ""]
     md += ["### Overhead of adaptive against fixed alpha 2/3 at equal photons (interleaved passes, 1 thread)", "",
-           "| scene | adaptive | photons/pass | passes | fixed s | adaptive s | overhead | paired 95% |",
-           "|---|---|---|---|---|---|---|---|"]
+           "| scene | adaptive | photons/pass | passes | fixed CPU s | adaptive CPU s | overhead | paired 95% | overhead (wall) |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for o in overheads:
         md.append(f"| {o['scene']} | {o['adaptive']} | {o['photons_per_pass']} | {o['passes']} | "
                   f"{o['fixed_seconds']:.2f} | {o['adaptive_seconds']:.2f} | {o['overhead']:.3f} | "
-                  f"{o['paired_ratio_low']:.3f}-{o['paired_ratio_high']:.3f} |")
+                  f"{o['paired_ratio_low']:.3f}-{o['paired_ratio_high']:.3f} | {o['overhead_wall']:.3f} |")
     (a.out / "headline.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
