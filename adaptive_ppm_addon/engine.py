@@ -3,7 +3,7 @@
 Render loop (one call of render() per view layer and frame):
   export the evaluated scene -> native Scene, Camera, Renderer
   repeat: run one pass in a worker thread (it releases the GIL) while this
-          thread polls test_break(); stream the image when the refresh
+          thread polls Esc (is_cancelled); stream the image when the refresh
           budget allows; update progress and stats
   until the pass count or time limit is reached or the user pressed Esc;
   then write the image and the per-pixel map passes and end the result.
@@ -150,6 +150,11 @@ class RenderLoop:
         global last_export
         last_render_stats.clear()
         last_export = None
+        scene = depsgraph.scene
+        settings = scene.adaptive_ppm
+        if settings.passes == 0 and settings.time_limit <= 0.0:
+            self._fail("Adaptive PPM: set Passes or a Time Limit (both are 0)")
+            return
         try:
             native = import_native()
             exported = export_scene(depsgraph, native)
@@ -162,11 +167,6 @@ class RenderLoop:
         for message in exported.report.messages():
             self.report({'WARNING'}, message)
 
-        scene = depsgraph.scene
-        settings = scene.adaptive_ppm
-        if settings.passes == 0 and settings.time_limit <= 0.0:
-            self._fail("Adaptive PPM: set Passes or a Time Limit (both are 0)")
-            return
         try:
             renderer = native.Renderer(
                 native.Scene(**exported.scene_arrays),
@@ -295,6 +295,7 @@ class AdaptivePPMRenderEngine(RenderLoop, bpy.types.RenderEngine):
     bl_use_preview = False
     bl_use_shading_nodes_custom = False  # the standard shader nodes (Principled, Diffuse, Glass, ...)
     bl_use_postprocess = True
+    bl_use_eevee_viewport = True  # material preview and viewport shading through EEVEE
 
 
 classes = (AdaptivePPMRenderEngine,)
