@@ -39,6 +39,7 @@ public:
     // Approximate width of one pixel on a surface at distance t along a ray.
     float pixel_footprint(float t) const { return orthographic_ ? pixel_spacing_ : pixel_spacing_ * t; }
 
+    bool has_depth_of_field() const { return aperture_radius_ > 0; }
     int full_width() const { return width_; }
     int full_height() const { return height_; }
     int crop_x() const { return crop_x_min_; }

@@ -19,7 +19,7 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
             SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
                                  in.pass_index);
             Sample2 jitter = samples.next2();
-            Sample2 lens = samples.next2();
+            Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
             CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
             Vec3 origin = ray.origin, direction = ray.direction;
             float t_near = ray.t_near, t_far = ray.t_far;

@@ -103,6 +103,8 @@ def main(argv=None) -> None:
     cores = os.cpu_count() or 1
     print(f"Cornell box with glass sphere: {scene.triangle_count} triangles, {args.resolution}x{args.resolution}, "
           f"{args.photons} photons per pass, {cores} cores")
+    # Thread scaling means little when other processes hold the cores: say how busy the machine was.
+    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
     # Ray rates, one thread both: the photon pass against raw Embree.
     origins, directions = random_rays(spec, 1_000_000 if not args.quick else 200_000, np.random.default_rng(1))
@@ -136,6 +138,8 @@ def main(argv=None) -> None:
     print(f"adaptive / fixed alpha, time per pass:    {adaptive_time / fixed_time:8.2f}   (paper ~1.3; target <= 1.15)")
     print(f"state per pixel:                          {sa['state_bytes_per_pixel']:8d} bytes"
           f"   (all state {sa['state_bytes'] / 2**20:.1f} MiB incl. photon buffers)")
+
+    print("load average after the timings: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
     # Memory over many passes: no growth after the first few.
     small = args.resolution // 4
