@@ -111,12 +111,16 @@ Scene::Scene(const SceneInput& in) {
         triangle_material_.push_back(in.triangle_material[t]);
         geometric_normals_.push_back(n / doubled_area);
         if (in.corner_normals) {
+            Vec3 face = n / doubled_area;
             std::array<Vec3, 3> corners;
+            bool flat = true;
             for (int k = 0; k < 3; ++k) {
                 Vec3 cn = normalize(row3(in.corner_normals, 3 * t + k));
-                corners[k] = length(cn) > 0 ? cn : n / doubled_area;
+                corners[k] = length(cn) > 0 ? cn : face;
+                flat = flat && dot(corners[k], face) > 1.0f - 1e-6f;
             }
-            corner_normals_.push_back(corners);
+            smooth_index_.push_back(flat ? kFlat : static_cast<uint32_t>(corner_normals_.size()));
+            if (!flat) corner_normals_.push_back(corners);
         }
         for (Vec3 p : {a, b, c}) {
             lower = {std::min(lower.x, p.x), std::min(lower.y, p.y), std::min(lower.z, p.z)};
@@ -164,7 +168,8 @@ Scene::Scene(const SceneInput& in) {
     std::vector<uint32_t> flat;
     flat.reserve(triangles_.size() * 3);
     for (const auto& tri : triangles_) flat.insert(flat.end(), tri.begin(), tri.end());
-    embree_ = std::make_unique<EmbreeScene>(&positions_[0].x, positions_.size(), flat.data(), triangles_.size());
+    embree_ = std::make_unique<EmbreeScene>(reinterpret_cast<const float*>(positions_.data()), positions_.size(),
+                                            flat.data(), triangles_.size());
 }
 
 SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
@@ -176,8 +181,9 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
     Vec3 ng = geometric_normals_[hit.triangle];
     sp.geometric_normal = ng;
     sp.facing_normal = dot(ng, direction) < 0 ? ng : -ng;
-    if (!corner_normals_.empty()) {
-        const auto& cn = corner_normals_[hit.triangle];
+    const uint32_t smooth = smooth_index_.empty() ? kFlat : smooth_index_[hit.triangle];
+    if (smooth != kFlat) {
+        const auto& cn = corner_normals_[smooth];
         Vec3 ns = normalize(cn[0] * w + cn[1] * hit.u + cn[2] * hit.v);
         sp.shading_normal = dot(ns, sp.facing_normal) < 0 ? -ns : ns;
     } else {

@@ -80,7 +80,12 @@ private:
     std::vector<uint32_t> original_index_;             // kept -> input triangle index
     std::vector<uint32_t> triangle_material_;
     std::vector<Vec3> geometric_normals_;              // unit, per kept triangle
-    std::vector<std::array<Vec3, 3>> corner_normals_;  // per kept triangle, or empty
+    // Shading normals of the smooth triangles only: smooth_index_[t] indexes
+    // corner_normals_, or is kFlat where all corners equal the face normal
+    // (most triangles of most scenes), which skips the interpolation per hit.
+    static constexpr uint32_t kFlat = 0xffffffffu;
+    std::vector<uint32_t> smooth_index_;               // per kept triangle, or empty
+    std::vector<std::array<Vec3, 3>> corner_normals_;
     std::vector<Material> materials_;
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
     std::unique_ptr<EmitterDistribution> distribution_;

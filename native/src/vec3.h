@@ -1,5 +1,6 @@
 // Small vector math shared by every part of the engine.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -14,6 +15,7 @@ struct Vec3 {
     constexpr Vec3(float x_, float y_, float z_) : x(x_), y(y_), z(z_) {}
     float operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
 };
+static_assert(sizeof(Vec3) == 3 * sizeof(float), "Vec3 arrays are passed to Embree as packed floats");
 
 inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
@@ -36,9 +38,10 @@ inline Vec3 normalize(Vec3 a) {
     float l = length(a);
     return l > 0 ? a / l : Vec3{0, 0, 0};
 }
-inline float max_component(Vec3 a) { return std::fmax(a.x, std::fmax(a.y, a.z)); }
+// std::max, not std::fmax: fmax is a library call unless -ffast-math.
+inline float max_component(Vec3 a) { return std::max(a.x, std::max(a.y, a.z)); }
 inline float max_abs_component(Vec3 a) {
-    return std::fmax(std::fabs(a.x), std::fmax(std::fabs(a.y), std::fabs(a.z)));
+    return std::max(std::fabs(a.x), std::max(std::fabs(a.y), std::fabs(a.z)));
 }
 inline bool is_black(Vec3 a) { return a.x <= 0 && a.y <= 0 && a.z <= 0; }
 
