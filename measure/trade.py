@@ -22,8 +22,10 @@ import numpy as np
 
 from . import catalog, engine, overhead, plots, reference, sweep
 
-HEADLINE_CONFIGS = ("fixed a=0.5", "fixed a=0.667", "fixed a=0.9", "adaptive b=0.7 paper", "adaptive b=0.7 dimless")
+HEADLINE_CONFIGS = ("fixed a=0.5", "fixed a=0.667", "fixed a=0.9", "adaptive b=0.7 paper", "adaptive b=0.7 dimless",
+                    "adaptive b=2.8 dimless")
 PAPER_PHOTONS = 100_000  # the paper's 10M photons in 100 passes
+PAPER_CONFIGS = ("fixed a=0.5", "fixed a=0.667", "fixed a=0.9", "adaptive b=0.7 paper", "adaptive b=2.8 dimless")
 
 
 def _args(argv):
@@ -39,8 +41,16 @@ def _args(argv):
     p.add_argument("--out", type=Path, default=Path("out/trade"))
     p.add_argument("--overhead-passes", type=int, default=20)
     p.add_argument("--no-cache", action="store_true", help="rerun every run (default: reuse out/cache)")
+    p.add_argument("--paper-budget", action="store_true",
+                   help="the paper's headline budget: 100,000 photons per pass, passes 10/30/100, "
+                        f"configurations {', '.join(PAPER_CONFIGS)} (default --out out/trade-paper)")
     a = p.parse_args(argv)
     a.configs = sweep.configurations()
+    if a.paper_budget:
+        a.photons, a.passes = PAPER_PHOTONS, [10, 30, 100]
+        a.configs = [c for c in a.configs if c.label in PAPER_CONFIGS]
+        if a.out == Path("out/trade"):
+            a.out = Path("out/trade-paper")
     if a.quick:
         a.size, a.photons, a.seeds, a.passes, a.overhead_passes = 32, 2000, 2, [10, 30], 4
         a.configs = [c for c in a.configs if c.label in HEADLINE_CONFIGS + ("adaptive b=0",)]
@@ -57,6 +67,11 @@ def _ensure_references(a) -> None:
     if not a.quick:
         sys.exit(f"trade: no reference for {missing} in {a.ref_dir}; run `python -m measure.reference` first")
     reference.main(["--quick", "--dir", str(a.ref_dir), "--threads", "1", "--scenes", *missing])
+
+
+def _headline_passes(passes) -> float:
+    """The pass count of the tables and crops: 100 (the paper's) when swept, else the middle one."""
+    return 100.0 if 100 in passes else float(sorted(passes)[len(passes) // 2])
 
 
 def _fmt(x, digits=4) -> str:
@@ -106,14 +121,14 @@ def main(argv=None) -> None:
         plots.error_vs_time(summary, scene, regions, a.out / f"error_vs_time_{scene}.png")
         plots.bias_vs_noise(summary, scene, [r for r in regions if r != "all"], a.out / f"bias_vs_noise_{scene}.png")
         # Figure-1-style crops at the middle pass budget, seed 0, standard PPM against adaptive.
-        budget = float(a.passes[len(a.passes) // 2]) if len(a.passes) > 2 else float(a.passes[-1])
+        budget = _headline_passes(a.passes)
         pick = {}
         for result in kept:
             for snap in result.snapshots:
                 if result.seed == 0 and snap.budget == "passes" and snap.budget_value == budget:
                     pick[result.config.label] = snap
         columns = [(f"{lbl}, {int(budget)} passes", pick[lbl].image) for lbl in
-                   ("fixed a=0.667", "fixed a=0.5", "adaptive b=0.7 paper", "adaptive b=0.7 dimless") if lbl in pick]
+                   ("fixed a=0.667", "fixed a=0.9", "adaptive b=0.7 paper", "adaptive b=2.8 dimless") if lbl in pick]
         sheets[scene] = plots.crop_sheet(
             ref, columns, region_masks, ["flat", "edges", "caustic", "indirect"],
             f"{scene}: reference vs standard PPM vs adaptive, {a.photons} photons/pass", a.out / f"crops_{scene}.png",
@@ -124,11 +139,11 @@ def main(argv=None) -> None:
         # Overhead at equal photons: the sweep's setting and the paper's photons per pass.
         prepared = engine.Prepared(catalog.scene(scene), a.size, a.size)
         fixed = next(c for c in a.configs if c.label == "fixed a=0.667")
-        for adaptive_label in ("adaptive b=0.7 paper", "adaptive b=0.7 dimless"):
+        for adaptive_label in ("adaptive b=0.7 paper", "adaptive b=0.7 dimless", "adaptive b=2.8 dimless"):
             adaptive = next((c for c in a.configs if c.label == adaptive_label), None)
             if adaptive is None:
                 continue
-            for photons in sorted({a.photons, PAPER_PHOTONS if not a.quick else a.photons}):
+            for photons in sorted({a.photons, PAPER_PHOTONS if not a.quick else a.photons}):  # noqa: C401
                 o = overhead.interleaved(prepared, fixed, adaptive, photons, a.overhead_passes)
                 o["scene"] = scene
                 overheads.append(o)
@@ -142,7 +157,7 @@ def main(argv=None) -> None:
     for scene in a.scenes:
         regions = [r for r in ("all", "flat", "edges", "caustic", "indirect")
                    if any(math.isfinite(r_[f"rmse_{r}"]) for r_ in summary if r_["scene"] == scene)]
-        mid = float(a.passes[len(a.passes) // 2]) if len(a.passes) > 2 else float(a.passes[-1])
+        mid = _headline_passes(a.passes)
         md += [f"### {scene}: {int(mid)} passes of {a.photons} photons ({a.size}x{a.size}, {a.seeds} seeds)", "",
                headline_table(summary, scene, "passes", mid, regions), ""]
         md += [f"### {scene}: equal wall time (that of {sweep.BASELINE} at {int(mid)} passes, seed by seed)", "",
