@@ -85,6 +85,7 @@ def bias_vs_noise(summary: list[dict], scene: str, regions, out: Path) -> None:
         ax.set_xlabel(f"noise (RMS std over seeds), {region}")
         ax.set_ylabel(f"bias (RMS of mean error), {region}")
         ax.set_title(f"{scene}: {region} (star = most passes)")
+        ax.text(0.02, 0.02, "at 1e-5: bias not resolved from the seeds' noise", transform=ax.transAxes, fontsize=6)
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
