@@ -24,6 +24,23 @@ MAX_BOUNCES = 64  # every run and reference: truncation (about 0.73^64 of the li
 CLOCK = "process_time"  # the budget clock (see the module doc)
 
 
+def build_id() -> str:
+    """Short hash of the engine binary in use: results of different builds must not mix."""
+    import hashlib
+    import os
+
+    core = native._core.__file__
+    with open(core, "rb") as f:
+        digest = hashlib.sha1(f.read()).hexdigest()[:12]
+    return digest if os.path.exists(core) else "unknown"
+
+
+def clamp_defaults() -> tuple[float, float]:
+    """The engine's default adaptive alpha clamp (used by every sweep run)."""
+    s = native.Settings()
+    return float(s.alpha_min), float(s.alpha_max)
+
+
 @dataclass(frozen=True)
 class Config:
     """What a run is: alpha rule and budget knobs (the settings the sweep varies)."""

@@ -151,7 +151,8 @@ def render_engine(name: str, size: int, photons: int, passes: int, directory: Pa
         "photons_per_pass": photons, "passes_per_seed": passes, "seeds": [101, 102], "max_bounces": engine.MAX_BOUNCES,
         "threads": threads, "seconds": seconds, "command": _command(), "git_commit": _git_commit(),
         "engine_stats_last_seed": stats,
-        "engine_module": getattr(native, "__file__", "?"), "host": platform.node(),
+        "engine_module": getattr(native, "__file__", "?"), "engine_build": engine.build_id(),
+        "host": platform.node(),
         "noise_estimate": "variance of the mean per pixel = ((seed101 - seed102) / 2)^2; bias not included",
     }
     _store(name, "engine", (images[0] + images[1]) / 2, metrics.pair_noise_variance(*images), info, directory,

@@ -66,7 +66,8 @@ def _prepared(scene: str, size: int) -> engine.Prepared:
 def _cache_path(job: Job, cache_dir: Path) -> Path:
     """One file per run, named by everything that defines it (a killed sweep resumes from these)."""
     key = repr((job.scene, job.size, job.photons, job.config, job.seed, job.passes,
-                tuple((v, round(t, 6)) for v, t in job.time_budgets), engine.MAX_BOUNCES, engine.CLOCK))
+                tuple((v, round(t, 6)) for v, t in job.time_budgets), engine.MAX_BOUNCES, engine.CLOCK,
+                engine.build_id()))
     digest = hashlib.sha1(key.encode()).hexdigest()[:16]
     return cache_dir / f"{job.scene}-{job.config.label.replace(' ', '_')}-seed{job.seed}-{digest}.pkl"
 
@@ -93,8 +94,10 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
     c = result.config
     diffuse = region_masks.all
     alpha = snap.alpha[diffuse]
+    alpha_min, alpha_max = engine.clamp_defaults()
     out = {
-        "scene": scene, "config": c.label, "alpha_mode": c.alpha_mode, "beta": c.beta,
+        "scene": scene, "config": c.label, "engine_build": engine.build_id(),
+        "alpha_min": alpha_min, "alpha_max": alpha_max, "alpha_mode": c.alpha_mode, "beta": c.beta,
         "alpha": c.alpha if c.alpha_mode == "FIXED" else "", "gradient_scale": c.gradient_scale if c.alpha_mode == "ADAPTIVE" else "",
         "seed": result.seed, "budget": snap.budget, "budget_value": snap.budget_value, "passes": snap.passes,
         "photons_emitted": snap.photons_emitted, "seconds": snap.seconds, "wall_seconds": snap.wall_seconds,

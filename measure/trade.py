@@ -59,6 +59,15 @@ def _args(argv):
     return a
 
 
+def _check_engine_build(a) -> None:
+    """The long-run references must come from the engine build being measured."""
+    for scene in a.scenes:
+        _, _, info = reference.best(scene, a.ref_dir)
+        if info.get("source") == "engine" and info.get("engine_build") != engine.build_id():
+            sys.exit(f"trade: reference of {scene} was made by engine build {info.get('engine_build')}, "
+                     f"this is {engine.build_id()}: rerun `python -m measure.reference --engine-only`")
+
+
 def _ensure_references(a) -> None:
     missing = [s for s in a.scenes if not reference.paths(s, "cycles" if catalog.diffuse_name(s) == s else "engine",
                                                         a.ref_dir)[0].exists()]
@@ -101,6 +110,7 @@ def main(argv=None) -> None:
     a = _args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     _ensure_references(a)
+    _check_engine_build(a)
     command = " ".join([".venv/bin/python -m measure.trade"] + (argv if argv is not None else sys.argv[1:]))
     started = time.perf_counter()
     all_rows, summary, overheads, sheets = [], [], [], {}
@@ -153,7 +163,8 @@ def main(argv=None) -> None:
         sweep.write_csv(a.out / "summary.csv", summary)
     (a.out / "overhead.json").write_text(json.dumps(overheads, indent=2) + "\n")
     (a.out / "crops.json").write_text(json.dumps(sheets, indent=2) + "\n")
-    md = [f"Command: `{command}` ({time.perf_counter() - started:.0f} s wall, {a.jobs} jobs of 1 thread).", ""]
+    md = [f"Command: `{command}` ({time.perf_counter() - started:.0f} s wall, {a.jobs} jobs of 1 thread; "
+          f"engine build {engine.build_id()}, adaptive clamp {engine.clamp_defaults()}).", ""]
     for scene in a.scenes:
         regions = [r for r in ("all", "flat", "edges", "caustic", "indirect")
                    if any(math.isfinite(r_[f"rmse_{r}"]) for r_ in summary if r_["scene"] == scene)]

@@ -2,10 +2,14 @@
 import numpy as np
 import pytest
 
+import adaptive_ppm_native as native
 from adaptive_ppm_native import scenes
 
 
-def assert_sane(r, alpha_min=0.05, alpha_max=0.95):
+def assert_sane(r, alpha_min=None, alpha_max=None):
+    if alpha_min is None:  # the engine's default clamp
+        defaults = native.Settings()
+        alpha_min, alpha_max = defaults.alpha_min, defaults.alpha_max
     assert np.isfinite(r.rgba).all(), f"{(~np.isfinite(r.rgba)).sum()} non-finite image values"
     assert (r.rgba >= 0).all(), f"{(r.rgba < 0).sum()} negative image values, min {r.rgba.min()}"
     assert np.isfinite(r.radius).all() and np.isfinite(r.count).all() and np.isfinite(r.s).all()
