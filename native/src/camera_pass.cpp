@@ -28,6 +28,9 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
             for (int bounce = 0; bounce <= in.settings.max_bounces; ++bounce) {
                 RayHit hit = scene.intersect(origin + direction * t_near, direction, t_far - t_near);
                 ++rays;
+                if (bounce > 0)  // lights show in mirrors and glass (Blender: visible to glossy and transmission)
+                    vp.emission += throughput * visible_light_radiance(scene.emitters(), origin, direction,
+                                                                       hit.hit() ? hit.distance : INFINITY);
                 if (!hit.hit()) {
                     // The world is seen directly unless the film is transparent.
                     if (!(transparent && bounce == 0)) vp.emission += throughput * scene.world_radiance();
@@ -59,7 +62,8 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                     origin = sp.position + sp.facing_normal * offset;
                     throughput *= m.color;
                 } else {  // glass
-                    GlassSample g = sample_glass(direction, sp.geometric_normal, m.ior, samples.next1());
+                    GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
+                    if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
                     direction = g.direction;
                     origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
                     // Radiance is compressed by eta^2 entering a denser medium.

@@ -202,6 +202,39 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     return photon;
 }
 
+Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
+    Vec3 radiance{0, 0, 0};
+    float closest = t_max;
+    for (const Emitter& e : emitters) {
+        if (e.kind == Emitter::Kind::AreaRectangle || e.kind == Emitter::Kind::AreaEllipse) {
+            float facing = dot(direction, e.axis_z);
+            if (facing >= 0) continue;  // one-sided: seen only from the side it lights
+            float t = dot(e.position - origin, e.axis_z) / facing;
+            if (!(t > 0 && t < closest)) continue;
+            // Coordinates in the light's half-extent axes (they may be skewed by the matrix).
+            Vec3 d = origin + direction * t - e.position;
+            Vec3 n = cross(e.axis_x, e.axis_y);
+            float inv = 1.0f / dot(n, n);
+            float x = dot(cross(d, e.axis_y), n) * inv, y = dot(cross(e.axis_x, d), n) * inv;
+            bool inside = e.kind == Emitter::Kind::AreaEllipse ? x * x + y * y <= 1.0f
+                                                                : std::fabs(x) <= 1.0f && std::fabs(y) <= 1.0f;
+            if (!inside) continue;
+            closest = t;
+            radiance = e.radiance;
+        } else if (e.kind == Emitter::Kind::Sphere) {
+            Vec3 oc = origin - e.position;
+            float b = dot(oc, direction), c = dot(oc, oc) - e.radius * e.radius;
+            float discriminant = b * b - c;
+            if (discriminant < 0) continue;
+            float t = -b - std::sqrt(discriminant);
+            if (!(t > 0 && t < closest)) continue;
+            closest = t;
+            radiance = e.radiance;
+        }
+    }
+    return radiance;
+}
+
 EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {
     cumulative_.reserve(emitters.size());
     for (const Emitter& e : emitters) {

@@ -64,6 +64,12 @@ Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
 // Samples position and direction; uses two 2D samples from the stream.
 EmittedPhoton emit_photon(const Emitter& emitter, SampleStream& samples);
 
+// Radiance of the area and sphere lights that a ray meets before t_max (the
+// closest one), as mirrors and glass show them. Lights are not geometry: they
+// cast no shadow and are invisible to camera rays that did not bounce, as in
+// Blender's defaults; point, spot and sun lights are infinitely small.
+Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
+
 // Chooses emitters in proportion to the luminance of their power.
 class EmitterDistribution {
 public:

@@ -57,7 +57,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                 power *= m.color;
             } else {
                 // Photons carry flux: no eta^2 factor through glass.
-                GlassSample g = sample_glass(direction, sp.geometric_normal, m.ior, samples.next1());
+                GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
+                if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
                 direction = g.direction;
                 origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
                 power *= m.color;

@@ -40,12 +40,13 @@ struct PassGather {
     uint32_t photons = 0;            // M
 };
 
+// The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
-    bool adaptive = true;
-    double beta = 0.7;
-    double fixed_alpha = 2.0 / 3.0;
-    double alpha_min = 0.05, alpha_max = 0.95;
-    bool dimensionless = false;  // use s * R instead of s
+    bool adaptive;
+    double beta;
+    double fixed_alpha;
+    double alpha_min, alpha_max;
+    bool dimensionless;  // use s * R instead of s
 };
 
 // 1 / (1 + exp(z)) without overflow for any z, then clamped.

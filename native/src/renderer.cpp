@@ -36,12 +36,8 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
     : scene_(scene), camera_(camera), settings_(settings) {
     settings_.validate();
     kernel_ = settings_.kernel == "BIWEIGHT" ? KernelKind::Biweight : KernelKind::Epanechnikov;
-    alpha_rule_.adaptive = settings_.alpha_mode == "ADAPTIVE";
-    alpha_rule_.beta = settings_.beta;
-    alpha_rule_.fixed_alpha = settings_.alpha;
-    alpha_rule_.alpha_min = settings_.alpha_min;
-    alpha_rule_.alpha_max = settings_.alpha_max;
-    alpha_rule_.dimensionless = settings_.gradient_scale == "DIMENSIONLESS";
+    alpha_rule_ = AlphaRule{settings_.alpha_mode == "ADAPTIVE", settings_.beta, settings_.alpha, settings_.alpha_min,
+                            settings_.alpha_max, settings_.gradient_scale == "DIMENSIONLESS"};
     arena_ = settings_.threads > 0 ? std::make_unique<tbb::task_arena>(settings_.threads)
                                    : std::make_unique<tbb::task_arena>();
     const size_t pixel_count = static_cast<size_t>(width()) * height();
@@ -84,6 +80,7 @@ bool Renderer::run_pass() {
         stats_.mean_alpha = summary.mean_alpha;
         stats_.pixels_updated = summary.updated_pixels;
         stats_.passes += 1;
+        completed_passes_.store(stats_.passes);
         stats_.photons_emitted += static_cast<uint64_t>(settings_.photons_per_pass);
         times.update = seconds_since(start);
     });

@@ -33,7 +33,8 @@ struct RenderStats {
     uint64_t photons_emitted = 0;
     double mu = 0, mean_alpha = 0;
     uint32_t pixels_updated = 0;  // in the last pass
-    uint64_t camera_rays = 0, photon_segments = 0, photons_deposited = 0;
+    uint64_t camera_rays = 0, photon_segments = 0;  // all passes
+    uint64_t photons_deposited = 0;                 // in the last pass
     StageTimes seconds, last_pass_seconds;
     size_t state_bytes = 0;
     bool has_light = false;
@@ -56,7 +57,8 @@ public:
 
     int width() const { return camera_.width(); }
     int height() const { return camera_.height(); }
-    uint64_t passes() const { return stats_.passes; }
+    // Safe to read while run_pass() runs in another thread.
+    uint64_t passes() const { return completed_passes_.load(); }
     const Settings& settings() const { return settings_; }
     RenderStats stats() const;
     std::vector<std::string> warnings() const;
@@ -79,6 +81,7 @@ private:
     AlphaRule alpha_rule_;
     std::unique_ptr<tbb::task_arena> arena_;
     std::atomic<bool> cancelled_{false};
+    std::atomic<uint64_t> completed_passes_{0};  // stats_.passes, readable from any thread
 
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
     std::vector<VisiblePoint> points_;      // this pass

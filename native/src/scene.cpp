@@ -136,9 +136,8 @@ Scene::Scene(const SceneInput& in) {
         bounds_.center = {0, 0, 0};
         bounds_.radius = 1.0f;
     }
-    // Lights outside the geometry still need the bounds to cover them for suns
-    // and the world: their photons only matter where they hit geometry, so the
-    // geometry bounds are the right disk.
+    // Sun and world photons start on a disk covering the geometry's bounding
+    // sphere: a photon matters only where it can hit geometry.
 
     for (size_t i = 0; i < in.light_count; ++i) {
         LightInput light;

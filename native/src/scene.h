@@ -50,6 +50,22 @@ struct SurfacePoint {
     uint32_t triangle;
 };
 
+// The normal glass refracts about: the smooth shading normal turned to the
+// mesh's outside (so that inside and outside still follow the winding), or the
+// geometric normal where the shading normal would put the ray on the other side.
+inline Vec3 glass_normal(const SurfacePoint& sp, Vec3 direction) {
+    Vec3 outward = dot(sp.shading_normal, sp.geometric_normal) > 0 ? sp.shading_normal : -sp.shading_normal;
+    bool agrees = (dot(direction, outward) < 0) == (dot(direction, sp.geometric_normal) < 0);
+    return agrees ? outward : sp.geometric_normal;
+}
+
+// Whether a sampled glass direction leaves on the geometric side it should:
+// reflections stay on the arriving side, refractions cross the surface.
+inline bool glass_direction_valid(const SurfacePoint& sp, Vec3 direction, bool reflected) {
+    float side = dot(direction, sp.facing_normal);
+    return reflected ? side > 0 : side < 0;
+}
+
 class Scene {
 public:
     // Throws std::invalid_argument (ValueError in Python) naming the array and
