@@ -103,7 +103,11 @@ def _read_normals(mesh, triangles, corner_loops):
 
 
 def transform_to_world(arrays, matrix_world):
-    """(positions, corner_normals) of a mesh placed by a 4x4 world matrix."""
+    """(positions, triangles, corner_normals) of a mesh placed by a 4x4 world matrix.
+
+    A mirroring matrix (negative determinant, e.g. a scale of -1) reverses the
+    winding: the triangles are flipped back, since the engine reads a mesh's
+    outside (glass) from its winding, as Cycles reads it from the normals."""
     matrix = np.array(matrix_world, dtype=np.float64)
     linear, translation = matrix[:3, :3], matrix[:3, 3]
     positions = (arrays.positions @ linear.T.astype(np.float32)) + translation.astype(np.float32)
@@ -118,7 +122,12 @@ def transform_to_world(arrays, matrix_world):
         else:
             normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), np.float32(1e-30))
         corner_normals = normals[arrays.normal_index]
-    return positions.astype(np.float32, copy=False), corner_normals
+    triangles = arrays.triangles
+    if np.linalg.det(linear) < 0:
+        triangles = np.ascontiguousarray(triangles[:, [0, 2, 1]])
+        if corner_normals is not None:
+            corner_normals = np.ascontiguousarray(corner_normals[:, [0, 2, 1]])
+    return positions.astype(np.float32, copy=False), triangles, corner_normals
 
 
 def is_degenerate_matrix(matrix_world):

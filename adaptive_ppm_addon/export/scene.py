@@ -135,8 +135,8 @@ def export_scene(depsgraph, native):
         slots = [slot.material for slot in obj.material_slots] or [None]
         slot_to_material = np.array([materials.index(m) for m in slots], dtype=np.uint32)
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
-        positions, normals = transform_to_world(arrays, matrix)
-        parts.append((positions, arrays.triangles, triangle_material, normals))
+        positions, triangles, normals = transform_to_world(arrays, matrix)
+        parts.append((positions, triangles, triangle_material, normals))
         object_count += 1
 
     camera_object = scene.camera

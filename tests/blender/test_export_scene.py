@@ -223,3 +223,17 @@ def test_export_of_a_million_triangles(camera_scene):
     print(f"export of {exported.triangle_count:,} triangles: flat {figures['flat']:.3f} s, "
           f"smooth {figures['smooth']:.3f} s")
     assert grid.name
+
+
+@pytest.mark.parametrize("scale", [(1, 1, 1), (-1, 1, 1), (-1, -1, -1)])
+def test_mirrored_objects_keep_their_outside(camera_scene, scale):
+    # The engine takes a mesh's outside (glass: entering or leaving) from the winding; a
+    # negative scale mirrors the winding, so the exporter must flip it back. Every face
+    # normal by winding must point away from the cube's centre (exact geometry, no noise).
+    cube = _cube("mirrored", location=(1, 2, 3))
+    cube.scale = scale
+    arrays = _export().scene_arrays
+    corners = arrays["positions"][arrays["triangles"]].astype(np.float64)
+    winding_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    outward = corners.mean(axis=1) - np.array([1.0, 2.0, 3.0])
+    assert np.all(np.einsum("ij,ij->i", winding_normals, outward) > 0)
