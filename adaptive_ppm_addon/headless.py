@@ -24,17 +24,37 @@ ADDON_PACKAGE = "adaptive_ppm_addon"
 ENGINE_ID = 'ADAPTIVE_PPM'
 
 
+def _number(kind, lowest=None, above=None, below=None):
+    """An argparse type: `kind` within bounds, said in the error (Blender would clamp silently)."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}")
+        bounds = [(lowest is not None and not value >= lowest, f">= {lowest}"),
+                  (above is not None and not value > above, f"> {above}"),
+                  (below is not None and not value < below, f"< {below}")]
+        if any(broken for broken, _ in bounds):
+            said = " and ".join(text for broken, text in bounds if broken)
+            raise argparse.ArgumentTypeError(f"{text} is out of range (must be {said})")
+        return value
+    return parse
+
+
 def add_render_options(parser):
     """The options, named like scene.adaptive_ppm settings."""
     parser.add_argument("-o", "--output", required=True, type=_output_path,
                         help="output file: " + ", ".join(OUTPUT_FORMATS))
-    parser.add_argument("--beta", type=float, help="adaptive alpha strength (0 = standard PPM)")
-    parser.add_argument("--alpha", type=float, help="fixed alpha for every pixel (alpha mode FIXED)")
-    parser.add_argument("--passes", type=int, help="number of passes (0 = until the time limit)")
-    parser.add_argument("--photons", type=int, help="photons per pass")
-    parser.add_argument("--time-limit", type=float, help="seconds (0 = no limit)")
-    parser.add_argument("--seed", type=int)
-    parser.add_argument("--threads", type=int, help="0 = all cores")
+    alpha_choice = parser.add_mutually_exclusive_group()
+    alpha_choice.add_argument("--beta", type=_number(float, lowest=0.0),
+                              help="adaptive alpha strength (0 = standard PPM)")
+    alpha_choice.add_argument("--alpha", type=_number(float, above=0.0, below=1.0),
+                              help="fixed alpha for every pixel (alpha mode FIXED)")
+    parser.add_argument("--passes", type=_number(int, lowest=0), help="number of passes (0 = until the time limit)")
+    parser.add_argument("--photons", type=_number(int, lowest=1), help="photons per pass")
+    parser.add_argument("--time-limit", type=_number(float, lowest=0.0), help="seconds (0 = no limit)")
+    parser.add_argument("--seed", type=_number(int, lowest=0))
+    parser.add_argument("--threads", type=_number(int, lowest=0), help="0 = all cores")
     parser.add_argument("--resolution", type=_resolution, metavar="WxH", help="e.g. 640x480 (percentage 100)")
     parser.add_argument("--frame", type=int, help="frame to render (default: the current frame)")
     parser.add_argument("--maps", action="store_true",
@@ -96,8 +116,9 @@ def ensure_addon_enabled():
         sys.path.insert(0, checkout)
     package = importlib.import_module(ADDON_PACKAGE)
     package.register()
-    # The bpy 4.2 module crashes at exit while Python classes (panels, engines) are registered.
-    atexit.register(package.unregister)
+    # The bpy 4.2 module crashes at exit while Python classes (panels, engines) are
+    # registered; Blender 3.4 may have unregistered them itself by then.
+    atexit.register(lambda: package.unregister() if _registered_engine() else None)
 
 
 def apply_options(scene, args):
@@ -177,7 +198,12 @@ def render_scene(scene, args):
     window_scene = bpy.context.window.scene if bpy.context.window else None
     if window_scene is not None and window_scene != scene:
         bpy.context.window.scene = scene
-    bpy.ops.render.render(write_still=True, scene=scene.name)
+    try:
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+    except RuntimeError as error:  # Blender refused (no camera, ...) or the engine reported an error
+        message = str(error).replace("Error: ", "").strip()
+        print(f"adaptive_ppm: render failed: {message}", file=sys.stderr)
+        return 1
     stats = dict(engine.last_render_stats)
     if "error" in stats or not output.exists():
         print(f"adaptive_ppm: render failed: {stats.get('error', 'no output was written')}", file=sys.stderr)
@@ -207,10 +233,16 @@ def run_in_blender(argv):
     return render_scene(scene, args)
 
 
+BUILTIN_RESOLUTION = (512, 512)
+
+
 def _build_builtin_scene():
+    """The built-in Cornell box at 512x512 (the same from both entries; --resolution overrides)."""
     import bpy
     builtin_scene = importlib.import_module(_engine_module().__package__ + ".builtin_scene")
     scene = builtin_scene.cornell_box_scene()
+    scene.render.resolution_x, scene.render.resolution_y = BUILTIN_RESOLUTION
+    scene.render.resolution_percentage = 100
     if bpy.context.window is not None:
         bpy.context.window.scene = scene
     return scene
@@ -227,14 +259,13 @@ def run_module(argv=None):
     args = parser.parse_args(argv)
 
     import bpy
+    if args.blend and not os.path.isfile(args.blend):
+        parser.error(f"no such .blend file: {args.blend}")
+    ensure_addon_enabled()  # before opening: a file whose engine is ADAPTIVE_PPM finds it registered
     if args.blend:
-        if not os.path.isfile(args.blend):
-            parser.error(f"no such .blend file: {args.blend}")
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
-    ensure_addon_enabled()
+        ensure_addon_enabled()  # opening a file may reset the add-ons to the file's preferences
     scene = bpy.context.scene if args.blend else _build_builtin_scene()
-    if not args.blend and args.resolution is None:
-        args.resolution = (512, 512)
     return render_scene(scene, args)
 
 

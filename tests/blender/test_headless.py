@@ -39,10 +39,17 @@ def test_module_entry_renders_builtin_cornell_box(tmp_path):
     assert output.with_suffix(".png").stat().st_size > 0, "a PNG through the view transform beside the EXR"
 
 
-def test_module_entry_reports_bad_arguments(tmp_path):
+@pytest.mark.parametrize("options, said", [
+    (["--resolution", "12by4"], "WIDTHxHEIGHT"),
+    (["--passes", "-5"], "out of range"),       # Blender would clamp it to 0 silently
+    (["--alpha", "1.5"], "out of range"),
+    (["--beta", "-1"], "out of range"),
+    (["--beta", "1", "--alpha", "0.5"], "not allowed with"),
+])
+def test_module_entry_reports_bad_arguments(tmp_path, options, said):
     run = subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "render", "-o", str(tmp_path / "x.exr"),
-                          "--resolution", "12by4"], env=_environment(), capture_output=True, text=True, timeout=120)
-    assert run.returncode == 2 and "WIDTHxHEIGHT" in run.stderr
+                          *options], env=_environment(), capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and said in run.stderr
 
 
 BLENDER = shutil.which("blender")
