@@ -24,15 +24,21 @@ MAX_BOUNCES = 64  # every run and reference: truncation (about 0.73^64 of the li
 CLOCK = "process_time"  # the budget clock (see the module doc)
 
 
-def build_id() -> str:
-    """Short hash of the engine binary in use: results of different builds must not mix."""
+def _hash_core() -> str:
     import hashlib
-    import os
 
-    core = native._core.__file__
-    with open(core, "rb") as f:
-        digest = hashlib.sha1(f.read()).hexdigest()[:12]
-    return digest if os.path.exists(core) else "unknown"
+    with open(native._core.__file__, "rb") as f:
+        return hashlib.sha1(f.read()).hexdigest()[:12]
+
+
+# Hashed right after the import, so it names the binary this process loaded even if a rebuild replaces
+# the file later (measured: a reinstall during a reference run had been labelled with the new hash).
+_BUILD = _hash_core()
+
+
+def build_id() -> str:
+    """Short hash of the engine binary this process loaded: results of different builds must not mix."""
+    return _BUILD
 
 
 def clamp_defaults() -> tuple[float, float]:
