@@ -42,18 +42,11 @@ def render(scene_name: str, width: int, height: int, samples: int, seed: int, ou
     return read_exr(out), float(json.loads(last)["seconds"])
 
 
-def _configure(scene, width: int, height: int, samples: int, seed: int, threads: int, out: str) -> None:
-    r = scene.render
-    r.engine = "CYCLES"
-    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
-    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
-    r.threads_mode = "FIXED"
-    r.threads = threads
-    r.film_transparent = False
-    r.filepath = out
-    r.image_settings.file_format = "OPEN_EXR"
-    r.image_settings.color_depth = "32"
-    r.image_settings.color_mode = "RGBA"
+def configure_reference_cycles(scene, samples: int, seed: int, bounces: int) -> None:
+    """Cycles as an unbiased reference: CPU, box pixel filter 1 px wide, no
+    denoising, no adaptive sampling, no clamping, `bounces` of every kind.
+    Shared with the add-on's Cycles agreement tests."""
+    scene.render.engine = "CYCLES"
     c = scene.cycles
     c.device = "CPU"
     c.samples = samples
@@ -65,10 +58,24 @@ def _configure(scene, width: int, height: int, samples: int, seed: int, threads:
     c.film_exposure = 1.0
     c.sample_clamp_direct = 0.0
     c.sample_clamp_indirect = 0.0
-    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = BOUNCES
-    c.transparent_max_bounces = BOUNCES
+    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = bounces
+    c.transparent_max_bounces = bounces
     c.caustics_reflective = c.caustics_refractive = True
     c.blur_glossy = 0.0
+
+
+def _configure(scene, width: int, height: int, samples: int, seed: int, threads: int, out: str) -> None:
+    r = scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.threads_mode = "FIXED"
+    r.threads = threads
+    r.film_transparent = False
+    r.filepath = out
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    r.image_settings.color_mode = "RGBA"
+    configure_reference_cycles(scene, samples, seed, BOUNCES)
     for obj in scene.objects:  # lights are measured through what they light, not seen directly
         if obj.type == "LIGHT":
             obj.visible_camera = False

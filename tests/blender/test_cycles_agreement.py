@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import build, patch, render_exr, rgba, scenes
+from measure.cycles import configure_reference_cycles
 
 # Noise model of the comparison, per patch and colour channel:
 #  Cycles (box filter 1 px, no denoising, no clamping): pixels are independent,
@@ -27,19 +28,7 @@ BOUNCES = 32  # deep enough in both renderers that truncation is far below the n
 
 
 def _cycles(scene, samples):
-    scene.render.engine = 'CYCLES'
-    cycles = scene.cycles
-    cycles.device = 'CPU'
-    cycles.samples = samples
-    cycles.use_adaptive_sampling = False
-    cycles.use_denoising = False
-    cycles.pixel_filter_type = 'BOX'
-    scene.render.filter_size = 1.0
-    cycles.sample_clamp_direct = 0.0
-    cycles.sample_clamp_indirect = 0.0
-    cycles.max_bounces = cycles.diffuse_bounces = BOUNCES
-    cycles.glossy_bounces = cycles.transmission_bounces = BOUNCES
-    cycles.seed = 1
+    configure_reference_cycles(scene, samples, seed=1, bounces=BOUNCES)
 
 
 def _standard_error_of_mean(pixels, half):
