@@ -120,7 +120,11 @@ class Settings:
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
 
 class Renderer:
-    """Progressive photon mapping with per-pixel statistics (SPPM)."""
+    """Progressive photon mapping with per-pixel statistics (SPPM).
+
+    run_pass() may run in a worker thread; while it runs, only cancel(), resume() and the
+    passes property may be used from other threads (image(), the maps and stats() read the
+    state that the pass writes)."""
     def __init__(self, scene: Scene, camera: Camera, settings: Settings) -> None: ...
     def run_pass(self) -> bool:
         """One camera pass + photon pass + statistics update. Releases the GIL.
