@@ -22,6 +22,7 @@ class EngineLight:
     strength: np.ndarray  # (3,) W (W/m^2 for a sun)
     normalize: bool
     radius: float
+    soft_falloff: bool    # use_soft_falloff (absent before Blender 4.0: taken as on, its default)
     spot_size: float
     spot_blend: float
     area_shape: str
@@ -63,6 +64,7 @@ def export_light(light, matrix_world, report):
         strength=strength.astype(np.float32),
         normalize=bool(getattr(light, "normalize", True)),
         radius=float(getattr(light, "shadow_soft_size", 0.0)) if light.type in ('POINT', 'SPOT') else 0.0,
+        soft_falloff=bool(getattr(light, "use_soft_falloff", True)),
         spot_size=float(getattr(light, "spot_size", 0.0)),
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
@@ -80,6 +82,7 @@ def light_arrays(lights, native):
         light_strength=np.stack([l.strength for l in lights]).astype(np.float32),
         light_normalize=np.array([l.normalize for l in lights], dtype=np.bool_),
         light_radius=np.array([l.radius for l in lights], dtype=np.float32),
+        light_soft_falloff=np.array([l.soft_falloff for l in lights], dtype=np.bool_),
         light_spot_size=np.array([l.spot_size for l in lights], dtype=np.float32),
         light_spot_blend=np.array([l.spot_blend for l in lights], dtype=np.float32),
         light_area_shape=np.array([getattr(native, l.area_shape) for l in lights], dtype=np.int32),

@@ -111,7 +111,8 @@ NB_MODULE(_core, m) {
                std::optional<Array<float>> corner_normals, Array<int32_t> material_kind, Array<float> material_color,
                Array<float> material_ior, Array<float> material_emission, Array<int32_t> light_kind,
                Array<float> light_matrix, Array<float> light_strength, Array<bool> light_normalize,
-               Array<float> light_radius, Array<float> light_spot_size, Array<float> light_spot_blend,
+               Array<float> light_radius, Array<bool> light_soft_falloff, Array<float> light_spot_size,
+               Array<float> light_spot_blend,
                Array<int32_t> light_area_shape, Array<float> light_area_size, Array<float> world_color) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
@@ -142,6 +143,8 @@ NB_MODULE(_core, m) {
                 in.light_normalize = light_normalize.data();
                 require_rows("light_radius", light_radius, in.light_count, {});
                 in.light_radius = light_radius.data();
+                require_rows("light_soft_falloff", light_soft_falloff, in.light_count, {});
+                in.light_soft_falloff = light_soft_falloff.data();
                 require_rows("light_spot_size", light_spot_size, in.light_count, {});
                 in.light_spot_size = light_spot_size.data();
                 require_rows("light_spot_blend", light_spot_blend, in.light_count, {});
@@ -158,7 +161,7 @@ NB_MODULE(_core, m) {
             },
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "material_kind"_a, "material_color"_a, "material_ior"_a, "material_emission"_a, "light_kind"_a,
-            "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_spot_size"_a,
+            "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
             "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "world_color"_a)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)

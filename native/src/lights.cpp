@@ -60,12 +60,17 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
         case LightKind::Spot: {
             // Intensity P / (4 pi) W/sr (P / pi without normalize).
             e.intensity = light.normalize ? p / (4.0f * kPi) : p / kPi;
+            e.soft_falloff = light.soft_falloff && light.radius > 0;
+            if (e.soft_falloff) {
+                e.radius = light.radius;
+                e.radiance = e.intensity / (kPi * light.radius * light.radius);  // as seen in mirrors
+            }
             if (light.kind == LightKind::Spot) {
                 e.kind = Emitter::Kind::Spot;
                 e.cos_half_angle = std::cos(0.5f * light.spot_size);
                 e.spot_blend = light.spot_blend;
                 e.power = e.intensity * static_cast<float>(spot_solid_angle(e.cos_half_angle, e.spot_blend));
-            } else if (light.radius > 0) {
+            } else if (light.radius > 0 && !e.soft_falloff) {
                 // A sphere of radiance I / (pi r^2): the same total power as the point.
                 e.kind = Emitter::Kind::Sphere;
                 e.radius = light.radius;
@@ -135,6 +140,7 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     Sample2 s_position = samples.next2();
     Sample2 s_direction = samples.next2();
     EmittedPhoton photon;
+    if (e.soft_falloff) photon.soft_radius2 = e.radius * e.radius;
     switch (e.kind) {
         case Emitter::Kind::Point:
             photon.origin = e.position;
@@ -221,7 +227,7 @@ Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, V
             if (!inside) continue;
             closest = t;
             radiance = e.radiance;
-        } else if (e.kind == Emitter::Kind::Sphere) {
+        } else if (e.kind == Emitter::Kind::Sphere || (e.kind == Emitter::Kind::Point && e.soft_falloff)) {
             Vec3 oc = origin - e.position;
             float b = dot(oc, direction), c = dot(oc, oc) - e.radius * e.radius;
             float discriminant = b * b - c;

@@ -21,6 +21,7 @@ struct LightInput {
     Vec3 strength;          // color * energy * 2^exposure: W, or W/m^2 for a sun
     bool normalize = true;
     float radius = 0;
+    bool soft_falloff = false;  // Blender's use_soft_falloff (point and spot with a radius)
     float spot_size = 0;   // full cone angle, radians
     float spot_blend = 0;
     AreaShape area_shape = AreaShape::Square;
@@ -31,6 +32,11 @@ struct LightInput {
 // the only photon emitted (the renderer divides by the number emitted).
 struct EmittedPhoton {
     Vec3 origin, direction, power;
+    // Soft falloff (Blender's default for point and spot lights with a radius r):
+    // the light acts as a disk of radius r facing each receiver, E = I cos / (d^2 + r^2).
+    // Photons leave the centre and are weighted by d^2 / (d^2 + r^2) at their
+    // first hit; 0 = no such weight.
+    float soft_radius2 = 0;
 };
 
 struct SceneBounds {
@@ -47,7 +53,8 @@ struct Emitter {
     Vec3 radiance;        // sphere, area, triangle, world
     Vec3 intensity;       // point and spot, W/sr
     Vec3 irradiance;      // sun, W/m^2
-    float radius = 0;     // sphere; disk of sun and world photons
+    float radius = 0;     // sphere and soft-falloff lights; disk of sun and world photons
+    bool soft_falloff = false;
     float cos_half_angle = -1, spot_blend = 0;
     float area = 0;
     Vec3 vertices[3];     // triangle

@@ -32,11 +32,16 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
         // Emissive triangles emit from their own surface (and lights may sit on
         // geometry): skip the self-hit at the emission point.
         float t_near = scene.ray_offset(origin);
+        const float t_first = t_near;
         for (int bounce = 0; bounce <= settings.max_bounces; ++bounce) {
             RayHit hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
             t_near = 0;
             ++counters.segments;
             if (!hit.hit()) break;
+            if (bounce == 0 && emitted.soft_radius2 > 0) {
+                float d2 = (hit.distance + t_first) * (hit.distance + t_first);
+                power *= d2 / (d2 + emitted.soft_radius2);
+            }
             SurfacePoint sp = scene.surface_point(hit, direction);
             const Material& m = *sp.material;
             float offset = scene.ray_offset(sp.position);

@@ -146,6 +146,7 @@ Scene::Scene(const SceneInput& in) {
         light.strength = row3(in.light_strength, i);
         light.normalize = in.light_normalize[i];
         light.radius = in.light_radius[i];
+        light.soft_falloff = in.light_soft_falloff[i];
         light.spot_size = in.light_spot_size[i];
         light.spot_blend = in.light_spot_blend[i];
         light.area_shape = static_cast<AreaShape>(in.light_area_shape[i]);

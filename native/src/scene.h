@@ -32,6 +32,7 @@ struct SceneInput {
     const float* light_strength = nullptr;  // (light_count, 3)
     const bool* light_normalize = nullptr;
     const float* light_radius = nullptr;
+    const bool* light_soft_falloff = nullptr;
     const float* light_spot_size = nullptr;
     const float* light_spot_blend = nullptr;
     const int32_t* light_area_shape = nullptr;

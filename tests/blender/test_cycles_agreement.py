@@ -113,6 +113,9 @@ LIGHT_VARIANTS = {
     "point": ("POINT", {}),
     "point exposure, no normalize": ("POINT", {"exposure": 1.0, "normalize": False}),
     "point temperature": ("POINT", {"use_temperature": True, "temperature": 3500.0}),
+    # A radius of 0.4 at height 1: soft falloff (Blender's default) and the sphere differ by 16%.
+    "point radius, soft falloff": ("POINT", {"shadow_soft_size": 0.4, "use_soft_falloff": True}),
+    "point radius, sphere": ("POINT", {"shadow_soft_size": 0.4, "use_soft_falloff": False}),
     "spot": ("SPOT", {}),
     "area square": ("AREA", {}),
     "area ellipse": ("AREA", {"shape": 'ELLIPSE', "size": 0.6, "size_y": 0.3}),

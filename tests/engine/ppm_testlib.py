@@ -102,12 +102,12 @@ class SceneBuilder:
             self.mesh(p, t, material)
 
     def light(self, kind, matrix, strength, normalize=True, radius=0.0, spot_size=math.radians(45),
-              spot_blend=0.15, area_shape="SQUARE", area_size=(1.0, 1.0)):
+              spot_blend=0.15, area_shape="SQUARE", area_size=(1.0, 1.0), soft_falloff=False):
         s = np.broadcast_to(np.asarray(strength, np.float64), (3,))
         self.lights.append(dict(kind=getattr(ppm, kind), matrix=np.asarray(matrix, np.float64), strength=s,
                                 normalize=normalize, radius=radius, spot_size=spot_size,
                                 spot_blend=spot_blend, area_shape=getattr(ppm, area_shape),
-                                area_size=area_size))
+                                area_size=area_size, soft_falloff=soft_falloff))
         return len(self.lights) - 1
 
     def arrays(self, scale=1.0):
@@ -134,6 +134,7 @@ class SceneBuilder:
                 light_strength=np.array([lt["strength"] for lt in self.lights], np.float32),
                 light_normalize=np.array([lt["normalize"] for lt in self.lights], np.bool_),
                 light_radius=np.array([lt["radius"] * scale for lt in self.lights], np.float32),
+                light_soft_falloff=np.array([lt["soft_falloff"] for lt in self.lights], np.bool_),
                 light_spot_size=np.array([lt["spot_size"] for lt in self.lights], np.float32),
                 light_spot_blend=np.array([lt["spot_blend"] for lt in self.lights], np.float32),
                 light_area_shape=np.array([lt["area_shape"] for lt in self.lights], np.int32),

@@ -124,6 +124,22 @@ def test_point_light():
     run_and_check(*point_light_case(), "point light")
 
 
+def test_point_light_with_soft_falloff():
+    # Blender's default for a point light with a radius r (use_soft_falloff): a disk of radius r facing
+    # each receiver, E = I cos / (d^2 + r^2) (BLENDER-CONVENTIONS). r = 0.5 at height 1.2 moves E by up to
+    # 15% from the point light's I cos / d^2, many noise sigmas: a sphere model would fail here.
+    b = plane_scene()
+    pos = np.array([0.4, -0.3, 1.2])
+    P, r = 50.0, 0.5
+    b.light("POINT", translation(pos), P, radius=r, soft_falloff=True)
+
+    def E(p):
+        v = pos - p
+        d = np.linalg.norm(v, axis=-1)
+        return P / (4 * math.pi) * (v[..., 2] / d) / (d ** 2 + r ** 2)
+    run_and_check(b, E, "point light, soft falloff")
+
+
 def test_adaptive_default_settings():
     # The same point light with the default adaptive alpha: the image mean stays on the analytic value
     # (global test; the kernel-bias band still bounds the bias since every radius stays <= R0).

@@ -63,7 +63,7 @@ class Scene(_core.Scene):
 
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, material_kind,
                  material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
-                 light_strength=None, light_normalize=None, light_radius=None, light_spot_size=None,
+                 light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, world_color=None):
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
@@ -94,6 +94,7 @@ class Scene(_core.Scene):
             light_strength=per_light("light_strength", light_strength, (0.0, 0.0, 0.0), np.float32, (3,)),
             light_normalize=per_light("light_normalize", light_normalize, True, np.bool_),
             light_radius=per_light("light_radius", light_radius, 0.0, np.float32),
+            light_soft_falloff=per_light("light_soft_falloff", light_soft_falloff, False, np.bool_),
             light_spot_size=per_light("light_spot_size", light_spot_size, np.radians(45.0), np.float32),
             light_spot_blend=per_light("light_spot_blend", light_spot_blend, 0.15, np.float32),
             light_area_shape=per_light("light_area_shape", light_area_shape, SQUARE, np.int32),

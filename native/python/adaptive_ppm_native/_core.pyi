@@ -48,6 +48,8 @@ class Scene:
         light_strength: Optional[NDArray[np.float32]] = None,     # (l, 3) color * energy * 2^exposure (W; W/m^2 for sun)
         light_normalize: Optional[NDArray[np.bool_]] = None,      # (l,) Blender's light.normalize, default True
         light_radius: Optional[NDArray[np.float32]] = None,       # (l,) point/spot sphere radius (0 = point)
+        light_soft_falloff: Optional[NDArray[np.bool_]] = None,   # (l,) Blender's use_soft_falloff, default False:
+                                                                   # with a radius r, E = I cos / (d^2 + r^2) instead of a sphere
         light_spot_size: Optional[NDArray[np.float32]] = None,    # (l,) full cone angle, radians
         light_spot_blend: Optional[NDArray[np.float32]] = None,   # (l,) 0..1
         light_area_shape: Optional[NDArray[np.int32]] = None,     # (l,) SQUARE / RECTANGLE / DISK / ELLIPSE
