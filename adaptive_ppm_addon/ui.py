@@ -14,15 +14,18 @@ class _EnginePanel:
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
 
+    def split_layout(self):
+        """The panel's layout with labels left of the values, as in Cycles' panels."""
+        layout = self.split_layout()
+        return layout
+
 
 class RENDER_PT_adaptive_ppm_sampling(_EnginePanel, bpy.types.Panel):
     bl_label = "Sampling"
     bl_context = "render"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.adaptive_ppm
 
         layout.prop(settings, "alpha_mode", expand=True)
@@ -45,9 +48,7 @@ class RENDER_PT_adaptive_ppm_radius(_EnginePanel, bpy.types.Panel):
     bl_parent_id = "RENDER_PT_adaptive_ppm_sampling"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.adaptive_ppm
         layout.prop(settings, "initial_radius_mode", text="Mode")
         if settings.initial_radius_mode == 'WORLD':
@@ -63,9 +64,7 @@ class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         settings = context.scene.adaptive_ppm
 
         column = layout.column(align=True)
@@ -88,9 +87,7 @@ class RENDER_PT_adaptive_ppm_film(_EnginePanel, bpy.types.Panel):
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         layout.prop(context.scene.render, "film_transparent", text="Transparent")
 
 
@@ -99,9 +96,7 @@ class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
     bl_context = "view_layer"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         layer_settings = context.view_layer.adaptive_ppm
         column = layout.column(heading="Include", align=True)
         for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):
