@@ -16,7 +16,9 @@ class _EnginePanel:
 
     def split_layout(self):
         """The panel's layout with labels left of the values, as in Cycles' panels."""
-        layout = self.split_layout()
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
         return layout
 
 
