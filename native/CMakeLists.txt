@@ -25,7 +25,9 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/bindings.cpp
   src/camera.cpp
   src/camera_pass.cpp
+  src/direct_light.cpp
   src/embree_scene.cpp
+  src/light_sampling.cpp
   src/lights.cpp
   src/photon_map.cpp
   src/photon_pass.cpp

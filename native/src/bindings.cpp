@@ -14,6 +14,7 @@
 #include "bsdf.h"
 #include "camera.h"
 #include "kernels.h"
+#include "light_sampling.h"
 #include "photon_pass.h"
 #include "renderer.h"
 #include "scene.h"
@@ -80,6 +81,7 @@ KernelKind parse_kernel(const std::string& name) {
 nb::dict stage_dict(const StageTimes& t) {
     nb::dict d;
     d["camera"] = t.camera;
+    d["direct"] = t.direct;
     d["photons"] = t.photons;
     d["grid"] = t.grid;
     d["gather"] = t.gather;
@@ -113,7 +115,8 @@ NB_MODULE(_core, m) {
                Array<float> light_matrix, Array<float> light_strength, Array<bool> light_normalize,
                Array<float> light_radius, Array<bool> light_soft_falloff, Array<float> light_spot_size,
                Array<float> light_spot_blend,
-               Array<int32_t> light_area_shape, Array<float> light_area_size, Array<float> world_color) {
+               Array<int32_t> light_area_shape, Array<float> light_area_size, std::optional<Array<float>> light_sun_angle,
+               Array<float> world_color) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -153,6 +156,10 @@ NB_MODULE(_core, m) {
                 in.light_area_shape = light_area_shape.data();
                 require_rows("light_area_size", light_area_size, in.light_count, {2});
                 in.light_area_size = light_area_size.data();
+                if (light_sun_angle) {
+                    require_rows("light_sun_angle", *light_sun_angle, in.light_count, {});
+                    in.light_sun_angle = light_sun_angle->data();
+                }
                 if (world_color.ndim() != 1 || world_color.shape(0) != 3)
                     throw std::invalid_argument("world_color: expected shape (3,)");
                 for (int k = 0; k < 3; ++k) in.world_color[k] = world_color.data()[k];
@@ -162,7 +169,8 @@ NB_MODULE(_core, m) {
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "material_kind"_a, "material_color"_a, "material_ior"_a, "material_emission"_a, "light_kind"_a,
             "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
-            "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "world_color"_a)
+            "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "light_sun_angle"_a.none() = nb::none(),
+            "world_color"_a)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -213,7 +221,35 @@ NB_MODULE(_core, m) {
                 d["source"] = to_numpy(std::move(source), {count});
                 return d;
             },
-            "count"_a, "seed"_a = 0);
+            "count"_a, "seed"_a = 0)
+        .def(
+            "sample_light",
+            [](const Scene& s, uint32_t emitter, std::tuple<float, float, float> point,
+               std::tuple<float, float, float> normal, uint64_t count, uint64_t seed) {
+                if (emitter >= s.emitters().size())
+                    throw std::invalid_argument("emitter: index " + std::to_string(emitter) + ", but there are only " +
+                                                std::to_string(s.emitters().size()));
+                Vec3 p{std::get<0>(point), std::get<1>(point), std::get<2>(point)};
+                Vec3 n = normalize(Vec3{std::get<0>(normal), std::get<1>(normal), std::get<2>(normal)});
+                std::vector<float> direction(3 * count), distance(count), irradiance(3 * count), pdf(count);
+                for (uint64_t i = 0; i < count; ++i) {
+                    SampleStream samples(seed, i);
+                    LightSample ls = sample_light(s.emitters()[emitter], p, n, samples.next2());
+                    for (int k = 0; k < 3; ++k) {
+                        direction[3 * i + k] = ls.direction[k];
+                        irradiance[3 * i + k] = ls.irradiance[k];
+                    }
+                    distance[i] = ls.distance;
+                    pdf[i] = ls.pdf;
+                }
+                nb::dict d;
+                d["direction"] = to_numpy(std::move(direction), {count, 3});
+                d["distance"] = to_numpy(std::move(distance), {count});
+                d["irradiance"] = to_numpy(std::move(irradiance), {count, 3});
+                d["pdf"] = to_numpy(std::move(pdf), {count});
+                return d;
+            },
+            "emitter"_a, "point"_a, "normal"_a, "count"_a, "seed"_a = 0);
 
     nb::class_<Camera>(m, "Camera")
         .def(
@@ -293,6 +329,7 @@ NB_MODULE(_core, m) {
         .def_rw("alpha_max", &Settings::alpha_max)
         .def_rw("gradient_scale", &Settings::gradient_scale)
         .def_rw("kernel", &Settings::kernel)
+        .def_rw("direct_light", &Settings::direct_light)
         .def_rw("initial_radius", &Settings::initial_radius)
         .def_rw("initial_radius_pixels", &Settings::initial_radius_pixels)
         .def_rw("max_bounces", &Settings::max_bounces)
@@ -303,7 +340,7 @@ NB_MODULE(_core, m) {
         .def("__repr__", [](const Settings& s) {
             return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
                    s.alpha_mode + "', beta=" + std::to_string(s.beta) + ", alpha=" + std::to_string(s.alpha) +
-                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "')";
+                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "', direct_light='" + s.direct_light + "')";
         });
 
     nb::class_<Renderer> renderer(m, "Renderer");
@@ -333,6 +370,7 @@ NB_MODULE(_core, m) {
             d["mean_alpha"] = s.mean_alpha;
             d["pixels_updated"] = s.pixels_updated;
             d["camera_rays"] = s.camera_rays;
+            d["shadow_rays"] = s.shadow_rays;
             d["photon_segments"] = s.photon_segments;
             d["photons_deposited"] = s.photons_deposited;
             d["seconds"] = stage_dict(s.seconds);

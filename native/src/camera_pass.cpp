@@ -47,6 +47,7 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                         vp.valid = true;
                         vp.position = sp.position;
                         vp.normal = sp.facing_normal;
+                        vp.shading_normal = sp.shading_normal;
                         vp.weight = throughput * m.color * (1.0f / kPi);
                         double r = in.settings.initial_radius > 0
                                        ? in.settings.initial_radius

@@ -1,5 +1,5 @@
 // The only part of the engine that talks to Embree: build a triangle BVH,
-// trace closest-hit rays. An Embree 4 port changes this file alone.
+// trace closest-hit rays and shadow (occlusion) rays. An Embree 4 port changes this file alone.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -30,6 +30,9 @@ public:
 
     // Closest hit along origin + t * direction for t in [t_near, t_far].
     RayHit intersect(Vec3 origin, Vec3 direction, float t_near, float t_far) const;
+    // Whether any triangle lies along origin + t * direction for t in [t_near, t_far]
+    // (any hit, not the closest: cheaper than intersect()).
+    bool occluded(Vec3 origin, Vec3 direction, float t_near, float t_far) const;
 
 private:
     RTCDeviceTy* device_ = nullptr;

@@ -103,7 +103,23 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
             e.irradiance = p;
             e.radius = bounds.radius;
             e.position = bounds.center;
-            e.power = p * (kPi * bounds.radius * bounds.radius);
+            e.start_distance = 1.01f * bounds.radius;
+            e.cos_half_angle = 1.0f;
+            if (light.sun_angle > 0) {
+                // A cone of directions of half angle a and uniform radiance
+                // S / (pi sin^2 a): irradiance S on a surface facing the sun. Photons
+                // tilted by up to a must still cover the bounding sphere R: their
+                // disk (1.01 R behind the centre) grows to R / cos a + 1.01 R tan a.
+                float half = 0.5f * std::min(light.sun_angle, kPi);
+                e.cos_half_angle = std::cos(half);
+                float sin_half = std::sin(half);
+                e.radiance = p / (kPi * sin_half * sin_half);
+                // Beyond 85 degrees (a sky more than a sun) the disk stops growing: the
+                // grazing photons it misses carry almost no flux (cosine-weighted).
+                float covered = std::min(half, 85.0f * kPi / 180.0f);
+                e.radius = bounds.radius * (1.0f / std::cos(covered) + 1.01f * std::tan(covered));
+            }
+            e.power = p * (kPi * e.radius * e.radius);
             break;
         }
     }
@@ -182,7 +198,19 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
         }
         case Emitter::Kind::Sun:
             photon.direction = e.axis_z;
-            photon.origin = disk_point(e.position - e.axis_z * (1.01f * e.radius), e.axis_z, e.radius, s_position);
+            if (e.cos_half_angle < 1.0f) {
+                // Within the cone, in proportion to radiance times the cosine to the
+                // axis (the flux through the disk): uniform on a disk of radius sin a, lifted.
+                float x, y, sin_half = std::sqrt(std::max(0.0f, 1.0f - e.cos_half_angle * e.cos_half_angle));
+                sample_unit_disk(s_direction, x, y);
+                x *= sin_half;
+                y *= sin_half;
+                photon.direction = Frame(e.axis_z).to_world({x, y, std::sqrt(std::max(0.0f, 1.0f - x * x - y * y))});
+            }
+            if (e.cos_half_angle < 1.0f)
+                photon.origin = disk_point(e.position - e.axis_z * e.start_distance, e.axis_z, e.radius, s_position);
+            else
+                photon.origin = disk_point(e.position - e.axis_z * (1.01f * e.radius), e.axis_z, e.radius, s_position);
             photon.power = e.power;
             break;
         case Emitter::Kind::Triangle: {

@@ -26,6 +26,7 @@ struct LightInput {
     float spot_blend = 0;
     AreaShape area_shape = AreaShape::Square;
     float area_size_x = 1, area_size_y = 1;
+    float sun_angle = 0;   // full angular diameter of the sun's disk, radians (Blender's light.angle)
 };
 
 // A photon leaving an emitter: where, which way, and its power as if it were
@@ -50,13 +51,14 @@ struct Emitter {
     Vec3 position;
     Vec3 axis_x, axis_y;  // area half extents; spot frame
     Vec3 axis_z;          // emitting direction (area, spot, sun travel direction)
-    Vec3 radiance;        // sphere, area, triangle, world
+    Vec3 radiance;        // sphere, area, triangle, world, sun with an angle
     Vec3 intensity;       // point and spot, W/sr
     Vec3 irradiance;      // sun, W/m^2
     float radius = 0;     // sphere and soft-falloff lights; disk of sun and world photons
     bool soft_falloff = false;
-    float cos_half_angle = -1, spot_blend = 0;
+    float cos_half_angle = -1, spot_blend = 0;  // spot cone; sun: cos(angle / 2), 1 without angle
     float area = 0;
+    float start_distance = 0;  // sun with an angle: its photon disk lies this far behind position
     Vec3 vertices[3];     // triangle
     Vec3 power;           // total emitted power, W
 };

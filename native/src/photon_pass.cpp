@@ -20,6 +20,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                    std::vector<Photon>& out, PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
     if (!scene.has_light()) return true;
     const uint64_t stream_seed = mix64(settings.seed * 2);
+    const bool direct_sampled = settings.direct_light == "SAMPLED";
     for (uint64_t i = first; i < first + count; ++i) {
         if ((i & 255) == 0 && cancel.load(std::memory_order_relaxed)) return false;
         SampleStream samples(stream_seed, i);
@@ -47,7 +48,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             float offset = scene.ray_offset(sp.position);
             if (m.kind == MaterialKind::Diffuse) {
                 if (!m.has_diffuse_base()) break;  // a pure emitter absorbs
-                out.push_back({sp.position, sp.facing_normal, power});
+                // bounce 0 is the first interaction: light straight from the emitter.
+                if (!(direct_sampled && bounce == 0)) out.push_back({sp.position, sp.facing_normal, power});
                 // Russian roulette on the albedo keeps the photon power steady.
                 float survive = std::min(1.0f, max_component(m.color));
                 if (samples.next1() >= survive) break;

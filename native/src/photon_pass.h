@@ -1,5 +1,8 @@
 // Step 3 of a pass: photons from the emitters, traced with Russian roulette,
-// deposited at every diffuse hit (direct light comes from photons too).
+// deposited at every diffuse hit. With direct_light 'SAMPLED' a photon is not
+// deposited at its first interaction when that is a diffuse hit straight from
+// the emitter (the direct-light step counts that light); mirror and glass
+// bounces are interactions, so caustics are deposited (pbrt's "depth > 0").
 #pragma once
 #include <atomic>
 #include <cstdint>

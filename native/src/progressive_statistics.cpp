@@ -60,6 +60,9 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
         p.emission[0] += vp.emission.x;
         p.emission[1] += vp.emission.y;
         p.emission[2] += vp.emission.z;
+        p.direct[0] += vp.direct.x;
+        p.direct[1] += vp.direct.y;
+        p.direct[2] += vp.direct.z;
         if (vp.covered) ++p.covered_passes;
         if (vp.valid) {
             if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius

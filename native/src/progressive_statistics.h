@@ -17,6 +17,7 @@ struct PixelStatistics {
     double flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
     double gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
     double emission[3] = {0, 0, 0};  // emission seen along the camera paths, summed over passes
+    double direct[3] = {0, 0, 0};    // sampled direct light (SAMPLED mode), summed over passes
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = 0;                  // the relative gradient of the last update (for the s map)
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
@@ -26,8 +27,10 @@ struct PixelStatistics {
 struct VisiblePoint {
     Vec3 position;
     Vec3 normal;          // facing the camera path
+    Vec3 shading_normal;  // interpolated normal, same side (the cosine of sampled direct light)
     Vec3 weight;          // path throughput times the Lambert BSDF, colour / pi
     Vec3 emission;        // emission picked up along the path in this pass
+    Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared
     bool valid = false;   // a diffuse point was found
     bool covered = false; // the camera ray hit geometry

@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "camera_pass.h"
+#include "direct_light.h"
 #include "photon_pass.h"
 
 namespace appm {
@@ -69,11 +70,30 @@ bool Renderer::run_pass() {
             completed = false;
             return;
         }
-        // 2-4. Photons, grid and gather, batch by batch.
+        // 2. Direct light (SAMPLED): a light sample and a shadow ray per visible
+        // point; the photons below then carry only the rest of the light.
+        if (settings_.direct_light == "SAMPLED") {
+            start = Clock::now();
+            std::atomic<uint64_t> shadow_rays{0};
+            DirectLightInput direct{scene_, camera_, settings_, stats_.passes};
+            tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
+                uint64_t rays = 0;
+                estimate_direct_light_rows(direct, points_, rows.begin(), rows.end(), rays);
+                shadow_rays += rays;
+            });
+            stats_.shadow_rays += shadow_rays;
+            times.direct = seconds_since(start);
+            if (cancelled_.load()) {
+                completed = false;
+                return;
+            }
+        }
+        // 3-5. Photons, grid and gather, batch by batch.
         std::fill(gathers_.begin(), gathers_.end(), PassGather{});
         completed = trace_photon_batches(times);
         if (!completed) return;
-        // 5. Statistics and radii.
+        // 6. Statistics and radii (from the photons alone: the sampled direct
+        // light does not depend on the radius).
         start = Clock::now();
         UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
         stats_.mu = summary.mu;
@@ -197,8 +217,9 @@ void Renderer::write_image(float* out, bool bottom_up) const {
         for (size_t x = 0; x < w; ++x) {
             const PixelStatistics& p = pixels_[row * w + x];
             for (int k = 0; k < 3; ++k) {
-                // L = S_L / N_emitted + emission averaged over passes.
-                double value = (emitted > 0 ? p.flux[k] / emitted : 0.0) + (passes > 0 ? p.emission[k] / passes : 0.0);
+                // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
+                double value = (emitted > 0 ? p.flux[k] / emitted : 0.0) +
+                               (passes > 0 ? (p.emission[k] + p.direct[k]) / passes : 0.0);
                 line[4 * x + k] = static_cast<float>(value);
             }
             double coverage = passes > 0 ? p.covered_passes / passes : 0.0;

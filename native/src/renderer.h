@@ -1,5 +1,6 @@
 // The render loop of stochastic progressive photon mapping, one pass at a time:
-// camera pass, photon pass in batches (hash grid + gather), statistics update.
+// camera pass, sampled direct light, photon pass in batches (hash grid +
+// gather), statistics update.
 #pragma once
 #include <atomic>
 #include <memory>
@@ -20,10 +21,11 @@ namespace appm {
 
 // Seconds spent in each stage of a pass.
 struct StageTimes {
-    double camera = 0, photons = 0, grid = 0, gather = 0, update = 0;
-    double total() const { return camera + photons + grid + gather + update; }
+    double camera = 0, direct = 0, photons = 0, grid = 0, gather = 0, update = 0;
+    double total() const { return camera + direct + photons + grid + gather + update; }
     StageTimes& operator+=(const StageTimes& o) {
-        camera += o.camera, photons += o.photons, grid += o.grid, gather += o.gather, update += o.update;
+        camera += o.camera, direct += o.direct, photons += o.photons, grid += o.grid, gather += o.gather,
+            update += o.update;
         return *this;
     }
 };
@@ -33,7 +35,7 @@ struct RenderStats {
     uint64_t photons_emitted = 0;
     double mu = 0, mean_alpha = 0;
     uint32_t pixels_updated = 0;  // in the last pass
-    uint64_t camera_rays = 0, photon_segments = 0;  // all passes
+    uint64_t camera_rays = 0, shadow_rays = 0, photon_segments = 0;  // all passes
     uint64_t photons_deposited = 0;                 // in the last pass
     StageTimes seconds, last_pass_seconds;
     size_t state_bytes = 0;

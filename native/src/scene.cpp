@@ -74,6 +74,8 @@ void validate(const SceneInput& in) {
     require_in_range("light_area_shape", in.light_area_shape, in.light_count, 0, 3);
     require_finite("light_area_size", in.light_area_size, in.light_count, 2);
     require_non_negative("light_area_size", in.light_area_size, in.light_count, 2);
+    require_finite("light_sun_angle", in.light_sun_angle, in.light_count, 1);
+    if (in.light_sun_angle) require_non_negative("light_sun_angle", in.light_sun_angle, in.light_count, 1);
     require_finite("world_color", in.world_color, 3, 1);  // a single colour: name the channel
     require_non_negative("world_color", in.world_color, 3, 1);
 }
@@ -152,6 +154,7 @@ Scene::Scene(const SceneInput& in) {
         light.area_shape = static_cast<AreaShape>(in.light_area_shape[i]);
         light.area_size_x = in.light_area_size[2 * i];
         light.area_size_y = in.light_area_size[2 * i + 1];
+        light.sun_angle = in.light_sun_angle ? in.light_sun_angle[i] : 0.0f;
         emitters_.push_back(make_light_emitter(light, bounds_));
     }
     for (size_t t = 0; t < triangles_.size(); ++t) {

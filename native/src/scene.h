@@ -37,6 +37,7 @@ struct SceneInput {
     const float* light_spot_blend = nullptr;
     const int32_t* light_area_shape = nullptr;
     const float* light_area_size = nullptr;  // (light_count, 2)
+    const float* light_sun_angle = nullptr;  // (light_count,) or null (all 0)
     size_t light_count = 0;
     float world_color[3] = {0, 0, 0};
 };
@@ -75,6 +76,10 @@ public:
 
     RayHit intersect(Vec3 origin, Vec3 direction, float t_far) const {
         return embree_->intersect(origin, direction, 0.0f, t_far);
+    }
+    // Whether geometry blocks origin + t * direction for t in (0, t_far].
+    bool occluded(Vec3 origin, Vec3 direction, float t_far) const {
+        return embree_->occluded(origin, direction, 0.0f, t_far);
     }
     SurfacePoint surface_point(const RayHit& hit, Vec3 direction) const;
 

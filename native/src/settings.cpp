@@ -23,6 +23,8 @@ void Settings::validate() const {
         fail("gradient_scale must be 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
     if (kernel != "EPANECHNIKOV" && kernel != "BIWEIGHT")
         fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
+    if (direct_light != "SAMPLED" && direct_light != "PHOTONS")
+        fail("direct_light must be 'SAMPLED' or 'PHOTONS', got '" + direct_light + "'");
     if (!std::isfinite(initial_radius) || initial_radius < 0)
         fail("initial_radius must be finite and >= 0 (0 = automatic), got " + std::to_string(initial_radius));
     if (!std::isfinite(initial_radius_pixels) || initial_radius_pixels <= 0)

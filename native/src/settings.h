@@ -19,6 +19,10 @@ struct Settings {
     // (python -m adaptive_ppm_native.bench --clamps).
     std::string gradient_scale = "PAPER";  // "PAPER": s = |grad L| / L; "DIMENSIONLESS": s * R
     std::string kernel = "EPANECHNIKOV";   // or "BIWEIGHT"
+    // "SAMPLED": direct light by one light sample and shadow ray per pixel and
+    // pass, photons only from their second interaction on (indirect light and
+    // caustics); "PHOTONS": all light from photons (the paper's method).
+    std::string direct_light = "SAMPLED";
     double initial_radius = 0;             // 0 = from the pixel footprint; > 0 world units
     double initial_radius_pixels = 2.0;    // footprint multiple for the automatic radius
     int max_bounces = 12;                  // camera (mirror, glass) and photon path depth

@@ -64,7 +64,8 @@ class Scene(_core.Scene):
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, material_kind,
                  material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
-                 light_spot_blend=None, light_area_shape=None, light_area_size=None, world_color=None):
+                 light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
+                 world_color=None):
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
         light_kind = _array("light_kind", [] if light_kind is None else light_kind, np.int32, (None,))
@@ -99,6 +100,7 @@ class Scene(_core.Scene):
             light_spot_blend=per_light("light_spot_blend", light_spot_blend, 0.15, np.float32),
             light_area_shape=per_light("light_area_shape", light_area_shape, SQUARE, np.int32),
             light_area_size=per_light("light_area_size", light_area_size, (1.0, 1.0), np.float32, (2,)),
+            light_sun_angle=per_light("light_sun_angle", light_sun_angle, 0.0, np.float32),
             world_color=_array("world_color", (0.0, 0.0, 0.0) if world_color is None else world_color, np.float32,
                                (3,)),
         )

@@ -54,6 +54,7 @@ class Scene:
         light_spot_blend: Optional[NDArray[np.float32]] = None,   # (l,) 0..1
         light_area_shape: Optional[NDArray[np.int32]] = None,     # (l,) SQUARE / RECTANGLE / DISK / ELLIPSE
         light_area_size: Optional[NDArray[np.float32]] = None,    # (l, 2) size, size_y (local units; matrix scale applies)
+        light_sun_angle: Optional[NDArray[np.float32]] = None,    # (l,) sun's angular diameter, radians (0 = parallel)
         world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
     ) -> None: ...
     @property
@@ -72,6 +73,12 @@ class Scene:
         """Emits `count` photons as the photon pass does: 'origin' (n,3), 'direction' (n,3),
         'power' (n,3) (power of one photon, W, before division by the number emitted),
         'source' (n,) index of the emitter (lights first in input order, then emissive triangles, then world)."""
+    def sample_light(self, emitter: int, point: tuple[float, float, float], normal: tuple[float, float, float],
+                     count: int, seed: int = 0) -> dict[str, NDArray]:
+        """Samples emitter (same indexing as sample_photons' 'source') from a receiver at `point` with unit
+        `normal`, as the direct-light step does: 'direction' (n,3) towards the light, 'distance' (n,)
+        (inf for sun and world), 'irradiance' (n,3) = Li cos / pdf (0 where the light does not reach the
+        receiver's side; no shadow test), 'pdf' (n,) solid-angle density (0 for a point or a parallel sun)."""
 
 class Camera:
     def __init__(
@@ -114,6 +121,8 @@ class Settings:
     alpha_max: float             # 0.95
     gradient_scale: str          # "PAPER" (s = |grad L| / L) or "DIMENSIONLESS" (s * R)
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
+    direct_light: str            # "SAMPLED" (a light sample and shadow ray per pixel and pass; photons for
+                                 # indirect light and caustics) or "PHOTONS" (all light from photons)
     initial_radius: float        # 0 = automatic from the pixel footprint; > 0 world units
     initial_radius_pixels: float # 2.0, footprint multiple for the automatic radius
     max_bounces: int             # 12, camera path (mirror/glass) and photon path depth
@@ -150,8 +159,8 @@ class Renderer:
     def photon_count(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) accumulated N
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
-        camera_rays, photon_segments, photons_deposited (last pass), seconds and last_pass_seconds (dicts:
-        'camera', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
+        camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), seconds and last_pass_seconds
+        (dicts: 'camera', 'direct', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
         has_light, warnings (list of str)."""
 
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,

@@ -1,0 +1,160 @@
+#include "light_sampling.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "bsdf.h"
+
+namespace appm {
+
+namespace {
+
+// A sampled point y of a surface emitter with radiance L and unit normal n_light
+// (the side it emits to, or either side when two_sided), chosen with area
+// density 1 / area: Li cos_r / pdf_omega = L cos_r cos_l area / d^2.
+LightSample from_area_point(Vec3 point, Vec3 normal, Vec3 y, Vec3 n_light, bool two_sided, Vec3 radiance,
+                            float area) {
+    LightSample ls;
+    Vec3 to_light = y - point;
+    float d2 = dot(to_light, to_light);
+    if (!(d2 > 0)) return ls;
+    float d = std::sqrt(d2);
+    ls.direction = to_light / d;
+    ls.distance = d;
+    float cos_light = -dot(ls.direction, n_light);  // > 0 when the light faces the receiver
+    if (two_sided) cos_light = std::fabs(cos_light);
+    float cos_receiver = dot(ls.direction, normal);
+    if (cos_light <= 0 || cos_receiver <= 0 || !(area > 0)) return ls;
+    ls.pdf = d2 / (cos_light * area);
+    ls.irradiance = radiance * (cos_receiver / ls.pdf);
+    return ls;
+}
+
+// A delta light of intensity I (W/sr) at `position`.
+LightSample from_point(Vec3 point, Vec3 normal, Vec3 position, Vec3 intensity) {
+    LightSample ls;
+    Vec3 to_light = position - point;
+    float d2 = dot(to_light, to_light);
+    if (!(d2 > 0)) return ls;
+    float d = std::sqrt(d2);
+    ls.direction = to_light / d;
+    ls.distance = d;
+    float cos_receiver = dot(ls.direction, normal);
+    if (cos_receiver > 0) ls.irradiance = intensity * (cos_receiver / d2);
+    return ls;
+}
+
+// Soft falloff: a disk of radius r and radiance I / (pi r^2) centred on the
+// light and facing the receiver. The receiver is on its axis, so its
+// irradiance is I cos / (d^2 + r^2) while the disk is above the horizon.
+LightSample from_facing_disk(Vec3 point, Vec3 normal, Vec3 center, float r, Vec3 intensity, Sample2 s) {
+    Vec3 axis = point - center;
+    float d = length(axis);
+    if (!(d > 0)) return {};
+    axis = axis / d;
+    Frame frame(axis);
+    float x, y;
+    sample_unit_disk(s, x, y);
+    Vec3 on_disk = center + frame.t * (x * r) + frame.b * (y * r);
+    float area = kPi * r * r;
+    return from_area_point(point, normal, on_disk, axis, false, intensity / area, area);
+}
+
+}  // namespace
+
+Vec3 sample_uniform_cone(Vec3 axis, float cos_max, Sample2 s) {
+    float cos_theta = 1.0f - s.u * (1.0f - cos_max);
+    float sin_theta = std::sqrt(std::max(0.0f, 1.0f - cos_theta * cos_theta));
+    float phi = 2.0f * kPi * s.v;
+    return Frame(axis).to_world({sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta});
+}
+
+LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
+    switch (e.kind) {
+        case Emitter::Kind::Point:
+            if (e.soft_falloff) return from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
+            return from_point(point, normal, e.position, e.intensity);
+        case Emitter::Kind::Spot: {
+            // The mask follows the direction from the light's centre, as the photons do.
+            Vec3 to_point = point - e.position;
+            float d = length(to_point);
+            if (!(d > 0)) return {};
+            float mask = spot_mask(dot(to_point, e.axis_z) / d, e.cos_half_angle, e.spot_blend);
+            if (mask <= 0) return {};
+            LightSample ls = e.soft_falloff ? from_facing_disk(point, normal, e.position, e.radius, e.intensity, s)
+                                            : from_point(point, normal, e.position, e.intensity);
+            ls.irradiance *= mask;
+            return ls;
+        }
+        case Emitter::Kind::Sphere: {
+            // Uniform in the cone of directions the sphere subtends.
+            Vec3 to_center = e.position - point;
+            float d2 = dot(to_center, to_center);
+            float r2 = e.radius * e.radius;
+            if (!(d2 > r2)) return {};  // inside the sphere: it does not light its inside
+            float d = std::sqrt(d2);
+            Vec3 axis = to_center / d;
+            float sin2_max = r2 / d2;
+            float cos_max = std::sqrt(std::max(0.0f, 1.0f - sin2_max));
+            LightSample ls;
+            ls.direction = sample_uniform_cone(axis, cos_max, s);
+            // Distance to the sphere along it (near root).
+            float b = dot(ls.direction, to_center);
+            float disc = std::max(0.0f, b * b - (d2 - r2));
+            ls.distance = b - std::sqrt(disc);
+            float cos_receiver = dot(ls.direction, normal);
+            ls.pdf = 1.0f / (2.0f * kPi * (1.0f - cos_max));
+            if (cos_receiver > 0 && cos_max < 1.0f) ls.irradiance = e.radiance * (cos_receiver / ls.pdf);
+            return ls;
+        }
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse: {
+            float x, y;
+            if (e.kind == Emitter::Kind::AreaEllipse) {
+                sample_unit_disk(s, x, y);
+            } else {
+                x = 2.0f * s.u - 1.0f;
+                y = 2.0f * s.v - 1.0f;
+            }
+            Vec3 on_light = e.position + e.axis_x * x + e.axis_y * y;
+            return from_area_point(point, normal, on_light, e.axis_z, false, e.radiance, e.area);
+        }
+        case Emitter::Kind::Sun: {
+            LightSample ls;
+            ls.distance = INFINITY;
+            if (e.cos_half_angle < 1.0f) {
+                // A cone of directions of uniform radiance S / (pi sin^2(angle / 2)):
+                // irradiance S on a surface facing its centre.
+                ls.direction = sample_uniform_cone(-e.axis_z, e.cos_half_angle, s);
+                ls.pdf = 1.0f / (2.0f * kPi * (1.0f - e.cos_half_angle));
+                float cos_receiver = dot(ls.direction, normal);
+                if (cos_receiver > 0) ls.irradiance = e.radiance * (cos_receiver / ls.pdf);
+            } else {
+                ls.direction = -e.axis_z;
+                float cos_receiver = dot(ls.direction, normal);
+                if (cos_receiver > 0) ls.irradiance = e.irradiance * cos_receiver;
+            }
+            return ls;
+        }
+        case Emitter::Kind::Triangle: {
+            float su = std::sqrt(s.u);
+            Vec3 y = e.vertices[0] * (1.0f - su) + e.vertices[1] * (su * (1.0f - s.v)) + e.vertices[2] * (su * s.v);
+            return from_area_point(point, normal, y, e.axis_z, true, e.radiance, e.area);
+        }
+        case Emitter::Kind::World: {
+            // Cosine-weighted about the normal: Li cos / pdf = L pi.
+            LightSample ls;
+            ls.distance = INFINITY;
+            ls.direction = Frame(normal).to_world(sample_cosine_hemisphere(s));
+            float cos_receiver = dot(ls.direction, normal);
+            if (cos_receiver > 0) {
+                ls.pdf = cos_receiver / kPi;
+                ls.irradiance = e.radiance * kPi;
+            }
+            return ls;
+        }
+    }
+    return {};
+}
+
+}  // namespace appm
