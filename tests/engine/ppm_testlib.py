@@ -102,12 +102,12 @@ class SceneBuilder:
             self.mesh(p, t, material)
 
     def light(self, kind, matrix, strength, normalize=True, radius=0.0, spot_size=math.radians(45),
-              spot_blend=0.15, area_shape="SQUARE", area_size=(1.0, 1.0), soft_falloff=False):
+              spot_blend=0.15, area_shape="SQUARE", area_size=(1.0, 1.0), soft_falloff=False, sun_angle=0.0):
         s = np.broadcast_to(np.asarray(strength, np.float64), (3,))
         self.lights.append(dict(kind=getattr(ppm, kind), matrix=np.asarray(matrix, np.float64), strength=s,
                                 normalize=normalize, radius=radius, spot_size=spot_size,
                                 spot_blend=spot_blend, area_shape=getattr(ppm, area_shape),
-                                area_size=area_size, soft_falloff=soft_falloff))
+                                area_size=area_size, soft_falloff=soft_falloff, sun_angle=sun_angle))
         return len(self.lights) - 1
 
     def arrays(self, scale=1.0):
@@ -139,6 +139,7 @@ class SceneBuilder:
                 light_spot_blend=np.array([lt["spot_blend"] for lt in self.lights], np.float32),
                 light_area_shape=np.array([lt["area_shape"] for lt in self.lights], np.int32),
                 light_area_size=np.array([lt["area_size"] for lt in self.lights], np.float32),
+                light_sun_angle=np.array([lt["sun_angle"] for lt in self.lights], np.float32),
             )
         if self.world is not None:
             a["world_color"] = np.asarray(self.world, np.float32)
@@ -288,6 +289,8 @@ def integrated_correlation(residuals, mask, max_lag):
     S, h, w, C = residuals.shape
     r = np.where(mask[None, :, :, None], residuals, 0.0)
     var = np.sum(r * r) / max(1, S * C * mask.sum())
+    if var == 0:
+        return 1.0  # no noise at all (e.g. sampled light from a point): nothing is shared
     total = 0.0
     for dy in range(-max_lag, max_lag + 1):
         for dx in range(-max_lag, max_lag + 1):
@@ -319,7 +322,9 @@ def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global
     mean = samples.mean(0)
     var = samples.var(0, ddof=1)
     var_local, _ = box_mean(var, mask, 5)
-    sigma = np.sqrt(var_local / S)
+    # Plus the engine's float32 rounding (a few ulp), for estimates without noise (sampled direct light
+    # from a point or a sun is the same in every seed).
+    sigma = np.sqrt(var_local / S) + 2e-6 * np.abs(ref_hi)
     lo = ref_lo - k_pixel * sigma
     hi = ref_hi + k_pixel * sigma
     bad = mask[..., None] & ((mean < lo) | (mean > hi)) & per_pixel

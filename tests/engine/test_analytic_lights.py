@@ -1,11 +1,12 @@
-"""If these fail, direct light from a point, spot, sun or area light lands on a diffuse plane with the wrong irradiance."""
+"""If these fail, direct light from a point, spot, sun, area light, emissive mesh or the world lands on a diffuse plane
+with the wrong irradiance, by photons or by light sampling (every test runs in both direct_light modes)."""
 import math
 
 import numpy as np
 import pytest
 
 from ppm_testlib import (SceneBuilder, camera, centered_quad, check_against_reference, frame_looking,
-                         normalize, ppm, render_seeds, translation)
+                         normalize, ppm, quad, render_seeds, translation)
 
 RES = 32
 VIEW = 3.0          # orthographic view of [-1.5, 1.5]^2 of a 6 x 6 plane: every pixel is >= 1.5 from an edge
@@ -94,15 +95,15 @@ def smoothstep(x):
     return x * x * (3 - 2 * x)
 
 
-def run_and_check(builder, irradiance, what, sub=4, nodes=(6, 12), settings=FIXED, per_pixel=True):
+def run_and_check(builder, irradiance, what, direct_light, sub=4, nodes=(6, 12), settings=FIXED, per_pixel=True):
     # Tolerances (see check_against_reference): per pixel 5.5 sigma of the mean of 4 seeds, sigma from
     # the seeds' spread; plus the kernel-bias band computed from the exact field. Globally 4.5 sigma.
     scene = builder.build()
     imgs, r = render_seeds(scene, view_camera(), PASSES, SEEDS, photons_per_pass=PHOTONS,
-                           initial_radius=R0, threads=0, **settings)
+                           initial_radius=R0, threads=0, direct_light=direct_light, **settings)
     exact, lo, hi = reference_band(irradiance, sub, nodes)
     mask = np.ones((RES, RES), bool)
-    check_against_reference(imgs, lo, hi, mask, what=what, per_pixel=per_pixel)
+    check_against_reference(imgs, lo, hi, mask, what=f"{what} ({direct_light})", per_pixel=per_pixel)
     return imgs, exact
 
 
@@ -119,12 +120,12 @@ def point_light_case():
     return b, E
 
 
-def test_point_light():
+def test_point_light(direct_light):
     # E = I cos / d^2 with I = P / (4 pi): at height h, E = P h / (4 pi d^3).
-    run_and_check(*point_light_case(), "point light")
+    run_and_check(*point_light_case(), "point light", direct_light)
 
 
-def test_point_light_with_soft_falloff():
+def test_point_light_with_soft_falloff(direct_light):
     # Blender's default for a point light with a radius r (use_soft_falloff): a disk of radius r facing
     # each receiver, E = I cos / (d^2 + r^2) (BLENDER-CONVENTIONS). r = 0.5 at height 1.2 moves E by up to
     # 15% from the point light's I cos / d^2, many noise sigmas: a sphere model would fail here.
@@ -137,16 +138,16 @@ def test_point_light_with_soft_falloff():
         v = pos - p
         d = np.linalg.norm(v, axis=-1)
         return P / (4 * math.pi) * (v[..., 2] / d) / (d ** 2 + r ** 2)
-    run_and_check(b, E, "point light, soft falloff")
+    run_and_check(b, E, "point light, soft falloff", direct_light)
 
 
-def test_adaptive_default_settings():
+def test_adaptive_default_settings(direct_light):
     # The same point light with the default adaptive alpha: the image mean stays on the analytic value
     # (global test; the kernel-bias band still bounds the bias since every radius stays <= R0).
-    run_and_check(*point_light_case(), "point light, adaptive alpha", settings={}, per_pixel=False)
+    run_and_check(*point_light_case(), "point light, adaptive alpha", direct_light, settings={}, per_pixel=False)
 
 
-def test_spot_light():
+def test_spot_light(direct_light):
     # The point-light irradiance times smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) blend)),
     # t the angle from the spot's axis (local -Z, here tilted 11 degrees): the rim falls inside the view.
     b = plane_scene()
@@ -161,18 +162,18 @@ def test_spot_light():
         d = np.linalg.norm(v, axis=-1)
         cos_t = -(v @ axis) / d
         return P / (4 * math.pi) * v[..., 2] / d ** 3 * smoothstep((cos_t - ch) / ((1 - ch) * blend))
-    imgs, exact = run_and_check(b, E, "spot light")
+    imgs, exact = run_and_check(b, E, "spot light", direct_light)
     dark = exact[..., 1] == 0
     assert dark.sum() > 20, "the view should include a region outside the cone"
 
 
-def test_sun_light():
+def test_sun_light(direct_light):
     # E = S cos(theta) everywhere, theta between the plane normal and the direction towards the sun.
     b = plane_scene()
     d = normalize([0.3, -0.2, -1.0])
     S = 3.0
     b.light("SUN", frame_looking((0, 0, 10), d), S)
-    run_and_check(b, lambda p: np.full(p.shape[:-1], S * -d[2]), "sun")
+    run_and_check(b, lambda p: np.full(p.shape[:-1], S * -d[2]), "sun", direct_light)
 
 
 AREA_CASES = {
@@ -181,11 +182,12 @@ AREA_CASES = {
     "rectangle tilted and scaled": ("RECTANGLE", (1.0, 0.5),
                                     frame_looking((2.4, -0.4, 1.1), (-0.5, 0.0, -0.866), scale=(1.5, 1.0, 1.0))),
     "disk": ("DISK", (1.2, 1.2), frame_looking((-2.3, -0.5, 0.9), (0.3, 0.2, -1.0))),
+    "ellipse": ("ELLIPSE", (1.4, 0.7), frame_looking((2.3, 0.4, 1.0), (-0.2, 0.1, -1.0))),
 }
 
 
 @pytest.mark.parametrize("case", list(AREA_CASES))
-def test_area_light(case):
+def test_area_light(case, direct_light):
     # One-sided radiance L = P / (pi A), A the world area (matrix scale included), towards local -Z;
     # irradiance from Lambert's polygon formula (disk: a 64-gon of the same area; its irradiance differs by < 1e-4, far below the noise).
     shape, size, m = AREA_CASES[case]
@@ -207,16 +209,60 @@ def test_area_light(case):
         sub, nodes = 2, (4, 8)
     verts = (m @ np.c_[local, np.zeros(len(local)), np.ones(len(local))].T).T[:, :3]
     assert verts[:, 2].min() > 0.3, "the light must stay above the plane"
-    run_and_check(b, polygon_irradiance(verts, P / (math.pi * area)), f"area light {case}", sub, nodes)
+    run_and_check(b, polygon_irradiance(verts, P / (math.pi * area)), f"area light {case}", direct_light, sub, nodes)
 
 
-def test_area_light_faces_away():
+def test_area_light_faces_away(direct_light):
     # An area light facing up (local -Z = world +Z) sends nothing to a plane below it: exactly black.
     b = plane_scene()
     b.light("AREA", frame_looking((0, 0, 1), (0, 0, 1)), 200.0)
     scene = b.build()
-    imgs, _ = render_seeds(scene, view_camera(), 4, (0,), photons_per_pass=20000, initial_radius=R0)
+    imgs, _ = render_seeds(scene, view_camera(), 4, (0,), photons_per_pass=20000, initial_radius=R0,
+                           direct_light=direct_light)
     assert np.all(imgs == 0), f"max {imgs.max()}"
+
+
+def test_sphere_light(direct_light):
+    # A point light with a radius and no soft falloff is a sphere of radiance P / (4 pi^2 r^2); wholly above
+    # the plane's horizon (centre at 1.2, r = 0.5) it gives exactly the point light's E = I cos / d^2.
+    b = plane_scene()
+    pos = np.array([0.4, -0.3, 1.2])
+    P, r = 50.0, 0.5
+    b.light("POINT", translation(pos), P, radius=r, soft_falloff=False)
+
+    def E(p):
+        v = pos - p
+        d = np.linalg.norm(v, axis=-1)
+        return P / (4 * math.pi) * v[..., 2] / d ** 3
+    run_and_check(b, E, "sphere light", direct_light)
+
+
+def test_sun_light_with_angle(direct_light):
+    # A sun of angular diameter a: a cone of directions of radiance S / (pi sin^2(a/2)); its irradiance on a
+    # plane that sees the whole cone is still S cos(theta) (the cone's irradiance vector lies on its axis).
+    b = plane_scene()
+    d = normalize([0.3, -0.2, -1.0])
+    S = 3.0
+    b.light("SUN", frame_looking((0, 0, 10), d), S, sun_angle=0.4)
+    run_and_check(b, lambda p: np.full(p.shape[:-1], S * -d[2]), "sun with angle", direct_light)
+
+
+def test_emissive_quad(direct_light):
+    # An emissive quad (radiance 5, both sides) above the plane, outside the view column: Lambert's
+    # polygon formula, as for an area light.
+    b = plane_scene()
+    lamp = b.material("DIFFUSE", color=(0.0, 0.0, 0.0), emission=(5.0, 5.0, 5.0))
+    corner = np.array([2.0, -0.5, 1.0])
+    b.mesh(*quad(corner, (1.0, 0.2, 0.0), (0.0, 1.0, 0.3)), lamp)
+    verts = np.array([corner, corner + (1.0, 0.2, 0.0), corner + (1.0, 1.2, 0.3), corner + (0.0, 1.0, 0.3)])
+    run_and_check(b, polygon_irradiance(verts, 5.0), "emissive quad", direct_light)
+
+
+def test_world_light(direct_light):
+    # A constant world of radiance Lw over a plane that sees nothing else: E = pi Lw everywhere.
+    b = plane_scene()
+    b.world = (0.5, 0.5, 0.5)
+    run_and_check(b, lambda p: np.full(p.shape[:-1], math.pi * 0.5), "world", direct_light)
 
 
 def test_reference_formulas_self_check():

@@ -1,4 +1,6 @@
-"""If these fail, light is created or lost somewhere: a normalisation error in emission, BSDFs, photon power or the density estimate."""
+"""If these fail, light is created or lost somewhere: a normalisation error in emission, BSDFs, photon power or the
+density estimate, or (direct_light 'SAMPLED') light counted twice or lost between the sampled direct term and the
+photons, e.g. caustics through the sphere dropped with the first diffuse hits."""
 import math
 
 import numpy as np
@@ -31,25 +33,27 @@ def furnace(inner=None):
     return b.build()
 
 
-def test_furnace_box():
+def test_furnace_box(direct_light):
     # Camera inside looking at the back wall: every pixel sees it >= 0.46 from an edge, so the kernel
     # (automatic radius, about 0.07) never reaches a corner; no kernel bias in a uniform field.
     # Tolerances: check_against_reference (5.5 sigma per pixel, 4.5 sigma globally, sigma from 4 seeds).
     scene = furnace()
     cam = camera(frame_looking((0, 0, 0.5), (0, 0, -1)), (RES, RES))
     imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
-                           threads=0, **FIXED)
+                           threads=0, direct_light=direct_light, **FIXED)
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
-    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what="furnace")
+    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what=f"furnace ({direct_light})")
 
 
-def test_furnace_box_adaptive_alpha():
+def test_furnace_box_adaptive_alpha(direct_light):
     # Same with the default adaptive alpha: the mean must stay Le / (1 - rho) (global test only).
     scene = furnace()
     cam = camera(frame_looking((0, 0, 0.5), (0, 0, -1)), (RES, RES))
-    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES, threads=0)
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES, threads=0,
+                           direct_light=direct_light)
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
-    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what="furnace adaptive", per_pixel=False)
+    check_against_reference(imgs, ref, ref, np.ones((RES, RES), bool), what=f"furnace adaptive ({direct_light})",
+                            per_pixel=False)
 
 
 # ---------------------------------------------------------------- which pixels see walls far from edges
@@ -121,14 +125,14 @@ def far_from_edges(kind, ior, margin):
 
 
 @pytest.mark.parametrize("kind,ior", [("MIRROR", 1.0), ("GLASS", 1.5)])
-def test_furnace_with_lossless_sphere(kind, ior):
+def test_furnace_with_lossless_sphere(kind, ior, direct_light):
     # A white mirror or clear glass sphere loses nothing, so the field stays Le / (1 - rho) everywhere,
     # on the sphere too. Fixed initial radius 0.04; pixels whose paths end >= 0.2 from an edge (>= 2R0
     # plus the facet error) see no kernel bias. Tolerances as in test_furnace_box.
     scene = furnace((kind, ior))
     cam = camera(CAM_SPHERE, (RES, RES))
     imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
-                           initial_radius=0.04, threads=0, **FIXED)
+                           initial_radius=0.04, threads=0, direct_light=direct_light, **FIXED)
     mask = far_from_edges(kind, ior, 0.2)
     centre_dirs = pinhole_directions((RES, RES), CAM_SPHERE, sub=1)[:, :, 0]
     on_sphere = np.array([[math.isfinite(sphere_hit(CAM_SPHERE[:3, 3], centre_dirs[i, j], False))

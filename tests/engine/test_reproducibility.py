@@ -51,32 +51,44 @@ def assert_identical(a, b, what):
         assert not diff.any(), f"{what}: {k} differs in {diff.sum()} values, first at {np.argwhere(diff)[0].tolist()}"
 
 
-def test_same_seed_twice(scene):
+def test_same_seed_twice(scene, direct_light):
     # Exact equality: nothing in a render may depend on time, addresses or scheduling.
-    assert_identical(render(scene, seed=5), render(scene, seed=5), "same seed")
+    assert_identical(render(scene, seed=5, direct_light=direct_light), render(scene, seed=5, direct_light=direct_light),
+                     "same seed")
 
 
-def test_threads_do_not_change_the_image(scene):
+def test_threads_do_not_change_the_image(scene, direct_light):
     # 1 thread, all cores and more threads than cores: bitwise the same.
-    one = render(scene, threads=1)
-    assert_identical(one, render(scene, threads=0), "threads=1 vs threads=0")
-    assert_identical(one, render(scene, threads=3), "threads=1 vs threads=3")
+    one = render(scene, threads=1, direct_light=direct_light)
+    assert_identical(one, render(scene, threads=0, direct_light=direct_light), "threads=1 vs threads=0")
+    assert_identical(one, render(scene, threads=3, direct_light=direct_light), "threads=1 vs threads=3")
 
 
-def test_beta_zero_is_fixed_alpha_one_half(scene):
+def test_beta_zero_is_fixed_alpha_one_half(scene, direct_light):
     # alpha = 1 / (1 + exp(0)) = 1/2 exactly, inside the default clamps: the same arithmetic as FIXED 0.5.
-    adaptive = render(scene, alpha_mode="ADAPTIVE", beta=0.0)
-    fixed = render(scene, alpha_mode="FIXED", alpha=0.5)
+    adaptive = render(scene, alpha_mode="ADAPTIVE", beta=0.0, direct_light=direct_light)
+    fixed = render(scene, alpha_mode="FIXED", alpha=0.5, direct_light=direct_light)
     assert_identical(adaptive, fixed, "beta=0 vs FIXED alpha=0.5")
     a = adaptive["alpha"][adaptive["photon_count"] > 0]
     assert a.size and np.all(a == np.float32(0.5))
 
 
-def test_seed_changes_the_noise(scene):
+def test_seed_changes_the_noise(scene, direct_light):
     # A different seed must give a different (independent) render; otherwise seeds are ignored.
-    a = render(scene, seed=1)["image"]
-    b = render(scene, seed=2)["image"]
+    a = render(scene, seed=1, direct_light=direct_light)["image"]
+    b = render(scene, seed=2, direct_light=direct_light)["image"]
     assert not np.array_equal(a, b)
+
+
+def test_direct_light_modes_differ(scene):
+    # The setting reaches the engine: sampled direct light gives another render of the same seed, with
+    # fewer photons deposited (none at a first diffuse hit straight from a light).
+    photons = ppm.Renderer(scene, cam(), ppm.Settings(photons_per_pass=20000, direct_light="PHOTONS"))
+    sampled = ppm.Renderer(scene, cam(), ppm.Settings(photons_per_pass=20000, direct_light="SAMPLED"))
+    assert photons.run_pass() and sampled.run_pass()
+    assert not np.array_equal(read_image(photons), read_image(sampled))
+    assert sampled.stats()["photons_deposited"] < photons.stats()["photons_deposited"]
+    assert sampled.stats()["shadow_rays"] > 0 and photons.stats()["shadow_rays"] == 0
 
 
 def test_renderers_share_a_scene(scene):
