@@ -58,6 +58,7 @@ def native_settings(native, settings, transparent):
         alpha_max=max(settings.alpha_min, settings.alpha_max),
         gradient_scale=settings.gradient_scale,
         kernel=settings.kernel,
+        direct_light=settings.direct_light,
         initial_radius=settings.initial_radius if settings.initial_radius_mode == 'WORLD' else 0.0,
         initial_radius_pixels=settings.initial_radius_pixels,
         max_bounces=settings.max_bounces,

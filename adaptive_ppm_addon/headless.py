@@ -54,6 +54,8 @@ def add_render_options(parser):
     parser.add_argument("--photons", type=_number(int, lowest=1), help="photons per pass")
     parser.add_argument("--time-limit", type=_number(float, lowest=0.0), help="seconds (0 = no limit)")
     parser.add_argument("--seed", type=_number(int, lowest=0))
+    parser.add_argument("--direct-light", choices=("sampled", "photons"),
+                        help="direct light by light sampling (default) or from photons only")
     parser.add_argument("--threads", type=_number(int, lowest=0), help="0 = all cores")
     parser.add_argument("--resolution", type=_resolution, metavar="WxH", help="e.g. 640x480 (percentage 100)")
     parser.add_argument("--frame", type=int, help="frame to render (default: the current frame)")
@@ -135,6 +137,8 @@ def apply_options(scene, args):
         value = getattr(args, option)
         if value is not None:
             setattr(settings, setting, value)
+    if args.direct_light is not None:
+        settings.direct_light = args.direct_light.upper()
     if args.resolution is not None:
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100

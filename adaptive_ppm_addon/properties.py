@@ -103,6 +103,16 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         ),
         default='EPANECHNIKOV',
     )
+    direct_light: EnumProperty(
+        name="Direct Light",
+        description="How light that arrives straight from a light source is computed",
+        items=(
+            ('SAMPLED', "Sampled", "A light sample and a shadow ray per pixel and pass; photons carry "
+             "the indirect light and caustics"),
+            ('PHOTONS', "Photons", "All light from photons: the paper's pure photon mapping"),
+        ),
+        default='SAMPLED',
+    )
     gradient_scale: EnumProperty(
         name="Gradient",
         description="Which relative gradient drives the adaptive alpha",

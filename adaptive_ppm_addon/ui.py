@@ -77,6 +77,7 @@ class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
         column.active = settings.alpha_mode == 'ADAPTIVE'
         column.prop(settings, "gradient_scale")
         layout.prop(settings, "kernel")
+        layout.prop(settings, "direct_light")
         layout.prop(settings, "max_bounces")
         layout.prop(settings, "seed")
         layout.prop(settings, "threads")

@@ -27,6 +27,7 @@ class EngineLight:
     spot_blend: float
     area_shape: str
     area_size: tuple      # (size, size_y), local units
+    sun_angle: float = 0.0  # the sun's angular diameter, radians (soft shadows)
 
 
 def temperature_color(light):
@@ -53,8 +54,6 @@ def export_light(light, matrix_world, report):
     if not np.isfinite(strength).all() or (strength < 0).any():
         report.warn(f"Light '{light.name}' has an invalid strength {tuple(strength)}; skipped")
         return None
-    if light.type == 'SUN' and getattr(light, "angle", 0.0) > 0.05:
-        report.approximate('Light', light.name, "sun angle ignored (hard shadows)")
     if light.type == 'AREA' and getattr(light, "spread", np.pi) < np.pi - 1e-6:
         report.approximate('Light', light.name, "area spread ignored")
     return EngineLight(
@@ -69,6 +68,7 @@ def export_light(light, matrix_world, report):
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
         area_size=(float(getattr(light, "size", 0.0)), float(getattr(light, "size_y", 0.0))),
+        sun_angle=float(getattr(light, "angle", 0.0)) if light.type == 'SUN' else 0.0,
     )
 
 
@@ -87,4 +87,5 @@ def light_arrays(lights, native):
         light_spot_blend=np.array([l.spot_blend for l in lights], dtype=np.float32),
         light_area_shape=np.array([getattr(native, l.area_shape) for l in lights], dtype=np.int32),
         light_area_size=np.array([l.area_size for l in lights], dtype=np.float32),
+        light_sun_angle=np.array([l.sun_angle for l in lights], dtype=np.float32),
     )

@@ -39,12 +39,27 @@ def test_module_entry_renders_builtin_cornell_box(tmp_path):
     assert output.with_suffix(".png").stat().st_size > 0, "a PNG through the view transform beside the EXR"
 
 
+def test_module_entry_direct_light_option(tmp_path):
+    # --direct-light reaches the engine: the same seed renders differently with photons only.
+    images = {}
+    for mode in ("sampled", "photons"):
+        output = tmp_path / f"{mode}.exr"
+        run = subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "render", "-o", str(output), "--no-png",
+                              "--direct-light", mode, *QUICK], cwd=tmp_path, env=_environment(),
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stdout + run.stderr
+        _check_cornell_image(output, 24, 16)
+        images[mode] = rgba(read_exr(output))
+    assert not np.array_equal(images["sampled"], images["photons"])
+
+
 @pytest.mark.parametrize("options, said", [
     (["--resolution", "12by4"], "WIDTHxHEIGHT"),
     (["--passes", "-5"], "out of range"),       # Blender would clamp it to 0 silently
     (["--alpha", "1.5"], "out of range"),
     (["--beta", "-1"], "out of range"),
     (["--beta", "1", "--alpha", "0.5"], "not allowed with"),
+    (["--direct-light", "both"], "invalid choice"),
 ])
 def test_module_entry_reports_bad_arguments(tmp_path, options, said):
     run = subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "render", "-o", str(tmp_path / "x.exr"),
