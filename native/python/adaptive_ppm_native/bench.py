@@ -136,6 +136,21 @@ def main(argv=None) -> None:
         adaptive = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, alpha_mode="ADAPTIVE", beta=0.7)
         adaptive_time += adaptive.stats()["seconds"]["total"]
     print(f"adaptive / fixed alpha, time per pass:    {adaptive_time / fixed_time:8.2f}   (paper ~1.3; target <= 1.15)")
+    # Sampled direct light against photons only (issue 8), interleaved likewise.
+    seconds = {"SAMPLED": 0.0, "PHOTONS": 0.0}
+    direct_seconds = 0.0
+    passes_run = 0
+    for _ in range(2):
+        for mode in ("PHOTONS", "SAMPLED"):
+            stats = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons,
+                                 direct_light=mode).stats()
+            seconds[mode] += stats["seconds"]["total"]
+            if mode == "SAMPLED":
+                direct_seconds += stats["seconds"]["direct"]
+                passes_run += stats["passes"]
+    print(f"sampled direct light / photons only:      {seconds['SAMPLED'] / seconds['PHOTONS']:8.2f}   (target <= 1.2)"
+          f"   seconds per pass: sampled {seconds['SAMPLED'] / passes_run:.3f} (direct step "
+          f"{direct_seconds / passes_run:.3f}), photons {seconds['PHOTONS'] / passes_run:.3f}")
     print(f"state per pixel:                          {sa['state_bytes_per_pixel']:8d} bytes"
           f"   (all state {sa['state_bytes'] / 2**20:.1f} MiB incl. photon buffers)")
 
