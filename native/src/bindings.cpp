@@ -230,7 +230,10 @@ NB_MODULE(_core, m) {
                     throw std::invalid_argument("emitter: index " + std::to_string(emitter) + ", but there are only " +
                                                 std::to_string(s.emitters().size()));
                 Vec3 p{std::get<0>(point), std::get<1>(point), std::get<2>(point)};
-                Vec3 n = normalize(Vec3{std::get<0>(normal), std::get<1>(normal), std::get<2>(normal)});
+                Vec3 n{std::get<0>(normal), std::get<1>(normal), std::get<2>(normal)};
+                if (!(length(n) > 0) || !std::isfinite(length(n)))
+                    throw std::invalid_argument("normal must be a finite non-zero vector");
+                n = normalize(n);
                 std::vector<float> direction(3 * count), distance(count), irradiance(3 * count), pdf(count);
                 for (uint64_t i = 0; i < count; ++i) {
                     SampleStream samples(seed, i);
