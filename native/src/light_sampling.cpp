@@ -62,9 +62,10 @@ LightSample from_facing_disk(Vec3 point, Vec3 normal, Vec3 center, float r, Vec3
 
 }  // namespace
 
-Vec3 sample_uniform_cone(Vec3 axis, float cos_max, Sample2 s) {
-    float cos_theta = 1.0f - s.u * (1.0f - cos_max);
-    float sin_theta = std::sqrt(std::max(0.0f, 1.0f - cos_theta * cos_theta));
+Vec3 sample_uniform_cone(Vec3 axis, float one_minus_cos_max, Sample2 s) {
+    float one_minus_cos = s.u * one_minus_cos_max;
+    float cos_theta = 1.0f - one_minus_cos;
+    float sin_theta = std::sqrt(std::max(0.0f, one_minus_cos * (2.0f - one_minus_cos)));
     float phi = 2.0f * kPi * s.v;
     return Frame(axis).to_world({sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta});
 }
@@ -96,15 +97,16 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
             Vec3 axis = to_center / d;
             float sin2_max = r2 / d2;
             float cos_max = std::sqrt(std::max(0.0f, 1.0f - sin2_max));
+            float one_minus_cos_max = sin2_max / (1.0f + cos_max);  // without cancellation
             LightSample ls;
-            ls.direction = sample_uniform_cone(axis, cos_max, s);
+            ls.direction = sample_uniform_cone(axis, one_minus_cos_max, s);
             // Distance to the sphere along it (near root).
             float b = dot(ls.direction, to_center);
             float disc = std::max(0.0f, b * b - (d2 - r2));
             ls.distance = b - std::sqrt(disc);
             float cos_receiver = dot(ls.direction, normal);
-            ls.pdf = 1.0f / (2.0f * kPi * (1.0f - cos_max));
-            if (cos_receiver > 0 && cos_max < 1.0f) ls.irradiance = e.radiance * (cos_receiver / ls.pdf);
+            ls.pdf = 1.0f / (2.0f * kPi * one_minus_cos_max);
+            if (cos_receiver > 0 && one_minus_cos_max > 0) ls.irradiance = e.radiance * (cos_receiver / ls.pdf);
             return ls;
         }
         case Emitter::Kind::AreaRectangle:
@@ -122,11 +124,11 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
         case Emitter::Kind::Sun: {
             LightSample ls;
             ls.distance = INFINITY;
-            if (e.cos_half_angle < 1.0f) {
+            if (e.sun_one_minus_cos > 0) {
                 // A cone of directions of uniform radiance S / (pi sin^2(angle / 2)):
                 // irradiance S on a surface facing its centre.
-                ls.direction = sample_uniform_cone(-e.axis_z, e.cos_half_angle, s);
-                ls.pdf = 1.0f / (2.0f * kPi * (1.0f - e.cos_half_angle));
+                ls.direction = sample_uniform_cone(-e.axis_z, e.sun_one_minus_cos, s);
+                ls.pdf = 1.0f / (2.0f * kPi * e.sun_one_minus_cos);
                 float cos_receiver = dot(ls.direction, normal);
                 if (cos_receiver > 0) ls.irradiance = e.radiance * (cos_receiver / ls.pdf);
             } else {

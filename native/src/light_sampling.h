@@ -24,7 +24,9 @@ struct LightSample {
 // directions (its angle), the world by the cosine about the normal.
 LightSample sample_light(const Emitter& emitter, Vec3 point, Vec3 normal, Sample2 s);
 
-// Direction uniform in the cone of half angle acos(cos_max) about axis.
-Vec3 sample_uniform_cone(Vec3 axis, float cos_max, Sample2 s);
+// Direction uniform in the cone of half angle t about axis, given 1 - cos t
+// (not cos t: for the small cones of suns and distant spheres, cos t rounds
+// to within a few ulp of 1). pdf = 1 / (2 pi (1 - cos t)).
+Vec3 sample_uniform_cone(Vec3 axis, float one_minus_cos_max, Sample2 s);
 
 }  // namespace appm

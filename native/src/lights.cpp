@@ -112,6 +112,8 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
                 // disk (1.01 R behind the centre) grows to R / cos a + 1.01 R tan a.
                 float half = 0.5f * std::min(light.sun_angle, kPi);
                 e.cos_half_angle = std::cos(half);
+                float sin_quarter = std::sin(0.5f * half);
+                e.sun_one_minus_cos = 2.0f * sin_quarter * sin_quarter;  // without cancellation
                 float sin_half = std::sin(half);
                 e.radiance = p / (kPi * sin_half * sin_half);
                 // Beyond 85 degrees (a sky more than a sun) the disk stops growing: the
@@ -198,19 +200,16 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
         }
         case Emitter::Kind::Sun:
             photon.direction = e.axis_z;
-            if (e.cos_half_angle < 1.0f) {
+            if (e.sun_one_minus_cos > 0) {
                 // Within the cone, in proportion to radiance times the cosine to the
                 // axis (the flux through the disk): uniform on a disk of radius sin a, lifted.
-                float x, y, sin_half = std::sqrt(std::max(0.0f, 1.0f - e.cos_half_angle * e.cos_half_angle));
+                float x, y, sin_half = std::sqrt(e.sun_one_minus_cos * (2.0f - e.sun_one_minus_cos));
                 sample_unit_disk(s_direction, x, y);
                 x *= sin_half;
                 y *= sin_half;
                 photon.direction = Frame(e.axis_z).to_world({x, y, std::sqrt(std::max(0.0f, 1.0f - x * x - y * y))});
             }
-            if (e.cos_half_angle < 1.0f)
-                photon.origin = disk_point(e.position - e.axis_z * e.start_distance, e.axis_z, e.radius, s_position);
-            else
-                photon.origin = disk_point(e.position - e.axis_z * (1.01f * e.radius), e.axis_z, e.radius, s_position);
+            photon.origin = disk_point(e.position - e.axis_z * e.start_distance, e.axis_z, e.radius, s_position);
             photon.power = e.power;
             break;
         case Emitter::Kind::Triangle: {

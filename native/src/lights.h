@@ -58,7 +58,8 @@ struct Emitter {
     bool soft_falloff = false;
     float cos_half_angle = -1, spot_blend = 0;  // spot cone; sun: cos(angle / 2), 1 without angle
     float area = 0;
-    float start_distance = 0;  // sun with an angle: its photon disk lies this far behind position
+    float sun_one_minus_cos = 0;  // sun: 1 - cos(angle / 2), kept apart (cos is 1 - 1e-5 at Blender's default)
+    float start_distance = 0;  // sun: its photon disk lies this far behind position (1.01 R)
     Vec3 vertices[3];     // triangle
     Vec3 power;           // total emitted power, W
 };
