@@ -73,7 +73,9 @@ def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_
     lit = ppm_mean > 1e-3 * ppm_mean.max()  # channels with signal (e.g. not green on a red wall)
     relative_variance = (ppm_means.var(axis=0, ddof=1) / np.maximum(ppm_mean, 1e-30) ** 2)[lit].mean()
     ppm_error = ppm_mean * math.sqrt(relative_variance / SEEDS)
-    tolerance = Z * np.hypot(cycles_error, ppm_error)
+    # Plus float32 rounding of both engines (1e-4 relative): with sampled direct light a sun or a point light
+    # renders without noise in either, and a tolerance of 0 would fail on the last bit.
+    tolerance = Z * np.hypot(cycles_error, ppm_error) + 1e-4 * np.abs(cycles_mean)
 
     lines = [f"{name:>12}: cycles {c.round(4)} ppm {m.round(4)} tolerance {t.round(4)}"
              for name, c, m, t in zip(patches, cycles_mean, ppm_mean, tolerance)]
@@ -86,7 +88,8 @@ def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_
     return report
 
 
-def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path):
+@pytest.mark.parametrize("direct_light", ['SAMPLED', 'PHOTONS'])
+def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path, direct_light):
     spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
     scene = build(spec, 64, 64)
     # The red wall as a Principled BSDF with Specular IOR Level 0: exactly Lambert in Cycles too.
@@ -106,7 +109,8 @@ def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path):
         "ceiling": (0.55, -0.3, 2.0),
     }
     compare_with_cycles(scene, patches, half=3, cycles_samples=512,
-                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0), tmp_path=tmp_path)
+                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0, direct_light=direct_light),
+                        tmp_path=tmp_path)
 
 
 LIGHT_VARIANTS = {

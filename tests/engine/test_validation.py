@@ -80,6 +80,8 @@ SCENE_CASES = {
     "light_area_size inf": (set_item("light_area_size", (0, 1), INF), "light_area_size", 0),
     "light_radius negative": (set_item("light_radius", 1, -0.5), "light_radius", 1),
     "light_area_shape unknown": (set_item("light_area_shape", 0, 17), "light_area_shape", 0),
+    "light_sun_angle NaN": (set_item("light_sun_angle", 1, NAN), "light_sun_angle", 1),
+    "light_sun_angle negative": (set_item("light_sun_angle", 2, -0.1), "light_sun_angle", 2),
     "world_color NaN": (set_item("world_color", 1, NAN), "world_color", 1),
     "world_color negative": (set_item("world_color", 2, -1.0), "world_color", 2),
 }
@@ -166,6 +168,7 @@ SETTINGS_CASES = {  # keywords, names of which the message must contain one
     "alpha_mode unknown": (dict(alpha_mode="SOMETIMES"), ("alpha_mode",)),
     "kernel unknown": (dict(kernel="BOX"), ("kernel",)),
     "gradient_scale unknown": (dict(gradient_scale="FURLONGS"), ("gradient_scale",)),
+    "direct_light unknown": (dict(direct_light="BOTH"), ("direct_light",)),
     "alpha_min zero": (dict(alpha_min=0.0), ("alpha_min",)),
     "alpha_max one": (dict(alpha_max=1.0), ("alpha_max",)),
     "alpha_min above alpha_max": (dict(alpha_min=0.8, alpha_max=0.2), ("alpha_min", "alpha_max")),

@@ -46,6 +46,7 @@ def slopes(spec, truth, alpha):
         errors = []
         renderer = native.Renderer(spec.native_scene(), spec.native_camera(SIZE, SIZE),
                                    native.Settings(alpha_mode="FIXED", alpha=alpha, photons_per_pass=PHOTONS,
+                                                   direct_light="PHOTONS",  # the theory's estimate: all photons
                                                    seed=seed, threads=1))
         rgba = np.empty((SIZE, SIZE, 4), np.float32)
         done = 0

@@ -51,8 +51,9 @@ def test_one_photon_per_pass(render):
 
 
 def test_ten_million_photons_in_one_pass(render):
-    # The cheapest scene (one plane: about one ray segment per photon), both cores.
-    r = render(scenes.lit_plane("POINT"), 8, 1, photons_per_pass=10_000_000, threads=0)
+    # The cheapest scene (one plane: about one ray segment per photon), both cores. Photons only: with
+    # sampled direct light no photon is deposited on a lone plane (tests/engine/test_direct_light.py).
+    r = render(scenes.lit_plane("POINT"), 8, 1, photons_per_pass=10_000_000, threads=0, direct_light="PHOTONS")
     assert_sane(r)
     assert r.stats["photons_emitted"] == 10_000_000
 
