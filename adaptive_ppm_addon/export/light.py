@@ -64,11 +64,11 @@ def export_light(light, matrix_world, report):
         normalize=bool(getattr(light, "normalize", True)),
         radius=float(getattr(light, "shadow_soft_size", 0.0)) if light.type in ('POINT', 'SPOT') else 0.0,
         soft_falloff=bool(getattr(light, "use_soft_falloff", True)),
+        sun_angle=float(getattr(light, "angle", 0.0)) if light.type == 'SUN' else 0.0,
         spot_size=float(getattr(light, "spot_size", 0.0)),
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
         area_size=(float(getattr(light, "size", 0.0)), float(getattr(light, "size_y", 0.0))),
-        sun_angle=float(getattr(light, "angle", 0.0)) if light.type == 'SUN' else 0.0,
     )
 
 
