@@ -105,13 +105,18 @@ class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
             column.prop(layer_settings, prop)
 
 
-class DATA_PT_adaptive_ppm_light(_EnginePanel, bpy.types.Panel):
-    bl_label = "Light"
+class _LightPanel(_EnginePanel):
     bl_context = "data"
 
     @classmethod
     def poll(cls, context):
         return context.light is not None and super().poll(context)
+
+
+class DATA_PT_adaptive_ppm_light(_LightPanel, bpy.types.Panel):
+    """Every light setting the exporter reads (export/light.py), in one panel as Cycles has it:
+    the built-in Light panels are EEVEE's or show only the type row."""
+    bl_label = "Light"
 
     def draw(self, context):
         layout = self.layout
@@ -136,6 +141,10 @@ class DATA_PT_adaptive_ppm_light(_EnginePanel, bpy.types.Panel):
         column = layout.column()
         if light.type in {'POINT', 'SPOT'}:
             column.prop(light, "shadow_soft_size", text="Radius")
+            if hasattr(light, "use_soft_falloff"):  # Blender 4.0+; older ones always use it
+                column.prop(light, "use_soft_falloff")
+        elif light.type == 'SUN':
+            column.prop(light, "angle")
         elif light.type == 'AREA':
             column.prop(light, "shape")
             sub = column.column(align=True)
@@ -146,6 +155,24 @@ class DATA_PT_adaptive_ppm_light(_EnginePanel, bpy.types.Panel):
                 sub.prop(light, "size_y", text="Y")
 
 
+class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):
+    """The spot cone (Blender's own Beam Shape panel is a child of an EEVEE panel)."""
+    bl_label = "Beam Shape"
+    bl_parent_id = "DATA_PT_adaptive_ppm_light"
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.light.type == 'SPOT'
+
+    def draw(self, context):
+        layout = self.split_layout()
+        light = context.light
+        column = layout.column()
+        column.prop(light, "spot_size", text="Angle")
+        column.prop(light, "spot_blend", text="Blend", slider=True)
+        column.prop(light, "show_cone")
+
+
 classes = (
     RENDER_PT_adaptive_ppm_sampling,
     RENDER_PT_adaptive_ppm_radius,
@@ -153,6 +180,7 @@ classes = (
     RENDER_PT_adaptive_ppm_film,
     VIEWLAYER_PT_adaptive_ppm_passes,
     DATA_PT_adaptive_ppm_light,
+    DATA_PT_adaptive_ppm_spot,
 )
 
 # Built-in panels shown for this engine besides the engine-agnostic ones (those that list
@@ -164,19 +192,25 @@ _EXTRA_BUILTIN_PANELS = (
     "DATA_PT_camera_dof",
     "DATA_PT_camera_dof_aperture",
 )
-# Engine-agnostic panels replaced by ours, and kinds that need features this engine lacks
-# (preview renders, Freestyle lines, grease pencil, legacy textures).
-_REPLACED_PANELS = {"DATA_PT_light"}
-_UNSUPPORTED_PANEL_WORDS = ("_PT_preview", "freestyle", "gpencil", "grease_pencil", "TEXTURE_PT_")
+# Engine-agnostic panels replaced by ours (the light's settings, the 3.x area shape; the spot
+# cone, which Blender puts under an EEVEE panel), and kinds that need features this engine lacks
+# (preview renders, Freestyle lines, grease pencil, legacy textures, custom light falloff).
+_REPLACED_PANELS = {"DATA_PT_light", "DATA_PT_area", "DATA_PT_spot"}
+_UNSUPPORTED_PANEL_WORDS = ("_PT_preview", "freestyle", "gpencil", "grease_pencil", "TEXTURE_PT_", "falloff_curve")
 
 _panels_added_to = []
 
 
 def _builtin_panels():
-    for panel in bpy.types.Panel.__subclasses__():
-        engines = getattr(panel, "COMPAT_ENGINES", None)
+    panels = [panel for panel in bpy.types.Panel.__subclasses__()
+              if isinstance(getattr(panel, "COMPAT_ENGINES", None), set)]
+    # Copies of a panel for another editor (the node editor's NODE_DATA_PT_light) share the
+    # original's COMPAT_ENGINES set object: adding the engine to the copy adds it to the original.
+    replaced_sets = [panel.COMPAT_ENGINES for panel in panels if panel.__name__ in _REPLACED_PANELS]
+    for panel in panels:
+        engines = panel.COMPAT_ENGINES
         name = panel.__name__
-        if not isinstance(engines, set) or name in _REPLACED_PANELS:
+        if any(engines is replaced for replaced in replaced_sets):
             continue
         if any(word in name for word in _UNSUPPORTED_PANEL_WORDS):
             continue

@@ -68,8 +68,16 @@ def export_light(light, matrix_world, report):
         spot_size=float(getattr(light, "spot_size", 0.0)),
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
-        area_size=(float(getattr(light, "size", 0.0)), float(getattr(light, "size_y", 0.0))),
+        area_size=_area_size(light),
     )
+
+
+def _area_size(light):
+    """(size x, size y) of an area light; a square or disk has one size (size_y is not its setting)."""
+    if light.type != 'AREA':
+        return 0.0, 0.0
+    size = float(light.size)
+    return size, float(light.size_y) if light.shape in ('RECTANGLE', 'ELLIPSE') else size
 
 
 def light_arrays(lights, native):

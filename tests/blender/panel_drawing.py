@@ -1,0 +1,181 @@
+"""Drawing the engine's panels in a Blender without a window: each registered panel's
+draw() runs against a real scene, light and view layer, into a recording stand-in for
+UILayout (background mode has none). The stand-in only records what a panel lays out;
+it refuses any property its data does not have, as Blender's layout would print.
+
+Imported by the panel tests in the bpy 5.0 process and run as a script by the bpy 4.2
+test (`python panel_drawing.py` prints the checks' outcome as JSON).
+"""
+import inspect
+import json
+import sys
+from types import MethodType, SimpleNamespace
+
+import bpy
+
+
+class RecordingLayout:
+    """What a panel put in its layout: `props` lists (data, property name) in order, shared
+    by every sub-layout; layout attributes (use_property_split, active, ...) are plain fields."""
+
+    def __init__(self, props=None):
+        self.props = [] if props is None else props
+        self.labels = []
+        self.use_property_split = False
+        self.use_property_decorate = True
+        self.active = True
+        self.enabled = True
+        self.scale_x = self.scale_y = 1.0
+        self.alignment = 'EXPAND'
+
+    def _child(self, *args, **kwargs):
+        child = RecordingLayout(self.props)
+        child.labels = self.labels
+        return child
+
+    row = column = split = box = column_flow = grid_flow = _child
+
+    def prop(self, data, property, **kwargs):
+        if property not in data.bl_rna.properties:
+            raise AttributeError(f"{type(data).__name__} has no property {property!r}")
+        self.props.append((data, property))
+
+    def label(self, text="", **kwargs):
+        self.labels.append(text)
+
+    def separator(self, **kwargs):
+        pass
+
+    def shown(self, data=None):
+        """Names of the properties laid out (of `data` only, when given)."""
+        return [name for owner, name in self.props if data is None or owner == data]
+
+
+def panel_instance(panel_class, layout):
+    """The panel's Python methods and attributes bound to an object whose layout is `layout`
+    (a registered Panel cannot be instantiated outside a redraw)."""
+    instance = SimpleNamespace(layout=layout)
+    for klass in reversed(panel_class.__mro__):
+        if klass.__module__.startswith("bpy") or klass is object:
+            continue
+        for name, value in vars(klass).items():
+            if inspect.isfunction(value):
+                setattr(instance, name, MethodType(value, instance))
+            elif not name.startswith("__") and not isinstance(value, classmethod):
+                setattr(instance, name, value)
+    return instance
+
+
+def draw(panel_class, **context_members):
+    """(poll result, RecordingLayout) of one panel in the current context plus `context_members`."""
+    with bpy.context.temp_override(**context_members):
+        if not panel_class.poll(bpy.context):
+            return False, None
+        layout = RecordingLayout()
+        panel_class.draw(panel_instance(panel_class, layout), bpy.context)
+        return True, layout
+
+
+def addon_panels():
+    from adaptive_ppm_addon import ui
+    return {panel.__name__: panel for panel in ui.classes}
+
+
+def light_settings_the_exporter_reads(light):
+    """Names of the light's properties export_light() reads (found by a proxy that records reads)."""
+    from adaptive_ppm_addon.export import light as light_export
+    from adaptive_ppm_addon.export.report import ExportReport
+
+    read = []
+
+    class ReadRecorder:
+        def __getattr__(self, name):
+            if name in light.bl_rna.properties:
+                read.append(name)
+            return getattr(light, name)
+
+    light_export.export_light(ReadRecorder(), [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+                              ExportReport())
+    return set(read) - {"name"}
+
+
+# Settings the exporter reads only to warn that the engine ignores them.
+READ_ONLY_TO_WARN = {"spread"}
+LIGHT_STATES = [('POINT', None), ('SPOT', None), ('SUN', None),
+                ('AREA', 'SQUARE'), ('AREA', 'RECTANGLE'), ('AREA', 'DISK'), ('AREA', 'ELLIPSE')]
+
+
+def check_panels():
+    """Every engine panel drawn in every state: {check name: problem or ''} (empty = fine)."""
+    from adaptive_ppm_addon.engine import ENGINE_ID
+    panels = addon_panels()
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    settings = scene.adaptive_ppm
+    outcome = {}
+
+    def expect(name, condition, problem):
+        outcome[name] = "" if condition else problem
+
+    for alpha_mode in ('ADAPTIVE', 'FIXED'):
+        for radius_mode in ('AUTO', 'WORLD'):
+            settings.alpha_mode, settings.initial_radius_mode = alpha_mode, radius_mode
+            state = f"{alpha_mode}/{radius_mode}"
+            polled, layout = draw(panels["RENDER_PT_adaptive_ppm_sampling"])
+            shown = layout.shown(settings) if polled else []
+            wanted = ["beta"] if alpha_mode == 'ADAPTIVE' else ["alpha"]
+            wanted += ["passes", "time_limit", "photons_per_pass"]
+            unwanted = "alpha" if alpha_mode == 'ADAPTIVE' else "beta"
+            expect(f"Sampling {state}", polled and set(wanted) <= set(shown) and unwanted not in shown,
+                   f"Sampling shows {shown}, wanted {wanted} and not {unwanted}")
+            polled, layout = draw(panels["RENDER_PT_adaptive_ppm_radius"])
+            shown = layout.shown(settings) if polled else []
+            wanted = ["initial_radius_mode", "initial_radius" if radius_mode == 'WORLD' else "initial_radius_pixels"]
+            expect(f"Initial Radius {state}", polled and set(wanted) <= set(shown),
+                   f"Initial Radius shows {shown}, wanted {wanted}")
+            polled, layout = draw(panels["RENDER_PT_adaptive_ppm_advanced"])
+            shown = layout.shown(settings) if polled else []
+            wanted = ["alpha_min", "alpha_max", "gradient_scale", "kernel", "max_bounces", "seed", "threads",
+                      "refresh_interval"]
+            expect(f"Advanced {state}", polled and set(wanted) <= set(shown),
+                   f"Advanced shows {shown}, wanted {wanted}")
+    settings.alpha_mode, settings.initial_radius_mode = 'ADAPTIVE', 'AUTO'
+
+    polled, layout = draw(panels["RENDER_PT_adaptive_ppm_film"])
+    expect("Film", polled and "film_transparent" in layout.shown(scene.render), "Film lacks Transparent")
+    polled, layout = draw(panels["VIEWLAYER_PT_adaptive_ppm_passes"], view_layer=bpy.context.view_layer)
+    wanted = {"use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"}
+    expect("Passes", polled and wanted <= set(layout.shown()), "View Layer passes incomplete")
+
+    light_panels = [panel for panel in panels.values() if getattr(panel, "bl_context", "") == "data"]
+    for panel in light_panels:
+        polled, _ = draw(panel, light=None)
+        expect(f"{panel.__name__} without a light", not polled, "polls True without a light")
+    light = bpy.data.lights.new("panel test light", 'POINT')
+    try:
+        for kind, shape in LIGHT_STATES:
+            light.type = kind
+            light = bpy.data.lights[light.name]  # the datablock's RNA type changes with its type
+            if shape:
+                light.shape = shape
+            shown = set()
+            for panel in light_panels:
+                polled, layout = draw(panel, light=light)
+                if polled:
+                    shown |= set(layout.shown(light))
+            missing = light_settings_the_exporter_reads(light) - shown - READ_ONLY_TO_WARN
+            expect(f"Light {kind} {shape or ''}".strip(), not missing,
+                   f"the exporter reads {sorted(missing)} but the Light tab does not show them")
+    finally:
+        bpy.data.lights.remove(light)
+    return outcome
+
+
+if __name__ == "__main__":  # the bpy 4.2 test: python panel_drawing.py <checkout>
+    sys.path.insert(0, sys.argv[1])
+    import adaptive_ppm_addon
+    adaptive_ppm_addon.register()
+    try:
+        print("PANEL-CHECKS " + json.dumps(check_panels()))
+    finally:
+        adaptive_ppm_addon.unregister()  # bpy 4.2 crashes at exit while Python classes are registered
