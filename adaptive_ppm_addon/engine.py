@@ -14,6 +14,7 @@ import time
 import bpy
 import numpy as np
 
+from . import render_memory
 from .export import ExportError, export_scene
 from .native_module import NativeModuleMissing, import_native
 
@@ -167,6 +168,10 @@ class RenderLoop:
         for message in exported.report.messages():
             self.report({'WARNING'}, message)
 
+        too_large = render_memory.shortage(exported.camera_arrays, len(enabled_map_passes(depsgraph.view_layer)))
+        if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
+            self._fail(too_large)
+            return
         try:
             renderer = native.Renderer(
                 native.Scene(**exported.scene_arrays),

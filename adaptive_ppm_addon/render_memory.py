@@ -1,0 +1,70 @@
+"""Whether a render fits in memory, checked before the native Renderer allocates anything.
+
+An impossible resolution (20000x20000 needs over 100 GiB) would otherwise raise
+std::bad_alloc inside Renderer(...) and take Blender down with it. The render
+loop asks shortage() first and reports its message instead of rendering.
+
+The sizes are the engine's, per pixel of the render region (the border crop,
+if any), plus a fixed allowance for one batch of photons; the tests hold them
+against what a real Renderer reports (stats()["state_bytes_per_pixel"] and
+stats()["state_bytes"]).
+"""
+# The native Renderer's persistent state per pixel: PixelStatistics, VisiblePoint
+# and PassGather (native/src/progressive_statistics.h); stats()["state_bytes_per_pixel"].
+NATIVE_STATE_BYTES_PER_PIXEL = 224
+# Scratch of each pass, per pixel: the radii of the grid set-up and the relative
+# gradient, its sorted copy and alpha of the statistics update (four doubles).
+NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 4 * 8
+# Photons are gathered in batches of 2^18 whatever the pass size: those photons
+# and their hash grid (71 MiB measured at photons_per_pass >= 2^18), with margin.
+NATIVE_PHOTON_BATCH_BYTES = 96 * 2**20
+# float32 RGBA: the render loop's image, Blender's Combined pass, and the copy
+# Blender makes to write the file.
+IMAGE_BYTES_PER_PIXEL = 3 * 16
+# Each per-pixel map pass: float32 in the render result and the loop's copy.
+MAP_PASS_BYTES_PER_PIXEL = 2 * 4
+
+GIB = 2**30
+
+
+def region_size(camera_arrays):
+    """(width, height) the Renderer allocates for: the border crop if any, else the frame."""
+    crop = camera_arrays.get("crop")
+    if crop is not None:
+        x_min, y_min, x_max, y_max = crop
+        return x_max - x_min, y_max - y_min
+    return tuple(camera_arrays["resolution"])
+
+
+def required_bytes(width, height, map_passes=0):
+    """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
+    per_pixel = (NATIVE_STATE_BYTES_PER_PIXEL + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+                 + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
+    return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
+
+
+def available_bytes(meminfo="/proc/meminfo"):
+    """MemAvailable of the Linux kernel in bytes; None where it is not known (then nothing is checked)."""
+    try:
+        with open(meminfo, encoding="ascii") as lines:
+            for line in lines:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024  # the kernel counts kB
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def shortage(camera_arrays, map_passes=0, available=None):
+    """A message for the user if the render cannot fit in the available memory, else None.
+    `available` defaults to what the machine has now."""
+    width, height = region_size(camera_arrays)
+    needed = required_bytes(width, height, map_passes)
+    if available is None:
+        available = available_bytes()
+    if available is None or needed <= available:
+        return None
+    return (f"Adaptive PPM: {width}x{height} pixels need about {needed / GIB:.1f} GiB of memory, "
+            f"but only {available / GIB:.1f} GiB is available: lower the resolution "
+            f"(or Resolution %) or render a border region")
+
