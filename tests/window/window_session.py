@@ -1,0 +1,200 @@
+"""A user's session in a real Blender window, run by test_window.py as
+    blender --factory-startup --python window_session.py -- <checkout> <output folder>
+under Xvfb. Steps are driven by bpy.app.timers so that Blender redraws between them:
+enable the add-on from the checkout, pick Adaptive PPM, open every Properties tab the
+engine touches (screenshot each), render with F12 in the render window and save the
+Render Result. Writes <output folder>/session.json with what each step saw; Blender's
+console (tracebacks included) is read by the test.
+"""
+import json
+import sys
+import traceback
+from pathlib import Path
+
+import bpy
+
+arguments = sys.argv[sys.argv.index("--") + 1:]
+CHECKOUT, OUTPUT = Path(arguments[0]), Path(arguments[1])
+STEP_PAUSE = 0.4  # seconds between steps: Blender redraws the window in between
+RENDER_TIMEOUT = 60.0
+
+session = {"steps": [], "screenshots": [], "errors": []}
+
+
+def properties_area():
+    for area in bpy.context.window.screen.areas:
+        if area.type == 'PROPERTIES':
+            return area
+    raise RuntimeError("the startup layout has no Properties editor")
+
+
+def screenshot(name, window_index=0):
+    path = OUTPUT / f"{len(session['screenshots']):02d}_{name}.png"
+    window = bpy.context.window_manager.windows[window_index]
+    with bpy.context.temp_override(window=window, screen=window.screen, area=window.screen.areas[0]):
+        bpy.ops.screen.screenshot(filepath=str(path))
+    session["screenshots"].append(path.name)
+
+
+def show_tab(tab, active_object=None):
+    """Make `active_object` active (its data decides the Data tab) and open `tab` in the Properties editor."""
+    view_layer = bpy.context.view_layer
+    if active_object is not None:
+        for other in view_layer.objects:
+            other.select_set(False)
+        active_object.select_set(True)
+        view_layer.objects.active = active_object
+    area = properties_area()
+    area.spaces.active.context = tab
+    area.tag_redraw()
+
+
+def enable_addon():
+    sys.path.insert(0, str(CHECKOUT))
+    import adaptive_ppm_addon
+    adaptive_ppm_addon.register()
+    scene = bpy.context.scene
+    scene.render.engine = 'ADAPTIVE_PPM'
+    scene.render.resolution_x, scene.render.resolution_y = 160, 120
+    scene.render.resolution_percentage = 100
+    scene.adaptive_ppm.passes = 4
+    scene.adaptive_ppm.photons_per_pass = 20000
+    # A spot light, so the Light tab shows the cone settings; the startup Light stays a point light.
+    spot = bpy.data.objects.new("Spot", bpy.data.lights.new("Spot", 'SPOT'))
+    scene.collection.objects.link(spot)
+    spot.location = (0.0, -3.0, 4.0)
+
+
+def tab_steps(tab, object_name=None, label=None):
+    """Two steps: make the object active (the editor offers its tabs after a redraw), open the tab."""
+    def select():
+        show_tab('OBJECT' if object_name else tab, bpy.data.objects[object_name] if object_name else None)
+        return None
+
+    def open_tab():
+        show_tab(tab)
+        return label or tab.lower()
+    return [select, open_tab]
+
+
+def close_splash():
+    """Reload the factory startup file: a file read closes the splash screen over the window."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    return None
+
+
+def maximize_properties():
+    area = properties_area()
+    window = bpy.context.window_manager.windows[0]
+    with bpy.context.temp_override(window=window, screen=window.screen, area=area):
+        bpy.ops.screen.screen_full_area()
+    return None
+
+
+def set_fixed_alpha():
+    bpy.context.scene.adaptive_ppm.alpha_mode = 'FIXED'
+    bpy.context.scene.adaptive_ppm.initial_radius_mode = 'WORLD'
+    show_tab('RENDER')
+    return "render_fixed_alpha"
+
+
+def without_world_and_material():
+    bpy.context.scene.world = None
+    bpy.data.objects["Cube"].active_material = None  # the Cube is still the active object
+    show_tab('WORLD')
+    return "world_none"
+
+
+def material_none():
+    show_tab('MATERIAL')
+    return "material_none"
+
+
+def restore_for_render():
+    scene = bpy.context.scene
+    scene.adaptive_ppm.alpha_mode = 'ADAPTIVE'
+    scene.world = bpy.data.worlds[0]
+    show_tab('RENDER')
+    return "render_adaptive"
+
+
+def start_render():
+    bpy.ops.render.render('INVOKE_DEFAULT')  # F12: the render window, the engine in a job
+    session["render_started"] = True
+    return None
+
+
+# Each step returns the name of the screenshot to take after the next redraw (or None).
+STEPS = [
+    close_splash,
+    lambda: (enable_addon(), None)[1],
+    maximize_properties,
+    *tab_steps('RENDER'),
+    set_fixed_alpha,
+    restore_for_render,
+    *tab_steps('OUTPUT'),
+    *tab_steps('VIEW_LAYER'),
+    *tab_steps('WORLD'),
+    *tab_steps('DATA', "Light", "light_point"),
+    *tab_steps('DATA', "Spot", "light_spot"),
+    *tab_steps('DATA', "Camera", "camera"),
+    *tab_steps('MATERIAL', "Cube", "material"),
+    without_world_and_material,
+    material_none,
+    restore_for_render,
+    maximize_properties,  # back to the layout: F12 opens its own render window
+    start_render,
+]
+
+
+def finish():
+    render_result = bpy.data.images.get("Render Result")
+    session["render_result"] = render_result is not None
+    if render_result is not None:
+        path = OUTPUT / "render_result.exr"
+        scene = bpy.context.scene
+        scene.render.image_settings.file_format = 'OPEN_EXR'
+        scene.render.image_settings.color_depth = '32'
+        render_result.save_render(str(path), scene=scene)
+        session["render_result_file"] = path.name
+    sys.path.insert(0, str(CHECKOUT))
+    from adaptive_ppm_addon import engine
+    session["last_render_stats"] = {key: value for key, value in engine.last_render_stats.items()
+                                    if isinstance(value, (int, float, str, bool))}
+    (OUTPUT / "session.json").write_text(json.dumps(session, indent=1))
+    bpy.ops.wm.quit_blender()
+
+
+class Driver:
+    def __init__(self):
+        self.index = 0
+        self.pending_screenshot = None
+        self.render_wait = 0.0
+
+    def __call__(self):
+        try:
+            if self.pending_screenshot:
+                screenshot(self.pending_screenshot)
+                self.pending_screenshot = None
+            if self.index < len(STEPS):
+                step = STEPS[self.index]
+                self.index += 1
+                self.pending_screenshot = step()
+                session["steps"].append(self.pending_screenshot or "step")
+                return STEP_PAUSE
+            # Rendering: wait for the job, then screenshot the render window and finish.
+            if bpy.app.is_job_running('RENDER') and self.render_wait < RENDER_TIMEOUT:
+                self.render_wait += STEP_PAUSE
+                return STEP_PAUSE
+            session["render_finished"] = not bpy.app.is_job_running('RENDER')
+            session["windows"] = len(bpy.context.window_manager.windows)
+            screenshot("render_window", window_index=-1)  # F12 opened its own window
+            finish()
+        except Exception:
+            session["errors"].append(traceback.format_exc())
+            (OUTPUT / "session.json").write_text(json.dumps(session, indent=1))
+            bpy.ops.wm.quit_blender()
+        return None
+
+
+bpy.app.timers.register(Driver(), first_interval=1.0, persistent=True)  # survives the file read
