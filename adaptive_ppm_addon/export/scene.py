@@ -2,7 +2,7 @@
 
 Walks `depsgraph.object_instances` once: objects, collection instances,
 geometry-nodes and particle instances each with their own world matrix;
-geometry shared by instances is read once. Fatal problems raise ExportError,
+geometry shared by instances is read once. Fatal problems (the camera) raise ExportError,
 everything else is collected in the ExportReport.
 """
 import time
@@ -14,7 +14,7 @@ from .camera import border_crop, export_camera, render_size
 from .light import export_light, light_arrays
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
-from .report import ExportError, ExportReport
+from .report import ExportReport
 from .world import export_world
 
 
@@ -146,8 +146,9 @@ def export_scene(depsgraph, native):
     camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
 
     if not parts:
-        raise ExportError("Nothing to render: the view layer has no visible mesh, curve, surface, "
-                          "metaball or text object")
+        # An empty view layer renders the world, as in Cycles (a background-only layer, or an
+        # animation whose objects appear later).
+        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None))
 
     vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
     scene_arrays = dict(

@@ -1,12 +1,13 @@
 """If this fails, a broken scene crashes the render, renders a silent black image, or
-the user is not told clearly what is wrong (no camera, nothing to render, no light,
-NaN coordinates, zero scale, invalid light)."""
+the user is not told clearly what is wrong (no camera, no light,
+NaN coordinates, zero scale, invalid light), or an empty view layer does not render the world."""
 import bpy
 import numpy as np
 import pytest
 
 from adaptive_ppm_addon import engine
-from conftest import build, render_exr, rgba, scenes, set_exr_output
+from measure.cycles import configure_reference_cycles
+from conftest import build, read_exr, render_exr, rgba, scenes, set_exr_output
 
 FAST = dict(passes=2, photons_per_pass=10000, threads=0)
 
@@ -32,10 +33,54 @@ def test_no_camera(empty_file, tmp_path):
     _render_fails(scene, tmp_path, "no camera", by_engine=False)
 
 
-def test_nothing_to_render(empty_file, tmp_path):
-    scene = build(scenes.lit_plane('SUN'), 16, 16, **FAST)
-    bpy.data.objects["plane"].hide_render = True
-    _render_fails(scene, tmp_path, "Nothing to render")
+def _world_only(scene, color):
+    """The scene's world (built with a Background node) set to a constant colour."""
+    background = next(n for n in scene.world.node_tree.nodes if n.type == 'BACKGROUND')
+    background.inputs["Color"].default_value = tuple(color) + (1.0,)
+    background.inputs["Strength"].default_value = 1.0
+    return scene
+
+
+def test_an_empty_view_layer_renders_the_world_as_cycles_does(empty_file, tmp_path):
+    # The whole image sees the background, whose radiance is exact in both engines.
+    scene = _world_only(build(scenes.lit_plane('SUN'), 16, 16, **FAST), (0.2, 0.3, 0.45))
+    for obj in list(bpy.data.objects):
+        if obj.type != 'CAMERA':
+            obj.hide_render = True
+    image = rgba(render_exr(scene, tmp_path / "world.exr"))
+    assert "error" not in engine.last_render_stats
+    configure_reference_cycles(scene, samples=4, seed=1, bounces=4)
+    cycles = rgba(render_exr(scene, tmp_path / "cycles_world.exr"))
+    np.testing.assert_allclose(image, cycles, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(image[..., :3], np.broadcast_to((0.2, 0.3, 0.45), image[..., :3].shape), rtol=1e-5)
+
+
+def test_an_empty_view_layer_in_an_animation_renders_each_frame(empty_file, tmp_path):
+    # The object appears at frame 2: frame 1 is the world alone, not an error that stops the job.
+    scene = _world_only(build(scenes.lit_plane('SUN'), 16, 16, **FAST), (0.1, 0.1, 0.1))
+    plane = bpy.data.objects["plane"]
+    plane.hide_render = True
+    plane.keyframe_insert("hide_render", frame=1)
+    plane.hide_render = False
+    plane.keyframe_insert("hide_render", frame=2)
+    scene.frame_start, scene.frame_end = 1, 2
+    set_exr_output(scene, tmp_path / "frame_####.exr")
+    bpy.ops.render.render(animation=True, scene=scene.name)
+    frames = [rgba(read_exr(tmp_path / f"frame_{n:04d}.exr")) for n in (1, 2)]
+    np.testing.assert_allclose(frames[0][..., :3], 0.1, rtol=1e-5)
+    assert np.abs(frames[1][..., :3] - 0.1).max() > 0.05, "frame 2 shows the lit plane"
+
+
+def test_an_object_with_only_nan_vertices_is_named_and_the_world_renders(empty_file, tmp_path):
+    scene = _world_only(build(scenes.lit_plane('SUN'), 16, 16, **FAST), (0.2, 0.2, 0.2))
+    plane = bpy.data.objects["plane"]
+    coordinates = np.full(3 * len(plane.data.vertices), np.nan, dtype=np.float32)
+    plane.data.vertices.foreach_set("co", coordinates)
+    plane.data.update()
+    image = rgba(render_exr(scene, tmp_path / "all_nan.exr"))
+    assert _warned("'plane'") and _warned("NaN")
+    assert not _warned("othing to render") and "error" not in engine.last_render_stats
+    np.testing.assert_allclose(image[..., :3], 0.2, rtol=1e-5)
 
 
 def test_no_stop_condition(empty_file, tmp_path):
