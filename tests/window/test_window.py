@@ -25,7 +25,7 @@ pytestmark = pytest.mark.skipif(BLENDER is None or XVFB_RUN is None,
 CONSOLE_PROBLEMS = re.compile(r"Traceback \(most recent call last\)|rna_uiItem\w*: property not found|"
                               r"Error: Python|RecursionError")
 TABS = ("render", "render_fixed_alpha", "output", "view_layer", "world", "light_point", "light_spot",
-        "camera", "material", "world_none", "material_none", "render_window")
+        "camera", "material", "world_none", "material_none", "render_no_camera", "render_window")
 
 
 @pytest.fixture(scope="module")

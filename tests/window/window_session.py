@@ -110,10 +110,17 @@ def material_none():
     return "material_none"
 
 
+def without_camera():
+    bpy.context.scene.camera = None
+    show_tab('RENDER')
+    return "render_no_camera"
+
+
 def restore_for_render():
     scene = bpy.context.scene
     scene.adaptive_ppm.alpha_mode = 'ADAPTIVE'
     scene.world = bpy.data.worlds[0]
+    scene.camera = bpy.data.objects["Camera"]
     show_tab('RENDER')
     return "render_adaptive"
 
@@ -141,6 +148,7 @@ STEPS = [
     *tab_steps('MATERIAL', "Cube", "material"),
     without_world_and_material,
     material_none,
+    without_camera,
     restore_for_render,
     maximize_properties,  # back to the layout: F12 opens its own render window
     start_render,
