@@ -130,7 +130,8 @@ class _MaterialReader:
         ior = self.value(node, "IOR", default=1.45)
         # 'Specular IOR Level' (4.0+) and 'Specular' (before) both default to 0.5 and
         # mean "no specular layer" at 0.
-        specular = self.value(node, "Specular IOR Level", "Specular", default=0.5)
+        specular_names = ("Specular IOR Level", "Specular")
+        specular = self.value(node, *specular_names, default=0.5)
         emission_color = np.array(self.color(node, "Emission Color", "Emission", default=(0, 0, 0)))
         emission = tuple(emission_color * self.value(node, "Emission Strength", default=1.0))
 
@@ -157,7 +158,9 @@ class _MaterialReader:
         if transmission > 0.0:
             self.note(f"Principled transmission {transmission:.2f} rendered as diffuse")
         if specular > 0.0:
-            self.note("Principled specular layer ignored (set Specular IOR Level 0 for exact Lambert)")
+            # Named as the running Blender names the socket.
+            specular_name = getattr(find_input(node, *specular_names), "name", specular_names[0])
+            self.note(f"Principled specular layer ignored (set {specular_name} 0 for exact Lambert)")
         return EngineMaterial('DIFFUSE', base, emission=emission)
 
     def _add_shader(self, node):
