@@ -20,6 +20,7 @@ from . import native_module  # noqa: E402
 native_module.add_fallback_paths()
 
 from . import engine, properties, ui  # noqa: E402
+from .export import report  # noqa: E402
 
 _classes = properties.classes + engine.classes + ui.classes
 
@@ -29,9 +30,11 @@ def register():
         bpy.utils.register_class(cls)
     properties.add_pointers()
     ui.add_builtin_panels()
+    report.register()
 
 
 def unregister():
+    report.unregister()
     ui.remove_builtin_panels()
     properties.remove_pointers()
     for cls in reversed(_classes):
