@@ -66,6 +66,19 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
                     "whichever comes first stops the render",
         default=0.0, min=0.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
     )
+    # -- Viewport (Rendered shading) -------------------------------------------
+    viewport_passes: IntProperty(
+        name="Viewport Passes",
+        description="Passes the Rendered viewport refines its image for, after each change "
+                    "(0 = until the view or the scene changes)",
+        default=1024, min=0, soft_max=100000,
+    )
+    viewport_photons_per_pass: IntProperty(
+        name="Viewport Photons",
+        description="Photons per pass in the Rendered viewport. Fewer: the first image comes sooner "
+                    "and refreshes more often; more: less noise per refresh",
+        default=20000, min=1, soft_max=1000000,
+    )
     # -- Radius ---------------------------------------------------------------
     initial_radius_mode: EnumProperty(
         name="Initial Radius",
@@ -132,6 +145,17 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         ),
         default=0.0, min=0.0, soft_max=60.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
     )
+
+
+def _tag_scene(settings, context):
+    """Tag the scene as changed: a Rendered viewport then restarts with the new value. (A value
+    set from a script tags nothing by itself, so the viewport would not notice it.)"""
+    settings.id_data.update_tag()
+
+
+# Every scene setting tags the scene when it changes (one update function for all of them).
+for _setting in AdaptivePPMSceneSettings.__annotations__.values():
+    _setting.keywords.setdefault("update", _tag_scene)
 
 
 class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):

@@ -59,6 +59,20 @@ class RENDER_PT_adaptive_ppm_radius(_EnginePanel, bpy.types.Panel):
             layout.prop(settings, "initial_radius_pixels")
 
 
+class RENDER_PT_adaptive_ppm_viewport(_EnginePanel, bpy.types.Panel):
+    """The Rendered viewport's own budget, as Cycles' Viewport sub-panel."""
+    bl_label = "Viewport"
+    bl_context = "render"
+    bl_parent_id = "RENDER_PT_adaptive_ppm_sampling"
+
+    def draw(self, context):
+        layout = self.split_layout()
+        settings = context.scene.adaptive_ppm
+        column = layout.column(align=True)
+        column.prop(settings, "viewport_passes", text="Passes")
+        column.prop(settings, "viewport_photons_per_pass", text="Photons per Pass")
+
+
 class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
     bl_label = "Advanced"
     bl_context = "render"
@@ -176,6 +190,7 @@ class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):
 classes = (
     RENDER_PT_adaptive_ppm_sampling,
     RENDER_PT_adaptive_ppm_radius,
+    RENDER_PT_adaptive_ppm_viewport,
     RENDER_PT_adaptive_ppm_advanced,
     RENDER_PT_adaptive_ppm_film,
     VIEWLAYER_PT_adaptive_ppm_passes,

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import border_crop, export_camera, render_size
+from .geometry_cache import GeometryCache
 from .light import export_light, light_arrays
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
@@ -88,13 +89,18 @@ def _flat_corner_normals(positions, triangles):
     return np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
 
 
-def export_scene(depsgraph, native):
-    """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module."""
+def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
+    """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module.
+
+    The viewport passes its own view as `camera_arrays` (native.Camera keywords) instead of
+    the scene camera, and a GeometryCache it keeps between exports, so that only meshes whose
+    geometry changed are read again."""
     start = time.perf_counter()
     scene = depsgraph.scene
     report = ExportReport()
     materials = _MaterialTable(report)
-    geometry_cache = {}
+    geometry = geometry_cache if geometry_cache is not None else GeometryCache()
+    geometry.begin_export()
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals)
     lights = []
     object_count = 0
@@ -123,13 +129,10 @@ def export_scene(depsgraph, native):
             report.warn(f"Object '{obj.name}' has a zero scale; skipped")
             continue
         key = _geometry_key(obj)
-        if key not in geometry_cache:
-            arrays = _read_object_mesh(obj)
-            geometry_cache[key] = arrays
-            if arrays is not None and arrays.non_finite_vertices:
-                report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
-                            "NaN or infinite coordinates; their faces were left out")
-        arrays = geometry_cache[key]
+        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj))
+        if arrays is not None and arrays.non_finite_vertices:
+            report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
+                        "NaN or infinite coordinates; their faces were left out")
         if arrays is None or len(arrays.triangles) == 0:
             continue
         slots = [slot.material for slot in obj.material_slots] or [None]
@@ -139,11 +142,13 @@ def export_scene(depsgraph, native):
         parts.append((positions, triangles, triangle_material, normals))
         object_count += 1
 
-    camera_object = scene.camera
-    if camera_object is not None:
-        camera_object = camera_object.evaluated_get(depsgraph)
-    width, height = render_size(scene.render)
-    camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
+    geometry.end_export()
+    if camera_arrays is None:
+        camera_object = scene.camera
+        if camera_object is not None:
+            camera_object = camera_object.evaluated_get(depsgraph)
+        width, height = render_size(scene.render)
+        camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
 
     if not parts:
         # An empty view layer renders the world, as in Cycles (a background-only layer, or an

@@ -141,6 +141,10 @@ def check_panels():
                    f"Advanced shows {shown}, wanted {wanted}")
     settings.alpha_mode, settings.initial_radius_mode = 'ADAPTIVE', 'AUTO'
 
+    polled, layout = draw(panels["RENDER_PT_adaptive_ppm_viewport"])
+    wanted = {"viewport_passes", "viewport_photons_per_pass"}
+    expect("Viewport", polled and wanted <= set(layout.shown(settings)), "Viewport settings missing")
+
     polled, layout = draw(panels["RENDER_PT_adaptive_ppm_film"])
     expect("Film", polled and "film_transparent" in layout.shown(scene.render), "Film lacks Transparent")
     polled, layout = draw(panels["VIEWLAYER_PT_adaptive_ppm_passes"], view_layer=bpy.context.view_layer)

@@ -9,7 +9,8 @@ from conftest import ENGINE_ID, engine_registered
 # Settings the engine has too must default to the engine's own defaults; the rest are the add-on's.
 SHARED_WITH_ENGINE = ("beta", "alpha_mode", "alpha", "alpha_min", "alpha_max", "photons_per_pass", "max_bounces",
                       "kernel", "gradient_scale", "seed", "threads", "initial_radius_pixels")
-ADDON_DEFAULTS = {"passes": 64, "time_limit": 0.0, "initial_radius_mode": 'AUTO', "refresh_interval": 0.0}
+ADDON_DEFAULTS = {"passes": 64, "time_limit": 0.0, "initial_radius_mode": 'AUTO', "refresh_interval": 0.0,
+                  "viewport_passes": 1024, "viewport_photons_per_pass": 20000}
 BUILTIN_PANELS = ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_frame_range", "RENDER_PT_color_management",
                   "DATA_PT_lens", "DATA_PT_camera_dof", "DATA_PT_context_light", "WORLD_PT_context_world",
                   "EEVEE_WORLD_PT_surface", "EEVEE_MATERIAL_PT_context_material", "EEVEE_MATERIAL_PT_surface")

@@ -1,0 +1,228 @@
+"""The Rendered viewport: progressive photon mapping of what a 3D viewport shows.
+
+One ViewportSession per engine instance (Blender makes one engine per viewport in Rendered
+shading and frees it when the viewport leaves that mode):
+  view_update -> export the changed scene (meshes come from the session's GeometryCache
+                 unless their geometry changed) and restart the passes;
+  view_draw   -> if the view (matrices, region size) changed, restart with the new camera on
+                 the same native scene; draw the latest image.
+The passes run in a ViewportWorker thread (run_pass releases the GIL), which asks for a
+redraw after each pass. Every restart starts the accumulation anew.
+"""
+import threading
+import weakref
+
+import numpy as np
+
+from .export import ExportError, export_scene
+from .export.geometry_cache import GeometryCache
+from .export.view_camera import view_camera_keywords
+from .native_module import NativeModuleMissing, import_native
+
+
+class ViewportWorker:
+    """Runs the passes of one native Renderer in a thread and keeps the latest image."""
+
+    def __init__(self, renderer, passes, on_image):
+        self.renderer = renderer
+        self._passes = passes          # 0 = until stopped
+        self._on_image = on_image
+        self._lock = threading.Lock()
+        self._image = None             # float32 (height, width, 4), rows bottom-up
+        self._image_passes = 0
+        self._stopping = False
+        self.error = None
+        self._thread = threading.Thread(target=self._run, name="adaptive-ppm-viewport", daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        renderer = self.renderer
+        try:
+            while not self._stopping and (self._passes == 0 or renderer.passes < self._passes):
+                if not renderer.run_pass():
+                    break  # cancelled by stop()
+                image = np.empty((renderer.height, renderer.width, 4), dtype=np.float32)
+                renderer.image(image, bottom_up=True)
+                with self._lock:
+                    self._image, self._image_passes = image, renderer.passes
+                self._on_image()
+        except Exception as error:  # shown by the session; the viewport must not die
+            self.error = error
+
+    def latest(self):
+        """(image or None, passes in it)."""
+        with self._lock:
+            return self._image, self._image_passes
+
+    @property
+    def running(self):
+        return self._thread.is_alive()
+
+    def stop(self):
+        """Stop the pass in flight at once and wait for the thread."""
+        self._stopping = True
+        self.renderer.cancel()
+        self._thread.join()
+
+
+class ViewportSession:
+    """The viewport state of one engine: exported scene, view, worker. Holds no reference to
+    the engine (so that Blender's freeing the engine runs its __del__, which calls stop());
+    `request_redraw` is called from the worker thread after each pass."""
+
+    def __init__(self, request_redraw):
+        self._request_redraw = request_redraw
+        self._redraw_lock = threading.Lock()
+        self.geometry = GeometryCache()
+        self.native = None
+        self.native_scene = None
+        self.exported = None
+        self.settings = None           # native.Settings of the viewport
+        self.passes = 0                # viewport pass limit
+        self.view = None               # (width, height, view matrix, window matrix) as tuples
+        self.camera_keywords = None
+        self.worker = None
+        self.error = None              # message shown in the viewport instead of an image
+        self.restarts = 0              # accumulations started (for tests and the bench)
+        self.stopped = False
+
+    # -- called by the engine ------------------------------------------------------
+    def update(self, depsgraph, view):
+        """view_update: re-export what the depsgraph says changed and restart. `view` is
+        region_view(...) of the viewport's region."""
+        if self.stopped:
+            return
+        updates = list(depsgraph.updates)
+        if self.native_scene is not None and not updates:
+            return
+        self.geometry.forget_objects(
+            u.id.name for u in updates if u.is_updated_geometry and type(u.id).__name__ == "Object")
+        self._set_view(view)
+        scene = depsgraph.scene
+        settings = scene.adaptive_ppm
+        self._stop_worker()  # before its scene is replaced
+        try:
+            self.native = import_native()
+            self.exported = export_scene(depsgraph, self.native, camera_arrays=self.camera_keywords,
+                                         geometry_cache=self.geometry)
+            self.native_scene = self.native.Scene(**self.exported.scene_arrays)
+            from .engine import native_settings  # the final render's settings, with the viewport's photons
+            self.settings = native_settings(self.native, settings, scene.render.film_transparent)
+            self.settings.photons_per_pass = settings.viewport_photons_per_pass
+            self.passes = settings.viewport_passes
+            self.error = None
+        except (ExportError, NativeModuleMissing, ValueError) as error:
+            self._stop_worker()
+            self.native_scene = None
+            self.error = str(error)
+            return
+        self._restart()
+
+    def draw_image(self, view):
+        """view_draw, before drawing: restart if the view changed; the image to draw (or None)
+        and the passes in it."""
+        if self.stopped:
+            return None, 0
+        if self._set_view(view) and self.native_scene is not None:
+            self._restart()
+        if self.worker is None:
+            return None, 0
+        if self.worker.error is not None and self.error is None:
+            self.error = f"Adaptive PPM: {self.worker.error}"
+        return self.worker.latest()
+
+    def stop(self):
+        """Stop the worker and drop the native state (leaving Rendered mode, a new file)."""
+        with self._redraw_lock:
+            self.stopped = True
+            self._request_redraw = None
+        self._stop_worker()
+        self.native_scene = None
+        self.exported = None
+
+    # -- inside --------------------------------------------------------------------
+    def _set_view(self, view):
+        """Take the region's view; True if it differs from the current one."""
+        if view == self.view:
+            return False
+        self.view = view
+        self.camera_keywords = view_camera_keywords(view[0], view[1], view[2], view[3])
+        return True
+
+    def _restart(self):
+        self._stop_worker()
+        try:
+            renderer = self.native.Renderer(self.native_scene, self.native.Camera(**self.camera_keywords),
+                                            self.settings)
+        except ValueError as error:
+            self.error = f"Adaptive PPM cannot render this view: {error}"
+            return
+        self.restarts += 1
+        self.worker = ViewportWorker(renderer, self.passes, self._image_ready)
+
+    def _stop_worker(self):
+        if self.worker is not None:
+            self.worker.stop()
+            self.worker = None
+
+    def _image_ready(self):
+        with self._redraw_lock:
+            if self._request_redraw is not None:
+                self._request_redraw()
+
+
+def region_view(width, height, view_matrix, window_matrix):
+    """What a viewport shows, as plain values: (width, height, view matrix, window matrix)."""
+    return (int(width), int(height), tuple(map(tuple, view_matrix)), tuple(map(tuple, window_matrix)))
+
+
+def engine_redraw(engine):
+    """A request_redraw for ViewportSession that does not keep the engine alive."""
+    reference = weakref.ref(engine)
+
+    def request():
+        engine_now = reference()
+        if engine_now is not None:
+            engine_now.tag_redraw()
+    return request
+
+
+class ViewportRendering:
+    """view_update and view_draw of the RenderEngine (mixed into its class, like RenderLoop)."""
+
+    def _viewport_session(self):
+        session = getattr(self, "viewport_session", None)
+        if session is None:
+            session = self.viewport_session = ViewportSession(engine_redraw(self))
+        return session
+
+    def view_update(self, context, depsgraph):
+        self._viewport_session().update(depsgraph, _context_view(context))
+
+    def view_draw(self, context, depsgraph):
+        from .viewport_draw import ImageDrawer  # the gpu module: only where there is a window
+        session = self._viewport_session()
+        drawer = getattr(self, "viewport_drawer", None)
+        if drawer is None:
+            drawer = self.viewport_drawer = ImageDrawer()
+        image, passes = session.draw_image(_context_view(context))
+        if session.error:
+            self.update_stats("", session.error)
+        elif image is not None:
+            limit = f"/{session.passes}" if session.passes else ""
+            self.update_stats("", f"Adaptive PPM | Pass {passes}{limit}")
+        if image is not None:
+            drawer.draw(self, depsgraph.scene, image)
+
+    def __del__(self):
+        session = getattr(self, "viewport_session", None)
+        if session is not None:
+            session.stop()
+        parent = getattr(super(), "__del__", None)
+        if parent is not None:
+            parent()
+
+
+def _context_view(context):
+    region, region_data = context.region, context.region_data
+    return region_view(region.width, region.height, region_data.view_matrix, region_data.window_matrix)

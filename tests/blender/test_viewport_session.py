@@ -1,0 +1,183 @@
+"""If this fails, the Rendered viewport keeps showing an old image after the scene or the view
+changed, re-reads meshes whose geometry did not change, or leaves worker threads or memory
+behind when it stops. The session is driven as Blender drives view_update: from inside a
+depsgraph update, with the real depsgraph; the view is the scene camera's (the window test
+in tests/window drives a real viewport)."""
+import threading
+import time
+
+import bpy
+import numpy as np
+import pytest
+
+from adaptive_ppm_addon.viewport import ViewportSession, region_view
+from conftest import build, scenes
+
+WAIT_SECONDS = 120  # a safety net for a hung worker, not a speed requirement
+
+
+def _camera_view(scene, width, height):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    camera = scene.camera
+    projection = camera.evaluated_get(depsgraph).calc_matrix_camera(depsgraph, x=width, y=height)
+    return region_view(width, height, camera.matrix_world.inverted(), projection)
+
+
+def _worker_threads():
+    return [t for t in threading.enumerate() if t.name == "adaptive-ppm-viewport"]
+
+
+class Viewport:
+    """A ViewportSession fed by depsgraph updates, as Blender feeds an engine's view_update."""
+
+    def __init__(self, scene, width=64, height=48):
+        self.scene = scene
+        self.redraws = 0
+        self.session = ViewportSession(request_redraw=self._redraw)
+        self.view = _camera_view(scene, width, height)
+        bpy.app.handlers.depsgraph_update_post.append(self._on_update)
+        self.session.update(bpy.context.evaluated_depsgraph_get(), self.view)
+
+    def _redraw(self):
+        self.redraws += 1
+
+    def _on_update(self, scene, depsgraph):
+        self.session.update(depsgraph, self.view)
+
+    def change(self, edit):
+        edit()
+        bpy.context.evaluated_depsgraph_get()  # evaluates: Blender calls view_update from here
+
+    def image(self, passes=1):
+        """The latest image once it has `passes` passes (draw_image, as view_draw asks)."""
+        deadline = time.monotonic() + WAIT_SECONDS
+        while True:
+            image, done = self.session.draw_image(self.view)
+            if image is not None and done >= passes:
+                return image
+            assert self.session.error is None, self.session.error
+            assert time.monotonic() < deadline, "no viewport image"
+            time.sleep(0.01)
+
+    def close(self):
+        bpy.app.handlers.depsgraph_update_post.remove(self._on_update)
+        self.session.stop()
+
+
+@pytest.fixture
+def viewport(empty_file):
+    scene = build(scenes.cornell_box(glass_sphere=False), 8, 8, viewport_photons_per_pass=5000,
+                  viewport_passes=0, threads=0)
+    opened = Viewport(scene)
+    yield opened
+    opened.close()
+
+
+def test_the_viewport_renders_its_view_and_refines_it(viewport):
+    first = viewport.image(passes=1)
+    assert first.shape == (48, 64, 4) and (first[..., :3].sum(axis=-1) > 0).mean() > 0.8
+    later = viewport.image(passes=4)
+    assert not np.array_equal(first, later), "later passes refine the image"
+    assert viewport.redraws >= 4, "the worker asks for a redraw after each pass"
+
+
+def _move_block():
+    bpy.data.objects["block"].location.x -= 0.3
+
+
+def _tint_a_material():
+    material = bpy.data.objects["block"].active_material
+    bsdf = next(n for n in material.node_tree.nodes if n.type == 'BSDF_DIFFUSE' or n.type == 'BSDF_PRINCIPLED')
+    bsdf.inputs["Color" if bsdf.type == 'BSDF_DIFFUSE' else "Base Color"].default_value = (0.1, 0.9, 0.1, 1.0)
+
+
+def _dim_the_light():
+    for obj in bpy.data.objects:
+        if obj.type == 'LIGHT':
+            obj.data.energy *= 0.5
+        elif obj.active_material is not None and "light" in obj.name:
+            for node in obj.active_material.node_tree.nodes:
+                if node.type == 'EMISSION':
+                    node.inputs["Strength"].default_value *= 0.5
+
+
+def _tint_the_world():
+    background = next(n for n in bpy.context.scene.world.node_tree.nodes if n.type == 'BACKGROUND')
+    background.inputs["Color"].default_value = (0.3, 0.1, 0.1, 1.0)
+
+
+def _change_beta():
+    bpy.context.scene.adaptive_ppm.beta = 2.5
+
+
+@pytest.mark.parametrize("edit", [_move_block, _tint_a_material, _dim_the_light, _tint_the_world, _change_beta])
+def test_a_change_restarts_the_accumulation_without_reading_meshes_again(viewport, edit):
+    before = viewport.image(passes=3)
+    restarts, reads = viewport.session.restarts, viewport.session.geometry.reads
+    viewport.change(edit)
+    assert viewport.session.restarts > restarts, "the accumulation restarts"
+    assert viewport.session.geometry.reads == reads, "no mesh is read again for this change"
+    after = viewport.image(passes=1)
+    assert not np.array_equal(before, after)
+
+
+def test_a_geometry_edit_reads_that_mesh_again(viewport):
+    viewport.image(passes=1)
+    reads = viewport.session.geometry.reads
+    restarts = viewport.session.restarts
+
+    def squash_block():
+        mesh = bpy.data.objects["block"].data
+        coordinates = np.empty(3 * len(mesh.vertices), np.float32)
+        mesh.vertices.foreach_get("co", coordinates)
+        mesh.vertices.foreach_set("co", coordinates * np.float32(0.5))
+        mesh.update()
+    viewport.change(squash_block)
+    assert viewport.session.restarts > restarts
+    assert viewport.session.geometry.reads == reads + 1, "exactly the edited mesh is read again"
+
+
+def test_a_view_change_restarts_on_the_same_exported_scene(viewport):
+    viewport.image(passes=2)
+    exported, restarts = viewport.session.exported, viewport.session.restarts
+    width, height, view_matrix, window_matrix = viewport.view
+    moved = np.array(view_matrix)
+    moved[2, 3] -= 0.2  # the user dollies the view; the scene is untouched
+    viewport.view = region_view(width, height, moved, window_matrix)
+    image = viewport.image(passes=1)
+    assert viewport.session.restarts == restarts + 1
+    assert viewport.session.exported is exported, "a view change exports nothing"
+    assert image.shape == (48, 64, 4)
+
+
+def test_twenty_start_stop_cycles_leave_no_thread_and_no_memory(empty_file):
+    scene = build(scenes.cornell_box(glass_sphere=False), 8, 8, viewport_photons_per_pass=2000,
+                  viewport_passes=0, threads=0)
+
+    def cycle():
+        opened = Viewport(scene, width=320, height=240)  # about 17 MB of renderer state each
+        opened.image(passes=1)
+        opened.close()
+        assert not _worker_threads(), "stop() ends the worker"
+
+    def resident_bytes():
+        with open("/proc/self/statm") as statm:
+            return int(statm.read().split()[1]) * 4096
+
+    for _ in range(3):  # allocator warm-up
+        cycle()
+    start = resident_bytes()
+    for _ in range(20):
+        cycle()
+    grown = resident_bytes() - start
+    assert grown < 40 * 2**20, f"resident memory grew by {grown / 2**20:.0f} MiB over 20 cycles"
+
+
+def test_stop_ends_a_running_pass_and_later_updates_do_nothing(viewport):
+    viewport.image(passes=1)
+    assert _worker_threads()
+    viewport.session.stop()
+    assert not _worker_threads()
+    viewport.change(_move_block)
+    assert viewport.session.worker is None and not _worker_threads()
+    assert viewport.session.draw_image(viewport.view) == (None, 0)
