@@ -20,37 +20,64 @@ from .export.view_camera import view_camera_keywords
 from .native_module import NativeModuleMissing, import_native
 
 
-class ViewportWorker:
-    """Runs the passes of one native Renderer in a thread and keeps the latest image."""
+# The sessions of the viewports in Rendered shading now, for scripts and tests (an engine
+# instance itself cannot be reached from Python).
+live_sessions = weakref.WeakSet()
 
-    def __init__(self, renderer, passes, on_image):
-        self.renderer = renderer
-        self._passes = passes          # 0 = until stopped
+
+# The first image after a change comes from one pass at 1/START_DIVISOR of the region's
+# width and height (1/16 of the pixels, drawn scaled up), as Cycles' start resolution; then
+# the passes go on at full resolution.
+START_DIVISOR = 4
+
+
+class ViewportWorker:
+    """Runs the passes of the view in a thread and keeps the latest image: one coarse pass,
+    then passes at full resolution."""
+
+    def __init__(self, make_renderer, passes, on_image):
+        self._make_renderer = make_renderer  # divisor -> native Renderer (in this thread)
+        self._passes = passes                # 0 = until stopped
         self._on_image = on_image
         self._lock = threading.Lock()
-        self._image = None             # float32 (height, width, 4), rows bottom-up
-        self._image_passes = 0
+        self._renderer = None                # the one running now
+        self._image = None                   # float32 (height, width, 4), rows bottom-up
+        self._image_passes = 0               # passes at full resolution in the image (0 = coarse)
         self._stopping = False
         self.error = None
         self._thread = threading.Thread(target=self._run, name="adaptive-ppm-viewport", daemon=True)
         self._thread.start()
 
+    def _stage(self, divisor):
+        with self._lock:
+            if self._stopping:
+                return None
+            self._renderer = self._make_renderer(divisor)
+            return self._renderer
+
+    def _publish(self, renderer, passes):
+        image = np.empty((renderer.height, renderer.width, 4), dtype=np.float32)
+        renderer.image(image, bottom_up=True)
+        with self._lock:
+            self._image, self._image_passes = image, passes
+        self._on_image()
+
     def _run(self):
-        renderer = self.renderer
         try:
-            while not self._stopping and (self._passes == 0 or renderer.passes < self._passes):
+            coarse = self._stage(START_DIVISOR)
+            if coarse is not None and coarse.run_pass():
+                self._publish(coarse, 0)
+            renderer = self._stage(1)
+            while renderer is not None and not self._stopping and (
+                    self._passes == 0 or renderer.passes < self._passes):
                 if not renderer.run_pass():
                     break  # cancelled by stop()
-                image = np.empty((renderer.height, renderer.width, 4), dtype=np.float32)
-                renderer.image(image, bottom_up=True)
-                with self._lock:
-                    self._image, self._image_passes = image, renderer.passes
-                self._on_image()
+                self._publish(renderer, renderer.passes)
         except Exception as error:  # shown by the session; the viewport must not die
             self.error = error
 
     def latest(self):
-        """(image or None, passes in it)."""
+        """(image or None, passes at full resolution in it)."""
         with self._lock:
             return self._image, self._image_passes
 
@@ -60,8 +87,10 @@ class ViewportWorker:
 
     def stop(self):
         """Stop the pass in flight at once and wait for the thread."""
-        self._stopping = True
-        self.renderer.cancel()
+        with self._lock:
+            self._stopping = True
+            if self._renderer is not None:
+                self._renderer.cancel()
         self._thread.join()
 
 
@@ -85,6 +114,7 @@ class ViewportSession:
         self.error = None              # message shown in the viewport instead of an image
         self.restarts = 0              # accumulations started (for tests and the bench)
         self.stopped = False
+        live_sessions.add(self)
 
     # -- called by the engine ------------------------------------------------------
     def update(self, depsgraph, view):
@@ -139,6 +169,7 @@ class ViewportSession:
         self._stop_worker()
         self.native_scene = None
         self.exported = None
+        live_sessions.discard(self)
 
     # -- inside --------------------------------------------------------------------
     def _set_view(self, view):
@@ -151,14 +182,21 @@ class ViewportSession:
 
     def _restart(self):
         self._stop_worker()
+        native, scene, settings, keywords = self.native, self.native_scene, self.settings, self.camera_keywords
         try:
-            renderer = self.native.Renderer(self.native_scene, self.native.Camera(**self.camera_keywords),
-                                            self.settings)
+            camera = native.Camera(**keywords)  # checked here: a bad view is said at once
         except ValueError as error:
             self.error = f"Adaptive PPM cannot render this view: {error}"
             return
+
+        def make_renderer(divisor):
+            if divisor == 1:
+                return native.Renderer(scene, camera, settings)
+            width, height = keywords["resolution"]
+            coarse = dict(keywords, resolution=(max(1, width // divisor), max(1, height // divisor)))
+            return native.Renderer(scene, native.Camera(**coarse), settings)
         self.restarts += 1
-        self.worker = ViewportWorker(renderer, self.passes, self._image_ready)
+        self.worker = ViewportWorker(make_renderer, self.passes, self._image_ready)
 
     def _stop_worker(self):
         if self.worker is not None:
@@ -212,7 +250,7 @@ class ViewportRendering:
             limit = f"/{session.passes}" if session.passes else ""
             self.update_stats("", f"Adaptive PPM | Pass {passes}{limit}")
         if image is not None:
-            drawer.draw(self, depsgraph.scene, image)
+            drawer.draw(self, depsgraph.scene, image, context.region.width, context.region.height)
 
     def __del__(self):
         session = getattr(self, "viewport_session", None)

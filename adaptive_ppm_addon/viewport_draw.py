@@ -14,15 +14,16 @@ class ImageDrawer:
         self._texture = None
         self._image = None
 
-    def draw(self, engine, scene, image):
-        """Draw `image` ((height, width, 4) float32, rows bottom-up) from the region's corner."""
+    def draw(self, engine, scene, image, width, height):
+        """Draw `image` ((rows, columns, 4) float32, rows bottom-up) over width x height pixels
+        of the region (a coarse first image is scaled up)."""
         if image is not self._image:
-            height, width = image.shape[:2]
-            buffer = gpu.types.Buffer('FLOAT', width * height * 4, image.reshape(-1))
-            self._texture = gpu.types.GPUTexture((width, height), format='RGBA16F', data=buffer)
+            rows, columns = image.shape[:2]
+            buffer = gpu.types.Buffer('FLOAT', rows * columns * 4, image.reshape(-1))
+            self._texture = gpu.types.GPUTexture((columns, rows), format='RGBA16F', data=buffer)
             self._image = image
         gpu.state.blend_set('ALPHA_PREMULT')
         engine.bind_display_space_shader(scene)
-        draw_texture_2d(self._texture, (0, 0), self._texture.width, self._texture.height)
+        draw_texture_2d(self._texture, (0, 0), width, height)
         engine.unbind_display_space_shader()
         gpu.state.blend_set('NONE')

@@ -181,3 +181,22 @@ def test_stop_ends_a_running_pass_and_later_updates_do_nothing(viewport):
     viewport.change(_move_block)
     assert viewport.session.worker is None and not _worker_threads()
     assert viewport.session.draw_image(viewport.view) == (None, 0)
+
+
+def test_the_first_image_is_a_coarse_pass_then_full_resolution_follows(viewport):
+    from adaptive_ppm_addon.viewport import START_DIVISOR, ViewportWorker
+    import adaptive_ppm_native as native
+    session = viewport.session
+    made, images = [], []
+
+    def make_renderer(divisor):
+        width, height = 64 // divisor, 48 // divisor
+        keywords = dict(session.camera_keywords, resolution=(width, height))
+        made.append(divisor)
+        return native.Renderer(session.native_scene, native.Camera(**keywords), session.settings)
+
+    worker = ViewportWorker(make_renderer, 3, lambda: images.append(worker.latest()))
+    worker._thread.join(WAIT_SECONDS)
+    assert made == [START_DIVISOR, 1]
+    shapes = [(image.shape, passes) for image, passes in images]
+    assert shapes == [((12, 16, 4), 0), ((48, 64, 4), 1), ((48, 64, 4), 2), ((48, 64, 4), 3)]

@@ -18,7 +18,7 @@ CHECKOUT, OUTPUT = Path(arguments[0]), Path(arguments[1])
 STEP_PAUSE = 0.4  # seconds between steps: Blender redraws the window in between
 RENDER_TIMEOUT = 60.0
 
-session = {"steps": [], "screenshots": [], "errors": []}
+session = {"steps": [], "screenshots": [], "errors": [], "viewport": {}}
 
 
 def properties_area():
@@ -125,6 +125,53 @@ def restore_for_render():
     return "render_adaptive"
 
 
+def view3d_area():
+    return next(area for area in bpy.context.window.screen.areas if area.type == 'VIEW_3D')
+
+
+def viewport_state(label):
+    """What the Rendered viewport is doing now (its sessions, worker threads), and where it is."""
+    import threading
+    from adaptive_ppm_addon import viewport
+    area = view3d_area()
+    sessions = list(viewport.live_sessions)
+    session["viewport"][label] = dict(
+        area=(area.x, area.y, area.width, area.height),
+        window_height=bpy.context.window.height,
+        sessions=len(sessions),
+        restarts=[s.restarts for s in sessions],
+        passes=[s.worker.latest()[1] if s.worker else 0 for s in sessions],
+        errors=[s.error for s in sessions if s.error],
+        workers=sum(t.name == "adaptive-ppm-viewport" for t in threading.enumerate()),
+    )
+
+
+def viewport_step(label, action):
+    def step():
+        action()
+        return label
+    return step
+
+
+def set_shading(kind):
+    view3d_area().spaces.active.shading.type = kind
+
+
+def record(label):
+    def step():
+        viewport_state(label)
+        return None
+    return step
+
+
+def move_cube():
+    bpy.data.objects["Cube"].location.x += 1.5
+
+
+def change_beta():
+    bpy.context.scene.adaptive_ppm.beta = 3.0
+
+
 def start_render():
     bpy.ops.render.render('INVOKE_DEFAULT')  # F12: the render window, the engine in a job
     session["render_started"] = True
@@ -150,8 +197,19 @@ STEPS = [
     material_none,
     without_camera,
     restore_for_render,
-    maximize_properties,  # back to the layout: F12 opens its own render window
-    start_render,
+    maximize_properties,  # back to the layout
+    viewport_step("viewport_solid", lambda: set_shading('SOLID')),
+    viewport_step("viewport_rendered", lambda: set_shading('RENDERED')),
+    record("rendered"),
+    *[record("rendered_later")] * 1,
+    lambda: "viewport_rendered_later",
+    viewport_step("viewport_moved", move_cube),
+    record("moved"),
+    viewport_step("viewport_beta", change_beta),
+    record("beta"),
+    viewport_step("viewport_left", lambda: set_shading('SOLID')),
+    record("left"),
+    start_render,  # F12 opens its own render window
 ]
 
 
