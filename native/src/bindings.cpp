@@ -313,6 +313,7 @@ NB_MODULE(_core, m) {
         .def("run_pass", &Renderer::run_pass, nb::call_guard<nb::gil_scoped_release>())
         .def("cancel", &Renderer::cancel)
         .def("resume", &Renderer::resume)
+        .def("finish_pass", &Renderer::finish_pass)
         .def_prop_ro("width", &Renderer::width)
         .def_prop_ro("height", &Renderer::height)
         .def_prop_ro("passes", &Renderer::passes)

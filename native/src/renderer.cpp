@@ -53,6 +53,7 @@ bool Renderer::run_pass() {
     if (cancelled_.load()) return false;
     StageTimes times;
     bool completed = true;
+    uint64_t photons_traced = 0;
     arena_->execute([&] {
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
@@ -71,7 +72,7 @@ bool Renderer::run_pass() {
         }
         // 2-4. Photons, grid and gather, batch by batch.
         std::fill(gathers_.begin(), gathers_.end(), PassGather{});
-        completed = trace_photon_batches(times);
+        completed = trace_photon_batches(times, photons_traced);
         if (!completed) return;
         // 5. Statistics and radii.
         start = Clock::now();
@@ -81,16 +82,19 @@ bool Renderer::run_pass() {
         stats_.pixels_updated = summary.updated_pixels;
         stats_.passes += 1;
         completed_passes_.store(stats_.passes);
-        stats_.photons_emitted += static_cast<uint64_t>(settings_.photons_per_pass);
+        stats_.photons_emitted += photons_traced;
         times.update = seconds_since(start);
     });
+    finish_requested_.store(false);
     if (!completed) return false;
     stats_.seconds += times;
     stats_.last_pass_seconds = times;
     return true;
 }
 
-bool Renderer::trace_photon_batches(StageTimes& times) {
+bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced) {
+    const uint64_t photons_per_pass = static_cast<uint64_t>(settings_.photons_per_pass);
+    photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
     // Grid cells about the typical gather diameter, but at least 1/16 of the
     // largest radius so that no query visits more than 33^3 cells.
     std::vector<double> radii;
@@ -105,7 +109,6 @@ bool Renderer::trace_photon_batches(StageTimes& times) {
     double median_radius = std::sqrt(percentile(radii, 0.5));
     float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
 
-    const uint64_t photons_per_pass = static_cast<uint64_t>(settings_.photons_per_pass);
     const uint64_t pass_first = stats_.passes * photons_per_pass;
     stats_.photons_deposited = 0;
     for (uint64_t batch_first = 0; batch_first < photons_per_pass; batch_first += kPhotonBatch) {
@@ -165,6 +168,10 @@ bool Renderer::trace_photon_batches(StageTimes& times) {
         });
         times.gather += seconds_since(start);
         if (cancelled_.load()) return false;
+        if (finish_requested_.load() && batch_first + batch_count < photons_per_pass) {
+            photons_traced = batch_first + batch_count;
+            break;
+        }
     }
     return true;
 }

@@ -54,6 +54,11 @@ public:
     // once, until resume().
     void cancel() { cancelled_.store(true); }
     void resume() { cancelled_.store(false); }
+    // Thread-safe: the running pass (or, if none runs, the next one) ends at
+    // its next photon-batch boundary, after at least one batch, and is kept;
+    // photons_emitted counts only the photons it traced, so the image stays
+    // unbiased. The request is cleared when that pass ends.
+    void finish_pass() { finish_requested_.store(true); }
 
     int width() const { return camera_.width(); }
     int height() const { return camera_.height(); }
@@ -69,7 +74,7 @@ public:
     void write_map(PixelMap map, float* out, bool bottom_up) const;
 
 private:
-    bool trace_photon_batches(StageTimes& times);
+    bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);
     size_t output_row(size_t row, bool bottom_up) const {
         return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
     }
@@ -81,6 +86,7 @@ private:
     AlphaRule alpha_rule_;
     std::unique_ptr<tbb::task_arena> arena_;
     std::atomic<bool> cancelled_{false};
+    std::atomic<bool> finish_requested_{false};
     std::atomic<uint64_t> completed_passes_{0};  // stats_.passes, readable from any thread
 
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window

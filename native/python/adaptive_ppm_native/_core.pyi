@@ -124,8 +124,8 @@ class Settings:
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
 
-    run_pass() may run in a worker thread; while it runs, only cancel(), resume() and the
-    passes property may be used from other threads (image(), the maps and stats() read the
+    run_pass() may run in a worker thread; while it runs, only cancel(), resume(), finish_pass()
+    and the passes property may be used from other threads (image(), the maps and stats() read the
     state that the pass writes)."""
     def __init__(self, scene: Scene, camera: Camera, settings: Settings) -> None: ...
     def run_pass(self) -> bool:
@@ -136,6 +136,10 @@ class Renderer:
         one until resume()."""
     def resume(self) -> None:
         """Undoes cancel()."""
+    def finish_pass(self) -> None:
+        """Thread-safe: the running pass (or, if none runs, the next one) ends at its next batch of
+        2**18 photons, after at least one batch, and is kept (run_pass() returns True). photons_emitted
+        counts only the photons traced, so the image keeps its normalisation. Cleared when that pass ends."""
     @property
     def width(self) -> int: ...
     @property
