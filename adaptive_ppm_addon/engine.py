@@ -3,10 +3,12 @@
 Render loop (one call of render() per view layer and frame):
   export the evaluated scene -> native Scene, Camera, Renderer
   repeat: run one pass in a worker thread (it releases the GIL) while this
-          thread polls Esc (is_cancelled); stream the image when the refresh
-          budget allows; update progress and stats
+          thread polls Esc (is_cancelled) and the time limit; stream the image
+          when the refresh scheduler says so; update progress and stats
   until the pass count or time limit is reached or the user pressed Esc;
   then write the image and the per-pixel map passes and end the result.
+Time comes from RenderLoop.clock (time.perf_counter), so that tests can drive
+the stop conditions and the streaming decisions with a fake clock.
 """
 import threading
 import time
@@ -17,6 +19,7 @@ import numpy as np
 from . import render_memory
 from .export import ExportError, export_scene
 from .native_module import NativeModuleMissing, import_native
+from .refresh_scheduler import RefreshScheduler
 
 ENGINE_ID = 'ADAPTIVE_PPM'
 
@@ -29,18 +32,18 @@ MAP_PASSES = (
     ("use_pass_photon_count", "Photon Count", "photon_count"),
 )
 
-# Streaming may take at most 5% of the render time (issue 3): with very short
-# passes the image is refreshed every k passes instead of after each.
-STREAMING_BUDGET = 0.04  # leaves room for the first and the final image, which always stream
-# test_break() is polled this often while a pass runs (Esc must stop within 1 s).
+# test_break() and the time limit are polled this often while a pass runs.
 CANCEL_POLL_SECONDS = 0.05
 # With the bpy module (background, no binary) nothing shows update_stats, so a
 # progress line is printed at most this often; Blender's binary prints its own.
 PRINT_INTERVAL_SECONDS = 1.0
 
-# stats() of the last finished render plus timings of this loop (render_seconds,
-# streaming_seconds, cancelled, export_seconds), for scripts and tests: the
-# engine instance itself is freed when the render ends.
+# stats() of the last finished render plus what this loop did (render_seconds,
+# streaming_seconds, refresh_passes: the pass count at each image refresh, the
+# final image last; cancelled, discarded_pass: the pass Esc or the time limit
+# stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit' or
+# 'cancelled'; export_seconds), for scripts and tests: the engine instance
+# itself is freed when the render ends.
 last_render_stats = {}
 # Set True (scripts, tests) to keep the ExportedScene of the last render in
 # last_export; off by default, as it holds the scene's arrays in memory.
@@ -94,13 +97,14 @@ def _format_seconds(seconds):
 
 
 class _PassRunner:
-    """Runs Renderer.run_pass() in a worker thread so the caller can poll for Esc."""
+    """Runs Renderer.run_pass() in a worker thread so the caller can poll for Esc and the time limit."""
 
     def __init__(self, renderer):
         self.renderer = renderer
 
-    def run(self, should_stop):
-        """One pass; True if it completed, False if should_stop() cancelled it."""
+    def run(self, should_cancel, should_finish):
+        """One pass. should_cancel() true: the pass is cancelled and discarded (returns False).
+        should_finish() true: the pass ends at its next photon batch and is kept (returns True)."""
         outcome = {}
 
         def work():
@@ -111,12 +115,17 @@ class _PassRunner:
 
         worker = threading.Thread(target=work, name="adaptive-ppm-pass", daemon=True)
         worker.start()
-        cancelled = False
+        cancelled = finishing = False
         while worker.is_alive():
             worker.join(CANCEL_POLL_SECONDS)
-            if not cancelled and worker.is_alive() and should_stop():
+            if cancelled or not worker.is_alive():
+                continue
+            if should_cancel():
                 self.renderer.cancel()
                 cancelled = True
+            elif not finishing and should_finish():
+                self.renderer.finish_pass()  # holds until this pass ends, even if it has not begun yet
+                finishing = True
         if "error" in outcome:
             raise outcome["error"]
         return bool(outcome.get("completed")) and not cancelled
@@ -127,10 +136,15 @@ class RenderLoop:
     (Blender cannot register a subclass of a registered RenderEngine class; a variant
     of the engine, e.g. in a test, mixes this into its own RenderEngine instead.)"""
 
+    # Seconds, for the time limit, the streaming budget and the progress line; a test's
+    # engine replaces it with a fake clock.
+    clock = staticmethod(time.perf_counter)
+
     # Since Blender 4.4 an engine whose __init__ takes no arguments silently renders nothing.
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.renderer = None  # the native Renderer while render() runs
+        self.running_pass = 0  # the number of the pass in the worker thread, 0 between passes
 
     def is_cancelled(self):
         """Whether the user pressed Esc: the one place the render loop asks Blender.
@@ -165,7 +179,7 @@ class RenderLoop:
         if keep_last_export:
             last_export = exported
         last_render_stats["export_warnings"] = exported.report.messages()
-        for message in exported.report.messages_to_say():  # once per render job, not per frame
+        for message in exported.report.messages():
             self.report({'WARNING'}, message)
 
         too_large = render_memory.shortage(exported.camera_arrays, len(enabled_map_passes(depsgraph.view_layer)))
@@ -205,57 +219,70 @@ class RenderLoop:
 
         target_passes, time_limit = settings.passes, settings.time_limit
         runner = _PassRunner(renderer)
-        start = time.perf_counter()
-        stream_seconds = 0.0          # total time spent streaming
-        stream_cost = 0.0             # cost of the last stream
-        last_stream = start
+        start = self.clock()
+        scheduler = RefreshScheduler(self.clock, min_interval=settings.refresh_interval)
+        refresh_passes = []
         last_print = -float("inf")
         self.update_stats("", "Adaptive PPM: exported %d objects, %d triangles in %.2f s"
                           % (exported.object_count, exported.triangle_count, exported.seconds))
 
         def time_is_up():
-            return time_limit > 0.0 and time.perf_counter() - start >= time_limit
+            return time_limit > 0.0 and self.clock() - start >= time_limit
 
-        def should_stop():
-            # A pass still running past the time limit is dropped only if an image exists already.
-            return self.is_cancelled() or (renderer.passes > 0 and time_is_up())
+        def pass_count_reached():
+            return target_passes > 0 and renderer.passes >= target_passes
+
+        def time_is_up_in_a_later_pass():
+            # A pass running at the time limit is dropped, unless it is the first: that one ends
+            # at its next photon batch and is kept, so that the render has an image.
+            return renderer.passes > 0 and time_is_up()
+
+        def time_is_up_in_the_first_pass():
+            return renderer.passes == 0 and time_is_up()
 
         cancelled = False
+        discarded_pass = 0
         while True:
             if self.is_cancelled():
                 cancelled = True
                 break
-            if not runner.run(should_stop):
+            self.running_pass = renderer.passes + 1
+            try:
+                kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
+                                  time_is_up_in_the_first_pass)
+            finally:
+                self.running_pass = 0
+            if not kept:
+                discarded_pass = renderer.passes + 1
                 cancelled = self.is_cancelled()
                 break
-            now = time.perf_counter()
-            done = (target_passes > 0 and renderer.passes >= target_passes) or time_is_up()
-            if done:
+            if pass_count_reached() or time_is_up():
                 break
-            interval = max(settings.refresh_interval, stream_cost / STREAMING_BUDGET)
-            if renderer.passes == 1 or now - last_stream >= interval:
-                stream()
-                last_stream = time.perf_counter()
-                stream_cost = last_stream - now
-                stream_seconds += stream_cost
+            if scheduler.due():
+                with scheduler.refreshing():
+                    stream()
+                refresh_passes.append(renderer.passes)
             last_print = self._report_progress(renderer, target_passes, time_limit, start, last_print)
 
         # Final image and maps: also after Esc, the image of the passes done so far.
-        stream_start = time.perf_counter()
-        for name, method in map_passes:
-            values = np.zeros((height, width), dtype=np.float32)
-            getattr(renderer, method)(values, bottom_up=True)
-            write_pass(layer.passes[name], values)
-        stream()
-        stream_seconds += time.perf_counter() - stream_start
+        with scheduler.refreshing():
+            for name, method in map_passes:
+                values = np.zeros((height, width), dtype=np.float32)
+                getattr(renderer, method)(values, bottom_up=True)
+                write_pass(layer.passes[name], values)
+            stream()
+        refresh_passes.append(renderer.passes)
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
+        render_seconds = self.clock() - start
         self.end_result(result)
         self.renderer = None
 
         stats = dict(last_render_stats)
         stats.update(renderer.stats())
-        stats.update(render_seconds=time.perf_counter() - start, streaming_seconds=stream_seconds,
-                     cancelled=cancelled, export_seconds=exported.seconds)
+        stop_reason = 'cancelled' if cancelled else 'passes' if pass_count_reached() else 'time_limit'
+        stats.update(render_seconds=render_seconds, streaming_seconds=scheduler.spent,
+                     refresh_passes=refresh_passes, cancelled=cancelled, discarded_pass=discarded_pass,
+                     stop_reason=stop_reason, export_seconds=exported.seconds)
         last_render_stats.clear()
         last_render_stats.update(stats)
         exporter_warned_no_light = not exported.light_count and not exported.has_emission
@@ -265,7 +292,7 @@ class RenderLoop:
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
 
     def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):
-        elapsed = time.perf_counter() - start
+        elapsed = self.clock() - start
         passes = renderer.passes
         fractions = []
         remaining = []
@@ -286,14 +313,10 @@ class RenderLoop:
                 f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'} | "
                 f"Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}")
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
-        now = time.perf_counter()
-        due = final or now - last_print >= PRINT_INTERVAL_SECONDS
-        # In background mode Blender's binary prints every update_stats(): at most one line a second too.
-        if due or not bpy.app.background:
-            self.update_stats(memory, info)
-        if bpy.app.background and due:
-            if not bpy.app.binary_path:
-                print(f"Adaptive PPM | {info}", flush=True)
+        self.update_stats(memory, info)
+        now = self.clock()
+        if bpy.app.background and not bpy.app.binary_path and (final or now - last_print >= PRINT_INTERVAL_SECONDS):
+            print(f"Adaptive PPM | {info}", flush=True)
             return now
         return last_print
 

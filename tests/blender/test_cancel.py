@@ -1,76 +1,56 @@
-"""If this fails, pressing Esc does not stop a long pass within a second, or the render
-loses the image of the passes finished before Esc."""
-import time
-
-import bpy
-import numpy as np
-import pytest
-
+"""If this fails, pressing Esc does not stop a running pass, or the render loses the image of
+the passes finished before Esc.
+The passes are a billion photons each (scripted_engine.ENDLESS_PASS): minutes on any machine, so
+a pass is still running, by construction, when the script presses Esc; the first pass of the
+first test is made short with finish_pass(). No assertion here is on seconds: had Esc not
+cancelled the running pass, it would have run to its end and counted."""
 from adaptive_ppm_addon import engine
 from conftest import build, render_exr, rgba, scenes
+from scripted_engine import ENDLESS_PASS, PHOTON_BATCH, Script, scripted_engine  # noqa: F401 (fixture)
 
 
-class EscAfterFirstImage(engine.RenderLoop, bpy.types.RenderEngine):
-    """The real engine (its render loop, registered under another id), told that the user pressed Esc `esc_delay` seconds after the first
-    pass finished (or after the render started, when esc_before_first_image), through
-    is_cancelled(), the engine's only question to Blender's test_break()."""
-    bl_idname = 'ADAPTIVE_PPM_ESC_TEST'
-    bl_label = "Adaptive PPM (Esc test)"
-    bl_use_shading_nodes_custom = False
-    esc_delay = 0.3
-    esc_before_first_image = False
-    started = first_pass = esc_pressed = None
+class EscInPass(Script):
+    """Esc while pass `number` runs (the render loop asks is_cancelled() only between passes and,
+    while the pass's worker thread runs, every CANCEL_POLL_SECONDS). Passes before it are ended
+    early with finish_pass() and kept."""
 
-    def render(self, depsgraph):
-        EscAfterFirstImage.started = time.perf_counter()
-        super().render(depsgraph)
+    def __init__(self, number):
+        self.number = number
+        self.pressed_in_pass = None  # the pass running when Esc was first seen
 
-    def is_cancelled(self):
-        now = time.perf_counter()
-        if EscAfterFirstImage.first_pass is None and self.renderer is not None and self.renderer.passes >= 1:
-            EscAfterFirstImage.first_pass = now
-        reference = self.started if self.esc_before_first_image else self.first_pass
-        if reference is None or now - reference < self.esc_delay:
-            return False
-        if EscAfterFirstImage.esc_pressed is None:
-            EscAfterFirstImage.esc_pressed = now
-        return True
+    def esc(self, render_loop):
+        running = render_loop.running_pass
+        if 0 < running < self.number:
+            render_loop.renderer.finish_pass()
+        if running == self.number and self.pressed_in_pass is None:
+            self.pressed_in_pass = running
+        return self.pressed_in_pass is not None
 
 
-@pytest.fixture
-def esc_engine():
-    bpy.utils.register_class(EscAfterFirstImage)
-    EscAfterFirstImage.started = EscAfterFirstImage.first_pass = EscAfterFirstImage.esc_pressed = None
-    yield EscAfterFirstImage
-    bpy.utils.unregister_class(EscAfterFirstImage)
-
-
-def _long_pass_scene():
-    # About 3 s per pass on the 2-core test machine: Esc lands early in pass 2.
-    scene = build(scenes.cornell_box(), 32, 32, passes=5, photons_per_pass=1_000_000, threads=0)
-    scene.render.engine = EscAfterFirstImage.bl_idname
-    return scene
-
-
-def test_esc_during_a_long_pass_stops_within_a_second_and_keeps_the_image(empty_file, esc_engine, tmp_path):
-    scene = _long_pass_scene()
+def _render(tmp_path, set_script, script):
+    scene = build(scenes.cornell_box(), 32, 32, passes=5, photons_per_pass=ENDLESS_PASS, threads=0)
+    set_script(scene, script)
     image = rgba(render_exr(scene, tmp_path / "cancelled.exr"))
-    finished = time.perf_counter()
-    stats = dict(engine.last_render_stats)
-    assert esc_engine.esc_pressed is not None, "Esc was never polled"
-    assert stats["cancelled"]
-    assert finished - esc_engine.esc_pressed < 1.0, "the render must end within a second of Esc"
-    assert stats["passes"] == 1, "the pass running at Esc is dropped, the finished one kept"
+    return dict(engine.last_render_stats), image
+
+
+def test_esc_during_a_running_pass_discards_it_and_keeps_the_image(empty_file, scripted_engine, tmp_path):
+    script = EscInPass(2)
+    stats, image = _render(tmp_path, scripted_engine, script)
+    assert script.pressed_in_pass == 2, "Esc came while pass 2 ran"
+    assert stats["cancelled"] and stats["stop_reason"] == "cancelled"
+    assert stats["discarded_pass"] == 2, "cancel() reached the running pass 2, which was discarded"
+    assert stats["passes"] == 1, "the finished pass is kept"
+    emitted = stats["photons_emitted"]
+    assert 0 < emitted < ENDLESS_PASS and emitted % PHOTON_BATCH == 0, "only pass 1's photons count"
     assert (image[..., :3].sum(axis=-1) > 0).mean() > 0.9, "the image of the finished pass is kept"
+    assert stats["refresh_passes"][-1] == 1, "the final image, after Esc, is that of pass 1"
 
 
-def test_esc_during_the_first_pass_stops_within_a_second(empty_file, esc_engine, tmp_path):
-    esc_engine.esc_before_first_image = True
-    try:
-        scene = _long_pass_scene()
-        render_exr(scene, tmp_path / "cancelled_early.exr")
-    finally:
-        esc_engine.esc_before_first_image = False
-    assert esc_engine.esc_pressed is not None
-    assert time.perf_counter() - esc_engine.esc_pressed < 1.0
-    assert engine.last_render_stats["passes"] == 0 and engine.last_render_stats["cancelled"]
+def test_esc_during_the_first_pass_ends_the_render_without_passes(empty_file, scripted_engine, tmp_path):
+    script = EscInPass(1)
+    stats, image = _render(tmp_path, scripted_engine, script)
+    assert script.pressed_in_pass == 1
+    assert stats["cancelled"] and stats["discarded_pass"] == 1
+    assert stats["passes"] == 0 and stats["photons_emitted"] == 0
+    assert (image == 0).all(), "no pass finished: the result is empty, not a partial pass"
