@@ -1,0 +1,68 @@
+"""Streaming benchmark: `python -m adaptive_ppm_addon.bench_streaming` (needs the bpy module).
+
+Renders the built-in Cornell box at 1920x1080 through Blender's render operator with the
+real engine, for a fixed time (10 s by default), once with fast passes (10,000 photons)
+and once with slow ones (1,000,000 photons), and prints the share of the render spent
+streaming the image into Blender's result (first and final image included), the number
+of refreshes and their mean cost, with the load average: the product's promise is under
+5% for a render of 10 s or more on any machine speed (refresh_scheduler.py).
+"""
+import argparse
+import os
+import sys
+
+
+def _load():
+    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def measure(scene, photons_per_pass, seconds):
+    import bpy
+
+    from . import engine
+
+    settings = scene.adaptive_ppm
+    settings.photons_per_pass = photons_per_pass
+    settings.passes = 0
+    settings.time_limit = seconds
+    settings.refresh_interval = 0.0  # the budget alone decides
+    bpy.ops.render.render(scene=scene.name)
+    stats = dict(engine.last_render_stats)
+    if "error" in stats:
+        sys.exit(f"bench_streaming: the render failed: {stats['error']}")
+    refreshes = len(stats["refresh_passes"])
+    share = stats["streaming_seconds"] / stats["render_seconds"]
+    print(f"{photons_per_pass:>9,} photons per pass: {stats['passes']:4d} passes in {stats['render_seconds']:6.2f} s, "
+          f"{refreshes:3d} refreshes of {1000 * stats['streaming_seconds'] / refreshes:6.1f} ms on average, "
+          f"streaming {stats['streaming_seconds']:.3f} s = {share:.2%} of the render (target < 5%)   "
+          f"load average {_load()}", flush=True)
+    return share
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="time limit of each render (10)")
+    parser.add_argument("--resolution", default="1920x1080", help="WIDTHxHEIGHT (1920x1080)")
+    parser.add_argument("--photons", type=int, nargs="+", default=[10_000, 1_000_000],
+                        help="photons per pass, one render each (10000 1000000: fast and slow passes)")
+    args = parser.parse_args(argv)
+    width, height = (int(v) for v in args.resolution.lower().split("x"))
+
+    import bpy
+
+    import adaptive_ppm_addon
+    from . import builtin_scene
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    adaptive_ppm_addon.register()
+    scene = builtin_scene.cornell_box_scene(bpy.context.scene)
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    print(f"Streaming at {width}x{height}, Cornell box, {args.seconds:g} s per render, {os.cpu_count()} cores; "
+          f"load average before {_load()}", flush=True)
+    for photons in args.photons:
+        measure(scene, photons, args.seconds)
+
+
+if __name__ == "__main__":
+    main()
