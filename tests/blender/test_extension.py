@@ -4,6 +4,7 @@ install into a fresh user folder of bpy 5.0 or 4.2, the engine loads the system'
 TBB instead of its own copies, or it cannot render twice beside Blender's own TBB."""
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -125,14 +126,14 @@ addon_utils.disable(module, default_set=True)  # bpy 4.2 crashes at exit while P
 """
 
 
-def _render_twice_from_the_zip(python, extension_zip, tmp_path, environment=None):
+def _render_twice_from_the_zip(python, extension_zip, tmp_path, environment=None, prefix=()):
     user = tmp_path / "user"
     outputs = [str(tmp_path / f"render{i}.exr") for i in (1, 2)]
     script = INSTALL_AND_RENDER_TWICE.format(zip=str(extension_zip), user=str(user), outputs=outputs)
     environment = dict(environment or os.environ, BLENDER_USER_RESOURCES=str(user))
     environment.pop("PYTHONPATH", None)  # nothing from the checkout
     environment.pop("ADAPTIVE_PPM_SITE_PACKAGES", None)
-    run = subprocess.run([str(python), "-c", script], cwd=tmp_path, env=environment,
+    run = subprocess.run([*prefix, str(python), "-c", script], cwd=tmp_path, env=environment,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     report = json.loads(next(line for line in run.stdout.splitlines() if line.startswith("MAPPED "))[7:])
@@ -163,6 +164,23 @@ def _assert_libraries_from_the_extension(user, report):
 
 def test_zip_installs_in_bpy_5_0_and_renders_twice_with_its_own_libraries(extension_zip, tmp_path):
     user, report = _render_twice_from_the_zip(sys.executable, extension_zip, tmp_path)
+    _assert_libraries_from_the_extension(user, report)
+
+
+def _private_mount_namespace_works():
+    return shutil.which("unshare") and subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _private_mount_namespace_works(), reason="needs root for `unshare -m` (CI runs as root)")
+def test_zip_renders_on_a_system_without_embree_and_tbb(extension_zip, tmp_path):
+    """A Blender user's machine without Debian's Embree and TBB packages: in a private mount
+    namespace (the rest of the machine sees nothing) the system's libraries are made
+    unreadable, by mounting /dev/null over them, before bpy starts."""
+    system = [os.path.realpath(folder + name) for folder in SYSTEM_LIBRARY_FOLDERS[:1]
+              for name in ("libembree3.so.3", "libtbb.so.12")]
+    hide = " && ".join(f"mount --bind /dev/null {shlex.quote(p)}" for p in system if os.path.exists(p))
+    prefix = ["unshare", "-m", "sh", "-c", f'{hide or "true"} && exec "$@"', "sh"]
+    user, report = _render_twice_from_the_zip(sys.executable, extension_zip, tmp_path, prefix=prefix)
     _assert_libraries_from_the_extension(user, report)
 
 
