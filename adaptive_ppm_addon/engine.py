@@ -20,6 +20,7 @@ from . import render_memory
 from .export import ExportError, export_scene
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
+from .viewport import ViewportRendering
 
 ENGINE_ID = 'ADAPTIVE_PPM'
 
@@ -321,13 +322,13 @@ class RenderLoop:
         return last_print
 
 
-class AdaptivePPMRenderEngine(RenderLoop, bpy.types.RenderEngine):
+class AdaptivePPMRenderEngine(ViewportRendering, RenderLoop, bpy.types.RenderEngine):
     bl_idname = ENGINE_ID
     bl_label = "Adaptive PPM"
     bl_use_preview = False
     bl_use_shading_nodes_custom = False  # the standard shader nodes (Principled, Diffuse, Glass, ...)
     bl_use_postprocess = True
-    bl_use_eevee_viewport = True  # material preview and viewport shading through EEVEE
+    bl_use_eevee_viewport = True  # Material Preview shading through EEVEE; Rendered shading is ours
 
 
 classes = (AdaptivePPMRenderEngine,)
