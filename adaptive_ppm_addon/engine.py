@@ -287,9 +287,14 @@ class RenderLoop:
         last_render_stats.clear()
         last_render_stats.update(stats)
         exporter_warned_no_light = not exported.light_count and not exported.has_emission
+        # An empty view layer renders the world, as the user asked: the engine's "no triangles"
+        # and "no light" (it counts what photons can land on) would only mislead.
+        empty_view_layer = exported.object_count == 0
         for warning in stats.get("warnings", []):
-            if exporter_warned_no_light and "no light" in warning:
+            if (exporter_warned_no_light or empty_view_layer) and "no light" in warning:
                 continue  # said already, before rendering
+            if empty_view_layer and "no triangles" in warning:
+                continue
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
 
     def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):

@@ -41,7 +41,7 @@ def _world_only(scene, color):
     return scene
 
 
-def test_an_empty_view_layer_renders_the_world_as_cycles_does(empty_file, tmp_path):
+def test_an_empty_view_layer_renders_the_world_as_cycles_does(empty_file, tmp_path, capfd):
     # The whole image sees the background, whose radiance is exact in both engines.
     scene = _world_only(build(scenes.lit_plane('SUN'), 16, 16, **FAST), (0.2, 0.3, 0.45))
     for obj in list(bpy.data.objects):
@@ -49,6 +49,8 @@ def test_an_empty_view_layer_renders_the_world_as_cycles_does(empty_file, tmp_pa
             obj.hide_render = True
     image = rgba(render_exr(scene, tmp_path / "world.exr"))
     assert "error" not in engine.last_render_stats
+    said = capfd.readouterr().out
+    assert "Warning" not in said, f"an intended world-only render is not warned about: {said}"
     configure_reference_cycles(scene, samples=4, seed=1, bounces=4)
     cycles = rgba(render_exr(scene, tmp_path / "cycles_world.exr"))
     np.testing.assert_allclose(image, cycles, rtol=1e-5, atol=1e-6)
