@@ -180,7 +180,7 @@ class RenderLoop:
         if keep_last_export:
             last_export = exported
         last_render_stats["export_warnings"] = exported.report.messages()
-        for message in exported.report.messages():
+        for message in exported.report.messages_to_say():  # once per render job, not per frame
             self.report({'WARNING'}, message)
 
         too_large = render_memory.shortage(exported.camera_arrays, len(enabled_map_passes(depsgraph.view_layer)))
@@ -319,10 +319,14 @@ class RenderLoop:
                 f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'} | "
                 f"Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}")
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
-        self.update_stats(memory, info)
         now = self.clock()
-        if bpy.app.background and not bpy.app.binary_path and (final or now - last_print >= PRINT_INTERVAL_SECONDS):
-            print(f"Adaptive PPM | {info}", flush=True)
+        due = final or now - last_print >= PRINT_INTERVAL_SECONDS
+        # In background mode Blender's binary prints every update_stats(): at most one line a second too.
+        if due or not bpy.app.background:
+            self.update_stats(memory, info)
+        if bpy.app.background and due:
+            if not bpy.app.binary_path:
+                print(f"Adaptive PPM | {info}", flush=True)
             return now
         return last_print
 
