@@ -1,12 +1,14 @@
 """If this fails, a pipeline cannot render without the user interface: the bpy module entry
 (`python -m adaptive_ppm_addon render`) or the real `blender -b file.blend -P script` with
 Debian's Blender 3.4 (a classic add-on) does not write the image."""
+import argparse
 import os
 import shutil
 import subprocess
 import sys
 import textwrap
 
+import bpy
 import numpy as np
 import pytest
 
@@ -55,9 +57,9 @@ def test_module_entry_reports_bad_arguments(tmp_path, options, said):
 BLENDER = shutil.which("blender")
 
 
-@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH (CI installs Debian's 3.4.1)")
-def test_blender_binary_renders_a_saved_blend(tmp_path):
-    # The .blend is made by the same binary (a 5.0 file would not open in 3.4).
+def _blend_made_by_the_binary(tmp_path, extra=""):
+    """A Cornell box .blend saved by Debian's Blender (a 5.0 file would not open in 3.4); `extra`
+    is more Python run before saving."""
     blend = tmp_path / "scene.blend"
     make_blend = textwrap.dedent(f"""
         import sys, bpy
@@ -71,12 +73,16 @@ def test_blender_binary_renders_a_saved_blend(tmp_path):
                 bpy.data.objects.remove(bpy.data.objects[name])
         scene.camera = bpy.data.objects["camera"]
         scene.render.resolution_x, scene.render.resolution_y = 20, 20
-        bpy.ops.wm.save_as_mainfile(filepath={str(blend)!r})
-        """)
+        """) + textwrap.dedent(extra) + f"\nbpy.ops.wm.save_as_mainfile(filepath={str(blend)!r})\n"
     made = subprocess.run([BLENDER, "-b", "--factory-startup", "--python-exit-code", "1",
                            "--python-expr", make_blend], capture_output=True, text=True, timeout=300)
     assert made.returncode == 0 and blend.exists(), made.stdout + made.stderr
+    return blend
 
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH (CI installs Debian's 3.4.1)")
+def test_blender_binary_renders_a_saved_blend(tmp_path):
+    blend = _blend_made_by_the_binary(tmp_path)
     output = tmp_path / "from_blender.exr"
     run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
                           "-o", str(output), "--passes", "2", "--photons", "5000", "--threads", "1",
@@ -92,3 +98,209 @@ def test_blender_binary_fails_clearly_without_output(tmp_path):
     run = subprocess.run([BLENDER, "-b", "--factory-startup", "-P", str(ADDON_SCRIPT), "--",
                           "-o", str(tmp_path / "out.webm")], capture_output=True, text=True, timeout=300)
     assert run.returncode != 0 and "unsupported output extension" in run.stdout + run.stderr
+
+
+def _module_render(tmp_path, *options):
+    return subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "render", *options], cwd=tmp_path,
+                          env=_environment(), capture_output=True, text=True, timeout=300)
+
+
+def _without_tracebacks(run):
+    assert "Traceback" not in run.stdout + run.stderr, run.stdout + run.stderr
+
+
+# -- bad input: refused with the range of the setting, never clamped or dropped in silence -----------
+
+def _range_of(prop):
+    """The range as the property definition has it (the add-on must not restate the numbers)."""
+    if prop.type == 'INT':
+        return f"{prop.hard_min} to {prop.hard_max}"
+    return f"{float(f'{prop.hard_min:.6g}'):g} to {float(f'{prop.hard_max:.6g}'):g}"  # float32 as written
+
+
+@pytest.mark.parametrize("option, value, setting", [
+    ("--alpha", "0.001", "alpha"),         # was rendered at 0.01
+    ("--alpha", "0.995", "alpha"),
+    ("--threads", "2000", "threads"),      # was accepted above 1024
+    ("--photons", "0", "photons_per_pass"),
+])
+def test_out_of_range_settings_are_refused_with_the_settings_range(tmp_path, option, value, setting):
+    prop = bpy.types.Scene.bl_rna.properties["adaptive_ppm"].fixed_type.properties[setting]
+    run = _module_render(tmp_path, "-o", "x.exr", option, value)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert f"argument {option}: {value} is out of range ({prop.name}: {_range_of(prop)})" in run.stderr
+    assert not (tmp_path / "x.exr").exists()
+
+
+def test_a_resolution_blender_would_clamp_is_refused(tmp_path):
+    prop = bpy.types.RenderSettings.bl_rna.properties["resolution_x"]
+    run = _module_render(tmp_path, "-o", "x.exr", "--resolution", "2x8")
+    assert run.returncode == 2 and f"({prop.name}: {_range_of(prop)})" in run.stderr
+
+
+@pytest.mark.parametrize("output", ["x.png", "x.jpg"])
+def test_maps_without_an_exr_output_are_refused(tmp_path, output):
+    run = _module_render(tmp_path, "-o", output, "--maps")
+    assert run.returncode == 2 and "--maps: the per-pixel passes need an .exr output" in run.stderr
+
+
+def test_a_time_limit_alone_renders_for_that_long_whatever_the_pass_count():
+    from adaptive_ppm_addon import headless
+    parser = headless.add_render_options(argparse.ArgumentParser())
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    default_passes = scene.adaptive_ppm.passes
+    assert default_passes > 0
+    headless.apply_options(scene, parser.parse_args(["-o", "x.exr", "--time-limit", "0.5"]))
+    assert scene.adaptive_ppm.passes == 0 and scene.adaptive_ppm.time_limit == 0.5  # 0: until the time limit
+    headless.apply_options(scene, parser.parse_args(["-o", "x.exr", "--time-limit", "0.5", "--passes", "7"]))
+    assert scene.adaptive_ppm.passes == 7, "both given: whichever comes first"
+    scene.adaptive_ppm.passes = default_passes
+    headless.apply_options(scene, parser.parse_args(["-o", "x.exr", "--time-limit", "0"]))
+    assert scene.adaptive_ppm.passes == default_passes, "no limit: the pass count stays"
+
+
+# -- failures: one line and exit status 1, no traceback, no crash ---------------------------------------
+
+def test_an_impossible_resolution_says_the_memory_it_needs(tmp_path):
+    run = _module_render(tmp_path, "-o", "big.exr", "--resolution", "65536x65536", "--passes", "1")
+    assert run.returncode == 1, run.stdout + run.stderr  # was a segfault (139) after std::bad_alloc
+    _without_tracebacks(run)
+    said = [line for line in (run.stdout + run.stderr).splitlines() if "GiB of memory" in line]
+    assert len(said) == 1 and "65536x65536" in said[0], run.stdout + run.stderr
+
+
+def test_an_output_under_a_file_is_one_line(tmp_path):
+    (tmp_path / "afile").write_text("not a folder")
+    run = _module_render(tmp_path, "-o", str(tmp_path / "afile" / "x.exr"), *QUICK)
+    assert run.returncode == 1
+    _without_tracebacks(run)
+    assert run.stderr.strip().splitlines() == [
+        f"adaptive_ppm: cannot write {tmp_path / 'afile' / 'x.exr'}: {tmp_path / 'afile'} is a file, not a folder"]
+
+
+def _unique_lines(text):
+    lines = [line for line in text.splitlines() if line.strip()]
+    return len(lines) == len(set(lines))
+
+
+def test_an_unwritable_output_says_so_once(tmp_path):
+    run = _module_render(tmp_path, "-o", "/proc/x.exr", *QUICK)
+    assert run.returncode == 1
+    _without_tracebacks(run)
+    assert run.stderr.count("/proc/x.exr") == 1 and "cannot write /proc/x.exr" in run.stderr, run.stderr
+    assert "Pass 1" not in run.stdout, "checked before rendering"
+
+
+def test_an_engine_error_is_said_once(tmp_path):
+    run = _module_render(tmp_path, "-o", "x.exr", "--passes", "0", "--resolution", "8x8")
+    assert run.returncode == 1
+    assert (run.stdout + run.stderr).count("set Passes or a Time Limit") == 1, run.stdout + run.stderr
+    assert _unique_lines(run.stderr)
+
+
+# -- frames -------------------------------------------------------------------------------------------
+
+def test_hashes_in_the_output_name_become_the_frame_number(tmp_path):
+    run = _module_render(tmp_path, "-o", "seq/frame_####.exr", "--frame", "2", *QUICK)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frame_0002.exr", "frame_0002.png"]
+
+
+def test_a_frame_range_renders_each_frame_in_one_process(tmp_path):
+    run = _module_render(tmp_path, "-o", "seq/f_###.exr", "--frames", "3-5", "--no-png", *QUICK)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["f_003.exr", "f_004.exr", "f_005.exr"]
+    for name in ("f_003.exr", "f_005.exr"):
+        _check_cornell_image(tmp_path / "seq" / name, 24, 16)
+    assert [line.split(":")[1] for line in run.stdout.splitlines() if line.startswith("adaptive_ppm: frame")] \
+        == [" frame 3", " frame 4", " frame 5"]
+
+
+def test_a_frame_range_without_hashes_is_refused(tmp_path):
+    run = _module_render(tmp_path, "-o", "same.exr", "--frames", "1-2", *QUICK)
+    assert run.returncode == 2 and "put '#' in the output name" in run.stderr
+
+
+# -- logs -----------------------------------------------------------------------------------------------
+
+def test_one_render_job_says_each_warning_once():
+    from adaptive_ppm_addon.export.report import ExportReport, RenderJob
+    job = RenderJob()
+
+    def said(job):
+        report = ExportReport()
+        report.approximate('Material', "Plastic", "Principled specular layer ignored")
+        report.warn("The scene has no light")
+        return job.unsaid(report.messages())
+
+    job.begin()
+    assert len(said(job)) == 2
+    assert said(job) == [], "the next frame of the same job"
+    job.begin()
+    assert len(said(job)) == 2, "a new render job says them again"
+    with job.hold():
+        assert len(said(job)) == 2
+        job.begin()  # Blender's render_init of each frame that a headless command renders
+        assert said(job) == []
+
+
+def _blender_render(blend, *options):
+    return subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                           *options], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_binary_prints_progress_about_once_a_second_not_per_pass(tmp_path):
+    from adaptive_ppm_addon import engine
+    blend = _blend_made_by_the_binary(tmp_path)
+    passes = 300  # tiny passes: far more passes than seconds on any machine
+    run = _blender_render(blend, "-o", str(tmp_path / "x.exr"), "--passes", str(passes), "--photons", "100",
+                          "--threads", "1", "--resolution", "8x8", "--no-png")
+    assert run.returncode == 0, run.stdout + run.stderr
+    progress = [line for line in run.stdout.splitlines() if "| Pass " in line]
+    (summary,) = [line for line in run.stdout.splitlines() if line.startswith("adaptive_ppm:")]
+    render_seconds = float(summary.split(" in ")[1].split(" s;")[0])
+    # The first pass, one line per interval of the render's own measured time, and the final one.
+    assert 2 <= len(progress) <= 3 + render_seconds / engine.PRINT_INTERVAL_SECONDS, progress
+    assert progress[-1].split("| Pass ")[1].startswith(f"{passes}/{passes}")
+    assert len(progress) < passes / 10, "not one line per pass"
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_binary_renders_a_frame_range_and_warns_once_in_its_own_words(tmp_path):
+    # A Principled BSDF at its defaults: its specular layer is approximated (one summary warning).
+    blend = _blend_made_by_the_binary(tmp_path, """
+        plastic = bpy.data.materials.new("Plastic")
+        plastic.use_nodes = True
+        bpy.data.objects["block"].data.materials.clear()
+        bpy.data.objects["block"].data.materials.append(plastic)
+        """)
+    run = _blender_render(blend, "-o", str(tmp_path / "seq" / "f_##.exr"), "--frames", "1-3", "--no-png",
+                          "--passes", "1", "--photons", "1000", "--threads", "1")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["f_01.exr", "f_02.exr", "f_03.exr"]
+    output = run.stdout + run.stderr
+    warnings = [line for line in output.splitlines() if "approximated materials" in line]
+    assert len(warnings) == 1, output  # was once per frame
+    # Blender 3.4 calls the socket "Specular" ("Specular IOR Level" is 4.0's name).
+    assert "'Plastic'" in warnings[0] and "set Specular 0" in warnings[0], warnings
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blenders_own_animation_option_renders_with_the_scripts_settings(tmp_path):
+    blend = _blend_made_by_the_binary(tmp_path)
+    # -s/-e/-a after -P: the script sets the scene up and returns, then Blender renders frames 2 and 3.
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT),
+                          "-s", "2", "-e", "3", "-a", "--", "-o", str(tmp_path / "anim" / "f_###.exr"),
+                          "--passes", "2", "--photons", "5000", "--threads", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert sorted(p.name for p in (tmp_path / "anim").iterdir()) == ["f_002.exr", "f_003.exr"]
+    _check_cornell_image(tmp_path / "anim" / "f_003.exr", 20, 20)
+    assert run.stdout.count("Pass 2/2") == 2, "both frames rendered by Adaptive PPM with --passes 2"
+
+    refused = subprocess.run([BLENDER, "-b", str(blend), "-P", str(ADDON_SCRIPT), "-a", "--",
+                              "-o", str(tmp_path / "f_#.exr"), "--frames", "1-2"],
+                             capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2 and "choose frames with Blender's options" in refused.stderr

@@ -1,0 +1,64 @@
+"""If this fails, an impossible resolution crashes Blender again (std::bad_alloc in Renderer(...),
+then a segfault), or the memory estimate no longer covers what the engine allocates."""
+import bpy
+import numpy as np
+import pytest
+
+import adaptive_ppm_native as native
+from adaptive_ppm_addon import engine, render_memory
+from conftest import build, scenes
+
+# 65536 is Blender's largest resolution: 4.3e9 pixels need over a terabyte.
+IMPOSSIBLE = 65536
+
+
+def test_the_per_pixel_size_is_the_engines():
+    spec = scenes.cornell_box()
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(4, 4), native.Settings())
+    assert render_memory.NATIVE_STATE_BYTES_PER_PIXEL == renderer.stats()["state_bytes_per_pixel"]
+
+
+@pytest.mark.parametrize("size", [32, 128])
+def test_the_estimate_covers_what_a_renderer_holds_after_a_pass(size):
+    # One million photons per pass: more than one gather batch, so the photon memory is at its bound.
+    spec = scenes.cornell_box()
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(size, size),
+                               native.Settings(photons_per_pass=1_000_000, threads=2))
+    assert renderer.run_pass()
+    image = np.zeros((size, size, 4), np.float32)  # the render loop's own buffer
+    held = renderer.stats()["state_bytes"] + image.nbytes
+    estimate = render_memory.required_bytes(size, size)
+    assert held <= estimate < 3 * held + size * size * 1024
+
+
+def test_shortage_says_what_it_would_need():
+    arrays = {"resolution": (20000, 20000), "crop": None}
+    needed = render_memory.required_bytes(20000, 20000)
+    assert render_memory.shortage(arrays, available=needed) is None
+    message = render_memory.shortage(arrays, available=needed // 2)
+    assert f"{needed / 2**30:.1f} GiB" in message and "20000x20000" in message
+    # A border region allocates only its pixels.
+    border = {"resolution": (20000, 20000), "crop": (0, 0, 100, 50)}
+    assert render_memory.region_size(border) == (100, 50)
+    assert render_memory.shortage(border, available=needed // 2) is None
+
+
+def test_available_memory_is_read_from_meminfo(tmp_path):
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       16000000 kB\nMemFree:         1000000 kB\nMemAvailable:    8000000 kB\n")
+    assert render_memory.available_bytes(str(meminfo)) == 8000000 * 1024
+    assert render_memory.available_bytes(str(tmp_path / "absent")) is None
+    assert render_memory.available_bytes() > 0  # this machine's, read from /proc/meminfo
+
+
+def test_an_impossible_resolution_is_refused_in_blender_before_allocating(empty_file, tmp_path):
+    scene = build(scenes.cornell_box(), IMPOSSIBLE, IMPOSSIBLE, passes=1, photons_per_pass=100)
+    scene.render.filepath = str(tmp_path / "big.exr")
+    engine.last_render_stats.clear()
+    try:
+        bpy.ops.render.render(write_still=True)
+    except RuntimeError as error:  # the engine's self.report({'ERROR'}) fails the operator
+        assert "GiB" in str(error)
+    assert "GiB of memory" in engine.last_render_stats["error"]
+    assert f"{IMPOSSIBLE}x{IMPOSSIBLE}" in engine.last_render_stats["error"]
+    assert not (tmp_path / "big.exr").exists()
