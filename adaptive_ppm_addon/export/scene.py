@@ -2,7 +2,7 @@
 
 Walks `depsgraph.object_instances` once: objects, collection instances,
 geometry-nodes and particle instances each with their own world matrix;
-geometry shared by instances is read once. Fatal problems raise ExportError,
+geometry shared by instances is read once. Fatal problems (the camera) raise ExportError,
 everything else is collected in the ExportReport.
 """
 import time
@@ -11,10 +11,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import border_crop, export_camera, render_size
+from .geometry_cache import GeometryCache
 from .light import export_light, light_arrays
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
-from .report import ExportError, ExportReport
+from .report import ExportReport
 from .world import export_world
 
 
@@ -88,13 +89,18 @@ def _flat_corner_normals(positions, triangles):
     return np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
 
 
-def export_scene(depsgraph, native):
-    """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module."""
+def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
+    """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module.
+
+    The viewport passes its own view as `camera_arrays` (native.Camera keywords) instead of
+    the scene camera, and a GeometryCache it keeps between exports, so that only meshes whose
+    geometry changed are read again."""
     start = time.perf_counter()
     scene = depsgraph.scene
     report = ExportReport()
     materials = _MaterialTable(report)
-    geometry_cache = {}
+    geometry = geometry_cache if geometry_cache is not None else GeometryCache()
+    geometry.begin_export()
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals)
     lights = []
     object_count = 0
@@ -123,13 +129,10 @@ def export_scene(depsgraph, native):
             report.warn(f"Object '{obj.name}' has a zero scale; skipped")
             continue
         key = _geometry_key(obj)
-        if key not in geometry_cache:
-            arrays = _read_object_mesh(obj)
-            geometry_cache[key] = arrays
-            if arrays is not None and arrays.non_finite_vertices:
-                report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
-                            "NaN or infinite coordinates; their faces were left out")
-        arrays = geometry_cache[key]
+        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj))
+        if arrays is not None and arrays.non_finite_vertices:
+            report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
+                        "NaN or infinite coordinates; their faces were left out")
         if arrays is None or len(arrays.triangles) == 0:
             continue
         slots = [slot.material for slot in obj.material_slots] or [None]
@@ -139,15 +142,18 @@ def export_scene(depsgraph, native):
         parts.append((positions, triangles, triangle_material, normals))
         object_count += 1
 
-    camera_object = scene.camera
-    if camera_object is not None:
-        camera_object = camera_object.evaluated_get(depsgraph)
-    width, height = render_size(scene.render)
-    camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
+    geometry.end_export()
+    if camera_arrays is None:
+        camera_object = scene.camera
+        if camera_object is not None:
+            camera_object = camera_object.evaluated_get(depsgraph)
+        width, height = render_size(scene.render)
+        camera_arrays = export_camera(scene, camera_object, report, crop=border_crop(scene.render, width, height))
 
     if not parts:
-        raise ExportError("Nothing to render: the view layer has no visible mesh, curve, surface, "
-                          "metaball or text object")
+        # An empty view layer renders the world, as in Cycles (a background-only layer, or an
+        # animation whose objects appear later).
+        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None))
 
     vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
     scene_arrays = dict(
