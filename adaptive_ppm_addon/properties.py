@@ -147,17 +147,6 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     )
 
 
-def _tag_scene(settings, context):
-    """Tag the scene as changed: a Rendered viewport then restarts with the new value. (A value
-    set from a script tags nothing by itself, so the viewport would not notice it.)"""
-    settings.id_data.update_tag()
-
-
-# Every scene setting tags the scene when it changes (one update function for all of them).
-for _setting in AdaptivePPMSceneSettings.__annotations__.values():
-    _setting.keywords.setdefault("update", _tag_scene)
-
-
 class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
     """Which per-pixel maps of the engine become render passes."""
     use_pass_alpha: BoolProperty(

@@ -107,6 +107,7 @@ class ViewportSession:
         self.native_scene = None
         self.exported = None
         self.settings = None           # native.Settings of the viewport
+        self.settings_key = None       # the scene settings they were made from
         self.passes = 0                # viewport pass limit
         self.view = None               # (width, height, view matrix, window matrix) as tuples
         self.camera_keywords = None
@@ -129,17 +130,13 @@ class ViewportSession:
             u.id.name for u in updates if u.is_updated_geometry and type(u.id).__name__ == "Object")
         self._set_view(view)
         scene = depsgraph.scene
-        settings = scene.adaptive_ppm
         self._stop_worker()  # before its scene is replaced
         try:
             self.native = import_native()
             self.exported = export_scene(depsgraph, self.native, camera_arrays=self.camera_keywords,
                                          geometry_cache=self.geometry)
             self.native_scene = self.native.Scene(**self.exported.scene_arrays)
-            from .engine import native_settings  # the final render's settings, with the viewport's photons
-            self.settings = native_settings(self.native, settings, scene.render.film_transparent)
-            self.settings.photons_per_pass = settings.viewport_photons_per_pass
-            self.passes = settings.viewport_passes
+            self._set_settings(scene)
             self.error = None
         except (ExportError, NativeModuleMissing, ValueError) as error:
             self._stop_worker()
@@ -148,12 +145,15 @@ class ViewportSession:
             return
         self._restart()
 
-    def draw_image(self, view):
-        """view_draw, before drawing: restart if the view changed; the image to draw (or None)
-        and the passes in it."""
+    def draw_image(self, view, scene):
+        """view_draw, before drawing: restart if the view or the engine's settings changed; the
+        image to draw (or None) and the passes in it. (A setting changed from a script tags no
+        depsgraph update, so view_update alone would not see it.)"""
         if self.stopped:
             return None, 0
-        if self._set_view(view) and self.native_scene is not None:
+        view_changed = self._set_view(view)
+        settings_changed = self.native_scene is not None and self._set_settings(scene)
+        if (view_changed or settings_changed) and self.native_scene is not None:
             self._restart()
         if self.worker is None:
             return None, 0
@@ -172,6 +172,21 @@ class ViewportSession:
         live_sessions.discard(self)
 
     # -- inside --------------------------------------------------------------------
+    def _set_settings(self, scene):
+        """Take the scene's engine settings (the final render's, with the viewport's photons and
+        passes); True if they differ from the current ones."""
+        settings = scene.adaptive_ppm
+        key = tuple(getattr(settings, p.identifier) for p in settings.bl_rna.properties
+                    if p.identifier != "rna_type") + (scene.render.film_transparent,)
+        if key == self.settings_key:
+            return False
+        from .engine import native_settings
+        self.settings = native_settings(self.native, settings, scene.render.film_transparent)
+        self.settings.photons_per_pass = settings.viewport_photons_per_pass
+        self.passes = settings.viewport_passes
+        self.settings_key = key
+        return True
+
     def _set_view(self, view):
         """Take the region's view; True if it differs from the current one."""
         if view == self.view:
@@ -243,7 +258,7 @@ class ViewportRendering:
         drawer = getattr(self, "viewport_drawer", None)
         if drawer is None:
             drawer = self.viewport_drawer = ImageDrawer()
-        image, passes = session.draw_image(_context_view(context))
+        image, passes = session.draw_image(_context_view(context), depsgraph.scene)
         if session.error:
             self.update_stats("", session.error)
         elif image is not None:

@@ -56,13 +56,13 @@ def measure(spec, seconds):
         session.update(depsgraph, view)
         exported = time.perf_counter()
         while True:
-            image, passes = session.draw_image(view)
+            image, passes = session.draw_image(view, scene)
             if image is not None:
                 break
             time.sleep(0.001)
         first = time.perf_counter()
         time.sleep(seconds)
-        _, later_passes = session.draw_image(view)
+        _, later_passes = session.draw_image(view, scene)
         rate = (later_passes - passes) / (time.perf_counter() - first)
         session.stop()
         print(f"{spec.name:<12} {triangles:>7} triangles  {REGION[0]}x{REGION[1]}  "

@@ -52,7 +52,7 @@ class Viewport:
         """The latest image once it has `passes` passes (draw_image, as view_draw asks)."""
         deadline = time.monotonic() + WAIT_SECONDS
         while True:
-            image, done = self.session.draw_image(self.view)
+            image, done = self.session.draw_image(self.view, self.scene)
             if image is not None and done >= passes:
                 return image
             assert self.session.error is None, self.session.error
@@ -107,7 +107,7 @@ def _tint_the_world():
 
 
 def _change_beta():
-    bpy.context.scene.adaptive_ppm.beta = 2.5
+    bpy.context.scene.adaptive_ppm.beta = 2.5  # tags no depsgraph update: the next view_draw sees it
 
 
 @pytest.mark.parametrize("edit", [_move_block, _tint_a_material, _dim_the_light, _tint_the_world, _change_beta])
@@ -115,9 +115,9 @@ def test_a_change_restarts_the_accumulation_without_reading_meshes_again(viewpor
     before = viewport.image(passes=3)
     restarts, reads = viewport.session.restarts, viewport.session.geometry.reads
     viewport.change(edit)
+    after = viewport.image(passes=1)
     assert viewport.session.restarts > restarts, "the accumulation restarts"
     assert viewport.session.geometry.reads == reads, "no mesh is read again for this change"
-    after = viewport.image(passes=1)
     assert not np.array_equal(before, after)
 
 
@@ -180,7 +180,7 @@ def test_stop_ends_a_running_pass_and_later_updates_do_nothing(viewport):
     assert not _worker_threads()
     viewport.change(_move_block)
     assert viewport.session.worker is None and not _worker_threads()
-    assert viewport.session.draw_image(viewport.view) == (None, 0)
+    assert viewport.session.draw_image(viewport.view, viewport.scene) == (None, 0)
 
 
 def test_the_first_image_is_a_coarse_pass_then_full_resolution_follows(viewport):
