@@ -38,7 +38,7 @@ class ViewportWorker:
     def __init__(self, make_renderer, passes, on_image):
         self._make_renderer = make_renderer  # divisor -> native Renderer (in this thread)
         self._passes = passes                # 0 = until stopped
-        self._on_image = on_image
+        self._on_image = on_image            # called with (image, passes) from the thread
         self._lock = threading.Lock()
         self._renderer = None                # the one running now
         self._image = None                   # float32 (height, width, 4), rows bottom-up
@@ -60,7 +60,7 @@ class ViewportWorker:
         renderer.image(image, bottom_up=True)
         with self._lock:
             self._image, self._image_passes = image, passes
-        self._on_image()
+        self._on_image(image, passes)
 
     def _run(self):
         try:
@@ -218,7 +218,7 @@ class ViewportSession:
             self.worker.stop()
             self.worker = None
 
-    def _image_ready(self):
+    def _image_ready(self, image, passes):
         with self._redraw_lock:
             if self._request_redraw is not None:
                 self._request_redraw()

@@ -195,8 +195,11 @@ def test_the_first_image_is_a_coarse_pass_then_full_resolution_follows(viewport)
         made.append(divisor)
         return native.Renderer(session.native_scene, native.Camera(**keywords), session.settings)
 
-    worker = ViewportWorker(make_renderer, 3, lambda: images.append(worker.latest()))
-    worker._thread.join(WAIT_SECONDS)
+    worker = ViewportWorker(make_renderer, 3, lambda image, passes: images.append((image, passes)))
+    deadline = time.monotonic() + WAIT_SECONDS
+    while worker.running and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert worker.error is None, worker.error
     assert made == [START_DIVISOR, 1]
     shapes = [(image.shape, passes) for image, passes in images]
     assert shapes == [((12, 16, 4), 0), ((48, 64, 4), 1), ((48, 64, 4), 2), ((48, 64, 4), 3)]
