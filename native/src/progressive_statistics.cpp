@@ -8,9 +8,19 @@
 
 namespace appm {
 
-double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max) {
+double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max, GradientScale scale) {
     // beta = 0 is standard PPM: exactly 1/2, whatever s (even where s - mu is huge).
-    double z = beta == 0.0 ? 0.0 : beta * (s - mu);
+    double z = 0.0;
+    if (beta != 0.0) {
+        if (scale == GradientScale::Relative) {
+            // s / mu: with mu = 0 (90% of the pixels have no gradient at all) a
+            // pixel with s > 0 is detail (z = +inf gives alpha 0, then the clamp).
+            double ratio = mu > 0 ? s / mu : (s > 0 ? HUGE_VAL : 0.0);
+            z = beta * (ratio - 1.0);
+        } else {
+            z = beta * (s - mu);
+        }
+    }
     double alpha;
     if (z >= 0) {
         double e = std::exp(-z);  // in (0, 1]: no overflow
@@ -36,6 +46,12 @@ double relative_gradient(const PixelStatistics& p, bool dimensionless) {
                          p.gradient[2] * p.gradient[2]);
     double s = g / flux_luminance;  // N_emitted cancels
     return dimensionless ? s * std::sqrt(p.radius2) : s;
+}
+
+GradientScale gradient_scale_from_name(const std::string& name) {
+    if (name == "PAPER") return GradientScale::Paper;
+    if (name == "DIMENSIONLESS") return GradientScale::Dimensionless;
+    return GradientScale::Relative;
 }
 
 namespace {
@@ -72,7 +88,7 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
             p.flux[2] += vp.weight.z * g.flux[2];
             for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
         }
-        s_of[i] = relative_gradient(p, rule.dimensionless);
+        s_of[i] = relative_gradient(p, rule.scale == GradientScale::Dimensionless);
         p.s = static_cast<float>(std::max(s_of[i], 0.0));
     });
     // 2. mu over every pixel that has photon energy (reported in fixed mode too).
@@ -89,7 +105,8 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
         PixelStatistics& p = pixels[i];
         const uint32_t m = points[i].valid ? gathers[i].photons : 0;
         if (m == 0 || s_of[i] < 0) return;
-        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s_of[i], summary.mu, rule.alpha_min, rule.alpha_max)
+        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s_of[i], summary.mu, rule.alpha_min, rule.alpha_max,
+                                                   rule.scale)
                                      : rule.fixed_alpha;
         double grown = p.photon_count + alpha * m;
         p.radius2 *= grown / (p.photon_count + m);

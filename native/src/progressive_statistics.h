@@ -1,8 +1,10 @@
 // Per-pixel progressive statistics (SPPM) and the adaptive alpha of Fu and
 // Jensen: alpha = 1 / (1 + exp(beta (s - mu))), s = |grad L| / L,
-// mu = 90th percentile of s over the pixels that have photons.
+// mu = 90th percentile of s over the pixels that have photons. The default
+// argument is the scale-free beta (s / mu - 1) (GradientScale::Relative).
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "vec3.h"
@@ -43,17 +45,26 @@ struct PassGather {
     uint32_t photons = 0;            // M
 };
 
+// What the sigmoid's argument is made of (Settings::gradient_scale).
+enum class GradientScale {
+    Relative,       // "RELATIVE": z = beta (s / mu - 1); no unit, so scale-free
+    Paper,          // "PAPER": z = beta (s - mu), s in 1/length: depends on the scene's unit
+    Dimensionless,  // "DIMENSIONLESS": z = beta (s R - mu), mu the percentile of s R
+};
+
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
     bool adaptive;
     double beta;
     double fixed_alpha;
     double alpha_min, alpha_max;
-    bool dimensionless;  // use s * R instead of s
+    GradientScale scale;
 };
 
-// 1 / (1 + exp(z)) without overflow for any z, then clamped.
-double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max);
+// 1 / (1 + exp(z)) without overflow for any z, then clamped; z from the rule's
+// scale (see GradientScale). beta 0 gives exactly 1/2 before the clamp.
+double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max,
+                     GradientScale scale = GradientScale::Paper);
 
 // The q-quantile (nearest rank) of values; reorders them. Empty: 0.
 double percentile(std::vector<double>& values, double q);
@@ -74,5 +85,8 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).
 double relative_gradient(const PixelStatistics& p, bool dimensionless);
+
+// Settings::gradient_scale as the enum (the name was validated by Settings).
+GradientScale gradient_scale_from_name(const std::string& name);
 
 }  // namespace appm

@@ -19,8 +19,8 @@ void Settings::validate() const {
     if (!strictly_inside_unit(alpha_min) || !strictly_inside_unit(alpha_max) || alpha_min > alpha_max)
         fail("alpha_min and alpha_max must satisfy 0 < alpha_min <= alpha_max < 1, got " +
              std::to_string(alpha_min) + " and " + std::to_string(alpha_max));
-    if (gradient_scale != "PAPER" && gradient_scale != "DIMENSIONLESS")
-        fail("gradient_scale must be 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
+    if (gradient_scale != "RELATIVE" && gradient_scale != "PAPER" && gradient_scale != "DIMENSIONLESS")
+        fail("gradient_scale must be 'RELATIVE', 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
     if (kernel != "EPANECHNIKOV" && kernel != "BIWEIGHT")
         fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
     if (direct_light != "SAMPLED" && direct_light != "PHOTONS")

@@ -17,7 +17,10 @@ struct Settings {
     // speckles (their noisy s stays above mu, so they shrink every pass);
     // 0.4 leaves 0.02% with the same flat-region noise
     // (python -m adaptive_ppm_native.bench --clamps).
-    std::string gradient_scale = "PAPER";  // "PAPER": s = |grad L| / L; "DIMENSIONLESS": s * R
+    // "RELATIVE": beta (s / mu - 1), scale-free (the same alpha map in mm, m or km);
+    // "PAPER": beta (s - mu), s = |grad L| / L in 1/length (depends on the unit);
+    // "DIMENSIONLESS": beta (s R - mu), mu the percentile of s R.
+    std::string gradient_scale = "RELATIVE";
     std::string kernel = "EPANECHNIKOV";   // or "BIWEIGHT"
     // "SAMPLED": direct light by one light sample and shadow ray per pixel and
     // pass, photons only from their second interaction on (indirect light and

@@ -127,13 +127,15 @@ def emissive_room():
     return b
 
 
+@pytest.mark.parametrize("gradient_scale", ["RELATIVE", "DIMENSIONLESS"])
 @pytest.mark.parametrize("scale", [1e-3, 1e3])
-def test_scene_scale_dimensionless(scale):
-    # Everything scaled (geometry, lights, camera, clip planes; automatic radius): with the dimensionless
-    # gradient scale the image is the same. Float32 rounding of the scaled geometry differs, so compare
-    # with the noise: the RMS difference must be below 1/10 of the RMS difference between two seeds.
+def test_scene_scale_free(scale, gradient_scale):
+    # Everything scaled (geometry, lights, camera, clip planes; automatic radius): with a scale-free
+    # gradient scale (the default s / mu, or s * R) the image is the same. Float32 rounding of the scaled
+    # geometry differs, so compare with the noise: the RMS difference must be below 1/10 of the RMS
+    # difference between two seeds.
     b = emissive_room()
-    kw = dict(photons_per_pass=8000, gradient_scale="DIMENSIONLESS")
+    kw = dict(photons_per_pass=8000, gradient_scale=gradient_scale)
     ref, _ = run(b.build(), persp_camera(), 12, seed=0, **kw)
     other_seed, _ = run(b.build(), persp_camera(), 12, seed=1, **kw)
     scaled, r = run(b.build(scale), persp_camera(scale=scale), 12, seed=0, **kw)

@@ -21,7 +21,7 @@ def assert_sane(r, alpha_min=None, alpha_max=None):
         f"alpha {a.min()}..{a.max()} outside [{alpha_min}, {alpha_max}]"
 
 
-@pytest.mark.parametrize("gradient_scale", ["PAPER", "DIMENSIONLESS"])
+@pytest.mark.parametrize("gradient_scale", ["RELATIVE", "PAPER", "DIMENSIONLESS"])
 @pytest.mark.parametrize("beta", [0.0, 1e-9, 0.7, 1e3, 1e9])
 def test_beta_extremes(render, beta, gradient_scale):
     r = render(scenes.cornell_box(), 16, 20, alpha_mode="ADAPTIVE", beta=beta, gradient_scale=gradient_scale,
@@ -64,17 +64,18 @@ def test_ten_thousand_passes(render):
     assert r.stats["passes"] == 10_000
 
 
-@pytest.mark.parametrize("gradient_scale", ["PAPER", "DIMENSIONLESS"])
-@pytest.mark.parametrize("factor", [1e-4, 1e4])
+@pytest.mark.parametrize("gradient_scale", ["RELATIVE", "PAPER", "DIMENSIONLESS"])
+@pytest.mark.parametrize("factor", [1e-4, 1e-3, 1e3, 1e4])
 def test_scene_scale(render, factor, gradient_scale):
     base = render(scenes.cornell_box(), 16, 20, photons_per_pass=2000, gradient_scale=gradient_scale)
     r = render(scenes.scaled(scenes.cornell_box(), factor), 16, 20, photons_per_pass=2000,
                gradient_scale=gradient_scale)
     assert_sane(r)
-    if gradient_scale == "DIMENSIONLESS":
-        # s * R is scale free and the photons are the same: the same image up to float32 rounding of the
-        # geometry (measured: at most 2e-5 of the peak at 1e-4 and 1e4; 1e-3 allowed). The paper's s has
-        # units 1/length, so its alpha, and its image, legitimately change with scale.
+    if gradient_scale in ("RELATIVE", "DIMENSIONLESS"):
+        # s / mu and s * R are scale free and the photons are the same: the same alpha map and image up to
+        # float32 rounding of the geometry (measured: at most 2e-5 of the peak at 1e-4 and 1e4; 1e-3 allowed).
+        # The paper's s has units 1/length, so its alpha, and its image, legitimately change with scale.
+        np.testing.assert_allclose(r.alpha, base.alpha, rtol=0, atol=1e-3)
         np.testing.assert_allclose(r.image, base.image, rtol=0, atol=1e-3 * base.image.max())
 
 

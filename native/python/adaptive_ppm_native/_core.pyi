@@ -119,7 +119,8 @@ class Settings:
     alpha: float                 # 0.6666667, used when alpha_mode == "FIXED"
     alpha_min: float             # 0.4, clamp of the adaptive alpha
     alpha_max: float             # 0.95
-    gradient_scale: str          # "PAPER" (s = |grad L| / L) or "DIMENSIONLESS" (s * R)
+    gradient_scale: str          # "RELATIVE" (beta (s / mu - 1), scale-free), "PAPER" (beta (s - mu),
+                                 # s = |grad L| / L in 1/length) or "DIMENSIONLESS" (beta (s R - mu))
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
     direct_light: str            # "SAMPLED" (a light sample and shadow ray per pixel and pass; photons for
                                  # indirect light and caustics) or "PHOTONS" (all light from photons)
