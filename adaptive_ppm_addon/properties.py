@@ -128,13 +128,16 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     )
     gradient_scale: EnumProperty(
         name="Gradient",
-        description="Which relative gradient drives the adaptive alpha",
+        description="How the relative gradient s = |grad L| / L is compared with mu, its 90th percentile",
         items=(
-            ('PAPER', "Paper", "s = |grad L| / L (1/length): Beta depends on the scene's scale"),
-            ('DIMENSIONLESS', "Dimensionless", "s times the pixel's radius: Beta means the same "
-             "in a scene modelled in millimetres or kilometres"),
+            ('RELATIVE', "Relative", "Beta (s / mu - 1): no unit, so Beta means the same in a scene "
+             "modelled in millimetres, metres or kilometres"),
+            ('PAPER', "Paper", "Beta (s - mu), the paper's literal formula: s is in 1/length, so the "
+             "effect of Beta depends on the unit the scene is modelled in"),
+            ('DIMENSIONLESS', "Radius", "Beta (s R - mu), s times the pixel's radius: scale-free, but "
+             "its spread follows the radius"),
         ),
-        default='PAPER',
+        default='RELATIVE',
     )
     seed: IntProperty(
         name="Seed",

@@ -24,8 +24,9 @@ BOUNCES = 64
 
 
 def render(scene_name: str, width: int, height: int, samples: int, seed: int, out: Path,
-           threads: int = 1) -> tuple[np.ndarray, float]:
-    """Renders in a fresh process; returns (RGBA float32 (h, w, 4) row 0 = top, render seconds)."""
+           threads: int = 1, cpu: bool = False) -> tuple[np.ndarray, float]:
+    """Renders in a fresh process; returns (RGBA float32 (h, w, 4) row 0 = top, render seconds:
+    wall, or with cpu=True the process CPU time of the render)."""
     from .imageio import read_exr
 
     root = Path(__file__).resolve().parent.parent
@@ -39,7 +40,8 @@ def render(scene_name: str, width: int, height: int, samples: int, seed: int, ou
                            f"{done.stdout[-2000:]}\n{done.stderr[-4000:]}")
     if done.returncode != 0:  # the image was written and reported: only the exit went wrong
         print(f"cycles: render saved but the process exited with {done.returncode}", file=sys.stderr)
-    return read_exr(out), float(json.loads(last)["seconds"])
+    report = json.loads(last)
+    return read_exr(out), float(report["cpu_seconds" if cpu else "seconds"])
 
 
 def configure_reference_cycles(scene, samples: int, seed: int, bounces: int) -> None:
@@ -104,10 +106,12 @@ def main(argv=None) -> None:
     out = os.path.abspath(a.out)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     _configure(scene, a.width, a.height, a.samples, a.seed, a.threads, out)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     bpy.ops.render.render(write_still=True)
-    seconds = time.perf_counter() - start
-    print(json.dumps({"seconds": seconds, "out": out}))
+    seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
+    # CPU seconds of the whole process (every thread): with 1 render thread on a shared machine this
+    # is the time comparable with the engine's process CPU time (measure.engine).
+    print(json.dumps({"seconds": seconds, "cpu_seconds": cpu_seconds, "out": out}))
 
 
 if __name__ == "__main__":

@@ -47,6 +47,14 @@ def clamp_defaults() -> tuple[float, float]:
     return float(s.alpha_min), float(s.alpha_max)
 
 
+def default_beta() -> float:
+    return float(native.Settings().beta)
+
+
+def default_gradient_scale() -> str:
+    return str(native.Settings().gradient_scale)
+
+
 @dataclass(frozen=True)
 class Config:
     """What a run is: alpha rule and budget knobs (the settings the sweep varies)."""
@@ -55,14 +63,15 @@ class Config:
     alpha_mode: str  # 'ADAPTIVE' or 'FIXED'
     beta: float = 0.7
     alpha: float = 2.0 / 3.0
-    gradient_scale: str = "PAPER"
+    gradient_scale: str = "RELATIVE"
+    direct_light: str = "SAMPLED"
 
     def settings(self, photons_per_pass: int, seed: int, threads: int, **extra) -> "native.Settings":
         extra.setdefault("max_bounces", MAX_BOUNCES)
         return native.Settings(
             alpha_mode=self.alpha_mode, beta=float(self.beta), alpha=float(self.alpha),
-            gradient_scale=self.gradient_scale, photons_per_pass=int(photons_per_pass),
-            seed=int(seed), threads=int(threads), **extra,
+            gradient_scale=self.gradient_scale, direct_light=self.direct_light,
+            photons_per_pass=int(photons_per_pass), seed=int(seed), threads=int(threads), **extra,
         )
 
 

@@ -2,7 +2,8 @@
 
 Definitions (images are (h, w, 3) scene-linear RGB; a region is a boolean
 (h, w) mask; sums run over the region's pixels and the three channels):
-- MSE = mean (x - ref)^2, RMSE = sqrt(MSE).
+- MSE = mean (x - ref)^2, RMSE = sqrt(MSE); net RMSE = sqrt(MSE - mean var_ref), the
+  error against the truth once the reference's own noise (variance of its mean) is taken out.
 - relMSE = sum (x - ref)^2 / sum ref^2 (normalised MSE; scale free).
 - From K runs x_k of one configuration, mean image m and per-pixel sample
   variance v (ddof 1): noise^2 = mean v (the variance of a single run),
@@ -27,6 +28,14 @@ def mse(x, ref, mask) -> float:
 
 def rmse(x, ref, mask) -> float:
     return float(np.sqrt(mse(x, ref, mask)))
+
+
+def rmse_net(x, ref, ref_variance, mask) -> float:
+    """RMSE with the reference's own noise removed: sqrt(max(MSE - mean var_ref, 0)). For x
+    independent of the reference, E (x - ref)^2 = E (x - truth)^2 + var_ref per pixel."""
+    m = mse(x, ref, mask)
+    v = float(np.mean(_rgb(ref_variance)[mask])) if ref_variance is not None else 0.0
+    return float(np.sqrt(max(m - v, 0.0)))
 
 
 def rel_mse(x, ref, mask) -> float:

@@ -191,6 +191,8 @@ def main(argv=None) -> None:
     p.add_argument("--skip-existing", action="store_true")
     p.add_argument("--cycles-only", action="store_true", help="only the Cycles renders (no engine needed)")
     p.add_argument("--engine-only", action="store_true", help="only the engine's long runs")
+    p.add_argument("--no-agreement", action="store_true",
+                   help="skip the engine run of the diffuse variant, which only serves the agreement check")
     a = p.parse_args(argv)
     if a.quick:
         a.size, a.cycles_samples, a.photons, a.passes, a.cycles_supersample = 32, 64, 20_000, 20, 1
@@ -198,7 +200,8 @@ def main(argv=None) -> None:
     report = {}
     for name in a.scenes:
         diffuse = catalog.diffuse_name(name)
-        todo = [(diffuse, "cycles"), (diffuse, "engine")] + ([(name, "engine")] if diffuse != name else [])
+        todo = [(diffuse, "cycles")] + ([] if a.no_agreement else [(diffuse, "engine")]) + \
+            ([(name, "engine")] if diffuse != name else [])
         for scene_name, source in todo:
             if a.skip_existing and paths(scene_name, source, a.dir)[0].exists():
                 continue
@@ -210,12 +213,13 @@ def main(argv=None) -> None:
                 render_cycles(scene_name, a.size, a.cycles_samples, a.dir, region_masks, a.cycles_supersample)
             else:
                 render_engine(scene_name, a.size, a.photons, a.passes, a.dir, region_masks, a.threads)
-        if a.cycles_only or not paths(diffuse, "cycles", a.dir)[0].exists():
+        if a.cycles_only or a.no_agreement or not paths(diffuse, "cycles", a.dir)[0].exists():
             continue
         region_masks = masks_mod.compute(catalog.scene(diffuse), a.size, a.size)
         report[diffuse] = agreement(diffuse, a.dir, region_masks)
         print(json.dumps({diffuse: report[diffuse]}, indent=1), flush=True)
-    (a.dir / "agreement.json").write_text(json.dumps(report, indent=2) + "\n")
+    if report:
+        (a.dir / "agreement.json").write_text(json.dumps(report, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -31,14 +31,20 @@ SCALES = ("PAPER", "DIMENSIONLESS")
 BASELINE = "fixed a=0.667"
 
 
-def configurations(betas=BETAS, alphas=FIXED_ALPHAS, scales=SCALES) -> list[engine.Config]:
-    configs = [engine.Config(f"fixed a={a:.3g}", "FIXED", alpha=a) for a in alphas]
+SCALE_TAGS = {"PAPER": "paper", "DIMENSIONLESS": "dimless", "RELATIVE": "rel"}
+
+
+def configurations(betas=BETAS, alphas=FIXED_ALPHAS, scales=SCALES, direct_light="SAMPLED") -> list[engine.Config]:
+    """Labels: 'fixed a=0.667', 'adaptive b=0' (beta 0 ignores s: one run covers every scale),
+    'adaptive b=0.7 paper' / 'dimless' / 'rel' (gradient_scale PAPER, DIMENSIONLESS, RELATIVE)."""
+    configs = [engine.Config(f"fixed a={a:.3g}", "FIXED", alpha=a, direct_light=direct_light) for a in alphas]
     for scale in scales:
         for beta in betas:
             if beta == 0.0 and scale != scales[0]:
-                continue  # beta 0 ignores s: one run covers both scales
-            tag = "" if beta == 0.0 else (" paper" if scale == "PAPER" else " dimless")
-            configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta, gradient_scale=scale))
+                continue
+            tag = "" if beta == 0.0 else " " + SCALE_TAGS[scale]
+            configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta, gradient_scale=scale,
+                                         direct_light=direct_light))
     return configs
 
 
@@ -89,8 +95,9 @@ def _run_job(args: tuple) -> engine.RunResult:
     return result
 
 
-def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region_masks) -> dict:
-    """One CSV row: the run's identity, budget, sanity figures and error per region."""
+def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region_masks, ref_var=None) -> dict:
+    """One CSV row: the run's identity, budget, sanity figures and error per region (rmse_*: against
+    the reference with its own noise variance removed, metrics.rmse_net)."""
     c = result.config
     diffuse = region_masks.all
     alpha = snap.alpha[diffuse]
@@ -99,6 +106,7 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
         "scene": scene, "config": c.label, "engine_build": engine.build_id(),
         "alpha_min": alpha_min, "alpha_max": alpha_max, "alpha_mode": c.alpha_mode, "beta": c.beta,
         "alpha": c.alpha if c.alpha_mode == "FIXED" else "", "gradient_scale": c.gradient_scale if c.alpha_mode == "ADAPTIVE" else "",
+        "direct_light": c.direct_light,
         "seed": result.seed, "budget": snap.budget, "budget_value": snap.budget_value, "passes": snap.passes,
         "photons_emitted": snap.photons_emitted, "seconds": snap.seconds, "wall_seconds": snap.wall_seconds,
         "mean_alpha": float(alpha.mean()) if alpha.size else math.nan,
@@ -110,7 +118,7 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
     }
     for r in masks_mod.REGIONS:
         m = region_masks.region(r)
-        out[f"rmse_{r}"] = metrics.rmse(snap.image, ref, m) if m.any() else math.nan
+        out[f"rmse_{r}"] = metrics.rmse_net(snap.image, ref, ref_var, m) if m.any() else math.nan
         out[f"relmse_{r}"] = metrics.rel_mse(snap.image, ref, m) if m.any() else math.nan
     return out
 
@@ -133,7 +141,7 @@ def run_scene(scene: str, size: int, photons: int, seeds, configs, ref_dir, pass
 
     def collect(result: engine.RunResult) -> None:
         for snap in result.snapshots:
-            rows.append(row(scene, result, snap, ref, region_masks))
+            rows.append(row(scene, result, snap, ref, region_masks, ref_var))
         result.snapshots = [s for s in result.snapshots if keep_images(result, s)]
         if result.snapshots:
             kept.append(result)

@@ -44,8 +44,16 @@ def _args(argv):
     p.add_argument("--paper-budget", action="store_true",
                    help="the paper's headline budget: 100,000 photons per pass, passes 10/30/100, "
                         f"configurations {', '.join(PAPER_CONFIGS)} (default --out out/trade-paper)")
+    p.add_argument("--direct-light", choices=("SAMPLED", "PHOTONS"), default="SAMPLED",
+                   help="direct_light of every run (SAMPLED, the engine's default)")
+    p.add_argument("--betas", type=float, nargs="*", default=list(sweep.BETAS))
+    p.add_argument("--scales", nargs="*", default=list(sweep.SCALES), choices=tuple(sweep.SCALE_TAGS))
+    p.add_argument("--configs", nargs="*", dest="config_labels",
+                   help="keep only these labels (e.g. 'fixed a=0.9' 'adaptive b=2.8 rel'; the baseline always runs)")
     a = p.parse_args(argv)
-    a.configs = sweep.configurations()
+    a.configs = sweep.configurations(a.betas, sweep.FIXED_ALPHAS, a.scales, a.direct_light)
+    if a.config_labels:
+        a.configs = [c for c in a.configs if c.label in a.config_labels or c.label == sweep.BASELINE]
     if a.paper_budget:
         a.photons, a.passes = PAPER_PHOTONS, [10, 30, 100]
         a.configs = [c for c in a.configs if c.label in PAPER_CONFIGS]

@@ -60,14 +60,17 @@ def current_rss_mib() -> float:
 def clamp_study(spec: scenes.SceneSpec) -> None:
     """Speckles against the adaptive alpha clamp (the defaults' reason): pixels
     whose radius collapsed, dark outliers against their 3x3 median, and the
-    relative noise of a flat back-wall patch, at 128x128, 25k photons, 40 passes."""
+    relative noise of a flat back-wall patch, at 128x128, 25k photons, 40 passes,
+    with the default alpha rule and direct light."""
     from numpy.lib.stride_tricks import sliding_window_view
 
     width = 128
     scene, camera = spec.native_scene(), spec.native_camera(width, width)
+    d = native.Settings()
+    print(f"alpha clamp study: beta {d.beta:g}, gradient_scale {d.gradient_scale}, direct_light {d.direct_light}")
     for alpha_min, alpha_max in ((0.05, 0.95), (0.2, 0.95), (0.3, 0.95), (0.4, 0.95)):
-        renderer = timed_passes(scene, camera, 40, photons_per_pass=25_000, beta=0.7, alpha_min=alpha_min,
-                                alpha_max=alpha_max)
+        renderer = timed_passes(scene, camera, 40, photons_per_pass=25_000, alpha_min=alpha_min,
+                                alpha_max=alpha_max)  # the default alpha rule (beta, gradient scale)
         radius = np.zeros((width, width), np.float32)
         image = np.zeros((width, width, 4), np.float32)
         renderer.radius(radius)
