@@ -12,11 +12,12 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     beta: FloatProperty(
         name="Beta",
         description=(
-            "Strength of the per-pixel adaptive alpha. Larger: smoother flat regions, with "
-            "sharp detail kept only where light changes fast (shadow edges, caustics). "
-            "0 = standard progressive photon mapping with alpha 0.5"
+            "How far each pixel's alpha moves away from 0.5: flat regions get smoother (alpha "
+            "1/(1 + e^-Beta), up to Alpha Max), while the 10% of pixels whose photon light changes "
+            "fastest keep their detail (alpha down to Alpha Min); 0 = standard progressive photon "
+            "mapping with alpha 0.5 everywhere, and the effect grows gradually up to about 8"
         ),
-        default=0.7, min=0.0, soft_max=10.0, precision=3,
+        default=5.6, min=0.0, soft_max=10.0, precision=3,
     )
     alpha_mode: EnumProperty(
         name="Alpha",
@@ -41,7 +42,7 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         name="Alpha Min",
         description="Lower clamp of the adaptive alpha: lower lets detail pixels sharpen faster, "
                     "but their noise falls more slowly",
-        default=0.4, min=0.001, max=0.999, precision=3,
+        default=0.5, min=0.001, max=0.999, precision=3,
     )
     alpha_max: FloatProperty(
         name="Alpha Max",

@@ -3,7 +3,7 @@
 For each scene, each gradient scale and each beta of BETAS: one render at the
 engine's defaults otherwise (128x128, 30 passes of 100,000 photons, the
 budget of issue 9's measurement), and the alpha map of its diffuse pixels
-after the last pass. Also the same scene modelled in millimetres
+that received photons, after the last pass. Also the same scene modelled in millimetres
 (scenes.scaled by 1000, light power scaled to the same image). Writes --out
 (default out/beta_response): beta_response.csv (mean alpha and quantiles per
 scene, scale, unit and beta), alpha_histograms.csv, beta_response.png (mean
@@ -57,7 +57,8 @@ def main(argv=None) -> None:
             for unit, factor in UNITS.items():
                 spec = base if factor == 1.0 else scenes.scaled(base, factor)
                 for beta in BETAS:
-                    alpha = alpha_map(spec, a.size, a.passes, a.photons, beta=beta, gradient_scale=scale)[diffuse]
+                    alpha = alpha_map(spec, a.size, a.passes, a.photons, beta=beta, gradient_scale=scale)
+                    alpha = alpha[diffuse & (alpha > 0)]  # alpha 0: no photon yet (lit only directly)
                     q = np.quantile(alpha, [0.1, 0.5, 0.9])
                     rows.append({"scene": name, "gradient_scale": scale, "unit": unit, "beta": beta,
                                  "mean_alpha": float(alpha.mean()), "alpha_p10": float(q[0]),

@@ -65,9 +65,14 @@ class Config:
     alpha: float = 2.0 / 3.0
     gradient_scale: str = "RELATIVE"
     direct_light: str = "SAMPLED"
+    alpha_min: Optional[float] = None  # None: the engine's default clamp
+    alpha_max: Optional[float] = None
 
     def settings(self, photons_per_pass: int, seed: int, threads: int, **extra) -> "native.Settings":
         extra.setdefault("max_bounces", MAX_BOUNCES)
+        for name in ("alpha_min", "alpha_max"):
+            if getattr(self, name) is not None:
+                extra.setdefault(name, float(getattr(self, name)))
         return native.Settings(
             alpha_mode=self.alpha_mode, beta=float(self.beta), alpha=float(self.alpha),
             gradient_scale=self.gradient_scale, direct_light=self.direct_light,

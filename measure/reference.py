@@ -60,6 +60,17 @@ def best(name: str, directory: Path = REFERENCE_DIR) -> tuple[np.ndarray, np.nda
     return load(name, "engine", directory)
 
 
+def check_engine_build(name: str, directory: Path = REFERENCE_DIR) -> None:
+    """Exits if the reference of `name` is a long engine run of another build (not certified equivalent)."""
+    from . import engine
+
+    _, _, info = best(name, directory)
+    if info.get("source") == "engine" and engine.build_id() not in \
+            [info.get("engine_build")] + info.get("equivalent_builds", []):
+        sys.exit(f"reference of {name} was made by engine build {info.get('engine_build')}, this is "
+                 f"{engine.build_id()}: rerun `python -m measure.reference --engine-only`, or --certify-build")
+
+
 def _store(name, source, image, variance, info, directory, region_masks):
     image_path, var_path = paths(name, source, directory)
     imageio.write_exr(image_path, image.astype(np.float32))
@@ -177,6 +188,54 @@ def agreement(name: str, directory: Path, region_masks) -> dict:
     return out
 
 
+_FIXED_ALPHA_PROBE = """
+import sys, hashlib, numpy as np
+sys.path.insert(0, sys.argv[1])
+import adaptive_ppm_native as native
+from adaptive_ppm_native import scenes
+for name in ("cornell_box", "occluded_plane"):
+    spec = scenes.BUILTIN_SCENES[name]()
+    r = native.Renderer(spec.native_scene(), spec.native_camera(64, 64), native.Settings(
+        alpha_mode="FIXED", alpha=2.0 / 3.0, photons_per_pass=20000, seed=3, threads=1, max_bounces=64))
+    for _ in range(20):
+        r.run_pass()
+    image = np.empty((64, 64, 4), np.float32)
+    r.image(image)
+    print(name, hashlib.sha1(image.tobytes()).hexdigest())
+"""
+
+
+def certify_build(old_package_parent: Path, directory: Path) -> None:
+    """A new engine build that only changed the adaptive rule or its defaults renders fixed-alpha images
+    bitwise like the build that made the engine references. Checked here (20 fixed-alpha passes of both
+    measured scenes in both builds, image hashes compared); if equal, the current build is recorded as
+    equivalent in each engine reference's provenance, which the measurements then accept."""
+    import subprocess
+
+    from . import engine
+
+    def hashes(site: str) -> str:
+        done = subprocess.run([sys.executable, "-c", _FIXED_ALPHA_PROBE, site], capture_output=True, text=True,
+                              cwd="/")
+        if done.returncode != 0:
+            sys.exit(f"reference: the fixed-alpha probe failed:\n{done.stderr[-2000:]}")
+        return done.stdout
+
+    import adaptive_ppm_native
+    old, new = hashes(str(old_package_parent)), hashes(str(Path(adaptive_ppm_native.__file__).parent.parent))
+    if old != new:
+        sys.exit(f"reference: fixed-alpha images differ between the builds:\n{old}\n{new}")
+    for image_path in directory.glob("*.engine.exr"):
+        info = imageio.read_provenance(image_path)
+        info.setdefault("equivalent_builds", [])
+        if engine.build_id() not in info["equivalent_builds"]:
+            info["equivalent_builds"].append(engine.build_id())
+        info["equivalence_check"] = ("20 passes of FIXED alpha 2/3 at 64x64 of cornell_box and occluded_plane, "
+                                     "image sha1 equal in both builds: " + new.strip().replace("\n", "; "))
+        imageio.write_provenance(image_path, info)
+        print(f"reference: {image_path.name} valid for build {engine.build_id()} (fixed-alpha images identical)")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--size", type=int, default=SIZE)
@@ -193,7 +252,13 @@ def main(argv=None) -> None:
     p.add_argument("--engine-only", action="store_true", help="only the engine's long runs")
     p.add_argument("--no-agreement", action="store_true",
                    help="skip the engine run of the diffuse variant, which only serves the agreement check")
+    p.add_argument("--certify-build", type=Path, metavar="OLD_SITE",
+                   help="folder holding the adaptive_ppm_native package of the build that made the engine "
+                        "references: check that this build renders fixed alpha bitwise alike, record it, exit")
     a = p.parse_args(argv)
+    if a.certify_build:
+        certify_build(a.certify_build, a.dir)
+        return
     if a.quick:
         a.size, a.cycles_samples, a.photons, a.passes, a.cycles_supersample = 32, 64, 20_000, 20, 1
     a.dir.mkdir(parents=True, exist_ok=True)

@@ -34,17 +34,20 @@ BASELINE = "fixed a=0.667"
 SCALE_TAGS = {"PAPER": "paper", "DIMENSIONLESS": "dimless", "RELATIVE": "rel"}
 
 
-def configurations(betas=BETAS, alphas=FIXED_ALPHAS, scales=SCALES, direct_light="SAMPLED") -> list[engine.Config]:
+def configurations(betas=BETAS, alphas=FIXED_ALPHAS, scales=SCALES, direct_light="SAMPLED",
+                   alpha_mins=(None,)) -> list[engine.Config]:
     """Labels: 'fixed a=0.667', 'adaptive b=0' (beta 0 ignores s: one run covers every scale),
-    'adaptive b=0.7 paper' / 'dimless' / 'rel' (gradient_scale PAPER, DIMENSIONLESS, RELATIVE)."""
+    'adaptive b=0.7 paper' / 'dimless' / 'rel' (gradient_scale PAPER, DIMENSIONLESS, RELATIVE), with
+    ' min0.7' when the lower clamp is not the engine's default."""
     configs = [engine.Config(f"fixed a={a:.3g}", "FIXED", alpha=a, direct_light=direct_light) for a in alphas]
     for scale in scales:
         for beta in betas:
             if beta == 0.0 and scale != scales[0]:
                 continue
-            tag = "" if beta == 0.0 else " " + SCALE_TAGS[scale]
-            configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta, gradient_scale=scale,
-                                         direct_light=direct_light))
+            for low in alpha_mins:
+                tag = ("" if beta == 0.0 else " " + SCALE_TAGS[scale]) + ("" if low is None else f" min{low:g}")
+                configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta,
+                                             gradient_scale=scale, direct_light=direct_light, alpha_min=low))
     return configs
 
 
@@ -100,7 +103,7 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
     the reference with its own noise variance removed, metrics.rmse_net)."""
     c = result.config
     diffuse = region_masks.all
-    alpha = snap.alpha[diffuse]
+    alpha = snap.alpha[diffuse & (snap.alpha > 0)]  # alpha 0: no photon yet (SAMPLED: lit only directly)
     alpha_min, alpha_max = engine.clamp_defaults()
     out = {
         "scene": scene, "config": c.label, "engine_build": engine.build_id(),

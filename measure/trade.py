@@ -50,8 +50,11 @@ def _args(argv):
     p.add_argument("--scales", nargs="*", default=list(sweep.SCALES), choices=tuple(sweep.SCALE_TAGS))
     p.add_argument("--configs", nargs="*", dest="config_labels",
                    help="keep only these labels (e.g. 'fixed a=0.9' 'adaptive b=2.8 rel'; the baseline always runs)")
+    p.add_argument("--fixed-alphas", type=float, nargs="*", default=list(sweep.FIXED_ALPHAS))
+    p.add_argument("--alpha-mins", type=float, nargs="*", default=[],
+                   help="lower clamps to run each adaptive configuration with (besides the default)")
     a = p.parse_args(argv)
-    a.configs = sweep.configurations(a.betas, sweep.FIXED_ALPHAS, a.scales, a.direct_light)
+    a.configs = sweep.configurations(a.betas, a.fixed_alphas, a.scales, a.direct_light, [None] + a.alpha_mins)
     if a.config_labels:
         a.configs = [c for c in a.configs if c.label in a.config_labels or c.label == sweep.BASELINE]
     if a.paper_budget:
@@ -68,12 +71,9 @@ def _args(argv):
 
 
 def _check_engine_build(a) -> None:
-    """The long-run references must come from the engine build being measured."""
+    """The long-run references must come from the engine build being measured (or one certified equal)."""
     for scene in a.scenes:
-        _, _, info = reference.best(scene, a.ref_dir)
-        if info.get("source") == "engine" and info.get("engine_build") != engine.build_id():
-            sys.exit(f"trade: reference of {scene} was made by engine build {info.get('engine_build')}, "
-                     f"this is {engine.build_id()}: rerun `python -m measure.reference --engine-only`")
+        reference.check_engine_build(scene, a.ref_dir)
 
 
 def _ensure_references(a) -> None:

@@ -190,6 +190,7 @@ def main(argv=None) -> None:
     rows = []
     seeds = list(range(a.seeds))
     for scene in a.scenes:
+        reference.check_engine_build(scene, a.ref_dir)
         ref, ref_var, info = reference.best(scene, a.ref_dir)
         if ref.shape[:2] != (a.size, a.size):
             sys.exit(f"versus_cycles: reference of {scene} is {ref.shape[1]}x{ref.shape[0]}, not {a.size}")

@@ -8,15 +8,21 @@ namespace appm {
 struct Settings {
     int64_t photons_per_pass = 100000;
     std::string alpha_mode = "ADAPTIVE";  // "ADAPTIVE": per-pixel alpha from beta; "FIXED": alpha
-    double beta = 0.7;                    // 0 = standard PPM with alpha 0.5
+    // 0 = standard PPM with alpha 0.5. 5.6 (with the RELATIVE scale): flat
+    // regions at alpha_max, the top 10% of s at alpha_min. Measured at 256^2
+    // with sampled direct light (measure.trade, README): error falls with
+    // beta from 0.7 to 5.6 and barely moves beyond (5.6 is the knee of mean
+    // alpha against beta, measure.beta_response).
+    double beta = 5.6;
     double alpha = 2.0 / 3.0;             // FIXED mode (2/3 minimises the asymptotic MSE)
-    double alpha_min = 0.4;               // adaptive alpha clamp, strictly inside (0, 1): see below
+    double alpha_min = 0.5;               // adaptive alpha clamp, strictly inside (0, 1): see below
     double alpha_max = 0.95;
-    // Why 0.4: on the Cornell box (128^2, 25k photons, 40 passes, beta 0.7) an
-    // alpha_min of 0.05 let 2.3% of the pixels' radii collapse into dark
-    // speckles (their noisy s stays above mu, so they shrink every pass);
-    // 0.4 leaves 0.02% with the same flat-region noise
-    // (python -m adaptive_ppm_native.bench --clamps).
+    // Why 0.5: a low alpha_min lets pixels whose noisy s stays above mu shrink
+    // every pass into dark speckles (Cornell box, 128^2: 2.3% of the pixels at
+    // 0.05, 0.02% at 0.4; python -m adaptive_ppm_native.bench --clamps). At
+    // 256^2 and 10M photons the error kept falling as alpha_min rose from 0.4
+    // to 0.7 and 0.8; 0.5 is the highest that keeps beta 0 exactly standard
+    // PPM (alpha 1/2 is inside the clamp).
     // "RELATIVE": beta (s / mu - 1), scale-free (the same alpha map in mm, m or km);
     // "PAPER": beta (s - mu), s = |grad L| / L in 1/length (depends on the unit);
     // "DIMENSIONLESS": beta (s R - mu), mu the percentile of s R.

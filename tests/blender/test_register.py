@@ -50,7 +50,7 @@ def test_settings_api_and_defaults(empty_file):
     engine_defaults = adaptive_ppm_native.Settings()
     settings = empty_file.adaptive_ppm
     expected = dict(ADDON_DEFAULTS, **{name: getattr(engine_defaults, name) for name in SHARED_WITH_ENGINE})
-    assert expected["beta"] == pytest.approx(0.7), "the paper's beta is the default"
+    assert expected["gradient_scale"] == "RELATIVE", "the default beta must mean the same in any unit"
     for name, default in expected.items():
         value = getattr(settings, name)
         assert value == (pytest.approx(default, rel=1e-6) if isinstance(default, float) else default), name

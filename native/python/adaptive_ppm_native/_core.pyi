@@ -109,15 +109,15 @@ class Camera:
         """Ray origins and unit directions for film positions u, v in pixels of the full frame (row 0 = top), pinhole centre of lens."""
 
 class Settings:
-    """Render settings; construct with keywords, e.g. Settings(beta=0.7, photons_per_pass=100000).
+    """Render settings; construct with keywords, e.g. Settings(beta=5.6, photons_per_pass=100000).
     An unknown keyword raises AttributeError; bad values raise ValueError when a Renderer is made."""
     def __init__(self, **kwargs) -> None: ...
     def validate(self) -> None: ...
     photons_per_pass: int        # 100000
     alpha_mode: str              # "ADAPTIVE" (per-pixel alpha from beta) or "FIXED" (alpha)
-    beta: float                  # 0.7; 0 = standard PPM with alpha 0.5
+    beta: float                  # 5.6; 0 = standard PPM with alpha 0.5
     alpha: float                 # 0.6666667, used when alpha_mode == "FIXED"
-    alpha_min: float             # 0.4, clamp of the adaptive alpha
+    alpha_min: float             # 0.5, clamp of the adaptive alpha
     alpha_max: float             # 0.95
     gradient_scale: str          # "RELATIVE" (beta (s / mu - 1), scale-free), "PAPER" (beta (s - mu),
                                  # s = |grad L| / L in 1/length) or "DIMENSIONLESS" (beta (s R - mu))
