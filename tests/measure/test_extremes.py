@@ -76,8 +76,8 @@ def test_scene_scale(render, factor, gradient_scale):
         # float32 rounding of the geometry (image measured: at most 2e-5 of the peak at 1e-4 and 1e4; 1e-3
         # allowed). The sigmoid's slope (up to beta / 4 = 1.4 at the default beta) amplifies the rounding of
         # s: alpha measured within 2.4e-3 at 1e-4 (5 of 256 pixels above 1e-3); 1e-2 allowed, far below the
-        # 0.4 that the unit moved the paper rule's mean alpha (issue 9). The paper's s has units 1/length, so its alpha, and its
-        # image, legitimately change with scale.
+        # 0.4 by which the unit moved the paper rule's mean alpha (issue 9). The paper's s has units
+        # 1/length, so its alpha, and its image, legitimately change with scale.
         np.testing.assert_allclose(r.alpha, base.alpha, rtol=0, atol=1e-2)
         np.testing.assert_allclose(r.image, base.image, rtol=0, atol=1e-3 * base.image.max())
 
