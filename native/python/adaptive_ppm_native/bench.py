@@ -68,7 +68,7 @@ def clamp_study(spec: scenes.SceneSpec) -> None:
     scene, camera = spec.native_scene(), spec.native_camera(width, width)
     d = native.Settings()
     print(f"alpha clamp study: beta {d.beta:g}, gradient_scale {d.gradient_scale}, direct_light {d.direct_light}")
-    for alpha_min, alpha_max in ((0.05, 0.95), (0.2, 0.95), (0.3, 0.95), (0.4, 0.95)):
+    for alpha_min, alpha_max in ((0.05, 0.95), (0.2, 0.95), (0.3, 0.95), (0.4, 0.95), (0.5, 0.95), (0.8, 0.95)):
         renderer = timed_passes(scene, camera, 40, photons_per_pass=25_000, alpha_min=alpha_min,
                                 alpha_max=alpha_max)  # the default alpha rule (beta, gradient scale)
         radius = np.zeros((width, width), np.float32)
@@ -136,7 +136,8 @@ def main(argv=None) -> None:
     for _ in range(2):
         fixed = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, alpha_mode="FIXED", alpha=2 / 3)
         fixed_time += fixed.stats()["seconds"]["total"]
-        adaptive = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons, alpha_mode="ADAPTIVE", beta=0.7)
+        adaptive = timed_passes(scene, camera, args.passes, photons_per_pass=args.photons,
+                                alpha_mode="ADAPTIVE")  # the default rule
         adaptive_time += adaptive.stats()["seconds"]["total"]
     print(f"adaptive / fixed alpha, time per pass:    {adaptive_time / fixed_time:8.2f}   (paper ~1.3; target <= 1.15)")
     # Sampled direct light against photons only (issue 8), interleaved likewise.
