@@ -1,0 +1,30 @@
+"""The measurement commands of the README must run end to end on tiny budgets and write what they promise; a failure means a README command that no longer works."""
+import csv
+import math
+
+from measure import beta_response, reference, versus_cycles
+
+
+def test_beta_response_writes_the_curve(tmp_path):
+    beta_response.main(["--size", "16", "--passes", "3", "--photons", "2000", "--scenes", "occluded_plane",
+                        "--scales", "RELATIVE", "--out", str(tmp_path)])
+    rows = list(csv.DictReader(open(tmp_path / "beta_response.csv")))
+    assert len(rows) == len(beta_response.BETAS) * len(beta_response.UNITS)
+    assert float(rows[0]["mean_alpha"]) == 0.5  # beta 0, metres
+    assert (tmp_path / "beta_response.png").stat().st_size > 0
+
+
+def test_versus_cycles_runs_ours_and_cycles_at_equal_time(tmp_path):
+    refs = tmp_path / "refs"
+    reference.main(["--quick", "--dir", str(refs), "--threads", "1", "--scenes", "occluded_plane",
+                    "--cycles-only"])  # 32x32, 64 spp
+    out = tmp_path / "out"
+    versus_cycles.main(["--size", "32", "--photons", "2000", "--passes", "4", "--seeds", "1", "--scenes",
+                        "occluded_plane", "--ref-dir", str(refs), "--out", str(out)])
+    summary = list(csv.DictReader(open(out / "summary.csv")))
+    assert {r["method"] for r in summary} == {"ours SAMPLED", "ours PHOTONS", "Cycles"}
+    for r in summary:
+        assert math.isfinite(float(r["rmse_all"])) and float(r["cpu_seconds"]) > 0
+    cycles = next(r for r in summary if r["method"] == "Cycles")
+    assert int(cycles["samples_per_pixel"]) >= 1
+    assert "Cycles / ours" in (out / "headline.md").read_text()
