@@ -11,7 +11,7 @@ stats()["state_bytes"]).
 """
 # The native Renderer's persistent state per pixel: PixelStatistics, VisiblePoint
 # and PassGather (native/src/progressive_statistics.h); stats()["state_bytes_per_pixel"].
-NATIVE_STATE_BYTES_PER_PIXEL = 272
+NATIVE_STATE_BYTES_PER_PIXEL = 296
 # Scratch of each pass, per pixel: the radii of the grid set-up and the relative
 # gradient, its sorted copy and alpha of the statistics update (four doubles).
 NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 4 * 8

@@ -3,6 +3,7 @@
 // checks below guard the C++ side against a direct caller.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
@@ -12,6 +13,8 @@
 #include <stdexcept>
 
 #include "bsdf.h"
+#include "glossy_bsdf.h"
+#include "photon_map.h"
 #include "camera.h"
 #include "kernels.h"
 #include "light_sampling.h"
@@ -97,6 +100,7 @@ NB_MODULE(_core, m) {
     m.attr("DIFFUSE") = static_cast<int>(MaterialKind::Diffuse);
     m.attr("MIRROR") = static_cast<int>(MaterialKind::Mirror);
     m.attr("GLASS") = static_cast<int>(MaterialKind::Glass);
+    m.attr("GLOSSY") = static_cast<int>(MaterialKind::Glossy);
     m.attr("POINT") = static_cast<int>(LightKind::Point);
     m.attr("SPOT") = static_cast<int>(LightKind::Spot);
     m.attr("AREA") = static_cast<int>(LightKind::Area);
@@ -116,7 +120,7 @@ NB_MODULE(_core, m) {
                Array<float> light_radius, Array<bool> light_soft_falloff, Array<float> light_spot_size,
                Array<float> light_spot_blend,
                Array<int32_t> light_area_shape, Array<float> light_area_size, std::optional<Array<float>> light_sun_angle,
-               Array<float> world_color) {
+               Array<float> world_color, std::optional<Array<float>> material_roughness) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -136,6 +140,10 @@ NB_MODULE(_core, m) {
                 in.material_ior = material_ior.data();
                 require_rows("material_emission", material_emission, in.material_count, {3});
                 in.material_emission = material_emission.data();
+                if (material_roughness) {
+                    require_rows("material_roughness", *material_roughness, in.material_count, {});
+                    in.material_roughness = material_roughness->data();
+                }
                 in.light_count = rows_of("light_kind", light_kind, {});
                 in.light_kind = light_kind.data();
                 require_rows("light_matrix", light_matrix, in.light_count, {4, 4});
@@ -170,7 +178,7 @@ NB_MODULE(_core, m) {
             "material_kind"_a, "material_color"_a, "material_ior"_a, "material_emission"_a, "light_kind"_a,
             "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
             "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "light_sun_angle"_a.none() = nb::none(),
-            "world_color"_a)
+            "world_color"_a, "material_roughness"_a.none() = nb::none())
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -459,4 +467,62 @@ NB_MODULE(_core, m) {
         "cos_theta"_a, "ior"_a, "count"_a, "seed"_a = 0);
 
     m.def("fresnel_dielectric", &fresnel_dielectric, "cos_theta"_a, "ior"_a);
+
+    // The Glossy BSDF about +Z, for the sampling and furnace tests.
+    auto glossy_of = [](float roughness, std::array<float, 3> color) {
+        if (!(roughness > 0) || !(roughness <= 1)) throw std::invalid_argument("roughness must be in (0, 1]");
+        Material m = make_glossy_material(roughness, {color[0], color[1], color[2]});
+        if (m.kind != MaterialKind::Glossy) throw std::invalid_argument("roughness too small: the lobe is a mirror");
+        return m;
+    };
+    m.def(
+        "glossy_evaluate",
+        [glossy_of](Array<float> wo, Array<float> wi, float roughness, std::array<float, 3> color) {
+            size_t n = rows_of("wo", wo, {3});
+            require_rows("wi", wi, n, {3});
+            Material mat = glossy_of(roughness, color);
+            std::vector<float> f(3 * n), pdf(n);
+            for (size_t i = 0; i < n; ++i) {
+                const float* o = wo.data() + 3 * i;
+                const float* w = wi.data() + 3 * i;
+                BsdfEvaluation e = evaluate_glossy(mat, {0, 0, 1}, {o[0], o[1], o[2]}, {w[0], w[1], w[2]});
+                f[3 * i] = e.f.x, f[3 * i + 1] = e.f.y, f[3 * i + 2] = e.f.z;
+                pdf[i] = e.pdf;
+            }
+            return nb::make_tuple(to_numpy(std::move(f), {n, 3}), to_numpy(std::move(pdf), {n}));
+        },
+        "wo"_a, "wi"_a, "roughness"_a, "color"_a);
+    m.def(
+        "glossy_sample",
+        [glossy_of](std::array<float, 3> wo, float roughness, std::array<float, 3> color, uint64_t count, uint64_t seed,
+                    bool photon) {
+            Material mat = glossy_of(roughness, color);
+            Vec3 o = normalize(Vec3{wo[0], wo[1], wo[2]});
+            std::vector<float> directions(3 * count), weights(3 * count), pdfs(count);
+            for (uint64_t i = 0; i < count; ++i) {
+                SampleStream samples(seed, i);
+                BsdfSample b = sample_glossy(mat, {0, 0, 1}, o, samples.next2(),
+                                             photon ? CompensationAt::Sampled : CompensationAt::Outgoing);
+                directions[3 * i] = b.direction.x, directions[3 * i + 1] = b.direction.y,
+                directions[3 * i + 2] = b.direction.z;
+                weights[3 * i] = b.weight.x, weights[3 * i + 1] = b.weight.y, weights[3 * i + 2] = b.weight.z;
+                pdfs[i] = b.pdf;
+            }
+            return nb::make_tuple(to_numpy(std::move(directions), {count, 3}), to_numpy(std::move(weights), {count, 3}),
+                                  to_numpy(std::move(pdfs), {count}));
+        },
+        "wo"_a, "roughness"_a, "color"_a, "count"_a, "seed"_a = 0, "photon"_a = false);
+    m.def(
+        "encode_decode_direction",
+        [](Array<float> d) {
+            size_t n = rows_of("d", d, {3});
+            std::vector<float> out(3 * n);
+            for (size_t i = 0; i < n; ++i) {
+                const float* v = d.data() + 3 * i;
+                Vec3 r = decode_direction(encode_direction(normalize(Vec3{v[0], v[1], v[2]})));
+                out[3 * i] = r.x, out[3 * i + 1] = r.y, out[3 * i + 2] = r.z;
+            }
+            return to_numpy(std::move(out), {n, 3});
+        },
+        "d"_a);
 }

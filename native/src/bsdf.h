@@ -1,25 +1,38 @@
-// The three surface models the target scenes need: Lambert, ideal mirror,
-// smooth dielectric. Directions point away from the surface unless named
-// `incoming` (which points towards it, along the travelling ray).
+// The surface models: Lambert, ideal mirror, smooth dielectric, and GGX
+// glossy reflection (microfacet.h, glossy_bsdf.h). Directions point away from
+// the surface unless named `incoming` (which points towards it, along the
+// travelling ray).
 #pragma once
 #include <algorithm>
 #include <cmath>
 
+#include "microfacet.h"
 #include "sampler.h"
 #include "vec3.h"
 
 namespace appm {
 
-enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2 };
+enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3 };
+
+// Camera paths continue through glossy lobes sharper than this (by sampling
+// the lobe, like a mirror) and make their visible point on rougher ones,
+// where photons are gathered with the BSDF. alpha = roughness^2: 0.0225 is
+// Blender roughness 0.15. The measurement behind the choice is in README.md
+// ("Where camera paths stop on glossy surfaces").
+constexpr float kGatherAlpha = 0.0225f;
 
 struct Material {
     MaterialKind kind = MaterialKind::Diffuse;
-    Vec3 color{0.8f, 0.8f, 0.8f};  // albedo (diffuse) or tint (mirror, glass)
+    Vec3 color{0.8f, 0.8f, 0.8f};  // albedo (diffuse) or tint (mirror, glass, glossy)
     float ior = 1.45f;
+    float alpha = 0;  // GGX roughness (glossy): Blender's roughness squared
+    GgxAlbedoTable glossy_albedo;  // E(mu) for alpha (glossy only)
     Vec3 emission{0, 0, 0};  // radiance, emitted on both sides
     bool emits() const { return !is_black(emission); }
     // A diffuse base that reflects anything: where camera paths stop.
     bool has_diffuse_base() const { return kind == MaterialKind::Diffuse && !is_black(color); }
+    // A glossy lobe rough enough to gather photons at (kGatherAlpha).
+    bool gathers_glossy() const { return kind == MaterialKind::Glossy && alpha >= kGatherAlpha && !is_black(color); }
 };
 
 // Cosine-weighted direction about +Z (Malley: uniform disk, lifted). pdf = cos / pi.

@@ -2,6 +2,9 @@
 
 #include <cmath>
 
+#include "direct_light.h"
+#include "glossy_bsdf.h"
+
 namespace appm {
 
 void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatistics>& pixels,
@@ -10,6 +13,8 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
     const bool transparent = in.settings.transparent_background;
+    bool has_unhittable_light = false;
+    for (const Emitter& e : scene.emitters()) has_unhittable_light = has_unhittable_light || !found_by_bsdf_sampling(e);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
@@ -42,13 +47,19 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                 const Material& m = *sp.material;
                 if (m.emits()) vp.emission += throughput * m.emission;
                 float offset = scene.ray_offset(sp.position);
-                if (m.kind == MaterialKind::Diffuse) {
-                    if (m.has_diffuse_base()) {
+                if (m.kind == MaterialKind::Diffuse || m.gathers_glossy()) {
+                    if (m.has_diffuse_base() || m.gathers_glossy()) {
                         vp.valid = true;
                         vp.position = sp.position;
                         vp.normal = sp.facing_normal;
                         vp.shading_normal = sp.shading_normal;
-                        vp.weight = throughput * m.color * (1.0f / kPi);
+                        vp.outgoing = -direction;
+                        if (m.kind == MaterialKind::Glossy) {
+                            vp.glossy = &m;
+                            vp.weight = throughput;
+                        } else {
+                            vp.weight = throughput * m.color * (1.0f / kPi);
+                        }
                         double r = in.settings.initial_radius > 0
                                        ? in.settings.initial_radius
                                        : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
@@ -56,6 +67,27 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                         vp.radius2 = current > 0 ? current : r * r;
                     }
                     break;
+                }
+                if (m.kind == MaterialKind::Glossy) {
+                    // A sharp lobe: continue by sampling it. Lights that the
+                    // continued path cannot hit (hard points, spots, suns) get
+                    // a light sample here instead; the others it finds itself.
+                    Vec3 wo = -direction;
+                    if (has_unhittable_light) {
+                        ShadowedLightSample ls = sample_shadowed_light(scene, sp.position, sp.facing_normal,
+                                                                       sp.shading_normal, samples, rays);
+                        if (!is_black(ls.irradiance) && !found_by_bsdf_sampling(*ls.emitter))
+                            vp.emission += throughput *
+                                           evaluate_glossy(m, sp.shading_normal, wo, ls.direction).f * ls.irradiance;
+                    }
+                    BsdfSample bs = sample_glossy(m, sp.shading_normal, wo, samples.next2(), CompensationAt::Outgoing);
+                    if (is_black(bs.weight) || dot(bs.direction, sp.facing_normal) <= 0) break;
+                    direction = bs.direction;
+                    origin = sp.position + sp.facing_normal * offset;
+                    throughput *= bs.weight;
+                    t_near = 0;
+                    t_far = INFINITY;
+                    continue;
                 }
                 if (m.kind == MaterialKind::Mirror) {
                     direction = reflect(direction, sp.shading_normal);

@@ -74,6 +74,22 @@ Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
 // Samples position and direction; uses two 2D samples from the stream.
 EmittedPhoton emit_photon(const Emitter& emitter, SampleStream& samples);
 
+// Whether a camera path that samples a BSDF can hit the emitter (area lights
+// and soft point lights by visible_light_radiance, emissive triangles as
+// geometry, the world by a miss). The others (hard point lights, spots, suns)
+// reach a sharp glossy lobe only through a light sample.
+inline bool found_by_bsdf_sampling(const Emitter& e) {
+    switch (e.kind) {
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse:
+        case Emitter::Kind::Sphere:
+        case Emitter::Kind::Triangle:
+        case Emitter::Kind::World: return true;
+        case Emitter::Kind::Point: return e.soft_falloff;
+        default: return false;
+    }
+}
+
 // Radiance of the area and sphere lights that a ray meets before t_max (the
 // closest one), as mirrors and glass show them. Lights are not geometry: they
 // cast no shadow and are invisible to camera rays that did not bounce, as in

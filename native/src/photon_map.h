@@ -3,6 +3,8 @@
 // which a visible point meets them depends only on their emission order: the
 // gather is deterministic for any number of threads.
 #pragma once
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -14,7 +16,35 @@ struct Photon {
     Vec3 position;
     Vec3 normal;  // geometric normal on the side the photon arrived from
     Vec3 power;   // W, as if it were the only photon emitted
+    uint32_t incoming;  // direction it came from (away from the surface), encode_direction
 };
+
+// A unit vector in 32 bits (octahedral map, 16 bits a coordinate: about
+// 0.005 degrees): glossy visible points evaluate the BSDF with it.
+inline uint32_t encode_direction(Vec3 d) {
+    float l1 = std::fabs(d.x) + std::fabs(d.y) + std::fabs(d.z);
+    float u = d.x / l1, v = d.y / l1;
+    if (d.z < 0) {
+        float fu = (1.0f - std::fabs(v)) * std::copysign(1.0f, u);
+        float fv = (1.0f - std::fabs(u)) * std::copysign(1.0f, v);
+        u = fu;
+        v = fv;
+    }
+    auto quantize = [](float x) { return static_cast<uint32_t>(std::lround((std::clamp(x, -1.0f, 1.0f) * 0.5f + 0.5f) * 65535.0f)); };
+    return quantize(u) | (quantize(v) << 16);
+}
+
+inline Vec3 decode_direction(uint32_t bits) {
+    float u = (bits & 0xffffu) * (2.0f / 65535.0f) - 1.0f, v = (bits >> 16) * (2.0f / 65535.0f) - 1.0f;
+    float z = 1.0f - std::fabs(u) - std::fabs(v);
+    if (z < 0) {
+        float fu = (1.0f - std::fabs(v)) * std::copysign(1.0f, u);
+        float fv = (1.0f - std::fabs(u)) * std::copysign(1.0f, v);
+        u = fu;
+        v = fv;
+    }
+    return normalize(Vec3{u, v, z});
+}
 
 class PhotonGrid {
 public:

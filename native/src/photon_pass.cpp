@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "bsdf.h"
+#include "glossy_bsdf.h"
 
 namespace appm {
 
@@ -49,12 +50,25 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             if (m.kind == MaterialKind::Diffuse) {
                 if (!m.has_diffuse_base()) break;  // a pure emitter absorbs
                 // bounce 0 is the first interaction: light straight from the emitter.
-                if (!(direct_sampled && bounce == 0)) out.push_back({sp.position, sp.facing_normal, power});
+                if (!(direct_sampled && bounce == 0))
+                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
                 // Russian roulette on the albedo keeps the photon power steady.
                 float survive = std::min(1.0f, max_component(m.color));
                 if (samples.next1() >= survive) break;
                 power *= m.color * (1.0f / survive);
                 direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
+                if (dot(direction, sp.facing_normal) <= 0) break;
+                origin = sp.position + sp.facing_normal * offset;
+            } else if (m.kind == MaterialKind::Glossy) {
+                // Rough lobes hold visible points, so photons stop by there too.
+                if (m.gathers_glossy() && !(direct_sampled && bounce == 0))
+                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
+                BsdfSample bs = sample_glossy(m, sp.shading_normal, -direction, samples.next2(), CompensationAt::Sampled);
+                // Russian roulette on the sample's weight, as on the diffuse albedo.
+                float survive = std::min(1.0f, max_component(bs.weight));
+                if (!(survive > 0) || samples.next1() >= survive) break;
+                power *= bs.weight * (1.0f / survive);
+                direction = bs.direction;
                 if (dot(direction, sp.facing_normal) <= 0) break;
                 origin = sp.position + sp.facing_normal * offset;
             } else if (m.kind == MaterialKind::Mirror) {

@@ -23,12 +23,16 @@ struct PixelStatistics {
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
 };
 
-// This pass's camera path end: the first diffuse point, if any.
+struct Material;
+
+// This pass's camera path end: the first diffuse or rough glossy point, if any.
 struct VisiblePoint {
     Vec3 position;
     Vec3 normal;          // facing the camera path
     Vec3 shading_normal;  // interpolated normal, same side (the cosine of sampled direct light)
-    Vec3 weight;          // path throughput times the Lambert BSDF, colour / pi
+    Vec3 weight;          // path throughput times the Lambert BSDF, colour / pi; glossy: throughput only
+    Vec3 outgoing;        // towards the camera along the path (glossy: the BSDF's view direction)
+    const Material* glossy = nullptr;  // the glossy material here (null: Lambert, folded into weight)
     Vec3 emission;        // emission picked up along the path in this pass
     Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared

@@ -10,6 +10,7 @@
 
 #include "camera_pass.h"
 #include "direct_light.h"
+#include "glossy_bsdf.h"
 #include "photon_pass.h"
 
 namespace appm {
@@ -169,21 +170,40 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 if (!vp.valid) continue;
                 PassGather& g = gathers_[i];
                 const double radius2 = vp.radius2;
-                grid_.for_each_candidate(vp.position, static_cast<float>(std::sqrt(radius2)), [&](const Photon& ph) {
-                    Vec3 d = ph.position - vp.position;
-                    double distance2 = dot(d, d);
-                    if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
+                const float radius = static_cast<float>(std::sqrt(radius2));
+                // Adds one photon whose BSDF-weighted power (without the
+                // visible point's throughput) is `power`, at offset d.
+                auto add = [&](Vec3 d, double distance2, Vec3 power) {
                     KernelWeight k = evaluate_kernel(kernel_, distance2, radius2);
-                    g.flux[0] += ph.power.x * k.value;
-                    g.flux[1] += ph.power.y * k.value;
-                    g.flux[2] += ph.power.z * k.value;
+                    g.flux[0] += power.x * k.value;
+                    g.flux[1] += power.y * k.value;
+                    g.flux[2] += power.z * k.value;
                     Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
-                    double w = luminance(vp.weight * ph.power) * k.gradient_factor;
+                    double w = luminance(vp.weight * power) * k.gradient_factor;
                     g.gradient[0] += w * tangent.x;
                     g.gradient[1] += w * tangent.y;
                     g.gradient[2] += w * tangent.z;
                     ++g.photons;
-                });
+                };
+                if (!vp.glossy) {
+                    // Lambert: the BSDF is constant, folded into vp.weight.
+                    grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
+                        Vec3 d = ph.position - vp.position;
+                        double distance2 = dot(d, d);
+                        if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
+                        add(d, distance2, ph.power);
+                    });
+                } else {
+                    // Glossy: the BSDF between the camera's and the photon's directions (pbrt's SPPM).
+                    grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
+                        Vec3 d = ph.position - vp.position;
+                        double distance2 = dot(d, d);
+                        if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
+                        Vec3 f = evaluate_glossy(*vp.glossy, vp.shading_normal, vp.outgoing,
+                                                 decode_direction(ph.incoming)).f;
+                        add(d, distance2, f * ph.power);
+                    });
+                }
             }
         });
         times.gather += seconds_since(start);

@@ -1,5 +1,7 @@
 #include "scene.h"
 
+#include "glossy_bsdf.h"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -52,7 +54,7 @@ void validate(const SceneInput& in) {
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
-    require_in_range("material_kind", in.material_kind, in.material_count, 0, 2);
+    require_in_range("material_kind", in.material_kind, in.material_count, 0, 3);
     require_finite("material_color", in.material_color, in.material_count, 3);
     require_non_negative("material_color", in.material_color, in.material_count, 3);
     require_finite("material_ior", in.material_ior, in.material_count, 1);
@@ -61,6 +63,10 @@ void validate(const SceneInput& in) {
             fail("material_ior: value at index " + std::to_string(i) + " must be positive");
     require_finite("material_emission", in.material_emission, in.material_count, 3);
     require_non_negative("material_emission", in.material_emission, in.material_count, 3);
+    if (in.material_roughness) {
+        require_finite("material_roughness", in.material_roughness, in.material_count, 1);
+        require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
+    }
     require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
     require_finite("light_matrix", in.light_matrix, in.light_count, 16);
     require_finite("light_strength", in.light_strength, in.light_count, 3);
@@ -95,6 +101,12 @@ Scene::Scene(const SceneInput& in) {
         m.color = row3(in.material_color, i);
         m.ior = in.material_ior[i];
         m.emission = row3(in.material_emission, i);
+        if (m.kind == MaterialKind::Glossy) {
+            Material glossy = make_glossy_material(in.material_roughness ? in.material_roughness[i] : 0.0f, m.color);
+            glossy.emission = m.emission;
+            glossy.ior = m.ior;
+            m = glossy;
+        }
     }
 
     // Keep triangles with a non-zero area; their normals follow the winding.

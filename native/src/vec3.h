@@ -63,6 +63,7 @@ struct Frame {
         b = {bb, sign + n.y * n.y * a, -n.y};
     }
     Vec3 to_world(Vec3 v) const { return t * v.x + b * v.y + n * v.z; }
+    Vec3 to_local(Vec3 v) const { return {dot(v, t), dot(v, b), dot(v, n)}; }
 };
 
 }  // namespace appm

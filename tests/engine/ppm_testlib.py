@@ -82,13 +82,14 @@ class SceneBuilder:
 
     def __init__(self):
         self.positions, self.triangles, self.tri_material = [], [], []
-        self.materials = []  # dicts: kind, color, ior, emission
+        self.materials = []  # dicts: kind, color, ior, emission, roughness
         self.lights = []     # dicts
         self.world = None
         self._nverts = 0
 
-    def material(self, kind="DIFFUSE", color=(0.8, 0.8, 0.8), ior=1.45, emission=(0.0, 0.0, 0.0)):
-        self.materials.append(dict(kind=getattr(ppm, kind), color=color, ior=ior, emission=emission))
+    def material(self, kind="DIFFUSE", color=(0.8, 0.8, 0.8), ior=1.45, emission=(0.0, 0.0, 0.0), roughness=0.0):
+        self.materials.append(dict(kind=getattr(ppm, kind), color=color, ior=ior, emission=emission,
+                                   roughness=roughness))
         return len(self.materials) - 1
 
     def mesh(self, positions, triangles, material):
@@ -120,6 +121,7 @@ class SceneBuilder:
             material_color=np.array([m["color"] for m in self.materials], np.float32),
             material_ior=np.array([m["ior"] for m in self.materials], np.float32),
             material_emission=np.array([m["emission"] for m in self.materials], np.float32),
+            material_roughness=np.array([m["roughness"] for m in self.materials], np.float32),
         )
         if self.lights:
             mats = []

@@ -17,6 +17,7 @@ from ._core import (  # noqa: F401  (re-exported API)
     DISK,
     ELLIPSE,
     GLASS,
+    GLOSSY,
     MIRROR,
     POINT,
     RECTANGLE,
@@ -25,14 +26,18 @@ from ._core import (  # noqa: F401  (re-exported API)
     SUN,
     Renderer,
     Settings,
+    encode_decode_direction,
     estimate_gradient,
     fresnel_dielectric,
+    glossy_evaluate,
+    glossy_sample,
     sample_cosine_hemisphere,
 )
 
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
-    "sample_glass", "fresnel_dielectric", "DIFFUSE", "MIRROR", "GLASS", "POINT", "SPOT", "AREA", "SUN",
+    "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "encode_decode_direction",
+    "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "POINT", "SPOT", "AREA", "SUN",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
 ]
 
@@ -65,7 +70,7 @@ class Scene(_core.Scene):
                  material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
-                 world_color=None):
+                 world_color=None, material_roughness=None):
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
         light_kind = _array("light_kind", [] if light_kind is None else light_kind, np.int32, (None,))
@@ -103,6 +108,8 @@ class Scene(_core.Scene):
             light_sun_angle=per_light("light_sun_angle", light_sun_angle, 0.0, np.float32),
             world_color=_array("world_color", (0.0, 0.0, 0.0) if world_color is None else world_color, np.float32,
                                (3,)),
+            material_roughness=None if material_roughness is None else _array("material_roughness",
+                                                                              material_roughness, np.float32, (k,)),
         )
 
 

@@ -39,8 +39,8 @@ class Scene:
         triangles: NDArray[np.uint32],           # (m, 3) vertex indices
         triangle_material: NDArray[np.uint32],   # (m,) index into the material arrays
         corner_normals: Optional[NDArray[np.float32]] = None,  # (m, 3, 3) shading normals per corner
-        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS
-        material_color: NDArray[np.float32],     # (k, 3) albedo (diffuse) or tint (mirror, glass)
+        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS / GLOSSY
+        material_color: NDArray[np.float32],     # (k, 3) albedo (diffuse) or tint (mirror, glass, glossy)
         material_ior: Optional[NDArray[np.float32]] = None,       # (k,) default 1.45
         material_emission: Optional[NDArray[np.float32]] = None,  # (k, 3) radiance, two-sided, added on top
         light_kind: Optional[NDArray[np.int32]] = None,           # (l,) POINT / SPOT / AREA / SUN
@@ -56,6 +56,7 @@ class Scene:
         light_area_size: Optional[NDArray[np.float32]] = None,    # (l, 2) size, size_y (local units; matrix scale applies)
         light_sun_angle: Optional[NDArray[np.float32]] = None,    # (l,) sun's angular diameter, radians (0 = parallel)
         world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
+        material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY: alpha = r^2), default 0
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...
@@ -180,3 +181,16 @@ def sample_glass(cos_theta: float, ior: float, count: int, seed: int = 0) -> NDA
 
 def fresnel_dielectric(cos_theta: float, ior: float) -> float:
     """Unpolarized Fresnel reflectance."""
+
+def glossy_evaluate(wo: NDArray[np.float32], wi: NDArray[np.float32], roughness: float,
+                    color: tuple[float, float, float]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The Glossy BSDF about +Z for rows of (wo, wi), both away from the surface: (f (n,3) without the
+    cosine, pdf (n,) of sampling wi given wo)."""
+
+def glossy_sample(wo: tuple[float, float, float], roughness: float, color: tuple[float, float, float], count: int,
+                  seed: int = 0, photon: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """count samples of wi given wo: (directions (n,3), weights f cos / pdf (n,3), pdfs (n,)). photon=True reads
+    the energy compensation at the sampled direction (photons travel the other way)."""
+
+def encode_decode_direction(d: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Unit directions (n,3) after the photon's 32-bit direction encoding and back."""

@@ -1,0 +1,119 @@
+"""Directional albedo of Cycles' BSDFs, measured in a white furnace.
+
+A smooth unit sphere under a uniform white world (radiance 1), seen by an
+orthographic camera from +Z: a convex surface reflects only the world, so a
+pixel at distance rho from the sphere's centre (in radii) shows the BSDF's
+directional albedo at mu = sqrt(1 - rho^2). Cycles as in measure/cycles.py
+(box filter, no denoising, no clamping). Prints one JSON line per material and
+mu, and `engine_albedo` the same quantity from the engine's own sampler.
+
+    .venv/bin/python -m measure.cycles_albedo [--samples 256]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+RES = 96
+ORTHO_SCALE = 2.2
+MUS = (1.0, 0.7, 0.4)
+
+
+def glossy(tree, roughness, color):
+    node = tree.nodes.new('ShaderNodeBsdfGlossy')
+    node.distribution = 'MULTI_GGX'
+    node.inputs["Roughness"].default_value = roughness
+    node.inputs["Color"].default_value = (*color, 1.0)
+    return node
+
+
+def build_furnace(material_setup):
+    import bpy
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    world = bpy.data.worlds.new("white")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    scene.world = world
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=128, radius=1.0)
+    sphere = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    material = bpy.data.materials.new("m")
+    material.use_nodes = True
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        if node.type != 'OUTPUT_MATERIAL':
+            tree.nodes.remove(node)
+    shader = material_setup(tree)
+    tree.links.new(shader.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    sphere.data.materials.append(material)
+    camera_data = bpy.data.cameras.new("cam")
+    camera_data.type = 'ORTHO'
+    camera_data.ortho_scale = ORTHO_SCALE
+    camera = bpy.data.objects.new("cam", camera_data)
+    camera.location = (0, 0, 5)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    r = scene.render
+    r.resolution_x = r.resolution_y = RES
+    r.resolution_percentage = 100
+    r.image_settings.file_format = 'OPEN_EXR'
+    r.image_settings.color_depth = '32'
+    return scene
+
+
+def ring_means(image, mus, width=0.02):
+    """Mean and standard error of pixels whose mu lies within `width` of each mu."""
+    centers = (np.arange(RES) + 0.5) / RES * ORTHO_SCALE - ORTHO_SCALE / 2
+    y, x = np.meshgrid(centers, centers, indexing="ij")
+    mu = np.sqrt(np.clip(1 - (x * x + y * y), 0, None))
+    inside = x * x + y * y < 0.98
+    out = []
+    for m in mus:
+        sel = inside & (np.abs(mu - m) < width if m < 1 else mu > 1 - 0.005)
+        pixels = image[sel][:, 0]
+        out.append((float(pixels.mean()), float(pixels.std(ddof=1) / math.sqrt(len(pixels)))))
+    return out
+
+
+def render_cycles(scene, samples, path):
+    import bpy
+    from measure.cycles import configure_reference_cycles
+    from measure.imageio import read_exr
+    configure_reference_cycles(scene, samples, seed=1, bounces=16)
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_exr(path)[..., :3]
+
+
+def engine_albedo(roughness, color, mu, count=200000):
+    import adaptive_ppm_native as ppm
+    _, weights, _ = ppm.glossy_sample((math.sqrt(1 - mu * mu), 0.0, mu), roughness, color, count, seed=5)
+    return float(weights[:, 0].mean())
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--samples", type=int, default=256)
+    args = parser.parse_args()
+    import bpy  # noqa: F401  (before the native module)
+    with tempfile.TemporaryDirectory() as tmp:
+        for roughness in (0.05, 0.2, 0.5, 1.0):
+            for grey in (1.0, 0.5):
+                color = (grey, grey, grey)
+                scene = build_furnace(lambda tree: glossy(tree, roughness, color))
+                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
+                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
+                    print(json.dumps(dict(model="glossy", roughness=roughness, color=grey, mu=m,
+                                          cycles=round(mean, 4), cycles_error=round(error, 4),
+                                          engine=round(engine_albedo(roughness, color, m), 4))), flush=True)
+
+
+if __name__ == "__main__":
+    main()

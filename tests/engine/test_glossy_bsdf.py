@@ -1,0 +1,216 @@
+"""If these fail, the Glossy BSDF (GGX, visible-normal sampling, Cycles' multiple-scattering compensation) samples a
+different density than it reports, its weight is not f cos / pdf, it creates or loses energy in a white furnace, or
+it no longer gives Cycles' albedo c E + c F_ms (1 - E), F_ms = c E_avg / (1 - c (1 - E_avg))."""
+import math
+
+import numpy as np
+import pytest
+
+from ppm_testlib import chi_square_counts, ppm
+
+P_FAIL = 1e-6
+ROUGHNESS = (0.05, 0.2, 0.5, 1.0)
+VIEW_COSINES = (1.0, 0.6, 0.15)
+
+
+# ---------------------------------------------------------------- independent reference (Walter et al. 2007)
+
+def lam(c, a2):
+    c = np.asarray(c, np.float64)
+    return 0.5 * (np.sqrt(1 + a2 * (1 - c * c) / (c * c)) - 1)
+
+
+def ggx_d(cos_h, a2):
+    return a2 / (np.pi * (cos_h * cos_h * (a2 - 1) + 1) ** 2)
+
+
+def reference_single_scatter(wo, wi, alpha):
+    """f (Fresnel 1) and the visible-normal pdf D G1(wo) / (4 cos_o), rows of wo and wi about +Z."""
+    a2 = alpha * alpha
+    h = wo + wi
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    d = ggx_d(h[..., 2], a2)
+    co, ci = wo[..., 2], wi[..., 2]
+    f = d / ((1 + lam(co, a2) + lam(ci, a2)) * 4 * co * ci)
+    pdf = d / ((1 + lam(co, a2)) * 4 * co)
+    return f, pdf
+
+
+def reference_albedo(mu, alpha, n=1500):
+    """E(mu) = integral of f cos over the hemisphere, in the half vector's coordinates (u, phi) where D cos_h is
+    uniform (midpoint rule; u = 1 - (1 - t)^3 resolves GGX's long tail near u = 1)."""
+    a2 = alpha * alpha
+    t = (np.arange(n) + 0.5) / n
+    u = 1 - (1 - t) ** 3
+    du_dt = 3 * (1 - t) ** 2
+    phi = (np.arange(n) + 0.5) / n * 2 * np.pi
+    U, P = np.meshgrid(u, phi, indexing="ij")
+    # h from u = tan^2 / (a2 + tan^2): uniform in (u, phi) under D(h) cos(theta_h)
+    tan2 = a2 * U / (1 - U)
+    ch = 1 / np.sqrt(1 + tan2)
+    sh = np.sqrt(1 - ch * ch)
+    h = np.stack([sh * np.cos(P), sh * np.sin(P), ch], -1)
+    wo = np.array([math.sqrt(1 - mu * mu), 0.0, mu])
+    woh = h @ wo
+    wi = 2 * woh[..., None] * h - wo
+    ok = (woh > 0) & (wi[..., 2] > 0)
+    # E = integral over h of D cos_h * [G2 (wo.h) / (cos_o cos_h)]: the bracket is f cos_i |dwi/dh| / (D cos_h)
+    g2 = 1 / (1 + lam(mu, a2) + lam(np.where(ok, wi[..., 2], 1.0), a2))
+    value = np.where(ok, g2 * woh / (mu * ch), 0.0) * du_dt[:, None]
+    return float(value.mean())
+
+
+def direction(mu, phi=0.0):
+    s = math.sqrt(max(0.0, 1 - mu * mu))
+    return np.array([s * math.cos(phi), s * math.sin(phi), mu])
+
+
+# ---------------------------------------------------------------- sampling: chi-square in half-vector coordinates
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+@pytest.mark.parametrize("mu", VIEW_COSINES)
+def test_glossy_sampling_chi_square(roughness, mu):
+    # Half vectors h of the sampled wi, in (u = tan^2 / (a2 + tan^2), phi / 2 pi): uniform under D cos_h, so the
+    # visible-normal density there is G1(wo) (wo.h)+ / (cos_o cos_h), smooth at any roughness. Binned in
+    # t = 1 - (1 - u)^(1/3) (density times du/dt = 3 (1 - t)^2), which spreads GGX's long tail near u = 1 over
+    # several bins. Cell masses from a 24 x 24 midpoint sub-grid per cell; samples whose wi falls below the
+    # horizon form one more cell.
+    alpha = roughness * roughness
+    a2 = alpha * alpha
+    wo = direction(mu)
+    n, bins, sub = 200000, (12, 24), 24
+    d, w, _ = ppm.glossy_sample(tuple(wo), roughness, (1, 1, 1), n, seed=11)
+    valid = w[:, 0] > 0
+    h = d[valid] + wo
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    tan2 = (1 - h[:, 2] ** 2) / h[:, 2] ** 2
+    u = tan2 / (a2 + tan2)
+    t = 1 - np.cbrt(1 - u)
+    phi = (np.arctan2(h[:, 1], h[:, 0]) / (2 * np.pi)) % 1.0
+    counts, _, _ = np.histogram2d(t, phi, bins=bins, range=[[0, 1], [0, 1]])
+
+    ft = (np.arange(bins[0] * sub) + 0.5) / (bins[0] * sub)
+    fp = (np.arange(bins[1] * sub) + 0.5) / (bins[1] * sub)
+    T, P = np.meshgrid(ft, fp, indexing="ij")
+    U = 1 - (1 - T) ** 3
+    t2 = a2 * U / (1 - U)
+    ch = 1 / np.sqrt(1 + t2)
+    sh = np.sqrt(1 - ch * ch)
+    hh = np.stack([sh * np.cos(2 * np.pi * P), sh * np.sin(2 * np.pi * P), ch], -1)
+    woh = hh @ wo
+    wi_z = 2 * woh * ch - mu
+    density = np.where((woh > 0) & (wi_z > 0), woh / ((1 + lam(mu, a2)) * mu * ch), 0.0) * 3 * (1 - T) ** 2
+    mass = density.reshape(bins[0], sub, bins[1], sub).mean(axis=(1, 3)) / (bins[0] * bins[1])
+    observed = np.append(counts.ravel(), n - valid.sum())
+    expected = np.append(mass.ravel(), max(0.0, 1 - mass.sum())) * n
+    # Cells expecting fewer than 20 samples are pooled into one (the usual chi-square practice).
+    keep = expected >= 20
+    observed = np.append(observed[keep], observed[~keep].sum())
+    expected = np.append(expected[keep], expected[~keep].sum())
+    if expected[-1] < 20:  # too little pooled mass to test as a cell: it must then hold few samples
+        assert observed[-1] <= 20 + 3 * expected[-1], f"{observed[-1]} samples where the density is ~0"
+        observed, expected = observed[:-1], expected[:-1]
+    stat, p = chi_square_counts(observed, expected * observed.sum() / expected.sum())
+    assert p > P_FAIL, f"chi-square {stat:.1f} on {len(observed) - 1} dof, p = {p:.2e}"
+
+
+# ---------------------------------------------------------------- pdf, evaluation, weight agree
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+@pytest.mark.parametrize("photon", [False, True])
+def test_glossy_sample_weight_is_f_cos_over_pdf(roughness, photon):
+    # For each sample: the pdf it reports equals the evaluated pdf and the reference D G1 / (4 cos_o); its weight
+    # equals f cos / pdf with f evaluated with (view, light) = (wo, wi), or for photons (which travel the other way)
+    # with (wi, wo) and the cosine at wi. float32 arithmetic: 2e-3 relative (the compensation table interpolates).
+    color = (0.9, 0.6, 0.3)
+    for mu in VIEW_COSINES:
+        wo = direction(mu, 0.4)
+        d, w, pdf = ppm.glossy_sample(tuple(wo), roughness, color, 2000, seed=3, photon=photon)
+        ok = w[:, 0] > 0
+        d, w, pdf = d[ok], w[ok], pdf[ok]
+        wos = np.broadcast_to(wo, d.shape).astype(np.float32)
+        f, epdf = ppm.glossy_evaluate(wos, d.astype(np.float32), roughness, color)
+        np.testing.assert_allclose(pdf, epdf, rtol=2e-3)
+        _, rpdf = reference_single_scatter(wos.astype(np.float64), d.astype(np.float64), roughness ** 2)
+        np.testing.assert_allclose(pdf, rpdf, rtol=2e-3)
+        if photon:
+            f_adjoint, _ = ppm.glossy_evaluate(d.astype(np.float32), wos, roughness, color)
+            np.testing.assert_allclose(w, f_adjoint * d[:, 2:3] / pdf[:, None], rtol=3e-3)
+        else:
+            np.testing.assert_allclose(w, f * d[:, 2:3] / pdf[:, None], rtol=3e-3)
+
+
+def test_glossy_below_the_horizon_is_zero():
+    wo = np.array([[0.6, 0.0, 0.8]], np.float32)
+    f, pdf = ppm.glossy_evaluate(wo, np.array([[0.6, 0.0, -0.8]], np.float32), 0.5, (1, 1, 1))
+    assert f.max() == 0 and pdf[0] == 0
+    f, pdf = ppm.glossy_evaluate(np.array([[0.6, 0.0, -0.8]], np.float32), wo, 0.5, (1, 1, 1))
+    assert f.max() == 0 and pdf[0] == 0
+
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+def test_glossy_reciprocity_up_to_the_compensation(roughness):
+    # The single-scattering lobe is reciprocal; Cycles' compensation (white: F_ms = 1, 1 + (1 - E) / E = 1 / E) is read at the
+    # view direction only, so f(wo, wi) E(mu_o) = f(wi, wo) E(mu_i) = f_ss. E from our own quadrature, not the
+    # engine's table: 5e-3 relative (the table's interpolation and quadrature error).
+    alpha = roughness ** 2
+    rng = np.random.default_rng(2)
+    pairs = []
+    for _ in range(40):
+        mo, mi = rng.uniform(0.2, 1.0, 2)
+        pairs.append((direction(mo, rng.uniform(0, 2 * np.pi)), direction(mi, rng.uniform(0, 2 * np.pi))))
+    wo = np.array([p[0] for p in pairs], np.float32)
+    wi = np.array([p[1] for p in pairs], np.float32)
+    if roughness < 0.1:  # a sharp lobe: keep the pairs near the mirror direction, where f is not ~0
+        wi = (wo * np.array([-1, -1, 1]) + 0.02 * rng.normal(size=wo.shape)).astype(np.float32)
+        wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    f_ab, _ = ppm.glossy_evaluate(wo, wi, roughness, (1, 1, 1))
+    f_ba, _ = ppm.glossy_evaluate(wi, wo, roughness, (1, 1, 1))
+    e_o = np.array([reference_albedo(float(m), alpha, 600) for m in wo[:, 2]])
+    e_i = np.array([reference_albedo(float(m), alpha, 600) for m in wi[:, 2]])
+    f_ss, _ = reference_single_scatter(wo.astype(np.float64), wi.astype(np.float64), alpha)
+    lit = f_ss > 1e-3 * f_ss.max()
+    np.testing.assert_allclose((f_ab[:, 0] * e_o)[lit], f_ss[lit], rtol=5e-3)
+    np.testing.assert_allclose((f_ba[:, 0] * e_i)[lit], f_ss[lit], rtol=5e-3)
+
+
+# ---------------------------------------------------------------- white furnace, Cycles' albedo
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+@pytest.mark.parametrize("mu", VIEW_COSINES)
+def test_glossy_white_furnace(roughness, mu):
+    # The mean sample weight is the directional albedo. White: exactly 1 (the compensation restores the lost
+    # energy, never more). Grey c: Cycles' c E + c F_ms (1 - E) (measure/cycles_albedo.py measured Cycles 5.0 to
+    # follow it within 5e-4), E and E_avg from our quadrature. Tolerance 5 standard errors of the mean plus 2e-3
+    # for the compensation table.
+    n = 100000
+    wo = direction(mu)
+    _, w, _ = ppm.glossy_sample(tuple(wo), roughness, (1.0, 0.5, 0.25), n, seed=9)
+    alpha = roughness ** 2
+    e = reference_albedo(mu, alpha)
+    mus = (np.arange(48) + 0.5) / 48
+    e_avg = 2 * np.mean([reference_albedo(float(m), alpha, 300) * m for m in mus])
+    for k, c in enumerate((1.0, 0.5, 0.25)):
+        f_ms = c * e_avg / (1 - c * (1 - e_avg))
+        expected = c * e + c * f_ms * (1 - e)
+        mean, error = w[:, k].mean(), w[:, k].std() / math.sqrt(n)
+        assert mean <= c + 5 * error + 2e-3, f"energy created: {mean} for colour {c}"
+        assert abs(mean - expected) <= 5 * error + 2e-3, f"colour {c}: albedo {mean:.4f}, expected {expected:.4f}"
+
+
+def test_glossy_rejects_mirror_roughness():
+    # Below Cycles' singular threshold (alpha^2 <= 1e-7) the lobe is a mirror: the sampler refuses it.
+    with pytest.raises(ValueError):
+        ppm.glossy_sample((0, 0, 1), 0.01, (1, 1, 1), 10)
+
+
+def test_photon_direction_encoding():
+    # 16 bits per octahedral coordinate: better than 1e-3 radians everywhere, including the poles and -Z (the
+    # sharpest lobe that gathers photons, alpha 0.0225, is 20 times wider).
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(20000, 3))
+    d = np.vstack([d, np.eye(3), -np.eye(3)])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    back = ppm.encode_decode_direction(d.astype(np.float32))
+    angle = np.arccos(np.clip((back * d).sum(axis=1), -1, 1))
+    assert angle.max() < 1e-3, angle.max()
