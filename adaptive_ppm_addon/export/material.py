@@ -1,13 +1,15 @@
 """Materials: a Blender material (its Cycles surface node tree) to one engine material.
 
-The engine has exactly three BSDFs (Lambert diffuse, ideal mirror, smooth
-glass) plus two-sided emission on top. Supported exactly (see
-BLENDER-CONVENTIONS): Diffuse BSDF, Principled BSDF, Glass BSDF, Glossy BSDF at
-roughness 0, Emission, and Add Shader of a BSDF with Emission. Anything else
-becomes the nearest of the three, noted in the ExportReport so the user gets
-one summary warning naming the material and what was approximated.
+The engine has four BSDFs (Lambert diffuse, ideal mirror, smooth glass, GGX
+glossy with Cycles' multiple-scattering compensation) plus two-sided emission
+on top. Supported exactly (see BLENDER-CONVENTIONS): Diffuse BSDF, Principled
+BSDF with Specular IOR Level 0, Glass BSDF at roughness 0, Glossy BSDF
+(Multiscatter GGX, isotropic, any roughness), Emission, and Add Shader of a
+BSDF with Emission. Anything else becomes the nearest of these, noted in the
+ExportReport so the user gets one summary warning naming the material and
+what was approximated.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -19,9 +21,10 @@ DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
 
 @dataclass
 class EngineMaterial:
-    kind: str = 'DIFFUSE'                     # 'DIFFUSE' | 'MIRROR' | 'GLASS'
+    kind: str = 'DIFFUSE'                     # 'DIFFUSE' | 'MIRROR' | 'GLASS' | 'GLOSSY'
     color: tuple = DEFAULT_GREY               # albedo or tint, linear RGB
     ior: float = 1.45
+    roughness: float = 0.0                    # Blender roughness of a GLOSSY lobe (alpha = roughness^2)
     emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
     notes: list = field(default_factory=list)  # what was approximated
 
@@ -91,15 +94,18 @@ class _MaterialReader:
         return EngineMaterial('DIFFUSE', self.color(node, "Color"))
 
     def _bsdf_glossy(self, node):
-        roughness = self.value(node, "Roughness")
+        roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
         color = self.color(node, "Color")
+        distribution = getattr(node, "distribution", 'MULTI_GGX')
+        if distribution != 'MULTI_GGX' and roughness > 0.0:
+            # GGX without compensation is darker at high roughness; Beckmann and
+            # Ashikhmin-Shirley are other lobe shapes.
+            self.note(f"Glossy distribution {distribution} rendered as Multiscatter GGX")
+        if self.value(node, "Anisotropy") != 0.0:
+            self.note("anisotropic Glossy rendered as isotropic")
         if roughness == 0.0:
             return EngineMaterial('MIRROR', color)
-        if roughness < 0.5:
-            self.note(f"rough Glossy (roughness {roughness:.2f}) rendered as a mirror")
-            return EngineMaterial('MIRROR', color)
-        self.note(f"rough Glossy (roughness {roughness:.2f}) rendered as diffuse")
-        return EngineMaterial('DIFFUSE', color)
+        return EngineMaterial('GLOSSY', color, roughness=roughness)
 
     _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
 
@@ -171,7 +177,7 @@ class _MaterialReader:
             self.note("Add Shader of two BSDFs: kept the first")
         chosen = bsdfs[0] if bsdfs else first
         emission = tuple(np.add(first.emission, second.emission))
-        return EngineMaterial(chosen.kind, chosen.color, chosen.ior, emission)
+        return replace(chosen, emission=emission, notes=[])
 
     def _mix_shader(self, node):
         factor = self.value(node, "Fac", default=0.5)
@@ -184,7 +190,7 @@ class _MaterialReader:
         chosen = first if factor < 0.5 else second
         # Emission mixes linearly, so that part stays exact.
         emission = tuple((1 - factor) * np.array(first.emission) + factor * np.array(second.emission))
-        return EngineMaterial(chosen.kind, chosen.color, chosen.ior, emission)
+        return replace(chosen, emission=emission, notes=[])
 
     def _unsupported(self, node):
         color_socket = find_input(node, "Color", "Base Color")

@@ -64,6 +64,7 @@ class _MaterialTable:
             material_color=np.array([m.color for m in self.entries], dtype=np.float32),
             material_ior=np.array([m.ior for m in self.entries], dtype=np.float32),
             material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
+            material_roughness=np.array([m.roughness for m in self.entries], dtype=np.float32),
         )
 
 

@@ -13,8 +13,6 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
     const bool transparent = in.settings.transparent_background;
-    bool has_unhittable_light = false;
-    for (const Emitter& e : scene.emitters()) has_unhittable_light = has_unhittable_light || !found_by_bsdf_sampling(e);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
@@ -30,22 +28,39 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
             float t_near = ray.t_near, t_far = ray.t_far;
             Vec3 throughput{1, 1, 1};
             float path_length = 0;
+            // After a glossy bounce: the lobe's density of this direction and
+            // where it was sampled, to MIS-weight the emitters it meets
+            // against the light sample taken there (glossy_pdf 0: no weighting).
+            float glossy_pdf = 0;
+            Vec3 glossy_from, glossy_normal;
+            auto emitter_weight = [&](int emitter, float distance) {
+                if (glossy_pdf <= 0 || emitter < 0) return 1.0f;
+                return bsdf_hit_weight(scene, emitter, glossy_from, glossy_normal, direction, distance, glossy_pdf);
+            };
             for (int bounce = 0; bounce <= in.settings.max_bounces; ++bounce) {
                 RayHit hit = scene.intersect(origin + direction * t_near, direction, t_far - t_near);
                 ++rays;
-                if (bounce > 0)  // lights show in mirrors and glass (Blender: visible to glossy and transmission)
-                    vp.emission += throughput * visible_light_radiance(scene.emitters(), origin, direction,
-                                                                       hit.hit() ? hit.distance : INFINITY);
+                if (bounce > 0) {  // lights show in mirrors and glass (Blender: visible to glossy and transmission)
+                    VisibleLight light = nearest_visible_light(scene.emitters(), origin, direction,
+                                                               hit.hit() ? hit.distance : INFINITY);
+                    if (light.index >= 0)
+                        vp.emission += throughput * scene.emitters()[light.index].radiance *
+                                       emitter_weight(light.index, light.distance);
+                }
                 if (!hit.hit()) {
                     // The world is seen directly unless the film is transparent.
-                    if (!(transparent && bounce == 0)) vp.emission += throughput * scene.world_radiance();
+                    if (!(transparent && bounce == 0))
+                        vp.emission += throughput * scene.world_radiance() * emitter_weight(scene.world_emitter(), INFINITY);
                     break;
                 }
                 if (bounce == 0) vp.covered = true;
                 path_length += t_near + hit.distance;
                 SurfacePoint sp = scene.surface_point(hit, direction);
                 const Material& m = *sp.material;
-                if (m.emits()) vp.emission += throughput * m.emission;
+                if (m.emits())
+                    vp.emission += throughput * m.emission * emitter_weight(scene.triangle_emitter(hit.triangle),
+                                                                            t_near + hit.distance);
+                glossy_pdf = 0;
                 float offset = scene.ray_offset(sp.position);
                 if (m.kind == MaterialKind::Diffuse || m.gathers_glossy()) {
                     if (m.has_diffuse_base() || m.gathers_glossy()) {
@@ -69,22 +84,26 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                     break;
                 }
                 if (m.kind == MaterialKind::Glossy) {
-                    // A sharp lobe: continue by sampling it. Lights that the
-                    // continued path cannot hit (hard points, spots, suns) get
-                    // a light sample here instead; the others it finds itself.
+                    // A sharp lobe: continue by sampling it, with a light
+                    // sample here, the two MIS-weighted (the light sample
+                    // alone reaches hard point lights, spots and suns).
                     Vec3 wo = -direction;
-                    if (has_unhittable_light) {
+                    if (scene.has_light()) {
                         ShadowedLightSample ls = sample_shadowed_light(scene, sp.position, sp.facing_normal,
                                                                        sp.shading_normal, samples, rays);
-                        if (!is_black(ls.irradiance) && !found_by_bsdf_sampling(*ls.emitter))
-                            vp.emission += throughput *
-                                           evaluate_glossy(m, sp.shading_normal, wo, ls.direction).f * ls.irradiance;
+                        if (!is_black(ls.irradiance)) {
+                            BsdfEvaluation e = evaluate_glossy(m, sp.shading_normal, wo, ls.direction);
+                            vp.emission += throughput * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
+                        }
                     }
                     BsdfSample bs = sample_glossy(m, sp.shading_normal, wo, samples.next2(), CompensationAt::Outgoing);
                     if (is_black(bs.weight) || dot(bs.direction, sp.facing_normal) <= 0) break;
                     direction = bs.direction;
                     origin = sp.position + sp.facing_normal * offset;
                     throughput *= bs.weight;
+                    glossy_pdf = bs.pdf;
+                    glossy_from = sp.position;
+                    glossy_normal = sp.shading_normal;
                     t_near = 0;
                     t_far = INFINITY;
                     continue;

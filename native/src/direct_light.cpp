@@ -41,7 +41,50 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
     if (t_far > 0 && scene.occluded(origin, direction, t_far)) return out;
     out.direction = ls.direction;
     out.irradiance = ls.irradiance * (1.0f / choice_probability);
+    out.pdf = ls.pdf * choice_probability;
     return out;
+}
+
+namespace {
+
+// The BSDF-sampled half of the direct light at a glossy visible point: the
+// emitter the sampled ray meets first (an area or sphere light, an emissive
+// triangle, or the world), weighted against the light sample's density.
+Vec3 glossy_direct_by_bsdf_sample(const Scene& scene, const VisiblePoint& vp, Sample2 s, uint64_t& rays) {
+    BsdfSample bs = sample_glossy(*vp.glossy, vp.shading_normal, vp.outgoing, s, CompensationAt::Outgoing);
+    if (is_black(bs.weight) || dot(bs.direction, vp.normal) <= 0) return {0, 0, 0};
+    Vec3 origin = vp.position + vp.normal * scene.ray_offset(vp.position);
+    ++rays;
+    RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
+    const std::vector<Emitter>& emitters = scene.emitters();
+    VisibleLight light = nearest_visible_light(emitters, origin, bs.direction, hit.hit() ? hit.distance : INFINITY);
+    int index = light.index;
+    float distance = light.distance;
+    Vec3 radiance;
+    if (index >= 0) {
+        radiance = emitters[index].radiance;
+    } else if (hit.hit()) {
+        index = scene.triangle_emitter(hit.triangle);
+        if (index < 0) return {0, 0, 0};
+        radiance = emitters[index].radiance;
+        distance = hit.distance;
+    } else {
+        index = scene.world_emitter();
+        if (index < 0) return {0, 0, 0};
+        radiance = scene.world_radiance();
+        distance = INFINITY;
+    }
+    return vp.weight * bs.weight * radiance *
+           bsdf_hit_weight(scene, index, vp.position, vp.shading_normal, bs.direction, distance, bs.pdf);
+}
+
+}  // namespace
+
+float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
+                      float bsdf_pdf) {
+    float light_density = scene.emitter_distribution().probability(static_cast<uint32_t>(emitter)) *
+                          light_pdf(scene.emitters()[emitter], from, normal, direction, distance);
+    return power_heuristic(bsdf_pdf, light_density);
 }
 
 void estimate_direct_light_rows(const DirectLightInput& in, std::vector<VisiblePoint>& points, int row_begin,
@@ -63,12 +106,15 @@ void estimate_direct_light_rows(const DirectLightInput& in, std::vector<VisibleP
                                  in.pass_index);
             ShadowedLightSample ls =
                 sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal, samples, shadow_rays);
-            if (is_black(ls.irradiance)) continue;
             if (vp.glossy) {
-                // The full BSDF between the camera's and the light's directions.
-                vp.direct = vp.weight * evaluate_glossy(*vp.glossy, vp.shading_normal, vp.outgoing, ls.direction).f *
-                            ls.irradiance;
-            } else {
+                // The full BSDF between the camera's and the light's directions,
+                // MIS-weighted where a BSDF sample could have found the light too.
+                if (!is_black(ls.irradiance)) {
+                    BsdfEvaluation e = evaluate_glossy(*vp.glossy, vp.shading_normal, vp.outgoing, ls.direction);
+                    vp.direct = vp.weight * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
+                }
+                vp.direct += glossy_direct_by_bsdf_sample(scene, vp, samples.next2(), shadow_rays);
+            } else if (!is_black(ls.irradiance)) {
                 // Lambert: (throughput * colour / pi) * E.
                 vp.direct = vp.weight * ls.irradiance;
             }

@@ -159,4 +159,44 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
     return {};
 }
 
+float light_pdf(const Emitter& e, Vec3 point, Vec3 normal, Vec3 direction, float distance) {
+    switch (e.kind) {
+        case Emitter::Kind::Point: {
+            if (!e.soft_falloff) return 0;
+            // The disk of radius r through the centre, facing the receiver (from_facing_disk).
+            Vec3 axis = point - e.position;
+            float d = length(axis);
+            if (!(d > 0)) return 0;
+            axis = axis / d;
+            float cos_light = -dot(direction, axis);
+            if (cos_light <= 0) return 0;
+            float t = d / cos_light;
+            Vec3 offset = point + direction * t - e.position;
+            if (dot(offset, offset) > e.radius * e.radius) return 0;
+            return t * t / (cos_light * kPi * e.radius * e.radius);
+        }
+        case Emitter::Kind::Sphere: {
+            Vec3 to_center = e.position - point;
+            float d2 = dot(to_center, to_center), r2 = e.radius * e.radius;
+            if (!(d2 > r2)) return 0;
+            float sin2_max = r2 / d2;
+            float cos_max = std::sqrt(std::max(0.0f, 1.0f - sin2_max));
+            float one_minus_cos_max = sin2_max / (1.0f + cos_max);
+            if (dot(direction, to_center) < cos_max * std::sqrt(d2)) return 0;  // outside the cone
+            return 1.0f / (2.0f * kPi * one_minus_cos_max);
+        }
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse:
+        case Emitter::Kind::Triangle: {
+            // Uniform by area: d^2 / (cos_light area).
+            float cos_light = -dot(direction, e.axis_z);
+            if (e.kind == Emitter::Kind::Triangle) cos_light = std::fabs(cos_light);
+            if (cos_light <= 0 || !(e.area > 0) || !std::isfinite(distance)) return 0;
+            return distance * distance / (cos_light * e.area);
+        }
+        case Emitter::Kind::World: return std::max(0.0f, dot(direction, normal)) / kPi;
+        default: return 0;
+    }
+}
+
 }  // namespace appm

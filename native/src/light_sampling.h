@@ -24,6 +24,13 @@ struct LightSample {
 // directions (its angle), the world by the cosine about the normal.
 LightSample sample_light(const Emitter& emitter, Vec3 point, Vec3 normal, Sample2 s);
 
+// The solid-angle density with which sample_light(emitter, point, normal, .)
+// picks `direction`, for a ray that meets the emitter at `distance` (infinite
+// for the world). 0 where sample_light cannot produce it, and for the lights
+// that no ray can hit (found_by_bsdf_sampling is false): delta lights, spots
+// and suns are sampled by lights alone.
+float light_pdf(const Emitter& emitter, Vec3 point, Vec3 normal, Vec3 direction, float distance);
+
 // Direction uniform in the cone of half angle t about axis, given 1 - cos t
 // (not cos t: for the small cones of suns and distant spheres, cos t rounds
 // to within a few ulp of 1). pdf = 1 / (2 pi (1 - cos t)).

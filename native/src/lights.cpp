@@ -235,10 +235,11 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     return photon;
 }
 
-Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
-    Vec3 radiance{0, 0, 0};
+VisibleLight nearest_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
+    VisibleLight found;
     float closest = t_max;
-    for (const Emitter& e : emitters) {
+    for (size_t index = 0; index < emitters.size(); ++index) {
+        const Emitter& e = emitters[index];
         if (e.kind == Emitter::Kind::AreaRectangle || e.kind == Emitter::Kind::AreaEllipse) {
             float facing = dot(direction, e.axis_z);
             if (facing >= 0) continue;  // one-sided: seen only from the side it lights
@@ -253,7 +254,7 @@ Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, V
                                                                 : std::fabs(x) <= 1.0f && std::fabs(y) <= 1.0f;
             if (!inside) continue;
             closest = t;
-            radiance = e.radiance;
+            found = {static_cast<int>(index), t};
         } else if (e.kind == Emitter::Kind::Sphere || (e.kind == Emitter::Kind::Point && e.soft_falloff)) {
             Vec3 oc = origin - e.position;
             float b = dot(oc, direction), c = dot(oc, oc) - e.radius * e.radius;
@@ -262,10 +263,15 @@ Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, V
             float t = -b - std::sqrt(discriminant);
             if (!(t > 0 && t < closest)) continue;
             closest = t;
-            radiance = e.radiance;
+            found = {static_cast<int>(index), t};
         }
     }
-    return radiance;
+    return found;
+}
+
+Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
+    VisibleLight light = nearest_visible_light(emitters, origin, direction, t_max);
+    return light.index >= 0 ? emitters[light.index].radiance : Vec3{0, 0, 0};
 }
 
 EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {
@@ -274,6 +280,11 @@ EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {
         total_ += std::max(0.0f, luminance(e.power));
         cumulative_.push_back(total_);
     }
+}
+
+float EmitterDistribution::probability(uint32_t i) const {
+    double previous = i == 0 ? 0.0 : cumulative_[i - 1];
+    return static_cast<float>((cumulative_[i] - previous) / total_);
 }
 
 uint32_t EmitterDistribution::sample(float u, float& probability) const {

@@ -96,6 +96,13 @@ inline bool found_by_bsdf_sampling(const Emitter& e) {
 // Blender's defaults; point, spot and sun lights are infinitely small.
 Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
 
+// The nearest of those emitters along the ray before t_max (index -1: none).
+struct VisibleLight {
+    int index = -1;
+    float distance = 0;
+};
+VisibleLight nearest_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
+
 // Chooses emitters in proportion to the luminance of their power.
 class EmitterDistribution {
 public:
@@ -103,6 +110,8 @@ public:
     bool empty() const { return total_ <= 0; }
     // Index of the chosen emitter and the probability of that choice.
     uint32_t sample(float u, float& probability) const;
+    // The probability with which sample() picks emitter i.
+    float probability(uint32_t i) const;
     double total_luminance() const { return total_; }
 
 private:

@@ -171,13 +171,17 @@ Scene::Scene(const SceneInput& in) {
     }
     for (size_t t = 0; t < triangles_.size(); ++t) {
         const Material& m = materials_[triangle_material_[t]];
-        if (m.emits())
-            emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
+        if (!m.emits()) continue;
+        if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
+        triangle_emitter_[t] = static_cast<int32_t>(emitters_.size());
+        emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
                                                       positions_[triangles_[t][2]], m.emission));
     }
     world_radiance_ = {in.world_color[0], in.world_color[1], in.world_color[2]};
-    if (!is_black(world_radiance_) && !triangles_.empty())
+    if (!is_black(world_radiance_) && !triangles_.empty()) {
+        world_emitter_ = static_cast<int>(emitters_.size());
         emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
+    }
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
 
     std::vector<uint32_t> flat;

@@ -96,6 +96,9 @@ public:
     size_t dropped_triangles() const { return dropped_; }
     uint32_t original_triangle(uint32_t kept) const { return original_index_[kept]; }
     bool has_light() const { return !distribution_->empty(); }
+    // The emitter of an emissive kept triangle, or -1; the world's emitter, or -1.
+    int triangle_emitter(uint32_t kept) const { return triangle_emitter_.empty() ? -1 : triangle_emitter_[kept]; }
+    int world_emitter() const { return world_emitter_; }
 
 private:
     std::vector<Vec3> positions_;
@@ -111,6 +114,8 @@ private:
     std::vector<std::array<Vec3, 3>> corner_normals_;
     std::vector<Material> materials_;
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
+    std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits
+    int world_emitter_ = -1;
     std::unique_ptr<EmitterDistribution> distribution_;
     Vec3 world_radiance_;
     SceneBounds bounds_;

@@ -47,8 +47,21 @@ def _patch_pixels(scene, image, world_point, half):
     return patch(scene, image, world_point, half)[:, :3]
 
 
-def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_path):
-    """Render the scene with Cycles and with SEEDS seeds of Adaptive PPM; assert every patch agrees."""
+def _pooled_error(means):
+    """Standard error (patches, 3) of the mean over seeds of patch means (seeds, patches, 3), from their relative
+    variance pooled over all patches and channels with signal (a stable estimate from few seeds)."""
+    mean = means.mean(axis=0)
+    lit = mean > 1e-3 * mean.max()
+    relative_variance = (means.var(axis=0, ddof=1) / np.maximum(mean, 1e-30) ** 2)[lit].mean()
+    return mean * math.sqrt(relative_variance / len(means))
+
+
+def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_path, cycles_seeds=1,
+                        model_tolerance=1e-4):
+    """Render the scene with Cycles and with SEEDS seeds of Adaptive PPM; assert every patch agrees.
+    cycles_seeds > 1: Cycles' error from the spread of that many seeds' patch means (pooled as for Adaptive PPM)
+    instead of the pixel spread about a plane, for patches whose true radiance is far from planar (a highlight).
+    model_tolerance: the relative difference allowed on top of the noise (float32 rounding by default)."""
     scene.adaptive_ppm.max_bounces = BOUNCES
     for name, value in ppm_settings.items():
         setattr(scene.adaptive_ppm, name, value)
@@ -60,22 +73,32 @@ def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_
     ppm_means = np.array(ppm_means)  # (seeds, patches, 3)
 
     engine = scene.render.engine
-    _cycles(scene, cycles_samples)
+    cycles_means = []
     try:
-        image = rgba(render_exr(scene, tmp_path / "cycles.exr"))
+        for seed in range(1, cycles_seeds + 1):
+            _cycles(scene, cycles_samples)
+            scene.cycles.seed = seed
+            image = rgba(render_exr(scene, tmp_path / "cycles.exr"))
+            cycles_pixels = [_patch_pixels(scene, image, p, half) for p in patches.values()]
+            cycles_means.append([p.mean(axis=0) for p in cycles_pixels])
     finally:
         scene.render.engine = engine
-    cycles_pixels = [_patch_pixels(scene, image, p, half) for p in patches.values()]
-    cycles_mean = np.array([p.mean(axis=0) for p in cycles_pixels])
-    cycles_error = np.array([_standard_error_of_mean(p.astype(np.float64), half) for p in cycles_pixels])
+    cycles_means = np.array(cycles_means)
+    cycles_mean = cycles_means.mean(axis=0)
+    if cycles_seeds > 1:
+        cycles_error = _pooled_error(cycles_means)
+    else:
+        cycles_error = np.array([_standard_error_of_mean(p.astype(np.float64), half) for p in cycles_pixels])
 
     ppm_mean = ppm_means.mean(axis=0)
     lit = ppm_mean > 1e-3 * ppm_mean.max()  # channels with signal (e.g. not green on a red wall)
-    relative_variance = (ppm_means.var(axis=0, ddof=1) / np.maximum(ppm_mean, 1e-30) ** 2)[lit].mean()
-    ppm_error = ppm_mean * math.sqrt(relative_variance / SEEDS)
+    ppm_error = _pooled_error(ppm_means)
     # Plus float32 rounding of both engines (1e-4 relative): with sampled direct light a sun or a point light
     # renders without noise in either, and a tolerance of 0 would fail on the last bit.
-    tolerance = Z * np.hypot(cycles_error, ppm_error) + 1e-4 * np.abs(cycles_mean)
+    tolerance = Z * np.hypot(cycles_error, ppm_error) + model_tolerance * np.abs(cycles_mean)
+    # Channels without signal (below 1e-3 of the brightest) have their own, larger relative noise, which the
+    # pooled estimate does not describe: they agree if both are that dark.
+    tolerance = np.where(lit, tolerance, np.maximum(tolerance, 1e-3 * ppm_mean.max()))
 
     lines = [f"{name:>12}: cycles {c.round(4)} ppm {m.round(4)} tolerance {t.round(4)}"
              for name, c, m, t in zip(patches, cycles_mean, ppm_mean, tolerance)]
@@ -159,3 +182,45 @@ def test_camera_projections_agree_with_cycles(empty_file, tmp_path, variant):
     patches = {"centre": (0.0, 0.0, 0.0), "right": (0.3, 0.1, 0.0), "lower left": (-0.25, -0.2, 0.0)}
     compare_with_cycles(scene, patches, half=2, cycles_samples=256,
                         ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0), tmp_path=tmp_path)
+
+
+def _replace_surface(material, node_type, **inputs):
+    """Plugs a new shader node of node_type, with the given input values, into the material's output."""
+    tree = material.node_tree
+    node = tree.nodes.new(node_type)
+    for name, value in inputs.items():
+        node.inputs[name].default_value = value
+    tree.links.new(node.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    return node
+
+
+GLOSSY_LIGHTS = {
+    # A delta light: reached by light samples only (at the visible point, and where the camera path continues
+    # through a sharp lobe). Its highlight on a lobe of roughness 0.05 is narrower than a pixel: not testable on
+    # patches at this resolution, so from 0.2 on.
+    "point": ('POINT', {}, (0.2, 0.5, 1.0)),
+    # A sphere light (soft falloff off) and an area light: found by light and by BSDF samples, combined by MIS.
+    "sphere light": ('POINT', {"shadow_soft_size": 0.25, "use_soft_falloff": False}, (0.05, 0.2, 0.5, 1.0)),
+    "area": ('AREA', {}, (0.05, 0.2, 0.5, 1.0)),
+}
+
+
+@pytest.mark.parametrize("light,roughness", [(name, r) for name, (_, _, rs) in GLOSSY_LIGHTS.items() for r in rs])
+def test_glossy_plane_agrees_with_cycles(empty_file, tmp_path, light, roughness):
+    # A tinted Glossy BSDF (Multiscatter GGX, Blender's default) seen from above under one light. The highlight's
+    # brightness and spread follow the lobe's shape, its compensation and the direct-light estimator. Cycles'
+    # error from 4 seeds (a highlight is far from planar over a patch). Model tolerance 2e-3: Cycles reads its
+    # albedo E from a 32 x 32 table, we integrate it (measure/cycles_albedo.py: they differ by up to 5e-4 in
+    # albedo, more in the lobe's value at the peak). 64 passes: at a few passes the engine's sample pattern
+    # leaves a common error in every seed on the sharp lobes' tails (measured: -0.7% at 4 passes, +0.2% at 16),
+    # which the seeds' spread does not show.
+    kind, fields, _ = GLOSSY_LIGHTS[light]
+    spec = scenes.lit_plane(kind, energy=20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    for name, value in fields.items():
+        setattr(bpy.data.lights[0], name, value)
+    _replace_surface(bpy.data.materials["plane"], 'ShaderNodeBsdfGlossy', Roughness=roughness,
+                     Color=(0.8, 0.6, 0.4, 1.0))
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
+                        ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)

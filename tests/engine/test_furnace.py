@@ -22,13 +22,13 @@ SPHERE_C, SPHERE_R = np.array([0.0, 0.0, -0.1]), 0.3
 CAM_SPHERE = frame_looking((0, 0, 0.9), (0, 0, -1))
 
 
-def furnace(inner=None):
+def furnace(inner=None, roughness=0.0):
     b = SceneBuilder()
     wall = b.material("DIFFUSE", color=RHO, emission=LE)
     b.meshes(box_inward((-1, -1, -1), (1, 1, 1)), wall)
     if inner is not None:
         kind, ior = inner
-        m = b.material(kind, color=(1.0, 1.0, 1.0), ior=ior)
+        m = b.material(kind, color=(1.0, 1.0, 1.0), ior=ior, roughness=roughness)
         b.mesh(*uv_sphere(SPHERE_C, SPHERE_R, 192, 96), m)
     return b.build()
 
@@ -141,3 +141,25 @@ def test_furnace_with_lossless_sphere(kind, ior, direct_light):
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
     check_against_reference(imgs, ref, ref, mask, what=f"furnace with {kind.lower()} sphere")
     check_against_reference(imgs, ref, ref, mask & on_sphere, what=f"{kind.lower()} sphere pixels")
+
+
+@pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
+def test_furnace_with_white_glossy_sphere(roughness, direct_light):
+    # A white Glossy BSDF with Cycles' multiple-scattering compensation reflects everything, so the sphere shows
+    # the field Le / (1 - rho) at every roughness: the camera path continues through the sharp lobe (0.05) and
+    # makes its visible point on the rougher ones, where the photons are gathered with the BSDF and the sampled
+    # direct light is weighted by it. Energy lost or created by the compensation, the gather's BSDF or the
+    # photons' scattering weight moves the sphere's pixels. Pixels whose 3x3 sub-pixel rays all hit the sphere;
+    # for 0.05 also the mirror's edge mask (its lobe is 0.003 rad wide). Tolerances as in test_furnace_box.
+    scene = furnace(("GLOSSY", 1.45), roughness=roughness)
+    cam = camera(CAM_SPHERE, (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
+                           initial_radius=0.04, threads=0, direct_light=direct_light, **FIXED)
+    dirs = pinhole_directions((RES, RES), CAM_SPHERE, sub=3)
+    o = CAM_SPHERE[:3, 3]
+    on_sphere = np.array([[all(math.isfinite(sphere_hit(o, d, False)) for d in dirs[i, j]) for j in range(RES)]
+                          for i in range(RES)])
+    mask = on_sphere & far_from_edges("MIRROR", 1.0, 0.2) if roughness < 0.1 else on_sphere
+    assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, mask, what=f"glossy sphere, roughness {roughness}")
