@@ -344,6 +344,7 @@ NB_MODULE(_core, m) {
         .def_rw("initial_radius", &Settings::initial_radius)
         .def_rw("initial_radius_pixels", &Settings::initial_radius_pixels)
         .def_rw("max_bounces", &Settings::max_bounces)
+        .def_rw("glossy_gather_roughness", &Settings::glossy_gather_roughness)
         .def_rw("seed", &Settings::seed)
         .def_rw("threads", &Settings::threads)
         .def_rw("transparent_background", &Settings::transparent_background)

@@ -14,13 +14,6 @@ namespace appm {
 
 enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3 };
 
-// Camera paths continue through glossy lobes sharper than this (by sampling
-// the lobe, like a mirror) and make their visible point on rougher ones,
-// where photons are gathered with the BSDF. alpha = roughness^2: 0.0225 is
-// Blender roughness 0.15. The measurement behind the choice is in README.md
-// ("Where camera paths stop on glossy surfaces").
-constexpr float kGatherAlpha = 0.0225f;
-
 struct Material {
     MaterialKind kind = MaterialKind::Diffuse;
     Vec3 color{0.8f, 0.8f, 0.8f};  // albedo (diffuse) or tint (mirror, glass, glossy)
@@ -31,8 +24,11 @@ struct Material {
     bool emits() const { return !is_black(emission); }
     // A diffuse base that reflects anything: where camera paths stop.
     bool has_diffuse_base() const { return kind == MaterialKind::Diffuse && !is_black(color); }
-    // A glossy lobe rough enough to gather photons at (kGatherAlpha).
-    bool gathers_glossy() const { return kind == MaterialKind::Glossy && alpha >= kGatherAlpha && !is_black(color); }
+    // A glossy lobe rough enough to gather photons at: alpha at least
+    // gather_alpha (Settings::glossy_gather_roughness squared).
+    bool gathers_glossy(float gather_alpha) const {
+        return kind == MaterialKind::Glossy && alpha >= gather_alpha && !is_black(color);
+    }
 };
 
 // Cosine-weighted direction about +Z (Malley: uniform disk, lifted). pdf = cos / pi.

@@ -13,6 +13,7 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
     const bool transparent = in.settings.transparent_background;
+    const float gather_alpha = gather_alpha_of(in.settings);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
@@ -62,8 +63,8 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                                                                             t_near + hit.distance);
                 glossy_pdf = 0;
                 float offset = scene.ray_offset(sp.position);
-                if (m.kind == MaterialKind::Diffuse || m.gathers_glossy()) {
-                    if (m.has_diffuse_base() || m.gathers_glossy()) {
+                if (m.kind == MaterialKind::Diffuse || m.gathers_glossy(gather_alpha)) {
+                    if (m.has_diffuse_base() || m.gathers_glossy(gather_alpha)) {
                         vp.valid = true;
                         vp.position = sp.position;
                         vp.normal = sp.facing_normal;

@@ -22,6 +22,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
     if (!scene.has_light()) return true;
     const uint64_t stream_seed = mix64(settings.seed * 2);
     const bool direct_sampled = settings.direct_light == "SAMPLED";
+    const float gather_alpha = gather_alpha_of(settings);
     for (uint64_t i = first; i < first + count; ++i) {
         if ((i & 255) == 0 && cancel.load(std::memory_order_relaxed)) return false;
         SampleStream samples(stream_seed, i);
@@ -61,7 +62,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                 origin = sp.position + sp.facing_normal * offset;
             } else if (m.kind == MaterialKind::Glossy) {
                 // Rough lobes hold visible points, so photons stop by there too.
-                if (m.gathers_glossy() && !(direct_sampled && bounce == 0))
+                if (m.gathers_glossy(gather_alpha) && !(direct_sampled && bounce == 0))
                     out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
                 BsdfSample bs = sample_glossy(m, sp.shading_normal, -direction, samples.next2(), CompensationAt::Sampled);
                 // Russian roulette on the sample's weight, as on the diffuse albedo.

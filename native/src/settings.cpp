@@ -30,6 +30,8 @@ void Settings::validate() const {
     if (!std::isfinite(initial_radius_pixels) || initial_radius_pixels <= 0)
         fail("initial_radius_pixels must be positive, got " + std::to_string(initial_radius_pixels));
     if (max_bounces < 0 || max_bounces > 1024) fail("max_bounces must be 0 to 1024, got " + std::to_string(max_bounces));
+    if (!std::isfinite(glossy_gather_roughness) || glossy_gather_roughness < 0 || glossy_gather_roughness > 2)
+        fail("glossy_gather_roughness must be 0 to 2 (above 1: never gather on glossy), got " + std::to_string(glossy_gather_roughness));
     if (threads < 0) fail("threads must be >= 0 (0 = all cores), got " + std::to_string(threads));
 }
 

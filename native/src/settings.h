@@ -26,6 +26,12 @@ struct Settings {
     double initial_radius = 0;             // 0 = from the pixel footprint; > 0 world units
     double initial_radius_pixels = 2.0;    // footprint multiple for the automatic radius
     int max_bounces = 12;                  // camera (mirror, glass) and photon path depth
+    // Camera paths continue through glossy lobes of smaller Blender roughness
+    // (by sampling them, like a mirror) and make their visible point on rougher
+    // ones, where photons are gathered with the BSDF. Measured choice:
+    // README.md, "Where camera paths stop on glossy surfaces".
+    // Above 1: continue through every glossy lobe.
+    double glossy_gather_roughness = 0.5;
     uint64_t seed = 0;
     int threads = 0;  // 0 = all cores
     bool transparent_background = false;  // film_transparent: background alpha 0
@@ -33,5 +39,12 @@ struct Settings {
     // Throws std::invalid_argument naming the first bad setting.
     void validate() const;
 };
+
+// The GGX alpha from which glossy lobes gather: rounded as the materials' own
+// alpha = roughness^2 (in float), so that a lobe at the threshold gathers.
+inline float gather_alpha_of(const Settings& s) {
+    float r = static_cast<float>(s.glossy_gather_roughness);
+    return r * r;
+}
 
 }  // namespace appm

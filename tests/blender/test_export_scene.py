@@ -237,3 +237,26 @@ def test_mirrored_objects_keep_their_outside(camera_scene, scale):
     winding_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     outward = corners.mean(axis=1) - np.array([1.0, 2.0, 3.0])
     assert np.all(np.einsum("ij,ij->i", winding_normals, outward) > 0)
+
+
+def test_glossy_bsdf_is_exported_at_its_roughness(empty_file):
+    # Glossy (Multiscatter GGX, Blender's default): exact at any roughness; 0 is the mirror. Other distributions
+    # and anisotropy are named in the notes.
+    def glossy(roughness, distribution='MULTI_GGX', anisotropy=0.0):
+        def build(tree):
+            node = tree.nodes.new('ShaderNodeBsdfGlossy')
+            node.distribution = distribution
+            node.inputs["Roughness"].default_value = roughness
+            node.inputs["Color"].default_value = (0.9, 0.5, 0.2, 1.0)
+            node.inputs["Anisotropy"].default_value = anisotropy
+            return node.outputs[0]
+        return build
+    rough = export_material(_material("rough", glossy(0.3)))
+    assert (rough.kind, rough.roughness, rough.notes) == ('GLOSSY', pytest.approx(0.3), [])
+    assert np.allclose(rough.color, (0.9, 0.5, 0.2))
+    mirror = export_material(_material("mirror", glossy(0.0)))
+    assert (mirror.kind, mirror.notes) == ('MIRROR', [])
+    beckmann = export_material(_material("beckmann", glossy(0.4, 'BECKMANN')))
+    assert beckmann.kind == 'GLOSSY' and any("BECKMANN" in n for n in beckmann.notes)
+    brushed = export_material(_material("brushed", glossy(0.4, anisotropy=0.5)))
+    assert any("anisotropic" in n for n in brushed.notes)

@@ -146,9 +146,9 @@ def test_furnace_with_lossless_sphere(kind, ior, direct_light):
 @pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
 def test_furnace_with_white_glossy_sphere(roughness, direct_light):
     # A white Glossy BSDF with Cycles' multiple-scattering compensation reflects everything, so the sphere shows
-    # the field Le / (1 - rho) at every roughness: the camera path continues through the sharp lobe (0.05) and
-    # makes its visible point on the rougher ones, where the photons are gathered with the BSDF and the sampled
-    # direct light is weighted by it. Energy lost or created by the compensation, the gather's BSDF or the
+    # the field Le / (1 - rho) at every roughness: the camera path continues through the sharper lobes (0.05,
+    # 0.2: below glossy_gather_roughness 0.5) and makes its visible point on the rougher ones (0.5, 1.0), where the
+    # photons are gathered with the BSDF and the sampled direct light is weighted by it. Energy lost or created by the compensation, the gather's BSDF or the
     # photons' scattering weight moves the sphere's pixels. Pixels whose 3x3 sub-pixel rays all hit the sphere;
     # for 0.05 also the mirror's edge mask (its lobe is 0.003 rad wide). Tolerances as in test_furnace_box.
     scene = furnace(("GLOSSY", 1.45), roughness=roughness)
@@ -159,7 +159,8 @@ def test_furnace_with_white_glossy_sphere(roughness, direct_light):
     o = CAM_SPHERE[:3, 3]
     on_sphere = np.array([[all(math.isfinite(sphere_hit(o, d, False)) for d in dirs[i, j]) for j in range(RES)]
                           for i in range(RES)])
-    mask = on_sphere & far_from_edges("MIRROR", 1.0, 0.2) if roughness < 0.1 else on_sphere
+    margin = {0.05: 0.2, 0.2: 0.4}.get(roughness)  # roughness below glossy_gather_roughness: paths continue
+    mask = on_sphere & far_from_edges("MIRROR", 1.0, margin) if margin else on_sphere
     assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
     check_against_reference(imgs, ref, ref, mask, what=f"glossy sphere, roughness {roughness}")

@@ -127,6 +127,7 @@ class Settings:
     initial_radius: float        # 0 = automatic from the pixel footprint; > 0 world units
     initial_radius_pixels: float # 2.0, footprint multiple for the automatic radius
     max_bounces: int             # 12, camera path (mirror/glass) and photon path depth
+    glossy_gather_roughness: float  # 0.5: camera paths continue through sharper glossy lobes, gather on rougher
     seed: int                    # 0
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)

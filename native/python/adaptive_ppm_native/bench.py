@@ -81,6 +81,36 @@ def clamp_study(spec: scenes.SceneSpec) -> None:
               f"  dark speckles {100 * speckles.mean():5.2f}%  back-wall relative std {patch.std() / patch.mean():.3f}")
 
 
+def glossy_study(spec: scenes.SceneSpec, camera, args) -> None:
+    """Seconds per pass of the Cornell box made all diffuse, against the same box with glossy materials (the
+    white walls and block Glossy of roughness 0.5, the sphere Glossy 0.1: visible points on the walls, camera
+    paths continuing through the sphere), interleaved so that load changes hit both."""
+    arrays = spec.native_scene_arrays()
+    names = [m.name for m in spec.materials]
+    diffuse = dict(arrays, material_kind=np.full_like(arrays["material_kind"], native.DIFFUSE))
+    kinds = diffuse["material_kind"].copy()
+    roughness = np.zeros(len(names), np.float32)
+    for name, r in (("white", 0.5), ("glass", 0.1)):
+        kinds[names.index(name)] = native.GLOSSY
+        roughness[names.index(name)] = r
+    glossy = dict(arrays, material_kind=kinds, material_roughness=roughness)
+    seconds = {"diffuse": 0.0, "glossy": 0.0}
+    stages = {"diffuse": {}, "glossy": {}}
+    passes = 0
+    for _ in range(2):
+        for name, scene_arrays in (("diffuse", diffuse), ("glossy", glossy)):
+            stats = timed_passes(native.Scene(**scene_arrays), camera, args.passes,
+                                 photons_per_pass=args.photons).stats()
+            seconds[name] += stats["seconds"]["total"]
+            for k, v in stats["seconds"].items():
+                stages[name][k] = stages[name].get(k, 0.0) + v
+        passes += args.passes
+    for name in ("diffuse", "glossy"):
+        print(f"{name + ' Cornell box, seconds per pass:':42}{seconds[name] / passes:8.3f}   by stage: " +
+              ", ".join(f"{k} {v / passes:.3f}" for k, v in stages[name].items() if k != "total"))
+    print(f"glossy / diffuse Cornell box, time per pass: {seconds['glossy'] / seconds['diffuse']:5.2f}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--resolution", type=int, default=512, help="square image size (512)")
@@ -151,6 +181,7 @@ def main(argv=None) -> None:
     print(f"sampled direct light / photons only:      {seconds['SAMPLED'] / seconds['PHOTONS']:8.2f}   (target <= 1.2)"
           f"   seconds per pass: sampled {seconds['SAMPLED'] / passes_run:.3f} (direct step "
           f"{direct_seconds / passes_run:.3f}), photons {seconds['PHOTONS'] / passes_run:.3f}")
+    glossy_study(spec, camera, args)
     print(f"state per pixel:                          {sa['state_bytes_per_pixel']:8d} bytes"
           f"   (all state {sa['state_bytes'] / 2**20:.1f} MiB incl. photon buffers)")
 
