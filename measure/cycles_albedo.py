@@ -68,6 +68,15 @@ def build_furnace(material_setup):
     return scene
 
 
+def metal(tree, roughness, color, tint):
+    node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    node.inputs["Base Color"].default_value = (*color, 1.0)
+    node.inputs["Metallic"].default_value = 1.0
+    node.inputs["Roughness"].default_value = roughness
+    node.inputs["Specular Tint"].default_value = (*tint, 1.0)
+    return node
+
+
 def ring_means(image, mus, width=0.02):
     """Mean and standard error of pixels whose mu lies within `width` of each mu."""
     centers = (np.arange(RES) + 0.5) / RES * ORTHO_SCALE - ORTHO_SCALE / 2
@@ -77,8 +86,8 @@ def ring_means(image, mus, width=0.02):
     out = []
     for m in mus:
         sel = inside & (np.abs(mu - m) < width if m < 1 else mu > 1 - 0.005)
-        pixels = image[sel][:, 0]
-        out.append((float(pixels.mean()), float(pixels.std(ddof=1) / math.sqrt(len(pixels)))))
+        pixels = image[sel]
+        out.append((pixels.mean(axis=0), pixels.std(axis=0, ddof=1) / math.sqrt(len(pixels))))
     return out
 
 
@@ -92,27 +101,47 @@ def render_cycles(scene, samples, path):
     return read_exr(path)[..., :3]
 
 
-def engine_albedo(roughness, color, mu, count=200000):
+def engine_albedo(roughness, color, mu, count=200000, f82_tint=None):
     import adaptive_ppm_native as ppm
-    _, weights, _ = ppm.glossy_sample((math.sqrt(1 - mu * mu), 0.0, mu), roughness, color, count, seed=5)
-    return float(weights[:, 0].mean())
+    _, weights, _ = ppm.glossy_sample((math.sqrt(1 - mu * mu), 0.0, mu), roughness, color, count, seed=5,
+                                      f82_tint=f82_tint)
+    return weights.mean(axis=0)
+
+
+def rounded(v):
+    return [round(float(x), 4) for x in np.atleast_1d(v)]
 
 
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--samples", type=int, default=256)
+    parser.add_argument("--models", nargs="+", default=["glossy", "metal"])
     args = parser.parse_args()
     import bpy  # noqa: F401  (before the native module)
     with tempfile.TemporaryDirectory() as tmp:
         for roughness in (0.05, 0.2, 0.5, 1.0):
+            if "metal" not in args.models:
+                break
+            for tint in ((1.0, 1.0, 1.0), (0.5, 0.8, 1.0)):
+                color = (0.95, 0.64, 0.54)  # copper-like F0
+                scene = build_furnace(lambda tree: metal(tree, roughness, color, tint))
+                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
+                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
+                    print(json.dumps(dict(model="metal", roughness=roughness, f0=color, tint=tint, mu=m,
+                                          cycles=rounded(mean), cycles_error=rounded(error),
+                                          engine=rounded(engine_albedo(roughness, color, m, f82_tint=tint)))),
+                          flush=True)
+        for roughness in (0.05, 0.2, 0.5, 1.0):
+            if "glossy" not in args.models:
+                break
             for grey in (1.0, 0.5):
                 color = (grey, grey, grey)
                 scene = build_furnace(lambda tree: glossy(tree, roughness, color))
                 image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
                 for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
                     print(json.dumps(dict(model="glossy", roughness=roughness, color=grey, mu=m,
-                                          cycles=round(mean, 4), cycles_error=round(error, 4),
-                                          engine=round(engine_albedo(roughness, color, m), 4))), flush=True)
+                                          cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
+                                          engine=rounded(engine_albedo(roughness, color, m)[0]))), flush=True)
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 The engine has four BSDFs (Lambert diffuse, ideal mirror, smooth glass, GGX
 glossy with Cycles' multiple-scattering compensation) plus two-sided emission
 on top. Supported exactly (see BLENDER-CONVENTIONS): Diffuse BSDF, Principled
-BSDF with Specular IOR Level 0, Glass BSDF at roughness 0, Glossy BSDF
-(Multiscatter GGX, isotropic, any roughness), Emission, and Add Shader of a
+BSDF with Specular IOR Level 0 or Metallic 1 (F82-tint GGX, any roughness),
+Glass BSDF at roughness 0, Glossy BSDF (Multiscatter GGX, isotropic, any
+roughness), Emission, and Add Shader of a
 BSDF with Emission. Anything else becomes the nearest of these, noted in the
 ExportReport so the user gets one summary warning naming the material and
 what was approximated.
@@ -24,7 +25,8 @@ class EngineMaterial:
     kind: str = 'DIFFUSE'                     # 'DIFFUSE' | 'MIRROR' | 'GLASS' | 'GLOSSY'
     color: tuple = DEFAULT_GREY               # albedo or tint, linear RGB
     ior: float = 1.45
-    roughness: float = 0.0                    # Blender roughness of a GLOSSY lobe (alpha = roughness^2)
+    roughness: float = 0.0                    # Blender roughness of a GLOSSY or METAL lobe (alpha = roughness^2)
+    specular_tint: tuple = (1.0, 1.0, 1.0)    # METAL: the F82 tint (Principled Specular Tint)
     emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
     notes: list = field(default_factory=list)  # what was approximated
 
@@ -154,11 +156,20 @@ class _MaterialReader:
                 self.note("rough Principled transmission rendered as smooth glass")
             return EngineMaterial('GLASS', base, ior=ior, emission=emission)
         if metallic >= 0.5:
+            # Metallic 1 is exact: GGX with Cycles' F82-tint Fresnel (F0 = base colour) at any roughness.
             if metallic < 1.0:
-                self.note(f"Principled metallic {metallic:.2f} rendered as a mirror")
-            if roughness > 0.0:
-                self.note(f"Principled metallic roughness {roughness:.2f} rendered as a mirror")
-            return EngineMaterial('MIRROR', base, emission=emission)
+                self.note(f"Principled metallic {metallic:.2f} rendered as fully metallic")
+            if self.value(node, "Anisotropic") != 0.0:
+                self.note("anisotropic Principled metal rendered as isotropic")
+            tint_socket = find_input(node, "Specular Tint")
+            tint = (1.0, 1.0, 1.0)
+            if tint_socket is not None and tint_socket.type == 'RGBA':
+                tint = self.color(node, "Specular Tint", default=tint)
+            elif tint_socket is not None and tint_socket.default_value > 0.0:
+                # Before Blender 4.0 Specular Tint was a float of another model.
+                self.note("Principled Specular Tint (Blender 3.x) ignored on the metal")
+            return EngineMaterial('METAL', base, roughness=min(max(roughness, 0.0), 1.0),
+                                  specular_tint=tuple(float(c) for c in tint), emission=emission)
         if metallic > 0.0:
             self.note(f"Principled metallic {metallic:.2f} rendered as diffuse")
         if transmission > 0.0:

@@ -65,6 +65,7 @@ class _MaterialTable:
             material_ior=np.array([m.ior for m in self.entries], dtype=np.float32),
             material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
             material_roughness=np.array([m.roughness for m in self.entries], dtype=np.float32),
+            material_specular_tint=np.array([m.specular_tint for m in self.entries], dtype=np.float32),
         )
 
 

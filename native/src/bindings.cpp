@@ -101,6 +101,7 @@ NB_MODULE(_core, m) {
     m.attr("MIRROR") = static_cast<int>(MaterialKind::Mirror);
     m.attr("GLASS") = static_cast<int>(MaterialKind::Glass);
     m.attr("GLOSSY") = static_cast<int>(MaterialKind::Glossy);
+    m.attr("METAL") = static_cast<int>(MaterialKind::Metal);
     m.attr("POINT") = static_cast<int>(LightKind::Point);
     m.attr("SPOT") = static_cast<int>(LightKind::Spot);
     m.attr("AREA") = static_cast<int>(LightKind::Area);
@@ -120,7 +121,8 @@ NB_MODULE(_core, m) {
                Array<float> light_radius, Array<bool> light_soft_falloff, Array<float> light_spot_size,
                Array<float> light_spot_blend,
                Array<int32_t> light_area_shape, Array<float> light_area_size, std::optional<Array<float>> light_sun_angle,
-               Array<float> world_color, std::optional<Array<float>> material_roughness) {
+               Array<float> world_color, std::optional<Array<float>> material_roughness,
+               std::optional<Array<float>> material_specular_tint) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -143,6 +145,10 @@ NB_MODULE(_core, m) {
                 if (material_roughness) {
                     require_rows("material_roughness", *material_roughness, in.material_count, {});
                     in.material_roughness = material_roughness->data();
+                }
+                if (material_specular_tint) {
+                    require_rows("material_specular_tint", *material_specular_tint, in.material_count, {3});
+                    in.material_specular_tint = material_specular_tint->data();
                 }
                 in.light_count = rows_of("light_kind", light_kind, {});
                 in.light_kind = light_kind.data();
@@ -178,7 +184,8 @@ NB_MODULE(_core, m) {
             "material_kind"_a, "material_color"_a, "material_ior"_a, "material_emission"_a, "light_kind"_a,
             "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
             "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "light_sun_angle"_a.none() = nb::none(),
-            "world_color"_a, "material_roughness"_a.none() = nb::none())
+            "world_color"_a, "material_roughness"_a.none() = nb::none(),
+            "material_specular_tint"_a.none() = nb::none())
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -470,18 +477,20 @@ NB_MODULE(_core, m) {
     m.def("fresnel_dielectric", &fresnel_dielectric, "cos_theta"_a, "ior"_a);
 
     // The Glossy BSDF about +Z, for the sampling and furnace tests.
-    auto glossy_of = [](float roughness, std::array<float, 3> color) {
+    auto glossy_of = [](float roughness, std::array<float, 3> color, std::optional<std::array<float, 3>> f82_tint) {
         if (!(roughness > 0) || !(roughness <= 1)) throw std::invalid_argument("roughness must be in (0, 1]");
-        Material m = make_glossy_material(roughness, {color[0], color[1], color[2]});
+        Vec3 tint = f82_tint ? Vec3{(*f82_tint)[0], (*f82_tint)[1], (*f82_tint)[2]} : Vec3{1, 1, 1};
+        Material m = make_glossy_material(roughness, {color[0], color[1], color[2]}, f82_tint ? &tint : nullptr);
         if (m.kind != MaterialKind::Glossy) throw std::invalid_argument("roughness too small: the lobe is a mirror");
         return m;
     };
     m.def(
         "glossy_evaluate",
-        [glossy_of](Array<float> wo, Array<float> wi, float roughness, std::array<float, 3> color) {
+        [glossy_of](Array<float> wo, Array<float> wi, float roughness, std::array<float, 3> color,
+                    std::optional<std::array<float, 3>> f82_tint) {
             size_t n = rows_of("wo", wo, {3});
             require_rows("wi", wi, n, {3});
-            Material mat = glossy_of(roughness, color);
+            Material mat = glossy_of(roughness, color, f82_tint);
             std::vector<float> f(3 * n), pdf(n);
             for (size_t i = 0; i < n; ++i) {
                 const float* o = wo.data() + 3 * i;
@@ -492,12 +501,12 @@ NB_MODULE(_core, m) {
             }
             return nb::make_tuple(to_numpy(std::move(f), {n, 3}), to_numpy(std::move(pdf), {n}));
         },
-        "wo"_a, "wi"_a, "roughness"_a, "color"_a);
+        "wo"_a, "wi"_a, "roughness"_a, "color"_a, "f82_tint"_a.none() = nb::none());
     m.def(
         "glossy_sample",
         [glossy_of](std::array<float, 3> wo, float roughness, std::array<float, 3> color, uint64_t count, uint64_t seed,
-                    bool photon) {
-            Material mat = glossy_of(roughness, color);
+                    bool photon, std::optional<std::array<float, 3>> f82_tint) {
+            Material mat = glossy_of(roughness, color, f82_tint);
             Vec3 o = normalize(Vec3{wo[0], wo[1], wo[2]});
             std::vector<float> directions(3 * count), weights(3 * count), pdfs(count);
             for (uint64_t i = 0; i < count; ++i) {
@@ -512,7 +521,8 @@ NB_MODULE(_core, m) {
             return nb::make_tuple(to_numpy(std::move(directions), {count, 3}), to_numpy(std::move(weights), {count, 3}),
                                   to_numpy(std::move(pdfs), {count}));
         },
-        "wo"_a, "roughness"_a, "color"_a, "count"_a, "seed"_a = 0, "photon"_a = false);
+        "wo"_a, "roughness"_a, "color"_a, "count"_a, "seed"_a = 0, "photon"_a = false,
+        "f82_tint"_a.none() = nb::none());
     m.def(
         "encode_decode_direction",
         [](Array<float> d) {

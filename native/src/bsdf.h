@@ -12,7 +12,9 @@
 
 namespace appm {
 
-enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3 };
+// Metal is an input kind only (the Principled BSDF's metallic): the scene
+// stores it as Glossy with the F82-tint Fresnel.
+enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3, Metal = 4 };
 
 struct Material {
     MaterialKind kind = MaterialKind::Diffuse;
@@ -20,6 +22,11 @@ struct Material {
     float ior = 1.45f;
     float alpha = 0;  // GGX roughness (glossy): Blender's roughness squared
     GgxAlbedoTable glossy_albedo;  // E(mu) for alpha (glossy only)
+    // Glossy Fresnel: the constant colour (Glossy BSDF), or the F82-tint
+    // conductor of the Principled BSDF's metallic (Cycles 4.x), F0 = colour,
+    // F(mu) = Schlick(F0, mu) - f82_b mu (1 - mu)^6.
+    bool f82 = false;
+    Vec3 f82_b{0, 0, 0};
     Vec3 emission{0, 0, 0};  // radiance, emitted on both sides
     bool emits() const { return !is_black(emission); }
     // A diffuse base that reflects anything: where camera paths stop.

@@ -54,7 +54,7 @@ void validate(const SceneInput& in) {
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
-    require_in_range("material_kind", in.material_kind, in.material_count, 0, 3);
+    require_in_range("material_kind", in.material_kind, in.material_count, 0, 4);
     require_finite("material_color", in.material_color, in.material_count, 3);
     require_non_negative("material_color", in.material_color, in.material_count, 3);
     require_finite("material_ior", in.material_ior, in.material_count, 1);
@@ -63,6 +63,10 @@ void validate(const SceneInput& in) {
             fail("material_ior: value at index " + std::to_string(i) + " must be positive");
     require_finite("material_emission", in.material_emission, in.material_count, 3);
     require_non_negative("material_emission", in.material_emission, in.material_count, 3);
+    if (in.material_specular_tint) {
+        require_finite("material_specular_tint", in.material_specular_tint, in.material_count, 3);
+        require_non_negative("material_specular_tint", in.material_specular_tint, in.material_count, 3);
+    }
     if (in.material_roughness) {
         require_finite("material_roughness", in.material_roughness, in.material_count, 1);
         require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
@@ -101,8 +105,10 @@ Scene::Scene(const SceneInput& in) {
         m.color = row3(in.material_color, i);
         m.ior = in.material_ior[i];
         m.emission = row3(in.material_emission, i);
-        if (m.kind == MaterialKind::Glossy) {
-            Material glossy = make_glossy_material(in.material_roughness ? in.material_roughness[i] : 0.0f, m.color);
+        if (m.kind == MaterialKind::Glossy || m.kind == MaterialKind::Metal) {
+            Vec3 tint = in.material_specular_tint ? row3(in.material_specular_tint, i) : Vec3{1, 1, 1};
+            Material glossy = make_glossy_material(in.material_roughness ? in.material_roughness[i] : 0.0f, m.color,
+                                                   m.kind == MaterialKind::Metal ? &tint : nullptr);
             glossy.emission = m.emission;
             glossy.ior = m.ior;
             m = glossy;

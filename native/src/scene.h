@@ -27,6 +27,7 @@ struct SceneInput {
     const float* material_ior = nullptr;     // (material_count,)
     const float* material_emission = nullptr;  // (material_count, 3)
     const float* material_roughness = nullptr;  // (material_count,) Blender roughness, or null (all 0)
+    const float* material_specular_tint = nullptr;  // (material_count, 3) metal's F82 tint, or null (all white)
     size_t material_count = 0;
     const int32_t* light_kind = nullptr;  // (light_count,) and the rest likewise
     const float* light_matrix = nullptr;  // (light_count, 4, 4)

@@ -224,3 +224,18 @@ def test_glossy_plane_agrees_with_cycles(empty_file, tmp_path, light, roughness)
     patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
     compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
                         ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)
+
+
+@pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
+def test_principled_metal_agrees_with_cycles(empty_file, tmp_path, roughness):
+    # The Principled BSDF with Metallic 1 (a copper colour, a blue-ish Specular Tint: the F82-tint Fresnel of
+    # Cycles 4.x) under an area light: its Fresnel, compensation and MIS against Cycles. As the glossy plane.
+    spec = scenes.lit_plane('AREA', energy=20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    node = _replace_surface(bpy.data.materials["plane"], 'ShaderNodeBsdfPrincipled', Metallic=1.0,
+                            Roughness=roughness)
+    node.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
+    node.inputs["Specular Tint"].default_value = (0.5, 0.8, 1.0, 1.0)
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
+                        ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)

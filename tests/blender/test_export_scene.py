@@ -136,8 +136,9 @@ def test_materials_map_to_the_nearest_engine_material(empty_file):
         "lambert principled": (lambda t: _principled(t, **{"Base Color": red, "Specular IOR Level": 0.0}),
                                'DIFFUSE', red[:3], False),
         "default principled": (lambda t: _principled(t, **{"Base Color": red}), 'DIFFUSE', red[:3], True),
+        # A smooth metal keeps Cycles' F82-tint Fresnel (brighter towards grazing): not a tinted mirror.
         "metal": (lambda t: _principled(t, **{"Base Color": red, "Metallic": 1.0, "Roughness": 0.0}),
-                  'MIRROR', red[:3], False),
+                  'METAL', red[:3], False),
         "principled glass": (lambda t: _principled(t, **{"Transmission Weight": 1.0, "Roughness": 0.0, "IOR": 1.33}),
                              'GLASS', (0.8, 0.8, 0.8), False),
     }
@@ -260,3 +261,21 @@ def test_glossy_bsdf_is_exported_at_its_roughness(empty_file):
     assert beckmann.kind == 'GLOSSY' and any("BECKMANN" in n for n in beckmann.notes)
     brushed = export_material(_material("brushed", glossy(0.4, anisotropy=0.5)))
     assert any("anisotropic" in n for n in brushed.notes)
+
+
+def test_principled_metal_is_exported_with_its_tint(empty_file):
+    # Metallic 1 is exact at any roughness (F82 tint, F0 = base colour); metallic between 0.5 and 1 is noted.
+    def principled(metallic, roughness):
+        def build(tree):
+            node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+            node.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
+            node.inputs["Metallic"].default_value = metallic
+            node.inputs["Roughness"].default_value = roughness
+            node.inputs["Specular Tint"].default_value = (0.5, 0.8, 1.0, 1.0)
+            return node.outputs[0]
+        return build
+    copper = export_material(_material("copper", principled(1.0, 0.3)))
+    assert (copper.kind, copper.roughness, copper.notes) == ('METAL', pytest.approx(0.3), [])
+    assert np.allclose(copper.specular_tint, (0.5, 0.8, 1.0)) and np.allclose(copper.color, (0.95, 0.64, 0.54))
+    partial = export_material(_material("partial", principled(0.7, 0.3)))
+    assert partial.kind == 'METAL' and any("metallic 0.70" in n for n in partial.notes)

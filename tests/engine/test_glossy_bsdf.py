@@ -36,7 +36,19 @@ def reference_single_scatter(wo, wi, alpha):
     return f, pdf
 
 
-def reference_albedo(mu, alpha, n=1500):
+def f82_fresnel(f0, tint):
+    """Cycles' F82-tint conductor Fresnel as a function of cos(wo, h), per channel; and its cosine-weighted average."""
+    f0, tint = np.asarray(f0, np.float64), np.asarray(tint, np.float64)
+    mu_bar = 1 / 7
+    b = (f0 + (1 - f0) * (1 - mu_bar) ** 5) * (1 - tint) / (mu_bar * (1 - mu_bar) ** 6)
+
+    def fresnel(c):
+        c = np.asarray(c, np.float64)[..., None]
+        return np.clip(f0 + (1 - f0) * (1 - c) ** 5 - b * c * (1 - c) ** 6, 0, None)
+    return fresnel, f0 * 20 / 21 + 1 / 21 - b / 126
+
+
+def reference_albedo(mu, alpha, n=1500, fresnel=None):
     """E(mu) = integral of f cos over the hemisphere, in the half vector's coordinates (u, phi) where D cos_h is
     uniform (midpoint rule; u = 1 - (1 - t)^3 resolves GGX's long tail near u = 1)."""
     a2 = alpha * alpha
@@ -57,6 +69,8 @@ def reference_albedo(mu, alpha, n=1500):
     # E = integral over h of D cos_h * [G2 (wo.h) / (cos_o cos_h)]: the bracket is f cos_i |dwi/dh| / (D cos_h)
     g2 = 1 / (1 + lam(mu, a2) + lam(np.where(ok, wi[..., 2], 1.0), a2))
     value = np.where(ok, g2 * woh / (mu * ch), 0.0) * du_dt[:, None]
+    if fresnel is not None:  # per channel, F at the microfacet: (3,)
+        return (value[..., None] * fresnel(np.clip(woh, 0, 1))).mean(axis=(0, 1))
     return float(value.mean())
 
 
@@ -214,3 +228,52 @@ def test_photon_direction_encoding():
     back = ppm.encode_decode_direction(d.astype(np.float32))
     angle = np.arccos(np.clip((back * d).sum(axis=1), -1, 1))
     assert angle.max() < 1e-3, angle.max()
+
+
+# ---------------------------------------------------------------- the Principled BSDF's metal (F82 tint)
+
+COPPER = (0.95, 0.64, 0.54)
+
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+@pytest.mark.parametrize("tint", [(1.0, 1.0, 1.0), (0.5, 0.8, 1.0)])
+def test_metal_furnace_matches_f82_albedo(roughness, tint):
+    # The metal's albedo: E_F(mu) = integral of F(wo.h) f_ss cos, times Cycles' compensation with the Fresnel's
+    # cosine-weighted average F_avg: E_F (1 + F_ms (1 - E) / E), F_ms = F_avg E_avg / (1 - F_avg (1 - E_avg)).
+    # All from our own quadrature; measure/cycles_albedo.py found Cycles within 2e-3 of the engine for copper.
+    # Energy: never above 1. Tolerance 5 standard errors plus 2e-3 (the compensation table).
+    alpha = roughness ** 2
+    fresnel, f_avg = f82_fresnel(COPPER, tint)
+    mus = (np.arange(48) + 0.5) / 48
+    e_avg = 2 * np.mean([reference_albedo(float(m), alpha, 300) * m for m in mus])
+    f_ms = f_avg * e_avg / (1 - f_avg * (1 - e_avg))
+    n = 100000
+    for mu in VIEW_COSINES:
+        _, w, _ = ppm.glossy_sample(tuple(direction(mu)), roughness, COPPER, n, seed=4, f82_tint=tint)
+        e = reference_albedo(mu, alpha)
+        expected = reference_albedo(mu, alpha, fresnel=fresnel) * (1 + f_ms * (1 - e) / e)
+        mean, error = w.mean(axis=0), w.std(axis=0) / math.sqrt(n)
+        assert np.all(mean <= 1 + 5 * error + 2e-3)
+        assert np.all(np.abs(mean - expected) <= 5 * error + 2e-3), f"mu {mu}: {mean} against {expected}"
+
+
+def test_white_metal_reflects_everything():
+    # F0 = 1 and a white tint: F = 1 at every angle, so the metal is the white Glossy lobe: albedo 1.
+    for roughness in ROUGHNESS:
+        _, w, _ = ppm.glossy_sample(tuple(direction(0.6)), roughness, (1, 1, 1), 50000, seed=2, f82_tint=(1, 1, 1))
+        assert abs(w.mean() - 1) < 3e-3, (roughness, w.mean())
+
+
+@pytest.mark.parametrize("roughness", ROUGHNESS)
+def test_metal_sample_weight_is_f_cos_over_pdf(roughness):
+    # With the angle-dependent Fresnel too, each sample's weight is f cos / pdf (camera and photon directions).
+    tint = (0.5, 0.8, 1.0)
+    for photon in (False, True):
+        wo = direction(0.5, 1.1)
+        d, w, pdf = ppm.glossy_sample(tuple(wo), roughness, COPPER, 2000, seed=8, photon=photon, f82_tint=tint)
+        ok = w[:, 0] > 0
+        d, w, pdf = d[ok], w[ok], pdf[ok]
+        wos = np.broadcast_to(wo, d.shape).astype(np.float32)
+        view, light = (d.astype(np.float32), wos) if photon else (wos, d.astype(np.float32))
+        f, _ = ppm.glossy_evaluate(view, light, roughness, COPPER, f82_tint=tint)
+        np.testing.assert_allclose(w, f * d[:, 2:3] / pdf[:, None], rtol=3e-3)

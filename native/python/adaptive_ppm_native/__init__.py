@@ -18,6 +18,7 @@ from ._core import (  # noqa: F401  (re-exported API)
     ELLIPSE,
     GLASS,
     GLOSSY,
+    METAL,
     MIRROR,
     POINT,
     RECTANGLE,
@@ -37,7 +38,7 @@ from ._core import (  # noqa: F401  (re-exported API)
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
     "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "encode_decode_direction",
-    "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "POINT", "SPOT", "AREA", "SUN",
+    "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
 ]
 
@@ -70,7 +71,7 @@ class Scene(_core.Scene):
                  material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
-                 world_color=None, material_roughness=None):
+                 world_color=None, material_roughness=None, material_specular_tint=None):
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
         light_kind = _array("light_kind", [] if light_kind is None else light_kind, np.int32, (None,))
@@ -110,6 +111,8 @@ class Scene(_core.Scene):
                                (3,)),
             material_roughness=None if material_roughness is None else _array("material_roughness",
                                                                               material_roughness, np.float32, (k,)),
+            material_specular_tint=None if material_specular_tint is None else _array(
+                "material_specular_tint", material_specular_tint, np.float32, (k, 3)),
         )
 
 

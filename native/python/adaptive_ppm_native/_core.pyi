@@ -39,7 +39,7 @@ class Scene:
         triangles: NDArray[np.uint32],           # (m, 3) vertex indices
         triangle_material: NDArray[np.uint32],   # (m,) index into the material arrays
         corner_normals: Optional[NDArray[np.float32]] = None,  # (m, 3, 3) shading normals per corner
-        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS / GLOSSY
+        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS / GLOSSY / METAL (F82-tint conductor, F0 = colour)
         material_color: NDArray[np.float32],     # (k, 3) albedo (diffuse) or tint (mirror, glass, glossy)
         material_ior: Optional[NDArray[np.float32]] = None,       # (k,) default 1.45
         material_emission: Optional[NDArray[np.float32]] = None,  # (k, 3) radiance, two-sided, added on top
@@ -56,7 +56,8 @@ class Scene:
         light_area_size: Optional[NDArray[np.float32]] = None,    # (l, 2) size, size_y (local units; matrix scale applies)
         light_sun_angle: Optional[NDArray[np.float32]] = None,    # (l,) sun's angular diameter, radians (0 = parallel)
         world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
-        material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY: alpha = r^2), default 0
+        material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY, METAL: alpha = r^2), default 0
+        material_specular_tint: Optional[NDArray[np.float32]] = None,  # (k, 3) METAL's F82 tint (Principled Specular Tint), default white
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...
@@ -184,14 +185,16 @@ def fresnel_dielectric(cos_theta: float, ior: float) -> float:
     """Unpolarized Fresnel reflectance."""
 
 def glossy_evaluate(wo: NDArray[np.float32], wi: NDArray[np.float32], roughness: float,
-                    color: tuple[float, float, float]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+                    color: tuple[float, float, float], f82_tint: Optional[tuple[float, float, float]] = None
+                    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """The Glossy BSDF about +Z for rows of (wo, wi), both away from the surface: (f (n,3) without the
     cosine, pdf (n,) of sampling wi given wo)."""
 
 def glossy_sample(wo: tuple[float, float, float], roughness: float, color: tuple[float, float, float], count: int,
-                  seed: int = 0, photon: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+                  seed: int = 0, photon: bool = False, f82_tint: Optional[tuple[float, float, float]] = None) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
     """count samples of wi given wo: (directions (n,3), weights f cos / pdf (n,3), pdfs (n,)). photon=True reads
-    the energy compensation at the sampled direction (photons travel the other way)."""
+    the energy compensation at the sampled direction (photons travel the other way). f82_tint: the Principled
+    metallic's F82-tint Fresnel with F0 = color instead of the constant colour."""
 
 def encode_decode_direction(d: NDArray[np.float32]) -> NDArray[np.float32]:
     """Unit directions (n,3) after the photon's 32-bit direction encoding and back."""
