@@ -105,8 +105,8 @@ class _PassRunner:
         self.renderer = renderer
 
     def run(self, should_cancel, should_finish):
-        """One pass. should_cancel() true: the pass is cancelled and discarded (returns False).
-        should_finish() true: the pass ends at its next photon batch and is kept (returns True)."""
+        """One pass; True if it was kept. should_cancel() true: the pass is cancelled and
+        discarded (False). should_finish() true: it ends at its next photon batch and is kept."""
         outcome = {}
 
         def work():
@@ -130,7 +130,9 @@ class _PassRunner:
                 finishing = True
         if "error" in outcome:
             raise outcome["error"]
-        return bool(outcome.get("completed")) and not cancelled
+        # What the pass did, not what was asked: a cancel() that comes as the pass completes
+        # (it is counted already) does not discard it.
+        return bool(outcome.get("completed"))
 
 
 class RenderLoop:
