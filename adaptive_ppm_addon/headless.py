@@ -406,7 +406,12 @@ def run_module(argv=None):
     render = add_render_options(commands.add_parser(
         "render", help="render a .blend (or the built-in Cornell box) to a file"))
     render.add_argument("blend", nargs="?", help=".blend file (default: the built-in Cornell box)")
+    from . import farm  # imports Dask only when a farm runs
+    farm_parser = farm.add_farm_options(commands.add_parser(
+        "farm", help="render frames (or a split still) on a Dask cluster"))
     args = parser.parse_args(argv)
+    if args.command == "farm":
+        return farm.run(farm_parser, args)
 
     import bpy
     if args.blend and not os.path.isfile(args.blend):
