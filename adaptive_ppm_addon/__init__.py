@@ -19,7 +19,7 @@ from . import native_module  # noqa: E402
 # make the checkout's virtual environment importable before anything needs numpy.
 native_module.add_fallback_paths()
 
-from . import engine, properties, ui  # noqa: E402
+from . import engine, properties, ui, viewport  # noqa: E402
 from .export import report  # noqa: E402
 
 _classes = properties.classes + engine.classes + ui.classes
@@ -31,9 +31,11 @@ def register():
     properties.add_pointers()
     ui.add_builtin_panels()
     report.register()
+    viewport.register()
 
 
 def unregister():
+    viewport.unregister()
     report.unregister()
     ui.remove_builtin_panels()
     properties.remove_pointers()

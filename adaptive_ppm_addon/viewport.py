@@ -279,3 +279,24 @@ class ViewportRendering:
 def _context_view(context):
     region, region_data = context.region, context.region_data
     return region_view(region.width, region.height, region_data.view_matrix, region_data.window_matrix)
+
+
+def stop_all_sessions(*_handler_arguments):
+    """Stop every viewport's worker: a file is about to be loaded (its viewports go away; the
+    engines' __del__ would stop them too, but only once Python drops the last reference)."""
+    for session in list(live_sessions):
+        session.stop()
+
+
+def register():
+    import bpy
+    bpy.app.handlers.persistent(stop_all_sessions)  # kept across the very file loads it is for
+    if stop_all_sessions not in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.append(stop_all_sessions)
+
+
+def unregister():
+    import bpy
+    if stop_all_sessions in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(stop_all_sessions)
+    stop_all_sessions()

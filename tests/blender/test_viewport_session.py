@@ -60,7 +60,8 @@ class Viewport:
             time.sleep(0.01)
 
     def close(self):
-        bpy.app.handlers.depsgraph_update_post.remove(self._on_update)
+        if self._on_update in bpy.app.handlers.depsgraph_update_post:  # a file load drops it
+            bpy.app.handlers.depsgraph_update_post.remove(self._on_update)
         self.session.stop()
 
 
@@ -203,3 +204,10 @@ def test_the_first_image_is_a_coarse_pass_then_full_resolution_follows(viewport)
     assert made == [START_DIVISOR, 1]
     shapes = [(image.shape, passes) for image, passes in images]
     assert shapes == [((12, 16, 4), 0), ((48, 64, 4), 1), ((48, 64, 4), 2), ((48, 64, 4), 3)]
+
+
+def test_opening_a_file_stops_the_viewport(viewport):
+    viewport.image(passes=1)
+    assert _worker_threads()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert viewport.session.stopped and not _worker_threads()
