@@ -32,16 +32,19 @@ import os
 import re
 import sys
 import tempfile
+import threading
 import time
 import uuid
 from pathlib import Path
 
 from . import headless
 
-# One worker process renders one frame at a time (bpy is one scene state per process).
-# On this 2-core machine two such workers with one render thread each were faster than one
-# worker rendering with two threads (measured: see _local_cluster).
-LOCAL_WORKERS = 2
+# A worker renders one frame at a time, with cores / workers render threads. On the team's
+# 2-core machine one worker of two threads was as fast as two of one thread on 4 heavy frames
+# (26.4 s against 28.0 s, means of 3 runs at a load average of 9, spread +-5 s: the render
+# throughput is the same) and faster on 8 light ones (16.9 s against 19.9 s: one bpy start-up
+# instead of two), so the default is one.
+LOCAL_WORKERS = 1
 LOG_TOPIC = "adaptive_ppm.farm"
 
 
@@ -278,11 +281,12 @@ def _local_cluster(workers, stream):
     from distributed import LocalCluster
     _let_spawned_workers_import_bpy()
     dashboard = _dashboard_available()
-    # processes=True: each worker is its own process, with its own bpy. memory_limit=0: the
+    # processes=True: each worker is its own process. dashboard_address ":0": any free port (the
+    # scheduler serves HTTP even without bokeh, and 8787 may be taken). memory_limit=0: the
     # nanny must not restart a worker in the middle of a large frame for its memory share.
     # silence_logs: a failed frame is said once, by the farm, not with the workers' tracebacks.
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, memory_limit=0,
-                           dashboard_address=":0" if dashboard else None, silence_logs=logging.CRITICAL)
+                           dashboard_address=":0", silence_logs=logging.CRITICAL)
     if not dashboard:
         print("adaptive_ppm: the Dask dashboard is off: bokeh is not installed (pip install 'bokeh>=3.1')",
               file=stream)
@@ -298,6 +302,7 @@ class ProgressBar:
     def __init__(self, total, stream, unit="frames"):
         self.total, self.stream, self.unit = total, stream, unit
         self.done = 0
+        self.lock = threading.Lock()  # the workers' lines arrive on the Dask client's thread
         self.start = time.monotonic()
         self.interactive = stream.isatty()
 
@@ -319,15 +324,17 @@ class ProgressBar:
         self.show()
 
     def show(self):
-        self.stream.write(("\r" if self.interactive else "") + self.text() + ("" if self.interactive else "\n"))
-        self.stream.flush()
+        with self.lock:
+            self.stream.write(("\r" if self.interactive else "") + self.text() + ("" if self.interactive else "\n"))
+            self.stream.flush()
 
     def say(self, line):
         """A log line above the bar."""
-        self.stream.write(("\r\033[K" if self.interactive else "") + line + "\n")
-        if self.interactive:
-            self.stream.write(self.text())
-        self.stream.flush()
+        with self.lock:
+            self.stream.write(("\r\033[K" if self.interactive else "") + line + "\n")
+            if self.interactive:
+                self.stream.write(self.text())
+            self.stream.flush()
 
     def close(self):
         if self.interactive:
@@ -335,19 +342,25 @@ class ProgressBar:
             self.stream.flush()
 
 
-def _task_options(args, workers_threads):
-    """The render options as a command line for the tasks (frames and output set per task)."""
+# Options of `render` that the farm sets per task itself.
+PER_TASK_OPTIONS = {"help", "output", "frame", "frames", "no_png"}
+
+
+def _task_options(args, threads):
+    """The `render` options given, as a command line for each task (the frame and output are
+    set per task). Walks the `render` parser's own options, so one added there comes along."""
     options = []
-    for option in ("beta", "alpha", "passes", "photons", "time_limit", "seed", "threads"):
-        value = getattr(args, option)
-        if value is not None:
-            options += [f"--{option.replace('_', '-')}", str(value)]
-    if args.threads is None and workers_threads:
-        options += ["--threads", str(workers_threads)]
-    if args.resolution is not None:
-        options += ["--resolution", f"{args.resolution[0]}x{args.resolution[1]}"]
-    if args.maps:
-        options.append("--maps")
+    for action in headless.add_render_options(argparse.ArgumentParser())._actions:
+        value = getattr(args, action.dest, None)
+        if action.dest in PER_TASK_OPTIONS or value is None or value is False:
+            continue
+        flag = action.option_strings[-1]
+        if value is True:
+            options.append(flag)
+        else:
+            options += [flag, "x".join(map(str, value)) if isinstance(value, tuple) else str(value)]
+    if args.threads is None and threads:
+        options += ["--threads", str(threads)]
     return options
 
 

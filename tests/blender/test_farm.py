@@ -19,6 +19,7 @@ from adaptive_ppm_addon import builtin_scene, farm, still_merge  # noqa: E402
 
 FRAMES = (1, 4)
 QUICK = ["--passes", "2", "--photons", "4000", "--seed", "3", "--resolution", "24x24"]
+TWO_WORKERS = ["--local-workers", "2"]
 BLOCK_X = {1: -0.45, 4: 0.45}  # the moving object: the block slides along x from frame 1 to 4
 
 
@@ -29,7 +30,8 @@ def _environment():
 
 
 def _farm(*arguments, timeout=600):
-    return subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "farm", *map(str, arguments)],
+    """The farm command on a LocalCluster of two worker processes."""
+    return subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "farm", *TWO_WORKERS, *map(str, arguments)],
                           env=_environment(), capture_output=True, text=True, timeout=timeout)
 
 
@@ -144,8 +146,8 @@ def test_frames_on_two_workers_match_local_render_and_a_rerun_skips_them(animati
 def test_a_worker_killed_mid_frame_loses_nothing(animation):
     blend, local_frames, folder = animation
     out = folder / "killed"
-    command = [sys.executable, "-m", "adaptive_ppm_addon", "farm", str(blend), "--frames", f"{FRAMES[0]}-{FRAMES[1]}",
-               "-o", str(out / "frame_####.exr"), *QUICK]
+    command = [sys.executable, "-m", "adaptive_ppm_addon", "farm", *TWO_WORKERS, str(blend),
+               "--frames", f"{FRAMES[0]}-{FRAMES[1]}", "-o", str(out / "frame_####.exr"), *QUICK]
     process = subprocess.Popen(command, env=_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
     lines, killed = [], None
