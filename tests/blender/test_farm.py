@@ -215,3 +215,13 @@ def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
     tolerance = 4 * log_ratios.std(ddof=1) / np.sqrt(lit.sum())
     assert abs(np.log(ratio) - np.log(k)) < tolerance, (ratio, np.exp(tolerance))
     assert np.exp(tolerance) < 2, "too noisy an estimate to tell K from 1"
+
+
+def test_the_add_on_and_the_render_command_do_not_import_dask():
+    check = ("import sys, bpy, adaptive_ppm_addon, adaptive_ppm_addon.headless, adaptive_ppm_addon.farm\n"
+             "adaptive_ppm_addon.register()\n"
+             "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed'))\n"
+             "assert not loaded, loaded\n")
+    run = subprocess.run([sys.executable, "-c", check], env=_environment(), capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
