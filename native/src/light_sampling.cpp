@@ -111,14 +111,7 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
         }
         case Emitter::Kind::AreaRectangle:
         case Emitter::Kind::AreaEllipse: {
-            float x, y;
-            if (e.kind == Emitter::Kind::AreaEllipse) {
-                sample_unit_disk(s, x, y);
-            } else {
-                x = 2.0f * s.u - 1.0f;
-                y = 2.0f * s.v - 1.0f;
-            }
-            Vec3 on_light = e.position + e.axis_x * x + e.axis_y * y;
+            Vec3 on_light = sample_area_light_point(e, s);
             return from_area_point(point, normal, on_light, e.axis_z, false, e.radiance, e.area);
         }
         case Emitter::Kind::Sun: {

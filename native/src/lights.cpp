@@ -154,6 +154,17 @@ Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds) {
     return e;
 }
 
+Vec3 sample_area_light_point(const Emitter& e, Sample2 s) {
+    float x, y;
+    if (e.kind == Emitter::Kind::AreaEllipse) {
+        sample_unit_disk(s, x, y);
+    } else {
+        x = 2.0f * s.u - 1.0f;
+        y = 2.0f * s.v - 1.0f;
+    }
+    return e.position + e.axis_x * x + e.axis_y * y;
+}
+
 EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     Sample2 s_position = samples.next2();
     Sample2 s_direction = samples.next2();
@@ -186,14 +197,7 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
         }
         case Emitter::Kind::AreaRectangle:
         case Emitter::Kind::AreaEllipse: {
-            float x, y;
-            if (e.kind == Emitter::Kind::AreaEllipse) {
-                sample_unit_disk(s_position, x, y);
-            } else {
-                x = 2.0f * s_position.u - 1.0f;
-                y = 2.0f * s_position.v - 1.0f;
-            }
-            photon.origin = e.position + e.axis_x * x + e.axis_y * y;
+            photon.origin = sample_area_light_point(e, s_position);
             photon.direction = Frame(e.axis_z).to_world(sample_cosine_hemisphere(s_direction));
             photon.power = e.power;
             break;

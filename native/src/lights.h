@@ -67,6 +67,10 @@ struct Emitter {
 // Spot mask: smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) * blend)).
 float spot_mask(float cos_theta, float cos_half_angle, float blend);
 
+// A point of an area light (rectangle or ellipse), uniform over its area: shared by the
+// photons leaving it and the direct-light samples aimed at it.
+Vec3 sample_area_light_point(const Emitter& area_light, Sample2 s);
+
 Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds);
 Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
 Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
