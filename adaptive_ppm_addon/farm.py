@@ -397,6 +397,8 @@ def run(parser, args, stream=None):
         return 1
 
     cluster = None
+    # A frame whose worker died is rendered again, on up to 3 more workers (Dask's default, said
+    # here for the LocalCluster; a running scheduler has its own setting), then KilledWorker.
     with dask.config.set({"distributed.scheduler.allowed-failures": 3}):
         if args.scheduler:
             client = Client(args.scheduler)
@@ -444,8 +446,7 @@ def run_tasks(client, jobs, stream, unit):
             except FrameFailed as error:
                 failure = f"adaptive_ppm: {error}"
             except KilledWorker as error:
-                failure = (f"adaptive_ppm: {key}: the workers rendering it died "
-                           f"{dask_allowed_failures() + 1} times ({error}); not retried again")
+                failure = f"adaptive_ppm: {key}: every worker that rendered it died, not retried again ({error})"
             if failure:
                 break
             results[key] = result
@@ -460,11 +461,6 @@ def run_tasks(client, jobs, stream, unit):
             client.cancel(list(futures))
         client.unsubscribe_topic(LOG_TOPIC)
     return results, failure
-
-
-def dask_allowed_failures():
-    import dask
-    return int(dask.config.get("distributed.scheduler.allowed-failures"))
 
 
 def _run_frames(client, args, options, stream):
