@@ -67,6 +67,10 @@ struct Emitter {
 // Spot mask: smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) * blend)).
 float spot_mask(float cos_theta, float cos_half_angle, float blend);
 
+// A point of an area light (rectangle or ellipse), uniform over its area: shared by the
+// photons leaving it and the direct-light samples aimed at it.
+Vec3 sample_area_light_point(const Emitter& area_light, Sample2 s);
+
 Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds);
 Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
 Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
@@ -74,11 +78,34 @@ Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
 // Samples position and direction; uses two 2D samples from the stream.
 EmittedPhoton emit_photon(const Emitter& emitter, SampleStream& samples);
 
+// Whether a camera path that samples a BSDF can hit the emitter (area lights
+// and soft point lights by visible_light_radiance, emissive triangles as
+// geometry, the world by a miss). The others (hard point lights, spots, suns)
+// reach a sharp glossy lobe only through a light sample.
+inline bool found_by_bsdf_sampling(const Emitter& e) {
+    switch (e.kind) {
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse:
+        case Emitter::Kind::Sphere:
+        case Emitter::Kind::Triangle:
+        case Emitter::Kind::World: return true;
+        case Emitter::Kind::Point: return e.soft_falloff;
+        default: return false;
+    }
+}
+
 // Radiance of the area and sphere lights that a ray meets before t_max (the
 // closest one), as mirrors and glass show them. Lights are not geometry: they
 // cast no shadow and are invisible to camera rays that did not bounce, as in
 // Blender's defaults; point, spot and sun lights are infinitely small.
 Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
+
+// The nearest of those emitters along the ray before t_max (index -1: none).
+struct VisibleLight {
+    int index = -1;
+    float distance = 0;
+};
+VisibleLight nearest_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
 
 // Chooses emitters in proportion to the luminance of their power.
 class EmitterDistribution {
@@ -87,6 +114,8 @@ public:
     bool empty() const { return total_ <= 0; }
     // Index of the chosen emitter and the probability of that choice.
     uint32_t sample(float u, float& probability) const;
+    // The probability with which sample() picks emitter i.
+    float probability(uint32_t i) const;
     double total_luminance() const { return total_; }
 
 private:

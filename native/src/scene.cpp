@@ -1,5 +1,7 @@
 #include "scene.h"
 
+#include "glossy_bsdf.h"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -52,7 +54,7 @@ void validate(const SceneInput& in) {
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
-    require_in_range("material_kind", in.material_kind, in.material_count, 0, 2);
+    require_in_range("material_kind", in.material_kind, in.material_count, 0, 4);
     require_finite("material_color", in.material_color, in.material_count, 3);
     require_non_negative("material_color", in.material_color, in.material_count, 3);
     require_finite("material_ior", in.material_ior, in.material_count, 1);
@@ -61,6 +63,14 @@ void validate(const SceneInput& in) {
             fail("material_ior: value at index " + std::to_string(i) + " must be positive");
     require_finite("material_emission", in.material_emission, in.material_count, 3);
     require_non_negative("material_emission", in.material_emission, in.material_count, 3);
+    if (in.material_specular_tint) {
+        require_finite("material_specular_tint", in.material_specular_tint, in.material_count, 3);
+        require_non_negative("material_specular_tint", in.material_specular_tint, in.material_count, 3);
+    }
+    if (in.material_roughness) {
+        require_finite("material_roughness", in.material_roughness, in.material_count, 1);
+        require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
+    }
     require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
     require_finite("light_matrix", in.light_matrix, in.light_count, 16);
     require_finite("light_strength", in.light_strength, in.light_count, 3);
@@ -95,6 +105,14 @@ Scene::Scene(const SceneInput& in) {
         m.color = row3(in.material_color, i);
         m.ior = in.material_ior[i];
         m.emission = row3(in.material_emission, i);
+        if (m.kind == MaterialKind::Glossy || m.kind == MaterialKind::Metal) {
+            Vec3 tint = in.material_specular_tint ? row3(in.material_specular_tint, i) : Vec3{1, 1, 1};
+            Material glossy = make_glossy_material(in.material_roughness ? in.material_roughness[i] : 0.0f, m.color,
+                                                   m.kind == MaterialKind::Metal ? &tint : nullptr);
+            glossy.emission = m.emission;
+            glossy.ior = m.ior;
+            m = glossy;
+        }
     }
 
     // Keep triangles with a non-zero area; their normals follow the winding.
@@ -159,13 +177,17 @@ Scene::Scene(const SceneInput& in) {
     }
     for (size_t t = 0; t < triangles_.size(); ++t) {
         const Material& m = materials_[triangle_material_[t]];
-        if (m.emits())
-            emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
+        if (!m.emits()) continue;
+        if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
+        triangle_emitter_[t] = static_cast<int32_t>(emitters_.size());
+        emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
                                                       positions_[triangles_[t][2]], m.emission));
     }
     world_radiance_ = {in.world_color[0], in.world_color[1], in.world_color[2]};
-    if (!is_black(world_radiance_) && !triangles_.empty())
+    if (!is_black(world_radiance_) && !triangles_.empty()) {
+        world_emitter_ = static_cast<int>(emitters_.size());
         emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
+    }
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
 
     std::vector<uint32_t> flat;

@@ -136,8 +136,9 @@ def test_materials_map_to_the_nearest_engine_material(empty_file):
         "lambert principled": (lambda t: _principled(t, **{"Base Color": red, "Specular IOR Level": 0.0}),
                                'DIFFUSE', red[:3], False),
         "default principled": (lambda t: _principled(t, **{"Base Color": red}), 'DIFFUSE', red[:3], True),
+        # A smooth metal keeps Cycles' F82-tint Fresnel (brighter towards grazing): not a tinted mirror.
         "metal": (lambda t: _principled(t, **{"Base Color": red, "Metallic": 1.0, "Roughness": 0.0}),
-                  'MIRROR', red[:3], False),
+                  'METAL', red[:3], False),
         "principled glass": (lambda t: _principled(t, **{"Transmission Weight": 1.0, "Roughness": 0.0, "IOR": 1.33}),
                              'GLASS', (0.8, 0.8, 0.8), False),
     }
@@ -237,3 +238,44 @@ def test_mirrored_objects_keep_their_outside(camera_scene, scale):
     winding_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     outward = corners.mean(axis=1) - np.array([1.0, 2.0, 3.0])
     assert np.all(np.einsum("ij,ij->i", winding_normals, outward) > 0)
+
+
+def test_glossy_bsdf_is_exported_at_its_roughness(empty_file):
+    # Glossy (Multiscatter GGX, Blender's default): exact at any roughness; 0 is the mirror. Other distributions
+    # and anisotropy are named in the notes.
+    def glossy(roughness, distribution='MULTI_GGX', anisotropy=0.0):
+        def build(tree):
+            node = tree.nodes.new('ShaderNodeBsdfGlossy')
+            node.distribution = distribution
+            node.inputs["Roughness"].default_value = roughness
+            node.inputs["Color"].default_value = (0.9, 0.5, 0.2, 1.0)
+            node.inputs["Anisotropy"].default_value = anisotropy
+            return node.outputs[0]
+        return build
+    rough = export_material(_material("rough", glossy(0.3)))
+    assert (rough.kind, rough.roughness, rough.notes) == ('GLOSSY', pytest.approx(0.3), [])
+    assert np.allclose(rough.color, (0.9, 0.5, 0.2))
+    mirror = export_material(_material("mirror", glossy(0.0)))
+    assert (mirror.kind, mirror.notes) == ('MIRROR', [])
+    beckmann = export_material(_material("beckmann", glossy(0.4, 'BECKMANN')))
+    assert beckmann.kind == 'GLOSSY' and any("BECKMANN" in n for n in beckmann.notes)
+    brushed = export_material(_material("brushed", glossy(0.4, anisotropy=0.5)))
+    assert any("anisotropic" in n for n in brushed.notes)
+
+
+def test_principled_metal_is_exported_with_its_tint(empty_file):
+    # Metallic 1 is exact at any roughness (F82 tint, F0 = base colour); metallic between 0.5 and 1 is noted.
+    def principled(metallic, roughness):
+        def build(tree):
+            node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+            node.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
+            node.inputs["Metallic"].default_value = metallic
+            node.inputs["Roughness"].default_value = roughness
+            node.inputs["Specular Tint"].default_value = (0.5, 0.8, 1.0, 1.0)
+            return node.outputs[0]
+        return build
+    copper = export_material(_material("copper", principled(1.0, 0.3)))
+    assert (copper.kind, copper.roughness, copper.notes) == ('METAL', pytest.approx(0.3), [])
+    assert np.allclose(copper.specular_tint, (0.5, 0.8, 1.0)) and np.allclose(copper.color, (0.95, 0.64, 0.54))
+    partial = export_material(_material("partial", principled(0.7, 0.3)))
+    assert partial.kind == 'METAL' and any("metallic 0.70" in n for n in partial.notes)
