@@ -12,7 +12,9 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT, read_exr, rgba
+from conftest import ROOT, build, read_exr, render_exr, rgba, scenes
+from scripted_engine import scripted_engine  # noqa: F401 (fixture)
+from test_stop_conditions import QuarterSecondPasses
 
 ADDON_SCRIPT = ROOT / "adaptive_ppm_addon" / "headless.py"
 QUICK = ["--passes", "2", "--photons", "5000", "--threads", "1", "--resolution", "24x16", "--seed", "3"]
@@ -267,19 +269,29 @@ def _blender_render(blend, *options):
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_prints_progress_about_once_a_second_not_per_pass(tmp_path):
-    from adaptive_ppm_addon import engine
     blend = _blend_made_by_the_binary(tmp_path)
     passes = 300  # tiny passes: far more passes than seconds on any machine
     run = _blender_render(blend, "-o", str(tmp_path / "x.exr"), "--passes", str(passes), "--photons", "100",
                           "--threads", "1", "--resolution", "8x8", "--no-png")
     assert run.returncode == 0, run.stdout + run.stderr
     progress = [line for line in run.stdout.splitlines() if "| Pass " in line]
-    (summary,) = [line for line in run.stdout.splitlines() if line.startswith("adaptive_ppm:")]
-    render_seconds = float(summary.split(" in ")[1].split(" s;")[0])
-    # The first pass, one line per interval of the render's own measured time, and the final one.
-    assert 2 <= len(progress) <= 3 + render_seconds / engine.PRINT_INTERVAL_SECONDS, progress
+    # The binary prints every update_stats(): the render loop must call it only when a line
+    # is due (its rate is checked on a scripted clock below), not once per pass.
+    assert 2 <= len(progress) < passes // 2, progress
     assert progress[-1].split("| Pass ")[1].startswith(f"{passes}/{passes}")
-    assert len(progress) < passes / 10, "not one line per pass"
+
+
+def test_progress_is_printed_once_a_second_of_the_render_loops_clock(empty_file, tmp_path, scripted_engine, capfd):
+    # 0.25 s per pass on the loop's clock: a line at pass 1, then one per second (passes 5 and
+    # 9), and the final line at pass 12.
+    from adaptive_ppm_addon import engine
+    assert engine.PRINT_INTERVAL_SECONDS == 1.0
+    scene = build(scenes.cornell_box(), 8, 8, passes=12, photons_per_pass=200, threads=1)
+    scripted_engine(scene, QuarterSecondPasses())
+    capfd.readouterr()
+    render_exr(scene, tmp_path / "progress.exr")
+    progress = [line for line in capfd.readouterr().out.splitlines() if line.startswith("Adaptive PPM | Pass ")]
+    assert [int(line.split("Pass ")[1].split("/")[0]) for line in progress] == [1, 5, 9, 12], progress
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
