@@ -91,7 +91,10 @@ class ViewportWorker:
             self._stopping = True
             if self._renderer is not None:
                 self._renderer.cancel()
-        self._thread.join()
+        # The worker itself may be the one stopping it: if it held the last reference to the
+        # engine (its redraw request), the engine's __del__ runs on this thread.
+        if threading.current_thread() is not self._thread:
+            self._thread.join()
 
 
 class ViewportSession:
@@ -101,7 +104,8 @@ class ViewportSession:
 
     def __init__(self, request_redraw):
         self._request_redraw = request_redraw
-        self._redraw_lock = threading.Lock()
+        # Reentrant: the redraw request may free the engine, whose __del__ stops this session.
+        self._redraw_lock = threading.RLock()
         self.geometry = GeometryCache()
         self.native = None
         self.native_scene = None
@@ -129,6 +133,8 @@ class ViewportSession:
         self.geometry.forget_objects(
             u.id.name for u in updates if u.is_updated_geometry and type(u.id).__name__ == "Object")
         self._set_view(view)
+        if self.camera_keywords is None:
+            return  # no usable view yet: said in error
         scene = depsgraph.scene
         self._stop_worker()  # before its scene is replaced
         try:
@@ -188,21 +194,30 @@ class ViewportSession:
         return True
 
     def _set_view(self, view):
-        """Take the region's view; True if it differs from the current one."""
+        """Take the region's view; True if it differs from the current one. A view that makes
+        no camera (an empty region, a non-finite matrix) is said in `error` and not taken."""
         if view == self.view:
             return False
-        self.view = view
-        self.camera_keywords = view_camera_keywords(view[0], view[1], view[2], view[3])
+        try:
+            keywords = view_camera_keywords(view[0], view[1], view[2], view[3])
+        except ExportError as error:
+            self._stop_worker()
+            self.view, self.camera_keywords, self.error = view, None, str(error)
+            return False
+        self.view, self.camera_keywords = view, keywords
         return True
 
     def _restart(self):
         self._stop_worker()
+        if self.camera_keywords is None:
+            return  # the region shows nothing usable (said in error)
         native, scene, settings, keywords = self.native, self.native_scene, self.settings, self.camera_keywords
         try:
             camera = native.Camera(**keywords)  # checked here: a bad view is said at once
         except ValueError as error:
             self.error = f"Adaptive PPM cannot render this view: {error}"
             return
+        self.error = None  # an earlier view's or worker's error is over
 
         def make_renderer(divisor):
             if divisor == 1:

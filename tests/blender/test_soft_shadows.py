@@ -48,7 +48,7 @@ def test_penumbra_profile_agrees_with_cycles(empty_file, tmp_path, variant):
     light_object = next(o for o in scene.objects if o.type == 'LIGHT')
     light_object.rotation_euler = (0.0, tilt, 0.0)  # about y: the sun's light travels towards +x
     patches = {f"x={x:.2f}": (x, 0.02, 0.0) for x in profile}
-    report = compare_with_cycles(scene, patches, half=1, cycles_samples=512,
-                                 ppm_settings=dict(passes=128, photons_per_pass=10000, threads=0,
-                                                   direct_light='SAMPLED'), tmp_path=tmp_path)
-    assert f"x={profile[0]:.2f}" in report
+    # compare_with_cycles asserts that every patch of the profile agrees within the noise.
+    compare_with_cycles(scene, patches, half=1, cycles_samples=512,
+                        ppm_settings=dict(passes=128, photons_per_pass=10000, threads=0,
+                                          direct_light='SAMPLED'), tmp_path=tmp_path)

@@ -211,3 +211,33 @@ def test_opening_a_file_stops_the_viewport(viewport):
     assert _worker_threads()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     assert viewport.session.stopped and not _worker_threads()
+
+
+def test_an_unusable_view_is_said_and_a_good_one_clears_it(viewport):
+    viewport.image(passes=1)
+    width, height, view_matrix, window_matrix = viewport.view
+    viewport.view = region_view(0, height, view_matrix, window_matrix)  # a collapsed region
+    assert viewport.session.draw_image(viewport.view, viewport.scene) == (None, 0)
+    assert "empty" in viewport.session.error and not _worker_threads()
+    viewport.change(_move_block)  # a scene change while the view is still unusable
+    assert viewport.session.worker is None
+    viewport.view = region_view(width, height, view_matrix, window_matrix)
+    viewport.image(passes=1)  # asserts that no error is left
+    assert viewport.session.error is None
+
+
+def test_the_worker_can_stop_its_own_session(empty_file):
+    # Blender may free the engine while the worker holds its redraw request: stop() then runs
+    # on the worker thread and must not wait for itself.
+    scene = build(scenes.cornell_box(glass_sphere=False), 8, 8, viewport_photons_per_pass=2000,
+                  viewport_passes=0, threads=0)
+    holder = {}
+    session = holder["session"] = ViewportSession(request_redraw=lambda: holder["session"].stop())
+    session.update(bpy.context.evaluated_depsgraph_get(), _camera_view(scene, 32, 24))
+    deadline = time.monotonic() + WAIT_SECONDS
+    while not session.stopped and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert session.stopped
+    while _worker_threads() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not _worker_threads(), "the worker ended after stopping itself"

@@ -157,11 +157,30 @@ def set_shading(kind):
     view3d_area().spaces.active.shading.type = kind
 
 
-def record(label):
+AGAIN = object()       # a step's answer: run me again after the next pause
+WAIT_LIMIT = 60.0      # seconds a step may wait for the viewport: a safety net, not a speed requirement
+
+
+def record(label, until=lambda state: True):
+    """Record the viewport's state as `label`, waiting (pause by pause) until `until(state)` holds,
+    so that the steps follow the viewport's passes and restarts, not the clock."""
+    waited = [0.0]
+
     def step():
         viewport_state(label)
+        if not until(session["viewport"][label]) and waited[0] < WAIT_LIMIT:
+            waited[0] += STEP_PAUSE
+            return AGAIN
         return None
     return step
+
+
+def _first(state, key):
+    return state[key][0] if state[key] else 0
+
+
+def screenshot_step(name):
+    return lambda: name
 
 
 def move_cube():
@@ -199,16 +218,22 @@ STEPS = [
     restore_for_render,
     maximize_properties,  # back to the layout
     viewport_step("viewport_solid", lambda: set_shading('SOLID')),
-    viewport_step("viewport_rendered", lambda: set_shading('RENDERED')),
-    record("rendered"),
-    *[record("rendered_later")] * 1,
-    lambda: "viewport_rendered_later",
-    viewport_step("viewport_moved", move_cube),
-    record("moved"),
-    viewport_step("viewport_beta", change_beta),
-    record("beta"),
-    viewport_step("viewport_left", lambda: set_shading('SOLID')),
-    record("left"),
+    viewport_step(None, lambda: set_shading('RENDERED')),
+    record("rendered", until=lambda state: _first(state, "passes") >= 1),
+    screenshot_step("viewport_rendered"),
+    record("rendered_later", until=lambda state: _first(state, "passes") > _first(
+        session["viewport"]["rendered"], "passes") + 1),
+    screenshot_step("viewport_rendered_later"),
+    viewport_step(None, move_cube),
+    record("moved", until=lambda state: _first(state, "restarts") > _first(
+        session["viewport"]["rendered_later"], "restarts") and _first(state, "passes") >= 1),
+    screenshot_step("viewport_moved"),
+    viewport_step(None, change_beta),
+    record("beta", until=lambda state: _first(state, "restarts") > _first(session["viewport"]["moved"], "restarts")),
+    screenshot_step("viewport_beta"),
+    viewport_step(None, lambda: set_shading('SOLID')),
+    record("left", until=lambda state: state["sessions"] == 0 and state["workers"] == 0),
+    screenshot_step("viewport_left"),
     start_render,  # F12 opens its own render window
 ]
 
@@ -244,8 +269,11 @@ class Driver:
                 self.pending_screenshot = None
             if self.index < len(STEPS):
                 step = STEPS[self.index]
+                answer = step()
+                if answer is AGAIN:
+                    return STEP_PAUSE
                 self.index += 1
-                self.pending_screenshot = step()
+                self.pending_screenshot = answer
                 session["steps"].append(self.pending_screenshot or "step")
                 return STEP_PAUSE
             # Rendering: wait for the job, then screenshot the render window and finish.
