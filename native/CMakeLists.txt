@@ -28,13 +28,15 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/direct_light.cpp
   src/embree_scene.cpp
   src/light_sampling.cpp
+  src/material.cpp
   src/lights.cpp
   src/photon_map.cpp
   src/photon_pass.cpp
   src/progressive_statistics.cpp
   src/renderer.cpp
   src/scene.cpp
-  src/settings.cpp)
+  src/settings.cpp
+  src/surface_bsdf.cpp)
 target_compile_options(_core PRIVATE -Wall -Wextra)
 target_link_libraries(_core PRIVATE embree TBB::tbb)
 if(ADAPTIVE_PPM_SANITIZE)

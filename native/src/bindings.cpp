@@ -9,11 +9,12 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
 #include "bsdf.h"
-#include "glossy_bsdf.h"
+#include "surface_bsdf.h"
 #include "photon_map.h"
 #include "camera.h"
 #include "kernels.h"
@@ -102,6 +103,11 @@ NB_MODULE(_core, m) {
     m.attr("GLASS") = static_cast<int>(MaterialKind::Glass);
     m.attr("GLOSSY") = static_cast<int>(MaterialKind::Glossy);
     m.attr("METAL") = static_cast<int>(MaterialKind::Metal);
+    m.attr("LOBE_DIFFUSE") = static_cast<int>(LobeKind::Diffuse);
+    m.attr("LOBE_GLOSSY") = static_cast<int>(LobeKind::Glossy);
+    m.attr("LOBE_METAL") = static_cast<int>(LobeKind::Metal);
+    m.attr("LOBE_SPECULAR") = static_cast<int>(LobeKind::Specular);
+    m.attr("LOBE_GLASS") = static_cast<int>(LobeKind::Glass);
     m.attr("POINT") = static_cast<int>(LightKind::Point);
     m.attr("SPOT") = static_cast<int>(LightKind::Spot);
     m.attr("AREA") = static_cast<int>(LightKind::Area);
@@ -122,8 +128,33 @@ NB_MODULE(_core, m) {
                Array<float> light_spot_blend,
                Array<int32_t> light_area_shape, Array<float> light_area_size, std::optional<Array<float>> light_sun_angle,
                Array<float> world_color, std::optional<Array<float>> material_roughness,
-               std::optional<Array<float>> material_specular_tint) {
+               std::optional<Array<float>> material_specular_tint, std::optional<Array<int32_t>> lobe_material,
+               std::optional<Array<int32_t>> lobe_kind, std::optional<Array<float>> lobe_weight,
+               std::optional<Array<float>> lobe_color, std::optional<Array<float>> lobe_tint,
+               std::optional<Array<float>> lobe_roughness, std::optional<Array<float>> lobe_ior,
+               std::optional<Array<int32_t>> lobe_layer) {
                 SceneInput in;
+                if (lobe_material) {
+                    if (!(lobe_kind && lobe_weight && lobe_color && lobe_tint && lobe_roughness && lobe_ior && lobe_layer))
+                        throw std::invalid_argument("lobe_material: the lobe arrays come together (kind, weight, color, "
+                                                    "tint, roughness, ior, layer)");
+                    in.lobe_count = rows_of("lobe_material", *lobe_material, {});
+                    in.lobe_material = lobe_material->data();
+                    require_rows("lobe_kind", *lobe_kind, in.lobe_count, {});
+                    in.lobe_kind = lobe_kind->data();
+                    require_rows("lobe_weight", *lobe_weight, in.lobe_count, {3});
+                    in.lobe_weight = lobe_weight->data();
+                    require_rows("lobe_color", *lobe_color, in.lobe_count, {3});
+                    in.lobe_color = lobe_color->data();
+                    require_rows("lobe_tint", *lobe_tint, in.lobe_count, {3});
+                    in.lobe_tint = lobe_tint->data();
+                    require_rows("lobe_roughness", *lobe_roughness, in.lobe_count, {});
+                    in.lobe_roughness = lobe_roughness->data();
+                    require_rows("lobe_ior", *lobe_ior, in.lobe_count, {});
+                    in.lobe_ior = lobe_ior->data();
+                    require_rows("lobe_layer", *lobe_layer, in.lobe_count, {});
+                    in.lobe_layer = lobe_layer->data();
+                }
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
                 in.triangle_count = rows_of("triangles", triangles, {3});
@@ -185,7 +216,10 @@ NB_MODULE(_core, m) {
             "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
             "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "light_sun_angle"_a.none() = nb::none(),
             "world_color"_a, "material_roughness"_a.none() = nb::none(),
-            "material_specular_tint"_a.none() = nb::none())
+            "material_specular_tint"_a.none() = nb::none(), "lobe_material"_a.none() = nb::none(),
+            "lobe_kind"_a.none() = nb::none(), "lobe_weight"_a.none() = nb::none(), "lobe_color"_a.none() = nb::none(),
+            "lobe_tint"_a.none() = nb::none(), "lobe_roughness"_a.none() = nb::none(),
+            "lobe_ior"_a.none() = nb::none(), "lobe_layer"_a.none() = nb::none())
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -476,43 +510,88 @@ NB_MODULE(_core, m) {
 
     m.def("fresnel_dielectric", &fresnel_dielectric, "cos_theta"_a, "ior"_a);
 
-    // The Glossy BSDF about +Z, for the sampling and furnace tests.
-    auto glossy_of = [](float roughness, std::array<float, 3> color, std::optional<std::array<float, 3>> f82_tint) {
-        if (!(roughness > 0) || !(roughness <= 1)) throw std::invalid_argument("roughness must be in (0, 1]");
-        Vec3 tint = f82_tint ? Vec3{(*f82_tint)[0], (*f82_tint)[1], (*f82_tint)[2]} : Vec3{1, 1, 1};
-        Material m = make_glossy_material(roughness, {color[0], color[1], color[2]}, f82_tint ? &tint : nullptr);
-        if (m.kind != MaterialKind::Glossy) throw std::invalid_argument("roughness too small: the lobe is a mirror");
+    // One material's BSDF about +Z (shading and geometric normal), for the
+    // sampling, consistency and furnace tests: lobes as rows of
+    // (kind, weight, color, tint, roughness, ior, layer), layer a row index or -1.
+    auto material_of = [](Array<int32_t> kind, Array<float> weight, Array<float> color, Array<float> tint,
+                          Array<float> roughness, Array<float> ior, Array<int32_t> layer) {
+        size_t n = rows_of("kind", kind, {});
+        if (n == 0 || n > static_cast<size_t>(kMaxLobes))
+            throw std::invalid_argument("kind: 1 to " + std::to_string(kMaxLobes) + " lobes");
+        require_rows("weight", weight, n, {3});
+        require_rows("color", color, n, {3});
+        require_rows("tint", tint, n, {3});
+        require_rows("roughness", roughness, n, {});
+        require_rows("ior", ior, n, {});
+        require_rows("layer", layer, n, {});
+        Material m;
+        m.lobe_count = static_cast<int>(n);
+        for (size_t i = 0; i < n; ++i) {
+            if (kind.data()[i] < 0 || kind.data()[i] >= kLobeKindCount) throw std::invalid_argument("kind: out of range");
+            Lobe& l = m.lobes[i];
+            l.kind = static_cast<LobeKind>(kind.data()[i]);
+            auto row = [&](const Array<float>& a) { return Vec3{a.data()[3 * i], a.data()[3 * i + 1], a.data()[3 * i + 2]}; };
+            l.weight = row(weight);
+            l.color = row(color);
+            l.tint = row(tint);
+            float r = std::clamp(roughness.data()[i], 0.0f, 1.0f);
+            l.alpha = r * r;
+            l.ior = ior.data()[i];
+            if (!(l.ior > 0)) throw std::invalid_argument("ior: must be positive");
+            int32_t above = layer.data()[i];
+            if (above >= 0 && (static_cast<size_t>(above) >= n || kind.data()[above] != static_cast<int>(LobeKind::Specular)))
+                throw std::invalid_argument("layer: must name a Specular lobe or be -1");
+            l.layer = above;
+        }
+        for (int i = 0; i < m.lobe_count; ++i) finish_lobe(m.lobes[i]);
         return m;
     };
+    auto surface_about_z = [](const Material& m) {
+        SurfacePoint sp;
+        sp.geometric_normal = sp.facing_normal = sp.shading_normal = {0, 0, 1};
+        sp.material = &m;
+        sp.triangle = 0;
+        return sp;
+    };
     m.def(
-        "glossy_evaluate",
-        [glossy_of](Array<float> wo, Array<float> wi, float roughness, std::array<float, 3> color,
-                    std::optional<std::array<float, 3>> f82_tint) {
+        "bsdf_evaluate",
+        [material_of, surface_about_z](Array<int32_t> kind, Array<float> weight, Array<float> color, Array<float> tint,
+                                       Array<float> roughness, Array<float> ior, Array<int32_t> layer, Array<float> wo,
+                                       Array<float> wi, bool photon) {
+            Material mat = material_of(kind, weight, color, tint, roughness, ior, layer);
+            SurfacePoint sp = surface_about_z(mat);
             size_t n = rows_of("wo", wo, {3});
             require_rows("wi", wi, n, {3});
-            Material mat = glossy_of(roughness, color, f82_tint);
             std::vector<float> f(3 * n), pdf(n);
             for (size_t i = 0; i < n; ++i) {
                 const float* o = wo.data() + 3 * i;
                 const float* w = wi.data() + 3 * i;
-                BsdfEvaluation e = evaluate_glossy(mat, {0, 0, 1}, {o[0], o[1], o[2]}, {w[0], w[1], w[2]});
+                // Radiance: sampled from wo, pdf of wi. Importance: from wi (where the photon came from), pdf of wo.
+                Vec3 from = photon ? Vec3{w[0], w[1], w[2]} : Vec3{o[0], o[1], o[2]};
+                Vec3 to = photon ? Vec3{o[0], o[1], o[2]} : Vec3{w[0], w[1], w[2]};
+                SurfaceBsdf bsdf(mat, sp, from, photon ? Transport::Importance : Transport::Radiance);
+                BsdfEvaluation e = bsdf.evaluate(to, mat.all_lobes());
                 f[3 * i] = e.f.x, f[3 * i + 1] = e.f.y, f[3 * i + 2] = e.f.z;
                 pdf[i] = e.pdf;
             }
             return nb::make_tuple(to_numpy(std::move(f), {n, 3}), to_numpy(std::move(pdf), {n}));
         },
-        "wo"_a, "wi"_a, "roughness"_a, "color"_a, "f82_tint"_a.none() = nb::none());
+        "kind"_a, "weight"_a, "color"_a, "tint"_a, "roughness"_a, "ior"_a, "layer"_a, "wo"_a, "wi"_a,
+        "photon"_a = false);
     m.def(
-        "glossy_sample",
-        [glossy_of](std::array<float, 3> wo, float roughness, std::array<float, 3> color, uint64_t count, uint64_t seed,
-                    bool photon, std::optional<std::array<float, 3>> f82_tint) {
-            Material mat = glossy_of(roughness, color, f82_tint);
-            Vec3 o = normalize(Vec3{wo[0], wo[1], wo[2]});
+        "bsdf_sample",
+        [material_of, surface_about_z](Array<int32_t> kind, Array<float> weight, Array<float> color, Array<float> tint,
+                                       Array<float> roughness, Array<float> ior, Array<int32_t> layer,
+                                       std::array<float, 3> from, uint64_t count, uint64_t seed, bool photon) {
+            Material mat = material_of(kind, weight, color, tint, roughness, ior, layer);
+            SurfacePoint sp = surface_about_z(mat);
+            Vec3 f = normalize(Vec3{from[0], from[1], from[2]});
+            SurfaceBsdf bsdf(mat, sp, f, photon ? Transport::Importance : Transport::Radiance);
             std::vector<float> directions(3 * count), weights(3 * count), pdfs(count);
             for (uint64_t i = 0; i < count; ++i) {
                 SampleStream samples(seed, i);
-                BsdfSample b = sample_glossy(mat, {0, 0, 1}, o, samples.next2(),
-                                             photon ? CompensationAt::Sampled : CompensationAt::Outgoing);
+                float u = samples.next1();
+                BsdfSample b = bsdf.sample(mat.all_lobes(), u, samples.next2());
                 directions[3 * i] = b.direction.x, directions[3 * i + 1] = b.direction.y,
                 directions[3 * i + 2] = b.direction.z;
                 weights[3 * i] = b.weight.x, weights[3 * i + 1] = b.weight.y, weights[3 * i + 2] = b.weight.z;
@@ -521,8 +600,8 @@ NB_MODULE(_core, m) {
             return nb::make_tuple(to_numpy(std::move(directions), {count, 3}), to_numpy(std::move(weights), {count, 3}),
                                   to_numpy(std::move(pdfs), {count}));
         },
-        "wo"_a, "roughness"_a, "color"_a, "count"_a, "seed"_a = 0, "photon"_a = false,
-        "f82_tint"_a.none() = nb::none());
+        "kind"_a, "weight"_a, "color"_a, "tint"_a, "roughness"_a, "ior"_a, "layer"_a, "from_direction"_a, "count"_a,
+        "seed"_a = 0, "photon"_a = false);
     m.def(
         "encode_decode_direction",
         [](Array<float> d) {

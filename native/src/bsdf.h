@@ -1,42 +1,14 @@
-// The surface models: Lambert, ideal mirror, smooth dielectric, and GGX
-// glossy reflection (microfacet.h, glossy_bsdf.h). Directions point away from
-// the surface unless named `incoming` (which points towards it, along the
-// travelling ray).
+// Sampling shapes and the smooth dielectric shared by the lobes
+// (surface_bsdf.h). Directions point away from the surface unless named
+// `incoming` (which points towards it, along the travelling ray).
 #pragma once
 #include <algorithm>
 #include <cmath>
 
-#include "microfacet.h"
 #include "sampler.h"
 #include "vec3.h"
 
 namespace appm {
-
-// Metal is an input kind only (the Principled BSDF's metallic): the scene
-// stores it as Glossy with the F82-tint Fresnel.
-enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3, Metal = 4 };
-
-struct Material {
-    MaterialKind kind = MaterialKind::Diffuse;
-    Vec3 color{0.8f, 0.8f, 0.8f};  // albedo (diffuse) or tint (mirror, glass, glossy)
-    float ior = 1.45f;
-    float alpha = 0;  // GGX roughness (glossy): Blender's roughness squared
-    GgxAlbedoTable glossy_albedo;  // E(mu) for alpha (glossy only)
-    // Glossy Fresnel: the constant colour (Glossy BSDF), or the F82-tint
-    // conductor of the Principled BSDF's metallic (Cycles 4.x), F0 = colour,
-    // F(mu) = Schlick(F0, mu) - f82_b mu (1 - mu)^6.
-    bool f82 = false;
-    Vec3 f82_b{0, 0, 0};
-    Vec3 emission{0, 0, 0};  // radiance, emitted on both sides
-    bool emits() const { return !is_black(emission); }
-    // A diffuse base that reflects anything: where camera paths stop.
-    bool has_diffuse_base() const { return kind == MaterialKind::Diffuse && !is_black(color); }
-    // A glossy lobe rough enough to gather photons at: alpha at least
-    // gather_alpha (Settings::glossy_gather_roughness squared).
-    bool gathers_glossy(float gather_alpha) const {
-        return kind == MaterialKind::Glossy && alpha >= gather_alpha && !is_black(color);
-    }
-};
 
 // Cosine-weighted direction about +Z (Malley: uniform disk, lifted). pdf = cos / pi.
 inline Vec3 sample_cosine_hemisphere(Sample2 s) {

@@ -3,17 +3,18 @@
 #include <cmath>
 
 #include "direct_light.h"
-#include "glossy_bsdf.h"
+#include "surface_bsdf.h"
 
 namespace appm {
 
-void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatistics>& pixels,
+void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& pixels,
                        std::vector<VisiblePoint>& points, int row_begin, int row_end, uint64_t& rays) {
     const Scene& scene = in.scene;
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
     const bool transparent = in.settings.transparent_background;
     const float gather_alpha = gather_alpha_of(in.settings);
+    const int max_bounces = in.settings.max_bounces;
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
@@ -25,104 +26,92 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
             Sample2 jitter = samples.next2();
             Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
             CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
-            Vec3 origin = ray.origin, direction = ray.direction;
-            float t_near = ray.t_near, t_far = ray.t_far;
+            Vec3 origin = ray.origin + ray.direction * ray.t_near, direction = ray.direction;
+            float t_far = ray.t_far - ray.t_near;
             Vec3 throughput{1, 1, 1};
-            float path_length = 0;
-            // After a glossy bounce: the lobe's density of this direction and
+            float path_length = ray.t_near;
+            // After a sampled smooth lobe: its density of this direction and
             // where it was sampled, to MIS-weight the emitters it meets
-            // against the light sample taken there (glossy_pdf 0: no weighting).
-            float glossy_pdf = 0;
-            Vec3 glossy_from, glossy_normal;
+            // against the light sample taken there (bsdf_pdf 0: no weighting).
+            float bsdf_pdf = 0;
+            Vec3 bsdf_from, bsdf_normal;
             auto emitter_weight = [&](int emitter, float distance) {
-                if (glossy_pdf <= 0 || emitter < 0) return 1.0f;
-                return bsdf_hit_weight(scene, emitter, glossy_from, glossy_normal, direction, distance, glossy_pdf);
+                if (bsdf_pdf <= 0) return 1.0f;
+                return bsdf_hit_weight(scene, emitter, bsdf_from, bsdf_normal, direction, distance, bsdf_pdf);
             };
-            for (int bounce = 0; bounce <= in.settings.max_bounces; ++bounce) {
-                RayHit hit = scene.intersect(origin + direction * t_near, direction, t_far - t_near);
+            for (int bounce = 0; bounce <= max_bounces; ++bounce) {
+                RayHit hit = scene.intersect(origin, direction, t_far);
                 ++rays;
-                if (bounce > 0) {  // lights show in mirrors and glass (Blender: visible to glossy and transmission)
-                    VisibleLight light = nearest_visible_light(scene.emitters(), origin, direction,
-                                                               hit.hit() ? hit.distance : INFINITY);
-                    if (light.index >= 0)
-                        vp.emission += throughput * scene.emitters()[light.index].radiance *
-                                       emitter_weight(light.index, light.distance);
-                }
-                if (!hit.hit()) {
-                    // The world is seen directly unless the film is transparent.
-                    if (!(transparent && bounce == 0))
-                        vp.emission += throughput * scene.world_radiance() * emitter_weight(scene.world_emitter(), INFINITY);
-                    break;
-                }
+                // Lights show in mirrors and glass (Blender: visible to glossy
+                // and transmission rays, not to camera rays); the world shows
+                // unless the film is transparent.
+                vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, bounce > 0,
+                                                               !(transparent && bounce == 0), emitter_weight);
+                if (!hit.hit()) break;
                 if (bounce == 0) vp.covered = true;
-                path_length += t_near + hit.distance;
+                path_length += hit.distance;
                 SurfacePoint sp = scene.surface_point(hit, direction);
                 const Material& m = *sp.material;
-                if (m.emits())
-                    vp.emission += throughput * m.emission * emitter_weight(scene.triangle_emitter(hit.triangle),
-                                                                            t_near + hit.distance);
-                glossy_pdf = 0;
-                float offset = scene.ray_offset(sp.position);
-                if (m.kind == MaterialKind::Diffuse || m.gathers_glossy(gather_alpha)) {
-                    if (m.has_diffuse_base() || m.gathers_glossy(gather_alpha)) {
-                        vp.valid = true;
-                        vp.position = sp.position;
-                        vp.normal = sp.facing_normal;
-                        vp.shading_normal = sp.shading_normal;
-                        vp.outgoing = -direction;
-                        if (m.kind == MaterialKind::Glossy) {
-                            vp.glossy = &m;
-                            vp.weight = throughput;
-                        } else {
-                            vp.weight = throughput * m.color * (1.0f / kPi);
-                        }
-                        double r = in.settings.initial_radius > 0
-                                       ? in.settings.initial_radius
-                                       : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
-                        const double current = pixels[index].radius2;
-                        vp.radius2 = current > 0 ? current : r * r;
+                bsdf_pdf = 0;
+                const Vec3 wo = -direction;
+                SurfaceBsdf bsdf(m, sp, wo, Transport::Radiance);
+                // Split the BSDF: the lobes gathered here, taken with their
+                // probability, and the ones continued through otherwise.
+                const uint32_t gathered = m.gather_lobes(gather_alpha);
+                const uint32_t continued = m.all_lobes() & ~gathered;
+                const float p_gather = bsdf.probability(gathered);
+                const float u = samples.next1();
+                if (u < p_gather) {
+                    vp.valid = true;
+                    vp.position = sp.position;
+                    vp.normal = sp.facing_normal;
+                    vp.shading_normal = sp.shading_normal;
+                    vp.outgoing = wo;
+                    vp.weight = throughput * (1.0f / p_gather);
+                    bool lambert = true;
+                    for (int i = 0; i < m.lobe_count; ++i)
+                        if ((gathered & (1u << i)) && m.lobes[i].kind != LobeKind::Diffuse) lambert = false;
+                    if (lambert) {
+                        // A constant BSDF (layering depends on the view only): fold it in.
+                        vp.weight *= bsdf.evaluate(sp.shading_normal, gathered).f;
+                    } else {
+                        vp.material = &m;
+                        vp.lobes = gathered;
                     }
+                    double r = in.settings.initial_radius > 0
+                                   ? in.settings.initial_radius
+                                   : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
+                    const double current = pixels[index].radius2;
+                    vp.radius2 = current > 0 ? current : r * r;
                     break;
                 }
-                if (m.kind == MaterialKind::Glossy) {
-                    // A sharp lobe: continue by sampling it, with a light
-                    // sample here, the two MIS-weighted (the light sample
-                    // alone reaches hard point lights, spots and suns).
-                    Vec3 wo = -direction;
-                    if (scene.has_light()) {
-                        ShadowedLightSample ls = sample_shadowed_light(scene, sp.position, sp.facing_normal,
-                                                                       sp.shading_normal, samples, rays);
-                        if (!is_black(ls.irradiance)) {
-                            BsdfEvaluation e = evaluate_glossy(m, sp.shading_normal, wo, ls.direction);
-                            vp.emission += throughput * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
-                        }
+                const float p_continue = bsdf.probability(continued);
+                if (!(p_continue > 0)) break;  // nothing reflects (a pure emitter, or black)
+                // A light sample for the smooth lobes continued through (the
+                // only way to hard point lights, spots and suns), MIS-weighted
+                // against the BSDF sample unless this is the last bounce, whose
+                // continuation is not traced.
+                const bool smooth = bsdf.has_smooth_lobe(continued);
+                if (smooth && scene.has_light()) {
+                    ShadowedLightSample ls = sample_shadowed_light(scene, sp.position, sp.facing_normal,
+                                                                   sp.shading_normal, samples, rays);
+                    if (!is_black(ls.irradiance)) {
+                        BsdfEvaluation e = bsdf.evaluate(ls.direction, continued);
+                        float mis = bounce < max_bounces ? light_sample_weight(ls, e.pdf) : 1.0f;
+                        vp.emission += throughput * e.f * ls.irradiance * (mis / p_continue);
                     }
-                    BsdfSample bs = sample_glossy(m, sp.shading_normal, wo, samples.next2(), CompensationAt::Outgoing);
-                    if (is_black(bs.weight) || dot(bs.direction, sp.facing_normal) <= 0) break;
-                    direction = bs.direction;
-                    origin = sp.position + sp.facing_normal * offset;
-                    throughput *= bs.weight;
-                    glossy_pdf = bs.pdf;
-                    glossy_from = sp.position;
-                    glossy_normal = sp.shading_normal;
-                    t_near = 0;
-                    t_far = INFINITY;
-                    continue;
                 }
-                if (m.kind == MaterialKind::Mirror) {
-                    direction = reflect(direction, sp.shading_normal);
-                    if (dot(direction, sp.facing_normal) <= 0) break;  // shading normal sent it below the surface
-                    origin = sp.position + sp.facing_normal * offset;
-                    throughput *= m.color;
-                } else {  // glass
-                    GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
-                    if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
-                    direction = g.direction;
-                    origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
-                    // Radiance is compressed by eta^2 entering a denser medium.
-                    throughput *= m.color * (1.0f / (g.eta_ratio * g.eta_ratio));
+                BsdfSample bs = bsdf.sample(continued, (u - p_gather) / p_continue, samples.next2());
+                if (is_black(bs.weight)) break;
+                throughput *= bs.weight * (1.0f / p_continue);
+                if (!bs.delta && smooth) {
+                    bsdf_pdf = bs.pdf;
+                    bsdf_from = sp.position;
+                    bsdf_normal = sp.shading_normal;
                 }
-                t_near = 0;
+                direction = bs.direction;
+                float offset = scene.ray_offset(sp.position);
+                origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
                 t_far = INFINITY;
             }
             points[index] = vp;

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "glossy_bsdf.h"
 #include "light_sampling.h"
+#include "surface_bsdf.h"
 
 namespace appm {
 
@@ -45,41 +45,6 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
     return out;
 }
 
-namespace {
-
-// The BSDF-sampled half of the direct light at a glossy visible point: the
-// emitter the sampled ray meets first (an area or sphere light, an emissive
-// triangle, or the world), weighted against the light sample's density.
-Vec3 glossy_direct_by_bsdf_sample(const Scene& scene, const VisiblePoint& vp, Sample2 s, uint64_t& rays) {
-    BsdfSample bs = sample_glossy(*vp.glossy, vp.shading_normal, vp.outgoing, s, CompensationAt::Outgoing);
-    if (is_black(bs.weight) || dot(bs.direction, vp.normal) <= 0) return {0, 0, 0};
-    Vec3 origin = vp.position + vp.normal * scene.ray_offset(vp.position);
-    ++rays;
-    RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
-    const std::vector<Emitter>& emitters = scene.emitters();
-    VisibleLight light = nearest_visible_light(emitters, origin, bs.direction, hit.hit() ? hit.distance : INFINITY);
-    int index = light.index;
-    float distance = light.distance;
-    Vec3 radiance;
-    if (index >= 0) {
-        radiance = emitters[index].radiance;
-    } else if (hit.hit()) {
-        index = scene.triangle_emitter(hit.triangle);
-        if (index < 0) return {0, 0, 0};
-        radiance = emitters[index].radiance;
-        distance = hit.distance;
-    } else {
-        index = scene.world_emitter();
-        if (index < 0) return {0, 0, 0};
-        radiance = scene.world_radiance();
-        distance = INFINITY;
-    }
-    return vp.weight * bs.weight * radiance *
-           bsdf_hit_weight(scene, index, vp.position, vp.shading_normal, bs.direction, distance, bs.pdf);
-}
-
-}  // namespace
-
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
                       float bsdf_pdf) {
     float light_density = scene.emitter_distribution().probability(static_cast<uint32_t>(emitter)) *
@@ -87,8 +52,8 @@ float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, V
     return power_heuristic(bsdf_pdf, light_density);
 }
 
-void estimate_direct_light_rows(const DirectLightInput& in, std::vector<VisiblePoint>& points, int row_begin,
-                                int row_end, uint64_t& shadow_rays) {
+void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
+                                uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
     const EmitterDistribution& distribution = scene.emitter_distribution();
     if (distribution.empty()) return;
@@ -106,18 +71,30 @@ void estimate_direct_light_rows(const DirectLightInput& in, std::vector<VisibleP
                                  in.pass_index);
             ShadowedLightSample ls =
                 sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal, samples, shadow_rays);
-            if (vp.glossy) {
-                // The full BSDF between the camera's and the light's directions,
-                // MIS-weighted where a BSDF sample could have found the light too.
-                if (!is_black(ls.irradiance)) {
-                    BsdfEvaluation e = evaluate_glossy(*vp.glossy, vp.shading_normal, vp.outgoing, ls.direction);
-                    vp.direct = vp.weight * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
-                }
-                vp.direct += glossy_direct_by_bsdf_sample(scene, vp, samples.next2(), shadow_rays);
-            } else if (!is_black(ls.irradiance)) {
+            if (!vp.material) {
                 // Lambert: (throughput * colour / pi) * E.
-                vp.direct = vp.weight * ls.irradiance;
+                if (!is_black(ls.irradiance)) vp.direct = vp.weight * ls.irradiance;
+                continue;
             }
+            // The gathered lobes between the camera's and the light's
+            // directions, MIS-weighted against a sample of the same lobes
+            // that may meet an emitter (the light sample seldom falls in a
+            // sharp lobe, the BSDF sample seldom meets a small light).
+            SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
+            if (!is_black(ls.irradiance)) {
+                BsdfEvaluation e = bsdf.evaluate(ls.direction, vp.lobes);
+                vp.direct = vp.weight * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
+            }
+            BsdfSample bs = bsdf.sample(vp.lobes, samples.next1(), samples.next2());
+            if (is_black(bs.weight)) continue;
+            Vec3 origin = vp.position + vp.normal * scene.ray_offset(vp.position);
+            ++shadow_rays;
+            RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
+            vp.direct += vp.weight * bs.weight *
+                         emission_along_ray(scene, origin, bs.direction, hit, true, true, [&](int emitter, float distance) {
+                             return bsdf_hit_weight(scene, emitter, vp.position, vp.shading_normal, bs.direction,
+                                                    distance, bs.pdf);
+                         });
         }
     }
 }

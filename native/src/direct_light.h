@@ -10,19 +10,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "camera.h"
+#include "pass_input.h"
 #include "progressive_statistics.h"
-#include "scene.h"
-#include "settings.h"
 
 namespace appm {
-
-struct DirectLightInput {
-    const Scene& scene;
-    const Camera& camera;
-    const Settings& settings;
-    uint64_t pass_index;
-};
 
 // One light sample with its shadow ray, from a point with geometric normal
 // `facing` and shading normal `shading` (both on the side the light must
@@ -43,21 +34,42 @@ inline float power_heuristic(float pdf, float other) {
     return a + b > 0 ? a / (a + b) : 0.0f;
 }
 
+// The emitted radiance a ray from `origin` (already off its surface) meets:
+// every area or sphere light before its hit (with `lights`), the emission of
+// the triangle it hits, and the world where it misses (with `world`), each
+// times weight(emitter index, distance).
+template <typename Weight>
+Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const RayHit& hit, bool lights, bool world,
+                        Weight&& weight) {
+    Vec3 sum{0, 0, 0};
+    const std::vector<Emitter>& emitters = scene.emitters();
+    if (lights)
+        for_each_visible_light(emitters, origin, direction, hit.hit() ? hit.distance : INFINITY,
+                               [&](int index, float distance) { sum += emitters[index].radiance * weight(index, distance); });
+    if (hit.hit()) {
+        int index = scene.triangle_emitter(hit.triangle);
+        if (index >= 0) sum += emitters[index].radiance * weight(index, hit.distance);
+    } else if (world && scene.world_emitter() >= 0) {
+        sum += scene.world_radiance() * weight(scene.world_emitter(), INFINITY);
+    }
+    return sum;
+}
+
 // The MIS weight of emitter `emitter` met at `distance` by a ray sampled from
-// a glossy lobe with density bsdf_pdf, at `from` with shading normal `normal`,
+// a BSDF with density bsdf_pdf, at `from` with shading normal `normal`,
 // against the light sample that could have chosen the same direction.
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
                       float bsdf_pdf);
 
-// The light sample's MIS weight at a glossy point: 1 for lights that BSDF
-// sampling cannot meet.
+// The light sample's MIS weight at a point that also samples its BSDF: 1
+// for lights that BSDF sampling cannot meet.
 inline float light_sample_weight(const ShadowedLightSample& ls, float bsdf_pdf) {
     return found_by_bsdf_sampling(*ls.emitter) && ls.pdf > 0 ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f;
 }
 
 // Sets points[i].direct for the visible points of rows [row_begin, row_end) of
 // the crop window; counts the shadow rays traced.
-void estimate_direct_light_rows(const DirectLightInput& in, std::vector<VisiblePoint>& points, int row_begin,
+void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin,
                                 int row_end, uint64_t& shadow_rays);
 
 }  // namespace appm

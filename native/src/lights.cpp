@@ -239,43 +239,29 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     return photon;
 }
 
-VisibleLight nearest_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
-    VisibleLight found;
-    float closest = t_max;
-    for (size_t index = 0; index < emitters.size(); ++index) {
-        const Emitter& e = emitters[index];
-        if (e.kind == Emitter::Kind::AreaRectangle || e.kind == Emitter::Kind::AreaEllipse) {
-            float facing = dot(direction, e.axis_z);
-            if (facing >= 0) continue;  // one-sided: seen only from the side it lights
-            float t = dot(e.position - origin, e.axis_z) / facing;
-            if (!(t > 0 && t < closest)) continue;
-            // Coordinates in the light's half-extent axes (they may be skewed by the matrix).
-            Vec3 d = origin + direction * t - e.position;
-            Vec3 n = cross(e.axis_x, e.axis_y);
-            float inv = 1.0f / dot(n, n);
-            float x = dot(cross(d, e.axis_y), n) * inv, y = dot(cross(e.axis_x, d), n) * inv;
-            bool inside = e.kind == Emitter::Kind::AreaEllipse ? x * x + y * y <= 1.0f
-                                                                : std::fabs(x) <= 1.0f && std::fabs(y) <= 1.0f;
-            if (!inside) continue;
-            closest = t;
-            found = {static_cast<int>(index), t};
-        } else if (e.kind == Emitter::Kind::Sphere || (e.kind == Emitter::Kind::Point && e.soft_falloff)) {
-            Vec3 oc = origin - e.position;
-            float b = dot(oc, direction), c = dot(oc, oc) - e.radius * e.radius;
-            float discriminant = b * b - c;
-            if (discriminant < 0) continue;
-            float t = -b - std::sqrt(discriminant);
-            if (!(t > 0 && t < closest)) continue;
-            closest = t;
-            found = {static_cast<int>(index), t};
-        }
+float visible_light_distance(const Emitter& e, Vec3 origin, Vec3 direction) {
+    if (e.kind == Emitter::Kind::AreaRectangle || e.kind == Emitter::Kind::AreaEllipse) {
+        float facing = dot(direction, e.axis_z);
+        if (facing >= 0) return -1;  // one-sided: seen only from the side it lights
+        float t = dot(e.position - origin, e.axis_z) / facing;
+        if (!(t > 0)) return -1;
+        // Coordinates in the light's half-extent axes (they may be skewed by the matrix).
+        Vec3 d = origin + direction * t - e.position;
+        Vec3 n = cross(e.axis_x, e.axis_y);
+        float inv = 1.0f / dot(n, n);
+        float x = dot(cross(d, e.axis_y), n) * inv, y = dot(cross(e.axis_x, d), n) * inv;
+        bool inside = e.kind == Emitter::Kind::AreaEllipse ? x * x + y * y <= 1.0f
+                                                            : std::fabs(x) <= 1.0f && std::fabs(y) <= 1.0f;
+        return inside ? t : -1;
     }
-    return found;
-}
-
-Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max) {
-    VisibleLight light = nearest_visible_light(emitters, origin, direction, t_max);
-    return light.index >= 0 ? emitters[light.index].radiance : Vec3{0, 0, 0};
+    if (e.kind == Emitter::Kind::Sphere || (e.kind == Emitter::Kind::Point && e.soft_falloff)) {
+        Vec3 oc = origin - e.position;
+        float b = dot(oc, direction), c = dot(oc, oc) - e.radius * e.radius;
+        float discriminant = b * b - c;
+        if (discriminant < 0) return -1;
+        return -b - std::sqrt(discriminant);
+    }
+    return -1;
 }
 
 EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {

@@ -94,18 +94,23 @@ inline bool found_by_bsdf_sampling(const Emitter& e) {
     }
 }
 
-// Radiance of the area and sphere lights that a ray meets before t_max (the
-// closest one), as mirrors and glass show them. Lights are not geometry: they
-// cast no shadow and are invisible to camera rays that did not bounce, as in
-// Blender's defaults; point, spot and sun lights are infinitely small.
-Vec3 visible_light_radiance(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
+// Where a ray meets an area or sphere light (or a point light with a radius
+// and soft falloff), as mirrors and glass show them: the distance, or -1.
+// Lights are not geometry: they cast no shadow, hide nothing behind them
+// (a ray goes on through them, as in Cycles) and are invisible to camera
+// rays that did not bounce, as in Blender's defaults; point, spot and sun
+// lights are infinitely small.
+float visible_light_distance(const Emitter& e, Vec3 origin, Vec3 direction);
 
-// The nearest of those emitters along the ray before t_max (index -1: none).
-struct VisibleLight {
-    int index = -1;
-    float distance = 0;
-};
-VisibleLight nearest_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max);
+// Calls visit(index, distance) for every such light the ray meets before t_max.
+template <typename Visit>
+void for_each_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max,
+                            Visit&& visit) {
+    for (size_t index = 0; index < emitters.size(); ++index) {
+        float t = visible_light_distance(emitters[index], origin, direction);
+        if (t > 0 && t < t_max) visit(static_cast<int>(index), t);
+    }
+}
 
 // Chooses emitters in proportion to the luminance of their power.
 class EmitterDistribution {

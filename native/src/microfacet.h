@@ -57,7 +57,8 @@ inline Vec3 sample_ggx_visible_normal(Vec3 wo, float alpha, Sample2 s) {
 // given wo (visible-normal sampling). Zero below either horizon.
 struct GgxEvaluation {
     float f = 0;    // D G2 / (4 cos_o cos_i)
-    float pdf = 0;  // D G1(wo) / (4 cos_o)
+    float pdf = 0;  // D G1(wo) / (4 cos_o): the density of wi sampled from wo
+    float pdf_reverse = 0;  // D G1(wi) / (4 cos_i): the density of wo sampled from wi
 };
 
 inline GgxEvaluation evaluate_ggx(Vec3 wo, Vec3 wi, float alpha2) {
@@ -68,6 +69,7 @@ inline GgxEvaluation evaluate_ggx(Vec3 wo, Vec3 wi, float alpha2) {
     float lo = ggx_lambda(wo, alpha2), li = ggx_lambda(wi, alpha2);
     e.f = d / ((1.0f + lo + li) * 4.0f * wo.z * wi.z);
     e.pdf = d / ((1.0f + lo) * 4.0f * wo.z);
+    e.pdf_reverse = d / ((1.0f + li) * 4.0f * wi.z);
     return e;
 }
 
@@ -96,18 +98,22 @@ inline GgxSample sample_ggx(Vec3 wo, float alpha, Sample2 s) {
 // is uniform and the integrand is G2 (wo.h) / (cos_o cos_h). GGX's long tail
 // (the mass beyond 45 degrees is alpha^2 / (1 + alpha^2)) sits at u near 1, so
 // u = 1 - (1 - t)^4 with t on a midpoint grid: deterministic, error < 1e-4.
+// With a weight w(cos_d) of the angle between the view and h, the table holds
+// instead the E-weighted mean of w (the Principled specular's Fresnel blend).
 class GgxAlbedoTable {
 public:
     static constexpr int kSize = 33;
-    GgxAlbedoTable() = default;  // empty: for materials without a glossy lobe
-    explicit GgxAlbedoTable(float alpha) {
+    GgxAlbedoTable() = default;  // empty: for lobes without a microfacet lobe
+    explicit GgxAlbedoTable(float alpha) : GgxAlbedoTable(alpha, [](double) { return 1.0; }, false) {}
+    template <typename Weight>
+    GgxAlbedoTable(float alpha, Weight&& weight, bool mean_of_weight) {
         constexpr int kT = 256, kPhi = 64;
         const double a2 = static_cast<double>(alpha) * alpha;
         for (int i = 0; i < kSize; ++i) {
             double mu = std::max(1e-3, static_cast<double>(i) / (kSize - 1));
             double so = std::sqrt(1.0 - mu * mu);
             double lambda_o = 0.5 * (std::sqrt(1.0 + a2 * (1.0 - mu * mu) / (mu * mu)) - 1.0);
-            double sum = 0;
+            double sum = 0, weighted = 0;
             for (int a = 0; a < kT; ++a) {
                 double t = (a + 0.5) / kT;
                 double u = 1.0 - std::pow(1.0 - t, 4.0), du_dt = 4.0 * std::pow(1.0 - t, 3.0);
@@ -119,12 +125,15 @@ public:
                     double wi_z = 2.0 * wo_h * ch - mu;
                     if (wo_h <= 0 || wi_z <= 0) continue;
                     double lambda_i = 0.5 * (std::sqrt(1.0 + a2 * (1.0 - wi_z * wi_z) / (wi_z * wi_z)) - 1.0);
-                    sum += du_dt * wo_h / ((1.0 + lambda_o + lambda_i) * mu * ch);
+                    double term = du_dt * wo_h / ((1.0 + lambda_o + lambda_i) * mu * ch);
+                    sum += term;
+                    weighted += term * weight(wo_h);
                 }
             }
-            albedo_[i] = static_cast<float>(sum / (kT * kPhi));
+            albedo_[i] = static_cast<float>(mean_of_weight ? (sum > 0 ? weighted / sum : weight(mu))
+                                                           : weighted / (kT * kPhi));
         }
-        // E_avg = 2 int_0^1 E(mu) mu dmu, trapezoids over the table's nodes.
+        // The mean over mu, 2 int_0^1 T(mu) mu dmu, trapezoids over the table's nodes.
         double average = 0;
         for (int i = 0; i + 1 < kSize; ++i) {
             double m0 = static_cast<double>(i) / (kSize - 1), m1 = static_cast<double>(i + 1) / (kSize - 1);

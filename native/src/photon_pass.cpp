@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "bsdf.h"
-#include "glossy_bsdf.h"
+#include "surface_bsdf.h"
 
 namespace appm {
 
@@ -47,44 +47,22 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             }
             SurfacePoint sp = scene.surface_point(hit, direction);
             const Material& m = *sp.material;
+            // Photons stay where visible points can gather them (bounce 0 is
+            // light straight from the emitter, which SAMPLED mode leaves to
+            // the light samples).
+            if (m.gather_lobes(gather_alpha) && !(direct_sampled && bounce == 0))
+                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
+            SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
+            // A single lobe needs no choice (and spends no sample on one).
+            float u = m.lobe_count > 1 ? samples.next1() : 0.5f;
+            BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
+            // Russian roulette on the sample's weight keeps the photon power steady.
+            float survive = std::min(1.0f, max_component(bs.weight));
+            if (!(survive > 0) || samples.next1() >= survive) break;
+            power *= bs.weight * (1.0f / survive);
+            direction = bs.direction;
             float offset = scene.ray_offset(sp.position);
-            if (m.kind == MaterialKind::Diffuse) {
-                if (!m.has_diffuse_base()) break;  // a pure emitter absorbs
-                // bounce 0 is the first interaction: light straight from the emitter.
-                if (!(direct_sampled && bounce == 0))
-                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
-                // Russian roulette on the albedo keeps the photon power steady.
-                float survive = std::min(1.0f, max_component(m.color));
-                if (samples.next1() >= survive) break;
-                power *= m.color * (1.0f / survive);
-                direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
-                if (dot(direction, sp.facing_normal) <= 0) break;
-                origin = sp.position + sp.facing_normal * offset;
-            } else if (m.kind == MaterialKind::Glossy) {
-                // Rough lobes hold visible points, so photons stop by there too.
-                if (m.gathers_glossy(gather_alpha) && !(direct_sampled && bounce == 0))
-                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
-                BsdfSample bs = sample_glossy(m, sp.shading_normal, -direction, samples.next2(), CompensationAt::Sampled);
-                // Russian roulette on the sample's weight, as on the diffuse albedo.
-                float survive = std::min(1.0f, max_component(bs.weight));
-                if (!(survive > 0) || samples.next1() >= survive) break;
-                power *= bs.weight * (1.0f / survive);
-                direction = bs.direction;
-                if (dot(direction, sp.facing_normal) <= 0) break;
-                origin = sp.position + sp.facing_normal * offset;
-            } else if (m.kind == MaterialKind::Mirror) {
-                direction = reflect(direction, sp.shading_normal);
-                if (dot(direction, sp.facing_normal) <= 0) break;
-                origin = sp.position + sp.facing_normal * offset;
-                power *= m.color;
-            } else {
-                // Photons carry flux: no eta^2 factor through glass.
-                GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
-                if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
-                direction = g.direction;
-                origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
-                power *= m.color;
-            }
+            origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
             if (is_black(power)) break;
         }
     }

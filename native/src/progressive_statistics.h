@@ -27,18 +27,22 @@ struct PixelStatistics {
 
 struct Material;
 
-// This pass's camera path end: the first diffuse or rough glossy point, if any.
+// This pass's camera path end: the first point where it gathers photons
+// (a diffuse or rough glossy lobe), if any.
 struct VisiblePoint {
     Vec3 position;
     Vec3 normal;          // facing the camera path
     Vec3 shading_normal;  // interpolated normal, same side (the cosine of sampled direct light)
-    Vec3 weight;          // path throughput times the Lambert BSDF, colour / pi; glossy: throughput only
-    Vec3 outgoing;        // towards the camera along the path (glossy: the BSDF's view direction)
-    const Material* glossy = nullptr;  // the glossy material here (null: Lambert, folded into weight)
+    Vec3 weight;          // path throughput over the probability of gathering here; Lambert: times colour / pi
+    Vec3 outgoing;        // towards the camera along the path (the BSDF's view direction)
+    // The material whose lobes `lobes` (a mask) gather here; null: only
+    // Lambert lobes, whose constant BSDF is folded into weight.
+    const Material* material = nullptr;
+    uint32_t lobes = 0;
     Vec3 emission;        // emission picked up along the path in this pass
     Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared
-    bool valid = false;   // a diffuse point was found
+    bool valid = false;   // a gathering point was found
     bool covered = false; // the camera ray hit geometry
 };
 

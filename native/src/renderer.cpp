@@ -10,7 +10,7 @@
 
 #include "camera_pass.h"
 #include "direct_light.h"
-#include "glossy_bsdf.h"
+#include "surface_bsdf.h"
 #include "photon_pass.h"
 
 namespace appm {
@@ -60,7 +60,7 @@ bool Renderer::run_pass() {
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
         std::atomic<uint64_t> camera_rays{0};
-        CameraPassInput input{scene_, camera_, settings_, stats_.passes};
+        PassInput input{scene_, camera_, settings_, stats_.passes};
         tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
             uint64_t rays = 0;
             trace_camera_rows(input, pixels_, points_, rows.begin(), rows.end(), rays);
@@ -77,7 +77,7 @@ bool Renderer::run_pass() {
         if (settings_.direct_light == "SAMPLED") {
             start = Clock::now();
             std::atomic<uint64_t> shadow_rays{0};
-            DirectLightInput direct{scene_, camera_, settings_, stats_.passes};
+            PassInput direct{scene_, camera_, settings_, stats_.passes};
             tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
                 uint64_t rays = 0;
                 estimate_direct_light_rows(direct, points_, rows.begin(), rows.end(), rays);
@@ -185,7 +185,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                     g.gradient[2] += w * tangent.z;
                     ++g.photons;
                 };
-                if (!vp.glossy) {
+                if (!vp.material) {
                     // Lambert: the BSDF is constant, folded into vp.weight.
                     grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
                         Vec3 d = ph.position - vp.position;
@@ -194,13 +194,13 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                         add(d, distance2, ph.power);
                     });
                 } else {
-                    // Glossy: the BSDF between the camera's and the photon's directions (pbrt's SPPM).
+                    // The BSDF between the camera's and the photon's directions (pbrt's SPPM).
+                    SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
                     grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
                         Vec3 d = ph.position - vp.position;
                         double distance2 = dot(d, d);
                         if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
-                        Vec3 f = evaluate_glossy(*vp.glossy, vp.shading_normal, vp.outgoing,
-                                                 decode_direction(ph.incoming)).f;
+                        Vec3 f = bsdf.evaluate(decode_direction(ph.incoming), vp.lobes).f;
                         add(d, distance2, f * ph.power);
                     });
                 }

@@ -1,11 +1,12 @@
 #include "scene.h"
 
-#include "glossy_bsdf.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace appm {
 
@@ -71,6 +72,33 @@ void validate(const SceneInput& in) {
         require_finite("material_roughness", in.material_roughness, in.material_count, 1);
         require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
     }
+    if (in.lobe_count) {
+        require_in_range("lobe_material", in.lobe_material, in.lobe_count, 0, static_cast<int>(in.material_count) - 1);
+        require_in_range("lobe_kind", in.lobe_kind, in.lobe_count, 0, kLobeKindCount - 1);
+        for (const auto& [name, data] : {std::pair{"lobe_weight", in.lobe_weight}, {"lobe_color", in.lobe_color},
+                                         {"lobe_tint", in.lobe_tint}}) {
+            require_finite(name, data, in.lobe_count, 3);
+            require_non_negative(name, data, in.lobe_count, 3);
+        }
+        require_finite("lobe_roughness", in.lobe_roughness, in.lobe_count, 1);
+        require_non_negative("lobe_roughness", in.lobe_roughness, in.lobe_count, 1);
+        require_finite("lobe_ior", in.lobe_ior, in.lobe_count, 1);
+        for (size_t i = 0; i < in.lobe_count; ++i) {
+            if (!(in.lobe_ior[i] > 0)) fail("lobe_ior: value at index " + std::to_string(i) + " must be positive");
+            int32_t above = in.lobe_layer[i];
+            if (above < 0) continue;
+            if (static_cast<size_t>(above) >= in.lobe_count || in.lobe_material[above] != in.lobe_material[i] ||
+                in.lobe_kind[above] != static_cast<int>(LobeKind::Specular) ||
+                in.lobe_kind[i] != static_cast<int>(LobeKind::Diffuse))
+                fail("lobe_layer: index " + std::to_string(i) +
+                     " must name a Specular lobe of the same material above a Diffuse one, or be -1");
+        }
+        std::vector<int> per_material(in.material_count, 0);
+        for (size_t i = 0; i < in.lobe_count; ++i)
+            if (++per_material[in.lobe_material[i]] > kMaxLobes)
+                fail("lobe_material: material " + std::to_string(in.lobe_material[i]) + " has more than " +
+                     std::to_string(kMaxLobes) + " lobes");
+    }
     require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
     require_finite("light_matrix", in.light_matrix, in.light_count, 16);
     require_finite("light_strength", in.light_strength, in.light_count, 3);
@@ -90,6 +118,57 @@ void validate(const SceneInput& in) {
     require_non_negative("world_color", in.world_color, 3, 1);
 }
 
+// One lobe per material from the material_kind array.
+Lobe lobe_of_kind(const SceneInput& in, size_t i) {
+    Vec3 color = row3(in.material_color, i);
+    float roughness = in.material_roughness ? in.material_roughness[i] : 0.0f;
+    Lobe l;
+    switch (static_cast<MaterialKind>(in.material_kind[i])) {
+        case MaterialKind::Diffuse: l.kind = LobeKind::Diffuse; break;
+        case MaterialKind::Mirror: l.kind = LobeKind::Glossy; roughness = 0; break;
+        case MaterialKind::Glass: l.kind = LobeKind::Glass; l.tint = color; roughness = 0; break;
+        case MaterialKind::Glossy: l.kind = LobeKind::Glossy; break;
+        case MaterialKind::Metal:
+            l.kind = LobeKind::Metal;
+            l.tint = in.material_specular_tint ? row3(in.material_specular_tint, i) : Vec3{1, 1, 1};
+            break;
+    }
+    l.color = color;
+    l.alpha = std::clamp(roughness, 0.0f, 1.0f) * std::clamp(roughness, 0.0f, 1.0f);
+    l.ior = in.material_ior[i];
+    return l;
+}
+
+std::vector<Material> build_materials(const SceneInput& in) {
+    std::vector<Material> materials(in.material_count);
+    for (size_t i = 0; i < in.material_count; ++i) materials[i].emission = row3(in.material_emission, i);
+    if (!in.lobe_count) {
+        for (size_t i = 0; i < in.material_count; ++i) {
+            materials[i].lobes[0] = lobe_of_kind(in, i);
+            materials[i].lobe_count = 1;
+        }
+    } else {
+        std::vector<int> slot(in.lobe_count);  // each row's index within its material
+        for (size_t r = 0; r < in.lobe_count; ++r) {
+            Material& m = materials[in.lobe_material[r]];
+            slot[r] = m.lobe_count;
+            Lobe& l = m.lobes[m.lobe_count++];
+            l.kind = static_cast<LobeKind>(in.lobe_kind[r]);
+            l.weight = row3(in.lobe_weight, r);
+            l.color = row3(in.lobe_color, r);
+            l.tint = row3(in.lobe_tint, r);
+            float roughness = std::min(in.lobe_roughness[r], 1.0f);
+            l.alpha = roughness * roughness;
+            l.ior = in.lobe_ior[r];
+        }
+        for (size_t r = 0; r < in.lobe_count; ++r)
+            if (in.lobe_layer[r] >= 0) materials[in.lobe_material[r]].lobes[slot[r]].layer = slot[in.lobe_layer[r]];
+    }
+    for (Material& m : materials)
+        for (int k = 0; k < m.lobe_count; ++k) finish_lobe(m.lobes[k]);
+    return materials;
+}
+
 }  // namespace
 
 Scene::Scene(const SceneInput& in) {
@@ -98,22 +177,7 @@ Scene::Scene(const SceneInput& in) {
     positions_.resize(in.vertex_count);
     for (size_t i = 0; i < in.vertex_count; ++i) positions_[i] = row3(in.positions, i);
 
-    materials_.resize(in.material_count);
-    for (size_t i = 0; i < in.material_count; ++i) {
-        Material& m = materials_[i];
-        m.kind = static_cast<MaterialKind>(in.material_kind[i]);
-        m.color = row3(in.material_color, i);
-        m.ior = in.material_ior[i];
-        m.emission = row3(in.material_emission, i);
-        if (m.kind == MaterialKind::Glossy || m.kind == MaterialKind::Metal) {
-            Vec3 tint = in.material_specular_tint ? row3(in.material_specular_tint, i) : Vec3{1, 1, 1};
-            Material glossy = make_glossy_material(in.material_roughness ? in.material_roughness[i] : 0.0f, m.color,
-                                                   m.kind == MaterialKind::Metal ? &tint : nullptr);
-            glossy.emission = m.emission;
-            glossy.ior = m.ior;
-            m = glossy;
-        }
-    }
+    materials_ = build_materials(in);
 
     // Keep triangles with a non-zero area; their normals follow the winding.
     Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};

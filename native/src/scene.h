@@ -9,10 +9,15 @@
 
 #include "bsdf.h"
 #include "embree_scene.h"
+#include "material.h"
 #include "lights.h"
 #include "vec3.h"
 
 namespace appm {
+
+// The one-lobe materials of the material_kind array (the engine tests' and
+// the simple scenes' vocabulary): the lobe arrays describe any material.
+enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3, Metal = 4 };
 
 // The caller's arrays, borrowed for the duration of the Scene constructor.
 struct SceneInput {
@@ -29,6 +34,19 @@ struct SceneInput {
     const float* material_roughness = nullptr;  // (material_count,) Blender roughness, or null (all 0)
     const float* material_specular_tint = nullptr;  // (material_count, 3) metal's F82 tint, or null (all white)
     size_t material_count = 0;
+    // Lobes (material.h), replacing the kind, colour, roughness and tint of
+    // the material arrays when given: rows of (material, kind, weight,
+    // colour, tint, roughness, ior, layer), layer the row of the Specular
+    // lobe above a Diffuse one, or -1.
+    const int32_t* lobe_material = nullptr;  // (lobe_count,)
+    const int32_t* lobe_kind = nullptr;
+    const float* lobe_weight = nullptr;  // (lobe_count, 3)
+    const float* lobe_color = nullptr;   // (lobe_count, 3)
+    const float* lobe_tint = nullptr;    // (lobe_count, 3)
+    const float* lobe_roughness = nullptr;
+    const float* lobe_ior = nullptr;
+    const int32_t* lobe_layer = nullptr;
+    size_t lobe_count = 0;
     const int32_t* light_kind = nullptr;  // (light_count,) and the rest likewise
     const float* light_matrix = nullptr;  // (light_count, 4, 4)
     const float* light_strength = nullptr;  // (light_count, 3)

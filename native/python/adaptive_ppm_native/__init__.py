@@ -18,6 +18,11 @@ from ._core import (  # noqa: F401  (re-exported API)
     ELLIPSE,
     GLASS,
     GLOSSY,
+    LOBE_DIFFUSE,
+    LOBE_GLASS,
+    LOBE_GLOSSY,
+    LOBE_METAL,
+    LOBE_SPECULAR,
     METAL,
     MIRROR,
     POINT,
@@ -30,15 +35,15 @@ from ._core import (  # noqa: F401  (re-exported API)
     encode_decode_direction,
     estimate_gradient,
     fresnel_dielectric,
-    glossy_evaluate,
-    glossy_sample,
     sample_cosine_hemisphere,
 )
 
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
-    "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "encode_decode_direction",
+    "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "bsdf_evaluate", "bsdf_sample",
+    "lobe_arrays", "encode_decode_direction",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
+    "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
 ]
 
@@ -64,16 +69,83 @@ def _array(name: str, value, dtype, shape: Sequence[Optional[int]]) -> np.ndarra
     return np.ascontiguousarray(array, dtype=dtype)
 
 
+_LOBE_FIELDS = ("kind", "weight", "color", "tint", "roughness", "ior", "layer")
+
+
+def lobe_arrays(lobes, material=None) -> dict:
+    """Rows of lobes (dicts with kind, and optionally weight, color, tint,
+    roughness, ior, layer) as the arrays Scene(lobes=...) and the bsdf_*
+    functions take. `material`: each lobe's material index (Scene only)."""
+    defaults = {"weight": (1.0, 1.0, 1.0), "color": (0.8, 0.8, 0.8), "tint": (1.0, 1.0, 1.0),
+                "roughness": 0.0, "ior": 1.45, "layer": -1}
+    rows = list(lobes)
+    out = {name: [row.get(name, defaults.get(name)) for row in rows] for name in _LOBE_FIELDS}
+    if material is not None:
+        out["material"] = material
+    return out
+
+
+def _lobe_inputs(lobes: dict, prefix: str) -> dict:
+    n = len(np.asarray(lobes["kind"]))
+    shapes = {"kind": (np.int32, (n,)), "weight": (np.float32, (n, 3)), "color": (np.float32, (n, 3)),
+              "tint": (np.float32, (n, 3)), "roughness": (np.float32, (n,)), "ior": (np.float32, (n,)),
+              "layer": (np.int32, (n,)), "material": (np.int32, (n,))}
+    names = [name for name in shapes if name in lobes]
+    return {prefix + name: _array(prefix + name, lobes[name], *shapes[name]) for name in names}
+
+
+def bsdf_evaluate(lobes: dict, wo, wi, photon: bool = False):
+    """f (n, 3) and pdf (n,) of one material's BSDF about +Z (see _core.pyi)."""
+    return _core.bsdf_evaluate(**_lobe_inputs(lobes, ""), wo=_array("wo", wo, np.float32, (None, 3)),
+                               wi=_array("wi", wi, np.float32, (None, 3)), photon=photon)
+
+
+def bsdf_sample(lobes: dict, from_direction, count: int, seed: int = 0, photon: bool = False):
+    """Directions, weights and pdfs sampled from one material's BSDF about +Z (see _core.pyi)."""
+    return _core.bsdf_sample(**_lobe_inputs(lobes, ""), from_direction=tuple(float(c) for c in from_direction),
+                             count=count, seed=seed, photon=photon)
+
+
+def _glossy_lobes(roughness, color, f82_tint):
+    if not (0.0 < roughness <= 1.0):
+        raise ValueError("roughness must be in (0, 1]")
+    if (roughness * roughness) ** 2 <= 1e-7:
+        raise ValueError("roughness too small: the lobe is a mirror")
+    lobe = {"kind": LOBE_GLOSSY if f82_tint is None else LOBE_METAL, "color": color, "roughness": roughness}
+    if f82_tint is not None:
+        lobe["tint"] = f82_tint
+    return lobe_arrays([lobe])
+
+
+def glossy_evaluate(wo, wi, roughness: float, color, f82_tint=None):
+    """The Glossy BSDF (or Principled metal with f82_tint) about +Z: f and the pdf of wi sampled from wo."""
+    return bsdf_evaluate(_glossy_lobes(roughness, color, f82_tint), wo, wi)
+
+
+def glossy_sample(wo, roughness: float, color, count: int, seed: int = 0, photon: bool = False, f82_tint=None):
+    """Samples of the Glossy BSDF from wo (photon: wo is where the photon came from)."""
+    return bsdf_sample(_glossy_lobes(roughness, color, f82_tint), wo, count, seed, photon)
+
+
 class Scene(_core.Scene):
     """A validated scene with its Embree acceleration structure (see _core.pyi for the arrays)."""
 
-    def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, material_kind,
-                 material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
+    def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, material_kind=None,
+                 material_color=None, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
-                 world_color=None, material_roughness=None, material_specular_tint=None):
+                 world_color=None, material_roughness=None, material_specular_tint=None, lobes=None):
+        # `lobes` (lobe_arrays(..., material=...)) describes any material and
+        # replaces material_kind, colour, roughness and tint; emission and
+        # the material count stay with the material arrays.
+        if material_kind is None and lobes is not None:
+            material_kind = np.zeros(len(np.asarray(material_emission)), np.int32)
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
+        if material_color is None:
+            material_color = np.zeros((k, 3))
+        if lobes is not None and "material" not in lobes:
+            raise ValueError("lobes: each lobe needs its material index ('material')")
         light_kind = _array("light_kind", [] if light_kind is None else light_kind, np.int32, (None,))
         n_lights = len(light_kind)
 
@@ -113,6 +185,7 @@ class Scene(_core.Scene):
                                                                               material_roughness, np.float32, (k,)),
             material_specular_tint=None if material_specular_tint is None else _array(
                 "material_specular_tint", material_specular_tint, np.float32, (k, 3)),
+            **({} if lobes is None else _lobe_inputs(lobes, "lobe_")),
         )
 
 

@@ -1,0 +1,123 @@
+#include "material.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "bsdf.h"
+
+namespace appm {
+
+namespace {
+
+Vec3 clamp01(Vec3 c) {
+    return {std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
+}
+
+// The F82-tint constant (Hoffman 2019, as Cycles 4.x's metallic): Schlick's
+// curve with F0, pulled down near grazing so that at mu = 1/7 it is `tint`
+// times Schlick's value.
+Vec3 f82_tint_b(Vec3 f0, Vec3 tint) {
+    const float mu = 1.0f / 7.0f, x = 1.0f - mu;
+    const float x5 = x * x * x * x * x;
+    Vec3 schlick = f0 + (Vec3{1, 1, 1} - f0) * x5;
+    return schlick * (Vec3{1, 1, 1} - tint) * (1.0f / (mu * x5 * x));
+}
+
+// 2 int_0^1 g(mu) mu dmu by the midpoint rule (g smooth, error far below the noise).
+template <typename G>
+float cosine_mean(G&& g) {
+    constexpr int kSteps = 512;
+    double sum = 0;
+    for (int i = 0; i < kSteps; ++i) {
+        double mu = (i + 0.5) / kSteps;
+        sum += g(static_cast<float>(mu)) * mu;
+    }
+    return static_cast<float>(2.0 * sum / kSteps);
+}
+
+}  // namespace
+
+float principled_blend(float cos_d, float ior, float f0_real) {
+    if (f0_real >= 1.0f) return 1.0f;
+    float f = fresnel_dielectric(cos_d, ior);
+    return std::clamp((f - f0_real) / (1.0f - f0_real), 0.0f, 1.0f);
+}
+
+Vec3 specular_layer_albedo(const Lobe& s, float mu) {
+    mu = std::clamp(mu, 0.0f, 1.0f);
+    if (s.delta()) return reflection_fresnel(s, mu);
+    float blend = s.blend(mu);
+    Vec3 fresnel = s.color + (Vec3{1, 1, 1} - s.color) * blend;
+    // The compensated lobe's share E + F_ms (1 - E), per channel.
+    float e = std::max(s.albedo(mu), 1e-4f), e_avg = s.albedo.average();
+    Vec3 darkening;
+    for (int k = 0; k < 3; ++k) {
+        float f = s.fresnel_average[k];
+        float f_ms = f * e_avg / (1.0f - f * (1.0f - e_avg));
+        (k == 0 ? darkening.x : k == 1 ? darkening.y : darkening.z) = e + f_ms * (1.0f - e);
+    }
+    return fresnel * darkening;
+}
+
+Vec3 reflection_fresnel(const Lobe& l, float cos_d) {
+    switch (l.kind) {
+        case LobeKind::Metal: {
+            float x = std::clamp(1.0f - cos_d, 0.0f, 1.0f);
+            float x5 = x * x * x * x * x;
+            Vec3 f = l.color + (Vec3{1, 1, 1} - l.color) * x5 - l.f82_b * (cos_d * x5 * x);
+            return {std::max(f.x, 0.0f), std::max(f.y, 0.0f), std::max(f.z, 0.0f)};
+        }
+        case LobeKind::Specular: {
+            float s = principled_blend(cos_d, l.ior, l.f0_real);
+            return l.color + (Vec3{1, 1, 1} - l.color) * s;
+        }
+        default: return l.color;  // Glossy: a constant colour
+    }
+}
+
+void finish_lobe(Lobe& l) {
+    l.weight = {std::max(l.weight.x, 0.0f), std::max(l.weight.y, 0.0f), std::max(l.weight.z, 0.0f)};
+    l.color = l.kind == LobeKind::Glass ? Vec3{std::max(l.color.x, 0.0f), std::max(l.color.y, 0.0f),
+                                               std::max(l.color.z, 0.0f)}
+                                         : clamp01(l.color);
+    if (l.kind == LobeKind::Diffuse) {
+        l.alpha = 0;
+        return;
+    }
+    l.alpha = std::clamp(l.alpha, 0.0f, 1.0f);
+    if (l.delta()) l.alpha = 0;
+    if (l.kind == LobeKind::Glass) return;  // smooth glass: no tables
+    l.layer = -1;
+    if (l.kind == LobeKind::Metal) l.f82_b = f82_tint_b(l.color, clamp01(l.tint));
+    if (l.kind == LobeKind::Specular) {
+        float r = (l.ior - 1.0f) / (l.ior + 1.0f);
+        l.f0_real = r * r;
+    }
+    // The hemispherical mean of the Fresnel colour, per channel, exact for
+    // the lobe's own curve (Cycles fits the dielectric one; the two agree
+    // far below the noise).
+    for (int k = 0; k < 3; ++k) {
+        float mean = cosine_mean([&](float mu) { return reflection_fresnel(l, mu)[k]; });
+        (k == 0 ? l.fresnel_average.x : k == 1 ? l.fresnel_average.y : l.fresnel_average.z) = mean;
+    }
+    if (l.delta()) return;
+    l.albedo = GgxAlbedoTable(l.alpha);
+    if (l.kind == LobeKind::Specular) {
+        const float ior = l.ior, f0_real = l.f0_real;
+        l.blend = GgxAlbedoTable(
+            l.alpha, [&](double cos_d) { return principled_blend(static_cast<float>(cos_d), ior, f0_real); }, true);
+    }
+}
+
+Lobe make_reflection_lobe(float roughness, Vec3 color, const Vec3* f82_tint) {
+    Lobe l;
+    l.kind = f82_tint ? LobeKind::Metal : LobeKind::Glossy;
+    l.color = color;
+    if (f82_tint) l.tint = *f82_tint;
+    float r = std::clamp(roughness, 0.0f, 1.0f);
+    l.alpha = r * r;
+    finish_lobe(l);
+    return l;
+}
+
+}  // namespace appm

@@ -1,0 +1,90 @@
+// A surface material as Cycles builds it from a node tree: a short list of
+// weighted lobes (closures) plus two-sided emission. The exporter flattens
+// Mix and Add shaders and the Principled BSDF's components into this list;
+// surface_bsdf.h evaluates and samples the sum.
+#pragma once
+#include <array>
+#include <cstdint>
+
+#include "microfacet.h"
+#include "vec3.h"
+
+namespace appm {
+
+enum class LobeKind : int {
+    Diffuse = 0,   // Lambert: color is the albedo
+    Glossy = 1,    // GGX reflection, constant Fresnel `color` (Glossy BSDF)
+    Metal = 2,     // GGX reflection, F82-tint Fresnel, F0 = color, tint (Principled metallic)
+    Specular = 3,  // GGX reflection, Principled dielectric Fresnel, F0 = color, IOR ior; layered over a Diffuse
+    Glass = 4,     // GGX reflection and refraction, dielectric Fresnel of ior, tints tint (reflection) and color
+};
+constexpr int kLobeKindCount = 5;
+constexpr int kMaxLobes = 8;
+
+struct Lobe {
+    LobeKind kind = LobeKind::Diffuse;
+    Vec3 weight{1, 1, 1};  // the closure weight (mix factors, Principled component weights)
+    Vec3 color{0.8f, 0.8f, 0.8f};
+    Vec3 tint{1, 1, 1};  // Metal: the F82 tint; Glass: the reflection tint
+    float alpha = 0;     // GGX alpha = roughness^2; 0: a delta lobe (mirror or smooth glass)
+    float ior = 1.45f;   // Specular, Glass
+    int layer = -1;      // Diffuse: the Specular lobe above it, whose albedo it loses (Cycles' layering)
+
+    // Derived by finish_lobe():
+    float f0_real = 0;      // Specular: F0 of ior, the start of the blend to 1
+    Vec3 f82_b;             // Metal: Schlick minus this times mu (1 - mu)^6
+    Vec3 fresnel_average;   // reflection lobes: 2 int F(mu) mu dmu, the energy compensation's colour
+    GgxAlbedoTable albedo;  // reflection lobes: E(mu) of the white single-scattering lobe
+    GgxAlbedoTable blend;   // Specular: the E-weighted average of the Fresnel blend factor at mu
+
+    bool delta() const { return kind != LobeKind::Diffuse && alpha * alpha <= kSingularAlpha2; }
+    bool reflects_only() const { return kind == LobeKind::Glossy || kind == LobeKind::Metal || kind == LobeKind::Specular; }
+};
+
+struct Material {
+    std::array<Lobe, kMaxLobes> lobes;
+    int lobe_count = 0;
+    Vec3 emission{0, 0, 0};  // radiance, emitted on both sides
+    bool emits() const { return !is_black(emission); }
+    // Lobes where a camera path ends and photons are gathered, for the GGX
+    // alpha threshold of the settings: Diffuse, and reflection lobes at
+    // least that rough. Glass and sharper lobes continue the path.
+    uint32_t gather_lobes(float gather_alpha) const {
+        uint32_t mask = 0;
+        for (int i = 0; i < lobe_count; ++i) {
+            const Lobe& l = lobes[i];
+            bool gathers = l.kind == LobeKind::Diffuse || (l.reflects_only() && l.alpha >= gather_alpha && !l.delta());
+            // (The Principled specular reflects at grazing angles whatever its F0.)
+            bool reflects = !is_black(l.kind == LobeKind::Specular ? l.weight : l.weight * l.color);
+            if (gathers && reflects) mask |= 1u << i;
+        }
+        return mask;
+    }
+    uint32_t all_lobes() const { return (1u << lobe_count) - 1u; }
+    // A single Lambert lobe: the passes keep their fast path for it.
+    bool is_plain_diffuse() const { return lobe_count == 1 && lobes[0].kind == LobeKind::Diffuse && lobes[0].layer < 0; }
+};
+
+// Fills a lobe's derived fields (tables, Fresnel constants) and clamps its
+// parameters; throws nothing (the scene validated the inputs).
+void finish_lobe(Lobe& lobe);
+
+// The Fresnel colour of a reflection lobe at cos_d, the cosine between the
+// view and the microfacet normal.
+Vec3 reflection_fresnel(const Lobe& lobe, float cos_d);
+
+// The Principled specular's blend from F0 (f0_real, of `ior`) to 1 at cos_d:
+// how far the real dielectric Fresnel has come from its own F0 (Cycles'
+// generalized Schlick with a negative exponent).
+float principled_blend(float cos_d, float ior, float f0_real);
+
+// The share of light a Specular lobe reflects at view cosine mu, including
+// its energy compensation (Cycles' albedo estimate, which the lobes below it
+// lose: closure layering). One minus its largest channel weights the base.
+Vec3 specular_layer_albedo(const Lobe& specular, float mu);
+
+// A lobe of Cycles' Glossy BSDF, or Principled metallic (f82_tint non-null),
+// of Blender roughness r.
+Lobe make_reflection_lobe(float roughness, Vec3 color, const Vec3* f82_tint = nullptr);
+
+}  // namespace appm

@@ -1,0 +1,86 @@
+// The BSDF of a material at one surface point: the sum of its lobes
+// (material.h), evaluated and sampled in the shading frame. Every pass uses
+// it: the camera pass continues through sharp lobes and stops at rough ones,
+// direct light evaluates it towards the light, the gather evaluates it per
+// photon (pbrt's SPPM), and photons scatter by its sampling.
+//
+// Sampling picks one lobe in proportion to its weight times an estimate of
+// its albedo from the direction sampling starts at, then samples that lobe;
+// the weight is the whole (masked) BSDF over the lobes' combined density
+// (one-sample MIS, the balance heuristic over lobes, as Cycles does). A
+// `mask` of lobes restricts both to a part of the sum: the camera pass
+// splits the BSDF into the lobes it gathers with and the ones it continues
+// through, each estimated in its own branch.
+#pragma once
+#include <cstdint>
+
+#include "material.h"
+#include "progressive_statistics.h"
+#include "scene.h"
+
+namespace appm {
+
+// Which way light flows along the path being built. Radiance: from the
+// camera, `from` is the view; the BSDF's view-dependent terms (energy
+// compensation, layering) are read at `from`, and refraction compresses
+// radiance by eta^2. Importance (photons, which carry flux): `from` is where
+// the photon came from, the view is the sampled direction, no eta^2.
+enum class Transport { Radiance, Importance };
+
+struct BsdfEvaluation {
+    Vec3 f;         // the masked BSDF (no cosine)
+    float pdf = 0;  // the density with which sample() with the same mask picks `to` (solid angle)
+};
+
+struct BsdfSample {
+    Vec3 direction;       // world space; away from the surface
+    Vec3 weight;          // f |cos| / pdf over the masked lobes; black when the sample failed
+    float pdf = 0;        // as BsdfEvaluation::pdf; 0 for a delta lobe
+    bool delta = false;   // a mirror or smooth-glass direction
+    bool transmitted = false;  // crossed the surface (glass)
+};
+
+class SurfaceBsdf {
+public:
+    // `from` is unit and away from the surface, on the side of sp's facing normal.
+    SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, Transport transport);
+
+    // The probability that sample() over all lobes picks a lobe of `mask`.
+    float probability(uint32_t mask) const;
+    // Whether `mask` has a lobe that direction sampling can find and light sampling can too (not delta).
+    bool has_smooth_lobe(uint32_t mask) const;
+
+    BsdfEvaluation evaluate(Vec3 to, uint32_t mask) const;
+    // u picks the lobe, s samples it (a smooth-glass lobe uses s.u for its Fresnel choice).
+    BsdfSample sample(uint32_t mask, float u, Sample2 s) const;
+
+private:
+    // The lobe's value (weight included) for view v and light l in the local frame.
+    Vec3 lobe_value(int i, Vec3 v, Vec3 l, float& pdf_from_view, float& pdf_from_light) const;
+    Vec3 view_factor(int i, float mu_view) const;  // energy compensation or layering at the view
+    BsdfSample sample_delta(int i, float chosen_share, Sample2 s) const;
+
+    const Material* material_;
+    SurfacePoint point_;  // a copy: a visible point rebuilds its BSDF from its own fields
+    Frame frame_;
+    Vec3 from_world_, from_;  // `from` in world space and in the shading frame
+    Transport transport_;
+    float probability_[kMaxLobes] = {};  // of picking each lobe, summing to 1 (all 0 if nothing reflects)
+    Vec3 view_factor_[kMaxLobes];        // Radiance: view_factor at `from`
+};
+
+// A visible point's surface, to rebuild its BSDF in later steps of the pass.
+// Its geometric normal is taken as its facing normal: they differ only in
+// sign, which only glass reads, and glass never gathers.
+inline SurfacePoint visible_surface_point(const VisiblePoint& vp) {
+    SurfacePoint sp;
+    sp.position = vp.position;
+    sp.geometric_normal = vp.normal;
+    sp.facing_normal = vp.normal;
+    sp.shading_normal = vp.shading_normal;
+    sp.material = vp.material;
+    sp.triangle = 0;
+    return sp;
+}
+
+}  // namespace appm
