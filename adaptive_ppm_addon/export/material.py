@@ -1,15 +1,16 @@
-"""Materials: a Blender material (its Cycles surface node tree) to one engine material.
+"""Materials: a Blender material (its Cycles surface node tree) to the engine's lobes.
 
-The engine has four BSDFs (Lambert diffuse, ideal mirror, smooth glass, GGX
-glossy with Cycles' multiple-scattering compensation) plus two-sided emission
-on top. Supported exactly (see BLENDER-CONVENTIONS): Diffuse BSDF, Principled
-BSDF with Specular IOR Level 0 or Metallic 1 (F82-tint GGX, any roughness),
-Glass BSDF at roughness 0, Glossy BSDF (Multiscatter GGX, isotropic, any
-roughness), Emission, and Add Shader of a
-BSDF with Emission. Anything else becomes the nearest of these, noted in the
-ExportReport so the user gets one summary warning naming the material and
-what was approximated.
+The engine renders a material as Cycles does: a short list of weighted lobes
+(closures) plus two-sided emission. Lobes: Lambert diffuse, GGX reflection
+with a constant colour (Glossy BSDF, any roughness; 0 is a mirror), GGX with
+the F82-tint Fresnel (Principled metallic), the Principled dielectric
+specular layered over its diffuse base (Fresnel from IOR and Specular IOR
+Level, energy-conserving layering as in Cycles 4.x), and smooth glass. Mix
+and Add shaders of these are exact: their lobes are weighted and summed.
+Anything else becomes the nearest of these, noted in the ExportReport so the
+user gets one summary warning naming the material and what was approximated.
 """
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -18,17 +19,55 @@ from .color import blackbody_color, image_average
 from .nodes import find_input, linked_node, output_node, uses_nodes
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
+MAX_LOBES = 8                   # the engine's lobes per material (native kMaxLobes)
+
+
+@dataclass
+class EngineLobe:
+    kind: str = 'DIFFUSE'              # 'DIFFUSE' | 'GLOSSY' | 'METAL' | 'SPECULAR' | 'GLASS'
+    weight: tuple = (1.0, 1.0, 1.0)    # the closure weight (mix factors, Principled component weights)
+    color: tuple = DEFAULT_GREY        # albedo; Glossy colour; metal or specular F0; glass transmission tint
+    tint: tuple = (1.0, 1.0, 1.0)      # metal: the F82 tint; glass: the reflection tint
+    roughness: float = 0.0             # Blender roughness (alpha = roughness^2)
+    ior: float = 1.45                  # specular (the IOR its F0 implies) and glass
+    layer: int = -1                    # a diffuse base: the index of the specular lobe above it
+
+    def scaled(self, factor):
+        return replace(self, weight=tuple(float(w * factor) for w in self.weight))
 
 
 @dataclass
 class EngineMaterial:
-    kind: str = 'DIFFUSE'                     # 'DIFFUSE' | 'MIRROR' | 'GLASS' | 'GLOSSY'
-    color: tuple = DEFAULT_GREY               # albedo or tint, linear RGB
-    ior: float = 1.45
-    roughness: float = 0.0                    # Blender roughness of a GLOSSY or METAL lobe (alpha = roughness^2)
-    specular_tint: tuple = (1.0, 1.0, 1.0)    # METAL: the F82 tint (Principled Specular Tint)
+    lobes: list = field(default_factory=lambda: [EngineLobe()])
     emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
     notes: list = field(default_factory=list)  # what was approximated
+
+
+def _black():
+    """What an unplugged output renders: nothing (Cycles shows black)."""
+    return EngineMaterial(lobes=[])
+
+
+def _one(kind, color, **fields):
+    return EngineMaterial(lobes=[EngineLobe(kind, color=tuple(color), **fields)])
+
+
+def _f0_from_ior(ior):
+    return ((ior - 1.0) / (ior + 1.0)) ** 2
+
+
+def _ior_from_f0(f0):
+    root = math.sqrt(min(max(f0, 0.0), 0.99))
+    return (1.0 + root) / (1.0 - root)
+
+
+def principled_specular_ior(ior, level):
+    """The IOR of the Principled specular layer (Cycles 4.x): Specular IOR
+    Level scales F0 by 2 level, 0.5 leaves the IOR as it is."""
+    if level == 0.5:
+        return ior
+    eta = _ior_from_f0(_f0_from_ior(ior) * 2.0 * level)
+    return 1.0 / eta if ior < 1.0 else eta
 
 
 class _MaterialReader:
@@ -82,8 +121,7 @@ class _MaterialReader:
         """EngineMaterial for the shader plugged into a socket."""
         source = linked_node(socket)
         if source is None:
-            # An output with nothing plugged in renders black in Cycles.
-            return EngineMaterial(color=(0.0, 0.0, 0.0))
+            return _black()
         node, _ = source
         handler = getattr(self, "_" + node.type.lower(), None)
         if handler is None:
@@ -93,7 +131,7 @@ class _MaterialReader:
     def _bsdf_diffuse(self, node):
         if self.value(node, "Roughness") > 0.0:
             self.note("Diffuse roughness (Oren-Nayar) rendered as Lambert")
-        return EngineMaterial('DIFFUSE', self.color(node, "Color"))
+        return _one('DIFFUSE', self.color(node, "Color"))
 
     def _bsdf_glossy(self, node):
         roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
@@ -105,109 +143,136 @@ class _MaterialReader:
             self.note(f"Glossy distribution {distribution} rendered as Multiscatter GGX")
         if self.value(node, "Anisotropy") != 0.0:
             self.note("anisotropic Glossy rendered as isotropic")
-        if roughness == 0.0:
-            return EngineMaterial('MIRROR', color)
-        return EngineMaterial('GLOSSY', color, roughness=roughness)
+        return _one('GLOSSY', color, roughness=roughness)
 
     _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
 
     def _bsdf_glass(self, node):
         if self.value(node, "Roughness") > 0.0:
             self.note("rough glass rendered as smooth glass")
-        return EngineMaterial('GLASS', self.color(node, "Color", default=(1, 1, 1)),
-                              ior=self.value(node, "IOR", default=1.45))
+        color = self.color(node, "Color", default=(1, 1, 1))
+        return _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45))
 
     def _bsdf_refraction(self, node):
         self.note("Refraction BSDF rendered as glass with Fresnel reflection")
         return self._bsdf_glass(node)
 
     def _bsdf_transparent(self, node):
-        self.note("Transparent BSDF rendered as glass of IOR 1")
-        return EngineMaterial('GLASS', self.color(node, "Color", default=(1, 1, 1)), ior=1.0)
+        # Glass of IOR 1 reflects nothing and bends nothing: exactly transparent.
+        color = self.color(node, "Color", default=(1, 1, 1))
+        return _one('GLASS', color, tint=tuple(color), ior=1.0)
 
     def _emission(self, node):
         color = np.array(self.color(node, "Color", default=(1, 1, 1)))
         strength = self.value(node, "Strength", default=1.0)
-        return EngineMaterial('DIFFUSE', (0.0, 0.0, 0.0), emission=tuple(color * strength))
+        return EngineMaterial(lobes=[], emission=tuple(color * strength))
 
     def _bsdf_principled(self, node):
-        base = self.color(node, "Base Color")
-        metallic = self.value(node, "Metallic")
-        roughness = self.value(node, "Roughness", default=0.5)
-        transmission = self.value(node, "Transmission Weight", "Transmission")
-        ior = self.value(node, "IOR", default=1.45)
+        """Cycles 4.x's Principled BSDF: metallic over everything, then
+        transmission, then the dielectric specular layered over the diffuse base."""
+        base = tuple(min(max(c, 0.0), 1.0) for c in self.color(node, "Base Color"))
+        metallic = min(max(self.value(node, "Metallic"), 0.0), 1.0)
+        roughness = min(max(self.value(node, "Roughness", default=0.5), 0.0), 1.0)
+        transmission = min(max(self.value(node, "Transmission Weight", "Transmission"), 0.0), 1.0)
+        ior = max(self.value(node, "IOR", default=1.45), 1e-5)
         # 'Specular IOR Level' (4.0+) and 'Specular' (before) both default to 0.5 and
         # mean "no specular layer" at 0.
-        specular_names = ("Specular IOR Level", "Specular")
-        specular = self.value(node, *specular_names, default=0.5)
+        level = max(self.value(node, "Specular IOR Level", "Specular", default=0.5), 0.0)
         emission_color = np.array(self.color(node, "Emission Color", "Emission", default=(0, 0, 0)))
         emission = tuple(emission_color * self.value(node, "Emission Strength", default=1.0))
 
         for label, names in (("coat", ("Coat Weight", "Clearcoat")),
                              ("sheen", ("Sheen Weight", "Sheen")),
-                             ("subsurface", ("Subsurface Weight", "Subsurface"))):
+                             ("subsurface", ("Subsurface Weight", "Subsurface")),
+                             ("thin film", ("Thin Film Thickness",))):
             if self.value(node, *names) > 0.0:
                 self.note(f"Principled {label} ignored")
+        if self.value(node, "Diffuse Roughness") > 0.0:
+            self.note("Principled diffuse roughness rendered as Lambert")
+        if self.value(node, "Alpha", default=1.0) < 1.0:
+            self.note("Principled alpha ignored")
+        if self.value(node, "Anisotropic") != 0.0:
+            self.note("anisotropic Principled rendered as isotropic")
 
-        if transmission >= 0.5 and metallic < 0.5:
-            if transmission < 1.0:
-                self.note(f"Principled transmission {transmission:.2f} rendered as full glass")
+        tint = (1.0, 1.0, 1.0)
+        tint_socket = find_input(node, "Specular Tint")
+        if tint_socket is not None and tint_socket.type == 'RGBA':
+            tint = tuple(max(c, 0.0) for c in self.color(node, "Specular Tint", default=tint))
+        elif tint_socket is not None and tint_socket.default_value > 0.0:
+            # Before Blender 4.0 Specular Tint was a float of another model.
+            self.note("Principled Specular Tint (Blender 3.x) ignored")
+
+        lobes = []
+        weight = 1.0
+        if metallic > 0.0:
+            lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness))
+            weight *= 1.0 - metallic
+        if transmission > 0.0 and weight > 0.0:
             if roughness > 0.0:
                 self.note("rough Principled transmission rendered as smooth glass")
-            return EngineMaterial('GLASS', base, ior=ior, emission=emission)
-        if metallic >= 0.5:
-            # Metallic 1 is exact: GGX with Cycles' F82-tint Fresnel (F0 = base colour) at any roughness.
-            if metallic < 1.0:
-                self.note(f"Principled metallic {metallic:.2f} rendered as fully metallic")
-            if self.value(node, "Anisotropic") != 0.0:
-                self.note("anisotropic Principled metal rendered as isotropic")
-            tint_socket = find_input(node, "Specular Tint")
-            tint = (1.0, 1.0, 1.0)
-            if tint_socket is not None and tint_socket.type == 'RGBA':
-                tint = self.color(node, "Specular Tint", default=tint)
-            elif tint_socket is not None and tint_socket.default_value > 0.0:
-                # Before Blender 4.0 Specular Tint was a float of another model.
-                self.note("Principled Specular Tint (Blender 3.x) ignored on the metal")
-            return EngineMaterial('METAL', base, roughness=min(max(roughness, 0.0), 1.0),
-                                  specular_tint=tuple(float(c) for c in tint), emission=emission)
-        if metallic > 0.0:
-            self.note(f"Principled metallic {metallic:.2f} rendered as diffuse")
-        if transmission > 0.0:
-            self.note(f"Principled transmission {transmission:.2f} rendered as diffuse")
-        if specular > 0.0:
-            # Named as the running Blender names the socket.
-            specular_name = getattr(find_input(node, *specular_names), "name", specular_names[0])
-            self.note(f"Principled specular layer ignored (set {specular_name} 0 for exact Lambert)")
-        return EngineMaterial('DIFFUSE', base, emission=emission)
+            if tint != (1.0, 1.0, 1.0):
+                self.note("Principled Specular Tint ignored on the transmission")
+            # Light crosses the surface twice: each crossing takes the square root of the colour.
+            lobes.append(EngineLobe('GLASS', (weight * transmission,) * 3, tuple(math.sqrt(c) for c in base),
+                                    (1.0, 1.0, 1.0), roughness, ior))
+            weight *= 1.0 - transmission
+        if weight > 0.0:
+            eta = principled_specular_ior(ior, level)
+            layer = -1
+            if eta != 1.0:
+                f0 = _f0_from_ior(eta)
+                layer = len(lobes)
+                lobes.append(EngineLobe('SPECULAR', (weight,) * 3, tuple(min(f0 * t, 1.0) for t in tint),
+                                        (1.0, 1.0, 1.0), roughness, eta))
+            lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer))
+        return EngineMaterial(lobes=lobes, emission=emission)
+
+    @staticmethod
+    def _combined(parts):
+        """The lobes of weighted materials, summed (layer indices follow their lobes)."""
+        lobes = []
+        for material, factor in parts:
+            offset = len(lobes)
+            for lobe in material.lobes:
+                moved = lobe.scaled(factor)
+                if lobe.layer >= 0:
+                    moved = replace(moved, layer=lobe.layer + offset)
+                lobes.append(moved)
+        emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
+        return EngineMaterial(lobes=lobes, emission=emission)
 
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))
-        # BSDF + Emission is exact: emission lies on top of the BSDF.
-        bsdfs = [m for m in (first, second) if any(m.color)]
-        if len(bsdfs) > 1:
-            self.note("Add Shader of two BSDFs: kept the first")
-        chosen = bsdfs[0] if bsdfs else first
-        emission = tuple(np.add(first.emission, second.emission))
-        return replace(chosen, emission=emission, notes=[])
+        return self._combined([(first, 1.0), (second, 1.0)])
 
     def _mix_shader(self, node):
-        factor = self.value(node, "Fac", default=0.5)
+        factor = min(max(self.value(node, "Fac", default=0.5), 0.0), 1.0)
         first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
-        if factor <= 0.0:
-            return first
-        if factor >= 1.0:
-            return second
-        self.note(f"Mix Shader (factor {factor:.2f}) rendered as its larger part")
-        chosen = first if factor < 0.5 else second
-        # Emission mixes linearly, so that part stays exact.
-        emission = tuple((1 - factor) * np.array(first.emission) + factor * np.array(second.emission))
-        return replace(chosen, emission=emission, notes=[])
+        parts = [(m, f) for m, f in ((first, 1.0 - factor), (second, factor)) if f > 0.0]
+        return self._combined(parts)
 
     def _unsupported(self, node):
         color_socket = find_input(node, "Color", "Base Color")
         color = self.color(node, "Color", "Base Color") if color_socket is not None else DEFAULT_GREY
         self.note(f"{node.bl_label} rendered as diffuse")
-        return EngineMaterial('DIFFUSE', color)
+        return _one('DIFFUSE', color)
+
+
+def _keep_lobes(result, kept):
+    """The material with only the lobes of indices `kept`; a base whose layer
+    went loses its layering."""
+    position = {old: new for new, old in enumerate(kept)}
+    lobes = [replace(result.lobes[i], layer=position.get(result.lobes[i].layer, -1)) for i in kept]
+    return replace(result, lobes=lobes)
+
+
+def _within_lobe_limit(result, note):
+    """Lobes that weigh something, at most MAX_LOBES: the heaviest."""
+    kept = [i for i, lobe in enumerate(result.lobes) if max(lobe.weight) > 0.0]
+    if len(kept) > MAX_LOBES:
+        note(f"more than {MAX_LOBES} BSDFs mixed: kept the {MAX_LOBES} of largest weight")
+        kept = sorted(sorted(kept, key=lambda i: -max(result.lobes[i].weight))[:MAX_LOBES])
+    return _keep_lobes(result, kept)
 
 
 def export_material(material):
@@ -219,14 +284,14 @@ def export_material(material):
     output = output_node(tree, 'OUTPUT_MATERIAL')
     if output is None:
         # No node tree (classic materials, Blender < 5): Cycles uses the viewport colour.
-        result = EngineMaterial('DIFFUSE', tuple(material.diffuse_color)[:3])
+        result = _one('DIFFUSE', tuple(material.diffuse_color)[:3])
     else:
         result = reader.shader(find_input(output, "Surface"))
         for socket_name, what in (("Volume", "volume"), ("Displacement", "displacement")):
             socket = find_input(output, socket_name)
             if socket is not None and socket.is_linked:
                 reader.note(f"{what} ignored")
-    result.color = tuple(float(np.clip(c, 0.0, 1.0)) for c in result.color)
+    result = _within_lobe_limit(result, reader.note)
     result.emission = tuple(float(max(c, 0.0)) for c in result.emission)
     result.notes = reader.notes
     return result

@@ -59,13 +59,20 @@ class _MaterialTable:
     def arrays(self, native):
         if not self.entries:
             self.index(None)
+        rows, owners = [], []
+        for index, material in enumerate(self.entries):
+            first = len(rows)  # layers index the material's own lobes; the engine's rows are global
+            for lobe in material.lobes:
+                rows.append(dict(kind=getattr(native, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color,
+                                 tint=lobe.tint, roughness=lobe.roughness, ior=lobe.ior,
+                                 layer=lobe.layer + first if lobe.layer >= 0 else -1))
+                owners.append(index)
+        lobes = native.lobe_arrays(rows, material=np.array(owners, dtype=np.int32))
+        if not rows:
+            lobes = {name: np.zeros((0, 3) if name in ("weight", "color", "tint") else 0) for name in lobes}
         return dict(
-            material_kind=np.array([getattr(native, m.kind) for m in self.entries], dtype=np.int32),
-            material_color=np.array([m.color for m in self.entries], dtype=np.float32),
-            material_ior=np.array([m.ior for m in self.entries], dtype=np.float32),
             material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
-            material_roughness=np.array([m.roughness for m in self.entries], dtype=np.float32),
-            material_specular_tint=np.array([m.specular_tint for m in self.entries], dtype=np.float32),
+            lobes=lobes,
         )
 
 

@@ -239,3 +239,90 @@ def test_principled_metal_agrees_with_cycles(empty_file, tmp_path, roughness):
     patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
     compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
                         ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)
+
+
+# The Principled BSDF's dielectric specular layered over its base (every new material in Blender), its
+# metallic between 0 and 1, and Mix and Add shaders: on a lit plane against Cycles, as the glossy plane. The
+# area light is found by light and BSDF samples (MIS); at roughness 0.05 the specular is continued through by
+# the camera path while its base gathers, so both branches of the split BSDF are covered.
+PRINCIPLED_CASES = {
+    "default material": {},  # bpy.data.materials.new: Blender's own defaults, untouched
+    "red, roughness 0.05": {"Base Color": (0.8, 0.2, 0.1, 1.0), "Roughness": 0.05},
+    "red, roughness 0.2": {"Base Color": (0.8, 0.2, 0.1, 1.0), "Roughness": 0.2},
+    "red, roughness 1, IOR 1.8, level 0.8": {"Base Color": (0.8, 0.2, 0.1, 1.0), "Roughness": 1.0, "IOR": 1.8,
+                                             "Specular IOR Level": 0.8},
+    "tinted specular": {"Base Color": (0.2, 0.3, 0.8, 1.0), "Roughness": 0.3, "Specular Tint": (1.0, 0.5, 0.2, 1.0)},
+    "metallic 0.5": {"Base Color": (0.95, 0.64, 0.54, 1.0), "Metallic": 0.5, "Roughness": 0.35},
+}
+
+
+@pytest.mark.parametrize("case", list(PRINCIPLED_CASES))
+def test_principled_dielectric_agrees_with_cycles(empty_file, tmp_path, case):
+    spec = scenes.lit_plane('AREA', energy=20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    default = bpy.data.materials.new("default")
+    for obj in bpy.data.objects:
+        if obj.type == 'MESH':
+            obj.data.materials.clear()
+            obj.data.materials.append(default)
+    node = default.node_tree.nodes["Principled BSDF"]
+    for name, value in PRINCIPLED_CASES[case].items():
+        node.inputs[name].default_value = value
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
+                        ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)
+
+
+def _mix_of(tree, kind, factor, first, second):
+    mix = tree.nodes.new('ShaderNodeMixShader' if kind == 'MIX' else 'ShaderNodeAddShader')
+    offset = 0
+    if kind == 'MIX':
+        mix.inputs["Fac"].default_value = factor
+        offset = 1
+    tree.links.new(first.outputs[0], mix.inputs[offset])
+    tree.links.new(second.outputs[0], mix.inputs[offset + 1])
+    tree.links.new(mix.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+
+
+@pytest.mark.parametrize("kind", ['MIX', 'ADD'])
+def test_mix_and_add_shaders_agree_with_cycles(empty_file, tmp_path, kind):
+    # The back wall: a red Diffuse mixed with a Glossy of roughness 0.25 (Add: each at half strength).
+    spec = scenes.lit_plane('AREA', energy=20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    tree = bpy.data.materials["plane"].node_tree
+    diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+    glossy = tree.nodes.new('ShaderNodeBsdfGlossy')
+    glossy.inputs["Roughness"].default_value = 0.25
+    half = 0.5 if kind == 'ADD' else 1.0
+    diffuse.inputs["Color"].default_value = (0.8 * half, 0.1 * half, 0.1 * half, 1.0)
+    glossy.inputs["Color"].default_value = (0.9 * half, 0.9 * half, 0.9 * half, 1.0)
+    _mix_of(tree, kind, 0.4, diffuse, glossy)
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
+                        ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)
+
+
+def test_default_material_cornell_box_agrees_with_cycles(empty_file, tmp_path):
+    # Every wall with Blender's default Principled BSDF in its own colour: the indirect light is gathered from
+    # photons with the full BSDF (diffuse base and the specular of roughness 0.5) at each visible point.
+    spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
+    scene = build(spec, 64, 64)
+    for material in bpy.data.materials:
+        if material.node_tree is None or "Material Output" not in material.node_tree.nodes:
+            continue
+        output = material.node_tree.nodes["Material Output"]
+        source = output.inputs["Surface"].links[0].from_node if output.inputs["Surface"].is_linked else None
+        if source is None or source.type != 'BSDF_DIFFUSE':
+            continue
+        principled = material.node_tree.nodes.new('ShaderNodeBsdfPrincipled')
+        principled.inputs["Base Color"].default_value = source.inputs["Color"].default_value
+        material.node_tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    patches = {
+        "back wall": (0.0, 1.0, 1.35),
+        "left wall": (-1.0, -0.2, 1.3),
+        "right wall": (1.0, -0.2, 1.3),
+        "floor": (-0.35, -0.45, 0.0),
+        "ceiling": (0.55, -0.3, 2.0),
+    }
+    compare_with_cycles(scene, patches, half=3, cycles_samples=512, model_tolerance=2e-3,
+                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0), tmp_path=tmp_path)

@@ -130,25 +130,68 @@ def _principled(tree, **inputs):
     return node.outputs[0]
 
 
-def test_materials_map_to_the_nearest_engine_material(empty_file):
+def _kinds(material):
+    return [lobe.kind for lobe in material.lobes]
+
+
+def test_principled_bsdf_becomes_its_cycles_components(empty_file):
     red = (0.8, 0.1, 0.1, 1.0)
-    cases = {
-        "lambert principled": (lambda t: _principled(t, **{"Base Color": red, "Specular IOR Level": 0.0}),
-                               'DIFFUSE', red[:3], False),
-        "default principled": (lambda t: _principled(t, **{"Base Color": red}), 'DIFFUSE', red[:3], True),
-        # A smooth metal keeps Cycles' F82-tint Fresnel (brighter towards grazing): not a tinted mirror.
-        "metal": (lambda t: _principled(t, **{"Base Color": red, "Metallic": 1.0, "Roughness": 0.0}),
-                  'METAL', red[:3], False),
-        "principled glass": (lambda t: _principled(t, **{"Transmission Weight": 1.0, "Roughness": 0.0, "IOR": 1.33}),
-                             'GLASS', (0.8, 0.8, 0.8), False),
-    }
-    for name, (build, kind, color, approximated) in cases.items():
-        result = export_material(_material(name, build))
-        assert result.kind == kind, name
-        assert np.allclose(result.color, color, atol=1e-6), name
-        assert bool(result.notes) == approximated, (name, result.notes)
-    glass = export_material(_material("principled glass 2", cases["principled glass"][0]))
-    assert glass.ior == pytest.approx(1.33)
+    # Specular IOR Level 0: no specular layer, exactly Lambert.
+    lambert = export_material(_material("lambert", lambda t: _principled(t, **{"Base Color": red,
+                                                                              "Specular IOR Level": 0.0})))
+    assert _kinds(lambert) == ['DIFFUSE'] and np.allclose(lambert.lobes[0].color, red[:3]) and not lambert.notes
+    # The default: the dielectric specular (F0 of IOR 1.5 = 0.04) layered over the base.
+    default = export_material(_material("default", lambda t: _principled(t, **{"Base Color": red, "IOR": 1.5})))
+    assert _kinds(default) == ['SPECULAR', 'DIFFUSE'] and not default.notes
+    specular, base = default.lobes
+    assert base.layer == 0 and np.allclose(base.color, red[:3])
+    assert np.allclose(specular.color, 0.04) and specular.ior == pytest.approx(1.5)
+    assert specular.roughness == pytest.approx(0.5)
+    # Specular IOR Level scales F0 by 2 level, as an IOR: level 1 doubles F0.
+    bright = export_material(_material("bright", lambda t: _principled(t, **{"IOR": 1.5, "Specular IOR Level": 1.0})))
+    eta = bright.lobes[0].ior
+    assert ((eta - 1) / (eta + 1)) ** 2 == pytest.approx(0.08, rel=1e-5)
+    # Metallic weighs the metal and scales everything else by 1 - metallic.
+    half = export_material(_material("half metal", lambda t: _principled(t, **{"Base Color": red, "Metallic": 0.25})))
+    assert _kinds(half) == ['METAL', 'SPECULAR', 'DIFFUSE'] and not half.notes
+    assert [lobe.weight[0] for lobe in half.lobes] == pytest.approx([0.25, 0.75, 0.75])
+    # A smooth metal keeps Cycles' F82-tint Fresnel (brighter towards grazing): not a tinted mirror.
+    metal = export_material(_material("metal", lambda t: _principled(t, **{"Base Color": red, "Metallic": 1.0,
+                                                                          "Roughness": 0.0})))
+    assert _kinds(metal) == ['METAL'] and np.allclose(metal.lobes[0].color, red[:3]) and not metal.notes
+    glass = export_material(_material("glass", lambda t: _principled(t, **{"Transmission Weight": 1.0,
+                                                                          "Roughness": 0.0, "IOR": 1.33})))
+    assert _kinds(glass) == ['GLASS'] and glass.lobes[0].ior == pytest.approx(1.33) and not glass.notes
+    # Transmission tints by the square root of the base colour (light crosses two surfaces).
+    assert np.allclose(glass.lobes[0].color, np.sqrt(0.8))
+
+
+def test_mix_and_add_shaders_weigh_and_sum_their_lobes(empty_file):
+    def mixed(factor):
+        def build(tree):
+            mix = tree.nodes.new('ShaderNodeMixShader')
+            mix.inputs["Fac"].default_value = factor
+            diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+            tree.links.new(diffuse.outputs[0], mix.inputs[1])
+            tree.links.new(_principled(tree, **{"IOR": 1.5}), mix.inputs[2])
+            return mix.outputs[0]
+        return build
+    material = export_material(_material("mixed", mixed(0.3)))
+    assert _kinds(material) == ['DIFFUSE', 'SPECULAR', 'DIFFUSE'] and not material.notes
+    assert [lobe.weight[0] for lobe in material.lobes] == pytest.approx([0.7, 0.3, 0.3])
+    assert material.lobes[2].layer == 1, "the Principled base keeps its own layer after the Mix"
+    assert _kinds(export_material(_material("all first", mixed(0.0)))) == ['DIFFUSE']
+
+    def added(tree):
+        add = tree.nodes.new('ShaderNodeAddShader')
+        tree.links.new(tree.nodes.new('ShaderNodeBsdfDiffuse').outputs[0], add.inputs[0])
+        emission = tree.nodes.new('ShaderNodeEmission')
+        emission.inputs["Strength"].default_value = 2.0
+        tree.links.new(emission.outputs[0], add.inputs[1])
+        return add.outputs[0]
+    glowing = export_material(_material("glowing", added))
+    assert _kinds(glowing) == ['DIFFUSE'] and np.allclose(glowing.emission, 2.0) and not glowing.notes
+
 
     def emission(tree):
         node = tree.nodes.new('ShaderNodeEmission')
@@ -174,23 +217,20 @@ def test_unsupported_nodes_get_one_summary_warning_naming_each_material(camera_s
         tree.links.new(tree.nodes.new('ShaderNodeTexNoise').outputs["Color"], diffuse.inputs["Color"])
         return diffuse.outputs[0]
 
-    def mixed(tree):
-        mix = tree.nodes.new('ShaderNodeMixShader')
-        mix.inputs["Fac"].default_value = 0.3
-        tree.links.new(tree.nodes.new('ShaderNodeBsdfDiffuse').outputs[0], mix.inputs[1])
-        tree.links.new(tree.nodes.new('ShaderNodeBsdfGlossy').outputs[0], mix.inputs[2])
-        return mix.outputs[0]
+    def velvet(tree):
+        return tree.nodes.new('ShaderNodeBsdfSheen' if bpy.app.version >= (4, 0, 0)
+                              else 'ShaderNodeBsdfVelvet').outputs[0]
 
     def volume(tree):
         return tree.nodes.new('ShaderNodeVolumePrincipled').outputs[0]
 
-    for index, (name, build) in enumerate((("noisy", textured), ("mixed", mixed), ("smoke", volume))):
+    for index, (name, build) in enumerate((("noisy", textured), ("velvet", velvet), ("smoke", volume))):
         cube = _cube(name, (3 * index, 0, 0))
         cube.data.materials.append(_material(name, build))
     messages = _export().report.messages()
     summaries = [m for m in messages if m.startswith("Adaptive PPM approximated materials")]
     assert len(summaries) == 1, messages
-    for name in ("noisy", "mixed", "smoke"):
+    for name in ("noisy", "velvet", "smoke"):
         assert f"'{name}'" in summaries[0]
 
 
@@ -253,18 +293,18 @@ def test_glossy_bsdf_is_exported_at_its_roughness(empty_file):
             return node.outputs[0]
         return build
     rough = export_material(_material("rough", glossy(0.3)))
-    assert (rough.kind, rough.roughness, rough.notes) == ('GLOSSY', pytest.approx(0.3), [])
-    assert np.allclose(rough.color, (0.9, 0.5, 0.2))
+    assert (_kinds(rough), rough.lobes[0].roughness, rough.notes) == (['GLOSSY'], pytest.approx(0.3), [])
+    assert np.allclose(rough.lobes[0].color, (0.9, 0.5, 0.2))
     mirror = export_material(_material("mirror", glossy(0.0)))
-    assert (mirror.kind, mirror.notes) == ('MIRROR', [])
+    assert (_kinds(mirror), mirror.lobes[0].roughness, mirror.notes) == (['GLOSSY'], 0.0, [])
     beckmann = export_material(_material("beckmann", glossy(0.4, 'BECKMANN')))
-    assert beckmann.kind == 'GLOSSY' and any("BECKMANN" in n for n in beckmann.notes)
+    assert _kinds(beckmann) == ['GLOSSY'] and any("BECKMANN" in n for n in beckmann.notes)
     brushed = export_material(_material("brushed", glossy(0.4, anisotropy=0.5)))
     assert any("anisotropic" in n for n in brushed.notes)
 
 
 def test_principled_metal_is_exported_with_its_tint(empty_file):
-    # Metallic 1 is exact at any roughness (F82 tint, F0 = base colour); metallic between 0.5 and 1 is noted.
+    # Metallic 1 is exact at any roughness (F82 tint, F0 = base colour); so is any metallic, mixed as Cycles mixes it.
     def principled(metallic, roughness):
         def build(tree):
             node = tree.nodes.new('ShaderNodeBsdfPrincipled')
@@ -275,7 +315,7 @@ def test_principled_metal_is_exported_with_its_tint(empty_file):
             return node.outputs[0]
         return build
     copper = export_material(_material("copper", principled(1.0, 0.3)))
-    assert (copper.kind, copper.roughness, copper.notes) == ('METAL', pytest.approx(0.3), [])
-    assert np.allclose(copper.specular_tint, (0.5, 0.8, 1.0)) and np.allclose(copper.color, (0.95, 0.64, 0.54))
+    assert (_kinds(copper), copper.lobes[0].roughness, copper.notes) == (['METAL'], pytest.approx(0.3), [])
+    assert np.allclose(copper.lobes[0].tint, (0.5, 0.8, 1.0)) and np.allclose(copper.lobes[0].color, (0.95, 0.64, 0.54))
     partial = export_material(_material("partial", principled(0.7, 0.3)))
-    assert partial.kind == 'METAL' and any("metallic 0.70" in n for n in partial.notes)
+    assert _kinds(partial) == ['METAL', 'SPECULAR', 'DIFFUSE'] and not partial.notes
