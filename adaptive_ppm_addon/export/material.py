@@ -5,7 +5,7 @@ The engine renders a material as Cycles does: a short list of weighted lobes
 with a constant colour (Glossy BSDF, any roughness; 0 is a mirror), GGX with
 the F82-tint Fresnel (Principled metallic), the Principled dielectric
 specular layered over its diffuse base (Fresnel from IOR and Specular IOR
-Level, energy-conserving layering as in Cycles 4.x), and smooth glass. Mix
+Level, energy-conserving layering as in Cycles 4.x), and glass (GGX reflection and refraction, any roughness). Mix
 and Add shaders of these are exact: their lobes are weighted and summed.
 Anything else becomes the nearest of these, noted in the ExportReport so the
 user gets one summary warning naming the material and what was approximated.
@@ -148,10 +148,12 @@ class _MaterialReader:
     _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
 
     def _bsdf_glass(self, node):
-        if self.value(node, "Roughness") > 0.0:
-            self.note("rough glass rendered as smooth glass")
+        distribution = getattr(node, "distribution", 'MULTI_GGX')
+        roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
+        if distribution not in ('MULTI_GGX', 'SHARP') and roughness > 0.0:
+            self.note(f"Glass distribution {distribution} rendered as Multiscatter GGX")
         color = self.color(node, "Color", default=(1, 1, 1))
-        return _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45))
+        return _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45), roughness=roughness)
 
     def _bsdf_refraction(self, node):
         self.note("Refraction BSDF rendered as glass with Fresnel reflection")
@@ -208,8 +210,6 @@ class _MaterialReader:
             lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness))
             weight *= 1.0 - metallic
         if transmission > 0.0 and weight > 0.0:
-            if roughness > 0.0:
-                self.note("rough Principled transmission rendered as smooth glass")
             if tint != (1.0, 1.0, 1.0):
                 self.note("Principled Specular Tint ignored on the transmission")
             # Light crosses the surface twice: each crossing takes the square root of the colour.

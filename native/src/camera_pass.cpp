@@ -104,7 +104,9 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                 BsdfSample bs = bsdf.sample(continued, (u - p_gather) / p_continue, samples.next2());
                 if (is_black(bs.weight)) break;
                 throughput *= bs.weight * (1.0f / p_continue);
-                if (!bs.delta && smooth) {
+                // MIS against this vertex's light sample, which covers only
+                // the side the path arrived from (not a refracted direction).
+                if (!bs.delta && !bs.transmitted && smooth) {
                     bsdf_pdf = bs.pdf;
                     bsdf_from = sp.position;
                     bsdf_normal = sp.shading_normal;

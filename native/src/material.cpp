@@ -86,7 +86,15 @@ void finish_lobe(Lobe& l) {
     }
     l.alpha = std::clamp(l.alpha, 0.0f, 1.0f);
     if (l.delta()) l.alpha = 0;
-    if (l.kind == LobeKind::Glass) return;  // smooth glass: no tables
+    if (l.kind == LobeKind::Glass) {
+        l.layer = -1;
+        if (l.delta()) return;  // smooth glass: no tables
+        for (int side = 0; side < 2; ++side) {
+            const float alpha = l.alpha, eta = side == 0 ? l.ior : 1.0f / l.ior;
+            l.glass_albedo[side] = GgxAlbedoTable::of_values([&](double mu) { return ggx_glass_albedo(alpha, eta, mu); });
+        }
+        return;
+    }
     l.layer = -1;
     if (l.kind == LobeKind::Metal) l.f82_b = f82_tint_b(l.color, clamp01(l.tint));
     if (l.kind == LobeKind::Specular) {

@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "microfacet.h"
+#include "microfacet_glass.h"
 #include "vec3.h"
 
 namespace appm {
@@ -36,6 +37,7 @@ struct Lobe {
     Vec3 fresnel_average;   // reflection lobes: 2 int F(mu) mu dmu, the energy compensation's colour
     GgxAlbedoTable albedo;  // reflection lobes: E(mu) of the white single-scattering lobe
     GgxAlbedoTable blend;   // Specular: the E-weighted average of the Fresnel blend factor at mu
+    GgxAlbedoTable glass_albedo[2];  // rough Glass: E(mu) seen from outside [0] and from inside [1]
 
     bool delta() const { return kind != LobeKind::Diffuse && alpha * alpha <= kSingularAlpha2; }
     bool reflects_only() const { return kind == LobeKind::Glossy || kind == LobeKind::Metal || kind == LobeKind::Specular; }

@@ -133,13 +133,15 @@ public:
             albedo_[i] = static_cast<float>(mean_of_weight ? (sum > 0 ? weighted / sum : weight(mu))
                                                            : weighted / (kT * kPhi));
         }
-        // The mean over mu, 2 int_0^1 T(mu) mu dmu, trapezoids over the table's nodes.
-        double average = 0;
-        for (int i = 0; i + 1 < kSize; ++i) {
-            double m0 = static_cast<double>(i) / (kSize - 1), m1 = static_cast<double>(i + 1) / (kSize - 1);
-            average += (albedo_[i] * m0 + albedo_[i + 1] * m1) * (m1 - m0);  // 2 * trapezoid / 2
-        }
-        average_ = static_cast<float>(average);
+        finish_average();
+    }
+    // A table of values(mu) at the nodes (the glass albedo, microfacet_glass.h).
+    template <typename Values>
+    static GgxAlbedoTable of_values(Values&& values) {
+        GgxAlbedoTable table;
+        for (int i = 0; i < kSize; ++i) table.albedo_[i] = static_cast<float>(values(std::max(1e-3, static_cast<double>(i) / (kSize - 1))));
+        table.finish_average();
+        return table;
     }
     float average() const { return average_; }
     float operator()(float mu) const {
@@ -150,6 +152,15 @@ public:
     }
 
 private:
+    // The mean over mu, 2 int_0^1 T(mu) mu dmu, trapezoids over the table's nodes.
+    void finish_average() {
+        double average = 0;
+        for (int i = 0; i + 1 < kSize; ++i) {
+            double m0 = static_cast<double>(i) / (kSize - 1), m1 = static_cast<double>(i + 1) / (kSize - 1);
+            average += (albedo_[i] * m0 + albedo_[i + 1] * m1) * (m1 - m0);  // 2 * trapezoid / 2
+        }
+        average_ = static_cast<float>(average);
+    }
     std::array<float, kSize> albedo_{};
     float average_ = 1;
 };

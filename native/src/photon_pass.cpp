@@ -53,8 +53,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             if (m.gather_lobes(gather_alpha) && !(direct_sampled && bounce == 0))
                 out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
-            // A single lobe needs no choice (and spends no sample on one).
-            float u = m.lobe_count > 1 ? samples.next1() : 0.5f;
+            float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
             // Russian roulette on the sample's weight keeps the photon power steady.
             float survive = std::min(1.0f, max_component(bs.weight));

@@ -126,7 +126,7 @@ Lobe lobe_of_kind(const SceneInput& in, size_t i) {
     switch (static_cast<MaterialKind>(in.material_kind[i])) {
         case MaterialKind::Diffuse: l.kind = LobeKind::Diffuse; break;
         case MaterialKind::Mirror: l.kind = LobeKind::Glossy; roughness = 0; break;
-        case MaterialKind::Glass: l.kind = LobeKind::Glass; l.tint = color; roughness = 0; break;
+        case MaterialKind::Glass: l.kind = LobeKind::Glass; l.tint = color; break;
         case MaterialKind::Glossy: l.kind = LobeKind::Glossy; break;
         case MaterialKind::Metal:
             l.kind = LobeKind::Metal;

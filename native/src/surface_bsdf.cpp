@@ -21,7 +21,12 @@ float layering_factor(const Material& m, const Lobe& base, float mu_view) {
 }  // namespace
 
 SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, Transport transport)
-    : material_(&m), point_(sp), frame_(sp.shading_normal), from_world_(from), transport_(transport) {
+    : material_(&m),
+      point_(sp),
+      frame_(sp.shading_normal),
+      from_world_(from),
+      transport_(transport),
+      outside_(dot(from, sp.geometric_normal) > 0) {
     from_ = frame_.to_local(from);
     const float mu = std::clamp(from_.z, 0.0f, 1.0f);
     float total = 0;
@@ -43,7 +48,7 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
         }
         probability_[i] = std::max(average(l.weight * albedo), 0.0f);
         total += probability_[i];
-        if (transport == Transport::Radiance) view_factor_[i] = view_factor(i, from_.z);
+        if (transport == Transport::Radiance) view_factor_[i] = view_factor(i, from_.z, !outside_);
     }
     for (int i = 0; i < m.lobe_count; ++i) probability_[i] = total > 0 ? probability_[i] / total : 0.0f;
 }
@@ -61,29 +66,84 @@ bool SurfaceBsdf::has_smooth_lobe(uint32_t mask) const {
     return false;
 }
 
-Vec3 SurfaceBsdf::view_factor(int i, float mu_view) const {
+namespace {
+
+// The glass lobe's choice between reflection and refraction at Fresnel f:
+// in proportion to the tinted reflectance and transmittance (as Cycles).
+float reflection_choice(const Lobe& lobe, float f) {
+    float r = f * average(lobe.tint), t = (1.0f - f) * average(lobe.color);
+    return r + t > 0 ? r / (r + t) : f;
+}
+
+}  // namespace
+
+Vec3 SurfaceBsdf::view_factor(int i, float mu_view, bool inside) const {
     const Lobe& l = material_->lobes[i];
     if (l.kind == LobeKind::Diffuse) {
         float k = layering_factor(*material_, l, mu_view);
         return {k, k, k};
     }
+    if (l.delta()) return {1, 1, 1};
+    // Glass: white lobes lose no energy; a tinted one keeps Cycles' darkening by its transmission tint.
+    if (l.kind == LobeKind::Glass) return ggx_energy_scale(l.glass_albedo[inside ? 1 : 0], mu_view, l.color);
     return ggx_energy_scale(l.albedo, mu_view, l.fresnel_average);
 }
 
-Vec3 SurfaceBsdf::lobe_value(int i, Vec3 v, Vec3 l, float& pdf_from_view, float& pdf_from_light) const {
-    pdf_from_view = pdf_from_light = 0;
+Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) const {
+    const float alpha2 = lobe.alpha * lobe.alpha;
+    const float eta = outside_ ? lobe.ior : 1.0f / lobe.ior;  // far side over from's side
+    const bool radiance = transport_ == Transport::Radiance;
+    // The view: `from` for radiance, `to` for importance (on the far side when refracted).
+    const bool view_inside = radiance ? !outside_ : (to.z < 0 ? outside_ : !outside_);
+    const float mu_view = std::fabs(radiance ? from.z : to.z);
+    Vec3 factor = radiance ? view_factor_[static_cast<int>(&lobe - material_->lobes.data())]
+                           : view_factor(static_cast<int>(&lobe - material_->lobes.data()), mu_view, view_inside);
+    const float lambda_from = ggx_lambda(from, alpha2);
+    Vec3 to_above{to.x, to.y, std::fabs(to.z)};
+    const float lambda_to = ggx_lambda(to_above, alpha2);
+    const float g2 = 1.0f / (1.0f + lambda_from + lambda_to);
+    if (to.z > 0) {
+        Vec3 h = normalize(from + to);
+        float c = dot(from, h);
+        if (c <= 0) return {0, 0, 0};
+        float f = fresnel_relative(c, eta);
+        float d = ggx_distribution(h, alpha2);
+        pdf = d / ((1.0f + lambda_from) * 4.0f * from.z) * reflection_choice(lobe, f);
+        return lobe.weight * lobe.tint * factor * (f * d * g2 / (4.0f * from.z * to.z));
+    }
+    Vec3 h;
+    if (!refraction_half_vector(from, to, eta, h)) return {0, 0, 0};
+    float c_from = dot(from, h), c_to = dot(to, h);
+    float f = fresnel_relative(c_from, eta);
+    if (f >= 1.0f) return {0, 0, 0};
+    float d = ggx_distribution(h, alpha2);
+    float denominator = c_from + eta * c_to;  // the length of from + eta to, along h
+    float jacobian = eta * eta * std::fabs(c_to) / (denominator * denominator);
+    pdf = d * (1.0f / (1.0f + lambda_from)) * c_from / from.z * jacobian * (1.0f - reflection_choice(lobe, f));
+    // Walter's BTDF from the view `from` in radiance, D G2 |from.h| |to.h| / (|from.z| |to.z| |from + eta to|^2),
+    // which compresses radiance by eta^2 entering a denser medium; photons carry flux, which is not
+    // compressed: eta^2 times that.
+    float k = d * g2 * c_from * std::fabs(c_to) / (from.z * std::fabs(to.z) * denominator * denominator);
+    if (!radiance) k *= eta * eta;
+    return lobe.weight * lobe.color * factor * ((1.0f - f) * k);
+}
+
+Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
+    pdf = 0;
     const Lobe& lobe = material_->lobes[i];
-    if (v.z <= 0 || l.z <= 0 || lobe.delta() || lobe.kind == LobeKind::Glass) return {0, 0, 0};
-    Vec3 factor = transport_ == Transport::Radiance ? view_factor_[i] : view_factor(i, v.z);
+    if (lobe.delta() || from.z <= 0) return {0, 0, 0};
+    if (lobe.kind == LobeKind::Glass) return glass_value(lobe, from, to, pdf);
+    if (to.z <= 0) return {0, 0, 0};
+    const bool radiance = transport_ == Transport::Radiance;
+    Vec3 v = radiance ? from : to, l = radiance ? to : from;
+    Vec3 factor = radiance ? view_factor_[i] : view_factor(i, v.z, false);
     if (lobe.kind == LobeKind::Diffuse) {
-        pdf_from_view = l.z * (1.0f / kPi);
-        pdf_from_light = v.z * (1.0f / kPi);
+        pdf = to.z * (1.0f / kPi);
         return lobe.weight * lobe.color * factor * (1.0f / kPi);
     }
     GgxEvaluation e = evaluate_ggx(v, l, lobe.alpha * lobe.alpha);
     if (e.f <= 0) return {0, 0, 0};
-    pdf_from_view = e.pdf;
-    pdf_from_light = e.pdf_reverse;
+    pdf = radiance ? e.pdf : e.pdf_reverse;
     Vec3 fresnel = reflection_fresnel(lobe, dot(v, normalize(v + l)));
     return lobe.weight * fresnel * factor * e.f;
 }
@@ -91,15 +151,13 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 v, Vec3 l, float& pdf_from_view, float&
 BsdfEvaluation SurfaceBsdf::evaluate(Vec3 to, uint32_t mask) const {
     BsdfEvaluation out;
     Vec3 t = frame_.to_local(to);
-    const bool radiance = transport_ == Transport::Radiance;
-    Vec3 v = radiance ? from_ : t, l = radiance ? t : from_;
     float share = 0, density = 0;
     for (int i = 0; i < material_->lobe_count; ++i) {
         if (!(mask & (1u << i)) || probability_[i] <= 0) continue;
         share += probability_[i];
-        float pdf_v, pdf_l;
-        out.f += lobe_value(i, v, l, pdf_v, pdf_l);
-        density += probability_[i] * (radiance ? pdf_v : pdf_l);
+        float pdf;
+        out.f += lobe_value(i, from_, t, pdf);
+        density += probability_[i] * pdf;
     }
     out.pdf = share > 0 ? density / share : 0.0f;
     return out;
@@ -143,17 +201,35 @@ BsdfSample SurfaceBsdf::sample(uint32_t mask, float u, Sample2 s) const {
         if (target < running) break;
     }
     const Lobe& lobe = material_->lobes[chosen];
-    if (lobe.delta() || lobe.kind == LobeKind::Glass) return sample_delta(chosen, probability_[chosen] / share, s);
+    if (lobe.delta()) return sample_delta(chosen, probability_[chosen] / share, s);
     Vec3 t;
     if (lobe.kind == LobeKind::Diffuse) {
         t = sample_cosine_hemisphere(s);
+    } else if (lobe.kind == LobeKind::Glass) {
+        if (from_.z <= 0) return out;
+        // A visible normal, then reflection or refraction through it. Its
+        // Fresnel choice needs its own number: u's fraction within the lobe.
+        Vec3 h = sample_ggx_visible_normal(from_, lobe.alpha, s);
+        float c = dot(from_, h);
+        if (c <= 0) return out;
+        const float eta = outside_ ? lobe.ior : 1.0f / lobe.ior;
+        float p_reflect = reflection_choice(lobe, fresnel_relative(c, eta));
+        float within = std::clamp((target - (running - probability_[chosen])) / probability_[chosen], 0.0f, 1.0f);
+        if (within < p_reflect) {
+            t = reflect(-from_, h);
+            if (t.z <= 0) return out;
+        } else if (!refract_through(from_, h, eta, t) || t.z >= 0) {
+            return out;
+        }
     } else {
         GgxSample g = sample_ggx(from_, lobe.alpha, s);
         if (g.weight <= 0) return out;
         t = g.wi;
     }
     out.direction = frame_.to_world(t);
-    if (dot(out.direction, point_.facing_normal) <= 0) return out;
+    out.transmitted = t.z < 0;
+    // The geometric side must agree with the shading frame's.
+    if ((dot(out.direction, point_.facing_normal) > 0) == out.transmitted) return out;
     BsdfEvaluation e = evaluate(out.direction, mask);
     if (!(e.pdf > 0)) return out;
     out.pdf = e.pdf;

@@ -55,9 +55,13 @@ public:
     BsdfSample sample(uint32_t mask, float u, Sample2 s) const;
 
 private:
-    // The lobe's value (weight included) for view v and light l in the local frame.
-    Vec3 lobe_value(int i, Vec3 v, Vec3 l, float& pdf_from_view, float& pdf_from_light) const;
-    Vec3 view_factor(int i, float mu_view) const;  // energy compensation or layering at the view
+    // The lobe's value (weight included) between `from` and `to` (local),
+    // and the density with which sampling it from `from` picks `to`.
+    Vec3 lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const;
+    Vec3 glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) const;
+    // Energy compensation or layering at the view; `inside`: seen from
+    // inside a glass (its own albedo table).
+    Vec3 view_factor(int i, float mu_view, bool inside) const;
     BsdfSample sample_delta(int i, float chosen_share, Sample2 s) const;
 
     const Material* material_;
@@ -65,6 +69,7 @@ private:
     Frame frame_;
     Vec3 from_world_, from_;  // `from` in world space and in the shading frame
     Transport transport_;
+    bool outside_;  // `from` is on the geometric normal's side (glass: entering)
     float probability_[kMaxLobes] = {};  // of picking each lobe, summing to 1 (all 0 if nothing reflects)
     Vec3 view_factor_[kMaxLobes];        // Radiance: view_factor at `from`
 };

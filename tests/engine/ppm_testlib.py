@@ -87,10 +87,34 @@ class SceneBuilder:
         self.world = None
         self._nverts = 0
 
-    def material(self, kind="DIFFUSE", color=(0.8, 0.8, 0.8), ior=1.45, emission=(0.0, 0.0, 0.0), roughness=0.0):
+    def material(self, kind="DIFFUSE", color=(0.8, 0.8, 0.8), ior=1.45, emission=(0.0, 0.0, 0.0), roughness=0.0,
+                 lobes=None):
+        """A one-lobe material of `kind`, or (lobes: rows as ppm.lobe_arrays takes) any material."""
         self.materials.append(dict(kind=getattr(ppm, kind), color=color, ior=ior, emission=emission,
-                                   roughness=roughness))
+                                   roughness=roughness, lobes=lobes))
         return len(self.materials) - 1
+
+    _LOBE_OF_KIND = {"DIFFUSE": "LOBE_DIFFUSE", "MIRROR": "LOBE_GLOSSY", "GLASS": "LOBE_GLASS", "GLOSSY": "LOBE_GLOSSY",
+                     "METAL": "LOBE_METAL"}
+
+    def _lobes(self):
+        """Every material as lobe rows (when one of them needs lobes)."""
+        kind_names = {getattr(ppm, name): name for name in self._LOBE_OF_KIND}
+        rows, owners = [], []
+        for index, m in enumerate(self.materials):
+            own = m["lobes"]
+            if own is None:
+                name = kind_names[m["kind"]]
+                own = [dict(kind=getattr(ppm, self._LOBE_OF_KIND[name]), color=m["color"], tint=m["color"],
+                            roughness=0.0 if name == "MIRROR" else m["roughness"], ior=m["ior"])]
+            first = len(rows)
+            for row in own:
+                row = dict(row)
+                if row.get("layer", -1) >= 0:
+                    row["layer"] += first
+                rows.append(row)
+                owners.append(index)
+        return ppm.lobe_arrays(rows, material=owners)
 
     def mesh(self, positions, triangles, material):
         self.positions.append(np.asarray(positions, np.float64))
@@ -123,6 +147,8 @@ class SceneBuilder:
             material_emission=np.array([m["emission"] for m in self.materials], np.float32),
             material_roughness=np.array([m["roughness"] for m in self.materials], np.float32),
         )
+        if any(m["lobes"] is not None for m in self.materials):
+            a["lobes"] = self._lobes()
         if self.lights:
             mats = []
             for lt in self.lights:

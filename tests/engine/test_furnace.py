@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from ppm_testlib import (SceneBuilder, box_inward, camera, check_against_reference, frame_looking, normalize,
+from ppm_testlib import (SceneBuilder, ppm, box_inward, camera, check_against_reference, frame_looking, normalize,
                          pinhole_directions, render_seeds, uv_sphere)
 
 RHO = np.array([0.3, 0.5, 0.7])     # wall albedo per channel (catches channel mix-ups)
@@ -22,15 +22,23 @@ SPHERE_C, SPHERE_R = np.array([0.0, 0.0, -0.1]), 0.3
 CAM_SPHERE = frame_looking((0, 0, 0.9), (0, 0, -1))
 
 
-def furnace(inner=None, roughness=0.0):
+def furnace(inner=None, roughness=0.0, lobes=None):
     b = SceneBuilder()
     wall = b.material("DIFFUSE", color=RHO, emission=LE)
     b.meshes(box_inward((-1, -1, -1), (1, 1, 1)), wall)
     if inner is not None:
         kind, ior = inner
-        m = b.material(kind, color=(1.0, 1.0, 1.0), ior=ior, roughness=roughness)
+        m = b.material(kind, color=(1.0, 1.0, 1.0), ior=ior, roughness=roughness, lobes=lobes)
         b.mesh(*uv_sphere(SPHERE_C, SPHERE_R, 192, 96), m)
     return b.build()
+
+
+def sphere_pixels():
+    """Pixels whose 3x3 sub-pixel camera rays all hit the sphere."""
+    dirs = pinhole_directions((RES, RES), CAM_SPHERE, sub=3)
+    o = CAM_SPHERE[:3, 3]
+    return np.array([[all(math.isfinite(sphere_hit(o, d, False)) for d in dirs[i, j]) for j in range(RES)]
+                     for i in range(RES)])
 
 
 def test_furnace_box(direct_light):
@@ -164,3 +172,41 @@ def test_furnace_with_white_glossy_sphere(roughness, direct_light):
     assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
     check_against_reference(imgs, ref, ref, mask, what=f"glossy sphere, roughness {roughness}")
+
+
+@pytest.mark.parametrize("roughness", [0.2, 0.5, 1.0])
+def test_furnace_with_white_rough_glass_sphere(roughness, direct_light):
+    # Rough glass (GGX reflection and refraction, compensated) loses nothing: the sphere shows the field
+    # Le / (1 - rho). Camera paths continue through it (glass never gathers); photons refract through it by the
+    # same BSDF in flux, whose eta^2 differs from the camera's radiance: an error in either, in the refraction
+    # Jacobian or in the energy compensation seen from inside moves the sphere's pixels or the walls behind it.
+    scene = furnace(("GLASS", 1.5), roughness=roughness)
+    cam = camera(CAM_SPHERE, (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
+                           initial_radius=0.04, threads=0, direct_light=direct_light, **FIXED)
+    # At 0.2 the paths still end close to the smooth glass's: keep its edge mask, widened as the glossy
+    # sphere's for that roughness (walls near an edge get the kernel's edge bias, all the more with PHOTONS).
+    mask = sphere_pixels() & far_from_edges("GLASS", 1.5, 0.4) if roughness < 0.5 else sphere_pixels()
+    assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, mask, what=f"rough glass sphere, roughness {roughness}")
+
+
+@pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
+def test_furnace_with_white_principled_sphere(roughness, direct_light):
+    # The Principled BSDF with a white base: its dielectric specular layered over the base (Cycles' albedo
+    # scaling) reflects everything at every angle, so the sphere shows the field. At 0.05 and 0.2 the camera
+    # path chooses between continuing through the specular and gathering on the base; at 0.5 and 1.0 it gathers
+    # with both lobes. Light created or lost by the layering, the lobe choice or the split moves the pixels.
+    lobes = [dict(kind=ppm.LOBE_SPECULAR, color=(0.04,) * 3, roughness=roughness, ior=1.5),
+             dict(kind=ppm.LOBE_DIFFUSE, color=(1.0, 1.0, 1.0), layer=0)]
+    scene = furnace(("DIFFUSE", 1.5), lobes=lobes)
+    cam = camera(CAM_SPHERE, (RES, RES))
+    imgs, _ = render_seeds(scene, cam, PASSES, SEEDS, photons_per_pass=PHOTONS, max_bounces=BOUNCES,
+                           initial_radius=0.04, threads=0, direct_light=direct_light, **FIXED)
+    dirs_ok = sphere_pixels()
+    # Sharp specular paths (0.05) end on walls as a mirror's do: keep the mirror's edge mask for them.
+    mask = dirs_ok & far_from_edges("MIRROR", 1.0, 0.2) if roughness < 0.1 else dirs_ok
+    assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
+    ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
+    check_against_reference(imgs, ref, ref, mask, what=f"principled sphere, roughness {roughness}")
