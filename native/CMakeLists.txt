@@ -34,7 +34,8 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/progressive_statistics.cpp
   src/renderer.cpp
   src/scene.cpp
-  src/settings.cpp)
+  src/settings.cpp
+  src/texture.cpp)
 target_compile_options(_core PRIVATE -Wall -Wextra)
 target_link_libraries(_core PRIVATE embree TBB::tbb)
 if(ADAPTIVE_PPM_SANITIZE)

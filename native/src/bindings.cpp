@@ -22,6 +22,7 @@
 #include "renderer.h"
 #include "scene.h"
 #include "settings.h"
+#include "texture.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -110,6 +111,12 @@ NB_MODULE(_core, m) {
     m.attr("RECTANGLE") = static_cast<int>(AreaShape::Rectangle);
     m.attr("DISK") = static_cast<int>(AreaShape::Disk);
     m.attr("ELLIPSE") = static_cast<int>(AreaShape::Ellipse);
+    m.attr("CLOSEST") = static_cast<int>(TextureInterpolation::Closest);
+    m.attr("LINEAR") = static_cast<int>(TextureInterpolation::Linear);
+    m.attr("CUBIC") = static_cast<int>(TextureInterpolation::Cubic);
+    m.attr("REPEAT") = static_cast<int>(TextureExtension::Repeat);
+    m.attr("EXTEND") = static_cast<int>(TextureExtension::Extend);
+    m.attr("CLIP") = static_cast<int>(TextureExtension::Clip);
 
     nb::class_<Scene>(m, "Scene")
         .def(
@@ -122,7 +129,12 @@ NB_MODULE(_core, m) {
                Array<float> light_spot_blend,
                Array<int32_t> light_area_shape, Array<float> light_area_size, std::optional<Array<float>> light_sun_angle,
                Array<float> world_color, std::optional<Array<float>> material_roughness,
-               std::optional<Array<float>> material_specular_tint) {
+               std::optional<Array<float>> material_specular_tint, std::optional<Array<float>> corner_uvs,
+               std::optional<Array<int32_t>> material_color_texture,
+               std::optional<Array<int32_t>> material_emission_texture, std::optional<Array<float>> image_pixels,
+               std::optional<Array<int32_t>> image_info, std::optional<Array<int32_t>> texture_image,
+               std::optional<Array<int32_t>> texture_interpolation, std::optional<Array<int32_t>> texture_extension,
+               std::optional<Array<float>> texture_uv_transform, std::optional<Array<float>> texture_scale) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -149,6 +161,42 @@ NB_MODULE(_core, m) {
                 if (material_specular_tint) {
                     require_rows("material_specular_tint", *material_specular_tint, in.material_count, {3});
                     in.material_specular_tint = material_specular_tint->data();
+                }
+                if (corner_uvs) {
+                    require_rows("corner_uvs", *corner_uvs, in.triangle_count, {3, 2});
+                    in.corner_uvs = corner_uvs->data();
+                }
+                if (material_color_texture) {
+                    require_rows("material_color_texture", *material_color_texture, in.material_count, {});
+                    in.material_color_texture = material_color_texture->data();
+                }
+                if (material_emission_texture) {
+                    require_rows("material_emission_texture", *material_emission_texture, in.material_count, {});
+                    in.material_emission_texture = material_emission_texture->data();
+                }
+                if (image_pixels.has_value() != image_info.has_value())
+                    throw std::invalid_argument("image_pixels and image_info come together");
+                if (image_info) {
+                    in.image_count = rows_of("image_info", *image_info, {3});
+                    in.image_info = image_info->data();
+                    in.image_pixel_count = rows_of("image_pixels", *image_pixels, {3});
+                    in.image_pixels = image_pixels->data();
+                }
+                if (texture_image) {
+                    if (!texture_interpolation || !texture_extension || !texture_uv_transform || !texture_scale)
+                        throw std::invalid_argument(
+                            "texture_image needs texture_interpolation, texture_extension, texture_uv_transform "
+                            "and texture_scale");
+                    in.texture_count = rows_of("texture_image", *texture_image, {});
+                    in.texture_image = texture_image->data();
+                    require_rows("texture_interpolation", *texture_interpolation, in.texture_count, {});
+                    in.texture_interpolation = texture_interpolation->data();
+                    require_rows("texture_extension", *texture_extension, in.texture_count, {});
+                    in.texture_extension = texture_extension->data();
+                    require_rows("texture_uv_transform", *texture_uv_transform, in.texture_count, {2, 3});
+                    in.texture_uv_transform = texture_uv_transform->data();
+                    require_rows("texture_scale", *texture_scale, in.texture_count, {3});
+                    in.texture_scale = texture_scale->data();
                 }
                 in.light_count = rows_of("light_kind", light_kind, {});
                 in.light_kind = light_kind.data();
@@ -185,7 +233,13 @@ NB_MODULE(_core, m) {
             "light_matrix"_a, "light_strength"_a, "light_normalize"_a, "light_radius"_a, "light_soft_falloff"_a, "light_spot_size"_a,
             "light_spot_blend"_a, "light_area_shape"_a, "light_area_size"_a, "light_sun_angle"_a.none() = nb::none(),
             "world_color"_a, "material_roughness"_a.none() = nb::none(),
-            "material_specular_tint"_a.none() = nb::none())
+            "material_specular_tint"_a.none() = nb::none(), "corner_uvs"_a.none() = nb::none(),
+            "material_color_texture"_a.none() = nb::none(), "material_emission_texture"_a.none() = nb::none(),
+            "image_pixels"_a.none() = nb::none(), "image_info"_a.none() = nb::none(),
+            "texture_image"_a.none() = nb::none(), "texture_interpolation"_a.none() = nb::none(),
+            "texture_extension"_a.none() = nb::none(), "texture_uv_transform"_a.none() = nb::none(),
+            "texture_scale"_a.none() = nb::none())
+        .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -396,6 +450,7 @@ NB_MODULE(_core, m) {
             d["seconds"] = stage_dict(s.seconds);
             d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
             d["state_bytes"] = s.state_bytes;
+            d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
             d["state_bytes_per_pixel"] =
                 (pixels ? (sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather)) : 0);

@@ -58,8 +58,8 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                 path_length += t_near + hit.distance;
                 SurfacePoint sp = scene.surface_point(hit, direction);
                 const Material& m = *sp.material;
-                if (m.emits())
-                    vp.emission += throughput * m.emission * emitter_weight(scene.triangle_emitter(hit.triangle),
+                if (!is_black(sp.emission))
+                    vp.emission += throughput * sp.emission * emitter_weight(scene.triangle_emitter(hit.triangle),
                                                                             t_near + hit.distance);
                 glossy_pdf = 0;
                 float offset = scene.ray_offset(sp.position);
@@ -74,7 +74,7 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                             vp.glossy = &m;
                             vp.weight = throughput;
                         } else {
-                            vp.weight = throughput * m.color * (1.0f / kPi);
+                            vp.weight = throughput * sp.color * (1.0f / kPi);
                         }
                         double r = in.settings.initial_radius > 0
                                        ? in.settings.initial_radius
@@ -113,14 +113,14 @@ void trace_camera_rows(const CameraPassInput& in, const std::vector<PixelStatist
                     direction = reflect(direction, sp.shading_normal);
                     if (dot(direction, sp.facing_normal) <= 0) break;  // shading normal sent it below the surface
                     origin = sp.position + sp.facing_normal * offset;
-                    throughput *= m.color;
+                    throughput *= sp.color;
                 } else {  // glass
                     GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
                     if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
                     direction = g.direction;
                     origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
                     // Radiance is compressed by eta^2 entering a denser medium.
-                    throughput *= m.color * (1.0f / (g.eta_ratio * g.eta_ratio));
+                    throughput *= sp.color * (1.0f / (g.eta_ratio * g.eta_ratio));
                 }
                 t_near = 0;
                 t_far = INFINITY;

@@ -54,9 +54,9 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                 if (!(direct_sampled && bounce == 0))
                     out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
                 // Russian roulette on the albedo keeps the photon power steady.
-                float survive = std::min(1.0f, max_component(m.color));
+                float survive = std::min(1.0f, max_component(sp.color));
                 if (samples.next1() >= survive) break;
-                power *= m.color * (1.0f / survive);
+                power *= sp.color * (1.0f / survive);
                 direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
                 if (dot(direction, sp.facing_normal) <= 0) break;
                 origin = sp.position + sp.facing_normal * offset;
@@ -76,14 +76,14 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                 direction = reflect(direction, sp.shading_normal);
                 if (dot(direction, sp.facing_normal) <= 0) break;
                 origin = sp.position + sp.facing_normal * offset;
-                power *= m.color;
+                power *= sp.color;
             } else {
                 // Photons carry flux: no eta^2 factor through glass.
                 GlassSample g = sample_glass(direction, glass_normal(sp, direction), m.ior, samples.next1());
                 if (!glass_direction_valid(sp, g.direction, g.reflected)) break;
                 direction = g.direction;
                 origin = sp.position + sp.facing_normal * (g.reflected ? offset : -offset);
-                power *= m.color;
+                power *= sp.color;
             }
             if (is_black(power)) break;
         }

@@ -223,6 +223,7 @@ RenderStats Renderer::stats() const {
     s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + points_.capacity() * sizeof(VisiblePoint) +
                     gathers_.capacity() * sizeof(PassGather) + chunk_bytes +
                     batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes();
+    s.texture_bytes = scene_.texture_bytes();
     return s;
 }
 

@@ -39,6 +39,7 @@ struct RenderStats {
     uint64_t photons_deposited = 0;                 // in the last pass
     StageTimes seconds, last_pass_seconds;
     size_t state_bytes = 0;
+    size_t texture_bytes = 0;  // the scene's images, each once
     bool has_light = false;
 };
 

@@ -48,6 +48,58 @@ void require_in_range(const char* name, const T* data, size_t rows, int lowest, 
 
 Vec3 row3(const float* data, size_t row) { return {data[3 * row], data[3 * row + 1], data[3 * row + 2]}; }
 
+void validate_textures(const SceneInput& in) {
+    require_finite("corner_uvs", in.corner_uvs, in.triangle_count, 6);
+    size_t pixels = 0;
+    for (size_t i = 0; i < in.image_count; ++i) {
+        const int32_t* info = in.image_info + 3 * i;
+        if (info[0] < 1 || info[1] < 1)
+            fail("image_info: image " + std::to_string(i) + " has size " + std::to_string(info[0]) + " x " +
+                 std::to_string(info[1]) + ", expected at least 1 x 1");
+        if (info[2] != 0 && info[2] != 1)
+            fail("image_info: image " + std::to_string(i) + " has sRGB flag " + std::to_string(info[2]) +
+                 ", expected 0 or 1");
+        pixels += static_cast<size_t>(info[0]) * static_cast<size_t>(info[1]);
+    }
+    if (pixels != in.image_pixel_count)
+        fail("image_pixels: the images' sizes add up to " + std::to_string(pixels) + " pixels, got " +
+             std::to_string(in.image_pixel_count));
+    require_finite("image_pixels", in.image_pixels, in.image_pixel_count, 3);
+    if (in.image_pixels) require_non_negative("image_pixels", in.image_pixels, in.image_pixel_count, 3);
+    if (in.texture_count > 0) {
+        if (in.image_count == 0) fail("texture_image: there are textures but no images");
+        require_in_range("texture_image", in.texture_image, in.texture_count, 0, static_cast<int>(in.image_count) - 1);
+        require_in_range("texture_interpolation", in.texture_interpolation, in.texture_count, 0, 2);
+        require_in_range("texture_extension", in.texture_extension, in.texture_count, 0, 2);
+        require_finite("texture_uv_transform", in.texture_uv_transform, in.texture_count, 6);
+        require_finite("texture_scale", in.texture_scale, in.texture_count, 3);
+        require_non_negative("texture_scale", in.texture_scale, in.texture_count, 3);
+    }
+    const int last_texture = static_cast<int>(in.texture_count) - 1;
+    if (in.material_color_texture)
+        require_in_range("material_color_texture", in.material_color_texture, in.material_count, -1, last_texture);
+    if (in.material_emission_texture)
+        require_in_range("material_emission_texture", in.material_emission_texture, in.material_count, -1,
+                         last_texture);
+}
+
+// Mean of a texture over a triangle with corner UVs: 8 x 8 stratified points.
+// What an emissive textured triangle sends as photons and light samples; the
+// camera sees its texture point by point.
+Vec3 mean_over_triangle(const Texture& texture, const std::array<float, 6>& uv) {
+    constexpr int n = 8;
+    Vec3 sum{0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+            float a = (i + 0.5f) / n, b = (j + 0.5f) / n;
+            if (a + b > 1) a = 1 - a, b = 1 - b;  // fold the square onto the triangle
+            float w = 1 - a - b;
+            sum += texture.sample(uv[0] * w + uv[2] * a + uv[4] * b, uv[1] * w + uv[3] * a + uv[5] * b);
+        }
+    }
+    return sum / static_cast<float>(n * n);
+}
+
 void validate(const SceneInput& in) {
     require_finite("positions", in.positions, in.vertex_count, 3);
     require_index_below("triangles", in.triangles, in.triangle_count, 3, in.vertex_count, "vertex");
@@ -71,6 +123,7 @@ void validate(const SceneInput& in) {
         require_finite("material_roughness", in.material_roughness, in.material_count, 1);
         require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
     }
+    validate_textures(in);
     require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
     require_finite("light_matrix", in.light_matrix, in.light_count, 16);
     require_finite("light_strength", in.light_strength, in.light_count, 3);
@@ -115,6 +168,32 @@ Scene::Scene(const SceneInput& in) {
         }
     }
 
+    images_.resize(in.image_count);
+    size_t pixel_offset = 0;
+    for (size_t i = 0; i < in.image_count; ++i) {
+        TextureImage& image = images_[i];
+        image.width = in.image_info[3 * i];
+        image.height = in.image_info[3 * i + 1];
+        image.srgb_encoded = in.image_info[3 * i + 2] != 0;
+        size_t floats = 3 * static_cast<size_t>(image.width) * image.height;
+        image.rgb.assign(in.image_pixels + 3 * pixel_offset, in.image_pixels + 3 * pixel_offset + floats);
+        pixel_offset += floats / 3;
+    }
+    textures_.resize(in.texture_count);
+    for (size_t i = 0; i < in.texture_count; ++i) {
+        Texture& texture = textures_[i];
+        texture.image = &images_[in.texture_image[i]];
+        texture.interpolation = static_cast<TextureInterpolation>(in.texture_interpolation[i]);
+        texture.extension = static_cast<TextureExtension>(in.texture_extension[i]);
+        std::copy(in.texture_uv_transform + 6 * i, in.texture_uv_transform + 6 * (i + 1), texture.uv_transform);
+        texture.scale = row3(in.texture_scale, i);
+    }
+    if (in.material_color_texture)
+        material_color_texture_.assign(in.material_color_texture, in.material_color_texture + in.material_count);
+    if (in.material_emission_texture)
+        material_emission_texture_.assign(in.material_emission_texture,
+                                          in.material_emission_texture + in.material_count);
+
     // Keep triangles with a non-zero area; their normals follow the winding.
     Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};
     for (size_t t = 0; t < in.triangle_count; ++t) {
@@ -130,6 +209,11 @@ Scene::Scene(const SceneInput& in) {
         original_index_.push_back(static_cast<uint32_t>(t));
         triangle_material_.push_back(in.triangle_material[t]);
         geometric_normals_.push_back(n / doubled_area);
+        if (in.corner_uvs) {
+            std::array<float, 6> uv;
+            std::copy(in.corner_uvs + 6 * t, in.corner_uvs + 6 * (t + 1), uv.begin());
+            corner_uvs_.push_back(uv);
+        }
         if (in.corner_normals) {
             Vec3 face = n / doubled_area;
             std::array<Vec3, 3> corners;
@@ -178,10 +262,14 @@ Scene::Scene(const SceneInput& in) {
     for (size_t t = 0; t < triangles_.size(); ++t) {
         const Material& m = materials_[triangle_material_[t]];
         if (!m.emits()) continue;
+        Vec3 radiance = m.emission;
+        const int texture = material_emission_texture_.empty() ? -1 : material_emission_texture_[triangle_material_[t]];
+        if (texture >= 0)
+            radiance = mean_over_triangle(textures_[texture], corner_uvs_.empty() ? std::array<float, 6>{} : corner_uvs_[t]);
         if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
         triangle_emitter_[t] = static_cast<int32_t>(emitters_.size());
         emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
-                                                      positions_[triangles_[t][2]], m.emission));
+                                                      positions_[triangles_[t][2]], radiance));
     }
     world_radiance_ = {in.world_color[0], in.world_color[1], in.world_color[2]};
     if (!is_black(world_radiance_) && !triangles_.empty()) {
@@ -214,9 +302,29 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
     } else {
         sp.shading_normal = sp.facing_normal;
     }
-    sp.material = &materials_[triangle_material_[hit.triangle]];
+    const uint32_t material = triangle_material_[hit.triangle];
+    sp.material = &materials_[material];
     sp.triangle = hit.triangle;
+    if (!corner_uvs_.empty()) {
+        const auto& uv = corner_uvs_[hit.triangle];
+        sp.uv[0] = uv[0] * w + uv[2] * hit.u + uv[4] * hit.v;
+        sp.uv[1] = uv[1] * w + uv[3] * hit.u + uv[5] * hit.v;
+    }
+    sp.color = sp.material->color;
+    sp.emission = sp.material->emission;
+    if (!textures_.empty()) {
+        const int color_texture = material_color_texture_.empty() ? -1 : material_color_texture_[material];
+        const int emission_texture = material_emission_texture_.empty() ? -1 : material_emission_texture_[material];
+        if (color_texture >= 0) sp.color = textures_[color_texture].sample(sp.uv[0], sp.uv[1]);
+        if (emission_texture >= 0) sp.emission = textures_[emission_texture].sample(sp.uv[0], sp.uv[1]);
+    }
     return sp;
+}
+
+size_t Scene::texture_bytes() const {
+    size_t bytes = 0;
+    for (const TextureImage& image : images_) bytes += image.bytes();
+    return bytes;
 }
 
 }  // namespace appm

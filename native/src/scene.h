@@ -10,6 +10,7 @@
 #include "bsdf.h"
 #include "embree_scene.h"
 #include "lights.h"
+#include "texture.h"
 #include "vec3.h"
 
 namespace appm {
@@ -22,13 +23,28 @@ struct SceneInput {
     const uint32_t* triangle_material = nullptr;  // (triangle_count,)
     size_t triangle_count = 0;
     const float* corner_normals = nullptr;  // (triangle_count, 3, 3) or null
+    const float* corner_uvs = nullptr;      // (triangle_count, 3, 2) active render UV map, or null (all (0, 0))
     const int32_t* material_kind = nullptr;  // (material_count,)
     const float* material_color = nullptr;   // (material_count, 3)
     const float* material_ior = nullptr;     // (material_count,)
     const float* material_emission = nullptr;  // (material_count, 3)
     const float* material_roughness = nullptr;  // (material_count,) Blender roughness, or null (all 0)
     const float* material_specular_tint = nullptr;  // (material_count, 3) metal's F82 tint, or null (all white)
+    const int32_t* material_color_texture = nullptr;     // (material_count,) texture index or -1; null: none
+    const int32_t* material_emission_texture = nullptr;  // (material_count,) likewise
     size_t material_count = 0;
+    // Images: their pixels one after another, each (height, width, 3) with row 0 at the bottom.
+    const float* image_pixels = nullptr;  // (image_pixel_count, 3)
+    size_t image_pixel_count = 0;
+    const int32_t* image_info = nullptr;  // (image_count, 3): width, height, sRGB-encoded (0 or 1)
+    size_t image_count = 0;
+    // Textures: an image read by one node's settings (several may share an image).
+    const int32_t* texture_image = nullptr;          // (texture_count,)
+    const int32_t* texture_interpolation = nullptr;  // (texture_count,) TextureInterpolation
+    const int32_t* texture_extension = nullptr;      // (texture_count,) TextureExtension
+    const float* texture_uv_transform = nullptr;     // (texture_count, 2, 3)
+    const float* texture_scale = nullptr;            // (texture_count, 3)
+    size_t texture_count = 0;
     const int32_t* light_kind = nullptr;  // (light_count,) and the rest likewise
     const float* light_matrix = nullptr;  // (light_count, 4, 4)
     const float* light_strength = nullptr;  // (light_count, 3)
@@ -52,6 +68,10 @@ struct SurfacePoint {
     Vec3 shading_normal;  // interpolated normal, on the same side
     const Material* material;
     uint32_t triangle;
+    float uv[2] = {0, 0};  // the active render UV map, interpolated
+    // The material's colour and emission at this point: its textures' values
+    // where it has them (read these, not material->color / ->emission).
+    Vec3 color, emission;
 };
 
 // The normal glass refracts about: the smooth shading normal turned to the
@@ -100,6 +120,8 @@ public:
     // The emitter of an emissive kept triangle, or -1; the world's emitter, or -1.
     int triangle_emitter(uint32_t kept) const { return triangle_emitter_.empty() ? -1 : triangle_emitter_[kept]; }
     int world_emitter() const { return world_emitter_; }
+    // Memory of the images the textures read (float RGB), each image once.
+    size_t texture_bytes() const;
 
 private:
     std::vector<Vec3> positions_;
@@ -114,6 +136,10 @@ private:
     std::vector<uint32_t> smooth_index_;               // per kept triangle, or empty
     std::vector<std::array<Vec3, 3>> corner_normals_;
     std::vector<Material> materials_;
+    std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
+    std::vector<TextureImage> images_;
+    std::vector<Texture> textures_;  // refer to images_
+    std::vector<int32_t> material_color_texture_, material_emission_texture_;  // per material, or empty
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
     std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits
     int world_emitter_ = -1;

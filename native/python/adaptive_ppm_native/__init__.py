@@ -13,6 +13,12 @@ import numpy as np
 from . import _core
 from ._core import (  # noqa: F401  (re-exported API)
     AREA,
+    CLIP,
+    CLOSEST,
+    CUBIC,
+    EXTEND,
+    LINEAR,
+    REPEAT,
     DIFFUSE,
     DISK,
     ELLIPSE,
@@ -39,7 +45,7 @@ __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
     "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "encode_decode_direction",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
-    "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
+    "SQUARE", "RECTANGLE", "DISK", "ELLIPSE", "CLOSEST", "LINEAR", "CUBIC", "REPEAT", "EXTEND", "CLIP",
 ]
 
 
@@ -71,7 +77,10 @@ class Scene(_core.Scene):
                  material_color, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
-                 world_color=None, material_roughness=None, material_specular_tint=None):
+                 world_color=None, material_roughness=None, material_specular_tint=None, corner_uvs=None,
+                 material_color_texture=None, material_emission_texture=None, image_pixels=None, image_info=None,
+                 texture_image=None, texture_interpolation=None, texture_extension=None,
+                 texture_uv_transform=None, texture_scale=None):
         material_kind = _array("material_kind", material_kind, np.int32, (None,))
         k = len(material_kind)
         light_kind = _array("light_kind", [] if light_kind is None else light_kind, np.int32, (None,))
@@ -83,6 +92,11 @@ class Scene(_core.Scene):
             return _array(name, value, dtype, (n_lights, *trailing))
 
         identity = np.eye(4, dtype=np.float32)
+        textures = self._texture_arrays(image_pixels, image_info, texture_image, texture_interpolation,
+                                        texture_extension, texture_uv_transform, texture_scale)
+
+        def optional(name, value, dtype, shape):
+            return None if value is None else _array(name, value, dtype, shape)
         super().__init__(
             positions=_array("positions", positions, np.float32, (None, 3)),
             triangles=_array("triangles", triangles, np.uint32, (None, 3)),
@@ -113,7 +127,42 @@ class Scene(_core.Scene):
                                                                               material_roughness, np.float32, (k,)),
             material_specular_tint=None if material_specular_tint is None else _array(
                 "material_specular_tint", material_specular_tint, np.float32, (k, 3)),
+            corner_uvs=optional("corner_uvs", corner_uvs, np.float32, (None, 3, 2)),
+            material_color_texture=optional("material_color_texture", material_color_texture, np.int32, (k,)),
+            material_emission_texture=optional("material_emission_texture", material_emission_texture, np.int32,
+                                               (k,)),
+            **textures,
         )
+
+    @staticmethod
+    def _texture_arrays(image_pixels, image_info, texture_image, texture_interpolation, texture_extension,
+                        texture_uv_transform, texture_scale):
+        """The image and texture keywords, normalised; per-texture settings default to
+        Linear, Repeat, the identity UV transform and a scale of 1."""
+        out = {}
+        if image_info is not None or image_pixels is not None:
+            out["image_info"] = _array("image_info", np.zeros((0, 3)) if image_info is None else image_info,
+                                       np.int32, (None, 3))
+            out["image_pixels"] = _array("image_pixels", np.zeros((0, 3)) if image_pixels is None else image_pixels,
+                                         np.float32, (None, 3))
+        if texture_image is not None:
+            texture_image = _array("texture_image", texture_image, np.int32, (None,))
+            n = len(texture_image)
+
+            def per_texture(name, value, default, dtype, trailing=()):
+                if value is None:
+                    value = np.broadcast_to(np.asarray(default, dtype=dtype), (n, *trailing))
+                return _array(name, value, dtype, (n, *trailing))
+
+            out.update(
+                texture_image=texture_image,
+                texture_interpolation=per_texture("texture_interpolation", texture_interpolation, LINEAR, np.int32),
+                texture_extension=per_texture("texture_extension", texture_extension, REPEAT, np.int32),
+                texture_uv_transform=per_texture("texture_uv_transform", texture_uv_transform,
+                                                 ((1, 0, 0), (0, 1, 0)), np.float32, (2, 3)),
+                texture_scale=per_texture("texture_scale", texture_scale, (1.0, 1.0, 1.0), np.float32, (3,)),
+            )
+        return out
 
 
 class Camera(_core.Camera):

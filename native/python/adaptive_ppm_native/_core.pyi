@@ -25,6 +25,14 @@ RECTANGLE: int
 DISK: int
 ELLIPSE: int
 
+# Image Texture node settings (texture_interpolation, texture_extension values).
+CLOSEST: int
+LINEAR: int
+CUBIC: int    # Cycles' cubic B-spline
+REPEAT: int
+EXTEND: int
+CLIP: int     # black outside [0, 1]^2
+
 class Scene:
     """A validated scene with its Embree acceleration structure.
 
@@ -58,6 +66,18 @@ class Scene:
         world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
         material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY, METAL: alpha = r^2), default 0
         material_specular_tint: Optional[NDArray[np.float32]] = None,  # (k, 3) METAL's F82 tint (Principled Specular Tint), default white
+        corner_uvs: Optional[NDArray[np.float32]] = None,  # (m, 3, 2) active render UV map per corner, default (0, 0)
+        material_color_texture: Optional[NDArray[np.int32]] = None,     # (k,) texture of the colour, -1 = none
+        material_emission_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the emission, -1 = none
+        image_pixels: Optional[NDArray[np.float32]] = None,  # (p, 3) every image's pixels, one after another,
+                                                              # each row-major with row 0 at the bottom
+        image_info: Optional[NDArray[np.int32]] = None,      # (i, 3) width, height, sRGB-encoded (1: decoded
+                                                              # after interpolation, as Cycles' 8-bit images)
+        texture_image: Optional[NDArray[np.int32]] = None,          # (t,) image of each texture
+        texture_interpolation: Optional[NDArray[np.int32]] = None,  # (t,) CLOSEST / LINEAR / CUBIC, default LINEAR
+        texture_extension: Optional[NDArray[np.int32]] = None,      # (t,) REPEAT / EXTEND / CLIP, default REPEAT
+        texture_uv_transform: Optional[NDArray[np.float32]] = None,  # (t, 2, 3) (u', v') = A (u, v, 1), default identity
+        texture_scale: Optional[NDArray[np.float32]] = None,        # (t, 3) multiplies the value (emission strength)
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...
@@ -68,7 +88,9 @@ class Scene:
     @property
     def has_light(self) -> bool: ...         # some emitter has power
     @property
-    def total_power(self) -> float: ...      # luminance of all emitted power, W
+    def total_power(self) -> float: ...
+    @property
+    def texture_bytes(self) -> int: ...     # memory of the images, each once      # luminance of all emitted power, W
     def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Closest hits of rays (n,3),(n,3): distances (inf for a miss) and original triangle indices (-1)."""
     def sample_photons(self, count: int, seed: int = 0) -> dict[str, NDArray]:
@@ -169,6 +191,7 @@ class Renderer:
         """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
         camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), seconds and last_pass_seconds
         (dicts: 'camera', 'direct', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
+        texture_bytes (the scene's images, float RGB, each image once),
         has_light, warnings (list of str)."""
 
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
