@@ -1,4 +1,4 @@
-"""Colour helpers of the exporter: blackbody colour, luminance, image averages."""
+"""Colour helpers of the exporter: blackbody colour, luminance, image averages (pixels read by image.py)."""
 import numpy as np
 
 # Rec.709 / sRGB primaries, linear: luminance weights and the XYZ -> RGB matrix.
@@ -61,20 +61,13 @@ def image_average(image, latitude_weighted=False):
     latitude_weighted: the image is an equirectangular environment, so rows are
     weighted by the solid angle they cover (cos of latitude).
     """
-    if image is None:
+    from .image import read_image
+    pixels = read_image(image)
+    if pixels.missing:
         return None
-    width, height = image.size[:2]
-    channels = image.channels
-    if width == 0 or height == 0 or channels < 3:
-        return None
-    pixels = np.empty(width * height * channels, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    rgb = pixels.reshape(height, width, channels)[:, :, :3].astype(np.float64)
-    if not image.is_float and image.colorspace_settings.name.lower().startswith("srgb"):
-        # Byte images hold display-encoded values; average in linear light.
-        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    rgb = pixels.linear().reshape(pixels.height, pixels.width, 3)
     if latitude_weighted:
-        latitude = (np.arange(height) + 0.5) / height * np.pi - np.pi / 2
+        latitude = (np.arange(pixels.height) + 0.5) / pixels.height * np.pi - np.pi / 2
         weights = np.cos(latitude)[:, None, None]
-        return (rgb * weights).sum(axis=(0, 1)) / (weights.sum() * width)
+        return (rgb * weights).sum(axis=(0, 1)) / (weights.sum() * pixels.width)
     return rgb.mean(axis=(0, 1))

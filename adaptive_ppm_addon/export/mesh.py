@@ -19,6 +19,7 @@ class MeshArrays:
     normals: Optional[np.ndarray]           # (k, 3) float32 shading normals, None when all faces are flat
     normal_index: Optional[np.ndarray]      # (m, 3) index into normals of each triangle corner
     non_finite_vertices: int = 0            # vertices with NaN/inf coordinates (their triangles dropped)
+    uvs: Optional[np.ndarray] = None        # (m, 3, 2) float32 active render UV map per corner, None without one
 
 
 def _attribute_array(mesh, name, dtype, components, value_key):
@@ -64,6 +65,7 @@ def read_mesh(mesh):
         mesh.loop_triangles.foreach_get("material_index", slot_index)
 
     normals, normal_index = _read_normals(mesh, triangles, corner_loops.reshape(-1, 3))
+    uvs = _read_uvs(mesh, corner_loops.reshape(-1, 3))
 
     bad = ~np.isfinite(positions).all(axis=1)
     non_finite = int(bad.sum())
@@ -72,8 +74,26 @@ def read_mesh(mesh):
         triangles, slot_index = triangles[keep], slot_index[keep]
         if normal_index is not None:
             normal_index = normal_index[keep]
+        if uvs is not None:
+            uvs = uvs[keep]
         positions = np.where(bad[:, None], np.float32(0.0), positions)
-    return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite)
+    return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite, uvs)
+
+
+def _read_uvs(mesh, corner_loops):
+    """(m, 3, 2) UVs of the triangle corners from the UV map marked for rendering (the camera
+    icon in the UV Maps list, which Cycles uses for image textures), or None without UV maps."""
+    layers = getattr(mesh, "uv_layers", None)
+    if layers is None or len(layers) == 0:
+        return None
+    layer = next((layer for layer in layers if layer.active_render), None) or layers.active
+    if layer is None:
+        return None
+    uv = _attribute_array(mesh, layer.name, np.float32, 2, "vector")  # UV maps are FLOAT2 corner attributes
+    if uv is None:  # Blender < 3.5
+        uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+        layer.data.foreach_get("uv", uv)
+    return uv.reshape(-1, 2)[corner_loops]
 
 
 def _read_normals(mesh, triangles, corner_loops):
@@ -103,7 +123,7 @@ def _read_normals(mesh, triangles, corner_loops):
 
 
 def transform_to_world(arrays, matrix_world):
-    """(positions, triangles, corner_normals) of a mesh placed by a 4x4 world matrix.
+    """(positions, triangles, corner_normals, corner_uvs) of a mesh placed by a 4x4 world matrix.
 
     A mirroring matrix (negative determinant, e.g. a scale of -1) reverses the
     winding: the triangles are flipped back, since the engine reads a mesh's
@@ -122,12 +142,14 @@ def transform_to_world(arrays, matrix_world):
         else:
             normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), np.float32(1e-30))
         corner_normals = normals[arrays.normal_index]
-    triangles = arrays.triangles
+    triangles, corner_uvs = arrays.triangles, arrays.uvs
     if np.linalg.det(linear) < 0:
         triangles = np.ascontiguousarray(triangles[:, [0, 2, 1]])
         if corner_normals is not None:
             corner_normals = np.ascontiguousarray(corner_normals[:, [0, 2, 1]])
-    return positions.astype(np.float32, copy=False), triangles, corner_normals
+        if corner_uvs is not None:
+            corner_uvs = np.ascontiguousarray(corner_uvs[:, [0, 2, 1]])
+    return positions.astype(np.float32, copy=False), triangles, corner_normals, corner_uvs
 
 
 def is_degenerate_matrix(matrix_world):

@@ -12,6 +12,7 @@ import numpy as np
 
 from .camera import border_crop, export_camera, render_size
 from .geometry_cache import GeometryCache
+from .image import ImageTable
 from .light import export_light, light_arrays
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
@@ -41,6 +42,7 @@ class _MaterialTable:
 
     def __init__(self, report):
         self.report = report
+        self.images = ImageTable(report)
         self.index_of = {}
         self.entries = []
         self.names = []
@@ -48,7 +50,7 @@ class _MaterialTable:
     def index(self, material):
         key = None if material is None else material.original.name_full
         if key not in self.index_of:
-            entry = export_material(material)
+            entry = export_material(material, self.images)
             for note in entry.notes:
                 self.report.approximate('Material', key, note)
             self.index_of[key] = len(self.entries)
@@ -66,6 +68,35 @@ class _MaterialTable:
             material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
             material_roughness=np.array([m.roughness for m in self.entries], dtype=np.float32),
             material_specular_tint=np.array([m.specular_tint for m in self.entries], dtype=np.float32),
+            **self.texture_arrays(native),
+        )
+
+    def uses_textures(self, index):
+        return self.entries[index].uses_textures()
+
+    def texture_arrays(self, native):
+        """The texture and image keywords of native.Scene: one texture per distinct node setting,
+        each image once however many textures and materials read it; {} without textures."""
+        textures = {}  # TextureRef -> index
+        for m in self.entries:
+            for ref in (m.color_texture, m.emission_texture):
+                if ref is not None:
+                    textures.setdefault(ref, len(textures))
+        if not textures:
+            return {}
+        used_images = sorted({ref.image for ref in textures})
+        image_position = {image: i for i, image in enumerate(used_images)}
+        refs = list(textures)
+        return dict(
+            material_color_texture=np.array([textures.get(m.color_texture, -1) for m in self.entries], np.int32),
+            material_emission_texture=np.array([textures.get(m.emission_texture, -1) for m in self.entries],
+                                               np.int32),
+            texture_image=np.array([image_position[r.image] for r in refs], np.int32),
+            texture_interpolation=np.array([getattr(native, r.interpolation) for r in refs], np.int32),
+            texture_extension=np.array([getattr(native, r.extension) for r in refs], np.int32),
+            texture_uv_transform=np.array([r.uv_transform for r in refs], np.float32),
+            texture_scale=np.array([r.scale for r in refs], np.float32),
+            **self.images.arrays(used_images),
         )
 
 
@@ -103,7 +134,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     materials = _MaterialTable(report)
     geometry = geometry_cache if geometry_cache is not None else GeometryCache()
     geometry.begin_export()
-    parts = []            # (world positions, object-local triangle indices, triangle material, world normals)
+    parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs)
     lights = []
     object_count = 0
 
@@ -140,8 +171,11 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         slots = [slot.material for slot in obj.material_slots] or [None]
         slot_to_material = np.array([materials.index(m) for m in slots], dtype=np.uint32)
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
-        positions, triangles, normals = transform_to_world(arrays, matrix)
-        parts.append((positions, triangles, triangle_material, normals))
+        positions, triangles, normals, uvs = transform_to_world(arrays, matrix)
+        if uvs is None and any(materials.uses_textures(i) for i in np.unique(triangle_material)):
+            report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
+                        "as in Cycles")
+        parts.append((positions, triangles, triangle_material, normals, uvs))
         object_count += 1
 
     geometry.end_export()
@@ -155,7 +189,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     if not parts:
         # An empty view layer renders the world, as in Cycles (a background-only layer, or an
         # animation whose objects appear later).
-        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None))
+        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None, None))
 
     vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
     scene_arrays = dict(
@@ -167,8 +201,13 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
         scene_arrays["corner_normals"] = np.concatenate([
             normals if normals is not None else _flat_corner_normals(positions, triangles)
-            for positions, triangles, _, normals in parts])
+            for positions, triangles, _, normals, _ in parts])
     scene_arrays.update(materials.arrays(native))
+    if "texture_image" in scene_arrays:
+        # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.
+        scene_arrays["corner_uvs"] = np.concatenate([
+            uvs if uvs is not None else np.zeros((len(triangles), 3, 2), np.float32)
+            for _, triangles, _, _, uvs in parts])
     scene_arrays.update(light_arrays(lights, native))
     world_color = export_world(scene.world, report)
     scene_arrays["world_color"] = world_color

@@ -54,18 +54,16 @@ Vec3 Texture::sample(float u, float v) const {
     float sv = m[3] * u + m[4] * v + m[5];
     if (!std::isfinite(su) || !std::isfinite(sv)) return {0, 0, 0};
     // Bring far coordinates near the image (texel indices stay small integers):
-    // one period for Repeat; for Extend everything beyond a texel reads the edge.
+    // one period for Repeat; for Extend and Clip everything a texel beyond the edge reads the same.
     switch (extension) {
         case TextureExtension::Repeat:
             su -= std::floor(su);
             sv -= std::floor(sv);
             break;
         case TextureExtension::Extend:
+        case TextureExtension::Clip:  // outside the image is black, blended into the edge by Linear and Cubic
             su = std::min(std::max(su, -1.0f), 2.0f);
             sv = std::min(std::max(sv, -1.0f), 2.0f);
-            break;
-        case TextureExtension::Clip:
-            if (su < 0 || sv < 0 || su > 1 || sv > 1) return {0, 0, 0};
             break;
     }
     const TextureImage& img = *image;

@@ -30,7 +30,8 @@ struct Texture {
     float uv_transform[6] = {1, 0, 0, 0, 1, 0};
     Vec3 scale{1, 1, 1};
 
-    // The value at the surface's (u, v): Clip gives black outside [0, 1]^2.
+    // The value at the surface's (u, v). Clip: texels outside the image are black (Closest is
+    // black outside [0, 1]^2, Linear fades to black over the outer half texel, as in Cycles).
     Vec3 sample(float u, float v) const;
 };
 

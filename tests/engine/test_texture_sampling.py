@@ -37,7 +37,8 @@ def textured_square(interpolation="CLOSEST", extension="REPEAT", uv_transform=((
 
 def cycles_lookup(s, t, interpolation, extension):
     """The model of Cycles' image lookup the engine follows, at one point: texel i covers
-    [i, i + 1) / width; Linear blends the four nearest texel centres."""
+    [i, i + 1) / width; Linear blends the four nearest texel centres; Clip makes the texels
+    outside the image black (so Linear fades to black over the outer half texel)."""
     h, w = IMAGE.shape[:2]
 
     def texel(ix, iy):
@@ -49,8 +50,6 @@ def cycles_lookup(s, t, interpolation, extension):
             return np.zeros(3)
         return IMAGE[iy, ix].astype(np.float64)
 
-    if extension == "CLIP" and not (0 <= s <= 1 and 0 <= t <= 1):
-        return np.zeros(3)
     x, y = s * w, t * h
     if interpolation == "CLOSEST":
         return texel(int(np.floor(x)), int(np.floor(y)))

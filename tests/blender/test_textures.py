@@ -1,0 +1,248 @@
+"""If these fail, image textures render differently from Cycles: read upside down or shifted,
+in the wrong colour space, with the wrong interpolation, extension or Mapping, or a missing
+image crashes the render instead of showing magenta with a warning."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import ENGINE_ID, render_exr, rgba
+from adaptive_ppm_addon import engine
+from measure.cycles import configure_reference_cycles
+
+SIZE = 32  # pixels across the plane, which the orthographic camera fills exactly
+# A 4 x 4 checker of distinct byte colours, row 0 at the bottom (Blender's convention).
+CHECKER = np.array([[[200, 30, 20], [20, 180, 40], [30, 40, 220], [250, 250, 250]],
+                    [[90, 10, 160], [240, 200, 10], [10, 10, 10], [120, 120, 120]],
+                    [[60, 220, 200], [180, 90, 40], [255, 128, 0], [0, 64, 128]],
+                    [[150, 150, 30], [40, 90, 250], [220, 20, 120], [100, 200, 100]]], np.float64) / 255
+Z = 5.0  # standard errors of the difference allowed per pixel (32 x 32 x 3 values per comparison)
+
+
+def srgb_to_linear(c):
+    """The sRGB curve, from its definition (IEC 61966-2-1)."""
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def checker_image(tmp_path, name="checker", storage="packed", colorspace="sRGB", pixels=CHECKER):
+    """A byte image of `pixels`, packed into the file or saved as an external PNG and loaded."""
+    height, width = pixels.shape[:2]
+    image = bpy.data.images.new(name, width, height, alpha=False)
+    rgba_pixels = np.concatenate([pixels, np.ones((height, width, 1))], axis=2)
+    image.pixels.foreach_set(rgba_pixels.astype(np.float32).ravel())
+    if storage == "packed":
+        image.pack()
+    else:
+        path = tmp_path / f"{name}.png"
+        image.filepath_raw = str(path)
+        image.file_format = 'PNG'
+        image.save()
+        bpy.data.images.remove(image)
+        image = bpy.data.images.load(str(path))
+    image.colorspace_settings.name = colorspace
+    return image
+
+
+def textured_plane(image, shader="EMISSION", interpolation='Closest', extension='REPEAT', mapping=None,
+                   name="textured"):
+    """A 2 x 2 plane (UV [0, 1]^2) seen from above by an orthographic camera that it fills, its
+    material `shader` with the image on its colour (Emission: strength 1; Diffuse: a sun above)."""
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = SIZE
+    scene.render.resolution_percentage = 100
+    scene.world = None  # black: nothing but the plane and the sun lights anything
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.object
+    material = bpy.data.materials.new(name)
+    tree = material.node_tree if material.node_tree is not None else (material.use_nodes and material.node_tree)
+    if tree is None or not tree:
+        material.use_nodes = True
+        tree = material.node_tree
+    for node in list(tree.nodes):
+        if node.type != 'OUTPUT_MATERIAL':
+            tree.nodes.remove(node)
+    output = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+    surface = tree.nodes.new('ShaderNodeEmission' if shader == "EMISSION" else 'ShaderNodeBsdfDiffuse')
+    texture = tree.nodes.new('ShaderNodeTexImage')
+    texture.image = image
+    texture.interpolation = interpolation
+    texture.extension = extension
+    tree.links.new(texture.outputs["Color"], surface.inputs["Color"])
+    tree.links.new(surface.outputs[0], output.inputs["Surface"])
+    if mapping is not None:
+        node = tree.nodes.new('ShaderNodeMapping')
+        node.vector_type = mapping.get("type", 'POINT')
+        for socket in ("Location", "Rotation", "Scale"):
+            if socket in mapping:
+                node.inputs[socket].default_value = mapping[socket]
+        coordinates = tree.nodes.new('ShaderNodeTexCoord')
+        tree.links.new(coordinates.outputs["UV"], node.inputs["Vector"])
+        tree.links.new(node.outputs["Vector"], texture.inputs["Vector"])
+    plane.data.materials.append(material)
+    camera_data = bpy.data.cameras.new("camera")
+    camera_data.type = 'ORTHO'
+    camera_data.ortho_scale = 2.0
+    camera = bpy.data.objects.new("camera", camera_data)
+    camera.location = (0.0, 0.0, 3.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    if shader == "DIFFUSE":
+        sun = bpy.data.lights.new("sun", 'SUN')
+        sun.energy = 3.0  # W/m^2 on the plane, which faces it
+        sun.angle = 0.0
+        sun_object = bpy.data.objects.new("sun", sun)
+        scene.collection.objects.link(sun_object)
+    return scene
+
+
+def render_ppm(scene, tmp_path, seed=0, passes=64):
+    settings = scene.adaptive_ppm
+    settings.passes, settings.photons_per_pass, settings.seed, settings.threads = passes, 2000, seed, 0
+    settings.direct_light = 'SAMPLED'
+    return rgba(render_exr(scene, tmp_path / f"ppm_{seed}.exr"))[::-1, :, :3].astype(np.float64)  # row 0 at the bottom
+
+
+def render_cycles(scene, tmp_path, seed=1, samples=64):
+    engine_id = scene.render.engine
+    try:
+        configure_reference_cycles(scene, samples, seed=seed, bounces=4)
+        return rgba(render_exr(scene, tmp_path / f"cycles_{seed}.exr"))[::-1, :, :3].astype(np.float64)
+    finally:
+        scene.render.engine = engine_id
+
+
+def texel_interiors(texels=4):
+    """Mask (SIZE, SIZE) of the pixels inside one texel of an image of `texels` across, and the
+    texel (row, column) of each pixel: no texel border crosses them."""
+    pixel = (np.arange(SIZE) + 0.5) / SIZE * texels
+    inside = (pixel % 1 > 1.0 / (2 * SIZE / texels)) & (pixel % 1 < 1 - 1.0 / (2 * SIZE / texels))
+    return inside[:, None] & inside[None, :], np.floor(pixel).astype(int)
+
+
+def assert_checker(image, expected_texels, tolerance=1e-4):
+    mask, texel = texel_interiors(expected_texels.shape[0])
+    expected = expected_texels[texel[:, None], texel[None, :]]
+    error = np.abs(image - expected)[mask]
+    assert error.max() <= tolerance * max(1.0, expected.max()), (
+        f"largest error {error.max():.2e}; rendered {image[mask][error.max(axis=1).argmax()]}, "
+        f"expected {expected[mask][error.max(axis=1).argmax()]}")
+
+
+def assert_agrees_with_cycles(scene, tmp_path, passes=64, samples=128, seeds=4):
+    """Every pixel of the mean of `seeds` renders of each renderer agrees within Z standard
+    errors: the noise of each (jitter over a pixel where the texture varies) from the spread of
+    its seeds, pooled over the 3 x 3 pixels around (27 degrees of freedom: the texture's
+    variation, hence the noise, changes slowly there)."""
+    ppm = np.array([render_ppm(scene, tmp_path, seed, passes) for seed in range(seeds)])
+    cycles = np.array([render_cycles(scene, tmp_path, seed + 1, samples) for seed in range(seeds)])
+
+    def variance_of_mean(renders):
+        v = renders.var(axis=0, ddof=1) / len(renders)
+        padded = np.pad(v, ((1, 1), (1, 1), (0, 0)), mode="edge")
+        return sum(padded[i:i + SIZE, j:j + SIZE] for i in range(3) for j in range(3)) / 9
+
+    ppm_mean, cycles_mean = ppm.mean(axis=0), cycles.mean(axis=0)
+    sigma = np.sqrt(variance_of_mean(ppm) + variance_of_mean(cycles))
+    tolerance = Z * sigma + 2e-4 * np.maximum(cycles_mean, 1e-2)
+    difference = np.abs(ppm_mean - cycles_mean)
+    worst = np.unravel_index((difference - tolerance).argmax(), difference.shape)
+    assert np.all(difference <= tolerance), (
+        f"pixel {worst[:2]}: ppm {ppm_mean[worst[:2]].round(4)} cycles {cycles_mean[worst[:2]].round(4)} "
+        f"tolerance {tolerance[worst[:2]].round(4)}")
+    # It must be able to fail: the noise stays far below the texture's contrast.
+    assert np.percentile(tolerance, 95) < 0.05 * (cycles_mean.max() - cycles_mean.min())
+    return ppm_mean, cycles_mean
+
+
+@pytest.mark.parametrize("storage", ["packed", "external"])
+@pytest.mark.parametrize("colorspace", ["sRGB", "Non-Color"])
+def test_emission_checker_squares_have_their_own_colours(empty_file, tmp_path, storage, colorspace):
+    image = checker_image(tmp_path, storage=storage, colorspace=colorspace)
+    scene = textured_plane(image)
+    ours = render_ppm(scene, tmp_path, passes=4)
+    expected = srgb_to_linear(CHECKER) if colorspace == "sRGB" else CHECKER
+    # Emission seen directly: no photon noise, and no texel border inside these pixels.
+    assert_checker(ours, expected)
+    assert_checker(render_cycles(scene, tmp_path, samples=4), expected)
+    assert engine.last_render_stats is not None
+
+
+def test_diffuse_base_color_texture_under_a_sun(empty_file, tmp_path):
+    image = checker_image(tmp_path)
+    scene = textured_plane(image, shader="DIFFUSE")
+    # Lambert under a sun of irradiance E at normal incidence: L = albedo E / pi (only the plane: no
+    # indirect light). The sun's direct light is sampled without noise.
+    expected = srgb_to_linear(CHECKER) * 3.0 / math.pi
+    assert_checker(render_ppm(scene, tmp_path, passes=4), expected, tolerance=1e-3)
+    assert_checker(render_cycles(scene, tmp_path, samples=4), expected, tolerance=1e-3)
+
+
+# uv' = 2 uv - 0.5: the plane shows the image's middle and half a period around it, so that
+# Repeat, Extend and Clip differ; texel borders and centres fall on pixel borders.
+SHIFTED = {"type": 'POINT', "Location": (-0.5, -0.5, 0.0), "Scale": (2.0, 2.0, 1.0)}
+
+
+@pytest.mark.parametrize("interpolation", ['Closest', 'Linear'])
+@pytest.mark.parametrize("extension", ['REPEAT', 'EXTEND', 'CLIP'])
+def test_interpolation_and_extension_agree_with_cycles(empty_file, tmp_path, interpolation, extension):
+    image = checker_image(tmp_path, colorspace="Non-Color")
+    scene = textured_plane(image, interpolation=interpolation, extension=extension, mapping=SHIFTED)
+    assert_agrees_with_cycles(scene, tmp_path)
+
+
+def test_linear_blends_srgb_images_as_cycles_does(empty_file, tmp_path):
+    # Cycles interpolates 8-bit sRGB images before decoding them; so must we.
+    image = checker_image(tmp_path, colorspace="sRGB")
+    scene = textured_plane(image, interpolation='Linear', extension='EXTEND', mapping=SHIFTED)
+    assert_agrees_with_cycles(scene, tmp_path)
+
+
+def test_texture_mapping_and_rotation_agree_with_cycles(empty_file, tmp_path):
+    # Mapping of type Texture is the inverse of Point; a rotation about Z turns the checker.
+    image = checker_image(tmp_path, colorspace="Non-Color")
+    mapping = {"type": 'TEXTURE', "Location": (0.25, -0.125, 0.0), "Rotation": (0.0, 0.0, math.radians(90.0)),
+               "Scale": (0.5, 0.5, 1.0)}
+    scene = textured_plane(image, interpolation='Closest', mapping=mapping)
+    assert_agrees_with_cycles(scene, tmp_path)
+
+
+def test_missing_image_renders_magenta_with_one_warning(empty_file, tmp_path):
+    image = checker_image(tmp_path, name="lost", storage="external")
+    image.filepath = str(tmp_path / "nowhere" / "lost.png")
+    image.reload()
+    scene = textured_plane(image)
+    ours = render_ppm(scene, tmp_path, passes=2)
+    np.testing.assert_allclose(ours, np.broadcast_to([1.0, 0.0, 1.0], ours.shape), atol=1e-6)
+    warnings = [w for w in engine.last_render_stats["export_warnings"] if "lost" in w]
+    assert len(warnings) == 1 and "magenta" in warnings[0], engine.last_render_stats["export_warnings"]
+    # Cycles shows a missing image so too.
+    cycles = render_cycles(scene, tmp_path, samples=2)
+    np.testing.assert_allclose(cycles, np.broadcast_to([1.0, 0.0, 1.0], cycles.shape), atol=1e-4)
+
+
+def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
+    image = checker_image(tmp_path)
+    scene = textured_plane(image, interpolation='Closest')
+    # A second plane whose material reads the same image through a Diffuse BSDF with Linear.
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(5.0, 0.0, 0.0))
+    other = bpy.data.materials.new("other")
+    if other.node_tree is None:
+        other.use_nodes = True
+    tree = other.node_tree
+    texture = tree.nodes.new('ShaderNodeTexImage')
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    bpy.context.object.data.materials.append(other)
+    engine.keep_last_export = True
+    try:
+        render_ppm(scene, tmp_path, passes=1)
+        arrays = engine.last_export.scene_arrays
+    finally:
+        engine.keep_last_export = False
+        engine.last_export = None
+    assert len(arrays["texture_image"]) == 2  # two node settings (Closest, Linear) ...
+    assert arrays["image_info"].tolist() == [[4, 4, 1]]  # ... of one image, sent once
+    assert len(arrays["image_pixels"]) == 16
+    assert engine.last_render_stats["texture_bytes"] == 16 * 3 * 4
