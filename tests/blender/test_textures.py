@@ -56,10 +56,9 @@ def textured_plane(image, shader="EMISSION", interpolation='Closest', extension=
     bpy.ops.mesh.primitive_plane_add(size=2.0)
     plane = bpy.context.object
     material = bpy.data.materials.new(name)
-    tree = material.node_tree if material.node_tree is not None else (material.use_nodes and material.node_tree)
-    if tree is None or not tree:
+    if material.node_tree is None:  # Blender < 5 makes the tree on use_nodes
         material.use_nodes = True
-        tree = material.node_tree
+    tree = material.node_tree
     for node in list(tree.nodes):
         if node.type != 'OUTPUT_MATERIAL':
             tree.nodes.remove(node)
@@ -165,8 +164,9 @@ def test_emission_checker_squares_have_their_own_colours(empty_file, tmp_path, s
     expected = srgb_to_linear(CHECKER) if colorspace == "sRGB" else CHECKER
     # Emission seen directly: no photon noise, and no texel border inside these pixels.
     assert_checker(ours, expected)
+    # Read as it is, the texture is nothing to warn about.
+    assert engine.last_render_stats["export_warnings"] == []
     assert_checker(render_cycles(scene, tmp_path, samples=4), expected)
-    assert engine.last_render_stats is not None
 
 
 def test_diffuse_base_color_texture_under_a_sun(empty_file, tmp_path):
@@ -246,3 +246,40 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
     assert arrays["image_info"].tolist() == [[4, 4, 1]]  # ... of one image, sent once
     assert len(arrays["image_pixels"]) == 16
     assert engine.last_render_stats["texture_bytes"] == 16 * 3 * 4
+
+
+def test_what_is_not_textured_is_said(empty_file, tmp_path):
+    # A Principled metal's Base Color and a Roughness from an image are averaged (a note names
+    # them); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user is told.
+    image = checker_image(tmp_path)
+    scene = textured_plane(image)
+    plane = bpy.data.objects["Plane"]
+    plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(5.0, 0.0, 0.0))
+    metal = bpy.data.materials.new("metal")
+    if metal.node_tree is None:
+        metal.use_nodes = True
+    tree = metal.node_tree
+    principled = tree.nodes["Principled BSDF"]
+    principled.inputs["Metallic"].default_value = 1.0
+    texture = tree.nodes.new('ShaderNodeTexImage')
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
+    tree.links.new(texture.outputs["Color"], principled.inputs["Roughness"])
+    bpy.context.object.data.materials.append(metal)
+    engine.keep_last_export = True
+    try:
+        ours = render_ppm(scene, tmp_path, passes=1)
+        exported = engine.last_export
+    finally:
+        engine.keep_last_export = False
+        engine.last_export = None
+    notes = exported.report.approximated('Material')["metal"]
+    assert "image texture on Base Color of a metal surface replaced by its average colour" in notes
+    assert "Image Texture on Roughness replaced by the socket's value" in notes
+    warnings = engine.last_render_stats["export_warnings"]
+    assert any("'Plane' has no UV map" in w for w in warnings), warnings
+    # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
+    np.testing.assert_allclose(ours, np.broadcast_to(srgb_to_linear(CHECKER[0, 0]), ours.shape), rtol=1e-4)
+    np.testing.assert_allclose(render_cycles(scene, tmp_path, samples=4), ours, rtol=1e-4)
+    assert exported.scene_arrays["material_color_texture"].tolist().count(-1) >= 1
