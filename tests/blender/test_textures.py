@@ -184,7 +184,7 @@ def test_diffuse_base_color_texture_under_a_sun(empty_file, tmp_path):
 SHIFTED = {"type": 'POINT', "Location": (-0.5, -0.5, 0.0), "Scale": (2.0, 2.0, 1.0)}
 
 
-@pytest.mark.parametrize("interpolation", ['Closest', 'Linear'])
+@pytest.mark.parametrize("interpolation", ['Closest', 'Linear', 'Cubic'])
 @pytest.mark.parametrize("extension", ['REPEAT', 'EXTEND', 'CLIP'])
 def test_interpolation_and_extension_agree_with_cycles(empty_file, tmp_path, interpolation, extension):
     image = checker_image(tmp_path, colorspace="Non-Color")
