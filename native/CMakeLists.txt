@@ -36,7 +36,8 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/renderer.cpp
   src/scene.cpp
   src/settings.cpp
-  src/surface_bsdf.cpp)
+  src/surface_bsdf.cpp
+  src/texture.cpp)
 target_compile_options(_core PRIVATE -Wall -Wextra)
 target_link_libraries(_core PRIVATE embree TBB::tbb)
 if(ADAPTIVE_PPM_SANITIZE)

@@ -9,17 +9,46 @@ Level, energy-conserving layering as in Cycles 4.x), and glass (GGX reflection a
 and Add shaders of these are exact: their lobes are weighted and summed.
 Anything else becomes the nearest of these, noted in the ExportReport so the
 user gets one summary warning naming the material and what was approximated.
+
+Image Texture nodes (on the active render UV map, directly or through a UV Map
+or Mapping node) are textures of the Base Color / Color of diffuse and glass
+lobes and of the emission; elsewhere (glossy and metal colours, roughness,
+metallic, ...) they are replaced by their average colour.
 """
 import math
 from dataclasses import dataclass, field, replace
+from typing import Optional
 
 import numpy as np
 
-from .color import blackbody_color, image_average
+from .color import blackbody_color
+from .image import ImageTable
 from .nodes import find_input, linked_node, output_node, uses_nodes
+from .report import ExportReport
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
 MAX_LOBES = 8                   # the engine's lobes per material (native kMaxLobes)
+
+
+IDENTITY_UV = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+
+# Image Texture node settings to the engine's (Smart is Cubic in Cycles' own kernels).
+_INTERPOLATION = {'Closest': 'CLOSEST', 'Linear': 'LINEAR', 'Cubic': 'CUBIC', 'Smart': 'CUBIC'}
+_EXTENSION = {'REPEAT': 'REPEAT', 'EXTEND': 'EXTEND', 'CLIP': 'CLIP'}
+
+
+@dataclass(frozen=True)
+class TextureRef:
+    """An image read by one Image Texture node: value = scale * image(uv_transform(uv))."""
+    image: int                          # index into the export's ImageTable
+    interpolation: str = 'LINEAR'       # 'CLOSEST' | 'LINEAR' | 'CUBIC'
+    extension: str = 'REPEAT'           # 'REPEAT' | 'EXTEND' | 'CLIP'
+    uv_transform: tuple = IDENTITY_UV   # rows (a, b, c), (d, e, f): (u', v') = (a u + b v + c, d u + e v + f)
+    scale: tuple = (1.0, 1.0, 1.0)      # the emission strength
+
+
+# Which of a lobe's colours its material's colour texture gives (native LobeTexture).
+TEXTURED_CODES = {'NONE': 0, 'COLOR': 1, 'COLOR_SQRT': 2, 'COLOR_AND_TINT': 3}
 
 
 @dataclass
@@ -31,6 +60,7 @@ class EngineLobe:
     roughness: float = 0.0             # Blender roughness (alpha = roughness^2)
     ior: float = 1.45                  # specular (the IOR its F0 implies) and glass
     layer: int = -1                    # a diffuse base: the index of the specular lobe above it
+    textured: str = 'NONE'             # TEXTURED_CODES: colours from the material's color_texture (diffuse, glass)
 
     def scaled(self, factor):
         return replace(self, weight=tuple(float(w * factor) for w in self.weight))
@@ -40,7 +70,14 @@ class EngineLobe:
 class EngineMaterial:
     lobes: list = field(default_factory=lambda: [EngineLobe()])
     emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
+    # Textures replacing the textured lobes' colours / the emission per point (the lobes' colours and
+    # the emission then hold their averages).
+    color_texture: Optional[TextureRef] = None
+    emission_texture: Optional[TextureRef] = None
     notes: list = field(default_factory=list)  # what was approximated
+
+    def uses_textures(self):
+        return self.color_texture is not None or self.emission_texture is not None
 
 
 def _black():
@@ -73,8 +110,9 @@ def principled_specular_ior(ior, level):
 class _MaterialReader:
     """Walks one material's surface tree, collecting approximation notes."""
 
-    def __init__(self, material):
+    def __init__(self, material, images):
         self.material = material
+        self.images = images
         self.notes = []
 
     def note(self, text):
@@ -97,12 +135,102 @@ class _MaterialReader:
         if source_node.type == 'RGB':
             return tuple(source_node.outputs[0].default_value)[:3]
         if source_node.type == 'TEX_IMAGE':
-            average = image_average(source_node.image)
-            if average is not None:
-                self.note(f"image texture on {socket.name} replaced by its average colour")
-                return tuple(float(c) for c in average)
+            average = self.images.average(self._texture(source_node).image)
+            self.note(f"image texture on {socket.name} replaced by its average colour")
+            return tuple(float(c) for c in average)
         self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value")
         return tuple(socket.default_value)[:3]
+
+    def textured_color(self, node, *names, default=(0.8, 0.8, 0.8)):
+        """(colour, TextureRef or None): an Image Texture's Color output on the socket becomes
+        a texture, the colour its average; anything else is color()."""
+        socket = find_input(node, *names)
+        source = linked_node(socket) if socket is not None else None
+        if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
+            return self.color(node, *names, default=default), None
+        texture = self._texture(source[0])
+        return tuple(float(c) for c in self.images.average(texture.image)), texture
+
+    def _texture(self, node):
+        """TextureRef of an Image Texture node."""
+        image = node.image
+        index = self.images.index(image)
+        if self.images.note(index):
+            self.note(self.images.note(index))
+        if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
+            self.note(f"{image.source.lower()} image '{image.name}' read as a still image")
+        if node.projection != 'FLAT':
+            self.note(f"{node.projection.lower()} projection of an image texture read as flat (UV)")
+        extension = _EXTENSION.get(node.extension)
+        if extension is None:
+            self.note(f"image texture extension {node.extension} read as Repeat")
+            extension = 'REPEAT'
+        return TextureRef(index, _INTERPOLATION.get(node.interpolation, 'LINEAR'), extension,
+                          self._uv_transform(find_input(node, "Vector")))
+
+    def _uv_transform(self, socket):
+        """Rows (a, b, c), (d, e, f) of the affine map from the render UV map to the texture's
+        coordinates, through Mapping nodes; a 4x4 matrix on (u, v, 0, 1) until the end."""
+        matrix = np.eye(4)
+        source = linked_node(socket) if socket is not None else None
+        while source is not None:
+            node, output = source
+            if node.type == 'TEX_COORD' and output.name == "UV":
+                break
+            if node.type == 'UV_MAP':
+                if node.uv_map:
+                    self.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
+                break
+            if node.type == 'MAPPING' and node.vector_type in ('POINT', 'TEXTURE'):
+                matrix = matrix @ self._mapping_matrix(node)
+                source = linked_node(find_input(node, "Vector"))
+                continue
+            self.note(f"{node.bl_label} on an image texture's Vector read as the render UV map")
+            break
+        return (tuple(float(x) for x in matrix[0, [0, 1, 3]]), tuple(float(x) for x in matrix[1, [0, 1, 3]]))
+
+    def _mapping_matrix(self, node):
+        """4x4 of a Mapping node: Point is T R S, Texture its inverse (Blender's definitions;
+        the rotation is an XYZ Euler)."""
+        import mathutils
+
+        def vector(name, default):
+            socket = find_input(node, name)
+            if socket is None:
+                return np.array(default, dtype=np.float64)
+            if socket.is_linked:
+                self.note(f"linked Mapping {name} replaced by its value")
+            return np.array(socket.default_value[:3], dtype=np.float64)
+
+        location, rotation, scale = vector("Location", (0, 0, 0)), vector("Rotation", (0, 0, 0)), vector("Scale", (1, 1, 1))
+        point = np.eye(4)
+        point[:3, :3] = np.array(mathutils.Euler(rotation, 'XYZ').to_matrix()) @ np.diag(scale)
+        point[:3, 3] = location
+        if node.vector_type == 'POINT':
+            return point
+        if abs(np.linalg.det(point[:3, :3])) < 1e-30 or not math.isfinite(np.linalg.det(point[:3, :3])):
+            self.note("Mapping of type Texture with a zero scale read as identity")
+            return np.eye(4)
+        return np.linalg.inv(point)
+
+    def emission_texture_of(self, parts):
+        """The emission texture of a sum of weighted shaders [(EngineMaterial, weight)]: that of the
+        only emitting part, scaled by its weight; None (the average, noted) if it is mixed with others."""
+        emitting = [(w, m) for m, w in parts if w > 0 and any(c > 0 for c in m.emission)]
+        textured = [(w, m) for w, m in emitting if m.emission_texture is not None]
+        if not textured:
+            return None
+        if len(emitting) == 1:
+            weight, m = textured[0]
+            return replace(m.emission_texture, scale=tuple(weight * s for s in m.emission_texture.scale))
+        self.note("textured emission mixed with another emission replaced by its average")
+        return None
+
+    def averaged(self, color, texture, socket_name, surface):
+        """A colour the engine cannot texture on this lobe: its average, noted."""
+        if texture is not None:
+            self.note(f"image texture on {socket_name} of a {surface} replaced by its average colour")
+        return color
 
     def value(self, node, *names, default=0.0):
         socket = find_input(node, *names)
@@ -131,11 +259,12 @@ class _MaterialReader:
     def _bsdf_diffuse(self, node):
         if self.value(node, "Roughness") > 0.0:
             self.note("Diffuse roughness (Oren-Nayar) rendered as Lambert")
-        return _one('DIFFUSE', self.color(node, "Color"))
+        color, texture = self.textured_color(node, "Color")
+        return self._textured(_one('DIFFUSE', color, textured='COLOR' if texture else 'NONE'), texture)
 
     def _bsdf_glossy(self, node):
         roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
-        color = self.color(node, "Color")
+        color = self.averaged(*self.textured_color(node, "Color"), "Color", "glossy surface")
         distribution = getattr(node, "distribution", 'MULTI_GGX')
         if distribution != 'MULTI_GGX' and roughness > 0.0:
             # GGX without compensation is darker at high roughness; Beckmann and
@@ -152,8 +281,10 @@ class _MaterialReader:
         roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
         if distribution not in ('MULTI_GGX', 'SHARP') and roughness > 0.0:
             self.note(f"Glass distribution {distribution} rendered as Multiscatter GGX")
-        color = self.color(node, "Color", default=(1, 1, 1))
-        return _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45), roughness=roughness)
+        color, texture = self.textured_color(node, "Color", default=(1, 1, 1))
+        glass = _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45), roughness=roughness,
+                     textured='COLOR_AND_TINT' if texture else 'NONE')
+        return self._textured(glass, texture)
 
     def _bsdf_refraction(self, node):
         self.note("Refraction BSDF rendered as glass with Fresnel reflection")
@@ -165,14 +296,17 @@ class _MaterialReader:
         return _one('GLASS', color, tint=tuple(color), ior=1.0)
 
     def _emission(self, node):
-        color = np.array(self.color(node, "Color", default=(1, 1, 1)))
+        color, texture = self.textured_color(node, "Color", default=(1, 1, 1))
         strength = self.value(node, "Strength", default=1.0)
-        return EngineMaterial(lobes=[], emission=tuple(color * strength))
+        if texture is not None:
+            texture = replace(texture, scale=(strength,) * 3)
+        return EngineMaterial(lobes=[], emission=tuple(np.array(color) * strength), emission_texture=texture)
 
     def _bsdf_principled(self, node):
         """Cycles 4.x's Principled BSDF: metallic over everything, then
         transmission, then the dielectric specular layered over the diffuse base."""
-        base = tuple(min(max(c, 0.0), 1.0) for c in self.color(node, "Base Color"))
+        base, base_texture = self.textured_color(node, "Base Color")
+        base = tuple(min(max(c, 0.0), 1.0) for c in base)
         metallic = min(max(self.value(node, "Metallic"), 0.0), 1.0)
         roughness = min(max(self.value(node, "Roughness", default=0.5), 0.0), 1.0)
         transmission = min(max(self.value(node, "Transmission Weight", "Transmission"), 0.0), 1.0)
@@ -180,8 +314,11 @@ class _MaterialReader:
         # 'Specular IOR Level' (4.0+) and 'Specular' (before) both default to 0.5 and
         # mean "no specular layer" at 0.
         level = max(self.value(node, "Specular IOR Level", "Specular", default=0.5), 0.0)
-        emission_color = np.array(self.color(node, "Emission Color", "Emission", default=(0, 0, 0)))
-        emission = tuple(emission_color * self.value(node, "Emission Strength", default=1.0))
+        emission_color, emission_texture = self.textured_color(node, "Emission Color", "Emission", default=(0, 0, 0))
+        emission_strength = self.value(node, "Emission Strength", default=1.0)
+        emission = tuple(np.array(emission_color) * emission_strength)
+        if emission_texture is not None:
+            emission_texture = replace(emission_texture, scale=(emission_strength,) * 3)
 
         for label, names in (("coat", ("Coat Weight", "Clearcoat")),
                              ("sheen", ("Sheen Weight", "Sheen")),
@@ -206,15 +343,17 @@ class _MaterialReader:
 
         lobes = []
         weight = 1.0
+        textured = 'NONE' if base_texture is None else None  # per lobe below
         if metallic > 0.0:
-            lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness))
+            metal_base = self.averaged(base, base_texture, "Base Color", "metal surface")
+            lobes.append(EngineLobe('METAL', (metallic,) * 3, metal_base, tuple(min(c, 1.0) for c in tint), roughness))
             weight *= 1.0 - metallic
         if transmission > 0.0 and weight > 0.0:
             if tint != (1.0, 1.0, 1.0):
                 self.note("Principled Specular Tint ignored on the transmission")
             # Light crosses the surface twice: each crossing takes the square root of the colour.
             lobes.append(EngineLobe('GLASS', (weight * transmission,) * 3, tuple(math.sqrt(c) for c in base),
-                                    (1.0, 1.0, 1.0), roughness, ior))
+                                    (1.0, 1.0, 1.0), roughness, ior, textured=textured or 'COLOR_SQRT'))
             weight *= 1.0 - transmission
         if weight > 0.0:
             eta = principled_specular_ior(ior, level)
@@ -224,22 +363,39 @@ class _MaterialReader:
                 layer = len(lobes)
                 lobes.append(EngineLobe('SPECULAR', (weight,) * 3, tuple(min(f0 * t, 1.0) for t in tint),
                                         (1.0, 1.0, 1.0), roughness, eta))
-            lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer))
-        return EngineMaterial(lobes=lobes, emission=emission)
+            lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer, textured=textured or 'COLOR'))
+        material = EngineMaterial(lobes=lobes, emission=emission, emission_texture=emission_texture)
+        return self._textured(material, base_texture)
 
     @staticmethod
-    def _combined(parts):
-        """The lobes of weighted materials, summed (layer indices follow their lobes)."""
+    def _textured(material, texture):
+        """The material with its colour texture, if any of its lobes reads it."""
+        if texture is None or all(lobe.textured == 'NONE' for lobe in material.lobes):
+            return material
+        return replace(material, color_texture=texture)
+
+    def _combined(self, parts):
+        """The lobes of weighted materials, summed (layer indices follow their lobes). One colour
+        texture per material: a second, different one is replaced by its average."""
         lobes = []
+        color_texture = None
         for material, factor in parts:
             offset = len(lobes)
+            keeps_texture = material.color_texture is None or color_texture in (None, material.color_texture)
+            if material.color_texture is not None and keeps_texture:
+                color_texture = material.color_texture
+            elif not keeps_texture:
+                self.note("two image textures mixed: the second replaced by its average colour")
             for lobe in material.lobes:
                 moved = lobe.scaled(factor)
                 if lobe.layer >= 0:
                     moved = replace(moved, layer=lobe.layer + offset)
+                if not keeps_texture:
+                    moved = replace(moved, textured='NONE')
                 lobes.append(moved)
         emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
-        return EngineMaterial(lobes=lobes, emission=emission)
+        return EngineMaterial(lobes=lobes, emission=emission, color_texture=color_texture,
+                              emission_texture=self.emission_texture_of(parts))
 
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))
@@ -275,11 +431,12 @@ def _within_lobe_limit(result, note):
     return _keep_lobes(result, kept)
 
 
-def export_material(material):
-    """EngineMaterial for a Blender material (None: an empty slot, default grey)."""
+def export_material(material, images=None):
+    """EngineMaterial for a Blender material (None: an empty slot, default grey); its textures'
+    images go into `images` (an ImageTable shared by the export; by default a table of its own)."""
     if material is None:
         return EngineMaterial()
-    reader = _MaterialReader(material)
+    reader = _MaterialReader(material, images if images is not None else ImageTable(ExportReport()))
     tree = material.node_tree if uses_nodes(material) else None
     output = output_node(tree, 'OUTPUT_MATERIAL')
     if output is None:
@@ -292,6 +449,8 @@ def export_material(material):
             if socket is not None and socket.is_linked:
                 reader.note(f"{what} ignored")
     result = _within_lobe_limit(result, reader.note)
+    if result.color_texture is not None and all(lobe.textured == 'NONE' for lobe in result.lobes):
+        result = replace(result, color_texture=None)
     result.emission = tuple(float(max(c, 0.0)) for c in result.emission)
     result.notes = reader.notes
     return result

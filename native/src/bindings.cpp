@@ -23,6 +23,7 @@
 #include "renderer.h"
 #include "scene.h"
 #include "settings.h"
+#include "texture.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -116,6 +117,12 @@ NB_MODULE(_core, m) {
     m.attr("RECTANGLE") = static_cast<int>(AreaShape::Rectangle);
     m.attr("DISK") = static_cast<int>(AreaShape::Disk);
     m.attr("ELLIPSE") = static_cast<int>(AreaShape::Ellipse);
+    m.attr("CLOSEST") = static_cast<int>(TextureInterpolation::Closest);
+    m.attr("LINEAR") = static_cast<int>(TextureInterpolation::Linear);
+    m.attr("CUBIC") = static_cast<int>(TextureInterpolation::Cubic);
+    m.attr("REPEAT") = static_cast<int>(TextureExtension::Repeat);
+    m.attr("EXTEND") = static_cast<int>(TextureExtension::Extend);
+    m.attr("CLIP") = static_cast<int>(TextureExtension::Clip);
 
     nb::class_<Scene>(m, "Scene")
         .def(
@@ -132,7 +139,13 @@ NB_MODULE(_core, m) {
                std::optional<Array<int32_t>> lobe_kind, std::optional<Array<float>> lobe_weight,
                std::optional<Array<float>> lobe_color, std::optional<Array<float>> lobe_tint,
                std::optional<Array<float>> lobe_roughness, std::optional<Array<float>> lobe_ior,
-               std::optional<Array<int32_t>> lobe_layer) {
+               std::optional<Array<int32_t>> lobe_layer, std::optional<Array<int32_t>> lobe_textured,
+               std::optional<Array<float>> corner_uvs,
+               std::optional<Array<int32_t>> material_color_texture,
+               std::optional<Array<int32_t>> material_emission_texture, std::optional<Array<float>> image_pixels,
+               std::optional<Array<int32_t>> image_info, std::optional<Array<int32_t>> texture_image,
+               std::optional<Array<int32_t>> texture_interpolation, std::optional<Array<int32_t>> texture_extension,
+               std::optional<Array<float>> texture_uv_transform, std::optional<Array<float>> texture_scale) {
                 SceneInput in;
                 if (lobe_material) {
                     if (!(lobe_kind && lobe_weight && lobe_color && lobe_tint && lobe_roughness && lobe_ior && lobe_layer))
@@ -154,6 +167,10 @@ NB_MODULE(_core, m) {
                     in.lobe_ior = lobe_ior->data();
                     require_rows("lobe_layer", *lobe_layer, in.lobe_count, {});
                     in.lobe_layer = lobe_layer->data();
+                    if (lobe_textured) {
+                        require_rows("lobe_textured", *lobe_textured, in.lobe_count, {});
+                        in.lobe_textured = lobe_textured->data();
+                    }
                 }
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -180,6 +197,42 @@ NB_MODULE(_core, m) {
                 if (material_specular_tint) {
                     require_rows("material_specular_tint", *material_specular_tint, in.material_count, {3});
                     in.material_specular_tint = material_specular_tint->data();
+                }
+                if (corner_uvs) {
+                    require_rows("corner_uvs", *corner_uvs, in.triangle_count, {3, 2});
+                    in.corner_uvs = corner_uvs->data();
+                }
+                if (material_color_texture) {
+                    require_rows("material_color_texture", *material_color_texture, in.material_count, {});
+                    in.material_color_texture = material_color_texture->data();
+                }
+                if (material_emission_texture) {
+                    require_rows("material_emission_texture", *material_emission_texture, in.material_count, {});
+                    in.material_emission_texture = material_emission_texture->data();
+                }
+                if (image_pixels.has_value() != image_info.has_value())
+                    throw std::invalid_argument("image_pixels and image_info come together");
+                if (image_info) {
+                    in.image_count = rows_of("image_info", *image_info, {3});
+                    in.image_info = image_info->data();
+                    in.image_pixel_count = rows_of("image_pixels", *image_pixels, {3});
+                    in.image_pixels = image_pixels->data();
+                }
+                if (texture_image) {
+                    if (!texture_interpolation || !texture_extension || !texture_uv_transform || !texture_scale)
+                        throw std::invalid_argument(
+                            "texture_image needs texture_interpolation, texture_extension, texture_uv_transform "
+                            "and texture_scale");
+                    in.texture_count = rows_of("texture_image", *texture_image, {});
+                    in.texture_image = texture_image->data();
+                    require_rows("texture_interpolation", *texture_interpolation, in.texture_count, {});
+                    in.texture_interpolation = texture_interpolation->data();
+                    require_rows("texture_extension", *texture_extension, in.texture_count, {});
+                    in.texture_extension = texture_extension->data();
+                    require_rows("texture_uv_transform", *texture_uv_transform, in.texture_count, {2, 3});
+                    in.texture_uv_transform = texture_uv_transform->data();
+                    require_rows("texture_scale", *texture_scale, in.texture_count, {3});
+                    in.texture_scale = texture_scale->data();
                 }
                 in.light_count = rows_of("light_kind", light_kind, {});
                 in.light_kind = light_kind.data();
@@ -219,7 +272,14 @@ NB_MODULE(_core, m) {
             "material_specular_tint"_a.none() = nb::none(), "lobe_material"_a.none() = nb::none(),
             "lobe_kind"_a.none() = nb::none(), "lobe_weight"_a.none() = nb::none(), "lobe_color"_a.none() = nb::none(),
             "lobe_tint"_a.none() = nb::none(), "lobe_roughness"_a.none() = nb::none(),
-            "lobe_ior"_a.none() = nb::none(), "lobe_layer"_a.none() = nb::none())
+            "lobe_ior"_a.none() = nb::none(), "lobe_layer"_a.none() = nb::none(), "lobe_textured"_a.none() = nb::none(),
+            "corner_uvs"_a.none() = nb::none(),
+            "material_color_texture"_a.none() = nb::none(), "material_emission_texture"_a.none() = nb::none(),
+            "image_pixels"_a.none() = nb::none(), "image_info"_a.none() = nb::none(),
+            "texture_image"_a.none() = nb::none(), "texture_interpolation"_a.none() = nb::none(),
+            "texture_extension"_a.none() = nb::none(), "texture_uv_transform"_a.none() = nb::none(),
+            "texture_scale"_a.none() = nb::none())
+        .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
         .def_prop_ro("light_count", [](const Scene& s) { return s.emitters().size(); })
@@ -430,6 +490,7 @@ NB_MODULE(_core, m) {
             d["seconds"] = stage_dict(s.seconds);
             d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
             d["state_bytes"] = s.state_bytes;
+            d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
             d["state_bytes_per_pixel"] =
                 (pixels ? (sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather)) : 0);

@@ -42,15 +42,16 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             for (int bounce = 0; bounce <= max_bounces; ++bounce) {
                 RayHit hit = scene.intersect(origin, direction, t_far);
                 ++rays;
+                SurfacePoint sp;
+                if (hit.hit()) sp = scene.surface_point(hit, direction);
                 // Lights show in mirrors and glass (Blender: visible to glossy
                 // and transmission rays, not to camera rays); the world shows
                 // unless the film is transparent.
-                vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, bounce > 0,
+                vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
                                                                !(transparent && bounce == 0), emitter_weight);
                 if (!hit.hit()) break;
                 if (bounce == 0) vp.covered = true;
                 path_length += hit.distance;
-                SurfacePoint sp = scene.surface_point(hit, direction);
                 const Material& m = *sp.material;
                 bsdf_pdf = 0;
                 const Vec3 wo = -direction;
@@ -67,6 +68,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                     vp.normal = sp.facing_normal;
                     vp.shading_normal = sp.shading_normal;
                     vp.outgoing = wo;
+                    vp.color = sp.color;
                     vp.weight = throughput * (1.0f / p_gather);
                     bool lambert = true;
                     for (int i = 0; i < m.lobe_count; ++i)

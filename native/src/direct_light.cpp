@@ -91,7 +91,8 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
             ++shadow_rays;
             RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
             vp.direct += vp.weight * bs.weight *
-                         emission_along_ray(scene, origin, bs.direction, hit, true, true, [&](int emitter, float distance) {
+                         emission_along_ray(scene, origin, bs.direction, hit, scene.emission_at(hit, bs.direction), true,
+                                            true, [&](int emitter, float distance) {
                              return bsdf_hit_weight(scene, emitter, vp.position, vp.shading_normal, bs.direction,
                                                     distance, bs.pdf);
                          });

@@ -35,12 +35,13 @@ inline float power_heuristic(float pdf, float other) {
 }
 
 // The emitted radiance a ray from `origin` (already off its surface) meets:
-// every area or sphere light before its hit (with `lights`), the emission of
-// the triangle it hits, and the world where it misses (with `world`), each
-// times weight(emitter index, distance).
+// every area or sphere light before its hit (with `lights`), the emission
+// `hit_emission` of the triangle it hits (Scene::emission_at: textured
+// emission varies over a triangle), and the world where it misses (with
+// `world`), each times weight(emitter index, distance).
 template <typename Weight>
-Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const RayHit& hit, bool lights, bool world,
-                        Weight&& weight) {
+Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const RayHit& hit, Vec3 hit_emission,
+                        bool lights, bool world, Weight&& weight) {
     Vec3 sum{0, 0, 0};
     const std::vector<Emitter>& emitters = scene.emitters();
     if (lights)
@@ -48,7 +49,7 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
                                [&](int index, float distance) { sum += emitters[index].radiance * weight(index, distance); });
     if (hit.hit()) {
         int index = scene.triangle_emitter(hit.triangle);
-        if (index >= 0) sum += emitters[index].radiance * weight(index, hit.distance);
+        if (index >= 0) sum += hit_emission * weight(index, hit.distance);
     } else if (world && scene.world_emitter() >= 0) {
         sum += scene.world_radiance() * weight(scene.world_emitter(), INFINITY);
     }

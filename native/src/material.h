@@ -20,6 +20,15 @@ enum class LobeKind : int {
     Glass = 4,     // GGX reflection and refraction, dielectric Fresnel of ior, tints tint (reflection) and color
 };
 constexpr int kLobeKindCount = 5;
+
+// Which of a lobe's colours come from its material's colour texture at each
+// point (SurfacePoint::color) instead of the lobe's own.
+enum class LobeTexture : int {
+    None = 0,
+    Color = 1,            // Diffuse albedo, Glass transmission tint
+    ColorSquareRoot = 2,  // the Principled transmission: sqrt of the base colour
+    ColorAndTint = 3,     // the Glass BSDF: transmission and reflection tint
+};
 constexpr int kMaxLobes = 8;
 
 struct Lobe {
@@ -30,6 +39,7 @@ struct Lobe {
     float alpha = 0;     // GGX alpha = roughness^2; 0: a delta lobe (mirror or smooth glass)
     float ior = 1.45f;   // Specular, Glass
     int layer = -1;      // Diffuse: the Specular lobe above it, whose albedo it loses (Cycles' layering)
+    LobeTexture textured = LobeTexture::None;  // Diffuse and Glass only
 
     // Derived by finish_lobe():
     float f0_real = 0;      // Specular: F0 of ior, the start of the blend to 1

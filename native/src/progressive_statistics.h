@@ -39,6 +39,7 @@ struct VisiblePoint {
     // Lambert lobes, whose constant BSDF is folded into weight.
     const Material* material = nullptr;
     uint32_t lobes = 0;
+    Vec3 color;           // the material's colour texture here (its textured lobes read it)
     Vec3 emission;        // emission picked up along the path in this pass
     Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared

@@ -36,13 +36,13 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
         // any positive estimate keeps sampling unbiased; a good one keeps it quiet.
         Vec3 albedo;
         switch (l.kind) {
-            case LobeKind::Diffuse: albedo = l.color * layering_factor(m, l, mu); break;
+            case LobeKind::Diffuse: albedo = color_of(l) * layering_factor(m, l, mu); break;
             case LobeKind::Specular: albedo = specular_layer_albedo(l, mu); break;
             case LobeKind::Metal: albedo = l.fresnel_average; break;
             case LobeKind::Glossy: albedo = l.color; break;
             case LobeKind::Glass: {
                 float f = fresnel_dielectric(dot(from, sp.geometric_normal) > 0 ? mu : -mu, l.ior);
-                albedo = l.tint * f + l.color * (1.0f - f);
+                albedo = tint_of(l) * f + color_of(l) * (1.0f - f);
                 break;
             }
         }
@@ -66,16 +66,28 @@ bool SurfaceBsdf::has_smooth_lobe(uint32_t mask) const {
     return false;
 }
 
-namespace {
-
 // The glass lobe's choice between reflection and refraction at Fresnel f:
 // in proportion to the tinted reflectance and transmittance (as Cycles).
-float reflection_choice(const Lobe& lobe, float f) {
-    float r = f * average(lobe.tint), t = (1.0f - f) * average(lobe.color);
+float SurfaceBsdf::reflection_choice(const Lobe& lobe, float f) const {
+    float r = f * average(tint_of(lobe)), t = (1.0f - f) * average(color_of(lobe));
     return r + t > 0 ? r / (r + t) : f;
 }
 
-}  // namespace
+Vec3 SurfaceBsdf::color_of(const Lobe& lobe) const {
+    Vec3 c = point_.color;
+    c = {std::max(c.x, 0.0f), std::max(c.y, 0.0f), std::max(c.z, 0.0f)};
+    switch (lobe.textured) {
+        case LobeTexture::None: return lobe.color;
+        case LobeTexture::ColorSquareRoot: return {std::sqrt(c.x), std::sqrt(c.y), std::sqrt(c.z)};
+        default:
+            if (lobe.kind == LobeKind::Diffuse) return {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)};
+            return c;
+    }
+}
+
+Vec3 SurfaceBsdf::tint_of(const Lobe& lobe) const {
+    return lobe.textured == LobeTexture::ColorAndTint ? color_of(lobe) : lobe.tint;
+}
 
 Vec3 SurfaceBsdf::view_factor(int i, float mu_view, bool inside) const {
     const Lobe& l = material_->lobes[i];
@@ -109,7 +121,7 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
         float f = fresnel_relative(c, eta);
         float d = ggx_distribution(h, alpha2);
         pdf = d / ((1.0f + lambda_from) * 4.0f * from.z) * reflection_choice(lobe, f);
-        return lobe.weight * lobe.tint * factor * (f * d * g2 / (4.0f * from.z * to.z));
+        return lobe.weight * tint_of(lobe) * factor * (f * d * g2 / (4.0f * from.z * to.z));
     }
     Vec3 h;
     if (!refraction_half_vector(from, to, eta, h)) return {0, 0, 0};
@@ -125,7 +137,7 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
     // compressed: eta^2 times that.
     float k = d * g2 * c_from * std::fabs(c_to) / (from.z * std::fabs(to.z) * denominator * denominator);
     if (!radiance) k *= eta * eta;
-    return lobe.weight * lobe.color * factor * ((1.0f - f) * k);
+    return lobe.weight * color_of(lobe) * factor * ((1.0f - f) * k);
 }
 
 Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
@@ -139,7 +151,7 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     Vec3 factor = radiance ? view_factor_[i] : view_factor(i, v.z, false);
     if (lobe.kind == LobeKind::Diffuse) {
         pdf = to.z * (1.0f / kPi);
-        return lobe.weight * lobe.color * factor * (1.0f / kPi);
+        return lobe.weight * color_of(lobe) * factor * (1.0f / kPi);
     }
     GgxEvaluation e = evaluate_ggx(v, l, lobe.alpha * lobe.alpha);
     if (e.f <= 0) return {0, 0, 0};
@@ -180,7 +192,7 @@ BsdfSample SurfaceBsdf::sample_delta(int i, float chosen_share, Sample2 s) const
     if (!glass_direction_valid(point_, g.direction, g.reflected)) return out;
     out.direction = g.direction;
     out.transmitted = !g.reflected;
-    Vec3 tint = g.reflected ? lobe.tint : lobe.color;
+    Vec3 tint = g.reflected ? tint_of(lobe) : color_of(lobe);
     // Radiance is compressed by eta^2 entering a denser medium; flux is not.
     float compression = transport_ == Transport::Radiance ? 1.0f / (g.eta_ratio * g.eta_ratio) : 1.0f;
     out.weight = lobe.weight * tint * (compression / chosen_share);

@@ -63,6 +63,10 @@ private:
     // inside a glass (its own albedo table).
     Vec3 view_factor(int i, float mu_view, bool inside) const;
     BsdfSample sample_delta(int i, float chosen_share, Sample2 s) const;
+    // A lobe's colour and tint here: its own, or its material's colour texture's.
+    Vec3 color_of(const Lobe& lobe) const;
+    Vec3 tint_of(const Lobe& lobe) const;
+    float reflection_choice(const Lobe& lobe, float fresnel) const;
 
     const Material* material_;
     SurfacePoint point_;  // a copy: a visible point rebuilds its BSDF from its own fields
@@ -85,6 +89,7 @@ inline SurfacePoint visible_surface_point(const VisiblePoint& vp) {
     sp.shading_normal = vp.shading_normal;
     sp.material = vp.material;
     sp.triangle = 0;
+    sp.color = vp.color;
     return sp;
 }
 

@@ -13,6 +13,12 @@ import numpy as np
 from . import _core
 from ._core import (  # noqa: F401  (re-exported API)
     AREA,
+    CLIP,
+    CLOSEST,
+    CUBIC,
+    EXTEND,
+    LINEAR,
+    REPEAT,
     DIFFUSE,
     DISK,
     ELLIPSE,
@@ -44,7 +50,7 @@ __all__ = [
     "lobe_arrays", "encode_decode_direction",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",
-    "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
+    "SQUARE", "RECTANGLE", "DISK", "ELLIPSE", "CLOSEST", "LINEAR", "CUBIC", "REPEAT", "EXTEND", "CLIP",
 ]
 
 
@@ -69,7 +75,7 @@ def _array(name: str, value, dtype, shape: Sequence[Optional[int]]) -> np.ndarra
     return np.ascontiguousarray(array, dtype=dtype)
 
 
-_LOBE_FIELDS = ("kind", "weight", "color", "tint", "roughness", "ior", "layer")
+_LOBE_FIELDS = ("kind", "weight", "color", "tint", "roughness", "ior", "layer", "textured")
 
 
 def lobe_arrays(lobes, material=None) -> dict:
@@ -77,7 +83,7 @@ def lobe_arrays(lobes, material=None) -> dict:
     roughness, ior, layer) as the arrays Scene(lobes=...) and the bsdf_*
     functions take. `material`: each lobe's material index (Scene only)."""
     defaults = {"weight": (1.0, 1.0, 1.0), "color": (0.8, 0.8, 0.8), "tint": (1.0, 1.0, 1.0),
-                "roughness": 0.0, "ior": 1.45, "layer": -1}
+                "roughness": 0.0, "ior": 1.45, "layer": -1, "textured": 0}
     rows = list(lobes)
     out = {name: [row.get(name, defaults.get(name)) for row in rows] for name in _LOBE_FIELDS}
     if material is not None:
@@ -89,20 +95,25 @@ def _lobe_inputs(lobes: dict, prefix: str) -> dict:
     n = len(np.asarray(lobes["kind"]))
     shapes = {"kind": (np.int32, (n,)), "weight": (np.float32, (n, 3)), "color": (np.float32, (n, 3)),
               "tint": (np.float32, (n, 3)), "roughness": (np.float32, (n,)), "ior": (np.float32, (n,)),
-              "layer": (np.int32, (n,)), "material": (np.int32, (n,))}
+              "layer": (np.int32, (n,)), "textured": (np.int32, (n,)), "material": (np.int32, (n,))}
     names = [name for name in shapes if name in lobes]
     return {prefix + name: _array(prefix + name, lobes[name], *shapes[name]) for name in names}
 
 
+def _untextured(lobes: dict) -> dict:
+    """The lobes without their texture flags (the BSDF functions have no surface point to read)."""
+    return {name: value for name, value in lobes.items() if name != "textured"}
+
+
 def bsdf_evaluate(lobes: dict, wo, wi, photon: bool = False):
     """f (n, 3) and pdf (n,) of one material's BSDF about +Z (see _core.pyi)."""
-    return _core.bsdf_evaluate(**_lobe_inputs(lobes, ""), wo=_array("wo", wo, np.float32, (None, 3)),
+    return _core.bsdf_evaluate(**_lobe_inputs(_untextured(lobes), ""), wo=_array("wo", wo, np.float32, (None, 3)),
                                wi=_array("wi", wi, np.float32, (None, 3)), photon=photon)
 
 
 def bsdf_sample(lobes: dict, from_direction, count: int, seed: int = 0, photon: bool = False):
     """Directions, weights and pdfs sampled from one material's BSDF about +Z (see _core.pyi)."""
-    return _core.bsdf_sample(**_lobe_inputs(lobes, ""), from_direction=tuple(float(c) for c in from_direction),
+    return _core.bsdf_sample(**_lobe_inputs(_untextured(lobes), ""), from_direction=tuple(float(c) for c in from_direction),
                              count=count, seed=seed, photon=photon)
 
 
@@ -134,7 +145,10 @@ class Scene(_core.Scene):
                  material_color=None, material_ior=None, material_emission=None, light_kind=None, light_matrix=None,
                  light_strength=None, light_normalize=None, light_radius=None, light_soft_falloff=None, light_spot_size=None,
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
-                 world_color=None, material_roughness=None, material_specular_tint=None, lobes=None):
+                 world_color=None, material_roughness=None, material_specular_tint=None, lobes=None, corner_uvs=None,
+                 material_color_texture=None, material_emission_texture=None, image_pixels=None, image_info=None,
+                 texture_image=None, texture_interpolation=None, texture_extension=None,
+                 texture_uv_transform=None, texture_scale=None):
         # `lobes` (lobe_arrays(..., material=...)) describes any material and
         # replaces material_kind, colour, roughness and tint; emission and
         # the material count stay with the material arrays.
@@ -155,6 +169,11 @@ class Scene(_core.Scene):
             return _array(name, value, dtype, (n_lights, *trailing))
 
         identity = np.eye(4, dtype=np.float32)
+        textures = self._texture_arrays(image_pixels, image_info, texture_image, texture_interpolation,
+                                        texture_extension, texture_uv_transform, texture_scale)
+
+        def optional(name, value, dtype, shape):
+            return None if value is None else _array(name, value, dtype, shape)
         super().__init__(
             positions=_array("positions", positions, np.float32, (None, 3)),
             triangles=_array("triangles", triangles, np.uint32, (None, 3)),
@@ -186,7 +205,42 @@ class Scene(_core.Scene):
             material_specular_tint=None if material_specular_tint is None else _array(
                 "material_specular_tint", material_specular_tint, np.float32, (k, 3)),
             **({} if lobes is None else _lobe_inputs(lobes, "lobe_")),
+            corner_uvs=optional("corner_uvs", corner_uvs, np.float32, (None, 3, 2)),
+            material_color_texture=optional("material_color_texture", material_color_texture, np.int32, (k,)),
+            material_emission_texture=optional("material_emission_texture", material_emission_texture, np.int32,
+                                               (k,)),
+            **textures,
         )
+
+    @staticmethod
+    def _texture_arrays(image_pixels, image_info, texture_image, texture_interpolation, texture_extension,
+                        texture_uv_transform, texture_scale):
+        """The image and texture keywords, normalised; per-texture settings default to
+        Linear, Repeat, the identity UV transform and a scale of 1."""
+        out = {}
+        if image_info is not None or image_pixels is not None:
+            out["image_info"] = _array("image_info", np.zeros((0, 3)) if image_info is None else image_info,
+                                       np.int32, (None, 3))
+            out["image_pixels"] = _array("image_pixels", np.zeros((0, 3)) if image_pixels is None else image_pixels,
+                                         np.float32, (None, 3))
+        if texture_image is not None:
+            texture_image = _array("texture_image", texture_image, np.int32, (None,))
+            n = len(texture_image)
+
+            def per_texture(name, value, default, dtype, trailing=()):
+                if value is None:
+                    value = np.broadcast_to(np.asarray(default, dtype=dtype), (n, *trailing))
+                return _array(name, value, dtype, (n, *trailing))
+
+            out.update(
+                texture_image=texture_image,
+                texture_interpolation=per_texture("texture_interpolation", texture_interpolation, LINEAR, np.int32),
+                texture_extension=per_texture("texture_extension", texture_extension, REPEAT, np.int32),
+                texture_uv_transform=per_texture("texture_uv_transform", texture_uv_transform,
+                                                 ((1, 0, 0), (0, 1, 0)), np.float32, (2, 3)),
+                texture_scale=per_texture("texture_scale", texture_scale, (1.0, 1.0, 1.0), np.float32, (3,)),
+            )
+        return out
 
 
 class Camera(_core.Camera):
