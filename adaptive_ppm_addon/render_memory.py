@@ -7,11 +7,12 @@ loop asks shortage() first and reports its message instead of rendering.
 The sizes are the engine's, per pixel of the render region (the border crop,
 if any), plus a fixed allowance for one batch of photons; the tests hold them
 against what a real Renderer reports (stats()["state_bytes_per_pixel"] and
-stats()["state_bytes"]).
+stats()["state_bytes"]). The persistent state per pixel is the engine's own
+figure (adaptive_ppm_native.state_bytes_per_pixel(): PixelStatistics,
+VisiblePoint and PassGather), read, not copied, so it cannot drift.
 """
-# The native Renderer's persistent state per pixel: PixelStatistics, VisiblePoint
-# and PassGather (native/src/progressive_statistics.h); stats()["state_bytes_per_pixel"].
-NATIVE_STATE_BYTES_PER_PIXEL = 296
+from .native_module import import_native
+
 # Scratch of each pass, per pixel: the radii of the grid set-up and the relative
 # gradient, its sorted copy and alpha of the statistics update (four doubles).
 NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 4 * 8
@@ -36,9 +37,14 @@ def region_size(camera_arrays):
     return tuple(camera_arrays["resolution"])
 
 
+def native_state_bytes_per_pixel():
+    """What the native Renderer holds per pixel whatever the pass (its own sizes)."""
+    return import_native().state_bytes_per_pixel()
+
+
 def required_bytes(width, height, map_passes=0):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (NATIVE_STATE_BYTES_PER_PIXEL + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+    per_pixel = (native_state_bytes_per_pixel() + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
     return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
 
@@ -68,3 +74,11 @@ def shortage(camera_arrays, map_passes=0, available=None):
             f"but only {available / GIB:.1f} GiB is available: lower the resolution "
             f"(or Resolution %) or render a border region")
 
+
+def allocation_failed(camera_arrays, map_passes=0):
+    """The message for a render whose memory ran out although shortage() let it start (another
+    program took the memory, or the process is limited below what the machine has)."""
+    width, height = region_size(camera_arrays)
+    needed = required_bytes(width, height, map_passes)
+    return (f"Adaptive PPM: out of memory for {width}x{height} pixels (about {needed / GIB:.1f} GiB needed): "
+            f"lower the resolution (or Resolution %), render a border region or free memory")

@@ -397,8 +397,7 @@ NB_MODULE(_core, m) {
             d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
             d["state_bytes"] = s.state_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
-            d["state_bytes_per_pixel"] =
-                (pixels ? (sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather)) : 0);
+            d["state_bytes_per_pixel"] = pixels ? Renderer::kStateBytesPerPixel : 0;
             d["has_light"] = s.has_light;
             d["warnings"] = r.warnings();
             return d;
@@ -418,6 +417,9 @@ NB_MODULE(_core, m) {
             },
             "out"_a, "bottom_up"_a = false);
     }
+
+    m.def("state_bytes_per_pixel", [] { return Renderer::kStateBytesPerPixel; },
+          "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
 
     m.def(
         "estimate_gradient",

@@ -46,6 +46,10 @@ enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount };
 
 class Renderer {
 public:
+    // Bytes the renderer holds per pixel of the crop window, whatever the pass:
+    // pixels_, points_ and gathers_ below (the memory check of the add-on reads it).
+    static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather);
+
     // Keeps a reference to `scene`: it must outlive the renderer.
     Renderer(const Scene& scene, const Camera& camera, const Settings& settings);
     ~Renderer();

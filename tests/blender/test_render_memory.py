@@ -12,10 +12,18 @@ from conftest import build, scenes
 IMPOSSIBLE = 65536
 
 
-def test_the_per_pixel_size_is_the_engines():
+@pytest.mark.parametrize("width, height", [(4, 4), (24, 16)])
+def test_the_per_pixel_size_is_what_a_renderer_holds(width, height):
+    # Before its first pass a Renderer holds only its per-pixel state (the photon buffers are
+    # empty): its measured bytes per pixel are the figure the estimate reads.
     spec = scenes.cornell_box()
-    renderer = native.Renderer(spec.native_scene(), spec.native_camera(4, 4), native.Settings())
-    assert render_memory.NATIVE_STATE_BYTES_PER_PIXEL == renderer.stats()["state_bytes_per_pixel"]
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), native.Settings())
+    stats = renderer.stats()
+    assert stats["state_bytes"] == width * height * stats["state_bytes_per_pixel"]
+    assert render_memory.native_state_bytes_per_pixel() == stats["state_bytes_per_pixel"]
+    assert render_memory.required_bytes(width, height) - render_memory.required_bytes(0, 0) == width * height * (
+        stats["state_bytes_per_pixel"] + render_memory.NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+        + render_memory.IMAGE_BYTES_PER_PIXEL)
 
 
 @pytest.mark.parametrize("size", [32, 128])

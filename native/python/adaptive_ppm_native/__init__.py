@@ -33,11 +33,13 @@ from ._core import (  # noqa: F401  (re-exported API)
     glossy_evaluate,
     glossy_sample,
     sample_cosine_hemisphere,
+    state_bytes_per_pixel,
 )
 
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
     "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "encode_decode_direction",
+    "state_bytes_per_pixel",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE",
 ]

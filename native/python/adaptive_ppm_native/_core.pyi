@@ -171,6 +171,10 @@ class Renderer:
         (dicts: 'camera', 'direct', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
         has_light, warnings (list of str)."""
 
+def state_bytes_per_pixel() -> int:
+    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, VisiblePoint, PassGather),
+    as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
+
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
                       kernel: str = "EPANECHNIKOV") -> tuple[float, NDArray[np.float64]]:
     """The engine's kernel estimator on a synthetic photon set: offsets (n,2) photon minus point in the
