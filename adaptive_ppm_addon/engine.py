@@ -186,7 +186,8 @@ class RenderLoop:
         for message in exported.report.messages_to_say():  # once per render job, not per frame
             self.report({'WARNING'}, message)
 
-        too_large = render_memory.shortage(exported.camera_arrays, len(enabled_map_passes(depsgraph.view_layer)))
+        map_pass_count = len(enabled_map_passes(depsgraph.view_layer))
+        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
@@ -197,6 +198,9 @@ class RenderLoop:
                 native_settings(native, settings, scene.render.film_transparent))
         except ValueError as error:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
+            return
+        except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
+            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported)
 
@@ -254,6 +258,11 @@ class RenderLoop:
             try:
                 kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
                                   time_is_up_in_the_first_pass)
+            except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
+                self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes)))
+                self.end_result(result, cancel=True)
+                self.renderer = None
+                return
             finally:
                 self.running_pass = 0
             if not kept:

@@ -187,6 +187,30 @@ def test_an_impossible_resolution_says_the_memory_it_needs(tmp_path):
     assert len(said) == 1 and "65536x65536" in said[0], run.stdout + run.stderr
 
 
+# The `render` command in a process whose address space is limited to what it uses now plus
+# MARGIN: the machine has the memory (the check before rendering lets it start), the process not.
+LIMITED_RENDER = """
+import resource, sys
+import bpy, adaptive_ppm_native
+from adaptive_ppm_addon import headless
+size = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmSize:"))
+resource.setrlimit(resource.RLIMIT_AS, (size + int(sys.argv[1]), size + int(sys.argv[1])))
+sys.exit(headless.run_module(sys.argv[2:]))
+"""
+
+
+def test_memory_that_runs_out_in_the_renderer_is_one_line(tmp_path):
+    # 2000x2000 pixels: over 1 GiB of per-pixel state in Renderer(...), against 400 MiB to spare.
+    run = subprocess.run([sys.executable, "-c", LIMITED_RENDER, str(400 * 2**20), "render", "-o", "big.exr",
+                          "--resolution", "2000x2000", "--passes", "1", "--photons", "1000"], cwd=tmp_path,
+                         env=_environment(), capture_output=True, text=True, timeout=300)
+    assert run.returncode == 1, run.stdout + run.stderr  # was a traceback of MemoryError (std::bad_alloc)
+    _without_tracebacks(run)
+    said = [line for line in (run.stdout + run.stderr).splitlines() if "out of memory" in line]
+    assert len(said) == 1 and "2000x2000" in said[0] and "GiB" in said[0], run.stdout + run.stderr
+    assert not (tmp_path / "big.exr").exists()
+
+
 def test_an_output_under_a_file_is_one_line(tmp_path):
     (tmp_path / "afile").write_text("not a folder")
     run = _module_render(tmp_path, "-o", str(tmp_path / "afile" / "x.exr"), *QUICK)
