@@ -85,18 +85,6 @@ def add_farm_options(parser):
 
 # --- naming -----------------------------------------------------------------------------------
 
-def frame_path(template, frame):
-    """Blender's '#' rule (BLI_path_frame), without bpy: the last run of '#' in the file name
-    becomes the frame number, zero-padded to the run's length."""
-    template = Path(template)
-    runs = list(re.finditer(r"#+", template.name))
-    if not runs:
-        return template
-    run = runs[-1]
-    number = f"{frame:0{len(run[0])}d}"
-    return template.with_name(template.name[:run.start()] + number + template.name[run.end():])
-
-
 def png_beside(output):
     return output.with_suffix(".png")
 
@@ -421,12 +409,6 @@ def run(parser, args, stream=None):
                 cluster.close()
 
 
-def _frames(args):
-    if args.frames is not None:
-        return list(range(args.frames[0], args.frames[1] + 1))
-    return [args.frame]
-
-
 def run_tasks(client, jobs, stream, unit):
     """Submit (key, function, arguments) jobs, show progress and the workers' log lines; returns
     ({key: result}, None) or (partial results, error line) at the first failure (the rest is cancelled)."""
@@ -467,8 +449,8 @@ def _run_frames(client, args, options, stream):
     template = Path(args.output).resolve()
     png = template.suffix.lower() == ".exr" and not args.no_png
     jobs, skipped = [], []
-    for frame in _frames(args):
-        output = frame_path(template, frame)
+    for frame in headless.frame_numbers(args, args.frame):  # run() set args.frame unless --frames
+        output = headless.frame_path(template, frame)
         if not args.overwrite and complete(expected_outputs(output, png)):
             skipped.append(frame)
             continue

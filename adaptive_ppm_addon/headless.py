@@ -221,9 +221,11 @@ def _set_output_format(scene, path, multilayer):
         settings.file_format = OUTPUT_FORMATS[suffix]
 
 
-def _save_display_png(scene, png_path):
-    """The render result through the scene's view transform, as an 8-bit PNG."""
+def save_display_png(scene, png_path, image=None):
+    """`image` (default: the render result) through the scene's view transform, as an 8-bit PNG
+    (of `render`, and of `farm --still-split` for its merged EXR)."""
     import bpy
+    image = image if image is not None else bpy.data.images["Render Result"]
     settings = scene.render.image_settings
     saved = (getattr(settings, "media_type", None), settings.file_format, settings.color_depth)
     if saved[0] is not None:
@@ -231,25 +233,32 @@ def _save_display_png(scene, png_path):
     settings.file_format = 'PNG'
     settings.color_depth = '8'
     try:
-        bpy.data.images["Render Result"].save_render(str(png_path), scene=scene)
+        image.save_render(str(png_path), scene=scene)
     finally:
         if saved[0] is not None:
             settings.media_type = saved[0]
         settings.file_format, settings.color_depth = saved[1], saved[2]
 
 
-def _frames(scene, args):
+def frame_numbers(args, current_frame):
+    """The frames to render (of `render` and `farm`): --frames A-B, else --frame, else current_frame."""
     if args.frames is not None:
         return list(range(args.frames[0], args.frames[1] + 1))
-    return [args.frame if args.frame is not None else scene.frame_current]
+    return [args.frame if args.frame is not None else current_frame]
 
 
-def _frame_output(scene, template, frame):
-    """The output of one frame: Blender's own '#' substitution (frame_path), or the path as given."""
-    if "#" not in template.name:
+def frame_path(template, frame):
+    """The output of one frame (of `render` and `farm`), by Blender's '#' rule (BLI_path_frame)
+    without bpy: the last run of '#' in the file name becomes the frame number, zero-padded to the
+    run's length after any minus sign (C's "%.*d": -5 in '####' is -0005). A file name without
+    '#' is the path as given (Blender would append digits; --frames asks for a '#')."""
+    template = Path(template)
+    runs = list(re.finditer(r"#+", template.name))
+    if not runs:
         return template
-    scene.render.filepath = str(template)
-    return Path(scene.render.frame_path(frame=frame))
+    run = runs[-1]
+    number = f"{'-' if frame < 0 else ''}{abs(frame):0{len(run[0])}d}"
+    return template.with_name(template.name[:run.start()] + number + template.name[run.end():])
 
 
 class OutputUnwritable(Exception):
@@ -280,9 +289,9 @@ def _prepare_output(path):
 def render_scene(scene, args):
     """Render the frame(s) of `scene` to args.output; returns the process exit status."""
     template = Path(args.output).resolve()
-    frames = _frames(scene, args)
+    frames = frame_numbers(args, scene.frame_current)
     try:
-        _prepare_output(_frame_output(scene, template, frames[0]))
+        _prepare_output(frame_path(template, frames[0]))
     except OutputUnwritable as error:
         print(f"adaptive_ppm: {error}", file=sys.stderr)
         return 1
@@ -292,7 +301,7 @@ def render_scene(scene, args):
     # One job for all frames: each warning of the export is said once (export/report.py).
     with _addon_module("export.report").render_job.hold():
         for frame in frames:
-            status = _render_frame(scene, args, frame, _frame_output(scene, template, frame))
+            status = _render_frame(scene, args, frame, frame_path(template, frame))
             if status:
                 return status
     return 0
@@ -327,7 +336,7 @@ def _render_frame(scene, args, frame, output):
     written = [str(output)]
     if output.suffix.lower() == ".exr" and not args.no_png:
         png = output.with_suffix(".png")
-        _save_display_png(scene, png)
+        save_display_png(scene, png)
         written.append(str(png))
     frame_said = f"frame {frame}: " if args.frames is not None else ""
     print(f"adaptive_ppm: {frame_said}{stats.get('passes', 0)} passes, {stats.get('photons_emitted', 0):,} photons "

@@ -248,6 +248,16 @@ def test_hashes_in_the_output_name_become_the_frame_number(tmp_path):
     assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["frame_0002.exr", "frame_0002.png"]
 
 
+@pytest.mark.parametrize("template", ["/out/frame_####.exr", "/out/f#_##x.exr", "/out/f_#.exr", "/o#t/f_###.exr"])
+def test_the_frame_naming_of_render_and_farm_is_blenders(empty_file, template):
+    # One function names the frames of `render` and `farm`; Blender's own frame_path is the reference.
+    from adaptive_ppm_addon import headless
+    empty_file.render.use_file_extension = False
+    empty_file.render.filepath = template
+    for frame in (-5, 0, 7, 12345):
+        assert str(headless.frame_path(template, frame)) == empty_file.render.frame_path(frame=frame), (template, frame)
+
+
 def test_a_frame_range_renders_each_frame_in_one_process(tmp_path):
     run = _module_render(tmp_path, "-o", "seq/f_###.exr", "--frames", "3-5", "--no-png", *QUICK)
     assert run.returncode == 0, run.stdout + run.stderr
