@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import farm
+from . import farm, headless
 
 
 def part_paths(output, count):
@@ -75,22 +75,14 @@ def write_merged(path, spec_of_part, pixels, stats):
 
 
 def save_display_png(exr, png, scene):
-    """The merged EXR through the scene's view transform, as an 8-bit PNG (bpy on the client)."""
+    """The merged EXR as the `render` command's PNG beside it (bpy on the client), through a temporary name."""
     import bpy
     image = bpy.data.images.load(str(exr), check_existing=False)
-    settings = scene.render.image_settings
-    saved = (getattr(settings, "media_type", None), settings.file_format, settings.color_depth)
     try:
-        if saved[0] is not None:
-            settings.media_type = 'IMAGE'
-        settings.file_format, settings.color_depth = 'PNG', '8'
         partial = farm._partial_name(png)
-        image.save_render(str(partial), scene=scene)
+        headless.save_display_png(scene, partial, image)
         partial.replace(png)
     finally:
-        if saved[0] is not None:
-            settings.media_type = saved[0]
-        settings.file_format, settings.color_depth = saved[1], saved[2]
         bpy.data.images.remove(image)
 
 

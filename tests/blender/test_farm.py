@@ -217,6 +217,29 @@ def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
     assert np.exp(tolerance) < 2, "too noisy an estimate to tell K from 1"
 
 
+def test_the_merged_stills_png_is_the_exr_through_the_view_transform(empty_file, tmp_path):
+    # The PNG beside a merged still is written by the `render` command's own function.
+    import OpenImageIO as oiio
+    linear = np.zeros((4, 8, 4), np.float32)
+    linear[..., :3] = np.linspace(0.0, 1.0, 8, dtype=np.float32)[None, :, None]
+    linear[..., 3] = 1.0
+    exr, png = tmp_path / "merged.exr", tmp_path / "merged.png"
+    out = oiio.ImageOutput.create(str(exr))
+    assert out.open(str(exr), oiio.ImageSpec(8, 4, 4, oiio.FLOAT)) and out.write_image(linear)
+    out.close()
+    empty_file.view_settings.view_transform = 'Standard'
+    empty_file.render.dither_intensity = 0.0
+    empty_file.render.image_settings.file_format = 'OPEN_EXR'
+    still_merge.save_display_png(exr, png, empty_file)
+    shown = oiio.ImageBuf(str(png)).get_pixels(oiio.UINT8)
+    srgb = np.where(linear[..., :3] <= 0.0031308, 12.92 * linear[..., :3],
+                    1.055 * linear[..., :3] ** (1 / 2.4) - 0.055)
+    assert np.abs(shown[..., :3].astype(int) - np.round(255 * srgb)).max() <= 1
+    assert empty_file.render.image_settings.file_format == 'OPEN_EXR', "the scene's output format was not restored"
+    assert str(exr) not in [image.filepath for image in bpy.data.images], "the loaded EXR was not removed"
+    assert not list(tmp_path.glob(".*partial*")), "a temporary file was left behind"
+
+
 def test_the_add_on_and_the_render_command_do_not_import_dask():
     check = ("import sys, bpy, adaptive_ppm_addon, adaptive_ppm_addon.headless, adaptive_ppm_addon.farm\n"
              "adaptive_ppm_addon.register()\n"
