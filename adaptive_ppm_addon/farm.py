@@ -236,9 +236,15 @@ def render_task(blend, frame, output, render_argv, seed_offset=None, png=True):
             with contextlib.suppress(OSError):
                 leftover.unlink()
         raise FrameFailed(frame, result["message"])
-    if png:
-        os.replace(png_beside(partial), png_beside(output))
-    os.replace(partial, output)  # last: the EXR's final name says every output is complete
+    try:
+        if png:
+            os.replace(png_beside(partial), png_beside(output))
+        os.replace(partial, output)  # last: the EXR's final name says every output is complete
+    except BaseException:
+        for leftover in (partial, png_beside(partial)):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+        raise
     return {"frame": frame, "output": str(output), "sha256": sha256(output), "seed": result["seed"],
             "stats": result["stats"]}
 
@@ -429,6 +435,9 @@ def run_tasks(client, jobs, stream, unit):
                 failure = f"adaptive_ppm: {error}"
             except KilledWorker as error:
                 failure = f"adaptive_ppm: {key}: every worker that rendered it died, not retried again ({error})"
+            except Exception as error:  # any other error of the task (e.g. the rename into place): one line too
+                said = " ".join(str(error).split()) or "no message"
+                failure = f"adaptive_ppm: {key}: {type(error).__name__}: {said}"
             if failure:
                 break
             results[key] = result

@@ -180,6 +180,22 @@ def test_a_bad_frame_ends_the_job_with_its_number_and_the_engine_message(tmp_pat
     assert not (tmp_path / "out" / "frame_0003.exr").exists()
 
 
+def test_any_error_of_a_frame_task_is_one_line_with_the_frame(animation, tmp_path):
+    # A folder where frame 4's PNG goes: its rename into place fails in the worker (an OSError,
+    # not the engine's FrameFailed), which must end the job like any other bad frame.
+    blend, _, _ = animation
+    out = tmp_path / "out"
+    (out / "frame_0004.png").mkdir(parents=True)
+    run = _farm(blend, "--frames", "4-4", "-o", out / "frame_####.exr", *QUICK)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stdout + run.stderr, run.stdout + run.stderr
+    message = run.stderr.strip().splitlines()[-1]
+    assert message.startswith("adaptive_ppm: frame 4: IsADirectoryError: ") and "frame_0004.png" in message, \
+        run.stdout + run.stderr
+    assert not (out / "frame_0004.exr").exists()
+    assert not list(out.glob(".*partial*")), "the task's temporary files were left behind"
+
+
 def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
     """Two split stills of K parts each (seeds 10.. and 20..): the spread of the 2K parts gives
     one part's noise variance, the difference of the two merges the merged noise variance.
