@@ -135,7 +135,7 @@ class HalfSecondPasses(Script):
 def test_1080p_streams_when_the_refresh_scheduler_says_so(empty_file, tmp_path, scripted_engine):
     # The streaming budget itself (the interval follows the measured refresh cost, first and final
     # image counted) is tested on the scheduler with a fake clock (test_refresh_scheduler) and
-    # measured in `python -m adaptive_ppm_addon.bench_streaming`. Here: a 1920 x 1080 render whose
+    # measured in `python -m measure.streaming`. Here: a 1920 x 1080 render whose
     # clock says 0.5 s per pass streams exactly as the scheduler decides with a 1 s Refresh
     # Interval: the first image after pass 1, then after passes 3 and 5, and the final image.
     scene = build(scenes.cornell_box(), 1920, 1080, passes=6, photons_per_pass=10000, threads=0)

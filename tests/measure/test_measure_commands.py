@@ -1,6 +1,9 @@
 """The measurement commands of the README must run end to end on tiny budgets and write what they promise; a failure means a README command that no longer works."""
 import csv
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 from measure import beta_response, reference, versus_cycles
 
@@ -28,3 +31,13 @@ def test_versus_cycles_runs_ours_and_cycles_at_equal_time(tmp_path):
     cycles = next(r for r in summary if r["method"] == "Cycles")
     assert int(cycles["samples_per_pixel"]) >= 1
     assert "Cycles / ours" in (out / "headline.md").read_text()
+
+
+def test_the_streaming_benchmark_runs_from_measure():
+    # In a process of its own: it sets up a factory-settings Blender file and registers the add-on.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.streaming", "--seconds", "0.3", "--resolution", "32x24",
+                          "--photons", "1000"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    said = [line for line in run.stdout.splitlines() if "photons per pass" in line]
+    assert len(said) == 1 and "of the render (target < 5%)" in said[0] and "load average" in said[0], run.stdout

@@ -1,4 +1,4 @@
-"""Streaming benchmark: `python -m adaptive_ppm_addon.bench_streaming` (needs the bpy module).
+"""Streaming benchmark: `python -m measure.streaming` (needs the bpy module).
 
 Renders the built-in Cornell box at 1920x1080 through Blender's render operator with the
 real engine, for a fixed time (10 s by default), once with fast passes (10,000 photons)
@@ -10,6 +10,14 @@ of refreshes and their mean cost, with the load average: the product's promise i
 import argparse
 import os
 import sys
+from pathlib import Path
+
+import bpy  # noqa: F401  (before the engine: Blender's libraries first)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout, for the add-on
+
+import adaptive_ppm_addon  # noqa: E402
+from adaptive_ppm_addon import builtin_scene, engine  # noqa: E402
 
 
 def _load():
@@ -17,10 +25,6 @@ def _load():
 
 
 def measure(scene, photons_per_pass, seconds):
-    import bpy
-
-    from . import engine
-
     settings = scene.adaptive_ppm
     settings.photons_per_pass = photons_per_pass
     settings.passes = 0
@@ -29,7 +33,7 @@ def measure(scene, photons_per_pass, seconds):
     bpy.ops.render.render(scene=scene.name)
     stats = dict(engine.last_render_stats)
     if "error" in stats:
-        sys.exit(f"bench_streaming: the render failed: {stats['error']}")
+        sys.exit(f"measure.streaming: the render failed: {stats['error']}")
     refreshes = len(stats["refresh_passes"])
     share = stats["streaming_seconds"] / stats["render_seconds"]
     print(f"{photons_per_pass:>9,} photons per pass: {stats['passes']:4d} passes in {stats['render_seconds']:6.2f} s, "
@@ -47,11 +51,6 @@ def main(argv=None):
                         help="photons per pass, one render each (10000 1000000: fast and slow passes)")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x"))
-
-    import bpy
-
-    import adaptive_ppm_addon
-    from . import builtin_scene
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     adaptive_ppm_addon.register()
