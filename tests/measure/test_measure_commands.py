@@ -41,3 +41,32 @@ def test_the_streaming_benchmark_runs_from_measure():
     assert run.returncode == 0, run.stdout + run.stderr
     said = [line for line in run.stdout.splitlines() if "photons per pass" in line]
     assert len(said) == 1 and "of the render (target < 5%)" in said[0] and "load average" in said[0], run.stdout
+
+
+# measure.viewport in a process whose address space is limited to what it uses once imported
+# plus 400 MiB: an 8000x6000 region's first (coarse, 2000x1500) renderer needs about 0.9 GB.
+LIMITED_VIEWPORT = """
+import resource, sys
+from measure import viewport
+size = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmSize:"))
+resource.setrlimit(resource.RLIMIT_AS, (size + 400 * 2**20, size + 400 * 2**20))
+viewport.main(sys.argv[1:])
+"""
+
+
+def test_the_viewport_measurement_reports_a_failed_worker_instead_of_waiting():
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-c", LIMITED_VIEWPORT, "--seconds", "0.1", "--region", "8000x6000"],
+                         cwd=root, capture_output=True, text=True, timeout=300)  # was: waited forever
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert run.stderr.strip().splitlines()[-1] == "measure.viewport: cornell_box: Adaptive PPM: std::bad_alloc", \
+        run.stdout + run.stderr
+
+
+def test_the_viewport_measurement_runs():
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.viewport", "--seconds", "0.2", "--region", "32x24"],
+                         cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert [line.split()[0] for line in run.stdout.splitlines() if "passes/s" in line] == \
+        ["cornell_box", "dense_sphere"], run.stdout
