@@ -54,7 +54,13 @@ last_export = None
 
 def native_settings(native, settings, transparent):
     """native.Settings from scene.adaptive_ppm (the names match one to one)."""
-    return native.Settings(
+    return native.Settings(**native_settings_keywords(settings, transparent))
+
+
+def native_settings_keywords(settings, transparent):
+    """The keywords of native.Settings from scene.adaptive_ppm: all the engine reads of them
+    (the viewport compares them to tell whether a change concerns it)."""
+    return dict(
         photons_per_pass=settings.photons_per_pass,
         alpha_mode=settings.alpha_mode,
         beta=settings.beta,

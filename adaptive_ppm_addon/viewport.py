@@ -3,7 +3,8 @@
 One ViewportSession per engine instance (Blender makes one engine per viewport in Rendered
 shading and frees it when the viewport leaves that mode):
   view_update -> export the changed scene (meshes come from the session's GeometryCache
-                 unless their geometry changed) and restart the passes;
+                 unless their geometry changed) and restart the passes if the export or the
+                 settings the viewport reads differ (a final-render setting restarts nothing);
   view_draw   -> if the view (matrices, region size) changed, restart with the new camera on
                  the same native scene; draw the latest image.
 The passes run in a ViewportWorker thread (run_pass releases the GIL), which asks for a
@@ -132,16 +133,21 @@ class ViewportSession:
             return
         self.geometry.forget_objects(
             u.id.name for u in updates if u.is_updated_geometry and type(u.id).__name__ == "Object")
-        self._set_view(view)
+        view_changed = self._set_view(view)
         if self.camera_keywords is None:
             return  # no usable view yet: said in error
         scene = depsgraph.scene
-        self._stop_worker()  # before its scene is replaced
         try:
             self.native = import_native()
-            self.exported = export_scene(depsgraph, self.native, camera_arrays=self.camera_keywords,
-                                         geometry_cache=self.geometry)
-            self.native_scene = self.native.Scene(**self.exported.scene_arrays)
+            exported = export_scene(depsgraph, self.native, camera_arrays=self.camera_keywords,
+                                    geometry_cache=self.geometry)
+            if not view_changed and self._rendering_without_error() and \
+                    same_scene_arrays(exported.scene_arrays, self.exported.scene_arrays) and \
+                    not self._set_settings(scene):
+                return  # nothing the viewport renders changed (e.g. a setting of the final render only)
+            self._stop_worker()  # before its scene is replaced
+            self.exported = exported
+            self.native_scene = self.native.Scene(**exported.scene_arrays)
             self._set_settings(scene)
             self.error = None
         except (ExportError, NativeModuleMissing, ValueError) as error:
@@ -178,17 +184,22 @@ class ViewportSession:
         live_sessions.discard(self)
 
     # -- inside --------------------------------------------------------------------
+    def _rendering_without_error(self):
+        return self.native_scene is not None and self.worker is not None and self.worker.error is None
+
     def _set_settings(self, scene):
-        """Take the scene's engine settings (the final render's, with the viewport's photons and
-        passes); True if they differ from the current ones."""
+        """Take the settings the viewport render reads: the engine's (those of the final render,
+        with the viewport's photons) and the viewport's pass count; True if they differ from the
+        current ones. The final render's own (its passes, photons, time limit, refresh interval)
+        are not read, so changing them restarts nothing."""
+        from .engine import native_settings_keywords
         settings = scene.adaptive_ppm
-        key = tuple(getattr(settings, p.identifier) for p in settings.bl_rna.properties
-                    if p.identifier != "rna_type") + (scene.render.film_transparent,)
+        keywords = native_settings_keywords(settings, scene.render.film_transparent)
+        keywords["photons_per_pass"] = settings.viewport_photons_per_pass
+        key = (tuple(sorted(keywords.items())), settings.viewport_passes)
         if key == self.settings_key:
             return False
-        from .engine import native_settings
-        self.settings = native_settings(self.native, settings, scene.render.film_transparent)
-        self.settings.photons_per_pass = settings.viewport_photons_per_pass
+        self.settings = self.native.Settings(**keywords)
         self.passes = settings.viewport_passes
         self.settings_key = key
         return True
@@ -237,6 +248,21 @@ class ViewportSession:
         with self._redraw_lock:
             if self._request_redraw is not None:
                 self._request_redraw()
+
+
+def same_scene_arrays(arrays, other):
+    """Whether two exports' scene arrays are equal (then the native scene would be the same)."""
+    if arrays.keys() != other.keys():
+        return False
+    for name, value in arrays.items():
+        if value is None or other[name] is None:
+            if value is not other[name]:
+                return False
+            continue
+        value, other_value = np.asarray(value), np.asarray(other[name])
+        if value.dtype != other_value.dtype or not np.array_equal(value, other_value):
+            return False
+    return True
 
 
 def region_view(width, height, view_matrix, window_matrix):

@@ -122,6 +122,34 @@ def test_a_change_restarts_the_accumulation_without_reading_meshes_again(viewpor
     assert not np.array_equal(before, after)
 
 
+def _tag_the_scene():
+    bpy.context.scene.update_tag()  # as a setting changed in a panel does: view_update sees the scene
+
+
+def _viewport_photons():
+    bpy.context.scene.adaptive_ppm.viewport_photons_per_pass = 3000
+
+
+@pytest.mark.parametrize("setting, value", [("photons_per_pass", 12345), ("passes", 7), ("time_limit", 3.5),
+                                            ("refresh_interval", 2.5)])
+def test_a_final_render_setting_leaves_the_viewport_running(viewport, setting, value):
+    viewport.image(passes=2)
+    restarts, worker = viewport.session.restarts, viewport.session.worker
+    viewport.change(lambda: (setattr(bpy.context.scene.adaptive_ppm, setting, value), _tag_the_scene()))
+    viewport.image(passes=3)  # view_draw also compares the settings
+    assert (viewport.session.restarts, viewport.session.worker) == (restarts, worker), \
+        f"{setting} is not read by the viewport render, yet it restarted"
+
+
+@pytest.mark.parametrize("edit", [_viewport_photons, _change_beta])
+def test_a_viewport_setting_changed_in_a_panel_restarts_it(viewport, edit):
+    viewport.image(passes=2)
+    restarts = viewport.session.restarts
+    viewport.change(lambda: (edit(), _tag_the_scene()))
+    viewport.image(passes=1)
+    assert viewport.session.restarts > restarts
+
+
 def test_a_geometry_edit_reads_that_mesh_again(viewport):
     viewport.image(passes=1)
     reads = viewport.session.geometry.reads
