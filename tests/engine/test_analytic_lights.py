@@ -107,16 +107,22 @@ def run_and_check(builder, irradiance, what, direct_light, sub=4, nodes=(6, 12),
     return imgs, exact
 
 
-def point_light_case():
+POINT_POSITION = np.array([0.4, -0.3, 1.2])
+POINT_POWER = 50.0
+
+
+def point_light_case(radius=0.0, soft_falloff=False):
+    """The plane under a point light of power P at POINT_POSITION, and its irradiance, I = P / (4 pi):
+    E = I cos / d^2 for a point (radius 0) and for a sphere of that radius wholly above the plane's
+    horizon; with soft_falloff, Blender's disk of that radius facing each receiver, E = I cos / (d^2 + r^2)."""
     b = plane_scene()
-    pos = np.array([0.4, -0.3, 1.2])
-    P = 50.0
-    b.light("POINT", translation(pos), P)
+    b.light("POINT", translation(POINT_POSITION), POINT_POWER, radius=radius, soft_falloff=soft_falloff)
 
     def E(p):
-        v = pos - p
+        v = POINT_POSITION - p
         d = np.linalg.norm(v, axis=-1)
-        return P / (4 * math.pi) * v[..., 2] / d ** 3
+        falloff = d ** 2 + radius ** 2 if soft_falloff else d ** 2
+        return POINT_POWER / (4 * math.pi) * (v[..., 2] / d) / falloff
     return b, E
 
 
@@ -129,16 +135,7 @@ def test_point_light_with_soft_falloff(direct_light):
     # Blender's default for a point light with a radius r (use_soft_falloff): a disk of radius r facing
     # each receiver, E = I cos / (d^2 + r^2) (BLENDER-CONVENTIONS). r = 0.5 at height 1.2 moves E by up to
     # 15% from the point light's I cos / d^2, many noise sigmas: a sphere model would fail here.
-    b = plane_scene()
-    pos = np.array([0.4, -0.3, 1.2])
-    P, r = 50.0, 0.5
-    b.light("POINT", translation(pos), P, radius=r, soft_falloff=True)
-
-    def E(p):
-        v = pos - p
-        d = np.linalg.norm(v, axis=-1)
-        return P / (4 * math.pi) * (v[..., 2] / d) / (d ** 2 + r ** 2)
-    run_and_check(b, E, "point light, soft falloff", direct_light)
+    run_and_check(*point_light_case(radius=0.5, soft_falloff=True), "point light, soft falloff", direct_light)
 
 
 def test_adaptive_default_settings(direct_light):
@@ -225,16 +222,7 @@ def test_area_light_faces_away(direct_light):
 def test_sphere_light(direct_light):
     # A point light with a radius and no soft falloff is a sphere of radiance P / (4 pi^2 r^2); wholly above
     # the plane's horizon (centre at 1.2, r = 0.5) it gives exactly the point light's E = I cos / d^2.
-    b = plane_scene()
-    pos = np.array([0.4, -0.3, 1.2])
-    P, r = 50.0, 0.5
-    b.light("POINT", translation(pos), P, radius=r, soft_falloff=False)
-
-    def E(p):
-        v = pos - p
-        d = np.linalg.norm(v, axis=-1)
-        return P / (4 * math.pi) * v[..., 2] / d ** 3
-    run_and_check(b, E, "sphere light", direct_light)
+    run_and_check(*point_light_case(radius=0.5), "sphere light", direct_light)
 
 
 def test_sun_light_with_angle(direct_light):
