@@ -18,7 +18,9 @@ and writes the K seeds and the summed stats into the merged EXR's metadata.
 Faults: Dask reschedules the task of a worker that died (up to the scheduler's
 `distributed.scheduler.allowed-failures`, then the job ends with KilledWorker); a frame whose
 render fails (the engine's error) raises FrameFailed, which is not retried: the job stops
-with the frame number and the engine's message. A rerun skips frames whose outputs exist.
+with the frame number and the engine's message. Any other error of a task (a rename into place
+that fails, ...) stops it the same way, in one line naming the frame. A rerun skips frames whose
+outputs exist.
 
 Only the standard library is imported at the top: dask and distributed are imported when a
 farm runs, so the add-on inside Blender never needs them.
