@@ -54,7 +54,13 @@ last_export = None
 
 def native_settings(native, settings, transparent):
     """native.Settings from scene.adaptive_ppm (the names match one to one)."""
-    return native.Settings(
+    return native.Settings(**native_settings_keywords(settings, transparent))
+
+
+def native_settings_keywords(settings, transparent):
+    """The keywords of native.Settings from scene.adaptive_ppm: all the engine reads of them
+    (the viewport compares them to tell whether a change concerns it)."""
+    return dict(
         photons_per_pass=settings.photons_per_pass,
         alpha_mode=settings.alpha_mode,
         beta=settings.beta,
@@ -186,7 +192,8 @@ class RenderLoop:
         for message in exported.report.messages_to_say():  # once per render job, not per frame
             self.report({'WARNING'}, message)
 
-        too_large = render_memory.shortage(exported.camera_arrays, len(enabled_map_passes(depsgraph.view_layer)))
+        map_pass_count = len(enabled_map_passes(depsgraph.view_layer))
+        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
@@ -197,6 +204,9 @@ class RenderLoop:
                 native_settings(native, settings, scene.render.film_transparent))
         except ValueError as error:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
+            return
+        except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
+            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported)
 
@@ -254,6 +264,11 @@ class RenderLoop:
             try:
                 kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
                                   time_is_up_in_the_first_pass)
+            except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
+                self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes)))
+                self.end_result(result, cancel=True)
+                self.renderer = None
+                return
             finally:
                 self.running_pass = 0
             if not kept:

@@ -18,7 +18,9 @@ and writes the K seeds and the summed stats into the merged EXR's metadata.
 Faults: Dask reschedules the task of a worker that died (up to the scheduler's
 `distributed.scheduler.allowed-failures`, then the job ends with KilledWorker); a frame whose
 render fails (the engine's error) raises FrameFailed, which is not retried: the job stops
-with the frame number and the engine's message. A rerun skips frames whose outputs exist.
+with the frame number and the engine's message. Any other error of a task (a rename into place
+that fails, ...) stops it the same way, in one line naming the frame. A rerun skips frames whose
+outputs exist.
 
 Only the standard library is imported at the top: dask and distributed are imported when a
 farm runs, so the add-on inside Blender never needs them.
@@ -84,18 +86,6 @@ def add_farm_options(parser):
 
 
 # --- naming -----------------------------------------------------------------------------------
-
-def frame_path(template, frame):
-    """Blender's '#' rule (BLI_path_frame), without bpy: the last run of '#' in the file name
-    becomes the frame number, zero-padded to the run's length."""
-    template = Path(template)
-    runs = list(re.finditer(r"#+", template.name))
-    if not runs:
-        return template
-    run = runs[-1]
-    number = f"{frame:0{len(run[0])}d}"
-    return template.with_name(template.name[:run.start()] + number + template.name[run.end():])
-
 
 def png_beside(output):
     return output.with_suffix(".png")
@@ -248,9 +238,15 @@ def render_task(blend, frame, output, render_argv, seed_offset=None, png=True):
             with contextlib.suppress(OSError):
                 leftover.unlink()
         raise FrameFailed(frame, result["message"])
-    if png:
-        os.replace(png_beside(partial), png_beside(output))
-    os.replace(partial, output)  # last: the EXR's final name says every output is complete
+    try:
+        if png:
+            os.replace(png_beside(partial), png_beside(output))
+        os.replace(partial, output)  # last: the EXR's final name says every output is complete
+    except BaseException:
+        for leftover in (partial, png_beside(partial)):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+        raise
     return {"frame": frame, "output": str(output), "sha256": sha256(output), "seed": result["seed"],
             "stats": result["stats"]}
 
@@ -421,12 +417,6 @@ def run(parser, args, stream=None):
                 cluster.close()
 
 
-def _frames(args):
-    if args.frames is not None:
-        return list(range(args.frames[0], args.frames[1] + 1))
-    return [args.frame]
-
-
 def run_tasks(client, jobs, stream, unit):
     """Submit (key, function, arguments) jobs, show progress and the workers' log lines; returns
     ({key: result}, None) or (partial results, error line) at the first failure (the rest is cancelled)."""
@@ -447,6 +437,9 @@ def run_tasks(client, jobs, stream, unit):
                 failure = f"adaptive_ppm: {error}"
             except KilledWorker as error:
                 failure = f"adaptive_ppm: {key}: every worker that rendered it died, not retried again ({error})"
+            except Exception as error:  # any other error of the task (e.g. the rename into place): one line too
+                said = " ".join(str(error).split()) or "no message"
+                failure = f"adaptive_ppm: {key}: {type(error).__name__}: {said}"
             if failure:
                 break
             results[key] = result
@@ -467,8 +460,8 @@ def _run_frames(client, args, options, stream):
     template = Path(args.output).resolve()
     png = template.suffix.lower() == ".exr" and not args.no_png
     jobs, skipped = [], []
-    for frame in _frames(args):
-        output = frame_path(template, frame)
+    for frame in headless.frame_numbers(args, args.frame):  # run() set args.frame unless --frames
+        output = headless.frame_path(template, frame)
         if not args.overwrite and complete(expected_outputs(output, png)):
             skipped.append(frame)
             continue

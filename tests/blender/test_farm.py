@@ -180,6 +180,22 @@ def test_a_bad_frame_ends_the_job_with_its_number_and_the_engine_message(tmp_pat
     assert not (tmp_path / "out" / "frame_0003.exr").exists()
 
 
+def test_any_error_of_a_frame_task_is_one_line_with_the_frame(animation, tmp_path):
+    # A folder where frame 4's PNG goes: its rename into place fails in the worker (an OSError,
+    # not the engine's FrameFailed), which must end the job like any other bad frame.
+    blend, _, _ = animation
+    out = tmp_path / "out"
+    (out / "frame_0004.png").mkdir(parents=True)
+    run = _farm(blend, "--frames", "4-4", "-o", out / "frame_####.exr", *QUICK)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stdout + run.stderr, run.stdout + run.stderr
+    message = run.stderr.strip().splitlines()[-1]
+    assert message.startswith("adaptive_ppm: frame 4: IsADirectoryError: ") and "frame_0004.png" in message, \
+        run.stdout + run.stderr
+    assert not (out / "frame_0004.exr").exists()
+    assert not list(out.glob(".*partial*")), "the task's temporary files were left behind"
+
+
 def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
     """Two split stills of K parts each (seeds 10.. and 20..): the spread of the 2K parts gives
     one part's noise variance, the difference of the two merges the merged noise variance.
@@ -215,6 +231,29 @@ def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
     tolerance = 4 * log_ratios.std(ddof=1) / np.sqrt(lit.sum())
     assert abs(np.log(ratio) - np.log(k)) < tolerance, (ratio, np.exp(tolerance))
     assert np.exp(tolerance) < 2, "too noisy an estimate to tell K from 1"
+
+
+def test_the_merged_stills_png_is_the_exr_through_the_view_transform(empty_file, tmp_path):
+    # The PNG beside a merged still is written by the `render` command's own function.
+    import OpenImageIO as oiio
+    linear = np.zeros((4, 8, 4), np.float32)
+    linear[..., :3] = np.linspace(0.0, 1.0, 8, dtype=np.float32)[None, :, None]
+    linear[..., 3] = 1.0
+    exr, png = tmp_path / "merged.exr", tmp_path / "merged.png"
+    out = oiio.ImageOutput.create(str(exr))
+    assert out.open(str(exr), oiio.ImageSpec(8, 4, 4, oiio.FLOAT)) and out.write_image(linear)
+    out.close()
+    empty_file.view_settings.view_transform = 'Standard'
+    empty_file.render.dither_intensity = 0.0
+    empty_file.render.image_settings.file_format = 'OPEN_EXR'
+    still_merge.save_display_png(exr, png, empty_file)
+    shown = oiio.ImageBuf(str(png)).get_pixels(oiio.UINT8)
+    srgb = np.where(linear[..., :3] <= 0.0031308, 12.92 * linear[..., :3],
+                    1.055 * linear[..., :3] ** (1 / 2.4) - 0.055)
+    assert np.abs(shown[..., :3].astype(int) - np.round(255 * srgb)).max() <= 1
+    assert empty_file.render.image_settings.file_format == 'OPEN_EXR', "the scene's output format was not restored"
+    assert str(exr) not in [image.filepath for image in bpy.data.images], "the loaded EXR was not removed"
+    assert not list(tmp_path.glob(".*partial*")), "a temporary file was left behind"
 
 
 def test_the_add_on_and_the_render_command_do_not_import_dask():

@@ -42,12 +42,14 @@ from ._core import (  # noqa: F401  (re-exported API)
     estimate_gradient,
     fresnel_dielectric,
     sample_cosine_hemisphere,
+    state_bytes_per_pixel,
 )
 
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere",
     "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "bsdf_evaluate", "bsdf_sample",
     "lobe_arrays", "encode_decode_direction",
+    "state_bytes_per_pixel",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE", "CLOSEST", "LINEAR", "CUBIC", "REPEAT", "EXTEND", "CLIP",
