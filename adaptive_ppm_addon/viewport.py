@@ -259,6 +259,10 @@ def same_scene_arrays(arrays, other):
             if value is not other[name]:
                 return False
             continue
+        if isinstance(value, dict) or isinstance(other[name], dict):  # a group of arrays (the lobes)
+            if not (isinstance(value, dict) and isinstance(other[name], dict) and same_scene_arrays(value, other[name])):
+                return False
+            continue
         value, other_value = np.asarray(value), np.asarray(other[name])
         if value.dtype != other_value.dtype or not np.array_equal(value, other_value):
             return False

@@ -50,8 +50,10 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
     if (hit.hit()) {
         int index = scene.triangle_emitter(hit.triangle);
         if (index >= 0) sum += hit_emission * weight(index, hit.distance);
-    } else if (world && scene.world_emitter() >= 0) {
-        sum += scene.world_radiance() * weight(scene.world_emitter(), INFINITY);
+    } else if (world) {
+        // (A scene without geometry has no world emitter to sample: nothing to weight against.)
+        int index = scene.world_emitter();
+        sum += scene.world_radiance() * (index >= 0 ? weight(index, INFINITY) : 1.0f);
     }
     return sum;
 }

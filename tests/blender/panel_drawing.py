@@ -180,6 +180,13 @@ if __name__ == "__main__":  # the bpy 4.2 test: python panel_drawing.py <checkou
     import adaptive_ppm_addon
     adaptive_ppm_addon.register()
     try:
-        print("PANEL-CHECKS " + json.dumps(check_panels()))
+        print("PANEL-CHECKS " + json.dumps(check_panels()), flush=True)
     finally:
         adaptive_ppm_addon.unregister()  # bpy 4.2 crashes at exit while Python classes are registered
+    # bpy 4.2 as a module also crashes at exit after the interpreter has finalized, depending only on
+    # which modules were imported (`import bpy; import adaptive_ppm_addon`, with nothing registered, is
+    # enough): its SpaceType destructors, run by the C library's exit handlers, free Blender's own Python
+    # panel classes and take the GIL of a finalized interpreter (gdb: SpaceType::~SpaceType ->
+    # bpy_class_free -> PyGILState_Ensure(interp=0)). The checks are printed: leave without that teardown.
+    import os
+    os._exit(0)

@@ -330,7 +330,7 @@ def test_progress_is_printed_once_a_second_of_the_render_loops_clock(empty_file,
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_renders_a_frame_range_and_warns_once_in_its_own_words(tmp_path):
-    # A Principled BSDF at its defaults: its specular layer is approximated (one summary warning).
+    # A Principled BSDF at its defaults: Blender 3.4's model is read as 4.x's (one summary warning).
     blend = _blend_made_by_the_binary(tmp_path, """
         plastic = bpy.data.materials.new("Plastic")
         plastic.use_nodes = True
@@ -345,7 +345,7 @@ def test_blender_binary_renders_a_frame_range_and_warns_once_in_its_own_words(tm
     warnings = [line for line in output.splitlines() if "approximated materials" in line]
     assert len(warnings) == 1, output  # was once per frame
     # Blender 3.4 calls the socket "Specular" ("Specular IOR Level" is 4.0's name).
-    assert "'Plastic'" in warnings[0] and "set Specular 0" in warnings[0], warnings
+    assert "'Plastic'" in warnings[0] and "(Specular 0.50)" in warnings[0], warnings
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")

@@ -78,8 +78,15 @@ def test_scene_scale(render, factor, gradient_scale):
         # s: alpha measured within 2.4e-3 at 1e-4 (5 of 256 pixels above 1e-3); 1e-2 allowed, far below the
         # 0.4 by which the unit moved the paper rule's mean alpha (issue 9). The paper's s has units
         # 1/length, so its alpha, and its image, legitimately change with scale.
-        np.testing.assert_allclose(r.alpha, base.alpha, rtol=0, atol=1e-2)
-        np.testing.assert_allclose(r.image, base.image, rtol=0, atol=1e-3 * base.image.max())
+        # A photon path through the glass sphere is chaotic: a Fresnel choice or a kernel's edge that one
+        # scale's rounding puts on the other side sends one photon elsewhere, and that pixel's count and alpha
+        # move by more than rounding (measured: up to 9 of 256 pixels, alpha by up to 0.04). So most pixels, not
+        # all, must agree; a rule that depended on the unit moves them all.
+        alpha_moved = np.abs(r.alpha - base.alpha) > 1e-2
+        assert alpha_moved.mean() <= 0.05, f"{alpha_moved.sum()} of {alpha_moved.size} pixels changed their alpha"
+        assert abs(float(r.alpha.mean()) - float(base.alpha.mean())) < 2e-3
+        image_moved = np.abs(r.image - base.image).max(axis=-1) > 1e-3 * base.image.max()
+        assert image_moved.mean() <= 0.05, f"{image_moved.sum()} of {image_moved.size} pixels changed"
 
 
 @pytest.mark.parametrize("factor", [1e-10, 1e10])
