@@ -84,10 +84,13 @@ def clamp_study(spec: scenes.SceneSpec) -> None:
               f"  dark speckles {100 * speckles.mean():5.2f}%  back-wall relative std {patch.std() / patch.mean():.3f}")
 
 
-def glossy_study(spec: scenes.SceneSpec, camera, args) -> None:
-    """Seconds per pass of the Cornell box made all diffuse, against the same box with glossy materials (the
-    white walls and block Glossy of roughness 0.5, the sphere Glossy 0.1: visible points on the walls, camera
-    paths continuing through the sphere), interleaved so that load changes hit both."""
+def material_study(spec: scenes.SceneSpec, camera, args) -> None:
+    """Seconds per pass of the Cornell box made all diffuse, against the same box with the materials of
+    ordinary scenes, interleaved so that load changes hit both: glossy (the white walls and block Glossy of
+    roughness 0.5, the sphere Glossy 0.1: visible points on the walls, camera paths continuing through the
+    sphere), Blender's default Principled BSDF on every wall and the block (a specular of roughness 0.5
+    layered over the diffuse base: the gather evaluates both lobes per photon), and the sphere of rough
+    glass (roughness 0.3)."""
     arrays = spec.native_scene_arrays()
     names = [m.name for m in spec.materials]
     diffuse = dict(arrays, material_kind=np.full_like(arrays["material_kind"], native.DIFFUSE))
@@ -97,21 +100,32 @@ def glossy_study(spec: scenes.SceneSpec, camera, args) -> None:
         kinds[names.index(name)] = native.GLOSSY
         roughness[names.index(name)] = r
     glossy = dict(arrays, material_kind=kinds, material_roughness=roughness)
-    seconds = {"diffuse": 0.0, "glossy": 0.0}
-    stages = {"diffuse": {}, "glossy": {}}
+    rows, owners = [], []
+    for index, m in enumerate(spec.materials):
+        if m.kind == "GLASS":
+            rows.append(dict(kind=native.LOBE_GLASS, color=m.color, tint=m.color, ior=m.ior, roughness=0.3))
+        else:
+            rows += [dict(kind=native.LOBE_SPECULAR, color=(0.04,) * 3, ior=1.5, roughness=0.5),
+                     dict(kind=native.LOBE_DIFFUSE, color=m.color, layer=len(rows))]
+        owners += [index] * (len(rows) - len(owners))
+    principled = dict(arrays, lobes=native.lobe_arrays(rows, material=owners))
+    variants = {"diffuse": diffuse, "glossy": glossy, "default Principled, rough glass": principled}
+    seconds = {name: 0.0 for name in variants}
+    stages = {name: {} for name in variants}
     passes = 0
     for _ in range(2):
-        for name, scene_arrays in (("diffuse", diffuse), ("glossy", glossy)):
+        for name, scene_arrays in variants.items():
             stats = timed_passes(native.Scene(**scene_arrays), camera, args.passes,
                                  photons_per_pass=args.photons).stats()
             seconds[name] += stats["seconds"]["total"]
             for k, v in stats["seconds"].items():
                 stages[name][k] = stages[name].get(k, 0.0) + v
         passes += args.passes
-    for name in ("diffuse", "glossy"):
+    for name in variants:
         print(f"{name + ' Cornell box, seconds per pass:':42}{seconds[name] / passes:8.3f}   by stage: " +
               ", ".join(f"{k} {v / passes:.3f}" for k, v in stages[name].items() if k != "total"))
-    print(f"glossy / diffuse Cornell box, time per pass: {seconds['glossy'] / seconds['diffuse']:5.2f}")
+    for name in list(variants)[1:]:
+        print(f"{name} / diffuse Cornell box, time per pass: {seconds[name] / seconds['diffuse']:5.2f}")
 
 
 def main(argv=None) -> None:
@@ -185,7 +199,7 @@ def main(argv=None) -> None:
     print(f"sampled direct light / photons only:      {seconds['SAMPLED'] / seconds['PHOTONS']:8.2f}   (target <= 1.2)"
           f"   seconds per pass: sampled {seconds['SAMPLED'] / passes_run:.3f} (direct step "
           f"{direct_seconds / passes_run:.3f}), photons {seconds['PHOTONS'] / passes_run:.3f}")
-    glossy_study(spec, camera, args)
+    material_study(spec, camera, args)
     print(f"state per pixel:                          {sa['state_bytes_per_pixel']:8d} bytes"
           f"   (all state {sa['state_bytes'] / 2**20:.1f} MiB incl. photon buffers)")
 
