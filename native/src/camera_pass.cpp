@@ -55,6 +55,27 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                 const Material& m = *sp.material;
                 bsdf_pdf = 0;
                 const Vec3 wo = -direction;
+                auto radius2 = [&] {
+                    double r = in.settings.initial_radius > 0
+                                   ? in.settings.initial_radius
+                                   : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
+                    const double current = pixels[index].radius2;
+                    return current > 0 ? current : r * r;
+                };
+                if (m.is_plain_diffuse()) {
+                    // The most common surface: it gathers, with its constant BSDF folded in.
+                    Vec3 albedo = plain_diffuse_albedo(m, sp);
+                    if (!is_black(albedo)) {
+                        vp.valid = true;
+                        vp.position = sp.position;
+                        vp.normal = sp.facing_normal;
+                        vp.shading_normal = sp.shading_normal;
+                        vp.outgoing = wo;
+                        vp.weight = throughput * albedo * (1.0f / kPi);
+                        vp.radius2 = radius2();
+                    }
+                    break;
+                }
                 SurfaceBsdf bsdf(m, sp, wo, Transport::Radiance);
                 // Split the BSDF: the lobes gathered here, taken with their
                 // probability, and the ones continued through otherwise.
@@ -80,11 +101,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                         vp.material = &m;
                         vp.lobes = gathered;
                     }
-                    double r = in.settings.initial_radius > 0
-                                   ? in.settings.initial_radius
-                                   : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
-                    const double current = pixels[index].radius2;
-                    vp.radius2 = current > 0 ? current : r * r;
+                    vp.radius2 = radius2();
                     break;
                 }
                 const float p_continue = bsdf.probability(continued);

@@ -52,6 +52,18 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             // the light samples).
             if (m.gather_lobes(gather_alpha) && !(direct_sampled && bounce == 0))
                 out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
+            float offset = scene.ray_offset(sp.position);
+            if (m.is_plain_diffuse()) {
+                // The most common surface: Russian roulette on the albedo keeps the power steady.
+                Vec3 albedo = plain_diffuse_albedo(m, sp);
+                float survive = std::min(1.0f, max_component(albedo));
+                if (!(survive > 0) || samples.next1() >= survive) break;
+                power *= albedo * (1.0f / survive);
+                direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
+                if (dot(direction, sp.facing_normal) <= 0) break;
+                origin = sp.position + sp.facing_normal * offset;
+                continue;
+            }
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
@@ -60,7 +72,6 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             if (!(survive > 0) || samples.next1() >= survive) break;
             power *= bs.weight * (1.0f / survive);
             direction = bs.direction;
-            float offset = scene.ray_offset(sp.position);
             origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
             if (is_black(power)) break;
         }

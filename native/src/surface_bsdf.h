@@ -12,6 +12,7 @@
 // splits the BSDF into the lobes it gathers with and the ones it continues
 // through, each estimated in its own branch.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 
 #include "material.h"
@@ -77,6 +78,15 @@ private:
     float probability_[kMaxLobes] = {};  // of picking each lobe, summing to 1 (all 0 if nothing reflects)
     Vec3 view_factor_[kMaxLobes];        // Radiance: view_factor at `from`
 };
+
+// The albedo of a material that is one Lambert lobe (Material::is_plain_diffuse),
+// textured or not: the passes' fast path for the most common surface.
+inline Vec3 plain_diffuse_albedo(const Material& m, const SurfacePoint& sp) {
+    const Lobe& l = m.lobes[0];
+    if (l.textured == LobeTexture::None) return l.weight * l.color;
+    Vec3 c = sp.color;
+    return l.weight * Vec3{std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
+}
 
 // A visible point's surface, to rebuild its BSDF in later steps of the pass.
 // Its geometric normal is taken as its facing normal: they differ only in
