@@ -609,9 +609,11 @@ NB_MODULE(_core, m) {
         for (int i = 0; i < m.lobe_count; ++i) finish_lobe(m.lobes[i]);
         return m;
     };
-    auto surface_about_z = [](const Material& m) {
+    // inside: the +Z side is the inside of a closed mesh (glass: leaving it).
+    auto surface_about_z = [](const Material& m, bool inside) {
         SurfacePoint sp;
-        sp.geometric_normal = sp.facing_normal = sp.shading_normal = {0, 0, 1};
+        sp.facing_normal = sp.shading_normal = {0, 0, 1};
+        sp.geometric_normal = inside ? Vec3{0, 0, -1} : Vec3{0, 0, 1};
         sp.material = &m;
         sp.triangle = 0;
         return sp;
@@ -620,9 +622,9 @@ NB_MODULE(_core, m) {
         "bsdf_evaluate",
         [material_of, surface_about_z](Array<int32_t> kind, Array<float> weight, Array<float> color, Array<float> tint,
                                        Array<float> roughness, Array<float> ior, Array<int32_t> layer, Array<float> wo,
-                                       Array<float> wi, bool photon) {
+                                       Array<float> wi, bool photon, bool inside) {
             Material mat = material_of(kind, weight, color, tint, roughness, ior, layer);
-            SurfacePoint sp = surface_about_z(mat);
+            SurfacePoint sp = surface_about_z(mat, inside);
             size_t n = rows_of("wo", wo, {3});
             require_rows("wi", wi, n, {3});
             std::vector<float> f(3 * n), pdf(n);
@@ -640,14 +642,15 @@ NB_MODULE(_core, m) {
             return nb::make_tuple(to_numpy(std::move(f), {n, 3}), to_numpy(std::move(pdf), {n}));
         },
         "kind"_a, "weight"_a, "color"_a, "tint"_a, "roughness"_a, "ior"_a, "layer"_a, "wo"_a, "wi"_a,
-        "photon"_a = false);
+        "photon"_a = false, "inside"_a = false);
     m.def(
         "bsdf_sample",
         [material_of, surface_about_z](Array<int32_t> kind, Array<float> weight, Array<float> color, Array<float> tint,
                                        Array<float> roughness, Array<float> ior, Array<int32_t> layer,
-                                       std::array<float, 3> from, uint64_t count, uint64_t seed, bool photon) {
+                                       std::array<float, 3> from, uint64_t count, uint64_t seed, bool photon,
+                                       bool inside) {
             Material mat = material_of(kind, weight, color, tint, roughness, ior, layer);
-            SurfacePoint sp = surface_about_z(mat);
+            SurfacePoint sp = surface_about_z(mat, inside);
             Vec3 f = normalize(Vec3{from[0], from[1], from[2]});
             SurfaceBsdf bsdf(mat, sp, f, photon ? Transport::Importance : Transport::Radiance);
             std::vector<float> directions(3 * count), weights(3 * count), pdfs(count);
@@ -664,7 +667,7 @@ NB_MODULE(_core, m) {
                                   to_numpy(std::move(pdfs), {count}));
         },
         "kind"_a, "weight"_a, "color"_a, "tint"_a, "roughness"_a, "ior"_a, "layer"_a, "from_direction"_a, "count"_a,
-        "seed"_a = 0, "photon"_a = false);
+        "seed"_a = 0, "photon"_a = false, "inside"_a = false);
     m.def(
         "encode_decode_direction",
         [](Array<float> d) {

@@ -107,16 +107,17 @@ def _untextured(lobes: dict) -> dict:
     return {name: value for name, value in lobes.items() if name != "textured"}
 
 
-def bsdf_evaluate(lobes: dict, wo, wi, photon: bool = False):
-    """f (n, 3) and pdf (n,) of one material's BSDF about +Z (see _core.pyi)."""
+def bsdf_evaluate(lobes: dict, wo, wi, photon: bool = False, inside: bool = False):
+    """f (n, 3) and pdf (n,) of one material's BSDF about +Z (see _core.pyi). Radiance: the pdf of
+    sampling wi from wo; photon: of sampling wo from wi. inside: +Z is a closed mesh's inside."""
     return _core.bsdf_evaluate(**_lobe_inputs(_untextured(lobes), ""), wo=_array("wo", wo, np.float32, (None, 3)),
-                               wi=_array("wi", wi, np.float32, (None, 3)), photon=photon)
+                               wi=_array("wi", wi, np.float32, (None, 3)), photon=photon, inside=inside)
 
 
-def bsdf_sample(lobes: dict, from_direction, count: int, seed: int = 0, photon: bool = False):
+def bsdf_sample(lobes: dict, from_direction, count: int, seed: int = 0, photon: bool = False, inside: bool = False):
     """Directions, weights and pdfs sampled from one material's BSDF about +Z (see _core.pyi)."""
     return _core.bsdf_sample(**_lobe_inputs(_untextured(lobes), ""), from_direction=tuple(float(c) for c in from_direction),
-                             count=count, seed=seed, photon=photon)
+                             count=count, seed=seed, photon=photon, inside=inside)
 
 
 def _glossy_lobes(roughness, color, f82_tint):

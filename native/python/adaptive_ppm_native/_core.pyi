@@ -66,6 +66,16 @@ class Scene:
         world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
         material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY, METAL: alpha = r^2), default 0
         material_specular_tint: Optional[NDArray[np.float32]] = None,  # (k, 3) METAL's F82 tint (Principled Specular Tint), default white
+        # Lobes (weighted closures; replace kind, colour, roughness and tint of the material arrays when given):
+        lobe_material: Optional[NDArray[np.int32]] = None,   # (n,) the material of each lobe
+        lobe_kind: Optional[NDArray[np.int32]] = None,       # (n,) LOBE_DIFFUSE / GLOSSY / METAL / SPECULAR / GLASS
+        lobe_weight: Optional[NDArray[np.float32]] = None,   # (n, 3) closure weight (mix factors)
+        lobe_color: Optional[NDArray[np.float32]] = None,    # (n, 3) albedo; glossy colour; metal or specular F0; glass transmission tint
+        lobe_tint: Optional[NDArray[np.float32]] = None,     # (n, 3) metal F82 tint; glass reflection tint
+        lobe_roughness: Optional[NDArray[np.float32]] = None,  # (n,) Blender roughness (alpha = r^2; 0: delta)
+        lobe_ior: Optional[NDArray[np.float32]] = None,      # (n,) specular (its F0's IOR), glass
+        lobe_layer: Optional[NDArray[np.int32]] = None,      # (n,) a diffuse's specular layer (a row of the same material) or -1
+        lobe_textured: Optional[NDArray[np.int32]] = None,   # (n,) 0 none, 1 colour, 2 sqrt colour, 3 colour and tint from the colour texture
         corner_uvs: Optional[NDArray[np.float32]] = None,  # (m, 3, 2) active render UV map per corner, default (0, 0)
         material_color_texture: Optional[NDArray[np.int32]] = None,     # (k,) texture of the colour, -1 = none
         material_emission_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the emission, -1 = none
@@ -211,6 +221,22 @@ def sample_glass(cos_theta: float, ior: float, count: int, seed: int = 0) -> NDA
 
 def fresnel_dielectric(cos_theta: float, ior: float) -> float:
     """Unpolarized Fresnel reflectance."""
+
+def bsdf_evaluate(kind: NDArray[np.int32], weight: NDArray[np.float32], color: NDArray[np.float32],
+                  tint: NDArray[np.float32], roughness: NDArray[np.float32], ior: NDArray[np.float32],
+                  layer: NDArray[np.int32], wo: NDArray[np.float32], wi: NDArray[np.float32], photon: bool = False,
+                  inside: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """One material's BSDF (lobe rows) about +Z for rows of (wo, wi), both away from the surface (wi below
+    for refraction): f (n,3) without the cosine, and the pdf of sampling wi from wo (photon: of wo from wi,
+    in flux). inside: the +Z side is a closed mesh's inside."""
+
+def bsdf_sample(kind: NDArray[np.int32], weight: NDArray[np.float32], color: NDArray[np.float32],
+                tint: NDArray[np.float32], roughness: NDArray[np.float32], ior: NDArray[np.float32],
+                layer: NDArray[np.int32], from_direction: tuple[float, float, float], count: int, seed: int = 0,
+                photon: bool = False, inside: bool = False
+                ) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """count samples from from_direction: (directions (n,3), weights f |cos| / pdf (n,3), pdfs (n,), 0 for a
+    delta lobe's)."""
 
 def glossy_evaluate(wo: NDArray[np.float32], wi: NDArray[np.float32], roughness: float,
                     color: tuple[float, float, float], f82_tint: Optional[tuple[float, float, float]] = None
