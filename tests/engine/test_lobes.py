@@ -125,7 +125,7 @@ def test_white_principled_reflects_everything(roughness, mu):
     rows = lobes(dict(SPECULAR, roughness=roughness), dict(kind=ppm.LOBE_DIFFUSE, color=(1.0,) * 3, layer=0))
     _, w, _ = ppm.bsdf_sample(rows, tuple(direction(mu)), 200000, seed=2)
     mean, error = w[:, 0].mean(), w[:, 0].std() / math.sqrt(len(w))
-    assert 1.0 - 2e-3 - 5 * error <= mean <= 1.0 + 5 * error, f"albedo {mean:.5f} +- {error:.5f}"
+    assert 1.0 - 2e-3 - 5 * error <= mean <= 1.0 + 5 * error + 1e-5, f"albedo {mean:.7f} +- {error:.5f}"  # + float32 sums
 
 
 @pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
