@@ -37,7 +37,8 @@ def build_furnace(material_setup):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     world = bpy.data.worlds.new("white")
-    world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):  # always true from 5.0, where reading it is deprecated
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     scene.world = world
@@ -45,7 +46,8 @@ def build_furnace(material_setup):
     sphere = bpy.context.active_object
     bpy.ops.object.shade_smooth()
     material = bpy.data.materials.new("m")
-    material.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
     tree = material.node_tree
     for node in list(tree.nodes):
         if node.type != 'OUTPUT_MATERIAL':
@@ -101,6 +103,23 @@ def render_cycles(scene, samples, path):
     return read_exr(path)[..., :3]
 
 
+def principled(tree, roughness, base):
+    node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    node.inputs["Base Color"].default_value = (*base, 1.0)
+    node.inputs["Roughness"].default_value = roughness
+    node.inputs["IOR"].default_value = 1.5
+    return node
+
+
+def engine_principled_albedo(material, mu, count=200000):
+    """The exported material's BSDF albedo at mu, from the engine's own sampler."""
+    import adaptive_ppm_native as ppm
+    rows = [dict(kind=getattr(ppm, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color, tint=lobe.tint,
+                 roughness=lobe.roughness, ior=lobe.ior, layer=lobe.layer) for lobe in material.lobes]
+    _, weights, _ = ppm.bsdf_sample(ppm.lobe_arrays(rows), (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
+    return weights.mean(axis=0), weights.std(axis=0) / math.sqrt(count)
+
+
 def engine_albedo(roughness, color, mu, count=200000, f82_tint=None):
     import adaptive_ppm_native as ppm
     _, weights, _ = ppm.glossy_sample((math.sqrt(1 - mu * mu), 0.0, mu), roughness, color, count, seed=5,
@@ -115,7 +134,7 @@ def rounded(v):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--samples", type=int, default=256)
-    parser.add_argument("--models", nargs="+", default=["glossy", "metal"])
+    parser.add_argument("--models", nargs="+", default=["glossy", "metal", "principled"])
     args = parser.parse_args()
     import bpy  # noqa: F401  (before the native module)
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,6 +150,20 @@ def main():
                                           cycles=rounded(mean), cycles_error=rounded(error),
                                           engine=rounded(engine_albedo(roughness, color, m, f82_tint=tint)))),
                           flush=True)
+        for roughness in (0.05, 0.2, 0.5, 1.0):
+            if "principled" not in args.models:
+                break
+            from adaptive_ppm_addon.export.material import export_material
+            for grey in (1.0, 0.5):
+                base = (grey, grey, grey)
+                scene = build_furnace(lambda tree: principled(tree, roughness, base))
+                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
+                exported = export_material(bpy.data.materials["m"])
+                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
+                    ours, ours_error = engine_principled_albedo(exported, m)
+                    print(json.dumps(dict(model="principled", roughness=roughness, base=grey, mu=m,
+                                          cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
+                                          engine=rounded(ours[0]), engine_error=rounded(ours_error[0]))), flush=True)
         for roughness in (0.05, 0.2, 0.5, 1.0):
             if "glossy" not in args.models:
                 break

@@ -326,3 +326,23 @@ def test_default_material_cornell_box_agrees_with_cycles(empty_file, tmp_path):
     }
     compare_with_cycles(scene, patches, half=3, cycles_samples=512, model_tolerance=2e-3,
                         ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0), tmp_path=tmp_path)
+
+
+@pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
+def test_principled_albedo_matches_cycles_in_a_furnace(empty_file, tmp_path, roughness):
+    # A grey Principled BSDF (its default specular layer) on a sphere in a white world: Cycles shows its
+    # directional albedo along rings of equal cosine (measure/cycles_albedo.py); the engine's BSDF, exported from
+    # the same material, must reflect as much. 4.5 standard errors of both plus 2e-3: Cycles reads the layer's
+    # albedo from 16^3 tables, the engine integrates it (measured: they differ by up to 1.8e-3; the ring is 0.04
+    # of cosine wide).
+    from measure.cycles_albedo import MUS, build_furnace, engine_principled_albedo, principled, render_cycles
+    from adaptive_ppm_addon.export.material import export_material
+    scene = build_furnace(lambda tree: principled(tree, roughness, (0.5, 0.5, 0.5)))
+    image = render_cycles(scene, 256, tmp_path / "furnace.exr")
+    exported = export_material(bpy.data.materials["m"])
+    assert not exported.notes
+    from measure.cycles_albedo import ring_means
+    for mu, (cycles, cycles_error) in zip(MUS, ring_means(image, MUS)):
+        ours, ours_error = engine_principled_albedo(exported, mu)
+        tolerance = 4.5 * np.hypot(cycles_error, ours_error) + 2e-3
+        assert np.all(np.abs(ours - cycles) <= tolerance), (mu, ours, cycles, tolerance)
