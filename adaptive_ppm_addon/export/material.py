@@ -12,7 +12,7 @@ user gets one summary warning naming the material and what was approximated.
 
 Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse and glass
-lobes and of the emission; elsewhere (glossy and metal colours, roughness,
+lobes, of the emission and of a Mix Shader's factor (its luminance); elsewhere (glossy and metal colours, roughness,
 metallic, ...) they are replaced by their average colour.
 """
 import math
@@ -49,6 +49,9 @@ class TextureRef:
 
 # Which of a lobe's colours its material's colour texture gives (native LobeTexture).
 TEXTURED_CODES = {'NONE': 0, 'COLOR': 1, 'COLOR_SQRT': 2, 'COLOR_AND_TINT': 3}
+# A lobe of a Mix Shader whose factor t is its material's mix texture: weight times t or 1 - t (native MixPart).
+MIX_CODES = {'NONE': 0, 'FACTOR': 1, 'ONE_MINUS_FACTOR': 2}
+REC709 = (0.2126, 0.7152, 0.0722)  # a colour on a float socket becomes its luminance, as Blender converts it
 
 
 @dataclass
@@ -61,6 +64,7 @@ class EngineLobe:
     ior: float = 1.45                  # specular (the IOR its F0 implies) and glass
     layer: int = -1                    # a diffuse base: the index of the specular lobe above it
     textured: str = 'NONE'             # TEXTURED_CODES: colours from the material's color_texture (diffuse, glass)
+    mix: str = 'NONE'                  # MIX_CODES: a part of a Mix Shader whose factor is the mix_texture
 
     def scaled(self, factor):
         return replace(self, weight=tuple(float(w * factor) for w in self.weight))
@@ -74,10 +78,12 @@ class EngineMaterial:
     # the emission then hold their averages).
     color_texture: Optional[TextureRef] = None
     emission_texture: Optional[TextureRef] = None
+    mix_texture: Optional[TextureRef] = None  # a Mix Shader's factor (its luminance), per point
+    mix_average: float = 0.5                  # that factor's average over the image
     notes: list = field(default_factory=list)  # what was approximated
 
     def uses_textures(self):
-        return self.color_texture is not None or self.emission_texture is not None
+        return any(t is not None for t in (self.color_texture, self.emission_texture, self.mix_texture))
 
 
 def _black():
@@ -382,9 +388,15 @@ class _MaterialReader:
         """The lobes of weighted materials, summed (layer indices follow their lobes). One colour
         texture per material: a second, different one is replaced by its average."""
         lobes = []
-        color_texture = None
+        color_texture = mix_texture = None
+        mix_average = 0.5
         for material, factor in parts:
             offset = len(lobes)
+            keeps_mix = material.mix_texture is None or mix_texture in (None, material.mix_texture)
+            if material.mix_texture is not None and keeps_mix:
+                mix_texture, mix_average = material.mix_texture, material.mix_average
+            elif not keeps_mix:
+                self.note("two textured Mix Shaders added: the second's factor replaced by its average")
             keeps_texture = material.color_texture is None or color_texture in (None, material.color_texture)
             if material.color_texture is not None and keeps_texture:
                 color_texture = material.color_texture
@@ -396,20 +408,47 @@ class _MaterialReader:
                     moved = replace(moved, layer=lobe.layer + offset)
                 if not keeps_texture:
                     moved = replace(moved, textured='NONE')
+                if not keeps_mix and lobe.mix != 'NONE':
+                    share = material.mix_average if lobe.mix == 'FACTOR' else 1.0 - material.mix_average
+                    moved = replace(moved.scaled(share), mix='NONE')
                 lobes.append(moved)
         emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
         return EngineMaterial(lobes=lobes, emission=emission, color_texture=color_texture,
-                              emission_texture=self.emission_texture_of(parts))
+                              emission_texture=self.emission_texture_of(parts), mix_texture=mix_texture,
+                              mix_average=mix_average)
 
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))
         return self._combined([(first, 1.0), (second, 1.0)])
 
     def _mix_shader(self, node):
-        factor = min(max(self.value(node, "Fac", default=0.5), 0.0), 1.0)
         first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
+        socket = find_input(node, "Fac")
+        source = linked_node(socket) if socket is not None else None
+        if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
+            texture = self._texture(source[0])
+            average = float(np.dot(self.images.average(texture.image), REC709))
+            if first.mix_texture is None and second.mix_texture is None:
+                return self._mixed_by_texture(first, second, texture, average)
+            self.note("a textured Mix Shader inside another replaced by its average factor")
+            factor = average
+        else:
+            factor = self.value(node, "Fac", default=0.5)
+        factor = min(max(factor, 0.0), 1.0)
         parts = [(m, f) for m, f in ((first, 1.0 - factor), (second, factor)) if f > 0.0]
         return self._combined(parts)
+
+    def _mixed_by_texture(self, first, second, texture, average):
+        """A Mix Shader whose factor is an image: the first shader's lobes weigh 1 - t, the second's t, t
+        read per point. Emission mixes at the image's average factor (noted when there is any)."""
+        combined = self._combined([(first, 1.0), (second, 1.0)])
+        lobes = [replace(lobe, mix='ONE_MINUS_FACTOR' if i < len(first.lobes) else 'FACTOR')
+                 for i, lobe in enumerate(combined.lobes)]
+        emission = tuple(float((1 - average) * a + average * b) for a, b in zip(first.emission, second.emission))
+        if any(emission):
+            self.note("emission under a textured Mix Shader mixed at the image's average factor")
+        return replace(combined, lobes=lobes, emission=emission, emission_texture=None, mix_texture=texture,
+                       mix_average=average)
 
     def _unsupported(self, node):
         color_socket = find_input(node, "Color", "Base Color")

@@ -14,7 +14,7 @@ from .camera import border_crop, export_camera, render_size
 from .geometry_cache import GeometryCache
 from .image import ImageTable
 from .light import export_light, light_arrays
-from .material import TEXTURED_CODES, export_material
+from .material import MIX_CODES, TEXTURED_CODES, export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
 from .report import ExportReport
 from .world import export_world
@@ -68,7 +68,7 @@ class _MaterialTable:
                 rows.append(dict(kind=getattr(native, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color,
                                  tint=lobe.tint, roughness=lobe.roughness, ior=lobe.ior,
                                  layer=lobe.layer + first if lobe.layer >= 0 else -1,
-                                 textured=TEXTURED_CODES[lobe.textured]))
+                                 textured=TEXTURED_CODES[lobe.textured], mix=MIX_CODES[lobe.mix]))
                 owners.append(index)
         lobes = native.lobe_arrays(rows, material=np.array(owners, dtype=np.int32))
         if not rows:  # every material black or only emitting
@@ -87,7 +87,7 @@ class _MaterialTable:
         each image once however many textures and materials read it; {} without textures."""
         textures = {}  # TextureRef -> index
         for m in self.entries:
-            for ref in (m.color_texture, m.emission_texture):
+            for ref in (m.color_texture, m.emission_texture, m.mix_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
         if not textures:
@@ -99,6 +99,7 @@ class _MaterialTable:
             material_color_texture=np.array([textures.get(m.color_texture, -1) for m in self.entries], np.int32),
             material_emission_texture=np.array([textures.get(m.emission_texture, -1) for m in self.entries],
                                                np.int32),
+            material_mix_texture=np.array([textures.get(m.mix_texture, -1) for m in self.entries], np.int32),
             texture_image=np.array([image_position[r.image] for r in refs], np.int32),
             texture_interpolation=np.array([getattr(native, r.interpolation) for r in refs], np.int32),
             texture_extension=np.array([getattr(native, r.extension) for r in refs], np.int32),

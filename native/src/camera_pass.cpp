@@ -90,6 +90,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                     vp.shading_normal = sp.shading_normal;
                     vp.outgoing = wo;
                     vp.color = sp.color;
+                    vp.mix = sp.mix;
                     vp.weight = throughput * (1.0f / p_gather);
                     bool lambert = true;
                     for (int i = 0; i < m.lobe_count; ++i)

@@ -21,6 +21,8 @@ enum class LobeKind : int {
 };
 constexpr int kLobeKindCount = 5;
 
+enum class MixPart : int { None = 0, Factor = 1, OneMinusFactor = 2 };
+
 // Which of a lobe's colours come from its material's colour texture at each
 // point (SurfacePoint::color) instead of the lobe's own.
 enum class LobeTexture : int {
@@ -40,6 +42,10 @@ struct Lobe {
     float ior = 1.45f;   // Specular, Glass
     int layer = -1;      // Diffuse: the Specular lobe above it, whose albedo it loses (Cycles' layering)
     LobeTexture textured = LobeTexture::None;  // Diffuse and Glass only
+    // A part of a Mix Shader whose factor t comes from its material's mix
+    // texture (SurfacePoint::mix): the weight is times t (second shader) or
+    // 1 - t (first), per point.
+    MixPart mix = MixPart::None;
 
     // Derived by finish_lobe():
     float f0_real = 0;      // Specular: F0 of ior, the start of the blend to 1

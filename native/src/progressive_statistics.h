@@ -40,6 +40,7 @@ struct VisiblePoint {
     const Material* material = nullptr;
     uint32_t lobes = 0;
     Vec3 color;           // the material's colour texture here (its textured lobes read it)
+    float mix = 0;        // the material's mix texture here (a textured Mix Shader's lobes read it)
     Vec3 emission;        // emission picked up along the path in this pass
     Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared

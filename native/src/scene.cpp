@@ -82,6 +82,8 @@ void validate_textures(const SceneInput& in) {
     if (in.material_emission_texture)
         require_in_range("material_emission_texture", in.material_emission_texture, in.material_count, -1,
                          last_texture);
+    if (in.material_mix_texture)
+        require_in_range("material_mix_texture", in.material_mix_texture, in.material_count, -1, last_texture);
 }
 
 // Mean of a texture over a triangle with corner UVs: 8 x 8 stratified points.
@@ -136,6 +138,7 @@ void validate(const SceneInput& in) {
         require_non_negative("lobe_roughness", in.lobe_roughness, in.lobe_count, 1);
         require_finite("lobe_ior", in.lobe_ior, in.lobe_count, 1);
         if (in.lobe_textured) require_in_range("lobe_textured", in.lobe_textured, in.lobe_count, 0, 3);
+        if (in.lobe_mix) require_in_range("lobe_mix", in.lobe_mix, in.lobe_count, 0, 2);
         for (size_t i = 0; i < in.lobe_count; ++i) {
             if (!(in.lobe_ior[i] > 0)) fail("lobe_ior: value at index " + std::to_string(i) + " must be positive");
             int32_t above = in.lobe_layer[i];
@@ -215,6 +218,7 @@ std::vector<Material> build_materials(const SceneInput& in) {
             l.alpha = roughness * roughness;
             l.ior = in.lobe_ior[r];
             l.textured = in.lobe_textured ? static_cast<LobeTexture>(in.lobe_textured[r]) : LobeTexture::None;
+            l.mix = in.lobe_mix ? static_cast<MixPart>(in.lobe_mix[r]) : MixPart::None;
         }
         for (size_t r = 0; r < in.lobe_count; ++r)
             if (in.lobe_layer[r] >= 0) materials[in.lobe_material[r]].lobes[slot[r]].layer = slot[in.lobe_layer[r]];
@@ -259,6 +263,8 @@ Scene::Scene(const SceneInput& in) {
     if (in.material_emission_texture)
         material_emission_texture_.assign(in.material_emission_texture,
                                           in.material_emission_texture + in.material_count);
+    if (in.material_mix_texture)
+        material_mix_texture_.assign(in.material_mix_texture, in.material_mix_texture + in.material_count);
 
     // Keep triangles with a non-zero area; their normals follow the winding.
     Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};
@@ -382,6 +388,10 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
         const int emission_texture = material_emission_texture_.empty() ? -1 : material_emission_texture_[material];
         if (color_texture >= 0) sp.color = textures_[color_texture].sample(sp.uv[0], sp.uv[1]);
         if (emission_texture >= 0) sp.emission = textures_[emission_texture].sample(sp.uv[0], sp.uv[1]);
+        const int mix_texture = material_mix_texture_.empty() ? -1 : material_mix_texture_[material];
+        // A colour on a float socket (the factor) is its luminance, as Blender converts it.
+        if (mix_texture >= 0)
+            sp.mix = std::clamp(luminance(textures_[mix_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
     }
     return sp;
 }

@@ -46,7 +46,7 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
                 break;
             }
         }
-        probability_[i] = std::max(average(l.weight * albedo), 0.0f);
+        probability_[i] = std::max(average(weight_of(l) * albedo), 0.0f);
         total += probability_[i];
         if (transport == Transport::Radiance) view_factor_[i] = view_factor(i, from_.z, !outside_);
     }
@@ -121,7 +121,7 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
         float f = fresnel_relative(c, eta);
         float d = ggx_distribution(h, alpha2);
         pdf = d / ((1.0f + lambda_from) * 4.0f * from.z) * reflection_choice(lobe, f);
-        return lobe.weight * tint_of(lobe) * factor * (f * d * g2 / (4.0f * from.z * to.z));
+        return weight_of(lobe) * tint_of(lobe) * factor * (f * d * g2 / (4.0f * from.z * to.z));
     }
     Vec3 h;
     if (!refraction_half_vector(from, to, eta, h)) return {0, 0, 0};
@@ -137,7 +137,7 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
     // compressed: eta^2 times that.
     float k = d * g2 * c_from * std::fabs(c_to) / (from.z * std::fabs(to.z) * denominator * denominator);
     if (!radiance) k *= eta * eta;
-    return lobe.weight * color_of(lobe) * factor * ((1.0f - f) * k);
+    return weight_of(lobe) * color_of(lobe) * factor * ((1.0f - f) * k);
 }
 
 Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
@@ -151,13 +151,13 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     Vec3 factor = radiance ? view_factor_[i] : view_factor(i, v.z, false);
     if (lobe.kind == LobeKind::Diffuse) {
         pdf = to.z * (1.0f / kPi);
-        return lobe.weight * color_of(lobe) * factor * (1.0f / kPi);
+        return weight_of(lobe) * color_of(lobe) * factor * (1.0f / kPi);
     }
     GgxEvaluation e = evaluate_ggx(v, l, lobe.alpha * lobe.alpha);
     if (e.f <= 0) return {0, 0, 0};
     pdf = radiance ? e.pdf : e.pdf_reverse;
     Vec3 fresnel = reflection_fresnel(lobe, dot(v, normalize(v + l)));
-    return lobe.weight * fresnel * factor * e.f;
+    return weight_of(lobe) * fresnel * factor * e.f;
 }
 
 BsdfEvaluation SurfaceBsdf::evaluate(Vec3 to, uint32_t mask) const {
@@ -184,7 +184,7 @@ BsdfSample SurfaceBsdf::sample_delta(int i, float chosen_share, Sample2 s) const
         if (dot(out.direction, point_.facing_normal) <= 0) return out;  // the shading normal sent it below
         float mu = std::clamp(from_.z, 0.0f, 1.0f);
         Vec3 factor = lobe.kind == LobeKind::Diffuse ? Vec3{1, 1, 1} : reflection_fresnel(lobe, mu);
-        out.weight = lobe.weight * factor * (1.0f / chosen_share);
+        out.weight = weight_of(lobe) * factor * (1.0f / chosen_share);
         return out;
     }
     Vec3 incoming = -from_world_;
@@ -195,7 +195,7 @@ BsdfSample SurfaceBsdf::sample_delta(int i, float chosen_share, Sample2 s) const
     Vec3 tint = g.reflected ? tint_of(lobe) : color_of(lobe);
     // Radiance is compressed by eta^2 entering a denser medium; flux is not.
     float compression = transport_ == Transport::Radiance ? 1.0f / (g.eta_ratio * g.eta_ratio) : 1.0f;
-    out.weight = lobe.weight * tint * (compression / chosen_share);
+    out.weight = weight_of(lobe) * tint * (compression / chosen_share);
     return out;
 }
 

@@ -28,6 +28,15 @@ namespace appm {
 // the photon came from, the view is the sampled direction, no eta^2.
 enum class Transport { Radiance, Importance };
 
+// A lobe's weight at a point: its own, times a textured Mix factor's share.
+inline Vec3 lobe_weight(const Lobe& l, const SurfacePoint& sp) {
+    switch (l.mix) {
+        case MixPart::Factor: return l.weight * sp.mix;
+        case MixPart::OneMinusFactor: return l.weight * (1.0f - sp.mix);
+        default: return l.weight;
+    }
+}
+
 struct BsdfEvaluation {
     Vec3 f;         // the masked BSDF (no cosine)
     float pdf = 0;  // the density with which sample() with the same mask picks `to` (solid angle)
@@ -66,6 +75,7 @@ private:
     BsdfSample sample_delta(int i, float chosen_share, Sample2 s) const;
     // A lobe's colour and tint here: its own, or its material's colour texture's.
     Vec3 color_of(const Lobe& lobe) const;
+    Vec3 weight_of(const Lobe& lobe) const { return lobe_weight(lobe, point_); }
     Vec3 tint_of(const Lobe& lobe) const;
     float reflection_choice(const Lobe& lobe, float fresnel) const;
 
@@ -83,9 +93,9 @@ private:
 // textured or not: the passes' fast path for the most common surface.
 inline Vec3 plain_diffuse_albedo(const Material& m, const SurfacePoint& sp) {
     const Lobe& l = m.lobes[0];
-    if (l.textured == LobeTexture::None) return l.weight * l.color;
+    if (l.textured == LobeTexture::None) return lobe_weight(l, sp) * l.color;
     Vec3 c = sp.color;
-    return l.weight * Vec3{std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
+    return lobe_weight(l, sp) * Vec3{std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
 }
 
 // A visible point's surface, to rebuild its BSDF in later steps of the pass.
@@ -100,6 +110,7 @@ inline SurfacePoint visible_surface_point(const VisiblePoint& vp) {
     sp.material = vp.material;
     sp.triangle = 0;
     sp.color = vp.color;
+    sp.mix = vp.mix;
     return sp;
 }
 

@@ -283,3 +283,48 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
     np.testing.assert_allclose(ours, np.broadcast_to(srgb_to_linear(CHECKER[0, 0]), ours.shape), rtol=1e-4)
     np.testing.assert_allclose(render_cycles(scene, tmp_path, samples=4), ours, rtol=1e-4)
     assert exported.scene_arrays["material_color_texture"].tolist().count(-1) >= 1
+
+
+def _surface_of(scene):
+    """The textured plane's material tree, its output node and its Image Texture node."""
+    material = bpy.data.materials["textured"]
+    tree = material.node_tree
+    output = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+    texture = next(n for n in tree.nodes if n.type == 'TEX_IMAGE')
+    return tree, output, texture
+
+
+def test_a_mix_shader_factor_from_an_image_mixes_per_point(empty_file, tmp_path):
+    # Mix Shader of a red and a blue Diffuse BSDF whose factor is a Non-Color image (its luminance, as
+    # Blender converts a colour on a float socket) under a sun: each texel shows (1 - t) red + t blue times
+    # E / pi, t = the texel's luminance. The sun is sampled without noise.
+    image = checker_image(tmp_path, colorspace="Non-Color")
+    scene = textured_plane(image, shader="DIFFUSE")
+    tree, output, texture = _surface_of(scene)
+    red, blue = tree.nodes.new('ShaderNodeBsdfDiffuse'), tree.nodes.new('ShaderNodeBsdfDiffuse')
+    red.inputs["Color"].default_value = (0.8, 0.1, 0.1, 1.0)
+    blue.inputs["Color"].default_value = (0.1, 0.2, 0.9, 1.0)
+    mix = tree.nodes.new('ShaderNodeMixShader')
+    tree.links.new(texture.outputs["Color"], mix.inputs["Fac"])
+    tree.links.new(red.outputs[0], mix.inputs[1])
+    tree.links.new(blue.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    t = np.clip(CHECKER @ np.array([0.2126, 0.7152, 0.0722]), 0, 1)[..., None]
+    expected = ((1 - t) * np.array([0.8, 0.1, 0.1]) + t * np.array([0.1, 0.2, 0.9])) * 3.0 / math.pi
+    ours = render_ppm(scene, tmp_path, passes=4)
+    assert engine.last_render_stats["export_warnings"] == []
+    assert_checker(ours, expected, tolerance=1e-3)
+    assert_checker(render_cycles(scene, tmp_path, samples=4), expected, tolerance=1e-3)
+
+
+def test_a_textured_default_material_agrees_with_cycles(empty_file, tmp_path):
+    # Blender's default Principled BSDF with an image on its Base Color, under a sun: the base takes the
+    # texture per point under the specular layer (the view is the same everywhere: an orthographic camera).
+    image = checker_image(tmp_path)
+    scene = textured_plane(image, shader="DIFFUSE", interpolation='Linear')
+    tree, output, texture = _surface_of(scene)
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
+    tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    assert_agrees_with_cycles(scene, tmp_path)
+    assert engine.last_render_stats["export_warnings"] == []
