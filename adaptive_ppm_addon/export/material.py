@@ -11,9 +11,10 @@ Anything else becomes the nearest of these, noted in the ExportReport so the
 user gets one summary warning naming the material and what was approximated.
 
 Image Texture nodes (on the active render UV map, directly or through a UV Map
-or Mapping node) are textures of the Base Color / Color of diffuse and glass
-lobes, of the emission and of a Mix Shader's factor (its luminance); elsewhere (glossy and metal colours, roughness,
-metallic, ...) they are replaced by their average colour.
+or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
+metal and glass lobes, of the emission and of a Mix Shader's factor (its
+luminance); elsewhere (roughness, metallic, the specular tint, ...) they are
+replaced by their average colour or the socket's value.
 """
 import math
 from dataclasses import dataclass, field, replace
@@ -232,12 +233,6 @@ class _MaterialReader:
         self.note("textured emission mixed with another emission replaced by its average")
         return None
 
-    def averaged(self, color, texture, socket_name, surface):
-        """A colour the engine cannot texture on this lobe: its average, noted."""
-        if texture is not None:
-            self.note(f"image texture on {socket_name} of a {surface} replaced by its average colour")
-        return color
-
     def value(self, node, *names, default=0.0):
         socket = find_input(node, *names)
         if socket is None:
@@ -270,7 +265,7 @@ class _MaterialReader:
 
     def _bsdf_glossy(self, node):
         roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
-        color = self.averaged(*self.textured_color(node, "Color"), "Color", "glossy surface")
+        color, texture = self.textured_color(node, "Color")
         distribution = getattr(node, "distribution", 'MULTI_GGX')
         if distribution != 'MULTI_GGX' and roughness > 0.0:
             # GGX without compensation is darker at high roughness; Beckmann and
@@ -278,7 +273,8 @@ class _MaterialReader:
             self.note(f"Glossy distribution {distribution} rendered as Multiscatter GGX")
         if self.value(node, "Anisotropy") != 0.0:
             self.note("anisotropic Glossy rendered as isotropic")
-        return _one('GLOSSY', color, roughness=roughness)
+        return self._textured(_one('GLOSSY', color, roughness=roughness, textured='COLOR' if texture else 'NONE'),
+                              texture)
 
     _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
 
@@ -355,8 +351,8 @@ class _MaterialReader:
         weight = 1.0
         textured = 'NONE' if base_texture is None else None  # per lobe below
         if metallic > 0.0:
-            metal_base = self.averaged(base, base_texture, "Base Color", "metal surface")
-            lobes.append(EngineLobe('METAL', (metallic,) * 3, metal_base, tuple(min(c, 1.0) for c in tint), roughness))
+            lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness,
+                                    textured=textured or 'COLOR'))
             weight *= 1.0 - metallic
         if transmission > 0.0 and weight > 0.0:
             if tint != (1.0, 1.0, 1.0):

@@ -13,16 +13,6 @@ Vec3 clamp01(Vec3 c) {
     return {std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
 }
 
-// The F82-tint constant (Hoffman 2019, as Cycles 4.x's metallic): Schlick's
-// curve with F0, pulled down near grazing so that at mu = 1/7 it is `tint`
-// times Schlick's value.
-Vec3 f82_tint_b(Vec3 f0, Vec3 tint) {
-    const float mu = 1.0f / 7.0f, x = 1.0f - mu;
-    const float x5 = x * x * x * x * x;
-    Vec3 schlick = f0 + (Vec3{1, 1, 1} - f0) * x5;
-    return schlick * (Vec3{1, 1, 1} - tint) * (1.0f / (mu * x5 * x));
-}
-
 // 2 int_0^1 g(mu) mu dmu by the midpoint rule (g smooth, error far below the noise).
 template <typename G>
 float cosine_mean(G&& g) {
@@ -59,21 +49,39 @@ Vec3 specular_layer_albedo(const Lobe& s, float mu) {
     return fresnel * darkening;
 }
 
-Vec3 reflection_fresnel(const Lobe& l, float cos_d) {
+// The F82-tint constant (Hoffman 2019, as Cycles 4.x's metallic): Schlick's
+// curve with F0, pulled down near grazing so that at mu = 1/7 it is `tint`
+// times Schlick's value.
+Vec3 f82_tint_b(Vec3 f0, Vec3 tint) {
+    const float mu = 1.0f / 7.0f, x = 1.0f - mu;
+    const float x5 = x * x * x * x * x;
+    Vec3 schlick = f0 + (Vec3{1, 1, 1} - f0) * x5;
+    return schlick * (Vec3{1, 1, 1} - tint) * (1.0f / (mu * x5 * x));
+}
+
+// 2 int F mu dmu of Schlick minus b mu (1 - mu)^6, in closed form (Cycles'
+// own expression): F0 20/21 + 1/21 - b / 126.
+Vec3 metal_fresnel_average(Vec3 f0, Vec3 b) {
+    return f0 * (20.0f / 21.0f) + Vec3{1, 1, 1} * (1.0f / 21.0f) - b * (1.0f / 126.0f);
+}
+
+Vec3 reflection_fresnel(const Lobe& l, Vec3 color, Vec3 f82_b, float cos_d) {
     switch (l.kind) {
         case LobeKind::Metal: {
             float x = std::clamp(1.0f - cos_d, 0.0f, 1.0f);
             float x5 = x * x * x * x * x;
-            Vec3 f = l.color + (Vec3{1, 1, 1} - l.color) * x5 - l.f82_b * (cos_d * x5 * x);
+            Vec3 f = color + (Vec3{1, 1, 1} - color) * x5 - f82_b * (cos_d * x5 * x);
             return {std::max(f.x, 0.0f), std::max(f.y, 0.0f), std::max(f.z, 0.0f)};
         }
         case LobeKind::Specular: {
             float s = principled_blend(cos_d, l.ior, l.f0_real);
-            return l.color + (Vec3{1, 1, 1} - l.color) * s;
+            return color + (Vec3{1, 1, 1} - color) * s;
         }
-        default: return l.color;  // Glossy: a constant colour
+        default: return color;  // Glossy: a constant colour
     }
 }
+
+Vec3 reflection_fresnel(const Lobe& l, float cos_d) { return reflection_fresnel(l, l.color, l.f82_b, cos_d); }
 
 void finish_lobe(Lobe& l) {
     l.weight = {std::max(l.weight.x, 0.0f), std::max(l.weight.y, 0.0f), std::max(l.weight.z, 0.0f)};

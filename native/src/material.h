@@ -41,7 +41,7 @@ struct Lobe {
     float alpha = 0;     // GGX alpha = roughness^2; 0: a delta lobe (mirror or smooth glass)
     float ior = 1.45f;   // Specular, Glass
     int layer = -1;      // Diffuse: the Specular lobe above it, whose albedo it loses (Cycles' layering)
-    LobeTexture textured = LobeTexture::None;  // Diffuse and Glass only
+    LobeTexture textured = LobeTexture::None;  // which colours come from the material's colour texture
     // A part of a Mix Shader whose factor t comes from its material's mix
     // texture (SurfacePoint::mix): the weight is times t (second shader) or
     // 1 - t (first), per point.
@@ -90,6 +90,13 @@ void finish_lobe(Lobe& lobe);
 // The Fresnel colour of a reflection lobe at cos_d, the cosine between the
 // view and the microfacet normal.
 Vec3 reflection_fresnel(const Lobe& lobe, float cos_d);
+// The same with the lobe's colour (and a metal's F82 constant) given: a
+// colour texture's value at a point.
+Vec3 reflection_fresnel(const Lobe& lobe, Vec3 color, Vec3 f82_b, float cos_d);
+// The F82-tint constant of a metal of F0 `f0` and tint, and the cosine-
+// weighted mean of its Fresnel (the energy compensation's colour).
+Vec3 f82_tint_b(Vec3 f0, Vec3 tint);
+Vec3 metal_fresnel_average(Vec3 f0, Vec3 f82_b);
 
 // The Principled specular's blend from F0 (f0_real, of `ior`) to 1 at cos_d:
 // how far the real dielectric Fresnel has come from its own F0 (Cycles'

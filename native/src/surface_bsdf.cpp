@@ -29,6 +29,25 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
       outside_(dot(from, sp.geometric_normal) > 0) {
     from_ = frame_.to_local(from);
     const float mu = std::clamp(from_.z, 0.0f, 1.0f);
+    for (int i = 0; i < m.lobe_count; ++i) {
+        const Lobe& l = m.lobes[i];
+        color_[i] = l.color;
+        f82_b_[i] = l.f82_b;
+        fresnel_average_[i] = l.fresnel_average;
+        if (l.textured == LobeTexture::None || l.kind == LobeKind::Specular) continue;
+        Vec3 c = sp.color;
+        c = {std::max(c.x, 0.0f), std::max(c.y, 0.0f), std::max(c.z, 0.0f)};
+        if (l.textured == LobeTexture::ColorSquareRoot) c = {std::sqrt(c.x), std::sqrt(c.y), std::sqrt(c.z)};
+        if (l.kind != LobeKind::Glass) c = {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)};
+        color_[i] = c;
+        if (l.kind == LobeKind::Metal) {
+            Vec3 t = l.tint;
+            f82_b_[i] = f82_tint_b(c, {std::clamp(t.x, 0.0f, 1.0f), std::clamp(t.y, 0.0f, 1.0f), std::clamp(t.z, 0.0f, 1.0f)});
+            fresnel_average_[i] = metal_fresnel_average(c, f82_b_[i]);
+        } else if (l.kind == LobeKind::Glossy) {
+            fresnel_average_[i] = c;
+        }
+    }
     float total = 0;
     for (int i = 0; i < m.lobe_count; ++i) {
         const Lobe& l = m.lobes[i];
@@ -38,8 +57,8 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
         switch (l.kind) {
             case LobeKind::Diffuse: albedo = color_of(l) * layering_factor(m, l, mu); break;
             case LobeKind::Specular: albedo = specular_layer_albedo(l, mu); break;
-            case LobeKind::Metal: albedo = l.fresnel_average; break;
-            case LobeKind::Glossy: albedo = l.color; break;
+            case LobeKind::Metal: albedo = fresnel_average_[i]; break;
+            case LobeKind::Glossy: albedo = color_[i]; break;
             case LobeKind::Glass: {
                 float f = fresnel_dielectric(dot(from, sp.geometric_normal) > 0 ? mu : -mu, l.ior);
                 albedo = tint_of(l) * f + color_of(l) * (1.0f - f);
@@ -73,17 +92,7 @@ float SurfaceBsdf::reflection_choice(const Lobe& lobe, float f) const {
     return r + t > 0 ? r / (r + t) : f;
 }
 
-Vec3 SurfaceBsdf::color_of(const Lobe& lobe) const {
-    Vec3 c = point_.color;
-    c = {std::max(c.x, 0.0f), std::max(c.y, 0.0f), std::max(c.z, 0.0f)};
-    switch (lobe.textured) {
-        case LobeTexture::None: return lobe.color;
-        case LobeTexture::ColorSquareRoot: return {std::sqrt(c.x), std::sqrt(c.y), std::sqrt(c.z)};
-        default:
-            if (lobe.kind == LobeKind::Diffuse) return {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)};
-            return c;
-    }
-}
+Vec3 SurfaceBsdf::color_of(const Lobe& lobe) const { return color_[&lobe - material_->lobes.data()]; }
 
 Vec3 SurfaceBsdf::tint_of(const Lobe& lobe) const {
     return lobe.textured == LobeTexture::ColorAndTint ? color_of(lobe) : lobe.tint;
@@ -98,7 +107,7 @@ Vec3 SurfaceBsdf::view_factor(int i, float mu_view, bool inside) const {
     if (l.delta()) return {1, 1, 1};
     // Glass: white lobes lose no energy; a tinted one keeps Cycles' darkening by its transmission tint.
     if (l.kind == LobeKind::Glass) return ggx_energy_scale(l.glass_albedo[inside ? 1 : 0], mu_view, l.color);
-    return ggx_energy_scale(l.albedo, mu_view, l.fresnel_average);
+    return ggx_energy_scale(l.albedo, mu_view, fresnel_average_[i]);
 }
 
 Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) const {
@@ -156,7 +165,7 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     GgxEvaluation e = evaluate_ggx(v, l, lobe.alpha * lobe.alpha);
     if (e.f <= 0) return {0, 0, 0};
     pdf = radiance ? e.pdf : e.pdf_reverse;
-    Vec3 fresnel = reflection_fresnel(lobe, dot(v, normalize(v + l)));
+    Vec3 fresnel = reflection_fresnel(lobe, color_[i], f82_b_[i], dot(v, normalize(v + l)));
     return weight_of(lobe) * fresnel * factor * e.f;
 }
 
@@ -183,7 +192,7 @@ BsdfSample SurfaceBsdf::sample_delta(int i, float chosen_share, Sample2 s) const
         out.direction = reflect(-from_world_, frame_.n);
         if (dot(out.direction, point_.facing_normal) <= 0) return out;  // the shading normal sent it below
         float mu = std::clamp(from_.z, 0.0f, 1.0f);
-        Vec3 factor = lobe.kind == LobeKind::Diffuse ? Vec3{1, 1, 1} : reflection_fresnel(lobe, mu);
+        Vec3 factor = reflection_fresnel(lobe, color_[i], f82_b_[i], mu);
         out.weight = weight_of(lobe) * factor * (1.0f / chosen_share);
         return out;
     }

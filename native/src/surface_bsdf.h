@@ -87,6 +87,9 @@ private:
     bool outside_;  // `from` is on the geometric normal's side (glass: entering)
     float probability_[kMaxLobes] = {};  // of picking each lobe, summing to 1 (all 0 if nothing reflects)
     Vec3 view_factor_[kMaxLobes];        // Radiance: view_factor at `from`
+    // Each lobe's colour here (its own or its texture's) and what a
+    // reflection lobe derives from it: the F82 constant, the Fresnel mean.
+    Vec3 color_[kMaxLobes], f82_b_[kMaxLobes], fresnel_average_[kMaxLobes];
 };
 
 // The albedo of a material that is one Lambert lobe (Material::is_plain_diffuse),

@@ -249,8 +249,8 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
 
 
 def test_what_is_not_textured_is_said(empty_file, tmp_path):
-    # A Principled metal's Base Color and a Roughness from an image are averaged (a note names
-    # them); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user is told.
+    # A Roughness from an image takes the socket's value (a note names it; the metal's Base Color is
+    # textured); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user is told.
     image = checker_image(tmp_path)
     scene = textured_plane(image)
     plane = bpy.data.objects["Plane"]
@@ -275,8 +275,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
         engine.keep_last_export = False
         engine.last_export = None
     notes = exported.report.approximated('Material')["metal"]
-    assert "image texture on Base Color of a metal surface replaced by its average colour" in notes
-    assert "Image Texture on Roughness replaced by the socket's value" in notes
+    assert notes == ["Image Texture on Roughness replaced by the socket's value"], notes
     warnings = engine.last_render_stats["export_warnings"]
     assert any("'Plane' has no UV map" in w for w in warnings), warnings
     # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
@@ -326,5 +325,27 @@ def test_a_textured_default_material_agrees_with_cycles(empty_file, tmp_path):
     principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
     tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
     tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    assert_agrees_with_cycles(scene, tmp_path)
+    assert engine.last_render_stats["export_warnings"] == []
+
+
+@pytest.mark.parametrize("surface", ["metal", "glossy"])
+def test_textured_metal_and_glossy_colours_agree_with_cycles(empty_file, tmp_path, surface):
+    # The colour of a Principled metal (its F0, with the F82 tint derived per point) or of a Glossy BSDF from
+    # an image, under a sun seen from above (the same view everywhere: an orthographic camera).
+    image = checker_image(tmp_path)
+    scene = textured_plane(image, shader="DIFFUSE", interpolation='Linear')
+    tree, output, texture = _surface_of(scene)
+    if surface == "metal":
+        node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+        node.inputs["Metallic"].default_value = 1.0
+        node.inputs["Roughness"].default_value = 0.6
+        node.inputs["Specular Tint"].default_value = (0.6, 0.8, 1.0, 1.0)
+        tree.links.new(texture.outputs["Color"], node.inputs["Base Color"])
+    else:
+        node = tree.nodes.new('ShaderNodeBsdfGlossy')
+        node.inputs["Roughness"].default_value = 0.6
+        tree.links.new(texture.outputs["Color"], node.inputs["Color"])
+    tree.links.new(node.outputs[0], output.inputs["Surface"])
     assert_agrees_with_cycles(scene, tmp_path)
     assert engine.last_render_stats["export_warnings"] == []
