@@ -13,8 +13,8 @@ user gets one summary warning naming the material and what was approximated.
 Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
 metal and glass lobes, of the emission and of a Mix Shader's factor (its
-luminance); elsewhere (roughness, metallic, the specular tint, ...) they are
-replaced by their average colour or the socket's value.
+luminance) and of the roughness; elsewhere (metallic, the specular tint, ...)
+they are replaced by their average colour or the socket's value.
 """
 import math
 from dataclasses import dataclass, field, replace
@@ -66,6 +66,7 @@ class EngineLobe:
     layer: int = -1                    # a diffuse base: the index of the specular lobe above it
     textured: str = 'NONE'             # TEXTURED_CODES: colours from the material's color_texture (diffuse, glass)
     mix: str = 'NONE'                  # MIX_CODES: a part of a Mix Shader whose factor is the mix_texture
+    roughness_textured: bool = False   # roughness from the material's roughness_texture (roughness: its average)
 
     def scaled(self, factor):
         return replace(self, weight=tuple(float(w * factor) for w in self.weight))
@@ -81,10 +82,12 @@ class EngineMaterial:
     emission_texture: Optional[TextureRef] = None
     mix_texture: Optional[TextureRef] = None  # a Mix Shader's factor (its luminance), per point
     mix_average: float = 0.5                  # that factor's average over the image
+    roughness_texture: Optional[TextureRef] = None  # the roughness of the lobes that say so (luminance), per point
     notes: list = field(default_factory=list)  # what was approximated
 
     def uses_textures(self):
-        return any(t is not None for t in (self.color_texture, self.emission_texture, self.mix_texture))
+        return any(t is not None for t in (self.color_texture, self.emission_texture, self.mix_texture,
+                                           self.roughness_texture))
 
 
 def _black():
@@ -233,6 +236,19 @@ class _MaterialReader:
         self.note("textured emission mixed with another emission replaced by its average")
         return None
 
+    def textured_roughness(self, node, *names, default=0.0):
+        """(roughness in [0, 1], TextureRef or None): an Image Texture's Color on the socket becomes the
+        roughness texture (its luminance per point, as Blender converts a colour on a float socket), the
+        value its average; anything else is value()."""
+        socket = find_input(node, *names)
+        source = linked_node(socket) if socket is not None else None
+        if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
+            texture = self._texture(source[0])
+            value = float(np.dot(self.images.average(texture.image), REC709))
+        else:
+            value, texture = self.value(node, *names, default=default), None
+        return min(max(value, 0.0), 1.0), texture
+
     def value(self, node, *names, default=0.0):
         socket = find_input(node, *names)
         if socket is None:
@@ -264,7 +280,7 @@ class _MaterialReader:
         return self._textured(_one('DIFFUSE', color, textured='COLOR' if texture else 'NONE'), texture)
 
     def _bsdf_glossy(self, node):
-        roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
+        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.0)
         color, texture = self.textured_color(node, "Color")
         distribution = getattr(node, "distribution", 'MULTI_GGX')
         if distribution != 'MULTI_GGX' and roughness > 0.0:
@@ -273,20 +289,21 @@ class _MaterialReader:
             self.note(f"Glossy distribution {distribution} rendered as Multiscatter GGX")
         if self.value(node, "Anisotropy") != 0.0:
             self.note("anisotropic Glossy rendered as isotropic")
-        return self._textured(_one('GLOSSY', color, roughness=roughness, textured='COLOR' if texture else 'NONE'),
-                              texture)
+        glossy = _one('GLOSSY', color, roughness=roughness, textured='COLOR' if texture else 'NONE',
+                      roughness_textured=rough_texture is not None)
+        return self._rough(self._textured(glossy, texture), rough_texture)
 
     _bsdf_anisotropic = _bsdf_glossy  # Blender < 4.0 names Glossy with anisotropy so
 
     def _bsdf_glass(self, node):
         distribution = getattr(node, "distribution", 'MULTI_GGX')
-        roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
+        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.0)
         if distribution not in ('MULTI_GGX', 'SHARP') and roughness > 0.0:
             self.note(f"Glass distribution {distribution} rendered as Multiscatter GGX")
         color, texture = self.textured_color(node, "Color", default=(1, 1, 1))
         glass = _one('GLASS', color, tint=tuple(color), ior=self.value(node, "IOR", default=1.45), roughness=roughness,
-                     textured='COLOR_AND_TINT' if texture else 'NONE')
-        return self._textured(glass, texture)
+                     textured='COLOR_AND_TINT' if texture else 'NONE', roughness_textured=rough_texture is not None)
+        return self._rough(self._textured(glass, texture), rough_texture)
 
     def _bsdf_refraction(self, node):
         self.note("Refraction BSDF rendered as glass with Fresnel reflection")
@@ -310,7 +327,8 @@ class _MaterialReader:
         base, base_texture = self.textured_color(node, "Base Color")
         base = tuple(min(max(c, 0.0), 1.0) for c in base)
         metallic = min(max(self.value(node, "Metallic"), 0.0), 1.0)
-        roughness = min(max(self.value(node, "Roughness", default=0.5), 0.0), 1.0)
+        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.5)
+        rough = rough_texture is not None
         transmission = min(max(self.value(node, "Transmission Weight", "Transmission"), 0.0), 1.0)
         ior = max(self.value(node, "IOR", default=1.45), 1e-5)
         # 'Specular IOR Level' (4.0+) and 'Specular' (before) both default to 0.5 and
@@ -352,14 +370,15 @@ class _MaterialReader:
         textured = 'NONE' if base_texture is None else None  # per lobe below
         if metallic > 0.0:
             lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness,
-                                    textured=textured or 'COLOR'))
+                                    textured=textured or 'COLOR', roughness_textured=rough))
             weight *= 1.0 - metallic
         if transmission > 0.0 and weight > 0.0:
             if tint != (1.0, 1.0, 1.0):
                 self.note("Principled Specular Tint ignored on the transmission")
             # Light crosses the surface twice: each crossing takes the square root of the colour.
             lobes.append(EngineLobe('GLASS', (weight * transmission,) * 3, tuple(math.sqrt(c) for c in base),
-                                    (1.0, 1.0, 1.0), roughness, ior, textured=textured or 'COLOR_SQRT'))
+                                    (1.0, 1.0, 1.0), roughness, ior, textured=textured or 'COLOR_SQRT',
+                                    roughness_textured=rough))
             weight *= 1.0 - transmission
         if weight > 0.0:
             eta = principled_specular_ior(ior, level)
@@ -368,10 +387,17 @@ class _MaterialReader:
                 f0 = _f0_from_ior(eta)
                 layer = len(lobes)
                 lobes.append(EngineLobe('SPECULAR', (weight,) * 3, tuple(min(f0 * t, 1.0) for t in tint),
-                                        (1.0, 1.0, 1.0), roughness, eta))
+                                        (1.0, 1.0, 1.0), roughness, eta, roughness_textured=rough))
             lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer, textured=textured or 'COLOR'))
         material = EngineMaterial(lobes=lobes, emission=emission, emission_texture=emission_texture)
-        return self._textured(material, base_texture)
+        return self._rough(self._textured(material, base_texture), rough_texture)
+
+    @staticmethod
+    def _rough(material, texture):
+        """The material with its roughness texture, if any of its lobes reads it."""
+        if texture is None or not any(lobe.roughness_textured for lobe in material.lobes):
+            return material
+        return replace(material, roughness_texture=texture)
 
     @staticmethod
     def _textured(material, texture):
@@ -384,10 +410,15 @@ class _MaterialReader:
         """The lobes of weighted materials, summed (layer indices follow their lobes). One colour
         texture per material: a second, different one is replaced by its average."""
         lobes = []
-        color_texture = mix_texture = None
+        color_texture = mix_texture = roughness_texture = None
         mix_average = 0.5
         for material, factor in parts:
             offset = len(lobes)
+            keeps_roughness = material.roughness_texture is None or roughness_texture in (None, material.roughness_texture)
+            if material.roughness_texture is not None and keeps_roughness:
+                roughness_texture = material.roughness_texture
+            elif not keeps_roughness:
+                self.note("two roughness textures mixed: the second replaced by its average")
             keeps_mix = material.mix_texture is None or mix_texture in (None, material.mix_texture)
             if material.mix_texture is not None and keeps_mix:
                 mix_texture, mix_average = material.mix_texture, material.mix_average
@@ -404,6 +435,8 @@ class _MaterialReader:
                     moved = replace(moved, layer=lobe.layer + offset)
                 if not keeps_texture:
                     moved = replace(moved, textured='NONE')
+                if not keeps_roughness:
+                    moved = replace(moved, roughness_textured=False)
                 if not keeps_mix and lobe.mix != 'NONE':
                     share = material.mix_average if lobe.mix == 'FACTOR' else 1.0 - material.mix_average
                     moved = replace(moved.scaled(share), mix='NONE')
@@ -411,7 +444,7 @@ class _MaterialReader:
         emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
         return EngineMaterial(lobes=lobes, emission=emission, color_texture=color_texture,
                               emission_texture=self.emission_texture_of(parts), mix_texture=mix_texture,
-                              mix_average=mix_average)
+                              mix_average=mix_average, roughness_texture=roughness_texture)
 
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))
@@ -490,6 +523,8 @@ def export_material(material, images=None):
     result = _within_lobe_limit(result, reader.note)
     if result.color_texture is not None and all(lobe.textured == 'NONE' for lobe in result.lobes):
         result = replace(result, color_texture=None)
+    if result.roughness_texture is not None and not any(lobe.roughness_textured for lobe in result.lobes):
+        result = replace(result, roughness_texture=None)
     result.emission = tuple(float(max(c, 0.0)) for c in result.emission)
     result.notes = reader.notes
     return result

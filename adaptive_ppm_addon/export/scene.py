@@ -68,7 +68,8 @@ class _MaterialTable:
                 rows.append(dict(kind=getattr(native, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color,
                                  tint=lobe.tint, roughness=lobe.roughness, ior=lobe.ior,
                                  layer=lobe.layer + first if lobe.layer >= 0 else -1,
-                                 textured=TEXTURED_CODES[lobe.textured], mix=MIX_CODES[lobe.mix]))
+                                 textured=TEXTURED_CODES[lobe.textured], mix=MIX_CODES[lobe.mix],
+                                 roughness_textured=int(lobe.roughness_textured)))
                 owners.append(index)
         lobes = native.lobe_arrays(rows, material=np.array(owners, dtype=np.int32))
         if not rows:  # every material black or only emitting
@@ -87,7 +88,7 @@ class _MaterialTable:
         each image once however many textures and materials read it; {} without textures."""
         textures = {}  # TextureRef -> index
         for m in self.entries:
-            for ref in (m.color_texture, m.emission_texture, m.mix_texture):
+            for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
         if not textures:
@@ -100,6 +101,8 @@ class _MaterialTable:
             material_emission_texture=np.array([textures.get(m.emission_texture, -1) for m in self.entries],
                                                np.int32),
             material_mix_texture=np.array([textures.get(m.mix_texture, -1) for m in self.entries], np.int32),
+            material_roughness_texture=np.array([textures.get(m.roughness_texture, -1) for m in self.entries],
+                                                np.int32),
             texture_image=np.array([image_position[r.image] for r in refs], np.int32),
             texture_interpolation=np.array([getattr(native, r.interpolation) for r in refs], np.int32),
             texture_extension=np.array([getattr(native, r.extension) for r in refs], np.int32),

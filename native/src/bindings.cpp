@@ -141,6 +141,8 @@ NB_MODULE(_core, m) {
                std::optional<Array<float>> lobe_roughness, std::optional<Array<float>> lobe_ior,
                std::optional<Array<int32_t>> lobe_layer, std::optional<Array<int32_t>> lobe_textured,
                std::optional<Array<int32_t>> lobe_mix, std::optional<Array<int32_t>> material_mix_texture,
+               std::optional<Array<int32_t>> lobe_roughness_textured,
+               std::optional<Array<int32_t>> material_roughness_texture,
                std::optional<Array<float>> corner_uvs,
                std::optional<Array<int32_t>> material_color_texture,
                std::optional<Array<int32_t>> material_emission_texture, std::optional<Array<float>> image_pixels,
@@ -176,6 +178,10 @@ NB_MODULE(_core, m) {
                         require_rows("lobe_mix", *lobe_mix, in.lobe_count, {});
                         in.lobe_mix = lobe_mix->data();
                     }
+                    if (lobe_roughness_textured) {
+                        require_rows("lobe_roughness_textured", *lobe_roughness_textured, in.lobe_count, {});
+                        in.lobe_roughness_textured = lobe_roughness_textured->data();
+                    }
                 }
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -206,6 +212,10 @@ NB_MODULE(_core, m) {
                 if (corner_uvs) {
                     require_rows("corner_uvs", *corner_uvs, in.triangle_count, {3, 2});
                     in.corner_uvs = corner_uvs->data();
+                }
+                if (material_roughness_texture) {
+                    require_rows("material_roughness_texture", *material_roughness_texture, in.material_count, {});
+                    in.material_roughness_texture = material_roughness_texture->data();
                 }
                 if (material_mix_texture) {
                     require_rows("material_mix_texture", *material_mix_texture, in.material_count, {});
@@ -283,6 +293,7 @@ NB_MODULE(_core, m) {
             "lobe_tint"_a.none() = nb::none(), "lobe_roughness"_a.none() = nb::none(),
             "lobe_ior"_a.none() = nb::none(), "lobe_layer"_a.none() = nb::none(), "lobe_textured"_a.none() = nb::none(),
             "lobe_mix"_a.none() = nb::none(), "material_mix_texture"_a.none() = nb::none(),
+            "lobe_roughness_textured"_a.none() = nb::none(), "material_roughness_texture"_a.none() = nb::none(),
             "corner_uvs"_a.none() = nb::none(),
             "material_color_texture"_a.none() = nb::none(), "material_emission_texture"_a.none() = nb::none(),
             "image_pixels"_a.none() = nb::none(), "image_info"_a.none() = nb::none(),

@@ -15,6 +15,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
     const bool transparent = in.settings.transparent_background;
     const float gather_alpha = gather_alpha_of(in.settings);
     const int max_bounces = in.settings.max_bounces;
+    const bool direct_sampled = in.settings.direct_light == "SAMPLED";
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
@@ -30,15 +31,11 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             float t_far = ray.t_far - ray.t_near;
             Vec3 throughput{1, 1, 1};
             float path_length = ray.t_near;
-            // After a sampled smooth lobe: its density of this direction and
-            // where it was sampled, to MIS-weight the emitters it meets
-            // against the light sample taken there (bsdf_pdf 0: no weighting).
-            float bsdf_pdf = 0;
-            Vec3 bsdf_from, bsdf_normal;
-            auto emitter_weight = [&](int emitter, float distance) {
-                if (bsdf_pdf <= 0) return 1.0f;
-                return bsdf_hit_weight(scene, emitter, bsdf_from, bsdf_normal, direction, distance, bsdf_pdf);
-            };
+            // After a smooth lobe was sampled, the emitters the ray meets were
+            // already counted by that vertex's direct light (its light and
+            // BSDF samples): the continuation carries only what they reflect.
+            bool emission_counted = false;
+            auto emitter_weight = [&](int, float) { return emission_counted ? 0.0f : 1.0f; };
             for (int bounce = 0; bounce <= max_bounces; ++bounce) {
                 RayHit hit = scene.intersect(origin, direction, t_far);
                 ++rays;
@@ -53,7 +50,6 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                 if (bounce == 0) vp.covered = true;
                 path_length += hit.distance;
                 const Material& m = *sp.material;
-                bsdf_pdf = 0;
                 const Vec3 wo = -direction;
                 auto radius2 = [&] {
                     double r = in.settings.initial_radius > 0
@@ -79,10 +75,28 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                 SurfaceBsdf bsdf(m, sp, wo, Transport::Radiance);
                 // Split the BSDF: the lobes gathered here, taken with their
                 // probability, and the ones continued through otherwise.
-                const uint32_t gathered = m.gather_lobes(gather_alpha);
+                const uint32_t gathered = bsdf.gather_lobes(gather_alpha);
                 const uint32_t continued = m.all_lobes() & ~gathered;
                 const float p_gather = bsdf.probability(gathered);
+                const float p_continue = bsdf.probability(continued);
                 const float u = samples.next1();
+                // The direct light of both parts is taken here whichever
+                // branch the path takes, so that the choice adds no noise to
+                // it: the continued lobes' (a light and a BSDF sample, by MIS;
+                // the light sample is the only way to hard point lights,
+                // spots and suns) and, with sampled direct light, the gathered
+                // lobes' when the material is split between the branches
+                // (otherwise the direct-light step takes it at the visible point).
+                const bool smooth = bsdf.has_smooth_lobe(continued);
+                if (p_continue > 0 && smooth && scene.has_light())
+                    vp.emission += throughput * reflected_direct_light(scene, bsdf, continued, sp.position,
+                                                                       sp.facing_normal, sp.shading_normal, samples,
+                                                                       rays);
+                const bool split = p_gather > 0 && p_continue > 0;
+                if (split && direct_sampled && scene.has_light())
+                    vp.emission += throughput * reflected_direct_light(scene, bsdf, gathered, sp.position,
+                                                                       sp.facing_normal, sp.shading_normal, samples,
+                                                                       rays);
                 if (u < p_gather) {
                     vp.valid = true;
                     vp.position = sp.position;
@@ -91,6 +105,8 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                     vp.outgoing = wo;
                     vp.color = sp.color;
                     vp.mix = sp.mix;
+                    vp.roughness = sp.roughness;
+                    vp.direct_done = split && direct_sampled;
                     vp.weight = throughput * (1.0f / p_gather);
                     bool lambert = true;
                     for (int i = 0; i < m.lobe_count; ++i)
@@ -105,32 +121,12 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                     vp.radius2 = radius2();
                     break;
                 }
-                const float p_continue = bsdf.probability(continued);
                 if (!(p_continue > 0)) break;  // nothing reflects (a pure emitter, or black)
-                // A light sample for the smooth lobes continued through (the
-                // only way to hard point lights, spots and suns), MIS-weighted
-                // against the BSDF sample unless this is the last bounce, whose
-                // continuation is not traced.
-                const bool smooth = bsdf.has_smooth_lobe(continued);
-                if (smooth && scene.has_light()) {
-                    ShadowedLightSample ls = sample_shadowed_light(scene, sp.position, sp.facing_normal,
-                                                                   sp.shading_normal, samples, rays);
-                    if (!is_black(ls.irradiance)) {
-                        BsdfEvaluation e = bsdf.evaluate(ls.direction, continued);
-                        float mis = bounce < max_bounces ? light_sample_weight(ls, e.pdf) : 1.0f;
-                        vp.emission += throughput * e.f * ls.irradiance * (mis / p_continue);
-                    }
-                }
                 BsdfSample bs = bsdf.sample(continued, (u - p_gather) / p_continue, samples.next2());
                 if (is_black(bs.weight)) break;
                 throughput *= bs.weight * (1.0f / p_continue);
-                // MIS against this vertex's light sample, which covers only
-                // the side the path arrived from (not a refracted direction).
-                if (!bs.delta && !bs.transmitted && smooth) {
-                    bsdf_pdf = bs.pdf;
-                    bsdf_from = sp.position;
-                    bsdf_normal = sp.shading_normal;
-                }
+                // A delta direction is found by no light sample: what it meets counts.
+                emission_counted = !bs.delta && scene.has_light();
                 direction = bs.direction;
                 float offset = scene.ray_offset(sp.position);
                 origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);

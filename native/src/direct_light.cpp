@@ -52,6 +52,33 @@ float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, V
     return power_heuristic(bsdf_pdf, light_density);
 }
 
+Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
+                            Vec3 shading, SampleStream& samples, uint64_t& rays) {
+    Vec3 direct{0, 0, 0};
+    ShadowedLightSample ls = sample_shadowed_light(scene, position, facing, shading, samples, rays);
+    const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.lambert_only(lobes);
+    if (!is_black(ls.irradiance)) {
+        BsdfEvaluation e = bsdf.evaluate(ls.direction, lobes);
+        direct = e.f * ls.irradiance * (bsdf_sampled ? light_sample_weight(ls, e.pdf) : 1.0f);
+    }
+    if (!bsdf_sampled) return direct;
+    // The light sample seldom falls in a sharp lobe, the BSDF sample seldom meets a small light.
+    BsdfSample bs = bsdf.sample(lobes, samples.next1(), samples.next2());
+    if (is_black(bs.weight)) return direct;
+    Vec3 origin = position + facing * (bs.transmitted ? -scene.ray_offset(position) : scene.ray_offset(position));
+    ++rays;
+    RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
+    direct += bs.weight * emission_along_ray(scene, origin, bs.direction, hit, scene.emission_at(hit, bs.direction),
+                                             true, true, [&](int emitter, float distance) {
+                                                 // A refracted direction is one the light sample (on
+                                                 // the arriving side only) cannot take: no MIS.
+                                                 if (bs.transmitted) return 1.0f;
+                                                 return bsdf_hit_weight(scene, emitter, position, shading,
+                                                                        bs.direction, distance, bs.pdf);
+                                             });
+    return direct;
+}
+
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
                                 uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
@@ -63,39 +90,23 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
         for (int column = 0; column < width; ++column) {
             VisiblePoint& vp = points[static_cast<size_t>(row) * width + column];
             vp.direct = {0, 0, 0};
-            if (!vp.valid) continue;
+            // (direct_done: the camera pass took it, the material being split between its branches.)
+            if (!vp.valid || vp.direct_done) continue;
             // One sequence per pixel (of the full frame), indexed by pass: the
             // light points are stratified over passes.
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
                                  in.pass_index);
-            ShadowedLightSample ls =
-                sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal, samples, shadow_rays);
             if (!vp.material) {
                 // Lambert: (throughput * colour / pi) * E.
+                ShadowedLightSample ls =
+                    sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal, samples, shadow_rays);
                 if (!is_black(ls.irradiance)) vp.direct = vp.weight * ls.irradiance;
                 continue;
             }
-            // The gathered lobes between the camera's and the light's
-            // directions, MIS-weighted against a sample of the same lobes
-            // that may meet an emitter (the light sample seldom falls in a
-            // sharp lobe, the BSDF sample seldom meets a small light).
             SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
-            if (!is_black(ls.irradiance)) {
-                BsdfEvaluation e = bsdf.evaluate(ls.direction, vp.lobes);
-                vp.direct = vp.weight * e.f * ls.irradiance * light_sample_weight(ls, e.pdf);
-            }
-            BsdfSample bs = bsdf.sample(vp.lobes, samples.next1(), samples.next2());
-            if (is_black(bs.weight)) continue;
-            Vec3 origin = vp.position + vp.normal * scene.ray_offset(vp.position);
-            ++shadow_rays;
-            RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
-            vp.direct += vp.weight * bs.weight *
-                         emission_along_ray(scene, origin, bs.direction, hit, scene.emission_at(hit, bs.direction), true,
-                                            true, [&](int emitter, float distance) {
-                             return bsdf_hit_weight(scene, emitter, vp.position, vp.shading_normal, bs.direction,
-                                                    distance, bs.pdf);
-                         });
+            vp.direct = vp.weight * reflected_direct_light(scene, bsdf, vp.lobes, vp.position, vp.normal,
+                                                           vp.shading_normal, samples, shadow_rays);
         }
     }
 }

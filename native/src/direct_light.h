@@ -70,6 +70,15 @@ inline float light_sample_weight(const ShadowedLightSample& ls, float bsdf_pdf) 
     return found_by_bsdf_sampling(*ls.emitter) && ls.pdf > 0 ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f;
 }
 
+class SurfaceBsdf;
+
+// The direct light that the lobes `lobes` of `bsdf` reflect towards its view
+// at a point: one light sample and one BSDF sample of those lobes (its ray
+// may meet an emitter), combined by MIS; the BSDF sample only where a lobe
+// is not Lambert. Conditional on `lobes`: the caller weighs it.
+Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
+                            Vec3 shading, SampleStream& samples, uint64_t& rays);
+
 // Sets points[i].direct for the visible points of rows [row_begin, row_end) of
 // the crop window; counts the shadow rays traced.
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin,

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/parallel_for.h>
+
 #include "bsdf.h"
 
 namespace appm {
@@ -27,19 +29,43 @@ float cosine_mean(G&& g) {
 
 }  // namespace
 
+std::shared_ptr<const RoughnessTables> roughness_tables(const Lobe& l) {
+    auto tables = std::make_shared<RoughnessTables>();
+    tbb::parallel_for(0, kRoughnessSteps, [&](int k) {
+        float r = static_cast<float>(k) / (kRoughnessSteps - 1);
+        const float alpha = std::max(r * r, kTexturedMinimumAlpha);
+        if (l.kind == LobeKind::Glass) {
+            for (int side = 0; side < 2; ++side) {
+                const float eta = side == 0 ? l.ior : 1.0f / l.ior;
+                tables->glass[k][side] =
+                    GgxAlbedoTable::of_values([&](double mu) { return ggx_glass_albedo(alpha, eta, mu); });
+            }
+            return;
+        }
+        tables->albedo[k] = GgxAlbedoTable(alpha);
+        if (l.kind == LobeKind::Specular) {
+            const float ior = l.ior, f0_real = l.f0_real;
+            tables->blend[k] = GgxAlbedoTable(
+                alpha, [&](double cos_d) { return principled_blend(static_cast<float>(cos_d), ior, f0_real); }, true);
+        }
+    });
+    return tables;
+}
+
 float principled_blend(float cos_d, float ior, float f0_real) {
     if (f0_real >= 1.0f) return 1.0f;
     float f = fresnel_dielectric(cos_d, ior);
     return std::clamp((f - f0_real) / (1.0f - f0_real), 0.0f, 1.0f);
 }
 
-Vec3 specular_layer_albedo(const Lobe& s, float mu) {
+Vec3 specular_layer_albedo(const Lobe& s, bool delta, const TableBlend& albedo, const TableBlend& blend_table,
+                           float mu) {
     mu = std::clamp(mu, 0.0f, 1.0f);
-    if (s.delta()) return reflection_fresnel(s, mu);
-    float blend = s.blend(mu);
+    if (delta) return reflection_fresnel(s, mu);
+    float blend = blend_table(mu);
     Vec3 fresnel = s.color + (Vec3{1, 1, 1} - s.color) * blend;
     // The compensated lobe's share E + F_ms (1 - E), per channel.
-    float e = std::max(s.albedo(mu), 1e-4f), e_avg = s.albedo.average();
+    float e = std::max(albedo(mu), 1e-4f), e_avg = albedo.average();
     Vec3 darkening;
     for (int k = 0; k < 3; ++k) {
         float f = s.fresnel_average[k];
@@ -47,6 +73,10 @@ Vec3 specular_layer_albedo(const Lobe& s, float mu) {
         (k == 0 ? darkening.x : k == 1 ? darkening.y : darkening.z) = e + f_ms * (1.0f - e);
     }
     return fresnel * darkening;
+}
+
+Vec3 specular_layer_albedo(const Lobe& s, float mu) {
+    return specular_layer_albedo(s, s.delta(), TableBlend{&s.albedo}, TableBlend{&s.blend}, mu);
 }
 
 // The F82-tint constant (Hoffman 2019, as Cycles 4.x's metallic): Schlick's
@@ -96,7 +126,8 @@ void finish_lobe(Lobe& l) {
     if (l.delta()) l.alpha = 0;
     if (l.kind == LobeKind::Glass) {
         l.layer = -1;
-        if (l.delta()) return;  // smooth glass: no tables
+        if (l.roughness_textured) l.roughness_tables = roughness_tables(l);
+        if (l.delta() || l.roughness_textured) return;  // smooth glass: no tables
         for (int side = 0; side < 2; ++side) {
             const float alpha = l.alpha, eta = side == 0 ? l.ior : 1.0f / l.ior;
             l.glass_albedo[side] = GgxAlbedoTable::of_values([&](double mu) { return ggx_glass_albedo(alpha, eta, mu); });
@@ -116,7 +147,8 @@ void finish_lobe(Lobe& l) {
         float mean = cosine_mean([&](float mu) { return reflection_fresnel(l, mu)[k]; });
         (k == 0 ? l.fresnel_average.x : k == 1 ? l.fresnel_average.y : l.fresnel_average.z) = mean;
     }
-    if (l.delta()) return;
+    if (l.roughness_textured) l.roughness_tables = roughness_tables(l);
+    if (l.delta() || l.roughness_textured) return;
     l.albedo = GgxAlbedoTable(l.alpha);
     if (l.kind == LobeKind::Specular) {
         const float ior = l.ior, f0_real = l.f0_real;

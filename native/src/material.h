@@ -5,6 +5,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <memory>
 
 #include "microfacet.h"
 #include "microfacet_glass.h"
@@ -20,6 +21,17 @@ enum class LobeKind : int {
     Glass = 4,     // GGX reflection and refraction, dielectric Fresnel of ior, tints tint (reflection) and color
 };
 constexpr int kLobeKindCount = 5;
+
+// A lobe whose roughness comes from a texture keeps its tables at these
+// roughnesses (0, 1/16, ..., 1) and reads them between the two nearest.
+constexpr int kRoughnessSteps = 17;
+struct RoughnessTables {
+    std::array<GgxAlbedoTable, kRoughnessSteps> albedo, blend;
+    std::array<std::array<GgxAlbedoTable, 2>, kRoughnessSteps> glass;
+};
+// The smallest alpha of a lobe whose roughness varies: it stays a GGX lobe
+// (never a delta) where its texture reads 0.
+constexpr float kTexturedMinimumAlpha = 2e-3f;
 
 enum class MixPart : int { None = 0, Factor = 1, OneMinusFactor = 2 };
 
@@ -46,6 +58,10 @@ struct Lobe {
     // texture (SurfacePoint::mix): the weight is times t (second shader) or
     // 1 - t (first), per point.
     MixPart mix = MixPart::None;
+    // Its roughness from the material's roughness texture (SurfacePoint::
+    // roughness) instead of alpha: tables at every kRoughnessSteps, shared.
+    bool roughness_textured = false;
+    std::shared_ptr<const RoughnessTables> roughness_tables;
 
     // Derived by finish_lobe():
     float f0_real = 0;      // Specular: F0 of ior, the start of the blend to 1
@@ -55,7 +71,9 @@ struct Lobe {
     GgxAlbedoTable blend;   // Specular: the E-weighted average of the Fresnel blend factor at mu
     GgxAlbedoTable glass_albedo[2];  // rough Glass: E(mu) seen from outside [0] and from inside [1]
 
-    bool delta() const { return kind != LobeKind::Diffuse && alpha * alpha <= kSingularAlpha2; }
+    bool delta() const {
+        return kind != LobeKind::Diffuse && !roughness_textured && alpha * alpha <= kSingularAlpha2;
+    }
     bool reflects_only() const { return kind == LobeKind::Glossy || kind == LobeKind::Metal || kind == LobeKind::Specular; }
 };
 
@@ -83,6 +101,10 @@ struct Material {
     bool is_plain_diffuse() const { return lobe_count == 1 && lobes[0].kind == LobeKind::Diffuse && lobes[0].layer < 0; }
 };
 
+// The tables of a lobe whose roughness comes from a texture (its kind, IOR
+// and F0 set), at each of kRoughnessSteps.
+std::shared_ptr<const RoughnessTables> roughness_tables(const Lobe& lobe);
+
 // Fills a lobe's derived fields (tables, Fresnel constants) and clamps its
 // parameters; throws nothing (the scene validated the inputs).
 void finish_lobe(Lobe& lobe);
@@ -107,6 +129,9 @@ float principled_blend(float cos_d, float ior, float f0_real);
 // its energy compensation (Cycles' albedo estimate, which the lobes below it
 // lose: closure layering). One minus its largest channel weights the base.
 Vec3 specular_layer_albedo(const Lobe& specular, float mu);
+// The same with the layer's tables given (its roughness varies over the surface).
+Vec3 specular_layer_albedo(const Lobe& specular, bool delta, const TableBlend& albedo, const TableBlend& blend,
+                           float mu);
 
 // A lobe of Cycles' Glossy BSDF, or Principled metallic (f82_tint non-null),
 // of Blender roughness r.

@@ -165,8 +165,19 @@ private:
     float average_ = 1;
 };
 
+// A table, or the blend of two (a lobe whose roughness varies over the
+// surface lies between two of its tabulated roughnesses).
+struct TableBlend {
+    const GgxAlbedoTable* low = nullptr;
+    const GgxAlbedoTable* high = nullptr;  // used when w > 0
+    float w = 0;
+    float operator()(float mu) const { return w > 0 ? (*low)(mu) * (1.0f - w) + (*high)(mu) * w : (*low)(mu); }
+    float average() const { return w > 0 ? low->average() * (1.0f - w) + high->average() * w : low->average(); }
+};
+
 // The multiple-scattering scale 1 + F_ms (1 - E) / E at the viewing cosine.
-inline Vec3 ggx_energy_scale(const GgxAlbedoTable& table, float mu_o, Vec3 fresnel) {
+template <typename Table>
+inline Vec3 ggx_energy_scale(const Table& table, float mu_o, Vec3 fresnel) {
     float e = std::max(table(mu_o), 1e-4f);
     float e_avg = table.average();
     Vec3 f_ms;

@@ -50,10 +50,10 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             // Photons stay where visible points can gather them (bounce 0 is
             // light straight from the emitter, which SAMPLED mode leaves to
             // the light samples).
-            if (m.gather_lobes(gather_alpha) && !(direct_sampled && bounce == 0))
-                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
             float offset = scene.ray_offset(sp.position);
+            const bool deposit = !(direct_sampled && bounce == 0);
             if (m.is_plain_diffuse()) {
+                if (deposit) out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
                 Vec3 albedo = plain_diffuse_albedo(m, sp);
                 float survive = std::min(1.0f, max_component(albedo));
@@ -65,6 +65,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
                 continue;
             }
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
+            if (deposit && bsdf.gather_lobes(gather_alpha))
+                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
             // Russian roulette on the sample's weight keeps the photon power steady.

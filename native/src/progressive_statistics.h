@@ -41,10 +41,12 @@ struct VisiblePoint {
     uint32_t lobes = 0;
     Vec3 color;           // the material's colour texture here (its textured lobes read it)
     float mix = 0;        // the material's mix texture here (a textured Mix Shader's lobes read it)
+    float roughness = 0;  // the material's roughness texture here (its lobes of textured roughness read it)
     Vec3 emission;        // emission picked up along the path in this pass
     Vec3 direct;          // sampled direct light reflected towards the camera, this pass
     double radius2 = 0;   // gather radius of this pass, squared
     bool valid = false;   // a gathering point was found
+    bool direct_done = false;  // its direct light is already in `emission` (the camera pass took it)
     bool covered = false; // the camera ray hit geometry
 };
 

@@ -84,6 +84,9 @@ void validate_textures(const SceneInput& in) {
                          last_texture);
     if (in.material_mix_texture)
         require_in_range("material_mix_texture", in.material_mix_texture, in.material_count, -1, last_texture);
+    if (in.material_roughness_texture)
+        require_in_range("material_roughness_texture", in.material_roughness_texture, in.material_count, -1,
+                         last_texture);
 }
 
 // Mean of a texture over a triangle with corner UVs: 8 x 8 stratified points.
@@ -139,6 +142,8 @@ void validate(const SceneInput& in) {
         require_finite("lobe_ior", in.lobe_ior, in.lobe_count, 1);
         if (in.lobe_textured) require_in_range("lobe_textured", in.lobe_textured, in.lobe_count, 0, 3);
         if (in.lobe_mix) require_in_range("lobe_mix", in.lobe_mix, in.lobe_count, 0, 2);
+        if (in.lobe_roughness_textured)
+            require_in_range("lobe_roughness_textured", in.lobe_roughness_textured, in.lobe_count, 0, 1);
         for (size_t i = 0; i < in.lobe_count; ++i) {
             if (!(in.lobe_ior[i] > 0)) fail("lobe_ior: value at index " + std::to_string(i) + " must be positive");
             int32_t above = in.lobe_layer[i];
@@ -219,6 +224,8 @@ std::vector<Material> build_materials(const SceneInput& in) {
             l.ior = in.lobe_ior[r];
             l.textured = in.lobe_textured ? static_cast<LobeTexture>(in.lobe_textured[r]) : LobeTexture::None;
             l.mix = in.lobe_mix ? static_cast<MixPart>(in.lobe_mix[r]) : MixPart::None;
+            l.roughness_textured = in.lobe_roughness_textured && in.lobe_roughness_textured[r] != 0 &&
+                                   l.kind != LobeKind::Diffuse;
         }
         for (size_t r = 0; r < in.lobe_count; ++r)
             if (in.lobe_layer[r] >= 0) materials[in.lobe_material[r]].lobes[slot[r]].layer = slot[in.lobe_layer[r]];
@@ -265,6 +272,9 @@ Scene::Scene(const SceneInput& in) {
                                           in.material_emission_texture + in.material_count);
     if (in.material_mix_texture)
         material_mix_texture_.assign(in.material_mix_texture, in.material_mix_texture + in.material_count);
+    if (in.material_roughness_texture)
+        material_roughness_texture_.assign(in.material_roughness_texture,
+                                           in.material_roughness_texture + in.material_count);
 
     // Keep triangles with a non-zero area; their normals follow the winding.
     Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};
@@ -392,6 +402,10 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
         // A colour on a float socket (the factor) is its luminance, as Blender converts it.
         if (mix_texture >= 0)
             sp.mix = std::clamp(luminance(textures_[mix_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
+        const int roughness_texture = material_roughness_texture_.empty() ? -1 : material_roughness_texture_[material];
+        if (roughness_texture >= 0)
+            sp.roughness =
+                std::clamp(luminance(textures_[roughness_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
     }
     return sp;
 }

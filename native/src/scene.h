@@ -37,6 +37,7 @@ struct SceneInput {
     const float* material_specular_tint = nullptr;  // (material_count, 3) metal's F82 tint, or null (all white)
     const int32_t* material_color_texture = nullptr;     // (material_count,) texture index or -1; null: none
     const int32_t* material_emission_texture = nullptr;  // (material_count,) likewise
+    const int32_t* material_roughness_texture = nullptr;  // (material_count,) texture of the roughness (luminance), or -1
     const int32_t* material_mix_texture = nullptr;  // (material_count,) texture of a Mix Shader's factor (its luminance), or -1
     size_t material_count = 0;
     // Lobes (material.h), replacing the kind, colour, roughness and tint of
@@ -56,6 +57,7 @@ struct SceneInput {
     // transmission), 3 colour and tint (Glass BSDF). Null: all 0.
     const int32_t* lobe_textured = nullptr;
     const int32_t* lobe_mix = nullptr;  // MixPart of each lobe, or null (all None)
+    const int32_t* lobe_roughness_textured = nullptr;  // 1: roughness from the material's roughness texture
     size_t lobe_count = 0;
     // Images: their pixels one after another, each (height, width, 3) with row 0 at the bottom.
     const float* image_pixels = nullptr;  // (image_pixel_count, 3)
@@ -98,6 +100,7 @@ struct SurfacePoint {
     // material->emission).
     Vec3 color, emission;
     float mix = 0;  // the material's mix texture here (Lobe::mix), luminance clamped to [0, 1]
+    float roughness = 0;  // the material's roughness texture here (Lobe::roughness_textured), likewise
 };
 
 // The normal glass refracts about: the smooth shading normal turned to the
@@ -170,7 +173,8 @@ private:
     std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
     std::vector<TextureImage> images_;
     std::vector<Texture> textures_;  // refer to images_
-    std::vector<int32_t> material_color_texture_, material_emission_texture_, material_mix_texture_;  // per material, or empty
+    std::vector<int32_t> material_color_texture_, material_emission_texture_, material_mix_texture_,
+        material_roughness_texture_;  // per material, or empty
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
     std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits
     int world_emitter_ = -1;

@@ -11,13 +11,6 @@ namespace {
 
 float average(Vec3 c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
 
-// One minus the largest channel of the layer's albedo: what the base keeps.
-float layering_factor(const Material& m, const Lobe& base, float mu_view) {
-    if (base.layer < 0) return 1.0f;
-    Vec3 a = specular_layer_albedo(m.lobes[base.layer], mu_view);
-    return std::clamp(1.0f - max_component(a), 0.0f, 1.0f);
-}
-
 }  // namespace
 
 SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, Transport transport)
@@ -31,6 +24,23 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
     const float mu = std::clamp(from_.z, 0.0f, 1.0f);
     for (int i = 0; i < m.lobe_count; ++i) {
         const Lobe& l = m.lobes[i];
+        alpha_[i] = l.alpha;
+        delta_[i] = l.delta();
+        albedo_[i] = {&l.albedo};
+        blend_[i] = {&l.blend};
+        glass_albedo_[i][0] = {&l.glass_albedo[0]};
+        glass_albedo_[i][1] = {&l.glass_albedo[1]};
+        if (l.roughness_textured && l.roughness_tables) {
+            float r = std::clamp(sp.roughness, 0.0f, 1.0f);
+            alpha_[i] = std::max(r * r, kTexturedMinimumAlpha);
+            float x = r * (kRoughnessSteps - 1);
+            int k = std::min(static_cast<int>(x), kRoughnessSteps - 2);
+            float w = x - k;
+            const RoughnessTables& t = *l.roughness_tables;
+            albedo_[i] = {&t.albedo[k], &t.albedo[k + 1], w};
+            blend_[i] = {&t.blend[k], &t.blend[k + 1], w};
+            for (int side = 0; side < 2; ++side) glass_albedo_[i][side] = {&t.glass[k][side], &t.glass[k + 1][side], w};
+        }
         color_[i] = l.color;
         f82_b_[i] = l.f82_b;
         fresnel_average_[i] = l.fresnel_average;
@@ -55,8 +65,8 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
         // any positive estimate keeps sampling unbiased; a good one keeps it quiet.
         Vec3 albedo;
         switch (l.kind) {
-            case LobeKind::Diffuse: albedo = color_of(l) * layering_factor(m, l, mu); break;
-            case LobeKind::Specular: albedo = specular_layer_albedo(l, mu); break;
+            case LobeKind::Diffuse: albedo = color_of(l) * layering_factor(l, mu); break;
+            case LobeKind::Specular: albedo = layer_albedo(i, mu); break;
             case LobeKind::Metal: albedo = fresnel_average_[i]; break;
             case LobeKind::Glossy: albedo = color_[i]; break;
             case LobeKind::Glass: {
@@ -81,8 +91,36 @@ float SurfaceBsdf::probability(uint32_t mask) const {
 
 bool SurfaceBsdf::has_smooth_lobe(uint32_t mask) const {
     for (int i = 0; i < material_->lobe_count; ++i)
-        if ((mask & (1u << i)) && probability_[i] > 0 && !material_->lobes[i].delta()) return true;
+        if ((mask & (1u << i)) && probability_[i] > 0 && !delta_[i]) return true;
     return false;
+}
+
+bool SurfaceBsdf::lambert_only(uint32_t mask) const {
+    for (int i = 0; i < material_->lobe_count; ++i)
+        if ((mask & (1u << i)) && material_->lobes[i].kind != LobeKind::Diffuse) return false;
+    return true;
+}
+
+uint32_t SurfaceBsdf::gather_lobes(float gather_alpha) const {
+    uint32_t mask = 0;
+    for (int i = 0; i < material_->lobe_count; ++i) {
+        const Lobe& l = material_->lobes[i];
+        bool gathers = l.kind == LobeKind::Diffuse || (l.reflects_only() && !delta_[i] && alpha_[i] >= gather_alpha);
+        // (The Principled specular reflects at grazing angles whatever its F0.)
+        bool reflects = !is_black(l.kind == LobeKind::Specular ? l.weight : l.weight * l.color);
+        if (gathers && reflects) mask |= 1u << i;
+    }
+    return mask;
+}
+
+Vec3 SurfaceBsdf::layer_albedo(int specular, float mu) const {
+    return specular_layer_albedo(material_->lobes[specular], delta_[specular], albedo_[specular], blend_[specular], mu);
+}
+
+// One minus the largest channel of the layer's albedo: what the base keeps.
+float SurfaceBsdf::layering_factor(const Lobe& base, float mu_view) const {
+    if (base.layer < 0) return 1.0f;
+    return std::clamp(1.0f - max_component(layer_albedo(base.layer, mu_view)), 0.0f, 1.0f);
 }
 
 // The glass lobe's choice between reflection and refraction at Fresnel f:
@@ -101,24 +139,24 @@ Vec3 SurfaceBsdf::tint_of(const Lobe& lobe) const {
 Vec3 SurfaceBsdf::view_factor(int i, float mu_view, bool inside) const {
     const Lobe& l = material_->lobes[i];
     if (l.kind == LobeKind::Diffuse) {
-        float k = layering_factor(*material_, l, mu_view);
+        float k = layering_factor(l, mu_view);
         return {k, k, k};
     }
-    if (l.delta()) return {1, 1, 1};
+    if (delta_[i]) return {1, 1, 1};
     // Glass: white lobes lose no energy; a tinted one keeps Cycles' darkening by its transmission tint.
-    if (l.kind == LobeKind::Glass) return ggx_energy_scale(l.glass_albedo[inside ? 1 : 0], mu_view, l.color);
-    return ggx_energy_scale(l.albedo, mu_view, fresnel_average_[i]);
+    if (l.kind == LobeKind::Glass) return ggx_energy_scale(glass_albedo_[i][inside ? 1 : 0], mu_view, l.color);
+    return ggx_energy_scale(albedo_[i], mu_view, fresnel_average_[i]);
 }
 
 Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) const {
-    const float alpha2 = lobe.alpha * lobe.alpha;
+    const int index = static_cast<int>(&lobe - material_->lobes.data());
+    const float alpha2 = alpha_[index] * alpha_[index];
     const float eta = outside_ ? lobe.ior : 1.0f / lobe.ior;  // far side over from's side
     const bool radiance = transport_ == Transport::Radiance;
     // The view: `from` for radiance, `to` for importance (on the far side when refracted).
     const bool view_inside = radiance ? !outside_ : (to.z < 0 ? outside_ : !outside_);
     const float mu_view = std::fabs(radiance ? from.z : to.z);
-    Vec3 factor = radiance ? view_factor_[static_cast<int>(&lobe - material_->lobes.data())]
-                           : view_factor(static_cast<int>(&lobe - material_->lobes.data()), mu_view, view_inside);
+    Vec3 factor = radiance ? view_factor_[index] : view_factor(index, mu_view, view_inside);
     const float lambda_from = ggx_lambda(from, alpha2);
     Vec3 to_above{to.x, to.y, std::fabs(to.z)};
     const float lambda_to = ggx_lambda(to_above, alpha2);
@@ -152,7 +190,7 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
 Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     pdf = 0;
     const Lobe& lobe = material_->lobes[i];
-    if (lobe.delta() || from.z <= 0) return {0, 0, 0};
+    if (delta_[i] || from.z <= 0) return {0, 0, 0};
     if (lobe.kind == LobeKind::Glass) return glass_value(lobe, from, to, pdf);
     if (to.z <= 0) return {0, 0, 0};
     const bool radiance = transport_ == Transport::Radiance;
@@ -162,7 +200,7 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
         pdf = to.z * (1.0f / kPi);
         return weight_of(lobe) * color_of(lobe) * factor * (1.0f / kPi);
     }
-    GgxEvaluation e = evaluate_ggx(v, l, lobe.alpha * lobe.alpha);
+    GgxEvaluation e = evaluate_ggx(v, l, alpha_[i] * alpha_[i]);
     if (e.f <= 0) return {0, 0, 0};
     pdf = radiance ? e.pdf : e.pdf_reverse;
     Vec3 fresnel = reflection_fresnel(lobe, color_[i], f82_b_[i], dot(v, normalize(v + l)));
@@ -222,7 +260,7 @@ BsdfSample SurfaceBsdf::sample(uint32_t mask, float u, Sample2 s) const {
         if (target < running) break;
     }
     const Lobe& lobe = material_->lobes[chosen];
-    if (lobe.delta()) return sample_delta(chosen, probability_[chosen] / share, s);
+    if (delta_[chosen]) return sample_delta(chosen, probability_[chosen] / share, s);
     Vec3 t;
     if (lobe.kind == LobeKind::Diffuse) {
         t = sample_cosine_hemisphere(s);
@@ -230,7 +268,7 @@ BsdfSample SurfaceBsdf::sample(uint32_t mask, float u, Sample2 s) const {
         if (from_.z <= 0) return out;
         // A visible normal, then reflection or refraction through it. Its
         // Fresnel choice needs its own number: u's fraction within the lobe.
-        Vec3 h = sample_ggx_visible_normal(from_, lobe.alpha, s);
+        Vec3 h = sample_ggx_visible_normal(from_, alpha_[chosen], s);
         float c = dot(from_, h);
         if (c <= 0) return out;
         const float eta = outside_ ? lobe.ior : 1.0f / lobe.ior;
@@ -243,7 +281,7 @@ BsdfSample SurfaceBsdf::sample(uint32_t mask, float u, Sample2 s) const {
             return out;
         }
     } else {
-        GgxSample g = sample_ggx(from_, lobe.alpha, s);
+        GgxSample g = sample_ggx(from_, alpha_[chosen], s);
         if (g.weight <= 0) return out;
         t = g.wi;
     }

@@ -59,6 +59,12 @@ public:
     float probability(uint32_t mask) const;
     // Whether `mask` has a lobe that direction sampling can find and light sampling can too (not delta).
     bool has_smooth_lobe(uint32_t mask) const;
+    // The lobes a camera path gathers with here: Diffuse, and reflection
+    // lobes at least gather_alpha rough at this point (their roughness may
+    // come from a texture); glass and sharper lobes continue the path.
+    uint32_t gather_lobes(float gather_alpha) const;
+    // Whether every lobe of `mask` is Lambert (a constant BSDF).
+    bool lambert_only(uint32_t mask) const;
 
     BsdfEvaluation evaluate(Vec3 to, uint32_t mask) const;
     // u picks the lobe, s samples it (a smooth-glass lobe uses s.u for its Fresnel choice).
@@ -90,6 +96,13 @@ private:
     // Each lobe's colour here (its own or its texture's) and what a
     // reflection lobe derives from it: the F82 constant, the Fresnel mean.
     Vec3 color_[kMaxLobes], f82_b_[kMaxLobes], fresnel_average_[kMaxLobes];
+    // Each lobe's roughness here and its tables for it (between two of its
+    // tabulated roughnesses when a texture gives the roughness).
+    float alpha_[kMaxLobes] = {};
+    bool delta_[kMaxLobes] = {};
+    TableBlend albedo_[kMaxLobes], blend_[kMaxLobes], glass_albedo_[kMaxLobes][2];
+    float layering_factor(const Lobe& base, float mu_view) const;
+    Vec3 layer_albedo(int specular, float mu) const;
 };
 
 // The albedo of a material that is one Lambert lobe (Material::is_plain_diffuse),
@@ -114,6 +127,7 @@ inline SurfacePoint visible_surface_point(const VisiblePoint& vp) {
     sp.triangle = 0;
     sp.color = vp.color;
     sp.mix = vp.mix;
+    sp.roughness = vp.roughness;
     return sp;
 }
 

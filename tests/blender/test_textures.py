@@ -129,7 +129,7 @@ def assert_checker(image, expected_texels, tolerance=1e-4):
         f"expected {expected[mask][error.max(axis=1).argmax()]}")
 
 
-def assert_agrees_with_cycles(scene, tmp_path, passes=64, samples=128, seeds=4):
+def assert_agrees_with_cycles(scene, tmp_path, passes=64, samples=128, seeds=4, model_tolerance=2e-4, mask=None):
     """Every pixel of the mean of `seeds` renders of each renderer agrees within Z standard
     errors: the noise of each (jitter over a pixel where the texture varies) from the spread of
     its seeds, pooled over the 3 x 3 pixels around (27 degrees of freedom: the texture's
@@ -144,14 +144,17 @@ def assert_agrees_with_cycles(scene, tmp_path, passes=64, samples=128, seeds=4):
 
     ppm_mean, cycles_mean = ppm.mean(axis=0), cycles.mean(axis=0)
     sigma = np.sqrt(variance_of_mean(ppm) + variance_of_mean(cycles))
-    tolerance = Z * sigma + 2e-4 * np.maximum(cycles_mean, 1e-2)
+    tolerance = Z * sigma + model_tolerance * np.maximum(cycles_mean, 1e-2)
     difference = np.abs(ppm_mean - cycles_mean)
+    if mask is not None:  # compare these pixels only
+        tolerance = np.where(mask[..., None], tolerance, np.inf)
     worst = np.unravel_index((difference - tolerance).argmax(), difference.shape)
     assert np.all(difference <= tolerance), (
         f"pixel {worst[:2]}: ppm {ppm_mean[worst[:2]].round(4)} cycles {cycles_mean[worst[:2]].round(4)} "
         f"tolerance {tolerance[worst[:2]].round(4)}")
     # It must be able to fail: the noise stays far below the texture's contrast.
-    assert np.percentile(tolerance, 95) < 0.05 * (cycles_mean.max() - cycles_mean.min())
+    compared = tolerance[np.isfinite(tolerance)]
+    assert np.percentile(compared, 95) < 0.05 * (cycles_mean.max() - cycles_mean.min())
     return ppm_mean, cycles_mean
 
 
@@ -249,8 +252,9 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
 
 
 def test_what_is_not_textured_is_said(empty_file, tmp_path):
-    # A Roughness from an image takes the socket's value (a note names it; the metal's Base Color is
-    # textured); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user is told.
+    # A Metallic from an image takes the socket's value (a note names it; the metal's Base Color and
+    # Roughness are textured); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user
+    # is told.
     image = checker_image(tmp_path)
     scene = textured_plane(image)
     plane = bpy.data.objects["Plane"]
@@ -266,6 +270,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
     texture.image = image
     tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
     tree.links.new(texture.outputs["Color"], principled.inputs["Roughness"])
+    tree.links.new(texture.outputs["Color"], principled.inputs["Metallic"])
     bpy.context.object.data.materials.append(metal)
     engine.keep_last_export = True
     try:
@@ -275,7 +280,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
         engine.keep_last_export = False
         engine.last_export = None
     notes = exported.report.approximated('Material')["metal"]
-    assert notes == ["Image Texture on Roughness replaced by the socket's value"], notes
+    assert notes == ["Image Texture on Metallic replaced by the socket's value"], notes
     warnings = engine.last_render_stats["export_warnings"]
     assert any("'Plane' has no UV map" in w for w in warnings), warnings
     # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
@@ -348,4 +353,38 @@ def test_textured_metal_and_glossy_colours_agree_with_cycles(empty_file, tmp_pat
         tree.links.new(texture.outputs["Color"], node.inputs["Color"])
     tree.links.new(node.outputs[0], output.inputs["Surface"])
     assert_agrees_with_cycles(scene, tmp_path)
+    assert engine.last_render_stats["export_warnings"] == []
+
+
+def test_a_roughness_from_an_image_agrees_with_cycles(empty_file, tmp_path):
+    # A Glossy BSDF and the default Principled BSDF whose Roughness is a Non-Color image (its luminance per
+    # point) under a sun seen from above: the highlight's height at normal incidence is D(n) ~ 1 / (pi alpha^2),
+    # so each texel's roughness shows. Roughness 0.25 to 0.85: between the engine's tabulated roughnesses
+    # (1/16 apart), where their compensation is interpolated.
+    levels = np.array([[0.25, 0.45, 0.65, 0.85], [0.85, 0.25, 0.45, 0.65],
+                       [0.65, 0.85, 0.25, 0.45], [0.45, 0.65, 0.85, 0.25]])
+    image = checker_image(tmp_path, colorspace="Non-Color", pixels=np.repeat(levels[..., None], 3, axis=2))
+    scene = textured_plane(image, shader="DIFFUSE", interpolation='Closest')
+    tree, output, texture = _surface_of(scene)
+    glossy = tree.nodes.new('ShaderNodeBsdfGlossy')
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    principled.inputs["Base Color"].default_value = (0.7, 0.3, 0.2, 1.0)
+    mix = tree.nodes.new('ShaderNodeMixShader')
+    mix.inputs["Fac"].default_value = 0.5
+    for node in (glossy, principled):
+        tree.links.new(texture.outputs["Color"], node.inputs["Roughness"])
+    tree.links.new(glossy.outputs[0], mix.inputs[1])
+    tree.links.new(principled.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    # The highlight of a sun is sampled without noise in both renderers: what is left is how each reads the
+    # lobes' energy compensation and the layering (Cycles: 32^2 and 16^3 tables; the engine: its tables at
+    # roughness steps of 1/16, interpolated), 2e-3 as on the glossy planes of test_cycles_agreement.
+    # Texel interiors only: a pixel across a border of Closest interpolation mixes two roughnesses, whose
+    # highlights differ by up to 60 times, and the spread of the seeds there says little.
+    interiors, _ = texel_interiors(4)
+    # ... and not next to one either: the noise is pooled over each pixel's 3 x 3 neighbours.
+    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
+        np.roll(interiors, -1, 1)
+    ppm_mean, cycles_mean = assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
+    print("largest relative difference", np.max(np.abs(ppm_mean - cycles_mean) / np.maximum(cycles_mean, 1e-2)))
     assert engine.last_render_stats["export_warnings"] == []

@@ -77,7 +77,8 @@ def _array(name: str, value, dtype, shape: Sequence[Optional[int]]) -> np.ndarra
     return np.ascontiguousarray(array, dtype=dtype)
 
 
-_LOBE_FIELDS = ("kind", "weight", "color", "tint", "roughness", "ior", "layer", "textured", "mix")
+_LOBE_FIELDS = ("kind", "weight", "color", "tint", "roughness", "ior", "layer", "textured", "mix",
+                "roughness_textured")
 
 
 def lobe_arrays(lobes, material=None) -> dict:
@@ -85,7 +86,7 @@ def lobe_arrays(lobes, material=None) -> dict:
     roughness, ior, layer) as the arrays Scene(lobes=...) and the bsdf_*
     functions take. `material`: each lobe's material index (Scene only)."""
     defaults = {"weight": (1.0, 1.0, 1.0), "color": (0.8, 0.8, 0.8), "tint": (1.0, 1.0, 1.0),
-                "roughness": 0.0, "ior": 1.45, "layer": -1, "textured": 0, "mix": 0}
+                "roughness": 0.0, "ior": 1.45, "layer": -1, "textured": 0, "mix": 0, "roughness_textured": 0}
     rows = list(lobes)
     out = {name: [row.get(name, defaults.get(name)) for row in rows] for name in _LOBE_FIELDS}
     if material is not None:
@@ -97,7 +98,7 @@ def _lobe_inputs(lobes: dict, prefix: str) -> dict:
     n = len(np.asarray(lobes["kind"]))
     shapes = {"kind": (np.int32, (n,)), "weight": (np.float32, (n, 3)), "color": (np.float32, (n, 3)),
               "tint": (np.float32, (n, 3)), "roughness": (np.float32, (n,)), "ior": (np.float32, (n,)),
-              "layer": (np.int32, (n,)), "textured": (np.int32, (n,)), "mix": (np.int32, (n,)),
+              "layer": (np.int32, (n,)), "textured": (np.int32, (n,)), "mix": (np.int32, (n,)), "roughness_textured": (np.int32, (n,)),
               "material": (np.int32, (n,))}
     names = [name for name in shapes if name in lobes]
     return {prefix + name: _array(prefix + name, lobes[name], *shapes[name]) for name in names}
@@ -105,7 +106,7 @@ def _lobe_inputs(lobes: dict, prefix: str) -> dict:
 
 def _untextured(lobes: dict) -> dict:
     """The lobes without their texture flags (the BSDF functions have no surface point to read)."""
-    return {name: value for name, value in lobes.items() if name not in ("textured", "mix")}
+    return {name: value for name, value in lobes.items() if name not in ("textured", "mix", "roughness_textured")}
 
 
 def bsdf_evaluate(lobes: dict, wo, wi, photon: bool = False, inside: bool = False):
@@ -151,6 +152,7 @@ class Scene(_core.Scene):
                  light_spot_blend=None, light_area_shape=None, light_area_size=None, light_sun_angle=None,
                  world_color=None, material_roughness=None, material_specular_tint=None, lobes=None, corner_uvs=None,
                  material_color_texture=None, material_emission_texture=None, material_mix_texture=None,
+                 material_roughness_texture=None,
                  image_pixels=None, image_info=None,
                  texture_image=None, texture_interpolation=None, texture_extension=None,
                  texture_uv_transform=None, texture_scale=None):
@@ -215,6 +217,8 @@ class Scene(_core.Scene):
             material_emission_texture=optional("material_emission_texture", material_emission_texture, np.int32,
                                                (k,)),
             material_mix_texture=optional("material_mix_texture", material_mix_texture, np.int32, (k,)),
+            material_roughness_texture=optional("material_roughness_texture", material_roughness_texture, np.int32,
+                                                (k,)),
             **textures,
         )
 

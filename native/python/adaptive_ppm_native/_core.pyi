@@ -78,6 +78,8 @@ class Scene:
         lobe_textured: Optional[NDArray[np.int32]] = None,   # (n,) 0 none, 1 colour, 2 sqrt colour, 3 colour and tint from the colour texture
         lobe_mix: Optional[NDArray[np.int32]] = None,        # (n,) 0 none; weight times 1 t, 2 (1 - t), t the mix texture's luminance
         material_mix_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of a Mix Shader's factor, -1 = none
+        lobe_roughness_textured: Optional[NDArray[np.int32]] = None,  # (n,) 1: the roughness from the material's roughness texture
+        material_roughness_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the roughness (luminance), -1 = none
         corner_uvs: Optional[NDArray[np.float32]] = None,  # (m, 3, 2) active render UV map per corner, default (0, 0)
         material_color_texture: Optional[NDArray[np.int32]] = None,     # (k,) texture of the colour, -1 = none
         material_emission_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the emission, -1 = none
