@@ -346,6 +346,7 @@ NB_MODULE(_core, m) {
         .def_rw("alpha_min", &Settings::alpha_min)
         .def_rw("alpha_max", &Settings::alpha_max)
         .def_rw("gradient_scale", &Settings::gradient_scale)
+        .def_rw("gradient_sigmas", &Settings::gradient_sigmas)
         .def_rw("kernel", &Settings::kernel)
         .def_rw("direct_light", &Settings::direct_light)
         .def_rw("initial_radius", &Settings::initial_radius)

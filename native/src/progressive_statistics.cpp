@@ -39,13 +39,31 @@ double percentile(std::vector<double>& values, double q) {
     return values[index];
 }
 
+namespace {
+double squared_length(const double v[3]) { return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]; }
+}  // namespace
+
 double relative_gradient(const PixelStatistics& p, bool dimensionless) {
     double flux_luminance = 0.2126 * p.flux[0] + 0.7152 * p.flux[1] + 0.0722 * p.flux[2];
     if (!(flux_luminance > 0)) return -1.0;
-    double g = std::sqrt(p.gradient[0] * p.gradient[0] + p.gradient[1] * p.gradient[1] +
-                         p.gradient[2] * p.gradient[2]);
+    double g = std::sqrt(squared_length(p.gradient));
     double s = g / flux_luminance;  // N_emitted cancels
     return dimensionless ? s * std::sqrt(p.radius2) : s;
+}
+
+double gradient_standard_error(const PixelStatistics& p) {
+    const double g2 = squared_length(p.gradient);
+    const double n = p.gathered_passes;
+    if (n < 2) return std::sqrt(g2);
+    return std::sqrt(std::max(0.0, n / (n - 1) * (p.gradient_square - g2 / n)));
+}
+
+double significant_gradient(const PixelStatistics& p, bool dimensionless, double sigmas) {
+    double s = relative_gradient(p, dimensionless);
+    if (s <= 0 || sigmas == 0) return s;
+    const double g = std::sqrt(squared_length(p.gradient));
+    const double excess = g - sigmas * gradient_standard_error(p);
+    return excess > 0 ? s * (excess / g) : 0.0;  // s scales with |S_G|
 }
 
 GradientScale gradient_scale_from_name(const std::string& name) {
@@ -68,8 +86,10 @@ void for_each_pixel(size_t n, Body&& body) {
 UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
                                 const std::vector<PassGather>& gathers, const AlphaRule& rule) {
     const size_t n = pixels.size();
-    // 1. Accumulate this pass (at this pass's radius), and find s.
-    std::vector<double> s_of(n);
+    // 1. Accumulate this pass (at this pass's radius), and find s and the
+    // part of it that is more than noise (what the rule classifies).
+    std::vector<double> s_of(n), detail_of(n);
+    const bool dimensionless = rule.scale == GradientScale::Dimensionless;
     for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
         const VisiblePoint& vp = points[i];
@@ -87,11 +107,15 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
             p.flux[1] += vp.weight.y * g.flux[1];
             p.flux[2] += vp.weight.z * g.flux[2];
             for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
+            p.gradient_square += squared_length(g.gradient);
+            ++p.gathered_passes;
         }
-        s_of[i] = relative_gradient(p, rule.scale == GradientScale::Dimensionless);
+        s_of[i] = relative_gradient(p, dimensionless);
+        detail_of[i] = significant_gradient(p, dimensionless, rule.gradient_sigmas);
         p.s = static_cast<float>(std::max(s_of[i], 0.0));
     });
-    // 2. mu over every pixel that has photon energy (reported in fixed mode too).
+    // 2. mu over every pixel that has photon energy (reported in fixed mode too),
+    // of the raw s: the significance test moves pixels below mu, not mu itself.
     UpdateSummary summary;
     std::vector<double> s_values;
     s_values.reserve(n);
@@ -105,8 +129,8 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
         PixelStatistics& p = pixels[i];
         const uint32_t m = points[i].valid ? gathers[i].photons : 0;
         if (m == 0 || s_of[i] < 0) return;
-        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, s_of[i], summary.mu, rule.alpha_min, rule.alpha_max,
-                                                   rule.scale)
+        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, detail_of[i], summary.mu, rule.alpha_min,
+                                                   rule.alpha_max, rule.scale)
                                      : rule.fixed_alpha;
         double grown = p.photon_count + alpha * m;
         p.radius2 *= grown / (p.photon_count + m);

@@ -2,6 +2,9 @@
 // Jensen: alpha = 1 / (1 + exp(beta (s - mu))), s = |grad L| / L,
 // mu = 90th percentile of s over the pixels that have photons. The default
 // argument is the scale-free beta (s / mu - 1) (GradientScale::Relative).
+// s enters the sigmoid only by as much as |grad L| exceeds gradient_sigmas
+// standard errors of its own estimate (significant_gradient); mu is the
+// percentile of the raw s.
 #pragma once
 #include <cstdint>
 #include <string>
@@ -20,9 +23,14 @@ struct PixelStatistics {
     double gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
     double emission[3] = {0, 0, 0};  // emission seen along the camera paths, summed over passes
     double direct[3] = {0, 0, 0};    // sampled direct light (SAMPLED mode), summed over passes
+    // sum over passes of |g_i|^2, g_i = that pass's gathered gradient: with
+    // gathered_passes, the sample variance of the passes' gradients, i.e. the
+    // noise of S_G (Settings::gradient_sigmas)
+    double gradient_square = 0;
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = 0;                  // the relative gradient of the last update (for the s map)
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
+    uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
 };
 
 struct Material;
@@ -63,6 +71,7 @@ struct AlphaRule {
     double fixed_alpha;
     double alpha_min, alpha_max;
     GradientScale scale;
+    double gradient_sigmas = 0;  // s counts only above this many standard errors of S_G (0: raw s)
 };
 
 // 1 / (1 + exp(z)) without overflow for any z, then clamped; z from the rule's
@@ -89,6 +98,17 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).
 double relative_gradient(const PixelStatistics& p, bool dimensionless);
+
+// The standard error of |S_G| from the spread of the passes' gradients:
+// sqrt(n / (n - 1) (sum |g_i|^2 - |S_G|^2 / n)), the square root of the trace of
+// the covariance of S_G (independent passes). With fewer than two passes the
+// spread is unknown and the whole |S_G| is taken as noise.
+double gradient_standard_error(const PixelStatistics& p);
+
+// The significant part of s: (|S_G| - sigmas * standard error)^+ / S_L, the
+// same scale as relative_gradient (sigmas 0: relative_gradient itself). A
+// gradient that is mostly the estimate's own noise counts as none.
+double significant_gradient(const PixelStatistics& p, bool dimensionless, double sigmas);
 
 // Settings::gradient_scale as the enum (the name was validated by Settings).
 GradientScale gradient_scale_from_name(const std::string& name);

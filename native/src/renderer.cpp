@@ -39,7 +39,8 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
     settings_.validate();
     kernel_ = settings_.kernel == "BIWEIGHT" ? KernelKind::Biweight : KernelKind::Epanechnikov;
     alpha_rule_ = AlphaRule{settings_.alpha_mode == "ADAPTIVE", settings_.beta, settings_.alpha, settings_.alpha_min,
-                            settings_.alpha_max, gradient_scale_from_name(settings_.gradient_scale)};
+                            settings_.alpha_max, gradient_scale_from_name(settings_.gradient_scale),
+                            settings_.gradient_sigmas};
     arena_ = settings_.threads > 0 ? std::make_unique<tbb::task_arena>(settings_.threads)
                                    : std::make_unique<tbb::task_arena>();
     const size_t pixel_count = static_cast<size_t>(width()) * height();

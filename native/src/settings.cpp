@@ -21,6 +21,8 @@ void Settings::validate() const {
              std::to_string(alpha_min) + " and " + std::to_string(alpha_max));
     if (gradient_scale != "RELATIVE" && gradient_scale != "PAPER" && gradient_scale != "DIMENSIONLESS")
         fail("gradient_scale must be 'RELATIVE', 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
+    if (!std::isfinite(gradient_sigmas) || gradient_sigmas < 0)
+        fail("gradient_sigmas must be finite and >= 0, got " + std::to_string(gradient_sigmas));
     if (kernel != "EPANECHNIKOV" && kernel != "BIWEIGHT")
         fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
     if (direct_light != "SAMPLED" && direct_light != "PHOTONS")

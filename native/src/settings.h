@@ -9,7 +9,8 @@ struct Settings {
     int64_t photons_per_pass = 100000;
     std::string alpha_mode = "ADAPTIVE";  // "ADAPTIVE": per-pixel alpha from beta; "FIXED": alpha
     // 0 = standard PPM with alpha 0.5. 5.6 (with the RELATIVE scale): flat
-    // regions at alpha_max, the top 10% of s at alpha_min. Measured at 256^2
+    // regions at alpha_max, the top 10% of s at alpha_min where the gradient is
+    // more than its noise (gradient_sigmas). Measured at 256^2
     // with sampled direct light (measure.trade, README): error falls with
     // beta from 0.7 to 5.6 and barely moves beyond (5.6 is the knee of mean
     // alpha against beta, measure.beta_response).
@@ -27,6 +28,15 @@ struct Settings {
     // "PAPER": beta (s - mu), s = |grad L| / L in 1/length (depends on the unit);
     // "DIMENSIONLESS": beta (s R - mu), mu the percentile of s R.
     std::string gradient_scale = "RELATIVE";
+    // The adaptive rule uses only the part of |grad L| above this many standard
+    // errors of its own estimate (the spread of the passes' gradients): a flat
+    // pixel whose s is noise is not sent to alpha_min. 0: the raw s. Measured at
+    // 256^2 with sampled direct light (measure.trade, README): with 2, beta 5.6
+    // beats fixed alpha 0.5, 2/3 and 0.9 in every region of both Figure-1
+    // scenes and ties 0.95 where it does not beat it; 0 loses to 0.9 by about
+    // 20% in the Cornell box's flat and indirect regions, 1 loses to 0.95 by
+    // 1-2% there, 3 gives up most of the caustic's gain.
+    double gradient_sigmas = 2;
     std::string kernel = "EPANECHNIKOV";   // or "BIWEIGHT"
     // "SAMPLED": direct light by one light sample and shadow ray per pixel and
     // pass, photons only from their second interaction on (indirect light and

@@ -33,8 +33,10 @@ def plane_scene():
 def test_beta_extremes(plane_scene, beta):
     # beta 1e-9: beta (s - mu) is at most 1e-9 * 1e4 here, so alpha = 1/2 within 1e-4.
     # beta 1e9: the sigmoid is a step: the default alpha_min above mu (about the top 10 % of s),
-    # alpha_max below (1/2 only where s == mu exactly).
-    img, r = run(plane_scene, persp_camera(), 20, photons_per_pass=5000, beta=beta)
+    # alpha_max below (1/2 only where s == mu exactly). On the raw s (gradient_sigmas 0): with the
+    # default noise test, this budget's gradients are all noise and every pixel is below mu
+    # (tests/engine/test_gradient_noise.py checks that mechanism).
+    img, r = run(plane_scene, persp_camera(), 20, photons_per_pass=5000, beta=beta, gradient_sigmas=0.0)
     assert_valid_render(r, img)
     a = read_map(r, "alpha")[read_map(r, "photon_count") > 0]
     assert a.size > 100
@@ -52,7 +54,9 @@ def test_alpha_clamps_at_their_limits(plane_scene):
     # Clamps just inside (0, 1) with a step sigmoid: both are reached, nothing leaves [alpha_min, alpha_max],
     # radii stay > 0 after 100 passes (alpha near 0 shrinks them by up to sqrt(1e-6) per pass).
     lo, hi = 1e-6, 1 - 1e-6
-    img, r = run(plane_scene, persp_camera(), 100, photons_per_pass=3000, beta=1e9, alpha_min=lo, alpha_max=hi)
+    # On the raw s (gradient_sigmas 0), so that the step sends the top 10% to alpha_min.
+    img, r = run(plane_scene, persp_camera(), 100, photons_per_pass=3000, beta=1e9, alpha_min=lo, alpha_max=hi,
+                 gradient_sigmas=0.0)
     assert_valid_render(r, img)
     a = read_map(r, "alpha")[read_map(r, "photon_count") > 0]
     assert np.all((a >= np.float32(lo)) & (a <= np.float32(hi)))

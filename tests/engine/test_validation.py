@@ -175,6 +175,8 @@ SETTINGS_CASES = {  # keywords, names of which the message must contain one
     "fixed alpha zero": (dict(alpha_mode="FIXED", alpha=0.0), ("alpha",)),
     "fixed alpha one": (dict(alpha_mode="FIXED", alpha=1.0), ("alpha",)),
     "beta NaN": (dict(beta=float("nan")), ("beta",)),
+    "gradient_sigmas negative": (dict(gradient_sigmas=-1.0), ("gradient_sigmas",)),
+    "gradient_sigmas infinite": (dict(gradient_sigmas=float("inf")), ("gradient_sigmas",)),
     "photons_per_pass zero": (dict(photons_per_pass=0), ("photons_per_pass",)),
     "initial_radius negative": (dict(initial_radius=-1.0), ("initial_radius",)),
     "initial_radius NaN": (dict(initial_radius=float("nan")), ("initial_radius",)),

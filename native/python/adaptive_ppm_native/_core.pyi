@@ -123,6 +123,8 @@ class Settings:
     alpha_max: float             # 0.95
     gradient_scale: str          # "RELATIVE" (beta (s / mu - 1), scale-free), "PAPER" (beta (s - mu),
                                  # s = |grad L| / L in 1/length) or "DIMENSIONLESS" (beta (s R - mu))
+    gradient_sigmas: float       # 2; the adaptive rule uses only the part of |grad L| above this many
+                                 # standard errors of its own estimate (0: the raw s)
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
     direct_light: str            # "SAMPLED" (a light sample and shadow ray per pixel and pass; photons for
                                  # indirect light and caustics) or "PHOTONS" (all light from photons)
