@@ -55,6 +55,10 @@ def default_gradient_scale() -> str:
     return str(native.Settings().gradient_scale)
 
 
+def default_gradient_sigmas() -> float:
+    return float(native.Settings().gradient_sigmas)
+
+
 @dataclass(frozen=True)
 class Config:
     """What a run is: alpha rule and budget knobs (the settings the sweep varies)."""
@@ -67,10 +71,11 @@ class Config:
     direct_light: str = "SAMPLED"
     alpha_min: Optional[float] = None  # None: the engine's default clamp
     alpha_max: Optional[float] = None
+    gradient_sigmas: Optional[float] = None  # None: the engine's default
 
     def settings(self, photons_per_pass: int, seed: int, threads: int, **extra) -> "native.Settings":
         extra.setdefault("max_bounces", MAX_BOUNCES)
-        for name in ("alpha_min", "alpha_max"):
+        for name in ("alpha_min", "alpha_max", "gradient_sigmas"):
             if getattr(self, name) is not None:
                 extra.setdefault(name, float(getattr(self, name)))
         return native.Settings(

@@ -35,19 +35,22 @@ SCALE_TAGS = {"PAPER": "paper", "DIMENSIONLESS": "dimless", "RELATIVE": "rel"}
 
 
 def configurations(betas=BETAS, alphas=FIXED_ALPHAS, scales=SCALES, direct_light="SAMPLED",
-                   alpha_mins=(None,)) -> list[engine.Config]:
+                   alpha_mins=(None,), gradient_sigmas=(None,)) -> list[engine.Config]:
     """Labels: 'fixed a=0.667', 'adaptive b=0' (beta 0 ignores s: one run covers every scale),
     'adaptive b=0.7 paper' / 'dimless' / 'rel' (gradient_scale PAPER, DIMENSIONLESS, RELATIVE), with
-    ' min0.7' when the lower clamp is not the engine's default."""
+    ' min0.7' when the lower clamp is not the engine's default and ' sig2' when gradient_sigmas is not."""
     configs = [engine.Config(f"fixed a={a:.3g}", "FIXED", alpha=a, direct_light=direct_light) for a in alphas]
     for scale in scales:
         for beta in betas:
             if beta == 0.0 and scale != scales[0]:
                 continue
             for low in alpha_mins:
-                tag = ("" if beta == 0.0 else " " + SCALE_TAGS[scale]) + ("" if low is None else f" min{low:g}")
-                configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta,
-                                             gradient_scale=scale, direct_light=direct_light, alpha_min=low))
+                for sigmas in gradient_sigmas if beta != 0.0 else (None,):
+                    tag = ("" if beta == 0.0 else " " + SCALE_TAGS[scale]) + ("" if low is None else f" min{low:g}") \
+                        + ("" if sigmas is None else f" sig{sigmas:g}")
+                    configs.append(engine.Config(f"adaptive b={beta:g}{tag}", "ADAPTIVE", beta=beta,
+                                                 gradient_scale=scale, direct_light=direct_light, alpha_min=low,
+                                                 gradient_sigmas=sigmas))
     return configs
 
 
@@ -110,6 +113,8 @@ def row(scene: str, result: engine.RunResult, snap: engine.Snapshot, ref, region
         "alpha_min": alpha_min, "alpha_max": alpha_max, "alpha_mode": c.alpha_mode, "beta": c.beta,
         "alpha": c.alpha if c.alpha_mode == "FIXED" else "", "gradient_scale": c.gradient_scale if c.alpha_mode == "ADAPTIVE" else "",
         "direct_light": c.direct_light,
+        "gradient_sigmas": (c.gradient_sigmas if c.gradient_sigmas is not None else engine.default_gradient_sigmas())
+        if c.alpha_mode == "ADAPTIVE" else "",
         "seed": result.seed, "budget": snap.budget, "budget_value": snap.budget_value, "passes": snap.passes,
         "photons_emitted": snap.photons_emitted, "seconds": snap.seconds, "wall_seconds": snap.wall_seconds,
         "mean_alpha": float(alpha.mean()) if alpha.size else math.nan,

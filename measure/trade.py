@@ -53,8 +53,11 @@ def _args(argv):
     p.add_argument("--fixed-alphas", type=float, nargs="*", default=list(sweep.FIXED_ALPHAS))
     p.add_argument("--alpha-mins", type=float, nargs="*", default=[],
                    help="lower clamps to run each adaptive configuration with (besides the default)")
+    p.add_argument("--gradient-sigmas", type=float, nargs="*", default=[],
+                   help="gradient_sigmas to run each adaptive configuration with (besides the default)")
     a = p.parse_args(argv)
-    a.configs = sweep.configurations(a.betas, a.fixed_alphas, a.scales, a.direct_light, [None] + a.alpha_mins)
+    a.configs = sweep.configurations(a.betas, a.fixed_alphas, a.scales, a.direct_light, [None] + a.alpha_mins,
+                                     [None] + a.gradient_sigmas)
     if a.config_labels:
         a.configs = [c for c in a.configs if c.label in a.config_labels or c.label == sweep.BASELINE]
     if a.paper_budget:
@@ -172,7 +175,7 @@ def main(argv=None) -> None:
     (a.out / "overhead.json").write_text(json.dumps(overheads, indent=2) + "\n")
     (a.out / "crops.json").write_text(json.dumps(sheets, indent=2) + "\n")
     md = [f"Command: `{command}` ({time.perf_counter() - started:.0f} s wall, {a.jobs} jobs of 1 thread; "
-          f"engine build {engine.build_id()}, adaptive clamp {engine.clamp_defaults()}).", ""]
+          f"engine build {engine.build_id()}, adaptive clamp {engine.clamp_defaults()}, gradient_sigmas {engine.default_gradient_sigmas():g}).", ""]
     for scene in a.scenes:
         regions = [r for r in ("all", "flat", "edges", "caustic", "indirect")
                    if any(math.isfinite(r_[f"rmse_{r}"]) for r_ in summary if r_["scene"] == scene)]
