@@ -62,6 +62,7 @@ def native_settings(native, settings, transparent):
         alpha_min=min(settings.alpha_min, settings.alpha_max),
         alpha_max=max(settings.alpha_min, settings.alpha_max),
         gradient_scale=settings.gradient_scale,
+        gradient_sigmas=settings.gradient_sigmas,
         kernel=settings.kernel,
         direct_light=settings.direct_light,
         initial_radius=settings.initial_radius if settings.initial_radius_mode == 'WORLD' else 0.0,

@@ -14,8 +14,9 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         description=(
             "How far each pixel's alpha moves away from 0.5: flat regions get smoother (alpha "
             "1/(1 + e^-Beta), up to Alpha Max), while the 10% of pixels whose photon light changes "
-            "fastest keep their detail (alpha down to Alpha Min); 0 = standard progressive photon "
-            "mapping with alpha 0.5 everywhere, and the effect grows gradually up to about 8"
+            "fastest, by more than its noise, keep their detail (alpha down to Alpha Min); 0 = standard "
+            "progressive photon mapping with alpha 0.5 everywhere; flat regions reach Alpha Max near 3, "
+            "higher values only sharpen the detail pixels"
         ),
         default=5.6, min=0.0, soft_max=10.0, precision=3,
     )
@@ -139,6 +140,13 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
              "its spread follows the radius"),
         ),
         default='RELATIVE',
+    )
+    gradient_sigmas: FloatProperty(
+        name="Gradient Noise",
+        description="How many standard errors of its own noise a pixel's gradient must exceed before "
+                    "it counts as detail: higher keeps noisy flat regions smooth (Alpha Max), 0 trusts "
+                    "the raw gradient",
+        default=2.0, min=0.0, soft_max=5.0, precision=2,
     )
     seed: IntProperty(
         name="Seed",

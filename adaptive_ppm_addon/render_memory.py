@@ -11,10 +11,11 @@ stats()["state_bytes"]).
 """
 # The native Renderer's persistent state per pixel: PixelStatistics, VisiblePoint
 # and PassGather (native/src/progressive_statistics.h); stats()["state_bytes_per_pixel"].
-NATIVE_STATE_BYTES_PER_PIXEL = 296
+NATIVE_STATE_BYTES_PER_PIXEL = 304  # 296 before the gradient's second moment (gradient_sigmas)
 # Scratch of each pass, per pixel: the radii of the grid set-up and the relative
-# gradient, its sorted copy and alpha of the statistics update (four doubles).
-NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 4 * 8
+# gradient, its significant part, its sorted copy and alpha of the statistics
+# update (five doubles).
+NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 5 * 8
 # Photons are gathered in batches of 2^18 whatever the pass size: those photons
 # and their hash grid (71 MiB measured at photons_per_pass >= 2^18), with margin.
 NATIVE_PHOTON_BATCH_BYTES = 96 * 2**20

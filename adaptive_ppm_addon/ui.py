@@ -90,6 +90,7 @@ class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
         column = layout.column()
         column.active = settings.alpha_mode == 'ADAPTIVE'
         column.prop(settings, "gradient_scale")
+        column.prop(settings, "gradient_sigmas")
         layout.prop(settings, "kernel")
         layout.prop(settings, "direct_light")
         layout.prop(settings, "max_bounces")

@@ -135,8 +135,8 @@ def check_panels():
                    f"Initial Radius shows {shown}, wanted {wanted}")
             polled, layout = draw(panels["RENDER_PT_adaptive_ppm_advanced"])
             shown = layout.shown(settings) if polled else []
-            wanted = ["alpha_min", "alpha_max", "gradient_scale", "kernel", "max_bounces", "seed", "threads",
-                      "refresh_interval"]
+            wanted = ["alpha_min", "alpha_max", "gradient_scale", "gradient_sigmas", "kernel", "max_bounces", "seed",
+                      "threads", "refresh_interval"]
             expect(f"Advanced {state}", polled and set(wanted) <= set(shown),
                    f"Advanced shows {shown}, wanted {wanted}")
     settings.alpha_mode, settings.initial_radius_mode = 'ADAPTIVE', 'AUTO'

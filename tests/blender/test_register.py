@@ -8,7 +8,8 @@ from conftest import ENGINE_ID, engine_registered
 
 # Settings the engine has too must default to the engine's own defaults; the rest are the add-on's.
 SHARED_WITH_ENGINE = ("beta", "alpha_mode", "alpha", "alpha_min", "alpha_max", "photons_per_pass", "max_bounces",
-                      "kernel", "gradient_scale", "direct_light", "seed", "threads", "initial_radius_pixels")
+                      "kernel", "gradient_scale", "gradient_sigmas", "direct_light", "seed", "threads",
+                      "initial_radius_pixels")
 ADDON_DEFAULTS = {"passes": 64, "time_limit": 0.0, "initial_radius_mode": 'AUTO', "refresh_interval": 0.0,
                   "viewport_passes": 1024, "viewport_photons_per_pass": 20000}
 BUILTIN_PANELS = ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_frame_range", "RENDER_PT_color_management",
