@@ -134,8 +134,8 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         items=(
             ('RELATIVE', "Relative", "Beta (s / mu - 1): no unit, so Beta means the same in a scene "
              "modelled in millimetres, metres or kilometres"),
-            ('PAPER', "Paper", "Beta (s - mu), the paper's literal formula: s is in 1/length, so the "
-             "effect of Beta depends on the unit the scene is modelled in"),
+            ('PAPER', "Paper", "Beta (s - mu), the paper's literal formula (with Gradient Noise 0): s is "
+             "in 1/length, so the effect of Beta depends on the unit the scene is modelled in"),
             ('DIMENSIONLESS', "Radius", "Beta (s R - mu), s times the pixel's radius: scale-free, but "
              "its spread follows the radius"),
         ),
