@@ -14,8 +14,9 @@ VisiblePoint and PassGather), read, not copied, so it cannot drift.
 from .native_module import import_native
 
 # Scratch of each pass, per pixel: the radii of the grid set-up and the relative
-# gradient, its sorted copy and alpha of the statistics update (four doubles).
-NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 4 * 8
+# gradient, its significant part, its sorted copy and alpha of the statistics
+# update (five doubles).
+NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 5 * 8
 # Photons are gathered in batches of 2^18 whatever the pass size: those photons
 # and their hash grid (71 MiB measured at photons_per_pass >= 2^18), with margin.
 NATIVE_PHOTON_BATCH_BYTES = 96 * 2**20
