@@ -13,7 +13,7 @@ user gets one summary warning naming the material and what was approximated.
 Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
 metal and glass lobes, of the emission and of a Mix Shader's factor (its
-luminance) and of the roughness; elsewhere (metallic, the specular tint, ...)
+luminance), of the roughness and the metallic; elsewhere (the specular tint, ...)
 they are replaced by their average colour or the socket's value.
 """
 import math
@@ -236,10 +236,10 @@ class _MaterialReader:
         self.note("textured emission mixed with another emission replaced by its average")
         return None
 
-    def textured_roughness(self, node, *names, default=0.0):
-        """(roughness in [0, 1], TextureRef or None): an Image Texture's Color on the socket becomes the
-        roughness texture (its luminance per point, as Blender converts a colour on a float socket), the
-        value its average; anything else is value()."""
+    def textured_value(self, node, *names, default=0.0):
+        """(value in [0, 1], TextureRef or None): an Image Texture's Color on the socket becomes a texture
+        of the value (its luminance per point, as Blender converts a colour on a float socket), the value
+        its average; anything else is value()."""
         socket = find_input(node, *names)
         source = linked_node(socket) if socket is not None else None
         if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
@@ -280,7 +280,7 @@ class _MaterialReader:
         return self._textured(_one('DIFFUSE', color, textured='COLOR' if texture else 'NONE'), texture)
 
     def _bsdf_glossy(self, node):
-        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.0)
+        roughness, rough_texture = self.textured_value(node, "Roughness", default=0.0)
         color, texture = self.textured_color(node, "Color")
         distribution = getattr(node, "distribution", 'MULTI_GGX')
         if distribution != 'MULTI_GGX' and roughness > 0.0:
@@ -297,7 +297,7 @@ class _MaterialReader:
 
     def _bsdf_glass(self, node):
         distribution = getattr(node, "distribution", 'MULTI_GGX')
-        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.0)
+        roughness, rough_texture = self.textured_value(node, "Roughness", default=0.0)
         if distribution not in ('MULTI_GGX', 'SHARP') and roughness > 0.0:
             self.note(f"Glass distribution {distribution} rendered as Multiscatter GGX")
         color, texture = self.textured_color(node, "Color", default=(1, 1, 1))
@@ -326,8 +326,8 @@ class _MaterialReader:
         transmission, then the dielectric specular layered over the diffuse base."""
         base, base_texture = self.textured_color(node, "Base Color")
         base = tuple(min(max(c, 0.0), 1.0) for c in base)
-        metallic = min(max(self.value(node, "Metallic"), 0.0), 1.0)
-        roughness, rough_texture = self.textured_roughness(node, "Roughness", default=0.5)
+        metallic, metallic_texture = self.textured_value(node, "Metallic")
+        roughness, rough_texture = self.textured_value(node, "Roughness", default=0.5)
         rough = rough_texture is not None
         transmission = min(max(self.value(node, "Transmission Weight", "Transmission"), 0.0), 1.0)
         ior = max(self.value(node, "IOR", default=1.45), 1e-5)
@@ -365,13 +365,18 @@ class _MaterialReader:
             # Before Blender 4.0 Specular Tint was a float of another model.
             self.note("Principled Specular Tint (Blender 3.x) ignored")
 
+        average_metallic = metallic
+        if metallic_texture is not None:
+            # Metallic per point is a Mix of the metal (factor t) and the rest (1 - t): both are built at
+            # full weight, and the texture weighs them.
+            metallic = 1.0
         lobes = []
         weight = 1.0
         textured = 'NONE' if base_texture is None else None  # per lobe below
         if metallic > 0.0:
             lobes.append(EngineLobe('METAL', (metallic,) * 3, base, tuple(min(c, 1.0) for c in tint), roughness,
                                     textured=textured or 'COLOR', roughness_textured=rough))
-            weight *= 1.0 - metallic
+            weight *= 1.0 - metallic if metallic_texture is None else 1.0
         if transmission > 0.0 and weight > 0.0:
             if tint != (1.0, 1.0, 1.0):
                 self.note("Principled Specular Tint ignored on the transmission")
@@ -390,6 +395,9 @@ class _MaterialReader:
                                         (1.0, 1.0, 1.0), roughness, eta, roughness_textured=rough))
             lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer, textured=textured or 'COLOR'))
         material = EngineMaterial(lobes=lobes, emission=emission, emission_texture=emission_texture)
+        if metallic_texture is not None:
+            lobes = [replace(lobe, mix='FACTOR' if i == 0 else 'ONE_MINUS_FACTOR') for i, lobe in enumerate(lobes)]
+            material = replace(material, lobes=lobes, mix_texture=metallic_texture, mix_average=average_metallic)
         return self._rough(self._textured(material, base_texture), rough_texture)
 
     @staticmethod

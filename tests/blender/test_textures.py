@@ -252,9 +252,9 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
 
 
 def test_what_is_not_textured_is_said(empty_file, tmp_path):
-    # A Metallic from an image takes the socket's value (a note names it; the metal's Base Color and
-    # Roughness are textured); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user
-    # is told.
+    # A Specular Tint from an image is its average (a note names it; the metal's Base Color, Roughness and
+    # Metallic are textured); a textured mesh without a UV map reads UV (0, 0), as Cycles, and the user is
+    # told.
     image = checker_image(tmp_path)
     scene = textured_plane(image)
     plane = bpy.data.objects["Plane"]
@@ -271,6 +271,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
     tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
     tree.links.new(texture.outputs["Color"], principled.inputs["Roughness"])
     tree.links.new(texture.outputs["Color"], principled.inputs["Metallic"])
+    tree.links.new(texture.outputs["Color"], principled.inputs["Specular Tint"])
     bpy.context.object.data.materials.append(metal)
     engine.keep_last_export = True
     try:
@@ -280,7 +281,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
         engine.keep_last_export = False
         engine.last_export = None
     notes = exported.report.approximated('Material')["metal"]
-    assert notes == ["Image Texture on Metallic replaced by the socket's value"], notes
+    assert notes == ["image texture on Specular Tint replaced by its average colour"], notes
     warnings = engine.last_render_stats["export_warnings"]
     assert any("'Plane' has no UV map" in w for w in warnings), warnings
     # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
@@ -353,6 +354,26 @@ def test_textured_metal_and_glossy_colours_agree_with_cycles(empty_file, tmp_pat
         tree.links.new(texture.outputs["Color"], node.inputs["Color"])
     tree.links.new(node.outputs[0], output.inputs["Surface"])
     assert_agrees_with_cycles(scene, tmp_path)
+    assert engine.last_render_stats["export_warnings"] == []
+
+
+def test_a_metallic_from_an_image_agrees_with_cycles(empty_file, tmp_path):
+    # Metallic per point (a Non-Color image's luminance) mixes the Principled BSDF's metal with its
+    # dielectric part, under a sun seen from above: each texel has its own mix of copper and red plastic.
+    levels = np.array([[0.0, 0.3, 0.7, 1.0], [1.0, 0.0, 0.3, 0.7], [0.7, 1.0, 0.0, 0.3], [0.3, 0.7, 1.0, 0.0]])
+    image = checker_image(tmp_path, colorspace="Non-Color", pixels=np.repeat(levels[..., None], 3, axis=2))
+    scene = textured_plane(image, shader="DIFFUSE", interpolation='Closest')
+    tree, output, texture = _surface_of(scene)
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    principled.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
+    principled.inputs["Roughness"].default_value = 0.5
+    tree.links.new(texture.outputs["Color"], principled.inputs["Metallic"])
+    tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    interiors, _ = texel_interiors(4)
+    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
+        np.roll(interiors, -1, 1)
+    # As the roughness test below: a sun is sampled without noise; the tables of both renderers differ by 2e-3.
+    assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
     assert engine.last_render_stats["export_warnings"] == []
 
 

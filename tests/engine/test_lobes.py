@@ -37,7 +37,7 @@ CASES = {
     "tinted rough glass 0.7": lobes(dict(kind=ppm.LOBE_GLASS, color=(0.9, 0.7, 0.5), tint=(1.0,) * 3, ior=1.33,
                                          roughness=0.7)),
 }
-HAS_TRANSMISSION = {"rough glass 0.4", "tinted rough glass 0.7"}
+HAS_TRANSMISSION = ("rough glass 0.4", "tinted rough glass 0.7")
 
 
 def sphere_cells(zbins, phibins, sub):
@@ -49,14 +49,12 @@ def sphere_cells(zbins, phibins, sub):
     return np.stack([s * np.cos(P), s * np.sin(P), Z], -1)
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case,inside", [(case, False) for case in CASES] + [(case, True) for case in HAS_TRANSMISSION])
 @pytest.mark.parametrize("photon", [False, True])
-@pytest.mark.parametrize("inside", [False, True])
 def test_lobe_mixture_sampling_chi_square(case, photon, inside):
     # Directions sampled from `from` (cos 0.6) binned over the whole sphere in 24 x 24 cells of equal solid angle,
     # against the reported pdf integrated over each cell (16 x 16 midpoints). Failed samples form one more cell.
-    if inside and case not in HAS_TRANSMISSION:
-        pytest.skip("only glass tells inside from outside")
+    # Inside (only glass tells inside from outside): leaving the glass, with total internal reflection.
     rows = CASES[case]
     start = direction(0.6)
     n, zbins, phibins, sub = 300000, 24, 24, 16
