@@ -108,10 +108,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                     vp.roughness = sp.roughness;
                     vp.direct_done = split && direct_sampled;
                     vp.weight = throughput * (1.0f / p_gather);
-                    bool lambert = true;
-                    for (int i = 0; i < m.lobe_count; ++i)
-                        if ((gathered & (1u << i)) && m.lobes[i].kind != LobeKind::Diffuse) lambert = false;
-                    if (lambert) {
+                    if (bsdf.lambert_only(gathered)) {
                         // A constant BSDF (layering depends on the view only): fold it in.
                         vp.weight *= bsdf.evaluate(sp.shading_normal, gathered).f;
                     } else {

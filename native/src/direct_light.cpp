@@ -55,11 +55,17 @@ float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, V
 Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
                             Vec3 shading, SampleStream& samples, uint64_t& rays) {
     Vec3 direct{0, 0, 0};
-    ShadowedLightSample ls = sample_shadowed_light(scene, position, facing, shading, samples, rays);
     const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.lambert_only(lobes);
-    if (!is_black(ls.irradiance)) {
+    // Rough glass also passes light from the far side: a second light
+    // sample there (its own strategy, with the normals turned), against
+    // which refracted BSDF samples are weighted.
+    const bool far_side = bsdf.refracts_smoothly(lobes);
+    for (int side = 0; side < (far_side ? 2 : 1); ++side) {
+        const float sign = side == 0 ? 1.0f : -1.0f;
+        ShadowedLightSample ls = sample_shadowed_light(scene, position, facing * sign, shading * sign, samples, rays);
+        if (is_black(ls.irradiance)) continue;
         BsdfEvaluation e = bsdf.evaluate(ls.direction, lobes);
-        direct = e.f * ls.irradiance * (bsdf_sampled ? light_sample_weight(ls, e.pdf) : 1.0f);
+        direct += e.f * ls.irradiance * (bsdf_sampled ? light_sample_weight(ls, e.pdf) : 1.0f);
     }
     if (!bsdf_sampled) return direct;
     // The light sample seldom falls in a sharp lobe, the BSDF sample seldom meets a small light.
@@ -70,10 +76,12 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
     RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
     direct += bs.weight * emission_along_ray(scene, origin, bs.direction, hit, scene.emission_at(hit, bs.direction),
                                              true, true, [&](int emitter, float distance) {
-                                                 // A refracted direction is one the light sample (on
-                                                 // the arriving side only) cannot take: no MIS.
-                                                 if (bs.transmitted) return 1.0f;
-                                                 return bsdf_hit_weight(scene, emitter, position, shading,
+                                                 // A delta direction is the continuation's to count
+                                                 // (no light sample finds it); a refracted one is
+                                                 // weighted against the far side's light sample.
+                                                 if (bs.delta) return 0.0f;
+                                                 return bsdf_hit_weight(scene, emitter, position,
+                                                                        bs.transmitted ? -shading : shading,
                                                                         bs.direction, distance, bs.pdf);
                                              });
     return direct;

@@ -126,6 +126,12 @@ void finish_lobe(Lobe& l) {
     if (l.delta()) l.alpha = 0;
     if (l.kind == LobeKind::Glass) {
         l.layer = -1;
+        if (std::fabs(l.ior - 1.0f) < 1e-4f) {
+            // Glass of index 1 bends nothing and reflects nothing, at any roughness: a straight pass.
+            l.alpha = 0;
+            l.roughness_textured = false;
+            return;
+        }
         if (l.roughness_textured) l.roughness_tables = roughness_tables(l);
         if (l.delta() || l.roughness_textured) return;  // smooth glass: no tables
         for (int side = 0; side < 2; ++side) {

@@ -82,20 +82,6 @@ struct Material {
     int lobe_count = 0;
     Vec3 emission{0, 0, 0};  // radiance, emitted on both sides
     bool emits() const { return !is_black(emission); }
-    // Lobes where a camera path ends and photons are gathered, for the GGX
-    // alpha threshold of the settings: Diffuse, and reflection lobes at
-    // least that rough. Glass and sharper lobes continue the path.
-    uint32_t gather_lobes(float gather_alpha) const {
-        uint32_t mask = 0;
-        for (int i = 0; i < lobe_count; ++i) {
-            const Lobe& l = lobes[i];
-            bool gathers = l.kind == LobeKind::Diffuse || (l.reflects_only() && l.alpha >= gather_alpha && !l.delta());
-            // (The Principled specular reflects at grazing angles whatever its F0.)
-            bool reflects = !is_black(l.kind == LobeKind::Specular ? l.weight : l.weight * l.color);
-            if (gathers && reflects) mask |= 1u << i;
-        }
-        return mask;
-    }
     uint32_t all_lobes() const { return (1u << lobe_count) - 1u; }
     // A single Lambert lobe: the passes keep their fast path for it.
     bool is_plain_diffuse() const { return lobe_count == 1 && lobes[0].kind == LobeKind::Diffuse && lobes[0].layer < 0; }

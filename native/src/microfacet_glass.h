@@ -35,7 +35,9 @@ inline bool refract_through(Vec3 from, Vec3 h, float eta, Vec3& out) {
 // The generalized half vector of a refraction from `from` to `to` (to.z < 0),
 // on from's side; false where no microfacet refracts one into the other.
 inline bool refraction_half_vector(Vec3 from, Vec3 to, float eta, Vec3& h) {
-    h = normalize(from + to * eta);
+    Vec3 sum = from + to * eta;
+    if (!(dot(sum, sum) > 1e-12f)) return false;  // eta near 1 and `to` straight through: no microfacet
+    h = normalize(sum);
     if (h.z < 0) h = -h;
     return dot(from, h) > 0 && dot(to, h) < 0 && h.z > 0;
 }

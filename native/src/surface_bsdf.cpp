@@ -95,6 +95,13 @@ bool SurfaceBsdf::has_smooth_lobe(uint32_t mask) const {
     return false;
 }
 
+bool SurfaceBsdf::refracts_smoothly(uint32_t mask) const {
+    for (int i = 0; i < material_->lobe_count; ++i)
+        if ((mask & (1u << i)) && probability_[i] > 0 && !delta_[i] && material_->lobes[i].kind == LobeKind::Glass)
+            return true;
+    return false;
+}
+
 bool SurfaceBsdf::lambert_only(uint32_t mask) const {
     for (int i = 0; i < material_->lobe_count; ++i)
         if ((mask & (1u << i)) && material_->lobes[i].kind != LobeKind::Diffuse) return false;
@@ -144,7 +151,11 @@ Vec3 SurfaceBsdf::view_factor(int i, float mu_view, bool inside) const {
     }
     if (delta_[i]) return {1, 1, 1};
     // Glass: white lobes lose no energy; a tinted one keeps Cycles' darkening by its transmission tint.
-    if (l.kind == LobeKind::Glass) return ggx_energy_scale(glass_albedo_[i][inside ? 1 : 0], mu_view, l.color);
+    if (l.kind == LobeKind::Glass) {
+        Vec3 c = color_[i];  // (F_ms needs a colour in [0, 1]: a glass colour may be brighter)
+        return ggx_energy_scale(glass_albedo_[i][inside ? 1 : 0], mu_view,
+                                {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)});
+    }
     return ggx_energy_scale(albedo_[i], mu_view, fresnel_average_[i]);
 }
 
@@ -190,7 +201,9 @@ Vec3 SurfaceBsdf::glass_value(const Lobe& lobe, Vec3 from, Vec3 to, float& pdf) 
 Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     pdf = 0;
     const Lobe& lobe = material_->lobes[i];
-    if (delta_[i] || from.z <= 0) return {0, 0, 0};
+    // (A Lambert lobe reflects the same whatever the view, even one that a
+    // smooth shading normal puts below its horizon: as the passes' fast path.)
+    if (delta_[i] || (from.z <= 0 && lobe.kind != LobeKind::Diffuse)) return {0, 0, 0};
     if (lobe.kind == LobeKind::Glass) return glass_value(lobe, from, to, pdf);
     if (to.z <= 0) return {0, 0, 0};
     const bool radiance = transport_ == Transport::Radiance;

@@ -63,6 +63,8 @@ public:
     // lobes at least gather_alpha rough at this point (their roughness may
     // come from a texture); glass and sharper lobes continue the path.
     uint32_t gather_lobes(float gather_alpha) const;
+    // Whether `mask` has a rough glass lobe (light passes it from the far side, and not as a delta).
+    bool refracts_smoothly(uint32_t mask) const;
     // Whether every lobe of `mask` is Lambert (a constant BSDF).
     bool lambert_only(uint32_t mask) const;
 
