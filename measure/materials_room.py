@@ -52,8 +52,8 @@ def _checker_image():
     return image
 
 
-def build_room():
-    """The room in a fresh bpy scene; returns (scene, {material name: object name})."""
+def build_room(size=SIZE):
+    """The room in a fresh bpy scene, rendering at size x size."""
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -122,7 +122,7 @@ def build_room():
     scene.world = None
     assert sphere.name
     r = scene.render
-    r.resolution_x = r.resolution_y = SIZE
+    r.resolution_x = r.resolution_y = size
     r.resolution_percentage = 100
     r.image_settings.file_format = 'OPEN_EXR'
     r.image_settings.color_depth = '32'
@@ -138,7 +138,7 @@ def _render(scene, path):
     return read_exr(path)[..., :3].astype(np.float64)
 
 
-def _object_index(scene):
+def _object_index(scene, size=SIZE):
     """Per pixel, the name of the object the centre ray hits first (None: nothing)."""
     import bpy
     from mathutils import Vector
@@ -147,12 +147,12 @@ def _object_index(scene):
     camera = scene.camera
     frame = [camera.matrix_world @ v for v in camera.data.view_frame(scene=scene)]
     origin = camera.matrix_world.translation
-    names = np.empty((SIZE, SIZE), dtype=object)
+    names = np.empty((size, size), dtype=object)
     # view_frame corners: top right, bottom right, bottom left, top left.
     top_left, top_right, bottom_left = frame[3], frame[0], frame[2]
-    for row in range(SIZE):
-        for column in range(SIZE):
-            u, v = (column + 0.5) / SIZE, (row + 0.5) / SIZE
+    for row in range(size):
+        for column in range(size):
+            u, v = (column + 0.5) / size, (row + 0.5) / size
             target = top_left + (top_right - top_left) * u + (bottom_left - top_left) * v
             hit, _, _, _, obj, _ = scene.ray_cast(depsgraph, origin, Vector(target - origin).normalized())
             names[row, column] = obj.name if hit else None
