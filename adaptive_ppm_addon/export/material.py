@@ -271,6 +271,9 @@ class _MaterialReader:
         handler = getattr(self, "_" + node.type.lower(), None)
         if handler is None:
             return self._unsupported(node)
+        normal = find_input(node, "Normal")
+        if normal is not None and linked_node(normal) is not None:
+            self.note(f"{linked_node(normal)[0].bl_label} on {node.bl_label}'s Normal ignored")
         return handler(node)
 
     def _bsdf_diffuse(self, node):

@@ -319,3 +319,13 @@ def test_principled_metal_is_exported_with_its_tint(empty_file):
     assert np.allclose(copper.lobes[0].tint, (0.5, 0.8, 1.0)) and np.allclose(copper.lobes[0].color, (0.95, 0.64, 0.54))
     partial = export_material(_material("partial", principled(0.7, 0.3)))
     assert _kinds(partial) == ['METAL', 'SPECULAR', 'DIFFUSE'] and not partial.notes
+
+
+def test_a_normal_map_is_named_as_ignored(empty_file):
+    def bumpy(tree):
+        principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+        normal_map = tree.nodes.new('ShaderNodeNormalMap')
+        tree.links.new(normal_map.outputs[0], principled.inputs["Normal"])
+        return principled.outputs[0]
+    material = export_material(_material("bumpy", bumpy))
+    assert material.notes == ["Normal Map on Principled BSDF's Normal ignored"], material.notes
