@@ -111,20 +111,28 @@ def principled(tree, roughness, base):
     return node
 
 
+def sampled_albedo(lobes, mu, count=200000):
+    """The mean sample weight of a BSDF (lobe rows, ppm.lobe_arrays) viewed at cosine mu, and its standard error."""
+    import adaptive_ppm_native as ppm
+    _, weights, _ = ppm.bsdf_sample(lobes, (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
+    return weights.mean(axis=0), weights.std(axis=0) / math.sqrt(count)
+
+
 def engine_principled_albedo(material, mu, count=200000):
     """The exported material's BSDF albedo at mu, from the engine's own sampler."""
     import adaptive_ppm_native as ppm
     rows = [dict(kind=getattr(ppm, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color, tint=lobe.tint,
                  roughness=lobe.roughness, ior=lobe.ior, layer=lobe.layer) for lobe in material.lobes]
-    _, weights, _ = ppm.bsdf_sample(ppm.lobe_arrays(rows), (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
-    return weights.mean(axis=0), weights.std(axis=0) / math.sqrt(count)
+    return sampled_albedo(ppm.lobe_arrays(rows), mu, count)
 
 
 def engine_albedo(roughness, color, mu, count=200000, f82_tint=None):
+    """The Glossy BSDF's (or, with f82_tint, the Principled metal's) albedo at mu, from the engine's sampler."""
     import adaptive_ppm_native as ppm
-    _, weights, _ = ppm.glossy_sample((math.sqrt(1 - mu * mu), 0.0, mu), roughness, color, count, seed=5,
-                                      f82_tint=f82_tint)
-    return weights.mean(axis=0)
+    lobe = dict(kind=ppm.LOBE_GLOSSY if f82_tint is None else ppm.LOBE_METAL, color=color, roughness=roughness)
+    if f82_tint is not None:
+        lobe["tint"] = f82_tint
+    return sampled_albedo(ppm.lobe_arrays([lobe]), mu, count)[0]
 
 
 def rounded(v):

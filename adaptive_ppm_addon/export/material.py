@@ -417,45 +417,46 @@ class _MaterialReader:
             return material
         return replace(material, color_texture=texture)
 
+    # The per-point textures a material has at most one of, and what is said when a sum meets a second.
+    _ONE_PER_MATERIAL = (
+        ("roughness_texture", "two roughness textures mixed: the second replaced by its average"),
+        ("mix_texture", "two textured Mix Shaders added: the second's factor replaced by its average"),
+        ("color_texture", "two image textures mixed: the second replaced by its average colour"),
+    )
+
     def _combined(self, parts):
-        """The lobes of weighted materials, summed (layer indices follow their lobes). One colour
-        texture per material: a second, different one is replaced by its average."""
+        """The lobes of weighted materials, summed (layer indices follow their lobes). One texture of
+        each kind per material: a second, different one is replaced by its average."""
         lobes = []
-        color_texture = mix_texture = roughness_texture = None
+        kept = {name: None for name, _ in self._ONE_PER_MATERIAL}
         mix_average = 0.5
         for material, factor in parts:
             offset = len(lobes)
-            keeps_roughness = material.roughness_texture is None or roughness_texture in (None, material.roughness_texture)
-            if material.roughness_texture is not None and keeps_roughness:
-                roughness_texture = material.roughness_texture
-            elif not keeps_roughness:
-                self.note("two roughness textures mixed: the second replaced by its average")
-            keeps_mix = material.mix_texture is None or mix_texture in (None, material.mix_texture)
-            if material.mix_texture is not None and keeps_mix:
-                mix_texture, mix_average = material.mix_texture, material.mix_average
-            elif not keeps_mix:
-                self.note("two textured Mix Shaders added: the second's factor replaced by its average")
-            keeps_texture = material.color_texture is None or color_texture in (None, material.color_texture)
-            if material.color_texture is not None and keeps_texture:
-                color_texture = material.color_texture
-            elif not keeps_texture:
-                self.note("two image textures mixed: the second replaced by its average colour")
+            keeps = {}
+            for name, note in self._ONE_PER_MATERIAL:
+                own = getattr(material, name)
+                keeps[name] = own is None or kept[name] in (None, own)
+                if own is not None and keeps[name]:
+                    kept[name] = own
+                    if name == "mix_texture":
+                        mix_average = material.mix_average
+                elif not keeps[name]:
+                    self.note(note)
             for lobe in material.lobes:
                 moved = lobe.scaled(factor)
                 if lobe.layer >= 0:
                     moved = replace(moved, layer=lobe.layer + offset)
-                if not keeps_texture:
+                if not keeps["color_texture"]:
                     moved = replace(moved, textured='NONE')
-                if not keeps_roughness:
+                if not keeps["roughness_texture"]:
                     moved = replace(moved, roughness_textured=False)
-                if not keeps_mix and lobe.mix != 'NONE':
+                if not keeps["mix_texture"] and lobe.mix != 'NONE':
                     share = material.mix_average if lobe.mix == 'FACTOR' else 1.0 - material.mix_average
                     moved = replace(moved.scaled(share), mix='NONE')
                 lobes.append(moved)
         emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
-        return EngineMaterial(lobes=lobes, emission=emission, color_texture=color_texture,
-                              emission_texture=self.emission_texture_of(parts), mix_texture=mix_texture,
-                              mix_average=mix_average, roughness_texture=roughness_texture)
+        return EngineMaterial(lobes=lobes, emission=emission, emission_texture=self.emission_texture_of(parts),
+                              mix_average=mix_average, **kept)
 
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))

@@ -95,6 +95,15 @@ nb::dict stage_dict(const StageTimes& t) {
     return d;
 }
 
+// The data of an optional array of `rows` rows, checked as require_rows; null when absent.
+template <typename T>
+const T* optional_rows(const char* name, const std::optional<Array<T>>& a, size_t rows,
+                       std::initializer_list<size_t> trailing) {
+    if (!a) return nullptr;
+    require_rows(name, *a, rows, trailing);
+    return a->data();
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -156,32 +165,17 @@ NB_MODULE(_core, m) {
                                                     "tint, roughness, ior, layer)");
                     in.lobe_count = rows_of("lobe_material", *lobe_material, {});
                     in.lobe_material = lobe_material->data();
-                    require_rows("lobe_kind", *lobe_kind, in.lobe_count, {});
-                    in.lobe_kind = lobe_kind->data();
-                    require_rows("lobe_weight", *lobe_weight, in.lobe_count, {3});
-                    in.lobe_weight = lobe_weight->data();
-                    require_rows("lobe_color", *lobe_color, in.lobe_count, {3});
-                    in.lobe_color = lobe_color->data();
-                    require_rows("lobe_tint", *lobe_tint, in.lobe_count, {3});
-                    in.lobe_tint = lobe_tint->data();
-                    require_rows("lobe_roughness", *lobe_roughness, in.lobe_count, {});
-                    in.lobe_roughness = lobe_roughness->data();
-                    require_rows("lobe_ior", *lobe_ior, in.lobe_count, {});
-                    in.lobe_ior = lobe_ior->data();
-                    require_rows("lobe_layer", *lobe_layer, in.lobe_count, {});
-                    in.lobe_layer = lobe_layer->data();
-                    if (lobe_textured) {
-                        require_rows("lobe_textured", *lobe_textured, in.lobe_count, {});
-                        in.lobe_textured = lobe_textured->data();
-                    }
-                    if (lobe_mix) {
-                        require_rows("lobe_mix", *lobe_mix, in.lobe_count, {});
-                        in.lobe_mix = lobe_mix->data();
-                    }
-                    if (lobe_roughness_textured) {
-                        require_rows("lobe_roughness_textured", *lobe_roughness_textured, in.lobe_count, {});
-                        in.lobe_roughness_textured = lobe_roughness_textured->data();
-                    }
+                    in.lobe_kind = optional_rows("lobe_kind", lobe_kind, in.lobe_count, {});
+                    in.lobe_weight = optional_rows("lobe_weight", lobe_weight, in.lobe_count, {3});
+                    in.lobe_color = optional_rows("lobe_color", lobe_color, in.lobe_count, {3});
+                    in.lobe_tint = optional_rows("lobe_tint", lobe_tint, in.lobe_count, {3});
+                    in.lobe_roughness = optional_rows("lobe_roughness", lobe_roughness, in.lobe_count, {});
+                    in.lobe_ior = optional_rows("lobe_ior", lobe_ior, in.lobe_count, {});
+                    in.lobe_layer = optional_rows("lobe_layer", lobe_layer, in.lobe_count, {});
+                    in.lobe_textured = optional_rows("lobe_textured", lobe_textured, in.lobe_count, {});
+                    in.lobe_mix = optional_rows("lobe_mix", lobe_mix, in.lobe_count, {});
+                    in.lobe_roughness_textured = optional_rows("lobe_roughness_textured", lobe_roughness_textured,
+                                                               in.lobe_count, {});
                 }
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -189,10 +183,7 @@ NB_MODULE(_core, m) {
                 in.triangles = triangles.data();
                 require_rows("triangle_material", triangle_material, in.triangle_count, {});
                 in.triangle_material = triangle_material.data();
-                if (corner_normals) {
-                    require_rows("corner_normals", *corner_normals, in.triangle_count, {3, 3});
-                    in.corner_normals = corner_normals->data();
-                }
+                in.corner_normals = optional_rows("corner_normals", corner_normals, in.triangle_count, {3, 3});
                 in.material_count = rows_of("material_kind", material_kind, {});
                 in.material_kind = material_kind.data();
                 require_rows("material_color", material_color, in.material_count, {3});
@@ -201,34 +192,18 @@ NB_MODULE(_core, m) {
                 in.material_ior = material_ior.data();
                 require_rows("material_emission", material_emission, in.material_count, {3});
                 in.material_emission = material_emission.data();
-                if (material_roughness) {
-                    require_rows("material_roughness", *material_roughness, in.material_count, {});
-                    in.material_roughness = material_roughness->data();
-                }
-                if (material_specular_tint) {
-                    require_rows("material_specular_tint", *material_specular_tint, in.material_count, {3});
-                    in.material_specular_tint = material_specular_tint->data();
-                }
-                if (corner_uvs) {
-                    require_rows("corner_uvs", *corner_uvs, in.triangle_count, {3, 2});
-                    in.corner_uvs = corner_uvs->data();
-                }
-                if (material_roughness_texture) {
-                    require_rows("material_roughness_texture", *material_roughness_texture, in.material_count, {});
-                    in.material_roughness_texture = material_roughness_texture->data();
-                }
-                if (material_mix_texture) {
-                    require_rows("material_mix_texture", *material_mix_texture, in.material_count, {});
-                    in.material_mix_texture = material_mix_texture->data();
-                }
-                if (material_color_texture) {
-                    require_rows("material_color_texture", *material_color_texture, in.material_count, {});
-                    in.material_color_texture = material_color_texture->data();
-                }
-                if (material_emission_texture) {
-                    require_rows("material_emission_texture", *material_emission_texture, in.material_count, {});
-                    in.material_emission_texture = material_emission_texture->data();
-                }
+                in.material_roughness = optional_rows("material_roughness", material_roughness, in.material_count, {});
+                in.material_specular_tint = optional_rows("material_specular_tint", material_specular_tint,
+                                                          in.material_count, {3});
+                in.corner_uvs = optional_rows("corner_uvs", corner_uvs, in.triangle_count, {3, 2});
+                in.material_roughness_texture = optional_rows("material_roughness_texture", material_roughness_texture,
+                                                              in.material_count, {});
+                in.material_mix_texture = optional_rows("material_mix_texture", material_mix_texture,
+                                                        in.material_count, {});
+                in.material_color_texture = optional_rows("material_color_texture", material_color_texture,
+                                                          in.material_count, {});
+                in.material_emission_texture = optional_rows("material_emission_texture", material_emission_texture,
+                                                             in.material_count, {});
                 if (image_pixels.has_value() != image_info.has_value())
                     throw std::invalid_argument("image_pixels and image_info come together");
                 if (image_info) {
@@ -244,14 +219,12 @@ NB_MODULE(_core, m) {
                             "and texture_scale");
                     in.texture_count = rows_of("texture_image", *texture_image, {});
                     in.texture_image = texture_image->data();
-                    require_rows("texture_interpolation", *texture_interpolation, in.texture_count, {});
-                    in.texture_interpolation = texture_interpolation->data();
-                    require_rows("texture_extension", *texture_extension, in.texture_count, {});
-                    in.texture_extension = texture_extension->data();
-                    require_rows("texture_uv_transform", *texture_uv_transform, in.texture_count, {2, 3});
-                    in.texture_uv_transform = texture_uv_transform->data();
-                    require_rows("texture_scale", *texture_scale, in.texture_count, {3});
-                    in.texture_scale = texture_scale->data();
+                    in.texture_interpolation = optional_rows("texture_interpolation", texture_interpolation,
+                                                             in.texture_count, {});
+                    in.texture_extension = optional_rows("texture_extension", texture_extension, in.texture_count, {});
+                    in.texture_uv_transform = optional_rows("texture_uv_transform", texture_uv_transform,
+                                                            in.texture_count, {2, 3});
+                    in.texture_scale = optional_rows("texture_scale", texture_scale, in.texture_count, {3});
                 }
                 in.light_count = rows_of("light_kind", light_kind, {});
                 in.light_kind = light_kind.data();
@@ -273,10 +246,7 @@ NB_MODULE(_core, m) {
                 in.light_area_shape = light_area_shape.data();
                 require_rows("light_area_size", light_area_size, in.light_count, {2});
                 in.light_area_size = light_area_size.data();
-                if (light_sun_angle) {
-                    require_rows("light_sun_angle", *light_sun_angle, in.light_count, {});
-                    in.light_sun_angle = light_sun_angle->data();
-                }
+                in.light_sun_angle = optional_rows("light_sun_angle", light_sun_angle, in.light_count, {});
                 if (world_color.ndim() != 1 || world_color.shape(0) != 3)
                     throw std::invalid_argument("world_color: expected shape (3,)");
                 for (int k = 0; k < 3; ++k) in.world_color[k] = world_color.data()[k];

@@ -75,10 +75,6 @@ Vec3 specular_layer_albedo(const Lobe& s, bool delta, const TableBlend& albedo, 
     return fresnel * darkening;
 }
 
-Vec3 specular_layer_albedo(const Lobe& s, float mu) {
-    return specular_layer_albedo(s, s.delta(), TableBlend{&s.albedo}, TableBlend{&s.blend}, mu);
-}
-
 // The F82-tint constant (Hoffman 2019, as Cycles 4.x's metallic): Schlick's
 // curve with F0, pulled down near grazing so that at mu = 1/7 it is `tint`
 // times Schlick's value.

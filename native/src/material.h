@@ -113,9 +113,9 @@ float principled_blend(float cos_d, float ior, float f0_real);
 
 // The share of light a Specular lobe reflects at view cosine mu, including
 // its energy compensation (Cycles' albedo estimate, which the lobes below it
-// lose: closure layering). One minus its largest channel weights the base.
-Vec3 specular_layer_albedo(const Lobe& specular, float mu);
-// The same with the layer's tables given (its roughness varies over the surface).
+// lose: closure layering), from the layer's tables at this point (its
+// roughness may vary over the surface). One minus its largest channel
+// weights the base.
 Vec3 specular_layer_albedo(const Lobe& specular, bool delta, const TableBlend& albedo, const TableBlend& blend,
                            float mu);
 

@@ -41,15 +41,11 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
             blend_[i] = {&t.blend[k], &t.blend[k + 1], w};
             for (int side = 0; side < 2; ++side) glass_albedo_[i][side] = {&t.glass[k][side], &t.glass[k + 1][side], w};
         }
-        color_[i] = l.color;
+        color_[i] = lobe_color(l, sp);
         f82_b_[i] = l.f82_b;
         fresnel_average_[i] = l.fresnel_average;
         if (l.textured == LobeTexture::None || l.kind == LobeKind::Specular) continue;
-        Vec3 c = sp.color;
-        c = {std::max(c.x, 0.0f), std::max(c.y, 0.0f), std::max(c.z, 0.0f)};
-        if (l.textured == LobeTexture::ColorSquareRoot) c = {std::sqrt(c.x), std::sqrt(c.y), std::sqrt(c.z)};
-        if (l.kind != LobeKind::Glass) c = {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)};
-        color_[i] = c;
+        const Vec3 c = color_[i];
         if (l.kind == LobeKind::Metal) {
             Vec3 t = l.tint;
             f82_b_[i] = f82_tint_b(c, {std::clamp(t.x, 0.0f, 1.0f), std::clamp(t.y, 0.0f, 1.0f), std::clamp(t.z, 0.0f, 1.0f)});

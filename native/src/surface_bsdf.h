@@ -13,6 +13,7 @@
 // through, each estimated in its own branch.
 #pragma once
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include "material.h"
@@ -27,6 +28,17 @@ namespace appm {
 // radiance by eta^2. Importance (photons, which carry flux): `from` is where
 // the photon came from, the view is the sampled direction, no eta^2.
 enum class Transport { Radiance, Importance };
+
+// A lobe's colour at a point: its own, or its material's colour texture's
+// (its square root for the Principled transmission), at most 1 except for
+// glass.
+inline Vec3 lobe_color(const Lobe& l, const SurfacePoint& sp) {
+    if (l.textured == LobeTexture::None || l.kind == LobeKind::Specular) return l.color;
+    Vec3 c{std::max(sp.color.x, 0.0f), std::max(sp.color.y, 0.0f), std::max(sp.color.z, 0.0f)};
+    if (l.textured == LobeTexture::ColorSquareRoot) c = {std::sqrt(c.x), std::sqrt(c.y), std::sqrt(c.z)};
+    if (l.kind != LobeKind::Glass) c = {std::min(c.x, 1.0f), std::min(c.y, 1.0f), std::min(c.z, 1.0f)};
+    return c;
+}
 
 // A lobe's weight at a point: its own, times a textured Mix factor's share.
 inline Vec3 lobe_weight(const Lobe& l, const SurfacePoint& sp) {
@@ -110,10 +122,7 @@ private:
 // The albedo of a material that is one Lambert lobe (Material::is_plain_diffuse),
 // textured or not: the passes' fast path for the most common surface.
 inline Vec3 plain_diffuse_albedo(const Material& m, const SurfacePoint& sp) {
-    const Lobe& l = m.lobes[0];
-    if (l.textured == LobeTexture::None) return lobe_weight(l, sp) * l.color;
-    Vec3 c = sp.color;
-    return lobe_weight(l, sp) * Vec3{std::clamp(c.x, 0.0f, 1.0f), std::clamp(c.y, 0.0f, 1.0f), std::clamp(c.z, 0.0f, 1.0f)};
+    return lobe_weight(m.lobes[0], sp) * lobe_color(m.lobes[0], sp);
 }
 
 // A visible point's surface, to rebuild its BSDF in later steps of the pass.

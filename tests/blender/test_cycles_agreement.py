@@ -111,6 +111,16 @@ def compare_with_cycles(scene, patches, half, cycles_samples, ppm_settings, tmp_
     return report
 
 
+# Points in the middle of each wall of the Cornell box, away from edges, the block and the light.
+CORNELL_WALL_PATCHES = {
+    "back wall": (0.0, 1.0, 1.35),
+    "left wall": (-1.0, -0.2, 1.3),
+    "right wall": (1.0, -0.2, 1.3),
+    "floor": (-0.35, -0.45, 0.0),
+    "ceiling": (0.55, -0.3, 2.0),
+}
+
+
 @pytest.mark.parametrize("direct_light", ['SAMPLED', 'PHOTONS'])
 def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path, direct_light):
     spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
@@ -123,15 +133,7 @@ def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path, direc
     principled.inputs["Specular IOR Level"].default_value = 0.0
     principled.inputs["Roughness"].default_value = 1.0
     tree.links.new(principled.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    # Points in the middle of each wall, away from edges, the block and the light.
-    patches = {
-        "back wall": (0.0, 1.0, 1.35),
-        "left wall": (-1.0, -0.2, 1.3),
-        "right wall": (1.0, -0.2, 1.3),
-        "floor": (-0.35, -0.45, 0.0),
-        "ceiling": (0.55, -0.3, 2.0),
-    }
-    compare_with_cycles(scene, patches, half=3, cycles_samples=512,
+    compare_with_cycles(scene, CORNELL_WALL_PATCHES, half=3, cycles_samples=512,
                         ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0, direct_light=direct_light),
                         tmp_path=tmp_path)
 
@@ -317,14 +319,7 @@ def test_default_material_cornell_box_agrees_with_cycles(empty_file, tmp_path):
         principled = material.node_tree.nodes.new('ShaderNodeBsdfPrincipled')
         principled.inputs["Base Color"].default_value = source.inputs["Color"].default_value
         material.node_tree.links.new(principled.outputs[0], output.inputs["Surface"])
-    patches = {
-        "back wall": (0.0, 1.0, 1.35),
-        "left wall": (-1.0, -0.2, 1.3),
-        "right wall": (1.0, -0.2, 1.3),
-        "floor": (-0.35, -0.45, 0.0),
-        "ceiling": (0.55, -0.3, 2.0),
-    }
-    compare_with_cycles(scene, patches, half=3, cycles_samples=512, model_tolerance=2e-3,
+    compare_with_cycles(scene, CORNELL_WALL_PATCHES, half=3, cycles_samples=512, model_tolerance=2e-3,
                         ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0), tmp_path=tmp_path)
 
 

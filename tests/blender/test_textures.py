@@ -409,3 +409,36 @@ def test_a_roughness_from_an_image_agrees_with_cycles(empty_file, tmp_path):
     ppm_mean, cycles_mean = assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
     print("largest relative difference", np.max(np.abs(ppm_mean - cycles_mean) / np.maximum(cycles_mean, 1e-2)))
     assert engine.last_render_stats["export_warnings"] == []
+
+
+def test_a_second_texture_of_a_kind_in_one_material_is_averaged_and_said(empty_file, tmp_path):
+    # A material holds one colour, one roughness and one mix-factor texture: mixing two shaders that each bring
+    # their own keeps the first's per point and gives the second's lobes the image's average, with a note.
+    from adaptive_ppm_addon.export.image import ImageTable
+    from adaptive_ppm_addon.export.material import export_material
+    from adaptive_ppm_addon.export.report import ExportReport
+    first, second = checker_image(tmp_path, "first"), checker_image(tmp_path, "second", colorspace="Non-Color")
+    material = bpy.data.materials.new("two textures")
+    if material.node_tree is None:
+        material.use_nodes = True
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        if node.type != 'OUTPUT_MATERIAL':
+            tree.nodes.remove(node)
+    output = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+    mix = tree.nodes.new('ShaderNodeMixShader')
+    mix.inputs["Fac"].default_value = 0.5
+    for slot, image in ((1, first), (2, second)):
+        glossy = tree.nodes.new('ShaderNodeBsdfGlossy')
+        texture = tree.nodes.new('ShaderNodeTexImage')
+        texture.image = image
+        tree.links.new(texture.outputs["Color"], glossy.inputs["Color"])
+        tree.links.new(texture.outputs["Color"], glossy.inputs["Roughness"])
+        tree.links.new(glossy.outputs[0], mix.inputs[slot])
+    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    images = ImageTable(ExportReport())
+    exported = export_material(material, images)
+    assert [(lobe.textured, lobe.roughness_textured) for lobe in exported.lobes] == [('COLOR', True), ('NONE', False)]
+    assert exported.color_texture.image == images.index(first) == exported.roughness_texture.image
+    assert exported.notes == ["two roughness textures mixed: the second replaced by its average",
+                              "two image textures mixed: the second replaced by its average colour"], exported.notes
