@@ -115,6 +115,7 @@ def sampled_albedo(lobes, mu, count=200000):
     """The mean sample weight of a BSDF (lobe rows, ppm.lobe_arrays) viewed at cosine mu, and its standard error."""
     import adaptive_ppm_native as ppm
     _, weights, _ = ppm.bsdf_sample(lobes, (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
+    weights = weights.astype(np.float64)  # numpy sums float32 columns without pairwise summation: ~1e-3 off at 2e5
     return weights.mean(axis=0), weights.std(axis=0) / math.sqrt(count)
 
 

@@ -328,8 +328,8 @@ def test_principled_albedo_matches_cycles_in_a_furnace(empty_file, tmp_path, rou
     # A grey Principled BSDF (its default specular layer) on a sphere in a white world: Cycles shows its
     # directional albedo along rings of equal cosine (measure/cycles_albedo.py); the engine's BSDF, exported from
     # the same material, must reflect as much. 4.5 standard errors of both plus 2e-3: Cycles reads the layer's
-    # albedo from 16^3 tables, the engine integrates it (measured: they differ by up to 1.8e-3; the ring is 0.04
-    # of cosine wide).
+    # albedo from 16^3 tables, the engine integrates it (measured: they differ by up to 1.5e-3,
+    # measure/results/cycles_albedo_principled.jsonl; the ring is 0.04 of cosine wide).
     from measure.cycles_albedo import MUS, build_furnace, engine_principled_albedo, principled, render_cycles
     from adaptive_ppm_addon.export.material import export_material
     scene = build_furnace(lambda tree: principled(tree, roughness, (0.5, 0.5, 0.5)))

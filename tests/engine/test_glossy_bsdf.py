@@ -252,6 +252,7 @@ def test_metal_furnace_matches_f82_albedo(roughness, tint):
         _, w, _ = ppm.glossy_sample(tuple(direction(mu)), roughness, COPPER, n, seed=4, f82_tint=tint)
         e = reference_albedo(mu, alpha)
         expected = reference_albedo(mu, alpha, fresnel=fresnel) * (1 + f_ms * (1 - e) / e)
+        w = w.astype(np.float64)  # a float32 column's mean drifts by up to 1e-3 over 1e5 samples
         mean, error = w.mean(axis=0), w.std(axis=0) / math.sqrt(n)
         assert np.all(mean <= 1 + 5 * error + 2e-3)
         assert np.all(np.abs(mean - expected) <= 5 * error + 2e-3), f"mu {mu}: {mean} against {expected}"
