@@ -1,6 +1,7 @@
 """If these fail, the Glossy BSDF (GGX, visible-normal sampling, Cycles' multiple-scattering compensation) samples a
 different density than it reports, its weight is not f cos / pdf, it creates or loses energy in a white furnace, or
 it no longer gives Cycles' albedo c E + c F_ms (1 - E), F_ms = c E_avg / (1 - c (1 - E_avg))."""
+import functools
 import math
 
 import numpy as np
@@ -72,6 +73,36 @@ def reference_albedo(mu, alpha, n=1500, fresnel=None):
     if fresnel is not None:  # per channel, F at the microfacet: (3,)
         return (value[..., None] * fresnel(np.clip(woh, 0, 1))).mean(axis=(0, 1))
     return float(value.mean())
+
+
+def compensation(e, e_avg, f):
+    """Cycles' Multiscatter GGX scale 1 + F_ms (1 - E) / E, F_ms = F E_avg / (1 - F (1 - E_avg))."""
+    f_ms = f * e_avg / (1 - f * (1 - e_avg))
+    return 1 + f_ms * (1 - e) / e
+
+
+TABLE_NODES = 33  # microfacet.h GgxAlbedoTable::kSize: E at mu = max(1e-3, i / 32), linear in between
+ENGINE_QUADRATURE = 1e-4  # microfacet.h: the engine's own quadrature of E at each node, error below 1e-4
+
+
+@functools.lru_cache(maxsize=None)
+def tabulated_albedo(alpha):
+    """E at the engine's table nodes (from our quadrature) and the table's trapezoid average 2 int E mu dmu."""
+    nodes = np.maximum(1e-3, np.arange(TABLE_NODES) / (TABLE_NODES - 1))
+    values = np.array([reference_albedo(float(m), alpha, 300) for m in nodes])
+    grid = np.arange(TABLE_NODES) / (TABLE_NODES - 1)
+    average = float(np.sum((values[:-1] * grid[:-1] + values[1:] * grid[1:]) * np.diff(grid)))
+    return values, average
+
+
+def table_allowance(mu, alpha, e, e_avg, e_fresnel, f_avg):
+    """How far the engine's tabulated compensation may move the albedo E_F (1 + F_ms (1 - E) / E) from the exact
+    one: the exact E and E_avg against the table's interpolated E and trapezoid average, plus the engine's own
+    quadrature error at the nodes (the albedo moves by at most about as much as E and E_avg do)."""
+    values, table_average = tabulated_albedo(alpha)
+    table_e = float(np.interp(mu, np.arange(TABLE_NODES) / (TABLE_NODES - 1), values))
+    moved = np.abs(e_fresnel * (compensation(table_e, table_average, f_avg) - compensation(e, e_avg, f_avg)))
+    return moved + 2 * ENGINE_QUADRATURE
 
 
 def direction(mu, phi=0.0):
@@ -195,8 +226,8 @@ def test_glossy_reciprocity_up_to_the_compensation(roughness):
 def test_glossy_white_furnace(roughness, mu):
     # The mean sample weight is the directional albedo. White: exactly 1 (the compensation restores the lost
     # energy, never more). Grey c: Cycles' c E + c F_ms (1 - E) (measure/cycles_albedo.py measured Cycles 5.0 to
-    # follow it within 5e-4), E and E_avg from our quadrature. Tolerance 5 standard errors of the mean plus 2e-3
-    # for the compensation table.
+    # follow it within 5e-4), E and E_avg from our quadrature. Tolerance 5 standard errors of the mean plus what
+    # the engine's compensation table may move (table_allowance).
     n = 100000
     wo = direction(mu)
     _, w, _ = ppm.glossy_sample(tuple(wo), roughness, (1.0, 0.5, 0.25), n, seed=9)
@@ -205,11 +236,12 @@ def test_glossy_white_furnace(roughness, mu):
     mus = (np.arange(48) + 0.5) / 48
     e_avg = 2 * np.mean([reference_albedo(float(m), alpha, 300) * m for m in mus])
     for k, c in enumerate((1.0, 0.5, 0.25)):
-        f_ms = c * e_avg / (1 - c * (1 - e_avg))
-        expected = c * e + c * f_ms * (1 - e)
+        expected = c * e * compensation(e, e_avg, c)  # = c E + c F_ms (1 - E)
+        allowance = table_allowance(mu, alpha, e, e_avg, c * e, c)
         mean, error = w[:, k].mean(), w[:, k].std() / math.sqrt(n)
-        assert mean <= c + 5 * error + 2e-3, f"energy created: {mean} for colour {c}"
-        assert abs(mean - expected) <= 5 * error + 2e-3, f"colour {c}: albedo {mean:.4f}, expected {expected:.4f}"
+        assert mean <= c + 5 * error + allowance, f"energy created: {mean} for colour {c}"
+        assert abs(mean - expected) <= 5 * error + allowance, (
+            f"colour {c}: albedo {mean:.5f}, expected {expected:.5f} +- {5 * error + allowance:.5f}")
 
 
 def test_glossy_rejects_mirror_roughness():
@@ -241,21 +273,23 @@ def test_metal_furnace_matches_f82_albedo(roughness, tint):
     # The metal's albedo: E_F(mu) = integral of F(wo.h) f_ss cos, times Cycles' compensation with the Fresnel's
     # cosine-weighted average F_avg: E_F (1 + F_ms (1 - E) / E), F_ms = F_avg E_avg / (1 - F_avg (1 - E_avg)).
     # All from our own quadrature; measure/cycles_albedo.py found Cycles within 2e-3 of the engine for copper.
-    # Energy: never above 1. Tolerance 5 standard errors plus 2e-3 (the compensation table).
+    # Energy: never above 1. Tolerance 5 standard errors plus what the compensation table may move.
     alpha = roughness ** 2
     fresnel, f_avg = f82_fresnel(COPPER, tint)
     mus = (np.arange(48) + 0.5) / 48
     e_avg = 2 * np.mean([reference_albedo(float(m), alpha, 300) * m for m in mus])
-    f_ms = f_avg * e_avg / (1 - f_avg * (1 - e_avg))
     n = 100000
     for mu in VIEW_COSINES:
         _, w, _ = ppm.glossy_sample(tuple(direction(mu)), roughness, COPPER, n, seed=4, f82_tint=tint)
         e = reference_albedo(mu, alpha)
-        expected = reference_albedo(mu, alpha, fresnel=fresnel) * (1 + f_ms * (1 - e) / e)
+        e_fresnel = reference_albedo(mu, alpha, fresnel=fresnel)
+        expected = e_fresnel * compensation(e, e_avg, f_avg)
+        allowance = table_allowance(mu, alpha, e, e_avg, e_fresnel, f_avg)
         w = w.astype(np.float64)  # a float32 column's mean drifts by up to 1e-3 over 1e5 samples
         mean, error = w.mean(axis=0), w.std(axis=0) / math.sqrt(n)
-        assert np.all(mean <= 1 + 5 * error + 2e-3)
-        assert np.all(np.abs(mean - expected) <= 5 * error + 2e-3), f"mu {mu}: {mean} against {expected}"
+        assert np.all(mean <= 1 + 5 * error + allowance)
+        assert np.all(np.abs(mean - expected) <= 5 * error + allowance), (
+            f"mu {mu}: {mean} against {expected} +- {5 * error + allowance}")
 
 
 def test_white_metal_reflects_everything():
