@@ -32,6 +32,13 @@ def glossy(tree, roughness, color):
     return node
 
 
+def rough_diffuse(tree, roughness, color):
+    node = tree.nodes.new('ShaderNodeBsdfDiffuse')
+    node.inputs["Roughness"].default_value = roughness
+    node.inputs["Color"].default_value = (*color, 1.0)
+    return node
+
+
 def build_furnace(material_setup):
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -143,7 +150,7 @@ def rounded(v):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--samples", type=int, default=256)
-    parser.add_argument("--models", nargs="+", default=["glossy", "metal", "principled"])
+    parser.add_argument("--models", nargs="+", default=["glossy", "metal", "principled", "oren_nayar"])
     args = parser.parse_args()
     import bpy  # noqa: F401  (before the native module)
     with tempfile.TemporaryDirectory() as tmp:
@@ -184,6 +191,20 @@ def main():
                     print(json.dumps(dict(model="glossy", roughness=roughness, color=grey, mu=m,
                                           cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
                                           engine=rounded(engine_albedo(roughness, color, m)[0]))), flush=True)
+        for roughness in (0.05, 0.2, 0.5, 1.0):
+            if "oren_nayar" not in args.models:
+                break
+            for grey in (1.0, 0.5):
+                color = (grey, grey, grey)
+                scene = build_furnace(lambda tree: rough_diffuse(tree, roughness, color))
+                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
+                import adaptive_ppm_native as ppm
+                lobes = ppm.lobe_arrays([dict(kind=ppm.LOBE_DIFFUSE, color=color, roughness=roughness)])
+                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
+                    ours, ours_error = sampled_albedo(lobes, m)
+                    print(json.dumps(dict(model="oren_nayar", roughness=roughness, color=grey, mu=m,
+                                          cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
+                                          engine=rounded(ours[0]), engine_error=rounded(ours_error[0]))), flush=True)
 
 
 if __name__ == "__main__":

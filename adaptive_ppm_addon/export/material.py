@@ -1,7 +1,7 @@
 """Materials: a Blender material (its Cycles surface node tree) to the engine's lobes.
 
 The engine renders a material as Cycles does: a short list of weighted lobes
-(closures) plus two-sided emission. Lobes: Lambert diffuse, GGX reflection
+(closures) plus two-sided emission. Lobes: Lambert or Oren-Nayar diffuse, GGX reflection
 with a constant colour (Glossy BSDF, any roughness; 0 is a mirror), GGX with
 the F82-tint Fresnel (Principled metallic), the Principled dielectric
 specular layered over its diffuse base (Fresnel from IOR and Specular IOR
@@ -61,7 +61,7 @@ class EngineLobe:
     weight: tuple = (1.0, 1.0, 1.0)    # the closure weight (mix factors, Principled component weights)
     color: tuple = DEFAULT_GREY        # albedo; Glossy colour; metal or specular F0; glass transmission tint
     tint: tuple = (1.0, 1.0, 1.0)      # metal: the F82 tint; glass: the reflection tint
-    roughness: float = 0.0             # Blender roughness (alpha = roughness^2)
+    roughness: float = 0.0             # Blender roughness (alpha = roughness^2; diffuse: Oren-Nayar, 0 Lambert)
     ior: float = 1.45                  # specular (the IOR its F0 implies) and glass
     layer: int = -1                    # a diffuse base: the index of the specular lobe above it
     textured: str = 'NONE'             # TEXTURED_CODES: colours from the material's color_texture (diffuse, glass)
@@ -277,10 +277,11 @@ class _MaterialReader:
         return handler(node)
 
     def _bsdf_diffuse(self, node):
-        if self.value(node, "Roughness") > 0.0:
-            self.note("Diffuse roughness (Oren-Nayar) rendered as Lambert")
+        # Roughness above 0 is Cycles' Oren-Nayar lobe (the engine's DIFFUSE with that roughness).
+        roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
         color, texture = self.textured_color(node, "Color")
-        return self._textured(_one('DIFFUSE', color, textured='COLOR' if texture else 'NONE'), texture)
+        return self._textured(_one('DIFFUSE', color, roughness=roughness, textured='COLOR' if texture else 'NONE'),
+                              texture)
 
     def _bsdf_glossy(self, node):
         roughness, rough_texture = self.textured_value(node, "Roughness", default=0.0)
@@ -329,6 +330,7 @@ class _MaterialReader:
         transmission, then the dielectric specular layered over the diffuse base."""
         base, base_texture = self.textured_color(node, "Base Color")
         base = tuple(min(max(c, 0.0), 1.0) for c in base)
+        diffuse_roughness = min(max(self.value(node, "Diffuse Roughness"), 0.0), 1.0)  # Blender 4.3+: Oren-Nayar
         metallic, metallic_texture = self.textured_value(node, "Metallic")
         roughness, rough_texture = self.textured_value(node, "Roughness", default=0.5)
         rough = rough_texture is not None
@@ -353,8 +355,6 @@ class _MaterialReader:
                              ("thin film", ("Thin Film Thickness",))):
             if self.value(node, *names) > 0.0:
                 self.note(f"Principled {label} ignored")
-        if self.value(node, "Diffuse Roughness") > 0.0:
-            self.note("Principled diffuse roughness rendered as Lambert")
         if self.value(node, "Alpha", default=1.0) < 1.0:
             self.note("Principled alpha ignored")
         if self.value(node, "Anisotropic") != 0.0:
@@ -396,7 +396,8 @@ class _MaterialReader:
                 layer = len(lobes)
                 lobes.append(EngineLobe('SPECULAR', (weight,) * 3, tuple(min(f0 * t, 1.0) for t in tint),
                                         (1.0, 1.0, 1.0), roughness, eta, roughness_textured=rough))
-            lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, layer=layer, textured=textured or 'COLOR'))
+            lobes.append(EngineLobe('DIFFUSE', (weight,) * 3, base, roughness=diffuse_roughness, layer=layer,
+                                    textured=textured or 'COLOR'))
         material = EngineMaterial(lobes=lobes, emission=emission, emission_texture=emission_texture)
         if metallic_texture is not None:
             lobes = [replace(lobe, mix='FACTOR' if i == 0 else 'ONE_MINUS_FACTOR') for i, lobe in enumerate(lobes)]

@@ -591,6 +591,7 @@ NB_MODULE(_core, m) {
             l.tint = row(tint);
             float r = std::clamp(roughness.data()[i], 0.0f, 1.0f);
             l.alpha = r * r;
+            if (l.kind == LobeKind::Diffuse) l.sigma = r;
             l.ior = ior.data()[i];
             if (!(l.ior > 0)) throw std::invalid_argument("ior: must be positive");
             int32_t above = layer.data()[i];

@@ -55,7 +55,7 @@ float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, V
 Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
                             Vec3 shading, SampleStream& samples, uint64_t& rays) {
     Vec3 direct{0, 0, 0};
-    const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.lambert_only(lobes);
+    const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.diffuse_only(lobes);
     // Rough glass also passes light from the far side: a second light
     // sample there (its own strategy, with the normals turned), against
     // which refracted BSDF samples are weighted.

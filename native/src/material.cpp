@@ -116,6 +116,8 @@ void finish_lobe(Lobe& l) {
                                          : clamp01(l.color);
     if (l.kind == LobeKind::Diffuse) {
         l.alpha = 0;
+        l.sigma = l.sigma >= kOrenNayarMinimumSigma ? std::min(l.sigma, 1.0f) : 0.0f;  // NaN: Lambert
+        if (l.sigma > 0) l.oren_nayar = OrenNayar(l.sigma);
         return;
     }
     l.alpha = std::clamp(l.alpha, 0.0f, 1.0f);

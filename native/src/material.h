@@ -9,12 +9,13 @@
 
 #include "microfacet.h"
 #include "microfacet_glass.h"
+#include "oren_nayar.h"
 #include "vec3.h"
 
 namespace appm {
 
 enum class LobeKind : int {
-    Diffuse = 0,   // Lambert: color is the albedo
+    Diffuse = 0,   // Lambert (color is the albedo), or Oren-Nayar when sigma > 0
     Glossy = 1,    // GGX reflection, constant Fresnel `color` (Glossy BSDF)
     Metal = 2,     // GGX reflection, F82-tint Fresnel, F0 = color, tint (Principled metallic)
     Specular = 3,  // GGX reflection, Principled dielectric Fresnel, F0 = color, IOR ior; layered over a Diffuse
@@ -52,6 +53,7 @@ struct Lobe {
     Vec3 tint{1, 1, 1};  // Metal: the F82 tint; Glass: the reflection tint
     float alpha = 0;     // GGX alpha = roughness^2; 0: a delta lobe (mirror or smooth glass)
     float ior = 1.45f;   // Specular, Glass
+    float sigma = 0;     // Diffuse: the Oren-Nayar roughness (Blender's); 0: Lambert
     int layer = -1;      // Diffuse: the Specular lobe above it, whose albedo it loses (Cycles' layering)
     LobeTexture textured = LobeTexture::None;  // which colours come from the material's colour texture
     // A part of a Mix Shader whose factor t comes from its material's mix
@@ -70,10 +72,12 @@ struct Lobe {
     GgxAlbedoTable albedo;  // reflection lobes: E(mu) of the white single-scattering lobe
     GgxAlbedoTable blend;   // Specular: the E-weighted average of the Fresnel blend factor at mu
     GgxAlbedoTable glass_albedo[2];  // rough Glass: E(mu) seen from outside [0] and from inside [1]
+    OrenNayar oren_nayar;            // Diffuse with sigma > 0: its constants
 
     bool delta() const {
         return kind != LobeKind::Diffuse && !roughness_textured && alpha * alpha <= kSingularAlpha2;
     }
+    bool lambert() const { return kind == LobeKind::Diffuse && sigma <= 0; }
     bool reflects_only() const { return kind == LobeKind::Glossy || kind == LobeKind::Metal || kind == LobeKind::Specular; }
 };
 
@@ -84,7 +88,7 @@ struct Material {
     bool emits() const { return !is_black(emission); }
     uint32_t all_lobes() const { return (1u << lobe_count) - 1u; }
     // A single Lambert lobe: the passes keep their fast path for it.
-    bool is_plain_diffuse() const { return lobe_count == 1 && lobes[0].kind == LobeKind::Diffuse && lobes[0].layer < 0; }
+    bool is_plain_diffuse() const { return lobe_count == 1 && lobes[0].lambert() && lobes[0].layer < 0; }
 };
 
 // The tables of a lobe whose roughness comes from a texture (its kind, IOR

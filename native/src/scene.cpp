@@ -221,6 +221,7 @@ std::vector<Material> build_materials(const SceneInput& in) {
             l.tint = row3(in.lobe_tint, r);
             float roughness = std::min(in.lobe_roughness[r], 1.0f);
             l.alpha = roughness * roughness;
+            if (l.kind == LobeKind::Diffuse) l.sigma = roughness;
             l.ior = in.lobe_ior[r];
             l.textured = in.lobe_textured ? static_cast<LobeTexture>(in.lobe_textured[r]) : LobeTexture::None;
             l.mix = in.lobe_mix ? static_cast<MixPart>(in.lobe_mix[r]) : MixPart::None;

@@ -100,6 +100,12 @@ bool SurfaceBsdf::refracts_smoothly(uint32_t mask) const {
 
 bool SurfaceBsdf::lambert_only(uint32_t mask) const {
     for (int i = 0; i < material_->lobe_count; ++i)
+        if ((mask & (1u << i)) && !material_->lobes[i].lambert()) return false;
+    return true;
+}
+
+bool SurfaceBsdf::diffuse_only(uint32_t mask) const {
+    for (int i = 0; i < material_->lobe_count; ++i)
         if ((mask & (1u << i)) && material_->lobes[i].kind != LobeKind::Diffuse) return false;
     return true;
 }
@@ -207,7 +213,9 @@ Vec3 SurfaceBsdf::lobe_value(int i, Vec3 from, Vec3 to, float& pdf) const {
     Vec3 factor = radiance ? view_factor_[i] : view_factor(i, v.z, false);
     if (lobe.kind == LobeKind::Diffuse) {
         pdf = to.z * (1.0f / kPi);
-        return weight_of(lobe) * color_of(lobe) * factor * (1.0f / kPi);
+        const Vec3 color = color_of(lobe);
+        if (lobe.sigma > 0) return weight_of(lobe) * color * factor * lobe.oren_nayar.value(from, to, color);
+        return weight_of(lobe) * color * factor * (1.0f / kPi);
     }
     GgxEvaluation e = evaluate_ggx(v, l, alpha_[i] * alpha_[i]);
     if (e.f <= 0) return {0, 0, 0};

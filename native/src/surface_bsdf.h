@@ -77,8 +77,10 @@ public:
     uint32_t gather_lobes(float gather_alpha) const;
     // Whether `mask` has a rough glass lobe (light passes it from the far side, and not as a delta).
     bool refracts_smoothly(uint32_t mask) const;
-    // Whether every lobe of `mask` is Lambert (a constant BSDF).
+    // Whether every lobe of `mask` is Lambert (a constant BSDF; not Oren-Nayar).
     bool lambert_only(uint32_t mask) const;
+    // Whether every lobe of `mask` is diffuse (Lambert or Oren-Nayar): a light sample alone does well.
+    bool diffuse_only(uint32_t mask) const;
 
     BsdfEvaluation evaluate(Vec3 to, uint32_t mask) const;
     // u picks the lobe, s samples it (a smooth-glass lobe uses s.u for its Fresnel choice).

@@ -255,6 +255,8 @@ PRINCIPLED_CASES = {
                                              "Specular IOR Level": 0.8},
     "tinted specular": {"Base Color": (0.2, 0.3, 0.8, 1.0), "Roughness": 0.3, "Specular Tint": (1.0, 0.5, 0.2, 1.0)},
     "metallic 0.5": {"Base Color": (0.95, 0.64, 0.54, 1.0), "Metallic": 0.5, "Roughness": 0.35},
+    # Blender 4.3+'s Diffuse Roughness: the base is Oren-Nayar under the specular layer.
+    "diffuse roughness 1": {"Base Color": (0.8, 0.2, 0.1, 1.0), "Roughness": 0.4, "Diffuse Roughness": 1.0},
 }
 
 
@@ -273,6 +275,23 @@ def test_principled_dielectric_agrees_with_cycles(empty_file, tmp_path, case):
     patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
     compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=2e-3,
                         ppm_settings=dict(passes=64, photons_per_pass=5000, threads=0), tmp_path=tmp_path)
+
+
+@pytest.mark.parametrize("roughness", [0.5, 1.0])
+@pytest.mark.parametrize("direct_light", ["SAMPLED", "PHOTONS"])
+def test_rough_diffuse_agrees_with_cycles(empty_file, tmp_path, roughness, direct_light):
+    # A Diffuse BSDF with Roughness (Cycles' Oren-Nayar; Lambert would be 4% brighter below the light at
+    # roughness 1: f / colour 0.305 against 1 / pi) under an area light, its direct light sampled or gathered from photons (the BSDF then
+    # evaluated between the view and each photon). Model tolerance 5e-4 relative: engine and Cycles differ by
+    # at most 2e-4 in albedo (0.46 or more) in the furnace (measure/results/cycles_albedo_oren_nayar.jsonl).
+    spec = scenes.lit_plane('AREA', energy=20.0, albedo=0.8)
+    scene = build(spec, 32, 32)
+    scene.adaptive_ppm.direct_light = direct_light
+    _replace_surface(bpy.data.materials["plane"], 'ShaderNodeBsdfDiffuse', Roughness=roughness,
+                     Color=(0.8, 0.6, 0.4, 1.0))
+    patches = {"centre": (0.0, 0.0, 0.0), "off centre": (0.12, 0.1, 0.0), "outer": (0.33, 0.25, 0.0)}
+    compare_with_cycles(scene, patches, half=2, cycles_samples=256, cycles_seeds=4, model_tolerance=5e-4,
+                        ppm_settings=dict(passes=32, photons_per_pass=20000, threads=0), tmp_path=tmp_path)
 
 
 def _mix_of(tree, kind, factor, first, second):

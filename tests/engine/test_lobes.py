@@ -1,5 +1,5 @@
 """If these fail, a material made of several lobes (the Principled BSDF's specular layered over its base, its
-metallic between 0 and 1, Mix shaders, rough glass) samples a different density than it reports, its sample
+metallic between 0 and 1, Mix shaders, rough glass, rough diffuse) samples a different density than it reports, its sample
 weight is not f |cos| / pdf, the camera's and the photons' views of the same BSDF disagree, or a white material
 creates or loses energy."""
 import math
@@ -33,6 +33,10 @@ CASES = {
                           dict(kind=ppm.LOBE_DIFFUSE, weight=(0.5,) * 3, color=(0.95, 0.64, 0.54), layer=1)),
     "mix diffuse and glossy": lobes(dict(kind=ppm.LOBE_DIFFUSE, weight=(0.6,) * 3, color=(0.8, 0.1, 0.1)),
                                     dict(kind=ppm.LOBE_GLOSSY, weight=(0.4,) * 3, color=(0.9,) * 3, roughness=0.3)),
+    # Diffuse roughness (Oren-Nayar), alone and under the Principled specular (Blender 4.3+'s Diffuse Roughness).
+    "oren-nayar 0.8": lobes(dict(kind=ppm.LOBE_DIFFUSE, color=(0.7, 0.4, 0.2), roughness=0.8)),
+    "principled, diffuse roughness 0.5": lobes(dict(SPECULAR, roughness=0.4),
+                                               dict(kind=ppm.LOBE_DIFFUSE, color=(0.8,) * 3, roughness=0.5, layer=0)),
     "rough glass 0.4": lobes(dict(kind=ppm.LOBE_GLASS, color=(1.0,) * 3, tint=(1.0,) * 3, ior=1.5, roughness=0.4)),
     "tinted rough glass 0.7": lobes(dict(kind=ppm.LOBE_GLASS, color=(0.9, 0.7, 0.5), tint=(1.0,) * 3, ior=1.33,
                                          roughness=0.7)),

@@ -72,7 +72,7 @@ class Scene:
         lobe_weight: Optional[NDArray[np.float32]] = None,   # (n, 3) closure weight (mix factors)
         lobe_color: Optional[NDArray[np.float32]] = None,    # (n, 3) albedo; glossy colour; metal or specular F0; glass transmission tint
         lobe_tint: Optional[NDArray[np.float32]] = None,     # (n, 3) metal F82 tint; glass reflection tint
-        lobe_roughness: Optional[NDArray[np.float32]] = None,  # (n,) Blender roughness (alpha = r^2; 0: delta)
+        lobe_roughness: Optional[NDArray[np.float32]] = None,  # (n,) Blender roughness (alpha = r^2; 0: delta; DIFFUSE: Oren-Nayar, 0 Lambert)
         lobe_ior: Optional[NDArray[np.float32]] = None,      # (n,) specular (its F0's IOR), glass
         lobe_layer: Optional[NDArray[np.int32]] = None,      # (n,) a diffuse's specular layer (a row of the same material) or -1
         lobe_textured: Optional[NDArray[np.int32]] = None,   # (n,) 0 none, 1 colour, 2 sqrt colour, 3 colour and tint from the colour texture
