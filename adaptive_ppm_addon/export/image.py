@@ -5,11 +5,15 @@ it. `image.pixels` holds, as measured on bpy 5.0.1:
 - float images (EXR, HDR, 16-bit PNG, float generated images): scene-linear values,
   Blender having converted them from the image's colour space when loading;
 - byte images: the file's encoded values / 255, in the image's colour space.
-Non-Color (is_data) images are used as they are. Byte sRGB images are sent encoded and
-decoded by the engine after interpolation, as Cycles keeps 8-bit sRGB images; byte images
-in a linear colour space are converted with Blender's own matrices (mathutils.Color).
-Alpha is ignored: the engine has no transparency (Cycles would use it only through an
-Alpha socket or a Mix Shader).
+Non-Color (is_data) images are used as they are. sRGB images are sent encoded and decoded
+by the engine after interpolation, as Cycles interpolates them (measured: 8- and 16-bit PNGs
+and sRGB-tagged EXRs alike; Blender's linear pixels of float ones are encoded again); byte
+images in a linear colour space are converted with Blender's own matrices (mathutils.Color).
+
+Alpha: the engine has no transparency. Where an Image Texture node's Alpha output is
+unused, Cycles multiplies its colour by the alpha of a straight-alpha image (measured:
+on the stored, still encoded, values); so does the export (`associated`). The image's
+average alpha is kept for an Alpha output read as a constant.
 
 An image without pixels (a missing file, an unreadable one) is magenta (1, 0, 1), as
 Cycles renders it, with one warning naming it.
@@ -40,6 +44,7 @@ class ImagePixels:
     srgb_encoded: bool    # values sRGB-encoded (decoded after interpolation)
     missing: bool = False
     note: str = ""        # an approximation to report, or ""
+    alpha_average: float = 1.0
 
     def linear(self):
         """(height * width, 3) float64 linear values."""
@@ -56,6 +61,12 @@ def srgb_to_linear(c):
     return np.where(c < 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+def linear_to_srgb(c):
+    """The inverse of srgb_to_linear."""
+    c = np.maximum(c, 0.0)
+    return np.where(c < 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
 def _to_scene_linear_matrix(method):
     """3x3 matrix of a mathutils.Color conversion to scene linear (linear in its input)."""
     import mathutils
@@ -70,8 +81,9 @@ def _missing():
     return ImagePixels(np.array([MISSING_COLOR], np.float32), 1, 1, False, missing=True)
 
 
-def read_image(image):
-    """ImagePixels of a bpy Image (packed, external or generated)."""
+def read_image(image, associated=False):
+    """ImagePixels of a bpy Image (packed, external or generated); `associated`: its colour multiplied by
+    its alpha if the image has straight alpha (an Image Texture whose Alpha output is unused)."""
     if image is None:
         return _missing()
     width, height = (int(s) for s in image.size[:2])  # reading the size loads the image
@@ -82,22 +94,41 @@ def read_image(image):
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(-1, channels)
     rgb = pixels[:, :3] if channels >= 3 else np.repeat(pixels[:, :1], 3, axis=1)
-    rgb = np.ascontiguousarray(np.maximum(rgb, 0.0), dtype=np.float32)
+    rgb = np.maximum(rgb, 0.0)
+    alpha = pixels[:, 3] if channels == 4 and image.alpha_mode != 'NONE' else None
+    alpha_average = 1.0 if alpha is None else float(np.clip(alpha, 0.0, 1.0).mean())
+    premultiply = associated and alpha is not None and image.alpha_mode == 'STRAIGHT'
+
+    def associate(stored):
+        """The stored (still encoded) values times alpha, as Cycles associates them (a byte image's
+        product truncated to bytes, as Cycles stores it: measured)."""
+        if not premultiply:
+            return stored
+        product = stored * np.clip(alpha, 0.0, 1.0)[:, None]
+        return product if image.is_float else np.floor(product * 255.0 + 1e-4) / 255.0
+
+    def pixels_of(values, encoded, note=""):
+        return ImagePixels(np.ascontiguousarray(values, dtype=np.float32), width, height, encoded, note=note,
+                           alpha_average=alpha_average)
+
     settings = image.colorspace_settings
     space = settings.name
-    if image.is_float or settings.is_data or space == "scene_linear":
-        return ImagePixels(rgb, width, height, False)
     identity = _to_scene_linear_matrix(_LINEAR_SPACES["Linear Rec.709"])
+    rec709_scene = np.allclose(identity, np.eye(3), atol=1e-6)
+    if image.is_float and space == "sRGB" and not settings.is_data and rec709_scene:
+        # Blender decoded them; Cycles interpolates the encoded values.
+        return pixels_of(associate(linear_to_srgb(rgb.astype(np.float64))), True)
+    if image.is_float or settings.is_data or space == "scene_linear":
+        return pixels_of(associate(rgb), False)
     if space in _LINEAR_SPACES:
         matrix = _to_scene_linear_matrix(_LINEAR_SPACES[space])
-        return ImagePixels((rgb @ matrix.T.astype(np.float32)).clip(0.0).astype(np.float32), width, height, False)
+        return pixels_of((associate(rgb) @ matrix.T).clip(0.0), False)
     note = "" if space == "sRGB" else f"colour space {space} of image '{image.name}' read as sRGB"
-    if np.allclose(identity, np.eye(3), atol=1e-6):
-        return ImagePixels(rgb, width, height, True, note=note)
+    if rec709_scene:
+        return pixels_of(associate(rgb), True, note)
     # Scene linear is not Rec.709 (Blender 5's working space): decode here, then convert.
-    linear = srgb_to_linear(rgb.astype(np.float64)) @ identity.T
-    return ImagePixels(linear.clip(0.0).astype(np.float32), width, height, False, note=note)
-
+    linear = srgb_to_linear(associate(rgb).astype(np.float64))
+    return pixels_of((linear @ identity.T).clip(0.0), False, note)
 
 class ImageTable:
     """The images of one export in order of first use, each read once."""
@@ -107,10 +138,14 @@ class ImageTable:
         self._index_of = {}
         self.images = []
 
-    def index(self, image):
-        key = None if image is None else image.original.name_full
+    def index(self, image, alpha_used=False):
+        """The image's index, its colour times its straight alpha as Cycles reads it where a node's Alpha
+        output is unused; `alpha_used`: the colour as it is (a separate entry, if that differs)."""
+        associated = not alpha_used
+        key = None if image is None else (image.original.name_full,
+                                          associated and image.alpha_mode == 'STRAIGHT' and image.channels == 4)
         if key not in self._index_of:
-            pixels = read_image(image)
+            pixels = read_image(image, associated)
             if pixels.missing and image is None:
                 self.report.warn("An Image Texture node has no image: it renders magenta, as in Cycles")
             elif pixels.missing:
@@ -122,6 +157,9 @@ class ImageTable:
 
     def average(self, index):
         return self.images[index].average()
+
+    def alpha_average(self, index):
+        return self.images[index].alpha_average
 
     def note(self, index):
         return self.images[index].note

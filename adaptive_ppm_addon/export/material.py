@@ -145,11 +145,28 @@ class _MaterialReader:
         if source_node.type == 'RGB':
             return tuple(source_node.outputs[0].default_value)[:3]
         if source_node.type == 'TEX_IMAGE':
-            average = self.images.average(self._texture(source_node).image)
-            self.note(f"image texture on {socket.name} replaced by its average colour")
-            return tuple(float(c) for c in average)
-        self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value")
-        return tuple(socket.default_value)[:3]
+            value = self._image_average(source_node, source[1], socket)
+            return value if len(value) == 3 else (value[0],) * 3
+        value = tuple(socket.default_value)[:3]
+        self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
+                  f"({', '.join(f'{c:.3g}' for c in value)})")
+        return value
+
+    def _image_average(self, node, output, socket):
+        """An Image Texture's output averaged over the image (noted): its colour (3,), or its alpha (1,). A
+        colour on a float socket becomes its luminance, as Blender converts it."""
+        index = self._texture(node).image
+        if output.name == "Alpha":
+            value = (float(self.images.alpha_average(index)),)
+            self.note(f"image texture's Alpha on {socket.name} replaced by its average ({value[0]:.3g})")
+        elif socket.type == 'RGBA':
+            value = tuple(float(c) for c in self.images.average(index))
+            self.note(f"image texture on {socket.name} replaced by its average colour "
+                      f"({', '.join(f'{c:.3g}' for c in value)})")
+        else:
+            value = (float(np.dot(self.images.average(index), REC709)),)
+            self.note(f"image texture on {socket.name} replaced by its average ({value[0]:.3g})")
+        return value
 
     def textured_color(self, node, *names, default=(0.8, 0.8, 0.8)):
         """(colour, TextureRef or None): an Image Texture's Color output on the socket becomes
@@ -164,7 +181,9 @@ class _MaterialReader:
     def _texture(self, node):
         """TextureRef of an Image Texture node."""
         image = node.image
-        index = self.images.index(image)
+        alpha = node.outputs.get("Alpha")
+        # Cycles multiplies the colour by a straight alpha where the Alpha output is unused.
+        index = self.images.index(image, alpha_used=alpha is not None and alpha.is_linked)
         if self.images.note(index):
             self.note(self.images.note(index))
         if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
@@ -255,10 +274,13 @@ class _MaterialReader:
             return default
         source = linked_node(socket)
         if source is not None:
-            source_node, _ = source
+            source_node, output = source
             if source_node.type == 'VALUE':
                 return float(source_node.outputs[0].default_value)
-            self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value")
+            if source_node.type == 'TEX_IMAGE':
+                return self._image_average(source_node, output, socket)[0]
+            self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
+                      f"({float(socket.default_value):.3g})")
         return float(socket.default_value)
 
     # -- shaders --------------------------------------------------------------
@@ -495,7 +517,9 @@ class _MaterialReader:
     def _unsupported(self, node):
         color_socket = find_input(node, "Color", "Base Color")
         color = self.color(node, "Color", "Base Color") if color_socket is not None else DEFAULT_GREY
-        self.note(f"{node.bl_label} rendered as diffuse")
+        tree = getattr(node, "node_tree", None)
+        what = f"node group '{tree.name}'" if node.type == 'GROUP' and tree is not None else node.bl_label
+        self.note(f"{what} rendered as diffuse")
         return _one('DIFFUSE', color)
 
 
@@ -524,9 +548,13 @@ def export_material(material, images=None):
     reader = _MaterialReader(material, images if images is not None else ImageTable(ExportReport()))
     tree = material.node_tree if uses_nodes(material) else None
     output = output_node(tree, 'OUTPUT_MATERIAL')
-    if output is None:
+    if tree is None:
         # No node tree (classic materials, Blender < 5): Cycles uses the viewport colour.
         result = _one('DIFFUSE', tuple(material.diffuse_color)[:3])
+    elif output is None:
+        # A node tree without a Material Output (or an empty one): Cycles renders no surface, black.
+        reader.note("no Material Output node: black, as Cycles renders it")
+        result = _black()
     else:
         result = reader.shader(find_input(output, "Surface"))
         for socket_name, what in (("Volume", "volume"), ("Displacement", "displacement")):

@@ -329,3 +329,37 @@ def test_a_normal_map_is_named_as_ignored(empty_file):
         return principled.outputs[0]
     material = export_material(_material("bumpy", bumpy))
     assert material.notes == ["Normal Map on Principled BSDF's Normal ignored"], material.notes
+
+
+def test_a_material_without_an_output_renders_black_as_in_cycles(empty_file):
+    # A node tree with no Material Output (or no nodes at all) has no surface in Cycles: black, not the
+    # viewport colour, and the user is told why.
+    material = bpy.data.materials.new("no output")
+    if material.node_tree is None:
+        material.use_nodes = True
+    for node in list(material.node_tree.nodes):
+        if node.type == 'OUTPUT_MATERIAL':
+            material.node_tree.nodes.remove(node)
+    exported = export_material(material)
+    assert exported.lobes == [] and exported.emission == (0.0, 0.0, 0.0)
+    assert exported.notes == ["no Material Output node: black, as Cycles renders it"], exported.notes
+    material.node_tree.nodes.clear()
+    assert export_material(material).lobes == []
+
+
+def test_a_rough_diffuse_is_exported_at_its_roughness(empty_file):
+    def rough(tree):
+        diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+        diffuse.inputs["Roughness"].default_value = 0.7
+        return diffuse.outputs[0]
+
+    def principled(tree):
+        node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+        node.inputs["Diffuse Roughness"].default_value = 0.4
+        return node.outputs[0]
+    exported = export_material(_material("rough", rough))
+    assert [(l.kind, l.roughness) for l in exported.lobes] == [('DIFFUSE', pytest.approx(0.7))]
+    assert exported.notes == []
+    exported = export_material(_material("principled", principled))
+    assert exported.lobes[-1].kind == 'DIFFUSE' and exported.lobes[-1].roughness == pytest.approx(0.4)
+    assert exported.notes == []

@@ -202,6 +202,46 @@ def test_linear_blends_srgb_images_as_cycles_does(empty_file, tmp_path):
     assert_agrees_with_cycles(scene, tmp_path)
 
 
+def png_file(tmp_path, name, pixels, bits):
+    """An external PNG of `pixels` (rows from the bottom; RGB or RGBA in [0, 1]) at 8 or 16 bits per
+    channel, written with OpenImageIO (exact values: no view transform), loaded into Blender as sRGB."""
+    import OpenImageIO as oiio
+    path = str(tmp_path / f"{name}.png")
+    height, width, channels = pixels.shape
+    data = np.ascontiguousarray(pixels[::-1])  # files store the top row first
+    out = oiio.ImageOutput.create(path)
+    spec = oiio.ImageSpec(width, height, channels, oiio.UINT16 if bits == 16 else oiio.UINT8)
+    spec.attribute("oiio:UnassociatedAlpha", 1)  # the colours as given (PNG stores straight alpha)
+    out.open(path, spec)
+    out.write_image(data.astype(np.float32))
+    out.close()
+    image = bpy.data.images.load(path)
+    image.colorspace_settings.name = "sRGB"
+    return image
+
+
+def test_linear_blends_16_bit_srgb_images_as_cycles_does(empty_file, tmp_path):
+    # Blender reads a 16-bit PNG as a float image, decoded to linear; Cycles interpolates its encoded values
+    # and decodes after, as for 8 bits (the linear blend is 23% brighter between black and white).
+    image = png_file(tmp_path, "checker16", CHECKER, 16)
+    assert image.is_float
+    scene = textured_plane(image, interpolation='Linear', extension='EXTEND', mapping=SHIFTED)
+    assert_agrees_with_cycles(scene, tmp_path)
+
+
+def test_straight_alpha_darkens_the_colour_as_in_cycles(empty_file, tmp_path):
+    # An RGBA image whose Alpha output is unused: Cycles multiplies the colour by the alpha, on the encoded
+    # values, and keeps the product in bytes, truncated (measured: 12.75 / 255 reads 12 / 255). The alpha falls
+    # from 1 to 0.05 across the checker's columns.
+    alpha = np.broadcast_to(np.array([255, 153, 51, 13])[None, :, None] / 255, CHECKER.shape[:2] + (1,))
+    image = png_file(tmp_path, "decal", np.concatenate([CHECKER, alpha], axis=2), 8)
+    scene = textured_plane(image)
+    ours = render_ppm(scene, tmp_path, passes=4)
+    expected = srgb_to_linear(np.floor(CHECKER * alpha * 255 + 1e-4) / 255)
+    assert_checker(ours, expected)
+    assert_checker(render_cycles(scene, tmp_path, samples=4), expected)
+
+
 def test_texture_mapping_and_rotation_agree_with_cycles(empty_file, tmp_path):
     # Mapping of type Texture is the inverse of Point; a rotation about Z turns the checker.
     image = checker_image(tmp_path, colorspace="Non-Color")
@@ -281,7 +321,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
         engine.keep_last_export = False
         engine.last_export = None
     notes = exported.report.approximated('Material')["metal"]
-    assert notes == ["image texture on Specular Tint replaced by its average colour"], notes
+    assert len(notes) == 1 and notes[0].startswith("image texture on Specular Tint replaced by its average colour ("), notes
     warnings = engine.last_render_stats["export_warnings"]
     assert any("'Plane' has no UV map" in w for w in warnings), warnings
     # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
@@ -442,3 +482,32 @@ def test_a_second_texture_of_a_kind_in_one_material_is_averaged_and_said(empty_f
     assert exported.color_texture.image == images.index(first) == exported.roughness_texture.image
     assert exported.notes == ["two roughness textures mixed: the second replaced by its average",
                               "two image textures mixed: the second replaced by its average colour"], exported.notes
+
+
+def test_an_image_on_a_value_or_its_alpha_on_a_colour_is_its_average_and_said(empty_file, tmp_path):
+    # Where an image cannot be a texture (an Emission's Strength; its Alpha output on a colour), Cycles' value
+    # varies over the image; the export takes its average, not the socket's hidden value, and says which.
+    from adaptive_ppm_addon.export.material import export_material
+    alpha = np.broadcast_to(np.array([255, 153, 51, 13])[None, :, None] / 255, CHECKER.shape[:2] + (1,))
+    image = png_file(tmp_path, "mask", np.concatenate([CHECKER, alpha], axis=2), 8)
+    scene = textured_plane(image)
+    material = bpy.data.materials["textured"]
+    tree = material.node_tree
+    emission = next(n for n in tree.nodes if n.type == 'EMISSION')
+    texture = next(n for n in tree.nodes if n.type == 'TEX_IMAGE')
+    tree.links.new(texture.outputs["Color"], emission.inputs["Strength"])
+    exported = export_material(material)
+    # The colour stays a texture (averaged colour, associated with alpha); the strength is the image's
+    # average luminance.
+    luminance = float(np.dot(srgb_to_linear(np.floor(CHECKER * alpha * 255 + 1e-4) / 255).mean(axis=(0, 1)),
+                             (0.2126, 0.7152, 0.0722)))
+    assert exported.emission_texture is not None
+    np.testing.assert_allclose(exported.emission_texture.scale, (luminance,) * 3, rtol=1e-5)
+    assert exported.notes == [f"image texture on Strength replaced by its average ({luminance:.3g})"], exported.notes
+    tree.links.new(texture.outputs["Alpha"], emission.inputs["Color"])
+    emission.inputs["Strength"].default_value = 1.0
+    tree.links.remove(emission.inputs["Strength"].links[0])
+    exported = export_material(material)
+    np.testing.assert_allclose(exported.emission, (alpha.mean(),) * 3, rtol=1e-5)
+    assert exported.notes == [f"image texture's Alpha on Color replaced by its average ({alpha.mean():.3g})"]
+    assert scene.render.engine == ENGINE_ID
