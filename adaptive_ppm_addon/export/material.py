@@ -7,8 +7,8 @@ the F82-tint Fresnel (Principled metallic), the Principled dielectric
 specular layered over its diffuse base (Fresnel from IOR and Specular IOR
 Level, energy-conserving layering as in Cycles 4.x), and glass (GGX reflection and refraction, any roughness). Mix
 and Add shaders of these are exact: their lobes are weighted and summed.
-Anything else becomes the nearest of these, noted in the ExportReport so the
-user gets one summary warning naming the material and what was approximated.
+Node groups are read through. Anything else becomes the nearest of these, noted in the
+ExportReport so the user gets one summary warning naming the material and what was approximated.
 
 Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
@@ -17,6 +17,7 @@ luminance), of the roughness and the metallic; elsewhere (the specular tint, ...
 they are replaced by their average colour or the socket's value.
 """
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
@@ -118,34 +119,75 @@ def principled_specular_ior(ior, level):
 
 
 class _MaterialReader:
-    """Walks one material's surface tree, collecting approximation notes."""
+    """Walks one material's surface tree, collecting approximation notes. Node groups are read through:
+    a link from a group node continues at its Group Output inside, and a Group Input's at the group
+    node's input outside (self._path: the group nodes entered to reach the node being read)."""
 
     def __init__(self, material, images):
         self.material = material
         self.images = images
         self.notes = []
+        self._path = ()
 
     def note(self, text):
         if text not in self.notes:
             self.notes.append(text)
+
+    # -- links through node groups --------------------------------------------
+    def _resolve(self, socket):
+        """(socket, source, path) for an input socket of a node read within self._path: the socket whose
+        value counts (a group node's input where the link came from a Group Input), the (node, output)
+        feeding it or None, and the group path of that node."""
+        path = self._path
+        while socket is not None:
+            source = linked_node(socket)
+            if source is None:
+                return socket, None, path
+            node, output = source
+            if node.type == 'GROUP' and node.node_tree is not None:
+                inside = next((n for n in node.node_tree.nodes
+                               if n.type == 'GROUP_OUTPUT' and getattr(n, "is_active_output", True)), None)
+                if inside is None:  # a group without an output gives nothing
+                    return None, None, path
+                socket = _matching_socket(inside.inputs, output)
+                path = path + (node,)
+            elif node.type == 'GROUP_INPUT' and path:
+                socket = _matching_socket(path[-1].inputs, output)
+                path = path[:-1]
+            else:
+                return socket, source, path
+        return None, None, path
+
+    @contextmanager
+    def _within(self, path):
+        """Reads the nodes of `path` (their sockets resolve from there)."""
+        outer, self._path = self._path, path
+        try:
+            yield
+        finally:
+            self._path = outer
 
     # -- socket values --------------------------------------------------------
     def color(self, node, *names, default=(0.8, 0.8, 0.8)):
         socket = find_input(node, *names)
         if socket is None:
             return tuple(default)
-        source = linked_node(socket)
+        socket, source, path = self._resolve(socket)
+        if socket is None:
+            return (0.0, 0.0, 0.0)
         if source is None:
             return tuple(socket.default_value)[:3]
         source_node, _ = source
         if source_node.type == 'BLACKBODY':
-            temperature = find_input(source_node, "Temperature")
-            if temperature is not None and not temperature.is_linked:
+            with self._within(path):
+                temperature, linked, _ = self._resolve(find_input(source_node, "Temperature"))
+            if temperature is not None and linked is None:
                 return tuple(blackbody_color(temperature.default_value))
         if source_node.type == 'RGB':
             return tuple(source_node.outputs[0].default_value)[:3]
         if source_node.type == 'TEX_IMAGE':
-            value = self._image_average(source_node, source[1], socket)
+            with self._within(path):
+                value = self._image_average(source_node, source[1], socket)
             return value if len(value) == 3 else (value[0],) * 3
         value = tuple(socket.default_value)[:3]
         self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
@@ -171,11 +213,11 @@ class _MaterialReader:
     def textured_color(self, node, *names, default=(0.8, 0.8, 0.8)):
         """(colour, TextureRef or None): an Image Texture's Color output on the socket becomes
         a texture, the colour its average; anything else is color()."""
-        socket = find_input(node, *names)
-        source = linked_node(socket) if socket is not None else None
+        _, source, path = self._resolve(find_input(node, *names))
         if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
             return self.color(node, *names, default=default), None
-        texture = self._texture(source[0])
+        with self._within(path):
+            texture = self._texture(source[0])
         return tuple(float(c) for c in self.images.average(texture.image)), texture
 
     def _texture(self, node):
@@ -201,7 +243,7 @@ class _MaterialReader:
         """Rows (a, b, c), (d, e, f) of the affine map from the render UV map to the texture's
         coordinates, through Mapping nodes; a 4x4 matrix on (u, v, 0, 1) until the end."""
         matrix = np.eye(4)
-        source = linked_node(socket) if socket is not None else None
+        _, source, path = self._resolve(socket)
         while source is not None:
             node, output = source
             if node.type == 'TEX_COORD' and output.name == "UV":
@@ -211,8 +253,9 @@ class _MaterialReader:
                     self.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
                 break
             if node.type == 'MAPPING' and node.vector_type in ('POINT', 'TEXTURE'):
-                matrix = matrix @ self._mapping_matrix(node)
-                source = linked_node(find_input(node, "Vector"))
+                with self._within(path):
+                    matrix = matrix @ self._mapping_matrix(node)
+                    _, source, path = self._resolve(find_input(node, "Vector"))
                 continue
             self.note(f"{node.bl_label} on an image texture's Vector read as the render UV map")
             break
@@ -224,10 +267,10 @@ class _MaterialReader:
         import mathutils
 
         def vector(name, default):
-            socket = find_input(node, name)
+            socket, source, _ = self._resolve(find_input(node, name))
             if socket is None:
                 return np.array(default, dtype=np.float64)
-            if socket.is_linked:
+            if source is not None:
                 self.note(f"linked Mapping {name} replaced by its value")
             return np.array(socket.default_value[:3], dtype=np.float64)
 
@@ -259,44 +302,45 @@ class _MaterialReader:
         """(value in [0, 1], TextureRef or None): an Image Texture's Color on the socket becomes a texture
         of the value (its luminance per point, as Blender converts a colour on a float socket), the value
         its average; anything else is value()."""
-        socket = find_input(node, *names)
-        source = linked_node(socket) if socket is not None else None
+        _, source, path = self._resolve(find_input(node, *names))
         if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
-            texture = self._texture(source[0])
+            with self._within(path):
+                texture = self._texture(source[0])
             value = float(np.dot(self.images.average(texture.image), REC709))
         else:
             value, texture = self.value(node, *names, default=default), None
         return min(max(value, 0.0), 1.0), texture
 
     def value(self, node, *names, default=0.0):
-        socket = find_input(node, *names)
+        socket, source, path = self._resolve(find_input(node, *names))
         if socket is None:
             return default
-        source = linked_node(socket)
         if source is not None:
             source_node, output = source
             if source_node.type == 'VALUE':
                 return float(source_node.outputs[0].default_value)
             if source_node.type == 'TEX_IMAGE':
-                return self._image_average(source_node, output, socket)[0]
+                with self._within(path):
+                    return self._image_average(source_node, output, socket)[0]
             self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
                       f"({float(socket.default_value):.3g})")
         return float(socket.default_value)
 
     # -- shaders --------------------------------------------------------------
     def shader(self, socket):
-        """EngineMaterial for the shader plugged into a socket."""
-        source = linked_node(socket)
+        """EngineMaterial for the shader plugged into a socket (read within self._path)."""
+        _, source, path = self._resolve(socket)
         if source is None:
             return _black()
         node, _ = source
-        handler = getattr(self, "_" + node.type.lower(), None)
-        if handler is None:
-            return self._unsupported(node)
-        normal = find_input(node, "Normal")
-        if normal is not None and linked_node(normal) is not None:
-            self.note(f"{linked_node(normal)[0].bl_label} on {node.bl_label}'s Normal ignored")
-        return handler(node)
+        with self._within(path):
+            handler = getattr(self, "_" + node.type.lower(), None)
+            if handler is None:
+                return self._unsupported(node)
+            _, normal, _ = self._resolve(find_input(node, "Normal"))
+            if normal is not None:
+                self.note(f"{normal[0].bl_label} on {node.bl_label}'s Normal ignored")
+            return handler(node)
 
     def _bsdf_diffuse(self, node):
         # Roughness above 0 is Cycles' Oren-Nayar lobe (the engine's DIFFUSE with that roughness).
@@ -383,7 +427,7 @@ class _MaterialReader:
             self.note("anisotropic Principled rendered as isotropic")
 
         tint = (1.0, 1.0, 1.0)
-        tint_socket = find_input(node, "Specular Tint")
+        tint_socket, _, _ = self._resolve(find_input(node, "Specular Tint"))
         if tint_socket is not None and tint_socket.type == 'RGBA':
             tint = tuple(max(c, 0.0) for c in self.color(node, "Specular Tint", default=tint))
         elif tint_socket is not None and tint_socket.default_value > 0.0:
@@ -487,10 +531,10 @@ class _MaterialReader:
 
     def _mix_shader(self, node):
         first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
-        socket = find_input(node, "Fac")
-        source = linked_node(socket) if socket is not None else None
+        _, source, path = self._resolve(find_input(node, "Fac"))
         if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
-            texture = self._texture(source[0])
+            with self._within(path):
+                texture = self._texture(source[0])
             average = float(np.dot(self.images.average(texture.image), REC709))
             if first.mix_texture is None and second.mix_texture is None:
                 return self._mixed_by_texture(first, second, texture, average)
@@ -521,6 +565,15 @@ class _MaterialReader:
         what = f"node group '{tree.name}'" if node.type == 'GROUP' and tree is not None else node.bl_label
         self.note(f"{what} rendered as diffuse")
         return _one('DIFFUSE', color)
+
+
+def _matching_socket(sockets, other):
+    """The socket among `sockets` that stands for `other` across a group's boundary (a group node's
+    output and its Group Output's input, a Group Input's output and the group node's input)."""
+    for socket in sockets:
+        if socket.identifier == other.identifier:
+            return socket
+    return sockets.get(other.name)
 
 
 def _keep_lobes(result, kept):

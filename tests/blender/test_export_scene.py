@@ -363,3 +363,52 @@ def test_a_rough_diffuse_is_exported_at_its_roughness(empty_file):
     exported = export_material(_material("principled", principled))
     assert exported.lobes[-1].kind == 'DIFFUSE' and exported.lobes[-1].roughness == pytest.approx(0.4)
     assert exported.notes == []
+
+
+def _shader_group(name, build, inputs):
+    """A shader node group: interface inputs [(name, socket type)], `build(tree, group_input)` returns the
+    shader output linked to its Group Output."""
+    group = bpy.data.node_groups.new(name, 'ShaderNodeTree')
+    for socket_name, socket_type in inputs:
+        group.interface.new_socket(name=socket_name, in_out='INPUT', socket_type=socket_type)
+    group.interface.new_socket(name="Shader", in_out='OUTPUT', socket_type='NodeSocketShader')
+    group_input = group.nodes.new('NodeGroupInput')
+    group_output = group.nodes.new('NodeGroupOutput')
+    group.links.new(build(group, group_input), group_output.inputs["Shader"])
+    return group
+
+
+def test_node_groups_are_read_through(empty_file):
+    # A copper Principled BSDF inside a group whose Base Color and Roughness come from the group node's
+    # inputs (one set on the node, one fed by an RGB node outside), itself inside another group: the same
+    # lobes as the Principled BSDF on its own, with nothing approximated.
+    copper = (0.95, 0.64, 0.54, 1.0)
+
+    def metal(tree, group_input):
+        node = tree.nodes.new('ShaderNodeBsdfPrincipled')
+        node.inputs["Metallic"].default_value = 1.0
+        tree.links.new(group_input.outputs["Color"], node.inputs["Base Color"])
+        tree.links.new(group_input.outputs["Roughness"], node.inputs["Roughness"])
+        return node.outputs[0]
+    inner = _shader_group("metal", metal, [("Color", 'NodeSocketColor'), ("Roughness", 'NodeSocketFloat')])
+
+    def wrapper(tree, group_input):
+        node = tree.nodes.new('ShaderNodeGroup')
+        node.node_tree = inner
+        tree.links.new(group_input.outputs["Color"], node.inputs["Color"])
+        node.inputs["Roughness"].default_value = 0.3
+        return node.outputs[0]
+    outer = _shader_group("wrapper", wrapper, [("Color", 'NodeSocketColor')])
+
+    def grouped(tree):
+        node = tree.nodes.new('ShaderNodeGroup')
+        node.node_tree = outer
+        rgb = tree.nodes.new('ShaderNodeRGB')
+        rgb.outputs[0].default_value = copper
+        tree.links.new(rgb.outputs[0], node.inputs["Color"])
+        return node.outputs[0]
+    exported = export_material(_material("grouped", grouped))
+    direct = export_material(_material("direct", lambda tree: _principled(tree, **{
+        "Base Color": copper, "Metallic": 1.0, "Roughness": 0.3})))
+    assert exported.notes == [], exported.notes
+    assert exported.lobes == direct.lobes
