@@ -81,9 +81,20 @@ def _missing():
     return ImagePixels(np.array([MISSING_COLOR], np.float32), 1, 1, False, missing=True)
 
 
-def read_image(image, associated=False):
+def read_image(image, associated=False, channel=None):
     """ImagePixels of a bpy Image (packed, external or generated); `associated`: its colour multiplied by
-    its alpha if the image has straight alpha (an Image Texture whose Alpha output is unused)."""
+    its alpha if the image has straight alpha (an Image Texture whose Alpha output is unused); `channel`
+    (0, 1, 2): that channel as grey (a Separate Color node's output, per point)."""
+    pixels = _read_image(image, associated)
+    if channel is None or pixels.missing:
+        return pixels
+    # On the stored values: interpolating a channel and decoding it equals separating after both.
+    grey = np.ascontiguousarray(np.repeat(pixels.rgb[:, channel:channel + 1], 3, axis=1))
+    return ImagePixels(grey, pixels.width, pixels.height, pixels.srgb_encoded, note=pixels.note,
+                       alpha_average=pixels.alpha_average)
+
+
+def _read_image(image, associated):
     if image is None:
         return _missing()
     width, height = (int(s) for s in image.size[:2])  # reading the size loads the image
@@ -138,14 +149,16 @@ class ImageTable:
         self._index_of = {}
         self.images = []
 
-    def index(self, image, alpha_used=False):
+    def index(self, image, alpha_used=False, channel=None):
         """The image's index, its colour times its straight alpha as Cycles reads it where a node's Alpha
-        output is unused; `alpha_used`: the colour as it is (a separate entry, if that differs)."""
+        output is unused; `alpha_used`: the colour as it is (a separate entry, if that differs); `channel`:
+        one channel as grey (a separate entry)."""
         associated = not alpha_used
         key = None if image is None else (image.original.name_full,
-                                          associated and image.alpha_mode == 'STRAIGHT' and image.channels == 4)
+                                          associated and image.alpha_mode == 'STRAIGHT' and image.channels == 4,
+                                          channel)
         if key not in self._index_of:
-            pixels = read_image(image, associated)
+            pixels = read_image(image, associated, channel)
             if pixels.missing and image is None:
                 self.report.warn("An Image Texture node has no image: it renders magenta, as in Cycles")
             elif pixels.missing:

@@ -54,6 +54,8 @@ TEXTURED_CODES = {'NONE': 0, 'COLOR': 1, 'COLOR_SQRT': 2, 'COLOR_AND_TINT': 3}
 # A lobe of a Mix Shader whose factor t is its material's mix texture: weight times t or 1 - t (native MixPart).
 MIX_CODES = {'NONE': 0, 'FACTOR': 1, 'ONE_MINUS_FACTOR': 2}
 REC709 = (0.2126, 0.7152, 0.0722)  # a colour on a float socket becomes its luminance, as Blender converts it
+_SEPARATE_RGB = ('SEPARATE_COLOR', 'SEPRGB')  # Separate Color (3.3+; its RGB mode) and Separate RGB
+_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2}  # their outputs, to channels
 
 
 @dataclass
@@ -220,12 +222,12 @@ class _MaterialReader:
             texture = self._texture(source[0])
         return tuple(float(c) for c in self.images.average(texture.image)), texture
 
-    def _texture(self, node):
-        """TextureRef of an Image Texture node."""
+    def _texture(self, node, channel=None):
+        """TextureRef of an Image Texture node (of one channel of its colour, as grey)."""
         image = node.image
         alpha = node.outputs.get("Alpha")
         # Cycles multiplies the colour by a straight alpha where the Alpha output is unused.
-        index = self.images.index(image, alpha_used=alpha is not None and alpha.is_linked)
+        index = self.images.index(image, alpha_used=alpha is not None and alpha.is_linked, channel=channel)
         if self.images.note(index):
             self.note(self.images.note(index))
         if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
@@ -303,9 +305,16 @@ class _MaterialReader:
         of the value (its luminance per point, as Blender converts a colour on a float socket), the value
         its average; anything else is value()."""
         _, source, path = self._resolve(find_input(node, *names))
+        channel = None
+        if source is not None and source[0].type in _SEPARATE_RGB and source[1].name in _CHANNELS:
+            # One channel of an image (a packed map: glTF's roughness in G, metallic in B).
+            if getattr(source[0], "mode", 'RGB') == 'RGB':
+                channel = _CHANNELS[source[1].name]
+                with self._within(path):
+                    _, source, path = self._resolve(source[0].inputs[0])
         if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
             with self._within(path):
-                texture = self._texture(source[0])
+                texture = self._texture(source[0], channel)
             value = float(np.dot(self.images.average(texture.image), REC709))
         else:
             value, texture = self.value(node, *names, default=default), None

@@ -451,6 +451,32 @@ def test_a_roughness_from_an_image_agrees_with_cycles(empty_file, tmp_path):
     assert engine.last_render_stats["export_warnings"] == []
 
 
+def test_a_packed_map_through_separate_color_agrees_with_cycles(empty_file, tmp_path):
+    # glTF's metallic-roughness map (Blender's glTF importer builds this): a Non-Color image whose green is the
+    # roughness and blue the metallic, each read through Separate Color, on a Principled BSDF under a sun.
+    # Each channel must be a texture of its own (not the image's luminance, not the socket's value).
+    roughness = np.array([[0.25, 0.45, 0.65, 0.85], [0.85, 0.25, 0.45, 0.65],
+                          [0.65, 0.85, 0.25, 0.45], [0.45, 0.65, 0.85, 0.25]])
+    metallic = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]] * 2)
+    packed = np.stack([np.full((4, 4), 0.9), roughness, metallic], axis=2)  # red: an occlusion, unused
+    image = checker_image(tmp_path, colorspace="Non-Color", pixels=packed)
+    scene = textured_plane(image, shader="DIFFUSE", interpolation='Closest')
+    tree, output, texture = _surface_of(scene)
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    principled.inputs["Base Color"].default_value = (0.9, 0.6, 0.3, 1.0)
+    separate = tree.nodes.new('ShaderNodeSeparateColor')
+    tree.links.new(texture.outputs["Color"], separate.inputs["Color"])
+    tree.links.new(separate.outputs["Green"], principled.inputs["Roughness"])
+    tree.links.new(separate.outputs["Blue"], principled.inputs["Metallic"])
+    tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    # As the roughness image above: texel interiors away from borders, the lobes' tables 2e-3.
+    interiors, _ = texel_interiors(4)
+    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
+        np.roll(interiors, -1, 1)
+    assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
+    assert engine.last_render_stats["export_warnings"] == []
+
+
 def test_a_second_texture_of_a_kind_in_one_material_is_averaged_and_said(empty_file, tmp_path):
     # A material holds one colour, one roughness and one mix-factor texture: mixing two shaders that each bring
     # their own keeps the first's per point and gives the second's lobes the image's average, with a note.
