@@ -10,10 +10,14 @@ by the engine after interpolation, as Cycles interpolates them (measured: 8- and
 and sRGB-tagged EXRs alike; Blender's linear pixels of float ones are encoded again); byte
 images in a linear colour space are converted with Blender's own matrices (mathutils.Color).
 
-Alpha: the engine has no transparency. Where an Image Texture node's Alpha output is
-unused, Cycles multiplies its colour by the alpha of a straight-alpha image (measured:
-on the stored, still encoded, values); so does the export (`associated`). The image's
-average alpha is kept for an Alpha output read as a constant.
+Alpha: the engine has no transparency. Cycles keeps a colour image with alpha (straight
+or premultiplied) associated: where an Image Texture node's Alpha output is unused its
+colour is the straight colour times alpha, on the stored (still encoded) values, a byte
+image's product truncated to bytes; where it is used, the straight colour (measured). The
+export does the same (`associated`). Non-Color images and channel-packed or alpha-less
+ones are read as they are. Blender's float pixels of a colour image are premultiplied and
+linear; its byte pixels straight. The image's average alpha is kept for an Alpha output
+read as a constant.
 
 An image without pixels (a missing file, an unreadable one) is magenta (1, 0, 1), as
 Cycles renders it, with one warning naming it.
@@ -86,12 +90,18 @@ def read_image(image, associated=False, channel=None):
     its alpha if the image has straight alpha (an Image Texture whose Alpha output is unused); `channel`
     (0, 1, 2): that channel as grey (a Separate Color node's output, per point)."""
     pixels = _read_image(image, associated)
-    if channel is None or pixels.missing:
+    if channel is None:
         return pixels
     # On the stored values: interpolating a channel and decoding it equals separating after both.
     grey = np.ascontiguousarray(np.repeat(pixels.rgb[:, channel:channel + 1], 3, axis=1))
-    return ImagePixels(grey, pixels.width, pixels.height, pixels.srgb_encoded, note=pixels.note,
-                       alpha_average=pixels.alpha_average)
+    return ImagePixels(grey, pixels.width, pixels.height, pixels.srgb_encoded, missing=pixels.missing,
+                       note=pixels.note, alpha_average=pixels.alpha_average)
+
+
+def alpha_matters(image):
+    """Whether Cycles' alpha association changes the image's colour (a colour image with alpha)."""
+    return (image.channels == 4 and not image.colorspace_settings.is_data
+            and image.alpha_mode in ('STRAIGHT', 'PREMUL'))
 
 
 def _read_image(image, associated):
@@ -106,16 +116,20 @@ def _read_image(image, associated):
     pixels = pixels.reshape(-1, channels)
     rgb = pixels[:, :3] if channels >= 3 else np.repeat(pixels[:, :1], 3, axis=1)
     rgb = np.maximum(rgb, 0.0)
-    alpha = pixels[:, 3] if channels == 4 and image.alpha_mode != 'NONE' else None
-    alpha_average = 1.0 if alpha is None else float(np.clip(alpha, 0.0, 1.0).mean())
-    premultiply = associated and alpha is not None and image.alpha_mode == 'STRAIGHT'
+    alpha = np.clip(pixels[:, 3], 0.0, 1.0) if channels == 4 and image.alpha_mode != 'NONE' else None
+    alpha_average = 1.0 if alpha is None else float(alpha.mean())
+    premultiply = False
+    if alpha is not None and alpha_matters(image):
+        premultiply = associated
+        if image.is_float:  # Blender's premultiplied linear pixels: back to the straight colour
+            rgb = np.where(alpha[:, None] > 0, rgb / np.maximum(alpha, 1e-30)[:, None], 0.0)
 
     def associate(stored):
         """The stored (still encoded) values times alpha, as Cycles associates them (a byte image's
         product truncated to bytes, as Cycles stores it: measured)."""
         if not premultiply:
             return stored
-        product = stored * np.clip(alpha, 0.0, 1.0)[:, None]
+        product = stored * alpha[:, None]
         return product if image.is_float else np.floor(product * 255.0 + 1e-4) / 255.0
 
     def pixels_of(values, encoded, note=""):
@@ -154,9 +168,7 @@ class ImageTable:
         output is unused; `alpha_used`: the colour as it is (a separate entry, if that differs); `channel`:
         one channel as grey (a separate entry)."""
         associated = not alpha_used
-        key = None if image is None else (image.original.name_full,
-                                          associated and image.alpha_mode == 'STRAIGHT' and image.channels == 4,
-                                          channel)
+        key = None if image is None else (image.original.name_full, associated and alpha_matters(image), channel)
         if key not in self._index_of:
             pixels = read_image(image, associated, channel)
             if pixels.missing and image is None:

@@ -175,35 +175,36 @@ class _MaterialReader:
         if socket is None:
             return tuple(default)
         socket, source, path = self._resolve(socket)
-        if socket is None:
+        if socket is None:  # a group without an output: nothing
             return (0.0, 0.0, 0.0)
         if source is None:
-            return tuple(socket.default_value)[:3]
+            return socket_color(socket)
         source_node, _ = source
         if source_node.type == 'BLACKBODY':
             with self._within(path):
                 temperature, linked, _ = self._resolve(find_input(source_node, "Temperature"))
             if temperature is not None and linked is None:
-                return tuple(blackbody_color(temperature.default_value))
-        if source_node.type == 'RGB':
-            return tuple(source_node.outputs[0].default_value)[:3]
+                return tuple(blackbody_color(socket_float(temperature)))
+        if source_node.type in ('RGB', 'VALUE'):
+            return socket_color(source_node.outputs[0])
         if source_node.type == 'TEX_IMAGE':
             with self._within(path):
-                value = self._image_average(source_node, source[1], socket)
+                value = self._image_average(source_node, source[1], socket, as_color=True)
             return value if len(value) == 3 else (value[0],) * 3
-        value = tuple(socket.default_value)[:3]
+        value = socket_color(socket)
         self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
                   f"({', '.join(f'{c:.3g}' for c in value)})")
         return value
 
-    def _image_average(self, node, output, socket):
-        """An Image Texture's output averaged over the image (noted): its colour (3,), or its alpha (1,). A
-        colour on a float socket becomes its luminance, as Blender converts it."""
+    def _image_average(self, node, output, socket, as_color):
+        """An Image Texture's output averaged over the image (noted): its colour (3,), or its alpha (1,),
+        for a colour socket (as_color) or a float one, where a colour becomes its luminance as Blender
+        converts it."""
         index = self._texture(node).image
         if output.name == "Alpha":
             value = (float(self.images.alpha_average(index)),)
             self.note(f"image texture's Alpha on {socket.name} replaced by its average ({value[0]:.3g})")
-        elif socket.type == 'RGBA':
+        elif as_color:
             value = tuple(float(c) for c in self.images.average(index))
             self.note(f"image texture on {socket.name} replaced by its average colour "
                       f"({', '.join(f'{c:.3g}' for c in value)})")
@@ -274,7 +275,7 @@ class _MaterialReader:
                 return np.array(default, dtype=np.float64)
             if source is not None:
                 self.note(f"linked Mapping {name} replaced by its value")
-            return np.array(socket.default_value[:3], dtype=np.float64)
+            return np.array(socket_color(socket), dtype=np.float64)  # (a float: all three)
 
         location, rotation, scale = vector("Location", (0, 0, 0)), vector("Rotation", (0, 0, 0)), vector("Scale", (1, 1, 1))
         point = np.eye(4)
@@ -301,39 +302,49 @@ class _MaterialReader:
         return None
 
     def textured_value(self, node, *names, default=0.0):
-        """(value in [0, 1], TextureRef or None): an Image Texture's Color on the socket becomes a texture
-        of the value (its luminance per point, as Blender converts a colour on a float socket), the value
-        its average; anything else is value()."""
-        _, source, path = self._resolve(find_input(node, *names))
-        channel = None
-        if source is not None and source[0].type in _SEPARATE_RGB and source[1].name in _CHANNELS:
-            # One channel of an image (a packed map: glTF's roughness in G, metallic in B).
-            if getattr(source[0], "mode", 'RGB') == 'RGB':
-                channel = _CHANNELS[source[1].name]
-                with self._within(path):
-                    _, source, path = self._resolve(source[0].inputs[0])
-        if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
-            with self._within(path):
-                texture = self._texture(source[0], channel)
-            value = float(np.dot(self.images.average(texture.image), REC709))
+        """(value in [0, 1], TextureRef or None): an image on the socket (_value_texture) becomes a
+        texture of the value, the value its average; anything else is value()."""
+        found = self._value_texture(find_input(node, *names))
+        if found is not None:
+            texture, value = found
         else:
             value, texture = self.value(node, *names, default=default), None
         return min(max(value, 0.0), 1.0), texture
 
+    def _value_texture(self, socket):
+        """(TextureRef, its average) of an image feeding a float socket per point, or None: an Image
+        Texture's Color (its luminance per point, as Blender converts a colour on a float socket), or one
+        channel of it through Separate Color (a packed map: glTF's roughness in G, metallic in B)."""
+        _, source, path = self._resolve(socket)
+        channel = None
+        if (source is not None and source[0].type in _SEPARATE_RGB and source[1].name in _CHANNELS
+                and getattr(source[0], "mode", 'RGB') == 'RGB'):
+            channel = _CHANNELS[source[1].name]
+            with self._within(path):
+                _, source, path = self._resolve(source[0].inputs[0])
+        if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
+            return None
+        with self._within(path):
+            texture = self._texture(source[0], channel)
+        return texture, float(np.dot(self.images.average(texture.image), REC709))
+
     def value(self, node, *names, default=0.0):
-        socket, source, path = self._resolve(find_input(node, *names))
+        socket = find_input(node, *names)
         if socket is None:
             return default
+        socket, source, path = self._resolve(socket)
+        if socket is None:  # a group without an output: nothing
+            return 0.0
         if source is not None:
             source_node, output = source
-            if source_node.type == 'VALUE':
-                return float(source_node.outputs[0].default_value)
+            if source_node.type in ('VALUE', 'RGB'):
+                return socket_float(source_node.outputs[0])
             if source_node.type == 'TEX_IMAGE':
                 with self._within(path):
-                    return self._image_average(source_node, output, socket)[0]
+                    return self._image_average(source_node, output, socket, as_color=False)[0]
             self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
-                      f"({float(socket.default_value):.3g})")
-        return float(socket.default_value)
+                      f"({socket_float(socket):.3g})")
+        return socket_float(socket)
 
     # -- shaders --------------------------------------------------------------
     def shader(self, socket):
@@ -436,10 +447,10 @@ class _MaterialReader:
             self.note("anisotropic Principled rendered as isotropic")
 
         tint = (1.0, 1.0, 1.0)
-        tint_socket, _, _ = self._resolve(find_input(node, "Specular Tint"))
+        tint_socket = find_input(node, "Specular Tint")  # the node's own: a colour from Blender 4.0
         if tint_socket is not None and tint_socket.type == 'RGBA':
             tint = tuple(max(c, 0.0) for c in self.color(node, "Specular Tint", default=tint))
-        elif tint_socket is not None and tint_socket.default_value > 0.0:
+        elif tint_socket is not None and self.value(node, "Specular Tint") > 0.0:
             # Before Blender 4.0 Specular Tint was a float of another model.
             self.note("Principled Specular Tint (Blender 3.x) ignored")
 
@@ -540,11 +551,9 @@ class _MaterialReader:
 
     def _mix_shader(self, node):
         first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
-        _, source, path = self._resolve(find_input(node, "Fac"))
-        if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Color":
-            with self._within(path):
-                texture = self._texture(source[0])
-            average = float(np.dot(self.images.average(texture.image), REC709))
+        found = self._value_texture(find_input(node, "Fac"))
+        if found is not None:
+            texture, average = found
             if first.mix_texture is None and second.mix_texture is None:
                 return self._mixed_by_texture(first, second, texture, average)
             self.note("a textured Mix Shader inside another replaced by its average factor")
@@ -574,6 +583,27 @@ class _MaterialReader:
         what = f"node group '{tree.name}'" if node.type == 'GROUP' and tree is not None else node.bl_label
         self.note(f"{what} rendered as diffuse")
         return _one('DIFFUSE', color)
+
+
+def socket_color(socket):
+    """A socket's own value as a colour (a float or an integer as grey, a vector's xyz), as Blender
+    converts it on a link: sockets change type across a group's boundary."""
+    if socket.type in ('RGBA', 'VECTOR'):
+        return tuple(float(c) for c in socket.default_value)[:3]
+    if socket.type in ('VALUE', 'INT', 'BOOLEAN'):
+        return (float(socket.default_value),) * 3
+    return (0.0, 0.0, 0.0)  # a shader socket: nothing
+
+
+def socket_float(socket):
+    """A socket's own value as a float (a colour's luminance, a vector's mean), as Blender converts it."""
+    if socket.type == 'RGBA':
+        return float(np.dot(tuple(socket.default_value)[:3], REC709))
+    if socket.type == 'VECTOR':
+        return float(np.mean(tuple(socket.default_value)[:3]))
+    if socket.type in ('VALUE', 'INT', 'BOOLEAN'):
+        return float(socket.default_value)
+    return 0.0
 
 
 def _matching_socket(sockets, other):

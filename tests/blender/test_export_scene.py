@@ -412,3 +412,41 @@ def test_node_groups_are_read_through(empty_file):
         "Base Color": copper, "Metallic": 1.0, "Roughness": 0.3})))
     assert exported.notes == [], exported.notes
     assert exported.lobes == direct.lobes
+
+
+def test_a_group_converts_its_sockets_types_as_blender_does(empty_file):
+    # A float group input feeding a Diffuse's Color is grey; a colour input feeding a Roughness is its
+    # luminance (Blender converts on the link, as on any other); a group without a Group Output gives nothing.
+    def inside(tree, group_input):
+        diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+        tree.links.new(group_input.outputs["Grey"], diffuse.inputs["Color"])
+        glossy = tree.nodes.new('ShaderNodeBsdfGlossy')
+        tree.links.new(group_input.outputs["Tint"], glossy.inputs["Roughness"])
+        mix = tree.nodes.new('ShaderNodeMixShader')
+        tree.links.new(diffuse.outputs[0], mix.inputs[1])
+        tree.links.new(glossy.outputs[0], mix.inputs[2])
+        return mix.outputs[0]
+    group = _shader_group("converting", inside, [("Grey", 'NodeSocketFloat'), ("Tint", 'NodeSocketColor')])
+
+    def outside(tree):
+        node = tree.nodes.new('ShaderNodeGroup')
+        node.node_tree = group
+        node.inputs["Grey"].default_value = 0.3
+        node.inputs["Tint"].default_value = (1.0, 0.0, 0.0, 1.0)
+        return node.outputs[0]
+    exported = export_material(_material("converting", outside))
+    assert exported.notes == [], exported.notes
+    diffuse, glossy = exported.lobes
+    assert diffuse.color == pytest.approx((0.3, 0.3, 0.3))
+    assert glossy.roughness == pytest.approx(0.2126)  # the luminance of red
+
+    empty = bpy.data.node_groups.new("no output", 'ShaderNodeTree')
+    empty.interface.new_socket(name="Value", in_out='OUTPUT', socket_type='NodeSocketFloat')
+
+    def strength_from_nothing(tree):
+        emission = tree.nodes.new('ShaderNodeEmission')
+        node = tree.nodes.new('ShaderNodeGroup')
+        node.node_tree = empty
+        tree.links.new(node.outputs[0], emission.inputs["Strength"])
+        return emission.outputs[0]
+    assert export_material(_material("dark", strength_from_nothing)).emission == (0.0, 0.0, 0.0)

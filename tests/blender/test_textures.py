@@ -242,6 +242,51 @@ def test_straight_alpha_darkens_the_colour_as_in_cycles(empty_file, tmp_path):
     assert_checker(render_cycles(scene, tmp_path, samples=4), expected)
 
 
+def exr_file(tmp_path, name, pixels):
+    """An external float EXR of premultiplied `pixels` (RGBA, rows from the bottom), loaded (linear)."""
+    import OpenImageIO as oiio
+    path = str(tmp_path / f"{name}.exr")
+    out = oiio.ImageOutput.create(path)
+    out.open(path, oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 4, oiio.FLOAT))
+    out.write_image(np.ascontiguousarray(pixels[::-1]).astype(np.float32))
+    out.close()
+    return bpy.data.images.load(path)
+
+
+ALPHA_COLUMNS = np.array([255, 153, 51, 13]) / 255  # exact in 8 and 16 bits
+
+
+@pytest.mark.parametrize("alpha_used", [False, True])
+@pytest.mark.parametrize("kind", ["16-bit sRGB PNG", "8-bit Non-Color PNG", "premultiplied EXR"])
+def test_alpha_of_each_kind_of_image_as_in_cycles(empty_file, tmp_path, kind, alpha_used):
+    # Cycles keeps colour images associated: the straight colour times alpha where the Alpha output is
+    # unused, the straight colour where it is used (here as the Emission's Strength: Cycles shows the straight
+    # colour times each texel's alpha; the engine takes the average alpha, said). Blender's pixels of a float
+    # colour image are premultiplied already (to be undone, not done twice); a Non-Color image is never
+    # touched; an EXR is stored premultiplied.
+    alpha = np.broadcast_to(ALPHA_COLUMNS[None, :, None], CHECKER.shape[:2] + (1,))
+    if kind == "premultiplied EXR":
+        image = exr_file(tmp_path, "decal", np.concatenate([CHECKER * alpha, alpha], axis=2))
+        straight, associated = CHECKER, CHECKER * alpha
+    else:
+        image = png_file(tmp_path, "decal", np.concatenate([CHECKER, alpha], axis=2), 16 if "16" in kind else 8)
+        if kind.endswith("Non-Color PNG"):
+            image.colorspace_settings.name = "Non-Color"
+            straight = associated = CHECKER
+        else:
+            straight, associated = srgb_to_linear(CHECKER), srgb_to_linear(CHECKER * alpha)
+    scene = textured_plane(image)
+    if not alpha_used:
+        assert_checker(render_cycles(scene, tmp_path, samples=4), associated)
+        assert_checker(render_ppm(scene, tmp_path, passes=4), associated)
+        return
+    tree, output, texture = _surface_of(scene)
+    emission = next(n for n in tree.nodes if n.type == 'EMISSION')
+    tree.links.new(texture.outputs["Alpha"], emission.inputs["Strength"])
+    assert_checker(render_cycles(scene, tmp_path, samples=4), straight * alpha)
+    assert_checker(render_ppm(scene, tmp_path, passes=4), straight * ALPHA_COLUMNS.mean())
+
+
 def test_texture_mapping_and_rotation_agree_with_cycles(empty_file, tmp_path):
     # Mapping of type Texture is the inverse of Point; a rotation about Z turns the checker.
     image = checker_image(tmp_path, colorspace="Non-Color")
@@ -537,3 +582,28 @@ def test_an_image_on_a_value_or_its_alpha_on_a_colour_is_its_average_and_said(em
     np.testing.assert_allclose(exported.emission, (alpha.mean(),) * 3, rtol=1e-5)
     assert exported.notes == [f"image texture's Alpha on Color replaced by its average ({alpha.mean():.3g})"]
     assert scene.render.engine == ENGINE_ID
+
+
+def test_a_missing_image_through_separate_color_is_that_channel_of_magenta(empty_file, tmp_path):
+    # Cycles' magenta (1, 0, 1) separated: green 0, so a roughness from it is 0 (a mirror-like floor), and the
+    # missing file is said once.
+    image = checker_image(tmp_path, name="lost", storage="external")
+    image.filepath = str(tmp_path / "nowhere" / "lost.png")
+    image.reload()
+    scene = textured_plane(image, shader="DIFFUSE")
+    tree, output, texture = _surface_of(scene)
+    principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+    separate = tree.nodes.new('ShaderNodeSeparateColor')
+    tree.links.new(texture.outputs["Color"], separate.inputs["Color"])
+    tree.links.new(separate.outputs["Green"], principled.inputs["Roughness"])
+    tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    engine.keep_last_export = True
+    try:
+        render_ppm(scene, tmp_path, passes=1)
+        arrays = engine.last_export.scene_arrays
+    finally:
+        engine.keep_last_export = False
+        engine.last_export = None
+    np.testing.assert_array_equal(arrays["image_pixels"], [[0.0, 0.0, 0.0]])
+    warnings = [w for w in engine.last_render_stats["export_warnings"] if "lost" in w]
+    assert len(warnings) == 1 and "magenta" in warnings[0], engine.last_render_stats["export_warnings"]

@@ -110,7 +110,7 @@ def test_rough_diffuse_furnace(sigma, mu):
     assert np.all(np.abs(mean - expected) <= 5 * error + 1e-5), f"albedo {mean} against {expected} +- {5 * error}"
 
 
-def test_roughness_zero_is_lambert_and_takes_the_fast_path():
+def test_roughness_zero_is_lambert():
     # Roughness 0 (below Cycles' 1e-5) is the Lambert lobe, exactly color / pi.
     rng = np.random.default_rng(5)
     wo, wi = random_hemisphere(rng, 100).astype(np.float32), random_hemisphere(rng, 100).astype(np.float32)
