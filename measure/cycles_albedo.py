@@ -180,32 +180,24 @@ def main():
                     print(json.dumps(dict(model="principled", roughness=roughness, base=grey, mu=m,
                                           cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
                                           engine=rounded(ours[0]), engine_error=rounded(ours_error[0]))), flush=True)
-        for roughness in (0.05, 0.2, 0.5, 1.0):
-            if "glossy" not in args.models:
-                break
-            for grey in (1.0, 0.5):
-                color = (grey, grey, grey)
-                scene = build_furnace(lambda tree: glossy(tree, roughness, color))
-                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
-                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
-                    print(json.dumps(dict(model="glossy", roughness=roughness, color=grey, mu=m,
-                                          cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
-                                          engine=rounded(engine_albedo(roughness, color, m)[0]))), flush=True)
-        for roughness in (0.05, 0.2, 0.5, 1.0):
-            if "oren_nayar" not in args.models:
-                break
-            for grey in (1.0, 0.5):
-                color = (grey, grey, grey)
-                scene = build_furnace(lambda tree: rough_diffuse(tree, roughness, color))
-                image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
-                import adaptive_ppm_native as ppm
-                lobes = ppm.lobe_arrays([dict(kind=ppm.LOBE_DIFFUSE, color=color, roughness=roughness)])
-                for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
-                    ours, ours_error = sampled_albedo(lobes, m)
-                    print(json.dumps(dict(model="oren_nayar", roughness=roughness, color=grey, mu=m,
-                                          cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
-                                          engine=rounded(ours[0]), engine_error=rounded(ours_error[0]))), flush=True)
-
+        # Grey lobes of one kind: the Glossy BSDF and the rough Diffuse BSDF (Oren-Nayar).
+        import adaptive_ppm_native as ppm
+        for model, node_of, kind in (("glossy", glossy, ppm.LOBE_GLOSSY),
+                                     ("oren_nayar", rough_diffuse, ppm.LOBE_DIFFUSE)):
+            if model not in args.models:
+                continue
+            for roughness in (0.05, 0.2, 0.5, 1.0):
+                for grey in (1.0, 0.5):
+                    color = (grey, grey, grey)
+                    scene = build_furnace(lambda tree: node_of(tree, roughness, color))
+                    image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
+                    lobes = ppm.lobe_arrays([dict(kind=kind, color=color, roughness=roughness)])
+                    for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
+                        ours, ours_error = sampled_albedo(lobes, m)
+                        print(json.dumps(dict(model=model, roughness=roughness, color=grey, mu=m,
+                                              cycles=rounded(mean[0]), cycles_error=rounded(error[0]),
+                                              engine=rounded(ours[0]), engine_error=rounded(ours_error[0]))),
+                              flush=True)
 
 if __name__ == "__main__":
     main()

@@ -71,6 +71,19 @@ def render_exr(scene, path, multilayer=False):
     return read_exr(path)
 
 
+def with_export(render):
+    """(render()'s result, the engine's ExportedScene of that render): the export is kept for the call."""
+    engine.keep_last_export = True
+    try:
+        result = render()
+        exported = engine.last_export
+    finally:
+        engine.keep_last_export = False
+        engine.last_export = None
+    assert exported is not None, engine.last_render_stats.get("error")
+    return result, exported
+
+
 def read_exr(path):
     """{part name: {channel name: (height, width) float32}} of every part of an EXR file
     (Blender 5 writes multilayer EXR as one part per pass)."""

@@ -4,6 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
+from conftest import with_export
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.export.color import blackbody_color
 from adaptive_ppm_addon.export.material import export_material
@@ -18,14 +19,7 @@ def _export():
     scene.render.engine = engine.ENGINE_ID
     scene.render.resolution_x = scene.render.resolution_y = 8
     scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 100
-    engine.keep_last_export = True
-    try:
-        bpy.ops.render.render(scene=scene.name)
-        exported = engine.last_export
-    finally:
-        engine.keep_last_export = False
-        engine.last_export = None
-    assert exported is not None, engine.last_render_stats.get("error")
+    _, exported = with_export(lambda: bpy.ops.render.render(scene=scene.name))
     return exported
 
 

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ENGINE_ID, render_exr, rgba
+from conftest import ENGINE_ID, render_exr, rgba, with_export
 from adaptive_ppm_addon import engine
 from measure.cycles import configure_reference_cycles
 
@@ -323,13 +323,7 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
     texture.image = image
     tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
     bpy.context.object.data.materials.append(other)
-    engine.keep_last_export = True
-    try:
-        render_ppm(scene, tmp_path, passes=1)
-        arrays = engine.last_export.scene_arrays
-    finally:
-        engine.keep_last_export = False
-        engine.last_export = None
+    arrays = with_export(lambda: render_ppm(scene, tmp_path, passes=1))[1].scene_arrays
     assert len(arrays["texture_image"]) == 2  # two node settings (Closest, Linear) ...
     assert arrays["image_info"].tolist() == [[4, 4, 1]]  # ... of one image, sent once
     assert len(arrays["image_pixels"]) == 16
@@ -358,13 +352,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
     tree.links.new(texture.outputs["Color"], principled.inputs["Metallic"])
     tree.links.new(texture.outputs["Color"], principled.inputs["Specular Tint"])
     bpy.context.object.data.materials.append(metal)
-    engine.keep_last_export = True
-    try:
-        ours = render_ppm(scene, tmp_path, passes=1)
-        exported = engine.last_export
-    finally:
-        engine.keep_last_export = False
-        engine.last_export = None
+    ours, exported = with_export(lambda: render_ppm(scene, tmp_path, passes=1))
     notes = exported.report.approximated('Material')["metal"]
     assert len(notes) == 1 and notes[0].startswith("image texture on Specular Tint replaced by its average colour ("), notes
     warnings = engine.last_render_stats["export_warnings"]
@@ -597,13 +585,7 @@ def test_a_missing_image_through_separate_color_is_that_channel_of_magenta(empty
     tree.links.new(texture.outputs["Color"], separate.inputs["Color"])
     tree.links.new(separate.outputs["Green"], principled.inputs["Roughness"])
     tree.links.new(principled.outputs[0], output.inputs["Surface"])
-    engine.keep_last_export = True
-    try:
-        render_ppm(scene, tmp_path, passes=1)
-        arrays = engine.last_export.scene_arrays
-    finally:
-        engine.keep_last_export = False
-        engine.last_export = None
+    arrays = with_export(lambda: render_ppm(scene, tmp_path, passes=1))[1].scene_arrays
     np.testing.assert_array_equal(arrays["image_pixels"], [[0.0, 0.0, 0.0]])
     warnings = [w for w in engine.last_render_stats["export_warnings"] if "lost" in w]
     assert len(warnings) == 1 and "magenta" in warnings[0], engine.last_render_stats["export_warnings"]
