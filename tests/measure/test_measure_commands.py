@@ -70,3 +70,22 @@ def test_the_viewport_measurement_runs():
     assert run.returncode == 0, run.stdout + run.stderr
     assert [line.split()[0] for line in run.stdout.splitlines() if "passes/s" in line] == \
         ["cornell_box", "dense_sphere"], run.stdout
+
+
+def test_cycles_albedo_prints_every_grey_furnace(tmp_path):
+    # The README's furnace command for the Glossy BSDF and the rough Diffuse: one line per roughness, grey and
+    # view cosine, with Cycles' and the engine's albedo (here at 2 samples: only the white engine column is a
+    # number to check, exactly 1 for both energy-preserving models).
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.cycles_albedo", "--samples", "2", "--models", "glossy",
+                          "oren_nayar"], cwd=root, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    import json
+    rows = [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
+    assert len(rows) == 2 * 4 * 2 * 3
+    assert {r["model"] for r in rows} == {"glossy", "oren_nayar"}
+    for r in rows:
+        assert {"cycles", "cycles_error", "engine", "engine_error"} <= set(r)
+        if r["color"] == 1.0:
+            # 5 standard errors plus the compensation table's allowance (test_glossy_bsdf: up to 6e-4).
+            assert abs(r["engine"][0] - 1.0) <= 5 * r["engine_error"][0] + 6e-4, r
