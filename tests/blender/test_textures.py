@@ -120,6 +120,14 @@ def texel_interiors(texels=4):
     return inside[:, None] & inside[None, :], np.floor(pixel).astype(int)
 
 
+def deep_texel_interiors(texels=4):
+    """texel_interiors whose 3 x 3 neighbours are inside the texel too: the noise of assert_agrees_with_cycles
+    is pooled over them, and a neighbour across a border sees another texel."""
+    interiors, _ = texel_interiors(texels)
+    return (interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1)
+            & np.roll(interiors, -1, 1))
+
+
 def assert_checker(image, expected_texels, tolerance=1e-4):
     mask, texel = texel_interiors(expected_texels.shape[0])
     expected = expected_texels[texel[:, None], texel[None, :]]
@@ -442,9 +450,7 @@ def test_a_metallic_from_an_image_agrees_with_cycles(empty_file, tmp_path):
     principled.inputs["Roughness"].default_value = 0.5
     tree.links.new(texture.outputs["Color"], principled.inputs["Metallic"])
     tree.links.new(principled.outputs[0], output.inputs["Surface"])
-    interiors, _ = texel_interiors(4)
-    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
-        np.roll(interiors, -1, 1)
+    interiors = deep_texel_interiors(4)
     # As the roughness test below: a sun is sampled without noise; the tables of both renderers differ by 2e-3.
     assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
     assert engine.last_render_stats["export_warnings"] == []
@@ -475,10 +481,7 @@ def test_a_roughness_from_an_image_agrees_with_cycles(empty_file, tmp_path):
     # roughness steps of 1/16, interpolated), 2e-3 as on the glossy planes of test_cycles_agreement.
     # Texel interiors only: a pixel across a border of Closest interpolation mixes two roughnesses, whose
     # highlights differ by up to 60 times, and the spread of the seeds there says little.
-    interiors, _ = texel_interiors(4)
-    # ... and not next to one either: the noise is pooled over each pixel's 3 x 3 neighbours.
-    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
-        np.roll(interiors, -1, 1)
+    interiors = deep_texel_interiors(4)  # ... and not next to one either
     ppm_mean, cycles_mean = assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
     print("largest relative difference", np.max(np.abs(ppm_mean - cycles_mean) / np.maximum(cycles_mean, 1e-2)))
     assert engine.last_render_stats["export_warnings"] == []
@@ -503,9 +506,7 @@ def test_a_packed_map_through_separate_color_agrees_with_cycles(empty_file, tmp_
     tree.links.new(separate.outputs["Blue"], principled.inputs["Metallic"])
     tree.links.new(principled.outputs[0], output.inputs["Surface"])
     # As the roughness image above: texel interiors away from borders, the lobes' tables 2e-3.
-    interiors, _ = texel_interiors(4)
-    interiors = interiors & np.roll(interiors, 1, 0) & np.roll(interiors, -1, 0) & np.roll(interiors, 1, 1) & \
-        np.roll(interiors, -1, 1)
+    interiors = deep_texel_interiors(4)
     assert_agrees_with_cycles(scene, tmp_path, model_tolerance=2e-3, mask=interiors)
     assert engine.last_render_stats["export_warnings"] == []
 
