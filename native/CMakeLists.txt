@@ -28,6 +28,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/direct_light.cpp
   src/embree_scene.cpp
   src/light_sampling.cpp
+  src/light_tree.cpp
   src/material.cpp
   src/lights.cpp
   src/photon_map.cpp

@@ -83,6 +83,14 @@ KernelKind parse_kernel(const std::string& name) {
     throw std::invalid_argument("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + name + "'");
 }
 
+Vec3 to_vec3(std::tuple<float, float, float> v) { return {std::get<0>(v), std::get<1>(v), std::get<2>(v)}; }
+
+Vec3 unit_normal(std::tuple<float, float, float> normal) {
+    Vec3 n = to_vec3(normal);
+    if (!(length(n) > 0) || !std::isfinite(length(n))) throw std::invalid_argument("normal must be a finite non-zero vector");
+    return normalize(n);
+}
+
 nb::dict stage_dict(const StageTimes& t) {
     nb::dict d;
     d["camera"] = t.camera;
@@ -297,6 +305,35 @@ NB_MODULE(_core, m) {
             },
             "origins"_a, "directions"_a)
         .def(
+            "choose_lights",
+            [](const Scene& s, std::tuple<float, float, float> point, std::tuple<float, float, float> normal,
+               uint64_t count, uint64_t seed) {
+                Vec3 p = to_vec3(point), n = unit_normal(normal);
+                std::vector<int64_t> emitter(count);
+                std::vector<float> probability(count);
+                for (uint64_t i = 0; i < count; ++i) {
+                    SampleStream samples(seed, i);
+                    LightChoice c = s.light_tree().choose(s.emitters(), p, n, samples.next1_fine());
+                    emitter[i] = c.emitter;
+                    probability[i] = c.probability;
+                }
+                return nb::make_tuple(to_numpy(std::move(emitter), {count}), to_numpy(std::move(probability), {count}));
+            },
+            "point"_a, "normal"_a, "count"_a, "seed"_a = 0,
+            "The light tree's choices for a receiver: (emitter indices, -1 where none can light it; their probabilities).")
+        .def(
+            "light_probabilities",
+            [](const Scene& s, std::tuple<float, float, float> point, std::tuple<float, float, float> normal) {
+                Vec3 p = to_vec3(point), n = unit_normal(normal);
+                size_t count = s.emitters().size();
+                std::vector<float> probability(count);
+                for (size_t i = 0; i < count; ++i)
+                    probability[i] = s.light_tree().probability(s.emitters(), static_cast<int>(i), p, n);
+                return to_numpy(std::move(probability), {count});
+            },
+            "point"_a, "normal"_a, "The probability of each emitter in the light tree's choice for a receiver.")
+        .def_prop_ro("light_tree_depth", [](const Scene& s) { return s.light_tree().depth(); })
+        .def(
             "sample_photons",
             [](const Scene& s, uint64_t count, uint64_t seed) {
                 std::vector<float> origin(3 * count), direction(3 * count), power(3 * count);
@@ -329,11 +366,7 @@ NB_MODULE(_core, m) {
                 if (emitter >= s.emitters().size())
                     throw std::invalid_argument("emitter: index " + std::to_string(emitter) + ", but there are only " +
                                                 std::to_string(s.emitters().size()));
-                Vec3 p{std::get<0>(point), std::get<1>(point), std::get<2>(point)};
-                Vec3 n{std::get<0>(normal), std::get<1>(normal), std::get<2>(normal)};
-                if (!(length(n) > 0) || !std::isfinite(length(n)))
-                    throw std::invalid_argument("normal must be a finite non-zero vector");
-                n = normalize(n);
+                Vec3 p = to_vec3(point), n = unit_normal(normal);
                 std::vector<float> direction(3 * count), distance(count), irradiance(3 * count), pdf(count);
                 for (uint64_t i = 0; i < count; ++i) {
                     SampleStream samples(seed, i);

@@ -17,9 +17,14 @@ constexpr uint64_t kDirectLightStream = 0x9e6c63d0676a9a99ull;
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
                                           SampleStream& samples, uint64_t& shadow_rays) {
     ShadowedLightSample out;
-    const EmitterDistribution& distribution = scene.emitter_distribution();
-    float choice_probability;
-    const Emitter& emitter = scene.emitters()[distribution.sample(samples.next1(), choice_probability)];
+    // The emitter by its importance at this receiver (light_tree.h).
+    LightChoice choice = scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_fine());
+    if (choice.emitter < 0) {
+        samples.next2();  // keeps the stream's dimensions in step
+        return out;
+    }
+    const float choice_probability = choice.probability;
+    const Emitter& emitter = scene.emitters()[choice.emitter];
     out.emitter = &emitter;
     LightSample ls = sample_light(emitter, position, shading, samples.next2());
     // The light must also arrive on the geometric side the camera sees.
@@ -47,7 +52,7 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
 
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
                       float bsdf_pdf) {
-    float light_density = scene.emitter_distribution().probability(static_cast<uint32_t>(emitter)) *
+    float light_density = scene.light_tree().probability(scene.emitters(), emitter, from, normal) *
                           light_pdf(scene.emitters()[emitter], from, normal, direction, distance);
     return power_heuristic(bsdf_pdf, light_density);
 }
@@ -90,8 +95,7 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
                                 uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
-    const EmitterDistribution& distribution = scene.emitter_distribution();
-    if (distribution.empty()) return;
+    if (scene.light_tree().empty()) return;
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kDirectLightStream);
     for (int row = row_begin; row < row_end; ++row) {

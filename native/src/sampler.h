@@ -112,6 +112,13 @@ public:
         return to_unit_float(static_cast<uint32_t>(hashed_ >> 32));
     }
 
+    // A plain hashed uniform number in [0, 1) with 53 bits: for a light tree's
+    // choice, which spends bits at every level it descends.
+    double next1_fine() {
+        hashed_ = mix64(hashed_);
+        return static_cast<double>(hashed_ >> 11) * 0x1.0p-53;
+    }
+
 private:
     uint64_t seed_;
     uint32_t reversed_index_;

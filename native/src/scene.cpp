@@ -360,6 +360,7 @@ Scene::Scene(const SceneInput& in) {
         emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
     }
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
+    light_tree_ = std::make_unique<LightTree>(emitters_);
 
     std::vector<uint32_t> flat;
     flat.reserve(triangles_.size() * 3);

@@ -10,6 +10,7 @@
 #include "bsdf.h"
 #include "embree_scene.h"
 #include "material.h"
+#include "light_tree.h"
 #include "lights.h"
 #include "texture.h"
 #include "vec3.h"
@@ -144,7 +145,9 @@ public:
     float ray_offset(Vec3 p) const { return 1e-5f * std::max(max_abs_component(p), offset_floor_); }
 
     const std::vector<Emitter>& emitters() const { return emitters_; }
+    // Photons leave emitters by power; light samples choose them by their importance at the receiver.
     const EmitterDistribution& emitter_distribution() const { return *distribution_; }
+    const LightTree& light_tree() const { return *light_tree_; }
     Vec3 world_radiance() const { return world_radiance_; }
     const SceneBounds& bounds() const { return bounds_; }
     size_t triangle_count() const { return triangles_.size(); }
@@ -179,6 +182,7 @@ private:
     std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits
     int world_emitter_ = -1;
     std::unique_ptr<EmitterDistribution> distribution_;
+    std::unique_ptr<LightTree> light_tree_;
     Vec3 world_radiance_;
     SceneBounds bounds_;
     float offset_floor_ = 1.0f;
