@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "bsdf.h"
+#include "light_sampling.h"
 
 namespace appm {
 
@@ -36,6 +37,25 @@ Vec3 disk_point(Vec3 center, Vec3 axis, float r, Sample2 s) {
     return center + frame.t * (x * r) + frame.b * (y * r);
 }
 
+// The cone of directions from `from` that can meet a sphere (its axis and
+// 1 - cos of its half angle), for a sphere of radius `radius` grown by
+// `margin`; false when `from` is within that grown sphere (every direction can).
+bool cone_to_sphere(Vec3 from, Vec3 center, float radius, float margin, Vec3& axis, float& one_minus_cos) {
+    Vec3 to_center = center - from;
+    float d2 = dot(to_center, to_center), reach = radius + margin;
+    if (!(d2 > reach * reach * 1.0001f)) return false;
+    float d = std::sqrt(d2);
+    axis = to_center / d;
+    float sin2 = reach * reach / d2;
+    one_minus_cos = sin2 / (1.0f + std::sqrt(1.0f - sin2));  // without cancellation
+    return true;
+}
+
+// Half the diagonal of an area light's parallelogram: a sphere about its centre holds it.
+float area_light_reach(const Emitter& e) {
+    return std::max(length(e.axis_x + e.axis_y), length(e.axis_x - e.axis_y));
+}
+
 }  // namespace
 
 float spot_mask(float cos_theta, float cos_half_angle, float blend) {
@@ -54,6 +74,8 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
     Frame frame(e.axis_z);
     e.axis_x = frame.t;
     e.axis_y = frame.b;
+    e.aim_center = bounds.center;
+    e.aim_radius = bounds.radius;
     Vec3 p = light.strength;
     switch (light.kind) {
         case LightKind::Point:
@@ -139,6 +161,7 @@ Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance) {
     e.axis_z = normalize(n);
     e.radiance = radiance;
     e.power = radiance * (2.0f * kPi * e.area);  // both sides
+    e.aimed_power = e.power;  // scene geometry: inside the aim sphere
     return e;
 }
 
@@ -151,6 +174,7 @@ Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds) {
     // Flux through the bounding sphere from a constant environment:
     // L * (4 pi directions) * (pi R^2 cross-section).
     e.power = radiance * (4.0f * kPi * kPi * bounds.radius * bounds.radius);
+    e.aimed_power = e.power;  // already over the scene's disk
     return e;
 }
 
@@ -172,34 +196,69 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
     if (e.soft_falloff) photon.soft_radius2 = e.radius * e.radius;
     switch (e.kind) {
         case Emitter::Kind::Point:
-            photon.origin = e.position;
-            photon.direction = sample_uniform_sphere(s_direction);
-            photon.power = e.power;
-            break;
         case Emitter::Kind::Sphere: {
-            Vec3 normal = sample_uniform_sphere(s_position);
-            photon.origin = e.position + normal * e.radius;
-            photon.direction = Frame(normal).to_world(sample_cosine_hemisphere(s_direction));
-            photon.power = e.power;
+            // Directions uniform (intensity I every way), within the cone that can
+            // meet the scene's sphere when the light is outside it: power I times
+            // the cone's solid angle. A sphere of radius r sends I from its disk
+            // facing each direction: the origin uniform on that disk, lifted onto
+            // the sphere, and the cone is that to the scene's sphere grown by r.
+            Vec3 axis;
+            float one_minus_cos;
+            float r = e.kind == Emitter::Kind::Sphere ? e.radius : 0.0f;
+            if (cone_to_sphere(e.position, e.aim_center, e.aim_radius, r, axis, one_minus_cos)) {
+                photon.direction = sample_uniform_cone(axis, one_minus_cos, s_direction);
+                photon.power = e.intensity * (2.0f * kPi * one_minus_cos);
+            } else {
+                photon.direction = sample_uniform_sphere(s_direction);
+                photon.power = e.intensity * (4.0f * kPi);
+            }
+            photon.origin = e.position;
+            if (r > 0) {
+                Frame frame(photon.direction);
+                float x, y;
+                sample_unit_disk(s_position, x, y);
+                float lift = std::sqrt(std::max(0.0f, 1.0f - x * x - y * y));
+                photon.origin = e.position + (frame.t * x + frame.b * y + frame.n * lift) * r;
+            }
             break;
         }
         case Emitter::Kind::Spot: {
-            // Uniform in the cone, weighted by the mask.
-            float cos_theta = 1.0f - s_direction.u * (1.0f - e.cos_half_angle);
-            float sin_theta = std::sqrt(std::max(0.0f, 1.0f - cos_theta * cos_theta));
-            float phi = 2.0f * kPi * s_direction.v;
-            Vec3 local{sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta};
+            // Uniform in the spot's cone weighted by the mask, or, when the
+            // cone towards the scene's sphere is the narrower, uniform in that.
             photon.origin = e.position;
-            photon.direction = Frame(e.axis_z).to_world(local);
-            float cone = 2.0f * kPi * (1.0f - e.cos_half_angle);
-            photon.power = e.intensity * (spot_mask(cos_theta, e.cos_half_angle, e.spot_blend) * cone);
+            float spot_one_minus_cos = 1.0f - e.cos_half_angle;
+            Vec3 axis;
+            float one_minus_cos;
+            bool aimed = cone_to_sphere(e.position, e.aim_center, e.aim_radius, 0.0f, axis, one_minus_cos);
+            if (aimed && one_minus_cos < spot_one_minus_cos) {
+                photon.direction = sample_uniform_cone(axis, one_minus_cos, s_direction);
+                float mask = spot_mask(dot(photon.direction, e.axis_z), e.cos_half_angle, e.spot_blend);
+                photon.power = e.intensity * (mask * 2.0f * kPi * one_minus_cos);
+            } else {
+                photon.direction = sample_uniform_cone(e.axis_z, spot_one_minus_cos, s_direction);
+                float mask = spot_mask(dot(photon.direction, e.axis_z), e.cos_half_angle, e.spot_blend);
+                // Outside the cone to the scene's sphere it could only miss.
+                bool may_meet = !aimed || dot(photon.direction, axis) >= 1.0f - one_minus_cos;
+                photon.power = may_meet ? e.intensity * (mask * 2.0f * kPi * spot_one_minus_cos) : Vec3{};
+            }
             break;
         }
         case Emitter::Kind::AreaRectangle:
         case Emitter::Kind::AreaEllipse: {
             photon.origin = sample_area_light_point(e, s_position);
-            photon.direction = Frame(e.axis_z).to_world(sample_cosine_hemisphere(s_direction));
-            photon.power = e.power;
+            Vec3 axis;
+            float one_minus_cos;
+            if (cone_to_sphere(e.position, e.aim_center, e.aim_radius, area_light_reach(e), axis, one_minus_cos)) {
+                // Wholly outside the scene's sphere: from this point, uniform in the
+                // cone that can meet it, weighted by the radiance's cosine: L cos A omega.
+                cone_to_sphere(photon.origin, e.aim_center, e.aim_radius, 0.0f, axis, one_minus_cos);
+                photon.direction = sample_uniform_cone(axis, one_minus_cos, s_direction);
+                float cosine = dot(photon.direction, e.axis_z);
+                photon.power = cosine > 0 ? e.radiance * (cosine * e.area * 2.0f * kPi * one_minus_cos) : Vec3{};
+            } else {
+                photon.direction = Frame(e.axis_z).to_world(sample_cosine_hemisphere(s_direction));
+                photon.power = e.power;
+            }
             break;
         }
         case Emitter::Kind::Sun:
@@ -264,10 +323,49 @@ float visible_light_distance(const Emitter& e, Vec3 origin, Vec3 direction) {
     return -1;
 }
 
+Vec3 aimed_photon_power(const Emitter& e) {
+    Vec3 axis;
+    float one_minus_cos;
+    switch (e.kind) {
+        case Emitter::Kind::Point:
+        case Emitter::Kind::Sphere:
+            if (cone_to_sphere(e.position, e.aim_center, e.aim_radius,
+                               e.kind == Emitter::Kind::Sphere ? e.radius : 0.0f, axis, one_minus_cos))
+                return e.intensity * (2.0f * kPi * one_minus_cos);
+            return e.power;
+        case Emitter::Kind::Spot:
+        case Emitter::Kind::AreaRectangle:
+        case Emitter::Kind::AreaEllipse: {
+            if (e.kind == Emitter::Kind::Spot
+                    ? !cone_to_sphere(e.position, e.aim_center, e.aim_radius, 0.0f, axis, one_minus_cos)
+                    : !cone_to_sphere(e.position, e.aim_center, e.aim_radius, area_light_reach(e), axis, one_minus_cos))
+                return e.power;
+            // The mean of a fixed set of photons (it only shares photons among emitters:
+            // each photon's own power keeps the image unbiased).
+            const int count = 4096;
+            Vec3 sum{0, 0, 0};
+            for (int i = 0; i < count; ++i) {
+                SampleStream samples(0x5eed, static_cast<uint64_t>(i));
+                sum += emit_photon(e, samples).power;
+            }
+            return sum * (1.0f / count);
+        }
+        default: return e.power;
+    }
+}
+
 EmitterDistribution::EmitterDistribution(const std::vector<Emitter>& emitters) {
     cumulative_.reserve(emitters.size());
     for (const Emitter& e : emitters) {
-        total_ += std::max(0.0f, luminance(e.power));
+        total_ += std::max(0.0f, luminance(e.aimed_power));
+        cumulative_.push_back(total_);
+    }
+}
+
+EmitterDistribution::EmitterDistribution(const std::vector<double>& weights) {
+    cumulative_.reserve(weights.size());
+    for (double w : weights) {
+        total_ += std::max(0.0, w);
         cumulative_.push_back(total_);
     }
 }

@@ -62,6 +62,11 @@ struct Emitter {
     float start_distance = 0;  // sun: its photon disk lies this far behind position (1.01 R)
     Vec3 vertices[3];     // triangle
     Vec3 power;           // total emitted power, W
+    // Photons aim at the scene: the sphere holding every triangle, and the
+    // power an emitter sends into it (what photons carry; 0: it sees nothing).
+    Vec3 aim_center;
+    float aim_radius = 0;
+    Vec3 aimed_power;
 };
 
 // Spot mask: smoothstep((cos t - cos(size/2)) / ((1 - cos(size/2)) * blend)).
@@ -75,8 +80,17 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds);
 Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
 Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
 
-// Samples position and direction; uses two 2D samples from the stream.
+// Samples position and direction; uses two 2D samples from the stream. A
+// light outside the scene's sphere emits only towards it (point, sphere, spot:
+// the cone of directions that can meet it; area lights: that cone from each
+// point of the light), with the power of each photon weighted to match, so
+// that the flux into the sphere is unchanged; photons that could only miss
+// the scene are not traced.
 EmittedPhoton emit_photon(const Emitter& emitter, SampleStream& samples);
+
+// The power an emitter sends into its aim sphere (emit_photon's mean photon
+// power): in closed form where there is one, else the mean of a fixed set of photons.
+Vec3 aimed_photon_power(const Emitter& emitter);
 
 // Whether a camera path that samples a BSDF can hit the emitter (area lights
 // and soft point lights by visible_light_radiance, emissive triangles as
@@ -112,10 +126,12 @@ void for_each_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, V
     }
 }
 
-// Chooses emitters in proportion to the luminance of their power.
+// Chooses emitters in proportion to the luminance of their power into the scene
+// (aimed_power), or of any other weights.
 class EmitterDistribution {
 public:
     explicit EmitterDistribution(const std::vector<Emitter>& emitters);
+    explicit EmitterDistribution(const std::vector<double>& weights);
     bool empty() const { return total_ <= 0; }
     // Index of the chosen emitter and the probability of that choice.
     uint32_t sample(float u, float& probability) const;

@@ -341,6 +341,7 @@ Scene::Scene(const SceneInput& in) {
         light.area_size_y = in.light_area_size[2 * i + 1];
         light.sun_angle = in.light_sun_angle ? in.light_sun_angle[i] : 0.0f;
         emitters_.push_back(make_light_emitter(light, bounds_));
+        emitters_.back().aimed_power = aimed_photon_power(emitters_.back());
     }
     for (size_t t = 0; t < triangles_.size(); ++t) {
         const Material& m = materials_[triangle_material_[t]];
