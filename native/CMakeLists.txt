@@ -31,6 +31,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/light_tree.cpp
   src/material.cpp
   src/lights.cpp
+  src/photon_allocation.cpp
   src/photon_map.cpp
   src/photon_pass.cpp
   src/progressive_statistics.cpp

@@ -343,7 +343,7 @@ NB_MODULE(_core, m) {
                     SampleStream samples(stream_seed, i);
                     EmittedPhoton p;
                     uint32_t src = 0;
-                    if (!emit_scene_photon(s, samples, p, src)) break;
+                    if (!emit_scene_photon(s, s.emitter_distribution(), samples, p, src)) break;
                     for (int k = 0; k < 3; ++k) {
                         origin[3 * i + k] = p.origin[k];
                         direction[3 * i + k] = p.direction[k];
@@ -512,6 +512,9 @@ NB_MODULE(_core, m) {
             d["shadow_rays"] = s.shadow_rays;
             d["photon_segments"] = s.photon_segments;
             d["photons_deposited"] = s.photons_deposited;
+            d["photons_used"] = s.photons_used;
+            // Of the photons emitted, the fraction with a deposit that a visible point gathered.
+            d["photon_use"] = s.photons_emitted > 0 ? static_cast<double>(s.photons_used) / s.photons_emitted : 0.0;
             d["seconds"] = stage_dict(s.seconds);
             d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
             d["state_bytes"] = s.state_bytes;

@@ -17,6 +17,7 @@ struct Photon {
     Vec3 normal;  // geometric normal on the side the photon arrived from
     Vec3 power;   // W, as if it were the only photon emitted
     uint32_t incoming;  // direction it came from (away from the surface), encode_direction
+    uint32_t path;      // the emitted photon it belongs to, within its batch (PhotonAllocation)
 };
 
 // A unit vector in 32 bits (octahedral map, 16 bits a coordinate: about

@@ -7,8 +7,8 @@
 
 namespace appm {
 
-bool emit_scene_photon(const Scene& scene, SampleStream& samples, EmittedPhoton& photon, uint32_t& source) {
-    const EmitterDistribution& distribution = scene.emitter_distribution();
+bool emit_scene_photon(const Scene& scene, const EmitterDistribution& distribution, SampleStream& samples,
+                       EmittedPhoton& photon, uint32_t& source) {
     if (distribution.empty()) return false;
     float choice_probability;
     source = distribution.sample(samples.next1(), choice_probability);
@@ -17,9 +17,10 @@ bool emit_scene_photon(const Scene& scene, SampleStream& samples, EmittedPhoton&
     return true;
 }
 
-bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first, uint64_t count,
-                   std::vector<Photon>& out, PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
-    if (!scene.has_light()) return true;
+bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDistribution& emitters, uint64_t first,
+                   uint64_t count, uint32_t first_path, uint32_t* sources, std::vector<Photon>& out,
+                   PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
+    if (emitters.empty()) return true;
     const uint64_t stream_seed = mix64(settings.seed * 2);
     const bool direct_sampled = settings.direct_light == "SAMPLED";
     const float gather_alpha = gather_alpha_of(settings);
@@ -28,7 +29,9 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
         SampleStream samples(stream_seed, i);
         EmittedPhoton emitted;
         uint32_t source;
-        emit_scene_photon(scene, samples, emitted, source);
+        emit_scene_photon(scene, emitters, samples, emitted, source);
+        const uint32_t path = first_path + static_cast<uint32_t>(i - first);
+        sources[i - first] = source;
         Vec3 power = emitted.power;
         if (is_black(power)) continue;
         Vec3 origin = emitted.origin, direction = emitted.direction;
@@ -53,7 +56,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             float offset = scene.ray_offset(sp.position);
             const bool deposit = !(direct_sampled && bounce == 0);
             if (m.is_plain_diffuse()) {
-                if (deposit) out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
+                if (deposit) out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path});
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
                 Vec3 albedo = plain_diffuse_albedo(m, sp);
                 float survive = std::min(1.0f, max_component(albedo));
@@ -66,7 +69,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, uint64_t first,
             }
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
             if (deposit && bsdf.gather_lobes(gather_alpha))
-                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction)});
+                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
             // Russian roulette on the sample's weight keeps the photon power steady.

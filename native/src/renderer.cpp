@@ -35,7 +35,7 @@ constexpr float kNormalAgreement = 0.7f;
 }  // namespace
 
 Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& settings)
-    : scene_(scene), camera_(camera), settings_(settings) {
+    : scene_(scene), camera_(camera), settings_(settings), allocation_(scene.emitters()) {
     settings_.validate();
     kernel_ = settings_.kernel == "BIWEIGHT" ? KernelKind::Biweight : KernelKind::Epanechnikov;
     alpha_rule_ = AlphaRule{settings_.alpha_mode == "ADAPTIVE", settings_.beta, settings_.alpha, settings_.alpha_min,
@@ -91,10 +91,15 @@ bool Renderer::run_pass() {
                 return;
             }
         }
-        // 3-5. Photons, grid and gather, batch by batch.
+        // 3-5. Photons, grid and gather, batch by batch. (Sampled direct light
+        // without bounces leaves photons nothing to carry: none are traced.)
         std::fill(gathers_.begin(), gathers_.end(), PassGather{});
-        completed = trace_photon_batches(times, photons_traced);
-        if (!completed) return;
+        if (settings_.direct_light == "SAMPLED" && settings_.max_bounces == 0) {
+            photons_traced = 0;
+        } else {
+            completed = trace_photon_batches(times, photons_traced);
+            if (!completed) return;
+        }
         // 6. Statistics and radii (from the photons alone: the sampled direct
         // light does not depend on the radius).
         start = Clock::now();
@@ -105,6 +110,8 @@ bool Renderer::run_pass() {
         stats_.passes += 1;
         completed_passes_.store(stats_.passes);
         stats_.photons_emitted += photons_traced;
+        stats_.photons_used = allocation_.photons_used();
+        allocation_.update();  // the next pass's photons by what this one's brought
         times.update = seconds_since(start);
     });
     finish_requested_.store(false);
@@ -127,7 +134,8 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
             radii.push_back(vp.radius2);
             largest = std::max(largest, vp.radius2);
         }
-    if (radii.empty() || !scene_.has_light()) return !cancelled_.load();
+    const EmitterDistribution& emitters = allocation_.distribution();
+    if (radii.empty() || emitters.empty()) return !cancelled_.load();
     double median_radius = std::sqrt(percentile(radii, 0.5));
     float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
 
@@ -138,6 +146,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
         const size_t chunks = static_cast<size_t>((batch_count + kPhotonChunk - 1) / kPhotonChunk);
         if (chunk_photons_.size() < chunks) chunk_photons_.resize(chunks);
         auto start = Clock::now();
+        allocation_.begin_batch(batch_count);
         std::atomic<uint64_t> segments{0};
         std::atomic<bool> stopped{false};
         tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
@@ -147,7 +156,10 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 uint64_t first = pass_first + batch_first + c * kPhotonChunk;
                 uint64_t count = std::min<uint64_t>(kPhotonChunk, batch_count - c * kPhotonChunk);
                 PhotonTraceCounters counters;
-                if (!trace_photons(scene_, settings_, first, count, out, counters, cancelled_)) stopped = true;
+                const uint32_t first_path = static_cast<uint32_t>(c * kPhotonChunk);
+                if (!trace_photons(scene_, settings_, emitters, first, count, first_path,
+                                   allocation_.batch_sources() + first_path, out, counters, cancelled_))
+                    stopped = true;
                 segments += counters.segments;
             }
         });
@@ -174,7 +186,8 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 const float radius = static_cast<float>(std::sqrt(radius2));
                 // Adds one photon whose BSDF-weighted power (without the
                 // visible point's throughput) is `power`, at offset d.
-                auto add = [&](Vec3 d, double distance2, Vec3 power) {
+                auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
+                    allocation_.mark_used(ph.path);
                     KernelWeight k = evaluate_kernel(kernel_, distance2, radius2);
                     g.flux[0] += power.x * k.value;
                     g.flux[1] += power.y * k.value;
@@ -192,7 +205,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                         Vec3 d = ph.position - vp.position;
                         double distance2 = dot(d, d);
                         if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
-                        add(d, distance2, ph.power);
+                        add(ph, d, distance2, ph.power);
                     });
                 } else {
                     // The BSDF between the camera's and the photon's directions (pbrt's SPPM).
@@ -202,13 +215,14 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                         double distance2 = dot(d, d);
                         if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
                         Vec3 f = bsdf.evaluate(decode_direction(ph.incoming), vp.lobes).f;
-                        add(d, distance2, f * ph.power);
+                        add(ph, d, distance2, f * ph.power);
                     });
                 }
             }
         });
         times.gather += seconds_since(start);
         if (cancelled_.load()) return false;
+        allocation_.end_batch();
         if (finish_requested_.load() && batch_first + batch_count < photons_per_pass) {
             photons_traced = batch_first + batch_count;
             break;

@@ -11,6 +11,7 @@
 
 #include "camera.h"
 #include "kernels.h"
+#include "photon_allocation.h"
 #include "photon_map.h"
 #include "progressive_statistics.h"
 #include "scene.h"
@@ -37,6 +38,7 @@ struct RenderStats {
     uint32_t pixels_updated = 0;  // in the last pass
     uint64_t camera_rays = 0, shadow_rays = 0, photon_segments = 0;  // all passes
     uint64_t photons_deposited = 0;                 // in the last pass
+    uint64_t photons_used = 0;  // all passes: emitted photons with a deposit some visible point gathered
     StageTimes seconds, last_pass_seconds;
     size_t state_bytes = 0;
     size_t texture_bytes = 0;  // the scene's images, each once
@@ -102,6 +104,7 @@ private:
     std::vector<std::vector<Photon>> chunk_photons_;  // per photon chunk, reused every pass
     std::vector<Photon> batch_photons_;
     PhotonGrid grid_;
+    PhotonAllocation allocation_;
     RenderStats stats_;
 };
 
