@@ -106,8 +106,8 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     max_bounces: IntProperty(
         name="Max Bounces",
         description="Depth limit of camera paths (mirror, glass) and photon paths. More: correct deep "
-                    "caustics and inter-reflection at more cost per pass",
-        default=12, min=1, max=1024,
+                    "caustics and inter-reflection at more cost per pass; 0: direct light only",
+        default=12, min=0, max=1024,
     )
     kernel: EnumProperty(
         name="Kernel",

@@ -1,0 +1,220 @@
+"""The scenes users render, Adaptive PPM against Cycles at equal wall time, in one bpy process:
+`.venv/bin/python -m measure.user_scenes [--seconds 5] [--width 480 --height 270] [--scenes ...]`.
+
+Scenes (each built on Blender's factory startup file, as a new user finds it):
+- default_diffuse: the default cube, point light and grey world, the cube a plain Diffuse BSDF;
+- default_principled: the same with the cube's own Principled BSDF;
+- spot_floor: a 40-degree spot 5 m over a 20 m floor, the factory world;
+- many_lights: 64 small coloured point lights over a floor around the cube, the factory world.
+Each in three modes: direct light only (max bounces 0 on both engines), full (Cycles 64 bounces of
+every kind, ours 12, the add-on's default) and full_photons (the same, ours with direct light from
+photons, the paper's pure photon mapping).
+
+The reference is Cycles at --reference-samples spp, two seeds (their mean; the variance of that mean
+is taken out of every RMSE: measure.metrics.rmse_net). Then, in the same process, Cycles with a
+time limit of --seconds (sampling until it, adaptive sampling and denoising off) and Adaptive PPM
+with the same time limit and its defaults (SAMPLED direct light, 100,000 photons a pass), both on
+all cores. Printed per scene and mode: the wall seconds of each render call, passes or samples,
+RMSE over the whole image and over the geometry (pixels where the reference is not the world),
+the fraction of lit pixels that are near-black (below a tenth of the reference; lit: above a
+tenth of the reference's 99th percentile), and our photon use (photons with a deposit a visible
+point gathered, per photon emitted). The load average is printed before and after. Images go to
+--out (EXR, and PNG strips for the README: reference, Cycles, ours, sRGB).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import bpy  # first: before anything that loads native libraries
+import numpy as np
+
+from . import metrics
+from .cycles import configure_reference_cycles
+from .imageio import read_exr, write_exr
+
+SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights")
+MODES = ("direct", "full", "full_photons")
+
+
+def factory_scene():
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    import adaptive_ppm_addon
+    from adaptive_ppm_addon import engine
+    if not getattr(engine.AdaptivePPMRenderEngine, "is_registered", False):
+        adaptive_ppm_addon.register()
+    return bpy.context.scene
+
+
+def diffuse_material(obj, color=(0.8, 0.8, 0.8, 1.0)):
+    material = bpy.data.materials.new("Diffuse")
+    material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = color
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(diffuse.outputs["BSDF"], output.inputs["Surface"])
+    obj.data.materials.clear()
+    obj.data.materials.append(material)
+
+
+def add_floor(size):
+    bpy.ops.mesh.primitive_plane_add(size=size, location=(0, 0, -1))
+    floor = bpy.context.active_object
+    diffuse_material(floor)
+    return floor
+
+
+def build(name):
+    scene = factory_scene()
+    if name == "default_diffuse":
+        diffuse_material(bpy.data.objects["Cube"])
+    elif name == "spot_floor":
+        bpy.data.objects.remove(bpy.data.objects["Cube"])
+        add_floor(20)
+        light = bpy.data.objects["Light"]
+        light.data.type = "SPOT"
+        light.data.spot_size = math.radians(40)
+        light.location = (0, 0, 4)
+        light.rotation_euler = (0, 0, 0)
+    elif name == "many_lights":
+        add_floor(20)
+        bpy.data.objects.remove(bpy.data.objects["Light"])
+        rng = np.random.default_rng(64)
+        for i in range(64):
+            data = bpy.data.lights.new(f"Point {i}", "POINT")
+            data.energy = 40.0
+            data.color = tuple(rng.uniform(0.2, 1.0, 3))
+            data.shadow_soft_size = 0.05
+            light = bpy.data.objects.new(f"Point {i}", data)
+            angle, radius = rng.uniform(0, 2 * math.pi), rng.uniform(1.6, 6.0)
+            light.location = (radius * math.cos(angle), radius * math.sin(angle), rng.uniform(-0.7, 2.0))
+            scene.collection.objects.link(light)
+    elif name != "default_principled":
+        raise ValueError(name)
+    return scene
+
+
+def set_output(scene, width, height, path):
+    r = scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+    r.film_transparent = False
+    r.filepath = str(path)
+    r.use_file_extension = False
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    r.image_settings.color_mode = "RGBA"
+
+
+def render(scene, path):
+    path = Path(path)
+    if path.exists():
+        path.unlink()
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    seconds = time.perf_counter() - start
+    return read_exr(path)[:, :, :3].astype(np.float64), seconds
+
+
+def cycles(name, mode, width, height, path, samples, seed, time_limit=0.0):
+    scene = build(name)
+    set_output(scene, width, height, path)
+    configure_reference_cycles(scene, samples, seed, 0 if mode == "direct" else 64)
+    scene.cycles.time_limit = time_limit
+    for obj in scene.objects:  # as our engine: lights are not seen by camera rays
+        if obj.type == "LIGHT":
+            obj.visible_camera = False
+    return render(scene, path)
+
+
+def ours(name, mode, width, height, path, seconds):
+    from adaptive_ppm_addon import engine
+    scene = build(name)
+    set_output(scene, width, height, path)
+    scene.render.engine = engine.ENGINE_ID
+    s = scene.adaptive_ppm
+    s.passes = 0
+    s.time_limit = seconds
+    if mode == "direct":
+        s.max_bounces = 0
+    if mode == "full_photons":
+        s.direct_light = "PHOTONS"
+    image, wall = render(scene, path)
+    return image, wall, dict(engine.last_render_stats)
+
+
+def to_png(path, images, white):
+    import OpenImageIO as oiio
+    strip = np.concatenate(images, axis=1) / white
+    strip = np.where(strip <= 0.0031308, 12.92 * strip, 1.055 * np.power(np.clip(strip, 0.0031308, None), 1 / 2.4) - 0.055)
+    strip = (np.clip(strip, 0, 1) * 255 + 0.5).astype(np.uint8)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(strip.shape[1], strip.shape[0], 3, "uint8"))
+    out.write_image(strip)
+    out.close()
+
+
+def luminance(x):
+    return x @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--width", type=int, default=480)
+    p.add_argument("--height", type=int, default=270)
+    p.add_argument("--reference-samples", type=int, default=1024)
+    p.add_argument("--out", type=Path, default=Path("out/user_scenes"))
+    a = p.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    rows = []
+    for name in a.scenes:
+        for mode in a.modes:
+            tag = f"{name}_{mode}"
+            refs = []
+            for seed in (0, 1):
+                ref_path = a.out / f"{tag}_reference_{a.reference_samples}spp_seed{seed}.exr"
+                if ref_path.exists():  # a reference is reused: it depends only on Cycles and the scene
+                    refs.append(read_exr(ref_path)[:, :, :3].astype(np.float64))
+                else:
+                    refs.append(cycles(name, mode, a.width, a.height, ref_path, a.reference_samples, seed)[0])
+            ref = (refs[0] + refs[1]) / 2
+            ref_var = metrics.pair_noise_variance(refs[0], refs[1])
+            cy, cy_wall = cycles(name, mode, a.width, a.height, a.out / f"{tag}_cycles.exr", 1 << 20, 7, a.seconds)
+            us, us_wall, stats = ours(name, mode, a.width, a.height, a.out / f"{tag}_ours.exr", a.seconds)
+            if "error" in stats:
+                raise SystemExit(f"{tag}: {stats['error']}")
+            world = bpy.context.scene.world.node_tree.nodes["Background"].inputs["Color"].default_value[:3]
+            whole = np.ones(ref.shape[:2], bool)
+            geometry = np.any(np.abs(ref - np.asarray(world)) > 1e-3, axis=2)
+            lum = luminance(ref)
+            lit = lum > 0.1 * np.percentile(lum[geometry], 99) if geometry.any() else whole
+            row = dict(scene=name, mode=mode, cycles_wall=cy_wall, ours_wall=us_wall, passes=stats.get("passes"),
+                       photon_use=stats.get("photon_use"))
+            for label, image in (("cycles", cy), ("ours", us)):
+                row[f"{label}_rmse"] = metrics.rmse_net(image, ref, ref_var, whole)
+                row[f"{label}_rmse_geometry"] = metrics.rmse_net(image, ref, ref_var, geometry)
+                row[f"{label}_black"] = float(np.mean(luminance(image)[lit] < 0.1 * lum[lit]))
+            row["ratio"] = row["ours_rmse"] / row["cycles_rmse"] if row["cycles_rmse"] > 0 else float("nan")
+            rows.append(row)
+            white = max(np.percentile(lum, 99.5), 1e-6)
+            to_png(a.out / f"{tag}.png", [ref, cy, us], white)
+            print(f"{tag}: Cycles {cy_wall:.1f} s, ours {us_wall:.1f} s ({row['passes']} passes), "
+                  f"RMSE whole Cycles {row['cycles_rmse']:.4f} ours {row['ours_rmse']:.4f} "
+                  f"(ours/Cycles {row['ratio']:.2f}), geometry Cycles {row['cycles_rmse_geometry']:.4f} "
+                  f"ours {row['ours_rmse_geometry']:.4f}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
+                  f"ours {row['ours_black']:.2%}, photon use {row['photon_use'] or 0:.1%}", flush=True)
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    (a.out / "summary.json").write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
