@@ -253,6 +253,50 @@ def test_world_light(direct_light):
     run_and_check(b, lambda p: np.full(p.shape[:-1], math.pi * 0.5), "world", direct_light)
 
 
+def test_a_thousand_point_lights(direct_light):
+    # 1000 point lights of random power at heights 0.8-2 over the plane (the light tree's many-light case):
+    # the sum of their I cos / d^2, summed light by light to bound the reference's memory.
+    rng = np.random.default_rng(17)
+    positions = np.c_[rng.uniform(-3, 3, (1000, 2)), rng.uniform(0.8, 2.0, 1000)]
+    powers = rng.uniform(0.05, 0.5, 1000)
+    b = plane_scene()
+    for position, power in zip(positions, powers):
+        b.light("POINT", translation(position), float(power))
+
+    def E(p):
+        total = np.zeros(p.shape[:-1])
+        for position, power in zip(positions, powers):
+            v = position - p
+            d2 = np.sum(v * v, -1)
+            total += power / (4 * math.pi) * v[..., 2] / d2 ** 1.5
+        return total
+    run_and_check(b, E, "1000 point lights", direct_light, sub=2, nodes=(4, 8))
+
+
+def test_lights_of_every_kind_and_the_world_together(direct_light):
+    # A point light, a spot, a sun, an area light and the world at once: the light tree chooses among
+    # kinds whose irradiance it bounds differently; the image is the sum of each one's closed form.
+    b, point = point_light_case()
+    spot_pos, spot_axis, spot_power, spot_size = np.array([-0.5, 0.6, 1.5]), normalize([0.2, -0.1, -1.0]), 80.0, 1.2
+    b.light("SPOT", frame_looking(spot_pos, spot_axis), spot_power, spot_size=spot_size, spot_blend=0.3)
+    sun_d, S = normalize([0.3, -0.2, -1.0]), 1.5
+    b.light("SUN", frame_looking((0, 0, 10), sun_d), S)
+    m = frame_looking((2.2, 0.3, 1.0), (0, 0, -1))
+    b.light("AREA", m, 200.0, area_shape="SQUARE", area_size=(1.0, 1.0))
+    verts = np.array([[1.7, -0.2, 1.0], [2.7, -0.2, 1.0], [2.7, 0.8, 1.0], [1.7, 0.8, 1.0]])
+    area = polygon_irradiance(verts, 200.0 / math.pi)
+    Lw = 0.2
+    b.world = (Lw, Lw, Lw)
+    ch = math.cos(spot_size / 2)
+
+    def E(p):
+        v = spot_pos - p
+        d = np.linalg.norm(v, axis=-1)
+        spot = spot_power / (4 * math.pi) * v[..., 2] / d ** 3 * smoothstep((-(v @ spot_axis) / d - ch) / ((1 - ch) * 0.3))
+        return point(p) + spot + S * -sun_d[2] + area(p) + math.pi * Lw
+    run_and_check(b, E, "every kind and the world", direct_light, sub=2, nodes=(4, 8))
+
+
 def test_reference_formulas_self_check():
     # Our own references: Lambert's formula for a disk on its axis (E = L pi rho^2 / (h^2 + rho^2))
     # and for a square against brute-force quadrature of L cos cos' / d^2 (2000^2 points).
