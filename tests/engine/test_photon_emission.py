@@ -337,3 +337,92 @@ def test_sources_in_proportion_to_power():
         f = flux[j] / total
         k = np.sum(ph["source"] == j)
         assert abs(k - n * f) <= K * math.sqrt(n * f * (1 - f)) + 1, f"source {j}: {k} photons, expected {n * f:.0f}"
+
+
+# ---------------------------------------------------------------- aimed at the scene
+
+def plane_hits(ph, half=2.0):
+    """Which photons meet base_scene()'s plane (z = 0, |x|, |y| <= half) on their first segment."""
+    o, d = ph["origin"], ph["direction"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -o[:, 2] / d[:, 2]
+    p = o + t[:, None] * d
+    return (t > 0) & (np.abs(p[:, 0]) <= half) & (np.abs(p[:, 1]) <= half)
+
+
+def flux_onto_plane(irradiance, half=2.0, n=96):
+    """The flux a field of irradiance E(points (..., 3)) puts on the plane: Gauss-Legendre n x n."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    X, Y = np.meshgrid(half * x, half * x, indexing="ij")
+    pts = np.stack([X, Y, np.zeros_like(X)], -1)
+    return float(np.sum(irradiance(pts) * np.outer(w, w)) * half * half)
+
+
+def point_irradiance(position, intensity, axis=None, cos_half=None, blend=None):
+    def E(p):
+        v = position - p
+        d = np.linalg.norm(v, axis=-1)
+        e = intensity * v[..., 2] / d ** 3
+        if axis is not None:
+            cos_t = -(v @ axis) / d
+            e = e * np.where(cos_t > cos_half, smoothstep((cos_t - cos_half) / ((1 - cos_half) * blend)), 0.0)
+        return e
+    return E
+
+
+def aimed_cases():
+    from test_analytic_lights import polygon_irradiance
+    far = np.array([12.0, -9.0, 14.0])  # 20 from the plane's centre, its bounding sphere (radius 2.8) 8 degrees wide
+    spot_axis = normalize(-far + (1.0, 0.5, 0.0))
+    rect = frame_looking((6.0, 3.0, 8.0), normalize((-6.0, -3.0, -8.0)), scale=(1.0, 0.5, 1.0))
+    corners = np.array([rect[:3, 3] + sx * rect[:3, 0] / 2 + sy * rect[:3, 1] / 2
+                        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    rect_area = 0.5
+    return {
+        # a point light (flux P) far outside the scene: I = P / (4 pi)
+        "point": (dict(kind="POINT", matrix=translation(far), strength=100.0),
+                  point_irradiance(far, 100.0 / (4 * math.pi))),
+        # a sphere of radius 1 far outside: wholly above the plane, the point light's irradiance
+        "sphere": (dict(kind="POINT", matrix=translation(far), strength=100.0, radius=1.0),
+                   point_irradiance(far, 100.0 / (4 * math.pi))),
+        # a wide spot whose cone holds the scene, off its axis by a little
+        "spot": (dict(kind="SPOT", matrix=frame_looking(far, spot_axis), strength=100.0,
+                      spot_size=math.radians(120), spot_blend=0.5),
+                 point_irradiance(far, 100.0 / (4 * math.pi), spot_axis, math.cos(math.radians(60)), 0.5)),
+        # an area light (0.5 m^2) 10 from the plane's centre facing it: radiance P / (pi A)
+        "area": (dict(kind="AREA", matrix=rect, strength=100.0, area_shape="SQUARE", area_size=(1.0, 1.0)),
+                 polygon_irradiance(corners, 100.0 / (math.pi * rect_area))),
+    }
+
+
+@pytest.mark.parametrize("case", ["point", "sphere", "spot", "area"])
+def test_photons_of_a_light_outside_the_scene_aim_at_it(case):
+    # A light far from the scene sends its photons into the cone that can meet the scene (or, for an area light,
+    # from each point into the cone of the scene's bounding sphere), and weights them so that the flux they bring
+    # onto the plane is the light's: the mean of power x [photon meets the plane] is the flux onto the plane,
+    # integrated from the light's closed-form irradiance, within K standard errors. Unaimed, the fraction of
+    # photons meeting the plane would be that flux over the light's whole flux (0.3-4% here); aimed, every photon
+    # goes towards the bounding sphere, and the plane fills at least a fifth of its disk from these lights.
+    light, irradiance = aimed_cases()[case]
+    b = base_scene()
+    b.light(light.pop("kind"), light.pop("matrix"), light.pop("strength"), **light)
+    ph, scene = sample(b)
+    hits = plane_hits(ph)
+    expected = flux_onto_plane(irradiance)
+    assert_mean_power(np.where(hits[:, None], ph["power"], 0.0), expected, f"{case}: flux onto the plane")
+    # the light's whole flux: P, or for the spot (P/2)(1 - cos h)(1 - blend/2) as in test_spot_light
+    flux = 100.0 * (0.5 * (1 - math.cos(math.radians(60))) * (1 - 0.25) if case == "spot" else 1.0)
+    assert hits.mean() > 0.2, f"{case}: only {hits.mean():.3f} of the photons meet the plane"
+    assert hits.mean() > 5 * expected / flux, (case, hits.mean(), expected / flux)
+
+
+def test_photons_of_a_light_inside_a_closed_box_all_stay_in_it():
+    # A point light inside a closed box (the whole scene): aiming changes nothing, every photon meets a wall, and
+    # the mean photon power is the light's flux.
+    from ppm_testlib import box_inward
+    b = SceneBuilder()
+    b.meshes(box_inward((-1, -1, -1), (1, 1, 1)), b.material("DIFFUSE"))
+    b.light("POINT", translation((0.3, 0.2, -0.4)), 40.0)
+    ph, scene = sample(b)
+    assert_mean_power(ph["power"], 40.0, "light in a box")
+    uniform_sphere_test(ph["direction"], "light in a box")
