@@ -515,6 +515,11 @@ NB_MODULE(_core, m) {
             d["photons_used"] = s.photons_used;
             // Of the photons emitted, the fraction with a deposit that a visible point gathered.
             d["photon_use"] = s.photons_emitted > 0 ? static_cast<double>(s.photons_used) / s.photons_emitted : 0.0;
+            const PhotonAllocation& allocation = r.photon_allocation();
+            d["photons_per_emitter"] = to_numpy(std::vector<uint64_t>(allocation.emitted_per_emitter()),
+                                                {allocation.emitted_per_emitter().size()});
+            d["photons_used_per_emitter"] = to_numpy(std::vector<uint64_t>(allocation.used_per_emitter()),
+                                                     {allocation.used_per_emitter().size()});
             d["seconds"] = stage_dict(s.seconds);
             d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
             d["state_bytes"] = s.state_bytes;

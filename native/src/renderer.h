@@ -74,6 +74,8 @@ public:
     // Safe to read while run_pass() runs in another thread.
     uint64_t passes() const { return completed_passes_.load(); }
     const Settings& settings() const { return settings_; }
+    // The photons each emitter sent and had gathered, over all passes so far.
+    const PhotonAllocation& photon_allocation() const { return allocation_; }
     RenderStats stats() const;
     std::vector<std::string> warnings() const;
 

@@ -14,7 +14,8 @@ MAPS = ("alpha", "radius", "s", "photon_count")
 
 @pytest.fixture(scope="module")
 def scene():
-    """A small Cornell box: open front, emissive ceiling quad, a point light, glass and mirror spheres."""
+    """A small Cornell box: open front, emissive ceiling quad, a point light, a grey world, glass and mirror spheres.
+    Six passes: the photons' sharing among emitters changes between them (photon_allocation.cpp)."""
     b = SceneBuilder()
     white = b.material("DIFFUSE", color=(0.75, 0.75, 0.75))
     red = b.material("DIFFUSE", color=(0.7, 0.1, 0.1))
@@ -30,6 +31,7 @@ def scene():
     b.mesh(*uv_sphere((-0.4, -0.6, -0.2), 0.35, 32, 16), glass)
     b.mesh(*uv_sphere((0.45, -0.65, 0.3), 0.3, 32, 16), mirror)
     b.light("POINT", translation((0.5, 0.6, 0.4)), 20.0)
+    b.world = (0.05, 0.05, 0.05)  # with the lamp's two triangles and the light: four emitters for the light tree
     return b.build()
 
 

@@ -102,9 +102,11 @@ class Scene:
     @property
     def has_light(self) -> bool: ...         # some emitter has power
     @property
-    def total_power(self) -> float: ...
+    def total_power(self) -> float: ...     # luminance of the power the emitters send into the scene, W
     @property
-    def texture_bytes(self) -> int: ...     # memory of the images, each once      # luminance of all emitted power, W
+    def texture_bytes(self) -> int: ...     # memory of the images, each once
+    @property
+    def light_tree_depth(self) -> int: ...  # levels of the light tree from its root to its deepest leaf
     def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Closest hits of rays (n,3),(n,3): distances (inf for a miss) and original triangle indices (-1)."""
     def sample_photons(self, count: int, seed: int = 0) -> dict[str, NDArray]:
@@ -117,6 +119,13 @@ class Scene:
         `normal`, as the direct-light step does: 'direction' (n,3) towards the light, 'distance' (n,)
         (inf for sun and world), 'irradiance' (n,3) = Li cos / pdf (0 where the light does not reach the
         receiver's side; no shadow test), 'pdf' (n,) solid-angle density (0 for a point or a parallel sun)."""
+    def choose_lights(self, point: tuple[float, float, float], normal: tuple[float, float, float], count: int,
+                      seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.float32]]:
+        """The light tree's choices of an emitter for a receiver, as the direct-light step makes them:
+        emitter indices (-1 where the choice found none that can light it) and each choice's probability."""
+    def light_probabilities(self, point: tuple[float, float, float],
+                            normal: tuple[float, float, float]) -> NDArray[np.float32]:
+        """The probability of each emitter in the light tree's choice for a receiver (sums to at most 1)."""
 
 class Camera:
     def __init__(
@@ -205,7 +214,9 @@ class Renderer:
     def photon_count(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) accumulated N
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
-        camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), seconds and last_pass_seconds
+        camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), photons_used (emitted photons
+        with a deposit a visible point gathered), photon_use (their fraction), photons_per_emitter and
+        photons_used_per_emitter (uint64 arrays, all passes), seconds and last_pass_seconds
         (dicts: 'camera', 'direct', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
         has_light, warnings (list of str)."""
