@@ -333,7 +333,10 @@ class RenderLoop:
 
         stats = renderer.stats()
         of_total = f"/{target_passes}" if target_passes > 0 else ""
-        info = (f"Pass {passes}{of_total} | Photons {stats.get('photons_emitted', 0):,} | "
+        emitted = stats.get('photons_emitted', 0)
+        # The share of photons whose light some pixel gathered: low means photons spent where no one looks.
+        used = f" ({stats.get('photon_use', 0.0):.0%} used)" if emitted else ""
+        info = (f"Pass {passes}{of_total} | Photons {emitted:,}{used} | "
                 f"Elapsed {_format_seconds(elapsed)} | "
                 f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'} | "
                 f"Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}")

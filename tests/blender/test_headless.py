@@ -3,6 +3,7 @@
 Debian's Blender 3.4 (a classic add-on) does not write the image."""
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -39,6 +40,9 @@ def test_module_entry_renders_builtin_cornell_box(tmp_path):
                          cwd=tmp_path, env=_environment(), capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "Pass 2/2" in run.stdout, "progress is printed as it goes"
+    # and how many photons were emitted, with the share a pixel gathered (the open box loses some to the world)
+    used = re.findall(r"Photons 10,000 \((\d+)% used\)", run.stdout)
+    assert used and 0 < int(used[-1]) < 100, run.stdout
     _check_cornell_image(output, 24, 16)
     assert output.with_suffix(".png").stat().st_size > 0, "a PNG through the view transform beside the EXR"
 
