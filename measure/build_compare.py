@@ -16,13 +16,14 @@ import sys
 import time
 from pathlib import Path
 
-SCENES = ("cornell_box_diffuse", "cornell_box")
+SCENES = ("cornell_box_diffuse", "cornell_box", "occluded_plane")
 
 
 def _child(scene_name: str, size: int, photons: int, passes: int) -> None:
     import adaptive_ppm_native as native
     from adaptive_ppm_native import scenes
-    spec = scenes.diffuse_variant(scenes.cornell_box()) if scene_name == "cornell_box_diffuse" else scenes.cornell_box()
+    spec = {"cornell_box_diffuse": lambda: scenes.diffuse_variant(scenes.cornell_box()),
+            "cornell_box": scenes.cornell_box, "occluded_plane": scenes.occluded_plane}[scene_name]()
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(size, size),
                                native.Settings(photons_per_pass=photons, threads=0))
     renderer.run_pass()  # warm-up: first-pass allocations

@@ -297,6 +297,35 @@ def test_lights_of_every_kind_and_the_world_together(direct_light):
     run_and_check(b, E, "every kind and the world", direct_light, sub=2, nodes=(4, 8))
 
 
+def test_glossy_plane_under_a_uniform_world(direct_light):
+    # A rough glossy plane that sees only a world of radiance Lw reflects Lw times its directional albedo,
+    # integral f cos dw, towards the camera. Sampled direct light takes it as a world light sample and a BSDF
+    # sample, each weighted against the other's density (power heuristic): the sum is right only if both
+    # weights are (MIS in both orders). The albedo here: numpy's cosine-distributed directions through
+    # bsdf_evaluate (not the engine's BSDF sampling), 10^6 of them, with their standard error.
+    colour, roughness, Lw = np.array([0.9, 0.7, 0.5]), 0.3, 0.5
+    b = SceneBuilder()
+    b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), b.material("GLOSSY", color=colour, roughness=roughness))
+    b.world = (Lw, Lw, Lw)
+    view = normalize([0.0, 1.0, -1.0])
+    cam = camera(frame_looking((0, -3, 3), view), (RES, RES), projection="ORTHOGRAPHIC", ortho_scale=2.0)
+    imgs, _ = render_seeds(b.build(), cam, 16, SEEDS, photons_per_pass=PHOTONS, initial_radius=R0,
+                           direct_light=direct_light, **FIXED)
+    rng = np.random.default_rng(3)
+    u1, u2 = rng.random(10 ** 6), rng.random(10 ** 6)
+    wi = np.c_[np.sqrt(u1) * np.cos(2 * math.pi * u2), np.sqrt(u1) * np.sin(2 * math.pi * u2), np.sqrt(1 - u1)]
+    wo = np.broadcast_to(-view, wi.shape)
+    rows = ppm.lobe_arrays([dict(kind=ppm.LOBE_GLOSSY, color=tuple(colour), tint=tuple(colour), roughness=roughness)])
+    f, _ = ppm.bsdf_evaluate(rows, wo.astype(np.float32), wi.astype(np.float32))
+    terms = math.pi * f.astype(np.float64)  # f cos / (cos / pi)
+    expected = Lw * terms.mean(0)
+    se_reference = Lw * terms.std(0) / 1000.0
+    means = imgs.reshape(len(SEEDS), -1, 3).mean(1)
+    se_render = means.std(0, ddof=1) / math.sqrt(len(SEEDS))
+    tolerance = 5 * np.sqrt(se_render ** 2 + se_reference ** 2) + 1e-4 * expected
+    assert np.all(np.abs(means.mean(0) - expected) <= tolerance), (direct_light, means.mean(0), expected, tolerance)
+
+
 def test_reference_formulas_self_check():
     # Our own references: Lambert's formula for a disk on its axis (E = L pi rho^2 / (h^2 + rho^2))
     # and for a square against brute-force quadrature of L cos cos' / d^2 (2000^2 points).
