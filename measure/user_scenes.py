@@ -180,12 +180,14 @@ def main(argv=None) -> None:
         for mode in a.modes:
             tag = f"{name}_{mode}"
             refs = []
+            reference_tag = f"{name}_{'direct' if mode == 'direct' else 'full'}"  # full_photons: the full reference
             for seed in (0, 1):
-                ref_path = a.out / f"{tag}_reference_{a.reference_samples}spp_seed{seed}.exr"
+                ref_path = a.out / f"{reference_tag}_reference_{a.reference_samples}spp_seed{seed}.exr"
                 if ref_path.exists():  # a reference is reused: it depends only on Cycles and the scene
                     refs.append(read_exr(ref_path)[:, :, :3].astype(np.float64))
                 else:
-                    refs.append(cycles(name, mode, a.width, a.height, ref_path, a.reference_samples, seed)[0])
+                    refs.append(cycles(name, "direct" if mode == "direct" else "full", a.width, a.height, ref_path,
+                                       a.reference_samples, seed)[0])
             ref = (refs[0] + refs[1]) / 2
             ref_var = metrics.pair_noise_variance(refs[0], refs[1])
             cy, cy_wall = cycles(name, mode, a.width, a.height, a.out / f"{tag}_cycles.exr", 1 << 20, 7, a.seconds)
@@ -208,9 +210,9 @@ def main(argv=None) -> None:
             white = max(np.percentile(lum, 99.5), 1e-6)
             to_png(a.out / f"{tag}.png", [ref, cy, us], white)
             print(f"{tag}: Cycles {cy_wall:.1f} s, ours {us_wall:.1f} s ({row['passes']} passes), "
-                  f"RMSE whole Cycles {row['cycles_rmse']:.4f} ours {row['ours_rmse']:.4f} "
-                  f"(ours/Cycles {row['ratio']:.2f}), geometry Cycles {row['cycles_rmse_geometry']:.4f} "
-                  f"ours {row['ours_rmse_geometry']:.4f}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
+                  f"RMSE whole Cycles {row['cycles_rmse']:.3g} ours {row['ours_rmse']:.3g} "
+                  f"(ours/Cycles {row['ratio']:.2f}), geometry Cycles {row['cycles_rmse_geometry']:.3g} "
+                  f"ours {row['ours_rmse_geometry']:.3g}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
                   f"ours {row['ours_black']:.2%}, photon use {row['photon_use'] or 0:.1%}", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     (a.out / "summary.json").write_text(json.dumps(rows, indent=1))

@@ -76,14 +76,21 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
             if (e.soft_falloff) return from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
             return from_point(point, normal, e.position, e.intensity);
         case Emitter::Kind::Spot: {
-            // The mask follows the direction from the light's centre, as the photons do.
+            if (e.soft_falloff && e.radius > 0) {
+                // The mask follows the direction from the sampled point of the
+                // light, as in Cycles: the light's size softens the cone's rim.
+                LightSample ls = from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
+                if (!ls.valid()) return ls;
+                ls.irradiance *= spot_mask(-dot(ls.direction, e.axis_z), e.cos_half_angle, e.spot_blend);
+                return ls;
+            }
+            // A point: the mask follows the direction from the light's centre, as the photons do.
             Vec3 to_point = point - e.position;
             float d = length(to_point);
             if (!(d > 0)) return {};
             float mask = spot_mask(dot(to_point, e.axis_z) / d, e.cos_half_angle, e.spot_blend);
             if (mask <= 0) return {};
-            LightSample ls = e.soft_falloff ? from_facing_disk(point, normal, e.position, e.radius, e.intensity, s)
-                                            : from_point(point, normal, e.position, e.intensity);
+            LightSample ls = from_point(point, normal, e.position, e.intensity);
             ls.irradiance *= mask;
             return ls;
         }

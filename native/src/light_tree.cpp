@@ -113,7 +113,8 @@ LightBounds emitter_bounds(const Emitter& e) {
             if (e.kind == Emitter::Kind::Spot) {
                 b.axis = e.axis_z;
                 b.theta_o = 0;
-                // (Soft or not, the mask follows the direction from the centre, which the box holds.)
+                // (The mask follows the direction from the centre, or from a point of the light's disk:
+                // the box holds both.)
                 b.theta_e = std::acos(std::clamp(e.cos_half_angle, -1.0f, 1.0f));
                 b.isotropic = false;
             } else {
@@ -320,11 +321,6 @@ LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters
                 if (!(d2 > 0)) return out;
                 float d = std::sqrt(d2);
                 Vec3 w = v / d;
-                float mask = 1;
-                if (e.kind == Emitter::Kind::Spot) {
-                    mask = spot_mask(-dot(w, e.axis_z), e.cos_half_angle, e.spot_blend);
-                    if (!(mask > 0)) return out;
-                }
                 float r = e.radius;
                 CosSin u;  // the angular radius of the light as seen from p
                 float far2 = d2;
@@ -336,9 +332,18 @@ LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters
                     u = {d / h, r / h};
                     far2 = d2 + r * r;
                 }
+                float mask_upper = 1, mask_lower = 1;
+                if (e.kind == Emitter::Kind::Spot) {
+                    // The mask follows the direction from a point of the light (sample_light):
+                    // within u of the direction from its centre, and monotonic in the angle.
+                    CosSin t = of_cos(-dot(w, e.axis_z));
+                    mask_upper = spot_mask(minus_clamped(t, u).c, e.cos_half_angle, e.spot_blend);
+                    mask_lower = spot_mask(plus_clamped(t, u).c, e.cos_half_angle, e.spot_blend);
+                    if (!(mask_upper > 0)) return out;
+                }
                 CosSin i = of_cos(dot(n, w));
-                out.upper = b.energy * mask * positive(minus_clamped(i, u).c) / d2;
-                out.lower = b.energy * mask * positive(plus_clamped(i, u).c) / far2;
+                out.upper = b.energy * mask_upper * positive(minus_clamped(i, u).c) / d2;
+                out.lower = b.energy * mask_lower * positive(plus_clamped(i, u).c) / far2;
                 return out;
             }
             case Emitter::Kind::AreaRectangle:

@@ -164,6 +164,50 @@ def test_spot_light(direct_light):
     assert dark.sum() > 20, "the view should include a region outside the cone"
 
 
+def soft_spot_irradiance(pos, axis, radius, intensity, size, blend, normal=(0.0, 0.0, 1.0), radii=8, angles=16):
+    """Irradiance at points (..., 3) with unit `normal` from a spot with a radius and Blender's soft falloff:
+    a disk of radiance I / (pi r^2) facing each receiver, each of its points masked by the direction from it
+    (as in Cycles). The disk integral of L mask cos_receiver cos_disk / d^2 by Gauss quadrature in the radius
+    and the midpoint rule in the angle (the integrand is smooth over the disk)."""
+    normal = np.asarray(normal, np.float64)
+    ch = math.cos(size / 2)
+    xg, wg = np.polynomial.legendre.leggauss(radii)
+    rho = (xg + 1) / 2                                                # node radii, in units of r
+    area_weights = wg / 2 * rho * radius ** 2 * (2 * math.pi / angles)  # they sum to pi r^2
+    phi = np.arange(angles) * 2 * math.pi / angles
+
+    def E(p):
+        to_point = p - pos
+        facing = to_point / np.linalg.norm(to_point, axis=-1, keepdims=True)  # the disk's normal
+        t = normalize(np.cross(facing, [1.0, 0.0, 0.0]))
+        u = np.cross(facing, t)
+        total = np.zeros(p.shape[:-1])
+        for node_radius, weight in zip(rho * radius, area_weights):
+            for angle in phi:
+                v = p - (pos + node_radius * (np.cos(angle) * t + np.sin(angle) * u))
+                dist = np.linalg.norm(v, axis=-1)
+                cos_disk = np.sum(v * facing, -1) / dist
+                cos_receiver = np.clip(-(v @ normal) / dist, 0, None)
+                mask = smoothstep((v @ axis / dist - ch) / ((1 - ch) * blend))
+                total += intensity / (math.pi * radius ** 2) * mask * cos_receiver * cos_disk / dist ** 2 * weight
+        return total
+    return E
+
+
+def test_spot_light_with_a_radius(direct_light):
+    # With a radius (and Blender's soft falloff) the rim of the cone softens by the light's size, as in Cycles
+    # (soft_spot_irradiance). Photons leave the centre (the rim stays hard with 'PHOTONS'), so only sampled
+    # direct light is held to it.
+    if direct_light == "PHOTONS":
+        pytest.skip("photons leave the spot's centre: its rim is the point spot's (test_spot_light)")
+    b = plane_scene()
+    pos, axis = np.array([0.0, 0.0, 2.0]), normalize([0.0, 0.25, -1.0])
+    P, size, blend, r = 100.0, math.radians(60), 0.3, 0.3
+    b.light("SPOT", frame_looking(pos, axis), P, spot_size=size, spot_blend=blend, radius=r, soft_falloff=True)
+    E = soft_spot_irradiance(pos, axis, r, P / (4 * math.pi), size, blend)
+    run_and_check(b, E, "spot light with a radius", direct_light, sub=2, nodes=(4, 8))
+
+
 def test_sun_light(direct_light):
     # E = S cos(theta) everywhere, theta between the plane normal and the direction towards the sun.
     b = plane_scene()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ppm_testlib import (SceneBuilder, centered_quad, chi_square_counts, frame_looking, normalize, ppm, translation)
-from test_analytic_lights import polygon_irradiance, smoothstep
+from test_analytic_lights import polygon_irradiance, smoothstep, soft_spot_irradiance
 
 P_FAIL = 1e-6   # as in test_sampling_chi_square.py
 N = 100000      # samples per routine: 16 x 16 cells get 390 each
@@ -102,8 +102,8 @@ def test_area_ellipse():
 @pytest.mark.parametrize("kind", ["POINT", "SPOT"])
 def test_soft_falloff_disk(kind):
     # Soft falloff: uniform on a disk of radius r centred on the light and facing the receiver (|y - c|^2 / r^2
-    # and the angle about the axis uniform, y - c perpendicular to the axis). E = I cos / (d^2 + r^2), times
-    # the spot mask of the direction from the light's centre.
+    # and the angle about the axis uniform, y - c perpendicular to the axis). E = I cos / (d^2 + r^2); a spot
+    # masks each point of the disk by the direction from it (the disk integral of soft_spot_irradiance).
     pos, r, P = np.array([0.5, 0.1, 1.3]), 0.4, 60.0
     axis = normalize([-0.1, -0.1, -1.0])
     size, blend = math.radians(20), 0.5  # the receiver, 7.7 degrees off the axis, is in the blend zone
@@ -121,7 +121,8 @@ def test_soft_falloff_disk(kind):
         ch = math.cos(size / 2)
         mask = smoothstep(((toward @ axis) - ch) / ((1 - ch) * blend))
         assert 0 < mask < 1, "the receiver should be in the blend zone"
-        E *= mask
+        E = soft_spot_irradiance(pos, axis, r, P / (4 * math.pi), size, blend, NORMAL, radii=32, angles=64)(
+            RECEIVER[None])[0]
     check_mean(s["irradiance"], E, f"{kind.lower()} with soft falloff")
 
 

@@ -31,7 +31,8 @@ def eight_emitters():
     floor(b)
     b.light("POINT", translation((-2.0, 1.0, 2.0)), 300.0)
     b.light("POINT", translation((2.5, 2.0, 1.0)), 150.0, radius=0.4)
-    b.light("SPOT", frame_looking((0.0, -3.0, 3.0), (0.0, 0.6, -1.0)), 2000.0, spot_size=math.radians(40))
+    b.light("SPOT", frame_looking((0.0, -3.0, 3.0), (0.0, 0.6, -1.0)), 2000.0, spot_size=math.radians(40), radius=0.3,
+            soft_falloff=True)
     b.light("AREA", frame_looking((1.5, -1.0, 2.5), (-0.2, 0.1, -1.0)), 200.0, area_shape="RECTANGLE",
             area_size=(1.2, 0.5))
     b.light("AREA", frame_looking((-3.0, -2.0, 1.5), (0.7, 0.3, -0.6)), 120.0, area_shape="DISK", area_size=(0.8, 0.8))
@@ -54,7 +55,7 @@ def thousand_lights():
         power = float(rng.choice([1.0, 10.0, 100.0])) * (1 + i % 10)
         if i % 4 == 3:
             b.light("SPOT", frame_looking(p, rng.normal(0, 0.5, 3) + (0, 0, -1)), power,
-                    spot_size=math.radians(rng.uniform(20, 90)))
+                    spot_size=math.radians(rng.uniform(20, 90)), radius=0.1 * (i % 2), soft_falloff=True)
         elif i % 4 == 2:
             b.light("AREA", frame_looking(p, rng.normal(0, 0.5, 3) + (0, 0, -1)), power, area_size=(0.2, 0.2))
         else:
