@@ -15,10 +15,11 @@ constexpr uint64_t kDirectLightStream = 0x9e6c63d0676a9a99ull;
 }  // namespace
 
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
-                                          SampleStream& samples, uint64_t& shadow_rays) {
+                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world) {
     ShadowedLightSample out;
     // The emitter by its importance at this receiver (light_tree.h).
-    LightChoice choice = scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_fine());
+    LightChoice choice =
+        scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_fine(), without_world);
     if (choice.emitter < 0) {
         samples.next2();  // keeps the stream's dimensions in step
         return out;
@@ -51,8 +52,8 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
 }
 
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
-                      float bsdf_pdf) {
-    float light_density = scene.light_tree().probability(scene.emitters(), emitter, from, normal) *
+                      float bsdf_pdf, bool without_world) {
+    float light_density = scene.light_tree().probability(scene.emitters(), emitter, from, normal, without_world) *
                           light_pdf(scene.emitters()[emitter], from, normal, direction, distance);
     return power_heuristic(bsdf_pdf, light_density);
 }
@@ -61,13 +62,20 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
                             Vec3 shading, SampleStream& samples, uint64_t& rays) {
     Vec3 direct{0, 0, 0};
     const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.diffuse_only(lobes);
+    // A point that samples its BSDF takes the uniform world by those samples
+    // alone: its density is near the BSDF's already, and a light sample spent
+    // on the world would mostly be weighted away, leaving the passes that
+    // chose it without the other lights (measured: 30% relative noise per
+    // pass on the default cube's Principled BSDF under the grey world, 1% without).
+    const bool without_world = bsdf_sampled;
     // Rough glass also passes light from the far side: a second light
     // sample there (its own strategy, with the normals turned), against
     // which refracted BSDF samples are weighted.
     const bool far_side = bsdf.refracts_smoothly(lobes);
     for (int side = 0; side < (far_side ? 2 : 1); ++side) {
         const float sign = side == 0 ? 1.0f : -1.0f;
-        ShadowedLightSample ls = sample_shadowed_light(scene, position, facing * sign, shading * sign, samples, rays);
+        ShadowedLightSample ls =
+            sample_shadowed_light(scene, position, facing * sign, shading * sign, samples, rays, without_world);
         if (is_black(ls.irradiance)) continue;
         BsdfEvaluation e = bsdf.evaluate(ls.direction, lobes);
         direct += e.f * ls.irradiance * (bsdf_sampled ? light_sample_weight(ls, e.pdf) : 1.0f);
@@ -87,7 +95,8 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
                                                  if (bs.delta) return 0.0f;
                                                  return bsdf_hit_weight(scene, emitter, position,
                                                                         bs.transmitted ? -shading : shading,
-                                                                        bs.direction, distance, bs.pdf);
+                                                                        bs.direction, distance, bs.pdf,
+                                                                        without_world);
                                              });
     return direct;
 }

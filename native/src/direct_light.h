@@ -25,8 +25,10 @@ struct ShadowedLightSample {
     const Emitter* emitter = nullptr;
     float pdf = 0;  // solid-angle density of direction, choice probability included (0: a delta light)
 };
+// without_world: the light tree leaves out the (uniform) world, which the
+// receiver's BSDF samples take alone.
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
-                                          SampleStream& samples, uint64_t& shadow_rays);
+                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world = false);
 
 // Veach's power heuristic for one sample of each of two strategies.
 inline float power_heuristic(float pdf, float other) {
@@ -62,7 +64,7 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
 // a BSDF with density bsdf_pdf, at `from` with shading normal `normal`,
 // against the light sample that could have chosen the same direction.
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
-                      float bsdf_pdf);
+                      float bsdf_pdf, bool without_world);
 
 // The light sample's MIS weight at a point that also samples its BSDF: 1
 // for lights that BSDF sampling cannot meet.

@@ -306,7 +306,7 @@ void LightTree::build(std::vector<int32_t>& order, size_t begin_, size_t end_, b
 }
 
 LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters, const Node& node, Vec3 p,
-                                            Vec3 n) const {
+                                            Vec3 n, bool without_world) const {
     const LightBounds& b = node.bounds;
     Importance out;
     if (node.emitter >= 0) {
@@ -391,6 +391,7 @@ LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters
                 return out;
             }
             case Emitter::Kind::World:
+                if (without_world) return out;
                 out.upper = out.lower = b.energy;  // pi L on every receiver
                 return out;
         }
@@ -439,9 +440,9 @@ LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters
 }
 
 bool LightTree::first_child_probability(const std::vector<Emitter>& emitters, const Node& node, Vec3 point,
-                                        Vec3 normal, float& probability) const {
-    Importance a = importance(emitters, nodes_[node.child[0]], point, normal);
-    Importance b = importance(emitters, nodes_[node.child[1]], point, normal);
+                                        Vec3 normal, bool without_world, float& probability) const {
+    Importance a = importance(emitters, nodes_[node.child[0]], point, normal, without_world);
+    Importance b = importance(emitters, nodes_[node.child[1]], point, normal, without_world);
     if (!(a.upper >= 0)) a = {};
     if (!(b.upper >= 0)) b = {};
     a.lower = std::min(a.lower, a.upper);
@@ -459,7 +460,8 @@ bool LightTree::first_child_probability(const std::vector<Emitter>& emitters, co
     return true;
 }
 
-LightChoice LightTree::choose(const std::vector<Emitter>& emitters, Vec3 point, Vec3 normal, double u) const {
+LightChoice LightTree::choose(const std::vector<Emitter>& emitters, Vec3 point, Vec3 normal, double u,
+                              bool without_world) const {
     LightChoice out;
     if (nodes_.empty()) return out;
     int32_t at = 0;
@@ -467,7 +469,7 @@ LightChoice LightTree::choose(const std::vector<Emitter>& emitters, Vec3 point, 
     while (nodes_[at].emitter < 0) {
         const Node& node = nodes_[at];
         float first;
-        if (!first_child_probability(emitters, node, point, normal, first)) return out;
+        if (!first_child_probability(emitters, node, point, normal, without_world, first)) return out;
         if (u < first) {
             u = u / first;
             probability *= first;
@@ -480,22 +482,24 @@ LightChoice LightTree::choose(const std::vector<Emitter>& emitters, Vec3 point, 
         u = std::min(u, 1.0 - 1e-16);
     }
     // A lone leaf was not weighed against a sibling: it may be unable to light p.
-    if (nodes_.size() == 1 && !(importance(emitters, nodes_[0], point, normal).upper > 0)) return out;
+    if (nodes_.size() == 1 && !(importance(emitters, nodes_[0], point, normal, without_world).upper > 0)) return out;
     out.emitter = nodes_[at].emitter;
     out.probability = static_cast<float>(probability);
     return out;
 }
 
-float LightTree::probability(const std::vector<Emitter>& emitters, int emitter, Vec3 point, Vec3 normal) const {
+float LightTree::probability(const std::vector<Emitter>& emitters, int emitter, Vec3 point, Vec3 normal,
+                             bool without_world) const {
     if (emitter < 0 || static_cast<size_t>(emitter) >= leaf_of_emitter_.size()) return 0;
     int32_t at = leaf_of_emitter_[emitter];
     if (at < 0) return 0;
-    if (nodes_.size() == 1) return importance(emitters, nodes_[0], point, normal).upper > 0 ? 1.0f : 0.0f;
+    if (nodes_.size() == 1)
+        return importance(emitters, nodes_[0], point, normal, without_world).upper > 0 ? 1.0f : 0.0f;
     double probability = 1;
     while (nodes_[at].parent >= 0) {
         const Node& parent = nodes_[nodes_[at].parent];
         float first;
-        if (!first_child_probability(emitters, parent, point, normal, first)) return 0;
+        if (!first_child_probability(emitters, parent, point, normal, without_world, first)) return 0;
         probability *= parent.child[0] == at ? static_cast<double>(first) : 1.0 - static_cast<double>(first);
         at = nodes_[at].parent;
     }

@@ -63,9 +63,13 @@ public:
     bool empty() const { return nodes_.empty(); }
     // Chooses an emitter for a receiver at `point` with unit normal `normal`
     // (light arrives from the normal's side), with the uniform number u in [0, 1).
-    LightChoice choose(const std::vector<Emitter>& emitters, Vec3 point, Vec3 normal, double u) const;
+    // without_world: the world is not among the choices (a receiver whose BSDF
+    // samples take the uniform world; its probability is then 0).
+    LightChoice choose(const std::vector<Emitter>& emitters, Vec3 point, Vec3 normal, double u,
+                       bool without_world = false) const;
     // The probability with which choose() picks `emitter` at that receiver.
-    float probability(const std::vector<Emitter>& emitters, int emitter, Vec3 point, Vec3 normal) const;
+    float probability(const std::vector<Emitter>& emitters, int emitter, Vec3 point, Vec3 normal,
+                      bool without_world = false) const;
     size_t node_count() const { return nodes_.size(); }
     // Levels from the root to the deepest leaf.
     int depth() const { return depth_; }
@@ -91,10 +95,11 @@ private:
 
     int32_t add_node(const LightBounds& bounds, bool distant, int32_t parent);
     void build(std::vector<int32_t>& order, size_t begin, size_t end, bool distant, int32_t node);
-    Importance importance(const std::vector<Emitter>& emitters, const Node& node, Vec3 point, Vec3 normal) const;
+    Importance importance(const std::vector<Emitter>& emitters, const Node& node, Vec3 point, Vec3 normal,
+                          bool without_world) const;
     // The probability of taking child 0 of `node` (false: neither child can light the receiver).
     bool first_child_probability(const std::vector<Emitter>& emitters, const Node& node, Vec3 point, Vec3 normal,
-                                 float& probability) const;
+                                 bool without_world, float& probability) const;
 
     std::vector<LightBounds> emitter_bounds_;
     std::vector<Node> nodes_;               // nodes_[0] is the root

@@ -343,10 +343,10 @@ def test_lights_of_every_kind_and_the_world_together(direct_light):
 
 def test_glossy_plane_under_a_uniform_world(direct_light):
     # A rough glossy plane that sees only a world of radiance Lw reflects Lw times its directional albedo,
-    # integral f cos dw, towards the camera. Sampled direct light takes it as a world light sample and a BSDF
-    # sample, each weighted against the other's density (power heuristic): the sum is right only if both
-    # weights are (MIS in both orders). The albedo here: numpy's cosine-distributed directions through
-    # bsdf_evaluate (not the engine's BSDF sampling), 10^6 of them, with their standard error.
+    # integral f cos dw, towards the camera. Sampled direct light takes the world by BSDF samples at a point
+    # that samples its BSDF (the light tree leaves the world out there, and its MIS weight is 1): counted
+    # twice or not at all, the image is 2x or 0x. The albedo here: numpy's cosine-distributed directions
+    # through bsdf_evaluate (not the engine's BSDF sampling), 10^6 of them, with their standard error.
     colour, roughness, Lw = np.array([0.9, 0.7, 0.5]), 0.3, 0.5
     b = SceneBuilder()
     b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), b.material("GLOSSY", color=colour, roughness=roughness))
