@@ -32,13 +32,23 @@ def registered_addon():
         adaptive_ppm_addon.unregister()
 
 
-@pytest.fixture
-def empty_file():
-    """An empty Blender file (one empty scene), the add-on still registered."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+def _factory_file(use_empty):
+    bpy.ops.wm.read_factory_settings(use_empty=use_empty)
     if not engine_registered():
         adaptive_ppm_addon.register()
     return bpy.context.scene
+
+
+@pytest.fixture
+def empty_file():
+    """An empty Blender file (one empty scene), the add-on still registered."""
+    return _factory_file(use_empty=True)
+
+
+@pytest.fixture
+def startup_file():
+    """Blender's factory startup file (cube, light, camera, grey world), the add-on still registered."""
+    return _factory_file(use_empty=False)
 
 
 def build(spec, width, height, **settings):

@@ -360,3 +360,33 @@ def test_principled_albedo_matches_cycles_in_a_furnace(empty_file, tmp_path, rou
         ours, ours_error = engine_principled_albedo(exported, mu)
         tolerance = 4.5 * np.hypot(cycles_error, ours_error) + 2e-3
         assert np.all(np.abs(ours - cycles) <= tolerance), (mu, ours, cycles, tolerance)
+
+
+# The faces of Blender's default cube the default camera sees: two lit by the point light, one in its shadow
+# (lit by the grey world and nothing else: the face a light sample chosen by power left black with white dots).
+DEFAULT_CUBE_PATCHES = {
+    "top (+Z, lit)": (0.1, -0.1, 1.0),
+    "front (+X, lit)": (1.0, 0.1, 0.2),
+    "side (-Y, in shadow)": (0.2, -1.0, 0.1),
+}
+
+
+@pytest.mark.parametrize("direct_light", ['SAMPLED', 'PHOTONS'])
+def test_blenders_default_scene_agrees_with_cycles(startup_file, tmp_path, direct_light):
+    # The scene a new user renders first: the factory startup file (cube, 1000 W point light, grey world 0.05,
+    # camera), the cube a plain Diffuse BSDF, at a small size.
+    scene = startup_file
+    scene.render.engine = 'ADAPTIVE_PPM'
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 96, 54, 100
+    material = bpy.data.materials.new("Diffuse")
+    material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(diffuse.outputs[0], output.inputs["Surface"])
+    bpy.data.objects["Cube"].data.materials.clear()
+    bpy.data.objects["Cube"].data.materials.append(material)
+    compare_with_cycles(scene, DEFAULT_CUBE_PATCHES, half=3, cycles_samples=512,
+                        ppm_settings=dict(passes=16, photons_per_pass=40000, threads=0, direct_light=direct_light),
+                        tmp_path=tmp_path)
