@@ -313,7 +313,7 @@ NB_MODULE(_core, m) {
                 std::vector<float> probability(count);
                 for (uint64_t i = 0; i < count; ++i) {
                     SampleStream samples(seed, i);
-                    LightChoice c = s.light_tree().choose(s.emitters(), p, n, samples.next1_fine());
+                    LightChoice c = s.light_tree().choose(s.emitters(), p, n, samples.next1_stratified_fine());
                     emitter[i] = c.emitter;
                     probability[i] = c.probability;
                 }

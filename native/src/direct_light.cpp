@@ -19,7 +19,7 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
     ShadowedLightSample out;
     // The emitter by its importance at this receiver (light_tree.h).
     LightChoice choice =
-        scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_fine(), without_world);
+        scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_stratified_fine(), without_world);
     if (choice.emitter < 0) {
         samples.next2();  // keeps the stream's dimensions in step
         return out;

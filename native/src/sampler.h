@@ -112,11 +112,16 @@ public:
         return to_unit_float(static_cast<uint32_t>(hashed_ >> 32));
     }
 
-    // A plain hashed uniform number in [0, 1) with 53 bits: for a light tree's
-    // choice, which spends bits at every level it descends.
-    double next1_fine() {
+    // A uniform number in [0, 1) for a light tree's choice, which spends bits
+    // at every level it descends: the first coordinate of the next stratified
+    // pair (24 bits), refined by 29 hashed bits within its cell. Stratified,
+    // so that over a pixel's passes each emitter is chosen about as often as
+    // its probability says (a plain random choice adds the binomial noise of
+    // the count: measured, the rim of a soft spot beside the world).
+    double next1_stratified_fine() {
+        uint32_t coarse = static_cast<uint32_t>(static_cast<double>(next2().u) * 0x1.0p24);
         hashed_ = mix64(hashed_);
-        return static_cast<double>(hashed_ >> 11) * 0x1.0p-53;
+        return (static_cast<double>(coarse) + static_cast<double>(hashed_ >> 35) * 0x1.0p-29) * 0x1.0p-24;
     }
 
 private:
