@@ -313,7 +313,7 @@ NB_MODULE(_core, m) {
                 std::vector<float> probability(count);
                 for (uint64_t i = 0; i < count; ++i) {
                     SampleStream samples(seed, i);
-                    LightChoice c = s.light_tree().choose(s.emitters(), p, n, samples.next1_stratified_fine());
+                    LightChoice c = s.light_tree().choose(s.emitters(), p, n, samples.next3().w);
                     emitter[i] = c.emitter;
                     probability[i] = c.probability;
                 }
@@ -575,6 +575,20 @@ NB_MODULE(_core, m) {
             return nb::make_tuple(density, to_numpy(std::vector<double>{gx, gy}, {2}));
         },
         "offsets"_a, "weights"_a, "radius"_a, "kernel"_a = "EPANECHNIKOV");
+
+    m.def(
+        "sample_triples",
+        [](uint64_t count, uint64_t seed) {
+            std::vector<double> out(3 * count);
+            for (uint64_t i = 0; i < count; ++i) {
+                Sample3 t = SampleStream(seed, i).next3();
+                out[3 * i] = t.u, out[3 * i + 1] = t.v, out[3 * i + 2] = t.w;
+            }
+            return to_numpy(std::move(out), {count, 3});
+        },
+        "count"_a, "seed"_a = 0,
+        "The first stratified triples (u, v, w) of `count` consecutive samples of one sequence, as a light sample "
+        "draws its choice (w) and its point (u, v).");
 
     m.def(
         "sample_cosine_hemisphere",

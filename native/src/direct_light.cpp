@@ -17,17 +17,15 @@ constexpr uint64_t kDirectLightStream = 0x9e6c63d0676a9a99ull;
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
                                           SampleStream& samples, uint64_t& shadow_rays, bool without_world) {
     ShadowedLightSample out;
-    // The emitter by its importance at this receiver (light_tree.h).
-    LightChoice choice =
-        scene.light_tree().choose(scene.emitters(), position, shading, samples.next1_stratified_fine(), without_world);
-    if (choice.emitter < 0) {
-        samples.next2();  // keeps the stream's dimensions in step
-        return out;
-    }
+    // The emitter by its importance at this receiver (light_tree.h), and the
+    // point on it, from one stratified triple.
+    Sample3 s = samples.next3();
+    LightChoice choice = scene.light_tree().choose(scene.emitters(), position, shading, s.w, without_world);
+    if (choice.emitter < 0) return out;
     const float choice_probability = choice.probability;
     const Emitter& emitter = scene.emitters()[choice.emitter];
     out.emitter = &emitter;
-    LightSample ls = sample_light(emitter, position, shading, samples.next2());
+    LightSample ls = sample_light(emitter, position, shading, {s.u, s.v});
     // The light must also arrive on the geometric side the camera sees.
     if (!ls.valid() || dot(ls.direction, facing) <= 0) return out;
     Vec3 origin = position + facing * scene.ray_offset(position);

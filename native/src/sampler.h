@@ -74,6 +74,36 @@ inline uint32_t sobol_dimension1(uint32_t i, bool reversed = false) {
     return t[0][i & 0xff] ^ t[1][(i >> 8) & 0xff] ^ t[2][(i >> 16) & 0xff] ^ t[3][i >> 24];
 }
 
+// The third Sobol dimension: primitive polynomial x^2 + x + 1, initial
+// direction numbers m1 = 1, m2 = 3, and m_k = 2 m_(k-1) ^ 4 m_(k-2) ^ m_(k-2)
+// (Bratley and Fox's recurrence); column k is m_k / 2^k. Byte tables as above.
+struct SobolDimension2Tables {
+    uint32_t byte_table[4][256];
+    SobolDimension2Tables() {
+        uint32_t m[33];
+        m[1] = 1;
+        m[2] = 3;
+        for (int k = 3; k <= 32; ++k) m[k] = (2u * m[k - 1]) ^ (4u * m[k - 2]) ^ m[k - 2];
+        uint32_t column[32];
+        for (int k = 1; k <= 32; ++k) column[k - 1] = m[k] << (32 - k);
+        for (int b = 0; b < 4; ++b)
+            for (uint32_t x = 0; x < 256; ++x) {
+                uint32_t r = 0;
+                for (int j = 0; j < 8; ++j)
+                    if (x & (1u << j)) r ^= column[8 * b + j];
+                byte_table[b][x] = r;
+            }
+    }
+    static const SobolDimension2Tables& get() {
+        static const SobolDimension2Tables tables;
+        return tables;
+    }
+};
+inline uint32_t sobol_dimension2(uint32_t i) {
+    const auto& t = SobolDimension2Tables::get().byte_table;
+    return t[0][i & 0xff] ^ t[1][(i >> 8) & 0xff] ^ t[2][(i >> 16) & 0xff] ^ t[3][i >> 24];
+}
+
 inline float to_unit_float(uint32_t x) {
     // 24 high bits: exactly representable, strictly below 1.
     return static_cast<float>(x >> 8) * 0x1p-24f;
@@ -81,6 +111,13 @@ inline float to_unit_float(uint32_t x) {
 
 struct Sample2 {
     float u, v;
+};
+
+// Three coordinates of one stratified point: u, v a position, w a choice
+// made with it (any slice of w keeps u, v stratified).
+struct Sample3 {
+    float u, v;
+    double w;  // 53 bits: a light tree spends bits at every level
 };
 
 // A stream of samples for one path: sample index `index` of the sequence
@@ -107,21 +144,26 @@ public:
                                                            static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
         return {to_unit_float(a), to_unit_float(b)};
     }
+    // The next dimension triple: the first three Sobol dimensions, shuffled
+    // and scrambled as next2(), w refined by hashed bits below its 24. For a
+    // light sample: w picks the emitter and (u, v) the point on it, so that
+    // the passes that pick one emitter still spread their points evenly over
+    // it (Cycles draws its light choice and position alike).
+    Sample3 next3() {
+        uint64_t h = mix64(seed_ + 0x632be59bd9b4e019ull * (++dimension_pair_));
+        uint32_t shuffled = reverse_bits(laine_karras_permutation(reversed_index_, static_cast<uint32_t>(h)));
+        uint32_t a = reverse_bits(laine_karras_permutation(shuffled, static_cast<uint32_t>(h >> 32)));
+        uint32_t b = reverse_bits(laine_karras_permutation(sobol_dimension1(shuffled, /*reversed=*/true),
+                                                           static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
+        uint32_t c = owen_scramble(sobol_dimension2(shuffled),
+                                   static_cast<uint32_t>((h * 0x9e3779b97f4a7c15ull) >> 32));
+        hashed_ = mix64(hashed_);
+        double w = (static_cast<double>(c >> 8) + static_cast<double>(hashed_ >> 35) * 0x1.0p-29) * 0x1.0p-24;
+        return {to_unit_float(a), to_unit_float(b), w};
+    }
     float next1() {
         hashed_ = mix64(hashed_);
         return to_unit_float(static_cast<uint32_t>(hashed_ >> 32));
-    }
-
-    // A uniform number in [0, 1) for a light tree's choice, which spends bits
-    // at every level it descends: the first coordinate of the next stratified
-    // pair (24 bits), refined by 29 hashed bits within its cell. Stratified,
-    // so that over a pixel's passes each emitter is chosen about as often as
-    // its probability says (a plain random choice adds the binomial noise of
-    // the count: measured, the rim of a soft spot beside the world).
-    double next1_stratified_fine() {
-        uint32_t coarse = static_cast<uint32_t>(static_cast<double>(next2().u) * 0x1.0p24);
-        hashed_ = mix64(hashed_);
-        return (static_cast<double>(coarse) + static_cast<double>(hashed_ >> 35) * 0x1.0p-29) * 0x1.0p-24;
     }
 
 private:

@@ -174,3 +174,20 @@ def test_a_large_emissive_mesh_builds_a_tree_of_logarithmic_depth():
     centers = positions[triangles].mean(axis=1)
     near = np.linalg.norm(centers[:, :2] - (1.9, 1.9), axis=1)
     assert p[np.argsort(near)[:100]].mean() > 2 * p[np.argsort(near)[-100:]].mean()
+
+
+def test_the_light_samples_triple_is_uniform_and_each_choice_keeps_its_points_stratified():
+    # A light sample draws its emitter from w and its point from (u, v) of one stratified triple: uniform on the
+    # cube (chi-square over 8 x 8 x 8 cells: the estimate stays unbiased), and the samples whose w falls in a
+    # slice of width 2^-k (the passes that pick one emitter) spread their (u, v) as evenly as a 2D net: 4096
+    # samples, each quarter of w holds 1024 points, exactly 4 in each of 16 x 16 cells (a random choice would
+    # leave Poisson counts, variance 4).
+    t = ppm.sample_triples(1 << 15, seed=9)
+    counts, _ = np.histogramdd(t, bins=(8, 8, 8), range=[(0, 1)] * 3)
+    stat, pvalue = chi_square_counts(counts, np.full(counts.shape, len(t) / counts.size))
+    assert pvalue > P_FAIL, f"chi-square {stat:.1f}, p = {pvalue:.2e}"
+    first = ppm.sample_triples(4096, seed=4)
+    for quarter in range(4):
+        inside = (first[:, 2] >= quarter / 4) & (first[:, 2] < (quarter + 1) / 4)
+        cells, _, _ = np.histogram2d(first[inside, 0], first[inside, 1], bins=16, range=[(0, 1), (0, 1)])
+        assert inside.sum() == 1024 and np.all(cells == 4), (quarter, inside.sum(), cells.min(), cells.max())

@@ -239,6 +239,10 @@ def sample_glass(cos_theta: float, ior: float, count: int, seed: int = 0) -> NDA
 def fresnel_dielectric(cos_theta: float, ior: float) -> float:
     """Unpolarized Fresnel reflectance."""
 
+def sample_triples(count: int, seed: int = 0) -> NDArray[np.float64]:
+    """(count, 3): the first stratified triple (u, v, w) of samples 0 .. count-1 of one sequence, as a light sample
+    draws its emitter choice (w) and its point on the emitter (u, v)."""
+
 def bsdf_evaluate(kind: NDArray[np.int32], weight: NDArray[np.float32], color: NDArray[np.float32],
                   tint: NDArray[np.float32], roughness: NDArray[np.float32], ior: NDArray[np.float32],
                   layer: NDArray[np.int32], wo: NDArray[np.float32], wi: NDArray[np.float32], photon: bool = False,
