@@ -591,6 +591,21 @@ NB_MODULE(_core, m) {
         "draws its choice (w) and its point (u, v).");
 
     m.def(
+        "sample_camera_points",
+        [](uint64_t count, uint64_t seed) {
+            std::vector<double> out(5 * count);
+            for (uint64_t i = 0; i < count; ++i) {
+                Sample5 p = SampleStream(seed, i).next5();
+                double row[5] = {p.jitter.u, p.jitter.v, p.light.u, p.light.v, p.light.w};
+                std::copy(row, row + 5, out.begin() + 5 * i);
+            }
+            return to_numpy(std::move(out), {count, 5});
+        },
+        "count"_a, "seed"_a = 0,
+        "The first points of `count` consecutive samples of one sequence as a pixel's passes draw them: (jitter x, "
+        "jitter y, light u, light v, light choice w).");
+
+    m.def(
         "sample_cosine_hemisphere",
         [](uint64_t count, uint64_t seed) {
             std::vector<double> out(3 * count);

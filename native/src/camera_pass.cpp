@@ -11,7 +11,6 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                        std::vector<VisiblePoint>& points, int row_begin, int row_end, uint64_t& rays) {
     const Scene& scene = in.scene;
     const int width = in.camera.width();
-    const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
     const bool transparent = in.settings.transparent_background;
     const float gather_alpha = gather_alpha_of(in.settings);
     const int max_bounces = in.settings.max_bounces;
@@ -21,10 +20,8 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             const size_t index = static_cast<size_t>(row) * width + column;
             VisiblePoint vp;
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
-            // One sequence per pixel, indexed by pass: the jitter is stratified over passes.
-            SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
-                                 in.pass_index);
-            Sample2 jitter = samples.next2();
+            SampleStream samples = camera_samples(in, fx, fy);
+            Sample2 jitter = samples.next5().jitter;  // (its light sample: estimate_direct_light_rows)
             Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
             CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
             Vec3 origin = ray.origin + ray.direction * ray.t_near, direction = ray.direction;

@@ -15,11 +15,12 @@ constexpr uint64_t kDirectLightStream = 0x9e6c63d0676a9a99ull;
 }  // namespace
 
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
-                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world) {
+                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world,
+                                          const Sample3* first) {
     ShadowedLightSample out;
     // The emitter by its importance at this receiver (light_tree.h), and the
     // point on it, from one stratified triple.
-    Sample3 s = samples.next3();
+    Sample3 s = first ? *first : samples.next3();
     LightChoice choice = scene.light_tree().choose(scene.emitters(), position, shading, s.w, without_world);
     if (choice.emitter < 0) return out;
     const float choice_probability = choice.probability;
@@ -57,7 +58,7 @@ float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, V
 }
 
 Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
-                            Vec3 shading, SampleStream& samples, uint64_t& rays) {
+                            Vec3 shading, SampleStream& samples, uint64_t& rays, const Sample3* first) {
     Vec3 direct{0, 0, 0};
     const bool bsdf_sampled = bsdf.has_smooth_lobe(lobes) && !bsdf.diffuse_only(lobes);
     // A point that samples its BSDF takes the uniform world by those samples
@@ -72,8 +73,8 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
     const bool far_side = bsdf.refracts_smoothly(lobes);
     for (int side = 0; side < (far_side ? 2 : 1); ++side) {
         const float sign = side == 0 ? 1.0f : -1.0f;
-        ShadowedLightSample ls =
-            sample_shadowed_light(scene, position, facing * sign, shading * sign, samples, rays, without_world);
+        ShadowedLightSample ls = sample_shadowed_light(scene, position, facing * sign, shading * sign, samples, rays,
+                                                       without_world, side == 0 ? first : nullptr);
         if (is_black(ls.irradiance)) continue;
         BsdfEvaluation e = bsdf.evaluate(ls.direction, lobes);
         direct += e.f * ls.irradiance * (bsdf_sampled ? light_sample_weight(ls, e.pdf) : 1.0f);
@@ -116,16 +117,18 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
                                  in.pass_index);
+            // The first light sample from the camera ray's point (its jitter's companions).
+            const Sample3 first = camera_samples(in, fx, fy).next5().light;
             if (!vp.material) {
                 // Lambert: (throughput * colour / pi) * E.
-                ShadowedLightSample ls =
-                    sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal, samples, shadow_rays);
+                ShadowedLightSample ls = sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal,
+                                                               samples, shadow_rays, false, &first);
                 if (!is_black(ls.irradiance)) vp.direct = vp.weight * ls.irradiance;
                 continue;
             }
             SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
             vp.direct = vp.weight * reflected_direct_light(scene, bsdf, vp.lobes, vp.position, vp.normal,
-                                                           vp.shading_normal, samples, shadow_rays);
+                                                           vp.shading_normal, samples, shadow_rays, &first);
         }
     }
 }

@@ -27,8 +27,11 @@ struct ShadowedLightSample {
 };
 // without_world: the light tree leaves out the (uniform) world, which the
 // receiver's BSDF samples take alone.
+// first: the triple to draw with instead of the stream's next (the visible
+// point's first light sample, drawn with the camera ray's jitter).
 ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading,
-                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world = false);
+                                          SampleStream& samples, uint64_t& shadow_rays, bool without_world = false,
+                                          const Sample3* first = nullptr);
 
 // Veach's power heuristic for one sample of each of two strategies.
 inline float power_heuristic(float pdf, float other) {
@@ -79,7 +82,7 @@ class SurfaceBsdf;
 // may meet an emitter), combined by MIS; the BSDF sample only where a lobe
 // is not Lambert. Conditional on `lobes`: the caller weighs it.
 Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
-                            Vec3 shading, SampleStream& samples, uint64_t& rays);
+                            Vec3 shading, SampleStream& samples, uint64_t& rays, const Sample3* first = nullptr);
 
 // Sets points[i].direct for the visible points of rows [row_begin, row_end) of
 // the crop window; counts the shadow rays traced.

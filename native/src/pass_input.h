@@ -3,6 +3,7 @@
 #include <cstdint>
 
 #include "camera.h"
+#include "sampler.h"
 #include "scene.h"
 #include "settings.h"
 
@@ -14,5 +15,15 @@ struct PassInput {
     const Settings& settings;
     uint64_t pass_index;
 };
+
+// The camera's sample sequence of full-frame pixel (fx, fy), at this pass:
+// one sequence per pixel, indexed by pass, so that its samples are stratified
+// over passes. Its first point (next5) is the ray's jitter and the first light
+// sample where the ray lands: the direct-light step draws it again.
+inline SampleStream camera_samples(const PassInput& in, int fx, int fy) {
+    const uint64_t stream_seed = mix64(in.settings.seed * 2 + 1);
+    return SampleStream(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
+                        in.pass_index);
+}
 
 }  // namespace appm

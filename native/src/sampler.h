@@ -74,33 +74,47 @@ inline uint32_t sobol_dimension1(uint32_t i, bool reversed = false) {
     return t[0][i & 0xff] ^ t[1][(i >> 8) & 0xff] ^ t[2][(i >> 16) & 0xff] ^ t[3][i >> 24];
 }
 
-// The third Sobol dimension: primitive polynomial x^2 + x + 1, initial
-// direction numbers m1 = 1, m2 = 3, and m_k = 2 m_(k-1) ^ 4 m_(k-2) ^ m_(k-2)
-// (Bratley and Fox's recurrence); column k is m_k / 2^k. Byte tables as above.
-struct SobolDimension2Tables {
-    uint32_t byte_table[4][256];
-    SobolDimension2Tables() {
-        uint32_t m[33];
-        m[1] = 1;
-        m[2] = 3;
-        for (int k = 3; k <= 32; ++k) m[k] = (2u * m[k - 1]) ^ (4u * m[k - 2]) ^ m[k - 2];
-        uint32_t column[32];
-        for (int k = 1; k <= 32; ++k) column[k - 1] = m[k] << (32 - k);
-        for (int b = 0; b < 4; ++b)
-            for (uint32_t x = 0; x < 256; ++x) {
-                uint32_t r = 0;
-                for (int j = 0; j < 8; ++j)
-                    if (x & (1u << j)) r ^= column[8 * b + j];
-                byte_table[b][x] = r;
+// Sobol dimensions 2, 3 and 4 (counting from 0) from their primitive
+// polynomials and initial direction numbers (Joe and Kuo's table: s = 2, a = 1,
+// m = 1, 3; s = 3, a = 1, m = 1, 3, 1; s = 3, a = 2, m = 1, 1, 1), with the
+// recurrence m_k = 2 a_1 m_(k-1) ^ ... ^ 2^(s-1) a_(s-1) m_(k-s+1) ^ 2^s m_(k-s)
+// ^ m_(k-s); column k is m_k / 2^k. Byte tables as above.
+struct SobolHigherDimensionTables {
+    static constexpr int kDimensions = 3;  // dimensions 2, 3, 4
+    uint32_t byte_table[kDimensions][4][256];
+    SobolHigherDimensionTables() {
+        const int degree[kDimensions] = {2, 3, 3};
+        const uint32_t coefficients[kDimensions] = {1, 1, 2};  // a: the polynomial's inner coefficients as bits
+        const uint32_t initial[kDimensions][3] = {{1, 3, 0}, {1, 3, 1}, {1, 1, 1}};
+        for (int d = 0; d < kDimensions; ++d) {
+            const int sd = degree[d];
+            uint32_t m[33] = {};
+            for (int k = 1; k <= sd; ++k) m[k] = initial[d][k - 1];
+            for (int k = sd + 1; k <= 32; ++k) {
+                uint32_t value = m[k - sd] ^ (m[k - sd] << sd);
+                for (int j = 1; j < sd; ++j)
+                    if ((coefficients[d] >> (sd - 1 - j)) & 1u) value ^= m[k - j] << j;
+                m[k] = value;
             }
+            uint32_t column[32];
+            for (int k = 1; k <= 32; ++k) column[k - 1] = m[k] << (32 - k);
+            for (int b = 0; b < 4; ++b)
+                for (uint32_t x = 0; x < 256; ++x) {
+                    uint32_t r = 0;
+                    for (int j = 0; j < 8; ++j)
+                        if (x & (1u << j)) r ^= column[8 * b + j];
+                    byte_table[d][b][x] = r;
+                }
+        }
     }
-    static const SobolDimension2Tables& get() {
-        static const SobolDimension2Tables tables;
+    static const SobolHigherDimensionTables& get() {
+        static const SobolHigherDimensionTables tables;
         return tables;
     }
 };
-inline uint32_t sobol_dimension2(uint32_t i) {
-    const auto& t = SobolDimension2Tables::get().byte_table;
+// Sobol dimension 2, 3 or 4 of index i.
+inline uint32_t sobol_dimension(int dimension, uint32_t i) {
+    const auto& t = SobolHigherDimensionTables::get().byte_table[dimension - 2];
     return t[0][i & 0xff] ^ t[1][(i >> 8) & 0xff] ^ t[2][(i >> 16) & 0xff] ^ t[3][i >> 24];
 }
 
@@ -120,6 +134,13 @@ struct Sample3 {
     double w;  // 53 bits: a light tree spends bits at every level
 };
 
+// The first five coordinates of one stratified point: a camera ray's jitter,
+// and the first light sample at the point it sees (its point and its choice).
+struct Sample5 {
+    Sample2 jitter;
+    Sample3 light;
+};
+
 // A stream of samples for one path: sample index `index` of the sequence
 // identified by `seed`. next2() draws the next stratified dimension pair (for
 // positions and directions, where stratification pays); next1() draws a plain
@@ -133,16 +154,9 @@ public:
           hashed_(mix64(seed_ ^ (0xbf58476d1ce4e5b9ull * index))) {}
 
     Sample2 next2() {
-        uint64_t h = mix64(seed_ + 0x632be59bd9b4e019ull * (++dimension_pair_));
-        // Owen-scrambled index (a shuffle per dimension pair), then each
-        // coordinate Owen-scrambled, with the bit reversals folded together:
-        // owen(x, s) = reverse(LK(reverse(x), s)) and Sobol dimension 0 is reverse(i).
-        uint32_t shuffled_reversed = laine_karras_permutation(reversed_index_, static_cast<uint32_t>(h));
-        uint32_t shuffled = reverse_bits(shuffled_reversed);
-        uint32_t a = reverse_bits(laine_karras_permutation(shuffled, static_cast<uint32_t>(h >> 32)));
-        uint32_t b = reverse_bits(laine_karras_permutation(sobol_dimension1(shuffled, /*reversed=*/true),
-                                                           static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
-        return {to_unit_float(a), to_unit_float(b)};
+        uint32_t c[2];
+        next_point(2, c);
+        return {to_unit_float(c[0]), to_unit_float(c[1])};
     }
     // The next dimension triple: the first three Sobol dimensions, shuffled
     // and scrambled as next2(), w refined by hashed bits below its 24. For a
@@ -150,16 +164,18 @@ public:
     // the passes that pick one emitter still spread their points evenly over
     // it (Cycles draws its light choice and position alike).
     Sample3 next3() {
-        uint64_t h = mix64(seed_ + 0x632be59bd9b4e019ull * (++dimension_pair_));
-        uint32_t shuffled = reverse_bits(laine_karras_permutation(reversed_index_, static_cast<uint32_t>(h)));
-        uint32_t a = reverse_bits(laine_karras_permutation(shuffled, static_cast<uint32_t>(h >> 32)));
-        uint32_t b = reverse_bits(laine_karras_permutation(sobol_dimension1(shuffled, /*reversed=*/true),
-                                                           static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
-        uint32_t c = owen_scramble(sobol_dimension2(shuffled),
-                                   static_cast<uint32_t>((h * 0x9e3779b97f4a7c15ull) >> 32));
-        hashed_ = mix64(hashed_);
-        double w = (static_cast<double>(c >> 8) + static_cast<double>(hashed_ >> 35) * 0x1.0p-29) * 0x1.0p-24;
-        return {to_unit_float(a), to_unit_float(b), w};
+        uint32_t c[3];
+        next_point(3, c);
+        return {to_unit_float(c[0]), to_unit_float(c[1]), fine(c[2])};
+    }
+    // The next five dimensions, one point: for the camera ray's jitter and the
+    // first light sample where it lands, so that over a pixel's passes the light
+    // points are stratified jointly with where in the pixel the ray went (the
+    // receiver moves within the pixel; a soft spot's rim moves with it).
+    Sample5 next5() {
+        uint32_t c[5];
+        next_point(5, c);
+        return {{to_unit_float(c[0]), to_unit_float(c[1])}, {to_unit_float(c[2]), to_unit_float(c[3]), fine(c[4])}};
     }
     float next1() {
         hashed_ = mix64(hashed_);
@@ -167,6 +183,26 @@ public:
     }
 
 private:
+    // `count` (2 to 5) coordinates of the next point: Sobol dimensions 0 ..
+    // count - 1 of one shuffled index, each Owen-scrambled with its own seed.
+    // (Owen-scrambled index: a shuffle per point; owen(x, s) = reverse(LK(reverse(x), s))
+    // and Sobol dimension 0 is reverse(i), so the reversals fold together.)
+    void next_point(int count, uint32_t* out) {
+        uint64_t h = mix64(seed_ + 0x632be59bd9b4e019ull * (++dimension_pair_));
+        uint32_t shuffled = reverse_bits(laine_karras_permutation(reversed_index_, static_cast<uint32_t>(h)));
+        out[0] = reverse_bits(laine_karras_permutation(shuffled, static_cast<uint32_t>(h >> 32)));
+        out[1] = reverse_bits(laine_karras_permutation(sobol_dimension1(shuffled, /*reversed=*/true),
+                                                       static_cast<uint32_t>((h * 0xd1342543de82ef95ull) >> 32)));
+        for (int d = 2; d < count; ++d)
+            out[d] = owen_scramble(sobol_dimension(d, shuffled),
+                                   static_cast<uint32_t>(mix64(h + static_cast<uint64_t>(d)) >> 32));
+    }
+    // 24 stratified bits refined by 29 hashed ones below them.
+    double fine(uint32_t coarse) {
+        hashed_ = mix64(hashed_);
+        return (static_cast<double>(coarse >> 8) + static_cast<double>(hashed_ >> 35) * 0x1.0p-29) * 0x1.0p-24;
+    }
+
     uint64_t seed_;
     uint32_t reversed_index_;
     uint64_t hashed_;  // state of the hashed stream

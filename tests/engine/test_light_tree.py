@@ -191,3 +191,22 @@ def test_the_light_samples_triple_is_uniform_and_each_choice_keeps_its_points_st
         inside = (first[:, 2] >= quarter / 4) & (first[:, 2] < (quarter + 1) / 4)
         cells, _, _ = np.histogram2d(first[inside, 0], first[inside, 1], bins=16, range=[(0, 1), (0, 1)])
         assert inside.sum() == 1024 and np.all(cells == 4), (quarter, inside.sum(), cells.min(), cells.max())
+
+
+def test_the_camera_jitter_and_the_first_light_sample_are_one_stratified_point():
+    # A pixel's first point gives its camera ray's jitter (x, y) and the light sample where that ray lands
+    # (u, v, w): five Sobol dimensions of one shuffled index, so that over the passes the light points are
+    # stratified with where in the pixel the receiver was. Uniform in 5D (chi-square over 4^5 cells), and a
+    # quarter of the pixel in x holds a 2D net of light points (4096 samples: 1024, exactly 4 in each of
+    # 16 x 16 cells of (u, v)); the same for w against (x, y).
+    points = ppm.sample_camera_points(1 << 16, seed=2)
+    counts, _ = np.histogramdd(points, bins=(4,) * 5, range=[(0, 1)] * 5)
+    stat, pvalue = chi_square_counts(counts, np.full(counts.shape, len(points) / counts.size))
+    assert pvalue > P_FAIL, f"chi-square {stat:.1f}, p = {pvalue:.2e}"
+    first = ppm.sample_camera_points(4096, seed=6)
+    for slice_axis, plane in ((0, (2, 3)), (4, (0, 1))):
+        for quarter in range(4):
+            inside = (first[:, slice_axis] >= quarter / 4) & (first[:, slice_axis] < (quarter + 1) / 4)
+            cells, _, _ = np.histogram2d(first[inside, plane[0]], first[inside, plane[1]], bins=16,
+                                         range=[(0, 1), (0, 1)])
+            assert inside.sum() == 1024 and np.all(cells == 4), (slice_axis, quarter, cells.min(), cells.max())

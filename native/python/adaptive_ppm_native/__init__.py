@@ -42,12 +42,13 @@ from ._core import (  # noqa: F401  (re-exported API)
     estimate_gradient,
     fresnel_dielectric,
     sample_cosine_hemisphere,
+    sample_camera_points,
     sample_triples,
     state_bytes_per_pixel,
 )
 
 __all__ = [
-    "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere", "sample_triples",
+    "Scene", "Camera", "Settings", "Renderer", "estimate_gradient", "sample_cosine_hemisphere", "sample_triples", "sample_camera_points",
     "sample_glass", "fresnel_dielectric", "glossy_evaluate", "glossy_sample", "bsdf_evaluate", "bsdf_sample",
     "lobe_arrays", "encode_decode_direction",
     "state_bytes_per_pixel",

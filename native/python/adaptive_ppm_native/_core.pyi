@@ -239,6 +239,10 @@ def sample_glass(cos_theta: float, ior: float, count: int, seed: int = 0) -> NDA
 def fresnel_dielectric(cos_theta: float, ior: float) -> float:
     """Unpolarized Fresnel reflectance."""
 
+def sample_camera_points(count: int, seed: int = 0) -> NDArray[np.float64]:
+    """(count, 5): the first point of samples 0 .. count-1 of one sequence, as a pixel's passes draw it: the camera
+    ray's jitter (x, y) and the first light sample where it lands (point u, v; emitter choice w)."""
+
 def sample_triples(count: int, seed: int = 0) -> NDArray[np.float64]:
     """(count, 3): the first stratified triple (u, v, w) of samples 0 .. count-1 of one sequence, as a light sample
     draws its emitter choice (w) and its point on the emitter (u, v)."""
