@@ -100,6 +100,18 @@ def write_pass(render_pass, pixels):
         render_pass.rect = pixels.reshape(-1, render_pass.channels)
 
 
+def _photon_words(stats, passes):
+    """The progress line's photon part: how many, the share a pixel gathered (low means photons spent where
+    no one looks), and the radius rule's state, or why there is none."""
+    emitted = stats.get('photons_emitted', 0)
+    if passes and not emitted:
+        return "No photons (direct light only)"
+    words = f"Photons {emitted:,} ({stats.get('photon_use', 0.0):.0%} used)"
+    if not stats.get('photons_used', 0):
+        return words + " | No photons gathered yet"
+    return words + f" | Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}"
+
+
 def _format_seconds(seconds):
     minutes, seconds = divmod(max(seconds, 0.0), 60.0)
     return f"{int(minutes):02d}:{seconds:05.2f}"
@@ -333,13 +345,9 @@ class RenderLoop:
 
         stats = renderer.stats()
         of_total = f"/{target_passes}" if target_passes > 0 else ""
-        emitted = stats.get('photons_emitted', 0)
-        # The share of photons whose light some pixel gathered: low means photons spent where no one looks.
-        used = f" ({stats.get('photon_use', 0.0):.0%} used)" if emitted else ""
-        info = (f"Pass {passes}{of_total} | Photons {emitted:,}{used} | "
+        info = (f"Pass {passes}{of_total} | {_photon_words(stats, passes)} | "
                 f"Elapsed {_format_seconds(elapsed)} | "
-                f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'} | "
-                f"Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}")
+                f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'}")
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
         now = self.clock()
         due = final or now - last_print >= PRINT_INTERVAL_SECONDS

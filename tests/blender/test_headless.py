@@ -332,6 +332,21 @@ def test_progress_is_printed_once_a_second_of_the_render_loops_clock(empty_file,
     assert [int(line.split("Pass ")[1].split("/")[0]) for line in progress] == [1, 5, 9, 12], progress
 
 
+@pytest.mark.parametrize("settings, words, not_words", [
+    # sampled direct light without bounces traces no photon: the line says so, not "Mean alpha 0.000 | mu 0"
+    (dict(max_bounces=0), "| No photons (direct light only) |", "Mean alpha"),
+    # photons from the box's lamp land on its walls (79% gathered; some leave by the open front): the count, the
+    # share gathered, the radius rule's state
+    (dict(direct_light='PHOTONS'), "% used) | Mean alpha 0.", "No photons"),
+])
+def test_the_progress_line_says_what_the_photons_did(empty_file, tmp_path, capfd, settings, words, not_words):
+    scene = build(scenes.cornell_box(), 8, 8, passes=2, photons_per_pass=2000, threads=1, **settings)
+    capfd.readouterr()
+    render_exr(scene, tmp_path / "line.exr")
+    lines = [line for line in capfd.readouterr().out.splitlines() if line.startswith("Adaptive PPM | Pass 2/2")]
+    assert lines and words in lines[-1] and not_words not in lines[-1], lines
+
+
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_renders_a_frame_range_and_warns_once_in_its_own_words(tmp_path):
     # A Principled BSDF at its defaults: Blender 3.4's model is read as 4.x's (one summary warning).
