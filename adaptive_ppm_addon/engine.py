@@ -47,9 +47,11 @@ PRINT_INTERVAL_SECONDS = 1.0
 # itself is freed when the render ends.
 last_render_stats = {}
 # Set True (scripts, tests) to keep the ExportedScene of the last render in
-# last_export; off by default, as it holds the scene's arrays in memory.
+# last_export and the native Settings it rendered with in last_settings; off by
+# default, as the export holds the scene's arrays in memory.
 keep_last_export = False
 last_export = None
+last_settings = None
 
 
 def native_settings(native, settings, transparent):
@@ -173,9 +175,9 @@ class RenderLoop:
         last_render_stats["error"] = message
 
     def render(self, depsgraph):
-        global last_export
+        global last_export, last_settings
         last_render_stats.clear()
-        last_export = None
+        last_export = last_settings = None
         scene = depsgraph.scene
         settings = scene.adaptive_ppm
         if settings.passes == 0 and settings.time_limit <= 0.0:
@@ -198,11 +200,14 @@ class RenderLoop:
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
+        engine_settings = native_settings(native, settings, scene.render.film_transparent)
+        if keep_last_export:
+            last_settings = engine_settings
         try:
             renderer = native.Renderer(
                 native.Scene(**exported.scene_arrays),
                 native.Camera(**exported.camera_arrays),
-                native_settings(native, settings, scene.render.film_transparent))
+                engine_settings)
         except ValueError as error:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
             return
