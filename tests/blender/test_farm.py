@@ -1,7 +1,7 @@
-"""If this fails, frames or a split still rendered on a Dask cluster (`python -m adaptive_ppm_addon
+"""If this fails, frames rendered on a Dask cluster (`python -m adaptive_ppm_addon
 farm`, a real LocalCluster of worker processes) are missing, differ from a local `render` of the
 same frame, are lost when a worker dies, or a bad frame is not reported."""
-import json
+import importlib.util
 import os
 import signal
 import subprocess
@@ -15,7 +15,7 @@ from conftest import ROOT, read_exr, rgba, scenes
 
 pytest.importorskip("distributed")
 
-from adaptive_ppm_addon import builtin_scene, farm, still_merge  # noqa: E402
+from adaptive_ppm_addon import builtin_scene, farm  # noqa: E402
 
 FRAMES = (1, 4)
 QUICK = ["--passes", "2", "--photons", "4000", "--seed", "3", "--resolution", "24x24"]
@@ -122,7 +122,11 @@ def test_frames_on_two_workers_match_local_render_and_a_rerun_skips_them(animati
     run = _farm(blend, "--frames", f"{FRAMES[0]}-{FRAMES[1]}", "-o", out / "frame_####.exr", *QUICK)
     assert run.returncode == 0, run.stdout + run.stderr
     assert f"{FRAMES[1]}/{FRAMES[1]} frames" in run.stdout, "the progress bar counts the frames"
-    assert "dashboard" in run.stdout
+    if importlib.util.find_spec("bokeh") is None:
+        assert "the Dask dashboard is off: bokeh is not installed" in run.stdout, run.stdout
+        assert "Dask dashboard at" not in run.stdout, "a dashboard link without the dashboard"
+    else:
+        assert "Dask dashboard at http" in run.stdout, run.stdout
     _assert_same_as_local(out, local_frames)
     reported = {int(line.split("frame ")[1].split(":")[0]): line.split("sha256 ")[1].rstrip(")")
                 for line in run.stdout.splitlines() if "sha256" in line}
@@ -141,6 +145,51 @@ def test_frames_on_two_workers_match_local_render_and_a_rerun_skips_them(animati
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"skipped {len(local_frames)} frame(s)" in again.stdout
     assert {path: path.stat().st_mtime_ns for path in out.iterdir()} == modified, "a rerun rewrote outputs"
+
+
+# A cluster started apart from the farm, as a user's would be: it prints its scheduler's address
+# and its workers' pids, and runs until its standard input closes.
+CLUSTER_SCRIPT = """
+import os, sys
+from distributed import Client, LocalCluster
+cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                       dashboard_address=None, memory_limit=0)
+client = Client(cluster)
+print(cluster.scheduler_address, *client.run(os.getpid).values(), flush=True)
+sys.stdin.read()
+client.close()
+cluster.close()
+"""
+
+
+def test_frames_on_a_running_scheduler_render_on_its_workers_and_overwrite_renders_them_again(animation):
+    blend, local_frames, folder = animation
+    cluster = subprocess.Popen([sys.executable, "-c", CLUSTER_SCRIPT], env=_environment(), stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        address, *worker_pids = cluster.stdout.readline().split()
+        assert address.startswith("tcp://127.0.0.1:"), address
+        out = folder / "scheduler"
+        arguments = ["--frames", f"{FRAMES[0]}-{FRAMES[1]}", "-o", out / "frame_####.exr", *QUICK]
+        runs = []
+        for extra in ([], ["--overwrite"]):
+            run = subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "farm", str(blend), "--scheduler",
+                                  address, *map(str, arguments), *extra], env=_environment(),
+                                 capture_output=True, text=True, timeout=600)
+            assert run.returncode == 0, run.stdout + run.stderr
+            runs.append(run.stdout)
+            _assert_same_as_local(out, local_frames)
+            rendered_by = {line.rsplit("pid ", 1)[1].rstrip(")") for line in run.stdout.splitlines()
+                           if "rendering on" in line}
+            assert rendered_by == set(worker_pids), f"not rendered by the given cluster's worker:\n{run.stdout}"
+        assert "skipped" not in runs[1] and f"{len(local_frames)} frame(s) rendered" in runs[1], \
+            "--overwrite renders frames whose outputs exist"
+    finally:
+        cluster.stdin.close()
+        try:
+            cluster.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            cluster.kill()
 
 
 def test_a_worker_killed_mid_frame_loses_nothing(animation):
@@ -194,66 +243,6 @@ def test_any_error_of_a_frame_task_is_one_line_with_the_frame(animation, tmp_pat
         run.stdout + run.stderr
     assert not (out / "frame_0004.exr").exists()
     assert not list(out.glob(".*partial*")), "the task's temporary files were left behind"
-
-
-def test_still_split_merge_noise_falls_by_the_part_count(tmp_path):
-    """Two split stills of K parts each (seeds 10.. and 20..): the spread of the 2K parts gives
-    one part's noise variance, the difference of the two merges the merged noise variance.
-    Their ratio is K (independent parts, equal photon weights), within a tolerance from the
-    spread of that ratio over blocks of pixels. The diffuse box: seen through the glass sphere,
-    the light makes single-pixel outliers whose variance estimates from 8 samples are too rough."""
-    k = 4
-    blend = _save_animated_cornell_box(tmp_path / "still.blend", diffuse=True)
-    options = ["--frame", "1", "--passes", "2", "--photons", "4000", "--resolution", "32x32", "--no-png"]
-    merged, parts = [], []
-    for seed in (10, 20):
-        output = tmp_path / f"still_{seed}.exr"
-        run = _farm(blend, "--still-split", k, "-o", output, "--seed", seed, *options)
-        assert run.returncode == 0, run.stdout + run.stderr
-        spec, pixels = still_merge.read_rgba(output)
-        assert spec.get_string_attribute("adaptive_ppm:seeds") == ",".join(str(seed + i) for i in range(k))
-        stats = json.loads(spec.get_string_attribute("adaptive_ppm:stats"))
-        assert stats["photons_emitted"] == k * 2 * 4000 and stats["passes"] == k * 2
-        part_images = [still_merge.read_rgba(path)[1] for path in still_merge.part_paths(output, k)]
-        # The merge is the photon-weighted mean of the parts (here equal weights).
-        np.testing.assert_allclose(pixels, np.mean(np.asarray(part_images, dtype=np.float64), axis=0),
-                                   rtol=1e-6, atol=1e-7)
-        merged.append(pixels[..., :3].astype(np.float64))
-        parts += [image[..., :3].astype(np.float64) for image in part_images]
-    part_variance = np.var(np.asarray(parts), axis=0, ddof=1).sum(axis=-1)          # per pixel
-    merged_variance = (0.5 * (merged[0] - merged[1]) ** 2).sum(axis=-1)
-    # Blocks of 4x4 pixels: the ratio of block means, and its spread over the blocks.
-    blocks = lambda image: image.reshape(8, 4, 8, 4).mean(axis=(1, 3)).ravel()  # noqa: E731
-    part_blocks, merged_blocks = blocks(part_variance), blocks(merged_variance)
-    lit = (part_blocks > 0) & (merged_blocks > 0)
-    ratio = part_blocks[lit].sum() / merged_blocks[lit].sum()
-    log_ratios = np.log(part_blocks[lit] / merged_blocks[lit])
-    tolerance = 4 * log_ratios.std(ddof=1) / np.sqrt(lit.sum())
-    assert abs(np.log(ratio) - np.log(k)) < tolerance, (ratio, np.exp(tolerance))
-    assert np.exp(tolerance) < 2, "too noisy an estimate to tell K from 1"
-
-
-def test_the_merged_stills_png_is_the_exr_through_the_view_transform(empty_file, tmp_path):
-    # The PNG beside a merged still is written by the `render` command's own function.
-    import OpenImageIO as oiio
-    linear = np.zeros((4, 8, 4), np.float32)
-    linear[..., :3] = np.linspace(0.0, 1.0, 8, dtype=np.float32)[None, :, None]
-    linear[..., 3] = 1.0
-    exr, png = tmp_path / "merged.exr", tmp_path / "merged.png"
-    out = oiio.ImageOutput.create(str(exr))
-    assert out.open(str(exr), oiio.ImageSpec(8, 4, 4, oiio.FLOAT)) and out.write_image(linear)
-    out.close()
-    empty_file.view_settings.view_transform = 'Standard'
-    empty_file.render.dither_intensity = 0.0
-    empty_file.render.image_settings.file_format = 'OPEN_EXR'
-    still_merge.save_display_png(exr, png, empty_file)
-    shown = oiio.ImageBuf(str(png)).get_pixels(oiio.UINT8)
-    srgb = np.where(linear[..., :3] <= 0.0031308, 12.92 * linear[..., :3],
-                    1.055 * linear[..., :3] ** (1 / 2.4) - 0.055)
-    assert np.abs(shown[..., :3].astype(int) - np.round(255 * srgb)).max() <= 1
-    assert empty_file.render.image_settings.file_format == 'OPEN_EXR', "the scene's output format was not restored"
-    assert str(exr) not in [image.filepath for image in bpy.data.images], "the loaded EXR was not removed"
-    assert not list(tmp_path.glob(".*partial*")), "a temporary file was left behind"
 
 
 def test_the_add_on_and_the_render_command_do_not_import_dask():
