@@ -59,6 +59,21 @@ class Viewport:
             assert time.monotonic() < deadline, "no viewport image"
             time.sleep(0.01)
 
+    def finished_image(self):
+        """The image once the worker has stopped by itself, with Viewport Passes passes exactly
+        (it must not go past them on the way)."""
+        deadline = time.monotonic() + WAIT_SECONDS
+        self.image(passes=1)
+        worker = self.session.worker
+        while worker.running:
+            assert worker.latest()[1] <= self.session.passes, "the viewport ran past Viewport Passes"
+            assert time.monotonic() < deadline, "the viewport worker did not stop by itself"
+            time.sleep(0.005)
+        assert worker.error is None, worker.error
+        image, passes = self.session.draw_image(self.view, self.scene)
+        assert passes == self.session.passes == self.scene.adaptive_ppm.viewport_passes
+        return image
+
     def close(self):
         if self._on_update in bpy.app.handlers.depsgraph_update_post:  # a file load drops it
             bpy.app.handlers.depsgraph_update_post.remove(self._on_update)
@@ -111,15 +126,55 @@ def _change_beta():
     bpy.context.scene.adaptive_ppm.beta = 2.5  # tags no depsgraph update: the next view_draw sees it
 
 
+@pytest.fixture
+def stopping_viewport(empty_file):
+    """A viewport whose worker stops after 3 passes: images of equal pass counts compare."""
+    scene = build(scenes.cornell_box(glass_sphere=False), 8, 8, viewport_photons_per_pass=5000,
+                  viewport_passes=3, threads=0)
+    opened = Viewport(scene)
+    yield opened
+    opened.close()
+
+
+def test_a_session_with_viewport_passes_n_stops_after_n_passes(stopping_viewport):
+    image = stopping_viewport.finished_image()  # asserts the pass count and that it never went past it
+    assert image.shape == (48, 64, 4)
+    assert stopping_viewport.session.draw_image(stopping_viewport.view, stopping_viewport.scene)[1] == 3
+
+
+def test_a_restart_without_an_edit_gives_the_same_image(stopping_viewport):
+    # The control of the edits below: the seed is fixed, so a restarted accumulation of the same
+    # scene and view repeats its image bit for bit, and an image that differs after an edit
+    # differs by the edit. (A view change and back: two restarts, the scene untouched.)
+    before = stopping_viewport.finished_image()
+    width, height, view_matrix, window_matrix = stopping_viewport.view
+    moved = np.array(view_matrix)
+    moved[2, 3] -= 0.2
+    restarts = stopping_viewport.session.restarts
+    stopping_viewport.view = region_view(width, height, moved, window_matrix)
+    assert not np.array_equal(stopping_viewport.finished_image(), before), "the moved view renders differently"
+    stopping_viewport.view = region_view(width, height, view_matrix, window_matrix)
+    after = stopping_viewport.finished_image()
+    assert stopping_viewport.session.restarts == restarts + 2
+    assert np.array_equal(after, before), "the same scene and view restarted render a different image"
+
+
 @pytest.mark.parametrize("edit", [_move_block, _tint_a_material, _dim_the_light, _tint_the_world, _change_beta])
-def test_a_change_restarts_the_accumulation_without_reading_meshes_again(viewport, edit):
-    before = viewport.image(passes=3)
+def test_a_change_restarts_the_accumulation_without_reading_meshes_again(stopping_viewport, edit):
+    viewport = stopping_viewport
+    before = viewport.finished_image()
     restarts, reads = viewport.session.restarts, viewport.session.geometry.reads
     viewport.change(edit)
-    after = viewport.image(passes=1)
+    after = viewport.finished_image()
     assert viewport.session.restarts > restarts, "the accumulation restarts"
     assert viewport.session.geometry.reads == reads, "no mesh is read again for this change"
-    assert not np.array_equal(before, after)
+    assert not np.array_equal(before, after), "the edit does not reach the image"
+    # The whole edit, not part of it: the image is the one a viewport opened on the edited scene renders.
+    fresh = Viewport(viewport.scene)
+    try:
+        assert np.array_equal(after, fresh.finished_image()), "the restarted image is not that of the edited scene"
+    finally:
+        fresh.close()
 
 
 def _tag_the_scene():
