@@ -5,9 +5,12 @@ the Properties tabs the engine touches, F12 does not put the image in the Render
 the Rendered viewport does not show, refine and restart the engine's image and stop its
 worker when the user leaves it. The screenshots of every step are kept in the test's tmp folder."""
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,21 +30,64 @@ CONSOLE_PROBLEMS = re.compile(r"Traceback \(most recent call last\)|rna_uiItem\w
                               r"Error: Python|RecursionError")
 TABS = ("render", "render_fixed_alpha", "output", "view_layer", "world", "light_point", "light_spot",
         "camera", "material", "world_none", "material_none", "render_no_camera", "render_window",
-        "viewport_solid", "viewport_rendered", "viewport_rendered_later", "viewport_moved", "viewport_beta",
-        "viewport_left")
+        "viewport_solid", "viewport_rendered", "viewport_done", "viewport_final_setting", "viewport_moved",
+        "viewport_moved_back", "viewport_beta", "viewport_left")
+
+
+# Waits in units measured on this machine (a fixed number of seconds fails a slower machine).
+# The window's start-up (process start to the first timer call, the window drawn, under Xvfb)
+# measured 2.4 to 3 bare `blender -b` starts on 2 cores (1.9 s against 0.8 s idle; 3.4 s against
+# 1.1-1.4 s with a benchmark running): 30 bare starts leave it a factor 10 for a loaded machine.
+STARTUP_BARE_STARTS = 30
+# The longest waiting step (a viewport restart and its 3 passes at the region's size, the 5-pass
+# F12 render at 160x120) measured 0.5 to 0.8 start-ups (step_seconds in session.json): 20 leave a
+# factor 25.
+STEP_WAIT_STARTUPS = 20
+
+
+def _bare_start_seconds():
+    """Seconds a background Blender takes to start and quit on this machine now."""
+    start = time.monotonic()
+    subprocess.run([BLENDER, "--factory-startup", "-b", "--python-expr", "pass"], capture_output=True, check=True)
+    return time.monotonic() - start
+
+
+def _read_progress(path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):  # not written yet, or being written
+        return None
 
 
 @pytest.fixture(scope="module")
 def window_session(tmp_path_factory):
     output = tmp_path_factory.mktemp("window")
-    run = subprocess.run(
-        [XVFB_RUN, "-a", "-s", "-screen 0 1280x800x24", BLENDER, "--factory-startup",
-         "--python", str(SESSION), "--", str(ROOT), str(output)],
-        capture_output=True, text=True, timeout=240)
-    console = run.stdout + run.stderr
-    (output / "console.txt").write_text(console)
+    startup_limit = STARTUP_BARE_STARTS * _bare_start_seconds()
+    console_file = output / "console.txt"
+    with open(console_file, "w") as console_out:
+        process = subprocess.Popen(
+            [XVFB_RUN, "-a", "-s", "-screen 0 1280x800x24", BLENDER, "--factory-startup",
+             "--python", str(SESSION), "--", str(ROOT), str(output), str(STEP_WAIT_STARTUPS)],
+            stdout=console_out, stderr=subprocess.STDOUT, start_new_session=True)
+        # A watchdog for a step that never returns (the session limits the waits it knows of):
+        # the start-up gets startup_limit, each step its wait plus one start-up for its own work.
+        step, deadline, seen = "the start-up", time.monotonic() + startup_limit, None
+        while process.poll() is None:
+            progress = _read_progress(output / "progress.json")
+            if progress is not None and progress != seen:
+                seen, step = progress, progress["step"]
+                deadline = time.monotonic() + (STEP_WAIT_STARTUPS + 1) * progress["startup_seconds"]
+            if time.monotonic() > deadline:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+                limit = f"{startup_limit:.0f} s" if seen is None else \
+                    f"{STEP_WAIT_STARTUPS + 1} x the start-up of {seen['startup_seconds']:.1f} s"
+                pytest.fail(f"the window session hung in {step} (more than {limit}):\n"
+                            f"{console_file.read_text()[-4000:]}")
+            time.sleep(0.2)
+    console = console_file.read_text()
     session_file = output / "session.json"
-    assert session_file.exists(), f"the window session did not finish (exit {run.returncode}):\n{console[-4000:]}"
+    assert session_file.exists(), f"the window session did not finish (exit {process.returncode}):\n{console[-4000:]}"
     return output, json.loads(session_file.read_text()), console
 
 
@@ -69,7 +115,8 @@ def test_f12_puts_the_image_in_the_render_result(window_session):
     assert session["render_finished"] and session["render_result"], session
     assert session["windows"] >= 2, "F12 opens the render window"
     stats = session["last_render_stats"]
-    assert stats["passes"] == 4 and not stats.get("error") and not stats["cancelled"], stats
+    # 5 passes: the final-render setting the viewport step changed from 4 (and the viewport ignored) reaches F12.
+    assert stats["passes"] == 5 and not stats.get("error") and not stats["cancelled"], stats
     image = oiio.ImageBuf(str(output / session["render_result_file"]))
     assert (image.spec().width, image.spec().height) == (160, 120)
     rgb = image.get_pixels(oiio.FLOAT)[..., :3]
@@ -85,21 +132,38 @@ def _viewport_pixels(output, session, name):
     return pixels[top + 40:top + height - 10, x + 60:x + width - 60]  # inside the header and toolbars
 
 
-def test_the_rendered_viewport_shows_the_engine_image_refines_and_restarts(window_session):
+def test_the_rendered_viewport_shows_the_engine_image_and_stops_after_viewport_passes(window_session):
     output, session, _ = window_session
     states = session["viewport"]
-    for label in ("rendered", "rendered_later", "moved", "beta"):
-        assert states[label]["sessions"] == 1 and states[label]["workers"] == 1, (label, states[label])
+    for label in ("rendered", "done", "final_setting", "moved", "moved_back", "beta"):
+        assert states[label]["sessions"] == 1, (label, states[label])
         assert not states[label]["errors"], states[label]["errors"]
     solid = _viewport_pixels(output, session, "viewport_solid")
     rendered = _viewport_pixels(output, session, "viewport_rendered")
-    later = _viewport_pixels(output, session, "viewport_rendered_later")
     assert np.abs(rendered - solid).mean() > 0.01, "Rendered shading shows another image than Solid"
-    assert states["rendered_later"]["passes"][0] > states["rendered"]["passes"][0], "passes go on"
-    assert np.abs(later - rendered).mean() > 1e-4, "the image refines as passes arrive"
-    assert states["moved"]["restarts"][0] > states["rendered_later"]["restarts"][0], "moving an object restarts"
-    assert states["beta"]["restarts"][0] > states["moved"]["restarts"][0], "changing beta restarts"
-    assert np.abs(_viewport_pixels(output, session, "viewport_moved") - later).mean() > 1e-3
+    for label in ("done", "moved", "moved_back", "beta"):  # recorded once the worker stopped by itself
+        assert states[label]["passes"] == [3] and states[label]["workers"] == 0, (label, states[label])
+
+
+def test_an_edit_that_changes_the_image_changes_it_and_one_that_does_not_does_not(window_session):
+    # Each image is the viewport's 3-pass image, drawn after its worker stopped: with the seed
+    # fixed, the same scene and view draw the same pixels, so any difference is the edit's.
+    output, session, _ = window_session
+    states = session["viewport"]
+    pixels = {label: _viewport_pixels(output, session, f"viewport_{label}")
+              for label in ("done", "final_setting", "moved", "moved_back", "beta")}
+
+    def restarts(label):
+        return states[label]["restarts"][0]
+    assert restarts("final_setting") == restarts("done"), "a final-render setting restarted the viewport"
+    assert np.array_equal(pixels["final_setting"], pixels["done"]), "a final-render setting changed the image"
+    assert restarts("moved") > restarts("done") and not np.array_equal(pixels["moved"], pixels["done"]), \
+        "moving the cube does not reach the image"
+    assert restarts("moved_back") > restarts("moved")
+    assert np.array_equal(pixels["moved_back"], pixels["done"]), \
+        "the cube moved back to where it was: the image is not the one it had there"
+    assert restarts("beta") > restarts("moved_back") and not np.array_equal(pixels["beta"], pixels["moved_back"]), \
+        "changing beta does not reach the image"
 
 
 def test_leaving_rendered_mode_stops_the_worker(window_session):

@@ -1,13 +1,20 @@
 """A user's session in a real Blender window, run by test_window.py as
-    blender --factory-startup --python window_session.py -- <checkout> <output folder>
+    blender --factory-startup --python window_session.py -- <checkout> <output folder> <step wait in start-ups>
 under Xvfb. Steps are driven by bpy.app.timers so that Blender redraws between them:
 enable the add-on from the checkout, pick Adaptive PPM, open every Properties tab the
 engine touches (screenshot each), render with F12 in the render window and save the
 Render Result. Writes <output folder>/session.json with what each step saw; Blender's
 console (tracebacks included) is read by the test.
+
+Waits are measured from this machine: the start-up (from the process's start to the first
+timer call, the window drawn) is the unit, and a step that waits (for viewport passes, for
+the F12 job) may wait STEP_WAIT_STARTUPS of it (given by the test), then fails naming itself. progress.json, written
+after every step, tells the test which step runs and the start-up measured.
 """
 import json
+import os
 import sys
+import time
 import traceback
 from pathlib import Path
 
@@ -15,8 +22,9 @@ import bpy
 
 arguments = sys.argv[sys.argv.index("--") + 1:]
 CHECKOUT, OUTPUT = Path(arguments[0]), Path(arguments[1])
+STEP_WAIT_STARTUPS = float(arguments[2])  # a waiting step may take this many start-ups (test_window.py)
 STEP_PAUSE = 0.4  # seconds between steps: Blender redraws the window in between
-RENDER_TIMEOUT = 60.0
+VIEWPORT_PASSES = 3
 
 session = {"steps": [], "screenshots": [], "errors": [], "viewport": {}}
 
@@ -59,6 +67,12 @@ def enable_addon():
     scene.render.resolution_percentage = 100
     scene.adaptive_ppm.passes = 4
     scene.adaptive_ppm.photons_per_pass = 20000
+    # All light from photons: the startup cube is convex and alone, so with sampled direct light no
+    # photon reaches what the camera sees (no light bounces back onto the cube) and the alpha rule,
+    # beta, would change nothing in the image (measured: the same pixels).
+    scene.adaptive_ppm.direct_light = 'PHOTONS'
+    # The viewport stops after 3 passes: its images compare at equal pass counts.
+    scene.adaptive_ppm.viewport_passes = VIEWPORT_PASSES
     # A spot light, so the Light tab shows the cone settings; the startup Light stays a point light.
     spot = bpy.data.objects.new("Spot", bpy.data.lights.new("Spot", 'SPOT'))
     scene.collection.objects.link(spot)
@@ -141,6 +155,7 @@ def viewport_state(label):
         sessions=len(sessions),
         restarts=[s.restarts for s in sessions],
         passes=[s.worker.latest()[1] if s.worker else 0 for s in sessions],
+        running=[bool(s.worker and s.worker.running) for s in sessions],
         errors=[s.error for s in sessions if s.error],
         workers=sum(t.name == "adaptive-ppm-viewport" for t in threading.enumerate()),
     )
@@ -158,18 +173,41 @@ def set_shading(kind):
 
 
 AGAIN = object()       # a step's answer: run me again after the next pause
-WAIT_LIMIT = 60.0      # seconds a step may wait for the viewport: a safety net, not a speed requirement
+
+
+def process_seconds():
+    """Seconds since this process started (Linux: /proc/self/stat's start time, in clock ticks since boot)."""
+    with open("/proc/self/stat") as stat:
+        started_ticks = int(stat.read().rsplit(")", 1)[1].split()[19])
+    with open("/proc/uptime") as uptime:
+        return float(uptime.read().split()[0]) - started_ticks / os.sysconf("SC_CLK_TCK")
+
+
+class StepTooLong(Exception):
+    pass
+
+
+def wait_limit():
+    return STEP_WAIT_STARTUPS * session["startup_seconds"]
+
+
+def check_wait(waited, what):
+    if waited > wait_limit():
+        raise StepTooLong(f"{what}: still waiting after {waited:.1f} s ({STEP_WAIT_STARTUPS:g} x the start-up "
+                          f"of {session['startup_seconds']:.1f} s)")
 
 
 def record(label, until=lambda state: True):
     """Record the viewport's state as `label`, waiting (pause by pause) until `until(state)` holds,
     so that the steps follow the viewport's passes and restarts, not the clock."""
-    waited = [0.0]
+    started = []  # the clock at the step's first call
 
     def step():
         viewport_state(label)
-        if not until(session["viewport"][label]) and waited[0] < WAIT_LIMIT:
-            waited[0] += STEP_PAUSE
+        if not until(session["viewport"][label]):
+            started[:] = started or [time.monotonic()]
+            check_wait(time.monotonic() - started[0],
+                       f"step {label!r} waiting for the viewport ({session['viewport'][label]})")
             return AGAIN
         return None
     return step
@@ -187,8 +225,34 @@ def move_cube():
     bpy.data.objects["Cube"].location.x += 1.5
 
 
+def move_cube_back():
+    bpy.data.objects["Cube"].location.x -= 1.5  # 0 + 1.5 - 1.5: exactly where it was
+
+
+# A script's assignment to a property of the add-on tags no depsgraph update (measured, Blender 3.4:
+# depsgraph_update_post sees nothing, while scene.render.resolution_x tags the scene), so view_update
+# does not see it; the viewport takes the settings again when it draws (ViewportSession.draw_image).
+# A stopped viewport draws only when asked: each edit asks for a redraw.
 def change_beta():
-    bpy.context.scene.adaptive_ppm.beta = 3.0
+    # Beta 1: alpha 1 / (1 + e^-1) = 0.73 where the gradient is not significant (nearly every pixel
+    # after 3 passes), against Alpha Max 0.95 at the default 5.6 (1 / (1 + e^-5.6) = 0.996, clamped);
+    # beta 3 would give 0.953, clamped to 0.95 too: the same image.
+    bpy.context.scene.adaptive_ppm.beta = 1.0
+    view3d_area().tag_redraw()
+
+
+def change_a_final_render_setting():
+    bpy.context.scene.adaptive_ppm.passes = 5  # the viewport does not read it
+    bpy.context.scene.update_tag()  # through view_update as well as the draw
+    view3d_area().tag_redraw()
+
+
+def done_after(previous=None):
+    """The viewport has restarted since state `previous` (if given) and stopped after its passes."""
+    def until(state):
+        restarted = previous is None or _first(state, "restarts") > _first(session["viewport"][previous], "restarts")
+        return restarted and _first(state, "passes") == VIEWPORT_PASSES and not any(state["running"])
+    return until
 
 
 def start_render():
@@ -221,15 +285,19 @@ STEPS = [
     viewport_step(None, lambda: set_shading('RENDERED')),
     record("rendered", until=lambda state: _first(state, "passes") >= 1),
     screenshot_step("viewport_rendered"),
-    record("rendered_later", until=lambda state: _first(state, "passes") > _first(
-        session["viewport"]["rendered"], "passes") + 1),
-    screenshot_step("viewport_rendered_later"),
+    record("done", until=done_after()),
+    screenshot_step("viewport_done"),
+    viewport_step(None, change_a_final_render_setting),
+    record("final_setting"),
+    screenshot_step("viewport_final_setting"),
     viewport_step(None, move_cube),
-    record("moved", until=lambda state: _first(state, "restarts") > _first(
-        session["viewport"]["rendered_later"], "restarts") and _first(state, "passes") >= 1),
+    record("moved", until=done_after("done")),
     screenshot_step("viewport_moved"),
+    viewport_step(None, move_cube_back),
+    record("moved_back", until=done_after("moved")),
+    screenshot_step("viewport_moved_back"),
     viewport_step(None, change_beta),
-    record("beta", until=lambda state: _first(state, "restarts") > _first(session["viewport"]["moved"], "restarts")),
+    record("beta", until=done_after("moved_back")),
     screenshot_step("viewport_beta"),
     viewport_step(None, lambda: set_shading('SOLID')),
     record("left", until=lambda state: state["sessions"] == 0 and state["workers"] == 0),
@@ -256,14 +324,30 @@ def finish():
     bpy.ops.wm.quit_blender()
 
 
+def write_progress(index):
+    name = step_name(STEPS[index]) if index < len(STEPS) else "the F12 render"
+    progress = {"step": f"step {index + 1} of {len(STEPS) + 1} ({name})", "startup_seconds": session["startup_seconds"]}
+    (OUTPUT / "progress.json").write_text(json.dumps(progress))
+
+
+def step_name(step):
+    return getattr(step, "__qualname__", repr(step)).split(".<locals>")[0]
+
+
 class Driver:
     def __init__(self):
         self.index = 0
         self.pending_screenshot = None
-        self.render_wait = 0.0
+        self.render_started = None
+        self.step_start = None
 
     def __call__(self):
         try:
+            if self.step_start is None:
+                session["startup_seconds"] = process_seconds()
+                session["step_seconds"] = []
+                self.step_start = time.monotonic()
+                write_progress(0)
             if self.pending_screenshot:
                 screenshot(self.pending_screenshot)
                 self.pending_screenshot = None
@@ -272,20 +356,25 @@ class Driver:
                 answer = step()
                 if answer is AGAIN:
                     return STEP_PAUSE
+                session["step_seconds"].append((step_name(step), time.monotonic() - self.step_start))
+                self.step_start = time.monotonic()
                 self.index += 1
                 self.pending_screenshot = answer
                 session["steps"].append(self.pending_screenshot or "step")
+                write_progress(self.index)
                 return STEP_PAUSE
             # Rendering: wait for the job, then screenshot the render window and finish.
-            if bpy.app.is_job_running('RENDER') and self.render_wait < RENDER_TIMEOUT:
-                self.render_wait += STEP_PAUSE
+            if bpy.app.is_job_running('RENDER'):
+                self.render_started = self.render_started or time.monotonic()
+                check_wait(time.monotonic() - self.render_started, "the F12 render job")
                 return STEP_PAUSE
-            session["render_finished"] = not bpy.app.is_job_running('RENDER')
+            session["step_seconds"].append(("the F12 render", time.monotonic() - self.step_start))
+            session["render_finished"] = True
             session["windows"] = len(bpy.context.window_manager.windows)
             screenshot("render_window", window_index=-1)  # F12 opened its own window
             finish()
-        except Exception:
-            session["errors"].append(traceback.format_exc())
+        except Exception as error:
+            session["errors"].append(str(error) if isinstance(error, StepTooLong) else traceback.format_exc())
             (OUTPUT / "session.json").write_text(json.dumps(session, indent=1))
             bpy.ops.wm.quit_blender()
         return None
