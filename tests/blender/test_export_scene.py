@@ -202,6 +202,8 @@ def test_mix_and_add_shaders_weigh_and_sum_their_lobes(empty_file):
         tree.links.new(temperature.outputs[0], node.inputs["Color"])
         return node.outputs[0]
     warm = export_material(_material("warm lamp", blackbody))
+    # The node's temperature is what is read (the default is 1500 K); that colour is checked against what
+    # Cycles renders in tests/blender/test_color_spaces.py.
     assert np.allclose(warm.emission, blackbody_color(3000.0))
 
 
@@ -243,21 +245,26 @@ def test_blackbody_approximation_matches_blender_light_colour(empty_file):
 
 
 def test_export_of_a_million_triangles(camera_scene):
-    """Measured, not timed against a limit here (the machine is shared): prints the figure."""
+    # A 708 x 708 grid (2 x 2 m, at z = 0): 709^2 vertices and 2 x 708^2 triangles, every one read and
+    # placed, facing +Z; flat shaded it sends no corner normals, smooth shaded every corner's normal is +Z
+    # (the grid is flat: exact). How long it takes is not asserted (the machine is shared).
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=708, y_subdivisions=708, size=2)
-    grid = bpy.context.active_object
-    figures = {}
     for shading in ("flat", "smooth"):
         if shading == "smooth":
             bpy.ops.object.shade_smooth()
-        _export()  # Blender evaluates (and caches) normals on first use
-        exported = _export()
-        figures[shading] = exported.seconds
-        assert exported.triangle_count >= 1_000_000
-    assert ("corner_normals" in exported.scene_arrays)
-    print(f"export of {exported.triangle_count:,} triangles: flat {figures['flat']:.3f} s, "
-          f"smooth {figures['smooth']:.3f} s")
-    assert grid.name
+        arrays = _export().scene_arrays
+        positions, triangles = arrays["positions"], arrays["triangles"]
+        assert (len(positions), len(triangles)) == (709 ** 2, 2 * 708 ** 2), shading
+        assert np.array_equal(np.unique(triangles), np.arange(709 ** 2)), "every vertex is used"
+        assert np.all(positions[:, 2] == 0) and np.all(np.abs(positions[:, :2]) <= 1.0)
+        corners = positions[triangles].astype(np.float64)
+        area_z = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])[:, 2] / 2
+        # float32 corners within 1 m are off by 6e-8 m, 2e-5 of a cell's 2.8 mm side: the area by 1e-4 at most.
+        assert np.allclose(area_z, (2 / 708) ** 2 / 2, rtol=1e-3), "each triangle is half a cell, facing +Z"
+        if shading == "flat":
+            assert arrays.get("corner_normals") is None
+        else:
+            assert np.array_equal(arrays["corner_normals"], np.broadcast_to(np.float32([0, 0, 1]), (len(triangles), 3, 3)))
 
 
 @pytest.mark.parametrize("scale", [(1, 1, 1), (-1, 1, 1), (-1, -1, -1)])

@@ -41,9 +41,12 @@ def test_film_transparent_background_is_zero_alpha(empty_file, tmp_path):
     assert (corners == 0).all(), "background must be (0, 0, 0, 0) with film_transparent"
     centre = image[14:18, 14:18].reshape(-1, 4)
     assert (centre[:, 3] == 1).all() and (centre[:, :3] > 0).all()
-    # The world still lights the scene: sun (2 W/m^2) + sky (0.3 * pi W/m^2) on albedo 0.5.
+    # The world still lights the scene: sun (2 W/m^2) + sky (0.3 * pi W/m^2) on albedo 0.5. Both are sampled
+    # without noise (the sun's one direction; the uniform sky cosine-weighted, Li cos / pdf = pi Li for every
+    # sample) and the lone plane bounces no light onto itself: exact but for float32 rounding of the passes'
+    # sums (a few 6e-8 relative each; measured 4e-6 at most over 4 seeds): 1e-5, every pixel and channel.
     expected = 0.5 / np.pi * (2.0 + 0.3 * np.pi)
-    assert abs(centre[:, 0].mean() / expected - 1) < 0.1
+    assert np.all(np.abs(centre[:, :3] / expected - 1) < 1e-5), centre[:, :3] / expected - 1
 
 
 def test_border_render_fills_only_the_border(empty_file, tmp_path):

@@ -10,17 +10,11 @@ from adaptive_ppm_addon.export import export_scene
 from adaptive_ppm_addon.export.view_camera import view_camera_keywords
 from conftest import build, scenes
 
-SETTINGS = dict(photons_per_pass=20000, seed=5, threads=0)
-
-
-def _image(scene_arrays, camera_keywords):
-    renderer = native.Renderer(native.Scene(**scene_arrays), native.Camera(**camera_keywords),
-                               native.Settings(**SETTINGS))
-    for _ in range(2):
-        renderer.run_pass()
-    image = np.zeros((renderer.height, renderer.width, 4), np.float32)
-    renderer.image(image)
-    return image
+# The view's camera is recovered from float32 matrices (a 4x4 product and inverse): each entry off by a few
+# units of 2^-24 = 6e-8 relative, times the matrices' condition (clip_end / clip_start of a projection
+# enters the depth row only, which a ray's direction and its origin on the near plane do not use):
+# 1e-5 leaves a factor 100.
+TOLERANCE = 1e-5
 
 
 @pytest.mark.parametrize("width, height, camera_type, shift", [
@@ -42,11 +36,19 @@ def test_the_view_of_a_camera_renders_as_that_camera(empty_file, width, height, 
 
     assert keywords["clip_start"] == pytest.approx(camera.data.clip_start, rel=1e-4)
     assert keywords["clip_end"] == pytest.approx(camera.data.clip_end, rel=1e-4)
-    from_camera = _image(exported.scene_arrays, exported.camera_arrays)
-    from_view = _image(exported.scene_arrays, keywords)
-    # The same rays up to float rounding: only pixels whose sample lands on an edge may differ.
-    differs = np.abs(from_camera - from_view).max(axis=-1) > 1e-3 * max(from_camera.max(), 1e-6)
-    assert differs.mean() < 0.02, f"{differs.mean():.1%} of the pixels differ"
+    # The same ray through every pixel corner and centre, up to the float32 rounding of the matrices the
+    # view is recovered from: TOLERANCE (below) of the scene's size for the origins, of 1 for the directions.
+    u, v = np.meshgrid(np.arange(2 * width + 1) / 2, np.arange(2 * height + 1) / 2)
+    u, v = u.ravel().astype(np.float32), v.ravel().astype(np.float32)
+    from_camera = [np.asarray(a, np.float64) for a in native.Camera(**exported.camera_arrays).generate_rays(u, v)]
+    from_view = [np.asarray(a, np.float64) for a in native.Camera(**keywords).generate_rays(u, v)]
+    size = np.abs(exported.scene_arrays["positions"]).max()
+    assert np.abs(from_camera[0] - from_view[0]).max() <= TOLERANCE * size
+    assert np.abs(from_camera[1] - from_view[1]).max() <= TOLERANCE
+    # It can fail: half a pixel's step moves the ray by far more (its direction, or its origin if orthographic),
+    # so a view half a pixel off would be caught.
+    step = max(np.abs(np.diff(from_camera[0], axis=0)).max() / size, np.abs(np.diff(from_camera[1], axis=0)).max())
+    assert step > 100 * TOLERANCE
 
 
 def _orthographic(left, right, bottom, top, near, far):

@@ -254,7 +254,13 @@ def test_twenty_start_stop_cycles_leave_no_thread_and_no_memory(empty_file):
     for _ in range(20):
         cycle()
     grown = resident_bytes() - start
-    assert grown < 40 * 2**20, f"resident memory grew by {grown / 2**20:.0f} MiB over 20 cycles"
+    # A renderer left behind per cycle would grow 20 renderer states (the coarse pass's is 1/16 of one).
+    # Under 2 states: less than a tenth of a state lost per cycle, while the allocator may keep a freed
+    # state or so for reuse.
+    import adaptive_ppm_native as native
+    state = native.state_bytes_per_pixel() * 320 * 240
+    assert grown < 2 * state, f"resident memory grew by {grown / 2**20:.0f} MiB over 20 cycles " \
+                              f"(a renderer's state is {state / 2**20:.0f} MiB)"
 
 
 def test_stop_ends_a_running_pass_and_later_updates_do_nothing(viewport):

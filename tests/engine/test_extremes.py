@@ -32,22 +32,37 @@ def plane_scene():
 @pytest.mark.parametrize("beta", [1e-9, 1e9])
 def test_beta_extremes(plane_scene, beta):
     # beta 1e-9: beta (s - mu) is at most 1e-9 * 1e4 here, so alpha = 1/2 within 1e-4.
-    # beta 1e9: the sigmoid is a step: the default alpha_min above mu (about the top 10 % of s),
-    # alpha_max below (1/2 only where s == mu exactly). On the raw s (gradient_sigmas 0): with the
+    # beta 1e9: the sigmoid is a step at mu: a pixel the last pass updated gets the default alpha_min above
+    # mu, alpha_max below (1/2 = alpha_min at s == mu exactly). On the raw s (gradient_sigmas 0): with the
     # default noise test, this budget's gradients are all noise and every pixel is below mu
     # (tests/engine/test_gradient_noise.py checks that mechanism).
-    img, r = run(plane_scene, persp_camera(), 20, photons_per_pass=5000, beta=beta, gradient_sigmas=0.0)
-    assert_valid_render(r, img)
-    a = read_map(r, "alpha")[read_map(r, "photon_count") > 0]
-    assert a.size > 100
+    r = ppm.Renderer(plane_scene, persp_camera(), ppm.Settings(photons_per_pass=20000, beta=beta, gradient_sigmas=0.0))
+    for _ in range(19):
+        assert r.run_pass()
+    count_before = read_map(r, "photon_count")
+    assert r.run_pass()
+    assert_valid_render(r)
+    count = read_map(r, "photon_count")
     if beta < 1:
-        assert np.all(np.abs(a - 0.5) < 1e-4), f"alpha in [{a.min()}, {a.max()}]"
-    else:
-        defaults = ppm.Settings()
-        at_min = np.isclose(a, defaults.alpha_min, atol=1e-6)
-        at_max = np.isclose(a, defaults.alpha_max, atol=1e-6)
-        assert np.all(at_min | at_max | np.isclose(a, 0.5, atol=1e-6))
-        assert 0.03 < at_min.mean() < 0.2, f"{at_min.mean():.3f} of the pixels at alpha_min"
+        a = read_map(r, "alpha")[count > 0]  # every pass's alpha is 1/2
+        assert a.size > 100 and np.all(np.abs(a - 0.5) < 1e-4), f"alpha in [{a.min()}, {a.max()}]"
+        return
+    updated = count > count_before  # the pixels the last pass updated, with its mu
+    a = read_map(r, "alpha")[updated]
+    assert a.size > 100
+    defaults = ppm.Settings()
+    s, mu = read_map(r, "s"), r.stats()["mu"]
+    # mu is the 90th percentile (rank ceil(0.9 n)) of s over the pixels with photon energy (here those with
+    # photons: every material has an albedo); the map holds s in float32, which keeps the order.
+    energy = np.sort(s[count > 0])
+    assert np.float32(mu) == energy[int(np.ceil(0.9 * energy.size)) - 1]
+    # Exact, but for the pixels whose float32 s is within its rounding (2^-24 relative, twice) of mu.
+    s = s[updated]
+    above, below = s > mu * (1 + 2 ** -23), s < mu * (1 - 2 ** -23)
+    assert np.all(a[above] == np.float32(defaults.alpha_min)) and np.all(a[below] == np.float32(defaults.alpha_max))
+    assert np.all((a >= np.float32(defaults.alpha_min)) & (a <= np.float32(defaults.alpha_max)))
+    # At most 10% of the pixels with energy lie above their 90th percentile; and the step is there to see.
+    assert 0 < above.sum() <= energy.size - np.ceil(0.9 * energy.size) and below.sum() > 0.5 * a.size
 
 
 def test_alpha_clamps_at_their_limits(plane_scene):

@@ -60,16 +60,33 @@ def slopes(spec, truth, alpha):
     return np.array(out)
 
 
+def pre_asymptotic_slope_deviation(alpha):
+    """How far from its asymptote (alpha - 1 for the bias, -alpha / 2 for the spread) the least-squares slope over PASSES of each error term of Knaus and
+    Zwicker's model lies, with the radius starting at its initial value: R_N^2 / R_1^2 =
+    prod_{i<N} (i + alpha) / (i + 1) = Gamma(N + alpha) / (Gamma(N + 1) Gamma(1 + alpha)); the bias ~ the
+    mean of R_i^2, the standard deviation ~ sqrt(sum 1 / R_i^2) / N. (The two terms' sum has a slope between
+    theirs.)"""
+    def r2(n):
+        return math.exp(math.lgamma(n + alpha) - math.lgamma(n + 1) - math.lgamma(1 + alpha))
+    bias = [sum(r2(i) for i in range(1, n + 1)) / n for n in PASSES]
+    spread = [math.sqrt(sum(1 / r2(i) for i in range(1, n + 1))) / n for n in PASSES]
+    return max(abs(np.polyfit(np.log(PASSES), np.log(term), 1)[0] - theory)
+               for term, theory in ((bias, alpha - 1), (spread, -alpha / 2)))
+
+
 @pytest.mark.parametrize("scene", ["point_plane", "furnace"])
 def test_rmse_slope_matches_theory_for_alpha_two_thirds(scene):
     # Theory (Knaus and Zwicker): variance ~ N^-alpha and bias ~ N^(alpha-1), so RMSE ~ N^-1/3 at
     # alpha = 2/3. Tolerance from the noise: the slopes of independent seeds give a standard error
-    # se; the mean must lie within 4 se of -1/3, plus 0.05 for the pre-asymptotic passes
-    # (the first passes still carry the initial radius). A flat curve (slope > -0.15) fails.
+    # se; the mean must lie within 4 se of -1/3, plus twice the model's own pre-asymptotic deviation over
+    # these passes (0.025: the first passes still carry the initial radius; twice, as the engine's radius
+    # follows the model in expectation only, its photon counts being random). A flat curve (slope > -0.15)
+    # fails.
     spec = scenes.lit_plane("POINT") if scene == "point_plane" else scenes.furnace(0.5, 0.5)
     truth = point_light_radiance(spec, SIZE) if scene == "point_plane" else furnace_radiance(spec, SIZE)
     s = slopes(spec, truth, 2.0 / 3.0)
     se = s.std(ddof=1) / math.sqrt(len(s))
-    print(f"{scene}: slopes {np.round(s, 3)}, mean {s.mean():.3f}, se {se:.3f}")
+    allowance = 2 * pre_asymptotic_slope_deviation(2.0 / 3.0)
+    print(f"{scene}: slopes {np.round(s, 3)}, mean {s.mean():.3f}, se {se:.3f}, allowance {allowance:.3f}")
     assert s.mean() < -0.15, f"error curve is flat: slope {s.mean():.3f}"
-    assert abs(s.mean() + 1.0 / 3.0) < 4 * se + 0.05, f"slope {s.mean():.3f} +- {se:.3f}, theory -1/3"
+    assert abs(s.mean() + 1.0 / 3.0) < 4 * se + allowance, f"slope {s.mean():.3f} +- {se:.3f}, theory -1/3"
