@@ -210,6 +210,7 @@ def record(label, until=lambda state: True):
                        f"step {label!r} waiting for the viewport ({session['viewport'][label]})")
             return AGAIN
         return None
+    step.__qualname__ = f"record {label!r}"  # named so in progress.json
     return step
 
 
