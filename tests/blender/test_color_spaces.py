@@ -154,3 +154,41 @@ def test_a_colour_space_the_export_cannot_convert_is_read_as_srgb_and_said(empty
     image.colorspace_settings.name = unknown
     own = render_cycles(scene, tmp_path, samples=4)
     assert np.abs(own[inside] - as_srgb[inside]).max() > 0.05 * as_srgb.max()
+
+
+def _blender_decoded(pixels):
+    """Blender's own sRGB decoding (mathutils, OpenColorIO's sRGB) of each colour of `pixels` (..., 3)."""
+    import mathutils
+    flat = [tuple(mathutils.Color(tuple(c)).from_srgb_to_scene_linear()) for c in pixels.reshape(-1, 3)]
+    return np.array(flat).reshape(pixels.shape)
+
+
+def test_an_environment_image_lights_the_world_by_its_average_as_blender_decodes_it(empty_file, tmp_path):
+    # The world's Environment Texture becomes its average radiance (noted): each texel decoded from sRGB as
+    # Blender decodes it, weighted by the solid angle of its row (cos of the latitude), times the strength.
+    from test_export_scene import _export
+    image = checker_image(tmp_path)
+    scene = bpy.context.scene
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    world = bpy.data.worlds.new("sky")
+    scene.world = world
+    if world.node_tree is None:
+        world.use_nodes = True
+    tree = world.node_tree
+    background = next(n for n in tree.nodes if n.type == 'BACKGROUND')
+    background.inputs["Strength"].default_value = 2.0
+    texture = tree.nodes.new('ShaderNodeTexEnvironment')
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], background.inputs["Color"])
+    exported = _export()
+    latitude = (np.arange(4) + 0.5) / 4 * np.pi - np.pi / 2  # row 0 at the bottom
+    weights = np.cos(latitude)[:, None, None]
+    expected = 2.0 * (_blender_decoded(CHECKER) * weights).sum(axis=(0, 1)) / (weights.sum() * 4)
+    # float32 pixels and sums: 1e-6 relative.
+    np.testing.assert_allclose(exported.scene_arrays["world_color"], expected, rtol=1e-6)
+    assert exported.report.approximated('World')["sky"] == ["Environment Texture replaced by its average colour"]
+    # It can fail: the bytes averaged as they are, or without the weights, give other colours.
+    assert np.abs(2.0 * CHECKER.mean(axis=(0, 1)) - expected).min() > 0.01
+    assert np.abs(2.0 * _blender_decoded(CHECKER).mean(axis=(0, 1)) - expected).max() > 1e-3
