@@ -180,6 +180,20 @@ def test_emission_checker_squares_have_their_own_colours(empty_file, tmp_path, s
     assert_checker(render_cycles(scene, tmp_path, samples=4), expected)
 
 
+@pytest.mark.parametrize("shape", [(4, 1), (1, 4)])
+def test_emission_checker_of_one_column_or_one_row_agrees_with_cycles(empty_file, tmp_path, shape):
+    # An image one texel wide (or high) is an image, not a missing one: its texels stretch across the
+    # plane, as in Cycles. Emission seen directly: exact inside the texels (1e-4 as assert_checker).
+    pixels = CHECKER[:shape[0], :shape[1]]
+    scene = textured_plane(checker_image(tmp_path, pixels=pixels), interpolation='Closest')
+    ours, cycles = render_ppm(scene, tmp_path, passes=1), render_cycles(scene, tmp_path, samples=4)
+    assert engine.last_render_stats["export_warnings"] == []
+    rows, columns = (texel_interiors(n)[0].diagonal() for n in shape)
+    inside = rows[:, None] & columns[None, :]
+    np.testing.assert_allclose(ours[inside], cycles[inside], atol=1e-4)
+    assert np.ptp(cycles[inside], axis=0).max() > 0.1, "the texels differ"
+
+
 def test_diffuse_base_color_texture_under_a_sun(empty_file, tmp_path):
     image = checker_image(tmp_path)
     scene = textured_plane(image, shader="DIFFUSE")
@@ -309,10 +323,11 @@ def test_missing_image_renders_magenta_with_one_warning(empty_file, tmp_path):
     image.filepath = str(tmp_path / "nowhere" / "lost.png")
     image.reload()
     scene = textured_plane(image)
-    ours = render_ppm(scene, tmp_path, passes=2)
+    ours, exported = with_export(lambda: render_ppm(scene, tmp_path, passes=2))
     np.testing.assert_allclose(ours, np.broadcast_to([1.0, 0.0, 1.0], ours.shape), atol=1e-6)
     warnings = [w for w in engine.last_render_stats["export_warnings"] if "lost" in w]
     assert len(warnings) == 1 and "magenta" in warnings[0], engine.last_render_stats["export_warnings"]
+    assert exported.report.approximated('Material') == {}, "the warning says it all: no approximation note"
     # Cycles shows a missing image so too.
     cycles = render_cycles(scene, tmp_path, samples=2)
     np.testing.assert_allclose(cycles, np.broadcast_to([1.0, 0.0, 1.0], cycles.shape), atol=1e-4)
