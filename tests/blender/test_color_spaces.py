@@ -192,3 +192,22 @@ def test_an_environment_image_lights_the_world_by_its_average_as_blender_decodes
     # It can fail: the bytes averaged as they are, or without the weights, give other colours.
     assert np.abs(2.0 * CHECKER.mean(axis=(0, 1)) - expected).min() > 0.01
     assert np.abs(2.0 * _blender_decoded(CHECKER).mean(axis=(0, 1)) - expected).max() > 1e-3
+
+
+def test_each_image_of_an_export_is_its_own(empty_file, tmp_path):
+    # Nine one-texel Non-Color images, one per strip, in one export: each strip emits its own image's colour
+    # (read as stored: exact but for float32, 1e-6), none another's.
+    levels = np.arange(1, len(TEMPERATURES) + 1) * 25  # bytes: exact in the 8-bit image
+    colors = np.stack([levels, levels // 2, levels // 4], axis=1) / 255
+    images = [checker_image(tmp_path, name=f"one {i}", colorspace="Non-Color", pixels=c[None, None, :])
+              for i, c in enumerate(colors)]
+
+    def textured(tree, index):
+        node = tree.nodes.new('ShaderNodeTexImage')
+        node.image = images[index]
+        return node.outputs["Color"]
+    scene = _emission_strips(textured)
+    settings = scene.adaptive_ppm
+    settings.passes, settings.photons_per_pass, settings.threads = 1, 1000, 0
+    ours = _strip_means(rgba(render_exr(scene, tmp_path / "ours.exr")))
+    np.testing.assert_allclose(ours, colors, rtol=1e-6)
