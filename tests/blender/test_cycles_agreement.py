@@ -52,7 +52,7 @@ def _pooled_error(means):
     variance pooled over all patches and channels with signal (a stable estimate from few seeds)."""
     mean = means.mean(axis=0)
     lit = mean > 1e-3 * mean.max()
-    relative_variance = (means.var(axis=0, ddof=1) / np.maximum(mean, 1e-30) ** 2)[lit].mean()
+    relative_variance = (means.var(axis=0, ddof=1) / np.maximum(mean.astype(np.float64), 1e-30) ** 2)[lit].mean()
     return mean * math.sqrt(relative_variance / len(means))
 
 
@@ -142,6 +142,8 @@ LIGHT_VARIANTS = {
     "point": ("POINT", {}),
     "point exposure, no normalize": ("POINT", {"exposure": 1.0, "normalize": False}),
     "point temperature": ("POINT", {"use_temperature": True, "temperature": 3500.0}),
+    # A pure red light of half a watt: a colour channel of 0 and a strength below 1 are a light too.
+    "point red, 0.5 W": ("POINT", {"color": (1.0, 0.0, 0.0), "energy": 0.5}),
     # A radius of 0.4 at height 1: soft falloff (Blender's default) and the sphere differ by 16%.
     "point radius, soft falloff": ("POINT", {"shadow_soft_size": 0.4, "use_soft_falloff": True}),
     "point radius, sphere": ("POINT", {"shadow_soft_size": 0.4, "use_soft_falloff": False}),
