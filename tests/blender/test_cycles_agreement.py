@@ -150,6 +150,7 @@ LIGHT_VARIANTS = {
     "spot": ("SPOT", {}),
     "area square": ("AREA", {}),
     "area ellipse": ("AREA", {"shape": 'ELLIPSE', "size": 0.6, "size_y": 0.3}),
+    "area rectangle": ("AREA", {"shape": 'RECTANGLE', "size": 0.6, "size_y": 0.3}),
     "area no normalize": ("AREA", {"normalize": False}),
     "sun": ("SUN", {}),
 }
