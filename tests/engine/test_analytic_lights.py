@@ -194,18 +194,16 @@ def soft_spot_irradiance(pos, axis, radius, intensity, size, blend, normal=(0.0,
     return E
 
 
-def test_spot_light_with_a_radius(direct_light):
+def test_spot_light_with_a_radius():
     # With a radius (and Blender's soft falloff) the rim of the cone softens by the light's size, as in Cycles
-    # (soft_spot_irradiance). Photons leave the centre (the rim stays hard with 'PHOTONS'), so only sampled
-    # direct light is held to it.
-    if direct_light == "PHOTONS":
-        pytest.skip("photons leave the spot's centre: its rim is the point spot's (test_spot_light)")
+    # (soft_spot_irradiance). Photons leave the centre (the rim stays hard with 'PHOTONS', as test_spot_light
+    # checks), so only sampled direct light is held to it.
     b = plane_scene()
     pos, axis = np.array([0.0, 0.0, 2.0]), normalize([0.0, 0.25, -1.0])
     P, size, blend, r = 100.0, math.radians(60), 0.3, 0.3
     b.light("SPOT", frame_looking(pos, axis), P, spot_size=size, spot_blend=blend, radius=r, soft_falloff=True)
     E = soft_spot_irradiance(pos, axis, r, P / (4 * math.pi), size, blend)
-    run_and_check(b, E, "spot light with a radius", direct_light, sub=2, nodes=(4, 8))
+    run_and_check(b, E, "spot light with a radius", "SAMPLED", sub=2, nodes=(4, 8))
 
 
 def test_sun_light(direct_light):
