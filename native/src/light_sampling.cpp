@@ -1,6 +1,7 @@
 #include "light_sampling.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "bsdf.h"
@@ -60,6 +61,94 @@ LightSample from_facing_disk(Vec3 point, Vec3 normal, Vec3 center, float r, Vec3
     return from_area_point(point, normal, on_disk, axis, false, intensity / area, area);
 }
 
+// A spot's soft-falloff disk (radius r, radiance I / (pi r^2), facing the
+// receiver), its points chosen by the spot's mask: on the rim of the cone a
+// part of the disk is masked away, and a uniform point there is a coin toss.
+// The mask varies across a small disk mostly along g, the spot's axis seen
+// in the disk's plane: the disk is cut into kSlabs slabs of equal area across
+// g, a slab is chosen by the mask at its middle (plus a floor, so that every
+// slab keeps some density), and the point is uniform by area within it (so
+// that where the mask is 1 all over, the estimate stays as exact as a
+// uniform disk's).
+constexpr int kSlabs = 16;
+
+// x in [-1, 1] where the part of the unit disk with coordinate below x has area
+// fraction f: f = 1/2 + (x sqrt(1 - x^2) + asin x) / pi, solved by bisection
+// (once, for the slab table).
+double disk_fraction_to_coordinate(double f) {
+    double lo = -1, hi = 1;
+    for (int i = 0; i < 60; ++i) {
+        double x = 0.5 * (lo + hi);
+        double value = 0.5 + (x * std::sqrt(std::max(0.0, 1.0 - x * x)) + std::asin(x)) / 3.14159265358979323846;
+        (value < f ? lo : hi) = x;
+    }
+    return 0.5 * (lo + hi);
+}
+
+struct DiskSlabs {
+    std::array<float, kSlabs + 1> bound;  // slab k spans [bound[k], bound[k + 1]], in units of r
+    std::array<float, kSlabs> middle;     // of equal area on either side
+    DiskSlabs() {
+        for (int k = 0; k <= kSlabs; ++k) bound[k] = static_cast<float>(disk_fraction_to_coordinate(double(k) / kSlabs));
+        for (int k = 0; k < kSlabs; ++k)
+            middle[k] = static_cast<float>(disk_fraction_to_coordinate((k + 0.5) / kSlabs));
+    }
+};
+
+LightSample from_masked_facing_disk(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
+    Vec3 to_point = point - e.position;
+    float d = length(to_point);
+    if (!(d > 0)) return {};
+    Vec3 facing = to_point / d;
+    Vec3 g = e.axis_z - facing * dot(e.axis_z, facing);
+    float g_length = length(g);
+    if (!(g_length > 1e-6f)) return from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
+    g = g / g_length;
+    Vec3 h = cross(facing, g);
+    static const DiskSlabs slabs;
+    auto mask_at = [&](Vec3 x) {
+        Vec3 from_light = point - x;
+        return spot_mask(dot(from_light, e.axis_z) / length(from_light), e.cos_half_angle, e.spot_blend);
+    };
+    std::array<float, kSlabs> weight;
+    float highest = 0;
+    for (int k = 0; k < kSlabs; ++k) {
+        weight[k] = mask_at(e.position + g * (slabs.middle[k] * e.radius));
+        highest = std::max(highest, weight[k]);
+    }
+    float total = 0;
+    for (int k = 0; k < kSlabs; ++k) {
+        weight[k] += 0.05f * highest + 1e-6f;
+        total += weight[k];
+    }
+    // The slab by the first coordinate, then that coordinate again within it.
+    float u = s.u * total;
+    int slab = 0;
+    while (slab < kSlabs - 1 && u >= weight[slab]) u -= weight[slab++];
+    float within = std::clamp(u / weight[slab], 0.0f, 1.0f);
+    // The coordinate across g at that area fraction: Newton steps on the disk's
+    // fraction f(x) = 1/2 + (x sqrt(1 - x^2) + asin x) / pi from the slab's
+    // linear guess (a thin slab: a few steps reach float precision).
+    const float target = (slab + within) / kSlabs;
+    float x0 = slabs.bound[slab], x1 = slabs.bound[slab + 1];
+    float x = x0 + within * (x1 - x0);
+    for (int i = 0; i < 4; ++i) {
+        float root = std::sqrt(std::max(0.0f, 1.0f - x * x));
+        float slope = 2.0f * root / kPi;
+        if (!(slope > 1e-6f)) break;
+        x = std::clamp(x - (0.5f + (x * root + std::asin(x)) / kPi - target) / slope, x0, x1);
+    }
+    float half_chord = std::sqrt(std::max(0.0f, 1.0f - x * x));
+    float y = (2.0f * s.v - 1.0f) * half_chord;
+    Vec3 on_disk = e.position + (g * x + h * y) * e.radius;
+    // Area density: the slab's probability over its area, pi r^2 / kSlabs.
+    float area = kPi * e.radius * e.radius;
+    float density = weight[slab] / total * kSlabs / area;
+    LightSample ls = from_area_point(point, normal, on_disk, facing, false, e.intensity / area, 1.0f / density);
+    ls.irradiance *= mask_at(on_disk);
+    return ls;
+}
+
 }  // namespace
 
 Vec3 sample_uniform_cone(Vec3 axis, float one_minus_cos_max, Sample2 s) {
@@ -76,14 +165,9 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
             if (e.soft_falloff) return from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
             return from_point(point, normal, e.position, e.intensity);
         case Emitter::Kind::Spot: {
-            if (e.soft_falloff && e.radius > 0) {
-                // The mask follows the direction from the sampled point of the
-                // light, as in Cycles: the light's size softens the cone's rim.
-                LightSample ls = from_facing_disk(point, normal, e.position, e.radius, e.intensity, s);
-                if (!ls.valid()) return ls;
-                ls.irradiance *= spot_mask(-dot(ls.direction, e.axis_z), e.cos_half_angle, e.spot_blend);
-                return ls;
-            }
+            // The mask follows the direction from the sampled point of the
+            // light, as in Cycles: the light's size softens the cone's rim.
+            if (e.soft_falloff && e.radius > 0) return from_masked_facing_disk(e, point, normal, s);
             // A point: the mask follows the direction from the light's centre, as the photons do.
             Vec3 to_point = point - e.position;
             float d = length(to_point);

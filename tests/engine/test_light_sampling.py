@@ -101,9 +101,10 @@ def test_area_ellipse():
 
 @pytest.mark.parametrize("kind", ["POINT", "SPOT"])
 def test_soft_falloff_disk(kind):
-    # Soft falloff: uniform on a disk of radius r centred on the light and facing the receiver (|y - c|^2 / r^2
-    # and the angle about the axis uniform, y - c perpendicular to the axis). E = I cos / (d^2 + r^2); a spot
-    # masks each point of the disk by the direction from it (the disk integral of soft_spot_irradiance).
+    # Soft falloff: a disk of radius r centred on the light and facing the receiver, sampled uniformly for a
+    # point light (|y - c|^2 / r^2 and the angle about the axis uniform, y - c perpendicular to the axis):
+    # E = I cos / (d^2 + r^2). A spot masks each point of the disk by the direction from it and samples the
+    # disk by that mask; its mean must be the disk integral of soft_spot_irradiance.
     pos, r, P = np.array([0.5, 0.1, 1.3]), 0.4, 60.0
     axis = normalize([-0.1, -0.1, -1.0])
     size, blend = math.radians(20), 0.5  # the receiver, 7.7 degrees off the axis, is in the blend zone
@@ -113,8 +114,10 @@ def test_soft_falloff_disk(kind):
     toward = normalize(RECEIVER - pos)
     q = sampled_points(s) - pos
     assert np.abs(q @ toward).max() < 1e-4, "the disk must face the receiver"
-    t, b = frame(toward)
-    chi_square_uniform(np.sum(q * q, 1) / r ** 2, (np.arctan2(q @ b, q @ t) / (2 * math.pi)) % 1.0)
+    assert np.linalg.norm(q, axis=1).max() <= r * (1 + 1e-4), "a point off the disk"
+    if kind == "POINT":
+        t, b = frame(toward)
+        chi_square_uniform(np.sum(q * q, 1) / r ** 2, (np.arctan2(q @ b, q @ t) / (2 * math.pi)) % 1.0)
     d = np.linalg.norm(pos - RECEIVER)
     E = P / (4 * math.pi) * (-(toward @ NORMAL)) / (d ** 2 + r ** 2)
     if kind == "SPOT":
