@@ -1,8 +1,10 @@
-// Low-discrepancy samples: Owen-scrambled, index-shuffled Sobol (0,2)-sequence
-// points, one independent 2D pair per dimension pair (padding, as in Burley
-// 2020 "Practical Hash-based Owen Scrambling"). Every sample is a pure function
-// of (seed, sample index, dimension), so results do not depend on which thread
-// draws them.
+// Low-discrepancy samples: Owen-scrambled, index-shuffled Sobol points, each
+// draw its own independently shuffled point (padding, as in Burley 2020
+// "Practical Hash-based Owen Scrambling"): a 2D pair (next2), or a 3D or 5D
+// point where coordinates must be stratified together (a light sample's
+// choice and position; a camera ray's jitter with the first light sample
+// where it lands). Every sample is a pure function of (seed, sample index,
+// draw), so results do not depend on which thread draws them.
 #pragma once
 #include <cstdint>
 
