@@ -10,6 +10,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 
@@ -65,6 +66,18 @@ nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& values, std::initializer_lis
     auto* heap = new std::vector<T>(std::move(values));
     nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
     return nb::ndarray<nb::numpy, T>(heap->data(), shape.size(), shape.begin(), owner);
+}
+
+// (count, N): the point `draw` takes from sample i = 0 .. count-1 of the sequence `seed`.
+template <size_t N, typename Draw>
+nb::ndarray<nb::numpy, double> first_points(uint64_t count, uint64_t seed, Draw&& draw) {
+    std::vector<double> out(N * count);
+    for (uint64_t i = 0; i < count; ++i) {
+        SampleStream samples(seed, i);
+        std::array<double, N> point = draw(samples);
+        std::copy(point.begin(), point.end(), out.begin() + N * i);
+    }
+    return to_numpy(std::move(out), {count, N});
 }
 
 void require_output(const char* what, const OutArray<float>& out, size_t height, size_t width, size_t channels) {
@@ -579,12 +592,10 @@ NB_MODULE(_core, m) {
     m.def(
         "sample_triples",
         [](uint64_t count, uint64_t seed) {
-            std::vector<double> out(3 * count);
-            for (uint64_t i = 0; i < count; ++i) {
-                Sample3 t = SampleStream(seed, i).next3();
-                out[3 * i] = t.u, out[3 * i + 1] = t.v, out[3 * i + 2] = t.w;
-            }
-            return to_numpy(std::move(out), {count, 3});
+            return first_points<3>(count, seed, [](SampleStream& s) {
+                Sample3 t = s.next3();
+                return std::array<double, 3>{t.u, t.v, t.w};
+            });
         },
         "count"_a, "seed"_a = 0,
         "The first stratified triples (u, v, w) of `count` consecutive samples of one sequence, as a light sample "
@@ -593,13 +604,10 @@ NB_MODULE(_core, m) {
     m.def(
         "sample_camera_points",
         [](uint64_t count, uint64_t seed) {
-            std::vector<double> out(5 * count);
-            for (uint64_t i = 0; i < count; ++i) {
-                Sample5 p = SampleStream(seed, i).next5();
-                double row[5] = {p.jitter.u, p.jitter.v, p.light.u, p.light.v, p.light.w};
-                std::copy(row, row + 5, out.begin() + 5 * i);
-            }
-            return to_numpy(std::move(out), {count, 5});
+            return first_points<5>(count, seed, [](SampleStream& s) {
+                Sample5 p = s.next5();
+                return std::array<double, 5>{p.jitter.u, p.jitter.v, p.light.u, p.light.v, p.light.w};
+            });
         },
         "count"_a, "seed"_a = 0,
         "The first points of `count` consecutive samples of one sequence as a pixel's passes draw them: (jitter x, "

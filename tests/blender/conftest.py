@@ -51,6 +51,18 @@ def startup_file():
     return _factory_file(use_empty=False)
 
 
+def output_only_material(name):
+    """A new material whose node tree holds its Material Output alone: (material, tree, output)."""
+    material = bpy.data.materials.new(name)
+    if material.node_tree is None:
+        material.use_nodes = True
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        if node.type != 'OUTPUT_MATERIAL':
+            tree.nodes.remove(node)
+    return material, tree, next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+
+
 def build(spec, width, height, **settings):
     """The SceneSpec as the current bpy scene, set to render with Adaptive PPM."""
     scene = builtin_scene.build_scene(spec, bpy.context.scene)

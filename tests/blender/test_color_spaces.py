@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from adaptive_ppm_addon import engine
-from conftest import ENGINE_ID, render_exr, rgba, with_export
+from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
 from measure.cycles import configure_reference_cycles
 from test_textures import CHECKER, checker_image, render_cycles, render_ppm, texel_interiors, textured_plane
 
@@ -30,16 +30,10 @@ def _emission_strips(colors_of):
     scene.world = None
     for index in range(count):
         bpy.ops.mesh.primitive_plane_add(size=1.0, location=(index + 0.5, 0.5, 0.0))
-        material = bpy.data.materials.new(f"strip {index}")
-        if material.node_tree is None:
-            material.use_nodes = True
-        tree = material.node_tree
-        for node in list(tree.nodes):
-            if node.type != 'OUTPUT_MATERIAL':
-                tree.nodes.remove(node)
+        material, tree, output = output_only_material(f"strip {index}")
         emission = tree.nodes.new('ShaderNodeEmission')
         tree.links.new(colors_of(tree, index), emission.inputs["Color"])
-        tree.links.new(emission.outputs[0], next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL').inputs[0])
+        tree.links.new(emission.outputs[0], output.inputs[0])
         bpy.context.object.data.materials.append(material)
     camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
     camera.data.type = 'ORTHO'

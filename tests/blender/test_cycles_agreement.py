@@ -8,6 +8,7 @@ import pytest
 
 from conftest import build, patch, render_exr, rgba, scenes
 from measure.cycles import configure_reference_cycles
+from measure.user_scenes import diffuse_material
 
 # Noise model of the comparison, per patch and colour channel:
 #  Cycles (box filter 1 px, no denoising, no clamping): pixels are independent,
@@ -381,15 +382,7 @@ def test_blenders_default_scene_agrees_with_cycles(startup_file, tmp_path, direc
     scene = startup_file
     scene.render.engine = 'ADAPTIVE_PPM'
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 96, 54, 100
-    material = bpy.data.materials.new("Diffuse")
-    material.use_nodes = True
-    tree = material.node_tree
-    tree.nodes.clear()
-    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    output = tree.nodes.new("ShaderNodeOutputMaterial")
-    tree.links.new(diffuse.outputs[0], output.inputs["Surface"])
-    bpy.data.objects["Cube"].data.materials.clear()
-    bpy.data.objects["Cube"].data.materials.append(material)
+    diffuse_material(bpy.data.objects["Cube"])  # as measure.user_scenes builds it
     compare_with_cycles(scene, DEFAULT_CUBE_PATCHES, half=3, cycles_samples=512,
                         ppm_settings=dict(passes=16, photons_per_pass=40000, threads=0, direct_light=direct_light),
                         tmp_path=tmp_path)

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ENGINE_ID, render_exr, rgba, with_export
+from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
 from adaptive_ppm_addon import engine
 from measure.cycles import configure_reference_cycles
 
@@ -533,14 +533,7 @@ def test_a_second_texture_of_a_kind_in_one_material_is_averaged_and_said(empty_f
     from adaptive_ppm_addon.export.material import export_material
     from adaptive_ppm_addon.export.report import ExportReport
     first, second = checker_image(tmp_path, "first"), checker_image(tmp_path, "second", colorspace="Non-Color")
-    material = bpy.data.materials.new("two textures")
-    if material.node_tree is None:
-        material.use_nodes = True
-    tree = material.node_tree
-    for node in list(tree.nodes):
-        if node.type != 'OUTPUT_MATERIAL':
-            tree.nodes.remove(node)
-    output = next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+    material, tree, output = output_only_material("two textures")
     mix = tree.nodes.new('ShaderNodeMixShader')
     mix.inputs["Fac"].default_value = 0.5
     for slot, image in ((1, first), (2, second)):
