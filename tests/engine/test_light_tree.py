@@ -64,6 +64,15 @@ def thousand_lights():
     return b.build()
 
 
+def poisson_upper_tail(k, lam):
+    """P(X >= k) for X Poisson with mean lam."""
+    term, below = math.exp(-lam), 0.0
+    for i in range(k):
+        below += term
+        term *= lam / (i + 1)
+    return max(0.0, 1.0 - below)
+
+
 SCENES = {"1 light": one_light, "8 emitters": eight_emitters, "1000 lights": thousand_lights}
 
 
@@ -104,9 +113,11 @@ def test_choices_follow_the_probabilities_the_estimate_divides_by(scene):
         bins_observed.append(float(np.sum(~some)))
         bins_expected.append(CHOICES * none_expected)
         keep = np.array(bins_expected) >= 5
-        # what the pooling left below 5 expected (a tiny pooled bin, "none" where all can light) must be empty-ish
-        assert np.array(bins_observed)[~keep].sum() <= 10 + 3 * np.array(bins_expected)[~keep].sum(), (
-            point, normal, bins_observed, bins_expected)
+        # What the pooling left below 5 expected (a tiny pooled bin, "none" where all can light) is a Poisson
+        # count of mean lam: its upper tail P(X >= k) must stay above P_FAIL.
+        k = int(np.array(bins_observed)[~keep].sum())
+        lam = float(np.array(bins_expected)[~keep].sum())
+        assert poisson_upper_tail(k, lam) > P_FAIL, (point, normal, k, lam)
         if keep.sum() >= 2:
             stat, pvalue = chi_square_counts(np.array(bins_observed)[keep],
                                              np.array(bins_expected)[keep] * (np.array(bins_observed)[keep].sum()
