@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import render_memory
+from . import denoising, oidn, render_memory
 from .export import ExportError, export_scene
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
@@ -180,6 +180,8 @@ class RenderLoop:
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
         for name, _ in enabled_map_passes(renderlayer):
             self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
+        for name, channels, channel_ids, kind in denoising.data_passes(scene.adaptive_ppm, renderlayer.adaptive_ppm):
+            self.register_pass(scene, renderlayer, name, channels, channel_ids, kind)
 
     def _fail(self, message):
         """Report a render that cannot happen: Blender shows it; scripts find it in last_render_stats."""
@@ -207,7 +209,8 @@ class RenderLoop:
         for message in exported.report.messages_to_say():  # once per render job, not per frame
             self.report({'WARNING'}, message)
 
-        map_pass_count = len(enabled_map_passes(depsgraph.view_layer))
+        map_pass_count = (len(enabled_map_passes(depsgraph.view_layer))
+                          + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm))
         too_large = render_memory.shortage(exported.camera_arrays, map_pass_count)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
@@ -235,6 +238,9 @@ class RenderLoop:
         map_passes = enabled_map_passes(view_layer)
         for name, _ in map_passes:
             self.add_pass(name, 1, "X", layer=view_layer.name)
+        denoising_passes = denoising.data_passes(settings, view_layer.adaptive_ppm)
+        for name, channels, channel_ids, _ in denoising_passes:
+            self.add_pass(name, channels, channel_ids, layer=view_layer.name)
         result = self.begin_result(0, 0, width, height, layer=view_layer.name)
         if (result.resolution_x, result.resolution_y) != (width, height):
             self._fail(f"Adaptive PPM: render result is {result.resolution_x}x"
@@ -311,6 +317,9 @@ class RenderLoop:
         refresh_passes.append(renderer.passes)
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
         render_seconds = self.clock() - start
+        denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels)
+        if denoise_stats.get("denoised"):
+            self.update_result(result)
         self.end_result(result)
         self.renderer = None
 
@@ -319,7 +328,7 @@ class RenderLoop:
         stop_reason = 'cancelled' if cancelled else 'passes' if pass_count_reached() else 'time_limit'
         stats.update(render_seconds=render_seconds, streaming_seconds=scheduler.spent,
                      refresh_passes=refresh_passes, cancelled=cancelled, discarded_pass=discarded_pass,
-                     stop_reason=stop_reason, export_seconds=exported.seconds)
+                     stop_reason=stop_reason, export_seconds=exported.seconds, **denoise_stats)
         last_render_stats.clear()
         last_render_stats.update(stats)
         exporter_warned_no_light = not exported.light_count and not exported.has_emission
@@ -332,6 +341,38 @@ class RenderLoop:
             if empty_view_layer and "no triangles" in warning:
                 continue
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
+
+    def _denoise(self, renderer, settings, layer, denoising_passes, combined_pixels):
+        """After the last pass: the denoising passes asked for, and Combined denoised if Denoise is on.
+        Returns what it did, for last_render_stats."""
+        if not (settings.use_denoising or denoising_passes):
+            return {}
+        start = self.clock()
+        self.update_stats("", "Adaptive PPM: denoising")
+        albedo, normal = denoising.features(renderer)
+        names = {name for name, *_ in denoising_passes}
+        if denoising.NORMAL_PASS[0] in names:
+            write_pass(layer.passes[denoising.NORMAL_PASS[0]], normal)
+            write_pass(layer.passes[denoising.ALBEDO_PASS[0]], albedo)
+        if denoising.NOISY_PASS[0] in names:
+            write_pass(layer.passes[denoising.NOISY_PASS[0]], combined_pixels)
+        done = {"denoised": False}
+        if settings.use_denoising:
+            reason = oidn.unavailable_reason()
+            if reason:
+                self.report({'WARNING'}, f"Adaptive PPM: {reason}")
+                done["denoise_message"] = reason
+            else:
+                try:
+                    image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads)
+                except oidn.DenoiseError as error:
+                    self.report({'WARNING'}, f"Adaptive PPM: {error}; the image is left as rendered")
+                    done["denoise_message"] = str(error)
+                else:
+                    write_pass(layer.passes["Combined"], image)
+                    done["denoised"] = True
+        done["denoise_seconds"] = self.clock() - start
+        return done
 
     def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):
         elapsed = self.clock() - start

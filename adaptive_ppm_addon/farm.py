@@ -365,6 +365,10 @@ def _check_farm_options(parser, args):
         parser.error("argument --still-split: it splits one frame (--frame N or the current frame), not --frames")
     if args.still_split and Path(args.output).suffix.lower() != ".exr":
         parser.error("argument --still-split: the merged image is an EXR: give an .exr output")
+    if args.still_split and args.denoise:
+        parser.error("argument --still-split: the parts are merged after rendering and --denoise would "
+                     "denoise each part; render the split without it and denoise the merged still "
+                     "(the compositor's Denoise node)")
     if args.still_split and args.maps:
         parser.error("argument --still-split: the per-pixel maps (--maps) are not merged; render without them")
 

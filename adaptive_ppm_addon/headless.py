@@ -64,6 +64,9 @@ def add_render_options(parser):
     parser.add_argument("--maps", action="store_true",
                         help="add the per-pixel passes (alpha, radius, gradient, photon count); "
                              "the EXR output becomes multilayer (EXR only)")
+    parser.add_argument("--denoise", action="store_true",
+                        help="denoise the final image with OpenImageDenoise, guided by the engine's albedo and "
+                             "normal (Render > Sampling > Denoise)")
     parser.add_argument("--no-png", action="store_true", help="do not write the PNG beside an EXR")
     return parser
 
@@ -197,6 +200,8 @@ def apply_options(scene, args):
     if args.resolution is not None:
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100
+    if args.denoise:
+        settings.use_denoising = True
     if args.maps:
         for view_layer in scene.view_layers:
             for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):

@@ -68,6 +68,12 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
                     "whichever comes first stops the render",
         default=0.0, min=0.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
     )
+    use_denoising: BoolProperty(
+        name="Denoise",
+        description="Denoise the final image with OpenImageDenoise, guided by the Denoising Albedo and Normal "
+                    "(as Cycles does). The image shown while rendering is not denoised",
+        default=False,
+    )
     # -- Viewport (Rendered shading) -------------------------------------------
     viewport_passes: IntProperty(
         name="Viewport Passes",
@@ -181,6 +187,10 @@ class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
         description="The relative radiance gradient s that drives the adaptive alpha")
     use_pass_photon_count: BoolProperty(
         name="Photon Count", default=False, description="Each pixel's accumulated photon count N")
+    use_pass_denoising_data: BoolProperty(
+        name="Denoising Data", default=False,
+        description="Denoising Albedo and Denoising Normal, named as in Cycles, for the compositor's Denoise node; "
+                    "with Denoise on, also the Noisy Image (the image before denoising)")
 
 
 classes = (AdaptivePPMSceneSettings, AdaptivePPMViewLayerSettings)

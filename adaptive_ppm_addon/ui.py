@@ -2,6 +2,7 @@
 and the built-in panels that stay visible for it."""
 import bpy
 
+from . import oidn
 from .engine import ENGINE_ID
 
 
@@ -42,6 +43,24 @@ class RENDER_PT_adaptive_ppm_sampling(_EnginePanel, bpy.types.Panel):
         column.prop(settings, "passes")
         column.prop(settings, "time_limit")
         layout.prop(settings, "photons_per_pass")
+
+
+class RENDER_PT_adaptive_ppm_denoise(_EnginePanel, bpy.types.Panel):
+    bl_label = "Denoise"
+    bl_context = "render"
+    bl_parent_id = "RENDER_PT_adaptive_ppm_sampling"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.adaptive_ppm, "use_denoising", text="")
+
+    def draw(self, context):
+        layout = self.split_layout()
+        layout.active = context.scene.adaptive_ppm.use_denoising
+        reason = oidn.unavailable_reason()
+        if reason:
+            layout.label(text="OpenImageDenoise is not in this Blender build", icon='ERROR')
+        else:
+            layout.label(text="OpenImageDenoise, guided by albedo and normal")
 
 
 class RENDER_PT_adaptive_ppm_radius(_EnginePanel, bpy.types.Panel):
@@ -119,6 +138,7 @@ class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
         column = layout.column(heading="Include", align=True)
         for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):
             column.prop(layer_settings, prop)
+        layout.column(heading="Data").prop(layer_settings, "use_pass_denoising_data")
 
 
 class _LightPanel(_EnginePanel):
@@ -191,6 +211,7 @@ class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):
 
 classes = (
     RENDER_PT_adaptive_ppm_sampling,
+    RENDER_PT_adaptive_ppm_denoise,
     RENDER_PT_adaptive_ppm_radius,
     RENDER_PT_adaptive_ppm_viewport,
     RENDER_PT_adaptive_ppm_advanced,

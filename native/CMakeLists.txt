@@ -25,6 +25,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/bindings.cpp
   src/camera.cpp
   src/camera_pass.cpp
+  src/denoising_features.cpp
   src/direct_light.cpp
   src/embree_scene.cpp
   src/light_sampling.cpp

@@ -512,6 +512,15 @@ NB_MODULE(_core, m) {
                 r.write_image(out.data(), bottom_up);
             },
             "out"_a, "bottom_up"_a = false)
+        .def(
+            "denoising_features",
+            [](const Renderer& r, OutArray<float> albedo, OutArray<float> normal, int samples, bool bottom_up) {
+                require_output("albedo", albedo, r.height(), r.width(), 3);
+                require_output("normal", normal, r.height(), r.width(), 3);
+                nb::gil_scoped_release release;
+                r.write_denoising_features(samples, albedo.data(), normal.data(), bottom_up);
+            },
+            "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false)
         .def("stats", [](const Renderer& r) {
             RenderStats s = r.stats();
             nb::dict d;

@@ -39,6 +39,9 @@ public:
     // Approximate width of one pixel on a surface at distance t along a ray.
     float pixel_footprint(float t) const { return orthographic_ ? pixel_spacing_ : pixel_spacing_ * t; }
 
+    // A world direction in Cycles' camera space: x right, y up, z along the view.
+    Vec3 to_camera_space(Vec3 d) const { return {dot(d, right_), dot(d, up_), -dot(d, back_)}; }
+
     bool has_depth_of_field() const { return aperture_radius_ > 0; }
     int full_width() const { return width_; }
     int full_height() const { return height_; }

@@ -7,8 +7,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 
 #include "camera_pass.h"
+#include "denoising_features.h"
 #include "direct_light.h"
 #include "surface_bsdf.h"
 #include "photon_pass.h"
@@ -285,6 +287,16 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
             }
         }
     }
+}
+
+void Renderer::write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const {
+    if (samples < 1) throw std::invalid_argument("denoising_features: samples must be at least 1");
+    const PassInput in{scene_, camera_, settings_, 0};
+    arena_->execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
+            trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, rows.begin(), rows.end());
+        });
+    });
 }
 
 }  // namespace appm

@@ -83,6 +83,9 @@ public:
     // unless bottom_up.
     void write_image(float* out, bool bottom_up) const;
     void write_map(PixelMap map, float* out, bool bottom_up) const;
+    // The denoiser's guides (denoising_features.h), (height, width, 3) each,
+    // from `samples` paths per pixel of their own (threaded; no pass state read).
+    void write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const;
 
 private:
     bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);

@@ -71,7 +71,8 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
                 break;
             }
         }
-        probability_[i] = std::max(average(weight_of(l) * albedo), 0.0f);
+        lobe_albedo_[i] = weight_of(l) * albedo;
+        probability_[i] = std::max(average(lobe_albedo_[i]), 0.0f);
         total += probability_[i];
         if (transport == Transport::Radiance) view_factor_[i] = view_factor(i, from_.z, !outside_);
     }
@@ -120,6 +121,22 @@ uint32_t SurfaceBsdf::gather_lobes(float gather_alpha) const {
         if (gathers && reflects) mask |= 1u << i;
     }
     return mask;
+}
+
+DenoisingSplit SurfaceBsdf::denoising_split() const {
+    DenoisingSplit split;
+    for (int i = 0; i < material_->lobe_count; ++i) {
+        const Lobe& l = material_->lobes[i];
+        const bool rough = l.kind == LobeKind::Diffuse || (!delta_[i] && alpha_[i] > kDenoisingDiffuseAlpha);
+        if (rough) {
+            split.diffuse_albedo += lobe_albedo_[i];
+            split.diffuse_share += probability_[i];
+        } else {
+            split.specular_albedo += lobe_albedo_[i];
+            if (probability_[i] > 0) split.specular_lobes |= 1u << i;
+        }
+    }
+    return split;
 }
 
 Vec3 SurfaceBsdf::layer_albedo(int specular, float mu) const {

@@ -62,6 +62,16 @@ struct BsdfSample {
     bool transmitted = false;  // crossed the surface (glass)
 };
 
+// How the denoiser's guides read a point (denoising_features.h), as Cycles
+// 4.2-5.0 split its closures: diffuse lobes and reflection lobes rougher than
+// this GGX alpha count as the surface's albedo; sharper ones are looked through.
+constexpr float kDenoisingDiffuseAlpha = 0.075f;
+struct DenoisingSplit {
+    Vec3 diffuse_albedo, specular_albedo;  // the sums of the lobes' albedo estimates from the view
+    float diffuse_share = 0;               // the diffuse lobes' share of the sampling weight
+    uint32_t specular_lobes = 0;           // the sharp lobes that reflect
+};
+
 class SurfaceBsdf {
 public:
     // `from` is unit and away from the surface, on the side of sp's facing normal.
@@ -81,6 +91,9 @@ public:
     bool lambert_only(uint32_t mask) const;
     // Whether every lobe of `mask` is diffuse (Lambert or Oren-Nayar): a light sample alone does well.
     bool diffuse_only(uint32_t mask) const;
+
+    // The lobes split as the denoiser's guides read them.
+    DenoisingSplit denoising_split() const;
 
     BsdfEvaluation evaluate(Vec3 to, uint32_t mask) const;
     // u picks the lobe, s samples it (a smooth-glass lobe uses s.u for its Fresnel choice).
@@ -108,6 +121,7 @@ private:
     Transport transport_;
     bool outside_;  // `from` is on the geometric normal's side (glass: entering)
     float probability_[kMaxLobes] = {};  // of picking each lobe, summing to 1 (all 0 if nothing reflects)
+    Vec3 lobe_albedo_[kMaxLobes];        // each lobe's weight times its albedo estimate from `from`
     Vec3 view_factor_[kMaxLobes];        // Radiance: view_factor at `from`
     // Each lobe's colour here (its own or its texture's) and what a
     // reflection lobe derives from it: the F82 constant, the Fresnel mean.

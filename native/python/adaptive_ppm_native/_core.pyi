@@ -208,6 +208,11 @@ class Renderer:
     def passes(self) -> int: ...
     def image(self, out: NDArray[np.float32], bottom_up: bool = False) -> None:
         """RGBA (height, width, 4) float32, premultiplied, scene-linear; row 0 = top unless bottom_up."""
+    def denoising_features(self, albedo: NDArray[np.float32], normal: NDArray[np.float32], samples: int = 16,
+                           bottom_up: bool = False) -> None:
+        """The denoiser's guides, (height, width, 3) float32 each, as Cycles' Denoising Albedo and Denoising
+        Normal (camera space: x right, y up, z along the view): the first surface that is not mirror-like,
+        through mirrors and glass, from `samples` camera paths per pixel of their own (GIL released)."""
     def alpha(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) last alpha per pixel
     def radius(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...        # (h, w) current radius
     def s(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...             # (h, w) relative gradient (as used for alpha)

@@ -1,0 +1,102 @@
+#include "denoising_features.h"
+
+#include <cmath>
+
+#include "direct_light.h"
+#include "surface_bsdf.h"
+
+namespace appm {
+
+namespace {
+
+// A path that has looked through this many sharp surfaces stops (Cycles
+// follows the path's own bounces; glass between two panes needs four).
+constexpr int kMaxSharpBounces = 8;
+
+// Cycles writes a surface's features once diffuse lobes hold more than a
+// quarter of its sampling weight, and looks through it otherwise.
+constexpr float kDiffuseShareToWrite = 0.25f;
+
+struct Features {
+    Vec3 albedo{0, 0, 0}, normal{0, 0, 0};
+};
+
+// One camera path's features: emission and the world it sees directly (or
+// through sharp surfaces) count as albedo, as in Cycles, which weights them by
+// the path's throughput as well as by the sharp surfaces' albedo.
+Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
+    const Scene& scene = in.scene;
+    PassInput at_sample{in.scene, in.camera, in.settings, sample};
+    SampleStream samples = camera_samples(at_sample, fx, fy);
+    Sample2 jitter = samples.next5().jitter;
+    Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
+    CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
+    Vec3 origin = ray.origin + ray.direction * ray.t_near, direction = ray.direction;
+    float t_far = ray.t_far - ray.t_near;
+    // The guides' weight (the sharp surfaces' albedo, as Cycles) and the path's
+    // own (its BSDF samples): Cycles counts what the path sees lit by both.
+    Vec3 throughput{1, 1, 1}, path_weight{1, 1, 1};
+    const bool transparent = in.settings.transparent_background;
+    Features f;
+    for (int bounce = 0; bounce <= kMaxSharpBounces; ++bounce) {
+        RayHit hit = scene.intersect(origin, direction, t_far);
+        SurfacePoint sp;
+        if (hit.hit()) sp = scene.surface_point(hit, direction);
+        f.albedo += throughput * path_weight * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
+                                                    !(transparent && bounce == 0), [](int, float) { return 1.0f; });
+        if (!hit.hit()) break;
+        const Material& m = *sp.material;
+        const Vec3 wo = -direction;
+        if (m.is_plain_diffuse()) {
+            f.albedo += throughput * plain_diffuse_albedo(m, sp);
+            f.normal = in.camera.to_camera_space(sp.shading_normal);
+            break;
+        }
+        SurfaceBsdf bsdf(m, sp, wo, Transport::Radiance);
+        const DenoisingSplit split = bsdf.denoising_split();
+        if (split.diffuse_share > kDiffuseShareToWrite || split.specular_lobes == 0) {
+            f.albedo += throughput * split.diffuse_albedo;
+            if (split.diffuse_share > 0) f.normal = in.camera.to_camera_space(sp.shading_normal);
+            break;
+        }
+        // Through the sharp lobes, weighted by their albedo (not by the
+        // sample's weight: the guide must not be noisy where the image is not).
+        const float u = samples.next1();
+        BsdfSample bs = bsdf.sample(split.specular_lobes, u, samples.next2());
+        if (is_black(bs.weight)) break;
+        throughput *= split.specular_albedo;
+        path_weight *= bs.weight;
+        if (max_component(throughput) < 1e-4f) break;
+        direction = bs.direction;
+        float offset = scene.ray_offset(sp.position);
+        origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
+        t_far = INFINITY;
+    }
+    return f;
+}
+
+}  // namespace
+
+void trace_denoising_feature_rows(const PassInput& in, int samples, float* albedo, float* normal, bool bottom_up,
+                                  int row_begin, int row_end) {
+    const int width = in.camera.width(), height = in.camera.height();
+    const float scale = 1.0f / static_cast<float>(samples);
+    for (int row = row_begin; row < row_end; ++row) {
+        for (int column = 0; column < width; ++column) {
+            const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
+            Features sum;
+            for (int s = 0; s < samples; ++s) {
+                Features one = trace_features(in, fx, fy, static_cast<uint64_t>(s));
+                sum.albedo += one.albedo;
+                sum.normal += one.normal;
+            }
+            const size_t out_row = bottom_up ? static_cast<size_t>(height - 1 - row) : static_cast<size_t>(row);
+            const size_t index = (out_row * width + column) * 3;
+            const Vec3 a = sum.albedo * scale, n = sum.normal * scale;
+            albedo[index] = a.x, albedo[index + 1] = a.y, albedo[index + 2] = a.z;
+            normal[index] = n.x, normal[index + 1] = n.y, normal[index + 2] = n.z;
+        }
+    }
+}
+
+}  // namespace appm
