@@ -384,3 +384,33 @@ def test_blenders_own_animation_option_renders_with_the_scripts_settings(tmp_pat
                               "-o", str(tmp_path / "f_#.exr"), "--frames", "1-2"],
                              capture_output=True, text=True, timeout=300)
     assert refused.returncode == 2 and "choose frames with Blender's options" in refused.stderr
+
+
+def test_module_entry_denoise_option_denoises_the_image(tmp_path):
+    images = {}
+    for name, extra in (("raw", []), ("denoised", ["--denoise"])):
+        output = tmp_path / f"{name}.exr"
+        run = _module_render(tmp_path, "-o", str(output), "--no-png", *QUICK, *extra)
+        assert run.returncode == 0, run.stdout + run.stderr
+        _without_tracebacks(run)
+        images[name] = rgba(read_exr(output))
+    raw, denoised = images["raw"], images["denoised"]
+    np.testing.assert_array_equal(denoised[..., 3], raw[..., 3])
+    assert (denoised[..., :3] != raw[..., :3]).any(axis=-1).mean() > 0.5
+    # A denoiser smooths: neighbouring pixels differ less than in the raw image.
+    def roughness(image):
+        return np.abs(np.diff(image[..., :3], axis=1)).mean()
+    assert roughness(denoised) < roughness(raw)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_binary_without_openimagedenoise_says_so_once_and_renders(tmp_path):
+    blend = _blend_made_by_the_binary(tmp_path)
+    output = tmp_path / "x.exr"
+    run = _blender_render(blend, "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1",
+                          "--no-png", "--denoise")
+    assert run.returncode == 0, run.stdout + run.stderr
+    _without_tracebacks(run)
+    said = [line for line in (run.stdout + run.stderr).splitlines() if "OpenImageDenoise" in line]
+    assert len(said) == 1 and "does not include" in said[0], said  # Debian's 3.4 is built without OIDN
+    _check_cornell_image(output, 20, 20)

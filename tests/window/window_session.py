@@ -256,6 +256,16 @@ def done_after(previous=None):
     return until
 
 
+def denoise_on():
+    """Render > Sampling > Denoise and View Layer > Denoising Data on for F12: Debian's 3.4 has no
+    OpenImageDenoise, so its panel says so and the render says it once."""
+    scene = bpy.context.scene
+    scene.adaptive_ppm.use_denoising = True
+    scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
+    show_tab('RENDER')
+    return "render_denoise"
+
+
 def start_render():
     bpy.ops.render.render('INVOKE_DEFAULT')  # F12: the render window, the engine in a job
     session["render_started"] = True
@@ -303,6 +313,7 @@ STEPS = [
     viewport_step(None, lambda: set_shading('SOLID')),
     record("left", until=lambda state: state["sessions"] == 0 and state["workers"] == 0),
     screenshot_step("viewport_left"),
+    denoise_on,
     start_render,  # F12 opens its own render window
 ]
 
