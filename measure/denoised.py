@@ -1,0 +1,232 @@
+"""Denoised against denoised, as users compare final frames, in one bpy process:
+`.venv/bin/python -m measure.denoised [--seconds 5 20 60] [--scenes ...] [--size 256]`.
+
+Scenes: the Cornell box with glass, the diffuse Cornell box and the occluded plane (the catalog's,
+built in Blender by the add-on's builder) and Blender's default scene with the cube made Diffuse
+(measure.user_scenes). For each time budget, on all cores, with the same time limit:
+- Cycles: its time limit, 64 bounces of every kind, box filter 1 px (measure.cycles), and its
+  final-render denoising: OpenImageDenoise from albedo and normal, prefilter Accurate. Its
+  Noisy Image is the raw image of the same render.
+- Adaptive PPM: its defaults, Denoise on (OIDN from our Denoising Albedo and Normal); its Noisy
+  Image is the raw image.
+References: the catalog scenes' of measure/references/<size> (measure.reference.best: Cycles for
+the diffuse scenes, the long engine run for the glass), the default scene's Cycles at
+--reference-samples spp, two seeds, cached in --out. RMSE with the reference's noise taken out
+(metrics.rmse_net) over the diffuse pixels ("non-light", measure.masks' `all`) and the caustic of
+the catalog scenes, over the whole image for the default scene. Prints one line per render and
+the load average; writes --out/summary.json, headline.md (the README table) and
+error_vs_time_<scene>.png (raw and denoised, both engines).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import bpy  # first: before anything that loads native libraries
+import numpy as np
+
+from . import catalog, masks as masks_mod, metrics, reference, user_scenes
+from .cycles import configure_reference_cycles
+from .imageio import read_exr
+
+SCENES = ("cornell_box", "cornell_box_diffuse", "occluded_plane", "default_diffuse")
+ENGINES = ("cycles", "ours")
+
+
+def load_average() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def build(name, size):
+    """The bpy scene of `name` at size x size, and its region masks (None for the default scene)."""
+    if name in catalog.NAMES:
+        from adaptive_ppm_addon import builtin_scene
+        scene = user_scenes.factory_scene()
+        spec = catalog.scene(name)
+        scene = builtin_scene.build_scene(spec, scene)
+        for leftover in ("Cube", "Light", "Camera"):  # the startup file's objects
+            if leftover in bpy.data.objects:
+                bpy.data.objects.remove(bpy.data.objects[leftover])
+        scene.camera = next(o for o in scene.objects if o.type == "CAMERA")
+        region_masks = masks_mod.compute(spec, size, size)
+    else:
+        scene = user_scenes.build(name)
+        region_masks = None
+    user_scenes.set_output(scene, size, size, "")
+    return scene, region_masks
+
+
+def _layers(path):
+    """{pass name: (h, w, 3) float64} of a multilayer EXR (row 0 = top)."""
+    import OpenImageIO as oiio
+    image = oiio.ImageInput.open(str(path))
+    passes, index = {}, 0
+    while image.seek_subimage(index, 0):
+        spec = image.spec()
+        pixels = image.read_image(index, 0, 0, spec.nchannels, oiio.FLOAT).reshape(spec.height, spec.width, -1)
+        channels = {c.split(".")[-1]: pixels[..., i] for i, c in enumerate(spec.channelnames)}
+        name = spec.get_string_attribute("name") or ""
+        if all(c in channels for c in "RGB"):
+            passes[name.split(".")[-1]] = np.stack([channels[c] for c in "RGB"], -1).astype(np.float64)
+        index += 1
+    image.close()
+    return passes
+
+
+def render(scene, path):
+    """(raw, denoised, wall seconds) of one render with denoising on and its passes stored."""
+    path = Path(path)
+    if path.exists():
+        path.unlink()
+    scene.render.filepath = str(path)
+    if hasattr(scene.render.image_settings, "media_type"):  # Blender 5
+        scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.image_settings.color_depth = "32"
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    wall = time.perf_counter() - start
+    passes = _layers(path)
+    return passes["Noisy Image"], passes["Combined"], wall
+
+
+def cycles(scene, path, seconds, seed=7):
+    configure_reference_cycles(scene, 1 << 20, seed, 64)
+    c = scene.cycles
+    c.time_limit = seconds
+    c.use_denoising = True
+    c.denoiser = "OPENIMAGEDENOISE"
+    c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    c.denoising_prefilter = "ACCURATE"
+    scene.view_layers[0].cycles.denoising_store_passes = True
+    for obj in scene.objects:  # as our engine: lights are not seen by camera rays
+        if obj.type == "LIGHT":
+            obj.visible_camera = False
+    raw, denoised, wall = render(scene, path)
+    return raw, denoised, wall, {"samples": None}
+
+
+def ours(scene, path, seconds):
+    from adaptive_ppm_addon import engine
+    scene.render.engine = engine.ENGINE_ID
+    s = scene.adaptive_ppm
+    s.passes, s.time_limit, s.use_denoising = 0, seconds, True
+    scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
+    raw, denoised, wall = render(scene, path)
+    stats = dict(engine.last_render_stats)
+    if not stats.get("denoised"):
+        raise SystemExit(f"our render was not denoised: {stats.get('denoise_message') or stats.get('error')}")
+    return raw, denoised, wall, {"passes": stats["passes"], "denoise_seconds": stats["denoise_seconds"]}
+
+
+def default_scene_reference(name, size, samples, out):
+    images = []
+    for seed in (0, 1):
+        path = out / f"{name}_reference_{size}_{samples}spp_seed{seed}.exr"
+        if not path.exists():
+            scene, _ = build(name, size)
+            configure_reference_cycles(scene, samples, seed, 64)
+            for obj in scene.objects:
+                if obj.type == "LIGHT":
+                    obj.visible_camera = False
+            scene.render.filepath = str(path)
+            scene.render.image_settings.file_format = "OPEN_EXR"
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+        images.append(read_exr(path)[..., :3].astype(np.float64))
+    return (images[0] + images[1]) / 2, metrics.pair_noise_variance(images[0], images[1])
+
+
+def regions_of(name, region_masks, shape):
+    if region_masks is None:
+        return {"whole": np.ones(shape, bool)}
+    regions = {"non-light": region_masks.all}
+    if region_masks.caustic.any():
+        regions["caustic"] = region_masks.caustic
+    return regions
+
+
+def headline(rows) -> str:
+    lines = ["| scene, region | seconds | Cycles | Cycles denoised | ours | ours denoised | ours/Cycles denoised |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for region in r["regions"]:
+            e = r["rmse"][region]
+            ratio = e["ours_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
+            lines.append(f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.4f} | "
+                         f"{e['cycles_denoised']:.4f} | {e['ours_raw']:.4f} | {e['ours_denoised']:.4f} | "
+                         f"{ratio:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        mine = [r for r in rows if r["scene"] == name]
+        regions = mine[0]["regions"]
+        fig, axes = plt.subplots(1, len(regions), figsize=(5 * len(regions), 4), squeeze=False)
+        for ax, region in zip(axes[0], regions):
+            for key, style in (("cycles_raw", "C1--"), ("cycles_denoised", "C1-"), ("ours_raw", "C0--"),
+                               ("ours_denoised", "C0-")):
+                ax.loglog([r["seconds"] for r in mine], [r["rmse"][region][key] for r in mine], style, marker="o",
+                          label=key.replace("_", " "))
+            ax.set_title(f"{name}, {region}")
+            ax.set_xlabel("wall seconds (time limit)")
+            ax.set_ylabel("RMSE")
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f"error_vs_time_{name}.png", dpi=90)
+        plt.close(fig)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
+    p.add_argument("--seconds", nargs="+", type=float, default=[5.0, 20.0, 60.0])
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--reference-samples", type=int, default=2048)
+    p.add_argument("--out", type=Path, default=Path("out/denoised"))
+    a = p.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
+    rows = []
+    for name in a.scenes:
+        if name in catalog.NAMES:
+            reference.check_engine_build(name, reference.REFERENCE_DIR / str(a.size))
+            ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(a.size))
+        else:
+            ref, ref_var = default_scene_reference(name, a.size, a.reference_samples, a.out)
+        for seconds in a.seconds:
+            row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average()}
+            images = {}
+            for which in ENGINES:
+                scene, region_masks = build(name, a.size)
+                path = a.out / f"{name}_{seconds:g}s_{which}.exr"
+                raw, denoised, wall, extra = (cycles if which == "cycles" else ours)(scene, path, seconds)
+                images[which] = (raw, denoised)
+                row[f"{which}_wall"] = wall
+                row.update({f"{which}_{k}": v for k, v in extra.items()})
+            regions = regions_of(name, region_masks, ref.shape[:2])
+            row["regions"] = list(regions)
+            for region, mask in regions.items():
+                row["rmse"][region] = {f"{which}_{kind}": metrics.rmse_net(images[which][i], ref, ref_var, mask)
+                                       for which in ENGINES for i, kind in enumerate(("raw", "denoised"))}
+            rows.append(row)
+            errors = "; ".join(f"{region}: " + ", ".join(f"{k} {v:.4f}" for k, v in e.items())
+                               for region, e in row["rmse"].items())
+            print(f"{name} {seconds:g} s: Cycles {row['cycles_wall']:.1f} s wall, ours {row['ours_wall']:.1f} s "
+                  f"({row.get('ours_passes')} passes, denoise {row.get('ours_denoise_seconds', 0):.2f} s); {errors} "
+                  f"(load {load_average()})", flush=True)
+    print(f"load average after: {load_average()}")
+    (a.out / "summary.json").write_text(json.dumps(rows, indent=1))
+    (a.out / "headline.md").write_text(headline(rows))
+    plot(rows, a.out)
+    print(headline(rows))
+
+
+if __name__ == "__main__":
+    main()
