@@ -155,8 +155,8 @@ def headline(rows) -> str:
         for region in r["regions"]:
             e = r["rmse"][region]
             ratio = e["ours_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
-            lines.append(f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.4f} | "
-                         f"{e['cycles_denoised']:.4f} | {e['ours_raw']:.4f} | {e['ours_denoised']:.4f} | "
+            lines.append(f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.3g} | "
+                         f"{e['cycles_denoised']:.3g} | {e['ours_raw']:.3g} | {e['ours_denoised']:.3g} | "
                          f"{ratio:.2f} |")
     return "\n".join(lines) + "\n"
 
@@ -216,7 +216,7 @@ def main(argv=None) -> None:
                 row["rmse"][region] = {f"{which}_{kind}": metrics.rmse_net(images[which][i], ref, ref_var, mask)
                                        for which in ENGINES for i, kind in enumerate(("raw", "denoised"))}
             rows.append(row)
-            errors = "; ".join(f"{region}: " + ", ".join(f"{k} {v:.4f}" for k, v in e.items())
+            errors = "; ".join(f"{region}: " + ", ".join(f"{k} {v:.3g}" for k, v in e.items())
                                for region, e in row["rmse"].items())
             print(f"{name} {seconds:g} s: Cycles {row['cycles_wall']:.1f} s wall, ours {row['ours_wall']:.1f} s "
                   f"({row.get('ours_passes')} passes, denoise {row.get('ours_denoise_seconds', 0):.2f} s); {errors} "

@@ -108,6 +108,7 @@ nb::dict stage_dict(const StageTimes& t) {
     nb::dict d;
     d["camera"] = t.camera;
     d["direct"] = t.direct;
+    d["coverage"] = t.coverage;
     d["photons"] = t.photons;
     d["grid"] = t.grid;
     d["gather"] = t.gather;
@@ -533,6 +534,7 @@ NB_MODULE(_core, m) {
             d["camera_rays"] = s.camera_rays;
             d["shadow_rays"] = s.shadow_rays;
             d["photon_segments"] = s.photon_segments;
+            d["coverage_rays"] = s.coverage_rays;
             d["photons_deposited"] = s.photons_deposited;
             d["photons_used"] = s.photons_used;
             // Of the photons emitted, the fraction with a deposit that a visible point gathered.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "bsdf.h"
 #include "light_sampling.h"
 #include "surface_bsdf.h"
 
@@ -100,12 +101,59 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
     return direct;
 }
 
+namespace {
+// The emitters a Lambert point's BSDF sample is combined with: those a ray
+// can meet, except a point light's soft falloff, whose light samples follow
+// Blender's model (a disk facing each receiver, E = I cos / (d^2 + r^2)) and
+// not the sphere a ray meets: combining the two would mix two integrals, and
+// its rare BSDF hits on a small bright sphere are fireflies. It is taken by
+// its light samples alone.
+bool lambert_bsdf_samples(const Emitter& e) {
+    return found_by_bsdf_sampling(e) && !(e.kind == Emitter::Kind::Point && e.soft_falloff);
+}
+}  // namespace
+
+Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading, SampleStream& samples,
+                          uint64_t& rays, const Sample3& first, bool bsdf_sampled) {
+    // Returned as E, the cosine-weighted integral of the incoming light (the
+    // caller's weight holds colour / pi).
+    Vec3 irradiance{0, 0, 0};
+    ShadowedLightSample ls = sample_shadowed_light(scene, position, facing, shading, samples, rays, false, &first);
+    if (!is_black(ls.irradiance)) {
+        const float bsdf_pdf = std::max(dot(ls.direction, shading), 0.0f) * (1.0f / kPi);
+        const bool combined = bsdf_sampled && lambert_bsdf_samples(*ls.emitter) && ls.pdf > 0;
+        irradiance += ls.irradiance * (combined ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f);
+    }
+    if (!bsdf_sampled) return irradiance;
+    const Vec3 direction = Frame(shading).to_world(sample_cosine_hemisphere(samples.next2()));
+    const float cosine = dot(direction, shading);
+    if (!(cosine > 0) || dot(direction, facing) <= 0) return irradiance;
+    const float pdf = cosine * (1.0f / kPi);
+    const Vec3 origin = position + facing * scene.ray_offset(position);
+    ++rays;
+    RayHit hit = scene.intersect(origin, direction, INFINITY);
+    // cos / pdf = pi: E takes pi L per sample.
+    irradiance += kPi * emission_along_ray(scene, origin, direction, hit, scene.emission_at(hit, direction), true, true,
+                                           [&](int emitter, float distance) {
+                                               if (!lambert_bsdf_samples(scene.emitters()[emitter])) return 0.0f;
+                                               return bsdf_hit_weight(scene, emitter, position, shading, direction,
+                                                                      distance, pdf, false);
+                                           });
+    return irradiance;
+}
+
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
                                 uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
     if (scene.light_tree().empty()) return;
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kDirectLightStream);
+    // Lambert points take a cosine-weighted BSDF sample too where an emitter
+    // has a size (area, sphere, emissive triangles, the world): near one (a
+    // corner of emitting walls, a lamp over a table) a light sample alone has
+    // unbounded variance.
+    bool bsdf_sampled_too = false;
+    for (const Emitter& e : scene.emitters()) bsdf_sampled_too = bsdf_sampled_too || lambert_bsdf_samples(e);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             VisiblePoint& vp = points[static_cast<size_t>(row) * width + column];
@@ -120,10 +168,8 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
             // The first light sample from the camera ray's point (its jitter's companions).
             const Sample3 first = camera_samples(in, fx, fy).next5().light;
             if (!vp.material) {
-                // Lambert: (throughput * colour / pi) * E.
-                ShadowedLightSample ls = sample_shadowed_light(scene, vp.position, vp.normal, vp.shading_normal,
-                                                               samples, shadow_rays, false, &first);
-                if (!is_black(ls.irradiance)) vp.direct = vp.weight * ls.irradiance;
+                vp.direct = vp.weight * lambert_direct_light(scene, vp.position, vp.normal, vp.shading_normal,
+                                                            samples, shadow_rays, first, bsdf_sampled_too);
                 continue;
             }
             SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);

@@ -75,6 +75,12 @@ inline float light_sample_weight(const ShadowedLightSample& ls, float bsdf_pdf) 
     return found_by_bsdf_sampling(*ls.emitter) && ls.pdf > 0 ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f;
 }
 
+// The direct irradiance E at a Lambert point (its BSDF colour / pi is the
+// caller's): the light sample `first`, and with bsdf_sampled a cosine-weighted
+// BSDF sample too, combined by the power heuristic.
+Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading, SampleStream& samples,
+                          uint64_t& rays, const Sample3& first, bool bsdf_sampled);
+
 class SurfaceBsdf;
 
 // The direct light that the lobes `lobes` of `bsdf` reflect towards its view

@@ -29,6 +29,13 @@ struct PixelStatistics {
     double gradient_square = 0;
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = 0;                  // the relative gradient of the last update (for the s map)
+    // The share of the gather kernel on surface photons can land on
+    // (disk_coverage.h, sampled direct light only), probed at coverage_position
+    // with radius^2 coverage_radius2 (0: not yet), and probed again when the
+    // radius has shrunk or the visible point has moved since.
+    float coverage = 1;
+    float coverage_radius2 = 0;
+    Vec3 coverage_position;
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
 };

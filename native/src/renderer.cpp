@@ -11,6 +11,7 @@
 
 #include "camera_pass.h"
 #include "denoising_features.h"
+#include "disk_coverage.h"
 #include "direct_light.h"
 #include "surface_bsdf.h"
 #include "photon_pass.h"
@@ -92,6 +93,13 @@ bool Renderer::run_pass() {
                 completed = false;
                 return;
             }
+            // 2b. How much of each gather disk photons can reach (edges and
+            // corners): the photon estimate is divided by it in step 6.
+            if (settings_.max_bounces > 0) {  // (else no photons are traced)
+                start = Clock::now();
+                stats_.coverage_rays += update_coverage();
+                times.coverage = seconds_since(start);
+            }
         }
         // 3-5. Photons, grid and gather, batch by batch. (Sampled direct light
         // without bounces leaves photons nothing to carry: none are traced.)
@@ -105,6 +113,7 @@ bool Renderer::run_pass() {
         // 6. Statistics and radii (from the photons alone: the sampled direct
         // light does not depend on the radius).
         start = Clock::now();
+        if (settings_.direct_light == "SAMPLED") divide_by_coverage();
         UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
@@ -297,6 +306,48 @@ void Renderer::write_denoising_features(int samples, float* albedo, float* norma
             trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, rows.begin(), rows.end());
         });
     });
+}
+
+// A pixel's coverage is probed again once its radius has shrunk by a tenth
+// (in R^2) or its visible point has moved by half a radius (a silhouette
+// pixel whose passes land on two surfaces).
+constexpr double kCoverageRadiusChange = 0.9;
+constexpr double kCoverageMove = 0.25;  // of R^2: half a radius
+
+uint64_t Renderer::update_coverage() {
+    std::atomic<uint64_t> rays{0};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        uint64_t traced = 0;
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            const VisiblePoint& vp = points_[i];
+            if (!vp.valid) continue;
+            PixelStatistics& p = pixels_[i];
+            const Vec3 moved = vp.position - p.coverage_position;
+            const bool fresh = p.coverage_radius2 > 0 && vp.radius2 >= kCoverageRadiusChange * p.coverage_radius2 &&
+                               dot(moved, moved) <= kCoverageMove * vp.radius2;
+            if (fresh) continue;
+            // The pattern turned per pixel (a fixed angle: deterministic for any thread count).
+            const float rotation = static_cast<float>(mix64(i) >> 40) * (2.0f * kPi / 16777216.0f);
+            p.coverage = disk_coverage(scene_, vp.position, vp.normal, static_cast<float>(std::sqrt(vp.radius2)),
+                                       kernel_, rotation);
+            p.coverage_radius2 = static_cast<float>(vp.radius2);
+            p.coverage_position = vp.position;
+            traced += 2 * kCoverageProbes;
+        }
+        rays += traced;
+    });
+    return rays;
+}
+
+void Renderer::divide_by_coverage() {
+    for (size_t i = 0; i < points_.size(); ++i) {
+        if (!points_[i].valid) continue;
+        const double scale = 1.0 / pixels_[i].coverage;
+        for (int c = 0; c < 3; ++c) {
+            gathers_[i].flux[c] *= scale;
+            gathers_[i].gradient[c] *= scale;
+        }
+    }
 }
 
 }  // namespace appm

@@ -22,11 +22,11 @@ namespace appm {
 
 // Seconds spent in each stage of a pass.
 struct StageTimes {
-    double camera = 0, direct = 0, photons = 0, grid = 0, gather = 0, update = 0;
-    double total() const { return camera + direct + photons + grid + gather + update; }
+    double camera = 0, direct = 0, coverage = 0, photons = 0, grid = 0, gather = 0, update = 0;
+    double total() const { return camera + direct + coverage + photons + grid + gather + update; }
     StageTimes& operator+=(const StageTimes& o) {
-        camera += o.camera, direct += o.direct, photons += o.photons, grid += o.grid, gather += o.gather,
-            update += o.update;
+        camera += o.camera, direct += o.direct, coverage += o.coverage, photons += o.photons, grid += o.grid,
+            gather += o.gather, update += o.update;
         return *this;
     }
 };
@@ -37,6 +37,7 @@ struct RenderStats {
     double mu = 0, mean_alpha = 0;
     uint32_t pixels_updated = 0;  // in the last pass
     uint64_t camera_rays = 0, shadow_rays = 0, photon_segments = 0;  // all passes
+    uint64_t coverage_rays = 0;  // all passes: the probes of the gather disks' coverage (disk_coverage.h)
     uint64_t photons_deposited = 0;                 // in the last pass
     uint64_t photons_used = 0;  // all passes: emitted photons with a deposit some visible point gathered
     StageTimes seconds, last_pass_seconds;
@@ -89,6 +90,11 @@ public:
 
 private:
     bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);
+    // Sampled direct light only: probes the gather disks whose coverage is
+    // stale (returns the rays traced), and divides this pass's gathered
+    // photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
+    uint64_t update_coverage();
+    void divide_by_coverage();
     size_t output_row(size_t row, bool bottom_up) const {
         return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
     }

@@ -1,0 +1,31 @@
+// The share of a visible point's gather kernel that lies on surfaces photons
+// can land on and count there (its own surface or one continuing it, facing
+// the same way): 1 on an open surface, about 1/2 along an edge or a wall's
+// foot, 1/4 in a corner. The photon density estimate divides by the kernel's
+// whole mass, so near edges and corners it reads low by this share (the
+// furnace's dark edges, issue 18); dividing a pass's gathered flux by it
+// removes that bias. Measured by probing the geometry at fixed points of the
+// disk, weighted by the kernel.
+#pragma once
+
+#include "kernels.h"
+#include "scene.h"
+
+namespace appm {
+
+// The least share used: a sliver of surface (a thin rim) would otherwise
+// multiply its few photons' noise without bound.
+constexpr float kMinimumCoverage = 0.25f;
+
+// Rays traced per call (the cost: two per probe point).
+constexpr int kCoverageProbes = 32;
+
+// The kernel-weighted share of the disk of `radius` about `position`, in the
+// plane of `normal` (facing the camera path), whose points have a surface
+// photons would be gathered from: not behind a wall that cuts the disk, and
+// not beyond an edge where the surface ends. At least kMinimumCoverage.
+// `rotation` (radians) turns the pattern of probe points.
+float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
+                    float rotation);
+
+}  // namespace appm
