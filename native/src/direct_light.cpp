@@ -107,9 +107,12 @@ namespace {
 // Blender's model (a disk facing each receiver, E = I cos / (d^2 + r^2)) and
 // not the sphere a ray meets: combining the two would mix two integrals, and
 // its rare BSDF hits on a small bright sphere are fireflies. It is taken by
-// its light samples alone.
+// its light samples alone; so is the uniform world, whose light samples are
+// already cosine-weighted (exact at a Lambert point: a BSDF sample would only
+// add the light choice's noise).
 bool lambert_bsdf_samples(const Emitter& e) {
-    return found_by_bsdf_sampling(e) && !(e.kind == Emitter::Kind::Point && e.soft_falloff);
+    return found_by_bsdf_sampling(e) && e.kind != Emitter::Kind::World &&
+           !(e.kind == Emitter::Kind::Point && e.soft_falloff);
 }
 }  // namespace
 

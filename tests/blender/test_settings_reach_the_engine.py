@@ -27,6 +27,8 @@ SIZE = 8
 ENGINE_ONLY_FIELDS = {"glossy_gather_roughness"}
 LAYER_PASSES = {"use_pass_alpha": "Adaptive Alpha", "use_pass_radius": "Radius",
                 "use_pass_gradient": "Relative Gradient", "use_pass_photon_count": "Photon Count"}
+# View layer settings that add passes of the denoiser's guides (Cycles' names).
+LAYER_DATA_PASSES = {"use_pass_denoising_data": ("Denoising Normal", "Denoising Albedo")}
 
 
 @dataclass
@@ -66,6 +68,7 @@ SCENE_ROWS = {
     # The scripted clock makes refreshes free: with interval 0 every pass streams ([1, 2, 3]);
     # 1000 s leaves the first image after pass 1 and the final one.
     "refresh_interval": Row(1000.0, stats={"refresh_passes": [1, 3]}),
+    "use_denoising": Row(True, stats={"denoised": True}),
 }
 # Other settings the engine reads: (data path under the scene, value) -> Row.
 RENDER_ROWS = {
@@ -157,7 +160,7 @@ def test_every_setting_has_a_row():
     assert scene_properties == SCENE_ROWS.keys(), \
         f"no row: {sorted(scene_properties - SCENE_ROWS.keys())}; no property: {sorted(SCENE_ROWS.keys() - scene_properties)}"
     layer_properties = _property_names(bpy.types.ViewLayer.bl_rna.properties["adaptive_ppm"].fixed_type)
-    assert layer_properties == LAYER_PASSES.keys()
+    assert layer_properties == LAYER_PASSES.keys() | LAYER_DATA_PASSES.keys()
     for row in SCENE_ROWS.values():
         assert not set(row.final) & ENGINE_ONLY_FIELDS and not set(row.viewport) & ENGINE_ONLY_FIELDS
 
@@ -214,6 +217,20 @@ def test_a_view_layer_pass_setting_adds_its_pass(empty_file, tmp_path, scripted_
     assert (values > 0).any(), f"the {pass_name} pass holds the engine's map, not zeros"
 
 
+@pytest.mark.parametrize("prop, pass_names", LAYER_DATA_PASSES.items())
+def test_a_view_layer_data_setting_adds_its_passes(empty_file, tmp_path, scripted_engine, prop, pass_names):
+    scene = _scene({})
+    layer = bpy.context.view_layer
+    setattr(layer.adaptive_ppm, prop, True)
+    _, _, parts = _final_render(scene, tmp_path, scripted_engine, multilayer=True)
+    data_parts = {name for name in parts if not name.endswith(".Combined")}
+    assert data_parts == {f"{layer.name}.{name}" for name in pass_names}, sorted(parts)
+    for name in pass_names:
+        part = f"{layer.name}.{name}"
+        values = np.stack(list(parts[part].values()), axis=-1)
+        assert values.shape == (SIZE, SIZE, 3) and np.isfinite(values).all() and (values != 0).any()
+
+
 # -- the `render` command (headless.py), in this process ------------------------------------------
 
 @dataclass
@@ -239,6 +256,7 @@ OPTION_ROWS = {
     "--threads": OptionRow(["1"], final={"threads": 1}),
     "--resolution": OptionRow(["6x4"], image=(4, 6)),
     "--maps": OptionRow([], maps=True),
+    "--denoise": OptionRow([], stats={"denoised": True}),
 }
 # Options that are not settings of the render: where it goes and which frames (test_headless.py).
 NOT_SETTING_OPTIONS = {"--help", "--output", "--frame", "--frames", "--no-png"}

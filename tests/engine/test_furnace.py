@@ -217,3 +217,46 @@ def test_furnace_with_white_principled_sphere(roughness, direct_light):
     assert mask.sum() >= 40, f"only {mask.sum()} usable pixels on the sphere"
     ref = np.broadcast_to(L_EXPECTED, imgs.shape[1:])
     check_against_reference(imgs, ref, ref, mask, what=f"principled sphere, roughness {roughness}")
+
+
+def _furnace_corner_blocks(direct_light, seeds=(1, 2, 3, 4), size=64, passes=20, block=8):
+    """Issue 18's furnace: walls emitting 1 and reflecting 0.5 (L = 2.0), seen towards a corner, the
+    engine's defaults otherwise. Per seed, the 8x8 block means (blocks, blocks, 3) and the stats."""
+    from adaptive_ppm_native import scenes
+    spec = scenes.furnace(emission=1.0, albedo=0.5)
+    means, stats = [], None
+    for seed in seeds:
+        settings = ppm.Settings(seed=seed, direct_light=direct_light, max_bounces=BOUNCES, photons_per_pass=100_000)
+        renderer = ppm.Renderer(spec.native_scene(), spec.native_camera(size, size), settings)
+        for _ in range(passes):
+            renderer.run_pass()
+        image = np.zeros((size, size, 4), np.float32)
+        renderer.image(image)
+        means.append(image[..., :3].reshape(size // block, block, size // block, block, 3).mean(axis=(1, 3)))
+        stats = renderer.stats()
+    return np.array(means, np.float64), stats
+
+
+def test_furnace_edges_and_corners_are_not_darkened():
+    # With sampled direct light, the photon estimate near an edge or a corner is divided by the share of
+    # the gather disk that photons can reach, and the emitting walls' light near a corner is taken by light
+    # and BSDF samples combined: every block of the view, corner included, reads 2.0 within its noise.
+    # (Before: blocks 4.5% low along the edges, and a corner block 7% high from light-sample fireflies.)
+    # Noise: the seeds' variance of each block mean, at least the variance pooled over all blocks
+    # (64 x 3 degrees of freedom); Z = 4.5 over 192 values keeps a false alarm near 1e-3.
+    blocks, stats = _furnace_corner_blocks("SAMPLED")
+    assert stats["coverage_rays"] > 0
+    seeds = blocks.shape[0]
+    variance = blocks.var(axis=0, ddof=1)
+    sigma = np.sqrt(np.maximum(variance, variance.mean()) / seeds)
+    z = (blocks.mean(axis=0) - 2.0) / sigma
+    worst = np.unravel_index(np.abs(z).argmax(), z.shape)
+    assert np.abs(z).max() < 4.5, (f"block {worst[:2]} reads {blocks.mean(axis=0)[worst]:.4f}, "
+                                    f"{z[worst]:.1f} sigma from 2.0")
+
+
+def test_furnace_photons_mode_keeps_the_papers_estimator():
+    # 'PHOTONS' is the paper's pure photon mapping: no coverage probes (its edge bias stays, measured
+    # by measure.furnace_corners).
+    _, stats = _furnace_corner_blocks("PHOTONS", seeds=(1,), passes=2)
+    assert stats["coverage_rays"] == 0 and stats["seconds"]["coverage"] == 0
