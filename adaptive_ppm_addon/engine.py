@@ -346,7 +346,7 @@ class RenderLoop:
         """After the last pass: the denoising passes asked for, and Combined denoised if Denoise is on.
         Returns what it did, for last_render_stats."""
         if not (settings.use_denoising or denoising_passes):
-            return {}
+            return {"denoised": False}
         start = self.clock()
         self.update_stats("", "Adaptive PPM: denoising")
         albedo, normal = denoising.features(renderer)

@@ -109,11 +109,13 @@ def cycles(scene, path, seconds, seed=7):
     return raw, denoised, wall, {"samples": None}
 
 
-def ours(scene, path, seconds):
+def ours(scene, path, seconds, overrides=()):
     from adaptive_ppm_addon import engine
     scene.render.engine = engine.ENGINE_ID
     s = scene.adaptive_ppm
     s.passes, s.time_limit, s.use_denoising = 0, seconds, True
+    for name, value in overrides:
+        setattr(s, name, type(getattr(s, name))(value))
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
     raw, denoised, wall = render(scene, path)
     stats = dict(engine.last_render_stats)
@@ -190,6 +192,10 @@ def main(argv=None) -> None:
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--reference-samples", type=int, default=2048)
     p.add_argument("--out", type=Path, default=Path("out/denoised"))
+    p.add_argument("--ours", nargs="*", default=[], metavar="SETTING=VALUE",
+                   help="scene.adaptive_ppm settings of our renders other than the defaults (a sweep)")
+    p.add_argument("--skip-cycles", action="store_true",
+                   help="our renders only (a sweep of our settings; the Cycles columns are then NaN)")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
@@ -201,12 +207,20 @@ def main(argv=None) -> None:
         else:
             ref, ref_var = default_scene_reference(name, a.size, a.reference_samples, a.out)
         for seconds in a.seconds:
-            row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average()}
+            row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average(), "ours_settings": a.ours}
             images = {}
+            overrides = [item.split("=", 1) for item in a.ours]
             for which in ENGINES:
                 scene, region_masks = build(name, a.size)
                 path = a.out / f"{name}_{seconds:g}s_{which}.exr"
-                raw, denoised, wall, extra = (cycles if which == "cycles" else ours)(scene, path, seconds)
+                if which == "cycles" and a.skip_cycles:
+                    images[which] = (np.full_like(ref, np.nan), np.full_like(ref, np.nan))
+                    row["cycles_wall"] = float("nan")
+                    continue
+                if which == "cycles":
+                    raw, denoised, wall, extra = cycles(scene, path, seconds)
+                else:
+                    raw, denoised, wall, extra = ours(scene, path, seconds, overrides)
                 images[which] = (raw, denoised)
                 row[f"{which}_wall"] = wall
                 row.update({f"{which}_{k}": v for k, v in extra.items()})

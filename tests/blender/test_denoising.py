@@ -135,7 +135,8 @@ def test_denoise_changes_only_combined_and_keeps_the_noisy_image(startup_file, t
     layer = scene.view_layers[0].adaptive_ppm
     layer.use_pass_radius = True
     raw = render_exr(scene, tmp_path / "raw.exr", multilayer=True)
-    assert engine.last_render_stats.get("denoised") is None  # nothing of denoising ran
+    # nothing of denoising ran
+    assert engine.last_render_stats["denoised"] is False and "denoise_seconds" not in engine.last_render_stats
     settings.use_denoising = True
     layer.use_pass_denoising_data = True
     denoised = render_exr(scene, tmp_path / "denoised.exr", multilayer=True)
