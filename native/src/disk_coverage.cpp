@@ -46,8 +46,7 @@ float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius
         SurfacePoint sp = scene.surface_point(hit, -normal);
         if (dot(sp.facing_normal, normal) >= kProbeNormalAgreement) covered += weight;
     }
-    const float share = total > 0 ? static_cast<float>(covered / total) : 1.0f;
-    return std::max(share, kMinimumCoverage);
+    return total > 0 ? static_cast<float>(covered / total) : 1.0f;
 }
 
 }  // namespace appm

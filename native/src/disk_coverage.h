@@ -13,17 +13,19 @@
 
 namespace appm {
 
-// The least share used: a sliver of surface (a thin rim) would otherwise
+// The least share divided by: a sliver of surface (a thin rim) would otherwise
 // multiply its few photons' noise without bound.
 constexpr float kMinimumCoverage = 0.25f;
 
-// Rays traced per call (the cost: two per probe point).
-constexpr int kCoverageProbes = 32;
+// Probe points per call (the cost: two rays each); the caller averages calls
+// with the pattern turned by kCoverageTurn each time.
+constexpr int kCoverageProbes = 8;
+constexpr float kCoverageTurn = 0.785398163f;  // an eighth of a turn
 
 // The kernel-weighted share of the disk of `radius` about `position`, in the
 // plane of `normal` (facing the camera path), whose points have a surface
 // photons would be gathered from: not behind a wall that cuts the disk, and
-// not beyond an edge where the surface ends. At least kMinimumCoverage.
+// not beyond an edge where the surface ends.
 // `rotation` (radians) turns the pattern of probe points.
 float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
                     float rotation);

@@ -30,12 +30,10 @@ struct PixelStatistics {
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = 0;                  // the relative gradient of the last update (for the s map)
     // The share of the gather kernel on surface photons can land on
-    // (disk_coverage.h, sampled direct light only), probed at coverage_position
-    // with radius^2 coverage_radius2 (0: not yet), and probed again when the
-    // radius has shrunk or the visible point has moved since.
+    // (disk_coverage.h, sampled direct light only): the running mean of the
+    // coverage_probes probes of this pixel's visible points so far.
     float coverage = 1;
-    float coverage_radius2 = 0;
-    Vec3 coverage_position;
+    uint32_t coverage_probes = 0;
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
 };

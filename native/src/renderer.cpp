@@ -308,30 +308,34 @@ void Renderer::write_denoising_features(int samples, float* albedo, float* norma
     });
 }
 
-// A pixel's coverage is probed again once its radius has shrunk by a tenth
-// (in R^2) or its visible point has moved by half a radius (a silhouette
-// pixel whose passes land on two surfaces).
-constexpr double kCoverageRadiusChange = 0.9;
-constexpr double kCoverageMove = 0.25;  // of R^2: half a radius
+// A pixel's coverage is probed at its first visible point and then every
+// kCoverageEvery passes (pixels take turns), each probe's pattern turned from
+// the last; the mean of the last kCoverageMemory probes is used, so that it
+// follows the shrinking radius and averages the points a pixel's passes
+// land on. (Probing at every pass would be most of a short pass's cost:
+// measured 2.5 times longer passes on the Cornell box.)
+constexpr uint64_t kCoverageEvery = 8;
+constexpr uint32_t kCoverageMemory = 8;
 
 uint64_t Renderer::update_coverage() {
     std::atomic<uint64_t> rays{0};
+    const uint64_t pass = stats_.passes;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
         uint64_t traced = 0;
         for (size_t i = r.begin(); i < r.end(); ++i) {
             const VisiblePoint& vp = points_[i];
             if (!vp.valid) continue;
             PixelStatistics& p = pixels_[i];
-            const Vec3 moved = vp.position - p.coverage_position;
-            const bool fresh = p.coverage_radius2 > 0 && vp.radius2 >= kCoverageRadiusChange * p.coverage_radius2 &&
-                               dot(moved, moved) <= kCoverageMove * vp.radius2;
-            if (fresh) continue;
-            // The pattern turned per pixel (a fixed angle: deterministic for any thread count).
-            const float rotation = static_cast<float>(mix64(i) >> 40) * (2.0f * kPi / 16777216.0f);
-            p.coverage = disk_coverage(scene_, vp.position, vp.normal, static_cast<float>(std::sqrt(vp.radius2)),
-                                       kernel_, rotation);
-            p.coverage_radius2 = static_cast<float>(vp.radius2);
-            p.coverage_position = vp.position;
+            const uint64_t key = mix64(i);
+            if (p.coverage_probes > 0 && (pass + key) % kCoverageEvery != 0) continue;
+            // A fixed angle per pixel and probe: deterministic for any thread count.
+            const float rotation = static_cast<float>(key >> 40) * (2.0f * kPi / 16777216.0f) +
+                                   kCoverageTurn * static_cast<float>(p.coverage_probes);
+            const float share = disk_coverage(scene_, vp.position, vp.normal,
+                                              static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation);
+            const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
+            p.coverage = p.coverage_probes == 0 ? share : p.coverage + (share - p.coverage) / static_cast<float>(n);
+            ++p.coverage_probes;
             traced += 2 * kCoverageProbes;
         }
         rays += traced;
@@ -342,7 +346,7 @@ uint64_t Renderer::update_coverage() {
 void Renderer::divide_by_coverage() {
     for (size_t i = 0; i < points_.size(); ++i) {
         if (!points_[i].valid) continue;
-        const double scale = 1.0 / pixels_[i].coverage;
+        const double scale = 1.0 / std::max(pixels_[i].coverage, kMinimumCoverage);
         for (int c = 0; c < 3; ++c) {
             gathers_[i].flux[c] *= scale;
             gathers_[i].gradient[c] *= scale;
