@@ -121,17 +121,22 @@ def test_albedo_and_normal_passes_match_cycles(startup_file, tmp_path):
     assert albedo.max() > 0.75 and (albedo[..., 2] - albedo[..., 0] > 0.3).any()  # (B, G, R)
 
 
-def _combined(parts):
-    return _channels(parts, "Combined")  # A, B, G, R
-
-
-def test_denoise_changes_only_combined_and_keeps_the_noisy_image(startup_file, tmp_path):
-    scene = startup_file
+def _quick_default_scene(scene):
+    """The default scene at 96x64, 2 passes of 5000 photons: (scene, its Adaptive PPM settings)."""
     scene.render.engine = ENGINE_ID
     scene.render.resolution_x, scene.render.resolution_y = 96, 64
     scene.render.resolution_percentage = 100
     settings = scene.adaptive_ppm
     settings.passes, settings.photons_per_pass, settings.seed = 2, 5000, 3
+    return scene, settings
+
+
+def _combined(parts):
+    return _channels(parts, "Combined")  # A, B, G, R
+
+
+def test_denoise_changes_only_combined_and_keeps_the_noisy_image(startup_file, tmp_path):
+    scene, settings = _quick_default_scene(startup_file)
     layer = scene.view_layers[0].adaptive_ppm
     layer.use_pass_radius = True
     raw = render_exr(scene, tmp_path / "raw.exr", multilayer=True)
@@ -197,12 +202,7 @@ def _compositor_with_denoise(scene):
 
 
 def test_compositor_denoise_node_reads_our_passes(startup_file, tmp_path):
-    scene = startup_file
-    scene.render.engine = ENGINE_ID
-    scene.render.resolution_x, scene.render.resolution_y = 96, 64
-    scene.render.resolution_percentage = 100
-    settings = scene.adaptive_ppm
-    settings.passes, settings.photons_per_pass, settings.seed = 2, 5000, 3
+    scene, settings = _quick_default_scene(startup_file)
     raw = _combined(render_exr(scene, tmp_path / "raw.exr", multilayer=True))
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
     layers = _compositor_with_denoise(scene)

@@ -203,32 +203,25 @@ def test_a_setting_reaches_the_viewport(empty_file, name):
         "the viewport stops after Viewport Passes passes"
 
 
-@pytest.mark.parametrize("prop, pass_name", LAYER_PASSES.items())
-def test_a_view_layer_pass_setting_adds_its_pass(empty_file, tmp_path, scripted_engine, prop, pass_name):
+# Each view layer setting and the passes it adds: the maps (one channel) and the denoiser's guides (three).
+LAYER_SETTING_PASSES = {**{prop: ((name, 1),) for prop, name in LAYER_PASSES.items()},
+                        **{prop: tuple((name, 3) for name in names) for prop, names in LAYER_DATA_PASSES.items()}}
+
+
+@pytest.mark.parametrize("prop, passes", LAYER_SETTING_PASSES.items())
+def test_a_view_layer_pass_setting_adds_its_passes(empty_file, tmp_path, scripted_engine, prop, passes):
     scene = _scene({})
     layer = bpy.context.view_layer
     setattr(layer.adaptive_ppm, prop, True)
     _, _, parts = _final_render(scene, tmp_path, scripted_engine, multilayer=True)
-    map_parts = {name for name in parts if not name.endswith(".Combined")}
-    assert map_parts == {f"{layer.name}.{pass_name}"}, sorted(parts)
-    part = f"{layer.name}.{pass_name}"
-    values = parts[part][f"{part}.X"]
-    assert values.shape == (SIZE, SIZE) and np.isfinite(values).all() and (values >= 0).all()
-    assert (values > 0).any(), f"the {pass_name} pass holds the engine's map, not zeros"
-
-
-@pytest.mark.parametrize("prop, pass_names", LAYER_DATA_PASSES.items())
-def test_a_view_layer_data_setting_adds_its_passes(empty_file, tmp_path, scripted_engine, prop, pass_names):
-    scene = _scene({})
-    layer = bpy.context.view_layer
-    setattr(layer.adaptive_ppm, prop, True)
-    _, _, parts = _final_render(scene, tmp_path, scripted_engine, multilayer=True)
-    data_parts = {name for name in parts if not name.endswith(".Combined")}
-    assert data_parts == {f"{layer.name}.{name}" for name in pass_names}, sorted(parts)
-    for name in pass_names:
-        part = f"{layer.name}.{name}"
-        values = np.stack(list(parts[part].values()), axis=-1)
-        assert values.shape == (SIZE, SIZE, 3) and np.isfinite(values).all() and (values != 0).any()
+    added = {name for name in parts if not name.endswith(".Combined")}
+    assert added == {f"{layer.name}.{name}" for name, _ in passes}, sorted(parts)
+    for name, channels in passes:
+        values = np.stack(list(parts[f"{layer.name}.{name}"].values()), axis=-1)
+        assert values.shape == (SIZE, SIZE, channels) and np.isfinite(values).all()
+        assert (values != 0).any(), f"the {name} pass holds the engine's values, not zeros"
+        if channels == 1:
+            assert (values >= 0).all()
 
 
 # -- the `render` command (headless.py), in this process ------------------------------------------
