@@ -45,7 +45,9 @@ def memory_map_passes(scene_settings, layer_settings):
     units = 3  # the guides, 6 float32 channels
     units += sum(channels for _, channels, _, _ in data_passes(scene_settings, layer_settings)) // 2
     if scene_settings.use_denoising:
-        units += 4  # OIDN's RGB output and the denoised RGBA
+        # OIDN's RGB input copy and output, the denoised RGBA (5 units), and OIDN's own
+        # scratch: measured 605 MiB more peak memory at 1024x1024, about 580 bytes a pixel.
+        units += 5 + 73
     return units
 
 
@@ -61,4 +63,6 @@ def denoised(combined, albedo, normal, threads=0):
     """The RGBA image (height, width, 4) with its colour denoised and its alpha kept."""
     out = combined.copy()
     out[..., :3] = oidn.denoise(combined[..., :3], albedo, normal, threads=threads)
+    # A premultiplied pixel of alpha 0 has no colour: the filter must not bleed any into it.
+    out[combined[..., 3] <= 0, :3] = 0
     return out

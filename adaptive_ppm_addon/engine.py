@@ -317,7 +317,7 @@ class RenderLoop:
         refresh_passes.append(renderer.passes)
         self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
         render_seconds = self.clock() - start
-        denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels)
+        denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels, cancelled)
         if denoise_stats.get("denoised"):
             self.update_result(result)
         self.end_result(result)
@@ -342,13 +342,27 @@ class RenderLoop:
                 continue
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
 
-    def _denoise(self, renderer, settings, layer, denoising_passes, combined_pixels):
+    def _denoise(self, renderer, settings, layer, denoising_passes, combined_pixels, cancelled):
         """After the last pass: the denoising passes asked for, and Combined denoised if Denoise is on.
-        Returns what it did, for last_render_stats."""
+        Returns what it did, for last_render_stats. After Esc, or before any pass, nothing is done:
+        the user asked to stop, and the raw image is kept."""
         if not (settings.use_denoising or denoising_passes):
             return {"denoised": False}
+        if cancelled or renderer.passes == 0:
+            return {"denoised": False, "denoise_message": "not denoised: the render was stopped"}
         start = self.clock()
         self.update_stats("", "Adaptive PPM: denoising")
+        try:
+            return self._denoise_now(renderer, settings, layer, denoising_passes, combined_pixels, start)
+        except Exception as error:  # noqa: BLE001 (whatever failed, the raw image stands and the render ends)
+            message = f"denoising failed ({type(error).__name__}: {error}); the image is left as rendered"
+            self.report({'WARNING'}, f"Adaptive PPM: {message}")
+            return {"denoised": False, "denoise_message": message, "denoise_seconds": self.clock() - start}
+        finally:
+            memory, info = getattr(self, "_status", ("", ""))
+            self.update_stats(memory, info)
+
+    def _denoise_now(self, renderer, settings, layer, denoising_passes, combined_pixels, start):
         albedo, normal = denoising.features(renderer)
         names = {name for name, *_ in denoising_passes}
         if denoising.NORMAL_PASS[0] in names:
@@ -363,14 +377,11 @@ class RenderLoop:
                 self.report({'WARNING'}, f"Adaptive PPM: {reason}")
                 done["denoise_message"] = reason
             else:
-                try:
-                    image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads)
-                except oidn.DenoiseError as error:
-                    self.report({'WARNING'}, f"Adaptive PPM: {error}; the image is left as rendered")
-                    done["denoise_message"] = str(error)
-                else:
-                    write_pass(layer.passes["Combined"], image)
-                    done["denoised"] = True
+                image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads)
+                write_pass(layer.passes["Combined"], image)
+                done["denoised"] = True
+                memory, info = getattr(self, "_status", ("", ""))
+                self._status = (memory, f"{info} | Denoised")
         done["denoise_seconds"] = self.clock() - start
         return done
 
@@ -395,6 +406,7 @@ class RenderLoop:
                 f"Elapsed {_format_seconds(elapsed)} | "
                 f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'}")
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
+        self._status = (memory, info)  # what the status line says, restored after denoising
         now = self.clock()
         due = final or now - last_print >= PRINT_INTERVAL_SECONDS
         # In background mode Blender's binary prints every update_stats(): at most one line a second too.

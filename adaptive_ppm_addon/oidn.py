@@ -48,16 +48,24 @@ def _load():
         return _library
     names = _LIBRARY_NAMES.get(sys.platform, _LIBRARY_NAMES["linux"])
     candidates = list(names) + [os.path.join(folder, name) for folder in _blender_library_folders() for name in names]
+    unusable = None
     for candidate in candidates:
         try:
             library = ctypes.CDLL(candidate)
         except OSError:
             continue
-        _declare(library)
+        try:
+            _declare(library)
+        except AttributeError as missing:  # another version (OIDN 1.x lacks oidnSetDeviceInt)
+            unusable = f"{candidate} is not OpenImageDenoise 2 ({missing})"
+            continue
         _library = library
         return library
-    _reason = ("Denoise needs OpenImageDenoise, which this Blender build does not include "
-               "(Blender 4.2 or later from blender.org has it); the image is left as rendered")
+    if unusable:
+        _reason = f"Denoise needs OpenImageDenoise 2, but {unusable}; the image is left as rendered"
+    else:
+        _reason = ("Denoise needs OpenImageDenoise, which this Blender does not provide to add-ons "
+                   "(Blender 4.2 or later from blender.org does); the image is left as rendered")
     return None
 
 

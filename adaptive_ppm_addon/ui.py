@@ -58,7 +58,7 @@ class RENDER_PT_adaptive_ppm_denoise(_EnginePanel, bpy.types.Panel):
         layout.active = context.scene.adaptive_ppm.use_denoising
         reason = oidn.unavailable_reason()
         if reason:
-            layout.label(text="OpenImageDenoise is not in this Blender build", icon='ERROR')
+            layout.label(text="This Blender offers add-ons no OpenImageDenoise", icon='ERROR')
         else:
             layout.label(text="OpenImageDenoise, guided by albedo and normal")
 

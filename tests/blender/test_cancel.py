@@ -54,3 +54,16 @@ def test_esc_during_the_first_pass_ends_the_render_without_passes(empty_file, sc
     assert stats["cancelled"] and stats["discarded_pass"] == 1
     assert stats["passes"] == 0 and stats["photons_emitted"] == 0
     assert (image == 0).all(), "no pass finished: the result is empty, not a partial pass"
+
+
+def test_esc_with_denoise_on_keeps_the_raw_image_and_does_not_denoise(empty_file, scripted_engine, tmp_path):
+    # Esc asks to stop: the guides' camera paths and the filter (seconds at 4K, uninterruptible) are skipped.
+    scene = build(scenes.cornell_box(), 32, 32, passes=5, photons_per_pass=ENDLESS_PASS, threads=0,
+                  use_denoising=True)
+    script = scripted_engine(scene, EscInPass(2))
+    image = rgba(render_exr(scene, tmp_path / "cancelled.exr"))
+    stats = dict(engine.last_render_stats)
+    assert script.pressed_in_pass == 2 and stats["cancelled"] and stats["passes"] == 1
+    assert stats["denoised"] is False and "stopped" in stats["denoise_message"]
+    assert "denoise_seconds" not in stats
+    assert (image[..., :3].sum(axis=-1) > 0).mean() > 0.9, "the raw image of the finished pass is kept"

@@ -215,3 +215,15 @@ def test_compositor_denoise_node_reads_our_passes(startup_file, tmp_path):
         tree.links.remove(link)
     unguided = _channels(render_exr(scene, tmp_path / "unguided.exr", multilayer=True), "Composite.Combined")
     assert (unguided[..., 1:] != composited[..., 1:]).any(axis=-1).mean() > 0.5
+
+
+def test_denoise_with_a_transparent_film_leaves_the_background_empty(startup_file, tmp_path):
+    # Premultiplied RGBA: a pixel of alpha 0 has no colour, and the filter must not bleed any into it.
+    scene, settings = _quick_default_scene(startup_file)
+    scene.render.film_transparent = True
+    settings.use_denoising = True
+    image = _combined(render_exr(scene, tmp_path / "transparent.exr", multilayer=True))  # A, B, G, R
+    assert engine.last_render_stats["denoised"] is True
+    background = image[..., 0] == 0
+    assert background.mean() > 0.5 and (image[background][:, 1:] == 0).all()
+    assert (image[~background][:, 1:] > 0).any()

@@ -412,5 +412,5 @@ def test_blender_binary_without_openimagedenoise_says_so_once_and_renders(tmp_pa
     assert run.returncode == 0, run.stdout + run.stderr
     _without_tracebacks(run)
     said = [line for line in (run.stdout + run.stderr).splitlines() if "OpenImageDenoise" in line]
-    assert len(said) == 1 and "does not include" in said[0], said  # Debian's 3.4 is built without OIDN
+    assert len(said) == 1 and "does not provide" in said[0], said  # Debian's 3.4 is built without OIDN
     _check_cornell_image(output, 20, 20)

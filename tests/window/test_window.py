@@ -128,7 +128,7 @@ def test_f12_with_denoise_in_a_blender_without_openimagedenoise_says_so(window_s
     # denoised (the bpy tests denoise with the OIDN of bpy 5.0).
     _, session, console = window_session
     stats = session["last_render_stats"]
-    assert stats["denoised"] is False and "does not include" in stats["denoise_message"], stats
+    assert stats["denoised"] is False and "does not provide" in stats["denoise_message"], stats
     assert stats["denoise_seconds"] >= 0
 
 
