@@ -346,10 +346,12 @@ class RenderLoop:
         """After the last pass: the denoising passes asked for, and Combined denoised if Denoise is on.
         Returns what it did, for last_render_stats. After Esc, or before any pass, nothing is done:
         the user asked to stop, and the raw image is kept."""
+        # What ran, for last_render_stats: the guides' camera paths, the filter.
+        nothing = {"denoised": False, "denoise_guides_traced": False}
         if not (settings.use_denoising or denoising_passes):
-            return {"denoised": False}
+            return nothing
         if cancelled or renderer.passes == 0:
-            return {"denoised": False, "denoise_message": "not denoised: the render was stopped"}
+            return {**nothing, "denoise_message": "not denoised: the render was stopped"}
         start = self.clock()
         self.update_stats("", "Adaptive PPM: denoising")
         try:
@@ -357,7 +359,7 @@ class RenderLoop:
         except Exception as error:  # noqa: BLE001 (whatever failed, the raw image stands and the render ends)
             message = f"denoising failed ({type(error).__name__}: {error}); the image is left as rendered"
             self.report({'WARNING'}, f"Adaptive PPM: {message}")
-            return {"denoised": False, "denoise_message": message, "denoise_seconds": self.clock() - start}
+            return {**nothing, "denoise_message": message, "denoise_seconds": self.clock() - start}
         finally:
             memory, info = getattr(self, "_status", ("", ""))
             self.update_stats(memory, info)
@@ -370,7 +372,7 @@ class RenderLoop:
             write_pass(layer.passes[denoising.ALBEDO_PASS[0]], albedo)
         if denoising.NOISY_PASS[0] in names:
             write_pass(layer.passes[denoising.NOISY_PASS[0]], combined_pixels)
-        done = {"denoised": False}
+        done = {"denoised": False, "denoise_guides_traced": True}
         if settings.use_denoising:
             reason = oidn.unavailable_reason()
             if reason:

@@ -152,11 +152,12 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kDirectLightStream);
     // Lambert points take a cosine-weighted BSDF sample too where an emitter
-    // has a size (area, sphere, emissive triangles, the world): near one (a
-    // corner of emitting walls, a lamp over a table) a light sample alone has
-    // unbounded variance.
-    bool bsdf_sampled_too = false;
-    for (const Emitter& e : scene.emitters()) bsdf_sampled_too = bsdf_sampled_too || lambert_bsdf_samples(e);
+    // has a size (area, sphere, emissive triangles; lambert_bsdf_samples):
+    // near one (a corner of emitting walls, a lamp over a table) a light
+    // sample alone has unbounded variance. (any_of: an emissive mesh answers
+    // at its first triangle.)
+    const std::vector<Emitter>& emitters = scene.emitters();
+    const bool bsdf_sampled_too = std::any_of(emitters.begin(), emitters.end(), lambert_bsdf_samples);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             VisiblePoint& vp = points[static_cast<size_t>(row) * width + column];

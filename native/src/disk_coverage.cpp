@@ -23,7 +23,7 @@ constexpr float kGoldenAngle = 2.39996323f;
 }  // namespace
 
 float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
-                    float rotation) {
+                    float rotation, uint64_t& rays) {
     const Frame frame(normal);
     const float offset = scene.ray_offset(position);
     const float height = std::max(kProbeHeight * radius, 4 * offset);
@@ -38,9 +38,11 @@ float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius
         const float distance = rho * radius;
         total += weight;
         // A wall between the point and the probe (a concave corner): no photon lands there on this side.
+        ++rays;
         if (scene.occluded(lifted, along, distance)) continue;
         // The surface under the probe, facing the same way (none beyond a convex edge).
         const Vec3 probe = lifted + along * distance;
+        ++rays;
         RayHit hit = scene.intersect(probe, -normal, 2.0f * height);
         if (!hit.hit()) continue;
         SurfacePoint sp = scene.surface_point(hit, -normal);

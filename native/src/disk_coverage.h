@@ -17,7 +17,7 @@ namespace appm {
 // multiply its few photons' noise without bound.
 constexpr float kMinimumCoverage = 0.25f;
 
-// Probe points per call (the cost: two rays each); the caller averages calls
+// Probe points per call (the cost: up to two rays each); the caller averages calls
 // with the pattern turned by kCoverageTurn each time.
 constexpr int kCoverageProbes = 8;
 constexpr float kCoverageTurn = 0.785398163f;  // an eighth of a turn
@@ -27,7 +27,8 @@ constexpr float kCoverageTurn = 0.785398163f;  // an eighth of a turn
 // photons would be gathered from: not behind a wall that cuts the disk, and
 // not beyond an edge where the surface ends.
 // `rotation` (radians) turns the pattern of probe points.
+// Adds the rays it traces to `rays`.
 float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
-                    float rotation);
+                    float rotation, uint64_t& rays);
 
 }  // namespace appm

@@ -332,11 +332,10 @@ uint64_t Renderer::update_coverage() {
             const float rotation = static_cast<float>(key >> 40) * (2.0f * kPi / 16777216.0f) +
                                    kCoverageTurn * static_cast<float>(p.coverage_probes);
             const float share = disk_coverage(scene_, vp.position, vp.normal,
-                                              static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation);
+                                              static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation, traced);
             const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
             p.coverage = p.coverage_probes == 0 ? share : p.coverage + (share - p.coverage) / static_cast<float>(n);
             ++p.coverage_probes;
-            traced += 2 * kCoverageProbes;
         }
         rays += traced;
     });

@@ -65,5 +65,5 @@ def test_esc_with_denoise_on_keeps_the_raw_image_and_does_not_denoise(empty_file
     stats = dict(engine.last_render_stats)
     assert script.pressed_in_pass == 2 and stats["cancelled"] and stats["passes"] == 1
     assert stats["denoised"] is False and "stopped" in stats["denoise_message"]
-    assert "denoise_seconds" not in stats
+    assert stats["denoise_guides_traced"] is False
     assert (image[..., :3].sum(axis=-1) > 0).mean() > 0.9, "the raw image of the finished pass is kept"

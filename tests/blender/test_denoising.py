@@ -141,7 +141,7 @@ def test_denoise_changes_only_combined_and_keeps_the_noisy_image(startup_file, t
     layer.use_pass_radius = True
     raw = render_exr(scene, tmp_path / "raw.exr", multilayer=True)
     # nothing of denoising ran
-    assert engine.last_render_stats["denoised"] is False and "denoise_seconds" not in engine.last_render_stats
+    assert engine.last_render_stats["denoised"] is False and engine.last_render_stats["denoise_guides_traced"] is False
     settings.use_denoising = True
     layer.use_pass_denoising_data = True
     denoised = render_exr(scene, tmp_path / "denoised.exr", multilayer=True)

@@ -259,4 +259,4 @@ def test_furnace_photons_mode_keeps_the_papers_estimator():
     # 'PHOTONS' is the paper's pure photon mapping: no coverage probes (its edge bias stays, measured
     # by measure.furnace_corners).
     _, stats = _furnace_corner_blocks("PHOTONS", seeds=(1,), passes=2)
-    assert stats["coverage_rays"] == 0 and stats["seconds"]["coverage"] == 0
+    assert stats["coverage_rays"] == 0

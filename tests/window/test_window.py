@@ -129,7 +129,7 @@ def test_f12_with_denoise_in_a_blender_without_openimagedenoise_says_so(window_s
     _, session, console = window_session
     stats = session["last_render_stats"]
     assert stats["denoised"] is False and "does not provide" in stats["denoise_message"], stats
-    assert stats["denoise_seconds"] >= 0
+    assert stats["denoise_guides_traced"] is True  # the guides were made; only the filter is missing
 
 
 def _viewport_pixels(output, session, name):
