@@ -3,7 +3,8 @@
 
 Scenes: the Cornell box with glass, the diffuse Cornell box and the occluded plane (the catalog's,
 built in Blender by the add-on's builder) and Blender's default scene with the cube made Diffuse
-(measure.user_scenes). For each time budget, on all cores, with the same time limit:
+(measure.user_scenes); --scenes also takes the other user scenes (default_principled, spot_floor,
+many_lights: 64 coloured lights and the world). For each time budget, on all cores, with the same time limit:
 - Cycles: its time limit, 64 bounces of every kind, box filter 1 px (measure.cycles), and its
   final-render denoising: OpenImageDenoise from albedo and normal, prefilter Accurate. Its
   Noisy Image is the raw image of the same render.
@@ -32,7 +33,9 @@ from . import catalog, masks as masks_mod, metrics, reference, user_scenes
 from .cycles import configure_reference_cycles
 from .imageio import read_exr
 
+# The catalog scenes and the user scenes of measure.user_scenes (the default four by default).
 SCENES = ("cornell_box", "cornell_box_diffuse", "occluded_plane", "default_diffuse")
+ALL_SCENES = catalog.NAMES + user_scenes.SCENES
 ENGINES = ("cycles", "ours")
 
 
@@ -187,7 +190,7 @@ def plot(rows, out):
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
+    p.add_argument("--scenes", nargs="+", choices=ALL_SCENES, default=list(SCENES))
     p.add_argument("--seconds", nargs="+", type=float, default=[5.0, 20.0, 60.0])
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--reference-samples", type=int, default=2048)
