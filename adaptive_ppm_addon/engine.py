@@ -59,6 +59,13 @@ def native_settings(native, settings, transparent):
     return native.Settings(**native_settings_keywords(settings, transparent))
 
 
+def final_gathering(settings):
+    """Whether the engine gathers finally: Indirect Light 'FINAL_GATHER' reads the photons beside
+    sampled direct light; with Direct Light 'PHOTONS' the photons carry everything (the panel
+    greys Indirect Light out)."""
+    return settings.indirect_light == 'FINAL_GATHER' and settings.direct_light == 'SAMPLED'
+
+
 def native_settings_keywords(settings, transparent):
     """The keywords of native.Settings from scene.adaptive_ppm: all the engine reads of them
     (the viewport compares them to tell whether a change concerns it)."""
@@ -73,6 +80,7 @@ def native_settings_keywords(settings, transparent):
         gradient_sigmas=settings.gradient_sigmas,
         kernel=settings.kernel,
         direct_light=settings.direct_light,
+        indirect_light='FINAL_GATHER' if final_gathering(settings) else 'PHOTONS',
         initial_radius=settings.initial_radius if settings.initial_radius_mode == 'WORLD' else 0.0,
         initial_radius_pixels=settings.initial_radius_pixels,
         max_bounces=settings.max_bounces,
@@ -211,11 +219,12 @@ class RenderLoop:
 
         map_pass_count = (len(enabled_map_passes(depsgraph.view_layer))
                           + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm))
-        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count)
+        engine_settings = native_settings(native, settings, scene.render.film_transparent)
+        final_gather = final_gathering(settings)
+        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
-        engine_settings = native_settings(native, settings, scene.render.film_transparent)
         if keep_last_export:
             last_settings = engine_settings
         try:
@@ -227,7 +236,7 @@ class RenderLoop:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
             return
         except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
-            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count))
+            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported)
 
@@ -289,7 +298,8 @@ class RenderLoop:
                 kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
                                   time_is_up_in_the_first_pass)
             except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
-                self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes)))
+                self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes),
+                                                           final_gathering(settings)))
                 self.end_result(result, cancel=True)
                 self.renderer = None
                 return

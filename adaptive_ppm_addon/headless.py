@@ -55,6 +55,9 @@ def add_render_options(parser):
     parser.add_argument("--seed", type=_number(int))
     parser.add_argument("--direct-light", choices=("sampled", "photons"),
                         help="direct light by light sampling (default) or from photons only")
+    parser.add_argument("--indirect-light", choices=("photons", "final_gather"),
+                        help="indirect light from the photons around each pixel (default) or by final "
+                             "gathering (needs sampled direct light)")
     parser.add_argument("--threads", type=_number(int), help="0 = all cores")
     parser.add_argument("--resolution", type=_resolution, metavar="WxH", help="e.g. 640x480 (percentage 100)")
     frames = parser.add_mutually_exclusive_group()
@@ -132,6 +135,9 @@ def check_options(parser, args):
     for option, value, prop in checks:
         if value is not None and not prop.hard_min <= value <= prop.hard_max:
             parser.error(f"argument {option}: {_shown(value)} is out of range ({prop.name}: {_range_text(prop)})")
+    if args.indirect_light == "final_gather" and args.direct_light == "photons":
+        parser.error("argument --indirect-light: final_gather reads the photons beside sampled direct light; "
+                     "with --direct-light photons the photons carry all the light")
     output = Path(args.output)
     if args.maps and output.suffix.lower() != ".exr":
         parser.error(f"argument --maps: the per-pixel passes need an .exr output (layers of a multilayer "
@@ -191,6 +197,8 @@ def apply_options(scene, args):
             setattr(settings, setting, value)
     if args.direct_light is not None:
         settings.direct_light = args.direct_light.upper()
+    if args.indirect_light is not None:
+        settings.indirect_light = args.indirect_light.upper()
     if args.beta is not None:
         settings.alpha_mode = 'ADAPTIVE'
     if args.alpha is not None:

@@ -134,6 +134,18 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         ),
         default='SAMPLED',
     )
+    indirect_light: EnumProperty(
+        name="Indirect Light",
+        description="How light that has bounced at least once is computed (with Direct Light Sampled)",
+        items=(
+            ('PHOTONS', "Photons", "Each pixel gathers the photons around the point it sees: smooth, "
+             "blotchy noise that the adaptive alpha acts on"),
+            ('FINAL_GATHER', "Final Gather", "Each pixel sends one ray per pass and reads the photons "
+             "where it lands; caustics still from the photons around the pixel. Fine-grained noise, "
+             "which Denoise removes"),
+        ),
+        default='PHOTONS',
+    )
     gradient_scale: EnumProperty(
         name="Gradient",
         description="How the relative gradient s = |grad L| / L is compared with mu, its 90th percentile",

@@ -38,14 +38,15 @@ def region_size(camera_arrays):
     return tuple(camera_arrays["resolution"])
 
 
-def native_state_bytes_per_pixel():
-    """What the native Renderer holds per pixel whatever the pass (its own sizes)."""
-    return import_native().state_bytes_per_pixel()
+def native_state_bytes_per_pixel(final_gather=False):
+    """What the native Renderer holds per pixel whatever the pass (its own sizes), with
+    indirect light by final gathering or not."""
+    return import_native().state_bytes_per_pixel(final_gather)
 
 
-def required_bytes(width, height, map_passes=0):
+def required_bytes(width, height, map_passes=0, final_gather=False):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (native_state_bytes_per_pixel() + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+    per_pixel = (native_state_bytes_per_pixel(final_gather) + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
     return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
 
@@ -62,11 +63,11 @@ def available_bytes(meminfo="/proc/meminfo"):
     return None
 
 
-def shortage(camera_arrays, map_passes=0, available=None):
+def shortage(camera_arrays, map_passes=0, available=None, final_gather=False):
     """A message for the user if the render cannot fit in the available memory, else None.
     `available` defaults to what the machine has now."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes)
+    needed = required_bytes(width, height, map_passes, final_gather)
     if available is None:
         available = available_bytes()
     if available is None or needed <= available:
@@ -76,10 +77,10 @@ def shortage(camera_arrays, map_passes=0, available=None):
             f"(or Resolution %) or render a border region")
 
 
-def allocation_failed(camera_arrays, map_passes=0):
+def allocation_failed(camera_arrays, map_passes=0, final_gather=False):
     """The message for a render whose memory ran out although shortage() let it start (another
     program took the memory, or the process is limited below what the machine has)."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes)
+    needed = required_bytes(width, height, map_passes, final_gather)
     return (f"Adaptive PPM: out of memory for {width}x{height} pixels (about {needed / GIB:.1f} GiB needed): "
             f"lower the resolution (or Resolution %), render a border region or free memory")

@@ -112,6 +112,9 @@ class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
         column.prop(settings, "gradient_sigmas")
         layout.prop(settings, "kernel")
         layout.prop(settings, "direct_light")
+        row = layout.row()
+        row.active = settings.direct_light == 'SAMPLED'
+        row.prop(settings, "indirect_light")
         layout.prop(settings, "max_bounces")
         layout.prop(settings, "seed")
         layout.prop(settings, "threads")

@@ -4,7 +4,7 @@
 A closed 2 m box whose walls emit 1 and reflect 0.5 (adaptive_ppm_native.scenes.furnace), seen
 from inside towards a corner: the radiance is 2.0 everywhere, so any departure is the estimator's
 (the kernel reaching past an edge or into a corner reads low). The engine's defaults otherwise,
-in both direct-light modes. Prints, per mode, the image mean and the lowest and highest 8x8 block
+in the three light-transport modes (MODES). Prints, per mode, the image mean and the lowest and highest 8x8 block
 means of the mean over seeds, relative to 2.0, with the seeds' spread of the image mean.
 """
 from __future__ import annotations
@@ -21,9 +21,13 @@ EXPECTED = 2.0
 BLOCK = 8
 
 
-def render(spec, size, passes, seed, direct_light):
-    settings = native.Settings(seed=seed, direct_light=direct_light, max_bounces=64,
-                               photons_per_pass=100_000)
+# (direct_light, indirect_light): the three ways the engine carries light.
+MODES = (("SAMPLED", "PHOTONS"), ("SAMPLED", "FINAL_GATHER"), ("PHOTONS", "PHOTONS"))
+
+
+def render(spec, size, passes, seed, direct_light, indirect_light="PHOTONS"):
+    settings = native.Settings(seed=seed, direct_light=direct_light, indirect_light=indirect_light,
+                               max_bounces=64, photons_per_pass=100_000)
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(size, size), settings)
     for _ in range(passes):
         renderer.run_pass()
@@ -40,8 +44,9 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     spec = scenes.furnace(emission=1.0, albedo=0.5)
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    for mode in ("SAMPLED", "PHOTONS"):
-        images = [render(spec, a.size, a.passes, seed, mode)[0] for seed in a.seeds]
+    for direct, indirect in MODES:
+        mode = f"direct {direct}, indirect {indirect}"
+        images = [render(spec, a.size, a.passes, seed, direct, indirect)[0] for seed in a.seeds]
         mean = np.mean(images, axis=0)
         blocks = mean.reshape(a.size // BLOCK, BLOCK, a.size // BLOCK, BLOCK, 3).mean(axis=(1, 3, 4))
         spread = np.std([image.mean() for image in images], ddof=1) / np.sqrt(len(images))

@@ -27,6 +27,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/camera_pass.cpp
   src/denoising_features.cpp
   src/disk_coverage.cpp
+  src/final_gather.cpp
   src/direct_light.cpp
   src/embree_scene.cpp
   src/light_sampling.cpp

@@ -108,6 +108,7 @@ nb::dict stage_dict(const StageTimes& t) {
     nb::dict d;
     d["camera"] = t.camera;
     d["direct"] = t.direct;
+    d["final_gather"] = t.final_gather;
     d["coverage"] = t.coverage;
     d["photons"] = t.photons;
     d["grid"] = t.grid;
@@ -481,6 +482,7 @@ NB_MODULE(_core, m) {
         .def_rw("gradient_sigmas", &Settings::gradient_sigmas)
         .def_rw("kernel", &Settings::kernel)
         .def_rw("direct_light", &Settings::direct_light)
+        .def_rw("indirect_light", &Settings::indirect_light)
         .def_rw("initial_radius", &Settings::initial_radius)
         .def_rw("initial_radius_pixels", &Settings::initial_radius_pixels)
         .def_rw("max_bounces", &Settings::max_bounces)
@@ -492,7 +494,8 @@ NB_MODULE(_core, m) {
         .def("__repr__", [](const Settings& s) {
             return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
                    s.alpha_mode + "', beta=" + std::to_string(s.beta) + ", alpha=" + std::to_string(s.alpha) +
-                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "', direct_light='" + s.direct_light + "')";
+                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "', direct_light='" + s.direct_light +
+                   "', indirect_light='" + s.indirect_light + "')";
         });
 
     nb::class_<Renderer> renderer(m, "Renderer");
@@ -535,6 +538,8 @@ NB_MODULE(_core, m) {
             d["shadow_rays"] = s.shadow_rays;
             d["photon_segments"] = s.photon_segments;
             d["coverage_rays"] = s.coverage_rays;
+            d["final_gather_rays"] = s.final_gather_rays;
+            d["final_gather_radius"] = s.final_gather_radius;
             d["photons_deposited"] = s.photons_deposited;
             d["photons_used"] = s.photons_used;
             // Of the photons emitted, the fraction with a deposit that a visible point gathered.
@@ -549,7 +554,8 @@ NB_MODULE(_core, m) {
             d["state_bytes"] = s.state_bytes;
             d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
-            d["state_bytes_per_pixel"] = pixels ? Renderer::kStateBytesPerPixel : 0;
+            d["state_bytes_per_pixel"] =
+                pixels ? Renderer::state_bytes_per_pixel(gathers_finally(r.settings())) : 0;
             d["has_light"] = s.has_light;
             d["warnings"] = r.warnings();
             return d;
@@ -570,7 +576,8 @@ NB_MODULE(_core, m) {
             "out"_a, "bottom_up"_a = false);
     }
 
-    m.def("state_bytes_per_pixel", [] { return Renderer::kStateBytesPerPixel; },
+    m.def("state_bytes_per_pixel", [](bool final_gather) { return Renderer::state_bytes_per_pixel(final_gather); },
+          "final_gather"_a = false,
           "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
 
     m.def(

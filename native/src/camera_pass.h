@@ -10,6 +10,25 @@
 
 namespace appm {
 
+// Where a path that looks for a gathering point starts.
+struct PathStart {
+    Vec3 origin, direction;  // origin already off any surface
+    float t_far;
+    Vec3 throughput;
+    float path_length;  // distance from the camera so far (the automatic radius reads it)
+    // A camera path counts the light it meets along the way (emitters, and
+    // the direct light of the lobes it continues through) into vp.emission;
+    // a final-gather path leaves that to the caustic photons.
+    bool from_camera;
+};
+
+// Follows a path through mirrors, glass and sharp glossy lobes to the first
+// point that gathers (vp.valid, its weight the path's throughput over the
+// choices' probabilities), adding the light it counts to vp.emission; leaves
+// vp.radius2 to the caller. Returns the path's length from the camera.
+float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream& samples, VisiblePoint& vp,
+                             uint64_t& rays);
+
 // Fills points[row * width + column] for the pixels of rows [row_begin, row_end)
 // of the crop window. `pixels` supplies the current radius (0 = not yet set,
 // then the automatic radius comes from the footprint).

@@ -145,19 +145,31 @@ Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 s
     return irradiance;
 }
 
+bool lambert_points_sample_bsdf(const Scene& scene) {
+    // Near an emitter with a size (a corner of emitting walls, a lamp over a
+    // table) a light sample alone has unbounded variance. (any_of: an
+    // emissive mesh answers at its first triangle.)
+    const std::vector<Emitter>& emitters = scene.emitters();
+    return std::any_of(emitters.begin(), emitters.end(), lambert_bsdf_samples);
+}
+
+Vec3 visible_point_direct_light(const Scene& scene, const VisiblePoint& vp, SampleStream& samples, uint64_t& rays,
+                                const Sample3& first, bool lambert_bsdf_sampled) {
+    if (!vp.material)
+        return vp.weight * lambert_direct_light(scene, vp.position, vp.normal, vp.shading_normal, samples, rays,
+                                                first, lambert_bsdf_sampled);
+    SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
+    return vp.weight * reflected_direct_light(scene, bsdf, vp.lobes, vp.position, vp.normal, vp.shading_normal,
+                                              samples, rays, &first);
+}
+
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
                                 uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
     if (scene.light_tree().empty()) return;
     const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kDirectLightStream);
-    // Lambert points take a cosine-weighted BSDF sample too where an emitter
-    // has a size (area, sphere, emissive triangles; lambert_bsdf_samples):
-    // near one (a corner of emitting walls, a lamp over a table) a light
-    // sample alone has unbounded variance. (any_of: an emissive mesh answers
-    // at its first triangle.)
-    const std::vector<Emitter>& emitters = scene.emitters();
-    const bool bsdf_sampled_too = std::any_of(emitters.begin(), emitters.end(), lambert_bsdf_samples);
+    const bool bsdf_sampled_too = lambert_points_sample_bsdf(scene);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             VisiblePoint& vp = points[static_cast<size_t>(row) * width + column];
@@ -171,14 +183,7 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
                                  in.pass_index);
             // The first light sample from the camera ray's point (its jitter's companions).
             const Sample3 first = camera_samples(in, fx, fy).next5().light;
-            if (!vp.material) {
-                vp.direct = vp.weight * lambert_direct_light(scene, vp.position, vp.normal, vp.shading_normal,
-                                                            samples, shadow_rays, first, bsdf_sampled_too);
-                continue;
-            }
-            SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
-            vp.direct = vp.weight * reflected_direct_light(scene, bsdf, vp.lobes, vp.position, vp.normal,
-                                                           vp.shading_normal, samples, shadow_rays, &first);
+            vp.direct = visible_point_direct_light(scene, vp, samples, shadow_rays, first, bsdf_sampled_too);
         }
     }
 }

@@ -90,6 +90,16 @@ class SurfaceBsdf;
 Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_t lobes, Vec3 position, Vec3 facing,
                             Vec3 shading, SampleStream& samples, uint64_t& rays, const Sample3* first = nullptr);
 
+// Whether Lambert points add a cosine-weighted BSDF sample to their light
+// sample (lambert_direct_light): where the scene has an emitter with a size
+// (area, sphere, emissive triangles).
+bool lambert_points_sample_bsdf(const Scene& scene);
+
+// The direct light a visible point reflects towards its path (its weight
+// included): lambert_direct_light or reflected_direct_light by its lobes.
+Vec3 visible_point_direct_light(const Scene& scene, const VisiblePoint& vp, SampleStream& samples, uint64_t& rays,
+                                const Sample3& first, bool lambert_bsdf_sampled);
+
 // Sets points[i].direct for the visible points of rows [row_begin, row_end) of
 // the crop window; counts the shadow rays traced.
 void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin,

@@ -17,7 +17,12 @@ struct Photon {
     Vec3 normal;  // geometric normal on the side the photon arrived from
     Vec3 power;   // W, as if it were the only photon emitted
     uint32_t incoming;  // direction it came from (away from the surface), encode_direction
-    uint32_t path;      // the emitted photon it belongs to, within its batch (PhotonAllocation)
+    uint32_t path : 31;  // the emitted photon it belongs to, within its batch (PhotonAllocation)
+    // Every bounce before this deposit went through a lobe that camera paths
+    // continue through (glass, mirrors, sharp glossy): the visible point's own
+    // gather takes these even with final gathering (final_gather.h; tracked
+    // only then).
+    uint32_t caustic : 1;
 };
 
 // A unit vector in 32 bits (octahedral map, 16 bits a coordinate: about
@@ -56,6 +61,10 @@ public:
     // caller tests the exact distance).
     template <typename Visit>
     void for_each_candidate(Vec3 p, float radius, Visit&& visit) const;
+
+    // The hash bucket of the cell holding p: queries taken in this order meet
+    // their photons in memory order (for points that lie all over the scene).
+    uint32_t bucket_at(Vec3 p) const { return photons_.empty() ? 0 : bucket_of(cell_of(p)); }
 
     size_t memory_bytes() const {
         return photons_.capacity() * sizeof(Photon) + cells_.capacity() * sizeof(CellKey) +

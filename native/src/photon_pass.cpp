@@ -22,8 +22,12 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
                    PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
     if (emitters.empty()) return true;
     const uint64_t stream_seed = mix64(settings.seed * 2);
-    const bool direct_sampled = settings.direct_light == "SAMPLED";
+    const bool direct_sampled = samples_direct_light(settings);
     const float gather_alpha = gather_alpha_of(settings);
+    // Final gathering reads a photon by its history (caustic or not): at a
+    // surface with lobes of both kinds, the photon takes one kind by its
+    // probability, as camera paths do, so that its history is one or the other.
+    const bool split_by_kind = gathers_finally(settings);
     for (uint64_t i = first; i < first + count; ++i) {
         if ((i & 255) == 0 && cancel.load(std::memory_order_relaxed)) return false;
         SampleStream samples(stream_seed, i);
@@ -39,6 +43,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
         // geometry): skip the self-hit at the emission point.
         float t_near = scene.ray_offset(origin);
         const float t_first = t_near;
+        bool caustic = true;  // every bounce so far through a continued lobe
         for (int bounce = 0; bounce <= settings.max_bounces; ++bounce) {
             RayHit hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
             t_near = 0;
@@ -56,7 +61,9 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
             float offset = scene.ray_offset(sp.position);
             const bool deposit = !(direct_sampled && bounce == 0);
             if (m.is_plain_diffuse()) {
-                if (deposit) out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path});
+                if (deposit)
+                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path, caustic});
+                caustic = false;
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
                 Vec3 albedo = plain_diffuse_albedo(m, sp);
                 float survive = std::min(1.0f, max_component(albedo));
@@ -68,10 +75,30 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
                 continue;
             }
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
-            if (deposit && bsdf.gather_lobes(gather_alpha))
-                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path});
+            const uint32_t gathered = bsdf.gather_lobes(gather_alpha);
+            if (deposit && gathered)
+                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path, caustic});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
-            BsdfSample bs = bsdf.sample(m.all_lobes(), u, samples.next2());
+            uint32_t lobes = m.all_lobes();
+            float branch_probability = 1;
+            if (split_by_kind && gathered) {
+                const uint32_t continued = lobes & ~gathered;
+                const float p_gathered = bsdf.probability(gathered);
+                if (!continued) {
+                    caustic = false;
+                } else if (u < p_gathered) {
+                    branch_probability = p_gathered;
+                    u /= p_gathered;
+                    lobes = gathered;
+                    caustic = false;
+                } else {
+                    branch_probability = 1 - p_gathered;
+                    u = (u - p_gathered) / branch_probability;
+                    lobes = continued;
+                }
+            }
+            BsdfSample bs = bsdf.sample(lobes, u, samples.next2());
+            bs.weight *= 1.0f / branch_probability;
             // Russian roulette on the sample's weight keeps the photon power steady.
             float survive = std::min(1.0f, max_component(bs.weight));
             if (!(survive > 0) || samples.next1() >= survive) break;

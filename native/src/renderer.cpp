@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include "denoising_features.h"
 #include "disk_coverage.h"
 #include "direct_light.h"
+#include "final_gather.h"
 #include "surface_bsdf.h"
 #include "photon_pass.h"
 
@@ -50,6 +52,10 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
     pixels_.resize(pixel_count);
     points_.resize(pixel_count);
     gathers_.resize(pixel_count);
+    if (gathers_finally(settings_)) {
+        final_gather_points_.resize(pixel_count);
+        final_gather_flux_.resize(3 * pixel_count);
+    }
     stats_.has_light = scene_.has_light();
 }
 
@@ -78,7 +84,7 @@ bool Renderer::run_pass() {
         }
         // 2. Direct light (SAMPLED): a light sample and a shadow ray per visible
         // point; the photons below then carry only the rest of the light.
-        if (settings_.direct_light == "SAMPLED") {
+        if (samples_direct_light(settings_)) {
             start = Clock::now();
             std::atomic<uint64_t> shadow_rays{0};
             PassInput direct{scene_, camera_, settings_, stats_.passes};
@@ -93,9 +99,32 @@ bool Renderer::run_pass() {
                 completed = false;
                 return;
             }
+            // 2a. Final gathering: one path per visible point to where its
+            // indirect light is read (the photons there join in step 5).
+            if (gathers_finally(settings_) && settings_.max_bounces > 0) {
+                start = Clock::now();
+                std::atomic<uint64_t> gather_rays{0};
+                tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
+                    uint64_t rays = 0;
+                    trace_final_gather_rows(direct, points_, final_gather_points_, rows.begin(), rows.end(), rays);
+                    gather_rays += rays;
+                });
+                stats_.final_gather_rays += gather_rays;
+                std::fill(final_gather_flux_.begin(), final_gather_flux_.end(), 0.0);
+                times.final_gather = seconds_since(start);
+                if (cancelled_.load()) {
+                    completed = false;
+                    return;
+                }
+            }
             // 2b. How much of each gather disk photons can reach (edges and
             // corners): the photon estimate is divided by it in step 6.
-            if (settings_.max_bounces > 0) {  // (else no photons are traced)
+            // (No photons are traced without bounces; with final gathering
+            // the visible points gather caustic photons only, and a scene
+            // whose last pass had none needs no coverage.)
+            const bool no_caustics = gathers_finally(settings_) && stats_.passes > 0 &&
+                                     stats_.caustic_photons_deposited == 0;
+            if (settings_.max_bounces > 0 && !no_caustics) {
                 start = Clock::now();
                 stats_.coverage_rays += update_coverage();
                 times.coverage = seconds_since(start);
@@ -104,7 +133,7 @@ bool Renderer::run_pass() {
         // 3-5. Photons, grid and gather, batch by batch. (Sampled direct light
         // without bounces leaves photons nothing to carry: none are traced.)
         std::fill(gathers_.begin(), gathers_.end(), PassGather{});
-        if (settings_.direct_light == "SAMPLED" && settings_.max_bounces == 0) {
+        if (samples_direct_light(settings_) && settings_.max_bounces == 0) {
             photons_traced = 0;
         } else {
             completed = trace_photon_batches(times, photons_traced);
@@ -113,7 +142,8 @@ bool Renderer::run_pass() {
         // 6. Statistics and radii (from the photons alone: the sampled direct
         // light does not depend on the radius).
         start = Clock::now();
-        if (settings_.direct_light == "SAMPLED") divide_by_coverage();
+        if (samples_direct_light(settings_)) divide_by_coverage();
+        if (gathers_finally(settings_) && settings_.max_bounces > 0) add_final_gather(photons_traced);
         UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
@@ -149,6 +179,21 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
     if (radii.empty() || emitters.empty()) return !cancelled_.load();
     double median_radius = std::sqrt(percentile(radii, 0.5));
     float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
+    const bool final_gather = gathers_finally(settings_);
+    if (final_gather) {
+        // The schedule starts from the first pass's visible points (their
+        // starting radii); the cells are made a fraction of it too, so that a
+        // final-gather query visits a bounded number of them.
+        if (final_gather_radius2_ == 0) {
+            final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
+            final_gather_passes_ = 0;
+        }
+    }
+    // With final gathering grid_ serves only the final-gather points, in
+    // cells of their radius (a query visits 2^3 to 3^3 of them; measured
+    // 1.3x faster than 2/3 of it, as fast as twice it).
+    const float all_cell_size = final_gather ? static_cast<float>(std::sqrt(final_gather_radius2_)) : cell_size;
+    stats_.caustic_photons_deposited = 0;
 
     const uint64_t pass_first = stats_.passes * photons_per_pass;
     stats_.photons_deposited = 0;
@@ -183,7 +228,15 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
         times.photons += seconds_since(start);
 
         start = Clock::now();
-        grid_.build(batch_photons_, cell_size);
+        grid_.build(batch_photons_, all_cell_size);
+        if (final_gather) {
+            caustic_photons_.clear();
+            for (const Photon& ph : batch_photons_)
+                if (ph.caustic) caustic_photons_.push_back(ph);
+            caustic_grid_.build(caustic_photons_, cell_size);
+            stats_.caustic_photons_deposited += caustic_photons_.size();
+        }
+        const PhotonGrid& gathered_grid = final_gather ? caustic_grid_ : grid_;
         times.grid += seconds_since(start);
 
         // Gather: every pixel sums its photons in grid order, independently.
@@ -210,9 +263,10 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                     g.gradient[2] += w * tangent.z;
                     ++g.photons;
                 };
+                // (With final gathering the visible point takes only caustic photons: gathered_grid.)
                 if (!vp.material) {
                     // Lambert: the BSDF is constant, folded into vp.weight.
-                    grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
+                    gathered_grid.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
                         Vec3 d = ph.position - vp.position;
                         double distance2 = dot(d, d);
                         if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
@@ -221,7 +275,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 } else {
                     // The BSDF between the camera's and the photon's directions (pbrt's SPPM).
                     SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
-                    grid_.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
+                    gathered_grid.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
                         Vec3 d = ph.position - vp.position;
                         double distance2 = dot(d, d);
                         if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
@@ -231,6 +285,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 }
             }
         });
+        if (final_gather) gather_at_final_gather_points();
         times.gather += seconds_since(start);
         if (cancelled_.load()) return false;
         allocation_.end_batch();
@@ -247,8 +302,11 @@ RenderStats Renderer::stats() const {
     size_t chunk_bytes = 0;
     for (const auto& c : chunk_photons_) chunk_bytes += c.capacity() * sizeof(Photon);
     s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + points_.capacity() * sizeof(VisiblePoint) +
-                    gathers_.capacity() * sizeof(PassGather) + chunk_bytes +
-                    batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes();
+                    gathers_.capacity() * sizeof(PassGather) +
+                    final_gather_points_.capacity() * sizeof(VisiblePoint) +
+                    final_gather_flux_.capacity() * sizeof(double) + chunk_bytes +
+                    batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes() +
+                    caustic_photons_.capacity() * sizeof(Photon) + caustic_grid_.memory_bytes();
     s.texture_bytes = scene_.texture_bytes();
     return s;
 }
@@ -340,6 +398,74 @@ uint64_t Renderer::update_coverage() {
         rays += traced;
     });
     return rays;
+}
+
+void Renderer::gather_at_final_gather_points() {
+    const double radius2 = final_gather_radius2_;
+    const float radius = static_cast<float>(std::sqrt(radius2));
+    // The points lie all over the scene: taken in the grid's bucket order,
+    // neighbours read the same photons (measured 2x faster than pixel
+    // order). Each point sums its own photons, so the order changes nothing else.
+    std::vector<std::pair<uint32_t, uint32_t>> order;  // (bucket, pixel)
+    order.reserve(final_gather_points_.size());
+    for (size_t i = 0; i < final_gather_points_.size(); ++i)
+        if (final_gather_points_[i].valid)
+            order.push_back({grid_.bucket_at(final_gather_points_[i].position), static_cast<uint32_t>(i)});
+    tbb::parallel_sort(order.begin(), order.end());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, order.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t k = r.begin(); k != r.end(); ++k) {
+            const size_t i = order[k].second;
+            const VisiblePoint& y = final_gather_points_[i];
+            double* flux = &final_gather_flux_[3 * i];
+            auto add = [&](const Photon& ph, double distance2, Vec3 power) {
+                allocation_.mark_used(ph.path);
+                const double k = evaluate_kernel(kernel_, distance2, radius2).value;
+                flux[0] += power.x * k;
+                flux[1] += power.y * k;
+                flux[2] += power.z * k;
+            };
+            // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
+            if (!y.material) {
+                grid_.for_each_candidate(y.position, radius, [&](const Photon& ph) {
+                    Vec3 d = ph.position - y.position;
+                    double distance2 = dot(d, d);
+                    if (!(distance2 < radius2) || dot(ph.normal, y.normal) < kNormalAgreement) return;
+                    add(ph, distance2, ph.power);
+                });
+            } else {
+                SurfaceBsdf bsdf(*y.material, visible_surface_point(y), y.outgoing, Transport::Radiance);
+                grid_.for_each_candidate(y.position, radius, [&](const Photon& ph) {
+                    Vec3 d = ph.position - y.position;
+                    double distance2 = dot(d, d);
+                    if (!(distance2 < radius2) || dot(ph.normal, y.normal) < kNormalAgreement) return;
+                    add(ph, distance2, bsdf.evaluate(decode_direction(ph.incoming), y.lobes).f * ph.power);
+                });
+            }
+        }
+    });
+}
+
+void Renderer::add_final_gather(uint64_t photons_traced) {
+    // Photon power is as if each were the only one emitted: this pass's
+    // estimate divides by the photons it traced.
+    const double per_photon = photons_traced > 0 ? 1.0 / static_cast<double>(photons_traced) : 0.0;
+    for (size_t i = 0; i < final_gather_points_.size(); ++i) {
+        const VisiblePoint& y = final_gather_points_[i];
+        VisiblePoint& x = points_[i];
+        if (!x.valid) continue;
+        x.direct += y.emission;
+        if (!y.valid) continue;
+        const double* flux = &final_gather_flux_[3 * i];
+        x.direct += y.direct + y.weight * Vec3{static_cast<float>(flux[0] * per_photon),
+                                               static_cast<float>(flux[1] * per_photon),
+                                               static_cast<float>(flux[2] * per_photon)};
+    }
+    if (final_gather_radius2_ > 0) {
+        stats_.final_gather_radius = std::sqrt(final_gather_radius2_);
+        ++final_gather_passes_;
+        const double i = static_cast<double>(final_gather_passes_);
+        final_gather_radius2_ *= (i + kFinalGatherAlpha) / (i + 1.0);
+    }
 }
 
 void Renderer::divide_by_coverage() {

@@ -22,11 +22,11 @@ namespace appm {
 
 // Seconds spent in each stage of a pass.
 struct StageTimes {
-    double camera = 0, direct = 0, coverage = 0, photons = 0, grid = 0, gather = 0, update = 0;
-    double total() const { return camera + direct + coverage + photons + grid + gather + update; }
+    double camera = 0, direct = 0, final_gather = 0, coverage = 0, photons = 0, grid = 0, gather = 0, update = 0;
+    double total() const { return camera + direct + final_gather + coverage + photons + grid + gather + update; }
     StageTimes& operator+=(const StageTimes& o) {
-        camera += o.camera, direct += o.direct, coverage += o.coverage, photons += o.photons, grid += o.grid,
-            gather += o.gather, update += o.update;
+        camera += o.camera, direct += o.direct, final_gather += o.final_gather, coverage += o.coverage,
+            photons += o.photons, grid += o.grid, gather += o.gather, update += o.update;
         return *this;
     }
 };
@@ -38,7 +38,10 @@ struct RenderStats {
     uint32_t pixels_updated = 0;  // in the last pass
     uint64_t camera_rays = 0, shadow_rays = 0, photon_segments = 0;  // all passes
     uint64_t coverage_rays = 0;  // all passes: the probes of the gather disks' coverage (disk_coverage.h)
+    uint64_t final_gather_rays = 0;  // all passes: final-gather paths and their light samples (final_gather.h)
+    double final_gather_radius = 0;  // the radius of the last pass's final gather (0: none)
     uint64_t photons_deposited = 0;                 // in the last pass
+    uint64_t caustic_photons_deposited = 0;         // in the last pass, with final gathering (Photon::caustic)
     uint64_t photons_used = 0;  // all passes: emitted photons with a deposit some visible point gathered
     StageTimes seconds, last_pass_seconds;
     size_t state_bytes = 0;
@@ -51,8 +54,13 @@ enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount };
 class Renderer {
 public:
     // Bytes the renderer holds per pixel of the crop window, whatever the pass:
-    // pixels_, points_ and gathers_ below (the memory check of the add-on reads it).
+    // pixels_, points_ and gathers_ below, and with final gathering
+    // final_gather_points_ and final_gather_flux_ (the memory check of the add-on reads it).
     static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather);
+    static constexpr size_t kFinalGatherBytesPerPixel = sizeof(VisiblePoint) + 3 * sizeof(double);
+    static size_t state_bytes_per_pixel(bool final_gather) {
+        return kStateBytesPerPixel + (final_gather ? kFinalGatherBytesPerPixel : 0);
+    }
 
     // Keeps a reference to `scene`: it must outlive the renderer.
     Renderer(const Scene& scene, const Camera& camera, const Settings& settings);
@@ -95,6 +103,11 @@ private:
     // photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
     uint64_t update_coverage();
     void divide_by_coverage();
+    // Final gathering: this pass's photons around each final-gather point
+    // (within final_gather_radius2_), and what the points bring added to
+    // their pixels' direct light.
+    void gather_at_final_gather_points();
+    void add_final_gather(uint64_t photons_traced);
     size_t output_row(size_t row, bool bottom_up) const {
         return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
     }
@@ -112,9 +125,17 @@ private:
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
     std::vector<VisiblePoint> points_;      // this pass
     std::vector<PassGather> gathers_;       // this pass
+    std::vector<VisiblePoint> final_gather_points_;  // this pass, with final gathering
+    std::vector<double> final_gather_flux_;          // this pass: RGB per pixel, photons at those points
+    double final_gather_radius2_ = 0;                // this pass's final-gather radius, squared (0: not set)
+    uint64_t final_gather_passes_ = 0;               // passes gathered at that radius schedule so far
     std::vector<std::vector<Photon>> chunk_photons_;  // per photon chunk, reused every pass
     std::vector<Photon> batch_photons_;
     PhotonGrid grid_;
+    // With final gathering: the batch's caustic photons, which the visible
+    // points gather (grid_ holds every photon, for the final-gather points).
+    std::vector<Photon> caustic_photons_;
+    PhotonGrid caustic_grid_;
     PhotonAllocation allocation_;
     RenderStats stats_;
 };

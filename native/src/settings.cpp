@@ -27,6 +27,10 @@ void Settings::validate() const {
         fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
     if (direct_light != "SAMPLED" && direct_light != "PHOTONS")
         fail("direct_light must be 'SAMPLED' or 'PHOTONS', got '" + direct_light + "'");
+    if (indirect_light != "PHOTONS" && indirect_light != "FINAL_GATHER")
+        fail("indirect_light must be 'PHOTONS' or 'FINAL_GATHER', got '" + indirect_light + "'");
+    if (indirect_light == "FINAL_GATHER" && direct_light != "SAMPLED")
+        fail("indirect_light 'FINAL_GATHER' needs direct_light 'SAMPLED' (with 'PHOTONS' every light is the photons')");
     if (!std::isfinite(initial_radius) || initial_radius < 0)
         fail("initial_radius must be finite and >= 0 (0 = automatic), got " + std::to_string(initial_radius));
     if (!std::isfinite(initial_radius_pixels) || initial_radius_pixels <= 0)

@@ -42,6 +42,12 @@ struct Settings {
     // pass, photons only from their second interaction on (indirect light and
     // caustics); "PHOTONS": all light from photons (the paper's method).
     std::string direct_light = "SAMPLED";
+    // With sampled direct light: "PHOTONS": the visible points gather every
+    // photon (indirect light and caustics); "FINAL_GATHER": each visible point
+    // sends one ray by its BSDF and reads the light where it lands (that
+    // point's own light sample and this pass's photons, final_gather.h), and
+    // gathers only the caustic photons itself.
+    std::string indirect_light = "PHOTONS";
     double initial_radius = 0;             // 0 = from the pixel footprint; > 0 world units
     double initial_radius_pixels = 2.0;    // footprint multiple for the automatic radius
     int max_bounces = 12;                  // camera (mirror, glass) and photon path depth
@@ -58,6 +64,10 @@ struct Settings {
     // Throws std::invalid_argument naming the first bad setting.
     void validate() const;
 };
+
+// The one place each light-transport choice is read from its name.
+inline bool samples_direct_light(const Settings& s) { return s.direct_light == "SAMPLED"; }
+inline bool gathers_finally(const Settings& s) { return s.indirect_light == "FINAL_GATHER"; }
 
 // The GGX alpha from which glossy lobes gather: rounded as the materials' own
 // alpha = roughness^2 (in float), so that a lobe at the threshold gathers.

@@ -173,6 +173,9 @@ class Settings:
     kernel: str                  # "EPANECHNIKOV" or "BIWEIGHT"
     direct_light: str            # "SAMPLED" (a light sample and shadow ray per pixel and pass; photons for
                                  # indirect light and caustics) or "PHOTONS" (all light from photons)
+    indirect_light: str          # "PHOTONS" (visible points gather every photon) or "FINAL_GATHER" (with
+                                 # "SAMPLED": one BSDF ray per visible point, read where it lands; the
+                                 # visible point gathers only caustic photons)
     initial_radius: float        # 0 = automatic from the pixel footprint; > 0 world units
     initial_radius_pixels: float # 2.0, footprint multiple for the automatic radius
     max_bounces: int             # 12, camera path (mirror/glass) and photon path depth
@@ -222,12 +225,14 @@ class Renderer:
         camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), photons_used (emitted photons
         with a deposit a visible point gathered), photon_use (their fraction), photons_per_emitter and
         photons_used_per_emitter (uint64 arrays, all passes), seconds and last_pass_seconds
-        (dicts: 'camera', 'direct', 'photons', 'grid', 'gather', 'update', 'total'), state_bytes, state_bytes_per_pixel,
+        (dicts: 'camera', 'direct', 'final_gather', 'coverage', 'photons', 'grid', 'gather', 'update', 'total'),
+        final_gather_rays (all passes), final_gather_radius (the last pass's), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
         has_light, warnings (list of str)."""
 
-def state_bytes_per_pixel() -> int:
-    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, VisiblePoint, PassGather),
+def state_bytes_per_pixel(final_gather: bool = False) -> int:
+    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, VisiblePoint, PassGather,
+    and with indirect_light 'FINAL_GATHER' a second VisiblePoint and its RGB flux),
     as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
 
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
