@@ -50,7 +50,8 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
     Vec3 sum{0, 0, 0};
     const std::vector<Emitter>& emitters = scene.emitters();
     if (lights)
-        for_each_visible_light(emitters, origin, direction, hit.hit() ? hit.distance : INFINITY,
+        for_each_visible_light(emitters, scene.light_emitter_count(), origin, direction,
+                               hit.hit() ? hit.distance : INFINITY,
                                [&](int index, float distance) { sum += emitters[index].radiance * weight(index, distance); });
     if (hit.hit()) {
         int index = scene.triangle_emitter(hit.triangle);

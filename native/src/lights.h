@@ -116,11 +116,12 @@ inline bool found_by_bsdf_sampling(const Emitter& e) {
 // lights are infinitely small.
 float visible_light_distance(const Emitter& e, Vec3 origin, Vec3 direction);
 
-// Calls visit(index, distance) for every such light the ray meets before t_max.
+// Calls visit(index, distance) for every such light among emitters [0, count)
+// that the ray meets before t_max.
 template <typename Visit>
-void for_each_visible_light(const std::vector<Emitter>& emitters, Vec3 origin, Vec3 direction, float t_max,
-                            Visit&& visit) {
-    for (size_t index = 0; index < emitters.size(); ++index) {
+void for_each_visible_light(const std::vector<Emitter>& emitters, size_t count, Vec3 origin, Vec3 direction,
+                            float t_max, Visit&& visit) {
+    for (size_t index = 0; index < count; ++index) {
         float t = visible_light_distance(emitters[index], origin, direction);
         if (t > 0 && t < t_max) visit(static_cast<int>(index), t);
     }

@@ -343,6 +343,7 @@ Scene::Scene(const SceneInput& in) {
         emitters_.push_back(make_light_emitter(light, bounds_));
         emitters_.back().aimed_power = aimed_photon_power(emitters_.back());
     }
+    light_emitter_count_ = emitters_.size();
     for (size_t t = 0; t < triangles_.size(); ++t) {
         const Material& m = materials_[triangle_material_[t]];
         if (!m.emits()) continue;

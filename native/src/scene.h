@@ -145,6 +145,10 @@ public:
     float ray_offset(Vec3 p) const { return 1e-5f * std::max(max_abs_component(p), offset_floor_); }
 
     const std::vector<Emitter>& emitters() const { return emitters_; }
+    // The emitters [0, light_emitter_count()) are the lights, the only ones a
+    // ray can meet off the geometry (for_each_visible_light); emissive
+    // triangles and the world follow.
+    size_t light_emitter_count() const { return light_emitter_count_; }
     // Photons leave emitters by power; light samples choose them by their importance at the receiver.
     const EmitterDistribution& emitter_distribution() const { return *distribution_; }
     const LightTree& light_tree() const { return *light_tree_; }
@@ -179,6 +183,7 @@ private:
     std::vector<int32_t> material_color_texture_, material_emission_texture_, material_mix_texture_,
         material_roughness_texture_;  // per material, or empty
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
+    size_t light_emitter_count_ = 0;
     std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits
     int world_emitter_ = -1;
     std::unique_ptr<EmitterDistribution> distribution_;
