@@ -12,30 +12,38 @@ from conftest import build, scenes
 IMPOSSIBLE = 65536
 
 
+@pytest.mark.parametrize("final_gather", [False, True])
 @pytest.mark.parametrize("width, height", [(4, 4), (24, 16)])
-def test_the_per_pixel_size_is_what_a_renderer_holds(width, height):
+def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather):
     # Before its first pass a Renderer holds only its per-pixel state (the photon buffers are
-    # empty): its measured bytes per pixel are the figure the estimate reads.
+    # empty): its measured bytes per pixel are the figure the estimate reads. Final gathering holds
+    # a second point per pixel.
     spec = scenes.cornell_box()
-    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), native.Settings())
+    settings = native.Settings(indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS')
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
     stats = renderer.stats()
     assert stats["state_bytes"] == width * height * stats["state_bytes_per_pixel"]
-    assert render_memory.native_state_bytes_per_pixel() == stats["state_bytes_per_pixel"]
-    assert render_memory.required_bytes(width, height) - render_memory.required_bytes(0, 0) == width * height * (
+    assert render_memory.native_state_bytes_per_pixel(final_gather) == stats["state_bytes_per_pixel"]
+    assert (render_memory.native_state_bytes_per_pixel(True) > render_memory.native_state_bytes_per_pixel(False))
+    assert (render_memory.required_bytes(width, height, final_gather=final_gather)
+            - render_memory.required_bytes(0, 0, final_gather=final_gather)) == width * height * (
         stats["state_bytes_per_pixel"] + render_memory.NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
         + render_memory.IMAGE_BYTES_PER_PIXEL)
 
 
+@pytest.mark.parametrize("final_gather", [False, True])
 @pytest.mark.parametrize("size", [32, 128])
-def test_the_estimate_covers_what_a_renderer_holds_after_a_pass(size):
-    # One million photons per pass: more than one gather batch, so the photon memory is at its bound.
+def test_the_estimate_covers_what_a_renderer_holds_after_a_pass(size, final_gather):
+    # One million photons per pass: more than one gather batch, so the photon memory is at its bound
+    # (with final gathering, the caustic photons' own grid too).
     spec = scenes.cornell_box()
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(size, size),
-                               native.Settings(photons_per_pass=1_000_000, threads=2))
+                               native.Settings(photons_per_pass=1_000_000, threads=2,
+                                               indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS'))
     assert renderer.run_pass()
     image = np.zeros((size, size, 4), np.float32)  # the render loop's own buffer
     held = renderer.stats()["state_bytes"] + image.nbytes
-    estimate = render_memory.required_bytes(size, size)
+    estimate = render_memory.required_bytes(size, size, final_gather=final_gather)
     assert held <= estimate < 3 * held + size * size * 1024
 
 

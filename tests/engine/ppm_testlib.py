@@ -242,12 +242,16 @@ def pinhole_directions(resolution, matrix, lens=50.0, sensor=36.0, sub=1):
 # ---------------------------------------------------------------- rendering
 
 def settings(**kw):
+    """ppm.Settings(**kw), where direct_light "FINAL_GATHER" (the conftest fixture's third mode) means
+    sampled direct light with indirect_light 'FINAL_GATHER'."""
+    if kw.get("direct_light") == "FINAL_GATHER":
+        kw = {**kw, "direct_light": "SAMPLED", "indirect_light": "FINAL_GATHER"}
     return ppm.Settings(**kw)
 
 
 def run(scene, cam, passes, **kw):
     """Renders `passes` passes; returns (rgba float64 (H, W, 4), renderer)."""
-    r = ppm.Renderer(scene, cam, ppm.Settings(**kw))
+    r = ppm.Renderer(scene, cam, settings(**kw))
     for _ in range(passes):
         assert r.run_pass(), "run_pass returned False without cancel()"
     return read_image(r), r

@@ -22,6 +22,14 @@ SPHERE_C, SPHERE_R = np.array([0.0, 0.0, -0.1]), 0.3
 CAM_SPHERE = frame_looking((0, 0, 0.9), (0, 0, -1))
 
 
+@pytest.fixture(params=["PHOTONS", "SAMPLED"])
+def direct_light(request):
+    """The box furnaces in both direct-light modes. Not final gathering: its points land on every wall,
+    edges and corners too, where its kernel reads low (measure.furnace_corners: -0.4% on the mean); the
+    spherical furnaces of test_final_gather.py, which have no edge, hold it to the same closed forms."""
+    return request.param
+
+
 def furnace(inner=None, roughness=0.0, lobes=None):
     b = SceneBuilder()
     wall = b.material("DIFFUSE", color=RHO, emission=LE)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ppm_testlib import (SceneBuilder, box_inward, camera, centered_quad, frame_looking, ppm, read_image,
-                         read_map, translation, uv_sphere)
+                         read_map, settings, translation, uv_sphere)
 
 RES = (24, 20)
 PASSES = 6
@@ -41,7 +41,7 @@ def cam():
 
 def render(scene, **kw):
     kw.setdefault("photons_per_pass", 20000)
-    r = ppm.Renderer(scene, cam(), ppm.Settings(**kw))
+    r = ppm.Renderer(scene, cam(), settings(**kw))
     for _ in range(PASSES):
         assert r.run_pass()
     return {"image": read_image(r), **{m: read_map(r, m) for m in MAPS}}
