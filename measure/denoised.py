@@ -16,7 +16,8 @@ the diffuse scenes, the long engine run for the glass), the default scene's Cycl
 (metrics.rmse_net) over the diffuse pixels ("non-light", measure.masks' `all`) and the caustic of
 the catalog scenes, over the whole image for the default scene. Prints one line per render and
 the load average; writes --out/summary.json, headline.md (the README table) and
-error_vs_time_<scene>.png (raw and denoised, both engines).
+error_vs_time_<scene>.png (raw and denoised, both engines). --variant renders ours a second time
+with other settings in the same run (its own columns).
 """
 from __future__ import annotations
 
@@ -154,15 +155,20 @@ def regions_of(name, region_masks, shape):
 
 
 def headline(rows) -> str:
-    lines = ["| scene, region | seconds | Cycles | Cycles denoised | ours | ours denoised | ours/Cycles denoised |",
-             "|---|---|---|---|---|---|---|"]
+    variant = any(r.get("variant_settings") is not None for r in rows)
+    lines = ["| scene, region | seconds | Cycles | Cycles denoised | ours | ours denoised | ours/Cycles denoised |"
+             + (" variant | variant denoised | variant/Cycles denoised |" if variant else ""),
+             "|---|---|---|---|---|---|---|" + ("---|---|---|" if variant else "")]
     for r in rows:
         for region in r["regions"]:
             e = r["rmse"][region]
             ratio = e["ours_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
-            lines.append(f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.3g} | "
-                         f"{e['cycles_denoised']:.3g} | {e['ours_raw']:.3g} | {e['ours_denoised']:.3g} | "
-                         f"{ratio:.2f} |")
+            line = (f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.3g} | "
+                    f"{e['cycles_denoised']:.3g} | {e['ours_raw']:.3g} | {e['ours_denoised']:.3g} | {ratio:.2f} |")
+            if variant:
+                ratio = e["variant_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
+                line += f" {e['variant_raw']:.3g} | {e['variant_denoised']:.3g} | {ratio:.2f} |"
+            lines.append(line)
     return "\n".join(lines) + "\n"
 
 
@@ -175,8 +181,9 @@ def plot(rows, out):
         regions = mine[0]["regions"]
         fig, axes = plt.subplots(1, len(regions), figsize=(5 * len(regions), 4), squeeze=False)
         for ax, region in zip(axes[0], regions):
-            for key, style in (("cycles_raw", "C1--"), ("cycles_denoised", "C1-"), ("ours_raw", "C0--"),
-                               ("ours_denoised", "C0-")):
+            keys = (("cycles_raw", "C1--"), ("cycles_denoised", "C1-"), ("ours_raw", "C0--"),
+                    ("ours_denoised", "C0-"), ("variant_raw", "C2--"), ("variant_denoised", "C2-"))
+            for key, style in ((k, st) for k, st in keys if k in mine[0]["rmse"][region]):
                 ax.loglog([r["seconds"] for r in mine], [r["rmse"][region][key] for r in mine], style, marker="o",
                           label=key.replace("_", " "))
             ax.set_title(f"{name}, {region}")
@@ -197,6 +204,9 @@ def main(argv=None) -> None:
     p.add_argument("--out", type=Path, default=Path("out/denoised"))
     p.add_argument("--ours", nargs="*", default=[], metavar="SETTING=VALUE",
                    help="scene.adaptive_ppm settings of our renders other than the defaults (a sweep)")
+    p.add_argument("--variant", nargs="*", default=None, metavar="SETTING=VALUE",
+                   help="also render ours with these settings (beside --ours), in the same run: the 'variant' "
+                        "columns (e.g. indirect_light=FINAL_GATHER)")
     p.add_argument("--skip-cycles", action="store_true",
                    help="our renders only (a sweep of our settings; the Cycles columns are then NaN)")
     a = p.parse_args(argv)
@@ -210,10 +220,12 @@ def main(argv=None) -> None:
         else:
             ref, ref_var = default_scene_reference(name, a.size, a.reference_samples, a.out)
         for seconds in a.seconds:
-            row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average(), "ours_settings": a.ours}
+            row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average(), "ours_settings": a.ours,
+                   "variant_settings": a.variant}
             images = {}
             overrides = [item.split("=", 1) for item in a.ours]
-            for which in ENGINES:
+            engines = ENGINES + (("variant",) if a.variant is not None else ())
+            for which in engines:
                 scene, region_masks = build(name, a.size)
                 path = a.out / f"{name}_{seconds:g}s_{which}.exr"
                 if which == "cycles" and a.skip_cycles:
@@ -222,6 +234,9 @@ def main(argv=None) -> None:
                     continue
                 if which == "cycles":
                     raw, denoised, wall, extra = cycles(scene, path, seconds)
+                elif which == "variant":
+                    raw, denoised, wall, extra = ours(scene, path, seconds,
+                                                      overrides + [item.split("=", 1) for item in a.variant])
                 else:
                     raw, denoised, wall, extra = ours(scene, path, seconds, overrides)
                 images[which] = (raw, denoised)
@@ -231,12 +246,15 @@ def main(argv=None) -> None:
             row["regions"] = list(regions)
             for region, mask in regions.items():
                 row["rmse"][region] = {f"{which}_{kind}": metrics.rmse_net(images[which][i], ref, ref_var, mask)
-                                       for which in ENGINES for i, kind in enumerate(("raw", "denoised"))}
+                                       for which in engines for i, kind in enumerate(("raw", "denoised"))}
             rows.append(row)
             errors = "; ".join(f"{region}: " + ", ".join(f"{k} {v:.3g}" for k, v in e.items())
                                for region, e in row["rmse"].items())
+            variant = (f", variant {row['variant_wall']:.1f} s ({row.get('variant_passes')} passes)"
+                       if a.variant is not None else "")
             print(f"{name} {seconds:g} s: Cycles {row['cycles_wall']:.1f} s wall, ours {row['ours_wall']:.1f} s "
-                  f"({row.get('ours_passes')} passes, denoise {row.get('ours_denoise_seconds', 0):.2f} s); {errors} "
+                  f"({row.get('ours_passes')} passes, denoise {row.get('ours_denoise_seconds', 0):.2f} s){variant}; "
+                  f"{errors} "
                   f"(load {load_average()})", flush=True)
     print(f"load average after: {load_average()}")
     (a.out / "summary.json").write_text(json.dumps(rows, indent=1))

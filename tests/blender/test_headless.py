@@ -68,6 +68,9 @@ def test_module_entry_direct_light_option(tmp_path):
     (["--beta", "-1"], "out of range"),
     (["--beta", "1", "--alpha", "0.5"], "not allowed with"),
     (["--direct-light", "both"], "invalid choice"),
+    (["--indirect-light", "paths"], "invalid choice"),
+    # Final gathering reads the photons beside sampled direct light: with photons only it cannot be.
+    (["--indirect-light", "final_gather", "--direct-light", "photons"], "with --direct-light photons"),
 ])
 def test_module_entry_reports_bad_arguments(tmp_path, options, said):
     run = subprocess.run([sys.executable, "-m", "adaptive_ppm_addon", "render", "-o", str(tmp_path / "x.exr"),

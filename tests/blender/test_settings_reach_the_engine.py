@@ -191,6 +191,15 @@ def test_a_setting_reaches_the_final_render(empty_file, tmp_path, scripted_engin
         assert (stats["passes"], stats["refresh_passes"]) == (base_stats["passes"], base_stats["refresh_passes"])
 
 
+def test_final_gather_with_photons_only_renders_photons_only(empty_file, tmp_path, scripted_engine):
+    # Indirect Light Final Gather needs sampled direct light (the panel greys it out otherwise): with
+    # Direct Light Photons the engine gets the paper's estimator, not a refusal or a crash.
+    fields, stats, _ = _final_render(_scene({"direct_light": 'PHOTONS', "indirect_light": 'FINAL_GATHER'}),
+                                     tmp_path, scripted_engine)
+    assert (fields["direct_light"], fields["indirect_light"]) == ('PHOTONS', 'PHOTONS')
+    assert stats["passes"] > 0
+
+
 @pytest.mark.parametrize("name", ALL_ROWS, ids=ROW_IDS)
 def test_a_setting_reaches_the_viewport(empty_file, name):
     row = ALL_ROWS[name]
