@@ -62,10 +62,6 @@ public:
     template <typename Visit>
     void for_each_candidate(Vec3 p, float radius, Visit&& visit) const;
 
-    // The hash bucket of the cell holding p: queries taken in this order meet
-    // their photons in memory order (for points that lie all over the scene).
-    uint32_t bucket_at(Vec3 p) const { return photons_.empty() ? 0 : bucket_of(cell_of(p)); }
-
     size_t memory_bytes() const {
         return photons_.capacity() * sizeof(Photon) + cells_.capacity() * sizeof(CellKey) +
                bucket_start_.capacity() * sizeof(uint32_t);

@@ -2,7 +2,6 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -36,6 +35,34 @@ constexpr uint64_t kPhotonBatch = 1u << 18;
 // facing the same way (about 45 degrees): light from behind a thin wall or
 // from the other wall of a corner must not shrink the radius.
 constexpr float kNormalAgreement = 0.7f;
+
+// Calls add(photon, offset, distance2, power) for each photon of `grid`
+// within sqrt(radius2) of the point, on its side: power is the photon's
+// times the point's BSDF between its view and the photon's direction (pbrt's
+// SPPM); a Lambert point's constant BSDF is in its weight instead.
+template <typename Add>
+void gather_photons(const PhotonGrid& grid, const VisiblePoint& point, double radius2, Add&& add) {
+    const float radius = static_cast<float>(std::sqrt(radius2));
+    auto near = [&](const Photon& ph, Vec3& d, double& distance2) {
+        d = ph.position - point.position;
+        distance2 = dot(d, d);
+        return distance2 < radius2 && dot(ph.normal, point.normal) >= kNormalAgreement;
+    };
+    if (!point.material) {
+        grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
+            Vec3 d;
+            double distance2;
+            if (near(ph, d, distance2)) add(ph, d, distance2, ph.power);
+        });
+        return;
+    }
+    SurfaceBsdf bsdf(*point.material, visible_surface_point(point), point.outgoing, Transport::Radiance);
+    grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
+        Vec3 d;
+        double distance2;
+        if (near(ph, d, distance2)) add(ph, d, distance2, bsdf.evaluate(decode_direction(ph.incoming), point.lobes).f * ph.power);
+    });
+}
 
 }  // namespace
 
@@ -247,7 +274,6 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 if (!vp.valid) continue;
                 PassGather& g = gathers_[i];
                 const double radius2 = vp.radius2;
-                const float radius = static_cast<float>(std::sqrt(radius2));
                 // Adds one photon whose BSDF-weighted power (without the
                 // visible point's throughput) is `power`, at offset d.
                 auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
@@ -264,25 +290,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                     ++g.photons;
                 };
                 // (With final gathering the visible point takes only caustic photons: gathered_grid.)
-                if (!vp.material) {
-                    // Lambert: the BSDF is constant, folded into vp.weight.
-                    gathered_grid.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
-                        Vec3 d = ph.position - vp.position;
-                        double distance2 = dot(d, d);
-                        if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
-                        add(ph, d, distance2, ph.power);
-                    });
-                } else {
-                    // The BSDF between the camera's and the photon's directions (pbrt's SPPM).
-                    SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
-                    gathered_grid.for_each_candidate(vp.position, radius, [&](const Photon& ph) {
-                        Vec3 d = ph.position - vp.position;
-                        double distance2 = dot(d, d);
-                        if (!(distance2 < radius2) || dot(ph.normal, vp.normal) < kNormalAgreement) return;
-                        Vec3 f = bsdf.evaluate(decode_direction(ph.incoming), vp.lobes).f;
-                        add(ph, d, distance2, f * ph.power);
-                    });
-                }
+                gather_photons(gathered_grid, vp, radius2, add);
             }
         });
         if (final_gather) gather_at_final_gather_points();
@@ -402,45 +410,20 @@ uint64_t Renderer::update_coverage() {
 
 void Renderer::gather_at_final_gather_points() {
     const double radius2 = final_gather_radius2_;
-    const float radius = static_cast<float>(std::sqrt(radius2));
-    // The points lie all over the scene: taken in the grid's bucket order,
-    // neighbours read the same photons (measured 2x faster than pixel
-    // order). Each point sums its own photons, so the order changes nothing else.
-    std::vector<std::pair<uint32_t, uint32_t>> order;  // (bucket, pixel)
-    order.reserve(final_gather_points_.size());
-    for (size_t i = 0; i < final_gather_points_.size(); ++i)
-        if (final_gather_points_[i].valid)
-            order.push_back({grid_.bucket_at(final_gather_points_[i].position), static_cast<uint32_t>(i)});
-    tbb::parallel_sort(order.begin(), order.end());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, order.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t k = r.begin(); k != r.end(); ++k) {
-            const size_t i = order[k].second;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, final_gather_points_.size(), 256),
+                      [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
             const VisiblePoint& y = final_gather_points_[i];
+            if (!y.valid) continue;
             double* flux = &final_gather_flux_[3 * i];
-            auto add = [&](const Photon& ph, double distance2, Vec3 power) {
+            // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
+            gather_photons(grid_, y, radius2, [&](const Photon& ph, Vec3, double distance2, Vec3 power) {
                 allocation_.mark_used(ph.path);
                 const double k = evaluate_kernel(kernel_, distance2, radius2).value;
                 flux[0] += power.x * k;
                 flux[1] += power.y * k;
                 flux[2] += power.z * k;
-            };
-            // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
-            if (!y.material) {
-                grid_.for_each_candidate(y.position, radius, [&](const Photon& ph) {
-                    Vec3 d = ph.position - y.position;
-                    double distance2 = dot(d, d);
-                    if (!(distance2 < radius2) || dot(ph.normal, y.normal) < kNormalAgreement) return;
-                    add(ph, distance2, ph.power);
-                });
-            } else {
-                SurfaceBsdf bsdf(*y.material, visible_surface_point(y), y.outgoing, Transport::Radiance);
-                grid_.for_each_candidate(y.position, radius, [&](const Photon& ph) {
-                    Vec3 d = ph.position - y.position;
-                    double distance2 = dot(d, d);
-                    if (!(distance2 < radius2) || dot(ph.normal, y.normal) < kNormalAgreement) return;
-                    add(ph, distance2, bsdf.evaluate(decode_direction(ph.incoming), y.lobes).f * ph.power);
-                });
-            }
+            });
         }
     });
 }
