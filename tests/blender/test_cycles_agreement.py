@@ -122,7 +122,13 @@ CORNELL_WALL_PATCHES = {
 }
 
 
-@pytest.mark.parametrize("direct_light", ['SAMPLED', 'PHOTONS'])
+# The light-transport modes: sampled direct light with indirect light from the photons around each pixel
+# or by final gathering, and photons alone.
+TRANSPORTS = {"SAMPLED": dict(direct_light='SAMPLED'), "FINAL_GATHER": dict(indirect_light='FINAL_GATHER'),
+              "PHOTONS": dict(direct_light='PHOTONS')}
+
+
+@pytest.mark.parametrize("direct_light", list(TRANSPORTS))
 def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path, direct_light):
     spec = scenes.diffuse_variant(scenes.cornell_box(glass_sphere=False))
     scene = build(spec, 64, 64)
@@ -135,7 +141,7 @@ def test_diffuse_cornell_box_walls_agree_with_cycles(empty_file, tmp_path, direc
     principled.inputs["Roughness"].default_value = 1.0
     tree.links.new(principled.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
     compare_with_cycles(scene, CORNELL_WALL_PATCHES, half=3, cycles_samples=512,
-                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0, direct_light=direct_light),
+                        ppm_settings=dict(passes=16, photons_per_pass=60000, threads=0, **TRANSPORTS[direct_light]),
                         tmp_path=tmp_path)
 
 
@@ -375,7 +381,7 @@ DEFAULT_CUBE_PATCHES = {
 }
 
 
-@pytest.mark.parametrize("direct_light", ['SAMPLED', 'PHOTONS'])
+@pytest.mark.parametrize("direct_light", list(TRANSPORTS))
 def test_blenders_default_scene_agrees_with_cycles(startup_file, tmp_path, direct_light):
     # The scene a new user renders first: the factory startup file (cube, 1000 W point light, grey world 0.05,
     # camera), the cube a plain Diffuse BSDF, at a small size.
@@ -384,5 +390,5 @@ def test_blenders_default_scene_agrees_with_cycles(startup_file, tmp_path, direc
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 96, 54, 100
     diffuse_material(bpy.data.objects["Cube"])  # as measure.user_scenes builds it
     compare_with_cycles(scene, DEFAULT_CUBE_PATCHES, half=3, cycles_samples=512,
-                        ppm_settings=dict(passes=16, photons_per_pass=40000, threads=0, direct_light=direct_light),
+                        ppm_settings=dict(passes=16, photons_per_pass=40000, threads=0, **TRANSPORTS[direct_light]),
                         tmp_path=tmp_path)
