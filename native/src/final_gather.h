@@ -29,8 +29,9 @@ namespace appm {
 
 // The first pass's final-gather radius is this multiple of the median
 // visible point's starting radius. Measured on the diffuse Cornell box at
-// 256^2, 20 s (denoised RMSE): 1.4 and 2 alike, 3 10% worse (bias, and
-// fewer passes: the gather's cost grows with the photons it meets).
+// 256^2, 20 s (denoised RMSE, one run each, load 1.7-2.4): 1.4 and 2 alike
+// (0.0035), 1 8% and 3 13% worse (bias, and fewer passes: the gather's
+// cost grows with the photons it meets).
 constexpr double kFinalGatherRadiusScale = 2.0;
 // The shrinking of the radius over passes (Knaus and Zwicker's alpha).
 constexpr double kFinalGatherAlpha = 2.0 / 3.0;

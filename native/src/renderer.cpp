@@ -94,6 +94,8 @@ bool Renderer::run_pass() {
     bool completed = true;
     uint64_t photons_traced = 0;
     arena_->execute([&] {
+        // With final gathering (and bounces, else there is no indirect light to gather).
+        const bool final_gather = gathers_finally(settings_) && settings_.max_bounces > 0;
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
         std::atomic<uint64_t> camera_rays{0};
@@ -128,7 +130,7 @@ bool Renderer::run_pass() {
             }
             // 2a. Final gathering: one path per visible point to where its
             // indirect light is read (the photons there join in step 5).
-            if (gathers_finally(settings_) && settings_.max_bounces > 0) {
+            if (final_gather) {
                 start = Clock::now();
                 std::atomic<uint64_t> gather_rays{0};
                 tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
@@ -149,8 +151,7 @@ bool Renderer::run_pass() {
             // (No photons are traced without bounces; with final gathering
             // the visible points gather caustic photons only, and a scene
             // whose last pass had none needs no coverage.)
-            const bool no_caustics = gathers_finally(settings_) && stats_.passes > 0 &&
-                                     stats_.caustic_photons_deposited == 0;
+            const bool no_caustics = final_gather && stats_.passes > 0 && stats_.caustic_photons_deposited == 0;
             if (settings_.max_bounces > 0 && !no_caustics) {
                 start = Clock::now();
                 stats_.coverage_rays += update_coverage();
@@ -170,7 +171,7 @@ bool Renderer::run_pass() {
         // light does not depend on the radius).
         start = Clock::now();
         if (samples_direct_light(settings_)) divide_by_coverage();
-        if (gathers_finally(settings_) && settings_.max_bounces > 0) add_final_gather(photons_traced);
+        if (final_gather) add_final_gather(photons_traced);
         UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
@@ -207,18 +208,12 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
     double median_radius = std::sqrt(percentile(radii, 0.5));
     float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
     const bool final_gather = gathers_finally(settings_);
-    if (final_gather) {
-        // The schedule starts from the first pass's visible points (their
-        // starting radii); the cells are made a fraction of it too, so that a
-        // final-gather query visits a bounded number of them.
-        if (final_gather_radius2_ == 0) {
-            final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
-            final_gather_passes_ = 0;
-        }
-    }
+    // The final-gather schedule starts from the first pass's visible points (their starting radii).
+    if (final_gather && final_gather_radius2_ == 0)
+        final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
     // With final gathering grid_ serves only the final-gather points, in
-    // cells of their radius (a query visits 2^3 to 3^3 of them; measured
-    // 1.3x faster than 2/3 of it, as fast as twice it).
+    // cells of their radius (a query visits 2^3 to 3^3 of them; of 2/3, 1
+    // and 2 times the radius, 1 gathered fastest on the diffuse Cornell box).
     const float all_cell_size = final_gather ? static_cast<float>(std::sqrt(final_gather_radius2_)) : cell_size;
     stats_.caustic_photons_deposited = 0;
 
