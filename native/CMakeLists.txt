@@ -38,6 +38,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/photon_map.cpp
   src/photon_pass.cpp
   src/progressive_statistics.cpp
+  src/error_estimate.cpp
   src/renderer.cpp
   src/scene.cpp
   src/settings.cpp

@@ -525,6 +525,16 @@ NB_MODULE(_core, m) {
                 r.write_denoising_features(samples, albedo.data(), normal.data(), bottom_up);
             },
             "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false)
+        .def("error_estimate", [](const Renderer& r) {
+            const ImageError e = r.error_estimate();
+            nb::dict d;
+            d["relative"] = e.relative;
+            d["rmse"] = e.rmse;
+            d["mean_luminance"] = e.mean_luminance;
+            d["variance_share"] = e.variance_share;
+            d["pixels"] = e.pixels;
+            return d;
+        })
         .def("stats", [](const Renderer& r) {
             RenderStats s = r.stats();
             nb::dict d;
@@ -565,7 +575,10 @@ NB_MODULE(_core, m) {
     const std::pair<const char*, PixelMap> maps[] = {{"alpha", PixelMap::Alpha},
                                                       {"radius", PixelMap::Radius},
                                                       {"s", PixelMap::RelativeGradient},
-                                                      {"photon_count", PixelMap::PhotonCount}};
+                                                      {"photon_count", PixelMap::PhotonCount},
+                                                      {"error", PixelMap::Error},
+                                                      {"bias", PixelMap::Bias},
+                                                      {"error_variance", PixelMap::ErrorVariance}};
     for (const auto& [name, map] : maps) {
         renderer.def(
             name,

@@ -44,7 +44,7 @@ double squared_length(const double v[3]) { return v[0] * v[0] + v[1] * v[1] + v[
 }  // namespace
 
 double relative_gradient(const PixelStatistics& p, bool dimensionless) {
-    double flux_luminance = 0.2126 * p.flux[0] + 0.7152 * p.flux[1] + 0.0722 * p.flux[2];
+    double flux_luminance = luminance(p.flux[0], p.flux[1], p.flux[2]);
     if (!(flux_luminance > 0)) return -1.0;
     double g = std::sqrt(squared_length(p.gradient));
     double s = g / flux_luminance;  // N_emitted cancels
@@ -84,8 +84,11 @@ void for_each_pixel(size_t n, Body&& body) {
 }  // namespace
 
 UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
-                                const std::vector<PassGather>& gathers, const AlphaRule& rule) {
+                                const std::vector<PassGather>& gathers, const AlphaRule& rule,
+                                uint64_t pass_index, uint64_t photons_emitted) {
+
     const size_t n = pixels.size();
+    const double per_photon = photons_emitted > 0 ? 1.0 / static_cast<double>(photons_emitted) : 0.0;
     // 1. Accumulate this pass (at this pass's radius), and find s and the
     // part of it that is more than noise (what the rule classifies).
     std::vector<double> s_of(n), detail_of(n);
@@ -100,6 +103,23 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
         p.direct[1] += vp.direct.y;
         p.direct[2] += vp.direct.z;
         if (vp.covered) ++p.covered_passes;
+        double pass_estimate = luminance(vp.emission + vp.direct);  // c_i
+        if (vp.valid) {
+            const PassGather& g = gathers[i];
+            pass_estimate +=
+                luminance(vp.weight.x * g.flux[0], vp.weight.y * g.flux[1], vp.weight.z * g.flux[2]) * per_photon;
+            const double pass_bias = g.bias * per_photon;  // b_i
+            p.bias += pass_bias;
+            p.bias_square += pass_bias * pass_bias;
+        }
+        for (int l = 0; l < 2; ++l) {
+            p.radiance_block[l] += pass_estimate;
+            if ((pass_index + 1) % kErrorBlocks[l] == 0) {  // the block is complete
+                const double block_mean = p.radiance_block[l] / kErrorBlocks[l];
+                p.radiance_block_square[l] += block_mean * block_mean;
+                p.radiance_block[l] = 0;
+            }
+        }
         if (vp.valid) {
             if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
             const PassGather& g = gathers[i];

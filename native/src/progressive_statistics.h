@@ -27,6 +27,14 @@ struct PixelStatistics {
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
     double gradient_square = 0;
+    // For the error estimate (error_estimate.h), luminance: c_i is pass i's own
+    // estimate of the pixel, b_i its kernel bias estimate (kernels.h).
+    // Per block size kErrorBlocks[l]: the sum of the c_i of the current,
+    // incomplete block, and the sum over the complete blocks of (their mean)^2.
+    double radiance_block[2] = {0, 0};
+    double radiance_block_square[2] = {0, 0};
+    double bias = 0;                   // sum of b_i
+    double bias_square = 0;            // sum of b_i^2
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = 0;                  // the relative gradient of the last update (for the s map)
     // The share of the gather kernel on surface photons can land on
@@ -37,6 +45,9 @@ struct PixelStatistics {
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
 };
+
+// The error estimate takes the passes in blocks of these sizes (error_estimate.h).
+constexpr uint32_t kErrorBlocks[2] = {4, 16};
 
 struct Material;
 
@@ -67,6 +78,7 @@ struct VisiblePoint {
 struct PassGather {
     double flux[3] = {0, 0, 0};      // sum w_p K(d_p) without the visible point weight
     double gradient[3] = {0, 0, 0};  // sum lum(w_p) grad K(d_p), weight included
+    double bias = 0;                 // sum lum(w_p) bias(d_p) (KernelWeight::bias), weight included
     uint32_t photons = 0;            // M
 };
 
@@ -105,8 +117,12 @@ struct UpdateSummary {
 //   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M).
 // Pixels with no photons this pass, or no photon energy ever (S_L = 0), keep
 // their radius and count and are left out of the percentile.
+// pass_index: this pass's number from 0; photons_emitted: its emitted photons
+// (its own estimate of a pixel is its gathered flux over them, plus emission
+// and direct light).
 UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
-                                const std::vector<PassGather>& gathers, const AlphaRule& rule);
+                                const std::vector<PassGather>& gathers, const AlphaRule& rule,
+                                uint64_t pass_index, uint64_t photons_emitted);
 
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).

@@ -172,7 +172,7 @@ bool Renderer::run_pass() {
         start = Clock::now();
         if (samples_direct_light(settings_)) divide_by_coverage();
         if (final_gather) add_final_gather(photons_traced);
-        UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_);
+        UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_, stats_.passes, photons_traced);
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
         stats_.pixels_updated = summary.updated_pixels;
@@ -282,6 +282,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                     g.gradient[0] += w * tangent.x;
                     g.gradient[1] += w * tangent.y;
                     g.gradient[2] += w * tangent.z;
+                    g.bias += luminance(vp.weight * power) * k.bias;
                     ++g.photons;
                 };
                 // (With final gathering the visible point takes only caustic photons: gathered_grid.)
@@ -323,24 +324,38 @@ std::vector<std::string> Renderer::warnings() const {
     return w;
 }
 
-void Renderer::write_image(float* out, bool bottom_up) const {
+Vec3d Renderer::radiance(const PixelStatistics& p) const {
     const double passes = static_cast<double>(stats_.passes);
     const double emitted = static_cast<double>(stats_.photons_emitted);
+    double value[3];
+    for (int k = 0; k < 3; ++k)
+        // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
+        value[k] = (emitted > 0 ? p.flux[k] / emitted : 0.0) +
+                   (passes > 0 ? (p.emission[k] + p.direct[k]) / passes : 0.0);
+    return {value[0], value[1], value[2]};
+}
+
+void Renderer::write_image(float* out, bool bottom_up) const {
+    const double passes = static_cast<double>(stats_.passes);
     const size_t w = static_cast<size_t>(width());
     for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
         float* line = out + output_row(row, bottom_up) * w * 4;
         for (size_t x = 0; x < w; ++x) {
             const PixelStatistics& p = pixels_[row * w + x];
-            for (int k = 0; k < 3; ++k) {
-                // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
-                double value = (emitted > 0 ? p.flux[k] / emitted : 0.0) +
-                               (passes > 0 ? (p.emission[k] + p.direct[k]) / passes : 0.0);
-                line[4 * x + k] = static_cast<float>(value);
-            }
+            const Vec3d value = radiance(p);
+            line[4 * x + 0] = static_cast<float>(value.x);
+            line[4 * x + 1] = static_cast<float>(value.y);
+            line[4 * x + 2] = static_cast<float>(value.z);
             double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
             line[4 * x + 3] = settings_.transparent_background ? static_cast<float>(coverage) : (passes > 0 ? 1.0f : 0.0f);
         }
     }
+}
+
+ImageError Renderer::error_estimate() const {
+    std::vector<double> luminances(pixels_.size());
+    for (size_t i = 0; i < pixels_.size(); ++i) luminances[i] = radiance(pixels_[i]).luminance();
+    return image_error(pixels_, luminances, stats_.passes);
 }
 
 void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
@@ -354,6 +369,15 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
                 case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;
                 case PixelMap::RelativeGradient: line[x] = p.s; break;
                 case PixelMap::PhotonCount: line[x] = static_cast<float>(p.photon_count); break;
+                case PixelMap::Error:
+                    line[x] = static_cast<float>(std::sqrt(pixel_error(p, stats_.passes, radiance(p).luminance()).mse()));
+                    break;
+                case PixelMap::Bias:
+                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).bias);
+                    break;
+                case PixelMap::ErrorVariance:
+                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).variance);
+                    break;
             }
         }
     }
@@ -454,6 +478,7 @@ void Renderer::divide_by_coverage() {
             gathers_[i].flux[c] *= scale;
             gathers_[i].gradient[c] *= scale;
         }
+        gathers_[i].bias *= scale;
     }
 }
 

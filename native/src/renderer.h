@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include "camera.h"
+#include "error_estimate.h"
 #include "kernels.h"
 #include "photon_allocation.h"
 #include "photon_map.h"
@@ -49,7 +50,10 @@ struct RenderStats {
     bool has_light = false;
 };
 
-enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount };
+// Error: the pixel's estimated RMSE (luminance); Bias: its estimated kernel
+// bias, signed; ErrorVariance: the variance part of its squared error
+// (error_estimate.h).
+enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias, ErrorVariance };
 
 class Renderer {
 public:
@@ -92,6 +96,8 @@ public:
     // unless bottom_up.
     void write_image(float* out, bool bottom_up) const;
     void write_map(PixelMap map, float* out, bool bottom_up) const;
+    // The image's estimated relative error over the pixels that receive light (error_estimate.h).
+    ImageError error_estimate() const;
     // The denoiser's guides (denoising_features.h), (height, width, 3) each,
     // from `samples` paths per pixel of their own (threaded; no pass state read).
     void write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const;
@@ -108,6 +114,8 @@ private:
     // their pixels' direct light.
     void gather_at_final_gather_points();
     void add_final_gather(uint64_t photons_traced);
+    // A pixel's value in the image (RGB): its photons, emission and direct light so far.
+    Vec3d radiance(const PixelStatistics& p) const;
     size_t output_row(size_t row, bool bottom_up) const {
         return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
     }

@@ -48,6 +48,13 @@ inline bool is_black(Vec3 a) { return a.x <= 0 && a.y <= 0 && a.z <= 0; }
 // Rec. 709 luminance: the scalar that photon power distributions and the
 // gradient statistic use for colours.
 inline float luminance(Vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+inline double luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
+
+// An RGB value in double precision (a pixel's sums and its value in the image).
+struct Vec3d {
+    double x = 0, y = 0, z = 0;
+    double luminance() const { return appm::luminance(x, y, z); }
+};
 
 // Mirror reflection of an incoming direction d about normal n.
 inline Vec3 reflect(Vec3 d, Vec3 n) { return d - n * (2.0f * dot(d, n)); }

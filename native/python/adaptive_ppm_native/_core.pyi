@@ -220,6 +220,13 @@ class Renderer:
     def radius(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...        # (h, w) current radius
     def s(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...             # (h, w) relative gradient (as used for alpha)
     def photon_count(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) accumulated N
+    def error(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) estimated RMSE (luminance)
+    def bias(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...          # (h, w) estimated kernel bias, signed
+    def error_variance(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) the error's variance part
+    def error_estimate(self) -> dict:
+        """The image's estimated error (error_estimate.h) over the pixels that receive light (a visible
+        point in some pass, luminance above 0): relative (rmse / mean_luminance, what Noise Threshold
+        compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels."""
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
         camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), photons_used (emitted photons
