@@ -17,6 +17,7 @@ import bpy
 import numpy as np
 
 from . import denoising, oidn, render_memory
+from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
@@ -31,6 +32,7 @@ MAP_PASSES = (
     ("use_pass_radius", "Radius", "radius"),
     ("use_pass_gradient", "Relative Gradient", "s"),
     ("use_pass_photon_count", "Photon Count", "photon_count"),
+    ("use_pass_error", "Error", "error"),
 )
 
 # test_break() and the time limit are polled this often while a pass runs.
@@ -42,8 +44,9 @@ PRINT_INTERVAL_SECONDS = 1.0
 # stats() of the last finished render plus what this loop did (render_seconds,
 # streaming_seconds, refresh_passes: the pass count at each image refresh, the
 # final image last; cancelled, discarded_pass: the pass Esc or the time limit
-# stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit' or
-# 'cancelled'; export_seconds), for scripts and tests: the engine instance
+# stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit',
+# 'noise_threshold' or 'cancelled'; error_history: [passes, seconds, relative
+# error] after each pass, with a Noise Threshold; export_seconds), for scripts and tests: the engine instance
 # itself is freed when the render ends.
 last_render_stats = {}
 # Set True (scripts, tests) to keep the ExportedScene of the last render in
@@ -184,6 +187,11 @@ class RenderLoop:
         (A Python subclass cannot override test_break itself: RNA functions come first.)"""
         return self.test_break()
 
+    def image_error(self, renderer):
+        """The image's estimated error after a pass (Renderer.error_estimate()): the one place the loop
+        reads it, so that a test can play an error sequence against the real loop."""
+        return renderer.error_estimate()
+
     def update_render_passes(self, scene=None, renderlayer=None):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
         for name, _ in enabled_map_passes(renderlayer):
@@ -202,8 +210,8 @@ class RenderLoop:
         last_export = last_settings = None
         scene = depsgraph.scene
         settings = scene.adaptive_ppm
-        if settings.passes == 0 and settings.time_limit <= 0.0:
-            self._fail("Adaptive PPM: set Passes or a Time Limit (both are 0)")
+        if settings.passes == 0 and settings.time_limit <= 0.0 and settings.noise_threshold <= 0.0:
+            self._fail("Adaptive PPM: set Passes, a Time Limit or a Noise Threshold (all are 0)")
             return
         try:
             native = import_native()
@@ -265,6 +273,7 @@ class RenderLoop:
             self.update_result(result)
 
         target_passes, time_limit = settings.passes, settings.time_limit
+        trend = ErrorTrend(settings.noise_threshold)
         runner = _PassRunner(renderer)
         start = self.clock()
         scheduler = RefreshScheduler(self.clock, min_interval=settings.refresh_interval)
@@ -309,13 +318,15 @@ class RenderLoop:
                 discarded_pass = renderer.passes + 1
                 cancelled = self.is_cancelled()
                 break
-            if pass_count_reached() or time_is_up():
+            if trend.active:
+                trend.record(renderer.passes, self.clock() - start, self.image_error(renderer))
+            if trend.reached() or pass_count_reached() or time_is_up():
                 break
             if scheduler.due():
                 with scheduler.refreshing():
                     stream()
                 refresh_passes.append(renderer.passes)
-            last_print = self._report_progress(renderer, target_passes, time_limit, start, last_print)
+            last_print = self._report_progress(renderer, target_passes, time_limit, trend, start, last_print)
 
         # Final image and maps: also after Esc, the image of the passes done so far.
         with scheduler.refreshing():
@@ -325,7 +336,7 @@ class RenderLoop:
                 write_pass(layer.passes[name], values)
             stream()
         refresh_passes.append(renderer.passes)
-        self._report_progress(renderer, target_passes, time_limit, start, -float("inf"), final=True)
+        self._report_progress(renderer, target_passes, time_limit, trend, start, -float("inf"), final=True)
         render_seconds = self.clock() - start
         denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels, cancelled)
         if denoise_stats.get("denoised"):
@@ -335,7 +346,10 @@ class RenderLoop:
 
         stats = dict(last_render_stats)
         stats.update(renderer.stats())
-        stop_reason = 'cancelled' if cancelled else 'passes' if pass_count_reached() else 'time_limit'
+        stop_reason = ('cancelled' if cancelled else 'noise_threshold' if trend.reached()
+                       else 'passes' if pass_count_reached() else 'time_limit')
+        if trend.active:
+            stats["error_history"] = [list(record) for record in trend.history]
         stats.update(render_seconds=render_seconds, streaming_seconds=scheduler.spent,
                      refresh_passes=refresh_passes, cancelled=cancelled, discarded_pass=discarded_pass,
                      stop_reason=stop_reason, export_seconds=exported.seconds, **denoise_stats)
@@ -397,11 +411,16 @@ class RenderLoop:
         done["denoise_seconds"] = self.clock() - start
         return done
 
-    def _report_progress(self, renderer, target_passes, time_limit, start, last_print, final=False):
+    def _report_progress(self, renderer, target_passes, time_limit, trend, start, last_print, final=False):
         elapsed = self.clock() - start
         passes = renderer.passes
         fractions = []
         remaining = []
+        if trend.active:
+            fractions.append(trend.fraction_done())
+            to_go = trend.seconds_to_threshold()
+            if to_go is not None:
+                remaining.append(to_go)
         if target_passes > 0:
             fractions.append(passes / target_passes)
             if passes:
@@ -414,11 +433,13 @@ class RenderLoop:
 
         stats = renderer.stats()
         of_total = f"/{target_passes}" if target_passes > 0 else ""
-        info = (f"Pass {passes}{of_total} | {_photon_words(stats, passes)} | "
+        error = f"{trend.words()} | " if trend.active else ""
+        info = (f"Pass {passes}{of_total} | {error}{_photon_words(stats, passes)} | "
                 f"Elapsed {_format_seconds(elapsed)} | "
                 f"Remaining {_format_seconds(min(remaining)) if remaining and not final else '--'}")
         memory = f"Mem: {stats.get('state_bytes', 0) / 2**20:.1f} MiB"
         self._status = (memory, info)  # what the status line says, restored after denoising
+        last_render_stats["progress_line"] = info
         now = self.clock()
         due = final or now - last_print >= PRINT_INTERVAL_SECONDS
         # In background mode Blender's binary prints every update_stats(): at most one line a second too.

@@ -369,6 +369,9 @@ def _check_farm_options(parser, args):
         parser.error("argument --still-split: the parts are merged after rendering and --denoise would "
                      "denoise each part; render the split without it and denoise the merged still "
                      "(the compositor's Denoise node)")
+    if args.still_split and args.noise_threshold:
+        parser.error("argument --still-split: each part would stop at the noise threshold by itself, and the "
+                     "merged still would be finer than asked; give --passes or --time-limit for the parts")
     if args.still_split and args.maps:
         parser.error("argument --still-split: the per-pixel maps (--maps) are not merged; render without them")
 

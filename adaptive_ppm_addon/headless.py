@@ -52,6 +52,9 @@ def add_render_options(parser):
     parser.add_argument("--photons", type=_number(int), help="photons per pass")
     parser.add_argument("--time-limit", type=_number(float),
                         help="seconds (0 = no limit); alone, it renders for this long whatever the pass count")
+    parser.add_argument("--noise-threshold", type=_number(float),
+                        help="stop once the estimated relative error is below this (0 = off); --passes and "
+                             "--time-limit still stop it if they come first (Render > Sampling > Noise Threshold)")
     parser.add_argument("--seed", type=_number(int))
     parser.add_argument("--direct-light", choices=("sampled", "photons"),
                         help="direct light by light sampling (default) or from photons only")
@@ -65,7 +68,7 @@ def add_render_options(parser):
     frames.add_argument("--frames", type=_frame_range, metavar="A-B",
                         help="render frames A to B in one process (the output name needs '#')")
     parser.add_argument("--maps", action="store_true",
-                        help="add the per-pixel passes (alpha, radius, gradient, photon count); "
+                        help="add the per-pixel passes (alpha, radius, gradient, photon count, error); "
                              "the EXR output becomes multilayer (EXR only)")
     parser.add_argument("--denoise", action="store_true",
                         help="denoise the final image with OpenImageDenoise, guided by the engine's albedo and "
@@ -76,7 +79,8 @@ def add_render_options(parser):
 
 # Options that set a scene.adaptive_ppm property of the same meaning: option -> property.
 SETTING_OPTIONS = {"beta": "beta", "alpha": "alpha", "passes": "passes", "photons": "photons_per_pass",
-                   "time_limit": "time_limit", "seed": "seed", "threads": "threads"}
+                   "time_limit": "time_limit", "noise_threshold": "noise_threshold", "seed": "seed",
+                   "threads": "threads"}
 
 
 # Output file extensions and their Blender file formats.
@@ -203,8 +207,9 @@ def apply_options(scene, args):
         settings.alpha_mode = 'ADAPTIVE'
     if args.alpha is not None:
         settings.alpha_mode = 'FIXED'
-    if args.time_limit and args.passes is None:
-        settings.passes = 0  # "render for this long": the scene's pass count must not stop it first
+    if (args.time_limit or args.noise_threshold) and args.passes is None:
+        # "render for this long", "render to this error": the scene's pass count must not stop it first
+        settings.passes = 0
     if args.resolution is not None:
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100
@@ -212,7 +217,7 @@ def apply_options(scene, args):
         settings.use_denoising = True
     if args.maps:
         for view_layer in scene.view_layers:
-            for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):
+            for prop, _, _ in _addon_module("engine").MAP_PASSES:
                 setattr(view_layer.adaptive_ppm, prop, True)
 
 

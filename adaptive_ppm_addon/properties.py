@@ -59,7 +59,7 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     )
     passes: IntProperty(
         name="Passes",
-        description="Number of passes to render (0 = until the time limit)",
+        description="Number of passes to render (0 = until the time limit or the noise threshold)",
         default=64, min=0, soft_max=100000,
     )
     time_limit: FloatProperty(
@@ -67,6 +67,12 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         description="Stop after this many seconds (0 = no limit). With Passes also set, "
                     "whichever comes first stops the render",
         default=0.0, min=0.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
+    )
+    noise_threshold: FloatProperty(
+        name="Noise Threshold",
+        description="Stop once the image's estimated relative error (noise and blur, over the lit pixels) "
+                    "is below this (0 = off). Passes and Time Limit still stop the render if they come first",
+        default=0.0, min=0.0, max=1.0, soft_max=0.1, precision=4, step=0.1,
     )
     use_denoising: BoolProperty(
         name="Denoise",
@@ -199,6 +205,9 @@ class AdaptivePPMViewLayerSettings(bpy.types.PropertyGroup):
         description="The relative radiance gradient s that drives the adaptive alpha")
     use_pass_photon_count: BoolProperty(
         name="Photon Count", default=False, description="Each pixel's accumulated photon count N")
+    use_pass_error: BoolProperty(
+        name="Error", default=False,
+        description="Each pixel's estimated error (RMSE of its luminance, noise and blur), what Noise Threshold reads")
     use_pass_denoising_data: BoolProperty(
         name="Denoising Data", default=False,
         description="Denoising Albedo and Denoising Normal, named as in Cycles, for the compositor's Denoise node; "

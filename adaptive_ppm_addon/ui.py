@@ -3,7 +3,7 @@ and the built-in panels that stay visible for it."""
 import bpy
 
 from . import oidn
-from .engine import ENGINE_ID
+from .engine import ENGINE_ID, MAP_PASSES
 
 
 class _EnginePanel:
@@ -40,6 +40,7 @@ class RENDER_PT_adaptive_ppm_sampling(_EnginePanel, bpy.types.Panel):
             column.prop(settings, "alpha")
 
         column = layout.column(align=True)
+        column.prop(settings, "noise_threshold")
         column.prop(settings, "passes")
         column.prop(settings, "time_limit")
         layout.prop(settings, "photons_per_pass")
@@ -139,7 +140,7 @@ class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
         layout = self.split_layout()
         layer_settings = context.view_layer.adaptive_ppm
         column = layout.column(heading="Include", align=True)
-        for prop in ("use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"):
+        for prop, _, _ in MAP_PASSES:
             column.prop(layer_settings, prop)
         layout.column(heading="Data").prop(layer_settings, "use_pass_denoising_data")
 

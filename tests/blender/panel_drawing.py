@@ -124,7 +124,7 @@ def check_panels():
             polled, layout = draw(panels["RENDER_PT_adaptive_ppm_sampling"])
             shown = layout.shown(settings) if polled else []
             wanted = ["beta"] if alpha_mode == 'ADAPTIVE' else ["alpha"]
-            wanted += ["passes", "time_limit", "photons_per_pass"]
+            wanted += ["noise_threshold", "passes", "time_limit", "photons_per_pass"]
             unwanted = "alpha" if alpha_mode == 'ADAPTIVE' else "beta"
             expect(f"Sampling {state}", polled and set(wanted) <= set(shown) and unwanted not in shown,
                    f"Sampling shows {shown}, wanted {wanted} and not {unwanted}")
@@ -148,7 +148,7 @@ def check_panels():
     polled, layout = draw(panels["RENDER_PT_adaptive_ppm_film"])
     expect("Film", polled and "film_transparent" in layout.shown(scene.render), "Film lacks Transparent")
     polled, layout = draw(panels["VIEWLAYER_PT_adaptive_ppm_passes"], view_layer=bpy.context.view_layer)
-    wanted = {"use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count"}
+    wanted = {"use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count", "use_pass_error"}
     expect("Passes", polled and wanted <= set(layout.shown()), "View Layer passes incomplete")
 
     light_panels = [panel for panel in panels.values() if getattr(panel, "bl_context", "") == "data"]

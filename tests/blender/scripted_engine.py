@@ -1,7 +1,8 @@
 """The real render loop (engine.RenderLoop) registered under a test id, with the user and the
 clock played by the test: the loop asks the outside world only is_cancelled() (Esc, Blender's
 test_break) and clock() (seconds), and a Script answers both. So the tests decide when Esc
-lands and when time is up in terms of passes, never of the machine's speed."""
+lands and when time is up in terms of passes, never of the machine's speed. A Script can also
+play the image's error estimate (image_error()), to put Noise Threshold's stop where a test wants it."""
 import bpy
 import pytest
 
@@ -15,13 +16,19 @@ PHOTON_BATCH = 1 << 18
 
 
 class Script:
-    """No Esc, and no time passes. Tests override esc() and seconds()."""
+    """No Esc, and no time passes, and the engine's own error estimate. Tests override esc(), seconds()
+    and error()."""
 
     def esc(self, render_loop):
         return False
 
     def seconds(self, render_loop):
         return 0.0
+
+    def error(self, render_loop, renderer):
+        """The image's error after renderer.passes passes, as Renderer.error_estimate() says it (None: ask
+        the engine)."""
+        return None
 
 
 class ScriptedEngine(engine.RenderLoop, bpy.types.RenderEngine):
@@ -35,6 +42,10 @@ class ScriptedEngine(engine.RenderLoop, bpy.types.RenderEngine):
 
     def clock(self):
         return ScriptedEngine.script.seconds(self)
+
+    def image_error(self, renderer):
+        scripted = ScriptedEngine.script.error(self, renderer)
+        return super().image_error(renderer) if scripted is None else scripted
 
 
 @pytest.fixture

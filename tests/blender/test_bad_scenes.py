@@ -88,7 +88,7 @@ def test_an_object_with_only_nan_vertices_is_named_and_the_world_renders(empty_f
 def test_no_stop_condition(empty_file, tmp_path):
     scene = build(scenes.cornell_box(), 16, 16, **FAST)
     scene.adaptive_ppm.passes = 0
-    _render_fails(scene, tmp_path, "set Passes or a Time Limit")
+    _render_fails(scene, tmp_path, "set Passes, a Time Limit or a Noise Threshold")
 
 
 def _warned(fragment):

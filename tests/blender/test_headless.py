@@ -243,7 +243,7 @@ def test_an_unwritable_output_says_so_once(tmp_path):
 def test_an_engine_error_is_said_once(tmp_path):
     run = _module_render(tmp_path, "-o", "x.exr", "--passes", "0", "--resolution", "8x8")
     assert run.returncode == 1
-    assert (run.stdout + run.stderr).count("set Passes or a Time Limit") == 1, run.stdout + run.stderr
+    assert (run.stdout + run.stderr).count("set Passes, a Time Limit or a Noise Threshold") == 1, run.stdout + run.stderr
     assert _unique_lines(run.stderr)
 
 

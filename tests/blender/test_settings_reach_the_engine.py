@@ -26,7 +26,8 @@ SIZE = 8
 # Fields of native.Settings that no setting of the add-on drives: the engine's own default.
 ENGINE_ONLY_FIELDS = {"glossy_gather_roughness"}
 LAYER_PASSES = {"use_pass_alpha": "Adaptive Alpha", "use_pass_radius": "Radius",
-                "use_pass_gradient": "Relative Gradient", "use_pass_photon_count": "Photon Count"}
+                "use_pass_gradient": "Relative Gradient", "use_pass_photon_count": "Photon Count",
+                "use_pass_error": "Error"}
 # View layer settings that add passes of the denoiser's guides (Cycles' names).
 LAYER_DATA_PASSES = {"use_pass_denoising_data": ("Denoising Normal", "Denoising Albedo")}
 
@@ -51,6 +52,9 @@ SCENE_ROWS = {
     "passes": Row(2, stats={"passes": 2, "stop_reason": "passes"}),
     # 0.25 s per pass on the scripted clock: the limit of 0.5 s is reached as pass 2 ends.
     "time_limit": Row(0.5, stats={"passes": 2, "stop_reason": "time_limit"}),
+    # The estimate exists from pass 8 (two blocks of 4 passes); on this 8x8 box it is below 0.9 there, so
+    # the render stops at pass 8, where the base render goes on to its 40 passes.
+    "noise_threshold": Row(0.9, stats={"passes": 8, "stop_reason": "noise_threshold"}, also={"passes": 40}),
     "viewport_passes": Row(3, viewport_passes=3),
     "viewport_photons_per_pass": Row(300, viewport={"photons_per_pass": 300}),
     # WORLD gives the engine the world radius (default 0.05); AUTO gives it 0 (from the footprint).
@@ -255,6 +259,9 @@ OPTION_ROWS = {
     "--photons": OptionRow(["700"], final={"photons_per_pass": 700}, stats={"photons_emitted": 3 * 700}),
     # Alone, a time limit renders for that long (the scene's pass count is set to 0).
     "--time-limit": OptionRow(["0.2"], stats={"stop_reason": "time_limit"}, drop=("--passes",)),
+    # Alone, a noise threshold renders until the estimate is below it (the scene's pass count is set to 0).
+    "--noise-threshold": OptionRow(["0.9"], stats={"passes": 8, "stop_reason": "noise_threshold"},
+                                   drop=("--passes",)),
     "--seed": OptionRow(["7"], final={"seed": 7}),
     "--direct-light": OptionRow(["photons"], final={"direct_light": 'PHOTONS'}),
     "--indirect-light": OptionRow(["final_gather"], final={"indirect_light": 'FINAL_GATHER'}),
