@@ -116,10 +116,10 @@ def test_f12_puts_the_image_in_the_render_result(window_session):
     assert session["windows"] >= 2, "F12 opens the render window"
     stats = session["last_render_stats"]
     # The final-render settings the viewport step changed (and the viewport ignored) reach F12: Noise
-    # Threshold 0.05 stops it by itself, before its 400 passes, and the status line says the estimate.
+    # Threshold 0.1 stops it by itself, before its 400 passes, and the status line says the estimate.
     assert stats["stop_reason"] == "noise_threshold" and 8 <= stats["passes"] < 400, stats
     assert not stats.get("error") and not stats["cancelled"], stats
-    assert re.search(r"Error 0\.0[0-5]\d* / 0\.05", stats["progress_line"]), stats["progress_line"]
+    assert re.search(r"Error (0\.0\d*|0\.1) / 0\.1 ", stats["progress_line"]), stats["progress_line"]
     image = oiio.ImageBuf(str(output / session["render_result_file"]))
     assert (image.spec().width, image.spec().height) == (160, 120)
     rgb = image.get_pixels(oiio.FLOAT)[..., :3]

@@ -243,9 +243,10 @@ def change_beta():
 
 
 def change_a_final_render_setting():
-    # F12 then renders until its estimated error is 0.05 (about 85 passes of the startup cube in bpy
-    # 5.0), at most 400 passes; the viewport reads neither.
-    bpy.context.scene.adaptive_ppm.noise_threshold = 0.05
+    # F12 then renders until its estimated error is 0.1, at most 400 passes; the viewport reads
+    # neither. (The window's F12 has beta 1 (change_beta), a slower alpha: measured 0.056 after 400
+    # passes, against 0.05 in about 85 at the default beta in bpy 5.0.)
+    bpy.context.scene.adaptive_ppm.noise_threshold = 0.1
     bpy.context.scene.adaptive_ppm.passes = 400
     bpy.context.scene.update_tag()  # through view_update as well as the draw
     view3d_area().tag_redraw()
