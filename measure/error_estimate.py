@@ -1,0 +1,211 @@
+"""The engine's error estimate against the actual error, and Noise Threshold's stop against Cycles',
+in one bpy process: `.venv/bin/python -m measure.error_estimate [--scenes ...] [--passes 30 100 300]
+[--thresholds 0.05 0.02 0.01] [--cap-seconds 120] [--size 256] [--out out/error_estimate]`.
+
+Scenes: the occluded plane and the Cornell box with glass (the catalog's, built in Blender by the
+add-on's builder) and Blender's default scene with the cube made Diffuse (measure.user_scenes),
+each with the add-on's defaults, as a user renders them. References as measure.denoised takes them
+(measure/references/<size>; the default scene's Cycles at --reference-samples spp, two seeds,
+cached in --out). Errors are of the luminance, the reference's own noise taken out.
+
+1. Calibration. The scene exported by the add-on, rendered by the native Renderer to the largest
+   of --passes; at each, per region (measure.masks: all, flat, edges, caustic, indirect; the default
+   scene has no masks, only "lit"): the estimated RMSE (the Error map's, sqrt of the mean of its
+   squares) against the actual RMSE, their ratio, and the Spearman rank correlation of estimated
+   against actual RMSE over the 8x8 blocks wholly inside the region "all" (or "lit"). "lit" is
+   the set the estimate's relative error is taken over: pixels with a visible point (radius > 0)
+   and luminance above 0; the relative error there is printed as estimated (Renderer.error_estimate)
+   and actual (actual RMSE over the reference's mean luminance).
+2. The stop. For each threshold, F12 with Noise Threshold set (Passes 0, Time Limit --cap-seconds)
+   and Cycles with its Noise Threshold at the same value (adaptive sampling, 2^20 samples, the same
+   time cap, no denoising, box filter 1 px): seconds, passes or whether the cap stopped it, and the
+   actual relative error over "lit".
+Prints one line per render and the load average; writes --out/summary.json and table.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import bpy  # first: before anything that loads native libraries
+import numpy as np
+
+from . import catalog, metrics, reference, user_scenes
+from .cycles import configure_reference_cycles
+from .denoised import build, default_scene_reference, load_average
+from .imageio import read_exr
+from .masks import REGIONS
+
+SCENES = ("occluded_plane", "cornell_box", "default_diffuse")
+WEIGHTS = np.array([0.2126, 0.7152, 0.0722])
+BLOCK = 8
+
+
+def luminance(rgb):
+    return np.asarray(rgb, np.float64)[..., :3] @ WEIGHTS
+
+
+def luminance_reference(name, size, samples, out):
+    """(reference luminance, the variance of its own noise) per pixel."""
+    if name in catalog.NAMES:
+        reference.check_engine_build(name, reference.REFERENCE_DIR / str(size))
+        ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(size))
+        # Per channel variances: the luminance's, were the channels' noise independent (a lower bound).
+        return luminance(ref), np.asarray(ref_var, np.float64)[..., :3] @ (WEIGHTS ** 2)
+    default_scene_reference(name, size, samples, out)  # renders the two seeds if not cached
+    seeds = [luminance(read_exr(out / f"{name}_reference_{size}_{samples}spp_seed{seed}.exr")) for seed in (0, 1)]
+    return (seeds[0] + seeds[1]) / 2, metrics.pair_noise_variance(seeds[0], seeds[1])
+
+
+def actual_rmse(image_luminance, ref, ref_var, mask):
+    return math.sqrt(max(float(np.mean((image_luminance - ref)[mask] ** 2) - np.mean(ref_var[mask])), 0.0))
+
+
+def spearman(x, y):
+    rank = lambda v: np.argsort(np.argsort(v)).astype(np.float64)
+    return float(np.corrcoef(rank(x), rank(y))[0, 1])
+
+
+def blocks(values, size):
+    h, w = values.shape
+    return values[: h // size * size, : w // size * size].reshape(h // size, size, w // size, size).mean((1, 3))
+
+
+def calibrate(name, size, checkpoints, ref, ref_var, out):
+    """Renders the add-on's export of `name` with its settings; returns (rows, lit mask)."""
+    from adaptive_ppm_addon import engine
+    from adaptive_ppm_addon.export import export_scene
+    from adaptive_ppm_addon.native_module import import_native
+    native = import_native()
+    scene, region_masks = build(name, size)
+    scene.render.engine = engine.ENGINE_ID
+    bpy.context.window.scene = scene
+    exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
+    renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
+                               engine.native_settings(native, scene.adaptive_ppm, False))
+    image = np.empty((size, size, 4), np.float32)
+    error, radius = np.empty((size, size), np.float32), np.empty((size, size), np.float32)
+    rows, lit = [], None
+    for n in range(1, max(checkpoints) + 1):
+        renderer.run_pass()
+        if n not in checkpoints:
+            continue
+        renderer.image(image)
+        renderer.error(error)
+        renderer.radius(radius)
+        value = luminance(image)
+        lit = (radius > 0) & (value > 0)
+        regions = {"lit": lit}
+        if region_masks is not None:
+            regions.update({r: region_masks.region(r) for r in REGIONS if region_masks.region(r).any()})
+        estimate = renderer.error_estimate()
+        row = {"scene": name, "passes": n, "seconds": renderer.stats()["seconds"]["total"],
+               "relative_estimated": estimate["relative"],
+               "relative_actual": actual_rmse(value, ref, ref_var, lit) / float(np.mean(ref[lit])),
+               "variance_share": estimate["variance_share"], "regions": {}}
+        for region, mask in regions.items():
+            estimated = math.sqrt(float(np.mean(error[mask].astype(np.float64) ** 2)))
+            actual = actual_rmse(value, ref, ref_var, mask)
+            row["regions"][region] = {"estimated": estimated, "actual": actual,
+                                      "ratio": estimated / actual if actual > 0 else float("nan")}
+        inside = blocks(regions.get("all", lit).astype(np.float64), BLOCK) == 1
+        actual_blocks = np.sqrt(np.maximum(blocks((value - ref) ** 2 - ref_var, BLOCK), 0))
+        estimated_blocks = np.sqrt(blocks(error.astype(np.float64) ** 2, BLOCK))
+        row["spearman_blocks"] = spearman(estimated_blocks[inside], actual_blocks[inside])
+        row["blocks"] = int(inside.sum())
+        rows.append(row)
+        ratios = ", ".join(f"{r} {v['ratio']:.2f}" for r, v in row["regions"].items())
+        print(f"{name} {n} passes ({row['seconds']:.1f} s): relative error estimated {row['relative_estimated']:.4f}"
+              f" actual {row['relative_actual']:.4f}; estimated/actual RMSE {ratios}; Spearman over "
+              f"{row['blocks']} blocks {row['spearman_blocks']:.3f} (load {load_average()})", flush=True)
+    return rows, lit
+
+
+def stop_ours(name, size, threshold, cap, out):
+    from adaptive_ppm_addon import engine
+    scene, _ = build(name, size)
+    scene.render.engine = engine.ENGINE_ID
+    s = scene.adaptive_ppm
+    s.noise_threshold, s.passes, s.time_limit = threshold, 0, cap
+    path = out / f"{name}_threshold_{threshold:g}_ours.exr"
+    user_scenes.set_output(scene, size, size, path)
+    image, wall = user_scenes.render(scene, path)
+    stats = engine.last_render_stats
+    return image, {"seconds": stats["render_seconds"], "wall": wall, "passes": stats["passes"],
+                   "stop_reason": stats["stop_reason"],
+                   "estimated": stats["error_history"][-1][2] if stats["error_history"] else None}
+
+
+def stop_cycles(name, size, threshold, cap, out):
+    scene, _ = build(name, size)
+    configure_reference_cycles(scene, 1 << 20, 7, 64)
+    c = scene.cycles
+    c.use_adaptive_sampling, c.adaptive_threshold, c.adaptive_min_samples = True, threshold, 0
+    c.time_limit = cap
+    for obj in scene.objects:  # as our engine: lights are not seen by camera rays
+        if obj.type == "LIGHT":
+            obj.visible_camera = False
+    path = out / f"{name}_threshold_{threshold:g}_cycles.exr"
+    user_scenes.set_output(scene, size, size, path)
+    image, wall = user_scenes.render(scene, path)
+    return image, {"seconds": wall, "capped": wall >= cap}
+
+
+def table(calibration, stops) -> str:
+    lines = ["| scene | passes | relative error est. / actual | " + " | ".join(REGIONS[1:]) +
+             " | Spearman 8x8 |", "|---|---|---|" + "---|" * (len(REGIONS) - 1) + "---|"]
+    for row in calibration:
+        cells = [f"{row['regions'][r]['ratio']:.2f}" if r in row["regions"] else "-" for r in REGIONS[1:]]
+        lines.append(f"| {row['scene']} | {row['passes']} | {row['relative_estimated']:.4f} / "
+                     f"{row['relative_actual']:.4f} | " + " | ".join(cells) + f" | {row['spearman_blocks']:.2f} |")
+    lines += ["", "| scene | threshold | ours: seconds (passes, stop) | ours: actual / threshold | "
+                  "Cycles: seconds | Cycles: actual / threshold |", "|---|---|---|---|---|---|"]
+    for row in stops:
+        o, c = row["ours"], row["cycles"]
+        lines.append(f"| {row['scene']} | {row['threshold']:g} | {o['seconds']:.1f} ({o['passes']}, "
+                     f"{o['stop_reason']}) | {o['actual'] / row['threshold']:.2f} | "
+                     f"{c['seconds']:.1f}{' (cap)' if c['capped'] else ''} | {c['actual'] / row['threshold']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenes", nargs="+", choices=catalog.NAMES + user_scenes.SCENES, default=list(SCENES))
+    p.add_argument("--passes", nargs="+", type=int, default=[30, 100, 300])
+    p.add_argument("--thresholds", nargs="*", type=float, default=[0.05, 0.02, 0.01])
+    p.add_argument("--cap-seconds", type=float, default=120.0)
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--reference-samples", type=int, default=2048)
+    p.add_argument("--out", type=Path, default=Path("out/error_estimate"))
+    a = p.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
+    calibration, stops = [], []
+    for name in a.scenes:
+        ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out)
+        rows, lit = calibrate(name, a.size, set(a.passes), ref, ref_var, a.out)
+        calibration += rows
+        mean_ref = float(np.mean(ref[lit]))
+        for threshold in a.thresholds:
+            row = {"scene": name, "threshold": threshold, "load_average": load_average()}
+            image, row["ours"] = stop_ours(name, a.size, threshold, a.cap_seconds, a.out)
+            row["ours"]["actual"] = actual_rmse(luminance(image), ref, ref_var, lit) / mean_ref
+            image, row["cycles"] = stop_cycles(name, a.size, threshold, a.cap_seconds, a.out)
+            row["cycles"]["actual"] = actual_rmse(luminance(image), ref, ref_var, lit) / mean_ref
+            stops.append(row)
+            o, c = row["ours"], row["cycles"]
+            print(f"{name} threshold {threshold:g}: ours {o['seconds']:.1f} s, {o['passes']} passes, stopped by "
+                  f"{o['stop_reason']}, estimated {o['estimated']}, actual {o['actual']:.4f}; Cycles "
+                  f"{c['seconds']:.1f} s{' (capped)' if c['capped'] else ''}, actual {c['actual']:.4f} "
+                  f"(load {load_average()})", flush=True)
+    print(f"load average after: {load_average()}")
+    (a.out / "summary.json").write_text(json.dumps({"calibration": calibration, "stops": stops}, indent=1))
+    (a.out / "table.md").write_text(table(calibration, stops))
+    print(table(calibration, stops))
+
+
+if __name__ == "__main__":
+    main()
