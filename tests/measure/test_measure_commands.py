@@ -89,3 +89,21 @@ def test_cycles_albedo_prints_every_grey_furnace(tmp_path):
         if r["color"] == 1.0:
             # 5 standard errors plus the compensation table's allowance (test_glossy_bsdf: up to 6e-4).
             assert abs(r["engine"][0] - 1.0) <= 5 * r["engine_error"][0] + 6e-4, r
+
+
+def test_the_error_estimate_benchmark_runs_from_measure(tmp_path):
+    # The default scene at 32x32 with a 16-spp Cycles reference of its own: the calibration at 8 and 12
+    # passes, and one threshold stop for each engine; figures recorded, not judged.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.error_estimate", "--scenes", "default_diffuse", "--size", "32",
+                          "--reference-samples", "16", "--passes", "8", "12", "--thresholds", "0.5",
+                          "--cap-seconds", "5", "--out", str(tmp_path)],
+                         cwd=root, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    import json
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [row["passes"] for row in summary["calibration"]] == [8, 12]
+    assert all(math.isfinite(row["regions"]["lit"]["ratio"]) for row in summary["calibration"])
+    (stop,) = summary["stops"]
+    assert stop["ours"]["stop_reason"] in ("noise_threshold", "time_limit") and math.isfinite(stop["cycles"]["actual"])
+    assert "load average before" in run.stdout and "| default_diffuse | 0.5 |" in (tmp_path / "table.md").read_text()
