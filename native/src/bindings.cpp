@@ -533,6 +533,7 @@ NB_MODULE(_core, m) {
             d["mean_luminance"] = e.mean_luminance;
             d["variance_share"] = e.variance_share;
             d["pixels"] = e.pixels;
+            d["estimated"] = e.estimated;
             return d;
         })
         .def("stats", [](const Renderer& r) {

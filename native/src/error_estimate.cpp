@@ -34,6 +34,7 @@ PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminan
 ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
                        uint64_t passes) {
     ImageError out;
+    out.estimated = passes / kErrorBlocks[0] >= 2;
     double mse = 0, variance = 0, luminance = 0;
     for (size_t i = 0; i < pixels.size(); ++i) {  // in pixel order: the same sum for any thread count
         const PixelStatistics& p = pixels[i];

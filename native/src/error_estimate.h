@@ -58,6 +58,7 @@ struct ImageError {
     double mean_luminance = 0;
     double variance_share = 0;  // of the mean MSE, the part that is variance (the rest is bias)
     uint64_t pixels = 0;        // pixels counted
+    bool estimated = false;     // the passes make two blocks: the spread is known (else each pixel's error is L)
 };
 
 // luminances[i]: pixel i's luminance (the image's).

@@ -226,7 +226,8 @@ class Renderer:
     def error_estimate(self) -> dict:
         """The image's estimated error (error_estimate.h) over the pixels that receive light (a visible
         point in some pass, luminance above 0): relative (rmse / mean_luminance, what Noise Threshold
-        compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels."""
+        compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels,
+        estimated (False until two blocks of passes, 8: each pixel's error is then its value itself)."""
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, mu, mean_alpha, pixels_updated (last pass),
         camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), photons_used (emitted photons
