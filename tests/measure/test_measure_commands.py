@@ -1,4 +1,4 @@
-"""The measurement commands of the README must run end to end on tiny budgets and write what they promise; a failure means a README command that no longer works."""
+"""The measurement commands of the README and docs/ must run end to end on tiny budgets and write what they promise; a failure means a README command that no longer works."""
 import csv
 import math
 import subprocess
