@@ -20,6 +20,11 @@ cached in --out). Errors are of the luminance, the reference's own noise taken o
    and Cycles with its Noise Threshold at the same value (adaptive sampling, 2^20 samples, the same
    time cap, no denoising, box filter 1 px): seconds, passes or whether the cap stopped it, and the
    actual relative error over "lit".
+3. With --seeds N (not by default): why the variance is taken over blocks of passes. Each scene
+   at --seed-size, --seed-passes passes, N independent seeds: per region, the standard deviation
+   the engine estimates (its error_variance map, the mean over the seeds) and the one a spread of
+   blocks of b passes gives (b = 1, 4, 16; each pass's own estimate recovered from the images of
+   consecutive passes), each over the seeds' own standard deviation of the image.
 Prints one line per render and the load average; writes --out/summary.json and table.md.
 """
 from __future__ import annotations
@@ -76,16 +81,7 @@ def blocks(values, size):
 
 def calibrate(name, size, checkpoints, ref, ref_var, out):
     """Renders the add-on's export of `name` with its settings; returns (rows, lit mask)."""
-    from adaptive_ppm_addon import engine
-    from adaptive_ppm_addon.export import export_scene
-    from adaptive_ppm_addon.native_module import import_native
-    native = import_native()
-    scene, region_masks = build(name, size)
-    scene.render.engine = engine.ENGINE_ID
-    bpy.context.window.scene = scene
-    exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
-    renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
-                               engine.native_settings(native, scene.adaptive_ppm, False))
+    renderer, region_masks = exported_renderer(name, size)
     image = np.empty((size, size, 4), np.float32)
     error, radius = np.empty((size, size), np.float32), np.empty((size, size), np.float32)
     rows, lit = [], None
@@ -124,6 +120,68 @@ def calibrate(name, size, checkpoints, ref, ref_var, out):
     return rows, lit
 
 
+def exported_renderer(name, size, **overrides):
+    """A native Renderer of the add-on's export of `name`, with the add-on's settings (and overrides),
+    and the scene's region masks (None for the default scene)."""
+    from adaptive_ppm_addon import engine
+    from adaptive_ppm_addon.export import export_scene
+    from adaptive_ppm_addon.native_module import import_native
+    native = import_native()
+    scene, region_masks = build(name, size)
+    scene.render.engine = engine.ENGINE_ID
+    for setting, value in overrides.items():
+        setattr(scene.adaptive_ppm, setting, value)
+    bpy.context.window.scene = scene
+    exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
+    renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
+                               engine.native_settings(native, scene.adaptive_ppm, False))
+    return renderer, region_masks
+
+
+BLOCK_SIZES = (1, 4, 16)
+
+
+def seed_spread(name, size, passes, seeds):
+    """Estimated against independent seeds' standard deviation, per region (see the module doc, part 3)."""
+    finals, engine_variances, block_variances = [], [], {b: [] for b in BLOCK_SIZES}
+    region_masks = None
+    for seed in range(seeds):
+        renderer, region_masks = exported_renderer(name, size, seed=seed)
+        image, variance = np.empty((size, size, 4), np.float32), np.empty((size, size), np.float32)
+        previous, contributions = np.zeros((size, size)), []
+        for n in range(1, passes + 1):
+            renderer.run_pass()
+            renderer.image(image)
+            value = luminance(image)
+            contributions.append(value * n - previous * (n - 1))  # the pass's own estimate (equal photons a pass)
+            previous = value
+        renderer.error_variance(variance)
+        finals.append(previous)
+        engine_variances.append(variance.astype(np.float64))
+        contributions = np.array(contributions)
+        for b in BLOCK_SIZES:
+            k = passes // b
+            means = contributions[: k * b].reshape(k, b, size, size).mean(1)
+            block_variances[b].append(means.var(0, ddof=1) / k)
+    empirical = np.array(finals).var(0, ddof=1)
+    regions = {"all": np.array(finals).mean(0) > 0}
+    if region_masks is not None:
+        regions = {r: region_masks.region(r) for r in REGIONS if region_masks.region(r).any()}
+    row = {"scene": name, "size": size, "passes": passes, "seeds": seeds, "regions": {}}
+    for region, mask in regions.items():
+        truth = math.sqrt(float(empirical[mask].mean()))
+        cell = {"seeds_sd": truth,
+                "engine": math.sqrt(float(np.mean(engine_variances, 0)[mask].mean())) / truth}
+        for b in BLOCK_SIZES:
+            cell[f"blocks_{b}"] = math.sqrt(float(np.mean(block_variances[b], 0)[mask].mean())) / truth
+        row["regions"][region] = cell
+    said = "; ".join(f"{r} " + ", ".join(f"{k} {v:.2f}" for k, v in c.items() if k != "seeds_sd")
+                     for r, c in row["regions"].items())
+    print(f"{name} {size}x{size}, {passes} passes, {seeds} seeds: estimated / seeds' standard deviation: {said} "
+          f"(load {load_average()})", flush=True)
+    return row
+
+
 def stop_ours(name, size, threshold, cap, out):
     from adaptive_ppm_addon import engine
     scene, _ = build(name, size)
@@ -154,7 +212,7 @@ def stop_cycles(name, size, threshold, cap, out):
     return image, {"seconds": wall, "capped": wall >= cap}
 
 
-def table(calibration, stops) -> str:
+def table(calibration, stops, spreads=()) -> str:
     lines = ["| scene | passes | relative error est. / actual | " + " | ".join(REGIONS[1:]) +
              " | Spearman 8x8 |", "|---|---|---|" + "---|" * (len(REGIONS) - 1) + "---|"]
     for row in calibration:
@@ -168,6 +226,13 @@ def table(calibration, stops) -> str:
         lines.append(f"| {row['scene']} | {row['threshold']:g} | {o['seconds']:.1f} ({o['passes']}, "
                      f"{o['stop_reason']}) | {o['actual'] / row['threshold']:.2f} | "
                      f"{c['seconds']:.1f}{' (cap)' if c['capped'] else ''} | {c['actual'] / row['threshold']:.2f} |")
+    if spreads:
+        lines += ["", "| scene, region | seeds' standard deviation | engine (blocks) | single passes | "
+                      "blocks of 4 | blocks of 16 |", "|---|---|---|---|---|---|"]
+        for row in spreads:
+            for region, c in row["regions"].items():
+                lines.append(f"| {row['scene']}, {region} | {c['seeds_sd']:.5f} | {c['engine']:.2f} | "
+                             f"{c['blocks_1']:.2f} | {c['blocks_4']:.2f} | {c['blocks_16']:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -180,11 +245,17 @@ def main(argv=None) -> None:
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--reference-samples", type=int, default=2048)
     p.add_argument("--out", type=Path, default=Path("out/error_estimate"))
+    p.add_argument("--seeds", type=int, default=0, help="part 3: independent seeds per scene (0: skip it)")
+    p.add_argument("--seed-size", type=int, default=128)
+    p.add_argument("--seed-passes", type=int, default=64)
+    p.add_argument("--only-seeds", action="store_true", help="part 3 alone")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
-    calibration, stops = [], []
-    for name in a.scenes:
+    calibration, stops, spreads = [], [], []
+    for name in a.scenes if a.seeds else ():
+        spreads.append(seed_spread(name, a.seed_size, a.seed_passes, a.seeds))
+    for name in a.scenes if not a.only_seeds else ():
         ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out)
         rows, lit = calibrate(name, a.size, set(a.passes), ref, ref_var, a.out)
         calibration += rows
@@ -202,9 +273,10 @@ def main(argv=None) -> None:
                   f"{c['seconds']:.1f} s{' (capped)' if c['capped'] else ''}, actual {c['actual']:.4f} "
                   f"(load {load_average()})", flush=True)
     print(f"load average after: {load_average()}")
-    (a.out / "summary.json").write_text(json.dumps({"calibration": calibration, "stops": stops}, indent=1))
-    (a.out / "table.md").write_text(table(calibration, stops))
-    print(table(calibration, stops))
+    (a.out / "summary.json").write_text(json.dumps({"calibration": calibration, "stops": stops,
+                                                    "seed_spread": spreads}, indent=1))
+    (a.out / "table.md").write_text(table(calibration, stops, spreads))
+    print(table(calibration, stops, spreads))
 
 
 if __name__ == "__main__":
