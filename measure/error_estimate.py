@@ -10,8 +10,8 @@ cached in --out). Errors are of the luminance, the reference's own noise taken o
 
 1. Calibration. The scene exported by the add-on, rendered by the native Renderer to the largest
    of --passes; at each, per region (measure.masks: all, flat, edges, caustic, indirect; the default
-   scene has no masks, only "lit"): the estimated RMSE (the Error map's, sqrt of the mean of its
-   squares) against the actual RMSE, their ratio, and the Spearman rank correlation of estimated
+   scene has no masks, only "lit"): the estimated RMSE (pooled as the engine pools it: the mean of
+   the variance maps plus the mean of B^2 - W, clamped once) against the actual RMSE, their ratio, and the Spearman rank correlation of estimated
    against actual RMSE over the 8x8 blocks wholly inside the region "all" (or "lit"). "lit" is
    the set the estimate's relative error is taken over: pixels with a visible point (radius > 0)
    and luminance above 0; the relative error there is printed as estimated (Renderer.error_estimate)
@@ -58,8 +58,10 @@ def luminance_reference(name, size, samples, out):
     if name in catalog.NAMES:
         reference.check_engine_build(name, reference.REFERENCE_DIR / str(size))
         ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(size))
-        # Per channel variances: the luminance's, were the channels' noise independent (a lower bound).
-        return luminance(ref), np.asarray(ref_var, np.float64)[..., :3] @ (WEIGHTS ** 2)
+        # ref_var is ((seed1 - seed2) / 2)^2 per channel: the luminance's, with the channels' differences
+        # of one sign (a photon or a path carries all three; independent channels would give the lower
+        # bound sum w^2 var, measured to leave the glass box's actual error about 10% high at 100 passes).
+        return luminance(ref), (np.sqrt(np.asarray(ref_var, np.float64)[..., :3]) @ WEIGHTS) ** 2
     default_scene_reference(name, size, samples, out)  # renders the two seeds if not cached
     seeds = [luminance(read_exr(out / f"{name}_reference_{size}_{samples}spp_seed{seed}.exr")) for seed in (0, 1)]
     return (seeds[0] + seeds[1]) / 2, metrics.pair_noise_variance(seeds[0], seeds[1])
@@ -79,21 +81,30 @@ def blocks(values, size):
     return values[: h // size * size, : w // size * size].reshape(h // size, size, w // size, size).mean((1, 3))
 
 
+def pooled_rmse(variance, bias_excess):
+    """The estimated RMSE over pixels, as Renderer.error_estimate() pools it: the mean variance plus the
+    mean of B^2 - W, clamped once (the Error pass clamps each pixel's, which is one-sided noise where the
+    bias is small)."""
+    return math.sqrt(float(np.mean(variance)) + max(float(np.mean(bias_excess)), 0.0))
+
+
 def calibrate(name, size, checkpoints, ref, ref_var, out):
     """Renders the add-on's export of `name` with its settings; returns (rows, lit mask)."""
     renderer, region_masks = exported_renderer(name, size)
     image = np.empty((size, size, 4), np.float32)
-    error, radius = np.empty((size, size), np.float32), np.empty((size, size), np.float32)
+    maps = {name: np.empty((size, size), np.float32) for name in ("error_variance", "bias", "bias_variance", "radius")}
     rows, lit = [], None
     for n in range(1, max(checkpoints) + 1):
         renderer.run_pass()
         if n not in checkpoints:
             continue
         renderer.image(image)
-        renderer.error(error)
-        renderer.radius(radius)
+        for method, values in maps.items():
+            getattr(renderer, method)(values)
+        variance = maps["error_variance"].astype(np.float64)
+        bias_excess = maps["bias"].astype(np.float64) ** 2 - maps["bias_variance"]
         value = luminance(image)
-        lit = (radius > 0) & (value > 0)
+        lit = (maps["radius"] > 0) & (value > 0)
         regions = {"lit": lit}
         if region_masks is not None:
             regions.update({r: region_masks.region(r) for r in REGIONS if region_masks.region(r).any()})
@@ -103,13 +114,13 @@ def calibrate(name, size, checkpoints, ref, ref_var, out):
                "relative_actual": actual_rmse(value, ref, ref_var, lit) / float(np.mean(ref[lit])),
                "variance_share": estimate["variance_share"], "regions": {}}
         for region, mask in regions.items():
-            estimated = math.sqrt(float(np.mean(error[mask].astype(np.float64) ** 2)))
+            estimated = pooled_rmse(variance[mask], bias_excess[mask])
             actual = actual_rmse(value, ref, ref_var, mask)
             row["regions"][region] = {"estimated": estimated, "actual": actual,
                                       "ratio": estimated / actual if actual > 0 else float("nan")}
         inside = blocks(regions.get("all", lit).astype(np.float64), BLOCK) == 1
         actual_blocks = np.sqrt(np.maximum(blocks((value - ref) ** 2 - ref_var, BLOCK), 0))
-        estimated_blocks = np.sqrt(blocks(error.astype(np.float64) ** 2, BLOCK))
+        estimated_blocks = np.sqrt(blocks(variance, BLOCK) + np.maximum(blocks(bias_excess, BLOCK), 0))
         row["spearman_blocks"] = spearman(estimated_blocks[inside], actual_blocks[inside])
         row["blocks"] = int(inside.sum())
         rows.append(row)

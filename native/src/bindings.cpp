@@ -579,7 +579,8 @@ NB_MODULE(_core, m) {
                                                       {"photon_count", PixelMap::PhotonCount},
                                                       {"error", PixelMap::Error},
                                                       {"bias", PixelMap::Bias},
-                                                      {"error_variance", PixelMap::ErrorVariance}};
+                                                      {"error_variance", PixelMap::ErrorVariance},
+                                                      {"bias_variance", PixelMap::BiasVariance}};
     for (const auto& [name, map] : maps) {
         renderer.def(
             name,

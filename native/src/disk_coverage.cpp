@@ -22,17 +22,19 @@ constexpr float kGoldenAngle = 2.39996323f;
 
 }  // namespace
 
-float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
-                    float rotation, uint64_t& rays) {
+DiskCoverage disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
+                           float rotation, uint64_t& rays) {
     const Frame frame(normal);
     const float offset = scene.ray_offset(position);
     const float height = std::max(kProbeHeight * radius, 4 * offset);
     const Vec3 lifted = position + normal * height;
     const double radius2 = static_cast<double>(radius) * radius;
-    double covered = 0, total = 0;
+    const double probe_area = kPiD * radius2 / kCoverageProbes;
+    double covered = 0, total = 0, covered_bias = 0;
     for (int k = 0; k < kCoverageProbes; ++k) {
         const float rho = std::sqrt((k + 0.5f) / kCoverageProbes);  // each probe stands for an equal area
-        const double weight = evaluate_kernel(kernel, static_cast<double>(rho * rho) * radius2, radius2).value;
+        const KernelWeight kernel_weight = evaluate_kernel(kernel, static_cast<double>(rho * rho) * radius2, radius2);
+        const double weight = kernel_weight.value;
         const float phi = rotation + kGoldenAngle * k;
         const Vec3 along = frame.t * std::cos(phi) + frame.b * std::sin(phi);
         const float distance = rho * radius;
@@ -46,9 +48,14 @@ float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius
         RayHit hit = scene.intersect(probe, -normal, 2.0f * height);
         if (!hit.hit()) continue;
         SurfacePoint sp = scene.surface_point(hit, -normal);
-        if (dot(sp.facing_normal, normal) >= kProbeNormalAgreement) covered += weight;
+        if (dot(sp.facing_normal, normal) >= kProbeNormalAgreement) {
+            covered += weight;
+            covered_bias += kernel_weight.bias * probe_area;
+        }
     }
-    return total > 0 ? static_cast<float>(covered / total) : 1.0f;
+    // (The equal-area radii make the bias weights of all probes sum to 0 exactly, as over the whole disk.)
+    if (!(total > 0)) return {};
+    return {static_cast<float>(covered / total), static_cast<float>(covered_bias)};
 }
 
 }  // namespace appm

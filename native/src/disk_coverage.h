@@ -22,13 +22,22 @@ constexpr float kMinimumCoverage = 0.25f;
 constexpr int kCoverageProbes = 8;
 constexpr float kCoverageTurn = 0.785398163f;  // an eighth of a turn
 
-// The kernel-weighted share of the disk of `radius` about `position`, in the
-// plane of `normal` (facing the camera path), whose points have a surface
-// photons would be gathered from: not behind a wall that cuts the disk, and
-// not beyond an edge where the surface ends.
+struct DiskCoverage {
+    float share = 1;  // the kernel-weighted share of the disk that is covered
+    // The integral over the covered part of the kernel's bias weight
+    // (KernelWeight::bias): what the bias estimate of a uniform field of
+    // radiance 1 reads there. 0 on a whole disk, whose bias weights balance;
+    // not on a cut one (error_estimate.h takes it out).
+    float bias_share = 0;
+};
+
+// The coverage of the disk of `radius` about `position`, in the plane of
+// `normal` (facing the camera path): its points that have a surface photons
+// would be gathered from, not behind a wall that cuts the disk, and not beyond
+// an edge where the surface ends.
 // `rotation` (radians) turns the pattern of probe points.
 // Adds the rays it traces to `rays`.
-float disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
-                    float rotation, uint64_t& rays);
+DiskCoverage disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float radius, KernelKind kernel,
+                           float rotation, uint64_t& rays);
 
 }  // namespace appm

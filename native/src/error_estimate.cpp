@@ -35,18 +35,21 @@ ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::ve
                        uint64_t passes) {
     ImageError out;
     out.estimated = passes / kErrorBlocks[0] >= 2;
-    double mse = 0, variance = 0, luminance = 0;
+    // Summed as V and B^2 - W unclamped, the sum clamped: clamping each pixel's B^2 - W at 0 would
+    // add its noise, one-sidedly, wherever the bias is small.
+    double variance = 0, bias_excess = 0, luminance = 0;
     for (size_t i = 0; i < pixels.size(); ++i) {  // in pixel order: the same sum for any thread count
         const PixelStatistics& p = pixels[i];
         if (p.gathered_passes == 0 || !(luminances[i] > 0)) continue;
         const PixelError e = pixel_error(p, passes, luminances[i]);
-        mse += e.mse();
         variance += e.variance;
+        bias_excess += e.bias * e.bias - e.bias_variance;
         luminance += luminances[i];
         ++out.pixels;
     }
     if (out.pixels == 0) return out;
     const double count = static_cast<double>(out.pixels);
+    const double mse = variance + std::max(bias_excess, 0.0);
     out.rmse = std::sqrt(mse / count);
     out.mean_luminance = luminance / count;
     out.relative = out.rmse / out.mean_luminance;

@@ -51,7 +51,8 @@ PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminan
 
 // The image's relative error (issue 19's Noise Threshold): the RMSE of the
 // estimated errors over the pixels that receive light (a visible point in
-// some pass, luminance above 0) over those pixels' mean luminance.
+// some pass, luminance above 0) over those pixels' mean luminance. The mean
+// MSE is the mean V plus the mean of B^2 - W, clamped once (not per pixel).
 struct ImageError {
     double relative = 0;        // rmse / mean_luminance (0 when no pixel counts)
     double rmse = 0;            // sqrt(mean MSE)

@@ -41,6 +41,7 @@ struct PixelStatistics {
     // (disk_coverage.h, sampled direct light only): the running mean of the
     // coverage_probes probes of this pixel's visible points so far.
     float coverage = 1;
+    float coverage_bias = 0;      // the same running mean of the probes' DiskCoverage::bias_share
     uint32_t coverage_probes = 0;
     uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)

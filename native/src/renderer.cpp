@@ -378,6 +378,9 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
                 case PixelMap::ErrorVariance:
                     line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).variance);
                     break;
+                case PixelMap::BiasVariance:
+                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).bias_variance);
+                    break;
             }
         }
     }
@@ -416,10 +419,16 @@ uint64_t Renderer::update_coverage() {
             // A fixed angle per pixel and probe: deterministic for any thread count.
             const float rotation = static_cast<float>(key >> 40) * (2.0f * kPi / 16777216.0f) +
                                    kCoverageTurn * static_cast<float>(p.coverage_probes);
-            const float share = disk_coverage(scene_, vp.position, vp.normal,
-                                              static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation, traced);
+            const DiskCoverage probed = disk_coverage(scene_, vp.position, vp.normal,
+                                                      static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation,
+                                                      traced);
             const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
-            p.coverage = p.coverage_probes == 0 ? share : p.coverage + (share - p.coverage) / static_cast<float>(n);
+            // A running mean of the last kCoverageMemory probes (the first one alone at first).
+            auto follow = [&](float& mean, float value) {
+                mean = p.coverage_probes == 0 ? value : mean + (value - mean) / static_cast<float>(n);
+            };
+            follow(p.coverage, probed.share);
+            follow(p.coverage_bias, probed.bias_share);
             ++p.coverage_probes;
         }
         rays += traced;
@@ -472,13 +481,22 @@ void Renderer::add_final_gather(uint64_t photons_traced) {
 
 void Renderer::divide_by_coverage() {
     for (size_t i = 0; i < points_.size(); ++i) {
-        if (!points_[i].valid) continue;
-        const double scale = 1.0 / std::max(pixels_[i].coverage, kMinimumCoverage);
+        const VisiblePoint& vp = points_[i];
+        if (!vp.valid) continue;
+        const PixelStatistics& p = pixels_[i];
+        PassGather& g = gathers_[i];
+        const double scale = 1.0 / std::max(p.coverage, kMinimumCoverage);
         for (int c = 0; c < 3; ++c) {
-            gathers_[i].flux[c] *= scale;
-            gathers_[i].gradient[c] *= scale;
+            g.flux[c] *= scale;
+            g.gradient[c] *= scale;
         }
-        gathers_[i].bias *= scale;
+        g.bias *= scale;
+        // On a cut disk a uniform field's bias estimate is not 0 (the bias weights balance over the
+        // whole disk only), while the division above leaves a uniform field right: take out what
+        // the estimate reads of the divided flux as if it were uniform, bias_share / share of it.
+        if (p.coverage > 0)
+            g.bias -= luminance(vp.weight.x * g.flux[0], vp.weight.y * g.flux[1], vp.weight.z * g.flux[2]) *
+                      (p.coverage_bias / p.coverage);
     }
 }
 

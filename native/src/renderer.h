@@ -51,9 +51,10 @@ struct RenderStats {
 };
 
 // Error: the pixel's estimated RMSE (luminance); Bias: its estimated kernel
-// bias, signed; ErrorVariance: the variance part of its squared error
-// (error_estimate.h).
-enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias, ErrorVariance };
+// bias, signed; ErrorVariance: the variance part of its squared error;
+// BiasVariance: the variance of the bias estimate (V, B and W of
+// error_estimate.h).
+enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias, ErrorVariance, BiasVariance };
 
 class Renderer {
 public:

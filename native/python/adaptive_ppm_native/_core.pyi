@@ -223,6 +223,7 @@ class Renderer:
     def error(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) estimated RMSE (luminance)
     def bias(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...          # (h, w) estimated kernel bias, signed
     def error_variance(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...  # (h, w) the error's variance part
+    def bias_variance(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...   # (h, w) the bias estimate's own variance
     def error_estimate(self) -> dict:
         """The image's estimated error (error_estimate.h) over the pixels that receive light (a visible
         point in some pass, luminance above 0): relative (rmse / mean_luminance, what Noise Threshold
