@@ -25,6 +25,14 @@ cached in --out). Errors are of the luminance, the reference's own noise taken o
    the engine estimates (its error_variance map, the mean over the seeds) and the one a spread of
    blocks of b passes gives (b = 1, 4, 16; each pass's own estimate recovered from the images of
    consecutive passes), each over the seeds' own standard deviation of the image.
+4. With --pixel-stop-bound (not by default): whether stopping the pixels that are done would pay
+   (Cycles' adaptive sampling). For each scene and threshold, the add-on's render until the
+   image's estimate is at or below the threshold (or --cap-seconds of passes); after each pass, the
+   share of its time spent per pixel (camera paths, direct light, final gathering, coverage probes,
+   the gather and the update; not the photons or their grid) and the share of lit pixels whose own
+   estimated error is already below the threshold times the lit pixels' mean luminance. Their
+   product, summed over the passes over the total time, bounds what stopping those pixels could
+   save (from above: a stopped pixel still stops improving, which others would then make up).
 Prints one line per render and the load average; writes --out/summary.json and table.md.
 """
 from __future__ import annotations
@@ -92,7 +100,7 @@ def calibrate(name, size, checkpoints, ref, ref_var, out):
     """Renders the add-on's export of `name` with its settings; returns (rows, lit mask)."""
     renderer, region_masks = exported_renderer(name, size)
     image = np.empty((size, size, 4), np.float32)
-    maps = {name: np.empty((size, size), np.float32) for name in ("error_variance", "bias", "bias_variance", "radius")}
+    maps = {method: np.empty((size, size), np.float32) for method in ("error_variance", "bias", "bias_variance", "radius")}
     rows, lit = [], None
     for n in range(1, max(checkpoints) + 1):
         renderer.run_pass()
@@ -193,6 +201,43 @@ def seed_spread(name, size, passes, seeds):
     return row
 
 
+PER_PIXEL_STAGES = ("camera", "direct", "final_gather", "coverage", "gather", "update")
+
+
+def pixel_stop_bound(name, size, threshold, cap):
+    """The most stopping finished pixels could save of the render to `threshold` (module doc, part 4)."""
+    renderer, _ = exported_renderer(name, size)
+    image = np.empty((size, size, 4), np.float32)
+    maps = {method: np.empty((size, size), np.float32) for method in ("error_variance", "bias", "bias_variance", "radius")}
+    total = saved = per_pixel_total = 0.0
+    passes, estimate = 0, {}
+    while total < cap:
+        renderer.run_pass()
+        passes += 1
+        stage = renderer.stats()["last_pass_seconds"]
+        per_pixel = sum(stage[s] for s in PER_PIXEL_STAGES)
+        renderer.image(image)
+        for method, values in maps.items():
+            getattr(renderer, method)(values)
+        value = luminance(image)
+        lit = (maps["radius"] > 0) & (value > 0)
+        mse = maps["error_variance"] + np.maximum(maps["bias"].astype(np.float64) ** 2 - maps["bias_variance"], 0)
+        done = float(np.mean(np.sqrt(mse[lit]) <= threshold * float(np.mean(value[lit])))) if lit.any() else 0.0
+        total += stage["total"]
+        per_pixel_total += per_pixel
+        saved += done * per_pixel
+        estimate = renderer.error_estimate()
+        if estimate["estimated"] and estimate["relative"] <= threshold:
+            break
+    row = {"scene": name, "threshold": threshold, "passes": passes, "seconds": total,
+           "reached": bool(estimate.get("estimated") and estimate["relative"] <= threshold),
+           "per_pixel_share": per_pixel_total / total, "bound": saved / total}
+    print(f"{name} threshold {threshold:g}: {passes} passes, {total:.1f} s{'' if row['reached'] else ' (cap)'}; per-pixel "
+          f"stages {row['per_pixel_share']:.0%} of the time; stopping finished pixels saves at most "
+          f"{row['bound']:.0%} (load {load_average()})", flush=True)
+    return row
+
+
 def stop_ours(name, size, threshold, cap, out):
     from adaptive_ppm_addon import engine
     scene, _ = build(name, size)
@@ -260,10 +305,16 @@ def main(argv=None) -> None:
     p.add_argument("--seed-size", type=int, default=128)
     p.add_argument("--seed-passes", type=int, default=64)
     p.add_argument("--only-seeds", action="store_true", help="part 3 alone")
+    p.add_argument("--pixel-stop-bound", action="store_true", help="part 4 alone (see the module doc)")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
-    calibration, stops, spreads = [], [], []
+    calibration, stops, spreads, bounds = [], [], [], []
+    if a.pixel_stop_bound:
+        bounds = [pixel_stop_bound(name, a.size, t, a.cap_seconds) for name in a.scenes for t in a.thresholds]
+        (a.out / "pixel_stop_bound.json").write_text(json.dumps(bounds, indent=1))
+        print(f"load average after: {load_average()}")
+        return
     for name in a.scenes if a.seeds else ():
         spreads.append(seed_spread(name, a.seed_size, a.seed_passes, a.seeds))
     for name in a.scenes if not a.only_seeds else ():
