@@ -96,23 +96,30 @@ def pooled_rmse(variance, bias_excess):
     return math.sqrt(float(np.mean(variance)) + max(float(np.mean(bias_excess)), 0.0))
 
 
+def read_estimate(renderer, size):
+    """The renderer's image and error maps now: (luminance, lit mask, variance V, B^2 - W) per pixel;
+    lit: a visible point (radius > 0) and luminance above 0, the pixels error_estimate() pools."""
+    image = np.empty((size, size, 4), np.float32)
+    renderer.image(image)
+    maps = {}
+    for method in ("error_variance", "bias", "bias_variance", "radius"):
+        maps[method] = np.empty((size, size), np.float32)
+        getattr(renderer, method)(maps[method])
+    value = luminance(image)
+    lit = (maps["radius"] > 0) & (value > 0)
+    bias_excess = maps["bias"].astype(np.float64) ** 2 - maps["bias_variance"]
+    return value, lit, maps["error_variance"].astype(np.float64), bias_excess
+
+
 def calibrate(name, size, checkpoints, ref, ref_var, out):
     """Renders the add-on's export of `name` with its settings; returns (rows, lit mask)."""
     renderer, region_masks = exported_renderer(name, size)
-    image = np.empty((size, size, 4), np.float32)
-    maps = {method: np.empty((size, size), np.float32) for method in ("error_variance", "bias", "bias_variance", "radius")}
     rows, lit = [], None
     for n in range(1, max(checkpoints) + 1):
         renderer.run_pass()
         if n not in checkpoints:
             continue
-        renderer.image(image)
-        for method, values in maps.items():
-            getattr(renderer, method)(values)
-        variance = maps["error_variance"].astype(np.float64)
-        bias_excess = maps["bias"].astype(np.float64) ** 2 - maps["bias_variance"]
-        value = luminance(image)
-        lit = (maps["radius"] > 0) & (value > 0)
+        value, lit, variance, bias_excess = read_estimate(renderer, size)
         regions = {"lit": lit}
         if region_masks is not None:
             regions.update({r: region_masks.region(r) for r in REGIONS if region_masks.region(r).any()})
@@ -207,8 +214,6 @@ PER_PIXEL_STAGES = ("camera", "direct", "final_gather", "coverage", "gather", "u
 def pixel_stop_bound(name, size, threshold, cap):
     """The most stopping finished pixels could save of the render to `threshold` (module doc, part 4)."""
     renderer, _ = exported_renderer(name, size)
-    image = np.empty((size, size, 4), np.float32)
-    maps = {method: np.empty((size, size), np.float32) for method in ("error_variance", "bias", "bias_variance", "radius")}
     total = saved = per_pixel_total = 0.0
     passes, estimate = 0, {}
     while total < cap:
@@ -216,12 +221,8 @@ def pixel_stop_bound(name, size, threshold, cap):
         passes += 1
         stage = renderer.stats()["last_pass_seconds"]
         per_pixel = sum(stage[s] for s in PER_PIXEL_STAGES)
-        renderer.image(image)
-        for method, values in maps.items():
-            getattr(renderer, method)(values)
-        value = luminance(image)
-        lit = (maps["radius"] > 0) & (value > 0)
-        mse = maps["error_variance"] + np.maximum(maps["bias"].astype(np.float64) ** 2 - maps["bias_variance"], 0)
+        value, lit, variance, bias_excess = read_estimate(renderer, size)
+        mse = variance + np.maximum(bias_excess, 0)  # each pixel's own, as its Error pass
         done = float(np.mean(np.sqrt(mse[lit]) <= threshold * float(np.mean(value[lit])))) if lit.any() else 0.0
         total += stage["total"]
         per_pixel_total += per_pixel

@@ -278,11 +278,12 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                     g.flux[1] += power.y * k.value;
                     g.flux[2] += power.z * k.value;
                     Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
-                    double w = luminance(vp.weight * power) * k.gradient_factor;
+                    const double weighted = luminance(vp.weight * power);  // the gradient's and the bias's weight
+                    double w = weighted * k.gradient_factor;
                     g.gradient[0] += w * tangent.x;
                     g.gradient[1] += w * tangent.y;
                     g.gradient[2] += w * tangent.z;
-                    g.bias += luminance(vp.weight * power) * k.bias;
+                    g.bias += weighted * k.bias;
                     ++g.photons;
                 };
                 // (With final gathering the visible point takes only caustic photons: gathered_grid.)

@@ -61,12 +61,15 @@ def test_the_time_limit_caps_a_threshold_not_reached(empty_file, tmp_path, scrip
 
 
 def test_the_prediction_follows_the_trend():
-    # An error falling as 1/sqrt(n), one second a pass: 0.1 at pass 100.
-    trend = ErrorTrend(0.1)
+    # An error falling as 1/sqrt(n): 0.1 at pass 100. The time to go is the passes to go at the render's
+    # pace so far: the same trend recorded at twice the pace (any unit) predicts half the time.
+    trend, faster = ErrorTrend(0.1), ErrorTrend(0.1)
     for n in range(8, 33):
-        trend.record(n, float(n), {"relative": 1 / np.sqrt(n), "estimated": True})
+        trend.record(n, 2.0 * n, {"relative": 1 / np.sqrt(n), "estimated": True})
+        faster.record(n, 1.0 * n, {"relative": 1 / np.sqrt(n), "estimated": True})
     assert abs(trend.passes_to_threshold() - 100) < 1e-6
-    assert abs(trend.seconds_to_threshold() - (100 - 32)) < 1e-6
+    assert abs(trend.seconds_to_threshold() / faster.seconds_to_threshold() - 2) < 1e-9
+    assert abs(faster.seconds_to_threshold() / (100 - 32) - 1) < 1e-9, "passes to go times the pace per pass"
     assert abs(trend.fraction_done() - np.log(np.sqrt(32 / 8)) / np.log(np.sqrt(100 / 8))) < 1e-12
     flat = ErrorTrend(0.1)
     for n in range(8, 16):

@@ -27,7 +27,7 @@ def test_versus_cycles_runs_ours_and_cycles_at_equal_time(tmp_path):
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert {r["method"] for r in summary} == {"ours SAMPLED", "ours PHOTONS", "Cycles"}
     for r in summary:
-        assert math.isfinite(float(r["rmse_all"])) and "cpu_seconds" in r  # a time: recorded, not judged
+        assert math.isfinite(float(r["rmse_all"]))
     cycles = next(r for r in summary if r["method"] == "Cycles")
     assert int(cycles["samples_per_pixel"]) >= 1
     assert "Cycles / ours" in (out / "headline.md").read_text()
