@@ -19,11 +19,12 @@ import numpy as np
 from . import denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
+from .render_settings import final_gathering, native_settings
+from .engine_id import ENGINE_ID  # noqa: F401  (the add-on's modules take it from here)
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
 from .viewport import ViewportRendering
 
-ENGINE_ID = 'ADAPTIVE_PPM'
 
 # Per-pixel maps of the engine offered as render passes:
 # (view_layer.adaptive_ppm property, pass name, Renderer method).
@@ -55,42 +56,6 @@ last_render_stats = {}
 keep_last_export = False
 last_export = None
 last_settings = None
-
-
-def native_settings(native, settings, transparent):
-    """native.Settings from scene.adaptive_ppm (the names match one to one)."""
-    return native.Settings(**native_settings_keywords(settings, transparent))
-
-
-def final_gathering(settings):
-    """Whether the engine gathers finally: Indirect Light 'FINAL_GATHER' reads the photons beside
-    sampled direct light; with Direct Light 'PHOTONS' the photons carry everything (the panel
-    greys Indirect Light out)."""
-    return settings.indirect_light == 'FINAL_GATHER' and settings.direct_light == 'SAMPLED'
-
-
-def native_settings_keywords(settings, transparent):
-    """The keywords of native.Settings from scene.adaptive_ppm: all the engine reads of them
-    (the viewport compares them to tell whether a change concerns it)."""
-    return dict(
-        photons_per_pass=settings.photons_per_pass,
-        alpha_mode=settings.alpha_mode,
-        beta=settings.beta,
-        alpha=settings.alpha,
-        alpha_min=min(settings.alpha_min, settings.alpha_max),
-        alpha_max=max(settings.alpha_min, settings.alpha_max),
-        gradient_scale=settings.gradient_scale,
-        gradient_sigmas=settings.gradient_sigmas,
-        kernel=settings.kernel,
-        direct_light=settings.direct_light,
-        indirect_light='FINAL_GATHER' if final_gathering(settings) else 'PHOTONS',
-        initial_radius=settings.initial_radius if settings.initial_radius_mode == 'WORLD' else 0.0,
-        initial_radius_pixels=settings.initial_radius_pixels,
-        max_bounces=settings.max_bounces,
-        seed=settings.seed,
-        threads=settings.threads,
-        transparent_background=bool(transparent),
-    )
 
 
 def enabled_map_passes(view_layer):

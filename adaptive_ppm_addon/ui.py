@@ -193,6 +193,7 @@ class DATA_PT_adaptive_ppm_light(_LightPanel, bpy.types.Panel):
             else:
                 sub.prop(light, "size", text="Size X")
                 sub.prop(light, "size_y", text="Y")
+        layout.column().prop(light, "use_shadow", text="Cast Shadow")
 
 
 class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):

@@ -19,6 +19,7 @@ from .export import ExportError, export_scene
 from .export.geometry_cache import GeometryCache
 from .export.view_camera import view_camera_keywords
 from .native_module import NativeModuleMissing, import_native
+from .render_settings import native_settings_keywords
 
 
 # The sessions of the viewports in Rendered shading now, for scripts and tests (an engine
@@ -192,7 +193,6 @@ class ViewportSession:
         with the viewport's photons) and the viewport's pass count; True if they differ from the
         current ones. The final render's own (its passes, photons, time limit, refresh interval)
         are not read, so changing them restarts nothing."""
-        from .engine import native_settings_keywords
         settings = scene.adaptive_ppm
         keywords = native_settings_keywords(settings, scene.render.film_transparent)
         keywords["photons_per_pass"] = settings.viewport_photons_per_pass
@@ -259,12 +259,13 @@ def same_scene_arrays(arrays, other):
             if value is not other[name]:
                 return False
             continue
-        if isinstance(value, dict) or isinstance(other[name], dict):  # a group of arrays (the lobes)
-            if not (isinstance(value, dict) and isinstance(other[name], dict) and same_scene_arrays(value, other[name])):
-                return False
-            continue
         value, other_value = np.asarray(value), np.asarray(other[name])
-        if value.dtype != other_value.dtype or not np.array_equal(value, other_value):
+        if value.dtype != other_value.dtype or value.shape != other_value.shape:
+            return False
+        if value.dtype.names is not None:  # records: equal when their bytes are
+            if value.tobytes() != other_value.tobytes():
+                return False
+        elif not np.array_equal(value, other_value):
             return False
     return True
 

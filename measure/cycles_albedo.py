@@ -119,9 +119,9 @@ def principled(tree, roughness, base):
 
 
 def sampled_albedo(lobes, mu, count=200000):
-    """The mean sample weight of a BSDF (lobe rows, ppm.lobe_arrays) viewed at cosine mu, and its standard error."""
+    """The mean sample weight of a BSDF (lobe rows, ppm.records("lobe", ...)) viewed at cosine mu, and its standard error."""
     import adaptive_ppm_native as ppm
-    _, weights, _ = ppm.bsdf_sample(lobes, (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
+    _, weights, _ = ppm.testing.bsdf_sample(lobes, (math.sqrt(1 - mu * mu), 0.0, mu), count, seed=5)
     weights = weights.astype(np.float64)  # numpy sums float32 columns without pairwise summation: ~1e-3 off at 2e5
     return weights.mean(axis=0), weights.std(axis=0) / math.sqrt(count)
 
@@ -131,7 +131,7 @@ def engine_principled_albedo(material, mu, count=200000):
     import adaptive_ppm_native as ppm
     rows = [dict(kind=getattr(ppm, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color, tint=lobe.tint,
                  roughness=lobe.roughness, ior=lobe.ior, layer=lobe.layer) for lobe in material.lobes]
-    return sampled_albedo(ppm.lobe_arrays(rows), mu, count)
+    return sampled_albedo(ppm.records("lobe", rows), mu, count)
 
 
 def engine_albedo(roughness, color, mu, count=200000, f82_tint=None):
@@ -140,7 +140,7 @@ def engine_albedo(roughness, color, mu, count=200000, f82_tint=None):
     lobe = dict(kind=ppm.LOBE_GLOSSY if f82_tint is None else ppm.LOBE_METAL, color=color, roughness=roughness)
     if f82_tint is not None:
         lobe["tint"] = f82_tint
-    return sampled_albedo(ppm.lobe_arrays([lobe]), mu, count)[0]
+    return sampled_albedo(ppm.records("lobe", [lobe]), mu, count)[0]
 
 
 def rounded(v):
@@ -191,7 +191,7 @@ def main():
                     color = (grey, grey, grey)
                     scene = build_furnace(lambda tree: node_of(tree, roughness, color))
                     image = render_cycles(scene, args.samples, Path(tmp) / "c.exr")
-                    lobes = ppm.lobe_arrays([dict(kind=kind, color=color, roughness=roughness)])
+                    lobes = ppm.records("lobe", [dict(kind=kind, color=color, roughness=roughness)])
                     for m, (mean, error) in zip(MUS, ring_means(image, MUS)):
                         ours, ours_error = sampled_albedo(lobes, m)
                         print(json.dumps(dict(model=model, roughness=roughness, color=grey, mu=m,

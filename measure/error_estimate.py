@@ -149,7 +149,7 @@ def calibrate(name, size, checkpoints, ref, ref_var, out):
 def exported_renderer(name, size, **overrides):
     """A native Renderer of the add-on's export of `name`, with the add-on's settings (and overrides),
     and the scene's region masks (None for the default scene)."""
-    from adaptive_ppm_addon import engine
+    from adaptive_ppm_addon import engine, render_settings
     from adaptive_ppm_addon.export import export_scene
     from adaptive_ppm_addon.native_module import import_native
     native = import_native()
@@ -160,7 +160,7 @@ def exported_renderer(name, size, **overrides):
     bpy.context.window.scene = scene
     exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
     renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
-                               engine.native_settings(native, scene.adaptive_ppm, False))
+                               render_settings.native_settings(native, scene.adaptive_ppm, False))
     return renderer, region_masks
 
 

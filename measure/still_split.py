@@ -2,7 +2,7 @@
 as long: `python -m measure.still_split [--quick]`.
 
 For each K: the split is K independent renders of N passes (seeds apart), merged as the farm
-merges them (adaptive_ppm_addon.still_merge.merge: the photon-weighted mean); the long run
+merges them (adaptive_ppm_addon.cli.still_merge.merge: the photon-weighted mean); the long run
 is one render of K*N passes. Each is made twice with disjoint seeds, so the noise is measured
 from the pair: noise variance of one estimate = mean ((a - b)^2 / 2). Where the reference
 image exists (measure/references, the Cycles render of the diffuse Cornell box) the RMSE
@@ -37,7 +37,7 @@ def _render(prepared, seed, passes, photons):
 
 
 def _split(prepared, first_seed, k, passes, photons):
-    from adaptive_ppm_addon.still_merge import merge  # the farm's own merge
+    from adaptive_ppm_addon.cli.still_merge import merge  # the farm's own merge
     parts = [_render(prepared, first_seed + i, passes, photons) for i in range(k)]
     merged = merge([image for image, _, _ in parts], [emitted for _, emitted, _ in parts])
     return merged.astype(np.float64), max(seconds for _, _, seconds in parts), sum(s for _, _, s in parts)

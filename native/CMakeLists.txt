@@ -22,7 +22,10 @@ option(ADAPTIVE_PPM_SANITIZE "Build with ASan and UBSan" OFF)
 # NOMINSIZE: nanobind would otherwise compile with -Os, which leaves the vector
 # maths out of line and costs the photon loop about half its speed.
 nanobind_add_module(_core NB_STATIC NOMINSIZE
-  src/bindings.cpp
+  src/bindings/module.cpp
+  src/bindings/renderer.cpp
+  src/bindings/scene.cpp
+  src/bindings/testing.cpp
   src/camera.cpp
   src/camera_pass.cpp
   src/denoising_features.cpp
@@ -40,6 +43,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/progressive_statistics.cpp
   src/error_estimate.cpp
   src/renderer.cpp
+  src/record_layout.cpp
   src/scene.cpp
   src/settings.cpp
   src/surface_bsdf.cpp

@@ -189,11 +189,12 @@ class ImageTable:
     def note(self, index):
         return self.images[index].note
 
-    def arrays(self, indices):
-        """image_pixels and image_info of native.Scene holding the images `indices` (the ones
-        textures use; images only averaged stay here), in that order."""
+    def arrays(self, indices, native):
+        """image_pixels and the image records of native.Scene holding the images `indices` (the
+        ones textures use; images only averaged stay here), in that order."""
         images = [self.images[i] for i in indices]
         return dict(
             image_pixels=np.concatenate([i.rgb for i in images]),
-            image_info=np.array([[i.width, i.height, int(i.srgb_encoded)] for i in images], np.int32),
+            images=native.records("image", [dict(width=i.width, height=i.height, srgb=int(i.srgb_encoded))
+                                            for i in images]),
         )

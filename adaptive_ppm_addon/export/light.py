@@ -17,17 +17,9 @@ AREA_SHAPES = ('SQUARE', 'RECTANGLE', 'DISK', 'ELLIPSE')
 @dataclass
 class EngineLight:
     name: str
-    kind: str             # 'POINT' | 'SPOT' | 'AREA' | 'SUN'
-    matrix: np.ndarray    # (4, 4) float32 world matrix, light faces local -Z
-    strength: np.ndarray  # (3,) W (W/m^2 for a sun)
-    normalize: bool
-    radius: float
-    soft_falloff: bool    # use_soft_falloff (absent before Blender 4.0: taken as on, its default)
-    spot_size: float
-    spot_blend: float
-    area_shape: str
-    area_size: tuple      # (size, size_y), local units
-    sun_angle: float = 0.0  # the sun's angular diameter, radians (soft shadows)
+    # The native light record's fields (adaptive_ppm_native.record_fields("light")), with
+    # kind and area_shape by name ('POINT' ... 'SUN', 'SQUARE' ... 'ELLIPSE').
+    record: dict
 
 
 def temperature_color(light):
@@ -56,20 +48,21 @@ def export_light(light, matrix_world, report):
         return None
     if light.type == 'AREA' and getattr(light, "spread", np.pi) < np.pi - 1e-6:
         report.approximate('Light', light.name, "area spread ignored")
-    return EngineLight(
-        name=light.name,
+    return EngineLight(light.name, dict(
         kind=light.type,
         matrix=np.array(matrix_world, dtype=np.float32),
         strength=strength.astype(np.float32),
         normalize=bool(getattr(light, "normalize", True)),
         radius=float(getattr(light, "shadow_soft_size", 0.0)) if light.type in ('POINT', 'SPOT') else 0.0,
+        # use_soft_falloff is absent before Blender 4.0: taken as on, its default.
         soft_falloff=bool(getattr(light, "use_soft_falloff", True)),
         sun_angle=float(getattr(light, "angle", 0.0)) if light.type == 'SUN' else 0.0,
         spot_size=float(getattr(light, "spot_size", 0.0)),
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
         area_size=_area_size(light),
-    )
+        cast_shadow=bool(getattr(light, "use_shadow", True)),
+    ))
 
 
 def _area_size(light):
@@ -80,20 +73,8 @@ def _area_size(light):
     return size, float(light.size_y) if light.shape in ('RECTANGLE', 'ELLIPSE') else size
 
 
-def light_arrays(lights, native):
-    """Keyword arrays of native.Scene for a list of EngineLight ({} when there are none)."""
-    if not lights:
-        return {}
-    return dict(
-        light_kind=np.array([getattr(native, l.kind) for l in lights], dtype=np.int32),
-        light_matrix=np.stack([l.matrix for l in lights]).astype(np.float32),
-        light_strength=np.stack([l.strength for l in lights]).astype(np.float32),
-        light_normalize=np.array([l.normalize for l in lights], dtype=np.bool_),
-        light_radius=np.array([l.radius for l in lights], dtype=np.float32),
-        light_soft_falloff=np.array([l.soft_falloff for l in lights], dtype=np.bool_),
-        light_spot_size=np.array([l.spot_size for l in lights], dtype=np.float32),
-        light_spot_blend=np.array([l.spot_blend for l in lights], dtype=np.float32),
-        light_area_shape=np.array([getattr(native, l.area_shape) for l in lights], dtype=np.int32),
-        light_area_size=np.array([l.area_size for l in lights], dtype=np.float32),
-        light_sun_angle=np.array([l.sun_angle for l in lights], dtype=np.float32),
-    )
+def light_records(lights, native):
+    """The native light records of a list of EngineLight."""
+    return native.records("light", [
+        dict(light.record, kind=getattr(native, light.record["kind"]),
+             area_shape=getattr(native, light.record["area_shape"])) for light in lights])

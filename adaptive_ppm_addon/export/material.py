@@ -23,13 +23,13 @@ from typing import Optional
 
 import numpy as np
 
+from ..native_module import import_native
 from .color import blackbody_color
 from .image import ImageTable
 from .nodes import find_input, linked_node, output_node, uses_nodes
 from .report import ExportReport
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
-MAX_LOBES = 8                   # the engine's lobes per material (native kMaxLobes)
 
 
 IDENTITY_UV = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
@@ -49,10 +49,6 @@ class TextureRef:
     scale: tuple = (1.0, 1.0, 1.0)      # the emission strength
 
 
-# Which of a lobe's colours its material's colour texture gives (native LobeTexture).
-TEXTURED_CODES = {'NONE': 0, 'COLOR': 1, 'COLOR_SQRT': 2, 'COLOR_AND_TINT': 3}
-# A lobe of a Mix Shader whose factor t is its material's mix texture: weight times t or 1 - t (native MixPart).
-MIX_CODES = {'NONE': 0, 'FACTOR': 1, 'ONE_MINUS_FACTOR': 2}
 REC709 = (0.2126, 0.7152, 0.0722)  # a colour on a float socket becomes its luminance, as Blender converts it
 _SEPARATE_RGB = ('SEPARATE_COLOR', 'SEPRGB')  # Separate Color (3.3+; its RGB mode) and Separate RGB
 _CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2}  # their outputs, to channels
@@ -67,8 +63,8 @@ class EngineLobe:
     roughness: float = 0.0             # Blender roughness (alpha = roughness^2; diffuse: Oren-Nayar, 0 Lambert)
     ior: float = 1.45                  # specular (the IOR its F0 implies) and glass
     layer: int = -1                    # a diffuse base: the index of the specular lobe above it
-    textured: str = 'NONE'             # TEXTURED_CODES: colours from the material's color_texture (diffuse, glass)
-    mix: str = 'NONE'                  # MIX_CODES: a part of a Mix Shader whose factor is the mix_texture
+    textured: str = 'NONE'             # native LOBE_TEXTURED: colours from the material's color_texture (diffuse, glass)
+    mix: str = 'NONE'                  # native LOBE_MIX: a part of a Mix Shader whose factor is the mix_texture
     roughness_textured: bool = False   # roughness from the material's roughness_texture (roughness: its average)
 
     def scaled(self, factor):
@@ -624,11 +620,12 @@ def _keep_lobes(result, kept):
 
 
 def _within_lobe_limit(result, note):
-    """Lobes that weigh something, at most MAX_LOBES: the heaviest."""
+    """Lobes that weigh something, at most the engine's lobes per material: the heaviest."""
     kept = [i for i, lobe in enumerate(result.lobes) if max(lobe.weight) > 0.0]
-    if len(kept) > MAX_LOBES:
-        note(f"more than {MAX_LOBES} BSDFs mixed: kept the {MAX_LOBES} of largest weight")
-        kept = sorted(sorted(kept, key=lambda i: -max(result.lobes[i].weight))[:MAX_LOBES])
+    max_lobes = import_native().MAX_LOBES
+    if len(kept) > max_lobes:
+        note(f"more than {max_lobes} BSDFs mixed: kept the {max_lobes} of largest weight")
+        kept = sorted(sorted(kept, key=lambda i: -max(result.lobes[i].weight))[:max_lobes])
     return _keep_lobes(result, kept)
 
 

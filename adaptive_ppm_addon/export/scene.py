@@ -13,8 +13,8 @@ import numpy as np
 from .camera import border_crop, export_camera, render_size
 from .geometry_cache import GeometryCache
 from .image import ImageTable
-from .light import export_light, light_arrays
-from .material import MIX_CODES, TEXTURED_CODES, export_material
+from .light import export_light, light_records
+from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
 from .report import ExportReport
 from .world import export_world
@@ -59,57 +59,44 @@ class _MaterialTable:
         return self.index_of[key]
 
     def arrays(self, native):
+        """materials, lobes, textures, images and image_pixels of native.Scene."""
         if not self.entries:
             self.index(None)
-        rows, owners = [], []
-        for index, material in enumerate(self.entries):
-            first = len(rows)  # layers index the material's own lobes; the engine's rows are global
-            for lobe in material.lobes:
-                rows.append(dict(kind=getattr(native, "LOBE_" + lobe.kind), weight=lobe.weight, color=lobe.color,
-                                 tint=lobe.tint, roughness=lobe.roughness, ior=lobe.ior,
-                                 layer=lobe.layer + first if lobe.layer >= 0 else -1,
-                                 textured=TEXTURED_CODES[lobe.textured], mix=MIX_CODES[lobe.mix],
-                                 roughness_textured=int(lobe.roughness_textured)))
-                owners.append(index)
-        lobes = native.lobe_arrays(rows, material=np.array(owners, dtype=np.int32))
-        if not rows:  # every material black or only emitting
-            lobes = {name: np.zeros((0, 3) if name in ("weight", "color", "tint") else 0) for name in lobes}
-        return dict(
-            material_emission=np.array([m.emission for m in self.entries], dtype=np.float32),
-            lobes=lobes,
-            **self.texture_arrays(native),
-        )
-
-    def uses_textures(self, index):
-        return self.entries[index].uses_textures()
-
-    def texture_arrays(self, native):
-        """The texture and image keywords of native.Scene: one texture per distinct node setting,
-        each image once however many textures and materials read it; {} without textures."""
-        textures = {}  # TextureRef -> index
+        textures = {}  # TextureRef -> index: one texture per distinct node setting
         for m in self.entries:
             for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
-        if not textures:
-            return {}
-        used_images = sorted({ref.image for ref in textures})
-        image_position = {image: i for i, image in enumerate(used_images)}
-        refs = list(textures)
-        return dict(
-            material_color_texture=np.array([textures.get(m.color_texture, -1) for m in self.entries], np.int32),
-            material_emission_texture=np.array([textures.get(m.emission_texture, -1) for m in self.entries],
-                                               np.int32),
-            material_mix_texture=np.array([textures.get(m.mix_texture, -1) for m in self.entries], np.int32),
-            material_roughness_texture=np.array([textures.get(m.roughness_texture, -1) for m in self.entries],
-                                                np.int32),
-            texture_image=np.array([image_position[r.image] for r in refs], np.int32),
-            texture_interpolation=np.array([getattr(native, r.interpolation) for r in refs], np.int32),
-            texture_extension=np.array([getattr(native, r.extension) for r in refs], np.int32),
-            texture_uv_transform=np.array([r.uv_transform for r in refs], np.float32),
-            texture_scale=np.array([r.scale for r in refs], np.float32),
-            **self.images.arrays(used_images),
+        lobes = []
+        for index, material in enumerate(self.entries):
+            first = len(lobes)  # layers index the material's own lobes; the engine's rows are global
+            for lobe in material.lobes:
+                lobes.append(dict(material=index, kind=getattr(native, "LOBE_" + lobe.kind), weight=lobe.weight,
+                                  color=lobe.color, tint=lobe.tint, roughness=lobe.roughness, ior=lobe.ior,
+                                  layer=lobe.layer + first if lobe.layer >= 0 else -1,
+                                  textured=native.LOBE_TEXTURED[lobe.textured], mix=native.LOBE_MIX[lobe.mix],
+                                  roughness_textured=int(lobe.roughness_textured)))
+        arrays = dict(
+            materials=native.records("material", [
+                dict(emission=m.emission, color_texture=textures.get(m.color_texture, -1),
+                     emission_texture=textures.get(m.emission_texture, -1),
+                     mix_texture=textures.get(m.mix_texture, -1),
+                     roughness_texture=textures.get(m.roughness_texture, -1)) for m in self.entries]),
+            lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
+        if textures:
+            # Each image once, however many textures and materials read it.
+            used_images = sorted({ref.image for ref in textures})
+            image_position = {image: i for i, image in enumerate(used_images)}
+            arrays["textures"] = native.records("texture", [
+                dict(image=image_position[r.image], interpolation=getattr(native, r.interpolation),
+                     extension=getattr(native, r.extension), uv_transform=r.uv_transform, scale=r.scale)
+                for r in textures])
+            arrays.update(self.images.arrays(used_images, native))
+        return arrays
+
+    def uses_textures(self, index):
+        return self.entries[index].uses_textures()
 
 
 def _geometry_key(obj):
@@ -215,16 +202,16 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             normals if normals is not None else _flat_corner_normals(positions, triangles)
             for positions, triangles, _, normals, _ in parts])
     scene_arrays.update(materials.arrays(native))
-    if "texture_image" in scene_arrays:
+    if "textures" in scene_arrays:
         # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.
         scene_arrays["corner_uvs"] = np.concatenate([
             uvs if uvs is not None else np.zeros((len(triangles), 3, 2), np.float32)
             for _, triangles, _, _, uvs in parts])
-    scene_arrays.update(light_arrays(lights, native))
+    scene_arrays["lights"] = light_records(lights, native)
     world_color = export_world(scene.world, report)
-    scene_arrays["world_color"] = world_color
+    scene_arrays["world"] = native.records("world", [dict(color=world_color)])
 
-    emissive_material = (scene_arrays["material_emission"] > 0).any(axis=1)
+    emissive_material = (scene_arrays["materials"]["emission"] > 0).any(axis=1)
     has_emission = bool(emissive_material[scene_arrays["triangle_material"]].any() or (world_color > 0).any())
     if not lights and not has_emission:
         report.warn("The scene has no light (no lights, emissive materials or world): the image will be black")

@@ -13,7 +13,7 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
     const bool transparent = in.settings.transparent_background;
     const float gather_alpha = gather_alpha_of(in.settings);
     const int max_bounces = in.settings.max_bounces;
-    const bool direct_sampled = samples_direct_light(in.settings);
+    const bool direct_sampled = samples_direct_light(in.methods);
     const bool count_light = start.from_camera;
     Vec3 origin = start.origin, direction = start.direction, throughput = start.throughput;
     float t_far = start.t_far, path_length = start.path_length;

@@ -26,7 +26,7 @@ struct Features {
 // the path's throughput as well as by the sharp surfaces' albedo.
 Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     const Scene& scene = in.scene;
-    PassInput at_sample{in.scene, in.camera, in.settings, sample};
+    PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
     SampleStream samples = camera_samples(at_sample, fx, fy);
     Sample2 jitter = samples.next5().jitter;
     Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};

@@ -43,8 +43,10 @@ ShadowedLightSample sample_shadowed_light(const Scene& scene, Vec3 position, Vec
         direction = to_target / distance;
         t_far = distance - std::max(scene.ray_offset(target), 1e-4f * distance);
     }
-    ++shadow_rays;
-    if (t_far > 0 && scene.occluded(origin, direction, t_far)) return out;
+    if (emitter.casts_shadow) {
+        ++shadow_rays;
+        if (t_far > 0 && scene.occluded(origin, direction, t_far)) return out;
+    }
     out.direction = ls.direction;
     out.irradiance = ls.irradiance * (1.0f / choice_probability);
     out.pdf = ls.pdf * choice_probability;
@@ -179,8 +181,7 @@ void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& 
             // One sequence per pixel (of the full frame), indexed by pass: the
             // light points are stratified over passes.
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
-            SampleStream samples(stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)),
-                                 in.pass_index);
+            SampleStream samples = pixel_samples(stream_seed, in, fx, fy);
             // The first light sample from the camera ray's point (its jitter's companions).
             const Sample3 first = camera_samples(in, fx, fy).next5().light;
             vp.direct = visible_point_direct_light(scene, vp, samples, shadow_rays, first, bsdf_sampled_too);

@@ -29,8 +29,7 @@ void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint
             VisiblePoint y;
             if (x.valid) {
                 int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
-                SampleStream samples(
-                    stream_seed ^ mix64((static_cast<uint64_t>(fy) << 32) | static_cast<uint32_t>(fx)), in.pass_index);
+                SampleStream samples = pixel_samples(stream_seed, in, fx, fy);
                 // The direction by x's gathering lobes (x.weight holds the path to x).
                 Vec3 direction, throughput;
                 if (!x.material) {

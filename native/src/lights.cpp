@@ -64,30 +64,34 @@ float spot_mask(float cos_theta, float cos_half_angle, float blend) {
     return smoothstep01((cos_theta - cos_half_angle) / ((1.0f - cos_half_angle) * blend));
 }
 
-Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
+Emitter make_light_emitter(const LightRecord& light, const SceneBounds& bounds) {
     Emitter e{};
-    e.position = matrix_column(light.matrix, 3);
-    Vec3 local_x = matrix_column(light.matrix, 0);
-    Vec3 local_y = matrix_column(light.matrix, 1);
-    Vec3 local_z = matrix_column(light.matrix, 2);
+    e.casts_shadow = light.cast_shadow != 0;
+    const float* matrix = &light.matrix[0][0];
+    e.position = matrix_column(matrix, 3);
+    Vec3 local_x = matrix_column(matrix, 0);
+    Vec3 local_y = matrix_column(matrix, 1);
+    Vec3 local_z = matrix_column(matrix, 2);
     e.axis_z = normalize(-local_z);  // lights face local -Z
     Frame frame(e.axis_z);
     e.axis_x = frame.t;
     e.axis_y = frame.b;
     e.aim_center = bounds.center;
     e.aim_radius = bounds.radius;
-    Vec3 p = light.strength;
-    switch (light.kind) {
+    const Vec3 p{light.strength[0], light.strength[1], light.strength[2]};
+    const auto kind = static_cast<LightKind>(light.kind);
+    const auto shape = static_cast<AreaShape>(light.area_shape);
+    switch (kind) {
         case LightKind::Point:
         case LightKind::Spot: {
             // Intensity P / (4 pi) W/sr (P / pi without normalize).
             e.intensity = light.normalize ? p / (4.0f * kPi) : p / kPi;
-            e.soft_falloff = light.soft_falloff && light.radius > 0;
+            e.soft_falloff = light.soft_falloff != 0 && light.radius > 0;
             if (e.soft_falloff) {
                 e.radius = light.radius;
                 e.radiance = e.intensity / (kPi * light.radius * light.radius);  // as seen in mirrors
             }
-            if (light.kind == LightKind::Spot) {
+            if (kind == LightKind::Spot) {
                 e.kind = Emitter::Kind::Spot;
                 e.cos_half_angle = std::cos(0.5f * light.spot_size);
                 e.spot_blend = light.spot_blend;
@@ -105,9 +109,9 @@ Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds) {
             break;
         }
         case LightKind::Area: {
-            bool ellipse = light.area_shape == AreaShape::Disk || light.area_shape == AreaShape::Ellipse;
-            bool square = light.area_shape == AreaShape::Square || light.area_shape == AreaShape::Disk;
-            float sx = light.area_size_x, sy = square ? light.area_size_x : light.area_size_y;
+            bool ellipse = shape == AreaShape::Disk || shape == AreaShape::Ellipse;
+            bool square = shape == AreaShape::Square || shape == AreaShape::Disk;
+            float sx = light.area_size[0], sy = square ? light.area_size[0] : light.area_size[1];
             // World-space half extents: the matrix scale is part of the size.
             e.axis_x = local_x * (0.5f * sx);
             e.axis_y = local_y * (0.5f * sy);

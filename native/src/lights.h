@@ -7,27 +7,13 @@
 #include <vector>
 
 #include "sampler.h"
+#include "scene_records.h"
 #include "vec3.h"
 
 namespace appm {
 
 enum class LightKind : int { Point = 0, Spot = 1, Area = 2, Sun = 3 };
 enum class AreaShape : int { Square = 0, Rectangle = 1, Disk = 2, Ellipse = 3 };
-
-// One Blender light, as given.
-struct LightInput {
-    LightKind kind = LightKind::Point;
-    float matrix[16] = {};  // row-major world matrix
-    Vec3 strength;          // color * energy * 2^exposure: W, or W/m^2 for a sun
-    bool normalize = true;
-    float radius = 0;
-    bool soft_falloff = false;  // Blender's use_soft_falloff (point and spot with a radius)
-    float spot_size = 0;   // full cone angle, radians
-    float spot_blend = 0;
-    AreaShape area_shape = AreaShape::Square;
-    float area_size_x = 1, area_size_y = 1;
-    float sun_angle = 0;   // full angular diameter of the sun's disk, radians (Blender's light.angle)
-};
 
 // A photon leaving an emitter: where, which way, and its power as if it were
 // the only photon emitted (the renderer divides by the number emitted).
@@ -56,6 +42,10 @@ struct Emitter {
     Vec3 irradiance;      // sun, W/m^2
     float radius = 0;     // sphere and soft-falloff lights; disk of sun and world photons
     bool soft_falloff = false;
+    // Blender's Cast Shadow. Off: its light reaches every surface along its
+    // rays, as if nothing stood in the way (light samples trace no shadow
+    // ray; a photon's first flight passes through every surface it meets).
+    bool casts_shadow = true;
     float cos_half_angle = -1, spot_blend = 0;  // spot cone; sun: cos(angle / 2), 1 without angle
     float area = 0;
     float sun_one_minus_cos = 0;  // sun: 1 - cos(angle / 2), kept apart (cos is 1 - 1e-5 at Blender's default)
@@ -76,7 +66,7 @@ float spot_mask(float cos_theta, float cos_half_angle, float blend);
 // photons leaving it and the direct-light samples aimed at it.
 Vec3 sample_area_light_point(const Emitter& area_light, Sample2 s);
 
-Emitter make_light_emitter(const LightInput& light, const SceneBounds& bounds);
+Emitter make_light_emitter(const LightRecord& light, const SceneBounds& bounds);
 Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
 Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
 

@@ -33,7 +33,7 @@ std::shared_ptr<const RoughnessTables> roughness_tables(const Lobe& l) {
     auto tables = std::make_shared<RoughnessTables>();
     tbb::parallel_for(0, kRoughnessSteps, [&](int k) {
         float r = static_cast<float>(k) / (kRoughnessSteps - 1);
-        const float alpha = std::max(r * r, kTexturedMinimumAlpha);
+        const float alpha = std::max(alpha_of_roughness(r), kTexturedMinimumAlpha);
         if (l.kind == LobeKind::Glass) {
             for (int side = 0; side < 2; ++side) {
                 const float eta = side == 0 ? l.ior : 1.0f / l.ior;
@@ -166,8 +166,7 @@ Lobe make_reflection_lobe(float roughness, Vec3 color, const Vec3* f82_tint) {
     l.kind = f82_tint ? LobeKind::Metal : LobeKind::Glossy;
     l.color = color;
     if (f82_tint) l.tint = *f82_tint;
-    float r = std::clamp(roughness, 0.0f, 1.0f);
-    l.alpha = r * r;
+    l.alpha = alpha_of_roughness(roughness);
     finish_lobe(l);
     return l;
 }

@@ -13,6 +13,7 @@
 // reflects exactly all light; a tinted one F E + F F_ms (1 - E). Measured
 // against Cycles 5.0 in a furnace (measure/cycles_albedo.py): within 5e-4.
 #pragma once
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -20,6 +21,12 @@
 #include "vec3.h"
 
 namespace appm {
+
+// Blender's roughness as the GGX alpha: roughness^2, the roughness clamped to [0, 1].
+inline float alpha_of_roughness(float roughness) {
+    const float r = std::clamp(roughness, 0.0f, 1.0f);
+    return r * r;
+}
 
 // Below this alpha^2 Cycles treats the lobe as a perfect mirror; so do we.
 constexpr float kSingularAlpha2 = 1e-7f;

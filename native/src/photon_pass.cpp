@@ -1,11 +1,40 @@
 #include "photon_pass.h"
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 
 #include "bsdf.h"
 #include "surface_bsdf.h"
 
 namespace appm {
+
+namespace {
+
+// The surfaces a line meets from origin + direction * t_near on, nearest
+// first, at most kMaxSurfacesOnLine (a light without shadows reaches them all).
+// Each hit's distance is measured from origin + direction * t_near.
+constexpr int kMaxSurfacesOnLine = 64;
+int surfaces_on_line(const Scene& scene, Vec3 origin, Vec3 direction, float t_near,
+                     std::array<RayHit, kMaxSurfacesOnLine>& hits, PhotonTraceCounters& counters) {
+    int n = 0;
+    float travelled = 0;
+    Vec3 from = origin + direction * t_near;
+    float offset = 0;
+    while (n < kMaxSurfacesOnLine) {
+        RayHit hit = scene.intersect(from + direction * offset, direction, INFINITY);
+        ++counters.segments;
+        if (!hit.hit()) break;
+        travelled += offset + hit.distance;
+        from = from + direction * (offset + hit.distance);
+        hit.distance = travelled;
+        hits[n++] = hit;
+        offset = scene.ray_offset(from);
+    }
+    return n;
+}
+
+}  // namespace
 
 bool emit_scene_photon(const Scene& scene, const EmitterDistribution& distribution, SampleStream& samples,
                        EmittedPhoton& photon, uint32_t& source) {
@@ -17,22 +46,22 @@ bool emit_scene_photon(const Scene& scene, const EmitterDistribution& distributi
     return true;
 }
 
-bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDistribution& emitters, uint64_t first,
-                   uint64_t count, uint32_t first_path, uint32_t* sources, std::vector<Photon>& out,
-                   PhotonTraceCounters& counters, const std::atomic<bool>& cancel) {
+bool trace_photons(const Scene& scene, const Settings& settings, const Methods& methods,
+                   const EmitterDistribution& emitters, uint64_t first, uint64_t count, uint32_t first_path,
+                   uint32_t* sources, std::vector<Photon>& out, PhotonTraceCounters& counters,
+                   const std::atomic<bool>& cancel) {
     if (emitters.empty()) return true;
     const uint64_t stream_seed = mix64(settings.seed * 2);
-    const bool direct_sampled = samples_direct_light(settings);
     const float gather_alpha = gather_alpha_of(settings);
     // Final gathering reads a photon by its history (caustic or not): at a
     // surface with lobes of both kinds, the photon takes one kind by its
     // probability, as camera paths do, so that its history is one or the other.
-    const bool split_by_kind = gathers_finally(settings);
+    const bool split_by_kind = gathers_finally(methods);
     for (uint64_t i = first; i < first + count; ++i) {
         if ((i & 255) == 0 && cancel.load(std::memory_order_relaxed)) return false;
         SampleStream samples(stream_seed, i);
         EmittedPhoton emitted;
-        uint32_t source;
+        uint32_t source = 0;
         emit_scene_photon(scene, emitters, samples, emitted, source);
         const uint32_t path = first_path + static_cast<uint32_t>(i - first);
         sources[i - first] = source;
@@ -44,25 +73,55 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
         float t_near = scene.ray_offset(origin);
         const float t_first = t_near;
         bool caustic = true;  // every bounce so far through a continued lobe
+        const bool through_everything = !scene.emitters()[source].casts_shadow;
+        auto soft_falloff = [&](float distance) {
+            const float d2 = (distance + t_first) * (distance + t_first);
+            return emitted.soft_radius2 > 0 ? d2 / (d2 + emitted.soft_radius2) : 1.0f;
+        };
         for (int bounce = 0; bounce <= settings.max_bounces; ++bounce) {
-            RayHit hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
-            t_near = 0;
-            ++counters.segments;
-            if (!hit.hit()) break;
-            if (bounce == 0 && emitted.soft_radius2 > 0) {
-                float d2 = (hit.distance + t_first) * (hit.distance + t_first);
-                power *= d2 / (d2 + emitted.soft_radius2);
+            // Photons stay where visible points gather them: where the
+            // photons, not the light samples, count this light.
+            const bool deposit = estimator_of(methods, bounce) == Estimator::Photons;
+            // What a deposit here carries of `power` (below 1 where power was raised for the scattering).
+            float deposit_share = 1;
+            RayHit hit;
+            if (bounce == 0 && through_everything) {
+                // A light without shadows: its first flight reaches every surface on the line,
+                // each taking the photon; it scatters on from one of the n, chosen uniformly,
+                // with n times its power.
+                std::array<RayHit, kMaxSurfacesOnLine> hits;
+                const int n = surfaces_on_line(scene, origin, direction, t_near, hits, counters);
+                if (n == 0) break;
+                const int chosen = std::min(static_cast<int>(samples.next1() * n), n - 1);
+                for (int k = 0; k < n && deposit; ++k) {
+                    if (k == chosen) continue;
+                    SurfacePoint other = scene.surface_point(hits[k], direction);
+                    const Material& om = *other.material;
+                    const bool gathers = om.is_plain_diffuse() ||
+                                         SurfaceBsdf(om, other, -direction, Transport::Importance).gather_lobes(gather_alpha);
+                    if (gathers)
+                        out.push_back({other.position, other.facing_normal, power * soft_falloff(hits[k].distance),
+                                       encode_direction(-direction), path, caustic});
+                }
+                hit = hits[chosen];
+                // The chosen surface's point, from its triangle and barycentrics (surface_point): the
+                // distance only weighs the soft falloff.
+                power *= static_cast<float>(n);
+                deposit_share = 1.0f / static_cast<float>(n);
+            } else {
+                hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
+                ++counters.segments;
+                if (!hit.hit()) break;
             }
+            t_near = 0;
+            if (bounce == 0) power *= soft_falloff(hit.distance);
             SurfacePoint sp = scene.surface_point(hit, direction);
             const Material& m = *sp.material;
-            // Photons stay where visible points can gather them (bounce 0 is
-            // light straight from the emitter, which SAMPLED mode leaves to
-            // the light samples).
             float offset = scene.ray_offset(sp.position);
-            const bool deposit = !(direct_sampled && bounce == 0);
             if (m.is_plain_diffuse()) {
                 if (deposit)
-                    out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path, caustic});
+                    out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction),
+                                   path, caustic});
                 caustic = false;
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
                 Vec3 albedo = plain_diffuse_albedo(m, sp);
@@ -77,7 +136,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDi
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
             const uint32_t gathered = bsdf.gather_lobes(gather_alpha);
             if (deposit && gathered)
-                out.push_back({sp.position, sp.facing_normal, power, encode_direction(-direction), path, caustic});
+                out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction), path,
+                               caustic});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             uint32_t lobes = m.all_lobes();
             float branch_probability = 1;

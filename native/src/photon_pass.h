@@ -27,8 +27,9 @@ bool emit_scene_photon(const Scene& scene, const EmitterDistribution& emitters, 
 // deposits to `out` in emission order, each marked with its photon's index
 // within the batch (first_path + k for the k-th); sources[k] is set to the
 // k-th photon's emitter. Stops early (returning false) when `cancel` is set.
-bool trace_photons(const Scene& scene, const Settings& settings, const EmitterDistribution& emitters, uint64_t first,
-                   uint64_t count, uint32_t first_path, uint32_t* sources, std::vector<Photon>& out,
-                   PhotonTraceCounters& counters, const std::atomic<bool>& cancel);
+bool trace_photons(const Scene& scene, const Settings& settings, const Methods& methods,
+                   const EmitterDistribution& emitters, uint64_t first, uint64_t count, uint32_t first_path,
+                   uint32_t* sources, std::vector<Photon>& out, PhotonTraceCounters& counters,
+                   const std::atomic<bool>& cancel);
 
 }  // namespace appm

@@ -66,12 +66,6 @@ double significant_gradient(const PixelStatistics& p, bool dimensionless, double
     return excess > 0 ? s * (excess / g) : 0.0;  // s scales with |S_G|
 }
 
-GradientScale gradient_scale_from_name(const std::string& name) {
-    if (name == "PAPER") return GradientScale::Paper;
-    if (name == "DIMENSIONLESS") return GradientScale::Dimensionless;
-    return GradientScale::Relative;
-}
-
 namespace {
 // Runs body(i) for every pixel, in parallel: each pixel's update is
 // independent, so the result does not depend on the partition.

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "settings.h"
 #include "vec3.h"
 
 namespace appm {
@@ -83,13 +84,6 @@ struct PassGather {
     uint32_t photons = 0;            // M
 };
 
-// What the sigmoid's argument is made of (Settings::gradient_scale).
-enum class GradientScale {
-    Relative,       // "RELATIVE": z = beta (s / mu - 1); no unit, so scale-free
-    Paper,          // "PAPER": z = beta (s - mu), s in 1/length: depends on the scene's unit
-    Dimensionless,  // "DIMENSIONLESS": z = beta (s R - mu), mu the percentile of s R
-};
-
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
     bool adaptive;
@@ -139,8 +133,5 @@ double gradient_standard_error(const PixelStatistics& p);
 // same scale as relative_gradient (sigmas 0: relative_gradient itself). A
 // gradient that is mostly the estimate's own noise counts as none.
 double significant_gradient(const PixelStatistics& p, bool dimensionless, double sigmas);
-
-// Settings::gradient_scale as the enum (the name was validated by Settings).
-GradientScale gradient_scale_from_name(const std::string& name);
 
 }  // namespace appm

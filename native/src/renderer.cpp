@@ -68,10 +68,9 @@ void gather_photons(const PhotonGrid& grid, const VisiblePoint& point, double ra
 
 Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& settings)
     : scene_(scene), camera_(camera), settings_(settings), allocation_(scene.emitters()) {
-    settings_.validate();
-    kernel_ = settings_.kernel == "BIWEIGHT" ? KernelKind::Biweight : KernelKind::Epanechnikov;
-    alpha_rule_ = AlphaRule{settings_.alpha_mode == "ADAPTIVE", settings_.beta, settings_.alpha, settings_.alpha_min,
-                            settings_.alpha_max, gradient_scale_from_name(settings_.gradient_scale),
+    methods_ = parse_methods(settings_);
+    alpha_rule_ = AlphaRule{methods_.alpha_mode == AlphaMode::Adaptive, settings_.beta, settings_.alpha,
+                            settings_.alpha_min, settings_.alpha_max, methods_.gradient_scale,
                             settings_.gradient_sigmas};
     arena_ = settings_.threads > 0 ? std::make_unique<tbb::task_arena>(settings_.threads)
                                    : std::make_unique<tbb::task_arena>();
@@ -79,7 +78,7 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
     pixels_.resize(pixel_count);
     points_.resize(pixel_count);
     gathers_.resize(pixel_count);
-    if (gathers_finally(settings_)) {
+    if (gathers_finally(methods_)) {
         final_gather_points_.resize(pixel_count);
         final_gather_flux_.resize(3 * pixel_count);
     }
@@ -95,11 +94,11 @@ bool Renderer::run_pass() {
     uint64_t photons_traced = 0;
     arena_->execute([&] {
         // With final gathering (and bounces, else there is no indirect light to gather).
-        const bool final_gather = gathers_finally(settings_) && settings_.max_bounces > 0;
+        const bool final_gather = gathers_finally(methods_) && settings_.max_bounces > 0;
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
         std::atomic<uint64_t> camera_rays{0};
-        PassInput input{scene_, camera_, settings_, stats_.passes};
+        PassInput input{scene_, camera_, settings_, methods_, stats_.passes};
         tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
             uint64_t rays = 0;
             trace_camera_rows(input, pixels_, points_, rows.begin(), rows.end(), rays);
@@ -113,10 +112,10 @@ bool Renderer::run_pass() {
         }
         // 2. Direct light (SAMPLED): a light sample and a shadow ray per visible
         // point; the photons below then carry only the rest of the light.
-        if (samples_direct_light(settings_)) {
+        if (samples_direct_light(methods_)) {
             start = Clock::now();
             std::atomic<uint64_t> shadow_rays{0};
-            PassInput direct{scene_, camera_, settings_, stats_.passes};
+            PassInput direct{scene_, camera_, settings_, methods_, stats_.passes};
             tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
                 uint64_t rays = 0;
                 estimate_direct_light_rows(direct, points_, rows.begin(), rows.end(), rays);
@@ -161,7 +160,7 @@ bool Renderer::run_pass() {
         // 3-5. Photons, grid and gather, batch by batch. (Sampled direct light
         // without bounces leaves photons nothing to carry: none are traced.)
         std::fill(gathers_.begin(), gathers_.end(), PassGather{});
-        if (samples_direct_light(settings_) && settings_.max_bounces == 0) {
+        if (samples_direct_light(methods_) && settings_.max_bounces == 0) {
             photons_traced = 0;
         } else {
             completed = trace_photon_batches(times, photons_traced);
@@ -170,7 +169,7 @@ bool Renderer::run_pass() {
         // 6. Statistics and radii (from the photons alone: the sampled direct
         // light does not depend on the radius).
         start = Clock::now();
-        if (samples_direct_light(settings_)) divide_by_coverage();
+        if (samples_direct_light(methods_)) divide_by_coverage();
         if (final_gather) add_final_gather(photons_traced);
         UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_, stats_.passes, photons_traced);
         stats_.mu = summary.mu;
@@ -207,7 +206,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
     if (radii.empty() || emitters.empty()) return !cancelled_.load();
     double median_radius = std::sqrt(percentile(radii, 0.5));
     float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
-    const bool final_gather = gathers_finally(settings_);
+    const bool final_gather = gathers_finally(methods_);
     // The final-gather schedule starts from the first pass's visible points (their starting radii).
     if (final_gather && final_gather_radius2_ == 0)
         final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
@@ -235,7 +234,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 uint64_t count = std::min<uint64_t>(kPhotonChunk, batch_count - c * kPhotonChunk);
                 PhotonTraceCounters counters;
                 const uint32_t first_path = static_cast<uint32_t>(c * kPhotonChunk);
-                if (!trace_photons(scene_, settings_, emitters, first, count, first_path,
+                if (!trace_photons(scene_, settings_, methods_, emitters, first, count, first_path,
                                    allocation_.batch_sources() + first_path, out, counters, cancelled_))
                     stopped = true;
                 segments += counters.segments;
@@ -273,7 +272,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
                 // visible point's throughput) is `power`, at offset d.
                 auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
                     allocation_.mark_used(ph.path);
-                    KernelWeight k = evaluate_kernel(kernel_, distance2, radius2);
+                    KernelWeight k = evaluate_kernel(methods_.kernel, distance2, radius2);
                     g.flux[0] += power.x * k.value;
                     g.flux[1] += power.y * k.value;
                     g.flux[2] += power.z * k.value;
@@ -389,7 +388,7 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
 
 void Renderer::write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const {
     if (samples < 1) throw std::invalid_argument("denoising_features: samples must be at least 1");
-    const PassInput in{scene_, camera_, settings_, 0};
+    const PassInput in{scene_, camera_, settings_, methods_, 0};
     arena_->execute([&] {
         tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
             trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, rows.begin(), rows.end());
@@ -421,7 +420,7 @@ uint64_t Renderer::update_coverage() {
             const float rotation = static_cast<float>(key >> 40) * (2.0f * kPi / 16777216.0f) +
                                    kCoverageTurn * static_cast<float>(p.coverage_probes);
             const DiskCoverage probed = disk_coverage(scene_, vp.position, vp.normal,
-                                                      static_cast<float>(std::sqrt(vp.radius2)), kernel_, rotation,
+                                                      static_cast<float>(std::sqrt(vp.radius2)), methods_.kernel, rotation,
                                                       traced);
             const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
             // A running mean of the last kCoverageMemory probes (the first one alone at first).
@@ -448,7 +447,7 @@ void Renderer::gather_at_final_gather_points() {
             // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
             gather_photons(grid_, y, radius2, [&](const Photon& ph, Vec3, double distance2, Vec3 power) {
                 allocation_.mark_used(ph.path);
-                const double k = evaluate_kernel(kernel_, distance2, radius2).value;
+                const double k = evaluate_kernel(methods_.kernel, distance2, radius2).value;
                 flux[0] += power.x * k;
                 flux[1] += power.y * k;
                 flux[2] += power.z * k;

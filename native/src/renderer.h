@@ -88,6 +88,7 @@ public:
     // Safe to read while run_pass() runs in another thread.
     uint64_t passes() const { return completed_passes_.load(); }
     const Settings& settings() const { return settings_; }
+    const Methods& methods() const { return methods_; }
     // The photons each emitter sent and had gathered, over all passes so far.
     const PhotonAllocation& photon_allocation() const { return allocation_; }
     RenderStats stats() const;
@@ -124,7 +125,7 @@ private:
     const Scene& scene_;
     Camera camera_;
     Settings settings_;
-    KernelKind kernel_;
+    Methods methods_;  // settings_ parsed
     AlphaRule alpha_rule_;
     std::unique_ptr<tbb::task_arena> arena_;
     std::atomic<bool> cancelled_{false};

@@ -38,55 +38,19 @@ void require_index_below(const char* name, const uint32_t* data, size_t rows, si
                  std::to_string(data[i]) + ", but there are only " + std::to_string(limit));
 }
 
-template <typename T>
-void require_in_range(const char* name, const T* data, size_t rows, int lowest, int highest) {
-    for (size_t i = 0; i < rows; ++i)
-        if (static_cast<int>(data[i]) < lowest || static_cast<int>(data[i]) > highest)
-            fail(std::string(name) + ": value at index " + std::to_string(i) + " is " +
-                 std::to_string(static_cast<int>(data[i])) + ", expected " + std::to_string(lowest) + " to " +
-                 std::to_string(highest));
-}
-
 Vec3 row3(const float* data, size_t row) { return {data[3 * row], data[3 * row + 1], data[3 * row + 2]}; }
+Vec3 vec3(const float (&v)[3]) { return {v[0], v[1], v[2]}; }
 
-void validate_textures(const SceneInput& in) {
+void validate_images(const SceneInput& in) {
     require_finite("corner_uvs", in.corner_uvs, in.triangle_count, 6);
     size_t pixels = 0;
-    for (size_t i = 0; i < in.image_count; ++i) {
-        const int32_t* info = in.image_info + 3 * i;
-        if (info[0] < 1 || info[1] < 1)
-            fail("image_info: image " + std::to_string(i) + " has size " + std::to_string(info[0]) + " x " +
-                 std::to_string(info[1]) + ", expected at least 1 x 1");
-        if (info[2] != 0 && info[2] != 1)
-            fail("image_info: image " + std::to_string(i) + " has sRGB flag " + std::to_string(info[2]) +
-                 ", expected 0 or 1");
-        pixels += static_cast<size_t>(info[0]) * static_cast<size_t>(info[1]);
-    }
+    for (size_t i = 0; i < in.image_count; ++i)
+        pixels += static_cast<size_t>(in.images[i].width) * static_cast<size_t>(in.images[i].height);
     if (pixels != in.image_pixel_count)
         fail("image_pixels: the images' sizes add up to " + std::to_string(pixels) + " pixels, got " +
              std::to_string(in.image_pixel_count));
     require_finite("image_pixels", in.image_pixels, in.image_pixel_count, 3);
     if (in.image_pixels) require_non_negative("image_pixels", in.image_pixels, in.image_pixel_count, 3);
-    if (in.texture_count > 0) {
-        if (in.image_count == 0) fail("texture_image: there are textures but no images");
-        require_in_range("texture_image", in.texture_image, in.texture_count, 0, static_cast<int>(in.image_count) - 1);
-        require_in_range("texture_interpolation", in.texture_interpolation, in.texture_count, 0, 2);
-        require_in_range("texture_extension", in.texture_extension, in.texture_count, 0, 2);
-        require_finite("texture_uv_transform", in.texture_uv_transform, in.texture_count, 6);
-        require_finite("texture_scale", in.texture_scale, in.texture_count, 3);
-        require_non_negative("texture_scale", in.texture_scale, in.texture_count, 3);
-    }
-    const int last_texture = static_cast<int>(in.texture_count) - 1;
-    if (in.material_color_texture)
-        require_in_range("material_color_texture", in.material_color_texture, in.material_count, -1, last_texture);
-    if (in.material_emission_texture)
-        require_in_range("material_emission_texture", in.material_emission_texture, in.material_count, -1,
-                         last_texture);
-    if (in.material_mix_texture)
-        require_in_range("material_mix_texture", in.material_mix_texture, in.material_count, -1, last_texture);
-    if (in.material_roughness_texture)
-        require_in_range("material_roughness_texture", in.material_roughness_texture, in.material_count, -1,
-                         last_texture);
 }
 
 // Mean of a texture over a triangle with corner UVs: 8 x 8 stratified points.
@@ -106,130 +70,93 @@ Vec3 mean_over_triangle(const Texture& texture, const std::array<float, 6>& uv) 
     return sum / static_cast<float>(n * n);
 }
 
+// Index rules read the row counts of the tables they refer to (RecordTable order).
+std::array<size_t, 6> table_rows(const SceneInput& in) {
+    return {0, in.material_count, in.lobe_count, in.light_count, in.texture_count, in.image_count};
+}
+
+void validate_materials(const SceneInput& in) {
+    const std::array<size_t, 6> rows = table_rows(in);
+    validate_records(in.materials, in.material_count, rows);
+    validate_records(in.lobes, in.lobe_count, rows);
+    for (size_t i = 0; i < in.lobe_count; ++i) {
+        const LobeRecord& lobe = in.lobes[i];
+        const int32_t above = lobe.layer;
+        if (above < 0) continue;
+        if (static_cast<size_t>(above) >= in.lobe_count || in.lobes[above].material != lobe.material ||
+            in.lobes[above].kind != static_cast<int>(LobeKind::Specular) ||
+            lobe.kind != static_cast<int>(LobeKind::Diffuse))
+            fail("lobes.layer: index " + std::to_string(i) +
+                 " must name a Specular lobe of the same material above a Diffuse one, or be -1");
+    }
+    std::vector<int> per_material(in.material_count, 0);
+    for (size_t i = 0; i < in.lobe_count; ++i)
+        if (++per_material[in.lobes[i].material] > kMaxLobes)
+            fail("lobes.material: material " + std::to_string(in.lobes[i].material) + " has more than " +
+                 std::to_string(kMaxLobes) + " lobes");
+}
+
 void validate(const SceneInput& in) {
     require_finite("positions", in.positions, in.vertex_count, 3);
     require_index_below("triangles", in.triangles, in.triangle_count, 3, in.vertex_count, "vertex");
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
-    require_in_range("material_kind", in.material_kind, in.material_count, 0, 4);
-    require_finite("material_color", in.material_color, in.material_count, 3);
-    require_non_negative("material_color", in.material_color, in.material_count, 3);
-    require_finite("material_ior", in.material_ior, in.material_count, 1);
-    for (size_t i = 0; i < in.material_count; ++i)
-        if (!(in.material_ior[i] > 0))
-            fail("material_ior: value at index " + std::to_string(i) + " must be positive");
-    require_finite("material_emission", in.material_emission, in.material_count, 3);
-    require_non_negative("material_emission", in.material_emission, in.material_count, 3);
-    if (in.material_specular_tint) {
-        require_finite("material_specular_tint", in.material_specular_tint, in.material_count, 3);
-        require_non_negative("material_specular_tint", in.material_specular_tint, in.material_count, 3);
-    }
-    if (in.material_roughness) {
-        require_finite("material_roughness", in.material_roughness, in.material_count, 1);
-        require_non_negative("material_roughness", in.material_roughness, in.material_count, 1);
-    }
-    if (in.lobe_count) {
-        require_in_range("lobe_material", in.lobe_material, in.lobe_count, 0, static_cast<int>(in.material_count) - 1);
-        require_in_range("lobe_kind", in.lobe_kind, in.lobe_count, 0, kLobeKindCount - 1);
-        for (const auto& [name, data] : {std::pair{"lobe_weight", in.lobe_weight}, {"lobe_color", in.lobe_color},
-                                         {"lobe_tint", in.lobe_tint}}) {
-            require_finite(name, data, in.lobe_count, 3);
-            require_non_negative(name, data, in.lobe_count, 3);
-        }
-        require_finite("lobe_roughness", in.lobe_roughness, in.lobe_count, 1);
-        require_non_negative("lobe_roughness", in.lobe_roughness, in.lobe_count, 1);
-        require_finite("lobe_ior", in.lobe_ior, in.lobe_count, 1);
-        if (in.lobe_textured) require_in_range("lobe_textured", in.lobe_textured, in.lobe_count, 0, 3);
-        if (in.lobe_mix) require_in_range("lobe_mix", in.lobe_mix, in.lobe_count, 0, 2);
-        if (in.lobe_roughness_textured)
-            require_in_range("lobe_roughness_textured", in.lobe_roughness_textured, in.lobe_count, 0, 1);
-        for (size_t i = 0; i < in.lobe_count; ++i) {
-            if (!(in.lobe_ior[i] > 0)) fail("lobe_ior: value at index " + std::to_string(i) + " must be positive");
-            int32_t above = in.lobe_layer[i];
-            if (above < 0) continue;
-            if (static_cast<size_t>(above) >= in.lobe_count || in.lobe_material[above] != in.lobe_material[i] ||
-                in.lobe_kind[above] != static_cast<int>(LobeKind::Specular) ||
-                in.lobe_kind[i] != static_cast<int>(LobeKind::Diffuse))
-                fail("lobe_layer: index " + std::to_string(i) +
-                     " must name a Specular lobe of the same material above a Diffuse one, or be -1");
-        }
-        std::vector<int> per_material(in.material_count, 0);
-        for (size_t i = 0; i < in.lobe_count; ++i)
-            if (++per_material[in.lobe_material[i]] > kMaxLobes)
-                fail("lobe_material: material " + std::to_string(in.lobe_material[i]) + " has more than " +
-                     std::to_string(kMaxLobes) + " lobes");
-    }
-    validate_textures(in);
-    require_in_range("light_kind", in.light_kind, in.light_count, 0, 3);
-    require_finite("light_matrix", in.light_matrix, in.light_count, 16);
-    require_finite("light_strength", in.light_strength, in.light_count, 3);
-    require_non_negative("light_strength", in.light_strength, in.light_count, 3);
-    require_finite("light_radius", in.light_radius, in.light_count, 1);
-    require_non_negative("light_radius", in.light_radius, in.light_count, 1);
-    require_finite("light_spot_size", in.light_spot_size, in.light_count, 1);
-    require_non_negative("light_spot_size", in.light_spot_size, in.light_count, 1);
-    require_finite("light_spot_blend", in.light_spot_blend, in.light_count, 1);
-    require_non_negative("light_spot_blend", in.light_spot_blend, in.light_count, 1);
-    require_in_range("light_area_shape", in.light_area_shape, in.light_count, 0, 3);
-    require_finite("light_area_size", in.light_area_size, in.light_count, 2);
-    require_non_negative("light_area_size", in.light_area_size, in.light_count, 2);
-    require_finite("light_sun_angle", in.light_sun_angle, in.light_count, 1);
-    if (in.light_sun_angle) require_non_negative("light_sun_angle", in.light_sun_angle, in.light_count, 1);
-    require_finite("world_color", in.world_color, 3, 1);  // a single colour: name the channel
-    require_non_negative("world_color", in.world_color, 3, 1);
+    const std::array<size_t, 6> rows = table_rows(in);
+    validate_records(in.images, in.image_count, rows);
+    validate_images(in);
+    validate_records(in.textures, in.texture_count, rows);
+    validate_materials(in);
+    validate_records(in.lights, in.light_count, rows);
+    validate_records(&in.world, 1, rows);
 }
 
-// One lobe per material from the material_kind array.
-Lobe lobe_of_kind(const SceneInput& in, size_t i) {
-    Vec3 color = row3(in.material_color, i);
-    float roughness = in.material_roughness ? in.material_roughness[i] : 0.0f;
+// One lobe of the material's own kind (a scene without lobe records).
+Lobe lobe_of_kind(const MaterialRecord& material) {
+    Vec3 color = vec3(material.color);
+    float roughness = material.roughness;
     Lobe l;
-    switch (static_cast<MaterialKind>(in.material_kind[i])) {
+    switch (static_cast<MaterialKind>(material.kind)) {
         case MaterialKind::Diffuse: l.kind = LobeKind::Diffuse; break;
         case MaterialKind::Mirror: l.kind = LobeKind::Glossy; roughness = 0; break;
         case MaterialKind::Glass: l.kind = LobeKind::Glass; l.tint = color; break;
         case MaterialKind::Glossy: l.kind = LobeKind::Glossy; break;
-        case MaterialKind::Metal:
-            l.kind = LobeKind::Metal;
-            l.tint = in.material_specular_tint ? row3(in.material_specular_tint, i) : Vec3{1, 1, 1};
-            break;
+        case MaterialKind::Metal: l.kind = LobeKind::Metal; l.tint = vec3(material.specular_tint); break;
     }
     l.color = color;
-    l.alpha = std::clamp(roughness, 0.0f, 1.0f) * std::clamp(roughness, 0.0f, 1.0f);
-    l.ior = in.material_ior[i];
+    l.alpha = alpha_of_roughness(roughness);
+    l.ior = material.ior;
     return l;
 }
 
 std::vector<Material> build_materials(const SceneInput& in) {
     std::vector<Material> materials(in.material_count);
-    for (size_t i = 0; i < in.material_count; ++i) materials[i].emission = row3(in.material_emission, i);
-    if (!in.lobe_count) {
+    for (size_t i = 0; i < in.material_count; ++i) materials[i].emission = vec3(in.materials[i].emission);
+    if (!in.has_lobes) {
         for (size_t i = 0; i < in.material_count; ++i) {
-            materials[i].lobes[0] = lobe_of_kind(in, i);
+            materials[i].lobes[0] = lobe_of_kind(in.materials[i]);
             materials[i].lobe_count = 1;
         }
     } else {
         std::vector<int> slot(in.lobe_count);  // each row's index within its material
         for (size_t r = 0; r < in.lobe_count; ++r) {
-            Material& m = materials[in.lobe_material[r]];
+            const LobeRecord& row = in.lobes[r];
+            Material& m = materials[row.material];
             slot[r] = m.lobe_count;
             Lobe& l = m.lobes[m.lobe_count++];
-            l.kind = static_cast<LobeKind>(in.lobe_kind[r]);
-            l.weight = row3(in.lobe_weight, r);
-            l.color = row3(in.lobe_color, r);
-            l.tint = row3(in.lobe_tint, r);
-            float roughness = std::min(in.lobe_roughness[r], 1.0f);
-            l.alpha = roughness * roughness;
-            if (l.kind == LobeKind::Diffuse) l.sigma = roughness;
-            l.ior = in.lobe_ior[r];
-            l.textured = in.lobe_textured ? static_cast<LobeTexture>(in.lobe_textured[r]) : LobeTexture::None;
-            l.mix = in.lobe_mix ? static_cast<MixPart>(in.lobe_mix[r]) : MixPart::None;
-            l.roughness_textured = in.lobe_roughness_textured && in.lobe_roughness_textured[r] != 0 &&
-                                   l.kind != LobeKind::Diffuse;
+            l.kind = static_cast<LobeKind>(row.kind);
+            l.weight = vec3(row.weight);
+            l.color = vec3(row.color);
+            l.tint = vec3(row.tint);
+            l.alpha = alpha_of_roughness(row.roughness);
+            if (l.kind == LobeKind::Diffuse) l.sigma = std::min(row.roughness, 1.0f);
+            l.ior = row.ior;
+            l.textured = static_cast<LobeTexture>(row.textured);
+            l.mix = static_cast<MixPart>(row.mix);
+            l.roughness_textured = row.roughness_textured != 0 && l.kind != LobeKind::Diffuse;
         }
         for (size_t r = 0; r < in.lobe_count; ++r)
-            if (in.lobe_layer[r] >= 0) materials[in.lobe_material[r]].lobes[slot[r]].layer = slot[in.lobe_layer[r]];
+            if (in.lobes[r].layer >= 0) materials[in.lobes[r].material].lobes[slot[r]].layer = slot[in.lobes[r].layer];
     }
     for (Material& m : materials)
         for (int k = 0; k < m.lobe_count; ++k) finish_lobe(m.lobes[k]);
@@ -237,6 +164,19 @@ std::vector<Material> build_materials(const SceneInput& in) {
 }
 
 }  // namespace
+
+Material material_of_lobes(const LobeRecord* lobes, size_t count) {
+    if (count == 0) fail("lobes: at least one lobe");
+    const MaterialRecord material;
+    SceneInput in;
+    in.materials = &material;
+    in.material_count = 1;
+    in.has_lobes = true;
+    in.lobes = lobes;
+    in.lobe_count = count;
+    validate_materials(in);
+    return build_materials(in)[0];
+}
 
 Scene::Scene(const SceneInput& in) {
     validate(in);
@@ -250,32 +190,28 @@ Scene::Scene(const SceneInput& in) {
     size_t pixel_offset = 0;
     for (size_t i = 0; i < in.image_count; ++i) {
         TextureImage& image = images_[i];
-        image.width = in.image_info[3 * i];
-        image.height = in.image_info[3 * i + 1];
-        image.srgb_encoded = in.image_info[3 * i + 2] != 0;
+        image.width = in.images[i].width;
+        image.height = in.images[i].height;
+        image.srgb_encoded = in.images[i].srgb != 0;
         size_t floats = 3 * static_cast<size_t>(image.width) * image.height;
         image.rgb.assign(in.image_pixels + 3 * pixel_offset, in.image_pixels + 3 * pixel_offset + floats);
         pixel_offset += floats / 3;
     }
     textures_.resize(in.texture_count);
     for (size_t i = 0; i < in.texture_count; ++i) {
+        const TextureRecord& row = in.textures[i];
         Texture& texture = textures_[i];
-        texture.image = &images_[in.texture_image[i]];
-        texture.interpolation = static_cast<TextureInterpolation>(in.texture_interpolation[i]);
-        texture.extension = static_cast<TextureExtension>(in.texture_extension[i]);
-        std::copy(in.texture_uv_transform + 6 * i, in.texture_uv_transform + 6 * (i + 1), texture.uv_transform);
-        texture.scale = row3(in.texture_scale, i);
+        texture.image = &images_[row.image];
+        texture.interpolation = static_cast<TextureInterpolation>(row.interpolation);
+        texture.extension = static_cast<TextureExtension>(row.extension);
+        std::copy(&row.uv_transform[0][0], &row.uv_transform[0][0] + 6, texture.uv_transform);
+        texture.scale = vec3(row.scale);
     }
-    if (in.material_color_texture)
-        material_color_texture_.assign(in.material_color_texture, in.material_color_texture + in.material_count);
-    if (in.material_emission_texture)
-        material_emission_texture_.assign(in.material_emission_texture,
-                                          in.material_emission_texture + in.material_count);
-    if (in.material_mix_texture)
-        material_mix_texture_.assign(in.material_mix_texture, in.material_mix_texture + in.material_count);
-    if (in.material_roughness_texture)
-        material_roughness_texture_.assign(in.material_roughness_texture,
-                                           in.material_roughness_texture + in.material_count);
+    if (in.texture_count > 0)
+        for (size_t i = 0; i < in.material_count; ++i) {
+            const MaterialRecord& m = in.materials[i];
+            material_textures_.push_back({m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture});
+        }
 
     // Keep triangles with a non-zero area; their normals follow the winding.
     Vec3 lower{INFINITY, INFINITY, INFINITY}, upper{-INFINITY, -INFINITY, -INFINITY};
@@ -327,20 +263,7 @@ Scene::Scene(const SceneInput& in) {
     // sphere: a photon matters only where it can hit geometry.
 
     for (size_t i = 0; i < in.light_count; ++i) {
-        LightInput light;
-        light.kind = static_cast<LightKind>(in.light_kind[i]);
-        std::copy(in.light_matrix + 16 * i, in.light_matrix + 16 * (i + 1), light.matrix);
-        light.strength = row3(in.light_strength, i);
-        light.normalize = in.light_normalize[i];
-        light.radius = in.light_radius[i];
-        light.soft_falloff = in.light_soft_falloff[i];
-        light.spot_size = in.light_spot_size[i];
-        light.spot_blend = in.light_spot_blend[i];
-        light.area_shape = static_cast<AreaShape>(in.light_area_shape[i]);
-        light.area_size_x = in.light_area_size[2 * i];
-        light.area_size_y = in.light_area_size[2 * i + 1];
-        light.sun_angle = in.light_sun_angle ? in.light_sun_angle[i] : 0.0f;
-        emitters_.push_back(make_light_emitter(light, bounds_));
+        emitters_.push_back(make_light_emitter(in.lights[i], bounds_));
         emitters_.back().aimed_power = aimed_photon_power(emitters_.back());
     }
     light_emitter_count_ = emitters_.size();
@@ -348,7 +271,7 @@ Scene::Scene(const SceneInput& in) {
         const Material& m = materials_[triangle_material_[t]];
         if (!m.emits()) continue;
         Vec3 radiance = m.emission;
-        const int texture = material_emission_texture_.empty() ? -1 : material_emission_texture_[triangle_material_[t]];
+        const int texture = material_textures_.empty() ? -1 : material_textures_[triangle_material_[t]].emission;
         if (texture >= 0)
             radiance = mean_over_triangle(textures_[texture], corner_uvs_.empty() ? std::array<float, 6>{} : corner_uvs_[t]);
         if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
@@ -356,7 +279,7 @@ Scene::Scene(const SceneInput& in) {
         emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
                                                       positions_[triangles_[t][2]], radiance));
     }
-    world_radiance_ = {in.world_color[0], in.world_color[1], in.world_color[2]};
+    world_radiance_ = vec3(in.world.color);
     if (!is_black(world_radiance_) && !triangles_.empty()) {
         world_emitter_ = static_cast<int>(emitters_.size());
         emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
@@ -397,16 +320,16 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
         sp.uv[1] = uv[1] * w + uv[3] * hit.u + uv[5] * hit.v;
     }
     sp.emission = sp.material->emission;
-    if (!textures_.empty()) {
-        const int color_texture = material_color_texture_.empty() ? -1 : material_color_texture_[material];
-        const int emission_texture = material_emission_texture_.empty() ? -1 : material_emission_texture_[material];
+    if (!material_textures_.empty()) {
+        const MaterialTextures& reads = material_textures_[material];
+        const int color_texture = reads.color, emission_texture = reads.emission;
         if (color_texture >= 0) sp.color = textures_[color_texture].sample(sp.uv[0], sp.uv[1]);
         if (emission_texture >= 0) sp.emission = textures_[emission_texture].sample(sp.uv[0], sp.uv[1]);
-        const int mix_texture = material_mix_texture_.empty() ? -1 : material_mix_texture_[material];
+        const int mix_texture = reads.mix;
         // A colour on a float socket (the factor) is its luminance, as Blender converts it.
         if (mix_texture >= 0)
             sp.mix = std::clamp(luminance(textures_[mix_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
-        const int roughness_texture = material_roughness_texture_.empty() ? -1 : material_roughness_texture_[material];
+        const int roughness_texture = reads.roughness;
         if (roughness_texture >= 0)
             sp.roughness =
                 std::clamp(luminance(textures_[roughness_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);

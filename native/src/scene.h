@@ -10,6 +10,7 @@
 #include "bsdf.h"
 #include "embree_scene.h"
 #include "material.h"
+#include "scene_records.h"
 #include "light_tree.h"
 #include "lights.h"
 #include "texture.h"
@@ -21,7 +22,8 @@ namespace appm {
 // the simple scenes' vocabulary): the lobe arrays describe any material.
 enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3, Metal = 4 };
 
-// The caller's arrays, borrowed for the duration of the Scene constructor.
+// The caller's geometry arrays and records (scene_records.h), borrowed for the
+// duration of the Scene constructor.
 struct SceneInput {
     const float* positions = nullptr;  // (vertex_count, 3)
     size_t vertex_count = 0;
@@ -30,62 +32,28 @@ struct SceneInput {
     size_t triangle_count = 0;
     const float* corner_normals = nullptr;  // (triangle_count, 3, 3) or null
     const float* corner_uvs = nullptr;      // (triangle_count, 3, 2) active render UV map, or null (all (0, 0))
-    const int32_t* material_kind = nullptr;  // (material_count,)
-    const float* material_color = nullptr;   // (material_count, 3)
-    const float* material_ior = nullptr;     // (material_count,)
-    const float* material_emission = nullptr;  // (material_count, 3)
-    const float* material_roughness = nullptr;  // (material_count,) Blender roughness, or null (all 0)
-    const float* material_specular_tint = nullptr;  // (material_count, 3) metal's F82 tint, or null (all white)
-    const int32_t* material_color_texture = nullptr;     // (material_count,) texture index or -1; null: none
-    const int32_t* material_emission_texture = nullptr;  // (material_count,) likewise
-    const int32_t* material_roughness_texture = nullptr;  // (material_count,) texture of the roughness (luminance), or -1
-    const int32_t* material_mix_texture = nullptr;  // (material_count,) texture of a Mix Shader's factor (its luminance), or -1
+    const MaterialRecord* materials = nullptr;
     size_t material_count = 0;
-    // Lobes (material.h), replacing the kind, colour, roughness and tint of
-    // the material arrays when given: rows of (material, kind, weight,
-    // colour, tint, roughness, ior, layer), layer the row of the Specular
-    // lobe above a Diffuse one, or -1.
-    const int32_t* lobe_material = nullptr;  // (lobe_count,)
-    const int32_t* lobe_kind = nullptr;
-    const float* lobe_weight = nullptr;  // (lobe_count, 3)
-    const float* lobe_color = nullptr;   // (lobe_count, 3)
-    const float* lobe_tint = nullptr;    // (lobe_count, 3)
-    const float* lobe_roughness = nullptr;
-    const float* lobe_ior = nullptr;
-    const int32_t* lobe_layer = nullptr;
-    // Which of the lobe's colours the material's colour texture gives: 0
-    // none, 1 colour, 2 colour as the texture's square root (Principled
-    // transmission), 3 colour and tint (Glass BSDF). Null: all 0.
-    const int32_t* lobe_textured = nullptr;
-    const int32_t* lobe_mix = nullptr;  // MixPart of each lobe, or null (all None)
-    const int32_t* lobe_roughness_textured = nullptr;  // 1: roughness from the material's roughness texture
+    // The lobes of every material, when given (even none: then no material
+    // reflects); without them each material makes one lobe of its own kind.
+    bool has_lobes = false;
+    const LobeRecord* lobes = nullptr;
     size_t lobe_count = 0;
-    // Images: their pixels one after another, each (height, width, 3) with row 0 at the bottom.
+    const LightRecord* lights = nullptr;
+    size_t light_count = 0;
+    const TextureRecord* textures = nullptr;
+    size_t texture_count = 0;
+    const ImageRecord* images = nullptr;
+    size_t image_count = 0;
+    // The images' pixels one after another, each (height, width, 3) with row 0 at the bottom.
     const float* image_pixels = nullptr;  // (image_pixel_count, 3)
     size_t image_pixel_count = 0;
-    const int32_t* image_info = nullptr;  // (image_count, 3): width, height, sRGB-encoded (0 or 1)
-    size_t image_count = 0;
-    // Textures: an image read by one node's settings (several may share an image).
-    const int32_t* texture_image = nullptr;          // (texture_count,)
-    const int32_t* texture_interpolation = nullptr;  // (texture_count,) TextureInterpolation
-    const int32_t* texture_extension = nullptr;      // (texture_count,) TextureExtension
-    const float* texture_uv_transform = nullptr;     // (texture_count, 2, 3)
-    const float* texture_scale = nullptr;            // (texture_count, 3)
-    size_t texture_count = 0;
-    const int32_t* light_kind = nullptr;  // (light_count,) and the rest likewise
-    const float* light_matrix = nullptr;  // (light_count, 4, 4)
-    const float* light_strength = nullptr;  // (light_count, 3)
-    const bool* light_normalize = nullptr;
-    const float* light_radius = nullptr;
-    const bool* light_soft_falloff = nullptr;
-    const float* light_spot_size = nullptr;
-    const float* light_spot_blend = nullptr;
-    const int32_t* light_area_shape = nullptr;
-    const float* light_area_size = nullptr;  // (light_count, 2)
-    const float* light_sun_angle = nullptr;  // (light_count,) or null (all 0)
-    size_t light_count = 0;
-    float world_color[3] = {0, 0, 0};
+    WorldRecord world;
 };
+
+// The material of `count` lobe records (all of material 0), validated and
+// built as a scene builds its materials: the BSDF tests' entry point.
+Material material_of_lobes(const LobeRecord* lobes, size_t count);
 
 // Where a ray met a surface, with both normals facing the side it came from.
 struct SurfacePoint {
@@ -119,6 +87,11 @@ inline bool glass_direction_valid(const SurfacePoint& sp, Vec3 direction, bool r
     float side = dot(direction, sp.facing_normal);
     return reflected ? side > 0 : side < 0;
 }
+
+// The textures a material reads (-1: none).
+struct MaterialTextures {
+    int32_t color = -1, emission = -1, mix = -1, roughness = -1;
+};
 
 class Scene {
 public:
@@ -180,8 +153,7 @@ private:
     std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
     std::vector<TextureImage> images_;
     std::vector<Texture> textures_;  // refer to images_
-    std::vector<int32_t> material_color_texture_, material_emission_texture_, material_mix_texture_,
-        material_roughness_texture_;  // per material, or empty
+    std::vector<MaterialTextures> material_textures_;  // per material, or empty without textures
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
     size_t light_emitter_count_ = 0;
     std::vector<int32_t> triangle_emitter_;  // per kept triangle, or empty when none emits

@@ -10,6 +10,25 @@ namespace {
 bool strictly_inside_unit(double v) { return v > 0 && v < 1; }
 }  // namespace
 
+KernelKind parse_kernel(const std::string& name) {
+    if (name == "EPANECHNIKOV") return KernelKind::Epanechnikov;
+    if (name == "BIWEIGHT") return KernelKind::Biweight;
+    fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + name + "'");
+}
+
+Methods parse_methods(const Settings& settings) {
+    settings.validate();
+    Methods m;
+    m.alpha_mode = settings.alpha_mode == "ADAPTIVE" ? AlphaMode::Adaptive : AlphaMode::Fixed;
+    m.gradient_scale = settings.gradient_scale == "PAPER"           ? GradientScale::Paper
+                       : settings.gradient_scale == "DIMENSIONLESS" ? GradientScale::Dimensionless
+                                                                    : GradientScale::Relative;
+    m.kernel = parse_kernel(settings.kernel);
+    m.direct_light = settings.direct_light == "SAMPLED" ? DirectLight::Sampled : DirectLight::Photons;
+    m.indirect_light = settings.indirect_light == "FINAL_GATHER" ? IndirectLight::FinalGather : IndirectLight::Photons;
+    return m;
+}
+
 void Settings::validate() const {
     if (photons_per_pass < 1) fail("photons_per_pass must be at least 1, got " + std::to_string(photons_per_pass));
     if (alpha_mode != "ADAPTIVE" && alpha_mode != "FIXED")
@@ -23,8 +42,7 @@ void Settings::validate() const {
         fail("gradient_scale must be 'RELATIVE', 'PAPER' or 'DIMENSIONLESS', got '" + gradient_scale + "'");
     if (!std::isfinite(gradient_sigmas) || gradient_sigmas < 0)
         fail("gradient_sigmas must be finite and >= 0, got " + std::to_string(gradient_sigmas));
-    if (kernel != "EPANECHNIKOV" && kernel != "BIWEIGHT")
-        fail("kernel must be 'EPANECHNIKOV' or 'BIWEIGHT', got '" + kernel + "'");
+    parse_kernel(kernel);
     if (direct_light != "SAMPLED" && direct_light != "PHOTONS")
         fail("direct_light must be 'SAMPLED' or 'PHOTONS', got '" + direct_light + "'");
     if (indirect_light != "PHOTONS" && indirect_light != "FINAL_GATHER")

@@ -3,6 +3,8 @@
 #include <cstdint>
 #include <string>
 
+#include "kernels.h"
+
 namespace appm {
 
 struct Settings {
@@ -65,12 +67,46 @@ struct Settings {
     void validate() const;
 };
 
-// The one place each light-transport choice is read from its name.
-inline bool samples_direct_light(const Settings& s) { return s.direct_light == "SAMPLED"; }
-inline bool gathers_finally(const Settings& s) { return s.indirect_light == "FINAL_GATHER"; }
+// The settings that choose a method by name, parsed once (parse_methods):
+// every pass reads these, never the names.
+enum class AlphaMode { Adaptive, Fixed };
+enum class GradientScale {
+    Relative,       // "RELATIVE": z = beta (s / mu - 1); no unit, so scale-free
+    Paper,          // "PAPER": z = beta (s - mu), s in 1/length: depends on the scene's unit
+    Dimensionless,  // "DIMENSIONLESS": z = beta (s R - mu), mu the percentile of s R
+};
+enum class DirectLight { Sampled, Photons };
+enum class IndirectLight { Photons, FinalGather };
+
+struct Methods {
+    AlphaMode alpha_mode = AlphaMode::Adaptive;
+    GradientScale gradient_scale = GradientScale::Relative;
+    KernelKind kernel = KernelKind::Epanechnikov;
+    DirectLight direct_light = DirectLight::Sampled;
+    IndirectLight indirect_light = IndirectLight::Photons;
+};
+
+// Validates every setting (std::invalid_argument naming the first bad one) and parses the names.
+Methods parse_methods(const Settings& settings);
+KernelKind parse_kernel(const std::string& name);
+
+// Which estimator counts light that reached a surface after `scatterings`
+// scatterings since it left its emitter (0: straight from the emitter).
+// The one rule the camera pass, the direct-light step and the photon pass
+// all ask, so that no light is counted twice or left out: with sampled
+// direct light, the light samples count what comes straight from an emitter
+// and the photons (gathered, or read by the final gather) everything after;
+// otherwise the photons count all of it.
+enum class Estimator { LightSamples, Photons };
+inline Estimator estimator_of(const Methods& m, int scatterings) {
+    return m.direct_light == DirectLight::Sampled && scatterings == 0 ? Estimator::LightSamples : Estimator::Photons;
+}
+inline bool samples_direct_light(const Methods& m) { return estimator_of(m, 0) == Estimator::LightSamples; }
+inline bool gathers_finally(const Methods& m) { return m.indirect_light == IndirectLight::FinalGather; }
 
 // The GGX alpha from which glossy lobes gather: rounded as the materials' own
-// alpha = roughness^2 (in float), so that a lobe at the threshold gathers.
+// alpha = roughness^2 (in float, as alpha_of_roughness, but not clamped:
+// above 1 no glossy lobe gathers), so that a lobe at the threshold gathers.
 inline float gather_alpha_of(const Settings& s) {
     float r = static_cast<float>(s.glossy_gather_roughness);
     return r * r;

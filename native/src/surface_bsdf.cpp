@@ -32,7 +32,7 @@ SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, T
         glass_albedo_[i][1] = {&l.glass_albedo[1]};
         if (l.roughness_textured && l.roughness_tables) {
             float r = std::clamp(sp.roughness, 0.0f, 1.0f);
-            alpha_[i] = std::max(r * r, kTexturedMinimumAlpha);
+            alpha_[i] = std::max(alpha_of_roughness(r), kTexturedMinimumAlpha);
             float x = r * (kRoughnessSteps - 1);
             int k = std::min(static_cast<int>(x), kRoughnessSteps - 2);
             float w = x - k;

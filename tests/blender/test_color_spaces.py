@@ -181,7 +181,7 @@ def test_an_environment_image_lights_the_world_by_its_average_as_blender_decodes
     weights = np.cos(latitude)[:, None, None]
     expected = 2.0 * (_blender_decoded(CHECKER) * weights).sum(axis=(0, 1)) / (weights.sum() * 4)
     # float32 pixels and sums: 1e-6 relative.
-    np.testing.assert_allclose(exported.scene_arrays["world_color"], expected, rtol=1e-6)
+    np.testing.assert_allclose(exported.scene_arrays["world"]["color"][0], expected, rtol=1e-6)
     assert exported.report.approximated('World')["sky"] == ["Environment Texture replaced by its average colour"]
     # It can fail: the bytes averaged as they are, or without the weights, give other colours.
     assert np.abs(2.0 * CHECKER.mean(axis=(0, 1)) - expected).min() > 0.01

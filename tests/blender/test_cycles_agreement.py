@@ -176,6 +176,23 @@ def test_each_light_type_agrees_with_cycles(empty_file, tmp_path, variant):
                         ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0), tmp_path=tmp_path)
 
 
+@pytest.mark.parametrize("direct_light", list(TRANSPORTS))
+def test_a_light_without_cast_shadow_lights_what_stands_behind_an_occluder(empty_file, tmp_path, direct_light):
+    # Cast Shadow off (the light's use_shadow): a 0.3 m square 10 cm below the point light hides most of the
+    # plane from it (its shadow reaches 1.5 m from the centre); as in Cycles, the plane is lit as if the square
+    # were not there, and the square's top too. The light samples trace no shadow ray; the photons' first
+    # flight meets every surface on its line.
+    scene = build(scenes.lit_plane('POINT', energy=20.0, albedo=0.8), 32, 32)
+    bpy.ops.mesh.primitive_plane_add(size=0.3, location=(0.0, 0.0, 0.9))
+    diffuse_material(bpy.context.active_object)
+    bpy.data.lights[0].use_shadow = False
+    patches = {"plane in the square's shadow": (0.38, 0.25, 0.0), "plane corner": (-0.42, -0.42, 0.0),
+               "the square's top": (0.06, 0.06, 0.9)}
+    compare_with_cycles(scene, patches, half=1, cycles_samples=256,
+                        ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0, **TRANSPORTS[direct_light]),
+                        tmp_path=tmp_path)
+
+
 CAMERA_VARIANTS = {
     "orthographic": {"type": 'ORTHO', "ortho_scale": 1.2},
     "shifted": {"shift_x": 0.08, "shift_y": -0.05},

@@ -451,3 +451,30 @@ def test_a_group_converts_its_sockets_types_as_blender_does(empty_file):
         tree.links.new(node.outputs[0], emission.inputs["Strength"])
         return emission.outputs[0]
     assert export_material(_material("dark", strength_from_nothing)).emission == (0.0, 0.0, 0.0)
+
+
+def test_every_light_field_the_engine_declares_is_exported_from_blender(camera_scene):
+    # The light record's layout is declared once, natively (scene_records.h); the exporter fills it by
+    # name. A field added to the engine and not read from Blender, or renamed on one side alone, fails
+    # here: each light type fills every field, with the value read from its datablock.
+    from adaptive_ppm_addon.export.light import export_light
+    from adaptive_ppm_addon.export.report import ExportReport
+    import adaptive_ppm_native as native
+
+    fields = set(native.record_dtype("light").names)
+    for kind in ('POINT', 'SPOT', 'AREA', 'SUN'):
+        light = bpy.data.lights.new(kind.lower(), kind)
+        light.energy = 123.0
+        exported = export_light(light, np.eye(4), ExportReport())
+        assert set(exported.record) == fields, (kind, fields ^ set(exported.record))
+        records = native.records("light", [dict(exported.record, kind=getattr(native, kind),
+                                                area_shape=getattr(native, exported.record["area_shape"]))])
+        assert records[0]["kind"] == getattr(native, kind)
+        np.testing.assert_allclose(records[0]["strength"], 123.0 * np.asarray(light.color), rtol=1e-6)
+    # A scene's export hands the engine records of the engine's own layout.
+    bpy.ops.object.light_add(type='SPOT')
+    _cube("lit")
+    arrays = _export().scene_arrays
+    for table, kind in (("lights", "light"), ("materials", "material"), ("lobes", "lobe"), ("world", "world")):
+        assert arrays[table].dtype == native.record_dtype(kind), table
+    assert len(arrays["lights"]) == 1 and arrays["lights"][0]["kind"] == native.SPOT

@@ -15,7 +15,8 @@ from conftest import ROOT, read_exr, rgba, scenes
 
 pytest.importorskip("distributed")
 
-from adaptive_ppm_addon import builtin_scene, farm  # noqa: E402
+from adaptive_ppm_addon import builtin_scene  # noqa: E402
+from adaptive_ppm_addon.cli import farm, output_files  # noqa: E402
 
 FRAMES = (1, 4)
 QUICK = ["--passes", "2", "--photons", "4000", "--seed", "3", "--resolution", "24x24"]
@@ -131,7 +132,7 @@ def test_frames_on_two_workers_match_local_render_and_a_rerun_skips_them(animati
     reported = {int(line.split("frame ")[1].split(":")[0]): line.split("sha256 ")[1].rstrip(")")
                 for line in run.stdout.splitlines() if "sha256" in line}
     for frame in local_frames:
-        assert farm.sha256(out / f"frame_{frame:04d}.exr").startswith(reported[frame])
+        assert output_files.sha256(out / f"frame_{frame:04d}.exr").startswith(reported[frame])
 
     # The frames differ where the block moved, by more than they differ elsewhere (noise, light).
     first, last = local_frames[FRAMES[0]][..., :3], local_frames[FRAMES[1]][..., :3]
@@ -246,7 +247,7 @@ def test_any_error_of_a_frame_task_is_one_line_with_the_frame(animation, tmp_pat
 
 
 def test_the_add_on_and_the_render_command_do_not_import_dask():
-    check = ("import sys, bpy, adaptive_ppm_addon, adaptive_ppm_addon.headless, adaptive_ppm_addon.farm\n"
+    check = ("import sys, bpy, adaptive_ppm_addon, adaptive_ppm_addon.cli.headless, adaptive_ppm_addon.cli.farm\n"
              "adaptive_ppm_addon.register()\n"
              "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed'))\n"
              "assert not loaded, loaded\n")

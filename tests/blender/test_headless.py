@@ -169,7 +169,7 @@ def test_maps_without_an_exr_output_are_refused(tmp_path, output):
 
 
 def test_a_time_limit_alone_renders_for_that_long_whatever_the_pass_count():
-    from adaptive_ppm_addon import headless
+    from adaptive_ppm_addon.cli import headless
     parser = headless.add_render_options(argparse.ArgumentParser())
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -199,10 +199,10 @@ def test_an_impossible_resolution_says_the_memory_it_needs(tmp_path):
 LIMITED_RENDER = """
 import resource, sys
 import bpy, adaptive_ppm_native
-from adaptive_ppm_addon import headless
+from adaptive_ppm_addon.cli import commands
 size = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmSize:"))
 resource.setrlimit(resource.RLIMIT_AS, (size + int(sys.argv[1]), size + int(sys.argv[1])))
-sys.exit(headless.run_module(sys.argv[2:]))
+sys.exit(commands.run_module(sys.argv[2:]))
 """
 
 
@@ -258,11 +258,11 @@ def test_hashes_in_the_output_name_become_the_frame_number(tmp_path):
 @pytest.mark.parametrize("template", ["/out/frame_####.exr", "/out/f#_##x.exr", "/out/f_#.exr", "/o#t/f_###.exr"])
 def test_the_frame_naming_of_render_and_farm_is_blenders(empty_file, template):
     # One function names the frames of `render` and `farm`; Blender's own frame_path is the reference.
-    from adaptive_ppm_addon import headless
+    from adaptive_ppm_addon.cli import output_files
     empty_file.render.use_file_extension = False
     empty_file.render.filepath = template
     for frame in (-5, 0, 7, 12345):
-        assert str(headless.frame_path(template, frame)) == empty_file.render.frame_path(frame=frame), (template, frame)
+        assert str(output_files.frame_path(template, frame)) == empty_file.render.frame_path(frame=frame), (template, frame)
 
 
 def test_a_frame_range_renders_each_frame_in_one_process(tmp_path):

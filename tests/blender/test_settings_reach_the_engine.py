@@ -15,7 +15,8 @@ import bpy
 import numpy as np
 import pytest
 
-from adaptive_ppm_addon import engine, headless
+from adaptive_ppm_addon import engine
+from adaptive_ppm_addon.cli import commands, headless
 from conftest import build, read_exr, render_exr, scenes
 from scripted_engine import scripted_engine  # noqa: F401 (fixture)
 from test_stop_conditions import QuarterSecondPasses
@@ -281,7 +282,7 @@ def _headless_render(tmp_path, options):
     arguments = [text for option, values in options.items() for text in (option, *values)]
     engine.keep_last_export = True
     try:
-        status = headless.run_module(["render", "-o", str(output), *arguments])
+        status = commands.run_module(["render", "-o", str(output), *arguments])
         settings = engine.last_settings
     finally:
         engine.keep_last_export = False

@@ -12,7 +12,7 @@ from test_farm import _farm, _save_animated_cornell_box
 
 pytest.importorskip("distributed")
 
-from adaptive_ppm_addon import still_merge  # noqa: E402
+from adaptive_ppm_addon.cli import still_merge  # noqa: E402
 
 OPTIONS = ["--frame", "1", "--passes", "2", "--resolution", "16x16", "--no-png", "--seed", "5"]
 # The merged pixel is float32(sum w_i p_i / sum w_i), the sums in float64 of float32 parts: at most
@@ -146,7 +146,7 @@ def test_the_merged_stills_png_is_the_exr_through_the_view_transform(empty_file,
     empty_file.view_settings.view_transform = 'Standard'
     empty_file.render.dither_intensity = 0.0
     empty_file.render.image_settings.file_format = 'OPEN_EXR'
-    still_merge.save_display_png(exr, png, empty_file)
+    still_merge.save_merged_png(exr, png, empty_file)
     shown = oiio.ImageBuf(str(png)).get_pixels(oiio.UINT8)
     srgb = np.where(linear[..., :3] <= 0.0031308, 12.92 * linear[..., :3],
                     1.055 * linear[..., :3] ** (1 / 2.4) - 0.055)

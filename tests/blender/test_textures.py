@@ -347,8 +347,9 @@ def test_materials_sharing_an_image_send_it_once(empty_file, tmp_path):
     tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
     bpy.context.object.data.materials.append(other)
     arrays = with_export(lambda: render_ppm(scene, tmp_path, passes=1))[1].scene_arrays
-    assert len(arrays["texture_image"]) == 2  # two node settings (Closest, Linear) ...
-    assert arrays["image_info"].tolist() == [[4, 4, 1]]  # ... of one image, sent once
+    assert len(arrays["textures"]) == 2  # two node settings (Closest, Linear) ...
+    images = arrays["images"]
+    assert [(i["width"], i["height"], i["srgb"]) for i in images] == [(4, 4, 1)]  # ... of one image, sent once
     assert len(arrays["image_pixels"]) == 16
     assert engine.last_render_stats["texture_bytes"] == 16 * 3 * 4
 
@@ -383,7 +384,7 @@ def test_what_is_not_textured_is_said(empty_file, tmp_path):
     # The plane without UVs shows the checker's texel (0, 0), the bottom-left one, everywhere.
     np.testing.assert_allclose(ours, np.broadcast_to(srgb_to_linear(CHECKER[0, 0]), ours.shape), rtol=1e-4)
     np.testing.assert_allclose(render_cycles(scene, tmp_path, samples=4), ours, rtol=1e-4)
-    assert exported.scene_arrays["material_color_texture"].tolist().count(-1) >= 1
+    assert exported.scene_arrays["materials"]["color_texture"].tolist().count(-1) >= 1
 
 
 def _surface_of(scene):

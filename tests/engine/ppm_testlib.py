@@ -89,7 +89,8 @@ class SceneBuilder:
 
     def material(self, kind="DIFFUSE", color=(0.8, 0.8, 0.8), ior=1.45, emission=(0.0, 0.0, 0.0), roughness=0.0,
                  lobes=None):
-        """A one-lobe material of `kind`, or (lobes: rows as ppm.lobe_arrays takes) any material."""
+        """A one-lobe material of `kind`, or (lobes: lobe rows as ppm.records("lobe", ...) takes, without
+        their material) any material."""
         self.materials.append(dict(kind=getattr(ppm, kind), color=color, ior=ior, emission=emission,
                                    roughness=roughness, lobes=lobes))
         return len(self.materials) - 1
@@ -100,7 +101,7 @@ class SceneBuilder:
     def _lobes(self):
         """Every material as lobe rows (when one of them needs lobes)."""
         kind_names = {getattr(ppm, name): name for name in self._LOBE_OF_KIND}
-        rows, owners = [], []
+        rows = []
         for index, m in enumerate(self.materials):
             own = m["lobes"]
             if own is None:
@@ -112,9 +113,9 @@ class SceneBuilder:
                 row = dict(row)
                 if row.get("layer", -1) >= 0:
                     row["layer"] += first
+                row["material"] = index
                 rows.append(row)
-                owners.append(index)
-        return ppm.lobe_arrays(rows, material=owners)
+        return ppm.records("lobe", rows)
 
     def mesh(self, positions, triangles, material):
         self.positions.append(np.asarray(positions, np.float64))
@@ -141,36 +142,21 @@ class SceneBuilder:
             positions=(np.vstack(self.positions) * scale).astype(np.float32),
             triangles=np.vstack(self.triangles).astype(np.uint32),
             triangle_material=np.array(self.tri_material, np.uint32),
-            material_kind=np.array([m["kind"] for m in self.materials], np.int32),
-            material_color=np.array([m["color"] for m in self.materials], np.float32),
-            material_ior=np.array([m["ior"] for m in self.materials], np.float32),
-            material_emission=np.array([m["emission"] for m in self.materials], np.float32),
-            material_roughness=np.array([m["roughness"] for m in self.materials], np.float32),
+            materials=ppm.records("material", [
+                dict(kind=m["kind"], color=m["color"], ior=m["ior"], emission=m["emission"], roughness=m["roughness"])
+                for m in self.materials]),
         )
         if any(m["lobes"] is not None for m in self.materials):
             a["lobes"] = self._lobes()
-        if self.lights:
-            mats = []
-            for lt in self.lights:
-                m = lt["matrix"].copy()
-                m[:3, 3] *= scale
-                m[:3, :3] *= scale
-                mats.append(m)
-            a.update(
-                light_kind=np.array([lt["kind"] for lt in self.lights], np.int32),
-                light_matrix=np.array(mats, np.float32),
-                light_strength=np.array([lt["strength"] for lt in self.lights], np.float32),
-                light_normalize=np.array([lt["normalize"] for lt in self.lights], np.bool_),
-                light_radius=np.array([lt["radius"] * scale for lt in self.lights], np.float32),
-                light_soft_falloff=np.array([lt["soft_falloff"] for lt in self.lights], np.bool_),
-                light_spot_size=np.array([lt["spot_size"] for lt in self.lights], np.float32),
-                light_spot_blend=np.array([lt["spot_blend"] for lt in self.lights], np.float32),
-                light_area_shape=np.array([lt["area_shape"] for lt in self.lights], np.int32),
-                light_area_size=np.array([lt["area_size"] for lt in self.lights], np.float32),
-                light_sun_angle=np.array([lt["sun_angle"] for lt in self.lights], np.float32),
-            )
+        rows = []
+        for lt in self.lights:
+            m = lt["matrix"].copy()
+            m[:3, 3] *= scale
+            m[:3, :3] *= scale
+            rows.append(dict(lt, matrix=m, radius=lt["radius"] * scale))
+        a["lights"] = ppm.records("light", rows)
         if self.world is not None:
-            a["world_color"] = np.asarray(self.world, np.float32)
+            a["world"] = ppm.records("world", [dict(color=self.world)])
         return a
 
     def build(self, scale=1.0, **overrides):

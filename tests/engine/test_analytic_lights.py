@@ -357,8 +357,8 @@ def test_glossy_plane_under_a_uniform_world(direct_light):
     u1, u2 = rng.random(10 ** 6), rng.random(10 ** 6)
     wi = np.c_[np.sqrt(u1) * np.cos(2 * math.pi * u2), np.sqrt(u1) * np.sin(2 * math.pi * u2), np.sqrt(1 - u1)]
     wo = np.broadcast_to(-view, wi.shape)
-    rows = ppm.lobe_arrays([dict(kind=ppm.LOBE_GLOSSY, color=tuple(colour), tint=tuple(colour), roughness=roughness)])
-    f, _ = ppm.bsdf_evaluate(rows, wo.astype(np.float32), wi.astype(np.float32))
+    rows = ppm.records("lobe", [dict(kind=ppm.LOBE_GLOSSY, color=tuple(colour), tint=tuple(colour), roughness=roughness)])
+    f, _ = ppm.testing.bsdf_evaluate(rows, wo.astype(np.float32), wi.astype(np.float32))
     terms = math.pi * f.astype(np.float64)  # f cos / (cos / pi)
     expected = Lw * terms.mean(0)
     se_reference = Lw * terms.std(0) / 1000.0

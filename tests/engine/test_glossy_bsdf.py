@@ -124,7 +124,7 @@ def test_glossy_sampling_chi_square(roughness, mu):
     a2 = alpha * alpha
     wo = direction(mu)
     n, bins, sub = 200000, (12, 24), 24
-    d, w, _ = ppm.glossy_sample(tuple(wo), roughness, (1, 1, 1), n, seed=11)
+    d, w, _ = ppm.testing.glossy_sample(tuple(wo), roughness, (1, 1, 1), n, seed=11)
     valid = w[:, 0] > 0
     h = d[valid] + wo
     h /= np.linalg.norm(h, axis=1, keepdims=True)
@@ -170,16 +170,16 @@ def test_glossy_sample_weight_is_f_cos_over_pdf(roughness, photon):
     color = (0.9, 0.6, 0.3)
     for mu in VIEW_COSINES:
         wo = direction(mu, 0.4)
-        d, w, pdf = ppm.glossy_sample(tuple(wo), roughness, color, 2000, seed=3, photon=photon)
+        d, w, pdf = ppm.testing.glossy_sample(tuple(wo), roughness, color, 2000, seed=3, photon=photon)
         ok = w[:, 0] > 0
         d, w, pdf = d[ok], w[ok], pdf[ok]
         wos = np.broadcast_to(wo, d.shape).astype(np.float32)
-        f, epdf = ppm.glossy_evaluate(wos, d.astype(np.float32), roughness, color)
+        f, epdf = ppm.testing.glossy_evaluate(wos, d.astype(np.float32), roughness, color)
         np.testing.assert_allclose(pdf, epdf, rtol=2e-3)
         _, rpdf = reference_single_scatter(wos.astype(np.float64), d.astype(np.float64), roughness ** 2)
         np.testing.assert_allclose(pdf, rpdf, rtol=2e-3)
         if photon:
-            f_adjoint, _ = ppm.glossy_evaluate(d.astype(np.float32), wos, roughness, color)
+            f_adjoint, _ = ppm.testing.glossy_evaluate(d.astype(np.float32), wos, roughness, color)
             np.testing.assert_allclose(w, f_adjoint * d[:, 2:3] / pdf[:, None], rtol=3e-3)
         else:
             np.testing.assert_allclose(w, f * d[:, 2:3] / pdf[:, None], rtol=3e-3)
@@ -187,9 +187,9 @@ def test_glossy_sample_weight_is_f_cos_over_pdf(roughness, photon):
 
 def test_glossy_below_the_horizon_is_zero():
     wo = np.array([[0.6, 0.0, 0.8]], np.float32)
-    f, pdf = ppm.glossy_evaluate(wo, np.array([[0.6, 0.0, -0.8]], np.float32), 0.5, (1, 1, 1))
+    f, pdf = ppm.testing.glossy_evaluate(wo, np.array([[0.6, 0.0, -0.8]], np.float32), 0.5, (1, 1, 1))
     assert f.max() == 0 and pdf[0] == 0
-    f, pdf = ppm.glossy_evaluate(np.array([[0.6, 0.0, -0.8]], np.float32), wo, 0.5, (1, 1, 1))
+    f, pdf = ppm.testing.glossy_evaluate(np.array([[0.6, 0.0, -0.8]], np.float32), wo, 0.5, (1, 1, 1))
     assert f.max() == 0 and pdf[0] == 0
 
 
@@ -209,8 +209,8 @@ def test_glossy_reciprocity_up_to_the_compensation(roughness):
     if roughness < 0.1:  # a sharp lobe: keep the pairs near the mirror direction, where f is not ~0
         wi = (wo * np.array([-1, -1, 1]) + 0.02 * rng.normal(size=wo.shape)).astype(np.float32)
         wi /= np.linalg.norm(wi, axis=1, keepdims=True)
-    f_ab, _ = ppm.glossy_evaluate(wo, wi, roughness, (1, 1, 1))
-    f_ba, _ = ppm.glossy_evaluate(wi, wo, roughness, (1, 1, 1))
+    f_ab, _ = ppm.testing.glossy_evaluate(wo, wi, roughness, (1, 1, 1))
+    f_ba, _ = ppm.testing.glossy_evaluate(wi, wo, roughness, (1, 1, 1))
     e_o = np.array([reference_albedo(float(m), alpha, 600) for m in wo[:, 2]])
     e_i = np.array([reference_albedo(float(m), alpha, 600) for m in wi[:, 2]])
     f_ss, _ = reference_single_scatter(wo.astype(np.float64), wi.astype(np.float64), alpha)
@@ -230,7 +230,7 @@ def test_glossy_white_furnace(roughness, mu):
     # the engine's compensation table may move (table_allowance).
     n = 100000
     wo = direction(mu)
-    _, w, _ = ppm.glossy_sample(tuple(wo), roughness, (1.0, 0.5, 0.25), n, seed=9)
+    _, w, _ = ppm.testing.glossy_sample(tuple(wo), roughness, (1.0, 0.5, 0.25), n, seed=9)
     alpha = roughness ** 2
     e = reference_albedo(mu, alpha)
     mus = (np.arange(48) + 0.5) / 48
@@ -247,7 +247,7 @@ def test_glossy_white_furnace(roughness, mu):
 def test_glossy_rejects_mirror_roughness():
     # Below Cycles' singular threshold (alpha^2 <= 1e-7) the lobe is a mirror: the sampler refuses it.
     with pytest.raises(ValueError):
-        ppm.glossy_sample((0, 0, 1), 0.01, (1, 1, 1), 10)
+        ppm.testing.glossy_sample((0, 0, 1), 0.01, (1, 1, 1), 10)
 
 
 def test_photon_direction_encoding():
@@ -257,7 +257,7 @@ def test_photon_direction_encoding():
     d = rng.normal(size=(20000, 3))
     d = np.vstack([d, np.eye(3), -np.eye(3)])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    back = ppm.encode_decode_direction(d.astype(np.float32))
+    back = ppm.testing.encode_decode_direction(d.astype(np.float32))
     angle = np.arccos(np.clip((back * d).sum(axis=1), -1, 1))
     assert angle.max() < 1e-3, angle.max()
 
@@ -280,7 +280,7 @@ def test_metal_furnace_matches_f82_albedo(roughness, tint):
     e_avg = 2 * np.mean([reference_albedo(float(m), alpha, 300) * m for m in mus])
     n = 100000
     for mu in VIEW_COSINES:
-        _, w, _ = ppm.glossy_sample(tuple(direction(mu)), roughness, COPPER, n, seed=4, f82_tint=tint)
+        _, w, _ = ppm.testing.glossy_sample(tuple(direction(mu)), roughness, COPPER, n, seed=4, f82_tint=tint)
         e = reference_albedo(mu, alpha)
         e_fresnel = reference_albedo(mu, alpha, fresnel=fresnel)
         expected = e_fresnel * compensation(e, e_avg, f_avg)
@@ -295,7 +295,7 @@ def test_metal_furnace_matches_f82_albedo(roughness, tint):
 def test_white_metal_reflects_everything():
     # F0 = 1 and a white tint: F = 1 at every angle, so the metal is the white Glossy lobe: albedo 1.
     for roughness in ROUGHNESS:
-        _, w, _ = ppm.glossy_sample(tuple(direction(0.6)), roughness, (1, 1, 1), 50000, seed=2, f82_tint=(1, 1, 1))
+        _, w, _ = ppm.testing.glossy_sample(tuple(direction(0.6)), roughness, (1, 1, 1), 50000, seed=2, f82_tint=(1, 1, 1))
         assert abs(w.mean() - 1) < 3e-3, (roughness, w.mean())
 
 
@@ -305,10 +305,10 @@ def test_metal_sample_weight_is_f_cos_over_pdf(roughness):
     tint = (0.5, 0.8, 1.0)
     for photon in (False, True):
         wo = direction(0.5, 1.1)
-        d, w, pdf = ppm.glossy_sample(tuple(wo), roughness, COPPER, 2000, seed=8, photon=photon, f82_tint=tint)
+        d, w, pdf = ppm.testing.glossy_sample(tuple(wo), roughness, COPPER, 2000, seed=8, photon=photon, f82_tint=tint)
         ok = w[:, 0] > 0
         d, w, pdf = d[ok], w[ok], pdf[ok]
         wos = np.broadcast_to(wo, d.shape).astype(np.float32)
         view, light = (d.astype(np.float32), wos) if photon else (wos, d.astype(np.float32))
-        f, _ = ppm.glossy_evaluate(view, light, roughness, COPPER, f82_tint=tint)
+        f, _ = ppm.testing.glossy_evaluate(view, light, roughness, COPPER, f82_tint=tint)
         np.testing.assert_allclose(w, f * d[:, 2:3] / pdf[:, None], rtol=3e-3)

@@ -34,7 +34,7 @@ def test_single_photons_exact(kernel, R):
     for _ in range(20):
         d = rng.uniform(-1.2, 1.2, 2) * R
         w = rng.uniform(0.1, 3.0)
-        dens, grad = ppm.estimate_gradient(d[None].astype(np.float64), np.array([w]), R, kernel=kernel)
+        dens, grad = ppm.testing.estimate_gradient(d[None].astype(np.float64), np.array([w]), R, kernel=kernel)
         rd, rg = reference(d[None], np.array([w]), R, kernel)
         scale = KERNELS[kernel][0](0.0, R) * w
         assert dens == pytest.approx(rd.sum(), rel=1e-5, abs=1e-9 * scale), f"density at d={d / R} R"
@@ -45,16 +45,16 @@ def test_single_photons_exact(kernel, R):
 
 def test_gradient_points_towards_photons():
     # One photon at +x: the density grows towards it, so the gradient's x component is positive.
-    dens, grad = ppm.estimate_gradient(np.array([[0.5, 0.0]]), np.array([1.0]), 1.0)
+    dens, grad = ppm.testing.estimate_gradient(np.array([[0.5, 0.0]]), np.array([1.0]), 1.0)
     assert dens > 0
     assert grad[0] > 0 and abs(grad[1]) < 1e-12, f"gradient {grad} should point along +x"
 
 
 def test_outside_and_empty():
     # Photons at or beyond R contribute nothing (the kernel falls continuously to 0 at R); no photons -> 0.
-    dens, grad = ppm.estimate_gradient(np.array([[1.0, 0.0], [0.0, -1.5], [3.0, 3.0]]), np.ones(3), 1.0)
+    dens, grad = ppm.testing.estimate_gradient(np.array([[1.0, 0.0], [0.0, -1.5], [3.0, 3.0]]), np.ones(3), 1.0)
     assert dens == pytest.approx(0.0, abs=1e-12) and np.allclose(grad, 0, atol=1e-12)
-    dens, grad = ppm.estimate_gradient(np.zeros((0, 2)), np.zeros(0), 1.0)
+    dens, grad = ppm.testing.estimate_gradient(np.zeros((0, 2)), np.zeros(0), 1.0)
     assert dens == 0 and np.all(np.asarray(grad) == 0)
 
 
@@ -73,7 +73,7 @@ def test_linear_density(kernel, R):
     a = 1.0
     g = np.array([0.5, -0.3]) / R  # the density changes by the same fraction across the disk at any R
     w = (a + d @ g) * (math.pi * R ** 2 / n)
-    dens, grad = ppm.estimate_gradient(d, w, R, kernel=kernel)
+    dens, grad = ppm.testing.estimate_gradient(d, w, R, kernel=kernel)
     grad = np.asarray(grad)
     td, tg = reference(d, w, R, kernel)
     sd = td.std() * math.sqrt(n)
@@ -101,4 +101,4 @@ def test_estimator_inputs_validated(case):
     # Like every entry point, the estimator rejects bad input with a ValueError instead of returning NaN.
     offsets, weights, R, kernel = BAD_ESTIMATOR_INPUTS[case]
     with pytest.raises(ValueError):
-        ppm.estimate_gradient(offsets, weights, R, kernel=kernel)
+        ppm.testing.estimate_gradient(offsets, weights, R, kernel=kernel)

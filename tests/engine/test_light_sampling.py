@@ -66,7 +66,7 @@ def test_area_rectangle():
     m[:3, 1] += 0.3 * m[:3, 0]  # skew
     P, size = 100.0, (1.0, 0.6)
     scene = build(lambda b: b.light("AREA", m, P, area_shape="RECTANGLE", area_size=size))
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=1)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=1)
     ax, ay = m[:3, 0] * size[0] / 2, m[:3, 1] * size[1] / 2
     q = sampled_points(s) - m[:3, 3]
     # solve q = x ax + y ay in the light's plane
@@ -84,7 +84,7 @@ def test_area_ellipse():
     m = frame_looking((-0.6, 0.4, 1.2), (0.2, -0.1, -1.0))
     P, size = 100.0, (1.2, 0.5)
     scene = build(lambda b: b.light("AREA", m, P, area_shape="ELLIPSE", area_size=size))
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=2)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=2)
     ax, ay = m[:3, 0] * size[0] / 2, m[:3, 1] * size[1] / 2
     x, y = np.linalg.lstsq(np.c_[ax, ay], (sampled_points(s) - m[:3, 3]).T, rcond=None)[0]
     r2 = x * x + y * y
@@ -110,7 +110,7 @@ def test_soft_falloff_disk(kind):
     size, blend = math.radians(20), 0.5  # the receiver, 7.7 degrees off the axis, is in the blend zone
     m = frame_looking(pos, axis) if kind == "SPOT" else translation(pos)
     scene = build(lambda b: b.light(kind, m, P, radius=r, soft_falloff=True, spot_size=size, spot_blend=blend))
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=3)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=3)
     toward = normalize(RECEIVER - pos)
     q = sampled_points(s) - pos
     assert np.abs(q @ toward).max() < 1e-4, "the disk must face the receiver"
@@ -134,7 +134,7 @@ def test_sphere_light():
     # sphere; E = I cos / d^2 while the sphere is above the receiver's horizon.
     pos, r, P = np.array([-0.4, 0.6, 1.1]), 0.35, 60.0
     scene = build(lambda b: b.light("POINT", translation(pos), P, radius=r, soft_falloff=False))
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=4)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=4)
     v = pos - RECEIVER
     d = np.linalg.norm(v)
     cos_max = math.sqrt(1 - r * r / (d * d))
@@ -151,7 +151,7 @@ def test_sun_with_angle():
     towards = normalize([0.3, 0.2, 1.0])
     S, angle = 4.0, 0.5
     scene = build(lambda b: b.light("SUN", frame_looking((0, 0, 9), -towards), S, sun_angle=angle))
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=5)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=5)
     assert np.all(np.isinf(s["distance"]))
     u, phi = cone_coordinates(s["direction"], towards, math.cos(angle / 2))
     assert u.max() <= 1 + 1e-4
@@ -165,9 +165,9 @@ def test_sun_without_angle_and_point_are_exact():
     pos, P, S = np.array([0.5, 0.1, 1.3]), 60.0, 4.0
     scene = build(lambda b: (b.light("SUN", frame_looking((0, 0, 9), -towards), S),
                              b.light("POINT", translation(pos), P)))
-    sun = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), 100, seed=6)
+    sun = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), 100, seed=6)
     np.testing.assert_allclose(sun["irradiance"][:, 0], S * towards @ NORMAL, rtol=1e-5)
-    point = scene.sample_light(1, tuple(RECEIVER), tuple(NORMAL), 100, seed=6)
+    point = ppm.testing.sample_light(scene, 1, tuple(RECEIVER), tuple(NORMAL), 100, seed=6)
     v = pos - RECEIVER
     d = np.linalg.norm(v)
     np.testing.assert_allclose(point["irradiance"][:, 0], P / (4 * math.pi) * (v / d) @ NORMAL / d ** 2, rtol=1e-5)
@@ -185,7 +185,7 @@ def test_emissive_triangle():
         b.mesh(np.array([a, b_, c]), np.array([[0, 2, 1]]), lamp)  # normal away from the receiver
     scene = build(add)
     assert scene.light_count == 1
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=7)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=7)
     q = sampled_points(s) - a
     b1, b2 = np.linalg.lstsq(np.c_[b_ - a, c - a], q.T, rcond=None)[0]
     chi_square_uniform((b1 + b2) ** 2, b2 / (b1 + b2))
@@ -198,7 +198,7 @@ def test_world():
     # sample's irradiance is exactly pi Lw.
     scene = build(lambda b: setattr(b, "world", (0.5, 0.5, 0.5)))
     assert scene.light_count == 1
-    s = scene.sample_light(0, tuple(RECEIVER), tuple(NORMAL), N, seed=8)
+    s = ppm.testing.sample_light(scene, 0, tuple(RECEIVER), tuple(NORMAL), N, seed=8)
     d = s["direction"].astype(np.float64)
     cos_theta = d @ NORMAL
     assert cos_theta.min() >= -1e-6
@@ -213,5 +213,5 @@ def test_area_light_behind_receiver_or_facing_away_gives_nothing():
     m_below = frame_looking((0.3, -0.2, -1.0), (0, 0, 1))
     scene = build(lambda b: (b.light("AREA", m_up, 100.0), b.light("AREA", m_below, 100.0)))
     for e in (0, 1):
-        s = scene.sample_light(e, tuple(RECEIVER), tuple(NORMAL), 1000, seed=9)
+        s = ppm.testing.sample_light(scene, e, tuple(RECEIVER), tuple(NORMAL), 1000, seed=9)
         assert np.all(s["irradiance"] == 0)

@@ -96,8 +96,8 @@ def scene(request):
 
 def test_choices_follow_the_probabilities_the_estimate_divides_by(scene):
     for point, normal in receivers():
-        p = scene.light_probabilities(point, normal).astype(np.float64)
-        chosen, reported = scene.choose_lights(point, normal, CHOICES, seed=11)
+        p = ppm.testing.light_probabilities(scene, point, normal).astype(np.float64)
+        chosen, reported = ppm.testing.choose_lights(scene, point, normal, CHOICES, seed=11)
         # The probability a choice reports is the one light_probabilities gives for that emitter (float32 sums).
         some = chosen >= 0
         np.testing.assert_allclose(reported[some], p[chosen[some]], rtol=1e-4)
@@ -131,14 +131,14 @@ def test_probabilities_sum_to_at_most_one_and_nothing_is_chosen_where_nothing_ca
     # trees). That costs noise, not bias; the chi-square above checks that those choices come as often as the
     # missing mass says. In the 1000-light scene it is 2-8% at the floor's receivers (measured here).
     for point, normal in receivers():
-        p = scene.light_probabilities(point, normal).astype(np.float64)
+        p = ppm.testing.light_probabilities(scene, point, normal).astype(np.float64)
         assert p.min() >= 0 and p.sum() <= 1 + 1e-4, (point, normal, p.sum())
-        lit = any(np.any(scene.sample_light(int(i), point, normal, 64, seed=1)["irradiance"] > 0)
+        lit = any(np.any(ppm.testing.sample_light(scene, int(i), point, normal, 64, seed=1)["irradiance"] > 0)
                   for i in range(scene.light_count))
         if lit:
             assert p.sum() > 0, (point, normal)
         elif p.sum() == 0:  # nothing can light it: the tree chooses nothing rather than a light that gives black
-            chosen, _ = scene.choose_lights(point, normal, 100, seed=2)
+            chosen, _ = ppm.testing.choose_lights(scene, point, normal, 100, seed=2)
             assert np.all(chosen == -1)
 
 
@@ -149,12 +149,12 @@ def test_an_emitter_has_probability_zero_only_where_it_cannot_light_the_receiver
     rng = np.random.default_rng(5)
     ruled_out = 0
     for point, normal in receivers(count=3):
-        p = scene.light_probabilities(point, normal)
+        p = ppm.testing.light_probabilities(scene, point, normal)
         zero = np.flatnonzero(p == 0)
         if len(zero) > 200:
             zero = rng.choice(zero, size=len(zero) // 5, replace=False)
         for i in zero:
-            e = scene.sample_light(int(i), point, normal, LIGHT_SAMPLES, seed=int(i))["irradiance"]
+            e = ppm.testing.sample_light(scene, int(i), point, normal, LIGHT_SAMPLES, seed=int(i))["irradiance"]
             assert not np.any(e > 0), (point, normal, int(i), float(e.max()))
         ruled_out += len(zero)
     if scene.light_count > 1:
@@ -177,10 +177,10 @@ def test_a_large_emissive_mesh_builds_a_tree_of_logarithmic_depth():
     scene = b.build()
     emitters = scene.light_count
     assert emitters == len(triangles)
-    assert scene.light_tree_depth <= 2 * math.ceil(math.log2(emitters)) + 2, scene.light_tree_depth
+    assert ppm.testing.light_tree_depth(scene) <= 2 * math.ceil(math.log2(emitters)) + 2, ppm.testing.light_tree_depth(scene)
     # and the tree still prefers the triangles above the receiver to the farthest ones. Their contributions
     # (cosines over squared distance) differ 19x; the tree's bounds give 6.6x, so it asks for more than 2x.
-    p = scene.light_probabilities((1.9, 1.9, 0.0), (0.0, 0.0, 1.0))
+    p = ppm.testing.light_probabilities(scene, (1.9, 1.9, 0.0), (0.0, 0.0, 1.0))
     assert p.sum() == pytest.approx(1.0, abs=1e-3)
     centers = positions[triangles].mean(axis=1)
     near = np.linalg.norm(centers[:, :2] - (1.9, 1.9), axis=1)
@@ -193,11 +193,11 @@ def test_the_light_samples_triple_is_uniform_and_each_choice_keeps_its_points_st
     # slice of width 2^-k (the passes that pick one emitter) spread their (u, v) as evenly as a 2D net: 4096
     # samples, each quarter of w holds 1024 points, exactly 4 in each of 16 x 16 cells (a random choice would
     # leave Poisson counts, variance 4).
-    t = ppm.sample_triples(1 << 15, seed=9)
+    t = ppm.testing.sample_triples(1 << 15, seed=9)
     counts, _ = np.histogramdd(t, bins=(8, 8, 8), range=[(0, 1)] * 3)
     stat, pvalue = chi_square_counts(counts, np.full(counts.shape, len(t) / counts.size))
     assert pvalue > P_FAIL, f"chi-square {stat:.1f}, p = {pvalue:.2e}"
-    first = ppm.sample_triples(4096, seed=4)
+    first = ppm.testing.sample_triples(4096, seed=4)
     for quarter in range(4):
         inside = (first[:, 2] >= quarter / 4) & (first[:, 2] < (quarter + 1) / 4)
         cells, _, _ = np.histogram2d(first[inside, 0], first[inside, 1], bins=16, range=[(0, 1), (0, 1)])
@@ -210,11 +210,11 @@ def test_the_camera_jitter_and_the_first_light_sample_are_one_stratified_point()
     # stratified with where in the pixel the receiver was. Uniform in 5D (chi-square over 4^5 cells), and a
     # quarter of the pixel in x holds a 2D net of light points (4096 samples: 1024, exactly 4 in each of
     # 16 x 16 cells of (u, v)); the same for w against (x, y).
-    points = ppm.sample_camera_points(1 << 16, seed=2)
+    points = ppm.testing.sample_camera_points(1 << 16, seed=2)
     counts, _ = np.histogramdd(points, bins=(4,) * 5, range=[(0, 1)] * 5)
     stat, pvalue = chi_square_counts(counts, np.full(counts.shape, len(points) / counts.size))
     assert pvalue > P_FAIL, f"chi-square {stat:.1f}, p = {pvalue:.2e}"
-    first = ppm.sample_camera_points(4096, seed=6)
+    first = ppm.testing.sample_camera_points(4096, seed=6)
     for slice_axis, plane in ((0, (2, 3)), (4, (0, 1))):
         for quarter in range(4):
             inside = (first[:, slice_axis] >= quarter / 4) & (first[:, slice_axis] < (quarter + 1) / 4)

@@ -18,7 +18,7 @@ def direction(mu, phi=0.0):
 
 
 def lobes(*rows):
-    return ppm.lobe_arrays(rows)
+    return ppm.records("lobe", rows)
 
 
 SPECULAR = dict(kind=ppm.LOBE_SPECULAR, color=(0.04,) * 3, ior=1.5)
@@ -62,7 +62,7 @@ def test_lobe_mixture_sampling_chi_square(case, photon, inside):
     rows = CASES[case]
     start = direction(0.6)
     n, zbins, phibins, sub = 300000, 24, 24, 16
-    d, w, _ = ppm.bsdf_sample(rows, tuple(start), n, seed=7, photon=photon, inside=inside)
+    d, w, _ = ppm.testing.bsdf_sample(rows, tuple(start), n, seed=7, photon=photon, inside=inside)
     valid = np.any(w > 0, axis=1)
     z = np.clip(d[valid, 2], -1, 1 - 1e-9)
     phi = (np.arctan2(d[valid, 1], d[valid, 0]) / (2 * np.pi)) % 1.0
@@ -70,8 +70,8 @@ def test_lobe_mixture_sampling_chi_square(case, photon, inside):
     points = sphere_cells(zbins, phibins, sub).reshape(-1, 3).astype(np.float32)
     starts = np.broadcast_to(start.astype(np.float32), points.shape)
     # Radiance: the pdf of wi (the points) sampled from wo = start; photon: of wo (the points) from wi = start.
-    _, pdf = (ppm.bsdf_evaluate(rows, points, starts, photon=True, inside=inside) if photon
-              else ppm.bsdf_evaluate(rows, starts, points, inside=inside))
+    _, pdf = (ppm.testing.bsdf_evaluate(rows, points, starts, photon=True, inside=inside) if photon
+              else ppm.testing.bsdf_evaluate(rows, starts, points, inside=inside))
     cell_solid_angle = 4 * np.pi / (zbins * phibins)
     mass = pdf.reshape(zbins, sub, phibins, sub).mean(axis=(1, 3)) * cell_solid_angle
     observed = np.append(counts.ravel(), n - valid.sum())
@@ -91,11 +91,11 @@ def test_lobe_mixture_sampling_chi_square(case, photon, inside):
 def test_lobe_mixture_weight_is_f_cos_over_pdf(case, photon):
     rows = CASES[case]
     start = direction(0.6).astype(np.float32)
-    d, w, pdf = ppm.bsdf_sample(rows, tuple(start), 4000, seed=3, photon=photon)
+    d, w, pdf = ppm.testing.bsdf_sample(rows, tuple(start), 4000, seed=3, photon=photon)
     ok = np.any(w > 0, axis=1)
     starts = np.broadcast_to(start, d[ok].shape)
-    f, epdf = (ppm.bsdf_evaluate(rows, d[ok], starts, photon=True) if photon
-               else ppm.bsdf_evaluate(rows, starts, d[ok]))
+    f, epdf = (ppm.testing.bsdf_evaluate(rows, d[ok], starts, photon=True) if photon
+               else ppm.testing.bsdf_evaluate(rows, starts, d[ok]))
     np.testing.assert_allclose(epdf, pdf[ok], rtol=1e-5)
     np.testing.assert_allclose(f * np.abs(d[ok, 2:3]) / epdf[:, None], w[ok], rtol=1e-4, atol=1e-7)
 
@@ -111,8 +111,8 @@ def test_camera_and_photons_see_the_same_reflection(case):
     v[:, 2], l[:, 2] = np.abs(v[:, 2]), np.abs(l[:, 2])
     v = (v / np.linalg.norm(v, axis=1, keepdims=True)).astype(np.float32)
     l = (l / np.linalg.norm(l, axis=1, keepdims=True)).astype(np.float32)
-    camera, _ = ppm.bsdf_evaluate(rows, v, l)
-    photon, _ = ppm.bsdf_evaluate(rows, v, l, photon=True)
+    camera, _ = ppm.testing.bsdf_evaluate(rows, v, l)
+    photon, _ = ppm.testing.bsdf_evaluate(rows, v, l, photon=True)
     np.testing.assert_allclose(photon, camera, rtol=2e-5, atol=1e-8)
 
 
@@ -125,7 +125,7 @@ def test_white_principled_reflects_everything(roughness, mu):
     # angles on the sharp lobes that estimate is off by up to 1.1e-3 (measured at 0.05, mu 0.15), which the
     # base then lacks; 2e-3 allowed below 1. Standard error from the samples' spread; 5 sigma.
     rows = lobes(dict(SPECULAR, roughness=roughness), dict(kind=ppm.LOBE_DIFFUSE, color=(1.0,) * 3, layer=0))
-    _, w, _ = ppm.bsdf_sample(rows, tuple(direction(mu)), 200000, seed=2)
+    _, w, _ = ppm.testing.bsdf_sample(rows, tuple(direction(mu)), 200000, seed=2)
     mean, error = w[:, 0].mean(), w[:, 0].std() / math.sqrt(len(w))
     assert 1.0 - 2e-3 - 5 * error <= mean <= 1.0 + 5 * error + 1e-5, f"albedo {mean:.7f} +- {error:.5f}"  # + float32 sums
 
@@ -138,7 +138,7 @@ def test_white_rough_glass_keeps_the_flux_it_refracts(roughness, mu, inside):
     # R + T eta^2 = 1 with the energy compensation, entering or leaving (total internal reflection included).
     eta = 1.5 if not inside else 1 / 1.5
     rows = lobes(dict(kind=ppm.LOBE_GLASS, color=(1.0,) * 3, tint=(1.0,) * 3, ior=1.5, roughness=roughness))
-    d, w, _ = ppm.bsdf_sample(rows, tuple(direction(mu)), 200000, seed=4, inside=inside)
+    d, w, _ = ppm.testing.bsdf_sample(rows, tuple(direction(mu)), 200000, seed=4, inside=inside)
     flux = np.where(d[:, 2] < 0, w[:, 0] * eta * eta, w[:, 0])
     mean, error = flux.mean(), flux.std() / math.sqrt(len(flux))
     # The compensation table is read by linear interpolation over 33 cosines: 2e-3 at the grazing end.

@@ -60,7 +60,7 @@ def direction(mu, phi=0.0):
 
 
 def rough_diffuse(sigma, color):
-    return ppm.lobe_arrays([dict(kind=ppm.LOBE_DIFFUSE, color=color, roughness=sigma)])
+    return ppm.records("lobe", [dict(kind=ppm.LOBE_DIFFUSE, color=color, roughness=sigma)])
 
 
 def random_hemisphere(rng, n):
@@ -77,7 +77,7 @@ def test_rough_diffuse_evaluates_as_the_reference(sigma):
     rng = np.random.default_rng(3)
     wo, wi = random_hemisphere(rng, 2000), random_hemisphere(rng, 2000)
     color = (0.9, 0.5, 0.1)
-    f, pdf = ppm.bsdf_evaluate(rough_diffuse(sigma, color), wo.astype(np.float32), wi.astype(np.float32))
+    f, pdf = ppm.testing.bsdf_evaluate(rough_diffuse(sigma, color), wo.astype(np.float32), wi.astype(np.float32))
     np.testing.assert_allclose(f, reference_f(wo, wi, sigma, color), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(pdf, wi[:, 2] / math.pi, rtol=1e-5)  # sampled as Lambert
 
@@ -88,8 +88,8 @@ def test_rough_diffuse_is_reciprocal(sigma):
     rng = np.random.default_rng(4)
     wo, wi = random_hemisphere(rng, 1000).astype(np.float32), random_hemisphere(rng, 1000).astype(np.float32)
     rows = rough_diffuse(sigma, (0.6, 0.6, 0.3))
-    forward, _ = ppm.bsdf_evaluate(rows, wo, wi)
-    backward, _ = ppm.bsdf_evaluate(rows, wi, wo)
+    forward, _ = ppm.testing.bsdf_evaluate(rows, wo, wi)
+    backward, _ = ppm.testing.bsdf_evaluate(rows, wi, wo)
     np.testing.assert_allclose(forward, backward, rtol=1e-5, atol=1e-8)
 
 
@@ -101,7 +101,7 @@ def test_rough_diffuse_furnace(sigma, mu):
     # plus the reference quadrature's own error (1e-5 at n = 600).
     n = 200000
     colors = (1.0, 0.5, 0.2)
-    _, w, _ = ppm.bsdf_sample(rough_diffuse(sigma, colors), tuple(direction(mu)), n, seed=6)
+    _, w, _ = ppm.testing.bsdf_sample(rough_diffuse(sigma, colors), tuple(direction(mu)), n, seed=6)
     w = w.astype(np.float64)
     mean, error = w.mean(axis=0), w.std(axis=0) / math.sqrt(n)
     expected = reference_albedo(mu, sigma, colors)
@@ -115,5 +115,5 @@ def test_roughness_zero_is_lambert():
     rng = np.random.default_rng(5)
     wo, wi = random_hemisphere(rng, 100).astype(np.float32), random_hemisphere(rng, 100).astype(np.float32)
     for sigma in (0.0, 5e-6):
-        f, _ = ppm.bsdf_evaluate(rough_diffuse(sigma, (0.5, 0.5, 0.5)), wo, wi)
+        f, _ = ppm.testing.bsdf_evaluate(rough_diffuse(sigma, (0.5, 0.5, 0.5)), wo, wi)
         np.testing.assert_allclose(f, 0.5 / math.pi, rtol=1e-6)

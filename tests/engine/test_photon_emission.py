@@ -23,7 +23,7 @@ def base_scene():
 
 def sample(builder, n=N, seed=0):
     scene = builder.build()
-    ph = scene.sample_photons(n, seed=seed)
+    ph = ppm.testing.sample_photons(scene, n, seed=seed)
     out = {k: np.asarray(v) for k, v in ph.items()}
     assert out["origin"].shape == (n, 3) and out["direction"].shape == (n, 3)
     assert out["power"].shape == (n, 3) and out["source"].shape == (n,)

@@ -24,10 +24,11 @@ def textured_square(interpolation="CLOSEST", extension="REPEAT", uv_transform=((
     b.mesh(*quad((0, 0, 0), (1, 0, 0), (0, 1, 0)), m)
     a = b.arrays()
     a["corner_uvs"] = a["positions"][a["triangles"]][:, :, :2].copy()
+    a["materials"]["emission_texture"] = 0
     a.update(
-        image_pixels=IMAGE.reshape(-1, 3), image_info=[[2, 2, int(srgb)]], texture_image=[0],
-        texture_interpolation=[getattr(ppm, interpolation)], texture_extension=[getattr(ppm, extension)],
-        texture_uv_transform=[uv_transform], texture_scale=[(strength,) * 3], material_emission_texture=[0])
+        image_pixels=IMAGE.reshape(-1, 3), images=[dict(width=2, height=2, srgb=int(srgb))],
+        textures=[dict(image=0, interpolation=getattr(ppm, interpolation), extension=getattr(ppm, extension),
+                       uv_transform=uv_transform, scale=(strength,) * 3)])
     scene = ppm.Scene(**a)
     cam = camera(frame_looking((0.5, 0.5, 2.0), (0, 0, -1), up_hint=(0, 1, 0)), (SIZE, SIZE),
                  projection="ORTHOGRAPHIC", ortho_scale=1.0)
@@ -130,20 +131,23 @@ def test_texture_memory_is_counted_once_per_image():
     m1 = b.material("DIFFUSE", color=(0.5, 0.5, 0.5), emission=(1, 1, 1))
     b.mesh(*quad((0, 0, 0), (1, 0, 0), (0, 1, 0)), m0)
     b.mesh(*quad((2, 0, 0), (1, 0, 0), (0, 1, 0)), m1)
-    scene = b.build(image_pixels=IMAGE.reshape(-1, 3), image_info=[[2, 2, 0]], texture_image=[0, 0],
-                    texture_interpolation=[ppm.CLOSEST, ppm.LINEAR], material_color_texture=[0, 1],
-                    material_emission_texture=[-1, 1])
+    a = b.arrays()
+    a["materials"]["color_texture"] = [0, 1]
+    a["materials"]["emission_texture"] = [-1, 1]
+    scene = ppm.Scene(**a, image_pixels=IMAGE.reshape(-1, 3), images=[dict(width=2, height=2)],
+                      textures=[dict(image=0, interpolation=ppm.CLOSEST), dict(image=0, interpolation=ppm.LINEAR)])
     assert scene.texture_bytes == IMAGE.size * 4
 
 
 @pytest.mark.parametrize("change, message", [
-    (dict(image_info=[[2, 3, 0]]), "image_pixels: the images' sizes add up to 6 pixels, got 4"),
-    (dict(image_info=[[0, 2, 0]]), "image_info: image 0 has size 0 x 2"),
-    (dict(image_info=[[2, 2, 2]]), "image_info: image 0 has sRGB flag 2"),
-    (dict(texture_image=[1]), "texture_image: value at index 0 is 1, expected 0 to 0"),
-    (dict(texture_extension=[3]), "texture_extension: value at index 0 is 3"),
-    (dict(texture_uv_transform=[((1, 0, np.nan), (0, 1, 0))]), "texture_uv_transform: value at index 0 is not finite"),
-    (dict(material_color_texture=[1]), "material_color_texture: value at index 0 is 1, expected -1 to 0"),
+    (dict(images=[dict(width=2, height=3)]), "image_pixels: the images' sizes add up to 6 pixels, got 4"),
+    (dict(images=[dict(width=0, height=2)]), "images.width: index 0 is 0, expected 1 to"),
+    (dict(images=[dict(width=2, height=2, srgb=2)]), "images.srgb: index 0 is 2, expected 0 to 1"),
+    (dict(textures=[dict(image=1)]), "textures.image: index 0 refers to image 1, but there are only 1"),
+    (dict(textures=[dict(extension=3)]), "textures.extension: index 0 is 3"),
+    (dict(textures=[dict(uv_transform=((1, 0, np.nan), (0, 1, 0)))]), "textures.uv_transform: index 0 is not finite"),
+    (dict(materials=[dict(color_texture=1)]),
+     "materials.color_texture: index 0 refers to texture 1, but there are only 1 (-1: none)"),
     (dict(corner_uvs=np.full((2, 3, 2), np.inf)), "corner_uvs: value at index 0 is not finite"),
     (dict(image_pixels=np.full((4, 3), -1.0)), "image_pixels: value at index 0 is negative"),
 ])
@@ -152,8 +156,8 @@ def test_bad_texture_arrays_are_named(change, message):
     b.material("DIFFUSE", color=(0.5, 0.5, 0.5))
     b.mesh(*quad((0, 0, 0), (1, 0, 0), (0, 1, 0)), 0)
     arrays = b.arrays()
-    arrays.update(image_pixels=IMAGE.reshape(-1, 3), image_info=[[2, 2, 0]], texture_image=[0],
-                  material_color_texture=[0])
+    arrays["materials"]["color_texture"] = 0
+    arrays.update(image_pixels=IMAGE.reshape(-1, 3), images=[dict(width=2, height=2)], textures=[dict(image=0)])
     arrays.update(change)
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         ppm.Scene(**arrays)

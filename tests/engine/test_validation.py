@@ -44,6 +44,18 @@ def set_item(name, index, value):
     return mutate
 
 
+def set_field(table, index, field, value, element=None):
+    """Sets record `index` of a record table's `field` (or one element of it) to value."""
+    def mutate(a):
+        records = a[table].copy()
+        if element is None:
+            records[index][field] = value
+        else:
+            records[index][field][element] = value
+        a[table] = records
+    return mutate
+
+
 def replace(name, value):
     def mutate(a):
         a[name] = value(a[name]) if callable(value) else value
@@ -57,7 +69,7 @@ def both(*fns):
     return mutate
 
 
-# case id: (mutation, array name the message must contain, first bad index the message must contain)
+# case id: (mutation, name the message must contain, first bad index the message must contain)
 NAN, INF = float("nan"), float("inf")
 SCENE_CASES = {
     "positions NaN": (both(set_item("positions", (13, 1), NAN), set_item("positions", (17, 0), NAN)), "positions", 13),
@@ -67,36 +79,84 @@ SCENE_CASES = {
                                     "triangles", 11),
     "triangle_material out of range": (set_item("triangle_material", 9, 3), "triangle_material", 9),
     "corner_normals NaN": (set_item("corner_normals", (7, 1, 2), NAN), "corner_normals", 7),
-    "material_color NaN": (set_item("material_color", (1, 0), NAN), "material_color", 1),
-    "material_emission inf": (set_item("material_emission", (2, 1), INF), "material_emission", 2),
-    "material_ior NaN": (set_item("material_ior", 1, NAN), "material_ior", 1),
-    "material_kind unknown": (set_item("material_kind", 2, 99), "material_kind", 2),
-    "light_strength negative": (set_item("light_strength", (1, 2), -5.0), "light_strength", 1),
-    "light_strength NaN": (set_item("light_strength", (2, 0), NAN), "light_strength", 2),
-    "light_matrix NaN": (set_item("light_matrix", (1, 0, 3), NAN), "light_matrix", 1),
-    "light_kind unknown": (set_item("light_kind", 2, 42), "light_kind", 2),
-    "light_spot_size NaN": (set_item("light_spot_size", 2, NAN), "light_spot_size", 2),
-    "light_spot_blend inf": (set_item("light_spot_blend", 2, INF), "light_spot_blend", 2),
-    "light_area_size inf": (set_item("light_area_size", (0, 1), INF), "light_area_size", 0),
-    "light_radius negative": (set_item("light_radius", 1, -0.5), "light_radius", 1),
-    "light_area_shape unknown": (set_item("light_area_shape", 0, 17), "light_area_shape", 0),
-    "light_sun_angle NaN": (set_item("light_sun_angle", 1, NAN), "light_sun_angle", 1),
-    "light_sun_angle negative": (set_item("light_sun_angle", 2, -0.1), "light_sun_angle", 2),
-    "world_color NaN": (set_item("world_color", 1, NAN), "world_color", 1),
-    "world_color negative": (set_item("world_color", 2, -1.0), "world_color", 2),
+    "material color NaN, then emission": (both(set_field("materials", 1, "color", NAN, 0),
+                                               set_field("materials", 2, "color", NAN, 1)), "materials.color", 1),
+    "material emission inf": (set_field("materials", 2, "emission", INF, 1), "materials.emission", 2),
+    "material ior NaN": (set_field("materials", 1, "ior", NAN), "materials.ior", 1),
+    "material ior zero": (set_field("materials", 2, "ior", 0.0), "materials.ior", 2),
+    "material kind unknown": (set_field("materials", 2, "kind", 99), "materials.kind", 2),
+    "light strength negative": (set_field("lights", 1, "strength", -5.0, 2), "lights.strength", 1),
+    "light strength NaN": (set_field("lights", 2, "strength", NAN, 0), "lights.strength", 2),
+    "light matrix NaN": (set_field("lights", 1, "matrix", NAN, (0, 3)), "lights.matrix", 1),
+    "light kind unknown": (set_field("lights", 2, "kind", 42), "lights.kind", 2),
+    "light spot_size NaN": (set_field("lights", 2, "spot_size", NAN), "lights.spot_size", 2),
+    "light spot_blend inf": (set_field("lights", 2, "spot_blend", INF), "lights.spot_blend", 2),
+    "light area_size inf": (set_field("lights", 0, "area_size", INF, 1), "lights.area_size", 0),
+    "light radius negative": (set_field("lights", 1, "radius", -0.5), "lights.radius", 1),
+    "light area_shape unknown": (set_field("lights", 0, "area_shape", 17), "lights.area_shape", 0),
+    "light normalize not a flag": (set_field("lights", 1, "normalize", 2), "lights.normalize", 1),
+    "light sun_angle NaN": (set_field("lights", 1, "sun_angle", NAN), "lights.sun_angle", 1),
+    "light sun_angle negative": (set_field("lights", 2, "sun_angle", -0.1), "lights.sun_angle", 2),
+    "world color NaN": (set_field("world", 0, "color", NAN, 1), "world.color", 0),
+    "world color negative": (set_field("world", 0, "color", -1.0, 2), "world.color", 0),
 }
 
 SHAPE_CASES = {
     "positions (n, 2)": (replace("positions", lambda x: x[:, :2].copy()), "positions"),
     "triangles (m, 4)": (replace("triangles", lambda x: np.c_[x, x[:, :1]]), "triangles"),
     "triangle_material too short": (replace("triangle_material", lambda x: x[:-1].copy()), "triangle_material"),
-    "material_color (k, 4)": (replace("material_color", lambda x: np.c_[x, x[:, :1]]), "material_color"),
-    "material_ior too long": (replace("material_ior", lambda x: np.r_[x, x[:1]]), "material_ior"),
     "corner_normals (m, 3)": (replace("corner_normals", lambda x: x[:, 0].copy()), "corner_normals"),
-    "light_matrix (l, 3, 4)": (replace("light_matrix", lambda x: x[:, :3].copy()), "light_matrix"),
-    "light_strength too short": (replace("light_strength", lambda x: x[:2].copy()), "light_strength"),
-    "world_color (4,)": (replace("world_color", np.zeros(4, np.float32)), "world_color"),
+    "materials as a plain array": (replace("materials", np.zeros((3, 3), np.float32)), "materials"),
+    "lights with an unknown field": (replace("lights", [dict(kind=0, strenght=(1, 1, 1))]), "strenght"),
+    "lights structured with an unknown field": (
+        replace("lights", np.zeros(2, dtype=[("kind", "<i4"), ("power", "<f4")])), "power"),
+    "lights of two dimensions": (replace("lights", lambda x: np.stack([x, x])), "lights"),
+    "two worlds": (replace("world", lambda x: np.r_[x, x]), "world"),
 }
+
+
+def test_every_record_field_is_checked_by_its_rule():
+    # For each field that the native module declares, a value its rule forbids (a float that is not
+    # finite, then one below its bound; an int outside its range or table) in the last record of its
+    # table is a ValueError naming "<table>.<field>" and that index.
+    a = valid_arrays()
+    a.update(textures=ppm.records("texture", [{}, {}]), images=ppm.records("image", [dict(width=2, height=1)]),
+             image_pixels=np.zeros((2, 3), np.float32),
+             lobes=ppm.records("lobe", [dict(material=m, kind=ppm.LOBE_DIFFUSE) for m in range(3)]))
+    ppm.Scene(**a)
+    tables = {kind: kind + "s" for kind in ("material", "lobe", "light", "texture", "image")}
+    tables["world"] = "world"
+    checked = 0
+    for kind, table in tables.items():
+        for name, type_, shape, rule, _ in ppm.record_fields(kind):
+            bad = [NAN] if type_ == "float32" else []
+            if type_ == "float32" and rule in ("non-negative", "positive"):
+                bad.append(-1.0)
+            if type_ == "int32" and " to " in rule:
+                bad.append(int(rule.split(" to ")[1]) + 1)
+            if type_ == "int32" and rule.startswith("row index"):
+                bad.append(-2 if rule.endswith("-1") else 10 ** 6)
+            for value in bad:
+                broken = dict(a)
+                index = len(a[table]) - 1
+                element = (0,) * len(shape) if shape else None
+                set_field(table, index, name, value, element)(broken)
+                with pytest.raises(ValueError) as err:
+                    ppm.Scene(**broken)
+                message_names(err, f"{table}.{name}", index)
+                checked += 1
+    assert checked >= 40
+
+
+def test_records_name_their_fields_and_keep_native_defaults():
+    lights = ppm.records("light", [dict(kind=ppm.SPOT, strength=(1, 2, 3))], )
+    assert lights.dtype == ppm.record_dtype("light")
+    assert lights[0]["kind"] == ppm.SPOT and lights[0]["normalize"] == 1
+    np.testing.assert_array_equal(lights[0]["matrix"], np.eye(4))
+    with pytest.raises(ValueError, match="lights: row 0 has no field 'colour'"):
+        ppm.records("light", [dict(colour=(1, 1, 1))])
+    with pytest.raises(ValueError, match="no record kind"):
+        ppm.records("lamp")
 
 
 def message_names(err, name, index=None):

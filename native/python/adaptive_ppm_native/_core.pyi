@@ -8,24 +8,34 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
-# Material kinds (material_kind values).
+# Material kinds (a material record's one-lobe kind).
 DIFFUSE: int  # Lambert, f = color / pi
 MIRROR: int   # ideal mirror tinted by color
-GLASS: int    # smooth dielectric with Fresnel, tinted by color, index material_ior
+GLASS: int    # smooth dielectric with Fresnel, tinted by color
+GLOSSY: int
+METAL: int    # F82-tint conductor, F0 = colour
 
-# Light kinds (light_kind values).
+# Lobe kinds (a lobe record's kind) and its codes by name.
+LOBE_DIFFUSE: int
+LOBE_GLOSSY: int
+LOBE_METAL: int
+LOBE_SPECULAR: int
+LOBE_GLASS: int
+MAX_LOBES: int              # lobes per material
+LOBE_TEXTURED: dict[str, int]  # NONE, COLOR, COLOR_SQRT, COLOR_AND_TINT: colours from the colour texture
+LOBE_MIX: dict[str, int]       # NONE, FACTOR, ONE_MINUS_FACTOR: weight times t or 1 - t of the mix texture
+
+# Light kinds and area light shapes (a light record's kind, area_shape).
 POINT: int
 SPOT: int
 AREA: int
 SUN: int
-
-# Area light shapes (light_area_shape values).
 SQUARE: int
 RECTANGLE: int
 DISK: int
 ELLIPSE: int
 
-# Image Texture node settings (texture_interpolation, texture_extension values).
+# Image Texture node settings (a texture record's interpolation, extension).
 CLOSEST: int
 LINEAR: int
 CUBIC: int    # Cycles' cubic B-spline
@@ -33,65 +43,34 @@ REPEAT: int
 EXTEND: int
 CLIP: int     # black outside [0, 1]^2
 
+# Every record kind's layout, declared once in scene_records.h: kind -> {"itemsize", "table",
+# "fields": [(name, 'f' | 'i', shape, offset, rule, meaning)], "default": the bytes of a default
+# record}. The package builds its dtypes from it (records(), record_dtype(), record_fields()).
+RECORD_LAYOUTS: dict[str, dict]
+
 class Scene:
     """A validated scene with its Embree acceleration structure.
 
-    Raises ValueError naming the array and the first bad index for NaN or
-    infinite values, indices out of range, negative or NaN light strength,
-    wrong shapes. Zero-area triangles are dropped and counted.
+    Geometry is arrays; materials, lobes, lights, textures, images and the world are records (the
+    package's records(kind, rows), viewed as uint8 bytes here). Raises ValueError naming the array or
+    "<table>.<field>" and the first bad index: NaN or infinite values, indices out of range, values
+    outside a field's rule, wrong shapes. Zero-area triangles are dropped and counted.
     """
     def __init__(
         self,
         *,
         positions: NDArray[np.float32],          # (n, 3) world space
         triangles: NDArray[np.uint32],           # (m, 3) vertex indices
-        triangle_material: NDArray[np.uint32],   # (m,) index into the material arrays
-        corner_normals: Optional[NDArray[np.float32]] = None,  # (m, 3, 3) shading normals per corner
-        material_kind: NDArray[np.int32],        # (k,) DIFFUSE / MIRROR / GLASS / GLOSSY / METAL (F82-tint conductor, F0 = colour)
-        material_color: NDArray[np.float32],     # (k, 3) albedo (diffuse) or tint (mirror, glass, glossy)
-        material_ior: Optional[NDArray[np.float32]] = None,       # (k,) default 1.45
-        material_emission: Optional[NDArray[np.float32]] = None,  # (k, 3) radiance, two-sided, added on top
-        light_kind: Optional[NDArray[np.int32]] = None,           # (l,) POINT / SPOT / AREA / SUN
-        light_matrix: Optional[NDArray[np.float32]] = None,       # (l, 4, 4) world matrix; lights face local -Z
-        light_strength: Optional[NDArray[np.float32]] = None,     # (l, 3) color * energy * 2^exposure (W; W/m^2 for sun)
-        light_normalize: Optional[NDArray[np.bool_]] = None,      # (l,) Blender's light.normalize, default True
-        light_radius: Optional[NDArray[np.float32]] = None,       # (l,) point/spot sphere radius (0 = point)
-        light_soft_falloff: Optional[NDArray[np.bool_]] = None,   # (l,) Blender's use_soft_falloff, default False:
-                                                                   # with a radius r, E = I cos / (d^2 + r^2) instead of a sphere
-        light_spot_size: Optional[NDArray[np.float32]] = None,    # (l,) full cone angle, radians
-        light_spot_blend: Optional[NDArray[np.float32]] = None,   # (l,) 0..1
-        light_area_shape: Optional[NDArray[np.int32]] = None,     # (l,) SQUARE / RECTANGLE / DISK / ELLIPSE
-        light_area_size: Optional[NDArray[np.float32]] = None,    # (l, 2) size, size_y (local units; matrix scale applies)
-        light_sun_angle: Optional[NDArray[np.float32]] = None,    # (l,) sun's angular diameter, radians (0 = parallel)
-        world_color: Optional[NDArray[np.float32]] = None,        # (3,) background radiance, color * strength
-        material_roughness: Optional[NDArray[np.float32]] = None,  # (k,) Blender roughness (GLOSSY, METAL: alpha = r^2), default 0
-        material_specular_tint: Optional[NDArray[np.float32]] = None,  # (k, 3) METAL's F82 tint (Principled Specular Tint), default white
-        # Lobes (weighted closures; replace kind, colour, roughness and tint of the material arrays when given):
-        lobe_material: Optional[NDArray[np.int32]] = None,   # (n,) the material of each lobe
-        lobe_kind: Optional[NDArray[np.int32]] = None,       # (n,) LOBE_DIFFUSE / GLOSSY / METAL / SPECULAR / GLASS
-        lobe_weight: Optional[NDArray[np.float32]] = None,   # (n, 3) closure weight (mix factors)
-        lobe_color: Optional[NDArray[np.float32]] = None,    # (n, 3) albedo; glossy colour; metal or specular F0; glass transmission tint
-        lobe_tint: Optional[NDArray[np.float32]] = None,     # (n, 3) metal F82 tint; glass reflection tint
-        lobe_roughness: Optional[NDArray[np.float32]] = None,  # (n,) Blender roughness (alpha = r^2; 0: delta; DIFFUSE: Oren-Nayar, 0 Lambert)
-        lobe_ior: Optional[NDArray[np.float32]] = None,      # (n,) specular (its F0's IOR), glass
-        lobe_layer: Optional[NDArray[np.int32]] = None,      # (n,) a diffuse's specular layer (a row of the same material) or -1
-        lobe_textured: Optional[NDArray[np.int32]] = None,   # (n,) 0 none, 1 colour, 2 sqrt colour, 3 colour and tint from the colour texture
-        lobe_mix: Optional[NDArray[np.int32]] = None,        # (n,) 0 none; weight times 1 t, 2 (1 - t), t the mix texture's luminance
-        material_mix_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of a Mix Shader's factor, -1 = none
-        lobe_roughness_textured: Optional[NDArray[np.int32]] = None,  # (n,) 1: the roughness from the material's roughness texture
-        material_roughness_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the roughness (luminance), -1 = none
-        corner_uvs: Optional[NDArray[np.float32]] = None,  # (m, 3, 2) active render UV map per corner, default (0, 0)
-        material_color_texture: Optional[NDArray[np.int32]] = None,     # (k,) texture of the colour, -1 = none
-        material_emission_texture: Optional[NDArray[np.int32]] = None,  # (k,) texture of the emission, -1 = none
-        image_pixels: Optional[NDArray[np.float32]] = None,  # (p, 3) every image's pixels, one after another,
-                                                              # each row-major with row 0 at the bottom
-        image_info: Optional[NDArray[np.int32]] = None,      # (i, 3) width, height, sRGB-encoded (1: decoded
-                                                              # after interpolation, as Cycles' 8-bit images)
-        texture_image: Optional[NDArray[np.int32]] = None,          # (t,) image of each texture
-        texture_interpolation: Optional[NDArray[np.int32]] = None,  # (t,) CLOSEST / LINEAR / CUBIC, default LINEAR
-        texture_extension: Optional[NDArray[np.int32]] = None,      # (t,) REPEAT / EXTEND / CLIP, default REPEAT
-        texture_uv_transform: Optional[NDArray[np.float32]] = None,  # (t, 2, 3) (u', v') = A (u, v, 1), default identity
-        texture_scale: Optional[NDArray[np.float32]] = None,        # (t, 3) multiplies the value (emission strength)
+        triangle_material: NDArray[np.uint32],   # (m,) index into the materials
+        corner_normals: Optional[NDArray[np.float32]],  # (m, 3, 3) shading normals per corner
+        corner_uvs: Optional[NDArray[np.float32]],      # (m, 3, 2) active render UV map per corner, default (0, 0)
+        materials: NDArray[np.uint8],            # material records
+        lobes: Optional[NDArray[np.uint8]],      # lobe records; None: each material's one-lobe fields
+        lights: NDArray[np.uint8],               # light records
+        textures: NDArray[np.uint8],             # texture records
+        images: NDArray[np.uint8],               # image records
+        image_pixels: NDArray[np.float32],       # (p, 3) every image's pixels in turn, row 0 at the bottom
+        world: NDArray[np.uint8],                # one world record
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...
@@ -105,27 +84,8 @@ class Scene:
     def total_power(self) -> float: ...     # luminance of the power the emitters send into the scene, W
     @property
     def texture_bytes(self) -> int: ...     # memory of the images, each once
-    @property
-    def light_tree_depth(self) -> int: ...  # levels of the light tree from its root to its deepest leaf
     def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Closest hits of rays (n,3),(n,3): distances (inf for a miss) and original triangle indices (-1)."""
-    def sample_photons(self, count: int, seed: int = 0) -> dict[str, NDArray]:
-        """Emits `count` photons as the photon pass does: 'origin' (n,3), 'direction' (n,3),
-        'power' (n,3) (power of one photon, W, before division by the number emitted),
-        'source' (n,) index of the emitter (lights first in input order, then emissive triangles, then world)."""
-    def sample_light(self, emitter: int, point: tuple[float, float, float], normal: tuple[float, float, float],
-                     count: int, seed: int = 0) -> dict[str, NDArray]:
-        """Samples emitter (same indexing as sample_photons' 'source') from a receiver at `point` with unit
-        `normal`, as the direct-light step does: 'direction' (n,3) towards the light, 'distance' (n,)
-        (inf for sun and world), 'irradiance' (n,3) = Li cos / pdf (0 where the light does not reach the
-        receiver's side; no shadow test), 'pdf' (n,) solid-angle density (0 for a point or a parallel sun)."""
-    def choose_lights(self, point: tuple[float, float, float], normal: tuple[float, float, float], count: int,
-                      seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.float32]]:
-        """The light tree's choices of an emitter for a receiver, as the direct-light step makes them:
-        emitter indices (-1 where the choice found none that can light it) and each choice's probability."""
-    def light_probabilities(self, point: tuple[float, float, float],
-                            normal: tuple[float, float, float]) -> NDArray[np.float32]:
-        """The probability of each emitter in the light tree's choice for a receiver (sums to at most 1)."""
 
 class Camera:
     def __init__(
@@ -244,6 +204,30 @@ def state_bytes_per_pixel(final_gather: bool = False) -> int:
     and with indirect_light 'FINAL_GATHER' a second VisiblePoint and its RGB flux),
     as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
 
+# ---------------------------------------------------------------- testing
+# The submodule _core.testing (adaptive_ppm_native.testing re-exports it): entry points for the
+# engine's tests only, on the same code as renders. Written here as module-level functions.
+
+def light_tree_depth(scene: Scene) -> int: ...  # levels of the light tree from its root to its deepest leaf
+
+def sample_photons(scene: Scene, count: int, seed: int = 0) -> dict[str, NDArray]:
+    """Emits `count` photons as the photon pass does: 'origin' (n,3), 'direction' (n,3),
+    'power' (n,3) (power of one photon, W, before division by the number emitted),
+    'source' (n,) index of the emitter (lights first in input order, then emissive triangles, then world)."""
+def sample_light(scene: Scene, emitter: int, point: tuple[float, float, float], normal: tuple[float, float, float],
+                 count: int, seed: int = 0) -> dict[str, NDArray]:
+    """Samples emitter (same indexing as sample_photons' 'source') from a receiver at `point` with unit
+    `normal`, as the direct-light step does: 'direction' (n,3) towards the light, 'distance' (n,)
+    (inf for sun and world), 'irradiance' (n,3) = Li cos / pdf (0 where the light does not reach the
+    receiver's side; no shadow test), 'pdf' (n,) solid-angle density (0 for a point or a parallel sun)."""
+def choose_lights(scene: Scene, point: tuple[float, float, float], normal: tuple[float, float, float], count: int,
+                  seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.float32]]:
+    """The light tree's choices of an emitter for a receiver, as the direct-light step makes them:
+    emitter indices (-1 where the choice found none that can light it) and each choice's probability."""
+def light_probabilities(scene: Scene, point: tuple[float, float, float],
+                        normal: tuple[float, float, float]) -> NDArray[np.float32]:
+    """The probability of each emitter in the light tree's choice for a receiver (sums to at most 1)."""
+
 def estimate_gradient(offsets: NDArray[np.float64], weights: NDArray[np.float64], radius: float,
                       kernel: str = "EPANECHNIKOV") -> tuple[float, NDArray[np.float64]]:
     """The engine's kernel estimator on a synthetic photon set: offsets (n,2) photon minus point in the
@@ -266,22 +250,19 @@ def sample_triples(count: int, seed: int = 0) -> NDArray[np.float64]:
     """(count, 3): the first stratified triple (u, v, w) of samples 0 .. count-1 of one sequence, as a light sample
     draws its emitter choice (w) and its point on the emitter (u, v)."""
 
-def bsdf_evaluate(kind: NDArray[np.int32], weight: NDArray[np.float32], color: NDArray[np.float32],
-                  tint: NDArray[np.float32], roughness: NDArray[np.float32], ior: NDArray[np.float32],
-                  layer: NDArray[np.int32], wo: NDArray[np.float32], wi: NDArray[np.float32], photon: bool = False,
+def bsdf_evaluate(lobes: NDArray[np.uint8], wo: NDArray[np.float32], wi: NDArray[np.float32], photon: bool = False,
                   inside: bool = False) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """One material's BSDF (lobe rows) about +Z for rows of (wo, wi), both away from the surface (wi below
-    for refraction): f (n,3) without the cosine, and the pdf of sampling wi from wo (photon: of wo from wi,
-    in flux). inside: the +Z side is a closed mesh's inside."""
+    """One material's BSDF (its lobe records, built as a scene builds them) about +Z for rows of (wo, wi), both
+    away from the surface (wi below for refraction): f (n,3) without the cosine, and the pdf of sampling wi
+    from wo (photon: of wo from wi, in flux). inside: the +Z side is a closed mesh's inside."""
 
-def bsdf_sample(kind: NDArray[np.int32], weight: NDArray[np.float32], color: NDArray[np.float32],
-                tint: NDArray[np.float32], roughness: NDArray[np.float32], ior: NDArray[np.float32],
-                layer: NDArray[np.int32], from_direction: tuple[float, float, float], count: int, seed: int = 0,
+def bsdf_sample(lobes: NDArray[np.uint8], from_direction: tuple[float, float, float], count: int, seed: int = 0,
                 photon: bool = False, inside: bool = False
                 ) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
     """count samples from from_direction: (directions (n,3), weights f |cos| / pdf (n,3), pdfs (n,), 0 for a
     delta lobe's)."""
 
+# In adaptive_ppm_native.testing only (Python, on bsdf_evaluate and bsdf_sample):
 def glossy_evaluate(wo: NDArray[np.float32], wi: NDArray[np.float32], roughness: float,
                     color: tuple[float, float, float], f82_tint: Optional[tuple[float, float, float]] = None
                     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:

@@ -93,22 +93,23 @@ def material_study(spec: scenes.SceneSpec, camera, args) -> None:
     glass (roughness 0.3)."""
     arrays = spec.native_scene_arrays()
     names = [m.name for m in spec.materials]
-    diffuse = dict(arrays, material_kind=np.full_like(arrays["material_kind"], native.DIFFUSE))
-    kinds = diffuse["material_kind"].copy()
-    roughness = np.zeros(len(names), np.float32)
+    diffuse_materials = arrays["materials"].copy()
+    diffuse_materials["kind"] = native.DIFFUSE
+    diffuse = dict(arrays, materials=diffuse_materials)
+    glossy_materials = diffuse_materials.copy()
     for name, r in (("white", 0.5), ("glass", 0.1)):
-        kinds[names.index(name)] = native.GLOSSY
-        roughness[names.index(name)] = r
-    glossy = dict(arrays, material_kind=kinds, material_roughness=roughness)
-    rows, owners = [], []
+        glossy_materials[names.index(name)]["kind"] = native.GLOSSY
+        glossy_materials[names.index(name)]["roughness"] = r
+    glossy = dict(arrays, materials=glossy_materials)
+    rows = []
     for index, m in enumerate(spec.materials):
         if m.kind == "GLASS":
-            rows.append(dict(kind=native.LOBE_GLASS, color=m.color, tint=m.color, ior=m.ior, roughness=0.3))
+            rows.append(dict(material=index, kind=native.LOBE_GLASS, color=m.color, tint=m.color, ior=m.ior,
+                             roughness=0.3))
         else:
-            rows += [dict(kind=native.LOBE_SPECULAR, color=(0.04,) * 3, ior=1.5, roughness=0.5),
-                     dict(kind=native.LOBE_DIFFUSE, color=m.color, layer=len(rows))]
-        owners += [index] * (len(rows) - len(owners))
-    principled = dict(arrays, lobes=native.lobe_arrays(rows, material=owners))
+            rows += [dict(material=index, kind=native.LOBE_SPECULAR, color=(0.04,) * 3, ior=1.5, roughness=0.5),
+                     dict(material=index, kind=native.LOBE_DIFFUSE, color=m.color, layer=len(rows))]
+    principled = dict(arrays, lobes=native.records("lobe", rows))
     variants = {"diffuse": diffuse, "glossy": glossy, "default Principled, rough glass": principled}
     seconds = {name: 0.0 for name in variants}
     stages = {name: {} for name in variants}

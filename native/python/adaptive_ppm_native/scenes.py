@@ -162,28 +162,20 @@ class SceneSpec:
             arrays["corner_normals"] = np.ascontiguousarray(np.concatenate(corners), dtype=np.float32)
         return arrays
 
-    def native_scene_arrays(self) -> dict[str, np.ndarray]:
-        """Keyword arrays of adaptive_ppm_native.Scene."""
+    def native_scene_arrays(self) -> dict:
+        """Keyword arrays and records of adaptive_ppm_native.Scene."""
         import adaptive_ppm_native as native
 
         arrays = self.mesh_arrays()
-        m = self.materials
-        arrays["material_kind"] = np.array([getattr(native, x.kind) for x in m], dtype=np.int32)
-        arrays["material_color"] = np.array([x.color for x in m], dtype=np.float32).reshape(-1, 3)
-        arrays["material_ior"] = np.array([x.ior for x in m], dtype=np.float32)
-        arrays["material_emission"] = np.array([x.emission for x in m], dtype=np.float32).reshape(-1, 3)
-        if self.lights:
-            lights = self.lights
-            arrays["light_kind"] = np.array([getattr(native, x.kind) for x in lights], dtype=np.int32)
-            arrays["light_matrix"] = np.array([x.matrix for x in lights], dtype=np.float32)
-            arrays["light_strength"] = np.array([x.strength for x in lights], dtype=np.float32)
-            arrays["light_normalize"] = np.array([x.normalize for x in lights], dtype=np.bool_)
-            arrays["light_radius"] = np.array([x.radius for x in lights], dtype=np.float32)
-            arrays["light_spot_size"] = np.array([x.spot_size for x in lights], dtype=np.float32)
-            arrays["light_spot_blend"] = np.array([x.spot_blend for x in lights], dtype=np.float32)
-            arrays["light_area_shape"] = np.array([getattr(native, x.shape) for x in lights], dtype=np.int32)
-            arrays["light_area_size"] = np.array([x.area_size for x in lights], dtype=np.float32)
-        arrays["world_color"] = np.asarray(self.world_color, dtype=np.float32)
+        arrays["materials"] = native.records("material", [
+            dict(kind=getattr(native, x.kind), color=x.color, ior=x.ior, emission=x.emission)
+            for x in self.materials])
+        arrays["lights"] = native.records("light", [
+            dict(kind=getattr(native, x.kind), matrix=x.matrix, strength=x.strength, normalize=x.normalize,
+                 radius=x.radius, spot_size=x.spot_size, spot_blend=x.spot_blend,
+                 area_shape=getattr(native, x.shape), area_size=x.area_size)
+            for x in self.lights])
+        arrays["world"] = native.records("world", [dict(color=self.world_color)])
         return arrays
 
     def native_scene(self):

@@ -27,11 +27,9 @@ farm runs, so the add-on inside Blender never needs them.
 """
 import argparse
 import contextlib
-import hashlib
 import json
 import logging
 import os
-import re
 import sys
 import tempfile
 import threading
@@ -39,7 +37,10 @@ import time
 import uuid
 from pathlib import Path
 
-from . import headless
+from . import headless, still_merge
+from .output_files import (complete, discard, expected_outputs, frame_path, partial_name, png_beside,
+                           remove_partials, sha256, write_json)
+from .registered_addon import engine_module, ensure_addon_enabled
 
 # A worker renders one frame at a time, with cores / workers render threads. On the team's
 # 2-core machine one worker of two threads was as fast as two of one thread on 4 heavy frames
@@ -85,43 +86,6 @@ def add_farm_options(parser):
     return parser
 
 
-# --- naming -----------------------------------------------------------------------------------
-
-def png_beside(output):
-    return output.with_suffix(".png")
-
-
-def expected_outputs(output, png):
-    return [output, png_beside(output)] if png else [output]
-
-
-def complete(outputs):
-    """Outputs are complete when they all exist: they appear only by rename after a full write."""
-    return all(path.is_file() and path.stat().st_size > 0 for path in outputs)
-
-
-def _partial_name(output):
-    return output.with_name(f".{output.stem}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}{output.suffix}")
-
-
-def _remove_partials(folder, stem):
-    for stale in Path(folder).glob(f".{glob_escape(stem)}.partial-*"):
-        with contextlib.suppress(OSError):
-            stale.unlink()
-
-
-def glob_escape(text):
-    return re.sub(r"([*?\[])", r"[\1]", text)
-
-
-def sha256(path):
-    digest = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 # --- in the worker --------------------------------------------------------------------------
 
 @contextlib.contextmanager
@@ -165,9 +129,9 @@ def _say(message):
 
 def _open_blend(blend):
     import bpy
-    headless.ensure_addon_enabled()
+    ensure_addon_enabled()
     bpy.ops.wm.open_mainfile(filepath=blend)
-    headless.ensure_addon_enabled()  # opening a file may reset the add-ons
+    ensure_addon_enabled()  # opening a file may reset the add-ons
     return bpy.context.scene
 
 
@@ -189,7 +153,7 @@ def render_in_this_process(blend, frame, output, render_argv, seed_offset=None, 
         if seed_offset is not None:
             args.seed = (args.seed if args.seed is not None else scene.adaptive_ppm.seed) + seed_offset
         seed = args.seed if args.seed is not None else scene.adaptive_ppm.seed
-        engine = headless._engine_module()
+        engine = engine_module()
         status = headless.render_scene(scene, args)
         stats = dict(engine.last_render_stats)
         log_text = printed()
@@ -216,36 +180,30 @@ def render_task(blend, frame, output, render_argv, seed_offset=None, png=True):
     import socket
     import subprocess
     output = Path(output)
-    partial = _partial_name(output)
+    partial = partial_name(output)
     job = json.dumps({"blend": blend, "frame": frame, "output": str(partial), "render_argv": render_argv,
                       "seed_offset": seed_offset, "png": png})
     environment = dict(os.environ)
-    checkout = str(Path(__file__).resolve().parent.parent)
+    checkout = str(Path(__file__).resolve().parents[2])
     environment["PYTHONPATH"] = os.pathsep.join(filter(None, [checkout, environment.get("PYTHONPATH")]))
     _say(f"frame {frame}{_part_said(seed_offset)}: rendering on {socket.gethostname()} (worker pid {os.getpid()})")
     run = subprocess.run([sys.executable, "-m", f"{__package__}.farm", "--render-frame", job],
                          capture_output=True, text=True, env=environment, preexec_fn=_die_with_the_worker)
     said = [line[len(RESULT_MARK):] for line in run.stdout.splitlines() if line.startswith(RESULT_MARK)]
     if not said:
-        for leftover in (partial, png_beside(partial)):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+        discard(partial, png_beside(partial))
         last = (run.stderr.strip().splitlines() or run.stdout.strip().splitlines() or ["no output"])[-1]
         raise FrameFailed(frame, f"the render process ended with status {run.returncode} ({last})")
     result = json.loads(said[-1])
     if result["status"]:
-        for leftover in (partial, png_beside(partial)):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+        discard(partial, png_beside(partial))
         raise FrameFailed(frame, result["message"])
     try:
         if png:
             os.replace(png_beside(partial), png_beside(output))
         os.replace(partial, output)  # last: the EXR's final name says every output is complete
     except BaseException:
-        for leftover in (partial, png_beside(partial)):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+        discard(partial, png_beside(partial))
         raise
     return {"frame": frame, "output": str(output), "sha256": sha256(output), "seed": result["seed"],
             "stats": result["stats"]}
@@ -383,7 +341,7 @@ def run(parser, args, stream=None):
     if not blend.is_file():
         parser.error(f"no such .blend file: {args.blend}")
     _check_farm_options(parser, args)
-    headless.ensure_addon_enabled()  # the option ranges are those of the registered add-on
+    ensure_addon_enabled()  # the option ranges are those of the registered add-on
     headless.check_options(parser, args)
     try:
         scene = _open_blend(str(blend.resolve()))  # a file that cannot open fails here, before any cluster
@@ -415,8 +373,7 @@ def run(parser, args, stream=None):
                 print(f"adaptive_ppm: Dask dashboard at {client.dashboard_link}", file=stream, flush=True)
             options = _task_options(args, threads)
             if args.still_split:
-                from . import still_merge
-                return still_merge.run_split(client, args, options, stream)
+                return run_split(client, args, options, stream)
             return _run_frames(client, args, options, stream)
         finally:
             client.close()
@@ -468,7 +425,7 @@ def _run_frames(client, args, options, stream):
     png = template.suffix.lower() == ".exr" and not args.no_png
     jobs, skipped = [], []
     for frame in headless.frame_numbers(args, args.frame):  # run() set args.frame unless --frames
-        output = headless.frame_path(template, frame)
+        output = frame_path(template, frame)
         if not args.overwrite and complete(expected_outputs(output, png)):
             skipped.append(frame)
             continue
@@ -481,7 +438,7 @@ def _run_frames(client, args, options, stream):
         return 0
     results, failure = run_tasks(client, jobs, stream, "frames")
     for result in results.values():
-        _remove_partials(Path(result["output"]).parent, Path(result["output"]).stem)
+        remove_partials(Path(result["output"]).parent, Path(result["output"]).stem)
     if failure:
         print(failure, file=sys.stderr, flush=True)
         return 1
@@ -501,10 +458,47 @@ def _ranges(frames):
     return ", ".join(spans)
 
 
-def write_json(path, data):
-    partial = _partial_name(path)
-    partial.write_text(json.dumps(data, indent=1))
-    os.replace(partial, path)
+def run_split(client, args, options, stream):
+    """Render the K parts on the cluster (reusing finished ones), merge, write; the exit status."""
+    import bpy
+    output = Path(args.output).resolve()
+    png = png_beside(output)
+    outputs = [output] if args.no_png else [output, png]
+    if not args.overwrite and complete(outputs):
+        print(f"adaptive_ppm: {output} exists; --overwrite renders it again", file=stream, flush=True)
+        return 0
+    blend = str(Path(args.blend).resolve())
+    parts, jobs = {}, []
+    for index, path in enumerate(still_merge.part_paths(output, args.still_split)):
+        record = path.with_suffix(".json")
+        if not args.overwrite and complete([path, record]):
+            parts[index] = json.loads(record.read_text())
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        jobs.append((f"part {index + 1}", render_task, (blend, args.frame, str(path), options, index, False)))
+    if parts:
+        print(f"adaptive_ppm: reusing {len(parts)} finished part(s) in {still_merge.part_paths(output, 1)[0].parent}",
+              file=stream, flush=True)
+    if jobs:
+        results, failure = run_tasks(client, jobs, stream, "parts")
+        for key, result in results.items():
+            write_json(Path(result["output"]).with_suffix(".json"), result)
+            parts[int(key.split()[1]) - 1] = result
+        if failure:
+            print(failure, file=sys.stderr, flush=True)
+            return 1
+    ordered = [parts[index] for index in range(args.still_split)]
+    specs_and_images = [still_merge.read_rgba(part["output"]) for part in ordered]
+    stats = still_merge.combined_stats(ordered)
+    pixels = still_merge.merge([image for _, image in specs_and_images], stats["part_photons_emitted"])
+    still_merge.write_merged(output, specs_and_images[0][0], pixels, stats)
+    written = [str(output)]
+    if not args.no_png:
+        still_merge.save_merged_png(output, png, bpy.context.scene)
+        written.append(str(png))
+    print(f"adaptive_ppm: merged {len(ordered)} parts (seeds {stats['seeds'][0]}-{stats['seeds'][-1]}), "
+          f"{stats['photons_emitted']:,} photons; wrote {', '.join(written)}", file=stream, flush=True)
+    return 0
 
 
 if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--render-frame":

@@ -1,0 +1,236 @@
+// The camera, the settings and the renderer: what a render needs besides the scene.
+#include <algorithm>
+
+#include "common.h"
+#include "../camera.h"
+#include "../renderer.h"
+#include "../settings.h"
+
+namespace appm::bindings {
+
+using namespace nb::literals;
+
+namespace {
+
+void require_output(const char* what, const OutArray<float>& out, size_t height, size_t width, size_t channels) {
+    bool ok = channels == 0 ? (out.ndim() == 2 && out.shape(0) == height && out.shape(1) == width)
+                            : (out.ndim() == 3 && out.shape(0) == height && out.shape(1) == width &&
+                               out.shape(2) == channels);
+    if (!ok)
+        throw std::invalid_argument(std::string(what) + ": out must be a C-contiguous float32 array of shape (" +
+                                    std::to_string(height) + ", " + std::to_string(width) +
+                                    (channels ? ", " + std::to_string(channels) : std::string()) + ")");
+}
+
+nb::dict stage_dict(const StageTimes& t) {
+    nb::dict d;
+    d["camera"] = t.camera;
+    d["direct"] = t.direct;
+    d["final_gather"] = t.final_gather;
+    d["coverage"] = t.coverage;
+    d["photons"] = t.photons;
+    d["grid"] = t.grid;
+    d["gather"] = t.gather;
+    d["update"] = t.update;
+    d["total"] = t.total();
+    return d;
+}
+
+}  // namespace
+
+void bind_renderer(nb::module_& m) {
+    nb::class_<Camera>(m, "Camera")
+        .def(
+            "__init__",
+            [](Camera* self, Array<float> matrix_world, std::tuple<int, int> resolution, const std::string& projection,
+               float lens, float sensor_width, float sensor_height, const std::string& sensor_fit, float ortho_scale,
+               float shift_x, float shift_y, float clip_start, float clip_end, std::tuple<float, float> pixel_aspect,
+               std::optional<std::tuple<int, int, int, int>> crop, float aperture_radius, float focus_distance) {
+                CameraInput in;
+                if (matrix_world.ndim() != 2 || matrix_world.shape(0) != 4 || matrix_world.shape(1) != 4)
+                    throw std::invalid_argument("camera matrix_world: expected shape (4, 4)");
+                std::copy(matrix_world.data(), matrix_world.data() + 16, in.matrix_world);
+                in.width = std::get<0>(resolution);
+                in.height = std::get<1>(resolution);
+                if (projection != "PERSPECTIVE" && projection != "ORTHOGRAPHIC")
+                    throw std::invalid_argument("camera projection: expected PERSPECTIVE or ORTHOGRAPHIC, got " +
+                                                projection);
+                in.orthographic = projection == "ORTHOGRAPHIC";
+                in.lens = lens;
+                in.sensor_width = sensor_width;
+                in.sensor_height = sensor_height;
+                in.sensor_fit = sensor_fit;
+                in.ortho_scale = ortho_scale;
+                in.shift_x = shift_x;
+                in.shift_y = shift_y;
+                in.clip_start = clip_start;
+                in.clip_end = clip_end;
+                in.pixel_aspect_x = std::get<0>(pixel_aspect);
+                in.pixel_aspect_y = std::get<1>(pixel_aspect);
+                if (crop) std::tie(in.crop_x_min, in.crop_y_min, in.crop_x_max, in.crop_y_max) = *crop;
+                in.aperture_radius = aperture_radius;
+                in.focus_distance = focus_distance;
+                new (self) Camera(in);
+            },
+            nb::kw_only(), "matrix_world"_a, "resolution"_a, "projection"_a = "PERSPECTIVE", "lens"_a = 50.0f,
+            "sensor_width"_a = 36.0f, "sensor_height"_a = 24.0f, "sensor_fit"_a = "AUTO", "ortho_scale"_a = 6.0f,
+            "shift_x"_a = 0.0f, "shift_y"_a = 0.0f, "clip_start"_a = 0.1f, "clip_end"_a = 1000.0f,
+            "pixel_aspect"_a = std::make_tuple(1.0f, 1.0f), "crop"_a = nb::none(), "aperture_radius"_a = 0.0f,
+            "focus_distance"_a = 10.0f)
+        .def_prop_ro("width", &Camera::width)
+        .def_prop_ro("height", &Camera::height)
+        .def(
+            "generate_rays",
+            [](const Camera& c, Array<float> u, Array<float> v) {
+                size_t n = rows_of("u", u, {});
+                require_rows("v", v, n, {});
+                std::vector<float> origins(3 * n), directions(3 * n);
+                for (size_t i = 0; i < n; ++i) {
+                    CameraRay r = c.generate_ray(u.data()[i], v.data()[i], {0.5f, 0.5f});
+                    for (int k = 0; k < 3; ++k) {
+                        origins[3 * i + k] = r.origin[k];
+                        directions[3 * i + k] = r.direction[k];
+                    }
+                }
+                return nb::make_tuple(to_numpy(std::move(origins), {n, 3}), to_numpy(std::move(directions), {n, 3}));
+            },
+            "u"_a, "v"_a);
+
+    nb::class_<Settings>(m, "Settings")
+        .def(
+            "__init__",
+            [](nb::handle self_handle, nb::kwargs kwargs) {
+                Settings* self = nb::inst_ptr<Settings>(self_handle);
+                new (self) Settings();
+                nb::inst_mark_ready(self_handle);
+                for (auto [key, value] : kwargs) {
+                    if (!nb::hasattr(self_handle, key))
+                        throw nb::attribute_error(("Settings has no setting '" + nb::cast<std::string>(key) + "'").c_str());
+                    nb::setattr(self_handle, key, value);
+                }
+            })
+        .def_rw("photons_per_pass", &Settings::photons_per_pass)
+        .def_rw("alpha_mode", &Settings::alpha_mode)
+        .def_rw("beta", &Settings::beta)
+        .def_rw("alpha", &Settings::alpha)
+        .def_rw("alpha_min", &Settings::alpha_min)
+        .def_rw("alpha_max", &Settings::alpha_max)
+        .def_rw("gradient_scale", &Settings::gradient_scale)
+        .def_rw("gradient_sigmas", &Settings::gradient_sigmas)
+        .def_rw("kernel", &Settings::kernel)
+        .def_rw("direct_light", &Settings::direct_light)
+        .def_rw("indirect_light", &Settings::indirect_light)
+        .def_rw("initial_radius", &Settings::initial_radius)
+        .def_rw("initial_radius_pixels", &Settings::initial_radius_pixels)
+        .def_rw("max_bounces", &Settings::max_bounces)
+        .def_rw("glossy_gather_roughness", &Settings::glossy_gather_roughness)
+        .def_rw("seed", &Settings::seed)
+        .def_rw("threads", &Settings::threads)
+        .def_rw("transparent_background", &Settings::transparent_background)
+        .def("validate", &Settings::validate)
+        .def("__repr__", [](const Settings& s) {
+            return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
+                   s.alpha_mode + "', beta=" + std::to_string(s.beta) + ", alpha=" + std::to_string(s.alpha) +
+                   ", gradient_scale='" + s.gradient_scale + "', kernel='" + s.kernel + "', direct_light='" + s.direct_light +
+                   "', indirect_light='" + s.indirect_light + "')";
+        });
+
+    nb::class_<Renderer> renderer(m, "Renderer");
+    renderer
+        .def(nb::init<const Scene&, const Camera&, const Settings&>(), "scene"_a, "camera"_a, "settings"_a,
+             nb::keep_alive<1, 2>())
+        .def("run_pass", &Renderer::run_pass, nb::call_guard<nb::gil_scoped_release>())
+        .def("cancel", &Renderer::cancel)
+        .def("resume", &Renderer::resume)
+        .def("finish_pass", &Renderer::finish_pass)
+        .def_prop_ro("width", &Renderer::width)
+        .def_prop_ro("height", &Renderer::height)
+        .def_prop_ro("passes", &Renderer::passes)
+        .def(
+            "image",
+            [](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output("image", out, r.height(), r.width(), 4);
+                r.write_image(out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false)
+        .def(
+            "denoising_features",
+            [](const Renderer& r, OutArray<float> albedo, OutArray<float> normal, int samples, bool bottom_up) {
+                require_output("albedo", albedo, r.height(), r.width(), 3);
+                require_output("normal", normal, r.height(), r.width(), 3);
+                nb::gil_scoped_release release;
+                r.write_denoising_features(samples, albedo.data(), normal.data(), bottom_up);
+            },
+            "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false)
+        .def("error_estimate", [](const Renderer& r) {
+            const ImageError e = r.error_estimate();
+            nb::dict d;
+            d["relative"] = e.relative;
+            d["rmse"] = e.rmse;
+            d["mean_luminance"] = e.mean_luminance;
+            d["variance_share"] = e.variance_share;
+            d["pixels"] = e.pixels;
+            d["estimated"] = e.estimated;
+            return d;
+        })
+        .def("stats", [](const Renderer& r) {
+            RenderStats s = r.stats();
+            nb::dict d;
+            d["passes"] = s.passes;
+            d["photons_per_pass"] = r.settings().photons_per_pass;
+            d["photons_emitted"] = s.photons_emitted;
+            d["mu"] = s.mu;
+            d["mean_alpha"] = s.mean_alpha;
+            d["pixels_updated"] = s.pixels_updated;
+            d["camera_rays"] = s.camera_rays;
+            d["shadow_rays"] = s.shadow_rays;
+            d["photon_segments"] = s.photon_segments;
+            d["coverage_rays"] = s.coverage_rays;
+            d["final_gather_rays"] = s.final_gather_rays;
+            d["final_gather_radius"] = s.final_gather_radius;
+            d["photons_deposited"] = s.photons_deposited;
+            d["photons_used"] = s.photons_used;
+            // Of the photons emitted, the fraction with a deposit that a visible point gathered.
+            d["photon_use"] = s.photons_emitted > 0 ? static_cast<double>(s.photons_used) / s.photons_emitted : 0.0;
+            const PhotonAllocation& allocation = r.photon_allocation();
+            d["photons_per_emitter"] = to_numpy(std::vector<uint64_t>(allocation.emitted_per_emitter()),
+                                                {allocation.emitted_per_emitter().size()});
+            d["photons_used_per_emitter"] = to_numpy(std::vector<uint64_t>(allocation.used_per_emitter()),
+                                                     {allocation.used_per_emitter().size()});
+            d["seconds"] = stage_dict(s.seconds);
+            d["last_pass_seconds"] = stage_dict(s.last_pass_seconds);
+            d["state_bytes"] = s.state_bytes;
+            d["texture_bytes"] = s.texture_bytes;
+            size_t pixels = static_cast<size_t>(r.width()) * r.height();
+            d["state_bytes_per_pixel"] =
+                pixels ? Renderer::state_bytes_per_pixel(gathers_finally(r.methods())) : 0;
+            d["has_light"] = s.has_light;
+            d["warnings"] = r.warnings();
+            return d;
+        });
+
+    // The per-pixel maps, (height, width) float32 each.
+    const std::pair<const char*, PixelMap> maps[] = {{"alpha", PixelMap::Alpha},
+                                                      {"radius", PixelMap::Radius},
+                                                      {"s", PixelMap::RelativeGradient},
+                                                      {"photon_count", PixelMap::PhotonCount},
+                                                      {"error", PixelMap::Error},
+                                                      {"bias", PixelMap::Bias},
+                                                      {"error_variance", PixelMap::ErrorVariance},
+                                                      {"bias_variance", PixelMap::BiasVariance}};
+    for (const auto& [name, map] : maps) {
+        renderer.def(
+            name,
+            [name = name, map = map](const Renderer& r, OutArray<float> out, bool bottom_up) {
+                require_output(name, out, r.height(), r.width(), 0);
+                r.write_map(map, out.data(), bottom_up);
+            },
+            "out"_a, "bottom_up"_a = false);
+    }
+
+    m.def("state_bytes_per_pixel", [](bool final_gather) { return Renderer::state_bytes_per_pixel(final_gather); },
+          "final_gather"_a = false,
+          "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
+}
+
+}  // namespace appm::bindings

@@ -1,0 +1,190 @@
+// The scene's records as the caller gives them, one struct per kind of
+// datablock, each with its field table (record_layout.h). This file is the
+// one place a field is declared: Python's dtypes, defaults, documentation and
+// the scene's validation all follow from it. Adding a field: its member and
+// its table line here, its use in the engine, its value in the add-on's export.
+#pragma once
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "record_layout.h"
+
+namespace appm {
+
+// A material. Its lobes come from the lobe table when the scene has one;
+// otherwise kind, color, ior, roughness and specular_tint make one lobe (the
+// vocabulary of the engine tests and simple scenes).
+struct MaterialRecord {
+    int32_t kind = 0;
+    float color[3] = {0.8f, 0.8f, 0.8f};
+    float ior = 1.45f;
+    float roughness = 0;
+    float specular_tint[3] = {1, 1, 1};
+    float emission[3] = {0, 0, 0};
+    int32_t color_texture = -1;
+    int32_t emission_texture = -1;
+    int32_t mix_texture = -1;
+    int32_t roughness_texture = -1;
+};
+template <>
+struct RecordLayout<MaterialRecord> {
+    static constexpr const char* name = "material";
+    static constexpr const char* table = "materials";
+    static constexpr std::array<RecordField, 10> fields = {
+        APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
+        APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
+        APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
+        APPM_FIELD(MaterialRecord, roughness, non_negative(), "one-lobe Blender roughness, without lobes"),
+        APPM_FIELD(MaterialRecord, specular_tint, non_negative(), "one-lobe METAL's F82 tint, without lobes"),
+        APPM_FIELD(MaterialRecord, emission, non_negative(), "emitted radiance, both sides"),
+        APPM_FIELD(MaterialRecord, color_texture, index_or_none(RecordTable::Texture),
+                   "texture of the textured lobes' colours, or -1"),
+        APPM_FIELD(MaterialRecord, emission_texture, index_or_none(RecordTable::Texture),
+                   "texture of the emission, or -1"),
+        APPM_FIELD(MaterialRecord, mix_texture, index_or_none(RecordTable::Texture),
+                   "texture of a Mix Shader's factor (its luminance), or -1"),
+        APPM_FIELD(MaterialRecord, roughness_texture, index_or_none(RecordTable::Texture),
+                   "texture of the roughness (its luminance), or -1"),
+    };
+};
+static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
+
+// One lobe of a material (material.h's Lobe as given).
+struct LobeRecord {
+    int32_t material = 0;
+    int32_t kind = 0;
+    float weight[3] = {1, 1, 1};
+    float color[3] = {0.8f, 0.8f, 0.8f};
+    float tint[3] = {1, 1, 1};
+    float roughness = 0;
+    float ior = 1.45f;
+    int32_t layer = -1;
+    int32_t textured = 0;
+    int32_t mix = 0;
+    int32_t roughness_textured = 0;
+};
+template <>
+struct RecordLayout<LobeRecord> {
+    static constexpr const char* name = "lobe";
+    static constexpr const char* table = "lobes";
+    static constexpr std::array<RecordField, 11> fields = {
+        APPM_FIELD(LobeRecord, material, index_of(RecordTable::Material), "the material the lobe belongs to"),
+        APPM_FIELD(LobeRecord, kind, one_of(0, 4), "LOBE_DIFFUSE, LOBE_GLOSSY, LOBE_METAL, LOBE_SPECULAR, LOBE_GLASS"),
+        APPM_FIELD(LobeRecord, weight, non_negative(), "the lobe's weight in its material"),
+        APPM_FIELD(LobeRecord, color, non_negative(), "albedo, F0 or reflection colour"),
+        APPM_FIELD(LobeRecord, tint, non_negative(), "METAL's F82 tint, GLASS's transmission tint"),
+        APPM_FIELD(LobeRecord, roughness, non_negative(), "Blender roughness (alpha = roughness^2)"),
+        APPM_FIELD(LobeRecord, ior, positive(), "index of refraction"),
+        APPM_FIELD(LobeRecord, layer, any(),
+                   "on a Diffuse lobe: the row of the Specular lobe of its material above it, or -1"),
+        APPM_FIELD(LobeRecord, textured, one_of(0, 3),
+                   "colours from the material's colour texture: LOBE_TEXTURED codes"),
+        APPM_FIELD(LobeRecord, mix, one_of(0, 2), "part of a Mix Shader by its mix texture: LOBE_MIX codes"),
+        APPM_FIELD(LobeRecord, roughness_textured, flag(), "1: roughness from the material's roughness texture"),
+    };
+};
+static_assert(covers_record<LobeRecord>(RecordLayout<LobeRecord>::fields));
+
+// One Blender light, as given.
+struct LightRecord {
+    int32_t kind = 0;
+    float matrix[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};  // world matrix, row-major
+    float strength[3] = {0, 0, 0};  // colour * energy * 2^exposure: W, or W/m^2 for a sun
+    int32_t normalize = 1;
+    float radius = 0;
+    int32_t soft_falloff = 0;
+    float spot_size = 0.785398163f;  // 45 degrees
+    float spot_blend = 0.15f;
+    int32_t area_shape = 0;
+    float area_size[2] = {1, 1};
+    float sun_angle = 0;
+    int32_t cast_shadow = 1;
+};
+template <>
+struct RecordLayout<LightRecord> {
+    static constexpr const char* name = "light";
+    static constexpr const char* table = "lights";
+    static constexpr std::array<RecordField, 12> fields = {
+        APPM_FIELD(LightRecord, kind, one_of(0, 3), "POINT, SPOT, AREA or SUN"),
+        APPM_FIELD(LightRecord, matrix, any(), "world matrix, row-major; the light faces its local -Z"),
+        APPM_FIELD(LightRecord, strength, non_negative(), "colour * energy * 2^exposure: W, or W/m^2 for a sun"),
+        APPM_FIELD(LightRecord, normalize, flag(), "area and point: Blender's normalize (power kept as the size changes)"),
+        APPM_FIELD(LightRecord, radius, non_negative(), "point and spot: shadow_soft_size, m"),
+        APPM_FIELD(LightRecord, soft_falloff, flag(), "point and spot with a radius: Blender's use_soft_falloff"),
+        APPM_FIELD(LightRecord, spot_size, non_negative(), "spot: full cone angle, radians"),
+        APPM_FIELD(LightRecord, spot_blend, non_negative(), "spot: Blender's spot_blend"),
+        APPM_FIELD(LightRecord, area_shape, one_of(0, 3), "area: SQUARE, RECTANGLE, DISK or ELLIPSE"),
+        APPM_FIELD(LightRecord, area_size, non_negative(), "area: size and size_y, m (square and disk read the first)"),
+        APPM_FIELD(LightRecord, sun_angle, non_negative(), "sun: angular diameter of its disk, radians"),
+        APPM_FIELD(LightRecord, cast_shadow, flag(), "Blender's use_shadow (Cast Shadow); 0: nothing blocks its light"),
+    };
+};
+static_assert(covers_record<LightRecord>(RecordLayout<LightRecord>::fields));
+
+// An image texture node's settings; several may read one image.
+struct TextureRecord {
+    int32_t image = 0;
+    int32_t interpolation = 1;  // Linear
+    int32_t extension = 0;      // Repeat
+    float uv_transform[2][3] = {{1, 0, 0}, {0, 1, 0}};
+    float scale[3] = {1, 1, 1};
+};
+template <>
+struct RecordLayout<TextureRecord> {
+    static constexpr const char* name = "texture";
+    static constexpr const char* table = "textures";
+    static constexpr std::array<RecordField, 5> fields = {
+        APPM_FIELD(TextureRecord, image, index_of(RecordTable::Image), "the image it reads"),
+        APPM_FIELD(TextureRecord, interpolation, one_of(0, 2), "CLOSEST, LINEAR or CUBIC"),
+        APPM_FIELD(TextureRecord, extension, one_of(0, 2), "REPEAT, EXTEND or CLIP"),
+        APPM_FIELD(TextureRecord, uv_transform, any(), "(u', v') = M (u, v, 1): the Mapping node"),
+        APPM_FIELD(TextureRecord, scale, non_negative(), "multiplies the value (an emission's strength)"),
+    };
+};
+static_assert(covers_record<TextureRecord>(RecordLayout<TextureRecord>::fields));
+
+// An image: its pixels follow the previous image's in image_pixels.
+struct ImageRecord {
+    int32_t width = 1;
+    int32_t height = 1;
+    int32_t srgb = 0;
+};
+template <>
+struct RecordLayout<ImageRecord> {
+    static constexpr const char* name = "image";
+    static constexpr const char* table = "images";
+    static constexpr std::array<RecordField, 3> fields = {
+        APPM_FIELD(ImageRecord, width, one_of(1, 1 << 30), "pixels"),
+        APPM_FIELD(ImageRecord, height, one_of(1, 1 << 30), "pixels; row 0 at the bottom"),
+        APPM_FIELD(ImageRecord, srgb, flag(), "1: values are sRGB-encoded, decoded after interpolation"),
+    };
+};
+static_assert(covers_record<ImageRecord>(RecordLayout<ImageRecord>::fields));
+
+// The world: one record.
+struct WorldRecord {
+    float color[3] = {0, 0, 0};
+};
+template <>
+struct RecordLayout<WorldRecord> {
+    static constexpr const char* name = "world";
+    static constexpr const char* table = "world";
+    static constexpr std::array<RecordField, 1> fields = {
+        APPM_FIELD(WorldRecord, color, non_negative(), "uniform radiance of the background"),
+    };
+};
+static_assert(covers_record<WorldRecord>(RecordLayout<WorldRecord>::fields));
+
+// Calls f(R{}) with a default record of every kind: the bindings export each layout.
+template <typename F>
+void for_each_record_kind(F&& f) {
+    f(MaterialRecord{});
+    f(LobeRecord{});
+    f(LightRecord{});
+    f(TextureRecord{});
+    f(ImageRecord{});
+    f(WorldRecord{});
+}
+
+}  // namespace appm
