@@ -9,14 +9,11 @@ if any), plus a fixed allowance for one batch of photons; the tests hold them
 against what a real Renderer reports (stats()["state_bytes_per_pixel"] and
 stats()["state_bytes"]). The persistent state per pixel is the engine's own
 figure (adaptive_ppm_native.state_bytes_per_pixel(): PixelStatistics,
-VisiblePoint and PassGather), read, not copied, so it cannot drift.
+VisiblePoint and PassGather), read, not copied, so it cannot drift; so is each
+pass's scratch (PASS_SCRATCH_BYTES_PER_PIXEL).
 """
 from .native_module import import_native
 
-# Scratch of each pass, per pixel: the radii of the grid set-up and the relative
-# gradient, its significant part, its sorted copy and alpha of the statistics
-# update (five doubles).
-NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL = 5 * 8
 # Photons are gathered in batches of 2^18 whatever the pass size: those photons
 # and their hash grid (71 MiB measured at photons_per_pass >= 2^18), with margin.
 NATIVE_PHOTON_BATCH_BYTES = 96 * 2**20
@@ -44,9 +41,14 @@ def native_state_bytes_per_pixel(final_gather=False):
     return import_native().state_bytes_per_pixel(final_gather)
 
 
+def native_pass_scratch_bytes_per_pixel():
+    """What a native pass allocates per pixel on top of the state, and frees (the engine's figure)."""
+    return import_native().PASS_SCRATCH_BYTES_PER_PIXEL
+
+
 def required_bytes(width, height, map_passes=0, final_gather=False):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (native_state_bytes_per_pixel(final_gather) + NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+    per_pixel = (native_state_bytes_per_pixel(final_gather) + native_pass_scratch_bytes_per_pixel()
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
     return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
 

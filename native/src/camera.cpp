@@ -12,47 +12,30 @@ namespace {
 Vec3 column(const float* m, int c) { return {m[c], m[4 + c], m[8 + c]}; }
 }  // namespace
 
-Camera::Camera(const CameraInput& in) {
-    for (int i = 0; i < 16; ++i)
-        if (!std::isfinite(in.matrix_world[i]))
-            fail("camera matrix_world: value at index " + std::to_string(i) + " is not finite");
-    if (in.width <= 0 || in.height <= 0)
-        fail("camera resolution: width and height must be positive, got " + std::to_string(in.width) + "x" +
-             std::to_string(in.height));
-    auto positive = [](const char* name, float v) {
-        if (!(v > 0) || !std::isfinite(v)) fail(std::string("camera ") + name + ": must be positive and finite");
-    };
-    positive("lens", in.lens);
-    positive("sensor_width", in.sensor_width);
-    positive("sensor_height", in.sensor_height);
-    positive("ortho_scale", in.ortho_scale);
-    positive("pixel_aspect x", in.pixel_aspect_x);
-    positive("pixel_aspect y", in.pixel_aspect_y);
-    positive("clip_end", in.clip_end);
-    if (!(in.clip_start >= 0) || !(in.clip_start < in.clip_end))
-        fail("camera clip_start: must be >= 0 and below clip_end");
-    if (!std::isfinite(in.shift_x) || !std::isfinite(in.shift_y)) fail("camera shift: must be finite");
-    if (!(in.aperture_radius >= 0) || !std::isfinite(in.aperture_radius))
-        fail("camera aperture_radius: must be >= 0 and finite");
-    if (in.aperture_radius > 0) positive("focus_distance", in.focus_distance);
-    if (in.sensor_fit != "AUTO" && in.sensor_fit != "HORIZONTAL" && in.sensor_fit != "VERTICAL")
-        fail("camera sensor_fit: expected AUTO, HORIZONTAL or VERTICAL, got " + in.sensor_fit);
+Camera::Camera(const CameraRecord& in) {
+    validate_records(&in, 1, {});
+    if (!(in.clip_start < in.clip_end)) fail("camera clip_start: must be below clip_end");
+    if (in.aperture_radius > 0 && !(in.focus_distance > 0))
+        fail("camera focus_distance: must be positive with an aperture");
+    const float* matrix = &in.matrix_world[0][0];
+    const bool orthographic = static_cast<Projection>(in.projection) == Projection::Orthographic;
+    const auto fit = static_cast<SensorFit>(in.sensor_fit);
 
-    position_ = column(in.matrix_world, 3);
-    right_ = normalize(column(in.matrix_world, 0));
-    up_ = normalize(column(in.matrix_world, 1));
-    back_ = normalize(column(in.matrix_world, 2));
+    position_ = column(matrix, 3);
+    right_ = normalize(column(matrix, 0));
+    up_ = normalize(column(matrix, 1));
+    back_ = normalize(column(matrix, 2));
     if (length(right_) == 0 || length(up_) == 0 || length(back_) == 0)
         fail("camera matrix_world: the rotation part is degenerate (zero scale)");
-    orthographic_ = in.orthographic;
-    width_ = in.width;
-    height_ = in.height;
+    orthographic_ = orthographic;
+    width_ = in.resolution[0];
+    height_ = in.resolution[1];
 
     // Sensor fit: the fitted dimension gets the sensor size (or ortho scale),
     // the other follows the aspect ratio including the pixel aspect.
-    float xr = in.width * in.pixel_aspect_x, yr = in.height * in.pixel_aspect_y;
-    bool horizontal = in.sensor_fit == "HORIZONTAL" || (in.sensor_fit == "AUTO" && xr >= yr);
-    float sensor = in.sensor_fit == "VERTICAL" ? in.sensor_height : in.sensor_width;
+    float xr = width_ * in.pixel_aspect[0], yr = height_ * in.pixel_aspect[1];
+    bool horizontal = fit == SensorFit::Horizontal || (fit == SensorFit::Auto && xr >= yr);
+    float sensor = fit == SensorFit::Vertical ? in.sensor_height : in.sensor_width;
     float half_fitted = orthographic_ ? 0.5f * in.ortho_scale : sensor / (2.0f * in.lens);
     if (horizontal) {
         half_width_ = half_fitted;
@@ -70,14 +53,14 @@ Camera::Camera(const CameraInput& in) {
     focus_distance_ = in.focus_distance;
     pixel_spacing_ = std::sqrt((2.0f * half_width_ / width_) * (2.0f * half_height_ / height_));
 
-    crop_x_min_ = in.crop_x_min;
-    crop_y_min_ = in.crop_y_min;
-    int x_max = in.crop_x_max < 0 ? width_ : in.crop_x_max;
-    int y_max = in.crop_y_max < 0 ? height_ : in.crop_y_max;
+    crop_x_min_ = in.crop[0];
+    crop_y_min_ = in.crop[1];
+    int x_max = in.crop[2] < 0 ? width_ : in.crop[2];
+    int y_max = in.crop[3] < 0 ? height_ : in.crop[3];
     if (crop_x_min_ < 0 || crop_y_min_ < 0 || x_max > width_ || y_max > height_ || crop_x_min_ >= x_max ||
         crop_y_min_ >= y_max)
-        fail("camera crop: (" + std::to_string(in.crop_x_min) + ", " + std::to_string(in.crop_y_min) + ", " +
-             std::to_string(in.crop_x_max) + ", " + std::to_string(in.crop_y_max) +
+        fail("camera crop: (" + std::to_string(in.crop[0]) + ", " + std::to_string(in.crop[1]) + ", " +
+             std::to_string(in.crop[2]) + ", " + std::to_string(in.crop[3]) +
              ") is empty or outside the frame " + std::to_string(width_) + "x" + std::to_string(height_));
     crop_width_ = x_max - crop_x_min_;
     crop_height_ = y_max - crop_y_min_;

@@ -6,23 +6,10 @@
 #include <string>
 
 #include "sampler.h"
+#include "scene_records.h"
 #include "vec3.h"
 
 namespace appm {
-
-struct CameraInput {
-    float matrix_world[16] = {};  // row-major
-    int width = 0, height = 0;
-    bool orthographic = false;
-    float lens = 50, sensor_width = 36, sensor_height = 24;
-    std::string sensor_fit = "AUTO";
-    float ortho_scale = 6;
-    float shift_x = 0, shift_y = 0;
-    float clip_start = 0.1f, clip_end = 1000;
-    float pixel_aspect_x = 1, pixel_aspect_y = 1;
-    int crop_x_min = 0, crop_y_min = 0, crop_x_max = -1, crop_y_max = -1;  // max exclusive; -1 = full
-    float aperture_radius = 0, focus_distance = 10;
-};
 
 struct CameraRay {
     Vec3 origin, direction;  // direction is unit length
@@ -31,7 +18,7 @@ struct CameraRay {
 
 class Camera {
 public:
-    explicit Camera(const CameraInput& input);  // throws std::invalid_argument
+    explicit Camera(const CameraRecord& record);  // throws std::invalid_argument naming the field
 
     // A ray through film position (x, y) in pixels; `lens` is used for depth of field.
     CameraRay generate_ray(float x, float y, Sample2 lens) const;

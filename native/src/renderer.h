@@ -66,6 +66,10 @@ public:
     static size_t state_bytes_per_pixel(bool final_gather) {
         return kStateBytesPerPixel + (final_gather ? kFinalGatherBytesPerPixel : 0);
     }
+    // What a pass allocates per pixel on top, and frees: the radii of the grid set-up
+    // (trace_photon_batches), and s, its significant part, its sorted copy and alpha of the
+    // statistics update (update_statistics): five doubles.
+    static constexpr size_t kPassScratchBytesPerPixel = 5 * sizeof(double);
 
     // Keeps a reference to `scene`: it must outlive the renderer.
     Renderer(const Scene& scene, const Camera& camera, const Settings& settings);

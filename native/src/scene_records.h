@@ -176,6 +176,54 @@ struct RecordLayout<WorldRecord> {
 };
 static_assert(covers_record<WorldRecord>(RecordLayout<WorldRecord>::fields));
 
+// The camera: one record (Blender's camera data and the render size).
+enum class Projection : int32_t { Perspective = 0, Orthographic = 1 };
+enum class SensorFit : int32_t { Auto = 0, Horizontal = 1, Vertical = 2 };
+struct CameraRecord {
+    float matrix_world[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};  // row-major
+    int32_t resolution[2] = {1, 1};
+    int32_t projection = 0;  // Projection
+    float lens = 50;
+    float sensor_width = 36;
+    float sensor_height = 24;
+    int32_t sensor_fit = 0;  // SensorFit
+    float ortho_scale = 6;
+    float shift_x = 0;
+    float shift_y = 0;
+    float clip_start = 0.1f;
+    float clip_end = 1000;
+    float pixel_aspect[2] = {1, 1};
+    int32_t crop[4] = {0, 0, -1, -1};  // x_min, y_min, x_max, y_max; -1: the frame's edge
+    float aperture_radius = 0;
+    float focus_distance = 10;
+};
+template <>
+struct RecordLayout<CameraRecord> {
+    static constexpr const char* name = "camera";
+    static constexpr const char* table = "camera";
+    static constexpr std::array<RecordField, 16> fields = {
+        APPM_FIELD(CameraRecord, matrix_world, any(), "world matrix, row-major; the camera looks along local -Z, up +Y"),
+        APPM_FIELD(CameraRecord, resolution, one_of(1, 1 << 20), "width and height in pixels (after the percentage)"),
+        APPM_FIELD(CameraRecord, projection, one_of(0, 1), "PERSPECTIVE or ORTHOGRAPHIC"),
+        APPM_FIELD(CameraRecord, lens, positive(), "focal length, mm"),
+        APPM_FIELD(CameraRecord, sensor_width, positive(), "mm"),
+        APPM_FIELD(CameraRecord, sensor_height, positive(), "mm"),
+        APPM_FIELD(CameraRecord, sensor_fit, one_of(0, 2), "AUTO, HORIZONTAL or VERTICAL"),
+        APPM_FIELD(CameraRecord, ortho_scale, positive(), "extent of the fitted dimension, world units"),
+        APPM_FIELD(CameraRecord, shift_x, any(), "a fraction of the fitted dimension"),
+        APPM_FIELD(CameraRecord, shift_y, any(), "a fraction of the fitted dimension"),
+        APPM_FIELD(CameraRecord, clip_start, non_negative(), "planar depth, below clip_end"),
+        APPM_FIELD(CameraRecord, clip_end, positive(), "planar depth"),
+        APPM_FIELD(CameraRecord, pixel_aspect, positive(), "pixel_aspect_x, pixel_aspect_y"),
+        APPM_FIELD(CameraRecord, crop, any(),
+                   "the rendered region (x_min, y_min, x_max, y_max) in pixels, row 0 at the top, max exclusive; "
+                   "-1: the frame's edge"),
+        APPM_FIELD(CameraRecord, aperture_radius, non_negative(), "thin-lens depth of field when > 0, world units"),
+        APPM_FIELD(CameraRecord, focus_distance, any(), "along the view axis, world units (positive with an aperture)"),
+    };
+};
+static_assert(covers_record<CameraRecord>(RecordLayout<CameraRecord>::fields));
+
 // Calls f(R{}) with a default record of every kind: the bindings export each layout.
 template <typename F>
 void for_each_record_kind(F&& f) {
@@ -185,6 +233,7 @@ void for_each_record_kind(F&& f) {
     f(TextureRecord{});
     f(ImageRecord{});
     f(WorldRecord{});
+    f(CameraRecord{});
 }
 
 }  // namespace appm

@@ -27,7 +27,7 @@ def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather
     assert (render_memory.native_state_bytes_per_pixel(True) > render_memory.native_state_bytes_per_pixel(False))
     assert (render_memory.required_bytes(width, height, final_gather=final_gather)
             - render_memory.required_bytes(0, 0, final_gather=final_gather)) == width * height * (
-        stats["state_bytes_per_pixel"] + render_memory.NATIVE_PASS_SCRATCH_BYTES_PER_PIXEL
+        stats["state_bytes_per_pixel"] + native.PASS_SCRATCH_BYTES_PER_PIXEL
         + render_memory.IMAGE_BYTES_PER_PIXEL)
 
 

@@ -148,6 +148,27 @@ def test_every_record_field_is_checked_by_its_rule():
     assert checked >= 40
 
 
+def test_every_camera_field_is_checked_by_its_rule():
+    # The camera record likewise: each field's forbidden value is a ValueError naming "camera.<field>".
+    checked = 0
+    for name, type_, shape, rule, _ in ppm.record_fields("camera"):
+        bad = [NAN] if type_ == "float32" else []
+        if type_ == "float32" and rule in ("non-negative", "positive"):
+            bad.append(-1.0)
+        if type_ == "int32" and " to " in rule:
+            bad.append(int(rule.split(" to ")[1]) + 1)
+        for value in bad:
+            fields = dict(matrix_world=np.eye(4), resolution=(8, 8))
+            array = np.array(fields.get(name, ppm.records("camera", count=1)[0][name]), dtype=np.float64)
+            array.reshape(-1)[0] = value
+            fields[name] = array
+            with pytest.raises(ValueError) as err:
+                ppm.Camera(**fields)
+            message_names(err, f"camera.{name}", 0)
+            checked += 1
+    assert checked >= 15
+
+
 def test_records_name_their_fields_and_keep_native_defaults():
     lights = ppm.records("light", [dict(kind=ppm.SPOT, strength=(1, 2, 3))], )
     assert lights.dtype == ppm.record_dtype("light")

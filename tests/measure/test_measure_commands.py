@@ -125,3 +125,15 @@ def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     (bound,) = json.loads((tmp_path / "pixel_stop_bound.json").read_text())
     assert 0 <= bound["bound"] <= bound["per_pixel_share"] <= 1 and bound["passes"] >= 1
+
+
+def test_the_build_comparison_times_both_builds_at_a_resolution():
+    # Against itself (the same interpreter as "other"): both builds' times and their ratio are printed.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene",
+                          "occluded_plane", "--resolution", "24x16", "--photons", "2000", "--passes", "2",
+                          "--rounds", "1"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "occluded_plane at 24x16" in run.stdout and "load average before" in run.stdout, run.stdout
+    ratio = [line for line in run.stdout.splitlines() if line.startswith("this / other")]
+    assert len(ratio) == 1 and float(ratio[0].split(":")[1]) > 0, run.stdout

@@ -12,6 +12,8 @@ import numpy as np
 from . import _core
 from ._core import (  # noqa: F401  (re-exported API)
     AREA,
+    CAMERA_PROJECTIONS,
+    CAMERA_SENSOR_FITS,
     CLIP,
     CLOSEST,
     CUBIC,
@@ -32,6 +34,7 @@ from ._core import (  # noqa: F401  (re-exported API)
     MAX_LOBES,
     METAL,
     MIRROR,
+    PASS_SCRATCH_BYTES_PER_PIXEL,
     POINT,
     RECTANGLE,
     REPEAT,
@@ -47,9 +50,9 @@ from .checked_array import checked_array
 from .records import RECORD_KINDS, record_dtype, record_fields, record_table, records  # noqa: F401
 
 __all__ = [
-    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel",
+    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "PASS_SCRATCH_BYTES_PER_PIXEL",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
-    "MAX_LOBES", "LOBE_TEXTURED", "LOBE_MIX",
+    "MAX_LOBES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",
     "SQUARE", "RECTANGLE", "DISK", "ELLIPSE", "CLOSEST", "LINEAR", "CUBIC", "REPEAT", "EXTEND", "CLIP",
@@ -88,9 +91,17 @@ class Scene(_core.Scene):
 
 
 class Camera(_core.Camera):
-    """Blender's camera model (see _core.pyi for the parameters)."""
+    """Blender's camera model: the fields of the camera record (record_fields("camera")) as keywords;
+    projection and sensor_fit by name (CAMERA_PROJECTIONS, CAMERA_SENSOR_FITS), crop None for the frame."""
 
-    def __init__(self, *, matrix_world, resolution, **parameters):
-        matrix = checked_array("matrix_world", matrix_world, np.float32, (4, 4))
-        width, height = (int(v) for v in resolution)
-        super().__init__(matrix_world=matrix, resolution=(width, height), **parameters)
+    def __init__(self, *, matrix_world, resolution, **fields):
+        fields.update(matrix_world=checked_array("matrix_world", matrix_world, np.float32, (4, 4)),
+                      resolution=tuple(int(v) for v in resolution))
+        for name, codes in (("projection", CAMERA_PROJECTIONS), ("sensor_fit", CAMERA_SENSOR_FITS)):
+            if isinstance(fields.get(name), str):
+                if fields[name] not in codes:
+                    raise ValueError(f"camera.{name}: expected {', '.join(codes)}, got {fields[name]!r}")
+                fields[name] = codes[fields[name]]
+        if "crop" in fields and fields["crop"] is None:
+            del fields["crop"]
+        super().__init__(record_table("camera", [fields], single=True))

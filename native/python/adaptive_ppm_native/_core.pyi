@@ -87,27 +87,15 @@ class Scene:
     def intersect(self, origins: NDArray[np.float32], directions: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Closest hits of rays (n,3),(n,3): distances (inf for a miss) and original triangle indices (-1)."""
 
+# The camera record's codes by name.
+CAMERA_PROJECTIONS: dict[str, int]  # PERSPECTIVE, ORTHOGRAPHIC
+CAMERA_SENSOR_FITS: dict[str, int]  # AUTO, HORIZONTAL, VERTICAL
+
 class Camera:
-    def __init__(
-        self,
-        *,
-        matrix_world: NDArray[np.float32],   # (4, 4) camera looks along local -Z, up is local +Y
-        resolution: tuple[int, int],         # (width, height) in pixels, after resolution percentage
-        projection: str = "PERSPECTIVE",     # or "ORTHOGRAPHIC"
-        lens: float = 50.0,                  # focal length, mm
-        sensor_width: float = 36.0,          # mm
-        sensor_height: float = 24.0,         # mm
-        sensor_fit: str = "AUTO",            # "AUTO", "HORIZONTAL", "VERTICAL"
-        ortho_scale: float = 6.0,            # extent of the fitted dimension, world units
-        shift_x: float = 0.0,                # fractions of the fitted dimension
-        shift_y: float = 0.0,
-        clip_start: float = 0.1,             # planar depth
-        clip_end: float = 1000.0,
-        pixel_aspect: tuple[float, float] = (1.0, 1.0),
-        crop: Optional[tuple[int, int, int, int]] = None,  # (x_min, y_min, x_max, y_max) pixels, row 0 = top, max exclusive
-        aperture_radius: float = 0.0,        # thin-lens depth of field when > 0, world units
-        focus_distance: float = 10.0,        # world units along the view axis
-    ) -> None: ...
+    """Blender's camera model, from one camera record (the package's Camera takes its fields as keywords:
+    matrix_world, resolution, projection, lens, sensor_width, sensor_height, sensor_fit, ortho_scale,
+    shift_x, shift_y, clip_start, clip_end, pixel_aspect, crop, aperture_radius, focus_distance)."""
+    def __init__(self, record: NDArray[np.uint8]) -> None: ...
     @property
     def width(self) -> int: ...   # of the rendered region (crop)
     @property
@@ -198,6 +186,9 @@ class Renderer:
         final_gather_rays (all passes), final_gather_radius (the last pass's), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
         has_light, warnings (list of str)."""
+
+# Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
+PASS_SCRATCH_BYTES_PER_PIXEL: int
 
 def state_bytes_per_pixel(final_gather: bool = False) -> int:
     """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, VisiblePoint, PassGather,

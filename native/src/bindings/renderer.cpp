@@ -39,44 +39,26 @@ nb::dict stage_dict(const StageTimes& t) {
 }  // namespace
 
 void bind_renderer(nb::module_& m) {
+    // The camera record's codes by name.
+    nb::dict projections, sensor_fits;
+    projections["PERSPECTIVE"] = static_cast<int>(Projection::Perspective);
+    projections["ORTHOGRAPHIC"] = static_cast<int>(Projection::Orthographic);
+    sensor_fits["AUTO"] = static_cast<int>(SensorFit::Auto);
+    sensor_fits["HORIZONTAL"] = static_cast<int>(SensorFit::Horizontal);
+    sensor_fits["VERTICAL"] = static_cast<int>(SensorFit::Vertical);
+    m.attr("CAMERA_PROJECTIONS") = projections;
+    m.attr("CAMERA_SENSOR_FITS") = sensor_fits;
+
     nb::class_<Camera>(m, "Camera")
         .def(
             "__init__",
-            [](Camera* self, Array<float> matrix_world, std::tuple<int, int> resolution, const std::string& projection,
-               float lens, float sensor_width, float sensor_height, const std::string& sensor_fit, float ortho_scale,
-               float shift_x, float shift_y, float clip_start, float clip_end, std::tuple<float, float> pixel_aspect,
-               std::optional<std::tuple<int, int, int, int>> crop, float aperture_radius, float focus_distance) {
-                CameraInput in;
-                if (matrix_world.ndim() != 2 || matrix_world.shape(0) != 4 || matrix_world.shape(1) != 4)
-                    throw std::invalid_argument("camera matrix_world: expected shape (4, 4)");
-                std::copy(matrix_world.data(), matrix_world.data() + 16, in.matrix_world);
-                in.width = std::get<0>(resolution);
-                in.height = std::get<1>(resolution);
-                if (projection != "PERSPECTIVE" && projection != "ORTHOGRAPHIC")
-                    throw std::invalid_argument("camera projection: expected PERSPECTIVE or ORTHOGRAPHIC, got " +
-                                                projection);
-                in.orthographic = projection == "ORTHOGRAPHIC";
-                in.lens = lens;
-                in.sensor_width = sensor_width;
-                in.sensor_height = sensor_height;
-                in.sensor_fit = sensor_fit;
-                in.ortho_scale = ortho_scale;
-                in.shift_x = shift_x;
-                in.shift_y = shift_y;
-                in.clip_start = clip_start;
-                in.clip_end = clip_end;
-                in.pixel_aspect_x = std::get<0>(pixel_aspect);
-                in.pixel_aspect_y = std::get<1>(pixel_aspect);
-                if (crop) std::tie(in.crop_x_min, in.crop_y_min, in.crop_x_max, in.crop_y_max) = *crop;
-                in.aperture_radius = aperture_radius;
-                in.focus_distance = focus_distance;
-                new (self) Camera(in);
+            [](Camera* self, Array<uint8_t> record) {
+                std::vector<CameraRecord> rows = records_of<CameraRecord>(record);
+                if (rows.size() != 1)
+                    throw std::invalid_argument("camera: expected one record, got " + std::to_string(rows.size()));
+                new (self) Camera(rows[0]);
             },
-            nb::kw_only(), "matrix_world"_a, "resolution"_a, "projection"_a = "PERSPECTIVE", "lens"_a = 50.0f,
-            "sensor_width"_a = 36.0f, "sensor_height"_a = 24.0f, "sensor_fit"_a = "AUTO", "ortho_scale"_a = 6.0f,
-            "shift_x"_a = 0.0f, "shift_y"_a = 0.0f, "clip_start"_a = 0.1f, "clip_end"_a = 1000.0f,
-            "pixel_aspect"_a = std::make_tuple(1.0f, 1.0f), "crop"_a = nb::none(), "aperture_radius"_a = 0.0f,
-            "focus_distance"_a = 10.0f)
+            "record"_a)
         .def_prop_ro("width", &Camera::width)
         .def_prop_ro("height", &Camera::height)
         .def(
@@ -231,6 +213,7 @@ void bind_renderer(nb::module_& m) {
     m.def("state_bytes_per_pixel", [](bool final_gather) { return Renderer::state_bytes_per_pixel(final_gather); },
           "final_gather"_a = false,
           "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
+    m.attr("PASS_SCRATCH_BYTES_PER_PIXEL") = Renderer::kPassScratchBytesPerPixel;
 }
 
 }  // namespace appm::bindings
