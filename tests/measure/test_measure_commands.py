@@ -137,3 +137,13 @@ def test_the_build_comparison_times_both_builds_at_a_resolution():
     assert "occluded_plane at 24x16" in run.stdout and "load average before" in run.stdout, run.stdout
     ratio = [line for line in run.stdout.splitlines() if line.startswith("this / other")]
     assert len(ratio) == 1 and float(ratio[0].split(":")[1]) > 0, run.stdout
+
+
+def test_the_float32_study_prints_every_density_and_alpha(capsys):
+    from measure import float32_sums
+    float32_sums.main(["--passes", "120", "--pixels", "50"])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    # Two checkpoints (100 and the last) for each density and alpha.
+    assert len(rows) == 2 * len(float32_sums.DENSITIES) * len(float32_sums.ALPHAS), rows
+    errors = [float(cell.split("/")[0]) for row in rows for cell in row.split("|")[4:5]]
+    assert all(0 <= e < 1e-3 for e in errors), rows  # float32 rounding, far below any noise
