@@ -3,6 +3,7 @@ and the built-in panels that stay visible for it."""
 import bpy
 
 from . import oidn
+from .export.light import cycles_cast_shadow_owner
 from .engine import ENGINE_ID, MAP_PASSES
 
 
@@ -193,7 +194,7 @@ class DATA_PT_adaptive_ppm_light(_LightPanel, bpy.types.Panel):
             else:
                 sub.prop(light, "size", text="Size X")
                 sub.prop(light, "size_y", text="Y")
-        layout.column().prop(light, "use_shadow", text="Cast Shadow")
+        layout.column().prop(*cycles_cast_shadow_owner(light), text="Cast Shadow")
 
 
 class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):

@@ -63,8 +63,10 @@ def discard(*paths):
 
 
 def remove_partials(folder, stem):
-    """Partial files of any process for the output named `stem` in `folder` (after a task retried)."""
-    discard(*Path(folder).glob(f".{glob_escape(stem)}.partial-*"))
+    """Partial files of any process for the output named `stem` in `folder` (after a task retried),
+    the PNG written beside a partial EXR through its own partial name ("..stem.partial-A.partial-B") too."""
+    for pattern in (f".{glob_escape(stem)}.partial-*", f"..{glob_escape(stem)}.partial-*"):
+        discard(*Path(folder).glob(pattern))
 
 
 @contextlib.contextmanager

@@ -32,6 +32,22 @@ def temperature_color(light):
     return blackbody_color(light.temperature)
 
 
+def cycles_cast_shadow_owner(light):
+    """(datablock, property) of Cycles' Cast Shadow: the light's use_shadow since Blender 4
+    (EEVEE's own setting before), light.cycles.cast_shadow in Blender 3."""
+    import bpy
+    if bpy.app.version < (4, 0, 0):
+        cycles = getattr(light, "cycles", None)
+        if cycles is not None and hasattr(cycles, "cast_shadow"):
+            return cycles, "cast_shadow"
+    return light, "use_shadow"
+
+
+def casts_shadow(light):
+    owner, name = cycles_cast_shadow_owner(light)
+    return bool(getattr(owner, name, True))
+
+
 def light_strength(light):
     color = np.array(light.color[:3], dtype=np.float64) * temperature_color(light)
     return color * light.energy * 2.0 ** getattr(light, "exposure", 0.0)
@@ -61,7 +77,7 @@ def export_light(light, matrix_world, report):
         spot_blend=float(getattr(light, "spot_blend", 0.0)),
         area_shape=getattr(light, "shape", 'SQUARE'),
         area_size=_area_size(light),
-        cast_shadow=bool(getattr(light, "use_shadow", True)),
+        cast_shadow=casts_shadow(light),
     ))
 
 

@@ -95,6 +95,8 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
                                                  // (no light sample finds it); a refracted one is
                                                  // weighted against the far side's light sample.
                                                  if (bs.delta) return 0.0f;
+                                                 if (!combined_with_bsdf_samples(scene.emitters()[emitter]))
+                                                     return 0.0f;
                                                  return bsdf_hit_weight(scene, emitter, position,
                                                                         bs.transmitted ? -shading : shading,
                                                                         bs.direction, distance, bs.pdf,
@@ -113,7 +115,7 @@ namespace {
 // already cosine-weighted (exact at a Lambert point: a BSDF sample would only
 // add the light choice's noise).
 bool lambert_bsdf_samples(const Emitter& e) {
-    return found_by_bsdf_sampling(e) && e.kind != Emitter::Kind::World &&
+    return combined_with_bsdf_samples(e) && e.kind != Emitter::Kind::World &&
            !(e.kind == Emitter::Kind::Point && e.soft_falloff);
 }
 }  // namespace

@@ -18,7 +18,8 @@ namespace appm {
 // One light sample with its shadow ray, from a point with geometric normal
 // `facing` and shading normal `shading` (both on the side the light must
 // arrive from). `light` is the unoccluded incident direction; `irradiance`
-// is Li cos / (pdf * choice probability), black when occluded or invalid.
+// is Li cos / (pdf * choice probability), black when occluded (unless the
+// light casts no shadow) or invalid.
 struct ShadowedLightSample {
     Vec3 direction;
     Vec3 irradiance;
@@ -70,10 +71,16 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
 float bsdf_hit_weight(const Scene& scene, int emitter, Vec3 from, Vec3 normal, Vec3 direction, float distance,
                       float bsdf_pdf, bool without_world);
 
+// Whether a light's samples are combined with BSDF samples by MIS: for
+// lights that BSDF sampling can meet, except those that cast no shadow. A BSDF
+// sample meets those only in front of the first surface it hits, where their
+// light samples reach every surface: they are taken by their light samples alone.
+inline bool combined_with_bsdf_samples(const Emitter& e) { return found_by_bsdf_sampling(e) && e.casts_shadow; }
+
 // The light sample's MIS weight at a point that also samples its BSDF: 1
-// for lights that BSDF sampling cannot meet.
+// for lights that are not combined with BSDF samples.
 inline float light_sample_weight(const ShadowedLightSample& ls, float bsdf_pdf) {
-    return found_by_bsdf_sampling(*ls.emitter) && ls.pdf > 0 ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f;
+    return combined_with_bsdf_samples(*ls.emitter) && ls.pdf > 0 ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f;
 }
 
 // The direct irradiance E at a Lambert point (its BSDF colour / pi is the

@@ -44,7 +44,8 @@ struct Emitter {
     bool soft_falloff = false;
     // Blender's Cast Shadow. Off: its light reaches every surface along its
     // rays, as if nothing stood in the way (light samples trace no shadow
-    // ray; a photon's first flight passes through every surface it meets).
+    // ray and are not combined with BSDF samples; a photon's first flight
+    // passes through the first 64 surfaces it meets, photon_pass.cpp).
     bool casts_shadow = true;
     float cos_half_angle = -1, spot_blend = 0;  // spot cone; sun: cos(angle / 2), 1 without angle
     float area = 0;

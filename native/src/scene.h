@@ -18,8 +18,8 @@
 
 namespace appm {
 
-// The one-lobe materials of the material_kind array (the engine tests' and
-// the simple scenes' vocabulary): the lobe arrays describe any material.
+// The one-lobe materials of a material record's kind, without lobe records
+// (the engine tests' and the simple scenes' vocabulary): lobes describe any material.
 enum class MaterialKind : int { Diffuse = 0, Mirror = 1, Glass = 2, Glossy = 3, Metal = 4 };
 
 // The caller's geometry arrays and records (scene_records.h), borrowed for the

@@ -52,7 +52,7 @@ static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields
 
 // One lobe of a material (material.h's Lobe as given).
 struct LobeRecord {
-    int32_t material = 0;
+    int32_t material = -1;  // none: each lobe must name its material
     int32_t kind = 0;
     float weight[3] = {1, 1, 1};
     float color[3] = {0.8f, 0.8f, 0.8f};

@@ -3,6 +3,7 @@
 import math
 
 import bpy
+import mathutils
 import numpy as np
 import pytest
 
@@ -190,6 +191,40 @@ def test_a_light_without_cast_shadow_lights_what_stands_behind_an_occluder(empty
                "the square's top": (0.06, 0.06, 0.9)}
     compare_with_cycles(scene, patches, half=1, cycles_samples=256,
                         ppm_settings=dict(passes=8, photons_per_pass=40000, threads=0, **TRANSPORTS[direct_light]),
+                        tmp_path=tmp_path)
+
+
+AREA_WITHOUT_SHADOW = {
+    # 0.5 m wide at 1 m: its light samples weigh 99% against the BSDF samples, as in Cycles.
+    "small": dict(size=0.5, energy=20.0, occluder=0.6, cycles_mis=True),
+    # 3 m wide at 1 m: BSDF samples would weigh a third. Cycles combines them by MIS here too, and those
+    # stop at the square: it keeps part of the shadow (3.88 against 5.6-5.8 measured). We take such a light
+    # by its light samples alone (nothing in the way, as with photons), so the reference is Cycles with the
+    # light's MIS off, which does the same.
+    "large": dict(size=3.0, energy=200.0, occluder=3.2, cycles_mis=False),
+}
+
+
+@pytest.mark.parametrize("direct_light", list(TRANSPORTS))
+@pytest.mark.parametrize("light", list(AREA_WITHOUT_SHADOW))
+def test_an_area_light_without_cast_shadow_lights_what_stands_behind_an_occluder(empty_file, tmp_path, light,
+                                                                                 direct_light):
+    # An area light, which light samples and BSDF samples both find: a square 5 cm below it hides the whole
+    # plane from it; the camera looks at the plane from below the square.
+    case = AREA_WITHOUT_SHADOW[light]
+    scene = build(scenes.lit_plane('AREA', energy=case["energy"], albedo=0.8), 32, 32)
+    area = bpy.data.lights[0]
+    area.size = case["size"]
+    area.use_shadow = False
+    area.cycles.use_multiple_importance_sampling = case["cycles_mis"]
+    bpy.ops.mesh.primitive_plane_add(size=case["occluder"], location=(0.0, 0.0, 0.95))
+    diffuse_material(bpy.context.active_object)
+    camera = scene.camera
+    camera.location = (0.0, -1.6, 0.6)
+    camera.rotation_euler = (mathutils.Vector((0.0, 0.2, 0.0)) - camera.location).to_track_quat('-Z', 'Y').to_euler()
+    patches = {"centre": (0.0, 0.2, 0.0), "right": (0.3, 0.5, 0.0), "left": (-0.3, 0.0, 0.0)}
+    compare_with_cycles(scene, patches, half=1, cycles_samples=512,
+                        ppm_settings=dict(passes=32, photons_per_pass=60000, threads=0, **TRANSPORTS[direct_light]),
                         tmp_path=tmp_path)
 
 

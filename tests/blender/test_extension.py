@@ -45,6 +45,8 @@ def test_zip_contains_code_manifest_and_wheel(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names and "engine.py" in names
     assert "export/mesh.py" in names
+    # The command line and its launcher ship with the add-on (`blender -b -P <extension>/headless.py`).
+    assert {"headless.py", "cli/headless.py", "cli/farm.py", "cli/still_merge.py", "cli/output_files.py"} <= set(names)
     wheel = _wheel_name(extension_zip)
     manifest = zipfile.ZipFile(extension_zip).read("blender_manifest.toml").decode()
     assert f'"./{wheel}"' in manifest and 'id = "adaptive_ppm"' in manifest

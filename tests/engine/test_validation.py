@@ -178,6 +178,23 @@ def test_records_name_their_fields_and_keep_native_defaults():
         ppm.records("light", [dict(colour=(1, 1, 1))])
     with pytest.raises(ValueError, match="no record kind"):
         ppm.records("lamp")
+    # An int field takes whole numbers in the int32 range; a row is a dict of fields.
+    with pytest.raises(ValueError, match=r"lights.kind: index 0: expected whole numbers"):
+        ppm.records("light", [dict(kind=1.7)])
+    with pytest.raises(ValueError, match=r"lights.area_shape: index 0: .* out of the int32 range"):
+        ppm.records("light", [dict(area_shape=2 ** 40)])
+    with pytest.raises(ValueError, match="lights: row 0 is not a dict"):
+        ppm.records("light", [(0, 1)])
+
+
+def test_a_lobe_must_name_its_material():
+    # The lobe record's material defaults to none (-1): a lobe left without one is an error, not
+    # silently the first material's.
+    a = valid_arrays()
+    a["lobes"] = ppm.records("lobe", [dict(kind=ppm.LOBE_DIFFUSE)])
+    with pytest.raises(ValueError) as err:
+        ppm.Scene(**a)
+    message_names(err, "lobes.material", 0)
 
 
 def message_names(err, name, index=None):

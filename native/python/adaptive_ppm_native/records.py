@@ -1,4 +1,4 @@
-"""The scene's records (materials, lobes, lights, textures, images, the world):
+"""The scene's records (materials, lobes, lights, textures, images, the world) and the camera's:
 numpy structured arrays whose layout, defaults and rules the native module
 declares (native/src/scene_records.h). Nothing here repeats a field."""
 from __future__ import annotations
@@ -51,16 +51,26 @@ def records(kind: str, rows=(), count: Optional[int] = None) -> np.ndarray:
     if count is not None and rows and count != len(rows):
         raise ValueError(f"{layout['table']}: count {count} but {len(rows)} rows")
     out = np.frombuffer(layout["default"] * n, dtype=_DTYPES[kind]).copy()
-    names = _DTYPES[kind].names
+    dtype = _DTYPES[kind]
     for index, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise ValueError(f"{layout['table']}: row {index} is not a dict of fields, got {type(row).__name__}")
         for name, value in row.items():
-            if name not in names:
+            if name not in dtype.names:
                 raise ValueError(f"{layout['table']}: row {index} has no field {name!r} "
-                                 f"(the {kind} fields: {', '.join(names)})")
+                                 f"(the {kind} fields: {', '.join(dtype.names)})")
+            where = f"{layout['table']}.{name}: index {index}"
             try:
-                out[index][name] = value
-            except (TypeError, ValueError) as error:
-                raise ValueError(f"{layout['table']}.{name}: index {index}: {error}") from None
+                array = np.asarray(value)
+                if dtype[name].base.kind == "i":  # an int32 field takes whole numbers only, in range
+                    if array.dtype.kind not in "iub" and not (array.dtype.kind == "f" and
+                                                             np.all(np.isfinite(array) & (array == np.round(array)))):
+                        raise ValueError(f"expected whole numbers, got {value!r}")
+                    if array.size and (array.min() < -2**31 or array.max() >= 2**31):
+                        raise ValueError(f"{value!r} is out of the int32 range")
+                out[index][name] = array
+            except (TypeError, ValueError, OverflowError) as error:
+                raise ValueError(f"{where}: {error}") from None
     return out
 
 

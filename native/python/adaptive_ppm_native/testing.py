@@ -25,7 +25,13 @@ encode_decode_direction = _native.encode_decode_direction
 
 
 def _lobe_table(lobes) -> np.ndarray:
-    return record_table("lobe", lobes)
+    """One material's lobes (all of material 0), without their texture flags: the BSDF functions
+    have no surface point to read a texture at."""
+    table = record_table("lobe", lobes).view(records("lobe", count=0).dtype).copy()
+    table["material"] = 0
+    for flag in ("textured", "mix", "roughness_textured"):
+        table[flag] = 0
+    return table.view(np.uint8)
 
 
 def bsdf_evaluate(lobes, wo, wi, photon: bool = False, inside: bool = False):

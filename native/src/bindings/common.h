@@ -1,7 +1,7 @@
 // What every binding file shares: the array types, shape checks, numpy
 // results, and the scene records' bytes. Shapes and dtypes are normalised by
-// the Python package (__init__.py) before they reach the bindings; these
-// checks guard the C++ side against a direct caller.
+// the Python package (checked_array.py, records.py) before they reach the
+// bindings; these checks guard the C++ side against a direct caller.
 #pragma once
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
