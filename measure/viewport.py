@@ -62,7 +62,9 @@ def _first_image_passes(session, view, scene, spec):
         if session.error is not None:
             _failed(spec, session.error)
         if session.worker is None or not session.worker.running:
-            _failed(spec, "the viewport worker ended without an image")
+            # It may have set its error after draw_image above looked: ask once more.
+            session.draw_image(view, scene)
+            _failed(spec, session.error or "the viewport worker ended without an image")
         if time.monotonic() >= deadline:
             _failed(spec, f"no viewport image after {FIRST_IMAGE_SECONDS} s")
         time.sleep(0.001)
