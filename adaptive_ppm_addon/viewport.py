@@ -40,7 +40,7 @@ class ViewportWorker:
     def __init__(self, make_renderer, passes, on_image):
         self._make_renderer = make_renderer  # divisor -> native Renderer (in this thread)
         self._passes = passes                # 0 = until stopped
-        self._on_image = on_image            # called with (image, passes) from the thread
+        self._on_image = on_image            # called with (image, passes) from the thread; (None, 0) after an error
         self._lock = threading.Lock()
         self._renderer = None                # the one running now
         self._image = None                   # float32 (height, width, 4), rows bottom-up
@@ -77,6 +77,9 @@ class ViewportWorker:
                 self._publish(renderer, renderer.passes)
         except Exception as error:  # shown by the session; the viewport must not die
             self.error = error
+            # A redraw shows the error now (the session takes it while drawing), not at the next
+            # event in the viewport.
+            self._on_image(None, 0)
 
     def latest(self):
         """(image or None, passes at full resolution in it)."""

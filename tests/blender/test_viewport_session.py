@@ -295,6 +295,27 @@ def test_the_first_image_is_a_coarse_pass_then_full_resolution_follows(viewport)
     assert shapes == [((12, 16, 4), 0), ((48, 64, 4), 1), ((48, 64, 4), 2), ((48, 64, 4), 3)]
 
 
+def test_a_worker_that_fails_asks_for_a_redraw_that_shows_its_error(viewport):
+    # A renderer that cannot be made (here: a camera of zero width, as an out-of-memory one would be)
+    # ends the worker with its error, and it asks for a redraw at once: the viewport says it without
+    # waiting for the user to move.
+    from adaptive_ppm_addon.viewport import ViewportWorker
+    import adaptive_ppm_native as native
+    session = viewport.session
+    images = []
+
+    def make_renderer(divisor):
+        keywords = dict(session.camera_keywords, resolution=(0, 48))
+        return native.Renderer(session.native_scene, native.Camera(**keywords), session.settings)
+
+    worker = ViewportWorker(make_renderer, 3, lambda image, passes: images.append((image, passes)))
+    deadline = time.monotonic() + WAIT_SECONDS
+    while worker.running and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert isinstance(worker.error, ValueError) and "camera.resolution" in str(worker.error), worker.error
+    assert images == [(None, 0)]
+
+
 def test_opening_a_file_stops_the_viewport(viewport):
     viewport.image(passes=1)
     assert _worker_threads()
