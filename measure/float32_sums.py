@@ -12,6 +12,13 @@ relative difference of the photon estimate tau / (pi R^2), of the direct mean D 
 estimated variance of the pixel's mean between the two, at pass 100, 1000 and the last (the median and the largest over the pixels), against the
 estimate's own relative noise at that pass, for photon densities of 0.1 to 100 photons per gather
 disk per pass and alpha 0.5 (beta 0) and 0.95 (flat regions at alpha_max).
+
+A second table does the same for the gradient's sums (the sum of the passes' gradients and of
+their squared lengths), whose difference is the gradient's standard error that the adaptive rule
+tests it against (progressive_statistics.cpp: gradient_standard_error, significant_gradient at 2
+standard errors): the relative error of that standard error, and the share of pixels whose
+decision (significant or not) the float32 sums change, for per-pass gradient noise of 0.1 to 10
+times the gradient.
 """
 from __future__ import annotations
 
@@ -85,6 +92,36 @@ def run(passes: int, pixels: int, density: float, alpha: float, seed: int = 1) -
     return out
 
 
+GRADIENT_NOISES = (0.1, 1.0, 10.0)  # the per-pass gradient's spread over its true length
+SIGMAS = 2.0                          # the engine's default gradient_sigmas
+
+
+def gradient_run(passes: int, pixels: int, noise: float, seed: int = 2) -> list[dict]:
+    """Per checkpoint: the float32 store's relative error of the gradient's standard error, and the
+    share of pixels whose significance decision it flips."""
+    rng = np.random.default_rng(seed)
+    true = np.array([1.0, 0.5, 0.0]) * rng.lognormal(0.0, 1.0, (pixels, 1))  # each pixel's own gradient
+    sums = {kind: {"g": np.zeros((pixels, 3)), "square": np.zeros(pixels)} for kind in ("double", "float32")}
+    out = []
+    for i in range(1, passes + 1):
+        g = true + noise * np.linalg.norm(true, axis=1, keepdims=True) * rng.standard_normal((pixels, 3))
+        for kind, s in sums.items():
+            new_g, new_square = s["g"] + g, s["square"] + (g * g).sum(axis=1)
+            if kind == "float32":
+                new_g, new_square = (v.astype(np.float32).astype(np.float64) for v in (new_g, new_square))
+            s.update(g=new_g, square=new_square)
+        if i in CHECKPOINTS or i == passes:
+            error, significant = {}, {}
+            for kind, s in sums.items():
+                g2 = (s["g"] ** 2).sum(axis=1)
+                error[kind] = np.sqrt(np.maximum(0.0, i / (i - 1) * (s["square"] - g2 / i)))
+                significant[kind] = np.sqrt(g2) - SIGMAS * error[kind] > 0
+            relative = np.abs(error["float32"] / error["double"] - 1)
+            out.append({"pass": i, "error_median": float(np.median(relative)), "error_max": float(relative.max()),
+                        "flipped": float(np.mean(significant["float32"] != significant["double"]))})
+    return out
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--passes", type=int, default=10_000)
@@ -103,6 +140,14 @@ def main(argv=None) -> None:
                       f"{row['photon_max']:.1e} | {row['noise']:.1e} | {row['direct_median']:.1e} / "
                       f"{row['direct_max']:.1e} | {row['variance_median']:.1e} / {row['variance_max']:.1e} |",
                       flush=True)
+    print()
+    print("| gradient noise per pass / gradient | pass | its standard error: float32 error median / max | "
+          "pixels whose significance flips |")
+    print("|---|---|---|---|")
+    for noise in GRADIENT_NOISES:
+        for row in gradient_run(args.passes, args.pixels, noise):
+            print(f"| {noise:g} | {row['pass']} | {row['error_median']:.1e} / {row['error_max']:.1e} | "
+                  f"{row['flipped']:.2%} |", flush=True)
 
 
 if __name__ == "__main__":

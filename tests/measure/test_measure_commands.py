@@ -142,8 +142,12 @@ def test_the_build_comparison_times_both_builds_at_a_resolution():
 def test_the_float32_study_prints_every_density_and_alpha(capsys):
     from measure import float32_sums
     float32_sums.main(["--passes", "120", "--pixels", "50"])
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line for line in lines if line.startswith("| ") and line[2].isdigit() and line.count("|") == 8]
     # Two checkpoints (100 and the last) for each density and alpha.
     assert len(rows) == 2 * len(float32_sums.DENSITIES) * len(float32_sums.ALPHAS), rows
     errors = [float(cell.split("/")[0]) for row in rows for cell in row.split("|")[4:5]]
     assert all(0 <= e < 1e-3 for e in errors), rows  # float32 rounding, far below any noise
+    gradient_rows = [line for line in lines if line.startswith("| ") and line[2].isdigit() and line.count("|") == 5]
+    assert len(gradient_rows) == 2 * len(float32_sums.GRADIENT_NOISES), gradient_rows
+    assert all(row.rstrip(" |").endswith("%") for row in gradient_rows), gradient_rows
