@@ -33,6 +33,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/final_gather.cpp
   src/direct_light.cpp
   src/embree_scene.cpp
+  src/environment_map.cpp
   src/light_sampling.cpp
   src/light_tree.cpp
   src/material.cpp

@@ -65,9 +65,4 @@ def image_average(image, latitude_weighted=False):
     pixels = read_image(image)
     if pixels.missing:
         return None
-    rgb = pixels.linear().reshape(pixels.height, pixels.width, 3)
-    if latitude_weighted:
-        latitude = (np.arange(pixels.height) + 0.5) / pixels.height * np.pi - np.pi / 2
-        weights = np.cos(latitude)[:, None, None]
-        return (rgb * weights).sum(axis=(0, 1)) / (weights.sum() * pixels.width)
-    return rgb.mean(axis=(0, 1))
+    return pixels.average(latitude_weighted)

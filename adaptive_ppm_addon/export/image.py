@@ -55,8 +55,15 @@ class ImagePixels:
         rgb = self.rgb.astype(np.float64)
         return srgb_to_linear(rgb) if self.srgb_encoded else rgb
 
-    def average(self):
-        return self.linear().mean(axis=0)
+    def average(self, latitude_weighted=False):
+        """Mean linear RGB; latitude_weighted: of an equirectangular environment, each row weighted by
+        the solid angle it covers (the cosine of its latitude)."""
+        rgb = self.linear()
+        if not latitude_weighted:
+            return rgb.mean(axis=0)
+        latitude = (np.arange(self.height) + 0.5) / self.height * np.pi - np.pi / 2
+        weights = np.repeat(np.cos(latitude), self.width)
+        return (rgb * weights[:, None]).sum(axis=0) / weights.sum()
 
 
 def srgb_to_linear(c):
@@ -180,8 +187,8 @@ class ImageTable:
             self.images.append(pixels)
         return self._index_of[key]
 
-    def average(self, index):
-        return self.images[index].average()
+    def average(self, index, latitude_weighted=False):
+        return self.images[index].average(latitude_weighted)
 
     def alpha_average(self, index):
         return self.images[index].alpha_average

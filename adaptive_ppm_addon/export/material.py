@@ -17,7 +17,6 @@ luminance), of the roughness and the metallic; elsewhere (the specular tint, ...
 they are replaced by their average colour or the socket's value.
 """
 import math
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
@@ -26,30 +25,11 @@ import numpy as np
 from ..native_module import import_native
 from .color import blackbody_color
 from .image import ImageTable
-from .nodes import find_input, linked_node, output_node, uses_nodes
+from .nodes import find_input, output_node, uses_nodes
 from .report import ExportReport
+from .shader_tree import REC709, ShaderTreeReader, TextureRef, socket_color, socket_float
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
-
-
-IDENTITY_UV = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
-
-# Image Texture node settings to the engine's (Smart is Cubic in Cycles' own kernels).
-_INTERPOLATION = {'Closest': 'CLOSEST', 'Linear': 'LINEAR', 'Cubic': 'CUBIC', 'Smart': 'CUBIC'}
-_EXTENSION = {'REPEAT': 'REPEAT', 'EXTEND': 'EXTEND', 'CLIP': 'CLIP'}
-
-
-@dataclass(frozen=True)
-class TextureRef:
-    """An image read by one Image Texture node: value = scale * image(uv_transform(uv))."""
-    image: int                          # index into the export's ImageTable
-    interpolation: str = 'LINEAR'       # 'CLOSEST' | 'LINEAR' | 'CUBIC'
-    extension: str = 'REPEAT'           # 'REPEAT' | 'EXTEND' | 'CLIP'
-    uv_transform: tuple = IDENTITY_UV   # rows (a, b, c), (d, e, f): (u', v') = (a u + b v + c, d u + e v + f)
-    scale: tuple = (1.0, 1.0, 1.0)      # the emission strength
-
-
-REC709 = (0.2126, 0.7152, 0.0722)  # a colour on a float socket becomes its luminance, as Blender converts it
 _SEPARATE_RGB = ('SEPARATE_COLOR', 'SEPRGB')  # Separate Color (3.3+; its RGB mode) and Separate RGB
 _CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2}  # their outputs, to channels
 
@@ -116,75 +96,33 @@ def principled_specular_ior(ior, level):
     return 1.0 / eta if ior < 1.0 else eta
 
 
-class _MaterialReader:
-    """Walks one material's surface tree, collecting approximation notes. Node groups are read through:
-    a link from a group node continues at its Group Output inside, and a Group Input's at the group
-    node's input outside (self._path: the group nodes entered to reach the node being read)."""
+class _MaterialReader(ShaderTreeReader):
+    """Walks one material's surface tree into lobes (ShaderTreeReader: links, notes, textures)."""
 
     def __init__(self, material, images):
+        super().__init__(images)
         self.material = material
-        self.images = images
-        self.notes = []
-        self._path = ()
-
-    def note(self, text):
-        if text not in self.notes:
-            self.notes.append(text)
-
-    # -- links through node groups --------------------------------------------
-    def _resolve(self, socket):
-        """(socket, source, path) for an input socket of a node read within self._path: the socket whose
-        value counts (a group node's input where the link came from a Group Input), the (node, output)
-        feeding it or None, and the group path of that node."""
-        path = self._path
-        while socket is not None:
-            source = linked_node(socket)
-            if source is None:
-                return socket, None, path
-            node, output = source
-            if node.type == 'GROUP' and node.node_tree is not None:
-                inside = next((n for n in node.node_tree.nodes
-                               if n.type == 'GROUP_OUTPUT' and getattr(n, "is_active_output", True)), None)
-                if inside is None:  # a group without an output gives nothing
-                    return None, None, path
-                socket = _matching_socket(inside.inputs, output)
-                path = path + (node,)
-            elif node.type == 'GROUP_INPUT' and path:
-                socket = _matching_socket(path[-1].inputs, output)
-                path = path[:-1]
-            else:
-                return socket, source, path
-        return None, None, path
-
-    @contextmanager
-    def _within(self, path):
-        """Reads the nodes of `path` (their sockets resolve from there)."""
-        outer, self._path = self._path, path
-        try:
-            yield
-        finally:
-            self._path = outer
 
     # -- socket values --------------------------------------------------------
     def color(self, node, *names, default=(0.8, 0.8, 0.8)):
         socket = find_input(node, *names)
         if socket is None:
             return tuple(default)
-        socket, source, path = self._resolve(socket)
+        socket, source, path = self.resolve(socket)
         if socket is None:  # a group without an output: nothing
             return (0.0, 0.0, 0.0)
         if source is None:
             return socket_color(socket)
         source_node, _ = source
         if source_node.type == 'BLACKBODY':
-            with self._within(path):
-                temperature, linked, _ = self._resolve(find_input(source_node, "Temperature"))
+            with self.within(path):
+                temperature, linked, _ = self.resolve(find_input(source_node, "Temperature"))
             if temperature is not None and linked is None:
                 return tuple(blackbody_color(socket_float(temperature)))
         if source_node.type in ('RGB', 'VALUE'):
             return socket_color(source_node.outputs[0])
         if source_node.type == 'TEX_IMAGE':
-            with self._within(path):
+            with self.within(path):
                 value = self._image_average(source_node, source[1], socket, as_color=True)
             return value if len(value) == 3 else (value[0],) * 3
         value = socket_color(socket)
@@ -196,7 +134,7 @@ class _MaterialReader:
         """An Image Texture's output averaged over the image (noted): its colour (3,), or its alpha (1,),
         for a colour socket (as_color) or a float one, where a colour becomes its luminance as Blender
         converts it."""
-        index = self._texture(node).image
+        index = self.texture(node).image
         if output.name == "Alpha":
             value = (float(self.images.alpha_average(index)),)
             self.note(f"image texture's Alpha on {socket.name} replaced by its average ({value[0]:.3g})")
@@ -212,77 +150,12 @@ class _MaterialReader:
     def textured_color(self, node, *names, default=(0.8, 0.8, 0.8)):
         """(colour, TextureRef or None): an Image Texture's Color output on the socket becomes
         a texture, the colour its average; anything else is color()."""
-        _, source, path = self._resolve(find_input(node, *names))
+        _, source, path = self.resolve(find_input(node, *names))
         if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
             return self.color(node, *names, default=default), None
-        with self._within(path):
-            texture = self._texture(source[0])
+        with self.within(path):
+            texture = self.texture(source[0])
         return tuple(float(c) for c in self.images.average(texture.image)), texture
-
-    def _texture(self, node, channel=None):
-        """TextureRef of an Image Texture node (of one channel of its colour, as grey)."""
-        image = node.image
-        alpha = node.outputs.get("Alpha")
-        # Cycles multiplies the colour by a straight alpha where the Alpha output is unused.
-        index = self.images.index(image, alpha_used=alpha is not None and alpha.is_linked, channel=channel)
-        if self.images.note(index):
-            self.note(self.images.note(index))
-        if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
-            self.note(f"{image.source.lower()} image '{image.name}' read as a still image")
-        if node.projection != 'FLAT':
-            self.note(f"{node.projection.lower()} projection of an image texture read as flat (UV)")
-        extension = _EXTENSION.get(node.extension)
-        if extension is None:
-            self.note(f"image texture extension {node.extension} read as Repeat")
-            extension = 'REPEAT'
-        return TextureRef(index, _INTERPOLATION.get(node.interpolation, 'LINEAR'), extension,
-                          self._uv_transform(find_input(node, "Vector")))
-
-    def _uv_transform(self, socket):
-        """Rows (a, b, c), (d, e, f) of the affine map from the render UV map to the texture's
-        coordinates, through Mapping nodes; a 4x4 matrix on (u, v, 0, 1) until the end."""
-        matrix = np.eye(4)
-        _, source, path = self._resolve(socket)
-        while source is not None:
-            node, output = source
-            if node.type == 'TEX_COORD' and output.name == "UV":
-                break
-            if node.type == 'UV_MAP':
-                if node.uv_map:
-                    self.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
-                break
-            if node.type == 'MAPPING' and node.vector_type in ('POINT', 'TEXTURE'):
-                with self._within(path):
-                    matrix = matrix @ self._mapping_matrix(node)
-                    _, source, path = self._resolve(find_input(node, "Vector"))
-                continue
-            self.note(f"{node.bl_label} on an image texture's Vector read as the render UV map")
-            break
-        return (tuple(float(x) for x in matrix[0, [0, 1, 3]]), tuple(float(x) for x in matrix[1, [0, 1, 3]]))
-
-    def _mapping_matrix(self, node):
-        """4x4 of a Mapping node: Point is T R S, Texture its inverse (Blender's definitions;
-        the rotation is an XYZ Euler)."""
-        import mathutils
-
-        def vector(name, default):
-            socket, source, _ = self._resolve(find_input(node, name))
-            if socket is None:
-                return np.array(default, dtype=np.float64)
-            if source is not None:
-                self.note(f"linked Mapping {name} replaced by its value")
-            return np.array(socket_color(socket), dtype=np.float64)  # (a float: all three)
-
-        location, rotation, scale = vector("Location", (0, 0, 0)), vector("Rotation", (0, 0, 0)), vector("Scale", (1, 1, 1))
-        point = np.eye(4)
-        point[:3, :3] = np.array(mathutils.Euler(rotation, 'XYZ').to_matrix()) @ np.diag(scale)
-        point[:3, 3] = location
-        if node.vector_type == 'POINT':
-            return point
-        if abs(np.linalg.det(point[:3, :3])) < 1e-30 or not math.isfinite(np.linalg.det(point[:3, :3])):
-            self.note("Mapping of type Texture with a zero scale read as identity")
-            return np.eye(4)
-        return np.linalg.inv(point)
 
     def emission_texture_of(self, parts):
         """The emission texture of a sum of weighted shaders [(EngineMaterial, weight)]: that of the
@@ -311,24 +184,24 @@ class _MaterialReader:
         """(TextureRef, its average) of an image feeding a float socket per point, or None: an Image
         Texture's Color (its luminance per point, as Blender converts a colour on a float socket), or one
         channel of it through Separate Color (a packed map: glTF's roughness in G, metallic in B)."""
-        _, source, path = self._resolve(socket)
+        _, source, path = self.resolve(socket)
         channel = None
         if (source is not None and source[0].type in _SEPARATE_RGB and source[1].name in _CHANNELS
                 and getattr(source[0], "mode", 'RGB') == 'RGB'):
             channel = _CHANNELS[source[1].name]
-            with self._within(path):
-                _, source, path = self._resolve(source[0].inputs[0])
+            with self.within(path):
+                _, source, path = self.resolve(source[0].inputs[0])
         if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
             return None
-        with self._within(path):
-            texture = self._texture(source[0], channel)
+        with self.within(path):
+            texture = self.texture(source[0], channel)
         return texture, float(np.dot(self.images.average(texture.image), REC709))
 
     def value(self, node, *names, default=0.0):
         socket = find_input(node, *names)
         if socket is None:
             return default
-        socket, source, path = self._resolve(socket)
+        socket, source, path = self.resolve(socket)
         if socket is None:  # a group without an output: nothing
             return 0.0
         if source is not None:
@@ -336,7 +209,7 @@ class _MaterialReader:
             if source_node.type in ('VALUE', 'RGB'):
                 return socket_float(source_node.outputs[0])
             if source_node.type == 'TEX_IMAGE':
-                with self._within(path):
+                with self.within(path):
                     return self._image_average(source_node, output, socket, as_color=False)[0]
             self.note(f"{source_node.bl_label} on {socket.name} replaced by the socket's value "
                       f"({socket_float(socket):.3g})")
@@ -345,15 +218,15 @@ class _MaterialReader:
     # -- shaders --------------------------------------------------------------
     def shader(self, socket):
         """EngineMaterial for the shader plugged into a socket (read within self._path)."""
-        _, source, path = self._resolve(socket)
+        _, source, path = self.resolve(socket)
         if source is None:
             return _black()
         node, _ = source
-        with self._within(path):
+        with self.within(path):
             handler = getattr(self, "_" + node.type.lower(), None)
             if handler is None:
                 return self._unsupported(node)
-            _, normal, _ = self._resolve(find_input(node, "Normal"))
+            _, normal, _ = self.resolve(find_input(node, "Normal"))
             if normal is not None:
                 self.note(f"{normal[0].bl_label} on {node.bl_label}'s Normal ignored")
             return handler(node)
@@ -579,36 +452,6 @@ class _MaterialReader:
         what = f"node group '{tree.name}'" if node.type == 'GROUP' and tree is not None else node.bl_label
         self.note(f"{what} rendered as diffuse")
         return _one('DIFFUSE', color)
-
-
-def socket_color(socket):
-    """A socket's own value as a colour (a float or an integer as grey, a vector's xyz), as Blender
-    converts it on a link: sockets change type across a group's boundary."""
-    if socket.type in ('RGBA', 'VECTOR'):
-        return tuple(float(c) for c in socket.default_value)[:3]
-    if socket.type in ('VALUE', 'INT', 'BOOLEAN'):
-        return (float(socket.default_value),) * 3
-    return (0.0, 0.0, 0.0)  # a shader socket: nothing
-
-
-def socket_float(socket):
-    """A socket's own value as a float (a colour's luminance, a vector's mean), as Blender converts it."""
-    if socket.type == 'RGBA':
-        return float(np.dot(tuple(socket.default_value)[:3], REC709))
-    if socket.type == 'VECTOR':
-        return float(np.mean(tuple(socket.default_value)[:3]))
-    if socket.type in ('VALUE', 'INT', 'BOOLEAN'):
-        return float(socket.default_value)
-    return 0.0
-
-
-def _matching_socket(sockets, other):
-    """The socket among `sockets` that stands for `other` across a group's boundary (a group node's
-    output and its Group Output's input, a Group Input's output and the group node's input)."""
-    for socket in sockets:
-        if socket.identifier == other.identifier:
-            return socket
-    return sockets.get(other.name)
 
 
 def _keep_lobes(result, kept):

@@ -58,8 +58,9 @@ class _MaterialTable:
             self.names.append(key or "(no material)")
         return self.index_of[key]
 
-    def arrays(self, native):
-        """materials, lobes, textures, images and image_pixels of native.Scene."""
+    def arrays(self, native, world_texture=None):
+        """(materials, lobes, textures, images and image_pixels of native.Scene; the index of
+        world_texture, the world's Environment Texture, among the textures, or -1)."""
         if not self.entries:
             self.index(None)
         textures = {}  # TextureRef -> index: one texture per distinct node setting
@@ -67,6 +68,8 @@ class _MaterialTable:
             for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
+        if world_texture is not None:
+            textures.setdefault(world_texture, len(textures))
         lobes = []
         for index, material in enumerate(self.entries):
             first = len(lobes)  # layers index the material's own lobes; the engine's rows are global
@@ -93,7 +96,7 @@ class _MaterialTable:
                      extension=getattr(native, r.extension), uv_transform=r.uv_transform, scale=r.scale)
                 for r in textures])
             arrays.update(self.images.arrays(used_images, native))
-        return arrays
+        return arrays, textures.get(world_texture, -1)
 
     def uses_textures(self, index):
         return self.entries[index].uses_textures()
@@ -201,18 +204,19 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         scene_arrays["corner_normals"] = np.concatenate([
             normals if normals is not None else _flat_corner_normals(positions, triangles)
             for positions, triangles, _, normals, _ in parts])
-    scene_arrays.update(materials.arrays(native))
+    world = export_world(scene.world, materials.images, report)
+    material_arrays, world_texture = materials.arrays(native, world.texture)
+    scene_arrays.update(material_arrays)
     if "textures" in scene_arrays:
         # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.
         scene_arrays["corner_uvs"] = np.concatenate([
             uvs if uvs is not None else np.zeros((len(triangles), 3, 2), np.float32)
             for _, triangles, _, _, uvs in parts])
     scene_arrays["lights"] = light_records(lights, native)
-    world_color = export_world(scene.world, report)
-    scene_arrays["world"] = native.records("world", [dict(color=world_color)])
+    scene_arrays["world"] = native.records("world", [world.record(world_texture)])
 
     emissive_material = (scene_arrays["materials"]["emission"] > 0).any(axis=1)
-    has_emission = bool(emissive_material[scene_arrays["triangle_material"]].any() or (world_color > 0).any())
+    has_emission = bool(emissive_material[scene_arrays["triangle_material"]].any() or world.emits())
     if not lights and not has_emission:
         report.warn("The scene has no light (no lights, emissive materials or world): the image will be black")
 

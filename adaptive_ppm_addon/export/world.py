@@ -1,31 +1,83 @@
-"""World: constant background radiance = colour * strength of the Background node.
+"""World: the Background node's radiance. Uniform (colour * strength), or an Environment Texture:
+its image along each direction times the strength, projected (equirectangular or mirror ball) as
+Cycles projects the direction, the Vector through Mapping nodes.
 
-A texture on the colour becomes its average (an equirectangular environment
-weighted by solid angle), noted for the summary warning.
+Anything else on the colour (an Image Texture, a Sky Texture, other nodes) becomes its average or
+the socket's value, noted for the summary warning.
 """
+from dataclasses import dataclass
+from typing import Optional
+
 import numpy as np
 
 from .color import image_average
 from .nodes import find_input, linked_node, output_node, uses_nodes
+from .shader_tree import ShaderTreeReader, TextureRef
+
+IDENTITY_TRANSFORM = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
+_PROJECTIONS = {'EQUIRECTANGULAR': 0, 'MIRROR_BALL': 1}  # the engine's world projection codes
 
 
-def export_world(world, report):
-    """(3,) float32 background radiance; black without a world, as in Cycles."""
+@dataclass
+class EngineWorld:
+    """The world as the engine takes it."""
+    color: tuple = (0.0, 0.0, 0.0)       # uniform radiance; with a texture, its average (for the warnings)
+    texture: Optional[TextureRef] = None  # an Environment Texture, its scale the strength
+    projection: str = 'EQUIRECTANGULAR'   # 'EQUIRECTANGULAR' | 'MIRROR_BALL'
+    vector_transform: tuple = IDENTITY_TRANSFORM  # rows of the 3x4 map from the direction to the Vector
+
+    def emits(self):
+        return any(c > 0 for c in self.color)
+
+    def record(self, texture_index):
+        """The world record of native.Scene, its texture at `texture_index` of the textures (-1: none)."""
+        return dict(color=self.color, texture=texture_index, projection=_PROJECTIONS[self.projection],
+                    vector_transform=self.vector_transform)
+
+
+def export_world(world, images, report):
+    """EngineWorld of a Blender world (black without one, as in Cycles); its image joins `images`
+    (the export's ImageTable)."""
     if world is None:
-        return np.zeros(3, dtype=np.float32)
+        return EngineWorld()
     tree = world.node_tree if uses_nodes(world) else None
     output = output_node(tree, 'OUTPUT_WORLD')
     if output is None:
-        return np.array(world.color[:3], dtype=np.float32)
+        return EngineWorld(color=tuple(float(c) for c in world.color[:3]))
     surface = find_input(output, "Surface")
     source = linked_node(surface) if surface is not None else None
     if source is None:
-        return np.zeros(3, dtype=np.float32)
+        return EngineWorld()
     node, _ = source
     if node.type != 'BACKGROUND':
         report.approximate('World', world.name, f"{node.bl_label} shader rendered black")
-        return np.zeros(3, dtype=np.float32)
-    return (_background_color(world, node, report) * _strength(world, node, report)).astype(np.float32)
+        return EngineWorld()
+    reader = ShaderTreeReader(images)
+    strength = _strength(world, node, report)
+    environment = _environment_node(node)
+    if environment is not None:
+        texture = reader.environment_texture(environment, strength)
+        world_export = EngineWorld(
+            color=tuple(float(c) * strength for c in images.average(
+                texture.image, latitude_weighted=environment.projection == 'EQUIRECTANGULAR')),
+            texture=texture,
+            projection=environment.projection if environment.projection in _PROJECTIONS else 'EQUIRECTANGULAR',
+            vector_transform=reader.direction_transform(find_input(environment, "Vector")))
+    else:
+        color = _background_color(world, node, report) * strength
+        world_export = EngineWorld(color=tuple(float(c) for c in color))
+    for note in reader.notes:
+        report.approximate('World', world.name, note)
+    return world_export
+
+
+def _environment_node(background):
+    """The Environment Texture feeding the Background's Color with its Color output, or None."""
+    source = linked_node(find_input(background, "Color"))
+    if source is None:
+        return None
+    node, output = source
+    return node if node.type == 'TEX_ENVIRONMENT' and output.name == "Color" else None
 
 
 def _background_color(world, node, report):

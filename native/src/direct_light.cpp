@@ -69,7 +69,8 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
     // on the world would mostly be weighted away, leaving the passes that
     // chose it without the other lights (measured: 30% relative noise per
     // pass on the default cube's Principled BSDF under the grey world, 1% without).
-    const bool without_world = bsdf_sampled;
+    // A world with a map (a sun in an HDRI) needs its light samples there too.
+    const bool without_world = bsdf_sampled && !scene.world_has_map();
     // Rough glass also passes light from the far side: a second light
     // sample there (its own strategy, with the normals turned), against
     // which refracted BSDF samples are weighted.
@@ -113,9 +114,10 @@ namespace {
 // its rare BSDF hits on a small bright sphere are fireflies. It is taken by
 // its light samples alone; so is the uniform world, whose light samples are
 // already cosine-weighted (exact at a Lambert point: a BSDF sample would only
-// add the light choice's noise).
+// add the light choice's noise). A world with a map is combined: its light
+// samples follow the map, not the cosine.
 bool lambert_bsdf_samples(const Emitter& e) {
-    return combined_with_bsdf_samples(e) && e.kind != Emitter::Kind::World &&
+    return combined_with_bsdf_samples(e) && !(e.kind == Emitter::Kind::World && !e.environment) &&
            !(e.kind == Emitter::Kind::Point && e.soft_falloff);
 }
 }  // namespace

@@ -60,7 +60,7 @@ Vec3 emission_along_ray(const Scene& scene, Vec3 origin, Vec3 direction, const R
     } else if (world) {
         // (A scene without geometry has no world emitter to sample: nothing to weight against.)
         int index = scene.world_emitter();
-        sum += scene.world_radiance() * (index >= 0 ? weight(index, INFINITY) : 1.0f);
+        sum += scene.world_radiance(direction) * (index >= 0 ? weight(index, INFINITY) : 1.0f);
     }
     return sum;
 }

@@ -228,9 +228,20 @@ LightSample sample_light(const Emitter& e, Vec3 point, Vec3 normal, Sample2 s) {
             return from_area_point(point, normal, y, e.axis_z, true, e.radiance, e.area);
         }
         case Emitter::Kind::World: {
-            // Cosine-weighted about the normal: Li cos / pdf = L pi.
             LightSample ls;
             ls.distance = INFINITY;
+            if (e.environment) {
+                // By the map's density (half of its directions are below a receiver's horizon).
+                float pdf = 0;
+                ls.direction = e.environment->sample(s, pdf);
+                float cos_receiver = dot(ls.direction, normal);
+                if (cos_receiver > 0 && pdf > 0) {
+                    ls.pdf = pdf;
+                    ls.irradiance = e.environment->radiance(ls.direction) * (cos_receiver / pdf);
+                }
+                return ls;
+            }
+            // Uniform: cosine-weighted about the normal, Li cos / pdf = L pi.
             ls.direction = Frame(normal).to_world(sample_cosine_hemisphere(s));
             float cos_receiver = dot(ls.direction, normal);
             if (cos_receiver > 0) {
@@ -278,7 +289,8 @@ float light_pdf(const Emitter& e, Vec3 point, Vec3 normal, Vec3 direction, float
             if (cos_light <= 0 || !(e.area > 0) || !std::isfinite(distance)) return 0;
             return distance * distance / (cos_light * e.area);
         }
-        case Emitter::Kind::World: return std::max(0.0f, dot(direction, normal)) / kPi;
+        case Emitter::Kind::World:
+            return e.environment ? e.environment->pdf(direction) : std::max(0.0f, dot(direction, normal)) / kPi;
         default: return 0;
     }
 }

@@ -21,7 +21,8 @@ struct LightSample {
 // light must arrive from. Uses one 2D sample. Shapes sampled: a disk facing the
 // receiver (point and spot lights with soft falloff), the cone of a sphere, the
 // area light's rectangle or ellipse and the triangle by area, the sun's cone of
-// directions (its angle), the world by the cosine about the normal.
+// directions (its angle), the uniform world by the cosine about the normal, a
+// world with an Environment Texture by its map (environment_map.h).
 LightSample sample_light(const Emitter& emitter, Vec3 point, Vec3 normal, Sample2 s);
 
 // The solid-angle density with which sample_light(emitter, point, normal, .)

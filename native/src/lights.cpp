@@ -169,15 +169,17 @@ Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance) {
     return e;
 }
 
-Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds) {
+Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds,
+                           std::shared_ptr<const EnvironmentMap> environment) {
     Emitter e{};
     e.kind = Emitter::Kind::World;
-    e.radiance = radiance;
+    e.radiance = environment ? environment->mean_radiance() : radiance;
+    e.environment = std::move(environment);
     e.position = bounds.center;
     e.radius = bounds.radius;
     // Flux through the bounding sphere from a constant environment:
     // L * (4 pi directions) * (pi R^2 cross-section).
-    e.power = radiance * (4.0f * kPi * kPi * bounds.radius * bounds.radius);
+    e.power = e.radiance * (4.0f * kPi * kPi * bounds.radius * bounds.radius);
     e.aimed_power = e.power;  // already over the scene's disk
     return e;
 }
@@ -291,11 +293,20 @@ EmittedPhoton emit_photon(const Emitter& e, SampleStream& samples) {
             break;
         }
         case Emitter::Kind::World: {
-            Vec3 toward_world = sample_uniform_sphere(s_direction);
+            // A direction towards the world (uniform, or by the map), then a point of the disk
+            // covering the scene across it: the flux L(w) pi R^2 per solid angle, over its density.
+            Vec3 toward_world;
+            if (e.environment) {
+                float pdf = 0;
+                toward_world = e.environment->sample(s_direction, pdf);
+                photon.power = e.environment->radiance(toward_world) * (kPi * e.radius * e.radius / pdf);
+            } else {
+                toward_world = sample_uniform_sphere(s_direction);
+                photon.power = e.power;
+            }
             photon.direction = -toward_world;
             photon.origin = disk_point(e.position + toward_world * (1.01f * e.radius), toward_world, e.radius,
                                        s_position);
-            photon.power = e.power;
             break;
         }
     }

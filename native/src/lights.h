@@ -4,8 +4,10 @@
 // too, so that photons leave every source in proportion to its power.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <vector>
 
+#include "environment_map.h"
 #include "sampler.h"
 #include "scene_records.h"
 #include "vec3.h"
@@ -37,7 +39,9 @@ struct Emitter {
     Vec3 position;
     Vec3 axis_x, axis_y;  // area half extents; spot frame
     Vec3 axis_z;          // emitting direction (area, spot, sun travel direction)
-    Vec3 radiance;        // sphere, area, triangle, world, sun with an angle
+    Vec3 radiance;        // sphere, area, triangle, world (with a map: its mean), sun with an angle
+    // The world's Environment Texture, or none (a uniform world of `radiance`).
+    std::shared_ptr<const EnvironmentMap> environment;
     Vec3 intensity;       // point and spot, W/sr
     Vec3 irradiance;      // sun, W/m^2
     float radius = 0;     // sphere and soft-falloff lights; disk of sun and world photons
@@ -69,7 +73,9 @@ Vec3 sample_area_light_point(const Emitter& area_light, Sample2 s);
 
 Emitter make_light_emitter(const LightRecord& light, const SceneBounds& bounds);
 Emitter make_triangle_emitter(Vec3 a, Vec3 b, Vec3 c, Vec3 radiance);
-Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds);
+// A uniform world of `radiance`, or with `environment` that map (radiance is then its mean).
+Emitter make_world_emitter(Vec3 radiance, const SceneBounds& bounds,
+                           std::shared_ptr<const EnvironmentMap> environment = nullptr);
 
 // Samples position and direction; uses two 2D samples from the stream. A
 // light outside the scene's sphere emits only towards it (point, sphere, spot:

@@ -280,9 +280,14 @@ Scene::Scene(const SceneInput& in) {
                                                       positions_[triangles_[t][2]], radiance));
     }
     world_radiance_ = vec3(in.world.color);
-    if (!is_black(world_radiance_) && !triangles_.empty()) {
+    if (in.world.texture >= 0)
+        environment_ = std::make_shared<const EnvironmentMap>(
+            textures_[in.world.texture], static_cast<EnvironmentProjection>(in.world.projection),
+            in.world.vector_transform);
+    const Vec3 world_mean = environment_ ? environment_->mean_radiance() : world_radiance_;
+    if (!is_black(world_mean) && !triangles_.empty()) {
         world_emitter_ = static_cast<int>(emitters_.size());
-        emitters_.push_back(make_world_emitter(world_radiance_, bounds_));
+        emitters_.push_back(make_world_emitter(world_radiance_, bounds_, environment_));
     }
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
@@ -340,6 +345,7 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
 size_t Scene::texture_bytes() const {
     size_t bytes = 0;
     for (const TextureImage& image : images_) bytes += image.bytes();
+    if (environment_) bytes += environment_->bytes();
     return bytes;
 }
 

@@ -125,7 +125,13 @@ public:
     // Photons leave emitters by power; light samples choose them by their importance at the receiver.
     const EmitterDistribution& emitter_distribution() const { return *distribution_; }
     const LightTree& light_tree() const { return *light_tree_; }
-    Vec3 world_radiance() const { return world_radiance_; }
+    // The background's radiance towards `direction` (unit, away from the scene).
+    Vec3 world_radiance(Vec3 direction) const {
+        return environment_ ? environment_->radiance(direction) : world_radiance_;
+    }
+    // The world has an Environment Texture (its light varies with direction).
+    bool world_has_map() const { return environment_ != nullptr; }
+    const EnvironmentMap* environment() const { return environment_.get(); }
     const SceneBounds& bounds() const { return bounds_; }
     size_t triangle_count() const { return triangles_.size(); }
     size_t dropped_triangles() const { return dropped_; }
@@ -160,7 +166,8 @@ private:
     int world_emitter_ = -1;
     std::unique_ptr<EmitterDistribution> distribution_;
     std::unique_ptr<LightTree> light_tree_;
-    Vec3 world_radiance_;
+    Vec3 world_radiance_;  // uniform, without a map
+    std::shared_ptr<const EnvironmentMap> environment_;  // reads textures_
     SceneBounds bounds_;
     float offset_floor_ = 1.0f;
     size_t dropped_ = 0;

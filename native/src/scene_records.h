@@ -162,16 +162,26 @@ struct RecordLayout<ImageRecord> {
 };
 static_assert(covers_record<ImageRecord>(RecordLayout<ImageRecord>::fields));
 
-// The world: one record.
+// The world: one record. Its radiance is `color`, or with a texture that
+// texture's value (its scale the Background Strength) along the direction:
+// Cycles' Environment Texture (environment_map.h).
 struct WorldRecord {
     float color[3] = {0, 0, 0};
+    int32_t texture = -1;
+    int32_t projection = 0;  // Equirectangular
+    float vector_transform[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};
 };
 template <>
 struct RecordLayout<WorldRecord> {
     static constexpr const char* name = "world";
     static constexpr const char* table = "world";
-    static constexpr std::array<RecordField, 1> fields = {
-        APPM_FIELD(WorldRecord, color, non_negative(), "uniform radiance of the background"),
+    static constexpr std::array<RecordField, 4> fields = {
+        APPM_FIELD(WorldRecord, color, non_negative(), "uniform radiance of the background (without a texture)"),
+        APPM_FIELD(WorldRecord, texture, index_or_none(RecordTable::Texture),
+                   "an Environment Texture: the radiance along each direction, or -1"),
+        APPM_FIELD(WorldRecord, projection, one_of(0, 1), "the texture's EQUIRECTANGULAR or MIRROR_BALL"),
+        APPM_FIELD(WorldRecord, vector_transform, any(),
+                   "the texture's Vector = M (direction, 1): Mapping nodes on the direction"),
     };
 };
 static_assert(covers_record<WorldRecord>(RecordLayout<WorldRecord>::fields));

@@ -157,9 +157,11 @@ def _blender_decoded(pixels):
     return np.array(flat).reshape(pixels.shape)
 
 
-def test_an_environment_image_lights_the_world_by_its_average_as_blender_decodes_it(empty_file, tmp_path):
-    # The world's Environment Texture becomes its average radiance (noted): each texel decoded from sRGB as
-    # Blender decodes it, weighted by the solid angle of its row (cos of the latitude), times the strength.
+def test_an_environment_image_is_sent_whole_and_averaged_as_blender_decodes_it(empty_file, tmp_path):
+    # The world's Environment Texture goes to the engine as a texture of its image (sRGB bytes, decoded there:
+    # test_environment_world compares the result with Cycles), its scale the strength. The world's colour is
+    # the image's average radiance (for the scene's warnings): each texel decoded from sRGB as Blender decodes
+    # it, weighted by the solid angle of its row (cos of the latitude), times the strength.
     from test_export_scene import _export
     image = checker_image(tmp_path)
     scene = bpy.context.scene
@@ -177,12 +179,17 @@ def test_an_environment_image_lights_the_world_by_its_average_as_blender_decodes
     texture.image = image
     tree.links.new(texture.outputs["Color"], background.inputs["Color"])
     exported = _export()
+    record = exported.scene_arrays["world"][0]
+    textures, images = exported.scene_arrays["textures"], exported.scene_arrays["images"]
+    assert record["texture"] >= 0 and record["projection"] == 0
+    assert tuple(textures[record["texture"]]["scale"]) == (2.0, 2.0, 2.0)
+    assert (images[textures[record["texture"]]["image"]]["width"], images[0]["height"]) == (4, 4)
+    assert exported.report.approximated('World') == {}
     latitude = (np.arange(4) + 0.5) / 4 * np.pi - np.pi / 2  # row 0 at the bottom
     weights = np.cos(latitude)[:, None, None]
     expected = 2.0 * (_blender_decoded(CHECKER) * weights).sum(axis=(0, 1)) / (weights.sum() * 4)
     # float32 pixels and sums: 1e-6 relative.
-    np.testing.assert_allclose(exported.scene_arrays["world"]["color"][0], expected, rtol=1e-6)
-    assert exported.report.approximated('World')["sky"] == ["Environment Texture replaced by its average colour"]
+    np.testing.assert_allclose(record["color"], expected, rtol=1e-6)
     # It can fail: the bytes averaged as they are, or without the weights, give other colours.
     assert np.abs(2.0 * CHECKER.mean(axis=(0, 1)) - expected).min() > 0.01
     assert np.abs(2.0 * _blender_decoded(CHECKER).mean(axis=(0, 1)) - expected).max() > 1e-3

@@ -211,6 +211,15 @@ def sample_light(scene: Scene, emitter: int, point: tuple[float, float, float], 
     `normal`, as the direct-light step does: 'direction' (n,3) towards the light, 'distance' (n,)
     (inf for sun and world), 'irradiance' (n,3) = Li cos / pdf (0 where the light does not reach the
     receiver's side; no shadow test), 'pdf' (n,) solid-angle density (0 for a point or a parallel sun)."""
+def world_radiance(scene: Scene, directions: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The background's radiance (n,3) towards each direction (n,3), as rays that leave the scene see it."""
+def world_map_cells(scene: Scene) -> tuple[int, int]:
+    """(rows, columns) of the Environment Texture's sampling cells: rows over the polar angle from +Z,
+    columns over the azimuth from +X. ValueError without an Environment Texture (as the next two)."""
+def world_map_sample(scene: Scene, count: int, seed: int = 0) -> dict[str, NDArray]:
+    """Directions drawn by the world map's density: 'direction' (n,3), 'pdf' (n,) solid-angle density."""
+def world_map_pdf(scene: Scene, directions: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The world map's solid-angle density at each direction (n,3)."""
 def choose_lights(scene: Scene, point: tuple[float, float, float], normal: tuple[float, float, float], count: int,
                   seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.float32]]:
     """The light tree's choices of an emitter for a receiver, as the direct-light step makes them:

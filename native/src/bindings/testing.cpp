@@ -67,6 +67,61 @@ void bind_testing(nb::module_& m) {
             },
             "scene"_a, "point"_a, "normal"_a, "The probability of each emitter in the light tree's choice for a receiver.");
     m.def("light_tree_depth", [](const Scene& s) { return s.light_tree().depth(); }, "scene"_a);
+    // The world and its Environment Texture's sampler.
+    m.def(
+            "world_radiance",
+            [](const Scene& s, nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> directions) {
+                const size_t n = directions.shape(0);
+                std::vector<float> out(3 * n);
+                for (size_t i = 0; i < n; ++i) {
+                    const float* d = directions.data() + 3 * i;
+                    const Vec3 value = s.world_radiance(normalize(Vec3{d[0], d[1], d[2]}));
+                    for (int k = 0; k < 3; ++k) out[3 * i + k] = value[k];
+                }
+                return to_numpy(std::move(out), {n, 3});
+            },
+            "scene"_a, "directions"_a, "The background's radiance towards each direction (n, 3).");
+    auto environment_of = [](const Scene& s) -> const EnvironmentMap& {
+        if (!s.environment()) throw std::invalid_argument("the scene's world has no Environment Texture");
+        return *s.environment();
+    };
+    m.def(
+            "world_map_sample",
+            [environment_of](const Scene& s, uint64_t count, uint64_t seed) {
+                const EnvironmentMap& map = environment_of(s);
+                std::vector<float> direction(3 * count), pdf(count);
+                for (uint64_t i = 0; i < count; ++i) {
+                    SampleStream samples(seed, i);
+                    const Vec3 d = map.sample(samples.next2(), pdf[i]);
+                    for (int k = 0; k < 3; ++k) direction[3 * i + k] = d[k];
+                }
+                nb::dict out;
+                out["direction"] = to_numpy(std::move(direction), {count, 3});
+                out["pdf"] = to_numpy(std::move(pdf), {count});
+                return out;
+            },
+            "scene"_a, "count"_a, "seed"_a = 0,
+            "Directions drawn by the world map's density, and the solid-angle pdf sample() gave each.");
+    m.def(
+            "world_map_pdf",
+            [environment_of](const Scene& s, nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu> directions) {
+                const EnvironmentMap& map = environment_of(s);
+                const size_t n = directions.shape(0);
+                std::vector<float> out(n);
+                for (size_t i = 0; i < n; ++i) {
+                    const float* d = directions.data() + 3 * i;
+                    out[i] = map.pdf(normalize(Vec3{d[0], d[1], d[2]}));
+                }
+                return to_numpy(std::move(out), {n});
+            },
+            "scene"_a, "directions"_a, "The world map's solid-angle density at each direction.");
+    m.def(
+            "world_map_cells",
+            [environment_of](const Scene& s) {
+                const EnvironmentMap& map = environment_of(s);
+                return nb::make_tuple(map.rows(), map.columns());
+            },
+            "scene"_a, "(rows, columns) of the world map's cells: rows over the polar angle from +Z.");
     m.def(
             "sample_photons",
             [](const Scene& s, uint64_t count, uint64_t seed) {
