@@ -28,7 +28,8 @@ pytestmark = pytest.mark.skipif(BLENDER is None or XVFB_RUN is None,
 # names a property that does not exist.
 CONSOLE_PROBLEMS = re.compile(r"Traceback \(most recent call last\)|rna_uiItem\w*: property not found|"
                               r"Error: Python|RecursionError")
-TABS = ("render", "render_fixed_alpha", "render_denoise", "output", "view_layer", "world", "light_point", "light_spot",
+TABS = ("render", "render_fixed_alpha", "render_denoise", "output", "view_layer", "world", "world_environment",
+        "light_point", "light_spot",
         "camera", "material", "world_none", "material_none", "render_no_camera", "render_window",
         "viewport_solid", "viewport_rendered", "viewport_done", "viewport_final_setting", "viewport_moved",
         "viewport_moved_back", "viewport_beta", "viewport_left")
@@ -124,6 +125,9 @@ def test_f12_puts_the_image_in_the_render_result(window_session):
     assert (image.spec().width, image.spec().height) == (160, 120)
     rgb = image.get_pixels(oiio.FLOAT)[..., :3]
     assert np.isfinite(rgb).all() and (rgb.sum(axis=-1) > 0).mean() > 0.5, "the Render Result holds the image"
+    # The world is the Environment Texture of the step before (its sky above, its dark ground below, a sun):
+    # read as it is, not averaged, so no warning names the world.
+    assert not any("World" in w for w in stats.get("export_warnings", [])), stats.get("export_warnings")
 
 
 def test_f12_with_denoise_in_a_blender_without_openimagedenoise_says_so(window_session):

@@ -112,6 +112,29 @@ def set_fixed_alpha():
     return "render_fixed_alpha"
 
 
+def environment_world():
+    """The world lit by an Environment Texture, as most users light a scene: a float image made here
+    (the machine has no HDRI files), a sky gradient with a bright sun."""
+    import numpy as np
+    world = bpy.context.scene.world
+    world.use_nodes = True
+    tree = world.node_tree
+    height, width = 32, 64
+    elevation = ((np.arange(height) + 0.5) / height - 0.5) * np.pi
+    pixels = np.zeros((height, width, 4), np.float32)
+    pixels[..., :3] = np.where(elevation[:, None, None] > 0, (0.3, 0.45, 0.8), (0.1, 0.08, 0.06))
+    pixels[22:24, 20:22, :3] = 200.0
+    pixels[..., 3] = 1.0
+    image = bpy.data.images.new("window sky", width, height, alpha=False, float_buffer=True)
+    image.pixels.foreach_set(pixels.ravel())
+    texture = tree.nodes.new('ShaderNodeTexEnvironment')
+    texture.image = image
+    background = next(n for n in tree.nodes if n.type == 'BACKGROUND')
+    tree.links.new(texture.outputs["Color"], background.inputs["Color"])
+    show_tab('WORLD')
+    return "world_environment"
+
+
 def without_world_and_material():
     bpy.context.scene.world = None
     bpy.data.objects["Cube"].active_material = None  # the Cube is still the active object
@@ -287,6 +310,7 @@ STEPS = [
     *tab_steps('OUTPUT'),
     *tab_steps('VIEW_LAYER'),
     *tab_steps('WORLD'),
+    environment_world,  # kept for the viewport and F12 below
     *tab_steps('DATA', "Light", "light_point"),
     *tab_steps('DATA', "Spot", "light_spot"),
     *tab_steps('DATA', "Camera", "camera"),
