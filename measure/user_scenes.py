@@ -5,7 +5,9 @@ Scenes (each built on Blender's factory startup file, as a new user finds it):
 - default_diffuse: the default cube, point light and grey world, the cube a plain Diffuse BSDF;
 - default_principled: the same with the cube's own Principled BSDF;
 - spot_floor: a 40-degree spot 5 m over a 20 m floor, the factory world;
-- many_lights: 64 small coloured point lights over a floor around the cube, the factory world.
+- many_lights: 64 small coloured point lights over a floor around the cube, the factory world;
+- hdri: no light, the world an Environment Texture (a procedural sky with a sun, hdri_pixels), the
+  default cube (Diffuse) and a Glossy sphere (roughness 0.2) on a floor.
 Each in three modes: direct light only (max bounces 0 on both engines), full (Cycles 64 bounces of
 every kind, ours 12, the add-on's default) and full_photons (the same, ours with direct light from
 photons, the paper's pure photon mapping).
@@ -15,7 +17,8 @@ is taken out of every RMSE: measure.metrics.rmse_net). Then, in the same process
 time limit of --seconds (sampling until it, adaptive sampling and denoising off) and Adaptive PPM
 with the same time limit and its defaults (SAMPLED direct light, 100,000 photons a pass), both on
 all cores. Printed per scene and mode: the wall seconds of each render call, passes or samples,
-RMSE over the whole image and over the geometry (pixels where the reference is not the world),
+RMSE over the whole image and over the geometry (pixels where the reference is not the world; for
+hdri, where a 1-sample Cycles render with a transparent film is opaque),
 the fraction of lit pixels that are near-black (below a tenth of the reference; lit: above a
 tenth of the reference's 99th percentile), and our photon use (photons with a deposit a visible
 point gathered, per photon emitted). The load average is printed before and after. Images go to
@@ -37,7 +40,7 @@ from . import metrics
 from .cycles import configure_reference_cycles
 from .imageio import read_exr, write_exr
 
-SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights")
+SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights", "hdri")
 MODES = ("direct", "full", "full_photons")
 
 
@@ -70,6 +73,42 @@ def add_floor(size):
     return floor
 
 
+def hdri_pixels(width=512):
+    """(width / 2, width, 3) float RGB, row 0 at the bottom: an equirectangular sky (this machine has no
+    HDRI files) with a sun 1.5 degrees in radius at 35 degrees of elevation, 60 degrees from +X towards
+    +Y, whose irradiance on a surface facing it (10) is about six times the sky's on the ground (1.7);
+    a blue gradient from the horizon up, a dark brown ground below."""
+    height = width // 2
+    v = (np.arange(height) + 0.5) / height
+    u = (np.arange(width) + 0.5) / width
+    elevation = (v - 0.5) * math.pi
+    azimuth = (0.5 - u) * 2 * math.pi  # Cycles' equirectangular u, from the direction's atan2(y, x)
+    up = np.clip(np.sin(elevation), 0, 1)[:, None, None]
+    sky = (1 - up) * np.array([0.75, 0.85, 1.0]) + up * np.array([0.2, 0.35, 0.8])
+    pixels = np.broadcast_to(sky * 0.55, (height, width, 3)).copy()
+    pixels[elevation < 0] = (0.12, 0.10, 0.08)
+    sun_elevation, sun_azimuth, sun_radius = math.radians(35), math.radians(60), math.radians(1.5)
+    e, a = np.meshgrid(elevation, azimuth, indexing="ij")
+    cos_angle = (np.sin(e) * math.sin(sun_elevation)
+                 + np.cos(e) * math.cos(sun_elevation) * np.cos(a - sun_azimuth))
+    pixels[cos_angle > math.cos(sun_radius)] = np.array([1.0, 0.95, 0.85]) * 10.0 / (math.pi * sun_radius ** 2)
+    return pixels
+
+
+def hdri_world(scene, pixels):
+    """The scene's world: a Background whose Color is an Environment Texture of `pixels` (an image
+    in memory, linear float)."""
+    height, width = pixels.shape[:2]
+    image = bpy.data.images.new("procedural sky", width, height, alpha=False, float_buffer=True)
+    image.pixels.foreach_set(np.concatenate([pixels, np.ones((height, width, 1))], axis=2).astype(np.float32).ravel())
+    world = scene.world
+    tree = world.node_tree
+    texture = tree.nodes.new("ShaderNodeTexEnvironment")
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+
+
 def build(name):
     scene = factory_scene()
     if name == "default_diffuse":
@@ -95,9 +134,36 @@ def build(name):
             angle, radius = rng.uniform(0, 2 * math.pi), rng.uniform(1.6, 6.0)
             light.location = (radius * math.cos(angle), radius * math.sin(angle), rng.uniform(-0.7, 2.0))
             scene.collection.objects.link(light)
+    elif name == "hdri":
+        bpy.data.objects.remove(bpy.data.objects["Light"])
+        diffuse_material(bpy.data.objects["Cube"])
+        add_floor(20)
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.8, location=(2.2, 1.2, -0.2), segments=64, ring_count=32)
+        sphere = bpy.context.active_object
+        bpy.ops.object.shade_smooth()
+        diffuse_material(sphere)
+        tree = sphere.data.materials[0].node_tree
+        glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
+        glossy.inputs["Roughness"].default_value = 0.2
+        tree.links.new(glossy.outputs["BSDF"], tree.nodes["Material Output"].inputs["Surface"])
+        hdri_world(scene, hdri_pixels())
     elif name != "default_principled":
         raise ValueError(name)
     return scene
+
+
+def geometry_mask(name, width, height, path):
+    """(height, width) bool: where a camera ray meets geometry, from a 1-sample Cycles render with a
+    transparent film (its alpha)."""
+    scene = build(name)
+    set_output(scene, width, height, path)
+    configure_reference_cycles(scene, 1, 0, 0)
+    scene.render.film_transparent = True
+    path = Path(path)
+    if path.exists():
+        path.unlink()
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    return read_exr(path)[:, :, 3] > 0.5
 
 
 def set_output(scene, width, height, path):
@@ -194,9 +260,12 @@ def main(argv=None) -> None:
             us, us_wall, stats = ours(name, mode, a.width, a.height, a.out / f"{tag}_ours.exr", a.seconds)
             if "error" in stats:
                 raise SystemExit(f"{tag}: {stats['error']}")
-            world = bpy.context.scene.world.node_tree.nodes["Background"].inputs["Color"].default_value[:3]
             whole = np.ones(ref.shape[:2], bool)
-            geometry = np.any(np.abs(ref - np.asarray(world)) > 1e-3, axis=2)
+            if name == "hdri":
+                geometry = geometry_mask(name, a.width, a.height, a.out / f"{name}_mask.exr")
+            else:
+                world = bpy.context.scene.world.node_tree.nodes["Background"].inputs["Color"].default_value[:3]
+                geometry = np.any(np.abs(ref - np.asarray(world)) > 1e-3, axis=2)
             lum = luminance(ref)
             lit = lum > 0.1 * np.percentile(lum[geometry], 99) if geometry.any() else whole
             row = dict(scene=name, mode=mode, cycles_wall=cy_wall, ours_wall=us_wall, passes=stats.get("passes"),
