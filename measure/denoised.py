@@ -14,7 +14,8 @@ References: the catalog scenes' of measure/references/<size> (measure.reference.
 the diffuse scenes, the long engine run for the glass), the default scene's Cycles at
 --reference-samples spp, two seeds, cached in --out. RMSE with the reference's noise taken out
 (metrics.rmse_net) over the diffuse pixels ("non-light", measure.masks' `all`) and the caustic of
-the catalog scenes, over the whole image for the default scene. Prints one line per render and
+the catalog scenes, over the whole image for the default scene (for the user scenes also without
+the reference's highlights, where it has some: metrics.without_highlights). Prints one line per render and
 the load average; writes --out/summary.json, headline.md (the README table) and
 error_vs_time_<scene>.png (raw and denoised, both engines). --variant renders ours a second time
 with other settings in the same run (its own columns).
@@ -145,9 +146,13 @@ def default_scene_reference(name, size, samples, out):
     return (images[0] + images[1]) / 2, metrics.pair_noise_variance(images[0], images[1])
 
 
-def regions_of(name, region_masks, shape):
+def regions_of(name, region_masks, ref):
     if region_masks is None:
-        return {"whole": np.ones(shape, bool)}
+        regions = {"whole": np.ones(ref.shape[:2], bool)}
+        calm = metrics.without_highlights(ref)
+        if not calm.all():  # the HDRI's sun on the glossy sphere
+            regions["no highlights"] = calm
+        return regions
     regions = {"non-light": region_masks.all}
     if region_masks.caustic.any():
         regions["caustic"] = region_masks.caustic
@@ -242,7 +247,7 @@ def main(argv=None) -> None:
                 images[which] = (raw, denoised)
                 row[f"{which}_wall"] = wall
                 row.update({f"{which}_{k}": v for k, v in extra.items()})
-            regions = regions_of(name, region_masks, ref.shape[:2])
+            regions = regions_of(name, region_masks, ref)
             row["regions"] = list(regions)
             for region, mask in regions.items():
                 row["rmse"][region] = {f"{which}_{kind}": metrics.rmse_net(images[which][i], ref, ref_var, mask)

@@ -64,3 +64,18 @@ def pair_noise_variance(a, b) -> np.ndarray:
     """Per-pixel variance of the mean of two independent estimates a, b: ((a - b) / 2)^2."""
     d = (_rgb(a) - _rgb(b)) / 2.0
     return d * d
+
+
+def without_highlights(ref, factor=10.0, margin=2) -> np.ndarray:
+    """(h, w) bool: the pixels away from the reference's highlights (a sun's reflection on a glossy
+    sphere, a few pixels of radiance in the hundreds), which are most of a whole image's squared
+    error in every engine (camera jitter over a highlight smaller than a pixel) and say nothing of
+    the rest: pixels whose luminance is above `factor` times the 99th percentile of the image's,
+    and those within `margin` pixels of them, are left out."""
+    luminance = _rgb(ref) @ np.array([0.2126, 0.7152, 0.0722])
+    hot = luminance > factor * np.percentile(luminance, 99)
+    near = hot.copy()
+    for dy in range(-margin, margin + 1):
+        for dx in range(-margin, margin + 1):
+            near |= np.roll(np.roll(hot, dy, axis=0), dx, axis=1)
+    return ~near

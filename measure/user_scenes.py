@@ -17,8 +17,9 @@ is taken out of every RMSE: measure.metrics.rmse_net). Then, in the same process
 time limit of --seconds (sampling until it, adaptive sampling and denoising off) and Adaptive PPM
 with the same time limit and its defaults (SAMPLED direct light, 100,000 photons a pass), both on
 all cores. Printed per scene and mode: the wall seconds of each render call, passes or samples,
-RMSE over the whole image and over the geometry (pixels where the reference is not the world; for
-hdri, where a 1-sample Cycles render with a transparent film is opaque),
+RMSE over the whole image, over the geometry (pixels where the reference is not the world; for
+hdri, where a 1-sample Cycles render with a transparent film is opaque) and without the reference's
+highlights (metrics.without_highlights: the sun on hdri's sphere),
 the fraction of lit pixels that are near-black (below a tenth of the reference; lit: above a
 tenth of the reference's 99th percentile), and our photon use (photons with a deposit a visible
 point gathered, per photon emitted). The load average is printed before and after. Images go to
@@ -270,9 +271,11 @@ def main(argv=None) -> None:
             lit = lum > 0.1 * np.percentile(lum[geometry], 99) if geometry.any() else whole
             row = dict(scene=name, mode=mode, cycles_wall=cy_wall, ours_wall=us_wall, passes=stats.get("passes"),
                        photon_use=stats.get("photon_use"))
+            calm = metrics.without_highlights(ref)
             for label, image in (("cycles", cy), ("ours", us)):
                 row[f"{label}_rmse"] = metrics.rmse_net(image, ref, ref_var, whole)
                 row[f"{label}_rmse_geometry"] = metrics.rmse_net(image, ref, ref_var, geometry)
+                row[f"{label}_rmse_no_highlights"] = metrics.rmse_net(image, ref, ref_var, calm)
                 row[f"{label}_black"] = float(np.mean(luminance(image)[lit] < 0.1 * lum[lit]))
             row["ratio"] = row["ours_rmse"] / row["cycles_rmse"] if row["cycles_rmse"] > 0 else float("nan")
             rows.append(row)
@@ -281,7 +284,8 @@ def main(argv=None) -> None:
             print(f"{tag}: Cycles {cy_wall:.1f} s, ours {us_wall:.1f} s ({row['passes']} passes), "
                   f"RMSE whole Cycles {row['cycles_rmse']:.3g} ours {row['ours_rmse']:.3g} "
                   f"(ours/Cycles {row['ratio']:.2f}), geometry Cycles {row['cycles_rmse_geometry']:.3g} "
-                  f"ours {row['ours_rmse_geometry']:.3g}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
+                  f"ours {row['ours_rmse_geometry']:.3g}, without the highlights ({int((~calm).sum())} pixels) "
+                  f"Cycles {row['cycles_rmse_no_highlights']:.3g} ours {row['ours_rmse_no_highlights']:.3g}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
                   f"ours {row['ours_black']:.2%}, photon use {row['photon_use'] or 0:.1%}", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     (a.out / "summary.json").write_text(json.dumps(rows, indent=1))

@@ -151,3 +151,44 @@ def test_the_float32_study_prints_every_density_and_alpha(capsys):
     gradient_rows = [line for line in lines if line.startswith("| ") and line[2].isdigit() and line.count("|") == 5]
     assert len(gradient_rows) == 2 * len(float32_sums.GRADIENT_NOISES), gradient_rows
     assert all(row.rstrip(" |").endswith("%") for row in gradient_rows), gradient_rows
+
+
+def test_the_world_map_study_prints_the_noise_and_the_build_times():
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.world_map_noise", "--samples", "20000"], cwd=root,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    lines = run.stdout.splitlines()
+    (cells,) = [line for line in lines if line.startswith("map cells")]
+    assert "relative deviation per sample" in cells and "mean of 37 passes' samples" in cells, cells
+    assert any(line.startswith("ideal texel sampler") for line in lines), run.stdout
+    assert [line.split()[0] for line in lines if "Scene built in" in line] == ["512", "4096"], run.stdout
+    assert "load average before" in run.stdout and "load average after" in run.stdout
+
+
+def test_the_hdri_user_scene_is_measured_without_its_highlights_too(tmp_path):
+    # The HDRI scene at 32x24 against a 4-spp reference of its own: each figure printed and recorded.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", "hdri", "--modes", "direct",
+                          "--seconds", "0.5", "--width", "32", "--height", "24", "--reference-samples", "4",
+                          "--out", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    import json
+    (row,) = json.loads((tmp_path / "summary.json").read_text())
+    for engine in ("cycles", "ours"):
+        for figure in ("rmse", "rmse_geometry", "rmse_no_highlights"):
+            assert math.isfinite(row[f"{engine}_{figure}"]), row
+    (line,) = [line for line in run.stdout.splitlines() if line.startswith("hdri_direct:")]
+    assert "without the highlights" in line, line
+
+
+def test_highlights_are_left_out_with_their_neighbours():
+    import numpy as np
+    from measure import denoised, metrics
+    image = np.full((20, 30, 3), 0.5)
+    image[10, 12] = 400.0  # a sun's reflection, one pixel
+    calm = metrics.without_highlights(image)
+    assert (~calm).sum() == 25 and not calm[8:13, 10:15].any() and calm[7].all()
+    assert metrics.without_highlights(np.full((20, 30, 3), 0.5)).all()
+    assert list(denoised.regions_of("hdri", None, image)) == ["whole", "no highlights"]
+    assert list(denoised.regions_of("default_diffuse", None, np.full((20, 30, 3), 0.5))) == ["whole"]
