@@ -2,11 +2,11 @@
 what the map costs to build: `.venv/bin/python -m measure.world_map_noise [--samples 200000]`.
 
 Prints, for a receiver facing +Z at the origin under user_scenes.hdri_pixels() (a sun of 1.5 degrees
-radius at 35 degrees of elevation, 512 x 256 texels, Linear):
+radius at 35 degrees of elevation, Linear) at 512, 2048 and 4096 texels across:
 - the relative standard deviation of one light sample's irradiance (sample_light on the world
-  emitter: the map's cells as built), the share of samples within 3 degrees of the sun, and the
-  deviation of the mean of 37 consecutive samples (one pixel's light samples over 37 passes, Sobol
-  stratified) over 200 seeds;
+  emitter: the map's cells as built), its largest sample over the mean, the share of samples
+  within 3 degrees of the sun, and the deviation of the mean of 37 consecutive samples (one
+  pixel's light samples over 37 passes, Sobol stratified) over 200 seeds;
 - the same deviation for an ideal sampler: density exactly proportional to each texel's luminance
   times its solid angle, radiance constant over the texel (Closest), drawn independently (numpy);
 - the map's cells, and the seconds a Scene takes to build with and without the map for a 512 and a
@@ -61,22 +61,24 @@ def main(argv=None) -> None:
     p.add_argument("--samples", type=int, default=200_000)
     a = p.parse_args(argv)
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
-    image = hdri_pixels()
-    scene = floor_scene(image)
-    light = ppm.testing.sample_light(scene, 0, (0, 0, 0), (0, 0, 1), a.samples, seed=5)
-    irradiance = light["irradiance"] @ REC709
     elevation, azimuth = math.radians(35), math.radians(60)
     sun = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
-    near_sun = np.mean(light["direction"] @ sun > math.cos(math.radians(3)))
-    means = [(ppm.testing.sample_light(scene, 0, (0, 0, 0), (0, 0, 1), 37, seed=s)["irradiance"] @ REC709).mean()
-             for s in range(200)]
-    rows, columns = ppm.testing.world_map_cells(scene)
-    print(f"map cells {rows} x {columns}: irradiance {irradiance.mean():.4f}, relative deviation per sample "
-          f"{irradiance.std() / irradiance.mean():.3f}, {near_sun:.1%} of samples within 3 degrees of the sun, "
-          f"mean of 37 passes' samples {np.std(means) / np.mean(means):.4f} (independent samples would give "
-          f"{irradiance.std() / irradiance.mean() / math.sqrt(37):.4f})")
-    ideal, ideal_mean = ideal_deviation(image, a.samples, np.random.default_rng(1))
-    print(f"ideal texel sampler: irradiance {ideal_mean:.4f}, relative deviation per sample {ideal:.3f}")
+    for width in (512, 2048, 4096):
+        image = hdri_pixels(width)
+        scene = floor_scene(image)
+        light = ppm.testing.sample_light(scene, 0, (0, 0, 0), (0, 0, 1), a.samples, seed=5)
+        irradiance = light["irradiance"] @ REC709
+        near_sun = np.mean(light["direction"] @ sun > math.cos(math.radians(3)))
+        means = [(ppm.testing.sample_light(scene, 0, (0, 0, 0), (0, 0, 1), 37, seed=s)["irradiance"] @ REC709).mean()
+                 for s in range(200)]
+        rows, columns = ppm.testing.world_map_cells(scene)
+        ideal, ideal_mean = ideal_deviation(image, a.samples, np.random.default_rng(1))
+        print(f"{width} x {width // 2} sky, map cells {rows} x {columns}: irradiance {irradiance.mean():.4f}, "
+              f"relative deviation per sample {irradiance.std() / irradiance.mean():.3f}, largest sample "
+              f"{irradiance.max() / irradiance.mean():.1f} times the mean, {near_sun:.1%} of samples within 3 "
+              f"degrees of the sun, mean of 37 passes' samples {np.std(means) / np.mean(means):.4f} "
+              f"(independent samples would give {irradiance.std() / irradiance.mean() / math.sqrt(37):.4f}); "
+              f"ideal texel sampler: irradiance {ideal_mean:.4f}, relative deviation per sample {ideal:.3f}")
     for width in (512, 4096):
         random_image = np.random.default_rng(0).random((width // 2, width, 3)).astype(np.float32)
         seconds = {}

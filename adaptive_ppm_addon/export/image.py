@@ -122,7 +122,10 @@ def _read_image(image, associated):
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(-1, channels)
     rgb = pixels[:, :3] if channels >= 3 else np.repeat(pixels[:, :1], 3, axis=1)
-    rgb = np.maximum(rgb, 0.0)
+    finite = np.isfinite(rgb)
+    bad_note = "" if finite.all() else (f"{int((~finite.all(axis=1)).sum())} pixels of image '{image.name}' "
+                                        "that are not finite (NaN or infinite) read as black")
+    rgb = np.maximum(np.where(finite, rgb, 0.0), 0.0)
     alpha = np.clip(pixels[:, 3], 0.0, 1.0) if channels == 4 and image.alpha_mode != 'NONE' else None
     alpha_average = 1.0 if alpha is None else float(alpha.mean())
     premultiply = False
@@ -140,8 +143,8 @@ def _read_image(image, associated):
         return product if image.is_float else np.floor(product * 255.0 + 1e-4) / 255.0
 
     def pixels_of(values, encoded, note=""):
-        return ImagePixels(np.ascontiguousarray(values, dtype=np.float32), width, height, encoded, note=note,
-                           alpha_average=alpha_average)
+        return ImagePixels(np.ascontiguousarray(values, dtype=np.float32), width, height, encoded,
+                           note="; ".join(n for n in (bad_note, note) if n), alpha_average=alpha_average)
 
     settings = image.colorspace_settings
     space = settings.name
@@ -179,7 +182,7 @@ class ImageTable:
         if key not in self._index_of:
             pixels = read_image(image, associated, channel)
             if pixels.missing and image is None:
-                self.report.warn("An Image Texture node has no image: it renders magenta, as in Cycles")
+                self.report.warn("An Image or Environment Texture node has no image: it renders magenta, as in Cycles")
             elif pixels.missing:
                 where = f" ({image.filepath})" if image.filepath else ""
                 self.report.warn(f"Image '{image.name}'{where} could not be loaded: it renders magenta, as in Cycles")

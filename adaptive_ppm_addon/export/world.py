@@ -54,15 +54,17 @@ def export_world(world, images, report):
         return EngineWorld()
     reader = ShaderTreeReader(images)
     strength = _strength(world, node, report)
-    environment = _environment_node(node)
+    environment, path = _environment_node(reader, node)
     if environment is not None:
-        texture = reader.environment_texture(environment, strength)
+        with reader.within(path):
+            texture = reader.environment_texture(environment, strength)
+            vector_transform = reader.direction_transform(find_input(environment, "Vector"))
         world_export = EngineWorld(
             color=tuple(float(c) * strength for c in images.average(
                 texture.image, latitude_weighted=environment.projection == 'EQUIRECTANGULAR')),
             texture=texture,
             projection=environment.projection if environment.projection in _PROJECTIONS else 'EQUIRECTANGULAR',
-            vector_transform=reader.direction_transform(find_input(environment, "Vector")))
+            vector_transform=vector_transform)
     else:
         color = _background_color(world, node, report) * strength
         world_export = EngineWorld(color=tuple(float(c) for c in color))
@@ -71,13 +73,16 @@ def export_world(world, images, report):
     return world_export
 
 
-def _environment_node(background):
-    """The Environment Texture feeding the Background's Color with its Color output, or None."""
-    source = linked_node(find_input(background, "Color"))
+def _environment_node(reader, background):
+    """(the Environment Texture feeding the Background's Color with its Color output, directly or from
+    inside node groups, and the group path it is read in), or (None, None)."""
+    _, source, path = reader.resolve(find_input(background, "Color"))
     if source is None:
-        return None
+        return None, None
     node, output = source
-    return node if node.type == 'TEX_ENVIRONMENT' and output.name == "Color" else None
+    if node.type == 'TEX_ENVIRONMENT' and output.name == "Color":
+        return node, path
+    return None, None
 
 
 def _background_color(world, node, report):

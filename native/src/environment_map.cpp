@@ -1,5 +1,7 @@
 #include "environment_map.h"
 
+#include "bsdf.h"  // sample_uniform_sphere
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -21,8 +23,8 @@ constexpr int kFewestColumns = 32, kMostColumns = 2048;
 // Radiance points per cell side: one per two texels (a Linear read between 2 x 2
 // texels is their mean), up to four.
 constexpr int kMostPointsPerSide = 4;
-// The density's floor, as a share of the map's mean luminance (see the header).
-constexpr double kFloorShare = 1e-3;
+// The share of directions drawn uniformly over the sphere (see the header).
+constexpr float kUniformShare = 0.001f;
 
 Vec3 direction_of(double cos_theta, double phi) {
     const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
@@ -115,16 +117,26 @@ EnvironmentMap::EnvironmentMap(const Texture& texture, EnvironmentProjection pro
     const double inv_sphere = 1.0 / (4.0 * kPiD);
     mean_radiance_ = {static_cast<float>(mean.x * inv_sphere), static_cast<float>(mean.y * inv_sphere),
                       static_cast<float>(mean.z * inv_sphere)};
-    const double mean_luminance = luminance(mean.x, mean.y, mean.z) * inv_sphere;
-    const double floor = mean_luminance > 0 ? kFloorShare * mean_luminance : 1.0;
 
-    // Probability of a cell: (its luminance + floor) times its solid angle.
+    // Probability of a cell: its luminance times its solid angle; where a cell spans more than
+    // half a texel, the largest luminance of it and its 8 neighbours (the azimuth wraps). A Linear
+    // read reaches half a texel beyond a texel, so such a cell beside a sun is lit at its edge while
+    // its own points see the sky: weighted by those points alone, maps whose cells are no finer than
+    // their texels (from 2048 wide) gave light samples and photons thousands of times their mean.
+    // Finer cells keep their own (their neighbours' maximum raised a 512-wide map's deviation per
+    // sample from 0.37 to 0.47). measure.world_map_noise prints both per width.
+    const int reach = columns_ < 2 * around ? 1 : 0;
     std::vector<double> weights(cells), row_weights(rows_);
     for (int i = 0; i < rows_; ++i) {
         double row = 0;
         for (int j = 0; j < columns_; ++j) {
+            double largest = 0;
+            for (int di = std::max(i - reach, 0); di <= std::min(i + reach, rows_ - 1); ++di)
+                for (int dj = -reach; dj <= reach; ++dj)
+                    largest = std::max(largest,
+                                       cell_luminance[static_cast<size_t>(di) * columns_ + (j + dj + columns_) % columns_]);
             const size_t c = static_cast<size_t>(i) * columns_ + j;
-            weights[c] = (cell_luminance[c] + floor) * solid_angle[i];
+            weights[c] = largest * solid_angle[i];
             row += weights[c];
         }
         row_weights[i] = row;
@@ -138,10 +150,20 @@ EnvironmentMap::EnvironmentMap(const Texture& texture, EnvironmentProjection pro
 }
 
 float EnvironmentMap::cell_pdf(int i, int j) const {
-    // From the float tables sample() searches, so that the two agree exactly: a cell too
-    // faint for a float interval is never drawn, and has density 0.
+    // The map's part from the float tables its sampling searches, so that the two agree
+    // exactly (a cell too faint for a float interval is never drawn, and has no map density),
+    // plus the uniform part.
     const float* column = &column_cdf_[static_cast<size_t>(i) * (columns_ + 1)];
-    return (row_cdf_[i + 1] - row_cdf_[i]) * (column[j + 1] - column[j]) / row_solid_angle_[i];
+    const float map = (row_cdf_[i + 1] - row_cdf_[i]) * (column[j + 1] - column[j]) / row_solid_angle_[i];
+    return kUniformShare * (1.0f / (4.0f * kPi)) + (1.0f - kUniformShare) * map;
+}
+
+void EnvironmentMap::cell_of(Vec3 direction, int& i, int& j) const {
+    const float z = std::clamp(direction.z, -1.0f, 1.0f);
+    i = std::clamp(static_cast<int>(std::acos(z) * (1.0f / kPi) * rows_), 0, rows_ - 1);
+    float phi = std::atan2(direction.y, direction.x);
+    if (phi < 0) phi += 2.0f * kPi;
+    j = std::clamp(static_cast<int>(phi * (0.5f / kPi) * columns_), 0, columns_ - 1);
 }
 
 void EnvironmentMap::image_coordinates(Vec3 direction, float& u, float& v) const {
@@ -177,8 +199,14 @@ Vec3 EnvironmentMap::radiance(Vec3 direction) const {
 }
 
 Vec3 EnvironmentMap::sample(Sample2 s, float& pdf) const {
+    if (s.u < kUniformShare) {
+        const Vec3 d = sample_uniform_sphere({s.u * (1.0f / kUniformShare), s.v});
+        pdf = this->pdf(d);
+        return d;
+    }
+    const float u = std::min((s.u - kUniformShare) * (1.0f / (1.0f - kUniformShare)), 0.99999994f);
     float within_row, within_column;
-    const int i = find_interval(row_cdf_.data(), rows_, s.u, within_row);
+    const int i = find_interval(row_cdf_.data(), rows_, u, within_row);
     const int j = find_interval(&column_cdf_[static_cast<size_t>(i) * (columns_ + 1)], columns_, s.v, within_column);
     pdf = cell_pdf(i, j);
     const double cos_top = std::cos(kPiD * i / rows_), cos_bottom = std::cos(kPiD * (i + 1) / rows_);
@@ -187,11 +215,8 @@ Vec3 EnvironmentMap::sample(Sample2 s, float& pdf) const {
 }
 
 float EnvironmentMap::pdf(Vec3 direction) const {
-    const float z = std::clamp(direction.z, -1.0f, 1.0f);
-    const int i = std::clamp(static_cast<int>(std::acos(z) * (1.0f / kPi) * rows_), 0, rows_ - 1);
-    float phi = std::atan2(direction.y, direction.x);
-    if (phi < 0) phi += 2.0f * kPi;
-    const int j = std::clamp(static_cast<int>(phi * (0.5f / kPi) * columns_), 0, columns_ - 1);
+    int i, j;
+    cell_of(direction, i, j);
     return cell_pdf(i, j);
 }
 

@@ -10,9 +10,12 @@
 // cell (pbrt-v4's ImageInfiniteLight samples the image's own grid with the
 // sine term; here the grid is over world directions, so that any Mapping
 // rotation and the mirror ball are sampled the same way). A cell's weight is
-// its mean radiance (luminance) at a few points, plus a floor of 1e-3 of the
-// map's mean: every direction of non-zero radiance keeps a non-zero density,
-// so the estimates stay unbiased wherever the few points missed light.
+// the largest mean luminance of it and its neighbours, at a few points each.
+// One direction in a thousand is drawn uniformly over the sphere instead
+// (defensive sampling): every direction keeps a density of at least 0.001 /
+// 4 pi, however faint beside a sun (the float tables give a cell 10^-8 of a
+// row no interval), so that estimates by these samples alone (photons) stay
+// unbiased where the cells' points saw no light.
 #pragma once
 #include <cstddef>
 #include <vector>
@@ -49,6 +52,7 @@ public:
 
 private:
     float cell_pdf(int row, int column) const;  // the solid-angle density in a cell
+    void cell_of(Vec3 direction, int& row, int& column) const;
 
     Texture texture_;
     EnvironmentProjection projection_;

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ENGINE_ID, build, render_exr, rgba, scenes, with_export
+from conftest import ENGINE_ID, build, patch, render_exr, rgba, scenes, with_export
 from measure.cycles import configure_reference_cycles
 from test_cycles_agreement import _replace_surface, compare_with_cycles
 from test_textures import CHECKER, checker_image, srgb_to_linear
@@ -164,6 +164,8 @@ def test_an_hdri_with_a_sun_lights_diffuse_surfaces_as_in_cycles(empty_file, tmp
 
 def test_an_hdri_with_a_sun_on_a_glossy_floor_agrees_with_cycles(empty_file, tmp_path):
     # A rough Glossy floor: its light samples (by the map) and BSDF samples combined by MIS at the visible point.
+    # Model tolerance 2e-3, as test_glossy_plane_agrees_with_cycles: Cycles reads the Glossy BSDF's albedo
+    # from a 32 x 32 table, we integrate it (measure/cycles_albedo.py: up to 5e-4 in albedo, more at the peak).
     scene = _hdri_scene()
     _replace_surface(bpy.data.materials["floor"], 'ShaderNodeBsdfGlossy', Roughness=0.4, Color=(0.8, 0.8, 0.8, 1.0))
     compare_with_cycles(scene, HDRI_PATCHES, half=3, cycles_samples=1024, cycles_seeds=4, model_tolerance=2e-3,
@@ -178,7 +180,6 @@ def test_film_transparent_hides_the_environment_but_keeps_its_light(empty_file, 
     image = rgba(render_exr(scene, tmp_path / "transparent.exr"))
     corner = image[:3, :3]  # sky only
     assert (corner[..., 3] == 0).all() and (corner[..., :3] == 0).all()
-    from conftest import patch
     assert patch(scene, image, HDRI_PATCHES["lit left"], 1)[:, :3].mean() > 0.1
 
 
@@ -194,3 +195,54 @@ def test_a_missing_environment_image_renders_magenta_with_one_warning(empty_file
     ours, cycles = _render_pair(scene, tmp_path, passes=1, samples=2)
     np.testing.assert_allclose(ours, np.broadcast_to([1.0, 0.0, 1.0], ours.shape), atol=1e-6)
     np.testing.assert_allclose(cycles, np.broadcast_to([1.0, 0.0, 1.0], cycles.shape), atol=1e-4)
+
+
+def test_an_environment_texture_inside_a_node_group_is_read_through_it(empty_file, tmp_path):
+    # A group holding the Environment Texture (and a Mapping), its Color out to the Background.
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 48, 32, 100
+    _background_camera(scene)
+    world = environment_world(float_image("sky", _smooth_sky()))
+    tree = world.node_tree
+    group = bpy.data.node_groups.new("sky group", 'ShaderNodeTree')
+    if hasattr(group, "interface"):  # Blender 4+
+        group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+    else:
+        group.outputs.new('NodeSocketColor', "Color")
+    inner = group.nodes.new('ShaderNodeTexEnvironment')
+    inner.image = bpy.data.images["sky"]
+    mapping = group.nodes.new('ShaderNodeMapping')
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.9)
+    coordinates = group.nodes.new('ShaderNodeTexCoord')
+    group.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
+    group.links.new(mapping.outputs["Vector"], inner.inputs["Vector"])
+    output = group.nodes.new('NodeGroupOutput')
+    group.links.new(inner.outputs["Color"], output.inputs[0])
+    node = tree.nodes.new('ShaderNodeGroup')
+    node.node_tree = group
+    background = next(n for n in tree.nodes if n.type == 'BACKGROUND')
+    tree.links.new(node.outputs[0], background.inputs["Color"])
+    (ours, cycles), exported = with_export(lambda: _render_pair(scene, tmp_path))
+    assert exported.report.approximated('World') == {}
+    assert exported.scene_arrays["world"]["texture"][0] >= 0
+    relative = np.abs(ours - cycles) / np.maximum(cycles, 1e-3)
+    assert np.percentile(relative, 99) < 3e-3, np.percentile(relative, 99)
+
+
+def test_pixels_that_are_not_finite_are_read_as_black_and_said(empty_file, tmp_path):
+    # An EXR may hold NaN or infinite texels; the engine refuses them, so the export reads them as black and
+    # names the image (the render goes on).
+    sky = _smooth_sky()
+    sky[3, 4] = (np.nan, 0.2, 0.2)
+    sky[8, 9] = (np.inf, np.inf, np.inf)
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    _background_camera(scene)
+    environment_world(float_image("broken sky", sky))
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.threads = 1, 0
+    image, exported = with_export(lambda: rgba(render_exr(scene, tmp_path / "broken.exr")))
+    assert np.isfinite(image).all() and image[..., :3].mean() > 0.1
+    notes = exported.report.approximated('World')["environment"]
+    assert notes == ["2 pixels of image 'broken sky' that are not finite (NaN or infinite) read as black"], notes

@@ -144,16 +144,46 @@ def test_the_sampler_follows_the_density_it_reports(interpolation):
     assert p_value > P_FAIL
 
 
-def test_the_density_follows_the_radiance():
-    # The sun's cell must be sampled in proportion to its share of the light, not uniformly.
-    scene = world_scene(SKY)
+UNIFORM_SHARE = 0.001  # environment_map.cpp: the share of directions drawn uniformly over the sphere
+
+
+def test_every_direction_keeps_a_density_beside_a_blinding_sun():
+    # A sun 10^5 times brighter than the map's texels elsewhere, and black texels: the float tables leave
+    # the faintest cells no interval, but the uniform share keeps every direction's density, so photons
+    # (sampled by the map alone) still come from everywhere the world shines.
+    blinding = SKY.copy()
+    blinding[6, 3] *= 1e5
+    blinding[0, :8] = 0.0
+    scene = world_scene(blinding)
     rows, columns = ppm.testing.world_map_cells(scene)
     centres, omega = cell_grid(rows, columns)
     pdf = ppm.testing.world_map_pdf(scene, centres).astype(np.float64)
-    radiance = ppm.testing.world_radiance(scene, centres).astype(np.float64) @ [0.2126, 0.7152, 0.0722]
-    share = radiance * omega / (radiance * omega).sum()
-    bright = share > 1e-3
-    np.testing.assert_allclose((pdf * omega)[bright], share[bright], rtol=0.05)
+    assert pdf.min() >= UNIFORM_SHARE / (4 * math.pi) * (1 - 1e-5)
+    np.testing.assert_allclose((pdf * omega).sum(), 1.0, rtol=1e-4)
+
+
+def sun_map(width):
+    """(width / 2, width, 3): a sky of 0.3 with a sun 1.5 degrees in radius at 35 degrees of elevation,
+    radiance 4600 (an irradiance of about 10 facing it)."""
+    height = width // 2
+    elevation = ((np.arange(height) + 0.5) / height - 0.5) * math.pi
+    azimuth = (0.5 - (np.arange(width) + 0.5) / width) * 2 * math.pi
+    e, a = np.meshgrid(elevation, azimuth, indexing="ij")
+    cos_angle = np.sin(e) * math.sin(math.radians(35)) + np.cos(e) * math.cos(math.radians(35)) * np.cos(a - 1.0)
+    image = np.full((height, width, 3), 0.3, np.float32)
+    image[cos_angle > math.cos(math.radians(1.5))] = 4600.0
+    return image
+
+
+@pytest.mark.parametrize("width", [512, 2048])
+def test_light_samples_of_a_sun_have_no_fireflies_at_any_map_width(width):
+    # From 2048 texels across a cell is a texel or more, and a Linear read reaches half a texel beyond
+    # it: a cell beside the sun weighted by its own centre alone sent samples thousands of times their
+    # mean. Every sample of an unoccluded receiver facing up must stay within a few times the mean.
+    scene = world_scene(sun_map(width), interpolation="LINEAR")
+    irradiance = ppm.testing.sample_light(scene, 0, (0, 0, 0), (0, 0, 1), 50_000, seed=2)["irradiance"] @ [
+        0.2126, 0.7152, 0.0722]
+    assert irradiance.max() < 20 * irradiance.mean(), irradiance.max() / irradiance.mean()
 
 
 # ---------------------------------------------------------------- light, BSDF and photon sampling
@@ -193,16 +223,18 @@ def test_a_diffuse_square_under_one_bright_texel(direct_light):
     # The render: the square's radiance is albedo / pi times the texel's irradiance, by sampled direct
     # light (light and BSDF samples combined) and by photons alike. (The square is alone: nothing
     # shadows it and no light comes back to it.)
+    # The seen square's middle (within 0.75 of its centre, where 0.25 disks stay on it) is a uniform
+    # field: photons' kernel adds no bias there. Four seeds: their spread is the tolerance.
     albedo = 0.5
     scene = world_scene(ONE_TEXEL, color=(albedo,) * 3)
     cam = camera(frame_looking((0, 0, 3), (0, 0, -1), up_hint=(0, 1, 0)), (16, 16),
                  projection="ORTHOGRAPHIC", ortho_scale=1.0)
-    image, _ = run(scene, cam, passes=24, photons_per_pass=200_000, direct_light=direct_light,
-                   initial_radius=0.25)
+    means = np.array([run(scene, cam, passes=24, photons_per_pass=100_000, direct_light=direct_light,
+                          initial_radius=0.25, seed=seed)[0][..., :3].reshape(-1, 3).mean(axis=0) for seed in range(4)])
     expected = albedo / math.pi * one_texel_irradiance()
-    got = image[..., :3].reshape(-1, 3).mean(axis=0)
-    # Sampled: 24 x 256 light samples; photons: the kernel is flat over a uniform field. 3% covers both.
-    np.testing.assert_allclose(got, expected, rtol=0.03)
+    error = means.std(axis=0, ddof=1) / math.sqrt(len(means))
+    assert np.all(np.abs(means.mean(axis=0) - expected) <= 5 * error + 1e-5 * expected), (means, expected, error)
+    assert np.all(5 * error < 0.05 * expected), "the seeds' spread is too large to test anything"
 
 
 def test_world_photons_carry_the_maps_power_through_the_scenes_disk():

@@ -159,9 +159,9 @@ def test_the_world_map_study_prints_the_noise_and_the_build_times():
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     lines = run.stdout.splitlines()
-    (cells,) = [line for line in lines if line.startswith("map cells")]
-    assert "relative deviation per sample" in cells and "mean of 37 passes' samples" in cells, cells
-    assert any(line.startswith("ideal texel sampler") for line in lines), run.stdout
+    skies = [line for line in lines if " sky, map cells " in line]
+    assert [line.split()[0] for line in skies] == ["512", "2048", "4096"], run.stdout
+    assert all("relative deviation per sample" in line and "ideal texel sampler" in line for line in skies), skies
     assert [line.split()[0] for line in lines if "Scene built in" in line] == ["512", "4096"], run.stdout
     assert "load average before" in run.stdout and "load average after" in run.stdout
 

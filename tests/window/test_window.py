@@ -126,8 +126,9 @@ def test_f12_puts_the_image_in_the_render_result(window_session):
     rgb = image.get_pixels(oiio.FLOAT)[..., :3]
     assert np.isfinite(rgb).all() and (rgb.sum(axis=-1) > 0).mean() > 0.5, "the Render Result holds the image"
     # The world is the Environment Texture of the step before (its sky above, its dark ground below, a sun):
-    # read as it is, not averaged, so no warning names the world.
-    assert not any("World" in w for w in stats.get("export_warnings", [])), stats.get("export_warnings")
+    # read as it is, not averaged, so no warning names the world (the default cube's Principled BSDF and the
+    # spot are exact too: the render has no warning at all).
+    assert session["export_warnings"] == [], session["export_warnings"]
 
 
 def test_f12_with_denoise_in_a_blender_without_openimagedenoise_says_so(window_session):

@@ -360,6 +360,7 @@ def finish():
     from adaptive_ppm_addon import engine
     session["last_render_stats"] = {key: value for key, value in engine.last_render_stats.items()
                                     if isinstance(value, (int, float, str, bool))}
+    session["export_warnings"] = [str(w) for w in engine.last_render_stats.get("export_warnings", [])]
     (OUTPUT / "session.json").write_text(json.dumps(session, indent=1))
     bpy.ops.wm.quit_blender()
 
