@@ -215,6 +215,21 @@ class DATA_PT_adaptive_ppm_spot(_LightPanel, bpy.types.Panel):
         column.prop(light, "show_cone")
 
 
+class WORLD_PT_adaptive_ppm_visibility(_EnginePanel, bpy.types.Panel):
+    """The world's ray visibility the exporter reads (Cycles' panel is Cycles' own)."""
+    bl_label = "Ray Visibility"
+    bl_context = "world"
+
+    @classmethod
+    def poll(cls, context):
+        return (context.world is not None and getattr(context.world, "cycles_visibility", None) is not None
+                and super().poll(context))
+
+    def draw(self, context):
+        layout = self.split_layout()
+        layout.column().prop(context.world.cycles_visibility, "camera")
+
+
 classes = (
     RENDER_PT_adaptive_ppm_sampling,
     RENDER_PT_adaptive_ppm_denoise,
@@ -225,6 +240,7 @@ classes = (
     VIEWLAYER_PT_adaptive_ppm_passes,
     DATA_PT_adaptive_ppm_light,
     DATA_PT_adaptive_ppm_spot,
+    WORLD_PT_adaptive_ppm_visibility,
 )
 
 # Built-in panels shown for this engine besides the engine-agnostic ones (those that list

@@ -25,6 +25,7 @@ class EngineWorld:
     texture: Optional[TextureRef] = None  # an Environment Texture, its scale the strength
     projection: str = 'EQUIRECTANGULAR'   # 'EQUIRECTANGULAR' | 'MIRROR_BALL'
     vector_transform: tuple = IDENTITY_TRANSFORM  # rows of the 3x4 map from the direction to the Vector
+    camera_visible: bool = True           # Ray Visibility > Camera
 
     def emits(self):
         return any(c > 0 for c in self.color)
@@ -32,7 +33,7 @@ class EngineWorld:
     def record(self, texture_index):
         """The world record of native.Scene, its texture at `texture_index` of the textures (-1: none)."""
         return dict(color=self.color, texture=texture_index, projection=_PROJECTIONS[self.projection],
-                    vector_transform=self.vector_transform)
+                    vector_transform=self.vector_transform, camera_visible=int(self.camera_visible))
 
 
 def export_world(world, images, report):
@@ -40,6 +41,19 @@ def export_world(world, images, report):
     (the export's ImageTable)."""
     if world is None:
         return EngineWorld()
+    exported = _export_radiance(world, images, report)
+    exported.camera_visible = camera_visible(world)
+    return exported
+
+
+def camera_visible(world):
+    """The world's Ray Visibility > Camera (Cycles' setting; True where Cycles is not there to add it)."""
+    visibility = getattr(world, "cycles_visibility", None)
+    return bool(visibility.camera) if visibility is not None else True
+
+
+def _export_radiance(world, images, report):
+    """EngineWorld of the world's surface: its colour, or its Environment Texture."""
     tree = world.node_tree if uses_nodes(world) else None
     output = output_node(tree, 'OUTPUT_WORLD')
     if output is None:

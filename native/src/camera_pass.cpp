@@ -29,10 +29,12 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
         if (hit.hit()) sp = scene.surface_point(hit, direction);
         // Lights show in mirrors and glass (Blender: visible to glossy
         // and transmission rays, not to camera rays); the world shows
-        // unless the film is transparent.
+        // unless the film is transparent or the world hidden from camera
+        // rays (only the first ray: mirrors and glass still show it).
+        const bool world_seen = bounce > 0 || (!transparent && scene.world_camera_visible());
         if (count_light)
             vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
-                                                           !(transparent && bounce == 0), emitter_weight);
+                                                           world_seen, emitter_weight);
         if (!hit.hit()) break;
         if (bounce == 0 && start.from_camera) vp.covered = true;
         path_length += hit.distance;

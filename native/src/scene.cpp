@@ -280,6 +280,7 @@ Scene::Scene(const SceneInput& in) {
                                                       positions_[triangles_[t][2]], radiance));
     }
     world_radiance_ = vec3(in.world.color);
+    world_camera_visible_ = in.world.camera_visible != 0;
     if (in.world.texture >= 0)
         environment_ = std::make_shared<const EnvironmentMap>(
             textures_[in.world.texture], static_cast<EnvironmentProjection>(in.world.projection),

@@ -129,6 +129,8 @@ public:
     Vec3 world_radiance(Vec3 direction) const {
         return environment_ ? environment_->radiance(direction) : world_radiance_;
     }
+    // Camera rays that miss see the world (Blender's Ray Visibility > Camera).
+    bool world_camera_visible() const { return world_camera_visible_; }
     // The world has an Environment Texture (its light varies with direction).
     bool world_has_map() const { return environment_ != nullptr; }
     const EnvironmentMap* environment() const { return environment_.get(); }
@@ -167,6 +169,7 @@ private:
     std::unique_ptr<EmitterDistribution> distribution_;
     std::unique_ptr<LightTree> light_tree_;
     Vec3 world_radiance_;  // uniform, without a map
+    bool world_camera_visible_ = true;
     std::shared_ptr<const EnvironmentMap> environment_;  // reads textures_
     SceneBounds bounds_;
     float offset_floor_ = 1.0f;

@@ -170,18 +170,21 @@ struct WorldRecord {
     int32_t texture = -1;
     int32_t projection = 0;  // Equirectangular
     float vector_transform[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};
+    int32_t camera_visible = 1;
 };
 template <>
 struct RecordLayout<WorldRecord> {
     static constexpr const char* name = "world";
     static constexpr const char* table = "world";
-    static constexpr std::array<RecordField, 4> fields = {
+    static constexpr std::array<RecordField, 5> fields = {
         APPM_FIELD(WorldRecord, color, non_negative(), "uniform radiance of the background (without a texture)"),
         APPM_FIELD(WorldRecord, texture, index_or_none(RecordTable::Texture),
                    "an Environment Texture: the radiance along each direction, or -1"),
         APPM_FIELD(WorldRecord, projection, one_of(0, 1), "the texture's EQUIRECTANGULAR or MIRROR_BALL"),
         APPM_FIELD(WorldRecord, vector_transform, any(),
                    "the texture's Vector = M (direction, 1): Mapping nodes on the direction"),
+        APPM_FIELD(WorldRecord, camera_visible, flag(),
+                   "Ray Visibility > Camera; 0: camera rays that miss see black (alpha stays 1, as in Cycles)"),
     };
 };
 static_assert(covers_record<WorldRecord>(RecordLayout<WorldRecord>::fields));

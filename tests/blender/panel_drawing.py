@@ -151,6 +151,16 @@ def check_panels():
     wanted = {"use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count", "use_pass_error"}
     expect("Passes", polled and wanted <= set(layout.shown()), "View Layer passes incomplete")
 
+    world = bpy.data.worlds.new("panel test world")
+    try:
+        polled, layout = draw(panels["WORLD_PT_adaptive_ppm_visibility"], world=world)
+        expect("World", polled and "camera" in layout.shown(world.cycles_visibility),
+               "the World tab does not show Ray Visibility > Camera, which the exporter reads")
+    finally:
+        bpy.data.worlds.remove(world)
+    polled, _ = draw(panels["WORLD_PT_adaptive_ppm_visibility"], world=None)
+    expect("World without a world", not polled, "Ray Visibility polls True without a world")
+
     light_panels = [panel for panel in panels.values() if getattr(panel, "bl_context", "") == "data"]
     for panel in light_panels:
         polled, _ = draw(panel, light=None)

@@ -246,3 +246,25 @@ def test_pixels_that_are_not_finite_are_read_as_black_and_said(empty_file, tmp_p
     assert np.isfinite(image).all() and image[..., :3].mean() > 0.1
     notes = exported.report.approximated('World')["environment"]
     assert notes == ["2 pixels of image 'broken sky' that are not finite (NaN or infinite) read as black"], notes
+
+
+def test_a_world_hidden_from_camera_rays_is_black_behind_and_still_lights(empty_file, tmp_path):
+    # World > Ray Visibility > Camera off: camera rays that miss see black with alpha 1, as Cycles renders it,
+    # and the world still lights the floor.
+    scene = _hdri_scene()
+    scene.world.cycles_visibility.camera = False
+    settings = scene.adaptive_ppm
+    settings.passes, settings.photons_per_pass, settings.threads = 4, 5000, 0
+    ours = rgba(render_exr(scene, tmp_path / "hidden.exr"))
+    try:
+        configure_reference_cycles(scene, 16, seed=1, bounces=4)
+        cycles = rgba(render_exr(scene, tmp_path / "hidden_cycles.exr"))
+    finally:
+        scene.render.engine = ENGINE_ID
+    for image in (ours, cycles):
+        corner = image[:3, :3]  # sky only
+        assert (corner[..., :3] == 0).all() and (corner[..., 3] == 1).all(), corner
+        assert patch(scene, image, HDRI_PATCHES["lit left"], 1)[:, :3].mean() > 0.1
+    scene.world.cycles_visibility.camera = True  # it can fail: seen, the sky is not black
+    seen = rgba(render_exr(scene, tmp_path / "seen.exr"))
+    assert seen[:3, :3, :3].min() > 0.02  # (the dark ground of _hdri: 0.05, 0.04, 0.03)
