@@ -99,24 +99,26 @@ class ShaderTreeReader:
     def uv_transform(self, socket):
         """Rows (a, b, c), (d, e, f) of the affine map from the render UV map to the texture's
         coordinates, through Mapping nodes; a 4x4 matrix on (u, v, 0, 1) until the end."""
-        matrix = np.eye(4)
-        _, source, path = self.resolve(socket)
-        while source is not None:
+        matrix, source = self.mapping_chain(socket, ('POINT', 'TEXTURE'))
+        if source is not None:
             node, output = source
-            if node.type == 'TEX_COORD' and output.name == "UV":
-                break
             if node.type == 'UV_MAP':
                 if node.uv_map:
                     self.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
-                break
-            if node.type == 'MAPPING' and node.vector_type in ('POINT', 'TEXTURE'):
-                with self.within(path):
-                    matrix = matrix @ self.mapping_matrix(node)
-                    _, source, path = self.resolve(find_input(node, "Vector"))
-                continue
-            self.note(f"{node.bl_label} on an image texture's Vector read as the render UV map")
-            break
+            elif not (node.type == 'TEX_COORD' and output.name == "UV"):
+                self.note(f"{node.bl_label} on an image texture's Vector read as the render UV map")
         return (tuple(float(x) for x in matrix[0, [0, 1, 3]]), tuple(float(x) for x in matrix[1, [0, 1, 3]]))
+
+    def mapping_chain(self, socket, vector_types):
+        """(4x4 product of the Mapping nodes of `vector_types` feeding a texture's Vector socket, the
+        (node, output) at the chain's start or None when nothing is linked there)."""
+        matrix = np.eye(4)
+        _, source, path = self.resolve(socket)
+        while source is not None and source[0].type == 'MAPPING' and source[0].vector_type in vector_types:
+            with self.within(path):
+                matrix = matrix @ self.mapping_matrix(source[0])
+                _, source, path = self.resolve(find_input(source[0], "Vector"))
+        return matrix, source
 
     def mapping_matrix(self, node):
         """4x4 of a Mapping node: Point is T R S, Texture its inverse, Vector R S, Normal R S^-1
@@ -171,21 +173,13 @@ class ShaderTreeReader:
     def direction_transform(self, socket):
         """Rows of the 3x4 affine map from the ray's direction to an Environment Texture's Vector, through
         Mapping nodes (the world's Generated and Object coordinates are the direction, as in Cycles)."""
-        matrix = np.eye(4)
-        _, source, path = self.resolve(socket)
-        while source is not None:
+        matrix, source = self.mapping_chain(socket, ('POINT', 'TEXTURE', 'VECTOR', 'NORMAL'))
+        if source is not None:
             node, output = source
-            if node.type == 'TEX_COORD':
-                if output.name not in ("Generated", "Object"):
-                    self.note(f"Texture Coordinate {output.name} on the environment read as Generated")
-                break
-            if node.type == 'MAPPING':
-                with self.within(path):
-                    matrix = matrix @ self.mapping_matrix(node)
-                    _, source, path = self.resolve(find_input(node, "Vector"))
-                continue
-            self.note(f"{node.bl_label} on the environment's Vector read as the direction")
-            break
+            if node.type != 'TEX_COORD':
+                self.note(f"{node.bl_label} on the environment's Vector read as the direction")
+            elif output.name not in ("Generated", "Object"):
+                self.note(f"Texture Coordinate {output.name} on the environment read as Generated")
         return tuple(tuple(float(x) for x in row) for row in matrix[:3])
 
 

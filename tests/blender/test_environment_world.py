@@ -268,3 +268,29 @@ def test_a_world_hidden_from_camera_rays_is_black_behind_and_still_lights(empty_
     scene.world.cycles_visibility.camera = True  # it can fail: seen, the sky is not black
     seen = rgba(render_exr(scene, tmp_path / "seen.exr"))
     assert seen[:3, :3, :3].min() > 0.02  # (the dark ground of _hdri: 0.05, 0.04, 0.03)
+
+
+@pytest.mark.parametrize("source,note", [
+    ("Normal", "Texture Coordinate Normal on the environment read as Generated"),
+    ("vector math", "Vector Math on the environment's Vector read as the direction")])
+def test_a_vector_the_engine_does_not_read_is_named(empty_file, tmp_path, source, note):
+    # What feeds the environment's Vector besides Mapping nodes on Generated or Object coordinates is read as
+    # the direction itself, and said once; the Mapping on top of it still counts.
+    from test_export_scene import _export
+    scene = bpy.context.scene
+    _background_camera(scene)
+    world = environment_world(float_image("sky", _smooth_sky()), mapping=('POINT', (0.0, 0.0, 0.5)))
+    tree = world.node_tree
+    mapping = next(n for n in tree.nodes if n.type == 'MAPPING')
+    coordinates = next(n for n in tree.nodes if n.type == 'TEX_COORD')
+    if source == "Normal":
+        tree.links.new(coordinates.outputs["Normal"], mapping.inputs["Vector"])
+    else:
+        math_node = tree.nodes.new('ShaderNodeVectorMath')
+        tree.links.new(coordinates.outputs["Generated"], math_node.inputs[0])
+        tree.links.new(math_node.outputs["Vector"], mapping.inputs["Vector"])
+    exported = _export()
+    assert exported.report.approximated('World') == {"environment": [note]}
+    transform = np.array(exported.scene_arrays["world"]["vector_transform"][0])
+    turn = np.array([[math.cos(0.5), -math.sin(0.5), 0.0], [math.sin(0.5), math.cos(0.5), 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(transform[:, :3], turn, atol=1e-6)
