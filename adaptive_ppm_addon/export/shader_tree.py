@@ -102,7 +102,7 @@ class ShaderTreeReader:
         matrix, source = self.mapping_chain(socket, ('POINT', 'TEXTURE'))
         if source is not None:
             node, output = source
-            if node.type == 'UV_MAP':
+            if node.type == 'UVMAP':  # the UV Map node (its type has no underscore)
                 if node.uv_map:
                     self.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
             elif not (node.type == 'TEX_COORD' and output.name == "UV"):

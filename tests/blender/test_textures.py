@@ -599,3 +599,36 @@ def test_a_missing_image_through_separate_color_is_that_channel_of_magenta(empty
     np.testing.assert_array_equal(arrays["image_pixels"], [[0.0, 0.0, 0.0]])
     warnings = [w for w in engine.last_render_stats["export_warnings"] if "lost" in w]
     assert len(warnings) == 1 and "magenta" in warnings[0], engine.last_render_stats["export_warnings"]
+
+
+@pytest.mark.parametrize("source,note", [
+    ("uv map", "UV Map node ('other') read as the render UV map"),
+    ("render uv map", None),
+    ("vector mapping", "Mapping on an image texture's Vector read as the render UV map"),
+    ("generated", None)])
+def test_what_feeds_a_texture_vector_besides_uv_and_mapping_is_named(empty_file, tmp_path, source, note):
+    # Point and Texture Mappings on the UV output or a UV Map node of the render map are read exactly; a UV Map
+    # node naming another map, a Mapping of another type, or another coordinate, are read as the render UV map,
+    # said once per material. (The UV Map node's type is 'UVMAP': the export once looked for 'UV_MAP' and
+    # named even the render map's node.)
+    scene = textured_plane(checker_image(tmp_path), mapping=dict(Location=(0.25, 0.0, 0.0)))
+    tree = bpy.data.materials["textured"].node_tree
+    mapping = next(n for n in tree.nodes if n.type == 'MAPPING')
+    coordinates = next(n for n in tree.nodes if n.type == 'TEX_COORD')
+    if source in ("uv map", "render uv map"):
+        node = tree.nodes.new('ShaderNodeUVMap')
+        node.uv_map = "other" if source == "uv map" else ""  # empty: the render UV map, read exactly
+        tree.links.new(node.outputs["UV"], mapping.inputs["Vector"])
+    elif source == "vector mapping":
+        node = tree.nodes.new('ShaderNodeMapping')
+        node.vector_type = 'VECTOR'
+        tree.links.new(coordinates.outputs["UV"], node.inputs["Vector"])
+        tree.links.new(node.outputs["Vector"], mapping.inputs["Vector"])
+    else:
+        tree.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
+        note = "Texture Coordinate on an image texture's Vector read as the render UV map"
+    _, exported = with_export(lambda: render_ppm(scene, tmp_path, passes=1))
+    assert exported.report.approximated('Material') == ({"textured": [note]} if note else {})
+    # The Mapping on top still counts: u' = u + 0.25 (Point: its Location added).
+    np.testing.assert_allclose(exported.scene_arrays["textures"][0]["uv_transform"], [[1, 0, 0.25], [0, 1, 0]],
+                               atol=1e-6)
