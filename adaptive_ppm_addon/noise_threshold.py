@@ -58,13 +58,18 @@ class ErrorTrend:
         # log(threshold) = mean_y + slope (log(n) - mean_x)
         return max(math.exp(mean_x + (math.log(self.threshold) - mean_y) / slope), float(last_passes))
 
-    def seconds_to_threshold(self):
-        """Seconds still to go until the threshold at this render's pace, or None (see passes_to_threshold)."""
+    def passes_to_go(self):
+        """Passes still to go until the threshold, from the errors alone, or None (see passes_to_threshold)."""
         target = self.passes_to_threshold()
-        if target is None:
+        return None if target is None else target - self.history[-1][0]
+
+    def seconds_to_threshold(self):
+        """Seconds still to go until the threshold: the passes to go at this render's pace so far, or None."""
+        to_go = self.passes_to_go()
+        if to_go is None:
             return None
         passes, seconds, _ = self.history[-1]
-        return (target - passes) * seconds / passes
+        return to_go * seconds / passes
 
     def fraction_done(self):
         """How far the error has come from its first estimate to the threshold, on a log scale (0 to 1)."""

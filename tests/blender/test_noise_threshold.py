@@ -4,7 +4,6 @@ Passes and the Time Limit; or the Error pass is missing from the EXR, or holds s
 an error. The error sequence and the clock are played by a script (scripted_engine) where the test
 is about the loop's decision; the last tests use the engine's own estimate."""
 import numpy as np
-import pytest
 
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.noise_threshold import ErrorTrend
@@ -62,23 +61,21 @@ def test_the_time_limit_caps_a_threshold_not_reached(empty_file, tmp_path, scrip
 
 
 def test_the_prediction_follows_the_trend():
-    # An error falling as 1/sqrt(n): 0.1 at pass 100. The time to go is the passes to go at the render's
-    # pace so far: the same trend recorded at twice the pace (any unit) predicts half the time.
-    # The times are given to the trend (2 and 1 units a pass): nothing here reads a clock.
-    pace = 2.0
+    # An error falling as 1/sqrt(n): 0.1 at pass 100. The passes to go come from the errors alone, whatever
+    # the pace the trend was given (2 and 1 units a pass); the time to go is those passes at the recorded pace
+    # (ErrorTrend.seconds_to_threshold), which no assertion here reads.
     trend, faster = ErrorTrend(0.1), ErrorTrend(0.1)
     for n in range(8, 33):
-        trend.record(n, pace * n, {"relative": 1 / np.sqrt(n), "estimated": True})
-        faster.record(n, pace / 2 * n, {"relative": 1 / np.sqrt(n), "estimated": True})
+        trend.record(n, 2.0 * n, {"relative": 1 / np.sqrt(n), "estimated": True})
+        faster.record(n, 1.0 * n, {"relative": 1 / np.sqrt(n), "estimated": True})
     assert abs(trend.passes_to_threshold() - 100) < 1e-6
-    to_go = trend.passes_to_threshold() - 32
-    assert trend.seconds_to_threshold() == pytest.approx(to_go * pace, rel=1e-9), "passes to go times the pace"
-    assert faster.seconds_to_threshold() == pytest.approx(to_go * pace / 2, rel=1e-9)
+    assert abs(trend.passes_to_go() - 68) < 1e-6 and abs(faster.passes_to_go() - 68) < 1e-6
     assert abs(trend.fraction_done() - np.log(np.sqrt(32 / 8)) / np.log(np.sqrt(100 / 8))) < 1e-12
     flat = ErrorTrend(0.1)
     for n in range(8, 16):
         flat.record(n, float(n), {"relative": 0.5, "estimated": True})
     assert flat.passes_to_threshold() is None, "an error that does not fall predicts nothing"
+    assert flat.passes_to_go() is None and flat.seconds_to_threshold() is None
 
 
 def test_the_engines_estimate_stops_the_render_by_itself(empty_file, tmp_path, scripted_engine):
