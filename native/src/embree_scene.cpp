@@ -8,11 +8,51 @@
 
 namespace appm {
 
+namespace {
+
+uint64_t mix64(uint64_t z) {  // splitmix64's finaliser
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+// A number in [0, 1) that depends on the ray (its origin and direction bits)
+// and the triangle alone: the same for every call with that ray and triangle.
+float hit_random(RTCRayN* ray, RTCHitN* hit, unsigned N, unsigned i) {
+    const float values[6] = {RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i), RTCRayN_org_z(ray, N, i),
+                             RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i), RTCRayN_dir_z(ray, N, i)};
+    uint64_t h = mix64(RTCHitN_primID(hit, N, i) + 0x9e3779b97f4a7c15ull);
+    for (float v : values) {
+        uint32_t bits;
+        std::memcpy(&bits, &v, 4);
+        h = mix64(h ^ bits);
+    }
+    return static_cast<float>(h >> 40) * 0x1.0p-24f;
+}
+
+// Embree's filter for both query kinds: a hit that the ray passes is rejected
+// (valid 0), and traversal goes on to the hits behind it.
+void pass_cutouts(const RTCFilterFunctionNArguments* args) {
+    const auto* opacity = static_cast<const SurfaceOpacity*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] == 0) continue;
+        const float stops = opacity->opacity(RTCHitN_primID(args->hit, args->N, i), RTCHitN_u(args->hit, args->N, i),
+                                             RTCHitN_v(args->hit, args->N, i));
+        if (stops >= 1.0f) continue;
+        if (hit_random(args->ray, args->hit, args->N, i) >= stops) args->valid[i] = 0;
+    }
+}
+
+}  // namespace
 
 EmbreeScene::EmbreeScene(const float* positions, size_t vertex_count, const uint32_t* triangles,
-                         size_t triangle_count) {
+                         size_t triangle_count, const SurfaceOpacity* opacity) {
     device_ = rtcNewDevice(nullptr);
     if (!device_) throw std::runtime_error("Embree: could not create a device");
+    if (opacity && !rtcGetDeviceProperty(device_, RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED)) {
+        rtcReleaseDevice(device_);
+        throw std::runtime_error("Embree was built without filter functions: alpha cutouts cannot render");
+    }
     scene_ = rtcNewScene(device_);
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
     if (triangle_count > 0) {
@@ -23,6 +63,11 @@ EmbreeScene::EmbreeScene(const float* positions, size_t vertex_count, const uint
         auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
             geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangle_count));
         std::memcpy(indices, triangles, triangle_count * 3 * sizeof(uint32_t));
+        if (opacity) {
+            rtcSetGeometryUserData(geometry, const_cast<SurfaceOpacity*>(opacity));
+            rtcSetGeometryIntersectFilterFunction(geometry, pass_cutouts);
+            rtcSetGeometryOccludedFilterFunction(geometry, pass_cutouts);
+        }
         rtcCommitGeometry(geometry);
         rtcAttachGeometry(scene_, geometry);
         rtcReleaseGeometry(geometry);

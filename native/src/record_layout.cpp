@@ -42,6 +42,8 @@ void validate_records(const char* table, const void* data, size_t count, size_t 
                         throw std::invalid_argument(where + row + " is negative (" + number(v) + ")");
                     if (field.rule.kind == FieldRule::Positive && !(v > 0))
                         throw std::invalid_argument(where + row + " must be positive (" + number(v) + ")");
+                    if (field.rule.kind == FieldRule::Fraction && !(v >= 0 && v <= 1))
+                        throw std::invalid_argument(where + row + " is " + number(v) + ", expected 0 to 1");
                     continue;
                 }
                 int32_t v;

@@ -18,7 +18,7 @@ enum class RecordTable : int { None, Material, Lobe, Light, Texture, Image };
 
 // What a field's values must be, besides finite (every float is).
 struct FieldRule {
-    enum Kind : int { Any, NonNegative, Positive, Range, Index } kind = Any;
+    enum Kind : int { Any, NonNegative, Positive, Range, Index, Fraction } kind = Any;
     int lowest = 0, highest = 0;           // Range: inclusive
     RecordTable table = RecordTable::None;  // Index: a row of that table, or -1 when none_allowed
     bool none_allowed = false;
@@ -28,6 +28,7 @@ constexpr FieldRule non_negative() { return {FieldRule::NonNegative}; }
 constexpr FieldRule positive() { return {FieldRule::Positive}; }
 constexpr FieldRule one_of(int lowest, int highest) { return {FieldRule::Range, lowest, highest}; }
 constexpr FieldRule flag() { return one_of(0, 1); }
+constexpr FieldRule fraction() { return {FieldRule::Fraction}; }  // a float in [0, 1]
 constexpr FieldRule index_of(RecordTable table) { return {FieldRule::Index, 0, 0, table, false}; }
 constexpr FieldRule index_or_none(RecordTable table) { return {FieldRule::Index, 0, 0, table, true}; }
 

@@ -293,11 +293,20 @@ Scene::Scene(const SceneInput& in) {
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
 
+    std::vector<CutoutMaterial> cutouts(in.material_count);
+    for (size_t i = 0; i < in.material_count; ++i) {
+        cutouts[i].opacity = in.materials[i].opacity;
+        const int32_t texture = in.materials[i].opacity_texture;
+        if (texture >= 0) cutouts[i].texture = &textures_[texture];
+    }
+    cutouts_ = Cutouts::of(std::move(cutouts), triangle_material_.data(),
+                           corner_uvs_.empty() ? nullptr : corner_uvs_.data());
+
     std::vector<uint32_t> flat;
     flat.reserve(triangles_.size() * 3);
     for (const auto& tri : triangles_) flat.insert(flat.end(), tri.begin(), tri.end());
     embree_ = std::make_unique<EmbreeScene>(reinterpret_cast<const float*>(positions_.data()), positions_.size(),
-                                            flat.data(), triangles_.size());
+                                            flat.data(), triangles_.size(), cutouts_.get());
 }
 
 SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bsdf.h"
+#include "cutouts.h"
 #include "embree_scene.h"
 #include "material.h"
 #include "scene_records.h"
@@ -174,6 +175,7 @@ private:
     SceneBounds bounds_;
     float offset_floor_ = 1.0f;
     size_t dropped_ = 0;
+    std::unique_ptr<Cutouts> cutouts_;  // null: every surface opaque; read by embree_
     std::unique_ptr<EmbreeScene> embree_;
 };
 

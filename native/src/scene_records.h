@@ -26,12 +26,14 @@ struct MaterialRecord {
     int32_t emission_texture = -1;
     int32_t mix_texture = -1;
     int32_t roughness_texture = -1;
+    float opacity = 1;
+    int32_t opacity_texture = -1;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 10> fields = {
+    static constexpr std::array<RecordField, 12> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -46,6 +48,10 @@ struct RecordLayout<MaterialRecord> {
                    "texture of a Mix Shader's factor (its luminance), or -1"),
         APPM_FIELD(MaterialRecord, roughness_texture, index_or_none(RecordTable::Texture),
                    "texture of the roughness (its luminance), or -1"),
+        APPM_FIELD(MaterialRecord, opacity, fraction(),
+                   "probability that a ray stops at the surface (alpha cutouts; 1: opaque), without a texture"),
+        APPM_FIELD(MaterialRecord, opacity_texture, index_or_none(RecordTable::Texture),
+                   "texture of the opacity (its luminance), or -1"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));

@@ -23,7 +23,7 @@ nb::dict record_layout(const Record& defaults) {
         nb::tuple shape = f.columns > 1   ? nb::make_tuple(f.rows, f.columns)
                           : f.rows > 1    ? nb::make_tuple(f.rows)
                                           : nb::make_tuple();
-        static const char* rule_names[] = {"any", "non-negative", "positive", "range", "index"};
+        static const char* rule_names[] = {"any", "non-negative", "positive", "range", "index", "0 to 1"};
         std::string rule = rule_names[f.rule.kind];
         if (f.rule.kind == FieldRule::Range)
             rule = std::to_string(f.rule.lowest) + " to " + std::to_string(f.rule.highest);
