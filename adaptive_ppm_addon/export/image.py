@@ -10,7 +10,8 @@ by the engine after interpolation, as Cycles interpolates them (measured: 8- and
 and sRGB-tagged EXRs alike; Blender's linear pixels of float ones are encoded again); byte
 images in a linear colour space are converted with Blender's own matrices (mathutils.Color).
 
-Alpha: the engine has no transparency. Cycles keeps a colour image with alpha (straight
+Alpha: an Image Texture's Alpha output is read as the image's alpha channel, as grey
+(`channel` ALPHA: an alpha cutout's opacity, a factor). Cycles keeps a colour image with alpha (straight
 or premultiplied) associated: where an Image Texture node's Alpha output is unused its
 colour is the straight colour times alpha, on the stored (still encoded) values, a byte
 image's product truncated to bytes; where it is used, the straight colour (measured). The
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 MISSING_COLOR = (1.0, 0.0, 1.0)
+ALPHA = 3  # the channel of read_image that is the alpha (1 where the image has none)
 
 # Linear colour spaces of byte images, and the mathutils.Color method Blender converts
 # them to scene linear with.
@@ -95,7 +97,10 @@ def _missing():
 def read_image(image, associated=False, channel=None):
     """ImagePixels of a bpy Image (packed, external or generated); `associated`: its colour multiplied by
     its alpha if the image has straight alpha (an Image Texture whose Alpha output is unused); `channel`
-    (0, 1, 2): that channel as grey (a Separate Color node's output, per point)."""
+    (0, 1, 2): that channel as grey (a Separate Color node's output, per point); ALPHA: the alpha as grey
+    (linear, as Cycles reads an Alpha output)."""
+    if channel == ALPHA:
+        return _read_alpha(image)
     pixels = _read_image(image, associated)
     if channel is None:
         return pixels
@@ -103,6 +108,23 @@ def read_image(image, associated=False, channel=None):
     grey = np.ascontiguousarray(np.repeat(pixels.rgb[:, channel:channel + 1], 3, axis=1))
     return ImagePixels(grey, pixels.width, pixels.height, pixels.srgb_encoded, missing=pixels.missing,
                        note=pixels.note, alpha_average=pixels.alpha_average)
+
+
+def _read_alpha(image):
+    """ImagePixels of an image's alpha as grey: 1 where it has none (no alpha channel, alpha mode None),
+    as Cycles' Alpha output; a missing image's is 1 (Cycles renders it opaque magenta)."""
+    width, height = (0, 0) if image is None else (int(s) for s in image.size[:2])
+    channels = 0 if image is None else image.channels
+    if width == 0 or height == 0 or channels == 0:
+        return ImagePixels(np.ones((1, 3), np.float32), 1, 1, False, missing=True)
+    pixels = np.empty(width * height * channels, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    if channels == 4 and image.alpha_mode != 'NONE':
+        alpha = np.clip(np.nan_to_num(pixels[3::4], nan=0.0), 0.0, 1.0)
+    else:
+        alpha = np.ones(width * height, np.float32)
+    grey = np.ascontiguousarray(np.repeat(alpha[:, None], 3, axis=1), dtype=np.float32)
+    return ImagePixels(grey, width, height, False, alpha_average=float(alpha.mean()))
 
 
 def alpha_matters(image):

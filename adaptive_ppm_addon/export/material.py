@@ -10,6 +10,15 @@ and Add shaders of these are exact: their lobes are weighted and summed.
 Node groups are read through. Anything else becomes the nearest of these, noted in the
 ExportReport so the user gets one summary warning naming the material and what was approximated.
 
+Alpha cutouts: a material whose surface is a Mix Shader of a white Transparent BSDF (first)
+and another shader, or a Principled BSDF with an Alpha below 1, has an opacity, the probability
+that a ray stops at it (the factor, the Alpha: a constant, an Image Texture's Alpha or Color,
+or their product). The engine lets camera rays, photons and shadow rays through by it, as Cycles
+does. Inside a Mix or Add Shader (or on an emitting material) the opacity becomes its exact sum
+instead: the lobes weighted by it plus a Transparent lobe (glass of IOR 1) weighted by the rest;
+shadow rays stop there, so the light through it comes by photons. A Surface left unlinked beside
+a Volume renders the object fully transparent, as Cycles does when the volume is ignored.
+
 Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
 metal and glass lobes, of the emission and of a Mix Shader's factor (its
@@ -24,7 +33,7 @@ import numpy as np
 
 from ..native_module import import_native
 from .color import blackbody_color
-from .image import ImageTable
+from .image import ALPHA, ImageTable
 from .nodes import find_input, output_node, uses_nodes
 from .report import ExportReport
 from .shader_tree import REC709, ShaderTreeReader, TextureRef, socket_color, socket_float
@@ -62,11 +71,45 @@ class EngineMaterial:
     mix_texture: Optional[TextureRef] = None  # a Mix Shader's factor (its luminance), per point
     mix_average: float = 0.5                  # that factor's average over the image
     roughness_texture: Optional[TextureRef] = None  # the roughness of the lobes that say so (luminance), per point
+    # Alpha cutout: a ray stops at the surface with probability opacity, times the opacity texture's luminance
+    # per point when there is one (opacity_average: their product's average over the image).
+    opacity: float = 1.0
+    opacity_texture: Optional[TextureRef] = None
+    opacity_average: float = 1.0
     notes: list = field(default_factory=list)  # what was approximated
 
     def uses_textures(self):
         return any(t is not None for t in (self.color_texture, self.emission_texture, self.mix_texture,
-                                           self.roughness_texture))
+                                           self.roughness_texture, self.opacity_texture))
+
+    def cuts(self):
+        """Whether rays pass through it at random (an alpha cutout)."""
+        return self.opacity < 1.0 or self.opacity_texture is not None
+
+    def clear(self):
+        """Whether it is nothing but a white Transparent BSDF: every ray passes."""
+        return not self.lobes and not any(self.emission) and self.opacity == 0.0 and self.opacity_texture is None
+
+    def with_opacity(self, factor, texture=None, average=None):
+        """This material cut out further: opacity times `factor` (times `texture` per point, whose average
+        times factor is `average`). A second texture is for the caller to replace by its average."""
+        average = factor if average is None else average
+        return replace(self, opacity=self.opacity * factor, opacity_texture=texture or self.opacity_texture,
+                       opacity_average=self.opacity_average * average)
+
+
+TRANSPARENT_LOBE = dict(kind='GLASS', color=(1.0, 1.0, 1.0), tint=(1.0, 1.0, 1.0), ior=1.0)  # passes, unbent
+
+
+def _opaque_sum(material):
+    """A cutout as the exact sum Cycles builds: its lobes and emission weighted by its (average) opacity,
+    plus a Transparent lobe weighing the rest; it no longer cuts."""
+    a = material.opacity_average
+    lobes = [lobe.scaled(a) for lobe in material.lobes]
+    if a < 1.0:
+        lobes.append(EngineLobe(weight=(1.0 - a,) * 3, **TRANSPARENT_LOBE))
+    return replace(material, lobes=lobes, emission=tuple(a * c for c in material.emission),
+                   opacity=1.0, opacity_texture=None, opacity_average=1.0)
 
 
 def _black():
@@ -182,9 +225,14 @@ class _MaterialReader(ShaderTreeReader):
 
     def _value_texture(self, socket):
         """(TextureRef, its average) of an image feeding a float socket per point, or None: an Image
-        Texture's Color (its luminance per point, as Blender converts a colour on a float socket), or one
-        channel of it through Separate Color (a packed map: glTF's roughness in G, metallic in B)."""
+        Texture's Color (its luminance per point, as Blender converts a colour on a float socket), its Alpha,
+        or one channel of its colour through Separate Color (a packed map: glTF's roughness in G, metallic
+        in B)."""
         _, source, path = self.resolve(socket)
+        if source is not None and source[0].type == 'TEX_IMAGE' and source[1].name == "Alpha":
+            with self.within(path):
+                texture = self.texture(source[0], ALPHA)
+            return texture, float(np.dot(self.images.average(texture.image), REC709))
         channel = None
         if (source is not None and source[0].type in _SEPARATE_RGB and source[1].name in _CHANNELS
                 and getattr(source[0], "mode", 'RGB') == 'RGB'):
@@ -269,8 +317,10 @@ class _MaterialReader(ShaderTreeReader):
         return self._bsdf_glass(node)
 
     def _bsdf_transparent(self, node):
-        # Glass of IOR 1 reflects nothing and bends nothing: exactly transparent.
         color = self.color(node, "Color", default=(1, 1, 1))
+        if all(abs(c - 1.0) < 1e-6 for c in color):
+            return EngineMaterial(lobes=[], opacity=0.0, opacity_average=0.0)  # white: a cutout's hole
+        # Glass of IOR 1 reflects nothing and bends nothing: exactly transparent, tinted.
         return _one('GLASS', color, tint=tuple(color), ior=1.0)
 
     def _emission(self, node):
@@ -310,8 +360,7 @@ class _MaterialReader(ShaderTreeReader):
                              ("thin film", ("Thin Film Thickness",))):
             if self.value(node, *names) > 0.0:
                 self.note(f"Principled {label} ignored")
-        if self.value(node, "Alpha", default=1.0) < 1.0:
-            self.note("Principled alpha ignored")
+        alpha, alpha_texture = self.textured_value(node, "Alpha", default=1.0)
         if self.value(node, "Anisotropic") != 0.0:
             self.note("anisotropic Principled rendered as isotropic")
 
@@ -357,6 +406,10 @@ class _MaterialReader(ShaderTreeReader):
         if metallic_texture is not None:
             lobes = [replace(lobe, mix='FACTOR' if i == 0 else 'ONE_MINUS_FACTOR') for i, lobe in enumerate(lobes)]
             material = replace(material, lobes=lobes, mix_texture=metallic_texture, mix_average=average_metallic)
+        if alpha_texture is not None:
+            material = material.with_opacity(1.0, alpha_texture, alpha)
+        elif alpha < 1.0:
+            material = material.with_opacity(alpha)
         return self._rough(self._textured(material, base_texture), rough_texture)
 
     @staticmethod
@@ -386,6 +439,7 @@ class _MaterialReader(ShaderTreeReader):
         lobes = []
         kept = {name: None for name, _ in self._ONE_PER_MATERIAL}
         mix_average = 0.5
+        parts = [(self.summable(material), factor) for material, factor in parts]
         for material, factor in parts:
             offset = len(lobes)
             keeps = {}
@@ -414,6 +468,16 @@ class _MaterialReader(ShaderTreeReader):
         return EngineMaterial(lobes=lobes, emission=emission, emission_texture=self.emission_texture_of(parts),
                               mix_average=mix_average, **kept)
 
+    def summable(self, material):
+        """A material as a part of a sum: a cutout becomes its exact sum with a Transparent lobe (the
+        engine cuts whole materials only), its opacity texture replaced by its average (noted)."""
+        if not material.cuts():
+            return material
+        if material.opacity_texture is not None:
+            self.note(f"alpha texture inside a Mix or Add Shader replaced by its average "
+                      f"({material.opacity_average:.3g}): shadows through it are not cut out")
+        return _opaque_sum(material)
+
     def _add_shader(self, node):
         first, second = (self.shader(node.inputs[i]) for i in (0, 1))
         return self._combined([(first, 1.0), (second, 1.0)])
@@ -421,6 +485,9 @@ class _MaterialReader(ShaderTreeReader):
     def _mix_shader(self, node):
         first, second = self.shader(node.inputs[1]), self.shader(node.inputs[2])
         found = self._value_texture(find_input(node, "Fac"))
+        cutout = self._cutout_mix(first, second, node, found)
+        if cutout is not None:
+            return cutout
         if found is not None:
             texture, average = found
             if first.mix_texture is None and second.mix_texture is None:
@@ -432,6 +499,25 @@ class _MaterialReader(ShaderTreeReader):
         factor = min(max(factor, 0.0), 1.0)
         parts = [(m, f) for m, f in ((first, 1.0 - factor), (second, factor)) if f > 0.0]
         return self._combined(parts)
+
+    def _cutout_mix(self, first, second, node, found):
+        """A Mix Shader of a white Transparent BSDF and another shader: that shader cut out by the
+        factor (1 - factor when the Transparent BSDF is second); None for any other Mix."""
+        if first.clear() == second.clear():
+            return None
+        if found is None:
+            factor = min(max(self.value(node, "Fac", default=0.5), 0.0), 1.0)
+            return (second.with_opacity(factor) if first.clear() else first.with_opacity(1.0 - factor))
+        texture, average = found
+        if second.clear():
+            self.note("a Transparent BSDF as the second shader of a textured Mix Shader is a Transparent "
+                      "lobe: shadows through it are not cut out (make it the first shader)")
+            return None
+        if second.opacity_texture is not None:
+            self.note("an alpha texture under a textured Mix Shader beside a Transparent BSDF: the Mix's "
+                      "factor replaced by its average")
+            return second.with_opacity(average)
+        return second.with_opacity(1.0, texture, average)
 
     def _mixed_by_texture(self, first, second, texture, average):
         """A Mix Shader whose factor is an image: the first shader's lobes weigh 1 - t, the second's t, t
@@ -488,11 +574,21 @@ def export_material(material, images=None):
         reader.note("no Material Output node: black, as Cycles renders it")
         result = _black()
     else:
-        result = reader.shader(find_input(output, "Surface"))
-        for socket_name, what in (("Volume", "volume"), ("Displacement", "displacement")):
-            socket = find_input(output, socket_name)
-            if socket is not None and socket.is_linked:
-                reader.note(f"{what} ignored")
+        surface, volume = (find_input(output, name) for name in ("Surface", "Volume"))
+        if surface is not None and not surface.is_linked and volume is not None and volume.is_linked:
+            # Cycles renders a volume-only object as its volume, with no surface: without volumes, nothing.
+            reader.note("volume ignored: the object is left out (transparent)")
+            result = EngineMaterial(lobes=[], opacity=0.0, opacity_average=0.0)
+        else:
+            result = reader.shader(surface)
+            if volume is not None and volume.is_linked:
+                reader.note("volume ignored")
+        displacement = find_input(output, "Displacement")
+        if displacement is not None and displacement.is_linked:
+            reader.note("displacement ignored")
+        if result.cuts() and any(result.emission):
+            # Light samples of an emitter see it whole: its emission must not be cut out at random.
+            result = reader.summable(result)
     result = _within_lobe_limit(result, reader.note)
     if result.color_texture is not None and all(lobe.textured == 'NONE' for lobe in result.lobes):
         result = replace(result, color_texture=None)

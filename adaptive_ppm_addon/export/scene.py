@@ -65,7 +65,7 @@ class _MaterialTable:
             self.index(None)
         textures = {}  # TextureRef -> index: one texture per distinct node setting
         for m in self.entries:
-            for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture):
+            for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.opacity_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
         if world_texture is not None:
@@ -84,7 +84,8 @@ class _MaterialTable:
                 dict(emission=m.emission, color_texture=textures.get(m.color_texture, -1),
                      emission_texture=textures.get(m.emission_texture, -1),
                      mix_texture=textures.get(m.mix_texture, -1),
-                     roughness_texture=textures.get(m.roughness_texture, -1)) for m in self.entries]),
+                     roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
+                     opacity_texture=textures.get(m.opacity_texture, -1)) for m in self.entries]),
             lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
         if textures:
