@@ -28,7 +28,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/bindings/testing.cpp
   src/camera.cpp
   src/camera_pass.cpp
-  src/cutouts.cpp
+  src/surface_visibility.cpp
   src/denoising_features.cpp
   src/disk_coverage.cpp
   src/final_gather.cpp

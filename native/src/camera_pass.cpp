@@ -17,14 +17,22 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
     const bool count_light = start.from_camera;
     Vec3 origin = start.origin, direction = start.direction, throughput = start.throughput;
     float t_far = start.t_far, path_length = start.path_length;
+    RayKind kind = start.kind;
+    // Alpha: with a transparent film the passes whose camera ray hit geometry, otherwise every pass;
+    // never a holdout's.
+    if (start.from_camera && !transparent) vp.covered = true;
     // After a smooth lobe was sampled, the emitters the ray meets were
     // already counted by that vertex's direct light (its light and
     // BSDF samples): the continuation carries only what they reflect.
     bool emission_counted = false;
     auto emitter_weight = [&](int, float) { return emission_counted ? 0.0f : 1.0f; };
     for (int bounce = 0; bounce <= max_bounces; ++bounce) {
-        RayHit hit = scene.intersect(origin, direction, t_far);
+        RayHit hit = scene.intersect(origin, direction, t_far, kind);
         ++rays;
+        if (kind == kCameraRay && hit.hit() && scene.holdout(hit.triangle)) {
+            vp.covered = false;  // black, alpha 0
+            break;
+        }
         SurfacePoint sp;
         if (hit.hit()) sp = scene.surface_point(hit, direction);
         // Lights show in mirrors and glass (Blender: visible to glossy
@@ -105,6 +113,7 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
         // A delta direction is found by no light sample: what it meets counts.
         emission_counted = !bs.delta && scene.has_light();
         direction = bs.direction;
+        kind = ray_kind_after(bs, kind);
         float offset = scene.ray_offset(sp.position);
         origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
         t_far = INFINITY;
@@ -125,7 +134,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
             CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
             PathStart start{ray.origin + ray.direction * ray.t_near, ray.direction, ray.t_far - ray.t_near,
-                            Vec3{1, 1, 1}, ray.t_near, true};
+                            Vec3{1, 1, 1}, ray.t_near, true, kCameraRay};
             const float path_length = follow_to_gather_point(in, start, samples, vp, rays);
             if (vp.valid) {
                 // The pixel's radius, or at its first visible point the automatic one from the footprint.

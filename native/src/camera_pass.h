@@ -20,6 +20,7 @@ struct PathStart {
     // the direct light of the lobes it continues through) into vp.emission;
     // a final-gather path leaves that to the caustic photons.
     bool from_camera;
+    RayKind kind;  // of its first ray: camera, or the lobe a final-gather ray left by (diffuse)
 };
 
 // Follows a path through mirrors, glass and sharp glossy lobes to the first

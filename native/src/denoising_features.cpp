@@ -38,8 +38,10 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     Vec3 throughput{1, 1, 1}, path_weight{1, 1, 1};
     const bool transparent = in.settings.transparent_background;
     Features f;
+    RayKind kind = kCameraRay;
     for (int bounce = 0; bounce <= kMaxSharpBounces; ++bounce) {
-        RayHit hit = scene.intersect(origin, direction, t_far);
+        RayHit hit = scene.intersect(origin, direction, t_far, kind);
+        if (kind == kCameraRay && hit.hit() && scene.holdout(hit.triangle)) break;
         SurfacePoint sp;
         if (hit.hit()) sp = scene.surface_point(hit, direction);
         f.albedo += throughput * path_weight * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
@@ -68,6 +70,7 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
         path_weight *= bs.weight;
         if (max_component(throughput) < 1e-4f) break;
         direction = bs.direction;
+        kind = ray_kind_after(bs, kind);
         float offset = scene.ray_offset(sp.position);
         origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
         t_far = INFINITY;

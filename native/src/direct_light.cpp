@@ -89,7 +89,7 @@ Vec3 reflected_direct_light(const Scene& scene, const SurfaceBsdf& bsdf, uint32_
     if (is_black(bs.weight)) return direct;
     Vec3 origin = position + facing * (bs.transmitted ? -scene.ray_offset(position) : scene.ray_offset(position));
     ++rays;
-    RayHit hit = scene.intersect(origin, bs.direction, INFINITY);
+    RayHit hit = scene.intersect(origin, bs.direction, INFINITY, ray_kind_after(bs, kTransmissionRay));
     direct += bs.weight * emission_along_ray(scene, origin, bs.direction, hit, scene.emission_at(hit, bs.direction),
                                              true, true, [&](int emitter, float distance) {
                                                  // A delta direction is the continuation's to count
@@ -140,7 +140,7 @@ Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 s
     const float pdf = cosine * (1.0f / kPi);
     const Vec3 origin = position + facing * scene.ray_offset(position);
     ++rays;
-    RayHit hit = scene.intersect(origin, direction, INFINITY);
+    RayHit hit = scene.intersect(origin, direction, INFINITY, kDiffuseRay);
     // cos / pdf = pi: E takes pi L per sample.
     irradiance += kPi * emission_along_ray(scene, origin, direction, hit, scene.emission_at(hit, direction), true, true,
                                            [&](int emitter, float distance) {

@@ -31,13 +31,18 @@ float hit_random(RTCRayN* ray, RTCHitN* hit, unsigned N, unsigned i) {
 }
 
 // Embree's filter for both query kinds: a hit that the ray passes is rejected
-// (valid 0), and traversal goes on to the hits behind it.
-void pass_cutouts(const RTCFilterFunctionNArguments* args) {
-    const auto* opacity = static_cast<const SurfaceOpacity*>(args->geometryUserPtr);
+// (valid 0), and traversal goes on to the hits behind it. The ray's kind
+// travels in its mask.
+void filter_hits(const RTCFilterFunctionNArguments* args) {
+    const auto* filter = static_cast<const HitFilter*>(args->geometryUserPtr);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0) continue;
-        const float stops = opacity->opacity(RTCHitN_primID(args->hit, args->N, i), RTCHitN_u(args->hit, args->N, i),
-                                             RTCHitN_v(args->hit, args->N, i));
+        const uint32_t triangle = RTCHitN_primID(args->hit, args->N, i);
+        if ((filter->kinds(triangle) & RTCRayN_mask(args->ray, args->N, i)) == 0) {
+            args->valid[i] = 0;
+            continue;
+        }
+        const float stops = filter->opacity(triangle, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i));
         if (stops >= 1.0f) continue;
         if (hit_random(args->ray, args->hit, args->N, i) >= stops) args->valid[i] = 0;
     }
@@ -46,12 +51,13 @@ void pass_cutouts(const RTCFilterFunctionNArguments* args) {
 }  // namespace
 
 EmbreeScene::EmbreeScene(const float* positions, size_t vertex_count, const uint32_t* triangles,
-                         size_t triangle_count, const SurfaceOpacity* opacity) {
+                         size_t triangle_count, const HitFilter* filter) {
     device_ = rtcNewDevice(nullptr);
     if (!device_) throw std::runtime_error("Embree: could not create a device");
-    if (opacity && !rtcGetDeviceProperty(device_, RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED)) {
+    if (filter && !rtcGetDeviceProperty(device_, RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED)) {
         rtcReleaseDevice(device_);
-        throw std::runtime_error("Embree was built without filter functions: alpha cutouts cannot render");
+        throw std::runtime_error("Embree was built without filter functions: alpha cutouts and object "
+                                 "visibility cannot render");
     }
     scene_ = rtcNewScene(device_);
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
@@ -63,10 +69,10 @@ EmbreeScene::EmbreeScene(const float* positions, size_t vertex_count, const uint
         auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
             geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangle_count));
         std::memcpy(indices, triangles, triangle_count * 3 * sizeof(uint32_t));
-        if (opacity) {
-            rtcSetGeometryUserData(geometry, const_cast<SurfaceOpacity*>(opacity));
-            rtcSetGeometryIntersectFilterFunction(geometry, pass_cutouts);
-            rtcSetGeometryOccludedFilterFunction(geometry, pass_cutouts);
+        if (filter) {
+            rtcSetGeometryUserData(geometry, const_cast<HitFilter*>(filter));
+            rtcSetGeometryIntersectFilterFunction(geometry, filter_hits);
+            rtcSetGeometryOccludedFilterFunction(geometry, filter_hits);
         }
         rtcCommitGeometry(geometry);
         rtcAttachGeometry(scene_, geometry);
@@ -85,7 +91,7 @@ EmbreeScene::~EmbreeScene() {
     if (device_) rtcReleaseDevice(device_);
 }
 
-RayHit EmbreeScene::intersect(Vec3 origin, Vec3 direction, float t_near, float t_far) const {
+RayHit EmbreeScene::intersect(Vec3 origin, Vec3 direction, float t_near, float t_far, RayKind kind) const {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     RTCRayHit query;
@@ -98,7 +104,7 @@ RayHit EmbreeScene::intersect(Vec3 origin, Vec3 direction, float t_near, float t
     query.ray.tnear = t_near;
     query.ray.tfar = t_far;
     query.ray.time = 0.0f;
-    query.ray.mask = 0xffffffffu;
+    query.ray.mask = kind;
     query.ray.id = 0;
     query.ray.flags = 0;
     query.hit.geomID = RTC_INVALID_GEOMETRY_ID;
@@ -114,7 +120,7 @@ RayHit EmbreeScene::intersect(Vec3 origin, Vec3 direction, float t_near, float t
     return result;
 }
 
-bool EmbreeScene::occluded(Vec3 origin, Vec3 direction, float t_near, float t_far) const {
+bool EmbreeScene::occluded(Vec3 origin, Vec3 direction, float t_near, float t_far, RayKind kind) const {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     RTCRay ray;
@@ -127,7 +133,7 @@ bool EmbreeScene::occluded(Vec3 origin, Vec3 direction, float t_near, float t_fa
     ray.tnear = t_near;
     ray.tfar = t_far;
     ray.time = 0.0f;
-    ray.mask = 0xffffffffu;
+    ray.mask = kind;
     ray.id = 0;
     ray.flags = 0;
     rtcOccluded1(scene_, &context, &ray);

@@ -1,6 +1,7 @@
 // The only part of the engine that talks to Embree: build a triangle BVH,
 // trace closest-hit rays and shadow (occlusion) rays, letting rays through
-// alpha cutouts. An Embree 4 port changes this file alone.
+// surfaces hidden from their kind and through alpha cutouts. An Embree 4 port
+// changes this file alone.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -20,34 +21,47 @@ struct RayHit {
     bool hit() const { return distance < std::numeric_limits<float>::infinity(); }
 };
 
-// Surfaces a ray passes through at random (alpha cutouts: Blender's
-// Principled Alpha, a Mix with a Transparent BSDF): a hit on `triangle` at
-// barycentric coordinates (u, v) stops a ray with probability opacity().
-class SurfaceOpacity {
+// What a ray is for, as Blender's Object > Visibility names them; rays
+// after a bounce take the kind of the lobe they left by.
+enum RayKind : uint32_t {
+    kCameraRay = 1,
+    kDiffuseRay = 2,
+    kGlossyRay = 4,
+    kTransmissionRay = 8,
+    kShadowRay = 16,  // light samples' shadow rays
+    kAnyRay = 31,     // hits a surface any kind of ray sees (photons' flight from their light)
+};
+constexpr uint32_t kEveryRay = kAnyRay;
+
+// Which hits a ray passes (surface_visibility.h): a hit on `triangle` at
+// barycentric coordinates (u, v) stops a ray of a kind among kinds(), and
+// then with probability opacity() (alpha cutouts).
+class HitFilter {
 public:
-    virtual ~SurfaceOpacity() = default;
+    virtual ~HitFilter() = default;
+    virtual uint32_t kinds(uint32_t triangle) const = 0;
     virtual float opacity(uint32_t triangle, float u, float v) const = 0;
 };
 
 class EmbreeScene {
 public:
     // positions: (vertex_count, 3); triangles: (triangle_count, 3). Copied.
-    // `opacity` (kept, not copied; null: every surface opaque) makes every
-    // query, camera ray, photon and shadow ray alike, pass a hit with
-    // probability 1 - opacity. The choice is a hash of the ray and the
+    // `filter` (kept, not copied; null: every ray stops at every surface)
+    // makes every query pass the hits its ray's kind does not see, and a hit
+    // with probability 1 - opacity. That choice is a hash of the ray and the
     // triangle: the same ray always passes the same hits (deterministic for
     // a seed, whatever the threads), and rays of other passes or pixels choose anew.
     EmbreeScene(const float* positions, size_t vertex_count, const uint32_t* triangles,
-                size_t triangle_count, const SurfaceOpacity* opacity = nullptr);
+                size_t triangle_count, const HitFilter* filter = nullptr);
     ~EmbreeScene();
     EmbreeScene(const EmbreeScene&) = delete;
     EmbreeScene& operator=(const EmbreeScene&) = delete;
 
-    // Closest hit along origin + t * direction for t in [t_near, t_far].
-    RayHit intersect(Vec3 origin, Vec3 direction, float t_near, float t_far) const;
+    // Closest hit along origin + t * direction for t in [t_near, t_far], for a ray of `kind`.
+    RayHit intersect(Vec3 origin, Vec3 direction, float t_near, float t_far, RayKind kind) const;
     // Whether any triangle lies along origin + t * direction for t in [t_near, t_far]
-    // (any hit, not the closest: cheaper than intersect()).
-    bool occluded(Vec3 origin, Vec3 direction, float t_near, float t_far) const;
+    // for a ray of `kind` (any hit, not the closest: cheaper than intersect()).
+    bool occluded(Vec3 origin, Vec3 direction, float t_near, float t_far, RayKind kind) const;
 
 private:
     RTCDeviceTy* device_ = nullptr;

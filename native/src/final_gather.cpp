@@ -32,6 +32,7 @@ void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint
                 SampleStream samples = pixel_samples(stream_seed, in, fx, fy);
                 // The direction by x's gathering lobes (x.weight holds the path to x).
                 Vec3 direction, throughput;
+                RayKind kind = kDiffuseRay;
                 if (!x.material) {
                     // Lambert, its colour / pi in the weight: f cos / pdf = colour.
                     direction = Frame(x.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
@@ -41,11 +42,12 @@ void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint
                     const float u = samples.next1();
                     BsdfSample bs = bsdf.sample(x.lobes, u, samples.next2());
                     direction = bs.direction;
+                    kind = ray_kind_after(bs, kDiffuseRay);
                     throughput = dot(direction, x.normal) > 0 ? x.weight * bs.weight : Vec3{0, 0, 0};
                 }
                 if (!is_black(throughput)) {
                     const Vec3 origin = x.position + x.normal * scene.ray_offset(x.position);
-                    PathStart start{origin, direction, INFINITY, throughput, 0.0f, false};
+                    PathStart start{origin, direction, INFINITY, throughput, 0.0f, false, kind};
                     follow_to_gather_point(in, start, samples, y, rays);
                     if (y.valid && !y.direct_done && has_light)
                         y.direct = visible_point_direct_light(scene, y, samples, rays, samples.next3(),

@@ -11,24 +11,28 @@ namespace appm {
 
 namespace {
 
-// The surfaces a line meets from origin + direction * t_near on, nearest
-// first, at most kMaxSurfacesOnLine (a light without shadows reaches them all).
-// Each hit's distance is measured from origin + direction * t_near.
+// The surfaces a photon's first flight from its light reaches: from origin +
+// direction * t_near on, nearest first, up to the first that casts a shadow
+// (seen by shadow rays; with `every`, a light without shadows, all of them),
+// at most kMaxSurfacesOnLine. Each hit's distance is measured from origin +
+// direction * t_near.
 constexpr int kMaxSurfacesOnLine = 64;
-int surfaces_on_line(const Scene& scene, Vec3 origin, Vec3 direction, float t_near,
+int surfaces_on_line(const Scene& scene, Vec3 origin, Vec3 direction, float t_near, bool every,
                      std::array<RayHit, kMaxSurfacesOnLine>& hits, PhotonTraceCounters& counters) {
     int n = 0;
     float travelled = 0;
     Vec3 from = origin + direction * t_near;
     float offset = 0;
     while (n < kMaxSurfacesOnLine) {
-        RayHit hit = scene.intersect(from + direction * offset, direction, INFINITY);
+        RayHit hit = scene.intersect(from + direction * offset, direction, INFINITY, kAnyRay);
         ++counters.segments;
         if (!hit.hit()) break;
         travelled += offset + hit.distance;
         from = from + direction * (offset + hit.distance);
+        const bool casts_shadow = (scene.ray_kinds(hit.triangle) & kShadowRay) != 0;
         hit.distance = travelled;
         hits[n++] = hit;
+        if (!every && casts_shadow) break;
         offset = scene.ray_offset(from);
     }
     return n;
@@ -74,6 +78,9 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
         const float t_first = t_near;
         bool caustic = true;  // every bounce so far through a continued lobe
         const bool through_everything = !scene.emitters()[source].casts_shadow;
+        // Surfaces that cast no shadow are lit and let the light on: the first flight reaches them all.
+        const bool through_some = through_everything || scene.has_shadowless_surfaces();
+        RayKind kind = kAnyRay;  // the first flight's; then by the lobe the photon left by
         auto soft_falloff = [&](float distance) {
             const float d2 = (distance + t_first) * (distance + t_first);
             return emitted.soft_radius2 > 0 ? d2 / (d2 + emitted.soft_radius2) : 1.0f;
@@ -85,14 +92,16 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             // What a deposit here carries of `power` (below 1 where power was raised for the scattering).
             float deposit_share = 1;
             RayHit hit;
-            if (bounce == 0 && through_everything) {
-                // A light without shadows: its first flight reaches every surface on the line,
-                // each taking the photon; it scatters on from one of the n, chosen uniformly,
-                // with n times its power.
+            if (bounce == 0 && through_some) {
+                // A light without shadows, or surfaces without: its first flight reaches every
+                // surface on the line up to one that casts a shadow, each taking the photon; it
+                // scatters on from one of the n, chosen uniformly, with n times its power.
                 std::array<RayHit, kMaxSurfacesOnLine> hits;
-                const int n = surfaces_on_line(scene, origin, direction, t_near, hits, counters);
+                const int n = surfaces_on_line(scene, origin, direction, t_near, through_everything, hits, counters);
                 if (n == 0) break;
-                const int chosen = std::min(static_cast<int>(samples.next1() * n), n - 1);
+                // (A light without shadows always draws the choice, as it did before surfaces could cast none.)
+                const int chosen =
+                    n > 1 || through_everything ? std::min(static_cast<int>(samples.next1() * n), n - 1) : 0;
                 for (int k = 0; k < n && deposit; ++k) {
                     if (k == chosen) continue;
                     SurfacePoint other = scene.surface_point(hits[k], direction);
@@ -109,7 +118,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
                 power *= static_cast<float>(n);
                 deposit_share = 1.0f / static_cast<float>(n);
             } else {
-                hit = scene.intersect(origin + direction * t_near, direction, INFINITY);
+                hit = scene.intersect(origin + direction * t_near, direction, INFINITY, kind);
                 ++counters.segments;
                 if (!hit.hit()) break;
             }
@@ -128,6 +137,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
                 float survive = std::min(1.0f, max_component(albedo));
                 if (!(survive > 0) || samples.next1() >= survive) break;
                 power *= albedo * (1.0f / survive);
+                kind = kDiffuseRay;
                 direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
                 if (dot(direction, sp.facing_normal) <= 0) break;
                 origin = sp.position + sp.facing_normal * offset;
@@ -163,6 +173,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             float survive = std::min(1.0f, max_component(bs.weight));
             if (!(survive > 0) || samples.next1() >= survive) break;
             power *= bs.weight * (1.0f / survive);
+            kind = ray_kind_after(bs, kind == kAnyRay ? kShadowRay : kind);
             direction = bs.direction;
             origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
             if (is_black(power)) break;

@@ -44,7 +44,7 @@ struct PixelStatistics {
     float coverage = 1;
     float coverage_bias = 0;      // the same running mean of the probes' DiskCoverage::bias_share
     uint32_t coverage_probes = 0;
-    uint32_t covered_passes = 0;  // passes whose camera ray hit geometry (alpha channel)
+    uint32_t covered_passes = 0;  // passes that count towards alpha (VisiblePoint::covered)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
 };
 
@@ -73,7 +73,7 @@ struct VisiblePoint {
     double radius2 = 0;   // gather radius of this pass, squared
     bool valid = false;   // a gathering point was found
     bool direct_done = false;  // its direct light is already in `emission` (the camera pass took it)
-    bool covered = false; // the camera ray hit geometry
+    bool covered = false; // counts towards alpha: the camera ray hit geometry (or the film is opaque), not a holdout
 };
 
 // This pass's photons gathered at a visible point.

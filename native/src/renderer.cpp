@@ -347,7 +347,7 @@ void Renderer::write_image(float* out, bool bottom_up) const {
             line[4 * x + 1] = static_cast<float>(value.y);
             line[4 * x + 2] = static_cast<float>(value.z);
             double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
-            line[4 * x + 3] = settings_.transparent_background ? static_cast<float>(coverage) : (passes > 0 ? 1.0f : 0.0f);
+            line[4 * x + 3] = static_cast<float>(coverage);  // the camera pass's rule (follow_to_gather_point)
         }
     }
 }

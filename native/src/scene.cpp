@@ -293,20 +293,24 @@ Scene::Scene(const SceneInput& in) {
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
 
-    std::vector<CutoutMaterial> cutouts(in.material_count);
+    std::vector<MaterialVisibility> visibility(in.material_count);
     for (size_t i = 0; i < in.material_count; ++i) {
-        cutouts[i].opacity = in.materials[i].opacity;
-        const int32_t texture = in.materials[i].opacity_texture;
-        if (texture >= 0) cutouts[i].texture = &textures_[texture];
+        const MaterialRecord& m = in.materials[i];
+        visibility[i].kinds = static_cast<uint32_t>(m.visibility);
+        visibility[i].opacity = m.opacity;
+        if (m.opacity_texture >= 0) visibility[i].texture = &textures_[m.opacity_texture];
+        if (!(m.visibility & kShadowRay)) has_shadowless_surfaces_ = true;
+        if (m.holdout && holdout_.empty()) holdout_.assign(in.material_count, 0);
+        if (m.holdout) holdout_[i] = 1;
     }
-    cutouts_ = Cutouts::of(std::move(cutouts), triangle_material_.data(),
-                           corner_uvs_.empty() ? nullptr : corner_uvs_.data());
+    visibility_ = SurfaceVisibility::of(std::move(visibility), triangle_material_.data(),
+                                        corner_uvs_.empty() ? nullptr : corner_uvs_.data());
 
     std::vector<uint32_t> flat;
     flat.reserve(triangles_.size() * 3);
     for (const auto& tri : triangles_) flat.insert(flat.end(), tri.begin(), tri.end());
     embree_ = std::make_unique<EmbreeScene>(reinterpret_cast<const float*>(positions_.data()), positions_.size(),
-                                            flat.data(), triangles_.size(), cutouts_.get());
+                                            flat.data(), triangles_.size(), visibility_.get());
 }
 
 SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "bsdf.h"
-#include "cutouts.h"
+#include "surface_visibility.h"
 #include "embree_scene.h"
 #include "material.h"
 #include "scene_records.h"
@@ -100,13 +100,21 @@ public:
     // the first bad index. Zero-area triangles are dropped and counted.
     explicit Scene(const SceneInput& input);
 
-    RayHit intersect(Vec3 origin, Vec3 direction, float t_far) const {
-        return embree_->intersect(origin, direction, 0.0f, t_far);
+    // The closest surface a ray of `kind` meets (surfaces hidden from the
+    // kind and the holes of cutouts let it through).
+    RayHit intersect(Vec3 origin, Vec3 direction, float t_far, RayKind kind) const {
+        return embree_->intersect(origin, direction, 0.0f, t_far, kind);
     }
-    // Whether geometry blocks origin + t * direction for t in (0, t_far].
-    bool occluded(Vec3 origin, Vec3 direction, float t_far) const {
-        return embree_->occluded(origin, direction, 0.0f, t_far);
+    // Whether geometry blocks origin + t * direction for t in (0, t_far], for a shadow ray by default.
+    bool occluded(Vec3 origin, Vec3 direction, float t_far, RayKind kind = kShadowRay) const {
+        return embree_->occluded(origin, direction, 0.0f, t_far, kind);
     }
+    // The RayKind bits of the rays that hit the triangle.
+    uint32_t ray_kinds(uint32_t kept) const { return visibility_ ? visibility_->kinds(kept) : kEveryRay; }
+    // Some surface casts no shadow (hidden from shadow rays): photons' first flight must go through it.
+    bool has_shadowless_surfaces() const { return has_shadowless_surfaces_; }
+    // Camera rays that hit the triangle see nothing there (a holdout: black, alpha 0).
+    bool holdout(uint32_t kept) const { return !holdout_.empty() && holdout_[triangle_material_[kept]]; }
     SurfacePoint surface_point(const RayHit& hit, Vec3 direction) const;
     // The emission where a ray hit (black for a miss or a triangle that does not emit).
     Vec3 emission_at(const RayHit& hit, Vec3 direction) const {
@@ -175,7 +183,9 @@ private:
     SceneBounds bounds_;
     float offset_floor_ = 1.0f;
     size_t dropped_ = 0;
-    std::unique_ptr<Cutouts> cutouts_;  // null: every surface opaque; read by embree_
+    std::vector<uint8_t> holdout_;  // per material, or empty when none is
+    bool has_shadowless_surfaces_ = false;
+    std::unique_ptr<SurfaceVisibility> visibility_;  // null: every ray stops at every surface; read by embree_
     std::unique_ptr<EmbreeScene> embree_;
 };
 

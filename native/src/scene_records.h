@@ -28,12 +28,14 @@ struct MaterialRecord {
     int32_t roughness_texture = -1;
     float opacity = 1;
     int32_t opacity_texture = -1;
+    int32_t visibility = 31;  // every RayKind
+    int32_t holdout = 0;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 12> fields = {
+    static constexpr std::array<RecordField, 14> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -49,9 +51,15 @@ struct RecordLayout<MaterialRecord> {
         APPM_FIELD(MaterialRecord, roughness_texture, index_or_none(RecordTable::Texture),
                    "texture of the roughness (its luminance), or -1"),
         APPM_FIELD(MaterialRecord, opacity, fraction(),
-                   "probability that a ray stops at the surface (alpha cutouts; 1: opaque), without a texture"),
+                   "probability that a ray stops at the surface (alpha cutouts; 1: opaque), times the opacity "
+                   "texture's luminance when there is one"),
         APPM_FIELD(MaterialRecord, opacity_texture, index_or_none(RecordTable::Texture),
                    "texture of the opacity (its luminance), or -1"),
+        APPM_FIELD(MaterialRecord, visibility, one_of(0, 31),
+                   "the rays that hit its surfaces, RAY_CAMERA | RAY_DIFFUSE | RAY_GLOSSY | RAY_TRANSMISSION | "
+                   "RAY_SHADOW (Object > Visibility; one material row per object visibility)"),
+        APPM_FIELD(MaterialRecord, holdout, flag(),
+                   "1: camera rays that hit it see nothing, alpha 0 (Blender's holdout)"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));

@@ -273,6 +273,7 @@ BsdfSample SurfaceBsdf::sample_delta(int i, float chosen_share, Sample2 s) const
     if (!glass_direction_valid(point_, g.direction, g.reflected)) return out;
     out.direction = g.direction;
     out.transmitted = !g.reflected;
+    out.unbent = out.transmitted && lobe.ior == 1.0f;
     Vec3 tint = g.reflected ? tint_of(lobe) : color_of(lobe);
     // Radiance is compressed by eta^2 entering a denser medium; flux is not.
     float compression = transport_ == Transport::Radiance ? 1.0f / (g.eta_ratio * g.eta_ratio) : 1.0f;
@@ -327,6 +328,7 @@ BsdfSample SurfaceBsdf::sample(uint32_t mask, float u, Sample2 s) const {
     if (!(e.pdf > 0)) return out;
     out.pdf = e.pdf;
     out.weight = e.f * (std::fabs(t.z) / e.pdf);
+    out.diffuse = lobe.kind == LobeKind::Diffuse;
     return out;
 }
 

@@ -60,7 +60,18 @@ struct BsdfSample {
     float pdf = 0;        // as BsdfEvaluation::pdf; 0 for a delta lobe
     bool delta = false;   // a mirror or smooth-glass direction
     bool transmitted = false;  // crossed the surface (glass)
+    bool diffuse = false;      // by a diffuse lobe
+    bool unbent = false;       // straight through glass of IOR 1 (a Transparent BSDF)
 };
+
+// The kind of the ray that continues a path after a BSDF sample (Blender's
+// ray types): straight through a Transparent BSDF it stays the ray it was, as
+// in Cycles; otherwise diffuse, transmission (refracted) or glossy.
+inline RayKind ray_kind_after(const BsdfSample& s, RayKind before) {
+    if (s.unbent) return before;
+    if (s.transmitted) return kTransmissionRay;
+    return s.diffuse ? kDiffuseRay : kGlossyRay;
+}
 
 // How the denoiser's guides read a point (denoising_features.h), as Cycles
 // 4.2-5.0 split its closures: diffuse lobes and reflection lobes rougher than

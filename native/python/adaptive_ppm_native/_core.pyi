@@ -24,6 +24,13 @@ LOBE_GLASS: int
 MAX_LOBES: int              # lobes per material
 LOBE_TEXTURED: dict[str, int]  # NONE, COLOR, COLOR_SQRT, COLOR_AND_TINT: colours from the colour texture
 LOBE_MIX: dict[str, int]       # NONE, FACTOR, ONE_MINUS_FACTOR: weight times t or 1 - t of the mix texture
+# Ray kinds (bits of a material record's visibility: Blender's Object > Visibility). Rays after a bounce take
+# the kind of the lobe they left by; photons leave their light as shadow rays.
+RAY_CAMERA: int
+RAY_DIFFUSE: int
+RAY_GLOSSY: int
+RAY_TRANSMISSION: int
+RAY_SHADOW: int
 
 # Light kinds and area light shapes (a light record's kind, area_shape).
 POINT: int

@@ -52,6 +52,11 @@ void bind_scene(nb::module_& m) {
     m.attr("LOBE_SPECULAR") = static_cast<int>(LobeKind::Specular);
     m.attr("LOBE_GLASS") = static_cast<int>(LobeKind::Glass);
     m.attr("MAX_LOBES") = kMaxLobes;
+    m.attr("RAY_CAMERA") = static_cast<int>(kCameraRay);
+    m.attr("RAY_DIFFUSE") = static_cast<int>(kDiffuseRay);
+    m.attr("RAY_GLOSSY") = static_cast<int>(kGlossyRay);
+    m.attr("RAY_TRANSMISSION") = static_cast<int>(kTransmissionRay);
+    m.attr("RAY_SHADOW") = static_cast<int>(kShadowRay);
     // The lobe record's codes by name: which colours a texture gives, which part of a Mix Shader.
     nb::dict textured, mix;
     textured["NONE"] = static_cast<int>(LobeTexture::None);
@@ -145,7 +150,7 @@ void bind_scene(nb::module_& m) {
                     for (size_t i = 0; i < n; ++i) {
                         const float* o = origins.data() + 3 * i;
                         const float* d = directions.data() + 3 * i;
-                        RayHit hit = s.intersect({o[0], o[1], o[2]}, {d[0], d[1], d[2]}, INFINITY);
+                        RayHit hit = s.intersect({o[0], o[1], o[2]}, {d[0], d[1], d[2]}, INFINITY, kAnyRay);
                         distances[i] = hit.distance;
                         triangles[i] = hit.hit() ? static_cast<int64_t>(s.original_triangle(hit.triangle)) : -1;
                     }
