@@ -4,6 +4,7 @@ import bpy
 
 from . import oidn
 from .export.light import cycles_cast_shadow_owner
+from .export.object_visibility import RAY_PROPERTIES
 from .engine import ENGINE_ID, MAP_PASSES
 
 
@@ -230,6 +231,29 @@ class WORLD_PT_adaptive_ppm_visibility(_EnginePanel, bpy.types.Panel):
         layout.column().prop(context.world.cycles_visibility, "camera")
 
 
+class OBJECT_PT_adaptive_ppm_visibility(_EnginePanel, bpy.types.Panel):
+    """The object's ray visibility and mask the exporter reads (Cycles' panels are Cycles' own)."""
+    bl_label = "Ray Visibility"
+    bl_context = "object"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and obj.type == 'MESH' and hasattr(obj, "visible_camera") and super().poll(context)
+
+    def draw(self, context):
+        obj = context.object
+        layout = self.split_layout()
+        column = layout.column(heading="Ray Visibility")
+        for prop, _ in RAY_PROPERTIES:
+            column.prop(obj, prop, text=prop.removeprefix("visible_").title())  # Cycles' words: Camera, ...
+        column = layout.column(heading="Mask")
+        column.prop(obj, "is_holdout")
+        row = column.row()
+        row.prop(obj, "is_shadow_catcher")
+        row.active = False  # read, not built: the export names it
+
+
 classes = (
     RENDER_PT_adaptive_ppm_sampling,
     RENDER_PT_adaptive_ppm_denoise,
@@ -241,6 +265,7 @@ classes = (
     DATA_PT_adaptive_ppm_light,
     DATA_PT_adaptive_ppm_spot,
     WORLD_PT_adaptive_ppm_visibility,
+    OBJECT_PT_adaptive_ppm_visibility,
 )
 
 # Built-in panels shown for this engine besides the engine-agnostic ones (those that list

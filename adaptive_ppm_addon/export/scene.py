@@ -16,6 +16,7 @@ from .image import ImageTable
 from .light import export_light, light_records
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
+from .object_visibility import DEFAULT as DEFAULT_VISIBILITY, object_visibility
 from .report import ExportReport
 from .world import export_world
 
@@ -38,25 +39,30 @@ class ExportedScene:
 
 
 class _MaterialTable:
-    """Engine materials in order of first use; one entry per Blender material."""
+    """Engine materials in order of first use: one entry per Blender material and object visibility
+    (the engine keeps visibility per material row), each material read once."""
 
     def __init__(self, report):
         self.report = report
         self.images = ImageTable(report)
         self.index_of = {}
+        self.read = {}  # name -> EngineMaterial
         self.entries = []
+        self.visibility = []
         self.names = []
 
-    def index(self, material):
+    def index(self, material, visibility=DEFAULT_VISIBILITY):
         key = None if material is None else material.original.name_full
-        if key not in self.index_of:
-            entry = export_material(material, self.images)
-            for note in entry.notes:
+        if key not in self.read:
+            self.read[key] = export_material(material, self.images)
+            for note in self.read[key].notes:
                 self.report.approximate('Material', key, note)
-            self.index_of[key] = len(self.entries)
-            self.entries.append(entry)
+        if (key, visibility) not in self.index_of:
+            self.index_of[(key, visibility)] = len(self.entries)
+            self.entries.append(self.read[key])
+            self.visibility.append(visibility)
             self.names.append(key or "(no material)")
-        return self.index_of[key]
+        return self.index_of[(key, visibility)]
 
     def arrays(self, native, world_texture=None):
         """(materials, lobes, textures, images and image_pixels of native.Scene; the index of
@@ -85,7 +91,8 @@ class _MaterialTable:
                      emission_texture=textures.get(m.emission_texture, -1),
                      mix_texture=textures.get(m.mix_texture, -1),
                      roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
-                     opacity_texture=textures.get(m.opacity_texture, -1)) for m in self.entries]),
+                     opacity_texture=textures.get(m.opacity_texture, -1), visibility=seen.bits(native),
+                     holdout=int(seen.holdout)) for m, seen in zip(self.entries, self.visibility)]),
             lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
         if textures:
@@ -140,6 +147,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs)
     lights = []
     object_count = 0
+    view_layer = getattr(depsgraph, "view_layer", None)
 
     for instance in depsgraph.object_instances:
         obj = instance.object
@@ -172,7 +180,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         if arrays is None or len(arrays.triangles) == 0:
             continue
         slots = [slot.material for slot in obj.material_slots] or [None]
-        slot_to_material = np.array([materials.index(m) for m in slots], dtype=np.uint32)
+        seen = object_visibility(instance, view_layer, report)
+        slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
         positions, triangles, normals, uvs = transform_to_world(arrays, matrix)
         if uvs is None and any(materials.uses_textures(i) for i in np.unique(triangle_material)):

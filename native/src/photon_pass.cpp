@@ -80,7 +80,14 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
         const bool through_everything = !scene.emitters()[source].casts_shadow;
         // Surfaces that cast no shadow are lit and let the light on: the first flight reaches them all.
         const bool through_some = through_everything || scene.has_shadowless_surfaces();
-        RayKind kind = kAnyRay;  // the first flight's; then by the lobe the photon left by
+        // Object visibility, read backwards: a photon from surface x reaches y as the camera's path
+        // would go from y to x, by a ray of the kind of y's lobe, which must see x. So photons meet
+        // whatever any ray sees, and at y the surface they left (`left`, none from the light; a
+        // Transparent BSDF passed straight through is not one) must be seen by that lobe's kind.
+        int64_t left = -1;
+        auto sees_left = [&](RayKind receiving) {
+            return left < 0 || (scene.ray_kinds(static_cast<uint32_t>(left)) & receiving) != 0;
+        };
         auto soft_falloff = [&](float distance) {
             const float d2 = (distance + t_first) * (distance + t_first);
             return emitted.soft_radius2 > 0 ? d2 / (d2 + emitted.soft_radius2) : 1.0f;
@@ -118,7 +125,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
                 power *= static_cast<float>(n);
                 deposit_share = 1.0f / static_cast<float>(n);
             } else {
-                hit = scene.intersect(origin + direction * t_near, direction, INFINITY, kind);
+                hit = scene.intersect(origin + direction * t_near, direction, INFINITY, kAnyRay);
                 ++counters.segments;
                 if (!hit.hit()) break;
             }
@@ -128,16 +135,17 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             const Material& m = *sp.material;
             float offset = scene.ray_offset(sp.position);
             if (m.is_plain_diffuse()) {
+                if (!sees_left(kDiffuseRay)) break;
                 if (deposit)
                     out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction),
                                    path, caustic});
+                left = hit.triangle;
                 caustic = false;
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
                 Vec3 albedo = plain_diffuse_albedo(m, sp);
                 float survive = std::min(1.0f, max_component(albedo));
                 if (!(survive > 0) || samples.next1() >= survive) break;
                 power *= albedo * (1.0f / survive);
-                kind = kDiffuseRay;
                 direction = Frame(sp.shading_normal).to_world(sample_cosine_hemisphere(samples.next2()));
                 if (dot(direction, sp.facing_normal) <= 0) break;
                 origin = sp.position + sp.facing_normal * offset;
@@ -145,7 +153,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             }
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
             const uint32_t gathered = bsdf.gather_lobes(gather_alpha);
-            if (deposit && gathered)
+            if (deposit && gathered && sees_left(kDiffuseRay))
                 out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction), path,
                                caustic});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
@@ -173,7 +181,10 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             float survive = std::min(1.0f, max_component(bs.weight));
             if (!(survive > 0) || samples.next1() >= survive) break;
             power *= bs.weight * (1.0f / survive);
-            kind = ray_kind_after(bs, kind == kAnyRay ? kShadowRay : kind);
+            if (!bs.unbent) {
+                if (!sees_left(ray_kind_after(bs, kDiffuseRay))) break;
+                left = hit.triangle;
+            }
             direction = bs.direction;
             origin = sp.position + sp.facing_normal * (bs.transmitted ? -offset : offset);
             if (is_black(power)) break;

@@ -161,6 +161,21 @@ def check_panels():
     polled, _ = draw(panels["WORLD_PT_adaptive_ppm_visibility"], world=None)
     expect("World without a world", not polled, "Ray Visibility polls True without a world")
 
+    from adaptive_ppm_addon.export.object_visibility import RAY_PROPERTIES
+    mesh = bpy.data.meshes.new("panel test mesh")
+    obj = bpy.data.objects.new("panel test object", mesh)
+    try:
+        polled, layout = draw(panels["OBJECT_PT_adaptive_ppm_visibility"], object=obj)
+        wanted = {prop for prop, _ in RAY_PROPERTIES} | {"is_holdout", "is_shadow_catcher"}
+        shown = set(layout.shown(obj)) if polled else set()
+        expect("Object", wanted <= shown,
+               f"the Object tab shows {sorted(shown)} of the visibility the exporter reads, {sorted(wanted)}")
+    finally:
+        bpy.data.objects.remove(obj)
+        bpy.data.meshes.remove(mesh)
+    polled, _ = draw(panels["OBJECT_PT_adaptive_ppm_visibility"], object=None)
+    expect("Object without an object", not polled, "Ray Visibility polls True without an object")
+
     light_panels = [panel for panel in panels.values() if getattr(panel, "bl_context", "") == "data"]
     for panel in light_panels:
         polled, _ = draw(panel, light=None)

@@ -30,7 +30,7 @@ CONSOLE_PROBLEMS = re.compile(r"Traceback \(most recent call last\)|rna_uiItem\w
                               r"Error: Python|RecursionError")
 TABS = ("render", "render_fixed_alpha", "render_denoise", "output", "view_layer", "world", "world_environment",
         "light_point", "light_spot",
-        "camera", "material", "world_none", "material_none", "render_no_camera", "render_window",
+        "camera", "material", "object", "world_none", "material_none", "render_no_camera", "render_window",
         "viewport_solid", "viewport_rendered", "viewport_done", "viewport_final_setting", "viewport_moved",
         "viewport_moved_back", "viewport_beta", "viewport_left")
 

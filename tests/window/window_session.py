@@ -315,6 +315,7 @@ STEPS = [
     *tab_steps('DATA', "Spot", "light_spot"),
     *tab_steps('DATA', "Camera", "camera"),
     *tab_steps('MATERIAL', "Cube", "material"),
+    *tab_steps('OBJECT', "Cube", "object"),  # its Ray Visibility panel
     without_world_and_material,
     material_none,
     without_camera,
