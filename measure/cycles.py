@@ -61,7 +61,9 @@ def configure_reference_cycles(scene, samples: int, seed: int, bounces: int) -> 
     c.sample_clamp_direct = 0.0
     c.sample_clamp_indirect = 0.0
     c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = bounces
-    c.transparent_max_bounces = bounces
+    # Alpha cutouts pass rays without a bounce in the engine (and Cycles' own default is 8): as many
+    # transparent bounces as anything else needs, at least 64, also where `bounces` is 0 (direct light).
+    c.transparent_max_bounces = max(bounces, 64)
     c.caustics_reflective = c.caustics_refractive = True
     c.blur_glossy = 0.0
 
