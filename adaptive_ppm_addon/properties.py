@@ -12,17 +12,15 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     beta: FloatProperty(
         name="Beta",
         description=(
-            "How far each pixel's alpha moves away from 0.5: flat regions get smoother (alpha "
-            "1/(1 + e^-Beta), up to Alpha Max), while the 10% of pixels whose photon light changes "
-            "fastest, by more than its noise, keep their detail (alpha down to Alpha Min); 0 = standard "
-            "progressive photon mapping with alpha 0.5 everywhere; flat regions reach Alpha Max near 3, "
-            "higher values only sharpen the detail pixels"
+            "Higher: smoother flat regions (less splotchy noise), while shadow edges, corners and caustics "
+            "keep their detail sharp. 0: standard progressive photon mapping, every pixel alike. Flat "
+            "regions are as smooth as they get near 3 (Alpha Max); higher values only sharpen the detail"
         ),
         default=5.6, min=0.0, soft_max=10.0, precision=3,
     )
     alpha_mode: EnumProperty(
-        name="Alpha",
-        description="How each pixel's radius shrinks from pass to pass",
+        name="Radius Reduction",
+        description="How each pixel's gather radius shrinks from pass to pass (the paper's alpha)",
         items=(
             ('ADAPTIVE', "Adaptive", "Per-pixel alpha from the relative radiance gradient and Beta "
              "(Fu and Jensen)"),
@@ -33,7 +31,8 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     alpha: FloatProperty(
         name="Alpha",
         description=(
-            "Fraction of new photons kept per pass. Near 1: radius shrinks slowly (smooth, "
+            "Fraction of new photons kept per pass (the radius reduction of standard progressive photon "
+            "mapping). Near 1: radius shrinks slowly (smooth, "
             "biased longer); near 0: shrinks fast (sharp, noisy). 2/3 minimises the error "
             "asymptotically"
         ),

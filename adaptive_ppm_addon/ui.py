@@ -114,12 +114,34 @@ class RENDER_PT_adaptive_ppm_advanced(_EnginePanel, bpy.types.Panel):
         column.prop(settings, "gradient_scale")
         column.prop(settings, "gradient_sigmas")
         layout.prop(settings, "kernel")
+        layout.prop(settings, "seed")
+
+
+class RENDER_PT_adaptive_ppm_light_paths(_EnginePanel, bpy.types.Panel):
+    """Where Cycles keeps its bounces: the depth and how the light is carried."""
+    bl_label = "Light Paths"
+    bl_context = "render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.split_layout()
+        settings = context.scene.adaptive_ppm
+        layout.prop(settings, "max_bounces")
         layout.prop(settings, "direct_light")
         row = layout.row()
         row.active = settings.direct_light == 'SAMPLED'
         row.prop(settings, "indirect_light")
-        layout.prop(settings, "max_bounces")
-        layout.prop(settings, "seed")
+
+
+class RENDER_PT_adaptive_ppm_performance(_EnginePanel, bpy.types.Panel):
+    """Where Cycles keeps its threads."""
+    bl_label = "Performance"
+    bl_context = "render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.split_layout()
+        settings = context.scene.adaptive_ppm
         layout.prop(settings, "threads")
         layout.prop(settings, "refresh_interval")
 
@@ -260,7 +282,9 @@ classes = (
     RENDER_PT_adaptive_ppm_radius,
     RENDER_PT_adaptive_ppm_viewport,
     RENDER_PT_adaptive_ppm_advanced,
+    RENDER_PT_adaptive_ppm_light_paths,
     RENDER_PT_adaptive_ppm_film,
+    RENDER_PT_adaptive_ppm_performance,
     VIEWLAYER_PT_adaptive_ppm_passes,
     DATA_PT_adaptive_ppm_light,
     DATA_PT_adaptive_ppm_spot,

@@ -7,7 +7,10 @@ Scenes (each built on Blender's factory startup file, as a new user finds it):
 - spot_floor: a 40-degree spot 5 m over a 20 m floor, the factory world;
 - many_lights: 64 small coloured point lights over a floor around the cube, the factory world;
 - hdri: no light, the world an Environment Texture (a procedural sky with a sun, hdri_pixels), the
-  default cube (Diffuse) and a Glossy sphere (roughness 0.2) on a floor.
+  default cube (Diffuse) and a Glossy sphere (roughness 0.2) on a floor;
+- leaves: the default point light and world, no cube, eight leaves (planes whose RGBA image is cut out
+  by a Mix Shader of a Transparent BSDF and a Principled BSDF, as Blender users set up foliage) over a
+  floor.
 Each in three modes: direct light only (max bounces 0 on both engines), full (Cycles 64 bounces of
 every kind, ours 12, the add-on's default) and full_photons (the same, ours with direct light from
 photons, the paper's pure photon mapping).
@@ -41,7 +44,7 @@ from . import metrics
 from .cycles import configure_reference_cycles
 from .imageio import read_exr, write_exr
 
-SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights", "hdri")
+SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights", "hdri", "leaves")
 MODES = ("direct", "full", "full_photons")
 
 
@@ -96,6 +99,34 @@ def hdri_pixels(width=512):
     return pixels
 
 
+def leaf_material(texels=64):
+    """A foliage material: an RGBA image (a green leaf shape, clear around it), its Alpha the factor of a Mix
+    Shader of a Transparent BSDF and a Principled BSDF whose Base Color is the image."""
+    v, u = (np.mgrid[0:texels, 0:texels] + 0.5) / texels - 0.5
+    # a leaf: an ellipse pinched at both tips, with a clear vein gap down the middle
+    inside = (u / 0.48) ** 2 + (v / (0.26 * (1.0 - (2 * u) ** 2) + 0.02)) ** 2 < 1.0
+    alpha = (inside & (np.abs(v) > 0.012)).astype(np.float32)
+    colour = np.stack([0.12 + 0.1 * v, 0.45 + 0.3 * u, 0.08 + 0 * u], axis=-1)
+    image = bpy.data.images.new("leaf", texels, texels, alpha=True)
+    image.pixels.foreach_set(np.concatenate([colour, alpha[..., None]], axis=2).astype(np.float32).ravel())
+    image.pack()
+    material = bpy.data.materials.new("Leaf")
+    material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    texture = tree.nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    principled = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    tree.links.new(texture.outputs["Alpha"], mix.inputs["Fac"])
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
+    tree.links.new(principled.outputs[0], mix.inputs[2])
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    return material
+
+
 def hdri_world(scene, pixels):
     """The scene's world: a Background whose Color is an Environment Texture of `pixels` (an image
     in memory, linear float)."""
@@ -148,6 +179,16 @@ def build(name):
         glossy.inputs["Roughness"].default_value = 0.2
         tree.links.new(glossy.outputs["BSDF"], tree.nodes["Material Output"].inputs["Surface"])
         hdri_world(scene, hdri_pixels())
+    elif name == "leaves":
+        bpy.data.objects.remove(bpy.data.objects["Cube"])
+        add_floor(20)
+        material = leaf_material()
+        rng = np.random.default_rng(8)
+        for i in range(8):
+            bpy.ops.mesh.primitive_plane_add(size=1.6, location=(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5),
+                                                                 rng.uniform(0.0, 1.5)),
+                                             rotation=tuple(rng.uniform(-0.6, 0.6, 2)) + (rng.uniform(0, math.pi),))
+            bpy.context.active_object.data.materials.append(material)
     elif name != "default_principled":
         raise ValueError(name)
     return scene

@@ -135,10 +135,15 @@ def check_panels():
                    f"Initial Radius shows {shown}, wanted {wanted}")
             polled, layout = draw(panels["RENDER_PT_adaptive_ppm_advanced"])
             shown = layout.shown(settings) if polled else []
-            wanted = ["alpha_min", "alpha_max", "gradient_scale", "gradient_sigmas", "kernel", "max_bounces", "seed",
-                      "threads", "refresh_interval"]
+            wanted = ["alpha_min", "alpha_max", "gradient_scale", "gradient_sigmas", "kernel", "seed"]
             expect(f"Advanced {state}", polled and set(wanted) <= set(shown),
                    f"Advanced shows {shown}, wanted {wanted}")
+    # Where Cycles has them: the bounces in Light Paths, the threads in Performance.
+    for panel, wanted in (("RENDER_PT_adaptive_ppm_light_paths", {"max_bounces", "direct_light", "indirect_light"}),
+                          ("RENDER_PT_adaptive_ppm_performance", {"threads", "refresh_interval"})):
+        polled, layout = draw(panels[panel])
+        shown = set(layout.shown(settings)) if polled else set()
+        expect(panel, wanted <= shown, f"{panel} shows {sorted(shown)}, wanted {sorted(wanted)}")
     settings.alpha_mode, settings.initial_radius_mode = 'ADAPTIVE', 'AUTO'
 
     polled, layout = draw(panels["RENDER_PT_adaptive_ppm_viewport"])

@@ -70,3 +70,13 @@ def test_spot_cone_is_editable(empty_file):
     assert polled and {"spot_size", "spot_blend"} <= set(layout.shown(light))
     polled, _ = draw(ui.DATA_PT_adaptive_ppm_spot, light=bpy.data.lights.new("point", 'POINT'))
     assert not polled, "the cone panel is for spot lights only"
+
+
+def test_the_settings_say_what_they_do_in_words():
+    # Issue 22's words: "Alpha: Adaptive / Fixed" read as transparency, Beta's tooltip was a formula.
+    from adaptive_ppm_addon.properties import AdaptivePPMSceneSettings
+    properties = AdaptivePPMSceneSettings.bl_rna.properties
+    assert properties["alpha_mode"].name == "Radius Reduction"
+    beta = properties["beta"].description
+    assert "smoother flat regions" in beta and "0: standard progressive photon mapping" in beta
+    assert not any(sign in beta for sign in ("1/(", "e^", "="))

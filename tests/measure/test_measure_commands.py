@@ -192,3 +192,16 @@ def test_highlights_are_left_out_with_their_neighbours():
     assert metrics.without_highlights(np.full((20, 30, 3), 0.5)).all()
     assert list(denoised.regions_of("hdri", None, image)) == ["whole", "no highlights"]
     assert list(denoised.regions_of("default_diffuse", None, np.full((20, 30, 3), 0.5))) == ["whole"]
+
+
+def test_the_leaves_user_scene_is_measured(tmp_path):
+    # Issue 22's foliage at 32x24 against a 4-spp reference of its own: built, rendered by both, recorded.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", "leaves", "--modes", "direct",
+                          "--seconds", "0.5", "--width", "32", "--height", "24", "--reference-samples", "4",
+                          "--out", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    import json
+    (row,) = json.loads((tmp_path / "summary.json").read_text())
+    assert row["scene"] == "leaves" and math.isfinite(row["ours_rmse"]) and math.isfinite(row["cycles_rmse"]), row
+    assert "approximated materials" not in run.stdout + run.stderr  # the cutout is read, not averaged
