@@ -66,16 +66,17 @@ def enabled_map_passes(view_layer):
 
 
 def write_pass(render_pass, pixels):
-    """Copy a float32 image (rows bottom-up) into a render pass.
+    """Copy a float32 image (rows bottom-up) into a render pass, numpy straight into its buffer.
 
-    foreach_set of the flat buffer takes about 5 ms at 1080p in Blender 4.x/5.x;
-    Blender 3.x refuses it (it wants one sequence per pixel) and needs the
-    (about 1 s) assignment of a (pixels, channels) array.
+    foreach_set of the flat buffer takes about 5 ms at 1080p in Blender 4.x/5.x. Blender 3.x
+    refuses it (it wants one sequence per pixel) and takes the (pixels, channels) array instead:
+    22 ms at 1080p in Debian's 3.4, where assigning that array to `rect` took 1.1 s (measured
+    in `blender -b`).
     """
     try:
         render_pass.rect.foreach_set(pixels.reshape(-1))
     except (TypeError, ValueError):
-        render_pass.rect = pixels.reshape(-1, render_pass.channels)
+        render_pass.rect.foreach_set(pixels.reshape(-1, render_pass.channels))
 
 
 def _photon_words(stats, passes):
@@ -230,7 +231,11 @@ class RenderLoop:
             self.end_result(result, cancel=True)
             return
         layer = result.layers[0]
-        combined_pixels = np.zeros((height, width, 4), dtype=np.float32)
+        # Both buffers touched now rather than at the first refresh: their first write costs a 1080p
+        # refresh 20-50 ms more than the next ones (page faults, measured), and the refresh budget
+        # plans the next refreshes from that cost.
+        combined_pixels = np.full((height, width, 4), 0.0, dtype=np.float32)
+        write_pass(layer.passes["Combined"], combined_pixels)
 
         def stream():
             renderer.image(combined_pixels, bottom_up=True)

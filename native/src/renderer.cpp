@@ -338,18 +338,25 @@ Vec3d Renderer::radiance(const PixelStatistics& p) const {
 void Renderer::write_image(float* out, bool bottom_up) const {
     const double passes = static_cast<double>(stats_.passes);
     const size_t w = static_cast<size_t>(width());
-    for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
-        float* line = out + output_row(row, bottom_up) * w * 4;
-        for (size_t x = 0; x < w; ++x) {
-            const PixelStatistics& p = pixels_[row * w + x];
-            const Vec3d value = radiance(p);
-            line[4 * x + 0] = static_cast<float>(value.x);
-            line[4 * x + 1] = static_cast<float>(value.y);
-            line[4 * x + 2] = static_cast<float>(value.z);
-            double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
-            line[4 * x + 3] = static_cast<float>(coverage);  // the camera pass's rule (follow_to_gather_point)
-        }
-    }
+    // Rows in parallel: a refresh of the image Blender shows is on the render's clock (27 ms on one
+    // core at 1080p); each pixel's value is its own, so the output is the same for any thread count.
+    arena_->execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, static_cast<size_t>(height()), 16),
+                          [&](const tbb::blocked_range<size_t>& rows) {
+            for (size_t row = rows.begin(); row < rows.end(); ++row) {
+                float* line = out + output_row(row, bottom_up) * w * 4;
+                for (size_t x = 0; x < w; ++x) {
+                    const PixelStatistics& p = pixels_[row * w + x];
+                    const Vec3d value = radiance(p);
+                    line[4 * x + 0] = static_cast<float>(value.x);
+                    line[4 * x + 1] = static_cast<float>(value.y);
+                    line[4 * x + 2] = static_cast<float>(value.z);
+                    double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
+                    line[4 * x + 3] = static_cast<float>(coverage);  // the camera pass's rule (follow_to_gather_point)
+                }
+            }
+        });
+    });
 }
 
 ImageError Renderer::error_estimate() const {

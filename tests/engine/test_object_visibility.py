@@ -3,16 +3,16 @@ object) or holdout does not do what Cycles does: an object hidden from camera ra
 that casts no shadow still shadows, one hidden from glossy rays still shows in a mirror, or a holdout
 is not a hole in the image.
 
-The scenes are exact, as in test_cutouts: a black quad over half of a diffuse floor under a sun
+The scenes are exact (cutout_scenes.py): a black quad over half of a diffuse floor under a sun
 straight down, seen from above."""
 import math
 
 import numpy as np
 import pytest
 
-from ppm_testlib import SceneBuilder, camera, centered_quad, check_against_reference, frame_looking, ppm, quad
-from test_cutouts import (ALBEDO, FIXED, PASSES, PHOTONS, R0, RES, SEEDS, SUN, VIEW, far_from, floor_under_cutout,
-                          pixel_centres, render, view_camera)
+from cutout_scenes import (ALBEDO, FIXED, R0, RES, SUN, far_from, floor_under_cutout, pixel_centres, render,
+                           view_camera)
+from ppm_testlib import SceneBuilder, centered_quad, check_against_reference, ppm, quad
 
 EVERY = ppm.RAY_CAMERA | ppm.RAY_DIFFUSE | ppm.RAY_GLOSSY | ppm.RAY_TRANSMISSION | ppm.RAY_SHADOW
 LIT = ALBEDO * SUN / math.pi

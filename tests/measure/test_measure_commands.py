@@ -1,9 +1,12 @@
 """The measurement commands of the README and docs/ must run end to end on tiny budgets and write what they promise; a failure means a README command that no longer works."""
 import csv
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from measure import beta_response, reference, versus_cycles
 
@@ -41,6 +44,20 @@ def test_the_streaming_benchmark_runs_from_measure():
     assert run.returncode == 0, run.stdout + run.stderr
     said = [line for line in run.stdout.splitlines() if "photons per pass" in line]
     assert len(said) == 1 and "of the render (target < 5%)" in said[0] and "load average" in said[0], run.stdout
+
+
+@pytest.mark.skipif(shutil.which("blender") is None, reason="needs Debian's blender (tools/setup installs it)")
+def test_the_streaming_benchmark_also_measures_a_blender_binary():
+    # Issue 22: Blender 3.4's refresh is measured in the same command, after the bpy module's.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.streaming", "--seconds", "0.3", "--resolution", "32x24",
+                          "--photons", "1000", "--blender", shutil.which("blender")], cwd=root, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    headers = [line.split(":")[0] for line in run.stdout.splitlines() if "streaming at" in line]
+    assert len(headers) == 2 and headers[0].startswith("Blender 5.") and headers[1].startswith("Blender 3."), headers
+    said = [line for line in run.stdout.splitlines() if "photons per pass" in line]
+    assert len(said) == 2 and all("of the render (target < 5%)" in line for line in said), run.stdout
 
 
 # measure.viewport in a process whose address space is limited to what it uses once imported

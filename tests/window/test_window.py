@@ -32,7 +32,7 @@ TABS = ("render", "render_fixed_alpha", "render_denoise", "output", "view_layer"
         "light_point", "light_spot",
         "camera", "material", "object", "world_none", "material_none", "render_no_camera", "render_window",
         "viewport_solid", "viewport_rendered", "viewport_done", "viewport_final_setting", "viewport_moved",
-        "viewport_moved_back", "viewport_beta", "viewport_left")
+        "viewport_moved_back", "viewport_beta", "viewport_left", "render_2s", "render_8s")
 
 
 # Waits in units measured on this machine (a fixed number of seconds fails a slower machine).
@@ -105,7 +105,7 @@ def test_every_tab_was_drawn_and_screenshot(window_session):
     assert set(TABS) <= shot, f"missing screenshots: {sorted(set(TABS) - shot)}"
     for name in session["screenshots"]:
         image = oiio.ImageBuf(str(output / name))
-        smallest = (160, 120) if "render_window" in name else (640, 400)  # F12's window fits the image
+        smallest = (160, 120) if re.search(r"render_(window|\d+s)", name) else (640, 400)  # F12's window fits the image
         assert image.spec().width >= smallest[0] and image.spec().height >= smallest[1], name
         pixels = image.get_pixels(oiio.FLOAT)
         assert pixels[..., :3].std() > 0.02, f"{name} is a blank picture"
@@ -186,3 +186,22 @@ def test_an_edit_that_changes_the_image_changes_it_and_one_that_does_not_does_no
 def test_leaving_rendered_mode_stops_the_worker(window_session):
     _, session, _ = window_session
     assert session["viewport"]["left"]["sessions"] == 0 and session["viewport"]["left"]["workers"] == 0
+
+
+def test_the_f12_image_updates_during_a_10_s_render(window_session):
+    # Issue 22: Blender 3.4's render window showed the first pass and the last only (a refresh cost
+    # 1.4 s there). A 10 s F12 render, screenshot at 2 s and 8 s: the image on screen must differ.
+    output, session, _ = window_session
+    stats = session["timed_render_stats"]
+    assert stats["stop_reason"] == "time_limit" and not stats.get("error"), stats
+    shots = {}
+    for name in session["screenshots"]:
+        stem = re.sub(r"^\d+_", "", Path(name).stem)
+        if stem in ("render_2s", "render_8s"):
+            pixels = oiio.ImageBuf(str(output / name)).get_pixels(oiio.FLOAT)[..., :3]
+            height, width = pixels.shape[:2]
+            shots[stem] = pixels[height // 4:3 * height // 4, width // 4:3 * width // 4]  # the image, not the header
+    assert set(shots) == {"render_2s", "render_8s"}, session["screenshots"]
+    changed = np.abs(shots["render_2s"] - shots["render_8s"]).max(axis=-1) > 1.5 / 255
+    assert changed.mean() > 0.01, (f"the render window's image did not change between 2 s and 8 s "
+                                   f"(refreshes after passes {stats.get('refresh_passes')})")

@@ -25,6 +25,10 @@ CHECKOUT, OUTPUT = Path(arguments[0]), Path(arguments[1])
 STEP_WAIT_STARTUPS = float(arguments[2])  # a waiting step may take this many start-ups (test_window.py)
 STEP_PAUSE = 0.4  # seconds between steps: Blender redraws the window in between
 VIEWPORT_PASSES = 3
+# The second F12 render lasts this long; the render window is screenshot at these seconds into it
+# (issue 22: the image must visibly update at least every 2 s of a render of 10 s or more).
+TIMED_RENDER_SECONDS = 10.0
+TIMED_SCREENSHOTS = (2.0, 8.0)
 
 session = {"steps": [], "screenshots": [], "errors": [], "viewport": {}}
 
@@ -347,7 +351,8 @@ STEPS = [
 ]
 
 
-def finish():
+def record_render():
+    """The first F12 render's Render Result (saved) and statistics."""
     render_result = bpy.data.images.get("Render Result")
     session["render_result"] = render_result is not None
     if render_result is not None:
@@ -357,17 +362,36 @@ def finish():
         scene.render.image_settings.color_depth = '32'
         render_result.save_render(str(path), scene=scene)
         session["render_result_file"] = path.name
+    session["last_render_stats"] = render_stats()
+    from adaptive_ppm_addon import engine
+    session["export_warnings"] = [str(w) for w in engine.last_render_stats.get("export_warnings", [])]
+
+
+def render_stats():
     sys.path.insert(0, str(CHECKOUT))
     from adaptive_ppm_addon import engine
-    session["last_render_stats"] = {key: value for key, value in engine.last_render_stats.items()
-                                    if isinstance(value, (int, float, str, bool))}
-    session["export_warnings"] = [str(w) for w in engine.last_render_stats.get("export_warnings", [])]
+    return {key: value for key, value in engine.last_render_stats.items()
+            if isinstance(value, (int, float, str, bool)) or key == "refresh_passes"}
+
+
+def start_timed_render():
+    """F12 again, for TIMED_RENDER_SECONDS at 960x540 (where one refresh cost Blender 3.4 1.4 s before
+    issue 22): no pass count, no noise threshold, no denoising."""
+    render = bpy.context.scene.render
+    render.resolution_x, render.resolution_y = 960, 540
+    settings = bpy.context.scene.adaptive_ppm
+    settings.passes, settings.noise_threshold, settings.time_limit = 0, 0.0, TIMED_RENDER_SECONDS
+    settings.use_denoising = False
+    bpy.ops.render.render('INVOKE_DEFAULT')
+
+
+def finish():
     (OUTPUT / "session.json").write_text(json.dumps(session, indent=1))
     bpy.ops.wm.quit_blender()
 
 
 def write_progress(index):
-    name = step_name(STEPS[index]) if index < len(STEPS) else "the F12 render"
+    name = step_name(STEPS[index]) if index < len(STEPS) else "the F12 renders"
     progress = {"step": f"step {index + 1} of {len(STEPS) + 1} ({name})", "startup_seconds": session["startup_seconds"]}
     (OUTPUT / "progress.json").write_text(json.dumps(progress))
 
@@ -382,6 +406,8 @@ class Driver:
         self.pending_screenshot = None
         self.render_started = None
         self.step_start = None
+        self.timed_started = None   # monotonic time the timed F12 render was started
+        self.timed_shots = list(TIMED_SCREENSHOTS)
 
     def __call__(self):
         try:
@@ -405,15 +431,32 @@ class Driver:
                 session["steps"].append(self.pending_screenshot or "step")
                 write_progress(self.index)
                 return STEP_PAUSE
-            # Rendering: wait for the job, then screenshot the render window and finish.
-            if bpy.app.is_job_running('RENDER'):
-                self.render_started = self.render_started or time.monotonic()
-                check_wait(time.monotonic() - self.render_started, "the F12 render job")
-                return STEP_PAUSE
-            session["step_seconds"].append(("the F12 render", time.monotonic() - self.step_start))
-            session["render_finished"] = True
-            session["windows"] = len(bpy.context.window_manager.windows)
-            screenshot("render_window", window_index=-1)  # F12 opened its own window
+            if self.timed_started is None:
+                # Rendering: wait for the job, then screenshot the render window and start the timed render.
+                if bpy.app.is_job_running('RENDER'):
+                    self.render_started = self.render_started or time.monotonic()
+                    check_wait(time.monotonic() - self.render_started, "the F12 render job")
+                    return STEP_PAUSE
+                session["step_seconds"].append(("the F12 render", time.monotonic() - self.step_start))
+                session["render_finished"] = True
+                session["windows"] = len(bpy.context.window_manager.windows)
+                screenshot("render_window", window_index=-1)  # F12 opened its own window
+                record_render()
+                start_timed_render()
+                self.timed_started = self.step_start = time.monotonic()
+                write_progress(len(STEPS))
+                return 0.05
+            # The timed render: screenshots of its window at the given seconds, then finish.
+            elapsed = time.monotonic() - self.timed_started
+            if self.timed_shots and elapsed >= self.timed_shots[0]:
+                second = self.timed_shots.pop(0)
+                screenshot(f"render_{second:g}s", window_index=-1)
+                session.setdefault("timed_screenshot_seconds", []).append(elapsed)
+            if bpy.app.is_job_running('RENDER') or elapsed < 1.0:
+                check_wait(max(elapsed - TIMED_RENDER_SECONDS, 0.0), "the timed F12 render job")
+                return 0.05
+            session["step_seconds"].append(("the timed F12 render", elapsed))
+            session["timed_render_stats"] = render_stats()
             finish()
         except Exception as error:
             session["errors"].append(str(error) if isinstance(error, StepTooLong) else traceback.format_exc())

@@ -132,6 +132,7 @@ void bind_renderer(nb::module_& m) {
             "image",
             [](const Renderer& r, OutArray<float> out, bool bottom_up) {
                 require_output("image", out, r.height(), r.width(), 4);
+                nb::gil_scoped_release release;
                 r.write_image(out.data(), bottom_up);
             },
             "out"_a, "bottom_up"_a = false)
