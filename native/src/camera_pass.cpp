@@ -38,13 +38,19 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
         // Lights show in mirrors and glass (Blender: visible to glossy
         // and transmission rays, not to camera rays); the world shows
         // unless the film is transparent or the world hidden from camera
-        // rays (only the first ray: mirrors and glass still show it).
-        const bool world_seen = bounce > 0 || (!transparent && scene.world_camera_visible());
+        // rays (the camera's own ray only: mirrors and glass still show it).
+        // Straight through a Transparent BSDF the ray is still the camera's,
+        // as in Cycles, and where it ends makes the pixel's alpha.
+        const bool camera_ray = kind == kCameraRay && start.from_camera;
+        const bool world_seen = !camera_ray || (!transparent && scene.world_camera_visible());
         if (count_light)
-            vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
+            vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, sp.emission, !camera_ray,
                                                            world_seen, emitter_weight);
-        if (!hit.hit()) break;
-        if (bounce == 0 && start.from_camera) vp.covered = true;
+        if (!hit.hit()) {
+            if (camera_ray && transparent) vp.covered = false;
+            break;
+        }
+        if (camera_ray) vp.covered = true;
         path_length += hit.distance;
         const Material& m = *sp.material;
         const Vec3 wo = -direction;

@@ -44,8 +44,9 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
         if (kind == kCameraRay && hit.hit() && scene.holdout(hit.triangle)) break;
         SurfacePoint sp;
         if (hit.hit()) sp = scene.surface_point(hit, direction);
-        f.albedo += throughput * path_weight * emission_along_ray(scene, origin, direction, hit, sp.emission, bounce > 0,
-                                                    !(transparent && bounce == 0), [](int, float) { return 1.0f; });
+        const bool camera_ray = kind == kCameraRay;  // still, straight through Transparent BSDFs
+        f.albedo += throughput * path_weight * emission_along_ray(scene, origin, direction, hit, sp.emission, !camera_ray,
+                                                    !(transparent && camera_ray), [](int, float) { return 1.0f; });
         if (!hit.hit()) break;
         const Material& m = *sp.material;
         const Vec3 wo = -direction;

@@ -41,11 +41,11 @@ DiskCoverage disk_coverage(const Scene& scene, Vec3 position, Vec3 normal, float
         total += weight;
         // A wall between the point and the probe (a concave corner): no photon lands there on this side.
         ++rays;
-        if (scene.occluded(lifted, along, distance, kAnyRay)) continue;
+        if (scene.occluded(lifted, along, distance, kGeometryRay)) continue;
         // The surface under the probe, facing the same way (none beyond a convex edge).
         const Vec3 probe = lifted + along * distance;
         ++rays;
-        RayHit hit = scene.intersect(probe, -normal, 2.0f * height, kAnyRay);
+        RayHit hit = scene.intersect(probe, -normal, 2.0f * height, kGeometryRay);
         if (!hit.hit()) continue;
         SurfacePoint sp = scene.surface_point(hit, -normal);
         if (dot(sp.facing_normal, normal) >= kProbeNormalAgreement) {

@@ -42,6 +42,7 @@ void filter_hits(const RTCFilterFunctionNArguments* args) {
             args->valid[i] = 0;
             continue;
         }
+        if (RTCRayN_mask(args->ray, args->N, i) & kSolidRay) continue;
         const float stops = filter->opacity(triangle, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i));
         if (stops >= 1.0f) continue;
         if (hit_random(args->ray, args->hit, args->N, i) >= stops) args->valid[i] = 0;
@@ -69,6 +70,8 @@ EmbreeScene::EmbreeScene(const float* positions, size_t vertex_count, const uint
         auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
             geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), triangle_count));
         std::memcpy(indices, triangles, triangle_count * 3 * sizeof(uint32_t));
+        // Every ray kind may hit it (Embree 4's default geometry mask would be 1: a port must keep this).
+        rtcSetGeometryMask(geometry, 0xffffffffu);
         if (filter) {
             rtcSetGeometryUserData(geometry, const_cast<HitFilter*>(filter));
             rtcSetGeometryIntersectFilterFunction(geometry, filter_hits);

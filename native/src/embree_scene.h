@@ -29,13 +29,15 @@ enum RayKind : uint32_t {
     kGlossyRay = 4,
     kTransmissionRay = 8,
     kShadowRay = 16,  // light samples' shadow rays
-    kAnyRay = 31,     // hits a surface any kind of ray sees (photons' flight from their light)
+    kAnyRay = 31,     // hits a surface any kind of ray sees (photons)
+    kSolidRay = 32,   // a flag: cutouts stop it whole (their holes are surface too)
+    kGeometryRay = kAnyRay | kSolidRay,  // a geometric probe: every surface any ray sees, holes included
 };
 constexpr uint32_t kEveryRay = kAnyRay;
 
 // Which hits a ray passes (surface_visibility.h): a hit on `triangle` at
 // barycentric coordinates (u, v) stops a ray of a kind among kinds(), and
-// then with probability opacity() (alpha cutouts).
+// then with probability opacity() (alpha cutouts), unless the ray is solid.
 class HitFilter {
 public:
     virtual ~HitFilter() = default;

@@ -116,7 +116,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
                     const bool gathers = om.is_plain_diffuse() ||
                                          SurfaceBsdf(om, other, -direction, Transport::Importance).gather_lobes(gather_alpha);
                     if (gathers)
-                        out.push_back({other.position, other.facing_normal, power * soft_falloff(hits[k].distance),
+                        out.push_back({other.position, other.facing_normal,
+                                       power * (soft_falloff(hits[k].distance) / scene.opacity(hits[k])),
                                        encode_direction(-direction), path, caustic});
                 }
                 hit = hits[chosen];
@@ -137,8 +138,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             if (m.is_plain_diffuse()) {
                 if (!sees_left(kDiffuseRay)) break;
                 if (deposit)
-                    out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction),
-                                   path, caustic});
+                    out.push_back({sp.position, sp.facing_normal, power * (deposit_share / scene.opacity(hit)),
+                                   encode_direction(-direction), path, caustic});
                 left = hit.triangle;
                 caustic = false;
                 // The most common surface: Russian roulette on the albedo keeps the power steady.
@@ -154,8 +155,8 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
             SurfaceBsdf bsdf(m, sp, -direction, Transport::Importance);
             const uint32_t gathered = bsdf.gather_lobes(gather_alpha);
             if (deposit && gathered && sees_left(kDiffuseRay))
-                out.push_back({sp.position, sp.facing_normal, power * deposit_share, encode_direction(-direction), path,
-                               caustic});
+                out.push_back({sp.position, sp.facing_normal, power * (deposit_share / scene.opacity(hit)),
+                               encode_direction(-direction), path, caustic});
             float u = samples.next1();  // the lobe, and a glass lobe's reflection or refraction
             uint32_t lobes = m.all_lobes();
             float branch_probability = 1;

@@ -79,6 +79,13 @@ void validate_materials(const SceneInput& in) {
     const std::array<size_t, 6> rows = table_rows(in);
     validate_records(in.materials, in.material_count, rows);
     validate_records(in.lobes, in.lobe_count, rows);
+    for (size_t i = 0; i < in.material_count; ++i) {
+        const MaterialRecord& m = in.materials[i];
+        const bool emits = m.emission[0] > 0 || m.emission[1] > 0 || m.emission[2] > 0 || m.emission_texture >= 0;
+        if (emits && (m.opacity < 1 || m.opacity_texture >= 0))
+            fail("materials.opacity: index " + std::to_string(i) +
+                 " emits, so it must be opaque (1, no opacity texture): light samples see an emitter whole");
+    }
     for (size_t i = 0; i < in.lobe_count; ++i) {
         const LobeRecord& lobe = in.lobes[i];
         const int32_t above = lobe.layer;

@@ -109,6 +109,11 @@ public:
     bool occluded(Vec3 origin, Vec3 direction, float t_far, RayKind kind = kShadowRay) const {
         return embree_->occluded(origin, direction, 0.0f, t_far, kind);
     }
+    // The probability that a ray stops at the hit (1 but for alpha cutouts): what a photon
+    // deposited there is divided by, so that the cutout's density of light is the light's.
+    float opacity(const RayHit& hit) const {
+        return visibility_ ? visibility_->opacity(hit.triangle, hit.u, hit.v) : 1.0f;
+    }
     // The RayKind bits of the rays that hit the triangle.
     uint32_t ray_kinds(uint32_t kept) const { return visibility_ ? visibility_->kinds(kept) : kEveryRay; }
     // Some surface casts no shadow (hidden from shadow rays): photons' first flight must go through it.

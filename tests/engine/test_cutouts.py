@@ -13,7 +13,7 @@ import pytest
 
 from cutout_scenes import (ALBEDO, R0, RES, SUN, far_from, floor_under_cutout, pixel_centres, render,
                            view_camera)
-from ppm_testlib import check_against_reference, ppm
+from ppm_testlib import SceneBuilder, centered_quad, check_against_reference, frame_looking, ppm
 
 
 @pytest.mark.parametrize("opacity", [0.4, 0.0])
@@ -82,4 +82,47 @@ def test_an_opacity_outside_0_to_1_is_refused_by_name(opacity):
     arrays = b.arrays()
     arrays["materials"]["opacity"][black] = opacity
     with pytest.raises(ValueError, match=rf"materials\.opacity: index {black} .*expected 0 to 1"):
+        ppm.Scene(**arrays)
+
+
+def test_a_lit_cutout_shows_its_opacity_of_its_light(direct_light):
+    # A white cutout of opacity 0.4 alone under the sun, over nothing (a black world): Cycles shows
+    # 0.4 rho E / pi. A camera ray stops at it with probability 0.4, and the light it then sees is the
+    # sun's whole: the photons that stop there (0.4 of them) carry 1 / 0.4 of their power.
+    b = SceneBuilder()
+    white = b.material("DIFFUSE", color=ALBEDO)
+    b.mesh(*centered_quad((0, 0, 1.0), (3, 0, 0), (0, 3, 0)), white)
+    b.light("SUN", frame_looking((0, 0, 10), (0, 0, -1)), SUN)
+    arrays = b.arrays()
+    arrays["materials"]["opacity"][white] = 0.4
+    samples = render(ppm.Scene(**arrays), direct_light)
+    exact = np.broadcast_to(0.4 * ALBEDO * SUN / math.pi, samples.shape[1:]).copy()
+    check_against_reference(samples, exact, exact, np.ones((RES, RES), bool), what=f"{direct_light}, lit cutout")
+
+
+def test_through_a_transparent_lobe_the_camera_ray_keeps_the_films_alpha():
+    # A Transparent BSDF (glass of IOR 1) that the engine keeps as a lobe, on a transparent film over
+    # nothing: the camera's ray goes straight through and meets nothing, so alpha is 0 there, as in
+    # Cycles (it was 1: the first hit counted as covered).
+    b = SceneBuilder()
+    clear = b.material(lobes=[dict(kind=ppm.LOBE_GLASS, color=(1, 1, 1), tint=(1, 1, 1), ior=1.0)])
+    b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), clear)
+    b.light("SUN", frame_looking((0, 0, 10), (0, 0, -1)), SUN)
+    r = ppm.Renderer(b.build(), view_camera(), ppm.Settings(seed=1, photons_per_pass=2000, initial_radius=R0,
+                                                            transparent_background=True))
+    for _ in range(2):
+        r.run_pass()
+    image = np.ones((RES, RES, 4), np.float32)
+    r.image(image)
+    assert np.all(image[..., 3] == 0.0), image[..., 3].max()
+
+
+def test_an_emitting_cutout_is_refused_by_name():
+    # Light samples see an emitter whole: its emission cannot be cut out at random (the export sends
+    # Cycles' exact sum instead).
+    b, black = floor_under_cutout((-3.0, -3.0), (3.0, 6.0))
+    arrays = b.arrays()
+    arrays["materials"]["opacity"][black] = 0.5
+    arrays["materials"]["emission"][black] = (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match=rf"materials\.opacity: index {black} emits, so it must be opaque"):
         ppm.Scene(**arrays)
