@@ -4,7 +4,7 @@ import bpy
 
 from . import oidn
 from .export.light import cycles_cast_shadow_owner
-from .export.object_visibility import RAY_PROPERTIES
+from .export.object_visibility import RAY_PROPERTIES, shows_visibility
 from .engine import ENGINE_ID, MAP_PASSES
 
 
@@ -261,7 +261,7 @@ class OBJECT_PT_adaptive_ppm_visibility(_EnginePanel, bpy.types.Panel):
     @classmethod
     def poll(cls, context):
         obj = context.object
-        return obj is not None and obj.type == 'MESH' and hasattr(obj, "visible_camera") and super().poll(context)
+        return obj is not None and shows_visibility(obj) and hasattr(obj, "visible_camera") and super().poll(context)
 
     def draw(self, context):
         obj = context.object

@@ -7,7 +7,7 @@ streaming the image into Blender's result (first and final image included), the 
 of refreshes and their mean cost, with the load average: the product's promise is under
 5% for a render of 10 s or more on any machine speed (refresh_scheduler.py).
 
---blender BINARY also runs it in that Blender binary (Debian's 3.4, where a refresh cost 1.4 s
+--blender BINARY also runs it in that Blender binary (Debian's 3.4, where issue 22 measured a refresh at 1.4 s
 at 960x540 before issue 22), as `BINARY -b --factory-startup --python measure/streaming.py -- ...`,
 and prints its lines after this process's.
 """

@@ -108,8 +108,11 @@ def _opaque_sum(material):
     lobes = [lobe.scaled(a) for lobe in material.lobes]
     if a < 1.0:
         lobes.append(EngineLobe(weight=(1.0 - a,) * 3, **TRANSPARENT_LOBE))
+    emission_texture = material.emission_texture  # the engine reads it instead of the emission
+    if emission_texture is not None:
+        emission_texture = replace(emission_texture, scale=tuple(a * s for s in emission_texture.scale))
     return replace(material, lobes=lobes, emission=tuple(a * c for c in material.emission),
-                   opacity=1.0, opacity_texture=None, opacity_average=1.0)
+                   emission_texture=emission_texture, opacity=1.0, opacity_texture=None, opacity_average=1.0)
 
 
 def _black():
@@ -522,6 +525,8 @@ class _MaterialReader(ShaderTreeReader):
     def _mixed_by_texture(self, first, second, texture, average):
         """A Mix Shader whose factor is an image: the first shader's lobes weigh 1 - t, the second's t, t
         read per point. Emission mixes at the image's average factor (noted when there is any)."""
+        # Cutouts as their sums first: the split below counts each shader's lobes, Transparent one included.
+        first, second = self.summable(first), self.summable(second)
         combined = self._combined([(first, 1.0), (second, 1.0)])
         lobes = [replace(lobe, mix='ONE_MINUS_FACTOR' if i < len(first.lobes) else 'FACTOR')
                  for i, lobe in enumerate(combined.lobes)]

@@ -9,6 +9,11 @@ shadow catcher is not built and is named.
 """
 from dataclasses import dataclass
 
+# Object types whose geometry renders (meshes, and what the depsgraph makes meshes of), and instancers.
+RENDERED_TYPES = frozenset({'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'})
+# The rays of bounces: an emitter hidden from them still lights the scene in the engine (named).
+BOUNCE_RAYS = frozenset({"RAY_DIFFUSE", "RAY_GLOSSY", "RAY_TRANSMISSION"})
+
 # Object properties (Blender 3.0+) in the engine's RAY_* order.
 RAY_PROPERTIES = (("visible_camera", "RAY_CAMERA"), ("visible_diffuse", "RAY_DIFFUSE"),
                    ("visible_glossy", "RAY_GLOSSY"), ("visible_transmission", "RAY_TRANSMISSION"),
@@ -45,6 +50,11 @@ def object_visibility(instance, view_layer, report):
         holdout = holdout or original.holdout_get(view_layer=view_layer)
         if not holdout and original.indirect_only_get(view_layer=view_layer):
             hidden.add("RAY_CAMERA")  # Cycles: an indirect-only object is hidden from camera rays
-    if getattr(obj, "is_shadow_catcher", False):
+    if getattr(obj, "is_shadow_catcher", False) or getattr(holder, "is_shadow_catcher", False):
         report.approximate('Object', obj.name, "shadow catcher not built: rendered as an ordinary object")
     return ObjectVisibility(frozenset(hidden), holdout)
+
+
+def shows_visibility(obj):
+    """Whether an object has the Ray Visibility the export reads: rendered geometry or a collection instancer."""
+    return obj.type in RENDERED_TYPES or (obj.type == 'EMPTY' and obj.instance_type == 'COLLECTION')

@@ -16,7 +16,7 @@ from .image import ImageTable
 from .light import export_light, light_records
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
-from .object_visibility import DEFAULT as DEFAULT_VISIBILITY, object_visibility
+from .object_visibility import BOUNCE_RAYS, DEFAULT as DEFAULT_VISIBILITY, object_visibility
 from .report import ExportReport
 from .world import export_world
 
@@ -106,6 +106,10 @@ class _MaterialTable:
             arrays.update(self.images.arrays(used_images, native))
         return arrays, textures.get(world_texture, -1)
 
+    def emits(self, index):
+        entry = self.entries[index]
+        return any(entry.emission) or entry.emission_texture is not None
+
     def uses_textures(self, index):
         return self.entries[index].uses_textures()
 
@@ -182,6 +186,9 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         slots = [slot.material for slot in obj.material_slots] or [None]
         seen = object_visibility(instance, view_layer, report)
         slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
+        if seen.hidden & BOUNCE_RAYS and any(materials.emits(i) for i in slot_to_material):
+            report.approximate('Object', obj.name, "emits light while hidden from diffuse, glossy or transmission "
+                                                   "rays: its light reaches every surface all the same")
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
         positions, triangles, normals, uvs = transform_to_world(arrays, matrix)
         if uvs is None and any(materials.uses_textures(i) for i in np.unique(triangle_material)):

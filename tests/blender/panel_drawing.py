@@ -180,6 +180,13 @@ def check_panels():
         bpy.data.meshes.remove(mesh)
     polled, _ = draw(panels["OBJECT_PT_adaptive_ppm_visibility"], object=None)
     expect("Object without an object", not polled, "Ray Visibility polls True without an object")
+    instancer = bpy.data.objects.new("panel test instancer", None)
+    instancer.instance_type = 'COLLECTION'  # the export reads an instancer's visibility too
+    try:
+        polled, _ = draw(panels["OBJECT_PT_adaptive_ppm_visibility"], object=instancer)
+        expect("Object: a collection instancer", polled, "Ray Visibility is not shown for a collection instancer")
+    finally:
+        bpy.data.objects.remove(instancer)
 
     light_panels = [panel for panel in panels.values() if getattr(panel, "bl_context", "") == "data"]
     for panel in light_panels:

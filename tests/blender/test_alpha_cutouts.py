@@ -211,3 +211,41 @@ def test_a_volume_only_object_is_left_out_and_said_once(empty_file, tmp_path):
     assert notes == ["volume ignored: the object is left out (transparent)"], notes
     warnings = engine.last_render_stats["export_warnings"]
     assert sum("left out (transparent)" in w for w in warnings) == 1, warnings
+
+
+def test_an_emitting_cutout_with_an_image_emits_its_share_of_the_image(empty_file, tmp_path):
+    # The engine reads an emission texture instead of the emission: the sum's weight must scale it too.
+    def glowing(tree, output, texture):
+        mix = tree.nodes.new('ShaderNodeMixShader')
+        mix.inputs["Fac"].default_value = 0.25
+        emission = tree.nodes.new('ShaderNodeEmission')
+        emission.inputs["Strength"].default_value = 2.0
+        tree.links.new(texture.outputs["Color"], emission.inputs["Color"])
+        tree.links.new(tree.nodes.new('ShaderNodeBsdfTransparent').outputs[0], mix.inputs[1])
+        tree.links.new(emission.outputs[0], mix.inputs[2])
+        tree.links.new(mix.outputs[0], output.inputs["Surface"])
+
+    exported, material, _ = _export_leaf(tmp_path, glowing)
+    texture = exported.scene_arrays["textures"][material["emission_texture"]]
+    np.testing.assert_allclose(texture["scale"], [0.5, 0.5, 0.5], rtol=1e-6)  # 0.25 of Strength 2
+
+
+def test_a_cutout_under_an_image_factor_keeps_its_transparent_lobe_on_its_side(empty_file, tmp_path):
+    # Mix Shader by an image: a Principled BSDF with Alpha 0.4 first (weight 1 - t), a Diffuse second (t).
+    # The cutout is summed first, so its Transparent lobe (0.6) is weighed by 1 - t with its Principled.
+    def mixed(tree, output, texture):
+        node = principled(tree, texture)
+        node.inputs["Alpha"].default_value = 0.4
+        mix = tree.nodes.new('ShaderNodeMixShader')
+        tree.links.new(texture.outputs["Color"], mix.inputs["Fac"])
+        tree.links.new(node.outputs[0], mix.inputs[1])
+        tree.links.new(tree.nodes.new('ShaderNodeBsdfDiffuse').outputs[0], mix.inputs[2])
+        tree.links.new(mix.outputs[0], output.inputs["Surface"])
+
+    native = import_native()
+    _, material, lobes = _export_leaf(tmp_path, mixed)
+    assert material["opacity"] == 1.0 and material["mix_texture"] >= 0
+    transparent = lobes[(lobes["kind"] == native.LOBE_GLASS) & (lobes["ior"] == 1.0)]
+    assert transparent["mix"].tolist() == [native.LOBE_MIX["ONE_MINUS_FACTOR"]]
+    np.testing.assert_allclose(transparent["weight"], [[0.6, 0.6, 0.6]], rtol=1e-6)
+    assert lobes["mix"].tolist().count(native.LOBE_MIX["FACTOR"]) == 1  # the Diffuse BSDF alone

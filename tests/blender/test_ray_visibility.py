@@ -126,3 +126,18 @@ def test_the_export_gives_each_visibility_of_a_material_its_own_row(empty_file, 
     assert all(np.array_equal(rows[0][["kind", "color", "weight"]], r[["kind", "color", "weight"]]) for r in rows)
     notes = exported.report.approximated('Object')["Cube"]
     assert notes == ["shadow catcher not built: rendered as an ordinary object"], notes
+
+
+def test_an_emitter_hidden_from_bounce_rays_is_named(empty_file, tmp_path):
+    # Its light samples and photons ignore its Ray Visibility (Cycles would not light diffuse surfaces
+    # with it): said, not silently different.
+    scene = cube_and_sphere_scene()
+    cube = bpy.data.objects["Cube"]
+    tree = cube.data.materials[0].node_tree
+    emission = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    cube.visible_diffuse = False
+    scene.adaptive_ppm.passes = 1
+    _, exported = with_export(lambda: rgba(render_exr(scene, tmp_path / "one.exr")))
+    notes = exported.report.approximated('Object')["Cube"]
+    assert any("emits light while hidden from diffuse, glossy or transmission rays" in n for n in notes), notes

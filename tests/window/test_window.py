@@ -194,6 +194,10 @@ def test_the_f12_image_updates_during_a_10_s_render(window_session):
     output, session, _ = window_session
     stats = session["timed_render_stats"]
     assert stats["stop_reason"] == "time_limit" and not stats.get("error"), stats
+    # Refreshed between the first image and the final one (the screenshots alone could differ by the first
+    # pass coming late, after a black start).
+    refreshes = stats["refresh_passes"]
+    assert len(refreshes) >= 3 and refreshes[1] < stats["passes"], refreshes
     shots = {}
     for name in session["screenshots"]:
         stem = re.sub(r"^\d+_", "", Path(name).stem)

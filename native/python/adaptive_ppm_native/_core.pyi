@@ -25,7 +25,8 @@ MAX_LOBES: int              # lobes per material
 LOBE_TEXTURED: dict[str, int]  # NONE, COLOR, COLOR_SQRT, COLOR_AND_TINT: colours from the colour texture
 LOBE_MIX: dict[str, int]       # NONE, FACTOR, ONE_MINUS_FACTOR: weight times t or 1 - t of the mix texture
 # Ray kinds (bits of a material record's visibility: Blender's Object > Visibility). Rays after a bounce take
-# the kind of the lobe they left by; photons leave their light as shadow rays.
+# the kind of the lobe they left by. Photons meet every surface any ray sees (their first flight passes those
+# hidden from shadow rays), and the surface a photon left must be seen by the receiving lobe's kind.
 RAY_CAMERA: int
 RAY_DIFFUSE: int
 RAY_GLOSSY: int
