@@ -110,18 +110,36 @@ def read_image(image, associated=False, channel=None):
                        note=pixels.note, alpha_average=pixels.alpha_average)
 
 
+def _load(image):
+    """(pixels (width * height, channels) float32, width, height) of a bpy Image, or None without pixels
+    (no image, a missing or unreadable file). Reading the size loads the image."""
+    if image is None:
+        return None
+    width, height = (int(s) for s in image.size[:2])
+    channels = image.channels
+    if width == 0 or height == 0 or channels == 0:
+        return None
+    pixels = np.empty(width * height * channels, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(-1, channels), width, height
+
+
+def _alpha_of(image, pixels):
+    """The straight alpha (n,) in [0, 1] of loaded pixels (NaN read as 0), or None where the image has none."""
+    if pixels.shape[1] != 4 or image.alpha_mode == 'NONE':
+        return None
+    return np.clip(np.nan_to_num(pixels[:, 3], nan=0.0), 0.0, 1.0)
+
+
 def _read_alpha(image):
     """ImagePixels of an image's alpha as grey: 1 where it has none (no alpha channel, alpha mode None),
     as Cycles' Alpha output; a missing image's is 1 (Cycles renders it opaque magenta)."""
-    width, height = (0, 0) if image is None else (int(s) for s in image.size[:2])
-    channels = 0 if image is None else image.channels
-    if width == 0 or height == 0 or channels == 0:
+    loaded = _load(image)
+    if loaded is None:
         return ImagePixels(np.ones((1, 3), np.float32), 1, 1, False, missing=True)
-    pixels = np.empty(width * height * channels, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    if channels == 4 and image.alpha_mode != 'NONE':
-        alpha = np.clip(np.nan_to_num(pixels[3::4], nan=0.0), 0.0, 1.0)
-    else:
+    pixels, width, height = loaded
+    alpha = _alpha_of(image, pixels)
+    if alpha is None:
         alpha = np.ones(width * height, np.float32)
     grey = np.ascontiguousarray(np.repeat(alpha[:, None], 3, axis=1), dtype=np.float32)
     return ImagePixels(grey, width, height, False, alpha_average=float(alpha.mean()))
@@ -134,21 +152,16 @@ def alpha_matters(image):
 
 
 def _read_image(image, associated):
-    if image is None:
+    loaded = _load(image)
+    if loaded is None:
         return _missing()
-    width, height = (int(s) for s in image.size[:2])  # reading the size loads the image
-    channels = image.channels
-    if width == 0 or height == 0 or channels == 0:
-        return _missing()
-    pixels = np.empty(width * height * channels, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    pixels = pixels.reshape(-1, channels)
-    rgb = pixels[:, :3] if channels >= 3 else np.repeat(pixels[:, :1], 3, axis=1)
+    pixels, width, height = loaded
+    rgb = pixels[:, :3] if pixels.shape[1] >= 3 else np.repeat(pixels[:, :1], 3, axis=1)
     finite = np.isfinite(rgb)
     bad_note = "" if finite.all() else (f"{int((~finite.all(axis=1)).sum())} pixels of image '{image.name}' "
                                         "that are not finite (NaN or infinite) read as black")
     rgb = np.maximum(np.where(finite, rgb, 0.0), 0.0)
-    alpha = np.clip(pixels[:, 3], 0.0, 1.0) if channels == 4 and image.alpha_mode != 'NONE' else None
+    alpha = _alpha_of(image, pixels)
     alpha_average = 1.0 if alpha is None else float(alpha.mean())
     premultiply = False
     if alpha is not None and alpha_matters(image):

@@ -120,6 +120,11 @@ def _black():
     return EngineMaterial(lobes=[])
 
 
+def _clear():
+    """Nothing at all: every ray passes (a white Transparent BSDF, a volume-only object here)."""
+    return EngineMaterial(lobes=[], opacity=0.0, opacity_average=0.0)
+
+
 def _one(kind, color, **fields):
     return EngineMaterial(lobes=[EngineLobe(kind, color=tuple(color), **fields)])
 
@@ -322,7 +327,7 @@ class _MaterialReader(ShaderTreeReader):
     def _bsdf_transparent(self, node):
         color = self.color(node, "Color", default=(1, 1, 1))
         if all(abs(c - 1.0) < 1e-6 for c in color):
-            return EngineMaterial(lobes=[], opacity=0.0, opacity_average=0.0)  # white: a cutout's hole
+            return _clear()  # white: a cutout's hole
         # Glass of IOR 1 reflects nothing and bends nothing: exactly transparent, tinted.
         return _one('GLASS', color, tint=tuple(color), ior=1.0)
 
@@ -583,7 +588,7 @@ def export_material(material, images=None):
         if surface is not None and not surface.is_linked and volume is not None and volume.is_linked:
             # Cycles renders a volume-only object as its volume, with no surface: without volumes, nothing.
             reader.note("volume ignored: the object is left out (transparent)")
-            result = EngineMaterial(lobes=[], opacity=0.0, opacity_average=0.0)
+            result = _clear()
         else:
             result = reader.shader(surface)
             if volume is not None and volume.is_linked:

@@ -29,7 +29,7 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
     for (int bounce = 0; bounce <= max_bounces; ++bounce) {
         RayHit hit = scene.intersect(origin, direction, t_far, kind);
         ++rays;
-        if (kind == kCameraRay && hit.hit() && scene.holdout(hit.triangle)) {
+        if (scene.held_out(hit, kind)) {
             vp.covered = false;  // black, alpha 0
             break;
         }

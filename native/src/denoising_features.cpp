@@ -41,7 +41,7 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     RayKind kind = kCameraRay;
     for (int bounce = 0; bounce <= kMaxSharpBounces; ++bounce) {
         RayHit hit = scene.intersect(origin, direction, t_far, kind);
-        if (kind == kCameraRay && hit.hit() && scene.holdout(hit.triangle)) break;
+        if (scene.held_out(hit, kind)) break;
         SurfacePoint sp;
         if (hit.hit()) sp = scene.surface_point(hit, direction);
         const bool camera_ray = kind == kCameraRay;  // still, straight through Transparent BSDFs

@@ -29,7 +29,7 @@ int surfaces_on_line(const Scene& scene, Vec3 origin, Vec3 direction, float t_ne
         if (!hit.hit()) break;
         travelled += offset + hit.distance;
         from = from + direction * (offset + hit.distance);
-        const bool casts_shadow = (scene.ray_kinds(hit.triangle) & kShadowRay) != 0;
+        const bool casts_shadow = scene.seen_by(hit.triangle, kShadowRay);
         hit.distance = travelled;
         hits[n++] = hit;
         if (!every && casts_shadow) break;
@@ -86,7 +86,7 @@ bool trace_photons(const Scene& scene, const Settings& settings, const Methods& 
         // Transparent BSDF passed straight through is not one) must be seen by that lobe's kind.
         int64_t left = -1;
         auto sees_left = [&](RayKind receiving) {
-            return left < 0 || (scene.ray_kinds(static_cast<uint32_t>(left)) & receiving) != 0;
+            return left < 0 || scene.seen_by(static_cast<uint32_t>(left), receiving);
         };
         auto soft_falloff = [&](float distance) {
             const float d2 = (distance + t_first) * (distance + t_first);

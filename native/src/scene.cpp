@@ -63,8 +63,8 @@ Vec3 mean_over_triangle(const Texture& texture, const std::array<float, 6>& uv) 
         for (int j = 0; j < n; ++j) {
             float a = (i + 0.5f) / n, b = (j + 0.5f) / n;
             if (a + b > 1) a = 1 - a, b = 1 - b;  // fold the square onto the triangle
-            float w = 1 - a - b;
-            sum += texture.sample(uv[0] * w + uv[2] * a + uv[4] * b, uv[1] * w + uv[3] * a + uv[5] * b);
+            const UV at = uv_at(uv, a, b);
+            sum += texture.sample(at.s, at.t);
         }
     }
     return sum / static_cast<float>(n * n);
@@ -341,9 +341,9 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
     sp.material = &materials_[material];
     sp.triangle = hit.triangle;
     if (!corner_uvs_.empty()) {
-        const auto& uv = corner_uvs_[hit.triangle];
-        sp.uv[0] = uv[0] * w + uv[2] * hit.u + uv[4] * hit.v;
-        sp.uv[1] = uv[1] * w + uv[3] * hit.u + uv[5] * hit.v;
+        const UV at = uv_at(corner_uvs_[hit.triangle], hit.u, hit.v);
+        sp.uv[0] = at.s;
+        sp.uv[1] = at.t;
     }
     sp.emission = sp.material->emission;
     if (!material_textures_.empty()) {

@@ -114,12 +114,16 @@ public:
     float opacity(const RayHit& hit) const {
         return visibility_ ? visibility_->opacity(hit.triangle, hit.u, hit.v) : 1.0f;
     }
-    // The RayKind bits of the rays that hit the triangle.
-    uint32_t ray_kinds(uint32_t kept) const { return visibility_ ? visibility_->kinds(kept) : kEveryRay; }
+    // Whether rays of `kind` hit the triangle (Object > Visibility).
+    bool seen_by(uint32_t kept, RayKind kind) const {
+        return ((visibility_ ? visibility_->kinds(kept) : kEveryRay) & kind) != 0;
+    }
     // Some surface casts no shadow (hidden from shadow rays): photons' first flight must go through it.
     bool has_shadowless_surfaces() const { return has_shadowless_surfaces_; }
-    // Camera rays that hit the triangle see nothing there (a holdout: black, alpha 0).
-    bool holdout(uint32_t kept) const { return !holdout_.empty() && holdout_[triangle_material_[kept]]; }
+    // A ray of `kind` that made this hit sees nothing there: a camera ray meeting a holdout (black, alpha 0).
+    bool held_out(const RayHit& hit, RayKind kind) const {
+        return kind == kCameraRay && hit.hit() && !holdout_.empty() && holdout_[triangle_material_[hit.triangle]];
+    }
     SurfacePoint surface_point(const RayHit& hit, Vec3 direction) const;
     // The emission where a ray hit (black for a miss or a triangle that does not emit).
     Vec3 emission_at(const RayHit& hit, Vec3 direction) const {

@@ -3,6 +3,7 @@
 // node's interpolation and extension, after the node's UV transform (Mapping
 // node), scaled by a constant (the emission strength).
 #pragma once
+#include <array>
 #include <cstddef>
 #include <vector>
 
@@ -34,6 +35,16 @@ struct Texture {
     // black outside [0, 1]^2, Linear fades to black over the outer half texel, as in Cycles).
     Vec3 sample(float u, float v) const;
 };
+
+// A triangle's UV at barycentric coordinates (u, v) of its vertices 1 and 2,
+// from its corners' UVs (u0, v0, u1, v1, u2, v2).
+struct UV {
+    float s = 0, t = 0;
+};
+inline UV uv_at(const std::array<float, 6>& corners, float u, float v) {
+    const float w = 1.0f - u - v;
+    return {corners[0] * w + corners[2] * u + corners[4] * v, corners[1] * w + corners[3] * u + corners[5] * v};
+}
 
 // Cycles' color_srgb_to_linear, per channel.
 float srgb_to_linear(float encoded);

@@ -375,8 +375,8 @@ def render_stats():
 
 
 def start_timed_render():
-    """F12 again, for TIMED_RENDER_SECONDS at 960x540 (where issue 22 measured one refresh in Blender 3.4 at 1.4 s before
-    issue 22): no pass count, no noise threshold, no denoising."""
+    """F12 again, for TIMED_RENDER_SECONDS at 960x540 (where issue 22 measured one refresh in Blender 3.4 at
+    1.4 s): no pass count, no noise threshold, no denoising."""
     render = bpy.context.scene.render
     render.resolution_x, render.resolution_y = 960, 540
     settings = bpy.context.scene.adaptive_ppm
