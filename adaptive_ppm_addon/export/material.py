@@ -355,7 +355,8 @@ class _MaterialReader(ShaderTreeReader):
         if find_input(node, "Specular IOR Level") is None and level > 0.0 and metallic < 1.0:
             # Blender 3.x's Principled BSDF (its socket 'Specular') is another model (F0 = 0.08 Specular,
             # whatever the IOR): read as 4.x's level, which it becomes when a file is opened in 4.x.
-            self.note(f"Principled BSDF of Blender 3.x (Specular {level:.2f}) rendered as Blender 4's")
+            self.note(f"Principled BSDF of Blender 3.x (Specular {level:.2f}) rendered as Blender 4's: exact "
+                      "materials need Blender 4.0 or later")
         emission_color, emission_texture = self.textured_color(node, "Emission Color", "Emission", default=(0, 0, 0))
         emission_strength = self.value(node, "Emission Strength", default=1.0)
         emission = tuple(np.array(emission_color) * emission_strength)

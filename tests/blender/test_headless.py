@@ -118,6 +118,24 @@ def test_blender_binary_renders_a_saved_blend(tmp_path):
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_materials_are_said_to_render_as_blender_4s(tmp_path):
+    # Issue 22: Blender 3.x's Principled BSDF (Specular 0.5, Sheen, Clearcoat) is another model than 4.x's,
+    # which the engine renders: the default cube's material says so, and the version exact materials need.
+    blend, output = tmp_path / "startup.blend", tmp_path / "cube.exr"
+    saved = subprocess.run([BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python-expr",
+                            f"import bpy; bpy.ops.wm.save_as_mainfile(filepath={str(blend)!r})"],
+                           capture_output=True, text=True, timeout=300)
+    assert saved.returncode == 0 and blend.exists(), saved.stdout + saved.stderr
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT),
+                          "--", "-o", str(output), "--passes", "1", "--photons", "1000", "--resolution", "16x16"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    said = run.stdout + run.stderr
+    assert "'Material' (Principled BSDF of Blender 3.x (Specular 0.50) rendered as Blender 4's: exact materials " \
+           "need Blender 4.0 or later)" in said, said[-3000:]
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_fails_clearly_without_output(tmp_path):
     run = subprocess.run([BLENDER, "-b", "--factory-startup", "-P", str(ADDON_SCRIPT), "--",
                           "-o", str(tmp_path / "out.webm")], capture_output=True, text=True, timeout=300)
