@@ -11,6 +11,9 @@ A block agrees when |ours - Cycles| <= 3% of Cycles + Z sqrt(var_ours + var_cycl
 block's false alarm near 0.3% for well-estimated noise; the ppm noise from few seeds is itself noisy,
 which the 5% of blocks allowed to disagree absorbs. What the rule must catch (a cutout's rectangle,
 a shadow that should not be there) moves whole regions by far more than 3%."""
+import math
+
+import bpy
 import numpy as np
 
 from conftest import render_exr, rgba
@@ -20,6 +23,20 @@ BLOCK = 8
 RELATIVE = 0.03
 Z = 3.0
 SHARE = 0.95
+
+
+def sun_and_camera(scene, sun_degrees, camera_location, camera_pitch_degrees, sun_energy=3.0):
+    """The comparison scenes' light and view: a sun of angle 0 turned by sun_degrees (x, y, z Euler), and a
+    perspective camera at camera_location pitched down from the horizon by its x rotation."""
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
+    sun.data.energy, sun.data.angle = sun_energy, 0.0
+    sun.rotation_euler = tuple(math.radians(d) for d in sun_degrees)
+    scene.collection.objects.link(sun)
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    camera.location = camera_location
+    camera.rotation_euler = (math.radians(camera_pitch_degrees), 0.0, 0.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
 
 
 def block_means(images, block=BLOCK):

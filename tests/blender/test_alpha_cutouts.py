@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
-from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
+from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm, sun_and_camera
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.native_module import import_native
 from measure.user_scenes import diffuse_material
@@ -48,16 +48,7 @@ def leaf_scene(surface):
     texture.image = leaf_image()
     surface(tree, output, texture)
     bpy.context.object.data.materials.append(material)
-    sun = bpy.data.lights.new("sun", 'SUN')
-    sun.energy, sun.angle = SUN, 0.0
-    sun_object = bpy.data.objects.new("sun", sun)
-    sun_object.rotation_euler = (0.0, math.radians(-40.0), 0.0)  # light travels towards +x and down
-    scene.collection.objects.link(sun_object)
-    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    camera.location = (0.3, -3.6, 3.6)
-    camera.rotation_euler = (math.radians(45.0), 0.0, 0.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    sun_and_camera(scene, (0.0, -40.0, 0.0), (0.3, -3.6, 3.6), 45.0, SUN)  # light towards +x and down
     return scene
 
 
@@ -156,21 +147,29 @@ def test_an_alpha_texture_that_cannot_cut_is_named(empty_file, tmp_path):
     assert any("shadows through it are not cut out" in n for n in notes), notes
 
 
-def test_an_emitting_cutout_is_its_exact_sum(empty_file, tmp_path):
-    # Light samples see an emitter whole, so its emission is not cut at random: Emission 2 mixed at 0.25 with
-    # a Transparent BSDF emits 0.5, beside a Transparent lobe of 0.75.
-    def glowing(tree, output, texture):
+def glowing_cutout(textured):
+    """A surface(): Emission of Strength 2 (white, or the image's colour when textured) mixed at 0.25 with a
+    Transparent BSDF (first)."""
+    def surface(tree, output, texture):
         mix = tree.nodes.new('ShaderNodeMixShader')
         mix.inputs["Fac"].default_value = 0.25
         emission = tree.nodes.new('ShaderNodeEmission')
         emission.inputs["Strength"].default_value = 2.0
-        emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+        if textured:
+            tree.links.new(texture.outputs["Color"], emission.inputs["Color"])
+        else:
+            emission.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
         tree.links.new(tree.nodes.new('ShaderNodeBsdfTransparent').outputs[0], mix.inputs[1])
         tree.links.new(emission.outputs[0], mix.inputs[2])
         tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    return surface
 
+
+def test_an_emitting_cutout_is_its_exact_sum(empty_file, tmp_path):
+    # Light samples see an emitter whole, so its emission is not cut at random: Emission 2 mixed at 0.25 with
+    # a Transparent BSDF emits 0.5, beside a Transparent lobe of 0.75.
     native = import_native()
-    _, material, lobes = _export_leaf(tmp_path, glowing)
+    _, material, lobes = _export_leaf(tmp_path, glowing_cutout(textured=False))
     assert material["opacity"] == 1.0
     np.testing.assert_allclose(material["emission"], [0.5, 0.5, 0.5], rtol=1e-6)
     assert lobes["kind"].tolist() == [native.LOBE_GLASS] and lobes["ior"][0] == 1.0
@@ -215,17 +214,7 @@ def test_a_volume_only_object_is_left_out_and_said_once(empty_file, tmp_path):
 
 def test_an_emitting_cutout_with_an_image_emits_its_share_of_the_image(empty_file, tmp_path):
     # The engine reads an emission texture instead of the emission: the sum's weight must scale it too.
-    def glowing(tree, output, texture):
-        mix = tree.nodes.new('ShaderNodeMixShader')
-        mix.inputs["Fac"].default_value = 0.25
-        emission = tree.nodes.new('ShaderNodeEmission')
-        emission.inputs["Strength"].default_value = 2.0
-        tree.links.new(texture.outputs["Color"], emission.inputs["Color"])
-        tree.links.new(tree.nodes.new('ShaderNodeBsdfTransparent').outputs[0], mix.inputs[1])
-        tree.links.new(emission.outputs[0], mix.inputs[2])
-        tree.links.new(mix.outputs[0], output.inputs["Surface"])
-
-    exported, material, _ = _export_leaf(tmp_path, glowing)
+    exported, material, _ = _export_leaf(tmp_path, glowing_cutout(textured=True))
     texture = exported.scene_arrays["textures"][material["emission_texture"]]
     np.testing.assert_allclose(texture["scale"], [0.5, 0.5, 0.5], rtol=1e-6)  # 0.25 of Strength 2
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, render_exr, rgba, with_export
-from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
+from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm, sun_and_camera
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.native_module import import_native
 from measure.user_scenes import diffuse_material
@@ -41,15 +41,7 @@ def cube_and_sphere_scene():
     glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
     glossy.inputs["Roughness"].default_value = 0.3
     tree.links.new(glossy.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
-    sun.data.energy, sun.data.angle = 3.0, 0.0
-    sun.rotation_euler = (0.0, math.radians(-45.0), math.radians(20.0))
-    scene.collection.objects.link(sun)
-    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    camera.location = (0.0, -2.6, 4.6)
-    camera.rotation_euler = (math.radians(30.0), 0.0, 0.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    sun_and_camera(scene, (0.0, -45.0, 20.0), (0.0, -2.6, 4.6), 30.0)
     return scene
 
 

@@ -183,15 +183,22 @@ def test_the_world_map_study_prints_the_noise_and_the_build_times():
     assert "load average before" in run.stdout and "load average after" in run.stdout
 
 
-def test_the_hdri_user_scene_is_measured_without_its_highlights_too(tmp_path):
-    # The HDRI scene at 32x24 against a 4-spp reference of its own: each figure printed and recorded.
+def _tiny_user_scene(tmp_path, name):
+    """(the process run, its summary row) of measure.user_scenes on one scene, direct light only, at 32x24
+    against a 4-spp reference of its own."""
+    import json
     root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", "hdri", "--modes", "direct",
+    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", name, "--modes", "direct",
                           "--seconds", "0.5", "--width", "32", "--height", "24", "--reference-samples", "4",
                           "--out", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    import json
     (row,) = json.loads((tmp_path / "summary.json").read_text())
+    return run, row
+
+
+def test_the_hdri_user_scene_is_measured_without_its_highlights_too(tmp_path):
+    # Each figure printed and recorded.
+    run, row = _tiny_user_scene(tmp_path, "hdri")
     for engine in ("cycles", "ours"):
         for figure in ("rmse", "rmse_geometry", "rmse_no_highlights"):
             assert math.isfinite(row[f"{engine}_{figure}"]), row
@@ -212,13 +219,7 @@ def test_highlights_are_left_out_with_their_neighbours():
 
 
 def test_the_leaves_user_scene_is_measured(tmp_path):
-    # Issue 22's foliage at 32x24 against a 4-spp reference of its own: built, rendered by both, recorded.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", "leaves", "--modes", "direct",
-                          "--seconds", "0.5", "--width", "32", "--height", "24", "--reference-samples", "4",
-                          "--out", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    import json
-    (row,) = json.loads((tmp_path / "summary.json").read_text())
+    # Issue 22's foliage: built, rendered by both, recorded.
+    run, row = _tiny_user_scene(tmp_path, "leaves")
     assert row["scene"] == "leaves" and math.isfinite(row["ours_rmse"]) and math.isfinite(row["cycles_rmse"]), row
     assert "approximated materials" not in run.stdout + run.stderr  # the cutout is read, not averaged
