@@ -152,6 +152,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     lights = []
     object_count = 0
     view_layer = getattr(depsgraph, "view_layer", None)
+    if getattr(scene.render, "use_motion_blur", False):
+        report.warn("Motion blur is not rendered: the camera, the objects and the light stay at the frame's instant")
 
     for instance in depsgraph.object_instances:
         obj = instance.object
@@ -183,6 +185,9 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
                         "NaN or infinite coordinates; their faces were left out")
         if arrays is None or len(arrays.triangles) == 0:
             continue
+        for system in getattr(obj, "particle_systems", ()):
+            if system.settings.type == 'HAIR' and system.settings.render_type == 'PATH':
+                report.approximate('Object', obj.name, f"particle hair '{system.name}' not rendered")
         slots = [slot.material for slot in obj.material_slots] or [None]
         seen = object_visibility(instance, view_layer, report)
         slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)

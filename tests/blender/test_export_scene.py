@@ -478,3 +478,17 @@ def test_every_light_field_the_engine_declares_is_exported_from_blender(camera_s
     for table, kind in (("lights", "light"), ("materials", "material"), ("lobes", "lobe"), ("world", "world")):
         assert arrays[table].dtype == native.record_dtype(kind), table
     assert len(arrays["lights"]) == 1 and arrays["lights"][0]["kind"] == native.SPOT
+
+
+def test_particle_hair_and_motion_blur_are_named(camera_scene):
+    # Issue 22: not built yet, so said in the one scene warning rather than dropped without a word.
+    cube = _cube("furry")
+    cube.modifiers.new("hair", 'PARTICLE_SYSTEM')
+    cube.particle_systems[0].settings.type = 'HAIR'
+    camera_scene.render.use_motion_blur = True
+    exported = _export()
+    said = f"particle hair '{cube.particle_systems[0].name}' not rendered"
+    assert exported.report.approximated('Object')["furry"] == [said]
+    warnings = engine.last_render_stats["export_warnings"]
+    assert any(w.startswith("Motion blur is not rendered") for w in warnings), warnings
+    assert any(said in w for w in warnings), warnings
