@@ -33,7 +33,6 @@ enum RayKind : uint32_t {
     kSolidRay = 32,   // a flag: cutouts stop it whole (their holes are surface too)
     kGeometryRay = kAnyRay | kSolidRay,  // a geometric probe: every surface any ray sees, holes included
 };
-constexpr uint32_t kEveryRay = kAnyRay;
 
 // Which hits a ray passes (surface_visibility.h): a hit on `triangle` at
 // barycentric coordinates (u, v) stops a ray of a kind among kinds(), and

@@ -116,7 +116,7 @@ public:
     }
     // Whether rays of `kind` hit the triangle (Object > Visibility).
     bool seen_by(uint32_t kept, RayKind kind) const {
-        return ((visibility_ ? visibility_->kinds(kept) : kEveryRay) & kind) != 0;
+        return ((visibility_ ? visibility_->kinds(kept) : kAnyRay) & kind) != 0;
     }
     // Some surface casts no shadow (hidden from shadow rays): photons' first flight must go through it.
     bool has_shadowless_surfaces() const { return has_shadowless_surfaces_; }

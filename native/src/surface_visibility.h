@@ -18,11 +18,11 @@
 namespace appm {
 
 struct MaterialVisibility {
-    uint32_t kinds = kEveryRay;        // RayKind bits of the rays that hit it
+    uint32_t kinds = kAnyRay;        // RayKind bits of the rays that hit it
     float opacity = 1;                 // without a texture
     const Texture* texture = nullptr;  // times its luminance, clamped to [0, 1], per point
     bool cuts() const { return texture != nullptr || opacity < 1; }
-    bool filters() const { return cuts() || kinds != kEveryRay; }
+    bool filters() const { return cuts() || kinds != kAnyRay; }
 };
 
 class SurfaceVisibility final : public HitFilter {

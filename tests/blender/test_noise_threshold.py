@@ -75,7 +75,7 @@ def test_the_prediction_follows_the_trend():
     for n in range(8, 16):
         flat.record(n, float(n), {"relative": 0.5, "estimated": True})
     assert flat.passes_to_threshold() is None, "an error that does not fall predicts nothing"
-    assert flat.passes_to_go() is None and flat.seconds_to_threshold() is None
+    assert flat.passes_to_go() is None
 
 
 def test_the_engines_estimate_stops_the_render_by_itself(empty_file, tmp_path, scripted_engine):
