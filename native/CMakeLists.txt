@@ -29,6 +29,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/camera.cpp
   src/camera_pass.cpp
   src/surface_visibility.cpp
+  src/data_passes.cpp
   src/denoising_features.cpp
   src/disk_coverage.cpp
   src/final_gather.cpp

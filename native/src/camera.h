@@ -3,6 +3,7 @@
 // window (border render). Film coordinates are pixels of the full frame with
 // row 0 at the top.
 #pragma once
+#include <cmath>
 #include <string>
 
 #include "sampler.h"
@@ -28,6 +29,13 @@ public:
 
     // A world direction in Cycles' camera space: x right, y up, z along the view.
     Vec3 to_camera_space(Vec3 d) const { return {dot(d, right_), dot(d, up_), -dot(d, back_)}; }
+
+    // Cycles' Depth pass: the point's depth along the view axis.
+    float view_depth(Vec3 p) const { return -dot(p - position_, back_); }
+    // Cycles' distance for the Mist pass: from the camera, or along the view axis when orthographic.
+    float mist_distance(Vec3 p) const {
+        return orthographic_ ? std::fabs(dot(p - position_, back_)) : length(p - position_);
+    }
 
     bool has_depth_of_field() const { return aperture_radius_ > 0; }
     int full_width() const { return width_; }

@@ -403,6 +403,16 @@ void Renderer::write_denoising_features(int samples, float* albedo, float* norma
     });
 }
 
+void Renderer::write_data_passes(const DataPassRequest& request) const {
+    if (request.samples < 1) throw std::invalid_argument("data_passes: samples must be at least 1");
+    const PassInput in{scene_, camera_, settings_, methods_, 0};
+    arena_->execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
+            trace_data_pass_rows(in, request, rows.begin(), rows.end());
+        });
+    });
+}
+
 // A pixel's coverage is probed at its first visible point and then every
 // kCoverageEvery passes (pixels take turns), each probe's pattern turned from
 // the last; the mean of the last kCoverageMemory probes is used, so that it

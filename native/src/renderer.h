@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include "camera.h"
+#include "data_passes.h"
 #include "error_estimate.h"
 #include "kernels.h"
 #include "photon_allocation.h"
@@ -107,6 +108,8 @@ public:
     // The denoiser's guides (denoising_features.h), (height, width, 3) each,
     // from `samples` paths per pixel of their own (threaded; no pass state read).
     void write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const;
+    // Blender's data passes, Emission and Environment (data_passes.h): the request's non-null outputs.
+    void write_data_passes(const DataPassRequest& request) const;
 
 private:
     bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);

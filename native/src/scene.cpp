@@ -109,7 +109,10 @@ void validate(const SceneInput& in) {
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
+    if (in.triangle_object)
+        require_index_below("triangle_object", in.triangle_object, in.triangle_count, 1, in.object_count, "object");
     const std::array<size_t, 6> rows = table_rows(in);
+    validate_records(in.objects, in.object_count, rows);
     validate_records(in.images, in.image_count, rows);
     validate_images(in);
     validate_records(in.textures, in.texture_count, rows);
@@ -234,6 +237,7 @@ Scene::Scene(const SceneInput& in) {
         triangles_.push_back(v);
         original_index_.push_back(static_cast<uint32_t>(t));
         triangle_material_.push_back(in.triangle_material[t]);
+        if (in.triangle_object) triangle_object_.push_back(in.triangle_object[t]);
         geometric_normals_.push_back(n / doubled_area);
         if (in.corner_uvs) {
             std::array<float, 6> uv;
@@ -300,9 +304,11 @@ Scene::Scene(const SceneInput& in) {
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
 
+    for (size_t i = 0; i < in.object_count; ++i) object_pass_index_.push_back(in.objects[i].pass_index);
     std::vector<MaterialVisibility> visibility(in.material_count);
     for (size_t i = 0; i < in.material_count; ++i) {
         const MaterialRecord& m = in.materials[i];
+        material_pass_index_.push_back(m.pass_index);
         visibility[i].kinds = static_cast<uint32_t>(m.visibility);
         visibility[i].opacity = m.opacity;
         if (m.opacity_texture >= 0) visibility[i].texture = &textures_[m.opacity_texture];

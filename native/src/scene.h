@@ -31,6 +31,10 @@ struct SceneInput {
     const uint32_t* triangles = nullptr;  // (triangle_count, 3)
     const uint32_t* triangle_material = nullptr;  // (triangle_count,)
     size_t triangle_count = 0;
+    // The object each triangle belongs to, a row of `objects`; null: every triangle is object 0's.
+    const uint32_t* triangle_object = nullptr;  // (triangle_count,) or null
+    const ObjectRecord* objects = nullptr;
+    size_t object_count = 0;
     const float* corner_normals = nullptr;  // (triangle_count, 3, 3) or null
     const float* corner_uvs = nullptr;      // (triangle_count, 3, 2) active render UV map, or null (all (0, 0))
     const MaterialRecord* materials = nullptr;
@@ -160,6 +164,12 @@ public:
     // The emitter of an emissive kept triangle, or -1; the world's emitter, or -1.
     int triangle_emitter(uint32_t kept) const { return triangle_emitter_.empty() ? -1 : triangle_emitter_[kept]; }
     int world_emitter() const { return world_emitter_; }
+    // The pass indices of a kept triangle's object and material (Blender's Object and
+    // Material Index passes); 0 where the scene gives none.
+    int object_pass_index(uint32_t kept) const {
+        return triangle_object_.empty() ? 0 : object_pass_index_[triangle_object_[kept]];
+    }
+    int material_pass_index(uint32_t kept) const { return material_pass_index_[triangle_material_[kept]]; }
     // Memory of the images the textures read (float RGB), each image once.
     size_t texture_bytes() const;
 
@@ -168,6 +178,9 @@ private:
     std::vector<std::array<uint32_t, 3>> triangles_;  // kept (non-degenerate) triangles
     std::vector<uint32_t> original_index_;             // kept -> input triangle index
     std::vector<uint32_t> triangle_material_;
+    std::vector<uint32_t> triangle_object_;            // per kept triangle, or empty: all object 0
+    std::vector<int32_t> object_pass_index_;           // per object
+    std::vector<int32_t> material_pass_index_;         // per material
     std::vector<Vec3> geometric_normals_;              // unit, per kept triangle
     // Shading normals of the smooth triangles only: smooth_index_[t] indexes
     // corner_normals_, or is kFlat where all corners equal the face normal

@@ -30,12 +30,13 @@ struct MaterialRecord {
     int32_t opacity_texture = -1;
     int32_t visibility = 31;  // every RayKind
     int32_t holdout = 0;
+    int32_t pass_index = 0;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 14> fields = {
+    static constexpr std::array<RecordField, 15> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -60,9 +61,24 @@ struct RecordLayout<MaterialRecord> {
                    "RAY_SHADOW (Object > Visibility; one material row per object visibility)"),
         APPM_FIELD(MaterialRecord, holdout, flag(),
                    "1: camera rays that hit it see nothing, alpha 0 (Blender's holdout)"),
+        APPM_FIELD(MaterialRecord, pass_index, any(), "Material > Settings > Pass Index: the Material Index pass"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
+
+// One object instance the triangles belong to (SceneInput::triangle_object).
+struct ObjectRecord {
+    int32_t pass_index = 0;
+};
+template <>
+struct RecordLayout<ObjectRecord> {
+    static constexpr const char* name = "object";
+    static constexpr const char* table = "objects";
+    static constexpr std::array<RecordField, 1> fields = {
+        APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
+    };
+};
+static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));
 
 // One lobe of a material (material.h's Lobe as given).
 struct LobeRecord {
@@ -261,6 +277,7 @@ void for_each_record_kind(F&& f) {
     f(ImageRecord{});
     f(WorldRecord{});
     f(CameraRecord{});
+    f(ObjectRecord{});
 }
 
 }  // namespace appm

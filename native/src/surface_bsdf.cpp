@@ -7,12 +7,6 @@
 
 namespace appm {
 
-namespace {
-
-float average(Vec3 c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
-
-}  // namespace
-
 SurfaceBsdf::SurfaceBsdf(const Material& m, const SurfacePoint& sp, Vec3 from, Transport transport)
     : material_(&m),
       point_(sp),

@@ -40,6 +40,7 @@ inline Vec3 normalize(Vec3 a) {
 }
 // std::max, not std::fmax: fmax is a library call unless -ffast-math.
 inline float max_component(Vec3 a) { return std::max(a.x, std::max(a.y, a.z)); }
+inline float average(Vec3 a) { return (a.x + a.y + a.z) * (1.0f / 3.0f); }
 inline float max_abs_component(Vec3 a) {
     return std::max(std::fabs(a.x), std::max(std::fabs(a.y), std::fabs(a.z)));
 }

@@ -73,10 +73,12 @@ class Scene(_core.Scene):
     (records(kind, rows), or rows of dicts; record_fields(kind) lists the fields):
     materials, lobes (when given, they replace each material's one-lobe fields, even when empty),
     lights, textures, images with image_pixels (each image's (height, width, 3) pixels in turn,
-    row 0 at the bottom), world (one record)."""
+    row 0 at the bottom), world (one record), and optionally objects with triangle_object (t,), the
+    object row of each triangle (for the Object Index pass)."""
 
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, corner_uvs=None,
-                 materials, lobes=None, lights=(), textures=(), images=(), image_pixels=None, world=None):
+                 materials, lobes=None, lights=(), textures=(), images=(), image_pixels=None, world=None,
+                 triangle_object=None, objects=None):
         super().__init__(
             positions=checked_array("positions", positions, np.float32, (None, 3)),
             triangles=checked_array("triangles", triangles, np.uint32, (None, 3)),
@@ -93,6 +95,9 @@ class Scene(_core.Scene):
             image_pixels=checked_array("image_pixels", np.zeros((0, 3)) if image_pixels is None else image_pixels,
                                        np.float32, (None, 3)),
             world=record_table("world", [{}] if world is None else world, single=True),
+            triangle_object=None if triangle_object is None else checked_array(
+                "triangle_object", triangle_object, np.uint32, (None,)),
+            objects=None if objects is None else record_table("object", objects),
         )
 
 

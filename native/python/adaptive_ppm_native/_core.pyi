@@ -79,6 +79,8 @@ class Scene:
         images: NDArray[np.uint8],               # image records
         image_pixels: NDArray[np.float32],       # (p, 3) every image's pixels in turn, row 0 at the bottom
         world: NDArray[np.uint8],                # one world record
+        triangle_object: Optional[NDArray[np.uint32]],  # (m,) index into the objects; None: all object 0
+        objects: Optional[NDArray[np.uint8]],    # object records
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...
@@ -172,6 +174,17 @@ class Renderer:
         """The denoiser's guides, (height, width, 3) float32 each, as Cycles' Denoising Albedo and Denoising
         Normal (camera space: x right, y up, z along the view): the first surface that is not mirror-like,
         through mirrors and glass, from `samples` camera paths per pixel of their own (GIL released)."""
+    def data_passes(self, samples: int = 16, bottom_up: bool = False, alpha_threshold: float = 0.5,
+                    mist_start: float = 5.0, mist_depth: float = 25.0, mist_falloff: float = 2.0,
+                    depth: Optional[NDArray[np.float32]] = None, position: Optional[NDArray[np.float32]] = None,
+                    normal: Optional[NDArray[np.float32]] = None, object_index: Optional[NDArray[np.float32]] = None,
+                    material_index: Optional[NDArray[np.float32]] = None, mist: Optional[NDArray[np.float32]] = None,
+                    emission: Optional[NDArray[np.float32]] = None,
+                    environment: Optional[NDArray[np.float32]] = None) -> None:
+        """Blender's data passes, Emission and Environment as Cycles writes them, into the arrays given:
+        (h, w) depth, object_index, material_index, mist; (h, w, 3) position, normal (world space),
+        emission, environment. Straight through transparency, from `samples` camera paths per pixel;
+        depth, position and the indices are the first path's (GIL released)."""
     def alpha(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) last alpha per pixel
     def radius(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...        # (h, w) current radius
     def s(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...             # (h, w) relative gradient (as used for alpha)

@@ -145,6 +145,41 @@ void bind_renderer(nb::module_& m) {
                 r.write_denoising_features(samples, albedo.data(), normal.data(), bottom_up);
             },
             "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false)
+        .def(
+            "data_passes",
+            [](const Renderer& r, int samples, bool bottom_up, float alpha_threshold, float mist_start, float mist_depth,
+               float mist_falloff, std::optional<OutArray<float>> depth, std::optional<OutArray<float>> position,
+               std::optional<OutArray<float>> normal, std::optional<OutArray<float>> object_index,
+               std::optional<OutArray<float>> material_index, std::optional<OutArray<float>> mist,
+               std::optional<OutArray<float>> emission, std::optional<OutArray<float>> environment) {
+                DataPassRequest q;
+                q.samples = samples;
+                q.bottom_up = bottom_up;
+                q.alpha_threshold = alpha_threshold;
+                q.mist_settings = {mist_start, mist_depth, mist_falloff};
+                auto out = [&](const char* name, std::optional<OutArray<float>>& a, size_t channels) -> float* {
+                    if (!a) return nullptr;
+                    require_output(name, *a, r.height(), r.width(), channels);  // 0 channels: (height, width)
+                    return a->data();
+                };
+                q.depth = out("depth", depth, 0);
+                q.position = out("position", position, 3);
+                q.normal = out("normal", normal, 3);
+                q.object_index = out("object_index", object_index, 0);
+                q.material_index = out("material_index", material_index, 0);
+                q.mist = out("mist", mist, 0);
+                q.emission = out("emission", emission, 3);
+                q.environment = out("environment", environment, 3);
+                nb::gil_scoped_release release;
+                r.write_data_passes(q);
+            },
+            "samples"_a = 16, "bottom_up"_a = false, "alpha_threshold"_a = 0.5f, "mist_start"_a = 5.0f,
+            "mist_depth"_a = 25.0f, "mist_falloff"_a = 2.0f, "depth"_a = nb::none(), "position"_a = nb::none(),
+            "normal"_a = nb::none(), "object_index"_a = nb::none(), "material_index"_a = nb::none(),
+            "mist"_a = nb::none(), "emission"_a = nb::none(), "environment"_a = nb::none(),
+            "Blender's data passes (Depth, Position, Normal, Object Index, Material Index, Mist), Emission and "
+            "Environment into the arrays given, (height, width) or (height, width, 3) float32, from `samples` camera "
+            "paths per pixel.")
         .def("error_estimate", [](const Renderer& r) {
             const ImageError e = r.error_estimate();
             nb::dict d;

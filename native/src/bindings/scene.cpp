@@ -93,7 +93,8 @@ void bind_scene(nb::module_& m) {
             [](Scene* self, Array<float> positions, Array<uint32_t> triangles, Array<uint32_t> triangle_material,
                std::optional<Array<float>> corner_normals, std::optional<Array<float>> corner_uvs,
                Array<uint8_t> materials, std::optional<Array<uint8_t>> lobes, Array<uint8_t> lights,
-               Array<uint8_t> textures, Array<uint8_t> images, Array<float> image_pixels, Array<uint8_t> world) {
+               Array<uint8_t> textures, Array<uint8_t> images, Array<float> image_pixels, Array<uint8_t> world,
+               std::optional<Array<uint32_t>> triangle_object, std::optional<Array<uint8_t>> objects) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -103,6 +104,7 @@ void bind_scene(nb::module_& m) {
                 in.triangle_material = triangle_material.data();
                 in.corner_normals = optional_rows("corner_normals", corner_normals, in.triangle_count, {3, 3});
                 in.corner_uvs = optional_rows("corner_uvs", corner_uvs, in.triangle_count, {3, 2});
+                in.triangle_object = optional_rows("triangle_object", triangle_object, in.triangle_count, {});
                 // Records are copied out of the caller's bytes (which need not be aligned).
                 std::vector<MaterialRecord> material_rows = records_of<MaterialRecord>(materials);
                 std::vector<LobeRecord> lobe_rows = lobes ? records_of<LobeRecord>(*lobes) : std::vector<LobeRecord>{};
@@ -110,6 +112,8 @@ void bind_scene(nb::module_& m) {
                 std::vector<TextureRecord> texture_rows = records_of<TextureRecord>(textures);
                 std::vector<ImageRecord> image_rows = records_of<ImageRecord>(images);
                 std::vector<WorldRecord> world_rows = records_of<WorldRecord>(world);
+                std::vector<ObjectRecord> object_rows =
+                    objects ? records_of<ObjectRecord>(*objects) : std::vector<ObjectRecord>{};
                 if (world_rows.size() != 1)
                     throw std::invalid_argument("world: expected one record, got " + std::to_string(world_rows.size()));
                 in.materials = material_rows.data();
@@ -126,12 +130,14 @@ void bind_scene(nb::module_& m) {
                 in.image_pixel_count = rows_of("image_pixels", image_pixels, {3});
                 in.image_pixels = image_pixels.data();
                 in.world = world_rows[0];
+                in.objects = object_rows.data();
+                in.object_count = object_rows.size();
                 nb::gil_scoped_release release;
                 new (self) Scene(in);
             },
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "corner_uvs"_a.none(), "materials"_a, "lobes"_a.none(), "lights"_a, "textures"_a, "images"_a,
-            "image_pixels"_a, "world"_a)
+            "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none())
         .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)

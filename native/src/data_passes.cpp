@@ -1,0 +1,126 @@
+#include "data_passes.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "surface_bsdf.h"
+
+namespace appm {
+
+namespace {
+
+// A path that has looked through this many transparent surfaces stops.
+constexpr int kMaxTransparentSurfaces = 64;
+// Cycles' Depth of a pixel that meets no surface.
+constexpr float kNoSurfaceDepth = 1e10f;
+
+struct PathData {
+    float depth = kNoSurfaceDepth;
+    Vec3 position{0, 0, 0}, normal{0, 0, 0}, emission{0, 0, 0}, environment{0, 0, 0};
+    float object_index = 0, material_index = 0;
+    float mist_cover = 0;  // the sum of (1 - mist) over the surfaces, times the share of the path each takes
+};
+
+// What a surface lets through, per channel: the holes of a cutout and its
+// Transparent BSDF lobes (glass of IOR 1 that does not bend), as Cycles'
+// transparency closure weight.
+Vec3 transparency_at(const Scene& scene, const RayHit& hit, const SurfacePoint& sp) {
+    const float opacity = scene.opacity(hit);
+    Vec3 through{0, 0, 0};
+    const Material& m = *sp.material;
+    for (int k = 0; k < m.lobe_count; ++k) {
+        const Lobe& lobe = m.lobes[k];
+        if (lobe.kind == LobeKind::Glass && lobe.ior == 1.0f && lobe.delta())
+            through += lobe_weight(lobe, sp) * lobe_color(lobe, sp);
+    }
+    return Vec3{1 - opacity, 1 - opacity, 1 - opacity} + through * opacity;
+}
+
+float mist_of(const MistSettings& mist, float distance) {
+    const float inverse_depth = mist.depth > 0 ? 1.0f / mist.depth : 0.0f;
+    const float linear = std::clamp((distance - mist.start) * inverse_depth, 0.0f, 1.0f);
+    return mist.falloff == 1.0f ? linear : std::pow(linear, mist.falloff);
+}
+
+PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx, int fy, uint64_t sample) {
+    const Scene& scene = in.scene;
+    PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
+    SampleStream samples = camera_samples(at_sample, fx, fy);
+    const Sample2 jitter = samples.next5().jitter;
+    const Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
+    const CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
+    Vec3 origin = ray.origin + ray.direction * ray.t_near;
+    const Vec3 direction = ray.direction;
+    float t_far = ray.t_far - ray.t_near;
+    // Transparency is read at each surface, so the ray sees cutouts solid.
+    const RayKind kind = static_cast<RayKind>(kCameraRay | kSolidRay);
+    Vec3 throughput{1, 1, 1};
+    bool written = false;  // Depth, Position, the indices and Normal, at the first surface opaque enough
+    PathData d;
+    for (int surface = 0; surface < kMaxTransparentSurfaces; ++surface) {
+        const RayHit hit = scene.intersect(origin, direction, t_far, kind);
+        if (!hit.hit()) {
+            if (scene.world_camera_visible()) d.environment += throughput * scene.world_radiance(direction);
+            break;
+        }
+        const SurfacePoint sp = scene.surface_point(hit, direction);
+        const bool held_out = scene.held_out(hit, kCameraRay);
+        const Vec3 through = held_out ? Vec3{0, 0, 0} : transparency_at(scene, hit, sp);
+        const Vec3 opaque = Vec3{1, 1, 1} - through;
+        if (!held_out && scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
+        d.mist_cover += (1 - mist_of(request.mist_settings, in.camera.mist_distance(sp.position))) * average(throughput * opaque);
+        if (!written && average(opaque) >= request.alpha_threshold) {
+            written = true;
+            d.depth = in.camera.view_depth(sp.position);
+            d.position = sp.position;
+            d.normal = sp.shading_normal;
+            d.object_index = static_cast<float>(scene.object_pass_index(hit.triangle));
+            d.material_index = static_cast<float>(scene.material_pass_index(hit.triangle));
+        }
+        throughput *= through;
+        if (max_component(throughput) < 1e-4f) break;
+        const float offset = scene.ray_offset(sp.position);
+        origin = sp.position - sp.facing_normal * offset;  // on the far side, the same direction
+        t_far = t_far - hit.distance;
+    }
+    return d;
+}
+
+void put(float* out, size_t pixel, int channels, Vec3 v) {
+    if (!out) return;
+    out[pixel * channels] = v.x;
+    if (channels == 3) out[pixel * 3 + 1] = v.y, out[pixel * 3 + 2] = v.z;
+}
+
+}  // namespace
+
+void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, int row_begin, int row_end) {
+    const int width = in.camera.width(), height = in.camera.height();
+    const float scale = 1.0f / static_cast<float>(request.samples);
+    for (int row = row_begin; row < row_end; ++row) {
+        for (int column = 0; column < width; ++column) {
+            const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
+            PathData first, sum;
+            for (int s = 0; s < request.samples; ++s) {
+                const PathData one = trace_data(in, request, fx, fy, static_cast<uint64_t>(s));
+                if (s == 0) first = one;
+                sum.normal += one.normal;
+                sum.emission += one.emission;
+                sum.environment += one.environment;
+                sum.mist_cover += one.mist_cover;
+            }
+            const size_t out_row = request.bottom_up ? static_cast<size_t>(height - 1 - row) : static_cast<size_t>(row);
+            const size_t pixel = out_row * width + column;
+            put(request.depth, pixel, 1, {first.depth, 0, 0});
+            put(request.position, pixel, 3, first.position);
+            put(request.object_index, pixel, 1, {first.object_index, 0, 0});
+            put(request.material_index, pixel, 1, {first.material_index, 0, 0});
+            put(request.normal, pixel, 3, sum.normal * scale);
+            put(request.mist, pixel, 1, {1 - sum.mist_cover * scale, 0, 0});
+            put(request.emission, pixel, 3, sum.emission * scale);
+            put(request.environment, pixel, 3, sum.environment * scale);
+        }
+    }
+}
+
+}  // namespace appm

@@ -1,0 +1,145 @@
+"""If these fail, Blender's data passes (Depth, Position, Normal, Object and Material Index, Mist) and the
+Emission and Environment passes do not say what Cycles' passes of the same name say of the first surfaces
+a camera ray meets: their definitions are exact, so is this scene.
+
+An orthographic camera 5 m above looks straight down at four bands (x from -1.5 to 1.5 m):
+  A  the floor (z = 0) alone;
+  B  a cutout of opacity 0.4 (z = 1) over the floor: below the Alpha Threshold 0.5, so the floor writes
+     Depth and the indices, while Mist counts both;
+  C  a cutout of opacity 0.7 (z = 1) over nothing: it writes them, 0.3 of the world shows through;
+  D  an emitting quad (z = 2) for y > 0, the world for y < 0.
+"""
+import numpy as np
+import pytest
+
+from cutout_scenes import PIXEL, RES, far_from, pixel_centres, view_camera
+from ppm_testlib import SceneBuilder, quad, ppm, settings
+
+WORLD = np.array([0.2, 0.3, 0.4])
+EMISSION = np.array([2.0, 1.0, 0.5])
+MIST = dict(mist_start=1.0, mist_depth=8.0, mist_falloff=1.0)  # linear: mist = (distance - 1) / 8
+OBJECT_INDEX = {"floor": 3, "B": 5, "C": 6, "D": 8}
+MATERIAL_INDEX = {"floor": 7, "B": 2, "C": 9, "D": 4}
+
+
+def _scene(world_camera_visible=True):
+    b = SceneBuilder()
+    parts = {}  # name -> (material, triangle count)
+
+    def add(name, corner, edges, **material):
+        m = b.material("DIFFUSE", **material)
+        b.mesh(*quad(corner, *edges), m)
+        parts[name] = m
+
+    add("floor", (-3.0, -3.0, 0.0), ((3.0, 0, 0), (0, 6.0, 0)))          # x < 0
+    add("B", (-0.75, -3.0, 1.0), ((0.75, 0, 0), (0, 6.0, 0)), color=(0.0, 0.0, 0.0))
+    add("C", (0.0, -3.0, 1.0), ((0.75, 0, 0), (0, 6.0, 0)))
+    add("D", (0.75, 0.0, 2.0), ((2.25, 0, 0), (0, 3.0, 0)), emission=tuple(EMISSION))
+    b.world = tuple(WORLD)
+    arrays = b.arrays()
+    arrays["materials"]["opacity"][parts["B"]] = 0.4
+    arrays["materials"]["opacity"][parts["C"]] = 0.7
+    arrays["materials"]["pass_index"] = [MATERIAL_INDEX[name] for name in parts]
+    arrays["objects"] = ppm.records("object", [dict(pass_index=OBJECT_INDEX[name]) for name in parts])
+    arrays["triangle_object"] = np.repeat(np.arange(len(parts), dtype=np.uint32), 2)  # each quad is 2 triangles
+    arrays["world"] = ppm.records("world", [dict(color=WORLD, camera_visible=int(world_camera_visible))])
+    return ppm.Scene(**arrays)
+
+
+def _passes(scene, samples=16, **request):
+    r = ppm.Renderer(scene, view_camera(), settings(seed=3))
+    out = {name: np.full((RES, RES) + shape, np.nan, np.float32)
+           for name, shape in (("depth", ()), ("position", (3,)), ("normal", (3,)), ("object_index", ()),
+                               ("material_index", ()), ("mist", ()), ("emission", (3,)), ("environment", (3,)))}
+    r.data_passes(samples=samples, **{**MIST, **request}, **out)
+    return out
+
+
+def _bands():
+    x, y = pixel_centres()
+    inside = far_from(lines_x=(-0.75, 0.0, 0.75), lines_y=(0.0,))
+    return {"A": inside & (x < -0.75), "B": inside & (x > -0.75) & (x < 0), "C": inside & (x > 0) & (x < 0.75),
+            "D": inside & (x > 0.75) & (y > 0), "world": inside & (x > 0.75) & (y < 0)}
+
+
+def test_depth_position_and_the_indices_are_the_first_surface_at_least_as_opaque_as_the_threshold():
+    p = _passes(_scene())
+    bands = _bands()
+    # (depth, object, material) of the surface that writes: B's cutout is below the threshold.
+    expected = {"A": (5.0, "floor"), "B": (5.0, "floor"), "C": (4.0, "C"), "D": (3.0, "D")}
+    for band, (depth, owner) in expected.items():
+        mask = bands[band]
+        assert mask.sum() > 10, band
+        np.testing.assert_allclose(p["depth"][mask], depth, rtol=1e-5, err_msg=band)
+        np.testing.assert_array_equal(p["object_index"][mask], OBJECT_INDEX[owner], err_msg=band)
+        np.testing.assert_array_equal(p["material_index"][mask], MATERIAL_INDEX[owner], err_msg=band)
+        np.testing.assert_allclose(p["position"][mask][:, 2], 5.0 - depth, atol=1e-5, err_msg=band)
+    world = bands["world"]
+    assert (p["depth"][world] == 1e10).all() and (p["object_index"][world] == 0).all()
+    assert (p["position"][world] == 0).all()
+    # Position is the point the pixel's first path meets: within its pixel.
+    x, y = pixel_centres()
+    hit = bands["A"] | bands["C"]
+    assert np.abs(p["position"][..., 0][hit] - x[hit]).max() <= PIXEL / 2 + 1e-5
+    assert np.abs(p["position"][..., 1][hit] - y[hit]).max() <= PIXEL / 2 + 1e-5
+
+
+def test_normal_is_the_mean_facing_normal_and_zero_on_the_world():
+    p = _passes(_scene())
+    bands = _bands()
+    for band in "ABCD":
+        np.testing.assert_allclose(p["normal"][bands[band]], [[0, 0, 1]] * bands[band].sum(), atol=1e-6)
+    assert (p["normal"][bands["world"]] == 0).all()
+
+
+def test_mist_counts_every_surface_by_the_share_of_the_ray_it_takes():
+    p = _passes(_scene())
+    bands = _bands()
+    mist = lambda distance: np.clip((distance - 1.0) / 8.0, 0, 1)  # noqa: E731
+    expected = {
+        "A": mist(5),
+        "B": 1 - (0.4 * (1 - mist(4)) + 0.6 * (1 - mist(5))),
+        "C": 1 - 0.7 * (1 - mist(4)),
+        "D": mist(3),
+        "world": 1.0,
+    }
+    for band, value in expected.items():
+        np.testing.assert_allclose(p["mist"][bands[band]], value, rtol=1e-5, err_msg=band)
+    # Quadratic falloff squares it (Blender's default).
+    q = _passes(_scene(), mist_falloff=2.0)
+    np.testing.assert_allclose(q["mist"][bands["A"]], mist(5) ** 2, rtol=1e-5)
+
+
+def test_emission_and_environment_are_what_the_camera_sees_straight_through_transparency():
+    p = _passes(_scene())
+    bands = _bands()
+    np.testing.assert_allclose(p["emission"][bands["D"]], [EMISSION] * bands["D"].sum(), rtol=1e-5)
+    for band in ("A", "B", "C", "world"):
+        assert (p["emission"][bands[band]] == 0).all(), band
+    np.testing.assert_allclose(p["environment"][bands["world"]], [WORLD] * bands["world"].sum(), rtol=1e-5)
+    np.testing.assert_allclose(p["environment"][bands["C"]], [0.3 * WORLD] * bands["C"].sum(), rtol=1e-5)
+    for band in "ABD":
+        assert (p["environment"][bands[band]] == 0).all(), band
+    # A world hidden from the camera: nothing in Environment (as Cycles).
+    hidden = _passes(_scene(world_camera_visible=False))
+    assert (hidden["environment"] == 0).all()
+
+
+def test_only_the_passes_asked_for_are_written_and_bad_arrays_are_refused():
+    r = ppm.Renderer(_scene(), view_camera(), settings())
+    depth = np.full((RES, RES), np.nan, np.float32)
+    r.data_passes(depth=depth, samples=1)
+    assert np.isfinite(depth).all()
+    with pytest.raises(ValueError, match="normal"):
+        r.data_passes(normal=np.zeros((RES, RES), np.float32))
+    with pytest.raises(ValueError, match="samples"):
+        r.data_passes(depth=depth, samples=0)
+
+
+def test_the_object_table_is_checked():
+    b = SceneBuilder()
+    b.mesh(*quad((0, 0, 0), (1, 0, 0), (0, 1, 0)), b.material())
+    arrays = b.arrays()
+    arrays["objects"] = ppm.records("object", [dict(pass_index=1)])
+    with pytest.raises(ValueError, match="triangle_object"):
+        ppm.Scene(**arrays, triangle_object=np.array([0, 1], np.uint32))
