@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import denoising, oidn, render_memory
+from . import data_passes, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .render_settings import final_gathering, native_settings
@@ -164,6 +164,8 @@ class RenderLoop:
             self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
         for name, channels, channel_ids, kind in denoising.data_passes(scene.adaptive_ppm, renderlayer.adaptive_ppm):
             self.register_pass(scene, renderlayer, name, channels, channel_ids, kind)
+        for name, channels, channel_ids, kind, _ in data_passes.enabled(renderlayer):
+            self.register_pass(scene, renderlayer, name, channels, channel_ids, kind)
 
     def _fail(self, message):
         """Report a render that cannot happen: Blender shows it; scripts find it in last_render_stats."""
@@ -192,7 +194,8 @@ class RenderLoop:
             self.report({'WARNING'}, message)
 
         map_pass_count = (len(enabled_map_passes(depsgraph.view_layer))
-                          + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm))
+                          + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm)
+                          + data_passes.memory_map_passes(depsgraph.view_layer))
         engine_settings = native_settings(native, settings, scene.render.film_transparent)
         final_gather = final_gathering(settings)
         too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather)
@@ -212,10 +215,10 @@ class RenderLoop:
         except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
             self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather))
             return
-        self._render_passes(renderer, depsgraph.view_layer, settings, exported)
+        self._render_passes(renderer, depsgraph.view_layer, settings, exported, depsgraph.scene.world)
 
     # -- the progressive loop ---------------------------------------------------
-    def _render_passes(self, renderer, view_layer, settings, exported):
+    def _render_passes(self, renderer, view_layer, settings, exported, world):
         self.renderer = renderer
         width, height = renderer.width, renderer.height
         map_passes = enabled_map_passes(view_layer)
@@ -223,6 +226,9 @@ class RenderLoop:
             self.add_pass(name, 1, "X", layer=view_layer.name)
         denoising_passes = denoising.data_passes(settings, view_layer.adaptive_ppm)
         for name, channels, channel_ids, _ in denoising_passes:
+            self.add_pass(name, channels, channel_ids, layer=view_layer.name)
+        blender_passes = data_passes.enabled(view_layer)
+        for name, channels, channel_ids, _, _ in blender_passes:
             self.add_pass(name, channels, channel_ids, layer=view_layer.name)
         result = self.begin_result(0, 0, width, height, layer=view_layer.name)
         if (result.resolution_x, result.resolution_y) != (width, height):
@@ -308,6 +314,11 @@ class RenderLoop:
         refresh_passes.append(renderer.passes)
         self._report_progress(renderer, target_passes, time_limit, trend, start, -float("inf"), final=True)
         render_seconds = self.clock() - start
+        if blender_passes and not cancelled:
+            self.update_stats("", "Adaptive PPM: data passes")
+            for name, pixels in data_passes.trace(renderer, view_layer, world, blender_passes).items():
+                write_pass(layer.passes[name], pixels)
+            self.update_stats(*self._status)
         denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels, cancelled)
         if denoise_stats.get("denoised"):
             self.update_result(result)

@@ -50,6 +50,7 @@ class _MaterialTable:
         self.entries = []
         self.visibility = []
         self.names = []
+        self.pass_index = []  # Material > Settings > Pass Index
 
     def index(self, material, visibility=DEFAULT_VISIBILITY):
         key = None if material is None else material.original.name_full
@@ -62,6 +63,7 @@ class _MaterialTable:
             self.entries.append(self.read[key])
             self.visibility.append(visibility)
             self.names.append(key or "(no material)")
+            self.pass_index.append(0 if material is None else material.pass_index)
         return self.index_of[(key, visibility)]
 
     def arrays(self, native, world_texture=None):
@@ -92,7 +94,8 @@ class _MaterialTable:
                      mix_texture=textures.get(m.mix_texture, -1),
                      roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
                      opacity_texture=textures.get(m.opacity_texture, -1), visibility=seen.bits(native),
-                     holdout=int(seen.holdout)) for m, seen in zip(self.entries, self.visibility)]),
+                     holdout=int(seen.holdout), pass_index=pass_index)
+                for m, seen, pass_index in zip(self.entries, self.visibility, self.pass_index)]),
             lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
         if textures:
@@ -149,6 +152,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     geometry = geometry_cache if geometry_cache is not None else GeometryCache()
     geometry.begin_export()
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs)
+    objects = []          # per part: its object record (the Object Index pass)
     lights = []
     object_count = 0
     view_layer = getattr(depsgraph, "view_layer", None)
@@ -200,6 +204,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
         parts.append((positions, triangles, triangle_material, normals, uvs))
+        objects.append(dict(pass_index=obj.pass_index))
         object_count += 1
 
     geometry.end_export()
@@ -221,6 +226,10 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         triangles=np.concatenate([p[1] + offset for p, offset in zip(parts, vertex_offsets)]),
         triangle_material=np.concatenate([p[2] for p in parts]),
     )
+    if objects:
+        scene_arrays["objects"] = native.records("object", objects)
+        scene_arrays["triangle_object"] = np.repeat(np.arange(len(objects), dtype=np.uint32),
+                                                    [len(p[1]) for p in parts[:len(objects)]])
     if any(p[3] is not None for p in parts):
         # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
         scene_arrays["corner_normals"] = np.concatenate([

@@ -55,12 +55,18 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
     // Transparency is read at each surface, so the ray sees cutouts solid.
     const RayKind kind = static_cast<RayKind>(kCameraRay | kSolidRay);
     Vec3 throughput{1, 1, 1};
-    bool written = false;  // Depth, Position, the indices and Normal, at the first surface opaque enough
+    // Depth, Position, the indices and Normal follow the one path Cycles' camera ray takes: at a surface
+    // less opaque than the threshold it goes on through with the probability the surface lets through
+    // (Cycles picks the Transparent closure), and otherwise scatters there, which ends the camera ray:
+    // that surface keeps Depth and the indices, and Normal gets nothing from this path. The first
+    // surface at least as opaque as the threshold writes them all.
+    bool data_done = false;
     PathData d;
     for (int surface = 0; surface < kMaxTransparentSurfaces; ++surface) {
         const RayHit hit = scene.intersect(origin, direction, t_far, kind);
         if (!hit.hit()) {
             if (scene.world_camera_visible()) d.environment += throughput * scene.world_radiance(direction);
+            if (!data_done) d.depth = kNoSurfaceDepth, d.position = {0, 0, 0}, d.object_index = d.material_index = 0;
             break;
         }
         const SurfacePoint sp = scene.surface_point(hit, direction);
@@ -69,13 +75,18 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
         const Vec3 opaque = Vec3{1, 1, 1} - through;
         if (!held_out && scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
         d.mist_cover += (1 - mist_of(request.mist_settings, in.camera.mist_distance(sp.position))) * average(throughput * opaque);
-        if (!written && average(opaque) >= request.alpha_threshold) {
-            written = true;
+        if (!data_done) {
             d.depth = in.camera.view_depth(sp.position);
             d.position = sp.position;
-            d.normal = sp.shading_normal;
             d.object_index = static_cast<float>(scene.object_pass_index(hit.triangle));
             d.material_index = static_cast<float>(scene.material_pass_index(hit.triangle));
+            const float alpha = average(opaque);
+            if (alpha >= request.alpha_threshold) {
+                d.normal = sp.shading_normal;
+                data_done = true;
+            } else if (samples.next1() < alpha) {
+                data_done = true;  // scattered here
+            }
         }
         throughput *= through;
         if (max_component(throughput) < 1e-4f) break;

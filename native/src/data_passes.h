@@ -24,7 +24,9 @@ struct DataPassRequest {
     int samples = 16;  // camera paths per pixel (the first passes' jitters)
     bool bottom_up = false;
     // View Layer > Passes > Alpha Threshold: the first surface at least this
-    // opaque writes Depth, Position, the indices and Normal.
+    // opaque writes Depth, Position, the indices and Normal. A less opaque one
+    // writes Depth, Position and the indices with the probability it is opaque,
+    // as where Cycles' camera ray scatters off it.
     float alpha_threshold = 0.5f;
     MistSettings mist_settings;
     float* depth = nullptr;           // 1: along the view axis; 1e10 where no surface is met

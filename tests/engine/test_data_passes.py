@@ -4,8 +4,9 @@ a camera ray meets: their definitions are exact, so is this scene.
 
 An orthographic camera 5 m above looks straight down at four bands (x from -1.5 to 1.5 m):
   A  the floor (z = 0) alone;
-  B  a cutout of opacity 0.4 (z = 1) over the floor: below the Alpha Threshold 0.5, so the floor writes
-     Depth and the indices, while Mist counts both;
+  B  a cutout of opacity 0.4 (z = 1) over the floor: below the Alpha Threshold 0.5, so it writes Depth
+     and the indices only where the camera ray would scatter off it (40% of the first paths, as
+     Cycles' closure choice), and no Normal then; Mist counts both surfaces by their shares;
   C  a cutout of opacity 0.7 (z = 1) over nothing: it writes them, 0.3 of the world shows through;
   D  an emitting quad (z = 2) for y > 0, the world for y < 0.
 """
@@ -65,8 +66,8 @@ def _bands():
 def test_depth_position_and_the_indices_are_the_first_surface_at_least_as_opaque_as_the_threshold():
     p = _passes(_scene())
     bands = _bands()
-    # (depth, object, material) of the surface that writes: B's cutout is below the threshold.
-    expected = {"A": (5.0, "floor"), "B": (5.0, "floor"), "C": (4.0, "C"), "D": (3.0, "D")}
+    # (depth, object, material) of the surface that writes.
+    expected = {"A": (5.0, "floor"), "C": (4.0, "C"), "D": (3.0, "D")}
     for band, (depth, owner) in expected.items():
         mask = bands[band]
         assert mask.sum() > 10, band
@@ -74,6 +75,13 @@ def test_depth_position_and_the_indices_are_the_first_surface_at_least_as_opaque
         np.testing.assert_array_equal(p["object_index"][mask], OBJECT_INDEX[owner], err_msg=band)
         np.testing.assert_array_equal(p["material_index"][mask], MATERIAL_INDEX[owner], err_msg=band)
         np.testing.assert_allclose(p["position"][mask][:, 2], 5.0 - depth, atol=1e-5, err_msg=band)
+    # B: the cutout (depth 4) in 40% of the pixels, the floor behind in the others. Binomial over the
+    # band's pixels: within 5 standard deviations.
+    b = bands["B"]
+    on_cutout = p["depth"][b] == np.float32(4.0)
+    assert (on_cutout | (p["depth"][b] == np.float32(5.0))).all()
+    np.testing.assert_array_equal(p["object_index"][b], np.where(on_cutout, OBJECT_INDEX["B"], OBJECT_INDEX["floor"]))
+    assert abs(on_cutout.mean() - 0.4) <= 5 * np.sqrt(0.4 * 0.6 / b.sum()), on_cutout.mean()
     world = bands["world"]
     assert (p["depth"][world] == 1e10).all() and (p["object_index"][world] == 0).all()
     assert (p["position"][world] == 0).all()
@@ -85,11 +93,16 @@ def test_depth_position_and_the_indices_are_the_first_surface_at_least_as_opaque
 
 
 def test_normal_is_the_mean_facing_normal_and_zero_on_the_world():
-    p = _passes(_scene())
+    p = _passes(_scene(), samples=16)
     bands = _bands()
-    for band in "ABCD":
+    for band in "ACD":
         np.testing.assert_allclose(p["normal"][bands[band]], [[0, 0, 1]] * bands[band].sum(), atol=1e-6)
     assert (p["normal"][bands["world"]] == 0).all()
+    # B: the floor's normal from the 60% of paths that pass the cutout; none from the others. The
+    # band's mean of 16-path means: within 5 standard deviations of 0.6.
+    b = p["normal"][bands["B"]]
+    assert (b[:, :2] == 0).all()
+    assert abs(b[:, 2].mean() - 0.6) <= 5 * np.sqrt(0.6 * 0.4 / 16 / len(b)), b[:, 2].mean()
 
 
 def test_mist_counts_every_surface_by_the_share_of_the_ray_it_takes():

@@ -1,0 +1,67 @@
+"""Blender's data passes (Depth, Mist, Position, Normal, Object Index, Material Index) and the
+Emission and Environment light passes, as Cycles writes them, under Cycles' names, so that the
+compositor and multilayer EXR see the same passes with either engine.
+
+They are the view layer's own properties (View Layer > Passes, `view_layer.use_pass_z`, ...),
+which Cycles and EEVEE read too. The engine traces them once after the last pass from camera
+paths of their own (Renderer.data_passes: native/src/data_passes.h), so the passes cost
+nothing while the image refines.
+"""
+import bpy
+import numpy as np
+
+# Blender 5.0 spells four of the passes out; 3.x and 4.x name them IndexOB, IndexMA, Emit and Env.
+_SPELLED_OUT = bpy.app.version >= (5, 0, 0)
+
+# (view layer property, pass name, channels, channel ids, socket type, Renderer.data_passes keyword),
+# in the order of Cycles' View Layer > Passes panels.
+PASSES = (
+    ("use_pass_z", "Depth", 1, "Z", 'VALUE', "depth"),
+    ("use_pass_mist", "Mist", 1, "Z", 'VALUE', "mist"),
+    ("use_pass_position", "Position", 3, "XYZ", 'VECTOR', "position"),
+    ("use_pass_normal", "Normal", 3, "XYZ", 'VECTOR', "normal"),
+    ("use_pass_object_index", "Object Index" if _SPELLED_OUT else "IndexOB", 1, "X", 'VALUE', "object_index"),
+    ("use_pass_material_index", "Material Index" if _SPELLED_OUT else "IndexMA", 1, "X", 'VALUE', "material_index"),
+    ("use_pass_emit", "Emission" if _SPELLED_OUT else "Emit", 3, "RGB", 'COLOR', "emission"),
+    ("use_pass_environment", "Environment" if _SPELLED_OUT else "Env", 3, "RGB", 'COLOR', "environment"),
+)
+DATA_PROPERTIES = tuple(p[0] for p in PASSES[:6])
+LIGHT_PROPERTIES = tuple(p[0] for p in PASSES[6:])
+
+# Camera paths per pixel: the mean passes (Normal, Mist, Emission, Environment) average them;
+# Depth, Position and the indices are the first path's, as Cycles writes them at its first sample.
+SAMPLES = 16
+
+# World > Mist Pass > Falloff as the exponent Cycles raises the linear mist to.
+MIST_FALLOFF = {'QUADRATIC': 2.0, 'LINEAR': 1.0, 'INVERSE_QUADRATIC': 0.5}
+
+
+def enabled(view_layer):
+    """The passes the view layer asks for: (pass name, channels, channel ids, socket type, keyword)."""
+    return [entry[1:] for entry in PASSES if getattr(view_layer, entry[0], False)]
+
+
+def memory_map_passes(view_layer):
+    """What the passes hold, in units of a map pass (render_memory.MAP_PASS_BYTES_PER_PIXEL, 8 bytes
+    per pixel): one float32 per channel, rounded up."""
+    return (sum(channels for _, channels, *_ in enabled(view_layer)) + 1) // 2
+
+
+def mist_keywords(world):
+    """World > Mist Pass as Renderer.data_passes reads it (Blender's defaults without a world)."""
+    if world is None:
+        return dict(mist_start=5.0, mist_depth=25.0, mist_falloff=2.0)
+    mist = world.mist_settings
+    return dict(mist_start=mist.start, mist_depth=mist.depth, mist_falloff=MIST_FALLOFF[mist.falloff])
+
+
+def trace(renderer, view_layer, world, passes):
+    """{pass name: float32 pixels, rows bottom-up as Blender's passes} of `passes` (enabled())."""
+    arrays = {}
+    keywords = {}
+    for name, channels, _, _, keyword in passes:
+        shape = (renderer.height, renderer.width) + ((channels,) if channels > 1 else ())
+        arrays[name] = keywords[keyword] = np.zeros(shape, np.float32)
+    renderer.data_passes(samples=SAMPLES, bottom_up=True, alpha_threshold=view_layer.pass_alpha_threshold,
+                         **mist_keywords(world), **keywords)
+    return arrays

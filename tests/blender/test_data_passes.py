@@ -1,0 +1,152 @@
+"""If these fail, Blender's data passes (Depth, Mist, Position, Normal, Object Index, Material Index) and
+the Emission and Environment passes of a render with our engine do not say what Cycles' passes of the
+same name say of the same scene, rendered in the same process: the compositor and the EXR a pipeline
+reads would change with the engine. (The passes' names are Blender 5.0's; data_passes.py gives 3.x and
+4.x theirs.)
+
+The scene is Blender's default one with a floor, an emitting panel and a cutout (Principled Alpha 0.3,
+below the Alpha Threshold 0.5) in front of the cube; each object and material has its own pass index.
+Both engines write Depth, Position and the indices at their first sample and average the others, so a
+pixel's value is a point of its own footprint: inside an object, it lies within the range Cycles'
+values take over the pixel and its eight neighbours. That bound is the whole tolerance; a wrong
+convention (planar depth against distance, a world-space normal against camera space, the cutout
+writing Depth) moves values far outside it."""
+import bpy
+import numpy as np
+import pytest
+
+from conftest import ENGINE_ID, render_exr
+from measure.cycles import configure_reference_cycles
+
+WIDTH, HEIGHT = 96, 64
+PASSES = {  # pass name (Blender 5.0's): channels in the EXR part
+    "Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X", "Material Index": "X",
+    "Emission": "BGR", "Environment": "BGR",
+}
+LAYER_PROPERTIES = ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
+                    "use_pass_material_index", "use_pass_emit", "use_pass_environment")
+
+
+def _material(name, pass_index, **inputs):
+    material = bpy.data.materials.new(name)
+    material.use_nodes = True
+    material.pass_index = pass_index
+    bsdf = material.node_tree.nodes["Principled BSDF"]
+    for key, value in inputs.items():
+        bsdf.inputs[key].default_value = value
+    return material
+
+
+def _add(operator, pass_index, material, **kwargs):
+    operator(**kwargs)
+    obj = bpy.context.object
+    obj.pass_index = pass_index
+    obj.data.materials.append(material)
+    return obj
+
+
+def _scene(scene):
+    cube = scene.objects["Cube"]
+    cube.pass_index = 1
+    cube.data.materials[0].pass_index = 2
+    _add(bpy.ops.mesh.primitive_plane_add, 3, _material("floor", 4), size=20, location=(0, 0, -1))
+    panel = _material("panel", 6)
+    panel.node_tree.nodes["Principled BSDF"].inputs["Emission Strength"].default_value = 2.0
+    panel.node_tree.nodes["Principled BSDF"].inputs["Emission Color"].default_value = (1.0, 0.6, 0.2, 1.0)
+    _add(bpy.ops.mesh.primitive_plane_add, 5, panel, size=1.5, location=(-2.5, 1.0, 1.0), rotation=(1.2, 0, 0.3))
+    _add(bpy.ops.mesh.primitive_plane_add, 7, _material("cutout", 8, Alpha=0.3), size=1.2,
+         location=(1.0, -1.2, 0.6), rotation=(1.2, 0, 0.9))
+    _add(bpy.ops.mesh.primitive_uv_sphere_add, 9, _material("ball", 10), radius=0.6, location=(-1.6, -1.4, -0.4))
+    bpy.ops.object.shade_smooth()
+    scene.world.mist_settings.start, scene.world.mist_settings.depth = 4.0, 12.0
+    layer = scene.view_layers[0]
+    for prop in LAYER_PROPERTIES:
+        setattr(layer, prop, True)
+    scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+def _passes(parts):
+    out = {}
+    for name, channels in PASSES.items():
+        keys = [k for k in parts if k.endswith("." + name)]
+        assert len(keys) == 1, (name, sorted(parts))
+        got = parts[keys[0]]
+        out[name] = np.stack([got[c] for c in sorted(got)], axis=-1)
+        assert out[name].shape[-1] == len(channels), (name, sorted(got))
+    return out
+
+
+def _neighbourhood_range(image):
+    """Per pixel and channel, the (min, max) over the pixel and its eight neighbours (edges clamped)."""
+    padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    stack = np.stack([padded[dy:dy + HEIGHT, dx:dx + WIDTH] for dy in range(3) for dx in range(3)])
+    return stack.min(axis=0), stack.max(axis=0)
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("data_passes")
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    scene = _scene(bpy.context.scene)
+    configure_reference_cycles(scene, 16, seed=1, bounces=2)
+    cycles = _passes(render_exr(scene, tmp / "cycles.exr", multilayer=True))
+    scene.render.engine = ENGINE_ID
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+    ours = _passes(render_exr(scene, tmp / "ours.exr", multilayer=True))
+    return cycles, ours
+
+
+def _interior(cycles, ours):
+    """Pixels whose neighbourhood is one object in both engines' Object Index, off the image's border
+    (the bound needs all eight neighbours)."""
+    low, high = _neighbourhood_range(cycles["Object Index"])
+    our_low, our_high = _neighbourhood_range(ours["Object Index"])
+    inside = ((low == high) & (our_low == our_high) & (low == our_low))[..., 0]
+    inside[[0, -1], :] = inside[:, [0, -1]] = False
+    return inside
+
+
+def test_every_object_and_the_world_are_in_view(both):
+    cycles, _ = both
+    seen = set(np.unique(cycles["Object Index"]).astype(int))
+    assert {0, 1, 3, 5, 9} <= seen, seen  # the world, the cube, floor, panel and ball (the cutout hides)
+
+
+@pytest.mark.parametrize("name", ["Object Index", "Material Index"])
+def test_the_indices_are_cycles_own(both, name):
+    cycles, ours = both
+    inside = _interior(cycles, ours)
+    assert inside.mean() > 0.6
+    np.testing.assert_array_equal(ours[name][inside], cycles[name][inside])
+
+
+@pytest.mark.parametrize("name", ["Depth", "Position", "Normal", "Mist", "Emission", "Environment"])
+def test_values_lie_within_what_cycles_sees_around_the_pixel(both, name):
+    cycles, ours = both
+    inside = _interior(cycles, ours)
+    low, high = _neighbourhood_range(cycles[name])
+    slack = 1e-4 * np.maximum(1.0, np.abs(cycles[name]))  # float rounding of the two engines' geometry
+    if name == "Depth":  # the world's 1e10
+        slack = np.where(cycles[name] >= 1e9, 1e4, slack)
+    outside = ((ours[name] < low - slack) | (ours[name] > high + slack)).any(axis=-1) & inside
+    assert outside.sum() <= 0.005 * inside.sum(), (
+        f"{name}: {outside.sum()} of {inside.sum()} interior pixels outside Cycles' neighbourhood range; "
+        f"first at {np.argwhere(outside)[:3].tolist()}: ours {ours[name][outside][:3].tolist()}, "
+        f"Cycles {cycles[name][outside][:3].tolist()}")
+    # Something to compare: the pass is not empty in Cycles.
+    assert np.abs(cycles[name][inside]).max() > 0
+
+
+def test_the_cutout_below_the_threshold_keeps_the_indices_where_cycles_ray_scatters_off_it(both):
+    # Below the threshold, Cycles' first sample writes the cutout only where its camera ray scatters
+    # there (picks the Principled closure, probability alpha = 0.3) and what lies behind elsewhere:
+    # a random 30% of the pixels it covers. Ours draws the same choice; the counts of cutout pixels
+    # are two binomial draws of the same n and p.
+    cycles, ours = both
+    counts = [int((image["Object Index"][..., 0] == 7).sum()) for image in (cycles, ours)]
+    p = 0.3
+    n = sum(counts) / (2 * p)  # the pixels the cutout covers, estimated
+    assert min(counts) > 20, counts
+    assert abs(counts[0] - counts[1]) <= 5 * np.sqrt(2 * n * p * (1 - p)), counts
