@@ -41,6 +41,20 @@ def enabled(view_layer):
     return [entry[1:] for entry in PASSES if getattr(view_layer, entry[0], False)]
 
 
+# View layer flags that are settings or always on, not passes this engine could skip.
+_NOT_PASSES = {"use_pass_combined", "use_pass_cryptomatte_accurate"}
+
+
+def not_written(view_layer):
+    """The names (as the View Layer tab shows them) of the passes the view layer asks for that this
+    engine does not write: Cryptomatte, Vector, UV, AO, Shadow, the light passes but Emission and
+    Environment. A render says them in its warning rather than leave them empty without a word."""
+    written = {entry[0] for entry in PASSES} | _NOT_PASSES
+    properties = view_layer.bl_rna.properties
+    return [properties[key].name for key in properties.keys()
+            if key.startswith("use_pass_") and key not in written and getattr(view_layer, key)]
+
+
 def memory_map_passes(view_layer):
     """What the passes hold, in units of a map pass (render_memory.MAP_PASS_BYTES_PER_PIXEL, 8 bytes
     per pixel): one float32 per channel, rounded up."""

@@ -46,7 +46,7 @@ PRINT_INTERVAL_SECONDS = 1.0
 # streaming_seconds, refresh_passes: the pass count at each image refresh, the
 # final image last; cancelled, discarded_pass: the pass Esc or the time limit
 # stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit',
-# 'noise_threshold' or 'cancelled'; error_history: [passes, seconds, relative
+# 'noise_threshold' or 'cancelled'; data_passes: the names of Blender's data passes written, comma-separated; error_history: [passes, seconds, relative
 # error] after each pass, with a Noise Threshold; export_seconds), for scripts and tests: the engine instance
 # itself is freed when the render ends.
 last_render_stats = {}
@@ -189,6 +189,9 @@ class RenderLoop:
             return
         if keep_last_export:
             last_export = exported
+        unwritten = data_passes.not_written(depsgraph.view_layer)
+        if unwritten:
+            exported.report.warn(f"Passes not written by Adaptive PPM: {', '.join(unwritten)}")
         last_render_stats["export_warnings"] = exported.report.messages()
         for message in exported.report.messages_to_say():  # once per render job, not per frame
             self.report({'WARNING'}, message)
@@ -237,11 +240,15 @@ class RenderLoop:
             self.end_result(result, cancel=True)
             return
         layer = result.layers[0]
-        # Both buffers touched now rather than at the first refresh: their first write costs a 1080p
+        # The buffers touched now rather than at the first refresh: their first write costs a 1080p
         # refresh 20-50 ms more than the next ones (page faults, measured), and the refresh budget
-        # plans the next refreshes from that cost.
+        # plans the next refreshes from that cost. So does Blender's first merge of the result's
+        # passes (update_result): with the data passes on, Blender 3.4's first refresh at 960x540
+        # held the next ones off for 17 passes.
         combined_pixels = np.full((height, width, 4), 0.0, dtype=np.float32)
         write_pass(layer.passes["Combined"], combined_pixels)
+        if blender_passes or denoising_passes or map_passes:
+            self.update_result(result)
 
         def stream():
             renderer.image(combined_pixels, bottom_up=True)
@@ -331,6 +338,7 @@ class RenderLoop:
                        else 'passes' if pass_count_reached() else 'time_limit')
         if trend.active:
             stats["error_history"] = [list(record) for record in trend.history]
+        stats["data_passes"] = ", ".join(name for name, *_ in blender_passes) if not cancelled else ""
         stats.update(render_seconds=render_seconds, streaming_seconds=scheduler.spent,
                      refresh_passes=refresh_passes, cancelled=cancelled, discarded_pass=discarded_pass,
                      stop_reason=stop_reason, export_seconds=exported.seconds, **denoise_stats)

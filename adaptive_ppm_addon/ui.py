@@ -2,7 +2,7 @@
 and the built-in panels that stay visible for it."""
 import bpy
 
-from . import oidn
+from . import data_passes, oidn
 from .export.light import cycles_cast_shadow_owner
 from .export.object_visibility import RAY_PROPERTIES, shows_visibility
 from .engine import ENGINE_ID, MAP_PASSES
@@ -169,6 +169,44 @@ class VIEWLAYER_PT_adaptive_ppm_passes(_EnginePanel, bpy.types.Panel):
         layout.column(heading="Data").prop(layer_settings, "use_pass_denoising_data")
 
 
+class VIEWLAYER_PT_adaptive_ppm_layer_passes(_EnginePanel, bpy.types.Panel):
+    """Blender's own passes, as Cycles lays them out (View Layer > Passes > Data, Light)."""
+    bl_label = "Passes"
+    bl_context = "view_layer"
+
+    def draw(self, context):
+        pass
+
+
+class VIEWLAYER_PT_adaptive_ppm_passes_data(_EnginePanel, bpy.types.Panel):
+    bl_label = "Data"
+    bl_context = "view_layer"
+    bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
+
+    def draw(self, context):
+        layout = self.split_layout()
+        view_layer = context.view_layer
+        column = layout.column(heading="Include", align=True)
+        for prop in data_passes.DATA_PROPERTIES[:4]:  # Z, Mist, Position, Normal
+            column.prop(view_layer, prop)
+        column = layout.column(heading="Indexes", align=True)
+        for prop in data_passes.DATA_PROPERTIES[4:]:
+            column.prop(view_layer, prop)
+        layout.prop(view_layer, "pass_alpha_threshold")
+
+
+class VIEWLAYER_PT_adaptive_ppm_passes_light(_EnginePanel, bpy.types.Panel):
+    bl_label = "Light"
+    bl_context = "view_layer"
+    bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
+
+    def draw(self, context):
+        layout = self.split_layout()
+        column = layout.column(heading="Other", align=True)
+        column.prop(context.view_layer, "use_pass_emit", text="Emission")
+        column.prop(context.view_layer, "use_pass_environment")
+
+
 class _LightPanel(_EnginePanel):
     bl_context = "data"
 
@@ -285,6 +323,9 @@ classes = (
     RENDER_PT_adaptive_ppm_light_paths,
     RENDER_PT_adaptive_ppm_film,
     RENDER_PT_adaptive_ppm_performance,
+    VIEWLAYER_PT_adaptive_ppm_layer_passes,
+    VIEWLAYER_PT_adaptive_ppm_passes_data,
+    VIEWLAYER_PT_adaptive_ppm_passes_light,
     VIEWLAYER_PT_adaptive_ppm_passes,
     DATA_PT_adaptive_ppm_light,
     DATA_PT_adaptive_ppm_spot,

@@ -150,3 +150,22 @@ def test_the_cutout_below_the_threshold_keeps_the_indices_where_cycles_ray_scatt
     n = sum(counts) / (2 * p)  # the pixels the cutout covers, estimated
     assert min(counts) > 20, counts
     assert abs(counts[0] - counts[1]) <= 5 * np.sqrt(2 * n * p * (1 - p)), counts
+
+
+def test_passes_the_engine_does_not_write_are_named_in_the_warning(startup_file, tmp_path):
+    # Cryptomatte, Vector and a Cycles light pass asked for: one warning names them by their panel
+    # names, rather than leaving the passes out without a word. Those it writes are not named.
+    from adaptive_ppm_addon import engine
+    scene = startup_file
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x, scene.render.resolution_y = 16, 16
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+    layer = scene.view_layers[0]
+    layer.use_pass_cryptomatte_object = layer.use_pass_vector = layer.use_pass_diffuse_direct = True
+    layer.use_pass_z = True
+    render_exr(scene, tmp_path / "named.exr", multilayer=True)
+    (said,) = [w for w in engine.last_render_stats["export_warnings"] if "not written" in w]
+    names = {layer.bl_rna.properties[p].name for p in
+             ("use_pass_cryptomatte_object", "use_pass_vector", "use_pass_diffuse_direct")}
+    assert all(name in said for name in names), said
+    assert layer.bl_rna.properties["use_pass_z"].name not in said.split(": ", 1)[1].split(", "), said

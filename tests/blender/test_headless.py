@@ -136,6 +136,39 @@ def test_blender_3_materials_are_said_to_render_as_blender_4s(tmp_path):
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
+    # Issue 22: Blender 3.4 names four of the passes IndexOB, IndexMA, Emit and Env (5.0 spells them
+    # out); a compositor or a pipeline reading a 3.4 file finds them there. The Cornell box's objects
+    # get pass indices 1, 2, ... in order; the walls, the light and no world are all in view.
+    blend = _blend_made_by_the_binary(tmp_path, extra="""
+        layer = scene.view_layers[0]
+        for prop in ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
+                     "use_pass_material_index", "use_pass_emit", "use_pass_environment"):
+            setattr(layer, prop, True)
+        for index, obj in enumerate(o for o in scene.objects if o.type == 'MESH'):
+            obj.pass_index = index + 1
+        """)
+    output = tmp_path / "passes.exr"
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                          "-o", str(output), "--maps", *QUICK[:6]], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    parts = read_exr(output)
+    channels = {name for part in parts.values() for name in part}
+    for name in ("Depth.Z", "Mist.Z", "Position.X", "Normal.Z", "IndexOB.X", "IndexMA.X", "Emit.R", "Env.R"):
+        assert any(c.endswith("." + name) for c in channels), (name, sorted(channels))
+
+    def channel(name):
+        (values,) = [part[c] for part in parts.values() for c in part if c.endswith("." + name)]
+        return values
+    indices = set(np.unique(channel("IndexOB.X")).astype(int))
+    assert len(indices) >= 4 and 0 not in indices, indices  # a closed box: every pixel meets a wall
+    depth = channel("Depth.Z")
+    assert np.isfinite(depth).all() and (depth > 0).all() and (depth < 1e9).all()
+    assert np.isfinite(channel("Emit.R")).all() and (channel("Emit.R") >= 0).all()
+    assert (channel("Env.R") == 0).all()  # the box is closed
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_fails_clearly_without_output(tmp_path):
     run = subprocess.run([BLENDER, "-b", "--factory-startup", "-P", str(ADDON_SCRIPT), "--",
                           "-o", str(tmp_path / "out.webm")], capture_output=True, text=True, timeout=300)

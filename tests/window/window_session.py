@@ -288,11 +288,15 @@ def done_after(previous=None):
 
 
 def denoise_on():
-    """Render > Sampling > Denoise and View Layer > Denoising Data on for F12: Debian's 3.4 has no
-    OpenImageDenoise, so its panel says so and the render says it once."""
+    """Render > Sampling > Denoise, View Layer > Denoising Data and Blender's data passes on for F12:
+    Debian's 3.4 has no OpenImageDenoise, so its panel says so and the render says it once."""
     scene = bpy.context.scene
     scene.adaptive_ppm.use_denoising = True
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
+    # Blender's data passes too (issue 22), under 3.4's names.
+    for prop in ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
+                 "use_pass_material_index", "use_pass_emit", "use_pass_environment"):
+        setattr(scene.view_layers[0], prop, True)
     show_tab('RENDER')
     return "render_denoise"
 
