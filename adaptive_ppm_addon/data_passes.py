@@ -10,6 +10,8 @@ nothing while the image refines.
 import bpy
 import numpy as np
 
+from . import cryptomatte
+
 # Blender 5.0 spells four of the passes out; 3.x and 4.x name them IndexOB, IndexMA, Emit and Env.
 _SPELLED_OUT = bpy.app.version >= (5, 0, 0)
 
@@ -37,28 +39,34 @@ MIST_FALLOFF = {'QUADRATIC': 2.0, 'LINEAR': 1.0, 'INVERSE_QUADRATIC': 0.5}
 
 
 def enabled(view_layer):
-    """The passes the view layer asks for: (pass name, channels, channel ids, socket type, keyword)."""
-    return [entry[1:] for entry in PASSES if getattr(view_layer, entry[0], False)]
+    """The passes the view layer asks for: (pass name, channels, channel ids, socket type, keyword);
+    Cryptomatte's layers as passes of two (id, coverage) pairs each, keyword None."""
+    passes = [entry[1:] for entry in PASSES if getattr(view_layer, entry[0], False)]
+    for _, _, names in cryptomatte.enabled(view_layer):
+        passes += [(name, 4, "rgba", 'COLOR', None) for name in names]  # lower case, as Cycles names them
+    return passes
 
 
 # View layer flags that are settings or always on, not passes this engine could skip.
 _NOT_PASSES = {"use_pass_combined", "use_pass_cryptomatte_accurate"}
+_WRITTEN = {entry[0] for entry in PASSES} | set(cryptomatte.PROPERTIES)
 
 
 def not_written(view_layer):
     """The names (as the View Layer tab shows them) of the passes the view layer asks for that this
-    engine does not write: Cryptomatte, Vector, UV, AO, Shadow, the light passes but Emission and
-    Environment. A render says them in its warning rather than leave them empty without a word."""
-    written = {entry[0] for entry in PASSES} | _NOT_PASSES
+    engine does not write: Vector, UV, AO, Shadow, the light passes but Emission and Environment.
+    A render says them in its warning rather than leave them empty without a word."""
     properties = view_layer.bl_rna.properties
-    return [properties[key].name for key in properties.keys()
-            if key.startswith("use_pass_") and key not in written and getattr(view_layer, key)]
+    return [properties[key].name for key in properties.keys() if key.startswith("use_pass_")
+            and key not in _WRITTEN and key not in _NOT_PASSES and getattr(view_layer, key)]
 
 
 def memory_map_passes(view_layer):
     """What the passes hold, in units of a map pass (render_memory.MAP_PASS_BYTES_PER_PIXEL, 8 bytes
-    per pixel): one float32 per channel, rounded up."""
-    return (sum(channels for _, channels, *_ in enabled(view_layer)) + 1) // 2
+    per pixel): one float32 per channel, rounded up; Cryptomatte's passes are held twice (the
+    engine's layers, then the passes cut from them)."""
+    channels = sum(channels * (1 if keyword else 2) for _, channels, _, _, keyword in enabled(view_layer))
+    return (channels + 1) // 2
 
 
 def mist_keywords(world):
@@ -74,8 +82,18 @@ def trace(renderer, view_layer, world, passes):
     arrays = {}
     keywords = {}
     for name, channels, _, _, keyword in passes:
+        if keyword is None:
+            continue  # a Cryptomatte pass: below
         shape = (renderer.height, renderer.width) + ((channels,) if channels > 1 else ())
         arrays[name] = keywords[keyword] = np.zeros(shape, np.float32)
+    wanted = {name for name, *_ in passes}
+    layers = [layer for layer in cryptomatte.enabled(view_layer) if layer[2][0] in wanted]
+    pairs = cryptomatte.levels(view_layer)
+    for _, keyword, _ in layers:
+        keywords[keyword] = np.zeros((renderer.height, renderer.width, 2 * pairs), np.float32)
     renderer.data_passes(samples=SAMPLES, bottom_up=True, alpha_threshold=view_layer.pass_alpha_threshold,
-                         **mist_keywords(world), **keywords)
+                         cryptomatte_levels=pairs, **mist_keywords(world), **keywords)
+    for _, keyword, names in layers:
+        for index, name in enumerate(names):  # (id, coverage, id, coverage) per pass
+            arrays[name] = np.ascontiguousarray(keywords[keyword][..., 4 * index:4 * index + 4])
     return arrays

@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import data_passes, denoising, oidn, render_memory
+from . import cryptomatte, data_passes, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .render_settings import final_gathering, native_settings
@@ -325,6 +325,13 @@ class RenderLoop:
             self.update_stats("", "Adaptive PPM: data passes")
             for name, pixels in data_passes.trace(renderer, view_layer, world, blender_passes).items():
                 write_pass(layer.passes[name], pixels)
+            # The layers' metadata goes on the whole render's result (get_result), as Cycles puts it:
+            # end_result merges a result's passes into it, not its metadata.
+            whole_result = self.get_result()
+            for layer_name, _, _ in cryptomatte.enabled(view_layer):
+                names = exported.cryptomatte_names.get(layer_name, ())
+                for key, value in cryptomatte.metadata(view_layer.name, layer_name, names).items():
+                    whole_result.stamp_data_add_field(key, value)
             self.update_stats(*self._status)
         denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels, cancelled)
         if denoise_stats.get("denoised"):

@@ -2,7 +2,7 @@
 and the built-in panels that stay visible for it."""
 import bpy
 
-from . import data_passes, oidn
+from . import cryptomatte, data_passes, oidn
 from .export.light import cycles_cast_shadow_owner
 from .export.object_visibility import RAY_PROPERTIES, shows_visibility
 from .engine import ENGINE_ID, MAP_PASSES
@@ -207,6 +207,20 @@ class VIEWLAYER_PT_adaptive_ppm_passes_light(_EnginePanel, bpy.types.Panel):
         column.prop(context.view_layer, "use_pass_environment")
 
 
+class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_EnginePanel, bpy.types.Panel):
+    bl_label = "Cryptomatte"
+    bl_context = "view_layer"
+    bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
+
+    def draw(self, context):
+        layout = self.split_layout()
+        view_layer = context.view_layer
+        column = layout.column(heading="Include", align=True)
+        for prop in cryptomatte.PROPERTIES:
+            column.prop(view_layer, prop, text=prop.rsplit("_", 1)[1].title())  # Object, Material, Asset
+        layout.prop(view_layer, "pass_cryptomatte_depth", text="Levels")
+
+
 class _LightPanel(_EnginePanel):
     bl_context = "data"
 
@@ -326,6 +340,7 @@ classes = (
     VIEWLAYER_PT_adaptive_ppm_layer_passes,
     VIEWLAYER_PT_adaptive_ppm_passes_data,
     VIEWLAYER_PT_adaptive_ppm_passes_light,
+    VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte,
     VIEWLAYER_PT_adaptive_ppm_passes,
     DATA_PT_adaptive_ppm_light,
     DATA_PT_adaptive_ppm_spot,

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import cryptomatte
 from .camera import border_crop, export_camera, render_size
 from .geometry_cache import GeometryCache
 from .image import ImageTable
@@ -36,6 +37,8 @@ class ExportedScene:
     has_emission: bool = False      # emissive materials or a non-black world
     seconds: float = 0.0
     material_names: list = field(default_factory=list)
+    # The names behind each Cryptomatte layer's ids ({layer name: set of names}), for its manifest.
+    cryptomatte_names: dict = field(default_factory=dict)
 
 
 class _MaterialTable:
@@ -51,6 +54,7 @@ class _MaterialTable:
         self.visibility = []
         self.names = []
         self.pass_index = []  # Material > Settings > Pass Index
+        self.cryptomatte_name = []  # the name its Cryptomatte id hashes
 
     def index(self, material, visibility=DEFAULT_VISIBILITY):
         key = None if material is None else material.original.name_full
@@ -64,6 +68,7 @@ class _MaterialTable:
             self.visibility.append(visibility)
             self.names.append(key or "(no material)")
             self.pass_index.append(0 if material is None else material.pass_index)
+            self.cryptomatte_name.append(cryptomatte.NO_MATERIAL if material is None else material.original.name)
         return self.index_of[(key, visibility)]
 
     def arrays(self, native, world_texture=None):
@@ -71,6 +76,7 @@ class _MaterialTable:
         world_texture, the world's Environment Texture, among the textures, or -1)."""
         if not self.entries:
             self.index(None)
+        ids = {name: cryptomatte.id_of(name) for name in set(self.cryptomatte_name)}
         textures = {}  # TextureRef -> index: one texture per distinct node setting
         for m in self.entries:
             for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.opacity_texture):
@@ -94,8 +100,9 @@ class _MaterialTable:
                      mix_texture=textures.get(m.mix_texture, -1),
                      roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
                      opacity_texture=textures.get(m.opacity_texture, -1), visibility=seen.bits(native),
-                     holdout=int(seen.holdout), pass_index=pass_index)
-                for m, seen, pass_index in zip(self.entries, self.visibility, self.pass_index)]),
+                     holdout=int(seen.holdout), pass_index=pass_index, cryptomatte=ids[name])
+                for m, seen, pass_index, name in zip(self.entries, self.visibility, self.pass_index,
+                                                     self.cryptomatte_name)]),
             lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
         if textures:
@@ -152,7 +159,9 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     geometry = geometry_cache if geometry_cache is not None else GeometryCache()
     geometry.begin_export()
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs)
-    objects = []          # per part: its object record (the Object Index pass)
+    objects = []          # per part: its object record (the Object Index pass, Cryptomatte)
+    crypto_ids = {}       # name -> its Cryptomatte id (instances share names)
+    cryptomatte_names = {"CryptoObject": set(), "CryptoAsset": set()}  # and CryptoMaterial, below
     lights = []
     object_count = 0
     view_layer = getattr(depsgraph, "view_layer", None)
@@ -204,7 +213,14 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
         parts.append((positions, triangles, triangle_material, normals, uvs))
-        objects.append(dict(pass_index=obj.pass_index))
+        name, asset = obj.name, cryptomatte.asset_name(instance)
+        for n in (name, asset):
+            if n not in crypto_ids:
+                crypto_ids[n] = cryptomatte.id_of(n)
+        objects.append(dict(pass_index=obj.pass_index, cryptomatte_object=crypto_ids[name],
+                            cryptomatte_asset=crypto_ids[asset]))
+        cryptomatte_names["CryptoObject"].add(name)
+        cryptomatte_names["CryptoAsset"].add(asset)
         object_count += 1
 
     geometry.end_export()
@@ -226,6 +242,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         triangles=np.concatenate([p[1] + offset for p, offset in zip(parts, vertex_offsets)]),
         triangle_material=np.concatenate([p[2] for p in parts]),
     )
+    cryptomatte_names["CryptoMaterial"] = set(materials.cryptomatte_name)
     if objects:
         scene_arrays["objects"] = native.records("object", objects)
         scene_arrays["triangle_object"] = np.repeat(np.arange(len(objects), dtype=np.uint32),
@@ -261,4 +278,5 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         has_emission=has_emission,
         seconds=time.perf_counter() - start,
         material_names=list(materials.names),
+        cryptomatte_names=cryptomatte_names,
     )

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <utility>
+#include <vector>
 
 #include "surface_bsdf.h"
 
@@ -13,6 +16,19 @@ namespace {
 constexpr int kMaxTransparentSurfaces = 64;
 // Cycles' Depth of a pixel that meets no surface.
 constexpr float kNoSurfaceDepth = 1e10f;
+
+// A pixel's Cryptomatte ids and their summed weights, one list per layer (few ids per pixel).
+struct CryptomatteTally {
+    std::vector<std::pair<float, float>> ids[3];
+    void add(int layer, float id, float weight) {
+        for (auto& entry : ids[layer])
+            if (std::memcmp(&entry.first, &id, sizeof id) == 0) {  // the same hash, bit for bit
+                entry.second += weight;
+                return;
+            }
+        ids[layer].emplace_back(id, weight);
+    }
+};
 
 struct PathData {
     float depth = kNoSurfaceDepth;
@@ -42,7 +58,8 @@ float mist_of(const MistSettings& mist, float distance) {
     return mist.falloff == 1.0f ? linear : std::pow(linear, mist.falloff);
 }
 
-PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx, int fy, uint64_t sample) {
+PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx, int fy, uint64_t sample,
+                    CryptomatteTally& tally) {
     const Scene& scene = in.scene;
     PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
     SampleStream samples = camera_samples(at_sample, fx, fy);
@@ -74,7 +91,11 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
         const Vec3 through = held_out ? Vec3{0, 0, 0} : transparency_at(scene, hit, sp);
         const Vec3 opaque = Vec3{1, 1, 1} - through;
         if (!held_out && scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
-        d.mist_cover += (1 - mist_of(request.mist_settings, in.camera.mist_distance(sp.position))) * average(throughput * opaque);
+        const float share = average(throughput * opaque);  // of this path's weight, taken here
+        d.mist_cover += (1 - mist_of(request.mist_settings, in.camera.mist_distance(sp.position))) * share;
+        for (int layer = 0; layer < 3; ++layer)
+            if (request.cryptomatte[layer] && share > 0)
+                tally.add(layer, scene.cryptomatte_id(hit.triangle, layer), share);
         if (!data_done) {
             d.depth = in.camera.view_depth(sp.position);
             d.position = sp.position;
@@ -112,8 +133,9 @@ void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, i
         for (int column = 0; column < width; ++column) {
             const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             PathData first, sum;
+            CryptomatteTally tally;
             for (int s = 0; s < request.samples; ++s) {
-                const PathData one = trace_data(in, request, fx, fy, static_cast<uint64_t>(s));
+                const PathData one = trace_data(in, request, fx, fy, static_cast<uint64_t>(s), tally);
                 if (s == 0) first = one;
                 sum.normal += one.normal;
                 sum.emission += one.emission;
@@ -130,6 +152,18 @@ void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, i
             put(request.mist, pixel, 1, {1 - sum.mist_cover * scale, 0, 0});
             put(request.emission, pixel, 3, sum.emission * scale);
             put(request.environment, pixel, 3, sum.environment * scale);
+            for (int layer = 0; layer < 3; ++layer) {
+                if (!request.cryptomatte[layer]) continue;
+                auto& ids = tally.ids[layer];
+                std::sort(ids.begin(), ids.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+                const int levels = request.cryptomatte_levels;
+                float* out = request.cryptomatte[layer] + pixel * 2 * levels;
+                for (int k = 0; k < levels; ++k) {
+                    const bool kept = k < static_cast<int>(ids.size());
+                    out[2 * k] = kept ? ids[k].first : 0.0f;
+                    out[2 * k + 1] = kept ? ids[k].second * scale : 0.0f;
+                }
+            }
         }
     }
 }

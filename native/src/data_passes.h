@@ -37,11 +37,19 @@ struct DataPassRequest {
     float* mist = nullptr;            // 1: 0 at the camera, 1 beyond start + depth and on the world
     float* emission = nullptr;        // 3: emission seen straight from the camera
     float* environment = nullptr;     // 3: the world seen straight from the camera (even on a transparent film)
+    // Cryptomatte's Object, Material and Asset layers (CryptomatteLayer order): each (height, width,
+    // 2 * levels), the pixel's `levels` most covering ids as (id, coverage) pairs, most first.
+    int cryptomatte_levels = 6;
+    float* cryptomatte[3] = {nullptr, nullptr, nullptr};
 };
+
+enum CryptomatteLayer : int { kCryptomatteObject = 0, kCryptomatteMaterial = 1, kCryptomatteAsset = 2 };
 
 // Fills rows [row_begin, row_end) of the crop window. Depth, Position and the
 // indices are the first path's, as Cycles writes them at its first sample
-// (so edges keep whole values); the others are means over the paths.
+// (so edges keep whole values); the others are means over the paths. An id's
+// Cryptomatte coverage is the share of the paths' weight its surfaces take
+// (the world takes none), as Cycles' matte weight.
 void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, int row_begin, int row_end);
 
 }  // namespace appm

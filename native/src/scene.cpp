@@ -304,11 +304,12 @@ Scene::Scene(const SceneInput& in) {
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
 
-    for (size_t i = 0; i < in.object_count; ++i) object_pass_index_.push_back(in.objects[i].pass_index);
+    objects_.assign(in.objects, in.objects + in.object_count);
     std::vector<MaterialVisibility> visibility(in.material_count);
     for (size_t i = 0; i < in.material_count; ++i) {
         const MaterialRecord& m = in.materials[i];
         material_pass_index_.push_back(m.pass_index);
+        material_cryptomatte_.push_back(m.cryptomatte);
         visibility[i].kinds = static_cast<uint32_t>(m.visibility);
         visibility[i].opacity = m.opacity;
         if (m.opacity_texture >= 0) visibility[i].texture = &textures_[m.opacity_texture];

@@ -167,9 +167,16 @@ public:
     // The pass indices of a kept triangle's object and material (Blender's Object and
     // Material Index passes); 0 where the scene gives none.
     int object_pass_index(uint32_t kept) const {
-        return triangle_object_.empty() ? 0 : object_pass_index_[triangle_object_[kept]];
+        return triangle_object_.empty() ? 0 : objects_[triangle_object_[kept]].pass_index;
     }
     int material_pass_index(uint32_t kept) const { return material_pass_index_[triangle_material_[kept]]; }
+    // The Cryptomatte ids of a kept triangle's object, material and asset (CryptomatteLayer order).
+    float cryptomatte_id(uint32_t kept, int layer) const {
+        if (layer == 1) return material_cryptomatte_[triangle_material_[kept]];
+        if (triangle_object_.empty()) return 0.0f;
+        const ObjectRecord& o = objects_[triangle_object_[kept]];
+        return layer == 0 ? o.cryptomatte_object : o.cryptomatte_asset;
+    }
     // Memory of the images the textures read (float RGB), each image once.
     size_t texture_bytes() const;
 
@@ -179,8 +186,9 @@ private:
     std::vector<uint32_t> original_index_;             // kept -> input triangle index
     std::vector<uint32_t> triangle_material_;
     std::vector<uint32_t> triangle_object_;            // per kept triangle, or empty: all object 0
-    std::vector<int32_t> object_pass_index_;           // per object
+    std::vector<ObjectRecord> objects_;                // per object: pass index, Cryptomatte ids
     std::vector<int32_t> material_pass_index_;         // per material
+    std::vector<float> material_cryptomatte_;          // per material
     std::vector<Vec3> geometric_normals_;              // unit, per kept triangle
     // Shading normals of the smooth triangles only: smooth_index_[t] indexes
     // corner_normals_, or is kFlat where all corners equal the face normal

@@ -31,12 +31,13 @@ struct MaterialRecord {
     int32_t visibility = 31;  // every RayKind
     int32_t holdout = 0;
     int32_t pass_index = 0;
+    float cryptomatte = 0;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 15> fields = {
+    static constexpr std::array<RecordField, 16> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -62,6 +63,7 @@ struct RecordLayout<MaterialRecord> {
         APPM_FIELD(MaterialRecord, holdout, flag(),
                    "1: camera rays that hit it see nothing, alpha 0 (Blender's holdout)"),
         APPM_FIELD(MaterialRecord, pass_index, any(), "Material > Settings > Pass Index: the Material Index pass"),
+        APPM_FIELD(MaterialRecord, cryptomatte, any(), "its Cryptomatte id: the hash of its name as a float"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
@@ -69,13 +71,18 @@ static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields
 // One object instance the triangles belong to (SceneInput::triangle_object).
 struct ObjectRecord {
     int32_t pass_index = 0;
+    float cryptomatte_object = 0;
+    float cryptomatte_asset = 0;
 };
 template <>
 struct RecordLayout<ObjectRecord> {
     static constexpr const char* name = "object";
     static constexpr const char* table = "objects";
-    static constexpr std::array<RecordField, 1> fields = {
+    static constexpr std::array<RecordField, 3> fields = {
         APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
+        APPM_FIELD(ObjectRecord, cryptomatte_object, any(), "its Cryptomatte id: the hash of its name as a float"),
+        APPM_FIELD(ObjectRecord, cryptomatte_asset, any(),
+                   "the Cryptomatte id of its asset (the topmost parent or instancer): the hash of that name"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));

@@ -11,9 +11,13 @@ pixel's value is a point of its own footprint: inside an object, it lies within 
 values take over the pixel and its eight neighbours. That bound is the whole tolerance; a wrong
 convention (planar depth against distance, a world-space normal against camera space, the cutout
 writing Depth) moves values far outside it."""
+import json
+
 import bpy
 import numpy as np
 import pytest
+
+import OpenImageIO as oiio
 
 from conftest import ENGINE_ID, render_exr
 from measure.cycles import configure_reference_cycles
@@ -23,6 +27,7 @@ PASSES = {  # pass name (Blender 5.0's): channels in the EXR part
     "Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X", "Material Index": "X",
     "Emission": "BGR", "Environment": "BGR",
 }
+CRYPTOMATTE_PROPERTIES = ("use_pass_cryptomatte_object", "use_pass_cryptomatte_material", "use_pass_cryptomatte_asset")
 LAYER_PROPERTIES = ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
                     "use_pass_material_index", "use_pass_emit", "use_pass_environment")
 
@@ -56,11 +61,15 @@ def _scene(scene):
     _add(bpy.ops.mesh.primitive_plane_add, 5, panel, size=1.5, location=(-2.5, 1.0, 1.0), rotation=(1.2, 0, 0.3))
     _add(bpy.ops.mesh.primitive_plane_add, 7, _material("cutout", 8, Alpha=0.3), size=1.2,
          location=(1.0, -1.2, 0.6), rotation=(1.2, 0, 0.9))
-    _add(bpy.ops.mesh.primitive_uv_sphere_add, 9, _material("ball", 10), radius=0.6, location=(-1.6, -1.4, -0.4))
+    ball = _add(bpy.ops.mesh.primitive_uv_sphere_add, 9, _material("ball", 10), radius=0.6,
+                location=(-1.6, -1.4, -0.4))
     bpy.ops.object.shade_smooth()
+    rig = bpy.data.objects.new("Rig", None)  # the ball's asset is its parent's name
+    scene.collection.objects.link(rig)
+    ball.parent = rig
     scene.world.mist_settings.start, scene.world.mist_settings.depth = 4.0, 12.0
     layer = scene.view_layers[0]
-    for prop in LAYER_PROPERTIES:
+    for prop in LAYER_PROPERTIES + CRYPTOMATTE_PROPERTIES:
         setattr(layer, prop, True)
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     scene.render.resolution_percentage = 100
@@ -78,6 +87,25 @@ def _passes(parts):
     return out
 
 
+def _cryptomatte(parts, layer):
+    """(ids, coverages), each (height, width, levels), of a Cryptomatte layer's passes."""
+    pairs = []
+    for index in range(3):
+        (key,) = [k for k in parts if k.endswith(f".{layer}{index:02d}")]
+        channels = parts[key]
+        values = [channels[c] for c in sorted(channels, key=lambda c: "rgba".index(c[-1].lower()))]
+        pairs += [(values[0], values[1]), (values[2], values[3])]
+    return np.stack([p[0] for p in pairs], -1), np.stack([p[1] for p in pairs], -1)
+
+
+def _exr_metadata(path):
+    image = oiio.ImageInput.open(str(path))
+    try:
+        return {a.name: a.value for a in image.spec().extra_attribs if a.name.startswith("cryptomatte/")}
+    finally:
+        image.close()
+
+
 def _neighbourhood_range(image):
     """Per pixel and channel, the (min, max) over the pixel and its eight neighbours (edges clamped)."""
     padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge")
@@ -91,10 +119,16 @@ def both(tmp_path_factory):
     bpy.ops.wm.read_factory_settings(use_empty=False)
     scene = _scene(bpy.context.scene)
     configure_reference_cycles(scene, 16, seed=1, bounces=2)
-    cycles = _passes(render_exr(scene, tmp / "cycles.exr", multilayer=True))
+    cycles_parts = render_exr(scene, tmp / "cycles.exr", multilayer=True)
+    cycles = _passes(cycles_parts)
     scene.render.engine = ENGINE_ID
     scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
-    ours = _passes(render_exr(scene, tmp / "ours.exr", multilayer=True))
+    our_parts = render_exr(scene, tmp / "ours.exr", multilayer=True)
+    ours = _passes(our_parts)
+    for engine_passes, parts, name in ((cycles, cycles_parts, "cycles"), (ours, our_parts, "ours")):
+        for layer in ("CryptoObject", "CryptoMaterial", "CryptoAsset"):
+            engine_passes[layer] = _cryptomatte(parts, layer)
+        engine_passes["metadata"] = _exr_metadata(tmp / f"{name}.exr")
     return cycles, ours
 
 
@@ -153,8 +187,8 @@ def test_the_cutout_below_the_threshold_keeps_the_indices_where_cycles_ray_scatt
 
 
 def test_passes_the_engine_does_not_write_are_named_in_the_warning(startup_file, tmp_path):
-    # Cryptomatte, Vector and a Cycles light pass asked for: one warning names them by their panel
-    # names, rather than leaving the passes out without a word. Those it writes are not named.
+    # Vector and a Cycles light pass asked for: one warning names them by their panel names, rather
+    # than leaving the passes out without a word. Those it writes (Z, Cryptomatte) are not named.
     from adaptive_ppm_addon import engine
     scene = startup_file
     scene.render.engine = ENGINE_ID
@@ -165,7 +199,80 @@ def test_passes_the_engine_does_not_write_are_named_in_the_warning(startup_file,
     layer.use_pass_z = True
     render_exr(scene, tmp_path / "named.exr", multilayer=True)
     (said,) = [w for w in engine.last_render_stats["export_warnings"] if "not written" in w]
-    names = {layer.bl_rna.properties[p].name for p in
-             ("use_pass_cryptomatte_object", "use_pass_vector", "use_pass_diffuse_direct")}
-    assert all(name in said for name in names), said
-    assert layer.bl_rna.properties["use_pass_z"].name not in said.split(": ", 1)[1].split(", "), said
+    named = said.split(": ", 1)[1].split(", ")
+    properties = layer.bl_rna.properties
+    assert sorted(named) == sorted(properties[p].name for p in ("use_pass_vector", "use_pass_diffuse_direct")), said
+
+
+def test_cryptomatte_metadata_names_each_layer_and_hashes_each_name_as_cycles_does(both):
+    cycles, ours = both
+    for field in ("name", "hash", "conversion"):
+        assert ({k: v for k, v in ours["metadata"].items() if k.endswith(field)}
+                == {k: v for k, v in cycles["metadata"].items() if k.endswith(field)}), field
+    for key, manifest in ours["metadata"].items():
+        if key.endswith("manifest"):
+            theirs = json.loads(cycles["metadata"][key])
+            mine = json.loads(manifest)
+            assert mine and all(theirs.get(name) == value for name, value in mine.items()), (key, mine, theirs)
+    assert "Rig" in json.loads(next(v for k, v in ours["metadata"].items()
+                                    if k.endswith("manifest") and "Rig" in v))
+
+
+@pytest.mark.parametrize("layer", ["CryptoObject", "CryptoMaterial", "CryptoAsset"])
+def test_cryptomatte_ids_are_cycles_own_and_cover_the_pixels_inside_objects(both, layer):
+    cycles, ours = both
+    inside = _interior(cycles, ours)
+    (cycles_ids, cycles_cover), (our_ids, our_cover) = cycles[layer], ours[layer]
+    # The most covering id, where Cycles' choice is clear: behind the cutout (0.7 of the ray, the cutout
+    # 0.3) Cycles' 16 random choices put the cutout first in about 5% of the pixels; ours weights them.
+    clear = inside & (cycles_cover[..., 0] >= 0.75)
+    np.testing.assert_array_equal(our_ids[clear][:, 0], cycles_ids[clear][:, 0])
+    # One id, all of the pixel, where nothing transparent is in front.
+    solid = inside & (np.abs(cycles_cover[..., 0] - 1) < 1e-5)
+    assert solid.mean() > 0.5
+    np.testing.assert_allclose(our_cover[solid][:, 0], 1.0, atol=1e-5)
+
+
+def _cryptomatte_matte_compositor(scene, name):
+    """Render Layers -> Cryptomatte (object layer, `name` picked) -> Matte as the compositor's image."""
+    if hasattr(scene, "compositing_node_group"):  # Blender 5: a node group with a Group Output
+        tree = bpy.data.node_groups.new("Cryptomatte matte", "CompositorNodeTree")
+        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+        scene.compositing_node_group = tree
+        output = tree.nodes.new("NodeGroupOutput")
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+        tree.nodes.clear()
+        output = tree.nodes.new("CompositorNodeComposite")
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    matte = tree.nodes.new("CompositorNodeCryptomatteV2")
+    matte.source = 'RENDER'
+    matte.scene = scene
+    matte.layer_name = f"{scene.view_layers[0].name}.CryptoObject"
+    matte.matte_id = name
+    tree.links.new(layers.outputs["Image"], matte.inputs["Image"])
+    tree.links.new(matte.outputs["Matte"], output.inputs[0])
+
+
+def test_blenders_cryptomatte_node_picks_the_same_matte_from_our_passes(startup_file, tmp_path):
+    # The node reads the layer by the render result's metadata and finds the picked name's id in the
+    # passes. The cube's matte: 1 inside it, 0 away from it; its area matches Cycles' up to its edge
+    # pixels (whose coverage each engine samples with its own jitters).
+    scene = _scene(startup_file)
+    _cryptomatte_matte_compositor(scene, "Cube")
+    mattes = {}
+    for engine_id in ("CYCLES", ENGINE_ID):
+        if engine_id == "CYCLES":
+            configure_reference_cycles(scene, 16, seed=1, bounces=2)
+        else:
+            scene.render.engine = ENGINE_ID
+            scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+        parts = render_exr(scene, tmp_path / f"{engine_id}.exr", multilayer=True)
+        (key,) = [k for k in parts if k.endswith("Composite.Combined")]
+        mattes[engine_id] = parts[key][f"{key}.G"]
+    cycles, ours = mattes["CYCLES"], mattes[ENGINE_ID]
+    edge = (cycles > 0.01) & (cycles < 0.99) | (ours > 0.01) & (ours < 0.99)
+    assert (cycles > 0.99).sum() > 100, "the cube is in view"
+    assert np.abs(ours - cycles)[~edge].max() < 1e-3
+    assert abs(ours.sum() - cycles.sum()) <= 0.5 * edge.sum() + 1

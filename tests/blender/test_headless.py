@@ -11,6 +11,7 @@ import textwrap
 
 import bpy
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 
 from conftest import ROOT, build, read_exr, render_exr, rgba, scenes
@@ -138,12 +139,12 @@ def test_blender_3_materials_are_said_to_render_as_blender_4s(tmp_path):
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
     # Issue 22: Blender 3.4 names four of the passes IndexOB, IndexMA, Emit and Env (5.0 spells them
-    # out); a compositor or a pipeline reading a 3.4 file finds them there. The Cornell box's objects
+    # out); a compositor or a pipeline reading a 3.4 file finds them there, and Cryptomatte's. The Cornell box's objects
     # get pass indices 1, 2, ... in order; the walls, the light and no world are all in view.
     blend = _blend_made_by_the_binary(tmp_path, extra="""
         layer = scene.view_layers[0]
         for prop in ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
-                     "use_pass_material_index", "use_pass_emit", "use_pass_environment"):
+                     "use_pass_material_index", "use_pass_emit", "use_pass_environment", "use_pass_cryptomatte_object"):
             setattr(layer, prop, True)
         for index, obj in enumerate(o for o in scene.objects if o.type == 'MESH'):
             obj.pass_index = index + 1
@@ -166,6 +167,15 @@ def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
     assert np.isfinite(depth).all() and (depth > 0).all() and (depth < 1e9).all()
     assert np.isfinite(channel("Emit.R")).all() and (channel("Emit.R") >= 0).all()
     assert (channel("Env.R") == 0).all()  # the box is closed
+    # Cryptomatte: the first rank covers every pixel of the closed box, and the layer is named in the
+    # file's metadata, where 3.4's Cryptomatte node finds it.
+    (first,) = [part for part in parts.values() if any(c.endswith("CryptoObject00.r") for c in part)]
+    coverage = next(first[c] for c in first if c.endswith("CryptoObject00.g"))
+    assert coverage.min() > 0.2 and np.isfinite(coverage).all()
+    image = oiio.ImageInput.open(str(output))
+    metadata = {a.name: a.value for a in image.spec().extra_attribs}
+    image.close()
+    assert "ViewLayer.CryptoObject" in metadata.values(), sorted(metadata)
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")

@@ -20,6 +20,8 @@ WORLD = np.array([0.2, 0.3, 0.4])
 EMISSION = np.array([2.0, 1.0, 0.5])
 MIST = dict(mist_start=1.0, mist_depth=8.0, mist_falloff=1.0)  # linear: mist = (distance - 1) / 8
 OBJECT_INDEX = {"floor": 3, "B": 5, "C": 6, "D": 8}
+# Cryptomatte ids (any finite floats): per object, its material and its asset (floor and B share one).
+CRYPTO = {"floor": (1.5, -2.25, 7.0), "B": (3.0e-5, 11.0, 7.0), "C": (-4.0e8, 0.125, 9.5), "D": (2.0, 3.0, -1.0)}
 MATERIAL_INDEX = {"floor": 7, "B": 2, "C": 9, "D": 4}
 
 
@@ -41,7 +43,10 @@ def _scene(world_camera_visible=True):
     arrays["materials"]["opacity"][parts["B"]] = 0.4
     arrays["materials"]["opacity"][parts["C"]] = 0.7
     arrays["materials"]["pass_index"] = [MATERIAL_INDEX[name] for name in parts]
-    arrays["objects"] = ppm.records("object", [dict(pass_index=OBJECT_INDEX[name]) for name in parts])
+    arrays["materials"]["cryptomatte"] = [CRYPTO[name][1] for name in parts]
+    arrays["objects"] = ppm.records("object", [
+        dict(pass_index=OBJECT_INDEX[name], cryptomatte_object=CRYPTO[name][0], cryptomatte_asset=CRYPTO[name][2])
+        for name in parts])
     arrays["triangle_object"] = np.repeat(np.arange(len(parts), dtype=np.uint32), 2)  # each quad is 2 triangles
     arrays["world"] = ppm.records("world", [dict(color=WORLD, camera_visible=int(world_camera_visible))])
     return ppm.Scene(**arrays)
@@ -136,6 +141,28 @@ def test_emission_and_environment_are_what_the_camera_sees_straight_through_tran
     # A world hidden from the camera: nothing in Environment (as Cycles).
     hidden = _passes(_scene(world_camera_visible=False))
     assert (hidden["environment"] == 0).all()
+
+
+def test_cryptomatte_ranks_each_pixels_ids_by_the_share_of_the_ray_they_take():
+    r = ppm.Renderer(_scene(), view_camera(), settings(seed=3))
+    levels = 3
+    layers = [np.full((RES, RES, 2 * levels), np.nan, np.float32) for _ in range(3)]
+    r.data_passes(cryptomatte_levels=levels, cryptomatte_object=layers[0], cryptomatte_material=layers[1],
+                  cryptomatte_asset=layers[2])
+    bands = _bands()
+    # Per band: (owner, coverage) most first. B: the floor takes 0.6 of the ray, the cutout 0.4; C: its
+    # cutout 0.7, the world (no id) the rest.
+    expected = {"A": [("floor", 1.0)], "B": [("floor", 0.6), ("B", 0.4)], "C": [("C", 0.7)], "D": [("D", 1.0)],
+                "world": []}
+    for layer, ids in enumerate(layers):
+        for band, ranks in expected.items():
+            if layer == 2 and band == "B":
+                ranks = [("floor", 1.0)]  # floor and B share their asset: one id, both shares
+            want = np.zeros(2 * levels, np.float32)
+            for k, (owner, coverage) in enumerate(ranks):
+                want[2 * k:2 * k + 2] = CRYPTO[owner][layer], coverage
+            np.testing.assert_allclose(ids[bands[band]], [want] * bands[band].sum(), rtol=1e-5,
+                                       err_msg=f"layer {layer}, band {band}")
 
 
 def test_only_the_passes_asked_for_are_written_and_bad_arrays_are_refused():

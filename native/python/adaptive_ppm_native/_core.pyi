@@ -180,10 +180,14 @@ class Renderer:
                     normal: Optional[NDArray[np.float32]] = None, object_index: Optional[NDArray[np.float32]] = None,
                     material_index: Optional[NDArray[np.float32]] = None, mist: Optional[NDArray[np.float32]] = None,
                     emission: Optional[NDArray[np.float32]] = None,
-                    environment: Optional[NDArray[np.float32]] = None) -> None:
-        """Blender's data passes, Emission and Environment as Cycles writes them, into the arrays given:
-        (h, w) depth, object_index, material_index, mist; (h, w, 3) position, normal (world space),
-        emission, environment. Straight through transparency, from `samples` camera paths per pixel;
+                    environment: Optional[NDArray[np.float32]] = None, cryptomatte_levels: int = 6,
+                    cryptomatte_object: Optional[NDArray[np.float32]] = None,
+                    cryptomatte_material: Optional[NDArray[np.float32]] = None,
+                    cryptomatte_asset: Optional[NDArray[np.float32]] = None) -> None:
+        """Blender's data passes, Emission, Environment and Cryptomatte as Cycles writes them, into the
+        arrays given: (h, w) depth, object_index, material_index, mist; (h, w, 3) position, normal (world
+        space), emission, environment; (h, w, 2 * cryptomatte_levels) each Cryptomatte layer, (id,
+        coverage) pairs by coverage, most first (the records' cryptomatte ids). Straight through transparency, from `samples` camera paths per pixel;
         depth, position and the indices are the first path's (GIL released)."""
     def alpha(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...         # (h, w) last alpha per pixel
     def radius(self, out: NDArray[np.float32], bottom_up: bool = False) -> None: ...        # (h, w) current radius

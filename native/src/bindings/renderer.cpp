@@ -151,7 +151,9 @@ void bind_renderer(nb::module_& m) {
                float mist_falloff, std::optional<OutArray<float>> depth, std::optional<OutArray<float>> position,
                std::optional<OutArray<float>> normal, std::optional<OutArray<float>> object_index,
                std::optional<OutArray<float>> material_index, std::optional<OutArray<float>> mist,
-               std::optional<OutArray<float>> emission, std::optional<OutArray<float>> environment) {
+               std::optional<OutArray<float>> emission, std::optional<OutArray<float>> environment,
+               int cryptomatte_levels, std::optional<OutArray<float>> cryptomatte_object,
+               std::optional<OutArray<float>> cryptomatte_material, std::optional<OutArray<float>> cryptomatte_asset) {
                 DataPassRequest q;
                 q.samples = samples;
                 q.bottom_up = bottom_up;
@@ -170,6 +172,12 @@ void bind_renderer(nb::module_& m) {
                 q.mist = out("mist", mist, 0);
                 q.emission = out("emission", emission, 3);
                 q.environment = out("environment", environment, 3);
+                if (cryptomatte_levels < 1) throw std::invalid_argument("data_passes: cryptomatte_levels must be at least 1");
+                q.cryptomatte_levels = cryptomatte_levels;
+                const size_t pairs = 2 * static_cast<size_t>(cryptomatte_levels);
+                q.cryptomatte[kCryptomatteObject] = out("cryptomatte_object", cryptomatte_object, pairs);
+                q.cryptomatte[kCryptomatteMaterial] = out("cryptomatte_material", cryptomatte_material, pairs);
+                q.cryptomatte[kCryptomatteAsset] = out("cryptomatte_asset", cryptomatte_asset, pairs);
                 nb::gil_scoped_release release;
                 r.write_data_passes(q);
             },
@@ -177,9 +185,12 @@ void bind_renderer(nb::module_& m) {
             "mist_depth"_a = 25.0f, "mist_falloff"_a = 2.0f, "depth"_a = nb::none(), "position"_a = nb::none(),
             "normal"_a = nb::none(), "object_index"_a = nb::none(), "material_index"_a = nb::none(),
             "mist"_a = nb::none(), "emission"_a = nb::none(), "environment"_a = nb::none(),
+            "cryptomatte_levels"_a = 6, "cryptomatte_object"_a = nb::none(), "cryptomatte_material"_a = nb::none(),
+            "cryptomatte_asset"_a = nb::none(),
             "Blender's data passes (Depth, Position, Normal, Object Index, Material Index, Mist), Emission and "
-            "Environment into the arrays given, (height, width) or (height, width, 3) float32, from `samples` camera "
-            "paths per pixel.")
+            "Environment into the arrays given, (height, width) or (height, width, 3) float32, and Cryptomatte's "
+            "layers, (height, width, 2 * cryptomatte_levels): (id, coverage) pairs, most covering first; from "
+            "`samples` camera paths per pixel.")
         .def("error_estimate", [](const Renderer& r) {
             const ImageError e = r.error_estimate();
             nb::dict d;
