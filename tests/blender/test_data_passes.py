@@ -276,3 +276,34 @@ def test_blenders_cryptomatte_node_picks_the_same_matte_from_our_passes(startup_
     assert (cycles > 0.99).sum() > 100, "the cube is in view"
     assert np.abs(ours - cycles)[~edge].max() < 1e-3
     assert abs(ours.sum() - cycles.sum()) <= 0.5 * edge.sum() + 1
+
+
+def test_the_render_layers_node_offers_the_passes_to_the_compositor(startup_file, tmp_path):
+    # The compositor's Render Layers node has a socket for each pass the engine registers; one of them
+    # linked to the output composites that pass (here Normal, which the cube shows in three colours).
+    scene = startup_file
+    for prop in LAYER_PROPERTIES:
+        setattr(scene.view_layers[0], prop, True)
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x, scene.render.resolution_y = 48, 32
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+    if hasattr(scene, "compositing_node_group"):  # Blender 5: a node group with a Group Output
+        tree = bpy.data.node_groups.new("Normal out", "CompositorNodeTree")
+        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+        scene.compositing_node_group = tree
+        output = tree.nodes.new("NodeGroupOutput")
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+        tree.nodes.clear()
+        output = tree.nodes.new("CompositorNodeComposite")
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    for name in PASSES:
+        assert layers.outputs[name].enabled, name
+    tree.links.new(layers.outputs["Normal"], output.inputs[0])
+    parts = render_exr(scene, tmp_path / "composited.exr", multilayer=True)
+    (key,) = [k for k in parts if k.endswith("Composite.Combined")]
+    composited = np.stack([parts[key][f"{key}.{c}"] for c in "RGB"], axis=-1)
+    normal = _passes(parts)["Normal"]  # X, Y, Z
+    np.testing.assert_allclose(composited, normal, atol=1e-6)
+    assert len(np.unique(np.round(normal.reshape(-1, 3), 3), axis=0)) >= 4  # the cube's faces and the world
