@@ -4,7 +4,7 @@ An id is the 32-bit MurmurHash3 (x86, seed 0) of a name, its bits read as a floa
 exponent kept off 0 and 255 (no denormal, infinity or NaN): the Cryptomatte specification's
 uint32_to_float32, which Blender's Cryptomatte node and Cycles follow. The names are Cycles':
 the object's, the material's (Cycles' "default_surface" for none), and the asset's, the topmost
-parent of the object (or of its instancer). The engine writes each pixel's most covering ids
+parent of the object (an instance's own object, not its instancer: Cycles' manifest says so). The engine writes each pixel's most covering ids
 (data_passes.h) into passes CryptoObject00, 01, ... of (id, coverage, id, coverage), and the
 render result carries the layer's name and manifest, as Cycles' do.
 
@@ -63,9 +63,8 @@ def id_of(name: str) -> float:
     return struct.unpack("<f", struct.pack("<I", bits))[0]
 
 
-def asset_name(instance):
-    """The name of an object instance's asset: the topmost parent of its object, or of its instancer."""
-    obj = instance.parent if instance.is_instance and instance.parent is not None else instance.object
+def asset_name(obj):
+    """The name of an object's asset: its topmost parent."""
     while obj.parent is not None:
         obj = obj.parent
     return obj.name
@@ -88,6 +87,8 @@ def metadata(view_layer_name, layer, names):
     Cryptomatte node finds the layer by them)."""
     full = f"{view_layer_name}.{layer}"
     prefix = f"cryptomatte/{hash_of(full):08x}"[:-1] + "/"  # the layer's key: the first 7 hex digits
-    manifest = json.dumps({name: f"{hash_of(name):08x}" for name in sorted(names)}, separators=(",", ":"))
+    # Names as they are (Blender's manifest reader does not decode \u escapes).
+    manifest = json.dumps({name: f"{hash_of(name):08x}" for name in sorted(names)}, separators=(",", ":"),
+                          ensure_ascii=False)
     return {prefix + "name": full, prefix + "hash": "MurmurHash3_32", prefix + "conversion": "uint32_to_float32",
             prefix + "manifest": manifest}

@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import cryptomatte, data_passes, denoising, oidn, render_memory
+from . import blender_passes, cryptomatte, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .render_settings import final_gathering, native_settings
@@ -46,7 +46,7 @@ PRINT_INTERVAL_SECONDS = 1.0
 # streaming_seconds, refresh_passes: the pass count at each image refresh, the
 # final image last; cancelled, discarded_pass: the pass Esc or the time limit
 # stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit',
-# 'noise_threshold' or 'cancelled'; data_passes: the names of Blender's data passes written, comma-separated; error_history: [passes, seconds, relative
+# 'noise_threshold' or 'cancelled'; blender_passes: the names of Blender's passes written (blender_passes.py), comma-separated; error_history: [passes, seconds, relative
 # error] after each pass, with a Noise Threshold; export_seconds), for scripts and tests: the engine instance
 # itself is freed when the render ends.
 last_render_stats = {}
@@ -164,7 +164,7 @@ class RenderLoop:
             self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
         for name, channels, channel_ids, kind in denoising.data_passes(scene.adaptive_ppm, renderlayer.adaptive_ppm):
             self.register_pass(scene, renderlayer, name, channels, channel_ids, kind)
-        for name, channels, channel_ids, kind, _ in data_passes.enabled(renderlayer):
+        for name, channels, channel_ids, kind, _ in blender_passes.enabled(renderlayer):
             self.register_pass(scene, renderlayer, name, channels, channel_ids, kind)
 
     def _fail(self, message):
@@ -189,7 +189,7 @@ class RenderLoop:
             return
         if keep_last_export:
             last_export = exported
-        unwritten = data_passes.not_written(depsgraph.view_layer)
+        unwritten = blender_passes.not_written(depsgraph.view_layer)
         if unwritten:
             exported.report.warn(f"Passes not written by Adaptive PPM: {', '.join(unwritten)}")
         last_render_stats["export_warnings"] = exported.report.messages()
@@ -198,7 +198,7 @@ class RenderLoop:
 
         map_pass_count = (len(enabled_map_passes(depsgraph.view_layer))
                           + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm)
-                          + data_passes.memory_map_passes(depsgraph.view_layer))
+                          + blender_passes.memory_map_passes(depsgraph.view_layer))
         engine_settings = native_settings(native, settings, scene.render.film_transparent)
         final_gather = final_gathering(settings)
         too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather)
@@ -230,8 +230,8 @@ class RenderLoop:
         denoising_passes = denoising.data_passes(settings, view_layer.adaptive_ppm)
         for name, channels, channel_ids, _ in denoising_passes:
             self.add_pass(name, channels, channel_ids, layer=view_layer.name)
-        blender_passes = data_passes.enabled(view_layer)
-        for name, channels, channel_ids, _, _ in blender_passes:
+        passes_asked = blender_passes.enabled(view_layer)
+        for name, channels, channel_ids, _, _ in passes_asked:
             self.add_pass(name, channels, channel_ids, layer=view_layer.name)
         result = self.begin_result(0, 0, width, height, layer=view_layer.name)
         if (result.resolution_x, result.resolution_y) != (width, height):
@@ -247,7 +247,7 @@ class RenderLoop:
         # held the next ones off for 17 passes.
         combined_pixels = np.full((height, width, 4), 0.0, dtype=np.float32)
         write_pass(layer.passes["Combined"], combined_pixels)
-        if blender_passes or denoising_passes or map_passes:
+        if passes_asked or denoising_passes or map_passes:
             self.update_result(result)
 
         def stream():
@@ -321,18 +321,7 @@ class RenderLoop:
         refresh_passes.append(renderer.passes)
         self._report_progress(renderer, target_passes, time_limit, trend, start, -float("inf"), final=True)
         render_seconds = self.clock() - start
-        if blender_passes and not cancelled:
-            self.update_stats("", "Adaptive PPM: data passes")
-            for name, pixels in data_passes.trace(renderer, view_layer, world, blender_passes).items():
-                write_pass(layer.passes[name], pixels)
-            # The layers' metadata goes on the whole render's result (get_result), as Cycles puts it:
-            # end_result merges a result's passes into it, not its metadata.
-            whole_result = self.get_result()
-            for layer_name, _, _ in cryptomatte.enabled(view_layer):
-                names = exported.cryptomatte_names.get(layer_name, ())
-                for key, value in cryptomatte.metadata(view_layer.name, layer_name, names).items():
-                    whole_result.stamp_data_add_field(key, value)
-            self.update_stats(*self._status)
+        passes_written = self._write_blender_passes(renderer, view_layer, world, exported, layer, passes_asked)
         denoise_stats = self._denoise(renderer, settings, layer, denoising_passes, combined_pixels, cancelled)
         if denoise_stats.get("denoised"):
             self.update_result(result)
@@ -345,7 +334,7 @@ class RenderLoop:
                        else 'passes' if pass_count_reached() else 'time_limit')
         if trend.active:
             stats["error_history"] = [list(record) for record in trend.history]
-        stats["data_passes"] = ", ".join(name for name, *_ in blender_passes) if not cancelled else ""
+        stats["blender_passes"] = ", ".join(passes_written)
         stats.update(render_seconds=render_seconds, streaming_seconds=scheduler.spent,
                      refresh_passes=refresh_passes, cancelled=cancelled, discarded_pass=discarded_pass,
                      stop_reason=stop_reason, export_seconds=exported.seconds, **denoise_stats)
@@ -361,6 +350,32 @@ class RenderLoop:
             if empty_view_layer and "no triangles" in warning:
                 continue
             self.report({'WARNING'}, f"Adaptive PPM: {warning}")
+
+    def _write_blender_passes(self, renderer, view_layer, world, exported, layer, passes):
+        """After the last pass (also after Esc: 16 camera rays a pixel, and an empty Depth would read as
+        "at the camera"): Blender's passes asked for, and Cryptomatte's metadata. Returns the names
+        written. If they fail, the render keeps its image and says why."""
+        if not passes:
+            return []
+        self.update_stats("", "Adaptive PPM: data passes")
+        try:
+            written = blender_passes.trace(renderer, view_layer, world, passes)
+            for name, pixels in written.items():
+                write_pass(layer.passes[name], pixels)
+            # The layers' metadata goes on the whole render's result (get_result), as Cycles puts it:
+            # end_result merges a result's passes into it, not its metadata.
+            whole_result = self.get_result()
+            for layer_name, _, _ in cryptomatte.enabled(view_layer):
+                names = exported.cryptomatte_names.get(layer_name, ())
+                for key, value in cryptomatte.metadata(view_layer.name, layer_name, names).items():
+                    whole_result.stamp_data_add_field(key, value)
+            return list(written)
+        except Exception as error:  # noqa: BLE001 (whatever failed, the image stands and the render ends)
+            self.report({'WARNING'}, f"Adaptive PPM: the data passes failed ({type(error).__name__}: {error}); "
+                                     "they are left empty")
+            return []
+        finally:
+            self.update_stats(*self._status)
 
     def _denoise(self, renderer, settings, layer, denoising_passes, combined_pixels, cancelled):
         """After the last pass: the denoising passes asked for, and Combined denoised if Denoise is on.

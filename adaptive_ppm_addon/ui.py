@@ -2,7 +2,7 @@
 and the built-in panels that stay visible for it."""
 import bpy
 
-from . import cryptomatte, data_passes, oidn
+from . import blender_passes, cryptomatte, oidn
 from .export.light import cycles_cast_shadow_owner
 from .export.object_visibility import RAY_PROPERTIES, shows_visibility
 from .engine import ENGINE_ID, MAP_PASSES
@@ -187,10 +187,10 @@ class VIEWLAYER_PT_adaptive_ppm_passes_data(_EnginePanel, bpy.types.Panel):
         layout = self.split_layout()
         view_layer = context.view_layer
         column = layout.column(heading="Include", align=True)
-        for prop in data_passes.DATA_PROPERTIES[:4]:  # Z, Mist, Position, Normal
+        for prop in blender_passes.INCLUDE_PROPERTIES:
             column.prop(view_layer, prop)
         column = layout.column(heading="Indexes", align=True)
-        for prop in data_passes.DATA_PROPERTIES[4:]:
+        for prop in blender_passes.INDEX_PROPERTIES:
             column.prop(view_layer, prop)
         layout.prop(view_layer, "pass_alpha_threshold")
 
@@ -203,8 +203,8 @@ class VIEWLAYER_PT_adaptive_ppm_passes_light(_EnginePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.split_layout()
         column = layout.column(heading="Other", align=True)
-        column.prop(context.view_layer, "use_pass_emit", text="Emission")
-        column.prop(context.view_layer, "use_pass_environment")
+        for prop in blender_passes.LIGHT_PROPERTIES:  # Cycles' words: Emission, Environment
+            column.prop(context.view_layer, prop, text=prop.removeprefix("use_pass_").replace("emit", "emission").title())
 
 
 class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_EnginePanel, bpy.types.Panel):
@@ -356,6 +356,7 @@ _EXTRA_BUILTIN_PANELS = (
     "EEVEE_WORLD_PT_surface",
     "DATA_PT_camera_dof",
     "DATA_PT_camera_dof_aperture",
+    "EEVEE_WORLD_PT_mist",  # World > Mist Pass: start, depth and falloff, which the Mist pass reads
 )
 # Engine-agnostic panels replaced by ours (the light's settings, the 3.x area shape; the spot
 # cone, which Blender puts under an EEVEE panel), and kinds that need features this engine lacks

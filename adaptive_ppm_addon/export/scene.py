@@ -213,7 +213,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
         parts.append((positions, triangles, triangle_material, normals, uvs))
-        name, asset = obj.name, cryptomatte.asset_name(instance)
+        name, asset = obj.name, cryptomatte.asset_name(obj)
         for n in (name, asset):
             if n not in crypto_ids:
                 crypto_ids[n] = cryptomatte.id_of(n)

@@ -19,7 +19,7 @@ constexpr float kNoSurfaceDepth = 1e10f;
 
 // A pixel's Cryptomatte ids and their summed weights, one list per layer (few ids per pixel).
 struct CryptomatteTally {
-    std::vector<std::pair<float, float>> ids[3];
+    std::vector<std::pair<float, float>> ids[kCryptomatteLayers];
     void add(int layer, float id, float weight) {
         for (auto& entry : ids[layer])
             if (std::memcmp(&entry.first, &id, sizeof id) == 0) {  // the same hash, bit for bit
@@ -37,19 +37,40 @@ struct PathData {
     float mist_cover = 0;  // the sum of (1 - mist) over the surfaces, times the share of the path each takes
 };
 
-// What a surface lets through, per channel: the holes of a cutout and its
-// Transparent BSDF lobes (glass of IOR 1 that does not bend), as Cycles'
-// transparency closure weight.
-Vec3 transparency_at(const Scene& scene, const RayHit& hit, const SurfacePoint& sp) {
-    const float opacity = scene.opacity(hit);
-    Vec3 through{0, 0, 0};
-    const Material& m = *sp.material;
+// The lobes of a material that are Transparent BSDFs: glass of IOR 1 that does not bend.
+uint32_t transparent_lobes(const Material& m) {
+    uint32_t mask = 0;
     for (int k = 0; k < m.lobe_count; ++k) {
         const Lobe& lobe = m.lobes[k];
-        if (lobe.kind == LobeKind::Glass && lobe.ior == 1.0f && lobe.delta())
-            through += lobe_weight(lobe, sp) * lobe_color(lobe, sp);
+        if (lobe.kind == LobeKind::Glass && lobe.ior == 1.0f && lobe.delta()) mask |= 1u << k;
     }
-    return Vec3{1 - opacity, 1 - opacity, 1 - opacity} + through * opacity;
+    return mask;
+}
+
+// How a camera ray meets a surface, as Cycles' closures there see it.
+struct SurfaceShare {
+    Vec3 through;   // what it lets through, per channel: a cutout's holes and its Transparent lobes
+    float scatter;  // the probability that Cycles' ray picks a closure other than transparency here
+};
+
+// Cycles picks a closure by its sample weight: the Transparent BSDF's is its
+// weight (a cutout's holes are one, of weight 1 - opacity), the others' their
+// albedo, which the lobes' albedo estimates stand for.
+SurfaceShare share_at(const Scene& scene, const RayHit& hit, const SurfacePoint& sp, Vec3 direction) {
+    const float opacity = scene.opacity(hit);
+    const Material& m = *sp.material;
+    const uint32_t transparent = transparent_lobes(m);
+    Vec3 through_lobes{0, 0, 0};
+    for (int k = 0; k < m.lobe_count; ++k)
+        if (transparent & (1u << k)) through_lobes += lobe_weight(m.lobes[k], sp) * lobe_color(m.lobes[k], sp);
+    SurfaceShare share;
+    share.through = Vec3{1 - opacity, 1 - opacity, 1 - opacity} + through_lobes * opacity;
+    const uint32_t all = (1u << m.lobe_count) - 1;
+    const float others = m.lobe_count ? opacity * average(SurfaceBsdf(m, sp, -direction, Transport::Radiance)
+                                                              .albedo(all & ~transparent)) : 0.0f;
+    const float total = others + average(share.through);
+    share.scatter = total > 0 ? others / total : 1.0f;
+    return share;
 }
 
 float mist_of(const MistSettings& mist, float distance) {
@@ -61,51 +82,50 @@ float mist_of(const MistSettings& mist, float distance) {
 PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx, int fy, uint64_t sample,
                     CryptomatteTally& tally) {
     const Scene& scene = in.scene;
-    PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
-    SampleStream samples = camera_samples(at_sample, fx, fy);
-    const Sample2 jitter = samples.next5().jitter;
-    const Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
-    const CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
-    Vec3 origin = ray.origin + ray.direction * ray.t_near;
+    PixelRay ray = pixel_ray(in, fx, fy, sample);
+    SampleStream& samples = ray.samples;
+    Vec3 origin = ray.origin;
     const Vec3 direction = ray.direction;
-    float t_far = ray.t_far - ray.t_near;
+    float t_far = ray.t_far;
     // Transparency is read at each surface, so the ray sees cutouts solid.
     const RayKind kind = static_cast<RayKind>(kCameraRay | kSolidRay);
     Vec3 throughput{1, 1, 1};
     // Depth, Position, the indices and Normal follow the one path Cycles' camera ray takes: at a surface
-    // less opaque than the threshold it goes on through with the probability the surface lets through
-    // (Cycles picks the Transparent closure), and otherwise scatters there, which ends the camera ray:
-    // that surface keeps Depth and the indices, and Normal gets nothing from this path. The first
-    // surface at least as opaque as the threshold writes them all.
+    // less opaque than the threshold it goes on through when Cycles picks the Transparent closure, and
+    // otherwise scatters there, which ends the camera ray: that surface keeps Depth and the indices, and
+    // Normal gets nothing from this path. The first surface at least as opaque as the threshold writes
+    // them all.
     bool data_done = false;
     PathData d;
-    for (int surface = 0; surface < kMaxTransparentSurfaces; ++surface) {
+    for (int met = 0; met < kMaxTransparentSurfaces; ++met) {
         const RayHit hit = scene.intersect(origin, direction, t_far, kind);
         if (!hit.hit()) {
             if (scene.world_camera_visible()) d.environment += throughput * scene.world_radiance(direction);
             if (!data_done) d.depth = kNoSurfaceDepth, d.position = {0, 0, 0}, d.object_index = d.material_index = 0;
             break;
         }
+        // A holdout ends the camera ray before any pass is written, as in Cycles.
+        if (scene.held_out(hit, kCameraRay)) break;
         const SurfacePoint sp = scene.surface_point(hit, direction);
-        const bool held_out = scene.held_out(hit, kCameraRay);
-        const Vec3 through = held_out ? Vec3{0, 0, 0} : transparency_at(scene, hit, sp);
+        const SurfaceShare surface = share_at(scene, hit, sp, direction);
+        const Vec3 through = surface.through;
         const Vec3 opaque = Vec3{1, 1, 1} - through;
-        if (!held_out && scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
+        // (An emitter is never a cutout: the scene refuses it; its closure sum scales the emission.)
+        if (scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
         const float share = average(throughput * opaque);  // of this path's weight, taken here
         d.mist_cover += (1 - mist_of(request.mist_settings, in.camera.mist_distance(sp.position))) * share;
-        for (int layer = 0; layer < 3; ++layer)
+        for (int layer = 0; layer < kCryptomatteLayers; ++layer)
             if (request.cryptomatte[layer] && share > 0)
-                tally.add(layer, scene.cryptomatte_id(hit.triangle, layer), share);
+                tally.add(layer, scene.cryptomatte_id(hit.triangle, static_cast<CryptomatteLayer>(layer)), share);
         if (!data_done) {
             d.depth = in.camera.view_depth(sp.position);
             d.position = sp.position;
             d.object_index = static_cast<float>(scene.object_pass_index(hit.triangle));
             d.material_index = static_cast<float>(scene.material_pass_index(hit.triangle));
-            const float alpha = average(opaque);
-            if (alpha >= request.alpha_threshold) {
+            if (average(opaque) >= request.alpha_threshold) {
                 d.normal = sp.shading_normal;
                 data_done = true;
-            } else if (samples.next1() < alpha) {
+            } else if (samples.next1() < surface.scatter) {
                 data_done = true;  // scattered here
             }
         }
@@ -142,8 +162,7 @@ void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, i
                 sum.environment += one.environment;
                 sum.mist_cover += one.mist_cover;
             }
-            const size_t out_row = request.bottom_up ? static_cast<size_t>(height - 1 - row) : static_cast<size_t>(row);
-            const size_t pixel = out_row * width + column;
+            const size_t pixel = output_row(row, height, request.bottom_up) * width + column;
             put(request.depth, pixel, 1, {first.depth, 0, 0});
             put(request.position, pixel, 3, first.position);
             put(request.object_index, pixel, 1, {first.object_index, 0, 0});
@@ -152,7 +171,7 @@ void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, i
             put(request.mist, pixel, 1, {1 - sum.mist_cover * scale, 0, 0});
             put(request.emission, pixel, 3, sum.emission * scale);
             put(request.environment, pixel, 3, sum.environment * scale);
-            for (int layer = 0; layer < 3; ++layer) {
+            for (int layer = 0; layer < kCryptomatteLayers; ++layer) {
                 if (!request.cryptomatte[layer]) continue;
                 auto& ids = tally.ids[layer];
                 std::sort(ids.begin(), ids.end(), [](const auto& a, const auto& b) { return a.second > b.second; });

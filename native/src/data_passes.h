@@ -25,8 +25,9 @@ struct DataPassRequest {
     bool bottom_up = false;
     // View Layer > Passes > Alpha Threshold: the first surface at least this
     // opaque writes Depth, Position, the indices and Normal. A less opaque one
-    // writes Depth, Position and the indices with the probability it is opaque,
-    // as where Cycles' camera ray scatters off it.
+    // writes Depth, Position and the indices where Cycles' camera ray would
+    // scatter off it (picking a closure by its sample weight: the others'
+    // albedo against the transparency).
     float alpha_threshold = 0.5f;
     MistSettings mist_settings;
     float* depth = nullptr;           // 1: along the view axis; 1e10 where no surface is met
@@ -40,10 +41,8 @@ struct DataPassRequest {
     // Cryptomatte's Object, Material and Asset layers (CryptomatteLayer order): each (height, width,
     // 2 * levels), the pixel's `levels` most covering ids as (id, coverage) pairs, most first.
     int cryptomatte_levels = 6;
-    float* cryptomatte[3] = {nullptr, nullptr, nullptr};
+    float* cryptomatte[kCryptomatteLayers] = {nullptr, nullptr, nullptr};
 };
-
-enum CryptomatteLayer : int { kCryptomatteObject = 0, kCryptomatteMaterial = 1, kCryptomatteAsset = 2 };
 
 // Fills rows [row_begin, row_end) of the crop window. Depth, Position and the
 // indices are the first path's, as Cycles writes them at its first sample

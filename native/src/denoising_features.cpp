@@ -26,13 +26,10 @@ struct Features {
 // the path's throughput as well as by the sharp surfaces' albedo.
 Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     const Scene& scene = in.scene;
-    PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
-    SampleStream samples = camera_samples(at_sample, fx, fy);
-    Sample2 jitter = samples.next5().jitter;
-    Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
-    CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
-    Vec3 origin = ray.origin + ray.direction * ray.t_near, direction = ray.direction;
-    float t_far = ray.t_far - ray.t_near;
+    PixelRay ray = pixel_ray(in, fx, fy, sample);
+    SampleStream& samples = ray.samples;
+    Vec3 origin = ray.origin, direction = ray.direction;
+    float t_far = ray.t_far;
     // The guides' weight (the sharp surfaces' albedo, as Cycles) and the path's
     // own (its BSDF samples): Cycles counts what the path sees lit by both.
     Vec3 throughput{1, 1, 1}, path_weight{1, 1, 1};
@@ -94,8 +91,7 @@ void trace_denoising_feature_rows(const PassInput& in, int samples, float* albed
                 sum.albedo += one.albedo;
                 sum.normal += one.normal;
             }
-            const size_t out_row = bottom_up ? static_cast<size_t>(height - 1 - row) : static_cast<size_t>(row);
-            const size_t index = (out_row * width + column) * 3;
+            const size_t index = (output_row(row, height, bottom_up) * width + column) * 3;
             const Vec3 a = sum.albedo * scale, n = sum.normal * scale;
             albedo[index] = a.x, albedo[index + 1] = a.y, albedo[index + 2] = a.z;
             normal[index] = n.x, normal[index + 1] = n.y, normal[index + 2] = n.z;

@@ -1,5 +1,6 @@
 // What the per-pixel steps of a pass (camera paths, direct light) read.
 #pragma once
+#include <cstddef>
 #include <cstdint>
 
 #include "camera.h"
@@ -29,6 +30,32 @@ inline SampleStream pixel_samples(uint64_t stream_seed, const PassInput& in, int
 // jitter and the first light sample where the ray lands: the direct-light step draws it again.
 inline SampleStream camera_samples(const PassInput& in, int fx, int fy) {
     return pixel_samples(mix64(in.settings.seed * 2 + 1), in, fx, fy);
+}
+
+// The camera ray of full-frame pixel (fx, fy) at pass `sample` (its jitter and
+// lens point, the first points of its camera sequence), from the near clip
+// plane: the denoiser's guides and the data passes follow the first passes'
+// rays. `samples` goes on with the sequence.
+struct PixelRay {
+    SampleStream samples;
+    Vec3 origin, direction;
+    float t_far;
+};
+inline PixelRay pixel_ray(const PassInput& in, int fx, int fy, uint64_t sample) {
+    const PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
+    PixelRay r{camera_samples(at_sample, fx, fy), {}, {}, 0};
+    const Sample2 jitter = r.samples.next5().jitter;
+    const Sample2 lens = in.camera.has_depth_of_field() ? r.samples.next2() : Sample2{0.5f, 0.5f};
+    const CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
+    r.origin = ray.origin + ray.direction * ray.t_near;
+    r.direction = ray.direction;
+    r.t_far = ray.t_far - ray.t_near;
+    return r;
+}
+
+// The row of an output image that holds crop-window row `row`: Blender's passes run bottom-up.
+inline size_t output_row(int row, int height, bool bottom_up) {
+    return static_cast<size_t>(bottom_up ? height - 1 - row : row);
 }
 
 }  // namespace appm

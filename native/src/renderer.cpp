@@ -393,24 +393,24 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
     }
 }
 
-void Renderer::write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const {
-    if (samples < 1) throw std::invalid_argument("denoising_features: samples must be at least 1");
+void Renderer::for_each_row_block(const std::function<void(const PassInput&, int, int)>& rows_of) const {
     const PassInput in{scene_, camera_, settings_, methods_, 0};
     arena_->execute([&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
-            trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, rows.begin(), rows.end());
-        });
+        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4),
+                          [&](const tbb::blocked_range<int>& rows) { rows_of(in, rows.begin(), rows.end()); });
+    });
+}
+
+void Renderer::write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const {
+    if (samples < 1) throw std::invalid_argument("denoising_features: samples must be at least 1");
+    for_each_row_block([&](const PassInput& in, int begin, int end) {
+        trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, begin, end);
     });
 }
 
 void Renderer::write_data_passes(const DataPassRequest& request) const {
     if (request.samples < 1) throw std::invalid_argument("data_passes: samples must be at least 1");
-    const PassInput in{scene_, camera_, settings_, methods_, 0};
-    arena_->execute([&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
-            trace_data_pass_rows(in, request, rows.begin(), rows.end());
-        });
-    });
+    for_each_row_block([&](const PassInput& in, int begin, int end) { trace_data_pass_rows(in, request, begin, end); });
 }
 
 // A pixel's coverage is probed at its first visible point and then every

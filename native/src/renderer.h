@@ -3,6 +3,7 @@
 // gather), statistics update.
 #pragma once
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -112,6 +113,9 @@ public:
     void write_data_passes(const DataPassRequest& request) const;
 
 private:
+    // Runs rows_of(input of pass 0, first row, end row) over blocks of the crop window's rows, in the
+    // render's threads: the traces that follow the first passes' camera rays (guides, data passes).
+    void for_each_row_block(const std::function<void(const PassInput&, int, int)>& rows_of) const;
     bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);
     // Sampled direct light only: probes the gather disks whose coverage is
     // stale (returns the rays traced), and divides this pass's gathered

@@ -93,6 +93,10 @@ inline bool glass_direction_valid(const SurfacePoint& sp, Vec3 direction, bool r
     return reflected ? side > 0 : side < 0;
 }
 
+// Cryptomatte's layers, in the order of the ids a scene keeps.
+enum CryptomatteLayer : int { kCryptomatteObject = 0, kCryptomatteMaterial = 1, kCryptomatteAsset = 2 };
+constexpr int kCryptomatteLayers = 3;
+
 // The textures a material reads (-1: none).
 struct MaterialTextures {
     int32_t color = -1, emission = -1, mix = -1, roughness = -1;
@@ -171,11 +175,11 @@ public:
     }
     int material_pass_index(uint32_t kept) const { return material_pass_index_[triangle_material_[kept]]; }
     // The Cryptomatte ids of a kept triangle's object, material and asset (CryptomatteLayer order).
-    float cryptomatte_id(uint32_t kept, int layer) const {
-        if (layer == 1) return material_cryptomatte_[triangle_material_[kept]];
+    float cryptomatte_id(uint32_t kept, CryptomatteLayer layer) const {
+        if (layer == kCryptomatteMaterial) return material_cryptomatte_[triangle_material_[kept]];
         if (triangle_object_.empty()) return 0.0f;
         const ObjectRecord& o = objects_[triangle_object_[kept]];
-        return layer == 0 ? o.cryptomatte_object : o.cryptomatte_asset;
+        return layer == kCryptomatteObject ? o.cryptomatte_object : o.cryptomatte_asset;
     }
     // Memory of the images the textures read (float RGB), each image once.
     size_t texture_bytes() const;

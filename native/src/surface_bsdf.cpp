@@ -80,6 +80,13 @@ float SurfaceBsdf::probability(uint32_t mask) const {
     return p;
 }
 
+Vec3 SurfaceBsdf::albedo(uint32_t mask) const {
+    Vec3 sum{0, 0, 0};
+    for (int i = 0; i < material_->lobe_count; ++i)
+        if (mask & (1u << i)) sum += lobe_albedo_[i];
+    return sum;
+}
+
 bool SurfaceBsdf::has_smooth_lobe(uint32_t mask) const {
     for (int i = 0; i < material_->lobe_count; ++i)
         if ((mask & (1u << i)) && probability_[i] > 0 && !delta_[i]) return true;

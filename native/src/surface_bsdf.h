@@ -90,6 +90,8 @@ public:
 
     // The probability that sample() over all lobes picks a lobe of `mask`.
     float probability(uint32_t mask) const;
+    // The sum of the albedo estimates (weight included) of the lobes of `mask`, from the view.
+    Vec3 albedo(uint32_t mask) const;
     // Whether `mask` has a lobe that direction sampling can find and light sampling can too (not delta).
     bool has_smooth_lobe(uint32_t mask) const;
     // The lobes a camera path gathers with here: Diffuse, and reflection

@@ -156,10 +156,11 @@ def check_panels():
     wanted = {"use_pass_alpha", "use_pass_radius", "use_pass_gradient", "use_pass_photon_count", "use_pass_error"}
     expect("Passes", polled and wanted <= set(layout.shown()), "View Layer passes incomplete")
 
-    from adaptive_ppm_addon import cryptomatte, data_passes
+    from adaptive_ppm_addon import blender_passes, cryptomatte
     for panel, wanted in (("VIEWLAYER_PT_adaptive_ppm_passes_data",
-                           set(data_passes.DATA_PROPERTIES) | {"pass_alpha_threshold"}),
-                          ("VIEWLAYER_PT_adaptive_ppm_passes_light", set(data_passes.LIGHT_PROPERTIES)),
+                           set(blender_passes.INCLUDE_PROPERTIES + blender_passes.INDEX_PROPERTIES)
+                           | {"pass_alpha_threshold"}),
+                          ("VIEWLAYER_PT_adaptive_ppm_passes_light", set(blender_passes.LIGHT_PROPERTIES)),
                           ("VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte",
                            set(cryptomatte.PROPERTIES) | {"pass_cryptomatte_depth"})):
         polled, layout = draw(panels[panel], view_layer=bpy.context.view_layer)

@@ -1,8 +1,8 @@
 """If these fail, Blender's data passes (Depth, Mist, Position, Normal, Object Index, Material Index) and
 the Emission and Environment passes of a render with our engine do not say what Cycles' passes of the
 same name say of the same scene, rendered in the same process: the compositor and the EXR a pipeline
-reads would change with the engine. (The passes' names are Blender 5.0's; data_passes.py gives 3.x and
-4.x theirs.)
+reads would change with the engine. (The passes' names are Blender 5.0's; blender_passes.py gives 3.x
+and 4.x theirs.)
 
 The scene is Blender's default one with a floor, an emitting panel and a cutout (Principled Alpha 0.3,
 below the Alpha Threshold 0.5) in front of the cube; each object and material has its own pass index.
@@ -19,6 +19,7 @@ import pytest
 
 import OpenImageIO as oiio
 
+from adaptive_ppm_addon import blender_passes, cryptomatte
 from conftest import ENGINE_ID, render_exr
 from measure.cycles import configure_reference_cycles
 
@@ -27,9 +28,7 @@ PASSES = {  # pass name (Blender 5.0's): channels in the EXR part
     "Depth": "Z", "Mist": "Z", "Position": "XYZ", "Normal": "XYZ", "Object Index": "X", "Material Index": "X",
     "Emission": "BGR", "Environment": "BGR",
 }
-CRYPTOMATTE_PROPERTIES = ("use_pass_cryptomatte_object", "use_pass_cryptomatte_material", "use_pass_cryptomatte_asset")
-LAYER_PROPERTIES = ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
-                    "use_pass_material_index", "use_pass_emit", "use_pass_environment")
+LAYER_PROPERTIES = tuple(p for p in blender_passes.PROPERTIES if p not in cryptomatte.PROPERTIES)
 
 
 def _material(name, pass_index, **inputs):
@@ -69,7 +68,7 @@ def _scene(scene):
     ball.parent = rig
     scene.world.mist_settings.start, scene.world.mist_settings.depth = 4.0, 12.0
     layer = scene.view_layers[0]
-    for prop in LAYER_PROPERTIES + CRYPTOMATTE_PROPERTIES:
+    for prop in blender_passes.PROPERTIES:
         setattr(layer, prop, True)
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     scene.render.resolution_percentage = 100
@@ -175,12 +174,12 @@ def test_values_lie_within_what_cycles_sees_around_the_pixel(both, name):
 
 def test_the_cutout_below_the_threshold_keeps_the_indices_where_cycles_ray_scatters_off_it(both):
     # Below the threshold, Cycles' first sample writes the cutout only where its camera ray scatters
-    # there (picks the Principled closure, probability alpha = 0.3) and what lies behind elsewhere:
-    # a random 30% of the pixels it covers. Ours draws the same choice; the counts of cutout pixels
-    # are two binomial draws of the same n and p.
+    # there, picking the Principled closure by its sample weight (Alpha 0.3 times its albedo, about
+    # 0.81) against the transparency (0.7): p = 0.26 of the pixels it covers, what lies behind in the
+    # others. Ours draws the same choice; the counts of cutout pixels are two binomial draws of one n, p.
     cycles, ours = both
     counts = [int((image["Object Index"][..., 0] == 7).sum()) for image in (cycles, ours)]
-    p = 0.3
+    p = 0.3 * 0.81 / (0.3 * 0.81 + 0.7)
     n = sum(counts) / (2 * p)  # the pixels the cutout covers, estimated
     assert min(counts) > 20, counts
     assert abs(counts[0] - counts[1]) <= 5 * np.sqrt(2 * n * p * (1 - p)), counts
@@ -307,3 +306,36 @@ def test_the_render_layers_node_offers_the_passes_to_the_compositor(startup_file
     normal = _passes(parts)["Normal"]  # X, Y, Z
     np.testing.assert_allclose(composited, normal, atol=1e-6)
     assert len(np.unique(np.round(normal.reshape(-1, 3), 3), axis=0)) >= 4  # the cube's faces and the world
+
+
+def test_an_instances_asset_is_its_own_objects_topmost_parent_as_in_cycles(startup_file, tmp_path):
+    # A collection instance of the cube, its instancer parented to a rig: Cycles' asset manifest names
+    # the cube, not the instancer nor its rig; ours must name what Cycles names.
+    scene = startup_file
+    cube = scene.objects["Cube"]
+    props = bpy.data.collections.new("Props")
+    for collection in list(cube.users_collection):
+        collection.objects.unlink(cube)
+    props.objects.link(cube)
+    scene.collection.children.link(props)
+    bpy.context.view_layer.layer_collection.children["Props"].exclude = True
+    instancer = bpy.data.objects.new("Instancer", None)
+    instancer.instance_type, instancer.instance_collection = 'COLLECTION', props
+    rig = bpy.data.objects.new("Rig", None)
+    for obj in (instancer, rig):
+        scene.collection.objects.link(obj)
+    instancer.parent = rig
+    scene.view_layers[0].use_pass_cryptomatte_asset = True
+    scene.render.resolution_x, scene.render.resolution_y = 16, 16
+    manifests = {}
+    for engine_id in ("CYCLES", ENGINE_ID):
+        if engine_id == "CYCLES":
+            configure_reference_cycles(scene, 1, seed=1, bounces=0)
+        else:
+            scene.render.engine = ENGINE_ID
+            scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+        render_exr(scene, tmp_path / f"{engine_id}.exr", multilayer=True)
+        (manifest,) = [v for k, v in _exr_metadata(tmp_path / f"{engine_id}.exr").items() if k.endswith("manifest")]
+        manifests[engine_id] = json.loads(manifest)
+    ours, theirs = manifests[ENGINE_ID], manifests["CYCLES"]
+    assert ours == {"Cube": theirs["Cube"]}, (ours, theirs)

@@ -142,10 +142,10 @@ def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
     # out); a compositor or a pipeline reading a 3.4 file finds them there, and Cryptomatte's. The Cornell box's objects
     # get pass indices 1, 2, ... in order; the walls, the light and no world are all in view.
     blend = _blend_made_by_the_binary(tmp_path, extra="""
+        from adaptive_ppm_addon import blender_passes
         layer = scene.view_layers[0]
-        for prop in ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
-                     "use_pass_material_index", "use_pass_emit", "use_pass_environment", "use_pass_cryptomatte_object"):
-            setattr(layer, prop, True)
+        for prop in blender_passes.PROPERTIES:
+            setattr(layer, prop, prop not in ("use_pass_cryptomatte_material", "use_pass_cryptomatte_asset"))
         for index, obj in enumerate(o for o in scene.objects if o.type == 'MESH'):
             obj.pass_index = index + 1
         """)

@@ -4,9 +4,10 @@ a camera ray meets: their definitions are exact, so is this scene.
 
 An orthographic camera 5 m above looks straight down at four bands (x from -1.5 to 1.5 m):
   A  the floor (z = 0) alone;
-  B  a cutout of opacity 0.4 (z = 1) over the floor: below the Alpha Threshold 0.5, so it writes Depth
-     and the indices only where the camera ray would scatter off it (40% of the first paths, as
-     Cycles' closure choice), and no Normal then; Mist counts both surfaces by their shares;
+  B  a grey (0.5) cutout of opacity 0.4 (z = 1) over the floor: below the Alpha Threshold 0.5, so it
+     writes Depth and the indices only where Cycles' camera ray would scatter off it, picking its
+     diffuse closure (sample weight 0.4 x 0.5) against the transparency (0.6): a quarter of the first
+     paths; and no Normal then. Mist counts both surfaces by their shares;
   C  a cutout of opacity 0.7 (z = 1) over nothing: it writes them, 0.3 of the world shows through;
   D  an emitting quad (z = 2) for y > 0, the world for y < 0.
 """
@@ -17,6 +18,7 @@ from cutout_scenes import PIXEL, RES, far_from, pixel_centres, view_camera
 from ppm_testlib import SceneBuilder, quad, ppm, settings
 
 WORLD = np.array([0.2, 0.3, 0.4])
+SCATTER_B = 0.4 * 0.5 / (0.4 * 0.5 + 0.6)  # Cycles' chance of scattering off B's cutout
 EMISSION = np.array([2.0, 1.0, 0.5])
 MIST = dict(mist_start=1.0, mist_depth=8.0, mist_falloff=1.0)  # linear: mist = (distance - 1) / 8
 OBJECT_INDEX = {"floor": 3, "B": 5, "C": 6, "D": 8}
@@ -25,7 +27,7 @@ CRYPTO = {"floor": (1.5, -2.25, 7.0), "B": (3.0e-5, 11.0, 7.0), "C": (-4.0e8, 0.
 MATERIAL_INDEX = {"floor": 7, "B": 2, "C": 9, "D": 4}
 
 
-def _scene(world_camera_visible=True):
+def _scene(world_camera_visible=True, holdout_floor=False):
     b = SceneBuilder()
     parts = {}  # name -> (material, triangle count)
 
@@ -35,12 +37,13 @@ def _scene(world_camera_visible=True):
         parts[name] = m
 
     add("floor", (-3.0, -3.0, 0.0), ((3.0, 0, 0), (0, 6.0, 0)))          # x < 0
-    add("B", (-0.75, -3.0, 1.0), ((0.75, 0, 0), (0, 6.0, 0)), color=(0.0, 0.0, 0.0))
+    add("B", (-0.75, -3.0, 1.0), ((0.75, 0, 0), (0, 6.0, 0)), color=(0.5, 0.5, 0.5))
     add("C", (0.0, -3.0, 1.0), ((0.75, 0, 0), (0, 6.0, 0)))
     add("D", (0.75, 0.0, 2.0), ((2.25, 0, 0), (0, 3.0, 0)), emission=tuple(EMISSION))
     b.world = tuple(WORLD)
     arrays = b.arrays()
     arrays["materials"]["opacity"][parts["B"]] = 0.4
+    arrays["materials"]["holdout"][parts["floor"]] = int(holdout_floor)
     arrays["materials"]["opacity"][parts["C"]] = 0.7
     arrays["materials"]["pass_index"] = [MATERIAL_INDEX[name] for name in parts]
     arrays["materials"]["cryptomatte"] = [CRYPTO[name][1] for name in parts]
@@ -80,13 +83,14 @@ def test_depth_position_and_the_indices_are_the_first_surface_at_least_as_opaque
         np.testing.assert_array_equal(p["object_index"][mask], OBJECT_INDEX[owner], err_msg=band)
         np.testing.assert_array_equal(p["material_index"][mask], MATERIAL_INDEX[owner], err_msg=band)
         np.testing.assert_allclose(p["position"][mask][:, 2], 5.0 - depth, atol=1e-5, err_msg=band)
-    # B: the cutout (depth 4) in 40% of the pixels, the floor behind in the others. Binomial over the
-    # band's pixels: within 5 standard deviations.
+    # B: the cutout (depth 4) in a quarter of the pixels, the floor behind in the others. Binomial over
+    # the band's pixels: within 5 standard deviations.
     b = bands["B"]
     on_cutout = p["depth"][b] == np.float32(4.0)
     assert (on_cutout | (p["depth"][b] == np.float32(5.0))).all()
     np.testing.assert_array_equal(p["object_index"][b], np.where(on_cutout, OBJECT_INDEX["B"], OBJECT_INDEX["floor"]))
-    assert abs(on_cutout.mean() - 0.4) <= 5 * np.sqrt(0.4 * 0.6 / b.sum()), on_cutout.mean()
+    p_b = SCATTER_B
+    assert abs(on_cutout.mean() - p_b) <= 5 * np.sqrt(p_b * (1 - p_b) / b.sum()), on_cutout.mean()
     world = bands["world"]
     assert (p["depth"][world] == 1e10).all() and (p["object_index"][world] == 0).all()
     assert (p["position"][world] == 0).all()
@@ -103,11 +107,12 @@ def test_normal_is_the_mean_facing_normal_and_zero_on_the_world():
     for band in "ACD":
         np.testing.assert_allclose(p["normal"][bands[band]], [[0, 0, 1]] * bands[band].sum(), atol=1e-6)
     assert (p["normal"][bands["world"]] == 0).all()
-    # B: the floor's normal from the 60% of paths that pass the cutout; none from the others. The
-    # band's mean of 16-path means: within 5 standard deviations of 0.6.
+    # B: the floor's normal from the paths that pass the cutout; none from those that scatter off it.
+    # The band's mean of 16-path means: within 5 standard deviations.
     b = p["normal"][bands["B"]]
+    passed = 1 - SCATTER_B
     assert (b[:, :2] == 0).all()
-    assert abs(b[:, 2].mean() - 0.6) <= 5 * np.sqrt(0.6 * 0.4 / 16 / len(b)), b[:, 2].mean()
+    assert abs(b[:, 2].mean() - passed) <= 5 * np.sqrt(passed * SCATTER_B / 16 / len(b)), b[:, 2].mean()
 
 
 def test_mist_counts_every_surface_by_the_share_of_the_ray_it_takes():
@@ -165,7 +170,16 @@ def test_cryptomatte_ranks_each_pixels_ids_by_the_share_of_the_ray_they_take():
                                        err_msg=f"layer {layer}, band {band}")
 
 
-def test_only_the_passes_asked_for_are_written_and_bad_arrays_are_refused():
+def test_a_holdout_ends_the_camera_ray_before_any_pass_is_written():
+    # As in Cycles: the held-out floor is no surface to the passes (band A sees nothing, as the world
+    # with no Environment), and behind B's cutout only the cutout counts.
+    p = _passes(_scene(holdout_floor=True))
+    a = _bands()["A"]
+    assert (p["depth"][a] == 1e10).all() and (p["object_index"][a] == 0).all()
+    assert (p["mist"][a] == 1).all() and (p["normal"][a] == 0).all() and (p["environment"][a] == 0).all()
+
+
+def test_a_pass_asked_for_alone_is_written_and_bad_arrays_are_refused():
     r = ppm.Renderer(_scene(), view_camera(), settings())
     depth = np.full((RES, RES), np.nan, np.float32)
     r.data_passes(depth=depth, samples=1)

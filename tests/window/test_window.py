@@ -154,8 +154,8 @@ def test_f12_writes_blenders_data_passes_under_the_names_of_blender_3(window_ses
     # and its Render Layers node name them (5.0 spells four out), and Cryptomatte's object layer.
     _, session, _ = window_session
     stats = session["last_render_stats"]
-    assert stats["data_passes"] == ("Depth, Mist, Position, Normal, IndexOB, IndexMA, Emit, Env, "
-                                    "CryptoObject00, CryptoObject01, CryptoObject02"), stats
+    assert stats["blender_passes"] == ("Depth, Mist, Position, Normal, IndexOB, IndexMA, Emit, Env, "
+                                       "CryptoObject00, CryptoObject01, CryptoObject02"), stats
 
 
 def test_the_rendered_viewport_shows_the_engine_image_and_stops_after_viewport_passes(window_session):

@@ -293,10 +293,10 @@ def denoise_on():
     scene = bpy.context.scene
     scene.adaptive_ppm.use_denoising = True
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
-    # Blender's data passes too (issue 22), under 3.4's names.
-    for prop in ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal", "use_pass_object_index",
-                 "use_pass_material_index", "use_pass_emit", "use_pass_environment", "use_pass_cryptomatte_object"):
-        setattr(scene.view_layers[0], prop, True)
+    # Blender's data passes and Cryptomatte's object layer too (issue 22), under 3.4's names.
+    from adaptive_ppm_addon import blender_passes, cryptomatte
+    for prop in blender_passes.PROPERTIES:
+        setattr(scene.view_layers[0], prop, prop not in cryptomatte.PROPERTIES or prop == "use_pass_cryptomatte_object")
     show_tab('RENDER')
     return "render_denoise"
 

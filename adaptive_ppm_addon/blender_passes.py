@@ -16,7 +16,7 @@ from . import cryptomatte
 _SPELLED_OUT = bpy.app.version >= (5, 0, 0)
 
 # (view layer property, pass name, channels, channel ids, socket type, Renderer.data_passes keyword),
-# in the order of Cycles' View Layer > Passes panels.
+# in the order of Cycles' View Layer > Passes panels (ui.py draws them in these groups).
 PASSES = (
     ("use_pass_z", "Depth", 1, "Z", 'VALUE', "depth"),
     ("use_pass_mist", "Mist", 1, "Z", 'VALUE', "mist"),
@@ -27,8 +27,12 @@ PASSES = (
     ("use_pass_emit", "Emission" if _SPELLED_OUT else "Emit", 3, "RGB", 'COLOR', "emission"),
     ("use_pass_environment", "Environment" if _SPELLED_OUT else "Env", 3, "RGB", 'COLOR', "environment"),
 )
-DATA_PROPERTIES = tuple(p[0] for p in PASSES[:6])
-LIGHT_PROPERTIES = tuple(p[0] for p in PASSES[6:])
+INCLUDE_PROPERTIES = ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal")
+INDEX_PROPERTIES = ("use_pass_object_index", "use_pass_material_index")
+LIGHT_PROPERTIES = ("use_pass_emit", "use_pass_environment")
+assert {p[0] for p in PASSES} == set(INCLUDE_PROPERTIES + INDEX_PROPERTIES + LIGHT_PROPERTIES)
+# Every flag the engine reads (for the panels, the tests and the scripts that set them).
+PROPERTIES = tuple(p[0] for p in PASSES) + cryptomatte.PROPERTIES
 
 # Camera paths per pixel: the mean passes (Normal, Mist, Emission, Environment) average them;
 # Depth, Position and the indices are the first path's, as Cycles writes them at its first sample.
@@ -49,7 +53,7 @@ def enabled(view_layer):
 
 # View layer flags that are settings or always on, not passes this engine could skip.
 _NOT_PASSES = {"use_pass_combined", "use_pass_cryptomatte_accurate"}
-_WRITTEN = {entry[0] for entry in PASSES} | set(cryptomatte.PROPERTIES)
+_WRITTEN = set(PROPERTIES)
 
 
 def not_written(view_layer):
@@ -62,11 +66,11 @@ def not_written(view_layer):
 
 
 def memory_map_passes(view_layer):
-    """What the passes hold, in units of a map pass (render_memory.MAP_PASS_BYTES_PER_PIXEL, 8 bytes
-    per pixel): one float32 per channel, rounded up; Cryptomatte's passes are held twice (the
-    engine's layers, then the passes cut from them)."""
-    channels = sum(channels * (1 if keyword else 2) for _, channels, _, _, keyword in enabled(view_layer))
-    return (channels + 1) // 2
+    """What the passes hold, in units of a map pass (render_memory.MAP_PASS_BYTES_PER_PIXEL: a float32
+    in the render result and the loop's copy): one per channel; Cryptomatte's channels one and a half
+    (the engine's layer, the pass cut from it, the render result's), rounded up."""
+    halves = sum(channels * (2 if keyword else 3) for _, channels, _, _, keyword in enabled(view_layer))
+    return (halves + 1) // 2
 
 
 def mist_keywords(world):
