@@ -178,10 +178,13 @@ class VIEWLAYER_PT_adaptive_ppm_layer_passes(_EnginePanel, bpy.types.Panel):
         pass
 
 
-class VIEWLAYER_PT_adaptive_ppm_passes_data(_EnginePanel, bpy.types.Panel):
-    bl_label = "Data"
+class _PassesSubpanel(_EnginePanel):
     bl_context = "view_layer"
     bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
+
+
+class VIEWLAYER_PT_adaptive_ppm_passes_data(_PassesSubpanel, bpy.types.Panel):
+    bl_label = "Data"
 
     def draw(self, context):
         layout = self.split_layout()
@@ -195,10 +198,8 @@ class VIEWLAYER_PT_adaptive_ppm_passes_data(_EnginePanel, bpy.types.Panel):
         layout.prop(view_layer, "pass_alpha_threshold")
 
 
-class VIEWLAYER_PT_adaptive_ppm_passes_light(_EnginePanel, bpy.types.Panel):
+class VIEWLAYER_PT_adaptive_ppm_passes_light(_PassesSubpanel, bpy.types.Panel):
     bl_label = "Light"
-    bl_context = "view_layer"
-    bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
 
     def draw(self, context):
         layout = self.split_layout()
@@ -207,10 +208,8 @@ class VIEWLAYER_PT_adaptive_ppm_passes_light(_EnginePanel, bpy.types.Panel):
             column.prop(context.view_layer, prop, text=prop.removeprefix("use_pass_").replace("emit", "emission").title())
 
 
-class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_EnginePanel, bpy.types.Panel):
+class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_PassesSubpanel, bpy.types.Panel):
     bl_label = "Cryptomatte"
-    bl_context = "view_layer"
-    bl_parent_id = "VIEWLAYER_PT_adaptive_ppm_layer_passes"
 
     def draw(self, context):
         layout = self.split_layout()

@@ -20,6 +20,9 @@ constexpr float kNoSurfaceDepth = 1e10f;
 // A pixel's Cryptomatte ids and their summed weights, one list per layer (few ids per pixel).
 struct CryptomatteTally {
     std::vector<std::pair<float, float>> ids[kCryptomatteLayers];
+    void clear() {  // keeps the storage: one tally serves a whole row block
+        for (auto& layer : ids) layer.clear();
+    }
     void add(int layer, float id, float weight) {
         for (auto& entry : ids[layer])
             if (std::memcmp(&entry.first, &id, sizeof id) == 0) {  // the same hash, bit for bit
@@ -47,30 +50,31 @@ uint32_t transparent_lobes(const Material& m) {
     return mask;
 }
 
-// How a camera ray meets a surface, as Cycles' closures there see it.
-struct SurfaceShare {
-    Vec3 through;   // what it lets through, per channel: a cutout's holes and its Transparent lobes
-    float scatter;  // the probability that Cycles' ray picks a closure other than transparency here
-};
-
-// Cycles picks a closure by its sample weight: the Transparent BSDF's is its
-// weight (a cutout's holes are one, of weight 1 - opacity), the others' their
-// albedo, which the lobes' albedo estimates stand for.
-SurfaceShare share_at(const Scene& scene, const RayHit& hit, const SurfacePoint& sp, Vec3 direction) {
+// What a surface lets through, per channel: a cutout's holes and its Transparent lobes.
+Vec3 transparency_at(const Scene& scene, const RayHit& hit, const SurfacePoint& sp) {
     const float opacity = scene.opacity(hit);
     const Material& m = *sp.material;
     const uint32_t transparent = transparent_lobes(m);
     Vec3 through_lobes{0, 0, 0};
     for (int k = 0; k < m.lobe_count; ++k)
         if (transparent & (1u << k)) through_lobes += lobe_weight(m.lobes[k], sp) * lobe_color(m.lobes[k], sp);
-    SurfaceShare share;
-    share.through = Vec3{1 - opacity, 1 - opacity, 1 - opacity} + through_lobes * opacity;
-    const uint32_t all = (1u << m.lobe_count) - 1;
-    const float others = m.lobe_count ? opacity * average(SurfaceBsdf(m, sp, -direction, Transport::Radiance)
-                                                              .albedo(all & ~transparent)) : 0.0f;
-    const float total = others + average(share.through);
-    share.scatter = total > 0 ? others / total : 1.0f;
-    return share;
+    return Vec3{1 - opacity, 1 - opacity, 1 - opacity} + through_lobes * opacity;
+}
+
+// The probability that Cycles' camera ray scatters at a surface that lets
+// `through` pass: Cycles picks a closure by its sample weight, the Transparent
+// BSDF's its weight (a cutout's holes are one, of weight 1 - opacity), the
+// others' their albedo, which the lobes' albedo estimates stand for. (Only a
+// surface below the Alpha Threshold asks: the BSDF costs.)
+float scatter_probability(const Scene& scene, const RayHit& hit, const SurfacePoint& sp, Vec3 direction,
+                          Vec3 through) {
+    const Material& m = *sp.material;
+    if (m.lobe_count == 0) return 0.0f;
+    const uint32_t others_mask = ((1u << m.lobe_count) - 1) & ~transparent_lobes(m);
+    const float others = scene.opacity(hit) *
+                         average(SurfaceBsdf(m, sp, -direction, Transport::Radiance).albedo(others_mask));
+    const float total = others + average(through);
+    return total > 0 ? others / total : 1.0f;
 }
 
 float mist_of(const MistSettings& mist, float distance) {
@@ -107,8 +111,7 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
         // A holdout ends the camera ray before any pass is written, as in Cycles.
         if (scene.held_out(hit, kCameraRay)) break;
         const SurfacePoint sp = scene.surface_point(hit, direction);
-        const SurfaceShare surface = share_at(scene, hit, sp, direction);
-        const Vec3 through = surface.through;
+        const Vec3 through = transparency_at(scene, hit, sp);
         const Vec3 opaque = Vec3{1, 1, 1} - through;
         // (An emitter is never a cutout: the scene refuses it; its closure sum scales the emission.)
         if (scene.triangle_emitter(hit.triangle) >= 0) d.emission += throughput * sp.emission;
@@ -125,7 +128,7 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
             if (average(opaque) >= request.alpha_threshold) {
                 d.normal = sp.shading_normal;
                 data_done = true;
-            } else if (samples.next1() < surface.scatter) {
+            } else if (samples.next1() < scatter_probability(scene, hit, sp, direction, through)) {
                 data_done = true;  // scattered here
             }
         }
@@ -148,13 +151,18 @@ void put(float* out, size_t pixel, int channels, Vec3 v) {
 
 void trace_data_pass_rows(const PassInput& in, const DataPassRequest& request, int row_begin, int row_end) {
     const int width = in.camera.width(), height = in.camera.height();
-    const float scale = 1.0f / static_cast<float>(request.samples);
+    // Depth, Position and the indices are the first path's: alone, they need no other.
+    const bool means = request.normal || request.mist || request.emission || request.environment ||
+                       request.cryptomatte[0] || request.cryptomatte[1] || request.cryptomatte[2];
+    const int samples = means ? request.samples : 1;
+    const float scale = 1.0f / static_cast<float>(samples);
+    CryptomatteTally tally;
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             PathData first, sum;
-            CryptomatteTally tally;
-            for (int s = 0; s < request.samples; ++s) {
+            tally.clear();
+            for (int s = 0; s < samples; ++s) {
                 const PathData one = trace_data(in, request, fx, fy, static_cast<uint64_t>(s), tally);
                 if (s == 0) first = one;
                 sum.normal += one.normal;

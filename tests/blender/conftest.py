@@ -146,3 +146,18 @@ def patch(scene, image, world_point, half):
     """Pixels (n, channels) of the square patch (2 half + 1 wide) around the image of a world point."""
     x, y = image_xy(scene, world_point, image)
     return image[y - half:y + half + 1, x - half:x + half + 1].reshape((2 * half + 1) ** 2, -1)
+
+
+def compositor(scene, name):
+    """An empty compositor node tree for the scene, as the Blender version makes one: (tree, the
+    node whose first input is the composited image). Blender 5: a node group with a Group Output;
+    before: the scene's node tree with a Composite node."""
+    if hasattr(scene, "compositing_node_group"):
+        tree = bpy.data.node_groups.new(name, "CompositorNodeTree")
+        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+        scene.compositing_node_group = tree
+        return tree, tree.nodes.new("NodeGroupOutput")
+    scene.use_nodes = True
+    tree = scene.node_tree
+    tree.nodes.clear()
+    return tree, tree.nodes.new("CompositorNodeComposite")

@@ -20,7 +20,7 @@ import pytest
 import OpenImageIO as oiio
 
 from adaptive_ppm_addon import blender_passes, cryptomatte
-from conftest import ENGINE_ID, render_exr
+from conftest import ENGINE_ID, compositor, render_exr
 from measure.cycles import configure_reference_cycles
 
 WIDTH, HEIGHT = 96, 64
@@ -234,16 +234,7 @@ def test_cryptomatte_ids_are_cycles_own_and_cover_the_pixels_inside_objects(both
 
 def _cryptomatte_matte_compositor(scene, name):
     """Render Layers -> Cryptomatte (object layer, `name` picked) -> Matte as the compositor's image."""
-    if hasattr(scene, "compositing_node_group"):  # Blender 5: a node group with a Group Output
-        tree = bpy.data.node_groups.new("Cryptomatte matte", "CompositorNodeTree")
-        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
-        scene.compositing_node_group = tree
-        output = tree.nodes.new("NodeGroupOutput")
-    else:
-        scene.use_nodes = True
-        tree = scene.node_tree
-        tree.nodes.clear()
-        output = tree.nodes.new("CompositorNodeComposite")
+    tree, output = compositor(scene, "Cryptomatte matte")
     layers = tree.nodes.new("CompositorNodeRLayers")
     matte = tree.nodes.new("CompositorNodeCryptomatteV2")
     matte.source = 'RENDER'
@@ -286,16 +277,7 @@ def test_the_render_layers_node_offers_the_passes_to_the_compositor(startup_file
     scene.render.engine = ENGINE_ID
     scene.render.resolution_x, scene.render.resolution_y = 48, 32
     scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
-    if hasattr(scene, "compositing_node_group"):  # Blender 5: a node group with a Group Output
-        tree = bpy.data.node_groups.new("Normal out", "CompositorNodeTree")
-        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
-        scene.compositing_node_group = tree
-        output = tree.nodes.new("NodeGroupOutput")
-    else:
-        scene.use_nodes = True
-        tree = scene.node_tree
-        tree.nodes.clear()
-        output = tree.nodes.new("CompositorNodeComposite")
+    tree, output = compositor(scene, "Normal out")
     layers = tree.nodes.new("CompositorNodeRLayers")
     for name in PASSES:
         assert layers.outputs[name].enabled, name

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ENGINE_ID, engine, render_exr
+from conftest import ENGINE_ID, compositor, engine, render_exr
 from measure.cycles import configure_reference_cycles
 
 WIDTH, HEIGHT = 96, 64
@@ -182,16 +182,7 @@ def test_denoised_image_is_closer_to_cycles_than_the_raw_one(startup_file, tmp_p
 def _compositor_with_denoise(scene):
     """Render Layers -> Denoise (Image, Albedo, Normal from our passes) -> the compositor's output,
     as a Cycles user sets it up. Returns the Render Layers node."""
-    if hasattr(scene, "compositing_node_group"):  # Blender 5: a node group with a Group Output
-        tree = bpy.data.node_groups.new("Denoise our passes", "CompositorNodeTree")
-        tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
-        scene.compositing_node_group = tree
-        output = tree.nodes.new("NodeGroupOutput")
-    else:
-        scene.use_nodes = True
-        tree = scene.node_tree
-        tree.nodes.clear()
-        output = tree.nodes.new("CompositorNodeComposite")
+    tree, output = compositor(scene, "Denoise our passes")
     layers = tree.nodes.new("CompositorNodeRLayers")
     denoise = tree.nodes.new("CompositorNodeDenoise")
     tree.links.new(layers.outputs["Image"], denoise.inputs["Image"])

@@ -492,3 +492,12 @@ def test_particle_hair_and_motion_blur_are_named(camera_scene):
     warnings = engine.last_render_stats["export_warnings"]
     assert any(w.startswith("Motion blur is not rendered") for w in warnings), warnings
     assert any(said in w for w in warnings), warnings
+
+
+def test_a_curves_object_is_named(camera_scene):
+    # Blender's hair curves (a Curves object): not built, said in the one scene warning.
+    _cube("beside it")
+    hair = bpy.data.objects.new("Hair", bpy.data.hair_curves.new("Hair"))
+    camera_scene.collection.objects.link(hair)
+    exported = _export()
+    assert exported.report.approximated('Object')["Hair"] == ["hair curves not rendered"]

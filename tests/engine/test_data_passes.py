@@ -182,8 +182,12 @@ def test_a_holdout_ends_the_camera_ray_before_any_pass_is_written():
 def test_a_pass_asked_for_alone_is_written_and_bad_arrays_are_refused():
     r = ppm.Renderer(_scene(), view_camera(), settings())
     depth = np.full((RES, RES), np.nan, np.float32)
-    r.data_passes(depth=depth, samples=1)
+    r.data_passes(depth=depth, samples=16)
     assert np.isfinite(depth).all()
+    # Alone, Depth traces the first path only: the same values as beside the passes that average 16.
+    with_mist = np.full((RES, RES), np.nan, np.float32)
+    r.data_passes(depth=with_mist, mist=np.zeros((RES, RES), np.float32), samples=16)
+    np.testing.assert_array_equal(depth, with_mist)
     with pytest.raises(ValueError, match="normal"):
         r.data_passes(normal=np.zeros((RES, RES), np.float32))
     with pytest.raises(ValueError, match="samples"):
