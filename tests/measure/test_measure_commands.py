@@ -223,3 +223,14 @@ def test_the_leaves_user_scene_is_measured(tmp_path):
     run, row = _tiny_user_scene(tmp_path, "leaves")
     assert row["scene"] == "leaves" and math.isfinite(row["ours_rmse"]) and math.isfinite(row["cycles_rmse"]), row
     assert "approximated materials" not in run.stdout + run.stderr  # the cutout is read, not averaged
+
+
+def test_the_blender_passes_cost_prints_both_times_and_their_ratio(capsys):
+    from measure import blender_passes_cost
+    blender_passes_cost.main(["--resolution", "48x32", "--photons", "2000", "--rounds", "1"])
+    out = capsys.readouterr().out
+    for line in ("one render pass:", "every Blender pass, Cryptomatte included:", "passes / one render pass:",
+                 "bytes a pixel", "load average after:"):
+        assert line in out, out
+    # The data passes' 16 channels (1+3+3+1+1+1+3+3) and 3 Cryptomatte layers of 12: 52 float32s a pixel.
+    assert "208 bytes a pixel" in out, out
