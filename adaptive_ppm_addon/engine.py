@@ -46,9 +46,10 @@ PRINT_INTERVAL_SECONDS = 1.0
 # streaming_seconds, refresh_passes: the pass count at each image refresh, the
 # final image last; cancelled, discarded_pass: the pass Esc or the time limit
 # stopped and dropped, 0 if none; stop_reason: 'passes', 'time_limit',
-# 'noise_threshold' or 'cancelled'; blender_passes: the names of Blender's passes written (blender_passes.py), comma-separated; error_history: [passes, seconds, relative
-# error] after each pass, with a Noise Threshold; export_seconds), for scripts and tests: the engine instance
-# itself is freed when the render ends.
+# 'noise_threshold' or 'cancelled'; blender_passes: the names of Blender's passes
+# written (blender_passes.py), comma-separated; error_history: [passes, seconds,
+# relative error] after each pass, with a Noise Threshold; export_seconds), for
+# scripts and tests: the engine instance itself is freed when the render ends.
 last_render_stats = {}
 # Set True (scripts, tests) to keep the ExportedScene of the last render in
 # last_export and the native Settings it rendered with in last_settings; off by
