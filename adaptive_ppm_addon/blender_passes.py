@@ -56,13 +56,18 @@ _NOT_PASSES = {"use_pass_combined", "use_pass_cryptomatte_accurate"}
 _WRITTEN = set(PROPERTIES)
 
 
-def not_written(view_layer):
-    """The names (as the View Layer tab shows them) of the passes the view layer asks for that this
-    engine does not write: Vector, UV, AO, Shadow, the light passes but Emission and Environment.
-    A render says them in its warning rather than leave them empty without a word."""
-    properties = view_layer.bl_rna.properties
-    return [properties[key].name for key in properties.keys() if key.startswith("use_pass_")
+def not_written_properties(view_layer):
+    """The flags of the passes the view layer asks for that this engine does not write: Vector, UV,
+    AO, Shadow, the light passes but Emission and Environment (set for another engine, say)."""
+    return [key for key in view_layer.bl_rna.properties.keys() if key.startswith("use_pass_")
             and key not in _WRITTEN and key not in _NOT_PASSES and getattr(view_layer, key)]
+
+
+def not_written(view_layer):
+    """Their names, as the View Layer tab shows them: a render says them in its warning rather than
+    leave them empty without a word."""
+    properties = view_layer.bl_rna.properties
+    return [properties[key].name for key in not_written_properties(view_layer)]
 
 
 def memory_map_passes(view_layer):

@@ -206,6 +206,13 @@ class VIEWLAYER_PT_adaptive_ppm_passes_light(_PassesSubpanel, bpy.types.Panel):
         column = layout.column(heading="Other", align=True)
         for prop in blender_passes.LIGHT_PROPERTIES:  # Cycles' words: Emission, Environment
             column.prop(context.view_layer, prop, text=prop.removeprefix("use_pass_").replace("emit", "emission").title())
+        # Passes turned on for another engine, which this one does not write: shown so that they can
+        # be turned off (the render names them in its warning).
+        unwritten = blender_passes.not_written_properties(context.view_layer)
+        if unwritten:
+            column = layout.column(heading="Not Written", align=True)
+            for prop in unwritten:
+                column.prop(context.view_layer, prop)
 
 
 class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_PassesSubpanel, bpy.types.Panel):

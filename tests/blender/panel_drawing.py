@@ -167,6 +167,16 @@ def check_panels():
         shown = set(layout.shown(bpy.context.view_layer)) if polled else set()
         expect(panel, wanted <= shown, f"{panel} shows {sorted(shown)}, wanted {sorted(wanted)}")
 
+    # A pass flag the engine does not write, turned on (for Cycles, say), is shown to be turned off.
+    view_layer = bpy.context.view_layer
+    view_layer.use_pass_vector = True
+    try:
+        polled, layout = draw(panels["VIEWLAYER_PT_adaptive_ppm_passes_light"], view_layer=view_layer)
+        expect("Not written", polled and "use_pass_vector" in layout.shown(view_layer),
+               "a pass the engine does not write, turned on, is not shown to be turned off")
+    finally:
+        view_layer.use_pass_vector = False
+
     world = bpy.data.worlds.new("panel test world")
     try:
         polled, layout = draw(panels["WORLD_PT_adaptive_ppm_visibility"], world=world)

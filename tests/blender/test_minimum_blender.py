@@ -61,3 +61,37 @@ def test_module_entry_in_blender_4_2(tmp_path):
                          cwd=tmp_path, env=_environment(), capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert rgba(read_exr(output)).shape == (12, 20, 4) and output.with_suffix(".png").exists()
+
+
+def test_blender_4_2_names_our_passes_as_its_cycles_does(tmp_path):
+    # Blender 4.2 names four passes IndexOB, IndexMA, Emit and Env (5.0 spells them out): each of our
+    # passes, in a multilayer EXR of ours, has a part of the same name in Cycles' EXR of the same scene.
+    script = textwrap.dedent(f"""
+        import bpy
+        import adaptive_ppm_addon
+        adaptive_ppm_addon.register()
+        from adaptive_ppm_addon import blender_passes
+        scene = bpy.context.scene
+        scene.render.resolution_x = scene.render.resolution_y = 8
+        for prop in blender_passes.PROPERTIES:
+            setattr(scene.view_layers[0], prop, True)
+        scene.render.image_settings.file_format = 'OPEN_EXR_MULTILAYER'
+        scene.render.use_file_extension = False
+        scene.cycles.samples, scene.cycles.use_denoising = 1, False
+        scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+        for engine_id, name in (("CYCLES", "cycles"), ("ADAPTIVE_PPM", "ours")):
+            scene.render.engine = engine_id
+            scene.render.filepath = {str(tmp_path)!r} + "/" + name + ".exr"
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+        adaptive_ppm_addon.unregister()
+        print("RENDERED-IN-4.2")
+        """)
+    run = subprocess.run([str(MINIMUM_PYTHON), "-c", script], cwd=tmp_path, env=_environment(),
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and "RENDERED-IN-4.2" in run.stdout, run.stdout + run.stderr
+    passes = {engine: {channel.rsplit(".", 1)[0] for part in read_exr(tmp_path / f"{engine}.exr").values()
+                       for channel in part}
+              for engine in ("cycles", "ours")}
+    for name in ("ViewLayer.IndexOB", "ViewLayer.Emit", "ViewLayer.Env", "ViewLayer.CryptoAsset00"):
+        assert name in passes["ours"], sorted(passes["ours"])
+    assert passes["ours"] <= passes["cycles"], sorted(passes["ours"] - passes["cycles"])
