@@ -30,6 +30,8 @@ PASSES = (
 INCLUDE_PROPERTIES = ("use_pass_z", "use_pass_mist", "use_pass_position", "use_pass_normal")
 INDEX_PROPERTIES = ("use_pass_object_index", "use_pass_material_index")
 LIGHT_PROPERTIES = ("use_pass_emit", "use_pass_environment")
+# The checkboxes' words where Cycles' panels use others than the properties' names.
+LABELS = {"use_pass_emit": "Emission"}
 assert {p[0] for p in PASSES} == set(INCLUDE_PROPERTIES + INDEX_PROPERTIES + LIGHT_PROPERTIES)
 # Every flag the engine reads (for the panels, the tests and the scripts that set them).
 PROPERTIES = tuple(p[0] for p in PASSES) + cryptomatte.PROPERTIES
@@ -95,8 +97,7 @@ def trace(renderer, view_layer, world, passes):
             continue  # a Cryptomatte pass: below
         shape = (renderer.height, renderer.width) + ((channels,) if channels > 1 else ())
         arrays[name] = keywords[keyword] = np.zeros(shape, np.float32)
-    wanted = {name for name, *_ in passes}
-    layers = [layer for layer in cryptomatte.enabled(view_layer) if layer[2][0] in wanted]
+    layers = cryptomatte.enabled(view_layer)  # the passes of enabled() hold them all
     pairs = cryptomatte.levels(view_layer)
     for _, keyword, _ in layers:
         keywords[keyword] = np.zeros((renderer.height, renderer.width, 2 * pairs), np.float32)

@@ -4,8 +4,8 @@ An id is the 32-bit MurmurHash3 (x86, seed 0) of a name, its bits read as a floa
 exponent kept off 0 and 255 (no denormal, infinity or NaN): the Cryptomatte specification's
 uint32_to_float32, which Blender's Cryptomatte node and Cycles follow. The names are Cycles':
 the object's, the material's (Cycles' "default_surface" for none), and the asset's, the topmost
-parent of the object (an instance's own object, not its instancer: Cycles' manifest says so). The engine writes each pixel's most covering ids
-(data_passes.h) into passes CryptoObject00, 01, ... of (id, coverage, id, coverage), and the
+parent of the object (an instance's own object, not its instancer: Cycles' manifest says so).
+The engine writes each pixel's most covering ids (data_passes.h) into passes CryptoObject00, 01, ... of (id, coverage, id, coverage), and the
 render result carries the layer's name and manifest, as Cycles' do.
 
 The hash is written here, not taken from a library: the add-on runs in the user's Blender,

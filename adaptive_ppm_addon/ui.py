@@ -204,15 +204,16 @@ class VIEWLAYER_PT_adaptive_ppm_passes_light(_PassesSubpanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.split_layout()
         column = layout.column(heading="Other", align=True)
-        for prop in blender_passes.LIGHT_PROPERTIES:  # Cycles' words: Emission, Environment
-            column.prop(context.view_layer, prop, text=prop.removeprefix("use_pass_").replace("emit", "emission").title())
+        view_layer = context.view_layer
+        for prop in blender_passes.LIGHT_PROPERTIES:
+            column.prop(view_layer, prop, text=blender_passes.LABELS.get(prop, view_layer.bl_rna.properties[prop].name))
         # Passes turned on for another engine, which this one does not write: shown so that they can
         # be turned off (the render names them in its warning).
-        unwritten = blender_passes.not_written_properties(context.view_layer)
+        unwritten = blender_passes.not_written_properties(view_layer)
         if unwritten:
             column = layout.column(heading="Not Written", align=True)
             for prop in unwritten:
-                column.prop(context.view_layer, prop)
+                column.prop(view_layer, prop)
 
 
 class VIEWLAYER_PT_adaptive_ppm_passes_cryptomatte(_PassesSubpanel, bpy.types.Panel):

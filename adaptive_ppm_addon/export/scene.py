@@ -246,7 +246,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     if objects:
         scene_arrays["objects"] = native.records("object", objects)
         scene_arrays["triangle_object"] = np.repeat(np.arange(len(objects), dtype=np.uint32),
-                                                    [len(p[1]) for p in parts[:len(objects)]])
+                                                    [len(p[1]) for p in parts])  # a part per object
     if any(p[3] is not None for p in parts):
         # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
         scene_arrays["corner_normals"] = np.concatenate([

@@ -135,13 +135,10 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             const size_t index = static_cast<size_t>(row) * width + column;
             VisiblePoint vp;
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
-            SampleStream samples = camera_samples(in, fx, fy);
-            Sample2 jitter = samples.next5().jitter;  // (its light sample: estimate_direct_light_rows)
-            Sample2 lens = in.camera.has_depth_of_field() ? samples.next2() : Sample2{0.5f, 0.5f};
-            CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
-            PathStart start{ray.origin + ray.direction * ray.t_near, ray.direction, ray.t_far - ray.t_near,
-                            Vec3{1, 1, 1}, ray.t_near, true, kCameraRay};
-            const float path_length = follow_to_gather_point(in, start, samples, vp, rays);
+            // (The sequence's first point is also its light sample: estimate_direct_light_rows.)
+            PixelRay ray = pixel_ray(in, fx, fy, in.pass_index);
+            PathStart start{ray.origin, ray.direction, ray.t_far, Vec3{1, 1, 1}, ray.t_near, true, kCameraRay};
+            const float path_length = follow_to_gather_point(in, start, ray.samples, vp, rays);
             if (vp.valid) {
                 // The pixel's radius, or at its first visible point the automatic one from the footprint.
                 const double current = pixels[index].radius2;

@@ -70,7 +70,7 @@ float scatter_probability(const Scene& scene, const RayHit& hit, const SurfacePo
                           Vec3 through) {
     const Material& m = *sp.material;
     if (m.lobe_count == 0) return 0.0f;
-    const uint32_t others_mask = ((1u << m.lobe_count) - 1) & ~transparent_lobes(m);
+    const uint32_t others_mask = m.all_lobes() & ~transparent_lobes(m);
     const float others = scene.opacity(hit) *
                          average(SurfaceBsdf(m, sp, -direction, Transport::Radiance).albedo(others_mask));
     const float total = others + average(through);

@@ -35,7 +35,7 @@ struct DataPassRequest {
     float* normal = nullptr;          // 3: world-space shading normal facing the camera, mean over the paths
     float* object_index = nullptr;    // 1
     float* material_index = nullptr;  // 1
-    float* mist = nullptr;            // 1: 0 at the camera, 1 beyond start + depth and on the world
+    float* mist = nullptr;            // 1: 0 up to start, 1 from start + depth and on the world
     float* emission = nullptr;        // 3: emission seen straight from the camera
     float* environment = nullptr;     // 3: the world seen straight from the camera (even on a transparent film)
     // Cryptomatte's Object, Material and Asset layers (CryptomatteLayer order): each (height, width,

@@ -34,22 +34,24 @@ inline SampleStream camera_samples(const PassInput& in, int fx, int fy) {
 
 // The camera ray of full-frame pixel (fx, fy) at pass `sample` (its jitter and
 // lens point, the first points of its camera sequence), from the near clip
-// plane: the denoiser's guides and the data passes follow the first passes'
-// rays. `samples` goes on with the sequence.
+// plane: the camera pass takes its pass's; the denoiser's guides and the data
+// passes follow the first passes'. `samples` goes on with the sequence.
 struct PixelRay {
     SampleStream samples;
     Vec3 origin, direction;
-    float t_far;
+    float t_far;   // beyond the origin, to the far clip plane
+    float t_near;  // from the lens to the origin (the near clip plane)
 };
 inline PixelRay pixel_ray(const PassInput& in, int fx, int fy, uint64_t sample) {
     const PassInput at_sample{in.scene, in.camera, in.settings, in.methods, sample};
-    PixelRay r{camera_samples(at_sample, fx, fy), {}, {}, 0};
+    PixelRay r{camera_samples(at_sample, fx, fy), {}, {}, 0, 0};
     const Sample2 jitter = r.samples.next5().jitter;
     const Sample2 lens = in.camera.has_depth_of_field() ? r.samples.next2() : Sample2{0.5f, 0.5f};
     const CameraRay ray = in.camera.generate_ray(fx + jitter.u, fy + jitter.v, lens);
     r.origin = ray.origin + ray.direction * ray.t_near;
     r.direction = ray.direction;
     r.t_far = ray.t_far - ray.t_near;
+    r.t_near = ray.t_near;
     return r;
 }
 

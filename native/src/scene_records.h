@@ -82,7 +82,7 @@ struct RecordLayout<ObjectRecord> {
         APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
         APPM_FIELD(ObjectRecord, cryptomatte_object, any(), "its Cryptomatte id: the hash of its name as a float"),
         APPM_FIELD(ObjectRecord, cryptomatte_asset, any(),
-                   "the Cryptomatte id of its asset (the topmost parent or instancer): the hash of that name"),
+                   "the Cryptomatte id of its asset (the object's topmost parent): the hash of that name"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));

@@ -112,17 +112,24 @@ def _neighbourhood_range(image):
     return stack.min(axis=0), stack.max(axis=0)
 
 
+def _render_with(engine_id, scene, path, cycles_samples=16):
+    """The scene's multilayer EXR parts, rendered by Cycles as a reference or by ours (one pass)."""
+    if engine_id == "CYCLES":
+        configure_reference_cycles(scene, cycles_samples, seed=1, bounces=2)
+    else:
+        scene.render.engine = ENGINE_ID
+        scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
+    return render_exr(scene, path, multilayer=True)
+
+
 @pytest.fixture(scope="module")
 def both(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("data_passes")
     bpy.ops.wm.read_factory_settings(use_empty=False)
     scene = _scene(bpy.context.scene)
-    configure_reference_cycles(scene, 16, seed=1, bounces=2)
-    cycles_parts = render_exr(scene, tmp / "cycles.exr", multilayer=True)
+    cycles_parts = _render_with("CYCLES", scene, tmp / "cycles.exr")
     cycles = _passes(cycles_parts)
-    scene.render.engine = ENGINE_ID
-    scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
-    our_parts = render_exr(scene, tmp / "ours.exr", multilayer=True)
+    our_parts = _render_with(ENGINE_ID, scene, tmp / "ours.exr")
     ours = _passes(our_parts)
     for engine_passes, parts, name in ((cycles, cycles_parts, "cycles"), (ours, our_parts, "ours")):
         for layer in ("CryptoObject", "CryptoMaterial", "CryptoAsset"):
@@ -253,12 +260,7 @@ def test_blenders_cryptomatte_node_picks_the_same_matte_from_our_passes(startup_
     _cryptomatte_matte_compositor(scene, "Cube")
     mattes = {}
     for engine_id in ("CYCLES", ENGINE_ID):
-        if engine_id == "CYCLES":
-            configure_reference_cycles(scene, 16, seed=1, bounces=2)
-        else:
-            scene.render.engine = ENGINE_ID
-            scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
-        parts = render_exr(scene, tmp_path / f"{engine_id}.exr", multilayer=True)
+        parts = _render_with(engine_id, scene, tmp_path / f"{engine_id}.exr")
         (key,) = [k for k in parts if k.endswith("Composite.Combined")]
         mattes[engine_id] = parts[key][f"{key}.G"]
     cycles, ours = mattes["CYCLES"], mattes[ENGINE_ID]
@@ -274,15 +276,14 @@ def test_the_render_layers_node_offers_the_passes_to_the_compositor(startup_file
     scene = startup_file
     for prop in LAYER_PROPERTIES:
         setattr(scene.view_layers[0], prop, True)
-    scene.render.engine = ENGINE_ID
+    scene.render.engine = ENGINE_ID  # the sockets are the registered engine's passes
     scene.render.resolution_x, scene.render.resolution_y = 48, 32
-    scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
     tree, output = compositor(scene, "Normal out")
     layers = tree.nodes.new("CompositorNodeRLayers")
     for name in PASSES:
         assert layers.outputs[name].enabled, name
     tree.links.new(layers.outputs["Normal"], output.inputs[0])
-    parts = render_exr(scene, tmp_path / "composited.exr", multilayer=True)
+    parts = _render_with(ENGINE_ID, scene, tmp_path / "composited.exr")
     (key,) = [k for k in parts if k.endswith("Composite.Combined")]
     composited = np.stack([parts[key][f"{key}.{c}"] for c in "RGB"], axis=-1)
     normal = _passes(parts)["Normal"]  # X, Y, Z
@@ -311,12 +312,7 @@ def test_an_instances_asset_is_its_own_objects_topmost_parent_as_in_cycles(start
     scene.render.resolution_x, scene.render.resolution_y = 16, 16
     manifests = {}
     for engine_id in ("CYCLES", ENGINE_ID):
-        if engine_id == "CYCLES":
-            configure_reference_cycles(scene, 1, seed=1, bounces=0)
-        else:
-            scene.render.engine = ENGINE_ID
-            scene.adaptive_ppm.passes, scene.adaptive_ppm.photons_per_pass = 1, 1000
-        render_exr(scene, tmp_path / f"{engine_id}.exr", multilayer=True)
+        _render_with(engine_id, scene, tmp_path / f"{engine_id}.exr", cycles_samples=1)
         (manifest,) = [v for k, v in _exr_metadata(tmp_path / f"{engine_id}.exr").items() if k.endswith("manifest")]
         manifests[engine_id] = json.loads(manifest)
     ours, theirs = manifests[ENGINE_ID], manifests["CYCLES"]

@@ -167,11 +167,10 @@ def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
     assert np.isfinite(depth).all() and (depth > 0).all() and (depth < 1e9).all()
     assert np.isfinite(channel("Emit.R")).all() and (channel("Emit.R") >= 0).all()
     assert (channel("Env.R") == 0).all()  # the box is closed
-    # Cryptomatte: the first rank covers every pixel of the closed box, and the layer is named in the
-    # file's metadata, where 3.4's Cryptomatte node finds it.
-    (first,) = [part for part in parts.values() if any(c.endswith("CryptoObject00.r") for c in part)]
-    coverage = next(first[c] for c in first if c.endswith("CryptoObject00.g"))
-    assert coverage.min() > 0.2 and np.isfinite(coverage).all()
+    # Cryptomatte: every path meets a wall of the closed box, so the ranks' coverages sum to 1 in each
+    # pixel; and the layer is named in the file's metadata, where 3.4's Cryptomatte node finds it.
+    coverage = sum(channel(f"CryptoObject{index:02d}.{c}") for index in range(3) for c in "ga")
+    np.testing.assert_allclose(coverage, 1.0, atol=1e-5)
     image = oiio.ImageInput.open(str(output))
     metadata = {a.name: a.value for a in image.spec().extra_attribs}
     image.close()
