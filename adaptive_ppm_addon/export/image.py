@@ -225,6 +225,14 @@ class ImageTable:
             self.images.append(pixels)
         return self._index_of[key]
 
+    def add_table(self, *rows):
+        """The index of a new linear image of the given rows (each a list of (r, g, b), row 0 first):
+        a Color Ramp's table, which a program reads texel by texel."""
+        rgb = np.asarray(rows, dtype=np.float32)
+        height, width = rgb.shape[:2]
+        self.images.append(ImagePixels(rgb=rgb.reshape(-1, 3), width=width, height=height, srgb_encoded=False))
+        return len(self.images) - 1
+
     def average(self, index, latitude_weighted=False):
         return self.images[index].average(latitude_weighted)
 
@@ -239,7 +247,7 @@ class ImageTable:
         ones textures use; images only averaged stay here), in that order."""
         images = [self.images[i] for i in indices]
         return dict(
-            image_pixels=np.concatenate([i.rgb for i in images]),
+            image_pixels=np.concatenate([i.rgb for i in images]) if images else np.zeros((0, 3), np.float32),
             images=native.records("image", [dict(width=i.width, height=i.height, srgb=int(i.srgb_encoded))
                                             for i in images]),
         )

@@ -34,6 +34,7 @@ import numpy as np
 from ..native_module import import_native
 from .color import blackbody_color
 from .image import ALPHA, ImageTable
+from .node_program import ProgramRef, compile_socket
 from .nodes import find_input, output_node, uses_nodes
 from .report import ExportReport
 from .shader_tree import REC709, ShaderTreeReader, TextureRef, socket_color, socket_float
@@ -41,6 +42,12 @@ from .shader_tree import REC709, ShaderTreeReader, TextureRef, socket_color, soc
 DEFAULT_GREY = (0.8, 0.8, 0.8)  # Cycles' surface for objects without a material
 _SEPARATE_RGB = ('SEPARATE_COLOR', 'SEPRGB')  # Separate Color (3.3+; its RGB mode) and Separate RGB
 _CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2}  # their outputs, to channels
+# Sources that a socket's own reading handles without a program: constants, an image, a blackbody.
+_NOT_PROGRAMS = ('TEX_IMAGE', 'RGB', 'VALUE', 'BLACKBODY')
+# What the exporter takes as a program's value where one number is needed (a lobe's colour or
+# roughness, a Mix factor's): the engine reads the program at every point, and uses this only to
+# know that the lobe may reflect, and where a second per-point value meets it (noted there).
+PROGRAM_AVERAGE = 0.5
 
 
 @dataclass
@@ -78,9 +85,11 @@ class EngineMaterial:
     opacity_average: float = 1.0
     notes: list = field(default_factory=list)  # what was approximated
 
-    def uses_textures(self):
-        return any(t is not None for t in (self.color_texture, self.emission_texture, self.mix_texture,
-                                           self.roughness_texture, self.opacity_texture))
+    def reads_uv(self):
+        """Whether some texture of it reads the UV map (an image, or a program's UV coordinates)."""
+        return any(t is not None and (not isinstance(t, ProgramRef) or t.reads_uv())
+                   for t in (self.color_texture, self.emission_texture, self.mix_texture, self.roughness_texture,
+                             self.opacity_texture))
 
     def cuts(self):
         """Whether rays pass through it at random (an alpha cutout)."""
@@ -198,10 +207,22 @@ class _MaterialReader(ShaderTreeReader):
             self.note(f"image texture on {socket.name} replaced by its average ({value[0]:.3g})")
         return value
 
+    def program(self, socket, as_float):
+        """ProgramRef of a socket that a node tree computes (not an image or a constant alone), or None:
+        then the socket is read as before, with the node the programs lack named (noted)."""
+        _, source, _ = self.resolve(socket)
+        if source is None or source[0].type in _NOT_PROGRAMS:
+            return None
+        return compile_socket(self, socket, as_float)
+
     def textured_color(self, node, *names, default=(0.8, 0.8, 0.8)):
-        """(colour, TextureRef or None): an Image Texture's Color output on the socket becomes
-        a texture, the colour its average; anything else is color()."""
-        _, source, path = self.resolve(find_input(node, *names))
+        """(colour, TextureRef, ProgramRef or None): an Image Texture's Color output on the socket
+        becomes a texture, the colour its average; a tree of nodes a program; anything else is color()."""
+        socket = find_input(node, *names)
+        _, source, path = self.resolve(socket)
+        program = self.program(socket, as_float=False) if socket is not None else None
+        if program is not None:
+            return (PROGRAM_AVERAGE,) * 3, program
         if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
             return self.color(node, *names, default=default), None
         with self.within(path):
@@ -221,10 +242,15 @@ class _MaterialReader(ShaderTreeReader):
         self.note("textured emission mixed with another emission replaced by its average")
         return None
 
-    def textured_value(self, node, *names, default=0.0):
-        """(value in [0, 1], TextureRef or None): an image on the socket (_value_texture) becomes a
-        texture of the value, the value its average; anything else is value()."""
-        found = self._value_texture(find_input(node, *names))
+    def textured_value(self, node, *names, default=0.0, programs=True):
+        """(value in [0, 1], TextureRef, ProgramRef or None): an image on the socket (_value_texture)
+        becomes a texture of the value, the value its average; a tree of nodes a program (`programs`);
+        anything else is value()."""
+        socket = find_input(node, *names)
+        found = self._value_texture(socket)
+        if found is None and programs and socket is not None:
+            program = self.program(socket, as_float=True)
+            found = None if program is None else (program, PROGRAM_AVERAGE)
         if found is not None:
             texture, value = found
         else:
@@ -369,7 +395,8 @@ class _MaterialReader(ShaderTreeReader):
                              ("thin film", ("Thin Film Thickness",))):
             if self.value(node, *names) > 0.0:
                 self.note(f"Principled {label} ignored")
-        alpha, alpha_texture = self.textured_value(node, "Alpha", default=1.0)
+        # Cutouts are read where rays are traced, from images only: no program on the Alpha.
+        alpha, alpha_texture = self.textured_value(node, "Alpha", default=1.0, programs=False)
         if self.value(node, "Anisotropic") != 0.0:
             self.note("anisotropic Principled rendered as isotropic")
 
@@ -497,6 +524,9 @@ class _MaterialReader(ShaderTreeReader):
         cutout = self._cutout_mix(first, second, node, found)
         if cutout is not None:
             return cutout
+        if found is None:  # a factor from nodes (Fresnel, Layer Weight, a ramped texture) per point
+            program = self.program(find_input(node, "Fac"), as_float=True)
+            found = None if program is None else (program, PROGRAM_AVERAGE)
         if found is not None:
             texture, average = found
             if first.mix_texture is None and second.mix_texture is None:

@@ -17,6 +17,8 @@ from .image import ImageTable
 from .light import export_light, light_records
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
+from .node_program import ProgramRef, program_rows
+from .shader_tree import TextureRef
 from .object_visibility import BOUNCE_RAYS, DEFAULT as DEFAULT_VISIBILITY, object_visibility
 from .report import ExportReport
 from .world import export_world
@@ -77,11 +79,14 @@ class _MaterialTable:
         if not self.entries:
             self.index(None)
         ids = {name: cryptomatte.id_of(name) for name in set(self.cryptomatte_name)}
-        textures = {}  # TextureRef -> index: one texture per distinct node setting
+        textures = {}  # TextureRef or ProgramRef -> index: one texture per distinct node setting
         for m in self.entries:
             for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.opacity_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
+                if isinstance(ref, ProgramRef):  # the images its Image nodes read
+                    for inner in ref.textures:
+                        textures.setdefault(inner, len(textures))
         if world_texture is not None:
             textures.setdefault(world_texture, len(textures))
         lobes = []
@@ -106,13 +111,25 @@ class _MaterialTable:
             lobes=native.records("lobe", lobes),  # none at all: every material black or only emitting
         )
         if textures:
-            # Each image once, however many textures and materials read it.
-            used_images = sorted({ref.image for ref in textures})
+            # Each image once, however many textures and materials read it (ramps' tables are images).
+            used_images = sorted({ref.image for ref in textures if isinstance(ref, TextureRef)} |
+                                 {node.reference for ref in textures if isinstance(ref, ProgramRef)
+                                  for node in ref.nodes if node.op == 'COLOR_RAMP'})
             image_position = {image: i for i, image in enumerate(used_images)}
-            arrays["textures"] = native.records("texture", [
-                dict(image=image_position[r.image], interpolation=getattr(native, r.interpolation),
-                     extension=getattr(native, r.extension), uv_transform=r.uv_transform, scale=r.scale)
-                for r in textures])
+            nodes = []
+            rows = []
+            for r in textures:
+                if isinstance(r, ProgramRef):
+                    first = len(nodes)
+                    nodes.extend(program_rows(r, first, native, textures, image_position))
+                    rows.append(dict(image=-1, first_node=first, last_node=len(nodes) - 1, scale=r.scale))
+                    continue
+                rows.append(dict(image=image_position[r.image], interpolation=getattr(native, r.interpolation),
+                                 extension=getattr(native, r.extension), uv_transform=r.uv_transform,
+                                 scale=r.scale))
+            arrays["textures"] = native.records("texture", rows)
+            if nodes:
+                arrays["nodes"] = native.records("node", nodes)
             arrays.update(self.images.arrays(used_images, native))
         return arrays, textures.get(world_texture, -1)
 
@@ -120,8 +137,18 @@ class _MaterialTable:
         entry = self.entries[index]
         return any(entry.emission) or entry.emission_texture is not None
 
-    def uses_textures(self, index):
-        return self.entries[index].uses_textures()
+    def reads_uv(self, index):
+        return self.entries[index].reads_uv()
+
+
+def texture_space(mesh):
+    """(location, size) of a mesh's texture space, which Generated coordinates map to [0, 1]^3 (the
+    bounds of the mesh unless the user set it); the unit space for data without one."""
+    location = getattr(mesh, "texspace_location", None)
+    size = getattr(mesh, "texspace_size", None)
+    if location is None or size is None:
+        return ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    return (tuple(float(c) for c in location), tuple(float(c) for c in size))
 
 
 def _geometry_key(obj):
@@ -209,7 +236,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
                                                    "rays: its light reaches every surface all the same")
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
         positions, triangles, normals, uvs = transform_to_world(arrays, matrix)
-        if uvs is None and any(materials.uses_textures(i) for i in np.unique(triangle_material)):
+        if uvs is None and any(materials.reads_uv(i) for i in np.unique(triangle_material)):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
         parts.append((positions, triangles, triangle_material, normals, uvs))
@@ -218,7 +245,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             if n not in crypto_ids:
                 crypto_ids[n] = cryptomatte.id_of(n)
         objects.append(dict(pass_index=obj.pass_index, cryptomatte_object=crypto_ids[name],
-                            cryptomatte_asset=crypto_ids[asset]))
+                            cryptomatte_asset=crypto_ids[asset], matrix=matrix[:3],
+                            texture_space=texture_space(obj.data)))
         cryptomatte_names["CryptoObject"].add(name)
         cryptomatte_names["CryptoAsset"].add(asset)
         object_count += 1

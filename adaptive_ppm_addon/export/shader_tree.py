@@ -77,8 +77,9 @@ class ShaderTreeReader:
         finally:
             self._path = outer
 
-    def texture(self, node, channel=None):
-        """TextureRef of an Image Texture node (of one channel of its colour, as grey)."""
+    def texture(self, node, channel=None, uv_transform=None):
+        """TextureRef of an Image Texture node (of one channel of its colour, as grey); its UV transform
+        read from the node's Vector (Mapping nodes on the UV map) unless given."""
         image = node.image
         alpha = node.outputs.get("Alpha")
         # Cycles multiplies the colour by a straight alpha where the Alpha output is unused.
@@ -93,8 +94,9 @@ class ShaderTreeReader:
         if extension is None:
             self.note(f"image texture extension {node.extension} read as Repeat")
             extension = 'REPEAT'
-        return TextureRef(index, INTERPOLATION.get(node.interpolation, 'LINEAR'), extension,
-                          self.uv_transform(find_input(node, "Vector")))
+        if uv_transform is None:
+            uv_transform = self.uv_transform(find_input(node, "Vector"))
+        return TextureRef(index, INTERPOLATION.get(node.interpolation, 'LINEAR'), extension, uv_transform)
 
     def uv_transform(self, socket):
         """Rows (a, b, c), (d, e, f) of the affine map from the render UV map to the texture's

@@ -15,6 +15,7 @@ const char* table_noun(RecordTable table) {
         case RecordTable::Light: return "light";
         case RecordTable::Texture: return "texture";
         case RecordTable::Image: return "image";
+        case RecordTable::Node: return "node";
         case RecordTable::None: break;
     }
     return "row";
@@ -25,7 +26,7 @@ std::string number(float v) { return std::to_string(v); }
 }  // namespace
 
 void validate_records(const char* table, const void* data, size_t count, size_t record_bytes,
-                      const RecordField* fields, size_t field_count, const std::array<size_t, 6>& table_rows) {
+                      const RecordField* fields, size_t field_count, const std::array<size_t, kRecordTables>& table_rows) {
     const auto* bytes = static_cast<const unsigned char*>(data);
     for (size_t f = 0; f < field_count; ++f) {
         const RecordField& field = fields[f];

@@ -14,7 +14,8 @@
 namespace appm {
 
 // The record tables of a scene, for fields that index another table.
-enum class RecordTable : int { None, Material, Lobe, Light, Texture, Image };
+enum class RecordTable : int { None, Material, Lobe, Light, Texture, Image, Node };
+constexpr size_t kRecordTables = 7;
 
 // What a field's values must be, besides finite (every float is).
 struct FieldRule {
@@ -28,6 +29,7 @@ constexpr FieldRule non_negative() { return {FieldRule::NonNegative}; }
 constexpr FieldRule positive() { return {FieldRule::Positive}; }
 constexpr FieldRule one_of(int lowest, int highest) { return {FieldRule::Range, lowest, highest}; }
 constexpr FieldRule flag() { return one_of(0, 1); }
+constexpr FieldRule non_negative_int() { return {FieldRule::Range, 0, 1 << 30}; }
 constexpr FieldRule fraction() { return {FieldRule::Fraction}; }  // a float in [0, 1]
 constexpr FieldRule index_of(RecordTable table) { return {FieldRule::Index, 0, 0, table, false}; }
 constexpr FieldRule index_or_none(RecordTable table) { return {FieldRule::Index, 0, 0, table, true}; }
@@ -73,7 +75,7 @@ constexpr bool covers_record(const std::array<RecordField, N>& fields) {
 // table_rows gives each RecordTable's row count for Index rules.
 void validate_records(const char* table, const void* data, size_t count, size_t record_bytes,
                       const RecordField* fields, size_t field_count,
-                      const std::array<size_t, 6>& table_rows);
+                      const std::array<size_t, kRecordTables>& table_rows);
 
 // Each record type's field table, specialised next to the record (scene_records.h):
 // `static constexpr std::array<RecordField, N> fields`, `name` (the Python kind) and
@@ -82,7 +84,7 @@ template <typename Record>
 struct RecordLayout;
 
 template <typename Record>
-void validate_records(const Record* data, size_t count, const std::array<size_t, 6>& table_rows) {
+void validate_records(const Record* data, size_t count, const std::array<size_t, kRecordTables>& table_rows) {
     using Layout = RecordLayout<Record>;
     validate_records(Layout::table, data, count, sizeof(Record), Layout::fields.data(), Layout::fields.size(),
                      table_rows);

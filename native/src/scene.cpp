@@ -53,30 +53,13 @@ void validate_images(const SceneInput& in) {
     if (in.image_pixels) require_non_negative("image_pixels", in.image_pixels, in.image_pixel_count, 3);
 }
 
-// Mean of a texture over a triangle with corner UVs: 8 x 8 stratified points.
-// What an emissive textured triangle sends as photons and light samples; the
-// camera sees its texture point by point.
-Vec3 mean_over_triangle(const Texture& texture, const std::array<float, 6>& uv) {
-    constexpr int n = 8;
-    Vec3 sum{0, 0, 0};
-    for (int i = 0; i < n; ++i) {
-        for (int j = 0; j < n; ++j) {
-            float a = (i + 0.5f) / n, b = (j + 0.5f) / n;
-            if (a + b > 1) a = 1 - a, b = 1 - b;  // fold the square onto the triangle
-            const UV at = uv_at(uv, a, b);
-            sum += texture.sample(at.s, at.t);
-        }
-    }
-    return sum / static_cast<float>(n * n);
-}
-
 // Index rules read the row counts of the tables they refer to (RecordTable order).
-std::array<size_t, 6> table_rows(const SceneInput& in) {
-    return {0, in.material_count, in.lobe_count, in.light_count, in.texture_count, in.image_count};
+std::array<size_t, kRecordTables> table_rows(const SceneInput& in) {
+    return {0, in.material_count, in.lobe_count, in.light_count, in.texture_count, in.image_count, in.node_count};
 }
 
 void validate_materials(const SceneInput& in) {
-    const std::array<size_t, 6> rows = table_rows(in);
+    const std::array<size_t, kRecordTables> rows = table_rows(in);
     validate_records(in.materials, in.material_count, rows);
     validate_records(in.lobes, in.lobe_count, rows);
     for (size_t i = 0; i < in.material_count; ++i) {
@@ -85,6 +68,13 @@ void validate_materials(const SceneInput& in) {
         if (emits && (m.opacity < 1 || m.opacity_texture >= 0))
             fail("materials.opacity: index " + std::to_string(i) +
                  " emits, so it must be opaque (1, no opacity texture): light samples see an emitter whole");
+    }
+    for (size_t i = 0; i < in.material_count; ++i) {
+        const int32_t opacity = in.materials[i].opacity_texture;
+        // Cutouts are read where rays are traced (surface_visibility.h): from an image at the UV.
+        if (opacity >= 0 && in.textures[opacity].image < 0)
+            fail("materials.opacity_texture: index " + std::to_string(i) + " names texture " +
+                 std::to_string(opacity) + ", a shader-node program: an opacity texture must be an image");
     }
     for (size_t i = 0; i < in.lobe_count; ++i) {
         const LobeRecord& lobe = in.lobes[i];
@@ -111,14 +101,19 @@ void validate(const SceneInput& in) {
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
     if (in.triangle_object)
         require_index_below("triangle_object", in.triangle_object, in.triangle_count, 1, in.object_count, "object");
-    const std::array<size_t, 6> rows = table_rows(in);
+    const std::array<size_t, kRecordTables> rows = table_rows(in);
     validate_records(in.objects, in.object_count, rows);
     validate_records(in.images, in.image_count, rows);
     validate_images(in);
     validate_records(in.textures, in.texture_count, rows);
+    validate_records(in.nodes, in.node_count, rows);
+    validate_programs(in.nodes, in.node_count, in.textures, in.texture_count, in.images, in.image_count);
     validate_materials(in);
     validate_records(in.lights, in.light_count, rows);
     validate_records(&in.world, 1, rows);
+    if (in.world.texture >= 0 && in.textures[in.world.texture].image < 0)
+        fail("world.texture: names texture " + std::to_string(in.world.texture) +
+             ", a shader-node program: the world's Environment Texture must be an image");
 }
 
 // One lobe of the material's own kind (a scene without lobe records).
@@ -211,12 +206,19 @@ Scene::Scene(const SceneInput& in) {
     for (size_t i = 0; i < in.texture_count; ++i) {
         const TextureRecord& row = in.textures[i];
         Texture& texture = textures_[i];
+        texture.scale = vec3(row.scale);
+        if (row.image < 0) continue;  // a program, built below (its Image nodes read the image textures)
         texture.image = &images_[row.image];
         texture.interpolation = static_cast<TextureInterpolation>(row.interpolation);
         texture.extension = static_cast<TextureExtension>(row.extension);
         std::copy(&row.uv_transform[0][0], &row.uv_transform[0][0] + 6, texture.uv_transform);
-        texture.scale = vec3(row.scale);
     }
+    objects_.assign(in.objects, in.objects + in.object_count);
+    programs_.resize(in.texture_count);
+    for (size_t i = 0; i < in.texture_count; ++i)
+        if (in.textures[i].image < 0)
+            programs_[i] = ShaderProgram(in.nodes, in.textures[i].first_node, in.textures[i].last_node, textures_,
+                                         images_);
     if (in.texture_count > 0)
         for (size_t i = 0; i < in.material_count; ++i) {
             const MaterialRecord& m = in.materials[i];
@@ -283,8 +285,7 @@ Scene::Scene(const SceneInput& in) {
         if (!m.emits()) continue;
         Vec3 radiance = m.emission;
         const int texture = material_textures_.empty() ? -1 : material_textures_[triangle_material_[t]].emission;
-        if (texture >= 0)
-            radiance = mean_over_triangle(textures_[texture], corner_uvs_.empty() ? std::array<float, 6>{} : corner_uvs_[t]);
+        if (texture >= 0) radiance = mean_over_triangle(t, texture);
         if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
         triangle_emitter_[t] = static_cast<int32_t>(emitters_.size());
         emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
@@ -304,7 +305,6 @@ Scene::Scene(const SceneInput& in) {
     distribution_ = std::make_unique<EmitterDistribution>(emitters_);
     light_tree_ = std::make_unique<LightTree>(emitters_);
 
-    objects_.assign(in.objects, in.objects + in.object_count);
     std::vector<MaterialVisibility> visibility(in.material_count);
     for (size_t i = 0; i < in.material_count; ++i) {
         const MaterialRecord& m = in.materials[i];
@@ -328,6 +328,22 @@ Scene::Scene(const SceneInput& in) {
 }
 
 SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
+    SurfacePoint sp = surface_geometry(hit, direction);
+    const uint32_t material = triangle_material_[hit.triangle];
+    sp.emission = sp.material->emission;
+    if (!material_textures_.empty()) {
+        const MaterialTextures& reads = material_textures_[material];
+        if (reads.color >= 0) sp.color = texture_value(reads.color, sp, direction);
+        if (reads.emission >= 0) sp.emission = texture_value(reads.emission, sp, direction);
+        // A colour on a float socket (the factor) is its luminance, as Blender converts it.
+        if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction)), 0.0f, 1.0f);
+        if (reads.roughness >= 0)
+            sp.roughness = std::clamp(luminance(texture_value(reads.roughness, sp, direction)), 0.0f, 1.0f);
+    }
+    return sp;
+}
+
+SurfacePoint Scene::surface_geometry(const RayHit& hit, Vec3 direction) const {
     const auto& tri = triangles_[hit.triangle];
     float w = 1.0f - hit.u - hit.v;
     SurfacePoint sp;
@@ -352,22 +368,40 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
         sp.uv[0] = at.s;
         sp.uv[1] = at.t;
     }
-    sp.emission = sp.material->emission;
-    if (!material_textures_.empty()) {
-        const MaterialTextures& reads = material_textures_[material];
-        const int color_texture = reads.color, emission_texture = reads.emission;
-        if (color_texture >= 0) sp.color = textures_[color_texture].sample(sp.uv[0], sp.uv[1]);
-        if (emission_texture >= 0) sp.emission = textures_[emission_texture].sample(sp.uv[0], sp.uv[1]);
-        const int mix_texture = reads.mix;
-        // A colour on a float socket (the factor) is its luminance, as Blender converts it.
-        if (mix_texture >= 0)
-            sp.mix = std::clamp(luminance(textures_[mix_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
-        const int roughness_texture = reads.roughness;
-        if (roughness_texture >= 0)
-            sp.roughness =
-                std::clamp(luminance(textures_[roughness_texture].sample(sp.uv[0], sp.uv[1])), 0.0f, 1.0f);
-    }
     return sp;
+}
+
+Vec3 Scene::mean_over_triangle(uint32_t kept, int texture) const {
+    constexpr int n = 8;
+    Vec3 sum{0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+            float a = (i + 0.5f) / n, b = (j + 0.5f) / n;
+            if (a + b > 1) a = 1 - a, b = 1 - b;  // fold the square onto the triangle
+            RayHit hit;
+            hit.triangle = kept;
+            hit.u = a;
+            hit.v = b;
+            // Seen head-on from the front (what a program's view-dependent nodes read).
+            const Vec3 direction = -geometric_normals_[kept];
+            sum += texture_value(texture, surface_geometry(hit, direction), direction);
+        }
+    }
+    return sum / static_cast<float>(n * n);
+}
+
+Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) const {
+    const ShaderProgram& program = programs_[texture];
+    if (program.size() == 0) return textures_[texture].sample(sp.uv[0], sp.uv[1]);
+    ShadingContext at;
+    at.uv[0] = sp.uv[0];
+    at.uv[1] = sp.uv[1];
+    at.position = sp.position;
+    at.normal = sp.shading_normal;
+    at.incoming = -direction;
+    at.backfacing = dot(direction, sp.geometric_normal) > 0;
+    if (program.reads_object() && !triangle_object_.empty()) at.object = &objects_[triangle_object_[sp.triangle]];
+    return program.evaluate(at) * textures_[texture].scale;
 }
 
 size_t Scene::texture_bytes() const {

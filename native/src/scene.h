@@ -12,6 +12,7 @@
 #include "embree_scene.h"
 #include "material.h"
 #include "scene_records.h"
+#include "shader_program.h"
 #include "light_tree.h"
 #include "lights.h"
 #include "texture.h"
@@ -50,6 +51,9 @@ struct SceneInput {
     size_t texture_count = 0;
     const ImageRecord* images = nullptr;
     size_t image_count = 0;
+    // The shader-node programs' nodes (shader_program.h), which textures name.
+    const NodeRecord* nodes = nullptr;
+    size_t node_count = 0;
     // The images' pixels one after another, each (height, width, 3) with row 0 at the bottom.
     const float* image_pixels = nullptr;  // (image_pixel_count, 3)
     size_t image_pixel_count = 0;
@@ -183,8 +187,17 @@ public:
     }
     // Memory of the images the textures read (float RGB), each image once.
     size_t texture_bytes() const;
+    // A texture's value at a surface point seen along `direction` (an image at the point's UV,
+    // or its shader-node program there).
+    Vec3 texture_value(int texture, const SurfacePoint& sp, Vec3 direction) const;
 
 private:
+    // The point's geometry, normals, material and UV (no texture read).
+    SurfacePoint surface_geometry(const RayHit& hit, Vec3 direction) const;
+    // The mean of a texture over a kept triangle: 8 x 8 stratified points. What an emissive
+    // textured triangle sends as photons and light samples; the camera sees it point by point.
+    Vec3 mean_over_triangle(uint32_t kept, int texture) const;
+
     std::vector<Vec3> positions_;
     std::vector<std::array<uint32_t, 3>> triangles_;  // kept (non-degenerate) triangles
     std::vector<uint32_t> original_index_;             // kept -> input triangle index
@@ -204,6 +217,7 @@ private:
     std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
     std::vector<TextureImage> images_;
     std::vector<Texture> textures_;  // refer to images_
+    std::vector<ShaderProgram> programs_;  // per texture: its program, or empty (an image texture)
     std::vector<MaterialTextures> material_textures_;  // per material, or empty without textures
     std::vector<Emitter> emitters_;  // lights (input order), emissive triangles, world
     size_t light_emitter_count_ = 0;

@@ -73,16 +73,22 @@ struct ObjectRecord {
     int32_t pass_index = 0;
     float cryptomatte_object = 0;
     float cryptomatte_asset = 0;
+    float matrix[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};  // object to world, row-major
+    float texture_space[2][3] = {{0, 0, 0}, {1, 1, 1}};  // the mesh's texture space: location, size
 };
 template <>
 struct RecordLayout<ObjectRecord> {
     static constexpr const char* name = "object";
     static constexpr const char* table = "objects";
-    static constexpr std::array<RecordField, 3> fields = {
+    static constexpr std::array<RecordField, 5> fields = {
         APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
         APPM_FIELD(ObjectRecord, cryptomatte_object, any(), "its Cryptomatte id: the hash of its name as a float"),
         APPM_FIELD(ObjectRecord, cryptomatte_asset, any(),
                    "the Cryptomatte id of its asset (the object's topmost parent): the hash of that name"),
+        APPM_FIELD(ObjectRecord, matrix, any(),
+                   "object to world (3 x 4, row-major): shader programs' Object coordinates and normals"),
+        APPM_FIELD(ObjectRecord, texture_space, any(),
+                   "the mesh's texture space (location, size): Generated = (object - location) / (2 size) + 0.5"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));
@@ -161,25 +167,60 @@ static_assert(covers_record<LightRecord>(RecordLayout<LightRecord>::fields));
 
 // An image texture node's settings; several may read one image.
 struct TextureRecord {
-    int32_t image = 0;
+    int32_t image = 0;  // -1: the texture is a shader-node program
+
     int32_t interpolation = 1;  // Linear
     int32_t extension = 0;      // Repeat
     float uv_transform[2][3] = {{1, 0, 0}, {0, 1, 0}};
     float scale[3] = {1, 1, 1};
+    int32_t first_node = -1;  // a shader-node program: its nodes' rows, first to last (its value)
+    int32_t last_node = -1;
 };
 template <>
 struct RecordLayout<TextureRecord> {
     static constexpr const char* name = "texture";
     static constexpr const char* table = "textures";
-    static constexpr std::array<RecordField, 5> fields = {
-        APPM_FIELD(TextureRecord, image, index_of(RecordTable::Image), "the image it reads"),
+    static constexpr std::array<RecordField, 7> fields = {
+        APPM_FIELD(TextureRecord, image, index_or_none(RecordTable::Image),
+                   "the image it reads; -1: its value is the program first_node..last_node"),
         APPM_FIELD(TextureRecord, interpolation, one_of(0, 2), "CLOSEST, LINEAR or CUBIC"),
         APPM_FIELD(TextureRecord, extension, one_of(0, 2), "REPEAT, EXTEND or CLIP"),
         APPM_FIELD(TextureRecord, uv_transform, any(), "(u', v') = M (u, v, 1): the Mapping node"),
         APPM_FIELD(TextureRecord, scale, non_negative(), "multiplies the value (an emission's strength)"),
+        APPM_FIELD(TextureRecord, first_node, index_or_none(RecordTable::Node),
+                   "the first node row of its shader-node program, or -1 (an image)"),
+        APPM_FIELD(TextureRecord, last_node, index_or_none(RecordTable::Node),
+                   "the program's last node row, whose value is the texture's"),
     };
 };
 static_assert(covers_record<TextureRecord>(RecordLayout<TextureRecord>::fields));
+
+// One node of a shader-node program (shader_program.h): the op, its mode and, per input, the value
+// of an earlier node of the same program or a constant.
+constexpr int kNodeInputs = 6;
+struct NodeRecord {
+    int32_t op = 0;
+    int32_t mode = 0;
+    int32_t reference = -1;  // Image: a texture row; ColorRamp: an image row (its table)
+    int32_t inputs[kNodeInputs] = {-1, -1, -1, -1, -1, -1};
+    float constants[kNodeInputs][3] = {};
+    float parameters[2] = {};
+};
+template <>
+struct RecordLayout<NodeRecord> {
+    static constexpr const char* name = "node";
+    static constexpr const char* table = "nodes";
+    static constexpr std::array<RecordField, 6> fields = {
+        APPM_FIELD(NodeRecord, op, one_of(0, 19), "the operation (NODE_OPS)"),
+        APPM_FIELD(NodeRecord, mode, non_negative_int(), "the op's mode (NODE_MODES: a Math node's operation, ...)"),
+        APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp: its table's image row; else -1"),
+        APPM_FIELD(NodeRecord, inputs, any(),
+                   "per input: the row of an earlier node of the same program whose value it reads, or -1"),
+        APPM_FIELD(NodeRecord, constants, any(), "per input: its value when not read from a node"),
+        APPM_FIELD(NodeRecord, parameters, any(), "the op's options (clamp, interpolate, ...)"),
+    };
+};
+static_assert(covers_record<NodeRecord>(RecordLayout<NodeRecord>::fields));
 
 // An image: its pixels follow the previous image's in image_pixels.
 struct ImageRecord {
@@ -285,6 +326,7 @@ void for_each_record_kind(F&& f) {
     f(WorldRecord{});
     f(CameraRecord{});
     f(ObjectRecord{});
+    f(NodeRecord{});
 }
 
 }  // namespace appm

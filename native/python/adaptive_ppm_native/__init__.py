@@ -32,8 +32,11 @@ from ._core import (  # noqa: F401  (re-exported API)
     LOBE_SPECULAR,
     LOBE_TEXTURED,
     MAX_LOBES,
+    MAX_PROGRAM_NODES,
     METAL,
     MIRROR,
+    NODE_MODES,
+    NODE_OPS,
     PASS_SCRATCH_BYTES_PER_PIXEL,
     POINT,
     RAY_CAMERA,
@@ -57,7 +60,7 @@ from .records import RECORD_KINDS, record_dtype, record_fields, record_table, re
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "PASS_SCRATCH_BYTES_PER_PIXEL",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
-    "MAX_LOBES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
+    "MAX_LOBES", "NODE_OPS", "NODE_MODES", "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
     "RAY_CAMERA", "RAY_DIFFUSE", "RAY_GLOSSY", "RAY_TRANSMISSION", "RAY_SHADOW",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",
@@ -74,11 +77,12 @@ class Scene(_core.Scene):
     materials, lobes (when given, they replace each material's one-lobe fields, even when empty),
     lights, textures, images with image_pixels (each image's (height, width, 3) pixels in turn,
     row 0 at the bottom), world (one record), and optionally objects with triangle_object (t,), the
-    object row of each triangle (for the Object Index pass)."""
+    object row of each triangle (for the Object Index pass and shader programs' object coordinates),
+    and nodes: the shader-node programs that textures with image -1 name (NODE_OPS, NODE_MODES)."""
 
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, corner_uvs=None,
                  materials, lobes=None, lights=(), textures=(), images=(), image_pixels=None, world=None,
-                 triangle_object=None, objects=None):
+                 triangle_object=None, objects=None, nodes=()):
         super().__init__(
             positions=checked_array("positions", positions, np.float32, (None, 3)),
             triangles=checked_array("triangles", triangles, np.uint32, (None, 3)),
@@ -98,6 +102,7 @@ class Scene(_core.Scene):
             triangle_object=None if triangle_object is None else checked_array(
                 "triangle_object", triangle_object, np.uint32, (None,)),
             objects=None if objects is None else record_table("object", objects),
+            nodes=record_table("node", nodes),
         )
 
 

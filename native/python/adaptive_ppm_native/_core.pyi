@@ -56,6 +56,12 @@ CLIP: int     # black outside [0, 1]^2
 # record}. The package builds its dtypes from it (records(), record_dtype(), record_fields()).
 RECORD_LAYOUTS: dict[str, dict]
 
+# Shader-node programs: {op name: its number} for the node records' `op`, {op name: [Blender's
+# identifiers of its modes, in the order of the records' `mode`]}, and the longest program.
+NODE_OPS: dict[str, int]
+NODE_MODES: dict[str, list[str]]
+MAX_PROGRAM_NODES: int
+
 class Scene:
     """A validated scene with its Embree acceleration structure.
 
@@ -81,6 +87,7 @@ class Scene:
         world: NDArray[np.uint8],                # one world record
         triangle_object: Optional[NDArray[np.uint32]],  # (m,) index into the objects; None: all object 0
         objects: Optional[NDArray[np.uint8]],    # object records
+        nodes: NDArray[np.uint8],                # node records: the textures' shader-node programs
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...

@@ -83,6 +83,30 @@ void bind_scene(nb::module_& m) {
     m.attr("EXTEND") = static_cast<int>(TextureExtension::Extend);
     m.attr("CLIP") = static_cast<int>(TextureExtension::Clip);
 
+    // Shader-node programs: each op's number, and the Blender identifiers of the modes of the ops
+    // that take them by name.
+    const char* op_names[] = {"COORDINATE", "IMAGE", "CHECKER", "MATH", "VECTOR_MATH", "MIX", "MIX_VECTOR",
+                              "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
+                              "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING"};
+    static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
+    nb::dict ops;
+    for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
+    m.attr("NODE_OPS") = ops;
+    nb::dict modes;
+    auto names = [](const std::vector<const char*>& list) {
+        nb::list out;
+        for (const char* name : list) out.append(name);
+        return out;
+    };
+    modes["COORDINATE"] = names(kCoordinateModes);
+    modes["MATH"] = names(kMathModes);
+    modes["VECTOR_MATH"] = names(kVectorMathModes);
+    modes["MIX"] = names(kMixModes);
+    modes["MAP_RANGE"] = names(kMapRangeModes);
+    modes["MAPPING"] = names(kMappingModes);
+    m.attr("NODE_MODES") = modes;
+    m.attr("MAX_PROGRAM_NODES") = kMaxProgramNodes;
+
     nb::dict layouts;
     for_each_record_kind([&](auto record) { layouts[RecordLayout<decltype(record)>::name] = record_layout(record); });
     m.attr("RECORD_LAYOUTS") = layouts;
@@ -94,7 +118,8 @@ void bind_scene(nb::module_& m) {
                std::optional<Array<float>> corner_normals, std::optional<Array<float>> corner_uvs,
                Array<uint8_t> materials, std::optional<Array<uint8_t>> lobes, Array<uint8_t> lights,
                Array<uint8_t> textures, Array<uint8_t> images, Array<float> image_pixels, Array<uint8_t> world,
-               std::optional<Array<uint32_t>> triangle_object, std::optional<Array<uint8_t>> objects) {
+               std::optional<Array<uint32_t>> triangle_object, std::optional<Array<uint8_t>> objects,
+               Array<uint8_t> nodes) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -111,6 +136,7 @@ void bind_scene(nb::module_& m) {
                 std::vector<LightRecord> light_rows = records_of<LightRecord>(lights);
                 std::vector<TextureRecord> texture_rows = records_of<TextureRecord>(textures);
                 std::vector<ImageRecord> image_rows = records_of<ImageRecord>(images);
+                std::vector<NodeRecord> node_rows = records_of<NodeRecord>(nodes);
                 std::vector<WorldRecord> world_rows = records_of<WorldRecord>(world);
                 std::vector<ObjectRecord> object_rows =
                     objects ? records_of<ObjectRecord>(*objects) : std::vector<ObjectRecord>{};
@@ -127,6 +153,8 @@ void bind_scene(nb::module_& m) {
                 in.texture_count = texture_rows.size();
                 in.images = image_rows.data();
                 in.image_count = image_rows.size();
+                in.nodes = node_rows.data();
+                in.node_count = node_rows.size();
                 in.image_pixel_count = rows_of("image_pixels", image_pixels, {3});
                 in.image_pixels = image_pixels.data();
                 in.world = world_rows[0];
@@ -137,7 +165,7 @@ void bind_scene(nb::module_& m) {
             },
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "corner_uvs"_a.none(), "materials"_a, "lobes"_a.none(), "lights"_a, "textures"_a, "images"_a,
-            "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none())
+            "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none(), "nodes"_a)
         .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)

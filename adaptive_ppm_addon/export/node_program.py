@@ -1,0 +1,305 @@
+"""Shader-node programs: the node tree behind one material socket compiled into the engine's node
+records (native/src/shader_program.h), which it evaluates at every shading point as Cycles' SVM does.
+
+A program is a list of nodes; each reads earlier nodes' values or constants, and the last node's
+value is the socket's. Blender's implicit conversions are kept: a float on a colour or vector socket
+is the same value in all three components (the engine stores floats that way), and a colour or
+vector on a float socket becomes its luminance or its mean (a CONVERT node).
+
+What compiles: Texture Coordinate (UV, Generated, Object, Normal), Geometry (Position, Normal,
+Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
+Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
+Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, through node groups and reroutes.
+Any other node makes the socket fall back to what the reader did before (its value, noted)."""
+from dataclasses import dataclass
+
+from .image import ALPHA
+from .nodes import find_input
+from .shader_tree import IDENTITY_UV, socket_color, socket_float
+
+RAMP_TABLE_SIZE = 256  # Cycles' RAMP_TABLE_SIZE: a Color Ramp is this many entries, read between two
+
+# Output sockets of the coordinate nodes, to the engine's coordinate modes.
+_TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL'}
+_GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
+_COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
+              "Hue": 0, "Saturation": 1, "Value": 2}
+# Vector Math operations whose output is the Value socket.
+_VECTOR_MATH_VALUE = ('DOT_PRODUCT', 'DISTANCE', 'LENGTH')
+
+
+@dataclass(frozen=True)
+class ProgramNode:
+    """One node record: op and mode by name, inputs as indices of earlier nodes of the program or
+    None (then the constant), `reference`: an index into the program's textures (IMAGE) or an image
+    of the export's ImageTable (COLOR_RAMP)."""
+    op: str
+    mode: object = 0                       # an int, or a Blender identifier the engine's NODE_MODES lists
+    inputs: tuple = ()                     # up to 6: int or None
+    constants: tuple = ()                  # per input: (x, y, z)
+    parameters: tuple = (0.0, 0.0)
+    reference: int = -1
+
+
+@dataclass(frozen=True)
+class ProgramRef:
+    """The program of one socket: its nodes (the last one's value is the socket's), the image
+    textures its IMAGE nodes read, and the value's scale (an emission's strength)."""
+    nodes: tuple
+    textures: tuple = ()
+    scale: tuple = (1.0, 1.0, 1.0)
+
+    def reads_uv(self):
+        return any(n.op == 'IMAGE' or (n.op == 'COORDINATE' and n.mode == 'UV') for n in self.nodes)
+
+
+class Unsupported(Exception):
+    """A node the programs cannot evaluate; its text names it."""
+
+
+class ProgramCompiler:
+    """Compiles the tree behind one socket of a ShaderTreeReader's tree (links through groups, images
+    through its ImageTable)."""
+
+    def __init__(self, reader):
+        self.reader = reader
+        self.nodes = []
+        self.textures = []
+        self._done = {}  # (node pointer, output identifier, group path) -> node index
+
+    def compile(self, socket, as_float):
+        """ProgramRef of the value at `socket` (a float socket's value if as_float), or None with a note
+        naming what could not be compiled."""
+        try:
+            self.value(socket, 'VALUE' if as_float else 'RGBA')
+        except Unsupported as why:
+            self.reader.note(f"{why} on {socket.name}: the socket's value used instead")
+            return None
+        return ProgramRef(tuple(self.nodes), tuple(self.textures))
+
+    # -- values -----------------------------------------------------------------
+    def _add(self, node):
+        self.nodes.append(node)
+        return len(self.nodes) - 1
+
+    def value(self, socket, want):
+        """(index or None, constant) of the value at an input socket, converted to `want` ('VALUE',
+        'VECTOR', 'RGBA'): a node's index, or None and the socket's own value."""
+        resolved, source, path = self.reader.resolve(socket)
+        if resolved is None:  # a group without an output gives nothing
+            return None, (0.0, 0.0, 0.0)
+        if source is None:
+            return None, self._constant(resolved, want)
+        node, output = source
+        if node.type in ('VALUE', 'RGB'):  # a constant
+            return None, self._constant(node.outputs[0], want)
+        key = (node.as_pointer(), output.identifier, tuple(n.as_pointer() for n in path))
+        if key not in self._done:
+            with self.reader.within(path):
+                self._done[key] = self._node(node, output)
+        index = self._done[key]
+        have = output.type
+        if want == 'VALUE' and have in ('RGBA', 'VECTOR'):
+            return self._add(ProgramNode('CONVERT', 0 if have == 'RGBA' else 1, (index,), ((0.0,) * 3,))), None
+        return index, None
+
+    @staticmethod
+    def _constant(socket, want):
+        if want == 'VALUE' and socket.type in ('RGBA', 'VECTOR'):
+            return (socket_float(socket),) * 3
+        return socket_color(socket)
+
+    def _inputs(self, node, *specs):
+        """Node inputs by (socket identifiers or a position, wanted type): (indices, constants)."""
+        indices, constants = [], []
+        for names, want in specs:
+            socket = _enabled_input(node, names)
+            if socket is None:
+                index, constant = None, (0.0, 0.0, 0.0)
+            else:
+                index, constant = self.value(socket, want)
+            indices.append(index)
+            constants.append(constant if constant is not None else (0.0, 0.0, 0.0))
+        return tuple(indices), tuple(constants)
+
+    def _op(self, op, node, specs, mode=0, parameters=(0.0, 0.0), reference=-1):
+        inputs, constants = self._inputs(node, *specs)
+        return self._add(ProgramNode(op, mode, inputs, constants, tuple(float(p) for p in parameters), reference))
+
+    def _coordinate(self, mode):
+        return self._add(ProgramNode('COORDINATE', mode))
+
+    def _vector_or_uv(self, node, default):
+        """A texture node's Vector input: its value, or the coordinate Cycles uses when unlinked."""
+        socket = find_input(node, "Vector")
+        if socket is None or self.reader.resolve(socket)[1] is None:
+            return self._coordinate(default)
+        index, _ = self.value(socket, 'VECTOR')
+        return index
+
+    # -- nodes ------------------------------------------------------------------
+    def _node(self, node, output):
+        kind = node.type
+        name = output.identifier  # stable across Blender versions, where names change ("Fac", "Factor")
+        if kind == 'TEX_COORD' and name in _TEXTURE_COORDINATE:
+            if node.object is not None:
+                raise Unsupported(f"Texture Coordinate of object '{node.object.name}'")
+            return self._coordinate(_TEXTURE_COORDINATE[name])
+        if kind == 'NEW_GEOMETRY' and name in _GEOMETRY:
+            return self._coordinate(_GEOMETRY[name])
+        if kind == 'UVMAP':
+            if node.uv_map:
+                self.reader.note(f"UV Map node ('{node.uv_map}') read as the render UV map")
+            return self._coordinate('UV')
+        if kind == 'MAPPING':
+            return self._op('MAPPING', node, ((("Vector",), 'VECTOR'), (("Location",), 'VECTOR'),
+                                              (("Rotation",), 'VECTOR'), (("Scale",), 'VECTOR')),
+                            mode=node.vector_type)
+        if kind == 'TEX_IMAGE' and name in ("Color", "Alpha"):
+            return self._image(node, name)
+        if kind == 'TEX_CHECKER':
+            vector = self._vector_or_uv(node, 'GENERATED')
+            inputs, constants = self._inputs(node, (("Color1",), 'RGBA'), (("Color2",), 'RGBA'),
+                                             (("Scale",), 'VALUE'))
+            return self._add(ProgramNode('CHECKER', 1 if name == "Fac" else 0, (vector,) + inputs,
+                                         ((0.0,) * 3,) + constants))
+        if kind == 'MATH':
+            return self._op('MATH', node, ((_nth(0), 'VALUE'), (_nth(1), 'VALUE'), (_nth(2), 'VALUE')),
+                            mode=node.operation, parameters=(float(node.use_clamp), 0.0))
+        if kind == 'VECT_MATH':
+            value = node.operation in _VECTOR_MATH_VALUE
+            if name == "Value" and not value or name == "Vector" and value:
+                raise Unsupported(f"Vector Math {node.operation.lower()}'s unused {name} output")
+            return self._op('VECTOR_MATH', node, ((_nth(0), 'VECTOR'), (_nth(1), 'VECTOR'), (_nth(2), 'VECTOR'),
+                                                  (("Scale",), 'VALUE')),
+                            mode=node.operation, parameters=(float(value), 0.0))
+        if kind == 'MIX':
+            return self._mix(node)
+        if kind == 'MIX_RGB':
+            return self._op('MIX', node, ((("Fac",), 'VALUE'), (("Color1",), 'RGBA'), (("Color2",), 'RGBA')),
+                            mode=node.blend_type, parameters=(1.0, float(node.use_clamp)))
+        if kind == 'VALTORGB':
+            return self._color_ramp(node, name)
+        if kind == 'INVERT':
+            return self._op('INVERT', node, ((("Fac",), 'VALUE'), (("Color",), 'RGBA')))
+        if kind == 'GAMMA':
+            return self._op('GAMMA', node, ((("Color",), 'RGBA'), (("Gamma",), 'VALUE')))
+        if kind == 'BRIGHTCONTRAST':
+            return self._op('BRIGHT_CONTRAST', node, ((("Color",), 'RGBA'), (("Bright",), 'VALUE'),
+                                                      (("Contrast",), 'VALUE')))
+        if kind == 'HUE_SAT':
+            return self._op('HUE_SATURATION', node, ((("Hue",), 'VALUE'), (("Saturation",), 'VALUE'),
+                                                     (("Value",), 'VALUE'), (("Fac",), 'VALUE'),
+                                                     (("Color",), 'RGBA')))
+        if kind in ('SEPXYZ', 'SEPRGB', 'SEPARATE_COLOR') and name in _COMPONENT:
+            hsv = _color_mode(node)
+            return self._op('SEPARATE', node, ((("Vector", "Image", "Color"), 'RGBA'),),
+                            mode=_COMPONENT[name], parameters=(float(hsv), 0.0))
+        if kind in ('COMBXYZ', 'COMBRGB', 'COMBINE_COLOR'):
+            hsv = _color_mode(node)
+            names = (("X", "R", "Red", "Hue"), ("Y", "G", "Green", "Saturation"), ("Z", "B", "Blue", "Value"))
+            return self._op('COMBINE', node, tuple((n, 'VALUE') for n in names), parameters=(float(hsv), 0.0))
+        if kind == 'CLAMP':
+            return self._op('CLAMP', node, ((("Value",), 'VALUE'), (("Min",), 'VALUE'), (("Max",), 'VALUE')),
+                            mode=0 if node.clamp_type == 'MINMAX' else 1)
+        if kind == 'MAP_RANGE' and getattr(node, "data_type", 'FLOAT') == 'FLOAT':
+            return self._op('MAP_RANGE', node, tuple(((n,), 'VALUE') for n in (
+                "Value", "From Min", "From Max", "To Min", "To Max", "Steps")),
+                mode=node.interpolation_type, parameters=(float(node.clamp), 0.0))
+        if kind == 'FRESNEL':
+            return self._op('FRESNEL', node, ((("IOR",), 'VALUE'), (("Normal",), 'VECTOR')))
+        if kind == 'LAYER_WEIGHT' and name in ("Fresnel", "Facing"):
+            return self._op('LAYER_WEIGHT', node, ((("Blend",), 'VALUE'), (("Normal",), 'VECTOR')),
+                            mode=0 if name == "Fresnel" else 1)
+        raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
+
+    def _image(self, node, output_name):
+        vector = self._vector_or_uv(node, 'UV')
+        texture = self.reader.texture(node, ALPHA if output_name == "Alpha" else None, uv_transform=IDENTITY_UV)
+        self.textures.append(texture)
+        return self._add(ProgramNode('IMAGE', 0, (vector,), ((0.0,) * 3,), reference=len(self.textures) - 1))
+
+    def _mix(self, node):
+        data_type = node.data_type
+        if data_type == 'VECTOR' and node.factor_mode == 'NON_UNIFORM':
+            return self._op('MIX_VECTOR', node, ((("Factor_Vector",), 'VECTOR'), (("A_Vector",), 'VECTOR'),
+                                                 (("B_Vector",), 'VECTOR')))
+        want, suffix = {'FLOAT': ('VALUE', "Float"), 'VECTOR': ('VECTOR', "Vector"),
+                        'RGBA': ('RGBA', "Color")}.get(data_type, (None, None))
+        if want is None:
+            raise Unsupported(f"Mix of {data_type.lower()}")
+        blend = node.blend_type if data_type == 'RGBA' else 'MIX'
+        clamp_result = data_type == 'RGBA' and node.clamp_result
+        return self._op('MIX', node, ((("Factor_Float",), 'VALUE'), ((f"A_{suffix}",), want),
+                                      ((f"B_{suffix}",), want)),
+                        mode=blend, parameters=(float(node.clamp_factor), float(clamp_result)))
+
+    def _color_ramp(self, node, output_name):
+        ramp = node.color_ramp
+        table = [ramp.evaluate(i / (RAMP_TABLE_SIZE - 1)) for i in range(RAMP_TABLE_SIZE)]
+        image = self.reader.images.add_table([tuple(c[:3]) for c in table], [(c[3],) * 3 for c in table])
+        interpolate = ramp.interpolation != 'CONSTANT'
+        return self._op('COLOR_RAMP', node, ((("Fac",), 'VALUE'),), mode=1 if output_name == "Alpha" else 0,
+                        parameters=(float(interpolate), 0.0), reference=image)
+
+
+def _nth(index):
+    """A Math node's inputs have one name ("Value") thrice: they are found by position."""
+    return index
+
+
+def _enabled_input(node, identifiers):
+    """The node's input by position (an int) or by the first of `identifiers` that it has enabled
+    (identifiers stay across Blender versions where names change; a disabled socket, such as Map
+    Range's Steps outside Stepped, reads as 0)."""
+    if isinstance(identifiers, int):
+        return node.inputs[identifiers] if identifiers < len(node.inputs) else None
+    for identifier in identifiers:
+        for socket in node.inputs:
+            if socket.identifier == identifier and getattr(socket, "enabled", True):
+                return socket
+    return None
+
+
+def _color_mode(node):
+    """Whether a Separate/Combine Color node works in HSV (HSL is refused)."""
+    mode = getattr(node, "mode", 'RGB')
+    if mode == 'HSL':
+        raise Unsupported(f"{node.bl_label} in HSL")
+    return mode == 'HSV'
+
+
+def plain_image(reader, socket):
+    """Whether the socket is fed by an Image Texture's Color or Alpha alone (the engine's fast path),
+    or by nothing: then no program is needed."""
+    _, source, _ = reader.resolve(socket)
+    return source is None or (source[0].type == 'TEX_IMAGE' and source[1].name in ("Color", "Alpha"))
+
+
+def compile_socket(reader, socket, as_float):
+    """ProgramRef of what feeds `socket`, or None (noted) when a node in it cannot be compiled."""
+    return ProgramCompiler(reader).compile(socket, as_float)
+
+
+def program_rows(program, first, native, texture_index, image_position):
+    """The node records of a program placed at row `first`: op and mode numbers from the engine's
+    NODE_OPS and NODE_MODES, inputs as rows, references as texture rows (`texture_index`: TextureRef ->
+    row) or image rows (`image_position`: the ImageTable's index -> row)."""
+    rows = []
+    for node in program.nodes:
+        mode = node.mode
+        if isinstance(mode, str):
+            mode = native.NODE_MODES[node.op].index(mode)
+        inputs = [-1 if i is None else first + i for i in node.inputs]
+        constants = list(node.constants)
+        inputs += [-1] * (6 - len(inputs))
+        constants += [(0.0, 0.0, 0.0)] * (6 - len(constants))
+        reference = node.reference
+        if node.op == 'IMAGE':
+            reference = texture_index[program.textures[reference]]
+        elif node.op == 'COLOR_RAMP':
+            reference = image_position[reference]
+        rows.append(dict(op=native.NODE_OPS[node.op], mode=mode, reference=reference, inputs=inputs,
+                         constants=constants, parameters=node.parameters))
+    return rows

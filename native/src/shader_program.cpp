@@ -1,0 +1,583 @@
+#include "shader_program.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <stdexcept>
+
+#include "bsdf.h"
+
+namespace appm {
+
+static_assert(static_cast<int>(NodeOp::Count) == 20, "NodeRecord's op rule names the ops' range");
+
+// Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
+// ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
+const std::vector<const char*> kMathModes = {
+    "ADD", "SUBTRACT", "MULTIPLY", "DIVIDE", "MULTIPLY_ADD", "POWER", "LOGARITHM", "SQRT", "INVERSE_SQRT",
+    "ABSOLUTE", "EXPONENT", "MINIMUM", "MAXIMUM", "LESS_THAN", "GREATER_THAN", "SIGN", "COMPARE", "SMOOTH_MIN",
+    "SMOOTH_MAX", "ROUND", "FLOOR", "CEIL", "TRUNC", "FRACT", "MODULO", "FLOORED_MODULO", "WRAP", "SNAP",
+    "PINGPONG", "SINE", "COSINE", "TANGENT", "ARCSINE", "ARCCOSINE", "ARCTANGENT", "ARCTAN2", "SINH", "COSH",
+    "TANH", "RADIANS", "DEGREES"};
+const std::vector<const char*> kVectorMathModes = {
+    "ADD", "SUBTRACT", "MULTIPLY", "DIVIDE", "MULTIPLY_ADD", "CROSS_PRODUCT", "PROJECT", "REFLECT", "REFRACT",
+    "FACEFORWARD", "DOT_PRODUCT", "DISTANCE", "LENGTH", "SCALE", "NORMALIZE", "ABSOLUTE", "POWER", "SIGN",
+    "MINIMUM", "MAXIMUM", "FLOOR", "CEIL", "FRACTION", "MODULO", "WRAP", "SNAP", "SINE", "COSINE", "TANGENT"};
+const std::vector<const char*> kMixModes = {
+    "MIX", "DARKEN", "MULTIPLY", "BURN", "LIGHTEN", "SCREEN", "DODGE", "ADD", "OVERLAY", "SOFT_LIGHT",
+    "LINEAR_LIGHT", "DIFFERENCE", "EXCLUSION", "SUBTRACT", "DIVIDE", "HUE", "SATURATION", "COLOR", "VALUE"};
+const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTEP", "SMOOTHERSTEP"};
+const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
+                                                   "POSITION", "NORMAL", "INCOMING"};
+const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
+
+namespace {
+
+// -- Cycles' safe scalar functions (util/math_base.h's definitions) ------------
+float safe_divide(float a, float b) { return b != 0.0f ? a / b : 0.0f; }
+float safe_pow(float a, float b) {
+    if (a < 0.0f && b != static_cast<float>(static_cast<int>(b))) return 0.0f;
+    if (b == 0.0f) return 1.0f;
+    if (a == 0.0f) return 0.0f;
+    return std::pow(a, b);
+}
+float safe_log(float a, float b) { return (a <= 0.0f || b <= 0.0f) ? 0.0f : safe_divide(std::log(a), std::log(b)); }
+float safe_fmod(float a, float b) { return b != 0.0f ? std::fmod(a, b) : 0.0f; }
+float fract(float x) { return x - std::floor(x); }
+float wrap(float value, float max, float min) {
+    const float range = max - min;
+    return range != 0.0f ? value - range * std::floor((value - min) / range) : min;
+}
+float pingpong(float a, float b) { return b != 0.0f ? std::fabs(fract((a - b) / (b * 2.0f)) * b * 2.0f - b) : 0.0f; }
+float smooth_min(float a, float b, float k) {
+    if (k == 0.0f) return std::fmin(a, b);
+    const float h = std::fmax(k - std::fabs(a - b), 0.0f) / k;
+    return std::fmin(a, b) - h * h * h * k * (1.0f / 6.0f);
+}
+float sign(float a) { return a > 0.0f ? 1.0f : (a < 0.0f ? -1.0f : 0.0f); }
+float saturate(float a) { return std::clamp(a, 0.0f, 1.0f); }
+float smoothstep(float edge0, float edge1, float x) {
+    if (x < edge0) return 0.0f;
+    if (x >= edge1) return 1.0f;
+    const float t = (x - edge0) / (edge1 - edge0);
+    return (3.0f - 2.0f * t) * (t * t);
+}
+float smootherstep(float edge0, float edge1, float x) {
+    x = std::clamp(safe_divide(x - edge0, edge1 - edge0), 0.0f, 1.0f);
+    return x * x * x * (x * (x * 6.0f - 15.0f) + 10.0f);
+}
+
+template <typename F>
+Vec3 per_component(Vec3 a, Vec3 b, F f) { return {f(a.x, b.x), f(a.y, b.y), f(a.z, b.z)}; }
+template <typename F>
+Vec3 per_component(Vec3 a, F f) { return {f(a.x), f(a.y), f(a.z)}; }
+Vec3 broadcast(float v) { return {v, v, v}; }
+Vec3 lerp(Vec3 a, Vec3 b, float t) { return a * (1.0f - t) + b * t; }
+Vec3 safe_normalize(Vec3 a) {
+    const float l = length(a);
+    return l > 0.0f ? a / l : Vec3{0, 0, 0};
+}
+
+float math(int mode, float a, float b, float c) {
+    switch (mode) {
+        case 0: return a + b;
+        case 1: return a - b;
+        case 2: return a * b;
+        case 3: return safe_divide(a, b);
+        case 4: return a * b + c;
+        case 5: return safe_pow(a, b);
+        case 6: return safe_log(a, b);
+        case 7: return std::sqrt(std::max(a, 0.0f));
+        case 8: return a > 0.0f ? 1.0f / std::sqrt(a) : 0.0f;
+        case 9: return std::fabs(a);
+        case 10: return std::exp(a);
+        case 11: return std::fmin(a, b);
+        case 12: return std::fmax(a, b);
+        case 13: return a < b ? 1.0f : 0.0f;
+        case 14: return a > b ? 1.0f : 0.0f;
+        case 15: return sign(a);
+        case 16: return (a == b || std::fabs(a - b) <= std::fmax(c, FLT_EPSILON)) ? 1.0f : 0.0f;
+        case 17: return smooth_min(a, b, c);
+        case 18: return -smooth_min(-a, -b, c);
+        case 19: return std::floor(a + 0.5f);
+        case 20: return std::floor(a);
+        case 21: return std::ceil(a);
+        case 22: return a >= 0.0f ? std::floor(a) : std::ceil(a);
+        case 23: return fract(a);
+        case 24: return safe_fmod(a, b);
+        case 25: return b != 0.0f ? a - std::floor(a / b) * b : 0.0f;
+        case 26: return wrap(a, b, c);
+        case 27: return std::floor(safe_divide(a, b)) * b;
+        case 28: return pingpong(a, b);
+        case 29: return std::sin(a);
+        case 30: return std::cos(a);
+        case 31: return std::tan(a);
+        case 32: return std::asin(std::clamp(a, -1.0f, 1.0f));
+        case 33: return std::acos(std::clamp(a, -1.0f, 1.0f));
+        case 34: return std::atan(a);
+        case 35: return (a == 0.0f && b == 0.0f) ? 0.0f : std::atan2(a, b);
+        case 36: return std::sinh(a);
+        case 37: return std::cosh(a);
+        case 38: return std::tanh(a);
+        case 39: return a * (kPi / 180.0f);
+        case 40: return a * (180.0f / kPi);
+        default: return 0.0f;
+    }
+}
+
+// Vector Math: the Vector output, or (value_output) the Value output broadcast.
+Vec3 vector_math(int mode, Vec3 a, Vec3 b, Vec3 c, float scale, bool value_output) {
+    float value = 0.0f;
+    Vec3 vector{0, 0, 0};
+    switch (mode) {
+        case 0: vector = a + b; break;
+        case 1: vector = a - b; break;
+        case 2: vector = a * b; break;
+        case 3: vector = per_component(a, b, safe_divide); break;
+        case 4: vector = a * b + c; break;
+        case 5: vector = cross(a, b); break;
+        case 6: {
+            const float bb = dot(b, b);
+            vector = bb > 0.0f ? b * (dot(a, b) / bb) : Vec3{0, 0, 0};
+            break;
+        }
+        case 7: {
+            const Vec3 n = safe_normalize(b);
+            vector = a - n * (2.0f * dot(n, a));
+            break;
+        }
+        case 8: {
+            const Vec3 n = safe_normalize(b);
+            const float d = dot(n, a), k = 1.0f - scale * scale * (1.0f - d * d);
+            vector = k < 0.0f ? Vec3{0, 0, 0} : a * scale - n * (scale * d + std::sqrt(k));
+            break;
+        }
+        case 9: vector = dot(c, b) < 0.0f ? a : -a; break;
+        case 10: value = dot(a, b); break;
+        case 11: value = length(a - b); break;
+        case 12: value = length(a); break;
+        case 13: vector = a * scale; break;
+        case 14: vector = safe_normalize(a); break;
+        case 15: vector = per_component(a, [](float x) { return std::fabs(x); }); break;
+        case 16: vector = per_component(a, b, safe_pow); break;
+        case 17: vector = per_component(a, sign); break;
+        case 18: vector = per_component(a, b, [](float x, float y) { return std::fmin(x, y); }); break;
+        case 19: vector = per_component(a, b, [](float x, float y) { return std::fmax(x, y); }); break;
+        case 20: vector = per_component(a, [](float x) { return std::floor(x); }); break;
+        case 21: vector = per_component(a, [](float x) { return std::ceil(x); }); break;
+        case 22: vector = per_component(a, fract); break;
+        case 23: vector = per_component(a, b, safe_fmod); break;
+        case 24: vector = {wrap(a.x, b.x, c.x), wrap(a.y, b.y, c.y), wrap(a.z, b.z, c.z)}; break;
+        case 25:
+            vector = per_component(a, b, [](float x, float y) { return std::floor(safe_divide(x, y)) * y; });
+            break;
+        case 26: vector = per_component(a, [](float x) { return std::sin(x); }); break;
+        case 27: vector = per_component(a, [](float x) { return std::cos(x); }); break;
+        case 28: vector = per_component(a, [](float x) { return std::tan(x); }); break;
+        default: break;
+    }
+    return value_output ? broadcast(value) : vector;
+}
+
+// Cycles' blend modes (svm color_util.h), t the factor.
+Vec3 mix(int mode, float t, Vec3 a, Vec3 b) {
+    const float tm = 1.0f - t;
+    const Vec3 one{1, 1, 1};
+    switch (mode) {
+        case 0: return a * tm + b * t;
+        case 1: return lerp(a, per_component(a, b, [](float x, float y) { return std::fmin(x, y); }), t);
+        case 2: return a * (broadcast(tm) + b * t);
+        case 3:
+            return per_component(a, b, [&](float x, float y) {
+                const float d = tm + t * y;
+                return d <= 0.0f ? 0.0f : std::clamp(1.0f - (1.0f - x) / d, 0.0f, 1.0f);
+            });
+        case 4: return lerp(a, per_component(a, b, [](float x, float y) { return std::fmax(x, y); }), t);
+        case 5: return one - (broadcast(tm) + (one - b) * t) * (one - a);
+        case 6:
+            return per_component(a, b, [&](float x, float y) {
+                if (x == 0.0f) return x;
+                const float d = 1.0f - t * y;
+                return d <= 0.0f ? 1.0f : std::fmin(x / d, 1.0f);
+            });
+        case 7: return a + b * t;
+        case 8:
+            return per_component(a, b, [&](float x, float y) {
+                return x < 0.5f ? x * (tm + 2.0f * t * y) : 1.0f - (tm + 2.0f * t * (1.0f - y)) * (1.0f - x);
+            });
+        case 9: {
+            const Vec3 screen = one - (one - b) * (one - a);
+            return a * tm + ((one - a) * b * a + a * screen) * t;
+        }
+        case 10: return a + (b * 2.0f - one) * t;
+        case 11: return lerp(a, per_component(a, b, [](float x, float y) { return std::fabs(x - y); }), t);
+        case 12:
+            return per_component(lerp(a, a + b - a * b * 2.0f, t), [](float x) { return std::fmax(x, 0.0f); });
+        case 13: return a - b * t;
+        case 14:
+            return per_component(a, b, [&](float x, float y) { return y != 0.0f ? tm * x + t * x / y : x; });
+        case 15: {  // Hue
+            const Vec3 hsv2 = rgb_to_hsv(b);
+            if (hsv2.y == 0.0f) return a;
+            Vec3 hsv = rgb_to_hsv(a);
+            hsv.x = hsv2.x;
+            return lerp(a, hsv_to_rgb(hsv), t);
+        }
+        case 16: {  // Saturation
+            Vec3 hsv = rgb_to_hsv(a);
+            if (hsv.y == 0.0f) return a;
+            hsv.y = tm * hsv.y + t * rgb_to_hsv(b).y;
+            return hsv_to_rgb(hsv);
+        }
+        case 17: {  // Color
+            const Vec3 hsv2 = rgb_to_hsv(b);
+            if (hsv2.y == 0.0f) return a;
+            Vec3 hsv = rgb_to_hsv(a);
+            hsv.x = hsv2.x;
+            hsv.y = hsv2.y;
+            return lerp(a, hsv_to_rgb(hsv), t);
+        }
+        case 18: {  // Value
+            Vec3 hsv = rgb_to_hsv(a);
+            hsv.z = tm * hsv.z + t * rgb_to_hsv(b).z;
+            return hsv_to_rgb(hsv);
+        }
+        default: return a;
+    }
+}
+
+// The ramp's table (row 0: colour, row 1: alpha) at f, as Cycles' rgb_ramp_lookup without extrapolation.
+Vec3 ramp_lookup(const TextureImage& table, float f, bool interpolate, bool alpha) {
+    const int size = table.width;
+    f = std::clamp(std::isnan(f) ? 0.0f : f, 0.0f, 1.0f) * static_cast<float>(size - 1);
+    const int i = std::clamp(static_cast<int>(f), 0, size - 1);
+    const float t = f - static_cast<float>(i);
+    const float* row = table.rgb.data() + (alpha ? 3 * size : 0);
+    Vec3 result{row[3 * i], row[3 * i + 1], row[3 * i + 2]};
+    if (interpolate && t > 0.0f) {
+        const Vec3 next{row[3 * i + 3], row[3 * i + 4], row[3 * i + 5]};
+        result = result * (1.0f - t) + next * t;
+    }
+    return result;
+}
+
+// Cycles' svm_checker on p = vector * scale.
+float checker(Vec3 p) {
+    auto cell = [](float x) { return std::abs(static_cast<int>(std::floor((x + 0.000001f) * 0.999999f))); };
+    const int xi = cell(p.x), yi = cell(p.y), zi = cell(p.z);
+    return ((xi % 2 == yi % 2) == (zi % 2 != 0)) ? 1.0f : 0.0f;
+}
+
+// Blender's XYZ Euler rotation (Rz Ry Rx) applied to v; `transposed`: its inverse.
+Vec3 rotate_euler(Vec3 v, Vec3 euler, bool transposed) {
+    const float cx = std::cos(euler.x), sx = std::sin(euler.x), cy = std::cos(euler.y), sy = std::sin(euler.y),
+                cz = std::cos(euler.z), sz = std::sin(euler.z);
+    const Vec3 r0{cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz};
+    const Vec3 r1{cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz};
+    const Vec3 r2{-sy, cy * sx, cy * cx};
+    if (!transposed) return {dot(r0, v), dot(r1, v), dot(r2, v)};
+    return r0 * v.x + r1 * v.y + r2 * v.z;
+}
+
+Vec3 object_point(const ObjectRecord& o, Vec3 p) {
+    // The inverse of the object's affine matrix, applied to a world point.
+    const float(&m)[3][4] = o.matrix;
+    const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
+    const Vec3 d = p - Vec3{m[0][3], m[1][3], m[2][3]};
+    const float det = dot(c0, cross(c1, c2));
+    if (det == 0.0f) return {0, 0, 0};
+    return Vec3{dot(d, cross(c1, c2)), dot(c0, cross(d, c2)), dot(c0, cross(c1, d))} / det;
+}
+
+Vec3 coordinate(NodeCoordinate which, const ShadingContext& at) {
+    switch (which) {
+        case NodeCoordinate::UV: return {at.uv[0], at.uv[1], 0.0f};
+        case NodeCoordinate::Generated: {
+            if (!at.object) return at.position;
+            const float(&ts)[2][3] = at.object->texture_space;
+            const Vec3 o = object_point(*at.object, at.position);
+            return {safe_divide(o.x - ts[0][0], 2.0f * ts[1][0]) + 0.5f,
+                    safe_divide(o.y - ts[0][1], 2.0f * ts[1][1]) + 0.5f,
+                    safe_divide(o.z - ts[0][2], 2.0f * ts[1][2]) + 0.5f};
+        }
+        case NodeCoordinate::Object: return at.object ? object_point(*at.object, at.position) : at.position;
+        case NodeCoordinate::ObjectNormal: {
+            if (!at.object) return at.normal;
+            // A normal goes to object space by the transpose of the object's linear part (Cycles'
+            // object_inverse_normal_transform), then unit length.
+            const float(&m)[3][4] = at.object->matrix;
+            const Vec3 n = at.normal;
+            return safe_normalize({m[0][0] * n.x + m[1][0] * n.y + m[2][0] * n.z,
+                                   m[0][1] * n.x + m[1][1] * n.y + m[2][1] * n.z,
+                                   m[0][2] * n.x + m[1][2] * n.y + m[2][2] * n.z});
+        }
+        case NodeCoordinate::Position: return at.position;
+        case NodeCoordinate::Normal: return at.normal;
+        case NodeCoordinate::Incoming: return at.incoming;
+        default: return {0, 0, 0};
+    }
+}
+
+std::string row_name(int row) { return "index " + std::to_string(row); }
+
+}  // namespace
+
+Vec3 rgb_to_hsv(Vec3 rgb) {
+    const float cmax = std::fmax(rgb.x, std::fmax(rgb.y, rgb.z));
+    const float cmin = std::fmin(rgb.x, std::fmin(rgb.y, rgb.z));
+    const float delta = cmax - cmin;
+    const float s = cmax != 0.0f ? delta / cmax : 0.0f;
+    float h = 0.0f;
+    if (s != 0.0f) {
+        const Vec3 c = (Vec3{cmax, cmax, cmax} - rgb) / delta;
+        if (rgb.x == cmax) h = c.z - c.y;
+        else if (rgb.y == cmax) h = 2.0f + c.x - c.z;
+        else h = 4.0f + c.y - c.x;
+        h /= 6.0f;
+        if (h < 0.0f) h += 1.0f;
+    }
+    return {h, s, cmax};
+}
+
+Vec3 hsv_to_rgb(Vec3 hsv) {
+    float h = hsv.x;
+    const float s = hsv.y, v = hsv.z;
+    if (s == 0.0f) return {v, v, v};
+    if (h == 1.0f) h = 0.0f;
+    h *= 6.0f;
+    const float i = std::floor(h), f = h - i;
+    const float p = v * (1.0f - s), q = v * (1.0f - s * f), t = v * (1.0f - s * (1.0f - f));
+    if (i == 0.0f) return {v, t, p};
+    if (i == 1.0f) return {q, v, p};
+    if (i == 2.0f) return {p, v, t};
+    if (i == 3.0f) return {p, q, v};
+    if (i == 4.0f) return {t, p, v};
+    return {v, p, q};
+}
+
+void validate_programs(const NodeRecord* nodes, size_t node_count, const TextureRecord* textures,
+                       size_t texture_count, const ImageRecord* images, size_t image_count) {
+    std::vector<int> program_of(node_count, -1);
+    for (size_t t = 0; t < texture_count; ++t) {
+        const TextureRecord& row = textures[t];
+        const bool program = row.first_node >= 0 || row.last_node >= 0;
+        if (row.image < 0 && !program)
+            throw std::invalid_argument("textures.image: " + row_name(static_cast<int>(t)) +
+                                        " is -1, so first_node and last_node must name its program");
+        if (!program) continue;
+        if (row.image >= 0 || row.first_node < 0 || row.last_node < row.first_node ||
+            row.last_node - row.first_node >= kMaxProgramNodes)
+            throw std::invalid_argument("textures.first_node: " + row_name(static_cast<int>(t)) +
+                                        " must have image -1 and 0 <= first_node <= last_node < first_node + " +
+                                        std::to_string(kMaxProgramNodes));
+        for (int n = row.first_node; n <= row.last_node; ++n) {
+            if (program_of[n] >= 0 && program_of[n] != row.first_node)
+                throw std::invalid_argument("textures.first_node: " + row_name(static_cast<int>(t)) +
+                                            "'s program overlaps another's at node " + std::to_string(n));
+            program_of[n] = row.first_node;
+        }
+    }
+    for (size_t n = 0; n < node_count; ++n) {
+        const NodeRecord& node = nodes[n];
+        const std::string where = row_name(static_cast<int>(n));
+        for (int k = 0; k < kNodeInputs; ++k) {
+            const int input = node.inputs[k];
+            if (input == -1) continue;
+            if (input < 0 || static_cast<size_t>(input) >= n || program_of[input] != program_of[n] ||
+                program_of[n] < 0)
+                throw std::invalid_argument("nodes.inputs: " + where + " reads node " + std::to_string(input) +
+                                            ", which is not an earlier node of its program");
+        }
+        const auto op = static_cast<NodeOp>(node.op);
+        if (op == NodeOp::Image && (node.reference < 0 || static_cast<size_t>(node.reference) >= texture_count ||
+                                    textures[node.reference].image < 0))
+            throw std::invalid_argument("nodes.reference: " + where + " is an Image node, so it must name an image "
+                                        "texture row (there are " + std::to_string(texture_count) + ")");
+        if (op == NodeOp::ColorRamp &&
+            (node.reference < 0 || static_cast<size_t>(node.reference) >= image_count ||
+             images[node.reference].height != 2 || images[node.reference].width < 2))
+            throw std::invalid_argument("nodes.reference: " + where + " is a ColorRamp node, so it must name an "
+                                        "image row of its table (at least 2 wide, 2 high)");
+        const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
+                                kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
+                                kMappingModes.size()};
+        if (static_cast<size_t>(node.mode) >= modes[node.op])
+            throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
+                                        ", expected 0 to " + std::to_string(modes[node.op] - 1));
+    }
+}
+
+ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const std::vector<Texture>& textures,
+                             const std::vector<TextureImage>& images) {
+    for (int n = first; n <= last; ++n) {
+        const NodeRecord& row = rows[n];
+        ProgramNode node;
+        node.op = static_cast<NodeOp>(row.op);
+        node.mode = row.mode;
+        for (int k = 0; k < kNodeInputs; ++k) {
+            node.inputs[k] = row.inputs[k] < 0 ? -1 : row.inputs[k] - first;
+            node.constants[k] = {row.constants[k][0], row.constants[k][1], row.constants[k][2]};
+        }
+        node.parameters = {row.parameters[0], row.parameters[1]};
+        if (node.op == NodeOp::Image) node.texture = &textures[row.reference];
+        if (node.op == NodeOp::ColorRamp) node.ramp = &images[row.reference];
+        if (node.op == NodeOp::Coordinate) {
+            const auto which = static_cast<NodeCoordinate>(row.mode);
+            reads_object_ = reads_object_ || which == NodeCoordinate::Generated ||
+                            which == NodeCoordinate::Object || which == NodeCoordinate::ObjectNormal;
+        }
+        nodes_.push_back(node);
+    }
+}
+
+Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
+    std::array<Vec3, kMaxProgramNodes> values;
+    const size_t count = nodes_.size();
+    for (size_t n = 0; n < count; ++n) {
+        const ProgramNode& node = nodes_[n];
+        auto in = [&](int k) { return node.inputs[k] < 0 ? node.constants[k] : values[node.inputs[k]]; };
+        auto scalar = [&](int k) { return in(k).x; };
+        Vec3 out{0, 0, 0};
+        switch (node.op) {
+            case NodeOp::Coordinate: out = coordinate(static_cast<NodeCoordinate>(node.mode), at); break;
+            case NodeOp::Image: {
+                const Vec3 uv = in(0);
+                out = node.texture->sample(uv.x, uv.y);
+                break;
+            }
+            case NodeOp::Checker: {
+                const float f = checker(in(0) * scalar(3));
+                out = node.mode == 1 ? broadcast(f) : (f == 1.0f ? in(1) : in(2));
+                break;
+            }
+            case NodeOp::Math: {
+                float r = math(node.mode, scalar(0), scalar(1), scalar(2));
+                if (node.parameters[0] != 0.0f) r = saturate(r);
+                out = broadcast(r);
+                break;
+            }
+            case NodeOp::VectorMath:
+                out = vector_math(node.mode, in(0), in(1), in(2), scalar(3), node.parameters[0] != 0.0f);
+                break;
+            case NodeOp::Mix: {
+                float t = scalar(0);
+                if (node.parameters[0] != 0.0f) t = saturate(t);
+                out = mix(node.mode, t, in(1), in(2));
+                if (node.parameters[1] != 0.0f) out = per_component(out, saturate);
+                break;
+            }
+            case NodeOp::MixVector: {
+                const Vec3 t = in(0), a = in(1), b = in(2);
+                out = {a.x * (1.0f - t.x) + b.x * t.x, a.y * (1.0f - t.y) + b.y * t.y, a.z * (1.0f - t.z) + b.z * t.z};
+                break;
+            }
+            case NodeOp::ColorRamp:
+                out = ramp_lookup(*node.ramp, scalar(0), node.parameters[0] != 0.0f, node.mode == 1);
+                break;
+            case NodeOp::Invert: {
+                const float f = scalar(0);
+                out = per_component(in(1), [f](float c) { return f * (1.0f - c) + (1.0f - f) * c; });
+                break;
+            }
+            case NodeOp::Gamma: {
+                const float g = scalar(1);
+                out = g == 0.0f ? Vec3{1, 1, 1} : per_component(in(0), [g](float c) { return c > 0.0f ? std::pow(c, g) : c; });
+                break;
+            }
+            case NodeOp::BrightContrast: {
+                const float a = 1.0f + scalar(2), b = scalar(1) - scalar(2) * 0.5f;
+                out = per_component(in(0), [a, b](float c) { return std::fmax(a * c + b, 0.0f); });
+                break;
+            }
+            case NodeOp::HueSaturation: {
+                const Vec3 color = in(4);
+                const float f = scalar(3);
+                Vec3 hsv = rgb_to_hsv(color);
+                hsv.x = fract(hsv.x + scalar(0) + 0.5f);
+                hsv.y = saturate(hsv.y * scalar(1));
+                hsv.z *= scalar(2);
+                out = per_component(hsv_to_rgb(hsv) * f + color * (1.0f - f), [](float c) { return std::fmax(c, 0.0f); });
+                break;
+            }
+            case NodeOp::Separate: {
+                const Vec3 v = node.parameters[0] != 0.0f ? rgb_to_hsv(in(0)) : in(0);
+                out = broadcast(node.mode == 0 ? v.x : (node.mode == 1 ? v.y : v.z));
+                break;
+            }
+            case NodeOp::Combine: {
+                const Vec3 v{scalar(0), scalar(1), scalar(2)};
+                out = node.parameters[0] != 0.0f ? hsv_to_rgb(v) : v;
+                break;
+            }
+            case NodeOp::Clamp: {
+                float lo = scalar(1), hi = scalar(2);
+                if (node.mode == 1 && lo > hi) std::swap(lo, hi);
+                out = broadcast(std::fmin(std::fmax(scalar(0), lo), hi));
+                break;
+            }
+            case NodeOp::MapRange: {
+                const float value = scalar(0), from_min = scalar(1), from_max = scalar(2), to_min = scalar(3),
+                            to_max = scalar(4), steps = scalar(5);
+                float r = 0.0f;
+                if (from_max != from_min) {
+                    float factor = (value - from_min) / (from_max - from_min);
+                    if (node.mode == 1) factor = steps > 0.0f ? std::floor(factor * (steps + 1.0f)) / steps : 0.0f;
+                    if (node.mode == 2)
+                        factor = from_min > from_max ? 1.0f - smoothstep(from_max, from_min, value)
+                                                     : smoothstep(from_min, from_max, value);
+                    if (node.mode == 3)
+                        factor = from_min > from_max ? 1.0f - smootherstep(from_max, from_min, value)
+                                                     : smootherstep(from_min, from_max, value);
+                    r = to_min + factor * (to_max - to_min);
+                    // Clamp applies to Linear and Stepped, to the target range.
+                    if (node.parameters[0] != 0.0f && node.mode < 2)
+                        r = std::clamp(r, std::fmin(to_min, to_max), std::fmax(to_min, to_max));
+                }
+                out = broadcast(r);
+                break;
+            }
+            case NodeOp::Fresnel: {
+                const Vec3 n = node.inputs[1] < 0 ? at.normal : values[node.inputs[1]];
+                float eta = std::fmax(scalar(0), 1e-5f);
+                eta = at.backfacing ? 1.0f / eta : eta;
+                out = broadcast(fresnel_dielectric(std::fabs(dot(at.incoming, n)), eta));
+                break;
+            }
+            case NodeOp::LayerWeight: {
+                const Vec3 n = node.inputs[1] < 0 ? at.normal : values[node.inputs[1]];
+                float blend = scalar(0), f;
+                if (node.mode == 0) {
+                    float eta = std::fmax(1.0f - blend, 1e-5f);
+                    eta = at.backfacing ? eta : 1.0f / eta;
+                    f = fresnel_dielectric(std::fabs(dot(at.incoming, n)), eta);
+                } else {
+                    f = std::fabs(dot(at.incoming, n));
+                    if (blend != 0.5f) {
+                        blend = std::clamp(blend, 0.0f, 1.0f - 1e-5f);
+                        blend = blend < 0.5f ? 2.0f * blend : 0.5f / (1.0f - blend);
+                        f = std::pow(f, blend);
+                    }
+                    f = 1.0f - f;
+                }
+                out = broadcast(f);
+                break;
+            }
+            case NodeOp::Mapping: {
+                // Cycles' svm_mapping: Point R (v S) + L, Texture R^T (v - L) / S, Vector R (v S),
+                // Normal the unit R (v / S).
+                const Vec3 v = in(0), location = in(1), rotation = in(2), scale = in(3);
+                if (node.mode == 0) out = rotate_euler(v * scale, rotation, false) + location;
+                if (node.mode == 1) out = per_component(rotate_euler(v - location, rotation, true), scale, safe_divide);
+                if (node.mode == 2) out = rotate_euler(v * scale, rotation, false);
+                if (node.mode == 3) out = safe_normalize(rotate_euler(per_component(v, scale, safe_divide), rotation, false));
+                break;
+            }
+            case NodeOp::Convert: out = broadcast(node.mode == 0 ? luminance(in(0)) : average(in(0))); break;
+            case NodeOp::Count: break;
+        }
+        values[n] = out;
+    }
+    return count ? values[count - 1] : Vec3{0, 0, 0};
+}
+
+}  // namespace appm

@@ -1,0 +1,112 @@
+// Shader-node programs: a material socket's node tree compiled at export
+// into a short list of operations (NodeRecord rows), evaluated at each
+// shading point as Cycles' SVM evaluates it. A program is the value of a
+// texture row (TextureRecord::first_node..last_node); each node reads the
+// values of earlier nodes of its program or constants, and the last node's
+// value is the program's. Values are RGB / XYZ triples; a float is stored in
+// all three components, so that a float on a colour or vector socket needs no
+// conversion (a colour or vector on a float socket does: CONVERT).
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "scene_records.h"
+#include "texture.h"
+#include "vec3.h"
+
+namespace appm {
+
+// The operations; the order is the records' `op` (NODE_OPS in Python).
+enum class NodeOp : int {
+    Coordinate = 0,    // mode: NodeCoordinate
+    Image,             // reference: a texture row (an Image Texture node); input 0: the UV (x, y)
+    Checker,           // inputs: vector, color1, color2, scale; mode 0: Color, 1: Fac
+    Math,              // mode: Blender's operation (kMathModes); inputs a, b, c; parameter 0: clamp to [0, 1]
+    VectorMath,        // mode: kVectorMathModes; inputs a, b, c, scale; parameter 0: 1 reads the Value output
+    Mix,               // mode: kMixModes (blend); inputs factor, a, b; parameters: clamp factor, clamp result
+    MixVector,         // per-component factor: inputs factor (xyz), a, b
+    ColorRamp,         // reference: an image row (256 wide, 2 high: colour, alpha); input 0: factor;
+                       // mode 0: Color, 1: Alpha; parameter 0: interpolate (not Constant)
+    Invert,            // inputs: factor, color
+    Gamma,             // inputs: color, gamma
+    BrightContrast,    // inputs: color, bright, contrast
+    HueSaturation,     // inputs: hue, saturation, value, factor, color
+    Separate,          // mode: component 0-2; parameter 0: 0 RGB/XYZ, 1 HSV; input 0
+    Combine,           // inputs: the three components; parameter 0: 0 RGB/XYZ, 1 HSV
+    Clamp,             // mode 0: Min Max, 1: Range; inputs value, min, max
+    MapRange,          // mode: kMapRangeModes; inputs value, from min, from max, to min, to max, steps;
+                       // parameter 0: clamp
+    Fresnel,           // inputs: IOR, normal (unlinked: the shading normal)
+    LayerWeight,       // inputs: blend, normal; mode 0: Fresnel, 1: Facing
+    Convert,           // mode 0: a colour's luminance, 1: a vector's average (Blender's implicit conversions)
+    Mapping,           // mode: kMappingModes; inputs vector, location, rotation (XYZ Euler), scale
+    Count
+};
+
+enum class NodeCoordinate : int {
+    UV = 0,          // the render UV map, (u, v, 0)
+    Generated,       // the object's texture space: (object - location) / (2 size) + 0.5
+    Object,          // the object's own coordinates
+    ObjectNormal,    // Texture Coordinate > Normal: the shading normal in object space
+    Position,        // Geometry > Position: world space
+    Normal,          // Geometry > Normal: the shading normal, world space
+    Incoming,        // Geometry > Incoming: towards the viewer
+    Count
+};
+
+// Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
+extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
+    kMappingModes;
+
+// Where a program is evaluated: a shading point seen from `incoming`.
+struct ShadingContext {
+    float uv[2] = {0, 0};
+    Vec3 position;             // world
+    Vec3 normal;               // the shading normal, on the side the ray came from
+    Vec3 incoming;             // unit, from the point towards the viewer (Cycles' wi)
+    bool backfacing = false;   // the ray met the back of the geometric normal
+    const ObjectRecord* object = nullptr;  // its object, or null: the world's frame
+};
+
+// One compiled node: its op and, per input, an earlier node's value or a constant.
+struct ProgramNode {
+    NodeOp op = NodeOp::Coordinate;
+    int mode = 0;
+    std::array<int, kNodeInputs> inputs{};  // index within the program, or -1: constants[k]
+    std::array<Vec3, kNodeInputs> constants{};
+    std::array<float, 2> parameters{};
+    const Texture* texture = nullptr;  // Image
+    const TextureImage* ramp = nullptr;  // ColorRamp: its table
+};
+
+class ShaderProgram {
+public:
+    ShaderProgram() = default;
+    // Nodes [first, last] of `rows`; throws std::invalid_argument naming the bad row.
+    ShaderProgram(const NodeRecord* rows, int first, int last, const std::vector<Texture>& textures,
+                  const std::vector<TextureImage>& images);
+    Vec3 evaluate(const ShadingContext& at) const;
+    // Whether it reads the object's frame (object coordinates, generated, object normal).
+    bool reads_object() const { return reads_object_; }
+    size_t size() const { return nodes_.size(); }
+
+private:
+    std::vector<ProgramNode> nodes_;
+    bool reads_object_ = false;
+};
+
+// The longest program (its values live on the stack while it runs).
+constexpr int kMaxProgramNodes = 256;
+
+// Validates the node rows against the texture rows that name them (each program's inputs
+// read earlier nodes of the same program, references name existing rows).
+void validate_programs(const NodeRecord* nodes, size_t node_count, const TextureRecord* textures,
+                       size_t texture_count, const ImageRecord* images, size_t image_count);
+
+// Cycles' RGB <-> HSV (hue in [0, 1)).
+Vec3 rgb_to_hsv(Vec3 rgb);
+Vec3 hsv_to_rgb(Vec3 hsv);
+
+}  // namespace appm

@@ -1,0 +1,408 @@
+"""If these fail, a shader node that the engine evaluates per point (export/node_program.py,
+native/src/shader_program.cpp) computes something else than Cycles' SVM: each node, in each mode, feeds
+the colour of an Emission shader on a plane or a sphere that an orthographic camera sees whole, and the
+image is compared with Cycles' in the same process (a texture-only comparison: no light but the
+emission). Pixels whose Cycles neighbourhood is not smooth (a checker's edge, a ramp's step) are left
+out: there the box filter's average over an edge is noisy in both engines; everywhere else a pixel is
+a smooth function's mean over the pixel, which both estimate to far below the tolerance."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
+from measure.cycles import configure_reference_cycles
+from test_textures import checker_image
+
+SIZE = 48
+TOLERANCE = 0.01   # absolute, plus the same relative: float32 maths in two kernels, 64 samples of a smooth value
+SMOOTH = 0.01      # a pixel is compared where Cycles' second differences around it are at most this (relative)
+AGREEING = 0.99    # of the compared pixels
+
+
+def program_scene(build, shape='PLANE'):
+    """A plane 2 x 2 (UV [0, 1]^2) or a smooth UV sphere of radius 1 whose Emission colour is what
+    build(tree, emission) links to it, seen from above by an orthographic camera it fills; no world."""
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = SIZE
+    scene.render.resolution_percentage = 100
+    scene.world = None
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj)
+    if shape == 'PLANE':
+        bpy.ops.mesh.primitive_plane_add(size=2.0)
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=64, ring_count=32)
+        bpy.ops.object.shade_smooth()
+    target = bpy.context.object
+    material, tree, output = output_only_material("program")
+    emission = tree.nodes.new('ShaderNodeEmission')
+    tree.links.new(emission.outputs[0], output.inputs["Surface"])
+    build(tree, emission)
+    target.data.materials.append(material)
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    camera.data.type = 'ORTHO'
+    camera.data.ortho_scale = 2.0
+    camera.location = (0.0, 0.0, 3.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    return scene
+
+
+def render_both(scene, tmp_path, samples=64):
+    settings = scene.adaptive_ppm
+    settings.passes, settings.photons_per_pass, settings.seed, settings.threads = samples, 1000, 0, 0
+    settings.max_bounces = 0
+    (ours, exported) = with_export(lambda: rgba(render_exr(scene, tmp_path / "ppm.exr"))[..., :3].astype(np.float64))
+    engine_id = scene.render.engine
+    try:
+        configure_reference_cycles(scene, samples, seed=1, bounces=0)
+        cycles = rgba(render_exr(scene, tmp_path / "cycles.exr"))[..., :3].astype(np.float64)
+    finally:
+        scene.render.engine = engine_id
+    return ours, cycles, exported
+
+
+def assert_agrees(ours, cycles, exported, varies=True):
+    assert "nodes" in exported.scene_arrays, f"no program was compiled: {exported.report.messages()}"
+    # Smooth: Cycles' image is nearly linear across the pixel and its neighbours (its second
+    # differences are small), so no edge of the texture falls within a pixel of it.
+    padded = np.pad(cycles, ((1, 1), (1, 1), (0, 0)), mode='edge')
+    centre = padded[1:-1, 1:-1]
+    bend = np.maximum(np.abs(centre - 0.5 * (padded[:-2, 1:-1] + padded[2:, 1:-1])),
+                      np.abs(centre - 0.5 * (padded[1:-1, :-2] + padded[1:-1, 2:])))
+    linear = np.pad((bend <= SMOOTH * (1.0 + np.abs(centre))).all(axis=2), 1, constant_values=False)
+    smooth = (linear[1:-1, 1:-1] & linear[:-2, 1:-1] & linear[2:, 1:-1] & linear[1:-1, :-2] & linear[1:-1, 2:])
+    assert smooth.mean() > 0.15, f"only {smooth.mean():.0%} of the pixels are smooth enough to compare"
+    if varies:  # the comparison could fail: the value changes over the image
+        assert np.ptp(cycles[smooth]) > 0.05, "the test image is (nearly) constant"
+    error = np.abs(ours - cycles) <= TOLERANCE * (1.0 + np.abs(cycles))
+    agreeing = error.all(axis=2)[smooth].mean()
+    worst = np.unravel_index(np.argmax(np.where(smooth[..., None], np.abs(ours - cycles), 0)), ours.shape)
+    assert agreeing >= AGREEING, (f"{agreeing:.1%} of the smooth pixels agree; worst at {worst[:2]}: "
+                                  f"ours {ours[worst[:2]]}, Cycles {cycles[worst[:2]]}")
+
+
+def node(tree, kind, **settings):
+    n = tree.nodes.new(kind)
+    for name, value in settings.items():
+        setattr(n, name, value)
+    return n
+
+
+def socket(n, identifier):
+    """An input by identifier, enabled or not (bpy's inputs[name] finds only the available ones)."""
+    return next(s for s in n.inputs if s.identifier == identifier)
+
+
+def generated(tree):
+    return node(tree, 'ShaderNodeTexCoord').outputs["Generated"]
+
+
+def link(tree, out, socket):
+    tree.links.new(out, socket)
+
+
+def three_channels(tree, emission, outputs):
+    """Combine XYZ of three float outputs into the Emission colour."""
+    combine = node(tree, 'ShaderNodeCombineXYZ')
+    for socket, out in zip(combine.inputs, outputs):
+        link(tree, out, socket)
+    link(tree, combine.outputs[0], emission.inputs["Color"])
+
+
+def separate_generated(tree, scale=1.0, offset=0.0):
+    """X, Y, Z outputs of Generated * scale + offset."""
+    mapping = node(tree, 'ShaderNodeMapping', vector_type='POINT')
+    mapping.inputs["Scale"].default_value = (scale,) * 3
+    mapping.inputs["Location"].default_value = (offset,) * 3
+    link(tree, generated(tree), mapping.inputs["Vector"])
+    separate = node(tree, 'ShaderNodeSeparateXYZ')
+    link(tree, mapping.outputs[0], separate.inputs[0])
+    return separate.outputs
+
+
+MATH_OPERATIONS = [op.identifier for op in bpy.types.ShaderNodeMath.bl_rna.properties["operation"].enum_items]
+
+
+@pytest.mark.parametrize("operations", [MATH_OPERATIONS[i:i + 3] for i in range(0, len(MATH_OPERATIONS), 3)],
+                         ids=lambda ops: "-".join(o.lower() for o in ops))
+def test_math_operations_match_cycles(operations, tmp_path):
+    def build(tree, emission):
+        x, y, _ = separate_generated(tree, scale=1.6, offset=0.2)
+        outs = []
+        for op in operations:
+            math_node = node(tree, 'ShaderNodeMath', operation=op)
+            link(tree, x, math_node.inputs[0])
+            link(tree, y, math_node.inputs[1])
+            math_node.inputs[2].default_value = 0.3
+            # Keep every channel in the range an emission shows (Cycles and ours both clamp nothing).
+            absolute = node(tree, 'ShaderNodeMath', operation='ABSOLUTE')
+            link(tree, math_node.outputs[0], absolute.inputs[0])
+            outs.append(absolute.outputs[0])
+        three_channels(tree, emission, outs)
+
+    ours, cycles, exported = render_both(program_scene(build), tmp_path)
+    assert_agrees(ours, cycles, exported, varies=False)
+
+
+def test_math_clamp_matches_cycles(tmp_path):
+    def build(tree, emission):
+        x, y, _ = separate_generated(tree, scale=3.0, offset=-1.0)
+        math_node = node(tree, 'ShaderNodeMath', operation='MULTIPLY', use_clamp=True)
+        link(tree, x, math_node.inputs[0])
+        link(tree, y, math_node.inputs[1])
+        link(tree, math_node.outputs[0], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+VECTOR_OPERATIONS = [op.identifier for op in
+                     bpy.types.ShaderNodeVectorMath.bl_rna.properties["operation"].enum_items]
+
+
+@pytest.mark.parametrize("operation", VECTOR_OPERATIONS)
+def test_vector_math_operations_match_cycles(operation, tmp_path):
+    def build(tree, emission):
+        mapping = node(tree, 'ShaderNodeMapping', vector_type='POINT')
+        mapping.inputs["Scale"].default_value = (2.0, 1.5, 1.0)
+        mapping.inputs["Location"].default_value = (-0.6, 0.3, 0.2)
+        link(tree, generated(tree), mapping.inputs["Vector"])
+        vector = node(tree, 'ShaderNodeVectorMath', operation=operation)
+        link(tree, mapping.outputs[0], vector.inputs[0])
+        vector.inputs[1].default_value = (0.7, -0.4, 1.3)
+        vector.inputs[2].default_value = (0.2, 0.9, -0.5)
+        socket(vector, "Scale").default_value = 0.8
+        out = vector.outputs["Value"] if operation in ('DOT_PRODUCT', 'DISTANCE', 'LENGTH') else vector.outputs[0]
+        absolute = node(tree, 'ShaderNodeVectorMath', operation='ABSOLUTE')
+        link(tree, out, absolute.inputs[0])
+        link(tree, absolute.outputs[0], emission.inputs["Color"])
+
+    ours, cycles, exported = render_both(program_scene(build), tmp_path)
+    assert_agrees(ours, cycles, exported, varies=False)
+
+
+BLEND_TYPES = [b.identifier for b in bpy.types.ShaderNodeMix.bl_rna.properties["blend_type"].enum_items]
+
+
+@pytest.mark.parametrize("blend", BLEND_TYPES)
+def test_mix_color_blend_modes_match_cycles(blend, tmp_path):
+    def build(tree, emission):
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type=blend)
+        hue = node(tree, 'ShaderNodeCombineColor', mode='HSV')
+        x, y, _ = separate_generated(tree)
+        link(tree, x, hue.inputs[0])
+        link(tree, y, hue.inputs[1])
+        hue.inputs[2].default_value = 0.9
+        link(tree, hue.outputs[0], mix.inputs[6])   # A (colour)
+        mix.inputs[7].default_value = (0.25, 0.6, 0.85, 1.0)  # B (colour)
+        mix.inputs[0].default_value = 0.7           # Factor (float)
+        link(tree, mix.outputs[2], emission.inputs["Color"])  # Result (colour)
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("data_type", ['FLOAT', 'VECTOR', 'NON_UNIFORM', 'MIX_RGB'])
+def test_mix_float_vector_and_legacy_match_cycles(data_type, tmp_path):
+    def build(tree, emission):
+        x, y, _ = separate_generated(tree, scale=1.4, offset=-0.2)
+        if data_type == 'MIX_RGB':
+            mix = node(tree, 'ShaderNodeMixRGB', blend_type='OVERLAY', use_clamp=True)
+            link(tree, generated(tree), mix.inputs["Color1"])
+            mix.inputs["Color2"].default_value = (0.9, 0.2, 0.5, 1.0)
+            link(tree, x, mix.inputs["Fac"])
+            link(tree, mix.outputs[0], emission.inputs["Color"])
+            return
+        mix = node(tree, 'ShaderNodeMix', data_type='VECTOR' if data_type == 'NON_UNIFORM' else data_type)
+        if data_type == 'NON_UNIFORM':
+            mix.factor_mode = 'NON_UNIFORM'
+        sockets = {s.identifier: s for s in mix.inputs}
+        if data_type == 'FLOAT':
+            link(tree, x, sockets["Factor_Float"])
+            link(tree, y, sockets["A_Float"])
+            sockets["B_Float"].default_value = 0.8
+            link(tree, mix.outputs[0], emission.inputs["Color"])
+        else:
+            link(tree, generated(tree), sockets["Factor_Vector" if data_type == 'NON_UNIFORM' else "Factor_Float"])
+            if data_type == 'VECTOR':
+                link(tree, x, sockets["Factor_Float"])
+            link(tree, generated(tree), sockets["A_Vector"])
+            sockets["B_Vector"].default_value = (0.1, 0.9, 0.4)
+            link(tree, mix.outputs[1], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("interpolation", ['CONSTANT', 'LINEAR', 'EASE', 'B_SPLINE', 'CARDINAL'])
+def test_color_ramp_matches_cycles(interpolation, tmp_path):
+    def build(tree, emission):
+        x, _, _ = separate_generated(tree)
+        ramp = node(tree, 'ShaderNodeValToRGB')
+        ramp.color_ramp.interpolation = interpolation
+        elements = ramp.color_ramp.elements
+        elements[0].position, elements[0].color = 0.1, (0.9, 0.1, 0.1, 1.0)
+        elements[1].position, elements[1].color = 0.85, (0.1, 0.3, 0.9, 0.2)
+        middle = elements.new(0.45)
+        middle.color = (0.2, 0.9, 0.3, 0.6)
+        link(tree, x, ramp.inputs["Fac"])
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type='MULTIPLY')
+        mix.inputs[0].default_value = 1.0
+        link(tree, ramp.outputs["Color"], mix.inputs[6])
+        link(tree, ramp.outputs["Alpha"], mix.inputs[7])  # a float on a colour socket: grey
+        link(tree, mix.outputs[2], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("scale", [2.0, 3.5])
+def test_checker_texture_matches_cycles(scale, tmp_path):
+    def build(tree, emission):
+        checker = node(tree, 'ShaderNodeTexChecker')
+        checker.inputs["Scale"].default_value = scale
+        checker.inputs["Color1"].default_value = (0.9, 0.3, 0.1, 1.0)
+        checker.inputs["Color2"].default_value = (0.1, 0.2, 0.7, 1.0)
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type='ADD')
+        link(tree, checker.outputs["Color"], mix.inputs[6])
+        link(tree, checker.outputs["Fac"], mix.inputs[7])
+        mix.inputs[0].default_value = 0.5
+        link(tree, mix.outputs[2], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+def test_colour_adjustments_match_cycles(tmp_path):
+    """Invert, Gamma, Bright/Contrast and Hue/Saturation/Value in a chain."""
+    def build(tree, emission):
+        x, y, _ = separate_generated(tree)
+        hsv = node(tree, 'ShaderNodeCombineColor', mode='HSV')
+        link(tree, x, hsv.inputs[0])
+        hsv.inputs[1].default_value = 0.7
+        link(tree, y, hsv.inputs[2])
+        invert = node(tree, 'ShaderNodeInvert')
+        invert.inputs["Fac"].default_value = 0.3
+        link(tree, hsv.outputs[0], invert.inputs["Color"])
+        gamma = node(tree, 'ShaderNodeGamma')
+        gamma.inputs["Gamma"].default_value = 1.8
+        link(tree, invert.outputs[0], gamma.inputs["Color"])
+        contrast = node(tree, 'ShaderNodeBrightContrast')
+        contrast.inputs["Bright"].default_value = 0.1
+        contrast.inputs["Contrast"].default_value = 0.4
+        link(tree, gamma.outputs[0], contrast.inputs["Color"])
+        hue = node(tree, 'ShaderNodeHueSaturation')
+        hue.inputs["Hue"].default_value = 0.3
+        hue.inputs["Saturation"].default_value = 1.4
+        hue.inputs["Value"].default_value = 0.9
+        link(tree, x, hue.inputs["Fac"])
+        link(tree, contrast.outputs[0], hue.inputs["Color"])
+        link(tree, hue.outputs[0], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+def test_separate_color_hsv_clamp_and_map_range_match_cycles(tmp_path):
+    def build(tree, emission):
+        separate = node(tree, 'ShaderNodeSeparateColor', mode='HSV')
+        link(tree, generated(tree), separate.inputs[0])
+        clamp = node(tree, 'ShaderNodeClamp', clamp_type='RANGE')
+        link(tree, separate.outputs[0], clamp.inputs["Value"])
+        clamp.inputs["Min"].default_value, clamp.inputs["Max"].default_value = 0.8, 0.2
+        ranges = []
+        for kind in ('LINEAR', 'STEPPED', 'SMOOTHSTEP'):
+            map_range = node(tree, 'ShaderNodeMapRange', interpolation_type=kind, clamp=kind == 'LINEAR')
+            sockets = {s.identifier: s for s in map_range.inputs}
+            link(tree, separate.outputs[1 if kind != 'SMOOTHSTEP' else 2], sockets["Value"])
+            sockets["From Min"].default_value = 0.2
+            socket(map_range, "To Max").default_value = 1.5
+            socket(map_range, "Steps").default_value = 4.0
+            ranges.append(map_range.outputs[0])
+        maximum = node(tree, 'ShaderNodeMath', operation='MAXIMUM')
+        link(tree, clamp.outputs[0], maximum.inputs[0])
+        link(tree, ranges[0], maximum.inputs[1])
+        three_channels(tree, emission, [maximum.outputs[0], ranges[1], ranges[2]])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("vector_type", ['POINT', 'TEXTURE', 'VECTOR', 'NORMAL'])
+def test_mapping_types_match_cycles(vector_type, tmp_path):
+    def build(tree, emission):
+        mapping = node(tree, 'ShaderNodeMapping', vector_type=vector_type)
+        mapping.inputs["Rotation"].default_value = (0.3, -0.5, 0.9)
+        mapping.inputs["Scale"].default_value = (1.5, 0.7, 1.2)
+        if vector_type in ('POINT', 'TEXTURE'):
+            mapping.inputs["Location"].default_value = (0.2, -0.1, 0.3)
+        link(tree, generated(tree), mapping.inputs["Vector"])
+        absolute = node(tree, 'ShaderNodeVectorMath', operation='ABSOLUTE')
+        link(tree, mapping.outputs[0], absolute.inputs[0])
+        link(tree, absolute.outputs[0], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("output", ["Object", "Normal", "Generated"])
+def test_texture_coordinates_on_a_sphere_match_cycles(output, tmp_path):
+    def build(tree, emission):
+        coordinates = node(tree, 'ShaderNodeTexCoord')
+        absolute = node(tree, 'ShaderNodeVectorMath', operation='ABSOLUTE')
+        link(tree, coordinates.outputs[output], absolute.inputs[0])
+        link(tree, absolute.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build, shape='SPHERE')
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    sphere.location = (0.1, -0.2, 0.0)
+    sphere.rotation_euler = (0.4, 0.2, 0.7)
+    sphere.scale = (0.8, 0.8, 0.8)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
+@pytest.mark.parametrize("output", ["Fresnel", "Facing", "IOR", "Incoming"])
+def test_view_dependent_nodes_on_a_sphere_match_cycles(output, tmp_path):
+    """Fresnel and Layer Weight read the view: on a sphere seen from above they vary from the centre to
+    the rim (their Blend and IOR through a linked value, as users drive them)."""
+    def build(tree, emission):
+        x, _, _ = separate_generated(tree, scale=0.4, offset=0.2)
+        if output == "IOR":
+            fresnel = node(tree, 'ShaderNodeFresnel')
+            add = node(tree, 'ShaderNodeMath', operation='ADD')
+            link(tree, x, add.inputs[0])
+            add.inputs[1].default_value = 1.3
+            link(tree, add.outputs[0], fresnel.inputs["IOR"])
+            out = fresnel.outputs[0]
+        elif output == "Incoming":
+            geometry = node(tree, 'ShaderNodeNewGeometry')
+            dot = node(tree, 'ShaderNodeVectorMath', operation='DOT_PRODUCT')
+            link(tree, geometry.outputs["Incoming"], dot.inputs[0])
+            link(tree, geometry.outputs["Normal"], dot.inputs[1])
+            out = dot.outputs["Value"]
+        else:
+            weight = node(tree, 'ShaderNodeLayerWeight')
+            link(tree, x, weight.inputs["Blend"])
+            out = weight.outputs[output]
+        link(tree, out, emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build, shape='SPHERE'), tmp_path))
+
+
+def test_an_image_read_at_generated_coordinates_through_a_ramp_matches_cycles(tmp_path):
+    """An Image Texture inside a program: its Vector from Generated through Mapping, its colour through a
+    Color Ramp (the image's own fast path reads the UV map only)."""
+    image = checker_image(tmp_path, storage="file", colorspace="Non-Color")
+
+    def build(tree, emission):
+        mapping = node(tree, 'ShaderNodeMapping', vector_type='POINT')
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.4)
+        link(tree, generated(tree), mapping.inputs["Vector"])
+        texture = node(tree, 'ShaderNodeTexImage', interpolation='Linear')
+        texture.image = image
+        link(tree, mapping.outputs[0], texture.inputs["Vector"])
+        ramp = node(tree, 'ShaderNodeValToRGB')
+        link(tree, texture.outputs["Color"], ramp.inputs["Fac"])
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type='MIX')
+        link(tree, ramp.outputs["Color"], mix.inputs[6])
+        link(tree, texture.outputs["Color"], mix.inputs[7])
+        mix.inputs[0].default_value = 0.5
+        link(tree, mix.outputs[2], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
