@@ -15,6 +15,7 @@ if str(ROOT) not in sys.path:
 import adaptive_ppm_addon  # noqa: E402
 from adaptive_ppm_addon import builtin_scene, engine  # noqa: E402
 from adaptive_ppm_native import scenes  # noqa: E402
+from measure.program_scenes import output_only_material  # noqa: E402,F401
 
 ENGINE_ID = engine.ENGINE_ID
 
@@ -49,18 +50,6 @@ def empty_file():
 def startup_file():
     """Blender's factory startup file (cube, light, camera, grey world), the add-on still registered."""
     return _factory_file(use_empty=False)
-
-
-def output_only_material(name):
-    """A new material whose node tree holds its Material Output alone: (material, tree, output)."""
-    material = bpy.data.materials.new(name)
-    if material.node_tree is None:
-        material.use_nodes = True
-    tree = material.node_tree
-    for node in list(tree.nodes):
-        if node.type != 'OUTPUT_MATERIAL':
-            tree.nodes.remove(node)
-    return material, tree, next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
 
 
 def build(spec, width, height, **settings):

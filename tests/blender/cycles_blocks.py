@@ -1,49 +1,11 @@
-"""Issue 22's agreement rule for what a scene's objects and flags do: the image, in 8 x 8 pixel blocks,
-agrees with Cycles' within 3% plus the noise in at least 95% of the blocks.
-
-Noise per block mean, the mean over seeds of each renderer:
-- Adaptive PPM: neighbouring pixels share photons, so each block's spread is taken from its
-  seeds' block means (S - 1 degrees of freedom).
-- Cycles: pixels are independent, so each pixel's variance comes from two seeds' difference,
-  d^2 / 2, averaged over the block's 64 pixels (64 degrees of freedom): the variance of the
-  two-seed block mean is that over 2 * 64.
-A block agrees when |ours - Cycles| <= 3% of Cycles + Z sqrt(var_ours + var_cycles). Z = 3 keeps a
-block's false alarm near 0.3% for well-estimated noise; the ppm noise from few seeds is itself noisy,
-which the 5% of blocks allowed to disagree absorbs. What the rule must catch (a cutout's rectangle,
-a shadow that should not be there) moves whole regions by far more than 3%."""
-import math
-
-import bpy
+"""Rendering for issue 22's agreement rule (measure/block_agreement.py: the image, in 8 x 8 pixel
+blocks, agrees with Cycles' within 3% plus the noise in at least 95% of the blocks): seeds of both
+engines, and the rule as an assertion."""
 import numpy as np
 
 from conftest import render_exr, rgba
+from measure.block_agreement import SHARE, block_agreement
 from measure.cycles import configure_reference_cycles
-
-BLOCK = 8
-RELATIVE = 0.03
-Z = 3.0
-SHARE = 0.95
-
-
-def sun_and_camera(scene, sun_degrees, camera_location, camera_pitch_degrees, sun_energy=3.0):
-    """The comparison scenes' light and view: a sun of angle 0 turned by sun_degrees (x, y, z Euler), and a
-    perspective camera at camera_location pitched down from the horizon by its x rotation."""
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
-    sun.data.energy, sun.data.angle = sun_energy, 0.0
-    sun.rotation_euler = tuple(math.radians(d) for d in sun_degrees)
-    scene.collection.objects.link(sun)
-    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    camera.location = camera_location
-    camera.rotation_euler = (math.radians(camera_pitch_degrees), 0.0, 0.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
-
-
-def block_means(images, block=BLOCK):
-    """(..., H/block, W/block, 3) means of (..., H, W, 3) images."""
-    *lead, h, w, c = images.shape
-    shaped = images[..., :h - h % block, :w - w % block, :].reshape(*lead, h // block, block, w // block, block, c)
-    return shaped.mean(axis=(-4, -2))
 
 
 def render_ppm(scene, tmp_path, seeds, settings):
@@ -70,21 +32,9 @@ def render_cycles(scene, tmp_path, samples, bounces=16):
 def assert_blocks_agree(ours, cycles, what=""):
     """ours (S, H, W, 3) seeds of Adaptive PPM, cycles (2, H, W, 3) two seeds of Cycles: issue 22's rule.
     Returns (share of blocks agreeing, the report line)."""
-    ours_blocks = block_means(ours)
-    mean = ours_blocks.mean(axis=0)
-    var_ours = ours_blocks.var(axis=0, ddof=1) / len(ours)
-    reference = block_means(cycles).mean(axis=0)
-    var_cycles = block_means((cycles[0] - cycles[1]) ** 2 / 2) / (2 * BLOCK * BLOCK)
-    tolerance = RELATIVE * np.abs(reference) + Z * np.sqrt(var_ours + var_cycles)
-    agree = np.all(np.abs(mean - reference) <= tolerance, axis=-1)
-    share = float(agree.mean())
-    worst = np.unravel_index(np.argmax(np.max(np.abs(mean - reference) - tolerance, axis=-1)), agree.shape)
-    report = (f"{what}: {share:.1%} of {agree.size} blocks agree; worst block {worst}: ours {mean[worst].round(4)} "
-              f"cycles {reference[worst].round(4)} tolerance {tolerance[worst].round(4)}")
+    share, report, noise = block_agreement(ours, cycles, what)
     print(report)
     assert share >= SHARE, report
     # The rule must be able to fail: the noise part stays well below the signal in most blocks.
-    lit = reference.max(axis=-1) > 0.05 * reference.max()
-    noise = (Z * np.sqrt(var_ours + var_cycles)).max(axis=-1)
-    assert np.median(noise[lit] / reference.max(axis=-1)[lit]) < 0.05, "too noisy to test anything: " + report
+    assert noise < 0.05, "too noisy to test anything: " + report
     return share, report

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
-from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm, sun_and_camera
+from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.native_module import import_native
+from measure.program_scenes import sun_and_camera
 from measure.user_scenes import diffuse_material
 
 SIZE = 96  # 12 x 12 blocks of 8 pixels

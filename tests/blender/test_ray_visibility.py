@@ -8,41 +8,12 @@ import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, render_exr, rgba, with_export
-from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm, sun_and_camera
+from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
 from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.native_module import import_native
-from measure.user_scenes import diffuse_material
+from measure.program_scenes import cube_and_sphere_scene
 
 SIZE = 96
-
-
-def cube_and_sphere_scene():
-    """A red cube and a glossy sphere floating over a grey floor (no contact, where photons' kernels
-    leak light), a sun from the side and a dim world; the floor's edges are out of view. The sphere is
-    rough (0.3): a mirror's caustic of the sun lights the floor by 2-8% in the engine, which Cycles'
-    paths cannot find (a delta light seen in a delta mirror)."""
-    scene = bpy.context.scene
-    scene.render.engine = ENGINE_ID
-    scene.render.resolution_x = scene.render.resolution_y = SIZE
-    scene.render.resolution_percentage = 100
-    world = bpy.data.worlds.new("dim")
-    world.color = (0.05, 0.05, 0.05)
-    scene.world = world
-    bpy.ops.mesh.primitive_plane_add(size=7.0)
-    diffuse_material(bpy.context.object)
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.7, 0.0, 1.0))
-    bpy.context.object.name = "Cube"
-    diffuse_material(bpy.context.object, (0.8, 0.1, 0.1, 1.0))
-    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0.8, 0.3, 0.9), segments=48, ring_count=24)
-    bpy.ops.object.shade_smooth()
-    sphere = bpy.context.object
-    diffuse_material(sphere)
-    tree = sphere.data.materials[0].node_tree
-    glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
-    glossy.inputs["Roughness"].default_value = 0.3
-    tree.links.new(glossy.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-    sun_and_camera(scene, (0.0, -45.0, 20.0), (0.0, -2.6, 4.6), 30.0)
-    return scene
 
 
 def _in_collection(obj, name, flag):

@@ -12,7 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
+from cycles_blocks import assert_blocks_agree, render_cycles as render_cycles_seeds, render_ppm as render_ppm_seeds
 from measure.cycles import configure_reference_cycles
+from measure.program_scenes import (LIT_MATERIALS, cube_and_sphere_scene, generated, link, node, socket,
+                                    with_program_materials)
 from test_textures import checker_image
 
 SIZE = 48
@@ -83,26 +86,6 @@ def assert_agrees(ours, cycles, exported, varies=True):
     worst = np.unravel_index(np.argmax(np.where(smooth[..., None], np.abs(ours - cycles), 0)), ours.shape)
     assert agreeing >= AGREEING, (f"{agreeing:.1%} of the smooth pixels agree; worst at {worst[:2]}: "
                                   f"ours {ours[worst[:2]]}, Cycles {cycles[worst[:2]]}")
-
-
-def node(tree, kind, **settings):
-    n = tree.nodes.new(kind)
-    for name, value in settings.items():
-        setattr(n, name, value)
-    return n
-
-
-def socket(n, identifier):
-    """An input by identifier, enabled or not (bpy's inputs[name] finds only the available ones)."""
-    return next(s for s in n.inputs if s.identifier == identifier)
-
-
-def generated(tree):
-    return node(tree, 'ShaderNodeTexCoord').outputs["Generated"]
-
-
-def link(tree, out, socket):
-    tree.links.new(out, socket)
 
 
 def three_channels(tree, emission, outputs):
@@ -410,77 +393,17 @@ def test_an_image_read_at_generated_coordinates_through_a_ramp_matches_cycles(tm
 
 # -- programs in lit scenes: the lobes read them per point in every transport -------------------------
 
-def _checker_fac(tree, scale=4.0):
-    checker = node(tree, 'ShaderNodeTexChecker')
-    checker.inputs["Scale"].default_value = scale
-    return checker.outputs["Fac"]
-
-
-def _ramped_base_colour(tree, surface):
-    """Principled Base Color from a Color Ramp of a Checker's factor."""
-    principled = node(tree, 'ShaderNodeBsdfPrincipled')
-    ramp = node(tree, 'ShaderNodeValToRGB')
-    ramp.color_ramp.elements[0].color = (0.7, 0.15, 0.1, 1.0)
-    ramp.color_ramp.elements[1].color = (0.1, 0.5, 0.7, 1.0)
-    link(tree, _checker_fac(tree), ramp.inputs["Fac"])
-    link(tree, ramp.outputs["Color"], principled.inputs["Base Color"])
-    link(tree, principled.outputs[0], surface)
-
-
-def _roughness_from_checker(tree, surface):
-    """A Glossy BSDF whose roughness is a Map Range of a Checker's factor (0.15 and 0.6)."""
-    glossy = node(tree, 'ShaderNodeBsdfGlossy')
-    glossy.inputs["Color"].default_value = (0.8, 0.7, 0.5, 1.0)
-    map_range = node(tree, 'ShaderNodeMapRange')
-    link(tree, _checker_fac(tree), socket(map_range, "Value"))
-    socket(map_range, "To Min").default_value, socket(map_range, "To Max").default_value = 0.15, 0.6
-    link(tree, map_range.outputs[0], glossy.inputs["Roughness"])
-    link(tree, glossy.outputs[0], surface)
-
-
-def _mixed_by(factor_node, output):
-    def build(tree, surface):
-        diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
-        diffuse.inputs["Color"].default_value = (0.7, 0.2, 0.1, 1.0)
-        glossy = node(tree, 'ShaderNodeBsdfGlossy')
-        glossy.inputs["Roughness"].default_value = 0.25
-        factor = node(tree, factor_node)
-        if factor_node == 'ShaderNodeLayerWeight':
-            factor.inputs["Blend"].default_value = 0.4
-        mix = node(tree, 'ShaderNodeMixShader')
-        link(tree, factor.outputs[output], mix.inputs[0])
-        link(tree, diffuse.outputs[0], mix.inputs[1])
-        link(tree, glossy.outputs[0], mix.inputs[2])
-        link(tree, mix.outputs[0], surface)
-    return build
-
-
-LIT_MATERIALS = {
-    "ramped checker on base colour": _ramped_base_colour,
-    "checker on roughness": _roughness_from_checker,
-    "mix shader by fresnel": _mixed_by('ShaderNodeFresnel', "Fac"),
-    "mix shader by layer weight facing": _mixed_by('ShaderNodeLayerWeight', "Facing"),
-}
-
-
 @pytest.mark.parametrize("material", LIT_MATERIALS)
 def test_a_program_lights_as_in_cycles(empty_file, tmp_path, material):
     """The floor and the sphere of a sunlit scene take a material whose colour, roughness or Mix factor
     is a program: camera paths, light samples and photons read it alike, and the image agrees with
     Cycles' by blocks within 3% plus the noise."""
-    from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm as render_ppm_seeds
-    from test_ray_visibility import cube_and_sphere_scene
     from adaptive_ppm_addon import engine
 
-    scene = cube_and_sphere_scene()
-    for obj in (o for o in scene.objects if o.type == 'MESH' and o.name != "Cube"):
-        program_material, tree, output = output_only_material(f"{material} {obj.name}")
-        LIT_MATERIALS[material](tree, output.inputs["Surface"])
-        obj.data.materials.clear()
-        obj.data.materials.append(program_material)
+    scene = with_program_materials(cube_and_sphere_scene(), material)
     settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
     ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
     assert "nodes" in exported.scene_arrays
     assert engine.last_render_stats["export_warnings"] == []
-    cycles = render_cycles(scene, tmp_path, samples=256, bounces=8)
+    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
     assert_blocks_agree(ours, cycles, what=material)

@@ -234,3 +234,17 @@ def test_the_blender_passes_cost_prints_both_times_and_their_ratio(capsys):
         assert line in out, out
     # The data passes' 16 channels (1+3+3+1+1+1+3+3) and 3 Cryptomatte layers of 12: 52 float32s a pixel.
     assert "208 bytes a pixel" in out, out
+
+
+def test_the_shader_programs_command_prints_cost_and_agreement_for_each_material():
+    # Issue 21's programs: every lit material compiles, and both figures are printed, on a tiny budget.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.shader_programs", "--size", "32", "--rounds", "1",
+                          "--seeds", "2", "--passes", "2", "--samples", "4", "--photons", "2000"],
+                         cwd=root, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    from measure.program_scenes import LIT_MATERIALS
+    for material in LIT_MATERIALS:
+        assert f"{material}: program compiled True;" in run.stdout, run.stdout
+        assert f"{material}: " in run.stdout and "blocks agree" in run.stdout, run.stdout
+    assert "load average after:" in run.stdout

@@ -1,0 +1,158 @@
+"""Scenes for shader-node programs (issue 21) that the tests and `measure.shader_programs` share: the
+node helpers, a sunlit cube and sphere over a floor (also issue 22's visibility scene), and the
+materials whose colour, roughness or Mix factor is a program."""
+import math
+
+import bpy
+
+from adaptive_ppm_addon.engine_id import ENGINE_ID
+from .user_scenes import diffuse_material
+
+
+def sun_and_camera(scene, sun_degrees, camera_location, camera_pitch_degrees, sun_energy=3.0):
+    """A sun of angle 0 turned by sun_degrees (x, y, z Euler), and a perspective camera at
+    camera_location pitched down from the horizon by its x rotation."""
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
+    sun.data.energy, sun.data.angle = sun_energy, 0.0
+    sun.rotation_euler = tuple(math.radians(d) for d in sun_degrees)
+    scene.collection.objects.link(sun)
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    camera.location = camera_location
+    camera.rotation_euler = (math.radians(camera_pitch_degrees), 0.0, 0.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+
+
+def cube_and_sphere_scene(size=96):
+    """A red cube and a glossy sphere floating over a grey floor (no contact, where photons' kernels
+    leak light), a sun from the side and a dim world; the floor's edges are out of view. The sphere is
+    rough (0.3): a mirror's caustic of the sun lights the floor by 2-8% in the engine, which Cycles'
+    paths cannot find (a delta light seen in a delta mirror)."""
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    world = bpy.data.worlds.new("dim")
+    world.color = (0.05, 0.05, 0.05)
+    scene.world = world
+    bpy.ops.mesh.primitive_plane_add(size=7.0)
+    diffuse_material(bpy.context.object)
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.7, 0.0, 1.0))
+    bpy.context.object.name = "Cube"
+    diffuse_material(bpy.context.object, (0.8, 0.1, 0.1, 1.0))
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(0.8, 0.3, 0.9), segments=48, ring_count=24)
+    bpy.ops.object.shade_smooth()
+    sphere = bpy.context.object
+    diffuse_material(sphere)
+    tree = sphere.data.materials[0].node_tree
+    glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
+    glossy.inputs["Roughness"].default_value = 0.3
+    tree.links.new(glossy.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    sun_and_camera(scene, (0.0, -45.0, 20.0), (0.0, -2.6, 4.6), 30.0)
+    return scene
+
+
+# -- node helpers -------------------------------------------------------------------------------------
+
+def output_only_material(name):
+    """A new material whose node tree holds its Material Output alone: (material, tree, output)."""
+    material = bpy.data.materials.new(name)
+    if material.node_tree is None:
+        material.use_nodes = True
+    tree = material.node_tree
+    for n in list(tree.nodes):
+        if n.type != 'OUTPUT_MATERIAL':
+            tree.nodes.remove(n)
+    return material, tree, next(n for n in tree.nodes if n.type == 'OUTPUT_MATERIAL')
+
+
+def node(tree, kind, **settings):
+    n = tree.nodes.new(kind)
+    for name, value in settings.items():
+        setattr(n, name, value)
+    return n
+
+
+def socket(n, identifier):
+    """An input by identifier, enabled or not (bpy's inputs[name] finds only the available ones)."""
+    return next(s for s in n.inputs if s.identifier == identifier)
+
+
+def generated(tree):
+    return node(tree, 'ShaderNodeTexCoord').outputs["Generated"]
+
+
+def link(tree, out, socket):
+    tree.links.new(out, socket)
+
+
+# -- materials whose lobes read a program -------------------------------------------------------------
+
+def checker_fac(tree, scale=4.0):
+    checker = node(tree, 'ShaderNodeTexChecker')
+    checker.inputs["Scale"].default_value = scale
+    return checker.outputs["Fac"]
+
+
+def ramped_base_colour(tree, surface):
+    """Principled Base Color from a Color Ramp of a Checker's factor."""
+    principled = node(tree, 'ShaderNodeBsdfPrincipled')
+    ramp = node(tree, 'ShaderNodeValToRGB')
+    ramp.color_ramp.elements[0].color = (0.7, 0.15, 0.1, 1.0)
+    ramp.color_ramp.elements[1].color = (0.1, 0.5, 0.7, 1.0)
+    link(tree, checker_fac(tree), ramp.inputs["Fac"])
+    link(tree, ramp.outputs["Color"], principled.inputs["Base Color"])
+    link(tree, principled.outputs[0], surface)
+
+
+def roughness_from_checker(tree, surface):
+    """A Glossy BSDF whose roughness is a Map Range of a Checker's factor (0.15 and 0.6)."""
+    glossy = node(tree, 'ShaderNodeBsdfGlossy')
+    glossy.inputs["Color"].default_value = (0.8, 0.7, 0.5, 1.0)
+    map_range = node(tree, 'ShaderNodeMapRange')
+    link(tree, checker_fac(tree), socket(map_range, "Value"))
+    socket(map_range, "To Min").default_value, socket(map_range, "To Max").default_value = 0.15, 0.6
+    link(tree, map_range.outputs[0], glossy.inputs["Roughness"])
+    link(tree, glossy.outputs[0], surface)
+
+
+def mixed_by(factor_node, output):
+    def build(tree, surface):
+        diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+        diffuse.inputs["Color"].default_value = (0.7, 0.2, 0.1, 1.0)
+        glossy = node(tree, 'ShaderNodeBsdfGlossy')
+        glossy.inputs["Roughness"].default_value = 0.25
+        factor = node(tree, factor_node)
+        if factor_node == 'ShaderNodeLayerWeight':
+            factor.inputs["Blend"].default_value = 0.4
+        mix = node(tree, 'ShaderNodeMixShader')
+        link(tree, factor.outputs[output], mix.inputs[0])
+        link(tree, diffuse.outputs[0], mix.inputs[1])
+        link(tree, glossy.outputs[0], mix.inputs[2])
+        link(tree, mix.outputs[0], surface)
+    return build
+
+
+LIT_MATERIALS = {
+    "ramped checker on base colour": ramped_base_colour,
+    "checker on roughness": roughness_from_checker,
+    "mix shader by fresnel": mixed_by('ShaderNodeFresnel', "Fac"),
+    "mix shader by layer weight facing": mixed_by('ShaderNodeLayerWeight', "Facing"),
+}
+
+
+def with_program_materials(scene, material, constant=False):
+    """The scene's floor and sphere (every mesh but the Cube) given the LIT_MATERIALS entry `material`;
+    `constant`: the program's link into the shader removed, so that the socket's own value is used
+    (the cost comparison's twin: the same lobes without a program)."""
+    for obj in (o for o in scene.objects if o.type == 'MESH' and o.name != "Cube"):
+        program_material, tree, output = output_only_material(f"{material} {obj.name}")
+        LIT_MATERIALS[material](tree, output.inputs["Surface"])
+        if constant:
+            for link_ in list(tree.links):
+                if link_.to_node.type in ('BSDF_PRINCIPLED', 'BSDF_GLOSSY', 'MIX_SHADER') and \
+                        link_.from_node.type not in ('BSDF_DIFFUSE', 'BSDF_GLOSSY', 'BSDF_PRINCIPLED'):
+                    tree.links.remove(link_)
+        obj.data.materials.clear()
+        obj.data.materials.append(program_material)
+    return scene
