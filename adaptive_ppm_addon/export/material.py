@@ -71,8 +71,8 @@ class EngineLobe:
 class EngineMaterial:
     lobes: list = field(default_factory=lambda: [EngineLobe()])
     emission: tuple = (0.0, 0.0, 0.0)         # radiance, W/(m^2 sr)
-    # Textures replacing the textured lobes' colours / the emission per point (the lobes' colours and
-    # the emission then hold their averages).
+    # Textures (TextureRef: an image; ProgramRef: a shader-node program) replacing the textured lobes'
+    # colours / the emission per point (the lobes' colours and the emission then hold their averages).
     color_texture: Optional[TextureRef] = None
     emission_texture: Optional[TextureRef] = None
     mix_texture: Optional[TextureRef] = None  # a Mix Shader's factor (its luminance), per point
@@ -83,13 +83,22 @@ class EngineMaterial:
     opacity: float = 1.0
     opacity_texture: Optional[TextureRef] = None
     opacity_average: float = 1.0
+    # The shading normal of every lobe, per point: the program of the BSDFs' Normal (a Normal Map node).
+    normal_texture: Optional[ProgramRef] = None
     notes: list = field(default_factory=list)  # what was approximated
+
+    def _textures(self):
+        return (self.color_texture, self.emission_texture, self.mix_texture, self.roughness_texture,
+                self.opacity_texture, self.normal_texture)
+
+    def reads_tangents(self):
+        """Whether a program of it has a tangent-space Normal Map (which reads the UV map's tangents)."""
+        return any(isinstance(t, ProgramRef) and t.reads_tangents() for t in self._textures())
 
     def reads_uv(self):
         """Whether some texture of it reads the UV map (an image, or a program's UV coordinates)."""
-        return any(t is not None and (not isinstance(t, ProgramRef) or t.reads_uv())
-                   for t in (self.color_texture, self.emission_texture, self.mix_texture, self.roughness_texture,
-                             self.opacity_texture))
+        return any(t is not None and (not isinstance(t, ProgramRef) or t.reads_uv() or t.reads_tangents())
+                   for t in self._textures())
 
     def cuts(self):
         """Whether rays pass through it at random (an alpha cutout)."""
@@ -308,10 +317,16 @@ class _MaterialReader(ShaderTreeReader):
             handler = getattr(self, "_" + node.type.lower(), None)
             if handler is None:
                 return self._unsupported(node)
-            _, normal, _ = self.resolve(find_input(node, "Normal"))
-            if normal is not None:
-                self.note(f"{normal[0].bl_label} on {node.bl_label}'s Normal ignored")
-            return handler(node)
+            material = handler(node)
+            normal_socket = find_input(node, "Normal")
+            _, normal, _ = self.resolve(normal_socket)
+            if normal is not None and material.lobes:
+                program = compile_socket(self, normal_socket, as_float=False, want='VECTOR')
+                if program is not None:
+                    material = replace(material, normal_texture=program)
+                else:
+                    self.note(f"{normal[0].bl_label} on {node.bl_label}'s Normal ignored")
+            return material
 
     def _bsdf_diffuse(self, node):
         # Roughness above 0 is Cycles' Oren-Nayar lobe (the engine's DIFFUSE with that roughness).
@@ -464,6 +479,7 @@ class _MaterialReader(ShaderTreeReader):
 
     # The per-point textures a material has at most one of, and what is said when a sum meets a second.
     _ONE_PER_MATERIAL = (
+        ("normal_texture", "two shaders of different Normal inputs mixed: the first one's normal used for both"),
         ("roughness_texture", "two roughness textures mixed: the second replaced by its average"),
         ("mix_texture", "two textured Mix Shaders added: the second's factor replaced by its average"),
         ("color_texture", "two image textures mixed: the second replaced by its average colour"),
@@ -500,6 +516,8 @@ class _MaterialReader(ShaderTreeReader):
                     share = material.mix_average if lobe.mix == 'FACTOR' else 1.0 - material.mix_average
                     moved = replace(moved.scaled(share), mix='NONE')
                 lobes.append(moved)
+        if kept["normal_texture"] is not None and any(m.lobes and m.normal_texture is None for m, _ in parts):
+            self.note("one shader's Normal given to the others it is mixed with (the engine keeps one per material)")
         emission = tuple(float(sum(f * m.emission[k] for m, f in parts)) for k in range(3))
         return EngineMaterial(lobes=lobes, emission=emission, emission_texture=self.emission_texture_of(parts),
                               mix_average=mix_average, **kept)

@@ -20,6 +20,10 @@ class MeshArrays:
     normal_index: Optional[np.ndarray]      # (m, 3) index into normals of each triangle corner
     non_finite_vertices: int = 0            # vertices with NaN/inf coordinates (their triangles dropped)
     uvs: Optional[np.ndarray] = None        # (m, 3, 2) float32 active render UV map per corner, None without one
+    # (m, 3, 4) float32 the render UV map's tangent and bitangent sign per corner (tangent-space normal
+    # maps), None unless asked for and the mesh has UVs
+    tangents: Optional[np.ndarray] = None
+    tangent_note: str = ""                  # how the tangents were approximated, or ""
 
 
 def _attribute_array(mesh, name, dtype, components, value_key):
@@ -31,8 +35,8 @@ def _attribute_array(mesh, name, dtype, components, value_key):
     return out
 
 
-def read_mesh(mesh):
-    """MeshArrays of an evaluated Blender mesh."""
+def read_mesh(mesh, tangents=False):
+    """MeshArrays of an evaluated Blender mesh; `tangents`: with the render UV map's tangents."""
     mesh.calc_loop_triangles()
     triangle_count = len(mesh.loop_triangles)
     vertex_count = len(mesh.vertices)
@@ -66,6 +70,9 @@ def read_mesh(mesh):
 
     normals, normal_index = _read_normals(mesh, triangles, corner_loops.reshape(-1, 3))
     uvs = _read_uvs(mesh, corner_loops.reshape(-1, 3))
+    corner_tangents, tangent_note = (None, "")
+    if tangents and uvs is not None:
+        corner_tangents, tangent_note = _read_tangents(mesh, corner_loops.reshape(-1, 3), positions, triangles, uvs)
 
     bad = ~np.isfinite(positions).all(axis=1)
     non_finite = int(bad.sum())
@@ -76,17 +83,62 @@ def read_mesh(mesh):
             normal_index = normal_index[keep]
         if uvs is not None:
             uvs = uvs[keep]
+        if corner_tangents is not None:
+            corner_tangents = corner_tangents[keep]
         positions = np.where(bad[:, None], np.float32(0.0), positions)
-    return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite, uvs)
+    return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite, uvs, corner_tangents,
+                      tangent_note)
+
+
+def _render_uv_layer(mesh):
+    layers = getattr(mesh, "uv_layers", None)
+    if layers is None or len(layers) == 0:
+        return None
+    return next((layer for layer in layers if layer.active_render), None) or layers.active
+
+
+def _read_tangents(mesh, corner_loops, positions, triangles, uvs):
+    """((m, 3, 4) tangent and bitangent sign per corner as Blender computes them for the render UV map
+    (MikkTSpace, as Cycles reads them), a note or ""). Blender computes them for triangles and quads
+    only: a mesh with n-gons gets each triangle's own UV tangent instead, noted."""
+    layer = _render_uv_layer(mesh)
+    try:
+        mesh.calc_tangents(uvmap=layer.name)
+    except RuntimeError:
+        return _face_tangents(positions, triangles, uvs), "tangents of a mesh with n-gons taken per triangle"
+    try:
+        tangent = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+        mesh.loops.foreach_get("tangent", tangent)
+        sign = np.empty(len(mesh.loops), dtype=np.float32)
+        mesh.loops.foreach_get("bitangent_sign", sign)
+    finally:
+        mesh.free_tangents()
+    per_loop = np.concatenate([tangent.reshape(-1, 3), sign[:, None]], axis=1)
+    return per_loop[corner_loops], ""
+
+
+def _face_tangents(positions, triangles, uvs):
+    """(m, 3, 4) each triangle's tangent (the direction of increasing u) and bitangent sign from its UVs."""
+    p = positions[triangles].astype(np.float64)
+    uv = uvs.astype(np.float64)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    safe = np.where(np.abs(det) > 1e-20, det, 1.0)
+    tangent = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) / safe[:, None]
+    bitangent = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) / safe[:, None]
+    normal = np.cross(e1, e2)
+    tangent -= normal * (np.sum(tangent * normal, axis=1) / np.maximum(np.sum(normal * normal, axis=1), 1e-30))[:, None]
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-30)
+    sign = np.where(np.sum(np.cross(normal, tangent) * bitangent, axis=1) < 0, -1.0, 1.0)
+    out = np.concatenate([tangent, sign[:, None]], axis=1).astype(np.float32)
+    return np.repeat(out[:, None, :], 3, axis=1)
 
 
 def _read_uvs(mesh, corner_loops):
     """(m, 3, 2) UVs of the triangle corners from the UV map marked for rendering (the camera
     icon in the UV Maps list, which Cycles uses for image textures), or None without UV maps."""
-    layers = getattr(mesh, "uv_layers", None)
-    if layers is None or len(layers) == 0:
-        return None
-    layer = next((layer for layer in layers if layer.active_render), None) or layers.active
+    layer = _render_uv_layer(mesh)
     if layer is None:
         return None
     uv = _attribute_array(mesh, layer.name, np.float32, 2, "vector")  # UV maps are FLOAT2 corner attributes
@@ -123,7 +175,8 @@ def _read_normals(mesh, triangles, corner_loops):
 
 
 def transform_to_world(arrays, matrix_world):
-    """(positions, triangles, corner_normals, corner_uvs) of a mesh placed by a 4x4 world matrix.
+    """(positions, triangles, corner_normals, corner_uvs, corner_tangents) of a mesh placed by a 4x4
+    world matrix (tangents turn as directions; a mirror flips their bitangent sign).
 
     A mirroring matrix (negative determinant, e.g. a scale of -1) reverses the
     winding: the triangles are flipped back, since the engine reads a mesh's
@@ -143,13 +196,20 @@ def transform_to_world(arrays, matrix_world):
             normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), np.float32(1e-30))
         corner_normals = normals[arrays.normal_index]
     triangles, corner_uvs = arrays.triangles, arrays.uvs
+    corner_tangents = None
+    if arrays.tangents is not None:
+        corner_tangents = arrays.tangents.copy()
+        corner_tangents[..., :3] = arrays.tangents[..., :3] @ linear.T.astype(np.float32)
     if np.linalg.det(linear) < 0:
         triangles = np.ascontiguousarray(triangles[:, [0, 2, 1]])
         if corner_normals is not None:
             corner_normals = np.ascontiguousarray(corner_normals[:, [0, 2, 1]])
         if corner_uvs is not None:
             corner_uvs = np.ascontiguousarray(corner_uvs[:, [0, 2, 1]])
-    return positions.astype(np.float32, copy=False), triangles, corner_normals, corner_uvs
+        if corner_tangents is not None:
+            corner_tangents = np.ascontiguousarray(corner_tangents[:, [0, 2, 1]])
+            corner_tangents[..., 3] *= -1.0
+    return positions.astype(np.float32, copy=False), triangles, corner_normals, corner_uvs, corner_tangents
 
 
 def is_degenerate_matrix(matrix_world):

@@ -10,7 +10,8 @@ What compiles: Texture Coordinate (UV, Generated, Object, Normal), Geometry (Pos
 Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
-Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, through node groups and reroutes.
+Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, and Normal Map (on a BSDF's Normal:
+the material's shading normal), through node groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 from dataclasses import dataclass
 
@@ -53,6 +54,9 @@ class ProgramRef:
     def reads_uv(self):
         return any(n.op == 'IMAGE' or (n.op == 'COORDINATE' and n.mode == 'UV') for n in self.nodes)
 
+    def reads_tangents(self):
+        return any(n.op == 'NORMAL_MAP' and n.mode == 'TANGENT' for n in self.nodes)
+
 
 class Unsupported(Exception):
     """A node the programs cannot evaluate; its text names it."""
@@ -68,11 +72,13 @@ class ProgramCompiler:
         self.textures = []
         self._done = {}  # (node pointer, output identifier, group path) -> node index
 
-    def compile(self, socket, as_float):
-        """ProgramRef of the value at `socket` (a float socket's value if as_float), or None with a note
-        naming what could not be compiled."""
+    def compile(self, socket, as_float, want=None):
+        """ProgramRef of the value at `socket` (a float socket's value if as_float, else `want` or a
+        colour), or None with a note naming what could not be compiled."""
         try:
-            self.value(socket, 'VALUE' if as_float else 'RGBA')
+            index, constant = self.value(socket, 'VALUE' if as_float else (want or 'RGBA'))
+            if index is None:  # a constant: a one-node program of it
+                self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, constant, (0.0,) * 3)))
         except Unsupported as why:
             self.reader.note(f"{why} on {socket.name}: the socket's value used instead")
             return None
@@ -212,6 +218,10 @@ class ProgramCompiler:
         if kind == 'LAYER_WEIGHT' and name in ("Fresnel", "Facing"):
             return self._op('LAYER_WEIGHT', node, ((("Blend",), 'VALUE'), (("Normal",), 'VECTOR')),
                             mode=0 if name == "Fresnel" else 1)
+        if kind == 'NORMAL_MAP':
+            if node.space == 'TANGENT' and node.uv_map:
+                self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
+            return self._op('NORMAL_MAP', node, ((("Strength",), 'VALUE'), (("Color",), 'RGBA')), mode=node.space)
         raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
 
     def _image(self, node, output_name):
@@ -277,9 +287,9 @@ def plain_image(reader, socket):
     return source is None or (source[0].type == 'TEX_IMAGE' and source[1].name in ("Color", "Alpha"))
 
 
-def compile_socket(reader, socket, as_float):
+def compile_socket(reader, socket, as_float, want=None):
     """ProgramRef of what feeds `socket`, or None (noted) when a node in it cannot be compiled."""
-    return ProgramCompiler(reader).compile(socket, as_float)
+    return ProgramCompiler(reader).compile(socket, as_float, want)
 
 
 def program_rows(program, first, native, texture_index, image_position):

@@ -81,7 +81,8 @@ class _MaterialTable:
         ids = {name: cryptomatte.id_of(name) for name in set(self.cryptomatte_name)}
         textures = {}  # TextureRef or ProgramRef -> index: one texture per distinct node setting
         for m in self.entries:
-            for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.opacity_texture):
+            for ref in (m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.opacity_texture,
+                        m.normal_texture):
                 if ref is not None:
                     textures.setdefault(ref, len(textures))
                 if isinstance(ref, ProgramRef):  # the images its Image nodes read
@@ -104,7 +105,8 @@ class _MaterialTable:
                      emission_texture=textures.get(m.emission_texture, -1),
                      mix_texture=textures.get(m.mix_texture, -1),
                      roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
-                     opacity_texture=textures.get(m.opacity_texture, -1), visibility=seen.bits(native),
+                     opacity_texture=textures.get(m.opacity_texture, -1),
+                     normal_texture=textures.get(m.normal_texture, -1), visibility=seen.bits(native),
                      holdout=int(seen.holdout), pass_index=pass_index, cryptomatte=ids[name])
                 for m, seen, pass_index, name in zip(self.entries, self.visibility, self.pass_index,
                                                      self.cryptomatte_name)]),
@@ -140,6 +142,9 @@ class _MaterialTable:
     def reads_uv(self, index):
         return self.entries[index].reads_uv()
 
+    def reads_tangents(self, index):
+        return self.entries[index].reads_tangents()
+
 
 def texture_space(mesh):
     """(location, size) of a mesh's texture space, which Generated coordinates map to [0, 1]^3 (the
@@ -157,10 +162,10 @@ def _geometry_key(obj):
     return data.as_pointer() if data is not None else obj.original.as_pointer()
 
 
-def _read_object_mesh(obj):
+def _read_object_mesh(obj, tangents=False):
     mesh = obj.to_mesh()
     try:
-        return read_mesh(mesh) if mesh is not None else None
+        return read_mesh(mesh, tangents) if mesh is not None else None
     finally:
         obj.to_mesh_clear()
 
@@ -218,8 +223,13 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         if is_degenerate_matrix(matrix):
             report.warn(f"Object '{obj.name}' has a zero scale; skipped")
             continue
-        key = _geometry_key(obj)
-        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj))
+        slots = [slot.material for slot in obj.material_slots] or [None]
+        seen = object_visibility(instance, view_layer, report)
+        slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
+        # Tangent-space normal maps read the UV map's tangents, which only they need.
+        tangents = any(materials.reads_tangents(i) for i in slot_to_material)
+        key = (_geometry_key(obj), tangents)
+        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj, tangents))
         if arrays is not None and arrays.non_finite_vertices:
             report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
                         "NaN or infinite coordinates; their faces were left out")
@@ -228,18 +238,17 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         for system in getattr(obj, "particle_systems", ()):
             if system.settings.type == 'HAIR' and system.settings.render_type == 'PATH':
                 report.approximate('Object', obj.name, f"particle hair '{system.name}' not rendered")
-        slots = [slot.material for slot in obj.material_slots] or [None]
-        seen = object_visibility(instance, view_layer, report)
-        slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
+        if arrays.tangent_note:
+            report.approximate('Object', obj.name, arrays.tangent_note)
         if seen.hidden & BOUNCE_RAYS and any(materials.emits(i) for i in slot_to_material):
             report.approximate('Object', obj.name, "emits light while hidden from diffuse, glossy or transmission "
                                                    "rays: its light reaches every surface all the same")
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
-        positions, triangles, normals, uvs = transform_to_world(arrays, matrix)
+        positions, triangles, normals, uvs, tangents = transform_to_world(arrays, matrix)
         if uvs is None and any(materials.reads_uv(i) for i in np.unique(triangle_material)):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
-        parts.append((positions, triangles, triangle_material, normals, uvs))
+        parts.append((positions, triangles, triangle_material, normals, uvs, tangents))
         name, asset = obj.name, cryptomatte.asset_name(obj)
         for n in (name, asset):
             if n not in crypto_ids:
@@ -262,7 +271,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     if not parts:
         # An empty view layer renders the world, as in Cycles (a background-only layer, or an
         # animation whose objects appear later).
-        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None, None))
+        parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None, None,
+                      None))
 
     vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
     scene_arrays = dict(
@@ -279,7 +289,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
         scene_arrays["corner_normals"] = np.concatenate([
             normals if normals is not None else _flat_corner_normals(positions, triangles)
-            for positions, triangles, _, normals, _ in parts])
+            for positions, triangles, _, normals, _, _ in parts])
     world = export_world(scene.world, materials.images, report)
     material_arrays, world_texture = materials.arrays(native, world.texture)
     scene_arrays.update(material_arrays)
@@ -287,7 +297,12 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.
         scene_arrays["corner_uvs"] = np.concatenate([
             uvs if uvs is not None else np.zeros((len(triangles), 3, 2), np.float32)
-            for _, triangles, _, _, uvs in parts])
+            for _, triangles, _, _, uvs, _ in parts])
+    if any(p[5] is not None for p in parts):
+        # Meshes without them read a zero tangent: their normal maps leave the normal as it is, as in Cycles.
+        scene_arrays["corner_tangents"] = np.concatenate([
+            tangents if tangents is not None else np.zeros((len(triangles), 3, 4), np.float32)
+            for _, triangles, _, _, _, tangents in parts])
     scene_arrays["lights"] = light_records(lights, native)
     scene_arrays["world"] = native.records("world", [world.record(world_texture)])
 

@@ -45,6 +45,22 @@ inline void sample_unit_disk(Sample2 s, float& x, float& y) {
     y = d.y;
 }
 
+// Cycles' bump_shadowing_term, for a point whose shading normal n comes from a normal map over the
+// mesh's own normal `smooth`: 0 for a direction `wo` on the other side of `smooth` than n puts it (no
+// light through opaque geometry); for diffuse lobes also a smooth fall-off as wo grazes `smooth`, the
+// more the map tilts n (a GGX shadowing term of alpha^2 = tan^2(tilt) / 8, after Chiang et al. 2019).
+inline float bump_shadowing_term(Vec3 smooth, Vec3 n, Vec3 wo, bool diffuse) {
+    const float cos_smooth_wo = dot(smooth, wo), cos_smooth_n = dot(smooth, n);
+    if (cos_smooth_wo * cos_smooth_n * dot(n, wo) < 0.0f) return 0.0f;
+    if (!diffuse) return 1.0f;
+    const float cos_i = std::fabs(cos_smooth_wo), cos_d = std::fabs(cos_smooth_n);
+    if (cos_d >= 1.0f || cos_i >= 1.0f) return 1.0f;
+    if (cos_i < 1e-6f) return 0.0f;
+    const float alpha2 = std::clamp(0.125f * (1.0f / (cos_d * cos_d) - 1.0f), 0.0f, 1.0f);
+    const float tan2_i = (1.0f - cos_i * cos_i) / (cos_i * cos_i);
+    return 2.0f / (1.0f + std::sqrt(1.0f + alpha2 * tan2_i));
+}
+
 // Unpolarised Fresnel reflectance of a smooth dielectric. cos_incident > 0:
 // arriving from the outside (index 1) onto a medium of index `ior`;
 // cos_incident < 0: from inside. Returns 1 under total internal reflection.

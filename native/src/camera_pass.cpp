@@ -62,6 +62,7 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
                 vp.position = sp.position;
                 vp.normal = sp.facing_normal;
                 vp.shading_normal = sp.shading_normal;
+                vp.mapped_normal = sp.mapped_normal;
                 vp.outgoing = wo;
                 vp.weight = throughput * albedo * (1.0f / kPi);
             }
@@ -97,6 +98,7 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
             vp.position = sp.position;
             vp.normal = sp.facing_normal;
             vp.shading_normal = sp.shading_normal;
+            vp.mapped_normal = sp.mapped_normal;
             vp.outgoing = wo;
             vp.color = sp.color;
             vp.mix = sp.mix;

@@ -123,7 +123,8 @@ bool lambert_bsdf_samples(const Emitter& e) {
 }  // namespace
 
 Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading, SampleStream& samples,
-                          uint64_t& rays, const Sample3& first, bool bsdf_sampled) {
+                          uint64_t& rays, const Sample3& first, bool bsdf_sampled, bool mapped) {
+    auto shadowing = [&](Vec3 direction) { return mapped ? bump_shadowing_term(facing, shading, direction, true) : 1.0f; };
     // Returned as E, the cosine-weighted integral of the incoming light (the
     // caller's weight holds colour / pi).
     Vec3 irradiance{0, 0, 0};
@@ -131,7 +132,7 @@ Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 s
     if (!is_black(ls.irradiance)) {
         const float bsdf_pdf = std::max(dot(ls.direction, shading), 0.0f) * (1.0f / kPi);
         const bool combined = bsdf_sampled && lambert_bsdf_samples(*ls.emitter) && ls.pdf > 0;
-        irradiance += ls.irradiance * (combined ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f);
+        irradiance += ls.irradiance * ((combined ? power_heuristic(ls.pdf, bsdf_pdf) : 1.0f) * shadowing(ls.direction));
     }
     if (!bsdf_sampled) return irradiance;
     const Vec3 direction = Frame(shading).to_world(sample_cosine_hemisphere(samples.next2()));
@@ -142,7 +143,7 @@ Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 s
     ++rays;
     RayHit hit = scene.intersect(origin, direction, INFINITY, kDiffuseRay);
     // cos / pdf = pi: E takes pi L per sample.
-    irradiance += kPi * emission_along_ray(scene, origin, direction, hit, scene.emission_at(hit, direction), true, true,
+    irradiance += kPi * shadowing(direction) * emission_along_ray(scene, origin, direction, hit, scene.emission_at(hit, direction), true, true,
                                            [&](int emitter, float distance) {
                                                if (!lambert_bsdf_samples(scene.emitters()[emitter])) return 0.0f;
                                                return bsdf_hit_weight(scene, emitter, position, shading, direction,
@@ -163,7 +164,7 @@ Vec3 visible_point_direct_light(const Scene& scene, const VisiblePoint& vp, Samp
                                 const Sample3& first, bool lambert_bsdf_sampled) {
     if (!vp.material)
         return vp.weight * lambert_direct_light(scene, vp.position, vp.normal, vp.shading_normal, samples, rays,
-                                                first, lambert_bsdf_sampled);
+                                                first, lambert_bsdf_sampled, vp.mapped_normal);
     SurfaceBsdf bsdf(*vp.material, visible_surface_point(vp), vp.outgoing, Transport::Radiance);
     return vp.weight * reflected_direct_light(scene, bsdf, vp.lobes, vp.position, vp.normal, vp.shading_normal,
                                               samples, rays, &first);

@@ -74,6 +74,7 @@ struct VisiblePoint {
     bool valid = false;   // a gathering point was found
     bool direct_done = false;  // its direct light is already in `emission` (the camera pass took it)
     bool covered = false; // counts towards alpha: the camera ray hit geometry (or the film is opaque), not a holdout
+    bool mapped_normal = false;  // shading_normal comes from a normal map (photons are weighed by it)
 };
 
 // This pass's photons gathered at a visible point.

@@ -48,11 +48,22 @@ void gather_photons(const PhotonGrid& grid, const VisiblePoint& point, double ra
         distance2 = dot(d, d);
         return distance2 < radius2 && dot(ph.normal, point.normal) >= kNormalAgreement;
     };
+    // A photon's flux is per area of the geometry: where a normal map tilts the shading normal, the
+    // light it brings counts by the shading cosine over the geometric one (what a path tracer's f cos_s
+    // integrates), none from below the shading normal. Other points keep the photon's power as it is.
+    auto tilt = [&](const Photon& ph) {
+        const Vec3 wi = decode_direction(ph.incoming);
+        const float cos_shading = dot(wi, point.shading_normal), cos_geometric = std::fabs(dot(wi, point.normal));
+        return cos_shading > 0 && cos_geometric > 0 ? cos_shading / cos_geometric : 0.0f;
+    };
+    auto tilt_and_shadowing = [&](const Photon& ph) {  // a Lambert point: its diffuse bump shadowing too
+        return tilt(ph) * bump_shadowing_term(point.normal, point.shading_normal, decode_direction(ph.incoming), true);
+    };
     if (!point.material) {
         grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
             Vec3 d;
             double distance2;
-            if (near(ph, d, distance2)) add(ph, d, distance2, ph.power);
+            if (near(ph, d, distance2)) add(ph, d, distance2, point.mapped_normal ? ph.power * tilt_and_shadowing(ph) : ph.power);
         });
         return;
     }
@@ -60,7 +71,9 @@ void gather_photons(const PhotonGrid& grid, const VisiblePoint& point, double ra
     grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
         Vec3 d;
         double distance2;
-        if (near(ph, d, distance2)) add(ph, d, distance2, bsdf.evaluate(decode_direction(ph.incoming), point.lobes).f * ph.power);
+        if (!near(ph, d, distance2)) return;
+        const Vec3 power = bsdf.evaluate(decode_direction(ph.incoming), point.lobes).f * ph.power;
+        add(ph, d, distance2, point.mapped_normal ? power * tilt(ph) : power);
     });
 }
 

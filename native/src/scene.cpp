@@ -99,6 +99,7 @@ void validate(const SceneInput& in) {
     require_index_below("triangle_material", in.triangle_material, in.triangle_count, 1, in.material_count,
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
+    require_finite("corner_tangents", in.corner_tangents, in.triangle_count, 12);
     if (in.triangle_object)
         require_index_below("triangle_object", in.triangle_object, in.triangle_count, 1, in.object_count, "object");
     const std::array<size_t, kRecordTables> rows = table_rows(in);
@@ -222,7 +223,8 @@ Scene::Scene(const SceneInput& in) {
     if (in.texture_count > 0)
         for (size_t i = 0; i < in.material_count; ++i) {
             const MaterialRecord& m = in.materials[i];
-            material_textures_.push_back({m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture});
+            material_textures_.push_back(
+                {m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.normal_texture});
         }
 
     // Keep triangles with a non-zero area; their normals follow the winding.
@@ -245,6 +247,11 @@ Scene::Scene(const SceneInput& in) {
             std::array<float, 6> uv;
             std::copy(in.corner_uvs + 6 * t, in.corner_uvs + 6 * (t + 1), uv.begin());
             corner_uvs_.push_back(uv);
+        }
+        if (in.corner_tangents) {
+            std::array<float, 12> tangent;
+            std::copy(in.corner_tangents + 12 * t, in.corner_tangents + 12 * (t + 1), tangent.begin());
+            corner_tangents_.push_back(tangent);
         }
         if (in.corner_normals) {
             Vec3 face = n / doubled_area;
@@ -339,8 +346,40 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
         if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction)), 0.0f, 1.0f);
         if (reads.roughness >= 0)
             sp.roughness = std::clamp(luminance(texture_value(reads.roughness, sp, direction)), 0.0f, 1.0f);
+        // Last: the other programs read the mesh's own shading normal, as Cycles' nodes read sd->N.
+        if (reads.normal >= 0) {
+            sp.smooth_normal = sp.shading_normal;
+            sp.shading_normal = valid_shading_normal(texture_value(reads.normal, sp, direction), sp, direction);
+            sp.mapped_normal = true;
+        }
     }
     return sp;
+}
+
+Vec3 Scene::valid_shading_normal(Vec3 n, const SurfacePoint& sp, Vec3 direction) const {
+    const float l = length(n);
+    if (!(l > 0.0f) || !std::isfinite(l)) return sp.shading_normal;
+    n = n / l;
+    // Cycles' ensure_valid_specular_reflection, which it applies to glossy closures (the engine keeps
+    // one normal a point: a material with any lobe but diffuse ones gets it): where the view's mirror
+    // direction about n would go below the surface, n is raised towards the geometric normal until it
+    // lies just above it.
+    const Material& m = *sp.material;
+    bool glossy = false;
+    for (int i = 0; i < m.lobe_count; ++i) glossy = glossy || m.lobes[i].kind != LobeKind::Diffuse;
+    if (!glossy) return n;
+    const Vec3 ng = sp.facing_normal, wi = -direction;
+    const Vec3 r = n * (2.0f * dot(n, wi)) - wi;
+    const float iz = dot(wi, ng);
+    const float threshold = std::min(0.9f * iz, 0.01f);
+    if (dot(ng, r) >= threshold) return n;
+    Vec3 x = n - ng * dot(n, ng);
+    x = length(x) > 0.0f ? normalize(x) : n;
+    const float ix = dot(wi, x);
+    const float a = ix * ix + iz * iz, b = 2.0f * (a + iz * threshold), c = (threshold + iz) * (threshold + iz);
+    const float root = std::sqrt(std::max(b * b - 4.0f * a * c, 0.0f));
+    const float nz2 = ix < 0 ? 0.25f * (b + root) / a : 0.25f * (b - root) / a;
+    return x * std::sqrt(std::max(1.0f - nz2, 0.0f)) + ng * std::sqrt(std::max(nz2, 0.0f));
 }
 
 SurfacePoint Scene::surface_geometry(const RayHit& hit, Vec3 direction) const {
@@ -363,6 +402,8 @@ SurfacePoint Scene::surface_geometry(const RayHit& hit, Vec3 direction) const {
     const uint32_t material = triangle_material_[hit.triangle];
     sp.material = &materials_[material];
     sp.triangle = hit.triangle;
+    sp.barycentric[0] = hit.u;
+    sp.barycentric[1] = hit.v;
     if (!corner_uvs_.empty()) {
         const UV at = uv_at(corner_uvs_[hit.triangle], hit.u, hit.v);
         sp.uv[0] = at.s;
@@ -401,6 +442,23 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
     at.incoming = -direction;
     at.backfacing = dot(direction, sp.geometric_normal) > 0;
     if (program.reads_object() && !triangle_object_.empty()) at.object = &objects_[triangle_object_[sp.triangle]];
+    if (program.reads_tangent()) {
+        const uint32_t t = sp.triangle;
+        at.geometric_normal = sp.geometric_normal;
+        at.base_normal = sp.geometric_normal;
+        const uint32_t smooth = smooth_index_.empty() ? kFlat : smooth_index_[t];
+        const float u = sp.barycentric[0], v = sp.barycentric[1], w = 1.0f - u - v;
+        if (smooth != kFlat) {
+            const auto& cn = corner_normals_[smooth];
+            at.base_normal = cn[0] * w + cn[1] * u + cn[2] * v;
+        }
+        if (!corner_tangents_.empty()) {
+            const auto& ct = corner_tangents_[t];
+            at.tangent = Vec3{ct[0], ct[1], ct[2]} * w + Vec3{ct[4], ct[5], ct[6]} * u + Vec3{ct[8], ct[9], ct[10]} * v;
+            at.tangent_sign = ct[3] * w + ct[7] * u + ct[11] * v;
+            at.has_tangent = true;
+        }
+    }
     return program.evaluate(at) * textures_[texture].scale;
 }
 

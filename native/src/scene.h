@@ -38,6 +38,9 @@ struct SceneInput {
     size_t object_count = 0;
     const float* corner_normals = nullptr;  // (triangle_count, 3, 3) or null
     const float* corner_uvs = nullptr;      // (triangle_count, 3, 2) active render UV map, or null (all (0, 0))
+    // (triangle_count, 3, 4) the render UV map's tangent (world space) and bitangent sign per corner, for
+    // tangent-space normal maps, or null.
+    const float* corner_tangents = nullptr;
     const MaterialRecord* materials = nullptr;
     size_t material_count = 0;
     // The lobes of every material, when given (even none: then no material
@@ -72,6 +75,7 @@ struct SurfacePoint {
     Vec3 shading_normal;  // interpolated normal, on the same side
     const Material* material = nullptr;
     uint32_t triangle = 0;
+    float barycentric[2] = {0, 0};  // of the triangle's vertices 1 and 2
     float uv[2] = {0, 0};  // the active render UV map, interpolated
     // The material's colour texture at this point (read by its textured
     // lobes: Lobe::textured), and its emission there (read this, not
@@ -79,6 +83,8 @@ struct SurfacePoint {
     Vec3 color, emission;
     float mix = 0;  // the material's mix texture here (Lobe::mix), luminance clamped to [0, 1]
     float roughness = 0;  // the material's roughness texture here (Lobe::roughness_textured), likewise
+    bool mapped_normal = false;  // the shading normal is the material's normal program's (a Normal Map)
+    Vec3 smooth_normal;          // then: the mesh's own shading normal (bump_shadowing_term's `smooth`)
 };
 
 // The normal glass refracts about: the smooth shading normal turned to the
@@ -103,7 +109,7 @@ constexpr int kCryptomatteLayers = 3;
 
 // The textures a material reads (-1: none).
 struct MaterialTextures {
-    int32_t color = -1, emission = -1, mix = -1, roughness = -1;
+    int32_t color = -1, emission = -1, mix = -1, roughness = -1, normal = -1;
 };
 
 class Scene {
@@ -197,6 +203,10 @@ private:
     // The mean of a texture over a kept triangle: 8 x 8 stratified points. What an emissive
     // textured triangle sends as photons and light samples; the camera sees it point by point.
     Vec3 mean_over_triangle(uint32_t kept, int texture) const;
+    // A normal program's value made the point's shading normal: unit, and no mirror direction of the
+    // view below the surface (Cycles' ensure_valid_specular_reflection); the mesh's own where it is
+    // zero or not finite.
+    Vec3 valid_shading_normal(Vec3 n, const SurfacePoint& sp, Vec3 direction) const;
 
     std::vector<Vec3> positions_;
     std::vector<std::array<uint32_t, 3>> triangles_;  // kept (non-degenerate) triangles
@@ -215,6 +225,7 @@ private:
     std::vector<std::array<Vec3, 3>> corner_normals_;
     std::vector<Material> materials_;
     std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
+    std::vector<std::array<float, 12>> corner_tangents_;  // per kept triangle (tangent, sign per corner), or empty
     std::vector<TextureImage> images_;
     std::vector<Texture> textures_;  // refer to images_
     std::vector<ShaderProgram> programs_;  // per texture: its program, or empty (an image texture)

@@ -32,12 +32,13 @@ struct MaterialRecord {
     int32_t holdout = 0;
     int32_t pass_index = 0;
     float cryptomatte = 0;
+    int32_t normal_texture = -1;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 16> fields = {
+    static constexpr std::array<RecordField, 17> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -64,6 +65,8 @@ struct RecordLayout<MaterialRecord> {
                    "1: camera rays that hit it see nothing, alpha 0 (Blender's holdout)"),
         APPM_FIELD(MaterialRecord, pass_index, any(), "Material > Settings > Pass Index: the Material Index pass"),
         APPM_FIELD(MaterialRecord, cryptomatte, any(), "its Cryptomatte id: the hash of its name as a float"),
+        APPM_FIELD(MaterialRecord, normal_texture, index_or_none(RecordTable::Texture),
+                   "a program giving the shading normal per point (a Normal Map node on the BSDFs' Normal), or -1"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
@@ -211,7 +214,7 @@ struct RecordLayout<NodeRecord> {
     static constexpr const char* name = "node";
     static constexpr const char* table = "nodes";
     static constexpr std::array<RecordField, 6> fields = {
-        APPM_FIELD(NodeRecord, op, one_of(0, 19), "the operation (NODE_OPS)"),
+        APPM_FIELD(NodeRecord, op, one_of(0, 20), "the operation (NODE_OPS)"),
         APPM_FIELD(NodeRecord, mode, non_negative_int(), "the op's mode (NODE_MODES: a Math node's operation, ...)"),
         APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp: its table's image row; else -1"),
         APPM_FIELD(NodeRecord, inputs, any(),

@@ -9,7 +9,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 20, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 21, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -30,6 +30,7 @@ const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTE
 const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
                                                    "POSITION", "NORMAL", "INCOMING"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
+const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
 
 namespace {
 
@@ -318,6 +319,46 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at) {
     }
 }
 
+// A normal in the object's frame to the world's: the inverse transpose of its linear part (Cycles'
+// object_normal_transform), unit length.
+Vec3 object_normal_to_world(const ObjectRecord* object, Vec3 n) {
+    if (!object) return safe_normalize(n);
+    const float(&m)[3][4] = object->matrix;
+    const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
+    // (A^-T) n = (cofactor matrix of A) n / det A: rows cross(c1, c2), cross(c2, c0), cross(c0, c1).
+    const Vec3 r0 = cross(c1, c2), r1 = cross(c2, c0), r2 = cross(c0, c1);
+    return safe_normalize(r0 * n.x + r1 * n.y + r2 * n.z);
+}
+
+// Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
+Vec3 normal_map(int mode, float strength, Vec3 color, bool invert_green, const ShadingContext& at) {
+    Vec3 c = (color - Vec3{0.5f, 0.5f, 0.5f}) * 2.0f;
+    if (invert_green) c.y = -c.y;
+    Vec3 n;
+    bool linear_strength = true;
+    if (mode == 0) {  // tangent space
+        if (!at.has_tangent) return at.normal;
+        // Strength within tangent space, as Cycles applies it there.
+        c.x *= strength;
+        c.y *= strength;
+        c.z = 1.0f + (c.z - 1.0f) * saturate(strength);
+        linear_strength = false;
+        const Vec3 bitangent = cross(at.base_normal, at.tangent) * at.tangent_sign;
+        n = safe_normalize(at.tangent * c.x + bitangent * c.y + at.base_normal * c.z);
+        if (at.backfacing) n = -n;
+    } else {
+        if (mode >= 3) {  // Blender's object and world conventions
+            c.y = -c.y;
+            c.z = -c.z;
+        }
+        n = (mode == 1 || mode == 3) ? object_normal_to_world(at.object, c) : safe_normalize(c);
+        if (at.backfacing) n = -n;
+    }
+    if (linear_strength && strength != 1.0f) n = safe_normalize(at.normal + (n - at.normal) * std::fmax(strength, 0.0f));
+    if (length(n) == 0.0f || !std::isfinite(n.x + n.y + n.z)) n = at.normal;
+    return n;
+}
+
 std::string row_name(int row) { return "index " + std::to_string(row); }
 
 }  // namespace
@@ -400,7 +441,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                         "image row of its table (at least 2 wide, 2 high)");
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
-                                kMappingModes.size()};
+                                kMappingModes.size(), kNormalMapModes.size()};
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
                                         ", expected 0 to " + std::to_string(modes[node.op] - 1));
@@ -421,6 +462,10 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         node.parameters = {row.parameters[0], row.parameters[1]};
         if (node.op == NodeOp::Image) node.texture = &textures[row.reference];
         if (node.op == NodeOp::ColorRamp) node.ramp = &images[row.reference];
+        if (node.op == NodeOp::NormalMap) {
+            reads_tangent_ = true;
+            reads_object_ = true;  // object-space maps and normals
+        }
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated ||
@@ -431,11 +476,14 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
 }
 
 Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
-    std::array<Vec3, kMaxProgramNodes> values;
+    // Left uninitialised (a Vec3 array would be zeroed on every call): each node writes its own slot
+    // before a later node reads it.
+    float values[kMaxProgramNodes][3];
+    auto value = [&values](int i) { return Vec3{values[i][0], values[i][1], values[i][2]}; };
     const size_t count = nodes_.size();
     for (size_t n = 0; n < count; ++n) {
         const ProgramNode& node = nodes_[n];
-        auto in = [&](int k) { return node.inputs[k] < 0 ? node.constants[k] : values[node.inputs[k]]; };
+        auto in = [&](int k) { return node.inputs[k] < 0 ? node.constants[k] : value(node.inputs[k]); };
         auto scalar = [&](int k) { return in(k).x; };
         Vec3 out{0, 0, 0};
         switch (node.op) {
@@ -537,14 +585,14 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 break;
             }
             case NodeOp::Fresnel: {
-                const Vec3 n = node.inputs[1] < 0 ? at.normal : values[node.inputs[1]];
+                const Vec3 n = node.inputs[1] < 0 ? at.normal : value(node.inputs[1]);
                 float eta = std::fmax(scalar(0), 1e-5f);
                 eta = at.backfacing ? 1.0f / eta : eta;
                 out = broadcast(fresnel_dielectric(std::fabs(dot(at.incoming, n)), eta));
                 break;
             }
             case NodeOp::LayerWeight: {
-                const Vec3 n = node.inputs[1] < 0 ? at.normal : values[node.inputs[1]];
+                const Vec3 n = node.inputs[1] < 0 ? at.normal : value(node.inputs[1]);
                 float blend = scalar(0), f;
                 if (node.mode == 0) {
                     float eta = std::fmax(1.0f - blend, 1e-5f);
@@ -572,12 +620,17 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 if (node.mode == 3) out = safe_normalize(rotate_euler(per_component(v, scale, safe_divide), rotation, false));
                 break;
             }
+            case NodeOp::NormalMap:
+                out = normal_map(node.mode, scalar(0), in(1), node.parameters[0] != 0.0f, at);
+                break;
             case NodeOp::Convert: out = broadcast(node.mode == 0 ? luminance(in(0)) : average(in(0))); break;
             case NodeOp::Count: break;
         }
-        values[n] = out;
+        values[n][0] = out.x;
+        values[n][1] = out.y;
+        values[n][2] = out.z;
     }
-    return count ? values[count - 1] : Vec3{0, 0, 0};
+    return count ? value(static_cast<int>(count) - 1) : Vec3{0, 0, 0};
 }
 
 }  // namespace appm

@@ -42,6 +42,7 @@ enum class NodeOp : int {
     LayerWeight,       // inputs: blend, normal; mode 0: Fresnel, 1: Facing
     Convert,           // mode 0: a colour's luminance, 1: a vector's average (Blender's implicit conversions)
     Mapping,           // mode: kMappingModes; inputs vector, location, rotation (XYZ Euler), scale
+    NormalMap,         // mode: kNormalMapModes; inputs strength, color; parameter 0: invert green (1)
     Count
 };
 
@@ -58,7 +59,7 @@ enum class NodeCoordinate : int {
 
 // Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
-    kMappingModes;
+    kMappingModes, kNormalMapModes;
 
 // Where a program is evaluated: a shading point seen from `incoming`.
 struct ShadingContext {
@@ -68,6 +69,14 @@ struct ShadingContext {
     Vec3 incoming;             // unit, from the point towards the viewer (Cycles' wi)
     bool backfacing = false;   // the ray met the back of the geometric normal
     const ObjectRecord* object = nullptr;  // its object, or null: the world's frame
+    // For tangent-space normal maps: the geometric normal on the front (the winding's) side, the
+    // interpolated (unnormalized) normal on that side, which is it where the face is flat, and the
+    // UV map's interpolated tangent with its bitangent sign (has_tangent false: none given).
+    Vec3 geometric_normal;
+    Vec3 base_normal;
+    Vec3 tangent;
+    float tangent_sign = 1.0f;
+    bool has_tangent = false;
 };
 
 // One compiled node: its op and, per input, an earlier node's value or a constant.
@@ -90,11 +99,14 @@ public:
     Vec3 evaluate(const ShadingContext& at) const;
     // Whether it reads the object's frame (object coordinates, generated, object normal).
     bool reads_object() const { return reads_object_; }
+    // Whether it has a Normal Map node (reads the tangent frame).
+    bool reads_tangent() const { return reads_tangent_; }
     size_t size() const { return nodes_.size(); }
 
 private:
     std::vector<ProgramNode> nodes_;
     bool reads_object_ = false;
+    bool reads_tangent_ = false;
 };
 
 // The longest program (its values live on the stack while it runs).

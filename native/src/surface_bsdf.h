@@ -168,6 +168,9 @@ inline SurfacePoint visible_surface_point(const VisiblePoint& vp) {
     sp.color = vp.color;
     sp.mix = vp.mix;
     sp.roughness = vp.roughness;
+    // A normal-mapped visible point keeps no smooth normal of its own: its geometric one stands in.
+    sp.mapped_normal = vp.mapped_normal;
+    sp.smooth_normal = vp.normal;
     return sp;
 }
 

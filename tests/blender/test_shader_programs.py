@@ -407,3 +407,122 @@ def test_a_program_lights_as_in_cycles(empty_file, tmp_path, material):
     assert engine.last_render_stats["export_warnings"] == []
     cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
     assert_blocks_agree(ours, cycles, what=material)
+
+
+# -- Normal Map: the shading normal of every lobe ----------------------------------------------------
+
+def wave_normal_image(tmp_path, size=64, waves=4, slope=0.6):
+    """A tangent-space normal map of ridges along v (the normal leaning +-slope in u), as a Non-Color
+    8-bit PNG, as users' maps are stored."""
+    u = (np.arange(size) + 0.5) / size
+    lean = slope * np.sin(2 * np.pi * waves * u)
+    normal = np.stack([lean, np.zeros_like(lean), np.ones_like(lean)], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    pixels = np.broadcast_to((normal * 0.5 + 0.5)[None, :, :], (size, size, 3)).copy()
+    return checker_image(tmp_path, name="waves", storage="file", colorspace="Non-Color", pixels=pixels)
+
+
+def normal_mapped(image, strength=1.0, space='TANGENT', shader='ShaderNodeBsdfDiffuse'):
+    def build(tree, surface):
+        bsdf = node(tree, shader)
+        if shader == 'ShaderNodeBsdfGlossy':
+            bsdf.inputs["Roughness"].default_value = 0.3
+        texture = node(tree, 'ShaderNodeTexImage', interpolation='Linear')
+        texture.image = image
+        normal_map = node(tree, 'ShaderNodeNormalMap', space=space)
+        normal_map.inputs["Strength"].default_value = strength
+        link(tree, texture.outputs["Color"], normal_map.inputs["Color"])
+        link(tree, normal_map.outputs[0], bsdf.inputs["Normal"])
+        link(tree, bsdf.outputs[0], surface)
+    return build
+
+
+def normal_map_scene(build, shape, flipped=False):
+    """A floor 4 m wide, or a smooth sphere on it, lit by a low sun so that the normal map's ridges show;
+    `flipped`: the floor turned over, so that the camera and the sun see its back."""
+    from measure.program_scenes import sun_and_camera
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = 96
+    scene.render.resolution_percentage = 100
+    world = bpy.data.worlds.new("dim")
+    world.color = (0.05, 0.05, 0.05)
+    scene.world = world
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    floor = bpy.context.object
+    if flipped:
+        floor.rotation_euler = (math.pi, 0.0, 0.0)
+    targets = [floor]
+    if shape == 'SPHERE':
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.8, location=(0.0, 0.3, 0.9), segments=48, ring_count=24)
+        bpy.ops.object.shade_smooth()
+        targets = [bpy.context.object]
+        from measure.user_scenes import diffuse_material
+        diffuse_material(floor)
+    for obj in targets:
+        material, tree, output = output_only_material(f"normal mapped {obj.name}")
+        build(tree, output.inputs["Surface"])
+        obj.data.materials.append(material)
+    sun_and_camera(scene, (0.0, -60.0, 20.0), (0.0, -2.2, 3.4), 35.0)
+    return scene
+
+
+NORMAL_MAP_CASES = {
+    "diffuse plane": dict(shape='PLANE'),
+    "diffuse plane, strength 0.5": dict(shape='PLANE', strength=0.5),
+    "glossy plane": dict(shape='PLANE', shader='ShaderNodeBsdfGlossy'),
+    "diffuse plane seen from its back": dict(shape='PLANE', flipped=True),
+    "diffuse sphere": dict(shape='SPHERE'),
+    "object space on a sphere": dict(shape='SPHERE', space='OBJECT'),
+}
+
+
+@pytest.mark.parametrize("case", NORMAL_MAP_CASES)
+def test_a_normal_map_shades_as_in_cycles(empty_file, tmp_path, case):
+    from adaptive_ppm_addon import engine
+    options = dict(NORMAL_MAP_CASES[case])
+    shape, flipped = options.pop("shape"), options.pop("flipped", False)
+    scene = normal_map_scene(normal_mapped(wave_normal_image(tmp_path), **options), shape, flipped)
+    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
+    ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
+    assert engine.last_render_stats["export_warnings"] == []
+    assert (exported.scene_arrays["materials"]["normal_texture"] >= 0).any()
+    if options.get("space", 'TANGENT') == 'TANGENT':
+        assert "corner_tangents" in exported.scene_arrays
+    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
+    assert_blocks_agree(ours, cycles, what=case)
+
+
+def test_a_normal_map_of_strength_zero_is_no_normal_map(empty_file, tmp_path):
+    """Strength 0 gives the mesh's own normal exactly: the image equals the one without the map."""
+    def plain(tree, surface):
+        link(tree, node(tree, 'ShaderNodeBsdfDiffuse').outputs[0], surface)
+
+    renders = []
+    for mapped in (True, False):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        build = normal_mapped(wave_normal_image(tmp_path), strength=0.0) if mapped else plain
+        scene = normal_map_scene(build, 'PLANE')
+        scene.adaptive_ppm.passes, scene.adaptive_ppm.seed, scene.adaptive_ppm.threads = 4, 0, 1
+        renders.append(rgba(render_exr(scene, tmp_path / "zero.exr"))[..., :3])
+    np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("space", ['TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT'])
+def test_the_normal_map_node_gives_cycles_normal_on_a_sphere(space, tmp_path):
+    """The Normal Map node's output itself (its absolute value as the emission), on a turned sphere."""
+    image = wave_normal_image(tmp_path)
+
+    def build(tree, emission):
+        texture = node(tree, 'ShaderNodeTexImage', interpolation='Linear')
+        texture.image = image
+        normal_map = node(tree, 'ShaderNodeNormalMap', space=space)
+        link(tree, texture.outputs["Color"], normal_map.inputs["Color"])
+        absolute = node(tree, 'ShaderNodeVectorMath', operation='ABSOLUTE')
+        link(tree, normal_map.outputs[0], absolute.inputs[0])
+        link(tree, absolute.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build, shape='SPHERE')
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    sphere.rotation_euler = (0.4, 0.2, 0.7)
+    assert_agrees(*render_both(scene, tmp_path))

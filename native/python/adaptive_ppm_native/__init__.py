@@ -72,7 +72,9 @@ class Scene(_core.Scene):
     """A validated scene with its Embree acceleration structure.
 
     Geometry is arrays: positions (v, 3), triangles (t, 3) vertex indices, triangle_material (t,),
-    and optionally corner_normals (t, 3, 3) and corner_uvs (t, 3, 2). Everything else is records
+    and optionally corner_normals (t, 3, 3), corner_uvs (t, 3, 2) and corner_tangents (t, 3, 4: the
+    render UV map's world-space tangent and bitangent sign, for tangent-space normal maps). Everything
+    else is records
     (records(kind, rows), or rows of dicts; record_fields(kind) lists the fields):
     materials, lobes (when given, they replace each material's one-lobe fields, even when empty),
     lights, textures, images with image_pixels (each image's (height, width, 3) pixels in turn,
@@ -82,7 +84,7 @@ class Scene(_core.Scene):
 
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, corner_uvs=None,
                  materials, lobes=None, lights=(), textures=(), images=(), image_pixels=None, world=None,
-                 triangle_object=None, objects=None, nodes=()):
+                 triangle_object=None, objects=None, nodes=(), corner_tangents=None):
         super().__init__(
             positions=checked_array("positions", positions, np.float32, (None, 3)),
             triangles=checked_array("triangles", triangles, np.uint32, (None, 3)),
@@ -103,6 +105,8 @@ class Scene(_core.Scene):
                 "triangle_object", triangle_object, np.uint32, (None,)),
             objects=None if objects is None else record_table("object", objects),
             nodes=record_table("node", nodes),
+            corner_tangents=None if corner_tangents is None else checked_array(
+                "corner_tangents", corner_tangents, np.float32, (None, 3, 4)),
         )
 
 

@@ -88,6 +88,7 @@ class Scene:
         triangle_object: Optional[NDArray[np.uint32]],  # (m,) index into the objects; None: all object 0
         objects: Optional[NDArray[np.uint8]],    # object records
         nodes: NDArray[np.uint8],                # node records: the textures' shader-node programs
+        corner_tangents: Optional[NDArray[np.float32]],  # (m, 3, 4) render UV map's tangent and sign per corner
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...

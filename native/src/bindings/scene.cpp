@@ -87,7 +87,8 @@ void bind_scene(nb::module_& m) {
     // that take them by name.
     const char* op_names[] = {"COORDINATE", "IMAGE", "CHECKER", "MATH", "VECTOR_MATH", "MIX", "MIX_VECTOR",
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
-                              "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING"};
+                              "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
+                              "NORMAL_MAP"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
@@ -104,6 +105,7 @@ void bind_scene(nb::module_& m) {
     modes["MIX"] = names(kMixModes);
     modes["MAP_RANGE"] = names(kMapRangeModes);
     modes["MAPPING"] = names(kMappingModes);
+    modes["NORMAL_MAP"] = names(kNormalMapModes);
     m.attr("NODE_MODES") = modes;
     m.attr("MAX_PROGRAM_NODES") = kMaxProgramNodes;
 
@@ -119,7 +121,7 @@ void bind_scene(nb::module_& m) {
                Array<uint8_t> materials, std::optional<Array<uint8_t>> lobes, Array<uint8_t> lights,
                Array<uint8_t> textures, Array<uint8_t> images, Array<float> image_pixels, Array<uint8_t> world,
                std::optional<Array<uint32_t>> triangle_object, std::optional<Array<uint8_t>> objects,
-               Array<uint8_t> nodes) {
+               Array<uint8_t> nodes, std::optional<Array<float>> corner_tangents) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -129,6 +131,7 @@ void bind_scene(nb::module_& m) {
                 in.triangle_material = triangle_material.data();
                 in.corner_normals = optional_rows("corner_normals", corner_normals, in.triangle_count, {3, 3});
                 in.corner_uvs = optional_rows("corner_uvs", corner_uvs, in.triangle_count, {3, 2});
+                in.corner_tangents = optional_rows("corner_tangents", corner_tangents, in.triangle_count, {3, 4});
                 in.triangle_object = optional_rows("triangle_object", triangle_object, in.triangle_count, {});
                 // Records are copied out of the caller's bytes (which need not be aligned).
                 std::vector<MaterialRecord> material_rows = records_of<MaterialRecord>(materials);
@@ -165,7 +168,8 @@ void bind_scene(nb::module_& m) {
             },
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "corner_uvs"_a.none(), "materials"_a, "lobes"_a.none(), "lights"_a, "textures"_a, "images"_a,
-            "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none(), "nodes"_a)
+            "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none(), "nodes"_a,
+            "corner_tangents"_a.none())
         .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
