@@ -105,6 +105,35 @@ def ramped_base_colour(tree, surface):
     link(tree, principled.outputs[0], surface)
 
 
+def noise_fac(tree, scale=3.0):
+    noise = node(tree, 'ShaderNodeTexNoise')
+    noise.inputs["Scale"].default_value = scale
+    noise.inputs["Detail"].default_value = 3.0
+    return noise.outputs["Fac"]
+
+
+def ramped_noise_base_colour(tree, surface):
+    """Principled Base Color from a Color Ramp (constant steps) of a Noise Texture's factor."""
+    principled = node(tree, 'ShaderNodeBsdfPrincipled')
+    ramp = node(tree, 'ShaderNodeValToRGB')
+    ramp.color_ramp.interpolation = 'CONSTANT'
+    ramp.color_ramp.elements[0].color = (0.6, 0.4, 0.1, 1.0)
+    ramp.color_ramp.elements[1].position = 0.5
+    ramp.color_ramp.elements[1].color = (0.1, 0.3, 0.1, 1.0)
+    link(tree, noise_fac(tree), ramp.inputs["Fac"])
+    link(tree, ramp.outputs["Color"], principled.inputs["Base Color"])
+    link(tree, principled.outputs[0], surface)
+
+
+def roughness_from_noise(tree, surface):
+    """A Principled BSDF, metallic, whose roughness is a Noise Texture's factor."""
+    principled = node(tree, 'ShaderNodeBsdfPrincipled')
+    principled.inputs["Metallic"].default_value = 1.0
+    principled.inputs["Base Color"].default_value = (0.9, 0.6, 0.4, 1.0)
+    link(tree, noise_fac(tree, 2.0), principled.inputs["Roughness"])
+    link(tree, principled.outputs[0], surface)
+
+
 def roughness_from_checker(tree, surface):
     """A Glossy BSDF whose roughness is a Map Range of a Checker's factor (0.15 and 0.6)."""
     glossy = node(tree, 'ShaderNodeBsdfGlossy')
@@ -133,11 +162,55 @@ def mixed_by(factor_node, output):
     return build
 
 
+def wave_normal_image(directory, size=64, waves=4, slope=0.6):
+    """A tangent-space normal map of ridges along v (the normal leaning +-slope in u), saved as a
+    Non-Color 8-bit PNG in `directory` and loaded, as users' maps are stored."""
+    import numpy as np
+    u = (np.arange(size) + 0.5) / size
+    lean = slope * np.sin(2 * np.pi * waves * u)
+    normal = np.stack([lean, np.zeros_like(lean), np.ones_like(lean)], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    rgb = np.broadcast_to((normal * 0.5 + 0.5)[None, :, :], (size, size, 3))
+    image = bpy.data.images.new("waves", size, size, alpha=False)
+    image.pixels.foreach_set(np.concatenate([rgb, np.ones((size, size, 1))], axis=2).astype(np.float32).ravel())
+    path = f"{directory}/waves.png"
+    image.filepath_raw, image.file_format = path, 'PNG'
+    image.save()
+    bpy.data.images.remove(image)
+    image = bpy.data.images.load(path)
+    image.colorspace_settings.name = 'Non-Color'
+    return image
+
+
+def normal_mapped(image, strength=1.0, space='TANGENT', shader='ShaderNodeBsdfDiffuse'):
+    """A material builder: `shader` whose Normal is a Normal Map of `image`."""
+    def build(tree, surface):
+        bsdf = node(tree, shader)
+        if shader == 'ShaderNodeBsdfGlossy':
+            bsdf.inputs["Roughness"].default_value = 0.3
+        texture = node(tree, 'ShaderNodeTexImage', interpolation='Linear')
+        texture.image = image
+        normal_map = node(tree, 'ShaderNodeNormalMap', space=space)
+        normal_map.inputs["Strength"].default_value = strength
+        link(tree, texture.outputs["Color"], normal_map.inputs["Color"])
+        link(tree, normal_map.outputs[0], bsdf.inputs["Normal"])
+        link(tree, bsdf.outputs[0], surface)
+    return build
+
+
+def _normal_mapped_diffuse(tree, surface):
+    import tempfile
+    normal_mapped(wave_normal_image(tempfile.gettempdir()))(tree, surface)
+
+
 LIT_MATERIALS = {
     "ramped checker on base colour": ramped_base_colour,
     "checker on roughness": roughness_from_checker,
+    "ramped noise on base colour": ramped_noise_base_colour,
+    "noise on a metal's roughness": roughness_from_noise,
     "mix shader by fresnel": mixed_by('ShaderNodeFresnel', "Fac"),
     "mix shader by layer weight facing": mixed_by('ShaderNodeLayerWeight', "Facing"),
+    "normal map (tangent space) on a diffuse": _normal_mapped_diffuse,
 }
 
 
@@ -148,10 +221,9 @@ def with_program_materials(scene, material, constant=False):
     for obj in (o for o in scene.objects if o.type == 'MESH' and o.name != "Cube"):
         program_material, tree, output = output_only_material(f"{material} {obj.name}")
         LIT_MATERIALS[material](tree, output.inputs["Surface"])
-        if constant:
+        if constant:  # every link of a value into a shader node goes
             for link_ in list(tree.links):
-                if link_.to_node.type in ('BSDF_PRINCIPLED', 'BSDF_GLOSSY', 'MIX_SHADER') and \
-                        link_.from_node.type not in ('BSDF_DIFFUSE', 'BSDF_GLOSSY', 'BSDF_PRINCIPLED'):
+                if link_.to_socket.type != 'SHADER' and link_.to_node.outputs[0].type == 'SHADER':
                     tree.links.remove(link_)
         obj.data.materials.clear()
         obj.data.materials.append(program_material)

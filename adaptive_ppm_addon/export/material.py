@@ -23,7 +23,9 @@ Image Texture nodes (on the active render UV map, directly or through a UV Map
 or Mapping node) are textures of the Base Color / Color of diffuse, glossy,
 metal and glass lobes, of the emission and of a Mix Shader's factor (its
 luminance), of the roughness and the metallic; elsewhere (the specular tint, ...)
-they are replaced by their average colour or the socket's value.
+they are replaced by their average colour or the socket's value. Other node trees on
+those sockets, and on a BSDF's Normal, are compiled into shader-node programs
+(node_program.py) that the engine evaluates per point.
 """
 import math
 from dataclasses import dataclass, field, replace

@@ -10,7 +10,8 @@ What compiles: Texture Coordinate (UV, Generated, Object, Normal), Geometry (Pos
 Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
-Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, and Normal Map (on a BSDF's Normal:
+Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
+type), and Normal Map (on a BSDF's Normal:
 the material's shading normal), through node groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ class ProgramNode:
     mode: object = 0                       # an int, or a Blender identifier the engine's NODE_MODES lists
     inputs: tuple = ()                     # up to 6: int or None
     constants: tuple = ()                  # per input: (x, y, z)
-    parameters: tuple = (0.0, 0.0)
+    parameters: tuple = (0.0, 0.0, 0.0, 0.0)
     reference: int = -1
 
 
@@ -129,9 +130,10 @@ class ProgramCompiler:
             constants.append(constant if constant is not None else (0.0, 0.0, 0.0))
         return tuple(indices), tuple(constants)
 
-    def _op(self, op, node, specs, mode=0, parameters=(0.0, 0.0), reference=-1):
+    def _op(self, op, node, specs, mode=0, parameters=(), reference=-1):
         inputs, constants = self._inputs(node, *specs)
-        return self._add(ProgramNode(op, mode, inputs, constants, tuple(float(p) for p in parameters), reference))
+        parameters = tuple(float(p) for p in parameters) + (0.0,) * (4 - len(parameters))
+        return self._add(ProgramNode(op, mode, inputs, constants, parameters, reference))
 
     def _coordinate(self, mode):
         return self._add(ProgramNode('COORDINATE', mode))
@@ -218,11 +220,40 @@ class ProgramCompiler:
         if kind == 'LAYER_WEIGHT' and name in ("Fresnel", "Facing"):
             return self._op('LAYER_WEIGHT', node, ((("Blend",), 'VALUE'), (("Normal",), 'VECTOR')),
                             mode=0 if name == "Fresnel" else 1)
+        if kind == 'TEX_NOISE':
+            return self._noise(node, name)
         if kind == 'NORMAL_MAP':
             if node.space == 'TANGENT' and node.uv_map:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
             return self._op('NORMAL_MAP', node, ((("Strength",), 'VALUE'), (("Color",), 'RGBA')), mode=node.space)
         raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
+
+    def _noise(self, node, output_name):
+        """Noise Texture in 2D and 3D, every type (Blender 4.1+ merged Musgrave into it; 3.x's is fBM,
+        normalized, of lacunarity 2)."""
+        dimensions = getattr(node, "noise_dimensions", '3D')
+        if dimensions not in ('2D', '3D'):
+            raise Unsupported(f"Noise Texture in {dimensions}")
+        for identifier in ("Offset", "Gain"):
+            socket = _enabled_input(node, (identifier,))
+            if socket is not None and self.reader.resolve(socket)[1] is not None:
+                raise Unsupported(f"Noise Texture's linked {identifier}")
+
+        def constant(identifier, default):
+            socket = _enabled_input(node, (identifier,))
+            return socket_float(socket) if socket is not None else default
+
+        vector = self._vector_or_uv(node, 'GENERATED')
+        lacunarity = (("Lacunarity",), 'VALUE')
+        inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Detail",), 'VALUE'),
+                                         (("Roughness",), 'VALUE'), lacunarity, (("Distortion",), 'VALUE'))
+        if _enabled_input(node, ("Lacunarity",)) is None:  # Blender 3.x: fixed at 2
+            constants = constants[:3] + ((2.0,) * 3,) + constants[4:]
+        # The mode: (its type, whether the Color output is read), numbered by program_rows.
+        mode = (getattr(node, "noise_type", 'FBM'), output_name == "Color")
+        parameters = (constant("Offset", 0.0), constant("Gain", 1.0), float(getattr(node, "normalize", True)),
+                      2.0 if dimensions == '2D' else 3.0)
+        return self._add(ProgramNode('NOISE', mode, (vector,) + inputs, ((0.0,) * 3,) + constants, parameters))
 
     def _image(self, node, output_name):
         vector = self._vector_or_uv(node, 'UV')
@@ -299,7 +330,10 @@ def program_rows(program, first, native, texture_index, image_position):
     rows = []
     for node in program.nodes:
         mode = node.mode
-        if isinstance(mode, str):
+        if node.op == 'NOISE':
+            kind, color = mode
+            mode = native.NODE_MODES['NOISE'].index(kind) + (native.NOISE_COLOR if color else 0)
+        elif isinstance(mode, str):
             mode = native.NODE_MODES[node.op].index(mode)
         inputs = [-1 if i is None else first + i for i in node.inputs]
         constants = list(node.constants)

@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include "bsdf.h"
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 21, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 22, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -31,6 +32,8 @@ const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", 
                                                    "POSITION", "NORMAL", "INCOMING"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
+const std::vector<const char*> kNoiseModes = {"FBM", "MULTIFRACTAL", "HYBRID_MULTIFRACTAL", "RIDGED_MULTIFRACTAL",
+                                              "HETERO_TERRAIN"};
 
 namespace {
 
@@ -359,6 +362,205 @@ Vec3 normal_map(int mode, float strength, Vec3 color, bool invert_green, const S
     return n;
 }
 
+// -- Cycles' Perlin noise (kernel/svm/noise.h, after OSL) and its fractals (fractal_noise.h) ---------
+
+// Bob Jenkins' lookup3 final mix, as Cycles' hash_uint2 / hash_uint3 seed and use it.
+uint32_t rotate_left(uint32_t x, int k) { return (x << k) | (x >> (32 - k)); }
+void jenkins_final(uint32_t& a, uint32_t& b, uint32_t& c) {
+    c ^= b; c -= rotate_left(b, 14);
+    a ^= c; a -= rotate_left(c, 11);
+    b ^= a; b -= rotate_left(a, 25);
+    c ^= b; c -= rotate_left(b, 16);
+    a ^= c; a -= rotate_left(c, 4);
+    b ^= a; b -= rotate_left(a, 14);
+    c ^= b; c -= rotate_left(b, 24);
+}
+uint32_t hash_uint2(uint32_t kx, uint32_t ky) {
+    uint32_t a, b, c;
+    a = b = c = 0xdeadbeefu + (2u << 2) + 13u;
+    b += ky;
+    a += kx;
+    jenkins_final(a, b, c);
+    return c;
+}
+uint32_t hash_uint3(uint32_t kx, uint32_t ky, uint32_t kz) {
+    uint32_t a, b, c;
+    a = b = c = 0xdeadbeefu + (3u << 2) + 13u;
+    c += kz;
+    b += ky;
+    a += kx;
+    jenkins_final(a, b, c);
+    return c;
+}
+uint32_t float_bits(float f) {
+    uint32_t u;
+    std::memcpy(&u, &f, 4);
+    return u;
+}
+// Cycles' hash_float2_to_float: a float in [0, 1] from two floats' bits.
+float hash_float2_to_float(float x, float y) {
+    return static_cast<float>(hash_uint2(float_bits(x), float_bits(y))) * (1.0f / static_cast<float>(0xFFFFFFFFu));
+}
+
+float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
+float negate_if(float v, int condition) { return condition ? -v : v; }
+float floor_fraction(float x, int& i) {
+    const float f = std::floor(x);
+    i = static_cast<int>(f);
+    return x - f;
+}
+float grad2(uint32_t hash, float x, float y) {
+    const int h = static_cast<int>(hash & 7u);
+    const float u = h < 4 ? x : y, v = 2.0f * (h < 4 ? y : x);
+    return negate_if(u, h & 1) + negate_if(v, h & 2);
+}
+float grad3(uint32_t hash, float x, float y, float z) {
+    const int h = static_cast<int>(hash & 15u);
+    const float u = h < 8 ? x : y;
+    const float vt = (h == 12 || h == 14) ? x : z;
+    const float v = h < 4 ? y : vt;
+    return negate_if(u, h & 1) + negate_if(v, h & 2);
+}
+float perlin_2d(float x, float y) {
+    int X, Y;
+    const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y);
+    const float u = fade(fx), v = fade(fy);
+    auto h = [](int i, int j) { return hash_uint2(static_cast<uint32_t>(i), static_cast<uint32_t>(j)); };
+    const float v0 = grad2(h(X, Y), fx, fy), v1 = grad2(h(X + 1, Y), fx - 1.0f, fy);
+    const float v2 = grad2(h(X, Y + 1), fx, fy - 1.0f), v3 = grad2(h(X + 1, Y + 1), fx - 1.0f, fy - 1.0f);
+    const float x1 = 1.0f - u;
+    return (1.0f - v) * (v0 * x1 + v1 * u) + v * (v2 * x1 + v3 * u);
+}
+float perlin_3d(float x, float y, float z) {
+    int X, Y, Z;
+    const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y), fz = floor_fraction(z, Z);
+    const float u = fade(fx), v = fade(fy), w = fade(fz);
+    auto g = [&](int dx, int dy, int dz) {
+        return grad3(hash_uint3(static_cast<uint32_t>(X + dx), static_cast<uint32_t>(Y + dy),
+                                static_cast<uint32_t>(Z + dz)),
+                     fx - dx, fy - dy, fz - dz);
+    };
+    const float x1 = 1.0f - u, y1 = 1.0f - v, z1 = 1.0f - w;
+    return z1 * (y1 * (g(0, 0, 0) * x1 + g(1, 0, 0) * u) + v * (g(0, 1, 0) * x1 + g(1, 1, 0) * u)) +
+           w * (y1 * (g(0, 0, 1) * x1 + g(1, 0, 1) * u) + v * (g(0, 1, 1) * x1 + g(1, 1, 1) * u));
+}
+// Signed noise in about [-1, 1]: the scale factors OSL measured, the coordinates wrapped every 100000.
+float wrapped(float p) { return std::fmod(p, 100000.0f) + (std::fabs(p) >= 1000000.0f ? 0.5f : 0.0f); }
+float signed_noise(Vec3 p, int dimensions) {
+    if (dimensions == 2) return 0.6616f * perlin_2d(wrapped(p.x), wrapped(p.y));
+    return 0.9820f * perlin_3d(wrapped(p.x), wrapped(p.y), wrapped(p.z));
+}
+
+struct NoiseShape {
+    int type, dimensions;
+    float detail, roughness, lacunarity, offset, gain;
+    bool normalize;
+};
+
+float fractal_noise(Vec3 p, const NoiseShape& n) {
+    const int octaves = static_cast<int>(n.detail);
+    const float rmd = n.detail - std::floor(n.detail);
+    auto noise = [&](Vec3 q) { return signed_noise(q, n.dimensions); };
+    switch (n.type) {
+        case 0: {  // fBM
+            float fscale = 1.0f, amp = 1.0f, maxamp = 0.0f, sum = 0.0f;
+            for (int i = 0; i <= octaves; ++i) {
+                sum += noise(p * fscale) * amp;
+                maxamp += amp;
+                amp *= n.roughness;
+                fscale *= n.lacunarity;
+            }
+            if (rmd != 0.0f) {
+                const float sum2 = sum + noise(p * fscale) * amp;
+                return n.normalize ? (0.5f * sum / maxamp + 0.5f) * (1.0f - rmd) + (0.5f * sum2 / (maxamp + amp) + 0.5f) * rmd
+                                   : sum * (1.0f - rmd) + sum2 * rmd;
+            }
+            return n.normalize ? 0.5f * sum / maxamp + 0.5f : sum;
+        }
+        case 1: {  // multifractal
+            float value = 1.0f, pwr = 1.0f;
+            for (int i = 0; i <= octaves; ++i) {
+                value *= pwr * noise(p) + 1.0f;
+                pwr *= n.roughness;
+                p = p * n.lacunarity;
+            }
+            if (rmd != 0.0f) value *= rmd * pwr * noise(p) + 1.0f;
+            return value;
+        }
+        case 2: {  // hybrid multifractal
+            float pwr = 1.0f, value = 0.0f, weight = 1.0f;
+            for (int i = 0; weight > 0.001f && i <= octaves; ++i) {
+                weight = std::fmin(weight, 1.0f);
+                const float signal = (noise(p) + n.offset) * pwr;
+                pwr *= n.roughness;
+                value += weight * signal;
+                weight *= n.gain * signal;
+                p = p * n.lacunarity;
+            }
+            if (rmd != 0.0f && weight > 0.001f) {
+                weight = std::fmin(weight, 1.0f);
+                value += rmd * weight * ((noise(p) + n.offset) * pwr);
+            }
+            return value;
+        }
+        case 3: {  // ridged multifractal
+            float pwr = n.roughness;
+            float signal = n.offset - std::fabs(noise(p));
+            signal *= signal;
+            float value = signal, weight = 1.0f;
+            for (int i = 1; i <= octaves; ++i) {
+                p = p * n.lacunarity;
+                weight = saturate(signal * n.gain);
+                signal = n.offset - std::fabs(noise(p));
+                signal *= signal;
+                signal *= weight;
+                value += signal * pwr;
+                pwr *= n.roughness;
+            }
+            return value;
+        }
+        default: {  // hetero terrain
+            float pwr = n.roughness;
+            float value = n.offset + noise(p);
+            p = p * n.lacunarity;
+            for (int i = 1; i <= octaves; ++i) {
+                value += (noise(p) + n.offset) * pwr * value;
+                pwr *= n.roughness;
+                p = p * n.lacunarity;
+            }
+            if (rmd != 0.0f) value += rmd * ((noise(p) + n.offset) * pwr * value);
+            return value;
+        }
+    }
+}
+
+// Cycles' seeds for distortion and the colour's channels: offsets in [100, 200] per axis.
+Vec3 random_offset(float seed) {
+    return {100.0f + hash_float2_to_float(seed, 0.0f) * 100.0f, 100.0f + hash_float2_to_float(seed, 1.0f) * 100.0f,
+            100.0f + hash_float2_to_float(seed, 2.0f) * 100.0f};
+}
+
+// Cycles' svm_node_tex_noise for 2D and 3D: Fac, or (color) the Color output.
+Vec3 noise_texture(Vec3 vector, float scale, float detail, float roughness, float lacunarity, float distortion,
+                   const std::array<float, 4>& parameters, int mode) {
+    NoiseShape shape{mode % kNoiseColor, static_cast<int>(parameters[3]), std::clamp(detail, 0.0f, 15.0f),
+                     std::fmax(roughness, 0.0f), lacunarity, parameters[0], parameters[1], parameters[2] != 0.0f};
+    Vec3 p = vector * scale;
+    if (shape.dimensions == 2) p.z = 0.0f;
+    if (distortion != 0.0f) {
+        const Vec3 shift{signed_noise(p + random_offset(0.0f), shape.dimensions) * distortion,
+                         signed_noise(p + random_offset(1.0f), shape.dimensions) * distortion,
+                         shape.dimensions == 2 ? 0.0f : signed_noise(p + random_offset(2.0f), 3) * distortion};
+        p += shift;
+    }
+    const float value = fractal_noise(p, shape);
+    if (mode < kNoiseColor) return broadcast(value);
+    const float seed_g = shape.dimensions == 2 ? 2.0f : 3.0f, seed_b = seed_g + 1.0f;
+    Vec3 offset_g = random_offset(seed_g), offset_b = random_offset(seed_b);
+    if (shape.dimensions == 2) offset_g.z = offset_b.z = 0.0f;
+    return {value, fractal_noise(p + offset_g, shape), fractal_noise(p + offset_b, shape)};
+}
+
 std::string row_name(int row) { return "index " + std::to_string(row); }
 
 }  // namespace
@@ -441,7 +643,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                         "image row of its table (at least 2 wide, 2 high)");
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
-                                kMappingModes.size(), kNormalMapModes.size()};
+                                kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size()};
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
                                         ", expected 0 to " + std::to_string(modes[node.op] - 1));
@@ -459,7 +661,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
             node.inputs[k] = row.inputs[k] < 0 ? -1 : row.inputs[k] - first;
             node.constants[k] = {row.constants[k][0], row.constants[k][1], row.constants[k][2]};
         }
-        node.parameters = {row.parameters[0], row.parameters[1]};
+        node.parameters = {row.parameters[0], row.parameters[1], row.parameters[2], row.parameters[3]};
         if (node.op == NodeOp::Image) node.texture = &textures[row.reference];
         if (node.op == NodeOp::ColorRamp) node.ramp = &images[row.reference];
         if (node.op == NodeOp::NormalMap) {
@@ -622,6 +824,10 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
             }
             case NodeOp::NormalMap:
                 out = normal_map(node.mode, scalar(0), in(1), node.parameters[0] != 0.0f, at);
+                break;
+            case NodeOp::Noise:
+                out = noise_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), node.parameters,
+                                    node.mode);
                 break;
             case NodeOp::Convert: out = broadcast(node.mode == 0 ? luminance(in(0)) : average(in(0))); break;
             case NodeOp::Count: break;

@@ -43,6 +43,8 @@ enum class NodeOp : int {
     Convert,           // mode 0: a colour's luminance, 1: a vector's average (Blender's implicit conversions)
     Mapping,           // mode: kMappingModes; inputs vector, location, rotation (XYZ Euler), scale
     NormalMap,         // mode: kNormalMapModes; inputs strength, color; parameter 0: invert green (1)
+    Noise,             // mode: kNoiseModes (the type), plus kNoiseColor for the Color output; inputs vector, scale,
+                       // detail, roughness, lacunarity, distortion; parameters offset, gain, normalize, dimensions
     Count
 };
 
@@ -59,7 +61,8 @@ enum class NodeCoordinate : int {
 
 // Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
-    kMappingModes, kNormalMapModes;
+    kMappingModes, kNormalMapModes, kNoiseModes;
+constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
 
 // Where a program is evaluated: a shading point seen from `incoming`.
 struct ShadingContext {
@@ -85,7 +88,7 @@ struct ProgramNode {
     int mode = 0;
     std::array<int, kNodeInputs> inputs{};  // index within the program, or -1: constants[k]
     std::array<Vec3, kNodeInputs> constants{};
-    std::array<float, 2> parameters{};
+    std::array<float, 4> parameters{};
     const Texture* texture = nullptr;  // Image
     const TextureImage* ramp = nullptr;  // ColorRamp: its table
 };

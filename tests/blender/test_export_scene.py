@@ -322,14 +322,21 @@ def test_principled_metal_is_exported_with_its_tint(empty_file):
     assert _kinds(partial) == ['METAL', 'SPECULAR', 'DIFFUSE'] and not partial.notes
 
 
-def test_a_normal_map_is_named_as_ignored(empty_file):
-    def bumpy(tree):
-        principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
-        normal_map = tree.nodes.new('ShaderNodeNormalMap')
-        tree.links.new(normal_map.outputs[0], principled.inputs["Normal"])
-        return principled.outputs[0]
-    material = export_material(_material("bumpy", bumpy))
-    assert material.notes == ["Normal Map on Principled BSDF's Normal ignored"], material.notes
+def test_a_normal_map_is_read_and_a_bump_is_named_as_ignored(empty_file):
+    def with_normal(kind):
+        def build(tree):
+            principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
+            normal = tree.nodes.new(kind)
+            tree.links.new(normal.outputs[0], principled.inputs["Normal"])
+            return principled.outputs[0]
+        return build
+    mapped = export_material(_material("mapped", with_normal('ShaderNodeNormalMap')))
+    assert mapped.notes == [] and mapped.normal_texture is not None
+    assert [n.op for n in mapped.normal_texture.nodes] == ['NORMAL_MAP']
+    bumpy = export_material(_material("bumpy", with_normal('ShaderNodeBump')))
+    assert bumpy.normal_texture is None
+    assert any(note.startswith("Bump") for note in bumpy.notes), bumpy.notes
+    assert bumpy.notes[-1] == "Bump on Principled BSDF's Normal ignored", bumpy.notes
 
 
 def test_a_material_without_an_output_renders_black_as_in_cycles(empty_file):

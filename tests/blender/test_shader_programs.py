@@ -14,8 +14,8 @@ import pytest
 from conftest import ENGINE_ID, output_only_material, render_exr, rgba, with_export
 from cycles_blocks import assert_blocks_agree, render_cycles as render_cycles_seeds, render_ppm as render_ppm_seeds
 from measure.cycles import configure_reference_cycles
-from measure.program_scenes import (LIT_MATERIALS, cube_and_sphere_scene, generated, link, node, socket,
-                                    with_program_materials)
+from measure.program_scenes import (LIT_MATERIALS, cube_and_sphere_scene, generated, link, node, normal_mapped,
+                                    socket, wave_normal_image, with_program_materials)
 from test_textures import checker_image
 
 SIZE = 48
@@ -391,6 +391,40 @@ def test_an_image_read_at_generated_coordinates_through_a_ramp_matches_cycles(tm
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
+NOISE_TYPES = [t.identifier for t in bpy.types.ShaderNodeTexNoise.bl_rna.properties["noise_type"].enum_items]
+
+
+@pytest.mark.parametrize("dimensions", ['2D', '3D'])
+@pytest.mark.parametrize("noise_type", NOISE_TYPES)
+def test_noise_texture_matches_cycles(noise_type, dimensions, tmp_path):
+    """Cycles' own Perlin noise, hash and fractals: the Fac of every type, fractional detail, distortion."""
+    def build(tree, emission):
+        noise = node(tree, 'ShaderNodeTexNoise', noise_type=noise_type, noise_dimensions=dimensions)
+        noise.inputs["Scale"].default_value = 1.5
+        noise.inputs["Detail"].default_value = 1.5
+        noise.inputs["Distortion"].default_value = 0.2
+        link(tree, noise.outputs["Fac"], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+def test_noise_texture_colour_through_a_ramp_matches_cycles(tmp_path):
+    def build(tree, emission):
+        noise = node(tree, 'ShaderNodeTexNoise')
+        noise.inputs["Scale"].default_value = 2.0
+        noise.inputs["Detail"].default_value = 1.0
+        ramp = node(tree, 'ShaderNodeValToRGB')
+        ramp.color_ramp.elements[0].color = (0.1, 0.05, 0.4, 1.0)
+        link(tree, noise.outputs["Fac"], ramp.inputs["Fac"])
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type='MULTIPLY')
+        mix.inputs[0].default_value = 1.0
+        link(tree, ramp.outputs["Color"], mix.inputs[6])
+        link(tree, noise.outputs["Color"], mix.inputs[7])
+        link(tree, mix.outputs[2], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
 # -- programs in lit scenes: the lobes read them per point in every transport -------------------------
 
 @pytest.mark.parametrize("material", LIT_MATERIALS)
@@ -410,32 +444,6 @@ def test_a_program_lights_as_in_cycles(empty_file, tmp_path, material):
 
 
 # -- Normal Map: the shading normal of every lobe ----------------------------------------------------
-
-def wave_normal_image(tmp_path, size=64, waves=4, slope=0.6):
-    """A tangent-space normal map of ridges along v (the normal leaning +-slope in u), as a Non-Color
-    8-bit PNG, as users' maps are stored."""
-    u = (np.arange(size) + 0.5) / size
-    lean = slope * np.sin(2 * np.pi * waves * u)
-    normal = np.stack([lean, np.zeros_like(lean), np.ones_like(lean)], axis=-1)
-    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
-    pixels = np.broadcast_to((normal * 0.5 + 0.5)[None, :, :], (size, size, 3)).copy()
-    return checker_image(tmp_path, name="waves", storage="file", colorspace="Non-Color", pixels=pixels)
-
-
-def normal_mapped(image, strength=1.0, space='TANGENT', shader='ShaderNodeBsdfDiffuse'):
-    def build(tree, surface):
-        bsdf = node(tree, shader)
-        if shader == 'ShaderNodeBsdfGlossy':
-            bsdf.inputs["Roughness"].default_value = 0.3
-        texture = node(tree, 'ShaderNodeTexImage', interpolation='Linear')
-        texture.image = image
-        normal_map = node(tree, 'ShaderNodeNormalMap', space=space)
-        normal_map.inputs["Strength"].default_value = strength
-        link(tree, texture.outputs["Color"], normal_map.inputs["Color"])
-        link(tree, normal_map.outputs[0], bsdf.inputs["Normal"])
-        link(tree, bsdf.outputs[0], surface)
-    return build
-
 
 def normal_map_scene(build, shape, flipped=False):
     """A floor 4 m wide, or a smooth sphere on it, lit by a low sun so that the normal map's ridges show;

@@ -37,6 +37,7 @@ from ._core import (  # noqa: F401  (re-exported API)
     MIRROR,
     NODE_MODES,
     NODE_OPS,
+    NOISE_COLOR,
     PASS_SCRATCH_BYTES_PER_PIXEL,
     POINT,
     RAY_CAMERA,
@@ -60,7 +61,7 @@ from .records import RECORD_KINDS, record_dtype, record_fields, record_table, re
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "PASS_SCRATCH_BYTES_PER_PIXEL",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
-    "MAX_LOBES", "NODE_OPS", "NODE_MODES", "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
+    "MAX_LOBES", "NODE_OPS", "NODE_MODES", "NOISE_COLOR", "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
     "RAY_CAMERA", "RAY_DIFFUSE", "RAY_GLOSSY", "RAY_TRANSMISSION", "RAY_SHADOW",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",
     "LOBE_DIFFUSE", "LOBE_GLOSSY", "LOBE_METAL", "LOBE_SPECULAR", "LOBE_GLASS",

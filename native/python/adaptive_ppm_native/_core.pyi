@@ -61,6 +61,7 @@ RECORD_LAYOUTS: dict[str, dict]
 NODE_OPS: dict[str, int]
 NODE_MODES: dict[str, list[str]]
 MAX_PROGRAM_NODES: int
+NOISE_COLOR: int  # added to a NOISE node's mode: it gives the Color output (else Fac)
 
 class Scene:
     """A validated scene with its Embree acceleration structure.

@@ -88,7 +88,7 @@ void bind_scene(nb::module_& m) {
     const char* op_names[] = {"COORDINATE", "IMAGE", "CHECKER", "MATH", "VECTOR_MATH", "MIX", "MIX_VECTOR",
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
                               "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
-                              "NORMAL_MAP"};
+                              "NORMAL_MAP", "NOISE"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
@@ -106,6 +106,8 @@ void bind_scene(nb::module_& m) {
     modes["MAP_RANGE"] = names(kMapRangeModes);
     modes["MAPPING"] = names(kMappingModes);
     modes["NORMAL_MAP"] = names(kNormalMapModes);
+    modes["NOISE"] = names(kNoiseModes);
+    m.attr("NOISE_COLOR") = kNoiseColor;
     m.attr("NODE_MODES") = modes;
     m.attr("MAX_PROGRAM_NODES") = kMaxProgramNodes;
 
