@@ -178,6 +178,48 @@ def test_blender_3_writes_the_data_passes_under_its_own_names(tmp_path):
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
+    # Issue 21: Blender 3.4's nodes (its Noise has no type, its Mix and Map Range their 3.4 sockets) compile
+    # into programs, and a tangent-space Normal Map reads 3.4's tangents: no material is named as
+    # approximated, and the image is finite.
+    blend = _blend_made_by_the_binary(tmp_path, extra="""
+        bpy.ops.mesh.primitive_plane_add(size=0.6, location=(0.0, 0.0, 0.3))
+        plane = bpy.context.object
+        material = bpy.data.materials.new("procedural")
+        material.use_nodes = True
+        tree = material.node_tree
+        principled = tree.nodes["Principled BSDF"]
+        noise = tree.nodes.new('ShaderNodeTexNoise')
+        ramp = tree.nodes.new('ShaderNodeValToRGB')
+        checker = tree.nodes.new('ShaderNodeTexChecker')
+        mix = tree.nodes.new('ShaderNodeMix')
+        mix.data_type = 'RGBA'
+        tree.links.new(noise.outputs["Fac"], ramp.inputs["Fac"])
+        tree.links.new(ramp.outputs["Color"], mix.inputs[6])
+        tree.links.new(checker.outputs["Color"], mix.inputs[7])
+        tree.links.new(mix.outputs[2], principled.inputs["Base Color"])
+        map_range = tree.nodes.new('ShaderNodeMapRange')
+        tree.links.new(checker.outputs["Fac"], map_range.inputs["Value"])
+        tree.links.new(map_range.outputs[0], principled.inputs["Roughness"])
+        normal_map = tree.nodes.new('ShaderNodeNormalMap')
+        normal_map.inputs["Color"].default_value = (0.7, 0.5, 0.9, 1.0)
+        tree.links.new(normal_map.outputs[0], principled.inputs["Normal"])
+        plane.data.materials.append(material)
+        """)
+    output = tmp_path / "procedural.exr"
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                          "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    said = run.stdout + run.stderr
+    assert "'procedural'" not in said or "Principled BSDF of Blender 3.x" in said, said[-3000:]
+    for line in said.splitlines():
+        if "'procedural'" in line:  # only 3.x's Principled model may be named for it
+            assert "replaced" not in line and "ignored" not in line and "not evaluated" not in line, line
+    _check_cornell_image(output, 20, 20)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_binary_fails_clearly_without_output(tmp_path):
     run = subprocess.run([BLENDER, "-b", "--factory-startup", "-P", str(ADDON_SCRIPT), "--",
                           "-o", str(tmp_path / "out.webm")], capture_output=True, text=True, timeout=300)
