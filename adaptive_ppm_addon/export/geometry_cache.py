@@ -1,7 +1,8 @@
 """Meshes read from Blender, kept between exports of one viewport session so that moving an
 object, editing a material or turning the view re-reads no mesh.
 
-Keys are the evaluated geometry's pointer (instances of one geometry share it); an entry
+Keys are the evaluated geometry's pointer (instances of one geometry share it) and whether its
+tangents were read (normal maps ask for them); an entry
 remembers which objects used it, so that a geometry update of an object drops exactly its
 entries. An export also drops the entries it did not use (deleted or hidden objects, and
 geometry Blender re-evaluated into a new block).
@@ -43,4 +44,5 @@ class GeometryCache:
             del self._users[key]
 
     def memory_bytes(self):
-        return sum(a.positions.nbytes + a.triangles.nbytes for a in self._arrays.values() if a is not None)
+        return sum(a.positions.nbytes + a.triangles.nbytes + (a.tangents.nbytes if a.tangents is not None else 0)
+                   for a in self._arrays.values() if a is not None)

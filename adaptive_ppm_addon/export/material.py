@@ -47,9 +47,10 @@ _CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2}  # their o
 # Sources that a socket's own reading handles without a program: constants, an image, a blackbody.
 _NOT_PROGRAMS = ('TEX_IMAGE', 'RGB', 'VALUE', 'BLACKBODY')
 # What the exporter takes as a program's value where one number is needed (a lobe's colour or
-# roughness, a Mix factor's): the engine reads the program at every point, and uses this only to
-# know that the lobe may reflect, and where a second per-point value meets it (noted there).
-PROGRAM_AVERAGE = 0.5
+# roughness, a Mix factor's): not an average, a stand-in. The engine reads the program at every
+# point, and uses this only to know that the lobe may reflect, and where a second per-point value
+# meets it (noted there).
+PROGRAM_STAND_IN = 0.5
 
 
 @dataclass
@@ -233,7 +234,7 @@ class _MaterialReader(ShaderTreeReader):
         _, source, path = self.resolve(socket)
         program = self.program(socket, as_float=False) if socket is not None else None
         if program is not None:
-            return (PROGRAM_AVERAGE,) * 3, program
+            return (PROGRAM_STAND_IN,) * 3, program
         if source is None or source[0].type != 'TEX_IMAGE' or source[1].name != "Color":
             return self.color(node, *names, default=default), None
         with self.within(path):
@@ -261,7 +262,7 @@ class _MaterialReader(ShaderTreeReader):
         found = self._value_texture(socket)
         if found is None and programs and socket is not None:
             program = self.program(socket, as_float=True)
-            found = None if program is None else (program, PROGRAM_AVERAGE)
+            found = None if program is None else (program, PROGRAM_STAND_IN)
         if found is not None:
             texture, value = found
         else:
@@ -546,7 +547,7 @@ class _MaterialReader(ShaderTreeReader):
             return cutout
         if found is None:  # a factor from nodes (Fresnel, Layer Weight, a ramped texture) per point
             program = self.program(find_input(node, "Fac"), as_float=True)
-            found = None if program is None else (program, PROGRAM_AVERAGE)
+            found = None if program is None else (program, PROGRAM_STAND_IN)
         if found is not None:
             texture, average = found
             if first.mix_texture is None and second.mix_texture is None:

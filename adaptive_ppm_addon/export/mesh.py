@@ -198,8 +198,10 @@ def transform_to_world(arrays, matrix_world):
     triangles, corner_uvs = arrays.triangles, arrays.uvs
     corner_tangents = None
     if arrays.tangents is not None:
+        # Unit length, as MikkTSpace gives them: a scaled object must not strengthen its normal map.
         corner_tangents = arrays.tangents.copy()
-        corner_tangents[..., :3] = arrays.tangents[..., :3] @ linear.T.astype(np.float32)
+        turned = arrays.tangents[..., :3] @ linear.T.astype(np.float32)
+        corner_tangents[..., :3] = turned / np.maximum(np.linalg.norm(turned, axis=-1, keepdims=True), np.float32(1e-30))
     if np.linalg.det(linear) < 0:
         triangles = np.ascontiguousarray(triangles[:, [0, 2, 1]])
         if corner_normals is not None:

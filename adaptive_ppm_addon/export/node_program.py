@@ -11,11 +11,13 @@ Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, M
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
-type), and Normal Map (on a BSDF's Normal:
-the material's shading normal), through node groups and reroutes.
+type), and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
+import sys
 from dataclasses import dataclass
 
+from ..native_module import import_native
 from .image import ALPHA
 from .nodes import find_input
 from .shader_tree import IDENTITY_UV, socket_color, socket_float
@@ -72,21 +74,35 @@ class ProgramCompiler:
         self.nodes = []
         self.textures = []
         self._done = {}  # (node pointer, output identifier, group path) -> node index
+        self._depth = 0  # nodes being compiled, one inside the other
 
     def compile(self, socket, as_float, want=None):
         """ProgramRef of the value at `socket` (a float socket's value if as_float, else `want` or a
         colour), or None with a note naming what could not be compiled."""
+        # Each node nests a few calls: a chain as long as a program may be needs more than Python's
+        # default depth (3.11 keeps Python calls off the C stack).
+        limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(limit, 20 * import_native().MAX_PROGRAM_NODES))
         try:
             index, constant = self.value(socket, 'VALUE' if as_float else (want or 'RGBA'))
             if index is None:  # a constant: a one-node program of it
                 self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, constant, (0.0,) * 3)))
         except Unsupported as why:
-            self.reader.note(f"{why} on {socket.name}: the socket's value used instead")
+            self.reader.note(f"{why} on {socket.name} not evaluated: read as without its nodes")
             return None
+        finally:
+            sys.setrecursionlimit(limit)
         return ProgramRef(tuple(self.nodes), tuple(self.textures))
 
     # -- values -----------------------------------------------------------------
     def _add(self, node):
+        native = import_native()
+        if len(self.nodes) >= native.MAX_PROGRAM_NODES:
+            raise Unsupported(f"a node tree of more than {native.MAX_PROGRAM_NODES} operations")
+        names = native.NODE_MODES.get(node.op)
+        kind = node.mode[0] if node.op == 'NOISE' else node.mode
+        if isinstance(kind, str) and (names is None or kind not in names):
+            raise Unsupported(f"{node.op.replace('_', ' ').title()} {kind.replace('_', ' ').lower()}")
         self.nodes.append(node)
         return len(self.nodes) - 1
 
@@ -103,8 +119,15 @@ class ProgramCompiler:
             return None, self._constant(node.outputs[0], want)
         key = (node.as_pointer(), output.identifier, tuple(n.as_pointer() for n in path))
         if key not in self._done:
-            with self.reader.within(path):
-                self._done[key] = self._node(node, output)
+            # A chain longer than a program can be is refused before Python's recursion limit is met.
+            self._depth += 1
+            if self._depth > import_native().MAX_PROGRAM_NODES:
+                raise Unsupported(f"a node tree of more than {import_native().MAX_PROGRAM_NODES} operations")
+            try:
+                with self.reader.within(path):
+                    self._done[key] = self._node(node, output)
+            finally:
+                self._depth -= 1
         index = self._done[key]
         have = output.type
         if want == 'VALUE' and have in ('RGBA', 'VECTOR'):
@@ -139,12 +162,13 @@ class ProgramCompiler:
         return self._add(ProgramNode('COORDINATE', mode))
 
     def _vector_or_uv(self, node, default):
-        """A texture node's Vector input: its value, or the coordinate Cycles uses when unlinked."""
+        """(index, constant) of a texture node's Vector input: the coordinate Cycles uses when it is
+        unlinked, else its value (a node's, or a constant one: a Value node, a group's input)."""
         socket = find_input(node, "Vector")
-        if socket is None or self.reader.resolve(socket)[1] is None:
-            return self._coordinate(default)
-        index, _ = self.value(socket, 'VECTOR')
-        return index
+        if socket is None or not socket.is_linked:
+            return self._coordinate(default), (0.0, 0.0, 0.0)
+        index, constant = self.value(socket, 'VECTOR')
+        return index, constant if constant is not None else (0.0, 0.0, 0.0)
 
     # -- nodes ------------------------------------------------------------------
     def _node(self, node, output):
@@ -167,19 +191,19 @@ class ProgramCompiler:
         if kind == 'TEX_IMAGE' and name in ("Color", "Alpha"):
             return self._image(node, name)
         if kind == 'TEX_CHECKER':
-            vector = self._vector_or_uv(node, 'GENERATED')
+            vector, at = self._vector_or_uv(node, 'GENERATED')
             inputs, constants = self._inputs(node, (("Color1",), 'RGBA'), (("Color2",), 'RGBA'),
                                              (("Scale",), 'VALUE'))
-            return self._add(ProgramNode('CHECKER', 1 if name == "Fac" else 0, (vector,) + inputs,
-                                         ((0.0,) * 3,) + constants))
+            return self._add(ProgramNode('CHECKER', 1 if name == "Fac" else 0, (vector,) + inputs, (at,) + constants))
         if kind == 'MATH':
-            return self._op('MATH', node, ((_nth(0), 'VALUE'), (_nth(1), 'VALUE'), (_nth(2), 'VALUE')),
+            # Its three inputs share one name: they are found by position.
+            return self._op('MATH', node, ((0, 'VALUE'), (1, 'VALUE'), (2, 'VALUE')),
                             mode=node.operation, parameters=(float(node.use_clamp), 0.0))
         if kind == 'VECT_MATH':
             value = node.operation in _VECTOR_MATH_VALUE
             if name == "Value" and not value or name == "Vector" and value:
                 raise Unsupported(f"Vector Math {node.operation.lower()}'s unused {name} output")
-            return self._op('VECTOR_MATH', node, ((_nth(0), 'VECTOR'), (_nth(1), 'VECTOR'), (_nth(2), 'VECTOR'),
+            return self._op('VECTOR_MATH', node, ((0, 'VECTOR'), (1, 'VECTOR'), (2, 'VECTOR'),
                                                   (("Scale",), 'VALUE')),
                             mode=node.operation, parameters=(float(value), 0.0))
         if kind == 'MIX':
@@ -243,7 +267,7 @@ class ProgramCompiler:
             socket = _enabled_input(node, (identifier,))
             return socket_float(socket) if socket is not None else default
 
-        vector = self._vector_or_uv(node, 'GENERATED')
+        vector, at = self._vector_or_uv(node, 'GENERATED')
         lacunarity = (("Lacunarity",), 'VALUE')
         inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Detail",), 'VALUE'),
                                          (("Roughness",), 'VALUE'), lacunarity, (("Distortion",), 'VALUE'))
@@ -253,19 +277,19 @@ class ProgramCompiler:
         mode = (getattr(node, "noise_type", 'FBM'), output_name == "Color")
         parameters = (constant("Offset", 0.0), constant("Gain", 1.0), float(getattr(node, "normalize", True)),
                       2.0 if dimensions == '2D' else 3.0)
-        return self._add(ProgramNode('NOISE', mode, (vector,) + inputs, ((0.0,) * 3,) + constants, parameters))
+        return self._add(ProgramNode('NOISE', mode, (vector,) + inputs, (at,) + constants, parameters))
 
     def _image(self, node, output_name):
-        vector = self._vector_or_uv(node, 'UV')
+        vector, at = self._vector_or_uv(node, 'UV')
         texture = self.reader.texture(node, ALPHA if output_name == "Alpha" else None, uv_transform=IDENTITY_UV)
         self.textures.append(texture)
-        return self._add(ProgramNode('IMAGE', 0, (vector,), ((0.0,) * 3,), reference=len(self.textures) - 1))
+        return self._add(ProgramNode('IMAGE', 0, (vector,), (at,), reference=len(self.textures) - 1))
 
     def _mix(self, node):
         data_type = node.data_type
         if data_type == 'VECTOR' and node.factor_mode == 'NON_UNIFORM':
             return self._op('MIX_VECTOR', node, ((("Factor_Vector",), 'VECTOR'), (("A_Vector",), 'VECTOR'),
-                                                 (("B_Vector",), 'VECTOR')))
+                                                 (("B_Vector",), 'VECTOR')), parameters=(float(node.clamp_factor),))
         want, suffix = {'FLOAT': ('VALUE', "Float"), 'VECTOR': ('VECTOR', "Vector"),
                         'RGBA': ('RGBA', "Color")}.get(data_type, (None, None))
         if want is None:
@@ -285,15 +309,10 @@ class ProgramCompiler:
                         parameters=(float(interpolate), 0.0), reference=image)
 
 
-def _nth(index):
-    """A Math node's inputs have one name ("Value") thrice: they are found by position."""
-    return index
-
-
 def _enabled_input(node, identifiers):
     """The node's input by position (an int) or by the first of `identifiers` that it has enabled
     (identifiers stay across Blender versions where names change; a disabled socket, such as Map
-    Range's Steps outside Stepped, reads as 0)."""
+    Range's Steps outside Stepped, is None: its input reads as 0)."""
     if isinstance(identifiers, int):
         return node.inputs[identifiers] if identifiers < len(node.inputs) else None
     for identifier in identifiers:
@@ -309,13 +328,6 @@ def _color_mode(node):
     if mode == 'HSL':
         raise Unsupported(f"{node.bl_label} in HSL")
     return mode == 'HSV'
-
-
-def plain_image(reader, socket):
-    """Whether the socket is fed by an Image Texture's Color or Alpha alone (the engine's fast path),
-    or by nothing: then no program is needed."""
-    _, source, _ = reader.resolve(socket)
-    return source is None or (source[0].type == 'TEX_IMAGE' and source[1].name in ("Color", "Alpha"))
 
 
 def compile_socket(reader, socket, as_float, want=None):

@@ -52,17 +52,25 @@ class _MaterialTable:
         self.images = ImageTable(report)
         self.index_of = {}
         self.read = {}  # name -> EngineMaterial
+        self.said = set()  # names whose notes are in the report (materials of exported objects)
         self.entries = []
         self.visibility = []
         self.names = []
         self.pass_index = []  # Material > Settings > Pass Index
         self.cryptomatte_name = []  # the name its Cryptomatte id hashes
 
-    def index(self, material, visibility=DEFAULT_VISIBILITY):
+    def exported(self, material):
+        """The EngineMaterial of a Blender material, read once (without an entry: see index())."""
         key = None if material is None else material.original.name_full
         if key not in self.read:
             self.read[key] = export_material(material, self.images)
-            for note in self.read[key].notes:
+        return self.read[key]
+
+    def index(self, material, visibility=DEFAULT_VISIBILITY):
+        key = None if material is None else material.original.name_full
+        if key not in self.said:  # its first entry: its notes are said once
+            self.said.add(key)
+            for note in self.exported(material).notes:
                 self.report.approximate('Material', key, note)
         if (key, visibility) not in self.index_of:
             self.index_of[(key, visibility)] = len(self.entries)
@@ -142,9 +150,6 @@ class _MaterialTable:
     def reads_uv(self, index):
         return self.entries[index].reads_uv()
 
-    def reads_tangents(self, index):
-        return self.entries[index].reads_tangents()
-
 
 def texture_space(mesh):
     """(location, size) of a mesh's texture space, which Generated coordinates map to [0, 1]^3 (the
@@ -190,7 +195,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     materials = _MaterialTable(report)
     geometry = geometry_cache if geometry_cache is not None else GeometryCache()
     geometry.begin_export()
-    parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs)
+    parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs,
+                          # world tangents)
     objects = []          # per part: its object record (the Object Index pass, Cryptomatte)
     crypto_ids = {}       # name -> its Cryptomatte id (instances share names)
     cryptomatte_names = {"CryptoObject": set(), "CryptoAsset": set()}  # and CryptoMaterial, below
@@ -224,10 +230,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             report.warn(f"Object '{obj.name}' has a zero scale; skipped")
             continue
         slots = [slot.material for slot in obj.material_slots] or [None]
-        seen = object_visibility(instance, view_layer, report)
-        slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
         # Tangent-space normal maps read the UV map's tangents, which only they need.
-        tangents = any(materials.reads_tangents(i) for i in slot_to_material)
+        tangents = any(materials.exported(m).reads_tangents() for m in slots)
         key = (_geometry_key(obj), tangents)
         arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj, tangents))
         if arrays is not None and arrays.non_finite_vertices:
@@ -238,6 +242,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         for system in getattr(obj, "particle_systems", ()):
             if system.settings.type == 'HAIR' and system.settings.render_type == 'PATH':
                 report.approximate('Object', obj.name, f"particle hair '{system.name}' not rendered")
+        seen = object_visibility(instance, view_layer, report)
+        slot_to_material = np.array([materials.index(m, seen) for m in slots], dtype=np.uint32)
         if arrays.tangent_note:
             report.approximate('Object', obj.name, arrays.tangent_note)
         if seen.hidden & BOUNCE_RAYS and any(materials.emits(i) for i in slot_to_material):

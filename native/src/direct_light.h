@@ -89,7 +89,7 @@ inline float light_sample_weight(const ShadowedLightSample& ls, float bsdf_pdf) 
 // `mapped`: the shading normal is a normal map's (bump_shadowing_term, the facing normal standing in
 // for the mesh's own).
 Vec3 lambert_direct_light(const Scene& scene, Vec3 position, Vec3 facing, Vec3 shading, SampleStream& samples,
-                          uint64_t& rays, const Sample3& first, bool bsdf_sampled, bool mapped = false);
+                          uint64_t& rays, const Sample3& first, bool bsdf_sampled, bool mapped);
 
 class SurfaceBsdf;
 

@@ -59,22 +59,30 @@ void gather_photons(const PhotonGrid& grid, const VisiblePoint& point, double ra
     auto tilt_and_shadowing = [&](const Photon& ph) {  // a Lambert point: its diffuse bump shadowing too
         return tilt(ph) * bump_shadowing_term(point.normal, point.shading_normal, decode_direction(ph.incoming), true);
     };
-    if (!point.material) {
+    // Each loop is written once and instantiated twice, so that points without a normal map do not
+    // test for one per photon.
+    auto each_photon = [&](auto&& power_of) {
         grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
             Vec3 d;
             double distance2;
-            if (near(ph, d, distance2)) add(ph, d, distance2, point.mapped_normal ? ph.power * tilt_and_shadowing(ph) : ph.power);
+            if (near(ph, d, distance2)) add(ph, d, distance2, power_of(ph));
         });
+    };
+    if (!point.material) {
+        if (point.mapped_normal)
+            each_photon([&](const Photon& ph) { return ph.power * tilt_and_shadowing(ph); });
+        else
+            each_photon([](const Photon& ph) { return ph.power; });
         return;
     }
     SurfaceBsdf bsdf(*point.material, visible_surface_point(point), point.outgoing, Transport::Radiance);
-    grid.for_each_candidate(point.position, radius, [&](const Photon& ph) {
-        Vec3 d;
-        double distance2;
-        if (!near(ph, d, distance2)) return;
-        const Vec3 power = bsdf.evaluate(decode_direction(ph.incoming), point.lobes).f * ph.power;
-        add(ph, d, distance2, point.mapped_normal ? power * tilt(ph) : power);
-    });
+    auto reflected = [&](const Photon& ph) {
+        return bsdf.evaluate(decode_direction(ph.incoming), point.lobes).f * ph.power;
+    };
+    if (point.mapped_normal)
+        each_photon([&](const Photon& ph) { return reflected(ph) * tilt(ph); });
+    else
+        each_photon(reflected);
 }
 
 }  // namespace

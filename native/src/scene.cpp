@@ -292,7 +292,10 @@ Scene::Scene(const SceneInput& in) {
         if (!m.emits()) continue;
         Vec3 radiance = m.emission;
         const int texture = material_textures_.empty() ? -1 : material_textures_[triangle_material_[t]].emission;
-        if (texture >= 0) radiance = mean_over_triangle(t, texture);
+        if (texture >= 0) {
+            const Vec3 mean = mean_over_triangle(t, texture);
+            radiance = {std::max(mean.x, 0.0f), std::max(mean.y, 0.0f), std::max(mean.z, 0.0f)};
+        }
         if (triangle_emitter_.empty()) triangle_emitter_.assign(triangles_.size(), -1);
         triangle_emitter_[t] = static_cast<int32_t>(emitters_.size());
         emitters_.push_back(make_triangle_emitter(positions_[triangles_[t][0]], positions_[triangles_[t][1]],
@@ -341,6 +344,8 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
     if (!material_textures_.empty()) {
         const MaterialTextures& reads = material_textures_[material];
         if (reads.color >= 0) sp.color = texture_value(reads.color, sp, direction);
+        // (A program may give a negative emission: the camera sees it, as in Cycles; the light it sends,
+        // the triangle's mean, is kept non-negative where the emitters are built.)
         if (reads.emission >= 0) sp.emission = texture_value(reads.emission, sp, direction);
         // A colour on a float socket (the factor) is its luminance, as Blender converts it.
         if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction)), 0.0f, 1.0f);
@@ -444,7 +449,6 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
     if (program.reads_object() && !triangle_object_.empty()) at.object = &objects_[triangle_object_[sp.triangle]];
     if (program.reads_tangent()) {
         const uint32_t t = sp.triangle;
-        at.geometric_normal = sp.geometric_normal;
         at.base_normal = sp.geometric_normal;
         const uint32_t smooth = smooth_index_.empty() ? kFlat : smooth_index_[t];
         const float u = sp.barycentric[0], v = sp.barycentric[1], w = 1.0f - u - v;
@@ -456,10 +460,15 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
             const auto& ct = corner_tangents_[t];
             at.tangent = Vec3{ct[0], ct[1], ct[2]} * w + Vec3{ct[4], ct[5], ct[6]} * u + Vec3{ct[8], ct[9], ct[10]} * v;
             at.tangent_sign = ct[3] * w + ct[7] * u + ct[11] * v;
-            at.has_tangent = true;
+            at.has_tangent = length(at.tangent) > 0.0f;  // a mesh without a UV map has none
         }
     }
-    return program.evaluate(at) * textures_[texture].scale;
+    // A program may divide by zero or overflow (Math's Exponent, a Tangent): such values read as 0,
+    // so that no NaN or infinity reaches a colour, a photon or the image.
+    Vec3 value = program.evaluate(at) * textures_[texture].scale;
+    for (float* c : {&value.x, &value.y, &value.z})
+        if (!std::isfinite(*c)) *c = 0.0f;
+    return value;
 }
 
 size_t Scene::texture_bytes() const {

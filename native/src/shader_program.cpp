@@ -328,15 +328,15 @@ Vec3 object_normal_to_world(const ObjectRecord* object, Vec3 n) {
     if (!object) return safe_normalize(n);
     const float(&m)[3][4] = object->matrix;
     const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
-    // (A^-T) n = (cofactor matrix of A) n / det A: rows cross(c1, c2), cross(c2, c0), cross(c0, c1).
+    // (A^-T) n = adj(A)^T n / det A, adj(A)'s rows being cross(c1, c2), cross(c2, c0), cross(c0, c1).
     const Vec3 r0 = cross(c1, c2), r1 = cross(c2, c0), r2 = cross(c0, c1);
-    return safe_normalize(r0 * n.x + r1 * n.y + r2 * n.z);
+    const float det = dot(c0, r0);  // its sign keeps a mirrored object's normals outside
+    return safe_normalize((r0 * n.x + r1 * n.y + r2 * n.z) * (det < 0.0f ? -1.0f : 1.0f));
 }
 
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
-Vec3 normal_map(int mode, float strength, Vec3 color, bool invert_green, const ShadingContext& at) {
+Vec3 normal_map(int mode, float strength, Vec3 color, const ShadingContext& at) {
     Vec3 c = (color - Vec3{0.5f, 0.5f, 0.5f}) * 2.0f;
-    if (invert_green) c.y = -c.y;
     Vec3 n;
     bool linear_strength = true;
     if (mode == 0) {  // tangent space
@@ -346,8 +346,27 @@ Vec3 normal_map(int mode, float strength, Vec3 color, bool invert_green, const S
         c.y *= strength;
         c.z = 1.0f + (c.z - 1.0f) * saturate(strength);
         linear_strength = false;
-        const Vec3 bitangent = cross(at.base_normal, at.tangent) * at.tangent_sign;
-        n = safe_normalize(at.tangent * c.x + bitangent * c.y + at.base_normal * c.z);
+        // In the object's frame, as Cycles reads its attributes, so that a non-uniform scale flattens
+        // the map as it does there: the tangent back by the inverse of the object's linear part, the
+        // normal by its transpose, each at the length it has interpolated; the result to the world as
+        // a normal. (The world-space sign was flipped for a mirror: back to the object's.)
+        Vec3 tangent = at.tangent, normal = at.base_normal;
+        float sign = at.tangent_sign;
+        if (at.object) {
+            const float(&m)[3][4] = at.object->matrix;
+            const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
+            const Vec3 r0 = cross(c1, c2), r1 = cross(c2, c0), r2 = cross(c0, c1);
+            const float det = dot(c0, r0);
+            // A^-1 t = adj(A) t / det, the adjugate's rows being r0, r1, r2 (det's sign kept: a mirror).
+            tangent = safe_normalize(Vec3{dot(r0, tangent), dot(r1, tangent), dot(r2, tangent)} *
+                                     (det < 0.0f ? -1.0f : 1.0f)) *
+                      length(at.tangent);
+            normal = safe_normalize({dot(c0, normal), dot(c1, normal), dot(c2, normal)}) * length(at.base_normal);
+            if (det < 0.0f) sign = -sign;
+        }
+        const Vec3 bitangent = cross(normal, tangent) * sign;
+        n = safe_normalize(tangent * c.x + bitangent * c.y + normal * c.z);
+        if (at.object) n = object_normal_to_world(at.object, n);
         if (at.backfacing) n = -n;
     } else {
         if (mode >= 3) {  // Blender's object and world conventions
@@ -717,7 +736,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 break;
             }
             case NodeOp::MixVector: {
-                const Vec3 t = in(0), a = in(1), b = in(2);
+                Vec3 t = in(0);
+                if (node.parameters[0] != 0.0f) t = per_component(t, saturate);
+                const Vec3 a = in(1), b = in(2);
                 out = {a.x * (1.0f - t.x) + b.x * t.x, a.y * (1.0f - t.y) + b.y * t.y, a.z * (1.0f - t.z) + b.z * t.z};
                 break;
             }
@@ -779,10 +800,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                         factor = from_min > from_max ? 1.0f - smootherstep(from_max, from_min, value)
                                                      : smootherstep(from_min, from_max, value);
                     r = to_min + factor * (to_max - to_min);
-                    // Clamp applies to Linear and Stepped, to the target range.
-                    if (node.parameters[0] != 0.0f && node.mode < 2)
-                        r = std::clamp(r, std::fmin(to_min, to_max), std::fmax(to_min, to_max));
                 }
+                // Clamp (Cycles adds a Clamp node after any Map Range with it on): to the target range.
+                if (node.parameters[0] != 0.0f) r = std::clamp(r, std::fmin(to_min, to_max), std::fmax(to_min, to_max));
                 out = broadcast(r);
                 break;
             }
@@ -823,7 +843,7 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 break;
             }
             case NodeOp::NormalMap:
-                out = normal_map(node.mode, scalar(0), in(1), node.parameters[0] != 0.0f, at);
+                out = normal_map(node.mode, scalar(0), in(1), at);
                 break;
             case NodeOp::Noise:
                 out = noise_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), node.parameters,

@@ -26,7 +26,7 @@ enum class NodeOp : int {
     Math,              // mode: Blender's operation (kMathModes); inputs a, b, c; parameter 0: clamp to [0, 1]
     VectorMath,        // mode: kVectorMathModes; inputs a, b, c, scale; parameter 0: 1 reads the Value output
     Mix,               // mode: kMixModes (blend); inputs factor, a, b; parameters: clamp factor, clamp result
-    MixVector,         // per-component factor: inputs factor (xyz), a, b
+    MixVector,         // per-component factor: inputs factor (xyz), a, b; parameter 0: clamp factor
     ColorRamp,         // reference: an image row (256 wide, 2 high: colour, alpha); input 0: factor;
                        // mode 0: Color, 1: Alpha; parameter 0: interpolate (not Constant)
     Invert,            // inputs: factor, color
@@ -42,7 +42,7 @@ enum class NodeOp : int {
     LayerWeight,       // inputs: blend, normal; mode 0: Fresnel, 1: Facing
     Convert,           // mode 0: a colour's luminance, 1: a vector's average (Blender's implicit conversions)
     Mapping,           // mode: kMappingModes; inputs vector, location, rotation (XYZ Euler), scale
-    NormalMap,         // mode: kNormalMapModes; inputs strength, color; parameter 0: invert green (1)
+    NormalMap,         // mode: kNormalMapModes; inputs strength, color
     Noise,             // mode: kNoiseModes (the type), plus kNoiseColor for the Color output; inputs vector, scale,
                        // detail, roughness, lacunarity, distortion; parameters offset, gain, normalize, dimensions
     Count
@@ -72,10 +72,9 @@ struct ShadingContext {
     Vec3 incoming;             // unit, from the point towards the viewer (Cycles' wi)
     bool backfacing = false;   // the ray met the back of the geometric normal
     const ObjectRecord* object = nullptr;  // its object, or null: the world's frame
-    // For tangent-space normal maps: the geometric normal on the front (the winding's) side, the
-    // interpolated (unnormalized) normal on that side, which is it where the face is flat, and the
-    // UV map's interpolated tangent with its bitangent sign (has_tangent false: none given).
-    Vec3 geometric_normal;
+    // For tangent-space normal maps: the mesh's interpolated (unnormalized) normal on the winding's
+    // side, the geometric normal where the face is flat; and the UV map's interpolated tangent with its
+    // bitangent sign (has_tangent false: none, and the map leaves the normal as it is).
     Vec3 base_normal;
     Vec3 tangent;
     float tangent_sign = 1.0f;

@@ -480,6 +480,10 @@ NORMAL_MAP_CASES = {
     "diffuse plane, strength 0.5": dict(shape='PLANE', strength=0.5),
     "glossy plane": dict(shape='PLANE', shader='ShaderNodeBsdfGlossy'),
     "diffuse plane seen from its back": dict(shape='PLANE', flipped=True),
+    "diffuse plane scaled 4x (its map no stronger)": dict(shape='PLANE', scale=(4.0, 4.0, 4.0)),
+    "diffuse plane scaled 4x in x and y (its map flatter)": dict(shape='PLANE', scale=(4.0, 4.0, 1.0)),
+    "tangent space on a mirrored plane": dict(shape='PLANE', scale=(-1.0, 1.0, 1.0)),
+    "object space on a mirrored plane": dict(shape='PLANE', space='OBJECT', scale=(-1.0, 1.0, 1.0)),
     "diffuse sphere": dict(shape='SPHERE'),
     "object space on a sphere": dict(shape='SPHERE', space='OBJECT'),
 }
@@ -489,8 +493,12 @@ NORMAL_MAP_CASES = {
 def test_a_normal_map_shades_as_in_cycles(empty_file, tmp_path, case):
     from adaptive_ppm_addon import engine
     options = dict(NORMAL_MAP_CASES[case])
-    shape, flipped = options.pop("shape"), options.pop("flipped", False)
+    shape, flipped, scale = options.pop("shape"), options.pop("flipped", False), options.pop("scale", None)
     scene = normal_map_scene(normal_mapped(wave_normal_image(tmp_path), **options), shape, flipped)
+    if scale is not None:  # the floor, 4 m wide, keeps its size in the world
+        floor = next(o for o in scene.objects if o.type == 'MESH')
+        floor.scale = scale
+        floor.data.transform(np.diag([1.0 / abs(c) for c in scale] + [1.0]))
     settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
     ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
     assert engine.last_render_stats["export_warnings"] == []
@@ -516,7 +524,7 @@ def test_a_normal_map_of_strength_zero_is_no_normal_map(empty_file, tmp_path):
     np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("space", ['TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT'])
+@pytest.mark.parametrize("space", ['TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT', 'BLENDER_WORLD'])
 def test_the_normal_map_node_gives_cycles_normal_on_a_sphere(space, tmp_path):
     """The Normal Map node's output itself (its absolute value as the emission), on a turned sphere."""
     image = wave_normal_image(tmp_path)
@@ -534,3 +542,37 @@ def test_the_normal_map_node_gives_cycles_normal_on_a_sphere(space, tmp_path):
     sphere = next(o for o in scene.objects if o.type == 'MESH')
     sphere.rotation_euler = (0.4, 0.2, 0.7)
     assert_agrees(*render_both(scene, tmp_path))
+
+
+def test_a_program_that_overflows_reads_as_zero_not_nan(tmp_path):
+    """Exponent of a large value gives inf in Cycles' maths too; the engine reads a non-finite value as 0,
+    so that no NaN or infinity reaches the image, a colour or the photons."""
+    def build(tree, emission):
+        x, _, _ = separate_generated(tree, scale=200.0)
+        exponent = node(tree, 'ShaderNodeMath', operation='EXPONENT')
+        link(tree, x, exponent.inputs[0])
+        link(tree, exponent.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build)
+    settings = scene.adaptive_ppm
+    settings.passes, settings.threads, settings.max_bounces = 2, 1, 0
+    image = rgba(render_exr(scene, tmp_path / "overflow.exr"))
+    assert np.isfinite(image).all()
+    assert (image[..., 0] == 0.0).mean() > 0.3  # where exp overflows: 0, not inf
+
+
+def test_a_node_tree_longer_than_a_program_falls_back_and_is_named(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    from adaptive_ppm_addon.native_module import import_native
+    material, tree, output = output_only_material("long")
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    link(tree, diffuse.outputs[0], output.inputs["Surface"])
+    previous = node(tree, 'ShaderNodeTexCoord').outputs["Generated"]
+    for _ in range(import_native().MAX_PROGRAM_NODES + 1):
+        add = node(tree, 'ShaderNodeVectorMath', operation='ADD')
+        link(tree, previous, add.inputs[0])
+        previous = add.outputs[0]
+    link(tree, previous, diffuse.inputs["Color"])
+    exported = export_material(material)
+    assert exported.color_texture is None
+    assert any("more than" in note for note in exported.notes), exported.notes
