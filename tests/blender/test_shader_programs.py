@@ -24,6 +24,13 @@ SMOOTH = 0.01      # a pixel is compared where Cycles' second differences around
 AGREEING = 0.99    # of the compared pixels
 
 
+@pytest.fixture(autouse=True)
+def fresh_file(empty_file):
+    """Every case starts from an empty file: settings an earlier test left on the scene (film, exposure,
+    the engine's own) must not reach these comparisons."""
+    return empty_file
+
+
 def program_scene(build, shape='PLANE'):
     """A plane 2 x 2 (UV [0, 1]^2) or a smooth UV sphere of radius 1 whose Emission colour is what
     build(tree, emission) links to it, seen from above by an orthographic camera it fills; no world."""
