@@ -75,6 +75,7 @@ class ProgramCompiler:
         self.textures = []
         self._done = {}  # (node pointer, output identifier, group path) -> node index
         self._depth = 0  # nodes being compiled, one inside the other
+        self.native = import_native()  # its op modes and program limit
 
     def compile(self, socket, as_float, want=None):
         """ProgramRef of the value at `socket` (a float socket's value if as_float, else `want` or a
@@ -82,7 +83,7 @@ class ProgramCompiler:
         # Each node nests a few calls: a chain as long as a program may be needs more than Python's
         # default depth (3.11 keeps Python calls off the C stack).
         limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 20 * import_native().MAX_PROGRAM_NODES))
+        sys.setrecursionlimit(max(limit, 20 * self.native.MAX_PROGRAM_NODES))
         try:
             index, constant = self.value(socket, 'VALUE' if as_float else (want or 'RGBA'))
             if index is None:  # a constant: a one-node program of it
@@ -95,11 +96,13 @@ class ProgramCompiler:
         return ProgramRef(tuple(self.nodes), tuple(self.textures))
 
     # -- values -----------------------------------------------------------------
+    def _within_program(self, count):
+        if count > self.native.MAX_PROGRAM_NODES:
+            raise Unsupported(f"a node tree of more than {self.native.MAX_PROGRAM_NODES} operations")
+
     def _add(self, node):
-        native = import_native()
-        if len(self.nodes) >= native.MAX_PROGRAM_NODES:
-            raise Unsupported(f"a node tree of more than {native.MAX_PROGRAM_NODES} operations")
-        names = native.NODE_MODES.get(node.op)
+        self._within_program(len(self.nodes) + 1)
+        names = self.native.NODE_MODES.get(node.op)
         kind = node.mode[0] if node.op == 'NOISE' else node.mode
         if isinstance(kind, str) and (names is None or kind not in names):
             raise Unsupported(f"{node.op.replace('_', ' ').title()} {kind.replace('_', ' ').lower()}")
@@ -121,9 +124,8 @@ class ProgramCompiler:
         if key not in self._done:
             # A chain longer than a program can be is refused before Python's recursion limit is met.
             self._depth += 1
-            if self._depth > import_native().MAX_PROGRAM_NODES:
-                raise Unsupported(f"a node tree of more than {import_native().MAX_PROGRAM_NODES} operations")
             try:
+                self._within_program(self._depth)
                 with self.reader.within(path):
                     self._done[key] = self._node(node, output)
             finally:

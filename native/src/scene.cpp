@@ -215,6 +215,7 @@ Scene::Scene(const SceneInput& in) {
         std::copy(&row.uv_transform[0][0], &row.uv_transform[0][0] + 6, texture.uv_transform);
     }
     objects_.assign(in.objects, in.objects + in.object_count);
+    for (const ObjectRecord& o : objects_) object_frames_.push_back(ObjectFrame::of(o));
     programs_.resize(in.texture_count);
     for (size_t i = 0; i < in.texture_count; ++i)
         if (in.textures[i].image < 0)
@@ -446,7 +447,7 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
     at.normal = sp.shading_normal;
     at.incoming = -direction;
     at.backfacing = dot(direction, sp.geometric_normal) > 0;
-    if (program.reads_object() && !triangle_object_.empty()) at.object = &objects_[triangle_object_[sp.triangle]];
+    if (program.reads_object() && !triangle_object_.empty()) at.object = &object_frames_[triangle_object_[sp.triangle]];
     if (program.reads_tangent()) {
         const uint32_t t = sp.triangle;
         at.base_normal = sp.geometric_normal;

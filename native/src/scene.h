@@ -214,6 +214,7 @@ private:
     std::vector<uint32_t> triangle_material_;
     std::vector<uint32_t> triangle_object_;            // per kept triangle, or empty: all object 0
     std::vector<ObjectRecord> objects_;                // per object: pass index, Cryptomatte ids
+    std::vector<ObjectFrame> object_frames_;           // per object: its frame, as programs read it
     std::vector<int32_t> material_pass_index_;         // per material
     std::vector<float> material_cryptomatte_;          // per material
     std::vector<Vec3> geometric_normals_;              // unit, per kept triangle

@@ -283,55 +283,24 @@ Vec3 rotate_euler(Vec3 v, Vec3 euler, bool transposed) {
     return r0 * v.x + r1 * v.y + r2 * v.z;
 }
 
-Vec3 object_point(const ObjectRecord& o, Vec3 p) {
-    // The inverse of the object's affine matrix, applied to a world point.
-    const float(&m)[3][4] = o.matrix;
-    const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
-    const Vec3 d = p - Vec3{m[0][3], m[1][3], m[2][3]};
-    const float det = dot(c0, cross(c1, c2));
-    if (det == 0.0f) return {0, 0, 0};
-    return Vec3{dot(d, cross(c1, c2)), dot(c0, cross(d, c2)), dot(c0, cross(c1, d))} / det;
-}
-
 Vec3 coordinate(NodeCoordinate which, const ShadingContext& at) {
     switch (which) {
         case NodeCoordinate::UV: return {at.uv[0], at.uv[1], 0.0f};
         case NodeCoordinate::Generated: {
             if (!at.object) return at.position;
-            const float(&ts)[2][3] = at.object->texture_space;
-            const Vec3 o = object_point(*at.object, at.position);
-            return {safe_divide(o.x - ts[0][0], 2.0f * ts[1][0]) + 0.5f,
-                    safe_divide(o.y - ts[0][1], 2.0f * ts[1][1]) + 0.5f,
-                    safe_divide(o.z - ts[0][2], 2.0f * ts[1][2]) + 0.5f};
+            const Vec3 o = at.object->point_to_object(at.position);
+            const Vec3 loc = at.object->texture_location, size = at.object->texture_size;
+            return {safe_divide(o.x - loc.x, 2.0f * size.x) + 0.5f, safe_divide(o.y - loc.y, 2.0f * size.y) + 0.5f,
+                    safe_divide(o.z - loc.z, 2.0f * size.z) + 0.5f};
         }
-        case NodeCoordinate::Object: return at.object ? object_point(*at.object, at.position) : at.position;
-        case NodeCoordinate::ObjectNormal: {
-            if (!at.object) return at.normal;
-            // A normal goes to object space by the transpose of the object's linear part (Cycles'
-            // object_inverse_normal_transform), then unit length.
-            const float(&m)[3][4] = at.object->matrix;
-            const Vec3 n = at.normal;
-            return safe_normalize({m[0][0] * n.x + m[1][0] * n.y + m[2][0] * n.z,
-                                   m[0][1] * n.x + m[1][1] * n.y + m[2][1] * n.z,
-                                   m[0][2] * n.x + m[1][2] * n.y + m[2][2] * n.z});
-        }
+        case NodeCoordinate::Object: return at.object ? at.object->point_to_object(at.position) : at.position;
+        case NodeCoordinate::ObjectNormal:  // Cycles' object_inverse_normal_transform, then unit length
+            return at.object ? safe_normalize(at.object->normal_to_object(at.normal)) : at.normal;
         case NodeCoordinate::Position: return at.position;
         case NodeCoordinate::Normal: return at.normal;
         case NodeCoordinate::Incoming: return at.incoming;
         default: return {0, 0, 0};
     }
-}
-
-// A normal in the object's frame to the world's: the inverse transpose of its linear part (Cycles'
-// object_normal_transform), unit length.
-Vec3 object_normal_to_world(const ObjectRecord* object, Vec3 n) {
-    if (!object) return safe_normalize(n);
-    const float(&m)[3][4] = object->matrix;
-    const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
-    // (A^-T) n = adj(A)^T n / det A, adj(A)'s rows being cross(c1, c2), cross(c2, c0), cross(c0, c1).
-    const Vec3 r0 = cross(c1, c2), r1 = cross(c2, c0), r2 = cross(c0, c1);
-    const float det = dot(c0, r0);  // its sign keeps a mirrored object's normals outside
-    return safe_normalize((r0 * n.x + r1 * n.y + r2 * n.z) * (det < 0.0f ? -1.0f : 1.0f));
 }
 
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
@@ -353,27 +322,20 @@ Vec3 normal_map(int mode, float strength, Vec3 color, const ShadingContext& at) 
         Vec3 tangent = at.tangent, normal = at.base_normal;
         float sign = at.tangent_sign;
         if (at.object) {
-            const float(&m)[3][4] = at.object->matrix;
-            const Vec3 c0{m[0][0], m[1][0], m[2][0]}, c1{m[0][1], m[1][1], m[2][1]}, c2{m[0][2], m[1][2], m[2][2]};
-            const Vec3 r0 = cross(c1, c2), r1 = cross(c2, c0), r2 = cross(c0, c1);
-            const float det = dot(c0, r0);
-            // A^-1 t = adj(A) t / det, the adjugate's rows being r0, r1, r2 (det's sign kept: a mirror).
-            tangent = safe_normalize(Vec3{dot(r0, tangent), dot(r1, tangent), dot(r2, tangent)} *
-                                     (det < 0.0f ? -1.0f : 1.0f)) *
-                      length(at.tangent);
-            normal = safe_normalize({dot(c0, normal), dot(c1, normal), dot(c2, normal)}) * length(at.base_normal);
-            if (det < 0.0f) sign = -sign;
+            tangent = safe_normalize(at.object->direction_to_object(tangent)) * length(at.tangent);
+            normal = safe_normalize(at.object->normal_to_object(normal)) * length(at.base_normal);
+            if (at.object->det < 0.0f) sign = -sign;
         }
         const Vec3 bitangent = cross(normal, tangent) * sign;
         n = safe_normalize(tangent * c.x + bitangent * c.y + normal * c.z);
-        if (at.object) n = object_normal_to_world(at.object, n);
+        if (at.object) n = at.object->normal_to_world(n);
         if (at.backfacing) n = -n;
     } else {
         if (mode >= 3) {  // Blender's object and world conventions
             c.y = -c.y;
             c.z = -c.z;
         }
-        n = (mode == 1 || mode == 3) ? object_normal_to_world(at.object, c) : safe_normalize(c);
+        n = (mode == 1 || mode == 3) && at.object ? at.object->normal_to_world(c) : safe_normalize(c);
         if (at.backfacing) n = -n;
     }
     if (linear_strength && strength != 1.0f) n = safe_normalize(at.normal + (n - at.normal) * std::fmax(strength, 0.0f));
@@ -583,6 +545,37 @@ Vec3 noise_texture(Vec3 vector, float scale, float detail, float roughness, floa
 std::string row_name(int row) { return "index " + std::to_string(row); }
 
 }  // namespace
+
+ObjectFrame ObjectFrame::of(const ObjectRecord& record) {
+    ObjectFrame f;
+    const float(&m)[3][4] = record.matrix;
+    for (int k = 0; k < 3; ++k) f.column[k] = {m[0][k], m[1][k], m[2][k]};
+    f.adjugate[0] = cross(f.column[1], f.column[2]);
+    f.adjugate[1] = cross(f.column[2], f.column[0]);
+    f.adjugate[2] = cross(f.column[0], f.column[1]);
+    f.det = dot(f.column[0], f.adjugate[0]);
+    f.translation = {m[0][3], m[1][3], m[2][3]};
+    f.texture_location = {record.texture_space[0][0], record.texture_space[0][1], record.texture_space[0][2]};
+    f.texture_size = {record.texture_space[1][0], record.texture_space[1][1], record.texture_space[1][2]};
+    return f;
+}
+
+Vec3 ObjectFrame::point_to_object(Vec3 p) const {
+    if (det == 0.0f) return {0, 0, 0};
+    const Vec3 d = p - translation;
+    return Vec3{dot(adjugate[0], d), dot(adjugate[1], d), dot(adjugate[2], d)} / det;
+}
+
+Vec3 ObjectFrame::direction_to_object(Vec3 d) const {
+    return Vec3{dot(adjugate[0], d), dot(adjugate[1], d), dot(adjugate[2], d)} * (det < 0.0f ? -1.0f : 1.0f);
+}
+
+Vec3 ObjectFrame::normal_to_object(Vec3 n) const { return {dot(column[0], n), dot(column[1], n), dot(column[2], n)}; }
+
+Vec3 ObjectFrame::normal_to_world(Vec3 n) const {
+    // A^-T n = adj(A)^T n / det; the sign of det keeps a mirrored object's normals outside.
+    return safe_normalize((adjugate[0] * n.x + adjugate[1] * n.y + adjugate[2] * n.z) * (det < 0.0f ? -1.0f : 1.0f));
+}
 
 Vec3 rgb_to_hsv(Vec3 rgb) {
     const float cmax = std::fmax(rgb.x, std::fmax(rgb.y, rgb.z));

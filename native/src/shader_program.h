@@ -64,6 +64,26 @@ extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, k
     kMappingModes, kNormalMapModes, kNoiseModes;
 constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
 
+// An object's placement as programs read it, derived once from its record: world and object frames
+// for points, tangents and normals (Cycles' object transforms), and its texture space.
+struct ObjectFrame {
+    Vec3 column[3];    // the columns of the linear part A
+    Vec3 adjugate[3];  // the rows of adj(A) = det(A) A^-1
+    Vec3 translation;
+    float det = 1;
+    Vec3 texture_location, texture_size;
+
+    static ObjectFrame of(const ObjectRecord& record);
+    // A^-1 (p - translation); the origin where A is singular.
+    Vec3 point_to_object(Vec3 p) const;
+    // A^-1 d up to its length (a mirror's sign kept).
+    Vec3 direction_to_object(Vec3 d) const;
+    // A^T n: a world normal in the object's frame, up to its length.
+    Vec3 normal_to_object(Vec3 n) const;
+    // The unit A^-T n: an object normal in the world, on the same side.
+    Vec3 normal_to_world(Vec3 n) const;
+};
+
 // Where a program is evaluated: a shading point seen from `incoming`.
 struct ShadingContext {
     float uv[2] = {0, 0};
@@ -71,7 +91,7 @@ struct ShadingContext {
     Vec3 normal;               // the shading normal, on the side the ray came from
     Vec3 incoming;             // unit, from the point towards the viewer (Cycles' wi)
     bool backfacing = false;   // the ray met the back of the geometric normal
-    const ObjectRecord* object = nullptr;  // its object, or null: the world's frame
+    const ObjectFrame* object = nullptr;  // its object, or null: the world's frame
     // For tangent-space normal maps: the mesh's interpolated (unnormalized) normal on the winding's
     // side, the geometric normal where the face is flat; and the UV map's interpolated tangent with its
     // bitangent sign (has_tangent false: none, and the map leaves the normal as it is).

@@ -19,7 +19,11 @@ from measure.program_scenes import (LIT_MATERIALS, cube_and_sphere_scene, genera
 from test_textures import checker_image
 
 SIZE = 48
-TOLERANCE = 0.01   # absolute, plus the same relative: float32 maths in two kernels, 64 samples of a smooth value
+# A pixel agrees within Z standard errors of the difference, its noise taken from Cycles' two seeds
+# (smoothed over the pixel's 3 x 3 neighbours), plus FLOOR relative: float32 arithmetic in two kernels,
+# where a smooth pixel's own noise is far smaller.
+Z = 5.0
+FLOOR = 2e-3
 SMOOTH = 0.01      # a pixel is compared where Cycles' second differences around it are at most this (relative)
 AGREEING = 0.99    # of the compared pixels
 
@@ -67,15 +71,19 @@ def render_both(scene, tmp_path, samples=64):
     settings.max_bounces = 0
     (ours, exported) = with_export(lambda: rgba(render_exr(scene, tmp_path / "ppm.exr"))[..., :3].astype(np.float64))
     engine_id = scene.render.engine
+    cycles = []
     try:
-        configure_reference_cycles(scene, samples, seed=1, bounces=0)
-        cycles = rgba(render_exr(scene, tmp_path / "cycles.exr"))[..., :3].astype(np.float64)
+        for seed in (1, 2):
+            configure_reference_cycles(scene, samples, seed=seed, bounces=0)
+            cycles.append(rgba(render_exr(scene, tmp_path / f"cycles_{seed}.exr"))[..., :3].astype(np.float64))
     finally:
         scene.render.engine = engine_id
-    return ours, cycles, exported
+    return ours, np.array(cycles), exported
 
 
-def assert_agrees(ours, cycles, exported, varies=True):
+def assert_agrees(ours, cycles_seeds, exported, varies=True):
+    """ours (H, W, 3) of one seed, cycles_seeds (2, H, W, 3): at least AGREEING of the smooth pixels agree."""
+    cycles = cycles_seeds.mean(axis=0)
     assert "nodes" in exported.scene_arrays, f"no program was compiled: {exported.report.messages()}"
     # Smooth: Cycles' image is nearly linear across the pixel and its neighbours (its second
     # differences are small), so no edge of the texture falls within a pixel of it.
@@ -88,7 +96,11 @@ def assert_agrees(ours, cycles, exported, varies=True):
     assert smooth.mean() > 0.15, f"only {smooth.mean():.0%} of the pixels are smooth enough to compare"
     if varies:  # the comparison could fail: the value changes over the image
         assert np.ptp(cycles[smooth]) > 0.05, "the test image is (nearly) constant"
-    error = np.abs(ours - cycles) <= TOLERANCE * (1.0 + np.abs(cycles))
+    # One render's pixel variance, d^2 / 2 of the seeds' difference, averaged over the 3 x 3 neighbours;
+    # ours (one render) less the mean of Cycles' two has 1.5 times it.
+    variance = np.pad((cycles_seeds[0] - cycles_seeds[1]) ** 2 / 2, ((1, 1), (1, 1), (0, 0)), mode='edge')
+    variance = sum(variance[i:i + SIZE, j:j + SIZE] for i in range(3) for j in range(3)) / 9
+    error = np.abs(ours - cycles) <= Z * np.sqrt(1.5 * variance) + FLOOR * (1.0 + np.abs(cycles))
     agreeing = error.all(axis=2)[smooth].mean()
     worst = np.unravel_index(np.argmax(np.where(smooth[..., None], np.abs(ours - cycles), 0)), ours.shape)
     assert agreeing >= AGREEING, (f"{agreeing:.1%} of the smooth pixels agree; worst at {worst[:2]}: "
