@@ -230,7 +230,11 @@ class ImageTable:
         a Color Ramp's table, which a program reads texel by texel."""
         rgb = np.asarray(rows, dtype=np.float32)
         height, width = rgb.shape[:2]
-        self.images.append(ImagePixels(rgb=rgb.reshape(-1, 3), width=width, height=height, srgb_encoded=False))
+        return self.add_pixels(ImagePixels(rgb=rgb.reshape(-1, 3), width=width, height=height, srgb_encoded=False))
+
+    def add_pixels(self, pixels):
+        """The index of a new image of ImagePixels made by the export (a table, a baked world)."""
+        self.images.append(pixels)
         return len(self.images) - 1
 
     def average(self, index, latitude_weighted=False):

@@ -2,8 +2,11 @@
 its image along each direction times the strength, projected (equirectangular or mirror ball) as
 Cycles projects the direction, the Vector through Mapping nodes.
 
-Anything else on the colour (an Image Texture, a Sky Texture, other nodes) becomes its average or
-the socket's value, noted for the summary warning.
+Any other world (a Sky Texture, a Mix or Add of Backgrounds, an Image Texture, gradients, a linked
+Strength: whatever the exact reading would approximate) is baked by Cycles into an equirectangular
+environment image (world_bake.py), which the engine samples as it samples an Environment Texture.
+Where the bake cannot run, the approximations below stand (average colours, the socket's value),
+with a warning saying why.
 """
 from dataclasses import dataclass
 from typing import Optional
@@ -12,7 +15,8 @@ import numpy as np
 
 from .color import image_average
 from .nodes import find_input, linked_node, output_node, uses_nodes
-from .shader_tree import ShaderTreeReader, TextureRef
+from .shader_tree import IDENTITY_UV, ShaderTreeReader, TextureRef
+from .world_bake import BAKE_HEIGHT, BAKE_WIDTH, BakeError, bake_world, tree_node_types
 
 IDENTITY_TRANSFORM = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
 _PROJECTIONS = {'EQUIRECTANGULAR': 0, 'MIRROR_BALL': 1}  # the engine's world projection codes
@@ -41,9 +45,31 @@ def export_world(world, images, report):
     (the export's ImageTable)."""
     if world is None:
         return EngineWorld()
-    exported = _export_radiance(world, images, report)
+    notes = []
+    exported = _export_radiance(world, images, notes)
+    if notes:
+        exported = _baked(world, images, notes, report) or exported
     exported.camera_visible = camera_visible(world)
     return exported
+
+
+def _baked(world, images, notes, report):
+    """EngineWorld of the world baked by Cycles, or None (the exact reading's `notes` reported, and why
+    the bake failed) where it could not be baked."""
+    try:
+        baked = bake_world(world)
+    except BakeError as error:
+        for note in notes:
+            report.approximate('World', world.name, note)
+        report.warn(f"World '{world.name}' could not be baked by Cycles, so it is approximated ({error})")
+        return None
+    index = images.add_pixels(baked.pixels)
+    report.approximate('World', world.name, f"evaluated by Cycles into a {BAKE_WIDTH}x{BAKE_HEIGHT} "
+                                            "environment image (sun discs a texel wide)")
+    if 'LIGHT_PATH' in tree_node_types(world.node_tree):
+        report.approximate('World', world.name, "Light Path read as for camera rays (the bake's), for all rays")
+    return EngineWorld(color=tuple(float(c) for c in images.average(index, latitude_weighted=True)),
+                       texture=TextureRef(index, 'LINEAR', 'REPEAT', IDENTITY_UV, (1.0, 1.0, 1.0)))
 
 
 def camera_visible(world):
@@ -52,8 +78,9 @@ def camera_visible(world):
     return bool(visibility.camera) if visibility is not None else True
 
 
-def _export_radiance(world, images, report):
-    """EngineWorld of the world's surface: its colour, or its Environment Texture."""
+def _export_radiance(world, images, notes):
+    """EngineWorld of the world's surface: its colour, or its Environment Texture; what it approximates
+    is added to `notes`."""
     tree = world.node_tree if uses_nodes(world) else None
     output = output_node(tree, 'OUTPUT_WORLD')
     if output is None:
@@ -64,10 +91,10 @@ def _export_radiance(world, images, report):
         return EngineWorld()
     node, _ = source
     if node.type != 'BACKGROUND':
-        report.approximate('World', world.name, f"{node.bl_label} shader rendered black")
+        notes.append(f"{node.bl_label} shader rendered black")
         return EngineWorld()
     reader = ShaderTreeReader(images)
-    strength = _strength(world, node, report)
+    strength = _strength(node, notes)
     environment, path = _environment_node(reader, node)
     if environment is not None:
         with reader.within(path):
@@ -80,10 +107,9 @@ def _export_radiance(world, images, report):
             projection=environment.projection if environment.projection in _PROJECTIONS else 'EQUIRECTANGULAR',
             vector_transform=vector_transform)
     else:
-        color = _background_color(world, node, report) * strength
+        color = _background_color(node, notes) * strength
         world_export = EngineWorld(color=tuple(float(c) for c in color))
-    for note in reader.notes:
-        report.approximate('World', world.name, note)
+    notes.extend(n for n in reader.notes if n not in notes)
     return world_export
 
 
@@ -99,7 +125,7 @@ def _environment_node(reader, background):
     return None, None
 
 
-def _background_color(world, node, report):
+def _background_color(node, notes):
     socket = find_input(node, "Color")
     source = linked_node(socket)
     if source is None:
@@ -108,17 +134,16 @@ def _background_color(world, node, report):
     if texture.type in ('TEX_ENVIRONMENT', 'TEX_IMAGE'):
         average = image_average(texture.image, latitude_weighted=texture.type == 'TEX_ENVIRONMENT')
         if average is not None:
-            report.approximate('World', world.name, f"{texture.bl_label} replaced by its average colour")
+            notes.append(f"{texture.bl_label} replaced by its average colour")
             return np.asarray(average, dtype=np.float64)
     if texture.type == 'RGB':
         return np.array(texture.outputs[0].default_value[:3], dtype=np.float64)
-    report.approximate('World', world.name,
-                       f"{texture.bl_label} replaced by the background colour value")
+    notes.append(f"{texture.bl_label} replaced by the background colour value")
     return np.array(socket.default_value[:3], dtype=np.float64)
 
 
-def _strength(world, node, report):
+def _strength(node, notes):
     socket = find_input(node, "Strength")
     if socket.is_linked and linked_node(socket) is not None:
-        report.approximate('World', world.name, "linked background strength replaced by its value")
+        notes.append("linked background strength replaced by its value")
     return float(socket.default_value)
