@@ -37,11 +37,14 @@ class ShaderTreeReader:
     def __init__(self, images):
         self.images = images
         self.notes = []
+        self.image_notes = []  # those about an image's own pixels or source, which no other reading mends
         self._path = ()
 
-    def note(self, text):
+    def note(self, text, about_image=False):
         if text not in self.notes:
             self.notes.append(text)
+        if about_image and text not in self.image_notes:
+            self.image_notes.append(text)
 
     # -- links through node groups --------------------------------------------
     def resolve(self, socket):
@@ -166,9 +169,9 @@ class ShaderTreeReader:
         alpha = node.outputs.get("Alpha")
         index = self.images.index(image, alpha_used=alpha is not None and alpha.is_linked)
         if self.images.note(index):
-            self.note(self.images.note(index))
+            self.note(self.images.note(index), about_image=True)
         if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
-            self.note(f"{image.source.lower()} image '{image.name}' read as a still image")
+            self.note(f"{image.source.lower()} image '{image.name}' read as a still image", about_image=True)
         return TextureRef(index, INTERPOLATION.get(node.interpolation, 'LINEAR'), 'REPEAT', IDENTITY_UV,
                           (float(strength),) * 3)
 

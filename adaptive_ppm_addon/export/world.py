@@ -45,10 +45,13 @@ def export_world(world, images, report):
     (the export's ImageTable)."""
     if world is None:
         return EngineWorld()
-    notes = []
-    exported = _export_radiance(world, images, notes)
-    if notes:
+    notes, image_notes = [], []
+    exported = _export_radiance(world, images, notes, image_notes)
+    if any(note not in image_notes for note in notes):
         exported = _baked(world, images, notes, report) or exported
+    else:  # exact but for the image itself (its bad pixels, a sequence's first frame): Cycles' bake mends nothing
+        for note in notes:
+            report.approximate('World', world.name, note)
     exported.camera_visible = camera_visible(world)
     return exported
 
@@ -78,9 +81,9 @@ def camera_visible(world):
     return bool(visibility.camera) if visibility is not None else True
 
 
-def _export_radiance(world, images, notes):
+def _export_radiance(world, images, notes, image_notes):
     """EngineWorld of the world's surface: its colour, or its Environment Texture; what it approximates
-    is added to `notes`."""
+    is added to `notes`, and those notes that are about an image's own pixels also to `image_notes`."""
     tree = world.node_tree if uses_nodes(world) else None
     output = output_node(tree, 'OUTPUT_WORLD')
     if output is None:
@@ -110,6 +113,7 @@ def _export_radiance(world, images, notes):
         color = _background_color(node, notes) * strength
         world_export = EngineWorld(color=tuple(float(c) for c in color))
     notes.extend(n for n in reader.notes if n not in notes)
+    image_notes.extend(reader.image_notes)
     return world_export
 
 

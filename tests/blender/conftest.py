@@ -47,6 +47,16 @@ def empty_file():
 
 
 @pytest.fixture
+def failing_world_bake(monkeypatch):
+    """World bakes (export/world_bake.py) that fail for real: they get no time to run, and no bake is kept
+    from before. Returns the message the failure gives."""
+    from adaptive_ppm_addon.export import world_bake
+    monkeypatch.setattr(world_bake, "BAKE_TIMEOUT_SECONDS", 1e-3)
+    monkeypatch.setattr(world_bake, "_bakes", type(world_bake._bakes)())
+    return "the bake took over 0.001 s"
+
+
+@pytest.fixture
 def startup_file():
     """Blender's factory startup file (cube, light, camera, grey world), the add-on still registered."""
     return _factory_file(use_empty=False)

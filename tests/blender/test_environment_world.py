@@ -273,9 +273,10 @@ def test_a_world_hidden_from_camera_rays_is_black_behind_and_still_lights(empty_
 @pytest.mark.parametrize("source,note", [
     ("Normal", "Texture Coordinate Normal on the environment read as Generated"),
     ("vector math", "Vector Math on the environment's Vector read as the direction")])
-def test_a_vector_the_engine_does_not_read_is_named(empty_file, tmp_path, source, note):
-    # What feeds the environment's Vector besides Mapping nodes on Generated or Object coordinates is read as
-    # the direction itself, and said once; the Mapping on top of it still counts.
+def test_a_vector_the_engine_does_not_read_is_named(empty_file, tmp_path, failing_world_bake, source, note):
+    # What feeds the environment's Vector besides Mapping nodes on Generated or Object coordinates is baked by
+    # Cycles (test_world_bake.py); where the bake fails, it is read as the direction itself, and said once; the
+    # Mapping on top of it still counts.
     from test_export_scene import _export
     scene = bpy.context.scene
     _background_camera(scene)

@@ -1,0 +1,138 @@
+"""If these fail, a world the engine does not evaluate itself (a Sky Texture, a Mix of Backgrounds, any other
+world node) renders otherwise than Cycles renders it in the same Blender: the bake Cycles makes of it
+(export/world_bake.py, run in a separate Blender) is laid out elsewhere than an Environment Texture reads it,
+lights the scene with other light, is baked again when nothing changed (or not when something did), or a
+failed bake goes unsaid."""
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import ENGINE_ID, render_exr, rgba, with_export
+from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
+from measure.program_scenes import link, node
+from measure.world_bake import gradient_mix_world, sky_lit_scene, sky_world
+
+from adaptive_ppm_addon.export import world_bake
+from adaptive_ppm_addon.export.world_bake import BAKE_HEIGHT, BAKE_WIDTH, bake_world, world_fingerprint
+
+BAKED_NOTE = f"evaluated by Cycles into a {BAKE_WIDTH}x{BAKE_HEIGHT} environment image (sun discs a texel wide)"
+
+
+def direction_world():
+    """A world whose colour is 0.5 + 0.5 times the direction (Texture Coordinate Generated, through Vector
+    Math): a world the engine does not read, whose every texel says where it looks."""
+    world = bpy.data.worlds.new("directions")
+    world.use_nodes = True
+    tree = world.node_tree
+    coordinate = node(tree, "ShaderNodeTexCoord")
+    half = node(tree, "ShaderNodeVectorMath", operation='MULTIPLY_ADD')
+    half.inputs[1].default_value = half.inputs[2].default_value = (0.5, 0.5, 0.5)
+    link(tree, coordinate.outputs["Generated"], half.inputs[0])
+    link(tree, half.outputs[0], tree.nodes["Background"].inputs["Color"])
+    return world
+
+
+def test_the_bake_is_laid_out_as_an_environment_texture_reads_it(empty_file):
+    # Each texel of the bake holds the world along the direction an equirectangular Environment Texture reads
+    # there (its centre column +X, u growing towards -Y, row 0 at the bottom: -Z). A texel is the box-filtered
+    # mean over its own solid angle, so it may differ from its centre's value by the colour's change over half
+    # a texel's diagonal: 0.5 per radian times sqrt(2)/2 * pi / BAKE_HEIGHT.
+    baked = bake_world(direction_world())
+    rgb = baked.pixels.rgb.reshape(BAKE_HEIGHT, BAKE_WIDTH, 3)
+    v, u = np.meshgrid((np.arange(BAKE_HEIGHT) + 0.5) / BAKE_HEIGHT, (np.arange(BAKE_WIDTH) + 0.5) / BAKE_WIDTH,
+                       indexing="ij")
+    longitude, latitude = (0.5 - u) * 2 * math.pi, (v - 0.5) * math.pi
+    direction = np.stack([np.cos(latitude) * np.cos(longitude), np.cos(latitude) * np.sin(longitude),
+                          np.sin(latitude)], axis=-1)
+    error = np.abs(rgb - (0.5 + 0.5 * direction)).max()
+    assert error < 0.5 * math.sqrt(0.5) * math.pi / BAKE_HEIGHT, error
+
+
+def test_a_world_the_engine_does_not_read_is_the_background_cycles_renders(empty_file, tmp_path):
+    # Seen by the camera alone (no objects, no light transport), the baked world is Cycles' world wherever a
+    # pixel looks: through the bake's texels, interpolated as an Environment Texture is. The tolerance is the
+    # bake's own error (a texel's mean against its centre, as above) plus 5 standard errors of Cycles' pixel
+    # noise from its two seeds.
+    from mathutils import Vector
+    scene = bpy.context.scene
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 48, 32, 100
+    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    camera.data.lens = 12.0
+    camera.rotation_euler = Vector((0.3, 1.0, 0.4)).to_track_quat('-Z', 'Y').to_euler()
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    scene.world = gradient_mix_world()
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.threads = 4, 0
+    ours, exported = with_export(lambda: rgba(render_exr(scene, tmp_path / "ours.exr"))[..., :3])
+    assert exported.report.approximated('World') == {"gradient mix": [BAKED_NOTE]}
+    cycles = render_cycles(scene, tmp_path, 16)
+    noise = np.abs(cycles[0] - cycles[1]) / math.sqrt(2)
+    tolerance = 0.5 * math.sqrt(0.5) * math.pi / BAKE_HEIGHT * cycles.mean(axis=0).max() + 5 * noise / math.sqrt(2)
+    excess = np.abs(ours - cycles.mean(axis=0)) - tolerance
+    assert (excess <= 0).mean() > 0.99, excess.max()
+
+
+@pytest.mark.parametrize("sky_type", [e.identifier for e in
+                                      bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items])
+def test_a_sky_lights_a_scene_as_in_cycles(tmp_path, sky_type):
+    # Each Sky Texture type of this Blender, its sun 30 degrees up, the only light of a red cube and a rough
+    # glossy sphere over a floor: its sun's shadow, the sky in it and the glossy reflections agree with Cycles'
+    # by issue 22's block rule. The sun disc of the scattering types is a texel or two of the bake holding
+    # nearly all of the light: its power must survive the bake.
+    scene = sky_lit_scene(lambda: sky_world(sky_type, 30.0), 64)
+    ours = render_ppm(scene, tmp_path, 3, dict(passes=16, photons_per_pass=50_000, threads=0, max_bounces=8))
+    cycles = render_cycles(scene, tmp_path, 128, bounces=8)
+    assert_blocks_agree(ours, cycles, sky_type)
+
+
+def test_a_world_is_baked_once_until_what_it_computes_changes(empty_file, monkeypatch):
+    world = sky_world(bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items[0].identifier, 20.0)
+    sky = next(n for n in world.node_tree.nodes if n.type == 'TEX_SKY')
+    first = world_fingerprint(world)
+    sky.location = (300.0, -40.0)  # where it sits in the editor computes nothing
+    assert world_fingerprint(world) == first
+    sky.turbidity = 4.5
+    assert world_fingerprint(world) != first
+    sky.turbidity = 2.2
+    assert world_fingerprint(world) == first, "the same settings again"
+    background = world.node_tree.nodes["Background"]
+    background.inputs["Strength"].default_value = 2.0
+    assert world_fingerprint(world) != first
+    background.inputs["Strength"].default_value = 1.0 if sky.sky_type in ('PREETHAM', 'HOSEK_WILKIE') else 0.05
+    assert world_fingerprint(world) == first
+    # A Color Ramp's element (a collection inside a node's setting) and a relink count too.
+    ramp = node(world.node_tree, "ShaderNodeValToRGB")
+    link(world.node_tree, sky.outputs["Color"], ramp.inputs["Fac"])
+    with_ramp = world_fingerprint(world)
+    ramp.color_ramp.elements[1].color = (0.5, 0.2, 0.1, 1.0)
+    assert world_fingerprint(world) not in (first, with_ramp)
+    world.node_tree.links.remove(ramp.inputs["Fac"].links[0])
+    link(world.node_tree, ramp.outputs["Color"], background.inputs["Color"])
+    assert world_fingerprint(world) not in (first, with_ramp)
+
+    monkeypatch.setattr(world_bake, "_bakes", type(world_bake._bakes)())  # none kept from the tests before
+    plain = gradient_mix_world()
+    baked = bake_world(plain)
+    assert baked.seconds > 0
+    again = bake_world(plain)
+    assert again.seconds == 0 and again.pixels is baked.pixels, "kept from the first bake"
+    plain.node_tree.nodes["Background"].inputs["Color"].default_value = (0.9, 0.1, 0.1, 1.0)
+    changed = bake_world(plain)
+    assert changed.seconds > 0 and not np.array_equal(changed.pixels.rgb, baked.pixels.rgb)
+
+
+def test_a_world_that_cannot_be_baked_is_approximated_and_said(empty_file, tmp_path, failing_world_bake):
+    # The bake gets no time to run: the render goes on with the exact reading's approximations (the Sky
+    # Texture read as the Background Color's own value), and a warning says why.
+    scene = sky_lit_scene(lambda: sky_world('PREETHAM', 30.0), 16)
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.threads = 1, 0
+    image, exported = with_export(lambda: rgba(render_exr(scene, tmp_path / "fallback.exr")))
+    assert np.isfinite(image).all()
+    name = scene.world.name
+    assert exported.report.approximated('World') == {name: ["Sky Texture replaced by the background colour value"]}
+    warnings = [w for w in exported.report.warnings if "could not be baked" in w]
+    assert warnings == [f"World '{name}' could not be baked by Cycles, so it is approximated "
+                        f"({failing_world_bake})"], exported.report.warnings
