@@ -2,6 +2,7 @@
 (`python -m adaptive_ppm_addon render`) or the real `blender -b file.blend -P script` with
 Debian's Blender 3.4 (a classic add-on) does not write the image."""
 import argparse
+import math
 import os
 import re
 import shutil
@@ -217,6 +218,65 @@ def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
         if "'procedural'" in line:  # only 3.x's Principled model may be named for it
             assert "replaced" not in line and "ignored" not in line and "not evaluated" not in line, line
     _check_cornell_image(output, 20, 20)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_bakes_a_sky_world_with_its_own_cycles(tmp_path):
+    # Issue 21: a Nishita Sky Texture (3.4's) is baked by the binary's own Cycles (the add-on starts it with
+    # --factory-startup) and lights a cube on a floor as that Cycles renders it: the image's mean agrees
+    # within 3% plus 3 standard errors of the two engines' seed-to-seed spread.
+    blend = _blend_made_by_the_binary(tmp_path, extra="""
+        import math
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        bpy.ops.mesh.primitive_plane_add(size=8.0)
+        bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
+        camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+        camera.location, camera.rotation_euler = (0.0, -5.0, 2.5), (math.radians(68.0), 0.0, 0.0)
+        scene.collection.objects.link(camera)
+        scene.camera = camera
+        world = bpy.data.worlds.new("sky")
+        world.use_nodes = True
+        sky = world.node_tree.nodes.new('ShaderNodeTexSky')
+        sky.sky_type, sky.sun_elevation, sky.sun_rotation = 'NISHITA', math.radians(30.0), math.radians(60.0)
+        world.node_tree.links.new(sky.outputs[0], world.node_tree.nodes["Background"].inputs["Color"])
+        world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.05
+        scene.world = world
+        scene.render.resolution_x, scene.render.resolution_y = 32, 32
+        """)
+    means, said = {"ours": [], "cycles": []}, ""
+    for seed in (1, 2):
+        output = tmp_path / f"ours_{seed}.exr"
+        run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                              "-o", str(output), "--no-png", "--passes", "16", "--photons", "20000",
+                              "--seed", str(seed)], capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stdout + run.stderr
+        said += run.stdout + run.stderr
+        means["ours"].append(rgba(read_exr(output))[..., :3].mean())
+        output = tmp_path / f"cycles_{seed}.exr"
+        cycles = textwrap.dedent(f"""
+            import bpy
+            scene = bpy.context.scene  # Cycles as measure.cycles sets it (which 3.4's Python, without numpy, cannot import)
+            scene.render.engine = 'CYCLES'
+            c = scene.cycles
+            c.device, c.samples, c.seed, c.use_adaptive_sampling, c.use_denoising = 'CPU', 64, {seed}, False, False
+            c.pixel_filter_type, c.filter_width, c.blur_glossy = 'BOX', 1.0, 0.0
+            c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 8
+            c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
+            scene.render.image_settings.file_format = 'OPEN_EXR'
+            scene.render.filepath, scene.render.use_file_extension = {str(output)!r}, False
+            bpy.ops.render.render(write_still=True)
+            """)
+        run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "--python-expr", cycles],
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stdout + run.stderr
+        means["cycles"].append(rgba(read_exr(output))[..., :3].mean())
+    assert "'sky' (evaluated by Cycles into a 1024x512 environment image" in said, said[-3000:]
+    assert "could not be baked" not in said, said[-3000:]
+    ours, cycles = np.mean(means["ours"]), np.mean(means["cycles"])
+    spread = math.sqrt(sum((a - b) ** 2 / 2 for a, b in (means["ours"], means["cycles"])) / 2)
+    print(means, spread)
+    assert abs(ours - cycles) <= 0.03 * cycles + 3 * spread, (means, spread)
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
