@@ -32,7 +32,7 @@ TABS = ("render", "render_fixed_alpha", "render_denoise", "output", "view_layer"
         "light_point", "light_spot",
         "camera", "material", "object", "world_none", "material_none", "render_no_camera", "render_window",
         "viewport_solid", "viewport_rendered", "viewport_done", "viewport_final_setting", "viewport_moved",
-        "viewport_moved_back", "viewport_beta", "viewport_left", "render_2s", "render_8s")
+        "viewport_moved_back", "viewport_beta", "world_sky", "viewport_sky", "viewport_left", "render_2s", "render_8s")
 
 
 # Waits in units measured on this machine (a fixed number of seconds fails a slower machine).
@@ -190,6 +190,21 @@ def test_an_edit_that_changes_the_image_changes_it_and_one_that_does_not_does_no
         "the cube moved back to where it was: the image is not the one it had there"
     assert restarts("beta") > restarts("moved_back") and not np.array_equal(pixels["beta"], pixels["moved_back"]), \
         "changing beta does not reach the image"
+
+
+def test_a_sky_world_is_baked_and_shown_in_the_rendered_viewport(window_session):
+    # Issue 21: a Sky Texture world, which the engine has 3.4's own Cycles bake in a separate Blender started
+    # from the window, restarts the viewport, which stops after its passes with another image (the sky's light
+    # and background, not the Environment Texture's) and no error; going back to the first world restarts it.
+    output, session, _ = window_session
+    states = session["viewport"]
+    for label in ("sky", "first_world"):
+        assert states[label]["sessions"] == 1 and not states[label]["errors"], (label, states[label])
+        assert states[label]["passes"] == [3] and states[label]["workers"] == 0, (label, states[label])
+    assert states["sky"]["restarts"][0] > states["beta"]["restarts"][0]
+    assert states["first_world"]["restarts"][0] > states["sky"]["restarts"][0]
+    sky, before = (_viewport_pixels(output, session, f"viewport_{label}") for label in ("sky", "beta"))
+    assert np.abs(sky - before).mean() > 0.01, "the sky world does not reach the viewport's image"
 
 
 def test_leaving_rendered_mode_stops_the_worker(window_session):

@@ -139,6 +139,31 @@ def environment_world():
     return "world_environment"
 
 
+def sky_world():
+    """A second world, a Nishita Sky Texture (3.4's), which the engine has Cycles bake (export/world_bake.py):
+    in the World tab and the Rendered viewport. The first world's name is kept to go back to it."""
+    import math
+    scene = bpy.context.scene
+    session["first_world"] = scene.world.name
+    world = bpy.data.worlds.new("window sky texture")
+    world.use_nodes = True
+    tree = world.node_tree
+    sky = tree.nodes.new('ShaderNodeTexSky')
+    sky.sky_type, sky.sun_elevation = 'NISHITA', math.radians(25.0)
+    background = next(n for n in tree.nodes if n.type == 'BACKGROUND')
+    background.inputs["Strength"].default_value = 0.05
+    tree.links.new(sky.outputs["Color"], background.inputs["Color"])
+    scene.world = world
+    show_tab('WORLD')
+    view3d_area().tag_redraw()
+    return "world_sky"
+
+
+def first_world_again():
+    bpy.context.scene.world = bpy.data.worlds[session["first_world"]]
+    view3d_area().tag_redraw()
+
+
 def without_world_and_material():
     bpy.context.scene.world = None
     bpy.data.objects["Cube"].active_material = None  # the Cube is still the active object
@@ -347,6 +372,11 @@ STEPS = [
     viewport_step(None, change_beta),
     record("beta", until=done_after("moved_back")),
     screenshot_step("viewport_beta"),
+    sky_world,
+    record("sky", until=done_after("beta")),
+    screenshot_step("viewport_sky"),
+    viewport_step(None, first_world_again),
+    record("first_world", until=done_after("sky")),
     viewport_step(None, lambda: set_shading('SOLID')),
     record("left", until=lambda state: state["sessions"] == 0 and state["workers"] == 0),
     screenshot_step("viewport_left"),
