@@ -248,3 +248,17 @@ def test_the_shader_programs_command_prints_cost_and_agreement_for_each_material
         assert f"{material}: program compiled True;" in run.stdout, run.stdout
         assert f"{material}: " in run.stdout and "blocks agree" in run.stdout, run.stdout
     assert "load average after:" in run.stdout
+
+
+def test_the_world_bake_command_prints_the_bake_and_agreement_for_each_world():
+    # Issue 21's baked worlds: each world's bake time, its power against a finer bake and the block agreement
+    # are printed, on a tiny budget (one sky and the gradient mix).
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.world_bake", "--size", "32", "--seeds", "2", "--passes", "2",
+                          "--samples", "4", "--worlds", "preetham 15", "gradient mix"],
+                         cwd=root, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    for world in ("preetham 15", "gradient mix"):
+        line = next((line for line in run.stdout.splitlines() if line.startswith(f"{world}: bake ")), None)
+        assert line is not None and "from 8x the samples" in line and "blocks agree" in line, run.stdout
+    assert "load average before:" in run.stdout and "load average after:" in run.stdout
