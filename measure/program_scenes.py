@@ -145,6 +145,37 @@ def roughness_from_checker(tree, surface):
     link(tree, glossy.outputs[0], surface)
 
 
+def voronoi_distance(tree, scale=3.0):
+    voronoi = node(tree, 'ShaderNodeTexVoronoi')
+    voronoi.inputs["Scale"].default_value = scale
+    return voronoi.outputs["Distance"]
+
+
+def ramped_voronoi_base_colour(tree, surface):
+    """Principled Base Color from a Color Ramp of a Voronoi Texture's F1 distance (cells lit from their
+    centre out)."""
+    principled = node(tree, 'ShaderNodeBsdfPrincipled')
+    ramp = node(tree, 'ShaderNodeValToRGB')
+    ramp.color_ramp.elements[0].color = (0.8, 0.7, 0.2, 1.0)
+    ramp.color_ramp.elements[1].position = 0.7
+    ramp.color_ramp.elements[1].color = (0.15, 0.1, 0.4, 1.0)
+    link(tree, voronoi_distance(tree), ramp.inputs["Fac"])
+    link(tree, ramp.outputs["Color"], principled.inputs["Base Color"])
+    link(tree, principled.outputs[0], surface)
+
+
+def roughness_from_voronoi(tree, surface):
+    """A Glossy BSDF whose roughness is a Voronoi Texture's F1 distance through a Color Ramp (0.1 to 0.7)."""
+    glossy = node(tree, 'ShaderNodeBsdfGlossy')
+    glossy.inputs["Color"].default_value = (0.7, 0.8, 0.9, 1.0)
+    ramp = node(tree, 'ShaderNodeValToRGB')
+    ramp.color_ramp.elements[0].color = (0.1, 0.1, 0.1, 1.0)
+    ramp.color_ramp.elements[1].color = (0.7, 0.7, 0.7, 1.0)
+    link(tree, voronoi_distance(tree, 2.0), ramp.inputs["Fac"])
+    link(tree, ramp.outputs["Color"], glossy.inputs["Roughness"])
+    link(tree, glossy.outputs[0], surface)
+
+
 def mixed_by(factor_node, output):
     def build(tree, surface):
         diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
@@ -208,6 +239,8 @@ LIT_MATERIALS = {
     "checker on roughness": roughness_from_checker,
     "ramped noise on base colour": ramped_noise_base_colour,
     "noise on a metal's roughness": roughness_from_noise,
+    "ramped voronoi on base colour": ramped_voronoi_base_colour,
+    "ramped voronoi on roughness": roughness_from_voronoi,
     "mix shader by fresnel": mixed_by('ShaderNodeFresnel', "Fac"),
     "mix shader by layer weight facing": mixed_by('ShaderNodeLayerWeight', "Facing"),
     "normal map (tangent space) on a diffuse": _normal_mapped_diffuse,

@@ -49,6 +49,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/record_layout.cpp
   src/scene.cpp
   src/settings.cpp
+  src/procedural_textures.cpp
   src/shader_program.cpp
   src/surface_bsdf.cpp
   src/texture.cpp)

@@ -11,7 +11,8 @@ Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, M
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
-type), and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
+Wave, Magic, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
 groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
@@ -40,7 +41,7 @@ class ProgramNode:
     of the export's ImageTable (COLOR_RAMP)."""
     op: str
     mode: object = 0                       # an int, or a Blender identifier the engine's NODE_MODES lists
-    inputs: tuple = ()                     # up to 6: int or None
+    inputs: tuple = ()                     # up to NODE_INPUTS: int or None
     constants: tuple = ()                  # per input: (x, y, z)
     parameters: tuple = (0.0, 0.0, 0.0, 0.0)
     reference: int = -1
@@ -103,7 +104,7 @@ class ProgramCompiler:
     def _add(self, node):
         self._within_program(len(self.nodes) + 1)
         names = self.native.NODE_MODES.get(node.op)
-        kind = node.mode[0] if node.op == 'NOISE' else node.mode
+        kind = node.mode[0] if node.op in ('NOISE', 'VORONOI') else node.mode
         if isinstance(kind, str) and (names is None or kind not in names):
             raise Unsupported(f"{node.op.replace('_', ' ').title()} {kind.replace('_', ' ').lower()}")
         self.nodes.append(node)
@@ -248,6 +249,31 @@ class ProgramCompiler:
                             mode=0 if name == "Fresnel" else 1)
         if kind == 'TEX_NOISE':
             return self._noise(node, name)
+        if kind == 'TEX_GRADIENT':
+            vector, at = self._vector_or_uv(node, 'GENERATED')
+            return self._add(ProgramNode('GRADIENT', node.gradient_type, (vector,), (at,)))
+        if kind == 'TEX_WHITE_NOISE':
+            # Cycles gives its Vector no default coordinate: unlinked, the socket's own value.
+            dimensions = int(node.noise_dimensions[0])
+            return self._op('WHITE_NOISE', node, ((("Vector",), 'VECTOR'), (("W",), 'VALUE')),
+                            mode=1 if name == "Color" else 0, parameters=(dimensions,))
+        if kind == 'TEX_VORONOI':
+            return self._voronoi(node, name)
+        if kind == 'TEX_WAVE':
+            settings = self.native.NODE_SETTINGS['WAVE']
+            direction = node.bands_direction if node.wave_type == 'BANDS' else node.rings_direction
+            directions = settings['bands_direction' if node.wave_type == 'BANDS' else 'rings_direction']
+            vector, at = self._vector_or_uv(node, 'GENERATED')
+            inputs, constants = self._inputs(node, *(((n,), 'VALUE') for n in (
+                "Scale", "Distortion", "Detail", "Detail Scale", "Detail Roughness", "Phase Offset")))
+            parameters = (_setting(settings, 'wave_type', node.wave_type), _setting(directions, None, direction),
+                          _setting(settings, 'wave_profile', node.wave_profile), 0.0)
+            return self._add(ProgramNode('WAVE', 0, (vector,) + inputs, (at,) + constants, parameters))
+        if kind == 'TEX_MAGIC':
+            vector, at = self._vector_or_uv(node, 'GENERATED')
+            inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Distortion",), 'VALUE'))
+            return self._add(ProgramNode('MAGIC', 1 if name == "Fac" else 0, (vector,) + inputs, (at,) + constants,
+                                         (float(node.turbulence_depth), 0.0, 0.0, 0.0)))
         if kind == 'NORMAL_MAP':
             if node.space == 'TANGENT' and node.uv_map:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
@@ -280,6 +306,23 @@ class ProgramCompiler:
         parameters = (constant("Offset", 0.0), constant("Gain", 1.0), float(getattr(node, "normalize", True)),
                       2.0 if dimensions == '2D' else 3.0)
         return self._add(ProgramNode('NOISE', mode, (vector,) + inputs, (at,) + constants, parameters))
+
+    def _voronoi(self, node, output_name):
+        """Voronoi Texture in 2D and 3D, every feature and metric, its fractal octaves (Blender 4.0+; 3.x's
+        has none: Detail reads 0). Blender 5.0 hashes the cells otherwise than 4.5 and earlier: the mode
+        says which this Blender's Cycles uses."""
+        import bpy
+        dimensions = node.voronoi_dimensions
+        if dimensions not in ('2D', '3D'):
+            raise Unsupported(f"Voronoi Texture in {dimensions}")
+        settings = self.native.NODE_SETTINGS['VORONOI']
+        vector, at = self._vector_or_uv(node, 'GENERATED')
+        inputs, constants = self._inputs(node, *(((n,), 'VALUE') for n in (
+            "Scale", "Detail", "Roughness", "Lacunarity", "Smoothness", "Exponent", "Randomness")))
+        parameters = (_setting(settings, 'feature', node.feature), _setting(settings, 'distance', node.distance),
+                      2.0 if dimensions == '2D' else 3.0, float(getattr(node, "normalize", False)))
+        mode = (output_name, bpy.app.version < (5, 0, 0))  # numbered by program_rows
+        return self._add(ProgramNode('VORONOI', mode, (vector,) + inputs, (at,) + constants, parameters))
 
     def _image(self, node, output_name):
         vector, at = self._vector_or_uv(node, 'UV')
@@ -324,6 +367,15 @@ def _enabled_input(node, identifiers):
     return None
 
 
+def _setting(settings, prop, identifier):
+    """The number of a node's setting among the identifiers the engine lists (NODE_SETTINGS[op][prop], or the
+    list itself where prop is None)."""
+    names = settings if prop is None else settings[prop]
+    if identifier not in names:
+        raise Unsupported(f"{identifier.replace('_', ' ').lower()} {prop.replace('_', ' ') if prop else 'setting'}")
+    return float(names.index(identifier))
+
+
 def _color_mode(node):
     """Whether a Separate/Combine Color node works in HSV (HSL is refused)."""
     mode = getattr(node, "mode", 'RGB')
@@ -347,12 +399,15 @@ def program_rows(program, first, native, texture_index, image_position):
         if node.op == 'NOISE':
             kind, color = mode
             mode = native.NODE_MODES['NOISE'].index(kind) + (native.NOISE_COLOR if color else 0)
+        elif node.op == 'VORONOI':
+            output, legacy = mode
+            mode = native.NODE_MODES['VORONOI'].index(output) + (native.VORONOI_LEGACY_HASH if legacy else 0)
         elif isinstance(mode, str):
             mode = native.NODE_MODES[node.op].index(mode)
         inputs = [-1 if i is None else first + i for i in node.inputs]
         constants = list(node.constants)
-        inputs += [-1] * (6 - len(inputs))
-        constants += [(0.0, 0.0, 0.0)] * (6 - len(constants))
+        inputs += [-1] * (native.NODE_INPUTS - len(inputs))
+        constants += [(0.0, 0.0, 0.0)] * (native.NODE_INPUTS - len(constants))
         reference = node.reference
         if node.op == 'IMAGE':
             reference = texture_index[program.textures[reference]]

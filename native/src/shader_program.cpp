@@ -7,10 +7,12 @@
 #include <stdexcept>
 
 #include "bsdf.h"
+#include "procedural_textures.h"
+#include "shader_math.h"
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 22, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 27, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -34,53 +36,9 @@ const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "N
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
 const std::vector<const char*> kNoiseModes = {"FBM", "MULTIFRACTAL", "HYBRID_MULTIFRACTAL", "RIDGED_MULTIFRACTAL",
                                               "HETERO_TERRAIN"};
+const std::vector<const char*> kVoronoiOutputs = {"Distance", "Color", "Position", "Radius"};
 
 namespace {
-
-// -- Cycles' safe scalar functions (util/math_base.h's definitions) ------------
-float safe_divide(float a, float b) { return b != 0.0f ? a / b : 0.0f; }
-float safe_pow(float a, float b) {
-    if (a < 0.0f && b != static_cast<float>(static_cast<int>(b))) return 0.0f;
-    if (b == 0.0f) return 1.0f;
-    if (a == 0.0f) return 0.0f;
-    return std::pow(a, b);
-}
-float safe_log(float a, float b) { return (a <= 0.0f || b <= 0.0f) ? 0.0f : safe_divide(std::log(a), std::log(b)); }
-float safe_fmod(float a, float b) { return b != 0.0f ? std::fmod(a, b) : 0.0f; }
-float fract(float x) { return x - std::floor(x); }
-float wrap(float value, float max, float min) {
-    const float range = max - min;
-    return range != 0.0f ? value - range * std::floor((value - min) / range) : min;
-}
-float pingpong(float a, float b) { return b != 0.0f ? std::fabs(fract((a - b) / (b * 2.0f)) * b * 2.0f - b) : 0.0f; }
-float smooth_min(float a, float b, float k) {
-    if (k == 0.0f) return std::fmin(a, b);
-    const float h = std::fmax(k - std::fabs(a - b), 0.0f) / k;
-    return std::fmin(a, b) - h * h * h * k * (1.0f / 6.0f);
-}
-float sign(float a) { return a > 0.0f ? 1.0f : (a < 0.0f ? -1.0f : 0.0f); }
-float saturate(float a) { return std::clamp(a, 0.0f, 1.0f); }
-float smoothstep(float edge0, float edge1, float x) {
-    if (x < edge0) return 0.0f;
-    if (x >= edge1) return 1.0f;
-    const float t = (x - edge0) / (edge1 - edge0);
-    return (3.0f - 2.0f * t) * (t * t);
-}
-float smootherstep(float edge0, float edge1, float x) {
-    x = std::clamp(safe_divide(x - edge0, edge1 - edge0), 0.0f, 1.0f);
-    return x * x * x * (x * (x * 6.0f - 15.0f) + 10.0f);
-}
-
-template <typename F>
-Vec3 per_component(Vec3 a, Vec3 b, F f) { return {f(a.x, b.x), f(a.y, b.y), f(a.z, b.z)}; }
-template <typename F>
-Vec3 per_component(Vec3 a, F f) { return {f(a.x), f(a.y), f(a.z)}; }
-Vec3 broadcast(float v) { return {v, v, v}; }
-Vec3 lerp(Vec3 a, Vec3 b, float t) { return a * (1.0f - t) + b * t; }
-Vec3 safe_normalize(Vec3 a) {
-    const float l = length(a);
-    return l > 0.0f ? a / l : Vec3{0, 0, 0};
-}
 
 float math(int mode, float a, float b, float c) {
     switch (mode) {
@@ -343,205 +301,6 @@ Vec3 normal_map(int mode, float strength, Vec3 color, const ShadingContext& at) 
     return n;
 }
 
-// -- Cycles' Perlin noise (kernel/svm/noise.h, after OSL) and its fractals (fractal_noise.h) ---------
-
-// Bob Jenkins' lookup3 final mix, as Cycles' hash_uint2 / hash_uint3 seed and use it.
-uint32_t rotate_left(uint32_t x, int k) { return (x << k) | (x >> (32 - k)); }
-void jenkins_final(uint32_t& a, uint32_t& b, uint32_t& c) {
-    c ^= b; c -= rotate_left(b, 14);
-    a ^= c; a -= rotate_left(c, 11);
-    b ^= a; b -= rotate_left(a, 25);
-    c ^= b; c -= rotate_left(b, 16);
-    a ^= c; a -= rotate_left(c, 4);
-    b ^= a; b -= rotate_left(a, 14);
-    c ^= b; c -= rotate_left(b, 24);
-}
-uint32_t hash_uint2(uint32_t kx, uint32_t ky) {
-    uint32_t a, b, c;
-    a = b = c = 0xdeadbeefu + (2u << 2) + 13u;
-    b += ky;
-    a += kx;
-    jenkins_final(a, b, c);
-    return c;
-}
-uint32_t hash_uint3(uint32_t kx, uint32_t ky, uint32_t kz) {
-    uint32_t a, b, c;
-    a = b = c = 0xdeadbeefu + (3u << 2) + 13u;
-    c += kz;
-    b += ky;
-    a += kx;
-    jenkins_final(a, b, c);
-    return c;
-}
-uint32_t float_bits(float f) {
-    uint32_t u;
-    std::memcpy(&u, &f, 4);
-    return u;
-}
-// Cycles' hash_float2_to_float: a float in [0, 1] from two floats' bits.
-float hash_float2_to_float(float x, float y) {
-    return static_cast<float>(hash_uint2(float_bits(x), float_bits(y))) * (1.0f / static_cast<float>(0xFFFFFFFFu));
-}
-
-float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
-float negate_if(float v, int condition) { return condition ? -v : v; }
-float floor_fraction(float x, int& i) {
-    const float f = std::floor(x);
-    i = static_cast<int>(f);
-    return x - f;
-}
-float grad2(uint32_t hash, float x, float y) {
-    const int h = static_cast<int>(hash & 7u);
-    const float u = h < 4 ? x : y, v = 2.0f * (h < 4 ? y : x);
-    return negate_if(u, h & 1) + negate_if(v, h & 2);
-}
-float grad3(uint32_t hash, float x, float y, float z) {
-    const int h = static_cast<int>(hash & 15u);
-    const float u = h < 8 ? x : y;
-    const float vt = (h == 12 || h == 14) ? x : z;
-    const float v = h < 4 ? y : vt;
-    return negate_if(u, h & 1) + negate_if(v, h & 2);
-}
-float perlin_2d(float x, float y) {
-    int X, Y;
-    const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y);
-    const float u = fade(fx), v = fade(fy);
-    auto h = [](int i, int j) { return hash_uint2(static_cast<uint32_t>(i), static_cast<uint32_t>(j)); };
-    const float v0 = grad2(h(X, Y), fx, fy), v1 = grad2(h(X + 1, Y), fx - 1.0f, fy);
-    const float v2 = grad2(h(X, Y + 1), fx, fy - 1.0f), v3 = grad2(h(X + 1, Y + 1), fx - 1.0f, fy - 1.0f);
-    const float x1 = 1.0f - u;
-    return (1.0f - v) * (v0 * x1 + v1 * u) + v * (v2 * x1 + v3 * u);
-}
-float perlin_3d(float x, float y, float z) {
-    int X, Y, Z;
-    const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y), fz = floor_fraction(z, Z);
-    const float u = fade(fx), v = fade(fy), w = fade(fz);
-    auto g = [&](int dx, int dy, int dz) {
-        return grad3(hash_uint3(static_cast<uint32_t>(X + dx), static_cast<uint32_t>(Y + dy),
-                                static_cast<uint32_t>(Z + dz)),
-                     fx - dx, fy - dy, fz - dz);
-    };
-    const float x1 = 1.0f - u, y1 = 1.0f - v, z1 = 1.0f - w;
-    return z1 * (y1 * (g(0, 0, 0) * x1 + g(1, 0, 0) * u) + v * (g(0, 1, 0) * x1 + g(1, 1, 0) * u)) +
-           w * (y1 * (g(0, 0, 1) * x1 + g(1, 0, 1) * u) + v * (g(0, 1, 1) * x1 + g(1, 1, 1) * u));
-}
-// Signed noise in about [-1, 1]: the scale factors OSL measured, the coordinates wrapped every 100000.
-float wrapped(float p) { return std::fmod(p, 100000.0f) + (std::fabs(p) >= 1000000.0f ? 0.5f : 0.0f); }
-float signed_noise(Vec3 p, int dimensions) {
-    if (dimensions == 2) return 0.6616f * perlin_2d(wrapped(p.x), wrapped(p.y));
-    return 0.9820f * perlin_3d(wrapped(p.x), wrapped(p.y), wrapped(p.z));
-}
-
-struct NoiseShape {
-    int type, dimensions;
-    float detail, roughness, lacunarity, offset, gain;
-    bool normalize;
-};
-
-float fractal_noise(Vec3 p, const NoiseShape& n) {
-    const int octaves = static_cast<int>(n.detail);
-    const float rmd = n.detail - std::floor(n.detail);
-    auto noise = [&](Vec3 q) { return signed_noise(q, n.dimensions); };
-    switch (n.type) {
-        case 0: {  // fBM
-            float fscale = 1.0f, amp = 1.0f, maxamp = 0.0f, sum = 0.0f;
-            for (int i = 0; i <= octaves; ++i) {
-                sum += noise(p * fscale) * amp;
-                maxamp += amp;
-                amp *= n.roughness;
-                fscale *= n.lacunarity;
-            }
-            if (rmd != 0.0f) {
-                const float sum2 = sum + noise(p * fscale) * amp;
-                return n.normalize ? (0.5f * sum / maxamp + 0.5f) * (1.0f - rmd) + (0.5f * sum2 / (maxamp + amp) + 0.5f) * rmd
-                                   : sum * (1.0f - rmd) + sum2 * rmd;
-            }
-            return n.normalize ? 0.5f * sum / maxamp + 0.5f : sum;
-        }
-        case 1: {  // multifractal
-            float value = 1.0f, pwr = 1.0f;
-            for (int i = 0; i <= octaves; ++i) {
-                value *= pwr * noise(p) + 1.0f;
-                pwr *= n.roughness;
-                p = p * n.lacunarity;
-            }
-            if (rmd != 0.0f) value *= rmd * pwr * noise(p) + 1.0f;
-            return value;
-        }
-        case 2: {  // hybrid multifractal
-            float pwr = 1.0f, value = 0.0f, weight = 1.0f;
-            for (int i = 0; weight > 0.001f && i <= octaves; ++i) {
-                weight = std::fmin(weight, 1.0f);
-                const float signal = (noise(p) + n.offset) * pwr;
-                pwr *= n.roughness;
-                value += weight * signal;
-                weight *= n.gain * signal;
-                p = p * n.lacunarity;
-            }
-            if (rmd != 0.0f && weight > 0.001f) {
-                weight = std::fmin(weight, 1.0f);
-                value += rmd * weight * ((noise(p) + n.offset) * pwr);
-            }
-            return value;
-        }
-        case 3: {  // ridged multifractal
-            float pwr = n.roughness;
-            float signal = n.offset - std::fabs(noise(p));
-            signal *= signal;
-            float value = signal, weight = 1.0f;
-            for (int i = 1; i <= octaves; ++i) {
-                p = p * n.lacunarity;
-                weight = saturate(signal * n.gain);
-                signal = n.offset - std::fabs(noise(p));
-                signal *= signal;
-                signal *= weight;
-                value += signal * pwr;
-                pwr *= n.roughness;
-            }
-            return value;
-        }
-        default: {  // hetero terrain
-            float pwr = n.roughness;
-            float value = n.offset + noise(p);
-            p = p * n.lacunarity;
-            for (int i = 1; i <= octaves; ++i) {
-                value += (noise(p) + n.offset) * pwr * value;
-                pwr *= n.roughness;
-                p = p * n.lacunarity;
-            }
-            if (rmd != 0.0f) value += rmd * ((noise(p) + n.offset) * pwr * value);
-            return value;
-        }
-    }
-}
-
-// Cycles' seeds for distortion and the colour's channels: offsets in [100, 200] per axis.
-Vec3 random_offset(float seed) {
-    return {100.0f + hash_float2_to_float(seed, 0.0f) * 100.0f, 100.0f + hash_float2_to_float(seed, 1.0f) * 100.0f,
-            100.0f + hash_float2_to_float(seed, 2.0f) * 100.0f};
-}
-
-// Cycles' svm_node_tex_noise for 2D and 3D: Fac, or (color) the Color output.
-Vec3 noise_texture(Vec3 vector, float scale, float detail, float roughness, float lacunarity, float distortion,
-                   const std::array<float, 4>& parameters, int mode) {
-    NoiseShape shape{mode % kNoiseColor, static_cast<int>(parameters[3]), std::clamp(detail, 0.0f, 15.0f),
-                     std::fmax(roughness, 0.0f), lacunarity, parameters[0], parameters[1], parameters[2] != 0.0f};
-    Vec3 p = vector * scale;
-    if (shape.dimensions == 2) p.z = 0.0f;
-    if (distortion != 0.0f) {
-        const Vec3 shift{signed_noise(p + random_offset(0.0f), shape.dimensions) * distortion,
-                         signed_noise(p + random_offset(1.0f), shape.dimensions) * distortion,
-                         shape.dimensions == 2 ? 0.0f : signed_noise(p + random_offset(2.0f), 3) * distortion};
-        p += shift;
-    }
-    const float value = fractal_noise(p, shape);
-    if (mode < kNoiseColor) return broadcast(value);
-    const float seed_g = shape.dimensions == 2 ? 2.0f : 3.0f, seed_b = seed_g + 1.0f;
-    Vec3 offset_g = random_offset(seed_g), offset_b = random_offset(seed_b);
-    if (shape.dimensions == 2) offset_g.z = offset_b.z = 0.0f;
-    return {value, fractal_noise(p + offset_g, shape), fractal_noise(p + offset_b, shape)};
-}
-
 std::string row_name(int row) { return "index " + std::to_string(row); }
 
 }  // namespace
@@ -655,10 +414,32 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                         "image row of its table (at least 2 wide, 2 high)");
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
-                                kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size()};
+                                kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
+                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2};
+        static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
                                         ", expected 0 to " + std::to_string(modes[node.op] - 1));
+        // The settings the procedural textures take as parameters: (parameter, count of its choices, first).
+        auto choice = [&](int k, size_t count, int first, const char* what) {
+            const float p = node.parameters[k];
+            if (!(p >= first && p < first + static_cast<float>(count) && p == std::floor(p)))
+                throw std::invalid_argument("nodes.parameters: " + where + "'s " + what + " is " + std::to_string(p) +
+                                            ", expected a whole number from " + std::to_string(first) + " to " +
+                                            std::to_string(first + static_cast<int>(count) - 1));
+        };
+        if (op == NodeOp::WhiteNoise) choice(0, 4, 1, "dimensions");
+        if (op == NodeOp::Voronoi) {
+            choice(0, kVoronoiFeatures.size(), 0, "feature");
+            choice(1, kVoronoiMetrics.size(), 0, "metric");
+            choice(2, 2, 2, "dimensions");
+        }
+        if (op == NodeOp::Wave) {
+            choice(0, kWaveTypes.size(), 0, "type");
+            choice(1, kWaveBandsDirections.size(), 0, "direction");
+            choice(2, kWaveProfiles.size(), 0, "profile");
+        }
+        if (op == NodeOp::Magic) choice(0, 11, 0, "depth");
     }
 }
 
@@ -838,10 +619,43 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
             case NodeOp::NormalMap:
                 out = normal_map(node.mode, scalar(0), in(1), at);
                 break;
-            case NodeOp::Noise:
-                out = noise_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), node.parameters,
-                                    node.mode);
+            case NodeOp::Noise: {
+                const NoiseSettings settings{node.mode % kNoiseColor, static_cast<int>(node.parameters[3]),
+                                             node.parameters[0], node.parameters[1], node.parameters[2] != 0.0f};
+                out = noise_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), settings,
+                                    node.mode >= kNoiseColor);
                 break;
+            }
+            case NodeOp::Gradient: out = broadcast(gradient_texture(in(0), node.mode)); break;
+            case NodeOp::WhiteNoise:
+                out = white_noise_texture(in(0), scalar(1), static_cast<int>(node.parameters[0]), node.mode == 1);
+                break;
+            case NodeOp::Voronoi: {
+                const VoronoiInputs inputs{scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), scalar(6), scalar(7)};
+                const VoronoiSettings settings{static_cast<int>(node.parameters[0]), static_cast<int>(node.parameters[1]),
+                                               static_cast<int>(node.parameters[2]), node.parameters[3] != 0.0f,
+                                               node.mode >= kVoronoiLegacyHash};
+                const VoronoiOutputs v = voronoi_texture(in(0), inputs, settings);
+                switch (node.mode % kVoronoiLegacyHash) {
+                    case 0: out = broadcast(v.distance); break;
+                    case 1: out = v.color; break;
+                    case 2: out = v.position; break;
+                    default: out = broadcast(v.radius);
+                }
+                break;
+            }
+            case NodeOp::Wave: {
+                const WaveSettings settings{static_cast<int>(node.parameters[0]), static_cast<int>(node.parameters[1]),
+                                            static_cast<int>(node.parameters[2])};
+                out = broadcast(wave_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), scalar(6),
+                                             settings));
+                break;
+            }
+            case NodeOp::Magic: {
+                const Vec3 color = magic_texture(in(0), scalar(1), static_cast<int>(node.parameters[0]), scalar(2));
+                out = node.mode == 1 ? broadcast(average(color)) : color;
+                break;
+            }
             case NodeOp::Convert: out = broadcast(node.mode == 0 ? luminance(in(0)) : average(in(0))); break;
             case NodeOp::Count: break;
         }

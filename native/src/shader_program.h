@@ -45,6 +45,14 @@ enum class NodeOp : int {
     NormalMap,         // mode: kNormalMapModes; inputs strength, color
     Noise,             // mode: kNoiseModes (the type), plus kNoiseColor for the Color output; inputs vector, scale,
                        // detail, roughness, lacunarity, distortion; parameters offset, gain, normalize, dimensions
+    Gradient,          // mode: kGradientTypes; input 0: vector
+    WhiteNoise,        // mode 0: Value, 1: Color; inputs vector, w; parameter 0: dimensions (1-4)
+    Voronoi,           // mode: kVoronoiOutputs, plus kVoronoiLegacyHash for Blender 4.5's hashes; inputs vector, scale,
+                       // detail, roughness, lacunarity, smoothness, exponent, randomness; parameters feature
+                       // (kVoronoiFeatures), metric (kVoronoiMetrics), dimensions (2, 3), normalize
+    Wave,              // inputs vector, scale, distortion, detail, detail scale, detail roughness, phase offset;
+                       // parameters type (kWaveTypes), direction (by type), profile (kWaveProfiles)
+    Magic,             // mode 0: Color, 1: Fac; inputs vector, scale, distortion; parameter 0: depth (0-10)
     Count
 };
 
@@ -63,6 +71,8 @@ enum class NodeCoordinate : int {
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
     kMappingModes, kNormalMapModes, kNoiseModes;
 constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
+extern const std::vector<const char*> kVoronoiOutputs;  // "Distance", "Color", "Position", "Radius"
+constexpr int kVoronoiLegacyHash = 4;  // added to a Voronoi node's mode: Blender 4.5 and earlier's cell hashes
 
 // An object's placement as programs read it, derived once from its record: world and object frames
 // for points, tangents and normals (Cycles' object transforms), and its texture space.

@@ -444,6 +444,119 @@ def test_noise_texture_colour_through_a_ramp_matches_cycles(tmp_path):
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
+VORONOI_CASES = [  # (dimensions, feature, metric, output, detail, normalize)
+    ('3D', 'F1', 'EUCLIDEAN', "Distance", 1.5, False),
+    ('3D', 'F2', 'EUCLIDEAN', "Distance", 1.5, True),
+    ('3D', 'SMOOTH_F1', 'EUCLIDEAN', "Distance", 0.0, False),
+    ('3D', 'DISTANCE_TO_EDGE', 'EUCLIDEAN', "Distance", 1.5, True),
+    ('3D', 'N_SPHERE_RADIUS', 'EUCLIDEAN', "Radius", 0.0, False),
+    ('3D', 'F1', 'MANHATTAN', "Distance", 0.0, False),
+    ('3D', 'F1', 'CHEBYCHEV', "Distance", 0.0, False),
+    ('3D', 'F1', 'MINKOWSKI', "Distance", 0.0, False),
+    ('3D', 'F1', 'EUCLIDEAN', "Color", 1.0, True),
+    ('3D', 'F2', 'EUCLIDEAN', "Position", 0.0, False),
+    ('2D', 'F1', 'EUCLIDEAN', "Color", 0.0, False),
+    ('2D', 'SMOOTH_F1', 'MANHATTAN', "Position", 1.0, False),
+    ('2D', 'F2', 'MINKOWSKI', "Distance", 0.0, False),
+]
+
+
+@pytest.mark.parametrize("case", VORONOI_CASES, ids=lambda c: "-".join(str(x).lower() for x in c))
+def test_voronoi_texture_matches_cycles(case, tmp_path):
+    """Cycles' cells (5.0 hashes their integer coordinates), each feature and metric, the fractal octaves and
+    their normalization, and the Distance, Color, Position and Radius outputs. Edges between cells are where
+    the image is not smooth, and are left out."""
+    dimensions, feature, metric, output, detail, normalize = case
+
+    def build(tree, emission):
+        voronoi = node(tree, 'ShaderNodeTexVoronoi', voronoi_dimensions=dimensions, feature=feature, distance=metric)
+        if hasattr(voronoi, "normalize"):
+            voronoi.normalize = normalize
+        for identifier, value in (("Scale", 2.0), ("Detail", detail), ("Exponent", 1.5), ("Randomness", 0.8)):
+            socket(voronoi, identifier).default_value = value
+        link(tree, voronoi.outputs[output], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+GRADIENT_TYPES = [t.identifier for t in bpy.types.ShaderNodeTexGradient.bl_rna.properties["gradient_type"].enum_items]
+
+
+@pytest.mark.parametrize("types", [GRADIENT_TYPES[i:i + 3] for i in range(0, len(GRADIENT_TYPES), 3)],
+                         ids=lambda types: "-".join(t.lower() for t in types))
+def test_gradient_texture_matches_cycles(types, tmp_path):
+    """Every type, on Generated mapped to [-1.2, 1.2] (so that the clamped and the spherical parts show), up to
+    three in the colour's channels."""
+    def build(tree, emission):
+        mapping = node(tree, 'ShaderNodeMapping', vector_type='POINT')
+        mapping.inputs["Scale"].default_value = (2.4, 2.4, 2.4)
+        mapping.inputs["Location"].default_value = (-1.2, -1.2, -1.2)
+        link(tree, generated(tree), mapping.inputs["Vector"])
+        outs = []
+        for kind in types:
+            gradient = node(tree, 'ShaderNodeTexGradient', gradient_type=kind)
+            link(tree, mapping.outputs[0], gradient.inputs["Vector"])
+            outs.append(gradient.outputs["Fac"])
+        three_channels(tree, emission, outs)
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("dimensions,output", [('1D', "Color"), ('2D', "Color"), ('3D', "Color"), ('4D', "Color"),
+                                               ('3D', "Value")])
+def test_white_noise_matches_cycles(dimensions, output, tmp_path):
+    """A hash of the exact coordinates: fed whole cells (the floor of Generated's x and y times 4, z 0, W from the
+    cell's x), so that each cell's value is one hash of the same floats in both engines (a flat plane's Generated
+    z is 0.5 give or take float rounding: its floor would differ from point to point)."""
+    def build(tree, emission):
+        scaled = node(tree, 'ShaderNodeVectorMath', operation='MULTIPLY')
+        scaled.inputs[1].default_value = (4.0, 4.0, 0.0)
+        link(tree, generated(tree), scaled.inputs[0])
+        cells = node(tree, 'ShaderNodeVectorMath', operation='FLOOR')
+        link(tree, scaled.outputs[0], cells.inputs[0])
+        x = node(tree, 'ShaderNodeSeparateXYZ')
+        link(tree, cells.outputs[0], x.inputs[0])
+        noise = node(tree, 'ShaderNodeTexWhiteNoise', noise_dimensions=dimensions)
+        link(tree, cells.outputs[0], socket(noise, "Vector"))
+        link(tree, x.outputs["X"], socket(noise, "W"))
+        link(tree, noise.outputs[output], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("wave", [('BANDS', 'X', 'SIN', 0.0), ('BANDS', 'DIAGONAL', 'SAW', 2.0),
+                                  ('RINGS', 'SPHERICAL', 'TRI', 1.0), ('RINGS', 'Z', 'SIN', 0.5)],
+                         ids=lambda w: "-".join(str(x).lower() for x in w))
+def test_wave_texture_matches_cycles(wave, tmp_path):
+    """Bands and rings in their directions, each profile, and the distortion by fBM noise of fractional detail."""
+    wave_type, direction, profile, distortion = wave
+
+    def build(tree, emission):
+        texture = node(tree, 'ShaderNodeTexWave', wave_type=wave_type, wave_profile=profile)
+        if wave_type == 'BANDS':
+            texture.bands_direction = direction
+        else:
+            texture.rings_direction = direction
+        texture.inputs["Scale"].default_value = 0.6
+        texture.inputs["Distortion"].default_value = distortion
+        texture.inputs["Detail"].default_value = 2.5
+        texture.inputs["Phase Offset"].default_value = 0.7
+        link(tree, texture.outputs["Fac"], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("depth,output", [(0, "Color"), (2, "Color"), (10, "Color"), (4, "Fac")])
+def test_magic_texture_matches_cycles(depth, output, tmp_path):
+    def build(tree, emission):
+        texture = node(tree, 'ShaderNodeTexMagic', turbulence_depth=depth)
+        texture.inputs["Scale"].default_value = 0.4
+        texture.inputs["Distortion"].default_value = 1.0
+        link(tree, texture.outputs[output], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
 # -- programs in lit scenes: the lobes read them per point in every transport -------------------------
 
 @pytest.mark.parametrize("material", LIT_MATERIALS)

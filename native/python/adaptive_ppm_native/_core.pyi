@@ -62,6 +62,9 @@ NODE_OPS: dict[str, int]
 NODE_MODES: dict[str, list[str]]
 MAX_PROGRAM_NODES: int
 NOISE_COLOR: int  # added to a NOISE node's mode: it gives the Color output (else Fac)
+VORONOI_LEGACY_HASH: int  # added to a VORONOI node's mode: Blender 4.5 and earlier's cell hashes
+NODE_INPUTS: int  # inputs of a node record
+NODE_SETTINGS: dict[str, dict[str, list[str]]]  # op -> Blender property -> its identifiers, numbered as parameters
 
 class Scene:
     """A validated scene with its Embree acceleration structure.

@@ -5,6 +5,7 @@
 #include "common.h"
 #include "../lights.h"
 #include "../material.h"
+#include "../procedural_textures.h"
 #include "../scene.h"
 #include "../texture.h"
 
@@ -88,7 +89,7 @@ void bind_scene(nb::module_& m) {
     const char* op_names[] = {"COORDINATE", "IMAGE", "CHECKER", "MATH", "VECTOR_MATH", "MIX", "MIX_VECTOR",
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
                               "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
-                              "NORMAL_MAP", "NOISE"};
+                              "NORMAL_MAP", "NOISE", "GRADIENT", "WHITE_NOISE", "VORONOI", "WAVE", "MAGIC"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
@@ -107,7 +108,22 @@ void bind_scene(nb::module_& m) {
     modes["MAPPING"] = names(kMappingModes);
     modes["NORMAL_MAP"] = names(kNormalMapModes);
     modes["NOISE"] = names(kNoiseModes);
+    modes["GRADIENT"] = names(kGradientTypes);
+    modes["VORONOI"] = names(kVoronoiOutputs);
     m.attr("NOISE_COLOR") = kNoiseColor;
+    m.attr("VORONOI_LEGACY_HASH") = kVoronoiLegacyHash;
+    m.attr("NODE_INPUTS") = kNodeInputs;
+    // Settings the procedural textures take as parameters, by Blender property: its identifiers in order.
+    nb::dict settings, voronoi, wave;
+    voronoi["feature"] = names(kVoronoiFeatures);
+    voronoi["distance"] = names(kVoronoiMetrics);
+    wave["wave_type"] = names(kWaveTypes);
+    wave["bands_direction"] = names(kWaveBandsDirections);
+    wave["rings_direction"] = names(kWaveRingsDirections);
+    wave["wave_profile"] = names(kWaveProfiles);
+    settings["VORONOI"] = voronoi;
+    settings["WAVE"] = wave;
+    m.attr("NODE_SETTINGS") = settings;
     m.attr("NODE_MODES") = modes;
     m.attr("MAX_PROGRAM_NODES") = kMaxProgramNodes;
 
