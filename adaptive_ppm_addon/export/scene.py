@@ -296,7 +296,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         scene_arrays["corner_normals"] = np.concatenate([
             normals if normals is not None else _flat_corner_normals(positions, triangles)
             for positions, triangles, _, normals, _, _ in parts])
-    world = export_world(scene.world, materials.images, report)
+    world = export_world(scene.world, materials.images, report, scene.frame_current)
     material_arrays, world_texture = materials.arrays(native, world.texture)
     scene_arrays.update(material_arrays)
     if "textures" in scene_arrays:

@@ -40,15 +40,15 @@ class EngineWorld:
                     vector_transform=self.vector_transform, camera_visible=int(self.camera_visible))
 
 
-def export_world(world, images, report):
-    """EngineWorld of a Blender world (black without one, as in Cycles); its image joins `images`
-    (the export's ImageTable)."""
+def export_world(world, images, report, frame=1):
+    """EngineWorld of a Blender world (black without one, as in Cycles) at the scene's `frame`; its image
+    joins `images` (the export's ImageTable)."""
     if world is None:
         return EngineWorld()
     notes, image_notes = [], []
     exported = _export_radiance(world, images, notes, image_notes)
     if any(note not in image_notes for note in notes):
-        exported = _baked(world, images, notes, report) or exported
+        exported = _baked(world, images, notes, report, frame) or exported
     else:  # exact but for the image itself (its bad pixels, a sequence's first frame): Cycles' bake mends nothing
         for note in notes:
             report.approximate('World', world.name, note)
@@ -56,11 +56,11 @@ def export_world(world, images, report):
     return exported
 
 
-def _baked(world, images, notes, report):
+def _baked(world, images, notes, report, frame):
     """EngineWorld of the world baked by Cycles, or None (the exact reading's `notes` reported, and why
     the bake failed) where it could not be baked."""
     try:
-        baked = bake_world(world)
+        baked = bake_world(world, frame)
     except BakeError as error:
         for note in notes:
             report.approximate('World', world.name, note)

@@ -42,14 +42,14 @@ class BakedWorld:
     seconds: float        # what the bake took (0 when it was kept from before)
 
 
-def bake_world(world, width=BAKE_WIDTH, height=BAKE_HEIGHT, samples=BAKE_SAMPLES):
-    """BakedWorld of a bpy World rendered by Cycles; raises BakeError."""
-    key = (world_fingerprint(world), width, height, samples)
+def bake_world(world, frame=1, width=BAKE_WIDTH, height=BAKE_HEIGHT, samples=BAKE_SAMPLES):
+    """BakedWorld of a bpy World rendered by Cycles, its animation at `frame`; raises BakeError."""
+    key = (world_fingerprint(world), frame if is_animated(world) else None, width, height, samples)
     if key in _bakes:
         _bakes.move_to_end(key)
         return BakedWorld(_bakes[key].pixels, 0.0)
     start = time.perf_counter()
-    rgba = _render(world, width, height, samples)
+    rgba = _render(world, frame, width, height, samples)
     rgb = rgba.reshape(-1, 4)[:, :3]
     rgb = np.ascontiguousarray(np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0, neginf=0.0), 0.0))
     baked = BakedWorld(ImagePixels(rgb, width, height, srgb_encoded=False), time.perf_counter() - start)
@@ -59,7 +59,7 @@ def bake_world(world, width=BAKE_WIDTH, height=BAKE_HEIGHT, samples=BAKE_SAMPLES
     return baked
 
 
-def _render(world, width, height, samples):
+def _render(world, frame, width, height, samples):
     import bpy
     with tempfile.TemporaryDirectory(prefix="adaptive_ppm_world_") as folder:
         library = os.path.join(folder, "world.blend")
@@ -69,7 +69,7 @@ def _render(world, width, height, samples):
             bpy.data.libraries.write(library, {original}, fake_user=True, path_remap='ABSOLUTE')
         except (RuntimeError, OSError) as error:
             raise BakeError(f"the world could not be written for the bake: {error}") from error
-        arguments = [library, original.name, str(width), str(height), str(samples), output]
+        arguments = [library, original.name, str(width), str(height), str(samples), str(frame), output]
         command, environment = _blender_command(bpy)
         try:
             done = subprocess.run(command + arguments, capture_output=True, text=True, env=environment,
@@ -173,6 +173,25 @@ def _id_description(datablock, trees_seen):
     if isinstance(datablock, bpy.types.Object):
         return ("Object", datablock.name_full, tuple(tuple(row) for row in datablock.matrix_world))
     return (type(datablock).__name__, datablock.name_full)
+
+
+def is_animated(world):
+    """Whether the world or a node tree it uses has keyframes or drivers (then a bake is kept per frame:
+    the fingerprint reads the values of the frame the scene is at, which a driver need not change)."""
+    trees = [world.node_tree] if getattr(world, "node_tree", None) is not None else []
+    datablocks, seen = [world], set()
+    while trees:
+        tree = trees.pop()
+        if tree.name_full in seen:
+            continue
+        seen.add(tree.name_full)
+        datablocks.append(tree)
+        trees.extend(n.node_tree for n in tree.nodes if n.type == 'GROUP' and n.node_tree is not None)
+    for datablock in datablocks:
+        animation = getattr(datablock, "animation_data", None)
+        if animation is not None and (animation.action is not None or len(animation.drivers)):
+            return True
+    return False
 
 
 def tree_node_types(tree, trees_seen=frozenset()):

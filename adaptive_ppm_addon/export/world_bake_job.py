@@ -3,7 +3,8 @@ with Cycles through an equirectangular camera and writes its pixels as raw float
 bottom, laid out as an Environment Texture's equirectangular image (the centre column looks along +X,
 the top row along +Z). Imports only bpy: Blender's own Python may have no numpy.
 
-Arguments (after "--" for the binary): library.blend world_name width height samples output.raw
+Arguments (after "--" for the binary): library.blend world_name width height samples frame output.raw
+(the frame: where the world's animation is evaluated)
 """
 import math
 import os
@@ -22,8 +23,8 @@ REFINE_FACTOR = 64      # with this many times the samples
 
 def _arguments():
     args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-    library, name, width, height, samples, output = args
-    return library, name, int(width), int(height), int(samples), output
+    library, name, width, height, samples, frame, output = args
+    return library, name, int(width), int(height), int(samples), int(frame), output
 
 
 def _panoramic_camera(scene):
@@ -42,7 +43,7 @@ def _panoramic_camera(scene):
 
 
 def main():
-    library, name, width, height, samples, output = _arguments()
+    library, name, width, height, samples, frame, output = _arguments()
     with bpy.data.libraries.load(library) as (_, loaded):
         loaded.worlds = [name]
     world = loaded.worlds[0]
@@ -51,6 +52,7 @@ def main():
         bpy.data.objects.remove(obj)
     _panoramic_camera(scene)
     scene.world = world
+    scene.frame_set(frame)
     render = scene.render
     render.engine = 'CYCLES'
     cycles = scene.cycles

@@ -136,3 +136,21 @@ def test_a_world_that_cannot_be_baked_is_approximated_and_said(empty_file, tmp_p
     warnings = [w for w in exported.report.warnings if "could not be baked" in w]
     assert warnings == [f"World '{name}' could not be baked by Cycles, so it is approximated "
                         f"({failing_world_bake})"], exported.report.warnings
+
+
+def test_an_animated_world_is_baked_at_the_frame_rendered(empty_file, tmp_path):
+    # A Background Strength keyed from 1 at frame 1 to 3 at frame 11: the render of frame 11 bakes the world
+    # at frame 11 (the bake's Blender evaluates the animation there), three times as bright as frame 1's.
+    scene = bpy.context.scene
+    world = gradient_mix_world()
+    strengths = [n.inputs["Strength"] for n in world.node_tree.nodes if n.type == 'BACKGROUND']
+    for frame, value in ((1, 1.0), (11, 3.0)):
+        for strength in strengths:
+            strength.default_value = value
+            strength.keyframe_insert("default_value", frame=frame)
+    scene.world = world
+    means = {}
+    for frame in (1, 11):
+        scene.frame_set(frame)
+        means[frame] = bake_world(world, frame).pixels.rgb.mean()
+    assert means[11] / means[1] == pytest.approx(3.0, rel=1e-3), means
