@@ -220,6 +220,28 @@ def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
     _check_cornell_image(output, 20, 20)
 
 
+def _cycles_3_render(blend, output, samples, seed=1, bounces=8):
+    """Render `blend` with Blender 3.4's own Cycles as measure.cycles sets it (which 3.4's Python, without
+    numpy, cannot import) into the EXR `output`."""
+    script = textwrap.dedent(f"""
+        import bpy
+        scene = bpy.context.scene
+        scene.render.engine = 'CYCLES'
+        c = scene.cycles
+        c.device, c.samples, c.seed, c.use_adaptive_sampling, c.use_denoising = 'CPU', {samples}, {seed}, False, False
+        c.pixel_filter_type, c.filter_width, c.blur_glossy = 'BOX', 1.0, 0.0
+        c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = {bounces}
+        c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
+        scene.render.image_settings.file_format = 'OPEN_EXR'
+        scene.render.filepath, scene.render.use_file_extension = {str(output)!r}, False
+        bpy.ops.render.render(write_still=True)
+        """)
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "--python-expr", script],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return rgba(read_exr(output))[..., :3]
+
+
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_3_bakes_a_sky_world_with_its_own_cycles(tmp_path):
     # Issue 21: a Nishita Sky Texture (3.4's) is baked by the binary's own Cycles (the add-on starts it with
@@ -253,30 +275,53 @@ def test_blender_3_bakes_a_sky_world_with_its_own_cycles(tmp_path):
         assert run.returncode == 0, run.stdout + run.stderr
         said += run.stdout + run.stderr
         means["ours"].append(rgba(read_exr(output))[..., :3].mean())
-        output = tmp_path / f"cycles_{seed}.exr"
-        cycles = textwrap.dedent(f"""
-            import bpy
-            scene = bpy.context.scene  # Cycles as measure.cycles sets it (which 3.4's Python, without numpy, cannot import)
-            scene.render.engine = 'CYCLES'
-            c = scene.cycles
-            c.device, c.samples, c.seed, c.use_adaptive_sampling, c.use_denoising = 'CPU', 64, {seed}, False, False
-            c.pixel_filter_type, c.filter_width, c.blur_glossy = 'BOX', 1.0, 0.0
-            c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 8
-            c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
-            scene.render.image_settings.file_format = 'OPEN_EXR'
-            scene.render.filepath, scene.render.use_file_extension = {str(output)!r}, False
-            bpy.ops.render.render(write_still=True)
-            """)
-        run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "--python-expr", cycles],
-                             capture_output=True, text=True, timeout=300)
-        assert run.returncode == 0, run.stdout + run.stderr
-        means["cycles"].append(rgba(read_exr(output))[..., :3].mean())
+        means["cycles"].append(_cycles_3_render(blend, tmp_path / f"cycles_{seed}.exr", 64, seed).mean())
     assert "'sky' (evaluated by Cycles into a 1024x512 environment image" in said, said[-3000:]
     assert "could not be baked" not in said, said[-3000:]
     ours, cycles = np.mean(means["ours"]), np.mean(means["cycles"])
     spread = math.sqrt(sum((a - b) ** 2 / 2 for a, b in (means["ours"], means["cycles"])) / 2)
-    print(means, spread)
     assert abs(ours - cycles) <= 0.03 * cycles + 3 * spread, (means, spread)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_voronoi_cells_are_its_own_cycles_cells(tmp_path):
+    # Blender 3.4 (as 4.5) hashes Voronoi cells by their float coordinates, 5.0 by their integers: the binary's
+    # Voronoi colours (an Emission plane seen from above, each cell one colour) are 3.4's Cycles' own cell for
+    # cell. Pixels on cell edges mix two colours in both engines; inside the cells they agree to float rounding
+    # (0.002), where another hash would give other colours nearly everywhere.
+    blend = _blend_made_by_the_binary(tmp_path, extra="""
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        scene.world = None
+        bpy.ops.mesh.primitive_plane_add(size=2.0)
+        material = bpy.data.materials.new("cells")
+        material.use_nodes = True
+        tree = material.node_tree
+        for n in list(tree.nodes):
+            if n.type != 'OUTPUT_MATERIAL':
+                tree.nodes.remove(n)
+        emission = tree.nodes.new('ShaderNodeEmission')
+        voronoi = tree.nodes.new('ShaderNodeTexVoronoi')
+        voronoi.inputs["Scale"].default_value = 3.0
+        tree.links.new(voronoi.outputs["Color"], emission.inputs["Color"])
+        tree.links.new(emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+        bpy.context.object.data.materials.append(material)
+        camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+        camera.data.type, camera.data.ortho_scale, camera.location = 'ORTHO', 2.0, (0.0, 0.0, 3.0)
+        scene.collection.objects.link(camera)
+        scene.camera = camera
+        scene.render.resolution_x, scene.render.resolution_y = 48, 48
+        """)
+    output = tmp_path / "ours.exr"
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                          "-o", str(output), "--no-png", "--passes", "16", "--photons", "1000"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "'cells'" not in run.stdout + run.stderr, (run.stdout + run.stderr)[-2000:]
+    ours = rgba(read_exr(output))[..., :3]
+    cycles = _cycles_3_render(blend, tmp_path / "cycles.exr", 16, bounces=0)
+    agree = (np.abs(ours - cycles) <= 0.002).all(axis=-1)
+    assert agree.mean() > 0.75, agree.mean()
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
