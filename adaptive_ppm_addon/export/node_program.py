@@ -12,7 +12,7 @@ colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+Wave, Magic, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
 groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
@@ -76,6 +76,7 @@ class ProgramCompiler:
         self.textures = []
         self._done = {}  # (node pointer, output identifier, group path) -> node index
         self._depth = 0  # nodes being compiled, one inside the other
+        self._bump_step = 0  # 1 or 2 while compiling a Bump's Height for its step (its coordinates moved)
         self.native = import_native()  # its op modes and program limit
 
     def compile(self, socket, as_float, want=None):
@@ -121,7 +122,7 @@ class ProgramCompiler:
         node, output = source
         if node.type in ('VALUE', 'RGB'):  # a constant
             return None, self._constant(node.outputs[0], want)
-        key = (node.as_pointer(), output.identifier, tuple(n.as_pointer() for n in path))
+        key = (node.as_pointer(), output.identifier, tuple(n.as_pointer() for n in path), self._bump_step)
         if key not in self._done:
             # A chain longer than a program can be is refused before Python's recursion limit is met.
             self._depth += 1
@@ -162,7 +163,7 @@ class ProgramCompiler:
         return self._add(ProgramNode(op, mode, inputs, constants, parameters, reference))
 
     def _coordinate(self, mode):
-        return self._add(ProgramNode('COORDINATE', mode))
+        return self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0)))
 
     def _vector_or_uv(self, node, default):
         """(index, constant) of a texture node's Vector input: the coordinate Cycles uses when it is
@@ -274,6 +275,8 @@ class ProgramCompiler:
             inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Distortion",), 'VALUE'))
             return self._add(ProgramNode('MAGIC', 1 if name == "Fac" else 0, (vector,) + inputs, (at,) + constants,
                                          (float(node.turbulence_depth), 0.0, 0.0, 0.0)))
+        if kind == 'BUMP':
+            return self._bump(node)
         if kind == 'NORMAL_MAP':
             if node.space == 'TANGENT' and node.uv_map:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
@@ -323,6 +326,30 @@ class ProgramCompiler:
                       2.0 if dimensions == '2D' else 3.0, float(getattr(node, "normalize", False)))
         mode = (output_name, bpy.app.version < (5, 0, 0))  # numbered by program_rows
         return self._add(ProgramNode('VORONOI', mode, (vector,) + inputs, (at,) + constants, parameters))
+
+    def _bump(self, node):
+        """Bump (Strength, Distance, Invert; its Normal linked or the shading normal; chained Bumps): its Height
+        compiled once per step, as Cycles evaluates it at the point and one step along each differential."""
+        if self._bump_step:
+            raise Unsupported("Bump inside a Bump's Height")
+        strength_distance, constants = self._inputs(node, (("Strength",), 'VALUE'), (("Distance",), 'VALUE'))
+        height = _enabled_input(node, ("Height",))
+        heights, height_constants = [], []
+        for step in range(self.native.BUMP_STEPS):
+            self._bump_step = step
+            try:
+                index, constant = self.value(height, 'VALUE') if height is not None else (None, (0.0,) * 3)
+            finally:
+                self._bump_step = 0
+            heights.append(index)
+            height_constants.append(constant if constant is not None else (0.0,) * 3)
+        normal_socket = _enabled_input(node, ("Normal",))
+        normal, normal_constant = (None, (0.0,) * 3)
+        if normal_socket is not None and self.reader.resolve(normal_socket)[1] is not None:
+            normal, _ = self.value(normal_socket, 'VECTOR')
+        return self._add(ProgramNode('BUMP', 0, strength_distance + tuple(heights) + (normal,),
+                                     constants + tuple(height_constants) + (normal_constant,),
+                                     (float(node.invert), 0.0, 0.0, 0.0)))
 
     def _image(self, node, output_name):
         vector, at = self._vector_or_uv(node, 'UV')

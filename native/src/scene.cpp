@@ -464,12 +464,38 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
             at.has_tangent = length(at.tangent) > 0.0f;  // a mesh without a UV map has none
         }
     }
+    if (program.reads_bump()) bump_steps(at, sp);
     // A program may divide by zero or overflow (Math's Exponent, a Tangent): such values read as 0,
     // so that no NaN or infinity reaches a colour, a photon or the image.
     Vec3 value = program.evaluate(at) * textures_[texture].scale;
     for (float* c : {&value.x, &value.y, &value.z})
         if (!std::isfinite(*c)) *c = 0.0f;
     return value;
+}
+
+void Scene::bump_steps(ShadingContext& at, const SurfacePoint& sp) const {
+    // Steps short against the scene's features and long against float rounding at the point (1e-4 of
+    // its distance from the origin, at least 1e-4): a Bump's differences are then its Height's gradient.
+    const float step = 1e-4f * std::fmax(1.0f, max_abs_component(sp.position));
+    const Vec3 n = at.normal;
+    const Vec3 helper = std::fabs(n.x) < 0.9f ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+    const Vec3 first = normalize(cross(helper, n)), second = cross(n, first);
+    at.bump_step[0] = first * step;
+    at.bump_step[1] = second * step;
+    at.bump_step_length = step;
+    if (corner_uvs_.empty()) return;
+    // The UV's gradient over the triangle's plane: g with g . e1 = du1 and g . e2 = du2 (likewise v).
+    const auto& tri = triangles_[sp.triangle];
+    const auto& uv = corner_uvs_[sp.triangle];
+    const Vec3 e1 = positions_[tri[1]] - positions_[tri[0]], e2 = positions_[tri[2]] - positions_[tri[0]];
+    const float a = dot(e1, e1), b = dot(e1, e2), c = dot(e2, e2), det = a * c - b * b;
+    if (!(std::fabs(det) > 0.0f)) return;
+    for (int k = 0; k < 2; ++k) {
+        const float d1 = uv[2 + k] - uv[k], d2 = uv[4 + k] - uv[k];
+        const Vec3 gradient = e1 * ((c * d1 - b * d2) / det) + e2 * ((a * d2 - b * d1) / det);
+        at.bump_uv_step[0][k] = dot(gradient, at.bump_step[0]);
+        at.bump_uv_step[1][k] = dot(gradient, at.bump_step[1]);
+    }
 }
 
 size_t Scene::texture_bytes() const {

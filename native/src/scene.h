@@ -196,6 +196,8 @@ public:
     // A texture's value at a surface point seen along `direction` (an image at the point's UV,
     // or its shader-node program there).
     Vec3 texture_value(int texture, const SurfacePoint& sp, Vec3 direction) const;
+    // The steps a program's Bump nodes take from the point (ShadingContext::bump_step, bump_uv_step).
+    void bump_steps(ShadingContext& at, const SurfacePoint& sp) const;
 
 private:
     // The point's geometry, normals, material and UV (no texture read).

@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 27, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 28, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -241,24 +241,47 @@ Vec3 rotate_euler(Vec3 v, Vec3 euler, bool transposed) {
     return r0 * v.x + r1 * v.y + r2 * v.z;
 }
 
-Vec3 coordinate(NodeCoordinate which, const ShadingContext& at) {
+Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
+    // A Bump's step moves the point and its UV; normals and the view stay (as in Cycles' bump evaluation).
+    Vec3 position = at.position;
+    float uv[2] = {at.uv[0], at.uv[1]};
+    if (step > 0) {
+        position += at.bump_step[step - 1];
+        uv[0] += at.bump_uv_step[step - 1][0];
+        uv[1] += at.bump_uv_step[step - 1][1];
+    }
     switch (which) {
-        case NodeCoordinate::UV: return {at.uv[0], at.uv[1], 0.0f};
+        case NodeCoordinate::UV: return {uv[0], uv[1], 0.0f};
         case NodeCoordinate::Generated: {
-            if (!at.object) return at.position;
-            const Vec3 o = at.object->point_to_object(at.position);
+            if (!at.object) return position;
+            const Vec3 o = at.object->point_to_object(position);
             const Vec3 loc = at.object->texture_location, size = at.object->texture_size;
             return {safe_divide(o.x - loc.x, 2.0f * size.x) + 0.5f, safe_divide(o.y - loc.y, 2.0f * size.y) + 0.5f,
                     safe_divide(o.z - loc.z, 2.0f * size.z) + 0.5f};
         }
-        case NodeCoordinate::Object: return at.object ? at.object->point_to_object(at.position) : at.position;
+        case NodeCoordinate::Object: return at.object ? at.object->point_to_object(position) : position;
         case NodeCoordinate::ObjectNormal:  // Cycles' object_inverse_normal_transform, then unit length
             return at.object ? safe_normalize(at.object->normal_to_object(at.normal)) : at.normal;
-        case NodeCoordinate::Position: return at.position;
+        case NodeCoordinate::Position: return position;
         case NodeCoordinate::Normal: return at.normal;
         case NodeCoordinate::Incoming: return at.incoming;
         default: return {0, 0, 0};
     }
+}
+
+// Cycles' svm_node_set_bump in the limit of a small step: the normal tilted against the Height's surface
+// gradient times Distance (its differences over the steps), then blended with the normal by Strength.
+Vec3 bump(float strength, float distance, float here, float along_first, float along_second, Vec3 normal,
+          bool invert, const ShadingContext& at) {
+    if (at.bump_step_length <= 0.0f) return normal;
+    // Seen from the back, Cycles tilts the flipped normal the other way (its differentials keep the
+    // front's orientation): the normal from the back is the front's, flipped (measured against it).
+    const float scale = (invert != at.backfacing) ? -distance : distance;
+    const Vec3 gradient = (at.bump_step[0] * (along_first - here) + at.bump_step[1] * (along_second - here)) /
+                          (at.bump_step_length * at.bump_step_length);
+    const Vec3 tilted = safe_normalize(normal - gradient * scale);
+    if (length(tilted) == 0.0f || !std::isfinite(tilted.x + tilted.y + tilted.z)) return normal;
+    return safe_normalize(tilted * std::fmax(strength, 0.0f) + normal * (1.0f - std::fmax(strength, 0.0f)));
 }
 
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
@@ -415,7 +438,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
-                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2};
+                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -440,6 +463,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
             choice(2, kWaveProfiles.size(), 0, "profile");
         }
         if (op == NodeOp::Magic) choice(0, 11, 0, "depth");
+        if (op == NodeOp::Coordinate) choice(0, kBumpSteps, 0, "bump step");
     }
 }
 
@@ -461,6 +485,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
             reads_tangent_ = true;
             reads_object_ = true;  // object-space maps and normals
         }
+        if (node.op == NodeOp::Bump) reads_bump_ = true;
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated ||
@@ -482,7 +507,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
         auto scalar = [&](int k) { return in(k).x; };
         Vec3 out{0, 0, 0};
         switch (node.op) {
-            case NodeOp::Coordinate: out = coordinate(static_cast<NodeCoordinate>(node.mode), at); break;
+            case NodeOp::Coordinate:
+                out = coordinate(static_cast<NodeCoordinate>(node.mode), at, static_cast<int>(node.parameters[0]));
+                break;
             case NodeOp::Image: {
                 const Vec3 uv = in(0);
                 out = node.texture->sample(uv.x, uv.y);
@@ -649,6 +676,11 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                                             static_cast<int>(node.parameters[2])};
                 out = broadcast(wave_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), scalar(6),
                                              settings));
+                break;
+            }
+            case NodeOp::Bump: {
+                const Vec3 normal = node.inputs[5] < 0 ? at.normal : safe_normalize(value(node.inputs[5]));
+                out = bump(scalar(0), scalar(1), scalar(2), scalar(3), scalar(4), normal, node.parameters[0] != 0.0f, at);
                 break;
             }
             case NodeOp::Magic: {

@@ -53,8 +53,16 @@ enum class NodeOp : int {
     Wave,              // inputs vector, scale, distortion, detail, detail scale, detail roughness, phase offset;
                        // parameters type (kWaveTypes), direction (by type), profile (kWaveProfiles)
     Magic,             // mode 0: Color, 1: Fac; inputs vector, scale, distortion; parameter 0: depth (0-10)
+    Bump,              // inputs strength, distance, height here, height a step along the first tangent, along the
+                       // second (the Height's nodes compiled three times, their coordinates at kBumpSteps), normal
+                       // (unlinked: the shading normal); parameter 0: invert
     Count
 };
+
+// A Coordinate node's parameter 0: where it reads the point. 0: the shading point; 1 and 2: a small step
+// from it along the two tangents of the shading normal, for a Bump node's differences (Cycles evaluates a
+// Bump's Height at the point and one step along each differential, SHADER_BUMP_DX and _DY).
+constexpr int kBumpSteps = 3;
 
 enum class NodeCoordinate : int {
     UV = 0,          // the render UV map, (u, v, 0)
@@ -109,6 +117,11 @@ struct ShadingContext {
     Vec3 tangent;
     float tangent_sign = 1.0f;
     bool has_tangent = false;
+    // For Bump nodes (a program that reads_bump): the steps, in the world, from the point along the shading
+    // normal's two tangents, their length; and the UV's change along each (the triangle's UV gradient).
+    Vec3 bump_step[2];
+    float bump_step_length = 0.0f;
+    float bump_uv_step[2][2] = {{0, 0}, {0, 0}};
 };
 
 // One compiled node: its op and, per input, an earlier node's value or a constant.
@@ -133,12 +146,15 @@ public:
     bool reads_object() const { return reads_object_; }
     // Whether it has a Normal Map node (reads the tangent frame).
     bool reads_tangent() const { return reads_tangent_; }
+    // Whether it has a Bump node (reads the steps and the UV gradient).
+    bool reads_bump() const { return reads_bump_; }
     size_t size() const { return nodes_.size(); }
 
 private:
     std::vector<ProgramNode> nodes_;
     bool reads_object_ = false;
     bool reads_tangent_ = false;
+    bool reads_bump_ = false;
 };
 
 // The longest program (its values live on the stack while it runs).

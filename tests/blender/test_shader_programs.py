@@ -676,6 +676,112 @@ def test_the_normal_map_node_gives_cycles_normal_on_a_sphere(space, tmp_path):
     assert_agrees(*render_both(scene, tmp_path))
 
 
+# -- Bump: the Height's surface gradient tilts the normal ------------------------------------------------
+
+def height_of(tree, kind, waves=4):
+    """A Height for a Bump: a Noise Texture's factor, a Wave Texture's (bands in x), or an image's (`waves`
+    ridges along v, read at the UV map: the Bump's steps move the UV too)."""
+    if kind == 'noise':
+        noise = node(tree, 'ShaderNodeTexNoise')
+        noise.inputs["Scale"].default_value = 3.0
+        noise.inputs["Detail"].default_value = 2.0
+        return noise.outputs["Fac"]
+    if kind == 'wave':
+        wave = node(tree, 'ShaderNodeTexWave')
+        wave.inputs["Scale"].default_value = 0.8
+        return wave.outputs["Fac"]
+    size = 64
+    u = (np.arange(size) + 0.5) / size
+    rows = np.broadcast_to((0.5 + 0.5 * np.sin(2 * np.pi * waves * u))[None, :, None], (size, size, 3))
+    image = bpy.data.images.new("ridges", size, size, alpha=False, float_buffer=True)
+    image.pixels.foreach_set(np.concatenate([rows, np.ones((size, size, 1))], axis=2).astype(np.float32).ravel())
+    texture = node(tree, 'ShaderNodeTexImage', interpolation='Cubic')  # Linear's slope would jump at each texel
+    texture.image = image
+    return texture.outputs["Color"]
+
+
+def bumped(height, strength=1.0, distance=0.1, invert=False, shader='ShaderNodeBsdfDiffuse', chained=None):
+    """A material builder: `shader` whose Normal is a Bump of height_of(`height`); `chained`: the Bump's own
+    Normal from a Bump of that height (distance 0.05)."""
+    def build(tree, surface):
+        bsdf = node(tree, shader)
+        if shader == 'ShaderNodeBsdfGlossy':
+            bsdf.inputs["Roughness"].default_value = 0.3
+        bump = node(tree, 'ShaderNodeBump', invert=invert)
+        bump.inputs["Strength"].default_value = strength
+        bump.inputs["Distance"].default_value = distance
+        link(tree, height_of(tree, height), bump.inputs["Height"])
+        if chained is not None:
+            first = node(tree, 'ShaderNodeBump')
+            first.inputs["Distance"].default_value = 0.05
+            link(tree, height_of(tree, chained), first.inputs["Height"])
+            link(tree, first.outputs["Normal"], bump.inputs["Normal"])
+        link(tree, bump.outputs["Normal"], bsdf.inputs["Normal"])
+        link(tree, bsdf.outputs[0], surface)
+    return build
+
+
+@pytest.mark.parametrize("height,invert,back", [('wave', False, False), ('noise', True, False),
+                                               ('image', False, False), ('wave', False, True)])
+def test_the_bump_node_gives_cycles_normal(height, invert, back, tmp_path):
+    """The Bump node's output itself (0.5 + 0.5 times it as the emission) on the plane, or on the plane turned
+    over and seen from its back (where Cycles tilts the flipped normal the other way): Cycles' finite
+    differences over a tenth of a pixel and ours over 1e-4 m both give the Height's gradient where it is
+    smooth."""
+    def build(tree, emission):
+        bump = node(tree, 'ShaderNodeBump', invert=invert)
+        bump.inputs["Distance"].default_value = 0.1
+        bump.inputs["Strength"].default_value = 0.8
+        link(tree, height_of(tree, height, waves=1), bump.inputs["Height"])  # slopes smooth across pixels
+        half = node(tree, 'ShaderNodeVectorMath', operation='MULTIPLY_ADD')
+        half.inputs[1].default_value = half.inputs[2].default_value = (0.5, 0.5, 0.5)
+        link(tree, bump.outputs[0], half.inputs[0])
+        link(tree, half.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build)
+    if back:
+        next(o for o in scene.objects if o.type == 'MESH').rotation_euler = (math.pi, 0.0, 0.0)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
+BUMP_CASES = {
+    "noise on a diffuse plane": dict(height='noise'),
+    "wave on a glossy plane, inverted": dict(height='wave', invert=True, shader='ShaderNodeBsdfGlossy'),
+    "an image's ridges at the UV map": dict(height='image'),
+    "noise on a diffuse sphere": dict(height='noise', shape='SPHERE'),
+    "noise of strength 0.5 seen from the back": dict(height='noise', strength=0.5, flipped=True),
+    "a wave bump chained after a noise bump": dict(height='wave', chained='noise'),
+}
+
+
+@pytest.mark.parametrize("case", BUMP_CASES)
+def test_a_bump_shades_as_in_cycles(empty_file, tmp_path, case):
+    from adaptive_ppm_addon import engine
+    options = dict(BUMP_CASES[case])
+    shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
+    scene = normal_map_scene(bumped(**options), shape, flipped)
+    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
+    ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
+    assert engine.last_render_stats["export_warnings"] == []
+    assert (exported.scene_arrays["materials"]["normal_texture"] >= 0).any()
+    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
+    assert_blocks_agree(ours, cycles, what=case)
+
+
+def test_a_bump_of_strength_zero_is_no_bump(empty_file, tmp_path):
+    """Strength 0 gives the mesh's own normal exactly: the image equals the one without the Bump."""
+    def plain(tree, surface):
+        link(tree, node(tree, 'ShaderNodeBsdfDiffuse').outputs[0], surface)
+
+    renders = []
+    for with_bump in (True, False):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene = normal_map_scene(bumped('noise', strength=0.0) if with_bump else plain, 'PLANE')
+        scene.adaptive_ppm.passes, scene.adaptive_ppm.seed, scene.adaptive_ppm.threads = 4, 0, 1
+        renders.append(rgba(render_exr(scene, tmp_path / "zero.exr"))[..., :3])
+    np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
+
+
 def test_a_program_that_overflows_reads_as_zero_not_nan(tmp_path):
     """Exponent of a large value gives inf in Cycles' maths too; the engine reads a non-finite value as 0,
     so that no NaN or infinity reaches the image, a colour or the photons."""

@@ -64,6 +64,7 @@ MAX_PROGRAM_NODES: int
 NOISE_COLOR: int  # added to a NOISE node's mode: it gives the Color output (else Fac)
 VORONOI_LEGACY_HASH: int  # added to a VORONOI node's mode: Blender 4.5 and earlier's cell hashes
 NODE_INPUTS: int  # inputs of a node record
+BUMP_STEPS: int  # a COORDINATE node's parameter 0 below this: the point (0) or a Bump's step from it (1, 2)
 NODE_SETTINGS: dict[str, dict[str, list[str]]]  # op -> Blender property -> its identifiers, numbered as parameters
 
 class Scene:
