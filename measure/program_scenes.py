@@ -176,6 +176,17 @@ def roughness_from_voronoi(tree, surface):
     link(tree, glossy.outputs[0], surface)
 
 
+def noise_bumped_diffuse(tree, surface):
+    """A Diffuse BSDF whose Normal is a Bump (Distance 0.1) of a Noise Texture's factor."""
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    diffuse.inputs["Color"].default_value = (0.75, 0.7, 0.6, 1.0)
+    bump = node(tree, 'ShaderNodeBump')
+    bump.inputs["Distance"].default_value = 0.1
+    link(tree, noise_fac(tree, 4.0), bump.inputs["Height"])
+    link(tree, bump.outputs["Normal"], diffuse.inputs["Normal"])
+    link(tree, diffuse.outputs[0], surface)
+
+
 def mixed_by(factor_node, output):
     def build(tree, surface):
         diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
@@ -244,6 +255,7 @@ LIT_MATERIALS = {
     "mix shader by fresnel": mixed_by('ShaderNodeFresnel', "Fac"),
     "mix shader by layer weight facing": mixed_by('ShaderNodeLayerWeight', "Facing"),
     "normal map (tangent space) on a diffuse": _normal_mapped_diffuse,
+    "procedural bump (noise) on a diffuse": noise_bumped_diffuse,
 }
 
 
