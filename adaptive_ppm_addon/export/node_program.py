@@ -12,7 +12,7 @@ colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+Wave, Magic, RGB, Vector and Float Curves, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
 groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
@@ -24,12 +24,16 @@ from .nodes import find_input
 from .shader_tree import IDENTITY_UV, socket_color, socket_float
 
 RAMP_TABLE_SIZE = 256  # Cycles' RAMP_TABLE_SIZE: a Color Ramp is this many entries, read between two
+TABLE_OPS = ('COLOR_RAMP', 'CURVES')  # ops whose reference is a table among the export's images
 
 # Output sockets of the coordinate nodes, to the engine's coordinate modes.
 _TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL'}
 _GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
 _COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
               "Hue": 0, "Saturation": 1, "Value": 2}
+# The curve nodes: (the value's input, its type, the curves read, whether it is the Float Curve).
+_CURVES = {'CURVE_RGB': ("Color", 'RGBA', 4, False), 'CURVE_VEC': ("Vector", 'VECTOR', 3, False),
+           'CURVE_FLOAT': ("Value", 'VALUE', 1, True)}
 # Vector Math operations whose output is the Value socket.
 _VECTOR_MATH_VALUE = ('DOT_PRODUCT', 'DISTANCE', 'LENGTH')
 
@@ -38,7 +42,7 @@ _VECTOR_MATH_VALUE = ('DOT_PRODUCT', 'DISTANCE', 'LENGTH')
 class ProgramNode:
     """One node record: op and mode by name, inputs as indices of earlier nodes of the program or
     None (then the constant), `reference`: an index into the program's textures (IMAGE) or an image
-    of the export's ImageTable (COLOR_RAMP)."""
+    of the export's ImageTable (TABLE_OPS)."""
     op: str
     mode: object = 0                       # an int, or a Blender identifier the engine's NODE_MODES lists
     inputs: tuple = ()                     # up to NODE_INPUTS: int or None
@@ -277,6 +281,8 @@ class ProgramCompiler:
                                          (float(node.turbulence_depth), 0.0, 0.0, 0.0)))
         if kind == 'BUMP':
             return self._bump(node)
+        if kind in _CURVES:
+            return self._curves(node, *_CURVES[kind])
         if kind == 'NORMAL_MAP':
             if node.space == 'TANGENT' and node.uv_map:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
@@ -326,6 +332,34 @@ class ProgramCompiler:
                       2.0 if dimensions == '2D' else 3.0, float(getattr(node, "normalize", False)))
         mode = (output_name, bpy.app.version < (5, 0, 0))  # numbered by program_rows
         return self._add(ProgramNode('VORONOI', mode, (vector,) + inputs, (at,) + constants, parameters))
+
+    def _curves(self, node, value, want, channels, float_curve):
+        """RGB, Vector and Float Curves as Cycles bakes them: a table of RAMP_TABLE_SIZE entries over the curves'
+        x range (the first point's x to the last's, over all curves), RGB Curves' combined curve before each
+        channel's; read between two entries, past the range along the end's slope where the mapping extrapolates."""
+        mapping = node.mapping
+        mapping.initialize()
+        curves = list(mapping.curves)[:channels]
+        low = min(c.points[0].location[0] for c in curves)
+        high = max(c.points[-1].location[0] for c in curves)
+        rows = []
+        for i in range(RAMP_TABLE_SIZE):
+            x = low + i / (RAMP_TABLE_SIZE - 1) * (high - low)
+            if float_curve:
+                rows.append((mapping.evaluate(curves[0], x),) * 3)
+            elif channels == 4:  # RGB Curves: the combined curve (the fourth) first
+                combined = mapping.evaluate(curves[3], x)
+                rows.append(tuple(mapping.evaluate(curves[k], combined) for k in range(3)))
+            else:
+                rows.append(tuple(mapping.evaluate(curves[k], x) for k in range(3)))
+        # Images hold no negative values, curves may (a Vector Curves' range is -1 to 1): the table is stored
+        # less its lowest value, which the engine adds back.
+        offset = min(0.0, min(min(row) for row in rows))
+        image = self.reader.images.add_table([tuple(c - offset for c in row) for row in rows])
+        extrapolate = getattr(mapping, "extend", 'EXTRAPOLATED') == 'EXTRAPOLATED'
+        return self._op('CURVES', node, ((("Fac", "Factor"), 'VALUE'), ((value,), want)),
+                        mode=1 if float_curve else 0, parameters=(low, high, float(extrapolate), offset),
+                        reference=image)
 
     def _bump(self, node):
         """Bump (Strength, Distance, Invert; its Normal linked or the shading normal; chained Bumps): its Height
@@ -438,7 +472,7 @@ def program_rows(program, first, native, texture_index, image_position):
         reference = node.reference
         if node.op == 'IMAGE':
             reference = texture_index[program.textures[reference]]
-        elif node.op == 'COLOR_RAMP':
+        elif node.op in TABLE_OPS:
             reference = image_position[reference]
         rows.append(dict(op=native.NODE_OPS[node.op], mode=mode, reference=reference, inputs=inputs,
                          constants=constants, parameters=node.parameters))

@@ -17,7 +17,7 @@ from .image import ImageTable
 from .light import export_light, light_records
 from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
-from .node_program import ProgramRef, program_rows
+from .node_program import TABLE_OPS, ProgramRef, program_rows
 from .shader_tree import TextureRef
 from .object_visibility import BOUNCE_RAYS, DEFAULT as DEFAULT_VISIBILITY, object_visibility
 from .report import ExportReport
@@ -124,7 +124,7 @@ class _MaterialTable:
             # Each image once, however many textures and materials read it (ramps' tables are images).
             used_images = sorted({ref.image for ref in textures if isinstance(ref, TextureRef)} |
                                  {node.reference for ref in textures if isinstance(ref, ProgramRef)
-                                  for node in ref.nodes if node.op == 'COLOR_RAMP'})
+                                  for node in ref.nodes if node.op in TABLE_OPS})
             image_position = {image: i for i, image in enumerate(used_images)}
             nodes = []
             rows = []

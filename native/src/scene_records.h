@@ -204,7 +204,7 @@ constexpr int kNodeInputs = 8;
 struct NodeRecord {
     int32_t op = 0;
     int32_t mode = 0;
-    int32_t reference = -1;  // Image: a texture row; ColorRamp: an image row (its table)
+    int32_t reference = -1;  // Image: a texture row; ColorRamp, Curves: an image row (its table)
     int32_t inputs[kNodeInputs] = {-1, -1, -1, -1, -1, -1, -1, -1};
     float constants[kNodeInputs][3] = {};
     float parameters[4] = {};
@@ -214,9 +214,9 @@ struct RecordLayout<NodeRecord> {
     static constexpr const char* name = "node";
     static constexpr const char* table = "nodes";
     static constexpr std::array<RecordField, 6> fields = {
-        APPM_FIELD(NodeRecord, op, one_of(0, 27), "the operation (NODE_OPS)"),
+        APPM_FIELD(NodeRecord, op, one_of(0, 28), "the operation (NODE_OPS)"),
         APPM_FIELD(NodeRecord, mode, non_negative_int(), "the op's mode (NODE_MODES: a Math node's operation, ...)"),
-        APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp: its table's image row; else -1"),
+        APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp, Curves: its table's image row; else -1"),
         APPM_FIELD(NodeRecord, inputs, any(),
                    "per input: the row of an earlier node of the same program whose value it reads, or -1"),
         APPM_FIELD(NodeRecord, constants, any(), "per input: its value when not read from a node"),

@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 28, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 29, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -209,13 +209,19 @@ Vec3 mix(int mode, float t, Vec3 a, Vec3 b) {
 }
 
 // The ramp's table (row 0: colour, row 1: alpha) at f, as Cycles' rgb_ramp_lookup without extrapolation.
-Vec3 ramp_lookup(const TextureImage& table, float f, bool interpolate, bool alpha) {
+Vec3 ramp_lookup(const TextureImage& table, float f, bool interpolate, bool alpha, bool extrapolate = false) {
     const int size = table.width;
+    const float* row = table.rgb.data() + (alpha ? 3 * size : 0);
+    auto entry = [row](int i) { return Vec3{row[3 * i], row[3 * i + 1], row[3 * i + 2]}; };
+    if (extrapolate && (f < 0.0f || f > 1.0f)) {  // along the end's slope (Cycles' rgb_ramp_lookup)
+        const bool below = f < 0.0f;
+        const Vec3 end = entry(below ? 0 : size - 1), step = end - entry(below ? 1 : size - 2);
+        return end + step * ((below ? -f : f - 1.0f) * static_cast<float>(size - 1));
+    }
     f = std::clamp(std::isnan(f) ? 0.0f : f, 0.0f, 1.0f) * static_cast<float>(size - 1);
     const int i = std::clamp(static_cast<int>(f), 0, size - 1);
     const float t = f - static_cast<float>(i);
-    const float* row = table.rgb.data() + (alpha ? 3 * size : 0);
-    Vec3 result{row[3 * i], row[3 * i + 1], row[3 * i + 2]};
+    Vec3 result = entry(i);
     if (interpolate && t > 0.0f) {
         const Vec3 next{row[3 * i + 3], row[3 * i + 4], row[3 * i + 5]};
         result = result * (1.0f - t) + next * t;
@@ -430,6 +436,11 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                     textures[node.reference].image < 0))
             throw std::invalid_argument("nodes.reference: " + where + " is an Image node, so it must name an image "
                                         "texture row (there are " + std::to_string(texture_count) + ")");
+        if (op == NodeOp::Curves &&
+            (node.reference < 0 || static_cast<size_t>(node.reference) >= image_count ||
+             images[node.reference].height != 1 || images[node.reference].width < 2))
+            throw std::invalid_argument("nodes.reference: " + where + " is a Curves node, so it must name an "
+                                        "image row of its table (at least 2 wide, 1 high)");
         if (op == NodeOp::ColorRamp &&
             (node.reference < 0 || static_cast<size_t>(node.reference) >= image_count ||
              images[node.reference].height != 2 || images[node.reference].width < 2))
@@ -438,7 +449,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
-                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1};
+                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -480,7 +491,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         }
         node.parameters = {row.parameters[0], row.parameters[1], row.parameters[2], row.parameters[3]};
         if (node.op == NodeOp::Image) node.texture = &textures[row.reference];
-        if (node.op == NodeOp::ColorRamp) node.ramp = &images[row.reference];
+        if (node.op == NodeOp::ColorRamp || node.op == NodeOp::Curves) node.ramp = &images[row.reference];
         if (node.op == NodeOp::NormalMap) {
             reads_tangent_ = true;
             reads_object_ = true;  // object-space maps and normals
@@ -676,6 +687,21 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                                             static_cast<int>(node.parameters[2])};
                 out = broadcast(wave_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), scalar(6),
                                              settings));
+                break;
+            }
+            case NodeOp::Curves: {
+                // Cycles' svm_node_curves (RGB and Vector Curves: each channel its own) and svm_node_curve
+                // (Float Curve): the value placed in the curves' x range, looked up, mixed in by the factor.
+                const float fac = scalar(0), low = node.parameters[0], range = node.parameters[1] - low;
+                const bool extrapolate = node.parameters[2] != 0.0f;
+                const Vec3 v = in(1);
+                // The table is stored less its lowest entry (images are non-negative), parameter 3.
+                auto curve = [&](float x) {
+                    return ramp_lookup(*node.ramp, (x - low) / range, true, false, extrapolate) +
+                           broadcast(node.parameters[3]);
+                };
+                const Vec3 mapped = node.mode == 1 ? broadcast(curve(v.x).x) : Vec3{curve(v.x).x, curve(v.y).y, curve(v.z).z};
+                out = v * (1.0f - fac) + mapped * fac;
                 break;
             }
             case NodeOp::Bump: {

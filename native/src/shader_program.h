@@ -56,6 +56,9 @@ enum class NodeOp : int {
     Bump,              // inputs strength, distance, height here, height a step along the first tangent, along the
                        // second (the Height's nodes compiled three times, their coordinates at kBumpSteps), normal
                        // (unlinked: the shading normal); parameter 0: invert
+    Curves,            // reference: an image row (its table, 1 high); mode 0: RGB or Vector Curves, 1: Float Curve;
+                       // inputs factor, value; parameters: the curves' x range (min, max), extrapolate, and the
+                       // offset the table is stored less (its lowest value, or 0)
     Count
 };
 

@@ -557,6 +557,46 @@ def test_magic_texture_matches_cycles(depth, output, tmp_path):
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
+def shaped_curve(curve, points):
+    """`curve` of a CurveMapping given `points` ((x, y), ...: the first two move, the rest are added)."""
+    for k, (x, y) in enumerate(points):
+        if k < len(curve.points):
+            curve.points[k].location = (x, y)
+        else:
+            curve.points.new(x, y)
+
+
+@pytest.mark.parametrize("kind", ['RGB', 'VECTOR', 'FLOAT'])
+@pytest.mark.parametrize("extend", ['EXTRAPOLATED', 'HORIZONTAL'])
+def test_curves_match_cycles(kind, extend, tmp_path):
+    """RGB Curves (the combined curve, then each channel's), Vector Curves and Float Curve, on values from -0.2 to
+    1.4 (past the curves' x range, where Extend decides), with a factor below 1."""
+    def build(tree, emission):
+        mapping = node(tree, 'ShaderNodeMapping', vector_type='POINT')
+        mapping.inputs["Scale"].default_value = (1.6, 1.6, 1.6)
+        mapping.inputs["Location"].default_value = (-0.2, -0.2, -0.2)
+        link(tree, generated(tree), mapping.inputs["Vector"])
+        idname = {'RGB': 'ShaderNodeRGBCurve', 'VECTOR': 'ShaderNodeVectorCurve', 'FLOAT': 'ShaderNodeFloatCurve'}
+        curves = node(tree, idname[kind])
+        curves.mapping.extend = extend
+        shapes = [[(0.0, 0.1), (1.0, 0.8), (0.4, 0.7)], [(0.0, 0.3), (1.0, 0.2), (0.6, 0.9)],
+                  [(0.1, 0.0), (0.9, 1.0), (0.5, 0.2)], [(0.0, 0.0), (1.0, 0.9), (0.3, 0.5)]]
+        for curve, points in zip(curves.mapping.curves, shapes):
+            shaped_curve(curve, points)
+        curves.mapping.update()
+        socket(curves, "Fac" if kind != 'FLOAT' else "Factor").default_value = 0.85
+        if kind == 'FLOAT':
+            x, y, _ = (node(tree, 'ShaderNodeSeparateXYZ').outputs, None, None)
+            link(tree, mapping.outputs[0], x[0].node.inputs[0])
+            link(tree, x["X"], socket(curves, "Value"))
+            three_channels(tree, emission, [curves.outputs[0], x["Y"], x["Z"]])
+        else:
+            link(tree, mapping.outputs[0], curves.inputs[1])
+            link(tree, curves.outputs[0], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
 # -- programs in lit scenes: the lobes read them per point in every transport -------------------------
 
 @pytest.mark.parametrize("material", LIT_MATERIALS)
