@@ -322,7 +322,7 @@ def test_principled_metal_is_exported_with_its_tint(empty_file):
     assert _kinds(partial) == ['METAL', 'SPECULAR', 'DIFFUSE'] and not partial.notes
 
 
-def test_a_normal_map_is_read_and_a_bump_is_named_as_ignored(empty_file):
+def test_a_normal_map_and_a_bump_are_read_and_a_bevel_is_named_as_ignored(empty_file):
     def with_normal(kind):
         def build(tree):
             principled = tree.nodes.new('ShaderNodeBsdfPrincipled')
@@ -334,9 +334,11 @@ def test_a_normal_map_is_read_and_a_bump_is_named_as_ignored(empty_file):
     assert mapped.notes == [] and mapped.normal_texture is not None
     assert [n.op for n in mapped.normal_texture.nodes] == ['NORMAL_MAP']
     bumpy = export_material(_material("bumpy", with_normal('ShaderNodeBump')))
-    assert bumpy.normal_texture is None
-    assert any(note.startswith("Bump") for note in bumpy.notes), bumpy.notes
-    assert bumpy.notes[-1] == "Bump on Principled BSDF's Normal ignored", bumpy.notes
+    assert bumpy.notes == [] and [n.op for n in bumpy.normal_texture.nodes][-1] == 'BUMP'
+    bevelled = export_material(_material("bevelled", with_normal('ShaderNodeBevel')))
+    assert bevelled.normal_texture is None
+    assert any(note.startswith("Bevel") for note in bevelled.notes), bevelled.notes
+    assert bevelled.notes[-1] == "Bevel on Principled BSDF's Normal ignored", bevelled.notes
 
 
 def test_a_material_without_an_output_renders_black_as_in_cycles(empty_file):
