@@ -6,8 +6,8 @@ value is the socket's. Blender's implicit conversions are kept: a float on a col
 is the same value in all three components (the engine stores floats that way), and a colour or
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
-What compiles: Texture Coordinate (UV, Generated, Object, Normal), Geometry (Position, Normal,
-Incoming), UV Map, Mapping, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
+Incoming), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
@@ -27,7 +27,8 @@ RAMP_TABLE_SIZE = 256  # Cycles' RAMP_TABLE_SIZE: a Color Ramp is this many entr
 TABLE_OPS = ('COLOR_RAMP', 'CURVES')  # ops whose reference is a table among the export's images
 
 # Output sockets of the coordinate nodes, to the engine's coordinate modes.
-_TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL'}
+_TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL',
+                       "Reflection": 'REFLECTION'}
 _GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
 _COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
               "Hue": 0, "Saturation": 1, "Value": 2}
@@ -279,6 +280,11 @@ class ProgramCompiler:
             inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Distortion",), 'VALUE'))
             return self._add(ProgramNode('MAGIC', 1 if name == "Fac" else 0, (vector,) + inputs, (at,) + constants,
                                          (float(node.turbulence_depth), 0.0, 0.0, 0.0)))
+        if kind == 'VECTOR_ROTATE':
+            return self._op('VECTOR_ROTATE', node, ((("Vector",), 'VECTOR'), (("Center",), 'VECTOR'),
+                                                    (("Axis",), 'VECTOR'), (("Angle",), 'VALUE'),
+                                                    (("Rotation",), 'VECTOR')),
+                            mode=node.rotation_type, parameters=(float(node.invert),))
         if kind == 'BUMP':
             return self._bump(node)
         if kind in _CURVES:

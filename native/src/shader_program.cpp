@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 29, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 30, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -31,7 +31,8 @@ const std::vector<const char*> kMixModes = {
     "LINEAR_LIGHT", "DIFFERENCE", "EXCLUSION", "SUBTRACT", "DIVIDE", "HUE", "SATURATION", "COLOR", "VALUE"};
 const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTEP", "SMOOTHERSTEP"};
 const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
-                                                   "POSITION", "NORMAL", "INCOMING"};
+                                                   "POSITION", "NORMAL", "INCOMING", "REFLECTION"};
+const std::vector<const char*> kVectorRotateModes = {"AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
 const std::vector<const char*> kNoiseModes = {"FBM", "MULTIFRACTAL", "HYBRID_MULTIFRACTAL", "RIDGED_MULTIFRACTAL",
@@ -247,6 +248,20 @@ Vec3 rotate_euler(Vec3 v, Vec3 euler, bool transposed) {
     return r0 * v.x + r1 * v.y + r2 * v.z;
 }
 
+// Cycles' svm_node_vector_rotate: about `center`, by an XYZ Euler rotation or an angle about an axis
+// (a given one, unit length, or X, Y, Z); `invert` the other way.
+Vec3 vector_rotate(int mode, Vec3 v, Vec3 center, Vec3 axis, float angle, Vec3 rotation, bool invert) {
+    if (mode == 4) return rotate_euler(v - center, rotation, invert) + center;
+    if (mode == 1) axis = {1, 0, 0};
+    if (mode == 2) axis = {0, 1, 0};
+    if (mode == 3) axis = {0, 0, 1};
+    const float axis_length = length(axis);
+    if (axis_length == 0.0f) return v;
+    const Vec3 a = axis / axis_length, p = v - center;
+    const float turn = invert ? -angle : angle, c = std::cos(turn), s = std::sin(turn);
+    return p * c + cross(a, p) * s + a * (dot(a, p) * (1.0f - c)) + center;  // Rodrigues' rotation
+}
+
 Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
     // A Bump's step moves the point and its UV; normals and the view stay (as in Cycles' bump evaluation).
     Vec3 position = at.position;
@@ -271,6 +286,8 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
         case NodeCoordinate::Position: return position;
         case NodeCoordinate::Normal: return at.normal;
         case NodeCoordinate::Incoming: return at.incoming;
+        case NodeCoordinate::Reflection:  // Cycles' svm_texco_reflection: -reflect(wi, N)
+            return at.normal * (2.0f * dot(at.normal, at.incoming)) - at.incoming;
         default: return {0, 0, 0};
     }
 }
@@ -449,7 +466,8 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         const size_t modes[] = {kCoordinateModes.size(), 1, 2, kMathModes.size(), kVectorMathModes.size(),
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
-                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2};
+                                kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2,
+                                kVectorRotateModes.size()};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -704,6 +722,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 out = v * (1.0f - fac) + mapped * fac;
                 break;
             }
+            case NodeOp::VectorRotate:
+                out = vector_rotate(node.mode, in(0), in(1), in(2), scalar(3), in(4), node.parameters[0] != 0.0f);
+                break;
             case NodeOp::Bump: {
                 const Vec3 normal = node.inputs[5] < 0 ? at.normal : safe_normalize(value(node.inputs[5]));
                 out = bump(scalar(0), scalar(1), scalar(2), scalar(3), scalar(4), normal, node.parameters[0] != 0.0f, at);

@@ -59,6 +59,7 @@ enum class NodeOp : int {
     Curves,            // reference: an image row (its table, 1 high); mode 0: RGB or Vector Curves, 1: Float Curve;
                        // inputs factor, value; parameters: the curves' x range (min, max), extrapolate, and the
                        // offset the table is stored less (its lowest value, or 0)
+    VectorRotate,      // mode: kVectorRotateModes; inputs vector, center, axis, angle, rotation; parameter 0: invert
     Count
 };
 
@@ -75,12 +76,13 @@ enum class NodeCoordinate : int {
     Position,        // Geometry > Position: world space
     Normal,          // Geometry > Normal: the shading normal, world space
     Incoming,        // Geometry > Incoming: towards the viewer
+    Reflection,      // Texture Coordinate > Reflection: the view mirrored about the shading normal, world space
     Count
 };
 
 // Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
-    kMappingModes, kNormalMapModes, kNoiseModes;
+    kMappingModes, kNormalMapModes, kNoiseModes, kVectorRotateModes;
 constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
 extern const std::vector<const char*> kVoronoiOutputs;  // "Distance", "Color", "Position", "Radius"
 constexpr int kVoronoiLegacyHash = 4;  // added to a Voronoi node's mode: Blender 4.5 and earlier's cell hashes

@@ -343,7 +343,7 @@ def test_mapping_types_match_cycles(vector_type, tmp_path):
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
-@pytest.mark.parametrize("output", ["Object", "Normal", "Generated"])
+@pytest.mark.parametrize("output", ["Object", "Normal", "Generated", "Reflection"])
 def test_texture_coordinates_on_a_sphere_match_cycles(output, tmp_path):
     def build(tree, emission):
         coordinates = node(tree, 'ShaderNodeTexCoord')
@@ -553,6 +553,25 @@ def test_magic_texture_matches_cycles(depth, output, tmp_path):
         texture.inputs["Scale"].default_value = 0.4
         texture.inputs["Distortion"].default_value = 1.0
         link(tree, texture.outputs[output], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("rotation_type", [t.identifier for t in
+                                           bpy.types.ShaderNodeVectorRotate.bl_rna.properties["rotation_type"].enum_items])
+@pytest.mark.parametrize("invert", [False, True])
+def test_vector_rotate_matches_cycles(rotation_type, invert, tmp_path):
+    """Every rotation type about a centre, inverted or not; the rotated Generated's absolute value."""
+    def build(tree, emission):
+        rotate = node(tree, 'ShaderNodeVectorRotate', rotation_type=rotation_type, invert=invert)
+        link(tree, generated(tree), rotate.inputs["Vector"])
+        socket(rotate, "Center").default_value = (0.3, 0.2, 0.1)
+        socket(rotate, "Axis").default_value = (0.3, -0.5, 1.0)
+        socket(rotate, "Angle").default_value = 0.7
+        socket(rotate, "Rotation").default_value = (0.4, -0.3, 0.9)
+        absolute = node(tree, 'ShaderNodeVectorMath', operation='ABSOLUTE')
+        link(tree, rotate.outputs[0], absolute.inputs[0])
+        link(tree, absolute.outputs[0], emission.inputs["Color"])
 
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
