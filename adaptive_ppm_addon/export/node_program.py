@@ -12,7 +12,7 @@ colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, RGB, Vector and Float Curves, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+Wave, Magic, Brick, RGB, Vector and Float Curves, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
 groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
@@ -275,6 +275,14 @@ class ProgramCompiler:
             parameters = (_setting(settings, 'wave_type', node.wave_type), _setting(directions, None, direction),
                           _setting(settings, 'wave_profile', node.wave_profile), 0.0)
             return self._add(ProgramNode('WAVE', 0, (vector,) + inputs, (at,) + constants, parameters))
+        if kind == 'TEX_BRICK':
+            vector, at = self._vector_or_uv(node, 'GENERATED')
+            inputs, constants = self._inputs(node, (("Color1",), 'RGBA'), (("Color2",), 'RGBA'), (("Mortar",), 'RGBA'),
+                                             *(((n,), 'VALUE') for n in ("Scale", "Mortar Size", "Mortar Smooth",
+                                                                         "Bias", "Brick Width", "Row Height")))
+            parameters = (node.offset, node.offset_frequency, node.squash, node.squash_frequency)
+            return self._add(ProgramNode('BRICK', 1 if name == "Fac" else 0, (vector,) + inputs, (at,) + constants,
+                                         tuple(float(p) for p in parameters)))
         if kind == 'TEX_MAGIC':
             vector, at = self._vector_or_uv(node, 'GENERATED')
             inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Distortion",), 'VALUE'))

@@ -655,6 +655,41 @@ float wave_texture(Vec3 vector, float scale, float distortion, float detail, flo
     return std::fabs(n - std::floor(n + 0.5f)) * 2.0f;
 }
 
+// Cycles' brick_noise: a fast integer hash in [0, 1).
+float brick_noise(uint32_t n) {
+    n = (n + 1013u) & 0x7fffffffu;
+    n = (n >> 13) ^ n;
+    const uint32_t nn = (n * (n * n * 60493u + 19990303u) + 1376312589u) & 0x7fffffffu;
+    return 0.5f * (static_cast<float>(nn) / 1073741824.0f);
+}
+
+BrickValue brick_texture(Vec3 p, float mortar_size, float mortar_smooth, float bias, float brick_width,
+                         float row_height, const BrickSettings& s) {
+    const int row = static_cast<int>(std::floor(p.y / row_height));
+    float offset = 0.0f;
+    if (s.offset_frequency && s.squash_frequency) {
+        brick_width *= (row % s.squash_frequency) ? 1.0f : s.squash;
+        offset = (row % s.offset_frequency) ? 0.0f : brick_width * s.offset;
+    }
+    const int brick = static_cast<int>(std::floor((p.x + offset) / brick_width));
+    const float x = (p.x + offset) - brick_width * static_cast<float>(brick);
+    const float y = p.y - row_height * static_cast<float>(row);
+    const uint32_t key = (static_cast<uint32_t>(row) << 16) + (static_cast<uint32_t>(brick) & 0xFFFFu);
+    const float tint = saturate(brick_noise(key) + bias);
+    float distance = std::fmin(std::fmin(x, y), std::fmin(brick_width - x, row_height - y));
+    float mortar;
+    if (distance >= mortar_size) {
+        mortar = 0.0f;
+    } else if (mortar_smooth == 0.0f) {
+        mortar = 1.0f;
+    } else {
+        distance = 1.0f - distance / mortar_size;
+        const float f = distance / mortar_smooth;  // Cycles' smoothstepf
+        mortar = f <= 0.0f ? 0.0f : (f >= 1.0f ? 1.0f : (3.0f * f * f - 2.0f * f * f * f));
+    }
+    return {tint, mortar};
+}
+
 Vec3 magic_texture(Vec3 p, float scale, int depth, float distortion) {
     // Cycles 5.0's svm_magic: each step of the depth turns one coordinate by the others.
     const float two_pi = 2.0f * static_cast<float>(M_PI);

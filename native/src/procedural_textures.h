@@ -61,6 +61,19 @@ struct WaveSettings {
 float wave_texture(Vec3 vector, float scale, float distortion, float detail, float detail_scale,
                    float detail_roughness, float phase, const WaveSettings& settings);
 
+// Brick Texture: the brick's tint (0-1, its hash plus the bias) and the mortar's share at the point.
+struct BrickSettings {
+    float offset = 0.5f;
+    int offset_frequency = 2;
+    float squash = 1.0f;
+    int squash_frequency = 2;
+};
+struct BrickValue {
+    float tint, mortar;
+};
+BrickValue brick_texture(Vec3 p, float mortar_size, float mortar_smooth, float bias, float brick_width,
+                         float row_height, const BrickSettings& settings);
+
 // Magic Texture's Color (its Fac is the colour's average) of `depth` 0 to 10.
 Vec3 magic_texture(Vec3 vector, float scale, int depth, float distortion);
 

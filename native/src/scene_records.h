@@ -200,12 +200,12 @@ static_assert(covers_record<TextureRecord>(RecordLayout<TextureRecord>::fields))
 
 // One node of a shader-node program (shader_program.h): the op, its mode and, per input, the value
 // of an earlier node of the same program or a constant.
-constexpr int kNodeInputs = 8;
+constexpr int kNodeInputs = 10;
 struct NodeRecord {
     int32_t op = 0;
     int32_t mode = 0;
     int32_t reference = -1;  // Image: a texture row; ColorRamp, Curves: an image row (its table)
-    int32_t inputs[kNodeInputs] = {-1, -1, -1, -1, -1, -1, -1, -1};
+    int32_t inputs[kNodeInputs] = {-1, -1, -1, -1, -1, -1, -1, -1, -1, -1};
     float constants[kNodeInputs][3] = {};
     float parameters[4] = {};
 };
@@ -214,7 +214,7 @@ struct RecordLayout<NodeRecord> {
     static constexpr const char* name = "node";
     static constexpr const char* table = "nodes";
     static constexpr std::array<RecordField, 6> fields = {
-        APPM_FIELD(NodeRecord, op, one_of(0, 29), "the operation (NODE_OPS)"),
+        APPM_FIELD(NodeRecord, op, one_of(0, 30), "the operation (NODE_OPS)"),
         APPM_FIELD(NodeRecord, mode, non_negative_int(), "the op's mode (NODE_MODES: a Math node's operation, ...)"),
         APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp, Curves: its table's image row; else -1"),
         APPM_FIELD(NodeRecord, inputs, any(),

@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 30, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 31, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -467,7 +467,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
                                 kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2,
-                                kVectorRotateModes.size()};
+                                kVectorRotateModes.size(), 2};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -493,6 +493,10 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         }
         if (op == NodeOp::Magic) choice(0, 11, 0, "depth");
         if (op == NodeOp::Coordinate) choice(0, kBumpSteps, 0, "bump step");
+        if (op == NodeOp::Brick) {
+            choice(1, 100, 0, "offset frequency");  // Blender's ranges: 1-99
+            choice(3, 100, 0, "squash frequency");
+        }
     }
 }
 
@@ -720,6 +724,16 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 };
                 const Vec3 mapped = node.mode == 1 ? broadcast(curve(v.x).x) : Vec3{curve(v.x).x, curve(v.y).y, curve(v.z).z};
                 out = v * (1.0f - fac) + mapped * fac;
+                break;
+            }
+            case NodeOp::Brick: {
+                const BrickSettings settings{node.parameters[0], static_cast<int>(node.parameters[1]),
+                                             node.parameters[2], static_cast<int>(node.parameters[3])};
+                const BrickValue b = brick_texture(in(0) * scalar(4), scalar(5), scalar(6), scalar(7), scalar(8),
+                                                   scalar(9), settings);
+                // Cycles' svm_node_tex_brick: the two colours by the tint, then the mortar over them.
+                const Vec3 brick = b.mortar != 1.0f ? in(1) * (1.0f - b.tint) + in(2) * b.tint : in(1);
+                out = node.mode == 1 ? broadcast(b.mortar) : brick * (1.0f - b.mortar) + in(3) * b.mortar;
                 break;
             }
             case NodeOp::VectorRotate:

@@ -60,6 +60,8 @@ enum class NodeOp : int {
                        // inputs factor, value; parameters: the curves' x range (min, max), extrapolate, and the
                        // offset the table is stored less (its lowest value, or 0)
     VectorRotate,      // mode: kVectorRotateModes; inputs vector, center, axis, angle, rotation; parameter 0: invert
+    Brick,             // mode 0: Color, 1: Fac; inputs vector, color 1, color 2, mortar, scale, mortar size, mortar
+                       // smooth, bias, brick width, row height; parameters offset, its frequency, squash, its frequency
     Count
 };
 

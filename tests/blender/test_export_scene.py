@@ -210,7 +210,7 @@ def test_mix_and_add_shaders_weigh_and_sum_their_lobes(empty_file):
 def test_unsupported_nodes_get_one_summary_warning_naming_each_material(camera_scene):
     def textured(tree):
         diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
-        tree.links.new(tree.nodes.new('ShaderNodeTexBrick').outputs["Color"], diffuse.inputs["Color"])
+        tree.links.new(tree.nodes.new('ShaderNodeTexSky').outputs["Color"], diffuse.inputs["Color"])
         return diffuse.outputs[0]
 
     def velvet(tree):

@@ -576,6 +576,32 @@ def test_vector_rotate_matches_cycles(rotation_type, invert, tmp_path):
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
+BRICK_CASES = {  # output, offset, squash, mortar size, brick width, row height
+    "colour": ("Color", 0.5, 1.0, 0.02, 0.45, 0.3),
+    "colour, offset 0.3, squashed rows": ("Color", 0.3, 0.6, 0.02, 0.45, 0.3),
+    "mortar (Fac), wide and smooth": ("Fac", 0.5, 1.0, 0.15, 1.0, 0.6),
+}
+
+
+@pytest.mark.parametrize("case", BRICK_CASES)
+def test_brick_texture_matches_cycles(case, tmp_path):
+    """Cycles' bricks: the rows' offset and squash, each brick's tint from its integer hash and the Bias, the
+    mortar's smooth edge, the two colours and the mortar's."""
+    output, offset, squash, mortar, width, height = BRICK_CASES[case]
+
+    def build(tree, emission):
+        brick = node(tree, 'ShaderNodeTexBrick', offset=offset, squash=squash, offset_frequency=2, squash_frequency=3)
+        for name, value in (("Scale", 1.0), ("Mortar Size", mortar), ("Mortar Smooth", 1.0), ("Bias", -0.1),
+                            ("Brick Width", width), ("Row Height", height)):
+            brick.inputs[name].default_value = value
+        brick.inputs["Color1"].default_value = (0.8, 0.3, 0.1, 1.0)
+        brick.inputs["Color2"].default_value = (0.3, 0.5, 0.8, 1.0)
+        brick.inputs["Mortar"].default_value = (0.05, 0.05, 0.05, 1.0)
+        link(tree, brick.outputs[output], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
 def shaped_curve(curve, points):
     """`curve` of a CurveMapping given `points` ((x, y), ...: the first two move, the rest are added)."""
     for k, (x, y) in enumerate(points):
