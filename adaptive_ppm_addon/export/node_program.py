@@ -10,7 +10,7 @@ What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), G
 Incoming), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
-Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (2D and 3D, every
+Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
 Wave, Magic, Brick, RGB, Vector and Float Curves, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
 groups and reroutes.
@@ -304,30 +304,19 @@ class ProgramCompiler:
         raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
 
     def _noise(self, node, output_name):
-        """Noise Texture in 2D and 3D, every type (Blender 4.1+ merged Musgrave into it; 3.x's is fBM,
-        normalized, of lacunarity 2)."""
+        """Noise Texture in 1D to 4D, every type, Offset and Gain linked or not (Blender 4.1+ merged Musgrave
+        into it; 3.x's is fBM, normalized, of lacunarity 2)."""
         dimensions = getattr(node, "noise_dimensions", '3D')
-        if dimensions not in ('2D', '3D'):
-            raise Unsupported(f"Noise Texture in {dimensions}")
-        for identifier in ("Offset", "Gain"):
-            socket = _enabled_input(node, (identifier,))
-            if socket is not None and self.reader.resolve(socket)[1] is not None:
-                raise Unsupported(f"Noise Texture's linked {identifier}")
-
-        def constant(identifier, default):
-            socket = _enabled_input(node, (identifier,))
-            return socket_float(socket) if socket is not None else default
-
         vector, at = self._vector_or_uv(node, 'GENERATED')
         lacunarity = (("Lacunarity",), 'VALUE')
         inputs, constants = self._inputs(node, (("Scale",), 'VALUE'), (("Detail",), 'VALUE'),
-                                         (("Roughness",), 'VALUE'), lacunarity, (("Distortion",), 'VALUE'))
+                                         (("Roughness",), 'VALUE'), lacunarity, (("Distortion",), 'VALUE'),
+                                         (("W",), 'VALUE'), (("Offset",), 'VALUE'), (("Gain",), 'VALUE'))
         if _enabled_input(node, ("Lacunarity",)) is None:  # Blender 3.x: fixed at 2
             constants = constants[:3] + ((2.0,) * 3,) + constants[4:]
         # The mode: (its type, whether the Color output is read), numbered by program_rows.
         mode = (getattr(node, "noise_type", 'FBM'), output_name == "Color")
-        parameters = (constant("Offset", 0.0), constant("Gain", 1.0), float(getattr(node, "normalize", True)),
-                      2.0 if dimensions == '2D' else 3.0)
+        parameters = (0.0, 0.0, float(getattr(node, "normalize", True)), float(int(dimensions[0])))
         return self._add(ProgramNode('NOISE', mode, (vector,) + inputs, (at,) + constants, parameters))
 
     def _voronoi(self, node, output_name):

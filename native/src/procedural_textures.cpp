@@ -160,6 +160,28 @@ float grad3(uint32_t hash, float x, float y, float z) {
     const float v = h < 4 ? y : vt;
     return negate_if(u, h & 1) + negate_if(v, h & 2);
 }
+// A Noise Texture's point in 1 to 4 dimensions (the unused components 0; in 1D the first is W).
+struct NoisePoint {
+    float c[4] = {0, 0, 0, 0};
+    NoisePoint operator*(float k) const { return {{c[0] * k, c[1] * k, c[2] * k, c[3] * k}}; }
+    NoisePoint operator+(const NoisePoint& o) const { return {{c[0] + o.c[0], c[1] + o.c[1], c[2] + o.c[2], c[3] + o.c[3]}}; }
+};
+float grad1(uint32_t hash, float x) {
+    const int h = static_cast<int>(hash & 15u);
+    return negate_if(static_cast<float>(1 + (h & 7)), h & 8) * x;
+}
+float grad4(uint32_t hash, float x, float y, float z, float w) {
+    const int h = static_cast<int>(hash & 31u);
+    const float u = h < 24 ? x : y, v = h < 16 ? y : z, s = h < 8 ? z : w;
+    return negate_if(u, h & 1) + negate_if(v, h & 2) + negate_if(s, h & 4);
+}
+float mix1(float a, float b, float t) { return a + t * (b - a); }
+float perlin_1d(float x) {
+    int X;
+    const float fx = floor_fraction(x, X);
+    return mix1(grad1(hash_uint(static_cast<uint32_t>(X)), fx), grad1(hash_uint(static_cast<uint32_t>(X + 1)), fx - 1.0f),
+                fade(fx));
+}
 float perlin_2d(float x, float y) {
     int X, Y;
     const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y);
@@ -183,11 +205,35 @@ float perlin_3d(float x, float y, float z) {
     return z1 * (y1 * (g(0, 0, 0) * x1 + g(1, 0, 0) * u) + v * (g(0, 1, 0) * x1 + g(1, 1, 0) * u)) +
            w * (y1 * (g(0, 0, 1) * x1 + g(1, 0, 1) * u) + v * (g(0, 1, 1) * x1 + g(1, 1, 1) * u));
 }
+float perlin_4d(float x, float y, float z, float w) {
+    int X, Y, Z, W;
+    const float fx = floor_fraction(x, X), fy = floor_fraction(y, Y), fz = floor_fraction(z, Z),
+                fw = floor_fraction(w, W);
+    const float u = fade(fx), v = fade(fy), t = fade(fz), s = fade(fw);
+    auto g = [&](int dx, int dy, int dz, int dw) {
+        return grad4(hash_uint4(static_cast<uint32_t>(X + dx), static_cast<uint32_t>(Y + dy),
+                                static_cast<uint32_t>(Z + dz), static_cast<uint32_t>(W + dw)),
+                     fx - dx, fy - dy, fz - dz, fw - dw);
+    };
+    // Cycles' quad_mix: the 3D trilinear mix at w and at w + 1, mixed by the fade of fw.
+    const float x1 = 1.0f - u, y1 = 1.0f - v, z1 = 1.0f - t;
+    auto trilinear = [&](int dw) {
+        return z1 * (y1 * (g(0, 0, 0, dw) * x1 + g(1, 0, 0, dw) * u) + v * (g(0, 1, 0, dw) * x1 + g(1, 1, 0, dw) * u)) +
+               t * (y1 * (g(0, 0, 1, dw) * x1 + g(1, 0, 1, dw) * u) + v * (g(0, 1, 1, dw) * x1 + g(1, 1, 1, dw) * u));
+    };
+    return mix1(trilinear(0), trilinear(1), s);
+}
+
 // Signed noise in about [-1, 1]: the scale factors OSL measured, the coordinates wrapped every 100000.
 float wrapped(float p) { return std::fmod(p, 100000.0f) + (std::fabs(p) >= 1000000.0f ? 0.5f : 0.0f); }
-float signed_noise(Vec3 p, int dimensions) {
-    if (dimensions == 2) return 0.6616f * perlin_2d(wrapped(p.x), wrapped(p.y));
-    return 0.9820f * perlin_3d(wrapped(p.x), wrapped(p.y), wrapped(p.z));
+float signed_noise(const NoisePoint& p, int dimensions) {
+    const float* c = p.c;
+    switch (dimensions) {
+        case 1: return 0.2500f * perlin_1d(wrapped(c[0]));
+        case 2: return 0.6616f * perlin_2d(wrapped(c[0]), wrapped(c[1]));
+        case 3: return 0.9820f * perlin_3d(wrapped(c[0]), wrapped(c[1]), wrapped(c[2]));
+        default: return 0.8344f * perlin_4d(wrapped(c[0]), wrapped(c[1]), wrapped(c[2]), wrapped(c[3]));
+    }
 }
 
 struct NoiseShape {
@@ -196,10 +242,10 @@ struct NoiseShape {
     bool normalize;
 };
 
-float fractal_noise(Vec3 p, const NoiseShape& n) {
+float fractal_noise(NoisePoint p, const NoiseShape& n) {
     const int octaves = static_cast<int>(n.detail);
     const float rmd = n.detail - std::floor(n.detail);
-    auto noise = [&](Vec3 q) { return signed_noise(q, n.dimensions); };
+    auto noise = [&](const NoisePoint& q) { return signed_noise(q, n.dimensions); };
     switch (n.type) {
         case 0: {  // fBM
             float fscale = 1.0f, amp = 1.0f, maxamp = 0.0f, sum = 0.0f;
@@ -273,10 +319,14 @@ float fractal_noise(Vec3 p, const NoiseShape& n) {
     }
 }
 
-// Cycles' seeds for distortion and the colour's channels: offsets in [100, 200] per axis.
-Vec3 random_offset(float seed) {
-    return {100.0f + hash_float2_to_float(seed, 0.0f) * 100.0f, 100.0f + hash_float2_to_float(seed, 1.0f) * 100.0f,
-            100.0f + hash_float2_to_float(seed, 2.0f) * 100.0f};
+// Cycles' seeds for distortion and the colour's channels: offsets in [100, 200] per axis used (in 1D the
+// seed's own hash, in 2D to 4D the seed's and the axis').
+NoisePoint random_offset(float seed, int dimensions) {
+    NoisePoint offset;
+    if (dimensions == 1) offset.c[0] = 100.0f + hash_float_to_float(seed) * 100.0f;
+    for (int k = 0; k < dimensions && dimensions > 1; ++k)
+        offset.c[k] = 100.0f + hash_float2_to_float(seed, static_cast<float>(k)) * 100.0f;
+    return offset;
 }
 
 // -- Voronoi (voronoi.h): cells of one point each, searched in the cell's neighbourhood -----------
@@ -546,25 +596,31 @@ const std::vector<const char*> kWaveBandsDirections = {"X", "Y", "Z", "DIAGONAL"
 const std::vector<const char*> kWaveRingsDirections = {"X", "Y", "Z", "SPHERICAL"};
 const std::vector<const char*> kWaveProfiles = {"SIN", "SAW", "TRI"};
 
-Vec3 noise_texture(Vec3 vector, float scale, float detail, float roughness, float lacunarity, float distortion,
-                   const NoiseSettings& settings, bool color) {
-    const NoiseShape shape{settings.type, settings.dimensions, std::clamp(detail, 0.0f, 15.0f),
-                           std::fmax(roughness, 0.0f), lacunarity, settings.offset, settings.gain,
-                           settings.normalize};
-    Vec3 p = vector * scale;
-    if (shape.dimensions == 2) p.z = 0.0f;
-    if (distortion != 0.0f) {
-        const Vec3 shift{signed_noise(p + random_offset(0.0f), shape.dimensions) * distortion,
-                         signed_noise(p + random_offset(1.0f), shape.dimensions) * distortion,
-                         shape.dimensions == 2 ? 0.0f : signed_noise(p + random_offset(2.0f), 3) * distortion};
-        p += shift;
+Vec3 noise_texture(Vec3 vector, float w, float scale, float detail, float roughness, float lacunarity,
+                   float distortion, float offset, float gain, const NoiseSettings& settings, bool color) {
+    const int dims = settings.dimensions;
+    const NoiseShape shape{settings.type, dims, std::clamp(detail, 0.0f, 15.0f), std::fmax(roughness, 0.0f),
+                           lacunarity, offset, gain, settings.normalize};
+    NoisePoint p;
+    if (dims == 1) {
+        p.c[0] = w;
+    } else {
+        p.c[0] = vector.x, p.c[1] = vector.y;
+        if (dims >= 3) p.c[2] = vector.z;
+        if (dims == 4) p.c[3] = w;
+    }
+    p = p * scale;
+    if (distortion != 0.0f) {  // every component shifted by the noise at the point before any moved
+        NoisePoint shift;
+        for (int k = 0; k < dims; ++k)
+            shift.c[k] = signed_noise(p + random_offset(static_cast<float>(k), dims), dims) * distortion;
+        p = p + shift;
     }
     const float value = fractal_noise(p, shape);
     if (!color) return broadcast(value);
-    const float seed_g = shape.dimensions == 2 ? 2.0f : 3.0f, seed_b = seed_g + 1.0f;
-    Vec3 offset_g = random_offset(seed_g), offset_b = random_offset(seed_b);
-    if (shape.dimensions == 2) offset_g.z = offset_b.z = 0.0f;
-    return {value, fractal_noise(p + offset_g, shape), fractal_noise(p + offset_b, shape)};
+    const float seed = static_cast<float>(dims);  // the green and blue channels' seeds: dims and dims + 1
+    return {value, fractal_noise(p + random_offset(seed, dims), shape),
+            fractal_noise(p + random_offset(seed + 1.0f, dims), shape)};
 }
 
 float gradient_texture(Vec3 p, int type) {
@@ -646,7 +702,8 @@ float wave_texture(Vec3 vector, float scale, float distortion, float detail, flo
     if (distortion != 0.0f) {
         const NoiseShape fbm{0, 3, std::clamp(detail, 0.0f, 15.0f), std::fmax(detail_roughness, 0.0f), 2.0f, 0.0f,
                              1.0f, true};
-        n += distortion * (fractal_noise(p * detail_scale, fbm) * 2.0f - 1.0f);
+        const Vec3 q = p * detail_scale;
+        n += distortion * (fractal_noise(NoisePoint{{q.x, q.y, q.z, 0.0f}}, fbm) * 2.0f - 1.0f);
     }
     const float two_pi = 2.0f * static_cast<float>(M_PI);
     if (settings.profile == 0) return 0.5f + 0.5f * std::sin(n - 0.5f * static_cast<float>(M_PI));

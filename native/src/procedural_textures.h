@@ -14,15 +14,14 @@ namespace appm {
 extern const std::vector<const char*> kGradientTypes, kVoronoiFeatures, kVoronoiMetrics, kWaveTypes,
     kWaveBandsDirections, kWaveRingsDirections, kWaveProfiles;
 
-// Noise Texture in 2D or 3D: `type` is kNoiseModes' index (fBM, multifractal, ...); the Fac, or the
-// Color output where `color`.
+// Noise Texture in 1D to 4D (`w` the fourth coordinate, the only one in 1D): `type` is kNoiseModes' index
+// (fBM, multifractal, ...); the Fac, or the Color output where `color`.
 struct NoiseSettings {
     int type = 0, dimensions = 3;
-    float offset = 0.0f, gain = 1.0f;
     bool normalize = true;
 };
-Vec3 noise_texture(Vec3 vector, float scale, float detail, float roughness, float lacunarity, float distortion,
-                   const NoiseSettings& settings, bool color);
+Vec3 noise_texture(Vec3 vector, float w, float scale, float detail, float roughness, float lacunarity,
+                   float distortion, float offset, float gain, const NoiseSettings& settings, bool color);
 
 // Gradient Texture's Fac (its Color is the same in every channel); `type` indexes kGradientTypes.
 float gradient_texture(Vec3 vector, int type);

@@ -481,6 +481,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                             std::to_string(first + static_cast<int>(count) - 1));
         };
         if (op == NodeOp::WhiteNoise) choice(0, 4, 1, "dimensions");
+        if (op == NodeOp::Noise) choice(3, 4, 1, "dimensions");
         if (op == NodeOp::Voronoi) {
             choice(0, kVoronoiFeatures.size(), 0, "feature");
             choice(1, kVoronoiMetrics.size(), 0, "metric");
@@ -681,9 +682,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 break;
             case NodeOp::Noise: {
                 const NoiseSettings settings{node.mode % kNoiseColor, static_cast<int>(node.parameters[3]),
-                                             node.parameters[0], node.parameters[1], node.parameters[2] != 0.0f};
-                out = noise_texture(in(0), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), settings,
-                                    node.mode >= kNoiseColor);
+                                             node.parameters[2] != 0.0f};
+                out = noise_texture(in(0), scalar(6), scalar(1), scalar(2), scalar(3), scalar(4), scalar(5), scalar(7),
+                                    scalar(8), settings, node.mode >= kNoiseColor);
                 break;
             }
             case NodeOp::Gradient: out = broadcast(gradient_texture(in(0), node.mode)); break;

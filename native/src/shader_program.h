@@ -44,7 +44,8 @@ enum class NodeOp : int {
     Mapping,           // mode: kMappingModes; inputs vector, location, rotation (XYZ Euler), scale
     NormalMap,         // mode: kNormalMapModes; inputs strength, color
     Noise,             // mode: kNoiseModes (the type), plus kNoiseColor for the Color output; inputs vector, scale,
-                       // detail, roughness, lacunarity, distortion; parameters offset, gain, normalize, dimensions
+                       // detail, roughness, lacunarity, distortion, w, offset, gain; parameters 2: normalize,
+                       // 3: dimensions (1-4)
     Gradient,          // mode: kGradientTypes; input 0: vector
     WhiteNoise,        // mode 0: Value, 1: Color; inputs vector, w; parameter 0: dimensions (1-4)
     Voronoi,           // mode: kVoronoiOutputs, plus kVoronoiLegacyHash for Blender 4.5's hashes; inputs vector, scale,

@@ -413,16 +413,33 @@ def test_an_image_read_at_generated_coordinates_through_a_ramp_matches_cycles(tm
 NOISE_TYPES = [t.identifier for t in bpy.types.ShaderNodeTexNoise.bl_rna.properties["noise_type"].enum_items]
 
 
-@pytest.mark.parametrize("dimensions", ['2D', '3D'])
+@pytest.mark.parametrize("dimensions", ['1D', '2D', '3D', '4D'])
 @pytest.mark.parametrize("noise_type", NOISE_TYPES)
 def test_noise_texture_matches_cycles(noise_type, dimensions, tmp_path):
-    """Cycles' own Perlin noise, hash and fractals: the Fac of every type, fractional detail, distortion."""
+    """Cycles' own Perlin noise, hash and fractals: the Fac of every type, fractional detail, distortion; W from
+    the point's x (1D reads W alone)."""
     def build(tree, emission):
         noise = node(tree, 'ShaderNodeTexNoise', noise_type=noise_type, noise_dimensions=dimensions)
         noise.inputs["Scale"].default_value = 1.5
         noise.inputs["Detail"].default_value = 1.5
         noise.inputs["Distortion"].default_value = 0.2
+        x, _, _ = separate_generated(tree, scale=1.3, offset=0.1)
+        link(tree, x, socket(noise, "W"))
         link(tree, noise.outputs["Fac"], emission.inputs["Color"])
+
+    assert_agrees(*render_both(program_scene(build), tmp_path))
+
+
+@pytest.mark.parametrize("noise_type", ['HYBRID_MULTIFRACTAL', 'RIDGED_MULTIFRACTAL', 'HETERO_TERRAIN'])
+def test_noise_texture_with_linked_offset_and_gain_and_colour_in_4d_matches_cycles(noise_type, tmp_path):
+    def build(tree, emission):
+        noise = node(tree, 'ShaderNodeTexNoise', noise_type=noise_type, noise_dimensions='4D')
+        noise.inputs["Scale"].default_value = 1.2
+        x, y, _ = separate_generated(tree, scale=0.5, offset=0.3)
+        link(tree, x, socket(noise, "Offset"))
+        link(tree, y, socket(noise, "Gain"))
+        socket(noise, "W").default_value = 0.4
+        link(tree, noise.outputs["Color"], emission.inputs["Color"])
 
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
