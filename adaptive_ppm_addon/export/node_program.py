@@ -7,7 +7,7 @@ is the same value in all three components (the engine stores floats that way), a
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
 What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
-Incoming), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+Incoming), Object Info (but Material Index), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
@@ -30,6 +30,8 @@ TABLE_OPS = ('COLOR_RAMP', 'CURVES')  # ops whose reference is a table among the
 _TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL',
                        "Reflection": 'REFLECTION'}
 _GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
+_OBJECT_INFO = {"Location": 'OBJECT_LOCATION', "Color": 'OBJECT_COLOR', "Alpha": 'OBJECT_ALPHA',
+                "Object Index": 'OBJECT_INDEX', "Random": 'OBJECT_RANDOM'}
 _COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
               "Hue": 0, "Saturation": 1, "Value": 2}
 # The curve nodes: (the value's input, its type, the curves read, whether it is the Float Curve).
@@ -189,6 +191,8 @@ class ProgramCompiler:
             return self._coordinate(_TEXTURE_COORDINATE[name])
         if kind == 'NEW_GEOMETRY' and name in _GEOMETRY:
             return self._coordinate(_GEOMETRY[name])
+        if kind == 'OBJECT_INFO' and name in _OBJECT_INFO:
+            return self._coordinate(_OBJECT_INFO[name])
         if kind == 'UVMAP':
             if node.uv_map:
                 self.reader.note(f"UV Map node ('{node.uv_map}') read as the render UV map")

@@ -183,6 +183,14 @@ def _flat_corner_normals(positions, triangles):
     return np.repeat(normal[:, None, :], 3, axis=1).astype(np.float32)
 
 
+def object_random(instance, native):
+    """Object Info's Random of a depsgraph instance, as Cycles computes it (blender/object.cpp, object.cpp): an
+    instance's own random id, or one from the object's name; over 0xFFFFFFFF in float32, so that a ramp of it
+    picks the same colour."""
+    random_id = instance.random_id if instance.is_instance else native.object_random_id(instance.object.name)
+    return float(np.float32(random_id & 0xFFFFFFFF) * (np.float32(1.0) / np.float32(0xFFFFFFFF)))
+
+
 def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     """ExportedScene of a render depsgraph; `native` is the adaptive_ppm_native module.
 
@@ -261,7 +269,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
                 crypto_ids[n] = cryptomatte.id_of(n)
         objects.append(dict(pass_index=obj.pass_index, cryptomatte_object=crypto_ids[name],
                             cryptomatte_asset=crypto_ids[asset], matrix=matrix[:3],
-                            texture_space=texture_space(obj.data)))
+                            texture_space=texture_space(obj.data), color=tuple(obj.color),
+                            random=object_random(instance, native)))
         cryptomatte_names["CryptoObject"].add(name)
         cryptomatte_names["CryptoAsset"].add(asset)
         object_count += 1

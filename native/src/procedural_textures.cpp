@@ -712,6 +712,12 @@ float wave_texture(Vec3 vector, float scale, float distortion, float detail, flo
     return std::fabs(n - std::floor(n + 0.5f)) * 2.0f;
 }
 
+uint32_t object_random_id(const char* name) {
+    uint32_t i = 0;
+    for (const char* c = name; *c; ++c) i = i * 37u + static_cast<uint32_t>(*c);
+    return hash_uint2(i, 0u);
+}
+
 // Cycles' brick_noise: a fast integer hash in [0, 1).
 float brick_noise(uint32_t n) {
     n = (n + 1013u) & 0x7fffffffu;

@@ -4,6 +4,7 @@
 // (shader_program.cpp) call these with their inputs already read.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "vec3.h"
@@ -72,6 +73,10 @@ struct BrickValue {
 };
 BrickValue brick_texture(Vec3 p, float mortar_size, float mortar_smooth, float bias, float brick_width,
                          float row_height, const BrickSettings& settings);
+
+// Cycles' random id of an object that is not an instance: hash_uint2(hash_string(name), 0), hash_string
+// running i = 37 i + c over the name's chars (as Cycles reads them: signed, where char is).
+uint32_t object_random_id(const char* name);
 
 // Magic Texture's Color (its Fac is the colour's average) of `depth` 0 to 10.
 Vec3 magic_texture(Vec3 vector, float scale, int depth, float distortion);

@@ -78,12 +78,14 @@ struct ObjectRecord {
     float cryptomatte_asset = 0;
     float matrix[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};  // object to world, row-major
     float texture_space[2][3] = {{0, 0, 0}, {1, 1, 1}};  // the mesh's texture space: location, size
+    float color[4] = {1, 1, 1, 1};  // Object > Viewport Display > Color (Object Info's Color and Alpha)
+    float random = 0;               // Object Info's Random
 };
 template <>
 struct RecordLayout<ObjectRecord> {
     static constexpr const char* name = "object";
     static constexpr const char* table = "objects";
-    static constexpr std::array<RecordField, 5> fields = {
+    static constexpr std::array<RecordField, 7> fields = {
         APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
         APPM_FIELD(ObjectRecord, cryptomatte_object, any(), "its Cryptomatte id: the hash of its name as a float"),
         APPM_FIELD(ObjectRecord, cryptomatte_asset, any(),
@@ -92,6 +94,9 @@ struct RecordLayout<ObjectRecord> {
                    "object to world (3 x 4, row-major): shader programs' Object coordinates and normals"),
         APPM_FIELD(ObjectRecord, texture_space, any(),
                    "the mesh's texture space (location, size): Generated = (object - location) / (2 size) + 0.5"),
+        APPM_FIELD(ObjectRecord, color, any(), "the object's colour and alpha (Object Info's Color, Alpha)"),
+        APPM_FIELD(ObjectRecord, random, any(),
+                   "Object Info's Random: the instance's random id / 0xFFFFFFFF, in float32 as Cycles computes it"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));

@@ -31,7 +31,9 @@ const std::vector<const char*> kMixModes = {
     "LINEAR_LIGHT", "DIFFERENCE", "EXCLUSION", "SUBTRACT", "DIVIDE", "HUE", "SATURATION", "COLOR", "VALUE"};
 const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTEP", "SMOOTHERSTEP"};
 const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
-                                                   "POSITION", "NORMAL", "INCOMING", "REFLECTION"};
+                                                   "POSITION", "NORMAL", "INCOMING", "REFLECTION",
+                                                   "OBJECT_LOCATION", "OBJECT_COLOR", "OBJECT_ALPHA", "OBJECT_INDEX",
+                                                   "OBJECT_RANDOM"};
 const std::vector<const char*> kVectorRotateModes = {"AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
@@ -288,6 +290,12 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
         case NodeCoordinate::Incoming: return at.incoming;
         case NodeCoordinate::Reflection:  // Cycles' svm_texco_reflection: -reflect(wi, N)
             return at.normal * (2.0f * dot(at.normal, at.incoming)) - at.incoming;
+        // Object Info (Cycles' svm_node_object_info); nothing for the world.
+        case NodeCoordinate::ObjectLocation: return at.object ? at.object->translation : Vec3{0, 0, 0};
+        case NodeCoordinate::ObjectColor: return at.object ? at.object->color : Vec3{0, 0, 0};
+        case NodeCoordinate::ObjectAlpha: return broadcast(at.object ? at.object->alpha : 0.0f);
+        case NodeCoordinate::ObjectIndex: return broadcast(at.object ? at.object->pass_index : 0.0f);
+        case NodeCoordinate::ObjectRandom: return broadcast(at.object ? at.object->random : 0.0f);
         default: return {0, 0, 0};
     }
 }
@@ -362,6 +370,10 @@ ObjectFrame ObjectFrame::of(const ObjectRecord& record) {
     f.translation = {m[0][3], m[1][3], m[2][3]};
     f.texture_location = {record.texture_space[0][0], record.texture_space[0][1], record.texture_space[0][2]};
     f.texture_size = {record.texture_space[1][0], record.texture_space[1][1], record.texture_space[1][2]};
+    f.color = {record.color[0], record.color[1], record.color[2]};
+    f.alpha = record.color[3];
+    f.random = record.random;
+    f.pass_index = static_cast<float>(record.pass_index);
     return f;
 }
 
@@ -522,8 +534,8 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         if (node.op == NodeOp::Bump) reads_bump_ = true;
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
-            reads_object_ = reads_object_ || which == NodeCoordinate::Generated ||
-                            which == NodeCoordinate::Object || which == NodeCoordinate::ObjectNormal;
+            reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
+                            which == NodeCoordinate::ObjectNormal || which >= NodeCoordinate::ObjectLocation;
         }
         nodes_.push_back(node);
     }

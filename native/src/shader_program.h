@@ -80,6 +80,11 @@ enum class NodeCoordinate : int {
     Normal,          // Geometry > Normal: the shading normal, world space
     Incoming,        // Geometry > Incoming: towards the viewer
     Reflection,      // Texture Coordinate > Reflection: the view mirrored about the shading normal, world space
+    ObjectLocation,  // Object Info: the object's origin in the world, its colour, alpha, pass index, random
+    ObjectColor,
+    ObjectAlpha,
+    ObjectIndex,
+    ObjectRandom,
     Count
 };
 
@@ -98,6 +103,8 @@ struct ObjectFrame {
     Vec3 translation;
     float det = 1;
     Vec3 texture_location, texture_size;
+    Vec3 color{1, 1, 1};  // Object Info's
+    float alpha = 1, random = 0, pass_index = 0;
 
     static ObjectFrame of(const ObjectRecord& record);
     // A^-1 (p - translation); the origin where A is singular.

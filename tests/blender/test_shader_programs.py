@@ -619,6 +619,41 @@ def test_brick_texture_matches_cycles(case, tmp_path):
     assert_agrees(*render_both(program_scene(build), tmp_path))
 
 
+@pytest.mark.parametrize("outputs", [("Random", "Object Index", "Alpha"), ("Location", "Color")])
+def test_object_info_matches_cycles(outputs, tmp_path):
+    """Four planes of one material, each its own pass index, colour, place (and so random id): Object Info's
+    outputs, the index and the location scaled into range."""
+    def build(tree, emission):
+        info = node(tree, 'ShaderNodeObjectInfo')
+        if outputs[0] == "Location":
+            half = node(tree, 'ShaderNodeVectorMath', operation='MULTIPLY_ADD')
+            half.inputs[1].default_value, half.inputs[2].default_value = (0.4, 0.4, 0.4), (0.5, 0.5, 0.5)
+            link(tree, info.outputs["Location"], half.inputs[0])
+            mix = node(tree, 'ShaderNodeMix', data_type='RGBA', blend_type='MIX')
+            mix.inputs[0].default_value = 0.5
+            link(tree, half.outputs[0], mix.inputs[6])
+            link(tree, info.outputs["Color"], mix.inputs[7])
+            link(tree, mix.outputs[2], emission.inputs["Color"])
+            return
+        tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+        tenth.inputs[1].default_value = 0.1
+        link(tree, info.outputs["Object Index"], tenth.inputs[0])
+        three_channels(tree, emission, [info.outputs["Random"], tenth.outputs[0], info.outputs["Alpha"]])
+
+    scene = program_scene(build)
+    first = next(o for o in scene.objects if o.type == 'MESH')
+    first.scale = (0.45, 0.45, 1.0)
+    for k, (x, y) in enumerate(((-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5))):
+        plane = first if k == 0 else first.copy()
+        if k:
+            scene.collection.objects.link(plane)
+        plane.name = f"plane {k}"
+        plane.location = (x, y, 0.0)
+        plane.pass_index = 2 + 3 * k
+        plane.color = (0.2 + 0.2 * k, 0.9 - 0.2 * k, 0.4, 0.3 + 0.15 * k)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
 def shaped_curve(curve, points):
     """`curve` of a CurveMapping given `points` ((x, y), ...: the first two move, the rest are added)."""
     for k, (x, y) in enumerate(points):

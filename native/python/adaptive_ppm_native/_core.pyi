@@ -315,3 +315,6 @@ def glossy_sample(wo: tuple[float, float, float], roughness: float, color: tuple
 
 def encode_decode_direction(d: NDArray[np.float32]) -> NDArray[np.float32]:
     """Unit directions (n,3) after the photon's 32-bit direction encoding and back."""
+
+def object_random_id(name: str) -> int:
+    """Cycles' random id of an object that is not an instance (Object Info's Random), from its name."""

@@ -1,6 +1,7 @@
 // The scene: its records' layouts (RECORD_LAYOUTS, from scene_records.h), the
 // constants their fields take, and Scene built from geometry arrays and records.
 #include <cmath>
+#include <string>
 
 #include "common.h"
 #include "../lights.h"
@@ -126,6 +127,8 @@ void bind_scene(nb::module_& m) {
     settings["VORONOI"] = voronoi;
     settings["WAVE"] = wave;
     m.attr("NODE_SETTINGS") = settings;
+    m.def("object_random_id", [](const std::string& name) { return object_random_id(name.c_str()); },
+          "Cycles' random id of an object that is not an instance (Object Info's Random), from its name");
     m.attr("NODE_MODES") = modes;
     m.attr("MAX_PROGRAM_NODES") = kMaxProgramNodes;
 
