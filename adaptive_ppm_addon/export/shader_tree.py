@@ -37,7 +37,7 @@ class ShaderTreeReader:
     def __init__(self, images):
         self.images = images
         self.notes = []
-        self.image_notes = []  # those about an image's own pixels or source, which no other reading mends
+        self.image_notes = []  # those about an image's own pixels, which no other reading mends
         self._path = ()
 
     def note(self, text, about_image=False):
@@ -171,7 +171,7 @@ class ShaderTreeReader:
         if self.images.note(index):
             self.note(self.images.note(index), about_image=True)
         if image is not None and image.source in ('SEQUENCE', 'MOVIE', 'TILED'):
-            self.note(f"{image.source.lower()} image '{image.name}' read as a still image", about_image=True)
+            self.note(f"{image.source.lower()} image '{image.name}' read as a still image")  # the bake reads its frame
         return TextureRef(index, INTERPOLATION.get(node.interpolation, 'LINEAR'), 'REPEAT', IDENTITY_UV,
                           (float(strength),) * 3)
 

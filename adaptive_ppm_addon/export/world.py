@@ -49,10 +49,14 @@ def export_world(world, images, report, frame=1):
     exported = _export_radiance(world, images, notes, image_notes)
     if any(note not in image_notes for note in notes):
         exported = _baked(world, images, notes, report, frame) or exported
-    else:  # exact but for the image itself (its bad pixels, a sequence's first frame): Cycles' bake mends nothing
+    else:  # exact but for the image itself (its bad pixels): Cycles' bake mends nothing
         for note in notes:
             report.approximate('World', world.name, note)
     exported.camera_visible = camera_visible(world)
+    output = output_node(world.node_tree if uses_nodes(world) else None, 'OUTPUT_WORLD')
+    volume = find_input(output, "Volume") if output is not None else None
+    if volume is not None and linked_node(volume) is not None:
+        report.approximate('World', world.name, "its Volume not rendered")
     return exported
 
 

@@ -8,9 +8,10 @@ process that is rendering. It gets the world through a library file written for 
 per world content (its fingerprint: every node's settings, socket values, links and images), so an
 animation's frames and the viewport's redraws bake a world once until it changes.
 
-Resolution and samples are a measured choice (docs/world-bake.md): at 1024x512 a texel spans 0.35
-degrees, so a 0.545-degree sun disc keeps its power and direction but its edge is a texel wide; 32
-samples of a box-filtered texel leave the sun's power within 1% of 256 samples' (measured).
+Resolution and samples are a measured choice (docs/world.md): at 1024x512 a texel spans 0.35 degrees,
+so a 0.545-degree sun disc keeps its power and direction but its edge is a texel wide; 16 samples per
+texel, with the texels around a sun rendered again at 64 times that, leave a sky's power within 0.15% of
+a bake of 8 times the samples (measure.world_bake).
 """
 import os
 import subprocess
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .image import ImagePixels
+from .nodes import uses_nodes
 
 BAKE_WIDTH, BAKE_HEIGHT, BAKE_SAMPLES = 1024, 512, 16
 BAKE_TIMEOUT_SECONDS = 600
@@ -43,7 +45,17 @@ class BakedWorld:
 
 
 def bake_world(world, frame=1, width=BAKE_WIDTH, height=BAKE_HEIGHT, samples=BAKE_SAMPLES):
-    """BakedWorld of a bpy World rendered by Cycles, its animation at `frame`; raises BakeError."""
+    """BakedWorld of a bpy World rendered by Cycles, its animation at `frame`; raises BakeError (for any
+    failure: a bake that cannot run leaves the render to go on with the approximations, said)."""
+    try:
+        return _bake(world, frame, width, height, samples)
+    except BakeError:
+        raise
+    except Exception as error:  # noqa: BLE001 - what a separate Blender and the file system can raise
+        raise BakeError(f"{type(error).__name__}: {error}") from error
+
+
+def _bake(world, frame, width, height, samples):
     key = (world_fingerprint(world), frame if is_animated(world) else None, width, height, samples)
     if key in _bakes:
         _bakes.move_to_end(key)
@@ -72,14 +84,14 @@ def _render(world, frame, width, height, samples):
         arguments = [library, original.name, str(width), str(height), str(samples), str(frame), output]
         command, environment = _blender_command(bpy)
         try:
-            done = subprocess.run(command + arguments, capture_output=True, text=True, env=environment,
-                                  timeout=BAKE_TIMEOUT_SECONDS)
+            done = subprocess.run(command + arguments, capture_output=True, text=True, encoding='utf-8',
+                                  errors='replace', env=environment, timeout=BAKE_TIMEOUT_SECONDS)
         except subprocess.TimeoutExpired as error:
             raise BakeError(f"the bake took over {BAKE_TIMEOUT_SECONDS} s") from error
         except OSError as error:
             raise BakeError(f"Blender could not be started for the bake: {error}") from error
         if done.returncode != 0 or not os.path.exists(output):
-            lines = [line for line in (done.stderr + done.stdout).splitlines() if line.strip()]
+            lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]  # the traceback last
             raise BakeError("Cycles' bake failed: " + (" / ".join(lines[-3:]) or f"exit code {done.returncode}"))
         rgba = np.fromfile(output, dtype=np.float32)
     if rgba.size != width * height * 4:
@@ -103,7 +115,7 @@ def _blender_command(bpy):
 def world_fingerprint(world):
     """A hashable description of everything Cycles reads of a world: its colour, and its node tree's
     nodes (settings, socket values), links and the images and objects they use, groups included."""
-    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    tree = world.node_tree if uses_nodes(world) else None
     return (tuple(world.color), _tree_description(tree, set()) if tree is not None else None)
 
 
@@ -155,8 +167,20 @@ def _struct_description(struct, trees_seen, structs_seen, depth):
                 items.append((name, tuple(_struct_description(item, trees_seen, structs_seen, depth + 1)
                                           for item in value if item.as_pointer() not in structs_seen)))
         else:
-            items.append((name, tuple(value) if getattr(prop, "array_length", 0) else value))
+            items.append((name, _hashable(value)))
     return tuple(items)
+
+
+def _hashable(value):
+    """A property's value as a key: arrays (of any dimension) as nested tuples, enum flags as sorted tuples."""
+    if isinstance(value, (set, frozenset)):
+        return tuple(sorted(value))
+    if isinstance(value, (str, bytes, int, float, bool)) or value is None:
+        return value
+    try:
+        return tuple(_hashable(v) for v in value)
+    except TypeError:
+        return repr(value)
 
 
 def _id_description(datablock, trees_seen):
@@ -175,32 +199,28 @@ def _id_description(datablock, trees_seen):
     return (type(datablock).__name__, datablock.name_full)
 
 
-def is_animated(world):
-    """Whether the world or a node tree it uses has keyframes or drivers (then a bake is kept per frame:
-    the fingerprint reads the values of the frame the scene is at, which a driver need not change)."""
-    trees = [world.node_tree] if getattr(world, "node_tree", None) is not None else []
-    datablocks, seen = [world], set()
+def node_trees(tree):
+    """A node tree and every group tree it uses, each once."""
+    trees, seen = [tree] if tree is not None else [], set()
     while trees:
         tree = trees.pop()
         if tree.name_full in seen:
             continue
         seen.add(tree.name_full)
-        datablocks.append(tree)
+        yield tree
         trees.extend(n.node_tree for n in tree.nodes if n.type == 'GROUP' and n.node_tree is not None)
-    for datablock in datablocks:
+
+
+def is_animated(world):
+    """Whether the world or a node tree it uses has keyframes or drivers (then a bake is kept per frame:
+    the fingerprint reads the values of the frame the scene is at, which a driver need not change)."""
+    for datablock in (world, *node_trees(world.node_tree)):
         animation = getattr(datablock, "animation_data", None)
         if animation is not None and (animation.action is not None or len(animation.drivers)):
             return True
     return False
 
 
-def tree_node_types(tree, trees_seen=frozenset()):
+def tree_node_types(tree):
     """The types of every node in a tree and the groups it uses."""
-    if tree is None or tree.name_full in trees_seen:
-        return set()
-    types = set()
-    for node in tree.nodes:
-        types.add(node.type)
-        if node.type == 'GROUP':
-            types |= tree_node_types(node.node_tree, trees_seen | {tree.name_full})
-    return types
+    return {node.type for t in node_trees(tree) for node in t.nodes}

@@ -42,16 +42,33 @@ def _panoramic_camera(scene):
     scene.camera = camera
 
 
+def _as_the_lights_see_it(world):
+    """The world as it lights the scene, which is what the bake is for: seen by the bake's camera rays even
+    where its Ray Visibility hides it from cameras, and without its volume (the engine renders none; the
+    bake's rays would cross it)."""
+    visibility = getattr(world, "cycles_visibility", None)
+    if visibility is not None:
+        visibility.camera = True
+    tree = world.node_tree
+    for output in (n for n in tree.nodes if n.type == 'OUTPUT_WORLD') if tree is not None else ():
+        volume = output.inputs.get("Volume")
+        for link in list(volume.links) if volume is not None else ():
+            tree.links.remove(link)
+
+
 def main():
     library, name, width, height, samples, frame, output = _arguments()
+    for obj in list(bpy.data.objects):  # the startup file's cube, light and camera (before the world's own come)
+        bpy.data.objects.remove(obj)
     with bpy.data.libraries.load(library) as (_, loaded):
         loaded.worlds = [name]
     world = loaded.worlds[0]
+    if world is None:
+        raise RuntimeError(f"world '{name}' is not in the file written for the bake")
     scene = bpy.context.scene
-    for obj in list(bpy.data.objects):  # the startup file's cube, light and camera
-        bpy.data.objects.remove(obj)
     _panoramic_camera(scene)
     scene.world = world
+    _as_the_lights_see_it(world)
     scene.frame_set(frame)
     render = scene.render
     render.engine = 'CYCLES'
@@ -60,7 +77,7 @@ def main():
     cycles.samples = samples
     cycles.use_adaptive_sampling = False
     cycles.use_denoising = False
-    cycles.pixel_filter_type = 'BOX'  # each texel the mean over its own solid angle
+    cycles.pixel_filter_type = 'BOX'  # each texel the mean over its longitude-latitude rectangle
     cycles.filter_width = 1.0
     render.resolution_x, render.resolution_y, render.resolution_percentage = width, height, 100
     render.film_transparent = False

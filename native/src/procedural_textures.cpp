@@ -141,10 +141,17 @@ Vec3 hash_int3_to_float3(int32_t x, int32_t y, int32_t z) {
 
 // -- Cycles' Perlin noise (kernel/svm/noise.h, after OSL) and its fractals (fractal_noise.h) ---------
 
+// floor(x) as an int, x first kept where the int and its neighbours' offsets cannot overflow (NaN as 0):
+// a coordinate's cell, or a brick's row, for any input.
+float bounded_floor(float x) {
+    constexpr float kLimit = 1 << 30;
+    return std::isnan(x) ? 0.0f : std::floor(std::clamp(x, -kLimit, kLimit));
+}
+
 float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
 float negate_if(float v, int condition) { return condition ? -v : v; }
 float floor_fraction(float x, int& i) {
-    const float f = std::floor(x);
+    const float f = bounded_floor(x);
     i = static_cast<int>(f);
     return x - f;
 }
@@ -387,7 +394,7 @@ struct CellCoordinates {
     Vec3 cell_f, local;
     int x, y, z;
     CellCoordinates(Vec3 p, int dimensions) {
-        cell_f = {std::floor(p.x), std::floor(p.y), dimensions == 2 ? 0.0f : std::floor(p.z)};
+        cell_f = {bounded_floor(p.x), bounded_floor(p.y), dimensions == 2 ? 0.0f : bounded_floor(p.z)};
         local = p - cell_f;
         x = static_cast<int>(cell_f.x);
         y = static_cast<int>(cell_f.y);
@@ -728,13 +735,13 @@ float brick_noise(uint32_t n) {
 
 BrickValue brick_texture(Vec3 p, float mortar_size, float mortar_smooth, float bias, float brick_width,
                          float row_height, const BrickSettings& s) {
-    const int row = static_cast<int>(std::floor(p.y / row_height));
+    const int row = static_cast<int>(bounded_floor(p.y / row_height));
     float offset = 0.0f;
     if (s.offset_frequency && s.squash_frequency) {
         brick_width *= (row % s.squash_frequency) ? 1.0f : s.squash;
         offset = (row % s.offset_frequency) ? 0.0f : brick_width * s.offset;
     }
-    const int brick = static_cast<int>(std::floor((p.x + offset) / brick_width));
+    const int brick = static_cast<int>(bounded_floor((p.x + offset) / brick_width));
     const float x = (p.x + offset) - brick_width * static_cast<float>(brick);
     const float y = p.y - row_height * static_cast<float>(row);
     const uint32_t key = (static_cast<uint32_t>(row) << 16) + (static_cast<uint32_t>(brick) & 0xFFFFu);

@@ -474,9 +474,14 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
 }
 
 void Scene::bump_steps(ShadingContext& at, const SurfacePoint& sp) const {
-    // Steps short against the scene's features and long against float rounding at the point (1e-4 of
-    // its distance from the origin, at least 1e-4): a Bump's differences are then its Height's gradient.
-    const float step = 1e-4f * std::fmax(1.0f, max_abs_component(sp.position));
+    // Steps short against the surface's features and long against float rounding at the point: 1e-4
+    // (times the point's largest coordinate beyond 1), down to a hundredth of the triangle's longest edge
+    // but not below a tenth of that. A Bump's differences are then its Height's gradient.
+    const auto& corners = triangles_[sp.triangle];
+    const Vec3 p0 = positions_[corners[0]], p1 = positions_[corners[1]], p2 = positions_[corners[2]];
+    const float edge = std::fmax(length(p1 - p0), std::fmax(length(p2 - p1), length(p0 - p2)));
+    const float reach = 1e-4f * std::fmax(1.0f, max_abs_component(sp.position));
+    const float step = std::clamp(0.01f * edge, 0.1f * reach, reach);
     const Vec3 n = at.normal;
     const Vec3 helper = std::fabs(n.x) < 0.9f ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
     const Vec3 first = normalize(cross(helper, n)), second = cross(n, first);
@@ -485,9 +490,8 @@ void Scene::bump_steps(ShadingContext& at, const SurfacePoint& sp) const {
     at.bump_step_length = step;
     if (corner_uvs_.empty()) return;
     // The UV's gradient over the triangle's plane: g with g . e1 = du1 and g . e2 = du2 (likewise v).
-    const auto& tri = triangles_[sp.triangle];
     const auto& uv = corner_uvs_[sp.triangle];
-    const Vec3 e1 = positions_[tri[1]] - positions_[tri[0]], e2 = positions_[tri[2]] - positions_[tri[0]];
+    const Vec3 e1 = p1 - p0, e2 = p2 - p0;
     const float a = dot(e1, e1), b = dot(e1, e2), c = dot(e2, e2), det = a * c - b * b;
     if (!(std::fabs(det) > 0.0f)) return;
     for (int k = 0; k < 2; ++k) {

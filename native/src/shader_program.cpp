@@ -300,19 +300,24 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
     }
 }
 
-// Cycles' svm_node_set_bump in the limit of a small step: the normal tilted against the Height's surface
-// gradient times Distance (its differences over the steps), then blended with the normal by Strength.
+// Cycles' svm_node_set_bump with the point's steps as its differentials: the Normal input tilted against
+// the Height's surface gradient times Distance, in the frame the steps make about that normal (with the
+// shading normal as the Normal: normal - Distance * gradient), then blended with it by Strength.
 Vec3 bump(float strength, float distance, float here, float along_first, float along_second, Vec3 normal,
           bool invert, const ShadingContext& at) {
-    if (at.bump_step_length <= 0.0f) return normal;
+    const float step = at.bump_step_length;
+    if (step <= 0.0f) return normal;
     // Seen from the back, Cycles tilts the flipped normal the other way (its differentials keep the
     // front's orientation): the normal from the back is the front's, flipped (measured against it).
     const float scale = (invert != at.backfacing) ? -distance : distance;
-    const Vec3 gradient = (at.bump_step[0] * (along_first - here) + at.bump_step[1] * (along_second - here)) /
-                          (at.bump_step_length * at.bump_step_length);
-    const Vec3 tilted = safe_normalize(normal - gradient * scale);
+    const Vec3 first = at.bump_step[0] / step, second = at.bump_step[1] / step;
+    const Vec3 rx = cross(second, normal), ry = cross(normal, first);
+    const float det = dot(first, rx);
+    const Vec3 gradient = rx * ((along_first - here) / step) + ry * ((along_second - here) / step);
+    const Vec3 tilted = safe_normalize(normal * std::fabs(det) - gradient * (det < 0.0f ? -scale : scale));
     if (length(tilted) == 0.0f || !std::isfinite(tilted.x + tilted.y + tilted.z)) return normal;
-    return safe_normalize(tilted * std::fmax(strength, 0.0f) + normal * (1.0f - std::fmax(strength, 0.0f)));
+    const float s = std::fmax(strength, 0.0f);
+    return safe_normalize(tilted * s + normal * (1.0f - s));
 }
 
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.

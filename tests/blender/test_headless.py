@@ -220,6 +220,29 @@ def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
     _check_cornell_image(output, 20, 20)
 
 
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_bakes_a_world_laid_out_as_its_environment_textures_read_it(tmp_path):
+    # 3.4's panoramic camera is set otherwise than 5.0's (camera.data.cycles.panorama_type): the bake of a world
+    # whose colour is its direction must still be laid out as an Environment Texture reads it, to the
+    # tolerance test_world_bake.py derives.
+    script = textwrap.dedent(f"""
+        import sys
+        sys.path[:0] = [{str(ROOT)!r}, {str(ROOT / "tests" / "blender")!r}] + {[p for p in sys.path if p.endswith("site-packages")]!r}
+        import numpy as np
+        import bpy
+        from test_world_bake import LAYOUT_TOLERANCE, direction_world, texel_directions
+        from adaptive_ppm_addon.export.world_bake import BAKE_HEIGHT, BAKE_WIDTH, bake_world
+        rgb = bake_world(direction_world()).pixels.rgb.reshape(BAKE_HEIGHT, BAKE_WIDTH, 3)
+        error = float(np.abs(rgb - (0.5 + 0.5 * texel_directions())).max())
+        print("LAYOUT", error, LAYOUT_TOLERANCE)
+        """)
+    run = subprocess.run([BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python-expr", script],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    error, tolerance = (float(x) for x in re.search(r"LAYOUT (\S+) (\S+)", run.stdout).groups())
+    assert error < tolerance, (error, tolerance)
+
+
 def _cycles_3_render(blend, output, samples, seed=1, bounces=8):
     """Render `blend` with Blender 3.4's own Cycles as measure.cycles sets it (which 3.4's Python, without
     numpy, cannot import) into the EXR `output`."""

@@ -34,20 +34,58 @@ def direction_world():
     return world
 
 
-def test_the_bake_is_laid_out_as_an_environment_texture_reads_it(empty_file):
-    # Each texel of the bake holds the world along the direction an equirectangular Environment Texture reads
-    # there (its centre column +X, u growing towards -Y, row 0 at the bottom: -Z). A texel is the box-filtered
-    # mean over its own solid angle, so it may differ from its centre's value by the colour's change over half
-    # a texel's diagonal: 0.5 per radian times sqrt(2)/2 * pi / BAKE_HEIGHT.
-    baked = bake_world(direction_world())
-    rgb = baked.pixels.rgb.reshape(BAKE_HEIGHT, BAKE_WIDTH, 3)
+def texel_directions():
+    """(BAKE_HEIGHT, BAKE_WIDTH, 3) unit directions an equirectangular Environment Texture reads at the bake's
+    texel centres (its centre column +X, u growing towards -Y, row 0 at the bottom: -Z)."""
     v, u = np.meshgrid((np.arange(BAKE_HEIGHT) + 0.5) / BAKE_HEIGHT, (np.arange(BAKE_WIDTH) + 0.5) / BAKE_WIDTH,
                        indexing="ij")
     longitude, latitude = (0.5 - u) * 2 * math.pi, (v - 0.5) * math.pi
-    direction = np.stack([np.cos(latitude) * np.cos(longitude), np.cos(latitude) * np.sin(longitude),
-                          np.sin(latitude)], axis=-1)
-    error = np.abs(rgb - (0.5 + 0.5 * direction)).max()
-    assert error < 0.5 * math.sqrt(0.5) * math.pi / BAKE_HEIGHT, error
+    return np.stack([np.cos(latitude) * np.cos(longitude), np.cos(latitude) * np.sin(longitude),
+                     np.sin(latitude)], axis=-1)
+
+
+# A texel is the mean of 16 samples over its longitude-latitude rectangle, a colour linear in the direction to
+# second order there: its centre's value, off by the colour's change (0.5 per radian) over the samples' mean
+# offset from the centre. Stratified, that offset has a spread of about 0.02 of a texel, so 0.1 of a texel
+# (5 spreads) bounds it; a bake half a texel off would be 5 times that.
+LAYOUT_TOLERANCE = 0.5 * 0.1 * math.pi / BAKE_HEIGHT
+
+
+def test_the_bake_is_laid_out_as_an_environment_texture_reads_it(empty_file):
+    rgb = bake_world(direction_world()).pixels.rgb.reshape(BAKE_HEIGHT, BAKE_WIDTH, 3)
+    error = np.abs(rgb - (0.5 + 0.5 * texel_directions())).max()
+    assert error < LAYOUT_TOLERANCE, error
+
+
+def test_a_world_is_baked_as_it_lights_the_scene(empty_file, monkeypatch):
+    # Ray Visibility > Camera off hides the world from cameras, not from the light it brings: the bake (a camera's
+    # view) still holds it. A Texture Coordinate's Object (an empty turned 90 degrees about z) keeps its turn
+    # in the bake's Blender. A world Volume is left out (the engine renders none): the surface's colour stays.
+    monkeypatch.setattr(world_bake, "_bakes", type(world_bake._bakes)())
+    world = direction_world()
+    world.cycles_visibility.camera = False
+    empty = bpy.data.objects.new("turn", None)
+    bpy.context.scene.collection.objects.link(empty)
+    empty.rotation_euler = (0.0, 0.0, math.pi / 2)
+    bpy.context.view_layer.update()
+    tree = world.node_tree
+    coordinate = next(n for n in tree.nodes if n.type == 'TEX_COORD')
+    coordinate.object = empty
+    link(tree, coordinate.outputs["Object"], next(n for n in tree.nodes if n.type == 'VECT_MATH').inputs[0])
+    volume = node(tree, "ShaderNodeVolumePrincipled")
+    volume.inputs["Density"].default_value = 5.0
+    link(tree, volume.outputs[0], tree.nodes["World Output"].inputs["Volume"])
+    rgb = bake_world(world).pixels.rgb.reshape(BAKE_HEIGHT, BAKE_WIDTH, 3)
+    d = texel_directions()
+    in_the_empty = np.stack([d[..., 1], -d[..., 0], d[..., 2]], axis=-1)  # the direction turned by -90 degrees
+    error = np.abs(rgb - (0.5 + 0.5 * in_the_empty)).max()
+    assert error < LAYOUT_TOLERANCE, error
+    from adaptive_ppm_addon.export.image import ImageTable
+    from adaptive_ppm_addon.export.report import ExportReport
+    from adaptive_ppm_addon.export.world import export_world
+    report = ExportReport()
+    export_world(world, ImageTable(report), report)
+    assert report.approximated('World') == {world.name: [BAKED_NOTE, "its Volume not rendered"]}
 
 
 def test_a_world_the_engine_does_not_read_is_the_background_cycles_renders(empty_file, tmp_path):

@@ -205,6 +205,16 @@ def test_a_sky_world_is_baked_and_shown_in_the_rendered_viewport(window_session)
     assert states["first_world"]["restarts"][0] > states["sky"]["restarts"][0]
     sky, before = (_viewport_pixels(output, session, f"viewport_{label}") for label in ("sky", "beta"))
     assert np.abs(sky - before).mean() > 0.01, "the sky world does not reach the viewport's image"
+    assert session["baked_worlds_after_sky"] >= 1, "the sky was not baked (its fallback drew instead)"
+
+
+def test_f12_bakes_a_sky_world_from_its_render_thread(window_session):
+    # The timed F12 render has the sky world: the bake runs from the render job's thread (the library file
+    # written there), names the world as evaluated by Cycles, and nothing says it could not be baked.
+    _, session, console = window_session
+    warnings = session["timed_export_warnings"]
+    assert any("'window sky texture' (evaluated by Cycles" in w for w in warnings), warnings
+    assert not any("could not be baked" in w for w in warnings), warnings
 
 
 def test_leaving_rendered_mode_stops_the_worker(window_session):

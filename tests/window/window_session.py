@@ -160,6 +160,8 @@ def sky_world():
 
 
 def first_world_again():
+    from adaptive_ppm_addon.export import world_bake
+    session["baked_worlds_after_sky"] = len(world_bake._bakes)  # kept only where a bake succeeded
     bpy.context.scene.world = bpy.data.worlds[session["first_world"]]
     view3d_area().tag_redraw()
 
@@ -416,6 +418,8 @@ def start_timed_render():
     settings = bpy.context.scene.adaptive_ppm
     settings.passes, settings.noise_threshold, settings.time_limit = 0, 0.0, TIMED_RENDER_SECONDS
     settings.use_denoising = False
+    # The sky world of the viewport step: F12 bakes it from its render thread (issue 21).
+    bpy.context.scene.world = bpy.data.worlds["window sky texture"]
     bpy.ops.render.render('INVOKE_DEFAULT')
 
 
@@ -491,6 +495,8 @@ class Driver:
                 return 0.05
             session["step_seconds"].append(("the timed F12 render", elapsed))
             session["timed_render_stats"] = render_stats()
+            from adaptive_ppm_addon import engine
+            session["timed_export_warnings"] = [str(w) for w in engine.last_render_stats.get("export_warnings", [])]
             finish()
         except Exception as error:
             session["errors"].append(str(error) if isinstance(error, StepTooLong) else traceback.format_exc())
