@@ -44,3 +44,26 @@ def block_agreement(ours, cycles, what=""):
     lit = reference.max(axis=-1) > 0.05 * reference.max()
     noise = (Z * np.sqrt(var_ours + var_cycles)).max(axis=-1)
     return share, report, float(np.median(noise[lit] / reference.max(axis=-1)[lit]))
+
+
+def render_agreement(make_scene, size, seeds, passes, samples, directory, what=""):
+    """block_agreement of a scene rendered in this process: `seeds` renders of ours (`passes` passes of 100,000
+    photons, 8 bounces) against two Cycles seeds of `samples` samples, each from a fresh make_scene(); the
+    images go through `directory`."""
+    from adaptive_ppm_addon import engine
+    from .cycles import configure_reference_cycles
+    from .user_scenes import render, set_output
+    ours, cycles = [], []
+    for seed in range(seeds):
+        scene = make_scene()
+        set_output(scene, size, size, directory / "ours.exr")
+        scene.render.engine = engine.ENGINE_ID
+        s = scene.adaptive_ppm
+        s.passes, s.photons_per_pass, s.seed, s.threads, s.max_bounces = passes, 100_000, seed, 0, 8
+        ours.append(render(scene, directory / "ours.exr")[0])
+    for seed in (1, 2):
+        scene = make_scene()
+        set_output(scene, size, size, directory / "cycles.exr")
+        configure_reference_cycles(scene, samples, seed=seed, bounces=8)
+        cycles.append(render(scene, directory / "cycles.exr")[0])
+    return block_agreement(np.array(ours), np.array(cycles), what)

@@ -19,16 +19,13 @@ import time
 from pathlib import Path
 
 import bpy  # first: before anything that loads native libraries
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from .block_agreement import block_agreement  # noqa: E402
-from .cycles import configure_reference_cycles  # noqa: E402
+from .block_agreement import render_agreement  # noqa: E402
 from .program_scenes import LIT_MATERIALS, cube_and_sphere_scene, with_program_materials  # noqa: E402
-from .user_scenes import render, set_output  # noqa: E402
 
 
 def fresh_scene(material, size, constant=False):
@@ -65,21 +62,7 @@ def seconds_per_pass(material, size, rounds, photons):
 
 
 def agreement(material, size, seeds, passes, samples, directory):
-    from adaptive_ppm_addon import engine
-    ours, cycles = [], []
-    for seed in range(seeds):
-        scene = fresh_scene(material, size)
-        set_output(scene, size, size, directory / "ours.exr")
-        scene.render.engine = engine.ENGINE_ID
-        s = scene.adaptive_ppm
-        s.passes, s.photons_per_pass, s.seed, s.threads, s.max_bounces = passes, 100_000, seed, 0, 8
-        ours.append(render(scene, directory / "ours.exr")[0])
-    for seed in (1, 2):
-        scene = fresh_scene(material, size)
-        set_output(scene, size, size, directory / "cycles.exr")
-        configure_reference_cycles(scene, samples, seed=seed, bounces=8)
-        cycles.append(render(scene, directory / "cycles.exr")[0])
-    return block_agreement(np.array(ours), np.array(cycles), material)
+    return render_agreement(lambda: fresh_scene(material, size), size, seeds, passes, samples, directory, material)
 
 
 def main(argv=None) -> None:

@@ -26,10 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from .block_agreement import block_agreement  # noqa: E402
-from .cycles import configure_reference_cycles  # noqa: E402
+from .block_agreement import render_agreement  # noqa: E402
 from .program_scenes import cube_and_sphere_scene, link, node  # noqa: E402
-from .user_scenes import render, set_output  # noqa: E402
 
 ELEVATIONS = (15.0, 45.0)
 
@@ -105,21 +103,7 @@ def sun_power_spread(world, samples):
 
 
 def agreement(make_world, size, seeds, passes, samples, directory):
-    from adaptive_ppm_addon import engine
-    ours, cycles = [], []
-    for seed in range(seeds):
-        scene = sky_lit_scene(make_world, size)
-        set_output(scene, size, size, directory / "ours.exr")
-        scene.render.engine = engine.ENGINE_ID
-        s = scene.adaptive_ppm
-        s.passes, s.photons_per_pass, s.seed, s.threads, s.max_bounces = passes, 100_000, seed, 0, 8
-        ours.append(render(scene, directory / "ours.exr")[0])
-    for seed in (1, 2):
-        scene = sky_lit_scene(make_world, size)
-        set_output(scene, size, size, directory / "cycles.exr")
-        configure_reference_cycles(scene, samples, seed=seed, bounces=8)
-        cycles.append(render(scene, directory / "cycles.exr")[0])
-    return block_agreement(np.array(ours), np.array(cycles), "")
+    return render_agreement(lambda: sky_lit_scene(make_world, size), size, seeds, passes, samples, directory, "")
 
 
 def main(argv=None) -> None:

@@ -744,6 +744,34 @@ def normal_map_scene(build, shape, flipped=False):
     return scene
 
 
+def assert_shading_normal_agrees(scene, tmp_path, case):
+    """A scene whose material's Normal is a program renders without a warning, by issue 22's block rule against
+    Cycles; returns our export."""
+    from adaptive_ppm_addon import engine
+    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
+    ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
+    assert engine.last_render_stats["export_warnings"] == []
+    assert (exported.scene_arrays["materials"]["normal_texture"] >= 0).any()
+    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
+    assert_blocks_agree(ours, cycles, what=case)
+    return exported
+
+
+def assert_strength_zero_is_the_plain_material(make_build, tmp_path):
+    """The material make_build() builds in a fresh file (its Normal a program of Strength 0) renders the image
+    of a plain Diffuse, to float rounding: the mesh's own normal exactly."""
+    def plain(tree, surface):
+        link(tree, node(tree, 'ShaderNodeBsdfDiffuse').outputs[0], surface)
+
+    renders = []
+    for make in (make_build, lambda: plain):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene = normal_map_scene(make(), 'PLANE')
+        scene.adaptive_ppm.passes, scene.adaptive_ppm.seed, scene.adaptive_ppm.threads = 4, 0, 1
+        renders.append(rgba(render_exr(scene, tmp_path / "zero.exr"))[..., :3])
+    np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
+
+
 NORMAL_MAP_CASES = {
     "diffuse plane": dict(shape='PLANE'),
     "diffuse plane, strength 0.5": dict(shape='PLANE', strength=0.5),
@@ -760,7 +788,6 @@ NORMAL_MAP_CASES = {
 
 @pytest.mark.parametrize("case", NORMAL_MAP_CASES)
 def test_a_normal_map_shades_as_in_cycles(empty_file, tmp_path, case):
-    from adaptive_ppm_addon import engine
     options = dict(NORMAL_MAP_CASES[case])
     shape, flipped, scale = options.pop("shape"), options.pop("flipped", False), options.pop("scale", None)
     scene = normal_map_scene(normal_mapped(wave_normal_image(tmp_path), **options), shape, flipped)
@@ -768,29 +795,15 @@ def test_a_normal_map_shades_as_in_cycles(empty_file, tmp_path, case):
         floor = next(o for o in scene.objects if o.type == 'MESH')
         floor.scale = scale
         floor.data.transform(np.diag([1.0 / abs(c) for c in scale] + [1.0]))
-    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
-    ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
-    assert engine.last_render_stats["export_warnings"] == []
-    assert (exported.scene_arrays["materials"]["normal_texture"] >= 0).any()
+    exported = assert_shading_normal_agrees(scene, tmp_path, case)
     if options.get("space", 'TANGENT') == 'TANGENT':
         assert "corner_tangents" in exported.scene_arrays
-    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
-    assert_blocks_agree(ours, cycles, what=case)
 
 
 def test_a_normal_map_of_strength_zero_is_no_normal_map(empty_file, tmp_path):
     """Strength 0 gives the mesh's own normal exactly: the image equals the one without the map."""
-    def plain(tree, surface):
-        link(tree, node(tree, 'ShaderNodeBsdfDiffuse').outputs[0], surface)
-
-    renders = []
-    for mapped in (True, False):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        build = normal_mapped(wave_normal_image(tmp_path), strength=0.0) if mapped else plain
-        scene = normal_map_scene(build, 'PLANE')
-        scene.adaptive_ppm.passes, scene.adaptive_ppm.seed, scene.adaptive_ppm.threads = 4, 0, 1
-        renders.append(rgba(render_exr(scene, tmp_path / "zero.exr"))[..., :3])
-    np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
+    assert_strength_zero_is_the_plain_material(lambda: normal_mapped(wave_normal_image(tmp_path), strength=0.0),
+                                               tmp_path)
 
 
 @pytest.mark.parametrize("space", ['TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT', 'BLENDER_WORLD'])
@@ -893,30 +906,15 @@ BUMP_CASES = {
 
 @pytest.mark.parametrize("case", BUMP_CASES)
 def test_a_bump_shades_as_in_cycles(empty_file, tmp_path, case):
-    from adaptive_ppm_addon import engine
     options = dict(BUMP_CASES[case])
     shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
     scene = normal_map_scene(bumped(**options), shape, flipped)
-    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
-    ours, exported = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
-    assert engine.last_render_stats["export_warnings"] == []
-    assert (exported.scene_arrays["materials"]["normal_texture"] >= 0).any()
-    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
-    assert_blocks_agree(ours, cycles, what=case)
+    assert_shading_normal_agrees(scene, tmp_path, case)
 
 
 def test_a_bump_of_strength_zero_is_no_bump(empty_file, tmp_path):
     """Strength 0 gives the mesh's own normal exactly: the image equals the one without the Bump."""
-    def plain(tree, surface):
-        link(tree, node(tree, 'ShaderNodeBsdfDiffuse').outputs[0], surface)
-
-    renders = []
-    for with_bump in (True, False):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        scene = normal_map_scene(bumped('noise', strength=0.0) if with_bump else plain, 'PLANE')
-        scene.adaptive_ppm.passes, scene.adaptive_ppm.seed, scene.adaptive_ppm.threads = 4, 0, 1
-        renders.append(rgba(render_exr(scene, tmp_path / "zero.exr"))[..., :3])
-    np.testing.assert_allclose(renders[0], renders[1], rtol=1e-5, atol=1e-6)
+    assert_strength_zero_is_the_plain_material(lambda: bumped('noise', strength=0.0), tmp_path)
 
 
 def test_a_program_that_overflows_reads_as_zero_not_nan(tmp_path):
