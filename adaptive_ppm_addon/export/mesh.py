@@ -24,6 +24,8 @@ class MeshArrays:
     # maps), None unless asked for and the mesh has UVs
     tangents: Optional[np.ndarray] = None
     tangent_note: str = ""                  # how the tangents were approximated, or ""
+    # (m, 3, 4) float32 linear RGBA of a color attribute per corner, None unless asked for and the mesh has it
+    colors: Optional[np.ndarray] = None
 
 
 def _attribute_array(mesh, name, dtype, components, value_key):
@@ -35,8 +37,9 @@ def _attribute_array(mesh, name, dtype, components, value_key):
     return out
 
 
-def read_mesh(mesh, tangents=False):
-    """MeshArrays of an evaluated Blender mesh; `tangents`: with the render UV map's tangents."""
+def read_mesh(mesh, tangents=False, colors=None):
+    """MeshArrays of an evaluated Blender mesh; `tangents`: with the render UV map's tangents; `colors`: with
+    the color attribute of that name ('': the render one), where it has it."""
     mesh.calc_loop_triangles()
     triangle_count = len(mesh.loop_triangles)
     vertex_count = len(mesh.vertices)
@@ -74,6 +77,8 @@ def read_mesh(mesh, tangents=False):
     if tangents and uvs is not None:
         corner_tangents, tangent_note = _read_tangents(mesh, corner_loops.reshape(-1, 3), positions, triangles, uvs)
 
+    corner_colors = _read_colors(mesh, colors, triangles, corner_loops.reshape(-1, 3)) if colors is not None else None
+
     bad = ~np.isfinite(positions).all(axis=1)
     non_finite = int(bad.sum())
     if non_finite:
@@ -85,9 +90,31 @@ def read_mesh(mesh, tangents=False):
             uvs = uvs[keep]
         if corner_tangents is not None:
             corner_tangents = corner_tangents[keep]
+        if corner_colors is not None:
+            corner_colors = corner_colors[keep]
         positions = np.where(bad[:, None], np.float32(0.0), positions)
     return MeshArrays(positions, triangles, slot_index, normals, normal_index, non_finite, uvs, corner_tangents,
-                      tangent_note)
+                      tangent_note, corner_colors)
+
+
+def _read_colors(mesh, name, triangles, corner_loops):
+    """(m, 3, 4) linear RGBA per triangle corner of the color attribute `name` ('': the render one), on
+    points or on corners, or None where the mesh has none (Cycles reads a missing attribute as 0). Byte
+    colours come linear, as Cycles decodes them at the corners."""
+    attributes = getattr(mesh, "color_attributes", None)
+    if attributes is None or len(attributes) == 0:
+        return None
+    if name:
+        attribute = attributes.get(name)
+    else:
+        index = attributes.render_color_index
+        attribute = attributes[index] if 0 <= index < len(attributes) else None
+    if attribute is None or attribute.domain not in ('POINT', 'CORNER'):
+        return None
+    values = np.empty(len(attribute.data) * 4, dtype=np.float32)
+    attribute.data.foreach_get("color", values)
+    values = values.reshape(-1, 4)
+    return np.ascontiguousarray(values[triangles if attribute.domain == 'POINT' else corner_loops])
 
 
 def _render_uv_layer(mesh):
@@ -175,7 +202,7 @@ def _read_normals(mesh, triangles, corner_loops):
 
 
 def transform_to_world(arrays, matrix_world):
-    """(positions, triangles, corner_normals, corner_uvs, corner_tangents) of a mesh placed by a 4x4
+    """(positions, triangles, corner_normals, corner_uvs, corner_tangents, corner_colors) of a mesh placed by a 4x4
     world matrix (tangents turn as directions; a mirror flips their bitangent sign).
 
     A mirroring matrix (negative determinant, e.g. a scale of -1) reverses the
@@ -195,7 +222,7 @@ def transform_to_world(arrays, matrix_world):
         else:
             normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), np.float32(1e-30))
         corner_normals = normals[arrays.normal_index]
-    triangles, corner_uvs = arrays.triangles, arrays.uvs
+    triangles, corner_uvs, corner_colors = arrays.triangles, arrays.uvs, arrays.colors
     corner_tangents = None
     if arrays.tangents is not None:
         # Unit length, as MikkTSpace gives them: a scaled object must not strengthen its normal map.
@@ -211,7 +238,10 @@ def transform_to_world(arrays, matrix_world):
         if corner_tangents is not None:
             corner_tangents = np.ascontiguousarray(corner_tangents[:, [0, 2, 1]])
             corner_tangents[..., 3] *= -1.0
-    return positions.astype(np.float32, copy=False), triangles, corner_normals, corner_uvs, corner_tangents
+        if corner_colors is not None:
+            corner_colors = np.ascontiguousarray(corner_colors[:, [0, 2, 1]])
+    return (positions.astype(np.float32, copy=False), triangles, corner_normals, corner_uvs, corner_tangents,
+            corner_colors)
 
 
 def is_degenerate_matrix(matrix_world):

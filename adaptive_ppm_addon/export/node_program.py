@@ -7,7 +7,7 @@ is the same value in all three components (the engine stores floats that way), a
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
 What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
-Incoming), Object Info (but Material Index), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+Incoming), Color Attribute, Object Info (but Material Index), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
@@ -30,6 +30,7 @@ TABLE_OPS = ('COLOR_RAMP', 'CURVES')  # ops whose reference is a table among the
 _TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT', "Normal": 'OBJECT_NORMAL',
                        "Reflection": 'REFLECTION'}
 _GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
+_COLOR_ATTRIBUTE_MODES = ('COLOR_ATTRIBUTE', 'COLOR_ATTRIBUTE_ALPHA')
 _OBJECT_INFO = {"Location": 'OBJECT_LOCATION', "Color": 'OBJECT_COLOR', "Alpha": 'OBJECT_ALPHA',
                 "Object Index": 'OBJECT_INDEX', "Random": 'OBJECT_RANDOM'}
 _COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
@@ -52,6 +53,7 @@ class ProgramNode:
     constants: tuple = ()                  # per input: (x, y, z)
     parameters: tuple = (0.0, 0.0, 0.0, 0.0)
     reference: int = -1
+    reference_name: str = ""               # a Color Attribute coordinate: the attribute's name
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,10 @@ class ProgramRef:
 
     def reads_tangents(self):
         return any(n.op == 'NORMAL_MAP' and n.mode == 'TANGENT' for n in self.nodes)
+
+    def color_attributes(self):
+        """The names of the color attributes its Color Attribute nodes read ('': the mesh's render one)."""
+        return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _COLOR_ATTRIBUTE_MODES}
 
 
 class Unsupported(Exception):
@@ -191,6 +197,10 @@ class ProgramCompiler:
             return self._coordinate(_TEXTURE_COORDINATE[name])
         if kind == 'NEW_GEOMETRY' and name in _GEOMETRY:
             return self._coordinate(_GEOMETRY[name])
+        if kind == 'VERTEX_COLOR' and name in ("Color", "Alpha"):
+            mode = 'COLOR_ATTRIBUTE' if name == "Color" else 'COLOR_ATTRIBUTE_ALPHA'
+            return self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
+                                         reference_name=node.layer_name))
         if kind == 'OBJECT_INFO' and name in _OBJECT_INFO:
             return self._coordinate(_OBJECT_INFO[name])
         if kind == 'UVMAP':

@@ -167,10 +167,10 @@ def _geometry_key(obj):
     return data.as_pointer() if data is not None else obj.original.as_pointer()
 
 
-def _read_object_mesh(obj, tangents=False):
+def _read_object_mesh(obj, tangents=False, colors=None):
     mesh = obj.to_mesh()
     try:
-        return read_mesh(mesh, tangents) if mesh is not None else None
+        return read_mesh(mesh, tangents, colors) if mesh is not None else None
     finally:
         obj.to_mesh_clear()
 
@@ -204,7 +204,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     geometry = geometry_cache if geometry_cache is not None else GeometryCache()
     geometry.begin_export()
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs,
-                          # world tangents)
+                          # world tangents, color attribute)
     objects = []          # per part: its object record (the Object Index pass, Cryptomatte)
     crypto_ids = {}       # name -> its Cryptomatte id (instances share names)
     cryptomatte_names = {"CryptoObject": set(), "CryptoAsset": set()}  # and CryptoMaterial, below
@@ -240,8 +240,14 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         slots = [slot.material for slot in obj.material_slots] or [None]
         # Tangent-space normal maps read the UV map's tangents, which only they need.
         tangents = any(materials.exported(m).reads_tangents() for m in slots)
-        key = (_geometry_key(obj), tangents)
-        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj, tangents))
+        # Color Attribute nodes read one attribute per mesh (the engine keeps one): the first name asked for.
+        color_names = sorted(set().union(*(materials.exported(m).color_attributes() for m in slots)))
+        colors = color_names[0] if color_names else None
+        if len(color_names) > 1:
+            report.approximate('Object', obj.name, f"color attributes {', '.join(repr(n) for n in color_names)} "
+                                                   f"read as {colors!r}: one per mesh")
+        key = (_geometry_key(obj), tangents, colors)
+        arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj, tangents, colors))
         if arrays is not None and arrays.non_finite_vertices:
             report.warn(f"Object '{obj.name}' has {arrays.non_finite_vertices} vertices with "
                         "NaN or infinite coordinates; their faces were left out")
@@ -258,11 +264,11 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             report.approximate('Object', obj.name, "emits light while hidden from diffuse, glossy or transmission "
                                                    "rays: its light reaches every surface all the same")
         triangle_material = slot_to_material[np.clip(arrays.slot_index, 0, len(slots) - 1)]
-        positions, triangles, normals, uvs, tangents = transform_to_world(arrays, matrix)
+        positions, triangles, normals, uvs, tangents, colors = transform_to_world(arrays, matrix)
         if uvs is None and any(materials.reads_uv(i) for i in np.unique(triangle_material)):
             report.warn(f"Object '{obj.name}' has no UV map: its image textures show their colour at UV (0, 0), "
                         "as in Cycles")
-        parts.append((positions, triangles, triangle_material, normals, uvs, tangents))
+        parts.append((positions, triangles, triangle_material, normals, uvs, tangents, colors))
         name, asset = obj.name, cryptomatte.asset_name(obj)
         for n in (name, asset):
             if n not in crypto_ids:
@@ -287,7 +293,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # An empty view layer renders the world, as in Cycles (a background-only layer, or an
         # animation whose objects appear later).
         parts.append((np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.uint32), None, None,
-                      None))
+                      None, None))
 
     vertex_offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]]).astype(np.uint32)
     scene_arrays = dict(
@@ -304,7 +310,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # Some meshes are smooth: every triangle then needs corner normals, flat ones their face normal.
         scene_arrays["corner_normals"] = np.concatenate([
             normals if normals is not None else _flat_corner_normals(positions, triangles)
-            for positions, triangles, _, normals, _, _ in parts])
+            for positions, triangles, _, normals, _, _, _ in parts])
     world = export_world(scene.world, materials.images, report, scene.frame_current)
     material_arrays, world_texture = materials.arrays(native, world.texture)
     scene_arrays.update(material_arrays)
@@ -312,12 +318,17 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.
         scene_arrays["corner_uvs"] = np.concatenate([
             uvs if uvs is not None else np.zeros((len(triangles), 3, 2), np.float32)
-            for _, triangles, _, _, uvs, _ in parts])
+            for _, triangles, _, _, uvs, _, _ in parts])
     if any(p[5] is not None for p in parts):
         # Meshes without them read a zero tangent: their normal maps leave the normal as it is, as in Cycles.
         scene_arrays["corner_tangents"] = np.concatenate([
             tangents if tangents is not None else np.zeros((len(triangles), 3, 4), np.float32)
-            for _, triangles, _, _, _, tangents in parts])
+            for _, triangles, _, _, _, tangents, _ in parts])
+    if any(p[6] is not None for p in parts):
+        # Meshes without the attribute read 0, as in Cycles.
+        scene_arrays["corner_colors"] = np.concatenate([
+            colors if colors is not None else np.zeros((len(triangles), 3, 4), np.float32)
+            for _, triangles, _, _, _, _, colors in parts])
     scene_arrays["lights"] = light_records(lights, native)
     scene_arrays["world"] = native.records("world", [world.record(world_texture)])
 

@@ -100,6 +100,7 @@ void validate(const SceneInput& in) {
                         "material");
     require_finite("corner_normals", in.corner_normals, in.triangle_count, 9);
     require_finite("corner_tangents", in.corner_tangents, in.triangle_count, 12);
+    require_finite("corner_colors", in.corner_colors, in.triangle_count, 12);
     if (in.triangle_object)
         require_index_below("triangle_object", in.triangle_object, in.triangle_count, 1, in.object_count, "object");
     const std::array<size_t, kRecordTables> rows = table_rows(in);
@@ -253,6 +254,11 @@ Scene::Scene(const SceneInput& in) {
             std::array<float, 12> tangent;
             std::copy(in.corner_tangents + 12 * t, in.corner_tangents + 12 * (t + 1), tangent.begin());
             corner_tangents_.push_back(tangent);
+        }
+        if (in.corner_colors) {
+            std::array<float, 12> color;
+            std::copy(in.corner_colors + 12 * t, in.corner_colors + 12 * (t + 1), color.begin());
+            corner_colors_.push_back(color);
         }
         if (in.corner_normals) {
             Vec3 face = n / doubled_area;
@@ -465,6 +471,12 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
         }
     }
     if (program.reads_bump()) bump_steps(at, sp);
+    if (program.reads_color_attribute() && !corner_colors_.empty()) {
+        const auto& c = corner_colors_[sp.triangle];
+        const float u = sp.barycentric[0], v = sp.barycentric[1], w = 1.0f - u - v;
+        at.attribute_color = Vec3{c[0], c[1], c[2]} * w + Vec3{c[4], c[5], c[6]} * u + Vec3{c[8], c[9], c[10]} * v;
+        at.attribute_alpha = c[3] * w + c[7] * u + c[11] * v;
+    }
     // A program may divide by zero or overflow (Math's Exponent, a Tangent): such values read as 0,
     // so that no NaN or infinity reaches a colour, a photon or the image.
     Vec3 value = program.evaluate(at) * textures_[texture].scale;

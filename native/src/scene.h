@@ -41,6 +41,7 @@ struct SceneInput {
     // (triangle_count, 3, 4) the render UV map's tangent (world space) and bitangent sign per corner, for
     // tangent-space normal maps, or null.
     const float* corner_tangents = nullptr;
+    const float* corner_colors = nullptr;  // (t, 3, 4): a color attribute's RGBA per corner, or null
     const MaterialRecord* materials = nullptr;
     size_t material_count = 0;
     // The lobes of every material, when given (even none: then no material
@@ -228,6 +229,7 @@ private:
     std::vector<std::array<Vec3, 3>> corner_normals_;
     std::vector<Material> materials_;
     std::vector<std::array<float, 6>> corner_uvs_;  // per kept triangle (u, v of each corner), or empty
+    std::vector<std::array<float, 12>> corner_colors_;  // per kept triangle (RGBA per corner), or empty
     std::vector<std::array<float, 12>> corner_tangents_;  // per kept triangle (tangent, sign per corner), or empty
     std::vector<TextureImage> images_;
     std::vector<Texture> textures_;  // refer to images_

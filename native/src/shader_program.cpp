@@ -33,7 +33,7 @@ const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTE
 const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
                                                    "POSITION", "NORMAL", "INCOMING", "REFLECTION",
                                                    "OBJECT_LOCATION", "OBJECT_COLOR", "OBJECT_ALPHA", "OBJECT_INDEX",
-                                                   "OBJECT_RANDOM"};
+                                                   "OBJECT_RANDOM", "COLOR_ATTRIBUTE", "COLOR_ATTRIBUTE_ALPHA"};
 const std::vector<const char*> kVectorRotateModes = {"AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
@@ -296,6 +296,8 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
         case NodeCoordinate::ObjectAlpha: return broadcast(at.object ? at.object->alpha : 0.0f);
         case NodeCoordinate::ObjectIndex: return broadcast(at.object ? at.object->pass_index : 0.0f);
         case NodeCoordinate::ObjectRandom: return broadcast(at.object ? at.object->random : 0.0f);
+        case NodeCoordinate::ColorAttribute: return at.attribute_color;
+        case NodeCoordinate::ColorAttributeAlpha: return broadcast(at.attribute_alpha);
         default: return {0, 0, 0};
     }
 }
@@ -540,7 +542,10 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
-                            which == NodeCoordinate::ObjectNormal || which >= NodeCoordinate::ObjectLocation;
+                            which == NodeCoordinate::ObjectNormal ||
+                            (which >= NodeCoordinate::ObjectLocation && which <= NodeCoordinate::ObjectRandom);
+            reads_color_attribute_ = reads_color_attribute_ || which == NodeCoordinate::ColorAttribute ||
+                                     which == NodeCoordinate::ColorAttributeAlpha;
         }
         nodes_.push_back(node);
     }

@@ -85,6 +85,8 @@ enum class NodeCoordinate : int {
     ObjectAlpha,
     ObjectIndex,
     ObjectRandom,
+    ColorAttribute,       // Color Attribute: the mesh's color attribute (one per mesh), its colour and alpha
+    ColorAttributeAlpha,
     Count
 };
 
@@ -137,6 +139,9 @@ struct ShadingContext {
     Vec3 bump_step[2];
     float bump_step_length = 0.0f;
     float bump_uv_step[2][2] = {{0, 0}, {0, 0}};
+    // For Color Attribute nodes (a program that reads_color_attribute): the mesh's attribute here (0 without).
+    Vec3 attribute_color{0, 0, 0};
+    float attribute_alpha = 0.0f;
 };
 
 // One compiled node: its op and, per input, an earlier node's value or a constant.
@@ -163,6 +168,8 @@ public:
     bool reads_tangent() const { return reads_tangent_; }
     // Whether it has a Bump node (reads the steps and the UV gradient).
     bool reads_bump() const { return reads_bump_; }
+    // Whether it has a Color Attribute node (reads the mesh's color attribute).
+    bool reads_color_attribute() const { return reads_color_attribute_; }
     size_t size() const { return nodes_.size(); }
 
 private:
@@ -170,6 +177,7 @@ private:
     bool reads_object_ = false;
     bool reads_tangent_ = false;
     bool reads_bump_ = false;
+    bool reads_color_attribute_ = false;
 };
 
 // The longest program (its values live on the stack while it runs).

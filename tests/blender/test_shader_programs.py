@@ -654,6 +654,36 @@ def test_object_info_matches_cycles(outputs, tmp_path):
     assert_agrees(*render_both(scene, tmp_path))
 
 
+@pytest.mark.parametrize("kind,domain,output,named", [('FLOAT_COLOR', 'CORNER', "Color", False),
+                                                      ('BYTE_COLOR', 'POINT', "Color", True),
+                                                      ('FLOAT_COLOR', 'POINT', "Alpha", False)])
+def test_color_attribute_matches_cycles(kind, domain, output, named, tmp_path):
+    """A subdivided plane's color attribute (float or byte, on its corners or its points), read by the Color
+    Attribute node by its name or as the render one: interpolated over each triangle as Cycles does."""
+    def build(tree, emission):
+        attribute = node(tree, 'ShaderNodeVertexColor')
+        attribute.layer_name = "paint" if named else ""
+        link(tree, attribute.outputs[output], emission.inputs["Color"])
+
+    scene = program_scene(build)
+    plane = next(o for o in scene.objects if o.type == 'MESH')
+    plane.data.color_attributes.new("decoy", 'FLOAT_COLOR', 'POINT')  # not the one asked for
+    bpy.context.view_layer.objects.active = plane
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.subdivide(number_cuts=3)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    mesh = plane.data
+    paint = mesh.color_attributes.new("paint", kind, domain)
+    mesh.color_attributes.render_color_index = list(mesh.color_attributes).index(paint)
+    if domain == 'CORNER':
+        places = [mesh.vertices[loop.vertex_index].co for loop in mesh.loops]
+    else:
+        places = [v.co for v in mesh.vertices]
+    for value, co in zip(paint.data, places):
+        value.color = (0.5 + 0.4 * co.x, 0.5 + 0.3 * co.y, 0.2 + 0.1 * co.x * co.y, 0.6 + 0.3 * co.y)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
 def shaped_curve(curve, points):
     """`curve` of a CurveMapping given `points` ((x, y), ...: the first two move, the rest are added)."""
     for k, (x, y) in enumerate(points):

@@ -79,7 +79,8 @@ class Scene(_core.Scene):
     """A validated scene with its Embree acceleration structure.
 
     Geometry is arrays: positions (v, 3), triangles (t, 3) vertex indices, triangle_material (t,),
-    and optionally corner_normals (t, 3, 3), corner_uvs (t, 3, 2) and corner_tangents (t, 3, 4: the
+    and optionally corner_normals (t, 3, 3), corner_uvs (t, 3, 2), corner_colors (t, 3, 4: a
+    color attribute's RGBA per corner) and corner_tangents (t, 3, 4: the
     render UV map's world-space tangent and bitangent sign, for tangent-space normal maps). Everything
     else is records
     (records(kind, rows), or rows of dicts; record_fields(kind) lists the fields):
@@ -91,7 +92,7 @@ class Scene(_core.Scene):
 
     def __init__(self, *, positions, triangles, triangle_material, corner_normals=None, corner_uvs=None,
                  materials, lobes=None, lights=(), textures=(), images=(), image_pixels=None, world=None,
-                 triangle_object=None, objects=None, nodes=(), corner_tangents=None):
+                 triangle_object=None, objects=None, nodes=(), corner_tangents=None, corner_colors=None):
         super().__init__(
             positions=checked_array("positions", positions, np.float32, (None, 3)),
             triangles=checked_array("triangles", triangles, np.uint32, (None, 3)),
@@ -114,6 +115,8 @@ class Scene(_core.Scene):
             nodes=record_table("node", nodes),
             corner_tangents=None if corner_tangents is None else checked_array(
                 "corner_tangents", corner_tangents, np.float32, (None, 3, 4)),
+            corner_colors=None if corner_colors is None else checked_array(
+                "corner_colors", corner_colors, np.float32, (None, 3, 4)),
         )
 
 

@@ -94,6 +94,7 @@ class Scene:
         objects: Optional[NDArray[np.uint8]],    # object records
         nodes: NDArray[np.uint8],                # node records: the textures' shader-node programs
         corner_tangents: Optional[NDArray[np.float32]],  # (m, 3, 4) render UV map's tangent and sign per corner
+        corner_colors: Optional[NDArray[np.float32]],    # (m, 3, 4) a color attribute's RGBA per corner
     ) -> None: ...
     @property
     def triangle_count(self) -> int: ...

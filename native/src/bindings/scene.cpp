@@ -144,7 +144,8 @@ void bind_scene(nb::module_& m) {
                Array<uint8_t> materials, std::optional<Array<uint8_t>> lobes, Array<uint8_t> lights,
                Array<uint8_t> textures, Array<uint8_t> images, Array<float> image_pixels, Array<uint8_t> world,
                std::optional<Array<uint32_t>> triangle_object, std::optional<Array<uint8_t>> objects,
-               Array<uint8_t> nodes, std::optional<Array<float>> corner_tangents) {
+               Array<uint8_t> nodes, std::optional<Array<float>> corner_tangents,
+               std::optional<Array<float>> corner_colors) {
                 SceneInput in;
                 in.vertex_count = rows_of("positions", positions, {3});
                 in.positions = positions.data();
@@ -155,6 +156,7 @@ void bind_scene(nb::module_& m) {
                 in.corner_normals = optional_rows("corner_normals", corner_normals, in.triangle_count, {3, 3});
                 in.corner_uvs = optional_rows("corner_uvs", corner_uvs, in.triangle_count, {3, 2});
                 in.corner_tangents = optional_rows("corner_tangents", corner_tangents, in.triangle_count, {3, 4});
+                in.corner_colors = optional_rows("corner_colors", corner_colors, in.triangle_count, {3, 4});
                 in.triangle_object = optional_rows("triangle_object", triangle_object, in.triangle_count, {});
                 // Records are copied out of the caller's bytes (which need not be aligned).
                 std::vector<MaterialRecord> material_rows = records_of<MaterialRecord>(materials);
@@ -192,7 +194,7 @@ void bind_scene(nb::module_& m) {
             nb::kw_only(), "positions"_a, "triangles"_a, "triangle_material"_a, "corner_normals"_a.none(),
             "corner_uvs"_a.none(), "materials"_a, "lobes"_a.none(), "lights"_a, "textures"_a, "images"_a,
             "image_pixels"_a, "world"_a, "triangle_object"_a.none(), "objects"_a.none(), "nodes"_a,
-            "corner_tangents"_a.none())
+            "corner_tangents"_a.none(), "corner_colors"_a.none())
         .def_prop_ro("texture_bytes", &Scene::texture_bytes)
         .def_prop_ro("triangle_count", &Scene::triangle_count)
         .def_prop_ro("dropped_triangles", &Scene::dropped_triangles)
