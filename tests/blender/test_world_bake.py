@@ -151,15 +151,19 @@ def test_a_world_is_baked_once_until_what_it_computes_changes(empty_file, monkey
     link(world.node_tree, ramp.outputs["Color"], background.inputs["Color"])
     assert world_fingerprint(world) not in (first, with_ramp)
 
+    # Which bakes start a separate Blender: the real one, counted.
     monkeypatch.setattr(world_bake, "_bakes", type(world_bake._bakes)())  # none kept from the tests before
+    renders = []
+    real_render = world_bake._render
+    monkeypatch.setattr(world_bake, "_render", lambda *args: renders.append(args) or real_render(*args))
     plain = gradient_mix_world()
     baked = bake_world(plain)
-    assert baked.seconds > 0
+    assert len(renders) == 1
     again = bake_world(plain)
-    assert again.seconds == 0 and again.pixels is baked.pixels, "kept from the first bake"
+    assert len(renders) == 1 and again.pixels is baked.pixels, "kept from the first bake"
     plain.node_tree.nodes["Background"].inputs["Color"].default_value = (0.9, 0.1, 0.1, 1.0)
     changed = bake_world(plain)
-    assert changed.seconds > 0 and not np.array_equal(changed.pixels.rgb, baked.pixels.rgb)
+    assert len(renders) == 2 and not np.array_equal(changed.pixels.rgb, baked.pixels.rgb)
 
 
 def test_a_world_that_cannot_be_baked_is_approximated_and_said(empty_file, tmp_path, failing_world_bake):
