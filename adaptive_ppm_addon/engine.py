@@ -12,6 +12,7 @@ the stop conditions and the streaming decisions with a fake clock.
 """
 import threading
 import time
+import traceback
 
 import bpy
 import numpy as np
@@ -148,6 +149,7 @@ class RenderLoop:
         super().__init__(*args, **kwargs)
         self.renderer = None  # the native Renderer while render() runs
         self.running_pass = 0  # the number of the pass in the worker thread, 0 between passes
+        self._open_result = None  # the RenderResult begun and not yet ended, while render() runs
 
     def is_cancelled(self):
         """Whether the user pressed Esc: the one place the render loop asks Blender.
@@ -174,6 +176,23 @@ class RenderLoop:
         last_render_stats["error"] = message
 
     def render(self, depsgraph):
+        # An exception escaping render() is not only a traceback: with write_still, bpy 5.0.1 then
+        # segfaults writing the still (BKE_image_render_write_exr, measured). So whatever fails
+        # unexpectedly ends the result it opened, keeping the passes done so far, and is reported.
+        self._open_result = None
+        try:
+            self._render(depsgraph)
+        except Exception as error:  # noqa: BLE001 (anything else here is a defect: said, not crashed on)
+            traceback.print_exc()
+            if self._open_result is not None:
+                self.end_result(self._open_result)
+            self.renderer = None
+            self._fail(f"Adaptive PPM failed ({type(error).__name__}: {error}). This is a defect in Adaptive "
+                       "PPM; the console has the traceback")
+        finally:
+            self._open_result = None
+
+    def _render(self, depsgraph):
         global last_export, last_settings
         last_render_stats.clear()
         last_export = last_settings = None
@@ -234,11 +253,12 @@ class RenderLoop:
         passes_asked = blender_passes.enabled(view_layer)
         for name, channels, channel_ids, _, _ in passes_asked:
             self.add_pass(name, channels, channel_ids, layer=view_layer.name)
-        result = self.begin_result(0, 0, width, height, layer=view_layer.name)
+        result = self._open_result = self.begin_result(0, 0, width, height, layer=view_layer.name)
         if (result.resolution_x, result.resolution_y) != (width, height):
             self._fail(f"Adaptive PPM: render result is {result.resolution_x}x"
                        f"{result.resolution_y} but the camera region is {width}x{height}")
             self.end_result(result, cancel=True)
+            self._open_result = None
             return
         layer = result.layers[0]
         # The buffers touched now rather than at the first refresh: their first write costs a 1080p
@@ -294,6 +314,7 @@ class RenderLoop:
                 self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes),
                                                            final_gathering(settings)))
                 self.end_result(result, cancel=True)
+                self._open_result = None
                 self.renderer = None
                 return
             finally:
@@ -327,6 +348,7 @@ class RenderLoop:
         if denoise_stats.get("denoised"):
             self.update_result(result)
         self.end_result(result)
+        self._open_result = None
         self.renderer = None
 
         stats = dict(last_render_stats)
