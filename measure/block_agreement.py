@@ -65,5 +65,8 @@ def render_agreement(make_scene, size, seeds, passes, samples, directory, what="
         scene = make_scene()
         set_output(scene, size, size, directory / "cycles.exr")
         configure_reference_cycles(scene, samples, seed=seed, bounces=8)
+        for obj in scene.objects:  # as our engine: lights are not seen by camera rays
+            if obj.type == "LIGHT":
+                obj.visible_camera = False
         cycles.append(render(scene, directory / "cycles.exr")[0])
     return block_agreement(np.array(ours), np.array(cycles), what)

@@ -1,10 +1,17 @@
 """Time per pass of one scene in two builds of the engine, alternately, in one run:
-`python -m measure.build_compare --other /path/to/other/venv/bin/python [--scene cornell_box_diffuse]`.
+`python -m measure.build_compare --other /path/to/other/venv/bin/python [--scene cornell_box_diffuse]
+[--other-addon /path/to/the/other/commit]`.
 
 Each round renders the scene once with this interpreter's engine and once with
 the other's (a venv with another build installed: an older commit, another
 compiler flag), each in a fresh child process, so that load changes hit both.
 Prints seconds per pass per build and their ratio, with the load average.
+
+The built-in scenes go to the engine directly. Blender's default scene (default_diffuse: its cube a
+plain Diffuse BSDF, default_principled: as the factory file has it; measure.user_scenes builds both)
+goes through bpy and the add-on's export, with the add-on's defaults. The other build then needs the
+add-on of its own commit, since the scene arrays change with the engine: --other-addon names that
+commit's source tree (a git worktree), whose adaptive_ppm_addon its child imports.
 """
 from __future__ import annotations
 
@@ -16,16 +23,48 @@ import sys
 import time
 from pathlib import Path
 
-SCENES = ("cornell_box_diffuse", "cornell_box", "occluded_plane")
+BUILT_IN_SCENES = ("cornell_box_diffuse", "cornell_box", "occluded_plane")
+BLENDER_SCENES = ("default_diffuse", "default_principled")
+SCENES = BUILT_IN_SCENES + BLENDER_SCENES
 
 
-def _child(scene_name: str, width: int, height: int, photons: int, passes: int) -> None:
+def _built_in_renderer(scene_name, width, height, photons):
     import adaptive_ppm_native as native
     from adaptive_ppm_native import scenes
     spec = {"cornell_box_diffuse": lambda: scenes.diffuse_variant(scenes.cornell_box()),
             "cornell_box": scenes.cornell_box, "occluded_plane": scenes.occluded_plane}[scene_name]()
-    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height),
-                               native.Settings(photons_per_pass=photons, threads=0))
+    return native, native.Renderer(spec.native_scene(), spec.native_camera(width, height),
+                                   native.Settings(photons_per_pass=photons, threads=0))
+
+
+def _blender_renderer(scene_name, width, height, photons, addon):
+    """The Renderer the add-on (of `addon`'s tree, or this one) makes of Blender's default scene."""
+    import bpy  # first: before anything that loads native libraries
+    if addon:
+        sys.path.insert(0, addon)
+    import adaptive_ppm_addon
+    from adaptive_ppm_addon.engine import ENGINE_ID
+    from adaptive_ppm_addon.export import export_scene
+    from adaptive_ppm_addon.native_module import import_native
+    from adaptive_ppm_addon.render_settings import native_settings
+    from .user_scenes import build
+    assert Path(adaptive_ppm_addon.__file__).is_relative_to(Path(addon or Path(__file__).parents[1]))
+    adaptive_ppm_addon.register()
+    scene = build(scene_name)
+    scene.render.engine = ENGINE_ID
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = width, height, 100
+    scene.adaptive_ppm.photons_per_pass, scene.adaptive_ppm.threads = photons, 0
+    native = import_native()
+    exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
+    return native, native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
+                                   native_settings(native, scene.adaptive_ppm, False))
+
+
+def _child(scene_name: str, width: int, height: int, photons: int, passes: int, addon: str) -> None:
+    if scene_name in BLENDER_SCENES:
+        native, renderer = _blender_renderer(scene_name, width, height, photons, addon)
+    else:
+        native, renderer = _built_in_renderer(scene_name, width, height, photons)
     renderer.run_pass()  # warm-up: first-pass allocations
     start = time.perf_counter()
     for _ in range(passes):
@@ -42,14 +81,18 @@ def main(argv=None) -> None:
     parser.add_argument("--photons", type=int, default=100_000)
     parser.add_argument("--passes", type=int, default=8)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--other-addon", default="", help="for the Blender scenes: the other commit's source tree")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x")) if args.resolution else (args.size,) * 2
     if args.child:
-        _child(args.scene, width, height, args.photons, args.passes)
+        _child(args.scene, width, height, args.photons, args.passes, args.other_addon)
         return
     root = Path(__file__).resolve().parent.parent
     builds = {"this": sys.executable, "other": args.other}
+    addons = {"this": "", "other": args.other_addon}
+    if args.scene in BLENDER_SCENES and not args.other_addon:
+        parser.error(f"--scene {args.scene} needs --other-addon: the other build's add-on exports its scene")
     seconds = {name: [] for name in builds}
     modules = {}
     print(f"{args.scene} at {width}x{height}, {args.photons} photons per pass, {args.passes} passes a run")
@@ -59,7 +102,7 @@ def main(argv=None) -> None:
             done = subprocess.run([python, "-m", "measure.build_compare", "--child", "--other", "-",
                                    "--scene", args.scene, "--resolution", f"{width}x{height}",
                                    "--photons", str(args.photons),
-                                   "--passes", str(args.passes)], cwd=root, capture_output=True, text=True, check=True)
+                                   "--passes", str(args.passes), "--other-addon", addons[name]], cwd=root, capture_output=True, text=True, check=True)
             report = json.loads(done.stdout.strip().splitlines()[-1])
             seconds[name].append(report["seconds_per_pass"])
             modules[name] = report["module"]

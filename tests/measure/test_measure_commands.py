@@ -156,6 +156,19 @@ def test_the_build_comparison_times_both_builds_at_a_resolution():
     assert len(ratio) == 1 and float(ratio[0].split(":")[1]) > 0, run.stdout
 
 
+def test_the_build_comparison_times_blender_s_default_scene_through_each_build_s_own_addon():
+    root = Path(__file__).resolve().parents[2]
+    command = [sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene", "default_diffuse",
+               "--resolution", "24x16", "--photons", "2000", "--passes", "2", "--rounds", "1"]
+    refused = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    assert refused.returncode != 0 and "needs --other-addon" in refused.stderr, refused.stderr
+    run = subprocess.run(command + ["--other-addon", str(root)], cwd=root, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    ratio = [line for line in run.stdout.splitlines() if line.startswith("this / other")]
+    assert len(ratio) == 1 and float(ratio[0].split(":")[1]) > 0, run.stdout
+
+
 def test_the_float32_study_prints_every_density_and_alpha(capsys):
     from measure import float32_sums
     float32_sums.main(["--passes", "120", "--pixels", "50"])
