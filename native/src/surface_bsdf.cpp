@@ -246,19 +246,28 @@ BsdfEvaluation SurfaceBsdf::evaluate(Vec3 to, uint32_t mask) const {
     BsdfEvaluation out;
     Vec3 t = frame_.to_local(to);
     float share = 0, density = 0;
-    // A normal map's shading normal: Cycles' bump shadowing per lobe (1 elsewhere).
-    float diffuse_term = 1.0f, other_term = 1.0f;
+    // A normal map's shading normal: Cycles' bump shadowing per lobe. (Its own loop: the unmapped one
+    // is every other material's hottest path, measured 2-3% slower on Blender's default cube with the
+    // terms folded in.)
     if (point_.mapped_normal) {
-        diffuse_term = bump_shadowing_term(point_.smooth_normal, frame_.n, to, true);
-        other_term = bump_shadowing_term(point_.smooth_normal, frame_.n, to, false);
-    }
-    for (int i = 0; i < material_->lobe_count; ++i) {
-        if (!(mask & (1u << i)) || probability_[i] <= 0) continue;
-        share += probability_[i];
-        float pdf;
-        const Vec3 f = lobe_value(i, from_, t, pdf);
-        out.f += point_.mapped_normal ? f * (material_->lobes[i].kind == LobeKind::Diffuse ? diffuse_term : other_term) : f;
-        density += probability_[i] * pdf;
+        const float diffuse_term = bump_shadowing_term(point_.smooth_normal, frame_.n, to, true);
+        const float other_term = bump_shadowing_term(point_.smooth_normal, frame_.n, to, false);
+        for (int i = 0; i < material_->lobe_count; ++i) {
+            if (!(mask & (1u << i)) || probability_[i] <= 0) continue;
+            share += probability_[i];
+            float pdf;
+            const float term = material_->lobes[i].kind == LobeKind::Diffuse ? diffuse_term : other_term;
+            out.f += lobe_value(i, from_, t, pdf) * term;
+            density += probability_[i] * pdf;
+        }
+    } else {
+        for (int i = 0; i < material_->lobe_count; ++i) {
+            if (!(mask & (1u << i)) || probability_[i] <= 0) continue;
+            share += probability_[i];
+            float pdf;
+            out.f += lobe_value(i, from_, t, pdf);
+            density += probability_[i] * pdf;
+        }
     }
     out.pdf = share > 0 ? density / share : 0.0f;
     return out;
