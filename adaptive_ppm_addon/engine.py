@@ -89,7 +89,9 @@ def _photon_words(stats, passes):
         return "No photons (direct light only)"
     words = f"Photons {emitted:,} ({stats.get('photon_use', 0.0):.0%} used)"
     if not stats.get('photons_used', 0):
-        return words + " | No photons gathered yet"
+        # After passes that gathered none, the engine traces a probe only (photon_allocation.h).
+        probing = stats.get('photons_last_pass', 0) < stats.get('photons_per_pass', 0)
+        return words + " | No photons gathered yet" + (f" ({stats['photons_last_pass']:,} a pass)" if probing else "")
     return words + f" | Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}"
 
 

@@ -199,6 +199,7 @@ bool Renderer::run_pass() {
         stats_.passes += 1;
         completed_passes_.store(stats_.passes);
         stats_.photons_emitted += photons_traced;
+        stats_.photons_last_pass = photons_traced;
         stats_.photons_used = allocation_.photons_used();
         allocation_.update();  // the next pass's photons by what this one's brought
         times.update = seconds_since(start);
@@ -211,7 +212,8 @@ bool Renderer::run_pass() {
 }
 
 bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced) {
-    const uint64_t photons_per_pass = static_cast<uint64_t>(settings_.photons_per_pass);
+    const uint64_t photons_asked = static_cast<uint64_t>(settings_.photons_per_pass);
+    const uint64_t photons_per_pass = allocation_.photons_next_pass(photons_asked);
     photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
     // Grid cells about the typical gather diameter, but at least 1/16 of the
     // largest radius so that no query visits more than 33^3 cells.
@@ -237,7 +239,8 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
     const float all_cell_size = final_gather ? static_cast<float>(std::sqrt(final_gather_radius2_)) : cell_size;
     stats_.caustic_photons_deposited = 0;
 
-    const uint64_t pass_first = stats_.passes * photons_per_pass;
+    // Each pass's photons start where a whole pass's would: a probe pass takes the first of its.
+    const uint64_t pass_first = stats_.passes * photons_asked;
     stats_.photons_deposited = 0;
     for (uint64_t batch_first = 0; batch_first < photons_per_pass; batch_first += kPhotonBatch) {
         const uint64_t batch_count = std::min(kPhotonBatch, photons_per_pass - batch_first);

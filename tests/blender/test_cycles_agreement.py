@@ -7,6 +7,7 @@ import mathutils
 import numpy as np
 import pytest
 
+from adaptive_ppm_addon import engine as ppm_engine
 from conftest import build, patch, render_exr, rgba, scenes
 from measure.cycles import configure_reference_cycles
 from measure.user_scenes import diffuse_material
@@ -444,3 +445,12 @@ def test_blenders_default_scene_agrees_with_cycles(startup_file, tmp_path, direc
     compare_with_cycles(scene, DEFAULT_CUBE_PATCHES, half=3, cycles_samples=512,
                         ppm_settings=dict(passes=16, photons_per_pass=40000, threads=0, **TRANSPORTS[direct_light]),
                         tmp_path=tmp_path)
+    # With direct light sampled, the lone cube leaves photons nothing to light: after 2 passes that gather none,
+    # the engine traces a 64th of them, says so, and the image above still agrees with Cycles.
+    stats = ppm_engine.last_render_stats
+    if direct_light == "PHOTONS":
+        assert stats["photons_last_pass"] == 40000 and stats["photons_used"] > 0, stats
+    else:
+        assert stats["photons_used"] == 0 and stats["photons_last_pass"] == 40000 // 64, stats
+        assert stats["photons_emitted"] == 2 * 40000 + 14 * (40000 // 64), stats
+        assert "| No photons gathered yet (625 a pass) |" in stats["progress_line"], stats["progress_line"]

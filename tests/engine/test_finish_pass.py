@@ -15,12 +15,14 @@ PASSES = 8
 def test_passes_ended_after_one_batch_match_the_analytic_irradiance():
     # Passes of 16 batches, each ended after its first: the image must be that of 8 passes of one
     # batch each. Normalised by the photons of a whole pass instead, it would be 16 times too dark.
+    # (Direct light from photons: sampled, the plane's light would not depend on them.)
     builder, irradiance = point_light_case()
     scene = builder.build()
     images = []
     for seed in SEEDS:
         r = ppm.Renderer(scene, view_camera(), ppm.Settings(photons_per_pass=16 * BATCH, initial_radius=R0,
-                                                            threads=0, seed=seed, **FIXED))
+                                                            threads=0, seed=seed, direct_light="PHOTONS",
+                                                            **FIXED))
         for n in range(1, PASSES + 1):
             r.finish_pass()  # before the pass: it holds until the next pass ends
             assert r.run_pass(), "a pass ended early is kept"
