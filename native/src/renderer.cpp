@@ -172,7 +172,11 @@ bool Renderer::run_pass() {
             // the visible points gather caustic photons only, and a scene
             // whose last pass had none needs no coverage.)
             const bool no_caustics = final_gather && stats_.passes > 0 && stats_.caustic_photons_deposited == 0;
-            if (settings_.max_bounces > 0 && !no_caustics) {
+            // Nor a pass that only probes for photons (photon_allocation.h): none was gathered lately, and
+            // without them the radii stand still, so the coverage kept fits them when photons come back.
+            const bool probing = allocation_.photons_next_pass(static_cast<uint64_t>(settings_.photons_per_pass)) <
+                                 static_cast<uint64_t>(settings_.photons_per_pass);
+            if (settings_.max_bounces > 0 && !no_caustics && !probing) {
                 start = Clock::now();
                 stats_.coverage_rays += update_coverage();
                 times.coverage = seconds_since(start);
@@ -272,50 +276,8 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
         stats_.photons_deposited += batch_photons_.size();
         times.photons += seconds_since(start);
 
-        start = Clock::now();
-        grid_.build(batch_photons_, all_cell_size);
-        if (final_gather) {
-            caustic_photons_.clear();
-            for (const Photon& ph : batch_photons_)
-                if (ph.caustic) caustic_photons_.push_back(ph);
-            caustic_grid_.build(caustic_photons_, cell_size);
-            stats_.caustic_photons_deposited += caustic_photons_.size();
-        }
-        const PhotonGrid& gathered_grid = final_gather ? caustic_grid_ : grid_;
-        times.grid += seconds_since(start);
-
-        // Gather: every pixel sums its photons in grid order, independently.
-        start = Clock::now();
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const VisiblePoint& vp = points_[i];
-                if (!vp.valid) continue;
-                PassGather& g = gathers_[i];
-                const double radius2 = vp.radius2;
-                // Adds one photon whose BSDF-weighted power (without the
-                // visible point's throughput) is `power`, at offset d.
-                auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
-                    allocation_.mark_used(ph.path);
-                    KernelWeight k = evaluate_kernel(methods_.kernel, distance2, radius2);
-                    g.flux[0] += power.x * k.value;
-                    g.flux[1] += power.y * k.value;
-                    g.flux[2] += power.z * k.value;
-                    Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
-                    const double weighted = luminance(vp.weight * power);  // the gradient's and the bias's weight
-                    double w = weighted * k.gradient_factor;
-                    g.gradient[0] += w * tangent.x;
-                    g.gradient[1] += w * tangent.y;
-                    g.gradient[2] += w * tangent.z;
-                    g.bias += weighted * k.bias;
-                    ++g.photons;
-                };
-                // (With final gathering the visible point takes only caustic photons: gathered_grid.)
-                gather_photons(gathered_grid, vp, radius2, add);
-            }
-        });
-        if (final_gather) gather_at_final_gather_points();
-        times.gather += seconds_since(start);
-        if (cancelled_.load()) return false;
+        // (A batch that deposited nothing has nothing to gather: a convex object alone, every photon left.)
+        if (!batch_photons_.empty() && !gather_batch(times, cell_size, all_cell_size, final_gather)) return false;
         allocation_.end_batch();
         if (finish_requested_.load() && batch_first + batch_count < photons_per_pass) {
             photons_traced = batch_first + batch_count;
@@ -323,6 +285,54 @@ bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced)
         }
     }
     return true;
+}
+
+// The grid of this batch's photons, and every visible point's gather from it; false if cancelled.
+bool Renderer::gather_batch(StageTimes& times, float cell_size, float all_cell_size, bool final_gather) {
+    auto start = Clock::now();
+    grid_.build(batch_photons_, all_cell_size);
+    if (final_gather) {
+        caustic_photons_.clear();
+        for (const Photon& ph : batch_photons_)
+            if (ph.caustic) caustic_photons_.push_back(ph);
+        caustic_grid_.build(caustic_photons_, cell_size);
+        stats_.caustic_photons_deposited += caustic_photons_.size();
+    }
+    const PhotonGrid& gathered_grid = final_gather ? caustic_grid_ : grid_;
+    times.grid += seconds_since(start);
+
+    // Gather: every pixel sums its photons in grid order, independently.
+    start = Clock::now();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const VisiblePoint& vp = points_[i];
+            if (!vp.valid) continue;
+            PassGather& g = gathers_[i];
+            const double radius2 = vp.radius2;
+            // Adds one photon whose BSDF-weighted power (without the
+            // visible point's throughput) is `power`, at offset d.
+            auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
+                allocation_.mark_used(ph.path);
+                KernelWeight k = evaluate_kernel(methods_.kernel, distance2, radius2);
+                g.flux[0] += power.x * k.value;
+                g.flux[1] += power.y * k.value;
+                g.flux[2] += power.z * k.value;
+                Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
+                const double weighted = luminance(vp.weight * power);  // the gradient's and the bias's weight
+                double w = weighted * k.gradient_factor;
+                g.gradient[0] += w * tangent.x;
+                g.gradient[1] += w * tangent.y;
+                g.gradient[2] += w * tangent.z;
+                g.bias += weighted * k.bias;
+                ++g.photons;
+            };
+            // (With final gathering the visible point takes only caustic photons: gathered_grid.)
+            gather_photons(gathered_grid, vp, radius2, add);
+        }
+    });
+    if (final_gather) gather_at_final_gather_points();
+    times.gather += seconds_since(start);
+    return !cancelled_.load();
 }
 
 RenderStats Renderer::stats() const {

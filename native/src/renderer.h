@@ -118,6 +118,7 @@ private:
     // render's threads: the traces that follow the first passes' camera rays (guides, data passes).
     void for_each_row_block(const std::function<void(const PassInput&, int, int)>& rows_of) const;
     bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);
+    bool gather_batch(StageTimes& times, float cell_size, float all_cell_size, bool final_gather);
     // Sampled direct light only: probes the gather disks whose coverage is
     // stale (returns the rays traced), and divides this pass's gathered
     // photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
