@@ -39,7 +39,7 @@ def _render(prepared, seed, passes, photons):
 def _split(prepared, first_seed, k, passes, photons):
     from adaptive_ppm_addon.cli.still_merge import merge  # the farm's own merge
     parts = [_render(prepared, first_seed + i, passes, photons) for i in range(k)]
-    merged = merge([image for image, _, _ in parts], [emitted for _, emitted, _ in parts])
+    merged = merge([image for image, _, _ in parts], [emitted for _, emitted, _ in parts], [passes] * k)
     return merged.astype(np.float64), max(seconds for _, _, seconds in parts), sum(s for _, _, s in parts)
 
 

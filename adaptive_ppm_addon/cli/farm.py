@@ -490,7 +490,8 @@ def run_split(client, args, options, stream):
     ordered = [parts[index] for index in range(args.still_split)]
     specs_and_images = [still_merge.read_rgba(part["output"]) for part in ordered]
     stats = still_merge.combined_stats(ordered)
-    pixels = still_merge.merge([image for _, image in specs_and_images], stats["part_photons_emitted"])
+    pixels = still_merge.merge([image for _, image in specs_and_images], stats["part_photons_emitted"],
+                               stats["part_passes"])
     still_merge.write_merged(output, specs_and_images[0][0], pixels, stats)
     written = [str(output)]
     if not args.no_png:

@@ -1,6 +1,6 @@
 """A still across workers (`farm --still-split K`): K independent renders of one frame with the
 seeds seed, seed+1, ..., seed+K-1, merged per pixel as their mean weighted by the photons each
-emitted. The renders are independent, so the merge keeps one render's bias and divides its
+emitted (by the passes each ran if none emitted photons). The renders are independent, so the merge keeps one render's bias and divides its
 variance by about K (measure/still_split.py measures it).
 
 The parts stay in `<output stem>.parts/` beside the output, each with a JSON file of its seed and
@@ -28,12 +28,16 @@ def read_rgba(path):
     return buffer.spec(), buffer.get_pixels(oiio.FLOAT)
 
 
-def merge(images, photons):
-    """Per-pixel mean of the images weighted by the photons each render emitted (float64 sums)."""
+def merge(images, photons, passes):
+    """Per-pixel mean of the images weighted by the photons each render emitted (float64 sums), or by the
+    passes each ran where none emitted any (Max Bounces 0 with sampled direct light: no photons are
+    traced, and each pass is one light sample a pixel)."""
     import numpy as np
     weights = np.asarray(photons, dtype=np.float64)
     if weights.sum() <= 0:
-        raise ValueError("the parts emitted no photons: nothing to merge")
+        weights = np.asarray(passes, dtype=np.float64)
+    if weights.sum() <= 0:
+        raise ValueError("the parts ran no pass: nothing to merge")
     total = sum(weight * np.asarray(image, dtype=np.float64) for weight, image in zip(weights, images))
     return (total / weights.sum()).astype(np.float32)
 

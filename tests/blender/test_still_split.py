@@ -63,6 +63,22 @@ def test_parts_of_unequal_photons_merge_to_their_photon_weighted_mean_and_finish
     np.testing.assert_allclose(merged, expected, rtol=MERGE_RTOL, atol=0)
 
 
+def test_a_direct_light_only_still_merges_by_passes(blend, tmp_path):
+    # Max Bounces 0 with sampled direct light traces no photon: the parts are weighted by their passes.
+    direct_only = tmp_path / "direct_only.blend"
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    bpy.context.scene.adaptive_ppm.max_bounces = 0
+    bpy.ops.wm.save_as_mainfile(filepath=str(direct_only), copy=True)
+    output = tmp_path / "direct.exr"
+    run = _farm(direct_only, "--still-split", 2, "-o", output, *OPTIONS)
+    assert run.returncode == 0, run.stdout + run.stderr
+    parts = _parts(output, 2)
+    assert [photons for photons, _ in parts] == [0, 0]
+    merged = still_merge.read_rgba(output)[1]
+    assert merged[..., :3].max() > 0, "the merged still is black"
+    np.testing.assert_allclose(merged, 0.5 * (parts[0][1] + parts[1][1]), rtol=MERGE_RTOL, atol=0)
+
+
 def test_a_merged_still_that_exists_is_kept_and_overwrite_renders_every_part_again(blend, tmp_path):
     output = tmp_path / "still.exr"
     arguments = ["--still-split", 2, "-o", output, "--photons", 1000, *OPTIONS]
