@@ -90,8 +90,8 @@ def _photon_words(stats, passes):
     words = f"Photons {emitted:,} ({stats.get('photon_use', 0.0):.0%} used)"
     if not stats.get('photons_used', 0):
         # After passes that gathered none, the engine traces a probe only (photon_allocation.h).
-        probing = stats.get('photons_last_pass', 0) < stats.get('photons_per_pass', 0)
-        return words + " | No photons gathered yet" + (f" ({stats['photons_last_pass']:,} a pass)" if probing else "")
+        probe = f" ({stats.get('photons_last_pass', 0):,} a pass)" if stats.get('probing') else ""
+        return words + " | No photons gathered yet" + probe
     return words + f" | Mean alpha {stats.get('mean_alpha', float('nan')):.3f} | mu {stats.get('mu', float('nan')):.4g}"
 
 
@@ -187,7 +187,10 @@ class RenderLoop:
         except Exception as error:  # noqa: BLE001 (anything else here is a defect: said, not crashed on)
             traceback.print_exc()
             if self._open_result is not None:
-                self.end_result(self._open_result)
+                try:
+                    self.end_result(self._open_result)
+                except Exception:  # noqa: BLE001 (the report below is what matters now)
+                    traceback.print_exc()
             self.renderer = None
             self._fail(f"Adaptive PPM failed ({type(error).__name__}: {error}). This is a defect in Adaptive "
                        "PPM; the console has the traceback")

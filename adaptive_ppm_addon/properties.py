@@ -52,8 +52,8 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
     )
     photons_per_pass: IntProperty(
         name="Photons per Pass",
-        description="Photons emitted in each pass. More: fewer, longer passes and less noise per pass; "
-                    "fewer: the image refreshes more often",
+        description="Photons emitted in each pass (a 64th while none has lit what the camera sees). More: "
+                    "fewer, longer passes and less noise per pass; fewer: the image refreshes more often",
         default=100000, min=1, soft_max=10000000,
     )
     passes: IntProperty(

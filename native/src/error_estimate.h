@@ -3,7 +3,9 @@
 // pixel keeps (PixelStatistics, luminance): of pass i's own estimate c_i of
 // the pixel, and of its kernel bias estimate b_i. After n passes the pixel is
 // L = mean of the c_i (the photon part weighted by each pass's photons, which
-// are equal unless a pass was finished early), and with the passes in
+// are equal unless a pass was finished early or probed for photons: probes
+// come before any photon is gathered, so their photon part is 0 but for the
+// pass that ends them; photon_allocation.h), and with the passes in
 // k = n / b complete blocks of b passes, of means m_j:
 //
 //   variance     V = b / n * sum_j (m_j - m)^2 / (k - 1)

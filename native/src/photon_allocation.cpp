@@ -42,14 +42,13 @@ void PhotonAllocation::end_batch() {
 }
 
 uint64_t PhotonAllocation::photons_next_pass(uint64_t photons_per_pass) const {
-    if (passes_without_use_ < kIdlePasses) return photons_per_pass;
-    // A pass that traces nothing would never see the light come back; at least one photon.
+    if (!probing()) return photons_per_pass;
+    // A pass that traces nothing would never find a photon to gather; at least one.
     return std::max<uint64_t>(1, photons_per_pass / kProbeDivisor);
 }
 
 void PhotonAllocation::update() {
-    passes_without_use_ = total_used_ > used_at_update_ ? 0 : passes_without_use_ + 1;
-    used_at_update_ = total_used_;
+    ++passes_counted_;
     // Each emitter by its power into the scene times the square root of the
     // fraction of its photons used (the estimate (used + 1) / (emitted + 2)):
     // photons move away from emitters whose light the camera does not see, but

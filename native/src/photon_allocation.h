@@ -5,10 +5,12 @@
 // them; here the measure is per emitter (a photon is used when any of its
 // deposits is gathered) and the sharing changes between passes only, from
 // counts that do not depend on the thread count: deterministic for a seed.
-// It also sets how many photons a pass traces: all it asks for, unless no
-// photon of the last passes was gathered (a convex object alone with sampled
-// direct light has no indirect light: Blender's default cube); then a probe of
-// a 64th, until one is gathered again.
+// It also sets how many photons a pass traces: all it asks for, unless the
+// render's first passes had none of their photons gathered (a convex object
+// alone with sampled direct light has no indirect light: Blender's default
+// cube); then a probe of a 64th, until one is gathered. Once one has been,
+// every pass traces them all: a scene whose photons are gathered rarely (a
+// small crop of a large scene) keeps them, where a probe would starve it.
 #pragma once
 #include <atomic>
 #include <cstdint>
@@ -39,8 +41,10 @@ public:
     void end_batch();
     // Between passes: shares the next pass's photons by the counts so far.
     void update();
-    // How many of `photons_per_pass` the next pass traces: all of them, or
-    // the probe when the last kIdlePasses passes had none of theirs gathered.
+    // Whether the next pass only probes: kIdlePasses passes or more, and no
+    // photon of the render gathered yet.
+    bool probing() const { return passes_counted_ >= kIdlePasses && total_used_ == 0; }
+    // How many of `photons_per_pass` the next pass traces: all of them, or the probe.
     uint64_t photons_next_pass(uint64_t photons_per_pass) const;
     static constexpr int kIdlePasses = 2;
     static constexpr uint64_t kProbeDivisor = 64;
@@ -54,8 +58,7 @@ private:
     std::vector<double> aimed_;  // luminance of each emitter's power into the scene
     std::vector<uint64_t> emitted_, used_;
     uint64_t total_emitted_ = 0, total_used_ = 0;
-    uint64_t used_at_update_ = 0;  // total_used_ at the last update()
-    int passes_without_use_ = 0;   // consecutive passes, up to the last update(), with no photon gathered
+    int passes_counted_ = 0;  // update() calls: the passes done
     std::vector<uint32_t> batch_source_;
     std::unique_ptr<std::atomic<uint8_t>[]> batch_used_;
     size_t batch_capacity_ = 0, batch_count_ = 0;

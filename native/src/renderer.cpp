@@ -116,6 +116,8 @@ bool Renderer::run_pass() {
     arena_->execute([&] {
         // With final gathering (and bounces, else there is no indirect light to gather).
         const bool final_gather = gathers_finally(methods_) && settings_.max_bounces > 0;
+        // Whether this pass only probes for photons (photon_allocation.h), as it starts.
+        const bool probe = allocation_.probing();
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
         std::atomic<uint64_t> camera_rays{0};
@@ -172,11 +174,9 @@ bool Renderer::run_pass() {
             // the visible points gather caustic photons only, and a scene
             // whose last pass had none needs no coverage.)
             const bool no_caustics = final_gather && stats_.passes > 0 && stats_.caustic_photons_deposited == 0;
-            // Nor a pass that only probes for photons (photon_allocation.h): none was gathered lately, and
-            // without them the radii stand still, so the coverage kept fits them when photons come back.
-            const bool probing = allocation_.photons_next_pass(static_cast<uint64_t>(settings_.photons_per_pass)) <
-                                 static_cast<uint64_t>(settings_.photons_per_pass);
-            if (settings_.max_bounces > 0 && !no_caustics && !probing) {
+            // Nor a pass that only probes for photons (photon_allocation.h): none has been gathered yet, and
+            // without them the radii stand still, so the coverage kept fits them once photons are found.
+            if (settings_.max_bounces > 0 && !no_caustics && !probe) {
                 start = Clock::now();
                 stats_.coverage_rays += update_coverage();
                 times.coverage = seconds_since(start);
@@ -204,6 +204,7 @@ bool Renderer::run_pass() {
         completed_passes_.store(stats_.passes);
         stats_.photons_emitted += photons_traced;
         stats_.photons_last_pass = photons_traced;
+        stats_.probing = probe && photons_traced > 0;
         stats_.photons_used = allocation_.photons_used();
         allocation_.update();  // the next pass's photons by what this one's brought
         times.update = seconds_since(start);

@@ -38,6 +38,7 @@ struct RenderStats {
     uint64_t passes = 0;
     uint64_t photons_emitted = 0;
     uint64_t photons_last_pass = 0;  // traced in the last pass (PhotonAllocation::photons_next_pass)
+    bool probing = false;            // the last pass only probed for photons (PhotonAllocation::probing)
     double mu = 0, mean_alpha = 0;
     uint32_t pixels_updated = 0;  // in the last pass
     uint64_t camera_rays = 0, shadow_rays = 0, photon_segments = 0;  // all passes

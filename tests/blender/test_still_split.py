@@ -70,13 +70,23 @@ def test_a_direct_light_only_still_merges_by_passes(blend, tmp_path):
     bpy.context.scene.adaptive_ppm.max_bounces = 0
     bpy.ops.wm.save_as_mainfile(filepath=str(direct_only), copy=True)
     output = tmp_path / "direct.exr"
-    run = _farm(direct_only, "--still-split", 2, "-o", output, *OPTIONS)
-    assert run.returncode == 0, run.stdout + run.stderr
+    options = ["--frame", "1", "--resolution", "16x16", "--no-png", "--seed", "5"]  # OPTIONS but its passes
+    first = _farm(direct_only, "--still-split", 2, "-o", output, "--passes", 2, *options)
+    assert first.returncode == 0, first.stdout + first.stderr
+    # Part 2 again with 6 passes: the merge must weight it 3:1 against the reused part 1.
+    part_2 = still_merge.part_paths(output, 2)[1]
+    for path in (part_2, part_2.with_suffix(".json"), output):
+        path.unlink()
+    second = _farm(direct_only, "--still-split", 2, "-o", output, "--passes", 6, *options)
+    assert second.returncode == 0, second.stdout + second.stderr
     parts = _parts(output, 2)
     assert [photons for photons, _ in parts] == [0, 0]
     merged = still_merge.read_rgba(output)[1]
     assert merged[..., :3].max() > 0, "the merged still is black"
-    np.testing.assert_allclose(merged, 0.5 * (parts[0][1] + parts[1][1]), rtol=MERGE_RTOL, atol=0)
+    expected = (2 * parts[0][1] + 6 * parts[1][1]) / 8
+    assert np.abs(expected - 0.5 * (parts[0][1] + parts[1][1])).max() > 1e3 * MERGE_RTOL * np.abs(expected).max(), \
+        "the parts are too alike to tell a pass-weighted mean from a plain one"
+    np.testing.assert_allclose(merged, expected, rtol=MERGE_RTOL, atol=0)
 
 
 def test_a_merged_still_that_exists_is_kept_and_overwrite_renders_every_part_again(blend, tmp_path):

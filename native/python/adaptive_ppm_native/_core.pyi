@@ -217,9 +217,10 @@ class Renderer:
         compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels,
         estimated (False until two blocks of passes, 8: each pixel's error is then its value itself)."""
     def stats(self) -> dict:
-        """passes, photons_per_pass, photons_emitted, photons_last_pass (traced in the last pass: all of
-        photons_per_pass, or a 64th of it after 2 passes none of whose photons a visible point gathered,
-        until one is gathered again), mu, mean_alpha, pixels_updated (last pass),
+        """passes, photons_per_pass, photons_emitted, photons_last_pass (traced in the last pass: photons_per_pass,
+        fewer if finish_pass() ended it, 0 with Max Bounces 0 and sampled direct light, or a 64th of it
+        while probing), probing (the last pass was a probe: 2 passes or more, and no photon of the render
+        gathered by a visible point yet), mu, mean_alpha, pixels_updated (last pass),
         camera_rays, shadow_rays, photon_segments, photons_deposited (last pass), photons_used (emitted photons
         with a deposit a visible point gathered), photon_use (their fraction), photons_per_emitter and
         photons_used_per_emitter (uint64 arrays, all passes), seconds and last_pass_seconds

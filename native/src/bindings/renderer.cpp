@@ -209,6 +209,7 @@ void bind_renderer(nb::module_& m) {
             d["photons_per_pass"] = r.settings().photons_per_pass;
             d["photons_emitted"] = s.photons_emitted;
             d["photons_last_pass"] = s.photons_last_pass;
+            d["probing"] = s.probing;
             d["mu"] = s.mu;
             d["mean_alpha"] = s.mean_alpha;
             d["pixels_updated"] = s.pixels_updated;
