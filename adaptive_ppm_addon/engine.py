@@ -20,6 +20,7 @@ import numpy as np
 from . import blender_passes, cryptomatte, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
+from .export.world_bake import stopped_by
 from .render_settings import final_gathering, native_settings
 from .engine_id import ENGINE_ID  # noqa: F401  (the add-on's modules take it from here)
 from .native_module import NativeModuleMissing, import_native
@@ -208,7 +209,8 @@ class RenderLoop:
             return
         try:
             native = import_native()
-            exported = export_scene(depsgraph, native)
+            with stopped_by(self.is_cancelled):  # Esc ends a world's bake (seconds) too
+                exported = export_scene(depsgraph, native)
         except (ExportError, NativeModuleMissing) as error:
             self._fail(str(error))
             return

@@ -16,7 +16,7 @@ import numpy as np
 from .color import image_average
 from .nodes import find_input, linked_node, output_node, uses_nodes
 from .shader_tree import IDENTITY_UV, ShaderTreeReader, TextureRef
-from .world_bake import BAKE_HEIGHT, BAKE_WIDTH, BakeError, bake_world, tree_node_types
+from .world_bake import BAKE_HEIGHT, BAKE_WIDTH, BakeCancelled, BakeError, bake_world, tree_node_types
 
 IDENTITY_TRANSFORM = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
 _PROJECTIONS = {'EQUIRECTANGULAR': 0, 'MIRROR_BALL': 1}  # the engine's world projection codes
@@ -65,6 +65,8 @@ def _baked(world, images, notes, report, frame):
     the bake failed) where it could not be baked."""
     try:
         baked = bake_world(world, frame)
+    except BakeCancelled:
+        return None  # the render ends now: nothing to say about its world
     except BakeError as error:
         for note in notes:
             report.approximate('World', world.name, note)

@@ -13,10 +13,12 @@ so a 0.545-degree sun disc keeps its power and direction but its edge is a texel
 texel, with the texels around a sun rendered again at 64 times that, leave a sky's power within 0.15% of
 a bake of 8 times the samples (measure.world_bake).
 """
+import contextlib
 import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -29,6 +31,7 @@ from .nodes import uses_nodes
 
 BAKE_WIDTH, BAKE_HEIGHT, BAKE_SAMPLES = 1024, 512, 16
 BAKE_TIMEOUT_SECONDS = 600
+STOP_POLL_SECONDS = 0.1  # how often a running bake asks whether the render was cancelled
 _JOB = Path(__file__).with_name("world_bake_job.py")
 _KEPT_BAKES = 4
 _bakes = OrderedDict()  # fingerprint -> BakedWorld, the most recent last
@@ -36,6 +39,25 @@ _bakes = OrderedDict()  # fingerprint -> BakedWorld, the most recent last
 
 class BakeError(Exception):
     """The world could not be baked; the message says why."""
+
+
+class BakeCancelled(BakeError):
+    """The render was cancelled (Esc) while its world was being baked."""
+
+
+_stop = threading.local()  # per thread: F12 renders in its own, the viewport in the main one
+
+
+@contextlib.contextmanager
+def stopped_by(should_stop):
+    """Within it, a bake this thread runs ends with BakeCancelled as soon as should_stop() is true (the
+    render's Esc), its Blender killed: a bake takes seconds."""
+    previous = getattr(_stop, "check", None)
+    _stop.check = should_stop
+    try:
+        yield
+    finally:
+        _stop.check = previous
 
 
 @dataclass
@@ -83,20 +105,38 @@ def _render(world, frame, width, height, samples):
             raise BakeError(f"the world could not be written for the bake: {error}") from error
         arguments = [library, original.name, str(width), str(height), str(samples), str(frame), output]
         command, environment = _blender_command(bpy)
-        try:
-            done = subprocess.run(command + arguments, capture_output=True, text=True, encoding='utf-8',
-                                  errors='replace', env=environment, timeout=BAKE_TIMEOUT_SECONDS)
-        except subprocess.TimeoutExpired as error:
-            raise BakeError(f"the bake took over {BAKE_TIMEOUT_SECONDS} s") from error
-        except OSError as error:
-            raise BakeError(f"Blender could not be started for the bake: {error}") from error
-        if done.returncode != 0 or not os.path.exists(output):
-            lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]  # the traceback last
-            raise BakeError("Cycles' bake failed: " + (" / ".join(lines[-3:]) or f"exit code {done.returncode}"))
+        returncode, said = _run(command + arguments, environment)
+        if returncode != 0 or not os.path.exists(output):
+            lines = [line for line in said.splitlines() if line.strip()]  # the traceback last
+            raise BakeError("Cycles' bake failed: " + (" / ".join(lines[-3:]) or f"exit code {returncode}"))
         rgba = np.fromfile(output, dtype=np.float32)
     if rgba.size != width * height * 4:
         raise BakeError(f"the bake has {rgba.size} values where {width * height * 4} were expected")
     return rgba
+
+
+def _run(command, environment):
+    """(exit code, stdout and stderr) of the bake's Blender, killed at the time-out or when stopped_by's
+    check says the render was cancelled."""
+    try:
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   encoding='utf-8', errors='replace', env=environment)
+    except OSError as error:
+        raise BakeError(f"Blender could not be started for the bake: {error}") from error
+    deadline = time.monotonic() + BAKE_TIMEOUT_SECONDS
+    should_stop = getattr(_stop, "check", None)
+    while True:
+        try:
+            out, err = process.communicate(timeout=max(0.0, min(STOP_POLL_SECONDS, deadline - time.monotonic())))
+            return process.returncode, out + err
+        except subprocess.TimeoutExpired:
+            cancelled = should_stop is not None and should_stop()
+            if cancelled or time.monotonic() >= deadline:
+                process.kill()
+                process.communicate()
+                if cancelled:
+                    raise BakeCancelled("the render was cancelled during the bake") from None
+                raise BakeError(f"the bake took over {BAKE_TIMEOUT_SECONDS} s") from None
 
 
 def _blender_command(bpy):

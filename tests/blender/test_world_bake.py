@@ -4,16 +4,19 @@ world node) renders otherwise than Cycles renders it in the same Blender: the ba
 lights the scene with other light, is baked again when nothing changed (or not when something did), or a
 failed bake goes unsaid."""
 import math
+import signal
 
 import bpy
 import numpy as np
 import pytest
 
 from conftest import ENGINE_ID, render_exr, rgba, with_export
+from scripted_engine import Script, scripted_engine  # noqa: F401 (fixture)
 from cycles_blocks import assert_blocks_agree, render_cycles, render_ppm
 from measure.program_scenes import link, node
 from measure.world_bake import gradient_mix_world, sky_lit_scene, sky_world
 
+from adaptive_ppm_addon import engine
 from adaptive_ppm_addon.export import world_bake
 from adaptive_ppm_addon.export.world_bake import BAKE_HEIGHT, BAKE_WIDTH, bake_world, world_fingerprint
 
@@ -196,3 +199,30 @@ def test_an_animated_world_is_baked_at_the_frame_rendered(empty_file, tmp_path):
         scene.frame_set(frame)
         means[frame] = bake_world(world, frame).pixels.rgb.mean()
     assert means[11] / means[1] == pytest.approx(3.0, rel=1e-3), means
+
+
+class EscAtOnce(Script):
+    """Esc pressed as the render starts: while its world is being baked."""
+
+    def esc(self, render_loop):
+        return True
+
+
+def test_esc_during_the_bake_kills_it_and_ends_the_render(empty_file, tmp_path, scripted_engine, monkeypatch):
+    # No bake is kept from before; each Blender the bake starts is recorded, to see how it ended.
+    monkeypatch.setattr(world_bake, "_bakes", type(world_bake._bakes)())
+    started = []
+    real_popen = world_bake.subprocess.Popen
+    def popen(*args, **kwargs):
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+    monkeypatch.setattr(world_bake.subprocess, "Popen", popen)
+    scene = sky_lit_scene(lambda: sky_world('PREETHAM', 30.0), 16)
+    scene.adaptive_ppm.passes, scene.adaptive_ppm.threads = 1, 0
+    scripted_engine(scene, EscAtOnce())
+    render_exr(scene, tmp_path / "cancelled.exr")
+    stats = engine.last_render_stats
+    assert stats["cancelled"] and stats["passes"] == 0, stats
+    assert len(started) == 1 and started[0].returncode == -signal.SIGKILL, [p.returncode for p in started]
+    assert not [w for w in stats["export_warnings"] if "bake" in w], stats["export_warnings"]
+    assert not world_bake._bakes, "a cancelled bake is not kept"
