@@ -109,21 +109,19 @@ def _rgb(name, image, shape):
 def denoise(color, albedo=None, normal=None, threads=0):
     """The OIDN "RT" filter's output (height, width, 3) float32 for an HDR colour image (height, width, 3),
     optionally guided by an albedo and (with the albedo) a normal image of the same shape.
-    The guides are denoised first and then given as clean (Cycles' and the compositor's prefilter
-    'Accurate'): from our 16 camera paths a pixel they still carry edge noise, which the filter would
-    otherwise take for detail (measured on Blender's default cube: RMSE 0.000225 to 0.000200, Cycles'
-    own denoised 0.000186). threads 0: as many as OIDN picks. Raises DenoiseError when OIDN is missing
-    or fails."""
+    threads 0: as many as OIDN picks. Raises DenoiseError when OIDN is missing or fails."""
     library = _load()
     if library is None:
         raise DenoiseError(_reason)
     color = _rgb("color", color, np.shape(color)[:2] + (3,))
     shape = color.shape
-    guides = {}
+    height, width = shape[:2]
+    images = {"color": color}
     if albedo is not None:
-        guides["albedo"] = _rgb("albedo", albedo, shape)
+        images["albedo"] = _rgb("albedo", albedo, shape)
         if normal is not None:
-            guides["normal"] = _rgb("normal", normal, shape)
+            images["normal"] = _rgb("normal", normal, shape)
+    output = np.zeros(shape, dtype=np.float32)
     device = library.oidnNewDevice(_DEVICE_TYPE_CPU)
     if not device:
         raise DenoiseError("OpenImageDenoise could not create a CPU device")
@@ -132,32 +130,21 @@ def denoise(color, albedo=None, normal=None, threads=0):
             library.oidnSetDeviceInt(device, b"numThreads", int(threads))
         library.oidnCommitDevice(device)
         _check(library, device)
-        # Each guide alone through the filter (it denoises an auxiliary image given without a colour).
-        clean = {name: _filter(library, device, {name: image}, {}) for name, image in guides.items()}
-        return _filter(library, device, {"color": color, **clean}, {"hdr": True, "cleanAux": bool(clean)})
+        denoiser = library.oidnNewFilter(device, b"RT")
+        _check(library, device)
+        try:
+            for name, image in list(images.items()) + [("output", output)]:
+                library.oidnSetSharedFilterImage(denoiser, name.encode(), image.ctypes.data, _FORMAT_FLOAT3,
+                                                 width, height, 0, 0, 0)
+            library.oidnSetFilterBool(denoiser, b"hdr", True)
+            library.oidnCommitFilter(denoiser)
+            _check(library, device)
+            library.oidnExecuteFilter(denoiser)
+            _check(library, device)
+        finally:
+            library.oidnReleaseFilter(denoiser)
     finally:
         library.oidnReleaseDevice(device)
-
-
-def _filter(library, device, images, flags):
-    """One run of the RT filter on `images` (name: (height, width, 3) float32) with boolean `flags`."""
-    first = next(iter(images.values()))
-    height, width = first.shape[:2]
-    output = np.zeros(first.shape, dtype=np.float32)
-    denoiser = library.oidnNewFilter(device, b"RT")
-    _check(library, device)
-    try:
-        for name, image in list(images.items()) + [("output", output)]:
-            library.oidnSetSharedFilterImage(denoiser, name.encode(), image.ctypes.data, _FORMAT_FLOAT3,
-                                             width, height, 0, 0, 0)
-        for name, value in flags.items():
-            library.oidnSetFilterBool(denoiser, name.encode(), value)
-        library.oidnCommitFilter(denoiser)
-        _check(library, device)
-        library.oidnExecuteFilter(denoiser)
-        _check(library, device)
-    finally:
-        library.oidnReleaseFilter(denoiser)
     return output
 
 

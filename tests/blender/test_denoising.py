@@ -218,25 +218,3 @@ def test_denoise_with_a_transparent_film_leaves_the_background_empty(startup_fil
     background = image[..., 0] == 0
     assert background.mean() > 0.5 and (image[background][:, 1:] == 0).all()
     assert (image[~background][:, 1:] > 0).any()
-
-
-def test_our_denoise_is_the_compositor_s_with_its_accurate_prefilter(startup_file, tmp_path):
-    # Render > Sampling > Denoise against the compositor's Denoise node (its default prefilter 'Accurate':
-    # the guides denoised first, as Cycles' final renders do) fed our Noisy Image and guides, the same
-    # OpenImageDenoise in the same process. Without the prefilter ours differs by far more.
-    scene, settings = _quick_default_scene(startup_file)
-    settings.use_denoising = True
-    scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
-    tree, output = compositor(scene, "Denoise the noisy image")
-    layers = tree.nodes.new("CompositorNodeRLayers")
-    denoise = tree.nodes.new("CompositorNodeDenoise")
-    tree.links.new(layers.outputs["Noisy Image"], denoise.inputs["Image"])
-    tree.links.new(layers.outputs["Denoising Albedo"], denoise.inputs["Albedo"])
-    tree.links.new(layers.outputs["Denoising Normal"], denoise.inputs["Normal"])
-    tree.links.new(denoise.outputs["Image"], output.inputs[0])
-    parts = render_exr(scene, tmp_path / "both.exr", multilayer=True)
-    ours, theirs = _channels(parts, "ViewLayer.Combined")[..., 1:], _channels(parts, "Composite.Combined")[..., 1:]
-    noisy = _channels(parts, "Noisy Image")[..., 1:]
-    difference = np.abs(ours - theirs).max()
-    assert difference <= 1e-3 * np.abs(theirs).max(), difference
-    assert np.abs(noisy - theirs).max() > 100 * difference  # the denoiser did something to compare
