@@ -13,7 +13,8 @@ render, and the output path must be on storage they all share.
 
 --still-split K renders the current frame (or --frame) as K independent renders with the
 seeds seed, seed+1, ..., merges them per pixel weighted by their photon counts (their passes if
-none traced photons; still_merge.py) and writes the K seeds and the summed stats into the merged EXR's metadata.
+none traced photons; still_merge.py) and writes the K seeds and the summed stats into the merged
+EXR's metadata.
 
 Faults: Dask reschedules the task of a worker that died (up to the scheduler's
 `distributed.scheduler.allowed-failures`, then the job ends with KilledWorker); a frame whose

@@ -1,7 +1,8 @@
 """A still across workers (`farm --still-split K`): K independent renders of one frame with the
 seeds seed, seed+1, ..., seed+K-1, merged per pixel as their mean weighted by the photons each
-emitted (by the passes each ran if none emitted photons). The renders are independent, so the merge keeps one render's bias and divides its
-variance by about K (measure/still_split.py measures it).
+emitted (by the passes each ran if none emitted photons). The renders are independent, so the
+merge keeps one render's bias and divides its variance by about K (measure/still_split.py measures
+it).
 
 The parts stay in `<output stem>.parts/` beside the output, each with a JSON file of its seed and
 stats, so a rerun reuses finished parts. The merged EXR carries the seeds and the summed stats

@@ -41,14 +41,13 @@ void PhotonAllocation::end_batch() {
     batch_count_ = 0;
 }
 
-uint64_t PhotonAllocation::photons_next_pass(uint64_t photons_per_pass) const {
-    if (!probing()) return photons_per_pass;
+uint64_t PhotonAllocation::photons_for_pass(uint64_t photons_per_pass, bool probe) {
+    if (!probe) return photons_per_pass;
     // A pass that traces nothing would never find a photon to gather; at least one.
     return std::max<uint64_t>(1, photons_per_pass / kProbeDivisor);
 }
 
 void PhotonAllocation::update() {
-    ++passes_counted_;
     // Each emitter by its power into the scene times the square root of the
     // fraction of its photons used (the estimate (used + 1) / (emitted + 2)):
     // photons move away from emitters whose light the camera does not see, but

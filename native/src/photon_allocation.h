@@ -41,11 +41,11 @@ public:
     void end_batch();
     // Between passes: shares the next pass's photons by the counts so far.
     void update();
-    // Whether the next pass only probes: kIdlePasses passes or more, and no
-    // photon of the render gathered yet.
-    bool probing() const { return passes_counted_ >= kIdlePasses && total_used_ == 0; }
-    // How many of `photons_per_pass` the next pass traces: all of them, or the probe.
-    uint64_t photons_next_pass(uint64_t photons_per_pass) const;
+    // Whether the pass after `passes_done` passes only probes: kIdlePasses
+    // passes or more, and no photon of the render gathered yet.
+    bool probing(uint64_t passes_done) const { return passes_done >= kIdlePasses && total_used_ == 0; }
+    // How many of `photons_per_pass` a pass traces: all of them, or (probe) the probe.
+    static uint64_t photons_for_pass(uint64_t photons_per_pass, bool probe);
     static constexpr int kIdlePasses = 2;
     static constexpr uint64_t kProbeDivisor = 64;
 
@@ -58,7 +58,6 @@ private:
     std::vector<double> aimed_;  // luminance of each emitter's power into the scene
     std::vector<uint64_t> emitted_, used_;
     uint64_t total_emitted_ = 0, total_used_ = 0;
-    int passes_counted_ = 0;  // update() calls: the passes done
     std::vector<uint32_t> batch_source_;
     std::unique_ptr<std::atomic<uint8_t>[]> batch_used_;
     size_t batch_capacity_ = 0, batch_count_ = 0;

@@ -117,7 +117,7 @@ bool Renderer::run_pass() {
         // With final gathering (and bounces, else there is no indirect light to gather).
         const bool final_gather = gathers_finally(methods_) && settings_.max_bounces > 0;
         // Whether this pass only probes for photons (photon_allocation.h), as it starts.
-        const bool probe = allocation_.probing();
+        const bool probe = allocation_.probing(stats_.passes);
         // 1. Camera pass: this pass's visible points.
         auto start = Clock::now();
         std::atomic<uint64_t> camera_rays{0};
@@ -188,7 +188,7 @@ bool Renderer::run_pass() {
         if (samples_direct_light(methods_) && settings_.max_bounces == 0) {
             photons_traced = 0;
         } else {
-            completed = trace_photon_batches(times, photons_traced);
+            completed = trace_photon_batches(times, probe, photons_traced);
             if (!completed) return;
         }
         // 6. Statistics and radii (from the photons alone: the sampled direct
@@ -216,9 +216,9 @@ bool Renderer::run_pass() {
     return true;
 }
 
-bool Renderer::trace_photon_batches(StageTimes& times, uint64_t& photons_traced) {
+bool Renderer::trace_photon_batches(StageTimes& times, bool probe, uint64_t& photons_traced) {
     const uint64_t photons_asked = static_cast<uint64_t>(settings_.photons_per_pass);
-    const uint64_t photons_per_pass = allocation_.photons_next_pass(photons_asked);
+    const uint64_t photons_per_pass = PhotonAllocation::photons_for_pass(photons_asked, probe);
     photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
     // Grid cells about the typical gather diameter, but at least 1/16 of the
     // largest radius so that no query visits more than 33^3 cells.

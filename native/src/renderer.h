@@ -37,7 +37,7 @@ struct StageTimes {
 struct RenderStats {
     uint64_t passes = 0;
     uint64_t photons_emitted = 0;
-    uint64_t photons_last_pass = 0;  // traced in the last pass (PhotonAllocation::photons_next_pass)
+    uint64_t photons_last_pass = 0;  // traced in the last pass (PhotonAllocation::photons_for_pass)
     bool probing = false;            // the last pass only probed for photons (PhotonAllocation::probing)
     double mu = 0, mean_alpha = 0;
     uint32_t pixels_updated = 0;  // in the last pass
@@ -118,7 +118,7 @@ private:
     // Runs rows_of(input of pass 0, first row, end row) over blocks of the crop window's rows, in the
     // render's threads: the traces that follow the first passes' camera rays (guides, data passes).
     void for_each_row_block(const std::function<void(const PassInput&, int, int)>& rows_of) const;
-    bool trace_photon_batches(StageTimes& times, uint64_t& photons_traced);
+    bool trace_photon_batches(StageTimes& times, bool probe, uint64_t& photons_traced);
     bool gather_batch(StageTimes& times, float cell_size, float all_cell_size, bool final_gather);
     // Sampled direct light only: probes the gather disks whose coverage is
     // stale (returns the rays traced), and divides this pass's gathered
