@@ -8,30 +8,44 @@
 // pass that ends them; photon_allocation.h), and with the passes in
 // k = n / b complete blocks of b passes, of means m_j:
 //
-//   variance     V = b / n * sum_j (m_j - m)^2 / (k - 1)
+//   photon part  V_q = b / n * sum_j (m_j - m)^2 / (k - 1)   (of the q_i; camera part V_d below)
 //   bias         B = mean of the b_i
 //   bias noise   W = sum_i (b_i - B)^2 / (n (n - 1))
 //   MSE          = V + max(B^2 - W, 0)
 //
-// V: given the radius schedule the passes have their own variances (growing
+// V = V_q + V_d, the photon part's and the camera part's (c_i = q_i + d_i,
+// progressive_statistics.h), taken apart because they converge differently.
+// V_q: given the radius schedule the passes have their own variances (growing
 // as the radius shrinks), and the variance of their mean is the mean of those
-// over n. But the passes are not independent: photons and the sampled direct
-// light are one low-discrepancy (Sobol) sequence across passes, so that
-// consecutive passes fill each other's gaps and the mean converges faster
-// than the passes' spread says. Blocks of passes are nearly free of it:
-// measured against 6 independent seeds at 64 passes, the spread of single
-// passes overestimated the standard deviation 1.9x on the direct-lit walls of
-// the Cornell box with glass and 1.7x in its caustic, blocks of 4 passes 1.17x
-// and 1.05x, blocks of 16 1.01x and 1.02x (1.00 where the light is indirect);
-// on the occluded plane's penumbrae 3.0x, 1.84x and 1.37x. So b is 16 from
-// 4 such blocks (64 passes), before that 4 from 2 blocks (8 passes): fewer
-// blocks make a noisier estimate per pixel, not a biased one. The drift of the blocks'
-// means as their bias shrinks adds to the spread, so V errs high, not low.
+// over n. But the photons are one low-discrepancy (Sobol) sequence across
+// passes, so consecutive passes fill each other's gaps and the mean converges
+// faster than the passes' spread says. Blocks of passes are nearly free of
+// it: measured against 6 independent seeds at 64 passes, the spread of single
+// passes overestimated the standard deviation 1.7x in the caustic of the
+// Cornell box with glass, blocks of 4 1.05x, of 16 1.02x (1.00 where the light
+// is indirect). So V_q takes blocks of b = 16 from 4 such blocks (64 passes),
+// before that of 4 from 2 blocks (8 passes): fewer blocks make a noisier
+// estimate per pixel, not a biased one. The drift of the blocks' means as
+// their bias shrinks adds to the spread, so V_q errs high, not low.
+// V_d: the camera part (emission, sampled direct light, final gathering) is
+// each pixel's own Sobol sequence over its passes, and on a smooth field it
+// converges faster than 1/n even in blocks of 16 (the default scene's cube:
+// blocks of 16 overstated the standard deviation 1.58x at 64 passes, single
+// passes 3.45x). Its variance is modelled as a power of the block size: the
+// mean of blocks of b passes has a variance V_d(b) = (b / n) spread_b that
+// falls as b^-delta from the iid 1/b, and the n passes are one block:
+//
+//   V_d = V_d(b_hi) (b_hi / n)^delta,
+//   delta = ln(V_d(b_lo) / V_d(b_hi)) / ln(b_hi / b_lo), clamped to [0, 2],
+//
+// (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, with delta taken
+// over 16x16 tiles of pixels (the sums of their V_d(b)) because one pixel's
+// is too noisy. delta = 0 is independent passes; 2 is a smooth integrand
+// under a scrambled Sobol sequence (variance 1/n^3).
 // B^2 - W: B is itself an estimate, and E[B^2] = bias^2 + W; subtracting W
 // keeps noise in the Laplacian from being read as bias.
-// Sampled direct light, emission and final gathering enter through c_i, by
-// their own spread; the kernel bias of final gathering's photons (at the
-// points the gather rays reach) is not estimated.
+// The kernel bias of final gathering's photons (at the points the gather rays
+// reach) is not estimated.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -41,15 +55,21 @@
 namespace appm {
 
 struct PixelError {
-    double variance = 0;       // V
+    double variance = 0;       // V = V_q + V_d
     double bias = 0;           // B (signed: the estimate minus the truth)
     double bias_variance = 0;  // W
     double mse() const;        // V + max(B^2 - W, 0)
 };
 
-// `luminance`: the pixel's current luminance L; `passes`: n. Before two
-// complete blocks the spread is unknown: the error is taken as L itself.
-PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminance);
+// The camera part's convergence exponent delta of each pixel (that of its
+// 16x16 tile), in pixel order: width x height pixels.
+std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
+                                      uint64_t passes);
+
+// `luminance`: the pixel's current luminance L; `passes`: n; `delta`: its
+// camera_convergence. Before two complete blocks the spread is unknown: the
+// error is taken as L itself.
+PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminance, double delta);
 
 // The image's relative error (issue 19's Noise Threshold): the RMSE of the
 // estimated errors over the pixels that receive light (a visible point in
@@ -64,8 +84,8 @@ struct ImageError {
     bool estimated = false;     // the passes make two blocks: the spread is known (else each pixel's error is L)
 };
 
-// luminances[i]: pixel i's luminance (the image's).
+// luminances[i]: pixel i's luminance (the image's); deltas: camera_convergence.
 ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
-                       uint64_t passes);
+                       const std::vector<float>& deltas, uint64_t passes);
 
 }  // namespace appm

@@ -75,6 +75,18 @@ void for_each_pixel(size_t n, Body&& body) {
         for (size_t i = r.begin(); i != r.end(); ++i) body(i);
     });
 }
+
+// One pass's part of a pixel's estimate into its block sums (PixelStatistics).
+void add_to_blocks(double (&block)[2], double (&block_square)[2], double part, const bool (&complete)[2]) {
+    for (int l = 0; l < 2; ++l) {
+        block[l] += part;
+        if (complete[l]) {
+            const double block_mean = block[l] / kErrorBlocks[l];
+            block_square[l] += block_mean * block_mean;
+            block[l] = 0;
+        }
+    }
+}
 }  // namespace
 
 UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
@@ -97,23 +109,20 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
         p.direct[1] += vp.direct.y;
         p.direct[2] += vp.direct.z;
         if (vp.covered) ++p.covered_passes;
-        double pass_estimate = luminance(vp.emission + vp.direct);  // c_i
+        const double camera_part = luminance(vp.emission + vp.direct);  // d_i
+        double photon_part = 0;                                          // q_i
         if (vp.valid) {
             const PassGather& g = gathers[i];
-            pass_estimate +=
+            photon_part =
                 luminance(vp.weight.x * g.flux[0], vp.weight.y * g.flux[1], vp.weight.z * g.flux[2]) * per_photon;
             const double pass_bias = g.bias * per_photon;  // b_i
             p.bias += pass_bias;
             p.bias_square += pass_bias * pass_bias;
         }
-        for (int l = 0; l < 2; ++l) {
-            p.radiance_block[l] += pass_estimate;
-            if ((pass_index + 1) % kErrorBlocks[l] == 0) {  // the block is complete
-                const double block_mean = p.radiance_block[l] / kErrorBlocks[l];
-                p.radiance_block_square[l] += block_mean * block_mean;
-                p.radiance_block[l] = 0;
-            }
-        }
+        p.camera_square += camera_part * camera_part;
+        const bool complete[2] = {(pass_index + 1) % kErrorBlocks[0] == 0, (pass_index + 1) % kErrorBlocks[1] == 0};
+        add_to_blocks(p.photon_block, p.photon_block_square, photon_part, complete);
+        add_to_blocks(p.camera_block, p.camera_block_square, camera_part, complete);
         if (vp.valid) {
             if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
             const PassGather& g = gathers[i];

@@ -28,12 +28,18 @@ struct PixelStatistics {
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
     double gradient_square = 0;
-    // For the error estimate (error_estimate.h), luminance: c_i is pass i's own
-    // estimate of the pixel, b_i its kernel bias estimate (kernels.h).
-    // Per block size kErrorBlocks[l]: the sum of the c_i of the current,
-    // incomplete block, and the sum over the complete blocks of (their mean)^2.
-    double radiance_block[2] = {0, 0};
-    double radiance_block_square[2] = {0, 0};
+    // For the error estimate (error_estimate.h), luminance: pass i's own
+    // estimate of the pixel is c_i = d_i + q_i, d_i its camera part (emission,
+    // sampled direct light, final gathering: from the pixel's own sample
+    // stream) and q_i its photon part; b_i is its kernel bias estimate
+    // (kernels.h). Per block size kErrorBlocks[l], for q and for d: the sum of
+    // the current, incomplete block, and the sum over the complete blocks of
+    // (their mean)^2; and the sum of d_i^2 (blocks of 1).
+    double photon_block[2] = {0, 0};
+    double photon_block_square[2] = {0, 0};
+    double camera_block[2] = {0, 0};
+    double camera_block_square[2] = {0, 0};
+    double camera_square = 0;
     double bias = 0;                   // sum of b_i
     double bias_square = 0;            // sum of b_i^2
     float alpha = 0;              // the alpha of the last update (for the alpha map)

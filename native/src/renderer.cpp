@@ -397,31 +397,37 @@ void Renderer::write_image(float* out, bool bottom_up) const {
 ImageError Renderer::error_estimate() const {
     std::vector<double> luminances(pixels_.size());
     for (size_t i = 0; i < pixels_.size(); ++i) luminances[i] = radiance(pixels_[i]).luminance();
-    return image_error(pixels_, luminances, stats_.passes);
+    return image_error(pixels_, luminances, camera_convergence(pixels_, width(), height(), stats_.passes),
+                       stats_.passes);
 }
 
 void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
     const size_t w = static_cast<size_t>(width());
+    const bool of_error = map == PixelMap::Error || map == PixelMap::Bias || map == PixelMap::ErrorVariance ||
+                          map == PixelMap::BiasVariance;
+    const std::vector<float> deltas =
+        of_error ? camera_convergence(pixels_, width(), height(), stats_.passes) : std::vector<float>();
     for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
         float* line = out + output_row(row, bottom_up) * w;
         for (size_t x = 0; x < w; ++x) {
             const PixelStatistics& p = pixels_[row * w + x];
+            const auto error = [&] { return pixel_error(p, stats_.passes, radiance(p).luminance(), deltas[row * w + x]); };
             switch (map) {
                 case PixelMap::Alpha: line[x] = p.alpha; break;
                 case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;
                 case PixelMap::RelativeGradient: line[x] = p.s; break;
                 case PixelMap::PhotonCount: line[x] = static_cast<float>(p.photon_count); break;
                 case PixelMap::Error:
-                    line[x] = static_cast<float>(std::sqrt(pixel_error(p, stats_.passes, radiance(p).luminance()).mse()));
+                    line[x] = static_cast<float>(std::sqrt(error().mse()));
                     break;
                 case PixelMap::Bias:
-                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).bias);
+                    line[x] = static_cast<float>(error().bias);
                     break;
                 case PixelMap::ErrorVariance:
-                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).variance);
+                    line[x] = static_cast<float>(error().variance);
                     break;
                 case PixelMap::BiasVariance:
-                    line[x] = static_cast<float>(pixel_error(p, stats_.passes, radiance(p).luminance()).bias_variance);
+                    line[x] = static_cast<float>(error().bias_variance);
                     break;
             }
         }

@@ -81,13 +81,15 @@ def test_variance_part_matches_the_spread_of_independent_seeds(case):
         f"{case}: estimated/empirical variance {ratio:.3f}, standard error {standard_error:.3f}")
 
 
-def test_variance_of_smooth_sampled_direct_light_is_never_understated():
+def test_variance_of_sampled_direct_light_matches_the_spread_of_independent_seeds():
     # Sampled direct light is one Sobol sequence across a pixel's passes; on a smooth field its mean
-    # converges faster than any spread of passes shows, even in blocks of 16. So the estimate is an upper
-    # bound here (measured 4.0x the variance, 2.0x the standard deviation), and must never be below.
+    # converges faster than even blocks of 16 passes show (measured 4.0x the variance at 64 passes). The
+    # estimate models that convergence from the spreads of blocks of 4 and 16 (error_estimate.h); without
+    # the model this reads 4.0, with the model's exponent unclamped 0.50.
     empirical, estimated = seed_variances(area_light_plane(), "SAMPLED")
     ratio, standard_error = ratio_and_standard_error(estimated, empirical)
-    assert ratio > 1 - 4 * standard_error, f"estimated/empirical variance {ratio:.3f} (s.e. {standard_error:.3f})"
+    assert abs(ratio - 1) < 4 * standard_error, (
+        f"estimated/empirical variance {ratio:.3f}, standard error {standard_error:.3f}")
 
 
 def test_bias_part_matches_the_measured_bias_of_a_fixed_radius():
