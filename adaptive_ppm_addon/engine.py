@@ -121,16 +121,22 @@ class _PassRunner:
         worker = threading.Thread(target=work, name="adaptive-ppm-pass", daemon=True)
         worker.start()
         cancelled = finishing = False
-        while worker.is_alive():
-            worker.join(CANCEL_POLL_SECONDS)
-            if cancelled or not worker.is_alive():
-                continue
-            if should_cancel():
-                self.renderer.cancel()
-                cancelled = True
-            elif not finishing and should_finish():
-                self.renderer.finish_pass()  # holds until this pass ends, even if it has not begun yet
-                finishing = True
+        try:
+            while worker.is_alive():
+                worker.join(CANCEL_POLL_SECONDS)
+                if cancelled or not worker.is_alive():
+                    continue
+                if should_cancel():
+                    self.renderer.cancel()
+                    cancelled = True
+                elif not finishing and should_finish():
+                    self.renderer.finish_pass()  # holds until this pass ends, even if it has not begun yet
+                    finishing = True
+        except BaseException:
+            # A check that raised: the pass must not go on tracing after render() has returned.
+            self.renderer.cancel()
+            worker.join()
+            raise
         if "error" in outcome:
             raise outcome["error"]
         # What the pass did, not what was asked: a cancel() that comes as the pass completes
