@@ -25,14 +25,13 @@ cached in --out). Errors are of the luminance, the reference's own noise taken o
    the engine estimates (its error_variance map, the mean over the seeds) and the one a spread of
    blocks of b passes gives (b = 1, 4, 16; each pass's own estimate recovered from the images of
    consecutive passes), each over the seeds' own standard deviation of the image.
-4. With --pixel-stop-bound (not by default): whether stopping the pixels that are done would pay
-   (Cycles' adaptive sampling). For each scene and threshold, the add-on's render until the
-   image's estimate is at or below the threshold (or --cap-seconds of passes); after each pass, the
-   share of its time spent per pixel (camera paths, direct light, final gathering, coverage probes,
-   the gather and the update; not the photons or their grid) and the share of lit pixels whose own
-   estimated error is already below the threshold times the lit pixels' mean luminance. Their
-   product, summed over the passes over the total time, bounds what stopping those pixels could
-   save (from above: a stopped pixel still stops improving, which others would then make up).
+4. With --tile-stop (not by default): what stopping finished tiles buys (Noise Threshold's per-tile
+   part, Settings.tile_stop_threshold). For each scene and threshold, the add-on's export rendered
+   with tiles stopping until the image's estimate is at or below the threshold (or --cap-seconds of
+   engine time), then the same with every pixel rendering every pass, on until its actual error is
+   at or below the first's (or twice the cap): the engine seconds of each to that equal actual error
+   (the uniform's interpolated between its passes), their ratio, and where the uniform render's own
+   estimate stopped it. Actual errors over the first render's "lit" pixels.
 Prints one line per render and the load average; writes --out/summary.json and table.md.
 """
 from __future__ import annotations
@@ -146,9 +145,9 @@ def calibrate(name, size, checkpoints, ref, ref_var, out):
     return rows, lit
 
 
-def exported_renderer(name, size, **overrides):
-    """A native Renderer of the add-on's export of `name`, with the add-on's settings (and overrides),
-    and the scene's region masks (None for the default scene)."""
+def exported_renderer(name, size, native_overrides=None, **overrides):
+    """A native Renderer of the add-on's export of `name`, with the add-on's settings (and overrides of
+    them, then of the native Settings), and the scene's region masks (None for the default scene)."""
     from adaptive_ppm_addon import engine, render_settings
     from adaptive_ppm_addon.export import export_scene
     from adaptive_ppm_addon.native_module import import_native
@@ -159,8 +158,10 @@ def exported_renderer(name, size, **overrides):
         setattr(scene.adaptive_ppm, setting, value)
     bpy.context.window.scene = scene
     exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
-    renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays),
-                               render_settings.native_settings(native, scene.adaptive_ppm, False))
+    settings = render_settings.native_settings(native, scene.adaptive_ppm, False)
+    for setting, value in (native_overrides or {}).items():
+        setattr(settings, setting, value)
+    renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays), settings)
     return renderer, region_masks
 
 
@@ -208,34 +209,51 @@ def seed_spread(name, size, passes, seeds):
     return row
 
 
-PER_PIXEL_STAGES = ("camera", "direct", "final_gather", "coverage", "gather", "update")
+def tile_stop_trade(name, size, threshold, cap, ref, ref_var):
+    """Stopping finished tiles against every pixel rendering every pass, at equal actual error (part 4)."""
+    def actual(renderer, lit):
+        value = read_estimate(renderer, size)[0]
+        return actual_rmse(value, ref, ref_var, lit) / float(np.mean(ref[lit]))
 
-
-def pixel_stop_bound(name, size, threshold, cap):
-    """The most stopping finished pixels could save of the render to `threshold` (module doc, part 4)."""
-    renderer, _ = exported_renderer(name, size)
-    total = saved = per_pixel_total = 0.0
-    passes, estimate = 0, {}
-    while total < cap:
-        renderer.run_pass()
-        passes += 1
-        stage = renderer.stats()["last_pass_seconds"]
-        per_pixel = sum(stage[s] for s in PER_PIXEL_STAGES)
-        value, lit, variance, bias_excess = read_estimate(renderer, size)
-        mse = variance + np.maximum(bias_excess, 0)  # each pixel's own, as its Error pass
-        done = float(np.mean(np.sqrt(mse[lit]) <= threshold * float(np.mean(value[lit])))) if lit.any() else 0.0
-        total += stage["total"]
-        per_pixel_total += per_pixel
-        saved += done * per_pixel
-        estimate = renderer.error_estimate()
+    tiled, _ = exported_renderer(name, size, native_overrides={"tile_stop_threshold": threshold})
+    seconds, estimate = 0.0, {}
+    while seconds < cap:
+        tiled.run_pass()
+        seconds = tiled.stats()["seconds"]["total"]
+        estimate = tiled.error_estimate()
         if estimate["estimated"] and estimate["relative"] <= threshold:
             break
-    row = {"scene": name, "threshold": threshold, "passes": passes, "seconds": total,
-           "reached": bool(estimate.get("estimated") and estimate["relative"] <= threshold),
-           "per_pixel_share": per_pixel_total / total, "bound": saved / total}
-    print(f"{name} threshold {threshold:g}: {passes} passes, {total:.1f} s{'' if row['reached'] else ' (cap)'}; per-pixel "
-          f"stages {row['per_pixel_share']:.0%} of the time; stopping finished pixels saves at most "
-          f"{row['bound']:.0%} (load {load_average()})", flush=True)
+    stats = tiled.stats()
+    lit = read_estimate(tiled, size)[1]
+    target = actual(tiled, lit)
+    row = {"scene": name, "threshold": threshold,
+           "tiles": {"seconds": seconds, "passes": stats["passes"], "actual": target,
+                     "reached": bool(estimate.get("estimated") and estimate["relative"] <= threshold),
+                     "tiles_stopped": stats["tiles_stopped"], "tiles_total": stats["tiles"]}}
+    uniform, _ = exported_renderer(name, size)
+    previous, uniform_stop, equal = (0.0, math.inf), None, None
+    while equal is None and previous[0] < 2 * cap:
+        uniform.run_pass()
+        now = (uniform.stats()["seconds"]["total"], actual(uniform, lit))
+        estimate = uniform.error_estimate()
+        if uniform_stop is None and estimate["estimated"] and estimate["relative"] <= threshold:
+            uniform_stop = {"seconds": now[0], "passes": uniform.stats()["passes"], "actual": now[1]}
+        if now[1] <= target:  # interpolated in time between the passes around it
+            if math.isfinite(previous[1]) and previous[1] > now[1]:
+                equal = previous[0] + (now[0] - previous[0]) * (previous[1] - target) / (previous[1] - now[1])
+            else:
+                equal = now[0]
+        previous = now
+    row["uniform"] = {"seconds_to_equal_error": equal, "passes": uniform.stats()["passes"],
+                      "own_stop": uniform_stop}
+    row["ratio"] = seconds / equal if equal else None
+    said = f"{row['ratio']:.2f}x its time" if equal else f"not reached by the uniform render in {2 * cap:g} s"
+    t = row["tiles"]
+    print(f"{name} threshold {threshold:g}: tiles stopping {seconds:.1f} s, {t['passes']} passes, "
+          f"{t['tiles_stopped']}/{t['tiles_total']} tiles stopped{'' if t['reached'] else ' (cap)'}, actual "
+          f"{target:.4f}; every pixel to that error: {said}; its own stop "
+          + (f"{uniform_stop['seconds']:.1f} s, actual {uniform_stop['actual']:.4f}" if uniform_stop else "not reached")
+          + f" (load {load_average()})", flush=True)
     return row
 
 
@@ -306,14 +324,16 @@ def main(argv=None) -> None:
     p.add_argument("--seed-size", type=int, default=128)
     p.add_argument("--seed-passes", type=int, default=64)
     p.add_argument("--only-seeds", action="store_true", help="part 3 alone")
-    p.add_argument("--pixel-stop-bound", action="store_true", help="part 4 alone (see the module doc)")
+    p.add_argument("--tile-stop", action="store_true", help="part 4 alone (see the module doc)")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
-    calibration, stops, spreads, bounds = [], [], [], []
-    if a.pixel_stop_bound:
-        bounds = [pixel_stop_bound(name, a.size, t, a.cap_seconds) for name in a.scenes for t in a.thresholds]
-        (a.out / "pixel_stop_bound.json").write_text(json.dumps(bounds, indent=1))
+    calibration, stops, spreads, trades = [], [], [], []
+    if a.tile_stop:
+        for name in a.scenes:
+            ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out)
+            trades += [tile_stop_trade(name, a.size, t, a.cap_seconds, ref, ref_var) for t in a.thresholds]
+        (a.out / "tile_stop.json").write_text(json.dumps(trades, indent=1))
         print(f"load average after: {load_average()}")
         return
     for name in a.scenes if a.seeds else ():

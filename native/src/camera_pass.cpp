@@ -136,6 +136,10 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
         for (int column = 0; column < width; ++column) {
             const size_t index = static_cast<size_t>(row) * width + column;
             VisiblePoint vp;
+            if (pixels[index].stopped_after) {  // its tile is done (Settings::tile_stop_threshold): no point
+                points[index] = vp;
+                continue;
+            }
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             // (The sequence's first point is also its light sample: estimate_direct_light_rows.)
             PixelRay ray = pixel_ray(in, fx, fy, in.pass_index);

@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 namespace appm {
 
 namespace {
 constexpr uint64_t kLargeBlocksNeeded = 4;
-constexpr int kConvergenceTile = 16;  // pixels on a side of the tiles delta is taken over
 constexpr double kMaxDelta = 1.0;
 
 // The level of kErrorBlocks the photon part's spread is taken at: the larger
@@ -56,35 +56,42 @@ CameraSpread camera_spread(const PixelStatistics& p, uint64_t passes, int level)
 }
 }  // namespace
 
+void for_each_error_tile(int width, int height, const std::function<void(int, int, int, int, size_t)>& body) {
+    size_t index = 0;
+    for (int ty = 0; ty < height; ty += kErrorTile)
+        for (int tx = 0; tx < width; tx += kErrorTile, ++index)
+            body(tx, ty, std::min(tx + kErrorTile, width), std::min(ty + kErrorTile, height), index);
+}
+
 double PixelError::mse() const { return variance + std::max(bias * bias - bias_variance, 0.0); }
 
 std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
                                       uint64_t passes) {
     std::vector<float> deltas(pixels.size(), 0.0f);
-    const int level = block_level(passes);
-    if (level < 0) return deltas;
-    for (int ty = 0; ty < height; ty += kConvergenceTile) {
-        for (int tx = 0; tx < width; tx += kConvergenceTile) {
-            const int y1 = std::min(ty + kConvergenceTile, height), x1 = std::min(tx + kConvergenceTile, width);
-            double low = 0, high = 0, ratio = 1;
-            for (int y = ty; y < y1; ++y)
-                for (int x = tx; x < x1; ++x) {
-                    const CameraSpread s = camera_spread(pixels[static_cast<size_t>(y) * width + x], passes, level);
-                    low += s.low;
-                    high += s.high;
-                    ratio = s.ratio;
-                }
-            const double delta =
-                high > 0 && low > high ? std::min(std::log(low / high) / std::log(ratio), kMaxDelta) : 0.0;
-            for (int y = ty; y < y1; ++y)
-                for (int x = tx; x < x1; ++x) deltas[static_cast<size_t>(y) * width + x] = static_cast<float>(delta);
-        }
-    }
+    for_each_error_tile(width, height, [&](int x0, int y0, int x1, int y1, size_t) {
+        // The tile's passes (its pixels stop together).
+        const uint64_t n = passes_of(pixels[static_cast<size_t>(y0) * width + x0], passes);
+        const int level = block_level(n);
+        if (level < 0) return;
+        double low = 0, high = 0, ratio = 1;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const CameraSpread s = camera_spread(pixels[static_cast<size_t>(y) * width + x], n, level);
+                low += s.low;
+                high += s.high;
+                ratio = s.ratio;
+            }
+        const double delta =
+            high > 0 && low > high ? std::min(std::log(low / high) / std::log(ratio), kMaxDelta) : 0.0;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) deltas[static_cast<size_t>(y) * width + x] = static_cast<float>(delta);
+    });
     return deltas;
 }
 
-PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminance, double delta) {
+PixelError pixel_error(const PixelStatistics& p, uint64_t passes_run, double luminance, double delta) {
     PixelError e;
+    const uint64_t passes = passes_of(p, passes_run);
     const int level = block_level(passes);
     if (level < 0) {
         e.variance = luminance * luminance;
@@ -103,30 +110,57 @@ PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminan
     return e;
 }
 
+void PooledError::add(const PixelStatistics& p, uint64_t passes, double pixel_luminance, double delta) {
+    if (p.gathered_passes == 0 || !(pixel_luminance > 0)) return;
+    const PixelError e = pixel_error(p, passes, pixel_luminance, delta);
+    variance += e.variance;
+    bias_excess += e.bias * e.bias - e.bias_variance;
+    luminance += pixel_luminance;
+    ++pixels;
+}
+
+double PooledError::mse() const {
+    // V and B^2 - W summed unclamped, the sum clamped: clamping each pixel's B^2 - W at 0 would
+    // add its noise, one-sidedly, wherever the bias is small.
+    return pixels ? (variance + std::max(bias_excess, 0.0)) / static_cast<double>(pixels) : 0.0;
+}
+
 ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
                        const std::vector<float>& deltas, uint64_t passes) {
     ImageError out;
     out.estimated = block_level(passes) >= 0;
-    // Summed as V and B^2 - W unclamped, the sum clamped: clamping each pixel's B^2 - W at 0 would
-    // add its noise, one-sidedly, wherever the bias is small.
-    double variance = 0, bias_excess = 0, luminance = 0;
-    for (size_t i = 0; i < pixels.size(); ++i) {  // in pixel order: the same sum for any thread count
-        const PixelStatistics& p = pixels[i];
-        if (p.gathered_passes == 0 || !(luminances[i] > 0)) continue;
-        const PixelError e = pixel_error(p, passes, luminances[i], deltas[i]);
-        variance += e.variance;
-        bias_excess += e.bias * e.bias - e.bias_variance;
-        luminance += luminances[i];
-        ++out.pixels;
-    }
+    PooledError pooled;
+    for (size_t i = 0; i < pixels.size(); ++i)  // in pixel order: the same sum for any thread count
+        pooled.add(pixels[i], passes, luminances[i], deltas[i]);
+    out.pixels = pooled.pixels;
     if (out.pixels == 0) return out;
-    const double count = static_cast<double>(out.pixels);
-    const double mse = variance + std::max(bias_excess, 0.0);
-    out.rmse = std::sqrt(mse / count);
-    out.mean_luminance = luminance / count;
+    const double mse = pooled.mse();
+    out.rmse = std::sqrt(mse);
+    out.mean_luminance = pooled.luminance / static_cast<double>(pooled.pixels);
     out.relative = out.rmse / out.mean_luminance;
-    out.variance_share = mse > 0 ? variance / mse : 1.0;
+    out.variance_share = mse > 0 ? pooled.variance / (mse * static_cast<double>(pooled.pixels)) : 1.0;
     return out;
+}
+
+std::vector<size_t> finished_tiles(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
+                                   int width, int height, uint64_t passes, double threshold) {
+    std::vector<size_t> finished;
+    if (passes < kTileStopMinPasses || block_level(passes) < 0) return finished;
+    const std::vector<float> deltas = camera_convergence(pixels, width, height, passes);
+    const ImageError image = image_error(pixels, luminances, deltas, passes);
+    if (image.pixels == 0) return finished;
+    const double allowed = threshold * image.mean_luminance;
+    for_each_error_tile(width, height, [&](int x0, int y0, int x1, int y1, size_t tile) {
+        if (pixels[static_cast<size_t>(y0) * width + x0].stopped_after) return;  // stopped already
+        PooledError pooled;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const size_t i = static_cast<size_t>(y) * width + x;
+                pooled.add(pixels[i], passes, luminances[i], deltas[i]);
+            }
+        if (pooled.pixels > 0 && std::sqrt(pooled.mse()) <= allowed) finished.push_back(tile);
+    });
+    return finished;
 }
 
 }  // namespace appm

@@ -48,6 +48,7 @@
 // reach) is not estimated.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "progressive_statistics.h"
@@ -61,15 +62,38 @@ struct PixelError {
     double mse() const;        // V + max(B^2 - W, 0)
 };
 
+// The side, in pixels, of the tiles that the camera part's exponent is taken
+// over and that Noise Threshold stops (Settings::tile_stop_threshold); a
+// tile's pixels stop together, so they have the same passes.
+constexpr int kErrorTile = 16;
+// Tiles stop from this many passes on (the estimate exists from 8).
+constexpr uint64_t kTileStopMinPasses = 16;
+
+// Runs body(x0, y0, x1, y1, tile index) for every tile of a width x height
+// image, row by row of tiles: pixels x0 <= x < x1, y0 <= y < y1.
+void for_each_error_tile(int width, int height, const std::function<void(int, int, int, int, size_t)>& body);
+
 // The camera part's convergence exponent delta of each pixel (that of its
-// 16x16 tile), in pixel order: width x height pixels.
+// tile), in pixel order: width x height pixels. `passes`: the passes run
+// (a stopped pixel's own are passes_of).
 std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
                                       uint64_t passes);
 
-// `luminance`: the pixel's current luminance L; `passes`: n; `delta`: its
-// camera_convergence. Before two complete blocks the spread is unknown: the
-// error is taken as L itself.
+// `luminance`: the pixel's current luminance L; `passes`: the passes run;
+// `delta`: its camera_convergence. n is passes_of(p, passes). Before two
+// complete blocks the spread is unknown: the error is taken as L itself.
 PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminance, double delta);
+
+// The estimated errors of a set of pixels that receive light (a visible
+// point in some pass, luminance above 0), pooled: the sums of V and of
+// B^2 - W (clamped once, not per pixel) and of the luminance.
+struct PooledError {
+    double variance = 0, bias_excess = 0, luminance = 0;
+    uint64_t pixels = 0;
+    // Adds pixel p if it receives light.
+    void add(const PixelStatistics& p, uint64_t passes, double luminance, double delta);
+    double mse() const;  // the mean MSE (0 with no pixels)
+};
 
 // The image's relative error (issue 19's Noise Threshold): the RMSE of the
 // estimated errors over the pixels that receive light (a visible point in
@@ -87,5 +111,13 @@ struct ImageError {
 // luminances[i]: pixel i's luminance (the image's); deltas: camera_convergence.
 ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
                        const std::vector<float>& deltas, uint64_t passes);
+
+// Noise Threshold per tile: the tiles still rendering whose pooled RMSE is
+// at most `threshold` times the mean luminance of the whole image's pixels
+// that receive light (the image's relative error, error_estimate, is that
+// RMSE over the whole image). Tiles without such pixels go on. Tile indices,
+// row by row of tiles; none before kTileStopMinPasses.
+std::vector<size_t> finished_tiles(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
+                                   int width, int height, uint64_t passes, double threshold);
 
 }  // namespace appm

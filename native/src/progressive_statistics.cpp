@@ -102,6 +102,11 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
     for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
         const VisiblePoint& vp = points[i];
+        if (p.stopped_after) {  // its sums stay as they were; its s still counts towards mu
+            s_of[i] = relative_gradient(p, dimensionless);
+            detail_of[i] = significant_gradient(p, dimensionless, rule.gradient_sigmas);
+            return;
+        }
         p.emission[0] += vp.emission.x;
         p.emission[1] += vp.emission.y;
         p.emission[2] += vp.emission.z;

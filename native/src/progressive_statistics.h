@@ -52,7 +52,16 @@ struct PixelStatistics {
     uint32_t coverage_probes = 0;
     uint32_t covered_passes = 0;  // passes that count towards alpha (VisiblePoint::covered)
     uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
+    // Stopped by Settings::tile_stop_threshold: the passes and the photons
+    // emitted when it stopped, which its sums are over (0: it still renders).
+    uint32_t stopped_after = 0;
+    double stopped_photons = 0;
 };
+
+// The passes a pixel's sums are over, `passes` having run.
+inline uint64_t passes_of(const PixelStatistics& p, uint64_t passes) {
+    return p.stopped_after ? p.stopped_after : passes;
+}
 
 // The error estimate takes the passes in blocks of these sizes (error_estimate.h).
 constexpr uint32_t kErrorBlocks[2] = {4, 16};

@@ -104,6 +104,8 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
         final_gather_flux_.resize(3 * pixel_count);
     }
     stats_.has_light = scene_.has_light();
+    stats_.tiles = static_cast<uint64_t>((width() + kErrorTile - 1) / kErrorTile) *
+                   static_cast<uint64_t>((height() + kErrorTile - 1) / kErrorTile);
 }
 
 Renderer::~Renderer() = default;
@@ -207,6 +209,7 @@ bool Renderer::run_pass() {
         stats_.probing = probe && photons_traced > 0;
         stats_.photons_used = allocation_.photons_used();
         allocation_.update();  // the next pass's photons by what this one's brought
+        if (settings_.tile_stop_threshold > 0) stop_finished_tiles();
         times.update = seconds_since(start);
     });
     finish_requested_.store(false);
@@ -360,8 +363,9 @@ std::vector<std::string> Renderer::warnings() const {
 }
 
 Vec3d Renderer::radiance(const PixelStatistics& p) const {
-    const double passes = static_cast<double>(stats_.passes);
-    const double emitted = static_cast<double>(stats_.photons_emitted);
+    // A stopped pixel's sums are over the passes and photons it took part in.
+    const double passes = static_cast<double>(passes_of(p, stats_.passes));
+    const double emitted = p.stopped_after ? p.stopped_photons : static_cast<double>(stats_.photons_emitted);
     double value[3];
     for (int k = 0; k < 3; ++k)
         // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
@@ -371,7 +375,6 @@ Vec3d Renderer::radiance(const PixelStatistics& p) const {
 }
 
 void Renderer::write_image(float* out, bool bottom_up) const {
-    const double passes = static_cast<double>(stats_.passes);
     const size_t w = static_cast<size_t>(width());
     // Rows in parallel: a refresh of the image Blender shows is on the render's clock (27 ms on one
     // core at 1080p); each pixel's value is its own, so the output is the same for any thread count.
@@ -386,7 +389,8 @@ void Renderer::write_image(float* out, bool bottom_up) const {
                     line[4 * x + 0] = static_cast<float>(value.x);
                     line[4 * x + 1] = static_cast<float>(value.y);
                     line[4 * x + 2] = static_cast<float>(value.z);
-                    double coverage = passes > 0 ? p.covered_passes / passes : 0.0;
+                    const double own = static_cast<double>(passes_of(p, stats_.passes));
+                    double coverage = own > 0 ? p.covered_passes / own : 0.0;
                     line[4 * x + 3] = static_cast<float>(coverage);  // the camera pass's rule (follow_to_gather_point)
                 }
             }
@@ -394,11 +398,34 @@ void Renderer::write_image(float* out, bool bottom_up) const {
     });
 }
 
+std::vector<double> Renderer::luminances() const {
+    std::vector<double> values(pixels_.size());
+    for (size_t i = 0; i < pixels_.size(); ++i) values[i] = radiance(pixels_[i]).luminance();
+    return values;
+}
+
 ImageError Renderer::error_estimate() const {
-    std::vector<double> luminances(pixels_.size());
-    for (size_t i = 0; i < pixels_.size(); ++i) luminances[i] = radiance(pixels_[i]).luminance();
-    return image_error(pixels_, luminances, camera_convergence(pixels_, width(), height(), stats_.passes),
+    return image_error(pixels_, luminances(), camera_convergence(pixels_, width(), height(), stats_.passes),
                        stats_.passes);
+}
+
+void Renderer::stop_finished_tiles() {
+    const std::vector<size_t> finished =
+        finished_tiles(pixels_, luminances(), width(), height(), stats_.passes, settings_.tile_stop_threshold);
+    if (finished.empty()) return;
+    std::vector<bool> stop(stats_.tiles, false);
+    for (size_t tile : finished) stop[tile] = true;
+    const size_t w = static_cast<size_t>(width());
+    for_each_error_tile(width(), height(), [&](int x0, int y0, int x1, int y1, size_t tile) {
+        if (!stop[tile]) return;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                PixelStatistics& p = pixels_[static_cast<size_t>(y) * w + x];
+                p.stopped_after = static_cast<uint32_t>(stats_.passes);
+                p.stopped_photons = static_cast<double>(stats_.photons_emitted);
+            }
+    });
+    stats_.tiles_stopped += finished.size();
 }
 
 void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {

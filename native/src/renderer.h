@@ -52,6 +52,9 @@ struct RenderStats {
     size_t state_bytes = 0;
     size_t texture_bytes = 0;  // the scene's images, each once
     bool has_light = false;
+    // Noise Threshold's tiles (error_estimate.h, Settings::tile_stop_threshold):
+    // of the crop window, and those that have stopped.
+    uint64_t tiles = 0, tiles_stopped = 0;
 };
 
 // Error: the pixel's estimated RMSE (luminance); Bias: its estimated kernel
@@ -132,6 +135,9 @@ private:
     void add_final_gather(uint64_t photons_traced);
     // A pixel's value in the image (RGB): its photons, emission and direct light so far.
     Vec3d radiance(const PixelStatistics& p) const;
+    std::vector<double> luminances() const;  // of radiance, pixel by pixel
+    // Marks the pixels of the tiles that finished_tiles finds as stopped after this pass.
+    void stop_finished_tiles();
     size_t output_row(size_t row, bool bottom_up) const {
         return bottom_up ? static_cast<size_t>(height() - 1) - row : row;
     }

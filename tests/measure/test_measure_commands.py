@@ -128,7 +128,7 @@ def test_the_error_estimate_benchmark_runs_from_measure(tmp_path):
 
 def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
     # Part 3 (the spread of passes and blocks against independent seeds) and part 4 (what stopping
-    # finished pixels could save), each on the default scene at 16x16 or 32x32.
+    # finished tiles buys), each on the default scene at 16x16 or 32x32.
     root = Path(__file__).resolve().parents[2]
     base = [sys.executable, "-m", "measure.error_estimate", "--scenes", "default_diffuse", "--out", str(tmp_path)]
     run = subprocess.run(base + ["--seeds", "2", "--only-seeds", "--seed-size", "16", "--seed-passes", "16"],
@@ -137,11 +137,12 @@ def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
     import json
     (spread,) = json.loads((tmp_path / "summary.json").read_text())["seed_spread"]
     assert set(spread["regions"]["all"]) == {"seeds_sd", "engine", "blocks_1", "blocks_4", "blocks_16"}
-    run = subprocess.run(base + ["--pixel-stop-bound", "--size", "32", "--thresholds", "0.5", "--cap-seconds", "2"],
-                         cwd=root, capture_output=True, text=True, timeout=600)
+    run = subprocess.run(base + ["--tile-stop", "--size", "32", "--reference-samples", "16", "--thresholds", "0.5",
+                                 "--cap-seconds", "2"], cwd=root, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    (bound,) = json.loads((tmp_path / "pixel_stop_bound.json").read_text())
-    assert 0 <= bound["bound"] <= bound["per_pixel_share"] <= 1 and bound["passes"] >= 1
+    (trade,) = json.loads((tmp_path / "tile_stop.json").read_text())
+    assert trade["tiles"]["passes"] >= 1 and trade["tiles"]["tiles_total"] == 4
+    assert trade["uniform"]["passes"] >= 1 and math.isfinite(trade["tiles"]["actual"])
 
 
 def test_the_build_comparison_times_both_builds_at_a_resolution():

@@ -155,6 +155,7 @@ class Settings:
     seed: int                    # 0
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
+    tile_stop_threshold: float   # 0 (off); > 0: 16x16 tiles whose estimated RMSE is at most this times the image's mean luminance stop (from pass 16)
 
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
@@ -227,7 +228,8 @@ class Renderer:
         (dicts: 'camera', 'direct', 'final_gather', 'coverage', 'photons', 'grid', 'gather', 'update', 'total'),
         final_gather_rays (all passes), final_gather_radius (the last pass's), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
-        has_light, warnings (list of str)."""
+        tiles and tiles_stopped (the 16x16 tiles of the crop window, and those that tile_stop_threshold
+        has stopped), has_light, warnings (list of str)."""
 
 # Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
 PASS_SCRATCH_BYTES_PER_PIXEL: int

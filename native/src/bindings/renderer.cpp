@@ -109,6 +109,7 @@ void bind_renderer(nb::module_& m) {
         .def_rw("seed", &Settings::seed)
         .def_rw("threads", &Settings::threads)
         .def_rw("transparent_background", &Settings::transparent_background)
+        .def_rw("tile_stop_threshold", &Settings::tile_stop_threshold)
         .def("validate", &Settings::validate)
         .def("__repr__", [](const Settings& s) {
             return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
@@ -210,6 +211,8 @@ void bind_renderer(nb::module_& m) {
             d["photons_emitted"] = s.photons_emitted;
             d["photons_last_pass"] = s.photons_last_pass;
             d["probing"] = s.probing;
+            d["tiles"] = s.tiles;
+            d["tiles_stopped"] = s.tiles_stopped;
             d["mu"] = s.mu;
             d["mean_alpha"] = s.mean_alpha;
             d["pixels_updated"] = s.pixels_updated;
