@@ -220,9 +220,11 @@ def tile_stop_trade(name, size, threshold, cap, ref, ref_var):
     while seconds < cap:
         tiled.run_pass()
         seconds = tiled.stats()["seconds"]["total"]
-        estimate = tiled.error_estimate()
+        estimate, done = tiled.error_estimate(), tiled.stats()
         if estimate["estimated"] and estimate["relative"] <= threshold:
             break
+        if done["tiles_stopped"] == done["tiles"]:
+            break  # every tile has stopped: passes change nothing (as the add-on's loop stops)
     stats = tiled.stats()
     lit = read_estimate(tiled, size)[1]
     target = actual(tiled, lit)

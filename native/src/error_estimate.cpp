@@ -4,11 +4,21 @@
 #include <cmath>
 #include <functional>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 namespace appm {
 
 namespace {
 constexpr uint64_t kLargeBlocksNeeded = 4;
 constexpr double kMaxDelta = 1.0;
+// The stop plan (finished_tiles): a photon's cost in pixel-passes, measured on the occluded plane
+// (100,000 photons 11.8 ms of a pass, 65,536 pixels' camera paths, direct light, coverage, gather
+// and update 19 ms: 0.118 against 0.29 us), and the ends it weighs, up to kPlanReach past the
+// first that can reach the target.
+constexpr double kPhotonCostInPixelPasses = 0.4;
+constexpr int kPlanSteps = 24;
+constexpr double kPlanReach = 2.0;
 
 // The level of kErrorBlocks the photon part's spread is taken at: the larger
 // blocks once there are kLargeBlocksNeeded of them, else the smaller (-1:
@@ -56,36 +66,48 @@ CameraSpread camera_spread(const PixelStatistics& p, uint64_t passes, int level)
 }
 }  // namespace
 
-void for_each_error_tile(int width, int height, const std::function<void(int, int, int, int, size_t)>& body) {
-    size_t index = 0;
-    for (int ty = 0; ty < height; ty += kErrorTile)
-        for (int tx = 0; tx < width; tx += kErrorTile, ++index)
-            body(tx, ty, std::min(tx + kErrorTile, width), std::min(ty + kErrorTile, height), index);
+ErrorTile error_tile(int width, int height, size_t index) {
+    const size_t across = static_cast<size_t>((width + kErrorTile - 1) / kErrorTile);
+    ErrorTile t;
+    t.x0 = static_cast<int>(index % across) * kErrorTile;
+    t.y0 = static_cast<int>(index / across) * kErrorTile;
+    t.x1 = std::min(t.x0 + kErrorTile, width);
+    t.y1 = std::min(t.y0 + kErrorTile, height);
+    return t;
+}
+
+size_t error_tile_count(int width, int height) {
+    return static_cast<size_t>((width + kErrorTile - 1) / kErrorTile) *
+           static_cast<size_t>((height + kErrorTile - 1) / kErrorTile);
 }
 
 double PixelError::mse() const { return variance + std::max(bias * bias - bias_variance, 0.0); }
 
+double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, const ErrorTile& t, uint64_t passes) {
+    // The tile's passes (its pixels stop together).
+    const uint64_t n = passes_of(pixels[static_cast<size_t>(t.y0) * width + t.x0], passes);
+    const int level = block_level(n);
+    if (level < 0) return 0.0;
+    double low = 0, high = 0, ratio = 1;
+    for (int y = t.y0; y < t.y1; ++y)
+        for (int x = t.x0; x < t.x1; ++x) {
+            const CameraSpread s = camera_spread(pixels[static_cast<size_t>(y) * width + x], n, level);
+            low += s.low;
+            high += s.high;
+            ratio = s.ratio;
+        }
+    return high > 0 && low > high ? std::min(std::log(low / high) / std::log(ratio), kMaxDelta) : 0.0;
+}
+
 std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
                                       uint64_t passes) {
     std::vector<float> deltas(pixels.size(), 0.0f);
-    for_each_error_tile(width, height, [&](int x0, int y0, int x1, int y1, size_t) {
-        // The tile's passes (its pixels stop together).
-        const uint64_t n = passes_of(pixels[static_cast<size_t>(y0) * width + x0], passes);
-        const int level = block_level(n);
-        if (level < 0) return;
-        double low = 0, high = 0, ratio = 1;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
-                const CameraSpread s = camera_spread(pixels[static_cast<size_t>(y) * width + x], n, level);
-                low += s.low;
-                high += s.high;
-                ratio = s.ratio;
-            }
-        const double delta =
-            high > 0 && low > high ? std::min(std::log(low / high) / std::log(ratio), kMaxDelta) : 0.0;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) deltas[static_cast<size_t>(y) * width + x] = static_cast<float>(delta);
-    });
+    for (size_t tile = 0; tile < error_tile_count(width, height); ++tile) {
+        const ErrorTile t = error_tile(width, height, tile);
+        const float delta = static_cast<float>(tile_convergence(pixels, width, t, passes));
+        for (int y = t.y0; y < t.y1; ++y)
+            for (int x = t.x0; x < t.x1; ++x) deltas[static_cast<size_t>(y) * width + x] = delta;
+    }
     return deltas;
 }
 
@@ -142,25 +164,110 @@ ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::ve
     return out;
 }
 
-std::vector<size_t> finished_tiles(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
-                                   int width, int height, uint64_t passes, double threshold) {
-    std::vector<size_t> finished;
-    if (passes < kTileStopMinPasses || block_level(passes) < 0) return finished;
-    const std::vector<float> deltas = camera_convergence(pixels, width, height, passes);
-    const ImageError image = image_error(pixels, luminances, deltas, passes);
-    if (image.pixels == 0) return finished;
-    const double allowed = threshold * image.mean_luminance;
-    for_each_error_tile(width, height, [&](int x0, int y0, int x1, int y1, size_t tile) {
-        if (pixels[static_cast<size_t>(y0) * width + x0].stopped_after) return;  // stopped already
-        PooledError pooled;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
-                const size_t i = static_cast<size_t>(y) * width + x;
-                pooled.add(pixels[i], passes, luminances[i], deltas[i]);
-            }
-        if (pooled.pixels > 0 && std::sqrt(pooled.mse()) <= allowed) finished.push_back(tile);
+void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::function<double(size_t)>& luminance,
+                        int width, int height, uint64_t passes, std::vector<TileError>& tiles) {
+    tiles.resize(error_tile_count(width, height));
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t tile = r.begin(); tile != r.end(); ++tile) {
+            TileError& out = tiles[tile];
+            if (out.stopped) continue;  // its sums no longer change
+            const ErrorTile t = error_tile(width, height, tile);
+            const PixelStatistics& first = pixels[static_cast<size_t>(t.y0) * width + t.x0];
+            const double delta = tile_convergence(pixels, width, t, passes);
+            out.pooled = PooledError{};
+            for (int y = t.y0; y < t.y1; ++y)
+                for (int x = t.x0; x < t.x1; ++x) {
+                    const size_t i = static_cast<size_t>(y) * width + x;
+                    out.pooled.add(pixels[i], passes, luminance(i), delta);
+                }
+            out.passes = passes_of(first, passes);
+            out.stopped = first.stopped_after != 0;
+        }
     });
-    return finished;
+}
+
+namespace {
+// Running tile i's passes under the plan (kappa, N): kappa s_i, at least the passes run, at most N.
+double planned_passes(double kappa, double noise, double passes, double last) {
+    return std::min(std::max(kappa * noise, passes), last);
+}
+}  // namespace
+
+FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passes_run, double threshold,
+                             int width, int height, double photons_per_pass) {
+    FinishedTiles out;
+    if (passes_run < kTileStopMinPasses || block_level(passes_run) < 0) return out;
+    const double passes = static_cast<double>(passes_run);
+    // The image's mean luminance over the pixels that receive light, in tile order.
+    double luminance = 0, lit_pixels = 0;
+    for (const TileError& t : tiles) {
+        luminance += t.pooled.luminance;
+        lit_pixels += static_cast<double>(t.pooled.pixels);
+        if (t.pooled.pixels) ++out.lit_tiles;
+    }
+    if (lit_pixels == 0) {  // nothing receives light: every tile stops
+        for (size_t i = 0; i < tiles.size(); ++i)
+            if (!tiles[i].stopped) out.tiles.push_back(i);
+        return out;
+    }
+    const double target = threshold * luminance / lit_pixels;  // T
+    // The stopped tiles' share of the image's MSE (fixed), and the running tiles' noise per pass s_i,
+    // weight w_i (their share of the lit pixels) and cost (their pixels).
+    double stopped_mse = 0;
+    struct Running {
+        size_t index;
+        double noise, weight, pixels;
+    };
+    std::vector<Running> running;
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        const TileError& t = tiles[i];
+        const double weight = static_cast<double>(t.pooled.pixels) / lit_pixels;
+        if (t.stopped) {
+            stopped_mse += weight * t.pooled.mse();
+            continue;
+        }
+        if (t.pooled.pixels == 0) {  // nothing in it receives light: nothing to refine
+            out.tiles.push_back(i);
+            continue;
+        }
+        const ErrorTile bounds = error_tile(width, height, i);
+        running.push_back({i, std::sqrt(t.pooled.mse() * passes), weight,
+                           static_cast<double>((bounds.x1 - bounds.x0) * (bounds.y1 - bounds.y0))});
+    }
+    const double budget = target * target - stopped_mse;  // what the running tiles may leave
+    if (running.empty() || budget <= 0) return out;       // (<= 0: the target is out of reach; all go on)
+    // The image's MSE if running tiles get `kappa` and the render ends at pass `last`.
+    auto mse_of = [&](double kappa, double last) {
+        double mse = 0;
+        for (const Running& r : running)
+            mse += r.weight * r.noise * r.noise / planned_passes(kappa, r.noise, passes, last);
+        return mse;
+    };
+    // The fewest passes that reach it at all (every running tile to the end), and the plan of least cost
+    // among ends from there on: the photons of every pass plus the running tiles' pixels.
+    double uniform = 0;
+    for (const Running& r : running) uniform += r.weight * r.noise * r.noise;
+    const double first_end = std::max(uniform / budget, passes);
+    double best_cost = INFINITY, best_kappa = INFINITY;
+    for (int step = 0; step <= kPlanSteps; ++step) {
+        const double last = first_end * (1.0 + kPlanReach * step / kPlanSteps);
+        double low = 0, high = 1;  // kappa: the MSE falls as kappa grows; bisect in log
+        while (mse_of(high, last) > budget && high < 1e30) high *= 4;
+        if (mse_of(high, last) > budget) continue;
+        low = high / 4;
+        for (int k = 0; k < 40; ++k) {
+            const double mid = std::sqrt(std::max(low, 1e-300) * high);
+            (mse_of(mid, last) > budget ? low : high) = mid;
+        }
+        double cost = kPhotonCostInPixelPasses * photons_per_pass * last;
+        for (const Running& r : running) cost += r.pixels * planned_passes(high, r.noise, passes, last);
+        if (cost < best_cost) best_cost = cost, best_kappa = high, out.planned_passes = last;
+    }
+    out.kappa = best_kappa;
+    // Tiles whose planned passes are those already run stop now.
+    for (const Running& r : running)
+        if (best_kappa * r.noise <= passes) out.tiles.push_back(r.index);
+    return out;
 }
 
 }  // namespace appm

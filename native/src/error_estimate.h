@@ -69,9 +69,18 @@ constexpr int kErrorTile = 16;
 // Tiles stop from this many passes on (the estimate exists from 8).
 constexpr uint64_t kTileStopMinPasses = 16;
 
-// Runs body(x0, y0, x1, y1, tile index) for every tile of a width x height
-// image, row by row of tiles: pixels x0 <= x < x1, y0 <= y < y1.
-void for_each_error_tile(int width, int height, const std::function<void(int, int, int, int, size_t)>& body);
+// Tile `index` (row by row of tiles) of a width x height image: pixels
+// x0 <= x < x1, y0 <= y < y1.
+struct ErrorTile {
+    int x0, y0, x1, y1;
+};
+ErrorTile error_tile(int width, int height, size_t index);
+size_t error_tile_count(int width, int height);
+
+// The camera part's convergence exponent delta of a tile (its pixels' sums
+// at two block sizes).
+double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, const ErrorTile& tile,
+                        uint64_t passes);
 
 // The camera part's convergence exponent delta of each pixel (that of its
 // tile), in pixel order: width x height pixels. `passes`: the passes run
@@ -112,12 +121,45 @@ struct ImageError {
 ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
                        const std::vector<float>& deltas, uint64_t passes);
 
-// Noise Threshold per tile: the tiles still rendering whose pooled RMSE is
-// at most `threshold` times the mean luminance of the whole image's pixels
-// that receive light (the image's relative error, error_estimate, is that
-// RMSE over the whole image). Tiles without such pixels go on. Tile indices,
-// row by row of tiles; none before kTileStopMinPasses.
-std::vector<size_t> finished_tiles(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
-                                   int width, int height, uint64_t passes, double threshold);
+// Noise Threshold per tile. The image is to reach an RMSE of T = threshold
+// times the mean luminance of its pixels that receive light (the image's
+// relative error, image_error). Tile i's pooled RMSE e_i falls as
+// s_i / sqrt(n_i), s_i its noise per pass, and the image's MSE is the mean
+// of the e_i^2 weighted by the tiles' shares w_i of those pixels. A pass
+// costs its photons (global) and the pixels of the tiles still running.
+// The plan of least cost that reaches T^2 gives the running tiles
+// n_i = kappa s_i passes, none fewer than have run and none more than the
+// render's last pass N (Lagrange: the marginal MSE per pixel-pass is equal
+// among the tiles that stop before N): so quiet tiles stop early, noisy ones
+// run to the end. Each pass, after the statistics, the plan (kappa, N) is
+// made anew from the tiles' current s_j, N searched from the first end that
+// can reach T (every running tile to the end) to three times that, and
+// kappa bisected to reach T^2 given the stopped tiles' fixed share; the
+// tiles whose planned passes are those already run stop. (Stopping each tile
+// at T, as Cycles' pixels, measured 1.08-1.50x the time of every pixel
+// rendering every pass to the same RMSE on the occluded plane; the plan
+// without the photons' cost, 0.93-0.95x: its noisiest tiles kept every
+// pass's photons going.) A tile without pixels that receive light stops at
+// once: nothing in it is refined by passes (an empty world, or the world
+// seen directly, which keeps the antialiasing of kTileStopMinPasses).
+struct TileError {
+    PooledError pooled;   // of its pixels that receive light
+    uint64_t passes = 0;  // its pixels' passes
+    bool stopped = false;
+};
+// Brings every tile's entry up to date (in parallel over tiles); those that
+// had stopped keep theirs, since their sums no longer change. luminance(i):
+// pixel i's.
+void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::function<double(size_t)>& luminance,
+                        int width, int height, uint64_t passes, std::vector<TileError>& tiles);
+struct FinishedTiles {
+    std::vector<size_t> tiles;  // to stop now (tile indices)
+    uint64_t lit_tiles = 0;     // tiles with pixels that receive light
+    double planned_passes = 0;  // the plan's N: the pass the render is to end at (0: no plan)
+    double kappa = 0;           // and its kappa
+};
+// None before kTileStopMinPasses. The tiles of a width x height crop window.
+FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passes, double threshold, int width,
+                             int height, double photons_per_pass);
 
 }  // namespace appm

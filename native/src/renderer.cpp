@@ -104,8 +104,7 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
         final_gather_flux_.resize(3 * pixel_count);
     }
     stats_.has_light = scene_.has_light();
-    stats_.tiles = static_cast<uint64_t>((width() + kErrorTile - 1) / kErrorTile) *
-                   static_cast<uint64_t>((height() + kErrorTile - 1) / kErrorTile);
+    stats_.tiles = error_tile_count(width(), height());
 }
 
 Renderer::~Renderer() = default;
@@ -410,22 +409,24 @@ ImageError Renderer::error_estimate() const {
 }
 
 void Renderer::stop_finished_tiles() {
-    const std::vector<size_t> finished =
-        finished_tiles(pixels_, luminances(), width(), height(), stats_.passes, settings_.tile_stop_threshold);
-    if (finished.empty()) return;
-    std::vector<bool> stop(stats_.tiles, false);
-    for (size_t tile : finished) stop[tile] = true;
+    update_tile_errors(pixels_, [&](size_t i) { return radiance(pixels_[i]).luminance(); }, width(), height(),
+                       stats_.passes, tile_errors_);
+    const FinishedTiles finished = finished_tiles(tile_errors_, stats_.passes, settings_.tile_stop_threshold, width(),
+                                                  height(), static_cast<double>(settings_.photons_per_pass));
+    stats_.tiles_lit = finished.lit_tiles;
+    stats_.tiles_planned_passes = finished.planned_passes;
     const size_t w = static_cast<size_t>(width());
-    for_each_error_tile(width(), height(), [&](int x0, int y0, int x1, int y1, size_t tile) {
-        if (!stop[tile]) return;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
+    for (size_t tile : finished.tiles) {
+        const ErrorTile t = error_tile(width(), height(), tile);
+        for (int y = t.y0; y < t.y1; ++y)
+            for (int x = t.x0; x < t.x1; ++x) {
                 PixelStatistics& p = pixels_[static_cast<size_t>(y) * w + x];
                 p.stopped_after = static_cast<uint32_t>(stats_.passes);
                 p.stopped_photons = static_cast<double>(stats_.photons_emitted);
             }
-    });
-    stats_.tiles_stopped += finished.size();
+        tile_errors_[tile].stopped = true;  // its entry, as of this pass, stays
+    }
+    stats_.tiles_stopped += finished.tiles.size();
 }
 
 void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {

@@ -53,8 +53,10 @@ struct RenderStats {
     size_t texture_bytes = 0;  // the scene's images, each once
     bool has_light = false;
     // Noise Threshold's tiles (error_estimate.h, Settings::tile_stop_threshold):
-    // of the crop window, and those that have stopped.
-    uint64_t tiles = 0, tiles_stopped = 0;
+    // of the crop window, those with pixels that receive light (as of the last
+    // pass), and those that have stopped (all of them lit).
+    uint64_t tiles = 0, tiles_lit = 0, tiles_stopped = 0;
+    double tiles_planned_passes = 0;  // the pass the last plan ends the render at (finished_tiles; 0: none)
 };
 
 // Error: the pixel's estimated RMSE (luminance); Bias: its estimated kernel
@@ -155,6 +157,7 @@ private:
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
     std::vector<VisiblePoint> points_;      // this pass
     std::vector<PassGather> gathers_;       // this pass
+    std::vector<TileError> tile_errors_;    // Noise Threshold per tile (Settings::tile_stop_threshold)
     std::vector<VisiblePoint> final_gather_points_;  // this pass, with final gathering
     std::vector<double> final_gather_flux_;          // this pass: RGB per pixel, photons at those points
     double final_gather_radius2_ = 0;                // this pass's final-gather radius, squared (0: not set)

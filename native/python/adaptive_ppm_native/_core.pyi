@@ -228,8 +228,9 @@ class Renderer:
         (dicts: 'camera', 'direct', 'final_gather', 'coverage', 'photons', 'grid', 'gather', 'update', 'total'),
         final_gather_rays (all passes), final_gather_radius (the last pass's), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
-        tiles and tiles_stopped (the 16x16 tiles of the crop window, and those that tile_stop_threshold
-        has stopped), has_light, warnings (list of str)."""
+        tiles, tiles_lit and tiles_stopped (the 16x16 tiles of the crop window, those with pixels that
+        receive light, from pass 16 with tile_stop_threshold, and those it has stopped: when all lit
+        tiles have, passes change nothing), has_light, warnings (list of str)."""
 
 # Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
 PASS_SCRATCH_BYTES_PER_PIXEL: int

@@ -212,7 +212,9 @@ void bind_renderer(nb::module_& m) {
             d["photons_last_pass"] = s.photons_last_pass;
             d["probing"] = s.probing;
             d["tiles"] = s.tiles;
+            d["tiles_lit"] = s.tiles_lit;
             d["tiles_stopped"] = s.tiles_stopped;
+            d["tiles_planned_passes"] = s.tiles_planned_passes;
             d["mu"] = s.mu;
             d["mean_alpha"] = s.mean_alpha;
             d["pixels_updated"] = s.pixels_updated;

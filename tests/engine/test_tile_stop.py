@@ -1,0 +1,112 @@
+"""If these fail, Noise Threshold's per-tile stop (Settings.tile_stop_threshold, error_estimate.h) does not do
+what it says: tiles stop before their estimate exists, a stopped tile's pixels go on changing or read other
+than the render had when it stopped, the tiles stopped depend on the thread count, or a render with nothing
+lit never ends its tiles."""
+import numpy as np
+import pytest
+
+from ppm_testlib import SceneBuilder, camera, centered_quad, frame_looking, ppm, read_image, read_map, settings
+
+RES = 64
+TILE = 16
+MIN_PASSES = 16  # error_estimate.h, kTileStopMinPasses
+
+
+def view_camera():
+    return camera(frame_looking((0, 0, 5), (0, 0, -1)), (RES, RES), projection="ORTHOGRAPHIC", ortho_scale=3.0)
+
+
+def penumbra_scene(lit=True):
+    """A plane under an area light with a square between them: a shadow and its penumbra across some tiles,
+    flat light on others (tiles of unequal noise)."""
+    b = SceneBuilder()
+    m = b.material("DIFFUSE", color=(0.8, 0.8, 0.8))
+    b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), m)
+    b.mesh(*centered_quad((-0.4, 0.3, 0.6), (0.35, 0, 0), (0, 0.35, 0)), m)
+    if lit:
+        b.light("AREA", frame_looking((0.0, 0.0, 1.5), (0, 0, -1)), 150.0, area_size=(0.8, 0.8))
+    return b.build()
+
+
+def renderer(scene, threshold, threads=0, seed=3):
+    return ppm.Renderer(scene, view_camera(), settings(photons_per_pass=20000, seed=seed, threads=threads,
+                                                       tile_stop_threshold=threshold))
+
+
+def tiles_of(image):
+    """(tiles down, tiles across, TILE, TILE, ...) views of an image."""
+    return image.reshape(RES // TILE, TILE, RES // TILE, TILE, *image.shape[2:]).swapaxes(1, 2)
+
+
+def test_the_threshold_is_validated():
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="tile_stop_threshold"):
+            ppm.Renderer(penumbra_scene(), view_camera(), settings(tile_stop_threshold=bad))
+
+
+def test_no_tile_stops_before_the_estimate_then_a_stopped_tile_keeps_the_image_it_had():
+    # A threshold every tile meets: nothing stops before pass 16; after it, every tile has stopped, and
+    # the image, its alpha and its error map stay what an unstopped render had at pass 16.
+    scene = penumbra_scene()
+    tiled, uniform = renderer(scene, 10.0), renderer(scene, 0.0)
+    for n in range(1, MIN_PASSES):
+        assert tiled.run_pass() and uniform.run_pass()
+        assert tiled.stats()["tiles_stopped"] == 0, n
+    assert tiled.run_pass() and uniform.run_pass()
+    stats = tiled.stats()
+    assert stats["tiles"] == (RES // TILE) ** 2 and stats["tiles_stopped"] == stats["tiles"]
+    for _ in range(8):
+        assert tiled.run_pass()
+    assert tiled.stats()["camera_rays"] == stats["camera_rays"]  # no camera path after the stop
+    assert np.array_equal(read_image(tiled), read_image(uniform))
+    assert np.array_equal(read_map(tiled, "error"), read_map(uniform, "error"))
+    assert tiled.error_estimate() == uniform.error_estimate()
+
+
+def run_and_record(scene, threshold, threads, passes):
+    """The tiles stopped after each pass, and each pass's image."""
+    r = renderer(scene, threshold, threads)
+    stopped, images = [], []
+    for _ in range(passes):
+        assert r.run_pass()
+        stopped.append(r.stats()["tiles_stopped"])
+        images.append(read_image(r))
+    return r, stopped, images
+
+
+def threshold_below_the_image_at_the_first_stop(scene, factor=0.3):
+    """A threshold under the image's relative error at pass 16 (measured: at 0.3 of it, no tile stops at
+    pass 16, 9 of the 16 by pass 48)."""
+    probe = renderer(scene, 0.0)
+    for _ in range(MIN_PASSES):
+        probe.run_pass()
+    return factor * probe.error_estimate()["relative"]
+
+
+def test_tiles_of_unequal_noise_stop_apart_and_stopped_ones_stand_still():
+    scene = penumbra_scene()
+    r, stopped, images = run_and_record(scene, threshold_below_the_image_at_the_first_stop(scene), 0, 48)
+    assert 0 < stopped[-1] < r.stats()["tiles"], stopped
+    assert all(a <= b for a, b in zip(stopped, stopped[1:])), stopped  # a stopped tile stays stopped
+    # After each pass, the tiles that no longer change (their pixels equal to the last image's) are
+    # exactly the tiles stopped by then: a stopped tile stands still, a running one moves on.
+    last = tiles_of(images[-1])
+    for n, image in enumerate(images[:-1], start=1):
+        standing = np.all(tiles_of(image) == last, axis=(2, 3, 4)).sum()
+        assert standing == stopped[n - 1], (n, standing, stopped)
+
+
+def test_the_tiles_stopped_do_not_depend_on_the_thread_count():
+    scene = penumbra_scene()
+    threshold = threshold_below_the_image_at_the_first_stop(scene)
+    _, stopped_1, images_1 = run_and_record(scene, threshold, 1, 40)
+    _, stopped_2, images_2 = run_and_record(scene, threshold, 2, 40)
+    assert stopped_1 == stopped_2 and stopped_1[-1] > 0
+    assert np.array_equal(images_1[-1], images_2[-1])
+
+
+def test_a_render_with_nothing_lit_stops_every_tile():
+    r = renderer(penumbra_scene(lit=False), 0.01)
+    for _ in range(MIN_PASSES):
+        assert r.run_pass()
+    assert r.stats()["tiles_stopped"] == r.stats()["tiles"]
