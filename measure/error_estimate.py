@@ -224,7 +224,7 @@ def tile_stop_trade(name, size, threshold, cap, ref, ref_var):
         if estimate["estimated"] and estimate["relative"] <= threshold:
             break
         if done["tiles_stopped"] == done["tiles"]:
-            break  # every tile has stopped: passes change nothing (as the add-on's loop stops)
+            break  # every tile has stopped: passes would change nothing
     stats = tiled.stats()
     lit = read_estimate(tiled, size)[1]
     target = actual(tiled, lit)
@@ -246,8 +246,10 @@ def tile_stop_trade(name, size, threshold, cap, ref, ref_var):
             else:
                 equal = now[0]
         previous = now
+    spent = uniform.stats()["seconds"]
     row["uniform"] = {"seconds_to_equal_error": equal, "passes": uniform.stats()["passes"],
-                      "own_stop": uniform_stop}
+                      "own_stop": uniform_stop,
+                      "photon_share": (spent["photons"] + spent["grid"]) / spent["total"]}
     row["ratio"] = seconds / equal if equal else None
     said = f"{row['ratio']:.2f}x its time" if equal else f"not reached by the uniform render in {2 * cap:g} s"
     t = row["tiles"]
@@ -255,7 +257,8 @@ def tile_stop_trade(name, size, threshold, cap, ref, ref_var):
           f"{t['tiles_stopped']}/{t['tiles_total']} tiles stopped{'' if t['reached'] else ' (cap)'}, actual "
           f"{target:.4f}; every pixel to that error: {said}; its own stop "
           + (f"{uniform_stop['seconds']:.1f} s, actual {uniform_stop['actual']:.4f}" if uniform_stop else "not reached")
-          + f" (load {load_average()})", flush=True)
+          + f"; photons and their grid {row['uniform']['photon_share']:.0%} of its time (load {load_average()})",
+          flush=True)
     return row
 
 

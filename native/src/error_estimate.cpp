@@ -205,15 +205,12 @@ FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passe
         lit_pixels += static_cast<double>(t.pooled.pixels);
         if (t.pooled.pixels) ++out.lit_tiles;
     }
-    if (lit_pixels == 0) {  // nothing receives light: every tile stops
-        for (size_t i = 0; i < tiles.size(); ++i)
-            if (!tiles[i].stopped) out.tiles.push_back(i);
-        return out;
-    }
+    if (lit_pixels == 0) return out;  // nothing receives light yet: photons may still find it
     const double target = threshold * luminance / lit_pixels;  // T
     // The stopped tiles' share of the image's MSE (fixed), and the running tiles' noise per pass s_i,
     // weight w_i (their share of the lit pixels) and cost (their pixels).
     double stopped_mse = 0;
+    std::vector<size_t> unlit;  // running tiles without pixels that receive light
     struct Running {
         size_t index;
         double noise, weight, pixels;
@@ -226,8 +223,8 @@ FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passe
             stopped_mse += weight * t.pooled.mse();
             continue;
         }
-        if (t.pooled.pixels == 0) {  // nothing in it receives light: nothing to refine
-            out.tiles.push_back(i);
+        if (t.pooled.pixels == 0) {
+            unlit.push_back(i);
             continue;
         }
         const ErrorTile bounds = error_tile(width, height, i);
@@ -235,7 +232,7 @@ FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passe
                            static_cast<double>((bounds.x1 - bounds.x0) * (bounds.y1 - bounds.y0))});
     }
     const double budget = target * target - stopped_mse;  // what the running tiles may leave
-    if (running.empty() || budget <= 0) return out;       // (<= 0: the target is out of reach; all go on)
+    if (budget <= 0) return out;                          // the target is out of reach: all go on
     // The image's MSE if running tiles get `kappa` and the render ends at pass `last`.
     auto mse_of = [&](double kappa, double last) {
         double mse = 0;
@@ -251,12 +248,15 @@ FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passe
     double best_cost = INFINITY, best_kappa = INFINITY;
     for (int step = 0; step <= kPlanSteps; ++step) {
         const double last = first_end * (1.0 + kPlanReach * step / kPlanSteps);
-        double low = 0, high = 1;  // kappa: the MSE falls as kappa grows; bisect in log
+        // kappa: the MSE falls as kappa grows. Bracket the least kappa that meets the budget, from
+        // above (high meets it) and below (low does not, or is negligible), then bisect in log.
+        double high = 1;
         while (mse_of(high, last) > budget && high < 1e30) high *= 4;
         if (mse_of(high, last) > budget) continue;
-        low = high / 4;
+        double low = high;
+        while (mse_of(low, last) <= budget && low > 1e-30) low /= 4;
         for (int k = 0; k < 40; ++k) {
-            const double mid = std::sqrt(std::max(low, 1e-300) * high);
+            const double mid = std::sqrt(low * high);
             (mse_of(mid, last) > budget ? low : high) = mid;
         }
         double cost = kPhotonCostInPixelPasses * photons_per_pass * last;
@@ -264,9 +264,10 @@ FinishedTiles finished_tiles(const std::vector<TileError>& tiles, uint64_t passe
         if (cost < best_cost) best_cost = cost, best_kappa = high, out.planned_passes = last;
     }
     out.kappa = best_kappa;
-    // Tiles whose planned passes are those already run stop now.
+    // Tiles whose planned passes are those already run stop now; the unlit ones once no lit tile runs.
     for (const Running& r : running)
         if (best_kappa * r.noise <= passes) out.tiles.push_back(r.index);
+    if (out.tiles.size() == running.size()) out.tiles.insert(out.tiles.end(), unlit.begin(), unlit.end());
     return out;
 }
 

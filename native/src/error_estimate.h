@@ -36,12 +36,15 @@
 // falls as b^-delta from the iid 1/b, and the n passes are one block:
 //
 //   V_d = V_d(b_hi) (b_hi / n)^delta,
-//   delta = ln(V_d(b_lo) / V_d(b_hi)) / ln(b_hi / b_lo), clamped to [0, 2],
+//   delta = ln(V_d(b_lo) / V_d(b_hi)) / ln(b_hi / b_lo), clamped to [0, 1],
 //
 // (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, with delta taken
 // over 16x16 tiles of pixels (the sums of their V_d(b)) because one pixel's
-// is too noisy. delta = 0 is independent passes; 2 is a smooth integrand
-// under a scrambled Sobol sequence (variance 1/n^3).
+// is too noisy. delta = 0 is independent passes; a smooth integrand under a
+// scrambled Sobol sequence tends to 2 (variance 1/n^3), but the slope is not
+// one power over block sizes: on a plane under an area light it is 1.52
+// from 4 to 16 passes and 1.0 from 16 to 64, so the clamp at 1 (measured:
+// unclamped, the estimate read 0.50 of the seeds' variance there).
 // B^2 - W: B is itself an estimate, and E[B^2] = bias^2 + W; subtracting W
 // keeps noise in the Laplacian from being read as bias.
 // The kernel bias of final gathering's photons (at the points the gather rays
@@ -139,9 +142,10 @@ ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::ve
 // at T, as Cycles' pixels, measured 1.08-1.50x the time of every pixel
 // rendering every pass to the same RMSE on the occluded plane; the plan
 // without the photons' cost, 0.93-0.95x: its noisiest tiles kept every
-// pass's photons going.) A tile without pixels that receive light stops at
-// once: nothing in it is refined by passes (an empty world, or the world
-// seen directly, which keeps the antialiasing of kTileStopMinPasses).
+// pass's photons going.) A tile without pixels that receive light (an empty
+// world, or the world seen directly) stops once every lit tile has, so that
+// the render can end; while nothing receives light, nothing stops (photons
+// may still find it).
 struct TileError {
     PooledError pooled;   // of its pixels that receive light
     uint64_t passes = 0;  // its pixels' passes

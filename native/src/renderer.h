@@ -54,7 +54,7 @@ struct RenderStats {
     bool has_light = false;
     // Noise Threshold's tiles (error_estimate.h, Settings::tile_stop_threshold):
     // of the crop window, those with pixels that receive light (as of the last
-    // pass), and those that have stopped (all of them lit).
+    // pass), and those that have stopped (unlit ones once every lit one has).
     uint64_t tiles = 0, tiles_lit = 0, tiles_stopped = 0;
     double tiles_planned_passes = 0;  // the pass the last plan ends the render at (finished_tiles; 0: none)
 };

@@ -62,10 +62,11 @@ struct Settings {
     uint64_t seed = 0;
     int threads = 0;  // 0 = all cores
     bool transparent_background = false;  // film_transparent: background alpha 0
-    // Noise Threshold's per-pixel part: from kTileStopMinPasses on, a 16x16
-    // tile whose estimated RMSE is at most this times the image's mean
-    // luminance stops tracing camera paths and gathering (the photons stay
-    // global); 0 = every pixel renders every pass. (error_estimate.h)
+    // Noise Threshold's per-pixel part: from kTileStopMinPasses on, 16x16
+    // tiles stop tracing camera paths and gathering by the plan of least cost
+    // that brings the image's relative error to this (finished_tiles in
+    // error_estimate.h; the photons stay global); 0 = every pixel renders
+    // every pass. Measured not to pay, so the add-on does not set it.
     double tile_stop_threshold = 0;
 
     // Throws std::invalid_argument naming the first bad setting.

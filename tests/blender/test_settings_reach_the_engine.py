@@ -25,7 +25,8 @@ from test_viewport_session import WAIT_SECONDS, Viewport
 BASE = dict(passes=3, photons_per_pass=500, viewport_passes=2, viewport_photons_per_pass=400)
 SIZE = 8
 # Fields of native.Settings that no setting of the add-on drives: the engine's own default.
-ENGINE_ONLY_FIELDS = {"glossy_gather_roughness"}
+# (tile_stop_threshold, Noise Threshold per tile, was measured not to pay: docs/error-estimate.md.)
+ENGINE_ONLY_FIELDS = {"glossy_gather_roughness", "tile_stop_threshold"}
 LAYER_PASSES = {"use_pass_alpha": "Adaptive Alpha", "use_pass_radius": "Radius",
                 "use_pass_gradient": "Relative Gradient", "use_pass_photon_count": "Photon Count",
                 "use_pass_error": "Error"}

@@ -16,7 +16,7 @@ def view_camera():
     return camera(frame_looking((0, 0, 5), (0, 0, -1)), (RES, RES), projection="ORTHOGRAPHIC", ortho_scale=3.0)
 
 
-def penumbra_scene(lit=True):
+def penumbra_scene(lit=True, power=150.0):
     """A plane under an area light with a square between them: a shadow and its penumbra across some tiles,
     flat light on others (tiles of unequal noise)."""
     b = SceneBuilder()
@@ -24,7 +24,7 @@ def penumbra_scene(lit=True):
     b.mesh(*centered_quad((0, 0, 0), (3, 0, 0), (0, 3, 0)), m)
     b.mesh(*centered_quad((-0.4, 0.3, 0.6), (0.35, 0, 0), (0, 0.35, 0)), m)
     if lit:
-        b.light("AREA", frame_looking((0.0, 0.0, 1.5), (0, 0, -1)), 150.0, area_size=(0.8, 0.8))
+        b.light("AREA", frame_looking((0.0, 0.0, 1.5), (0, 0, -1)), power, area_size=(0.8, 0.8))
     return b.build()
 
 
@@ -87,7 +87,6 @@ def test_tiles_of_unequal_noise_stop_apart_and_stopped_ones_stand_still():
     scene = penumbra_scene()
     r, stopped, images = run_and_record(scene, threshold_below_the_image_at_the_first_stop(scene), 0, 48)
     assert 0 < stopped[-1] < r.stats()["tiles"], stopped
-    assert all(a <= b for a, b in zip(stopped, stopped[1:])), stopped  # a stopped tile stays stopped
     # After each pass, the tiles that no longer change (their pixels equal to the last image's) are
     # exactly the tiles stopped by then: a stopped tile stands still, a running one moves on.
     last = tiles_of(images[-1])
@@ -105,8 +104,44 @@ def test_the_tiles_stopped_do_not_depend_on_the_thread_count():
     assert np.array_equal(images_1[-1], images_2[-1])
 
 
-def test_a_render_with_nothing_lit_stops_every_tile():
+def test_while_nothing_is_lit_no_tile_stops():
+    # Photons may still find what is dark so far: a render with nothing lit stops no tile (Passes and
+    # Time Limit end it).
     r = renderer(penumbra_scene(lit=False), 0.01)
-    for _ in range(MIN_PASSES):
+    for _ in range(MIN_PASSES + 4):
         assert r.run_pass()
-    assert r.stats()["tiles_stopped"] == r.stats()["tiles"]
+    assert r.stats()["tiles_stopped"] == 0 and r.stats()["tiles_lit"] == 0
+
+
+def test_unlit_tiles_stop_once_every_lit_one_has():
+    # A camera that sees the plane in its left quarter only: the other tiles see the black world.
+    scene = penumbra_scene()
+    cam = camera(frame_looking((3.75, 0, 5), (0, 0, -1)), (RES, RES), projection="ORTHOGRAPHIC", ortho_scale=3.0)
+    r = ppm.Renderer(scene, cam, settings(photons_per_pass=20000, seed=3, tile_stop_threshold=0.005))
+    history = []
+    for _ in range(MIN_PASSES + 32):  # (measured: the lit tiles stop at about pass 32)
+        assert r.run_pass()
+        s = r.stats()
+        history.append((s["tiles_stopped"], s["tiles_lit"]))
+    lit = history[-1][1]
+    assert 0 < lit < r.stats()["tiles"], history
+    # No unlit tile stops while a lit one runs: the count passes the lit tiles' only when all have.
+    assert all(stopped <= lit or stopped == r.stats()["tiles"] for stopped, _ in history), history
+    assert history[-1][0] == r.stats()["tiles"], history
+
+
+def test_the_tiles_stopped_do_not_depend_on_the_brightness():
+    # The rule is relative: the same scene 10^5 times brighter, at the same threshold, stops the same
+    # tiles at about the same passes (the plan's kappa scales with 1 / brightness, and must be found
+    # there too; measured: a search that never looked below kappa 1/4 stopped no tile in 40 passes).
+    # Not bitwise: float32 rounding moves a tile whose plan is at the edge by a pass.
+    histories = []
+    for power in (150.0, 1.5e7):
+        scene = penumbra_scene(power=power)
+        threshold = threshold_below_the_image_at_the_first_stop(scene)
+        _, stopped, _ = run_and_record(scene, threshold, 0, 40)
+        histories.append(stopped)
+    dim, bright = histories
+    first_stop = lambda h: next(n for n, count in enumerate(h) if count > 0)
+    assert dim[-1] > 0 and bright[-1] > 0, histories
+    assert first_stop(dim) == first_stop(bright) and abs(dim[-1] - bright[-1]) <= 1, histories

@@ -155,7 +155,7 @@ class Settings:
     seed: int                    # 0
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
-    tile_stop_threshold: float   # 0 (off); > 0: 16x16 tiles whose estimated RMSE is at most this times the image's mean luminance stop (from pass 16)
+    tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
 
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
@@ -228,9 +228,10 @@ class Renderer:
         (dicts: 'camera', 'direct', 'final_gather', 'coverage', 'photons', 'grid', 'gather', 'update', 'total'),
         final_gather_rays (all passes), final_gather_radius (the last pass's), state_bytes, state_bytes_per_pixel,
         texture_bytes (the scene's images, float RGB, each image once),
-        tiles, tiles_lit and tiles_stopped (the 16x16 tiles of the crop window, those with pixels that
-        receive light, from pass 16 with tile_stop_threshold, and those it has stopped: when all lit
-        tiles have, passes change nothing), has_light, warnings (list of str)."""
+        tiles, tiles_lit, tiles_stopped and tiles_planned_passes (with tile_stop_threshold, from pass
+        16: the 16x16 tiles of the crop window, those with pixels that receive light, those stopped,
+        unlit ones included once every lit one has, so that tiles_stopped == tiles means passes change
+        nothing; and the pass the plan ends at, 0 for none), has_light, warnings (list of str)."""
 
 # Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
 PASS_SCRATCH_BYTES_PER_PIXEL: int
