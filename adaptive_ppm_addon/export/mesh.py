@@ -24,7 +24,8 @@ class MeshArrays:
     # maps), None unless asked for and the mesh has UVs
     tangents: Optional[np.ndarray] = None
     tangent_note: str = ""                  # how the tangents were approximated, or ""
-    # (m, 3, 4) float32 linear RGBA of a color attribute per corner, None unless asked for and the mesh has it
+    # (m, 3, 4) float32 linear RGBA of a color (or other) attribute per corner, None unless asked for and the
+    # mesh has it
     colors: Optional[np.ndarray] = None
 
 
@@ -39,7 +40,7 @@ def _attribute_array(mesh, name, dtype, components, value_key):
 
 def read_mesh(mesh, tangents=False, colors=None):
     """MeshArrays of an evaluated Blender mesh; `tangents`: with the render UV map's tangents; `colors`: with
-    the color attribute of that name ('': the render one), where it has it."""
+    the attribute of that name ('': the render color attribute), where it has it."""
     mesh.calc_loop_triangles()
     triangle_count = len(mesh.loop_triangles)
     vertex_count = len(mesh.vertices)
@@ -64,9 +65,7 @@ def read_mesh(mesh, tangents=False, colors=None):
     if face_material is None:
         slot_index = np.zeros(triangle_count, dtype=np.int32)
     elif hasattr(mesh, "loop_triangle_polygons"):
-        triangle_face = np.empty(triangle_count, dtype=np.int32)
-        mesh.loop_triangle_polygons.foreach_get("value", triangle_face)
-        slot_index = face_material[triangle_face]
+        slot_index = face_material[_triangle_faces(mesh)]
     else:
         slot_index = np.empty(triangle_count, dtype=np.int32)
         mesh.loop_triangles.foreach_get("material_index", slot_index)
@@ -97,24 +96,69 @@ def read_mesh(mesh, tangents=False, colors=None):
                       tangent_note, corner_colors)
 
 
+# Generic attributes as Cycles reads them into a colour (RGBA): (the data property, its components). A float
+# is the same in every channel; a 2D vector's third component is 0; alpha is 1 except for colours.
+_ATTRIBUTE_VALUES = {'FLOAT': ("value", 1), 'INT': ("value", 1), 'BOOLEAN': ("value", 1), 'INT8': ("value", 1),
+                     'FLOAT_VECTOR': ("vector", 3), 'FLOAT2': ("vector", 2), 'INT32_2D': ("value", 2),
+                     'FLOAT_COLOR': ("color", 4), 'BYTE_COLOR': ("color", 4)}
+
+
 def _read_colors(mesh, name, triangles, corner_loops):
-    """(m, 3, 4) linear RGBA per triangle corner of the color attribute `name` ('': the render one), on
-    points or on corners, or None where the mesh has none (Cycles reads a missing attribute as 0). Byte
-    colours come linear, as Cycles decodes them at the corners."""
-    attributes = getattr(mesh, "color_attributes", None)
-    if attributes is None or len(attributes) == 0:
-        return None
+    """(m, 3, 4) linear RGBA per triangle corner of the attribute `name` ('': the render color attribute), or
+    None where the mesh has none (Cycles reads a missing attribute as 0). Colours, floats, integers, booleans
+    and 2D and 3D vectors, on points, corners or faces; UV maps by name. Byte colours come linear, as Cycles
+    decodes them at the corners."""
     if name:
-        attribute = attributes.get(name)
+        attribute = mesh.attributes.get(name) if hasattr(mesh, "attributes") else None
+        if attribute is None:  # Blender 3.4: UV maps are not among the attributes
+            layer = mesh.uv_layers.get(name) if getattr(mesh, "uv_layers", None) is not None else None
+            if layer is None:
+                return None
+            uv = np.empty(len(layer.data) * 2, dtype=np.float32)
+            layer.data.foreach_get("uv", uv)
+            return _as_rgba(uv.reshape(-1, 2))[corner_loops]
     else:
+        attributes = getattr(mesh, "color_attributes", None)
+        if attributes is None or len(attributes) == 0:
+            return None
         index = attributes.render_color_index
         attribute = attributes[index] if 0 <= index < len(attributes) else None
-    if attribute is None or attribute.domain not in ('POINT', 'CORNER'):
+    if attribute is None or attribute.data_type not in _ATTRIBUTE_VALUES:
         return None
-    values = np.empty(len(attribute.data) * 4, dtype=np.float32)
-    attribute.data.foreach_get("color", values)
-    values = values.reshape(-1, 4)
-    return np.ascontiguousarray(values[triangles if attribute.domain == 'POINT' else corner_loops])
+    key, components = _ATTRIBUTE_VALUES[attribute.data_type]
+    raw = np.empty(len(attribute.data) * components,
+                   dtype=np.int32 if attribute.data_type in ('INT', 'INT32_2D', 'INT8') else
+                   bool if attribute.data_type == 'BOOLEAN' else np.float32)
+    attribute.data.foreach_get(key, raw)
+    values = _as_rgba(raw.astype(np.float32).reshape(-1, components))
+    if attribute.domain == 'POINT':
+        return np.ascontiguousarray(values[triangles])
+    if attribute.domain == 'CORNER':
+        return np.ascontiguousarray(values[corner_loops])
+    if attribute.domain == 'FACE':
+        return np.ascontiguousarray(np.repeat(values[_triangle_faces(mesh)][:, None, :], 3, axis=1))
+    return None
+
+
+def _as_rgba(values):
+    """(n, 4) RGBA of (n, k) attribute values, as Cycles converts them (see _ATTRIBUTE_VALUES)."""
+    if values.shape[1] == 4:
+        return values
+    rgba = np.ones((len(values), 4), dtype=np.float32)
+    rgba[:, :3] = values[:, :1] if values.shape[1] == 1 else 0.0
+    if values.shape[1] > 1:
+        rgba[:, :values.shape[1]] = values
+    return rgba
+
+
+def _triangle_faces(mesh):
+    """(m,) the face of each loop triangle."""
+    faces = np.empty(len(mesh.loop_triangles), dtype=np.int32)
+    if hasattr(mesh, "loop_triangle_polygons"):
+        mesh.loop_triangle_polygons.foreach_get("value", faces)
+    else:
+        mesh.loop_triangles.foreach_get("polygon_index", faces)
+    return faces
 
 
 def _render_uv_layer(mesh):

@@ -7,7 +7,7 @@ is the same value in all three components (the engine stores floats that way), a
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
 What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
-Incoming), Color Attribute, Object Info (but Material Index), UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+Incoming), Color Attribute, Attribute (of the geometry), Object Info, UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
@@ -71,7 +71,8 @@ class ProgramRef:
         return any(n.op == 'NORMAL_MAP' and n.mode == 'TANGENT' for n in self.nodes)
 
     def color_attributes(self):
-        """The names of the color attributes its Color Attribute nodes read ('': the mesh's render one)."""
+        """The names of the attributes its Color Attribute and Attribute nodes read ('': the mesh's render color
+        attribute)."""
         return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _COLOR_ATTRIBUTE_MODES}
 
 
@@ -201,6 +202,12 @@ class ProgramCompiler:
             mode = 'COLOR_ATTRIBUTE' if name == "Color" else 'COLOR_ATTRIBUTE_ALPHA'
             return self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
                                          reference_name=node.layer_name))
+        if kind == 'ATTRIBUTE':
+            return self._attribute(node, name)
+        if kind == 'OBJECT_INFO' and name == "Material Index":
+            # Cycles' shader pass id: the material's Pass Index, the same wherever this program runs.
+            index = float(getattr(getattr(self.reader, "material", None), "pass_index", 0))
+            return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, (index,) * 3, (0.0,) * 3)))
         if kind == 'OBJECT_INFO' and name in _OBJECT_INFO:
             return self._coordinate(_OBJECT_INFO[name])
         if kind == 'UVMAP':
@@ -316,6 +323,21 @@ class ProgramCompiler:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
             return self._op('NORMAL_MAP', node, ((("Strength",), 'VALUE'), (("Color",), 'RGBA')), mode=node.space)
         raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
+
+    def _attribute(self, node, output_name):
+        """Attribute of the Geometry type: a mesh attribute by name (a colour, float, integer, boolean, vector or
+        UV map; export/mesh.py reads it per corner as Cycles converts it). Color and Vector are its value, Fac
+        the mean of its components, Alpha a colour's alpha (1 for the others)."""
+        if node.attribute_type != 'GEOMETRY':
+            raise Unsupported(f"Attribute of the {node.attribute_type.replace('_', ' ').title()} type")
+        if not node.attribute_name:  # no attribute of that name: Cycles reads 0
+            return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3,) * 3))
+        mode = 'COLOR_ATTRIBUTE_ALPHA' if output_name == "Alpha" else 'COLOR_ATTRIBUTE'
+        value = self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
+                                      reference_name=node.attribute_name))
+        if output_name == "Fac":
+            return self._add(ProgramNode('CONVERT', 1, (value,), ((0.0,) * 3,)))
+        return value
 
     def _noise(self, node, output_name):
         """Noise Texture in 1D to 4D, every type, Offset and Gain linked or not (Blender 4.1+ merged Musgrave

@@ -240,11 +240,12 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         slots = [slot.material for slot in obj.material_slots] or [None]
         # Tangent-space normal maps read the UV map's tangents, which only they need.
         tangents = any(materials.exported(m).reads_tangents() for m in slots)
-        # Color Attribute nodes read one attribute per mesh (the engine keeps one): the first name asked for.
+        # Color Attribute and Attribute nodes read one attribute per mesh (the engine keeps one): the first name
+        # asked for.
         color_names = sorted(set().union(*(materials.exported(m).color_attributes() for m in slots)))
         colors = color_names[0] if color_names else None
         if len(color_names) > 1:
-            report.approximate('Object', obj.name, f"color attributes {', '.join(repr(n) for n in color_names)} "
+            report.approximate('Object', obj.name, f"attributes {', '.join(repr(n) for n in color_names)} "
                                                    f"read as {colors!r}: one per mesh")
         key = (_geometry_key(obj), tangents, colors)
         arrays = geometry.get(key, obj.name, lambda: _read_object_mesh(obj, tangents, colors))

@@ -684,6 +684,70 @@ def test_color_attribute_matches_cycles(kind, domain, output, named, tmp_path):
     assert_agrees(*render_both(scene, tmp_path))
 
 
+@pytest.mark.parametrize("kind,domain,output", [('FLOAT', 'FACE', "Color"), ('FLOAT_VECTOR', 'POINT', "Vector"),
+                                                ('FLOAT_VECTOR', 'CORNER', "Fac"), ('INT', 'POINT', "Fac"),
+                                                ('FLOAT_COLOR', 'POINT', "Alpha"), ('UV', 'CORNER', "Vector")])
+def test_attribute_node_matches_cycles(kind, domain, output, tmp_path):
+    """The Attribute node (Geometry type) reading a subdivided plane's attribute by name: a float on its faces,
+    a vector on points or corners, an integer, a colour's alpha, a UV map; Color, Vector, Fac (the mean of
+    the components) and Alpha as Cycles converts them."""
+    def build(tree, emission):
+        attribute = node(tree, 'ShaderNodeAttribute', attribute_type='GEOMETRY')
+        attribute.attribute_name = "shade"
+        out = attribute.outputs[output]
+        if kind == 'INT':  # integers 0 to 3 over the plane: a tenth of them
+            tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+            tenth.inputs[1].default_value = 0.2
+            link(tree, out, tenth.inputs[0])
+            out = tenth.outputs[0]
+        link(tree, out, emission.inputs["Color"])
+
+    scene = program_scene(build)
+    plane = next(o for o in scene.objects if o.type == 'MESH')
+    bpy.context.view_layer.objects.active = plane
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.subdivide(number_cuts=3)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    mesh = plane.data
+    if kind == 'UV':
+        mesh.uv_layers.new(name="shade", do_init=True)  # not the render map: read by its name
+        for loop in mesh.uv_layers["shade"].data:
+            loop.uv = (0.2 + 0.6 * loop.uv[0] ** 2, 0.1 + 0.5 * loop.uv[1])
+        assert_agrees(*render_both(scene, tmp_path))
+        return
+    values = mesh.attributes.new("shade", kind, domain)
+    places = {'POINT': [v.co for v in mesh.vertices],
+              'CORNER': [mesh.vertices[loop.vertex_index].co for loop in mesh.loops],
+              'FACE': [f.center for f in mesh.polygons]}[domain]
+    for value, co in zip(values.data, places):
+        if kind == 'FLOAT':
+            value.value = 0.5 + 0.4 * co.x * co.y
+        elif kind == 'INT':
+            value.value = int(2.0 + 1.9 * co.x)
+        elif kind == 'FLOAT_VECTOR':
+            value.vector = (0.5 + 0.4 * co.x, 0.5 + 0.3 * co.y, 0.2 + 0.1 * co.x * co.y)
+        else:
+            value.color = (0.3, 0.5, 0.7, 0.6 + 0.3 * co.y)
+    assert_agrees(*render_both(scene, tmp_path), varies=kind != 'INT')
+
+
+def test_object_info_material_index_matches_cycles(tmp_path):
+    """Object Info's Material Index is the material's Pass Index, in both engines."""
+    def build(tree, emission):
+        info = node(tree, 'ShaderNodeObjectInfo')
+        tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+        tenth.inputs[1].default_value = 0.1
+        link(tree, info.outputs["Material Index"], tenth.inputs[0])
+        x, _, _ = separate_generated(tree)
+        three_channels(tree, emission, [tenth.outputs[0], x, tenth.outputs[0]])
+
+    scene = program_scene(build)
+    next(o for o in scene.objects if o.type == 'MESH').active_material.pass_index = 7
+    ours, cycles, exported = render_both(scene, tmp_path)
+    assert abs(cycles[..., 0].mean() - 0.7) < 0.01  # the index reaches Cycles' image: the comparison can fail
+    assert_agrees(ours, cycles, exported)
+
+
 def shaped_curve(curve, points):
     """`curve` of a CurveMapping given `points` ((x, y), ...: the first two move, the rest are added)."""
     for k, (x, y) in enumerate(points):
