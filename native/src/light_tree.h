@@ -90,7 +90,8 @@ private:
         bool distant = false;  // in the subtree of the suns and the world
     };
     struct Importance {
-        float upper = 0, lower = 0;  // bounds of the node's contribution at the receiver
+        // bounds of the node's contribution at the receiver (a spot's lower: an estimate, see importance())
+        float upper = 0, lower = 0;
     };
 
     int32_t add_node(const LightBounds& bounds, bool distant, int32_t parent);

@@ -221,3 +221,26 @@ def test_the_camera_jitter_and_the_first_light_sample_are_one_stratified_point()
             cells, _, _ = np.histogram2d(first[inside, plane[0]], first[inside, plane[1]], bins=16,
                                          range=[(0, 1), (0, 1)])
             assert inside.sum() == 1024 and np.all(cells == 4), (slice_axis, quarter, cells.min(), cells.max())
+
+
+def test_across_a_soft_spots_rim_the_choice_follows_what_the_spot_brings():
+    # A spot with a radius over a floor, and the world. Across the cone's rim, part of the light's disk is
+    # masked away: the spot brings a falling share c_spot / (c_spot + c_world) of the light. The noise the
+    # choice itself adds to a light sample, relative to the squared mean, is sum c_i^2 / p_i / (sum c_i)^2 - 1
+    # (0 when p follows the shares). Weighing the spot by its unmasked bound alone made it 5.6 where the
+    # disk is half out; the mask's estimate over the disk (importance()) keeps it at 2.7: below 4.
+    b = SceneBuilder()
+    b.mesh(*centered_quad((0, 0, 0), (10, 0, 0), (0, 10, 0)), b.material("DIFFUSE"))
+    b.light("SPOT", frame_looking((0.0, 0.0, 5.0), (0.0, 0.0, -1.0)), 1000.0, spot_size=math.radians(40),
+            spot_blend=0.15, radius=0.25, soft_falloff=True)
+    b.world = (0.05, 0.05, 0.05)
+    scene = b.build()
+    excess = []
+    for x in np.linspace(1.5, 2.3, 33):  # the rim lies at 5 tan(20 deg) = 1.82 to 2.07
+        p = ppm.testing.light_probabilities(scene, (x, 0.0, 0.0), (0, 0, 1)).astype(np.float64)
+        c = np.array([ppm.testing.sample_light(scene, i, (x, 0.0, 0.0), (0, 0, 1), 20000, seed=1)["irradiance"].mean()
+                      for i in range(2)])
+        if c[0] > 0:
+            excess.append(np.sum(c ** 2 / p) / c.sum() ** 2 - 1)
+    assert len(excess) > 20 and min(excess) < 0.1, excess  # inside the cone the choice is nearly exact
+    assert max(excess) < 4.0, excess
