@@ -337,11 +337,12 @@ LightTree::Importance LightTree::importance(const std::vector<Emitter>& emitters
                     // The mask follows the direction from a point of the light (sample_light):
                     // within u of the direction from its centre, and monotonic in the angle. The
                     // upper bound takes the most central of those directions. The lower side takes
-                    // the direction from the centre itself, an estimate rather than a bound: the
-                    // choice weighs the two (first_child_probability), and with the far edge's
-                    // mask, 0 across the whole rim of a spot with a size, the rim chose the spot
-                    // by its unmasked upper bound alone and the world too seldom (measured: 1.5x
-                    // Cycles' error on a spot over a floor; 0.73x with this).
+                    // the mask's mean over the innermost, the centre's and the outermost direction,
+                    // an estimate rather than a bound: the choice weighs the two
+                    // (first_child_probability). With the outermost direction's mask, 0 across the
+                    // whole rim of a spot with a size, the rim chose the spot by its unmasked bound
+                    // alone and the world too seldom (measured: 1.47x Cycles' error on a spot over
+                    // a floor at 5 s; 0.56x with the mean, 0.73x with the centre's mask alone).
                     CosSin t = of_cos(-dot(w, e.axis_z));
                     mask_upper = spot_mask(minus_clamped(t, u).c, e.cos_half_angle, e.spot_blend);
                     mask_lower = (mask_upper + spot_mask(t.c, e.cos_half_angle, e.spot_blend) +
