@@ -106,7 +106,7 @@ _ATTRIBUTE_VALUES = {'FLOAT': ("value", 1), 'INT': ("value", 1), 'BOOLEAN': ("va
 def _read_colors(mesh, name, triangles, corner_loops):
     """(m, 3, 4) linear RGBA per triangle corner of the attribute `name` ('': the render color attribute), or
     None where the mesh has none (Cycles reads a missing attribute as 0). Colours, floats, integers, booleans
-    and 2D and 3D vectors, on points, corners or faces; UV maps by name. Byte colours come linear, as Cycles
+    and 2D and 3D vectors, on points, corners, faces or edges; UV maps by name. Byte colours come linear, as Cycles
     decodes them at the corners."""
     if name:
         attribute = mesh.attributes.get(name) if hasattr(mesh, "attributes") else None
@@ -127,8 +127,8 @@ def _read_colors(mesh, name, triangles, corner_loops):
         return None
     key, components = _ATTRIBUTE_VALUES[attribute.data_type]
     raw = np.empty(len(attribute.data) * components,
-                   dtype=np.int32 if attribute.data_type in ('INT', 'INT32_2D', 'INT8') else
-                   bool if attribute.data_type == 'BOOLEAN' else np.float32)
+                   dtype=np.int32 if attribute.data_type in ('INT', 'INT32_2D') else np.int8
+                   if attribute.data_type == 'INT8' else bool if attribute.data_type == 'BOOLEAN' else np.float32)
     attribute.data.foreach_get(key, raw)
     values = _as_rgba(raw.astype(np.float32).reshape(-1, components))
     if attribute.domain == 'POINT':
@@ -137,7 +137,21 @@ def _read_colors(mesh, name, triangles, corner_loops):
         return np.ascontiguousarray(values[corner_loops])
     if attribute.domain == 'FACE':
         return np.ascontiguousarray(np.repeat(values[_triangle_faces(mesh)][:, None, :], 3, axis=1))
+    if attribute.domain == 'EDGE':  # as Cycles gets it from Blender: on the points, each the mean of its edges
+        return np.ascontiguousarray(_edges_to_points(mesh, values)[triangles])
     return None
+
+
+def _edges_to_points(mesh, values):
+    """(n, 4) per vertex: the mean of the values (e, 4) of the edges that meet there (0 where none does)."""
+    ends = np.empty(len(mesh.edges) * 2, dtype=np.int32)
+    mesh.edges.foreach_get("vertices", ends)
+    ends = ends.reshape(-1, 2)
+    total = np.zeros((len(mesh.vertices), 4), dtype=np.float64)
+    for side in (0, 1):
+        np.add.at(total, ends[:, side], values)
+    count = np.bincount(ends.ravel(), minlength=len(mesh.vertices))[:, None]
+    return (total / np.maximum(count, 1)).astype(np.float32)
 
 
 def _as_rgba(values):

@@ -327,7 +327,8 @@ class ProgramCompiler:
     def _attribute(self, node, output_name):
         """Attribute of the Geometry type: a mesh attribute by name (a colour, float, integer, boolean, vector or
         UV map; export/mesh.py reads it per corner as Cycles converts it). Color and Vector are its value, Fac
-        the mean of its components, Alpha a colour's alpha (1 for the others)."""
+        the mean of its components (a 2D vector's, a UV map's: its first, as Cycles reads a float2), Alpha a
+        colour's alpha (1 for the others)."""
         if node.attribute_type != 'GEOMETRY':
             raise Unsupported(f"Attribute of the {node.attribute_type.replace('_', ' ').title()} type")
         if not node.attribute_name:  # no attribute of that name: Cycles reads 0
@@ -335,6 +336,8 @@ class ProgramCompiler:
         mode = 'COLOR_ATTRIBUTE_ALPHA' if output_name == "Alpha" else 'COLOR_ATTRIBUTE'
         value = self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
                                       reference_name=node.attribute_name))
+        if output_name == "Fac" and _two_dimensional(node.attribute_name):
+            return self._add(ProgramNode('SEPARATE', 0, (value,), ((0.0,) * 3,), (0.0, 0.0, 0.0, 0.0)))
         if output_name == "Fac":
             return self._add(ProgramNode('CONVERT', 1, (value,), ((0.0,) * 3,)))
         return value
@@ -465,6 +468,20 @@ def _enabled_input(node, identifiers):
             if socket.identifier == identifier and getattr(socket, "enabled", True):
                 return socket
     return None
+
+
+def _two_dimensional(name):
+    """Whether the meshes' attribute `name` is a 2D vector (a UV map, FLOAT2, INT32_2D), judged by the first mesh
+    of the file that has it (a program is per material, not per mesh; attributes that only modifiers make are
+    taken as 3D)."""
+    import bpy
+    for mesh in bpy.data.meshes:
+        attribute = mesh.attributes.get(name) if hasattr(mesh, "attributes") else None
+        if attribute is not None:
+            return attribute.data_type in ('FLOAT2', 'INT32_2D')
+        if name in getattr(mesh, "uv_layers", ()):  # Blender 3.4: UV maps are not attributes
+            return True
+    return False
 
 
 def _setting(settings, prop, identifier):

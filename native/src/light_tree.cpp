@@ -457,10 +457,11 @@ bool LightTree::first_child_probability(const std::vector<Emitter>& emitters, co
     b.lower = std::min(b.lower, b.upper);
     float total_upper = a.upper + b.upper;
     if (!(total_upper > 0)) return false;
-    // The mean of the choices by the upper and by the lower bounds: the upper
+    // The mean of the choices by the upper and by the lower sides (bounds, but a
+    // soft spot's lower side is its mask's estimate: importance()): the upper
     // alone favours large far clusters, the lower alone ignores any that may not reach p.
-    // Where either lower bound is 0 (a cluster around p, which may lie below
-    // its horizon) the lower bounds say nothing about the other: the upper alone.
+    // Where either lower side is 0 (a cluster around p, which may lie below
+    // its horizon) the lower sides say nothing about the other: the upper alone.
     float by_upper = a.upper / total_upper;
     probability = a.lower > 0 && b.lower > 0 ? 0.5f * (by_upper + a.lower / (a.lower + b.lower)) : by_upper;
     // Never 0 or 1 for a child that may light p.

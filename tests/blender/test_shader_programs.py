@@ -686,11 +686,13 @@ def test_color_attribute_matches_cycles(kind, domain, output, named, tmp_path):
 
 @pytest.mark.parametrize("kind,domain,output", [('FLOAT', 'FACE', "Color"), ('FLOAT_VECTOR', 'POINT', "Vector"),
                                                 ('FLOAT_VECTOR', 'CORNER', "Fac"), ('INT', 'POINT', "Fac"),
-                                                ('FLOAT_COLOR', 'POINT', "Alpha"), ('UV', 'CORNER', "Vector")])
+                                                ('FLOAT', 'EDGE', "Color"), ('BYTE_COLOR', 'CORNER', "Color"),
+                                                ('FLOAT_COLOR', 'POINT', "Alpha"), ('UV', 'CORNER', "Vector"),
+                                                ('UV', 'CORNER', "Fac")])
 def test_attribute_node_matches_cycles(kind, domain, output, tmp_path):
-    """The Attribute node (Geometry type) reading a subdivided plane's attribute by name: a float on its faces,
-    a vector on points or corners, an integer, a colour's alpha, a UV map; Color, Vector, Fac (the mean of
-    the components) and Alpha as Cycles converts them."""
+    """The Attribute node (Geometry type) reading a subdivided plane's attribute by name: a float on its faces
+    or edges, a vector on points or corners, an integer, a byte colour, a colour's alpha, a UV map; Color,
+    Vector, Fac (the mean of the components, a UV map's first) and Alpha as Cycles converts them."""
     def build(tree, emission):
         attribute = node(tree, 'ShaderNodeAttribute', attribute_type='GEOMETRY')
         attribute.attribute_name = "shade"
@@ -718,7 +720,8 @@ def test_attribute_node_matches_cycles(kind, domain, output, tmp_path):
     values = mesh.attributes.new("shade", kind, domain)
     places = {'POINT': [v.co for v in mesh.vertices],
               'CORNER': [mesh.vertices[loop.vertex_index].co for loop in mesh.loops],
-              'FACE': [f.center for f in mesh.polygons]}[domain]
+              'FACE': [f.center for f in mesh.polygons],
+              'EDGE': [(mesh.vertices[e.vertices[0]].co + mesh.vertices[e.vertices[1]].co) / 2 for e in mesh.edges]}[domain]
     for value, co in zip(values.data, places):
         if kind == 'FLOAT':
             value.value = 0.5 + 0.4 * co.x * co.y
@@ -727,8 +730,8 @@ def test_attribute_node_matches_cycles(kind, domain, output, tmp_path):
         elif kind == 'FLOAT_VECTOR':
             value.vector = (0.5 + 0.4 * co.x, 0.5 + 0.3 * co.y, 0.2 + 0.1 * co.x * co.y)
         else:
-            value.color = (0.3, 0.5, 0.7, 0.6 + 0.3 * co.y)
-    assert_agrees(*render_both(scene, tmp_path), varies=kind != 'INT')
+            value.color = (0.3 + 0.3 * co.x, 0.5, 0.7 - 0.2 * co.y, 0.6 + 0.3 * co.y)
+    assert_agrees(*render_both(scene, tmp_path))
 
 
 def test_object_info_material_index_matches_cycles(tmp_path):
