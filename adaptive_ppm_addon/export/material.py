@@ -98,9 +98,9 @@ class EngineMaterial:
         """Whether a program of it has a tangent-space Normal Map (which reads the UV map's tangents)."""
         return any(isinstance(t, ProgramRef) and t.reads_tangents() for t in self._textures())
 
-    def color_attributes(self):
-        """The names of the color attributes its programs read ('': the mesh's render one)."""
-        return set().union(*(t.color_attributes() for t in self._textures() if isinstance(t, ProgramRef)))
+    def attribute_names(self):
+        """The names of the mesh attributes its programs read ('': the mesh's render color attribute)."""
+        return set().union(*(t.attribute_names() for t in self._textures() if isinstance(t, ProgramRef)))
 
     def reads_uv(self):
         """Whether some texture of it reads the UV map (an image, or a program's UV coordinates)."""

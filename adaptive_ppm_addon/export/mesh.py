@@ -76,7 +76,7 @@ def read_mesh(mesh, tangents=False, colors=None):
     if tangents and uvs is not None:
         corner_tangents, tangent_note = _read_tangents(mesh, corner_loops.reshape(-1, 3), positions, triangles, uvs)
 
-    corner_colors = _read_colors(mesh, colors, triangles, corner_loops.reshape(-1, 3)) if colors is not None else None
+    corner_colors = _read_attribute(mesh, colors, triangles, corner_loops.reshape(-1, 3)) if colors is not None else None
 
     bad = ~np.isfinite(positions).all(axis=1)
     non_finite = int(bad.sum())
@@ -103,7 +103,7 @@ _ATTRIBUTE_VALUES = {'FLOAT': ("value", 1), 'INT': ("value", 1), 'BOOLEAN': ("va
                      'FLOAT_COLOR': ("color", 4), 'BYTE_COLOR': ("color", 4)}
 
 
-def _read_colors(mesh, name, triangles, corner_loops):
+def _read_attribute(mesh, name, triangles, corner_loops):
     """(m, 3, 4) linear RGBA per triangle corner of the attribute `name` ('': the render color attribute), or
     None where the mesh has none (Cycles reads a missing attribute as 0). Colours, floats, integers, booleans
     and 2D and 3D vectors, on points, corners, faces or edges; UV maps by name. Byte colours come linear, as Cycles
@@ -158,10 +158,12 @@ def _as_rgba(values):
     """(n, 4) RGBA of (n, k) attribute values, as Cycles converts them (see _ATTRIBUTE_VALUES)."""
     if values.shape[1] == 4:
         return values
-    rgba = np.ones((len(values), 4), dtype=np.float32)
-    rgba[:, :3] = values[:, :1] if values.shape[1] == 1 else 0.0
-    if values.shape[1] > 1:
-        rgba[:, :values.shape[1]] = values
+    rgba = np.zeros((len(values), 4), dtype=np.float32)
+    rgba[:, 3] = 1.0
+    if values.shape[1] == 1:
+        rgba[:, :3] = values  # a float in every channel
+    else:
+        rgba[:, :values.shape[1]] = values  # a 2D vector's third component stays 0
     return rgba
 
 

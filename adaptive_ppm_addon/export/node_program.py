@@ -70,7 +70,7 @@ class ProgramRef:
     def reads_tangents(self):
         return any(n.op == 'NORMAL_MAP' and n.mode == 'TANGENT' for n in self.nodes)
 
-    def color_attributes(self):
+    def attribute_names(self):
         """The names of the attributes its Color Attribute and Attribute nodes read ('': the mesh's render color
         attribute)."""
         return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _COLOR_ATTRIBUTE_MODES}
@@ -103,7 +103,7 @@ class ProgramCompiler:
         try:
             index, constant = self.value(socket, 'VALUE' if as_float else (want or 'RGBA'))
             if index is None:  # a constant: a one-node program of it
-                self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, constant, (0.0,) * 3)))
+                self._constant_node(constant)
         except Unsupported as why:
             self.reader.note(f"{why} on {socket.name} not evaluated: read as without its nodes")
             return None
@@ -176,6 +176,10 @@ class ProgramCompiler:
         parameters = tuple(float(p) for p in parameters) + (0.0,) * (4 - len(parameters))
         return self._add(ProgramNode(op, mode, inputs, constants, parameters, reference))
 
+    def _constant_node(self, value):
+        """A node whose value is `value` (x, y, z): a Mix whose factor 0 takes its first input."""
+        return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, tuple(value), (0.0,) * 3)))
+
     def _coordinate(self, mode):
         return self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0)))
 
@@ -207,7 +211,7 @@ class ProgramCompiler:
         if kind == 'OBJECT_INFO' and name == "Material Index":
             # Cycles' shader pass id: the material's Pass Index, the same wherever this program runs.
             index = float(getattr(getattr(self.reader, "material", None), "pass_index", 0))
-            return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, (index,) * 3, (0.0,) * 3)))
+            return self._constant_node((index,) * 3)
         if kind == 'OBJECT_INFO' and name in _OBJECT_INFO:
             return self._coordinate(_OBJECT_INFO[name])
         if kind == 'UVMAP':
@@ -332,7 +336,7 @@ class ProgramCompiler:
         if node.attribute_type != 'GEOMETRY':
             raise Unsupported(f"Attribute of the {node.attribute_type.replace('_', ' ').title()} type")
         if not node.attribute_name:  # no attribute of that name: Cycles reads 0
-            return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3,) * 3))
+            return self._constant_node((0.0,) * 3)
         mode = 'COLOR_ATTRIBUTE_ALPHA' if output_name == "Alpha" else 'COLOR_ATTRIBUTE'
         value = self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
                                       reference_name=node.attribute_name))

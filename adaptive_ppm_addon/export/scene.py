@@ -242,7 +242,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         tangents = any(materials.exported(m).reads_tangents() for m in slots)
         # Color Attribute and Attribute nodes read one attribute per mesh (the engine keeps one): the first name
         # asked for.
-        color_names = sorted(set().union(*(materials.exported(m).color_attributes() for m in slots)))
+        color_names = sorted(set().union(*(materials.exported(m).attribute_names() for m in slots)))
         colors = color_names[0] if color_names else None
         if len(color_names) > 1:
             report.approximate('Object', obj.name, f"attributes {', '.join(repr(n) for n in color_names)} "
