@@ -129,17 +129,14 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
     return path_length;
 }
 
-void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& pixels,
-                       std::vector<VisiblePoint>& points, int row_begin, int row_end, uint64_t& rays) {
-    const int width = in.camera.width();
-    for (int row = row_begin; row < row_end; ++row) {
-        for (int column = 0; column < width; ++column) {
-            const size_t index = static_cast<size_t>(row) * width + column;
-            VisiblePoint vp;
-            if (pixels[index].stopped_after) {  // its tile is done (Settings::tile_stop_threshold): no point
-                points[index] = vp;
-                continue;
-            }
+void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& pixels, VisiblePoint* points,
+                       const RowBlock& block, uint64_t& rays) {
+    for (int row = block.row_begin; row < block.row_end; ++row) {
+        for (int column = 0; column < block.width; ++column) {
+            const size_t index = block.pixel(row, column);
+            VisiblePoint& vp = points[block.local(row, column)];
+            vp = VisiblePoint{};
+            if (pixels[index].stopped_after) continue;  // its tile is done (Settings::tile_stop_threshold): no point
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             // (The sequence's first point is also its light sample: estimate_direct_light_rows.)
             PixelRay ray = pixel_ray(in, fx, fy, in.pass_index);
@@ -153,7 +150,6 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                                      : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
                 vp.radius2 = current > 0 ? current : r * r;
             }
-            points[index] = vp;
         }
     }
 }

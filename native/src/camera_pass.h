@@ -30,10 +30,10 @@ struct PathStart {
 float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream& samples, VisiblePoint& vp,
                              uint64_t& rays);
 
-// Fills points[row * width + column] for the pixels of rows [row_begin, row_end)
-// of the crop window. `pixels` supplies the current radius (0 = not yet set,
-// then the automatic radius comes from the footprint).
-void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& pixels,
-                       std::vector<VisiblePoint>& points, int row_begin, int row_end, uint64_t& rays);
+// Fills points[block.local(row, column)] for the pixels of the block. `pixels`
+// supplies the current radius (0 = not yet set, then the automatic radius comes
+// from the footprint).
+void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& pixels, VisiblePoint* points,
+                       const RowBlock& block, uint64_t& rays);
 
 }  // namespace appm

@@ -170,16 +170,15 @@ Vec3 visible_point_direct_light(const Scene& scene, const VisiblePoint& vp, Samp
                                               samples, rays, &first);
 }
 
-void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin, int row_end,
+void estimate_direct_light_rows(const PassInput& in, VisiblePoint* points, const RowBlock& block,
                                 uint64_t& shadow_rays) {
     const Scene& scene = in.scene;
     if (scene.light_tree().empty()) return;
-    const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kDirectLightStream);
     const bool bsdf_sampled_too = lambert_points_sample_bsdf(scene);
-    for (int row = row_begin; row < row_end; ++row) {
-        for (int column = 0; column < width; ++column) {
-            VisiblePoint& vp = points[static_cast<size_t>(row) * width + column];
+    for (int row = block.row_begin; row < block.row_end; ++row) {
+        for (int column = 0; column < block.width; ++column) {
+            VisiblePoint& vp = points[block.local(row, column)];
             vp.direct = {0, 0, 0};
             // (direct_done: the camera pass took it, the material being split between its branches.)
             if (!vp.valid || vp.direct_done) continue;

@@ -110,9 +110,9 @@ bool lambert_points_sample_bsdf(const Scene& scene);
 Vec3 visible_point_direct_light(const Scene& scene, const VisiblePoint& vp, SampleStream& samples, uint64_t& rays,
                                 const Sample3& first, bool lambert_bsdf_sampled);
 
-// Sets points[i].direct for the visible points of rows [row_begin, row_end) of
-// the crop window; counts the shadow rays traced.
-void estimate_direct_light_rows(const PassInput& in, std::vector<VisiblePoint>& points, int row_begin,
-                                int row_end, uint64_t& shadow_rays);
+// Sets the direct light of the block's visible points (points[block.local(row,
+// column)]); counts the shadow rays traced.
+void estimate_direct_light_rows(const PassInput& in, VisiblePoint* points, const RowBlock& block,
+                                uint64_t& shadow_rays);
 
 }  // namespace appm

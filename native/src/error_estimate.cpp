@@ -41,7 +41,7 @@ double block_variance(double sum, double open_block, double square_means, uint64
 }
 
 double camera_sum(const PixelStatistics& p) {
-    return luminance(p.emission[0] + p.direct[0], p.emission[1] + p.direct[1], p.emission[2] + p.direct[2]);
+    return luminance(p.camera[0], p.camera[1], p.camera[2]);
 }
 
 // V_d(b) at the level pair's two sizes (error_estimate.h): level 1 is blocks

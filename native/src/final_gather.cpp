@@ -15,16 +15,15 @@ namespace {
 constexpr uint64_t kFinalGatherStream = 0x5851f42d4c957f2dull;
 }  // namespace
 
-void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint>& points,
-                             std::vector<VisiblePoint>& gather_points, int row_begin, int row_end, uint64_t& rays) {
+void trace_final_gather_rows(const PassInput& in, const VisiblePoint* points, VisiblePoint* gather_points,
+                             const RowBlock& block, bool with_direct_light, uint64_t& rays) {
     const Scene& scene = in.scene;
-    const int width = in.camera.width();
     const uint64_t stream_seed = mix64(mix64(in.settings.seed) ^ kFinalGatherStream);
     const bool lambert_bsdf_sampled = lambert_points_sample_bsdf(scene);
     const bool has_light = !scene.light_tree().empty();
-    for (int row = row_begin; row < row_end; ++row) {
-        for (int column = 0; column < width; ++column) {
-            const size_t index = static_cast<size_t>(row) * width + column;
+    for (int row = block.row_begin; row < block.row_end; ++row) {
+        for (int column = 0; column < block.width; ++column) {
+            const size_t index = block.local(row, column);
             const VisiblePoint& x = points[index];
             VisiblePoint y;
             if (x.valid) {
@@ -49,7 +48,7 @@ void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint
                     const Vec3 origin = x.position + x.normal * scene.ray_offset(x.position);
                     PathStart start{origin, direction, INFINITY, throughput, 0.0f, false, kind};
                     follow_to_gather_point(in, start, samples, y, rays);
-                    if (y.valid && !y.direct_done && has_light)
+                    if (with_direct_light && y.valid && !y.direct_done && has_light)
                         y.direct = visible_point_direct_light(scene, y, samples, rays, samples.next3(),
                                                               lambert_bsdf_sampled);
                 }

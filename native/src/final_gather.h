@@ -36,11 +36,13 @@ constexpr double kFinalGatherRadiusScale = 2.0;
 // The shrinking of the radius over passes (Knaus and Zwicker's alpha).
 constexpr double kFinalGatherAlpha = 2.0 / 3.0;
 
-// Sets gather_points[i] for the visible points of rows [row_begin, row_end)
-// of the crop window: the gathering point its final-gather ray found (valid,
-// weight = the pixel's throughput to it; emission = its direct light where the
-// path split there; direct = its direct light otherwise), or an invalid one.
-void trace_final_gather_rows(const PassInput& in, const std::vector<VisiblePoint>& points,
-                             std::vector<VisiblePoint>& gather_points, int row_begin, int row_end, uint64_t& rays);
+// Sets gather_points[block.local(row, column)] for the block's visible points
+// (points, stored the same way): the gathering point its final-gather ray found
+// (valid, weight = the pixel's throughput to it; emission = its direct light
+// where the path split there; direct = its direct light otherwise, unless
+// !with_direct_light: a second sweep of the pass that needs only the point), or an
+// invalid one.
+void trace_final_gather_rows(const PassInput& in, const VisiblePoint* points, VisiblePoint* gather_points,
+                             const RowBlock& block, bool with_direct_light, uint64_t& rays);
 
 }  // namespace appm

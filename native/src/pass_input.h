@@ -55,6 +55,15 @@ inline PixelRay pixel_ray(const PassInput& in, int fx, int fy, uint64_t sample) 
     return r;
 }
 
+// Whole rows [row_begin, row_end) of the crop window: a tile of a pass. Its points live only
+// while the tile is worked on, point (row, column) at local(row, column).
+struct RowBlock {
+    int row_begin, row_end, width;
+    size_t size() const { return static_cast<size_t>(row_end - row_begin) * width; }
+    size_t local(int row, int column) const { return static_cast<size_t>(row - row_begin) * width + column; }
+    size_t pixel(int row, int column) const { return static_cast<size_t>(row) * width + column; }
+};
+
 // The row of an output image that holds crop-window row `row`: Blender's passes run bottom-up.
 inline size_t output_row(int row, int height, bool bottom_up) {
     return static_cast<size_t>(bottom_up ? height - 1 - row : row);

@@ -1,5 +1,7 @@
 #include "progressive_statistics.h"
 
+#include "disk_coverage.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -89,87 +91,86 @@ void add_to_blocks(double (&block)[2], double (&block_square)[2], double part, c
 }
 }  // namespace
 
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
-                                const std::vector<PassGather>& gathers, const AlphaRule& rule,
-                                uint64_t pass_index, uint64_t photons_emitted) {
-
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<PassSums>& pass,
+                                const AlphaRule& rule, const PassScale& scale) {
     const size_t n = pixels.size();
-    const double per_photon = photons_emitted > 0 ? 1.0 / static_cast<double>(photons_emitted) : 0.0;
-    // 1. Accumulate this pass (at this pass's radius), and find s and the
-    // part of it that is more than noise (what the rule classifies).
-    std::vector<double> s_of(n), detail_of(n);
+    const double per_photon = scale.photons_emitted > 0 ? 1.0 / static_cast<double>(scale.photons_emitted) : 0.0;
     const bool dimensionless = rule.scale == GradientScale::Dimensionless;
+    const bool complete[2] = {(scale.pass_index + 1) % kErrorBlocks[0] == 0,
+                              (scale.pass_index + 1) % kErrorBlocks[1] == 0};
+    // 1. Accumulate this pass (at this pass's radius), and find s (p.s; -1 where undefined).
     for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
-        const VisiblePoint& vp = points[i];
+        const PassSums& r = pass[i];
         if (p.stopped_after) {  // its sums stay as they were; its s still counts towards mu
-            s_of[i] = relative_gradient(p, dimensionless);
-            detail_of[i] = significant_gradient(p, dimensionless, rule.gradient_sigmas);
+            p.s = static_cast<float>(relative_gradient(p, dimensionless));
             return;
         }
-        p.emission[0] += vp.emission.x;
-        p.emission[1] += vp.emission.y;
-        p.emission[2] += vp.emission.z;
-        p.direct[0] += vp.direct.x;
-        p.direct[1] += vp.direct.y;
-        p.direct[2] += vp.direct.z;
-        if (vp.covered) ++p.covered_passes;
-        const double camera_part = luminance(vp.emission + vp.direct);  // d_i
-        double photon_part = 0;                                          // q_i
-        if (vp.valid) {
-            const PassGather& g = gathers[i];
-            photon_part =
-                luminance(vp.weight.x * g.flux[0], vp.weight.y * g.flux[1], vp.weight.z * g.flux[2]) * per_photon;
-            const double pass_bias = g.bias * per_photon;  // b_i
+        double camera[3] = {r.camera[0], r.camera[1], r.camera[2]};
+        if (scale.final_gather_flux && r.valid)
+            for (int k = 0; k < 3; ++k) camera[k] += scale.final_gather_flux[3 * i + k] * per_photon;
+        for (int k = 0; k < 3; ++k) p.camera[k] += camera[k];
+        if (r.covered) ++p.covered_passes;
+        const double camera_part = luminance(camera[0], camera[1], camera[2]);  // d_i
+        double photon_part = 0;                                                 // q_i
+        if (r.valid) {
+            // Divided by the share of the disk photons can reach (sampled direct light), and
+            // since on a cut disk a uniform field's bias estimate is not 0 (the bias weights
+            // balance over the whole disk only), while the division leaves a uniform field
+            // right: the bias less what it reads of the divided flux as if it were uniform,
+            // bias_share / share of it.
+            const double divide = scale.divide_by_coverage ? 1.0 / std::max(p.coverage, kMinimumCoverage) : 1.0;
+            const double flux[3] = {r.flux[0] * divide, r.flux[1] * divide, r.flux[2] * divide};
+            const double gradient[3] = {r.gradient[0] * divide, r.gradient[1] * divide, r.gradient[2] * divide};
+            double bias = r.bias * divide;
+            if (scale.divide_by_coverage && p.coverage > 0)
+                bias -= luminance(flux[0], flux[1], flux[2]) * (p.coverage_bias / p.coverage);
+            photon_part = luminance(flux[0], flux[1], flux[2]) * per_photon;
+            const double pass_bias = bias * per_photon;  // b_i
             p.bias += pass_bias;
             p.bias_square += pass_bias * pass_bias;
-        }
-        p.camera_square += camera_part * camera_part;
-        const bool complete[2] = {(pass_index + 1) % kErrorBlocks[0] == 0, (pass_index + 1) % kErrorBlocks[1] == 0};
-        add_to_blocks(p.photon_block, p.photon_block_square, photon_part, complete);
-        add_to_blocks(p.camera_block, p.camera_block_square, camera_part, complete);
-        if (vp.valid) {
-            if (p.radius2 == 0) p.radius2 = vp.radius2;  // the first visible point sets the radius
-            const PassGather& g = gathers[i];
-            p.flux[0] += vp.weight.x * g.flux[0];
-            p.flux[1] += vp.weight.y * g.flux[1];
-            p.flux[2] += vp.weight.z * g.flux[2];
-            for (int k = 0; k < 3; ++k) p.gradient[k] += g.gradient[k];
-            p.gradient_square += squared_length(g.gradient);
+            for (int k = 0; k < 3; ++k) {
+                p.flux[k] += flux[k];
+                p.gradient[k] += gradient[k];
+            }
+            p.gradient_square += squared_length(gradient);
             ++p.gathered_passes;
         }
-        s_of[i] = relative_gradient(p, dimensionless);
-        detail_of[i] = significant_gradient(p, dimensionless, rule.gradient_sigmas);
-        p.s = static_cast<float>(std::max(s_of[i], 0.0));
+        p.camera_square += camera_part * camera_part;
+        add_to_blocks(p.photon_block, p.photon_block_square, photon_part, complete);
+        add_to_blocks(p.camera_block, p.camera_block_square, camera_part, complete);
+        p.s = static_cast<float>(relative_gradient(p, dimensionless));
     });
     // 2. mu over every pixel that has photon energy (reported in fixed mode too),
     // of the raw s: the significance test moves pixels below mu, not mu itself.
     UpdateSummary summary;
-    std::vector<double> s_values;
-    s_values.reserve(n);
-    for (size_t i = 0; i < n; ++i)
-        if (s_of[i] >= 0) s_values.push_back(s_of[i]);
-    summary.mu = percentile(s_values, 0.9);
-    // 3. Shrink the radius of every pixel that received photons (alpha 0 marks
-    // the pixels left alone, for the summary below).
-    std::vector<double> alpha_of(n, 0.0);
+    {
+        std::vector<double> s_values;  // the pass's scratch (Renderer::kPassScratchBytesPerPixel)
+        s_values.reserve(n);
+        for (size_t i = 0; i < n; ++i)
+            if (pixels[i].s >= 0) s_values.push_back(pixels[i].s);
+        summary.mu = percentile(s_values, 0.9);
+    }
+    // 3. Shrink the radius of every pixel that received photons, by the part of its
+    // s that is more than noise (what the rule classifies).
+    auto updated = [&](size_t i) { return pass[i].valid && pass[i].photons > 0 && pixels[i].s >= 0; };
     for_each_pixel(n, [&](size_t i) {
         PixelStatistics& p = pixels[i];
-        const uint32_t m = points[i].valid ? gathers[i].photons : 0;
-        if (m == 0 || s_of[i] < 0) return;
-        double alpha = rule.adaptive ? sigmoid_alpha(rule.beta, detail_of[i], summary.mu, rule.alpha_min,
-                                                   rule.alpha_max, rule.scale)
-                                     : rule.fixed_alpha;
-        double grown = p.photon_count + alpha * m;
+        if (!updated(i)) return;
+        const double detail = significant_gradient(p, dimensionless, rule.gradient_sigmas);
+        const double alpha = rule.adaptive
+                                 ? sigmoid_alpha(rule.beta, detail, summary.mu, rule.alpha_min, rule.alpha_max, rule.scale)
+                                 : rule.fixed_alpha;
+        const uint32_t m = pass[i].photons;
+        const double grown = p.photon_count + alpha * m;
         p.radius2 *= grown / (p.photon_count + m);
         p.photon_count = grown;
         p.alpha = static_cast<float>(alpha);
-        alpha_of[i] = alpha;
     });
     double alpha_sum = 0;  // in pixel order: the same for any thread count
     for (size_t i = 0; i < n; ++i)
-        if (alpha_of[i] > 0) {
-            alpha_sum += alpha_of[i];
+        if (updated(i)) {
+            alpha_sum += pixels[i].alpha;
             ++summary.updated_pixels;
         }
     summary.mean_alpha = summary.updated_pixels ? alpha_sum / summary.updated_pixels : 0.0;

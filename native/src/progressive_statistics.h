@@ -22,8 +22,8 @@ struct PixelStatistics {
     double photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
     double flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
     double gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
-    double emission[3] = {0, 0, 0};  // emission seen along the camera paths, summed over passes
-    double direct[3] = {0, 0, 0};    // sampled direct light (SAMPLED mode), summed over passes
+    // emission seen along the camera paths and sampled direct light (final gathering's too), summed over passes
+    double camera[3] = {0, 0, 0};
     // sum over passes of |g_i|^2, g_i = that pass's gathered gradient: with
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
@@ -43,7 +43,7 @@ struct PixelStatistics {
     double bias = 0;                   // sum of b_i
     double bias_square = 0;            // sum of b_i^2
     float alpha = 0;              // the alpha of the last update (for the alpha map)
-    float s = 0;                  // the relative gradient of the last update (for the s map)
+    float s = -1;                 // the relative gradient of the last update (-1: none yet; the s map shows 0)
     // The share of the gather kernel on surface photons can land on
     // (disk_coverage.h, sampled direct light only): the running mean of the
     // coverage_probes probes of this pixel's visible points so far.
@@ -92,13 +92,22 @@ struct VisiblePoint {
     bool mapped_normal = false;  // shading_normal comes from a normal map (photons are weighed by it)
 };
 
-// This pass's photons gathered at a visible point.
-struct PassGather {
-    double flux[3] = {0, 0, 0};      // sum w_p K(d_p) without the visible point weight
-    double gradient[3] = {0, 0, 0};  // sum lum(w_p) grad K(d_p), weight included
-    double bias = 0;                 // sum lum(w_p) bias(d_p) (KernelWeight::bias), weight included
-    uint32_t photons = 0;            // M
+// What one pass brought a pixel, gathered tile by tile (and photon batch by
+// batch): update_statistics applies the whole pass at once, so that a cancelled
+// pass leaves the pixels as they were. The visible points themselves live only
+// while their tile is worked on.
+struct PassSums {
+    float flux[3] = {0, 0, 0};      // sum w_p K(d_p), times the visible point's weight (the coverage's division comes in the update)
+    float gradient[3] = {0, 0, 0};  // sum lum(w_p) grad K(d_p), weight included
+    float bias = 0;                 // sum lum(w_p) bias(d_p) (KernelWeight::bias), weight included
+    uint32_t photons = 0;           // M
+    // the light that does not depend on the radius: emission along the camera path and sampled
+    // direct light (with final gathering, also its point's; its photons come in the update)
+    float camera[3] = {0, 0, 0};
+    uint8_t valid = 0;    // the pass found a visible point (VisiblePoint::valid)
+    uint8_t covered = 0;  // VisiblePoint::covered
 };
+static_assert(sizeof(PassSums) == 48, "PassSums is counted in state_bytes_per_pixel");
 
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
@@ -124,16 +133,23 @@ struct UpdateSummary {
     uint32_t updated_pixels = 0;
 };
 
+// How the pass's sums are read (update_statistics).
+struct PassScale {
+    uint64_t pass_index;       // this pass's number from 0
+    uint64_t photons_emitted;  // its emitted photons: its own estimate of a pixel is its gathered flux over them
+    // Sampled direct light: the photon sums are divided by the pixel's disk coverage (disk_coverage.h).
+    bool divide_by_coverage;
+    // Final gathering: RGB per pixel, the photons its final-gather point gathered, times that
+    // point's weight (added to the camera part over photons_emitted); null: none.
+    const float* final_gather_flux;
+};
+
 // Adds the pass to the statistics and shrinks the radii:
 //   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M).
 // Pixels with no photons this pass, or no photon energy ever (S_L = 0), keep
 // their radius and count and are left out of the percentile.
-// pass_index: this pass's number from 0; photons_emitted: its emitted photons
-// (its own estimate of a pixel is its gathered flux over them, plus emission
-// and direct light).
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<VisiblePoint>& points,
-                                const std::vector<PassGather>& gathers, const AlphaRule& rule,
-                                uint64_t pass_index, uint64_t photons_emitted);
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<PassSums>& pass,
+                                const AlphaRule& rule, const PassScale& scale);
 
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).

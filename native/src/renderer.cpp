@@ -97,12 +97,9 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
                                    : std::make_unique<tbb::task_arena>();
     const size_t pixel_count = static_cast<size_t>(width()) * height();
     pixels_.resize(pixel_count);
-    points_.resize(pixel_count);
-    gathers_.resize(pixel_count);
-    if (gathers_finally(methods_)) {
-        final_gather_points_.resize(pixel_count);
-        final_gather_flux_.resize(3 * pixel_count);
-    }
+    pass_.resize(pixel_count);
+    if (gathers_finally(methods_)) final_gather_flux_.resize(3 * pixel_count);
+    tile_buffers_.resize(static_cast<size_t>(std::max(1, arena_->max_concurrency())));
     stats_.has_light = scene_.has_light();
     stats_.tiles = error_tile_count(width(), height());
 }
@@ -119,85 +116,33 @@ bool Renderer::run_pass() {
         const bool final_gather = gathers_finally(methods_) && settings_.max_bounces > 0;
         // Whether this pass only probes for photons (photon_allocation.h), as it starts.
         const bool probe = allocation_.probing(stats_.passes);
-        // 1. Camera pass: this pass's visible points.
-        auto start = Clock::now();
-        std::atomic<uint64_t> camera_rays{0};
-        PassInput input{scene_, camera_, settings_, methods_, stats_.passes};
-        tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
-            uint64_t rays = 0;
-            trace_camera_rows(input, pixels_, points_, rows.begin(), rows.end(), rays);
-            camera_rays += rays;
-        });
-        stats_.camera_rays += camera_rays;
-        times.camera = seconds_since(start);
-        if (cancelled_.load()) {
-            completed = false;
-            return;
-        }
-        // 2. Direct light (SAMPLED): a light sample and a shadow ray per visible
-        // point; the photons below then carry only the rest of the light.
-        if (samples_direct_light(methods_)) {
-            start = Clock::now();
-            std::atomic<uint64_t> shadow_rays{0};
-            PassInput direct{scene_, camera_, settings_, methods_, stats_.passes};
-            tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
-                uint64_t rays = 0;
-                estimate_direct_light_rows(direct, points_, rows.begin(), rows.end(), rays);
-                shadow_rays += rays;
-            });
-            stats_.shadow_rays += shadow_rays;
-            times.direct = seconds_since(start);
-            if (cancelled_.load()) {
-                completed = false;
-                return;
-            }
-            // 2a. Final gathering: one path per visible point to where its
-            // indirect light is read (the photons there join in step 5).
-            if (final_gather) {
-                start = Clock::now();
-                std::atomic<uint64_t> gather_rays{0};
-                tbb::parallel_for(tbb::blocked_range<int>(0, height(), 4), [&](const tbb::blocked_range<int>& rows) {
-                    uint64_t rays = 0;
-                    trace_final_gather_rows(direct, points_, final_gather_points_, rows.begin(), rows.end(), rays);
-                    gather_rays += rays;
-                });
-                stats_.final_gather_rays += gather_rays;
-                std::fill(final_gather_flux_.begin(), final_gather_flux_.end(), 0.0);
-                times.final_gather = seconds_since(start);
-                if (cancelled_.load()) {
-                    completed = false;
-                    return;
-                }
-            }
-            // 2b. How much of each gather disk photons can reach (edges and
-            // corners): the photon estimate is divided by it in step 6.
-            // (No photons are traced without bounces; with final gathering
-            // the visible points gather caustic photons only, and a scene
-            // whose last pass had none needs no coverage.)
-            const bool no_caustics = final_gather && stats_.passes > 0 && stats_.caustic_photons_deposited == 0;
-            // Nor a pass that only probes for photons (photon_allocation.h): none has been gathered yet, and
-            // without them the radii stand still, so the coverage kept fits them once photons are found.
-            if (settings_.max_bounces > 0 && !no_caustics && !probe) {
-                start = Clock::now();
-                stats_.coverage_rays += update_coverage();
-                times.coverage = seconds_since(start);
-            }
-        }
-        // 3-5. Photons, grid and gather, batch by batch. (Sampled direct light
-        // without bounces leaves photons nothing to carry: none are traced.)
-        std::fill(gathers_.begin(), gathers_.end(), PassGather{});
-        if (samples_direct_light(methods_) && settings_.max_bounces == 0) {
+        const bool sampled = samples_direct_light(methods_);
+        // How much of each gather disk photons can reach (edges and corners), with sampled direct
+        // light: the photon estimate is divided by it in the update. (No photons are traced without
+        // bounces; with final gathering the visible points gather caustic photons only, and a scene
+        // whose last pass had none needs no coverage. Nor does a pass that only probes for photons
+        // (photon_allocation.h): none has been gathered yet, and without them the radii stand
+        // still, so the coverage kept fits them once photons are found.)
+        const bool no_caustics = final_gather && stats_.passes > 0 && stats_.caustic_photons_deposited == 0;
+        const bool probe_coverage = sampled && settings_.max_bounces > 0 && !no_caustics && !probe;
+        const PassInput input{scene_, camera_, settings_, methods_, stats_.passes};
+        std::fill(pass_.begin(), pass_.end(), PassSums{});
+        std::fill(final_gather_flux_.begin(), final_gather_flux_.end(), 0.0f);
+        // Sampled direct light without bounces leaves photons nothing to carry: none are traced.
+        if (sampled && settings_.max_bounces == 0) {
             photons_traced = 0;
+            completed = sweep_tiles(input, Sweep{true, false, false, nullptr, nullptr}, times);
         } else {
-            completed = trace_photon_batches(times, probe, photons_traced);
-            if (!completed) return;
+            completed = trace_photon_batches(input, times, probe, probe_coverage, photons_traced);
         }
-        // 6. Statistics and radii (from the photons alone: the sampled direct
-        // light does not depend on the radius).
-        start = Clock::now();
-        if (samples_direct_light(methods_)) divide_by_coverage();
-        if (final_gather) add_final_gather(photons_traced);
-        UpdateSummary summary = update_statistics(pixels_, points_, gathers_, alpha_rule_, stats_.passes, photons_traced);
+        if (!completed) return;
+        // The statistics and radii (from the photons alone: the sampled direct light does not
+        // depend on the radius).
+        auto start = Clock::now();
+        const PassScale scale{stats_.passes, photons_traced, sampled,
+                              final_gather ? final_gather_flux_.data() : nullptr};
+        UpdateSummary summary = update_statistics(pixels_, pass_, alpha_rule_, scale);
+        if (final_gather) shrink_final_gather_radius();
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
         stats_.pixels_updated = summary.updated_pixels;
@@ -218,28 +163,139 @@ bool Renderer::run_pass() {
     return true;
 }
 
-bool Renderer::trace_photon_batches(StageTimes& times, bool probe, uint64_t& photons_traced) {
+// A tile: whole rows of about this many pixels (its points stay in one thread's cache-sized buffer).
+constexpr size_t kTilePixels = 2048;
+
+bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times) {
+    const int w = width(), h = height();
+    const int tile_rows = std::max(1, static_cast<int>(kTilePixels / static_cast<size_t>(std::max(w, 1))));
+    const int tiles = (h + tile_rows - 1) / tile_rows;
+    const bool sampled = samples_direct_light(methods_);
+    std::atomic<uint64_t> camera_rays{0}, shadow_rays{0}, gather_rays{0}, coverage_rays{0};
+    // Each thread's seconds per stage: the sweep's own time is shared among its stages by them.
+    std::vector<StageTimes> busy(tile_buffers_.size());
+    const auto sweep_start = Clock::now();
+    tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
+        const size_t thread = static_cast<size_t>(std::max(0, tbb::this_task_arena::current_thread_index()));
+        TileBuffers& buffers = tile_buffers_[thread % tile_buffers_.size()];
+        StageTimes& spent = busy[thread % busy.size()];
+        for (int t = r.begin(); t != r.end(); ++t) {
+            if (cancelled_.load()) return;
+            const RowBlock block{t * tile_rows, std::min(h, (t + 1) * tile_rows), w};
+            buffers.points.resize(block.size());
+            VisiblePoint* points = buffers.points.data();
+            uint64_t rays = 0;
+            auto start = Clock::now();
+            trace_camera_rows(in, pixels_, points, block, rays);
+            camera_rays += rays;
+            spent.camera += seconds_since(start);
+            VisiblePoint* final_gather_points = nullptr;
+            if (sweep.first && sampled) {
+                start = Clock::now();
+                rays = 0;
+                estimate_direct_light_rows(in, points, block, rays);
+                shadow_rays += rays;
+                spent.direct += seconds_since(start);
+            }
+            if (sweep.final_gather) {
+                // One path per visible point to where its indirect light is read.
+                start = Clock::now();
+                buffers.final_gather_points.resize(block.size());
+                final_gather_points = buffers.final_gather_points.data();
+                rays = 0;
+                trace_final_gather_rows(in, points, final_gather_points, block, sweep.first, rays);
+                gather_rays += rays;
+                spent.final_gather += seconds_since(start);
+            }
+            if (sweep.probe_coverage) {
+                start = Clock::now();
+                coverage_rays += update_coverage(points, block);
+                spent.coverage += seconds_since(start);
+            }
+            if (sweep.first) {
+                // The camera part of the pass, and the radius a pixel's first visible point sets.
+                for (int row = block.row_begin; row < block.row_end; ++row)
+                    for (int column = 0; column < w; ++column) {
+                        const VisiblePoint& x = points[block.local(row, column)];
+                        PassSums& sums = pass_[block.pixel(row, column)];
+                        Vec3 camera = x.emission + x.direct;
+                        if (final_gather_points && x.valid) {
+                            const VisiblePoint& y = final_gather_points[block.local(row, column)];
+                            camera += y.emission;
+                            if (y.valid) camera += y.direct;
+                        }
+                        sums.camera[0] = camera.x, sums.camera[1] = camera.y, sums.camera[2] = camera.z;
+                        sums.valid = x.valid, sums.covered = x.covered;
+                    }
+            }
+            // A pixel's first visible point sets its radius (the same in every sweep of the pass: it
+            // does not change the image, and a cancelled pass run again sets it alike).
+            for (int row = block.row_begin; row < block.row_end; ++row)
+                for (int column = 0; column < w; ++column) {
+                    const VisiblePoint& x = points[block.local(row, column)];
+                    PixelStatistics& p = pixels_[block.pixel(row, column)];
+                    if (x.valid && p.radius2 == 0) p.radius2 = x.radius2;
+                }
+            if (sweep.grid || sweep.all_photons) {
+                start = Clock::now();
+                if (sweep.grid) gather_at_points(*sweep.grid, points, block);
+                if (final_gather_points && sweep.all_photons)
+                    gather_at_final_gather_points(*sweep.all_photons, final_gather_points, block);
+                spent.gather += seconds_since(start);
+            }
+        }
+    });
+    stats_.camera_rays += camera_rays;
+    stats_.shadow_rays += shadow_rays;
+    stats_.final_gather_rays += gather_rays;
+    stats_.coverage_rays += coverage_rays;
+    StageTimes total;
+    for (const StageTimes& b : busy) total += b;
+    const double wall = seconds_since(sweep_start), cpu = total.total();
+    const double share = cpu > 0 ? wall / cpu : 0.0;
+    times.camera += total.camera * share, times.direct += total.direct * share;
+    times.final_gather += total.final_gather * share, times.coverage += total.coverage * share;
+    times.gather += total.gather * share;
+    return !cancelled_.load();
+}
+
+bool Renderer::set_first_radii(const PassInput& in, StageTimes& times) {
+    for (const PixelStatistics& p : pixels_)
+        if (p.radius2 > 0) return true;
+    return sweep_tiles(in, Sweep{false, false, false, nullptr, nullptr}, times);
+}
+
+float Renderer::photon_cell_size() {
+    // Grid cells about the typical gather diameter, but at least 1/16 of the
+    // largest radius so that no query visits more than 33^3 cells.
+    std::vector<double> radii;  // the pass's scratch (kPassScratchBytesPerPixel)
+    radii.reserve(pixels_.size());
+    double largest = 0;
+    for (const PixelStatistics& p : pixels_)
+        if (p.radius2 > 0 && !p.stopped_after) {
+            radii.push_back(p.radius2);
+            largest = std::max(largest, p.radius2);
+        }
+    if (radii.empty()) return 0.0f;
+    const double median_radius = std::sqrt(percentile(radii, 0.5));
+    // The final-gather schedule starts from the first pass's radii.
+    if (gathers_finally(methods_) && final_gather_radius2_ == 0)
+        final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
+    return static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
+}
+
+bool Renderer::trace_photon_batches(const PassInput& in, StageTimes& times, bool probe, bool probe_coverage,
+                                    uint64_t& photons_traced) {
     const uint64_t photons_asked = static_cast<uint64_t>(settings_.photons_per_pass);
     const uint64_t photons_per_pass = PhotonAllocation::photons_for_pass(photons_asked, probe);
     photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
-    // Grid cells about the typical gather diameter, but at least 1/16 of the
-    // largest radius so that no query visits more than 33^3 cells.
-    std::vector<double> radii;
-    radii.reserve(points_.size());
-    double largest = 0;
-    for (const VisiblePoint& vp : points_)
-        if (vp.valid) {
-            radii.push_back(vp.radius2);
-            largest = std::max(largest, vp.radius2);
-        }
-    const EmitterDistribution& emitters = allocation_.distribution();
-    if (radii.empty() || emitters.empty()) return !cancelled_.load();
-    double median_radius = std::sqrt(percentile(radii, 0.5));
-    float cell_size = static_cast<float>(std::max(1.5 * median_radius, std::sqrt(largest) / 16.0));
     const bool final_gather = gathers_finally(methods_);
-    // The final-gather schedule starts from the first pass's visible points (their starting radii).
-    if (final_gather && final_gather_radius2_ == 0)
-        final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
+    const Sweep camera_part{true, probe_coverage, final_gather, nullptr, nullptr};
+    if (!set_first_radii(in, times)) return false;
+    const float cell_size = photon_cell_size();
+    const EmitterDistribution& emitters = allocation_.distribution();
+    // Nothing to gather at: the camera part alone.
+    if (cell_size == 0 || emitters.empty()) return sweep_tiles(in, camera_part, times);
     // With final gathering grid_ serves only the final-gather points, in
     // cells of their radius (a query visits 2^3 to 3^3 of them; of 2/3, 1
     // and 2 times the radius, 1 gathered fastest on the diffuse Cornell box).
@@ -249,6 +305,7 @@ bool Renderer::trace_photon_batches(StageTimes& times, bool probe, uint64_t& pho
     // Each pass's photons start where a whole pass's would: a probe pass takes the first of its.
     const uint64_t pass_first = stats_.passes * photons_asked;
     stats_.photons_deposited = 0;
+    bool first_sweep = true;
     for (uint64_t batch_first = 0; batch_first < photons_per_pass; batch_first += kPhotonBatch) {
         const uint64_t batch_count = std::min(kPhotonBatch, photons_per_pass - batch_first);
         const size_t chunks = static_cast<size_t>((batch_count + kPhotonChunk - 1) / kPhotonChunk);
@@ -279,20 +336,29 @@ bool Renderer::trace_photon_batches(StageTimes& times, bool probe, uint64_t& pho
         stats_.photons_deposited += batch_photons_.size();
         times.photons += seconds_since(start);
 
-        // (A batch that deposited nothing has nothing to gather: a convex object alone, every photon left.)
-        if (!batch_photons_.empty() && !gather_batch(times, cell_size, all_cell_size, final_gather)) return false;
+        // The tiles gather the batch. (A batch that deposited nothing has nothing to gather: a convex
+        // object alone, every photon left. The first sweep still takes the pass's camera part.)
+        if (!batch_photons_.empty()) {
+            start = Clock::now();
+            build_grids(cell_size, all_cell_size, final_gather);
+            times.grid += seconds_since(start);
+            Sweep sweep{first_sweep, first_sweep && probe_coverage, final_gather,
+                        final_gather ? &caustic_grid_ : &grid_, final_gather ? &grid_ : nullptr};
+            if (!sweep_tiles(in, sweep, times)) return false;
+            first_sweep = false;
+        }
         allocation_.end_batch();
         if (finish_requested_.load() && batch_first + batch_count < photons_per_pass) {
             photons_traced = batch_first + batch_count;
             break;
         }
     }
-    return true;
+    return !first_sweep || sweep_tiles(in, camera_part, times);
 }
 
-// The grid of this batch's photons, and every visible point's gather from it; false if cancelled.
-bool Renderer::gather_batch(StageTimes& times, float cell_size, float all_cell_size, bool final_gather) {
-    auto start = Clock::now();
+// The grid of this batch's photons (with final gathering: grid_ all of them, for the final-gather
+// points, and caustic_grid_ the caustic ones, for the visible points).
+void Renderer::build_grids(float cell_size, float all_cell_size, bool final_gather) {
     grid_.build(batch_photons_, all_cell_size);
     if (final_gather) {
         caustic_photons_.clear();
@@ -301,51 +367,53 @@ bool Renderer::gather_batch(StageTimes& times, float cell_size, float all_cell_s
         caustic_grid_.build(caustic_photons_, cell_size);
         stats_.caustic_photons_deposited += caustic_photons_.size();
     }
-    const PhotonGrid& gathered_grid = final_gather ? caustic_grid_ : grid_;
-    times.grid += seconds_since(start);
+}
 
-    // Gather: every pixel sums its photons in grid order, independently.
-    start = Clock::now();
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-            const VisiblePoint& vp = points_[i];
-            if (!vp.valid) continue;
-            PassGather& g = gathers_[i];
-            const double radius2 = vp.radius2;
-            // Adds one photon whose BSDF-weighted power (without the
-            // visible point's throughput) is `power`, at offset d.
-            auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
-                allocation_.mark_used(ph.path);
-                KernelWeight k = evaluate_kernel(methods_.kernel, distance2, radius2);
-                g.flux[0] += power.x * k.value;
-                g.flux[1] += power.y * k.value;
-                g.flux[2] += power.z * k.value;
-                Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
-                const double weighted = luminance(vp.weight * power);  // the gradient's and the bias's weight
-                double w = weighted * k.gradient_factor;
-                g.gradient[0] += w * tangent.x;
-                g.gradient[1] += w * tangent.y;
-                g.gradient[2] += w * tangent.z;
-                g.bias += weighted * k.bias;
-                ++g.photons;
-            };
-            // (With final gathering the visible point takes only caustic photons: gathered_grid.)
-            gather_photons(gathered_grid, vp, radius2, add);
+void Renderer::gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block) {
+    // Every pixel sums its photons in grid order, independently, in double, and adds the batch to its pass.
+    for (size_t i = 0; i < block.size(); ++i) {
+        const VisiblePoint& vp = points[i];
+        if (!vp.valid) continue;
+        double flux[3] = {0, 0, 0}, gradient[3] = {0, 0, 0}, bias = 0;
+        uint32_t photons = 0;
+        const double radius2 = vp.radius2;
+        // Adds one photon whose BSDF-weighted power (without the visible point's throughput) is `power`, at offset d.
+        auto add = [&](const Photon& ph, Vec3 d, double distance2, Vec3 power) {
+            allocation_.mark_used(ph.path);
+            KernelWeight k = evaluate_kernel(methods_.kernel, distance2, radius2);
+            flux[0] += power.x * k.value;
+            flux[1] += power.y * k.value;
+            flux[2] += power.z * k.value;
+            Vec3 tangent = d - vp.normal * dot(d, vp.normal);  // offset in the tangent plane
+            const double weighted = luminance(vp.weight * power);  // the gradient's and the bias's weight
+            double w = weighted * k.gradient_factor;
+            gradient[0] += w * tangent.x;
+            gradient[1] += w * tangent.y;
+            gradient[2] += w * tangent.z;
+            bias += weighted * k.bias;
+            ++photons;
+        };
+        gather_photons(grid, vp, radius2, add);
+        if (photons == 0) continue;
+        PassSums& sums = pass_[static_cast<size_t>(block.row_begin) * block.width + i];
+        const double weight[3] = {vp.weight.x, vp.weight.y, vp.weight.z};
+        for (int k = 0; k < 3; ++k) {
+            sums.flux[k] += static_cast<float>(weight[k] * flux[k]);
+            sums.gradient[k] += static_cast<float>(gradient[k]);
         }
-    });
-    if (final_gather) gather_at_final_gather_points();
-    times.gather += seconds_since(start);
-    return !cancelled_.load();
+        sums.bias += static_cast<float>(bias);
+        sums.photons += photons;
+    }
 }
 
 RenderStats Renderer::stats() const {
     RenderStats s = stats_;
-    size_t chunk_bytes = 0;
+    size_t chunk_bytes = 0, tile_bytes = 0;
     for (const auto& c : chunk_photons_) chunk_bytes += c.capacity() * sizeof(Photon);
-    s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + points_.capacity() * sizeof(VisiblePoint) +
-                    gathers_.capacity() * sizeof(PassGather) +
-                    final_gather_points_.capacity() * sizeof(VisiblePoint) +
-                    final_gather_flux_.capacity() * sizeof(double) + chunk_bytes +
+    for (const TileBuffers& b : tile_buffers_)
+        tile_bytes += (b.points.capacity() + b.final_gather_points.capacity()) * sizeof(VisiblePoint);
+    s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + pass_.capacity() * sizeof(PassSums) +
+                    final_gather_flux_.capacity() * sizeof(float) + tile_bytes + chunk_bytes +
                     batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes() +
                     caustic_photons_.capacity() * sizeof(Photon) + caustic_grid_.memory_bytes();
     s.texture_bytes = scene_.texture_bytes();
@@ -369,7 +437,7 @@ Vec3d Renderer::radiance(const PixelStatistics& p) const {
     for (int k = 0; k < 3; ++k)
         // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
         value[k] = (emitted > 0 ? p.flux[k] / emitted : 0.0) +
-                   (passes > 0 ? (p.emission[k] + p.direct[k]) / passes : 0.0);
+                   (passes > 0 ? p.camera[k] / passes : 0.0);
     return {value[0], value[1], value[2]};
 }
 
@@ -443,7 +511,7 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
             switch (map) {
                 case PixelMap::Alpha: line[x] = p.alpha; break;
                 case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;
-                case PixelMap::RelativeGradient: line[x] = p.s; break;
+                case PixelMap::RelativeGradient: line[x] = std::max(p.s, 0.0f); break;
                 case PixelMap::PhotonCount: line[x] = static_cast<float>(p.photon_count); break;
                 case PixelMap::Error:
                     line[x] = static_cast<float>(std::sqrt(error().mse()));
@@ -491,14 +559,14 @@ void Renderer::write_data_passes(const DataPassRequest& request) const {
 constexpr uint64_t kCoverageEvery = 8;
 constexpr uint32_t kCoverageMemory = 8;
 
-uint64_t Renderer::update_coverage() {
-    std::atomic<uint64_t> rays{0};
+uint64_t Renderer::update_coverage(const VisiblePoint* points, const RowBlock& block) {
+    uint64_t traced = 0;
     const uint64_t pass = stats_.passes;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, points_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-        uint64_t traced = 0;
-        for (size_t i = r.begin(); i < r.end(); ++i) {
-            const VisiblePoint& vp = points_[i];
+    for (int row = block.row_begin; row < block.row_end; ++row)
+        for (int column = 0; column < block.width; ++column) {
+            const VisiblePoint& vp = points[block.local(row, column)];
             if (!vp.valid) continue;
+            const size_t i = block.pixel(row, column);
             PixelStatistics& p = pixels_[i];
             const uint64_t key = mix64(i);
             if (p.coverage_probes > 0 && (pass + key) % kCoverageEvery != 0) continue;
@@ -506,8 +574,8 @@ uint64_t Renderer::update_coverage() {
             const float rotation = static_cast<float>(key >> 40) * (2.0f * kPi / 16777216.0f) +
                                    kCoverageTurn * static_cast<float>(p.coverage_probes);
             const DiskCoverage probed = disk_coverage(scene_, vp.position, vp.normal,
-                                                      static_cast<float>(std::sqrt(vp.radius2)), methods_.kernel, rotation,
-                                                      traced);
+                                                      static_cast<float>(std::sqrt(vp.radius2)), methods_.kernel,
+                                                      rotation, traced);
             const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
             // A running mean of the last kCoverageMemory probes (the first one alone at first).
             auto follow = [&](float& mean, float value) {
@@ -517,72 +585,38 @@ uint64_t Renderer::update_coverage() {
             follow(p.coverage_bias, probed.bias_share);
             ++p.coverage_probes;
         }
-        rays += traced;
-    });
-    return rays;
+    return traced;
 }
 
-void Renderer::gather_at_final_gather_points() {
+void Renderer::gather_at_final_gather_points(const PhotonGrid& grid, const VisiblePoint* points,
+                                             const RowBlock& block) {
     const double radius2 = final_gather_radius2_;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, final_gather_points_.size(), 256),
-                      [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-            const VisiblePoint& y = final_gather_points_[i];
-            if (!y.valid) continue;
-            double* flux = &final_gather_flux_[3 * i];
-            // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
-            gather_photons(grid_, y, radius2, [&](const Photon& ph, Vec3, double distance2, Vec3 power) {
-                allocation_.mark_used(ph.path);
-                const double k = evaluate_kernel(methods_.kernel, distance2, radius2).value;
-                flux[0] += power.x * k;
-                flux[1] += power.y * k;
-                flux[2] += power.z * k;
-            });
-        }
-    });
+    for (size_t i = 0; i < block.size(); ++i) {
+        const VisiblePoint& y = points[i];
+        if (!y.valid) continue;
+        // Every photon counts here (its last bounce is on a gathering lobe, or y is that bounce).
+        double flux[3] = {0, 0, 0};
+        gather_photons(grid, y, radius2, [&](const Photon& ph, Vec3, double distance2, Vec3 power) {
+            allocation_.mark_used(ph.path);
+            const double k = evaluate_kernel(methods_.kernel, distance2, radius2).value;
+            flux[0] += power.x * k;
+            flux[1] += power.y * k;
+            flux[2] += power.z * k;
+        });
+        // Photon power is as if each were the only one emitted: the update divides by the photons traced.
+        float* out = &final_gather_flux_[3 * (static_cast<size_t>(block.row_begin) * block.width + i)];
+        out[0] += static_cast<float>(y.weight.x * flux[0]);
+        out[1] += static_cast<float>(y.weight.y * flux[1]);
+        out[2] += static_cast<float>(y.weight.z * flux[2]);
+    }
 }
 
-void Renderer::add_final_gather(uint64_t photons_traced) {
-    // Photon power is as if each were the only one emitted: this pass's
-    // estimate divides by the photons it traced.
-    const double per_photon = photons_traced > 0 ? 1.0 / static_cast<double>(photons_traced) : 0.0;
-    for (size_t i = 0; i < final_gather_points_.size(); ++i) {
-        const VisiblePoint& y = final_gather_points_[i];
-        VisiblePoint& x = points_[i];
-        if (!x.valid) continue;
-        x.direct += y.emission;
-        if (!y.valid) continue;
-        const double* flux = &final_gather_flux_[3 * i];
-        x.direct += y.direct + y.weight * Vec3{static_cast<float>(flux[0] * per_photon),
-                                               static_cast<float>(flux[1] * per_photon),
-                                               static_cast<float>(flux[2] * per_photon)};
-    }
+void Renderer::shrink_final_gather_radius() {
     if (final_gather_radius2_ > 0) {
         stats_.final_gather_radius = std::sqrt(final_gather_radius2_);
         ++final_gather_passes_;
         const double i = static_cast<double>(final_gather_passes_);
         final_gather_radius2_ *= (i + kFinalGatherAlpha) / (i + 1.0);
-    }
-}
-
-void Renderer::divide_by_coverage() {
-    for (size_t i = 0; i < points_.size(); ++i) {
-        const VisiblePoint& vp = points_[i];
-        if (!vp.valid) continue;
-        const PixelStatistics& p = pixels_[i];
-        PassGather& g = gathers_[i];
-        const double scale = 1.0 / std::max(p.coverage, kMinimumCoverage);
-        for (int c = 0; c < 3; ++c) {
-            g.flux[c] *= scale;
-            g.gradient[c] *= scale;
-        }
-        g.bias *= scale;
-        // On a cut disk a uniform field's bias estimate is not 0 (the bias weights balance over the
-        // whole disk only), while the division above leaves a uniform field right: take out what
-        // the estimate reads of the divided flux as if it were uniform, bias_share / share of it.
-        if (p.coverage > 0)
-            g.bias -= luminance(vp.weight.x * g.flux[0], vp.weight.y * g.flux[1], vp.weight.z * g.flux[2]) *
-                      (p.coverage_bias / p.coverage);
     }
 }
 

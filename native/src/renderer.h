@@ -1,6 +1,9 @@
 // The render loop of stochastic progressive photon mapping, one pass at a time:
-// camera pass, sampled direct light, photon pass in batches (hash grid +
-// gather), statistics update.
+// the photons in batches (each in a hash grid), then tile by tile the camera
+// paths, sampled direct light, final gathering and the gather from the batch,
+// into the pass's sums; then the statistics update. A pass of several batches
+// traces its tiles' camera paths again for each (the same paths: a pixel's
+// samples depend only on the pass), so that no visible point outlives its tile.
 #pragma once
 #include <atomic>
 #include <functional>
@@ -14,6 +17,7 @@
 #include "data_passes.h"
 #include "error_estimate.h"
 #include "kernels.h"
+#include "pass_input.h"
 #include "photon_allocation.h"
 #include "photon_map.h"
 #include "progressive_statistics.h"
@@ -68,17 +72,18 @@ enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias,
 class Renderer {
 public:
     // Bytes the renderer holds per pixel of the crop window, whatever the pass:
-    // pixels_, points_ and gathers_ below, and with final gathering
-    // final_gather_points_ and final_gather_flux_ (the memory check of the add-on reads it).
-    static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(VisiblePoint) + sizeof(PassGather);
-    static constexpr size_t kFinalGatherBytesPerPixel = sizeof(VisiblePoint) + 3 * sizeof(double);
+    // pixels_ and pass_ below, and with final gathering final_gather_flux_ (the
+    // memory check of the add-on reads it). A pass's visible points live per tile
+    // (TileBuffers: a few thousand pixels per thread).
+    static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(PassSums);
+    static constexpr size_t kFinalGatherBytesPerPixel = 3 * sizeof(float);
     static size_t state_bytes_per_pixel(bool final_gather) {
         return kStateBytesPerPixel + (final_gather ? kFinalGatherBytesPerPixel : 0);
     }
-    // What a pass allocates per pixel on top, and frees: the radii of the grid set-up
-    // (trace_photon_batches), and s, its significant part, its sorted copy and alpha of the
-    // statistics update (update_statistics): five doubles.
-    static constexpr size_t kPassScratchBytesPerPixel = 5 * sizeof(double);
+    // What a pass allocates per pixel on top, and frees: the radii of the grid's
+    // cell size (photon_cell_size) and the values of s of mu's percentile
+    // (update_statistics), a double each, one after the other.
+    static constexpr size_t kPassScratchBytesPerPixel = sizeof(double);
 
     // Keeps a reference to `scene`: it must outlive the renderer.
     Renderer(const Scene& scene, const Camera& camera, const Settings& settings);
@@ -123,18 +128,35 @@ private:
     // Runs rows_of(input of pass 0, first row, end row) over blocks of the crop window's rows, in the
     // render's threads: the traces that follow the first passes' camera rays (guides, data passes).
     void for_each_row_block(const std::function<void(const PassInput&, int, int)>& rows_of) const;
-    bool trace_photon_batches(StageTimes& times, bool probe, uint64_t& photons_traced);
-    bool gather_batch(StageTimes& times, float cell_size, float all_cell_size, bool final_gather);
-    // Sampled direct light only: probes the gather disks whose coverage is
-    // stale (returns the rays traced), and divides this pass's gathered
-    // photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
-    uint64_t update_coverage();
-    void divide_by_coverage();
-    // Final gathering: this pass's photons around each final-gather point
-    // (within final_gather_radius2_), and what the points bring added to
-    // their pixels' direct light.
-    void gather_at_final_gather_points();
-    void add_final_gather(uint64_t photons_traced);
+    // The work of a pass on the crop window's tiles (sweep_tiles).
+    struct Sweep {
+        bool first;           // the pass's first: camera part, direct light, final gathering's paths, coverage
+        bool probe_coverage;  // (first only) update the disk coverage of the points (update_coverage)
+        bool final_gather;    // trace final-gather points (with their direct light in the first sweep)
+        const PhotonGrid* grid;          // the photons the visible points gather (null: none)
+        const PhotonGrid* all_photons;   // the photons the final-gather points gather (null: none)
+    };
+    // One sweep over the tiles; false if cancelled.
+    bool sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times);
+    // Before the first visible point of any pixel: a sweep of camera paths that
+    // sets the radii (the grid's cell size is read from them); false if cancelled.
+    bool set_first_radii(const PassInput& in, StageTimes& times);
+    // The photon grid's cell size from the pixels' radii, and with final
+    // gathering the schedule's first radius; 0: no pixel has a radius.
+    float photon_cell_size();
+    bool trace_photon_batches(const PassInput& in, StageTimes& times, bool probe, bool probe_coverage,
+                              uint64_t& photons_traced);
+    void build_grids(float cell_size, float all_cell_size, bool final_gather);
+    // Sampled direct light only: probes the gather disks of the tile's points
+    // whose coverage is stale (returns the rays traced); the update divides
+    // their photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
+    uint64_t update_coverage(const VisiblePoint* points, const RowBlock& block);
+    // The photons of `grid` at the tile's visible points, into pass_.
+    void gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block);
+    // Final gathering: the photons around the tile's final-gather points (within
+    // final_gather_radius2_), times their weight, into final_gather_flux_.
+    void gather_at_final_gather_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block);
+    void shrink_final_gather_radius();
     // A pixel's value in the image (RGB): its photons, emission and direct light so far.
     Vec3d radiance(const PixelStatistics& p) const;
     std::vector<double> luminances() const;  // of radiance, pixel by pixel
@@ -155,13 +177,16 @@ private:
     std::atomic<uint64_t> completed_passes_{0};  // stats_.passes, readable from any thread
 
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
-    std::vector<VisiblePoint> points_;      // this pass
-    std::vector<PassGather> gathers_;       // this pass
+    std::vector<PassSums> pass_;            // this pass, per pixel
     std::vector<TileError> tile_errors_;    // Noise Threshold per tile (Settings::tile_stop_threshold)
-    std::vector<VisiblePoint> final_gather_points_;  // this pass, with final gathering
-    std::vector<double> final_gather_flux_;          // this pass: RGB per pixel, photons at those points
-    double final_gather_radius2_ = 0;                // this pass's final-gather radius, squared (0: not set)
-    uint64_t final_gather_passes_ = 0;               // passes gathered at that radius schedule so far
+    std::vector<float> final_gather_flux_;  // this pass: RGB per pixel, the photons at its final-gather point, weighted
+    double final_gather_radius2_ = 0;       // this pass's final-gather radius, squared (0: not set)
+    uint64_t final_gather_passes_ = 0;      // passes gathered at that radius schedule so far
+    // A tile's visible points and final-gather points, one buffer per thread of the arena.
+    struct TileBuffers {
+        std::vector<VisiblePoint> points, final_gather_points;
+    };
+    std::vector<TileBuffers> tile_buffers_;
     std::vector<std::vector<Photon>> chunk_photons_;  // per photon chunk, reused every pass
     std::vector<Photon> batch_photons_;
     PhotonGrid grid_;
