@@ -5,13 +5,16 @@ std::bad_alloc inside Renderer(...) and take Blender down with it. The render
 loop asks shortage() first and reports its message instead of rendering.
 
 The sizes are the engine's, per pixel of the render region (the border crop,
-if any), plus a fixed allowance for one batch of photons; the tests hold them
-against what a real Renderer reports (stats()["state_bytes_per_pixel"] and
-stats()["state_bytes"]). The persistent state per pixel is the engine's own
-figure (adaptive_ppm_native.state_bytes_per_pixel(): PixelStatistics,
-VisiblePoint and PassGather), read, not copied, so it cannot drift; so is each
-pass's scratch (PASS_SCRATCH_BYTES_PER_PIXEL).
+if any), plus a fixed allowance for one batch of photons and each thread's tile
+buffer; the tests hold them against what a real Renderer reports
+(stats()["state_bytes_per_pixel"] and stats()["state_bytes"]). The state per
+pixel is the engine's own figure (adaptive_ppm_native.state_bytes_per_pixel():
+PixelStatistics and the pass's PassSums), read, not copied, so it cannot drift;
+so are each pass's scratch (PASS_SCRATCH_BYTES_PER_PIXEL) and the tile buffer
+(tile_buffer_bytes(width, height)).
 """
+import os
+
 from .native_module import import_native
 
 # Photons are gathered in batches of 2^18 whatever the pass size: those photons
@@ -46,11 +49,16 @@ def native_pass_scratch_bytes_per_pixel():
     return import_native().PASS_SCRATCH_BYTES_PER_PIXEL
 
 
+def tile_buffers_bytes(width, height, final_gather=False):
+    """The tile buffers of a width x height render: one per thread (the engine takes every core by default)."""
+    return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, final_gather)
+
+
 def required_bytes(width, height, map_passes=0, final_gather=False):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
     per_pixel = (native_state_bytes_per_pixel(final_gather) + native_pass_scratch_bytes_per_pixel()
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
-    return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
+    return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES + tile_buffers_bytes(width, height, final_gather)
 
 
 def available_bytes(meminfo="/proc/meminfo"):

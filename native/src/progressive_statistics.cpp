@@ -42,7 +42,10 @@ double percentile(std::vector<double>& values, double q) {
 }
 
 namespace {
-double squared_length(const double v[3]) { return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]; }
+template <typename Real>
+double squared_length(const Real v[3]) {
+    return static_cast<double>(v[0]) * v[0] + static_cast<double>(v[1]) * v[1] + static_cast<double>(v[2]) * v[2];
+}
 }  // namespace
 
 double relative_gradient(const PixelStatistics& p, bool dimensionless) {
@@ -79,11 +82,11 @@ void for_each_pixel(size_t n, Body&& body) {
 }
 
 // One pass's part of a pixel's estimate into its block sums (PixelStatistics).
-void add_to_blocks(double (&block)[2], double (&block_square)[2], double part, const bool (&complete)[2]) {
+void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, const bool (&complete)[2]) {
     for (int l = 0; l < 2; ++l) {
         block[l] += part;
         if (complete[l]) {
-            const double block_mean = block[l] / kErrorBlocks[l];
+            const double block_mean = static_cast<double>(block[l]) / kErrorBlocks[l];
             block_square[l] += block_mean * block_mean;
             block[l] = 0;
         }

@@ -15,19 +15,22 @@
 
 namespace appm {
 
-// What a pixel keeps across passes. Double precision: after thousands of
-// passes the radius is tiny and the sums are large.
+// What a pixel keeps across passes, in float32: rounding each pass's sum to
+// float moves the photon estimate, the camera mean and the error estimate's
+// variance by at most 1e-5, 1e-5 and 3e-4 of themselves after 10,000 passes,
+// far below their own noise (measure.float32_sums, docs/engine-state.md). The
+// update computes in double.
 struct PixelStatistics {
-    double radius2 = 0;           // R^2; 0 until the pixel's first visible point
-    double photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
-    double flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
-    double gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
+    float radius2 = 0;           // R^2; 0 until the pixel's first visible point
+    float photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
+    float flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
+    float gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
     // emission seen along the camera paths and sampled direct light (final gathering's too), summed over passes
-    double camera[3] = {0, 0, 0};
+    float camera[3] = {0, 0, 0};
     // sum over passes of |g_i|^2, g_i = that pass's gathered gradient: with
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
-    double gradient_square = 0;
+    float gradient_square = 0;
     // For the error estimate (error_estimate.h), luminance: pass i's own
     // estimate of the pixel is c_i = d_i + q_i, d_i its camera part (emission,
     // sampled direct light, final gathering: from the pixel's own sample
@@ -35,13 +38,13 @@ struct PixelStatistics {
     // (kernels.h). Per block size kErrorBlocks[l], for q and for d: the sum of
     // the current, incomplete block, and the sum over the complete blocks of
     // (their mean)^2; and the sum of d_i^2 (blocks of 1).
-    double photon_block[2] = {0, 0};
-    double photon_block_square[2] = {0, 0};
-    double camera_block[2] = {0, 0};
-    double camera_block_square[2] = {0, 0};
-    double camera_square = 0;
-    double bias = 0;                   // sum of b_i
-    double bias_square = 0;            // sum of b_i^2
+    float photon_block[2] = {0, 0};
+    float photon_block_square[2] = {0, 0};
+    float camera_block[2] = {0, 0};
+    float camera_block_square[2] = {0, 0};
+    float camera_square = 0;
+    float bias = 0;                   // sum of b_i
+    float bias_square = 0;            // sum of b_i^2
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = -1;                 // the relative gradient of the last update (-1: none yet; the s map shows 0)
     // The share of the gather kernel on surface photons can land on
@@ -55,7 +58,7 @@ struct PixelStatistics {
     // Stopped by Settings::tile_stop_threshold: the passes and the photons
     // emitted when it stopped, which its sums are over (0: it still renders).
     uint32_t stopped_after = 0;
-    double stopped_photons = 0;
+    float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
 };
 
 // The passes a pixel's sums are over, `passes` having run.
@@ -108,6 +111,7 @@ struct PassSums {
     uint8_t covered = 0;  // VisiblePoint::covered
 };
 static_assert(sizeof(PassSums) == 48, "PassSums is counted in state_bytes_per_pixel");
+static_assert(sizeof(PixelStatistics) == 128, "PixelStatistics is counted in state_bytes_per_pixel");
 
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {

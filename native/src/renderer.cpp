@@ -163,13 +163,9 @@ bool Renderer::run_pass() {
     return true;
 }
 
-// A tile: whole rows of about this many pixels (its points stay in one thread's cache-sized buffer).
-constexpr size_t kTilePixels = 2048;
-
 bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times) {
     const int w = width(), h = height();
-    const int tile_rows = std::max(1, static_cast<int>(kTilePixels / static_cast<size_t>(std::max(w, 1))));
-    const int tiles = (h + tile_rows - 1) / tile_rows;
+    const int rows = tile_rows(w), tiles = (h + rows - 1) / rows;
     const bool sampled = samples_direct_light(methods_);
     std::atomic<uint64_t> camera_rays{0}, shadow_rays{0}, gather_rays{0}, coverage_rays{0};
     // Each thread's seconds per stage: the sweep's own time is shared among its stages by them.
@@ -181,7 +177,7 @@ bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& 
         StageTimes& spent = busy[thread % busy.size()];
         for (int t = r.begin(); t != r.end(); ++t) {
             if (cancelled_.load()) return;
-            const RowBlock block{t * tile_rows, std::min(h, (t + 1) * tile_rows), w};
+            const RowBlock block{t * rows, std::min(h, (t + 1) * rows), w};
             buffers.points.resize(block.size());
             VisiblePoint* points = buffers.points.data();
             uint64_t rays = 0;
@@ -274,7 +270,7 @@ float Renderer::photon_cell_size() {
     for (const PixelStatistics& p : pixels_)
         if (p.radius2 > 0 && !p.stopped_after) {
             radii.push_back(p.radius2);
-            largest = std::max(largest, p.radius2);
+            largest = std::max<double>(largest, p.radius2);
         }
     if (radii.empty()) return 0.0f;
     const double median_radius = std::sqrt(percentile(radii, 0.5));

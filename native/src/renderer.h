@@ -5,6 +5,7 @@
 // traces its tiles' camera paths again for each (the same paths: a pixel's
 // samples depend only on the pass), so that no visible point outlives its tile.
 #pragma once
+#include <algorithm>
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -79,6 +80,14 @@ public:
     static constexpr size_t kFinalGatherBytesPerPixel = 3 * sizeof(float);
     static size_t state_bytes_per_pixel(bool final_gather) {
         return kStateBytesPerPixel + (final_gather ? kFinalGatherBytesPerPixel : 0);
+    }
+    // A tile: whole rows of about this many pixels (one row at least), its points in one
+    // thread's buffer; the bytes of that buffer for an image of width x height.
+    static constexpr size_t kTilePixels = 2048;
+    static int tile_rows(int width) { return std::max(1, static_cast<int>(kTilePixels / static_cast<size_t>(std::max(width, 1)))); }
+    static size_t tile_buffer_bytes(int width, int height, bool final_gather) {
+        return static_cast<size_t>(std::clamp(height, 0, tile_rows(width))) * static_cast<size_t>(std::max(width, 0)) *
+               sizeof(VisiblePoint) * (final_gather ? 2 : 1);
     }
     // What a pass allocates per pixel on top, and frees: the radii of the grid's
     // cell size (photon_cell_size) and the values of s of mu's percentile

@@ -28,7 +28,40 @@ def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather
     assert (render_memory.required_bytes(width, height, final_gather=final_gather)
             - render_memory.required_bytes(0, 0, final_gather=final_gather)) == width * height * (
         stats["state_bytes_per_pixel"] + native.PASS_SCRATCH_BYTES_PER_PIXEL
-        + render_memory.IMAGE_BYTES_PER_PIXEL)
+        + render_memory.IMAGE_BYTES_PER_PIXEL) + render_memory.tile_buffers_bytes(width, height, final_gather)
+
+
+@pytest.mark.parametrize("final_gather", [False, True])
+def test_a_pass_keeps_no_visible_point_per_pixel(final_gather):
+    # A pass's visible points live a few rows at a time, in one buffer per thread: two images of one
+    # width (wider than a tile, so one row per tile) and different heights differ after a pass by
+    # their per-pixel state alone. (Photons do not depend on the camera, nor does their grid's size.)
+    width, held = 3000, {}
+    for height in (8, 40):
+        spec = scenes.cornell_box()
+        settings = native.Settings(photons_per_pass=2000, threads=1, initial_radius=0.05,
+                                   indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS')
+        renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
+        assert renderer.run_pass()
+        held[height] = renderer.stats()["state_bytes"]
+    assert held[40] - held[8] == 32 * width * native.state_bytes_per_pixel(final_gather)
+
+
+@pytest.mark.parametrize("width, height", [(24, 16), (24, 200), (3000, 16)])
+def test_the_tile_buffer_is_what_a_pass_adds_without_photons(width, height):
+    # Direct light only traces no photons: after a pass on one thread the renderer holds its
+    # per-pixel state and one tile buffer, of the size the memory check reads: whole rows of about
+    # 2048 pixels (one row at least, the image's rows at most).
+    spec = scenes.cornell_box()
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height),
+                               native.Settings(max_bounces=0, threads=1))
+    assert renderer.run_pass()
+    assert renderer.stats()["state_bytes"] == (width * height * native.state_bytes_per_pixel()
+                                               + native.tile_buffer_bytes(width, height))
+    point_bytes = native.tile_buffer_bytes(1, 1)
+    rows = min(height, max(1, 2048 // width))
+    assert native.tile_buffer_bytes(width, height) == rows * width * point_bytes
+    assert native.tile_buffer_bytes(width, height, True) == 2 * rows * width * point_bytes
 
 
 @pytest.mark.parametrize("final_gather", [False, True])

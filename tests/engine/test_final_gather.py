@@ -66,7 +66,8 @@ def test_the_final_gather_radius_follows_its_schedule():
     expected = [0.1]
     for i in range(1, 6):
         expected.append(expected[-1] * np.sqrt((i + 2 / 3) / (i + 1)))
-    np.testing.assert_allclose(radii, expected, rtol=1e-12)
+    # (The pixels keep their radii in float32: the start is 0.05^2 rounded to float, 1e-8 off.)
+    np.testing.assert_allclose(radii, expected, rtol=1e-7)
 
 
 def test_final_gathering_needs_sampled_direct_light():

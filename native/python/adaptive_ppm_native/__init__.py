@@ -58,13 +58,14 @@ from ._core import (  # noqa: F401  (re-exported API)
     object_random_id,
     Settings,
     state_bytes_per_pixel,
+    tile_buffer_bytes,
 )
 from . import testing  # noqa: F401
 from .checked_array import checked_array
 from .records import RECORD_KINDS, record_dtype, record_fields, record_table, records  # noqa: F401
 
 __all__ = [
-    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "PASS_SCRATCH_BYTES_PER_PIXEL",
+    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "tile_buffer_bytes", "PASS_SCRATCH_BYTES_PER_PIXEL",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
     "MAX_LOBES", "NODE_OPS", "NODE_MODES", "NODE_INPUTS", "NODE_SETTINGS", "BUMP_STEPS", "NOISE_COLOR", "VORONOI_LEGACY_HASH", "object_random_id",
     "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",

@@ -237,9 +237,13 @@ class Renderer:
 PASS_SCRATCH_BYTES_PER_PIXEL: int
 
 def state_bytes_per_pixel(final_gather: bool = False) -> int:
-    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, VisiblePoint, PassGather,
-    and with indirect_light 'FINAL_GATHER' a second VisiblePoint and its RGB flux),
+    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics and the pass's PassSums,
+    and with indirect_light 'FINAL_GATHER' the RGB flux of its final-gather point),
     as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
+
+def tile_buffer_bytes(width: int, height: int, final_gather: bool = False) -> int:
+    """Bytes of one thread's tile buffer for an image of width x height: a pass's visible points (and
+    final-gather points) live there a few rows at a time (counted in stats()['state_bytes'])."""
 
 # ---------------------------------------------------------------- testing
 # The submodule _core.testing (adaptive_ppm_native.testing re-exports it): entry points for the

@@ -268,6 +268,12 @@ void bind_renderer(nb::module_& m) {
           "final_gather"_a = false,
           "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
     m.attr("PASS_SCRATCH_BYTES_PER_PIXEL") = Renderer::kPassScratchBytesPerPixel;
+    m.def("tile_buffer_bytes",
+          [](int width, int height, bool final_gather) {
+              return Renderer::tile_buffer_bytes(width, height, final_gather);
+          },
+          "width"_a, "height"_a, "final_gather"_a = false,
+          "Bytes of one thread's tile buffer (a pass's visible points, a few rows at a time) for an image of this size.");
 }
 
 }  // namespace appm::bindings
