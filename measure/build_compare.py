@@ -5,7 +5,9 @@
 Each round renders the scene once with this interpreter's engine and once with
 the other's (a venv with another build installed: an older commit, another
 compiler flag), each in a fresh child process, so that load changes hit both.
-Prints seconds per pass per build and their ratio, with the load average.
+Prints seconds per pass per build and their ratio, with the load average. With --images, each
+build's image after its passes (the same seed in both) is compared too: their RMS difference, and
+each one's RMSE against the scene's reference at that size where measure/references has one.
 
 The built-in scenes go to the engine directly. Blender's default scene (default_diffuse: its cube a
 plain Diffuse BSDF, default_principled: as the factory file has it; measure.user_scenes builds both)
@@ -20,6 +22,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -60,7 +63,7 @@ def _blender_renderer(scene_name, width, height, photons, addon):
                                    native_settings(native, scene.adaptive_ppm, False))
 
 
-def _child(scene_name: str, width: int, height: int, photons: int, passes: int, addon: str) -> None:
+def _child(scene_name: str, width: int, height: int, photons: int, passes: int, addon: str, image_out: str) -> None:
     if scene_name in BLENDER_SCENES:
         native, renderer = _blender_renderer(scene_name, width, height, photons, addon)
     else:
@@ -69,7 +72,31 @@ def _child(scene_name: str, width: int, height: int, photons: int, passes: int, 
     start = time.perf_counter()
     for _ in range(passes):
         renderer.run_pass()
-    print(json.dumps({"seconds_per_pass": (time.perf_counter() - start) / passes, "module": native.__file__}))
+    seconds = (time.perf_counter() - start) / passes
+    if image_out:
+        import numpy as np
+        image = np.zeros((height, width, 4), np.float32)
+        renderer.image(image)
+        np.save(image_out, image[..., :3])
+    print(json.dumps({"seconds_per_pass": seconds, "module": native.__file__}))
+
+
+def _compare_images(paths: dict, scene_name: str, size: tuple) -> None:
+    """The two builds' images: their difference, and each one's error against the reference."""
+    import numpy as np
+    from . import reference
+    images = {name: np.load(path) for name, path in paths.items()}
+    difference = float(np.sqrt(np.mean((images["this"] - images["other"]) ** 2)))
+    print(f"the builds' images (the last round's, the same seed): RMS difference {difference:.3g}")
+    directory = reference.REFERENCE_DIR / str(size[0])
+    if size[0] != size[1] or not reference.paths(scene_name, "engine", directory)[0].exists() and \
+            not reference.paths(scene_name, "cycles", directory)[0].exists():
+        print("  (no reference at this size)")
+        return
+    ref, variance, _ = reference.best(scene_name, directory)
+    for name, image in images.items():
+        rmse = float(np.sqrt(max(np.mean((image - ref) ** 2) - np.mean(variance), 0.0)))
+        print(f"  {name:>5} build: RMSE against the reference {rmse:.5g} (the reference's own noise removed)")
 
 
 def main(argv=None) -> None:
@@ -82,11 +109,13 @@ def main(argv=None) -> None:
     parser.add_argument("--passes", type=int, default=8)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--other-addon", default="", help="for the Blender scenes: the other commit's source tree")
+    parser.add_argument("--images", action="store_true", help="also compare the builds' images (see above)")
+    parser.add_argument("--image-out", default="", help=argparse.SUPPRESS)
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x")) if args.resolution else (args.size,) * 2
     if args.child:
-        _child(args.scene, width, height, args.photons, args.passes, args.other_addon)
+        _child(args.scene, width, height, args.photons, args.passes, args.other_addon, args.image_out)
         return
     root = Path(__file__).resolve().parent.parent
     builds = {"this": sys.executable, "other": args.other}
@@ -97,12 +126,16 @@ def main(argv=None) -> None:
     modules = {}
     print(f"{args.scene} at {width}x{height}, {args.photons} photons per pass, {args.passes} passes a run")
     print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    scratch = tempfile.TemporaryDirectory()
+    image_paths = {name: os.path.join(scratch.name, f"{name}.npy") for name in builds} if args.images else {}
     for _ in range(args.rounds):
         for name, python in builds.items():
             done = subprocess.run([python, "-m", "measure.build_compare", "--child", "--other", "-",
                                    "--scene", args.scene, "--resolution", f"{width}x{height}",
                                    "--photons", str(args.photons),
-                                   "--passes", str(args.passes), "--other-addon", addons[name]], cwd=root, capture_output=True, text=True, check=True)
+                                   "--passes", str(args.passes), "--other-addon", addons[name],
+                                   "--image-out", image_paths.get(name, "")],
+                                  cwd=root, capture_output=True, text=True, check=True)
             report = json.loads(done.stdout.strip().splitlines()[-1])
             seconds[name].append(report["seconds_per_pass"])
             modules[name] = report["module"]
@@ -110,6 +143,8 @@ def main(argv=None) -> None:
         print(f"{name:>5} build ({modules[name]}): {min(seconds[name]):.4f} s per pass (best of {args.rounds}), "
               f"runs {', '.join(f'{s:.4f}' for s in seconds[name])}")
     print(f"this / other, best time per pass: {min(seconds['this']) / min(seconds['other']):.3f}")
+    if image_paths:
+        _compare_images(image_paths, args.scene, (width, height))
     print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
 

@@ -166,93 +166,90 @@ bool Renderer::run_pass() {
 bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times) {
     const int w = width(), h = height();
     const int rows = tile_rows(w), tiles = (h + rows - 1) / rows;
-    const bool sampled = samples_direct_light(methods_);
-    std::atomic<uint64_t> camera_rays{0}, shadow_rays{0}, gather_rays{0}, coverage_rays{0};
-    // Each thread's seconds per stage: the sweep's own time is shared among its stages by them.
-    std::vector<StageTimes> busy(tile_buffers_.size());
+    std::vector<TileCounters> counters(tile_buffers_.size());  // per thread of the arena
     const auto sweep_start = Clock::now();
     tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
         const size_t thread = static_cast<size_t>(std::max(0, tbb::this_task_arena::current_thread_index()));
         TileBuffers& buffers = tile_buffers_[thread % tile_buffers_.size()];
-        StageTimes& spent = busy[thread % busy.size()];
-        for (int t = r.begin(); t != r.end(); ++t) {
-            if (cancelled_.load()) return;
-            const RowBlock block{t * rows, std::min(h, (t + 1) * rows), w};
-            buffers.points.resize(block.size());
-            VisiblePoint* points = buffers.points.data();
-            uint64_t rays = 0;
-            auto start = Clock::now();
-            trace_camera_rows(in, pixels_, points, block, rays);
-            camera_rays += rays;
-            spent.camera += seconds_since(start);
-            VisiblePoint* final_gather_points = nullptr;
-            if (sweep.first && sampled) {
-                start = Clock::now();
-                rays = 0;
-                estimate_direct_light_rows(in, points, block, rays);
-                shadow_rays += rays;
-                spent.direct += seconds_since(start);
-            }
-            if (sweep.final_gather) {
-                // One path per visible point to where its indirect light is read.
-                start = Clock::now();
-                buffers.final_gather_points.resize(block.size());
-                final_gather_points = buffers.final_gather_points.data();
-                rays = 0;
-                trace_final_gather_rows(in, points, final_gather_points, block, sweep.first, rays);
-                gather_rays += rays;
-                spent.final_gather += seconds_since(start);
-            }
-            if (sweep.probe_coverage) {
-                start = Clock::now();
-                coverage_rays += update_coverage(points, block);
-                spent.coverage += seconds_since(start);
-            }
-            if (sweep.first) {
-                // The camera part of the pass, and the radius a pixel's first visible point sets.
-                for (int row = block.row_begin; row < block.row_end; ++row)
-                    for (int column = 0; column < w; ++column) {
-                        const VisiblePoint& x = points[block.local(row, column)];
-                        PassSums& sums = pass_[block.pixel(row, column)];
-                        Vec3 camera = x.emission + x.direct;
-                        if (final_gather_points && x.valid) {
-                            const VisiblePoint& y = final_gather_points[block.local(row, column)];
-                            camera += y.emission;
-                            if (y.valid) camera += y.direct;
-                        }
-                        sums.camera[0] = camera.x, sums.camera[1] = camera.y, sums.camera[2] = camera.z;
-                        sums.valid = x.valid, sums.covered = x.covered;
-                    }
-            }
+        TileCounters& counted = counters[thread % counters.size()];
+        // (Isolated: no step of a tile waits on nested parallel work today, but if one did, this
+        // thread must not take up another tile meanwhile, which would reuse its buffer.)
+        tbb::this_task_arena::isolate([&] {
+            for (int t = r.begin(); t != r.end() && !cancelled_.load(); ++t)
+                sweep_tile(in, sweep, RowBlock{t * rows, std::min(h, (t + 1) * rows), w}, buffers, counted);
+        });
+    });
+    // The sweep's time, shared among its stages by the threads' seconds in each.
+    TileCounters total;
+    for (const TileCounters& c : counters) {
+        total.seconds += c.seconds;
+        total.camera_rays += c.camera_rays, total.shadow_rays += c.shadow_rays;
+        total.final_gather_rays += c.final_gather_rays, total.coverage_rays += c.coverage_rays;
+    }
+    stats_.camera_rays += total.camera_rays;
+    stats_.shadow_rays += total.shadow_rays;
+    stats_.final_gather_rays += total.final_gather_rays;
+    stats_.coverage_rays += total.coverage_rays;
+    const double busy = total.seconds.total();
+    const double share = busy > 0 ? seconds_since(sweep_start) / busy : 0.0;
+    times.camera += total.seconds.camera * share, times.direct += total.seconds.direct * share;
+    times.final_gather += total.seconds.final_gather * share, times.coverage += total.seconds.coverage * share;
+    times.gather += total.seconds.gather * share;
+    return !cancelled_.load();
+}
+
+void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBlock& block, TileBuffers& buffers,
+                          TileCounters& counted) {
+    buffers.points.resize(block.size());
+    VisiblePoint* points = buffers.points.data();
+    auto start = Clock::now();
+    trace_camera_rows(in, pixels_, points, block, counted.camera_rays);
+    counted.seconds.camera += seconds_since(start);
+    if (sweep.first && samples_direct_light(methods_)) {
+        start = Clock::now();
+        estimate_direct_light_rows(in, points, block, counted.shadow_rays);
+        counted.seconds.direct += seconds_since(start);
+    }
+    VisiblePoint* final_gather_points = nullptr;
+    if (sweep.final_gather) {
+        // One path per visible point to where its indirect light is read.
+        start = Clock::now();
+        buffers.final_gather_points.resize(block.size());
+        final_gather_points = buffers.final_gather_points.data();
+        trace_final_gather_rows(in, points, final_gather_points, block, sweep.first, counted.final_gather_rays);
+        counted.seconds.final_gather += seconds_since(start);
+    }
+    if (sweep.probe_coverage) {
+        start = Clock::now();
+        counted.coverage_rays += update_coverage(points, block);
+        counted.seconds.coverage += seconds_since(start);
+    }
+    for (int row = block.row_begin; row < block.row_end; ++row)
+        for (int column = 0; column < block.width; ++column) {
+            const VisiblePoint& x = points[block.local(row, column)];
+            const size_t pixel = block.pixel(row, column);
             // A pixel's first visible point sets its radius (the same in every sweep of the pass: it
             // does not change the image, and a cancelled pass run again sets it alike).
-            for (int row = block.row_begin; row < block.row_end; ++row)
-                for (int column = 0; column < w; ++column) {
-                    const VisiblePoint& x = points[block.local(row, column)];
-                    PixelStatistics& p = pixels_[block.pixel(row, column)];
-                    if (x.valid && p.radius2 == 0) p.radius2 = x.radius2;
-                }
-            if (sweep.grid || sweep.all_photons) {
-                start = Clock::now();
-                if (sweep.grid) gather_at_points(*sweep.grid, points, block);
-                if (final_gather_points && sweep.all_photons)
-                    gather_at_final_gather_points(*sweep.all_photons, final_gather_points, block);
-                spent.gather += seconds_since(start);
+            if (x.valid && pixels_[pixel].radius2 == 0) pixels_[pixel].radius2 = x.radius2;
+            if (!sweep.first) continue;
+            // The camera part of the pass: what does not depend on the photons.
+            PassSums& sums = pass_[pixel];
+            Vec3 camera = x.emission + x.direct;
+            if (final_gather_points && x.valid) {
+                const VisiblePoint& y = final_gather_points[block.local(row, column)];
+                camera += y.emission;
+                if (y.valid) camera += y.direct;
             }
+            sums.camera[0] = camera.x, sums.camera[1] = camera.y, sums.camera[2] = camera.z;
+            sums.valid = x.valid, sums.covered = x.covered;
         }
-    });
-    stats_.camera_rays += camera_rays;
-    stats_.shadow_rays += shadow_rays;
-    stats_.final_gather_rays += gather_rays;
-    stats_.coverage_rays += coverage_rays;
-    StageTimes total;
-    for (const StageTimes& b : busy) total += b;
-    const double wall = seconds_since(sweep_start), cpu = total.total();
-    const double share = cpu > 0 ? wall / cpu : 0.0;
-    times.camera += total.camera * share, times.direct += total.direct * share;
-    times.final_gather += total.final_gather * share, times.coverage += total.coverage * share;
-    times.gather += total.gather * share;
-    return !cancelled_.load();
+    if (sweep.grid || sweep.all_photons) {
+        start = Clock::now();
+        if (sweep.grid) gather_at_points(*sweep.grid, points, block);
+        if (final_gather_points && sweep.all_photons)
+            gather_at_final_gather_points(*sweep.all_photons, final_gather_points, block);
+        counted.seconds.gather += seconds_since(start);
+    }
 }
 
 bool Renderer::set_first_radii(const PassInput& in, StageTimes& times) {

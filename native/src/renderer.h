@@ -145,8 +145,19 @@ private:
         const PhotonGrid* grid;          // the photons the visible points gather (null: none)
         const PhotonGrid* all_photons;   // the photons the final-gather points gather (null: none)
     };
-    // One sweep over the tiles; false if cancelled.
+    // A tile's visible points and final-gather points, one buffer per thread of the arena.
+    struct TileBuffers {
+        std::vector<VisiblePoint> points, final_gather_points;
+    };
+    // What one thread's tiles of a sweep spent and traced.
+    struct TileCounters {
+        StageTimes seconds;
+        uint64_t camera_rays = 0, shadow_rays = 0, final_gather_rays = 0, coverage_rays = 0;
+    };
+    // One sweep over the tiles, in parallel; false if cancelled.
     bool sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times);
+    void sweep_tile(const PassInput& in, const Sweep& sweep, const RowBlock& block, TileBuffers& buffers,
+                    TileCounters& counted);
     // Before the first visible point of any pixel: a sweep of camera paths that
     // sets the radii (the grid's cell size is read from them); false if cancelled.
     bool set_first_radii(const PassInput& in, StageTimes& times);
@@ -191,11 +202,7 @@ private:
     std::vector<float> final_gather_flux_;  // this pass: RGB per pixel, the photons at its final-gather point, weighted
     double final_gather_radius2_ = 0;       // this pass's final-gather radius, squared (0: not set)
     uint64_t final_gather_passes_ = 0;      // passes gathered at that radius schedule so far
-    // A tile's visible points and final-gather points, one buffer per thread of the arena.
-    struct TileBuffers {
-        std::vector<VisiblePoint> points, final_gather_points;
-    };
-    std::vector<TileBuffers> tile_buffers_;
+    std::vector<TileBuffers> tile_buffers_;  // one per thread of the arena
     std::vector<std::vector<Photon>> chunk_photons_;  // per photon chunk, reused every pass
     std::vector<Photon> batch_photons_;
     PhotonGrid grid_;

@@ -157,6 +157,35 @@ def test_the_build_comparison_times_both_builds_at_a_resolution():
     assert len(ratio) == 1 and float(ratio[0].split(":")[1]) > 0, run.stdout
 
 
+def test_the_build_comparison_compares_the_builds_images():
+    # Against itself the images are the same (a render is deterministic for a seed); at 256x256 the
+    # occluded plane has a reference, so each build's error against it is printed too.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene",
+                          "occluded_plane", "--size", "256", "--photons", "2000", "--passes", "1",
+                          "--rounds", "1", "--images"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "RMS difference 0\n" in run.stdout, run.stdout
+    errors = [float(line.split("reference")[1].split()[0]) for line in run.stdout.splitlines()
+              if "RMSE against the reference" in line]
+    assert len(errors) == 2 and errors[0] == errors[1] > 0, run.stdout
+
+
+def test_the_memory_study_reads_the_resident_memory_of_a_render():
+    # The state of 640x480 pixels is resident once a pass has run: at least what the engine counts
+    # per pixel, and the engine's own count is printed beside it.
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-m", "measure.state_memory", "--resolution", "640x480", "--passes", "1",
+                          "--photons", "2000"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    import adaptive_ppm_native as native
+    line = [line for line in run.stdout.splitlines() if "resident above the loaded scene" in line]
+    assert len(line) == 1, run.stdout
+    after = float(line[0].split("made, ")[1].split(" GiB")[0]) * 2**30
+    assert after >= 0.9 * 640 * 480 * native.state_bytes_per_pixel(), run.stdout
+    assert "load average before" in run.stdout and "s per pass" in run.stdout, run.stdout
+
+
 def test_the_build_comparison_times_blender_s_default_scene_through_each_build_s_own_addon():
     root = Path(__file__).resolve().parents[2]
     command = [sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene", "default_diffuse",
