@@ -201,39 +201,58 @@ for name in ("cornell_box", "occluded_plane"):
         r.run_pass()
     image = np.empty((64, 64, 4), np.float32)
     r.image(image)
+    np.save(f"{sys.argv[2]}/{name}.npy", image)
     print(name, hashlib.sha1(image.tobytes()).hexdigest())
 """
+# A build whose fixed-alpha images differ from the references' build by float32 rounding alone (their
+# RMS difference at most this fraction of the image's mean, where the references' own noise is 1e-3
+# of it and more) renders the same references: e.g. sums kept in float32, or gathered in another order.
+ROUNDING_TOLERANCE = 1e-5
 
 
 def certify_build(old_package_parent: Path, directory: Path) -> None:
     """A new engine build that only changed the adaptive rule or its defaults renders fixed-alpha images
-    bitwise like the build that made the engine references. Checked here (20 fixed-alpha passes of both
-    measured scenes in both builds, image hashes compared); if equal, the current build is recorded as
-    equivalent in each engine reference's provenance, which the measurements then accept."""
+    bitwise like the build that made the engine references, and one that changed the arithmetic's
+    rounding renders them within ROUNDING_TOLERANCE. Checked here (20 fixed-alpha passes of both
+    measured scenes in both builds, image hashes compared, else their difference); if so, the current
+    build is recorded as equivalent in each engine reference's provenance, which the measurements
+    then accept."""
     import subprocess
+    import tempfile
 
     from . import engine
 
-    def hashes(site: str) -> str:
-        done = subprocess.run([sys.executable, "-c", _FIXED_ALPHA_PROBE, site], capture_output=True, text=True,
-                              cwd="/")
+    def probe(site: str, out: str) -> str:
+        done = subprocess.run([sys.executable, "-c", _FIXED_ALPHA_PROBE, site, out], capture_output=True,
+                              text=True, cwd="/")
         if done.returncode != 0:
             sys.exit(f"reference: the fixed-alpha probe failed:\n{done.stderr[-2000:]}")
         return done.stdout
 
     import adaptive_ppm_native
-    old, new = hashes(str(old_package_parent)), hashes(str(Path(adaptive_ppm_native.__file__).parent.parent))
-    if old != new:
-        sys.exit(f"reference: fixed-alpha images differ between the builds:\n{old}\n{new}")
+    with tempfile.TemporaryDirectory() as old_images, tempfile.TemporaryDirectory() as new_images:
+        old = probe(str(old_package_parent), old_images)
+        new = probe(str(Path(adaptive_ppm_native.__file__).parent.parent), new_images)
+        check = "image sha1 equal in both builds: " + new.strip().replace("\n", "; ")
+        if old != new:
+            differences = {}
+            for name in SCENES:
+                a, b = np.load(f"{old_images}/{name}.npy"), np.load(f"{new_images}/{name}.npy")
+                differences[name] = float(np.sqrt(np.mean((a - b) ** 2)) / max(float(np.mean(np.abs(a))), 1e-30))
+            if max(differences.values()) > ROUNDING_TOLERANCE:
+                sys.exit(f"reference: fixed-alpha images differ between the builds by more than rounding "
+                         f"(RMS / mean: {differences}):\n{old}\n{new}")
+            check = "images within float32 rounding of the references' build, RMS difference / mean " + \
+                "; ".join(f"{name} {d:.2g}" for name, d in differences.items())
+            print(f"reference: fixed-alpha images differ by rounding alone: {check}")
     for image_path in directory.glob("*.engine.exr"):
         info = imageio.read_provenance(image_path)
         info.setdefault("equivalent_builds", [])
         if engine.build_id() not in info["equivalent_builds"]:
             info["equivalent_builds"].append(engine.build_id())
-        info["equivalence_check"] = ("20 passes of FIXED alpha 2/3 at 64x64 of cornell_box and occluded_plane, "
-                                     "image sha1 equal in both builds: " + new.strip().replace("\n", "; "))
+        info["equivalence_check"] = "20 passes of FIXED alpha 2/3 at 64x64 of cornell_box and occluded_plane, " + check
         imageio.write_provenance(image_path, info)
-        print(f"reference: {image_path.name} valid for build {engine.build_id()} (fixed-alpha images identical)")
+        print(f"reference: {image_path.name} valid for build {engine.build_id()} ({check})")
 
 
 def main(argv=None) -> None:

@@ -305,3 +305,19 @@ def test_the_world_bake_command_prints_the_bake_and_agreement_for_each_world():
         line = next((line for line in run.stdout.splitlines() if line.startswith(f"{world}: bake ")), None)
         assert line is not None and "from 8x the samples" in line and "blocks agree" in line, run.stdout
     assert "load average before:" in run.stdout and "load average after:" in run.stdout
+
+
+def test_certifying_a_build_against_itself_records_it_as_bitwise_equivalent(tmp_path):
+    # The engine reference's provenance gains this build, with the check that admitted it: the same
+    # build renders the fixed-alpha probe bitwise alike.
+    import shutil
+
+    import adaptive_ppm_native
+    from measure import engine, imageio, reference
+    source = reference.REFERENCE_DIR / "256"
+    for suffix in (".exr", ".var.exr", ".json"):
+        shutil.copy(source / f"cornell_box.engine{suffix}", tmp_path / f"cornell_box.engine{suffix}")
+    reference.certify_build(Path(adaptive_ppm_native.__file__).parent.parent, tmp_path)
+    info = imageio.read_provenance(tmp_path / "cornell_box.engine.exr")
+    assert engine.build_id() in info["equivalent_builds"]
+    assert "image sha1 equal in both builds: cornell_box " in info["equivalence_check"]
