@@ -21,7 +21,7 @@ from . import blender_passes, cryptomatte, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .export.world_bake import stopped_by
-from .render_settings import final_gathering, native_settings
+from .render_settings import final_gathering, native_settings, needs_error_estimate
 from .engine_id import ENGINE_ID  # noqa: F401  (the add-on's modules take it from here)
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
@@ -232,9 +232,11 @@ class RenderLoop:
         map_pass_count = (len(enabled_map_passes(depsgraph.view_layer))
                           + denoising.memory_map_passes(settings, depsgraph.view_layer.adaptive_ppm)
                           + blender_passes.memory_map_passes(depsgraph.view_layer))
-        engine_settings = native_settings(native, settings, scene.render.film_transparent)
+        error_estimate = needs_error_estimate(settings, depsgraph.view_layer.adaptive_ppm)
+        engine_settings = native_settings(native, settings, scene.render.film_transparent, error_estimate)
         final_gather = final_gathering(settings)
-        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather)
+        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather,
+                                           error_estimate=error_estimate)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
@@ -249,7 +251,8 @@ class RenderLoop:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
             return
         except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
-            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather))
+            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather,
+                                                       error_estimate))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported, depsgraph.scene.world)
 
@@ -324,8 +327,9 @@ class RenderLoop:
                 kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
                                   time_is_up_in_the_first_pass)
             except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
-                self._fail(render_memory.allocation_failed(exported.camera_arrays, len(map_passes),
-                                                           final_gathering(settings)))
+                self._fail(render_memory.allocation_failed(
+                    exported.camera_arrays, len(map_passes), final_gathering(settings),
+                    needs_error_estimate(settings, view_layer.adaptive_ppm)))
                 self.end_result(result, cancel=True)
                 self._open_result = None
                 self.renderer = None

@@ -38,10 +38,10 @@ def region_size(camera_arrays):
     return tuple(camera_arrays["resolution"])
 
 
-def native_state_bytes_per_pixel(final_gather=False):
+def native_state_bytes_per_pixel(final_gather=False, error_estimate=True):
     """What the native Renderer holds per pixel whatever the pass (its own sizes), with
-    indirect light by final gathering or not."""
-    return import_native().state_bytes_per_pixel(final_gather)
+    indirect light by final gathering or not, keeping the error estimate or not."""
+    return import_native().state_bytes_per_pixel(final_gather, error_estimate)
 
 
 def native_pass_scratch_bytes_per_pixel():
@@ -54,9 +54,9 @@ def tile_buffers_bytes(width, height, final_gather=False):
     return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, final_gather)
 
 
-def required_bytes(width, height, map_passes=0, final_gather=False):
+def required_bytes(width, height, map_passes=0, final_gather=False, error_estimate=True):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (native_state_bytes_per_pixel(final_gather) + native_pass_scratch_bytes_per_pixel()
+    per_pixel = (native_state_bytes_per_pixel(final_gather, error_estimate) + native_pass_scratch_bytes_per_pixel()
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
     return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES + tile_buffers_bytes(width, height, final_gather)
 
@@ -73,11 +73,11 @@ def available_bytes(meminfo="/proc/meminfo"):
     return None
 
 
-def shortage(camera_arrays, map_passes=0, available=None, final_gather=False):
+def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, error_estimate=True):
     """A message for the user if the render cannot fit in the available memory, else None.
     `available` defaults to what the machine has now."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather)
+    needed = required_bytes(width, height, map_passes, final_gather, error_estimate)
     if available is None:
         available = available_bytes()
     if available is None or needed <= available:
@@ -87,10 +87,10 @@ def shortage(camera_arrays, map_passes=0, available=None, final_gather=False):
             f"(or Resolution %) or render a border region")
 
 
-def allocation_failed(camera_arrays, map_passes=0, final_gather=False):
+def allocation_failed(camera_arrays, map_passes=0, final_gather=False, error_estimate=True):
     """The message for a render whose memory ran out although shortage() let it start (another
     program took the memory, or the process is limited below what the machine has)."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather)
+    needed = required_bytes(width, height, map_passes, final_gather, error_estimate)
     return (f"Adaptive PPM: out of memory for {width}x{height} pixels (about {needed / GIB:.1f} GiB needed): "
             f"lower the resolution (or Resolution %), render a border region or free memory")

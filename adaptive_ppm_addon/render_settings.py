@@ -2,9 +2,10 @@
 the viewport (viewport.py) both send."""
 
 
-def native_settings(native, settings, transparent):
-    """native.Settings from scene.adaptive_ppm (the names match one to one)."""
-    return native.Settings(**native_settings_keywords(settings, transparent))
+def native_settings(native, settings, transparent, error_estimate=False):
+    """native.Settings from scene.adaptive_ppm (the names match one to one). error_estimate: keep
+    the engine's error estimate (Noise Threshold and the Error pass read it; 44 bytes a pixel)."""
+    return native.Settings(**native_settings_keywords(settings, transparent, error_estimate))
 
 
 def final_gathering(settings):
@@ -14,7 +15,13 @@ def final_gathering(settings):
     return settings.indirect_light == 'FINAL_GATHER' and settings.direct_light == 'SAMPLED'
 
 
-def native_settings_keywords(settings, transparent):
+def needs_error_estimate(settings, view_layer_passes):
+    """Whether a final render reads the engine's error estimate: Noise Threshold stops by it, and the
+    Error pass is its map (view_layer_passes: view_layer.adaptive_ppm)."""
+    return settings.noise_threshold > 0.0 or bool(view_layer_passes.use_pass_error)
+
+
+def native_settings_keywords(settings, transparent, error_estimate=False):
     """The keywords of native.Settings from scene.adaptive_ppm: all the engine reads of them
     (the viewport compares them to tell whether a change concerns it)."""
     return dict(
@@ -35,4 +42,5 @@ def native_settings_keywords(settings, transparent):
         seed=settings.seed,
         threads=settings.threads,
         transparent_background=bool(transparent),
+        error_estimate=bool(error_estimate),
     )

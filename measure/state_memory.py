@@ -1,6 +1,8 @@
 """The engine's memory at a large resolution, as the machine sees it: resident memory above the loaded
 scene, after the Renderer is made and over its first passes. `python -m measure.state_memory
 [--resolution 3840x2160] [--scene cornell_box] [--passes 2] [--other /path/to/other/python]`.
+This build is measured twice: keeping the error estimate (the engine's default, what Noise
+Threshold and the Error pass need) and without it (what the add-on asks for otherwise).
 
 Each build runs in a fresh child process: it loads the scene and the camera, resets the kernel's
 peak (/proc/self/clear_refs), makes the Renderer, runs the passes and reads VmRSS and VmHWM. No
@@ -28,12 +30,14 @@ def _status_bytes(field: str) -> int:
     raise RuntimeError(f"{field} not in /proc/self/status")
 
 
-def _child(scene_name: str, width: int, height: int, passes: int, photons: int) -> dict:
+def _child(scene_name: str, width: int, height: int, passes: int, photons: int, error_estimate: bool) -> dict:
     import adaptive_ppm_native as native
     from adaptive_ppm_native import scenes
     spec = {"cornell_box": scenes.cornell_box, "occluded_plane": scenes.occluded_plane}[scene_name]()
     scene, camera = spec.native_scene(), spec.native_camera(width, height)
     settings = native.Settings(photons_per_pass=photons, threads=0)
+    if not error_estimate:  # (a build from before the setting existed always keeps it)
+        settings.error_estimate = False
     loaded = _status_bytes("VmRSS")
     with open("/proc/self/clear_refs", "w", encoding="ascii") as clear:
         clear.write("5")  # VmHWM := VmRSS
@@ -50,9 +54,10 @@ def _child(scene_name: str, width: int, height: int, passes: int, photons: int) 
             "seconds_per_pass": stats["seconds"]["total"] / max(passes, 1)}
 
 
-def _run(python: str, a) -> dict:
+def _run(python: str, a, error_estimate: bool = True) -> dict:
     done = subprocess.run([python, "-m", "measure.state_memory", "--child", "--scene", a.scene, "--resolution",
-                           a.resolution, "--passes", str(a.passes), "--photons", str(a.photons)],
+                           a.resolution, "--passes", str(a.passes), "--photons", str(a.photons)]
+                          + ([] if error_estimate else ["--without-error-estimate"]),
                           capture_output=True, text=True, cwd=os.path.dirname(os.path.dirname(__file__)))
     if done.returncode != 0:
         sys.exit(f"state_memory: the child failed:\n{done.stderr[-3000:]}")
@@ -76,15 +81,17 @@ def main(argv=None) -> None:
     p.add_argument("--passes", type=int, default=2)
     p.add_argument("--photons", type=int, default=100_000)
     p.add_argument("--other", help="another build's Python interpreter, measured the same way")
+    p.add_argument("--without-error-estimate", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     width, height = (int(v) for v in a.resolution.lower().split("x"))
     if a.child:
-        print(json.dumps(_child(a.scene, width, height, a.passes, a.photons)))
+        print(json.dumps(_child(a.scene, width, height, a.passes, a.photons, not a.without_error_estimate)))
         return
     print(f"{a.scene} at {width}x{height}, {a.photons} photons per pass, {a.passes} passes")
     print("load average before: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
-    _print("this build", _run(sys.executable, a), width * height)
+    _print("this build, keeping the error estimate", _run(sys.executable, a), width * height)
+    _print("this build, without the error estimate", _run(sys.executable, a, error_estimate=False), width * height)
     if a.other:
         _print("other build", _run(a.other, a), width * height)
     print("load average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))

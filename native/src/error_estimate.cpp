@@ -51,15 +51,15 @@ struct CameraSpread {
     double ratio = 1;  // b_hi / b_lo
 };
 
-CameraSpread camera_spread(const PixelStatistics& p, uint64_t passes, int level) {
+CameraSpread camera_spread(const PixelStatistics& p, const ErrorSums& e, uint64_t passes, int level) {
     const double sum = camera_sum(p);
     CameraSpread s;
-    s.high = block_variance(sum, p.camera_block[level], p.camera_block_square[level], kErrorBlocks[level], passes);
+    s.high = block_variance(sum, e.camera_block[level], e.camera_block_square[level], kErrorBlocks[level], passes);
     if (level == 1) {
-        s.low = block_variance(sum, p.camera_block[0], p.camera_block_square[0], kErrorBlocks[0], passes);
+        s.low = block_variance(sum, e.camera_block[0], e.camera_block_square[0], kErrorBlocks[0], passes);
         s.ratio = static_cast<double>(kErrorBlocks[1]) / kErrorBlocks[0];
     } else {
-        s.low = block_variance(sum, 0.0, p.camera_square, 1, passes);
+        s.low = block_variance(sum, 0.0, e.camera_square, 1, passes);
         s.ratio = kErrorBlocks[0];
     }
     return s;
@@ -83,7 +83,7 @@ size_t error_tile_count(int width, int height) {
 
 double PixelError::mse() const { return variance + std::max(bias * bias - bias_variance, 0.0); }
 
-double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, const ErrorTile& t, uint64_t passes) {
+double tile_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors, int width, const ErrorTile& t, uint64_t passes) {
     // The tile's passes (its pixels stop together).
     const uint64_t n = passes_of(pixels[static_cast<size_t>(t.y0) * width + t.x0], passes);
     const int level = block_level(n);
@@ -91,7 +91,8 @@ double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, c
     double low = 0, high = 0, ratio = 1;
     for (int y = t.y0; y < t.y1; ++y)
         for (int x = t.x0; x < t.x1; ++x) {
-            const CameraSpread s = camera_spread(pixels[static_cast<size_t>(y) * width + x], n, level);
+            const size_t i = static_cast<size_t>(y) * width + x;
+            const CameraSpread s = camera_spread(pixels[i], errors[i], n, level);
             low += s.low;
             high += s.high;
             ratio = s.ratio;
@@ -99,19 +100,21 @@ double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, c
     return high > 0 && low > high ? std::min(std::log(low / high) / std::log(ratio), kMaxDelta) : 0.0;
 }
 
-std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
+std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                                      int width, int height,
                                       uint64_t passes) {
     std::vector<float> deltas(pixels.size(), 0.0f);
     for (size_t tile = 0; tile < error_tile_count(width, height); ++tile) {
         const ErrorTile t = error_tile(width, height, tile);
-        const float delta = static_cast<float>(tile_convergence(pixels, width, t, passes));
+        const float delta = static_cast<float>(tile_convergence(pixels, errors, width, t, passes));
         for (int y = t.y0; y < t.y1; ++y)
             for (int x = t.x0; x < t.x1; ++x) deltas[static_cast<size_t>(y) * width + x] = delta;
     }
     return deltas;
 }
 
-PixelError pixel_error(const PixelStatistics& p, uint64_t passes_run, double luminance, double delta) {
+PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t passes_run, double luminance,
+                       double delta) {
     PixelError e;
     const uint64_t passes = passes_of(p, passes_run);
     const int level = block_level(passes);
@@ -124,17 +127,18 @@ PixelError pixel_error(const PixelStatistics& p, uint64_t passes_run, double lum
     // The photon part's sum: every pass's c_i less the camera parts.
     const double camera = camera_sum(p), photon = n * luminance - camera;
     const double photon_variance =
-        block_variance(photon, p.photon_block[level], p.photon_block_square[level], kErrorBlocks[level], passes);
-    const double camera_variance = camera_spread(p, passes, level).high * std::pow(size / n, delta);
+        block_variance(photon, sums.photon_block[level], sums.photon_block_square[level], kErrorBlocks[level], passes);
+    const double camera_variance = camera_spread(p, sums, passes, level).high * std::pow(size / n, delta);
     e.variance = photon_variance + camera_variance;
-    e.bias = p.bias / n;
-    e.bias_variance = std::max(p.bias_square - n * e.bias * e.bias, 0.0) / (n * (n - 1.0));
+    e.bias = sums.bias / n;
+    e.bias_variance = std::max(sums.bias_square - n * e.bias * e.bias, 0.0) / (n * (n - 1.0));
     return e;
 }
 
-void PooledError::add(const PixelStatistics& p, uint64_t passes, double pixel_luminance, double delta) {
+void PooledError::add(const PixelStatistics& p, const ErrorSums& sums, uint64_t passes, double pixel_luminance,
+                      double delta) {
     if (p.gathered_passes == 0 || !(pixel_luminance > 0)) return;
-    const PixelError e = pixel_error(p, passes, pixel_luminance, delta);
+    const PixelError e = pixel_error(p, sums, passes, pixel_luminance, delta);
     variance += e.variance;
     bias_excess += e.bias * e.bias - e.bias_variance;
     luminance += pixel_luminance;
@@ -147,13 +151,14 @@ double PooledError::mse() const {
     return pixels ? (variance + std::max(bias_excess, 0.0)) / static_cast<double>(pixels) : 0.0;
 }
 
-ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
+ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                       const std::vector<double>& luminances,
                        const std::vector<float>& deltas, uint64_t passes) {
     ImageError out;
     out.estimated = block_level(passes) >= 0;
     PooledError pooled;
     for (size_t i = 0; i < pixels.size(); ++i)  // in pixel order: the same sum for any thread count
-        pooled.add(pixels[i], passes, luminances[i], deltas[i]);
+        pooled.add(pixels[i], errors[i], passes, luminances[i], deltas[i]);
     out.pixels = pooled.pixels;
     if (out.pixels == 0) return out;
     const double mse = pooled.mse();
@@ -164,7 +169,8 @@ ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::ve
     return out;
 }
 
-void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::function<double(size_t)>& luminance,
+void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                        const std::function<double(size_t)>& luminance,
                         int width, int height, uint64_t passes, std::vector<TileError>& tiles) {
     tiles.resize(error_tile_count(width, height));
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
@@ -173,12 +179,12 @@ void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::f
             if (out.stopped) continue;  // its sums no longer change
             const ErrorTile t = error_tile(width, height, tile);
             const PixelStatistics& first = pixels[static_cast<size_t>(t.y0) * width + t.x0];
-            const double delta = tile_convergence(pixels, width, t, passes);
+            const double delta = tile_convergence(pixels, errors, width, t, passes);
             out.pooled = PooledError{};
             for (int y = t.y0; y < t.y1; ++y)
                 for (int x = t.x0; x < t.x1; ++x) {
                     const size_t i = static_cast<size_t>(y) * width + x;
-                    out.pooled.add(pixels[i], passes, luminance(i), delta);
+                    out.pooled.add(pixels[i], errors[i], passes, luminance(i), delta);
                 }
             out.passes = passes_of(first, passes);
             out.stopped = first.stopped_after != 0;

@@ -82,19 +82,21 @@ size_t error_tile_count(int width, int height);
 
 // The camera part's convergence exponent delta of a tile (its pixels' sums
 // at two block sizes).
-double tile_convergence(const std::vector<PixelStatistics>& pixels, int width, const ErrorTile& tile,
+double tile_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors, int width, const ErrorTile& tile,
                         uint64_t passes);
 
 // The camera part's convergence exponent delta of each pixel (that of its
 // tile), in pixel order: width x height pixels. `passes`: the passes run
 // (a stopped pixel's own are passes_of).
-std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, int width, int height,
+std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                                      int width, int height,
                                       uint64_t passes);
 
 // `luminance`: the pixel's current luminance L; `passes`: the passes run;
 // `delta`: its camera_convergence. n is passes_of(p, passes). Before two
 // complete blocks the spread is unknown: the error is taken as L itself.
-PixelError pixel_error(const PixelStatistics& p, uint64_t passes, double luminance, double delta);
+PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t passes, double luminance,
+                       double delta);
 
 // The estimated errors of a set of pixels that receive light (a visible
 // point in some pass, luminance above 0), pooled: the sums of V and of
@@ -103,7 +105,7 @@ struct PooledError {
     double variance = 0, bias_excess = 0, luminance = 0;
     uint64_t pixels = 0;
     // Adds pixel p if it receives light.
-    void add(const PixelStatistics& p, uint64_t passes, double luminance, double delta);
+    void add(const PixelStatistics& p, const ErrorSums& sums, uint64_t passes, double luminance, double delta);
     double mse() const;  // the mean MSE (0 with no pixels)
 };
 
@@ -121,7 +123,8 @@ struct ImageError {
 };
 
 // luminances[i]: pixel i's luminance (the image's); deltas: camera_convergence.
-ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<double>& luminances,
+ImageError image_error(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                       const std::vector<double>& luminances,
                        const std::vector<float>& deltas, uint64_t passes);
 
 // Noise Threshold per tile. The image is to reach an RMSE of T = threshold
@@ -154,7 +157,8 @@ struct TileError {
 // Brings every tile's entry up to date (in parallel over tiles); those that
 // had stopped keep theirs, since their sums no longer change. luminance(i):
 // pixel i's.
-void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::function<double(size_t)>& luminance,
+void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors,
+                        const std::function<double(size_t)>& luminance,
                         int width, int height, uint64_t passes, std::vector<TileError>& tiles);
 struct FinishedTiles {
     std::vector<size_t> tiles;  // to stop now (tile indices)

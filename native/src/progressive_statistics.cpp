@@ -94,8 +94,8 @@ void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, con
 }
 }  // namespace
 
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<PassSums>& pass,
-                                const AlphaRule& rule, const PassScale& scale) {
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, std::vector<ErrorSums>& errors,
+                                const std::vector<PassSums>& pass, const AlphaRule& rule, const PassScale& scale) {
     const size_t n = pixels.size();
     const double per_photon = scale.photons_emitted > 0 ? 1.0 / static_cast<double>(scale.photons_emitted) : 0.0;
     const bool dimensionless = rule.scale == GradientScale::Dimensionless;
@@ -129,9 +129,11 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
             if (scale.divide_by_coverage && p.coverage > 0)
                 bias -= luminance(flux[0], flux[1], flux[2]) * (p.coverage_bias / p.coverage);
             photon_part = luminance(flux[0], flux[1], flux[2]) * per_photon;
-            const double pass_bias = bias * per_photon;  // b_i
-            p.bias += pass_bias;
-            p.bias_square += pass_bias * pass_bias;
+            if (!errors.empty()) {
+                const double pass_bias = bias * per_photon;  // b_i
+                errors[i].bias += pass_bias;
+                errors[i].bias_square += pass_bias * pass_bias;
+            }
             for (int k = 0; k < 3; ++k) {
                 p.flux[k] += flux[k];
                 p.gradient[k] += gradient[k];
@@ -139,9 +141,12 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std:
             p.gradient_square += squared_length(gradient);
             ++p.gathered_passes;
         }
-        p.camera_square += camera_part * camera_part;
-        add_to_blocks(p.photon_block, p.photon_block_square, photon_part, complete);
-        add_to_blocks(p.camera_block, p.camera_block_square, camera_part, complete);
+        if (!errors.empty()) {
+            ErrorSums& e = errors[i];
+            e.camera_square += camera_part * camera_part;
+            add_to_blocks(e.photon_block, e.photon_block_square, photon_part, complete);
+            add_to_blocks(e.camera_block, e.camera_block_square, camera_part, complete);
+        }
         p.s = static_cast<float>(relative_gradient(p, dimensionless));
     });
     // 2. mu over every pixel that has photon energy (reported in fixed mode too),

@@ -31,20 +31,6 @@ struct PixelStatistics {
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
     float gradient_square = 0;
-    // For the error estimate (error_estimate.h), luminance: pass i's own
-    // estimate of the pixel is c_i = d_i + q_i, d_i its camera part (emission,
-    // sampled direct light, final gathering: from the pixel's own sample
-    // stream) and q_i its photon part; b_i is its kernel bias estimate
-    // (kernels.h). Per block size kErrorBlocks[l], for q and for d: the sum of
-    // the current, incomplete block, and the sum over the complete blocks of
-    // (their mean)^2; and the sum of d_i^2 (blocks of 1).
-    float photon_block[2] = {0, 0};
-    float photon_block_square[2] = {0, 0};
-    float camera_block[2] = {0, 0};
-    float camera_block_square[2] = {0, 0};
-    float camera_square = 0;
-    float bias = 0;                   // sum of b_i
-    float bias_square = 0;            // sum of b_i^2
     float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = -1;                 // the relative gradient of the last update (-1: none yet; the s map shows 0)
     // The share of the gather kernel on surface photons can land on
@@ -60,6 +46,24 @@ struct PixelStatistics {
     uint32_t stopped_after = 0;
     float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
 };
+
+// For the error estimate (error_estimate.h), per pixel, luminance, kept only
+// with Settings::error_estimate: pass i's own estimate of the pixel is
+// c_i = d_i + q_i, d_i its camera part (emission, sampled direct light, final
+// gathering: from the pixel's own sample stream) and q_i its photon part; b_i
+// is its kernel bias estimate (kernels.h). Per block size kErrorBlocks[l], for
+// q and for d: the sum of the current, incomplete block, and the sum over the
+// complete blocks of (their mean)^2; and the sum of d_i^2 (blocks of 1).
+struct ErrorSums {
+    float photon_block[2] = {0, 0};
+    float photon_block_square[2] = {0, 0};
+    float camera_block[2] = {0, 0};
+    float camera_block_square[2] = {0, 0};
+    float camera_square = 0;
+    float bias = 0;         // sum of b_i
+    float bias_square = 0;  // sum of b_i^2
+};
+static_assert(sizeof(ErrorSums) == 44, "ErrorSums is counted in state_bytes_per_pixel");
 
 // The passes a pixel's sums are over, `passes` having run.
 inline uint64_t passes_of(const PixelStatistics& p, uint64_t passes) {
@@ -111,7 +115,7 @@ struct PassSums {
     uint8_t covered = 0;  // VisiblePoint::covered
 };
 static_assert(sizeof(PassSums) == 48, "PassSums is counted in state_bytes_per_pixel");
-static_assert(sizeof(PixelStatistics) == 128, "PixelStatistics is counted in state_bytes_per_pixel");
+static_assert(sizeof(PixelStatistics) == 84, "PixelStatistics is counted in state_bytes_per_pixel");
 
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
@@ -152,8 +156,9 @@ struct PassScale {
 //   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M).
 // Pixels with no photons this pass, or no photon energy ever (S_L = 0), keep
 // their radius and count and are left out of the percentile.
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, const std::vector<PassSums>& pass,
-                                const AlphaRule& rule, const PassScale& scale);
+// errors: the pixels' error sums, or empty (Settings::error_estimate off).
+UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, std::vector<ErrorSums>& errors,
+                                const std::vector<PassSums>& pass, const AlphaRule& rule, const PassScale& scale);
 
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).

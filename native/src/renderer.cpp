@@ -98,6 +98,7 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
     const size_t pixel_count = static_cast<size_t>(width()) * height();
     pixels_.resize(pixel_count);
     pass_.resize(pixel_count);
+    if (settings_.error_estimate) error_sums_.resize(pixel_count);
     if (gathers_finally(methods_)) final_gather_flux_.resize(3 * pixel_count);
     tile_buffers_.resize(static_cast<size_t>(std::max(1, arena_->max_concurrency())));
     stats_.has_light = scene_.has_light();
@@ -141,7 +142,7 @@ bool Renderer::run_pass() {
         auto start = Clock::now();
         const PassScale scale{stats_.passes, photons_traced, sampled,
                               final_gather ? final_gather_flux_.data() : nullptr};
-        UpdateSummary summary = update_statistics(pixels_, pass_, alpha_rule_, scale);
+        UpdateSummary summary = update_statistics(pixels_, error_sums_, pass_, alpha_rule_, scale);
         if (final_gather) shrink_final_gather_radius();
         stats_.mu = summary.mu;
         stats_.mean_alpha = summary.mean_alpha;
@@ -405,7 +406,8 @@ RenderStats Renderer::stats() const {
     for (const auto& c : chunk_photons_) chunk_bytes += c.capacity() * sizeof(Photon);
     for (const TileBuffers& b : tile_buffers_)
         tile_bytes += (b.points.capacity() + b.final_gather_points.capacity()) * sizeof(VisiblePoint);
-    s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + pass_.capacity() * sizeof(PassSums) +
+    s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + error_sums_.capacity() * sizeof(ErrorSums) +
+                    pass_.capacity() * sizeof(PassSums) +
                     final_gather_flux_.capacity() * sizeof(float) + tile_bytes + chunk_bytes +
                     batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes() +
                     caustic_photons_.capacity() * sizeof(Photon) + caustic_grid_.memory_bytes();
@@ -464,13 +466,21 @@ std::vector<double> Renderer::luminances() const {
     return values;
 }
 
+void Renderer::require_error_estimate(const char* what) const {
+    if (error_sums_.empty() && !pixels_.empty())
+        throw std::invalid_argument(std::string(what) +
+                                    ": this Renderer keeps no error estimate (Settings(error_estimate=False))");
+}
+
 ImageError Renderer::error_estimate() const {
-    return image_error(pixels_, luminances(), camera_convergence(pixels_, width(), height(), stats_.passes),
+    require_error_estimate("error_estimate");
+    return image_error(pixels_, error_sums_, luminances(),
+                       camera_convergence(pixels_, error_sums_, width(), height(), stats_.passes),
                        stats_.passes);
 }
 
 void Renderer::stop_finished_tiles() {
-    update_tile_errors(pixels_, [&](size_t i) { return radiance(pixels_[i]).luminance(); }, width(), height(),
+    update_tile_errors(pixels_, error_sums_, [&](size_t i) { return radiance(pixels_[i]).luminance(); }, width(), height(),
                        stats_.passes, tile_errors_);
     const FinishedTiles finished = finished_tiles(tile_errors_, stats_.passes, settings_.tile_stop_threshold, width(),
                                                   height(), static_cast<double>(settings_.photons_per_pass));
@@ -494,13 +504,16 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
     const size_t w = static_cast<size_t>(width());
     const bool of_error = map == PixelMap::Error || map == PixelMap::Bias || map == PixelMap::ErrorVariance ||
                           map == PixelMap::BiasVariance;
+    if (of_error) require_error_estimate("the error maps");
     const std::vector<float> deltas =
-        of_error ? camera_convergence(pixels_, width(), height(), stats_.passes) : std::vector<float>();
+        of_error ? camera_convergence(pixels_, error_sums_, width(), height(), stats_.passes) : std::vector<float>();
     for (size_t row = 0; row < static_cast<size_t>(height()); ++row) {
         float* line = out + output_row(row, bottom_up) * w;
         for (size_t x = 0; x < w; ++x) {
             const PixelStatistics& p = pixels_[row * w + x];
-            const auto error = [&] { return pixel_error(p, stats_.passes, radiance(p).luminance(), deltas[row * w + x]); };
+            const auto error = [&] {
+                return pixel_error(p, error_sums_[row * w + x], stats_.passes, radiance(p).luminance(), deltas[row * w + x]);
+            };
             switch (map) {
                 case PixelMap::Alpha: line[x] = p.alpha; break;
                 case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;

@@ -73,13 +73,15 @@ enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias,
 class Renderer {
 public:
     // Bytes the renderer holds per pixel of the crop window, whatever the pass:
-    // pixels_ and pass_ below, and with final gathering final_gather_flux_ (the
-    // memory check of the add-on reads it). A pass's visible points live per tile
-    // (TileBuffers: a few thousand pixels per thread).
+    // pixels_ and pass_ below, with the error estimate error_sums_, and with
+    // final gathering final_gather_flux_ (the memory check of the add-on reads
+    // it). A pass's visible points live per tile (TileBuffers: a few thousand
+    // pixels per thread).
     static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(PassSums);
     static constexpr size_t kFinalGatherBytesPerPixel = 3 * sizeof(float);
-    static size_t state_bytes_per_pixel(bool final_gather) {
-        return kStateBytesPerPixel + (final_gather ? kFinalGatherBytesPerPixel : 0);
+    static size_t state_bytes_per_pixel(bool final_gather, bool error_estimate) {
+        return kStateBytesPerPixel + (error_estimate ? sizeof(ErrorSums) : 0) +
+               (final_gather ? kFinalGatherBytesPerPixel : 0);
     }
     // A tile: whole rows of about this many pixels (one row at least), its points in one
     // thread's buffer; the bytes of that buffer for an image of width x height.
@@ -125,7 +127,8 @@ public:
     // unless bottom_up.
     void write_image(float* out, bool bottom_up) const;
     void write_map(PixelMap map, float* out, bool bottom_up) const;
-    // The image's estimated relative error over the pixels that receive light (error_estimate.h).
+    // The image's estimated relative error over the pixels that receive light (error_estimate.h);
+    // std::invalid_argument without Settings::error_estimate (as the error maps).
     ImageError error_estimate() const;
     // The denoiser's guides (denoising_features.h), (height, width, 3) each,
     // from `samples` paths per pixel of their own (threaded; no pass state read).
@@ -180,6 +183,7 @@ private:
     // A pixel's value in the image (RGB): its photons, emission and direct light so far.
     Vec3d radiance(const PixelStatistics& p) const;
     std::vector<double> luminances() const;  // of radiance, pixel by pixel
+    void require_error_estimate(const char* what) const;
     // Marks the pixels of the tiles that finished_tiles finds as stopped after this pass.
     void stop_finished_tiles();
     size_t output_row(size_t row, bool bottom_up) const {
@@ -197,6 +201,7 @@ private:
     std::atomic<uint64_t> completed_passes_{0};  // stats_.passes, readable from any thread
 
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
+    std::vector<ErrorSums> error_sums_;     // persistent, per pixel, with Settings::error_estimate (else empty)
     std::vector<PassSums> pass_;            // this pass, per pixel
     std::vector<TileError> tile_errors_;    // Noise Threshold per tile (Settings::tile_stop_threshold)
     std::vector<float> final_gather_flux_;  // this pass: RGB per pixel, the photons at its final-gather point, weighted

@@ -53,6 +53,8 @@ void Settings::validate() const {
         fail("initial_radius must be finite and >= 0 (0 = automatic), got " + std::to_string(initial_radius));
     if (!std::isfinite(tile_stop_threshold) || tile_stop_threshold < 0)
         fail("tile_stop_threshold must be 0 (off) or positive, got " + std::to_string(tile_stop_threshold));
+    if (tile_stop_threshold > 0 && !error_estimate)
+        fail("tile_stop_threshold needs error_estimate (the tiles stop by their estimated error)");
     if (!std::isfinite(initial_radius_pixels) || initial_radius_pixels <= 0)
         fail("initial_radius_pixels must be positive, got " + std::to_string(initial_radius_pixels));
     if (max_bounces < 0 || max_bounces > 1024) fail("max_bounces must be 0 to 1024, got " + std::to_string(max_bounces));

@@ -179,10 +179,11 @@ def test_the_memory_study_reads_the_resident_memory_of_a_render():
                           "--photons", "2000"], cwd=root, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     import adaptive_ppm_native as native
-    line = [line for line in run.stdout.splitlines() if "resident above the loaded scene" in line]
-    assert len(line) == 1, run.stdout
-    after = float(line[0].split("made, ")[1].split(" GiB")[0]) * 2**30
-    assert after >= 0.9 * 640 * 480 * native.state_bytes_per_pixel(), run.stdout
+    lines = [line for line in run.stdout.splitlines() if "resident above the loaded scene" in line]
+    assert len(lines) == 2, run.stdout  # keeping the error estimate, and without it
+    for line, error_estimate in zip(lines, (True, False)):
+        made = float(line.split("resident above the loaded scene: ")[1].split(" GiB")[0]) * 2**30
+        assert made >= 0.9 * 640 * 480 * native.state_bytes_per_pixel(False, error_estimate), run.stdout
     assert "load average before" in run.stdout and "s per pass" in run.stdout, run.stdout
 
 

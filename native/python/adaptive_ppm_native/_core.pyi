@@ -156,6 +156,7 @@ class Settings:
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
     tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
+    error_estimate: bool         # keep the error estimate's per-pixel sums (44 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
 
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
@@ -216,7 +217,8 @@ class Renderer:
         """The image's estimated error (error_estimate.h) over the pixels that receive light (a visible
         point in some pass, luminance above 0): relative (rmse / mean_luminance, what Noise Threshold
         compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels,
-        estimated (False until two blocks of passes, 8: each pixel's error is then its value itself)."""
+        estimated (False until two blocks of passes, 8: each pixel's error is then its value itself).
+        ValueError with Settings(error_estimate=False), as the four error maps above."""
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, photons_last_pass (traced in the last pass: photons_per_pass,
         fewer if finish_pass() ended it, 0 with Max Bounces 0 and sampled direct light, or a 64th of it
@@ -236,9 +238,10 @@ class Renderer:
 # Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
 PASS_SCRATCH_BYTES_PER_PIXEL: int
 
-def state_bytes_per_pixel(final_gather: bool = False) -> int:
+def state_bytes_per_pixel(final_gather: bool = False, error_estimate: bool = True) -> int:
     """Bytes a Renderer holds per pixel of its crop window (PixelStatistics and the pass's PassSums,
-    and with indirect_light 'FINAL_GATHER' the RGB flux of its final-gather point),
+    with error_estimate the error estimate's sums, and with indirect_light 'FINAL_GATHER' the RGB
+    flux of its final-gather point),
     as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
 
 def tile_buffer_bytes(width: int, height: int, final_gather: bool = False) -> int:

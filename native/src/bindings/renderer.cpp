@@ -110,6 +110,7 @@ void bind_renderer(nb::module_& m) {
         .def_rw("threads", &Settings::threads)
         .def_rw("transparent_background", &Settings::transparent_background)
         .def_rw("tile_stop_threshold", &Settings::tile_stop_threshold)
+        .def_rw("error_estimate", &Settings::error_estimate)
         .def("validate", &Settings::validate)
         .def("__repr__", [](const Settings& s) {
             return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
@@ -239,7 +240,7 @@ void bind_renderer(nb::module_& m) {
             d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
             d["state_bytes_per_pixel"] =
-                pixels ? Renderer::state_bytes_per_pixel(gathers_finally(r.methods())) : 0;
+                pixels ? Renderer::state_bytes_per_pixel(gathers_finally(r.methods()), r.settings().error_estimate) : 0;
             d["has_light"] = s.has_light;
             d["warnings"] = r.warnings();
             return d;
@@ -264,8 +265,11 @@ void bind_renderer(nb::module_& m) {
             "out"_a, "bottom_up"_a = false);
     }
 
-    m.def("state_bytes_per_pixel", [](bool final_gather) { return Renderer::state_bytes_per_pixel(final_gather); },
-          "final_gather"_a = false,
+    m.def("state_bytes_per_pixel",
+          [](bool final_gather, bool error_estimate) {
+              return Renderer::state_bytes_per_pixel(final_gather, error_estimate);
+          },
+          "final_gather"_a = false, "error_estimate"_a = true,
           "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
     m.attr("PASS_SCRATCH_BYTES_PER_PIXEL") = Renderer::kPassScratchBytesPerPixel;
     m.def("tile_buffer_bytes",
