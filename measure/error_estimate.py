@@ -158,7 +158,8 @@ def exported_renderer(name, size, native_overrides=None, **overrides):
         setattr(scene.adaptive_ppm, setting, value)
     bpy.context.window.scene = scene
     exported = export_scene(bpy.context.evaluated_depsgraph_get(), native)
-    settings = render_settings.native_settings(native, scene.adaptive_ppm, False)
+    # (The error estimate is what this study reads: kept, as the add-on keeps it for Noise Threshold.)
+    settings = render_settings.native_settings(native, scene.adaptive_ppm, False, error_estimate=True)
     for setting, value in (native_overrides or {}).items():
         setattr(settings, setting, value)
     renderer = native.Renderer(native.Scene(**exported.scene_arrays), native.Camera(**exported.camera_arrays), settings)
