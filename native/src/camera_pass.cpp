@@ -148,7 +148,8 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
                 const double r = in.settings.initial_radius > 0
                                      ? in.settings.initial_radius
                                      : in.settings.initial_radius_pixels * in.camera.pixel_footprint(path_length);
-                vp.radius2 = current > 0 ? current : r * r;
+                // (Rounded to float as the pixel keeps it, so that every sweep of the pass gathers alike.)
+                vp.radius2 = current > 0 ? current : static_cast<float>(r * r);
             }
         }
     }

@@ -40,8 +40,9 @@ double block_variance(double sum, double open_block, double square_means, uint64
     return spread * static_cast<double>(size) / static_cast<double>(passes);
 }
 
-double camera_sum(const PixelStatistics& p) {
-    return luminance(p.camera[0], p.camera[1], p.camera[2]);
+// The sum of the camera parts d_i over the pixel's `passes` (PixelStatistics keeps their mean).
+double camera_sum(const PixelStatistics& p, uint64_t passes) {
+    return luminance(p.camera[0], p.camera[1], p.camera[2]) * static_cast<double>(passes);
 }
 
 // V_d(b) at the level pair's two sizes (error_estimate.h): level 1 is blocks
@@ -52,7 +53,7 @@ struct CameraSpread {
 };
 
 CameraSpread camera_spread(const PixelStatistics& p, const ErrorSums& e, uint64_t passes, int level) {
-    const double sum = camera_sum(p);
+    const double sum = camera_sum(p, passes);
     CameraSpread s;
     s.high = block_variance(sum, e.camera_block[level], e.camera_block_square[level], kErrorBlocks[level], passes);
     if (level == 1) {
@@ -125,7 +126,7 @@ PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t
     const double n = static_cast<double>(passes);
     const double size = kErrorBlocks[level];
     // The photon part's sum: every pass's c_i less the camera parts.
-    const double camera = camera_sum(p), photon = n * luminance - camera;
+    const double camera = camera_sum(p, passes), photon = n * luminance - camera;
     const double photon_variance =
         block_variance(photon, sums.photon_block[level], sums.photon_block_square[level], kErrorBlocks[level], passes);
     const double camera_variance = camera_spread(p, sums, passes, level).high * std::pow(size / n, delta);

@@ -112,7 +112,9 @@ UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, std::vecto
         double camera[3] = {r.camera[0], r.camera[1], r.camera[2]};
         if (scale.final_gather_flux && r.valid)
             for (int k = 0; k < 3; ++k) camera[k] += scale.final_gather_flux[3 * i + k] * per_photon;
-        for (int k = 0; k < 3; ++k) p.camera[k] += camera[k];
+        // (Every pixel that renders takes part in every pass, so this pass is its (pass_index + 1)-th.)
+        const double passes = static_cast<double>(scale.pass_index + 1);
+        for (int k = 0; k < 3; ++k) p.camera[k] += (camera[k] - p.camera[k]) / passes;
         if (r.covered) ++p.covered_passes;
         const double camera_part = luminance(camera[0], camera[1], camera[2]);  // d_i
         double photon_part = 0;                                                 // q_i

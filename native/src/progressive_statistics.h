@@ -25,7 +25,10 @@ struct PixelStatistics {
     float photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
     float flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
     float gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
-    // emission seen along the camera paths and sampled direct light (final gathering's too), summed over passes
+    // emission seen along the camera paths and sampled direct light (final gathering's too): their
+    // mean over the pixel's passes, kept as a mean rather than a sum so that a value that is the
+    // same every pass (the world seen directly, a sun on a plane) stays exact in float32 (a float
+    // sum of it drifts by 1e-4 after 10,000 passes, always the same way)
     float camera[3] = {0, 0, 0};
     // sum over passes of |g_i|^2, g_i = that pass's gathered gradient: with
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
@@ -113,6 +116,7 @@ struct PassSums {
     float camera[3] = {0, 0, 0};
     uint8_t valid = 0;    // the pass found a visible point (VisiblePoint::valid)
     uint8_t covered = 0;  // VisiblePoint::covered
+    uint8_t radius_set = 0;  // the pass set the pixel's first radius (taken back if it is cancelled)
 };
 static_assert(sizeof(PassSums) == 48, "PassSums is counted in state_bytes_per_pixel");
 static_assert(sizeof(PixelStatistics) == 84, "PixelStatistics is counted in state_bytes_per_pixel");

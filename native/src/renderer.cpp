@@ -136,7 +136,12 @@ bool Renderer::run_pass() {
         } else {
             completed = trace_photon_batches(input, times, probe, probe_coverage, photons_traced);
         }
-        if (!completed) return;
+        if (!completed) {
+            // The radii this pass set go too, so that the pass, run again, finds the pixels as they were.
+            for (size_t i = 0; i < pass_.size(); ++i)
+                if (pass_[i].radius_set) pixels_[i].radius2 = 0;
+            return;
+        }
         // The statistics and radii (from the photons alone: the sampled direct light does not
         // depend on the radius).
         auto start = Clock::now();
@@ -201,6 +206,9 @@ bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& 
 
 void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBlock& block, TileBuffers& buffers,
                           TileCounters& counted) {
+    // Sized for a whole tile at once, so that a thread's buffer is what tile_buffer_bytes says.
+    const size_t whole_tile = static_cast<size_t>(std::min(tile_rows(block.width), height())) * block.width;
+    buffers.points.reserve(whole_tile);
     buffers.points.resize(block.size());
     VisiblePoint* points = buffers.points.data();
     auto start = Clock::now();
@@ -215,6 +223,7 @@ void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBloc
     if (sweep.final_gather) {
         // One path per visible point to where its indirect light is read.
         start = Clock::now();
+        buffers.final_gather_points.reserve(whole_tile);
         buffers.final_gather_points.resize(block.size());
         final_gather_points = buffers.final_gather_points.data();
         trace_final_gather_rows(in, points, final_gather_points, block, sweep.first, counted.final_gather_rays);
@@ -229,9 +238,12 @@ void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBloc
         for (int column = 0; column < block.width; ++column) {
             const VisiblePoint& x = points[block.local(row, column)];
             const size_t pixel = block.pixel(row, column);
-            // A pixel's first visible point sets its radius (the same in every sweep of the pass: it
-            // does not change the image, and a cancelled pass run again sets it alike).
-            if (x.valid && pixels_[pixel].radius2 == 0) pixels_[pixel].radius2 = x.radius2;
+            // A pixel's first visible point sets its radius (the same in every sweep of the pass; a
+            // cancelled pass takes it back: PassSums::radius_set).
+            if (x.valid && pixels_[pixel].radius2 == 0) {
+                pixels_[pixel].radius2 = static_cast<float>(x.radius2);
+                pass_[pixel].radius_set = 1;
+            }
             if (!sweep.first) continue;
             // The camera part of the pass: what does not depend on the photons.
             PassSums& sums = pass_[pixel];
@@ -425,14 +437,12 @@ std::vector<std::string> Renderer::warnings() const {
 }
 
 Vec3d Renderer::radiance(const PixelStatistics& p) const {
-    // A stopped pixel's sums are over the passes and photons it took part in.
-    const double passes = static_cast<double>(passes_of(p, stats_.passes));
+    // A stopped pixel's sums are over the photons it took part in.
     const double emitted = p.stopped_after ? p.stopped_photons : static_cast<double>(stats_.photons_emitted);
     double value[3];
     for (int k = 0; k < 3; ++k)
-        // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes.
-        value[k] = (emitted > 0 ? p.flux[k] / emitted : 0.0) +
-                   (passes > 0 ? p.camera[k] / passes : 0.0);
+        // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes (kept as that mean).
+        value[k] = (emitted > 0 ? p.flux[k] / emitted : 0.0) + static_cast<double>(p.camera[k]);
     return {value[0], value[1], value[2]};
 }
 
