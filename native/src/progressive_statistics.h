@@ -16,10 +16,10 @@
 namespace appm {
 
 // What a pixel keeps across passes, in float32: rounding each pass's sum to
-// float moves the photon estimate, the camera mean and the error estimate's
-// variance by at most 1e-5, 1e-5 and 3e-4 of themselves after 10,000 passes,
-// far below their own noise (measure.float32_sums, docs/engine-state.md). The
-// update computes in double.
+// float moves the photon estimate and the error estimate's variance by at most
+// 1e-5 and 3e-4 of themselves after 10,000 passes, far below their own noise
+// (measure.float32_sums, docs/engine-state.md); the camera part is a mean (see
+// camera). The update computes in double.
 struct PixelStatistics {
     float radius2 = 0;           // R^2; 0 until the pixel's first visible point
     float photon_count = 0;      // N, the accumulated (alpha-weighted) photon count

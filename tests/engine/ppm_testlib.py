@@ -340,11 +340,9 @@ def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global
     mean = samples.mean(0)
     var = samples.var(0, ddof=1)
     var_local, _ = box_mean(var, mask, 5)
-    # Plus the engine's float32 rounding, for estimates without noise (sampled direct light from a point
-    # or a sun is the same in every seed): the image is float32, and so are a pixel's sums over passes,
-    # each pass rounded once (at most 2^-24 of the sum a pass: 32 passes, 1.9e-6).
-    rounding = 2e-6 * np.abs(ref_hi)
-    sigma = np.sqrt(var_local / S) + rounding
+    # Plus the engine's float32 rounding (a few ulp), for estimates without noise (sampled direct light
+    # from a point or a sun is the same in every seed).
+    sigma = np.sqrt(var_local / S) + 2e-6 * np.abs(ref_hi)
     lo = ref_lo - k_pixel * sigma
     hi = ref_hi + k_pixel * sigma
     bad = mask[..., None] & ((mean < lo) | (mean > hi)) & per_pixel
@@ -362,9 +360,7 @@ def check_against_reference(samples, ref_lo, ref_hi, mask, k_pixel=5.5, k_global
         m = mean[..., c][mask].mean()
         band_lo = ref_lo[..., c][mask].mean()
         band_hi = ref_hi[..., c][mask].mean()
-        # The rounding is the same in every pixel of an even field: it is not averaged down as noise is.
-        noise = sigma[..., c][mask] - rounding[..., c][mask]
-        sg = math.sqrt(np.mean(noise ** 2) * A / n) + rounding[..., c][mask].mean()
+        sg = math.sqrt(np.mean(sigma[..., c][mask] ** 2) * A / n)
         assert band_lo - k_global * sg <= m <= band_hi + k_global * sg, (
             f"{what}: channel {c}: mean {m:.6g} outside [{band_lo:.6g}, {band_hi:.6g}] +- "
             f"{k_global}*{sg:.3g} (A={A:.1f}, N={n})")
