@@ -187,6 +187,18 @@ def noise_bumped_diffuse(tree, surface):
     link(tree, diffuse.outputs[0], surface)
 
 
+def noise_displaced_diffuse(tree, surface):
+    """A Diffuse BSDF on a Material Output whose Displacement is a Displacement node (Scale 0.1, midlevel
+    0.5) of a Noise Texture's factor: by the default method, Bump Only, the same bump as the Bump above."""
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    diffuse.inputs["Color"].default_value = (0.75, 0.7, 0.6, 1.0)
+    displacement = node(tree, 'ShaderNodeDisplacement')
+    displacement.inputs["Scale"].default_value = 0.1
+    link(tree, noise_fac(tree, 4.0), displacement.inputs["Height"])
+    link(tree, displacement.outputs[0], surface.node.inputs["Displacement"])
+    link(tree, diffuse.outputs[0], surface)
+
+
 def mixed_by(factor_node, output):
     def build(tree, surface):
         diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
@@ -256,6 +268,7 @@ LIT_MATERIALS = {
     "mix shader by layer weight facing": mixed_by('ShaderNodeLayerWeight', "Facing"),
     "normal map (tangent space) on a diffuse": _normal_mapped_diffuse,
     "procedural bump (noise) on a diffuse": noise_bumped_diffuse,
+    "procedural displacement (noise) on a diffuse": noise_displaced_diffuse,
 }
 
 
@@ -266,9 +279,10 @@ def with_program_materials(scene, material, constant=False):
     for obj in (o for o in scene.objects if o.type == 'MESH' and o.name != "Cube"):
         program_material, tree, output = output_only_material(f"{material} {obj.name}")
         LIT_MATERIALS[material](tree, output.inputs["Surface"])
-        if constant:  # every link of a value into a shader node goes
+        if constant:  # every link of a value into a shader node or the output's Displacement goes
             for link_ in list(tree.links):
-                if link_.to_socket.type != 'SHADER' and link_.to_node.outputs[0].type == 'SHADER':
+                into_shader = bool(link_.to_node.outputs) and link_.to_node.outputs[0].type == 'SHADER'
+                if link_.to_socket.type != 'SHADER' and (into_shader or link_.to_socket.name == "Displacement"):
                     tree.links.remove(link_)
         obj.data.materials.clear()
         obj.data.materials.append(program_material)

@@ -36,7 +36,7 @@ import numpy as np
 from ..native_module import import_native
 from .color import blackbody_color
 from .image import ALPHA, ImageTable
-from .node_program import ProgramRef, compile_socket
+from .node_program import ProgramRef, compile_displacement, compile_socket
 from .nodes import find_input, output_node, uses_nodes
 from .report import ExportReport
 from .shader_tree import REC709, ShaderTreeReader, TextureRef, socket_color, socket_float
@@ -335,6 +335,21 @@ class _MaterialReader(ShaderTreeReader):
                     self.note(f"{normal[0].bl_label} on {node.bl_label}'s Normal ignored")
             return material
 
+    def displaced(self, material, socket):
+        """The material with the Material Output's Displacement as Cycles renders it by the material's
+        displacement method: Bump Only as bump mapping of the shading normal; the true displacement of
+        the other two methods moves the mesh, which the engine does not (noted: bump mapping instead)."""
+        if not material.lobes:
+            return material
+        method = _displacement_method(self.material)
+        if method != 'BUMP':
+            self.note("true displacement not done: bump mapping from the displacement instead")
+        if material.normal_texture is not None:
+            self.note("displacement ignored: the BSDF's own Normal input is its shading normal")
+            return material
+        program = compile_displacement(self, socket)
+        return material if program is None else replace(material, normal_texture=program)
+
     def _bsdf_diffuse(self, node):
         # Roughness above 0 is Cycles' Oren-Nayar lobe (the engine's DIFFUSE with that roughness).
         roughness = min(max(self.value(node, "Roughness"), 0.0), 1.0)
@@ -624,6 +639,15 @@ def _within_lobe_limit(result, note):
     return _keep_lobes(result, kept)
 
 
+def _displacement_method(material):
+    """'BUMP', 'DISPLACEMENT' or 'BOTH': Material.displacement_method (Blender 4.1+), before that Cycles'
+    material settings; Bump Only, the default, where neither is there."""
+    method = getattr(material, "displacement_method", None)
+    if method is None:
+        method = getattr(getattr(material, "cycles", None), "displacement_method", 'BUMP')
+    return method
+
+
 def export_material(material, images=None):
     """EngineMaterial for a Blender material (None: an empty slot, default grey); its textures'
     images go into `images` (an ImageTable shared by the export; by default a table of its own)."""
@@ -651,7 +675,7 @@ def export_material(material, images=None):
                 reader.note("volume ignored")
         displacement = find_input(output, "Displacement")
         if displacement is not None and displacement.is_linked:
-            reader.note("displacement ignored")
+            result = reader.displaced(result, displacement)
         if result.cuts() and any(result.emission):
             # Light samples of an emitter see it whole: its emission must not be cut out at random.
             result = reader.summable(result)

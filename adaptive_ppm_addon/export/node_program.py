@@ -12,7 +12,8 @@ colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, Brick, RGB, Vector and Float Curves, Bump, and Normal Map (on a BSDF's Normal it makes the material's shading normal), through node
+Wave, Magic, Brick, RGB, Vector and Float Curves, Bump, Displacement, and Normal Map (on a BSDF's Normal it makes the
+material's shading normal; so does a Material Output's Displacement, as bump mapping), through node
 groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
@@ -96,12 +97,33 @@ class ProgramCompiler:
     def compile(self, socket, as_float, want=None):
         """ProgramRef of the value at `socket` (a float socket's value if as_float, else `want` or a
         colour), or None with a note naming what could not be compiled."""
+        return self._program(socket, lambda: self.value(socket, 'VALUE' if as_float else (want or 'RGBA')))
+
+    def compile_displacement(self, socket):
+        """ProgramRef of the shading normal that a Material Output's Displacement socket gives as Cycles
+        renders it by its default method, Bump Only (ShaderGraph::bump_from_displacement): a Bump of
+        Strength 1 and Distance 1 on the shading normal, its Height the socket's vector along that normal.
+        None, noted, when a node in it cannot be compiled."""
+        def bump():
+            normal = self._coordinate('NORMAL')  # the same at every step: a step moves the point only
+            zero = (0.0,) * 3
+
+            def height_here():
+                index, constant = self.value(socket, 'VECTOR')
+                return self._add(ProgramNode('VECTOR_MATH', 'DOT_PRODUCT', (index, normal),
+                                             (constant if constant is not None else zero, zero),
+                                             (1.0, 0.0, 0.0, 0.0))), None
+            return self._bump_node((None, None), ((1.0,) * 3, (1.0,) * 3), height_here, None, invert=False), None
+        return self._program(socket, bump)
+
+    def _program(self, socket, build):
+        """ProgramRef of the nodes `build` adds ((index or None, constant) of its value), or None, noted."""
         # Each node nests a few calls: a chain as long as a program may be needs more than Python's
         # default depth (3.11 keeps Python calls off the C stack).
         limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(limit, 20 * self.native.MAX_PROGRAM_NODES))
         try:
-            index, constant = self.value(socket, 'VALUE' if as_float else (want or 'RGBA'))
+            index, constant = build()
             if index is None:  # a constant: a one-node program of it
                 self._constant_node(constant)
         except Unsupported as why:
@@ -320,6 +342,9 @@ class ProgramCompiler:
                             mode=node.rotation_type, parameters=(float(node.invert),))
         if kind == 'BUMP':
             return self._bump(node)
+        if kind == 'DISPLACEMENT':
+            return self._op('DISPLACEMENT', node, ((("Height",), 'VALUE'), (("Midlevel",), 'VALUE'),
+                                                   (("Scale",), 'VALUE'), (("Normal",), 'VECTOR')), mode=node.space)
         if kind in _CURVES:
             return self._curves(node, *_CURVES[kind])
         if kind == 'NORMAL_MAP':
@@ -408,28 +433,36 @@ class ProgramCompiler:
                         reference=image)
 
     def _bump(self, node):
-        """Bump (Strength, Distance, Invert; its Normal linked or the shading normal; chained Bumps): its Height
-        compiled once per step, as Cycles evaluates it at the point and one step along each differential."""
-        if self._bump_step:
-            raise Unsupported("Bump inside a Bump's Height")
+        """Bump (Strength, Distance, Invert; its Normal linked or the shading normal; chained Bumps)."""
         strength_distance, constants = self._inputs(node, (("Strength",), 'VALUE'), (("Distance",), 'VALUE'))
         height = _enabled_input(node, ("Height",))
+
+        def height_here():
+            return self.value(height, 'VALUE') if height is not None else (None, (0.0,) * 3)
+        normal_socket = _enabled_input(node, ("Normal",))
+        normal = None
+        if normal_socket is not None and self.reader.resolve(normal_socket)[1] is not None:
+            normal, _ = self.value(normal_socket, 'VECTOR')
+        return self._bump_node(strength_distance, constants, height_here, normal, invert=node.invert)
+
+    def _bump_node(self, strength_distance, constants, height_here, normal, invert):
+        """A BUMP node: its height compiled once per step by height_here() ((index or None, constant) of
+        it), as Cycles evaluates a Bump's Height at the point and one step along each differential; on
+        `normal` (a node's index, None: the shading normal)."""
+        if self._bump_step:
+            raise Unsupported("Bump inside a Bump's Height")
         heights, height_constants = [], []
         for step in range(self.native.BUMP_STEPS):
             self._bump_step = step
             try:
-                index, constant = self.value(height, 'VALUE') if height is not None else (None, (0.0,) * 3)
+                index, constant = height_here()
             finally:
                 self._bump_step = 0
             heights.append(index)
             height_constants.append(constant if constant is not None else (0.0,) * 3)
-        normal_socket = _enabled_input(node, ("Normal",))
-        normal, normal_constant = (None, (0.0,) * 3)
-        if normal_socket is not None and self.reader.resolve(normal_socket)[1] is not None:
-            normal, _ = self.value(normal_socket, 'VECTOR')
-        return self._add(ProgramNode('BUMP', 0, strength_distance + tuple(heights) + (normal,),
-                                     constants + tuple(height_constants) + (normal_constant,),
-                                     (float(node.invert), 0.0, 0.0, 0.0)))
+        return self._add(ProgramNode('BUMP', 0, tuple(strength_distance) + tuple(heights) + (normal,),
+                                     tuple(constants) + tuple(height_constants) + ((0.0,) * 3,),
+                                     (float(invert), 0.0, 0.0, 0.0)))
 
     def _image(self, node, output_name):
         vector, at = self._vector_or_uv(node, 'UV')
@@ -508,6 +541,11 @@ def _color_mode(node):
 def compile_socket(reader, socket, as_float, want=None):
     """ProgramRef of what feeds `socket`, or None (noted) when a node in it cannot be compiled."""
     return ProgramCompiler(reader).compile(socket, as_float, want)
+
+
+def compile_displacement(reader, socket):
+    """ProgramRef of the shading normal a Material Output's Displacement gives (bump mapping), or None (noted)."""
+    return ProgramCompiler(reader).compile_displacement(socket)
 
 
 def program_rows(program, first, native, texture_index, image_position):

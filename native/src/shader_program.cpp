@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 31, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 32, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -40,6 +40,7 @@ const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", 
 const std::vector<const char*> kNoiseModes = {"FBM", "MULTIFRACTAL", "HYBRID_MULTIFRACTAL", "RIDGED_MULTIFRACTAL",
                                               "HETERO_TERRAIN"};
 const std::vector<const char*> kVoronoiOutputs = {"Distance", "Color", "Position", "Radius"};
+const std::vector<const char*> kDisplacementSpaces = {"OBJECT", "WORLD"};
 
 namespace {
 
@@ -322,6 +323,16 @@ Vec3 bump(float strength, float distance, float here, float along_first, float a
     return safe_normalize(tilted * s + normal * (1.0f - s));
 }
 
+// Cycles' svm_node_displacement: the offset of a Displacement node, along `normal` by height times scale; in
+// object space (mode 0) the normal is taken into the object's frame at unit length and the offset back out,
+// so that it grows with the object's scale.
+Vec3 displacement(int mode, float height, float scale, Vec3 normal, const ShadingContext& at) {
+    if (mode == 1 || !at.object) return normal * (height * scale);
+    const Vec3 n = safe_normalize(at.object->normal_to_object(normal)) * (height * scale);
+    const ObjectFrame& o = *at.object;
+    return o.column[0] * n.x + o.column[1] * n.y + o.column[2] * n.z;
+}
+
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
 Vec3 normal_map(int mode, float strength, Vec3 color, const ShadingContext& at) {
     Vec3 c = (color - Vec3{0.5f, 0.5f, 0.5f}) * 2.0f;
@@ -486,7 +497,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
                                 kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2,
-                                kVectorRotateModes.size(), 2};
+                                kVectorRotateModes.size(), 2, kDisplacementSpaces.size()};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -539,6 +550,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
             reads_object_ = true;  // object-space maps and normals
         }
         if (node.op == NodeOp::Bump) reads_bump_ = true;
+        if (node.op == NodeOp::Displacement && row.mode == 0) reads_object_ = true;
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
@@ -767,6 +779,10 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
                 out = bump(scalar(0), scalar(1), scalar(2), scalar(3), scalar(4), normal, node.parameters[0] != 0.0f, at);
                 break;
             }
+            case NodeOp::Displacement:
+                out = displacement(node.mode, scalar(0) - scalar(1), scalar(2),
+                                   node.inputs[3] < 0 ? at.normal : in(3), at);
+                break;
             case NodeOp::Magic: {
                 const Vec3 color = magic_texture(in(0), scalar(1), static_cast<int>(node.parameters[0]), scalar(2));
                 out = node.mode == 1 ? broadcast(average(color)) : color;

@@ -63,6 +63,8 @@ enum class NodeOp : int {
     VectorRotate,      // mode: kVectorRotateModes; inputs vector, center, axis, angle, rotation; parameter 0: invert
     Brick,             // mode 0: Color, 1: Fac; inputs vector, color 1, color 2, mortar, scale, mortar size, mortar
                        // smooth, bias, brick width, row height; parameters offset, its frequency, squash, its frequency
+    Displacement,      // mode: kDisplacementSpaces; inputs height, midlevel, scale, normal (unlinked: the shading
+                       // normal): the vector Cycles' Displacement node gives, normal (height - midlevel) scale
     Count
 };
 
@@ -92,7 +94,7 @@ enum class NodeCoordinate : int {
 
 // Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
-    kMappingModes, kNormalMapModes, kNoiseModes, kVectorRotateModes;
+    kMappingModes, kNormalMapModes, kNoiseModes, kVectorRotateModes, kDisplacementSpaces;
 constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
 extern const std::vector<const char*> kVoronoiOutputs;  // "Distance", "Color", "Position", "Radius"
 constexpr int kVoronoiLegacyHash = 4;  // added to a Voronoi node's mode: Blender 4.5 and earlier's cell hashes

@@ -221,6 +221,37 @@ def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
 
 
 @pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
+def test_blender_3_bump_maps_a_displacement(tmp_path):
+    # Blender 3.4 keeps the Displacement method in the Cycles settings of the material (Material's own from
+    # 4.1): its default, Bump Only, is bump mapping, not named; Displacement Only is named as bump mapped.
+    blend = _blend_made_by_the_binary(tmp_path, extra="""
+        for index, method in enumerate(('BUMP', 'DISPLACEMENT')):
+            bpy.ops.mesh.primitive_plane_add(size=0.3, location=(0.3 * index - 0.15, 0.0, 0.3))
+            plane = bpy.context.object
+            material = bpy.data.materials.new("displaced " + method.lower())
+            material.use_nodes = True
+            material.cycles.displacement_method = method
+            tree = material.node_tree
+            displacement = tree.nodes.new('ShaderNodeDisplacement')
+            noise = tree.nodes.new('ShaderNodeTexNoise')
+            tree.links.new(noise.outputs["Fac"], displacement.inputs["Height"])
+            tree.links.new(displacement.outputs[0], tree.nodes["Material Output"].inputs["Displacement"])
+            plane.data.materials.append(material)
+        """)
+    output = tmp_path / "displaced.exr"
+    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
+                          "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    said = run.stdout + run.stderr
+    # The warning names each material with its notes in parentheses (one level nested: "(Specular 0.50)").
+    notes = dict(re.findall(r"'(displaced \w+)' \(((?:[^()]|\([^()]*\))*)\)", said))
+    assert "displacement" not in notes.get("displaced bump", ""), notes
+    assert "true displacement not done" in notes.get("displaced displacement", ""), said[-3000:]
+    _check_cornell_image(output, 20, 20)
+
+
+@pytest.mark.skipif(BLENDER is None, reason="no `blender` binary on PATH")
 def test_blender_3_bakes_a_world_laid_out_as_its_environment_textures_read_it(tmp_path):
     # 3.4's panoramic camera is set otherwise than 5.0's (camera.data.cycles.panorama_type): the bake of a world
     # whose colour is its direction must still be laid out as an Environment Texture reads it, to the

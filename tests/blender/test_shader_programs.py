@@ -635,10 +635,10 @@ def test_object_info_matches_cycles(outputs, tmp_path):
             link(tree, info.outputs["Color"], mix.inputs[7])
             link(tree, mix.outputs[2], emission.inputs["Color"])
             return
-        tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
-        tenth.inputs[1].default_value = 0.1
-        link(tree, info.outputs["Object Index"], tenth.inputs[0])
-        three_channels(tree, emission, [info.outputs["Random"], tenth.outputs[0], info.outputs["Alpha"]])
+        scaled = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+        scaled.inputs[1].default_value = 0.1
+        link(tree, info.outputs["Object Index"], scaled.inputs[0])
+        three_channels(tree, emission, [info.outputs["Random"], scaled.outputs[0], info.outputs["Alpha"]])
 
     scene = program_scene(build)
     first = next(o for o in scene.objects if o.type == 'MESH')
@@ -698,10 +698,10 @@ def test_attribute_node_matches_cycles(kind, domain, output, tmp_path):
         attribute.attribute_name = "shade"
         out = attribute.outputs[output]
         if kind == 'INT':  # integers 0 to 3 over the plane: a tenth of them
-            tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
-            tenth.inputs[1].default_value = 0.2
-            link(tree, out, tenth.inputs[0])
-            out = tenth.outputs[0]
+            scaled = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+            scaled.inputs[1].default_value = 0.2
+            link(tree, out, scaled.inputs[0])
+            out = scaled.outputs[0]
         link(tree, out, emission.inputs["Color"])
 
     scene = program_scene(build)
@@ -738,11 +738,11 @@ def test_object_info_material_index_matches_cycles(tmp_path):
     """Object Info's Material Index is the material's Pass Index, in both engines."""
     def build(tree, emission):
         info = node(tree, 'ShaderNodeObjectInfo')
-        tenth = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
-        tenth.inputs[1].default_value = 0.1
-        link(tree, info.outputs["Material Index"], tenth.inputs[0])
+        scaled = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+        scaled.inputs[1].default_value = 0.1
+        link(tree, info.outputs["Material Index"], scaled.inputs[0])
         x, _, _ = separate_generated(tree)
-        three_channels(tree, emission, [tenth.outputs[0], x, tenth.outputs[0]])
+        three_channels(tree, emission, [scaled.outputs[0], x, scaled.outputs[0]])
 
     scene = program_scene(build)
     next(o for o in scene.objects if o.type == 'MESH').active_material.pass_index = 7
@@ -1012,6 +1012,115 @@ def test_a_bump_shades_as_in_cycles(empty_file, tmp_path, case):
 def test_a_bump_of_strength_zero_is_no_bump(empty_file, tmp_path):
     """Strength 0 gives the mesh's own normal exactly: the image equals the one without the Bump."""
     assert_strength_zero_is_the_plain_material(lambda: bumped('noise', strength=0.0), tmp_path)
+
+
+# -- Displacement: Cycles' default method, Bump Only, bumps the shading normal ---------------------------
+
+@pytest.mark.parametrize("space,scale", [('OBJECT', (1.0, 1.0, 1.0)), ('OBJECT', (2.0, 0.7, 1.3)),
+                                         ('WORLD', (2.0, 0.7, 1.3))])
+def test_the_displacement_node_gives_cycles_vector(space, scale, tmp_path):
+    """The Displacement node's output itself (0.5 + 0.5 times it as the emission) on a turned sphere: along the
+    normal, in object space grown by the object's scale in the normal's direction, in world space not."""
+    def build(tree, emission):
+        displacement = node(tree, 'ShaderNodeDisplacement', space=space)
+        displacement.inputs["Midlevel"].default_value = 0.3
+        displacement.inputs["Scale"].default_value = 0.4
+        link(tree, height_of(tree, 'noise'), displacement.inputs["Height"])
+        half = node(tree, 'ShaderNodeVectorMath', operation='MULTIPLY_ADD')
+        half.inputs[1].default_value = half.inputs[2].default_value = (0.5, 0.5, 0.5)
+        link(tree, displacement.outputs[0], half.inputs[0])
+        link(tree, half.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build, shape='SPHERE')
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    sphere.rotation_euler = (0.4, 0.2, 0.7)
+    sphere.scale = scale
+    assert_agrees(*render_both(scene, tmp_path))
+
+
+def displaced(height, space='OBJECT', shader='ShaderNodeBsdfDiffuse', node_between=True):
+    """A material builder: `shader` on the Surface and height_of(`height`) on the Displacement, through a
+    Displacement node in `space` (midlevel 0.5, scale 0.3: as a Bump of distance 0.3), or (not node_between)
+    times 0.3 straight onto the vector socket (each component the height: its dot with the normal)."""
+    def build(tree, surface):
+        bsdf = node(tree, shader)
+        if shader == 'ShaderNodeBsdfGlossy':
+            bsdf.inputs["Roughness"].default_value = 0.3
+        value = height_of(tree, height)
+        if node_between:
+            displacement = node(tree, 'ShaderNodeDisplacement', space=space)
+            displacement.inputs["Scale"].default_value = 0.3
+            link(tree, value, displacement.inputs["Height"])
+            value = displacement.outputs[0]
+        else:
+            scaled = node(tree, 'ShaderNodeMath', operation='MULTIPLY')
+            scaled.inputs[1].default_value = 0.3
+            link(tree, value, scaled.inputs[0])
+            value = scaled.outputs[0]
+        link(tree, value, surface.node.inputs["Displacement"])
+        link(tree, bsdf.outputs[0], surface)
+    return build
+
+
+DISPLACEMENT_CASES = {
+    "noise in object space on a diffuse plane": dict(height='noise'),
+    "wave in world space on a glossy plane": dict(height='wave', space='WORLD', shader='ShaderNodeBsdfGlossy'),
+    "noise straight on the socket": dict(height='noise', node_between=False),
+    "noise on a diffuse sphere": dict(height='noise', shape='SPHERE'),
+    "noise seen from the back": dict(height='noise', flipped=True),
+}
+
+
+@pytest.mark.parametrize("case", DISPLACEMENT_CASES)
+def test_a_displacement_shades_as_in_cycles(empty_file, tmp_path, case):
+    options = dict(DISPLACEMENT_CASES[case])
+    shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
+    scene = normal_map_scene(displaced(**options), shape, flipped)
+    assert_shading_normal_agrees(scene, tmp_path, case)
+
+
+def displacement_material(method, bsdf_normal=False):
+    """A Diffuse material with a noise Displacement by `method`; bsdf_normal: a Bump on the BSDF's Normal too."""
+    material, tree, output = output_only_material(f"displaced {method}")
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    link(tree, diffuse.outputs[0], output.inputs["Surface"])
+    displacement = node(tree, 'ShaderNodeDisplacement')
+    link(tree, height_of(tree, 'noise'), displacement.inputs["Height"])
+    link(tree, displacement.outputs[0], output.inputs["Displacement"])
+    material.displacement_method = method
+    if bsdf_normal:
+        bump = node(tree, 'ShaderNodeBump')
+        link(tree, height_of(tree, 'wave'), bump.inputs["Height"])
+        link(tree, bump.outputs[0], diffuse.inputs["Normal"])
+    return material
+
+
+def program_ops(program):
+    return [n.op for n in program.nodes]
+
+
+def test_bump_only_displacement_is_the_shading_normal_without_a_note(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    exported = export_material(displacement_material('BUMP'))
+    assert exported.notes == []
+    ops = program_ops(exported.normal_texture)
+    assert ops[-1] == 'BUMP' and ops.count('DISPLACEMENT') == 3 and ops.count('NOISE') == 3, ops
+
+
+def test_true_displacement_is_said_and_bump_mapped(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    for method in ('DISPLACEMENT', 'BOTH'):
+        exported = export_material(displacement_material(method))
+        assert any("true displacement not done" in note for note in exported.notes), exported.notes
+        assert program_ops(exported.normal_texture)[-1] == 'BUMP'
+
+
+def test_a_bsdf_normal_wins_over_the_displacement_and_that_is_said(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    exported = export_material(displacement_material('BUMP', bsdf_normal=True))
+    assert any("displacement ignored" in note for note in exported.notes), exported.notes
+    ops = program_ops(exported.normal_texture)
+    assert 'WAVE' in ops and 'DISPLACEMENT' not in ops, ops
 
 
 def test_a_program_that_overflows_reads_as_zero_not_nan(tmp_path):

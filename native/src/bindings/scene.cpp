@@ -90,7 +90,8 @@ void bind_scene(nb::module_& m) {
     const char* op_names[] = {"COORDINATE", "IMAGE", "CHECKER", "MATH", "VECTOR_MATH", "MIX", "MIX_VECTOR",
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
                               "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
-                              "NORMAL_MAP", "NOISE", "GRADIENT", "WHITE_NOISE", "VORONOI", "WAVE", "MAGIC", "BUMP", "CURVES", "VECTOR_ROTATE", "BRICK"};
+                              "NORMAL_MAP", "NOISE", "GRADIENT", "WHITE_NOISE", "VORONOI", "WAVE", "MAGIC", "BUMP", "CURVES", "VECTOR_ROTATE", "BRICK",
+                              "DISPLACEMENT"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
@@ -112,6 +113,7 @@ void bind_scene(nb::module_& m) {
     modes["GRADIENT"] = names(kGradientTypes);
     modes["VORONOI"] = names(kVoronoiOutputs);
     modes["VECTOR_ROTATE"] = names(kVectorRotateModes);
+    modes["DISPLACEMENT"] = names(kDisplacementSpaces);
     m.attr("NOISE_COLOR") = kNoiseColor;
     m.attr("VORONOI_LEGACY_HASH") = kVoronoiLegacyHash;
     m.attr("NODE_INPUTS") = kNodeInputs;
