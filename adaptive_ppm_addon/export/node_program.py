@@ -12,9 +12,9 @@ colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, Brick, RGB, Vector and Float Curves, Bump, Displacement, and Normal Map (on a BSDF's Normal it makes the
-material's shading normal; so does a Material Output's Displacement, as bump mapping), through node
-groups and reroutes.
+Wave, Magic, Brick, RGB, Vector and Float Curves, Vector Transform (world and object), Bump, Displacement,
+and Normal Map (on a BSDF's Normal it makes the material's shading normal; so does a Material Output's
+Displacement, as bump mapping), through node groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
 from dataclasses import dataclass
@@ -342,6 +342,13 @@ class ProgramCompiler:
                             mode=node.rotation_type, parameters=(float(node.invert),))
         if kind == 'BUMP':
             return self._bump(node)
+        if kind == 'VECT_TRANSFORM':
+            spaces = (node.convert_from, node.convert_to)
+            if 'CAMERA' in spaces and spaces[0] != spaces[1]:
+                raise Unsupported("Vector Transform to or from camera space")
+            direction = 2 if spaces[0] == spaces[1] else (1 if spaces[0] == 'OBJECT' else 0)
+            return self._op('VECTOR_TRANSFORM', node, ((("Vector",), 'VECTOR'),), mode=node.vector_type,
+                            parameters=(float(direction),))
         if kind == 'DISPLACEMENT':
             return self._op('DISPLACEMENT', node, ((("Height",), 'VALUE'), (("Midlevel",), 'VALUE'),
                                                    (("Scale",), 'VALUE'), (("Normal",), 'VECTOR')), mode=node.space)

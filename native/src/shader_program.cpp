@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 32, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 33, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -41,6 +41,7 @@ const std::vector<const char*> kNoiseModes = {"FBM", "MULTIFRACTAL", "HYBRID_MUL
                                               "HETERO_TERRAIN"};
 const std::vector<const char*> kVoronoiOutputs = {"Distance", "Color", "Position", "Radius"};
 const std::vector<const char*> kDisplacementSpaces = {"OBJECT", "WORLD"};
+const std::vector<const char*> kVectorTransformTypes = {"POINT", "VECTOR", "NORMAL"};
 
 namespace {
 
@@ -333,6 +334,23 @@ Vec3 displacement(int mode, float height, float scale, Vec3 normal, const Shadin
     return o.column[0] * n.x + o.column[1] * n.y + o.column[2] * n.z;
 }
 
+// Cycles' svm_node_vector_transform between the world and the object (direction 0: world to object, 1:
+// object to world, 2: the same space) of a point, vector or normal (type 0, 1, 2); unchanged for the world,
+// which has no object.
+Vec3 vector_transform(int type, int direction, Vec3 v, const ShadingContext& at) {
+    if (direction == 2 || !at.object) return v;
+    const ObjectFrame& o = *at.object;
+    if (direction == 1) {
+        if (type == 2) return o.normal_to_world(v);
+        const Vec3 d = o.column[0] * v.x + o.column[1] * v.y + o.column[2] * v.z;
+        return type == 0 ? d + o.translation : d;
+    }
+    if (type == 0) return o.point_to_object(v);
+    if (type == 2) return safe_normalize(o.normal_to_object(v));
+    if (o.det == 0.0f) return {0, 0, 0};
+    return Vec3{dot(o.adjugate[0], v), dot(o.adjugate[1], v), dot(o.adjugate[2], v)} / o.det;  // A^-1 v
+}
+
 // Cycles' svm_node_normal_map: the normal a Normal Map node gives, in world space, facing the viewer.
 Vec3 normal_map(int mode, float strength, Vec3 color, const ShadingContext& at) {
     Vec3 c = (color - Vec3{0.5f, 0.5f, 0.5f}) * 2.0f;
@@ -497,7 +515,8 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                 kMixModes.size(), 1, 2, 1, 1, 1, 1, 3, 1, 2, kMapRangeModes.size(), 1, 2, 2,
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
                                 kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2,
-                                kVectorRotateModes.size(), 2, kDisplacementSpaces.size()};
+                                kVectorRotateModes.size(), 2, kDisplacementSpaces.size(),
+                                kVectorTransformTypes.size()};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -524,6 +543,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         }
         if (op == NodeOp::Magic) choice(0, 11, 0, "depth");
         if (op == NodeOp::Coordinate) choice(0, kBumpSteps, 0, "bump step");
+        if (op == NodeOp::VectorTransform) choice(0, 3, 0, "direction");
         if (op == NodeOp::Brick) {
             choice(1, 100, 0, "offset frequency");  // Blender's ranges: 1-99
             choice(3, 100, 0, "squash frequency");
@@ -551,6 +571,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         }
         if (node.op == NodeOp::Bump) reads_bump_ = true;
         if (node.op == NodeOp::Displacement && row.mode == 0) reads_object_ = true;
+        if (node.op == NodeOp::VectorTransform && row.parameters[0] != 2.0f) reads_object_ = true;
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
@@ -782,6 +803,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
             case NodeOp::Displacement:
                 out = displacement(node.mode, scalar(0) - scalar(1), scalar(2),
                                    node.inputs[3] < 0 ? at.normal : in(3), at);
+                break;
+            case NodeOp::VectorTransform:
+                out = vector_transform(node.mode, static_cast<int>(node.parameters[0]), in(0), at);
                 break;
             case NodeOp::Magic: {
                 const Vec3 color = magic_texture(in(0), scalar(1), static_cast<int>(node.parameters[0]), scalar(2));

@@ -65,6 +65,8 @@ enum class NodeOp : int {
                        // smooth, bias, brick width, row height; parameters offset, its frequency, squash, its frequency
     Displacement,      // mode: kDisplacementSpaces; inputs height, midlevel, scale, normal (unlinked: the shading
                        // normal): the vector Cycles' Displacement node gives, normal (height - midlevel) scale
+    VectorTransform,   // mode: kVectorTransformTypes; input 0; parameter 0: 0 world to object, 1 object to world,
+                       // 2 unchanged (the same space)
     Count
 };
 
@@ -94,7 +96,7 @@ enum class NodeCoordinate : int {
 
 // Blender's identifiers of each op's modes, in the modes' order (Python maps names through these).
 extern const std::vector<const char*> kMathModes, kVectorMathModes, kMixModes, kMapRangeModes, kCoordinateModes,
-    kMappingModes, kNormalMapModes, kNoiseModes, kVectorRotateModes, kDisplacementSpaces;
+    kMappingModes, kNormalMapModes, kNoiseModes, kVectorRotateModes, kDisplacementSpaces, kVectorTransformTypes;
 constexpr int kNoiseColor = 8;  // added to a Noise node's mode: its Color output (else Fac)
 extern const std::vector<const char*> kVoronoiOutputs;  // "Distance", "Color", "Position", "Radius"
 constexpr int kVoronoiLegacyHash = 4;  // added to a Voronoi node's mode: Blender 4.5 and earlier's cell hashes

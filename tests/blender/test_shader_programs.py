@@ -1014,6 +1014,55 @@ def test_a_bump_of_strength_zero_is_no_bump(empty_file, tmp_path):
     assert_strength_zero_is_the_plain_material(lambda: bumped('noise', strength=0.0), tmp_path)
 
 
+# -- Vector Transform between the world and the object ------------------------------------------------------
+
+VECTOR_TRANSFORM_CASES = [  # (type, from, to, the Geometry or Texture Coordinate output transformed)
+    ('POINT', 'WORLD', 'OBJECT', "Position"), ('VECTOR', 'WORLD', 'OBJECT', "Incoming"),
+    ('NORMAL', 'WORLD', 'OBJECT', "Normal"), ('POINT', 'OBJECT', 'WORLD', "Object"),
+    ('VECTOR', 'OBJECT', 'WORLD', "Object"), ('NORMAL', 'OBJECT', 'WORLD', "Object"),
+    ('VECTOR', 'WORLD', 'WORLD', "Incoming"),
+]
+
+
+@pytest.mark.parametrize("kind,source,target,what", VECTOR_TRANSFORM_CASES)
+def test_the_vector_transform_node_gives_cycles_vector(kind, source, target, what, tmp_path):
+    """The node's output (a quarter of it plus one half, as the emission) on a sphere turned, moved and scaled
+    1.4 x 0.7 x 0.6, so that every part of the object's transform shows: its translation (points), its linear
+    part (vectors, exactly A or its inverse), the inverse transpose at unit length (normals)."""
+    def build(tree, emission):
+        if what == "Object":
+            coordinate = node(tree, 'ShaderNodeTexCoord').outputs["Object"]
+        else:
+            coordinate = node(tree, 'ShaderNodeNewGeometry').outputs[what]
+        transform = node(tree, 'ShaderNodeVectorTransform', vector_type=kind, convert_from=source,
+                         convert_to=target)
+        link(tree, coordinate, transform.inputs["Vector"])
+        quarter = node(tree, 'ShaderNodeVectorMath', operation='MULTIPLY_ADD')
+        quarter.inputs[1].default_value = (0.25, 0.25, 0.25)
+        quarter.inputs[2].default_value = (0.5, 0.5, 0.5)
+        link(tree, transform.outputs[0], quarter.inputs[0])
+        link(tree, quarter.outputs[0], emission.inputs["Color"])
+
+    scene = program_scene(build, shape='SPHERE')
+    sphere = next(o for o in scene.objects if o.type == 'MESH')
+    sphere.rotation_euler = (0.4, 0.2, 0.7)
+    sphere.scale = (1.4, 0.7, 0.6)
+    sphere.location = (0.1, -0.2, 0.3)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
+def test_a_vector_transform_to_camera_space_is_named(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    material, tree, output = output_only_material("camera space")
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    link(tree, diffuse.outputs[0], output.inputs["Surface"])
+    transform = node(tree, 'ShaderNodeVectorTransform', convert_from='WORLD', convert_to='CAMERA')
+    link(tree, node(tree, 'ShaderNodeNewGeometry').outputs["Position"], transform.inputs["Vector"])
+    link(tree, transform.outputs[0], diffuse.inputs["Color"])
+    exported = export_material(material)
+    assert any("Vector Transform to or from camera space" in note for note in exported.notes), exported.notes
+
+
 # -- Displacement: Cycles' default method, Bump Only, bumps the shading normal ---------------------------
 
 @pytest.mark.parametrize("space,scale", [('OBJECT', (1.0, 1.0, 1.0)), ('OBJECT', (2.0, 0.7, 1.3)),

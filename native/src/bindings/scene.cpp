@@ -91,7 +91,7 @@ void bind_scene(nb::module_& m) {
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
                               "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
                               "NORMAL_MAP", "NOISE", "GRADIENT", "WHITE_NOISE", "VORONOI", "WAVE", "MAGIC", "BUMP", "CURVES", "VECTOR_ROTATE", "BRICK",
-                              "DISPLACEMENT"};
+                              "DISPLACEMENT", "VECTOR_TRANSFORM"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
@@ -114,6 +114,7 @@ void bind_scene(nb::module_& m) {
     modes["VORONOI"] = names(kVoronoiOutputs);
     modes["VECTOR_ROTATE"] = names(kVectorRotateModes);
     modes["DISPLACEMENT"] = names(kDisplacementSpaces);
+    modes["VECTOR_TRANSFORM"] = names(kVectorTransformTypes);
     m.attr("NOISE_COLOR") = kNoiseColor;
     m.attr("VORONOI_LEGACY_HASH") = kVoronoiLegacyHash;
     m.attr("NODE_INPUTS") = kNodeInputs;
