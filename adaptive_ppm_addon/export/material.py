@@ -102,6 +102,10 @@ class EngineMaterial:
         """The names of the mesh attributes its programs read ('': the mesh's render color attribute)."""
         return set().union(*(t.attribute_names() for t in self._textures() if isinstance(t, ProgramRef)))
 
+    def object_attributes(self):
+        """The (type, name) of the Object, Instancer and View Layer attributes its programs read."""
+        return set().union(*(t.object_attributes() for t in self._textures() if isinstance(t, ProgramRef)))
+
     def reads_uv(self):
         """Whether some texture of it reads the UV map (an image, or a program's UV coordinates)."""
         return any(t is not None and (not isinstance(t, ProgramRef) or t.reads_uv() or t.reads_tangents())

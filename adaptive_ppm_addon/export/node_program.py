@@ -32,6 +32,7 @@ _TEXTURE_COORDINATE = {"UV": 'UV', "Generated": 'GENERATED', "Object": 'OBJECT',
                        "Reflection": 'REFLECTION'}
 _GEOMETRY = {"Position": 'POSITION', "Normal": 'NORMAL', "Incoming": 'INCOMING'}
 _COLOR_ATTRIBUTE_MODES = ('COLOR_ATTRIBUTE', 'COLOR_ATTRIBUTE_ALPHA')
+_OBJECT_ATTRIBUTE_MODES = ('OBJECT_ATTRIBUTE', 'OBJECT_ATTRIBUTE_ALPHA')  # reference_name: (type, name)
 _OBJECT_INFO = {"Location": 'OBJECT_LOCATION', "Color": 'OBJECT_COLOR', "Alpha": 'OBJECT_ALPHA',
                 "Object Index": 'OBJECT_INDEX', "Random": 'OBJECT_RANDOM'}
 _COMPONENT = {"X": 0, "Y": 1, "Z": 2, "R": 0, "G": 1, "B": 2, "Red": 0, "Green": 1, "Blue": 2,
@@ -75,6 +76,11 @@ class ProgramRef:
         """The names of the attributes its Color Attribute and Attribute nodes read ('': the mesh's render color
         attribute)."""
         return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _COLOR_ATTRIBUTE_MODES}
+
+    def object_attributes(self):
+        """The (type, name) of the attributes its Attribute nodes of the Object, Instancer and View Layer types
+        read (export/object_attributes.py)."""
+        return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _OBJECT_ATTRIBUTE_MODES}
 
 
 class Unsupported(Exception):
@@ -364,11 +370,15 @@ class ProgramCompiler:
         """Attribute of the Geometry type: a mesh attribute by name (a colour, float, integer, boolean, vector or
         UV map; export/mesh.py reads it per corner as Cycles converts it). Color and Vector are its value, Fac
         the mean of its components (a 2D vector's, a UV map's: its first, as Cycles reads a float2), Alpha a
-        colour's alpha (1 for the others)."""
-        if node.attribute_type != 'GEOMETRY':
-            raise Unsupported(f"Attribute of the {node.attribute_type.replace('_', ' ').title()} type")
+        colour's alpha (1 for the others). Of the Object, Instancer and View Layer types: a value per object
+        (export/object_attributes.py), its Fac the mean of its colour."""
         if not node.attribute_name:  # no attribute of that name: Cycles reads 0
             return self._constant_node((0.0,) * 3)
+        if node.attribute_type != 'GEOMETRY':
+            mode = 'OBJECT_ATTRIBUTE_ALPHA' if output_name == "Alpha" else 'OBJECT_ATTRIBUTE'
+            value = self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
+                                          reference_name=(node.attribute_type, node.attribute_name)))
+            return self._add(ProgramNode('CONVERT', 1, (value,), ((0.0,) * 3,))) if output_name == "Fac" else value
         mode = 'COLOR_ATTRIBUTE_ALPHA' if output_name == "Alpha" else 'COLOR_ATTRIBUTE'
         value = self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0),
                                       reference_name=node.attribute_name))
@@ -555,12 +565,19 @@ def compile_displacement(reader, socket):
     return ProgramCompiler(reader).compile_displacement(socket)
 
 
-def program_rows(program, first, native, texture_index, image_position):
+def program_rows(program, first, native, texture_index, image_position, attribute_slots):
     """The node records of a program placed at row `first`: op and mode numbers from the engine's
     NODE_OPS and NODE_MODES, inputs as rows, references as texture rows (`texture_index`: TextureRef ->
-    row) or image rows (`image_position`: the ImageTable's index -> row)."""
+    row) or image rows (`image_position`: the ImageTable's index -> row), an object attribute's
+    (type, name) as its slot (`attribute_slots`; parameter 1)."""
     rows = []
     for node in program.nodes:
+        if node.op == 'COORDINATE' and node.mode in _OBJECT_ATTRIBUTE_MODES:
+            slot = attribute_slots.get(node.reference_name)
+            if slot is None:  # past the slots the engine has (the export names it): 0, as a missing attribute
+                node = ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3,) * 3)
+            else:
+                node = ProgramNode('COORDINATE', node.mode, parameters=(node.parameters[0], float(slot), 0.0, 0.0))
         mode = node.mode
         if node.op == 'NOISE':
             kind, color = mode

@@ -19,6 +19,7 @@ from .material import export_material
 from .mesh import is_degenerate_matrix, read_mesh, transform_to_world
 from .node_program import TABLE_OPS, ProgramRef, program_rows
 from .shader_tree import TextureRef
+from .object_attributes import AttributeSlots
 from .object_visibility import BOUNCE_RAYS, DEFAULT as DEFAULT_VISIBILITY, object_visibility
 from .report import ExportReport
 from .world import export_world
@@ -81,9 +82,10 @@ class _MaterialTable:
             self.cryptomatte_name.append(cryptomatte.NO_MATERIAL if material is None else material.original.name)
         return self.index_of[(key, visibility)]
 
-    def arrays(self, native, world_texture=None):
+    def arrays(self, native, world_texture=None, attribute_slots=None):
         """(materials, lobes, textures, images and image_pixels of native.Scene; the index of
-        world_texture, the world's Environment Texture, among the textures, or -1)."""
+        world_texture, the world's Environment Texture, among the textures, or -1). attribute_slots:
+        (type, name) -> slot of the objects' attributes (AttributeSlots.slots)."""
         if not self.entries:
             self.index(None)
         ids = {name: cryptomatte.id_of(name) for name in set(self.cryptomatte_name)}
@@ -131,7 +133,7 @@ class _MaterialTable:
             for r in textures:
                 if isinstance(r, ProgramRef):
                     first = len(nodes)
-                    nodes.extend(program_rows(r, first, native, textures, image_position))
+                    nodes.extend(program_rows(r, first, native, textures, image_position, attribute_slots or {}))
                     rows.append(dict(image=-1, first_node=first, last_node=len(nodes) - 1, scale=r.scale))
                     continue
                 rows.append(dict(image=image_position[r.image], interpolation=getattr(native, r.interpolation),
@@ -206,6 +208,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     parts = []            # (world positions, object-local triangle indices, triangle material, world normals, uvs,
                           # world tangents, color attribute)
     objects = []          # per part: its object record (the Object Index pass, Cryptomatte)
+    attributes = AttributeSlots(native.OBJECT_ATTRIBUTES)  # per part: its Object, Instancer, View Layer attributes
     crypto_ids = {}       # name -> its Cryptomatte id (instances share names)
     cryptomatte_names = {"CryptoObject": set(), "CryptoAsset": set()}  # and CryptoMaterial, below
     lights = []
@@ -278,6 +281,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
                             cryptomatte_asset=crypto_ids[asset], matrix=matrix[:3],
                             texture_space=texture_space(obj.data), color=tuple(obj.color),
                             random=object_random(instance, native)))
+        attributes.add_object(set().union(*(materials.exported(m).object_attributes() for m in slots)), instance,
+                              view_layer)
         cryptomatte_names["CryptoObject"].add(name)
         cryptomatte_names["CryptoAsset"].add(asset)
         object_count += 1
@@ -303,6 +308,12 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
         triangle_material=np.concatenate([p[2] for p in parts]),
     )
     cryptomatte_names["CryptoMaterial"] = set(materials.cryptomatte_name)
+    attribute_slots = attributes.slots()
+    if attributes.dropped():
+        report.warn(f"More than {native.OBJECT_ATTRIBUTES} object attributes read: "
+                    f"{', '.join(repr(name) for _, name in attributes.dropped())} read as 0")
+    for index, record in enumerate(objects):
+        record["attributes"] = attributes.values(index, attribute_slots)
     if objects:
         scene_arrays["objects"] = native.records("object", objects)
         scene_arrays["triangle_object"] = np.repeat(np.arange(len(objects), dtype=np.uint32),
@@ -313,7 +324,7 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
             normals if normals is not None else _flat_corner_normals(positions, triangles)
             for positions, triangles, _, normals, _, _, _ in parts])
     world = export_world(scene.world, materials.images, report, scene.frame_current)
-    material_arrays, world_texture = materials.arrays(native, world.texture)
+    material_arrays, world_texture = materials.arrays(native, world.texture, attribute_slots)
     scene_arrays.update(material_arrays)
     if "textures" in scene_arrays:
         # Textured materials read the render UV map; meshes without one read (0, 0), as in Cycles.

@@ -72,6 +72,9 @@ struct RecordLayout<MaterialRecord> {
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
 
 // One object instance the triangles belong to (SceneInput::triangle_object).
+// The slots of Object and Instancer attributes a scene's programs may read (distinct names).
+constexpr int kObjectAttributes = 8;
+
 struct ObjectRecord {
     int32_t pass_index = 0;
     float cryptomatte_object = 0;
@@ -80,12 +83,15 @@ struct ObjectRecord {
     float texture_space[2][3] = {{0, 0, 0}, {1, 1, 1}};  // the mesh's texture space: location, size
     float color[4] = {1, 1, 1, 1};  // Object > Viewport Display > Color (Object Info's Color and Alpha)
     float random = 0;               // Object Info's Random
+    // The Attribute nodes of the Object and Instancer types: the values of the scene's attribute slots (the
+    // names its programs read, each a slot) for this object, RGBA; 0 where it has none.
+    float attributes[kObjectAttributes][4] = {};
 };
 template <>
 struct RecordLayout<ObjectRecord> {
     static constexpr const char* name = "object";
     static constexpr const char* table = "objects";
-    static constexpr std::array<RecordField, 7> fields = {
+    static constexpr std::array<RecordField, 8> fields = {
         APPM_FIELD(ObjectRecord, pass_index, any(), "Object > Relations > Pass Index: the Object Index pass"),
         APPM_FIELD(ObjectRecord, cryptomatte_object, any(), "its Cryptomatte id: the hash of its name as a float"),
         APPM_FIELD(ObjectRecord, cryptomatte_asset, any(),
@@ -97,6 +103,8 @@ struct RecordLayout<ObjectRecord> {
         APPM_FIELD(ObjectRecord, color, any(), "the object's colour and alpha (Object Info's Color, Alpha)"),
         APPM_FIELD(ObjectRecord, random, any(),
                    "Object Info's Random: the instance's random id / 0xFFFFFFFF, in float32 as Cycles computes it"),
+        APPM_FIELD(ObjectRecord, attributes, any(),
+                   "per attribute slot (OBJECT_ATTRIBUTES of them), the RGBA of its Object or Instancer attribute"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));

@@ -33,7 +33,8 @@ const std::vector<const char*> kMapRangeModes = {"LINEAR", "STEPPED", "SMOOTHSTE
 const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", "OBJECT_NORMAL",
                                                    "POSITION", "NORMAL", "INCOMING", "REFLECTION",
                                                    "OBJECT_LOCATION", "OBJECT_COLOR", "OBJECT_ALPHA", "OBJECT_INDEX",
-                                                   "OBJECT_RANDOM", "COLOR_ATTRIBUTE", "COLOR_ATTRIBUTE_ALPHA"};
+                                                   "OBJECT_RANDOM", "COLOR_ATTRIBUTE", "COLOR_ATTRIBUTE_ALPHA",
+                                                   "OBJECT_ATTRIBUTE", "OBJECT_ATTRIBUTE_ALPHA"};
 const std::vector<const char*> kVectorRotateModes = {"AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
@@ -266,7 +267,7 @@ Vec3 vector_rotate(int mode, Vec3 v, Vec3 center, Vec3 axis, float angle, Vec3 r
     return p * c + cross(a, p) * s + a * (dot(a, p) * (1.0f - c)) + center;  // Rodrigues' rotation
 }
 
-Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
+Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step, int slot) {
     // A Bump's step moves the point and its UV; normals and the view stay (as in Cycles' bump evaluation).
     Vec3 position = at.position;
     float uv[2] = {at.uv[0], at.uv[1]};
@@ -300,6 +301,12 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step) {
         case NodeCoordinate::ObjectRandom: return broadcast(at.object ? at.object->random : 0.0f);
         case NodeCoordinate::ColorAttribute: return at.attribute_color;
         case NodeCoordinate::ColorAttributeAlpha: return broadcast(at.attribute_alpha);
+        case NodeCoordinate::ObjectAttribute:
+        case NodeCoordinate::ObjectAttributeAlpha: {  // nothing for the world
+            if (!at.object) return {0, 0, 0};
+            const float* rgba = at.object->attributes[slot];
+            return which == NodeCoordinate::ObjectAttribute ? Vec3{rgba[0], rgba[1], rgba[2]} : broadcast(rgba[3]);
+        }
         default: return {0, 0, 0};
     }
 }
@@ -409,6 +416,7 @@ ObjectFrame ObjectFrame::of(const ObjectRecord& record) {
     f.color = {record.color[0], record.color[1], record.color[2]};
     f.alpha = record.color[3];
     f.random = record.random;
+    std::copy(&record.attributes[0][0], &record.attributes[0][0] + 4 * kObjectAttributes, &f.attributes[0][0]);
     f.pass_index = static_cast<float>(record.pass_index);
     return f;
 }
@@ -543,6 +551,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         }
         if (op == NodeOp::Magic) choice(0, 11, 0, "depth");
         if (op == NodeOp::Coordinate) choice(0, kBumpSteps, 0, "bump step");
+        if (op == NodeOp::Coordinate) choice(1, kObjectAttributes, 0, "attribute slot");
         if (op == NodeOp::VectorTransform) choice(0, 3, 0, "direction");
         if (op == NodeOp::Brick) {
             choice(1, 100, 0, "offset frequency");  // Blender's ranges: 1-99
@@ -576,7 +585,8 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
                             which == NodeCoordinate::ObjectNormal ||
-                            (which >= NodeCoordinate::ObjectLocation && which <= NodeCoordinate::ObjectRandom);
+                            (which >= NodeCoordinate::ObjectLocation && which <= NodeCoordinate::ObjectRandom) ||
+                            which == NodeCoordinate::ObjectAttribute || which == NodeCoordinate::ObjectAttributeAlpha;
             reads_color_attribute_ = reads_color_attribute_ || which == NodeCoordinate::ColorAttribute ||
                                      which == NodeCoordinate::ColorAttributeAlpha;
         }
@@ -597,7 +607,8 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
         Vec3 out{0, 0, 0};
         switch (node.op) {
             case NodeOp::Coordinate:
-                out = coordinate(static_cast<NodeCoordinate>(node.mode), at, static_cast<int>(node.parameters[0]));
+                out = coordinate(static_cast<NodeCoordinate>(node.mode), at, static_cast<int>(node.parameters[0]),
+                                 static_cast<int>(node.parameters[1]));
                 break;
             case NodeOp::Image: {
                 const Vec3 uv = in(0);

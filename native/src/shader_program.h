@@ -91,6 +91,8 @@ enum class NodeCoordinate : int {
     ObjectRandom,
     ColorAttribute,       // Color Attribute: the mesh's color attribute (one per mesh), its colour and alpha
     ColorAttributeAlpha,
+    ObjectAttribute,       // an Attribute node of the Object or Instancer type: its colour, its alpha; parameter 1:
+    ObjectAttributeAlpha,  // the slot (ObjectRecord::attributes)
     Count
 };
 
@@ -111,6 +113,7 @@ struct ObjectFrame {
     Vec3 texture_location, texture_size;
     Vec3 color{1, 1, 1};  // Object Info's
     float alpha = 1, random = 0, pass_index = 0;
+    float attributes[kObjectAttributes][4] = {};  // ObjectRecord::attributes
 
     static ObjectFrame of(const ObjectRecord& record);
     // A^-1 (p - translation); the origin where A is singular.

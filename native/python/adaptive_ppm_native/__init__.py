@@ -41,6 +41,7 @@ from ._core import (  # noqa: F401  (re-exported API)
     NODE_OPS,
     NODE_SETTINGS,
     NOISE_COLOR,
+    OBJECT_ATTRIBUTES,
     PASS_SCRATCH_BYTES_PER_PIXEL,
     POINT,
     RAY_CAMERA,
@@ -67,7 +68,7 @@ from .records import RECORD_KINDS, record_dtype, record_fields, record_table, re
 __all__ = [
     "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "tile_buffer_bytes", "PASS_SCRATCH_BYTES_PER_PIXEL",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
-    "MAX_LOBES", "NODE_OPS", "NODE_MODES", "NODE_INPUTS", "NODE_SETTINGS", "BUMP_STEPS", "NOISE_COLOR", "VORONOI_LEGACY_HASH", "object_random_id",
+    "MAX_LOBES", "OBJECT_ATTRIBUTES", "NODE_OPS", "NODE_MODES", "NODE_INPUTS", "NODE_SETTINGS", "BUMP_STEPS", "NOISE_COLOR", "VORONOI_LEGACY_HASH", "object_random_id",
     "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",
     "RAY_CAMERA", "RAY_DIFFUSE", "RAY_GLOSSY", "RAY_TRANSMISSION", "RAY_SHADOW",
     "DIFFUSE", "MIRROR", "GLASS", "GLOSSY", "METAL", "POINT", "SPOT", "AREA", "SUN",

@@ -54,6 +54,7 @@ void bind_scene(nb::module_& m) {
     m.attr("LOBE_SPECULAR") = static_cast<int>(LobeKind::Specular);
     m.attr("LOBE_GLASS") = static_cast<int>(LobeKind::Glass);
     m.attr("MAX_LOBES") = kMaxLobes;
+    m.attr("OBJECT_ATTRIBUTES") = kObjectAttributes;
     m.attr("RAY_CAMERA") = static_cast<int>(kCameraRay);
     m.attr("RAY_DIFFUSE") = static_cast<int>(kDiffuseRay);
     m.attr("RAY_GLOSSY") = static_cast<int>(kGlossyRay);
