@@ -7,14 +7,14 @@ is the same value in all three components (the engine stores floats that way), a
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
 What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
-Incoming), Color Attribute, Attribute (of the geometry), Object Info, UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+Incoming), Color Attribute, Attribute (every type), Object Info, UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
 type), Voronoi (2D and 3D: every feature, metric and output but W), Gradient, White Noise (1D to 4D),
-Wave, Magic, Brick, RGB, Vector and Float Curves, Vector Transform (world and object), Bump, Displacement,
-and Normal Map (on a BSDF's Normal it makes the material's shading normal; so does a Material Output's
-Displacement, as bump mapping), through node groups and reroutes.
+Wave, Magic, Brick, RGB, Vector and Float Curves, Vector Transform (world and object), Wireframe (world
+units), Bump, Displacement, and Normal Map (on a BSDF's Normal it makes the material's shading normal; so does
+a Material Output's Displacement, as bump mapping), through node groups and reroutes.
 Any other node makes the socket fall back to what the reader did before (its value, noted)."""
 import sys
 from dataclasses import dataclass
@@ -355,6 +355,10 @@ class ProgramCompiler:
             direction = 2 if spaces[0] == spaces[1] else (1 if spaces[0] == 'OBJECT' else 0)
             return self._op('VECTOR_TRANSFORM', node, ((("Vector",), 'VECTOR'),), mode=node.vector_type,
                             parameters=(float(direction),))
+        if kind == 'WIREFRAME':
+            if node.use_pixel_size:
+                raise Unsupported("Wireframe in pixel size")
+            return self._op('WIREFRAME', node, ((("Size",), 'VALUE'),), parameters=(float(self._bump_step),))
         if kind == 'DISPLACEMENT':
             return self._op('DISPLACEMENT', node, ((("Height",), 'VALUE'), (("Midlevel",), 'VALUE'),
                                                    (("Scale",), 'VALUE'), (("Normal",), 'VECTOR')), mode=node.space)

@@ -471,6 +471,8 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
         }
     }
     if (program.reads_bump()) bump_steps(at, sp);
+    if (program.reads_triangle())
+        for (int k = 0; k < 3; ++k) at.triangle[k] = &positions_[triangles_[sp.triangle][k]];
     if (program.reads_color_attribute() && !corner_colors_.empty()) {
         const auto& c = corner_colors_[sp.triangle];
         const float u = sp.barycentric[0], v = sp.barycentric[1], w = 1.0f - u - v;

@@ -227,7 +227,7 @@ struct RecordLayout<NodeRecord> {
     static constexpr const char* name = "node";
     static constexpr const char* table = "nodes";
     static constexpr std::array<RecordField, 6> fields = {
-        APPM_FIELD(NodeRecord, op, one_of(0, 32), "the operation (NODE_OPS)"),
+        APPM_FIELD(NodeRecord, op, one_of(0, 33), "the operation (NODE_OPS)"),
         APPM_FIELD(NodeRecord, mode, non_negative_int(), "the op's mode (NODE_MODES: a Math node's operation, ...)"),
         APPM_FIELD(NodeRecord, reference, any(), "Image: its texture row; ColorRamp, Curves: its table's image row; else -1"),
         APPM_FIELD(NodeRecord, inputs, any(),

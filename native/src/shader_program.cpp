@@ -12,7 +12,7 @@
 
 namespace appm {
 
-static_assert(static_cast<int>(NodeOp::Count) == 33, "NodeRecord's op rule names the ops' range");
+static_assert(static_cast<int>(NodeOp::Count) == 34, "NodeRecord's op rule names the ops' range");
 
 // Blender's identifiers (ShaderNodeMath.operation, ShaderNodeVectorMath.operation,
 // ShaderNodeMix.blend_type, ShaderNodeMapRange.interpolation_type), in the modes' order.
@@ -341,6 +341,20 @@ Vec3 displacement(int mode, float height, float scale, Vec3 normal, const Shadin
     return o.column[0] * n.x + o.column[1] * n.y + o.column[2] * n.z;
 }
 
+// Cycles' svm_node_wireframe in world units: 1 where the point (a Bump's step from it) lies within half the
+// size of one of its triangle's edges (the distance to the edge's line, as Cycles measures it), else 0.
+float wireframe(float size, int step, const ShadingContext& at) {
+    if (!at.triangle[0]) return 0.0f;
+    const Vec3 p = step > 0 ? at.position + at.bump_step[step - 1] : at.position;
+    const float half = 0.5f * size;
+    for (int i = 0; i < 3; ++i) {
+        const Vec3 corner = *at.triangle[i], previous = *at.triangle[i ? i - 1 : 2];
+        const Vec3 edge = corner - previous, across = cross(edge, p - corner);
+        if (dot(across, across) < dot(edge, edge) * half * half) return 1.0f;
+    }
+    return 0.0f;
+}
+
 // Cycles' svm_node_vector_transform between the world and the object (direction 0: world to object, 1:
 // object to world, 2: the same space) of a point, vector or normal (type 0, 1, 2); unchanged for the world,
 // which has no object.
@@ -524,7 +538,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
                                 kMappingModes.size(), kNormalMapModes.size(), kNoiseColor + kNoiseModes.size(),
                                 kGradientTypes.size(), 2, kVoronoiLegacyHash + kVoronoiOutputs.size(), 1, 2, 1, 2,
                                 kVectorRotateModes.size(), 2, kDisplacementSpaces.size(),
-                                kVectorTransformTypes.size()};
+                                kVectorTransformTypes.size(), 1};
         static_assert(std::size(modes) == static_cast<size_t>(NodeOp::Count));
         if (static_cast<size_t>(node.mode) >= modes[node.op])
             throw std::invalid_argument("nodes.mode: " + where + " is " + std::to_string(node.mode) +
@@ -553,6 +567,7 @@ void validate_programs(const NodeRecord* nodes, size_t node_count, const Texture
         if (op == NodeOp::Coordinate) choice(0, kBumpSteps, 0, "bump step");
         if (op == NodeOp::Coordinate) choice(1, kObjectAttributes, 0, "attribute slot");
         if (op == NodeOp::VectorTransform) choice(0, 3, 0, "direction");
+        if (op == NodeOp::Wireframe) choice(0, kBumpSteps, 0, "bump step");
         if (op == NodeOp::Brick) {
             choice(1, 100, 0, "offset frequency");  // Blender's ranges: 1-99
             choice(3, 100, 0, "squash frequency");
@@ -581,6 +596,7 @@ ShaderProgram::ShaderProgram(const NodeRecord* rows, int first, int last, const 
         if (node.op == NodeOp::Bump) reads_bump_ = true;
         if (node.op == NodeOp::Displacement && row.mode == 0) reads_object_ = true;
         if (node.op == NodeOp::VectorTransform && row.parameters[0] != 2.0f) reads_object_ = true;
+        if (node.op == NodeOp::Wireframe) reads_triangle_ = true;
         if (node.op == NodeOp::Coordinate) {
             const auto which = static_cast<NodeCoordinate>(row.mode);
             reads_object_ = reads_object_ || which == NodeCoordinate::Generated || which == NodeCoordinate::Object ||
@@ -814,6 +830,9 @@ Vec3 ShaderProgram::evaluate(const ShadingContext& at) const {
             case NodeOp::Displacement:
                 out = displacement(node.mode, scalar(0) - scalar(1), scalar(2),
                                    node.inputs[3] < 0 ? at.normal : in(3), at);
+                break;
+            case NodeOp::Wireframe:
+                out = broadcast(wireframe(scalar(0), static_cast<int>(node.parameters[0]), at));
                 break;
             case NodeOp::VectorTransform:
                 out = vector_transform(node.mode, static_cast<int>(node.parameters[0]), in(0), at);

@@ -67,6 +67,8 @@ enum class NodeOp : int {
                        // normal): the vector Cycles' Displacement node gives, normal (height - midlevel) scale
     VectorTransform,   // mode: kVectorTransformTypes; input 0; parameter 0: 0 world to object, 1 object to world,
                        // 2 unchanged (the same space)
+    Wireframe,         // input 0: the size (world units); parameter 0: the bump step (kBumpSteps): 1 on the triangle's
+                       // edges, within half the size, else 0
     Count
 };
 
@@ -149,6 +151,8 @@ struct ShadingContext {
     // For Color Attribute nodes (a program that reads_color_attribute): the mesh's attribute here (0 without).
     Vec3 attribute_color{0, 0, 0};
     float attribute_alpha = 0.0f;
+    // For Wireframe nodes (a program that reads_triangle): the triangle's corners in the world (none: null).
+    const Vec3* triangle[3] = {nullptr, nullptr, nullptr};
 };
 
 // One compiled node: its op and, per input, an earlier node's value or a constant.
@@ -177,6 +181,8 @@ public:
     bool reads_bump() const { return reads_bump_; }
     // Whether it has a Color Attribute node (reads the mesh's color attribute).
     bool reads_color_attribute() const { return reads_color_attribute_; }
+    // Whether it has a Wireframe node (reads the triangle's corners).
+    bool reads_triangle() const { return reads_triangle_; }
     size_t size() const { return nodes_.size(); }
 
 private:
@@ -185,6 +191,7 @@ private:
     bool reads_tangent_ = false;
     bool reads_bump_ = false;
     bool reads_color_attribute_ = false;
+    bool reads_triangle_ = false;
 };
 
 // The longest program (its values live on the stack while it runs).

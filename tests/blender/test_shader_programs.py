@@ -1063,6 +1063,48 @@ def test_a_vector_transform_to_camera_space_is_named(empty_file):
     assert any("Vector Transform to or from camera space" in note for note in exported.notes), exported.notes
 
 
+# -- Wireframe: the triangles' edges, in world units ----------------------------------------------------
+
+@pytest.mark.parametrize("size", [0.3, 0.4])
+def test_the_wireframe_node_gives_cycles_edges(size, tmp_path):
+    """Its Fac as the emission on a plane cut into 3 x 3 quads (18 triangles, their diagonals Blender's),
+    turned and scaled 1.2 x 0.8 so that the width is measured in the world: the lines' insides and the faces'
+    agree with Cycles (their anti-aliased borders are not smooth pixels, which assert_agrees leaves out), and so
+    does the lines' area."""
+    import bmesh
+
+    def build(tree, emission):
+        wireframe = node(tree, 'ShaderNodeWireframe', use_pixel_size=False)
+        wireframe.inputs["Size"].default_value = size
+        link(tree, wireframe.outputs["Fac"], emission.inputs["Color"])
+
+    scene = program_scene(build)
+    plane = next(o for o in scene.objects if o.type == 'MESH')
+    mesh = bmesh.new()
+    mesh.from_mesh(plane.data)
+    bmesh.ops.subdivide_edges(mesh, edges=mesh.edges[:], cuts=2, use_grid_fill=True)
+    mesh.to_mesh(plane.data)
+    mesh.free()
+    plane.rotation_euler = (0.0, 0.0, 0.3)
+    plane.scale = (1.2, 0.8, 1.0)
+    ours, cycles, exported = render_both(scene, tmp_path)
+    assert_agrees(ours, cycles, exported)
+    # The lines' area, their borders included: the image's mean, within 5 times the two Cycles seeds' spread
+    # (pixel sampling) and 1% (the line's width is measured to far better than that).
+    spread = abs(cycles[0].mean() - cycles[1].mean())
+    assert abs(ours.mean() - cycles.mean()) <= 5 * spread + 0.01 * cycles.mean(), (ours.mean(), cycles.mean())
+
+
+def test_a_wireframe_in_pixel_size_is_named(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    material, tree, output = output_only_material("pixel wires")
+    emission = node(tree, 'ShaderNodeEmission')
+    link(tree, emission.outputs[0], output.inputs["Surface"])
+    link(tree, node(tree, 'ShaderNodeWireframe', use_pixel_size=True).outputs["Fac"], emission.inputs["Color"])
+    exported = export_material(material)
+    assert any("Wireframe in pixel size" in note for note in exported.notes), exported.notes
+
+
 # -- Displacement: Cycles' default method, Bump Only, bumps the shading normal ---------------------------
 
 @pytest.mark.parametrize("space,scale", [('OBJECT', (1.0, 1.0, 1.0)), ('OBJECT', (2.0, 0.7, 1.3)),

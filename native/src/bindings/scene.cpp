@@ -92,7 +92,7 @@ void bind_scene(nb::module_& m) {
                               "COLOR_RAMP", "INVERT", "GAMMA", "BRIGHT_CONTRAST", "HUE_SATURATION", "SEPARATE",
                               "COMBINE", "CLAMP", "MAP_RANGE", "FRESNEL", "LAYER_WEIGHT", "CONVERT", "MAPPING",
                               "NORMAL_MAP", "NOISE", "GRADIENT", "WHITE_NOISE", "VORONOI", "WAVE", "MAGIC", "BUMP", "CURVES", "VECTOR_ROTATE", "BRICK",
-                              "DISPLACEMENT", "VECTOR_TRANSFORM"};
+                              "DISPLACEMENT", "VECTOR_TRANSFORM", "WIREFRAME"};
     static_assert(std::size(op_names) == static_cast<size_t>(NodeOp::Count));
     nb::dict ops;
     for (size_t i = 0; i < std::size(op_names); ++i) ops[op_names[i]] = static_cast<int>(i);
