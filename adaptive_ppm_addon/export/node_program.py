@@ -225,8 +225,8 @@ class ProgramCompiler:
         kind = node.type
         name = output.identifier  # stable across Blender versions, where names change ("Fac", "Factor")
         if kind == 'TEX_COORD' and name in _TEXTURE_COORDINATE:
-            if node.object is not None:
-                raise Unsupported(f"Texture Coordinate of object '{node.object.name}'")
+            if node.object is not None and name == "Object":  # the node's object changes its Object output only
+                return self._in_frame_of(node.object)
             return self._coordinate(_TEXTURE_COORDINATE[name])
         if kind == 'NEW_GEOMETRY' and name in _GEOMETRY:
             return self._coordinate(_GEOMETRY[name])
@@ -369,6 +369,21 @@ class ProgramCompiler:
                 self.reader.note(f"Normal Map's UV map ('{node.uv_map}') read as the render UV map")
             return self._op('NORMAL_MAP', node, ((("Strength",), 'VALUE'), (("Color",), 'RGBA')), mode=node.space)
         raise Unsupported(node.bl_label if len(node.outputs) < 2 else f"{node.bl_label}'s {name}")
+
+    def _in_frame_of(self, obj):
+        """Texture Coordinate's Object output with its Object set: the point in that object's frame, Cycles'
+        inverse of its matrix_world; the same at every point, so a Mapping of the Texture type (R^T (p - L) / S)
+        of the world position does it, the matrix taken apart into location, rotation and scale."""
+        import mathutils
+        matrix = obj.matrix_world
+        location, rotation, scale = matrix.decompose()
+        rebuilt = mathutils.Matrix.LocRotScale(location, rotation, scale)
+        reach = max(1.0, max(abs(v) for row in matrix for v in row))
+        if max(abs(a - b) for row, again in zip(matrix, rebuilt) for a, b in zip(row, again)) > 1e-5 * reach:
+            raise Unsupported(f"Texture Coordinate of object '{obj.name}' (its transform is sheared)")
+        position = self._coordinate('POSITION')
+        constants = ((0.0,) * 3, tuple(location), tuple(rotation.to_euler('XYZ')), tuple(scale))
+        return self._add(ProgramNode('MAPPING', 'TEXTURE', (position, None, None, None), constants))
 
     def _attribute(self, node, output_name):
         """Attribute of the Geometry type: a mesh attribute by name (a colour, float, integer, boolean, vector or

@@ -1063,6 +1063,52 @@ def test_a_vector_transform_to_camera_space_is_named(empty_file):
     assert any("Vector Transform to or from camera space" in note for note in exported.notes), exported.notes
 
 
+# -- Texture Coordinate's Object output of another object ---------------------------------------------------
+
+@pytest.mark.parametrize("scale", [(0.6, 1.3, 0.9), (-0.7, 0.8, 1.1)])
+def test_object_coordinates_of_another_object_as_in_cycles(scale, tmp_path):
+    """The Object output with the node's Object set to an empty (moved, turned, scaled, once mirrored): the
+    point in the empty's frame, its fraction as the emission; Generated stays the shaded object's own."""
+    def build(tree, emission):
+        coordinates = node(tree, 'ShaderNodeTexCoord')
+        coordinates.object = empty
+        fraction = node(tree, 'ShaderNodeVectorMath', operation='FRACTION')
+        link(tree, coordinates.outputs["Object"], fraction.inputs[0])
+        mix = node(tree, 'ShaderNodeMix', data_type='RGBA')
+        mix.inputs["Factor"].default_value = 0.5
+        link(tree, fraction.outputs[0], mix.inputs[6])
+        link(tree, coordinates.outputs["Generated"], mix.inputs[7])
+        link(tree, mix.outputs[2], emission.inputs["Color"])
+
+    empty = bpy.data.objects.new("frame", None)
+    empty.location = (0.3, -0.2, 0.5)
+    empty.rotation_euler = (0.2, -0.4, 0.9)
+    empty.scale = scale
+    scene = program_scene(build)
+    scene.collection.objects.link(empty)
+    assert_agrees(*render_both(scene, tmp_path))
+
+
+def test_object_coordinates_of_a_sheared_object_are_named(empty_file):
+    from adaptive_ppm_addon.export.material import export_material
+    parent = bpy.data.objects.new("parent", None)
+    parent.scale = (2.0, 0.5, 1.0)
+    child = bpy.data.objects.new("child", None)
+    child.parent = parent
+    child.rotation_euler = (0.0, 0.0, 0.7)  # rotated inside a non-uniform scale: sheared
+    for obj in (parent, child):
+        bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()
+    material, tree, output = output_only_material("sheared frame")
+    diffuse = node(tree, 'ShaderNodeBsdfDiffuse')
+    link(tree, diffuse.outputs[0], output.inputs["Surface"])
+    coordinates = node(tree, 'ShaderNodeTexCoord')
+    coordinates.object = child
+    link(tree, coordinates.outputs["Object"], diffuse.inputs["Color"])
+    exported = export_material(material)
+    assert any("'child' (its transform is sheared)" in note for note in exported.notes), exported.notes
+
+
 # -- Wireframe: the triangles' edges, in world units ----------------------------------------------------
 
 @pytest.mark.parametrize("size", [0.3, 0.4])
