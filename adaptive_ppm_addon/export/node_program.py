@@ -7,7 +7,7 @@ is the same value in all three components (the engine stores floats that way), a
 vector on a float socket becomes its luminance or its mean (a CONVERT node).
 
 What compiles: Texture Coordinate (UV, Generated, Object, Normal, Reflection), Geometry (Position, Normal,
-Incoming), Color Attribute, Attribute (every type), Object Info, UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
+Incoming), Light Path (Is Camera Ray), Color Attribute, Attribute (every type), Object Info, UV Map, Mapping, Vector Rotate, Image Texture, Checker Texture, Math, Vector Math, Mix (float, vector,
 colour in every blend mode) and the legacy MixRGB, Color Ramp (Cycles' 256-entry table), Invert,
 Gamma, Bright/Contrast, Hue/Saturation/Value, Separate and Combine (XYZ, RGB, Color in RGB and HSV),
 Clamp, Map Range (float), Fresnel, Layer Weight, Value and RGB, Noise Texture (1D to 4D, every
@@ -355,6 +355,8 @@ class ProgramCompiler:
             direction = 2 if spaces[0] == spaces[1] else (1 if spaces[0] == 'OBJECT' else 0)
             return self._op('VECTOR_TRANSFORM', node, ((("Vector",), 'VECTOR'),), mode=node.vector_type,
                             parameters=(float(direction),))
+        if kind == 'LIGHT_PATH' and name == "Is Camera Ray":
+            return self._coordinate('IS_CAMERA_RAY')
         if kind == 'WIREFRAME':
             if node.use_pixel_size:
                 raise Unsupported("Wireframe in pixel size")

@@ -33,8 +33,6 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
             vp.covered = false;  // black, alpha 0
             break;
         }
-        SurfacePoint sp;
-        if (hit.hit()) sp = scene.surface_point(hit, direction);
         // Lights show in mirrors and glass (Blender: visible to glossy
         // and transmission rays, not to camera rays); the world shows
         // unless the film is transparent or the world hidden from camera
@@ -42,6 +40,8 @@ float follow_to_gather_point(const PassInput& in, PathStart start, SampleStream&
         // Straight through a Transparent BSDF the ray is still the camera's,
         // as in Cycles, and where it ends makes the pixel's alpha.
         const bool camera_ray = kind == kCameraRay && start.from_camera;
+        SurfacePoint sp;
+        if (hit.hit()) sp = scene.surface_point(hit, direction, camera_ray);
         const bool world_seen = !camera_ray || (!transparent && scene.world_camera_visible());
         if (count_light)
             vp.emission += throughput * emission_along_ray(scene, origin, direction, hit, sp.emission, !camera_ray,

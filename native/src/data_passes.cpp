@@ -110,7 +110,7 @@ PathData trace_data(const PassInput& in, const DataPassRequest& request, int fx,
         }
         // A holdout ends the camera ray before any pass is written, as in Cycles.
         if (scene.held_out(hit, kCameraRay)) break;
-        const SurfacePoint sp = scene.surface_point(hit, direction);
+        const SurfacePoint sp = scene.surface_point(hit, direction, true);  // the camera's own ray, through cutouts
         const Vec3 through = transparency_at(scene, hit, sp);
         const Vec3 opaque = Vec3{1, 1, 1} - through;
         // (An emitter is never a cutout: the scene refuses it; its closure sum scales the emission.)

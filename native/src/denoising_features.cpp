@@ -39,9 +39,9 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     for (int bounce = 0; bounce <= kMaxSharpBounces; ++bounce) {
         RayHit hit = scene.intersect(origin, direction, t_far, kind);
         if (scene.held_out(hit, kind)) break;
-        SurfacePoint sp;
-        if (hit.hit()) sp = scene.surface_point(hit, direction);
         const bool camera_ray = kind == kCameraRay;  // still, straight through Transparent BSDFs
+        SurfacePoint sp;
+        if (hit.hit()) sp = scene.surface_point(hit, direction, camera_ray);
         f.albedo += throughput * path_weight * emission_along_ray(scene, origin, direction, hit, sp.emission, !camera_ray,
                                                     !(transparent && camera_ray), [](int, float) { return 1.0f; });
         if (!hit.hit()) break;

@@ -344,24 +344,25 @@ Scene::Scene(const SceneInput& in) {
                                             flat.data(), triangles_.size(), visibility_.get());
 }
 
-SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction) const {
+SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction, bool camera_ray) const {
     SurfacePoint sp = surface_geometry(hit, direction);
     const uint32_t material = triangle_material_[hit.triangle];
     sp.emission = sp.material->emission;
     if (!material_textures_.empty()) {
         const MaterialTextures& reads = material_textures_[material];
-        if (reads.color >= 0) sp.color = texture_value(reads.color, sp, direction);
+        if (reads.color >= 0) sp.color = texture_value(reads.color, sp, direction, camera_ray);
         // (A program may give a negative emission: the camera sees it, as in Cycles; the light it sends,
         // the triangle's mean, is kept non-negative where the emitters are built.)
-        if (reads.emission >= 0) sp.emission = texture_value(reads.emission, sp, direction);
+        if (reads.emission >= 0) sp.emission = texture_value(reads.emission, sp, direction, camera_ray);
         // A colour on a float socket (the factor) is its luminance, as Blender converts it.
-        if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction)), 0.0f, 1.0f);
+        if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction, camera_ray)), 0.0f, 1.0f);
         if (reads.roughness >= 0)
-            sp.roughness = std::clamp(luminance(texture_value(reads.roughness, sp, direction)), 0.0f, 1.0f);
+            sp.roughness = std::clamp(luminance(texture_value(reads.roughness, sp, direction, camera_ray)), 0.0f, 1.0f);
         // Last: the other programs read the mesh's own shading normal, as Cycles' nodes read sd->N.
         if (reads.normal >= 0) {
             sp.smooth_normal = sp.shading_normal;
-            sp.shading_normal = valid_shading_normal(texture_value(reads.normal, sp, direction), sp, direction);
+            sp.shading_normal =
+                valid_shading_normal(texture_value(reads.normal, sp, direction, camera_ray), sp, direction);
             sp.mapped_normal = true;
         }
     }
@@ -443,7 +444,7 @@ Vec3 Scene::mean_over_triangle(uint32_t kept, int texture) const {
     return sum / static_cast<float>(n * n);
 }
 
-Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) const {
+Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction, bool camera_ray) const {
     const ShaderProgram& program = programs_[texture];
     if (program.size() == 0) return textures_[texture].sample(sp.uv[0], sp.uv[1]);
     ShadingContext at;
@@ -453,6 +454,7 @@ Vec3 Scene::texture_value(int texture, const SurfacePoint& sp, Vec3 direction) c
     at.normal = sp.shading_normal;
     at.incoming = -direction;
     at.backfacing = dot(direction, sp.geometric_normal) > 0;
+    at.camera_ray = camera_ray;
     if (program.reads_object() && !triangle_object_.empty()) at.object = &object_frames_[triangle_object_[sp.triangle]];
     if (program.reads_tangent()) {
         const uint32_t t = sp.triangle;

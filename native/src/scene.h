@@ -143,7 +143,9 @@ public:
     bool held_out(const RayHit& hit, RayKind kind) const {
         return kind == kCameraRay && hit.hit() && !holdout_.empty() && holdout_[triangle_material_[hit.triangle]];
     }
-    SurfacePoint surface_point(const RayHit& hit, Vec3 direction) const;
+    // camera_ray: the ray is the camera's own (straight through Transparent BSDFs too), which the programs'
+    // Light Path > Is Camera Ray reads; every other ray (bounces, light samples, photons) is not.
+    SurfacePoint surface_point(const RayHit& hit, Vec3 direction, bool camera_ray = false) const;
     // The emission where a ray hit (black for a miss or a triangle that does not emit).
     Vec3 emission_at(const RayHit& hit, Vec3 direction) const {
         if (!hit.hit() || triangle_emitter(hit.triangle) < 0) return {0, 0, 0};
@@ -196,7 +198,7 @@ public:
     size_t texture_bytes() const;
     // A texture's value at a surface point seen along `direction` (an image at the point's UV,
     // or its shader-node program there).
-    Vec3 texture_value(int texture, const SurfacePoint& sp, Vec3 direction) const;
+    Vec3 texture_value(int texture, const SurfacePoint& sp, Vec3 direction, bool camera_ray = false) const;
     // The steps a program's Bump nodes take from the point (ShadingContext::bump_step, bump_uv_step).
     void bump_steps(ShadingContext& at, const SurfacePoint& sp) const;
 

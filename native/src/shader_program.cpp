@@ -34,7 +34,7 @@ const std::vector<const char*> kCoordinateModes = {"UV", "GENERATED", "OBJECT", 
                                                    "POSITION", "NORMAL", "INCOMING", "REFLECTION",
                                                    "OBJECT_LOCATION", "OBJECT_COLOR", "OBJECT_ALPHA", "OBJECT_INDEX",
                                                    "OBJECT_RANDOM", "COLOR_ATTRIBUTE", "COLOR_ATTRIBUTE_ALPHA",
-                                                   "OBJECT_ATTRIBUTE", "OBJECT_ATTRIBUTE_ALPHA"};
+                                                   "OBJECT_ATTRIBUTE", "OBJECT_ATTRIBUTE_ALPHA", "IS_CAMERA_RAY"};
 const std::vector<const char*> kVectorRotateModes = {"AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ"};
 const std::vector<const char*> kMappingModes = {"POINT", "TEXTURE", "VECTOR", "NORMAL"};
 const std::vector<const char*> kNormalMapModes = {"TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD"};
@@ -301,6 +301,7 @@ Vec3 coordinate(NodeCoordinate which, const ShadingContext& at, int step, int sl
         case NodeCoordinate::ObjectRandom: return broadcast(at.object ? at.object->random : 0.0f);
         case NodeCoordinate::ColorAttribute: return at.attribute_color;
         case NodeCoordinate::ColorAttributeAlpha: return broadcast(at.attribute_alpha);
+        case NodeCoordinate::IsCameraRay: return broadcast(at.camera_ray ? 1.0f : 0.0f);
         case NodeCoordinate::ObjectAttribute:
         case NodeCoordinate::ObjectAttributeAlpha: {  // nothing for the world
             if (!at.object) return {0, 0, 0};

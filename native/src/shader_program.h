@@ -95,6 +95,7 @@ enum class NodeCoordinate : int {
     ColorAttributeAlpha,
     ObjectAttribute,       // an Attribute node of the Object or Instancer type: its colour, its alpha; parameter 1:
     ObjectAttributeAlpha,  // the slot (ObjectRecord::attributes)
+    IsCameraRay,           // Light Path > Is Camera Ray: 1 on the camera's own ray, else 0
     Count
 };
 
@@ -135,6 +136,7 @@ struct ShadingContext {
     Vec3 normal;               // the shading normal, on the side the ray came from
     Vec3 incoming;             // unit, from the point towards the viewer (Cycles' wi)
     bool backfacing = false;   // the ray met the back of the geometric normal
+    bool camera_ray = false;   // the ray is the camera's own (Light Path > Is Camera Ray)
     const ObjectFrame* object = nullptr;  // its object, or null: the world's frame
     // For tangent-space normal maps: the mesh's interpolated (unnormalized) normal on the winding's
     // side, the geometric normal where the face is flat; and the UV map's interpolated tangent with its

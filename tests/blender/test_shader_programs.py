@@ -1063,6 +1063,60 @@ def test_a_vector_transform_to_camera_space_is_named(empty_file):
     assert any("Vector Transform to or from camera space" in note for note in exported.notes), exported.notes
 
 
+# -- Light Path's Is Camera Ray: the camera's own ray sees one thing, every other ray another ---------------
+
+def assert_lit_scene_agrees(scene, tmp_path, case):
+    """The scene renders without a warning and agrees with Cycles by 8 x 8 blocks (issue 22's rule)."""
+    from adaptive_ppm_addon import engine
+    settings = dict(passes=32, photons_per_pass=100000, threads=0, max_bounces=8, direct_light='SAMPLED')
+    ours, _ = with_export(lambda: render_ppm_seeds(scene, tmp_path, 4, settings))
+    assert engine.last_render_stats["export_warnings"] == []
+    cycles = render_cycles_seeds(scene, tmp_path, samples=256, bounces=8)
+    assert_blocks_agree(ours, cycles, what=case)
+
+
+def camera_ray_mix(tree, surface, seen, elsewhere, emission=None):
+    """A Diffuse whose colour is `seen` on the camera's own ray and `elsewhere` on every other; or (emission:
+    a strength) an Emission of that strength whose colour is `seen` and `elsewhere` so."""
+    path = node(tree, 'ShaderNodeLightPath')
+    mix = node(tree, 'ShaderNodeMix', data_type='RGBA')
+    link(tree, path.outputs["Is Camera Ray"], mix.inputs["Factor"])
+    mix.inputs[6].default_value, mix.inputs[7].default_value = elsewhere, seen
+    shader = node(tree, 'ShaderNodeBsdfDiffuse' if emission is None else 'ShaderNodeEmission')
+    if emission is not None:
+        shader.inputs["Strength"].default_value = emission
+    link(tree, mix.outputs[2], shader.inputs["Color"])
+    link(tree, shader.outputs[0], surface)
+
+
+def test_a_floor_seen_red_that_bounces_green_light_as_in_cycles(empty_file, tmp_path):
+    """The camera sees the floor red; the sphere over it, lit from below by the floor's bounce, turns green."""
+    from measure.user_scenes import diffuse_material
+    scene = normal_map_scene(lambda tree, surface: None, 'SPHERE')
+    floor, sphere = (next(o for o in scene.objects if o.name.startswith(n)) for n in ("Plane", "Sphere"))
+    material, tree, output = output_only_material("red to the camera")
+    camera_ray_mix(tree, output.inputs["Surface"], seen=(0.8, 0.1, 0.1, 1.0), elsewhere=(0.1, 0.8, 0.1, 1.0))
+    floor.data.materials.clear()
+    floor.data.materials.append(material)
+    diffuse_material(sphere, (0.9, 0.9, 0.9, 1.0))
+    assert_lit_scene_agrees(scene, tmp_path, "a floor red to the camera, green to the rest")
+
+
+def test_an_emitter_hidden_from_the_camera_by_its_shader_lights_as_in_cycles(empty_file, tmp_path):
+    """A panel over the floor emits on every ray but the camera's: the camera sees it black, the floor and the
+    sphere are lit by it alone (no sun)."""
+    scene = normal_map_scene(lambda tree, surface: None, 'SPHERE')
+    for light in [o for o in scene.objects if o.type == 'LIGHT']:
+        bpy.data.objects.remove(light)
+    bpy.ops.mesh.primitive_plane_add(size=1.5, location=(0.8, 0.8, 1.8), rotation=(0.4, -0.3, 0.0))
+    panel = bpy.context.object
+    material, tree, output = output_only_material("hidden panel")
+    camera_ray_mix(tree, output.inputs["Surface"], seen=(0.0, 0.0, 0.0, 1.0), elsewhere=(1.0, 1.0, 1.0, 1.0),
+                   emission=6.0)
+    panel.data.materials.append(material)
+    assert_lit_scene_agrees(scene, tmp_path, "an emitter black to the camera")
+
+
 # -- Texture Coordinate's Object output of another object ---------------------------------------------------
 
 @pytest.mark.parametrize("scale", [(0.6, 1.3, 0.9), (-0.7, 0.8, 1.1)])
