@@ -208,9 +208,7 @@ def test_blender_3_compiles_node_trees_and_normal_maps(tmp_path):
         plane.data.materials.append(material)
         """)
     output = tmp_path / "procedural.exr"
-    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
-                          "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1"],
-                         capture_output=True, text=True, timeout=300)
+    run = _blender_render(blend, "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1")
     assert run.returncode == 0, run.stdout + run.stderr
     said = run.stdout + run.stderr
     assert "'procedural'" not in said or "Principled BSDF of Blender 3.x" in said, said[-3000:]
@@ -239,9 +237,7 @@ def test_blender_3_bump_maps_a_displacement(tmp_path):
             plane.data.materials.append(material)
         """)
     output = tmp_path / "displaced.exr"
-    run = subprocess.run([BLENDER, "-b", str(blend), "--python-exit-code", "1", "-P", str(ADDON_SCRIPT), "--",
-                          "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1"],
-                         capture_output=True, text=True, timeout=300)
+    run = _blender_render(blend, "-o", str(output), "--passes", "2", "--photons", "2000", "--threads", "1")
     assert run.returncode == 0, run.stdout + run.stderr
     said = run.stdout + run.stderr
     # The warning names each material with its notes in parentheses (one level nested: "(Specular 0.50)").

@@ -8,6 +8,7 @@ import pytest
 from conftest import ENGINE_ID, render_exr, rgba, with_export
 from measure.cycles import configure_reference_cycles
 from measure.program_scenes import link, node, output_only_material
+from test_shader_programs import camera_above
 
 WIDTH, HEIGHT = 12 * 16, 16  # a plane per 16 x 16 pixels
 TOLERANCE = 1e-4  # float rounding of an emission read straight through
@@ -41,12 +42,7 @@ def plane_row(count):
     for i in range(count):
         bpy.ops.mesh.primitive_plane_add(size=1.0, location=(i - (count - 1) / 2, 0.0, 0.0))
         planes.append(bpy.context.object)
-    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    camera.data.type = 'ORTHO'
-    camera.data.ortho_scale = 12.0
-    camera.location = (0.0, 0.0, 3.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    camera_above(scene, 12.0)
     return scene, planes
 
 

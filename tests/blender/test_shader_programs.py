@@ -56,13 +56,18 @@ def program_scene(build, shape='PLANE'):
     tree.links.new(emission.outputs[0], output.inputs["Surface"])
     build(tree, emission)
     target.data.materials.append(material)
+    camera_above(scene, 2.0)
+    return scene
+
+
+def camera_above(scene, width):
+    """The scene's camera: orthographic, `width` wide, 3 m above the origin looking down."""
     camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
     camera.data.type = 'ORTHO'
-    camera.data.ortho_scale = 2.0
+    camera.data.ortho_scale = width
     camera.location = (0.0, 0.0, 3.0)
     scene.collection.objects.link(camera)
     scene.camera = camera
-    return scene
 
 
 def render_both(scene, tmp_path, samples=64):
@@ -1001,12 +1006,17 @@ BUMP_CASES = {
 }
 
 
+def assert_case_shades_as_in_cycles(make_build, options, tmp_path, case):
+    """The scene of a case (the builder's options, and 'shape' and 'flipped' for normal_map_scene) agrees
+    with Cycles (assert_shading_normal_agrees)."""
+    options = dict(options)
+    shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
+    assert_shading_normal_agrees(normal_map_scene(make_build(**options), shape, flipped), tmp_path, case)
+
+
 @pytest.mark.parametrize("case", BUMP_CASES)
 def test_a_bump_shades_as_in_cycles(empty_file, tmp_path, case):
-    options = dict(BUMP_CASES[case])
-    shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
-    scene = normal_map_scene(bumped(**options), shape, flipped)
-    assert_shading_normal_agrees(scene, tmp_path, case)
+    assert_case_shades_as_in_cycles(bumped, BUMP_CASES[case], tmp_path, case)
 
 
 def test_a_bump_of_strength_zero_is_no_bump(empty_file, tmp_path):
@@ -1264,10 +1274,7 @@ DISPLACEMENT_CASES = {
 
 @pytest.mark.parametrize("case", DISPLACEMENT_CASES)
 def test_a_displacement_shades_as_in_cycles(empty_file, tmp_path, case):
-    options = dict(DISPLACEMENT_CASES[case])
-    shape, flipped = options.pop("shape", 'PLANE'), options.pop("flipped", False)
-    scene = normal_map_scene(displaced(**options), shape, flipped)
-    assert_shading_normal_agrees(scene, tmp_path, case)
+    assert_case_shades_as_in_cycles(displaced, DISPLACEMENT_CASES[case], tmp_path, case)
 
 
 def displacement_material(method, bsdf_normal=False):
