@@ -86,8 +86,10 @@ class EngineMaterial:
     opacity: float = 1.0
     opacity_texture: Optional[TextureRef] = None
     opacity_average: float = 1.0
-    # The shading normal of every lobe, per point: the program of the BSDFs' Normal (a Normal Map node).
+    # The shading normal of every lobe, per point: the program of the BSDFs' Normal (a Normal Map node), or of
+    # the Material Output's Displacement (normal_first: then the other programs read it too, as in Cycles).
     normal_texture: Optional[ProgramRef] = None
+    normal_first: bool = False
     notes: list = field(default_factory=list)  # what was approximated
 
     def _textures(self):
@@ -352,7 +354,7 @@ class _MaterialReader(ShaderTreeReader):
             self.note("displacement ignored: the BSDF's own Normal input is its shading normal")
             return material
         program = compile_displacement(self, socket)
-        return material if program is None else replace(material, normal_texture=program)
+        return material if program is None else replace(material, normal_texture=program, normal_first=True)
 
     def _bsdf_diffuse(self, node):
         # Roughness above 0 is Cycles' Oren-Nayar lobe (the engine's DIFFUSE with that roughness).

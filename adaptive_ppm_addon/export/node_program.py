@@ -83,6 +83,11 @@ class ProgramRef:
         return {n.reference_name for n in self.nodes if n.op == 'COORDINATE' and n.mode in _OBJECT_ATTRIBUTE_MODES}
 
 
+def constant_node(value):
+    """A node whose value is `value` (x, y, z): a Mix whose factor 0 takes its first input."""
+    return ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, tuple(value), (0.0,) * 3))
+
+
 class Unsupported(Exception):
     """A node the programs cannot evaluate; its text names it."""
 
@@ -205,8 +210,7 @@ class ProgramCompiler:
         return self._add(ProgramNode(op, mode, inputs, constants, parameters, reference))
 
     def _constant_node(self, value):
-        """A node whose value is `value` (x, y, z): a Mix whose factor 0 takes its first input."""
-        return self._add(ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3, tuple(value), (0.0,) * 3)))
+        return self._add(constant_node(value))
 
     def _coordinate(self, mode):
         return self._add(ProgramNode('COORDINATE', mode, parameters=(float(self._bump_step), 0.0, 0.0, 0.0)))
@@ -596,7 +600,7 @@ def program_rows(program, first, native, texture_index, image_position, attribut
         if node.op == 'COORDINATE' and node.mode in _OBJECT_ATTRIBUTE_MODES:
             slot = attribute_slots.get(node.reference_name)
             if slot is None:  # past the slots the engine has (the export names it): 0, as a missing attribute
-                node = ProgramNode('MIX', 'MIX', (None, None, None), ((0.0,) * 3,) * 3)
+                node = constant_node((0.0, 0.0, 0.0))
             else:
                 node = ProgramNode('COORDINATE', node.mode, parameters=(node.parameters[0], float(slot), 0.0, 0.0))
         mode = node.mode

@@ -4,8 +4,10 @@ Blender's rules (the Attribute node's manual page): the name is a custom propert
 built-in property; an Object attribute is looked up in the object, then in its data (the mesh), custom
 properties before built-in ones; an Instancer attribute first in the instancing particle system's settings
 and object, then as an Object attribute; a View Layer attribute in the view layer, then the scene, then the
-world. A value is an integer, float or boolean, or a vector of 1 to 4 of them; anything else, or no such
-property, reads 0 in every output, alpha included.
+world. A value is an integer, float or boolean (grey), or an array of 1 to 4 of them (R, G, B, A in order
+over 0, 0, 0, 1); a custom property of the name that is neither ends that datablock's search. No value
+anywhere reads 0 in every output, alpha included. Not read: the instance attributes that Geometry Nodes
+store on instances (Blender reads them for Instancer attributes; the depsgraph's Python API gives none).
 
 Each distinct (type, name) the scene's programs read is a slot (ObjectRecord.attributes, OBJECT_ATTRIBUTES
 of them); each object record holds its value of every slot as RGBA.
@@ -18,30 +20,32 @@ ZERO = (0.0, 0.0, 0.0, 0.0)
 
 
 def _rgba(value):
-    """RGBA of a property's value as Blender reads it for an attribute, or None if it is not one."""
-    if isinstance(value, bool) or isinstance(value, Real):
+    """RGBA of a property's value as Blender reads it for an attribute, or None if it is not one: a number
+    is grey, an array of 1 to 4 numbers fills R, G, B, A in order over (0, 0, 0, 1)."""
+    if isinstance(value, (bool, Real)):
         v = float(value)
         return (v, v, v, 1.0)
+    if isinstance(value, str):
+        return None
     try:
-        items = [float(c) for c in value]
-    except (TypeError, ValueError):
+        items = list(value)
+    except TypeError:
         return None
-    if not 1 <= len(items) <= 4:
+    if not 1 <= len(items) <= 4 or not all(isinstance(c, (bool, Real)) for c in items):
         return None
-    if len(items) == 1:
-        return (items[0],) * 3 + (1.0,)
-    return tuple(items + [0.0] * (3 - len(items)))[:3] + ((items[3],) if len(items) == 4 else (1.0,))
+    rgba = [0.0, 0.0, 0.0, 1.0]
+    rgba[:len(items)] = [float(c) for c in items]
+    return tuple(rgba)
 
 
 def _lookup(datablock, name):
-    """RGBA of `name` on one datablock: a custom property first, then an RNA path; None if neither is one."""
+    """RGBA of `name` on one datablock, or None: a custom property of that name decides (a value or none at
+    all), else the RNA path."""
     if datablock is None or not name:
         return None
     try:
         if name in datablock.keys():
-            found = _rgba(datablock[name])
-            if found is not None:
-                return found
+            return _rgba(datablock[name])
     except (TypeError, AttributeError):  # a datablock that keeps no custom properties
         pass
     try:
@@ -51,11 +55,12 @@ def _lookup(datablock, name):
 
 
 def _first(datablocks, name):
+    """The first of the datablocks' values of `name`, or None."""
     for datablock in datablocks:
         found = _lookup(datablock, name)
         if found is not None:
             return found
-    return ZERO
+    return None
 
 
 def attribute_value(kind, name, instance, view_layer):
@@ -63,15 +68,15 @@ def attribute_value(kind, name, instance, view_layer):
     obj = instance.object
     if kind == 'VIEW_LAYER':
         scene = getattr(view_layer, "id_data", None)  # a view layer's owner is its scene
-        return _first((view_layer, scene, getattr(scene, "world", None)), name)
-    own = (obj, getattr(obj, "data", None))
-    if kind == 'INSTANCER' and getattr(instance, "is_instance", False):
-        system = getattr(instance, "particle_system", None)
-        instancer = (getattr(system, "settings", None), getattr(instance, "parent", None))
-        found = _first(instancer, name)
-        if found != ZERO or any(_lookup(d, name) is not None for d in instancer):
-            return found
-    return _first(own, name)
+        found = _first((view_layer, scene, getattr(scene, "world", None)), name)
+    else:
+        found = None
+        if kind == 'INSTANCER' and getattr(instance, "is_instance", False):
+            system = getattr(instance, "particle_system", None)
+            found = _first((getattr(system, "settings", None), getattr(instance, "parent", None)), name)
+        if found is None:
+            found = _first((obj, getattr(obj, "data", None)), name)
+    return found if found is not None else ZERO
 
 
 class AttributeSlots:
@@ -84,14 +89,16 @@ class AttributeSlots:
     def add_object(self, keys, instance, view_layer):
         self.per_object.append({key: attribute_value(*key, instance, view_layer) for key in keys})
 
+    def _keys(self):
+        return sorted(set().union(*self.per_object)) if self.per_object else []
+
     def slots(self):
         """{(kind, name): slot} of every attribute read, sorted; those past the capacity are left out."""
-        keys = sorted(set().union(*self.per_object)) if self.per_object else []
-        return {key: slot for slot, key in enumerate(keys[:self.capacity])}
+        return {key: slot for slot, key in enumerate(self._keys()[:self.capacity])}
 
     def dropped(self):
-        keys = sorted(set().union(*self.per_object)) if self.per_object else []
-        return keys[self.capacity:]
+        """The (kind, name) of the attributes past the capacity (they read 0)."""
+        return self._keys()[self.capacity:]
 
     def values(self, index, slots):
         """The (capacity, 4) attribute array of object record `index`."""

@@ -116,7 +116,8 @@ class _MaterialTable:
                      mix_texture=textures.get(m.mix_texture, -1),
                      roughness_texture=textures.get(m.roughness_texture, -1), opacity=m.opacity,
                      opacity_texture=textures.get(m.opacity_texture, -1),
-                     normal_texture=textures.get(m.normal_texture, -1), visibility=seen.bits(native),
+                     normal_texture=textures.get(m.normal_texture, -1), normal_first=int(m.normal_first),
+                     visibility=seen.bits(native),
                      holdout=int(seen.holdout), pass_index=pass_index, cryptomatte=ids[name])
                 for m, seen, pass_index, name in zip(self.entries, self.visibility, self.pass_index,
                                                      self.cryptomatte_name)]),
@@ -310,8 +311,8 @@ def export_scene(depsgraph, native, camera_arrays=None, geometry_cache=None):
     cryptomatte_names["CryptoMaterial"] = set(materials.cryptomatte_name)
     attribute_slots = attributes.slots()
     if attributes.dropped():
-        report.warn(f"More than {native.OBJECT_ATTRIBUTES} object attributes read: "
-                    f"{', '.join(repr(name) for _, name in attributes.dropped())} read as 0")
+        dropped = ", ".join(f"{name!r} ({kind.replace('_', ' ').title()})" for kind, name in attributes.dropped())
+        report.warn(f"More than {native.OBJECT_ATTRIBUTES} object attributes read: {dropped} read as 0")
     for index, record in enumerate(objects):
         record["attributes"] = attributes.values(index, attribute_slots)
     if objects:

@@ -226,7 +226,8 @@ Scene::Scene(const SceneInput& in) {
         for (size_t i = 0; i < in.material_count; ++i) {
             const MaterialRecord& m = in.materials[i];
             material_textures_.push_back(
-                {m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.normal_texture});
+                {m.color_texture, m.emission_texture, m.mix_texture, m.roughness_texture, m.normal_texture,
+                 m.normal_first != 0});
         }
 
     // Keep triangles with a non-zero area; their normals follow the winding.
@@ -350,6 +351,15 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction, bool camera
     sp.emission = sp.material->emission;
     if (!material_textures_.empty()) {
         const MaterialTextures& reads = material_textures_[material];
+        // The shading normal: a BSDF's own Normal last, since the other programs read the mesh's own normal as
+        // Cycles' nodes read sd->N; a Displacement's bump first, since in Cycles it is sd->N (its Set Normal).
+        auto map_normal = [&] {
+            sp.smooth_normal = sp.shading_normal;
+            sp.shading_normal =
+                valid_shading_normal(texture_value(reads.normal, sp, direction, camera_ray), sp, direction);
+            sp.mapped_normal = true;
+        };
+        if (reads.normal >= 0 && reads.normal_first) map_normal();
         if (reads.color >= 0) sp.color = texture_value(reads.color, sp, direction, camera_ray);
         // (A program may give a negative emission: the camera sees it, as in Cycles; the light it sends,
         // the triangle's mean, is kept non-negative where the emitters are built.)
@@ -358,13 +368,7 @@ SurfacePoint Scene::surface_point(const RayHit& hit, Vec3 direction, bool camera
         if (reads.mix >= 0) sp.mix = std::clamp(luminance(texture_value(reads.mix, sp, direction, camera_ray)), 0.0f, 1.0f);
         if (reads.roughness >= 0)
             sp.roughness = std::clamp(luminance(texture_value(reads.roughness, sp, direction, camera_ray)), 0.0f, 1.0f);
-        // Last: the other programs read the mesh's own shading normal, as Cycles' nodes read sd->N.
-        if (reads.normal >= 0) {
-            sp.smooth_normal = sp.shading_normal;
-            sp.shading_normal =
-                valid_shading_normal(texture_value(reads.normal, sp, direction, camera_ray), sp, direction);
-            sp.mapped_normal = true;
-        }
+        if (reads.normal >= 0 && !reads.normal_first) map_normal();
     }
     return sp;
 }

@@ -111,6 +111,7 @@ constexpr int kCryptomatteLayers = 3;
 // The textures a material reads (-1: none).
 struct MaterialTextures {
     int32_t color = -1, emission = -1, mix = -1, roughness = -1, normal = -1;
+    bool normal_first = false;  // MaterialRecord::normal_first
 };
 
 class Scene {

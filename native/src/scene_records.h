@@ -33,12 +33,13 @@ struct MaterialRecord {
     int32_t pass_index = 0;
     float cryptomatte = 0;
     int32_t normal_texture = -1;
+    int32_t normal_first = 0;
 };
 template <>
 struct RecordLayout<MaterialRecord> {
     static constexpr const char* name = "material";
     static constexpr const char* table = "materials";
-    static constexpr std::array<RecordField, 17> fields = {
+    static constexpr std::array<RecordField, 18> fields = {
         APPM_FIELD(MaterialRecord, kind, one_of(0, 4), "one-lobe kind (DIFFUSE, MIRROR, GLASS, GLOSSY, METAL), without lobes"),
         APPM_FIELD(MaterialRecord, color, non_negative(), "one-lobe colour (glass: also its tint), without lobes"),
         APPM_FIELD(MaterialRecord, ior, positive(), "one-lobe index of refraction, without lobes"),
@@ -67,13 +68,18 @@ struct RecordLayout<MaterialRecord> {
         APPM_FIELD(MaterialRecord, cryptomatte, any(), "its Cryptomatte id: the hash of its name as a float"),
         APPM_FIELD(MaterialRecord, normal_texture, index_or_none(RecordTable::Texture),
                    "a program giving the shading normal per point (a Normal Map node on the BSDFs' Normal), or -1"),
+        APPM_FIELD(MaterialRecord, normal_first, flag(),
+                   "1: normal_texture is the bump of the Material Output's Displacement, which every other program "
+                   "reads as the shading normal (Cycles' Set Normal); 0: it is the BSDFs' own, read by none"),
     };
 };
 static_assert(covers_record<MaterialRecord>(RecordLayout<MaterialRecord>::fields));
 
-// One object instance the triangles belong to (SceneInput::triangle_object).
-// The slots of Object and Instancer attributes a scene's programs may read (distinct names).
+// The slots of the Object, Instancer and View Layer attributes a scene's programs may read: each distinct
+// (type, name) is one.
 constexpr int kObjectAttributes = 8;
+
+// One object instance the triangles belong to (SceneInput::triangle_object).
 
 struct ObjectRecord {
     int32_t pass_index = 0;
@@ -83,8 +89,8 @@ struct ObjectRecord {
     float texture_space[2][3] = {{0, 0, 0}, {1, 1, 1}};  // the mesh's texture space: location, size
     float color[4] = {1, 1, 1, 1};  // Object > Viewport Display > Color (Object Info's Color and Alpha)
     float random = 0;               // Object Info's Random
-    // The Attribute nodes of the Object and Instancer types: the values of the scene's attribute slots (the
-    // names its programs read, each a slot) for this object, RGBA; 0 where it has none.
+    // The Attribute nodes of the Object, Instancer and View Layer types: this object's value of each of the
+    // scene's attribute slots (kObjectAttributes), RGBA; 0 where it has none.
     float attributes[kObjectAttributes][4] = {};
 };
 template <>
@@ -104,7 +110,8 @@ struct RecordLayout<ObjectRecord> {
         APPM_FIELD(ObjectRecord, random, any(),
                    "Object Info's Random: the instance's random id / 0xFFFFFFFF, in float32 as Cycles computes it"),
         APPM_FIELD(ObjectRecord, attributes, any(),
-                   "per attribute slot (OBJECT_ATTRIBUTES of them), the RGBA of its Object or Instancer attribute"),
+                   "per attribute slot (OBJECT_ATTRIBUTES of them), the RGBA of its Object, Instancer or View Layer "
+                   "attribute"),
     };
 };
 static_assert(covers_record<ObjectRecord>(RecordLayout<ObjectRecord>::fields));

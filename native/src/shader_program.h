@@ -93,7 +93,7 @@ enum class NodeCoordinate : int {
     ObjectRandom,
     ColorAttribute,       // Color Attribute: the mesh's color attribute (one per mesh), its colour and alpha
     ColorAttributeAlpha,
-    ObjectAttribute,       // an Attribute node of the Object or Instancer type: its colour, its alpha; parameter 1:
+    ObjectAttribute,       // an Attribute node of the Object, Instancer or View Layer type: its colour, its alpha; parameter 1:
     ObjectAttributeAlpha,  // the slot (ObjectRecord::attributes)
     IsCameraRay,           // Light Path > Is Camera Ray: 1 on the camera's own ray, else 0
     Count

@@ -242,8 +242,9 @@ def test_blender_3_bump_maps_a_displacement(tmp_path):
     said = run.stdout + run.stderr
     # The warning names each material with its notes in parentheses (one level nested: "(Specular 0.50)").
     notes = dict(re.findall(r"'(displaced \w+)' \(((?:[^()]|\([^()]*\))*)\)", said))
-    assert "displacement" not in notes.get("displaced bump", ""), notes
+    assert "displacement" not in notes.get("displaced bump", "").lower(), notes  # nor "Displacement not evaluated"
     assert "true displacement not done" in notes.get("displaced displacement", ""), said[-3000:]
+    assert "not evaluated" not in notes.get("displaced displacement", ""), notes
     _check_cornell_image(output, 20, 20)
 
 

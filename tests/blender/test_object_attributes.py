@@ -10,7 +10,7 @@ from measure.cycles import configure_reference_cycles
 from measure.program_scenes import link, node, output_only_material
 from test_shader_programs import camera_above
 
-WIDTH, HEIGHT = 12 * 16, 16  # a plane per 16 x 16 pixels
+WIDTH, HEIGHT = 14 * 16, 16  # a plane per 16 x 16 pixels
 TOLERANCE = 1e-4  # float rounding of an emission read straight through
 
 
@@ -42,13 +42,13 @@ def plane_row(count):
     for i in range(count):
         bpy.ops.mesh.primitive_plane_add(size=1.0, location=(i - (count - 1) / 2, 0.0, 0.0))
         planes.append(bpy.context.object)
-    camera_above(scene, 12.0)
+    camera_above(scene, 14.0)
     return scene, planes
 
 
 def centres(image, count):
-    """RGB at the centre of each plane (the row is 12 planes wide, the planes centred in it)."""
-    first = (12 - count) // 2
+    """RGB at the centre of each plane (the row is 14 planes wide, the planes centred in it)."""
+    first = (14 - count) // 2
     return np.array([image[HEIGHT // 2, (first + i) * 16 + 8, :3] for i in range(count)], dtype=np.float64)
 
 
@@ -77,6 +77,9 @@ OBJECT_CASES = [
     ({"tint": 0.25}, {"tint": 0.75}),         # the object's first
     ({}, {}),                                 # none: 0, alpha too
     ({"tint": "red"}, {}),                    # a string is no attribute: 0
+    ({"tint": "12"}, {}),                     # not even one of digits
+    ({"tint": [0.6]}, {}),                    # one number in an array: red
+    ({"tint": "none"}, {"tint": 0.4}),        # the object's property is no value: the mesh's
 ]
 
 
@@ -99,13 +102,15 @@ def test_object_attributes_read_as_in_cycles(empty_file, tmp_path, output):
 
 def test_a_built_in_path_and_a_custom_property_over_it(empty_file, tmp_path):
     """'color' is the object's viewport colour (an RNA path) unless a custom property of that name is there;
-    'location' is a path too, and 'data.vertices' a path to no number (0)."""
-    scene, planes = plane_row(4)
-    for plane, name in zip(planes, ("color", "color", "location", "data.vertices")):
+    'location' is a path too, and 'data.vertices' a path to no number (0); a custom 'location' that is no
+    number hides the path."""
+    scene, planes = plane_row(5)
+    for plane, name in zip(planes, ("color", "color", "data.vertices", "location", "location")):  # x = -2 ... 2
         plane.data.materials.append(attribute_material(f"{name} reader", 'OBJECT', name, "Color"))
         plane.color = (0.8, 0.2, 0.4, 1.0)
     planes[1]["color"] = (0.1, 0.9, 0.3)
-    ours, cycles, _ = render_both(scene, tmp_path, 4)
+    planes[4]["location"] = "over there"
+    ours, cycles, _ = render_both(scene, tmp_path, 5)
     assert np.ptp(cycles) > 0.5
     np.testing.assert_allclose(ours, cycles, atol=TOLERANCE, rtol=TOLERANCE)
 
@@ -160,3 +165,20 @@ def test_instancer_attributes_come_from_the_instancing_object(empty_file, tmp_pa
     ours, cycles, _ = render_both(scene, tmp_path, 3)
     assert np.ptp(cycles) > 0.3
     np.testing.assert_allclose(ours, cycles, atol=TOLERANCE, rtol=TOLERANCE)
+
+
+def test_past_the_engines_slots_an_attribute_reads_0_and_is_named(empty_file, tmp_path):
+    """Nine names where the engine keeps OBJECT_ATTRIBUTES (8) slots: the last in order reads 0, and the export
+    says which; the others still read as in Cycles."""
+    from adaptive_ppm_addon.native_module import import_native
+    slots = import_native().OBJECT_ATTRIBUTES
+    scene, planes = plane_row(slots + 1)
+    names = [f"tint{i}" for i in range(slots + 1)]  # sorted as listed: the last is past the slots
+    for plane, name in zip(planes, names):
+        plane.data.materials.append(attribute_material(f"{name} reader", 'OBJECT', name, "Color"))
+        plane[name] = (0.2, 0.6, 0.9)
+    ours, cycles, exported = render_both(scene, tmp_path, len(planes))
+    said = [m for m in exported.report.messages() if "object attributes read" in m]
+    assert len(said) == 1 and f"'{names[-1]}' (Object)" in said[0], exported.report.messages()
+    np.testing.assert_allclose(ours[:-1], cycles[:-1], atol=TOLERANCE, rtol=TOLERANCE)
+    assert np.all(ours[-1] == 0) and np.all(cycles[-1] > 0.1)

@@ -1239,14 +1239,19 @@ def test_the_displacement_node_gives_cycles_vector(space, scale, tmp_path):
     assert_agrees(*render_both(scene, tmp_path))
 
 
-def displaced(height, space='OBJECT', shader='ShaderNodeBsdfDiffuse', node_between=True):
+def displaced(height, space='OBJECT', shader='ShaderNodeBsdfDiffuse', node_between=True, facing=False):
     """A material builder: `shader` on the Surface and height_of(`height`) on the Displacement, through a
     Displacement node in `space` (midlevel 0.5, scale 0.3: as a Bump of distance 0.3), or (not node_between)
-    times 0.3 straight onto the vector socket (each component the height: its dot with the normal)."""
+    times 0.3 straight onto the vector socket (each component the height: its dot with the normal). facing:
+    the shader's colour is Layer Weight's Facing, which reads the displaced normal in Cycles."""
     def build(tree, surface):
         bsdf = node(tree, shader)
         if shader == 'ShaderNodeBsdfGlossy':
             bsdf.inputs["Roughness"].default_value = 0.3
+        if facing:
+            weight = node(tree, 'ShaderNodeLayerWeight')
+            weight.inputs["Blend"].default_value = 0.3
+            link(tree, weight.outputs["Facing"], bsdf.inputs["Color"])
         value = height_of(tree, height)
         if node_between:
             displacement = node(tree, 'ShaderNodeDisplacement', space=space)
@@ -1269,6 +1274,7 @@ DISPLACEMENT_CASES = {
     "noise straight on the socket": dict(height='noise', node_between=False),
     "noise on a diffuse sphere": dict(height='noise', shape='SPHERE'),
     "noise seen from the back": dict(height='noise', flipped=True),
+    "noise under a colour by Layer Weight's Facing": dict(height='noise', facing=True),
 }
 
 

@@ -22,7 +22,7 @@ LOBE_METAL: int
 LOBE_SPECULAR: int
 LOBE_GLASS: int
 MAX_LOBES: int              # lobes per material
-OBJECT_ATTRIBUTES: int      # Object and Instancer attribute slots a scene's programs may read
+OBJECT_ATTRIBUTES: int      # slots of the Object, Instancer and View Layer attributes a scene's programs read
 LOBE_TEXTURED: dict[str, int]  # NONE, COLOR, COLOR_SQRT, COLOR_AND_TINT: colours from the colour texture
 LOBE_MIX: dict[str, int]       # NONE, FACTOR, ONE_MINUS_FACTOR: weight times t or 1 - t of the mix texture
 # Ray kinds (bits of a material record's visibility: Blender's Object > Visibility). Rays after a bounce take
