@@ -243,6 +243,17 @@ def run(scene, cam, passes, **kw):
     return read_image(r), r
 
 
+def pass_in_background(renderer, interrupt):
+    """run_pass() in a thread of its own while interrupt() runs in this one; what run_pass returned."""
+    import threading
+    returned = []
+    worker = threading.Thread(target=lambda: returned.append(renderer.run_pass()))
+    worker.start()
+    interrupt()
+    worker.join()
+    return returned[0]
+
+
 def read_image(r):
     out = np.full((r.height, r.width, 4), np.nan, np.float32)
     r.image(out)

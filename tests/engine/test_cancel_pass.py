@@ -1,12 +1,11 @@
 """If these fail, a pass stopped by cancel() changes the renderer: the next pass would then start
 from state that no completed pass made (its radii set the grid's cell size, so a cancelled and
 resumed render would no longer match one that was never cancelled)."""
-import threading
 import time
 
 import numpy as np
 
-from ppm_testlib import ppm, read_image, read_map
+from ppm_testlib import pass_in_background, ppm, read_image, read_map
 from test_analytic_lights import point_light_case, view_camera
 
 
@@ -16,13 +15,10 @@ def test_a_cancelled_first_pass_leaves_no_radius_and_no_image():
     # first batch ends), and long before the pass could end.
     builder, _ = point_light_case()
     r = ppm.Renderer(builder.build(), view_camera(), ppm.Settings(photons_per_pass=10**9, threads=0))
-    returned = []
-    worker = threading.Thread(target=lambda: returned.append(r.run_pass()))
-    worker.start()
-    time.sleep(1.0)
-    r.cancel()
-    worker.join()
-    assert returned == [False] and r.passes == 0
+    def cancel_a_second_in():
+        time.sleep(1.0)
+        r.cancel()
+    assert pass_in_background(r, cancel_a_second_in) is False and r.passes == 0
     assert not read_map(r, "radius").any(), "the cancelled pass's radii were kept"
     assert not read_image(r).any()
     # Run again, it renders as a renderer that was never cancelled (both end after their first batch).

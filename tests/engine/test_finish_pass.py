@@ -1,11 +1,10 @@
 """If these fail, a pass ended early by finish_pass() (the engine's time limit inside a pass)
 is lost, or kept with the wrong normalisation (the image then has the wrong brightness), or the
 request leaks into the passes after it."""
-import threading
 
 import numpy as np
 
-from ppm_testlib import assert_valid_render, check_against_reference, ppm, read_image
+from ppm_testlib import assert_valid_render, check_against_reference, pass_in_background, ppm, read_image
 from test_analytic_lights import FIXED, R0, RES, SEEDS, point_light_case, reference_band, view_camera
 
 BATCH = 1 << 18  # photons per batch (renderer.cpp kPhotonBatch): a pass ends at a batch boundary
@@ -52,13 +51,9 @@ def test_finish_pass_from_another_thread_ends_a_running_pass():
     # A billion photons: minutes on any machine, so the pass is running when finish_pass() comes.
     builder, _ = point_light_case()
     r = ppm.Renderer(builder.build(), view_camera(), ppm.Settings(photons_per_pass=10**9, threads=0))
-    returned = []
-    worker = threading.Thread(target=lambda: returned.append(r.run_pass()))
-    worker.start()
-    r.finish_pass()
-    worker.join()
+    returned = pass_in_background(r, r.finish_pass)
     emitted = r.stats()["photons_emitted"]
-    assert returned == [True] and r.passes == 1
+    assert returned is True and r.passes == 1
     assert 0 < emitted < 10**9 and emitted % BATCH == 0
     assert_valid_render(r)
     assert read_image(r)[..., :3].mean() > 0

@@ -10,6 +10,14 @@ import pytest
 
 from measure import beta_response, reference, versus_cycles
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_measure(module, *args, timeout=300):
+    """`python -m measure.<module> args` in a process of its own, from the repository's root."""
+    return subprocess.run([sys.executable, "-m", f"measure.{module}", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+
 
 def test_beta_response_writes_the_curve(tmp_path):
     beta_response.main(["--size", "16", "--passes", "3", "--photons", "2000", "--scenes", "occluded_plane",
@@ -38,9 +46,7 @@ def test_versus_cycles_runs_ours_and_cycles_at_equal_time(tmp_path):
 
 def test_the_streaming_benchmark_runs_from_measure():
     # In a process of its own: it sets up a factory-settings Blender file and registers the add-on.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.streaming", "--seconds", "0.3", "--resolution", "32x24",
-                          "--photons", "1000"], cwd=root, capture_output=True, text=True, timeout=300)
+    run = run_measure("streaming", "--seconds", "0.3", "--resolution", "32x24", "--photons", "1000")
     assert run.returncode == 0, run.stdout + run.stderr
     said = [line for line in run.stdout.splitlines() if "photons per pass" in line]
     assert len(said) == 1 and "of the render (target < 5%)" in said[0] and "load average" in said[0], run.stdout
@@ -49,10 +55,8 @@ def test_the_streaming_benchmark_runs_from_measure():
 @pytest.mark.skipif(shutil.which("blender") is None, reason="needs Debian's blender (tools/setup installs it)")
 def test_the_streaming_benchmark_also_measures_a_blender_binary():
     # Issue 22: Blender 3.4's refresh is measured in the same command, after the bpy module's.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.streaming", "--seconds", "0.3", "--resolution", "32x24",
-                          "--photons", "1000", "--blender", shutil.which("blender")], cwd=root, capture_output=True,
-                         text=True, timeout=300)
+    run = run_measure("streaming", "--seconds", "0.3", "--resolution", "32x24", "--photons", "1000", "--blender",
+                      shutil.which("blender"))
     assert run.returncode == 0, run.stdout + run.stderr
     headers = [line.split(":")[0] for line in run.stdout.splitlines() if "streaming at" in line]
     assert len(headers) == 2 and headers[0].startswith("Blender 5.") and headers[1].startswith("Blender 3."), headers
@@ -72,18 +76,15 @@ viewport.main(sys.argv[1:])
 
 
 def test_the_viewport_measurement_reports_a_failed_worker_instead_of_waiting():
-    root = Path(__file__).resolve().parents[2]
     run = subprocess.run([sys.executable, "-c", LIMITED_VIEWPORT, "--seconds", "0.1", "--region", "8000x6000"],
-                         cwd=root, capture_output=True, text=True, timeout=300)  # was: waited forever
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)  # was: waited forever
     assert run.returncode == 1, run.stdout + run.stderr
     assert run.stderr.strip().splitlines()[-1] == "measure.viewport: cornell_box: Adaptive PPM: std::bad_alloc", \
         run.stdout + run.stderr
 
 
 def test_the_viewport_measurement_runs():
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.viewport", "--seconds", "0.2", "--region", "32x24"],
-                         cwd=root, capture_output=True, text=True, timeout=300)
+    run = run_measure("viewport", "--seconds", "0.2", "--region", "32x24")
     assert run.returncode == 0, run.stdout + run.stderr
     assert [line.split()[0] for line in run.stdout.splitlines() if "passes/s" in line] == \
         ["cornell_box", "dense_sphere"], run.stdout
@@ -93,9 +94,7 @@ def test_cycles_albedo_prints_every_grey_furnace(tmp_path):
     # The README's furnace command for the Glossy BSDF and the rough Diffuse: one line per roughness, grey and
     # view cosine, with Cycles' and the engine's albedo (here at 2 samples: only the white engine column is a
     # number to check, exactly 1 for both energy-preserving models).
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.cycles_albedo", "--samples", "2", "--models", "glossy",
-                          "oren_nayar"], cwd=root, capture_output=True, text=True, timeout=900)
+    run = run_measure("cycles_albedo", "--samples", "2", "--models", "glossy", "oren_nayar", timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
     import json
     rows = [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
@@ -111,11 +110,9 @@ def test_cycles_albedo_prints_every_grey_furnace(tmp_path):
 def test_the_error_estimate_benchmark_runs_from_measure(tmp_path):
     # The default scene at 32x32 with a 16-spp Cycles reference of its own: the calibration at 8 and 12
     # passes, and one threshold stop for each engine; figures recorded, not judged.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.error_estimate", "--scenes", "default_diffuse", "--size", "32",
-                          "--reference-samples", "16", "--passes", "8", "12", "--thresholds", "0.5",
-                          "--cap-seconds", "5", "--out", str(tmp_path)],
-                         cwd=root, capture_output=True, text=True, timeout=600)
+    run = run_measure("error_estimate", "--scenes", "default_diffuse", "--size", "32", "--reference-samples",
+                      "16", "--passes", "8", "12", "--thresholds", "0.5", "--cap-seconds", "5", "--out",
+                      str(tmp_path), timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     import json
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -129,16 +126,15 @@ def test_the_error_estimate_benchmark_runs_from_measure(tmp_path):
 def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
     # Part 3 (the spread of passes and blocks against independent seeds) and part 4 (what stopping
     # finished tiles buys), each on the default scene at 16x16 or 32x32.
-    root = Path(__file__).resolve().parents[2]
     base = [sys.executable, "-m", "measure.error_estimate", "--scenes", "default_diffuse", "--out", str(tmp_path)]
     run = subprocess.run(base + ["--seeds", "2", "--only-seeds", "--seed-size", "16", "--seed-passes", "16"],
-                         cwd=root, capture_output=True, text=True, timeout=600)
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     import json
     (spread,) = json.loads((tmp_path / "summary.json").read_text())["seed_spread"]
     assert set(spread["regions"]["all"]) == {"seeds_sd", "engine", "blocks_1", "blocks_4", "blocks_16"}
     run = subprocess.run(base + ["--tile-stop", "--size", "32", "--reference-samples", "16", "--thresholds", "0.5",
-                                 "--cap-seconds", "2"], cwd=root, capture_output=True, text=True, timeout=600)
+                                 "--cap-seconds", "2"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     (trade,) = json.loads((tmp_path / "tile_stop.json").read_text())
     assert trade["tiles"]["passes"] >= 1 and trade["tiles"]["tiles_total"] == 4
@@ -147,10 +143,8 @@ def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
 
 def test_the_build_comparison_times_both_builds_at_a_resolution():
     # Against itself (the same interpreter as "other"): both builds' times and their ratio are printed.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene",
-                          "occluded_plane", "--resolution", "24x16", "--photons", "2000", "--passes", "2",
-                          "--rounds", "1"], cwd=root, capture_output=True, text=True, timeout=300)
+    run = run_measure("build_compare", "--other", sys.executable, "--scene", "occluded_plane", "--resolution",
+                      "24x16", "--photons", "2000", "--passes", "2", "--rounds", "1")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "occluded_plane at 24x16" in run.stdout and "load average before" in run.stdout, run.stdout
     ratio = [line for line in run.stdout.splitlines() if line.startswith("this / other")]
@@ -160,10 +154,8 @@ def test_the_build_comparison_times_both_builds_at_a_resolution():
 def test_the_build_comparison_compares_the_builds_images():
     # Against itself the images are the same (a render is deterministic for a seed); at 256x256 the
     # occluded plane has a reference, so each build's error against it is printed too.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene",
-                          "occluded_plane", "--size", "256", "--photons", "2000", "--passes", "1",
-                          "--rounds", "1", "--images"], cwd=root, capture_output=True, text=True, timeout=300)
+    run = run_measure("build_compare", "--other", sys.executable, "--scene", "occluded_plane", "--size", "256",
+                      "--photons", "2000", "--passes", "1", "--rounds", "1", "--images")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "RMS difference 0\n" in run.stdout, run.stdout
     errors = [float(line.split("reference")[1].split()[0]) for line in run.stdout.splitlines()
@@ -174,9 +166,7 @@ def test_the_build_comparison_compares_the_builds_images():
 def test_the_memory_study_reads_the_resident_memory_of_a_render():
     # The state of 640x480 pixels is resident once a pass has run: at least what the engine counts
     # per pixel, and the engine's own count is printed beside it.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.state_memory", "--resolution", "640x480", "--passes", "1",
-                          "--photons", "2000"], cwd=root, capture_output=True, text=True, timeout=300)
+    run = run_measure("state_memory", "--resolution", "640x480", "--passes", "1", "--photons", "2000")
     assert run.returncode == 0, run.stdout + run.stderr
     import adaptive_ppm_native as native
     lines = [line for line in run.stdout.splitlines() if "resident above the loaded scene" in line]
@@ -188,12 +178,11 @@ def test_the_memory_study_reads_the_resident_memory_of_a_render():
 
 
 def test_the_build_comparison_times_blender_s_default_scene_through_each_build_s_own_addon():
-    root = Path(__file__).resolve().parents[2]
     command = [sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene", "default_diffuse",
                "--resolution", "24x16", "--photons", "2000", "--passes", "2", "--rounds", "1"]
-    refused = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    refused = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert refused.returncode != 0 and "needs --other-addon" in refused.stderr, refused.stderr
-    run = subprocess.run(command + ["--other-addon", str(root)], cwd=root, capture_output=True, text=True,
+    run = subprocess.run(command + ["--other-addon", str(ROOT)], cwd=ROOT, capture_output=True, text=True,
                          timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     ratio = [line for line in run.stdout.splitlines() if line.startswith("this / other")]
@@ -215,9 +204,7 @@ def test_the_float32_study_prints_every_density_and_alpha(capsys):
 
 
 def test_the_world_map_study_prints_the_noise_and_the_build_times():
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.world_map_noise", "--samples", "20000"], cwd=root,
-                         capture_output=True, text=True, timeout=300)
+    run = run_measure("world_map_noise", "--samples", "20000")
     assert run.returncode == 0, run.stdout + run.stderr
     lines = run.stdout.splitlines()
     skies = [line for line in lines if " sky, map cells " in line]
@@ -231,10 +218,8 @@ def _tiny_user_scene(tmp_path, name):
     """(the process run, its summary row) of measure.user_scenes on one scene, direct light only, at 32x24
     against a 4-spp reference of its own."""
     import json
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.user_scenes", "--scenes", name, "--modes", "direct",
-                          "--seconds", "0.5", "--width", "32", "--height", "24", "--reference-samples", "4",
-                          "--out", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
+    run = run_measure("user_scenes", "--scenes", name, "--modes", "direct", "--seconds", "0.5", "--width", "32",
+                      "--height", "24", "--reference-samples", "4", "--out", str(tmp_path), timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     (row,) = json.loads((tmp_path / "summary.json").read_text())
     return run, row
@@ -282,10 +267,8 @@ def test_the_blender_passes_cost_prints_both_times_and_their_ratio(capsys):
 
 def test_the_shader_programs_command_prints_cost_and_agreement_for_each_material():
     # Issue 21's programs: every lit material compiles, and both figures are printed, on a tiny budget.
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.shader_programs", "--size", "32", "--rounds", "1",
-                          "--seeds", "2", "--passes", "2", "--samples", "4", "--photons", "2000"],
-                         cwd=root, capture_output=True, text=True, timeout=600)
+    run = run_measure("shader_programs", "--size", "32", "--rounds", "1", "--seeds", "2", "--passes", "2",
+                      "--samples", "4", "--photons", "2000", timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     from measure.program_scenes import LIT_MATERIALS
     for material in LIT_MATERIALS:
@@ -297,10 +280,8 @@ def test_the_shader_programs_command_prints_cost_and_agreement_for_each_material
 def test_the_world_bake_command_prints_the_bake_and_agreement_for_each_world():
     # Issue 21's baked worlds: each world's bake time, its power against a finer bake and the block agreement
     # are printed, on a tiny budget (one sky and the gradient mix).
-    root = Path(__file__).resolve().parents[2]
-    run = subprocess.run([sys.executable, "-m", "measure.world_bake", "--size", "32", "--seeds", "2", "--passes", "2",
-                          "--samples", "4", "--worlds", "preetham 15", "gradient mix"],
-                         cwd=root, capture_output=True, text=True, timeout=600)
+    run = run_measure("world_bake", "--size", "32", "--seeds", "2", "--passes", "2", "--samples", "4",
+                      "--worlds", "preetham 15", "gradient mix", timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     for world in ("preetham 15", "gradient mix"):
         line = next((line for line in run.stdout.splitlines() if line.startswith(f"{world}: bake ")), None)
