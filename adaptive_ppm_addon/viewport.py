@@ -240,7 +240,10 @@ class ViewportSession:
             coarse = dict(keywords, resolution=(max(1, width // divisor), max(1, height // divisor)))
             return native.Renderer(scene, native.Camera(**coarse), settings)
         self.restarts += 1
-        self.worker = ViewportWorker(make_renderer, self.passes, self._image_ready)
+        # Recorded before its thread can call back (_image_ready waits for this lock): its first redraw may
+        # stop this session (Blender freeing the engine), and stop() must find the worker to stop it.
+        with self._redraw_lock:
+            self.worker = ViewportWorker(make_renderer, self.passes, self._image_ready)
 
     def _stop_worker(self):
         if self.worker is not None:

@@ -10,6 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
+from adaptive_ppm_addon import viewport as viewport_module
 from adaptive_ppm_addon.viewport import ViewportSession, region_view
 from conftest import build, scenes
 
@@ -336,9 +337,25 @@ def test_an_unusable_view_is_said_and_a_good_one_clears_it(viewport):
     assert viewport.session.error is None
 
 
-def test_the_worker_can_stop_its_own_session(empty_file):
+class CallsBackBeforeItIsRecorded(viewport_module.ViewportWorker):
+    """A worker whose first image reaches the session before its constructor returns: the order a
+    fast first pass can take, made certain (its thread's callback has begun when __init__ returns)."""
+
+    def __init__(self, make_renderer, passes, on_image):
+        called = threading.Event()
+
+        def on_image_first(image, count):
+            called.set()
+            on_image(image, count)
+        super().__init__(make_renderer, passes, on_image_first)
+        called.wait(WAIT_SECONDS)
+
+
+def test_the_worker_can_stop_its_own_session(empty_file, monkeypatch):
     # Blender may free the engine while the worker holds its redraw request: stop() then runs
-    # on the worker thread and must not wait for itself.
+    # on the worker thread and must not wait for itself, even when that comes before the session
+    # has recorded the worker (it then ran on forever, and its thread aborted the interpreter at exit).
+    monkeypatch.setattr(viewport_module, "ViewportWorker", CallsBackBeforeItIsRecorded)
     scene = build(scenes.cornell_box(glass_sphere=False), 8, 8, viewport_photons_per_pass=2000,
                   viewport_passes=0, threads=0)
     holder = {}
