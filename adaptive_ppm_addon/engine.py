@@ -236,7 +236,8 @@ class RenderLoop:
         engine_settings = native_settings(native, settings, scene.render.film_transparent, error_estimate)
         final_gather = final_gathering(settings)
         too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather,
-                                           error_estimate=error_estimate)
+                                           error_estimate=error_estimate,
+                                           photons_per_pass=engine_settings.photons_per_pass)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
@@ -252,7 +253,7 @@ class RenderLoop:
             return
         except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
             self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather,
-                                                       error_estimate))
+                                                       error_estimate, engine_settings.photons_per_pass))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported, depsgraph.scene.world)
 
@@ -329,7 +330,7 @@ class RenderLoop:
             except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
                 self._fail(render_memory.allocation_failed(
                     exported.camera_arrays, len(map_passes), final_gathering(settings),
-                    needs_error_estimate(settings, view_layer.adaptive_ppm)))
+                    needs_error_estimate(settings, view_layer.adaptive_ppm), settings.photons_per_pass))
                 self.end_result(result, cancel=True)
                 self._open_result = None
                 self.renderer = None

@@ -9,9 +9,9 @@ if any), plus a fixed allowance for one batch of photons and each thread's tile
 buffer; the tests hold them against what a real Renderer reports
 (stats()["state_bytes_per_pixel"] and stats()["state_bytes"]). The state per
 pixel is the engine's own figure (adaptive_ppm_native.state_bytes_per_pixel():
-PixelStatistics and the pass's PassSums), read, not copied, so it cannot drift;
-so are each pass's scratch (PASS_SCRATCH_BYTES_PER_PIXEL) and the tile buffer
-(tile_buffer_bytes(width, height)).
+PixelStatistics, the error estimate's sums, and the pass's sums when a pass has
+several photon batches), read, not copied, so it cannot drift; so is the tile
+buffer (tile_buffer_bytes(width, height)). A pass takes no per-pixel scratch.
 """
 import os
 
@@ -38,27 +38,28 @@ def region_size(camera_arrays):
     return tuple(camera_arrays["resolution"])
 
 
-def native_state_bytes_per_pixel(final_gather=False, error_estimate=True):
-    """What the native Renderer holds per pixel whatever the pass (its own sizes), with
-    indirect light by final gathering or not, keeping the error estimate or not."""
-    return import_native().state_bytes_per_pixel(final_gather, error_estimate)
+def _photons_keyword(photons_per_pass):
+    return {} if photons_per_pass is None else {"photons_per_pass": photons_per_pass}
 
 
-def native_pass_scratch_bytes_per_pixel():
-    """What a native pass allocates per pixel on top of the state, and frees (the engine's figure)."""
-    return import_native().PASS_SCRATCH_BYTES_PER_PIXEL
+def native_state_bytes_per_pixel(error_estimate=True, photons_per_pass=None):
+    """What the native Renderer holds per pixel whatever the pass (its own sizes), keeping the error
+    estimate or not, for passes of photons_per_pass photons (None: the engine's default)."""
+    return import_native().state_bytes_per_pixel(error_estimate, **_photons_keyword(photons_per_pass))
 
 
-def tile_buffers_bytes(width, height, final_gather=False):
+def tile_buffers_bytes(width, height, final_gather=False, photons_per_pass=None):
     """The tile buffers of a width x height render: one per thread (the engine takes every core by default)."""
-    return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, final_gather)
+    return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, final_gather,
+                                                                     **_photons_keyword(photons_per_pass))
 
 
-def required_bytes(width, height, map_passes=0, final_gather=False, error_estimate=True):
+def required_bytes(width, height, map_passes=0, final_gather=False, error_estimate=True, photons_per_pass=None):
     """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (native_state_bytes_per_pixel(final_gather, error_estimate) + native_pass_scratch_bytes_per_pixel()
+    per_pixel = (native_state_bytes_per_pixel(error_estimate, photons_per_pass)
                  + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
-    return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES + tile_buffers_bytes(width, height, final_gather)
+    return (width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
+            + tile_buffers_bytes(width, height, final_gather, photons_per_pass))
 
 
 def available_bytes(meminfo="/proc/meminfo"):
@@ -73,11 +74,12 @@ def available_bytes(meminfo="/proc/meminfo"):
     return None
 
 
-def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, error_estimate=True):
+def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, error_estimate=True,
+             photons_per_pass=None):
     """A message for the user if the render cannot fit in the available memory, else None.
     `available` defaults to what the machine has now."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather, error_estimate)
+    needed = required_bytes(width, height, map_passes, final_gather, error_estimate, photons_per_pass)
     if available is None:
         available = available_bytes()
     if available is None or needed <= available:
@@ -87,10 +89,10 @@ def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, er
             f"(or Resolution %) or render a border region")
 
 
-def allocation_failed(camera_arrays, map_passes=0, final_gather=False, error_estimate=True):
+def allocation_failed(camera_arrays, map_passes=0, final_gather=False, error_estimate=True, photons_per_pass=None):
     """The message for a render whose memory ran out although shortage() let it start (another
     program took the memory, or the process is limited below what the machine has)."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather, error_estimate)
+    needed = required_bytes(width, height, map_passes, final_gather, error_estimate, photons_per_pass)
     return (f"Adaptive PPM: out of memory for {width}x{height} pixels (about {needed / GIB:.1f} GiB needed): "
             f"lower the resolution (or Resolution %), render a border region or free memory")

@@ -47,7 +47,8 @@ def _child(scene_name: str, width: int, height: int, passes: int, photons: int, 
         assert renderer.run_pass()
     stats = renderer.stats()
     return {"module": native.__file__, "state_bytes_per_pixel": stats["state_bytes_per_pixel"],
-            "pass_scratch_bytes_per_pixel": native.PASS_SCRATCH_BYTES_PER_PIXEL,
+            # (builds before the state of 64 bytes took a per-pixel scratch in each pass)
+            "pass_scratch_bytes_per_pixel": getattr(native, "PASS_SCRATCH_BYTES_PER_PIXEL", 0),
             "state_bytes_reported": stats["state_bytes"], "rss_loaded": loaded,
             "rss_made_above_loaded": made - loaded, "rss_after_above_loaded": _status_bytes("VmRSS") - loaded,
             "peak_above_loaded": _status_bytes("VmHWM") - loaded,

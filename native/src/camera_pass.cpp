@@ -136,7 +136,7 @@ void trace_camera_rows(const PassInput& in, const std::vector<PixelStatistics>& 
             const size_t index = block.pixel(row, column);
             VisiblePoint& vp = points[block.local(row, column)];
             vp = VisiblePoint{};
-            if (pixels[index].stopped_after) continue;  // its tile is done (Settings::tile_stop_threshold): no point
+            if (pixels[index].stopped) continue;  // its tile is done (Settings::tile_stop_threshold): no point
             int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             // (The sequence's first point is also its light sample: estimate_direct_light_rows.)
             PixelRay ray = pixel_ray(in, fx, fy, in.pass_index);

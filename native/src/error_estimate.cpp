@@ -86,7 +86,7 @@ double PixelError::mse() const { return variance + std::max(bias * bias - bias_v
 
 double tile_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors, int width, const ErrorTile& t, uint64_t passes) {
     // The tile's passes (its pixels stop together).
-    const uint64_t n = passes_of(pixels[static_cast<size_t>(t.y0) * width + t.x0], passes);
+    const uint64_t n = passes_of(errors[static_cast<size_t>(t.y0) * width + t.x0], passes);
     const int level = block_level(n);
     if (level < 0) return 0.0;
     double low = 0, high = 0, ratio = 1;
@@ -117,7 +117,7 @@ std::vector<float> camera_convergence(const std::vector<PixelStatistics>& pixels
 PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t passes_run, double luminance,
                        double delta) {
     PixelError e;
-    const uint64_t passes = passes_of(p, passes_run);
+    const uint64_t passes = passes_of(sums, passes_run);
     const int level = block_level(passes);
     if (level < 0) {
         e.variance = luminance * luminance;
@@ -179,7 +179,7 @@ void update_tile_errors(const std::vector<PixelStatistics>& pixels, const std::v
             TileError& out = tiles[tile];
             if (out.stopped) continue;  // its sums no longer change
             const ErrorTile t = error_tile(width, height, tile);
-            const PixelStatistics& first = pixels[static_cast<size_t>(t.y0) * width + t.x0];
+            const ErrorSums& first = errors[static_cast<size_t>(t.y0) * width + t.x0];
             const double delta = tile_convergence(pixels, errors, width, t, passes);
             out.pooled = PooledError{};
             for (int y = t.y0; y < t.y1; ++y)

@@ -2,8 +2,6 @@
 
 #include "disk_coverage.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -31,14 +29,6 @@ double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double 
         alpha = 1.0 / (1.0 + std::exp(z));
     }
     return std::clamp(alpha, alpha_min, alpha_max);
-}
-
-double percentile(std::vector<double>& values, double q) {
-    if (values.empty()) return 0.0;
-    size_t rank = static_cast<size_t>(std::ceil(q * values.size()));
-    size_t index = rank == 0 ? 0 : std::min(rank - 1, values.size() - 1);
-    std::nth_element(values.begin(), values.begin() + index, values.end());
-    return values[index];
 }
 
 namespace {
@@ -72,16 +62,7 @@ double significant_gradient(const PixelStatistics& p, bool dimensionless, double
 }
 
 namespace {
-// Runs body(i) for every pixel, in parallel: each pixel's update is
-// independent, so the result does not depend on the partition.
-template <typename Body>
-void for_each_pixel(size_t n, Body&& body) {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) body(i);
-    });
-}
-
-// One pass's part of a pixel's estimate into its block sums (PixelStatistics).
+// One pass's part of a pixel's estimate into its block sums (ErrorSums).
 void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, const bool (&complete)[2]) {
     for (int l = 0; l < 2; ++l) {
         block[l] += part;
@@ -92,99 +73,101 @@ void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, con
         }
     }
 }
+
+double alpha_by_rule(const PixelStatistics& p, const AlphaRule& rule, double mu) {
+    if (!rule.adaptive) return rule.fixed_alpha;
+    const double detail = significant_gradient(p, rule.scale == GradientScale::Dimensionless, rule.gradient_sigmas);
+    return sigmoid_alpha(rule.beta, detail, mu, rule.alpha_min, rule.alpha_max, rule.scale);
+}
 }  // namespace
 
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, std::vector<ErrorSums>& errors,
-                                const std::vector<PassSums>& pass, const AlphaRule& rule, const PassScale& scale) {
-    const size_t n = pixels.size();
-    const double per_photon = scale.photons_emitted > 0 ? 1.0 / static_cast<double>(scale.photons_emitted) : 0.0;
+void update_pixel(PixelStatistics& p, ErrorSums* e, const PassSums& r, const AlphaRule& rule, const PassScale& scale,
+                  const PassMu& mu, UpdateTally& tally) {
     const bool dimensionless = rule.scale == GradientScale::Dimensionless;
+    if (p.stopped) {  // its sums stay as they were; its s still counts towards mu
+        p.s = static_cast<float>(relative_gradient(p, dimensionless));
+        return;
+    }
+    const double per_photon = scale.photons_emitted > 0 ? 1.0 / static_cast<double>(scale.photons_emitted) : 0.0;
     const bool complete[2] = {(scale.pass_index + 1) % kErrorBlocks[0] == 0,
                               (scale.pass_index + 1) % kErrorBlocks[1] == 0};
     // 1. Accumulate this pass (at this pass's radius), and find s (p.s; -1 where undefined).
-    for_each_pixel(n, [&](size_t i) {
-        PixelStatistics& p = pixels[i];
-        const PassSums& r = pass[i];
-        if (p.stopped_after) {  // its sums stay as they were; its s still counts towards mu
-            p.s = static_cast<float>(relative_gradient(p, dimensionless));
-            return;
+    double camera[3] = {r.camera[0], r.camera[1], r.camera[2]};
+    if (r.valid)
+        for (int k = 0; k < 3; ++k) camera[k] += r.final_gather[k] * per_photon;
+    // (Every pixel that renders takes part in every pass, so this pass is its (pass_index + 1)-th.)
+    const double passes = static_cast<double>(scale.pass_index + 1);
+    for (int k = 0; k < 3; ++k) p.camera[k] += (camera[k] - p.camera[k]) / passes;
+    if (r.covered) ++p.covered_passes;
+    const double camera_part = luminance(camera[0], camera[1], camera[2]);  // d_i
+    double photon_part = 0;                                                 // q_i
+    if (r.valid) {
+        // Divided by the share of the disk photons can reach (sampled direct light), and
+        // since on a cut disk a uniform field's bias estimate is not 0 (the bias weights
+        // balance over the whole disk only), while the division leaves a uniform field
+        // right: the bias less what it reads of the divided flux as if it were uniform,
+        // bias_share / share of it.
+        const double coverage = p.coverage();
+        const double divide = scale.divide_by_coverage ? 1.0 / std::max<double>(coverage, kMinimumCoverage) : 1.0;
+        const double flux[3] = {r.flux[0] * divide, r.flux[1] * divide, r.flux[2] * divide};
+        const double gradient[3] = {r.gradient[0] * divide, r.gradient[1] * divide, r.gradient[2] * divide};
+        double bias = r.bias * divide;
+        if (scale.divide_by_coverage && coverage > 0)
+            bias -= luminance(flux[0], flux[1], flux[2]) * (p.coverage_bias() / coverage);
+        photon_part = luminance(flux[0], flux[1], flux[2]) * per_photon;
+        if (e) {
+            const double pass_bias = bias * per_photon;  // b_i
+            e->bias += pass_bias;
+            e->bias_square += pass_bias * pass_bias;
         }
-        double camera[3] = {r.camera[0], r.camera[1], r.camera[2]};
-        if (scale.final_gather_flux && r.valid)
-            for (int k = 0; k < 3; ++k) camera[k] += scale.final_gather_flux[3 * i + k] * per_photon;
-        // (Every pixel that renders takes part in every pass, so this pass is its (pass_index + 1)-th.)
-        const double passes = static_cast<double>(scale.pass_index + 1);
-        for (int k = 0; k < 3; ++k) p.camera[k] += (camera[k] - p.camera[k]) / passes;
-        if (r.covered) ++p.covered_passes;
-        const double camera_part = luminance(camera[0], camera[1], camera[2]);  // d_i
-        double photon_part = 0;                                                 // q_i
-        if (r.valid) {
-            // Divided by the share of the disk photons can reach (sampled direct light), and
-            // since on a cut disk a uniform field's bias estimate is not 0 (the bias weights
-            // balance over the whole disk only), while the division leaves a uniform field
-            // right: the bias less what it reads of the divided flux as if it were uniform,
-            // bias_share / share of it.
-            const double divide = scale.divide_by_coverage ? 1.0 / std::max(p.coverage, kMinimumCoverage) : 1.0;
-            const double flux[3] = {r.flux[0] * divide, r.flux[1] * divide, r.flux[2] * divide};
-            const double gradient[3] = {r.gradient[0] * divide, r.gradient[1] * divide, r.gradient[2] * divide};
-            double bias = r.bias * divide;
-            if (scale.divide_by_coverage && p.coverage > 0)
-                bias -= luminance(flux[0], flux[1], flux[2]) * (p.coverage_bias / p.coverage);
-            photon_part = luminance(flux[0], flux[1], flux[2]) * per_photon;
-            if (!errors.empty()) {
-                const double pass_bias = bias * per_photon;  // b_i
-                errors[i].bias += pass_bias;
-                errors[i].bias_square += pass_bias * pass_bias;
-            }
-            for (int k = 0; k < 3; ++k) {
-                p.flux[k] += flux[k];
-                p.gradient[k] += gradient[k];
-            }
-            p.gradient_square += squared_length(gradient);
-            ++p.gathered_passes;
+        for (int k = 0; k < 3; ++k) {
+            p.flux[k] += flux[k];
+            p.gradient[k] += gradient[k];
         }
-        if (!errors.empty()) {
-            ErrorSums& e = errors[i];
-            e.camera_square += camera_part * camera_part;
-            add_to_blocks(e.photon_block, e.photon_block_square, photon_part, complete);
-            add_to_blocks(e.camera_block, e.camera_block_square, camera_part, complete);
-        }
-        p.s = static_cast<float>(relative_gradient(p, dimensionless));
-    });
-    // 2. mu over every pixel that has photon energy (reported in fixed mode too),
-    // of the raw s: the significance test moves pixels below mu, not mu itself.
-    UpdateSummary summary;
-    {
-        std::vector<double> s_values;  // the pass's scratch (Renderer::kPassScratchBytesPerPixel)
-        s_values.reserve(n);
-        for (size_t i = 0; i < n; ++i)
-            if (pixels[i].s >= 0) s_values.push_back(pixels[i].s);
-        summary.mu = percentile(s_values, 0.9);
+        p.gradient_square += squared_length(gradient);
+        ++p.gathered_passes;
     }
-    // 3. Shrink the radius of every pixel that received photons, by the part of its
-    // s that is more than noise (what the rule classifies).
-    auto updated = [&](size_t i) { return pass[i].valid && pass[i].photons > 0 && pixels[i].s >= 0; };
-    for_each_pixel(n, [&](size_t i) {
-        PixelStatistics& p = pixels[i];
-        if (!updated(i)) return;
-        const double detail = significant_gradient(p, dimensionless, rule.gradient_sigmas);
-        const double alpha = rule.adaptive
-                                 ? sigmoid_alpha(rule.beta, detail, summary.mu, rule.alpha_min, rule.alpha_max, rule.scale)
-                                 : rule.fixed_alpha;
-        const uint32_t m = pass[i].photons;
-        const double grown = p.photon_count + alpha * m;
-        p.radius2 *= grown / (p.photon_count + m);
-        p.photon_count = grown;
-        p.alpha = static_cast<float>(alpha);
-    });
-    double alpha_sum = 0;  // in pixel order: the same for any thread count
-    for (size_t i = 0; i < n; ++i)
-        if (updated(i)) {
-            alpha_sum += pixels[i].alpha;
-            ++summary.updated_pixels;
-        }
-    summary.mean_alpha = summary.updated_pixels ? alpha_sum / summary.updated_pixels : 0.0;
-    return summary;
+    if (e) {
+        e->camera_square += camera_part * camera_part;
+        add_to_blocks(e->photon_block, e->photon_block_square, photon_part, complete);
+        add_to_blocks(e->camera_block, e->camera_block_square, camera_part, complete);
+    }
+    p.s = static_cast<float>(relative_gradient(p, dimensionless));
+    // 2. Shrink the radius if it received photons, by the part of its s that is more than noise
+    // (what the rule classifies).
+    if (!(r.valid && r.photons > 0 && p.s >= 0)) return;
+    if (!mu.known) {  // the first pass: N = 0, and the update waits for this pass's mu
+        p.photon_count = static_cast<float>(r.photons);
+        p.waits_for_mu = 1;
+        return;
+    }
+    const double alpha = alpha_by_rule(p, rule, mu.value);
+    const double grown = p.photon_count + alpha * r.photons;
+    p.radius2 *= grown / (p.photon_count + r.photons);
+    p.photon_count = grown;
+    tally.alpha_sum += alpha;
+    ++tally.updated;
+}
+
+void finish_waiting_update(PixelStatistics& p, const AlphaRule& rule, double mu, UpdateTally& tally) {
+    if (!p.waits_for_mu) return;
+    const double alpha = alpha_by_rule(p, rule, mu);
+    p.radius2 *= alpha;
+    p.photon_count *= alpha;
+    p.waits_for_mu = 0;
+    tally.alpha_sum += alpha;
+    ++tally.updated;
+}
+
+double pass_mu(const std::vector<PixelStatistics>& pixels, bool& any) {
+    size_t counted = 0;
+    const double mu = quantile_of(pixels.size(), [&](size_t i) { return pixels[i].s; }, 0.9, &counted);
+    any = counted > 0;
+    return mu;
+}
+
+double alpha_of(const PixelStatistics& p, const AlphaRule& rule, double mu) {
+    return p.photon_count > 0 ? alpha_by_rule(p, rule, mu) : 0.0;
 }
 
 }  // namespace appm

@@ -5,8 +5,19 @@
 // s enters the sigmoid only by as much as |grad L| exceeds gradient_sigmas
 // standard errors of its own estimate (significant_gradient); mu is the
 // percentile of the raw s.
+//
+// A pixel is updated as soon as its tile has gathered the pass (update_pixel),
+// so that what a pass gathers lives only per tile. mu, the percentile over
+// every pixel, is known only once the last tile is done: alpha therefore uses
+// the previous pass's mu. The first pass has none; its pixels keep their
+// photon count M and wait for the pass's own mu (finish_waiting_update),
+// which is exact there since N = 0: N' = alpha M and R'^2 = alpha R^2 need
+// nothing else.
 #pragma once
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -15,14 +26,19 @@
 
 namespace appm {
 
-// What a pixel keeps across passes, in float32: rounding each pass's sum to
+// The passes a render can hold: float32 counts (N, the running means) are exact up to 2^24, and
+// the pixel's pass counters are 24 bits.
+constexpr uint64_t kMaxPasses = (1u << 24) - 1;
+
+// What a pixel keeps across passes, 64 bytes, in float32: rounding each pass's sum to
 // float moves the photon estimate and the error estimate's variance by at most
 // 1e-5 and 3e-4 of themselves after 10,000 passes, far below their own noise
 // (measure.float32_sums, docs/engine-state.md); the camera part is a mean (see
 // camera). The update computes in double.
 struct PixelStatistics {
     float radius2 = 0;           // R^2; 0 until the pixel's first visible point
-    float photon_count = 0;      // N, the accumulated (alpha-weighted) photon count
+    // N, the accumulated (alpha-weighted) photon count; while waits_for_mu, the first pass's M.
+    float photon_count = 0;
     float flux[3] = {0, 0, 0};   // S_L: sum over passes of w_p K_{R_i}(d_p), RGB
     float gradient[3] = {0, 0, 0};  // S_G: sum over passes of lum(w_p) grad K_{R_i}(d_p)
     // emission seen along the camera paths and sampled direct light (final gathering's too): their
@@ -34,21 +50,36 @@ struct PixelStatistics {
     // gathered_passes, the sample variance of the passes' gradients, i.e. the
     // noise of S_G (Settings::gradient_sigmas)
     float gradient_square = 0;
-    float alpha = 0;              // the alpha of the last update (for the alpha map)
     float s = -1;                 // the relative gradient of the last update (-1: none yet; the s map shows 0)
     // The share of the gather kernel on surface photons can land on
     // (disk_coverage.h, sampled direct light only): the running mean of the
-    // coverage_probes probes of this pixel's visible points so far.
-    float coverage = 1;
-    float coverage_bias = 0;      // the same running mean of the probes' DiskCoverage::bias_share
-    uint32_t coverage_probes = 0;
-    uint32_t covered_passes = 0;  // passes that count towards alpha (VisiblePoint::covered)
-    uint32_t gathered_passes = 0; // passes with a visible point (photons gathered, possibly none)
-    // Stopped by Settings::tile_stop_threshold: the passes and the photons
-    // emitted when it stopped, which its sums are over (0: it still renders).
-    uint32_t stopped_after = 0;
-    float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
+    // coverage_probes probes of this pixel's visible points so far, and the same mean of the
+    // probes' DiskCoverage::bias_share, in 16 bits each (coverage(), coverage_bias()).
+    uint16_t coverage_bits = kCoverageOne;
+    int16_t coverage_bias_bits = 0;
+    uint32_t covered_passes : 24;  // passes that count towards alpha (VisiblePoint::covered)
+    // Probes so far; past 63 it steps back by 8, which keeps the count above the running mean's
+    // memory and the probe pattern's turn (an eighth, kCoverageTurn) as they were.
+    uint32_t coverage_probes : 6;
+    uint32_t waits_for_mu : 1;     // the first pass's update waits for its mu (photon_count holds M)
+    uint32_t stopped : 1;          // its tile stopped (Settings::tile_stop_threshold; ErrorSums has when)
+    uint32_t gathered_passes = 0;  // passes with a visible point (photons gathered, possibly none)
+
+    PixelStatistics() : covered_passes(0), coverage_probes(0), waits_for_mu(0), stopped(0) {}
+
+    static constexpr uint16_t kCoverageOne = 65535;  // coverage in [0, 1], 1/65535 a step
+    static constexpr float kBiasShareStep = 1.0f / 32767.0f;  // bias_share lies in [-1, 1] (kernels.h)
+    float coverage() const { return coverage_bits / static_cast<float>(kCoverageOne); }
+    float coverage_bias() const { return coverage_bias_bits * kBiasShareStep; }
+    void set_coverage(float share) {
+        coverage_bits = static_cast<uint16_t>(std::lround(std::clamp(share, 0.0f, 1.0f) * kCoverageOne));
+    }
+    void set_coverage_bias(float share) {
+        coverage_bias_bits = static_cast<int16_t>(std::lround(std::clamp(share, -1.0f, 1.0f) / kBiasShareStep));
+    }
+    void count_probe() { coverage_probes = coverage_probes == 63 ? 56 : coverage_probes + 1; }
 };
+static_assert(sizeof(PixelStatistics) == 64, "PixelStatistics is counted in state_bytes_per_pixel");
 
 // For the error estimate (error_estimate.h), per pixel, luminance, kept only
 // with Settings::error_estimate: pass i's own estimate of the pixel is
@@ -65,12 +96,16 @@ struct ErrorSums {
     float camera_square = 0;
     float bias = 0;         // sum of b_i
     float bias_square = 0;  // sum of b_i^2
+    // Stopped by Settings::tile_stop_threshold (which needs the error estimate): the passes and the
+    // photons emitted when it stopped, which its sums are over (0: it still renders).
+    uint32_t stopped_after = 0;
+    float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
 };
-static_assert(sizeof(ErrorSums) == 44, "ErrorSums is counted in state_bytes_per_pixel");
+static_assert(sizeof(ErrorSums) == 52, "ErrorSums is counted in state_bytes_per_pixel");
 
-// The passes a pixel's sums are over, `passes` having run.
-inline uint64_t passes_of(const PixelStatistics& p, uint64_t passes) {
-    return p.stopped_after ? p.stopped_after : passes;
+// The passes a pixel's sums are over, `passes` having run (its error sums say when it stopped).
+inline uint64_t passes_of(const ErrorSums& e, uint64_t passes) {
+    return e.stopped_after ? e.stopped_after : passes;
 }
 
 // The error estimate takes the passes in blocks of these sizes (error_estimate.h).
@@ -102,10 +137,9 @@ struct VisiblePoint {
     bool mapped_normal = false;  // shading_normal comes from a normal map (photons are weighed by it)
 };
 
-// What one pass brought a pixel, gathered tile by tile (and photon batch by
-// batch): update_statistics applies the whole pass at once, so that a cancelled
-// pass leaves the pixels as they were. The visible points themselves live only
-// while their tile is worked on.
+// What one pass brought a pixel, gathered photon batch by photon batch: a pass of one batch
+// keeps them per tile (the tile's pixels are updated when it is done), one of several per pixel
+// (Renderer::keeps_pass_sums), so that a cancelled pass leaves the pixels as they were.
 struct PassSums {
     float flux[3] = {0, 0, 0};      // sum w_p K(d_p), times the visible point's weight (the coverage's division comes in the update)
     float gradient[3] = {0, 0, 0};  // sum lum(w_p) grad K(d_p), weight included
@@ -114,12 +148,14 @@ struct PassSums {
     // the light that does not depend on the radius: emission along the camera path and sampled
     // direct light (with final gathering, also its point's; its photons come in the update)
     float camera[3] = {0, 0, 0};
+    // final gathering: the photons its final-gather point gathered, times that point's weight
+    // (added to the camera part over the photons emitted)
+    float final_gather[3] = {0, 0, 0};
     uint8_t valid = 0;    // the pass found a visible point (VisiblePoint::valid)
     uint8_t covered = 0;  // VisiblePoint::covered
     uint8_t radius_set = 0;  // the pass set the pixel's first radius (taken back if it is cancelled)
 };
-static_assert(sizeof(PassSums) == 48, "PassSums is counted in state_bytes_per_pixel");
-static_assert(sizeof(PixelStatistics) == 84, "PixelStatistics is counted in state_bytes_per_pixel");
+static_assert(sizeof(PassSums) == 60, "PassSums is counted in state_bytes_per_pixel and tile_buffer_bytes");
 
 // The alpha settings, as the statistics update reads them (from Settings).
 struct AlphaRule {
@@ -136,33 +172,84 @@ struct AlphaRule {
 double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double alpha_max,
                      GradientScale scale = GradientScale::Paper);
 
-// The q-quantile (nearest rank) of values; reorders them. Empty: 0.
-double percentile(std::vector<double>& values, double q);
+// The q-quantile (nearest rank) of value(i) over the i in [0, n) whose value is not negative
+// (the others are left out); 0 if there is none, and `counted` says how many there were. Exact,
+// and in 64K counters rather than a copy of the values: a radix select on the bits of the
+// floats, which order as their bit patterns when not negative (two passes of 16 bits each, after
+// one that counts).
+template <typename Value>
+float quantile_of(size_t n, Value&& value, double q, size_t* counted = nullptr) {
+    std::vector<uint32_t> histogram(1u << 16);
+    auto bits_of = [](float v) {
+        uint32_t b;
+        std::memcpy(&b, &v, sizeof b);
+        return b;
+    };
+    size_t m = 0;
+    for (size_t i = 0; i < n; ++i)
+        if (value(i) >= 0) ++histogram[bits_of(value(i)) >> 16], ++m;
+    if (counted) *counted = m;
+    if (m == 0) return 0.0f;
+    const size_t rank = static_cast<size_t>(std::ceil(q * static_cast<double>(m)));
+    size_t index = rank == 0 ? 0 : std::min(rank - 1, m - 1);  // into the sorted values
+    auto select = [&](size_t& index) {  // the bin holding the index-th value, and the index within it
+        uint32_t bin = 0;
+        while (index >= histogram[bin]) index -= histogram[bin++];
+        return bin;
+    };
+    const uint32_t high = select(index);
+    std::fill(histogram.begin(), histogram.end(), 0u);
+    for (size_t i = 0; i < n; ++i) {
+        const float v = value(i);
+        if (v >= 0 && bits_of(v) >> 16 == high) ++histogram[bits_of(v) & 0xffffu];
+    }
+    const uint32_t low = select(index);
+    const uint32_t bits = high << 16 | low;
+    float result;
+    std::memcpy(&result, &bits, sizeof result);
+    return result;
+}
 
-struct UpdateSummary {
-    double mu = 0;
-    double mean_alpha = 0;  // over the pixels updated this pass
-    uint32_t updated_pixels = 0;
-};
-
-// How the pass's sums are read (update_statistics).
+// How the pass's sums are read (update_pixel).
 struct PassScale {
     uint64_t pass_index;       // this pass's number from 0
     uint64_t photons_emitted;  // its emitted photons: its own estimate of a pixel is its gathered flux over them
     // Sampled direct light: the photon sums are divided by the pixel's disk coverage (disk_coverage.h).
     bool divide_by_coverage;
-    // Final gathering: RGB per pixel, the photons its final-gather point gathered, times that
-    // point's weight (added to the camera part over photons_emitted); null: none.
-    const float* final_gather_flux;
 };
 
-// Adds the pass to the statistics and shrinks the radii:
-//   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M).
-// Pixels with no photons this pass, or no photon energy ever (S_L = 0), keep
-// their radius and count and are left out of the percentile.
-// errors: the pixels' error sums, or empty (Settings::error_estimate off).
-UpdateSummary update_statistics(std::vector<PixelStatistics>& pixels, std::vector<ErrorSums>& errors,
-                                const std::vector<PassSums>& pass, const AlphaRule& rule, const PassScale& scale);
+// The mu the pass's alpha uses: the previous pass's, or none yet (the first pass waits for its own).
+struct PassMu {
+    bool known = false;
+    double value = 0;
+};
+
+// What the updates of a block of pixels found: their count and the sum of their alphas
+// (summed block by block in a fixed order, so that the mean is the same for any thread count).
+struct UpdateTally {
+    double alpha_sum = 0;
+    uint32_t updated = 0;
+};
+
+// Adds the pass r to the pixel (e: its error sums, or null without Settings::error_estimate)
+// and shrinks its radius:
+//   N' = N + alpha M,  R'^2 = R^2 (N + alpha M) / (N + M),
+// alpha by the rule from the pixel's s and mu. A pixel with no photons this pass, or no photon
+// energy ever (S_L = 0), keeps its radius and count. Without a known mu the pixel keeps M
+// (waits_for_mu) for finish_waiting_update.
+void update_pixel(PixelStatistics& p, ErrorSums* e, const PassSums& r, const AlphaRule& rule, const PassScale& scale,
+                  const PassMu& mu, UpdateTally& tally);
+
+// The first pass's alpha, once its mu is known: N' = alpha M, R'^2 = alpha R^2.
+void finish_waiting_update(PixelStatistics& p, const AlphaRule& rule, double mu, UpdateTally& tally);
+
+// The pass's mu: the 90th percentile of s over the pixels that have photon energy (of the raw s:
+// the significance test moves pixels below mu, not mu itself); `any`: whether there were any.
+double pass_mu(const std::vector<PixelStatistics>& pixels, bool& any);
+
+// The alpha of the pixel's last update (the alpha map), with the mu that update used: exact
+// for the pixels the last pass updated, 0 for a pixel never updated.
+double alpha_of(const PixelStatistics& p, const AlphaRule& rule, double mu);
 
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
 // where it is undefined (no photon energy yet).

@@ -29,7 +29,7 @@ double seconds_since(Clock::time_point start) {
 // Photons are traced in fixed chunks (deterministic order whatever the thread
 // count) and gathered in batches (bounded memory for any photons_per_pass).
 constexpr uint64_t kPhotonChunk = 2048;
-constexpr uint64_t kPhotonBatch = 1u << 18;
+constexpr uint64_t kPhotonBatch = Renderer::kPhotonBatch;
 
 // Photons count at a visible point only from its side and from a surface
 // facing the same way (about 45 degrees): light from behind a thin wall or
@@ -97,9 +97,8 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
                                    : std::make_unique<tbb::task_arena>();
     const size_t pixel_count = static_cast<size_t>(width()) * height();
     pixels_.resize(pixel_count);
-    pass_.resize(pixel_count);
+    if (keeps_pass_sums(settings_.photons_per_pass)) pass_.resize(pixel_count);
     if (settings_.error_estimate) error_sums_.resize(pixel_count);
-    if (gathers_finally(methods_)) final_gather_flux_.resize(3 * pixel_count);
     tile_buffers_.resize(static_cast<size_t>(std::max(1, arena_->max_concurrency())));
     stats_.has_light = scene_.has_light();
     stats_.tiles = error_tile_count(width(), height());
@@ -109,6 +108,9 @@ Renderer::~Renderer() = default;
 
 bool Renderer::run_pass() {
     if (cancelled_.load()) return false;
+    if (stats_.passes >= kMaxPasses)
+        throw std::length_error("a render holds at most " + std::to_string(kMaxPasses) +
+                                " passes (float32 counts no further)");
     StageTimes times;
     bool completed = true;
     uint64_t photons_traced = 0;
@@ -128,30 +130,39 @@ bool Renderer::run_pass() {
         const bool probe_coverage = sampled && settings_.max_bounces > 0 && !no_caustics && !probe;
         const PassInput input{scene_, camera_, settings_, methods_, stats_.passes};
         std::fill(pass_.begin(), pass_.end(), PassSums{});
-        std::fill(final_gather_flux_.begin(), final_gather_flux_.end(), 0.0f);
+        tile_tallies_.assign(static_cast<size_t>((height() + tile_rows(width()) - 1) / tile_rows(width())), UpdateTally{});
+        first_radii_this_pass_ = false;
         // Sampled direct light without bounces leaves photons nothing to carry: none are traced.
         if (sampled && settings_.max_bounces == 0) {
             photons_traced = 0;
-            completed = sweep_tiles(input, Sweep{true, false, false, nullptr, nullptr}, times);
+            const PassScale scale{stats_.passes, 0, sampled};
+            completed = sweep_tiles(input, Sweep{true, false, false, nullptr, nullptr, pass_.empty() ? &scale : nullptr},
+                                    times);
         } else {
             completed = trace_photon_batches(input, times, probe, probe_coverage, photons_traced);
         }
         if (!completed) {
             // The radii this pass set go too, so that the pass, run again, finds the pixels as they were.
+            if (first_radii_this_pass_)
+                for (PixelStatistics& p : pixels_) p.radius2 = 0;
             for (size_t i = 0; i < pass_.size(); ++i)
                 if (pass_[i].radius_set) pixels_[i].radius2 = 0;
             return;
         }
-        // The statistics and radii (from the photons alone: the sampled direct light does not
-        // depend on the radius).
         auto start = Clock::now();
-        const PassScale scale{stats_.passes, photons_traced, sampled,
-                              final_gather ? final_gather_flux_.data() : nullptr};
-        UpdateSummary summary = update_statistics(pixels_, error_sums_, pass_, alpha_rule_, scale);
+        // A pass of several batches: its sums into the pixels now, tile by tile as a pass of one does.
+        if (!pass_.empty()) {
+            const PassScale scale{stats_.passes, photons_traced, sampled};
+            const int rows = tile_rows(width());
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_tallies_.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t t = r.begin(); t != r.end(); ++t) {
+                    const RowBlock block{static_cast<int>(t) * rows, std::min(height(), static_cast<int>(t + 1) * rows), width()};
+                    update_tile(block, &pass_[block.pixel(block.row_begin, 0)], scale);
+                }
+            });
+        }
+        finish_update();
         if (final_gather) shrink_final_gather_radius();
-        stats_.mu = summary.mu;
-        stats_.mean_alpha = summary.mean_alpha;
-        stats_.pixels_updated = summary.updated_pixels;
         stats_.passes += 1;
         completed_passes_.store(stats_.passes);
         stats_.photons_emitted += photons_traced;
@@ -160,13 +171,44 @@ bool Renderer::run_pass() {
         stats_.photons_used = allocation_.photons_used();
         allocation_.update();  // the next pass's photons by what this one's brought
         if (settings_.tile_stop_threshold > 0) stop_finished_tiles();
-        times.update = seconds_since(start);
+        times.update += seconds_since(start);
     });
     finish_requested_.store(false);
     if (!completed) return false;
     stats_.seconds += times;
     stats_.last_pass_seconds = times;
     return true;
+}
+
+void Renderer::update_tile(const RowBlock& block, const PassSums* sums, const PassScale& scale) {
+    UpdateTally& tally = tile_tallies_[static_cast<size_t>(block.row_begin / tile_rows(block.width))];
+    for (size_t i = 0; i < block.size(); ++i) {
+        const size_t pixel = static_cast<size_t>(block.row_begin) * block.width + i;
+        update_pixel(pixels_[pixel], error_sums_.empty() ? nullptr : &error_sums_[pixel], sums[i], alpha_rule_, scale,
+                     mu_, tally);
+    }
+}
+
+void Renderer::finish_update() {
+    bool any = false;
+    const double mu = pass_mu(pixels_, any);
+    if (!mu_.known) {  // the first pass's pixels wait for its mu
+        const int rows = tile_rows(width());
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_tallies_.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t t = r.begin(); t != r.end(); ++t) {
+                const size_t first = t * rows * static_cast<size_t>(width());
+                const size_t end = std::min(pixels_.size(), (t + 1) * rows * static_cast<size_t>(width()));
+                for (size_t i = first; i < end; ++i) finish_waiting_update(pixels_[i], alpha_rule_, mu, tile_tallies_[t]);
+            }
+        });
+    }
+    mu_applied_ = mu_.known ? mu_.value : mu;
+    if (any) mu_ = PassMu{true, mu};  // the next pass's
+    UpdateTally total;  // in tile order: the same for any thread count
+    for (const UpdateTally& t : tile_tallies_) total.alpha_sum += t.alpha_sum, total.updated += t.updated;
+    stats_.mu = mu;
+    stats_.mean_alpha = total.updated ? total.alpha_sum / total.updated : 0.0;
+    stats_.pixels_updated = total.updated;
 }
 
 bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times) {
@@ -181,7 +223,7 @@ bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& 
         // (Isolated: no step of a tile waits on nested parallel work today, but if one did, this
         // thread must not take up another tile meanwhile, which would reuse its buffer.)
         tbb::this_task_arena::isolate([&] {
-            for (int t = r.begin(); t != r.end() && !cancelled_.load(); ++t)
+            for (int t = r.begin(); t != r.end() && (sweep.update_in_tile || !cancelled_.load()); ++t)
                 sweep_tile(in, sweep, RowBlock{t * rows, std::min(h, (t + 1) * rows), w}, buffers, counted);
         });
     });
@@ -200,8 +242,8 @@ bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& 
     const double share = busy > 0 ? seconds_since(sweep_start) / busy : 0.0;
     times.camera += total.seconds.camera * share, times.direct += total.seconds.direct * share;
     times.final_gather += total.seconds.final_gather * share, times.coverage += total.seconds.coverage * share;
-    times.gather += total.seconds.gather * share;
-    return !cancelled_.load();
+    times.gather += total.seconds.gather * share, times.update += total.seconds.update * share;
+    return sweep.update_in_tile || !cancelled_.load();
 }
 
 void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBlock& block, TileBuffers& buffers,
@@ -234,6 +276,15 @@ void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBloc
         counted.coverage_rays += update_coverage(points, block);
         counted.seconds.coverage += seconds_since(start);
     }
+    // The pass's sums of the tile's pixels: the tile's own, or with several batches the pass's.
+    PassSums* sums = nullptr;
+    if (sweep.update_in_tile) {
+        buffers.sums.reserve(whole_tile);
+        buffers.sums.assign(block.size(), PassSums{});
+        sums = buffers.sums.data();
+    } else if (!pass_.empty()) {
+        sums = &pass_[block.pixel(block.row_begin, 0)];
+    }
     for (int row = block.row_begin; row < block.row_end; ++row)
         for (int column = 0; column < block.width; ++column) {
             const VisiblePoint& x = points[block.local(row, column)];
@@ -242,48 +293,51 @@ void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBloc
             // cancelled pass takes it back: PassSums::radius_set).
             if (x.valid && pixels_[pixel].radius2 == 0) {
                 pixels_[pixel].radius2 = static_cast<float>(x.radius2);
-                pass_[pixel].radius_set = 1;
+                if (sums) sums[block.local(row, column)].radius_set = 1;
             }
             if (!sweep.first) continue;
             // The camera part of the pass: what does not depend on the photons.
-            PassSums& sums = pass_[pixel];
+            PassSums& pass = sums[block.local(row, column)];
             Vec3 camera = x.emission + x.direct;
             if (final_gather_points && x.valid) {
                 const VisiblePoint& y = final_gather_points[block.local(row, column)];
                 camera += y.emission;
                 if (y.valid) camera += y.direct;
             }
-            sums.camera[0] = camera.x, sums.camera[1] = camera.y, sums.camera[2] = camera.z;
-            sums.valid = x.valid, sums.covered = x.covered;
+            pass.camera[0] = camera.x, pass.camera[1] = camera.y, pass.camera[2] = camera.z;
+            pass.valid = x.valid, pass.covered = x.covered;
         }
     if (sweep.grid || sweep.all_photons) {
         start = Clock::now();
-        if (sweep.grid) gather_at_points(*sweep.grid, points, block);
+        if (sweep.grid) gather_at_points(*sweep.grid, points, block, sums);
         if (final_gather_points && sweep.all_photons)
-            gather_at_final_gather_points(*sweep.all_photons, final_gather_points, block);
+            gather_at_final_gather_points(*sweep.all_photons, final_gather_points, block, sums);
         counted.seconds.gather += seconds_since(start);
+    }
+    if (sweep.update_in_tile) {
+        start = Clock::now();
+        update_tile(block, sums, *sweep.update_in_tile);
+        counted.seconds.update += seconds_since(start);
     }
 }
 
 bool Renderer::set_first_radii(const PassInput& in, StageTimes& times) {
     for (const PixelStatistics& p : pixels_)
         if (p.radius2 > 0) return true;
-    return sweep_tiles(in, Sweep{false, false, false, nullptr, nullptr}, times);
+    first_radii_this_pass_ = true;
+    return sweep_tiles(in, Sweep{false, false, false, nullptr, nullptr, nullptr}, times);
 }
 
 float Renderer::photon_cell_size() {
     // Grid cells about the typical gather diameter, but at least 1/16 of the
     // largest radius so that no query visits more than 33^3 cells.
-    std::vector<double> radii;  // the pass's scratch (kPassScratchBytesPerPixel)
-    radii.reserve(pixels_.size());
     double largest = 0;
     for (const PixelStatistics& p : pixels_)
-        if (p.radius2 > 0 && !p.stopped_after) {
-            radii.push_back(p.radius2);
-            largest = std::max<double>(largest, p.radius2);
-        }
-    if (radii.empty()) return 0.0f;
-    const double median_radius = std::sqrt(percentile(radii, 0.5));
+        if (p.radius2 > 0 && !p.stopped) largest = std::max<double>(largest, p.radius2);
+    if (largest == 0) return 0.0f;
+    const double median_radius = std::sqrt(quantile_of(
+        pixels_.size(), [&](size_t i) { return pixels_[i].radius2 > 0 && !pixels_[i].stopped ? pixels_[i].radius2 : -1.0f; },
+        0.5));
     // The final-gather schedule starts from the first pass's radii.
     if (gathers_finally(methods_) && final_gather_radius2_ == 0)
         final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
@@ -296,7 +350,10 @@ bool Renderer::trace_photon_batches(const PassInput& in, StageTimes& times, bool
     const uint64_t photons_per_pass = PhotonAllocation::photons_for_pass(photons_asked, probe);
     photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
     const bool final_gather = gathers_finally(methods_);
-    const Sweep camera_part{true, probe_coverage, final_gather, nullptr, nullptr};
+    // A pass of one batch updates its pixels in the sweep that gathers it (its only one).
+    const PassScale scale{stats_.passes, photons_per_pass, samples_direct_light(methods_)};
+    const PassScale* in_tile = pass_.empty() ? &scale : nullptr;
+    const Sweep camera_part{true, probe_coverage, final_gather, nullptr, nullptr, in_tile};
     if (!set_first_radii(in, times)) return false;
     const float cell_size = photon_cell_size();
     const EmitterDistribution& emitters = allocation_.distribution();
@@ -349,7 +406,8 @@ bool Renderer::trace_photon_batches(const PassInput& in, StageTimes& times, bool
             build_grids(cell_size, all_cell_size, final_gather);
             times.grid += seconds_since(start);
             Sweep sweep{first_sweep, first_sweep && probe_coverage, final_gather,
-                        final_gather ? &caustic_grid_ : &grid_, final_gather ? &grid_ : nullptr};
+                        final_gather ? &caustic_grid_ : &grid_, final_gather ? &grid_ : nullptr,
+                        first_sweep ? in_tile : nullptr};
             if (!sweep_tiles(in, sweep, times)) return false;
             first_sweep = false;
         }
@@ -375,7 +433,8 @@ void Renderer::build_grids(float cell_size, float all_cell_size, bool final_gath
     }
 }
 
-void Renderer::gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block) {
+void Renderer::gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block,
+                                PassSums* sums) {
     // Every pixel sums its photons in grid order, independently, in double, and adds the batch to its pass.
     for (size_t i = 0; i < block.size(); ++i) {
         const VisiblePoint& vp = points[i];
@@ -401,14 +460,14 @@ void Renderer::gather_at_points(const PhotonGrid& grid, const VisiblePoint* poin
         };
         gather_photons(grid, vp, radius2, add);
         if (photons == 0) continue;
-        PassSums& sums = pass_[static_cast<size_t>(block.row_begin) * block.width + i];
+        PassSums& pass = sums[i];
         const double weight[3] = {vp.weight.x, vp.weight.y, vp.weight.z};
         for (int k = 0; k < 3; ++k) {
-            sums.flux[k] += static_cast<float>(weight[k] * flux[k]);
-            sums.gradient[k] += static_cast<float>(gradient[k]);
+            pass.flux[k] += static_cast<float>(weight[k] * flux[k]);
+            pass.gradient[k] += static_cast<float>(gradient[k]);
         }
-        sums.bias += static_cast<float>(bias);
-        sums.photons += photons;
+        pass.bias += static_cast<float>(bias);
+        pass.photons += photons;
     }
 }
 
@@ -417,10 +476,10 @@ RenderStats Renderer::stats() const {
     size_t chunk_bytes = 0, tile_bytes = 0;
     for (const auto& c : chunk_photons_) chunk_bytes += c.capacity() * sizeof(Photon);
     for (const TileBuffers& b : tile_buffers_)
-        tile_bytes += (b.points.capacity() + b.final_gather_points.capacity()) * sizeof(VisiblePoint);
+        tile_bytes += (b.points.capacity() + b.final_gather_points.capacity()) * sizeof(VisiblePoint) +
+                      b.sums.capacity() * sizeof(PassSums);
     s.state_bytes = pixels_.capacity() * sizeof(PixelStatistics) + error_sums_.capacity() * sizeof(ErrorSums) +
-                    pass_.capacity() * sizeof(PassSums) +
-                    final_gather_flux_.capacity() * sizeof(float) + tile_bytes + chunk_bytes +
+                    pass_.capacity() * sizeof(PassSums) + tile_bytes + chunk_bytes +
                     batch_photons_.capacity() * sizeof(Photon) + grid_.memory_bytes() +
                     caustic_photons_.capacity() * sizeof(Photon) + caustic_grid_.memory_bytes();
     s.texture_bytes = scene_.texture_bytes();
@@ -436,9 +495,14 @@ std::vector<std::string> Renderer::warnings() const {
     return w;
 }
 
-Vec3d Renderer::radiance(const PixelStatistics& p) const {
+uint64_t Renderer::passes_of_pixel(size_t i) const {
+    return pixels_[i].stopped ? passes_of(error_sums_[i], stats_.passes) : stats_.passes;
+}
+
+Vec3d Renderer::radiance(size_t i) const {
+    const PixelStatistics& p = pixels_[i];
     // A stopped pixel's sums are over the photons it took part in.
-    const double emitted = p.stopped_after ? p.stopped_photons : static_cast<double>(stats_.photons_emitted);
+    const double emitted = p.stopped ? error_sums_[i].stopped_photons : static_cast<double>(stats_.photons_emitted);
     double value[3];
     for (int k = 0; k < 3; ++k)
         // L = S_L / N_emitted + (emission + sampled direct light) averaged over passes (kept as that mean).
@@ -456,13 +520,13 @@ void Renderer::write_image(float* out, bool bottom_up) const {
             for (size_t row = rows.begin(); row < rows.end(); ++row) {
                 float* line = out + output_row(row, bottom_up) * w * 4;
                 for (size_t x = 0; x < w; ++x) {
-                    const PixelStatistics& p = pixels_[row * w + x];
-                    const Vec3d value = radiance(p);
+                    const size_t i = row * w + x;
+                    const Vec3d value = radiance(i);
                     line[4 * x + 0] = static_cast<float>(value.x);
                     line[4 * x + 1] = static_cast<float>(value.y);
                     line[4 * x + 2] = static_cast<float>(value.z);
-                    const double own = static_cast<double>(passes_of(p, stats_.passes));
-                    double coverage = own > 0 ? p.covered_passes / own : 0.0;
+                    const double own = static_cast<double>(passes_of_pixel(i));
+                    double coverage = own > 0 ? pixels_[i].covered_passes / own : 0.0;
                     line[4 * x + 3] = static_cast<float>(coverage);  // the camera pass's rule (follow_to_gather_point)
                 }
             }
@@ -472,7 +536,7 @@ void Renderer::write_image(float* out, bool bottom_up) const {
 
 std::vector<double> Renderer::luminances() const {
     std::vector<double> values(pixels_.size());
-    for (size_t i = 0; i < pixels_.size(); ++i) values[i] = radiance(pixels_[i]).luminance();
+    for (size_t i = 0; i < pixels_.size(); ++i) values[i] = radiance(i).luminance();
     return values;
 }
 
@@ -490,7 +554,7 @@ ImageError Renderer::error_estimate() const {
 }
 
 void Renderer::stop_finished_tiles() {
-    update_tile_errors(pixels_, error_sums_, [&](size_t i) { return radiance(pixels_[i]).luminance(); }, width(), height(),
+    update_tile_errors(pixels_, error_sums_, [&](size_t i) { return radiance(i).luminance(); }, width(), height(),
                        stats_.passes, tile_errors_);
     const FinishedTiles finished = finished_tiles(tile_errors_, stats_.passes, settings_.tile_stop_threshold, width(),
                                                   height(), static_cast<double>(settings_.photons_per_pass));
@@ -501,9 +565,10 @@ void Renderer::stop_finished_tiles() {
         const ErrorTile t = error_tile(width(), height(), tile);
         for (int y = t.y0; y < t.y1; ++y)
             for (int x = t.x0; x < t.x1; ++x) {
-                PixelStatistics& p = pixels_[static_cast<size_t>(y) * w + x];
-                p.stopped_after = static_cast<uint32_t>(stats_.passes);
-                p.stopped_photons = static_cast<double>(stats_.photons_emitted);
+                const size_t i = static_cast<size_t>(y) * w + x;
+                pixels_[i].stopped = 1;
+                error_sums_[i].stopped_after = static_cast<uint32_t>(stats_.passes);
+                error_sums_[i].stopped_photons = static_cast<float>(stats_.photons_emitted);
             }
         tile_errors_[tile].stopped = true;  // its entry, as of this pass, stays
     }
@@ -522,10 +587,11 @@ void Renderer::write_map(PixelMap map, float* out, bool bottom_up) const {
         for (size_t x = 0; x < w; ++x) {
             const PixelStatistics& p = pixels_[row * w + x];
             const auto error = [&] {
-                return pixel_error(p, error_sums_[row * w + x], stats_.passes, radiance(p).luminance(), deltas[row * w + x]);
+                return pixel_error(p, error_sums_[row * w + x], stats_.passes, radiance(row * w + x).luminance(),
+                                   deltas[row * w + x]);
             };
             switch (map) {
-                case PixelMap::Alpha: line[x] = p.alpha; break;
+                case PixelMap::Alpha: line[x] = static_cast<float>(alpha_of(p, alpha_rule_, mu_applied_)); break;
                 case PixelMap::Radius: line[x] = static_cast<float>(std::sqrt(p.radius2)); break;
                 case PixelMap::RelativeGradient: line[x] = std::max(p.s, 0.0f); break;
                 case PixelMap::PhotonCount: line[x] = static_cast<float>(p.photon_count); break;
@@ -592,20 +658,20 @@ uint64_t Renderer::update_coverage(const VisiblePoint* points, const RowBlock& b
             const DiskCoverage probed = disk_coverage(scene_, vp.position, vp.normal,
                                                       static_cast<float>(std::sqrt(vp.radius2)), methods_.kernel,
                                                       rotation, traced);
-            const uint32_t n = std::min(p.coverage_probes + 1, kCoverageMemory);
+            const uint32_t n = std::min<uint32_t>(p.coverage_probes + 1, kCoverageMemory);
             // A running mean of the last kCoverageMemory probes (the first one alone at first).
-            auto follow = [&](float& mean, float value) {
-                mean = p.coverage_probes == 0 ? value : mean + (value - mean) / static_cast<float>(n);
+            auto follow = [&](float mean, float value) {
+                return p.coverage_probes == 0 ? value : mean + (value - mean) / static_cast<float>(n);
             };
-            follow(p.coverage, probed.share);
-            follow(p.coverage_bias, probed.bias_share);
-            ++p.coverage_probes;
+            p.set_coverage(follow(p.coverage(), probed.share));
+            p.set_coverage_bias(follow(p.coverage_bias(), probed.bias_share));
+            p.count_probe();
         }
     return traced;
 }
 
 void Renderer::gather_at_final_gather_points(const PhotonGrid& grid, const VisiblePoint* points,
-                                             const RowBlock& block) {
+                                             const RowBlock& block, PassSums* sums) {
     const double radius2 = final_gather_radius2_;
     for (size_t i = 0; i < block.size(); ++i) {
         const VisiblePoint& y = points[i];
@@ -620,7 +686,7 @@ void Renderer::gather_at_final_gather_points(const PhotonGrid& grid, const Visib
             flux[2] += power.z * k;
         });
         // Photon power is as if each were the only one emitted: the update divides by the photons traced.
-        float* out = &final_gather_flux_[3 * (static_cast<size_t>(block.row_begin) * block.width + i)];
+        float* out = sums[i].final_gather;
         out[0] += static_cast<float>(y.weight.x * flux[0]);
         out[1] += static_cast<float>(y.weight.y * flux[1]);
         out[2] += static_cast<float>(y.weight.z * flux[2]);

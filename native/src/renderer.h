@@ -1,9 +1,11 @@
 // The render loop of stochastic progressive photon mapping, one pass at a time:
 // the photons in batches (each in a hash grid), then tile by tile the camera
 // paths, sampled direct light, final gathering and the gather from the batch,
-// into the pass's sums; then the statistics update. A pass of several batches
-// traces its tiles' camera paths again for each (the same paths: a pixel's
-// samples depend only on the pass), so that no visible point outlives its tile.
+// into the pass's sums, and the update of the tile's pixels (progressive_statistics.h).
+// A pass of one batch keeps those sums per tile only; one of several keeps them
+// per pixel until its last batch, and traces its tiles' camera paths again for
+// each (the same paths: a pixel's samples depend only on the pass), so that no
+// visible point outlives its tile.
 #pragma once
 #include <algorithm>
 #include <atomic>
@@ -72,35 +74,40 @@ enum class PixelMap { Alpha, Radius, RelativeGradient, PhotonCount, Error, Bias,
 
 class Renderer {
 public:
-    // Bytes the renderer holds per pixel of the crop window, whatever the pass:
-    // pixels_ and pass_ below, with the error estimate error_sums_, and with
-    // final gathering final_gather_flux_ (the memory check of the add-on reads
-    // it). A pass's visible points live per tile (TileBuffers: a few thousand
-    // pixels per thread).
-    static constexpr size_t kStateBytesPerPixel = sizeof(PixelStatistics) + sizeof(PassSums);
-    static constexpr size_t kFinalGatherBytesPerPixel = 3 * sizeof(float);
-    static size_t state_bytes_per_pixel(bool final_gather, bool error_estimate) {
-        return kStateBytesPerPixel + (error_estimate ? sizeof(ErrorSums) : 0) +
-               (final_gather ? kFinalGatherBytesPerPixel : 0);
+    // Photons are traced and gathered in batches of at most this many. A pass of one batch
+    // updates each tile's pixels as soon as the tile has gathered it; one of several keeps the
+    // pass's sums per pixel (pass_) until its last batch, so that it can still be cancelled.
+    static constexpr uint64_t kPhotonBatch = 1u << 18;
+    static bool keeps_pass_sums(int64_t photons_per_pass) {
+        return photons_per_pass > static_cast<int64_t>(kPhotonBatch);
+    }
+    // Bytes the renderer holds per pixel of the crop window, whatever the pass (the memory check
+    // of the add-on reads it): pixels_, with the error estimate error_sums_, with passes of
+    // several batches pass_. A pass's visible points and sums live per tile (TileBuffers: a few
+    // thousand pixels per thread), and its percentiles take no per-pixel scratch (quantile_of).
+    static size_t state_bytes_per_pixel(bool error_estimate, int64_t photons_per_pass) {
+        return sizeof(PixelStatistics) + (error_estimate ? sizeof(ErrorSums) : 0) +
+               (keeps_pass_sums(photons_per_pass) ? sizeof(PassSums) : 0);
     }
     // A tile: whole rows of about this many pixels (one row at least), its points in one
     // thread's buffer; the bytes of that buffer for an image of width x height.
     static constexpr size_t kTilePixels = 2048;
     static int tile_rows(int width) { return std::max(1, static_cast<int>(kTilePixels / static_cast<size_t>(std::max(width, 1)))); }
-    static size_t tile_buffer_bytes(int width, int height, bool final_gather) {
+    static size_t tile_buffer_bytes(int width, int height, bool final_gather, int64_t photons_per_pass) {
+        const size_t per_pixel = sizeof(VisiblePoint) * (final_gather ? 2 : 1) +
+                                 (keeps_pass_sums(photons_per_pass) ? 0 : sizeof(PassSums));
         return static_cast<size_t>(std::clamp(height, 0, tile_rows(width))) * static_cast<size_t>(std::max(width, 0)) *
-               sizeof(VisiblePoint) * (final_gather ? 2 : 1);
+               per_pixel;
     }
-    // What a pass allocates per pixel on top, and frees: the radii of the grid's
-    // cell size (photon_cell_size) and the values of s of mu's percentile
-    // (update_statistics), a double each, one after the other.
-    static constexpr size_t kPassScratchBytesPerPixel = sizeof(double);
 
     // Keeps a reference to `scene`: it must outlive the renderer.
     Renderer(const Scene& scene, const Camera& camera, const Settings& settings);
     ~Renderer();
 
-    // Runs one pass; false if cancel() stopped it (the pass is then discarded).
+    // Runs one pass; false if cancel() stopped it (the pass is then discarded). A pass of one
+    // photon batch can be cancelled until its photons are traced: its sweep over the tiles, which
+    // updates the pixels in place, then runs to its end, and the pass is kept (the next one stops
+    // at once). std::length_error past kMaxPasses.
     bool run_pass();
     // Thread-safe and sticky: the running pass and every later one stop at
     // once, until resume().
@@ -147,17 +154,23 @@ private:
         bool final_gather;    // trace final-gather points (with their direct light in the first sweep)
         const PhotonGrid* grid;          // the photons the visible points gather (null: none)
         const PhotonGrid* all_photons;   // the photons the final-gather points gather (null: none)
+        // (first only, a pass of one batch) how the tile's pixels are updated once it has gathered
+        // (null: the pass's sums are kept in pass_ until its last batch). Such a sweep is not cancelled.
+        const PassScale* update_in_tile;
     };
-    // A tile's visible points and final-gather points, one buffer per thread of the arena.
+    // A tile's visible points and final-gather points, and (a pass of one batch) its pixels'
+    // sums of the pass: one buffer per thread of the arena.
     struct TileBuffers {
         std::vector<VisiblePoint> points, final_gather_points;
+        std::vector<PassSums> sums;
     };
     // What one thread's tiles of a sweep spent and traced.
     struct TileCounters {
         StageTimes seconds;
         uint64_t camera_rays = 0, shadow_rays = 0, final_gather_rays = 0, coverage_rays = 0;
     };
-    // One sweep over the tiles, in parallel; false if cancelled.
+    // One sweep over the tiles, in parallel; false if cancelled (a sweep that updates in the tile
+    // never is).
     bool sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times);
     void sweep_tile(const PassInput& in, const Sweep& sweep, const RowBlock& block, TileBuffers& buffers,
                     TileCounters& counted);
@@ -174,14 +187,24 @@ private:
     // whose coverage is stale (returns the rays traced); the update divides
     // their photons by it. ('PHOTONS', the paper's estimator, stays as it was.)
     uint64_t update_coverage(const VisiblePoint* points, const RowBlock& block);
-    // The photons of `grid` at the tile's visible points, into pass_.
-    void gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block);
+    // The photons of `grid` at the tile's visible points, into their sums (`sums`: the tile's, by
+    // the point's index in it).
+    void gather_at_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block, PassSums* sums);
     // Final gathering: the photons around the tile's final-gather points (within
-    // final_gather_radius2_), times their weight, into final_gather_flux_.
-    void gather_at_final_gather_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block);
+    // final_gather_radius2_), times their weight, into their sums' final_gather.
+    void gather_at_final_gather_points(const PhotonGrid& grid, const VisiblePoint* points, const RowBlock& block,
+                                       PassSums* sums);
+    // The pass into the tile's pixels (update_pixel, with the mu of the pass before), its tally
+    // into tile_tallies_.
+    void update_tile(const RowBlock& block, const PassSums* sums, const PassScale& scale);
+    // After the last tile: this pass's mu, and with it the first pass's waiting updates; the
+    // pass's summary into stats_.
+    void finish_update();
     void shrink_final_gather_radius();
-    // A pixel's value in the image (RGB): its photons, emission and direct light so far.
-    Vec3d radiance(const PixelStatistics& p) const;
+    // Pixel i's value in the image (RGB): its photons, emission and direct light so far.
+    Vec3d radiance(size_t i) const;
+    // The passes pixel i's sums are over (a stopped pixel's: until it stopped).
+    uint64_t passes_of_pixel(size_t i) const;
     std::vector<double> luminances() const;  // of radiance, pixel by pixel
     void require_error_estimate(const char* what) const;
     // Marks the pixels of the tiles that finished_tiles finds as stopped after this pass.
@@ -202,9 +225,12 @@ private:
 
     std::vector<PixelStatistics> pixels_;   // persistent, per pixel of the crop window
     std::vector<ErrorSums> error_sums_;     // persistent, per pixel, with Settings::error_estimate (else empty)
-    std::vector<PassSums> pass_;            // this pass, per pixel
+    std::vector<PassSums> pass_;            // this pass, per pixel, if it has several batches (keeps_pass_sums)
+    std::vector<UpdateTally> tile_tallies_;  // this pass's updates, per tile of the sweep
+    PassMu mu_;                             // the mu this pass's alpha uses (the previous pass's)
+    double mu_applied_ = 0;                 // the mu the last pass's alpha used (the alpha map)
+    bool first_radii_this_pass_ = false;    // set_first_radii set every radius this pass (taken back if cancelled)
     std::vector<TileError> tile_errors_;    // Noise Threshold per tile (Settings::tile_stop_threshold)
-    std::vector<float> final_gather_flux_;  // this pass: RGB per pixel, the photons at its final-gather point, weighted
     double final_gather_radius2_ = 0;       // this pass's final-gather radius, squared (0: not set)
     uint64_t final_gather_passes_ = 0;      // passes gathered at that radius schedule so far
     std::vector<TileBuffers> tile_buffers_;  // one per thread of the arena

@@ -3,7 +3,9 @@ paper's rule exactly"): the alpha by which each pixel's photon count and radius 
 
     alpha = 1 / (1 + exp(beta (s - mu))),  s = |grad L| / L,  mu = the 90th percentile of s,
 
-clamped to [Alpha Min, Alpha Max], computed here from the render's own per-pixel passes, pixel by pixel."""
+clamped to [Alpha Min, Alpha Max], computed here from the render's own per-pixel passes, pixel by pixel
+(mu that of the pass before: a pixel is updated as soon as its tile has gathered, before the last tile
+gives this pass's own)."""
 import numpy as np
 
 from adaptive_ppm_addon import engine
@@ -44,8 +46,8 @@ def test_paper_scale_without_the_noise_test_is_the_papers_formula(empty_file, tm
     # a pixel has energy once it has photons), as the engine reports it (float32 of its double: the same
     # element, rounding keeps the order).
     s, count = after["s"], after["count"]
-    mu = _percentile_90(s[count > 0])
-    assert mu == np.float32(after["mu"]), (mu, after["mu"])
+    assert _percentile_90(s[count > 0]) == np.float32(after["mu"]), (_percentile_90(s[count > 0]), after["mu"])
+    mu = np.float32(before["mu"])  # the mu the last pass's alpha used
     expected = np.clip(1.0 / (1.0 + np.exp(BETA * (s - mu))), 0.001, 0.999)
 
     # The pixels the last pass updated (their count grew) and whose radius was set before it.

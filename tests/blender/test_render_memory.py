@@ -12,39 +12,52 @@ from conftest import build, scenes
 IMPOSSIBLE = 65536
 
 
+MANY_BATCHES = native.PHOTON_BATCH + 1  # a pass of two batches keeps its sums per pixel
+
+
+@pytest.mark.parametrize("photons", [None, MANY_BATCHES])
 @pytest.mark.parametrize("final_gather", [False, True])
 @pytest.mark.parametrize("width, height", [(4, 4), (24, 16)])
-def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather):
+def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather, photons):
     # Before its first pass a Renderer holds only its per-pixel state (the photon buffers are
-    # empty): its measured bytes per pixel are the figure the estimate reads. Final gathering holds
-    # a second point per pixel.
+    # empty): its measured bytes per pixel are the figure the estimate reads. 64 bytes, more with
+    # passes of several photon batches (their sums), none more with final gathering (its points
+    # and their sums live per tile).
     spec = scenes.cornell_box()
-    settings = native.Settings(indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS')
+    settings = native.Settings(indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS', error_estimate=False)
+    if photons:
+        settings.photons_per_pass = photons
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
     stats = renderer.stats()
     assert stats["state_bytes"] == width * height * stats["state_bytes_per_pixel"]
-    assert render_memory.native_state_bytes_per_pixel(final_gather) == stats["state_bytes_per_pixel"]
-    assert (render_memory.native_state_bytes_per_pixel(True) > render_memory.native_state_bytes_per_pixel(False))
-    assert (render_memory.required_bytes(width, height, final_gather=final_gather)
-            - render_memory.required_bytes(0, 0, final_gather=final_gather)) == width * height * (
-        stats["state_bytes_per_pixel"] + native.PASS_SCRATCH_BYTES_PER_PIXEL
-        + render_memory.IMAGE_BYTES_PER_PIXEL) + render_memory.tile_buffers_bytes(width, height, final_gather)
+    assert render_memory.native_state_bytes_per_pixel(False, photons) == stats["state_bytes_per_pixel"]
+    assert stats["state_bytes_per_pixel"] == (64 if photons is None else 124)
+    assert (render_memory.native_state_bytes_per_pixel(True, photons)
+            > render_memory.native_state_bytes_per_pixel(False, photons))
+    assert (render_memory.required_bytes(width, height, final_gather=final_gather, error_estimate=False,
+                                         photons_per_pass=photons)
+            - render_memory.required_bytes(0, 0, final_gather=final_gather, error_estimate=False,
+                                           photons_per_pass=photons)) == width * height * (
+        stats["state_bytes_per_pixel"] + render_memory.IMAGE_BYTES_PER_PIXEL) + render_memory.tile_buffers_bytes(
+            width, height, final_gather, photons)
 
 
+@pytest.mark.parametrize("photons", [2000, MANY_BATCHES])
 @pytest.mark.parametrize("final_gather", [False, True])
-def test_a_pass_keeps_no_visible_point_per_pixel(final_gather):
-    # A pass's visible points live a few rows at a time, in one buffer per thread: two images of one
-    # width (wider than a tile, so one row per tile) and different heights differ after a pass by
-    # their per-pixel state alone. (Photons do not depend on the camera, nor does their grid's size.)
+def test_a_pass_keeps_no_visible_point_per_pixel(final_gather, photons):
+    # A pass's visible points (and, with one batch, its sums) live a few rows at a time, in one buffer
+    # per thread: two images of one width (wider than a tile, so one row per tile) and different heights
+    # differ after a pass by their per-pixel state alone. (Photons do not depend on the camera, nor does
+    # their grid's size.)
     width, held = 3000, {}
     for height in (8, 40):
         spec = scenes.cornell_box()
-        settings = native.Settings(photons_per_pass=2000, threads=1, initial_radius=0.05,
+        settings = native.Settings(photons_per_pass=photons, threads=1, initial_radius=0.05,
                                    indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS')
         renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
         assert renderer.run_pass()
         held[height] = renderer.stats()["state_bytes"]
-    assert held[40] - held[8] == 32 * width * native.state_bytes_per_pixel(final_gather)
+    assert held[40] - held[8] == 32 * width * native.state_bytes_per_pixel(photons_per_pass=photons)
 
 
 @pytest.mark.parametrize("width, height", [(24, 16), (24, 200), (3000, 16)])
@@ -58,10 +71,17 @@ def test_the_tile_buffer_is_what_a_pass_adds_without_photons(width, height):
     assert renderer.run_pass()
     assert renderer.stats()["state_bytes"] == (width * height * native.state_bytes_per_pixel()
                                                + native.tile_buffer_bytes(width, height))
-    point_bytes = native.tile_buffer_bytes(1, 1)
     rows = min(height, max(1, 2048 // width))
-    assert native.tile_buffer_bytes(width, height) == rows * width * point_bytes
-    assert native.tile_buffer_bytes(width, height, True) == 2 * rows * width * point_bytes
+    # A visible point and the pass's sums per pixel of a tile; final gathering adds a second point, and
+    # passes of several batches keep their sums per pixel instead.
+    per_pixel = native.tile_buffer_bytes(1, 1)
+    point = native.tile_buffer_bytes(1, 1, True) - per_pixel
+    sums = per_pixel - native.tile_buffer_bytes(1, 1, photons_per_pass=MANY_BATCHES)
+    assert point > 0 and sums > 0
+    assert native.tile_buffer_bytes(width, height) == rows * width * per_pixel
+    assert native.tile_buffer_bytes(width, height, True) == rows * width * (per_pixel + point)
+    assert native.tile_buffer_bytes(width, height, False, MANY_BATCHES) == rows * width * point
+    assert native.state_bytes_per_pixel(False, MANY_BATCHES) == native.state_bytes_per_pixel(False) + sums
 
 
 @pytest.mark.parametrize("final_gather", [False, True])

@@ -5,7 +5,8 @@ import time
 
 import numpy as np
 
-from ppm_testlib import pass_in_background, ppm, read_image, read_map
+from ppm_testlib import (SceneBuilder, box_inward, camera, frame_looking, pass_in_background, ppm, read_image,
+                         read_map, translation)
 from test_analytic_lights import point_light_case, view_camera
 
 
@@ -29,3 +30,44 @@ def test_a_cancelled_first_pass_leaves_no_radius_and_no_image():
         assert renderer.run_pass()
     assert np.array_equal(read_image(r), read_image(fresh))
     assert np.array_equal(read_map(r, "radius"), read_map(fresh, "radius"))
+
+
+def closed_white_box():
+    """A closed box of albedo 0.999 lit from inside: a photon bounces about a thousand times (Russian
+    roulette on the albedo, up to 1024), so one batch of photons takes seconds to trace on any machine."""
+    b = SceneBuilder()
+    b.meshes(box_inward((-1, -1, -1), (1, 1, 1)), b.material("DIFFUSE", color=(0.999, 0.999, 0.999)))
+    b.light("POINT", translation((0.2, 0.1, 0.3)), 100.0)
+    return b.build()
+
+
+def test_a_cancelled_first_pass_of_one_batch_leaves_no_radius_and_no_image():
+    # A pass of one batch updates its pixels in its sweep, so it is cancelled only while its photons are
+    # traced, after the sweep that gave the pixels their first radii; those are taken back.
+    r = ppm.Renderer(closed_white_box(), camera(frame_looking((0, -0.9, 0), (0, 1, 0)), (32, 32)),
+                     ppm.Settings(photons_per_pass=ppm.PHOTON_BATCH, max_bounces=1024, threads=0))
+    def cancel_a_second_in():
+        time.sleep(1.0)
+        r.cancel()
+    assert pass_in_background(r, cancel_a_second_in) is False and r.passes == 0
+    assert not read_map(r, "radius").any(), "the cancelled pass's radii were kept"
+    assert not read_image(r).any()
+
+
+def test_a_cancel_during_the_sweep_of_a_pass_of_one_batch_keeps_that_pass_whole():
+    # Direct light without bounces traces no photon: the pass is one sweep, which updates the pixels tile
+    # by tile and so, once begun, runs to its end. cancel() a tenth of a second in (a pass of these 2.25
+    # million pixels takes longer on this machine) leaves the image of a whole pass, as an uncancelled
+    # renderer's first; the next pass stops at once.
+    builder, _ = point_light_case()
+    def renderer():
+        return ppm.Renderer(builder.build(), camera(frame_looking((0, 0, 5), (0, 0, -1)), (1500, 1500)),
+                            ppm.Settings(max_bounces=0, threads=0))
+    r, fresh = renderer(), renderer()
+    def cancel_soon():
+        time.sleep(0.1)
+        r.cancel()
+    assert pass_in_background(r, cancel_soon) is True and r.passes == 1
+    assert r.run_pass() is False and r.passes == 1
+    assert fresh.run_pass()
+    assert read_image(r).any() and np.array_equal(read_image(r), read_image(fresh))

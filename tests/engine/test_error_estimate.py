@@ -130,15 +130,15 @@ def test_bias_part_matches_the_measured_bias_of_a_fixed_radius():
 
 def test_without_the_error_estimate_the_image_is_the_same_and_the_state_smaller():
     # The error estimate's sums only watch the passes: a renderer that keeps none renders bitwise the
-    # same image and maps, holds 44 bytes a pixel less, and says so when asked for an error.
+    # same image and maps, holds 52 bytes a pixel less, and says so when asked for an error.
     scene = point_light_plane()
     kept, lean = (render(scene, 12, 3, error_estimate=flag) for flag in (True, False))
     assert np.array_equal(read_image(kept), read_image(lean))
     for name in ("alpha", "radius", "s", "photon_count"):
         assert np.array_equal(read_map(kept, name), read_map(lean, name)), name
     bytes_per_pixel = {r: r.stats()["state_bytes_per_pixel"] for r in (kept, lean)}
-    assert bytes_per_pixel[kept] - bytes_per_pixel[lean] == 44
-    assert bytes_per_pixel[lean] == ppm.state_bytes_per_pixel(False, False)
+    assert bytes_per_pixel[kept] - bytes_per_pixel[lean] == 52
+    assert bytes_per_pixel[lean] == ppm.state_bytes_per_pixel(False) == 64
     assert kept.error_estimate()["estimated"]
     for ask in (lean.error_estimate, lambda: read_map(lean, "error"), lambda: read_map(lean, "bias")):
         with pytest.raises(ValueError, match="keeps no error estimate"):

@@ -40,6 +40,7 @@ def test_beta_extremes(plane_scene, beta):
     for _ in range(19):
         assert r.run_pass()
     count_before = read_map(r, "photon_count")
+    mu_applied = r.stats()["mu"]  # a pass's alpha uses the mu of the pass before (the last tile gives its own)
     assert r.run_pass()
     assert_valid_render(r)
     count = read_map(r, "photon_count")
@@ -47,7 +48,7 @@ def test_beta_extremes(plane_scene, beta):
         a = read_map(r, "alpha")[count > 0]  # every pass's alpha is 1/2
         assert a.size > 100 and np.all(np.abs(a - 0.5) < 1e-4), f"alpha in [{a.min()}, {a.max()}]"
         return
-    updated = count > count_before  # the pixels the last pass updated, with its mu
+    updated = count > count_before  # the pixels the last pass updated, with the previous pass's mu
     a = read_map(r, "alpha")[updated]
     assert a.size > 100
     defaults = ppm.Settings()
@@ -56,13 +57,35 @@ def test_beta_extremes(plane_scene, beta):
     # photons: every material has an albedo); the map holds s in float32, which keeps the order.
     energy = np.sort(s[count > 0])
     assert np.float32(mu) == energy[int(np.ceil(0.9 * energy.size)) - 1]
-    # Exact, but for the pixels whose float32 s is within its rounding (2^-24 relative, twice) of mu.
+    # Exact, but for the pixels whose float32 s is within its rounding (2^-24 relative, twice) of the mu
+    # their alpha used.
     s = s[updated]
-    above, below = s > mu * (1 + 2 ** -23), s < mu * (1 - 2 ** -23)
+    above, below = s > mu_applied * (1 + 2 ** -23), s < mu_applied * (1 - 2 ** -23)
     assert np.all(a[above] == np.float32(defaults.alpha_min)) and np.all(a[below] == np.float32(defaults.alpha_max))
     assert np.all((a >= np.float32(defaults.alpha_min)) & (a <= np.float32(defaults.alpha_max)))
-    # At most 10% of the pixels with energy lie above their 90th percentile; and the step is there to see.
-    assert 0 < above.sum() <= energy.size - np.ceil(0.9 * energy.size) and below.sum() > 0.5 * a.size
+    # About 10% of the pixels with energy lie above the 90th percentile (the previous pass's: a few more
+    # or fewer); and the step is there to see.
+    assert 0 < above.sum() <= 1.5 * (energy.size - np.ceil(0.9 * energy.size)) and below.sum() > 0.5 * a.size
+
+
+def test_the_first_pass_shrinks_by_the_alpha_of_its_own_mu(plane_scene):
+    # A pass's alpha uses the mu of the pass before; the first has none, so its pixels wait for its own
+    # (exact: N = 0, so R'^2 = alpha R^2). With a step sigmoid at mu, the radius of a pixel with photons
+    # shrinks by alpha_min above this pass's mu and by alpha_max below it.
+    radius = 0.05
+    r = ppm.Renderer(plane_scene, persp_camera(), ppm.Settings(photons_per_pass=20000, beta=1e9, gradient_sigmas=0.0,
+                                                               initial_radius=radius))
+    assert r.run_pass()
+    defaults = ppm.Settings()
+    s, count, shrunk = read_map(r, "s"), read_map(r, "photon_count"), read_map(r, "radius")
+    mu, energy = r.stats()["mu"], count > 0
+    ratio = (shrunk[energy] / np.float32(radius)) ** 2
+    above, below = s[energy] > mu * (1 + 2 ** -23), s[energy] < mu * (1 - 2 ** -23)
+    assert above.sum() > 0 and below.sum() > 0.5 * energy.sum()
+    assert np.allclose(ratio[above], defaults.alpha_min, rtol=1e-6)
+    assert np.allclose(ratio[below], defaults.alpha_max, rtol=1e-6)
+    assert np.allclose(read_map(r, "alpha")[energy][above], defaults.alpha_min, rtol=1e-6)
+    assert np.all(shrunk[~energy & (shrunk > 0)] == np.float32(radius))  # no photons: no shrink
 
 
 def test_alpha_clamps_at_their_limits(plane_scene):

@@ -42,7 +42,8 @@ from ._core import (  # noqa: F401  (re-exported API)
     NODE_SETTINGS,
     NOISE_COLOR,
     OBJECT_ATTRIBUTES,
-    PASS_SCRATCH_BYTES_PER_PIXEL,
+    MAX_PASSES,
+    PHOTON_BATCH,
     POINT,
     RAY_CAMERA,
     RAY_DIFFUSE,
@@ -66,7 +67,7 @@ from .checked_array import checked_array
 from .records import RECORD_KINDS, record_dtype, record_fields, record_table, records  # noqa: F401
 
 __all__ = [
-    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "tile_buffer_bytes", "PASS_SCRATCH_BYTES_PER_PIXEL",
+    "Scene", "Camera", "Settings", "Renderer", "state_bytes_per_pixel", "tile_buffer_bytes", "PHOTON_BATCH", "MAX_PASSES",
     "records", "record_dtype", "record_fields", "RECORD_KINDS", "testing",
     "MAX_LOBES", "OBJECT_ATTRIBUTES", "NODE_OPS", "NODE_MODES", "NODE_INPUTS", "NODE_SETTINGS", "BUMP_STEPS", "NOISE_COLOR", "VORONOI_LEGACY_HASH", "object_random_id",
     "MAX_PROGRAM_NODES", "LOBE_TEXTURED", "LOBE_MIX", "CAMERA_PROJECTIONS", "CAMERA_SENSOR_FITS",

@@ -236,18 +236,22 @@ class Renderer:
         unlit ones included once every lit one has, so that tiles_stopped == tiles means passes change
         nothing; and the pass the plan ends at, 0 for none), has_light, warnings (list of str)."""
 
-# Bytes a pass allocates per pixel on top of the state, and frees (the add-on's memory check adds them).
-PASS_SCRATCH_BYTES_PER_PIXEL: int
+# Photons are traced and gathered in batches of at most this many. A pass of one batch updates each
+# tile's pixels as soon as the tile has gathered it (and is no longer cancelled once its photons are
+# traced); a pass of several keeps its sums per pixel until its last batch.
+PHOTON_BATCH: int
+# The passes a Renderer can hold (float32 counts are exact up to 2^24): run_pass() raises past it.
+MAX_PASSES: int
 
-def state_bytes_per_pixel(final_gather: bool = False, error_estimate: bool = True) -> int:
-    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics and the pass's PassSums,
-    with error_estimate the error estimate's sums, and with indirect_light 'FINAL_GATHER' the RGB
-    flux of its final-gather point),
-    as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
+def state_bytes_per_pixel(error_estimate: bool = True, photons_per_pass: int = 100000) -> int:
+    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, with error_estimate the
+    error estimate's sums, and with photons_per_pass above PHOTON_BATCH the pass's PassSums), as its
+    stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
 
-def tile_buffer_bytes(width: int, height: int, final_gather: bool = False) -> int:
+def tile_buffer_bytes(width: int, height: int, final_gather: bool = False, photons_per_pass: int = 100000) -> int:
     """Bytes of one thread's tile buffer for an image of width x height: a pass's visible points (and
-    final-gather points) live there a few rows at a time (counted in stats()['state_bytes'])."""
+    final-gather points), and with passes of one batch their sums, live there a few rows at a time
+    (counted in stats()['state_bytes'])."""
 
 # ---------------------------------------------------------------- testing
 # The submodule _core.testing (adaptive_ppm_native.testing re-exports it): entry points for the

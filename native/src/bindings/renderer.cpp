@@ -240,7 +240,7 @@ void bind_renderer(nb::module_& m) {
             d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
             d["state_bytes_per_pixel"] =
-                pixels ? Renderer::state_bytes_per_pixel(gathers_finally(r.methods()), r.settings().error_estimate) : 0;
+                pixels ? Renderer::state_bytes_per_pixel(r.settings().error_estimate, r.settings().photons_per_pass) : 0;
             d["has_light"] = s.has_light;
             d["warnings"] = r.warnings();
             return d;
@@ -266,18 +266,21 @@ void bind_renderer(nb::module_& m) {
     }
 
     m.def("state_bytes_per_pixel",
-          [](bool final_gather, bool error_estimate) {
-              return Renderer::state_bytes_per_pixel(final_gather, error_estimate);
+          [](bool error_estimate, int64_t photons_per_pass) {
+              return Renderer::state_bytes_per_pixel(error_estimate, photons_per_pass);
           },
-          "final_gather"_a = false, "error_estimate"_a = true,
-          "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']).");
-    m.attr("PASS_SCRATCH_BYTES_PER_PIXEL") = Renderer::kPassScratchBytesPerPixel;
+          "error_estimate"_a = true, "photons_per_pass"_a = Settings{}.photons_per_pass,
+          "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']): more with the "
+          "error estimate, and with passes of more than PHOTON_BATCH photons.");
+    m.attr("PHOTON_BATCH") = Renderer::kPhotonBatch;
+    m.attr("MAX_PASSES") = kMaxPasses;
     m.def("tile_buffer_bytes",
-          [](int width, int height, bool final_gather) {
-              return Renderer::tile_buffer_bytes(width, height, final_gather);
+          [](int width, int height, bool final_gather, int64_t photons_per_pass) {
+              return Renderer::tile_buffer_bytes(width, height, final_gather, photons_per_pass);
           },
-          "width"_a, "height"_a, "final_gather"_a = false,
-          "Bytes of one thread's tile buffer (a pass's visible points, a few rows at a time) for an image of this size.");
+          "width"_a, "height"_a, "final_gather"_a = false, "photons_per_pass"_a = Settings{}.photons_per_pass,
+          "Bytes of one thread's tile buffer (a pass's visible points and, with passes of one photon batch, their "
+          "sums, a few rows at a time) for an image of this size.");
 }
 
 }  // namespace appm::bindings
