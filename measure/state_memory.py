@@ -1,8 +1,8 @@
 """The engine's memory at a large resolution, as the machine sees it: resident memory above the loaded
 scene, after the Renderer is made and over its first passes. `python -m measure.state_memory
 [--resolution 3840x2160] [--scene cornell_box] [--passes 2] [--other /path/to/other/python]`.
-This build is measured twice: keeping the error estimate (the engine's default, what Noise
-Threshold and the Error pass need) and without it (what the add-on asks for otherwise).
+Each build is measured twice: keeping the error estimate (what Noise Threshold and the Error pass
+need) and without it (the engine's default, and what the add-on asks for otherwise).
 
 Each build runs in a fresh child process: it loads the scene and the camera, resets the kernel's
 peak (/proc/self/clear_refs), makes the Renderer, runs the passes and reads VmRSS and VmHWM. No
@@ -36,8 +36,8 @@ def _child(scene_name: str, width: int, height: int, passes: int, photons: int, 
     spec = {"cornell_box": scenes.cornell_box, "occluded_plane": scenes.occluded_plane}[scene_name]()
     scene, camera = spec.native_scene(), spec.native_camera(width, height)
     settings = native.Settings(photons_per_pass=photons, threads=0)
-    if not error_estimate:  # (a build from before the setting existed always keeps it)
-        settings.error_estimate = False
+    if hasattr(settings, "error_estimate"):  # (a build from before the setting existed always keeps it)
+        settings.error_estimate = error_estimate
     loaded = _status_bytes("VmRSS")
     with open("/proc/self/clear_refs", "w", encoding="ascii") as clear:
         clear.write("5")  # VmHWM := VmRSS
@@ -94,7 +94,8 @@ def main(argv=None) -> None:
     _print("this build, keeping the error estimate", _run(sys.executable, a), width * height)
     _print("this build, without the error estimate", _run(sys.executable, a, error_estimate=False), width * height)
     if a.other:
-        _print("other build", _run(a.other, a), width * height)
+        _print("other build, keeping the error estimate", _run(a.other, a), width * height)
+        _print("other build, without the error estimate", _run(a.other, a, error_estimate=False), width * height)
     print("load average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
 
 

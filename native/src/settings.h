@@ -68,10 +68,10 @@ struct Settings {
     // error_estimate.h; the photons stay global); 0 = every pixel renders
     // every pass. Measured not to pay, so the add-on does not set it.
     double tile_stop_threshold = 0;
-    // Keep the per-pixel sums of the error estimate (error_estimate.h: 44 bytes a
-    // pixel): error_estimate(), the error maps and the tile stop read them. The
-    // add-on asks for them only for Noise Threshold and the Error pass.
-    bool error_estimate = true;
+    // Keep the per-pixel sums of the error estimate (error_estimate.h: 52 bytes a
+    // pixel, on top of 64): error_estimate(), the error maps and the tile stop read
+    // them. Off unless asked: the add-on asks only for Noise Threshold and the Error pass.
+    bool error_estimate = false;
 
     // Throws std::invalid_argument naming the first bad setting.
     void validate() const;

@@ -22,6 +22,8 @@ def luminance(rgb):
 
 
 def render(scene, passes, seed, **kw):
+    """A renderer that keeps the error estimate (unless kw says not to), after `passes` passes."""
+    kw = {"error_estimate": True, **kw}
     r = ppm.Renderer(scene, view_camera(), settings(photons_per_pass=PHOTONS, seed=seed, threads=0, **kw))
     for _ in range(passes):
         assert r.run_pass()

@@ -5,11 +5,17 @@ lit never ends its tiles."""
 import numpy as np
 import pytest
 
-from ppm_testlib import SceneBuilder, camera, centered_quad, frame_looking, ppm, read_image, read_map, settings
+import ppm_testlib
+from ppm_testlib import SceneBuilder, camera, centered_quad, frame_looking, ppm, read_image, read_map
 
 RES = 64
 TILE = 16
 MIN_PASSES = 16  # error_estimate.h, kTileStopMinPasses
+
+
+def settings(**kw):
+    """The tile stop reads the error estimate's sums, which a Renderer keeps only when asked."""
+    return ppm_testlib.settings(error_estimate=True, **kw)
 
 
 def view_camera():

@@ -157,7 +157,7 @@ class Settings:
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
     tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
-    error_estimate: bool         # keep the error estimate's per-pixel sums (44 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
+    error_estimate: bool         # False: keep the error estimate's per-pixel sums (52 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
 
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
@@ -243,7 +243,7 @@ PHOTON_BATCH: int
 # The passes a Renderer can hold (float32 counts are exact up to 2^24): run_pass() raises past it.
 MAX_PASSES: int
 
-def state_bytes_per_pixel(error_estimate: bool = True, photons_per_pass: int = 100000) -> int:
+def state_bytes_per_pixel(error_estimate: bool = False, photons_per_pass: int = 100000) -> int:
     """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, with error_estimate the
     error estimate's sums, and with photons_per_pass above PHOTON_BATCH the pass's PassSums), as its
     stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""

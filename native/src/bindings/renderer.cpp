@@ -269,7 +269,7 @@ void bind_renderer(nb::module_& m) {
           [](bool error_estimate, int64_t photons_per_pass) {
               return Renderer::state_bytes_per_pixel(error_estimate, photons_per_pass);
           },
-          "error_estimate"_a = true, "photons_per_pass"_a = Settings{}.photons_per_pass,
+          "error_estimate"_a = Settings{}.error_estimate, "photons_per_pass"_a = Settings{}.photons_per_pass,
           "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']): more with the "
           "error estimate, and with passes of more than PHOTON_BATCH photons.");
     m.attr("PHOTON_BATCH") = Renderer::kPhotonBatch;
