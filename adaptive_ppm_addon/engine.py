@@ -109,7 +109,8 @@ class _PassRunner:
 
     def run(self, should_cancel, should_finish):
         """One pass; True if it was kept. should_cancel() true: the pass is cancelled and
-        discarded (False). should_finish() true: it ends at its next photon batch and is kept."""
+        discarded (False), or, if its sweep has begun (a pass of one photon batch), kept when
+        the sweep ends. should_finish() true: it ends at its next photon batch and is kept."""
         outcome = {}
 
         def work():
@@ -234,10 +235,7 @@ class RenderLoop:
                           + blender_passes.memory_map_passes(depsgraph.view_layer))
         error_estimate = needs_error_estimate(settings, depsgraph.view_layer.adaptive_ppm)
         engine_settings = native_settings(native, settings, scene.render.film_transparent, error_estimate)
-        final_gather = final_gathering(settings)
-        too_large = render_memory.shortage(exported.camera_arrays, map_pass_count, final_gather=final_gather,
-                                           error_estimate=error_estimate,
-                                           photons_per_pass=engine_settings.photons_per_pass)
+        too_large = render_memory.shortage(exported.camera_arrays, engine_settings, map_pass_count)
         if too_large:  # refused before Renderer(...) allocates (std::bad_alloc would crash Blender)
             self._fail(too_large)
             return
@@ -252,8 +250,7 @@ class RenderLoop:
             self._fail(f"Adaptive PPM cannot render this scene: {error}")
             return
         except MemoryError:  # std::bad_alloc: the memory went elsewhere after shortage() said it fits
-            self._fail(render_memory.allocation_failed(exported.camera_arrays, map_pass_count, final_gather,
-                                                       error_estimate, engine_settings.photons_per_pass))
+            self._fail(render_memory.allocation_failed(exported.camera_arrays, engine_settings, map_pass_count))
             return
         self._render_passes(renderer, depsgraph.view_layer, settings, exported, depsgraph.scene.world)
 
@@ -328,9 +325,8 @@ class RenderLoop:
                 kept = runner.run(lambda: self.is_cancelled() or time_is_up_in_a_later_pass(),
                                   time_is_up_in_the_first_pass)
             except MemoryError:  # a pass's photon buffers did not fit: no image, said like a refusal
-                self._fail(render_memory.allocation_failed(
-                    exported.camera_arrays, len(map_passes), final_gathering(settings),
-                    needs_error_estimate(settings, view_layer.adaptive_ppm), settings.photons_per_pass))
+                self._fail(render_memory.allocation_failed(exported.camera_arrays, renderer.settings,
+                                                           len(map_passes)))
                 self.end_result(result, cancel=True)
                 self._open_result = None
                 self.renderer = None

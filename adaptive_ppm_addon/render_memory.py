@@ -38,28 +38,23 @@ def region_size(camera_arrays):
     return tuple(camera_arrays["resolution"])
 
 
-def _photons_keyword(photons_per_pass):
-    return {} if photons_per_pass is None else {"photons_per_pass": photons_per_pass}
+def native_state_bytes_per_pixel(settings):
+    """What a native Renderer of these settings (native.Settings) holds per pixel whatever the pass
+    (the engine's own sizes: more with the error estimate, passes of several photon batches or
+    prompt cancel)."""
+    return import_native().state_bytes_per_pixel(settings)
 
 
-def native_state_bytes_per_pixel(error_estimate=True, photons_per_pass=None):
-    """What the native Renderer holds per pixel whatever the pass (its own sizes), keeping the error
-    estimate or not, for passes of photons_per_pass photons (None: the engine's default)."""
-    return import_native().state_bytes_per_pixel(error_estimate, **_photons_keyword(photons_per_pass))
-
-
-def tile_buffers_bytes(width, height, final_gather=False, photons_per_pass=None):
+def tile_buffers_bytes(width, height, settings):
     """The tile buffers of a width x height render: one per thread (the engine takes every core by default)."""
-    return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, final_gather,
-                                                                     **_photons_keyword(photons_per_pass))
+    return (os.cpu_count() or 1) * import_native().tile_buffer_bytes(width, height, settings)
 
 
-def required_bytes(width, height, map_passes=0, final_gather=False, error_estimate=True, photons_per_pass=None):
-    """Bytes a render of width x height pixels with `map_passes` map passes needs at its peak."""
-    per_pixel = (native_state_bytes_per_pixel(error_estimate, photons_per_pass)
-                 + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
-    return (width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES
-            + tile_buffers_bytes(width, height, final_gather, photons_per_pass))
+def required_bytes(width, height, settings, map_passes=0):
+    """Bytes a render of width x height pixels with these native.Settings and `map_passes` map passes
+    needs at its peak."""
+    per_pixel = (native_state_bytes_per_pixel(settings) + IMAGE_BYTES_PER_PIXEL + MAP_PASS_BYTES_PER_PIXEL * map_passes)
+    return width * height * per_pixel + NATIVE_PHOTON_BATCH_BYTES + tile_buffers_bytes(width, height, settings)
 
 
 def available_bytes(meminfo="/proc/meminfo"):
@@ -74,12 +69,11 @@ def available_bytes(meminfo="/proc/meminfo"):
     return None
 
 
-def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, error_estimate=True,
-             photons_per_pass=None):
-    """A message for the user if the render cannot fit in the available memory, else None.
-    `available` defaults to what the machine has now."""
+def shortage(camera_arrays, settings, map_passes=0, available=None):
+    """A message for the user if a render of these native.Settings cannot fit in the available
+    memory, else None. `available` defaults to what the machine has now."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather, error_estimate, photons_per_pass)
+    needed = required_bytes(width, height, settings, map_passes)
     if available is None:
         available = available_bytes()
     if available is None or needed <= available:
@@ -89,10 +83,10 @@ def shortage(camera_arrays, map_passes=0, available=None, final_gather=False, er
             f"(or Resolution %) or render a border region")
 
 
-def allocation_failed(camera_arrays, map_passes=0, final_gather=False, error_estimate=True, photons_per_pass=None):
+def allocation_failed(camera_arrays, settings, map_passes=0):
     """The message for a render whose memory ran out although shortage() let it start (another
     program took the memory, or the process is limited below what the machine has)."""
     width, height = region_size(camera_arrays)
-    needed = required_bytes(width, height, map_passes, final_gather, error_estimate, photons_per_pass)
+    needed = required_bytes(width, height, settings, map_passes)
     return (f"Adaptive PPM: out of memory for {width}x{height} pixels (about {needed / GIB:.1f} GiB needed): "
             f"lower the resolution (or Resolution %), render a border region or free memory")

@@ -199,6 +199,7 @@ class ViewportSession:
         settings = scene.adaptive_ppm
         keywords = native_settings_keywords(settings, scene.render.film_transparent)
         keywords["photons_per_pass"] = settings.viewport_photons_per_pass
+        keywords["prompt_cancel"] = True  # a change of the view stops the pass at once, wherever it is
         key = (tuple(sorted(keywords.items())), settings.viewport_passes)
         if key == self.settings_key:
             return False

@@ -53,8 +53,7 @@ double gradient_standard_error(const PixelStatistics& p) {
     return std::sqrt(std::max(0.0, n / (n - 1) * (p.gradient_square - g2 / n)));
 }
 
-double significant_gradient(const PixelStatistics& p, bool dimensionless, double sigmas) {
-    double s = relative_gradient(p, dimensionless);
+double significant_gradient(const PixelStatistics& p, double s, double sigmas) {
     if (s <= 0 || sigmas == 0) return s;
     const double g = std::sqrt(squared_length(p.gradient));
     const double excess = g - sigmas * gradient_standard_error(p);
@@ -74,9 +73,11 @@ void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, con
     }
 }
 
+// Of the pixel's s as its update found it (p.s, before the radius shrank: the dimensionless s
+// reads the radius) and of its gradient's noise, which the shrink does not change.
 double alpha_by_rule(const PixelStatistics& p, const AlphaRule& rule, double mu) {
     if (!rule.adaptive) return rule.fixed_alpha;
-    const double detail = significant_gradient(p, rule.scale == GradientScale::Dimensionless, rule.gradient_sigmas);
+    const double detail = significant_gradient(p, p.s, rule.gradient_sigmas);
     return sigmoid_alpha(rule.beta, detail, mu, rule.alpha_min, rule.alpha_max, rule.scale);
 }
 }  // namespace

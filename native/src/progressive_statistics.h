@@ -27,7 +27,7 @@
 namespace appm {
 
 // The passes a render can hold: float32 counts (N, the running means) are exact up to 2^24, and
-// the pixel's pass counters are 24 bits.
+// the pixel's count of covered passes is 24 bits.
 constexpr uint64_t kMaxPasses = (1u << 24) - 1;
 
 // What a pixel keeps across passes, 64 bytes, in float32: rounding each pass's sum to
@@ -180,14 +180,16 @@ double sigmoid_alpha(double beta, double s, double mu, double alpha_min, double 
 template <typename Value>
 float quantile_of(size_t n, Value&& value, double q, size_t* counted = nullptr) {
     std::vector<uint32_t> histogram(1u << 16);
-    auto bits_of = [](float v) {
+    auto bits_of = [](float v) {  // (-0 as +0, which it equals)
         uint32_t b;
         std::memcpy(&b, &v, sizeof b);
-        return b;
+        return v == 0 ? 0u : b;
     };
     size_t m = 0;
-    for (size_t i = 0; i < n; ++i)
-        if (value(i) >= 0) ++histogram[bits_of(value(i)) >> 16], ++m;
+    for (size_t i = 0; i < n; ++i) {
+        const float v = value(i);
+        if (v >= 0) ++histogram[bits_of(v) >> 16], ++m;
+    }
     if (counted) *counted = m;
     if (m == 0) return 0.0f;
     const size_t rank = static_cast<size_t>(std::ceil(q * static_cast<double>(m)));
@@ -201,7 +203,8 @@ float quantile_of(size_t n, Value&& value, double q, size_t* counted = nullptr) 
     std::fill(histogram.begin(), histogram.end(), 0u);
     for (size_t i = 0; i < n; ++i) {
         const float v = value(i);
-        if (v >= 0 && bits_of(v) >> 16 == high) ++histogram[bits_of(v) & 0xffffu];
+        const uint32_t bits = bits_of(v);
+        if (v >= 0 && bits >> 16 == high) ++histogram[bits & 0xffffu];
     }
     const uint32_t low = select(index);
     const uint32_t bits = high << 16 | low;
@@ -247,8 +250,9 @@ void finish_waiting_update(PixelStatistics& p, const AlphaRule& rule, double mu,
 // the significance test moves pixels below mu, not mu itself); `any`: whether there were any.
 double pass_mu(const std::vector<PixelStatistics>& pixels, bool& any);
 
-// The alpha of the pixel's last update (the alpha map), with the mu that update used: exact
-// for the pixels the last pass updated, 0 for a pixel never updated.
+// The alpha map: for a pixel the last pass updated, the alpha it shrank by, given the mu that
+// pass used; for one it did not (no photons this pass), the alpha its s and that mu would give;
+// 0 for a pixel never updated.
 double alpha_of(const PixelStatistics& p, const AlphaRule& rule, double mu);
 
 // The relative gradient s of a pixel (scaled by R when dimensionless), or -1
@@ -261,9 +265,8 @@ double relative_gradient(const PixelStatistics& p, bool dimensionless);
 // spread is unknown and the whole |S_G| is taken as noise.
 double gradient_standard_error(const PixelStatistics& p);
 
-// The significant part of s: (|S_G| - sigmas * standard error)^+ / S_L, the
-// same scale as relative_gradient (sigmas 0: relative_gradient itself). A
-// gradient that is mostly the estimate's own noise counts as none.
-double significant_gradient(const PixelStatistics& p, bool dimensionless, double sigmas);
+// The significant part of the pixel's s (relative_gradient): (|S_G| - sigmas * standard error)^+ / S_L,
+// the same scale (sigmas 0: s itself). A gradient that is mostly the estimate's own noise counts as none.
+double significant_gradient(const PixelStatistics& p, double s, double sigmas);
 
 }  // namespace appm

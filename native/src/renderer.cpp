@@ -97,7 +97,7 @@ Renderer::Renderer(const Scene& scene, const Camera& camera, const Settings& set
                                    : std::make_unique<tbb::task_arena>();
     const size_t pixel_count = static_cast<size_t>(width()) * height();
     pixels_.resize(pixel_count);
-    if (keeps_pass_sums(settings_.photons_per_pass)) pass_.resize(pixel_count);
+    if (keeps_pass_sums(settings_)) pass_.resize(pixel_count);
     if (settings_.error_estimate) error_sums_.resize(pixel_count);
     tile_buffers_.resize(static_cast<size_t>(std::max(1, arena_->max_concurrency())));
     stats_.has_light = scene_.has_light();
@@ -130,12 +130,12 @@ bool Renderer::run_pass() {
         const bool probe_coverage = sampled && settings_.max_bounces > 0 && !no_caustics && !probe;
         const PassInput input{scene_, camera_, settings_, methods_, stats_.passes};
         std::fill(pass_.begin(), pass_.end(), PassSums{});
-        tile_tallies_.assign(static_cast<size_t>((height() + tile_rows(width()) - 1) / tile_rows(width())), UpdateTally{});
+        tile_tallies_.assign(tile_count(), UpdateTally{});
         first_radii_this_pass_ = false;
         // Sampled direct light without bounces leaves photons nothing to carry: none are traced.
         if (sampled && settings_.max_bounces == 0) {
             photons_traced = 0;
-            const PassScale scale{stats_.passes, 0, sampled};
+            const PassScale scale = pass_scale(0);
             completed = sweep_tiles(input, Sweep{true, false, false, nullptr, nullptr, pass_.empty() ? &scale : nullptr},
                                     times);
         } else {
@@ -152,11 +152,10 @@ bool Renderer::run_pass() {
         auto start = Clock::now();
         // A pass of several batches: its sums into the pixels now, tile by tile as a pass of one does.
         if (!pass_.empty()) {
-            const PassScale scale{stats_.passes, photons_traced, sampled};
-            const int rows = tile_rows(width());
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_tallies_.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+            const PassScale scale = pass_scale(photons_traced);
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_count(), 1), [&](const tbb::blocked_range<size_t>& r) {
                 for (size_t t = r.begin(); t != r.end(); ++t) {
-                    const RowBlock block{static_cast<int>(t) * rows, std::min(height(), static_cast<int>(t + 1) * rows), width()};
+                    const RowBlock block = tile_block(t);
                     update_tile(block, &pass_[block.pixel(block.row_begin, 0)], scale);
                 }
             });
@@ -181,7 +180,7 @@ bool Renderer::run_pass() {
 }
 
 void Renderer::update_tile(const RowBlock& block, const PassSums* sums, const PassScale& scale) {
-    UpdateTally& tally = tile_tallies_[static_cast<size_t>(block.row_begin / tile_rows(block.width))];
+    UpdateTally& tally = tile_tallies_[static_cast<size_t>(block.row_begin / tile_rows(block.width))];  // (tile_block)
     for (size_t i = 0; i < block.size(); ++i) {
         const size_t pixel = static_cast<size_t>(block.row_begin) * block.width + i;
         update_pixel(pixels_[pixel], error_sums_.empty() ? nullptr : &error_sums_[pixel], sums[i], alpha_rule_, scale,
@@ -193,12 +192,12 @@ void Renderer::finish_update() {
     bool any = false;
     const double mu = pass_mu(pixels_, any);
     if (!mu_.known) {  // the first pass's pixels wait for its mu
-        const int rows = tile_rows(width());
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_tallies_.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, tile_count(), 1), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t t = r.begin(); t != r.end(); ++t) {
-                const size_t first = t * rows * static_cast<size_t>(width());
-                const size_t end = std::min(pixels_.size(), (t + 1) * rows * static_cast<size_t>(width()));
-                for (size_t i = first; i < end; ++i) finish_waiting_update(pixels_[i], alpha_rule_, mu, tile_tallies_[t]);
+                const RowBlock block = tile_block(t);
+                const size_t first = block.pixel(block.row_begin, 0);
+                for (size_t i = first; i < first + block.size(); ++i)
+                    finish_waiting_update(pixels_[i], alpha_rule_, mu, tile_tallies_[t]);
             }
         });
     }
@@ -212,8 +211,7 @@ void Renderer::finish_update() {
 }
 
 bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times) {
-    const int w = width(), h = height();
-    const int rows = tile_rows(w), tiles = (h + rows - 1) / rows;
+    const int tiles = static_cast<int>(tile_count());
     std::vector<TileCounters> counters(tile_buffers_.size());  // per thread of the arena
     const auto sweep_start = Clock::now();
     tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
@@ -224,7 +222,7 @@ bool Renderer::sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& 
         // thread must not take up another tile meanwhile, which would reuse its buffer.)
         tbb::this_task_arena::isolate([&] {
             for (int t = r.begin(); t != r.end() && (sweep.update_in_tile || !cancelled_.load()); ++t)
-                sweep_tile(in, sweep, RowBlock{t * rows, std::min(h, (t + 1) * rows), w}, buffers, counted);
+                sweep_tile(in, sweep, tile_block(static_cast<size_t>(t)), buffers, counted);
         });
     });
     // The sweep's time, shared among its stages by the threads' seconds in each.
@@ -296,7 +294,8 @@ void Renderer::sweep_tile(const PassInput& in, const Sweep& sweep, const RowBloc
                 if (sums) sums[block.local(row, column)].radius_set = 1;
             }
             if (!sweep.first) continue;
-            // The camera part of the pass: what does not depend on the photons.
+            // The camera part of the pass: what does not depend on the photons. (A first sweep has
+            // sums: the tile's, if it updates in the tile, else the pass's.)
             PassSums& pass = sums[block.local(row, column)];
             Vec3 camera = x.emission + x.direct;
             if (final_gather_points && x.valid) {
@@ -331,13 +330,12 @@ bool Renderer::set_first_radii(const PassInput& in, StageTimes& times) {
 float Renderer::photon_cell_size() {
     // Grid cells about the typical gather diameter, but at least 1/16 of the
     // largest radius so that no query visits more than 33^3 cells.
+    // The radii of the pixels that render (-1: left out).
+    auto radius2 = [&](size_t i) { return pixels_[i].radius2 > 0 && !pixels_[i].stopped ? pixels_[i].radius2 : -1.0f; };
     double largest = 0;
-    for (const PixelStatistics& p : pixels_)
-        if (p.radius2 > 0 && !p.stopped) largest = std::max<double>(largest, p.radius2);
+    for (size_t i = 0; i < pixels_.size(); ++i) largest = std::max<double>(largest, radius2(i));
     if (largest == 0) return 0.0f;
-    const double median_radius = std::sqrt(quantile_of(
-        pixels_.size(), [&](size_t i) { return pixels_[i].radius2 > 0 && !pixels_[i].stopped ? pixels_[i].radius2 : -1.0f; },
-        0.5));
+    const double median_radius = std::sqrt(quantile_of(pixels_.size(), radius2, 0.5));
     // The final-gather schedule starts from the first pass's radii.
     if (gathers_finally(methods_) && final_gather_radius2_ == 0)
         final_gather_radius2_ = kFinalGatherRadiusScale * kFinalGatherRadiusScale * median_radius * median_radius;
@@ -351,7 +349,7 @@ bool Renderer::trace_photon_batches(const PassInput& in, StageTimes& times, bool
     photons_traced = photons_per_pass;  // unless finish_pass() ends the pass early
     const bool final_gather = gathers_finally(methods_);
     // A pass of one batch updates its pixels in the sweep that gathers it (its only one).
-    const PassScale scale{stats_.passes, photons_per_pass, samples_direct_light(methods_)};
+    const PassScale scale = pass_scale(photons_per_pass);
     const PassScale* in_tile = pass_.empty() ? &scale : nullptr;
     const Sweep camera_part{true, probe_coverage, final_gather, nullptr, nullptr, in_tile};
     if (!set_first_radii(in, times)) return false;

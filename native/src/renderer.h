@@ -78,24 +78,26 @@ public:
     // updates each tile's pixels as soon as the tile has gathered it; one of several keeps the
     // pass's sums per pixel (pass_) until its last batch, so that it can still be cancelled.
     static constexpr uint64_t kPhotonBatch = 1u << 18;
-    static bool keeps_pass_sums(int64_t photons_per_pass) {
-        return photons_per_pass > static_cast<int64_t>(kPhotonBatch);
+    // (And with Settings::prompt_cancel, which the viewport sets: then cancel() stops a pass at
+    // once wherever it is, for 60 bytes a pixel more.)
+    static bool keeps_pass_sums(const Settings& s) {
+        return s.photons_per_pass > static_cast<int64_t>(kPhotonBatch) || s.prompt_cancel;
     }
     // Bytes the renderer holds per pixel of the crop window, whatever the pass (the memory check
     // of the add-on reads it): pixels_, with the error estimate error_sums_, with passes of
     // several batches pass_. A pass's visible points and sums live per tile (TileBuffers: a few
     // thousand pixels per thread), and its percentiles take no per-pixel scratch (quantile_of).
-    static size_t state_bytes_per_pixel(bool error_estimate, int64_t photons_per_pass) {
-        return sizeof(PixelStatistics) + (error_estimate ? sizeof(ErrorSums) : 0) +
-               (keeps_pass_sums(photons_per_pass) ? sizeof(PassSums) : 0);
+    static size_t state_bytes_per_pixel(const Settings& s) {
+        return sizeof(PixelStatistics) + (s.error_estimate ? sizeof(ErrorSums) : 0) +
+               (keeps_pass_sums(s) ? sizeof(PassSums) : 0);
     }
     // A tile: whole rows of about this many pixels (one row at least), its points in one
     // thread's buffer; the bytes of that buffer for an image of width x height.
     static constexpr size_t kTilePixels = 2048;
     static int tile_rows(int width) { return std::max(1, static_cast<int>(kTilePixels / static_cast<size_t>(std::max(width, 1)))); }
-    static size_t tile_buffer_bytes(int width, int height, bool final_gather, int64_t photons_per_pass) {
-        const size_t per_pixel = sizeof(VisiblePoint) * (final_gather ? 2 : 1) +
-                                 (keeps_pass_sums(photons_per_pass) ? 0 : sizeof(PassSums));
+    static size_t tile_buffer_bytes(int width, int height, const Settings& s) {
+        const size_t per_pixel = sizeof(VisiblePoint) * (gathers_finally(parse_methods(s)) ? 2 : 1) +
+                                 (keeps_pass_sums(s) ? 0 : sizeof(PassSums));
         return static_cast<size_t>(std::clamp(height, 0, tile_rows(width))) * static_cast<size_t>(std::max(width, 0)) *
                per_pixel;
     }
@@ -109,8 +111,9 @@ public:
     // updates the pixels in place, then runs to its end, and the pass is kept (the next one stops
     // at once). std::length_error past kMaxPasses.
     bool run_pass();
-    // Thread-safe and sticky: the running pass and every later one stop at
-    // once, until resume().
+    // Thread-safe and sticky: the running pass and every later one stop, until
+    // resume(): at once while photons are traced, and after its sweep if a pass of
+    // one batch has begun it (run_pass).
     void cancel() { cancelled_.store(true); }
     void resume() { cancelled_.store(false); }
     // Thread-safe: the running pass (or, if none runs, the next one) ends at
@@ -169,6 +172,18 @@ private:
         StageTimes seconds;
         uint64_t camera_rays = 0, shadow_rays = 0, final_gather_rays = 0, coverage_rays = 0;
     };
+    // The tiles of a sweep, in order, and tile t's rows.
+    size_t tile_count() const {
+        return static_cast<size_t>((height() + tile_rows(width()) - 1) / tile_rows(width()));
+    }
+    RowBlock tile_block(size_t t) const {
+        const int rows = tile_rows(width()), first = static_cast<int>(t) * rows;
+        return RowBlock{first, std::min(height(), first + rows), width()};
+    }
+    // How this pass's sums are read, with the photons it emitted.
+    PassScale pass_scale(uint64_t photons) const {
+        return PassScale{stats_.passes, photons, samples_direct_light(methods_)};
+    }
     // One sweep over the tiles, in parallel; false if cancelled (a sweep that updates in the tile
     // never is).
     bool sweep_tiles(const PassInput& in, const Sweep& sweep, StageTimes& times);

@@ -72,6 +72,11 @@ struct Settings {
     // pixel, on top of 64): error_estimate(), the error maps and the tile stop read
     // them. Off unless asked: the add-on asks only for Noise Threshold and the Error pass.
     bool error_estimate = false;
+    // Keep each pass's sums per pixel (60 bytes a pixel more) so that cancel() stops a pass at once
+    // wherever it is. Without it a pass of one photon batch updates the pixels in its sweep, which
+    // then runs to its end (Renderer::run_pass). The viewport, which restarts at every change of
+    // the view, sets it.
+    bool prompt_cancel = false;
 
     // Throws std::invalid_argument naming the first bad setting.
     void validate() const;

@@ -15,31 +15,34 @@ IMPOSSIBLE = 65536
 MANY_BATCHES = native.PHOTON_BATCH + 1  # a pass of two batches keeps its sums per pixel
 
 
-@pytest.mark.parametrize("photons", [None, MANY_BATCHES])
-@pytest.mark.parametrize("final_gather", [False, True])
-@pytest.mark.parametrize("width, height", [(4, 4), (24, 16)])
-def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather, photons):
-    # Before its first pass a Renderer holds only its per-pixel state (the photon buffers are
-    # empty): its measured bytes per pixel are the figure the estimate reads. 64 bytes, more with
-    # passes of several photon batches (their sums), none more with final gathering (its points
-    # and their sums live per tile).
-    spec = scenes.cornell_box()
-    settings = native.Settings(indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS', error_estimate=False)
+def settings_of(final_gather=False, photons=None, **kw):
+    """native.Settings with final gathering or not, photons_per_pass `photons` (None: the default)."""
+    settings = native.Settings(indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS', **kw)
     if photons:
         settings.photons_per_pass = photons
+    return settings
+
+
+@pytest.mark.parametrize("photons, prompt_cancel", [(None, False), (MANY_BATCHES, False), (None, True)])
+@pytest.mark.parametrize("final_gather", [False, True])
+@pytest.mark.parametrize("width, height", [(4, 4), (24, 16)])
+def test_the_per_pixel_size_is_what_a_renderer_holds(width, height, final_gather, photons, prompt_cancel):
+    # Before its first pass a Renderer holds only its per-pixel state (the photon buffers are
+    # empty): its measured bytes per pixel are the figure the estimate reads. 64 bytes; 124 when the
+    # pass's sums are kept per pixel (passes of several photon batches, or prompt cancel); none more
+    # with final gathering (its points and their sums live per tile).
+    spec = scenes.cornell_box()
+    settings = settings_of(final_gather, photons, prompt_cancel=prompt_cancel)
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
     stats = renderer.stats()
     assert stats["state_bytes"] == width * height * stats["state_bytes_per_pixel"]
-    assert render_memory.native_state_bytes_per_pixel(False, photons) == stats["state_bytes_per_pixel"]
-    assert stats["state_bytes_per_pixel"] == (64 if photons is None else 124)
-    assert (render_memory.native_state_bytes_per_pixel(True, photons)
-            > render_memory.native_state_bytes_per_pixel(False, photons))
-    assert (render_memory.required_bytes(width, height, final_gather=final_gather, error_estimate=False,
-                                         photons_per_pass=photons)
-            - render_memory.required_bytes(0, 0, final_gather=final_gather, error_estimate=False,
-                                           photons_per_pass=photons)) == width * height * (
-        stats["state_bytes_per_pixel"] + render_memory.IMAGE_BYTES_PER_PIXEL) + render_memory.tile_buffers_bytes(
-            width, height, final_gather, photons)
+    assert render_memory.native_state_bytes_per_pixel(renderer.settings) == stats["state_bytes_per_pixel"]
+    assert stats["state_bytes_per_pixel"] == (124 if photons or prompt_cancel else 64)
+    estimating = settings_of(final_gather, photons, prompt_cancel=prompt_cancel, error_estimate=True)
+    assert render_memory.native_state_bytes_per_pixel(estimating) > stats["state_bytes_per_pixel"]
+    assert (render_memory.required_bytes(width, height, settings) - render_memory.required_bytes(0, 0, settings)
+            == width * height * (stats["state_bytes_per_pixel"] + render_memory.IMAGE_BYTES_PER_PIXEL)
+            + render_memory.tile_buffers_bytes(width, height, settings))
 
 
 @pytest.mark.parametrize("photons", [2000, MANY_BATCHES])
@@ -50,14 +53,13 @@ def test_a_pass_keeps_no_visible_point_per_pixel(final_gather, photons):
     # differ after a pass by their per-pixel state alone. (Photons do not depend on the camera, nor does
     # their grid's size.)
     width, held = 3000, {}
+    settings = settings_of(final_gather, photons, threads=1, initial_radius=0.05)
     for height in (8, 40):
         spec = scenes.cornell_box()
-        settings = native.Settings(photons_per_pass=photons, threads=1, initial_radius=0.05,
-                                   indirect_light='FINAL_GATHER' if final_gather else 'PHOTONS')
         renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
         assert renderer.run_pass()
         held[height] = renderer.stats()["state_bytes"]
-    assert held[40] - held[8] == 32 * width * native.state_bytes_per_pixel(photons_per_pass=photons)
+    assert held[40] - held[8] == 32 * width * native.state_bytes_per_pixel(settings)
 
 
 @pytest.mark.parametrize("width, height", [(24, 16), (24, 200), (3000, 16)])
@@ -66,22 +68,23 @@ def test_the_tile_buffer_is_what_a_pass_adds_without_photons(width, height):
     # per-pixel state and one tile buffer, of the size the memory check reads: whole rows of about
     # 2048 pixels (one row at least, the image's rows at most).
     spec = scenes.cornell_box()
-    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height),
-                               native.Settings(max_bounces=0, threads=1))
+    settings = native.Settings(max_bounces=0, threads=1)
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height), settings)
     assert renderer.run_pass()
-    assert renderer.stats()["state_bytes"] == (width * height * native.state_bytes_per_pixel()
-                                               + native.tile_buffer_bytes(width, height))
+    assert renderer.stats()["state_bytes"] == (width * height * native.state_bytes_per_pixel(settings)
+                                               + native.tile_buffer_bytes(width, height, settings))
     rows = min(height, max(1, 2048 // width))
     # A visible point and the pass's sums per pixel of a tile; final gathering adds a second point, and
-    # passes of several batches keep their sums per pixel instead.
+    # passes whose sums are kept per pixel keep them there instead.
     per_pixel = native.tile_buffer_bytes(1, 1)
-    point = native.tile_buffer_bytes(1, 1, True) - per_pixel
-    sums = per_pixel - native.tile_buffer_bytes(1, 1, photons_per_pass=MANY_BATCHES)
+    point = native.tile_buffer_bytes(1, 1, settings_of(final_gather=True, direct_light='SAMPLED')) - per_pixel
+    kept_per_pixel = [settings_of(photons=MANY_BATCHES), settings_of(prompt_cancel=True)]
+    sums = per_pixel - native.tile_buffer_bytes(1, 1, kept_per_pixel[0])
     assert point > 0 and sums > 0
     assert native.tile_buffer_bytes(width, height) == rows * width * per_pixel
-    assert native.tile_buffer_bytes(width, height, True) == rows * width * (per_pixel + point)
-    assert native.tile_buffer_bytes(width, height, False, MANY_BATCHES) == rows * width * point
-    assert native.state_bytes_per_pixel(False, MANY_BATCHES) == native.state_bytes_per_pixel(False) + sums
+    for kept in kept_per_pixel:
+        assert native.tile_buffer_bytes(width, height, kept) == rows * width * point
+        assert native.state_bytes_per_pixel(kept) == native.state_bytes_per_pixel() + sums
 
 
 @pytest.mark.parametrize("final_gather", [False, True])
@@ -96,20 +99,20 @@ def test_the_estimate_covers_what_a_renderer_holds_after_a_pass(size, final_gath
     assert renderer.run_pass()
     image = np.zeros((size, size, 4), np.float32)  # the render loop's own buffer
     held = renderer.stats()["state_bytes"] + image.nbytes
-    estimate = render_memory.required_bytes(size, size, final_gather=final_gather)
+    estimate = render_memory.required_bytes(size, size, renderer.settings)
     assert held <= estimate < 3 * held + size * size * 1024
 
 
 def test_shortage_says_what_it_would_need():
-    arrays = {"resolution": (20000, 20000), "crop": None}
-    needed = render_memory.required_bytes(20000, 20000)
-    assert render_memory.shortage(arrays, available=needed) is None
-    message = render_memory.shortage(arrays, available=needed // 2)
+    arrays, settings = {"resolution": (20000, 20000), "crop": None}, native.Settings()
+    needed = render_memory.required_bytes(20000, 20000, settings)
+    assert render_memory.shortage(arrays, settings, available=needed) is None
+    message = render_memory.shortage(arrays, settings, available=needed // 2)
     assert f"{needed / 2**30:.1f} GiB" in message and "20000x20000" in message
     # A border region allocates only its pixels.
     border = {"resolution": (20000, 20000), "crop": (0, 0, 100, 50)}
     assert render_memory.region_size(border) == (100, 50)
-    assert render_memory.shortage(border, available=needed // 2) is None
+    assert render_memory.shortage(border, settings, available=needed // 2) is None
 
 
 def test_available_memory_is_read_from_meminfo(tmp_path):

@@ -259,7 +259,7 @@ def test_twenty_start_stop_cycles_leave_no_thread_and_no_memory(empty_file):
     # Under 2 states: less than a tenth of a state lost per cycle, while the allocator may keep a freed
     # state or so for reuse.
     import adaptive_ppm_native as native
-    state = native.state_bytes_per_pixel() * 320 * 240
+    state = native.state_bytes_per_pixel(native.Settings(prompt_cancel=True)) * 320 * 240  # as the viewport's
     assert grown < 2 * state, f"resident memory grew by {grown / 2**20:.0f} MiB over 20 cycles " \
                               f"(a renderer's state is {state / 2**20:.0f} MiB)"
 

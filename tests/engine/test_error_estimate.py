@@ -140,7 +140,7 @@ def test_without_the_error_estimate_the_image_is_the_same_and_the_state_smaller(
         assert np.array_equal(read_map(kept, name), read_map(lean, name)), name
     bytes_per_pixel = {r: r.stats()["state_bytes_per_pixel"] for r in (kept, lean)}
     assert bytes_per_pixel[kept] - bytes_per_pixel[lean] == 52
-    assert bytes_per_pixel[lean] == ppm.state_bytes_per_pixel(False) == 64
+    assert bytes_per_pixel[lean] == ppm.state_bytes_per_pixel(lean.settings) == ppm.state_bytes_per_pixel() == 64
     assert kept.error_estimate()["estimated"]
     for ask in (lean.error_estimate, lambda: read_map(lean, "error"), lambda: read_map(lean, "bias")):
         with pytest.raises(ValueError, match="keeps no error estimate"):

@@ -173,7 +173,7 @@ def test_the_memory_study_reads_the_resident_memory_of_a_render():
     assert len(lines) == 2, run.stdout  # keeping the error estimate, and without it
     for line, error_estimate in zip(lines, (True, False)):
         made = float(line.split("resident above the loaded scene: ")[1].split(" GiB")[0]) * 2**30
-        assert made >= 0.9 * 640 * 480 * native.state_bytes_per_pixel(error_estimate), run.stdout
+        assert made >= 0.9 * 640 * 480 * native.state_bytes_per_pixel(native.Settings(error_estimate=error_estimate)), run.stdout
     assert "load average before" in run.stdout and "s per pass" in run.stdout, run.stdout
 
 

@@ -158,6 +158,7 @@ class Settings:
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
     tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
     error_estimate: bool         # False: keep the error estimate's per-pixel sums (52 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
+    prompt_cancel: bool          # False: keep each pass's sums per pixel (60 bytes) so that cancel() stops even a pass's sweep at once (the viewport sets it)
 
 class Renderer:
     """Progressive photon mapping with per-pixel statistics (SPPM).
@@ -171,7 +172,9 @@ class Renderer:
         Returns False if cancel() stopped it (the pass is then discarded)."""
     def cancel(self) -> None:
         """Thread-safe and sticky: a running run_pass() returns False at once, and so does every later
-        one until resume()."""
+        one until resume(). A pass of one photon batch (PHOTON_BATCH) whose sweep over the tiles has
+        begun updates the pixels as it goes: it runs to its end and is kept, unless
+        Settings.prompt_cancel."""
     def resume(self) -> None:
         """Undoes cancel()."""
     def finish_pass(self) -> None:
@@ -184,6 +187,8 @@ class Renderer:
     def height(self) -> int: ...
     @property
     def passes(self) -> int: ...
+    @property
+    def settings(self) -> Settings: ...  # a copy of the settings it renders with
     def image(self, out: NDArray[np.float32], bottom_up: bool = False) -> None:
         """RGBA (height, width, 4) float32, premultiplied, scene-linear; row 0 = top unless bottom_up."""
     def denoising_features(self, albedo: NDArray[np.float32], normal: NDArray[np.float32], samples: int = 16,
@@ -243,12 +248,13 @@ PHOTON_BATCH: int
 # The passes a Renderer can hold (float32 counts are exact up to 2^24): run_pass() raises past it.
 MAX_PASSES: int
 
-def state_bytes_per_pixel(error_estimate: bool = False, photons_per_pass: int = 100000) -> int:
-    """Bytes a Renderer holds per pixel of its crop window (PixelStatistics, with error_estimate the
-    error estimate's sums, and with photons_per_pass above PHOTON_BATCH the pass's PassSums), as its
-    stats()['state_bytes_per_pixel'] says: the add-on's memory check reads it before allocating."""
+def state_bytes_per_pixel(settings: Settings = ...) -> int:
+    """Bytes a Renderer of these settings holds per pixel of its crop window (PixelStatistics, 64; with
+    error_estimate the error estimate's sums; with photons_per_pass above PHOTON_BATCH or prompt_cancel
+    the pass's PassSums), as its stats()['state_bytes_per_pixel'] says: the add-on's memory check reads
+    it before allocating."""
 
-def tile_buffer_bytes(width: int, height: int, final_gather: bool = False, photons_per_pass: int = 100000) -> int:
+def tile_buffer_bytes(width: int, height: int, settings: Settings = ...) -> int:
     """Bytes of one thread's tile buffer for an image of width x height: a pass's visible points (and
     final-gather points), and with passes of one batch their sums, live there a few rows at a time
     (counted in stats()['state_bytes'])."""

@@ -111,6 +111,7 @@ void bind_renderer(nb::module_& m) {
         .def_rw("transparent_background", &Settings::transparent_background)
         .def_rw("tile_stop_threshold", &Settings::tile_stop_threshold)
         .def_rw("error_estimate", &Settings::error_estimate)
+        .def_rw("prompt_cancel", &Settings::prompt_cancel)
         .def("validate", &Settings::validate)
         .def("__repr__", [](const Settings& s) {
             return "Settings(photons_per_pass=" + std::to_string(s.photons_per_pass) + ", alpha_mode='" +
@@ -130,6 +131,7 @@ void bind_renderer(nb::module_& m) {
         .def_prop_ro("width", &Renderer::width)
         .def_prop_ro("height", &Renderer::height)
         .def_prop_ro("passes", &Renderer::passes)
+        .def_prop_ro("settings", &Renderer::settings)
         .def(
             "image",
             [](const Renderer& r, OutArray<float> out, bool bottom_up) {
@@ -240,7 +242,7 @@ void bind_renderer(nb::module_& m) {
             d["texture_bytes"] = s.texture_bytes;
             size_t pixels = static_cast<size_t>(r.width()) * r.height();
             d["state_bytes_per_pixel"] =
-                pixels ? Renderer::state_bytes_per_pixel(r.settings().error_estimate, r.settings().photons_per_pass) : 0;
+                pixels ? Renderer::state_bytes_per_pixel(r.settings()) : 0;
             d["has_light"] = s.has_light;
             d["warnings"] = r.warnings();
             return d;
@@ -265,22 +267,18 @@ void bind_renderer(nb::module_& m) {
             "out"_a, "bottom_up"_a = false);
     }
 
-    m.def("state_bytes_per_pixel",
-          [](bool error_estimate, int64_t photons_per_pass) {
-              return Renderer::state_bytes_per_pixel(error_estimate, photons_per_pass);
-          },
-          "error_estimate"_a = Settings{}.error_estimate, "photons_per_pass"_a = Settings{}.photons_per_pass,
-          "Bytes a Renderer holds per pixel of its crop window (stats()['state_bytes_per_pixel']): more with the "
-          "error estimate, and with passes of more than PHOTON_BATCH photons.");
+    m.def("state_bytes_per_pixel", [](const Settings& s) { return Renderer::state_bytes_per_pixel(s); },
+          "settings"_a = Settings{},
+          "Bytes a Renderer of these settings holds per pixel of its crop window (its "
+          "stats()['state_bytes_per_pixel']): more with error_estimate, and with passes of more than PHOTON_BATCH "
+          "photons or prompt_cancel.");
     m.attr("PHOTON_BATCH") = Renderer::kPhotonBatch;
     m.attr("MAX_PASSES") = kMaxPasses;
     m.def("tile_buffer_bytes",
-          [](int width, int height, bool final_gather, int64_t photons_per_pass) {
-              return Renderer::tile_buffer_bytes(width, height, final_gather, photons_per_pass);
-          },
-          "width"_a, "height"_a, "final_gather"_a = false, "photons_per_pass"_a = Settings{}.photons_per_pass,
-          "Bytes of one thread's tile buffer (a pass's visible points and, with passes of one photon batch, their "
-          "sums, a few rows at a time) for an image of this size.");
+          [](int width, int height, const Settings& s) { return Renderer::tile_buffer_bytes(width, height, s); },
+          "width"_a, "height"_a, "settings"_a = Settings{},
+          "Bytes of one thread's tile buffer (a pass's visible points, and their sums unless the pass keeps them per "
+          "pixel, a few rows at a time) for an image of this size and these settings.");
 }
 
 }  // namespace appm::bindings
