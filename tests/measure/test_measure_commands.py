@@ -177,6 +177,16 @@ def test_the_memory_study_reads_the_resident_memory_of_a_render():
     assert "load average before" in run.stdout and "s per pass" in run.stdout, run.stdout
 
 
+def test_the_cancel_latency_study_cancels_passes_with_and_without_prompt_cancel():
+    # Both ways, each of its trials a pass cancelled mid-way; a figure for each, with the load average.
+    run = run_measure("cancel_latency", "--resolution", "96x64", "--trials", "2", "--photons", "2000")
+    assert run.returncode == 0, run.stdout + run.stderr
+    lines = [line for line in run.stdout.splitlines() if "cancel() to return" in line]
+    assert [line.split(":")[0] for line in lines] == ["prompt_cancel False", "prompt_cancel True"], run.stdout
+    assert all("passes kept" in line and "of 2" in line for line in lines), run.stdout
+    assert "load average before" in run.stdout and "load average after" in run.stdout, run.stdout
+
+
 def test_the_build_comparison_times_blender_s_default_scene_through_each_build_s_own_addon():
     command = [sys.executable, "-m", "measure.build_compare", "--other", sys.executable, "--scene", "default_diffuse",
                "--resolution", "24x16", "--photons", "2000", "--passes", "2", "--rounds", "1"]
