@@ -21,7 +21,7 @@ from . import blender_passes, cryptomatte, denoising, oidn, render_memory
 from .noise_threshold import ErrorTrend
 from .export import ExportError, export_scene
 from .export.world_bake import stopped_by
-from .render_settings import final_gathering, native_settings, needs_error_estimate
+from .render_settings import native_settings, needs_error_estimate
 from .engine_id import ENGINE_ID  # noqa: F401  (the add-on's modules take it from here)
 from .native_module import NativeModuleMissing, import_native
 from .refresh_scheduler import RefreshScheduler
@@ -336,6 +336,9 @@ class RenderLoop:
             if not kept:
                 discarded_pass = renderer.passes + 1
                 cancelled = self.is_cancelled()
+                break
+            if self.is_cancelled():  # Esc during a sweep, which ran to its end: the pass is kept, the render ends
+                cancelled = True
                 break
             if trend.active:
                 trend.record(renderer.passes, self.clock() - start, self.image_error(renderer))

@@ -1,6 +1,6 @@
 """Whether a render fits in memory, checked before the native Renderer allocates anything.
 
-An impossible resolution (20000x20000 needs over 100 GiB) would otherwise raise
+An impossible resolution (20000x20000 needs over 40 GiB) would otherwise raise
 std::bad_alloc inside Renderer(...) and take Blender down with it. The render
 loop asks shortage() first and reports its message instead of rendering.
 
@@ -10,8 +10,9 @@ buffer; the tests hold them against what a real Renderer reports
 (stats()["state_bytes_per_pixel"] and stats()["state_bytes"]). The state per
 pixel is the engine's own figure (adaptive_ppm_native.state_bytes_per_pixel():
 PixelStatistics, the error estimate's sums, and the pass's sums when a pass has
-several photon batches), read, not copied, so it cannot drift; so is the tile
-buffer (tile_buffer_bytes(width, height)). A pass takes no per-pixel scratch.
+several photon batches or prompt_cancel), read for the render's own native
+Settings, not copied, so it cannot drift; so is the tile buffer
+(tile_buffer_bytes(width, height, settings)). A pass takes no per-pixel scratch.
 """
 import os
 

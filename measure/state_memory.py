@@ -7,7 +7,8 @@ need) and without it (the engine's default, and what the add-on asks for otherwi
 Each build runs in a fresh child process: it loads the scene and the camera, resets the kernel's
 peak (/proc/self/clear_refs), makes the Renderer, runs the passes and reads VmRSS and VmHWM. No
 image is read back, so the figures are the engine's alone: its per-pixel state
-(state_bytes_per_pixel()), a pass's scratch, the photon grids and the tiles' buffers. With --other
+(state_bytes_per_pixel()), the photon grids and the tiles' buffers (and a build before the 64-byte
+state's per-pass scratch). With --other
 the same is run with another build's interpreter (a venv or a PYTHONPATH wrapper holding it), and
 both are printed with the load average.
 """

@@ -107,9 +107,9 @@ public:
     ~Renderer();
 
     // Runs one pass; false if cancel() stopped it (the pass is then discarded). A pass of one
-    // photon batch can be cancelled until its photons are traced: its sweep over the tiles, which
-    // updates the pixels in place, then runs to its end, and the pass is kept (the next one stops
-    // at once). std::length_error past kMaxPasses.
+    // photon batch without Settings::prompt_cancel can be cancelled until its photons are traced:
+    // its sweep over the tiles, which updates the pixels in place, then runs to its end, and the
+    // pass is kept (the next one stops at once). std::length_error past kMaxPasses.
     bool run_pass();
     // Thread-safe and sticky: the running pass and every later one stop, until
     // resume(): at once while photons are traced, and after its sweep if a pass of

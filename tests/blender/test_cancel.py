@@ -67,3 +67,25 @@ def test_esc_with_denoise_on_keeps_the_raw_image_and_does_not_denoise(empty_file
     assert stats["denoised"] is False and "stopped" in stats["denoise_message"]
     assert stats["denoise_guides_traced"] is False
     assert (image[..., :3].sum(axis=-1) > 0).mean() > 0.9, "the raw image of the finished pass is kept"
+
+
+class EscOnceTheLastPassIsKept(Script):
+    """Esc that a pass's worker had not stopped: it came during the sweep of a pass of one photon batch,
+    which runs to its end and is kept (docs/engine-state.md). Blender's test_break then stays true."""
+
+    def esc(self, render_loop):
+        return render_loop.renderer is not None and render_loop.renderer.passes >= 2
+
+
+def test_esc_during_the_sweep_of_the_last_pass_keeps_it_and_ends_the_render_as_cancelled(empty_file, scripted_engine,
+                                                                                        tmp_path):
+    # The pass reaches the pass count, but Esc was pressed: the render ends cancelled, and so without
+    # the denoiser (seconds at 4K, which Esc asked not to wait for).
+    scene = build(scenes.cornell_box(), 32, 32, passes=2, photons_per_pass=1000, threads=0, use_denoising=True)
+    scripted_engine(scene, EscOnceTheLastPassIsKept())
+    image = rgba(render_exr(scene, tmp_path / "kept.exr"))
+    stats = dict(engine.last_render_stats)
+    assert stats["cancelled"] and stats["stop_reason"] == "cancelled" and stats["discarded_pass"] == 0
+    assert stats["passes"] == 2, "the pass whose sweep had begun is kept"
+    assert stats["denoised"] is False and "stopped" in stats["denoise_message"]
+    assert (image[..., :3].sum(axis=-1) > 0).mean() > 0.9

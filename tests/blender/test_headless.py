@@ -465,14 +465,14 @@ sys.exit(commands.run_module(sys.argv[2:]))
 
 
 def test_memory_that_runs_out_in_the_renderer_is_one_line(tmp_path):
-    # 2000x2000 pixels: over 1 GiB of per-pixel state in Renderer(...), against 400 MiB to spare.
+    # 4000x4000 pixels: 1 GiB of per-pixel state (64 bytes a pixel) in Renderer(...), against 400 MiB to spare.
     run = subprocess.run([sys.executable, "-c", LIMITED_RENDER, str(400 * 2**20), "render", "-o", "big.exr",
-                          "--resolution", "2000x2000", "--passes", "1", "--photons", "1000"], cwd=tmp_path,
+                          "--resolution", "4000x4000", "--passes", "1", "--photons", "1000"], cwd=tmp_path,
                          env=_environment(), capture_output=True, text=True, timeout=300)
     assert run.returncode == 1, run.stdout + run.stderr  # was a traceback of MemoryError (std::bad_alloc)
     _without_tracebacks(run)
     said = [line for line in (run.stdout + run.stderr).splitlines() if "out of memory" in line]
-    assert len(said) == 1 and "2000x2000" in said[0] and "GiB" in said[0], run.stdout + run.stderr
+    assert len(said) == 1 and "4000x4000" in said[0] and "GiB" in said[0], run.stdout + run.stderr
     assert not (tmp_path / "big.exr").exists()
 
 

@@ -27,6 +27,10 @@ SIZE = 8
 # Fields of native.Settings that no setting of the add-on drives: the engine's own default.
 # (tile_stop_threshold, Noise Threshold per tile, was measured not to pay: docs/error-estimate.md.)
 ENGINE_ONLY_FIELDS = {"glossy_gather_roughness", "tile_stop_threshold"}
+# Fields that the final render and the viewport each set to a value of their own, whatever the settings:
+# the viewport's passes stop at once when the view changes (prompt_cancel), the final render's keep 64
+# bytes a pixel.
+FIXED_FIELDS = {"prompt_cancel": {"final": False, "viewport": True}}
 LAYER_PASSES = {"use_pass_alpha": "Adaptive Alpha", "use_pass_radius": "Radius",
                 "use_pass_gradient": "Relative Gradient", "use_pass_photon_count": "Photon Count",
                 "use_pass_error": "Error"}
@@ -179,7 +183,13 @@ def test_every_field_of_the_native_settings_is_driven_by_a_row_or_the_engines_ow
     import adaptive_ppm_native as native
     driven = set().union(*(row.final.keys() | row.viewport.keys() for row in ALL_ROWS.values()))
     driven |= {"photons_per_pass"}
-    assert driven | ENGINE_ONLY_FIELDS == _fields(native.Settings()).keys()
+    assert driven | ENGINE_ONLY_FIELDS | FIXED_FIELDS.keys() == _fields(native.Settings()).keys()
+
+
+def test_the_final_render_and_the_viewport_set_their_own_fixed_fields(empty_file, tmp_path, scripted_engine):
+    final, viewport = _base_final(tmp_path, scripted_engine)[0], _base_viewport()[0]
+    for name, values in FIXED_FIELDS.items():
+        assert (final[name], viewport[name]) == (values["final"], values["viewport"]), name
 
 
 @pytest.mark.parametrize("name", ALL_ROWS, ids=ROW_IDS)

@@ -80,14 +80,16 @@ def test_a_cancel_during_the_sweep_of_a_pass_of_one_batch_keeps_that_pass_whole(
 
 def test_with_prompt_cancel_a_cancel_during_the_sweep_leaves_the_pixels_as_they_were():
     # The viewport's setting: the pass keeps its sums per pixel, so that its sweep stops at the next tile
-    # and the pass is discarded. The same pass as above, cancelled a tenth of a second in, after a first.
+    # and the pass is discarded. The same pass as above (0.7 s on this machine), cancelled 20 ms in, after a
+    # first: mid-sweep here and on a machine ten times faster (a cancel before the sweep began would be
+    # discarded as well).
     builder, _ = point_light_case()
     r = ppm.Renderer(builder.build(), camera(frame_looking((0, 0, 5), (0, 0, -1)), (1500, 1500)),
                      ppm.Settings(max_bounces=0, threads=0, prompt_cancel=True))
     assert r.run_pass()
     before = read_image(r)
     def cancel_soon():
-        time.sleep(0.1)
+        time.sleep(0.02)
         r.cancel()
     assert pass_in_background(r, cancel_soon) is False and r.passes == 1
     assert np.array_equal(read_image(r), before)

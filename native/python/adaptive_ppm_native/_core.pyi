@@ -243,7 +243,8 @@ class Renderer:
 
 # Photons are traced and gathered in batches of at most this many. A pass of one batch updates each
 # tile's pixels as soon as the tile has gathered it (and is no longer cancelled once its photons are
-# traced); a pass of several keeps its sums per pixel until its last batch.
+# traced); a pass of several, or any pass with Settings.prompt_cancel, keeps its sums per pixel until
+# its last batch.
 PHOTON_BATCH: int
 # The passes a Renderer can hold (float32 counts are exact up to 2^24): run_pass() raises past it.
 MAX_PASSES: int
@@ -256,8 +257,8 @@ def state_bytes_per_pixel(settings: Settings = ...) -> int:
 
 def tile_buffer_bytes(width: int, height: int, settings: Settings = ...) -> int:
     """Bytes of one thread's tile buffer for an image of width x height: a pass's visible points (and
-    final-gather points), and with passes of one batch their sums, live there a few rows at a time
-    (counted in stats()['state_bytes'])."""
+    final-gather points), and their sums unless the pass keeps them per pixel (several batches,
+    prompt_cancel), live there a few rows at a time (counted in stats()['state_bytes'])."""
 
 # ---------------------------------------------------------------- testing
 # The submodule _core.testing (adaptive_ppm_native.testing re-exports it): entry points for the

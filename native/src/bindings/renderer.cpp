@@ -131,7 +131,7 @@ void bind_renderer(nb::module_& m) {
         .def_prop_ro("width", &Renderer::width)
         .def_prop_ro("height", &Renderer::height)
         .def_prop_ro("passes", &Renderer::passes)
-        .def_prop_ro("settings", &Renderer::settings)
+        .def_prop_ro("settings", [](const Renderer& r) { return r.settings(); })  // a copy: the renderer's own stay as made
         .def(
             "image",
             [](const Renderer& r, OutArray<float> out, bool bottom_up) {
