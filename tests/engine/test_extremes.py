@@ -39,7 +39,7 @@ def test_beta_extremes(plane_scene, beta):
     r = ppm.Renderer(plane_scene, persp_camera(), ppm.Settings(photons_per_pass=20000, beta=beta, gradient_sigmas=0.0))
     for _ in range(19):
         assert r.run_pass()
-    count_before = read_map(r, "photon_count")
+    count_before, s_before = read_map(r, "photon_count"), read_map(r, "s")
     mu_applied = r.stats()["mu"]  # a pass's alpha uses the mu of the pass before (the last tile gives its own)
     assert r.run_pass()
     assert_valid_render(r)
@@ -63,9 +63,11 @@ def test_beta_extremes(plane_scene, beta):
     above, below = s > mu_applied * (1 + 2 ** -23), s < mu_applied * (1 - 2 ** -23)
     assert np.all(a[above] == np.float32(defaults.alpha_min)) and np.all(a[below] == np.float32(defaults.alpha_max))
     assert np.all((a >= np.float32(defaults.alpha_min)) & (a <= np.float32(defaults.alpha_max)))
-    # About 10% of the pixels with energy lie above the 90th percentile (the previous pass's: a few more
-    # or fewer); and the step is there to see.
-    assert 0 < above.sum() <= 1.5 * (energy.size - np.ceil(0.9 * energy.size)) and below.sum() > 0.5 * a.size
+    # mu_applied is the previous pass's own percentile: at most 10% of that pass's pixels with energy lay
+    # above it. And the step is there to see in the last pass.
+    before = s_before[count_before > 0]
+    assert (before > mu_applied * (1 + 2 ** -23)).sum() <= before.size - np.ceil(0.9 * before.size)
+    assert 0 < above.sum() and below.sum() > 0.5 * a.size
 
 
 def test_the_first_pass_shrinks_by_the_alpha_of_its_own_mu(plane_scene):
