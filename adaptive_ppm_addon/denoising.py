@@ -48,6 +48,8 @@ def memory_map_passes(scene_settings, layer_settings):
         # OIDN's RGB input copy and output, the denoised RGBA (5 units), and OIDN's own
         # scratch: measured 605 MiB more peak memory at 1024x1024, about 580 bytes a pixel.
         units += 5 + 73
+        if scene_settings.denoising_prefilter == 'ACCURATE':
+            units += 3  # the denoised guides (each guide's filter runs, and frees its scratch, first)
     return units
 
 
@@ -59,10 +61,11 @@ def features(renderer):
     return albedo, normal
 
 
-def denoised(combined, albedo, normal, threads=0):
-    """The RGBA image (height, width, 4) with its colour denoised and its alpha kept."""
+def denoised(combined, albedo, normal, threads=0, prefilter='FAST'):
+    """The RGBA image (height, width, 4) with its colour denoised (the guides prefiltered as
+    `prefilter`, oidn.PREFILTERS) and its alpha kept."""
     out = combined.copy()
-    out[..., :3] = oidn.denoise(combined[..., :3], albedo, normal, threads=threads)
+    out[..., :3] = oidn.denoise(combined[..., :3], albedo, normal, threads=threads, prefilter=prefilter)
     # A premultiplied pixel of alpha 0 has no colour: the filter must not bleed any into it.
     out[combined[..., 3] <= 0, :3] = 0
     return out

@@ -422,7 +422,7 @@ class RenderLoop:
         Returns what it did, for last_render_stats. After Esc, or before any pass, nothing is done:
         the user asked to stop, and the raw image is kept."""
         # What ran, for last_render_stats: the guides' camera paths, the filter.
-        nothing = {"denoised": False, "denoise_guides_traced": False}
+        nothing = {"denoised": False, "denoise_guides_traced": False, "denoise_prefilter": None}
         if not (settings.use_denoising or denoising_passes):
             return nothing
         if cancelled or renderer.passes == 0:
@@ -447,16 +447,18 @@ class RenderLoop:
             write_pass(layer.passes[denoising.ALBEDO_PASS[0]], albedo)
         if denoising.NOISY_PASS[0] in names:
             write_pass(layer.passes[denoising.NOISY_PASS[0]], combined_pixels)
-        done = {"denoised": False, "denoise_guides_traced": True}
+        done = {"denoised": False, "denoise_guides_traced": True, "denoise_prefilter": None}
         if settings.use_denoising:
             reason = oidn.unavailable_reason()
             if reason:
                 self.report({'WARNING'}, f"Adaptive PPM: {reason}")
                 done["denoise_message"] = reason
             else:
-                image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads)
+                image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads,
+                                           prefilter=settings.denoising_prefilter)
                 write_pass(layer.passes["Combined"], image)
                 done["denoised"] = True
+                done["denoise_prefilter"] = settings.denoising_prefilter
                 memory, info = getattr(self, "_status", ("", ""))
                 self._status = (memory, f"{info} | Denoised")
         done["denoise_seconds"] = self.clock() - start

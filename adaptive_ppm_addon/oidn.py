@@ -106,22 +106,29 @@ def _rgb(name, image, shape):
     return image
 
 
-def denoise(color, albedo=None, normal=None, threads=0):
+# Cycles' Denoise > Prefilter (scene.cycles.denoising_prefilter), for the albedo and normal guides:
+# 'NONE' takes them as noise-free (OIDN's cleanAux), 'FAST' lets the filter allow for their noise,
+# 'ACCURATE' denoises each guide first and then takes it as noise-free.
+PREFILTERS = ('NONE', 'FAST', 'ACCURATE')
+
+
+def denoise(color, albedo=None, normal=None, threads=0, prefilter='FAST'):
     """The OIDN "RT" filter's output (height, width, 3) float32 for an HDR colour image (height, width, 3),
-    optionally guided by an albedo and (with the albedo) a normal image of the same shape.
-    threads 0: as many as OIDN picks. Raises DenoiseError when OIDN is missing or fails."""
+    optionally guided by an albedo and (with the albedo) a normal image of the same shape, prefiltered
+    as `prefilter` says (PREFILTERS). threads 0: as many as OIDN picks. Raises DenoiseError when OIDN
+    is missing or fails, ValueError for a prefilter it does not know."""
+    if prefilter not in PREFILTERS:
+        raise ValueError(f"denoise: prefilter {prefilter!r} is not one of {', '.join(PREFILTERS)}")
     library = _load()
     if library is None:
         raise DenoiseError(_reason)
     color = _rgb("color", color, np.shape(color)[:2] + (3,))
     shape = color.shape
-    height, width = shape[:2]
-    images = {"color": color}
+    guides = {}
     if albedo is not None:
-        images["albedo"] = _rgb("albedo", albedo, shape)
+        guides["albedo"] = _rgb("albedo", albedo, shape)
         if normal is not None:
-            images["normal"] = _rgb("normal", normal, shape)
-    output = np.zeros(shape, dtype=np.float32)
+            guides["normal"] = _rgb("normal", normal, shape)
     device = library.oidnNewDevice(_DEVICE_TYPE_CPU)
     if not device:
         raise DenoiseError("OpenImageDenoise could not create a CPU device")
@@ -130,21 +137,36 @@ def denoise(color, albedo=None, normal=None, threads=0):
             library.oidnSetDeviceInt(device, b"numThreads", int(threads))
         library.oidnCommitDevice(device)
         _check(library, device)
-        denoiser = library.oidnNewFilter(device, b"RT")
-        _check(library, device)
-        try:
-            for name, image in list(images.items()) + [("output", output)]:
-                library.oidnSetSharedFilterImage(denoiser, name.encode(), image.ctypes.data, _FORMAT_FLOAT3,
-                                                 width, height, 0, 0, 0)
-            library.oidnSetFilterBool(denoiser, b"hdr", True)
-            library.oidnCommitFilter(denoiser)
-            _check(library, device)
-            library.oidnExecuteFilter(denoiser)
-            _check(library, device)
-        finally:
-            library.oidnReleaseFilter(denoiser)
+        if prefilter == 'ACCURATE':  # each guide through the filter on its own (OIDN's prefiltering)
+            guides = {name: _run_filter(library, device, {name: image}) for name, image in guides.items()}
+        return _run_filter(library, device, {"color": color, **guides},
+                           clean_guides=bool(guides) and prefilter != 'FAST')
     finally:
         library.oidnReleaseDevice(device)
+
+
+def _run_filter(library, device, inputs, clean_guides=False):
+    """One "RT" filter over `inputs` ({OIDN image name: (h, w, 3) float32}): its output. With a colour
+    it filters that (HDR); with a single guide alone it denoises the guide."""
+    some_input = next(iter(inputs.values()))
+    height, width = some_input.shape[:2]
+    output = np.zeros(some_input.shape, dtype=np.float32)
+    denoiser = library.oidnNewFilter(device, b"RT")
+    _check(library, device)
+    try:
+        for name, image in list(inputs.items()) + [("output", output)]:
+            library.oidnSetSharedFilterImage(denoiser, name.encode(), image.ctypes.data, _FORMAT_FLOAT3,
+                                             width, height, 0, 0, 0)
+        if "color" in inputs:
+            library.oidnSetFilterBool(denoiser, b"hdr", True)
+        if clean_guides:
+            library.oidnSetFilterBool(denoiser, b"cleanAux", True)
+        library.oidnCommitFilter(denoiser)
+        _check(library, device)
+        library.oidnExecuteFilter(denoiser)
+        _check(library, device)
+    finally:
+        library.oidnReleaseFilter(denoiser)
     return output
 
 

@@ -79,6 +79,22 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
                     "(as Cycles does). The image shown while rendering is not denoised",
         default=False,
     )
+    denoising_prefilter: EnumProperty(
+        name="Prefilter",
+        description="How the denoiser treats the Denoising Albedo and Normal it is guided by (as Cycles' "
+                    "Prefilter)",
+        items=(
+            ('NONE', "None", "Take the guides as noise-free: the most detail, but noise in them stays in "
+             "the image"),
+            ('FAST', "Fast", "Let the denoiser allow for noise in the guides: blurrier, but it smooths "
+             "photon blotches the guides do not explain"),
+            ('ACCURATE', "Accurate", "Denoise the guides first, then take them as noise-free: best where "
+             "light samples carry the noise (direct light, sharp highlights), worse on photon-lit regions"),
+        ),
+        # Fast, unlike Cycles' Accurate: measured better where photons carry the light
+        # (docs/denoised.md, "Prefilter"), and what every render denoised before this setting had.
+        default='FAST',
+    )
     # -- Viewport (Rendered shading) -------------------------------------------
     viewport_passes: IntProperty(
         name="Viewport Passes",

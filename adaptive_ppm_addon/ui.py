@@ -64,6 +64,7 @@ class RENDER_PT_adaptive_ppm_denoise(_EnginePanel, bpy.types.Panel):
             layout.label(text="This Blender offers add-ons no OpenImageDenoise", icon='ERROR')
         else:
             layout.label(text="OpenImageDenoise, guided by albedo and normal")
+        layout.prop(context.scene.adaptive_ppm, "denoising_prefilter")
 
 
 class RENDER_PT_adaptive_ppm_radius(_EnginePanel, bpy.types.Panel):

@@ -65,7 +65,8 @@ def build(name, size):
 
 
 def _layers(path):
-    """{pass name: (h, w, 3) float64} of a multilayer EXR (row 0 = top)."""
+    """{pass name: (h, w, 3) float64} of a multilayer EXR (row 0 = top): its colour passes (RGB) and
+    vector passes (XYZ: the Denoising Normal)."""
     import OpenImageIO as oiio
     image = oiio.ImageInput.open(str(path))
     passes, index = {}, 0
@@ -74,8 +75,9 @@ def _layers(path):
         pixels = image.read_image(index, 0, 0, spec.nchannels, oiio.FLOAT).reshape(spec.height, spec.width, -1)
         channels = {c.split(".")[-1]: pixels[..., i] for i, c in enumerate(spec.channelnames)}
         name = spec.get_string_attribute("name") or ""
-        if all(c in channels for c in "RGB"):
-            passes[name.split(".")[-1]] = np.stack([channels[c] for c in "RGB"], -1).astype(np.float64)
+        for components in ("RGB", "XYZ"):
+            if all(c in channels for c in components):
+                passes[name.split(".")[-1]] = np.stack([channels[c] for c in components], -1).astype(np.float64)
         index += 1
     image.close()
     return passes
@@ -144,6 +146,15 @@ def default_scene_reference(name, size, samples, out):
             bpy.ops.render.render(write_still=True, scene=scene.name)
         images.append(read_exr(path)[..., :3].astype(np.float64))
     return (images[0] + images[1]) / 2, metrics.pair_noise_variance(images[0], images[1])
+
+
+def reference_of(name, size, reference_samples, out):
+    """(reference image, its per-pixel noise variance) of `name`: the catalog's, or Cycles' cached in out."""
+    if name in catalog.NAMES:
+        reference.check_engine_build(name, reference.REFERENCE_DIR / str(size))
+        ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(size))
+        return ref, ref_var
+    return default_scene_reference(name, size, reference_samples, out)
 
 
 def regions_of(name, region_masks, ref):
@@ -219,11 +230,7 @@ def main(argv=None) -> None:
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
     rows = []
     for name in a.scenes:
-        if name in catalog.NAMES:
-            reference.check_engine_build(name, reference.REFERENCE_DIR / str(a.size))
-            ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(a.size))
-        else:
-            ref, ref_var = default_scene_reference(name, a.size, a.reference_samples, a.out)
+        ref, ref_var = reference_of(name, a.size, a.reference_samples, a.out)
         for seconds in a.seconds:
             row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average(), "ours_settings": a.ours,
                    "variant_settings": a.variant}

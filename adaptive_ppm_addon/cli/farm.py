@@ -324,7 +324,7 @@ def _check_farm_options(parser, args):
         parser.error("argument --still-split: it splits one frame (--frame N or the current frame), not --frames")
     if args.still_split and Path(args.output).suffix.lower() != ".exr":
         parser.error("argument --still-split: the merged image is an EXR: give an .exr output")
-    if args.still_split and args.denoise:
+    if args.still_split and (args.denoise or args.denoise_prefilter):
         parser.error("argument --still-split: the parts are merged after rendering and --denoise would "
                      "denoise each part; render the split without it and denoise the merged still "
                      "(the compositor's Denoise node)")

@@ -73,6 +73,9 @@ def add_render_options(parser):
     parser.add_argument("--denoise", action="store_true",
                         help="denoise the final image with OpenImageDenoise, guided by the engine's albedo and "
                              "normal (Render > Sampling > Denoise)")
+    parser.add_argument("--denoise-prefilter", choices=("none", "fast", "accurate"),
+                        help="how the denoiser treats its guides, as Cycles' Prefilter (default: the scene's; "
+                             "implies --denoise)")
     parser.add_argument("--no-png", action="store_true", help="do not write the PNG beside an EXR")
     return parser
 
@@ -168,8 +171,10 @@ def apply_options(scene, args):
     if args.resolution is not None:
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100
-    if args.denoise:
+    if args.denoise or args.denoise_prefilter:
         settings.use_denoising = True
+    if args.denoise_prefilter is not None:
+        settings.denoising_prefilter = args.denoise_prefilter.upper()
     if args.maps:
         for view_layer in scene.view_layers:
             for prop, _, _ in addon_module("engine").MAP_PASSES:

@@ -7,6 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
+from adaptive_ppm_addon import oidn
 from conftest import ENGINE_ID, compositor, engine, render_exr
 from measure.cycles import configure_reference_cycles
 
@@ -156,6 +157,33 @@ def test_denoise_changes_only_combined_and_keeps_the_noisy_image(startup_file, t
     layer.use_pass_denoising_data = False
     again = render_exr(scene, tmp_path / "again.exr", multilayer=True)
     np.testing.assert_array_equal(_combined(again), before)
+
+
+def test_the_image_is_denoised_with_the_prefilter_the_scene_asks_for(startup_file, tmp_path):
+    """Render > Sampling > Denoise > Prefilter reaches the filter: each render's Combined is its Noisy
+    Image denoised again here with that prefilter (from the guides in the same file), and is farther
+    from the same image under the other two prefilters, which all differ."""
+    scene, settings = _quick_default_scene(startup_file)
+    settings.use_denoising = True
+    scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
+
+    def rgb(image):  # B, G, R -> R, G, B, rows bottom-up as the engine hands them to the filter
+        return np.ascontiguousarray(image[::-1, :, ::-1])
+
+    for prefilter in oidn.PREFILTERS:
+        settings.denoising_prefilter = prefilter
+        parts = render_exr(scene, tmp_path / f"{prefilter}.exr", multilayer=True)
+        assert engine.last_render_stats["denoise_prefilter"] == prefilter
+        albedo, normal = _guides(parts)
+        noisy = rgb(_channels(parts, "Noisy Image")[..., 1:])
+        again = {p: oidn.denoise(noisy, rgb(albedo), np.ascontiguousarray(normal[::-1]), prefilter=p)
+                 for p in oidn.PREFILTERS}
+        combined = rgb(_combined(parts)[..., 1:])
+        distance = {p: float(np.abs(combined - image).max()) for p, image in again.items()}
+        others = [distance[p] for p in oidn.PREFILTERS if p != prefilter]
+        assert distance[prefilter] < 0.1 * min(others), (prefilter, distance)
+    with pytest.raises(ValueError, match="prefilter"):
+        oidn.denoise(noisy, prefilter='SMOOTH')
 
 
 def test_denoised_image_is_closer_to_cycles_than_the_raw_one(startup_file, tmp_path):

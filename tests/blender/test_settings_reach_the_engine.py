@@ -83,6 +83,8 @@ SCENE_ROWS = {
     # 1000 s leaves the first image after pass 1 and the final one.
     "refresh_interval": Row(1000.0, stats={"refresh_passes": [1, 3]}),
     "use_denoising": Row(True, stats={"denoised": True}),
+    "denoising_prefilter": Row('NONE', stats={"denoised": True, "denoise_prefilter": 'NONE'},
+                               also={"use_denoising": True}),
 }
 # Other settings the engine reads: (data path under the scene, value) -> Row.
 RENDER_ROWS = {
@@ -283,6 +285,7 @@ OPTION_ROWS = {
     "--resolution": OptionRow(["6x4"], image=(4, 6)),
     "--maps": OptionRow([], final={"error_estimate": True}, maps=True),  # the Error map among them
     "--denoise": OptionRow([], stats={"denoised": True}),
+    "--denoise-prefilter": OptionRow(["none"], stats={"denoised": True, "denoise_prefilter": 'NONE'}),
 }
 # Options that are not settings of the render: where it goes and which frames (test_headless.py).
 NOT_SETTING_OPTIONS = {"--help", "--output", "--frame", "--frames", "--no-png"}

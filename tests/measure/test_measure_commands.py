@@ -313,3 +313,23 @@ def test_certifying_a_build_against_itself_records_it_as_bitwise_equivalent(tmp_
     info = imageio.read_provenance(tmp_path / "cornell_box.engine.exr")
     assert engine.build_id() in info["equivalent_builds"]
     assert "image sha1 equal in both builds: cornell_box " in info["equivalence_check"]
+
+
+def test_the_prefilter_study_denoises_a_denoised_run_again_as_the_engines_did(tmp_path):
+    # A tiny measure.denoised run (it has no test of its own: this runs it end to end), then the
+    # prefilter study on its EXRs. Each engine's own denoised image must come out again under the
+    # prefilter it was made with (Cycles' final render: Accurate; ours: the add-on's default Fast),
+    # or the study's columns are not what the engines do.
+    budget = ["--scenes", "default_diffuse", "--seconds", "0.5", "--size", "32", "--reference-samples", "16"]
+    run = run_measure("denoised", *budget, "--out", str(tmp_path))
+    assert run.returncode == 0, run.stderr[-3000:]
+    study = run_measure("denoise_prefilter", "--from", str(tmp_path), *budget)
+    assert study.returncode == 0, study.stderr[-3000:]
+    lines = [line for line in study.stdout.splitlines() if line.startswith("| ")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    (row,) = [dict(zip(header, (cell.strip() for cell in line.strip("|").split("|")))) for line in lines[1:]]
+    assert row["scene, region"] == "default_diffuse, whole"
+    figures = {key: float(value) for key, value in row.items() if key not in ("scene, region", "s")}
+    assert all(math.isfinite(value) and value > 0 for value in figures.values()), figures
+    assert figures["cycles own"] == figures["cycles ACCURATE"] and figures["ours own"] == figures["ours FAST"], figures
+    assert len({figures[f"ours {prefilter}"] for prefilter in ("NONE", "FAST", "ACCURATE")}) == 3, figures
