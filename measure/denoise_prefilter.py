@@ -6,7 +6,7 @@ Albedo and Denoising Normal, and its own denoised Combined) and denoises every N
 with OpenImageDenoise (adaptive_ppm_addon.oidn) under each of Cycles' three prefilters (NONE: the
 guides taken as noise-free; FAST: the filter allows for their noise; ACCURATE: each guide denoised
 first), guided by its own engine's guides and, for ours, also by Cycles' (whose guides are averaged
-over all its samples). Only the denoiser's settings change between the columns, so the differences
+over all its samples); a run with --variant adds its columns. The "raw" column is the Noisy Image. Only the denoiser's settings change between the columns, so the differences
 are the denoiser's and no render's noise. RMSE with the reference's noise taken out, per region, as
 measure.denoised. The "own" column is the engine's denoised Combined from the run (Cycles':
 ACCURATE; ours: the add-on's Denoise as built then), so that Cycles' ACCURATE column, and ours
@@ -32,12 +32,16 @@ def rows_of(name, seconds, folder, size, reference_samples):
     ref, ref_var = reference_of(name, size, reference_samples, folder)
     region_masks = masks_mod.compute(catalog.scene(name), size, size) if name in catalog.NAMES else None
     regions = regions_of(name, region_masks, ref)
-    passes = {engine: _layers(folder / f"{name}_{seconds:g}s_{engine}.exr") for engine in ("cycles", "ours")}
+    # A run with --variant also wrote ours under other settings: that engine's columns too.
+    engines = [e for e in ("cycles", "ours", "variant") if (folder / f"{name}_{seconds:g}s_{e}.exr").exists()]
+    passes = {engine: _layers(folder / f"{name}_{seconds:g}s_{engine}.exr") for engine in engines}
     images = {}
-    for engine, guides_of in (("cycles", "cycles"), ("ours", "ours"), ("ours", "cycles")):
+    pairs = [(engine, engine) for engine in engines] + ([("ours", "cycles")] if "cycles" in engines else [])
+    for engine, guides_of in pairs:
         noisy = passes[engine]["Noisy Image"]
         albedo, normal = passes[guides_of]["Denoising Albedo"], passes[guides_of]["Denoising Normal"]
         if (engine, "own") not in images:
+            images[engine, "raw"] = noisy
             images[engine, "own"] = passes[engine]["Combined"]
         for prefilter in oidn.PREFILTERS:
             key = engine if guides_of == engine else f"{engine} with Cycles' guides"
