@@ -84,12 +84,12 @@ class AdaptivePPMSceneSettings(bpy.types.PropertyGroup):
         description="How the denoiser treats the Denoising Albedo and Normal it is guided by (as Cycles' "
                     "Prefilter)",
         items=(
-            ('NONE', "None", "Take the guides as noise-free: the most detail, but noise in them stays in "
-             "the image"),
-            ('FAST', "Fast", "Let the denoiser allow for noise in the guides: blurrier, but it smooths "
-             "photon blotches the guides do not explain"),
-            ('ACCURATE', "Accurate", "Denoise the guides first, then take them as noise-free: best where "
-             "light samples carry the noise (direct light, sharp highlights), worse on photon-lit regions"),
+            ('NONE', "None", "No prefiltering: the denoising albedo and normal are taken as noise-free. "
+             "Keeps the most detail; noise in them stays in the image"),
+            ('FAST', "Fast", "The denoising albedo and normal may be noisy and are not prefiltered. "
+             "Blurrier, and smoother where the image's noise comes from photons"),
+            ('ACCURATE', "Accurate", "The denoising albedo and normal are prefiltered first. More detail "
+             "than Fast where the light is direct or glossy, or with Indirect Light Final Gather"),
         ),
         # Fast, unlike Cycles' Accurate: measured better where photons carry the light
         # (docs/denoised.md, "Prefilter"), and what every render denoised before this setting had.

@@ -6,11 +6,13 @@ Albedo and Denoising Normal, and its own denoised Combined) and denoises every N
 with OpenImageDenoise (adaptive_ppm_addon.oidn) under each of Cycles' three prefilters (NONE: the
 guides taken as noise-free; FAST: the filter allows for their noise; ACCURATE: each guide denoised
 first), guided by its own engine's guides and, for ours, also by Cycles' (whose guides are averaged
-over all its samples); a run with --variant adds its columns. The "raw" column is the Noisy Image. Only the denoiser's settings change between the columns, so the differences
-are the denoiser's and no render's noise. RMSE with the reference's noise taken out, per region, as
-measure.denoised. The "own" column is the engine's denoised Combined from the run (Cycles':
-ACCURATE; ours: the add-on's Denoise as built then), so that Cycles' ACCURATE column, and ours
-under the prefilter the run used, check that this re-denoising is the engines' own. Prints one line per scene, time and region, and the load average.
+over all its samples); a run with --variant adds its columns. Only the denoiser's settings change
+between the columns, so the differences are the denoiser's and no render's noise. RMSE with the
+reference's noise taken out, per region, as measure.denoised. The "raw" column is the Noisy Image;
+"own" is the engine's denoised Combined from the run (Cycles': ACCURATE; ours: the add-on's Denoise
+as built then), so that Cycles' ACCURATE column, and ours under the prefilter the run used, check
+that this re-denoising is the engines' own. Prints one line per scene, time and region, and the
+load average.
 """
 from __future__ import annotations
 

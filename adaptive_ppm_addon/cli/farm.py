@@ -325,7 +325,8 @@ def _check_farm_options(parser, args):
     if args.still_split and Path(args.output).suffix.lower() != ".exr":
         parser.error("argument --still-split: the merged image is an EXR: give an .exr output")
     if args.still_split and (args.denoise or args.denoise_prefilter):
-        parser.error("argument --still-split: the parts are merged after rendering and --denoise would "
+        parser.error("argument --still-split: the parts are merged after rendering and --denoise (or "
+                     "--denoise-prefilter) would "
                      "denoise each part; render the split without it and denoise the merged still "
                      "(the compositor's Denoise node)")
     if args.still_split and args.noise_threshold:

@@ -112,8 +112,8 @@ def test_a_merged_still_that_exists_is_kept_and_overwrite_renders_every_part_aga
     (["--frames", "1-2", "-o", "still.exr"], "--still-split: it splits one frame"),
     (["-o", "still.png"], "--still-split: the merged image is an EXR"),
     (["-o", "still.exr", "--maps"], "--still-split: the per-pixel maps (--maps) are not merged"),
-    (["-o", "still.exr", "--denoise"], "--denoise would denoise each part"),
-    (["-o", "still.exr", "--denoise-prefilter", "accurate"], "--denoise would denoise each part"),
+    (["-o", "still.exr", "--denoise"], "would denoise each part"),
+    (["-o", "still.exr", "--denoise-prefilter", "accurate"], "would denoise each part"),
     (["-o", "still.exr", "--noise-threshold", "0.05"], "each part would stop at the noise threshold"),
 ])
 def test_a_still_split_it_cannot_honour_is_refused_before_any_render(blend, tmp_path, arguments, said):

@@ -332,4 +332,5 @@ def test_the_prefilter_study_denoises_a_denoised_run_again_as_the_engines_did(tm
     figures = {key: float(value) for key, value in row.items() if key not in ("scene, region", "s")}
     assert all(math.isfinite(value) and value > 0 for value in figures.values()), figures
     assert figures["cycles own"] == figures["cycles ACCURATE"] and figures["ours own"] == figures["ours FAST"], figures
-    assert len({figures[f"ours {prefilter}"] for prefilter in ("NONE", "FAST", "ACCURATE")}) == 3, figures
+    # Fast and Accurate differ on any image (None and Accurate can agree to the printed digits).
+    assert figures["ours FAST"] != figures["ours ACCURATE"], figures
