@@ -20,6 +20,10 @@ from . import oidn
 # 16 leaves the guides' noise far below the image's (they vary only at edges
 # and in textures) for about the cost of 16 camera steps of a pass.
 FEATURE_SAMPLES = 16
+# Where those disagree (edges, textures, glossy surfaces looked through), this many in all: the
+# guides' noise is there only, and OIDN keeps it where it takes the guides as clean (Prefilter
+# None, Accurate). Measured: docs/denoised.md, "The guides at edges".
+VARYING_FEATURE_SAMPLES = 128
 
 # (pass name, channels, channel ids, Blender pass type), as Cycles registers them.
 NORMAL_PASS = ("Denoising Normal", 3, "XYZ", 'VECTOR')
@@ -57,7 +61,8 @@ def features(renderer):
     """(albedo, normal) (height, width, 3) float32 each, rows bottom-up as Blender's passes."""
     shape = (renderer.height, renderer.width, 3)
     albedo, normal = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
-    renderer.denoising_features(albedo, normal, samples=FEATURE_SAMPLES, bottom_up=True)
+    renderer.denoising_features(albedo, normal, samples=FEATURE_SAMPLES, varying_samples=VARYING_FEATURE_SAMPLES,
+                                bottom_up=True)
     return albedo, normal
 
 

@@ -1,5 +1,6 @@
 #include "denoising_features.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "direct_light.h"
@@ -76,23 +77,45 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
     return f;
 }
 
+// A pixel takes varying_samples where the spread (standard deviation) of its
+// first paths' features, in any albedo or normal component, exceeds this:
+// an edge or a surface looked through (spreads of 0.1 and more), not a smooth
+// texture or bump, whose spread within a pixel is a few thousandths and whose
+// 16-path mean is then already within about 0.001.
+// TUNE-BY-MEASUREMENT: docs/denoised.md, "The guides at edges".
+constexpr float kVaryingSpread = 0.02f;
+
+// Sums of a pixel's paths' features and of their squares, for their spread.
+struct FeatureSums {
+    Features sum, square;
+    void add(const Features& f) {
+        sum.albedo += f.albedo, sum.normal += f.normal;
+        square.albedo += f.albedo * f.albedo, square.normal += f.normal * f.normal;
+    }
+    bool spread_exceeds(float spread, int count) const {
+        const float n = static_cast<float>(count);
+        const float bound = spread * spread * n;  // sum of squared deviations over n paths
+        const Vec3 da = square.albedo - sum.albedo * sum.albedo / n, dn = square.normal - sum.normal * sum.normal / n;
+        return std::max({da.x, da.y, da.z, dn.x, dn.y, dn.z}) > bound;
+    }
+};
+
 }  // namespace
 
-void trace_denoising_feature_rows(const PassInput& in, int samples, float* albedo, float* normal, bool bottom_up,
-                                  int row_begin, int row_end) {
+void trace_denoising_feature_rows(const PassInput& in, int samples, int varying_samples, float* albedo, float* normal,
+                                  bool bottom_up, int row_begin, int row_end) {
     const int width = in.camera.width(), height = in.camera.height();
-    const float scale = 1.0f / static_cast<float>(samples);
     for (int row = row_begin; row < row_end; ++row) {
         for (int column = 0; column < width; ++column) {
             const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
-            Features sum;
-            for (int s = 0; s < samples; ++s) {
-                Features one = trace_features(in, fx, fy, static_cast<uint64_t>(s));
-                sum.albedo += one.albedo;
-                sum.normal += one.normal;
-            }
+            FeatureSums sums;
+            for (int s = 0; s < samples; ++s) sums.add(trace_features(in, fx, fy, static_cast<uint64_t>(s)));
+            const int taken = varying_samples > samples && sums.spread_exceeds(kVaryingSpread, samples)
+                                  ? varying_samples : samples;
+            for (int s = samples; s < taken; ++s) sums.add(trace_features(in, fx, fy, static_cast<uint64_t>(s)));
+            const float scale = 1.0f / static_cast<float>(taken);
             const size_t index = (output_row(row, height, bottom_up) * width + column) * 3;
-            const Vec3 a = sum.albedo * scale, n = sum.normal * scale;
+            const Vec3 a = sums.sum.albedo * scale, n = sums.sum.normal * scale;
             albedo[index] = a.x, albedo[index + 1] = a.y, albedo[index + 2] = a.z;
             normal[index] = n.x, normal[index + 1] = n.y, normal[index + 2] = n.z;
         }

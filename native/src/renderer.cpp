@@ -618,10 +618,12 @@ void Renderer::for_each_row_block(const std::function<void(const PassInput&, int
     });
 }
 
-void Renderer::write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const {
+void Renderer::write_denoising_features(int samples, int varying_samples, float* albedo, float* normal,
+                                        bool bottom_up) const {
     if (samples < 1) throw std::invalid_argument("denoising_features: samples must be at least 1");
+    if (varying_samples < 0) throw std::invalid_argument("denoising_features: varying_samples must be at least 0");
     for_each_row_block([&](const PassInput& in, int begin, int end) {
-        trace_denoising_feature_rows(in, samples, albedo, normal, bottom_up, begin, end);
+        trace_denoising_feature_rows(in, samples, varying_samples, albedo, normal, bottom_up, begin, end);
     });
 }
 

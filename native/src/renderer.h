@@ -141,8 +141,10 @@ public:
     // std::invalid_argument without Settings::error_estimate (as the error maps).
     ImageError error_estimate() const;
     // The denoiser's guides (denoising_features.h), (height, width, 3) each,
-    // from `samples` paths per pixel of their own (threaded; no pass state read).
-    void write_denoising_features(int samples, float* albedo, float* normal, bool bottom_up) const;
+    // from `samples` paths per pixel of their own, `varying_samples` where those
+    // disagree (threaded; no pass state read).
+    void write_denoising_features(int samples, int varying_samples, float* albedo, float* normal,
+                                  bool bottom_up) const;
     // Blender's data passes, Emission and Environment (data_passes.h): the request's non-null outputs.
     void write_data_passes(const DataPassRequest& request) const;
 

@@ -334,3 +334,11 @@ def test_the_prefilter_study_denoises_a_denoised_run_again_as_the_engines_did(tm
     assert figures["cycles own"] == figures["cycles ACCURATE"] and figures["ours own"] == figures["ours FAST"], figures
     # Fast and Accurate differ on any image (None and Accurate can agree to the printed digits).
     assert figures["ours FAST"] != figures["ours ACCURATE"], figures
+
+
+def test_the_guide_samples_study_prints_both_costs_for_each_scene():
+    run = run_measure("guide_samples", "--size", "24", "--rounds", "1", "--scenes", "default_diffuse", "cornell_box")
+    assert run.returncode == 0, run.stderr[-3000:]
+    lines = [line for line in run.stdout.splitlines() if line.startswith(("default_diffuse:", "cornell_box:"))]
+    assert len(lines) == 2 and all("where they vary" in line and "took more" in line for line in lines), run.stdout
+    assert "load average after" in run.stdout

@@ -142,13 +142,14 @@ void bind_renderer(nb::module_& m) {
             "out"_a, "bottom_up"_a = false)
         .def(
             "denoising_features",
-            [](const Renderer& r, OutArray<float> albedo, OutArray<float> normal, int samples, bool bottom_up) {
+            [](const Renderer& r, OutArray<float> albedo, OutArray<float> normal, int samples, bool bottom_up,
+               int varying_samples) {
                 require_output("albedo", albedo, r.height(), r.width(), 3);
                 require_output("normal", normal, r.height(), r.width(), 3);
                 nb::gil_scoped_release release;
-                r.write_denoising_features(samples, albedo.data(), normal.data(), bottom_up);
+                r.write_denoising_features(samples, varying_samples, albedo.data(), normal.data(), bottom_up);
             },
-            "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false)
+            "albedo"_a, "normal"_a, "samples"_a = 16, "bottom_up"_a = false, "varying_samples"_a = 0)
         .def(
             "data_passes",
             [](const Renderer& r, int samples, bool bottom_up, float alpha_threshold, float mist_start, float mist_depth,
