@@ -150,6 +150,9 @@ def check_panels():
     wanted = {"viewport_passes", "viewport_photons_per_pass"}
     expect("Viewport", polled and wanted <= set(layout.shown(settings)), "Viewport settings missing")
 
+    polled, layout = draw(panels["RENDER_PT_adaptive_ppm_denoise"])
+    expect("Denoise", polled and "denoising_prefilter" in layout.shown(settings), "Denoise lacks its Prefilter")
+
     polled, layout = draw(panels["RENDER_PT_adaptive_ppm_film"])
     expect("Film", polled and "film_transparent" in layout.shown(scene.render), "Film lacks Transparent")
     polled, layout = draw(panels["VIEWLAYER_PT_adaptive_ppm_passes"], view_layer=bpy.context.view_layer)
