@@ -20,7 +20,8 @@ from . import oidn
 # 16 leaves the guides' noise far below the image's (they vary only at edges
 # and in textures) for about the cost of 16 camera steps of a pass.
 FEATURE_SAMPLES = 16
-# Where those disagree (edges, textures, glossy surfaces looked through), this many in all: the
+# Where those disagree (edges, glass), up to this many in all, and no more than the render's passes
+# (as Cycles' guides have its samples: a render of few passes is noisier than 16-path guides): the
 # guides' noise is there only, and OIDN keeps it where it takes the guides as clean (Prefilter
 # None, Accurate). Measured: docs/denoised.md, "The guides at edges".
 VARYING_FEATURE_SAMPLES = 128
@@ -61,8 +62,8 @@ def features(renderer):
     """(albedo, normal) (height, width, 3) float32 each, rows bottom-up as Blender's passes."""
     shape = (renderer.height, renderer.width, 3)
     albedo, normal = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
-    renderer.denoising_features(albedo, normal, samples=FEATURE_SAMPLES, varying_samples=VARYING_FEATURE_SAMPLES,
-                                bottom_up=True)
+    varying = min(VARYING_FEATURE_SAMPLES, renderer.passes)  # at most FEATURE_SAMPLES: none more
+    renderer.denoising_features(albedo, normal, samples=FEATURE_SAMPLES, varying_samples=varying, bottom_up=True)
     return albedo, normal
 
 

@@ -186,6 +186,31 @@ def test_the_image_is_denoised_with_the_prefilter_the_scene_asks_for(startup_fil
         oidn.denoise(noisy, prefilter='SMOOTH')
 
 
+def test_the_guides_take_more_paths_at_edges_only_after_as_many_passes():
+    """The add-on's guides: 16 paths a pixel, and where those disagree as many as the render's passes,
+    up to denoising.VARYING_FEATURE_SAMPLES (a render of few passes is noisier than its guides)."""
+    import adaptive_ppm_native as native
+    from adaptive_ppm_addon import denoising
+    from adaptive_ppm_native import scenes
+    spec = scenes.cornell_box()
+    renderer = native.Renderer(spec.native_scene(), spec.native_camera(32, 32),
+                               native.Settings(photons_per_pass=1000, threads=0))
+
+    def guides(varying):
+        albedo, normal = np.zeros((32, 32, 3), np.float32), np.zeros((32, 32, 3), np.float32)
+        renderer.denoising_features(albedo, normal, samples=denoising.FEATURE_SAMPLES, varying_samples=varying,
+                                    bottom_up=True)
+        return albedo, normal
+
+    for passes, varying in ((3, 0), (40, 40), (denoising.VARYING_FEATURE_SAMPLES + 5,
+                                                  denoising.VARYING_FEATURE_SAMPLES)):
+        while renderer.passes < passes:
+            renderer.run_pass()
+        for ours, expected in zip(denoising.features(renderer), guides(varying)):
+            np.testing.assert_array_equal(ours, expected)
+    assert any((a != b).any() for a, b in zip(guides(40), guides(0)))  # the box has edges that vary
+
+
 def test_denoised_image_is_closer_to_cycles_than_the_raw_one(startup_file, tmp_path):
     """Two passes of the default cube are noisy; the denoiser, fed our guides, must bring them
     nearer to a converged Cycles image of the same scene (a denoiser given wrong guides blurs
