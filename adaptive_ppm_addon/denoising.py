@@ -16,14 +16,15 @@ import numpy as np
 
 from . import oidn
 
-# Camera paths per pixel for the guides: their own, traced once at the end.
-# 16 leaves the guides' noise far below the image's (they vary only at edges
-# and in textures) for about the cost of 16 camera steps of a pass.
+# Camera paths per pixel for the guides: their own, traced once at the end, 16
+# everywhere (about the cost of 16 camera steps of a pass), and more where those
+# disagree.
 FEATURE_SAMPLES = 16
 # Where those disagree (edges, glass), up to this many in all, and no more than the render's passes
-# (as Cycles' guides have its samples: a render of few passes is noisier than 16-path guides): the
-# guides' noise is there only, and OIDN keeps it where it takes the guides as clean (Prefilter
-# None, Accurate). Measured: docs/denoised.md, "The guides at edges".
+# (as Cycles' guides have its samples: a render of few passes is noisier than 16-path guides; so a
+# time-limited render's guides depend on how many passes it reached): the guides' noise is there
+# only, and OIDN keeps it where it takes the guides as clean (Prefilter None, Accurate).
+# Measured: docs/denoised.md, "The guides at edges".
 VARYING_FEATURE_SAMPLES = 128
 
 # (pass name, channels, channel ids, Blender pass type), as Cycles registers them.
@@ -62,7 +63,7 @@ def features(renderer):
     """(albedo, normal) (height, width, 3) float32 each, rows bottom-up as Blender's passes."""
     shape = (renderer.height, renderer.width, 3)
     albedo, normal = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
-    varying = min(VARYING_FEATURE_SAMPLES, renderer.passes)  # at most FEATURE_SAMPLES: none more
+    varying = min(VARYING_FEATURE_SAMPLES, renderer.passes)  # passes <= FEATURE_SAMPLES: no extra paths
     renderer.denoising_features(albedo, normal, samples=FEATURE_SAMPLES, varying_samples=varying, bottom_up=True)
     return albedo, normal
 

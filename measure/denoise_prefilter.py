@@ -75,7 +75,7 @@ def main(argv=None) -> None:
                     header = list(errors)
                     print("| scene, region | s | " + " | ".join(header) + " |")
                     print("|---|---|" + "---|" * len(header))
-                print(f"| {name}, {region} | {seconds:g} | " + " | ".join(f"{errors[k]:.3g}" for k in header) + " |",
+                print(f"| {name}, {region} | {seconds:g} | " + " | ".join(f"{errors[k]:.4g}" for k in header) + " |",
                       flush=True)
     print(f"load average after: {load_average()}")
 

@@ -3,11 +3,12 @@
 
 The add-on traces adaptive_ppm_addon.denoising.FEATURE_SAMPLES camera paths per pixel for the
 Denoising Albedo and Normal, and VARYING_FEATURE_SAMPLES in all where those paths disagree (edges,
-textures, glass). For each scene (Blender's default cube, the HDRI user scene, the cube and sphere
+glass; a few pixels of textures and bumps). For each scene (Blender's default cube, the HDRI user scene, the cube and sphere
 with each textured material of measure.program_scenes, the catalog's Cornell box with glass):
 the seconds of the guides with 16 paths everywhere and with --varying where they vary (best of
 --rounds), their ratio, the share of pixels that took the extra paths (those whose guides changed),
-and the seconds of one render pass of the add-on's defaults for scale. Prints the load average.
+and for scale the seconds of the scene's first render pass (the engine's default Settings). Prints
+the load average.
 """
 from __future__ import annotations
 
@@ -18,9 +19,9 @@ import time
 import bpy  # first: before anything that loads native libraries
 import numpy as np
 
-from .program_scenes import LIT_MATERIALS, cube_and_sphere_scene, with_program_materials
+from adaptive_ppm_addon.denoising import FEATURE_SAMPLES
 
-FEATURE_SAMPLES = 16  # adaptive_ppm_addon.denoising.FEATURE_SAMPLES
+from .program_scenes import LIT_MATERIALS, cube_and_sphere_scene, with_program_materials
 
 
 def _blender_scene(name, size):

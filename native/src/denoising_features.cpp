@@ -85,17 +85,25 @@ Features trace_features(const PassInput& in, int fx, int fy, uint64_t sample) {
 // TUNE-BY-MEASUREMENT: docs/denoised.md, "The guides at edges".
 constexpr float kVaryingSpread = 0.02f;
 
-// Sums of a pixel's paths' features and of their squares, for their spread.
+// Sums of a pixel's paths' features (for their mean), and of their offsets
+// from the first path's and those offsets' squares (for their spread: offsets
+// keep the sum of squares free of cancellation where the albedo is an
+// emitter's or the world's, bright as they are).
 struct FeatureSums {
-    Features sum, square;
+    Features sum, first, offset, offset_square;
+    int count = 0;
     void add(const Features& f) {
+        if (count++ == 0) first = f;
         sum.albedo += f.albedo, sum.normal += f.normal;
-        square.albedo += f.albedo * f.albedo, square.normal += f.normal * f.normal;
+        const Vec3 da = f.albedo - first.albedo, dn = f.normal - first.normal;
+        offset.albedo += da, offset.normal += dn;
+        offset_square.albedo += da * da, offset_square.normal += dn * dn;
     }
-    bool spread_exceeds(float spread, int count) const {
+    bool spread_exceeds(float spread) const {
         const float n = static_cast<float>(count);
         const float bound = spread * spread * n;  // sum of squared deviations over n paths
-        const Vec3 da = square.albedo - sum.albedo * sum.albedo / n, dn = square.normal - sum.normal * sum.normal / n;
+        const Vec3 da = offset_square.albedo - offset.albedo * offset.albedo / n,
+                   dn = offset_square.normal - offset.normal * offset.normal / n;
         return std::max({da.x, da.y, da.z, dn.x, dn.y, dn.z}) > bound;
     }
 };
@@ -110,7 +118,7 @@ void trace_denoising_feature_rows(const PassInput& in, int samples, int varying_
             const int fx = column + in.camera.crop_x(), fy = row + in.camera.crop_y();
             FeatureSums sums;
             for (int s = 0; s < samples; ++s) sums.add(trace_features(in, fx, fy, static_cast<uint64_t>(s)));
-            const int taken = varying_samples > samples && sums.spread_exceeds(kVaryingSpread, samples)
+            const int taken = varying_samples > samples && sums.spread_exceeds(kVaryingSpread)
                                   ? varying_samples : samples;
             for (int s = samples; s < taken; ++s) sums.add(trace_features(in, fx, fy, static_cast<uint64_t>(s)));
             const float scale = 1.0f / static_cast<float>(taken);

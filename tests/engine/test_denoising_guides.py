@@ -46,3 +46,18 @@ def test_varying_samples_at_most_samples_changes_nothing(renderer):
         np.testing.assert_array_equal(_guides(renderer, 16, varying), plain)
     with pytest.raises(ValueError, match="varying_samples"):
         _guides(renderer, 16, -1)
+
+
+@pytest.mark.parametrize("brightness", [1.0, 313.7, 4871.3])  # (313.7 and 4871.3: not sums exact in float)
+def test_a_bright_flat_world_seen_directly_takes_no_extra_paths(brightness):
+    # The world seen directly counts as albedo at its radiance: a spread found in float from sums of
+    # squares of such values would be rounding, and send every such pixel the extra paths for nothing.
+    import ppm_testlib as lib
+    builder = lib.SceneBuilder()
+    builder.mesh(*lib.centered_quad((0, 0, 5), (1, 0, 0), (0, 1, 0)), builder.material())  # behind the camera
+    builder.world = (brightness, 0.5 * brightness, 0.25 * brightness)
+    camera = lib.camera(lib.frame_looking((0, 0, 0), (0, 0, -1)), (SIZE, SIZE))
+    renderer = ppm.Renderer(builder.build(), camera, ppm.Settings(threads=0))
+    plain, adaptive = _guides(renderer, 16), _guides(renderer, 16, 128)
+    assert plain[..., 0].min() > 0.99 * brightness  # the world fills the view
+    np.testing.assert_array_equal(adaptive, plain)

@@ -196,7 +196,7 @@ class Renderer:
         """The denoiser's guides, (height, width, 3) float32 each, as Cycles' Denoising Albedo and Denoising
         Normal (camera space: x right, y up, z along the view): the first surface that is not mirror-like,
         through mirrors and glass, from `samples` camera paths per pixel of their own, or `varying_samples`
-        (if more) in the pixels where those paths' features differ: edges, textures (GIL released)."""
+        (if more) in the pixels where those paths' features spread by more than 0.02: edges, glass (GIL released)."""
     def data_passes(self, samples: int = 16, bottom_up: bool = False, alpha_threshold: float = 0.5,
                     mist_start: float = 5.0, mist_depth: float = 25.0, mist_falloff: float = 2.0,
                     depth: Optional[NDArray[np.float32]] = None, position: Optional[NDArray[np.float32]] = None,
