@@ -68,7 +68,7 @@ def features(renderer):
     return albedo, normal
 
 
-def denoised(combined, albedo, normal, threads=0, prefilter='FAST'):
+def denoised(combined, albedo, normal, prefilter, threads=0):
     """The RGBA image (height, width, 4) with its colour denoised (the guides prefiltered as
     `prefilter`, oidn.PREFILTERS) and its alpha kept."""
     out = combined.copy()

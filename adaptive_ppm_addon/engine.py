@@ -454,8 +454,8 @@ class RenderLoop:
                 self.report({'WARNING'}, f"Adaptive PPM: {reason}")
                 done["denoise_message"] = reason
             else:
-                image = denoising.denoised(combined_pixels, albedo, normal, threads=settings.threads,
-                                           prefilter=settings.denoising_prefilter)
+                image = denoising.denoised(combined_pixels, albedo, normal, settings.denoising_prefilter,
+                                           threads=settings.threads)
                 write_pass(layer.passes["Combined"], image)
                 done["denoised"] = True
                 done["denoise_prefilter"] = settings.denoising_prefilter

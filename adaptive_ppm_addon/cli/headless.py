@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from ..engine_id import ENGINE_ID
+from ..oidn import PREFILTERS
 from .output_files import (OUTPUT_FORMATS, OutputUnwritable, frame_path, png_beside, prepare_output,
                            save_display_png, set_output_format)
 from .registered_addon import addon_module, engine_module, ensure_addon_enabled
@@ -73,7 +74,7 @@ def add_render_options(parser):
     parser.add_argument("--denoise", action="store_true",
                         help="denoise the final image with OpenImageDenoise, guided by the engine's albedo and "
                              "normal (Render > Sampling > Denoise)")
-    parser.add_argument("--denoise-prefilter", choices=("none", "fast", "accurate"),
+    parser.add_argument("--denoise-prefilter", choices=[name.lower() for name in PREFILTERS],
                         help="how the denoiser treats its guides, as Cycles' Prefilter (default: the scene's; "
                              "implies --denoise)")
     parser.add_argument("--no-png", action="store_true", help="do not write the PNG beside an EXR")
