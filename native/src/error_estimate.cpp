@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iterator>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -10,7 +11,6 @@
 namespace appm {
 
 namespace {
-constexpr uint64_t kLargeBlocksNeeded = 4;
 constexpr double kMaxDelta = 1.0;
 // The stop plan (finished_tiles): a photon's cost in pixel-passes, measured on the occluded plane
 // (100,000 photons 11.8 ms of a pass, 65,536 pixels' camera paths, direct light, coverage, gather
@@ -20,12 +20,23 @@ constexpr double kPhotonCostInPixelPasses = 0.4;
 constexpr int kPlanSteps = 24;
 constexpr double kPlanReach = 2.0;
 
-// The level of kErrorBlocks the photon part's spread is taken at: the larger
-// blocks once there are kLargeBlocksNeeded of them, else the smaller (-1:
-// fewer than two of those).
+// The block sizes the estimate takes the passes in, by the passes run: the
+// photon part's spread and the camera part's upper size are kErrorBlocks[high]
+// (-1: single passes), the camera part's lower size kErrorBlocks[low]. Each
+// level holds from `from` passes on (two blocks of 2, two of 4, four of 16),
+// the latest whose `from` the passes reach.
+struct BlockLevel {
+    int high, low;
+    uint64_t from;
+};
+constexpr BlockLevel kBlockLevels[] = {{0, -1, 4}, {1, -1, 8}, {2, 1, 64}};
+
+// The level of kBlockLevels for `passes` (-1: fewer than its first).
 int block_level(uint64_t passes) {
-    if (passes / kErrorBlocks[1] >= kLargeBlocksNeeded) return 1;
-    return passes / kErrorBlocks[0] >= 2 ? 0 : -1;
+    int level = -1;
+    for (int l = 0; l < static_cast<int>(std::size(kBlockLevels)); ++l)
+        if (passes >= kBlockLevels[l].from) level = l;
+    return level;
 }
 
 // The variance of the mean of n passes if blocks of `size` were independent:
@@ -45,8 +56,7 @@ double camera_sum(const PixelStatistics& p, uint64_t passes) {
     return luminance(p.camera[0], p.camera[1], p.camera[2]) * static_cast<double>(passes);
 }
 
-// V_d(b) at the level pair's two sizes (error_estimate.h): level 1 is blocks
-// of 4 and 16, level 0 single passes and blocks of 4.
+// V_d(b) at the level's two sizes (kBlockLevels).
 struct CameraSpread {
     double low = 0, high = 0;
     double ratio = 1;  // b_hi / b_lo
@@ -54,14 +64,17 @@ struct CameraSpread {
 
 CameraSpread camera_spread(const PixelStatistics& p, const ErrorSums& e, uint64_t passes, int level) {
     const double sum = camera_sum(p, passes);
+    const BlockLevel& sizes = kBlockLevels[level];
     CameraSpread s;
-    s.high = block_variance(sum, e.camera_block[level], e.camera_block_square[level], kErrorBlocks[level], passes);
-    if (level == 1) {
-        s.low = block_variance(sum, e.camera_block[0], e.camera_block_square[0], kErrorBlocks[0], passes);
-        s.ratio = static_cast<double>(kErrorBlocks[1]) / kErrorBlocks[0];
+    s.high = block_variance(sum, e.camera_block[sizes.high], e.camera_block_square[sizes.high], kErrorBlocks[sizes.high],
+                            passes);
+    if (sizes.low >= 0) {
+        s.low = block_variance(sum, e.camera_block[sizes.low], e.camera_block_square[sizes.low], kErrorBlocks[sizes.low],
+                               passes);
+        s.ratio = static_cast<double>(kErrorBlocks[sizes.high]) / kErrorBlocks[sizes.low];
     } else {
         s.low = block_variance(sum, 0.0, e.camera_square, 1, passes);
-        s.ratio = kErrorBlocks[0];
+        s.ratio = kErrorBlocks[sizes.high];
     }
     return s;
 }
@@ -124,11 +137,12 @@ PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t
         return e;
     }
     const double n = static_cast<double>(passes);
-    const double size = kErrorBlocks[level];
+    const int high = kBlockLevels[level].high;
+    const double size = kErrorBlocks[high];
     // The photon part's sum: every pass's c_i less the camera parts.
     const double camera = camera_sum(p, passes), photon = n * luminance - camera;
     const double photon_variance =
-        block_variance(photon, sums.photon_block[level], sums.photon_block_square[level], kErrorBlocks[level], passes);
+        block_variance(photon, sums.photon_block[high], sums.photon_block_square[high], kErrorBlocks[high], passes);
     const double camera_variance = camera_spread(p, sums, passes, level).high * std::pow(size / n, delta);
     e.variance = photon_variance + camera_variance;
     e.bias = sums.bias / n;

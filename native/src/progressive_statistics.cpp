@@ -62,8 +62,9 @@ double significant_gradient(const PixelStatistics& p, double s, double sigmas) {
 
 namespace {
 // One pass's part of a pixel's estimate into its block sums (ErrorSums).
-void add_to_blocks(float (&block)[2], float (&block_square)[2], double part, const bool (&complete)[2]) {
-    for (int l = 0; l < 2; ++l) {
+void add_to_blocks(float (&block)[kErrorBlockSizes], float (&block_square)[kErrorBlockSizes], double part,
+                   const bool (&complete)[kErrorBlockSizes]) {
+    for (int l = 0; l < kErrorBlockSizes; ++l) {
         block[l] += part;
         if (complete[l]) {
             const double block_mean = static_cast<double>(block[l]) / kErrorBlocks[l];
@@ -90,8 +91,8 @@ void update_pixel(PixelStatistics& p, ErrorSums* e, const PassSums& r, const Alp
         return;
     }
     const double per_photon = scale.photons_emitted > 0 ? 1.0 / static_cast<double>(scale.photons_emitted) : 0.0;
-    const bool complete[2] = {(scale.pass_index + 1) % kErrorBlocks[0] == 0,
-                              (scale.pass_index + 1) % kErrorBlocks[1] == 0};
+    bool complete[kErrorBlockSizes];
+    for (int l = 0; l < kErrorBlockSizes; ++l) complete[l] = (scale.pass_index + 1) % kErrorBlocks[l] == 0;
     // 1. Accumulate this pass (at this pass's radius), and find s (p.s; -1 where undefined).
     double camera[3] = {r.camera[0], r.camera[1], r.camera[2]};
     if (r.valid)

@@ -89,10 +89,10 @@ static_assert(sizeof(PixelStatistics) == 64, "PixelStatistics is counted in stat
 // q and for d: the sum of the current, incomplete block, and the sum over the
 // complete blocks of (their mean)^2; and the sum of d_i^2 (blocks of 1).
 struct ErrorSums {
-    float photon_block[2] = {0, 0};
-    float photon_block_square[2] = {0, 0};
-    float camera_block[2] = {0, 0};
-    float camera_block_square[2] = {0, 0};
+    float photon_block[3] = {0, 0, 0};
+    float photon_block_square[3] = {0, 0, 0};
+    float camera_block[3] = {0, 0, 0};
+    float camera_block_square[3] = {0, 0, 0};
     float camera_square = 0;
     float bias = 0;         // sum of b_i
     float bias_square = 0;  // sum of b_i^2
@@ -101,7 +101,7 @@ struct ErrorSums {
     uint32_t stopped_after = 0;
     float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
 };
-static_assert(sizeof(ErrorSums) == 52, "ErrorSums is counted in state_bytes_per_pixel");
+static_assert(sizeof(ErrorSums) == 68, "ErrorSums is counted in state_bytes_per_pixel");
 
 // The passes a pixel's sums are over, `passes` having run (its error sums say when it stopped).
 inline uint64_t passes_of(const ErrorSums& e, uint64_t passes) {
@@ -109,7 +109,8 @@ inline uint64_t passes_of(const ErrorSums& e, uint64_t passes) {
 }
 
 // The error estimate takes the passes in blocks of these sizes (error_estimate.h).
-constexpr uint32_t kErrorBlocks[2] = {4, 16};
+constexpr int kErrorBlockSizes = 3;
+constexpr uint32_t kErrorBlocks[kErrorBlockSizes] = {2, 4, 16};
 
 struct Material;
 

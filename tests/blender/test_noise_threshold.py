@@ -84,7 +84,7 @@ def test_the_engines_estimate_stops_the_render_by_itself(empty_file, tmp_path, s
     assert stats["stop_reason"] == "noise_threshold", history[-3:]
     assert history[-1][0] == stats["passes"] and history[-1][2] <= 0.25
     assert all(e > 0.25 for _, _, e in history[:-1]), "it stops at the first pass at or below the threshold"
-    assert history[0][0] == 8, "the estimate exists from the second block of 4 passes"
+    assert history[0][0] == 4, "the estimate exists from the second block of 2 passes"
 
 
 def test_the_error_pass_is_in_the_exr_finite_and_non_negative(empty_file, tmp_path, scripted_engine):
