@@ -18,7 +18,11 @@ the catalog scenes, over the whole image for the default scene (for the user sce
 the reference's highlights, where it has some: metrics.without_highlights). Prints one line per render and
 the load average; writes --out/summary.json, headline.md (the README table) and
 error_vs_time_<scene>.png (raw and denoised, both engines). --variant renders ours a second time
-with other settings in the same run (its own columns).
+with other settings in the same run (its own columns). --seeds S1 S2 ... renders every budget once
+per seed (Cycles' seed and ours both S; without it Cycles' is 7 and ours its default) and adds a
+table over the seeds: each column's mean RMSE, and ours over Cycles' denoised as the ratio of those
+means with the range of the seeds' own ratios (where one run decides nothing, as an HDRI's sun
+in a glossy sphere, whose denoised error moves twofold between Cycles' seeds).
 """
 from __future__ import annotations
 
@@ -100,8 +104,8 @@ def render(scene, path):
     return passes["Noisy Image"], passes["Combined"], wall
 
 
-def cycles(scene, path, seconds, seed=7):
-    configure_reference_cycles(scene, 1 << 20, seed, 64)
+def cycles(scene, path, seconds, seed=None):
+    configure_reference_cycles(scene, 1 << 20, 7 if seed is None else seed, 64)
     c = scene.cycles
     c.time_limit = seconds
     c.use_denoising = True
@@ -116,11 +120,13 @@ def cycles(scene, path, seconds, seed=7):
     return raw, denoised, wall, {"samples": None}
 
 
-def ours(scene, path, seconds, overrides=()):
+def ours(scene, path, seconds, overrides=(), seed=None):
     from adaptive_ppm_addon import engine
     scene.render.engine = engine.ENGINE_ID
     s = scene.adaptive_ppm
     s.passes, s.time_limit, s.use_denoising = 0, seconds, True
+    if seed is not None:
+        s.seed = seed
     for name, value in overrides:
         setattr(s, name, type(getattr(s, name))(value))
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
@@ -172,19 +178,49 @@ def regions_of(name, region_masks, ref):
 
 def headline(rows) -> str:
     variant = any(r.get("variant_settings") is not None for r in rows)
-    lines = ["| scene, region | seconds | Cycles | Cycles denoised | ours | ours denoised | ours/Cycles denoised |"
+    seeded = any(r.get("seed") is not None for r in rows)
+    lines = ["| scene, region | seconds |" + (" seed |" if seeded else "") + " Cycles | Cycles denoised | ours | ours denoised | ours/Cycles denoised |"
              + (" variant | variant denoised | variant/Cycles denoised |" if variant else ""),
-             "|---|---|---|---|---|---|---|" + ("---|---|---|" if variant else "")]
+             "|---|---|---|---|---|---|---|" + ("---|" if seeded else "") + ("---|---|---|" if variant else "")]
     for r in rows:
         for region in r["regions"]:
             e = r["rmse"][region]
             ratio = e["ours_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
-            line = (f"| {r['scene']}, {region} | {r['seconds']:g} | {e['cycles_raw']:.3g} | "
+            seed = f" {r['seed']} |" if seeded else ""
+            line = (f"| {r['scene']}, {region} | {r['seconds']:g} |{seed} {e['cycles_raw']:.3g} | "
                     f"{e['cycles_denoised']:.3g} | {e['ours_raw']:.3g} | {e['ours_denoised']:.3g} | {ratio:.2f} |")
             if variant:
                 ratio = e["variant_denoised"] / e["cycles_denoised"] if e["cycles_denoised"] > 0 else float("nan")
                 line += f" {e['variant_raw']:.3g} | {e['variant_denoised']:.3g} | {ratio:.2f} |"
             lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+COLUMNS = ("cycles_raw", "cycles_denoised", "ours_raw", "ours_denoised", "variant_raw", "variant_denoised")
+
+
+def over_seeds(rows) -> str:
+    """Per scene, budget and region, over the seeds' rows: each column's mean RMSE, and ours (and the
+    variant) over Cycles' denoised as the ratio of the means, with the seeds' own ratios' range."""
+    groups = {}
+    for r in rows:
+        for region in r["regions"]:
+            groups.setdefault((r["scene"], region, r["seconds"]), []).append(r["rmse"][region])
+    columns = [c for c in COLUMNS if c in next(iter(groups.values()))[0]]
+    lines = ["| scene, region | seconds | seeds | " + " | ".join(c.replace("_", " ") for c in columns)
+             + " | ours/Cycles denoised (range)" + (" | variant/Cycles denoised (range)" if "variant_denoised" in columns
+                                                   else "") + " |",
+             "|---|---|---|" + "---|" * len(columns) + "---|" + ("---|" if "variant_denoised" in columns else "")]
+    for (scene, region, seconds), runs in groups.items():
+        means = {c: float(np.mean([e[c] for e in runs])) for c in columns}
+        cells = [f"{means[c]:.3g}" for c in columns]
+        for which in ("ours", "variant"):
+            if f"{which}_denoised" not in columns:
+                continue
+            ratios = [e[f"{which}_denoised"] / e["cycles_denoised"] for e in runs]
+            cells.append(f"{means[f'{which}_denoised'] / means['cycles_denoised']:.2f} "
+                         f"({min(ratios):.2f}-{max(ratios):.2f})")
+        lines.append(f"| {scene}, {region} | {seconds:g} | {len(runs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -223,6 +259,8 @@ def main(argv=None) -> None:
     p.add_argument("--variant", nargs="*", default=None, metavar="SETTING=VALUE",
                    help="also render ours with these settings (beside --ours), in the same run: the 'variant' "
                         "columns (e.g. indirect_light=FINAL_GATHER)")
+    p.add_argument("--seeds", nargs="+", type=int, default=None,
+                   help="render every budget once per seed (both engines' seed), and print the mean over them")
     p.add_argument("--skip-cycles", action="store_true",
                    help="our renders only (a sweep of our settings; the Cycles columns are then NaN)")
     a = p.parse_args(argv)
@@ -231,26 +269,27 @@ def main(argv=None) -> None:
     rows = []
     for name in a.scenes:
         ref, ref_var = reference_of(name, a.size, a.reference_samples, a.out)
-        for seconds in a.seconds:
+        for seconds, seed in ((seconds, seed) for seconds in a.seconds for seed in (a.seeds or [None])):
             row = {"scene": name, "seconds": seconds, "rmse": {}, "load_average": load_average(), "ours_settings": a.ours,
-                   "variant_settings": a.variant}
+                   "variant_settings": a.variant, "seed": seed}
             images = {}
             overrides = [item.split("=", 1) for item in a.ours]
             engines = ENGINES + (("variant",) if a.variant is not None else ())
             for which in engines:
                 scene, region_masks = build(name, a.size)
-                path = a.out / f"{name}_{seconds:g}s_{which}.exr"
+                path = a.out / (f"{name}_{seconds:g}s_{which}.exr" if seed is None
+                                else f"{name}_{seconds:g}s_seed{seed}_{which}.exr")
                 if which == "cycles" and a.skip_cycles:
                     images[which] = (np.full_like(ref, np.nan), np.full_like(ref, np.nan))
                     row["cycles_wall"] = float("nan")
                     continue
                 if which == "cycles":
-                    raw, denoised, wall, extra = cycles(scene, path, seconds)
+                    raw, denoised, wall, extra = cycles(scene, path, seconds, seed)
                 elif which == "variant":
                     raw, denoised, wall, extra = ours(scene, path, seconds,
-                                                      overrides + [item.split("=", 1) for item in a.variant])
+                                                      overrides + [item.split("=", 1) for item in a.variant], seed)
                 else:
-                    raw, denoised, wall, extra = ours(scene, path, seconds, overrides)
+                    raw, denoised, wall, extra = ours(scene, path, seconds, overrides, seed)
                 images[which] = (raw, denoised)
                 row[f"{which}_wall"] = wall
                 row.update({f"{which}_{k}": v for k, v in extra.items()})
@@ -264,15 +303,18 @@ def main(argv=None) -> None:
                                for region, e in row["rmse"].items())
             variant = (f", variant {row['variant_wall']:.1f} s ({row.get('variant_passes')} passes)"
                        if a.variant is not None else "")
-            print(f"{name} {seconds:g} s: Cycles {row['cycles_wall']:.1f} s wall, ours {row['ours_wall']:.1f} s "
+            seeded = f" seed {seed}" if seed is not None else ""
+            print(f"{name} {seconds:g} s{seeded}: Cycles {row['cycles_wall']:.1f} s wall, ours {row['ours_wall']:.1f} s "
                   f"({row.get('ours_passes')} passes, denoise {row.get('ours_denoise_seconds', 0):.2f} s){variant}; "
                   f"{errors} "
                   f"(load {load_average()})", flush=True)
     print(f"load average after: {load_average()}")
     (a.out / "summary.json").write_text(json.dumps(rows, indent=1))
-    (a.out / "headline.md").write_text(headline(rows))
-    plot(rows, a.out)
-    print(headline(rows))
+    table = headline(rows) + ("\nOver the seeds:\n\n" + over_seeds(rows) if a.seeds else "")
+    (a.out / "headline.md").write_text(table)
+    if not a.seeds:  # the plots are of error against time, one run a budget
+        plot(rows, a.out)
+    print(table)
 
 
 if __name__ == "__main__":

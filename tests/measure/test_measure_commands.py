@@ -342,3 +342,31 @@ def test_the_guide_samples_study_prints_both_costs_for_each_scene():
     lines = [line for line in run.stdout.splitlines() if line.startswith(("default_diffuse:", "cornell_box:"))]
     assert len(lines) == 2 and all("where they vary" in line and "took more" in line for line in lines), run.stdout
     assert "load average after" in run.stdout
+
+
+def test_the_denoised_comparison_over_seeds_renders_each_seed_and_takes_the_mean(tmp_path):
+    # --seeds renders each budget once per seed in both engines, and its table over the seeds is the
+    # mean of each column and ours over Cycles' denoised as the ratio of those means (the range: the
+    # seeds' own ratios), computed here again from summary.json.
+    import json
+
+    import numpy as np
+
+    from measure.imageio import read_exr
+    run = run_measure("denoised", "--scenes", "default_diffuse", "--seconds", "0.5", "--size", "32",
+                      "--reference-samples", "16", "--seeds", "1", "2", "--out", str(tmp_path))
+    assert run.returncode == 0, run.stderr[-3000:]
+    rows = json.loads((tmp_path / "summary.json").read_text())
+    assert [r["seed"] for r in rows] == [1, 2]
+    cycles = [read_exr(tmp_path / f"default_diffuse_0.5s_seed{seed}_cycles.exr") for seed in (1, 2)]
+    assert not np.array_equal(cycles[0], cycles[1]), "Cycles' seed did not reach its render"
+    assert all((tmp_path / f"default_diffuse_0.5s_seed{seed}_ours.exr").exists() for seed in (1, 2))
+    over = run.stdout[run.stdout.index("Over the seeds:"):]
+    (line,) = [line for line in over.splitlines() if line.startswith("| default_diffuse, whole")]
+    cells = [cell.strip() for cell in line.strip("|").split("|")]
+    errors = [r["rmse"]["whole"] for r in rows]
+    mean = {key: np.mean([e[key] for e in errors]) for key in ("cycles_denoised", "ours_denoised")}
+    ratios = [e["ours_denoised"] / e["cycles_denoised"] for e in errors]
+    assert cells[2] == "2"
+    assert cells[-1] == (f"{mean['ours_denoised'] / mean['cycles_denoised']:.2f} "
+                         f"({min(ratios):.2f}-{max(ratios):.2f})"), line
