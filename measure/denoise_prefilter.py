@@ -36,6 +36,9 @@ def rows_of(name, seconds, folder, size, reference_samples):
     regions = regions_of(name, region_masks, ref)
     # A run with --variant also wrote ours under other settings: that engine's columns too.
     engines = [e for e in ("cycles", "ours", "variant") if (folder / f"{name}_{seconds:g}s_{e}.exr").exists()]
+    if "ours" not in engines:  # e.g. a run with --seeds, whose files carry the seed in their names
+        raise SystemExit(f"{folder} has no {name}_{seconds:g}s_ours.exr: the study reads a measure.denoised run "
+                         f"without --seeds, of these scenes and --seconds")
     passes = {engine: _layers(folder / f"{name}_{seconds:g}s_{engine}.exr") for engine in engines}
     images = {}
     pairs = [(engine, engine) for engine in engines] + ([("ours", "cycles")] if "cycles" in engines else [])

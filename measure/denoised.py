@@ -17,10 +17,10 @@ the diffuse scenes, the long engine run for the glass), the default scene's Cycl
 the catalog scenes, over the whole image for the default scene (for the user scenes also without
 the reference's highlights, where it has some: metrics.without_highlights). Prints one line per render and
 the load average; writes --out/summary.json, headline.md (the README table) and
-error_vs_time_<scene>.png (raw and denoised, both engines). --variant renders ours a second time
-with other settings in the same run (its own columns). --seeds S1 S2 ... renders every budget once
-per seed (Cycles' seed and ours both S; without it Cycles' is 7 and ours its default) and adds a
-table over the seeds: each column's mean RMSE, and ours over Cycles' denoised as the ratio of those
+error_vs_time_<scene>.png (raw and denoised, both engines; not with --seeds). --variant renders ours
+a second time with other settings in the same run (its own columns). --seeds S1 S2 ... renders every
+budget once per seed (Cycles' seed and ours both S, never a seed of the Cycles references, whose
+samples Cycles would repeat; without it Cycles' is 7 and ours its default) and adds a table over the seeds: each column's mean RMSE, and ours over Cycles' denoised as the ratio of those
 means with the range of the seeds' own ratios (where one run decides nothing, as an HDRI's sun
 in a glossy sphere, whose denoised error moves twofold between Cycles' seeds).
 """
@@ -117,7 +117,7 @@ def cycles(scene, path, seconds, seed=None):
         if obj.type == "LIGHT":
             obj.visible_camera = False
     raw, denoised, wall = render(scene, path)
-    return raw, denoised, wall, {"samples": None}
+    return raw, denoised, wall, {"samples": None, "seed": scene.cycles.seed}
 
 
 def ours(scene, path, seconds, overrides=(), seed=None):
@@ -130,16 +130,28 @@ def ours(scene, path, seconds, overrides=(), seed=None):
     for name, value in overrides:
         setattr(s, name, type(getattr(s, name))(value))
     scene.view_layers[0].adaptive_ppm.use_pass_denoising_data = True
-    raw, denoised, wall = render(scene, path)
+    engine.keep_last_export = True  # to record the seed the engine rendered with
+    try:
+        raw, denoised, wall = render(scene, path)
+        engine_seed = engine.last_settings.seed if engine.last_settings is not None else None
+    finally:
+        engine.keep_last_export = False
+        engine.last_export = engine.last_settings = None
     stats = dict(engine.last_render_stats)
     if not stats.get("denoised"):
         raise SystemExit(f"our render was not denoised: {stats.get('denoise_message') or stats.get('error')}")
-    return raw, denoised, wall, {"passes": stats["passes"], "denoise_seconds": stats["denoise_seconds"]}
+    return raw, denoised, wall, {"passes": stats["passes"], "denoise_seconds": stats["denoise_seconds"],
+                                 "seed": engine_seed}
+
+
+# The Cycles seeds of the user scenes' references: a render with one of them repeats the
+# reference's samples, and its error against it reads low.
+REFERENCE_SEEDS = (0, 1)
 
 
 def default_scene_reference(name, size, samples, out):
     images = []
-    for seed in (0, 1):
+    for seed in REFERENCE_SEEDS:
         path = out / f"{name}_reference_{size}_{samples}spp_seed{seed}.exr"
         if not path.exists():
             scene, _ = build(name, size)
@@ -264,6 +276,8 @@ def main(argv=None) -> None:
     p.add_argument("--skip-cycles", action="store_true",
                    help="our renders only (a sweep of our settings; the Cycles columns are then NaN)")
     a = p.parse_args(argv)
+    if a.seeds and set(a.seeds) & set(REFERENCE_SEEDS):
+        p.error(f"--seeds: {sorted(set(a.seeds) & set(REFERENCE_SEEDS))} are the Cycles references' seeds")
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
     rows = []

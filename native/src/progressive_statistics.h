@@ -81,6 +81,10 @@ struct PixelStatistics {
 };
 static_assert(sizeof(PixelStatistics) == 64, "PixelStatistics is counted in state_bytes_per_pixel");
 
+// The error estimate takes the passes in blocks of these sizes (error_estimate.h).
+constexpr int kErrorBlockSizes = 3;
+constexpr uint32_t kErrorBlocks[kErrorBlockSizes] = {2, 4, 16};
+
 // For the error estimate (error_estimate.h), per pixel, luminance, kept only
 // with Settings::error_estimate: pass i's own estimate of the pixel is
 // c_i = d_i + q_i, d_i its camera part (emission, sampled direct light, final
@@ -89,10 +93,10 @@ static_assert(sizeof(PixelStatistics) == 64, "PixelStatistics is counted in stat
 // q and for d: the sum of the current, incomplete block, and the sum over the
 // complete blocks of (their mean)^2; and the sum of d_i^2 (blocks of 1).
 struct ErrorSums {
-    float photon_block[3] = {0, 0, 0};
-    float photon_block_square[3] = {0, 0, 0};
-    float camera_block[3] = {0, 0, 0};
-    float camera_block_square[3] = {0, 0, 0};
+    float photon_block[kErrorBlockSizes] = {0, 0, 0};
+    float photon_block_square[kErrorBlockSizes] = {0, 0, 0};
+    float camera_block[kErrorBlockSizes] = {0, 0, 0};
+    float camera_block_square[kErrorBlockSizes] = {0, 0, 0};
     float camera_square = 0;
     float bias = 0;         // sum of b_i
     float bias_square = 0;  // sum of b_i^2
@@ -108,9 +112,6 @@ inline uint64_t passes_of(const ErrorSums& e, uint64_t passes) {
     return e.stopped_after ? e.stopped_after : passes;
 }
 
-// The error estimate takes the passes in blocks of these sizes (error_estimate.h).
-constexpr int kErrorBlockSizes = 3;
-constexpr uint32_t kErrorBlocks[kErrorBlockSizes] = {2, 4, 16};
 
 struct Material;
 

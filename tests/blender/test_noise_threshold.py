@@ -41,7 +41,7 @@ def test_stops_at_the_first_pass_at_or_below_the_threshold(empty_file, tmp_path,
 
 
 def test_an_error_before_the_estimate_exists_does_not_stop_it(empty_file, tmp_path, scripted_engine):
-    # 0 until pass 3 is "not estimated yet" (the engine's first 7 passes): ignored, not a stop.
+    # 0 until pass 3 is "not estimated yet" (the engine's first 3 passes): ignored, not a stop.
     stats, _ = _render(tmp_path, scripted_engine, ErrorSequence([0.0, 0.0, 0.5, 0.5, 0.01], first_estimated=3),
                        noise_threshold=0.1, passes=0)
     assert stats["stop_reason"] == "noise_threshold" and stats["passes"] == 5

@@ -345,28 +345,34 @@ def test_the_guide_samples_study_prints_both_costs_for_each_scene():
 
 
 def test_the_denoised_comparison_over_seeds_renders_each_seed_and_takes_the_mean(tmp_path):
-    # --seeds renders each budget once per seed in both engines, and its table over the seeds is the
-    # mean of each column and ours over Cycles' denoised as the ratio of those means (the range: the
-    # seeds' own ratios), computed here again from summary.json.
+    # --seeds renders each budget once per seed in both engines (each row records the seed each
+    # engine rendered with, read back from Cycles' scene and from the native Settings of ours), and its
+    # table over the seeds is each column's mean and ours over Cycles' denoised as the ratio of those
+    # means (the range: the seeds' own ratios), computed here again from summary.json. The seeds of the
+    # Cycles references are refused.
     import json
 
     import numpy as np
-
-    from measure.imageio import read_exr
-    run = run_measure("denoised", "--scenes", "default_diffuse", "--seconds", "0.5", "--size", "32",
-                      "--reference-samples", "16", "--seeds", "1", "2", "--out", str(tmp_path))
+    budget = ["--scenes", "default_diffuse", "--seconds", "0.5", "--size", "32", "--reference-samples", "16",
+              "--out", str(tmp_path)]
+    refused = run_measure("denoised", *budget, "--seeds", "1", "2")
+    assert refused.returncode == 2 and "references' seeds" in refused.stderr, refused.stderr[-2000:]
+    run = run_measure("denoised", *budget, "--seeds", "2", "3")
     assert run.returncode == 0, run.stderr[-3000:]
     rows = json.loads((tmp_path / "summary.json").read_text())
-    assert [r["seed"] for r in rows] == [1, 2]
-    cycles = [read_exr(tmp_path / f"default_diffuse_0.5s_seed{seed}_cycles.exr") for seed in (1, 2)]
-    assert not np.array_equal(cycles[0], cycles[1]), "Cycles' seed did not reach its render"
-    assert all((tmp_path / f"default_diffuse_0.5s_seed{seed}_ours.exr").exists() for seed in (1, 2))
+    assert [(r["seed"], r["cycles_seed"], r["ours_seed"]) for r in rows] == [(2, 2, 2), (3, 3, 3)]
+    assert all((tmp_path / f"default_diffuse_0.5s_seed{seed}_{which}.exr").exists()
+               for seed in (2, 3) for which in ("cycles", "ours"))
     over = run.stdout[run.stdout.index("Over the seeds:"):]
-    (line,) = [line for line in over.splitlines() if line.startswith("| default_diffuse, whole")]
-    cells = [cell.strip() for cell in line.strip("|").split("|")]
+    lines = [line for line in over.splitlines() if line.startswith("| ")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    (line,) = [line for line in lines if line.startswith("| default_diffuse, whole")]
+    cells = dict(zip(header, (cell.strip() for cell in line.strip("|").split("|"))))
     errors = [r["rmse"]["whole"] for r in rows]
-    mean = {key: np.mean([e[key] for e in errors]) for key in ("cycles_denoised", "ours_denoised")}
+    mean = {key: np.mean([e[key] for e in errors]) for key in errors[0]}
     ratios = [e["ours_denoised"] / e["cycles_denoised"] for e in errors]
-    assert cells[2] == "2"
-    assert cells[-1] == (f"{mean['ours_denoised'] / mean['cycles_denoised']:.2f} "
-                         f"({min(ratios):.2f}-{max(ratios):.2f})"), line
+    assert cells["seeds"] == "2"
+    for key in ("cycles_raw", "cycles_denoised", "ours_raw", "ours_denoised"):
+        assert cells[key.replace("_", " ")] == f"{mean[key]:.3g}", (key, line)
+    assert cells["ours/Cycles denoised (range)"] == (f"{mean['ours_denoised'] / mean['cycles_denoised']:.2f} "
+                                                     f"({min(ratios):.2f}-{max(ratios):.2f})"), line

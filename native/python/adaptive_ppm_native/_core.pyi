@@ -157,7 +157,7 @@ class Settings:
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
     tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
-    error_estimate: bool         # False: keep the error estimate's per-pixel sums (52 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
+    error_estimate: bool         # False: keep the error estimate's per-pixel sums (68 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
     prompt_cancel: bool          # False: keep each pass's sums per pixel (60 bytes) so that cancel() stops even a pass's sweep at once (the viewport sets it)
 
 class Renderer:
