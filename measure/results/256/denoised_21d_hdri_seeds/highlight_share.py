@@ -3,11 +3,11 @@ sys.path.insert(0,'.')
 from measure.denoised import _layers
 from measure.imageio import read_exr
 from measure import metrics
-d='/work/out/hdri_seeds_fg'
+d='/work/out/hdri_seeds2_fg'
 ref=(read_exr(f'{d}/hdri_reference_256_2048spp_seed0.exr')[...,:3].astype(float)+read_exr(f'{d}/hdri_reference_256_2048spp_seed1.exr')[...,:3].astype(float))/2
 calm=metrics.without_highlights(ref)
 print('highlight pixels', (~calm).sum(), 'ref max', ref.max())
-for seed in (1,2,3,4):
+for seed in (2,3,4,5):
   for eng in ('cycles','ours','variant'):
     L=_layers(f'{d}/hdri_5s_seed{seed}_{eng}.exr')
     for kind in ('Noisy Image','Combined'):
