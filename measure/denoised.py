@@ -19,8 +19,8 @@ the reference's highlights, where it has some: metrics.without_highlights). Prin
 the load average; writes --out/summary.json, headline.md (the README table) and
 error_vs_time_<scene>.png (raw and denoised, both engines; not with --seeds). --variant renders ours
 a second time with other settings in the same run (its own columns). --seeds S1 S2 ... renders every
-budget once per seed (Cycles' seed and ours both S, never a seed of the Cycles references, whose
-samples Cycles would repeat; without it Cycles' is 7 and ours its default) and adds a table over the seeds: each column's mean RMSE, and ours over Cycles' denoised as the ratio of those
+budget once per seed (Cycles' seed and ours both S, never a seed its scene's reference was rendered
+with, whose samples the render would repeat; without it Cycles' is 7 and ours its default) and adds a table over the seeds: each column's mean RMSE, and ours over Cycles' denoised as the ratio of those
 means with the range of the seeds' own ratios (where one run decides nothing, as an HDRI's sun
 in a glossy sphere, whose denoised error moves twofold between Cycles' seeds).
 """
@@ -144,8 +144,7 @@ def ours(scene, path, seconds, overrides=(), seed=None):
                                  "seed": engine_seed}
 
 
-# The Cycles seeds of the user scenes' references: a render with one of them repeats the
-# reference's samples, and its error against it reads low.
+# The Cycles seeds of the user scenes' references (the catalog's say theirs: reference_seeds).
 REFERENCE_SEEDS = (0, 1)
 
 
@@ -173,6 +172,14 @@ def reference_of(name, size, reference_samples, out):
         ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(size))
         return ref, ref_var
     return default_scene_reference(name, size, reference_samples, out)
+
+
+def reference_seeds(name, size):
+    """The seeds the reference of `name` was rendered with (Cycles', or our engine's for the long engine
+    runs): a render with one of them repeats the reference's samples, and its error against it reads low."""
+    if name in catalog.NAMES:
+        return set(reference.best(name, reference.REFERENCE_DIR / str(size))[2].get("seeds", ()))
+    return set(REFERENCE_SEEDS)
 
 
 def regions_of(name, region_masks, ref):
@@ -276,8 +283,10 @@ def main(argv=None) -> None:
     p.add_argument("--skip-cycles", action="store_true",
                    help="our renders only (a sweep of our settings; the Cycles columns are then NaN)")
     a = p.parse_args(argv)
-    if a.seeds and set(a.seeds) & set(REFERENCE_SEEDS):
-        p.error(f"--seeds: {sorted(set(a.seeds) & set(REFERENCE_SEEDS))} are the Cycles references' seeds")
+    for name in a.scenes if a.seeds else ():
+        clash = set(a.seeds) & reference_seeds(name, a.size)
+        if clash:
+            p.error(f"--seeds: {sorted(clash)} rendered the reference of {name}: pick others")
     a.out.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {load_average()} ({os.cpu_count()} cores)", flush=True)
     rows = []

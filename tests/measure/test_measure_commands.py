@@ -348,15 +348,21 @@ def test_the_denoised_comparison_over_seeds_renders_each_seed_and_takes_the_mean
     # --seeds renders each budget once per seed in both engines (each row records the seed each
     # engine rendered with, read back from Cycles' scene and from the native Settings of ours), and its
     # table over the seeds is each column's mean and ours over Cycles' denoised as the ratio of those
-    # means (the range: the seeds' own ratios), computed here again from summary.json. The seeds of the
-    # Cycles references are refused.
+    # means (the range: the seeds' own ratios), computed here again from summary.json. The seeds a
+    # scene's reference was rendered with are refused (the user scenes' Cycles 0 and 1, the catalog's own).
     import json
 
     import numpy as np
     budget = ["--scenes", "default_diffuse", "--seconds", "0.5", "--size", "32", "--reference-samples", "16",
               "--out", str(tmp_path)]
     refused = run_measure("denoised", *budget, "--seeds", "1", "2")
-    assert refused.returncode == 2 and "references' seeds" in refused.stderr, refused.stderr[-2000:]
+    assert refused.returncode == 2 and "rendered the reference of default_diffuse" in refused.stderr, \
+        refused.stderr[-2000:]
+    # (at 256, where the catalog has references: refused before anything renders)
+    for scene, seed in (("occluded_plane", "2"), ("cornell_box", "101")):  # Cycles' 1, 2; the engine run's 101, 102
+        refused = run_measure("denoised", *budget, "--scenes", scene, "--size", "256", "--seeds", seed, "5")
+        assert refused.returncode == 2 and f"[{seed}] rendered the reference of {scene}" in refused.stderr, \
+            refused.stderr[-2000:]
     run = run_measure("denoised", *budget, "--seeds", "2", "3")
     assert run.returncode == 0, run.stderr[-3000:]
     rows = json.loads((tmp_path / "summary.json").read_text())
