@@ -1,12 +1,12 @@
 """The engine's error estimate against the actual error, and Noise Threshold's stop against Cycles',
 in one bpy process: `.venv/bin/python -m measure.error_estimate [--scenes ...] [--passes 30 100 300]
-[--thresholds 0.05 0.02 0.01] [--cap-seconds 120] [--size 256] [--out out/error_estimate]`.
+[--thresholds 0.05 0.02 0.01] [--cap-seconds 120] [--size 256] [--reference-dir D] [--out out/error_estimate]`.
 
 Scenes: the occluded plane and the Cornell box with glass (the catalog's, built in Blender by the
 add-on's builder) and Blender's default scene with the cube made Diffuse (measure.user_scenes),
 each with the add-on's defaults, as a user renders them. References as measure.denoised takes them
-(measure/references/<size>; the default scene's Cycles at --reference-samples spp, two seeds,
-cached in --out). Errors are of the luminance, the reference's own noise taken out.
+(measure/references/<size>, or --reference-dir for the catalog's; the default scene's Cycles at
+--reference-samples spp, two seeds, cached in --out). Errors are of the luminance, the reference's own noise taken out.
 
 1. Calibration. The scene exported by the add-on, rendered by the native Renderer to the largest
    of --passes; at each, per region (measure.masks: all, flat, edges, caustic, indirect; the default
@@ -60,11 +60,13 @@ def luminance(rgb):
     return np.asarray(rgb, np.float64)[..., :3] @ WEIGHTS
 
 
-def luminance_reference(name, size, samples, out):
-    """(reference luminance, the variance of its own noise) per pixel."""
+def luminance_reference(name, size, samples, out, directory=None):
+    """(reference luminance, the variance of its own noise) per pixel; a catalog scene's from
+    `directory` (default: measure/references/<size>)."""
     if name in catalog.NAMES:
-        reference.check_engine_build(name, reference.REFERENCE_DIR / str(size))
-        ref, ref_var, _ = reference.best(name, reference.REFERENCE_DIR / str(size))
+        directory = directory or reference.REFERENCE_DIR / str(size)
+        reference.check_engine_build(name, directory)
+        ref, ref_var, _ = reference.best(name, directory)
         # ref_var is ((seed1 - seed2) / 2)^2 per channel: the luminance's, with the channels' differences
         # of one sign (a photon or a path carries all three; independent channels would give the lower
         # bound sum w^2 var, measured to leave the glass box's actual error about 10% high at 100 passes).
@@ -325,6 +327,8 @@ def main(argv=None) -> None:
     p.add_argument("--cap-seconds", type=float, default=120.0)
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--reference-samples", type=int, default=2048)
+    p.add_argument("--reference-dir", type=Path, default=None,
+                   help="the catalog scenes' references (default measure/references/<size>)")
     p.add_argument("--out", type=Path, default=Path("out/error_estimate"))
     p.add_argument("--seeds", type=int, default=0, help="part 3: independent seeds per scene (0: skip it)")
     p.add_argument("--seed-size", type=int, default=128)
@@ -337,7 +341,7 @@ def main(argv=None) -> None:
     calibration, stops, spreads, trades = [], [], [], []
     if a.tile_stop:
         for name in a.scenes:
-            ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out)
+            ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out, a.reference_dir)
             trades += [tile_stop_trade(name, a.size, t, a.cap_seconds, ref, ref_var) for t in a.thresholds]
         (a.out / "tile_stop.json").write_text(json.dumps(trades, indent=1))
         print(f"load average after: {load_average()}")
@@ -345,7 +349,7 @@ def main(argv=None) -> None:
     for name in a.scenes if a.seeds else ():
         spreads.append(seed_spread(name, a.seed_size, a.seed_passes, a.seeds))
     for name in a.scenes if not a.only_seeds else ():
-        ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out)
+        ref, ref_var = luminance_reference(name, a.size, a.reference_samples, a.out, a.reference_dir)
         rows, lit = calibrate(name, a.size, set(a.passes), ref, ref_var, a.out)
         calibration += rows
         mean_ref = float(np.mean(ref[lit]))

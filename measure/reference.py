@@ -57,6 +57,9 @@ def best(name: str, directory: Path = REFERENCE_DIR) -> tuple[np.ndarray, np.nda
     """The reference the measurements use for `name` (see module doc)."""
     if catalog.diffuse_name(name) == name and paths(name, "cycles", directory)[0].exists():
         return load(name, "cycles", directory)
+    if not paths(name, "engine", directory)[0].exists():
+        sys.exit(f"reference: none of {name} in {directory}: make it with "
+                 f"`python -m measure.reference --scenes {name} --dir {directory}` (and its --size)")
     return load(name, "engine", directory)
 
 

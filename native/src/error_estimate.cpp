@@ -22,14 +22,20 @@ constexpr double kPlanReach = 2.0;
 
 // The block sizes the estimate takes the passes in, by the passes run: the
 // photon part's spread and the camera part's upper size are kErrorBlocks[high]
-// (-1: single passes), the camera part's lower size kErrorBlocks[low]. Each
-// level holds from `from` passes on (two blocks of 2, two of 4, four of 16),
-// the latest whose `from` the passes reach.
+// (kSinglePasses: blocks of 1), the camera part's lower size kErrorBlocks[low]
+// (kNoLowerSize: none, so its exponent is not measured: tile_convergence). Each level holds from `from`
+// passes on (two single passes, two blocks of 2, two of 4, four of 16), the
+// latest whose `from` the passes reach.
+constexpr int kSinglePasses = -1, kNoLowerSize = -2;
 struct BlockLevel {
     int high, low;
     uint64_t from;
 };
-constexpr BlockLevel kBlockLevels[] = {{0, -1, 4}, {1, -1, 8}, {2, 1, 64}};
+constexpr BlockLevel kBlockLevels[] = {
+    {kSinglePasses, kNoLowerSize, 2}, {0, kSinglePasses, 4}, {1, kSinglePasses, 8}, {2, 1, 64}};
+
+// The passes in a block of level `size_index` (kErrorBlocks, or kSinglePasses).
+uint64_t block_size(int size_index) { return size_index == kSinglePasses ? 1 : kErrorBlocks[size_index]; }
 
 // The level of kBlockLevels for `passes` (-1: fewer than its first).
 int block_level(uint64_t passes) {
@@ -62,19 +68,22 @@ struct CameraSpread {
     double ratio = 1;  // b_hi / b_lo
 };
 
+// A part's V(b) at the blocks of size index `size` (kErrorBlocks or kSinglePasses): `block` and
+// `block_square` its ErrorSums arrays, `single_square` its sum of squares.
+double part_spread(double sum, const float* block, const float* block_square, float single_square, int size,
+                   uint64_t passes) {
+    if (size == kSinglePasses) return block_variance(sum, 0.0, single_square, 1, passes);
+    return block_variance(sum, block[size], block_square[size], kErrorBlocks[size], passes);
+}
+
 CameraSpread camera_spread(const PixelStatistics& p, const ErrorSums& e, uint64_t passes, int level) {
     const double sum = camera_sum(p, passes);
     const BlockLevel& sizes = kBlockLevels[level];
     CameraSpread s;
-    s.high = block_variance(sum, e.camera_block[sizes.high], e.camera_block_square[sizes.high], kErrorBlocks[sizes.high],
-                            passes);
-    if (sizes.low >= 0) {
-        s.low = block_variance(sum, e.camera_block[sizes.low], e.camera_block_square[sizes.low], kErrorBlocks[sizes.low],
-                               passes);
-        s.ratio = static_cast<double>(kErrorBlocks[sizes.high]) / kErrorBlocks[sizes.low];
-    } else {
-        s.low = block_variance(sum, 0.0, e.camera_square, 1, passes);
-        s.ratio = kErrorBlocks[sizes.high];
+    s.high = part_spread(sum, e.camera_block, e.camera_block_square, e.camera_square, sizes.high, passes);
+    if (sizes.low != kNoLowerSize) {
+        s.low = part_spread(sum, e.camera_block, e.camera_block_square, e.camera_square, sizes.low, passes);
+        s.ratio = static_cast<double>(block_size(sizes.high)) / static_cast<double>(block_size(sizes.low));
     }
     return s;
 }
@@ -102,6 +111,11 @@ double tile_convergence(const std::vector<PixelStatistics>& pixels, const std::v
     const uint64_t n = passes_of(errors[static_cast<size_t>(t.y0) * width + t.x0], passes);
     const int level = block_level(n);
     if (level < 0) return 0.0;
+    // Single passes alone (passes 2 and 3) give no exponent; the first points of each pixel's scrambled
+    // Sobol sequence are stratified, so it is taken as the clamp's: measured on the default scene at
+    // 512x512, 0 left the estimate at passes 2 and 3 1.82x and 1.56x the actual error, 1 1.28x and
+    // 0.90x (measure/results/512/error_estimate_from_pass_2).
+    if (kBlockLevels[level].low == kNoLowerSize) return kMaxDelta;
     double low = 0, high = 0, ratio = 1;
     for (int y = t.y0; y < t.y1; ++y)
         for (int x = t.x0; x < t.x1; ++x) {
@@ -138,11 +152,11 @@ PixelError pixel_error(const PixelStatistics& p, const ErrorSums& sums, uint64_t
     }
     const double n = static_cast<double>(passes);
     const int high = kBlockLevels[level].high;
-    const double size = kErrorBlocks[high];
+    const double size = static_cast<double>(block_size(high));
     // The photon part's sum: every pass's c_i less the camera parts.
     const double camera = camera_sum(p, passes), photon = n * luminance - camera;
     const double photon_variance =
-        block_variance(photon, sums.photon_block[high], sums.photon_block_square[high], kErrorBlocks[high], passes);
+        part_spread(photon, sums.photon_block, sums.photon_block_square, sums.photon_square, high, passes);
     const double camera_variance = camera_spread(p, sums, passes, level).high * std::pow(size / n, delta);
     e.variance = photon_variance + camera_variance;
     e.bias = sums.bias / n;

@@ -24,8 +24,8 @@
 // passes overestimated the standard deviation 1.7x in the caustic of the
 // Cornell box with glass, blocks of 4 1.05x, of 16 1.02x (1.00 where the light
 // is indirect). So V_q takes blocks of b = 16 from 4 such blocks (64 passes),
-// before that of 4 from 2 blocks (8 passes), and of 2 from 2 blocks (4
-// passes): fewer blocks make a noisier estimate per pixel, not a biased one
+// before that of 4 from 2 blocks (8 passes), of 2 from 2 blocks (4
+// passes), and single passes from 2: fewer blocks make a noisier estimate per pixel, not a biased one
 // (and the image's, pooled over its pixels, stays steady). The drift of the blocks' means as
 // their bias shrinks adds to the spread, so V_q errs high, not low.
 // V_d: the camera part (emission, sampled direct light, final gathering) is
@@ -39,7 +39,9 @@
 //   V_d = V_d(b_hi) (b_hi / n)^delta,
 //   delta = ln(V_d(b_lo) / V_d(b_hi)) / ln(b_hi / b_lo), clamped to [0, 1],
 //
-// (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, (1, 2) from 4, with delta taken
+// (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, (1, 2) from 4, and at
+// passes 2 and 3 b_hi = 1 with delta taken as 1 (no second size to measure it; early
+// Sobol points are stratified: error_estimate.cpp, tile_convergence), with delta taken
 // over 16x16 tiles of pixels (the sums of their V_d(b)) because one pixel's
 // is too noisy. delta = 0 is independent passes; a smooth integrand under a
 // scrambled Sobol sequence tends to 2 (variance 1/n^3), but the slope is not
@@ -70,7 +72,7 @@ struct PixelError {
 // over and that Noise Threshold stops (Settings::tile_stop_threshold); a
 // tile's pixels stop together, so they have the same passes.
 constexpr int kErrorTile = 16;
-// Tiles stop from this many passes on (the estimate exists from 4).
+// Tiles stop from this many passes on (the estimate exists from 2).
 constexpr uint64_t kTileStopMinPasses = 16;
 
 // Tile `index` (row by row of tiles) of a width x height image: pixels

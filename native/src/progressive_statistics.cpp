@@ -131,6 +131,7 @@ void update_pixel(PixelStatistics& p, ErrorSums* e, const PassSums& r, const Alp
     }
     if (e) {
         e->camera_square += camera_part * camera_part;
+        e->photon_square += photon_part * photon_part;
         add_to_blocks(e->photon_block, e->photon_block_square, photon_part, complete);
         add_to_blocks(e->camera_block, e->camera_block_square, camera_part, complete);
     }

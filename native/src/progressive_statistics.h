@@ -91,13 +91,14 @@ constexpr uint32_t kErrorBlocks[kErrorBlockSizes] = {2, 4, 16};
 // gathering: from the pixel's own sample stream) and q_i its photon part; b_i
 // is its kernel bias estimate (kernels.h). Per block size kErrorBlocks[l], for
 // q and for d: the sum of the current, incomplete block, and the sum over the
-// complete blocks of (their mean)^2; and the sum of d_i^2 (blocks of 1).
+// complete blocks of (their mean)^2; and the sums of d_i^2 and q_i^2 (blocks of 1).
 struct ErrorSums {
     float photon_block[kErrorBlockSizes] = {0, 0, 0};
     float photon_block_square[kErrorBlockSizes] = {0, 0, 0};
     float camera_block[kErrorBlockSizes] = {0, 0, 0};
     float camera_block_square[kErrorBlockSizes] = {0, 0, 0};
     float camera_square = 0;
+    float photon_square = 0;  // sum of q_i^2 (blocks of 1: the estimate's passes 2 and 3)
     float bias = 0;         // sum of b_i
     float bias_square = 0;  // sum of b_i^2
     // Stopped by Settings::tile_stop_threshold (which needs the error estimate): the passes and the
@@ -105,7 +106,7 @@ struct ErrorSums {
     uint32_t stopped_after = 0;
     float stopped_photons = 0;  // (float: 1e-7 of the photons, a stop's normalisation)
 };
-static_assert(sizeof(ErrorSums) == 68, "ErrorSums is counted in state_bytes_per_pixel");
+static_assert(sizeof(ErrorSums) == 72, "ErrorSums is counted in state_bytes_per_pixel");
 
 // The passes a pixel's sums are over, `passes` having run (its error sums say when it stopped).
 inline uint64_t passes_of(const ErrorSums& e, uint64_t passes) {

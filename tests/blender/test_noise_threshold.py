@@ -41,7 +41,7 @@ def test_stops_at_the_first_pass_at_or_below_the_threshold(empty_file, tmp_path,
 
 
 def test_an_error_before_the_estimate_exists_does_not_stop_it(empty_file, tmp_path, scripted_engine):
-    # 0 until pass 3 is "not estimated yet" (the engine's first 3 passes): ignored, not a stop.
+    # 0 until pass 3 is "not estimated yet" (as the engine's first pass is): ignored, not a stop.
     stats, _ = _render(tmp_path, scripted_engine, ErrorSequence([0.0, 0.0, 0.5, 0.5, 0.01], first_estimated=3),
                        noise_threshold=0.1, passes=0)
     assert stats["stop_reason"] == "noise_threshold" and stats["passes"] == 5
@@ -84,7 +84,7 @@ def test_the_engines_estimate_stops_the_render_by_itself(empty_file, tmp_path, s
     assert stats["stop_reason"] == "noise_threshold", history[-3:]
     assert history[-1][0] == stats["passes"] and history[-1][2] <= 0.25
     assert all(e > 0.25 for _, _, e in history[:-1]), "it stops at the first pass at or below the threshold"
-    assert history[0][0] == 4, "the estimate exists from the second block of 2 passes"
+    assert history[0][0] == 2, "the estimate exists from the second pass"
 
 
 def test_the_error_pass_is_in_the_exr_finite_and_non_negative(empty_file, tmp_path, scripted_engine):

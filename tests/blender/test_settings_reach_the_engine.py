@@ -58,10 +58,10 @@ SCENE_ROWS = {
     "passes": Row(2, stats={"passes": 2, "stop_reason": "passes"}),
     # 0.25 s per pass on the scripted clock: the limit of 0.5 s is reached as pass 2 ends.
     "time_limit": Row(0.5, stats={"passes": 2, "stop_reason": "time_limit"}),
-    # The estimate exists from pass 4 (two blocks of 2 passes); on this 8x8 box it is below 0.9 there, so
-    # the render stops at pass 4, where the base render goes on to its 40 passes. Only a render that
+    # The estimate exists from pass 2 (two single passes); on this 8x8 box it is below 0.9 there, so
+    # the render stops at pass 2, where the base render goes on to its 40 passes. Only a render that
     # stops by it (or writes the Error pass) keeps the error estimate's sums.
-    "noise_threshold": Row(0.9, final={"error_estimate": True}, stats={"passes": 4, "stop_reason": "noise_threshold"},
+    "noise_threshold": Row(0.9, final={"error_estimate": True}, stats={"passes": 2, "stop_reason": "noise_threshold"},
                            also={"passes": 40}),
     "viewport_passes": Row(3, viewport_passes=3),
     "viewport_photons_per_pass": Row(300, viewport={"photons_per_pass": 300}),
@@ -277,7 +277,7 @@ OPTION_ROWS = {
     "--time-limit": OptionRow(["0.2"], stats={"stop_reason": "time_limit"}, drop=("--passes",)),
     # Alone, a noise threshold renders until the estimate is below it (the scene's pass count is set to 0).
     "--noise-threshold": OptionRow(["0.9"], final={"error_estimate": True},
-                                   stats={"passes": 4, "stop_reason": "noise_threshold"}, drop=("--passes",)),
+                                   stats={"passes": 2, "stop_reason": "noise_threshold"}, drop=("--passes",)),
     "--seed": OptionRow(["7"], final={"seed": 7}),
     "--direct-light": OptionRow(["photons"], final={"direct_light": 'PHOTONS'}),
     "--indirect-light": OptionRow(["final_gather"], final={"indirect_light": 'FINAL_GATHER'}),

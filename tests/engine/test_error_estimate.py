@@ -132,14 +132,14 @@ def test_bias_part_matches_the_measured_bias_of_a_fixed_radius():
 
 def test_without_the_error_estimate_the_image_is_the_same_and_the_state_smaller():
     # The error estimate's sums only watch the passes: a renderer that keeps none renders bitwise the
-    # same image and maps, holds 68 bytes a pixel less, and says so when asked for an error.
+    # same image and maps, holds 72 bytes a pixel less, and says so when asked for an error.
     scene = point_light_plane()
     kept, lean = (render(scene, 12, 3, error_estimate=flag) for flag in (True, False))
     assert np.array_equal(read_image(kept), read_image(lean))
     for name in ("alpha", "radius", "s", "photon_count"):
         assert np.array_equal(read_map(kept, name), read_map(lean, name)), name
     bytes_per_pixel = {r: r.stats()["state_bytes_per_pixel"] for r in (kept, lean)}
-    assert bytes_per_pixel[kept] - bytes_per_pixel[lean] == 68
+    assert bytes_per_pixel[kept] - bytes_per_pixel[lean] == 72
     assert bytes_per_pixel[lean] == ppm.state_bytes_per_pixel(lean.settings) == ppm.state_bytes_per_pixel() == 64
     assert kept.error_estimate()["estimated"]
     for ask in (lean.error_estimate, lambda: read_map(lean, "error"), lambda: read_map(lean, "bias")):
@@ -149,11 +149,11 @@ def test_without_the_error_estimate_the_image_is_the_same_and_the_state_smaller(
         ppm.Settings(error_estimate=False, tile_stop_threshold=0.05).validate()
 
 
-def test_the_estimate_exists_from_the_second_block_of_two_passes():
-    # Before two complete blocks of 2 passes the spread is unknown and each pixel's error is taken as its
-    # luminance (nothing can stop on it); from pass 4 the blocks of 2 give it (error_estimate.h), so that
-    # Noise Threshold can stop a scene that converges in a handful of passes.
-    r = render(point_light_plane(), 3, 1)
+def test_the_estimate_exists_from_two_passes():
+    # After one pass the spread is unknown and each pixel's error is taken as its luminance (nothing can
+    # stop on it); from pass 2 the single passes give it (error_estimate.h), so that Noise Threshold can
+    # stop a scene that converges in a handful of passes.
+    r = render(point_light_plane(), 1, 1)
     lit = luminance(read_image(r)) > 0
     assert not r.error_estimate()["estimated"]
     assert np.allclose(read_map(r, "error")[lit], luminance(read_image(r))[lit], rtol=1e-5)

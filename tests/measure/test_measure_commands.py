@@ -123,6 +123,24 @@ def test_the_error_estimate_benchmark_runs_from_measure(tmp_path):
     assert "load average before" in run.stdout and "| default_diffuse | 0.5 |" in (tmp_path / "table.md").read_text()
 
 
+def test_the_error_estimate_benchmark_takes_a_catalog_reference_from_the_folder_given(tmp_path):
+    # No reference of the occluded plane at 32x32 is kept: without --reference-dir the run says where
+    # none is and how to make one; with a quick one made into a folder, it measures against that.
+    common = ["--scenes", "occluded_plane", "--size", "32", "--passes", "4", "--thresholds"]
+    missing = run_measure("error_estimate", *common, "--out", str(tmp_path / "without"))
+    assert missing.returncode != 0 and "reference: none of occluded_plane in" in missing.stderr, missing.stderr[-2000:]
+    assert "measure.reference --scenes occluded_plane" in missing.stderr
+    made = run_measure("reference", "--size", "32", "--quick", "--scenes", "occluded_plane", "--cycles-only",
+                       "--no-agreement", "--dir", str(tmp_path / "references"))
+    assert made.returncode == 0, made.stderr[-3000:]
+    run = run_measure("error_estimate", *common, "--reference-dir", str(tmp_path / "references"),
+                      "--out", str(tmp_path / "with"))
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    import json
+    (row,) = json.loads((tmp_path / "with" / "summary.json").read_text())["calibration"]
+    assert row["passes"] == 4 and math.isfinite(row["regions"]["all"]["ratio"]), row
+
+
 def test_the_error_estimate_benchmarks_other_parts_run(tmp_path):
     # Part 3 (the spread of passes and blocks against independent seeds) and part 4 (what stopping
     # finished tiles buys), each on the default scene at 16x16 or 32x32.

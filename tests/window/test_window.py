@@ -118,7 +118,7 @@ def test_f12_puts_the_image_in_the_render_result(window_session):
     stats = session["last_render_stats"]
     # The final-render settings the viewport step changed (and the viewport ignored) reach F12: Noise
     # Threshold 0.1 stops it by itself, before its 400 passes, and the status line says the estimate.
-    assert stats["stop_reason"] == "noise_threshold" and 4 <= stats["passes"] < 400, stats
+    assert stats["stop_reason"] == "noise_threshold" and 2 <= stats["passes"] < 400, stats
     assert not stats.get("error") and not stats["cancelled"], stats
     assert re.search(r"Error (0\.0\d*|0\.1) / 0\.1 ", stats["progress_line"]), stats["progress_line"]
     image = oiio.ImageBuf(str(output / session["render_result_file"]))
