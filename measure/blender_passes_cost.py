@@ -11,13 +11,14 @@ not included.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import numpy as np
 
 import adaptive_ppm_native as native
 from adaptive_ppm_native import scenes
+
+from .machine_load import load_average
 
 SAMPLES = 16  # adaptive_ppm_addon.blender_passes.SAMPLES (the add-on imports bpy; this does not)
 LEVELS = 6    # Blender's default Cryptomatte Levels
@@ -34,7 +35,7 @@ def main(argv=None) -> None:
     renderer = native.Renderer(spec.native_scene(), spec.native_camera(width, height),
                                native.Settings(photons_per_pass=args.photons, threads=0))
     print(f"cornell_box at {width}x{height}, {args.photons} photons per pass, {SAMPLES} paths a pixel for the passes")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average before: {load_average()}")
     renderer.run_pass()  # first-pass allocations
     pass_seconds, trace_seconds = [], []
     shapes = dict(depth=(), position=(3,), normal=(3,), object_index=(), material_index=(), mist=(),
@@ -55,7 +56,7 @@ def main(argv=None) -> None:
           + ", ".join(f"{s:.3f}" for s in trace_seconds))
     print(f"passes / one render pass: {min(trace_seconds) / min(pass_seconds):.2f}")
     print(f"the engine's arrays for them: {bytes_per_pixel:.0f} bytes a pixel")
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

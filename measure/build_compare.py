@@ -26,6 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .machine_load import load_average
+
 BUILT_IN_SCENES = ("cornell_box_diffuse", "cornell_box", "occluded_plane")
 BLENDER_SCENES = ("default_diffuse", "default_principled")
 SCENES = BUILT_IN_SCENES + BLENDER_SCENES
@@ -125,7 +127,7 @@ def main(argv=None) -> None:
     seconds = {name: [] for name in builds}
     modules = {}
     print(f"{args.scene} at {width}x{height}, {args.photons} photons per pass, {args.passes} passes a run")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average before: {load_average()}")
     scratch = tempfile.TemporaryDirectory()
     image_paths = {name: os.path.join(scratch.name, f"{name}.npy") for name in builds} if args.images else {}
     for _ in range(args.rounds):
@@ -145,7 +147,7 @@ def main(argv=None) -> None:
     print(f"this / other, best time per pass: {min(seconds['this']) / min(seconds['other']):.3f}")
     if image_paths:
         _compare_images(image_paths, args.scene, (width, height))
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

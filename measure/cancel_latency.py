@@ -12,9 +12,10 @@ cancel() to run_pass() returning is recorded. Printed with the load average.
 from __future__ import annotations
 
 import argparse
-import os
 import threading
 import time
+
+from .machine_load import load_average
 
 
 def _latencies(native, spec, width: int, height: int, photons: int, trials: int, prompt_cancel: bool):
@@ -51,12 +52,12 @@ def main(argv=None) -> None:
     spec = {"cornell_box": scenes.cornell_box, "occluded_plane": scenes.occluded_plane}[a.scene]()
     width, height = (int(v) for v in a.resolution.lower().split("x"))
     print(f"{a.scene} at {width}x{height}, {a.photons} photons per pass, {a.trials} cancels spread over a pass")
-    print("load average before: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
+    print("load average before: " + load_average())
     for prompt_cancel in (False, True):
         pass_seconds, waits, kept = _latencies(native, spec, width, height, a.photons, a.trials, prompt_cancel)
         print(f"prompt_cancel {prompt_cancel}: a pass {pass_seconds:.3f} s; cancel() to return: mean "
               f"{sum(waits) / len(waits):.3f} s, longest {max(waits):.3f} s; passes kept {kept} of {len(waits)}")
-    print("load average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
+    print("load average after: " + load_average())
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ import numpy as np
 from adaptive_ppm_addon import oidn
 
 from . import catalog, masks as masks_mod, metrics
-from .denoised import ALL_SCENES, _layers, load_average, reference_of, regions_of
+from .denoised import ALL_SCENES, _layers, reference_of, regions_of
+from .machine_load import load_average
 
 
 def rows_of(name, seconds, folder, size, reference_samples):

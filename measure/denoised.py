@@ -38,15 +38,12 @@ import numpy as np
 from . import catalog, masks as masks_mod, metrics, reference, user_scenes
 from .cycles import configure_reference_cycles
 from .imageio import read_exr
+from .machine_load import load_average
 
 # The catalog scenes and the user scenes of measure.user_scenes (the default four by default).
 SCENES = ("cornell_box", "cornell_box_diffuse", "occluded_plane", "default_diffuse")
 ALL_SCENES = catalog.NAMES + user_scenes.SCENES
 ENGINES = ("cycles", "ours")
-
-
-def load_average() -> str:
-    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def build(name, size):

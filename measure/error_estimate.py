@@ -47,7 +47,8 @@ import numpy as np
 
 from . import catalog, metrics, reference, user_scenes
 from .cycles import configure_reference_cycles
-from .denoised import build, default_scene_reference, load_average
+from .denoised import build, default_scene_reference
+from .machine_load import load_average
 from .imageio import read_exr
 from .masks import REGIONS
 

@@ -23,9 +23,10 @@ times the gradient.
 from __future__ import annotations
 
 import argparse
-import os
 
 import numpy as np
+
+from .machine_load import load_average
 
 DENSITIES = (0.1, 1.0, 10.0, 100.0)  # photons per pass in the starting disk
 ALPHAS = (0.5, 0.95)
@@ -128,7 +129,7 @@ def main(argv=None) -> None:
     parser.add_argument("--pixels", type=int, default=2000)
     args = parser.parse_args(argv)
     print(f"{args.pixels} pixels, {args.passes} passes; load average before: "
-          "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+          + load_average())
     print("| photons per disk per pass | alpha | pass | photon estimate: float32 error median / max | "
           "its own noise | direct mean: float32 error median / max | variance of the mean: float32 error "
           "median / max |")

@@ -10,12 +10,13 @@ means of the mean over seeds, relative to 2.0, with the seeds' spread of the ima
 from __future__ import annotations
 
 import argparse
-import os
 
 import adaptive_ppm_native as native
 import numpy as np
 
 from adaptive_ppm_native import scenes
+
+from .machine_load import load_average
 
 EXPECTED = 2.0
 BLOCK = 8
@@ -43,7 +44,7 @@ def main(argv=None) -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4])
     a = p.parse_args(argv)
     spec = scenes.furnace(emission=1.0, albedo=0.5)
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average before: {load_average()}")
     for direct, indirect in MODES:
         mode = f"direct {direct}, indirect {indirect}"
         images = [render(spec, a.size, a.passes, seed, direct, indirect)[0] for seed in a.seeds]
@@ -54,7 +55,7 @@ def main(argv=None) -> None:
               f"({mean.mean() / EXPECTED - 1:+.2%}, seeds' standard error {spread / EXPECTED:.2%}), 8x8 blocks "
               f"{blocks.min():.4f} to {blocks.max():.4f} ({blocks.min() / EXPECTED - 1:+.2%} to "
               f"{blocks.max() / EXPECTED - 1:+.2%})", flush=True)
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the load average.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import bpy  # first: before anything that loads native libraries
@@ -22,6 +21,7 @@ import numpy as np
 from adaptive_ppm_addon.denoising import FEATURE_SAMPLES
 
 from .program_scenes import LIT_MATERIALS, cube_and_sphere_scene, with_program_materials
+from .machine_load import load_average
 
 
 def _blender_scene(name, size):
@@ -70,7 +70,7 @@ def main(argv=None) -> None:
     adaptive_ppm_addon.register()
     native = import_native()
     print(f"{args.size}x{args.size}: guides of {FEATURE_SAMPLES} paths a pixel, and {args.varying} where they vary")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()), flush=True)
+    print(f"load average before: {load_average()}", flush=True)
     for name in args.scenes:
         renderer = renderer_of(name, args.size, native)
         start = time.perf_counter()
@@ -82,7 +82,7 @@ def main(argv=None) -> None:
         print(f"{name}: guides {plain:.3f} s, with {args.varying} where they vary {more:.3f} s "
               f"({more / plain:.2f}x); pixels that took more: {100 * changed:.1f}%; one render pass "
               f"{pass_seconds:.3f} s", flush=True)
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

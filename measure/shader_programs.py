@@ -12,7 +12,6 @@ Prints the load average before and after."""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
@@ -26,6 +25,7 @@ if str(ROOT) not in sys.path:
 
 from .block_agreement import render_agreement  # noqa: E402
 from .program_scenes import LIT_MATERIALS, cube_and_sphere_scene, with_program_materials  # noqa: E402
+from .machine_load import load_average  # noqa: E402
 
 
 def fresh_scene(material, size, constant=False):
@@ -78,7 +78,7 @@ def main(argv=None) -> None:
     import adaptive_ppm_addon
     adaptive_ppm_addon.register()
     print(f"cube and sphere over a floor, {args.size}x{args.size}, {args.photons} photons per pass")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average before: {load_average()}")
     with tempfile.TemporaryDirectory() as directory:
         for material in args.materials:
             program, twin, compiled = seconds_per_pass(material, args.size, args.rounds, args.photons)
@@ -87,7 +87,7 @@ def main(argv=None) -> None:
             print(f"{material}: program compiled {compiled}; {program:.4f} s per pass with it, {twin:.4f} s "
                   f"without (best of {args.rounds}): {program / twin:.3f}x")
             print(f"  {report}; noise part of the tolerance {noise:.3f} of the signal")
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

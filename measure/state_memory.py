@@ -20,6 +20,8 @@ import os
 import subprocess
 import sys
 
+from .machine_load import load_average
+
 GIB = 2**30
 
 
@@ -91,13 +93,13 @@ def main(argv=None) -> None:
         print(json.dumps(_child(a.scene, width, height, a.passes, a.photons, not a.without_error_estimate)))
         return
     print(f"{a.scene} at {width}x{height}, {a.photons} photons per pass, {a.passes} passes")
-    print("load average before: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
+    print("load average before: " + load_average())
     _print("this build, keeping the error estimate", _run(sys.executable, a), width * height)
     _print("this build, without the error estimate", _run(sys.executable, a, error_estimate=False), width * height)
     if a.other:
         _print("other build, keeping the error estimate", _run(a.other, a), width * height)
         _print("other build, without the error estimate", _run(a.other, a, error_estimate=False), width * height)
-    print("load average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
+    print("load average after: " + load_average())
 
 
 if __name__ == "__main__":

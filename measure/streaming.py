@@ -23,10 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout,
 
 import adaptive_ppm_addon  # noqa: E402
 from adaptive_ppm_addon import builtin_scene, engine  # noqa: E402
-
-
-def _load():
-    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+from measure.machine_load import load_average  # noqa: E402
 
 
 def measure(scene, photons_per_pass, seconds):
@@ -44,7 +41,7 @@ def measure(scene, photons_per_pass, seconds):
     print(f"{photons_per_pass:>9,} photons per pass: {stats['passes']:4d} passes in {stats['render_seconds']:6.2f} s, "
           f"{refreshes:3d} refreshes of {1000 * stats['streaming_seconds'] / refreshes:6.1f} ms on average, "
           f"streaming {stats['streaming_seconds']:.3f} s = {share:.2%} of the render (target < 5%)   "
-          f"load average {_load()}", flush=True)
+          f"load average {load_average()}", flush=True)
     return share
 
 
@@ -66,7 +63,7 @@ def main(argv=None):
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     print(f"Blender {bpy.app.version_string}: streaming at {width}x{height}, Cornell box, {args.seconds:g} s per "
-          f"render, {os.cpu_count()} cores; load average before {_load()}", flush=True)
+          f"render, {os.cpu_count()} cores; load average before {load_average()}", flush=True)
     for photons in args.photons:
         measure(scene, photons, args.seconds)
     if args.blender:

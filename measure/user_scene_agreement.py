@@ -8,7 +8,6 @@ add-on's defaults otherwise) against two Cycles seeds of --samples samples, in t
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 from pathlib import Path
@@ -21,6 +20,7 @@ if str(ROOT) not in sys.path:
 
 from .block_agreement import render_agreement  # noqa: E402
 from .user_scenes import SCENES, build  # noqa: E402
+from .machine_load import load_average  # noqa: E402
 
 
 def main(argv=None) -> None:
@@ -35,13 +35,13 @@ def main(argv=None) -> None:
     adaptive_ppm_addon.register()
     print(f"Blender {bpy.app.version_string}; {args.size}x{args.size}; ours {args.seeds} seeds x {args.passes} "
           f"passes, Cycles 2 seeds x {args.samples} samples")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average before: {load_average()}")
     with tempfile.TemporaryDirectory() as directory:
         for name in args.scenes:
             share, report, noise = render_agreement(lambda: build(name), args.size, args.seeds, args.passes,
                                                     args.samples, Path(directory), name)
             print(f"{report}; noise part of the tolerance {noise:.3f} of the signal")
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

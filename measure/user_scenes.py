@@ -43,6 +43,7 @@ import numpy as np
 from . import metrics
 from .cycles import configure_reference_cycles
 from .imageio import read_exr, write_exr
+from .machine_load import load_average
 
 SCENES = ("default_diffuse", "default_principled", "spot_floor", "many_lights", "hdri", "leaves")
 MODES = ("direct", "full", "full_photons")
@@ -282,7 +283,7 @@ def main(argv=None) -> None:
     p.add_argument("--out", type=Path, default=Path("out/user_scenes"))
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(f"load average before: {load_average()} ({os.cpu_count()} cores)")
     rows = []
     for name in a.scenes:
         for mode in a.modes:
@@ -328,7 +329,7 @@ def main(argv=None) -> None:
                   f"ours {row['ours_rmse_geometry']:.3g}, without the highlights ({int((~calm).sum())} pixels) "
                   f"Cycles {row['cycles_rmse_no_highlights']:.3g} ours {row['ours_rmse_no_highlights']:.3g}, near-black lit pixels Cycles {row['cycles_black']:.2%} "
                   f"ours {row['ours_black']:.2%}, photon use {row['photon_use'] or 0:.1%}", flush=True)
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average after: {load_average()}")
     (a.out / "summary.json").write_text(json.dumps(rows, indent=1))
 
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -32,15 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from . import catalog, cycles, engine, masks as masks_mod, metrics, reference, sweep
+from .machine_load import load_average
 
 SCENES = ("cornell_box", "cornell_box_diffuse", "occluded_plane")
 CALIBRATION = (4, 16)  # spp of the two renders that measure Cycles' time per sample
 REGIONS = ("all", "flat", "edges", "caustic", "indirect")
 MODES = ("SAMPLED", "PHOTONS")
-
-
-def load_average() -> str:
-    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def _errors(image, ref, ref_var, region_masks) -> dict:

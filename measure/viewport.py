@@ -22,6 +22,7 @@ import adaptive_ppm_addon  # noqa: E402
 from adaptive_ppm_addon import builtin_scene  # noqa: E402
 from adaptive_ppm_addon.viewport import ViewportSession, region_view  # noqa: E402
 from adaptive_ppm_native import scenes  # noqa: E402
+from measure.machine_load import load_average  # noqa: E402
 
 REGION = (1057, 694)
 # A safety net for a viewport worker that neither fails nor draws, not a speed figure.
@@ -113,13 +114,13 @@ def main(argv=None):
     parser.add_argument("--region", type=_region, default=REGION, metavar="WxH",
                         help=f"the viewport region's size ({REGION[0]}x{REGION[1]})")
     args = parser.parse_args(argv)
-    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}   cores: {os.cpu_count()}")
+    print(f"load average before: {load_average()}   cores: {os.cpu_count()}")
     box = scenes.cornell_box()
     measure(box, args.seconds, args.region)
     dense = _dense_cornell_box()
     dense.name = "dense_sphere"
     measure(dense, args.seconds, args.region)
-    print(f"load average after:  {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"load average after:  {load_average()}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import tempfile
 from pathlib import Path
@@ -28,6 +27,7 @@ if str(ROOT) not in sys.path:
 
 from .block_agreement import render_agreement  # noqa: E402
 from .program_scenes import cube_and_sphere_scene, link, node  # noqa: E402
+from .machine_load import load_average  # noqa: E402
 
 ELEVATIONS = (15.0, 45.0)
 
@@ -120,7 +120,7 @@ def main(argv=None) -> None:
     adaptive_ppm_addon.register()
     print(f"Blender {bpy.app.version_string}; bake {BAKE_WIDTH}x{BAKE_HEIGHT}, {BAKE_SAMPLES} samples; "
           f"cube and sphere over a floor lit by the world, {args.size}x{args.size}")
-    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average before: {load_average()}")
     with tempfile.TemporaryDirectory() as directory:
         for name in args.worlds:
             bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -129,7 +129,7 @@ def main(argv=None) -> None:
                                              Path(directory))
             print(f"{name}: bake {seconds:.2f} s, its power {spread:.2%} from 8x the samples' ; {report}; "
                   f"noise part of the tolerance {noise:.3f} of the signal")
-    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import numpy as np
 import adaptive_ppm_native as ppm
 
 from .user_scenes import hdri_pixels
+from .machine_load import load_average
 
 REC709 = np.array([0.2126, 0.7152, 0.0722])
 
@@ -60,7 +61,7 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=200_000)
     a = p.parse_args(argv)
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(f"load average before: {load_average()} ({os.cpu_count()} cores)")
     elevation, azimuth = math.radians(35), math.radians(60)
     sun = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
     for width in (512, 2048, 4096):
@@ -88,7 +89,7 @@ def main(argv=None) -> None:
             seconds[with_map] = time.perf_counter() - start
         print(f"{width} x {width // 2} image: Scene built in {seconds[False]:.3f} s without the map, "
               f"{seconds[True]:.3f} s with it")
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average after: {load_average()}")
 
 
 if __name__ == "__main__":
