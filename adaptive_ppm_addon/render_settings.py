@@ -4,7 +4,7 @@ the viewport (viewport.py) both send."""
 
 def native_settings(native, settings, transparent, error_estimate=False):
     """native.Settings from scene.adaptive_ppm (the names match one to one). error_estimate: keep
-    the engine's error estimate (Noise Threshold and the Error pass read it; 68 bytes a pixel)."""
+    the engine's error estimate (Noise Threshold and the Error pass read it; 72 bytes a pixel)."""
     return native.Settings(**native_settings_keywords(settings, transparent, error_estimate))
 
 

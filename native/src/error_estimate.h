@@ -39,11 +39,11 @@
 //   V_d = V_d(b_hi) (b_hi / n)^delta,
 //   delta = ln(V_d(b_lo) / V_d(b_hi)) / ln(b_hi / b_lo), clamped to [0, 1],
 //
-// (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, (1, 2) from 4, and at
-// passes 2 and 3 b_hi = 1 with delta taken as 1 (no second size to measure it; early
-// Sobol points are stratified: error_estimate.cpp, tile_convergence), with delta taken
+// (b_lo, b_hi) = (4, 16) from 64 passes, (1, 4) from 8, (1, 2) from 4, with delta taken
 // over 16x16 tiles of pixels (the sums of their V_d(b)) because one pixel's
-// is too noisy. delta = 0 is independent passes; a smooth integrand under a
+// is too noisy. At passes 2 and 3 b_hi = 1, and delta, with no second size to measure
+// it from, is taken as 1 (early Sobol points are stratified: error_estimate.cpp,
+// tile_convergence). delta = 0 is independent passes; a smooth integrand under a
 // scrambled Sobol sequence tends to 2 (variance 1/n^3), but the slope is not
 // one power over block sizes: on a plane under an area light it is 1.52
 // from 4 to 16 passes and 1.0 from 16 to 64, so the clamp at 1 (measured:
@@ -84,7 +84,7 @@ ErrorTile error_tile(int width, int height, size_t index);
 size_t error_tile_count(int width, int height);
 
 // The camera part's convergence exponent delta of a tile (its pixels' sums
-// at two block sizes).
+// at two block sizes; at passes 2 and 3, with single passes only, kMaxDelta).
 double tile_convergence(const std::vector<PixelStatistics>& pixels, const std::vector<ErrorSums>& errors, int width, const ErrorTile& tile,
                         uint64_t passes);
 

@@ -68,7 +68,7 @@ struct Settings {
     // error_estimate.h; the photons stay global); 0 = every pixel renders
     // every pass. Measured not to pay, so the add-on does not set it.
     double tile_stop_threshold = 0;
-    // Keep the per-pixel sums of the error estimate (error_estimate.h: 68 bytes a
+    // Keep the per-pixel sums of the error estimate (error_estimate.h: 72 bytes a
     // pixel, on top of 64): error_estimate(), the error maps and the tile stop read
     // them. Off unless asked: the add-on asks only for Noise Threshold and the Error pass.
     bool error_estimate = false;

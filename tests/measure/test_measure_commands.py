@@ -351,12 +351,14 @@ def test_the_prefilter_study_denoises_a_denoised_run_again_as_the_engines_did(tm
     assert all(math.isfinite(value) and value > 0 for value in figures.values()), figures
     # Equal up to OIDN's arithmetic, which differs in the last printed digit between CPUs (CI read
     # 0.001446 against 0.001445): within 1%, where the prefilters differ by 8-30% on this image, and
-    # no other prefilter closer (None and Accurate may tie).
+    # no other prefilter closer, but one that ties with it (None and Accurate may print alike).
     for engine_name, made_with in (("cycles", "ACCURATE"), ("ours", "FAST")):
-        own = figures[f"{engine_name} own"]
-        distance = {mode: abs(figures[f"{engine_name} {mode}"] - own) for mode in ("NONE", "FAST", "ACCURATE")}
-        assert distance[made_with] <= 0.01 * own, (engine_name, figures)
-        assert distance[made_with] <= min(distance.values()), (engine_name, figures)
+        own, made = figures[f"{engine_name} own"], figures[f"{engine_name} {made_with}"]
+        assert abs(made - own) <= 0.01 * own, (engine_name, figures)
+        for mode in ("NONE", "FAST", "ACCURATE"):
+            other = figures[f"{engine_name} {mode}"]
+            if abs(other - made) > 0.01 * own:  # a prefilter that differs must be farther from "own"
+                assert abs(other - own) > abs(made - own), (engine_name, mode, figures)
     # Fast and Accurate differ on any image (None and Accurate can agree to the printed digits).
     assert figures["ours FAST"] != figures["ours ACCURATE"], figures
 

@@ -157,7 +157,7 @@ class Settings:
     threads: int                 # 0 = all cores
     transparent_background: bool # False; True: background alpha 0 (film_transparent)
     tile_stop_threshold: float   # 0 (off); > 0: from pass 16, 16x16 tiles stop by the plan of least cost that brings the image's relative error to this (error_estimate.h)
-    error_estimate: bool         # False: keep the error estimate's per-pixel sums (68 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
+    error_estimate: bool         # False: keep the error estimate's per-pixel sums (72 bytes a pixel): error_estimate(), the error maps and tile_stop_threshold need them
     prompt_cancel: bool          # False: keep each pass's sums per pixel (60 bytes) so that cancel() stops even a pass's sweep at once (the viewport sets it)
 
 class Renderer:
@@ -224,7 +224,7 @@ class Renderer:
         """The image's estimated error (error_estimate.h) over the pixels that receive light (a visible
         point in some pass, luminance above 0): relative (rmse / mean_luminance, what Noise Threshold
         compares), rmse, mean_luminance, variance_share (of the mean MSE, the variance's part), pixels,
-        estimated (False until two blocks of passes, 8: each pixel's error is then its value itself).
+        estimated (False before pass 2: each pixel's error is then its value itself).
         ValueError with Settings(error_estimate=False), as the four error maps above."""
     def stats(self) -> dict:
         """passes, photons_per_pass, photons_emitted, photons_last_pass (traced in the last pass: photons_per_pass,
